@@ -1,0 +1,19 @@
+cmake_minimum_required(VERSION 3.18...3.30)
+project(suture_native LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(nanobind CONFIG REQUIRED)
+find_package(TinyGLTF REQUIRED)
+
+nanobind_add_module(_native NB_STATIC
+  native/module.cpp
+  native/gltf_load.cpp
+  native/gltf_write.cpp
+  native/accessor.cpp
+  native/weld.cpp)
+target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF)
+target_compile_options(_native PRIVATE -Wall -Wextra)
+install(TARGETS _native LIBRARY DESTINATION suture)

@@ -1,0 +1,1 @@
+"""suture command-line interface (a thin click layer over suture.pipeline)."""

@@ -1,0 +1,226 @@
+#include "accessor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+
+#include "errors.hpp"
+
+namespace suture {
+namespace {
+
+constexpr uint64_t kMaxElements = uint64_t(1) << 31;
+
+[[noreturn]] void fail(int index, const std::string &what) {
+  throw FormatError("accessor " + std::to_string(index) + ": " + what);
+}
+
+// Returns the bytes of buffer view `view` after checking it lies in its buffer.
+const unsigned char *view_bytes(const tinygltf::Model &m, int acc, int view, uint64_t *length,
+                                uint64_t *stride) {
+  if (view < 0 || size_t(view) >= m.bufferViews.size())
+    fail(acc, "bufferView " + std::to_string(view) + " does not exist");
+  const tinygltf::BufferView &bv = m.bufferViews[size_t(view)];
+  if (bv.buffer < 0 || size_t(bv.buffer) >= m.buffers.size())
+    fail(acc, "bufferView " + std::to_string(view) + " references missing buffer " +
+                  std::to_string(bv.buffer));
+  const tinygltf::Buffer &buf = m.buffers[size_t(bv.buffer)];
+  uint64_t off = bv.byteOffset, len = bv.byteLength;
+  if (off > buf.data.size() || len > buf.data.size() - off)
+    fail(acc, "bufferView " + std::to_string(view) + " (offset " + std::to_string(off) +
+                  ", length " + std::to_string(len) + ") exceeds buffer " +
+                  std::to_string(bv.buffer) + " of " + std::to_string(buf.data.size()) +
+                  " bytes");
+  *length = len;
+  *stride = bv.byteStride;
+  return buf.data.data() + off;
+}
+
+template <typename T>
+double read_as(const unsigned char *p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return double(v);
+}
+
+double read_component(const unsigned char *p, int ctype, bool normalized) {
+  switch (ctype) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE: {
+      double v = read_as<int8_t>(p);
+      return normalized ? std::max(v / 127.0, -1.0) : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
+      double v = read_as<uint8_t>(p);
+      return normalized ? v / 255.0 : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_SHORT: {
+      double v = read_as<int16_t>(p);
+      return normalized ? std::max(v / 32767.0, -1.0) : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+      double v = read_as<uint16_t>(p);
+      return normalized ? v / 65535.0 : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+      return read_as<uint32_t>(p);
+    case TINYGLTF_COMPONENT_TYPE_INT:
+      return read_as<int32_t>(p);
+    default:
+      return read_as<float>(p);
+  }
+}
+
+// Checks that `count` elements of `elem` bytes at `stride` starting at
+// `offset` fit in `length` bytes.
+void check_span(int acc, const char *what, uint64_t offset, uint64_t count, uint64_t elem,
+                uint64_t stride, uint64_t length) {
+  if (count == 0) return;
+  if (count > kMaxElements) fail(acc, std::string(what) + " count is too large");
+  uint64_t last = offset + stride * (count - 1) + elem;  // no overflow: count < 2^31, stride < 2^32
+  if (offset > length || last > length)
+    fail(acc, std::string(what) + " reads " + std::to_string(last) + " bytes but its bufferView holds " +
+                  std::to_string(length));
+}
+
+struct Layout {
+  int ncomp;
+  int csize;
+  uint64_t elem;
+};
+
+Layout layout_of(const tinygltf::Accessor &a, int index) {
+  Layout l{component_count(a.type), component_size(a.componentType), 0};
+  if (l.ncomp <= 0) fail(index, "unknown type " + std::to_string(a.type));
+  if (l.csize <= 0) fail(index, "unknown componentType " + std::to_string(a.componentType));
+  if ((a.type == TINYGLTF_TYPE_MAT2 || a.type == TINYGLTF_TYPE_MAT3) && l.csize < 4)
+    fail(index, "padded byte/short matrices are not supported");
+  l.elem = uint64_t(l.ncomp) * uint64_t(l.csize);
+  return l;
+}
+
+const tinygltf::Accessor &get(const tinygltf::Model &m, int index) {
+  if (index < 0 || size_t(index) >= m.accessors.size())
+    throw FormatError("accessor " + std::to_string(index) + " does not exist (" +
+                      std::to_string(m.accessors.size()) + " accessors)");
+  return m.accessors[size_t(index)];
+}
+
+// Calls fn(element, component, pointer) for every stored component.
+template <typename Fn>
+void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l,
+          Fn &&fn) {
+  if (a.bufferView >= 0) {
+    uint64_t length, stride;
+    const unsigned char *base = view_bytes(m, index, a.bufferView, &length, &stride);
+    if (stride == 0) stride = l.elem;
+    if (stride < l.elem) fail(index, "byteStride " + std::to_string(stride) + " is smaller than the element");
+    check_span(index, "data", a.byteOffset, a.count, l.elem, stride, length);
+    for (uint64_t i = 0; i < a.count; ++i) {
+      const unsigned char *p = base + a.byteOffset + i * stride;
+      for (int c = 0; c < l.ncomp; ++c) fn(i, c, p + uint64_t(c) * uint64_t(l.csize));
+    }
+  }
+  if (!a.sparse.isSparse) return;
+  const auto &sp = a.sparse;
+  if (sp.count <= 0 || uint64_t(sp.count) > a.count) fail(index, "sparse count " + std::to_string(sp.count) + " is out of range");
+  if (sp.indices.byteOffset < 0 || sp.values.byteOffset < 0) fail(index, "negative sparse byteOffset");
+  int isize = component_size(sp.indices.componentType);
+  if (sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+      sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+      sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+    fail(index, "sparse indices must be unsigned integers");
+  uint64_t ilen, istride, vlen, vstride;
+  const unsigned char *ib = view_bytes(m, index, sp.indices.bufferView, &ilen, &istride);
+  const unsigned char *vb = view_bytes(m, index, sp.values.bufferView, &vlen, &vstride);
+  check_span(index, "sparse indices", uint64_t(sp.indices.byteOffset), uint64_t(sp.count), uint64_t(isize),
+             uint64_t(isize), ilen);
+  check_span(index, "sparse values", uint64_t(sp.values.byteOffset), uint64_t(sp.count), l.elem, l.elem, vlen);
+  for (uint64_t k = 0; k < uint64_t(sp.count); ++k) {
+    uint64_t target =
+        uint64_t(read_component(ib + uint64_t(sp.indices.byteOffset) + k * uint64_t(isize), sp.indices.componentType, false));
+    if (target >= a.count)
+      fail(index, "sparse index " + std::to_string(target) + " >= count " + std::to_string(a.count));
+    const unsigned char *p = vb + uint64_t(sp.values.byteOffset) + k * l.elem;
+    for (int c = 0; c < l.ncomp; ++c) fn(target, c, p + uint64_t(c) * uint64_t(l.csize));
+  }
+}
+
+}  // namespace
+
+int component_count(int type) {
+  switch (type) {
+    case TINYGLTF_TYPE_SCALAR: return 1;
+    case TINYGLTF_TYPE_VEC2: return 2;
+    case TINYGLTF_TYPE_VEC3: return 3;
+    case TINYGLTF_TYPE_VEC4: return 4;
+    case TINYGLTF_TYPE_MAT2: return 4;
+    case TINYGLTF_TYPE_MAT3: return 9;
+    case TINYGLTF_TYPE_MAT4: return 16;
+    default: return -1;
+  }
+}
+
+int component_size(int component_type) {
+  switch (component_type) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_INT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
+    default: return -1;
+  }
+}
+
+std::vector<float> decode_float(const tinygltf::Model &m, int index, int *ncomp, size_t *count) {
+  const tinygltf::Accessor &a = get(m, index);
+  Layout l = layout_of(a, index);
+  if (a.count > kMaxElements) fail(index, "count is too large");
+  std::vector<float> out(size_t(a.count) * size_t(l.ncomp), 0.0f);
+  const int ct = a.componentType;
+  const bool norm = a.normalized;
+  if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT) {
+    walk(m, index, a, l, [&](uint64_t i, int c, const unsigned char *p) {
+      std::memcpy(&out[size_t(i) * size_t(l.ncomp) + size_t(c)], p, 4);
+    });
+  } else {
+    walk(m, index, a, l, [&](uint64_t i, int c, const unsigned char *p) {
+      out[size_t(i) * size_t(l.ncomp) + size_t(c)] = float(read_component(p, ct, norm));
+    });
+  }
+  *ncomp = l.ncomp;
+  *count = a.count;
+  return out;
+}
+
+std::vector<uint32_t> decode_indices(const tinygltf::Model &m, int index, size_t *count) {
+  const tinygltf::Accessor &a = get(m, index);
+  Layout l = layout_of(a, index);
+  if (a.type != TINYGLTF_TYPE_SCALAR) fail(index, "indices must be SCALAR");
+  const int ct = a.componentType;
+  if (ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE && ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+      ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+    fail(index, "indices must be unsigned byte, short or int");
+  if (a.count > kMaxElements) fail(index, "count is too large");
+  std::vector<uint32_t> out(size_t(a.count), 0u);
+  walk(m, index, a, l, [&](uint64_t i, int, const unsigned char *p) {
+    uint32_t v;
+    if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
+      std::memcpy(&v, p, 4);
+    } else if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT) {
+      uint16_t s;
+      std::memcpy(&s, p, 2);
+      v = s;
+    } else {
+      v = *p;
+    }
+    out[size_t(i)] = v;
+  });
+  *count = a.count;
+  return out;
+}
+
+}  // namespace suture

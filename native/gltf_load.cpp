@@ -1,0 +1,107 @@
+#include <limits.h>
+#include <stdlib.h>
+#include <sys/stat.h>
+
+#include <fstream>
+#include <iterator>
+
+#include "errors.hpp"
+#include "gltf_io.hpp"
+
+namespace suture {
+namespace {
+
+struct FsContext {
+  std::string base;  // realpath of the input's folder, with a trailing '/'
+  bool allow_external;
+  std::string refused;
+};
+
+std::string real_path(const std::string &p) {
+  char buf[PATH_MAX];
+  if (!realpath(p.c_str(), buf)) return std::string();
+  return std::string(buf);
+}
+
+bool inside(FsContext *ctx, const std::string &path) {
+  if (ctx->allow_external) return true;
+  std::string r = real_path(path);
+  if (r.empty()) return true;  // missing files are reported as missing, not as escaping
+  if (r.compare(0, ctx->base.size(), ctx->base) == 0) return true;
+  ctx->refused = path;
+  return false;
+}
+
+bool file_exists(const std::string &path, void *user) {
+  auto *ctx = static_cast<FsContext *>(user);
+  if (!inside(ctx, path)) return false;
+  struct stat st;
+  return stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+std::string expand_path(const std::string &path, void *) { return path; }
+
+bool read_file(std::vector<unsigned char> *out, std::string *err, const std::string &path,
+               void *user) {
+  auto *ctx = static_cast<FsContext *>(user);
+  if (!inside(ctx, path)) {
+    if (err) *err += "refusing to read '" + path + "' outside the input's folder (use --allow-external)\n";
+    return false;
+  }
+  std::ifstream f(path, std::ios::binary);
+  if (!f) {
+    if (err) *err += "cannot open '" + path + "'\n";
+    return false;
+  }
+  out->assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  return true;
+}
+
+bool refuse_write(std::string *err, const std::string &, const std::vector<unsigned char> &, void *) {
+  if (err) *err += "the loader does not write files\n";
+  return false;
+}
+
+// Keeps encoded image bytes as they are: suture copies textures, never re-encodes.
+bool keep_image_bytes(tinygltf::Image *image, const int, std::string *, std::string *, int, int,
+                      const unsigned char *bytes, int size, void *) {
+  if (size < 0) return false;
+  image->image.assign(bytes, bytes + size);
+  image->as_is = true;
+  image->width = image->height = -1;
+  return true;
+}
+
+std::string first_line(const std::string &s) {
+  std::string t = s;
+  while (!t.empty() && (t.back() == '\n' || t.back() == '\r')) t.pop_back();
+  size_t nl = t.find('\n');
+  return nl == std::string::npos ? t : t.substr(0, nl);
+}
+
+}  // namespace
+
+std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool allow_external) {
+  FsContext ctx;
+  std::string real = real_path(path);
+  if (real.empty()) throw FormatError("cannot open file");
+  ctx.base = real.substr(0, real.rfind('/') + 1);
+  ctx.allow_external = allow_external;
+
+  tinygltf::TinyGLTF loader;
+  loader.SetFsCallbacks({&file_exists, &expand_path, &read_file, &refuse_write, &ctx});
+  loader.SetImageLoader(&keep_image_bytes, nullptr);
+  loader.SetStoreOriginalJSONForExtrasAndExtensions(false);
+
+  auto doc = std::make_unique<Document>();
+  std::string err, warn;
+  bool ok = binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
+                   : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
+  if (!ctx.refused.empty())
+    throw FormatError("URI escapes the input's folder: " + ctx.refused + " (use --allow-external)");
+  if (!ok) throw FormatError(first_line(err.empty() ? warn : err));
+  doc->warnings = warn;
+  return doc;
+}
+
+}  // namespace suture

@@ -1,0 +1,111 @@
+// Python bindings of the native core (suture._native).
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/unique_ptr.h>
+#include <nanobind/stl/pair.h>
+
+#include <vector>
+
+#include "accessor.hpp"
+#include "errors.hpp"
+#include "gltf_io.hpp"
+#include "weld.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+template <typename T>
+using Array = nb::ndarray<nb::numpy, T>;
+
+template <typename T>
+Array<T> to_numpy(std::vector<T> &&v, std::initializer_list<size_t> shape) {
+  auto *heap = new std::vector<T>(std::move(v));
+  nb::capsule owner(heap, [](void *p) noexcept { delete static_cast<std::vector<T> *>(p); });
+  return Array<T>(heap->data(), shape, owner);
+}
+
+template <typename T>
+std::pair<Array<int64_t>, Array<int32_t>> weld_points(nb::ndarray<const T, nb::ndim<2>, nb::c_contig, nb::device::cpu> pts) {
+  size_t n = pts.shape(0);
+  int dim = int(pts.shape(1));
+  if (dim < 1 || dim > 4) throw suture::FormatError("weld: points must have 1 to 4 columns");
+  std::vector<int64_t> first;
+  std::vector<int32_t> inverse;
+  {
+    nb::gil_scoped_release release;
+    suture::weld<T>(pts.data(), n, dim, &first, &inverse);
+  }
+  size_t k = first.size();
+  return {to_numpy(std::move(first), {k}), to_numpy(std::move(inverse), {n})};
+}
+
+}  // namespace
+
+NB_MODULE(_native, m) {
+  m.doc() = "suture native core: tinygltf I/O and kernels";
+  nb::exception<suture::FormatError>(m, "FormatError", PyExc_ValueError);
+
+  nb::class_<suture::Document>(m, "Document")
+      .def_prop_ro("warnings", [](const suture::Document &d) { return d.warnings; })
+      .def_prop_ro("accessor_count", [](const suture::Document &d) { return d.model.accessors.size(); })
+      .def(
+          "accessor_float",
+          [](const suture::Document &d, int index) {
+            int ncomp = 0;
+            size_t count = 0;
+            std::vector<float> v;
+            {
+              nb::gil_scoped_release release;
+              v = suture::decode_float(d.model, index, &ncomp, &count);
+            }
+            return to_numpy(std::move(v), {count, size_t(ncomp)});
+          },
+          "index"_a, "Accessor `index` decoded to a (count, components) float32 array.")
+      .def(
+          "accessor_indices",
+          [](const suture::Document &d, int index) {
+            size_t count = 0;
+            std::vector<uint32_t> v;
+            {
+              nb::gil_scoped_release release;
+              v = suture::decode_indices(d.model, index, &count);
+            }
+            return to_numpy(std::move(v), {count});
+          },
+          "index"_a, "Index accessor `index` decoded to a (count,) uint32 array.")
+      .def(
+          "image_bytes",
+          [](const suture::Document &d, int index) {
+            if (index < 0 || size_t(index) >= d.model.images.size())
+              throw suture::FormatError("image " + std::to_string(index) + " does not exist");
+            const auto &img = d.model.images[size_t(index)].image;
+            return nb::bytes(reinterpret_cast<const char *>(img.data()), img.size());
+          },
+          "index"_a, "The encoded bytes of image `index` as stored in the file.");
+
+  m.def(
+      "load_gltf",
+      [](const std::string &path, bool binary, bool allow_external) {
+        nb::gil_scoped_release release;
+        return suture::load_gltf(path, binary, allow_external);
+      },
+      "path"_a, "binary"_a, "allow_external"_a = false);
+
+  m.def(
+      "write_gltf",
+      [](const std::string &json, nb::bytes bin, const std::string &bin_uri, const std::string &out_path,
+         bool binary) {
+        const auto *p = static_cast<const unsigned char *>(bin.data());
+        std::vector<unsigned char> data(p, p + bin.size());
+        nb::gil_scoped_release release;
+        suture::write_gltf(json, data, bin_uri, out_path, binary);
+      },
+      "json"_a, "bin"_a, "bin_uri"_a, "out_path"_a, "binary"_a);
+
+  m.def("weld", &weld_points<float>, "points"_a);
+  m.def("weld", &weld_points<double>, "points"_a,
+        "Welds rows by exact value: (first occurrence indices, inverse map).");
+}

@@ -1,0 +1,1 @@
+"""Codeless USD schema plugin and JSON Schemas shipped with suture."""
