@@ -1,0 +1,1 @@
+"""Shared core: the asset model, errors, topology, staged file output and USD helpers."""

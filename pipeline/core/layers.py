@@ -1,0 +1,123 @@
+"""The asset folder: ``asset.usda`` (root) over one layer per stage.
+
+::
+
+    ASSET_DIR/asset.usda   defaultPrim, kind = component, metersPerUnit, upAxis,
+                           subLayers = [<later stages first> ..., ./geom.usdc]
+    ASSET_DIR/geom.usdc    meshes and materials written by ingest
+    ASSET_DIR/textures/    texture files, referenced relative to the layers
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from pxr import Sdf, Tf, Usd
+
+from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.staging import staged_dir
+from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
+
+ROOT = "asset.usda"
+GEOM = "geom.usdc"
+TEXTURES = "textures"
+
+
+def root_name(asset: Asset) -> str:
+    return Tf.MakeValidIdentifier(asset.name or "Asset")
+
+
+def write_textures(asset: Asset, folder: Path, prefix: str) -> list[str]:
+    """Copies every texture into ``folder`` and returns their layer-relative paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for tex in asset.textures:
+        (folder / tex.name).write_bytes(tex.read_bytes())
+        out.append(f"{prefix}{tex.name}")
+    return out
+
+
+def write_asset_dir(asset: Asset, out_dir: Path, version: str, force: bool = False) -> Path:
+    """Writes the asset folder (staged, renamed into place); returns the root layer path."""
+    out_dir = Path(out_dir)
+    name = root_name(asset)
+    with staged_dir(out_dir, force) as tmp:
+        paths = write_textures(asset, tmp / TEXTURES, f"./{TEXTURES}/")
+        geom = Usd.Stage.CreateNew(str(tmp / GEOM))
+        define_root(geom, name, asset, version)
+        write_asset_prims(geom, Sdf.Path(f"/{name}"), asset, paths)
+        geom.SetDefaultPrim(geom.GetPrimAtPath(f"/{name}"))
+        geom.GetRootLayer().Save()
+        root = Usd.Stage.CreateNew(str(tmp / ROOT))
+        define_root(root, name, asset, version)
+        set_stage_metadata(root, asset, name)
+        root.GetRootLayer().subLayerPaths.append(f"./{GEOM}")
+        root.GetRootLayer().Save()
+    return out_dir / ROOT
+
+
+def root_layer_path(asset_dir: Path) -> Path:
+    """The root layer of an asset folder (or the file itself), checked to exist."""
+    p = Path(asset_dir)
+    root = p / ROOT if p.is_dir() else p
+    if not root.is_file():
+        raise InputError(f"not a suture asset (no {ROOT})" if p.is_dir() else "no such file", p)
+    return root
+
+
+def write_stage_layer(asset_dir: Path, layer_name: str, author: Callable[[Usd.Stage], None], force: bool = False) -> Path:
+    """Writes a stage's layer of overs beside the root and adds it to the root's subLayers.
+
+    ``author`` receives a stage composed of [new layer, the asset] whose edit
+    target is the new layer. The layer is staged and renamed; the root layer is
+    rewritten the same way.
+    """
+    root = root_layer_path(asset_dir)
+    target = root.parent / layer_name
+    if target.exists() and not force:
+        raise UsageError("already exists (use --force to replace it)", target)
+    root_layer = Sdf.Layer.FindOrOpen(str(root))
+    rel = f"./{layer_name}"
+    # Compose without the old version of this layer so the stage sees what is under it.
+    under = Sdf.Layer.CreateAnonymous(".usda")
+    for p in root_layer.subLayerPaths:
+        if p != rel:
+            under.subLayerPaths.append(str((root.parent / p).resolve()))
+    new = Sdf.Layer.CreateAnonymous(Path(layer_name).suffix)
+    session = Sdf.Layer.CreateAnonymous(".usda")
+    session.subLayerPaths = [new.identifier, under.identifier]
+    stage = Usd.Stage.Open(session)
+    stage.SetEditTarget(Usd.EditTarget(new))
+    author(stage)
+    fd, tmp = tempfile.mkstemp(prefix=f".{layer_name}.", suffix=Path(layer_name).suffix, dir=root.parent)
+    os.close(fd)
+    try:
+        new.Export(tmp)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    add_sublayer(root, rel)
+    return target
+
+
+def add_sublayer(root: Path, rel: str) -> None:
+    """Puts ``rel`` first (strongest) in the root layer's subLayers, rewriting it atomically."""
+    layer = Sdf.Layer.FindOrOpen(str(root))
+    subs = [p for p in layer.subLayerPaths if p != rel]
+    layer.subLayerPaths.clear()
+    for p in [rel, *subs]:
+        layer.subLayerPaths.append(p)
+    fd, tmp = tempfile.mkstemp(prefix=".asset.", suffix=".usda", dir=root.parent)
+    os.close(fd)
+    try:
+        layer.Export(tmp)
+        os.replace(tmp, root)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    layer.Reload(force=True)

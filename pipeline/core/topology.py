@@ -1,0 +1,111 @@
+"""Edge topology of a welded triangle mesh: seams, charts, manifoldness."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from suture.pipeline.core.model import Indexed, Mesh
+
+
+@dataclass
+class Edges:
+    """Half-edges grouped into undirected 3D edges.
+
+    ``half`` is (3T, 2) vertex pairs (corner k -> corner k+1 of each triangle);
+    ``edge`` maps each half-edge to its undirected edge; ``counts`` is faces per edge.
+    """
+
+    half: np.ndarray
+    edge: np.ndarray
+    counts: np.ndarray
+    unique: np.ndarray
+
+
+def edges(triangles: np.ndarray) -> Edges:
+    """Groups the half-edges of ``triangles`` by undirected vertex pair."""
+    t = np.asarray(triangles, dtype=np.int64)
+    half = np.stack([t, np.roll(t, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(half, axis=1)
+    unique, edge, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return Edges(half=half, edge=edge.reshape(-1), counts=counts, unique=unique)
+
+
+def _corner_pairs(n_tri: int) -> tuple[np.ndarray, np.ndarray]:
+    """Corner indices at the start and end of each half-edge."""
+    c = np.arange(n_tri * 3, dtype=np.int64).reshape(-1, 3)
+    return c.reshape(-1), np.roll(c, -1, axis=1).reshape(-1)
+
+
+def _interior_pairs(e: Edges) -> tuple[np.ndarray, np.ndarray]:
+    """For edges with exactly two faces: the two half-edge ids (h0, h1)."""
+    order = np.argsort(e.edge, kind="stable")
+    sorted_edge = e.edge[order]
+    starts = np.searchsorted(sorted_edge, np.arange(len(e.counts)))
+    two = np.nonzero(e.counts == 2)[0]
+    return order[starts[two]], order[starts[two] + 1]
+
+
+def seam_mask(mesh: Mesh, uv: Indexed, e: Edges | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interior edges (two faces) and whether each is a UV seam.
+
+    Returns (h0, h1, is_seam): the half-edge ids of each interior edge's two sides.
+    """
+    e = e or edges(mesh.triangles)
+    h0, h1 = _interior_pairs(e)
+    start, end = _corner_pairs(mesh.triangles.shape[0])
+    uvc = uv.corners()
+    # Match the two sides by vertex: h1 may run the same or the opposite way.
+    same_dir = e.half[h0, 0] == e.half[h1, 0]
+    a0, b0 = uvc[start[h0]], uvc[end[h0]]
+    a1 = np.where(same_dir[:, None], uvc[start[h1]], uvc[end[h1]])
+    b1 = np.where(same_dir[:, None], uvc[end[h1]], uvc[start[h1]])
+    is_seam = np.any(a0 != a1, axis=1) | np.any(b0 != b1, axis=1)
+    return h0, h1, is_seam
+
+
+def seam_edge_count(mesh: Mesh, uv_set: str | None = None) -> int:
+    """Number of 3D edges shared by two faces that disagree in UV."""
+    uv = mesh.uv_sets.get(uv_set) if uv_set else next(iter(mesh.uv_sets.values()), None)
+    if uv is None or mesh.triangles.shape[0] == 0:
+        return 0
+    return int(np.count_nonzero(seam_mask(mesh, uv)[2]))
+
+
+def chart_ids(mesh: Mesh, uv: Indexed) -> tuple[int, np.ndarray]:
+    """Connected components of faces joined by non-seam interior edges."""
+    n = mesh.triangles.shape[0]
+    if n == 0:
+        return 0, np.zeros(0, dtype=np.int32)
+    h0, h1, is_seam = seam_mask(mesh, uv)
+    keep = ~is_seam
+    f0, f1 = h0[keep] // 3, h1[keep] // 3
+    g = coo_matrix((np.ones(len(f0), dtype=np.int8), (f0, f1)), shape=(n, n))
+    count, labels = connected_components(g, directed=False)
+    return int(count), labels.astype(np.int32)
+
+
+def degenerate_count(points: np.ndarray, triangles: np.ndarray) -> int:
+    """Triangles with repeated vertices or zero area."""
+    if triangles.shape[0] == 0:
+        return 0
+    t = triangles
+    repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])
+    p = np.asarray(points, dtype=np.float64)
+    area2 = np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1)
+    return int(np.count_nonzero(repeated | (area2 == 0.0)))
+
+
+def edge_stats(triangles: np.ndarray) -> dict[str, int]:
+    """Counts of boundary (1 face) and non-manifold (>2 faces) edges."""
+    if triangles.shape[0] == 0:
+        return {"edges": 0, "boundary_edges": 0, "nonmanifold_edges": 0}
+    e = edges(triangles)
+    return {
+        "edges": int(len(e.counts)),
+        "boundary_edges": int(np.count_nonzero(e.counts == 1)),
+        "nonmanifold_edges": int(np.count_nonzero(e.counts > 2)),
+    }

@@ -1,0 +1,315 @@
+"""Reading a composed USD stage into the asset model."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, UsdShade
+
+from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Node, Sampler, Texture, TextureRef
+
+SLOTS = {"diffuseColor": "base_color", "emissiveColor": "emissive", "normal": "normal", "occlusion": "occlusion"}
+
+
+def _json(prim: Usd.Prim, key: str) -> dict | None:
+    raw = prim.GetCustomDataByKey(key)
+    return json.loads(raw) if isinstance(raw, str) and raw else None
+
+
+def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fan-triangulates polygons: (triangles, corner of each triangle corner, face of each triangle)."""
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    ntri = np.maximum(counts - 2, 0)
+    face = np.repeat(np.arange(len(counts)), ntri)
+    k = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    c0 = starts[face]
+    corners = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
+    return indices[corners], corners, face
+
+
+class StageReader:
+    """Builds an Asset from a stage, resolving textures through their layers."""
+
+    def __init__(self, stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> None:
+        self.stage = stage
+        self.path = path
+        self.time = Usd.TimeCode.Default() if time is None else time
+        root = stage.GetDefaultPrim() or stage.GetPseudoRoot()
+        name = root.GetName() if root != stage.GetPseudoRoot() else path.stem
+        self.asset = Asset(name=name, source=path)
+        self.asset.meters_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
+        self.asset.up_axis = str(UsdGeom.GetStageUpAxis(stage))
+        self.root = root
+        self.node_index: dict[Sdf.Path, int] = {}
+        self.material_index: dict[Sdf.Path, int] = {}
+        self.texture_index: dict[str, int] = {}
+        self.xcache = UsdGeom.XformCache(self.time)
+
+    def read(self) -> Asset:
+        if self.root != self.stage.GetPseudoRoot():
+            self.asset.extras = _json(self.root, "suture:gltfExtras")
+            self.asset.extensions = _json(self.root, "suture:gltfExtensions")
+        for prim in Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+            if prim.IsA(UsdGeom.Mesh) and UsdGeom.Imageable(prim).ComputeVisibility(self.time) != "invisible":
+                self._mesh(prim)
+        if not self.asset.meshes:
+            raise InputError("no meshes in the USD stage", self.path)
+        return self.asset
+
+    def _node(self, prim: Usd.Prim) -> int:
+        """Index of the node for an Xformable ancestor chain (below the default prim)."""
+        if prim == self.root or prim.IsPseudoRoot() or not prim.IsA(UsdGeom.Xformable):
+            return -1
+        if prim.GetPath() in self.node_index:
+            return self.node_index[prim.GetPath()]
+        parent = self._node(prim.GetParent())
+        local, _ = self.xcache.GetLocalTransformation(prim)
+        node = Node(name=prim.GetName(), matrix=np.array(local, dtype=np.float64), parent=parent, path=str(prim.GetPath()))
+        node.extras = _json(prim, "suture:gltfExtras")
+        self.asset.nodes.append(node)
+        self.node_index[prim.GetPath()] = len(self.asset.nodes) - 1
+        return len(self.asset.nodes) - 1
+
+    def _mesh(self, prim: Usd.Prim) -> None:
+        m = UsdGeom.Mesh(prim)
+        t = self.time
+        pts = m.GetPointsAttr().Get(t)
+        counts = m.GetFaceVertexCountsAttr().Get(t)
+        idx = m.GetFaceVertexIndicesAttr().Get(t)
+        where = f"mesh {prim.GetPath()}"
+        if pts is None or counts is None or idx is None or len(pts) == 0:
+            self.asset.warnings.append(f"{where}: no points or faces; skipped")
+            return
+        points = np.asarray(pts, dtype=np.float64)
+        counts = np.asarray(counts, dtype=np.int64)
+        idx = np.asarray(idx, dtype=np.int64)
+        if counts.sum() != len(idx) or (len(idx) and (idx.min() < 0 or idx.max() >= len(points))):
+            raise InputError(f"{where}: faceVertexIndices do not match faceVertexCounts/points", self.path)
+        if not np.all(np.isfinite(points)):
+            raise InputError(f"{where}: points have NaN/Inf values", self.path)
+        tri, corner, face = _fan(counts, idx)
+        if m.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded:
+            tri, corner = tri[:, ::-1], corner[:, ::-1]
+        if tri.shape[0] == 0:
+            self.asset.warnings.append(f"{where}: no triangles; skipped")
+            return
+        # Weld by position so 3D adjacency is exact (USD meshes may repeat points).
+        from suture.pipeline.core.weld import weld
+
+        first, inverse = weld(points)
+        mesh = Mesh(name=prim.GetName(), points=points[first], triangles=inverse[tri].astype(np.int32), path=str(prim.GetPath()))
+        flat_corner, flat_face = corner.reshape(-1), np.repeat(face, 3)
+        api = UsdGeom.PrimvarsAPI(prim)
+        for pv in api.GetPrimvarsWithValues():
+            name = pv.GetPrimvarName()
+            role = pv.GetTypeName()
+            data = self._corner_values(pv, idx, flat_corner, flat_face, len(points), where)
+            if data is None:
+                continue
+            if role in (Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.TexCoord2dArray, Sdf.ValueTypeNames.Float2Array) and not name.startswith("suture:"):
+                values = data.values.astype(np.float64)
+                rest = prim.GetAttribute(f"suture:roundoff:{name}")
+                r = rest.Get(t) if rest and rest.HasAuthoredValue() else None
+                if r is not None and len(r) == len(values):
+                    values = values + np.asarray(r, dtype=np.float64)
+                mesh.uv_sets[str(name)] = Indexed(values, data.indices)
+            elif name == "normals":
+                mesh.normals = data
+            elif name == "displayColor":
+                alpha = api.GetPrimvar("displayOpacity")
+                a = self._corner_values(alpha, idx, flat_corner, flat_face, len(points), where) if alpha and alpha.HasValue() else None
+                rgba = np.hstack([data.corners(), a.corners().reshape(-1, 1) if a is not None else np.ones((len(flat_corner), 1))])
+                mesh.colors = Indexed.from_corners(rgba.astype(np.float32))
+            elif name.startswith("suture:"):
+                mesh.attributes[str(name)[7:]] = data
+        if mesh.normals is None and m.GetNormalsAttr().HasAuthoredValue():
+            n = m.GetNormalsAttr().Get(t)
+            interp = m.GetNormalsInterpolation()
+            arr = np.asarray(n, dtype=np.float32)
+            sel = {"vertex": idx[flat_corner], "varying": idx[flat_corner], "faceVarying": flat_corner, "uniform": flat_face}.get(interp)
+            if sel is not None and len(arr) and sel.max() < len(arr):
+                mesh.normals = Indexed(arr, sel.astype(np.int32))
+        mesh.extras = _json(prim, "suture:gltfExtras")
+        group = prim.GetCustomDataByKey("suture:gltfMesh")
+        mesh.group = group if isinstance(group, str) else ""
+        # The mesh's own transform, if any, becomes a node of its own.
+        parent = self._node(prim.GetParent())
+        local, _ = self.xcache.GetLocalTransformation(prim)
+        if not np.allclose(np.array(local), np.eye(4), rtol=0, atol=0):
+            self.asset.nodes.append(Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent))
+            parent = len(self.asset.nodes) - 1
+        mesh.node = parent
+        mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if mat:
+            mesh.material = self._material(mat)
+        self.asset.meshes.append(mesh)
+
+    def _corner_values(self, pv, idx, flat_corner, flat_face, npoints, where) -> Indexed | None:
+        values = pv.Get(self.time)
+        if values is None:
+            return None
+        arr = np.asarray(values)
+        if arr.dtype.kind not in "fiu":
+            return None
+        arr = arr.astype(np.float64 if arr.dtype == np.float64 else np.float32)
+        interp = pv.GetInterpolation()
+        sel = {
+            "vertex": idx[flat_corner],
+            "varying": idx[flat_corner],
+            "faceVarying": flat_corner,
+            "uniform": flat_face,
+            "constant": np.zeros(len(flat_corner), dtype=np.int64),
+        }.get(interp)
+        if sel is None:
+            return None
+        if pv.IsIndexed():
+            ind = np.asarray(pv.GetIndices(self.time), dtype=np.int64)
+            if len(ind) == 0 or sel.max() >= len(ind) or ind.min() < 0 or ind.max() >= len(arr):
+                raise InputError(f"{where}: primvar {pv.GetPrimvarName()} indices out of range", self.path)
+            sel = ind[sel]
+        elif len(arr) == 0 or sel.max() >= len(arr):
+            raise InputError(
+                f"{where}: primvar {pv.GetPrimvarName()} has {len(arr)} values, too few for {interp}", self.path
+            )
+        return Indexed(arr, sel.astype(np.int32))
+
+    def _texture(self, shader: UsdShade.Shader) -> TextureRef | None:
+        f = shader.GetInput("file")
+        ap = f.Get() if f else None
+        if not isinstance(ap, Sdf.AssetPath) or not ap.path:
+            return None
+        resolved = ap.resolvedPath
+        if not resolved:
+            raise InputError(f"missing texture file '{ap.path}' (shader {shader.GetPath()})", self.path)
+        key = resolved
+        if key not in self.texture_index:
+            names = {t.name for t in self.asset.textures}
+            name = Path(ap.path.split("[")[-1].rstrip("]")).name
+            base, n = name, 1
+            while name in names:
+                stem, dot, ext = base.rpartition(".")
+                name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
+                n += 1
+            data = None
+            if "[" in resolved:  # a file inside a .usdz package
+                from pxr import Ar
+
+                asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+                data = bytes(asset.GetBuffer()) if asset else None
+            self.asset.textures.append(Texture(path=Path(resolved), name=name, data=data))
+            self.texture_index[key] = len(self.asset.textures) - 1
+        sampler = Sampler()
+        for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
+            i = shader.GetInput(attr)
+            v = i.Get() if i else None
+            if v in ("repeat", "clamp", "mirror"):
+                setattr(sampler, field, str(v))
+            elif v == "black":
+                setattr(sampler, field, "clamp")
+        prim = shader.GetPrim()
+        sampler.mag_filter = prim.GetCustomDataByKey("suture:magFilter") or sampler.mag_filter
+        sampler.min_filter = prim.GetCustomDataByKey("suture:minFilter") or sampler.min_filter
+        uv_set = "st"
+        st = shader.GetInput("st")
+        if st and st.HasConnectedSource():
+            src = st.GetConnectedSources()[0][0].source
+            reader = UsdShade.Shader(src.GetPrim())
+            vn = reader.GetInput("varname")
+            if vn and vn.Get():
+                uv_set = str(vn.Get())
+        scale = prim.GetCustomDataByKey("suture:scale")
+        return TextureRef(texture=self.texture_index[key], uv_set=uv_set, sampler=sampler, scale=float(scale) if scale is not None else 1.0)
+
+    def _material(self, material: UsdShade.Material) -> int:
+        path = material.GetPath()
+        if path in self.material_index:
+            return self.material_index[path]
+        mat = Material(name=material.GetPrim().GetName())
+        surf = material.ComputeSurfaceSource()[0]
+        if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
+            self._preview_surface(UsdShade.Shader(surf), mat)
+        prim = material.GetPrim()
+        mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
+        mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
+        mat.extras = _json(prim, "suture:gltfExtras")
+        mat.extensions = _json(prim, "suture:gltfExtensions")
+        self.asset.materials.append(mat)
+        self.material_index[path] = len(self.asset.materials) - 1
+        return self.material_index[path]
+
+    def _preview_surface(self, surf: UsdShade.Shader, mat: Material) -> None:
+        def source(name: str):
+            i = surf.GetInput(name)
+            if i and i.HasConnectedSource():
+                s = i.GetConnectedSources()[0][0].source
+                sh = UsdShade.Shader(s.GetPrim())
+                if sh.GetIdAttr().Get() == "UsdUVTexture":
+                    return sh
+            return None
+
+        def value(name: str, default):
+            i = surf.GetInput(name)
+            v = i.Get() if i else None
+            return default if v is None else v
+
+        def tex_scale(sh) -> tuple:
+            i = sh.GetInput("scale")
+            v = i.Get() if i else None
+            return tuple(float(x) for x in v) if v is not None else (1.0, 1.0, 1.0, 1.0)
+
+        base = source("diffuseColor")
+        opacity = float(value("opacity", 1.0))
+        if base is not None:
+            mat.base_color = self._texture(base)
+            mat.base_color_factor = tex_scale(base)
+        else:
+            c = value("diffuseColor", (0.18, 0.18, 0.18))
+            mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
+        if surf.GetInput("opacity") and (surf.GetInput("opacity").HasConnectedSource() or opacity < 1.0):
+            mat.alpha_mode = "BLEND"
+        if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
+            mat.alpha_mode = "MASK"
+            mat.alpha_cutoff = float(value("opacityThreshold", 0.5))
+        mr = source("roughness") or source("metallic")
+        if mr is not None:
+            mat.metallic_roughness = self._texture(mr)
+            s = tex_scale(mr)
+            mat.roughness_factor, mat.metallic_factor = s[1], s[2]
+        else:
+            mat.metallic_factor = float(value("metallic", 0.0))
+            mat.roughness_factor = float(value("roughness", 0.5))
+        em = source("emissiveColor")
+        if em is not None:
+            mat.emissive = self._texture(em)
+            mat.emissive_factor = tex_scale(em)[:3]
+        else:
+            mat.emissive_factor = tuple(float(x) for x in value("emissiveColor", (0.0, 0.0, 0.0)))
+        nm = source("normal")
+        if nm is not None:
+            mat.normal = self._texture(nm)
+        oc = source("occlusion")
+        if oc is not None:
+            mat.occlusion = self._texture(oc)
+
+
+def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> Asset:
+    """The asset model of a composed stage."""
+    return StageReader(stage, path, time).read()
+
+
+def open_stage(path: Path) -> Usd.Stage:
+    """Opens a USD file, turning USD's errors into a one-line InputError."""
+    from pxr import Tf
+
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as e:
+        msg = str(e).strip().splitlines()
+        detail = next((ln.strip() for ln in reversed(msg) if ln.strip()), "unreadable USD file")
+        raise InputError(f"cannot open USD: {detail}", path) from None
+    if stage is None:
+        raise InputError("cannot open USD file", path)
+    return stage

@@ -1,0 +1,251 @@
+"""Writing the asset model into a USD stage (the geometry and material prims)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
+
+from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
+
+SLOT_INPUT = {
+    "base_color": "diffuseColor",
+    "emissive": "emissiveColor",
+    "normal": "normal",
+    "occlusion": "occlusion",
+}
+WRAP_TOKEN = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror"}
+
+
+def json_dumps(value) -> str:
+    """Deterministic JSON for pass-through data stored in customData."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def prim_name(name: str, taken: set[str]) -> str:
+    """A valid, sibling-unique prim name."""
+    base = Tf.MakeValidIdentifier(name or "prim")
+    out, n = base, 1
+    while out in taken:
+        out = f"{base}_{n}"
+        n += 1
+    taken.add(out)
+    return out
+
+
+def _set_indexed_primvar(api: UsdGeom.PrimvarsAPI, name: str, type_name, data: Indexed, vt_type) -> UsdGeom.Primvar:
+    pv = api.CreatePrimvar(name, type_name, UsdGeom.Tokens.faceVarying)
+    pv.Set(vt_type.FromNumpy(np.ascontiguousarray(data.values.astype(np.float32))))
+    pv.SetIndices(Vt.IntArray.FromNumpy(np.ascontiguousarray(data.indices.astype(np.int32))))
+    return pv
+
+
+def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mesh:
+    """Defines a triangle UsdGeomMesh holding ``mesh``."""
+    m = UsdGeom.Mesh.Define(stage, path)
+    pts = np.ascontiguousarray(mesh.points.astype(np.float32))
+    m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+    n = mesh.triangles.shape[0]
+    m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(n, 3, dtype=np.int32)))
+    m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.triangles.reshape(-1).astype(np.int32))))
+    m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    m.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+    lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(3), np.zeros(3))
+    m.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    api = UsdGeom.PrimvarsAPI(m)
+    for name, uv in sorted(mesh.uv_sets.items()):
+        _set_indexed_primvar(api, name, Sdf.ValueTypeNames.TexCoord2fArray, uv, Vt.Vec2fArray)
+        write_roundoff(m.GetPrim(), name, uv.values)
+    if mesh.normals is not None:
+        _set_indexed_primvar(api, "normals", Sdf.ValueTypeNames.Normal3fArray, mesh.normals, Vt.Vec3fArray)
+    if mesh.colors is not None:
+        rgb = Indexed(mesh.colors.values[:, :3], mesh.colors.indices)
+        _set_indexed_primvar(api, "displayColor", Sdf.ValueTypeNames.Color3fArray, rgb, Vt.Vec3fArray)
+        if mesh.colors.values.shape[1] == 4 and np.any(mesh.colors.values[:, 3] != 1.0):
+            alpha = Indexed(mesh.colors.values[:, 3], mesh.colors.indices)
+            _set_indexed_primvar(api, "displayOpacity", Sdf.ValueTypeNames.FloatArray, alpha, Vt.FloatArray)
+    for name, attr in sorted(mesh.attributes.items()):
+        width = attr.values.shape[1] if attr.values.ndim == 2 else 1
+        types = {
+            1: (Sdf.ValueTypeNames.FloatArray, Vt.FloatArray),
+            2: (Sdf.ValueTypeNames.Float2Array, Vt.Vec2fArray),
+            3: (Sdf.ValueTypeNames.Float3Array, Vt.Vec3fArray),
+            4: (Sdf.ValueTypeNames.Float4Array, Vt.Vec4fArray),
+        }
+        tn, vt = types[width]
+        vals = attr.values.reshape(-1) if width == 1 else attr.values
+        _set_indexed_primvar(api, f"suture:{name}", tn, Indexed(vals, attr.indices), vt)
+    prim = m.GetPrim()
+    if mesh.extras:
+        prim.SetCustomDataByKey("suture:gltfExtras", json_dumps(mesh.extras))
+    if mesh.group:
+        prim.SetCustomDataByKey("suture:gltfMesh", mesh.group)
+    return m
+
+
+def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
+    """Stores what float32 loses of float64 UVs, so a glTF round trip is bit-exact.
+
+    Written only when nonzero; every layer that rewrites the primvar blocks it.
+    """
+    name = f"suture:roundoff:{primvar}"
+    rest = values - values.astype(np.float32).astype(np.float64)
+    if np.any(rest != 0.0):
+        attr = prim.CreateAttribute(name, Sdf.ValueTypeNames.Float2Array, custom=True)
+        attr.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(rest.astype(np.float32))))
+    elif prim.GetAttribute(name):
+        prim.GetAttribute(name).Block()
+
+
+def _texture_shader(
+    stage: Usd.Stage,
+    mat_path: Sdf.Path,
+    slot: str,
+    ref: TextureRef,
+    asset: Asset,
+    texture_paths: list[str],
+    readers: dict[str, UsdShade.Shader],
+    scale: tuple[float, float, float, float],
+) -> UsdShade.Shader:
+    if ref.uv_set not in readers:
+        r = UsdShade.Shader.Define(stage, mat_path.AppendChild(Tf.MakeValidIdentifier(f"{ref.uv_set}Reader")))
+        r.CreateIdAttr("UsdPrimvarReader_float2")
+        r.CreateInput("varname", Sdf.ValueTypeNames.String).Set(ref.uv_set)
+        readers[ref.uv_set] = r
+    t = UsdShade.Shader.Define(stage, mat_path.AppendChild(f"{slot}Texture"))
+    t.CreateIdAttr("UsdUVTexture")
+    t.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture_paths[ref.texture]))
+    t.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(readers[ref.uv_set].ConnectableAPI(), "result")
+    t.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set(WRAP_TOKEN[ref.sampler.wrap_s])
+    t.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set(WRAP_TOKEN[ref.sampler.wrap_t])
+    color = slot in ("base_color", "emissive")
+    t.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB" if color else "raw")
+    if slot == "normal":
+        s = ref.scale
+        t.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(2 * s, 2 * s, 2.0, 1.0))
+        t.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(-s, -s, -1.0, 0.0))
+    else:
+        t.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(*scale))
+    prim = t.GetPrim()
+    prim.SetCustomDataByKey("suture:magFilter", ref.sampler.mag_filter)
+    prim.SetCustomDataByKey("suture:minFilter", ref.sampler.min_filter)
+    prim.SetCustomDataByKey("suture:scale", float(ref.scale))
+    return t
+
+
+def write_material(
+    stage: Usd.Stage, path: Sdf.Path, mat: Material, asset: Asset, texture_paths: list[str]
+) -> UsdShade.Material:
+    """Defines a UsdPreviewSurface material network for ``mat``."""
+    material = UsdShade.Material.Define(stage, path)
+    surf = UsdShade.Shader.Define(stage, path.AppendChild("PreviewSurface"))
+    surf.CreateIdAttr("UsdPreviewSurface")
+    r, g, b, a = (float(x) for x in mat.base_color_factor)
+    readers: dict[str, UsdShade.Shader] = {}
+    inp = surf.CreateInput
+    F, C3, N3 = Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Color3f, Sdf.ValueTypeNames.Normal3f
+    if mat.base_color is not None:
+        t = _texture_shader(stage, path, "base_color", mat.base_color, asset, texture_paths, readers, (r, g, b, a))
+        inp("diffuseColor", C3).ConnectToSource(t.ConnectableAPI(), "rgb")
+        if mat.alpha_mode != "OPAQUE":
+            t.CreateOutput("a", F)
+            inp("opacity", F).ConnectToSource(t.ConnectableAPI(), "a")
+        t.CreateOutput("rgb", C3)
+    else:
+        inp("diffuseColor", C3).Set(Gf.Vec3f(r, g, b))
+        if mat.alpha_mode != "OPAQUE":
+            inp("opacity", F).Set(a)
+    if mat.alpha_mode == "MASK":
+        inp("opacityThreshold", F).Set(float(mat.alpha_cutoff))
+    if mat.metallic_roughness is not None:
+        scale = (1.0, float(mat.roughness_factor), float(mat.metallic_factor), 1.0)
+        t = _texture_shader(stage, path, "metallic_roughness", mat.metallic_roughness, asset, texture_paths, readers, scale)
+        t.CreateOutput("g", F)
+        t.CreateOutput("b", F)
+        inp("roughness", F).ConnectToSource(t.ConnectableAPI(), "g")
+        inp("metallic", F).ConnectToSource(t.ConnectableAPI(), "b")
+    else:
+        inp("metallic", F).Set(float(mat.metallic_factor))
+        inp("roughness", F).Set(float(mat.roughness_factor))
+    if mat.emissive is not None:
+        e = tuple(float(x) for x in mat.emissive_factor) + (1.0,)
+        t = _texture_shader(stage, path, "emissive", mat.emissive, asset, texture_paths, readers, e)
+        t.CreateOutput("rgb", C3)
+        inp("emissiveColor", C3).ConnectToSource(t.ConnectableAPI(), "rgb")
+    elif any(mat.emissive_factor):
+        inp("emissiveColor", C3).Set(Gf.Vec3f(*(float(x) for x in mat.emissive_factor)))
+    if mat.normal is not None:
+        t = _texture_shader(stage, path, "normal", mat.normal, asset, texture_paths, readers, (1, 1, 1, 1))
+        t.CreateOutput("rgb", N3)
+        inp("normal", N3).ConnectToSource(t.ConnectableAPI(), "rgb")
+    if mat.occlusion is not None:
+        t = _texture_shader(stage, path, "occlusion", mat.occlusion, asset, texture_paths, readers, (1, 1, 1, 1))
+        t.CreateOutput("r", F)
+        inp("occlusion", F).ConnectToSource(t.ConnectableAPI(), "r")
+    material.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
+    prim = material.GetPrim()
+    prim.SetCustomDataByKey("suture:alphaMode", mat.alpha_mode)
+    prim.SetCustomDataByKey("suture:doubleSided", bool(mat.double_sided))
+    if mat.extras:
+        prim.SetCustomDataByKey("suture:gltfExtras", json_dumps(mat.extras))
+    if mat.extensions:
+        prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(mat.extensions))
+    return material
+
+
+def write_asset_prims(stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_paths: list[str]) -> None:
+    """Defines ``root``/Geom (nodes and meshes) and ``root``/Materials for ``asset``."""
+    geom = UsdGeom.Scope.Define(stage, root.AppendChild("Geom")).GetPath()
+    node_paths: list[Sdf.Path] = []
+    taken: dict[Sdf.Path, set[str]] = {}
+    for node in asset.nodes:
+        parent = geom if node.parent < 0 else node_paths[node.parent]
+        p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
+        xf = UsdGeom.Xform.Define(stage, p)
+        if not np.array_equal(node.matrix, np.eye(4)):
+            xf.AddTransformOp().Set(Gf.Matrix4d(node.matrix.tolist()))
+        if node.extras:
+            xf.GetPrim().SetCustomDataByKey("suture:gltfExtras", json_dumps(node.extras))
+        node_paths.append(p)
+        node.path = str(p)
+    mat_paths: list[Sdf.Path] = []
+    if asset.materials:
+        looks = UsdGeom.Scope.Define(stage, root.AppendChild("Materials")).GetPath()
+        names: set[str] = set()
+        for mat in asset.materials:
+            p = looks.AppendChild(prim_name(mat.name, names))
+            write_material(stage, p, mat, asset, texture_paths)
+            mat_paths.append(p)
+    for mesh in asset.meshes:
+        parent = geom if mesh.node < 0 else node_paths[mesh.node]
+        p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
+        m = write_mesh_prim(stage, p, mesh)
+        mesh.path = str(p)
+        if mesh.material >= 0:
+            UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material])))
+
+
+def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:
+    """defaultPrim, upAxis and metersPerUnit, authored on the stage's root layer."""
+    stage.SetDefaultPrim(stage.GetPrimAtPath(f"/{root_name}"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if asset.up_axis.upper() == "Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, float(asset.meters_per_unit))
+
+
+def define_root(stage: Usd.Stage, root_name: str, asset: Asset, version: str) -> Usd.Prim:
+    """The component-kind default prim, with SutureAssetAPI applied."""
+    from pxr import Kind
+
+    prim = UsdGeom.Xform.Define(stage, f"/{root_name}").GetPrim()
+    Usd.ModelAPI(prim).SetKind(Kind.Tokens.component)
+    prim.ApplyAPI("SutureAssetAPI")
+    prim.GetAttribute("suture:version").Set(version)
+    src = asset.source.name if isinstance(asset.source, Path) else ""
+    prim.GetAttribute("suture:sourceName").Set(src)
+    if asset.extras:
+        prim.SetCustomDataByKey("suture:gltfExtras", json_dumps(asset.extras))
+    if asset.extensions:
+        prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(asset.extensions))
+    return prim

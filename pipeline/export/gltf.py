@@ -1,0 +1,290 @@
+"""glTF 2.0 / GLB writer: the document is assembled here, serialized by tinygltf in the native core."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from suture import _native
+from suture.pipeline import __version__
+from suture.pipeline.core.errors import SutureError
+from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
+from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.weld import weld
+from suture.pipeline.export.images import gltf_image
+
+WRAP = {"clamp": 33071, "mirror": 33648, "repeat": 10497}
+FILTER = {
+    "nearest": 9728,
+    "linear": 9729,
+    "nearest_mipmap_nearest": 9984,
+    "linear_mipmap_nearest": 9985,
+    "nearest_mipmap_linear": 9986,
+    "linear_mipmap_linear": 9987,
+}
+FLOAT, USHORT, UINT = 5126, 5123, 5125
+TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+
+
+class _Builder:
+    def __init__(self, asset: Asset, binary: bool, image_prefix: str) -> None:
+        self.asset = asset
+        self.binary = binary
+        self.image_prefix = image_prefix
+        self.chunks: list[bytes] = []
+        self.size = 0
+        self.doc: dict = {"asset": {"version": "2.0", "generator": f"suture {__version__}"}}
+        self.lists: dict[str, list] = {k: [] for k in ("accessors", "bufferViews", "images", "samplers", "textures", "materials", "meshes", "nodes")}
+        self.texture_keys: dict[tuple, int] = {}
+        self.sampler_keys: dict[tuple, int] = {}
+        self.image_index: dict[int, int] = {}
+        self.extensions_used: set[str] = set()
+        self.image_files: dict[str, bytes] = {}
+
+    def view(self, data: bytes, target: int | None) -> int:
+        pad = (-self.size) % 4
+        if pad:
+            self.chunks.append(b"\0" * pad)
+            self.size += pad
+        bv = {"buffer": 0, "byteOffset": self.size, "byteLength": len(data)}
+        if target:
+            bv["target"] = target
+        self.chunks.append(data)
+        self.size += len(data)
+        self.lists["bufferViews"].append(bv)
+        return len(self.lists["bufferViews"]) - 1
+
+    def accessor(self, arr: np.ndarray, ctype: int, target: int | None, minmax: bool = False) -> int:
+        a = np.ascontiguousarray(arr)
+        width = 1 if a.ndim == 1 else a.shape[1]
+        acc = {"bufferView": self.view(a.tobytes(), target), "componentType": ctype, "count": int(a.shape[0]), "type": TYPE[width]}
+        if minmax and a.shape[0]:
+            m = a.reshape(a.shape[0], -1)
+            acc["min"] = [float(x) for x in m.min(axis=0)]
+            acc["max"] = [float(x) for x in m.max(axis=0)]
+        self.lists["accessors"].append(acc)
+        return len(self.lists["accessors"]) - 1
+
+    def image(self, tex: int) -> int:
+        if tex not in self.image_index:
+            t = self.asset.textures[tex]
+            name, mime, data = gltf_image(t)
+            img: dict = {"name": Path(t.name).stem}
+            if self.binary:
+                img["bufferView"] = self.view(data, None)
+                img["mimeType"] = mime
+            else:
+                img["uri"] = self.image_prefix + name
+                self.image_files[name] = data
+            self.lists["images"].append(img)
+            self.image_index[tex] = len(self.lists["images"]) - 1
+        return self.image_index[tex]
+
+    def texture(self, tex: int, sampler: Sampler) -> int:
+        skey = (sampler.wrap_s, sampler.wrap_t, sampler.mag_filter, sampler.min_filter)
+        if skey not in self.sampler_keys:
+            s = {"wrapS": WRAP[sampler.wrap_s], "wrapT": WRAP[sampler.wrap_t]}
+            if sampler.mag_filter in ("nearest", "linear"):
+                s["magFilter"] = FILTER[sampler.mag_filter]
+            if sampler.min_filter in FILTER:
+                s["minFilter"] = FILTER[sampler.min_filter]
+            self.lists["samplers"].append(s)
+            self.sampler_keys[skey] = len(self.lists["samplers"]) - 1
+        key = (self.image(tex), self.sampler_keys[skey])
+        if key not in self.texture_keys:
+            self.lists["textures"].append({"source": key[0], "sampler": key[1]})
+            self.texture_keys[key] = len(self.lists["textures"]) - 1
+        return self.texture_keys[key]
+
+    def material_sets(self, m: int) -> list[str]:
+        """The UV sets material ``m`` reads, in TEXCOORD order ("st" first)."""
+        used = {ref.uv_set for ref in self.asset.materials[m].texture_refs().values()}
+        return sorted(used, key=lambda s: (s != "st", s))
+
+    def materials(self) -> None:
+        for i, mat in enumerate(self.asset.materials):
+            sets = self.material_sets(i)
+
+            def info(ref, extra=None):
+                d = {"index": self.texture(ref.texture, ref.sampler)}
+                if sets.index(ref.uv_set):
+                    d["texCoord"] = sets.index(ref.uv_set)
+                if extra is not None:
+                    d.update(extra)
+                return d
+
+            pbr: dict = {
+                "baseColorFactor": [float(x) for x in mat.base_color_factor],
+                "metallicFactor": float(mat.metallic_factor),
+                "roughnessFactor": float(mat.roughness_factor),
+            }
+            if mat.base_color:
+                pbr["baseColorTexture"] = info(mat.base_color)
+            if mat.metallic_roughness:
+                pbr["metallicRoughnessTexture"] = info(mat.metallic_roughness)
+            out: dict = {"name": mat.name, "pbrMetallicRoughness": pbr}
+            if mat.normal:
+                out["normalTexture"] = info(mat.normal, {"scale": float(mat.normal.scale)} if mat.normal.scale != 1.0 else None)
+            if mat.occlusion:
+                out["occlusionTexture"] = info(mat.occlusion, {"strength": float(mat.occlusion.scale)} if mat.occlusion.scale != 1.0 else None)
+            if mat.emissive:
+                out["emissiveTexture"] = info(mat.emissive)
+            if any(mat.emissive_factor):
+                out["emissiveFactor"] = [float(x) for x in mat.emissive_factor]
+            if mat.alpha_mode != "OPAQUE":
+                out["alphaMode"] = mat.alpha_mode
+                if mat.alpha_mode == "MASK":
+                    out["alphaCutoff"] = float(mat.alpha_cutoff)
+            if mat.double_sided:
+                out["doubleSided"] = True
+            if mat.extras:
+                out["extras"] = mat.extras
+            if mat.extensions:
+                out["extensions"] = self._texture_infos(mat.extensions)
+                self.extensions_used.update(mat.extensions)
+            self.lists["materials"].append(out)
+
+    def _texture_infos(self, value):
+        if isinstance(value, list):
+            return [self._texture_infos(v) for v in value]
+        if not isinstance(value, dict):
+            return value
+        out = {}
+        for k, v in value.items():
+            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+                if 0 <= v["index"] < len(self.asset.textures):
+                    out[k] = {**v, "index": self.texture(v["index"], Sampler())}
+                continue
+            out[k] = self._texture_infos(v)
+        return out
+
+    def primitive(self, mesh: Mesh) -> dict:
+        sets = self.material_sets(mesh.material) if mesh.material >= 0 else []
+        sets += sorted((s for s in mesh.uv_sets if s not in sets), key=lambda s: (s != "st", s))
+        cols = [mesh.triangles.reshape(-1)]
+        streams: list[tuple[str, Indexed | None]] = [(s, mesh.uv_sets.get(s)) for s in sets]
+        extra = [("NORMAL", mesh.normals), ("COLOR_0", mesh.colors)]
+        extra += [(f"_{name.upper()}", a) for name, a in sorted(mesh.attributes.items())]
+        for _, a in streams + extra:
+            if a is not None:
+                cols.append(a.indices)
+        key = np.stack(cols, axis=1).astype(np.float64)
+        first, inverse = weld(key)  # one glTF vertex per distinct corner combination
+        corner = first
+        attrs: dict[str, int] = {}
+        pts = mesh.points[mesh.triangles.reshape(-1)[corner]].astype(np.float32)
+        attrs["POSITION"] = self.accessor(pts, FLOAT, 34962, minmax=True)
+        for k, (name, uv) in enumerate(streams):
+            if uv is None:
+                self.asset.warnings.append(f"mesh {mesh.name}: no UV set '{name}' for its material; zeros written")
+                st = np.zeros((len(corner), 2))
+            else:
+                st = uv.values[uv.indices[corner]]
+            tex = np.empty((len(corner), 2), dtype=np.float32)
+            tex[:, 0] = st[:, 0]
+            tex[:, 1] = 1.0 - st[:, 1]
+            attrs[f"TEXCOORD_{k}"] = self.accessor(tex, FLOAT, 34962)
+        for name, a in extra:
+            if a is None:
+                continue
+            vals = a.values[a.indices[corner]].astype(np.float32)
+            if name == "NORMAL":
+                length = np.linalg.norm(vals, axis=1, keepdims=True)
+                bad = ~(np.abs(length - 1.0) < 5e-4)
+                vals = np.where(bad, np.divide(vals, length, out=np.tile(np.float32([0, 0, 1]), (len(vals), 1)), where=length > 0), vals)
+            if vals.ndim == 2 and vals.shape[1] == 1:
+                vals = vals[:, 0]
+            attrs[name] = self.accessor(vals, FLOAT, 34962)
+        idx = inverse.astype(np.uint16 if len(first) < 65536 else np.uint32)
+        prim = {"attributes": attrs, "indices": self.accessor(idx, USHORT if idx.dtype == np.uint16 else UINT, 34963), "mode": 4}
+        if mesh.material >= 0:
+            prim["material"] = mesh.material
+        return prim
+
+    def build(self) -> tuple[str, bytes]:
+        a = self.asset
+        self.materials()
+        groups: dict[tuple[int, str], list[int]] = {}
+        for i, mesh in enumerate(a.meshes):
+            key = (mesh.node, mesh.group or f"#{i}")
+            groups.setdefault(key, []).append(i)
+        node_list = self.lists["nodes"]
+        for node in a.nodes:
+            n: dict = {"name": node.name}
+            if not np.array_equal(node.matrix, np.eye(4)):
+                n["matrix"] = [float(x) for x in node.matrix.reshape(-1)]
+            if node.extras:
+                n["extras"] = node.extras
+            node_list.append(n)
+        for (node, _), members in groups.items():
+            first = a.meshes[members[0]]
+            gm: dict = {"name": first.group.split("#")[0] if first.group else first.name, "primitives": [self.primitive(a.meshes[i]) for i in members]}
+            if first.extras:
+                gm["extras"] = first.extras
+            self.lists["meshes"].append(gm)
+            mi = len(self.lists["meshes"]) - 1
+            if node >= 0 and "mesh" not in node_list[node]:
+                node_list[node]["mesh"] = mi
+            else:
+                node_list.append({"name": gm["name"], "mesh": mi})
+                if node >= 0:
+                    node_list[node].setdefault("children", []).append(len(node_list) - 1)
+        parents = {c for n in node_list for c in n.get("children", [])}
+        for i, node in enumerate(a.nodes):
+            if node.parent >= 0:
+                node_list[node.parent].setdefault("children", []).append(i)
+                parents.add(i)
+        roots = [i for i in range(len(node_list)) if i not in parents]
+        self.doc["scene"] = 0
+        self.doc["scenes"] = [{"nodes": roots}]
+        for k, v in self.lists.items():
+            if v:
+                self.doc[k] = v
+        if a.extras:
+            self.doc["extras"] = a.extras
+        if a.extensions:
+            self.doc["extensions"] = a.extensions
+            self.extensions_used.update(a.extensions)
+        _collect_extensions(self.doc, self.extensions_used)
+        if self.extensions_used:
+            self.doc["extensionsUsed"] = sorted(self.extensions_used)
+        data = b"".join(self.chunks)
+        data += b"\0" * ((-len(data)) % 4)
+        self.doc["buffers"] = [{"byteLength": len(data)}]
+        return json.dumps(self.doc, sort_keys=True), data
+
+
+def _collect_extensions(value, found: set[str]) -> None:
+    """Every extension name used anywhere in the document (nested pass-through included)."""
+    if isinstance(value, dict):
+        ext = value.get("extensions")
+        if isinstance(ext, dict):
+            found.update(ext)
+        for v in value.values():
+            _collect_extensions(v, found)
+    elif isinstance(value, list):
+        for v in value:
+            _collect_extensions(v, found)
+
+
+def write_gltf(asset: Asset, out: Path, force: bool = False) -> list[Path]:
+    """Writes .glb (one file) or .gltf (+ .bin + image files beside it)."""
+    out = Path(out)
+    binary = out.suffix.lower() == ".glb"
+    builder = _Builder(asset, binary, image_prefix="")
+    doc_json, data = builder.build()
+    bin_name = out.stem + ".bin"
+    doc = json.loads(doc_json)
+    doc["buffers"][0]["uri"] = bin_name  # served from memory; the native writer embeds it in a GLB
+    doc_json = json.dumps(doc, sort_keys=True)
+    targets = [out] + ([] if binary else [out.parent / bin_name] + [out.parent / n for n in builder.image_files])
+    with staged_files(targets, force) as tmp:
+        try:
+            _native.write_gltf(doc_json, data, bin_name, str(tmp / out.name), binary)
+        except _native.FormatError as e:
+            raise SutureError(str(e), out) from None
+        for name, blob in builder.image_files.items():
+            (tmp / name).write_bytes(blob)
+    return targets

@@ -1,0 +1,390 @@
+"""glTF 2.0 / GLB reader: JSON checked here, buffers decoded by the native core."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from suture import _native
+from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Node, Sampler, Texture, TextureRef
+from suture.pipeline.core.weld import weld
+from suture.pipeline.ingest import gltf_json
+
+WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
+FILTER = {
+    9728: "nearest",
+    9729: "linear",
+    9984: "nearest_mipmap_nearest",
+    9985: "linear_mipmap_nearest",
+    9986: "nearest_mipmap_linear",
+    9987: "linear_mipmap_linear",
+}
+KNOWN_EXTENSIONS = {"KHR_texture_transform", "KHR_mesh_quantization"}
+MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
+
+
+def _sniff_ext(data: bytes, mime: str) -> str:
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return ".png"
+    if data[:3] == b"\xff\xd8\xff":
+        return ".jpg"
+    return MIME_EXT.get(mime, ".bin")
+
+
+def trs_matrix(node: dict) -> np.ndarray:
+    """A glTF node's local transform as a USD (row-vector) matrix."""
+    if "matrix" in node:
+        m = np.asarray(node["matrix"], dtype=np.float64)
+        if m.shape != (16,) or not np.all(np.isfinite(m)):
+            raise ValueError("matrix must be 16 finite numbers")
+        return m.reshape(4, 4)  # column-major glTF == row-vector USD
+    t = np.asarray(node.get("translation", [0, 0, 0]), dtype=np.float64)
+    x, y, z, w = np.asarray(node.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
+    s = np.asarray(node.get("scale", [1, 1, 1]), dtype=np.float64)
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    m = np.eye(4)
+    m[:3, :3] = (r * s[None, :]).T
+    m[3, :3] = t
+    return m
+
+
+def _uv_transform(ext: dict | None) -> np.ndarray | None:
+    """KHR_texture_transform as a 3x3 matrix on glTF uv (column vectors)."""
+    if not ext:
+        return None
+    ox, oy = ext.get("offset", [0.0, 0.0])
+    r = float(ext.get("rotation", 0.0))
+    sx, sy = ext.get("scale", [1.0, 1.0])
+    c, s = np.cos(r), np.sin(r)
+    t = np.array([[1, 0, ox], [0, 1, oy], [0, 0, 1]], dtype=np.float64)
+    rot = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]], dtype=np.float64)
+    sc = np.array([[sx, 0, 0], [0, sy, 0], [0, 0, 1]], dtype=np.float64)
+    return t @ rot @ sc
+
+
+def _triangulate(mode: int, idx: np.ndarray) -> np.ndarray:
+    if mode == 4:
+        n = len(idx) // 3 * 3
+        return idx[:n].reshape(-1, 3)
+    if len(idx) < 3:
+        return np.zeros((0, 3), dtype=idx.dtype)
+    i = np.arange(len(idx) - 2)
+    if mode == 5:
+        odd = (i % 2).astype(bool)
+        a = np.where(odd, idx[i + 1], idx[i])
+        b = np.where(odd, idx[i], idx[i + 1])
+        return np.stack([a, b, idx[i + 2]], axis=1)
+    return np.stack([np.full_like(i, idx[0], dtype=idx.dtype), idx[i + 1], idx[i + 2]], axis=1)
+
+
+class _Reader:
+    def __init__(self, path: Path, allow_external: bool) -> None:
+        self.path = path
+        self.doc, binary = gltf_json.read_document(path)
+        gltf_json.check(self.doc, path, allow_external)
+        try:
+            self.native = _native.load_gltf(str(path), binary, allow_external)
+        except _native.FormatError as e:
+            raise InputError(str(e), path) from None
+        self.asset = Asset(name=path.stem)
+        self.warnings: list[str] = []
+
+    def fail(self, msg: str) -> None:
+        raise InputError(msg, self.path)
+
+    def accessor(self, index: int) -> np.ndarray:
+        try:
+            return self.native.accessor_float(index)
+        except _native.FormatError as e:
+            raise InputError(str(e), self.path) from None
+
+    def indices(self, index: int) -> np.ndarray:
+        try:
+            return self.native.accessor_indices(index)
+        except _native.FormatError as e:
+            raise InputError(str(e), self.path) from None
+
+    def read(self) -> Asset:
+        self._textures()
+        self._materials()
+        self._nodes()
+        self._carried_warning()
+        a = self.asset
+        if not a.meshes:
+            self.fail("no triangle meshes in file")
+        a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
+        unknown = {k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS}
+        a.extensions = unknown or None
+        a.warnings.extend(self.warnings)
+        a.source = self.path
+        return a
+
+    def _textures(self) -> None:
+        images = self.doc.get("images", [])
+        self.image_textures: dict[int, int] = {}
+        used: set[str] = set()
+        for i, img in enumerate(images):
+            uri = img.get("uri")
+            mime = img.get("mimeType", "")
+            data = None
+            if uri is not None:
+                data = gltf_json.data_uri_bytes(uri, f"image {i}", self.path)
+            if uri is not None and data is None:
+                p = gltf_json.resolve_uri(uri, self.path.parent, "texture", self.path, allow_external=True)
+                name = p.name
+                tex = Texture(path=p, name=name, mime_type=mime)
+            else:
+                data = self.native.image_bytes(i) if data is None else data
+                stem = img.get("name") or f"image_{i}"
+                name = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) + _sniff_ext(data, mime)
+                tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
+            base, n = tex.name, 1
+            while tex.name in used:
+                stem, dot, ext = base.rpartition(".")
+                tex.name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
+                n += 1
+            used.add(tex.name)
+            self.image_textures[i] = len(self.asset.textures)
+            self.asset.textures.append(tex)
+
+    def _texref(self, info: dict | None) -> tuple[TextureRef | None, np.ndarray | None]:
+        if not isinstance(info, dict) or "index" not in info:
+            return None, None
+        textures = self.doc.get("textures", [])
+        t = info["index"]
+        if not isinstance(t, int) or not 0 <= t < len(textures):
+            self.fail(f"material texture index {t!r} refers to a missing texture")
+        tex = textures[t]
+        src = tex.get("source")
+        if src not in self.image_textures:
+            self.warnings.append(f"texture {t} has no supported image source; dropped")
+            return None, None
+        sampler = Sampler()
+        if "sampler" in tex:
+            samplers = self.doc.get("samplers", [])
+            s = tex["sampler"]
+            if not isinstance(s, int) or not 0 <= s < len(samplers):
+                self.fail(f"texture {t} sampler {s!r} refers to a missing sampler")
+            sd = samplers[s]
+            sampler = Sampler(
+                wrap_s=WRAP.get(sd.get("wrapS", 10497), "repeat"),
+                wrap_t=WRAP.get(sd.get("wrapT", 10497), "repeat"),
+                mag_filter=FILTER.get(sd.get("magFilter", 9729), "linear"),
+                min_filter=FILTER.get(sd.get("minFilter", 9987), "linear_mipmap_linear"),
+            )
+        ext = (info.get("extensions") or {}).get("KHR_texture_transform")
+        coord = int((ext or {}).get("texCoord", info.get("texCoord", 0)))
+        scale = float(info.get("scale", info.get("strength", 1.0)))
+        ref = TextureRef(texture=self.image_textures[src], uv_set=_set_name(coord), sampler=sampler, scale=scale)
+        return ref, _uv_transform(ext)
+
+    def _image_indices(self, value):
+        """Points textureInfo objects (keys ending in 'Texture') inside extensions at model textures."""
+        if isinstance(value, list):
+            return [self._image_indices(v) for v in value]
+        if not isinstance(value, dict):
+            return value
+        out = {}
+        for k, v in value.items():
+            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+                textures = self.doc.get("textures", [])
+                src = textures[v["index"]].get("source") if 0 <= v["index"] < len(textures) else None
+                if src in self.image_textures:
+                    out[k] = {**v, "index": self.image_textures[src]}
+                continue
+            out[k] = self._image_indices(v)
+        return out
+
+    def _materials(self) -> None:
+        self.uv_transforms: list[dict[str, tuple[str, np.ndarray]]] = []
+        for i, m in enumerate(self.doc.get("materials", [])):
+            pbr = m.get("pbrMetallicRoughness") or {}
+            mat = Material(name=m.get("name") or f"material_{i}")
+            mat.base_color_factor = tuple(float(x) for x in pbr.get("baseColorFactor", [1, 1, 1, 1]))
+            mat.metallic_factor = float(pbr.get("metallicFactor", 1.0))
+            mat.roughness_factor = float(pbr.get("roughnessFactor", 1.0))
+            mat.emissive_factor = tuple(float(x) for x in m.get("emissiveFactor", [0, 0, 0]))
+            mat.alpha_mode = m.get("alphaMode", "OPAQUE")
+            mat.alpha_cutoff = float(m.get("alphaCutoff", 0.5))
+            mat.double_sided = bool(m.get("doubleSided", False))
+            mat.extras = m.get("extras") if isinstance(m.get("extras"), dict) else None
+            unknown = {k: v for k, v in (m.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS}
+            mat.extensions = self._image_indices(unknown) or None
+            slots = {
+                "base_color": pbr.get("baseColorTexture"),
+                "metallic_roughness": pbr.get("metallicRoughnessTexture"),
+                "normal": m.get("normalTexture"),
+                "occlusion": m.get("occlusionTexture"),
+                "emissive": m.get("emissiveTexture"),
+            }
+            refs = {slot: self._texref(info) for slot, info in slots.items()}
+            refs = {slot: r for slot, r in refs.items() if r[0] is not None}
+            transforms: dict[str, tuple[str, np.ndarray]] = {}
+            for slot, (ref, xf) in refs.items():
+                if xf is not None:
+                    # Transform the set in place when every slot reading it agrees; else give it a name.
+                    sharing = [x for r, x in refs.values() if r.uv_set == ref.uv_set]
+                    agree = all(x is not None and np.array_equal(x, xf) for x in sharing)
+                    name = ref.uv_set if agree else f"{ref.uv_set}_{slot}"
+                    transforms[name] = (ref.uv_set, xf)
+                    ref.uv_set = name
+                setattr(mat, slot, ref)
+            self.uv_transforms.append(transforms)
+            self.asset.materials.append(mat)
+
+    def _nodes(self) -> None:
+        nodes = self.doc.get("nodes", [])
+        parents = [-1] * len(nodes)
+        for i, n in enumerate(nodes):
+            for c in n.get("children", []):
+                if not isinstance(c, int) or not 0 <= c < len(nodes) or parents[c] != -1 or c == i:
+                    self.fail(f"node {i} has an invalid child {c!r}")
+                parents[c] = i
+        scenes = self.doc.get("scenes", [])
+        scene = self.doc.get("scene", 0)
+        if scenes and isinstance(scene, int) and 0 <= scene < len(scenes):
+            roots = [r for r in scenes[scene].get("nodes", []) if isinstance(r, int) and 0 <= r < len(nodes)]
+        else:
+            roots = [i for i in range(len(nodes)) if parents[i] == -1]
+        stack = [(r, -1) for r in reversed(roots)]
+        seen: set[int] = set()
+        used_meshes: set[int] = set()
+        while stack:
+            i, parent = stack.pop()
+            if i in seen:
+                self.fail(f"node {i} appears twice in the hierarchy (cycle)")
+            seen.add(i)
+            n = nodes[i]
+            try:
+                matrix = trs_matrix(n)
+            except (ValueError, TypeError) as e:
+                self.fail(f"node {i}: {e}")
+            node = Node(name=n.get("name") or f"node_{i}", matrix=matrix, parent=parent)
+            node.extras = n.get("extras") if isinstance(n.get("extras"), dict) else None
+            self.asset.nodes.append(node)
+            me = len(self.asset.nodes) - 1
+            if "mesh" in n:
+                m = n["mesh"]
+                if not isinstance(m, int) or not 0 <= m < len(self.doc.get("meshes", [])):
+                    self.fail(f"node {i} refers to a missing mesh {m!r}")
+                used_meshes.add(m)
+                self._mesh(m, me)
+            stack.extend((c, me) for c in reversed(n.get("children", [])))
+        for m in range(len(self.doc.get("meshes", []))):
+            if m not in used_meshes:
+                self._mesh(m, -1)
+
+    def _mesh(self, index: int, node: int) -> None:
+        gmesh = self.doc["meshes"][index]
+        base = gmesh.get("name") or f"mesh_{index}"
+        prims = gmesh["primitives"]
+        group = f"{base}#{index}#{node}"
+        for j, prim in enumerate(prims):
+            name = base if len(prims) == 1 else f"{base}_{j}"
+            mesh = self._primitive(prim, name, f"mesh {index} primitive {j}")
+            if mesh is None:
+                continue
+            mesh.node = node
+            mesh.group = group
+            mesh.extras = gmesh.get("extras") if isinstance(gmesh.get("extras"), dict) else None
+            self.asset.meshes.append(mesh)
+
+    def _primitive(self, prim: dict, name: str, what: str) -> Mesh | None:
+        mode = prim.get("mode", 4)
+        if mode in (0, 1, 2, 3):
+            self.warnings.append(f"{what}: point/line primitive skipped")
+            return None
+        if mode not in (4, 5, 6):
+            self.fail(f"{what}: unknown primitive mode {mode!r}")
+        attrs = prim["attributes"]
+        if "POSITION" not in attrs:
+            self.fail(f"{what}: no POSITION attribute")
+        pos = self.accessor(attrs["POSITION"])
+        if pos.shape[1] != 3:
+            self.fail(f"{what}: POSITION must be VEC3")
+        if not np.all(np.isfinite(pos)):
+            bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
+            self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
+        nv = pos.shape[0]
+        idx = self.indices(prim["indices"]) if "indices" in prim else np.arange(nv, dtype=np.uint32)
+        if len(idx) and int(idx.max()) >= nv:
+            self.fail(f"{what}: index {int(idx.max())} out of range ({nv} vertices)")
+        tri = _triangulate(mode, idx.astype(np.int64))
+        if tri.shape[0] == 0:
+            self.warnings.append(f"{what}: no triangles; skipped")
+            return None
+        corners = tri.reshape(-1).astype(np.int32)
+        first, inverse = weld(pos)
+        mesh = Mesh(name=name, points=pos[first].astype(np.float64), triangles=inverse[tri].astype(np.int32))
+        mat = prim.get("material", -1)
+        if mat != -1:
+            if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
+                self.fail(f"{what}: material {mat!r} does not exist")
+            mesh.material = mat
+        for key, acc in sorted(attrs.items()):
+            if key == "POSITION":
+                continue
+            data = self.accessor(acc)
+            if data.shape[0] != nv:
+                self.fail(f"{what}: attribute {key} has {data.shape[0]} elements, POSITION has {nv}")
+            if key.startswith("TEXCOORD_"):
+                if data.shape[1] != 2:
+                    self.fail(f"{what}: {key} must be VEC2")
+                st = data.astype(np.float64)
+                st[:, 1] = 1.0 - st[:, 1]
+                mesh.uv_sets[_set_name(int(key[9:]))] = Indexed(st, corners)
+            elif key == "NORMAL":
+                mesh.normals = Indexed(data, corners)
+            elif key == "COLOR_0":
+                rgba = data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
+                mesh.colors = Indexed(rgba, corners)
+            elif key.startswith("_"):
+                mesh.attributes[key[1:]] = Indexed(data, corners)
+        if mesh.material >= 0:
+            for set_name, (src, xf) in self.uv_transforms[mesh.material].items():
+                if src in mesh.uv_sets:
+                    mesh.uv_sets[set_name] = _apply_uv_transform(mesh.uv_sets[src], xf)
+        return mesh
+
+    def _carried_warning(self) -> None:
+        skins = len(self.doc.get("skins", []))
+        anims = len(self.doc.get("animations", []))
+        morphs = sum(
+            1 for m in self.doc.get("meshes", []) for p in m.get("primitives", []) if p.get("targets")
+        )
+        lost = [f"{n} {w}" for n, w in ((skins, "skin(s)"), (anims, "animation(s)"), (morphs, "morph target set(s)")) if n]
+        if lost:
+            self.warnings.append(
+                "kept the bind-pose mesh only; not carried: " + ", ".join(lost) + " (UsdSkel conversion is later work)"
+            )
+
+
+def _set_name(coord: int) -> str:
+    return "st" if coord == 0 else f"st{coord}"
+
+
+def _apply_uv_transform(uv: Indexed, xf: np.ndarray) -> Indexed:
+    g = uv.values.copy()
+    g[:, 1] = 1.0 - g[:, 1]  # back to glTF's v-down space, where the transform is defined
+    out = g @ xf[:2, :2].T + xf[:2, 2]
+    out[:, 1] = 1.0 - out[:, 1]
+    return Indexed(out, uv.indices)
+
+
+def read_gltf(path: Path, allow_external: bool = False) -> Asset:
+    """Reads a .gltf or .glb file into the model."""
+    return _Reader(Path(path), allow_external).read()
+
+
+def json_dumps(value) -> str:
+    """Deterministic JSON used wherever suture stores pass-through data."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
