@@ -13,6 +13,7 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp
+  native/raster.cpp
   native/weld.cpp)
 target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF)
 target_compile_options(_native PRIVATE -Wall -Wextra)

@@ -10,6 +10,7 @@
 #include "accessor.hpp"
 #include "errors.hpp"
 #include "gltf_io.hpp"
+#include "raster.hpp"
 #include "weld.hpp"
 
 namespace nb = nanobind;
@@ -104,6 +105,24 @@ NB_MODULE(_native, m) {
         suture::write_gltf(json, data, bin_uri, out_path, binary);
       },
       "json"_a, "bin"_a, "bin_uri"_a, "out_path"_a, "binary"_a);
+
+  m.def(
+      "rasterize",
+      [](nb::ndarray<const double, nb::shape<-1, 3, 2>, nb::c_contig, nb::device::cpu> xy, int width, int height) {
+        if (width <= 0 || height <= 0 || width > 65536 || height > 65536)
+          throw suture::FormatError("rasterize: size must be 1..65536");
+        size_t count = size_t(width) * size_t(height);
+        std::vector<int32_t> tri(count, -1);
+        std::vector<float> bary(count * 3, 0.0f);
+        {
+          nb::gil_scoped_release release;
+          suture::rasterize(xy.data(), xy.shape(0), width, height, tri.data(), bary.data());
+        }
+        return std::make_pair(to_numpy(std::move(tri), {size_t(height), size_t(width)}),
+                              to_numpy(std::move(bary), {size_t(height), size_t(width), size_t(3)}));
+      },
+      "xy"_a, "width"_a, "height"_a,
+      "Texel-center rasterization of (n, 3, 2) pixel-space triangles: (triangle id or -1, barycentrics).");
 
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,

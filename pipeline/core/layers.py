@@ -16,7 +16,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
-
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import staged_dir
@@ -69,7 +68,9 @@ def root_layer_path(asset_dir: Path) -> Path:
     return root
 
 
-def write_stage_layer(asset_dir: Path, layer_name: str, author: Callable[[Usd.Stage], None], force: bool = False) -> Path:
+def write_stage_layer(
+    asset_dir: Path, layer_name: str, author: Callable[[Usd.Stage], None], force: bool = False
+) -> Path:
     """Writes a stage's layer of overs beside the root and adds it to the root's subLayers.
 
     ``author`` receives a stage composed of [new layer, the asset] whose edit
@@ -90,10 +91,13 @@ def write_stage_layer(asset_dir: Path, layer_name: str, author: Callable[[Usd.St
     new = Sdf.Layer.CreateAnonymous(Path(layer_name).suffix)
     session = Sdf.Layer.CreateAnonymous(".usda")
     session.subLayerPaths = [new.identifier, under.identifier]
+    session.defaultPrim = root_layer.defaultPrim
     stage = Usd.Stage.Open(session)
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
-    fd, tmp = tempfile.mkstemp(prefix=f".{layer_name}.", suffix=Path(layer_name).suffix, dir=root.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{layer_name}.", suffix=Path(layer_name).suffix, dir=root.parent
+    )
     os.close(fd)
     try:
         new.Export(tmp)

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-
 from suture.pipeline.core.model import Indexed, Mesh
 
 
@@ -49,7 +48,9 @@ def _interior_pairs(e: Edges) -> tuple[np.ndarray, np.ndarray]:
     return order[starts[two]], order[starts[two] + 1]
 
 
-def seam_mask(mesh: Mesh, uv: Indexed, e: Edges | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def seam_mask(
+    mesh: Mesh, uv: Indexed, e: Edges | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Interior edges (two faces) and whether each is a UV seam.
 
     Returns (h0, h1, is_seam): the half-edge ids of each interior edge's two sides.

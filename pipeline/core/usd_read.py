@@ -7,11 +7,24 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
-
 from suture.pipeline.core.errors import InputError
-from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Node, Sampler, Texture, TextureRef
+from suture.pipeline.core.model import (
+    Asset,
+    Indexed,
+    Material,
+    Mesh,
+    Node,
+    Sampler,
+    Texture,
+    TextureRef,
+)
 
-SLOTS = {"diffuseColor": "base_color", "emissiveColor": "emissive", "normal": "normal", "occlusion": "occlusion"}
+SLOTS = {
+    "diffuseColor": "base_color",
+    "emissiveColor": "emissive",
+    "normal": "normal",
+    "occlusion": "occlusion",
+}
 
 
 def _json(prim: Usd.Prim, key: str) -> dict | None:
@@ -53,7 +66,10 @@ class StageReader:
             self.asset.extras = _json(self.root, "suture:gltfExtras")
             self.asset.extensions = _json(self.root, "suture:gltfExtensions")
         for prim in Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
-            if prim.IsA(UsdGeom.Mesh) and UsdGeom.Imageable(prim).ComputeVisibility(self.time) != "invisible":
+            if (
+                prim.IsA(UsdGeom.Mesh)
+                and UsdGeom.Imageable(prim).ComputeVisibility(self.time) != "invisible"
+            ):
                 self._mesh(prim)
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
@@ -67,7 +83,12 @@ class StageReader:
             return self.node_index[prim.GetPath()]
         parent = self._node(prim.GetParent())
         local, _ = self.xcache.GetLocalTransformation(prim)
-        node = Node(name=prim.GetName(), matrix=np.array(local, dtype=np.float64), parent=parent, path=str(prim.GetPath()))
+        node = Node(
+            name=prim.GetName(),
+            matrix=np.array(local, dtype=np.float64),
+            parent=parent,
+            path=str(prim.GetPath()),
+        )
         node.extras = _json(prim, "suture:gltfExtras")
         self.asset.nodes.append(node)
         self.node_index[prim.GetPath()] = len(self.asset.nodes) - 1
@@ -87,7 +108,9 @@ class StageReader:
         counts = np.asarray(counts, dtype=np.int64)
         idx = np.asarray(idx, dtype=np.int64)
         if counts.sum() != len(idx) or (len(idx) and (idx.min() < 0 or idx.max() >= len(points))):
-            raise InputError(f"{where}: faceVertexIndices do not match faceVertexCounts/points", self.path)
+            raise InputError(
+                f"{where}: faceVertexIndices do not match faceVertexCounts/points", self.path
+            )
         if not np.all(np.isfinite(points)):
             raise InputError(f"{where}: points have NaN/Inf values", self.path)
         tri, corner, face = _fan(counts, idx)
@@ -100,7 +123,12 @@ class StageReader:
         from suture.pipeline.core.weld import weld
 
         first, inverse = weld(points)
-        mesh = Mesh(name=prim.GetName(), points=points[first], triangles=inverse[tri].astype(np.int32), path=str(prim.GetPath()))
+        mesh = Mesh(
+            name=prim.GetName(),
+            points=points[first],
+            triangles=inverse[tri].astype(np.int32),
+            path=str(prim.GetPath()),
+        )
         flat_corner, flat_face = corner.reshape(-1), np.repeat(face, 3)
         api = UsdGeom.PrimvarsAPI(prim)
         for pv in api.GetPrimvarsWithValues():
@@ -109,7 +137,11 @@ class StageReader:
             data = self._corner_values(pv, idx, flat_corner, flat_face, len(points), where)
             if data is None:
                 continue
-            if role in (Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.TexCoord2dArray, Sdf.ValueTypeNames.Float2Array) and not name.startswith("suture:"):
+            if role in (
+                Sdf.ValueTypeNames.TexCoord2fArray,
+                Sdf.ValueTypeNames.TexCoord2dArray,
+                Sdf.ValueTypeNames.Float2Array,
+            ) and not name.startswith("suture:"):
                 values = data.values.astype(np.float64)
                 rest = prim.GetAttribute(f"suture:roundoff:{name}")
                 r = rest.Get(t) if rest and rest.HasAuthoredValue() else None
@@ -120,8 +152,19 @@ class StageReader:
                 mesh.normals = data
             elif name == "displayColor":
                 alpha = api.GetPrimvar("displayOpacity")
-                a = self._corner_values(alpha, idx, flat_corner, flat_face, len(points), where) if alpha and alpha.HasValue() else None
-                rgba = np.hstack([data.corners(), a.corners().reshape(-1, 1) if a is not None else np.ones((len(flat_corner), 1))])
+                a = (
+                    self._corner_values(alpha, idx, flat_corner, flat_face, len(points), where)
+                    if alpha and alpha.HasValue()
+                    else None
+                )
+                rgba = np.hstack(
+                    [
+                        data.corners(),
+                        a.corners().reshape(-1, 1)
+                        if a is not None
+                        else np.ones((len(flat_corner), 1)),
+                    ]
+                )
                 mesh.colors = Indexed.from_corners(rgba.astype(np.float32))
             elif name.startswith("suture:"):
                 mesh.attributes[str(name)[7:]] = data
@@ -129,7 +172,12 @@ class StageReader:
             n = m.GetNormalsAttr().Get(t)
             interp = m.GetNormalsInterpolation()
             arr = np.asarray(n, dtype=np.float32)
-            sel = {"vertex": idx[flat_corner], "varying": idx[flat_corner], "faceVarying": flat_corner, "uniform": flat_face}.get(interp)
+            sel = {
+                "vertex": idx[flat_corner],
+                "varying": idx[flat_corner],
+                "faceVarying": flat_corner,
+                "uniform": flat_face,
+            }.get(interp)
             if sel is not None and len(arr) and sel.max() < len(arr):
                 mesh.normals = Indexed(arr, sel.astype(np.int32))
         mesh.extras = _json(prim, "suture:gltfExtras")
@@ -139,7 +187,9 @@ class StageReader:
         parent = self._node(prim.GetParent())
         local, _ = self.xcache.GetLocalTransformation(prim)
         if not np.allclose(np.array(local), np.eye(4), rtol=0, atol=0):
-            self.asset.nodes.append(Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent))
+            self.asset.nodes.append(
+                Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent)
+            )
             parent = len(self.asset.nodes) - 1
         mesh.node = parent
         mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
@@ -168,11 +218,14 @@ class StageReader:
         if pv.IsIndexed():
             ind = np.asarray(pv.GetIndices(self.time), dtype=np.int64)
             if len(ind) == 0 or sel.max() >= len(ind) or ind.min() < 0 or ind.max() >= len(arr):
-                raise InputError(f"{where}: primvar {pv.GetPrimvarName()} indices out of range", self.path)
+                raise InputError(
+                    f"{where}: primvar {pv.GetPrimvarName()} indices out of range", self.path
+                )
             sel = ind[sel]
         elif len(arr) == 0 or sel.max() >= len(arr):
             raise InputError(
-                f"{where}: primvar {pv.GetPrimvarName()} has {len(arr)} values, too few for {interp}", self.path
+                f"{where}: primvar {pv.GetPrimvarName()} has {len(arr)} values, too few for {interp}",
+                self.path,
             )
         return Indexed(arr, sel.astype(np.int32))
 
@@ -183,7 +236,9 @@ class StageReader:
             return None
         resolved = ap.resolvedPath
         if not resolved:
-            raise InputError(f"missing texture file '{ap.path}' (shader {shader.GetPath()})", self.path)
+            raise InputError(
+                f"missing texture file '{ap.path}' (shader {shader.GetPath()})", self.path
+            )
         key = resolved
         if key not in self.texture_index:
             names = {t.name for t in self.asset.textures}
@@ -221,7 +276,12 @@ class StageReader:
             if vn and vn.Get():
                 uv_set = str(vn.Get())
         scale = prim.GetCustomDataByKey("suture:scale")
-        return TextureRef(texture=self.texture_index[key], uv_set=uv_set, sampler=sampler, scale=float(scale) if scale is not None else 1.0)
+        return TextureRef(
+            texture=self.texture_index[key],
+            uv_set=uv_set,
+            sampler=sampler,
+            scale=float(scale) if scale is not None else 1.0,
+        )
 
     def _material(self, material: UsdShade.Material) -> int:
         path = material.GetPath()
@@ -268,7 +328,9 @@ class StageReader:
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
-        if surf.GetInput("opacity") and (surf.GetInput("opacity").HasConnectedSource() or opacity < 1.0):
+        if surf.GetInput("opacity") and (
+            surf.GetInput("opacity").HasConnectedSource() or opacity < 1.0
+        ):
             mat.alpha_mode = "BLEND"
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
             mat.alpha_mode = "MASK"

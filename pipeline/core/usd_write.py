@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
-
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
 
 SLOT_INPUT = {
@@ -35,7 +34,9 @@ def prim_name(name: str, taken: set[str]) -> str:
     return out
 
 
-def _set_indexed_primvar(api: UsdGeom.PrimvarsAPI, name: str, type_name, data: Indexed, vt_type) -> UsdGeom.Primvar:
+def _set_indexed_primvar(
+    api: UsdGeom.PrimvarsAPI, name: str, type_name, data: Indexed, vt_type
+) -> UsdGeom.Primvar:
     pv = api.CreatePrimvar(name, type_name, UsdGeom.Tokens.faceVarying)
     pv.Set(vt_type.FromNumpy(np.ascontiguousarray(data.values.astype(np.float32))))
     pv.SetIndices(Vt.IntArray.FromNumpy(np.ascontiguousarray(data.indices.astype(np.int32))))
@@ -49,7 +50,9 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
     m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
     n = mesh.triangles.shape[0]
     m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(n, 3, dtype=np.int32)))
-    m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.triangles.reshape(-1).astype(np.int32))))
+    m.CreateFaceVertexIndicesAttr(
+        Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.triangles.reshape(-1).astype(np.int32)))
+    )
     m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     m.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
     lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(3), np.zeros(3))
@@ -59,13 +62,19 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
         _set_indexed_primvar(api, name, Sdf.ValueTypeNames.TexCoord2fArray, uv, Vt.Vec2fArray)
         write_roundoff(m.GetPrim(), name, uv.values)
     if mesh.normals is not None:
-        _set_indexed_primvar(api, "normals", Sdf.ValueTypeNames.Normal3fArray, mesh.normals, Vt.Vec3fArray)
+        _set_indexed_primvar(
+            api, "normals", Sdf.ValueTypeNames.Normal3fArray, mesh.normals, Vt.Vec3fArray
+        )
     if mesh.colors is not None:
         rgb = Indexed(mesh.colors.values[:, :3], mesh.colors.indices)
-        _set_indexed_primvar(api, "displayColor", Sdf.ValueTypeNames.Color3fArray, rgb, Vt.Vec3fArray)
+        _set_indexed_primvar(
+            api, "displayColor", Sdf.ValueTypeNames.Color3fArray, rgb, Vt.Vec3fArray
+        )
         if mesh.colors.values.shape[1] == 4 and np.any(mesh.colors.values[:, 3] != 1.0):
             alpha = Indexed(mesh.colors.values[:, 3], mesh.colors.indices)
-            _set_indexed_primvar(api, "displayOpacity", Sdf.ValueTypeNames.FloatArray, alpha, Vt.FloatArray)
+            _set_indexed_primvar(
+                api, "displayOpacity", Sdf.ValueTypeNames.FloatArray, alpha, Vt.FloatArray
+            )
     for name, attr in sorted(mesh.attributes.items()):
         width = attr.values.shape[1] if attr.values.ndim == 2 else 1
         types = {
@@ -110,14 +119,18 @@ def _texture_shader(
     scale: tuple[float, float, float, float],
 ) -> UsdShade.Shader:
     if ref.uv_set not in readers:
-        r = UsdShade.Shader.Define(stage, mat_path.AppendChild(Tf.MakeValidIdentifier(f"{ref.uv_set}Reader")))
+        r = UsdShade.Shader.Define(
+            stage, mat_path.AppendChild(Tf.MakeValidIdentifier(f"{ref.uv_set}Reader"))
+        )
         r.CreateIdAttr("UsdPrimvarReader_float2")
         r.CreateInput("varname", Sdf.ValueTypeNames.String).Set(ref.uv_set)
         readers[ref.uv_set] = r
     t = UsdShade.Shader.Define(stage, mat_path.AppendChild(f"{slot}Texture"))
     t.CreateIdAttr("UsdUVTexture")
     t.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture_paths[ref.texture]))
-    t.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(readers[ref.uv_set].ConnectableAPI(), "result")
+    t.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
+        readers[ref.uv_set].ConnectableAPI(), "result"
+    )
     t.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set(WRAP_TOKEN[ref.sampler.wrap_s])
     t.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set(WRAP_TOKEN[ref.sampler.wrap_t])
     color = slot in ("base_color", "emissive")
@@ -147,7 +160,9 @@ def write_material(
     inp = surf.CreateInput
     F, C3, N3 = Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Color3f, Sdf.ValueTypeNames.Normal3f
     if mat.base_color is not None:
-        t = _texture_shader(stage, path, "base_color", mat.base_color, asset, texture_paths, readers, (r, g, b, a))
+        t = _texture_shader(
+            stage, path, "base_color", mat.base_color, asset, texture_paths, readers, (r, g, b, a)
+        )
         inp("diffuseColor", C3).ConnectToSource(t.ConnectableAPI(), "rgb")
         if mat.alpha_mode != "OPAQUE":
             t.CreateOutput("a", F)
@@ -161,7 +176,16 @@ def write_material(
         inp("opacityThreshold", F).Set(float(mat.alpha_cutoff))
     if mat.metallic_roughness is not None:
         scale = (1.0, float(mat.roughness_factor), float(mat.metallic_factor), 1.0)
-        t = _texture_shader(stage, path, "metallic_roughness", mat.metallic_roughness, asset, texture_paths, readers, scale)
+        t = _texture_shader(
+            stage,
+            path,
+            "metallic_roughness",
+            mat.metallic_roughness,
+            asset,
+            texture_paths,
+            readers,
+            scale,
+        )
         t.CreateOutput("g", F)
         t.CreateOutput("b", F)
         inp("roughness", F).ConnectToSource(t.ConnectableAPI(), "g")
@@ -177,11 +201,15 @@ def write_material(
     elif any(mat.emissive_factor):
         inp("emissiveColor", C3).Set(Gf.Vec3f(*(float(x) for x in mat.emissive_factor)))
     if mat.normal is not None:
-        t = _texture_shader(stage, path, "normal", mat.normal, asset, texture_paths, readers, (1, 1, 1, 1))
+        t = _texture_shader(
+            stage, path, "normal", mat.normal, asset, texture_paths, readers, (1, 1, 1, 1)
+        )
         t.CreateOutput("rgb", N3)
         inp("normal", N3).ConnectToSource(t.ConnectableAPI(), "rgb")
     if mat.occlusion is not None:
-        t = _texture_shader(stage, path, "occlusion", mat.occlusion, asset, texture_paths, readers, (1, 1, 1, 1))
+        t = _texture_shader(
+            stage, path, "occlusion", mat.occlusion, asset, texture_paths, readers, (1, 1, 1, 1)
+        )
         t.CreateOutput("r", F)
         inp("occlusion", F).ConnectToSource(t.ConnectableAPI(), "r")
     material.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
@@ -195,7 +223,9 @@ def write_material(
     return material
 
 
-def write_asset_prims(stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_paths: list[str]) -> None:
+def write_asset_prims(
+    stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_paths: list[str]
+) -> None:
     """Defines ``root``/Geom (nodes and meshes) and ``root``/Materials for ``asset``."""
     geom = UsdGeom.Scope.Define(stage, root.AppendChild("Geom")).GetPath()
     node_paths: list[Sdf.Path] = []
@@ -224,13 +254,17 @@ def write_asset_prims(stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_pa
         m = write_mesh_prim(stage, p, mesh)
         mesh.path = str(p)
         if mesh.material >= 0:
-            UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material])))
+            UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(
+                UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
+            )
 
 
 def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:
     """defaultPrim, upAxis and metersPerUnit, authored on the stage's root layer."""
     stage.SetDefaultPrim(stage.GetPrimAtPath(f"/{root_name}"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if asset.up_axis.upper() == "Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageUpAxis(
+        stage, UsdGeom.Tokens.z if asset.up_axis.upper() == "Z" else UsdGeom.Tokens.y
+    )
     UsdGeom.SetStageMetersPerUnit(stage, float(asset.meters_per_unit))
 
 

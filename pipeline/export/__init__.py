@@ -26,4 +26,7 @@ def save(asset: Asset, out: str | Path, force: bool = False) -> list[Path]:
         from suture.pipeline.export.usd import write_usd
 
         return write_usd(asset, out, force)
-    raise UsageError(f"unsupported output format '{ext or out.name}' (supported: {', '.join(OUTPUT_FORMATS)})", out)
+    raise UsageError(
+        f"unsupported output format '{ext or out.name}' (supported: {', '.join(OUTPUT_FORMATS)})",
+        out,
+    )

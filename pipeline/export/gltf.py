@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from suture import _native
 from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
@@ -36,7 +35,19 @@ class _Builder:
         self.chunks: list[bytes] = []
         self.size = 0
         self.doc: dict = {"asset": {"version": "2.0", "generator": f"suture {__version__}"}}
-        self.lists: dict[str, list] = {k: [] for k in ("accessors", "bufferViews", "images", "samplers", "textures", "materials", "meshes", "nodes")}
+        self.lists: dict[str, list] = {
+            k: []
+            for k in (
+                "accessors",
+                "bufferViews",
+                "images",
+                "samplers",
+                "textures",
+                "materials",
+                "meshes",
+                "nodes",
+            )
+        }
         self.texture_keys: dict[tuple, int] = {}
         self.sampler_keys: dict[tuple, int] = {}
         self.image_index: dict[int, int] = {}
@@ -56,10 +67,17 @@ class _Builder:
         self.lists["bufferViews"].append(bv)
         return len(self.lists["bufferViews"]) - 1
 
-    def accessor(self, arr: np.ndarray, ctype: int, target: int | None, minmax: bool = False) -> int:
+    def accessor(
+        self, arr: np.ndarray, ctype: int, target: int | None, minmax: bool = False
+    ) -> int:
         a = np.ascontiguousarray(arr)
         width = 1 if a.ndim == 1 else a.shape[1]
-        acc = {"bufferView": self.view(a.tobytes(), target), "componentType": ctype, "count": int(a.shape[0]), "type": TYPE[width]}
+        acc = {
+            "bufferView": self.view(a.tobytes(), target),
+            "componentType": ctype,
+            "count": int(a.shape[0]),
+            "type": TYPE[width],
+        }
         if minmax and a.shape[0]:
             m = a.reshape(a.shape[0], -1)
             acc["min"] = [float(x) for x in m.min(axis=0)]
@@ -107,7 +125,7 @@ class _Builder:
         for i, mat in enumerate(self.asset.materials):
             sets = self.material_sets(i)
 
-            def info(ref, extra=None):
+            def info(ref, extra=None, sets=sets):
                 d = {"index": self.texture(ref.texture, ref.sampler)}
                 if sets.index(ref.uv_set):
                     d["texCoord"] = sets.index(ref.uv_set)
@@ -126,9 +144,17 @@ class _Builder:
                 pbr["metallicRoughnessTexture"] = info(mat.metallic_roughness)
             out: dict = {"name": mat.name, "pbrMetallicRoughness": pbr}
             if mat.normal:
-                out["normalTexture"] = info(mat.normal, {"scale": float(mat.normal.scale)} if mat.normal.scale != 1.0 else None)
+                out["normalTexture"] = info(
+                    mat.normal,
+                    {"scale": float(mat.normal.scale)} if mat.normal.scale != 1.0 else None,
+                )
             if mat.occlusion:
-                out["occlusionTexture"] = info(mat.occlusion, {"strength": float(mat.occlusion.scale)} if mat.occlusion.scale != 1.0 else None)
+                out["occlusionTexture"] = info(
+                    mat.occlusion,
+                    {"strength": float(mat.occlusion.scale)}
+                    if mat.occlusion.scale != 1.0
+                    else None,
+                )
             if mat.emissive:
                 out["emissiveTexture"] = info(mat.emissive)
             if any(mat.emissive_factor):
@@ -178,7 +204,9 @@ class _Builder:
         attrs["POSITION"] = self.accessor(pts, FLOAT, 34962, minmax=True)
         for k, (name, uv) in enumerate(streams):
             if uv is None:
-                self.asset.warnings.append(f"mesh {mesh.name}: no UV set '{name}' for its material; zeros written")
+                self.asset.warnings.append(
+                    f"mesh {mesh.name}: no UV set '{name}' for its material; zeros written"
+                )
                 st = np.zeros((len(corner), 2))
             else:
                 st = uv.values[uv.indices[corner]]
@@ -193,12 +221,25 @@ class _Builder:
             if name == "NORMAL":
                 length = np.linalg.norm(vals, axis=1, keepdims=True)
                 bad = ~(np.abs(length - 1.0) < 5e-4)
-                vals = np.where(bad, np.divide(vals, length, out=np.tile(np.float32([0, 0, 1]), (len(vals), 1)), where=length > 0), vals)
+                vals = np.where(
+                    bad,
+                    np.divide(
+                        vals,
+                        length,
+                        out=np.tile(np.float32([0, 0, 1]), (len(vals), 1)),
+                        where=length > 0,
+                    ),
+                    vals,
+                )
             if vals.ndim == 2 and vals.shape[1] == 1:
                 vals = vals[:, 0]
             attrs[name] = self.accessor(vals, FLOAT, 34962)
         idx = inverse.astype(np.uint16 if len(first) < 65536 else np.uint32)
-        prim = {"attributes": attrs, "indices": self.accessor(idx, USHORT if idx.dtype == np.uint16 else UINT, 34963), "mode": 4}
+        prim = {
+            "attributes": attrs,
+            "indices": self.accessor(idx, USHORT if idx.dtype == np.uint16 else UINT, 34963),
+            "mode": 4,
+        }
         if mesh.material >= 0:
             prim["material"] = mesh.material
         return prim
@@ -220,7 +261,10 @@ class _Builder:
             node_list.append(n)
         for (node, _), members in groups.items():
             first = a.meshes[members[0]]
-            gm: dict = {"name": first.group.split("#")[0] if first.group else first.name, "primitives": [self.primitive(a.meshes[i]) for i in members]}
+            gm: dict = {
+                "name": first.group.split("#")[0] if first.group else first.name,
+                "primitives": [self.primitive(a.meshes[i]) for i in members],
+            }
             if first.extras:
                 gm["extras"] = first.extras
             self.lists["meshes"].append(gm)
@@ -279,7 +323,9 @@ def write_gltf(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     doc = json.loads(doc_json)
     doc["buffers"][0]["uri"] = bin_name  # served from memory; the native writer embeds it in a GLB
     doc_json = json.dumps(doc, sort_keys=True)
-    targets = [out] + ([] if binary else [out.parent / bin_name] + [out.parent / n for n in builder.image_files])
+    targets = [out] + (
+        [] if binary else [out.parent / bin_name] + [out.parent / n for n in builder.image_files]
+    )
     with staged_files(targets, force) as tmp:
         try:
             _native.write_gltf(doc_json, data, bin_name, str(tmp / out.name), binary)

@@ -42,4 +42,6 @@ def load(path: str | Path, allow_external: bool = False) -> Asset:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
         return read_stage(open_stage(p), p)
-    raise InputError(f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p)
+    raise InputError(
+        f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
+    )

@@ -6,10 +6,18 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from suture import _native
 from suture.pipeline.core.errors import InputError
-from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Node, Sampler, Texture, TextureRef
+from suture.pipeline.core.model import (
+    Asset,
+    Indexed,
+    Material,
+    Mesh,
+    Node,
+    Sampler,
+    Texture,
+    TextureRef,
+)
 from suture.pipeline.core.weld import weld
 from suture.pipeline.ingest import gltf_json
 
@@ -122,7 +130,9 @@ class _Reader:
         if not a.meshes:
             self.fail("no triangle meshes in file")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
-        unknown = {k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS}
+        unknown = {
+            k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
+        }
         a.extensions = unknown or None
         a.warnings.extend(self.warnings)
         a.source = self.path
@@ -139,13 +149,17 @@ class _Reader:
             if uri is not None:
                 data = gltf_json.data_uri_bytes(uri, f"image {i}", self.path)
             if uri is not None and data is None:
-                p = gltf_json.resolve_uri(uri, self.path.parent, "texture", self.path, allow_external=True)
+                p = gltf_json.resolve_uri(
+                    uri, self.path.parent, "texture", self.path, allow_external=True
+                )
                 name = p.name
                 tex = Texture(path=p, name=name, mime_type=mime)
             else:
                 data = self.native.image_bytes(i) if data is None else data
                 stem = img.get("name") or f"image_{i}"
-                name = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) + _sniff_ext(data, mime)
+                name = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) + _sniff_ext(
+                    data, mime
+                )
                 tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
             base, n = tex.name, 1
             while tex.name in used:
@@ -184,7 +198,9 @@ class _Reader:
         ext = (info.get("extensions") or {}).get("KHR_texture_transform")
         coord = int((ext or {}).get("texCoord", info.get("texCoord", 0)))
         scale = float(info.get("scale", info.get("strength", 1.0)))
-        ref = TextureRef(texture=self.image_textures[src], uv_set=_set_name(coord), sampler=sampler, scale=scale)
+        ref = TextureRef(
+            texture=self.image_textures[src], uv_set=_set_name(coord), sampler=sampler, scale=scale
+        )
         return ref, _uv_transform(ext)
 
     def _image_indices(self, value):
@@ -197,7 +213,9 @@ class _Reader:
         for k, v in value.items():
             if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
                 textures = self.doc.get("textures", [])
-                src = textures[v["index"]].get("source") if 0 <= v["index"] < len(textures) else None
+                src = (
+                    textures[v["index"]].get("source") if 0 <= v["index"] < len(textures) else None
+                )
                 if src in self.image_textures:
                     out[k] = {**v, "index": self.image_textures[src]}
                 continue
@@ -209,7 +227,9 @@ class _Reader:
         for i, m in enumerate(self.doc.get("materials", [])):
             pbr = m.get("pbrMetallicRoughness") or {}
             mat = Material(name=m.get("name") or f"material_{i}")
-            mat.base_color_factor = tuple(float(x) for x in pbr.get("baseColorFactor", [1, 1, 1, 1]))
+            mat.base_color_factor = tuple(
+                float(x) for x in pbr.get("baseColorFactor", [1, 1, 1, 1])
+            )
             mat.metallic_factor = float(pbr.get("metallicFactor", 1.0))
             mat.roughness_factor = float(pbr.get("roughnessFactor", 1.0))
             mat.emissive_factor = tuple(float(x) for x in m.get("emissiveFactor", [0, 0, 0]))
@@ -217,7 +237,9 @@ class _Reader:
             mat.alpha_cutoff = float(m.get("alphaCutoff", 0.5))
             mat.double_sided = bool(m.get("doubleSided", False))
             mat.extras = m.get("extras") if isinstance(m.get("extras"), dict) else None
-            unknown = {k: v for k, v in (m.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS}
+            unknown = {
+                k: v for k, v in (m.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
+            }
             mat.extensions = self._image_indices(unknown) or None
             slots = {
                 "base_color": pbr.get("baseColorTexture"),
@@ -252,7 +274,11 @@ class _Reader:
         scenes = self.doc.get("scenes", [])
         scene = self.doc.get("scene", 0)
         if scenes and isinstance(scene, int) and 0 <= scene < len(scenes):
-            roots = [r for r in scenes[scene].get("nodes", []) if isinstance(r, int) and 0 <= r < len(nodes)]
+            roots = [
+                r
+                for r in scenes[scene].get("nodes", [])
+                if isinstance(r, int) and 0 <= r < len(nodes)
+            ]
         else:
             roots = [i for i in range(len(nodes)) if parents[i] == -1]
         stack = [(r, -1) for r in reversed(roots)]
@@ -324,7 +350,9 @@ class _Reader:
             return None
         corners = tri.reshape(-1).astype(np.int32)
         first, inverse = weld(pos)
-        mesh = Mesh(name=name, points=pos[first].astype(np.float64), triangles=inverse[tri].astype(np.int32))
+        mesh = Mesh(
+            name=name, points=pos[first].astype(np.float64), triangles=inverse[tri].astype(np.int32)
+        )
         mat = prim.get("material", -1)
         if mat != -1:
             if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
@@ -335,7 +363,9 @@ class _Reader:
                 continue
             data = self.accessor(acc)
             if data.shape[0] != nv:
-                self.fail(f"{what}: attribute {key} has {data.shape[0]} elements, POSITION has {nv}")
+                self.fail(
+                    f"{what}: attribute {key} has {data.shape[0]} elements, POSITION has {nv}"
+                )
             if key.startswith("TEXCOORD_"):
                 if data.shape[1] != 2:
                     self.fail(f"{what}: {key} must be VEC2")
@@ -345,7 +375,9 @@ class _Reader:
             elif key == "NORMAL":
                 mesh.normals = Indexed(data, corners)
             elif key == "COLOR_0":
-                rgba = data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
+                rgba = (
+                    data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
+                )
                 mesh.colors = Indexed(rgba, corners)
             elif key.startswith("_"):
                 mesh.attributes[key[1:]] = Indexed(data, corners)
@@ -359,12 +391,25 @@ class _Reader:
         skins = len(self.doc.get("skins", []))
         anims = len(self.doc.get("animations", []))
         morphs = sum(
-            1 for m in self.doc.get("meshes", []) for p in m.get("primitives", []) if p.get("targets")
+            1
+            for m in self.doc.get("meshes", [])
+            for p in m.get("primitives", [])
+            if p.get("targets")
         )
-        lost = [f"{n} {w}" for n, w in ((skins, "skin(s)"), (anims, "animation(s)"), (morphs, "morph target set(s)")) if n]
+        lost = [
+            f"{n} {w}"
+            for n, w in (
+                (skins, "skin(s)"),
+                (anims, "animation(s)"),
+                (morphs, "morph target set(s)"),
+            )
+            if n
+        ]
         if lost:
             self.warnings.append(
-                "kept the bind-pose mesh only; not carried: " + ", ".join(lost) + " (UsdSkel conversion is later work)"
+                "kept the bind-pose mesh only; not carried: "
+                + ", ".join(lost)
+                + " (UsdSkel conversion is later work)"
             )
 
 

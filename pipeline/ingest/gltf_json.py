@@ -13,7 +13,11 @@ from suture.pipeline.core.errors import InputError
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
-UNSUPPORTED_EXTENSIONS = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+UNSUPPORTED_EXTENSIONS = (
+    "KHR_draco_mesh_compression",
+    "EXT_meshopt_compression",
+    "KHR_meshopt_compression",
+)
 _DATA_URI = re.compile(r"^data:([^;,]*)(;base64)?,", re.IGNORECASE)
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 
@@ -35,7 +39,9 @@ def read_document(path: Path) -> tuple[dict, bool]:
     except UnicodeDecodeError:
         raise InputError("malformed JSON: not UTF-8 text", path) from None
     except json.JSONDecodeError as e:
-        raise InputError(f"malformed JSON: {e.msg} at line {e.lineno} column {e.colno}", path) from None
+        raise InputError(
+            f"malformed JSON: {e.msg} at line {e.lineno} column {e.colno}", path
+        ) from None
     if not isinstance(doc, dict):
         raise InputError("malformed glTF: the top level is not a JSON object", path)
     return doc, binary
@@ -48,7 +54,9 @@ def _glb_json(raw: bytes, path: Path) -> bytes:
     if version != 2:
         raise InputError(f"unsupported GLB version {version}", path)
     if length != len(raw):
-        raise InputError(f"GLB length mismatch: header says {length} bytes, file has {len(raw)}", path)
+        raise InputError(
+            f"GLB length mismatch: header says {length} bytes, file has {len(raw)}", path
+        )
     if len(raw) < 20:
         raise InputError("truncated GLB: the JSON chunk header is incomplete", path)
     chunk_len, chunk_type = struct.unpack_from("<II", raw, 12)
@@ -77,13 +85,17 @@ def resolve_uri(uri: str, folder: Path, what: str, path: Path, allow_external: b
     rel = unquote(uri).replace("\\", "/")
     if _SCHEME.match(rel) or rel.startswith("/"):
         if not allow_external:
-            raise InputError(f"{what} URI '{uri}' is absolute (refused; use --allow-external)", path)
+            raise InputError(
+                f"{what} URI '{uri}' is absolute (refused; use --allow-external)", path
+            )
         target = Path(rel[7:] if rel.lower().startswith("file://") else rel)
     else:
         target = folder / rel
     resolved = target.resolve()
     if not allow_external and not resolved.is_relative_to(folder.resolve()):
-        raise InputError(f"{what} URI '{uri}' escapes the input's folder (refused; use --allow-external)", path)
+        raise InputError(
+            f"{what} URI '{uri}' escapes the input's folder (refused; use --allow-external)", path
+        )
     if not resolved.is_file():
         raise InputError(f"missing {what} file '{uri}'", path)
     return resolved
@@ -126,12 +138,16 @@ def check(doc: dict, path: Path, allow_external: bool) -> None:
         data = data_uri_bytes(uri, f"buffer {i}", path)
         if data is not None:
             if len(data) < length:
-                raise InputError(f"buffer {i} data URI holds {len(data)} bytes but byteLength is {length}", path)
+                raise InputError(
+                    f"buffer {i} data URI holds {len(data)} bytes but byteLength is {length}", path
+                )
             continue
         target = resolve_uri(uri, folder, f"buffer {i}", path, allow_external)
         size = target.stat().st_size
         if size < length:
-            raise InputError(f"buffer {i} file '{uri}' holds {size} bytes but byteLength is {length}", path)
+            raise InputError(
+                f"buffer {i} file '{uri}' holds {size} bytes but byteLength is {length}", path
+            )
     views = _array(doc, "bufferViews", path)
     for i, v in enumerate(views):
         b = _index(v.get("buffer"), len(buffers), f"bufferView {i}", path)
@@ -167,5 +183,14 @@ def check(doc: dict, path: Path, allow_external: bool) -> None:
                 _index(acc, len(accessors), f"mesh {i} primitive {j} attribute {name}", path)
             if "indices" in prim:
                 _index(prim["indices"], len(accessors), f"mesh {i} primitive {j} indices", path)
-    for key in ("nodes", "materials", "textures", "samplers", "scenes", "skins", "animations", "cameras"):
+    for key in (
+        "nodes",
+        "materials",
+        "textures",
+        "samplers",
+        "scenes",
+        "skins",
+        "animations",
+        "cameras",
+    ):
         _array(doc, key, path)

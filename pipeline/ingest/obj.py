@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
 from suture.pipeline.core.weld import weld
@@ -66,7 +65,9 @@ def _read_mtl(path: Path, asset: Asset, warn: list[str]) -> dict[str, int]:
         elif k == "ke":
             cur.emissive_factor = tuple(float(x) for x in arg.split()[:3])
         elif k == "ns":
-            cur.roughness_factor = float(np.clip(1.0 - np.sqrt(max(float(arg.split()[0]), 0.0) / 1000.0), 0.0, 1.0))
+            cur.roughness_factor = float(
+                np.clip(1.0 - np.sqrt(max(float(arg.split()[0]), 0.0) / 1000.0), 0.0, 1.0)
+            )
         elif k == "map_kd":
             cur.base_color = tex(arg)
         elif k in ("map_bump", "bump", "norm"):
@@ -131,7 +132,10 @@ def read_obj(path: Path, allow_external: bool = False) -> Asset:
     if len(P) == 0 or not faces:
         raise InputError("no faces" if len(P) else "no vertices", path)
     if not np.all(np.isfinite(P)):
-        raise InputError(f"NaN/Inf vertex positions (first at v {int(np.nonzero(~np.all(np.isfinite(P), 1))[0][0]) + 1})", path)
+        raise InputError(
+            f"NaN/Inf vertex positions (first at v {int(np.nonzero(~np.all(np.isfinite(P), 1))[0][0]) + 1})",
+            path,
+        )
     # Fan-triangulate each face and resolve v/vt/vn (1-based, negative = relative).
     corners: list[list[int]] = []
     tri_group: list[tuple[int, int]] = []
@@ -140,7 +144,13 @@ def read_obj(path: Path, allow_external: bool = False) -> Asset:
         for tok in toks:
             f = tok.split("/")
             try:
-                ids.append([int(f[0]), int(f[1]) if len(f) > 1 and f[1] else 0, int(f[2]) if len(f) > 2 and f[2] else 0])
+                ids.append(
+                    [
+                        int(f[0]),
+                        int(f[1]) if len(f) > 1 and f[1] else 0,
+                        int(f[2]) if len(f) > 2 and f[2] else 0,
+                    ]
+                )
             except ValueError:
                 raise InputError(f"malformed face corner '{tok}'", path) from None
         for k in range(1, len(ids) - 1):
@@ -158,7 +168,10 @@ def read_obj(path: Path, allow_external: bool = False) -> Asset:
             raise InputError(f"some faces have {what} indices and some do not", path)
         bad = (c < 1) | (c > count)
         if bad.any():
-            raise InputError(f"face {what} index {int(C[np.nonzero(bad)[0][0], col])} out of range ({count} {what})", path)
+            raise InputError(
+                f"face {what} index {int(C[np.nonzero(bad)[0][0], col])} out of range ({count} {what})",
+                path,
+            )
         C[:, col] = c - 1
     first, inverse = weld(P)
     points = P[first]
@@ -170,7 +183,12 @@ def read_obj(path: Path, allow_external: bool = False) -> Asset:
         name = groups[key[0]]
         if key[1] >= 0 and len(np.unique(keys[:, 1])) > 1:
             name = f"{name}_{asset.materials[key[1]].name}"
-        mesh = Mesh(name=name, points=points[used_pts], triangles=local.reshape(-1, 3).astype(np.int32), material=int(key[1]))
+        mesh = Mesh(
+            name=name,
+            points=points[used_pts],
+            triangles=local.reshape(-1, 3).astype(np.int32),
+            material=int(key[1]),
+        )
         if cs[0, 1] >= 0:
             mesh.uv_sets["st"] = Indexed(T, cs[:, 1].astype(np.int32))
         if cs[0, 2] >= 0:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset, Indexed, Mesh
 from suture.pipeline.core.weld import weld
@@ -62,7 +61,7 @@ def _read_binary(el: _Element, raw: bytes, pos: int, order: str, path: Path) -> 
     # Elements with lists: try the fixed-length fast path, else walk the rows.
     if len(el.props) == 1 and el.count > 0:
         name, vt, ct = el.props[0]
-        csize, vsize = np.dtype(ct).itemsize, np.dtype(vt).itemsize
+        csize = np.dtype(ct).itemsize
         if pos + csize > len(raw):
             raise InputError(f"truncated PLY: element '{el.name}'", path)
         n0 = int(np.frombuffer(raw, dtype=order + ct, count=1, offset=pos)[0])
@@ -88,7 +87,9 @@ def _read_binary(el: _Element, raw: bytes, pos: int, order: str, path: Path) -> 
                 pos += cs
                 size = np.dtype(vt).itemsize * n
                 if n < 0 or pos + size > len(raw):
-                    raise InputError(f"truncated PLY: element '{el.name}' list runs past the end", path)
+                    raise InputError(
+                        f"truncated PLY: element '{el.name}' list runs past the end", path
+                    )
                 out[name].append(np.frombuffer(raw, dtype=order + vt, count=n, offset=pos))
                 pos += size
     return out, pos
@@ -98,7 +99,7 @@ def _read_ascii(el: _Element, tokens: list[bytes], pos: int, path: Path) -> tupl
     out: dict[str, list] = {p[0]: [] for p in el.props}
     try:
         for _ in range(el.count):
-            for name, vt, ct in el.props:
+            for name, _, ct in el.props:
                 if ct is None:
                     out[name].append(float(tokens[pos]))
                     pos += 1
@@ -177,15 +178,30 @@ def read_ply(path: Path, allow_external: bool = False) -> Asset:
     if tri.shape[0] == 0:
         raise InputError("no triangles", path)
     if tri.min() < 0 or tri.max() >= len(P):
-        raise InputError(f"face index {int(tri.max() if tri.max() >= len(P) else tri.min())} out of range ({len(P)} vertices)", path)
+        raise InputError(
+            f"face index {int(tri.max() if tri.max() >= len(P) else tri.min())} out of range ({len(P)} vertices)",
+            path,
+        )
     first, inverse = weld(P)
     corners = tri.reshape(-1).astype(np.int32)
     mesh = Mesh(name=path.stem, points=P[first], triangles=inverse[tri].astype(np.int32))
-    uvk = next((k for k in (("u", "v"), ("s", "t"), ("texture_u", "texture_v")) if all(c in vert for c in k)), None)
+    uvk = next(
+        (
+            k
+            for k in (("u", "v"), ("s", "t"), ("texture_u", "texture_v"))
+            if all(c in vert for c in k)
+        ),
+        None,
+    )
     if uvk:
-        mesh.uv_sets["st"] = Indexed(np.stack([np.asarray(vert[c], dtype=np.float64) for c in uvk], axis=1), corners)
+        mesh.uv_sets["st"] = Indexed(
+            np.stack([np.asarray(vert[c], dtype=np.float64) for c in uvk], axis=1), corners
+        )
     if all(c in vert for c in ("nx", "ny", "nz")):
-        mesh.normals = Indexed(np.stack([np.asarray(vert[c], dtype=np.float32) for c in ("nx", "ny", "nz")], axis=1), corners)
+        mesh.normals = Indexed(
+            np.stack([np.asarray(vert[c], dtype=np.float32) for c in ("nx", "ny", "nz")], axis=1),
+            corners,
+        )
     if all(c in vert for c in ("red", "green", "blue")):
         rgb = [np.asarray(vert[c], dtype=np.float32) for c in ("red", "green", "blue")]
         a = np.asarray(vert["alpha"], dtype=np.float32) if "alpha" in vert else None

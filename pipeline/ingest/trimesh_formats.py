@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset, Mesh
 from suture.pipeline.core.weld import weld
@@ -23,7 +22,9 @@ def read_trimesh(path: Path, allow_external: bool = False) -> Asset:
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as e:  # trimesh raises many types for malformed files
-        raise InputError(f"cannot parse {path.suffix[1:].upper()}: {e}".splitlines()[0], path) from None
+        raise InputError(
+            f"cannot parse {path.suffix[1:].upper()}: {e}".splitlines()[0], path
+        ) from None
     V = np.asarray(loaded.vertices, dtype=np.float64)
     F = np.asarray(loaded.faces, dtype=np.int64)
     if len(F) == 0:

@@ -1,0 +1,14 @@
+"""Entry point of the ``suture`` command."""
+
+from __future__ import annotations
+
+from suture.cli import commands, demo  # noqa: F401 - registers the commands
+from suture.cli.app import cli
+
+
+def main() -> None:
+    cli(prog_name="suture")
+
+
+if __name__ == "__main__":
+    main()

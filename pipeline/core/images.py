@@ -1,0 +1,66 @@
+"""Image I/O through OpenImageIO."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from suture.pipeline.core.errors import InputError, SutureError
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    if buf.has_error:
+        raise InputError(f"cannot read image: {buf.geterror().splitlines()[0]}", path)
+    px = buf.get_pixels(oiio.FLOAT)
+    if px is None or buf.has_error:
+        raise InputError(
+            f"cannot decode image: {buf.geterror().splitlines()[0] if buf.has_error else 'no pixels'}",
+            path,
+        )
+    return np.asarray(px, dtype=np.float32).reshape(buf.spec().height, buf.spec().width, -1)
+
+
+def image_size(path: str | Path) -> tuple[int, int] | None:
+    """(width, height) from the file header, or None when unreadable."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()
+        return None
+    spec = inp.spec()
+    inp.close()
+    return int(spec.width), int(spec.height)
+
+
+def write_image(path: str | Path, pixels: np.ndarray, fmt: str = "uint8") -> None:
+    """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata."""
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    px = np.ascontiguousarray(pixels)
+    h, w = px.shape[:2]
+    c = 1 if px.ndim == 2 else px.shape[2]
+    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if fmt == "uint8" else oiio.FLOAT)
+    if px.dtype == np.uint8:
+        px = px.astype(np.float32) / 255.0
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None or not out.open(tmp, spec):
+            raise SutureError(f"cannot write image: {oiio.geterror()}", path)
+        ok = out.write_image(px.astype(np.float32))
+        out.close()
+        if not ok:
+            raise SutureError(f"cannot write image: {out.geterror()}", path)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

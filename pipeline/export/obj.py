@@ -1,0 +1,84 @@
+"""Wavefront OBJ + MTL writer (world-space positions, textures copied beside)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.staging import staged_files
+
+
+def _rows(prefix: str, arr: np.ndarray) -> str:
+    if len(arr) == 0:
+        return ""
+    fmt = " ".join(["%.9g"] * arr.shape[1])
+    return "".join(f"{prefix} " + fmt % tuple(r) + "\n" for r in arr.tolist())
+
+
+def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
+    """Writes ``out`` and ``<stem>.mtl``; node transforms are applied to the points."""
+    out = Path(out)
+    mtl = out.with_suffix(".mtl")
+    parts = [f"# suture\nmtllib {mtl.name}\n"] if asset.materials else ["# suture\n"]
+    base_v = base_t = base_n = 0
+    for mesh in asset.meshes:
+        w = asset.world_matrix(mesh.node) if mesh.node >= 0 else np.eye(4)
+        pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
+        parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))
+        uv = mesh.uv_sets.get("st") or next(iter(mesh.uv_sets.values()), None)
+        cols = [mesh.triangles.reshape(-1) + 1 + base_v]
+        if uv is not None:
+            parts.append(_rows("vt", uv.values))
+            cols.append(uv.indices + 1 + base_t)
+            base_t += len(uv.values)
+        if mesh.normals is not None:
+            n = mesh.normals.values @ np.linalg.inv(w[:3, :3]).T
+            parts.append(
+                _rows("vn", n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30))
+            )
+            cols.append(mesh.normals.indices + 1 + base_n)
+            base_n += len(mesh.normals.values)
+        if mesh.material >= 0:
+            parts.append(f"usemtl {asset.materials[mesh.material].name}\n")
+        c = np.stack(cols, axis=1).reshape(-1, 3, len(cols))
+        if len(cols) == 1:
+            parts.append("".join("f %d %d %d\n" % tuple(r) for r in c[:, :, 0].tolist()))
+        else:
+            sep = "/" if len(cols) == 3 else ""
+            if uv is None:  # v//vn
+                corner = ["%d//%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
+            elif len(cols) == 2:
+                corner = ["%d/%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
+            else:
+                corner = [f"%d/%d{sep}%d" % (a, b, d) for a, b, d in c.reshape(-1, 3).tolist()]
+            parts.append(
+                "".join(
+                    f"f {corner[i]} {corner[i + 1]} {corner[i + 2]}\n"
+                    for i in range(0, len(corner), 3)
+                )
+            )
+        base_v += len(mesh.points)
+    targets = (
+        [out] + ([mtl] if asset.materials else []) + [out.parent / t.name for t in asset.textures]
+    )
+    with staged_files(targets, force) as tmp:
+        (tmp / out.name).write_text("".join(parts))
+        if asset.materials:
+            lines = []
+            for m in asset.materials:
+                r, g, b, a = m.base_color_factor
+                lines.append(f"newmtl {m.name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
+                if any(m.emissive_factor):
+                    lines.append("Ke %.9g %.9g %.9g\n" % tuple(m.emissive_factor))
+                for key, ref in (
+                    ("map_Kd", m.base_color),
+                    ("map_Bump", m.normal),
+                    ("map_Ke", m.emissive),
+                ):
+                    if ref is not None:
+                        lines.append(f"{key} {asset.textures[ref.texture].name}\n")
+            (tmp / mtl.name).write_text("".join(lines))
+        for t in asset.textures:
+            (tmp / t.name).write_bytes(t.read_bytes())
+    return targets

@@ -1,0 +1,50 @@
+"""Self-contained USD output: one layer (textures copied beside it) or a .usdz package."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from pxr import Sdf, Usd, UsdUtils
+from suture.pipeline import __version__
+from suture.pipeline.core.errors import SutureError
+from suture.pipeline.core.layers import root_name, write_textures
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
+
+
+def _write_layer(asset: Asset, path: Path, tex_dir: Path, prefix: str) -> None:
+    paths = write_textures(asset, tex_dir, prefix) if asset.textures else []
+    stage = Usd.Stage.CreateNew(str(path))
+    name = root_name(asset)
+    define_root(stage, name, asset, __version__)
+    write_asset_prims(stage, Sdf.Path(f"/{name}"), asset, paths)
+    set_stage_metadata(stage, asset, name)
+    stage.GetRootLayer().Save()
+
+
+def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
+    """Writes .usda/.usdc (+ ``<stem>_textures/``) or a .usdz with the textures packed."""
+    out = Path(out)
+    tex_name = f"{out.stem}_textures"
+    if out.suffix.lower() == ".usdz":
+        with staged_files([out], force) as tmp, tempfile.TemporaryDirectory() as work:
+            layer = Path(work) / f"{out.stem}.usdc"
+            _write_layer(asset, layer, Path(work) / "textures", "./textures/")
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp / out.name)):
+                raise SutureError("could not write the .usdz package", out)
+        return [out]
+    targets = [out] + ([out.parent / tex_name] if asset.textures else [])
+    with staged_files([out], force) as tmp:
+        if asset.textures and (out.parent / tex_name).exists():
+            if not force:
+                from suture.pipeline.core.errors import UsageError
+
+                raise UsageError(
+                    "already exists (use --force to replace it)", out.parent / tex_name
+                )
+            shutil.rmtree(out.parent / tex_name)
+        _write_layer(asset, tmp / out.name, tmp / tex_name, f"./{tex_name}/")
+    return targets
