@@ -81,11 +81,12 @@ std::string first_line(const std::string &s) {
 
 }  // namespace
 
-std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool allow_external) {
+namespace {
+
+std::unique_ptr<Document> run_loader(const std::string &base, bool allow_external, const std::string *text,
+                                     const std::string &path, bool binary) {
   FsContext ctx;
-  std::string real = real_path(path);
-  if (real.empty()) throw FormatError("cannot open file");
-  ctx.base = real.substr(0, real.rfind('/') + 1);
+  ctx.base = base;
   ctx.allow_external = allow_external;
 
   tinygltf::TinyGLTF loader;
@@ -95,13 +96,34 @@ std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool a
 
   auto doc = std::make_unique<Document>();
   std::string err, warn;
-  bool ok = binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
-                   : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
+  bool ok;
+  if (text) {
+    ok = loader.LoadASCIIFromString(&doc->model, &err, &warn, text->data(), static_cast<unsigned int>(text->size()),
+                                    base);
+  } else {
+    ok = binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
+                : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
+  }
   if (!ctx.refused.empty())
     throw FormatError("URI escapes the input's folder: " + ctx.refused + " (use --allow-external)");
   if (!ok) throw FormatError(first_line(err.empty() ? warn : err));
   doc->warnings = warn;
   return doc;
+}
+
+}  // namespace
+
+std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool allow_external) {
+  std::string real = real_path(path);
+  if (real.empty()) throw FormatError("cannot open file");
+  return run_loader(real.substr(0, real.rfind('/') + 1), allow_external, nullptr, path, binary);
+}
+
+std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::string &base_dir, bool allow_external) {
+  std::string real = real_path(base_dir);
+  if (real.empty()) throw FormatError("cannot open folder " + base_dir);
+  if (json.size() > 0xffffffffu) throw FormatError("JSON document too large");
+  return run_loader(real + "/", allow_external, &json, "", false);
 }
 
 }  // namespace suture

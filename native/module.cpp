@@ -96,6 +96,14 @@ NB_MODULE(_native, m) {
       "path"_a, "binary"_a, "allow_external"_a = false);
 
   m.def(
+      "load_gltf_text",
+      [](const std::string &json, const std::string &base_dir, bool allow_external) {
+        nb::gil_scoped_release release;
+        return suture::load_gltf_text(json, base_dir, allow_external);
+      },
+      "json"_a, "base_dir"_a, "allow_external"_a = false);
+
+  m.def(
       "write_gltf",
       [](const std::string &json, nb::bytes bin, const std::string &bin_uri, const std::string &out_path,
          bool binary) {

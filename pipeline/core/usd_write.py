@@ -226,11 +226,36 @@ def write_material(
 def write_asset_prims(
     stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_paths: list[str]
 ) -> None:
-    """Defines ``root``/Geom (nodes and meshes) and ``root``/Materials for ``asset``."""
+    """Defines ``root``/Geom (nodes and meshes) and ``root``/Materials for ``asset``.
+
+    Each node's meshes are authored right after the node and before its child
+    nodes, so a traversal meets meshes in the model's order.
+    """
     geom = UsdGeom.Scope.Define(stage, root.AppendChild("Geom")).GetPath()
-    node_paths: list[Sdf.Path] = []
+    mat_paths: list[Sdf.Path] = []
+    if asset.materials:
+        looks = UsdGeom.Scope.Define(stage, root.AppendChild("Materials")).GetPath()
+        names: set[str] = set()
+        for mat in asset.materials:
+            p = looks.AppendChild(prim_name(mat.name, names))
+            write_material(stage, p, mat, asset, texture_paths)
+            mat_paths.append(p)
     taken: dict[Sdf.Path, set[str]] = {}
-    for node in asset.nodes:
+    by_node: dict[int, list[Mesh]] = {}
+    for mesh in asset.meshes:
+        by_node.setdefault(mesh.node, []).append(mesh)
+
+    def define_meshes(parent: Sdf.Path, meshes: list[Mesh]) -> None:
+        for mesh in meshes:
+            p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
+            m = write_mesh_prim(stage, p, mesh)
+            mesh.path = str(p)
+            if mesh.material >= 0:
+                material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
+                UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
+
+    node_paths: list[Sdf.Path] = []
+    for i, node in enumerate(asset.nodes):
         parent = geom if node.parent < 0 else node_paths[node.parent]
         p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
         xf = UsdGeom.Xform.Define(stage, p)
@@ -240,23 +265,8 @@ def write_asset_prims(
             xf.GetPrim().SetCustomDataByKey("suture:gltfExtras", json_dumps(node.extras))
         node_paths.append(p)
         node.path = str(p)
-    mat_paths: list[Sdf.Path] = []
-    if asset.materials:
-        looks = UsdGeom.Scope.Define(stage, root.AppendChild("Materials")).GetPath()
-        names: set[str] = set()
-        for mat in asset.materials:
-            p = looks.AppendChild(prim_name(mat.name, names))
-            write_material(stage, p, mat, asset, texture_paths)
-            mat_paths.append(p)
-    for mesh in asset.meshes:
-        parent = geom if mesh.node < 0 else node_paths[mesh.node]
-        p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
-        m = write_mesh_prim(stage, p, mesh)
-        mesh.path = str(p)
-        if mesh.material >= 0:
-            UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(
-                UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
-            )
+        define_meshes(p, by_node.get(i, []))
+    define_meshes(geom, by_node.get(-1, []))
 
 
 def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:

@@ -99,8 +99,17 @@ class _Reader:
         self.path = path
         self.doc, binary = gltf_json.read_document(path)
         gltf_json.check(self.doc, path, allow_external)
+        self.zero_indices = gltf_json.zero_index_primitives(self.doc)
         try:
-            self.native = _native.load_gltf(str(path), binary, allow_external)
+            if self.zero_indices and not binary:
+                patched = json.loads(json.dumps(self.doc))
+                for i, j in self.zero_indices:
+                    del patched["meshes"][i]["primitives"][j]["indices"]
+                self.native = _native.load_gltf_text(
+                    json.dumps(patched), str(path.parent), allow_external
+                )
+            else:
+                self.native = _native.load_gltf(str(path), binary, allow_external)
         except _native.FormatError as e:
             raise InputError(str(e), path) from None
         self.asset = Asset(name=path.stem)
@@ -316,7 +325,9 @@ class _Reader:
         group = f"{base}#{index}#{node}"
         for j, prim in enumerate(prims):
             name = base if len(prims) == 1 else f"{base}_{j}"
-            mesh = self._primitive(prim, name, f"mesh {index} primitive {j}")
+            mesh = self._primitive(
+                prim, name, f"mesh {index} primitive {j}", self.zero_indices.get((index, j))
+            )
             if mesh is None:
                 continue
             mesh.node = node
@@ -324,7 +335,9 @@ class _Reader:
             mesh.extras = gmesh.get("extras") if isinstance(gmesh.get("extras"), dict) else None
             self.asset.meshes.append(mesh)
 
-    def _primitive(self, prim: dict, name: str, what: str) -> Mesh | None:
+    def _primitive(
+        self, prim: dict, name: str, what: str, zero_indices: int | None = None
+    ) -> Mesh | None:
         mode = prim.get("mode", 4)
         if mode in (0, 1, 2, 3):
             self.warnings.append(f"{what}: point/line primitive skipped")
@@ -341,7 +354,14 @@ class _Reader:
             bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
             self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
         nv = pos.shape[0]
-        idx = self.indices(prim["indices"]) if "indices" in prim else np.arange(nv, dtype=np.uint32)
+        if zero_indices is not None:
+            idx = np.zeros(zero_indices, dtype=np.uint32)
+        else:
+            idx = (
+                self.indices(prim["indices"])
+                if "indices" in prim
+                else np.arange(nv, dtype=np.uint32)
+            )
         if len(idx) and int(idx.max()) >= nv:
             self.fail(f"{what}: index {int(idx.max())} out of range ({nv} vertices)")
         tri = _triangulate(mode, idx.astype(np.int64))

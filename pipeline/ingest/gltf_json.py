@@ -115,6 +115,21 @@ def data_uri_bytes(uri: str, what: str, path: Path) -> bytes | None:
         raise InputError(f"{what} data URI is not valid base64", path) from None
 
 
+def zero_index_primitives(doc: dict) -> dict[tuple[int, int], int]:
+    """Primitives whose index accessor has no data (all zeros, as glTF allows): their index count.
+
+    tinygltf refuses such index accessors, so the reader drops them and makes the zeros itself.
+    """
+    accessors = doc.get("accessors", [])
+    out = {}
+    for i, mesh in enumerate(doc.get("meshes", [])):
+        for j, prim in enumerate(mesh.get("primitives", [])):
+            acc = accessors[prim["indices"]] if "indices" in prim else None
+            if acc is not None and "bufferView" not in acc and "sparse" not in acc:
+                out[(i, j)] = int(acc.get("count", 0))
+    return out
+
+
 def check(doc: dict, path: Path, allow_external: bool) -> None:
     """Structural checks the native loader relies on; raises InputError naming the problem."""
     for key in ("extensionsRequired", "extensionsUsed"):

@@ -1,0 +1,166 @@
+"""The native core: accessor decoding, bounds checks, welding, rasterization."""
+
+from __future__ import annotations
+
+import base64
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from suture import _native
+from suture.pipeline.core.weld import weld
+
+
+def write_gltf(tmp_path, blob: bytes, accessors: list, views: list, name: str = "t.gltf"):
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [
+            {
+                "byteLength": len(blob),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode(),
+            }
+        ],
+        "bufferViews": views,
+        "accessors": accessors,
+    }
+    p = tmp_path / name
+    p.write_text(json.dumps(doc))
+    return p
+
+
+def test_normalized_strided_accessor(tmp_path):
+    # Two interleaved VEC2 unsigned-byte normalized values with an 8-byte stride.
+    blob = bytes([0, 255, 9, 9, 9, 9, 9, 9, 51, 102, 9, 9, 9, 9, 9, 9])
+    p = write_gltf(tmp_path, blob, [{"bufferView": 0, "componentType": 5121, "normalized": True, "count": 2, "type": "VEC2"}],
+                   [{"buffer": 0, "byteLength": 16, "byteStride": 8}])  # fmt: skip
+    doc = _native.load_gltf(str(p), False, False)
+    a = doc.accessor_float(0)
+    np.testing.assert_array_equal(a, np.array([[0, 1], [0.2, 0.4]], np.float32))
+
+
+def test_signed_normalized_clamps_to_minus_one(tmp_path):
+    blob = np.array([-128, -127, 127, 0], np.int8).tobytes()
+    p = write_gltf(tmp_path, blob, [{"bufferView": 0, "componentType": 5120, "normalized": True, "count": 4, "type": "SCALAR"}],
+                   [{"buffer": 0, "byteLength": 4}])  # fmt: skip
+    a = _native.load_gltf(str(p), False, False).accessor_float(0)[:, 0]
+    np.testing.assert_array_equal(a, np.float32([-1, -1, 1, 0]))
+
+
+def test_sparse_accessor_overrides_base(tmp_path):
+    base = np.arange(6, dtype=np.float32).tobytes()
+    idx = np.array([1, 4], np.uint16).tobytes()
+    vals = np.array([10, 40], np.float32).tobytes()
+    blob = base + idx + vals
+    acc = {
+        "bufferView": 0, "componentType": 5126, "count": 6, "type": "SCALAR",
+        "sparse": {"count": 2, "indices": {"bufferView": 1, "componentType": 5123}, "values": {"bufferView": 2}},
+    }  # fmt: skip
+    views = [
+        {"buffer": 0, "byteLength": 24},
+        {"buffer": 0, "byteOffset": 24, "byteLength": 4},
+        {"buffer": 0, "byteOffset": 28, "byteLength": 8},
+    ]
+    a = _native.load_gltf(
+        str(write_gltf(tmp_path, blob, [acc], views)), False, False
+    ).accessor_float(0)[:, 0]
+    np.testing.assert_array_equal(a, np.float32([0, 10, 2, 3, 40, 5]))
+
+
+@pytest.mark.parametrize(
+    "acc, message",
+    [
+        ({"bufferView": 0, "componentType": 5126, "count": 5, "type": "VEC3"}, "data reads 60 bytes but its bufferView holds 36"),
+        ({"bufferView": 0, "byteOffset": 40, "componentType": 5126, "count": 1, "type": "SCALAR"}, "data reads 44 bytes"),
+        ({"bufferView": 3, "componentType": 5126, "count": 1, "type": "SCALAR"}, "bufferView 3 does not exist"),
+        ({"bufferView": 0, "componentType": 1234, "count": 1, "type": "SCALAR"}, "componentType"),
+        ({"componentType": 5126, "count": 3, "type": "SCALAR",
+          "sparse": {"count": 1, "indices": {"bufferView": 0, "componentType": 5125}, "values": {"bufferView": 0}}}, "sparse index"),
+    ],
+)  # fmt: skip
+def test_out_of_range_accessors_raise(tmp_path, acc, message):
+    blob = np.full(9, 2**31, np.uint32).tobytes()
+    p = write_gltf(tmp_path, blob, [acc], [{"buffer": 0, "byteLength": 36}])
+    with pytest.raises(_native.FormatError, match=message):
+        _native.load_gltf(str(p), False, False).accessor_float(0)
+
+
+def test_missing_accessor_and_image_raise(tmp_path):
+    p = write_gltf(tmp_path, b"\0" * 4, [], [{"buffer": 0, "byteLength": 4}])
+    doc = _native.load_gltf(str(p), False, False)
+    with pytest.raises(_native.FormatError, match="accessor 0 does not exist"):
+        doc.accessor_indices(0)
+    with pytest.raises(_native.FormatError, match="image 2 does not exist"):
+        doc.image_bytes(2)
+
+
+def test_native_loader_refuses_escaping_uri(tmp_path):
+    (tmp_path / "outside.bin").write_bytes(b"\0" * 4)
+    inner = tmp_path / "in"
+    inner.mkdir()
+    p = inner / "t.gltf"
+    p.write_text(
+        json.dumps(
+            {"asset": {"version": "2.0"}, "buffers": [{"byteLength": 4, "uri": "../outside.bin"}]}
+        )
+    )
+    with pytest.raises(_native.FormatError, match="outside the input's folder|escapes"):
+        _native.load_gltf(str(p), False, False)
+    assert _native.load_gltf(str(p), False, True) is not None
+
+
+def test_weld_first_occurrence_and_negative_zero():
+    pts = np.array([[0, 0, 0], [1, 2, 3], [-0.0, 0, 0], [1, 2, 3], [5, 5, 5]], np.float64)
+    first, inverse = weld(pts)
+    np.testing.assert_array_equal(first, [0, 1, 4])
+    np.testing.assert_array_equal(inverse, [0, 1, 0, 1, 2])
+
+
+def test_rasterize_covers_texel_centers_once():
+    # Two triangles tiling a 4x4 square: every texel is covered exactly once.
+    xy = np.array([[[0, 0], [4, 0], [4, 4]], [[0, 0], [4, 4], [0, 4]]], np.float64)
+    tri, bary = _native.rasterize(xy, 4, 4)
+    assert (tri >= 0).all()
+    np.testing.assert_allclose(bary.sum(axis=2), 1.0, atol=1e-6)
+    # Texel (i=3, j=0) center (3.5, 0.5) lies in triangle 0 with barycentrics (1/8, 3/4, 1/8).
+    assert tri[0, 3] == 0
+    np.testing.assert_allclose(bary[0, 3], [0.125, 0.75, 0.125], atol=1e-6)
+
+
+def test_mutated_glb_never_crashes(tmp_path, fixtures):
+    """Random byte corruptions of a valid GLB: the loader raises or loads, the process survives."""
+    code = r"""
+import sys, numpy as np
+from pathlib import Path
+import suture.pipeline
+from suture.pipeline.ingest import load
+from suture.pipeline.core.errors import SutureError
+src = Path(sys.argv[1]).read_bytes()
+rng = np.random.default_rng(7)
+out = Path(sys.argv[2])
+ok = bad = 0
+for k in range(300):
+    b = bytearray(src)
+    for _ in range(rng.integers(1, 8)):
+        b[rng.integers(0, len(b))] = rng.integers(0, 256)
+    if k % 5 == 0:
+        b = b[: rng.integers(1, len(b))]
+    p = out / f"m{k}.glb"
+    p.write_bytes(bytes(b))
+    try:
+        load(p)
+        ok += 1
+    except SutureError:
+        bad += 1
+print(ok, bad)
+"""
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(fixtures / "torus.glb"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    ok, bad = map(int, r.stdout.split())
+    assert ok + bad == 300 and bad > 0
