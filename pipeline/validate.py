@@ -21,7 +21,9 @@ def usd_validation_errors(stage: Usd.Stage) -> list[str]:
             for s in e.GetSites()
             if s.IsValid()
         )
-        out.append(f"{e.GetName()}: {e.GetMessage()}" + (f" ({', '.join(sites)})" if sites else ""))
+        v = e.GetValidator()
+        who = f"{v.GetMetadata().name} " if v else ""
+        out.append(f"{who}{e.GetName()}: {e.GetMessage()}" + (f" ({', '.join(sites)})" if sites else ""))
     return sorted(out)
 
 

@@ -23,7 +23,7 @@ def gltf_arrays(path: Path) -> dict:
     doc, binary = gltf_json.read_document(path)
     nat = _native.load_gltf(str(path), binary, False)
     out = {}
-    for mi, mesh in enumerate(doc["meshes"]):
+    for mesh in doc["meshes"]:
         for pj, prim in enumerate(mesh["primitives"]):
             idx = nat.accessor_indices(prim["indices"])
             a = prim["attributes"]

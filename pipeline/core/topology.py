@@ -105,8 +105,9 @@ def edge_stats(triangles: np.ndarray) -> dict[str, int]:
     if triangles.shape[0] == 0:
         return {"edges": 0, "boundary_edges": 0, "nonmanifold_edges": 0}
     e = edges(triangles)
+    real = e.unique[:, 0] != e.unique[:, 1]  # a repeated vertex makes no edge
     return {
-        "edges": int(len(e.counts)),
-        "boundary_edges": int(np.count_nonzero(e.counts == 1)),
-        "nonmanifold_edges": int(np.count_nonzero(e.counts > 2)),
+        "edges": int(np.count_nonzero(real)),
+        "boundary_edges": int(np.count_nonzero((e.counts == 1) & real)),
+        "nonmanifold_edges": int(np.count_nonzero((e.counts > 2) & real)),
     }
