@@ -24,15 +24,14 @@ const unsigned char *view_bytes(const tinygltf::Model &m, int acc, int view, uin
     fail(acc, "bufferView " + std::to_string(view) + " does not exist");
   const tinygltf::BufferView &bv = m.bufferViews[size_t(view)];
   if (bv.buffer < 0 || size_t(bv.buffer) >= m.buffers.size())
-    fail(acc, "bufferView " + std::to_string(view) + " references missing buffer " +
-                  std::to_string(bv.buffer));
+    fail(acc,
+         "bufferView " + std::to_string(view) + " references missing buffer " + std::to_string(bv.buffer));
   const tinygltf::Buffer &buf = m.buffers[size_t(bv.buffer)];
   uint64_t off = bv.byteOffset, len = bv.byteLength;
   if (off > buf.data.size() || len > buf.data.size() - off)
-    fail(acc, "bufferView " + std::to_string(view) + " (offset " + std::to_string(off) +
-                  ", length " + std::to_string(len) + ") exceeds buffer " +
-                  std::to_string(bv.buffer) + " of " + std::to_string(buf.data.size()) +
-                  " bytes");
+    fail(acc, "bufferView " + std::to_string(view) + " (offset " + std::to_string(off) + ", length " +
+                  std::to_string(len) + ") exceeds buffer " + std::to_string(bv.buffer) + " of " +
+                  std::to_string(buf.data.size()) + " bytes");
   *length = len;
   *stride = bv.byteStride;
   return buf.data.data() + off;
@@ -74,8 +73,8 @@ double read_component(const unsigned char *p, int ctype, bool normalized) {
 
 // Checks that `count` elements of `elem` bytes at `stride` starting at
 // `offset` fit in `length` bytes.
-void check_span(int acc, const char *what, uint64_t offset, uint64_t count, uint64_t elem,
-                uint64_t stride, uint64_t length) {
+void check_span(int acc, const char *what, uint64_t offset, uint64_t count, uint64_t elem, uint64_t stride,
+                uint64_t length) {
   if (count == 0) return;
   if (count > kMaxElements) fail(acc, std::string(what) + " count is too large");
   uint64_t last = offset + stride * (count - 1) + elem;  // no overflow: count < 2^31, stride < 2^32
@@ -109,8 +108,7 @@ const tinygltf::Accessor &get(const tinygltf::Model &m, int index) {
 
 // Calls fn(element, component, pointer) for every stored component.
 template <typename Fn>
-void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l,
-          Fn &&fn) {
+void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l, Fn &&fn) {
   if (a.bufferView >= 0) {
     uint64_t length, stride;
     const unsigned char *base = view_bytes(m, index, a.bufferView, &length, &stride);
@@ -124,7 +122,8 @@ void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, cons
   }
   if (!a.sparse.isSparse) return;
   const auto &sp = a.sparse;
-  if (sp.count <= 0 || uint64_t(sp.count) > a.count) fail(index, "sparse count " + std::to_string(sp.count) + " is out of range");
+  if (sp.count <= 0 || uint64_t(sp.count) > a.count)
+    fail(index, "sparse count " + std::to_string(sp.count) + " is out of range");
   if (sp.indices.byteOffset < 0 || sp.values.byteOffset < 0) fail(index, "negative sparse byteOffset");
   int isize = component_size(sp.indices.componentType);
   if (sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
@@ -136,10 +135,11 @@ void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, cons
   const unsigned char *vb = view_bytes(m, index, sp.values.bufferView, &vlen, &vstride);
   check_span(index, "sparse indices", uint64_t(sp.indices.byteOffset), uint64_t(sp.count), uint64_t(isize),
              uint64_t(isize), ilen);
-  check_span(index, "sparse values", uint64_t(sp.values.byteOffset), uint64_t(sp.count), l.elem, l.elem, vlen);
+  check_span(index, "sparse values", uint64_t(sp.values.byteOffset), uint64_t(sp.count), l.elem, l.elem,
+             vlen);
   for (uint64_t k = 0; k < uint64_t(sp.count); ++k) {
-    uint64_t target =
-        uint64_t(read_component(ib + uint64_t(sp.indices.byteOffset) + k * uint64_t(isize), sp.indices.componentType, false));
+    uint64_t target = uint64_t(read_component(ib + uint64_t(sp.indices.byteOffset) + k * uint64_t(isize),
+                                              sp.indices.componentType, false));
     if (target >= a.count)
       fail(index, "sparse index " + std::to_string(target) + " >= count " + std::to_string(a.count));
     const unsigned char *p = vb + uint64_t(sp.values.byteOffset) + k * l.elem;
@@ -151,37 +151,95 @@ void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, cons
 
 int component_count(int type) {
   switch (type) {
-    case TINYGLTF_TYPE_SCALAR: return 1;
-    case TINYGLTF_TYPE_VEC2: return 2;
-    case TINYGLTF_TYPE_VEC3: return 3;
-    case TINYGLTF_TYPE_VEC4: return 4;
-    case TINYGLTF_TYPE_MAT2: return 4;
-    case TINYGLTF_TYPE_MAT3: return 9;
-    case TINYGLTF_TYPE_MAT4: return 16;
-    default: return -1;
+    case TINYGLTF_TYPE_SCALAR:
+      return 1;
+    case TINYGLTF_TYPE_VEC2:
+      return 2;
+    case TINYGLTF_TYPE_VEC3:
+      return 3;
+    case TINYGLTF_TYPE_VEC4:
+      return 4;
+    case TINYGLTF_TYPE_MAT2:
+      return 4;
+    case TINYGLTF_TYPE_MAT3:
+      return 9;
+    case TINYGLTF_TYPE_MAT4:
+      return 16;
+    default:
+      return -1;
   }
 }
 
 int component_size(int component_type) {
   switch (component_type) {
     case TINYGLTF_COMPONENT_TYPE_BYTE:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return 1;
     case TINYGLTF_COMPONENT_TYPE_SHORT:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+      return 2;
     case TINYGLTF_COMPONENT_TYPE_INT:
     case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
-    default: return -1;
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+      return 4;
+    default:
+      return -1;
   }
+}
+
+namespace {
+
+// Tightly packed data already in the output type: one range copy, no zero fill.
+template <typename T>
+bool packed_copy(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l,
+                 std::vector<T> *out) {
+  if (a.sparse.isSparse || a.bufferView < 0 || a.count == 0) return false;
+  uint64_t length, stride;
+  const unsigned char *base = view_bytes(m, index, a.bufferView, &length, &stride);
+  if (stride != 0 && stride != l.elem) return false;
+  check_span(index, "data", a.byteOffset, a.count, l.elem, l.elem, length);
+  const unsigned char *p = base + a.byteOffset;
+  size_t n = size_t(a.count) * size_t(l.ncomp);
+  if (reinterpret_cast<uintptr_t>(p) % alignof(T) == 0) {
+    const T *typed = reinterpret_cast<const T *>(p);
+    out->assign(typed, typed + n);
+  } else {
+    out->resize(n);
+    std::memcpy(out->data(), p, n * sizeof(T));
+  }
+  return true;
+}
+
+}  // namespace
+
+const void *packed_view(const tinygltf::Model &m, int index, int want, int *ncomp, size_t *count) {
+  const tinygltf::Accessor &a = get(m, index);
+  if (a.componentType != want || a.sparse.isSparse || a.bufferView < 0 || a.count == 0) return nullptr;
+  if (want == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT && a.type != TINYGLTF_TYPE_SCALAR) return nullptr;
+  Layout l = layout_of(a, index);
+  if (a.count > kMaxElements) fail(index, "count is too large");
+  uint64_t length, stride;
+  const unsigned char *base = view_bytes(m, index, a.bufferView, &length, &stride);
+  if (stride != 0 && stride != l.elem) return nullptr;
+  check_span(index, "data", a.byteOffset, a.count, l.elem, l.elem, length);
+  const unsigned char *p = base + a.byteOffset;
+  if (reinterpret_cast<uintptr_t>(p) % 4 != 0) return nullptr;
+  *ncomp = l.ncomp;
+  *count = a.count;
+  return p;
 }
 
 std::vector<float> decode_float(const tinygltf::Model &m, int index, int *ncomp, size_t *count) {
   const tinygltf::Accessor &a = get(m, index);
   Layout l = layout_of(a, index);
   if (a.count > kMaxElements) fail(index, "count is too large");
-  std::vector<float> out(size_t(a.count) * size_t(l.ncomp), 0.0f);
   const int ct = a.componentType;
   const bool norm = a.normalized;
+  *ncomp = l.ncomp;
+  *count = a.count;
+  std::vector<float> out;
+  if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT && packed_copy(m, index, a, l, &out)) return out;
+  out.assign(size_t(a.count) * size_t(l.ncomp), 0.0f);
   if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT) {
     walk(m, index, a, l, [&](uint64_t i, int c, const unsigned char *p) {
       std::memcpy(&out[size_t(i) * size_t(l.ncomp) + size_t(c)], p, 4);
@@ -191,8 +249,6 @@ std::vector<float> decode_float(const tinygltf::Model &m, int index, int *ncomp,
       out[size_t(i) * size_t(l.ncomp) + size_t(c)] = float(read_component(p, ct, norm));
     });
   }
-  *ncomp = l.ncomp;
-  *count = a.count;
   return out;
 }
 
@@ -205,7 +261,10 @@ std::vector<uint32_t> decode_indices(const tinygltf::Model &m, int index, size_t
       ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
     fail(index, "indices must be unsigned byte, short or int");
   if (a.count > kMaxElements) fail(index, "count is too large");
-  std::vector<uint32_t> out(size_t(a.count), 0u);
+  *count = a.count;
+  std::vector<uint32_t> out;
+  if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT && packed_copy(m, index, a, l, &out)) return out;
+  out.assign(size_t(a.count), 0u);
   walk(m, index, a, l, [&](uint64_t i, int, const unsigned char *p) {
     uint32_t v;
     if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
@@ -219,7 +278,6 @@ std::vector<uint32_t> decode_indices(const tinygltf::Model &m, int index, size_t
     }
     out[size_t(i)] = v;
   });
-  *count = a.count;
   return out;
 }
 

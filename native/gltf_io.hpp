@@ -18,11 +18,12 @@ struct Document {
 std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool allow_external);
 
 // Loads a glTF JSON document given as text; external files resolve against base_dir.
-std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::string &base_dir, bool allow_external);
+std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::string &base_dir,
+                                         bool allow_external);
 
 // Writes `json` (a complete glTF document whose buffer 0 has uri `bin_uri`,
 // served from `bin`) to `out_path` as .glb (binary) or .gltf + .bin.
-void write_gltf(const std::string &json, const std::vector<unsigned char> &bin,
-                const std::string &bin_uri, const std::string &out_path, bool binary);
+void write_gltf(const std::string &json, const std::vector<unsigned char> &bin, const std::string &bin_uri,
+                const std::string &out_path, bool binary);
 
 }  // namespace suture

@@ -1,9 +1,11 @@
+#include <fcntl.h>
 #include <limits.h>
 #include <stdlib.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
-#include <fstream>
-#include <iterator>
+#include <cstdio>
 
 #include "errors.hpp"
 #include "gltf_io.hpp"
@@ -41,19 +43,30 @@ bool file_exists(const std::string &path, void *user) {
 
 std::string expand_path(const std::string &path, void *) { return path; }
 
-bool read_file(std::vector<unsigned char> *out, std::string *err, const std::string &path,
-               void *user) {
+bool read_file(std::vector<unsigned char> *out, std::string *err, const std::string &path, void *user) {
   auto *ctx = static_cast<FsContext *>(user);
   if (!inside(ctx, path)) {
     if (err) *err += "refusing to read '" + path + "' outside the input's folder (use --allow-external)\n";
     return false;
   }
-  std::ifstream f(path, std::ios::binary);
+  FILE *f = std::fopen(path.c_str(), "rb");
   if (!f) {
     if (err) *err += "cannot open '" + path + "'\n";
     return false;
   }
-  out->assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  struct stat st;
+  if (fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) {
+    std::fclose(f);
+    if (err) *err += "not a regular file '" + path + "'\n";
+    return false;
+  }
+  out->resize(size_t(st.st_size));
+  size_t got = out->empty() ? 0 : std::fread(out->data(), 1, out->size(), f);
+  std::fclose(f);
+  if (got != out->size()) {
+    if (err) *err += "short read of '" + path + "'\n";
+    return false;
+  }
   return true;
 }
 
@@ -97,9 +110,27 @@ std::unique_ptr<Document> run_loader(const std::string &base, bool allow_externa
   auto doc = std::make_unique<Document>();
   std::string err, warn;
   bool ok;
-  if (text) {
-    ok = loader.LoadASCIIFromString(&doc->model, &err, &warn, text->data(), static_cast<unsigned int>(text->size()),
-                                    base);
+  if (binary && !text) {
+    // Map the GLB instead of copying it: tinygltf copies the BIN chunk out itself.
+    int fd = ::open(path.c_str(), O_RDONLY);
+    struct stat st;
+    if (fd < 0 || fstat(fd, &st) != 0) {
+      if (fd >= 0) ::close(fd);
+      throw FormatError("cannot open file");
+    }
+    if (st.st_size <= 0 || uint64_t(st.st_size) > 0xffffffffu) {
+      ::close(fd);
+      throw FormatError(st.st_size <= 0 ? "file is empty" : "GLB larger than 4 GiB");
+    }
+    void *map = mmap(nullptr, size_t(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+    ::close(fd);
+    if (map == MAP_FAILED) throw FormatError("cannot map file");
+    ok = loader.LoadBinaryFromMemory(&doc->model, &err, &warn, static_cast<const unsigned char *>(map),
+                                     static_cast<unsigned int>(st.st_size), base);
+    munmap(map, size_t(st.st_size));
+  } else if (text) {
+    ok = loader.LoadASCIIFromString(&doc->model, &err, &warn, text->data(),
+                                    static_cast<unsigned int>(text->size()), base);
   } else {
     ok = binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
                 : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
@@ -119,7 +150,8 @@ std::unique_ptr<Document> load_gltf(const std::string &path, bool binary, bool a
   return run_loader(real.substr(0, real.rfind('/') + 1), allow_external, nullptr, path, binary);
 }
 
-std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::string &base_dir, bool allow_external) {
+std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::string &base_dir,
+                                         bool allow_external) {
   std::string real = real_path(base_dir);
   if (real.empty()) throw FormatError("cannot open folder " + base_dir);
   if (json.size() > 0xffffffffu) throw FormatError("JSON document too large");

@@ -16,8 +16,7 @@ bool serve_exists(const std::string &path, void *user) {
 
 std::string expand_path(const std::string &path, void *) { return path; }
 
-bool serve_read(std::vector<unsigned char> *out, std::string *err, const std::string &path,
-                void *user) {
+bool serve_read(std::vector<unsigned char> *out, std::string *err, const std::string &path, void *user) {
   auto *mb = static_cast<MemoryBuffer *>(user);
   if (path != mb->uri) {
     if (err) *err += "unexpected external reference '" + path + "'\n";
@@ -32,21 +31,21 @@ bool no_write(std::string *err, const std::string &, const std::vector<unsigned 
   return false;
 }
 
-bool skip_image(tinygltf::Image *, const int, std::string *, std::string *, int, int,
-                const unsigned char *, int, void *) {
+bool skip_image(tinygltf::Image *, const int, std::string *, std::string *, int, int, const unsigned char *,
+                int, void *) {
   return true;
 }
 
 // Returning false keeps each image's uri; suture copies the files itself.
-bool keep_uri(const std::string *, const std::string *, const tinygltf::Image *, bool,
-              std::string *, void *) {
+bool keep_uri(const std::string *, const std::string *, const tinygltf::Image *, bool, std::string *,
+              void *) {
   return false;
 }
 
 }  // namespace
 
-void write_gltf(const std::string &json, const std::vector<unsigned char> &bin,
-                const std::string &bin_uri, const std::string &out_path, bool binary) {
+void write_gltf(const std::string &json, const std::vector<unsigned char> &bin, const std::string &bin_uri,
+                const std::string &out_path, bool binary) {
   MemoryBuffer mb{&bin, bin_uri};
   tinygltf::TinyGLTF io;
   io.SetFsCallbacks({&serve_exists, &expand_path, &serve_read, &no_write, &mb});

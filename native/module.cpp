@@ -1,9 +1,9 @@
 // Python bindings of the native core (suture._native).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/unique_ptr.h>
-#include <nanobind/stl/pair.h>
 
 #include <vector>
 
@@ -29,7 +29,8 @@ Array<T> to_numpy(std::vector<T> &&v, std::initializer_list<size_t> shape) {
 }
 
 template <typename T>
-std::pair<Array<int64_t>, Array<int32_t>> weld_points(nb::ndarray<const T, nb::ndim<2>, nb::c_contig, nb::device::cpu> pts) {
+std::pair<Array<int64_t>, Array<int32_t>> weld_points(
+    nb::ndarray<const T, nb::ndim<2>, nb::c_contig, nb::device::cpu> pts) {
   size_t n = pts.shape(0);
   int dim = int(pts.shape(1));
   if (dim < 1 || dim > 4) throw suture::FormatError("weld: points must have 1 to 4 columns");
@@ -54,29 +55,40 @@ NB_MODULE(_native, m) {
       .def_prop_ro("accessor_count", [](const suture::Document &d) { return d.model.accessors.size(); })
       .def(
           "accessor_float",
-          [](const suture::Document &d, int index) {
+          [](const suture::Document &d, int index) -> nb::object {
             int ncomp = 0;
+            size_t n = 0;
+            if (const void *p =
+                    suture::packed_view(d.model, index, TINYGLTF_COMPONENT_TYPE_FLOAT, &ncomp, &n))
+              return nb::cast(nb::ndarray<nb::numpy, const float>(p, {n, size_t(ncomp)}, nb::find(&d)));
             size_t count = 0;
             std::vector<float> v;
             {
               nb::gil_scoped_release release;
               v = suture::decode_float(d.model, index, &ncomp, &count);
             }
-            return to_numpy(std::move(v), {count, size_t(ncomp)});
+            return nb::cast(to_numpy(std::move(v), {count, size_t(ncomp)}));
           },
-          "index"_a, "Accessor `index` decoded to a (count, components) float32 array.")
+          "index"_a,
+          "Accessor `index` as a (count, components) float32 array (a read-only view of the buffer when "
+          "the data is packed float32, else decoded).")
       .def(
           "accessor_indices",
-          [](const suture::Document &d, int index) {
+          [](const suture::Document &d, int index) -> nb::object {
+            int one = 0;
+            size_t n = 0;
+            if (const void *p =
+                    suture::packed_view(d.model, index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, &one, &n))
+              return nb::cast(nb::ndarray<nb::numpy, const uint32_t>(p, {n}, nb::find(&d)));
             size_t count = 0;
             std::vector<uint32_t> v;
             {
               nb::gil_scoped_release release;
               v = suture::decode_indices(d.model, index, &count);
             }
-            return to_numpy(std::move(v), {count});
+            return nb::cast(to_numpy(std::move(v), {count}));
           },
-          "index"_a, "Index accessor `index` decoded to a (count,) uint32 array.")
+          "index"_a, "Index accessor `index` as a (count,) uint32 array (a read-only view when packed).")
       .def(
           "image_bytes",
           [](const suture::Document &d, int index) {
@@ -116,7 +128,8 @@ NB_MODULE(_native, m) {
 
   m.def(
       "rasterize",
-      [](nb::ndarray<const double, nb::shape<-1, 3, 2>, nb::c_contig, nb::device::cpu> xy, int width, int height) {
+      [](nb::ndarray<const double, nb::shape<-1, 3, 2>, nb::c_contig, nb::device::cpu> xy, int width,
+         int height) {
         if (width <= 0 || height <= 0 || width > 65536 || height > 65536)
           throw suture::FormatError("rasterize: size must be 1..65536");
         size_t count = size_t(width) * size_t(height);

@@ -23,7 +23,9 @@ def usd_validation_errors(stage: Usd.Stage) -> list[str]:
         )
         v = e.GetValidator()
         who = f"{v.GetMetadata().name} " if v else ""
-        out.append(f"{who}{e.GetName()}: {e.GetMessage()}" + (f" ({', '.join(sites)})" if sites else ""))
+        out.append(
+            f"{who}{e.GetName()}: {e.GetMessage()}" + (f" ({', '.join(sites)})" if sites else "")
+        )
     return sorted(out)
 
 

@@ -64,7 +64,7 @@ def run_process():
 
 def node_validator() -> list[str] | None:
     """The command that runs the Khronos glTF validator, or None when it is not installed."""
-    modules = os.environ.get("SUTURE_NODE_MODULES", str(ROOT / "node_modules"))
+    modules = os.environ.get("SUTURE_NODE_MODULES", str(ROOT / "ci" / "node" / "node_modules"))
     if shutil.which("node") and (Path(modules) / "gltf-validator").is_dir():
         return ["node", str(ROOT / "ci" / "gltf_validate.mjs")]
     return None

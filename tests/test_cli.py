@@ -8,7 +8,6 @@ import shutil
 
 import numpy as np
 import pytest
-
 from suture.cli.app import cli
 
 COMMANDS = ["ingest", "export", "convert", "unwrap", "inspect", "validate", "demo"]
@@ -38,7 +37,11 @@ MALFORMED = {
 
 
 def digest(folder):
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -73,7 +76,13 @@ def test_points_with_triangles_warns(fixtures, tmp_path, run):
     r = run("ingest", fixtures / "malformed" / "points_and_triangles.gltf", "-o", tmp_path / "a")
     assert r.code == 0
     assert "warning: " in r.err and "point/line primitive skipped" in r.err
-    r = run("ingest", fixtures / "malformed" / "points_and_triangles.gltf", "-o", tmp_path / "b", "--quiet")
+    r = run(
+        "ingest",
+        fixtures / "malformed" / "points_and_triangles.gltf",
+        "-o",
+        tmp_path / "b",
+        "--quiet",
+    )
     assert r.code == 0 and r.out == "" and r.err == ""
 
 
@@ -86,7 +95,9 @@ def test_allow_external(fixtures, tmp_path, run):
     valid = json.loads((fixtures / "malformed" / "valid_triangle.gltf").read_text())
     import base64
 
-    (tmp_path / "outside.bin").write_bytes(base64.b64decode(valid["buffers"][0]["uri"].split(",", 1)[1]))
+    (tmp_path / "outside.bin").write_bytes(
+        base64.b64decode(valid["buffers"][0]["uri"].split(",", 1)[1])
+    )
     doc["buffers"][0]["byteLength"] = valid["buffers"][0]["byteLength"]
     (inner / "x.gltf").write_text(json.dumps(doc))
     assert run("inspect", inner / "x.gltf").code == 3
@@ -142,7 +153,10 @@ def test_internal_error_exit_4(fixtures, tmp_path, run, monkeypatch):
     monkeypatch.setattr(commands, "write_asset_dir", lambda *a, **k: 1 / 0)
     r = run("ingest", fixtures / "torus.glb", "-o", tmp_path / "a")
     assert r.code == 4
-    assert r.err == "suture: internal error: ZeroDivisionError: division by zero (run with --debug for the traceback)\n"
+    assert (
+        r.err
+        == "suture: internal error: ZeroDivisionError: division by zero (run with --debug for the traceback)\n"
+    )
 
 
 def test_usage_errors_exit_2(fixtures, tmp_path, run):
@@ -165,7 +179,11 @@ def test_inspect_json(fixtures, run):
     rep = json.loads(r.out)
     assert rep["textures"] == [{"name": "torus_field.png", "width": 256, "height": 256}]
     assert rep["uv_charts"] > 5 and rep["seam_edges"] > 0
-    assert rep["degenerate_triangles"] == 0 and rep["nonmanifold_edges"] == 0 and rep["boundary_edges"] == 0
+    assert (
+        rep["degenerate_triangles"] == 0
+        and rep["nonmanifold_edges"] == 0
+        and rep["boundary_edges"] == 0
+    )
 
 
 def test_inspect_counts_defects(corpus, run):
@@ -178,7 +196,10 @@ def test_inspect_asset_lists_layers(fixtures, tmp_path, run):
     assert run("ingest", fixtures / "no_uv.obj", "-o", tmp_path / "a").code == 0
     assert run("unwrap", tmp_path / "a", "--resolution", "256").code == 0
     rep = json.loads(run("inspect", tmp_path / "a", "--json").out)
-    assert rep["layers"] == [{"layer": "./uv.usdc", "exists": True}, {"layer": "./geom.usdc", "exists": True}]
+    assert rep["layers"] == [
+        {"layer": "./uv.usdc", "exists": True},
+        {"layer": "./geom.usdc", "exists": True},
+    ]
     assert rep["uv_charts"] > 1 and rep["uv_sets"] == ["st"]
 
 
@@ -222,7 +243,9 @@ def test_validate_exit_codes(fixtures, tmp_path, run):
     r = run("validate", tmp_path / "a", "--json")
     assert r.code == 0 and json.loads(r.out)["ok"] is True
     bad = tmp_path / "bad.usda"
-    bad.write_text('#usda 1.0\ndef Mesh "M" {\n point3f[] points = [(0,0,0),(1,0,0),(0,1,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0,1,2]\n texCoord2f[] primvars:st = [(0,0)] (interpolation = "faceVarying")\n}\n')
+    bad.write_text(
+        '#usda 1.0\ndef Mesh "M" {\n point3f[] points = [(0,0,0),(1,0,0),(0,1,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0,1,2]\n texCoord2f[] primvars:st = [(0,0)] (interpolation = "faceVarying")\n}\n'
+    )
     r = run("validate", bad)
     assert r.code == 1
     assert "/M.primvars:st: 1 values for 3 faceVarying elements" in r.out
@@ -236,7 +259,9 @@ def test_demo(tmp_path, run):
     for line in ("ingest ", "unwrap ", "inspect ", "validate ok", "export "):
         assert line in r.out
     assert (out / "scene.glb").is_file() and (out / "scene.usdz").is_file()
-    assert (out / "asset" / "uv.usdc").is_file() and (out / "asset" / "textures" / "capsule_field.png").is_file()
+    assert (out / "asset" / "uv.usdc").is_file() and (
+        out / "asset" / "textures" / "capsule_field.png"
+    ).is_file()
     assert run("demo", out).code == 2
     assert run("demo", out, "--force").code == 0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -152,6 +153,8 @@ def test_outputs_are_byte_identical(fixtures, tmp_path, run):
 def test_exports_pass_khronos_validator(fixtures, tmp_path, run, corpus):
     cmd = node_validator()
     if cmd is None:
+        if os.environ.get("CI"):
+            pytest.fail("gltf-validator (npm) is missing in CI; ci/setup should have installed it")
         pytest.skip("gltf-validator (npm) is not installed; ci/setup installs it")
     files = []
     sources = [

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
-
 from suture.pipeline.validate import primvar_size_errors, usd_validation_errors, validate_stage
 
 
@@ -15,7 +14,9 @@ def test_asset_layout(fixtures, tmp_path, run):
     root = Sdf.Layer.FindOrOpen(str(out / "asset.usda"))
     assert root.defaultPrim == "torus"
     assert list(root.subLayerPaths) == ["./geom.usdc"]
-    assert root.pseudoRoot.GetInfo("metersPerUnit") == 1.0 and root.pseudoRoot.GetInfo("upAxis") == "Y"
+    assert (
+        root.pseudoRoot.GetInfo("metersPerUnit") == 1.0 and root.pseudoRoot.GetInfo("upAxis") == "Y"
+    )
     stage = Usd.Stage.Open(str(out / "asset.usda"))
     prim = stage.GetDefaultPrim()
     assert Usd.ModelAPI(prim).GetKind() == "component"
@@ -39,7 +40,12 @@ def test_written_assets_pass_usd_validation(fixtures, tmp_path, run):
     for name in ("torus.glb", "two_meshes.gltf", "demo/scene.glb", "no_uv.obj"):
         out = tmp_path / name.replace("/", "_")
         assert run("ingest", fixtures / name, "-o", out).code == 0
-        assert validate_stage(out) == {"file": str(out / "asset.usda"), "ok": True, "usd_validation": [], "primvar_sizes": []}
+        assert validate_stage(out) == {
+            "file": str(out / "asset.usda"),
+            "ok": True,
+            "usd_validation": [],
+            "primvar_sizes": [],
+        }
     assert run("convert", fixtures / "torus.glb", tmp_path / "t.usdz").code == 0
     assert validate_stage(tmp_path / "t.usdz")["ok"]
 
@@ -48,7 +54,10 @@ def test_validators_catch_missing_metadata(tmp_path):
     stage = Usd.Stage.CreateNew(str(tmp_path / "bare.usda"))
     UsdGeom.Xform.Define(stage, "/A")
     errors = usd_validation_errors(stage)
-    assert any(e.startswith("usdGeomValidators:StageMetadataChecker MissingMetersPerUnitMetadata") for e in errors)
+    assert any(
+        e.startswith("usdGeomValidators:StageMetadataChecker MissingMetersPerUnitMetadata")
+        for e in errors
+    )
     assert any("MissingDefaultPrim" in e for e in errors)
     assert errors == sorted(errors)
 
@@ -87,7 +96,9 @@ def test_unwrap_layer_composes_over_geom(fixtures, tmp_path, run):
     assert list(root.subLayerPaths) == ["./uv.usdc", "./geom.usdc"]
     geom = Sdf.Layer.FindOrOpen(str(out / "geom.usdc"))
     mesh_path = "/no_uv/Geom/no_uv"
-    assert geom.GetPrimAtPath(mesh_path).properties.get("primvars:st") is None  # ingest layer untouched
+    assert (
+        geom.GetPrimAtPath(mesh_path).properties.get("primvars:st") is None
+    )  # ingest layer untouched
     stage = Usd.Stage.Open(str(out / "asset.usda"))
     st = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(mesh_path)).GetPrimvar("st")
     assert len(st.GetIndices()) == 3 * 320

@@ -393,14 +393,14 @@ class _Reader:
                 st[:, 1] = 1.0 - st[:, 1]
                 mesh.uv_sets[_set_name(int(key[9:]))] = Indexed(st, corners)
             elif key == "NORMAL":
-                mesh.normals = Indexed(data, corners)
+                mesh.normals = Indexed(np.array(data, dtype=np.float32), corners)
             elif key == "COLOR_0":
                 rgba = (
                     data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
                 )
                 mesh.colors = Indexed(rgba, corners)
             elif key.startswith("_"):
-                mesh.attributes[key[1:]] = Indexed(data, corners)
+                mesh.attributes[key[1:]] = Indexed(np.array(data), corners)
         if mesh.material >= 0:
             for set_name, (src, xf) in self.uv_transforms[mesh.material].items():
                 if src in mesh.uv_sets:
