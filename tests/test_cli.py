@@ -273,3 +273,17 @@ def test_version(run):
 
 def test_cli_group_lists_every_command():
     assert set(COMMANDS) <= set(cli.commands)
+
+
+@pytest.mark.parametrize("command, schema", [("inspect", "inspect"), ("validate", "validate"), ("unwrap", "unwrap")])
+def test_json_reports_match_their_schemas(fixtures, tmp_path, run, command, schema):
+    from importlib import resources
+
+    import jsonschema
+
+    a = tmp_path / "a"
+    assert run("ingest", fixtures / "demo" / "scene.glb", "-o", a).code == 0
+    r = run(command, a, "--json")
+    assert r.code == 0, r.err
+    spec = json.loads((resources.files("suture.schemas") / f"{schema}.schema.json").read_text())
+    jsonschema.validate(json.loads(r.out), spec)

@@ -139,3 +139,32 @@ def test_corpus_valid_controls_and_edge_cases(corpus):
     assert m.triangles.shape[0] == 4
     a = ingest.load(corpus / "glTF-Validator/test/base/data/mesh/valid.gltf")
     assert a.meshes[0].triangles.shape[0] == 2
+
+
+def test_obj_mtl_with_backslash_paths(fixtures, tmp_path):
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "albedo.png").write_bytes((fixtures / "capsule" / "capsule_field.png").read_bytes())
+    (tmp_path / "m.mtl").write_text("newmtl skin\nKd 0.5 0.25 1\nmap_Kd -bm 1 maps\\albedo.png\n")
+    (tmp_path / "m.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl skin\nf 1/1 2/2 3/3 4/4\n"
+    )
+    a = ingest.load(tmp_path / "m.obj")
+    (m,) = a.meshes
+    assert m.triangles.shape == (2, 3)
+    assert a.materials[m.material].base_color_factor[:3] == (0.5, 0.25, 1.0)
+    assert a.textures[a.materials[0].base_color.texture].path == (tmp_path / "maps" / "albedo.png").resolve()
+    np.testing.assert_array_equal(m.uv_sets["st"].corners()[3:], [[0, 0], [1, 1], [0, 1]])
+
+
+def test_obj_errors_name_the_problem(tmp_path):
+    p = tmp_path / "bad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nf 1 2 5\n")
+    with pytest.raises(InputError, match=r"bad.obj: face v index 5 out of range \(2 v\)"):
+        ingest.load(p)
+    p.write_text("v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(InputError, match="NaN/Inf vertex positions"):
+        ingest.load(p)
+    p.write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd missing.png\n")
+    with pytest.raises(InputError, match="missing texture file 'missing.png'"):
+        ingest.load(p)
