@@ -275,7 +275,9 @@ def test_cli_group_lists_every_command():
     assert set(COMMANDS) <= set(cli.commands)
 
 
-@pytest.mark.parametrize("command, schema", [("inspect", "inspect"), ("validate", "validate"), ("unwrap", "unwrap")])
+@pytest.mark.parametrize(
+    "command, schema", [("inspect", "inspect"), ("validate", "validate"), ("unwrap", "unwrap")]
+)
 def test_json_reports_match_their_schemas(fixtures, tmp_path, run, command, schema):
     from importlib import resources
 

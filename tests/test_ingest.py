@@ -143,7 +143,9 @@ def test_corpus_valid_controls_and_edge_cases(corpus):
 
 def test_obj_mtl_with_backslash_paths(fixtures, tmp_path):
     (tmp_path / "maps").mkdir()
-    (tmp_path / "maps" / "albedo.png").write_bytes((fixtures / "capsule" / "capsule_field.png").read_bytes())
+    (tmp_path / "maps" / "albedo.png").write_bytes(
+        (fixtures / "capsule" / "capsule_field.png").read_bytes()
+    )
     (tmp_path / "m.mtl").write_text("newmtl skin\nKd 0.5 0.25 1\nmap_Kd -bm 1 maps\\albedo.png\n")
     (tmp_path / "m.obj").write_text(
         "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl skin\nf 1/1 2/2 3/3 4/4\n"
@@ -152,7 +154,10 @@ def test_obj_mtl_with_backslash_paths(fixtures, tmp_path):
     (m,) = a.meshes
     assert m.triangles.shape == (2, 3)
     assert a.materials[m.material].base_color_factor[:3] == (0.5, 0.25, 1.0)
-    assert a.textures[a.materials[0].base_color.texture].path == (tmp_path / "maps" / "albedo.png").resolve()
+    assert (
+        a.textures[a.materials[0].base_color.texture].path
+        == (tmp_path / "maps" / "albedo.png").resolve()
+    )
     np.testing.assert_array_equal(m.uv_sets["st"].corners()[3:], [[0, 0], [1, 1], [0, 1]])
 
 
