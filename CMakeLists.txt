@@ -13,8 +13,10 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp
+  native/divergence.cpp
   native/raster.cpp
   native/weld.cpp)
-target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF)
+find_package(Threads REQUIRED)
+target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF Threads::Threads)
 target_compile_options(_native PRIVATE -Wall -Wextra)
 install(TARGETS _native LIBRARY DESTINATION suture)

@@ -3,7 +3,9 @@ import fs from "node:fs";
 import path from "node:path";
 import { createRequire } from "node:module";
 
-const require = createRequire(process.env.SUTURE_NODE_MODULES ? path.join(process.env.SUTURE_NODE_MODULES, "x.js") : import.meta.url);
+const here = path.dirname(new URL(import.meta.url).pathname);
+const modules = path.resolve(process.env.SUTURE_NODE_MODULES || path.join(here, "node", "node_modules"));
+const require = createRequire(path.join(modules, "x.js"));
 const validator = require("gltf-validator");
 
 for (const file of process.argv.slice(2)) {

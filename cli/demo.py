@@ -22,7 +22,7 @@ def demo_fixture() -> Path:
 @force_option
 @common
 def demo_cmd(out_dir: Path, force: bool) -> None:
-    """Run ingest, unwrap, inspect, validate and export on the bundled fixture into OUT_DIR."""
+    """Run ingest, unwrap, inspect, cluster, validate and export on the bundled fixture into OUT_DIR."""
     from suture.pipeline.inspect import inspect_asset
     from suture.pipeline.unwrap import unwrap_asset
     from suture.pipeline.validate import validate_stage
@@ -46,6 +46,17 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
     say(
         f"inspect  {report['meshes_count']} meshes, {report['triangles']} triangles, "
         f"{report['uv_charts']} UV charts, {report['seam_edges']} seam edges, {len(report['textures'])} textures"
+    )
+    from suture.pipeline.cluster.preview import render_clusters
+    from suture.pipeline.cluster.stage import cluster_asset
+    from suture.pipeline.core.images import write_image
+
+    cl = cluster_asset(
+        asset_dir, ["visibility", "orientation", "material"], [0.4, 0.2, 0.5], viewpoints=42
+    )
+    write_image(out_dir / "clusters.png", render_clusters(cl["_scene"], cl["_ids"]))
+    say(
+        f"cluster  {cl['clusters']} clusters (visibility, orientation, material) in {cl['seconds']:.2f} s -> {cl['layer']}, {out_dir / 'clusters.png'}"
     )
     v = validate_stage(asset_dir)
     say(

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "accessor.hpp"
+#include "divergence.hpp"
 #include "errors.hpp"
 #include "gltf_io.hpp"
 #include "raster.hpp"
@@ -144,6 +145,41 @@ NB_MODULE(_native, m) {
       },
       "xy"_a, "width"_a, "height"_a,
       "Texel-center rasterization of (n, 3, 2) pixel-space triangles: (triangle id or -1, barycentrics).");
+
+  using Rows = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+  using Vec = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+  using Idx = nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+  m.def(
+      "row_entropy",
+      [](Rows rows, int threads) {
+        size_t mm = rows.shape(0), k = rows.shape(1);
+        std::vector<double> out(mm);
+        {
+          nb::gil_scoped_release release;
+          suture::row_entropy(rows.data(), mm, k, out.data(), threads);
+        }
+        return to_numpy(std::move(out), {mm});
+      },
+      "rows"_a, "threads"_a = 2, "Shannon entropy (bits) of each row of a (m, k) float32 matrix.");
+  m.def(
+      "js_pairs",
+      [](Rows rows, Vec ent, Vec w, Idx a, Idx b, int threads) {
+        size_t mm = rows.shape(0), k = rows.shape(1), n = a.shape(0);
+        if (ent.shape(0) != mm || w.shape(0) != mm || b.shape(0) != n)
+          throw suture::FormatError("js_pairs: array sizes disagree");
+        for (size_t i = 0; i < n; ++i)
+          if (a.data()[i] < 0 || size_t(a.data()[i]) >= mm || b.data()[i] < 0 || size_t(b.data()[i]) >= mm)
+            throw suture::FormatError("js_pairs: row index out of range");
+        std::vector<double> out(n);
+        {
+          nb::gil_scoped_release release;
+          suture::js_pairs(rows.data(), ent.data(), w.data(), mm, k, a.data(), b.data(), n, out.data(),
+                           threads);
+        }
+        return to_numpy(std::move(out), {n});
+      },
+      "rows"_a, "entropy"_a, "weights"_a, "a"_a, "b"_a, "threads"_a = 2,
+      "Jensen-Shannon divergence (bits, 0..1) between rows a[i] and b[i] with weights from `weights`.");
 
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,

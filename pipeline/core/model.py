@@ -117,6 +117,9 @@ class Mesh:
     attributes: dict[str, Indexed] = field(default_factory=dict)  # custom per-corner data
     extras: dict | None = None
     group: str = ""  # meshes sharing a group were primitives of one glTF mesh
+    source_faces: np.ndarray | None = (
+        None  # USD face of each triangle, when the source had polygons
+    )
 
     @property
     def corner_count(self) -> int:

@@ -76,6 +76,15 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
                 api, "displayOpacity", Sdf.ValueTypeNames.FloatArray, alpha, Vt.FloatArray
             )
     for name, attr in sorted(mesh.attributes.items()):
+        if (
+            name == "clusterId"
+        ):  # per-triangle ids: a uniform int primvar, as the cluster stage writes it
+            per_tri = attr.corners().reshape(-1)[::3]
+            pv = api.CreatePrimvar(
+                "suture:clusterId", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform
+            )
+            pv.Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(per_tri.astype(np.int32))))
+            continue
         width = attr.values.shape[1] if attr.values.ndim == 2 else 1
         types = {
             1: (Sdf.ValueTypeNames.FloatArray, Vt.FloatArray),

@@ -192,7 +192,10 @@ class _Builder:
         cols = [mesh.triangles.reshape(-1)]
         streams: list[tuple[str, Indexed | None]] = [(s, mesh.uv_sets.get(s)) for s in sets]
         extra = [("NORMAL", mesh.normals), ("COLOR_0", mesh.colors)]
-        extra += [(f"_{name.upper()}", a) for name, a in sorted(mesh.attributes.items())]
+        extra += [
+            ("_FEATURE_ID_0" if name == "clusterId" else f"_{name.upper()}", a)
+            for name, a in sorted(mesh.attributes.items())
+        ]
         for _, a in streams + extra:
             if a is not None:
                 cols.append(a.indices)
@@ -242,6 +245,12 @@ class _Builder:
         }
         if mesh.material >= 0:
             prim["material"] = mesh.material
+        if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
+            ids = mesh.attributes["clusterId"]
+            count = int(len(np.unique(ids.values[ids.indices])))
+            prim["extensions"] = {
+                "EXT_mesh_features": {"featureIds": [{"featureCount": count, "attribute": 0}]}
+            }
         return prim
 
     def build(self) -> tuple[str, bytes]:

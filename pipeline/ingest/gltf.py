@@ -399,6 +399,8 @@ class _Reader:
                     data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
                 )
                 mesh.colors = Indexed(rgba, corners)
+            elif key == "_FEATURE_ID_0" and "EXT_mesh_features" in (prim.get("extensions") or {}):
+                mesh.attributes["clusterId"] = Indexed(np.array(data)[:, 0], corners)
             elif key.startswith("_"):
                 mesh.attributes[key[1:]] = Indexed(np.array(data), corners)
         if mesh.material >= 0:
