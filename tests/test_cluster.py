@@ -264,3 +264,38 @@ def test_stretch_channel_skipped_without_uvs(tmp_path, run):
     write_asset_dir(asset_of(trimesh.creation.box()), a, "0.1.0")
     r = run("cluster", a, "--channels", "orientation,stretch", "--thresholds", "0.1,0.1")
     assert r.code == 0 and "channel stretch skipped: no mesh has UVs" in r.err
+
+
+def test_time_sampled_asset_is_clustered_for_every_keyframe(tmp_path, run):
+    from pxr import Vt
+    from suture.pipeline.core.layers import write_stage_layer
+
+    flat = grid(8)
+    a = tmp_path / "a"
+    write_asset_dir(asset_of(flat, name="anim"), a, "0.1.0")
+    folded = flat.vertices.copy()
+    right = folded[:, 0] > 0
+    folded[right, 2] = folded[right, 0]
+
+    def author(stage):
+        attr = UsdGeom.Mesh(stage.GetPrimAtPath("/anim/Geom/m0")).GetPointsAttr()
+        attr.Set(Vt.Vec3fArray.FromNumpy(flat.vertices.astype(np.float32)), 1.0)
+        attr.Set(Vt.Vec3fArray.FromNumpy(folded.astype(np.float32)), 24.0)
+
+    write_stage_layer(a, "deform.usdc", author)
+    r = run("cluster", a, "--channels", "orientation", "--thresholds", "0.05", "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["keyframes"] == 2 and rep["clusters"] == 2
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    ids = np.asarray(
+        UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/anim/Geom/m0"))
+        .GetPrimvar("suture:clusterId")
+        .Get()
+    )
+    c = flat.vertices[flat.faces].mean(1)
+    assert (
+        len(set(ids[c[:, 0] > 0])) == 1
+        and len(set(ids[c[:, 0] < 0])) == 1
+        and ids[c[:, 0] > 0][0] != ids[c[:, 0] < 0][0]
+    )

@@ -13,13 +13,12 @@ from suture.pipeline.cluster.scene import Scene
 
 
 def _astar(
-    adj: dict[int, list[tuple[int, float]]], pts: np.ndarray, start: int, goal: int
+    graph: dict[int, list[tuple[int, float]]], pts: np.ndarray, start: int, goal: int
 ) -> list[int] | None:
-    """Shortest vertex path by edge length with the Euclidean heuristic."""
-    h = lambda v: float(np.linalg.norm(pts[v] - pts[goal]))  # noqa: E731
+    """Shortest vertex path by edge length, with the Euclidean distance to the goal as heuristic."""
     best = {start: 0.0}
     came: dict[int, int] = {}
-    heap = [(h(start), start)]
+    heap = [(float(np.linalg.norm(pts[start] - pts[goal])), start)]
     done: set[int] = set()
     while heap:
         _, v = heapq.heappop(heap)
@@ -32,113 +31,101 @@ def _astar(
         if v in done:
             continue
         done.add(v)
-        for w, length in adj.get(v, ()):
+        for w, length in graph.get(v, ()):
             g = best[v] + length
             if g < best.get(w, np.inf):
                 best[w] = g
                 came[w] = v
-                heapq.heappush(heap, (g + h(w), w))
+                heapq.heappush(heap, (g + float(np.linalg.norm(pts[w] - pts[goal])), w))
     return None
+
+
+def _global_edge_counts(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted undirected edge keys of the whole scene and how many triangles use each."""
+    cached = getattr(scene, "_edge_counts", None)
+    if cached is None:
+        t = scene.triangles
+        n = np.int64(scene.frames.shape[1])
+        a, b = t, np.roll(t, -1, axis=1)
+        keys = (np.minimum(a, b) * n + np.maximum(a, b)).ravel()
+        cached = np.unique(keys, return_counts=True)
+        scene._edge_counts = cached  # type: ignore[attr-defined]
+    return cached
 
 
 def smooth_boundaries(scene: Scene, tris: np.ndarray, labels: np.ndarray, seed_of: list[int], adj: csr_matrix,
                       div: Divergence, frame: int) -> np.ndarray:  # fmt: skip
-    """Smoothed labels (a copy); a boundary is left as it was whenever smoothing it would not cut cleanly."""
+    """Smoothed labels (a copy). Open boundaries (two end vertices) are smoothed; closed
+    loops, branching boundaries and any cut that would not split the pair cleanly are kept."""
     labels = labels.copy()
     pts = scene.frames[frame]
-    tv = scene.triangles[tris]  # (m, 3) global vertex ids
-    a = adj.tocoo()
-    upper = a.row < a.col
-    r, c = a.row[upper], a.col[upper]
+    n = np.int64(pts.shape[0])
+    tv = scene.triangles[tris]
+    a, b = tv, np.roll(tv, -1, axis=1)
+    hk = np.minimum(a, b) * n + np.maximum(a, b)  # (m, 3) edge keys of each local triangle
+    gkeys, gcounts = _global_edge_counts(scene)
+    coo = adj.tocoo()
+    upper = coo.row < coo.col
+    r, c = coo.row[upper], coo.col[upper]
     cross = labels[r] != labels[c]
-    pairs = sorted(
-        {(min(x, y), max(x, y)) for x, y in zip(labels[r[cross]], labels[c[cross]], strict=True)}
-    )
+    pairs = np.unique(np.sort(np.stack([labels[r[cross]], labels[c[cross]]], 1), axis=1), axis=0)
     seeds = np.asarray(seed_of)
     for ci, cj in pairs:
-        region = np.nonzero((labels == ci) | (labels == cj))[0]
+        in_i, in_j = labels == ci, labels == cj
+        region = np.nonzero(in_i | in_j)[0]
         if len(region) < 4:
             continue
-        in_region = np.zeros(len(labels), dtype=bool)
-        in_region[region] = True
-        # Boundary edges: the vertex pairs shared by a ci triangle and a cj triangle.
-        sel = cross & (
-            ((labels[r] == ci) & (labels[c] == cj)) | ((labels[r] == cj) & (labels[c] == ci))
-        )
-        bedges = set()
-        for x, y in zip(r[sel], c[sel], strict=True):
-            shared = sorted(set(tv[x]) & set(tv[y]))
-            if len(shared) == 2:
-                bedges.add((shared[0], shared[1]))
-        degree: dict[int, int] = {}
-        for e in bedges:
-            for v in e:
-                degree[v] = degree.get(v, 0) + 1
-        ends = sorted(v for v, d in degree.items() if d == 1)
-        if len(ends) != 2 or any(d > 2 for d in degree.values()):
+        keys_i, keys_j = np.unique(hk[in_i]), np.unique(hk[in_j])
+        boundary = np.intersect1d(keys_i, keys_j)
+        if not len(boundary):
+            continue
+        bu, bv = boundary // n, boundary % n
+        verts, deg = np.unique(np.r_[bu, bv], return_counts=True)
+        if (deg > 2).any() or (deg == 1).sum() != 2:
             continue  # loops and branching boundaries are kept
-        # Band: boundary edges plus edges of triangles closer to the other cluster's seed,
-        # where every triangle on the edge is in ci or cj.
-        own = np.where(labels[region] == ci, seeds[ci], seeds[cj])
-        other = np.where(labels[region] == ci, seeds[cj], seeds[ci])
+        start, goal = (int(x) for x in verts[deg == 1])
+        # Band: boundary edges, plus edges of triangles more similar to the other seed whose
+        # triangles all belong to the pair.
+        own = np.where(in_i[region], seeds[ci], seeds[cj])
+        other = np.where(in_i[region], seeds[cj], seeds[ci])
         closer = region[div.pairs(region, other) < div.pairs(region, own)]
-        edge_tris: dict[tuple[int, int], list[int]] = {}
-        for t in np.nonzero(in_region)[0]:
-            for k in range(3):
-                e = tuple(sorted((int(tv[t, k]), int(tv[t, (k + 1) % 3]))))
-                edge_tris.setdefault(e, []).append(int(t))
-        band = set(bedges)
-        for t in closer:
-            for k in range(3):
-                e = tuple(sorted((int(tv[t, k]), int(tv[t, (k + 1) % 3]))))
-                nb = scene.adjacency[tris[t]].indices
-                if all(
-                    in_region[np.searchsorted(tris, x)] if x in set(tris[region]) else False
-                    for x in nb
-                    if set(scene.triangles[x]) >= set(e)
-                ):
-                    band.add(e)
+        rk, rcount = np.unique(hk[region].ravel(), return_counts=True)
+        inside = rk[rcount == gcounts[np.searchsorted(gkeys, rk)]]
+        cand = np.unique(hk[closer].ravel())
+        band = np.union1d(boundary, np.intersect1d(cand, inside))
         graph: dict[int, list[tuple[int, float]]] = {}
-        for u, v in band:
+        for u, v in zip((band // n).tolist(), (band % n).tolist(), strict=True):
             length = float(np.linalg.norm(pts[u] - pts[v]))
             graph.setdefault(u, []).append((v, length))
             graph.setdefault(v, []).append((u, length))
-        path = _astar(graph, pts, ends[0], ends[1])
+        path = _astar(graph, pts, start, goal)
         if path is None:
             continue
-        cut = {tuple(sorted(e)) for e in zip(path[:-1], path[1:], strict=True)}
-        if cut == bedges:
+        p = np.asarray(path, dtype=np.int64)
+        cut = np.unique(np.minimum(p[:-1], p[1:]) * n + np.maximum(p[:-1], p[1:]))
+        if np.array_equal(cut, boundary):
             continue
-        # Reallocate: the region's dual graph, cut along the new path.
-        keep_r, keep_c = [], []
-        for e, ts in edge_tris.items():
-            if e in cut or len(ts) != 2:
-                continue
-            keep_r.append(ts[0])
-            keep_c.append(ts[1])
-        local = {int(t): i for i, t in enumerate(region)}
+        # Reallocate: the pair's dual graph, cut along the new path, must fall in two pieces.
+        flat = hk[region].ravel()
+        owner = np.repeat(np.arange(len(region)), 3)
+        order = np.argsort(flat, kind="stable")
+        flat, owner = flat[order], owner[order]
+        twin = (flat[1:] == flat[:-1]) & ~np.isin(flat[1:], cut)
         g = csr_matrix(
-            (np.ones(len(keep_r)), ([local[x] for x in keep_r], [local[x] for x in keep_c])),
+            (np.ones(int(twin.sum())), (owner[:-1][twin], owner[1:][twin])),
             shape=(len(region), len(region)),
         )
-        n, comp = connected_components(g, directed=False)
-        if n != 2:
+        count, comp = connected_components(g, directed=False)
+        if count != 2:
             continue
-        side_i = np.bincount(comp[labels[region] == ci], minlength=2)
-        side_j = np.bincount(comp[labels[region] == cj], minlength=2)
+        side_i = np.bincount(comp[in_i[region]], minlength=2)
+        side_j = np.bincount(comp[in_j[region]], minlength=2)
         a_side = int(np.argmax(side_i))
         if a_side == int(np.argmax(side_j)):
             continue
         new = np.where(comp == a_side, ci, cj)
-        if not (new == ci).any() or not (new == cj).any():
-            continue
-        if (
-            labels[seeds[ci]] == ci and new[local[int(seeds[ci])]] != ci
-            if int(seeds[ci]) in local
-            else False
-        ):
-            continue
-        if int(seeds[cj]) in local and new[local[int(seeds[cj])]] != cj:
-            continue
+        local = np.searchsorted(region, [seeds[ci], seeds[cj]])
+        if new[local[0]] != ci or new[local[1]] != cj:
+            continue  # a seed would change sides
         labels[region] = new
     return labels
