@@ -173,3 +173,36 @@ def test_obj_errors_name_the_problem(tmp_path):
     (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd missing.png\n")
     with pytest.raises(InputError, match="missing texture file 'missing.png'"):
         ingest.load(p)
+
+
+@pytest.mark.parametrize("mode, indices, expected", [
+    (5, [0, 1, 2, 3], [[0, 1, 2], [2, 1, 3]]),  # strip: odd triangles swap to keep the winding
+    (6, [0, 1, 2, 3], [[0, 1, 2], [0, 2, 3]]),  # fan around the first vertex
+])  # fmt: skip
+def test_gltf_strips_and_fans(tmp_path, mode, indices, expected):
+    import base64
+    import json
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+    blob = pos.tobytes() + np.array(indices, np.uint16).tobytes()
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [
+            {
+                "byteLength": len(blob),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode(),
+            }
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 8},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3"},
+            {"bufferView": 1, "componentType": 5123, "count": 4, "type": "SCALAR"},
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "mode": mode}]}],
+    }
+    (tmp_path / "s.gltf").write_text(json.dumps(doc))
+    (m,) = ingest.load(tmp_path / "s.gltf").meshes
+    np.testing.assert_array_equal(m.points[m.triangles], pos[np.array(expected)])
