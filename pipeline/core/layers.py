@@ -95,18 +95,21 @@ def write_stage_layer(
     stage = Usd.Stage.Open(session)
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{layer_name}.", suffix=Path(layer_name).suffix, dir=root.parent
-    )
+    export_atomic(new, target)
+    add_sublayer(root, rel)
+    return target
+
+
+def export_atomic(layer: Sdf.Layer, target: Path) -> None:
+    """Exports ``layer`` to a temporary file beside ``target``, then renames it into place."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
     os.close(fd)
     try:
-        new.Export(tmp)
+        layer.Export(tmp)
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    add_sublayer(root, rel)
-    return target
 
 
 def add_sublayer(root: Path, rel: str) -> None:
@@ -116,12 +119,5 @@ def add_sublayer(root: Path, rel: str) -> None:
     layer.subLayerPaths.clear()
     for p in [rel, *subs]:
         layer.subLayerPaths.append(p)
-    fd, tmp = tempfile.mkstemp(prefix=".asset.", suffix=".usda", dir=root.parent)
-    os.close(fd)
-    try:
-        layer.Export(tmp)
-        os.replace(tmp, root)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    export_atomic(layer, root)
     layer.Reload(force=True)

@@ -34,8 +34,15 @@ def embree_scene(scene, frame: int):
     return _cache.get((id(scene), frame), scene.frames[frame][scene.triangles])
 
 
-def _batches(n: int):
-    return [(i, min(n, i + BATCH)) for i in range(0, n, BATCH)]
+def _run_batches(work, n: int, threads: int) -> None:
+    """Calls ``work((start, stop))`` for every batch of rays, on ``threads`` threads (embreex drops the GIL)."""
+    spans = [(i, min(n, i + BATCH)) for i in range(0, n, BATCH)]
+    if threads > 1 and len(spans) > 1:
+        with ThreadPoolExecutor(threads) as ex:
+            list(ex.map(work, spans))
+    else:
+        for s in spans:
+            work(s)
 
 
 def occluded(
@@ -53,13 +60,7 @@ def occluded(
         r = es.run(o[a:b], d[a:b], dists=far[a:b].copy(), query="OCCLUDED")
         out[a:b] = np.asarray(r) == 0  # embreex: 0 occluded, -1 free
 
-    spans = _batches(len(o))
-    if threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(threads) as ex:
-            list(ex.map(work, spans))
-    else:
-        for s in spans:
-            work(s)
+    _run_batches(work, len(o), threads)
     return out
 
 
@@ -79,11 +80,5 @@ def first_hit(
         prim[a:b] = r["primID"]
         dist[a:b] = np.where(r["primID"] >= 0, r["tfar"], np.inf)
 
-    spans = _batches(len(o))
-    if threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(threads) as ex:
-            list(ex.map(work, spans))
-    else:
-        for s in spans:
-            work(s)
+    _run_batches(work, len(o), threads)
     return prim, dist

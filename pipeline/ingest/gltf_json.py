@@ -10,6 +10,7 @@ from pathlib import Path
 from urllib.parse import unquote
 
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.files import read_input
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -24,12 +25,7 @@ _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 
 def read_document(path: Path) -> tuple[dict, bool]:
     """Returns (the glTF JSON, whether the file is GLB), with a clear error for a bad container."""
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise InputError(f"cannot read file ({e.strerror})", path) from None
-    if not raw:
-        raise InputError("file is empty", path)
+    raw = read_input(path)
     binary = raw[:4] == GLB_MAGIC
     if path.suffix.lower() == ".glb" and not binary:
         raise InputError("not a GLB file (bad magic)", path)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.files import read_input
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
 from suture.pipeline.core.weld import weld
 
@@ -80,10 +81,7 @@ def _read_mtl(path: Path, asset: Asset, warn: list[str]) -> dict[str, int]:
 def read_obj(path: Path, allow_external: bool = False) -> Asset:
     """Reads an OBJ file (and its MTL libraries and textures)."""
     path = Path(path)
-    try:
-        text = path.read_text(errors="replace")
-    except OSError as e:
-        raise InputError(f"cannot read file ({e.strerror})", path) from None
+    text = read_input(path).decode("utf-8", errors="replace")
     if not text.strip():
         raise InputError("file is empty", path)
     asset = Asset(name=path.stem, source=path)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.files import read_input
 from suture.pipeline.core.model import Asset, Indexed, Mesh
 from suture.pipeline.core.weld import weld
 
@@ -144,12 +145,7 @@ def _fan(faces: list[np.ndarray]) -> np.ndarray:
 def read_ply(path: Path, allow_external: bool = False) -> Asset:
     """Reads a PLY file: vertex positions (and u/v or s/t, colors, normals), faces or tristrips."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise InputError(f"cannot read file ({e.strerror})", path) from None
-    if not raw:
-        raise InputError("file is empty", path)
+    raw = read_input(path)
     fmt, elements, pos = _header(raw, path)
     data: dict[str, dict] = {}
     tokens = raw[pos:].split() if fmt == "ascii" else []
