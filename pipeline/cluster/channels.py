@@ -67,33 +67,34 @@ class VisibilityChannel(Channel):
     def __init__(self, viewpoints: int = 42, threads: int = 2) -> None:
         self.viewpoints = int(viewpoints)
         self.threads = threads
-        self._cache: dict[tuple[int, int], np.ndarray] = {}
 
     def occlusion_ratio(self, scene: Scene, frame: int) -> np.ndarray:
         """(T, N) OR of every triangle from every viewpoint, cached per scene frame."""
-        key = (id(scene), frame)
-        if key not in self._cache:
-            from suture.pipeline.core.raytrace import occluded
+        from suture.pipeline.core.raytrace import cached
 
-            pts = scene.frames[frame]
-            lo, hi = pts.min(0), pts.max(0)
-            center = (lo + hi) / 2
-            radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
-            views = center + 3 * radius * fibonacci_sphere(self.viewpoints)
-            tri = pts[scene.triangles]
-            samples = np.einsum("sk,tkd->tsd", self.SAMPLES, tri).reshape(-1, 3)
-            n = np.repeat(scene.normals(frame), len(self.SAMPLES), axis=0)
-            visible = np.zeros((len(samples), len(views)), dtype=np.float32)
-            eps = 1e-4 * radius
-            for j, v in enumerate(views):
-                d = v - samples
-                dist = np.linalg.norm(d, axis=1)
-                d /= dist[:, None]
-                side = np.sign(np.einsum("ij,ij->i", n, d))[:, None]
-                origin = samples + n * side * eps
-                visible[:, j] = ~occluded(scene, frame, origin, d, dist - eps, threads=self.threads)
-            self._cache[key] = visible.reshape(len(tri), len(self.SAMPLES), -1).mean(axis=1)
-        return self._cache[key]
+        return cached(scene, ("occlusion", self.viewpoints, frame), lambda: self._occlusion(scene, frame))
+
+    def _occlusion(self, scene: Scene, frame: int) -> np.ndarray:
+        from suture.pipeline.core.raytrace import occluded
+
+        pts = scene.frames[frame]
+        lo, hi = pts.min(0), pts.max(0)
+        center = (lo + hi) / 2
+        radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+        views = center + 3 * radius * fibonacci_sphere(self.viewpoints)
+        tri = pts[scene.triangles]
+        samples = np.einsum("sk,tkd->tsd", self.SAMPLES, tri).reshape(-1, 3)
+        n = np.repeat(scene.normals(frame), len(self.SAMPLES), axis=0)
+        visible = np.zeros((len(samples), len(views)), dtype=np.float32)
+        eps = 1e-4 * radius
+        for j, v in enumerate(views):
+            d = v - samples
+            dist = np.linalg.norm(d, axis=1)
+            d /= dist[:, None]
+            side = np.sign(np.einsum("ij,ij->i", n, d))[:, None]
+            origin = samples + n * side * eps
+            visible[:, j] = ~occluded(scene, frame, origin, d, dist - eps, threads=self.threads)
+        return visible.reshape(len(tri), len(self.SAMPLES), -1).mean(axis=1)
 
     def init(self, scene: Scene, tris: np.ndarray, frame: int) -> ChannelData:
         orr = self.occlusion_ratio(scene, frame)[tris].astype(np.float64)
@@ -197,16 +198,14 @@ class StretchChannel(Channel):
 
     def __init__(self, bins: int = 64) -> None:
         self.bins = bins
-        self._cache: dict[tuple[int, int], np.ndarray] = {}
 
     def available(self, scene: Scene) -> str | None:
         return None if scene.uv is not None and not np.isnan(scene.uv).all() else "no mesh has UVs"
 
     def init(self, scene: Scene, tris: np.ndarray, frame: int) -> ChannelData:
-        key = (id(scene), frame)
-        if key not in self._cache:
-            self._cache[key] = degener_stretch(scene, frame)
-        s = self._cache[key][tris]
+        from suture.pipeline.core.raytrace import cached
+
+        s = cached(scene, ("stretch", frame), lambda: degener_stretch(scene, frame))[tris]
         q = np.minimum((s * self.bins).astype(np.int64), self.bins - 1)
         bins = np.unique(q, return_inverse=True)[1].reshape(-1)
         k = int(bins.max()) + 1

@@ -42,15 +42,15 @@ def _astar(
 
 def _global_edge_counts(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Sorted undirected edge keys of the whole scene and how many triangles use each."""
-    cached = getattr(scene, "_edge_counts", None)
-    if cached is None:
+    from suture.pipeline.core.raytrace import cached
+
+    def make():
         t = scene.triangles
         n = np.int64(scene.frames.shape[1])
         a, b = t, np.roll(t, -1, axis=1)
-        keys = (np.minimum(a, b) * n + np.maximum(a, b)).ravel()
-        cached = np.unique(keys, return_counts=True)
-        scene._edge_counts = cached  # type: ignore[attr-defined]
-    return cached
+        return np.unique((np.minimum(a, b) * n + np.maximum(a, b)).ravel(), return_counts=True)
+
+    return cached(scene, "edge_counts", make)
 
 
 def smooth_boundaries(scene: Scene, tris: np.ndarray, labels: np.ndarray, seed_of: list[int], adj: csr_matrix,

@@ -1,4 +1,10 @@
-"""Ray queries on Embree (embreex): batched, float32, threaded over ray batches."""
+"""Ray queries on Embree (embreex): batched, float32, threaded over ray batches.
+
+embreex's sharp edges, handled here: rays must be float32; OCCLUDED returns 0 for
+occluded and -1 for free and is not combined with ``output=1``; ``tnear`` is 0, so
+callers offset secondary origins; a float32 ``dists`` array is overwritten in place
+(each batch gets a copy); a changed mesh needs a new scene (no refit).
+"""
 
 from __future__ import annotations
 
@@ -9,29 +15,22 @@ import numpy as np
 BATCH = 1 << 16
 
 
-class SceneCache:
-    """One Embree scene per (object, frame): a changed mesh needs a new scene (no refit)."""
-
-    def __init__(self) -> None:
-        self._scenes: dict[tuple[int, int], object] = {}
-
-    def get(self, key: tuple[int, int], triangles_xyz: np.ndarray):
-        if key not in self._scenes:
-            from embreex import rtcore_scene as rtcs
-            from embreex.mesh_construction import TriangleMesh
-
-            s = rtcs.EmbreeScene()
-            TriangleMesh(s, np.ascontiguousarray(triangles_xyz, dtype=np.float32))
-            self._scenes[key] = s
-        return self._scenes[key]
+def cached(owner, key, make):
+    """``make()`` computed once per ``owner`` object and ``key`` (kept on the owner, freed with it)."""
+    store = owner.__dict__.setdefault("_suture_cache", {})
+    if key not in store:
+        store[key] = make()
+    return store[key]
 
 
-_cache = SceneCache()
+def build_embree(triangles_xyz: np.ndarray):
+    """An Embree scene of (T, 3, 3) triangles."""
+    from embreex import rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh
 
-
-def embree_scene(scene, frame: int):
-    """The Embree scene of a cluster ``Scene`` frame."""
-    return _cache.get((id(scene), frame), scene.frames[frame][scene.triangles])
+    s = rtcs.EmbreeScene()
+    TriangleMesh(s, np.ascontiguousarray(triangles_xyz, dtype=np.float32))
+    return s
 
 
 def _run_batches(work, n: int, threads: int) -> None:
@@ -45,11 +44,8 @@ def _run_batches(work, n: int, threads: int) -> None:
             work(s)
 
 
-def occluded(
-    scene, frame: int, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, threads: int = 2
-) -> np.ndarray:
+def occluded_rays(es, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, threads: int = 2) -> np.ndarray:
     """True where the segment origin + t * dir, 0 < t < tfar, hits a triangle."""
-    es = embree_scene(scene, frame)
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
     far = np.ascontiguousarray(np.maximum(tfar, 0), dtype=np.float32)
@@ -58,27 +54,43 @@ def occluded(
     def work(span):
         a, b = span
         r = es.run(o[a:b], d[a:b], dists=far[a:b].copy(), query="OCCLUDED")
-        out[a:b] = np.asarray(r) == 0  # embreex: 0 occluded, -1 free
+        out[a:b] = np.asarray(r) == 0
 
     _run_batches(work, len(o), threads)
     return out
 
 
-def first_hit(
-    scene, frame: int, origins: np.ndarray, dirs: np.ndarray, threads: int = 2
-) -> tuple[np.ndarray, np.ndarray]:
-    """(triangle id or -1, distance) of the first hit along each ray."""
-    es = embree_scene(scene, frame)
+def intersect_rays(es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2) -> dict[str, np.ndarray]:
+    """First hits: primID (-1 for a miss), tfar, barycentric u and v, geometric normal Ng."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
-    prim = np.full(len(o), -1, dtype=np.int64)
-    dist = np.full(len(o), np.inf, dtype=np.float32)
+    n = len(o)
+    out = {"primID": np.full(n, -1, np.int64), "tfar": np.full(n, np.inf, np.float32), "u": np.zeros(n, np.float32),
+           "v": np.zeros(n, np.float32), "Ng": np.zeros((n, 3), np.float32)}  # fmt: skip
 
     def work(span):
         a, b = span
         r = es.run(o[a:b], d[a:b], output=1)
-        prim[a:b] = r["primID"]
-        dist[a:b] = np.where(r["primID"] >= 0, r["tfar"], np.inf)
+        out["primID"][a:b] = r["primID"]
+        out["tfar"][a:b] = r["tfar"]
+        out["u"][a:b] = r["u"]
+        out["v"][a:b] = r["v"]
+        out["Ng"][a:b] = r["Ng"]
 
-    _run_batches(work, len(o), threads)
-    return prim, dist
+    _run_batches(work, n, threads)
+    return out
+
+
+def embree_scene(scene, frame: int):
+    """The Embree scene of a cluster ``Scene`` frame."""
+    return cached(scene, ("embree", frame), lambda: build_embree(scene.frames[frame][scene.triangles]))
+
+
+def occluded(scene, frame: int, origins, dirs, tfar, threads: int = 2) -> np.ndarray:
+    return occluded_rays(embree_scene(scene, frame), origins, dirs, tfar, threads)
+
+
+def first_hit(scene, frame: int, origins, dirs, threads: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """(triangle id or -1, distance) of the first hit along each ray."""
+    r = intersect_rays(embree_scene(scene, frame), origins, dirs, threads)
+    return r["primID"], np.where(r["primID"] >= 0, r["tfar"], np.inf)
