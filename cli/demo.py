@@ -22,7 +22,7 @@ def demo_fixture() -> Path:
 @force_option
 @common
 def demo_cmd(out_dir: Path, force: bool) -> None:
-    """Run ingest, unwrap, inspect, cluster, validate and export on the bundled fixture into OUT_DIR."""
+    """Run ingest, unwrap, inspect, cluster, validate, render and export on the bundled fixture into OUT_DIR."""
     from suture.pipeline.inspect import inspect_asset
     from suture.pipeline.unwrap import unwrap_asset
     from suture.pipeline.validate import validate_stage
@@ -61,6 +61,18 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
     v = validate_stage(asset_dir)
     say(
         f"validate {'ok' if v['ok'] else 'FAILED: ' + '; '.join(v['usd_validation'] + v['primvar_sizes'])}"
+    )
+    from suture.pipeline.render.stage import RenderOptions, compare
+
+    rep = compare(
+        asset_dir,
+        out_dir / "render",
+        RenderOptions(width=257, height=257, shadow_samples=16, ao_samples=16),
+        force=True,
+    )
+    say(
+        f"render   reference vs I-Render ({rep['passes']} passes, {rep['evaluated_fraction']:.1%} evaluated): "
+        f"speedup {rep['speedup']}x, PSNR {rep['psnr']} dB, mean FLIP {rep['mean_flip']} -> {out_dir / 'render'}"
     )
     composed = ingest.load(asset_dir)
     for name in ("scene.glb", "scene.usdz"):

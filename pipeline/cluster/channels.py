@@ -72,7 +72,9 @@ class VisibilityChannel(Channel):
         """(T, N) OR of every triangle from every viewpoint, cached per scene frame."""
         from suture.pipeline.core.raytrace import cached
 
-        return cached(scene, ("occlusion", self.viewpoints, frame), lambda: self._occlusion(scene, frame))
+        return cached(
+            scene, ("occlusion", self.viewpoints, frame), lambda: self._occlusion(scene, frame)
+        )
 
     def _occlusion(self, scene: Scene, frame: int) -> np.ndarray:
         from suture.pipeline.core.raytrace import occluded

@@ -44,7 +44,9 @@ def _run_batches(work, n: int, threads: int) -> None:
             work(s)
 
 
-def occluded_rays(es, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, threads: int = 2) -> np.ndarray:
+def occluded_rays(
+    es, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, threads: int = 2
+) -> np.ndarray:
     """True where the segment origin + t * dir, 0 < t < tfar, hits a triangle."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
@@ -60,7 +62,9 @@ def occluded_rays(es, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, t
     return out
 
 
-def intersect_rays(es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2) -> dict[str, np.ndarray]:
+def intersect_rays(
+    es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2
+) -> dict[str, np.ndarray]:
     """First hits: primID (-1 for a miss), tfar, barycentric u and v, geometric normal Ng."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
@@ -83,7 +87,9 @@ def intersect_rays(es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2) 
 
 def embree_scene(scene, frame: int):
     """The Embree scene of a cluster ``Scene`` frame."""
-    return cached(scene, ("embree", frame), lambda: build_embree(scene.frames[frame][scene.triangles]))
+    return cached(
+        scene, ("embree", frame), lambda: build_embree(scene.frames[frame][scene.triangles])
+    )
 
 
 def occluded(scene, frame: int, origins, dirs, tfar, threads: int = 2) -> np.ndarray:

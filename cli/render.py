@@ -1,0 +1,139 @@
+"""``suture render``: validation images, reference (Embree ray tracing) or I-Render (thesis 5.3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from suture.cli.app import cli, common, emit_json, force_option, json_option, say
+from suture.pipeline.core.errors import UsageError
+
+
+def _background(text: str) -> tuple[float, float, float, float]:
+    if text == "transparent":
+        return (0.0, 0.0, 0.0, 0.0)
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) not in (3, 4):
+        raise UsageError(f"--background takes r,g,b (linear, 0..1) or 'transparent', not '{text}'")
+    return (v[0], v[1], v[2], v[3] if len(v) == 4 else 1.0)
+
+
+@cli.command(
+    "render",
+    epilog="Example: suture render build/model -o shot.png --mode irender --width 1025 --height 1025 --stats stats.json",
+)
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "out",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Image (.exr linear, .png sRGB), or a folder with --compare.",
+)
+@click.option(
+    "--mode", type=click.Choice(["reference", "irender"]), default="reference", show_default=True
+)
+@click.option(
+    "--passes",
+    default="auto",
+    show_default=True,
+    help="I-Render passes (1..8) or auto (pass control).",
+)
+@click.option("--width", default=512, show_default=True, type=click.IntRange(1, 16384))
+@click.option("--height", default=512, show_default=True, type=click.IntRange(1, 16384))
+@click.option(
+    "--view",
+    default=None,
+    help="front, back, left, right, top, iso or orbit:DEGREES (default: the asset's camera, else iso).",
+)
+@click.option(
+    "--fov",
+    default=35.0,
+    show_default=True,
+    type=click.FloatRange(1, 170),
+    help="Vertical field of view in degrees (framed views).",
+)
+@click.option("--shadow-samples", default=16, show_default=True, type=click.IntRange(0, 4096))
+@click.option("--ao-samples", default=16, show_default=True, type=click.IntRange(0, 4096))
+@click.option(
+    "--ao-radius",
+    default=0.0,
+    show_default=True,
+    type=click.FloatRange(0),
+    help="AO ray length (0: a quarter of the scene radius).",
+)
+@click.option(
+    "--background",
+    default="0.05,0.05,0.06",
+    show_default=True,
+    help="r,g,b in linear 0..1, or 'transparent'.",
+)
+@click.option(
+    "--time",
+    "time_code",
+    type=float,
+    default=None,
+    help="USD time code to render (default: the first time sample, if any).",
+)
+@click.option(
+    "--aov",
+    type=click.Choice(["beauty", "clusters", "mask", "depth", "normal", "albedo"]),
+    default="beauty",
+    show_default=True,
+)
+@click.option(
+    "--stats",
+    "stats_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write render statistics as JSON.",
+)
+@click.option(
+    "--compare",
+    is_flag=True,
+    help="Write reference and I-Render images, the FLIP error map and compare.json into OUTPUT.",
+)
+@click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 256))
+@force_option
+@json_option
+@common
+def render_cmd(asset: Path, out: Path, mode: str, passes: str, width: int, height: int, view: str | None, fov: float,
+               shadow_samples: int, ao_samples: int, ao_radius: float, background: str, time_code: float | None, aov: str,
+               stats_path: Path | None, compare: bool, threads: int, force: bool, as_json: bool) -> None:  # fmt: skip
+    """Render an asset on Embree: the reference ray tracer or I-Render's interpolated passes."""
+    from suture.pipeline.render.stage import RenderOptions, render_to
+    from suture.pipeline.render.stage import compare as run_compare
+
+    opts = RenderOptions(width=width, height=height, mode=mode, passes=passes, view=view, fov=fov, shadow_samples=shadow_samples,
+                         ao_samples=ao_samples, ao_radius=ao_radius, background=_background(background), time=time_code,
+                         threads=threads)  # fmt: skip
+    if compare:
+        report = run_compare(asset, out, opts, force=force)
+        if as_json:
+            emit_json(report)
+            return
+        say(f"wrote {out}/reference.png, irender.png, error.png, mask.png, compare.json")
+        say(
+            f"PSNR {report['psnr']} dB, mean FLIP {report['mean_flip']}, {report['passes']} passes, evaluated {report['evaluated_fraction']:.1%}, speedup {report['speedup']}x"
+        )
+        return
+    r = render_to(asset, out, opts, aov=aov, stats_path=stats_path, force=force)
+    stats = r["stats"]
+    if as_json:
+        emit_json(stats)
+        return
+    extra = (
+        f", {stats['passes']} passes ({stats['pass_control']['reason']})"
+        if "pass_control" in stats
+        else ""
+    )
+    say(
+        f"wrote {out} ({width}x{height} {mode}{extra}; {stats['rays']['total']} rays in {stats['seconds']['render']:.2f} s)"
+    )
+    if stats["clusters"] != "asset" and mode == "irender":
+        say(f"  clusters: {stats['clusters']}")
+    if stats_path:
+        say(f"wrote {stats_path}")

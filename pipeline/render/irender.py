@@ -1,0 +1,243 @@
+"""I-Render (thesis 5.3): the I-Buffer pyramid of reused (R), interpolated (I) and evaluated (E) samples.
+
+Each pass is (2N-1) x (2M-1) from the previous N x M; pass k's sample (i, j) is the
+final pixel (i, j) * 2^(P-1-k), so a sample evaluated at any pass is exactly the
+reference pixel. A new sample is interpolated from its 2 or 4 previous neighbours
+when their cluster ids and lit masks agree (5.3.1), else evaluated. Positions,
+normals, UVs, AO and shadow ratios are interpolated, never colours: shading (and
+the texture lookup) happens per final pixel.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from suture.pipeline.render.trace import Evaluator, Samples
+
+MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
+KEY_STRIDE = 65536
+BOOKKEEPING = 4.0  # ray-equivalents of classifying and averaging one pyramid sample in numpy
+PASS_COST = 4000.0  # ray-equivalents of one pass's fixed overhead
+EXPLORE_FACTOR = (
+    6.0  # explore pass counts only when the reference costs more rays per pixel than this
+)
+MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
+
+
+def start_size(n: int, passes: int) -> int:
+    return math.ceil((n - 1) / 2 ** (passes - 1)) + 1
+
+
+class SampleStore:
+    """Probed and evaluated samples of the padded final grid, packed (see ``Samples.pack``) and shared by
+    every candidate pass count, so no sample is traced twice."""
+
+    def __init__(self, ev: Evaluator, width: int, height: int, pad: int) -> None:
+        self.ev = ev
+        self.w, self.h = width + pad, height + pad
+        n = self.w * self.h
+        self.f = np.zeros((n, 16))
+        self.i = np.zeros((n, 4), np.int64)
+        self.i[:, 1] = -1
+        self.probed = np.zeros(n, bool)
+        self.done = np.zeros(n, bool)
+
+    def index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return y.astype(np.int64) * self.w + x
+
+    def probe(self, idx: np.ndarray) -> None:
+        need = idx[~self.probed[idx]]
+        if len(need):
+            u = np.unique(need)
+            self.f[u], self.i[u] = self.ev.probe(u % self.w, u // self.w).pack()
+            self.probed[u] = True
+
+    def evaluate(self, idx: np.ndarray) -> None:
+        self.probe(idx)
+        need = idx[~self.done[idx]]
+        if len(need):
+            u = np.unique(need)
+            rec = Samples.unpack(self.f[u], self.i[u])
+            self.ev.complete(u % self.w, u // self.w, rec)
+            self.f[u], self.i[u] = rec.pack()
+            self.done[u] = True
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.i[:, 0].astype(bool)
+
+
+NORMAL = slice(3, 6)
+
+
+def pyramid(
+    store: SampleStore, width: int, height: int, passes: int, evaluate: bool, force: bool = False
+):
+    """Runs the passes; returns (final records cropped to the image, per-pass counts, last-pass kinds).
+
+    With ``evaluate`` False only probes are cast (classification for pass control) and no records are made.
+    """
+    n0, m0 = start_size(width, passes), start_size(height, passes)
+    get = store.evaluate if evaluate else store.probe
+    step = 2 ** (passes - 1)
+    j, i = np.mgrid[0:m0, 0:n0]
+    src = store.index((i * step).ravel(), (j * step).ravel())
+    get(src)
+    f = store.f[src] if evaluate else None
+    key = store.i[src]
+    counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
+    kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
+    n, m = n0, m0
+    for _ in range(1, passes):
+        step //= 2
+        n2, m2 = 2 * n - 1, 2 * m - 1
+        jj, ii = np.mgrid[0:m2, 0:n2]
+        ii, jj = ii.ravel(), jj.ravel()
+        a, b = ii // 2, jj // 2
+        ox, oy = ii % 2 == 1, jj % 2 == 1
+        base = b * n + a
+        right = np.minimum(a + 1, n - 1) + b * n
+        down = a + np.minimum(b + 1, m - 1) * n
+        diag = np.minimum(a + 1, n - 1) + np.minimum(b + 1, m - 1) * n
+        # Neighbours: (base, right) for odd x, (base, down) for odd y, all four for both; reused samples copy base.
+        q1 = np.where(ox, right, np.where(oy, down, base))
+        q2 = np.where(ox & oy, down, q1)
+        q3 = np.where(ox & oy, diag, q1)
+        reuse = ~ox & ~oy
+        c, lit = key[:, 1], key[:, 3]
+        same = (
+            (c[q1] == c[base])
+            & (c[q2] == c[base])
+            & (c[q3] == c[base])
+            & (lit[q1] == lit[base])
+            & (lit[q2] == lit[base])
+            & (lit[q3] == lit[base])
+        )
+        interp = ~reuse & (same & (not force))
+        ev_mask = ~reuse & ~interp
+        new_key = key[base].copy()
+        e = np.nonzero(ev_mask)[0]
+        e_src = store.index(ii[e] * step, jj[e] * step)
+        get(e_src)
+        new_key[e] = store.i[e_src]
+        if evaluate:
+            nf = (f[base] + f[q1] + f[q2] + f[q3]) * 0.25  # 2 neighbours count twice: the same mean
+            ni = np.nonzero(interp)[0]
+            nrm = nf[ni][:, NORMAL]
+            length = np.sqrt(nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2])[
+                :, None
+            ]
+            nf[ni, NORMAL] = np.divide(nrm, length, out=nrm, where=length > 0)
+            nf[reuse] = f[base[reuse]]
+            nf[e] = store.f[e_src]  # evaluated samples keep their exact bits
+            f = nf
+        kinds = np.where(reuse, 0, np.where(interp, 1, 2)).astype(np.int8)
+        counts.append(
+            {
+                "pass": len(counts) + 1,
+                "size": [n2, m2],
+                "evaluated": int(len(e)),
+                "interpolated": int(interp.sum()),
+                "reused": int(reuse.sum()),
+            }
+        )
+        key, n, m = new_key, n2, m2
+    jj, ii = np.mgrid[0:height, 0:width]
+    crop = (jj * n + ii).ravel()
+    rec = Samples.unpack(f[crop], key[crop]) if evaluate else None
+    return rec, counts, kinds[crop]
+
+
+def choose_passes(
+    store: SampleStore, width: int, height: int, max_passes: int = MAX_PASSES
+) -> tuple[int, dict]:
+    """Pass control (5.3.2): the pass count with the least predicted cost; 1 (the reference) unless another
+    is clearly cheaper.
+
+    The cost is counted in ray-equivalents, so the choice (and the image) is the same on every run:
+    evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
+    sample costs ``BOOKKEEPING`` and every pass ``PASS_COST`` (both measured by ci/bench/render_bench.py).
+    Candidates are classified by probing only (rays the render reuses). When the reference itself is
+    cheap (few hits or few samples), no candidate is explored, so pass control never costs more than
+    it could save.
+    """
+    per_hit = 1 + store.ev.s.ao_samples + store.ev.s.shadow_samples
+    step = 2 ** (max_passes - 1)
+    jj, ii = np.mgrid[0:height:step, 0:width:step]
+    grid = store.index(ii.ravel(), jj.ravel())
+    store.probe(
+        grid
+    )  # an unbiased subsample for the hit fraction; every candidate evaluates these samples
+    hit_fraction = float(store.hit[grid].mean())
+    reference = width * height * (1 + hit_fraction * per_hit)
+    predicted = {1: reference}
+    detail = {}
+    best = 1
+    if reference < EXPLORE_FACTOR * width * height:
+        return 1, {
+            "predicted_rays": {"1": round(reference, 1)},
+            "candidates": {},
+            "reason": f"the reference is cheap ({reference / (width * height):.2f} rays per pixel; hit fraction {hit_fraction:.2f}): interpolation cannot pay for itself",
+        }
+    for p in range(2, max_passes + 1):
+        _, counts, _ = pyramid(store, width, height, p, evaluate=False)
+        evaluated = sum(c["evaluated"] for c in counts)
+        samples = sum(c["evaluated"] + c["interpolated"] + c["reused"] for c in counts)
+        e_hits = evaluated * hit_fraction
+        predicted[p] = evaluated + e_hits * per_hit + BOOKKEEPING * samples + PASS_COST * p
+        detail[p] = {"evaluated": evaluated, "samples": samples}
+        if predicted[p] < MARGIN * predicted[best]:
+            best = p
+        elif p > 2:
+            break
+    reason = (
+        f"{best} passes predict {predicted[best]:.0f} ray-equivalents vs {reference:.0f} for the reference (hit fraction {hit_fraction:.2f})"
+        if best > 1
+        else f"no pass count predicts clearly fewer ray-equivalents than the reference ({reference:.0f})"
+    )
+    return best, {
+        "predicted_rays": {str(k): round(v, 1) for k, v in sorted(predicted.items())},
+        "candidates": {str(k): v for k, v in detail.items()},
+        "reason": reason,
+    }
+
+
+def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bool = False):
+    """(final records, kinds of the last pass, stats)."""
+    s = ev.s
+    t0 = time.perf_counter()
+    store = SampleStore(
+        ev,
+        s.width,
+        s.height,
+        pad=2 ** (max(MAX_PASSES, int(passes) if passes != "auto" else 0) - 1) + 1,
+    )
+    control = None
+    if passes == "auto":
+        passes, control = choose_passes(store, s.width, s.height)
+    t1 = time.perf_counter()
+    rec, counts, kinds = pyramid(
+        store, s.width, s.height, int(passes), evaluate=True, force=force_evaluate
+    )
+    t2 = time.perf_counter()
+    stats = {
+        "passes": int(passes),
+        "per_pass": counts,
+        "seconds": {"pass_control": round(t1 - t0, 4), "passes": round(t2 - t1, 4)},
+    }
+    if control:
+        stats["pass_control"] = control
+    return rec, kinds, stats
+
+
+def render_reference(ev: Evaluator):
+    """Every pixel evaluated."""
+    s = ev.s
+    t0 = time.perf_counter()
+    jj, ii = np.mgrid[0 : s.height, 0 : s.width]
+    rec = ev.evaluate(ii.ravel(), jj.ravel())
+    stats = {"passes": 1, "per_pass": [{"pass": 1, "size": [s.width, s.height], "evaluated": s.width * s.height, "interpolated": 0, "reused": 0}],
+             "seconds": {"trace": round(time.perf_counter() - t0, 4)}}  # fmt: skip
+    return rec, np.full(s.width * s.height, 2, np.int8), stats

@@ -1,0 +1,98 @@
+"""Images out: linear EXR with the settings as metadata, sRGB PNG, AOVs and comparison metrics."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.render.scene import linear_to_srgb
+
+MASK_COLORS = {
+    0: (0.2, 0.8, 0.2),
+    1: (0.2, 0.4, 1.0),
+    2: (1.0, 0.2, 0.2),
+}  # reused, interpolated, evaluated
+
+
+def write(
+    path: Path,
+    rgba: np.ndarray,
+    metadata: dict | None = None,
+    force: bool = False,
+    linear_data: bool = False,
+) -> None:
+    """Writes (H, W, 4) linear RGBA: .exr as float with metadata, .png as 8-bit sRGB (or as data when ``linear_data``)."""
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    if path.exists() and not force:
+        raise UsageError("already exists (use --force to replace it)", path)
+    ext = path.suffix.lower()
+    if ext not in (".exr", ".png"):
+        raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
+    h, w, c = rgba.shape
+    px = np.ascontiguousarray(rgba, dtype=np.float32)
+    if ext == ".png":
+        px = px.copy()
+        if not linear_data:
+            px[..., :3] = linear_to_srgb(px[..., :3])
+        px = np.round(np.clip(px, 0, 1) * 255) / 255
+    spec = oiio.ImageSpec(w, h, c, oiio.HALF if ext == ".exr" else oiio.UINT8)
+    if ext == ".exr":
+        spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+        spec.attribute("compression", "zip")
+    for k, v in sorted((metadata or {}).items()):
+        spec.attribute(f"suture:{k}", json.dumps(v) if not isinstance(v, str) else v)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=ext, dir=path.parent)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None or not out.open(tmp, spec):
+            raise SutureError(f"cannot write image: {oiio.geterror()}", path)
+        ok = out.write_image(px)
+        out.close()
+        if not ok:
+            raise SutureError(f"cannot write image: {out.geterror()}", path)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def metrics(reference: np.ndarray, test: np.ndarray) -> dict:
+    """PSNR (dB, on sRGB values 0..1) and mean FLIP (OpenImageIO's FLIP_diff, LDR) between two linear images."""
+    import OpenImageIO as oiio
+
+    def buf(img):
+        b = oiio.ImageBuf(oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.FLOAT))
+        b.set_pixels(
+            oiio.ROI(), np.ascontiguousarray(linear_to_srgb(img[..., :3]), dtype=np.float32)
+        )
+        return b
+
+    a, b = buf(reference), buf(test)
+    cmp = oiio.ImageBufAlgo.compare(a, b, 0.0, 0.0)
+    flip = oiio.ImageBufAlgo.FLIP_diff(a, b, hdr=0)
+    fmap = np.asarray(flip.get_pixels(oiio.FLOAT)).reshape(
+        reference.shape[0], reference.shape[1], -1
+    )[..., 0]
+    mse = float(np.mean((linear_to_srgb(reference[..., :3]) - linear_to_srgb(test[..., :3])) ** 2))
+    psnr = float("inf") if mse == 0 else float(10 * np.log10(1.0 / mse))
+    return {
+        "psnr": psnr,
+        "mean_flip": float(fmap.mean()),
+        "max_error": float(cmp.maxerror),
+        "flip_map": fmap,
+    }
+
+
+def heat(values: np.ndarray) -> np.ndarray:
+    """A black-red-yellow-white ramp of values in [0, 1], as (H, W, 4) data."""
+    v = np.clip(values, 0, 1)
+    rgb = np.stack([np.clip(3 * v, 0, 1), np.clip(3 * v - 1, 0, 1), np.clip(3 * v - 2, 0, 1)], -1)
+    return np.concatenate([rgb, np.ones(v.shape + (1,))], -1).astype(np.float32)

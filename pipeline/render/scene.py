@@ -1,0 +1,162 @@
+"""What the renderer needs of an asset: world-space triangles, corner attributes, cluster ids, materials."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from suture.pipeline.core.model import Asset
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+@dataclass
+class Look:
+    """A material as the renderer shades it: base colour factor times (linear) texture."""
+
+    factor: np.ndarray
+    texture: np.ndarray | None = None  # (H, W, 3) linear, row 0 at the top of the file
+    wrap: tuple[str, str] = ("repeat", "repeat")
+
+    def albedo(self, uv: np.ndarray) -> np.ndarray:
+        """Plain bilinear lookup at st (v up); pixel centers at ((i+0.5)/W, 1-(j+0.5)/H)."""
+        if self.texture is None:
+            return np.broadcast_to(self.factor[:3], (len(uv), 3)).astype(np.float32)
+        return (bilinear(self.texture, uv, self.wrap) * self.factor[:3]).astype(np.float32)
+
+
+def _wrap(i: np.ndarray, n: int, mode: str) -> np.ndarray:
+    if mode == "clamp":
+        return np.clip(i, 0, n - 1)
+    if mode == "mirror":
+        period = 2 * n
+        i = np.mod(i, period)
+        return np.where(i >= n, period - 1 - i, i)
+    return np.mod(i, n)
+
+
+def bilinear(tex: np.ndarray, uv: np.ndarray, wrap=("repeat", "repeat")) -> np.ndarray:
+    h, w = tex.shape[:2]
+    x = uv[:, 0].astype(np.float64) * w - 0.5
+    y = (1.0 - uv[:, 1].astype(np.float64)) * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    xa, xb = _wrap(x0, w, wrap[0]), _wrap(x0 + 1, w, wrap[0])
+    ya, yb = _wrap(y0, h, wrap[1]), _wrap(y0 + 1, h, wrap[1])
+    top = tex[ya, xa] * (1 - fx) + tex[ya, xb] * fx
+    bottom = tex[yb, xa] * (1 - fx) + tex[yb, xb] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+@dataclass
+class RenderScene:
+    """Triangles in world space with per-corner normals/UVs/colors and per-triangle cluster ids."""
+
+    tri: np.ndarray  # (T, 3, 3) float64
+    normals: np.ndarray  # (T, 3, 3) float32, unit
+    uv: np.ndarray  # (T, 3, 2) float64 (zeros where none)
+    colors: np.ndarray | None  # (T, 3, 3) or None
+    cluster: np.ndarray  # (T,) int64
+    look_of: np.ndarray  # (T,) int64 index into looks
+    looks: list[Look]
+    clusters_from_asset: bool
+    bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        p = self.tri.reshape(-1, 3)
+        self.bounds = (p.min(0), p.max(0))
+
+    @property
+    def radius(self) -> float:
+        lo, hi = self.bounds
+        return max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+
+    @classmethod
+    def from_asset(cls, asset: Asset) -> RenderScene:
+        from suture.pipeline.core.images import read_image
+
+        tris, norms, uvs, cols, clusters, look_of = [], [], [], [], [], []
+        looks: list[Look] = []
+        cache: dict[int, int] = {}
+        have_clusters = all("clusterId" in m.attributes for m in asset.meshes)
+        have_colors = any(m.colors is not None for m in asset.meshes)
+        base_id = 0
+        for m in asset.meshes:
+            w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
+            pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+            t = pts[m.triangles]
+            tris.append(t)
+            g = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+            g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-30)
+            if m.normals is not None:
+                nrm = (
+                    m.normals.corners().reshape(-1, 3, 3).astype(np.float64)
+                    @ np.linalg.inv(w[:3, :3]).T
+                )
+                nrm /= np.maximum(np.linalg.norm(nrm, axis=2, keepdims=True), 1e-30)
+            else:
+                nrm = np.repeat(g[:, None, :], 3, axis=1)
+            norms.append(nrm.astype(np.float32))
+            uv = m.uv_sets.get("st") or next(iter(m.uv_sets.values()), None)
+            uvs.append(
+                uv.corners().reshape(-1, 3, 2) if uv is not None else np.zeros((len(t), 3, 2))
+            )
+            if have_colors:
+                c = (
+                    m.colors.corners()[:, :3].reshape(-1, 3, 3)
+                    if m.colors is not None
+                    else np.ones((len(t), 3, 3))
+                )
+                cols.append(c.astype(np.float32))
+            if have_clusters:
+                clusters.append(
+                    m.attributes["clusterId"].corners().reshape(-1)[::3].astype(np.int64)
+                )
+            else:
+                clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
+                base_id += len(t)
+            if m.material not in cache:
+                look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))
+                if m.material >= 0:
+                    mat = asset.materials[m.material]
+                    look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
+                    if mat.base_color is not None:
+                        tex = asset.textures[mat.base_color.texture]
+                        img = _read_texture(tex, read_image)
+                        look.texture = srgb_to_linear(
+                            img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
+                        )
+                        look.wrap = (mat.base_color.sampler.wrap_s, mat.base_color.sampler.wrap_t)
+                cache[m.material] = len(looks)
+                looks.append(look)
+            look_of.append(np.full(len(t), cache[m.material], dtype=np.int64))
+        return cls(
+            tri=np.concatenate(tris),
+            normals=np.concatenate(norms),
+            uv=np.concatenate(uvs),
+            colors=np.concatenate(cols) if have_colors else None,
+            cluster=np.concatenate(clusters),
+            look_of=np.concatenate(look_of),
+            looks=looks,
+            clusters_from_asset=have_clusters,
+        )
+
+
+def _read_texture(tex, read_image) -> np.ndarray:
+    if tex.data is None:
+        return read_image(tex.path)
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / tex.name
+        p.write_bytes(tex.data)
+        return read_image(p)

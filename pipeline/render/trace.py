@@ -1,0 +1,247 @@
+"""Evaluating samples (the expensive part: primary, shadow and AO rays) and shading them.
+
+A sample is a final-image pixel. ``probe`` casts its primary ray and the ray to the
+light's center (cluster id and lit mask, what I-Render's decisions need); ``complete``
+adds ambient occlusion and soft shadows; ``shade`` turns any sample record, evaluated
+or interpolated, into linear RGB. Every step is elementwise per sample, so a pixel's
+value does not depend on which other pixels are evaluated with it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from suture.pipeline.core.raytrace import build_embree, cached, intersect_rays, occluded_rays
+from suture.pipeline.render.camera import Camera
+from suture.pipeline.render.sampling import cosine_hemisphere, sphere_points, uniform
+from suture.pipeline.render.scene import RenderScene
+
+AMBIENT, KEY = 0.3, 0.9  # shading weights of the AO term and the key light
+
+
+@dataclass
+class Settings:
+    width: int
+    height: int
+    camera: Camera
+    light: np.ndarray  # center
+    light_radius: float
+    shadow_samples: int = 16
+    ao_samples: int = 16
+    ao_radius: float = 0.0  # 0: a quarter of the scene's radius
+    background: tuple[float, float, float, float] = (0.05, 0.05, 0.06, 1.0)
+    threads: int = 2
+
+
+@dataclass
+class Samples:
+    """The I-Buffer record of n samples."""
+
+    hit: np.ndarray
+    cluster: np.ndarray
+    look: np.ndarray
+    pos: np.ndarray
+    normal: np.ndarray
+    uv: np.ndarray
+    color: np.ndarray
+    lit: np.ndarray
+    ao: np.ndarray
+    shadow: np.ndarray
+    offset: np.ndarray = field(
+        repr=False
+    )  # origin offset for secondary rays (geometric normal, facing the eye)
+
+    @classmethod
+    def empty(cls, n: int) -> Samples:
+        return cls(
+            hit=np.zeros(n, bool), cluster=np.full(n, -1, np.int64), look=np.zeros(n, np.int64),
+            pos=np.zeros((n, 3)), normal=np.zeros((n, 3), np.float32), uv=np.zeros((n, 2)),
+            color=np.ones((n, 3), np.float32), lit=np.zeros(n, bool), ao=np.ones(n, np.float32),
+            shadow=np.zeros(n, np.float32), offset=np.zeros((n, 3)),
+        )  # fmt: skip
+
+    FLOATS = (
+        ("pos", 3),
+        ("normal", 3),
+        ("uv", 2),
+        ("color", 3),
+        ("ao", 1),
+        ("shadow", 1),
+        ("offset", 3),
+    )
+
+    def pack(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 16) float64 of the interpolable attributes, (n, 4) int64 of hit, cluster, look, lit."""
+        f = np.concatenate(
+            [
+                getattr(self, k).reshape(len(self.hit), -1).astype(np.float64)
+                for k, _ in self.FLOATS
+            ],
+            axis=1,
+        )
+        i = np.stack([self.hit, self.cluster, self.look, self.lit], axis=1).astype(np.int64)
+        return f, i
+
+    @classmethod
+    def unpack(cls, f: np.ndarray, i: np.ndarray) -> Samples:
+        out, col = {}, 0
+        for k, w in cls.FLOATS:
+            v = f[:, col : col + w]
+            col += w
+            out[k] = v[:, 0] if w == 1 else v
+        for k in ("normal", "color", "ao", "shadow"):
+            out[k] = out[k].astype(np.float32)
+        return cls(
+            hit=i[:, 0].astype(bool), cluster=i[:, 1], look=i[:, 2], lit=i[:, 3].astype(bool), **out
+        )
+
+    def take(self, idx: np.ndarray) -> Samples:
+        return Samples(**{k: getattr(self, k)[idx] for k in self.__dataclass_fields__})
+
+    def put(self, idx: np.ndarray, other: Samples) -> None:
+        for k in self.__dataclass_fields__:
+            getattr(self, k)[idx] = getattr(other, k)
+
+
+class Evaluator:
+    """Casts rays for samples of one scene and one set of settings; counts them by kind."""
+
+    def __init__(self, scene: RenderScene, settings: Settings) -> None:
+        self.scene = scene
+        self.s = settings
+        self.es = cached(scene, "embree", lambda: build_embree(scene.tri))
+        self.eps = 1e-4 * scene.radius
+        self.ao_radius = settings.ao_radius or 0.25 * scene.radius
+        self.rays = {"primary": 0, "light": 0, "shadow": 0, "ao": 0}
+
+    def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        """Primary hit attributes and the lit mask of pixels (x, y)."""
+        s = self.s
+        o, d = s.camera.rays(x, y, s.width, s.height)
+        r = intersect_rays(self.es, o, d, s.threads)
+        self.rays["primary"] += len(o)
+        out = Samples.empty(len(o))
+        hit = r["primID"] >= 0
+        t = r["primID"][hit]
+        u, v = r["u"][hit].astype(np.float64)[:, None], r["v"][hit].astype(np.float64)[:, None]
+        sc = self.scene
+
+        def bary(
+            a: np.ndarray,
+        ) -> np.ndarray:  # elementwise, so a sample's bits never depend on its batch
+            return (1 - u - v) * a[:, 0] + u * a[:, 1] + v * a[:, 2]
+
+        out.hit = hit
+        out.cluster[hit] = sc.cluster[t]
+        out.look[hit] = sc.look_of[t]
+        out.pos[hit] = bary(sc.tri[t])
+        n = _unit(bary(sc.normals[t].astype(np.float64)))
+        g = _unit(r["Ng"][hit].astype(np.float64))
+        dh = d[hit].astype(np.float64)
+        g *= np.where(_dot(g, dh) > 0, -1.0, 1.0)[:, None]
+        n = np.where((_dot(n, g) < 0)[:, None], -n, n)  # shading normal on the eye's side
+        out.normal[hit] = n
+        out.offset[hit] = g * self.eps
+        out.uv[hit] = bary(sc.uv[t])
+        if sc.colors is not None:
+            out.color[hit] = bary(sc.colors[t].astype(np.float64))
+        # Lit mask: the light's center is visible and in front of the surface.
+        p = out.pos[hit] + out.offset[hit]
+        to_l = s.light[None, :] - p
+        dist = np.sqrt(_dot(to_l, to_l))
+        dl = to_l / dist[:, None]
+        front = _dot(out.normal[hit].astype(np.float64), dl) > 0
+        blocked = occluded_rays(self.es, p, dl, dist, s.threads)
+        self.rays["light"] += len(p)
+        out.lit[hit] = front & ~blocked
+        return out
+
+    def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
+        """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place)."""
+        s = self.s
+        hit = np.nonzero(rec.hit)[0]
+        if not len(hit):
+            return
+        pixel = (y[hit].astype(np.int64) * 65536 + x[hit]).astype(
+            np.uint32
+        )  # the same key at every pass
+        p = rec.pos[hit] + rec.offset[hit]
+        n = rec.normal[hit].astype(np.float64)
+        if s.ao_samples:
+            k = s.ao_samples
+            dirs = cosine_hemisphere(
+                n, uniform(pixel, k, 0).astype(np.float64), uniform(pixel, k, 1).astype(np.float64)
+            )
+            blocked = occluded_rays(
+                self.es,
+                np.repeat(p, k, axis=0),
+                dirs.reshape(-1, 3),
+                np.full(len(hit) * k, self.ao_radius),
+                s.threads,
+            )
+            self.rays["ao"] += len(hit) * k
+            rec.ao[hit] = (k - blocked.reshape(-1, k).sum(axis=1)).astype(np.float32) / np.float32(
+                k
+            )
+        if s.shadow_samples:
+            k = s.shadow_samples
+            target = sphere_points(
+                s.light,
+                s.light_radius,
+                uniform(pixel, k, 2).astype(np.float64),
+                uniform(pixel, k, 3).astype(np.float64),
+            )
+            to_l = target - p[:, None, :]
+            dist = np.sqrt(
+                to_l[..., 0] * to_l[..., 0]
+                + to_l[..., 1] * to_l[..., 1]
+                + to_l[..., 2] * to_l[..., 2]
+            )
+            dl = to_l / dist[..., None]
+            front = (
+                dl[..., 0] * n[:, None, 0] + dl[..., 1] * n[:, None, 1] + dl[..., 2] * n[:, None, 2]
+            ) > 0
+            blocked = occluded_rays(
+                self.es, np.repeat(p, k, axis=0), dl.reshape(-1, 3), dist.reshape(-1), s.threads
+            ).reshape(-1, k)
+            self.rays["shadow"] += len(hit) * k
+            rec.shadow[hit] = ((blocked | ~front).sum(axis=1)).astype(np.float32) / np.float32(k)
+        else:
+            rec.shadow[hit] = np.where(rec.lit[hit], 0.0, 1.0).astype(np.float32)
+
+    def evaluate(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        rec = self.probe(x, y)
+        self.complete(x, y, rec)
+        return rec
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def _unit(a: np.ndarray) -> np.ndarray:
+    return a / np.maximum(np.sqrt(_dot(a, a)), 1e-30)[:, None]
+
+
+def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
+    """(n, 4) linear RGBA of sample records: albedo (texture at the UV) x (ambient AO + key light x (1 - shadow))."""
+    out = np.empty((len(rec.hit), 4), dtype=np.float32)
+    out[:] = np.asarray(settings.background, dtype=np.float32)
+    hit = np.nonzero(rec.hit)[0]
+    if not len(hit):
+        return out
+    albedo = np.empty((len(hit), 3), dtype=np.float32)
+    for k in np.unique(rec.look[hit]):
+        sel = rec.look[hit] == k
+        albedo[sel] = scene.looks[int(k)].albedo(rec.uv[hit][sel])
+    albedo *= rec.color[hit]
+    n = _unit(rec.normal[hit].astype(np.float64))
+    to_l = _unit(settings.light[None, :] - rec.pos[hit])
+    ndl = np.maximum(0.0, _dot(n, to_l))
+    light = AMBIENT * rec.ao[hit].astype(np.float64) + KEY * ndl * (
+        1.0 - rec.shadow[hit].astype(np.float64)
+    )
+    out[hit, :3] = (albedo * light[:, None]).astype(np.float32)
+    out[hit, 3] = 1.0
+    return out

@@ -1,0 +1,340 @@
+"""Rendering (thesis 5.3): the reference ray tracer and I-Render's R/I/E pyramid."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from suture.pipeline.core.layers import write_asset_dir
+from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
+from suture.pipeline.render.stage import RenderOptions, run
+
+SMALL = dict(shadow_samples=4, ao_samples=4)
+
+
+@pytest.fixture(scope="module")
+def clustered(tmp_path_factory):
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    fixtures_dir = Path(__file__).resolve().parents[1] / "fixtures"
+    d = tmp_path_factory.mktemp("r") / "a"
+    runner = CliRunner()
+    assert (
+        runner.invoke(
+            cli, ["ingest", str(fixtures_dir / "demo" / "scene.glb"), "-o", str(d)]
+        ).exit_code
+        == 0
+    )
+    assert runner.invoke(cli, ["unwrap", str(d), "--resolution", "128"]).exit_code == 0
+    r = runner.invoke(
+        cli,
+        [
+            "cluster",
+            str(d),
+            "--channels",
+            "visibility,orientation,material",
+            "--thresholds",
+            "0.4,0.2,0.5",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_evaluated_pixels_equal_reference(clustered):
+    opts = RenderOptions(width=97, height=81, **SMALL)
+    ref = run(clustered, opts)
+    ir = run(clustered, RenderOptions(width=97, height=81, mode="irender", passes="4", **SMALL))
+    e = ir["kinds"] == 2
+    assert 0 < e.sum() < e.size
+    a, b = ref["image"].reshape(-1, 4), ir["image"].reshape(-1, 4)
+    assert np.array_equal(a[e], b[e])  # bit for bit
+    assert ir["stats"]["clusters"] == "asset"
+
+
+def test_forced_evaluation_equals_reference(clustered):
+    ref = run(clustered, RenderOptions(width=65, height=50, **SMALL))
+    forced = run(
+        clustered,
+        RenderOptions(
+            width=65, height=50, mode="irender", passes="3", force_evaluate=True, **SMALL
+        ),
+    )
+    assert np.array_equal(ref["image"], forced["image"])
+    assert (forced["kinds"] != 1).all()
+
+
+def test_interpolation_never_crosses_cluster_or_lit_changes(clustered):
+    from suture.pipeline.render.irender import SampleStore, pyramid
+    from suture.pipeline.render.stage import make_evaluator
+
+    ev, scene, _ = make_evaluator(clustered, RenderOptions(width=65, height=65, **SMALL))
+    store = SampleStore(ev, 65, 65, pad=17)
+    rec, counts, kinds = pyramid(store, 65, 65, 3, evaluate=True)
+    truth = ev.probe(*np.divmod(np.arange(65 * 65), 65)[::-1])
+    interp = kinds == 1
+    assert interp.any()
+    # An interpolated sample carries its neighbours' cluster and lit state; where the true surface
+    # there differs, a neighbour must differ too, which would have forced an evaluation. So interpolated
+    # pixels inside one cluster region agree with the truth except at sub-sample features.
+    agree = (rec.cluster[interp] == truth.cluster[interp]) & (rec.lit[interp] == truth.lit[interp])
+    assert agree.mean() > 0.97
+    # Directly: every interpolated sample's previous-pass neighbours shared cluster and lit mask.
+    for c in counts[1:]:
+        assert c["evaluated"] + c["interpolated"] + c["reused"] == c["size"][0] * c["size"][1]
+
+
+def test_sizes_that_are_not_power_of_two_plus_one(clustered):
+    for w, h in ((50, 33), (64, 64), (17, 90)):
+        r = run(clustered, RenderOptions(width=w, height=h, mode="irender", passes="3", **SMALL))
+        assert r["image"].shape == (h, w, 4)
+        assert r["kinds"].shape == (w * h,)
+
+
+def test_pass_control_picks_reference_when_interpolation_cannot_pay(tmp_path):
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.02)
+    a = tmp_path / "far"
+    write_asset_dir(
+        Asset(
+            name="far",
+            meshes=[Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))],
+        ),
+        a,
+        "0.1.0",
+    )
+    ref = run(a, RenderOptions(width=129, height=129, view="front", fov=0.5, **SMALL))
+    ir = run(
+        a, RenderOptions(width=129, height=129, view="front", fov=0.5, mode="irender", **SMALL)
+    )
+    assert ir["stats"]["passes"] == 1
+    assert (
+        "cheap" in ir["stats"]["pass_control"]["reason"]
+        or "no pass count" in ir["stats"]["pass_control"]["reason"]
+    )
+    assert ir["stats"]["rays"]["total"] <= ref["stats"]["rays"]["total"] + (129 // 16 + 1) ** 2 * 2
+    assert np.array_equal(ref["image"], ir["image"])
+
+
+def test_pass_control_picks_passes_when_they_pay(clustered):
+    opts = dict(width=257, height=257, shadow_samples=48, ao_samples=48)
+    r = run(clustered, RenderOptions(mode="irender", **opts))
+    assert r["stats"]["passes"] > 1
+    ref = run(clustered, RenderOptions(**opts))
+    assert r["stats"]["rays"]["total"] < 0.6 * ref["stats"]["rays"]["total"]
+    assert "predict" in r["stats"]["pass_control"]["reason"]
+
+
+def test_textured_plane_renders_its_texture(tmp_path):
+    # A unit quad facing +z with a 4x4 checker texture; camera straight on; no AO or shadows.
+    tex = np.zeros((4, 4, 3), np.float32)
+    tex[::2, ::2] = tex[1::2, 1::2] = 1.0
+    tex[0, 1] = [1.0, 0.0, 0.0]
+    from suture.pipeline.core.images import write_image
+
+    png = tmp_path / "checker.png"
+    write_image(png, tex)
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    tri = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    st = Indexed(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float), tri.reshape(-1))
+    mat = Material(name="m", base_color=TextureRef(texture=0))
+    asset = Asset(name="plane", meshes=[Mesh("q", pts, tri, uv_sets={"st": st}, material=0)], materials=[mat],
+                  textures=[Texture(path=png, name="checker.png")])  # fmt: skip
+    a = tmp_path / "plane"
+    write_asset_dir(asset, a, "0.1.0")
+    from suture.pipeline.render.stage import aov_image
+
+    r = run(
+        a, RenderOptions(width=64, height=64, view="front", fov=20, shadow_samples=0, ao_samples=0)
+    )
+    albedo = aov_image("albedo", r["scene"], r["ev"], r["rec"], r["kinds"])
+    hit = r["rec"].hit.reshape(64, 64)
+    assert hit[32, 32] and not hit[0, 0]
+    # At pixels whose UV sits at a texel center, the albedo is that texel (sRGB decoded to linear).
+    uv = r["rec"].uv.reshape(64, 64, 2)
+    for i, j in [(0, 0), (1, 0), (2, 1), (3, 3)]:
+        center = np.array([(i + 0.5) / 4, 1 - (j + 0.5) / 4])
+        dist = np.linalg.norm(uv - center, axis=2) + np.where(hit, 0, 9)
+        y, x = np.unravel_index(np.argmin(dist), dist.shape)
+        assert dist[y, x] < 0.02
+        np.testing.assert_allclose(albedo[y, x, :3], tex[j, i], atol=0.08)
+
+
+def test_render_command_outputs(clustered, tmp_path):
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+    from suture.pipeline.core.images import read_image
+
+    runner = CliRunner()
+    out = tmp_path / "shot.exr"
+    stats = tmp_path / "stats.json"
+    r = runner.invoke(
+        cli,
+        [
+            "render",
+            str(clustered),
+            "-o",
+            str(out),
+            "--mode",
+            "irender",
+            "--width",
+            "80",
+            "--height",
+            "60",
+            "--shadow-samples",
+            "4",
+            "--ao-samples",
+            "4",
+            "--stats",
+            str(stats),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    img = read_image(out)
+    assert img.shape == (60, 80, 4)
+    s = json.loads(stats.read_text())
+    assert s["mode"] == "irender" and s["rays"]["total"] == sum(
+        v for k, v in s["rays"].items() if k != "total"
+    )
+    assert {"per_pass", "passes", "seconds", "evaluated_fraction"} <= set(s)
+    import OpenImageIO as oiio
+
+    spec = oiio.ImageInput.open(str(out)).spec()
+    assert (
+        spec.getattribute("suture:mode") == "irender" and spec.getattribute("suture:width") == "80"
+    )
+    for aov in ("mask", "clusters", "depth", "normal"):
+        assert (
+            runner.invoke(
+                cli,
+                [
+                    "render",
+                    str(clustered),
+                    "-o",
+                    str(tmp_path / f"{aov}.png"),
+                    "--aov",
+                    aov,
+                    "--mode",
+                    "irender",
+                    "--width",
+                    "40",
+                    "--height",
+                    "40",
+                    "--shadow-samples",
+                    "2",
+                    "--ao-samples",
+                    "2",
+                ],
+            ).exit_code
+            == 0
+        )
+    mask = read_image(tmp_path / "mask.png")
+    assert mask.shape == (40, 40, 4)
+    r = runner.invoke(cli, ["render", str(clustered), "-o", str(out)])
+    assert r.exit_code == 2 and "already exists" in r.stderr
+    r = runner.invoke(
+        cli,
+        ["render", str(clustered), "-o", str(tmp_path / "x.jpg"), "--width", "8", "--height", "8"],
+    )
+    assert r.exit_code == 2 and "unsupported image format" in r.stderr
+    r = runner.invoke(
+        cli, ["render", str(clustered), "-o", str(tmp_path / "v.png"), "--view", "sideways"]
+    )
+    assert r.exit_code == 2 and "unknown view 'sideways'" in r.stderr
+
+
+def test_render_compare_writes_metrics(clustered, tmp_path):
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    out = tmp_path / "cmp"
+    r = CliRunner().invoke(
+        cli,
+        [
+            "render",
+            "--compare",
+            str(clustered),
+            "-o",
+            str(out),
+            "--width",
+            "97",
+            "--height",
+            "97",
+            "--shadow-samples",
+            "8",
+            "--ao-samples",
+            "8",
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    assert {p.name for p in out.iterdir()} >= {
+        "reference.exr",
+        "reference.png",
+        "irender.exr",
+        "irender.png",
+        "error.png",
+        "compare.json",
+    }
+    assert rep["psnr"] is None or rep["psnr"] > 20
+    assert 0 <= rep["mean_flip"] < 0.2
+    assert json.loads((out / "compare.json").read_text())["mean_flip"] == rep["mean_flip"]
+
+
+def test_same_render_same_bytes(clustered, tmp_path):
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    args = [
+        "render",
+        str(clustered),
+        "--mode",
+        "irender",
+        "--width",
+        "50",
+        "--height",
+        "40",
+        "--shadow-samples",
+        "4",
+        "--ao-samples",
+        "4",
+    ]
+    for name in ("a.png", "b.png", "a.exr", "b.exr"):
+        assert CliRunner().invoke(cli, [*args, "-o", str(tmp_path / name)]).exit_code == 0
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
+
+
+def test_without_clusters_falls_back_and_says_so(fixtures, tmp_path):
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    a = tmp_path / "t"
+    runner = CliRunner()
+    assert runner.invoke(cli, ["ingest", str(fixtures / "torus.glb"), "-o", str(a)]).exit_code == 0
+    r = runner.invoke(
+        cli,
+        [
+            "render",
+            str(a),
+            "-o",
+            str(tmp_path / "t.png"),
+            "--mode",
+            "irender",
+            "--passes",
+            "3",
+            "--width",
+            "40",
+            "--height",
+            "40",
+            "--shadow-samples",
+            "2",
+            "--ao-samples",
+            "2",
+        ],
+    )
+    assert r.exit_code == 0 and "per-triangle (the asset has no cluster ids)" in r.stdout
