@@ -150,6 +150,29 @@ def pyramid(
     return rec, counts, kinds[crop]
 
 
+def calibration_grid(
+    width: int, height: int, max_passes: int = MAX_PASSES
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels of the coarsest pass: an unbiased subsample that every pass count evaluates."""
+    step = 2 ** (max_passes - 1)
+    jj, ii = np.mgrid[0:height:step, 0:width:step]
+    return ii.ravel(), jj.ravel()
+
+
+def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
+    """Whether the reference costs so few rays per pixel that no pass count can pay for itself."""
+    s = ev.s
+    x, y = calibration_grid(s.width, s.height)
+    hit_fraction = float(ev.probe(x, y).hit.mean())
+    per_pixel = 1 + hit_fraction * (1 + s.ao_samples + s.shadow_samples)
+    info = {
+        "predicted_rays": {"1": round(per_pixel * s.width * s.height, 1)},
+        "candidates": {},
+        "reason": f"the reference is cheap ({per_pixel:.2f} rays per pixel; hit fraction {hit_fraction:.2f}): interpolation cannot pay for itself",
+    }
+    return per_pixel < EXPLORE_FACTOR, info
+
+
 def choose_passes(
     store: SampleStore, width: int, height: int, max_passes: int = MAX_PASSES
 ) -> tuple[int, dict]:
@@ -159,28 +182,17 @@ def choose_passes(
     The cost is counted in ray-equivalents, so the choice (and the image) is the same on every run:
     evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
     sample costs ``BOOKKEEPING`` and every pass ``PASS_COST`` (both measured by ci/bench/render_bench.py).
-    Candidates are classified by probing only (rays the render reuses). When the reference itself is
-    cheap (few hits or few samples), no candidate is explored, so pass control never costs more than
-    it could save.
+    Candidates are classified by probing only (rays the render reuses). ``render_irender`` skips this
+    when ``reference_is_cheap``, so pass control never costs more than it could save.
     """
     per_hit = 1 + store.ev.s.ao_samples + store.ev.s.shadow_samples
-    step = 2 ** (max_passes - 1)
-    jj, ii = np.mgrid[0:height:step, 0:width:step]
-    grid = store.index(ii.ravel(), jj.ravel())
-    store.probe(
-        grid
-    )  # an unbiased subsample for the hit fraction; every candidate evaluates these samples
+    grid = store.index(*calibration_grid(width, height, max_passes))
+    store.probe(grid)  # the hit fraction; every candidate evaluates these samples
     hit_fraction = float(store.hit[grid].mean())
     reference = width * height * (1 + hit_fraction * per_hit)
     predicted = {1: reference}
     detail = {}
     best = 1
-    if reference < EXPLORE_FACTOR * width * height:
-        return 1, {
-            "predicted_rays": {"1": round(reference, 1)},
-            "candidates": {},
-            "reason": f"the reference is cheap ({reference / (width * height):.2f} rays per pixel; hit fraction {hit_fraction:.2f}): interpolation cannot pay for itself",
-        }
     for p in range(2, max_passes + 1):
         _, counts, _ = pyramid(store, width, height, p, evaluate=False)
         evaluated = sum(c["evaluated"] for c in counts)
@@ -208,19 +220,35 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
     """(final records, kinds of the last pass, stats)."""
     s = ev.s
     t0 = time.perf_counter()
-    store = SampleStore(
-        ev,
-        s.width,
-        s.height,
-        pad=2 ** (max(MAX_PASSES, int(passes) if passes != "auto" else 0) - 1) + 1,
-    )
     control = None
     if passes == "auto":
-        passes, control = choose_passes(store, s.width, s.height)
+        cheap, control = reference_is_cheap(ev)
+        if cheap:
+            passes = 1
+    store = None
+    if passes != 1:
+        pad = 2 ** (max(MAX_PASSES, 0 if passes == "auto" else int(passes)) - 1) + 1
+        store = SampleStore(ev, s.width, s.height, pad=pad)
+        if passes == "auto":
+            passes, control = choose_passes(store, s.width, s.height)
     t1 = time.perf_counter()
-    rec, counts, kinds = pyramid(
-        store, s.width, s.height, int(passes), evaluate=True, force=force_evaluate
-    )
+    if int(passes) == 1:  # one pass is the reference: every pixel evaluated, in one batch
+        jj, ii = np.mgrid[0 : s.height, 0 : s.width]
+        rec = ev.evaluate(ii.ravel(), jj.ravel())
+        kinds = np.full(s.width * s.height, 2, np.int8)
+        counts = [
+            {
+                "pass": 1,
+                "size": [s.width, s.height],
+                "evaluated": s.width * s.height,
+                "interpolated": 0,
+                "reused": 0,
+            }
+        ]
+    else:
+        rec, counts, kinds = pyramid(
+            store, s.width, s.height, int(passes), evaluate=True, force=force_evaluate
+        )
     t2 = time.perf_counter()
     stats = {
         "passes": int(passes),

@@ -26,6 +26,7 @@ class RenderOptions:
     passes: str = "auto"
     view: str | None = None
     fov: float = 35.0
+    distance: float = 1.0  # framed views: camera distance relative to the framing distance
     shadow_samples: int = 16
     ao_samples: int = 16
     ao_radius: float = 0.0
@@ -90,7 +91,7 @@ def make_evaluator(asset_path: Path, opts: RenderOptions) -> tuple[Evaluator, Re
     if opts.view is None and stage is not None:
         cam = from_usd(stage, t)
     if cam is None:
-        cam = framed(opts.view or "iso", *scene.bounds, fov=opts.fov)
+        cam = framed(opts.view or "iso", *scene.bounds, fov=opts.fov, distance=opts.distance)
     light, radius = light_of(stage, scene)
     settings = Settings(width=opts.width, height=opts.height, camera=cam, light=light, light_radius=radius,
                         shadow_samples=opts.shadow_samples, ao_samples=opts.ao_samples, ao_radius=opts.ao_radius,

@@ -1,0 +1,180 @@
+"""Benchmark: reference ray tracing vs I-Render, and the equal-time OIDN-denoised peer.
+
+Run: .venv/bin/python ci/bench/render_bench.py [--size 1025] [--samples 64] [--corpus ../shared/corpus]
+(The OIDN peer needs `pip install pyoidn`; it is skipped when that is missing.)
+For close, medium and far views of a textured corpus asset (CesiumMan) and a generated ~100K-triangle
+mesh, each clustered first: reference seconds, I-Render seconds, speedup measured in the same run,
+evaluated fraction, PSNR and mean FLIP; then the reference at the AO/shadow sample count that takes
+about I-Render's time, denoised with OIDN (albedo and normal AOVs), with its PSNR and FLIP. Also the
+reference's rays per CPU-second with 1 and 2 threads against embreex's raw rate on the same rays.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve()
+sys.path.insert(0, str(HERE.parent))
+
+
+def prepare(src, out: Path) -> Path:
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    r = CliRunner()
+    if isinstance(src, Path):
+        assert r.invoke(cli, ["ingest", str(src), "-o", str(out)]).exit_code == 0
+    else:
+        from suture.pipeline.core.layers import write_asset_dir
+
+        write_asset_dir(src, out, "bench")
+    t = time.perf_counter()
+    res = r.invoke(
+        cli,
+        [
+            "cluster",
+            str(out),
+            "--channels",
+            "visibility,orientation,material",
+            "--thresholds",
+            "0.4,0.2,0.5",
+            "--quiet",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    print(f"  clustered in {time.perf_counter() - t:.1f} s")
+    return out
+
+
+def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
+    """(end-to-end rays/CPU-s of the reference with 1 thread, with 2 threads, embreex raw rays/s on the same AO rays)."""
+    from suture.pipeline.core.raytrace import occluded_rays
+    from suture.pipeline.render.sampling import cosine_hemisphere, uniform
+    from suture.pipeline.render.stage import make_evaluator, run
+
+    rates = []
+    for threads in (1, 2):
+        r = run(asset, replace(opts, threads=threads))
+        rates.append(r["stats"]["rays"]["total"] / (r["stats"]["seconds"]["render"] * threads))
+    ev, _, _ = make_evaluator(asset, replace(opts, threads=1))
+    jj, ii = np.mgrid[0 : opts.height, 0 : opts.width]
+    rec = ev.probe(ii.ravel(), jj.ravel())
+    hit = np.nonzero(rec.hit)[0]
+    k = opts.ao_samples
+    pix = (jj.ravel()[hit] * 65536 + ii.ravel()[hit]).astype(np.uint32)
+    dirs = (
+        cosine_hemisphere(
+            rec.normal[hit].astype(np.float64),
+            uniform(pix, k, 0).astype(np.float64),
+            uniform(pix, k, 1).astype(np.float64),
+        )
+        .reshape(-1, 3)
+        .astype(np.float32)
+    )
+    orig = np.repeat((rec.pos[hit] + rec.offset[hit]).astype(np.float32), k, axis=0)
+    far = np.full(len(orig), ev.ao_radius, np.float32)
+    t = time.perf_counter()
+    occluded_rays(ev.es, orig, dirs, far, threads=1)
+    return rates[0], rates[1], len(orig) / (time.perf_counter() - t)
+
+
+def oidn_peer(asset: Path, opts, budget: float, reference_image: np.ndarray) -> dict | None:
+    try:
+        import pyoidn
+    except ImportError:
+        return None
+    from suture.pipeline.render.output import metrics
+    from suture.pipeline.render.stage import aov_image, run
+
+    samples = max(1, opts.ao_samples)
+    while samples > 1:
+        trial = run(asset, replace(opts, ao_samples=samples, shadow_samples=samples))
+        if trial["stats"]["seconds"]["render"] <= budget:
+            break
+        samples //= 2
+    r = run(asset, replace(opts, ao_samples=samples, shadow_samples=samples))
+    t = time.perf_counter()
+    albedo = aov_image("albedo", r["scene"], r["ev"], r["rec"], r["kinds"])[..., :3]
+    normal = (
+        np.where(r["rec"].hit[:, None], r["rec"].normal, 0)
+        .reshape(opts.height, opts.width, 3)
+        .astype(np.float32)
+    )
+    den = pyoidn.denoise(
+        np.ascontiguousarray(r["image"][..., :3]), np.ascontiguousarray(albedo), normal, hdr=True
+    )
+    t_den = time.perf_counter() - t
+    img = r["image"].copy()
+    img[..., :3] = den
+    m = metrics(reference_image, img)
+    return {
+        "samples": samples,
+        "seconds": r["stats"]["seconds"]["render"] + t_den,
+        "psnr": m["psnr"],
+        "mean_flip": m["mean_flip"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--size", type=int, default=1025)
+    ap.add_argument("--samples", type=int, default=64)
+    ap.add_argument("--corpus", default=str(HERE.parents[2].parent / "shared" / "corpus"))
+    args = ap.parse_args()
+    import suture.pipeline  # noqa: F401
+    from cluster_bench import torus
+    from ingest_bench import machine
+    from suture.pipeline.render.output import metrics
+    from suture.pipeline.render.stage import RenderOptions, run
+
+    print(
+        f"machine: {machine()}; {args.size}x{args.size}, {args.samples} AO + {args.samples} shadow samples"
+    )
+    work = Path(tempfile.mkdtemp(prefix="suture-render-bench-"))
+    subjects = []
+    cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
+    if cesium.is_file():
+        subjects.append(("CesiumMan (corpus, textured)", cesium))
+    subjects.append(("torus ~100K (generated)", torus(100_000)))
+    for name, src in subjects:
+        print(f"{name}:")
+        asset = prepare(src, work / name.split()[0])
+        base = RenderOptions(
+            width=args.size,
+            height=args.size,
+            shadow_samples=args.samples,
+            ao_samples=args.samples,
+            view="iso",
+        )
+        for label, dist in (("close", 0.55), ("medium", 1.0), ("far", 4.0)):
+            opts = replace(base, distance=dist)
+            ref = run(asset, opts)
+            ir = run(asset, replace(opts, mode="irender"))
+            m = metrics(ref["image"], ir["image"])
+            t_ref, t_ir = ref["stats"]["seconds"]["render"], ir["stats"]["seconds"]["render"]
+            print(f"  {label:6s}: reference {t_ref:.2f} s, I-Render {t_ir:.2f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
+                  f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}")  # fmt: skip
+            peer = oidn_peer(asset, opts, t_ir, ref["image"]) if label == "close" else None
+            if peer:
+                print(
+                    f"          equal-time peer: reference at {peer['samples']} samples + OIDN, {peer['seconds']:.2f} s, PSNR {peer['psnr']:.2f} dB, mean FLIP {peer['mean_flip']:.4f}"
+                )
+            elif label == "close":
+                print("          equal-time OIDN peer skipped: pyoidn is not installed")
+        r1, r2, raw = raw_rate(
+            asset, replace(base, width=min(args.size, 513), height=min(args.size, 513))
+        )
+        print(
+            f"  rays per CPU-second, reference end to end: {r1 / 1e6:.2f} M (1 thread), {r2 / 1e6:.2f} M (2 threads); embreex raw on the same AO rays: {raw / 1e6:.2f} M/s; ratio {r1 / raw:.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
