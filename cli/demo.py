@@ -67,7 +67,7 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
     rep = compare(
         asset_dir,
         out_dir / "render",
-        RenderOptions(width=257, height=257, shadow_samples=16, ao_samples=16),
+        RenderOptions(width=385, height=385, shadow_samples=48, ao_samples=48),
         force=True,
     )
     say(
