@@ -15,6 +15,8 @@ nanobind_add_module(_native NB_STATIC
   native/accessor.cpp
   native/divergence.cpp
   native/raster.cpp
+  native/raygen.cpp
+  native/upsample.cpp
   native/weld.cpp)
 find_package(Threads REQUIRED)
 target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF Threads::Threads)

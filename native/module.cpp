@@ -1,6 +1,7 @@
 // Python bindings of the native core (suture._native).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/unique_ptr.h>
@@ -12,6 +13,8 @@
 #include "errors.hpp"
 #include "gltf_io.hpp"
 #include "raster.hpp"
+#include "raygen.hpp"
+#include "upsample.hpp"
 #include "weld.hpp"
 
 namespace nb = nanobind;
@@ -180,6 +183,74 @@ NB_MODULE(_native, m) {
       },
       "rows"_a, "entropy"_a, "weights"_a, "a"_a, "b"_a, "threads"_a = 2,
       "Jensen-Shannon divergence (bits, 0..1) between rows a[i] and b[i] with weights from `weights`.");
+
+  using Pts = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+  using Nrm = nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+  using Keys = nb::ndarray<const uint32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+  m.def(
+      "ao_rays",
+      [](Pts points, Nrm normals, Keys keys, int k, int threads) {
+        size_t n = points.shape(0);
+        if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
+          throw suture::FormatError("ao_rays: sizes disagree");
+        size_t total = n * size_t(k);
+        std::vector<float> o(total * 3), d(total * 3);
+        {
+          nb::gil_scoped_release release;
+          suture::ao_rays(points.data(), normals.data(), keys.data(), n, k, o.data(), d.data(), threads);
+        }
+        return std::make_pair(to_numpy(std::move(o), {total, size_t(3)}),
+                              to_numpy(std::move(d), {total, size_t(3)}));
+      },
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "threads"_a = 2,
+      "k cosine-weighted AO rays per point (float32 origins, directions), seeded by the pixel keys.");
+  m.def(
+      "light_rays",
+      [](Pts points, Nrm normals, Keys keys, int k, std::array<double, 3> center, double radius,
+         int threads) {
+        size_t n = points.shape(0);
+        if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
+          throw suture::FormatError("light_rays: sizes disagree");
+        size_t total = n * size_t(k);
+        std::vector<float> o(total * 3), d(total * 3), far(total);
+        std::vector<uint8_t> front(total);
+        {
+          nb::gil_scoped_release release;
+          suture::light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius,
+                             o.data(), d.data(), far.data(), front.data(), threads);
+        }
+        return nb::make_tuple(to_numpy(std::move(o), {total, size_t(3)}),
+                              to_numpy(std::move(d), {total, size_t(3)}), to_numpy(std::move(far), {total}),
+                              to_numpy(std::move(front), {total}));
+      },
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "threads"_a = 2,
+      "k rays per point to uniform points on a spherical light: origins, unit directions, distances, "
+      "in-front mask.");
+
+  m.def(
+      "upsample",
+      [](nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu> f,
+         nb::ndarray<const int64_t, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> key, size_t n, size_t m,
+         size_t normal, bool force) {
+        size_t width = f.shape(1);
+        if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m || normal + 3 > width)
+          throw suture::FormatError("upsample: sizes disagree");
+        size_t total = (2 * n - 1) * (2 * m - 1);
+        std::vector<double> cf(total * width, 0.0);
+        std::vector<int64_t> ck(total * 4, 0);
+        std::vector<int8_t> kinds(total, 2);
+        {
+          nb::gil_scoped_release release;
+          suture::upsample(f.data(), key.data(), n, m, width, normal, force, cf.data(), ck.data(),
+                           kinds.data());
+        }
+        return nb::make_tuple(to_numpy(std::move(cf), {total, width}),
+                              to_numpy(std::move(ck), {total, size_t(4)}),
+                              to_numpy(std::move(kinds), {total}));
+      },
+      "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a,
+      "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
+      "evaluate).");
 
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,

@@ -55,8 +55,8 @@ def prepare(src, out: Path) -> Path:
 
 def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
     """(end-to-end rays/CPU-s of the reference with 1 thread, with 2 threads, embreex raw rays/s on the same AO rays)."""
+    from suture import _native
     from suture.pipeline.core.raytrace import occluded_rays
-    from suture.pipeline.render.sampling import cosine_hemisphere, uniform
     from suture.pipeline.render.stage import make_evaluator, run
 
     rates = []
@@ -69,16 +69,13 @@ def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
     hit = np.nonzero(rec.hit)[0]
     k = opts.ao_samples
     pix = (jj.ravel()[hit] * 65536 + ii.ravel()[hit]).astype(np.uint32)
-    dirs = (
-        cosine_hemisphere(
-            rec.normal[hit].astype(np.float64),
-            uniform(pix, k, 0).astype(np.float64),
-            uniform(pix, k, 1).astype(np.float64),
-        )
-        .reshape(-1, 3)
-        .astype(np.float32)
+    orig, dirs = _native.ao_rays(
+        np.ascontiguousarray(rec.pos[hit] + rec.offset[hit]),
+        np.ascontiguousarray(rec.normal[hit]),
+        pix,
+        k,
+        1,
     )
-    orig = np.repeat((rec.pos[hit] + rec.offset[hit]).astype(np.float32), k, axis=0)
     far = np.full(len(orig), ev.ao_radius, np.float32)
     t = time.perf_counter()
     occluded_rays(ev.es, orig, dirs, far, threads=1)

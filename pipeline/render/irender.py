@@ -14,15 +14,16 @@ import math
 import time
 
 import numpy as np
+from suture import _native
 from suture.pipeline.render.trace import Evaluator, Samples
 
 MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
 KEY_STRIDE = 65536
-BOOKKEEPING = 4.0  # ray-equivalents of classifying and averaging one pyramid sample in numpy
-PASS_COST = 4000.0  # ray-equivalents of one pass's fixed overhead
-EXPLORE_FACTOR = (
-    6.0  # explore pass counts only when the reference costs more rays per pixel than this
-)
+# Pass-control costs in ray-equivalents (fitted to ci/bench/render_bench.py timings on this machine):
+BOOKKEEPING = 1.5  # classifying and averaging one pyramid sample (native upsample)
+EVAL_OVERHEAD = 8.0  # an evaluated sample beyond its rays (smaller batches, packing)
+PASS_COST = 4000.0  # one pass's fixed overhead
+EXPLORE_FACTOR = 6.0  # explore pass counts only when the reference costs more rays per pixel
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 
 
@@ -90,60 +91,22 @@ def pyramid(
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
+    if f is None:
+        f = np.zeros((len(key), 3))  # classification needs the keys only
+    normal = NORMAL.start if evaluate else 0
     for _ in range(1, passes):
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
-        jj, ii = np.mgrid[0:m2, 0:n2]
-        ii, jj = ii.ravel(), jj.ravel()
-        a, b = ii // 2, jj // 2
-        ox, oy = ii % 2 == 1, jj % 2 == 1
-        base = b * n + a
-        right = np.minimum(a + 1, n - 1) + b * n
-        down = a + np.minimum(b + 1, m - 1) * n
-        diag = np.minimum(a + 1, n - 1) + np.minimum(b + 1, m - 1) * n
-        # Neighbours: (base, right) for odd x, (base, down) for odd y, all four for both; reused samples copy base.
-        q1 = np.where(ox, right, np.where(oy, down, base))
-        q2 = np.where(ox & oy, down, q1)
-        q3 = np.where(ox & oy, diag, q1)
-        reuse = ~ox & ~oy
-        c, lit = key[:, 1], key[:, 3]
-        same = (
-            (c[q1] == c[base])
-            & (c[q2] == c[base])
-            & (c[q3] == c[base])
-            & (lit[q1] == lit[base])
-            & (lit[q2] == lit[base])
-            & (lit[q3] == lit[base])
-        )
-        interp = ~reuse & (same & (not force))
-        ev_mask = ~reuse & ~interp
-        new_key = key[base].copy()
-        e = np.nonzero(ev_mask)[0]
-        e_src = store.index(ii[e] * step, jj[e] * step)
+        f, key, kinds = _native.upsample(f, np.ascontiguousarray(key), n, m, normal, force)
+        e = np.nonzero(kinds == 2)[0]
+        e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
-        new_key[e] = store.i[e_src]
+        key[e] = store.i[e_src]
         if evaluate:
-            nf = (f[base] + f[q1] + f[q2] + f[q3]) * 0.25  # 2 neighbours count twice: the same mean
-            ni = np.nonzero(interp)[0]
-            nrm = nf[ni][:, NORMAL]
-            length = np.sqrt(nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2])[
-                :, None
-            ]
-            nf[ni, NORMAL] = np.divide(nrm, length, out=nrm, where=length > 0)
-            nf[reuse] = f[base[reuse]]
-            nf[e] = store.f[e_src]  # evaluated samples keep their exact bits
-            f = nf
-        kinds = np.where(reuse, 0, np.where(interp, 1, 2)).astype(np.int8)
-        counts.append(
-            {
-                "pass": len(counts) + 1,
-                "size": [n2, m2],
-                "evaluated": int(len(e)),
-                "interpolated": int(interp.sum()),
-                "reused": int(reuse.sum()),
-            }
-        )
-        key, n, m = new_key, n2, m2
+            f[e] = store.f[e_src]  # evaluated samples keep their exact bits
+        counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
+                       "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
+        n, m = n2, m2
     jj, ii = np.mgrid[0:height, 0:width]
     crop = (jj * n + ii).ravel()
     rec = Samples.unpack(f[crop], key[crop]) if evaluate else None
@@ -181,7 +144,8 @@ def choose_passes(
 
     The cost is counted in ray-equivalents, so the choice (and the image) is the same on every run:
     evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
-    sample costs ``BOOKKEEPING`` and every pass ``PASS_COST`` (both measured by ci/bench/render_bench.py).
+    sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more and every pass ``PASS_COST``
+    (fitted to timings of ci/bench/render_bench.py on this machine).
     Candidates are classified by probing only (rays the render reuses). ``render_irender`` skips this
     when ``reference_is_cheap``, so pass control never costs more than it could save.
     """
@@ -193,17 +157,27 @@ def choose_passes(
     predicted = {1: reference}
     detail = {}
     best = 1
-    for p in range(2, max_passes + 1):
+
+    def cost(p: int) -> float:
         _, counts, _ = pyramid(store, width, height, p, evaluate=False)
         evaluated = sum(c["evaluated"] for c in counts)
         samples = sum(c["evaluated"] + c["interpolated"] + c["reused"] for c in counts)
-        e_hits = evaluated * hit_fraction
-        predicted[p] = evaluated + e_hits * per_hit + BOOKKEEPING * samples + PASS_COST * p
         detail[p] = {"evaluated": evaluated, "samples": samples}
+        e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
+        return e_cost + BOOKKEEPING * samples + PASS_COST * p
+
+    # Three passes first (it usually wins, and two passes probe the most); then more while they pay,
+    # or two when three did not.
+    for p in range(3, max_passes + 1):
+        predicted[p] = cost(p)
         if predicted[p] < MARGIN * predicted[best]:
             best = p
-        elif p > 2:
+        else:
             break
+    if best == 1 and max_passes >= 2:
+        predicted[2] = cost(2)
+        if predicted[2] < MARGIN * predicted[1]:
+            best = 2
     reason = (
         f"{best} passes predict {predicted[best]:.0f} ray-equivalents vs {reference:.0f} for the reference (hit fraction {hit_fraction:.2f})"
         if best > 1

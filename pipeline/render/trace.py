@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from suture import _native
 from suture.pipeline.core.raytrace import build_embree, cached, intersect_rays, occluded_rays
 from suture.pipeline.render.camera import Camera
-from suture.pipeline.render.sampling import cosine_hemisphere, sphere_points, uniform
 from suture.pipeline.render.scene import RenderScene
 
 AMBIENT, KEY = 0.3, 0.9  # shading weights of the AO term and the key light
@@ -167,46 +167,27 @@ class Evaluator:
             np.uint32
         )  # the same key at every pass
         p = rec.pos[hit] + rec.offset[hit]
-        n = rec.normal[hit].astype(np.float64)
         if s.ao_samples:
             k = s.ao_samples
-            dirs = cosine_hemisphere(
-                n, uniform(pixel, k, 0).astype(np.float64), uniform(pixel, k, 1).astype(np.float64)
+            o, d = _native.ao_rays(
+                np.ascontiguousarray(p), np.ascontiguousarray(rec.normal[hit]), pixel, k, s.threads
             )
             blocked = occluded_rays(
-                self.es,
-                np.repeat(p, k, axis=0),
-                dirs.reshape(-1, 3),
-                np.full(len(hit) * k, self.ao_radius),
-                s.threads,
+                self.es, o, d, np.full(len(o), self.ao_radius, np.float32), s.threads
             )
-            self.rays["ao"] += len(hit) * k
+            self.rays["ao"] += len(o)
             rec.ao[hit] = (k - blocked.reshape(-1, k).sum(axis=1)).astype(np.float32) / np.float32(
                 k
             )
         if s.shadow_samples:
             k = s.shadow_samples
-            target = sphere_points(
-                s.light,
-                s.light_radius,
-                uniform(pixel, k, 2).astype(np.float64),
-                uniform(pixel, k, 3).astype(np.float64),
-            )
-            to_l = target - p[:, None, :]
-            dist = np.sqrt(
-                to_l[..., 0] * to_l[..., 0]
-                + to_l[..., 1] * to_l[..., 1]
-                + to_l[..., 2] * to_l[..., 2]
-            )
-            dl = to_l / dist[..., None]
-            front = (
-                dl[..., 0] * n[:, None, 0] + dl[..., 1] * n[:, None, 1] + dl[..., 2] * n[:, None, 2]
-            ) > 0
-            blocked = occluded_rays(
-                self.es, np.repeat(p, k, axis=0), dl.reshape(-1, 3), dist.reshape(-1), s.threads
-            ).reshape(-1, k)
-            self.rays["shadow"] += len(hit) * k
-            rec.shadow[hit] = ((blocked | ~front).sum(axis=1)).astype(np.float32) / np.float32(k)
+            o, d, far, front = _native.light_rays(np.ascontiguousarray(p), np.ascontiguousarray(rec.normal[hit]), pixel, k,
+                                                  [float(c) for c in s.light], float(s.light_radius), s.threads)  # fmt: skip
+            blocked = occluded_rays(self.es, o, d, far, s.threads)
+            self.rays["shadow"] += len(o)
+            rec.shadow[hit] = ((blocked | (front == 0)).reshape(-1, k).sum(axis=1)).astype(
+                np.float32
+            ) / np.float32(k)
         else:
             rec.shadow[hit] = np.where(rec.lit[hit], 0.0, 1.0).astype(np.float32)
 

@@ -1,0 +1,93 @@
+#include "raygen.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+namespace suture {
+namespace {
+
+inline uint32_t mix(uint32_t x) {
+  x ^= x >> 16;
+  x *= 0x7FEB352Du;
+  x ^= x >> 15;
+  x *= 0x846CA68Bu;
+  x ^= x >> 16;
+  return x;
+}
+
+template <typename Fn>
+void parallel(size_t n, int threads, Fn &&fn) {
+  threads = std::max(1, std::min<int>(threads, int((n + 255) / 256)));
+  if (threads == 1) return fn(size_t(0), n);
+  std::vector<std::thread> pool;
+  size_t step = (n + size_t(threads) - 1) / size_t(threads);
+  for (int t = 0; t < threads; ++t) {
+    size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
+    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
+  }
+  for (auto &th : pool) th.join();
+}
+
+}  // namespace
+
+float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
+  uint32_t key = mix(pixel * 0x9E3779B1u ^ mix(sample * 0x85EBCA77u + (dim * 0x27D4EB2Fu + 1u)));
+  return float(key >> 8) * (1.0f / float(1 << 24));
+}
+
+void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
+             float *origins, float *dirs, int threads) {
+  parallel(n, threads, [&](size_t lo, size_t hi) {
+    for (size_t i = lo; i < hi; ++i) {
+      double nx = normals[3 * i], ny = normals[3 * i + 1], nz = normals[3 * i + 2];
+      double sign = nz >= 0 ? 1.0 : -1.0;  // Duff et al. 2017 tangent frame
+      double a = -1.0 / (sign + nz), b = nx * ny * a;
+      double tx = 1.0 + sign * nx * nx * a, ty = sign * b, tz = -sign * nx;
+      double bx = b, by = sign + ny * ny * a, bz = -ny;
+      for (int s = 0; s < k; ++s) {
+        double u1 = sample_uniform(keys[i], uint32_t(s), 0), u2 = sample_uniform(keys[i], uint32_t(s), 1);
+        double r = std::sqrt(u1), phi = 2.0 * M_PI * u2;
+        double x = r * std::cos(phi), y = r * std::sin(phi), z = std::sqrt(std::max(0.0, 1.0 - u1));
+        size_t o = (i * size_t(k) + size_t(s)) * 3;
+        dirs[o] = float(x * tx + y * bx + z * nx);
+        dirs[o + 1] = float(x * ty + y * by + z * ny);
+        dirs[o + 2] = float(x * tz + y * bz + z * nz);
+        origins[o] = float(points[3 * i]);
+        origins[o + 1] = float(points[3 * i + 1]);
+        origins[o + 2] = float(points[3 * i + 2]);
+      }
+    }
+  });
+}
+
+void light_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
+                const double *center, double radius, float *origins, float *dirs, float *tfar, uint8_t *front,
+                int threads) {
+  parallel(n, threads, [&](size_t lo, size_t hi) {
+    for (size_t i = lo; i < hi; ++i) {
+      const double *p = points + 3 * i;
+      for (int s = 0; s < k; ++s) {
+        double u1 = sample_uniform(keys[i], uint32_t(s), 2), u2 = sample_uniform(keys[i], uint32_t(s), 3);
+        double z = 1.0 - 2.0 * u1, r = std::sqrt(std::max(0.0, 1.0 - z * z)), phi = 2.0 * M_PI * u2;
+        double tx = center[0] + radius * r * std::cos(phi) - p[0];
+        double ty = center[1] + radius * r * std::sin(phi) - p[1];
+        double tz = center[2] + radius * z - p[2];
+        double d = std::sqrt(tx * tx + ty * ty + tz * tz);
+        size_t j = i * size_t(k) + size_t(s), o = j * 3;
+        double ix = d > 0 ? tx / d : 0.0, iy = d > 0 ? ty / d : 0.0, iz = d > 0 ? tz / d : 1.0;
+        dirs[o] = float(ix);
+        dirs[o + 1] = float(iy);
+        dirs[o + 2] = float(iz);
+        origins[o] = float(p[0]);
+        origins[o + 1] = float(p[1]);
+        origins[o + 2] = float(p[2]);
+        tfar[j] = float(d);
+        front[j] = (ix * normals[3 * i] + iy * normals[3 * i + 1] + iz * normals[3 * i + 2]) > 0 ? 1 : 0;
+      }
+    }
+  });
+}
+
+}  // namespace suture
