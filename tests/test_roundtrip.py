@@ -147,7 +147,13 @@ def test_outputs_are_byte_identical(fixtures, tmp_path, run):
         assert run("unwrap", d / "asset", "--bake-field", "--resolution", "128").code == 0
         for ext in ("glb", "gltf", "usda", "usdc", "usdz", "obj"):
             assert run("export", d / "asset", "-o", d / "out" / ext / f"scene.{ext}").code == 0
-    assert _digest(tmp_path / "a") == _digest(tmp_path / "b")
+    import zipfile
+
+    for info in zipfile.ZipFile(tmp_path / "a" / "out" / "usdz" / "scene.usdz").infolist():
+        assert info.date_time == (1980, 1, 1, 0, 0, 0)  # no wall-clock time in the package
+    da, db = _digest(tmp_path / "a"), _digest(tmp_path / "b")
+    assert sorted(da) == sorted(db)
+    assert [k for k in da if da[k] != db[k]] == []
 
 
 def test_exports_pass_khronos_validator(fixtures, tmp_path, run, corpus):

@@ -25,6 +25,32 @@ def _write_layer(asset: Asset, path: Path, tex_dir: Path, prefix: str) -> None:
     stage.GetRootLayer().Save()
 
 
+def clear_zip_times(path: Path) -> None:
+    """Sets every entry's time in a zip (USD stamps the current time) to 1980-01-01 00:00, in place.
+
+    Only the 2-byte time and date fields change, so USDZ's 64-byte data alignment is kept.
+    """
+    import struct
+
+    data = bytearray(path.read_bytes())
+    end = data.rfind(b"PK\x05\x06")
+    if end < 0:
+        raise SutureError("the .usdz package has no zip directory", path)
+    count, size, start = struct.unpack_from("<HII", data, end + 10)
+    pos = start
+    for _ in range(count):
+        if data[pos : pos + 4] != b"PK\x01\x02":
+            raise SutureError("unexpected zip directory entry", path)
+        struct.pack_into(
+            "<HH", data, pos + 12, 0, 0x21
+        )  # central entry: time 00:00, date 1980-01-01
+        local = struct.unpack_from("<I", data, pos + 42)[0]
+        struct.pack_into("<HH", data, local + 10, 0, 0x21)  # the entry's local header
+        n, m, k = struct.unpack_from("<HHH", data, pos + 28)
+        pos += 46 + n + m + k
+    path.write_bytes(bytes(data))
+
+
 def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     """Writes .usda/.usdc (+ ``<stem>_textures/``) or a .usdz with the textures packed."""
     out = Path(out)
@@ -35,6 +61,7 @@ def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
             _write_layer(asset, layer, Path(work) / "textures", "./textures/")
             if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp / out.name)):
                 raise SutureError("could not write the .usdz package", out)
+            clear_zip_times(tmp / out.name)
         return [out]
     targets = [out] + ([out.parent / tex_name] if asset.textures else [])
     with staged_files([out], force) as tmp:
