@@ -13,6 +13,7 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp
+  native/coords.cpp
   native/divergence.cpp
   native/raster.cpp
   native/raygen.cpp

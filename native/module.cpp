@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "accessor.hpp"
+#include "coords.hpp"
 #include "divergence.hpp"
 #include "errors.hpp"
 #include "gltf_io.hpp"
@@ -251,6 +252,42 @@ NB_MODULE(_native, m) {
       "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a,
       "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
       "evaluate).");
+
+  using CageV = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+  using CageF = nb::ndarray<const int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+  auto check_cage = [](const CageV &v, const CageF &f) {
+    for (size_t i = 0; i < f.shape(0) * 3; ++i)
+      if (f.data()[i] < 0 || size_t(f.data()[i]) >= v.shape(0))
+        throw suture::FormatError("cage face index out of range");
+  };
+  m.def(
+      "mean_value",
+      [check_cage](CageV cv, CageF cf, CageV pts, int threads) {
+        check_cage(cv, cf);
+        size_t n = pts.shape(0), nv = cv.shape(0);
+        std::vector<double> w(n * nv);
+        {
+          nb::gil_scoped_release release;
+          suture::mean_value(cv.data(), nv, cf.data(), cf.shape(0), pts.data(), n, w.data(), threads);
+        }
+        return to_numpy(std::move(w), {n, nv});
+      },
+      "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
+      "Mean value coordinates (n, cage vertices) of points in a closed triangle cage.");
+  m.def(
+      "green",
+      [check_cage](CageV cv, CageF cf, CageV pts, int threads) {
+        check_cage(cv, cf);
+        size_t n = pts.shape(0), nv = cv.shape(0), nf = cf.shape(0);
+        std::vector<double> phi(n * nv), psi(n * nf);
+        {
+          nb::gil_scoped_release release;
+          suture::green(cv.data(), nv, cf.data(), nf, pts.data(), n, phi.data(), psi.data(), threads);
+        }
+        return std::make_pair(to_numpy(std::move(phi), {n, nv}), to_numpy(std::move(psi), {n, nf}));
+      },
+      "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
+      "Green coordinates (phi per cage vertex, psi per cage face) of points in a closed, outward cage.");
 
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,

@@ -1,0 +1,179 @@
+#include "coords.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+namespace suture {
+namespace {
+
+struct V3 {
+  double x, y, z;
+};
+inline V3 sub(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline V3 add(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline V3 mul(V3 a, double s) { return {a.x * s, a.y * s, a.z * s}; }
+inline double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+inline double norm(V3 a) { return std::sqrt(dot(a, a)); }
+inline V3 at(const double *v, size_t i) { return {v[3 * i], v[3 * i + 1], v[3 * i + 2]}; }
+
+template <typename Fn>
+void parallel(size_t n, int threads, Fn &&fn) {
+  threads = std::max(1, std::min<int>(threads, int((n + 63) / 64)));
+  if (threads == 1) return fn(size_t(0), n);
+  std::vector<std::thread> pool;
+  size_t step = (n + size_t(threads) - 1) / size_t(threads);
+  for (int t = 0; t < threads; ++t) {
+    size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
+    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
+  }
+  for (auto &th : pool) th.join();
+}
+
+constexpr double kEps = 1e-12;
+
+void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, double *w, std::vector<V3> &u,
+               std::vector<double> &d) {
+  std::fill(w, w + nv, 0.0);
+  for (size_t i = 0; i < nv; ++i) {
+    V3 p = sub(at(cv, i), x);
+    d[i] = norm(p);
+    if (d[i] < 1e-10) {  // on a vertex
+      w[i] = 1.0;
+      return;
+    }
+    u[i] = mul(p, 1.0 / d[i]);
+  }
+  for (size_t f = 0; f < nf; ++f) {
+    int32_t id[3] = {cf[3 * f], cf[3 * f + 1], cf[3 * f + 2]};
+    double l[3], th[3];
+    for (int k = 0; k < 3; ++k) {
+      l[k] = norm(sub(u[size_t(id[(k + 1) % 3])], u[size_t(id[(k + 2) % 3])]));
+      th[k] = 2.0 * std::asin(std::min(1.0, l[k] / 2.0));
+    }
+    double h = (th[0] + th[1] + th[2]) / 2.0;
+    if (M_PI - h < 1e-8) {  // on the triangle: its barycentric coordinates
+      std::fill(w, w + nv, 0.0);
+      double s = 0.0, b[3];
+      for (int k = 0; k < 3; ++k) {
+        b[k] = std::sin(th[k]) * d[size_t(id[(k + 2) % 3])] * d[size_t(id[(k + 1) % 3])];
+        s += b[k];
+      }
+      for (int k = 0; k < 3; ++k) w[id[k]] = b[k] / s;
+      return;
+    }
+    double c[3], s[3];
+    double det = dot(u[size_t(id[0])], cross(u[size_t(id[1])], u[size_t(id[2])]));
+    double sign = det < 0 ? -1.0 : 1.0;
+    bool skip = false;
+    for (int k = 0; k < 3; ++k) {
+      c[k] = (2.0 * std::sin(h) * std::sin(h - th[k])) /
+                 (std::sin(th[(k + 1) % 3]) * std::sin(th[(k + 2) % 3])) -
+             1.0;
+      s[k] = sign * std::sqrt(std::max(0.0, 1.0 - c[k] * c[k]));
+      if (std::fabs(s[k]) <= 1e-9) skip = true;  // x outside t on its plane: no contribution
+    }
+    if (skip) continue;
+    for (int k = 0; k < 3; ++k) {
+      int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+      w[id[k]] += (th[k] - c[k1] * th[k2] - c[k2] * th[k1]) / (d[size_t(id[k])] * std::sin(th[k1]) * s[k2]);
+    }
+  }
+  double total = 0.0;
+  for (size_t i = 0; i < nv; ++i) total += w[i];
+  if (std::fabs(total) > kEps)
+    for (size_t i = 0; i < nv; ++i) w[i] /= total;
+}
+
+// Lipman et al.'s GCTriInt with the erratum (-sqrt(c) * beta inside the absolute value) and
+// S^2 / (1 - C)^2 written as cot^2(theta / 2), which does not underflow for small theta.
+double gc_tri_int(V3 p, V3 v1, V3 v2, V3 eta) {
+  V3 a = sub(v2, v1), b = sub(p, v1);
+  double na = norm(a), nb = norm(b);
+  if (na < kEps || nb < kEps) return 0.0;
+  double alpha = std::acos(std::clamp(dot(a, b) / (na * nb), -1.0, 1.0));
+  V3 e = sub(v1, p), g = sub(v2, p);
+  double ne = norm(e), ng = norm(g);
+  if (ne < kEps || ng < kEps) return 0.0;
+  double beta = std::acos(std::clamp(dot(e, g) / (ne * ng), -1.0, 1.0));
+  double lambda = nb * nb * std::sin(alpha) * std::sin(alpha);
+  // p on the line through v1 and v2: the triangle (p, v1, v2) has no area and contributes nothing.
+  if (lambda <= 1e-24 * na * na) return 0.0;
+  V3 pe = sub(p, eta);
+  double c = dot(pe, pe);
+  double sc = std::sqrt(c), sl = std::sqrt(lambda);
+  double thetas[2] = {M_PI - alpha, M_PI - alpha - beta};
+  double val[2];
+  for (int k = 0; k < 2; ++k) {
+    double t = thetas[k], S = std::sin(t), C = std::cos(t);
+    double half = t / 2.0;
+    double cot2 = std::cos(half) * std::cos(half) / std::max(std::sin(half) * std::sin(half), 1e-300);
+    double inner =
+        1.0 - 2.0 * c * C / (c * (1.0 + C) + lambda + std::sqrt(lambda * lambda + lambda * c * S * S));
+    double logterm = (lambda > 0 && inner > 0) ? sl * std::log(2.0 * sl * cot2 * inner) : 0.0;
+    double sgn = S > 0 ? 1.0 : (S < 0 ? -1.0 : 0.0);
+    val[k] = -sgn / 2.0 * (2.0 * sc * std::atan(sc * C / std::sqrt(lambda + S * S * c)) + logterm);
+  }
+  return -1.0 / (4.0 * M_PI) * std::fabs(val[0] - val[1] - sc * beta);
+}
+
+void gc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 eta, double *phi, double *psi) {
+  std::fill(phi, phi + nv, 0.0);
+  for (size_t j = 0; j < nf; ++j) {
+    int32_t id[3] = {cf[3 * j], cf[3 * j + 1], cf[3 * j + 2]};
+    V3 v[3] = {sub(at(cv, size_t(id[0])), eta), sub(at(cv, size_t(id[1])), eta),
+               sub(at(cv, size_t(id[2])), eta)};
+    V3 n = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+    double nn = norm(n);
+    if (nn < kEps) {
+      psi[j] = 0.0;
+      continue;
+    }
+    n = mul(n, 1.0 / nn);
+    V3 p = mul(n, dot(v[0], n));
+    double I[3], II[3], s[3];
+    V3 N[3];
+    for (int l = 0; l < 3; ++l) {
+      V3 a = v[l], b = v[(l + 1) % 3];
+      double sd = dot(cross(sub(a, p), sub(b, p)), n);
+      s[l] = sd < 0 ? -1.0 : 1.0;
+      I[l] = gc_tri_int(p, a, b, {0, 0, 0});
+      II[l] = gc_tri_int({0, 0, 0}, b, a, {0, 0, 0});
+      V3 q = cross(b, a);
+      double nq = norm(q);
+      N[l] = nq > kEps ? mul(q, 1.0 / nq) : V3{0, 0, 0};
+    }
+    double Is = -std::fabs(s[0] * I[0] + s[1] * I[1] + s[2] * I[2]);
+    psi[j] = -Is;
+    V3 w = add(mul(n, Is), add(add(mul(N[0], II[0]), mul(N[1], II[1])), mul(N[2], II[2])));
+    if (norm(w) > 1e-14) {
+      for (int l = 0; l < 3; ++l) {
+        double den = dot(N[(l + 1) % 3], v[l]);
+        if (std::fabs(den) > kEps) phi[id[l]] += dot(N[(l + 1) % 3], w) / den;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
+                size_t n, double *weights, int threads) {
+  parallel(n, threads, [&](size_t lo, size_t hi) {
+    std::vector<V3> u(nv);
+    std::vector<double> d(nv);
+    for (size_t i = lo; i < hi; ++i) mvc_point(cage_v, nv, cage_f, nf, at(points, i), weights + i * nv, u, d);
+  });
+}
+
+void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points, size_t n,
+           double *phi, double *psi, int threads) {
+  parallel(n, threads, [&](size_t lo, size_t hi) {
+    for (size_t i = lo; i < hi; ++i)
+      gc_point(cage_v, nv, cage_f, nf, at(points, i), phi + i * nv, psi + i * nf);
+  });
+}
+
+}  // namespace suture

@@ -1,0 +1,17 @@
+// Cage coordinates for points inside closed triangle cages: mean value (Ju et al. 2005) and
+// Green (Lipman et al. 2008, with the GCTriInt erratum and a cot^2(theta/2) form for small angles).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace suture {
+
+// weights: (n, nv), each row summing to 1.
+void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
+                size_t n, double *weights, int threads);
+
+// phi: (n, nv) vertex coordinates, psi: (n, nf) face-normal coordinates, for outward-oriented faces.
+void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points, size_t n,
+           double *phi, double *psi, int threads);
+
+}  // namespace suture

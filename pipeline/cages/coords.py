@@ -1,0 +1,226 @@
+"""Cage coordinates of points inside one closed triangle cage.
+
+* MVC, mean value coordinates (Ju, Schaefer, Warren 2005), native: robust on vertices and faces.
+* GC, Green coordinates (Lipman, Levin, Cohen-Or 2008), native: vertex terms phi and face-normal
+  terms psi; GCTriInt carries the published erratum and a cot^2(theta/2) form for small angles.
+  Deformation scales each deformed face normal by the face's stretch factor.
+* HC, harmonic coordinates (Joshi et al. 2007): Laplace solved on a grid inside the cage with
+  scipy.sparse (one factorization, every cage vertex's right-hand side), trilinear lookup; defined
+  inside the cage only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from suture import _native
+
+
+def _cage(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(
+        faces, dtype=np.int32
+    )
+
+
+def mean_value(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, threads: int = 2
+) -> np.ndarray:
+    """(N, V) mean value coordinates; rows sum to 1 and reproduce the points."""
+    v, f = _cage(vertices, faces)
+    return _native.mean_value(v, f, np.ascontiguousarray(points, dtype=np.float64), threads)
+
+
+def green(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, threads: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """(phi (N, V), psi (N, F)) Green coordinates for an outward-oriented closed cage."""
+    v, f = _cage(vertices, faces)
+    return _native.green(v, f, np.ascontiguousarray(points, dtype=np.float64), threads)
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    t = vertices[faces]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def stretch_factors(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Lipman et al.'s per-face scale s_j = |(u', v')| / |(u, v)| over the face's edge vectors u, v."""
+    u, v = rest[faces[:, 1]] - rest[faces[:, 0]], rest[faces[:, 2]] - rest[faces[:, 0]]
+    u2, v2 = posed[faces[:, 1]] - posed[faces[:, 0]], posed[faces[:, 2]] - posed[faces[:, 0]]
+    num = (
+        (u2 * u2).sum(1) * (v * v).sum(1)
+        - 2 * (u2 * v2).sum(1) * (u * v).sum(1)
+        + (v2 * v2).sum(1) * (u * u).sum(1)
+    )
+    area = np.linalg.norm(np.cross(u, v), axis=1) / 2
+    return np.sqrt(np.maximum(num, 0)) / (np.sqrt(8) * np.maximum(area, 1e-300))
+
+
+def gc_deform(
+    phi: np.ndarray, psi: np.ndarray, rest: np.ndarray, faces: np.ndarray, posed: np.ndarray
+) -> np.ndarray:
+    """Points deformed by Green coordinates: phi v' + psi (s n')."""
+    n = face_normals(posed, faces) * stretch_factors(rest, posed, faces)[:, None]
+    return phi @ posed + psi @ n
+
+
+@dataclass
+class HarmonicCoordinates:
+    """Harmonic coordinates on a grid: ``lookup`` interpolates them trilinearly (inside the cage)."""
+
+    origin: np.ndarray
+    spacing: float
+    values: np.ndarray  # (nx, ny, nz, V)
+    inside: np.ndarray  # (nx, ny, nz) bool
+
+    def lookup(self, points: np.ndarray) -> np.ndarray:
+        g = (np.asarray(points, float) - self.origin) / self.spacing
+        shape = np.array(self.inside.shape)
+        i0 = np.clip(np.floor(g).astype(int), 0, shape - 2)
+        f = np.clip(g - i0, 0.0, 1.0)
+        out = np.zeros((len(g), self.values.shape[-1]))
+        for dx in (0, 1):
+            for dy in (0, 1):
+                for dz in (0, 1):
+                    w = (
+                        (f[:, 0] if dx else 1 - f[:, 0])
+                        * (f[:, 1] if dy else 1 - f[:, 1])
+                        * (f[:, 2] if dz else 1 - f[:, 2])
+                    )
+                    out += w[:, None] * self.values[i0[:, 0] + dx, i0[:, 1] + dy, i0[:, 2] + dz]
+        s = out.sum(axis=1, keepdims=True)
+        return np.divide(out, s, out=out, where=s > 0)
+
+
+def _closest_barycentric(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Barycentrics of the closest point on triangles (a, b, c) to points p (Ericson, Real-Time Collision Detection)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
+    bp = p - b
+    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
+    cp = p - c
+    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = 1.0 / (va + vb + vc)
+        v_in, w_in = vb * denom, vc * denom
+        t_ab = d1 / (d1 - d3)
+        t_ac = d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    out = np.stack([1 - v_in - w_in, v_in, w_in], -1)
+    cases = [
+        ((d1 <= 0) & (d2 <= 0), lambda: np.stack([np.ones_like(d1), 0 * d1, 0 * d1], -1)),
+        ((d3 >= 0) & (d4 <= d3), lambda: np.stack([0 * d1, np.ones_like(d1), 0 * d1], -1)),
+        ((d6 >= 0) & (d5 <= d6), lambda: np.stack([0 * d1, 0 * d1, np.ones_like(d1)], -1)),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), lambda: np.stack([1 - t_ab, t_ab, 0 * d1], -1)),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), lambda: np.stack([1 - t_ac, 0 * d1, t_ac], -1)),
+        (
+            (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
+            lambda: np.stack([0 * d1, 1 - t_bc, t_bc], -1),
+        ),
+    ]
+    done = np.zeros(d1.shape, bool)
+    for mask, value in cases:
+        m = mask & ~done
+        if m.any():
+            out[m] = value()[m]
+        done |= m
+    return out
+
+
+def closest_on_surface(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, chunk: int = 2048
+):
+    """(face, barycentrics) of each point's closest point on a triangle mesh (brute force, for cages)."""
+    t = vertices[faces]
+    best_f = np.zeros(len(points), np.int64)
+    best_b = np.zeros((len(points), 3))
+    for s in range(0, len(points), chunk):
+        p = points[s : s + chunk, None, :]
+        bary = _closest_barycentric(p, t[None, :, 0], t[None, :, 1], t[None, :, 2])
+        q = np.einsum("pfk,fkd->pfd", bary, t)
+        d = ((q - p) ** 2).sum(-1)
+        k = np.argmin(d, axis=1)
+        best_f[s : s + chunk] = k
+        best_b[s : s + chunk] = bary[np.arange(len(k)), k]
+    return best_f, best_b
+
+
+def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> HarmonicCoordinates:
+    """Solves Laplace on the grid cells inside the cage, with the cage's piecewise-linear hat
+    functions as boundary values on the cells next to the surface (one sparse LU, V right-hand sides)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    import trimesh
+
+    v, f = _cage(vertices, faces)
+    lo, hi = v.min(0), v.max(0)
+    spacing = float((hi - lo).max()) / (resolution - 3)
+    origin = lo - spacing
+    shape = tuple(int(np.ceil((hi[i] - lo[i]) / spacing)) + 3 for i in range(3))
+    grid = np.stack(
+        np.meshgrid(*[origin[i] + spacing * np.arange(shape[i]) for i in range(3)], indexing="ij"),
+        -1,
+    ).reshape(-1, 3)
+    mesh = trimesh.Trimesh(v, f, process=False)
+    inside = mesh.contains(grid).reshape(shape)
+    # Boundary cells: outside cells with an inside neighbour; their values are the hat functions at the
+    # closest surface point.
+    pad = np.pad(inside, 1)
+    near = np.zeros(shape, bool)
+    for ax in range(3):
+        for d in (-1, 1):
+            near |= np.roll(pad, d, axis=ax)[1:-1, 1:-1, 1:-1]
+    boundary = near & ~inside
+    bpts = grid[boundary.reshape(-1)]
+    tri, bary = closest_on_surface(v, f, bpts)
+    nv = len(v)
+    bval = np.zeros((len(bpts), nv))
+    np.add.at(
+        bval,
+        (np.repeat(np.arange(len(bpts)), 3), f[tri].reshape(-1)),
+        np.clip(bary, 0, 1).reshape(-1),
+    )
+    bval /= np.maximum(bval.sum(1, keepdims=True), 1e-300)
+    index = -np.ones(shape, np.int64)
+    idx_in = np.flatnonzero(inside.reshape(-1))
+    index.reshape(-1)[idx_in] = np.arange(len(idx_in))
+    bindex = -np.ones(shape, np.int64)
+    bindex.reshape(-1)[np.flatnonzero(boundary.reshape(-1))] = np.arange(len(bpts))
+    rows, cols, data = [], [], []
+    rhs = np.zeros((len(idx_in), nv))
+    coords = np.array(np.unravel_index(idx_in, shape)).T
+    rows.append(np.arange(len(idx_in)))
+    cols.append(np.arange(len(idx_in)))
+    data.append(np.full(len(idx_in), 6.0))
+    for ax in range(3):
+        for d in (-1, 1):
+            nb = coords.copy()
+            nb[:, ax] += d
+            ok = (nb[:, ax] >= 0) & (nb[:, ax] < shape[ax])
+            nbi = np.where(ok[:, None], nb, 0)
+            inner = index[nbi[:, 0], nbi[:, 1], nbi[:, 2]]
+            bnd = bindex[nbi[:, 0], nbi[:, 1], nbi[:, 2]]
+            m = ok & (inner >= 0)
+            rows.append(np.flatnonzero(m))
+            cols.append(inner[m])
+            data.append(np.full(int(m.sum()), -1.0))
+            mb = ok & (inner < 0) & (bnd >= 0)
+            np.add.at(rhs, np.flatnonzero(mb), bval[bnd[mb]])
+    A = sp.csc_matrix(
+        (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(len(idx_in), len(idx_in)),
+    )
+    # The grid Laplacian is symmetric: a minimum-degree ordering on A + A^T keeps the fill-in low.
+    lu = spla.splu(
+        A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+    )
+    sol = lu.solve(rhs)
+    values = np.zeros(shape + (nv,))
+    values.reshape(-1, nv)[idx_in] = sol
+    values.reshape(-1, nv)[np.flatnonzero(boundary.reshape(-1))] = bval
+    return HarmonicCoordinates(
+        origin=origin, spacing=spacing, values=values, inside=inside | boundary
+    )
