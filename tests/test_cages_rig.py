@@ -1,0 +1,154 @@
+"""*Cages (thesis 4.2): reproduction, linear precision, C0/C1 across borders, locality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from suture.pipeline.cages.rig import Rig
+from suture.pipeline.core.errors import InputError
+
+
+def hexa(lo, hi):
+    """Axis-aligned box cage; each quad split along the diagonal through its smallest corner, so
+    neighbouring boxes triangulate their shared face the same way."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    c = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = []
+    for q in quads:
+        s = min(range(4), key=lambda i: tuple(c[q[i]]))
+        q = q[s:] + q[:s]
+        faces += [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
+    return c, np.array(faces)
+
+
+def grid_rig(nx: int, ny: int, nz: int, coords: str = "mvc", per_cage=None) -> Rig:
+    meshes = []
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                v, f = hexa((i, j, k), (i + 1, j + 1, k + 1))
+                meshes.append((f"c{i}{j}{k}", v, f))
+    return Rig.from_meshes(meshes, coords, per_cage)
+
+
+def points_in(lo, hi, n=300, seed=0):
+    return np.random.default_rng(seed).uniform(lo, hi, (n, 3))
+
+
+def posed_all(rig: Rig, fn) -> dict:
+    return {c.name: fn(rig.vertices[c.vertices]) for c in rig.cages}
+
+
+@pytest.mark.parametrize("coords", ["mvc", "gc"])
+def test_rest_pose_and_affine_reproduction(coords):
+    rig = grid_rig(2, 1, 1, coords)
+    p = points_in((0.02, 0.02, 0.02), (1.98, 0.98, 0.98))
+    bd = rig.bind(p)
+    size = np.ptp(p, axis=0).max()
+    assert np.abs(bd.deform({}) - p).max() <= 1e-9 * size
+    m = np.array([[1.1, 0.2, 0.0], [0.0, 0.9, 0.1], [0.05, 0.0, 1.2]])
+    off = np.array([0.3, -0.1, 0.2])
+    moved = bd.deform(posed_all(rig, lambda v: v @ m.T + off))
+    if coords == "gc":
+        m, off = (
+            1.3 * np.eye(3),
+            off,
+        )  # GC reproduce similarities (conformal), not general affine maps
+        moved = bd.deform(posed_all(rig, lambda v: v @ m.T + off))
+    assert np.abs(moved - (p @ m.T + off)).max() <= 1e-8 * size
+
+
+def _one_sided(rig: Rig, posed: dict, base: np.ndarray, axis: int, h: float = 1e-4):
+    step = np.zeros(3)
+    step[axis] = h
+    pts = np.vstack([base - step, base, base + step])
+    d = rig.bind(pts).deform(posed)
+    return d[1], (d[1] - d[0]) / h, (d[2] - d[1]) / h
+
+
+def _pose(rig: Rig, name: str, select, offset) -> dict:
+    c = rig.cages[rig.by_name[name]]
+    v = rig.vertices[c.vertices].copy()
+    v[select(v)] += offset
+    return {name: v}
+
+
+@pytest.mark.parametrize("left, right", [("mvc", "mvc"), ("mvc", "gc"), ("gc", "mvc")])
+def test_c1_across_a_border(left, right):
+    rig = grid_rig(2, 1, 1, per_cage={"c000": {"coords": left}, "c100": {"coords": right}})
+    posed = _pose(rig, "c100", lambda v: v[:, 0] > 1.5, [0.3, 0.4, 0.1])
+    for y, z in ((0.3, 0.4), (0.5, 0.5), (0.8, 0.2)):
+        value, dl, dr = _one_sided(rig, posed, np.array([[1.0, y, z]]), axis=0)
+        assert (
+            np.abs(dl - dr).max() < 2e-3
+        )  # one-sided derivatives agree (first-order differences, h = 1e-4)
+    # The plain piecewise transformation (each cage's own MVC) has a derivative jump there.
+    from suture.pipeline.cages import mean_value
+
+    v = rig.vertices.copy()
+    c1 = rig.cages[rig.by_name["c100"]]
+    v[c1.vertices] = posed["c100"]
+    h = 1e-4
+    sides = []
+    for name, xs in (("c000", (1.0 - h, 1.0)), ("c100", (1.0, 1.0 + h))):
+        c = rig.cages[rig.by_name[name]]
+        ids = c.vertices
+        pts = np.array([[x, 0.3, 0.4] for x in xs])
+        w = mean_value(rig.vertices[ids], np.searchsorted(ids, c.faces).astype(np.int32), pts)
+        d = w @ v[ids]
+        sides.append((d[1] - d[0]) / h)
+    assert np.abs(sides[0] - sides[1]).max() > 0.05
+
+
+def test_c1_where_four_cages_meet():
+    rig = grid_rig(2, 2, 1)
+    assert any(len(rig.join_cage(v)[0]) == 4 for v in range(len(rig.vertices)))
+    posed = _pose(rig, "c110", lambda v: (v[:, 0] > 1.5) & (v[:, 1] > 1.5), [0.2, 0.3, 0.25])
+    for axis in (0, 1):
+        value, dl, dr = _one_sided(rig, posed, np.array([[1.0, 1.0, 0.5]]), axis=axis)
+        assert np.abs(dl - dr).max() < 2e-3
+
+
+def test_interior_boundary_vertex():
+    rig = grid_rig(2, 2, 2)
+    center = int(np.argmin(np.linalg.norm(rig.vertices - 1.0, axis=1)))
+    cs, _, interior = rig.join_cage(center)
+    assert interior and len(cs) == 8
+    v = rig.vertices.copy()
+    posed = {}
+    for c in rig.cages:  # move the centre vertex in every cage that has it
+        pts = v[c.vertices].copy()
+        pts[c.vertices == center] += [0.15, -0.1, 0.2]
+        posed[c.name] = pts
+    bd = rig.bind(rig.vertices[center][None])
+    np.testing.assert_allclose(
+        bd.deform(posed)[0], rig.vertices[center] + [0.15, -0.1, 0.2], atol=1e-9
+    )
+    value, dl, dr = _one_sided(rig, posed, np.array([[1.0, 0.6, 0.7]]), axis=0)
+    assert np.abs(dl - dr).max() < 2e-3
+
+
+def test_locality_beyond_adjacent_cages():
+    rig = grid_rig(3, 1, 1)  # c000 | c100 | c200
+    p = points_in((0.02, 0.02, 0.02), (2.98, 0.98, 0.98), n=600)
+    bd = rig.bind(p)
+    far = lambda v: v[:, 0] > 2.5  # noqa: E731 - the x = 3 face of c200: on no border
+    moved = bd.deform(_pose(rig, "c200", far, [0.5, 0.2, 0.0]))
+    changed = np.linalg.norm(moved - p, axis=1) > 1e-12
+    assert changed.any()
+    assert not changed[p[:, 0] < 1.0].any()  # c000 is not adjacent to c200: untouched
+    # In c100, only where b < 1 (its blend region towards c200) may points move.
+    in_mid = (p[:, 0] > 1.0) & (p[:, 0] < 2.0)
+    assert not (changed & in_mid & (bd.b >= 1.0)).any()
+
+
+def test_bad_rigs_have_clear_errors():
+    v, f = hexa((0, 0, 0), (1, 1, 1))
+    with pytest.raises(InputError, match="cage open is open or non-manifold"):
+        Rig.from_meshes([("open", v, f[:-1])])
+    with pytest.raises(InputError, match=r"cage inward has inward faces"):
+        Rig.from_meshes([("inward", v, f[:, ::-1])])
+    rig = Rig.from_meshes([("a", v, f)])
+    with pytest.raises(InputError, match=r"2 points lie outside every cage \(first indices 1, 2\)"):
+        rig.bind(np.array([[0.5, 0.5, 0.5], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.5]]))
