@@ -92,15 +92,19 @@ void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, 
 double gc_tri_int(V3 p, V3 v1, V3 v2, V3 eta) {
   V3 a = sub(v2, v1), b = sub(p, v1);
   double na = norm(a), nb = norm(b);
-  if (na < kEps || nb < kEps) return 0.0;
+  if (na < kEps) return 0.0;
+  if (nb < kEps) return 0.0;  // p at v1: the triangle (p, v1, v2) has no area
   double alpha = std::acos(std::clamp(dot(a, b) / (na * nb), -1.0, 1.0));
   V3 e = sub(v1, p), g = sub(v2, p);
   double ne = norm(e), ng = norm(g);
   if (ne < kEps || ng < kEps) return 0.0;
   double beta = std::acos(std::clamp(dot(e, g) / (ne * ng), -1.0, 1.0));
   double lambda = nb * nb * std::sin(alpha) * std::sin(alpha);
-  // p on the line through v1 and v2: the triangle (p, v1, v2) has no area and contributes nothing.
-  if (lambda <= 1e-24 * na * na) return 0.0;
+  // p on (or numerically at) the line through v1 and v2: the triangle (p, v1, v2) has no area and
+  // contributes nothing. Rounding in the angles there would otherwise flip sign(sin(theta)) and add
+  // the erratum's sqrt(c) * beta term alone.
+  if (norm(cross(a, b)) <= 1e-9 * na * std::max(nb, norm(sub(p, v2)))) return 0.0;
+
   V3 pe = sub(p, eta);
   double c = dot(pe, pe);
   double sc = std::sqrt(c), sl = std::sqrt(lambda);

@@ -85,6 +85,16 @@ def test_gc_reproduces_points_and_similarities():
     )
 
 
+def test_gc_where_the_projection_meets_an_edge_line():
+    # At the box's centre every projection lands on a face diagonal; there the closed form is singular.
+    v, f = cage("box")
+    g = np.stack(np.meshgrid(*[np.linspace(-0.9, 0.9, 7)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    p = np.vstack([[0.0, 0.0, 0.0], [0.0, 0.3, -0.3], g])
+    phi, psi = green(v, f, p)
+    np.testing.assert_allclose(phi.sum(1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(phi @ v + psi @ face_normals(v, f), p, atol=1e-9)
+
+
 def test_gc_small_angles_stay_finite():
     # A point very close to a face: the small-angle terms must not underflow to NaN or blow up.
     v, f = cage("box")

@@ -37,7 +37,7 @@ def points_in(lo, hi, n=300, seed=0):
 
 
 def posed_all(rig: Rig, fn) -> dict:
-    return {c.name: fn(rig.vertices[c.vertices]) for c in rig.cages}
+    return {c.name: fn(rig.vertices[c.points]) for c in rig.cages}
 
 
 @pytest.mark.parametrize("coords", ["mvc", "gc"])
@@ -69,7 +69,7 @@ def _one_sided(rig: Rig, posed: dict, base: np.ndarray, axis: int, h: float = 1e
 
 def _pose(rig: Rig, name: str, select, offset) -> dict:
     c = rig.cages[rig.by_name[name]]
-    v = rig.vertices[c.vertices].copy()
+    v = rig.vertices[c.points].copy()
     v[select(v)] += offset
     return {name: v}
 
@@ -88,7 +88,7 @@ def test_c1_across_a_border(left, right):
 
     v = rig.vertices.copy()
     c1 = rig.cages[rig.by_name["c100"]]
-    v[c1.vertices] = posed["c100"]
+    v[c1.points] = posed["c100"]
     h = 1e-4
     sides = []
     for name, xs in (("c000", (1.0 - h, 1.0)), ("c100", (1.0, 1.0 + h))):
@@ -118,8 +118,8 @@ def test_interior_boundary_vertex():
     v = rig.vertices.copy()
     posed = {}
     for c in rig.cages:  # move the centre vertex in every cage that has it
-        pts = v[c.vertices].copy()
-        pts[c.vertices == center] += [0.15, -0.1, 0.2]
+        pts = v[c.points].copy()
+        pts[c.points == center] += [0.15, -0.1, 0.2]
         posed[c.name] = pts
     bd = rig.bind(rig.vertices[center][None])
     np.testing.assert_allclose(

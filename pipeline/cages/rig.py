@@ -32,10 +32,18 @@ class Cage:
     faces: np.ndarray  # (F, 3) rig vertex ids, outward
     coords: str = "mvc"
     h: float = 0.6
+    file_ids: np.ndarray | None = (
+        None  # rig vertex id of each point of the cage as its file lists them
+    )
 
     @property
     def vertices(self) -> np.ndarray:
         return np.unique(self.faces)
+
+    @property
+    def points(self) -> np.ndarray:
+        """Rig vertex ids in the cage file's point order (what posed points are matched against)."""
+        return self.file_ids if self.file_ids is not None else self.vertices
 
 
 @dataclass
@@ -354,7 +362,7 @@ class Binding:
                     f"unknown cage '{name}' (cages: {', '.join(c.name for c in rig.cages)})"
                 )
             c = rig.cages[rig.by_name[name]]
-            ids = c.vertices
+            ids = c.points
             pts = np.asarray(pts, float)
             if pts.shape != (len(ids), 3):
                 raise UsageError(

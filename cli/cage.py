@@ -1,0 +1,133 @@
+"""``suture cage``: *Cages rigs (thesis chapter 4): bind, deform, influence."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from suture.cli.app import cli, common, emit_json, force_option, json_option, say
+
+
+@cli.group(
+    "cage",
+    epilog="Example: suture cage bind build/model --cages rig.usda && suture cage deform build/model --pose posed.usda",
+)
+def cage_group() -> None:
+    """Multi-cage rigs: bind a mesh to closed cages, deform it by posed cages, show the blend regions."""
+
+
+@cage_group.command(
+    "bind",
+    epilog="Example: suture cage bind build/model --cages rig.usda --coords mvc --per-cage cages.json",
+)
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option(
+    "--cages",
+    "cages_file",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="USD/OBJ/glTF file of closed cage meshes (mesh names are cage names).",
+)
+@click.option(
+    "--coords",
+    type=click.Choice(["mvc", "gc", "hc"]),
+    default="mvc",
+    show_default=True,
+    help="Coordinates of cages (and join cages) without their own setting.",
+)
+@click.option(
+    "--per-cage",
+    "per_cage",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help='JSON: {"cages": {"name": {"coords": "gc", "h": 0.4}}}.',
+)
+@click.option(
+    "--h",
+    "h",
+    default=0.6,
+    show_default=True,
+    type=click.FloatRange(0, 1, min_open=True),
+    help="Boundary weight parameter of Eq. 20.",
+)
+@force_option
+@json_option
+@common
+def bind_cmd(
+    asset: Path,
+    cages_file: Path,
+    coords: str,
+    per_cage: Path | None,
+    h: float,
+    force: bool,
+    as_json: bool,
+) -> None:
+    """Bind every mesh of ASSET to the cages; writes cage.usdc (cage prims and sparse bindings)."""
+    from suture.pipeline.cages.stage import bind_asset, read_description
+
+    rep = bind_asset(asset, cages_file, coords, read_description(per_cage), h, force=force)
+    if as_json:
+        emit_json(rep)
+        return
+    for c in rep["cages"]:
+        say(
+            f"cage {c['name']}: {c['coords']}, h {c['h']}, {c['vertices']} vertices, neighbours {', '.join(c['neighbours']) or '-'}"
+        )
+    for m in rep["meshes"]:
+        say(f"{m['mesh']}: {m['points']} points, {m['weights']} stored weights")
+    say(f"wrote {rep['layer']}")
+
+
+@cage_group.command("deform", epilog="Example: suture cage deform build/model --pose posed.usda")
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option(
+    "--pose",
+    "pose",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="USD file with the cage meshes (matched by name), moved, optionally time-sampled.",
+)
+@click.option(
+    "-o",
+    "--output",
+    "layer",
+    default="deform.usdc",
+    show_default=True,
+    help="Layer file name in the asset folder.",
+)
+@force_option
+@json_option
+@common
+def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) -> None:
+    """Write the meshes' deformed points (time samples for animated poses) into deform.usdc."""
+    from suture.pipeline.cages.stage import deform_asset
+
+    if "/" in layer or not layer.endswith((".usda", ".usdc")):
+        from suture.pipeline.core.errors import UsageError
+
+        raise UsageError(f"-o takes a layer file name ending in .usda or .usdc, not '{layer}'")
+    rep = deform_asset(asset, pose, layer, force=force)
+    if as_json:
+        emit_json(rep)
+        return
+    say(
+        f"posed cages: {', '.join(rep['cages_posed'])}; {len(rep['time_samples']) or 'no'} time samples"
+    )
+    if rep["ignored"]:
+        say(f"ignored meshes that name no cage: {', '.join(rep['ignored'])}")
+    say(f"wrote {rep['layer']}")
+
+
+@cage_group.command("influence", epilog="Example: suture cage influence build/model")
+@click.argument("asset", type=click.Path(path_type=Path))
+@force_option
+@json_option
+@common
+def influence_cmd(asset: Path, force: bool, as_json: bool) -> None:
+    """Paint the boundary weight b (Fig. 50) as a blue-red displayColor in influence.usda."""
+    from suture.pipeline.cages.stage import influence_asset
+
+    rep = influence_asset(asset, force=force)
+    if as_json:
+        emit_json(rep)
+        return
+    say(f"wrote {rep['layer']}")

@@ -1,0 +1,308 @@
+"""The cage stage on an asset folder: ``cage.usdc`` (rig + bindings), ``deform.usdc``, ``influence.usda``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from suture.pipeline.cages.rig import COORDS, Binding, Rig
+from suture.pipeline.core.errors import InputError, UsageError
+
+BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER = "cage.usdc", "deform.usdc", "influence.usda"
+
+
+def read_description(path: Path | None) -> dict:
+    """The per-cage description file: {"cages": {name: {"coords": "gc", "h": 0.4}}}."""
+    if path is None:
+        return {}
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as e:
+        raise InputError(f"cannot read file ({e.strerror})", path) from None
+    except json.JSONDecodeError as e:
+        raise InputError(f"malformed JSON: {e.msg} at line {e.lineno}", path) from None
+    cages = doc.get("cages") if isinstance(doc, dict) else None
+    if not isinstance(cages, dict):
+        raise InputError("expected an object with a 'cages' object", path)
+    for name, opts in cages.items():
+        if not isinstance(opts, dict) or set(opts) - {"coords", "h", "parent"}:
+            raise InputError(f"cage {name}: settings are coords, h and parent", path)
+        if "coords" in opts and opts["coords"] not in COORDS:
+            raise InputError(f"cage {name}: unknown coords '{opts['coords']}'", path)
+        if "parent" in opts:
+            raise InputError(f"cage {name}: multi-level rigs (parent) are not supported yet", path)
+    return cages
+
+
+def _mesh_points(stage, time=None):
+    """(prim, world points, local-to-world matrix) of every mesh of the composed asset."""
+    from pxr import Usd, UsdGeom
+
+    t = Usd.TimeCode.Default() if time is None else time
+    out = []
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh) and not prim.GetPath().HasPrefix(_rig_path(stage)):
+            pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(t), dtype=np.float64)
+            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t))
+            out.append((prim, (np.c_[pts, np.ones(len(pts))] @ m)[:, :3], m))
+    return out
+
+
+def _rig_path(stage):
+    return stage.GetDefaultPrim().GetPath().AppendChild("Rig")
+
+
+def bind_asset(
+    asset_dir: Path,
+    cages_file: Path,
+    coords: str = "mvc",
+    per_cage: dict | None = None,
+    h: float = 0.6,
+    force: bool = False,
+) -> dict:
+    """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``."""
+    from pxr import UsdGeom, Vt
+    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
+    from suture.pipeline.core.usd_read import open_stage
+    from suture.pipeline.core.usd_write import prim_name
+
+    root = root_layer_path(asset_dir)
+    settings = {name: {"h": h, **opts} for name, opts in (per_cage or {}).items()}
+    rig = Rig.load(cages_file, coords=coords, per_cage=settings)
+    for c in rig.cages:
+        if c.name not in settings:
+            c.h = h
+    stage = open_stage(root)
+    meshes = _mesh_points(stage)
+    bindings = []
+    for prim, pts, _ in meshes:
+        try:
+            bindings.append(rig.bind(pts))
+        except InputError as e:
+            raise InputError(f"mesh {prim.GetPath()}: {e.problem}", cages_file) from None
+
+    def author(st) -> None:
+        rig_path = _rig_path(st)
+        UsdGeom.Scope.Define(st, rig_path)
+        taken: set[str] = set()
+        cage_paths = []
+        for c in rig.cages:
+            ids = c.points  # the cage file's point order, so a pose file's points match it
+            local = np.empty(len(rig.vertices), dtype=np.int32)
+            local[ids] = np.arange(len(ids), dtype=np.int32)
+            m = UsdGeom.Mesh.Define(st, rig_path.AppendChild(prim_name(c.name, taken)))
+            m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rig.vertices[ids].astype(np.float32)))
+            m.CreateFaceVertexCountsAttr([3] * len(c.faces))
+            m.CreateFaceVertexIndicesAttr(
+                Vt.IntArray.FromNumpy(np.ascontiguousarray(local[c.faces].ravel()))
+            )
+            m.CreateSubdivisionSchemeAttr("none")
+            m.CreatePurposeAttr(UsdGeom.Tokens.guide)
+            p = m.GetPrim()
+            p.ApplyAPI("SutureCageAPI")
+            p.GetAttribute("suture:cage:coords").Set(c.coords)
+            p.GetAttribute("suture:cage:h").Set(float(c.h))
+            p.GetAttribute("suture:cage:level").Set(0)
+            p.GetAttribute("suture:cage:rigVertex").Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)))
+            p.SetCustomDataByKey("suture:cageName", c.name)
+            cage_paths.append(p.GetPath())
+        for (prim, _, _), bd in zip(meshes, bindings, strict=True):
+            p = st.GetPrimAtPath(prim.GetPath())
+            p.ApplyAPI("SutureCageBindingAPI")
+            p.GetRelationship("suture:cage:rig").SetTargets(cage_paths)
+            for name, mat in (("vertexWeights", bd.A), ("faceWeights", bd.B)):
+                p.GetAttribute(f"suture:cage:{name}:indptr").Set(
+                    Vt.IntArray.FromNumpy(mat.indptr.astype(np.int32))
+                )
+                p.GetAttribute(f"suture:cage:{name}:indices").Set(
+                    Vt.IntArray.FromNumpy(mat.indices.astype(np.int32))
+                )
+                p.GetAttribute(f"suture:cage:{name}:values").Set(
+                    Vt.DoubleArray.FromNumpy(mat.data.astype(np.float64))
+                )
+            p.GetAttribute("suture:cage:faces").Set(
+                Vt.IntArray.FromNumpy(bd.faces.astype(np.int32).ravel())
+            )
+            p.GetAttribute("suture:cage:restVertices").Set(Vt.Vec3dArray.FromNumpy(rig.vertices))
+            p.GetAttribute("suture:cage:boundaryWeight").Set(
+                Vt.FloatArray.FromNumpy(bd.b.astype(np.float32))
+            )
+
+    layer = write_stage_layer(root.parent, BIND_LAYER, author, force=force)
+    return {
+        "layer": str(layer),
+        "cages": [
+            {
+                "name": c.name,
+                "coords": c.coords,
+                "h": c.h,
+                "vertices": int(len(c.vertices)),
+                "neighbours": [rig.cages[j].name for j in rig.adjacent[i]],
+            }
+            for i, c in enumerate(rig.cages)
+        ],
+        "meshes": [
+            {
+                "mesh": str(prim.GetPath()),
+                "points": int(bd.A.shape[0]),
+                "weights": int(bd.A.nnz + bd.B.nnz),
+            }
+            for (prim, _, _), bd in zip(meshes, bindings, strict=True)
+        ],
+    }
+
+
+def load_bindings(stage) -> tuple[dict[str, np.ndarray], list]:
+    """(rig vertex ids of each cage by name, [(mesh prim, Binding-like arrays)]) stored in the asset."""
+    from pxr import UsdGeom
+
+    cages = {}
+    for prim in stage.Traverse():
+        if "SutureCageAPI" in prim.GetAppliedSchemas():
+            name = prim.GetCustomDataByKey("suture:cageName") or prim.GetName()
+            cages[name] = np.asarray(
+                prim.GetAttribute("suture:cage:rigVertex").Get(), dtype=np.int64
+            )
+    out = []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh) or "SutureCageBindingAPI" not in prim.GetAppliedSchemas():
+            continue
+
+        rest = np.asarray(prim.GetAttribute("suture:cage:restVertices").Get(), dtype=np.float64)
+        faces = np.asarray(prim.GetAttribute("suture:cage:faces").Get(), dtype=np.int64).reshape(
+            -1, 3
+        )
+        out.append((prim, _csr(prim, "vertexWeights", len(rest)), _csr(prim, "faceWeights", len(faces)), faces, rest,
+                    np.asarray(prim.GetAttribute("suture:cage:boundaryWeight").Get(), dtype=np.float64)))  # fmt: skip
+    if not cages or not out:
+        raise UsageError("the asset has no cage binding (run suture cage bind first)")
+    return cages, out
+
+
+def _csr(prim, name: str, cols: int) -> csr_matrix:
+    def get(k):
+        return np.asarray(prim.GetAttribute(f"suture:cage:{name}:{k}").Get())
+
+    indptr = get("indptr").astype(np.int64)
+    return csr_matrix(
+        (get("values").astype(np.float64), get("indices").astype(np.int64), indptr),
+        shape=(len(indptr) - 1, cols),
+    )
+
+
+def _deformed(A, B, faces, rest, v):
+    from suture.pipeline.cages.coords import face_normals, stretch_factors
+
+    out = A @ v
+    if len(faces):
+        out = out + B @ (face_normals(v, faces) * stretch_factors(rest, v, faces)[:, None])
+    return out
+
+
+def deform_asset(
+    asset_dir: Path, pose_file: Path, out_layer: str = DEFORM_LAYER, force: bool = False
+) -> dict:
+    """Writes the meshes' deformed points (time samples when the pose has them) into ``deform.usdc``."""
+    from pxr import Usd, UsdGeom, Vt
+    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
+    from suture.pipeline.core.usd_read import open_stage
+
+    root = root_layer_path(asset_dir)
+    stage = open_stage(root)
+    cages, bindings = load_bindings(stage)
+    pose = (
+        open_stage(Path(pose_file))
+        if Path(pose_file).suffix.lower() in (".usda", ".usdc", ".usd", ".usdz")
+        else None
+    )
+    if pose is None:
+        raise InputError(
+            "the pose must be a USD file holding the cage meshes (time-sampled or not)", pose_file
+        )
+    posed_prims = {}
+    for prim in pose.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            posed_prims.setdefault(prim.GetName(), prim)
+    unknown = [n for n in posed_prims if n not in cages]
+    matched = [n for n in posed_prims if n in cages]
+    if not matched:
+        raise InputError(f"no mesh matches a cage name ({', '.join(sorted(cages))})", pose_file)
+    times = sorted(
+        {t for n in matched for t in UsdGeom.Mesh(posed_prims[n]).GetPointsAttr().GetTimeSamples()}
+    )
+    codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
+    rest = bindings[0][4]
+
+    def rig_points(code) -> np.ndarray:
+        v = rest.copy()
+        for n in matched:
+            prim = posed_prims[n]
+            pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code), dtype=np.float64)
+            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code))
+            pts = (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
+            if len(pts) != len(cages[n]):
+                raise InputError(
+                    f"cage {n}: {len(pts)} posed points for {len(cages[n])} cage points", pose_file
+                )
+            v[cages[n]] = pts
+        return v
+
+    frames = [(code, rig_points(code)) for code in codes]
+
+    def author(st) -> None:
+        for prim, A, B, faces, rest_v, _ in bindings:
+            attr = UsdGeom.Mesh(st.GetPrimAtPath(prim.GetPath())).GetPointsAttr()
+            inv = np.linalg.inv(
+                np.array(
+                    UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+                )
+            )
+            for code, v in frames:
+                world = _deformed(A, B, faces, rest_v, v)
+                local = (np.c_[world, np.ones(len(world))] @ inv)[:, :3]
+                attr.Set(
+                    Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32)), code
+                )
+
+    layer = write_stage_layer(root.parent, out_layer, author, force=force)
+    return {
+        "layer": str(layer),
+        "time_samples": times,
+        "cages_posed": matched,
+        "ignored": unknown,
+        "meshes": [str(b[0].GetPath()) for b in bindings],
+    }
+
+
+def influence_asset(asset_dir: Path, force: bool = False) -> dict:
+    """Fig. 50's influence map: b as a blue-red displayColor primvar in ``influence.usda``."""
+    from pxr import Sdf, UsdGeom, Vt
+    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
+    from suture.pipeline.core.usd_read import open_stage
+
+    root = root_layer_path(asset_dir)
+    _, bindings = load_bindings(open_stage(root))
+
+    def author(st) -> None:
+        for prim, _, _, _, _, b in bindings:
+            color = np.stack([b, np.zeros_like(b), 1.0 - b], axis=1).astype(
+                np.float32
+            )  # red: T alone, blue: J
+            pv = UsdGeom.PrimvarsAPI(st.GetPrimAtPath(prim.GetPath())).CreatePrimvar(
+                "displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex
+            )
+            pv.Set(Vt.Vec3fArray.FromNumpy(color))
+            pv.BlockIndices()  # a weaker layer's indexed colours must not index these
+
+    layer = write_stage_layer(root.parent, INFLUENCE_LAYER, author, force=force)
+    return {
+        "layer": str(layer),
+        "meshes": [
+            {"mesh": str(b[0].GetPath()), "mean_b": round(float(b[5].mean()), 4)} for b in bindings
+        ],
+    }
+
+
+__all__ = ["Binding", "bind_asset", "deform_asset", "influence_asset", "read_description"]

@@ -1,0 +1,113 @@
+"""The cage commands: bind into cage.usdc, deform into deform.usdc, influence colours."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import trimesh
+from pxr import Usd, UsdGeom, Vt
+from suture.pipeline import export
+from suture.pipeline.core.layers import write_asset_dir
+from suture.pipeline.core.model import Asset, Mesh
+
+from tests.test_cages_rig import hexa
+
+
+def setup(tmp_path):
+    bar = trimesh.creation.box(extents=(1.8, 0.8, 0.8)).subdivide()
+    bar.apply_translation([1.0, 0.5, 0.5])
+    a = tmp_path / "asset"
+    write_asset_dir(
+        Asset(
+            name="bar",
+            meshes=[Mesh("bar", np.asarray(bar.vertices, float), np.asarray(bar.faces, np.int32))],
+        ),
+        a,
+        "0.1.0",
+    )
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vb, fb = hexa((1, 0, 0), (2, 1, 1))
+    export.save(
+        Asset(
+            name="rig",
+            meshes=[Mesh("A", va, fa.astype(np.int32)), Mesh("B", vb, fb.astype(np.int32))],
+        ),
+        tmp_path / "rig.usda",
+    )
+    return a, bar, (va, fa), (vb, fb)
+
+
+def test_bind_deform_influence(tmp_path, run):
+    a, bar, _, (vb, fb) = setup(tmp_path)
+    desc = tmp_path / "cages.json"
+    desc.write_text(json.dumps({"cages": {"B": {"coords": "gc", "h": 0.4}}}))
+    r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", desc, "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert [(c["name"], c["coords"], c["h"]) for c in rep["cages"]] == [
+        ("A", "mvc", 0.6),
+        ("B", "gc", 0.4),
+    ]
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    mesh = stage.GetPrimAtPath("/bar/Geom/bar")
+    assert "SutureCageBindingAPI" in mesh.GetAppliedSchemas()
+    assert len(mesh.GetAttribute("suture:cage:vertexWeights:indptr").Get()) == len(bar.vertices) + 1
+    cage_b = stage.GetPrimAtPath("/bar/Rig/B")
+    assert (
+        "SutureCageAPI" in cage_b.GetAppliedSchemas()
+        and cage_b.GetAttribute("suture:cage:coords").Get() == "gc"
+    )
+    # A time-sampled pose: frame 1 at rest, frame 10 translated (GC and MVC both reproduce translations).
+    pose = Usd.Stage.CreateNew(str(tmp_path / "pose.usda"))
+    m = UsdGeom.Mesh.Define(pose, "/B")
+    m.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(vb.astype(np.float32)), 1.0)
+    m.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy((vb + [0.0, 0.0, 0.0]).astype(np.float32)), 10.0)
+    ma = UsdGeom.Mesh.Define(pose, "/A")
+    va = hexa((0, 0, 0), (1, 1, 1))[0]
+    ma.GetPointsAttr().Set(
+        Vt.Vec3fArray.FromNumpy((va + [0.5, 0.25, 0.0]).astype(np.float32)), 10.0
+    )
+    ma.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(va.astype(np.float32)), 1.0)
+    m.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy((vb + [0.5, 0.25, 0.0]).astype(np.float32)), 10.0)
+    pose.GetRootLayer().Save()
+    r = run("cage", "deform", a, "--pose", tmp_path / "pose.usda", "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["time_samples"] == [1.0, 10.0]
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    pts = UsdGeom.Mesh(stage.GetPrimAtPath("/bar/Geom/bar")).GetPointsAttr()
+    np.testing.assert_allclose(
+        np.asarray(pts.Get(1.0)), bar.vertices, atol=1e-5
+    )  # rest pose reproduces the mesh
+    np.testing.assert_allclose(
+        np.asarray(pts.Get(10.0)), bar.vertices + [0.5, 0.25, 0.0], atol=1e-5
+    )
+    assert run("cage", "influence", a).code == 0
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    color = np.asarray(
+        UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/bar/Geom/bar")).GetPrimvar("displayColor").Get()
+    )
+    assert (
+        color.shape == (len(bar.vertices), 3)
+        and color[:, 0].min() < 0.1
+        and color[:, 0].max() > 0.9
+    )
+    assert run("validate", a).code == 0
+
+
+def test_cage_errors(tmp_path, run):
+    a, bar, (va, fa), _ = setup(tmp_path)
+    export.save(
+        Asset(name="small", meshes=[Mesh("A", va, fa.astype(np.int32))]), tmp_path / "small.usda"
+    )
+    r = run("cage", "bind", a, "--cages", tmp_path / "small.usda")
+    assert r.code == 3 and "points lie outside every cage" in r.err and "/bar/Geom/bar" in r.err
+    r = run("cage", "deform", a, "--pose", tmp_path / "rig.usda")
+    assert r.code == 2 and "no cage binding (run suture cage bind first)" in r.err
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"cages": {"A": {"coords": "xyz"}}}')
+    r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
+    assert r.code == 3 and "unknown coords 'xyz'" in r.err
+    bad.write_text('{"cages": {"Z": {"h": 0.5}}}')
+    r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
+    assert r.code == 2 and "unknown cages: Z" in r.err
