@@ -12,6 +12,45 @@ from suture.pipeline.core.layers import write_asset_dir
 from suture.pipeline.core.staging import check_writable
 
 
+def demo_rig(out_dir: Path, asset) -> tuple[Path, Path]:
+    """Two box cages around the scene, split between the torus and the capsule, and a pose bending the right one."""
+    import numpy as np
+    from suture.pipeline.core.model import Asset, Mesh
+
+    pts = np.concatenate(
+        [
+            (np.c_[m.points, np.ones(len(m.points))] @ asset.world_matrix(m.node))[:, :3]
+            for m in asset.meshes
+        ]
+    )
+    lo, hi = pts.min(0) - 0.1, pts.max(0) + 0.1
+    split = 1.6
+
+    def box(x0: float, x1: float) -> tuple[np.ndarray, np.ndarray]:
+        c = np.array(
+            [[x, y, z] for x in (x0, x1) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], float
+        )
+        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+        faces = []
+        for q in quads:
+            s = min(range(4), key=lambda i: tuple(c[q[i]]))
+            q = q[s:] + q[:s]
+            faces += [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
+        return c, np.array(faces, np.int32)
+
+    (lv, lf), (rv, rf) = box(lo[0], split), box(split, hi[0])
+    rig = out_dir / "rig.usda"
+    export.save(
+        Asset(name="rig", meshes=[Mesh("left", lv, lf), Mesh("right", rv, rf)]), rig, force=True
+    )
+    bent = rv.copy()
+    far = bent[:, 0] > split + 1e-6
+    bent[far] += [0.0, 0.6, -0.3]
+    pose = out_dir / "pose.usda"
+    export.save(Asset(name="pose", meshes=[Mesh("right", bent, rf)]), pose, force=True)
+    return rig, pose
+
+
 def demo_fixture() -> Path:
     """The bundled demo scene: a textured xatlas torus and a capsule without UVs."""
     return Path(str(resources.files("suture.demo") / "scene.glb"))
@@ -22,7 +61,7 @@ def demo_fixture() -> Path:
 @force_option
 @common
 def demo_cmd(out_dir: Path, force: bool) -> None:
-    """Run ingest, unwrap, inspect, cluster, validate, render and export on the bundled fixture into OUT_DIR."""
+    """Run ingest, unwrap, inspect, cluster, cage, validate, render and export on the bundled fixture into OUT_DIR."""
     from suture.pipeline.inspect import inspect_asset
     from suture.pipeline.unwrap import unwrap_asset
     from suture.pipeline.validate import validate_stage
@@ -58,6 +97,14 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
     say(
         f"cluster  {cl['clusters']} clusters (visibility, orientation, material) in {cl['seconds']:.2f} s -> {cl['layer']}, {out_dir / 'clusters.png'}"
     )
+    rig, pose = demo_rig(out_dir, ingest.load(asset_dir))
+    from suture.pipeline.cages.stage import bind_asset, deform_asset, influence_asset
+
+    bound = bind_asset(asset_dir, rig, "mvc", {"right": {"coords": "gc", "h": 0.5}})
+    say(
+        f"cage     bound {', '.join(m['mesh'] for m in bound['meshes'])} to cages left (MVC) and right (GC) -> {bound['layer']}"
+    )
+    say(f"         posed the right cage -> {deform_asset(asset_dir, pose)['layer']}")
     v = validate_stage(asset_dir)
     say(
         f"validate {'ok' if v['ok'] else 'FAILED: ' + '; '.join(v['usd_validation'] + v['primvar_sizes'])}"
@@ -74,6 +121,7 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
         f"render   reference vs I-Render ({rep['passes']} passes, {rep['evaluated_fraction']:.1%} evaluated): "
         f"speedup {rep['speedup']}x, PSNR {rep['psnr']} dB, mean FLIP {rep['mean_flip']} -> {out_dir / 'render'}"
     )
+    say(f"cage     influence map (b as displayColor) -> {influence_asset(asset_dir)['layer']}")
     composed = ingest.load(asset_dir)
     for name in ("scene.glb", "scene.usdz"):
         written = export.save(composed, out_dir / name, force=True)

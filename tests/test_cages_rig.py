@@ -149,6 +149,17 @@ def test_bad_rigs_have_clear_errors():
         Rig.from_meshes([("open", v, f[:-1])])
     with pytest.raises(InputError, match=r"cage inward has inward faces"):
         Rig.from_meshes([("inward", v, f[:, ::-1])])
+    v2, f2 = hexa((0.5, 0, 0), (1.5, 1, 1))
+    with pytest.raises(InputError, match="leaf cages a and b overlap"):
+        Rig.from_meshes([("a", v, f), ("b", v2, f2)])
+    v3, f3 = hexa((1, 0, 0), (2, 1, 1))
+    f3 = f3.copy()
+    f3[0], f3[1] = (
+        [f3[0][0], f3[0][1], f3[1][2]],
+        [f3[0][1], f3[0][2], f3[1][2]],
+    )  # the shared quad split the other way
+    with pytest.raises(InputError, match="border faces of cages .* do not match exactly"):
+        Rig.from_meshes([("a", v, f), ("b", v3, f3)])
     rig = Rig.from_meshes([("a", v, f)])
     with pytest.raises(InputError, match=r"2 points lie outside every cage \(first indices 1, 2\)"):
         rig.bind(np.array([[0.5, 0.5, 0.5], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.5]]))

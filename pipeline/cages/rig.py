@@ -129,7 +129,56 @@ class Rig:
             if t.volume <= 0:
                 raise InputError(f"cage {c.name} has inward faces (negative volume)")
 
+    def _solid(self, cage: Cage):
+        import manifold3d
+
+        mesh = manifold3d.Mesh(
+            vert_properties=self.vertices.astype(np.float32), tri_verts=cage.faces.astype(np.uint32)
+        )
+        solid = manifold3d.Manifold(mesh)
+        if solid.status() != manifold3d.Error.NoError:
+            raise InputError(
+                f"cage {cage.name} is not a valid solid ({solid.status().name}): open, non-manifold or self-intersecting"
+            )
+        return solid
+
+    def _check_overlaps(self) -> None:
+        """Leaf cages may touch but not overlap (manifold3d intersection volume), and where they touch
+        they must share identical faces."""
+        from suture.pipeline.cages.coords import closest_on_surface
+
+        solids = [self._solid(c) for c in self.cages]
+        size = float(np.ptp(self.vertices, axis=0).max()) or 1.0
+        boxes = [
+            (self.vertices[c.vertices].min(0), self.vertices[c.vertices].max(0)) for c in self.cages
+        ]
+        for i in range(len(self.cages)):
+            for j in range(i + 1, len(self.cages)):
+                (lo_i, hi_i), (lo_j, hi_j) = boxes[i], boxes[j]
+                if np.any(lo_i > hi_j + 1e-9 * size) or np.any(lo_j > hi_i + 1e-9 * size):
+                    continue
+                common = (solids[i] ^ solids[j]).volume()
+                if common > 1e-9 * size**3:
+                    raise InputError(
+                        f"leaf cages {self.cages[i].name} and {self.cages[j].name} overlap (common volume {common:.3g})"
+                    )
+                mine = {_key(f) for f in self.cages[i].faces}
+                theirs = {_key(f) for f in self.cages[j].faces}
+                for a, b, fa in ((i, j, mine - theirs), (j, i, theirs - mine)):
+                    if not fa:
+                        continue
+                    tri = np.array(sorted(fa))
+                    centers = self.vertices[tri].mean(axis=1)
+                    f, bary = closest_on_surface(self.vertices, self.cages[b].faces, centers)
+                    q = np.einsum("nk,nkd->nd", bary, self.vertices[self.cages[b].faces[f]])
+                    if (np.linalg.norm(q - centers, axis=1) <= 1e-9 * size).any():
+                        raise InputError(
+                            f"border faces of cages {self.cages[a].name} and {self.cages[b].name} do not match exactly "
+                            "(touching cages must share their border triangles)"
+                        )
+
     def _topology(self) -> None:
+        self._check_overlaps()
         owner: dict[tuple, list[int]] = {}
         for i, c in enumerate(self.cages):
             for f in c.faces:

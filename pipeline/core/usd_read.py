@@ -65,11 +65,21 @@ class StageReader:
         if self.root != self.stage.GetPseudoRoot():
             self.asset.extras = _json(self.root, "suture:gltfExtras")
             self.asset.extensions = _json(self.root, "suture:gltfExtensions")
-        for prim in Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
-            if (
-                prim.IsA(UsdGeom.Mesh)
-                and UsdGeom.Imageable(prim).ComputeVisibility(self.time) != "invisible"
-            ):
+        prims = list(
+            Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+        )
+        for prim in prims:  # materials first, in authored order, so their indices are stable
+            if prim.IsA(UsdShade.Material):
+                self._material(UsdShade.Material(prim))
+        for prim in prims:
+            img = UsdGeom.Imageable(prim)
+            # guide prims (cage rigs) are not part of the asset's geometry
+            visible = (
+                img.ComputeVisibility(self.time) != "invisible"
+                if prim.IsA(UsdGeom.Imageable)
+                else False
+            )
+            if prim.IsA(UsdGeom.Mesh) and visible and img.ComputePurpose() != UsdGeom.Tokens.guide:
                 self._mesh(prim)
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
