@@ -163,3 +163,29 @@ def test_bad_rigs_have_clear_errors():
     rig = Rig.from_meshes([("a", v, f)])
     with pytest.raises(InputError, match=r"2 points lie outside every cage \(first indices 1, 2\)"):
         rig.bind(np.array([[0.5, 0.5, 0.5], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.5]]))
+
+
+def test_posed_points_follow_the_cage_files_order():
+    # The second cage lists its points in an order unrelated to the rig's vertex ids.
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vb, fb = hexa((1, 0, 0), (2, 1, 1))
+    perm = np.array([7, 2, 5, 0, 3, 6, 1, 4])
+    inv = np.argsort(perm)
+    rig = Rig.from_meshes([("A", va, fa), ("B", vb[perm], inv[fb])])
+    p = points_in((1.05, 0.05, 0.05), (1.95, 0.95, 0.95), n=50)
+    moved = rig.bind(p).deform({"A": va + [0.0, 0.0, 0.5], "B": vb[perm] + [0.0, 0.0, 0.5]})
+    np.testing.assert_allclose(moved, p + [0.0, 0.0, 0.5], atol=1e-9)
+
+
+def test_twelve_cage_grid_with_interior_vertices():
+    rig = grid_rig(3, 2, 2)
+    interior = [v for v in range(len(rig.vertices)) if rig.join_cage(v)[2]]
+    assert len(interior) == 2  # (1, 1, 1) and (2, 1, 1)
+    posed = {}
+    for c in rig.cages:
+        pts = rig.vertices[c.points].copy()
+        pts[np.isin(c.points, interior)] += [0.1, 0.15, -0.1]
+        posed[c.name] = pts
+    for base in ([[1.5, 1.0, 0.7]], [[1.0, 0.6, 1.3]]):
+        value, dl, dr = _one_sided(rig, posed, np.array(base), axis=1 if base[0][1] == 1.0 else 0)
+        assert np.abs(dl - dr).max() < 2e-3

@@ -94,6 +94,7 @@ class Rig:
                     faces=inverse[base[i] + np.asarray(tri)].astype(np.int64),
                     coords=opts.get("coords", coords),
                     h=float(opts.get("h", 0.6)),
+                    file_ids=inverse[base[i] : base[i + 1]].astype(np.int64),
                 )
             )
         unknown = set(per_cage) - {c.name for c in cages}
