@@ -189,3 +189,72 @@ def test_twelve_cage_grid_with_interior_vertices():
     for base in ([[1.5, 1.0, 0.7]], [[1.0, 0.6, 1.3]]):
         value, dl, dr = _one_sided(rig, posed, np.array(base), axis=1 if base[0][1] == 1.0 else 0)
         assert np.abs(dl - dr).max() < 2e-3
+
+
+def test_multi_level_sequence_without_rebinding():
+    """Fig. 63: leaf, internal, internal, leaf edits; mesh coordinates are bound once."""
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vb, fb = hexa((1, 0, 0), (2, 1, 1))
+    vp, fp = hexa((-0.5, -0.5, -0.5), (2.5, 1.5, 1.5))  # internal: owns A's and B's points
+    vq, fq = hexa((-1, -1, -1), (3, 2, 2))  # internal above P
+    rig = Rig.from_meshes([("A", va, fa), ("B", vb, fb), ("P", vp, fp), ("Q", vq, fq)],
+                          per_cage={"A": {"parent": "P"}, "B": {"parent": "P"}, "P": {"parent": "Q"}})  # fmt: skip
+    assert [c.name for c in rig.cages] == ["A", "B"] and {
+        c.name: c.level for c in rig.all_cages
+    } == {"A": 0, "B": 0, "P": 1, "Q": 2}
+    pts = points_in((0.05, 0.05, 0.05), (1.95, 0.95, 0.95), n=200)
+    binding = rig.bind(pts)
+    pose = rig.pose()
+    bump_a, bump_b, t1 = (
+        np.array([0.0, 0.0, 0.2]),
+        np.array([0.1, 0.0, 0.0]),
+        np.array([0.3, -0.2, 0.1]),
+    )
+    a_pts = va.copy()
+    a_pts[0] += bump_a  # (0, 0, 0): a corner on no border
+    pose.move("A", a_pts)  # leaf
+    pose.move("P", vp + t1)  # internal
+    center, scale = np.array([1.0, 0.5, 0.5]), 1.25
+    pose.move("Q", center + scale * (vq - center))  # internal, one level up
+    b_now = pose.leaf_points()["B"]
+    b_pts = b_now.copy()
+    b_pts[7] += bump_b  # (2, 1, 1)
+    pose.move("B", b_pts)  # leaf
+    leaf = pose.leaf_points()
+
+    def carried(v):
+        return center + scale * (v - center) + t1
+
+    expected_a = carried(va)
+    expected_a[0] += bump_a  # the leaf edit rides along with both parents
+    np.testing.assert_allclose(leaf["A"], expected_a, atol=1e-9)
+    expected_b = carried(vb)
+    expected_b[7] += bump_b
+    np.testing.assert_allclose(leaf["B"], expected_b, atol=1e-9)
+    moved = binding.deform(leaf)  # the same binding: no coordinates recomputed for the mesh
+    untouched = (pts[:, 0] > 0.3) & (
+        pts[:, 0] < 1.7
+    )  # away from both bumped corners: b = 1 regions excluded
+    far = (
+        untouched
+        & (np.linalg.norm(pts - [0, 0, 0], axis=1) > 0.8)
+        & (np.linalg.norm(pts - [2, 1, 1], axis=1) > 0.8)
+    )
+    np.testing.assert_allclose(moved[far], carried(pts[far]), atol=0.05)
+
+
+def test_hierarchy_errors():
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vp, fp = hexa((-1, -1, -1), (2, 2, 2))
+    vq, fq = hexa((-2, -2, -2), (3, 3, 3))
+    with pytest.raises(InputError, match="cycle"):
+        Rig.from_meshes(
+            [("A", va, fa), ("P", vp, fp), ("Q", vq, fq)],
+            per_cage={"A": {"parent": "P"}, "P": {"parent": "Q"}, "Q": {"parent": "P"}},
+        )
+    vb, fb = hexa((1, 0, 0), (2, 1, 1))
+    with pytest.raises(InputError, match="has two parents"):
+        Rig.from_meshes(
+            [("A", va, fa), ("B", vb, fb), ("P", vp, fp), ("Q", vq, fq)],
+            per_cage={"A": {"parent": "P"}, "B": {"parent": "Q"}},
+        )

@@ -32,6 +32,8 @@ class Cage:
     faces: np.ndarray  # (F, 3) rig vertex ids, outward
     coords: str = "mvc"
     h: float = 0.6
+    parent: str | None = None  # the internal cage owning this cage's vertices (4.2.4)
+    level: int = 0  # 0 for leaf cages
     file_ids: np.ndarray | None = (
         None  # rig vertex id of each point of the cage as its file lists them
     )
@@ -66,11 +68,15 @@ class Rig:
         if coords not in COORDS:
             raise UsageError(f"unknown coordinates '{coords}' (mvc, gc or hc)")
         self.vertices = np.asarray(vertices, float)
-        self.cages = cages
         self.coords = coords  # used for join cages
-        self.by_name = {c.name: i for i, c in enumerate(cages)}
+        self.all_cages = cages
+        names = {c.parent for c in cages if c.parent is not None}
+        self.cages = [c for c in cages if c.name not in names]  # leaf cages: they control the mesh
+        self.internal_cages = [c for c in cages if c.name in names]
+        self.by_name = {c.name: i for i, c in enumerate(self.cages)}
         self._check()
         self._topology()
+        self._hierarchy()
 
     # --- construction -----------------------------------------------------------------
     @classmethod
@@ -80,27 +86,50 @@ class Rig:
         coords: str = "mvc",
         per_cage: dict | None = None,
     ) -> Rig:
-        """Cages from (name, points, triangles); vertices shared by position are one rig vertex."""
-        pts = np.concatenate([p for _, p, _ in meshes])
-        first, inverse = weld(pts)
-        base = np.cumsum([0] + [len(p) for _, p, _ in meshes])
-        cages = []
+        """Cages from (name, points, triangles); leaf-cage vertices shared by position are one rig vertex.
+
+        ``per_cage[name]["parent"]`` puts a cage under an internal cage (4.2.4). Internal cages (those
+        named as parents) do not control the mesh; their vertices are never welded with others.
+        """
         per_cage = per_cage or {}
-        for i, (name, _, tri) in enumerate(meshes):
+        names = [n for n, _, _ in meshes]
+        unknown = set(per_cage) - set(names)
+        if unknown:
+            raise UsageError(f"per-cage settings name unknown cages: {', '.join(sorted(unknown))}")
+        parents = {n: per_cage.get(n, {}).get("parent") for n in names}
+        for n, par in parents.items():
+            if par is not None and par not in names:
+                raise UsageError(f"cage {n}: parent '{par}' is not a cage")
+        internal = {par for par in parents.values() if par is not None}
+        leaf_pts = [np.asarray(p, float) for n, p, _ in meshes if n not in internal]
+        if not leaf_pts:
+            raise UsageError("the rig has no leaf cage")
+        all_leaf = np.concatenate(leaf_pts)
+        first, inverse = weld(all_leaf)
+        vertices = [all_leaf[first]]
+        count = len(first)
+        cages = []
+        offset = 0
+        for name, pts, tri in meshes:
             opts = per_cage.get(name, {})
+            if name in internal:
+                ids = np.arange(count, count + len(pts), dtype=np.int64)
+                vertices.append(np.asarray(pts, float))
+                count += len(pts)
+            else:
+                ids = inverse[offset : offset + len(pts)].astype(np.int64)
+                offset += len(pts)
             cages.append(
                 Cage(
                     name=name,
-                    faces=inverse[base[i] + np.asarray(tri)].astype(np.int64),
+                    faces=ids[np.asarray(tri)],
                     coords=opts.get("coords", coords),
                     h=float(opts.get("h", 0.6)),
-                    file_ids=inverse[base[i] : base[i + 1]].astype(np.int64),
+                    parent=parents[name],
+                    file_ids=ids,
                 )
             )
-        unknown = set(per_cage) - {c.name for c in cages}
-        if unknown:
-            raise UsageError(f"per-cage settings name unknown cages: {', '.join(sorted(unknown))}")
-        return cls(pts[first], cages, coords)
+        return cls(np.concatenate(vertices), cages, coords)
 
     @classmethod
     def load(cls, path, coords: str = "mvc", per_cage: dict | None = None) -> Rig:
@@ -119,7 +148,7 @@ class Rig:
     def _check(self) -> None:
         import trimesh
 
-        for c in self.cages:
+        for c in self.all_cages:
             if c.coords not in COORDS:
                 raise UsageError(f"cage {c.name}: unknown coordinates '{c.coords}'")
             if not 0 < c.h <= 1:
@@ -129,6 +158,48 @@ class Rig:
                 raise InputError(f"cage {c.name} is open or non-manifold")
             if t.volume <= 0:
                 raise InputError(f"cage {c.name} has inward faces (negative volume)")
+
+    def _hierarchy(self) -> None:
+        """Levels, ownership and the checks of 4.2.4: a DAG, one parent per cage vertex."""
+        by = {c.name: c for c in self.all_cages}
+        for c in self.all_cages:
+            seen, cur = {c.name}, c.parent
+            while cur is not None:
+                if cur in seen:
+                    raise InputError(f"the cage hierarchy has a cycle through {cur}")
+                seen.add(cur)
+                cur = by[cur].parent
+        owner: dict[int, str] = {}
+        for c in self.all_cages:
+            if c.parent is None:
+                continue
+            if by[c.parent].coords == "hc":
+                raise UsageError(
+                    f"cage {c.parent}: an internal cage with HC needs the lambda-displacement scheme (not implemented yet); use mvc or gc"
+                )
+            for v in c.points:
+                prev = owner.setdefault(int(v), c.parent)
+                if prev != c.parent:
+                    raise InputError(
+                        f"cage vertex {int(v)} of {c.name} has two parents ({prev} and {c.parent})"
+                    )
+
+        def depth(c: Cage) -> int:
+            kids = [k for k in self.all_cages if k.parent == c.name]
+            return 1 + max(depth(k) for k in kids) if kids else 0
+
+        for c in self.all_cages:
+            c.level = depth(c)
+        self.owned: dict[str, tuple[np.ndarray, Coordinates]] = {}
+        for p in self.internal_cages:
+            ids = np.unique(
+                np.concatenate([c.points for c in self.all_cages if c.parent == p.name])
+            )
+            self.owned[p.name] = (ids, self._coords(p.faces, p.coords, self.vertices[ids]))
+
+    def pose(self) -> Pose:
+        """An editable pose of the rig: cages are moved in turn, changes propagate downward only."""
+        return Pose(self)
 
     def _solid(self, cage: Cage):
         import manifold3d
@@ -430,3 +501,51 @@ class Binding:
             n = face_normals(v, self.faces) * stretch_factors(rig.vertices, v, self.faces)[:, None]
             out = out + self.B @ n
         return out
+
+
+class Pose:
+    """Cage positions of a multi-level rig (4.2.4).
+
+    ``move(cage, points)`` sets a cage's points where the user put them, in the current configuration;
+    the displacement from where the cage's parent carries them is kept, so a later move of the parent
+    carries the edited points along (v'' = T'_parent(v) + U(v)). Changes propagate downward only.
+    Internal cages' coordinates of the points they own are computed once, at rig construction.
+    """
+
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+        self.offset = np.zeros_like(rig.vertices)  # the user's displacement U of every rig vertex
+
+    def positions(self) -> np.ndarray:
+        """Current positions of every rig vertex (parents first, then the points they own)."""
+        rig = self.rig
+        v = rig.vertices + self.offset
+        for cage in sorted(rig.internal_cages, key=lambda c: -c.level):
+            ids, coords = rig.owned[cage.name]
+            carried = coords.vertex @ v
+            if coords.face is not None:
+                from suture.pipeline.cages.coords import face_normals, stretch_factors
+
+                n = (
+                    face_normals(v, coords.faces)
+                    * stretch_factors(rig.vertices, v, coords.faces)[:, None]
+                )
+                carried = carried + coords.face @ n
+            v[ids] = carried + self.offset[ids]
+        return v
+
+    def move(self, name: str, points: np.ndarray) -> None:
+        by = {c.name: c for c in self.rig.all_cages}
+        if name not in by:
+            raise UsageError(f"unknown cage '{name}'")
+        ids = by[name].points
+        points = np.asarray(points, float)
+        if points.shape != (len(ids), 3):
+            raise UsageError(f"cage {name}: {len(points)} points for {len(ids)} cage points")
+        current = self.positions()
+        self.offset[ids] += points - current[ids]
+
+    def leaf_points(self) -> dict[str, np.ndarray]:
+        """Leaf cages' current points, as ``Binding.deform`` takes them."""
+        v = self.positions()
+        return {c.name: v[c.points] for c in self.rig.cages}

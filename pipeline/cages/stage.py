@@ -31,8 +31,6 @@ def read_description(path: Path | None) -> dict:
             raise InputError(f"cage {name}: settings are coords, h and parent", path)
         if "coords" in opts and opts["coords"] not in COORDS:
             raise InputError(f"cage {name}: unknown coords '{opts['coords']}'", path)
-        if "parent" in opts:
-            raise InputError(f"cage {name}: multi-level rigs (parent) are not supported yet", path)
     return cages
 
 
