@@ -111,3 +111,38 @@ def test_cage_errors(tmp_path, run):
     bad.write_text('{"cages": {"Z": {"h": 0.5}}}')
     r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
     assert r.code == 2 and "unknown cages: Z" in r.err
+
+
+def test_multi_level_rig_through_the_commands(tmp_path, run):
+    a, bar, (va, fa), (vb, fb) = setup(tmp_path)
+    vp, fp = hexa((-0.5, -0.5, -0.5), (2.5, 1.5, 1.5))
+    rig = Asset(
+        name="rig",
+        meshes=[
+            Mesh("A", va, fa.astype(np.int32)),
+            Mesh("B", vb, fb.astype(np.int32)),
+            Mesh("P", vp, fp.astype(np.int32)),
+        ],
+    )
+    export.save(rig, tmp_path / "rig2.usda")
+    desc = tmp_path / "levels.json"
+    desc.write_text(json.dumps({"cages": {"A": {"parent": "P"}, "B": {"parent": "P"}}}))
+    assert run("cage", "bind", a, "--cages", tmp_path / "rig2.usda", "--per-cage", desc).code == 0
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    cage_a = stage.GetPrimAtPath("/bar/Rig/A")
+    assert [str(t) for t in cage_a.GetRelationship("suture:cage:parent").GetTargets()] == [
+        "/bar/Rig/P"
+    ]
+    assert stage.GetPrimAtPath("/bar/Rig/P").GetAttribute("suture:cage:level").Get() == 1
+    export.save(
+        Asset(name="pose", meshes=[Mesh("P", vp + [0.0, 0.4, 0.0], fp.astype(np.int32))]),
+        tmp_path / "pose2.usda",
+    )
+    r = run("cage", "deform", a, "--pose", tmp_path / "pose2.usda", "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["cages_posed"] == ["P"]
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    pts = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/bar/Geom/bar")).GetPointsAttr().Get())
+    np.testing.assert_allclose(
+        pts, bar.vertices + [0.0, 0.4, 0.0], atol=1e-5
+    )  # the parent carries both leaves

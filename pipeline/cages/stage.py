@@ -69,7 +69,7 @@ def bind_asset(
     root = root_layer_path(asset_dir)
     settings = {name: {"h": h, **opts} for name, opts in (per_cage or {}).items()}
     rig = Rig.load(cages_file, coords=coords, per_cage=settings)
-    for c in rig.cages:
+    for c in rig.all_cages:
         if c.name not in settings:
             c.h = h
     stage = open_stage(root)
@@ -86,7 +86,8 @@ def bind_asset(
         UsdGeom.Scope.Define(st, rig_path)
         taken: set[str] = set()
         cage_paths = []
-        for c in rig.cages:
+        path_of = {}
+        for c in rig.all_cages:
             ids = c.points  # the cage file's point order, so a pose file's points match it
             local = np.empty(len(rig.vertices), dtype=np.int32)
             local[ids] = np.arange(len(ids), dtype=np.int32)
@@ -102,10 +103,17 @@ def bind_asset(
             p.ApplyAPI("SutureCageAPI")
             p.GetAttribute("suture:cage:coords").Set(c.coords)
             p.GetAttribute("suture:cage:h").Set(float(c.h))
-            p.GetAttribute("suture:cage:level").Set(0)
+            p.GetAttribute("suture:cage:level").Set(int(c.level))
             p.GetAttribute("suture:cage:rigVertex").Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)))
             p.SetCustomDataByKey("suture:cageName", c.name)
-            cage_paths.append(p.GetPath())
+            path_of[c.name] = p.GetPath()
+            if c.level == 0:
+                cage_paths.append(p.GetPath())
+        for c in rig.all_cages:
+            if c.parent is not None:
+                st.GetPrimAtPath(path_of[c.name]).GetRelationship("suture:cage:parent").SetTargets(
+                    [path_of[c.parent]]
+                )
         for (prim, _, _), bd in zip(meshes, bindings, strict=True):
             p = st.GetPrimAtPath(prim.GetPath())
             p.ApplyAPI("SutureCageBindingAPI")
@@ -247,6 +255,28 @@ def deform_asset(
             v[cages[n]] = pts
         return v
 
+    hierarchy = _stored_rig(stage)
+    if hierarchy is not None:
+        rig_h, order = hierarchy
+
+        def rig_points(code) -> np.ndarray:  # noqa: F811 - multi-level: parents first, downward
+            pose_h = rig_h.pose()
+            for c in order:
+                if c.name in posed_prims:
+                    prim = posed_prims[c.name]
+                    pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code), dtype=np.float64)
+                    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code))
+                    pts = (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
+                    if len(pts) != len(c.points):
+                        raise InputError(
+                            f"cage {c.name}: {len(pts)} posed points for {len(c.points)} cage points",
+                            pose_file,
+                        )
+                    pose_h.move(c.name, pts)
+            return pose_h.positions()[: len(rest)]
+
+        matched = [c.name for c in order if c.name in posed_prims]
+        unknown = [n for n in posed_prims if n not in {c.name for c in order}]
     frames = [(code, rig_points(code)) for code in codes]
 
     def author(st) -> None:
@@ -272,6 +302,34 @@ def deform_asset(
         "ignored": unknown,
         "meshes": [str(b[0].GetPath()) for b in bindings],
     }
+
+
+def _stored_rig(stage):
+    """For a multi-level rig stored in the asset: the rig rebuilt from its cage prims (cage points'
+    coordinates only; mesh coordinates stay as bound) and the cages ordered parents first."""
+    from pxr import UsdGeom
+
+    prims = [p for p in stage.Traverse() if "SutureCageAPI" in p.GetAppliedSchemas()]
+    if not any(p.GetRelationship("suture:cage:parent").GetTargets() for p in prims):
+        return None
+    name_of = {p.GetPath(): p.GetCustomDataByKey("suture:cageName") or p.GetName() for p in prims}
+    meshes, per_cage = [], {}
+    for p in prims:
+        m = UsdGeom.Mesh(p)
+        pts = np.asarray(m.GetPointsAttr().Get(), dtype=np.float64)
+        faces = np.asarray(m.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
+        name = name_of[p.GetPath()]
+        meshes.append((name, pts, faces))
+        opts = {
+            "coords": str(p.GetAttribute("suture:cage:coords").Get()),
+            "h": float(p.GetAttribute("suture:cage:h").Get()),
+        }
+        targets = p.GetRelationship("suture:cage:parent").GetTargets()
+        if targets:
+            opts["parent"] = name_of[targets[0]]
+        per_cage[name] = opts
+    rig = Rig.from_meshes(meshes, per_cage=per_cage)
+    return rig, sorted(rig.all_cages, key=lambda c: -c.level)
 
 
 def influence_asset(asset_dir: Path, force: bool = False) -> dict:
