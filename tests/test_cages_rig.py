@@ -262,8 +262,6 @@ def test_hierarchy_errors():
 
 @pytest.mark.parametrize("name", ["prism4", "bar3", "grid12", "two_level"])
 def test_fixture_rigs_bind_and_reproduce(fixtures, name):
-    import json
-
     from suture.pipeline.cages.stage import read_description
 
     desc = fixtures / "cages" / f"{name}.json"
@@ -271,14 +269,10 @@ def test_fixture_rigs_bind_and_reproduce(fixtures, name):
         fixtures / "cages" / f"{name}.usda",
         per_cage=read_description(desc) if desc.exists() else None,
     )
-    lo, hi = (
-        rig.vertices[np.unique(np.concatenate([c.faces.ravel() for c in rig.cages]))].min(0),
-        rig.vertices[np.unique(np.concatenate([c.faces.ravel() for c in rig.cages]))].max(0),
-    )
+    leaf = rig.vertices[np.unique(np.concatenate([c.faces.ravel() for c in rig.cages]))]
+    lo, hi = leaf.min(0), leaf.max(0)
     p = points_in(lo + 0.2 * (hi - lo) / 3, hi - 0.2 * (hi - lo) / 3, n=60)
     inside = rig.leaf_of(p) >= 0
     bd = rig.bind(p[inside])
-    np.testing.assert_allclose(
-        bd.deform({}), p[inside], atol=2e-2 if name == "bar3" else 1e-9
-    )  # HC: grid precision
-    del json
+    tolerance = 2e-2 if name == "bar3" else 1e-9  # bar3 has an HC cage: grid precision
+    np.testing.assert_allclose(bd.deform({}), p[inside], atol=tolerance)
