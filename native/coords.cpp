@@ -48,37 +48,41 @@ void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, 
   }
   for (size_t f = 0; f < nf; ++f) {
     int32_t id[3] = {cf[3 * f], cf[3 * f + 1], cf[3 * f + 2]};
-    double l[3], th[3];
+    // Trigonometry kept to 3 asin + 1 sin + 1 cos per face: sin(theta), cos(theta) and sin(h - theta)
+    // follow from the chord lengths l = |u_j - u_k| = 2 sin(theta / 2).
+    double l[3], th[3], sth[3], cth[3];
     for (int k = 0; k < 3; ++k) {
-      l[k] = norm(sub(u[size_t(id[(k + 1) % 3])], u[size_t(id[(k + 2) % 3])]));
-      th[k] = 2.0 * std::asin(std::min(1.0, l[k] / 2.0));
+      l[k] = std::min(2.0, norm(sub(u[size_t(id[(k + 1) % 3])], u[size_t(id[(k + 2) % 3])])));
+      th[k] = 2.0 * std::asin(l[k] / 2.0);
+      sth[k] = l[k] * std::sqrt(std::max(0.0, 1.0 - l[k] * l[k] / 4.0));
+      cth[k] = 1.0 - l[k] * l[k] / 2.0;
     }
     double h = (th[0] + th[1] + th[2]) / 2.0;
     if (M_PI - h < 1e-8) {  // on the triangle: its barycentric coordinates
       std::fill(w, w + nv, 0.0);
       double s = 0.0, b[3];
       for (int k = 0; k < 3; ++k) {
-        b[k] = std::sin(th[k]) * d[size_t(id[(k + 2) % 3])] * d[size_t(id[(k + 1) % 3])];
+        b[k] = sth[k] * d[size_t(id[(k + 2) % 3])] * d[size_t(id[(k + 1) % 3])];
         s += b[k];
       }
       for (int k = 0; k < 3; ++k) w[id[k]] = b[k] / s;
       return;
     }
+    double sh = std::sin(h), ch = std::cos(h);
     double c[3], s[3];
     double det = dot(u[size_t(id[0])], cross(u[size_t(id[1])], u[size_t(id[2])]));
     double sign = det < 0 ? -1.0 : 1.0;
     bool skip = false;
     for (int k = 0; k < 3; ++k) {
-      c[k] = (2.0 * std::sin(h) * std::sin(h - th[k])) /
-                 (std::sin(th[(k + 1) % 3]) * std::sin(th[(k + 2) % 3])) -
-             1.0;
+      double shk = sh * cth[k] - ch * sth[k];  // sin(h - theta_k)
+      c[k] = (2.0 * sh * shk) / (sth[(k + 1) % 3] * sth[(k + 2) % 3]) - 1.0;
       s[k] = sign * std::sqrt(std::max(0.0, 1.0 - c[k] * c[k]));
       if (std::fabs(s[k]) <= 1e-9) skip = true;  // x outside t on its plane: no contribution
     }
     if (skip) continue;
     for (int k = 0; k < 3; ++k) {
       int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
-      w[id[k]] += (th[k] - c[k1] * th[k2] - c[k2] * th[k1]) / (d[size_t(id[k])] * std::sin(th[k1]) * s[k2]);
+      w[id[k]] += (th[k] - c[k1] * th[k2] - c[k2] * th[k1]) / (d[size_t(id[k])] * sth[k1] * s[k2]);
     }
   }
   double total = 0.0;
