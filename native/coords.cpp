@@ -115,14 +115,16 @@ double gc_tri_int(V3 p, V3 v1, V3 v2, V3 eta) {
   double thetas[2] = {M_PI - alpha, M_PI - alpha - beta};
   double val[2];
   for (int k = 0; k < 2; ++k) {
-    double t = thetas[k], S = std::sin(t), C = std::cos(t);
-    double half = t / 2.0;
-    double cot2 = std::cos(half) * std::cos(half) / std::max(std::sin(half) * std::sin(half), 1e-300);
+    // sin and cos of theta from those of theta / 2: two calls, and cot^2(theta / 2) without 1 - cos.
+    double sh = std::sin(thetas[k] / 2.0), ch = std::cos(thetas[k] / 2.0);
+    double S = 2.0 * sh * ch, C = 1.0 - 2.0 * sh * sh;
+    double cot2 = ch * ch / std::max(sh * sh, 1e-300);
     double inner =
         1.0 - 2.0 * c * C / (c * (1.0 + C) + lambda + std::sqrt(lambda * lambda + lambda * c * S * S));
     double logterm = (lambda > 0 && inner > 0) ? sl * std::log(2.0 * sl * cot2 * inner) : 0.0;
     double sgn = S > 0 ? 1.0 : (S < 0 ? -1.0 : 0.0);
-    val[k] = -sgn / 2.0 * (2.0 * sc * std::atan(sc * C / std::sqrt(lambda + S * S * c)) + logterm);
+    double arc = c > 0 ? 2.0 * sc * std::atan(sc * C / std::sqrt(lambda + S * S * c)) : 0.0;
+    val[k] = -sgn / 2.0 * (arc + logterm);
   }
   return -1.0 / (4.0 * M_PI) * std::fabs(val[0] - val[1] - sc * beta);
 }
