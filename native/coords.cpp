@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <vector>
+
+#include "parallel.hpp"
 
 namespace suture {
 namespace {
@@ -18,19 +19,6 @@ inline double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 inline double norm(V3 a) { return std::sqrt(dot(a, a)); }
 inline V3 at(const double *v, size_t i) { return {v[3 * i], v[3 * i + 1], v[3 * i + 2]}; }
-
-template <typename Fn>
-void parallel(size_t n, int threads, Fn &&fn) {
-  threads = std::max(1, std::min<int>(threads, int((n + 63) / 64)));
-  if (threads == 1) return fn(size_t(0), n);
-  std::vector<std::thread> pool;
-  size_t step = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 0; t < threads; ++t) {
-    size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
-    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
-  }
-  for (auto &th : pool) th.join();
-}
 
 constexpr double kEps = 1e-12;
 
@@ -171,7 +159,7 @@ void gc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 eta,
 
 void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
                 size_t n, double *weights, int threads) {
-  parallel(n, threads, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
     std::vector<V3> u(nv);
     std::vector<double> d(nv);
     for (size_t i = lo; i < hi; ++i) mvc_point(cage_v, nv, cage_f, nf, at(points, i), weights + i * nv, u, d);
@@ -180,7 +168,7 @@ void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t n
 
 void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points, size_t n,
            double *phi, double *psi, int threads) {
-  parallel(n, threads, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i)
       gc_point(cage_v, nv, cage_f, nf, at(points, i), phi + i * nv, psi + i * nf);
   });

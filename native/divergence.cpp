@@ -2,34 +2,19 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <vector>
+
+#include "parallel.hpp"
 
 namespace suture {
 namespace {
-
-template <typename Fn>
-void parallel_for(size_t n, int threads, Fn &&fn) {
-  threads = std::max(1, std::min<int>(threads, int((n + 1023) / 1024)));
-  if (threads == 1) {
-    fn(size_t(0), n);
-    return;
-  }
-  std::vector<std::thread> pool;
-  size_t step = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 0; t < threads; ++t) {
-    size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
-    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
-  }
-  for (auto &th : pool) th.join();
-}
 
 inline double plogp(double p) { return p > 0.0 ? p * std::log2(p) : 0.0; }
 
 }  // namespace
 
 void row_entropy(const float *rows, size_t m, size_t k, double *out, int threads) {
-  parallel_for(m, threads, [&](size_t lo, size_t hi) {
+  parallel_for(m, threads, 1024, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       const float *r = rows + i * k;
       double h = 0.0;
@@ -42,7 +27,7 @@ void row_entropy(const float *rows, size_t m, size_t k, double *out, int threads
 void js_pairs(const float *rows, const double *ent, const double *w, size_t m, size_t k, const int64_t *a,
               const int64_t *b, size_t n, double *out, int threads) {
   (void)m;
-  parallel_for(n, threads, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 1024, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       size_t ia = size_t(a[i]), ib = size_t(b[i]);
       double wa = w[ia], wb = w[ib], s = wa + wb;

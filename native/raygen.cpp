@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <vector>
+
+#include "parallel.hpp"
 
 namespace suture {
 namespace {
@@ -17,19 +18,6 @@ inline uint32_t mix(uint32_t x) {
   return x;
 }
 
-template <typename Fn>
-void parallel(size_t n, int threads, Fn &&fn) {
-  threads = std::max(1, std::min<int>(threads, int((n + 255) / 256)));
-  if (threads == 1) return fn(size_t(0), n);
-  std::vector<std::thread> pool;
-  size_t step = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 0; t < threads; ++t) {
-    size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
-    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
-  }
-  for (auto &th : pool) th.join();
-}
-
 }  // namespace
 
 float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
@@ -39,7 +27,7 @@ float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
 
 void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
              float *origins, float *dirs, int threads) {
-  parallel(n, threads, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 256, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       double nx = normals[3 * i], ny = normals[3 * i + 1], nz = normals[3 * i + 2];
       double sign = nz >= 0 ? 1.0 : -1.0;  // Duff et al. 2017 tangent frame
@@ -65,7 +53,7 @@ void ao_rays(const double *points, const float *normals, const uint32_t *keys, s
 void light_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
                 const double *center, double radius, float *origins, float *dirs, float *tfar, uint8_t *front,
                 int threads) {
-  parallel(n, threads, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 256, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       const double *p = points + 3 * i;
       for (int s = 0; s < k; ++s) {
