@@ -15,6 +15,7 @@ from suture.pipeline.core.staging import check_writable
 def demo_rig(out_dir: Path, asset) -> tuple[Path, Path]:
     """Two box cages around the scene, split between the torus and the capsule, and a pose bending the right one."""
     import numpy as np
+    from suture.pipeline.cages.shapes import box_cage
     from suture.pipeline.core.model import Asset, Mesh
 
     pts = np.concatenate(
@@ -27,16 +28,7 @@ def demo_rig(out_dir: Path, asset) -> tuple[Path, Path]:
     split = 1.6
 
     def box(x0: float, x1: float) -> tuple[np.ndarray, np.ndarray]:
-        c = np.array(
-            [[x, y, z] for x in (x0, x1) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], float
-        )
-        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-        faces = []
-        for q in quads:
-            s = min(range(4), key=lambda i: tuple(c[q[i]]))
-            q = q[s:] + q[:s]
-            faces += [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
-        return c, np.array(faces, np.int32)
+        return box_cage((x0, lo[1], lo[2]), (x1, hi[1], hi[2]))
 
     (lv, lf), (rv, rf) = box(lo[0], split), box(split, hi[0])
     rig = out_dir / "rig.usda"

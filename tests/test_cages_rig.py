@@ -5,21 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from suture.pipeline.cages.rig import Rig
+from suture.pipeline.cages.shapes import box_cage
 from suture.pipeline.core.errors import InputError
 
 
 def hexa(lo, hi):
-    """Axis-aligned box cage; each quad split along the diagonal through its smallest corner, so
-    neighbouring boxes triangulate their shared face the same way."""
-    (x0, y0, z0), (x1, y1, z1) = lo, hi
-    c = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    faces = []
-    for q in quads:
-        s = min(range(4), key=lambda i: tuple(c[q[i]]))
-        q = q[s:] + q[:s]
-        faces += [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
-    return c, np.array(faces)
+    """Axis-aligned box cage (8 corners, 12 triangles) that neighbouring boxes triangulate alike."""
+    return box_cage(lo, hi)
 
 
 def grid_rig(nx: int, ny: int, nz: int, coords: str = "mvc", per_cage=None) -> Rig:
