@@ -39,8 +39,14 @@ def image_size(path: str | Path) -> tuple[int, int] | None:
     return int(spec.width), int(spec.height)
 
 
-def write_image(path: str | Path, pixels: np.ndarray, fmt: str = "uint8") -> None:
-    """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata."""
+def write_image(
+    path: str | Path, pixels: np.ndarray, fmt: str = "uint8", attributes: dict | None = None
+) -> None:
+    """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata.
+
+    ``fmt`` is "uint8" or "float" (written zip-compressed in EXR); ``attributes`` become string
+    metadata of the file.
+    """
     import OpenImageIO as oiio
 
     path = Path(path)
@@ -48,8 +54,13 @@ def write_image(path: str | Path, pixels: np.ndarray, fmt: str = "uint8") -> Non
     h, w = px.shape[:2]
     c = 1 if px.ndim == 2 else px.shape[2]
     spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if fmt == "uint8" else oiio.FLOAT)
+    if fmt != "uint8":
+        spec.attribute("compression", "zip")
+    for k, v in sorted((attributes or {}).items()):
+        spec.attribute(k, v)
     if px.dtype == np.uint8:
         px = px.astype(np.float32) / 255.0
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     try:

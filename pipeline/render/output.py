@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.images import write_image
 from suture.pipeline.render.scene import linear_to_srgb
 
 MASK_COLORS = {
@@ -26,42 +25,23 @@ def write(
     linear_data: bool = False,
 ) -> None:
     """Writes (H, W, 4) linear RGBA: .exr as float with metadata, .png as 8-bit sRGB (or as data when ``linear_data``)."""
-    import OpenImageIO as oiio
-
     path = Path(path)
     if path.exists() and not force:
         raise UsageError("already exists (use --force to replace it)", path)
     ext = path.suffix.lower()
     if ext not in (".exr", ".png"):
         raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
-    h, w, c = rgba.shape
     px = np.ascontiguousarray(rgba, dtype=np.float32)
     if ext == ".png":
         px = px.copy()
         if not linear_data:
             px[..., :3] = linear_to_srgb(px[..., :3])
         px = np.round(np.clip(px, 0, 1) * 255) / 255
-    spec = oiio.ImageSpec(w, h, c, oiio.HALF if ext == ".exr" else oiio.UINT8)
-    if ext == ".exr":
-        spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
-        spec.attribute("compression", "zip")
-    for k, v in sorted((metadata or {}).items()):
-        spec.attribute(f"suture:{k}", json.dumps(v) if not isinstance(v, str) else v)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=ext, dir=path.parent)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
-            raise SutureError(f"cannot write image: {oiio.geterror()}", path)
-        ok = out.write_image(px)
-        out.close()
-        if not ok:
-            raise SutureError(f"cannot write image: {out.geterror()}", path)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    attributes = {
+        f"suture:{k}": json.dumps(v) if not isinstance(v, str) else v
+        for k, v in (metadata or {}).items()
+    }
+    write_image(path, px, "float" if ext == ".exr" else "uint8", attributes)
 
 
 def metrics(reference: np.ndarray, test: np.ndarray) -> dict:
