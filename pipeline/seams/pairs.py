@@ -1,0 +1,118 @@
+"""Seam pairs and their transformations T(s -> s') (thesis 3.3.1, Eq. 7).
+
+Every 3D seam edge has two instances in texture space, s = (A, B) on one chart and s' = (A', B')
+on the other, A and A' being the same 3D vertex. Eq. 7,
+T(s -> s') = T x T_A x R(s -> s') x S(s -> s') x (-T_A), moves A to the origin, scales along the
+edge by |s'| / |s| (longitudinal scale), rotates the edge's direction onto that of s', and
+translates to A'. Points just outside a chart across s land just inside the twin chart across s'
+when both charts keep the mesh's orientation; for a mirrored twin (3.7) the scale also reflects
+across the edge, so travelling still lands inside it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from suture.pipeline.core.model import Mesh
+from suture.pipeline.core.topology import edges, seam_mask
+
+
+@dataclass
+class SeamPairs:
+    """E seam edges as paired UV segments: side 0 (a0, b0) in face f0, side 1 (a1, b1) in face f1."""
+
+    a0: np.ndarray
+    b0: np.ndarray
+    a1: np.ndarray
+    b1: np.ndarray
+    f0: np.ndarray
+    f1: np.ndarray
+    vertices: np.ndarray  # (E, 2) the 3D edge's vertex ids, in the order a, b
+    mirrored: np.ndarray  # (E,) the two faces have opposite UV orientation (one chart is mirrored)
+
+    def __len__(self) -> int:
+        return len(self.f0)
+
+    def matrices(self, forward: bool = True) -> np.ndarray:
+        """(E, 3, 3) T(s -> s') (``forward``) or T(s' -> s), acting on homogeneous column vectors (u, v, 1)."""
+        src_a, src_b, dst_a, dst_b = (
+            (self.a0, self.b0, self.a1, self.b1)
+            if forward
+            else (self.a1, self.b1, self.a0, self.b0)
+        )
+        d0, d1 = src_b - src_a, dst_b - dst_a
+        l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+        t0, t1 = np.arctan2(d0[:, 1], d0[:, 0]), np.arctan2(d1[:, 1], d1[:, 0])
+
+        def rot(t):
+            c, s = np.cos(t), np.sin(t)
+            return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+        scale = np.zeros((len(l0), 2, 2))
+        scale[:, 0, 0] = np.divide(l1, l0, out=np.ones_like(l0), where=l0 > 0)  # longitudinal
+        scale[:, 1, 1] = np.where(
+            self.mirrored, -1.0, 1.0
+        )  # a mirrored twin also reflects across the edge
+        lin = rot(t1) @ scale @ rot(-t0)  # R(s -> s') S(s -> s') in the edge's frame
+        m = np.zeros((len(l0), 3, 3))
+        m[:, :2, :2] = lin
+        m[:, :2, 2] = dst_a - np.einsum("eij,ej->ei", lin, src_a)
+        m[:, 2, 2] = 1.0
+        return m
+
+    def travel(self, uv: np.ndarray, direction: np.ndarray | None = None, side: int = 0):
+        """Maps points (and directions) near seam instances of ``side`` onto the twin instances.
+
+        Each point uses its nearest seam instance on that side; returns (uv', direction', edge index).
+        """
+        uv = np.asarray(uv, float)
+        a, b = (self.a0, self.b0) if side == 0 else (self.a1, self.b1)
+        ab = b - a
+        t = np.clip(
+            np.einsum("ned,ed->ne", uv[:, None, :] - a[None], ab)
+            / np.maximum((ab * ab).sum(1), 1e-300)[None],
+            0,
+            1,
+        )
+        closest = a[None] + t[..., None] * ab[None]
+        e = np.argmin(((uv[:, None, :] - closest) ** 2).sum(-1), axis=1)
+        m = self.matrices(forward=side == 0)[e]
+        out = np.einsum("nij,nj->ni", m[:, :2, :2], uv) + m[:, :2, 2]
+        d = (
+            None
+            if direction is None
+            else np.einsum("nij,nj->ni", m[:, :2, :2], np.asarray(direction, float))
+        )
+        return out, d, e
+
+
+def seam_pairs(mesh: Mesh, uv_set: str = "st") -> SeamPairs:
+    """Every seam edge of ``mesh`` (two faces disagreeing in UV) with its two UV instances."""
+    uv = mesh.uv_sets[uv_set]
+    e = edges(mesh.triangles)
+    h0, h1, is_seam = seam_mask(mesh, uv, e)
+    h0, h1 = h0[is_seam], h1[is_seam]
+    corners = uv.corners()
+    start = np.arange(mesh.corner_count).reshape(-1, 3)
+    end = np.roll(start, -1, axis=1)
+    s, t = start.reshape(-1), end.reshape(-1)
+    va, vb = e.half[h0, 0], e.half[h0, 1]
+    a0, b0 = corners[s[h0]], corners[t[h0]]
+    same = e.half[h1, 0] == va  # orient side 1 so that a1 is the same 3D vertex as a0
+    a1 = np.where(same[:, None], corners[s[h1]], corners[t[h1]])
+    b1 = np.where(same[:, None], corners[t[h1]], corners[s[h1]])
+    tri = corners.reshape(-1, 3, 2)
+    d1, d2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    orient = np.sign(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    f0, f1 = h0 // 3, h1 // 3
+    return SeamPairs(
+        a0=a0,
+        b0=b0,
+        a1=a1,
+        b1=b1,
+        f0=f0,
+        f1=f1,
+        vertices=np.stack([va, vb], 1),
+        mirrored=orient[f0] != orient[f1],
+    )

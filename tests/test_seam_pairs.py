@@ -1,0 +1,56 @@
+"""Seam pairs and Eq. 7's transformations: inverses, endpoints, travelling across a seam."""
+
+from __future__ import annotations
+
+import numpy as np
+from suture.pipeline import ingest
+from suture.pipeline.core.topology import seam_edge_count
+from suture.pipeline.seams import seam_pairs
+
+
+def _inside(tri: np.ndarray, p: np.ndarray) -> bool:
+    a, b, c = tri
+    m = np.array([b - a, c - a]).T
+    w = np.linalg.solve(m, p - a)
+    return bool(w.min() > -1e-9 and w.sum() < 1 + 1e-9)
+
+
+def test_pairs_cover_every_seam_and_transforms_invert(fixtures):
+    mesh = ingest.load(fixtures / "torus.glb").meshes[0]
+    sp = seam_pairs(mesh)
+    assert len(sp) == seam_edge_count(mesh) > 0
+    fwd, back = sp.matrices(True), sp.matrices(False)
+    np.testing.assert_allclose(fwd @ back, np.broadcast_to(np.eye(3), fwd.shape), atol=1e-9)
+    h = lambda p: np.c_[p, np.ones(len(p))]  # noqa: E731
+    np.testing.assert_allclose(np.einsum("eij,ej->ei", fwd, h(sp.a0))[:, :2], sp.a1, atol=1e-9)
+    np.testing.assert_allclose(np.einsum("eij,ej->ei", fwd, h(sp.b0))[:, :2], sp.b1, atol=1e-9)
+
+
+def test_travel_lands_inside_the_twin_chart(fixtures):
+    mesh = ingest.load(fixtures / "torus.glb").meshes[0]
+    sp = seam_pairs(mesh)
+    st = mesh.uv_sets["st"].corners().reshape(-1, 3, 2)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for k in rng.choice(len(sp), 40, replace=False):
+        a, b = sp.a0[k], sp.b0[k]
+        d = b - a
+        length = np.linalg.norm(d)
+        if length < 1e-4:
+            continue
+        tri = st[sp.f0[k]]
+        normal = np.array([d[1], -d[0]]) / length
+        if _inside(tri, a + 0.5 * d + 1e-3 * length * normal):
+            normal = -normal  # step to the side away from the own chart
+        t = rng.uniform(0.3, 0.7)
+        p = a + t * d + 1e-3 * length * normal
+        out, _, e = sp.travel(p[None], side=0)
+        if e[0] != k:
+            continue  # another seam instance is nearer to this point
+        twin = sp.a1[k] + t * (sp.b1[k] - sp.a1[k])  # the matching point on s'
+        assert np.linalg.norm(out[0] - twin) < 2e-3 * length * max(
+            1.0, np.linalg.norm(sp.b1[k] - sp.a1[k]) / length
+        )
+        assert _inside(st[sp.f1[k]], out[0])  # just inside the twin chart's face
+        checked += 1
+    assert checked >= 10
