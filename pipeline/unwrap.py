@@ -41,7 +41,7 @@ def unwrap_mesh(mesh: Mesh, resolution: int = 1024, padding: int = 4) -> tuple[I
         raise RuntimeError(
             "xatlas reordered faces"
         )  # internal: the corner mapping relies on face order
-    uv = Indexed(uvs.astype(np.float64), indices.reshape(-1).astype(np.int32))
+    uv = unmirror(mesh, Indexed(uvs.astype(np.float64), indices.reshape(-1).astype(np.int32)))
     l2, mx = stretch(mesh, uv)
     stats = AtlasStats(
         int(atlas.chart_count),
@@ -52,6 +52,25 @@ def unwrap_mesh(mesh: Mesh, resolution: int = 1024, padding: int = 4) -> tuple[I
         int(atlas.height),
     )
     return uv, stats
+
+
+def unmirror(mesh: Mesh, uv: Indexed) -> Indexed:
+    """Mirrors, inside its own bounding box, every chart whose UV winding is opposite to the mesh's
+    (xatlas packs some charts mirrored), so seams pair by rotation and scale alone (thesis 3.7)."""
+    from suture.pipeline.core.topology import chart_ids
+
+    _, labels = chart_ids(mesh, uv)
+    t = uv.corners().reshape(-1, 3, 2)
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    area = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    chart_area = np.bincount(labels, weights=area)
+    values = uv.values.copy()
+    idx = uv.indices.reshape(-1, 3)
+    for c in np.nonzero(chart_area < 0)[0]:
+        v = np.unique(idx[labels == c])
+        lo, hi = values[v, 0].min(), values[v, 0].max()
+        values[v, 0] = lo + hi - values[v, 0]
+    return Indexed(values, uv.indices)
 
 
 def stretch(mesh: Mesh, uv: Indexed) -> tuple[float, float]:
