@@ -93,6 +93,29 @@ def test_bind_deform_influence(tmp_path, run):
         and color[:, 0].max() > 0.9
     )
     assert run("validate", a).code == 0
+    # A static pose moving the whole rig away, then a rebind: it must bind the rest pose, not the
+    # deformed points (which now lie outside the rig).
+    va = hexa((0, 0, 0), (1, 1, 1))[0]
+    export.save(
+        Asset(
+            name="away",
+            meshes=[
+                Mesh("A", va + [5.0, 0, 0], hexa((0, 0, 0), (1, 1, 1))[1]),
+                Mesh("B", vb + [5.0, 0, 0], fb.astype(np.int32)),
+            ],
+        ),
+        tmp_path / "away.usda",
+    )
+    assert run("cage", "deform", a, "--pose", tmp_path / "away.usda", "--force").code == 0
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    assert (
+        np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/bar/Geom/bar")).GetPointsAttr().Get())[
+            :, 0
+        ].min()
+        > 4.0
+    )
+    r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--force")
+    assert r.code == 0, r.err
 
 
 def test_cage_errors(tmp_path, run):

@@ -62,8 +62,7 @@ def bind_asset(
 ) -> dict:
     """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``."""
     from pxr import UsdGeom, Vt
-    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
-    from suture.pipeline.core.usd_read import open_stage
+    from suture.pipeline.core.layers import open_without, root_layer_path, write_stage_layer
     from suture.pipeline.core.usd_write import prim_name
 
     root = root_layer_path(asset_dir)
@@ -72,7 +71,8 @@ def bind_asset(
     for c in rig.all_cages:
         if c.name not in settings:
             c.h = h
-    stage = open_stage(root)
+    # Bind the rest pose: the asset without an earlier binding or deformation.
+    stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER])
     meshes = _mesh_points(stage)
     bindings = []
     for prim, pts, _ in meshes:

@@ -100,6 +100,18 @@ def write_stage_layer(
     return target
 
 
+def open_without(asset_dir: Path, excluded: list[str]) -> Usd.Stage:
+    """The asset composed without some of its stage layers (e.g. the rest pose, without deform.usdc)."""
+    root = root_layer_path(asset_dir)
+    root_layer = Sdf.Layer.FindOrOpen(str(root))
+    session = Sdf.Layer.CreateAnonymous(".usda")
+    for p in root_layer.subLayerPaths:
+        if p not in {f"./{name}" for name in excluded}:
+            session.subLayerPaths.append(str((root.parent / p).resolve()))
+    session.defaultPrim = root_layer.defaultPrim
+    return Usd.Stage.Open(session)
+
+
 def export_atomic(layer: Sdf.Layer, target: Path) -> None:
     """Exports ``layer`` to a temporary file beside ``target``, then renames it into place."""
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
