@@ -10,7 +10,20 @@ import numpy as np
 import pytest
 from suture.cli.app import cli
 
-COMMANDS = ["ingest", "export", "convert", "unwrap", "inspect", "validate", "demo"]
+COMMANDS = [
+    "ingest",
+    "export",
+    "convert",
+    "unwrap",
+    "inspect",
+    "validate",
+    "demo",
+    "cluster",
+    "render",
+    "cage",
+    "seams",
+]
+SUBCOMMANDS = ["cage bind", "cage deform", "cage influence", "seams measure"]
 MALFORMED = {
     "malformed_json.gltf": "malformed JSON",
     "missing_buffer.gltf": "missing buffer 0 file 'does_not_exist.bin'",
@@ -44,12 +57,13 @@ def digest(folder):
     }
 
 
-@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("command", COMMANDS + SUBCOMMANDS)
 def test_help_has_an_example(run, command):
-    r = run(command, "--help")
+    r = run(*command.split(), "--help")
     assert r.code == 0
     assert "Example: suture " + command in r.out
-    assert "--quiet" in r.out and "--debug" in r.out
+    if command not in ("cage", "seams"):  # groups only list their commands
+        assert "--quiet" in r.out and "--debug" in r.out
 
 
 @pytest.mark.parametrize("name, message", sorted(MALFORMED.items()))
@@ -273,6 +287,7 @@ def test_version(run):
 
 def test_cli_group_lists_every_command():
     assert set(COMMANDS) <= set(cli.commands)
+    assert {"bind", "deform", "influence"} <= set(cli.commands["cage"].commands)
 
 
 @pytest.mark.parametrize(

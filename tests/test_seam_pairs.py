@@ -54,3 +54,30 @@ def test_travel_lands_inside_the_twin_chart(fixtures):
         assert _inside(st[sp.f1[k]], out[0])  # just inside the twin chart's face
         checked += 1
     assert checked >= 10
+
+
+def test_seams_measure_reports_plain_and_dilated(fixtures, run):
+    import json
+
+    r = run("seams", "measure", fixtures / "torus.glb", "--json")
+    assert r.code == 0, r.err
+    (m,) = json.loads(r.out)["meshes"]
+    plain, dilated = m["plain_bilinear"], m["dilation_2px"]
+    assert m["seam_edges"] == 293 and plain["samples"] > 4 * 293
+    # The baked field is smooth, so what differs across a seam is the gutter the filter reads.
+    assert plain["rms"] > 10 and dilated["rms"] < plain["rms"]
+    assert 0 <= plain["edges_above_1"] <= 1 and plain["max"] <= 255
+    r = run("seams", "measure", fixtures / "no_uv.obj")
+    assert r.code == 2 and "no mesh with seams and a base-colour texture" in r.err
+
+
+def test_dilation_fills_only_the_gutter():
+    from suture.pipeline.seams.measure import dilate
+
+    tex = np.zeros((8, 8, 3), np.float32)
+    mask = np.zeros((8, 8), bool)
+    mask[2:6, 2:6] = True
+    tex[mask] = 0.5
+    out = dilate(tex, mask, 2)
+    assert np.array_equal(out[mask], tex[mask])  # covered texels untouched
+    assert np.allclose(out[1, 2:6], 0.5) and np.allclose(out[0, 2:6], 0.5)  # two rings filled
