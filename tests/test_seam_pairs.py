@@ -81,3 +81,41 @@ def test_dilation_fills_only_the_gutter():
     out = dilate(tex, mask, 2)
     assert np.array_equal(out[mask], tex[mask])  # covered texels untouched
     assert np.allclose(out[1, 2:6], 0.5) and np.allclose(out[0, 2:6], 0.5)  # two rings filled
+
+
+def test_travelers_map_border_texels_land_in_the_twin_chart(fixtures):
+    from suture.pipeline.seams.travelers import build
+
+    mesh = ingest.load(fixtures / "torus.glb").meshes[0]
+    tm = build(mesh, 256, 256, border=2)
+    border = tm.seam >= 0
+    assert border.sum() > 500
+    assert not (border & tm.inside).any()  # the border lies outside the charts only
+    j, i = np.nonzero(border)
+    centers = np.stack([(i + 0.5) / 256, 1 - (j + 0.5) / 256], 1)
+    out, _, moved = tm.travel(centers, np.tile([1.0, 0.0], (len(centers), 1)))
+    assert moved.all()
+    oi = np.clip((out[:, 0] * 256).astype(int), 0, 255)
+    oj = np.clip(((1 - out[:, 1]) * 256).astype(int), 0, 255)
+    landed = tm.inside[oj, oi]
+    assert landed.mean() > 0.9  # corners where seams meet can land in another gutter
+    # Points inside a chart do not travel.
+    ci, cj = np.nonzero(tm.inside.T)
+    _, _, still = tm.travel(np.stack([(ci[:50] + 0.5) / 256, 1 - (cj[:50] + 0.5) / 256], 1))
+    assert not still.any()
+
+
+def test_travelers_map_on_corpus_assets(corpus):
+    from suture.pipeline.seams.travelers import build
+
+    for rel in (
+        "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb",
+        "common-3d-test-models/data/spot_zip/spot/spot_triangulated.obj",
+    ):
+        mesh = ingest.load(corpus / rel).meshes[0]
+        tm = build(mesh, 512, 512)
+        j, i = np.nonzero(tm.seam >= 0)
+        out, _, _ = tm.travel(np.stack([(i + 0.5) / 512, 1 - (j + 0.5) / 512], 1))
+        oi = np.clip((out[:, 0] * 512).astype(int), 0, 511)
+        oj = np.clip(((1 - out[:, 1]) * 512).astype(int), 0, 511)
+        assert tm.inside[oj, oi].mean() > 0.9, rel
