@@ -81,32 +81,48 @@ void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, 
 
 // Lipman et al.'s GCTriInt with the erratum (-sqrt(c) * beta inside the absolute value) and
 // S^2 / (1 - C)^2 written as cot^2(theta / 2), which does not underflow for small theta.
+// Half-angle sine and cosine from an angle's cosine and (non-negative) sine, without cancellation.
+inline void half_angle(double c, double s, double *sh, double *ch) {
+  if (c >= 0) {
+    *ch = std::sqrt(0.5 * (1.0 + c));
+    *sh = s / (2.0 * *ch);
+  } else {
+    *sh = std::sqrt(0.5 * (1.0 - c));
+    *ch = s / (2.0 * *sh);
+  }
+}
+
 double gc_tri_int(V3 p, V3 v1, V3 v2, V3 eta) {
   V3 a = sub(v2, v1), b = sub(p, v1);
   double na = norm(a), nb = norm(b);
   if (na < kEps) return 0.0;
   if (nb < kEps) return 0.0;  // p at v1: the triangle (p, v1, v2) has no area
-  double alpha = std::acos(std::clamp(dot(a, b) / (na * nb), -1.0, 1.0));
-  V3 e = sub(v1, p), g = sub(v2, p);
-  double ne = norm(e), ng = norm(g);
-  if (ne < kEps || ng < kEps) return 0.0;
-  double beta = std::acos(std::clamp(dot(e, g) / (ne * ng), -1.0, 1.0));
-  double lambda = nb * nb * std::sin(alpha) * std::sin(alpha);
+  double cross_ab = norm(cross(a, b));
   // p on (or numerically at) the line through v1 and v2: the triangle (p, v1, v2) has no area and
   // contributes nothing. Rounding in the angles there would otherwise flip sign(sin(theta)) and add
   // the erratum's sqrt(c) * beta term alone.
-  if (norm(cross(a, b)) <= 1e-9 * na * std::max(nb, norm(sub(p, v2)))) return 0.0;
-
+  if (cross_ab <= 1e-9 * na * std::max(nb, norm(sub(p, v2)))) return 0.0;
+  V3 e = sub(v1, p), g = sub(v2, p);
+  double ne = norm(e), ng = norm(g);
+  if (ne < kEps || ng < kEps) return 0.0;
+  // alpha at v1 between (v2 - v1) and (p - v1), beta at p; sines from cross products, no acos.
+  double ca = dot(a, b) / (na * nb), sa = cross_ab / (na * nb);
+  double cb = dot(e, g) / (ne * ng), sb = norm(cross(e, g)) / (ne * ng);
+  double beta = std::atan2(sb, cb);
+  double lambda = nb * nb * sa * sa;
+  double sha, cha, shb, chb;
+  half_angle(ca, sa, &sha, &cha);
+  half_angle(cb, sb, &shb, &chb);
+  // theta / 2 for theta = pi - alpha and pi - alpha - beta: sines and cosines by the addition formulas.
+  double sh[2] = {cha, cha * chb - sha * shb};
+  double ch[2] = {sha, sha * chb + cha * shb};
   V3 pe = sub(p, eta);
   double c = dot(pe, pe);
   double sc = std::sqrt(c), sl = std::sqrt(lambda);
-  double thetas[2] = {M_PI - alpha, M_PI - alpha - beta};
   double val[2];
   for (int k = 0; k < 2; ++k) {
-    // sin and cos of theta from those of theta / 2: two calls, and cot^2(theta / 2) without 1 - cos.
-    double sh = std::sin(thetas[k] / 2.0), ch = std::cos(thetas[k] / 2.0);
-    double S = 2.0 * sh * ch, C = 1.0 - 2.0 * sh * sh;
-    double cot2 = ch * ch / std::max(sh * sh, 1e-300);
+    double S = 2.0 * sh[k] * ch[k], C = 1.0 - 2.0 * sh[k] * sh[k];
+    double cot2 = ch[k] * ch[k] / std::max(sh[k] * sh[k], 1e-300);  // cot^2(theta / 2): no (1 - cos)^2
     double inner =
         1.0 - 2.0 * c * C / (c * (1.0 + C) + lambda + std::sqrt(lambda * lambda + lambda * c * S * S));
     double logterm = (lambda > 0 && inner > 0) ? sl * std::log(2.0 * sl * cot2 * inner) : 0.0;
