@@ -19,7 +19,7 @@ def seams_group() -> None:
 @json_option
 @common
 def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
-    """Cross-seam RGB difference (0-255) of each textured mesh, for plain bilinear and 2-pixel dilation padding."""
+    """Cross-seam RGB difference (0-255) of each textured mesh, plain bilinear, 2-pixel dilation, continuity map."""
     from suture.pipeline import ingest
     from suture.pipeline.core.errors import UsageError
     from suture.pipeline.seams.measure import measure_asset
@@ -36,7 +36,7 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
         say(
             f"{m['mesh']} ({m['texture']} {m['size'][0]}x{m['size'][1]}, {m['seam_edges']} seam edges):"
         )
-        for method in ("plain_bilinear", "dilation_2px"):
+        for method in ("plain_bilinear", "dilation_2px", "continuity_map"):
             r = m[method]
             say(
                 f"  {method:15s} RMS {r['rms']:.3f}  max {r['max']:.1f}  p95 edge mean {r['p95_edge_mean']:.3f}  edges > 1: {r['edges_above_1']:.1%}"

@@ -62,7 +62,8 @@ def test_seams_measure_reports_plain_and_dilated(fixtures, run):
     r = run("seams", "measure", fixtures / "torus.glb", "--json")
     assert r.code == 0, r.err
     (m,) = json.loads(r.out)["meshes"]
-    plain, dilated = m["plain_bilinear"], m["dilation_2px"]
+    plain, dilated, sewn = m["plain_bilinear"], m["dilation_2px"], m["continuity_map"]
+    assert sewn["rms"] < 1e-3 and sewn["max"] < 1e-3 and sewn["edges_above_1"] == 0
     assert m["seam_edges"] == 293 and plain["samples"] > 4 * 293
     # The baked field is smooth, so what differs across a seam is the gutter the filter reads.
     assert plain["rms"] > 10 and dilated["rms"] < plain["rms"]
@@ -119,3 +120,57 @@ def test_travelers_map_on_corpus_assets(corpus):
         oi = np.clip((out[:, 0] * 512).astype(int), 0, 511)
         oj = np.clip(((1 - out[:, 1]) * 512).astype(int), 0, 511)
         assert tm.inside[oj, oi].mean() > 0.9, rel
+
+
+def _texture(asset, mesh):
+    import tempfile
+    from pathlib import Path
+
+    from suture.pipeline.core.images import read_image
+
+    tex = asset.textures[asset.materials[mesh.material].base_color.texture]
+    if tex.data is None:
+        return read_image(tex.path)[..., :3]
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / tex.name
+        p.write_bytes(tex.data)
+        return read_image(p)[..., :3]
+
+
+def _continuity_checks(asset):
+    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.seams.measure import sample_points
+    from suture.pipeline.seams.sewing import ContinuityMap
+
+    mesh = asset.meshes[0]
+    tex = _texture(asset, mesh)
+    h, w = tex.shape[:2]
+    cmap = ContinuityMap(mesh, w, h)
+    p0, p1, _ = sample_points(cmap.pairs, w, h)
+    value_range = float(tex.max() - tex.min())
+    sewn = np.abs(cmap.sample(p0, tex).astype(np.float64) - cmap.sample(p1, tex)).max()
+    plain = np.abs(bilinear(tex, p0) - bilinear(tex, p1)).max()
+    assert sewn < 1e-5 * value_range  # continuous across every seam
+    assert plain > 1e-5 * value_range  # and plain bilinear is not
+    # Inside a chart, away from the border, the sampler is plain bilinear bit for bit.
+    jj, ii = np.nonzero(cmap.inside)
+    pick = np.random.default_rng(0).choice(len(jj), min(2000, len(jj)), replace=False)
+    jj, ii = jj[pick], ii[pick]
+    uv = np.stack([(ii + 0.75) / w, 1 - (jj + 0.75) / h], 1)
+    from suture.pipeline.seams.sewing import _segment_distance
+
+    far = np.ones(len(uv), bool)
+    for a, b in ((cmap.pairs.a0, cmap.pairs.b0), (cmap.pairs.a1, cmap.pairs.b1)):
+        d, _ = _segment_distance(uv * [w, h], a * [w, h], b * [w, h])
+        far &= d.min(axis=1) > 3
+    assert far.sum() > 100
+    assert np.array_equal(cmap.sample(uv[far], tex), bilinear(tex, uv[far]).astype(np.float32))
+
+
+def test_continuity_map_is_continuous_on_the_fixtures(fixtures):
+    for name in ("torus.glb", "capsule/capsule.gltf"):
+        _continuity_checks(ingest.load(fixtures / name))
+
+
+def test_continuity_map_is_continuous_on_corpus_assets(corpus):
+    _continuity_checks(ingest.load(corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"))

@@ -76,15 +76,25 @@ def discontinuity(sampler, pairs: SeamPairs, width: int, height: int) -> dict:
 
 
 def measure_texture(
-    texture: np.ndarray, uv_corners: np.ndarray, pairs: SeamPairs, wrap=("repeat", "repeat")
+    texture: np.ndarray,
+    uv_corners: np.ndarray,
+    pairs: SeamPairs,
+    wrap=("repeat", "repeat"),
+    cmap=None,
 ) -> dict:
-    """Plain bilinear and 2-pixel dilation padding on one texture (0..1 values, row 0 at the top)."""
+    """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map on one texture
+    (0..1 values, row 0 at the top)."""
     h, w = texture.shape[:2]
     padded = dilate(texture, coverage(uv_corners, w, h), 2)
-    return {
+    report = {
         "plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h),
         "dilation_2px": discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h),
     }
+    if cmap is not None:
+        report["continuity_map"] = discontinuity(
+            lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h
+        )
+    return report
 
 
 def measure_asset(asset, uv_set: str = "st") -> dict:
@@ -112,8 +122,11 @@ def measure_asset(asset, uv_set: str = "st") -> dict:
         pairs = seam_pairs(m, uv_set)
         if not len(pairs):
             continue
+        from suture.pipeline.seams.sewing import ContinuityMap
+
+        cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
         report = measure_texture(
-            img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t)
+            img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t), cmap
         )
         meshes.append(
             {
