@@ -174,3 +174,24 @@ def test_continuity_map_is_continuous_on_the_fixtures(fixtures):
 
 def test_continuity_map_is_continuous_on_corpus_assets(corpus):
     _continuity_checks(ingest.load(corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"))
+
+
+def test_continuity_map_api(fixtures, tmp_path, run):
+    from suture.pipeline import seams
+
+    a = tmp_path / "a"
+    assert run("ingest", fixtures / "torus.glb", "-o", a).code == 0
+    cmap = seams.ContinuityMap.load(a / "asset.usda")
+    sp = cmap.pairs
+    t = 0.4
+    on0 = sp.a0 + t * (sp.b0 - sp.a0)
+    on1 = sp.a1 + t * (sp.b1 - sp.a1)
+    v0, v1 = cmap.sample(on0), cmap.sample(on1)
+    assert v0.shape == (len(sp), 3) and v0.dtype == np.float32  # the RGB texture's channels
+    assert np.abs(v0 - v1).max() < 1e-6
+    other = np.zeros((cmap.height, cmap.width, 3), np.float32) + 0.25
+    np.testing.assert_allclose(
+        cmap.sample(on0, texture=other), 0.25, atol=1e-6
+    )  # another texture of the atlas
+    out, d = cmap.travel(on0 + 0.0, np.tile([1.0, 0.0], (len(on0), 1)))
+    assert out.shape == on0.shape and d.shape == on0.shape

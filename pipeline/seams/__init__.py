@@ -3,5 +3,6 @@ Eq. 7, the Traveler's Map raster, and the cross-seam discontinuity measure; Sewi
 the sampler are later work (issue 3)."""
 
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+from suture.pipeline.seams.sewing import ContinuityMap
 
-__all__ = ["SeamPairs", "seam_pairs"]
+__all__ = ["ContinuityMap", "SeamPairs", "seam_pairs"]

@@ -47,6 +47,7 @@ class ContinuityMap:
     """A continuous filter of textures on one mesh's atlas (width x height texels)."""
 
     def __init__(self, mesh: Mesh, width: int, height: int, uv_set: str = "st") -> None:
+        self._mesh, self._uv_set = mesh, uv_set
         self.width, self.height = width, height
         self.pairs: SeamPairs = seam_pairs(mesh, uv_set)
         st = mesh.uv_sets[uv_set].corners()
@@ -90,8 +91,88 @@ class ContinuityMap:
         except Exception:  # noqa: BLE001 - collinear or degenerate point sets: no sewing for this pair
             return None
 
-    def sample(self, uv: np.ndarray, texture: np.ndarray, wrap=("repeat", "repeat")) -> np.ndarray:
-        """(N, C) filtered values: sewing triangles near seams, plain bilinear elsewhere."""
+    texture: np.ndarray | None = None
+    wrap: tuple[str, str] = ("repeat", "repeat")
+
+    @classmethod
+    def load(cls, path, mesh: str | None = None, uv_set: str = "st") -> ContinuityMap:
+        """The continuity map of a textured mesh of an asset (a prim path; optional with one textured mesh).
+
+        It is built from the asset's geometry and base-colour texture (the sidecar files are later work).
+        """
+        from suture.pipeline import ingest
+        from suture.pipeline.core.errors import InputError, UsageError
+        from suture.pipeline.core.images import read_image
+
+        asset = ingest.load(path)
+        textured = [
+            m
+            for m in asset.meshes
+            if m.material >= 0
+            and asset.materials[m.material].base_color is not None
+            and uv_set in m.uv_sets
+        ]
+        if mesh is not None:
+            textured = [m for m in textured if m.path == mesh or m.name == mesh]
+        if not textured:
+            raise InputError(
+                f"no textured mesh{' ' + mesh if mesh else ''} with UV set '{uv_set}'", path
+            )
+        if len(textured) > 1:
+            raise UsageError(
+                f"several textured meshes; name one of: {', '.join(m.path or m.name for m in textured)}",
+                path,
+            )
+        m = textured[0]
+        ref = asset.materials[m.material].base_color
+        tex = asset.textures[ref.texture]
+        if tex.data is not None:
+            import tempfile
+            from pathlib import Path
+
+            with tempfile.TemporaryDirectory() as d:
+                tmp = Path(d) / tex.name
+                tmp.write_bytes(tex.data)
+                img = read_image(tmp)
+        else:
+            img = read_image(tex.path)
+        cmap = cls(m, img.shape[1], img.shape[0], uv_set)
+        cmap.texture = img
+        cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        return cmap
+
+    def travel(self, uv: np.ndarray, direction: np.ndarray | None = None):
+        """Points (and directions) that left a chart, mapped onto the twin chart through the Traveler's Map."""
+        from suture.pipeline.seams.travelers import TravelersMap
+
+        if getattr(self, "_travelers", None) is None:
+            self._travelers = TravelersMap(
+                seam=self._border_raster(), inside=self.inside, pairs=self.pairs, border=2
+            )
+        out, d, _ = self._travelers.travel(uv, direction)
+        return out, d
+
+    def _border_raster(self) -> np.ndarray:
+        from suture.pipeline.seams.travelers import build
+
+        return build(self._mesh, self.width, self.height, self._uv_set).seam
+
+    def sample(self, uv: np.ndarray, texture=None, wrap=None) -> np.ndarray:
+        """(N, C) filtered values: sewing triangles near seams, plain bilinear elsewhere.
+
+        ``texture``: an array (rows from the top) or an image path; by default the asset's base colour.
+        """
+        if texture is None:
+            if self.texture is None:
+                from suture.pipeline.core.errors import UsageError
+
+                raise UsageError("no texture: pass one, or use ContinuityMap.load")
+            texture = self.texture
+        elif not isinstance(texture, np.ndarray):
+            from suture.pipeline.core.images import read_image
+
+            texture = read_image(texture)
+        wrap = wrap or self.wrap
         uv = np.asarray(uv, float)
         out = bilinear(texture, uv, wrap).astype(np.float64)
         if not len(self.pairs):
