@@ -36,8 +36,51 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
         say(
             f"{m['mesh']} ({m['texture']} {m['size'][0]}x{m['size'][1]}, {m['seam_edges']} seam edges):"
         )
-        for method in ("plain_bilinear", "dilation_2px", "continuity_map"):
+        for method in ("plain_bilinear", "dilation_2px", "baked", "continuity_map"):
             r = m[method]
             say(
                 f"  {method:15s} RMS {r['rms']:.3f}  max {r['max']:.1f}  p95 edge mean {r['p95_edge_mean']:.3f}  edges > 1: {r['edges_above_1']:.1%}"
             )
+
+
+@seams_group.command(
+    "bake",
+    epilog="Example: suture seams bake build/model -o build/model/textures/albedo_padded.png",
+)
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "out",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The padded texture to write (.png or .exr).",
+)
+@click.option(
+    "--mesh", default=None, help="Prim path of the textured mesh (optional when there is one)."
+)
+@click.option(
+    "--border",
+    default=2,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="Security-border width in texels.",
+)
+@click.option("--force", "-f", is_flag=True, help="Replace an existing output.")
+@common
+def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
+    """Write a seam-aware padded copy of the base-colour texture: gutters filled from the twin chart."""
+    from suture.pipeline.core.images import write_image
+    from suture.pipeline.core.staging import check_writable
+    from suture.pipeline.seams.bake import bake
+    from suture.pipeline.seams.sewing import ContinuityMap
+
+    check_writable(out, force)
+    cmap = ContinuityMap.load(asset, mesh)
+    tm = cmap.travelers(border)
+    write_image(
+        out, bake(cmap.texture, tm, cmap.wrap), "float" if out.suffix.lower() == ".exr" else "uint8"
+    )
+    say(
+        f"wrote {out} ({cmap.width}x{cmap.height}, {int((tm.seam >= 0).sum())} border texels from twin charts)"
+    )

@@ -23,7 +23,7 @@ COMMANDS = [
     "cage",
     "seams",
 ]
-SUBCOMMANDS = ["cage bind", "cage deform", "cage influence", "seams measure"]
+SUBCOMMANDS = ["cage bind", "cage deform", "cage influence", "seams measure", "seams bake"]
 MALFORMED = {
     "malformed_json.gltf": "malformed JSON",
     "missing_buffer.gltf": "missing buffer 0 file 'does_not_exist.bin'",

@@ -64,6 +64,7 @@ def test_seams_measure_reports_plain_and_dilated(fixtures, run):
     (m,) = json.loads(r.out)["meshes"]
     plain, dilated, sewn = m["plain_bilinear"], m["dilation_2px"], m["continuity_map"]
     assert sewn["rms"] < 1e-3 and sewn["max"] < 1e-3 and sewn["edges_above_1"] == 0
+    assert m["baked"]["rms"] < dilated["rms"]  # gutters from the twin chart beat ordinary dilation
     assert m["seam_edges"] == 293 and plain["samples"] > 4 * 293
     # The baked field is smooth, so what differs across a seam is the gutter the filter reads.
     assert plain["rms"] > 10 and dilated["rms"] < plain["rms"]
@@ -195,3 +196,22 @@ def test_continuity_map_api(fixtures, tmp_path, run):
     )  # another texture of the atlas
     out, d = cmap.travel(on0 + 0.0, np.tile([1.0, 0.0], (len(on0), 1)))
     assert out.shape == on0.shape and d.shape == on0.shape
+
+
+def test_seams_bake_keeps_chart_texels(fixtures, tmp_path, run):
+    from suture.pipeline.core.images import read_image
+    from suture.pipeline.seams import ContinuityMap
+
+    out = tmp_path / "padded.png"
+    r = run("seams", "bake", fixtures / "torus.glb", "-o", out)
+    assert r.code == 0, r.err
+    cmap = ContinuityMap.load(fixtures / "torus.glb")
+    baked = read_image(out)
+    assert (
+        np.abs(baked[cmap.inside] - cmap.texture[cmap.inside]).max() < 1 / 255 + 1e-6
+    )  # only 8-bit rounding
+    border = cmap.travelers().seam >= 0
+    assert (
+        np.abs(baked[border] - cmap.texture[border]).mean() > 0.05
+    )  # the black gutter got content
+    assert run("seams", "bake", fixtures / "torus.glb", "-o", out).code == 2  # exists, no --force

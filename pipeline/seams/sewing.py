@@ -141,21 +141,18 @@ class ContinuityMap:
         cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         return cmap
 
-    def travel(self, uv: np.ndarray, direction: np.ndarray | None = None):
-        """Points (and directions) that left a chart, mapped onto the twin chart through the Traveler's Map."""
-        from suture.pipeline.seams.travelers import TravelersMap
-
-        if getattr(self, "_travelers", None) is None:
-            self._travelers = TravelersMap(
-                seam=self._border_raster(), inside=self.inside, pairs=self.pairs, border=2
-            )
-        out, d, _ = self._travelers.travel(uv, direction)
-        return out, d
-
-    def _border_raster(self) -> np.ndarray:
+    def travelers(self, border: int = 2):
+        """The Traveler's Map of this atlas (built once per border width)."""
         from suture.pipeline.seams.travelers import build
 
-        return build(self._mesh, self.width, self.height, self._uv_set).seam
+        if getattr(self, "_travelers", None) is None or self._travelers.border != border:
+            self._travelers = build(self._mesh, self.width, self.height, self._uv_set, border)
+        return self._travelers
+
+    def travel(self, uv: np.ndarray, direction: np.ndarray | None = None):
+        """Points (and directions) that left a chart, mapped onto the twin chart through the Traveler's Map."""
+        out, d, _ = self.travelers().travel(uv, direction)
+        return out, d
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None) -> np.ndarray:
         """(N, C) filtered values: sewing triangles near seams, plain bilinear elsewhere.
