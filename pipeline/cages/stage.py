@@ -241,7 +241,7 @@ def deform_asset(
     codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
     rest = bindings[0][4]
 
-    def rig_points(code) -> np.ndarray:
+    def leaf_points(code) -> np.ndarray:
         v = rest.copy()
         for n in matched:
             prim = posed_prims[n]
@@ -259,7 +259,9 @@ def deform_asset(
     if hierarchy is not None:
         rig_h, order = hierarchy
 
-        def rig_points(code) -> np.ndarray:  # noqa: F811 - multi-level: parents first, downward
+        def posed_points(
+            code,
+        ) -> np.ndarray:  # multi-level: parents first, changes propagate downward
             pose_h = rig_h.pose()
             for c in order:
                 if c.name in posed_prims:
@@ -277,6 +279,7 @@ def deform_asset(
 
         matched = [c.name for c in order if c.name in posed_prims]
         unknown = [n for n in posed_prims if n not in {c.name for c in order}]
+    rig_points = posed_points if hierarchy is not None else leaf_points
     frames = [(code, rig_points(code)) for code in codes]
 
     def author(st) -> None:
