@@ -304,3 +304,20 @@ def test_json_reports_match_their_schemas(fixtures, tmp_path, run, command, sche
     assert r.code == 0, r.err
     spec = json.loads((resources.files("suture.schemas") / f"{schema}.schema.json").read_text())
     jsonschema.validate(json.loads(r.out), spec)
+
+
+def test_more_reports_match_their_schemas(fixtures, tmp_path, run):
+    from importlib import resources
+
+    import jsonschema
+
+    def schema(name):
+        return json.loads((resources.files("suture.schemas") / f"{name}.schema.json").read_text())
+
+    r = run("seams", "measure", fixtures / "torus.glb", "--json")
+    jsonschema.validate(json.loads(r.out), schema("seams_measure"))
+    for mode in ("reference", "irender"):
+        r = run("render", fixtures / "torus.glb", "-o", tmp_path / f"{mode}.png", "--mode", mode, "--width", "24", "--height", "20",
+                "--shadow-samples", "2", "--ao-samples", "2", "--json")  # fmt: skip
+        assert r.code == 0, r.err
+        jsonschema.validate(json.loads(r.out), schema("render_stats"))
