@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import cli, common, emit_json, json_option, say
+from suture.cli.app import cli, common, emit_json, force_option, json_option, say
 
 
 @cli.group("seams", epilog="Example: suture seams measure build/model --json")
@@ -66,7 +66,7 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
     type=click.IntRange(1, 64),
     help="Security-border width in texels.",
 )
-@click.option("--force", "-f", is_flag=True, help="Replace an existing output.")
+@force_option
 @common
 def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
     """Write a seam-aware padded copy of the base-colour texture: gutters filled from the twin chart."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.images import image_size
+from suture.pipeline.core.images import texture_size
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.topology import chart_ids, degenerate_count, edge_stats, seam_mask
 
@@ -64,14 +64,7 @@ def inspect_asset(asset: Asset, root: Path | None = None) -> dict:
         )
     textures = []
     for t in asset.textures:
-        size = None if t.data is not None else image_size(t.path)
-        if t.data is not None:
-            import tempfile
-
-            with tempfile.NamedTemporaryFile(suffix=Path(t.name).suffix or ".png") as f:
-                f.write(t.data)
-                f.flush()
-                size = image_size(f.name)
+        size = texture_size(t)
         textures.append(
             {
                 "name": t.name,

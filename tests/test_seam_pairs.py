@@ -124,18 +124,9 @@ def test_travelers_map_on_corpus_assets(corpus):
 
 
 def _texture(asset, mesh):
-    import tempfile
-    from pathlib import Path
+    from suture.pipeline.core.images import read_texture
 
-    from suture.pipeline.core.images import read_image
-
-    tex = asset.textures[asset.materials[mesh.material].base_color.texture]
-    if tex.data is None:
-        return read_image(tex.path)[..., :3]
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / tex.name
-        p.write_bytes(tex.data)
-        return read_image(p)[..., :3]
+    return read_texture(asset.textures[asset.materials[mesh.material].base_color.texture])[..., :3]
 
 
 def _continuity_checks(asset):

@@ -26,6 +26,26 @@ def read_image(path: str | Path) -> np.ndarray:
     return np.asarray(px, dtype=np.float32).reshape(buf.spec().height, buf.spec().width, -1)
 
 
+def _with_file(tex, fn):
+    """``fn(path)`` on a model Texture: its file, or its embedded bytes in a temporary file."""
+    if tex.data is None:
+        return fn(tex.path)
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / (Path(tex.name).name or "image.png")
+        p.write_bytes(tex.data)
+        return fn(p)
+
+
+def read_texture(tex) -> np.ndarray:
+    """``read_image`` of a model Texture, embedded or on disk."""
+    return _with_file(tex, read_image)
+
+
+def texture_size(tex) -> tuple[int, int] | None:
+    """``image_size`` of a model Texture, embedded or on disk."""
+    return _with_file(tex, image_size)
+
+
 def image_size(path: str | Path) -> tuple[int, int] | None:
     """(width, height) from the file header, or None when unreadable."""
     import OpenImageIO as oiio

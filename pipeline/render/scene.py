@@ -81,7 +81,7 @@ class RenderScene:
 
     @classmethod
     def from_asset(cls, asset: Asset) -> RenderScene:
-        from suture.pipeline.core.images import read_image
+        from suture.pipeline.core.images import read_texture
 
         tris, norms, uvs, cols, clusters, look_of = [], [], [], [], [], []
         looks: list[Look] = []
@@ -130,7 +130,7 @@ class RenderScene:
                     look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
                     if mat.base_color is not None:
                         tex = asset.textures[mat.base_color.texture]
-                        img = _read_texture(tex, read_image)
+                        img = read_texture(tex)
                         look.texture = srgb_to_linear(
                             img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
                         )
@@ -148,15 +148,3 @@ class RenderScene:
             looks=looks,
             clusters_from_asset=have_clusters,
         )
-
-
-def _read_texture(tex, read_image) -> np.ndarray:
-    if tex.data is None:
-        return read_image(tex.path)
-    import tempfile
-    from pathlib import Path
-
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / tex.name
-        p.write_bytes(tex.data)
-        return read_image(p)

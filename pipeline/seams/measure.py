@@ -103,10 +103,7 @@ def measure_texture(
 
 def measure_asset(asset, uv_set: str = "st") -> dict:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``."""
-    import tempfile
-    from pathlib import Path
-
-    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.images import read_texture
     from suture.pipeline.seams.pairs import seam_pairs
 
     meshes = []
@@ -116,13 +113,7 @@ def measure_asset(asset, uv_set: str = "st") -> dict:
         if ref is None or uv_set not in m.uv_sets:
             continue
         tex = asset.textures[ref.texture]
-        if tex.data is not None:
-            with tempfile.TemporaryDirectory() as d:
-                p = Path(d) / tex.name
-                p.write_bytes(tex.data)
-                img = read_image(p)
-        else:
-            img = read_image(tex.path)
+        img = read_texture(tex)
         pairs = seam_pairs(m, uv_set)
         if not len(pairs):
             continue

@@ -102,7 +102,7 @@ class ContinuityMap:
         """
         from suture.pipeline import ingest
         from suture.pipeline.core.errors import InputError, UsageError
-        from suture.pipeline.core.images import read_image
+        from suture.pipeline.core.images import read_texture
 
         asset = ingest.load(path)
         textured = [
@@ -125,17 +125,7 @@ class ContinuityMap:
             )
         m = textured[0]
         ref = asset.materials[m.material].base_color
-        tex = asset.textures[ref.texture]
-        if tex.data is not None:
-            import tempfile
-            from pathlib import Path
-
-            with tempfile.TemporaryDirectory() as d:
-                tmp = Path(d) / tex.name
-                tmp.write_bytes(tex.data)
-                img = read_image(tmp)
-        else:
-            img = read_image(tex.path)
+        img = read_texture(asset.textures[ref.texture])
         cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
         cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
