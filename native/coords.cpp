@@ -22,8 +22,41 @@ inline V3 at(const double *v, size_t i) { return {v[3 * i], v[3 * i + 1], v[3 * 
 
 constexpr double kEps = 1e-12;
 
-void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, double *w, std::vector<V3> &u,
-               std::vector<double> &d) {
+// Per-point quantities of one cage edge seen from x: theta (the angle it subtends), sin and cos of theta and
+// of theta / 2. Shared by the edge's two faces, so each is computed once per point.
+struct EdgeAngle {
+  double th, sth, cth, sh, ch;
+};
+
+struct MvcCage {
+  std::vector<int32_t> ea, eb;  // unique edges
+  std::vector<int32_t> fe;      // per face, the edge opposite each of its corners
+};
+
+MvcCage mvc_cage(const int32_t *cf, size_t nf) {
+  MvcCage c;
+  c.fe.resize(3 * nf);
+  std::vector<std::pair<uint64_t, int32_t>> keys;
+  keys.reserve(3 * nf);
+  for (size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      uint32_t i = uint32_t(cf[3 * f + (k + 1) % 3]), j = uint32_t(cf[3 * f + (k + 2) % 3]);
+      uint64_t key = (uint64_t(std::min(i, j)) << 32) | std::max(i, j);
+      keys.push_back({key, int32_t(3 * f + size_t(k))});
+    }
+  std::sort(keys.begin(), keys.end());
+  for (size_t i = 0; i < keys.size(); ++i) {
+    if (i == 0 || keys[i].first != keys[i - 1].first) {
+      c.ea.push_back(int32_t(keys[i].first >> 32));
+      c.eb.push_back(int32_t(keys[i].first & 0xffffffffu));
+    }
+    c.fe[size_t(keys[i].second)] = int32_t(c.ea.size() - 1);
+  }
+  return c;
+}
+
+void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, const MvcCage &cage, V3 x, double *w,
+               std::vector<V3> &u, std::vector<double> &d, std::vector<EdgeAngle> &ang) {
   std::fill(w, w + nv, 0.0);
   for (size_t i = 0; i < nv; ++i) {
     V3 p = sub(at(cv, i), x);
@@ -34,43 +67,48 @@ void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 x, 
     }
     u[i] = mul(p, 1.0 / d[i]);
   }
+  // The chord l = |u_j - u_k| = 2 sin(theta / 2) gives every function of theta with one asin.
+  for (size_t e = 0; e < cage.ea.size(); ++e) {
+    double l = std::min(2.0, norm(sub(u[size_t(cage.ea[e])], u[size_t(cage.eb[e])])));
+    EdgeAngle &g = ang[e];
+    g.sh = l / 2.0;
+    g.ch = std::sqrt(std::max(0.0, 1.0 - g.sh * g.sh));
+    g.th = 2.0 * std::asin(g.sh);
+    g.sth = 2.0 * g.sh * g.ch;
+    g.cth = 1.0 - 2.0 * g.sh * g.sh;
+  }
   for (size_t f = 0; f < nf; ++f) {
     int32_t id[3] = {cf[3 * f], cf[3 * f + 1], cf[3 * f + 2]};
-    // Trigonometry kept to 3 asin + 1 sin + 1 cos per face: sin(theta), cos(theta) and sin(h - theta)
-    // follow from the chord lengths l = |u_j - u_k| = 2 sin(theta / 2).
-    double l[3], th[3], sth[3], cth[3];
-    for (int k = 0; k < 3; ++k) {
-      l[k] = std::min(2.0, norm(sub(u[size_t(id[(k + 1) % 3])], u[size_t(id[(k + 2) % 3])])));
-      th[k] = 2.0 * std::asin(l[k] / 2.0);
-      sth[k] = l[k] * std::sqrt(std::max(0.0, 1.0 - l[k] * l[k] / 4.0));
-      cth[k] = 1.0 - l[k] * l[k] / 2.0;
-    }
-    double h = (th[0] + th[1] + th[2]) / 2.0;
-    if (M_PI - h < 1e-8) {  // on the triangle: its barycentric coordinates
+    const EdgeAngle *g[3] = {&ang[size_t(cage.fe[3 * f])], &ang[size_t(cage.fe[3 * f + 1])],
+                             &ang[size_t(cage.fe[3 * f + 2])]};
+    // h = (theta_0 + theta_1 + theta_2) / 2: its sine and cosine by the addition formulas on the half angles.
+    double s01 = g[0]->sh * g[1]->ch + g[0]->ch * g[1]->sh, c01 = g[0]->ch * g[1]->ch - g[0]->sh * g[1]->sh;
+    double sh = s01 * g[2]->ch + c01 * g[2]->sh, ch = c01 * g[2]->ch - s01 * g[2]->sh;
+    double hsum = (g[0]->th + g[1]->th + g[2]->th) / 2.0;
+    if (M_PI - hsum < 1e-8) {  // on the triangle: its barycentric coordinates
       std::fill(w, w + nv, 0.0);
       double s = 0.0, b[3];
       for (int k = 0; k < 3; ++k) {
-        b[k] = sth[k] * d[size_t(id[(k + 2) % 3])] * d[size_t(id[(k + 1) % 3])];
+        b[k] = g[k]->sth * d[size_t(id[(k + 2) % 3])] * d[size_t(id[(k + 1) % 3])];
         s += b[k];
       }
       for (int k = 0; k < 3; ++k) w[id[k]] = b[k] / s;
       return;
     }
-    double sh = std::sin(h), ch = std::cos(h);
     double c[3], s[3];
     double det = dot(u[size_t(id[0])], cross(u[size_t(id[1])], u[size_t(id[2])]));
     double sign = det < 0 ? -1.0 : 1.0;
     bool skip = false;
     for (int k = 0; k < 3; ++k) {
-      double shk = sh * cth[k] - ch * sth[k];  // sin(h - theta_k)
-      c[k] = (2.0 * sh * shk) / (sth[(k + 1) % 3] * sth[(k + 2) % 3]) - 1.0;
+      double shk = sh * g[k]->cth - ch * g[k]->sth;  // sin(h - theta_k)
+      c[k] = (2.0 * sh * shk) / (g[(k + 1) % 3]->sth * g[(k + 2) % 3]->sth) - 1.0;
       s[k] = sign * std::sqrt(std::max(0.0, 1.0 - c[k] * c[k]));
       if (std::fabs(s[k]) <= 1e-9) skip = true;  // x outside t on its plane: no contribution
     }
     if (skip) continue;
     for (int k = 0; k < 3; ++k) {
       int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
-      w[id[k]] += (th[k] - c[k1] * th[k2] - c[k2] * th[k1]) / (d[size_t(id[k])] * sth[k1] * s[k2]);
+      w[id[k]] += (g[k]->th - c[k1] * g[k2]->th - c[k2] * g[k1]->th) / (d[size_t(id[k])] * g[k1]->sth * s[k2]);
     }
   }
   double total = 0.0;
@@ -171,14 +209,122 @@ void gc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 eta,
   }
 }
 
+// The same Green coordinates from closed forms that share one line integral per edge.
+// With the point at the origin, E_l = \int_{edge l} 1/r = log((R_b + s_b) / (R_a + s_a)) (R: distances to the
+// edge's ends, s: their coordinates along it). Lipman's II_l, the integral of 1/r over the triangle (origin,
+// edge l), is -1/(4 pi) delta_l E_l (delta_l: distance to the edge's line), and the signed sum of his I_l, the
+// integral of 1/r over the face, is sum_l d_l E_l - |h| Omega (d_l: in-plane distance of the projected point
+// to edge l, h: distance to the face's plane, Omega: the solid angle, Van Oosterom and Strackee). Three logs
+// and one atan2 per face instead of six GCTriInt calls; the results agree with gc_point to rounding.
+struct GreenFace {
+  int32_t id[3];
+  V3 n;        // unit normal
+  V3 t[3];     // unit direction of edge l (vertex l to l + 1)
+  V3 m[3];     // in-plane inward normal of edge l
+  double L[3];  // edge lengths
+  bool ok;
+};
+
+std::vector<GreenFace> green_faces(const double *cv, const int32_t *cf, size_t nf) {
+  std::vector<GreenFace> out(nf);
+  for (size_t j = 0; j < nf; ++j) {
+    GreenFace &g = out[j];
+    V3 v[3];
+    for (int l = 0; l < 3; ++l) {
+      g.id[l] = cf[3 * j + l];
+      v[l] = at(cv, size_t(g.id[l]));
+    }
+    V3 n = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+    double nn = norm(n);
+    g.ok = nn >= kEps;
+    g.n = g.ok ? mul(n, 1.0 / nn) : V3{0, 0, 0};
+    for (int l = 0; l < 3; ++l) {
+      V3 e = sub(v[(l + 1) % 3], v[l]);
+      g.L[l] = norm(e);
+      g.t[l] = g.L[l] > 0 ? mul(e, 1.0 / g.L[l]) : V3{0, 0, 0};
+      g.m[l] = cross(g.n, g.t[l]);
+    }
+  }
+  return out;
+}
+
+// R + s without cancellation: (R + s)(R - s) = delta^2.
+inline double r_plus_s(double R, double s, double d2) { return s >= 0 ? R + s : d2 / (R - s); }
+
+void gc_point_closed(const double *cv, size_t nv, const std::vector<GreenFace> &faces, V3 eta, double *phi,
+                     double *psi) {
+  std::fill(phi, phi + nv, 0.0);
+  constexpr double k4pi = 1.0 / (4.0 * M_PI);
+  for (size_t j = 0; j < faces.size(); ++j) {
+    const GreenFace &g = faces[j];
+    if (!g.ok) {
+      psi[j] = 0.0;
+      continue;
+    }
+    V3 a[3];
+    double R[3];
+    for (int l = 0; l < 3; ++l) {
+      a[l] = sub(at(cv, size_t(g.id[l])), eta);
+      R[l] = norm(a[l]);
+    }
+    double h = dot(a[0], g.n);
+    double single = 0.0, II[3];
+    for (int l = 0; l < 3; ++l) {
+      int l1 = (l + 1) % 3;
+      double sa = dot(a[l], g.t[l]), sb = sa + g.L[l];
+      V3 c = cross(a[l], g.t[l]);
+      double d2 = dot(c, c);
+      double E = 0.0;
+      if (d2 > 1e-24 * g.L[l] * g.L[l] && R[l] > 0 && R[l1] > 0) {
+        if (sb <= 0)
+          E = std::log((R[l] - sa) / (R[l1] - sb));
+        else
+          E = std::log(r_plus_s(R[l1], sb, d2) / r_plus_s(R[l], sa, d2));
+      }
+      II[l] = -k4pi * std::sqrt(d2) * E;
+      single += -dot(a[l], g.m[l]) * E;
+    }
+    double det = dot(a[0], cross(a[1], a[2]));
+    double den = R[0] * R[1] * R[2] + dot(a[0], a[1]) * R[2] + dot(a[0], a[2]) * R[1] + dot(a[1], a[2]) * R[0];
+    double omega = 2.0 * std::atan2(std::fabs(det), den);
+    single -= std::fabs(h) * omega;
+    double Is = -k4pi * std::max(single, 0.0);
+    psi[j] = -Is;
+    V3 N[3];
+    for (int l = 0; l < 3; ++l) {
+      V3 q = cross(a[(l + 1) % 3], a[l]);
+      double nq = norm(q);
+      N[l] = nq > kEps ? mul(q, 1.0 / nq) : V3{0, 0, 0};
+    }
+    V3 w = add(mul(g.n, Is), add(add(mul(N[0], II[0]), mul(N[1], II[1])), mul(N[2], II[2])));
+    if (norm(w) > 1e-14) {
+      for (int l = 0; l < 3; ++l) {
+        double den_l = dot(N[(l + 1) % 3], a[l]);
+        if (std::fabs(den_l) > kEps) phi[g.id[l]] += dot(N[(l + 1) % 3], w) / den_l;
+      }
+    }
+  }
+}
+
 }  // namespace
+
+void green_closed(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
+                  size_t n, double *phi, double *psi, int threads) {
+  std::vector<GreenFace> faces = green_faces(cage_v, cage_f, nf);
+  parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
+    for (size_t i = lo; i < hi; ++i) gc_point_closed(cage_v, nv, faces, at(points, i), phi + i * nv, psi + i * nf);
+  });
+}
 
 void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
                 size_t n, double *weights, int threads) {
+  MvcCage cage = mvc_cage(cage_f, nf);
   parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
     std::vector<V3> u(nv);
     std::vector<double> d(nv);
-    for (size_t i = lo; i < hi; ++i) mvc_point(cage_v, nv, cage_f, nf, at(points, i), weights + i * nv, u, d);
+    std::vector<EdgeAngle> ang(cage.ea.size());
+    for (size_t i = lo; i < hi; ++i)
+      mvc_point(cage_v, nv, cage_f, nf, cage, at(points, i), weights + i * nv, u, d, ang);
   });
 }
 

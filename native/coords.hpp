@@ -10,8 +10,13 @@ namespace suture {
 void mean_value(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
                 size_t n, double *weights, int threads);
 
-// phi: (n, nv) vertex coordinates, psi: (n, nf) face-normal coordinates, for outward-oriented faces.
+// phi: (n, nv) vertex coordinates, psi: (n, nf) face-normal coordinates, for outward-oriented faces,
+// by Lipman et al.'s GCTriInt.
 void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points, size_t n,
            double *phi, double *psi, int threads);
+
+// The same Green coordinates from closed-form edge and solid-angle integrals (several times faster).
+void green_closed(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
+                  size_t n, double *phi, double *psi, int threads);
 
 }  // namespace suture

@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from suture import _native
 from suture.pipeline.cages import gc_deform, green, harmonic, mean_value
+from suture.pipeline.cages.coords import green_gctriint
 from suture.pipeline.cages.coords import face_normals
 
 
@@ -59,7 +60,8 @@ def _quadrature_psi(eta: np.ndarray, tri: np.ndarray, k: int = 120) -> float:
     return float((1 / (4 * np.pi * np.linalg.norm(pts - eta, axis=1))).mean() * area)
 
 
-def test_gc_psi_matches_numerical_integration():
+@pytest.mark.parametrize("green", [green, green_gctriint], ids=["closed", "gctriint"])
+def test_gc_psi_matches_numerical_integration(green):
     v, f = cage("ico")
     p = inside(4, r=0.5, seed=3)
     _, psi = green(v, f, p)
@@ -68,7 +70,8 @@ def test_gc_psi_matches_numerical_integration():
             assert psi[i, j] == pytest.approx(_quadrature_psi(p[i], v[f[j]]), rel=2e-3)
 
 
-def test_gc_reproduces_points_and_similarities():
+@pytest.mark.parametrize("green", [green, green_gctriint], ids=["closed", "gctriint"])
+def test_gc_reproduces_points_and_similarities(green):
     v, f = cage("ico")
     p = inside(300, r=0.6)
     phi, psi = green(v, f, p)
@@ -85,7 +88,8 @@ def test_gc_reproduces_points_and_similarities():
     )
 
 
-def test_gc_where_the_projection_meets_an_edge_line():
+@pytest.mark.parametrize("green", [green, green_gctriint], ids=["closed", "gctriint"])
+def test_gc_where_the_projection_meets_an_edge_line(green):
     # At the box's centre every projection lands on a face diagonal; there the closed form is singular.
     v, f = cage("box")
     g = np.stack(np.meshgrid(*[np.linspace(-0.9, 0.9, 7)] * 3, indexing="ij"), -1).reshape(-1, 3)
@@ -95,7 +99,8 @@ def test_gc_where_the_projection_meets_an_edge_line():
     np.testing.assert_allclose(phi @ v + psi @ face_normals(v, f), p, atol=1e-9)
 
 
-def test_gc_small_angles_stay_finite():
+@pytest.mark.parametrize("green", [green, green_gctriint], ids=["closed", "gctriint"])
+def test_gc_small_angles_stay_finite(green):
     # A point very close to a face: the small-angle terms must not underflow to NaN or blow up.
     v, f = cage("box")
     c = v[f[0]].mean(0)
@@ -105,6 +110,20 @@ def test_gc_small_angles_stay_finite():
     np.testing.assert_allclose(phi @ v + psi @ face_normals(v, f), p[None], atol=1e-6)
 
 
+def test_gc_closed_form_equals_gctriint():
+    # The fast closed form and the paper's GCTriInt algorithm agree everywhere inside, also close to
+    # faces, edges and vertices.
+    v, f = cage("ico")
+    p = inside(500, r=0.9, seed=5)
+    c = v[f].mean(1)
+    near = np.vstack([c * (1 - 1e-4), v[f[:, :2]].mean(1) * (1 - 1e-3), v * (1 - 1e-3)])
+    for pts in (p, near):
+        phi, psi = green(v, f, pts)
+        phi2, psi2 = green_gctriint(v, f, pts)
+        np.testing.assert_allclose(phi, phi2, atol=1e-9)
+        np.testing.assert_allclose(psi, psi2, atol=1e-9)
+
+
 def test_hc_partition_of_unity_and_linear_precision():
     v, f = cage("ico")
     hc = harmonic(v, f, resolution=20)
@@ -112,8 +131,20 @@ def test_hc_partition_of_unity_and_linear_precision():
     w = hc.lookup(p)
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-12)
     assert w.min() >= -1e-12  # harmonic coordinates are non-negative
-    # Linear precision to about a grid cell (the boundary sits within one cell of the surface).
-    assert np.abs(w @ v - p).max() < 1.5 * hc.spacing
+    # Shortley-Weller arms end on the surface: linear functions are reproduced to rounding.
+    assert np.abs(w @ v - p).max() < 1e-12
+
+
+def test_hc_linear_precision_up_to_the_surface():
+    # In cut cells too (points up to 0.1% of the radius from the surface), and on a coarse grid.
+    v, f = cage("ico")
+    hc = harmonic(v, f, resolution=12)
+    p = inside(2000, r=0.999, seed=7)
+    p = p[trimesh.Trimesh(v, f).contains(p)]
+    w = hc.lookup(p)
+    assert len(p) > 1000
+    np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-12)
+    assert np.abs(w @ v - p).max() < 1e-12
 
 
 def test_native_coordinates_check_face_indices():

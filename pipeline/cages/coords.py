@@ -2,7 +2,9 @@
 
 * MVC, mean value coordinates (Ju, Schaefer, Warren 2005), native: robust on vertices and faces.
 * GC, Green coordinates (Lipman, Levin, Cohen-Or 2008), native: vertex terms phi and face-normal
-  terms psi; GCTriInt carries the published erratum and a cot^2(theta/2) form for small angles.
+  terms psi, evaluated from closed-form edge integrals and the face's solid angle (3 logs and one
+  atan2 per face). ``green_gctriint`` is the paper's algorithm (GCTriInt with the published erratum
+  and a cot^2(theta/2) form for small angles), kept as the reference the fast form is tested against.
   Deformation scales each deformed face normal by the face's stretch factor.
 * HC, harmonic coordinates (Joshi et al. 2007): Laplace solved on a grid inside the cage with
   scipy.sparse (one factorization, every cage vertex's right-hand side), trilinear lookup; defined
@@ -37,6 +39,14 @@ def green(
     """(phi (N, V), psi (N, F)) Green coordinates for an outward-oriented closed cage."""
     v, f = _cage(vertices, faces)
     return _native.green(v, f, np.ascontiguousarray(points, dtype=np.float64), threads)
+
+
+def green_gctriint(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, threads: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """Green coordinates by Lipman et al.'s GCTriInt (six calls per face): the reference for ``green``."""
+    v, f = _cage(vertices, faces)
+    return _native.green_gctriint(v, f, np.ascontiguousarray(points, dtype=np.float64), threads)
 
 
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -148,9 +158,41 @@ def closest_on_surface(
     return best_f, best_b
 
 
+def _axis_crossings(v, f, origins, axis, sign, spacing):
+    """Where the segments origin -> origin + sign * spacing * e_axis cross the cage: (theta in (0, 1],
+    triangle, barycentrics), exact in float64 (Embree finds the triangle); theta 1 and triangle -1 where
+    no crossing is found within the segment."""
+    from suture.pipeline.core.raytrace import build_embree, intersect_rays
+
+    d = np.zeros((len(origins), 3))
+    d[:, axis] = sign
+    hits = intersect_rays(build_embree(v[f]), origins, d)
+    tri = hits["primID"].astype(np.int64)
+    ok = (tri >= 0) & (hits["tfar"] <= spacing * (1 + 1e-3))
+    tri = np.where(ok, tri, -1)
+    t = v[f[np.maximum(tri, 0)]]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    den = n[:, axis] * sign
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = ((t[:, 0] - origins) * n).sum(1) / den
+    ok &= np.isfinite(dist) & (dist > 0)
+    theta = np.where(ok, np.clip(dist / spacing, 1e-9, 1.0), 1.0)
+    q = origins + d * (theta * spacing)[:, None]
+    areas = np.stack(
+        [(np.cross(t[:, (k + 1) % 3] - q, t[:, (k + 2) % 3] - q) * n).sum(1) for k in range(3)],
+        -1,
+    )
+    bary = np.clip(areas, 0, None)
+    bary /= np.maximum(bary.sum(1, keepdims=True), 1e-300)
+    return theta, np.where(ok, tri, -1), bary
+
+
 def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> HarmonicCoordinates:
-    """Solves Laplace on the grid cells inside the cage, with the cage's piecewise-linear hat
-    functions as boundary values on the cells next to the surface (one sparse LU, V right-hand sides)."""
+    """Solves Laplace on the grid nodes inside the cage, one sparse LU for every cage vertex's
+    right-hand side. Next to the surface the stencil is Shortley-Weller's: each arm that leaves the
+    cage ends where it crosses the surface, at the cage's piecewise-linear hat functions there, so
+    linear functions are reproduced exactly (linear precision to rounding). Outside nodes next to the
+    surface get the values extrapolated linearly along their arms, for trilinear lookup in cut cells."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
     import trimesh
@@ -164,63 +206,103 @@ def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> H
         np.meshgrid(*[origin[i] + spacing * np.arange(shape[i]) for i in range(3)], indexing="ij"),
         -1,
     ).reshape(-1, 3)
-    mesh = trimesh.Trimesh(v, f, process=False)
-    inside = mesh.contains(grid).reshape(shape)
-    # Boundary cells: outside cells with an inside neighbour; their values are the hat functions at the
-    # closest surface point.
-    pad = np.pad(inside, 1)
-    near = np.zeros(shape, bool)
-    for ax in range(3):
-        for d in (-1, 1):
-            near |= np.roll(pad, d, axis=ax)[1:-1, 1:-1, 1:-1]
-    boundary = near & ~inside
-    bpts = grid[boundary.reshape(-1)]
-    tri, bary = closest_on_surface(v, f, bpts)
+    inside = trimesh.Trimesh(v, f, process=False).contains(grid).reshape(shape)
     nv = len(v)
-    bval = np.zeros((len(bpts), nv))
-    np.add.at(
-        bval,
-        (np.repeat(np.arange(len(bpts)), 3), f[tri].reshape(-1)),
-        np.clip(bary, 0, 1).reshape(-1),
-    )
-    bval /= np.maximum(bval.sum(1, keepdims=True), 1e-300)
-    index = -np.ones(shape, np.int64)
     idx_in = np.flatnonzero(inside.reshape(-1))
-    index.reshape(-1)[idx_in] = np.arange(len(idx_in))
-    bindex = -np.ones(shape, np.int64)
-    bindex.reshape(-1)[np.flatnonzero(boundary.reshape(-1))] = np.arange(len(bpts))
-    rows, cols, data = [], [], []
-    rhs = np.zeros((len(idx_in), nv))
+    n_in = len(idx_in)
+    index = -np.ones(shape, np.int64)
+    index.reshape(-1)[idx_in] = np.arange(n_in)
     coords = np.array(np.unravel_index(idx_in, shape)).T
-    rows.append(np.arange(len(idx_in)))
-    cols.append(np.arange(len(idx_in)))
-    data.append(np.full(len(idx_in), 6.0))
+    # arms[(ax, d)] = (neighbour inner index or -1, theta, hat values where the arm is cut)
+    theta = np.ones((n_in, 3, 2))
+    neighbour = np.full((n_in, 3, 2), -1, np.int64)
+    cut: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
     for ax in range(3):
-        for d in (-1, 1):
+        for k, d in enumerate((-1, 1)):
             nb = coords.copy()
             nb[:, ax] += d
-            ok = (nb[:, ax] >= 0) & (nb[:, ax] < shape[ax])
-            nbi = np.where(ok[:, None], nb, 0)
-            inner = index[nbi[:, 0], nbi[:, 1], nbi[:, 2]]
-            bnd = bindex[nbi[:, 0], nbi[:, 1], nbi[:, 2]]
-            m = ok & (inner >= 0)
+            inner = index[nb[:, 0], nb[:, 1], nb[:, 2]]
+            neighbour[:, ax, k] = inner
+            out = np.flatnonzero(inner < 0)
+            th, tri, bary = _axis_crossings(v, f, grid[idx_in[out]], ax, d, spacing)
+            hat = np.zeros((len(out), nv))
+            found = tri >= 0
+            np.add.at(
+                hat,
+                (np.repeat(np.flatnonzero(found), 3), f[tri[found]].reshape(-1)),
+                bary[found].reshape(-1),
+            )
+            if (
+                ~found
+            ).any():  # the classification and the rays disagree: the closest surface point
+                miss = np.flatnonzero(~found)
+                mt, mb = closest_on_surface(
+                    v, f, grid[np.ravel_multi_index(nb[out[miss]].T, shape)]
+                )
+                np.add.at(hat, (np.repeat(miss, 3), f[mt].reshape(-1)), mb.reshape(-1))
+            theta[out, ax, k] = th
+            cut[(ax, k)] = (out, hat)
+    rows, cols, data = [], [], []
+    rhs = np.zeros((n_in, nv))
+    diag = np.zeros(n_in)
+    for ax in range(3):
+        tm, tp = theta[:, ax, 0], theta[:, ax, 1]
+        for k, t in enumerate((tm, tp)):
+            c = 2.0 / ((tm + tp) * t)
+            diag += c
+            inner = neighbour[:, ax, k]
+            m = inner >= 0
             rows.append(np.flatnonzero(m))
             cols.append(inner[m])
-            data.append(np.full(int(m.sum()), -1.0))
-            mb = ok & (inner < 0) & (bnd >= 0)
-            np.add.at(rhs, np.flatnonzero(mb), bval[bnd[mb]])
+            data.append(-c[m])
+            out, hat = cut[(ax, k)]
+            rhs[out] += c[out, None] * hat
+    rows.append(np.arange(n_in))
+    cols.append(np.arange(n_in))
+    data.append(diag)
     A = sp.csc_matrix(
-        (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(len(idx_in), len(idx_in)),
+        (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(n_in, n_in)
     )
-    # The grid Laplacian is symmetric: a minimum-degree ordering on A + A^T keeps the fill-in low.
+    # Rows are diagonally dominant (an M-matrix) and the pattern is symmetric: no pivoting needed.
     lu = spla.splu(
         A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
     )
     sol = lu.solve(rhs)
     values = np.zeros(shape + (nv,))
-    values.reshape(-1, nv)[idx_in] = sol
-    values.reshape(-1, nv)[np.flatnonzero(boundary.reshape(-1))] = bval
-    return HarmonicCoordinates(
-        origin=origin, spacing=spacing, values=values, inside=inside | boundary
-    )
+    flat = values.reshape(-1, nv)
+    flat[idx_in] = sol
+    # Outside nodes next to the surface: u_in + (u_surface - u_in) / theta along each cut arm, averaged.
+    acc = np.zeros((int(np.prod(shape)), nv))
+    count = np.zeros(int(np.prod(shape)))
+    for (ax, k), (out, hat) in cut.items():
+        nb = coords[out].copy()
+        nb[:, ax] += (-1, 1)[k]
+        target = np.ravel_multi_index(nb.T, shape)
+        ext = sol[out] + (hat - sol[out]) / theta[out, ax, k][:, None]
+        np.add.at(acc, target, ext)
+        np.add.at(count, target, 1.0)
+    near = count > 0
+    flat[near] = acc[near] / count[near, None]
+    # Corners of cut cells that touch the cage only diagonally: extrapolated from two valued nodes in
+    # line (2 u1 - u2, exact for linear functions), until every corner of a cell meeting the inside has one.
+    from scipy.ndimage import binary_dilation
+
+    valued = (inside.reshape(-1) | near).reshape(shape)
+    band = binary_dilation(inside, structure=np.ones((3, 3, 3), bool)) & ~valued
+    for _ in range(3):
+        if not band.any():
+            break
+        acc = np.zeros(shape + (nv,))
+        count = np.zeros(shape)
+        for ax in range(3):
+            for d in (-1, 1):
+                u1 = np.roll(values, -d, axis=ax)
+                u2 = np.roll(values, -2 * d, axis=ax)
+                ok = band & np.roll(valued, -d, axis=ax) & np.roll(valued, -2 * d, axis=ax)
+                acc[ok] += 2 * u1[ok] - u2[ok]
+                count[ok] += 1
+        got = count > 0
+        values[got] = acc[got] / count[got][:, None]
+        valued |= got
+        band &= ~got
+    return HarmonicCoordinates(origin=origin, spacing=spacing, values=values, inside=valued)

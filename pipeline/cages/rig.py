@@ -33,6 +33,7 @@ class Cage:
     coords: str = "mvc"
     h: float = 0.6
     parent: str | None = None  # the internal cage owning this cage's vertices (4.2.4)
+    borders: dict = field(default_factory=dict)  # h of single borders: {adjacent cage name: h}
     level: int = 0  # 0 for leaf cages
     file_ids: np.ndarray | None = (
         None  # rig vertex id of each point of the cage as its file lists them
@@ -50,9 +51,10 @@ class Cage:
 
 @dataclass
 class Coordinates:
-    """One cage's coordinates of some points: weights over rig vertices, and over the cage's faces for GC."""
+    """One cage's coordinates of some points: weights over its rig vertices ``ids``, and over its faces for GC."""
 
-    vertex: np.ndarray  # (n, nv) dense over rig vertices
+    ids: np.ndarray  # (k,) rig vertex ids, sorted
+    vertex: np.ndarray  # (n, k)
     face: np.ndarray | None  # (n, F) for GC
     faces: np.ndarray  # (F, 3) the faces ``face`` refers to
 
@@ -74,6 +76,11 @@ class Rig:
         self.cages = [c for c in cages if c.name not in names]  # leaf cages: they control the mesh
         self.internal_cages = [c for c in cages if c.name in names]
         self.by_name = {c.name: i for i, c in enumerate(self.cages)}
+        self._hc: dict = {}  # harmonic solves per cage, by its faces
+        self._dist_kind: dict = {}
+        self._vertex_coords: dict = {}
+        self._omega_v: dict = {}
+        self._faces: tuple | None = None
         self._check()
         self._topology()
         self._hierarchy()
@@ -125,6 +132,7 @@ class Rig:
                     faces=ids[np.asarray(tri)],
                     coords=opts.get("coords", coords),
                     h=float(opts.get("h", 0.6)),
+                    borders={str(k): float(x) for k, x in opts.get("borders", {}).items()},
                     parent=parents[name],
                     file_ids=ids,
                 )
@@ -153,6 +161,11 @@ class Rig:
                 raise UsageError(f"cage {c.name}: unknown coordinates '{c.coords}'")
             if not 0 < c.h <= 1:
                 raise UsageError(f"cage {c.name}: h must lie in (0, 1]")
+            for other, h in c.borders.items():
+                if not 0 < h <= 1:
+                    raise UsageError(
+                        f"cage {c.name}: h of the border with {other} must lie in (0, 1]"
+                    )
             t = trimesh.Trimesh(self.vertices, c.faces, process=False)
             if not t.is_watertight:
                 raise InputError(f"cage {c.name} is open or non-manifold")
@@ -275,6 +288,18 @@ class Rig:
             sorted({b for (a, b) in self.border if a == i}) for i in range(len(self.cages))
         ]
         self._join: dict[int, tuple[list[int], np.ndarray, bool]] = {}
+        for i, c in enumerate(self.cages):
+            near = {self.cages[j].name: j for j in self.adjacent[i]}
+            for other, h in c.borders.items():
+                if other not in near:
+                    raise UsageError(
+                        f"cage {c.name}: a border h is set for {other}, which is not adjacent"
+                    )
+                theirs = self.cages[near[other]].borders.get(c.name)
+                if theirs is not None and theirs != h:
+                    raise UsageError(
+                        f"cages {c.name} and {other} set different h for their border ({h} and {theirs})"
+                    )
 
     def join_cage(self, v: int) -> tuple[list[int], np.ndarray, bool]:
         """(cages incident at v, faces of their union, whether v is interior to it)."""
@@ -293,30 +318,42 @@ class Rig:
 
     # --- coordinates ------------------------------------------------------------------
     def _coords(self, faces: np.ndarray, kind: str, points: np.ndarray) -> Coordinates:
-        nv = len(self.vertices)
         ids = np.unique(faces)
         local = np.searchsorted(ids, faces).astype(np.int32)
-        vert = np.zeros((len(points), nv))
         if kind == "gc":
             phi, psi = green(self.vertices[ids], local, points)
-            vert[:, ids] = phi
-            return Coordinates(vertex=vert, face=psi, faces=faces)
+            return Coordinates(ids=ids, vertex=phi, face=psi, faces=faces)
         if kind == "hc":
-            vert[:, ids] = harmonic(self.vertices[ids], local).lookup(points)
-        else:
-            vert[:, ids] = mean_value(self.vertices[ids], local, points)
-        return Coordinates(vertex=vert, face=None, faces=faces)
+            key = _faces_key(faces)
+            if key not in self._hc:
+                self._hc[key] = harmonic(self.vertices[ids], local)
+            return Coordinates(ids=ids, vertex=self._hc[key].lookup(points), face=None, faces=faces)
+        return Coordinates(
+            ids=ids, vertex=mean_value(self.vertices[ids], local, points), face=None, faces=faces
+        )
 
-    def _distance_coords(self, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """w_jc for Eq. 16: MVC when the join cage is convex, HC otherwise."""
+    def _distance_kind(self, v: int) -> str:
+        """d of Eq. 16 uses MVC when the join cage jc(v) is convex, HC otherwise."""
         import trimesh
 
-        ids = np.unique(faces)
-        mesh = trimesh.Trimesh(self.vertices[ids], np.searchsorted(ids, faces), process=False)
-        convex = abs(mesh.convex_hull.volume - mesh.volume) <= 1e-9 * max(
-            mesh.convex_hull.volume, 1e-30
-        )
-        return self._coords(faces, "mvc" if convex else "hc", points).vertex
+        cs, faces, _ = self.join_cage(v)
+        key = tuple(cs)
+        if key not in self._dist_kind:
+            ids = np.unique(faces)
+            mesh = trimesh.Trimesh(self.vertices[ids], np.searchsorted(ids, faces), process=False)
+            hull = mesh.convex_hull.volume
+            convex = abs(hull - mesh.volume) <= 1e-9 * max(hull, 1e-30)
+            self._dist_kind[key] = "mvc" if convex else "hc"
+        return self._dist_kind[key]
+
+    def _at_vertex(self, v: int, what: str) -> Coordinates:
+        """Coordinates of cage vertex v itself w.r.t. its join cage (for Eqs. 16 and 19), cached."""
+        key = (v, what)
+        if key not in self._vertex_coords:
+            _, faces, _ = self.join_cage(v)
+            kind = self._distance_kind(v) if what == "dist" else self.coords
+            self._vertex_coords[key] = self._coords(faces, kind, self.vertices[v][None])
+        return self._vertex_coords[key]
 
     def leaf_of(self, points: np.ndarray) -> np.ndarray:
         """Index of the cage containing each point (-1 outside every cage)."""
@@ -341,6 +378,11 @@ class Rig:
             out[sel] = i
         return out
 
+    def border_h(self, ci: int, cj: int) -> float | None:
+        """The h set for the border between cages ci and cj, on either side (None: the cage's h)."""
+        a, b = self.cages[ci], self.cages[cj]
+        return a.borders.get(b.name, b.borders.get(a.name))
+
     def bind(self, points: np.ndarray) -> Binding:
         """The smooth transformation S (Eq. 10) of every point, as sparse weights."""
         points = np.asarray(points, float)
@@ -350,87 +392,115 @@ class Rig:
             raise InputError(
                 f"{len(bad)} points lie outside every cage (first indices {', '.join(map(str, bad[:5]))})"
             )
-        nv = len(self.vertices)
-        A = np.zeros((len(points), nv))
-        gc_faces: list[np.ndarray] = []
-        gc_blocks: list[
-            tuple[np.ndarray, np.ndarray, int]
-        ] = []  # (rows, weights (n, F), face offset)
+        faces, column = self._face_columns()
+        triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         b_all = np.ones(len(points))
-
-        def add_face_terms(rows, weights, faces):
-            offset = sum(len(f) for f in gc_faces)
-            gc_faces.append(faces)
-            gc_blocks.append((rows, weights, offset))
-
         for ci, cage in enumerate(self.cages):
             rows = np.nonzero(leaf == ci)[0]
             if not len(rows):
                 continue
-            p = points[rows]
-            T = self._coords(cage.faces, cage.coords, p)
-            boundary = self.boundary[ci]
-            if not boundary:
-                A[rows] += T.vertex
-                if T.face is not None:
-                    add_face_terms(rows, T.face, T.faces)
-                continue
-            # b (Eq. 20): product over adjacent cages of 1 - sum of w_ci over the border's vertices.
-            prod = np.ones(len(rows))
-            for cj in self.adjacent[ci]:
-                bv = sorted(self.border[(ci, cj)])
-                prod *= 1.0 - self._coords(
-                    cage.faces, "mvc" if cage.coords == "gc" else cage.coords, p
-                ).vertex[:, bv].sum(axis=1)
-            b = smooth_step(prod / cage.h)
+            block = _Block(self, ci, column)
+            memo = _Memo(self, points[rows])
+            T = memo.coords(("cage", ci), cage.faces, cage.coords)
+            b = self._boundary_weight(ci, memo)
             b_all[rows] = b
-            # J (Eq. 11): normalized W(v, p) = Omega * I over the boundary vertices, times L_v(p).
-            Ws, Ls = [], []
-            for v in boundary:
-                W = self._weight(v, p)
-                L = self._transform_L(v, p, W)
-                Ws.append(W)
-                Ls.append(L)
-            Wm = np.stack(Ws, axis=1)
-            total = Wm.sum(axis=1, keepdims=True)
-            Wn = np.divide(Wm, total, out=np.full_like(Wm, 1.0 / Wm.shape[1]), where=total > 0)
-            A[rows] += b[:, None] * T.vertex
-            if T.face is not None:
-                add_face_terms(rows, b[:, None] * T.face, T.faces)
-            for k, (Lv, Lf, Lfaces) in enumerate(Ls):
-                scale = ((1 - b) * Wn[:, k])[:, None]
-                A[rows] += scale * Lv
-                if Lf is not None:
-                    add_face_terms(rows, scale * Lf, Lfaces)
-        faces = np.concatenate(gc_faces) if gc_faces else np.zeros((0, 3), np.int64)
-        B = np.zeros((len(points), len(faces)))
-        for rows, w, off in gc_blocks:
-            B[rows, off : off + w.shape[1]] += w
-        return Binding(
-            rig=self,
-            A=csr_matrix(np.where(np.abs(A) > 1e-15, A, 0.0)),
-            B=csr_matrix(np.where(np.abs(B) > 1e-15, B, 0.0)),
-            faces=faces,
-            b=b_all,
-            leaf=leaf,
-        )
+            block.add(len(rows), None, b, T)
+            blend = np.nonzero(b < 1.0)[0]
+            if len(blend):
+                self._join_terms(
+                    ci, _Memo(self, points[rows[blend]]), block, len(rows), blend, b[blend]
+                )
+            triplets.append(block.triplets(rows))
+        nv = len(self.vertices)
+        r, c, w = (np.concatenate(x) for x in zip(*triplets, strict=True))
+        M = csr_matrix((w, (r, c)), shape=(len(points), nv + len(faces)))
+        M.sum_duplicates()
+        M.data[np.abs(M.data) <= 1e-15] = 0.0
+        M.eliminate_zeros()
+        A, B = M[:, :nv].tocsr(), M[:, nv:].tocsr()
+        return Binding(rig=self, A=A, B=B, faces=faces, b=b_all, leaf=leaf)
 
-    def _omega(self, v: int, p: np.ndarray) -> np.ndarray:
-        """Vertex influence (Eq. 15) of boundary vertex v at points p (0 outside jc(v))."""
+    def _face_columns(self) -> tuple[np.ndarray, dict]:
+        """Every oriented leaf-cage face once: GC face terms of T and of join cages share columns."""
+        if self._faces is None:
+            column: dict[tuple, int] = {}
+            for c in self.cages:
+                for f in c.faces:
+                    column.setdefault(_oriented(f), len(column))
+            faces = np.array(list(column), dtype=np.int64).reshape(-1, 3)
+            self._faces = (faces, column)
+        return self._faces
+
+    def _boundary_weight(self, ci: int, memo: _Memo) -> np.ndarray:
+        """b (Eq. 20): f_h of the product over adjacent cages of 1 - sum of w_ci over the border's
+        vertices; a border with its own h contributes its factor through its own f_h."""
+        cage = self.cages[ci]
+        n = len(memo.points)
+        if not self.boundary[ci]:
+            return np.ones(n)
+        kind = "mvc" if cage.coords == "gc" else cage.coords
+        w = memo.coords(("cage", ci), cage.faces, kind)
+        default, b = np.ones(n), np.ones(n)
+        any_default = False
+        for cj in self.adjacent[ci]:
+            cols = np.searchsorted(w.ids, sorted(self.border[(ci, cj)]))
+            factor = 1.0 - w.vertex[:, cols].sum(axis=1)
+            h = self.border_h(ci, cj)
+            if h is None:
+                default *= factor
+                any_default = True
+            else:
+                b *= smooth_step(factor / h)
+        return b * smooth_step(default / cage.h) if any_default else b
+
+    def _join_terms(self, ci, memo, block, n, rows, b) -> None:
+        """(1 - b) J (Eq. 11) with J = sum_v normalized W(v, p) L_v(p), for points where b < 1."""
+        Ws = [self._weight(v, memo) for v in self.boundary[ci]]
+        Wm = np.stack(Ws, axis=1)
+        total = Wm.sum(axis=1, keepdims=True)
+        Wn = np.divide(Wm, total, out=np.full_like(Wm, 1.0 / Wm.shape[1]), where=total > 0)
+        for k, v in enumerate(self.boundary[ci]):
+            cs, faces, interior = self.join_cage(v)
+            scale = (1.0 - b) * Wn[:, k]
+            T = memo.coords(("join", tuple(cs)), faces, self.coords)
+            if not interior:
+                block.add(n, rows, scale, T)
+                continue
+            # Eq. 19: L_v(p) = T_jc(p) - W (T_jc(v) - v); T_jc(v) is a constant row.
+            Tv = self._at_vertex(v, "join")
+            block.add(n, rows, scale, T)
+            block.add(n, rows, -scale * Ws[k], Tv, broadcast=True)
+            block.add_vertex(rows, scale * Ws[k], v)
+
+    def _omega(self, v: int, memo: _Memo) -> np.ndarray:
+        """Vertex influence (Eq. 15) of boundary vertex v at the memo's points (0 outside jc(v))."""
+        key = ("omega", v)
+        if key in memo.cache:
+            return memo.cache[key]
         cs, faces, _ = self.join_cage(v)
-        far = np.array([v not in f for f in faces])
-        w = self._distance_coords(faces, np.vstack([p, self.vertices[v][None]]))
-        d = 1.0 - w[:, faces[far]].sum(axis=2)  # (n + 1, |F|) Eq. 16
-        ratio = np.divide(
-            d[:-1], d[-1][None, :], out=np.zeros_like(d[:-1]), where=d[-1][None, :] > 1e-15
-        )
+        far = ~(faces == v).any(axis=1)
+        kind = self._distance_kind(v)
+        w = memo.coords(("dist", tuple(cs)), faces, kind)
+        wv = self._at_vertex(v, "dist")
+        cols = np.searchsorted(w.ids, faces[far])
+        d = 1.0 - w.vertex[:, cols].sum(axis=2)  # (n, |F|) Eq. 16
+        dv = 1.0 - wv.vertex[0, cols].sum(axis=1)
+        ratio = np.divide(d, dv[None, :], out=np.zeros_like(d), where=dv[None, :] > 1e-15)
         om = np.prod(smooth_step(ratio), axis=1)
+        memo.cache[key] = om
         return om
 
-    def _weight(self, v: int, p: np.ndarray) -> np.ndarray:
+    def _omega_at_vertex(self, u: int, v: int) -> float:
+        """Omega(u, v) at the cage vertex v."""
+        key = (u, v)
+        if key not in self._omega_v:
+            self._omega_v[key] = float(self._omega(u, _Memo(self, self.vertices[v][None]))[0])
+        return self._omega_v[key]
+
+    def _weight(self, v: int, memo: _Memo) -> np.ndarray:
         """W(v, p) = Omega(v, p) I(v, p) (Eqs. 14, 17), not yet normalized."""
-        cs, faces, _ = self.join_cage(v)
-        W = self._omega(v, p)
+        cs, _, _ = self.join_cage(v)
+        W = self._omega(v, memo)
         inside_sets = set(cs)
         for u in self.boundary_vertices_of(cs):
             if u == v:
@@ -438,27 +508,88 @@ class Rig:
             ucs, _, u_interior = self.join_cage(u)
             if not u_interior or not set(ucs) <= inside_sets:
                 continue
-            om_p = self._omega(u, p)
-            om_v = self._omega(u, self.vertices[v][None])[0]
+            om_v = self._omega_at_vertex(u, v)
             if om_v >= 1.0:
                 continue
-            W = W * smooth_step((1.0 - om_p) / (1.0 - om_v))
+            W = W * smooth_step((1.0 - self._omega(u, memo)) / (1.0 - om_v))
         return W
 
     def boundary_vertices_of(self, cages: list[int]) -> list[int]:
         return sorted(set().union(*[set(self.boundary[c]) for c in cages]))
 
-    def _transform_L(self, v: int, p: np.ndarray, W: np.ndarray):
-        """L_v (Eqs. 18, 19) as coordinates: (vertex rows, face rows or None, faces)."""
-        _, faces, interior = self.join_cage(v)
-        T = self._coords(faces, self.coords, p)
-        if not interior:
-            return T.vertex, T.face, T.faces
-        Tv = self._coords(faces, self.coords, self.vertices[v][None])
-        vert = T.vertex - W[:, None] * Tv.vertex
-        vert[:, v] += W
-        face = None if T.face is None else T.face - W[:, None] * Tv.face
-        return vert, face, T.faces
+
+def _oriented(face) -> tuple:
+    """A face's vertex ids rotated to start at the smallest, keeping its orientation."""
+    f = [int(x) for x in face]
+    k = f.index(min(f))
+    return tuple(f[k:] + f[:k])
+
+
+def _faces_key(faces: np.ndarray) -> bytes:
+    return np.ascontiguousarray(np.sort(np.asarray(faces, np.int64), axis=0)).tobytes()
+
+
+class _Memo:
+    """Coordinates of one set of points w.r.t. the cages a bind needs, each computed once."""
+
+    def __init__(self, rig: Rig, points: np.ndarray) -> None:
+        self.rig, self.points, self.cache = rig, points, {}
+
+    def coords(self, key, faces: np.ndarray, kind: str) -> Coordinates:
+        key = (key, kind)
+        if key not in self.cache:
+            self.cache[key] = self.rig._coords(faces, kind, self.points)
+        return self.cache[key]
+
+
+class _Block:
+    """One leaf cage's rows of S, dense over the rig vertices and faces its points can reach."""
+
+    def __init__(self, rig: Rig, ci: int, column: dict) -> None:
+        cages = {ci} | set(rig.adjacent[ci])
+        for v in rig.boundary[ci]:
+            cages |= set(rig.join_cage(v)[0])
+        self.vcols = np.unique(np.concatenate([rig.cages[c].vertices for c in cages]))
+        self.fcols = np.unique([column[_oriented(f)] for c in cages for f in rig.cages[c].faces])
+        self.column = column
+        self.nv = len(rig.vertices)  # B's columns follow A's in the joint matrix
+        self.V: np.ndarray | None = None
+        self.F: np.ndarray | None = None
+
+    def _alloc(self, n: int) -> None:
+        if self.V is None:
+            self.V = np.zeros((n, len(self.vcols)))
+            self.F = np.zeros((n, len(self.fcols)))
+
+    def add(self, n, rows, scale, C: Coordinates, broadcast: bool = False) -> None:
+        """Adds scale * C to the given rows (all rows when None); broadcast: C is one constant row."""
+        self._alloc(n)
+        sel = slice(None) if rows is None else rows
+        vi = np.searchsorted(self.vcols, C.ids)
+        vals = scale[:, None] * (C.vertex[0][None, :] if broadcast else C.vertex)
+        if rows is None:
+            self.V[:, vi] += vals
+        else:
+            self.V[np.ix_(sel, vi)] += vals
+        if C.face is not None:
+            fi = np.searchsorted(self.fcols, [self.column[_oriented(f)] for f in C.faces])
+            fv = scale[:, None] * (C.face[0][None, :] if broadcast else C.face)
+            if rows is None:
+                self.F[:, fi] += fv
+            else:
+                self.F[np.ix_(sel, fi)] += fv
+
+    def add_vertex(self, rows, values, v: int) -> None:
+        self.V[rows, np.searchsorted(self.vcols, v)] += values
+
+    def triplets(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r1, c1 = np.nonzero(self.V)
+        r2, c2 = np.nonzero(self.F)
+        return (
+            np.concatenate([rows[r1], rows[r2]]),
+            np.concatenate([self.vcols[c1], self.nv + self.fcols[c2]]),
+            np.concatenate([self.V[r1, c1], self.F[r2, c2]]),
+        )
 
 
 @dataclass
@@ -522,7 +653,7 @@ class Pose:
         v = rig.vertices + self.offset
         for cage in sorted(rig.internal_cages, key=lambda c: -c.level):
             ids, coords = rig.owned[cage.name]
-            carried = coords.vertex @ v
+            carried = coords.vertex @ v[coords.ids]
             if coords.face is not None:
                 from suture.pipeline.cages.coords import face_normals, stretch_factors
 
