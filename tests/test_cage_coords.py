@@ -7,8 +7,7 @@ import pytest
 import trimesh
 from suture import _native
 from suture.pipeline.cages import gc_deform, green, harmonic, mean_value
-from suture.pipeline.cages.coords import green_gctriint
-from suture.pipeline.cages.coords import face_normals
+from suture.pipeline.cages.coords import face_normals, green_gctriint
 
 
 def cage(kind: str = "ico"):
