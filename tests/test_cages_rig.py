@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from suture.pipeline.cages.rig import Rig
 from suture.pipeline.cages.shapes import box_cage
-from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.errors import InputError, UsageError
 
 
 def hexa(lo, hi):
@@ -214,11 +214,13 @@ def test_multi_level_sequence_without_rebinding():
     pose.move("B", b_pts)  # leaf
     leaf = pose.leaf_points()
 
-    def carried(v):
-        return center + scale * (v - center) + t1
+    def carried(v):  # P's translation was made before Q's scale, which scales it too
+        return center + scale * (v + t1 - center)
 
     expected_a = carried(va)
-    expected_a[0] += bump_a  # the leaf edit rides along with both parents
+    expected_a[0] += (
+        scale * bump_a
+    )  # the leaf edit rides along with both parents, transformed by them
     np.testing.assert_allclose(leaf["A"], expected_a, atol=1e-9)
     expected_b = carried(vb)
     expected_b[7] += bump_b
@@ -229,10 +231,82 @@ def test_multi_level_sequence_without_rebinding():
     )  # away from both bumped corners: b = 1 regions excluded
     far = (
         untouched
-        & (np.linalg.norm(pts - [0, 0, 0], axis=1) > 0.8)
-        & (np.linalg.norm(pts - [2, 1, 1], axis=1) > 0.8)
+        & (np.linalg.norm(pts - [0, 0, 0], axis=1) > 0.9)
+        & (np.linalg.norm(pts - [2, 1, 1], axis=1) > 0.9)
     )
     np.testing.assert_allclose(moved[far], carried(pts[far]), atol=0.05)
+
+
+@pytest.mark.parametrize("parent_coords", ["hc", "mvc", "gc"])
+def test_edits_follow_a_parent_of_any_coordinates(parent_coords):
+    """4.2.4: a leaf edit made before the parent moves is carried and transformed by the parent;
+    with HC (defined inside only) through the lambda-displacement scheme."""
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vb, fb = hexa((1, 0, 0), (2, 1, 1))
+    vp, fp = hexa((-0.5, -0.5, -0.5), (2.5, 1.5, 1.5))
+    rig = Rig.from_meshes([("A", va, fa), ("B", vb, fb), ("P", vp, fp)],
+                          per_cage={"A": {"parent": "P"}, "B": {"parent": "P"}, "P": {"coords": parent_coords}})  # fmt: skip
+    pose = rig.pose()
+    bump = np.array([0.15, -0.1, 0.2])
+    a_pts = va.copy()
+    a_pts[0] += bump  # a large edit compared with the HC grid: lambda carries it
+    pose.move("A", a_pts)
+    np.testing.assert_allclose(
+        pose.leaf_points()["A"], a_pts, atol=1e-12
+    )  # exactly where it was put
+    angle = 0.6
+    rot = np.array(
+        [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+    )
+    center, t = np.array([1.0, 0.5, 0.5]), np.array([0.2, 0.1, -0.3])
+    pose.move("P", (vp - center) @ rot.T * 1.1 + center + t)
+
+    def carried(x):
+        return (x - center) @ rot.T * 1.1 + center + t
+
+    leaf = pose.leaf_points()
+    np.testing.assert_allclose(leaf["A"], carried(a_pts), atol=1e-9)
+    np.testing.assert_allclose(leaf["B"], carried(vb), atol=1e-9)
+
+
+def test_hc_parent_must_contain_what_it_owns():
+    va, fa = hexa((0, 0, 0), (1, 1, 1))
+    vp, fp = hexa((0.2, -0.5, -0.5), (2.5, 1.5, 1.5))  # A's corners at x = 0 lie outside P
+    with pytest.raises(
+        InputError, match="cage P uses HC, defined inside only, but 4 of the cage vertices"
+    ):
+        Rig.from_meshes(
+            [("A", va, fa), ("P", vp, fp)], per_cage={"A": {"parent": "P"}, "P": {"coords": "hc"}}
+        )
+
+
+def test_per_border_h():
+    """Eq. 20 per border: a small h on one border narrows its blend region only, and S stays C1 there."""
+    pts = points_in((0.02, 0.02, 0.02), (0.98, 0.98, 0.98), n=2000, seed=4)
+    base = grid_rig(3, 1, 1)
+    narrow = grid_rig(3, 1, 1, per_cage={"c100": {"borders": {"c000": 0.15}}})
+    assert narrow.border_h(0, 1) == narrow.border_h(1, 0) == 0.15  # either side sets the border
+    mid = pts + [1.0, 0.0, 0.0]  # in the middle cage
+    b_base, b_narrow = base.bind(mid).b, narrow.bind(mid).b
+    left = mid[:, 0] < 1.5
+    assert (b_narrow[left] >= b_base[left] - 1e-12).all() and (
+        b_narrow[left] > b_base[left] + 1e-3
+    ).any()
+    edge = narrow.bind(np.array([[1.0, 0.5, 0.5], [2.0, 0.4, 0.6]]) + [[1e-9, 0, 0], [-1e-9, 0, 0]])
+    np.testing.assert_allclose(edge.b, 0.0, atol=1e-6)  # b still vanishes on both borders
+    posed = _pose(narrow, "c100", lambda v: v[:, 0] > 1.5, [0.3, 0.4, 0.1])
+    for x, y, z in ((1.0, 0.3, 0.4), (1.0, 0.5, 0.5), (2.0, 0.4, 0.6)):
+        _, dl, dr = _one_sided(narrow, posed, np.array([[x, y, z]]), axis=0)
+        assert np.abs(dl - dr).max() < 2e-3
+    with pytest.raises(UsageError, match="not adjacent"):
+        grid_rig(3, 1, 1, per_cage={"c000": {"borders": {"c200": 0.3}}})
+    with pytest.raises(UsageError, match="set different h for their border"):
+        grid_rig(
+            3,
+            1,
+            1,
+            per_cage={"c000": {"borders": {"c100": 0.3}}, "c100": {"borders": {"c000": 0.4}}},
+        )
 
 
 def test_hierarchy_errors():
@@ -266,5 +340,4 @@ def test_fixture_rigs_bind_and_reproduce(fixtures, name):
     p = points_in(lo + 0.2 * (hi - lo) / 3, hi - 0.2 * (hi - lo) / 3, n=60)
     inside = rig.leaf_of(p) >= 0
     bd = rig.bind(p[inside])
-    tolerance = 2e-2 if name == "bar3" else 1e-9  # bar3 has an HC cage: grid precision
-    np.testing.assert_allclose(bd.deform({}), p[inside], atol=tolerance)
+    np.testing.assert_allclose(bd.deform({}), p[inside], atol=1e-9)

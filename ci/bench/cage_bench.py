@@ -51,7 +51,7 @@ def tube_mesh(n_theta: int, n_x: int, x1: float, radius: float = 0.4):
 
 
 def binding_mb(bd) -> float:
-    return sum(m.data.nbytes + m.indices.nbytes + m.indptr.nbytes for m in (bd.A, bd.B)) / 1e6
+    return bd.nbytes / 1e6
 
 
 def bend(x: np.ndarray) -> np.ndarray:

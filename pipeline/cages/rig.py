@@ -22,8 +22,13 @@ COORDS = ("mvc", "gc", "hc")
 
 def smooth_step(x: np.ndarray) -> np.ndarray:
     """The thesis' f (Eq. 15): 0 below 0, 1 above 1, (sin(pi (x - 1/2)) + 1) / 2 between; f'(0) = f'(1) = 0."""
-    x = np.clip(x, 0.0, 1.0)
-    return 0.5 * np.sin(np.pi * (x - 0.5)) + 0.5
+    y = np.clip(x, 0.0, 1.0)
+    y -= 0.5
+    y *= np.pi
+    np.sin(y, out=y)
+    y *= 0.5
+    y += 0.5
+    return y
 
 
 @dataclass
@@ -186,10 +191,6 @@ class Rig:
         for c in self.all_cages:
             if c.parent is None:
                 continue
-            if by[c.parent].coords == "hc":
-                raise UsageError(
-                    f"cage {c.parent}: an internal cage with HC needs the lambda-displacement scheme (not implemented yet); use mvc or gc"
-                )
             for v in c.points:
                 prev = owner.setdefault(int(v), c.parent)
                 if prev != c.parent:
@@ -208,6 +209,16 @@ class Rig:
             ids = np.unique(
                 np.concatenate([c.points for c in self.all_cages if c.parent == p.name])
             )
+            if p.coords == "hc":  # defined inside only: what the cage owns must lie in it at rest
+                import trimesh
+
+                t = trimesh.Trimesh(self.vertices, p.faces, process=False)
+                out = ids[~t.contains(self.vertices[ids])]
+                if len(out):
+                    raise InputError(
+                        f"cage {p.name} uses HC, defined inside only, but {len(out)} of the cage vertices it owns "
+                        f"lie outside it (first rig vertex {int(out[0])})"
+                    )
             self.owned[p.name] = (ids, self._coords(p.faces, p.coords, self.vertices[ids]))
 
     def pose(self) -> Pose:
@@ -356,26 +367,36 @@ class Rig:
         return self._vertex_coords[key]
 
     def leaf_of(self, points: np.ndarray) -> np.ndarray:
-        """Index of the cage containing each point (-1 outside every cage)."""
+        """Index of the cage containing each point (-1 outside every cage); points on a cage's
+        surface count as inside it."""
         import trimesh
+        from suture.pipeline.cages.coords import closest_on_surface
 
         out = np.full(len(points), -1, dtype=np.int64)
-        for i, c in enumerate(self.cages):
-            free = out < 0
-            if not free.any():
+        meshes = [trimesh.Trimesh(self.vertices, c.faces, process=False) for c in self.cages]
+        for i, t in enumerate(meshes):
+            free = np.flatnonzero(out < 0)
+            if not len(free):
                 break
-            t = trimesh.Trimesh(self.vertices, c.faces, process=False)
-            inside = t.contains(points[free])
-            # points on a cage's surface count as inside it
-            from suture.pipeline.cages.coords import closest_on_surface
-
-            f, bary = closest_on_surface(self.vertices, c.faces, points[free])
-            q = np.einsum("nk,nkd->nd", bary, self.vertices[c.faces[f]])
-            on = np.linalg.norm(q - points[free], axis=1) <= 1e-9 * max(
-                np.ptp(self.vertices, axis=0).max(), 1e-30
+            lo, hi = (
+                self.vertices[self.cages[i].vertices].min(0),
+                self.vertices[self.cages[i].vertices].max(0),
             )
-            sel = np.nonzero(free)[0][inside | on]
-            out[sel] = i
+            box = free[np.all((points[free] >= lo) & (points[free] <= hi), axis=1)]
+            out[box[t.contains(points[box])]] = i
+        # What the ray test leaves (points on a surface, where it is ambiguous): the closest point.
+        tol = 1e-9 * max(np.ptp(self.vertices, axis=0).max(), 1e-30)
+        for i, c in enumerate(self.cages):
+            free = np.flatnonzero(out < 0)
+            if not len(free):
+                break
+            lo, hi = self.vertices[c.vertices].min(0) - tol, self.vertices[c.vertices].max(0) + tol
+            box = free[np.all((points[free] >= lo) & (points[free] <= hi), axis=1)]
+            if not len(box):
+                continue
+            f, bary = closest_on_surface(self.vertices, c.faces, points[box])
+            q = np.einsum("nk,nkd->nd", bary, self.vertices[c.faces[f]])
+            out[box[np.linalg.norm(q - points[box], axis=1) <= tol]] = i
         return out
 
     def border_h(self, ci: int, cj: int) -> float | None:
@@ -393,7 +414,7 @@ class Rig:
                 f"{len(bad)} points lie outside every cage (first indices {', '.join(map(str, bad[:5]))})"
             )
         faces, column = self._face_columns()
-        triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        blocks: list[WeightBlock] = []
         b_all = np.ones(len(points))
         for ci, cage in enumerate(self.cages):
             rows = np.nonzero(leaf == ci)[0]
@@ -410,15 +431,8 @@ class Rig:
                 self._join_terms(
                     ci, _Memo(self, points[rows[blend]]), block, len(rows), blend, b[blend]
                 )
-            triplets.append(block.triplets(rows))
-        nv = len(self.vertices)
-        r, c, w = (np.concatenate(x) for x in zip(*triplets, strict=True))
-        M = csr_matrix((w, (r, c)), shape=(len(points), nv + len(faces)))
-        M.sum_duplicates()
-        M.data[np.abs(M.data) <= 1e-15] = 0.0
-        M.eliminate_zeros()
-        A, B = M[:, :nv].tocsr(), M[:, nv:].tocsr()
-        return Binding(rig=self, A=A, B=B, faces=faces, b=b_all, leaf=leaf)
+            blocks += block.weights(rows, b)
+        return Binding(rig=self, blocks=blocks, faces=faces, b=b_all, leaf=leaf)
 
     def _face_columns(self) -> tuple[np.ndarray, dict]:
         """Every oriented leaf-cage face once: GC face terms of T and of join cages share columns."""
@@ -459,18 +473,18 @@ class Rig:
         Wm = np.stack(Ws, axis=1)
         total = Wm.sum(axis=1, keepdims=True)
         Wn = np.divide(Wm, total, out=np.full_like(Wm, 1.0 / Wm.shape[1]), where=total > 0)
+        per_join: dict[tuple, list] = {}  # vertices sharing a join cage share T_jc: add it once
         for k, v in enumerate(self.boundary[ci]):
             cs, faces, interior = self.join_cage(v)
             scale = (1.0 - b) * Wn[:, k]
-            T = memo.coords(("join", tuple(cs)), faces, self.coords)
-            if not interior:
-                block.add(n, rows, scale, T)
-                continue
-            # Eq. 19: L_v(p) = T_jc(p) - W (T_jc(v) - v); T_jc(v) is a constant row.
-            Tv = self._at_vertex(v, "join")
-            block.add(n, rows, scale, T)
-            block.add(n, rows, -scale * Ws[k], Tv, broadcast=True)
-            block.add_vertex(rows, scale * Ws[k], v)
+            entry = per_join.setdefault(tuple(cs), [faces, 0.0])
+            entry[1] = entry[1] + scale
+            if interior:
+                # Eq. 19: L_v(p) = T_jc(p) - W (T_jc(v) - v); T_jc(v) is a constant row.
+                block.add(n, rows, -scale * Ws[k], self._at_vertex(v, "join"), broadcast=True)
+                block.add_vertex(rows, scale * Ws[k], v)
+        for cs, (faces, scale) in per_join.items():
+            block.add(n, rows, scale, memo.coords(("join", cs), faces, self.coords))
 
     def _omega(self, v: int, memo: _Memo) -> np.ndarray:
         """Vertex influence (Eq. 15) of boundary vertex v at the memo's points (0 outside jc(v))."""
@@ -480,11 +494,13 @@ class Rig:
         cs, faces, _ = self.join_cage(v)
         far = ~(faces == v).any(axis=1)
         kind = self._distance_kind(v)
-        w = memo.coords(("dist", tuple(cs)), faces, kind)
+        w = memo.coords(("join", tuple(cs)), faces, kind)  # shared with L_v when the kinds agree
         wv = self._at_vertex(v, "dist")
         cols = np.searchsorted(w.ids, faces[far])
-        d = 1.0 - w.vertex[:, cols].sum(axis=2)  # (n, |F|) Eq. 16
-        dv = 1.0 - wv.vertex[0, cols].sum(axis=1)
+        incidence = np.zeros((len(w.ids), len(cols)))
+        np.add.at(incidence, (cols.ravel(), np.repeat(np.arange(len(cols)), 3)), 1.0)
+        d = 1.0 - w.vertex @ incidence  # (n, |F|) Eq. 16: 1 - sum of w over each far face
+        dv = 1.0 - wv.vertex[0] @ incidence
         ratio = np.divide(d, dv[None, :], out=np.zeros_like(d), where=dv[None, :] > 1e-15)
         om = np.prod(smooth_step(ratio), axis=1)
         memo.cache[key] = om
@@ -582,26 +598,88 @@ class _Block:
     def add_vertex(self, rows, values, v: int) -> None:
         self.V[rows, np.searchsorted(self.vcols, v)] += values
 
-    def triplets(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r1, c1 = np.nonzero(self.V)
-        r2, c2 = np.nonzero(self.F)
+    def weights(self, rows: np.ndarray, b: np.ndarray) -> list[WeightBlock]:
+        """The block's rows as dense weights over their non-zero columns, points with b = 1 (only T)
+        apart from those that blend in J."""
+        out = []
+        for sel in (b >= 1.0, b < 1.0):
+            if not sel.any():
+                continue
+            V, F = self.V[sel], self.F[sel]
+            V = np.where(np.abs(V) > 1e-15, V, 0.0)
+            F = np.where(np.abs(F) > 1e-15, F, 0.0)
+            vk, fk = np.any(V != 0, axis=0), np.any(F != 0, axis=0)
+            out.append(
+                WeightBlock(
+                    rows=rows[sel],
+                    vcols=self.vcols[vk],
+                    V=np.ascontiguousarray(V[:, vk]),
+                    fcols=self.fcols[fk],
+                    F=np.ascontiguousarray(F[:, fk]),
+                )
+            )
+        return out
+
+
+@dataclass
+class WeightBlock:
+    """Rows of S for some points: dense weights over the rig vertices and GC faces they use."""
+
+    rows: np.ndarray
+    vcols: np.ndarray
+    V: np.ndarray
+    fcols: np.ndarray
+    F: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
         return (
-            np.concatenate([rows[r1], rows[r2]]),
-            np.concatenate([self.vcols[c1], self.nv + self.fcols[c2]]),
-            np.concatenate([self.V[r1, c1], self.F[r2, c2]]),
+            self.rows.nbytes + self.vcols.nbytes + self.V.nbytes + self.fcols.nbytes + self.F.nbytes
         )
 
 
 @dataclass
 class Binding:
-    """Everything deformation needs: S(p) = A v' + B (s n') over the recorded GC faces."""
+    """Everything deformation needs: S(p) = A v' + B (s n') over the recorded GC faces, kept as
+    dense blocks of rows over the few columns each leaf cage's points use (A and B as sparse
+    matrices on demand, for storage)."""
 
     rig: Rig
-    A: csr_matrix
-    B: csr_matrix
+    blocks: list[WeightBlock]
     faces: np.ndarray
     b: np.ndarray  # the boundary weight of each point (the influence map of Fig. 50)
     leaf: np.ndarray = field(repr=False)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the weights deformation reads."""
+        return sum(k.nbytes for k in self.blocks)
+
+    def _sparse(self, which: str) -> csr_matrix:
+        n = len(self.b)
+        width = len(self.rig.vertices) if which == "V" else len(self.faces)
+        parts = [
+            (k.rows, k.vcols if which == "V" else k.fcols, getattr(k, which)) for k in self.blocks
+        ]
+        r = np.concatenate(
+            [np.repeat(rows, len(cols)) for rows, cols, _ in parts] or [np.zeros(0, int)]
+        )
+        c = np.concatenate(
+            [np.tile(cols, len(rows)) for rows, cols, _ in parts] or [np.zeros(0, int)]
+        )
+        w = np.concatenate([m.ravel() for _, _, m in parts] or [np.zeros(0)])
+        keep = w != 0
+        return csr_matrix((w[keep], (r[keep], c[keep])), shape=(n, width))
+
+    @property
+    def A(self) -> csr_matrix:
+        """(points, rig vertices) weights of the posed vertices."""
+        return self._sparse("V")
+
+    @property
+    def B(self) -> csr_matrix:
+        """(points, faces) weights of the posed faces' scaled normals (GC)."""
+        return self._sparse("F")
 
     def deform(self, posed: dict[str, np.ndarray]) -> np.ndarray:
         """Points under posed cages ({cage name: its points in the cage file's vertex order}); unlisted cages stay at rest."""
@@ -627,25 +705,68 @@ class Binding:
                 )
             v[ids] = pts
             set_by[ids] = rig.by_name[name]
-        out = self.A @ v
+        out = np.empty((len(self.b), 3))
+        n = None
         if len(self.faces):
             n = face_normals(v, self.faces) * stretch_factors(rig.vertices, v, self.faces)[:, None]
-            out = out + self.B @ n
+        for k in self.blocks:
+            res = k.V @ v[k.vcols]
+            if len(k.fcols):
+                res += k.F @ n[k.fcols]
+            out[k.rows] = res
         return out
+
+
+def _carry(coords: Coordinates, v: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Points placed by coordinates under cage positions v (GC stretch relative to positions ref)."""
+    out = coords.vertex @ v[coords.ids]
+    if coords.face is not None:
+        n = face_normals(v, coords.faces) * stretch_factors(ref, v, coords.faces)[:, None]
+        out = out + coords.face @ n
+    return out
+
+
+@dataclass
+class _Anchor:
+    """How a parent places cage vertices the user moved (4.2.4).
+
+    MVC/GC: the moved points' coordinates w.r.t. the parent where it stood (``ref``), so the parent's
+    later changes carry them: v'' = T'_c(v'). HC (defined inside only): the lambda-displacement
+    scheme, v'' = T'_c(v) + lambda (T'_c(dv) - T'_c(v)) + E, with dv a point near v inside the cage
+    and E the (second-order) residual that makes v'' = v' right after the move."""
+
+    ids: np.ndarray
+    coords: Coordinates  # of v' (MVC/GC) or of dv's rest preimage (HC)
+    ref: np.ndarray | None = None  # positions the MVC/GC coordinates were computed at
+    base: Coordinates | None = None  # HC: rest coordinates of v
+    lam: np.ndarray | None = None
+    residual: np.ndarray | None = None
+
+    def place(self, v: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        if self.base is None:
+            return _carry(self.coords, v, self.ref)
+        tv = _carry(self.base, v, rest)
+        return tv + self.lam[:, None] * (_carry(self.coords, v, rest) - tv) + self.residual
 
 
 class Pose:
     """Cage positions of a multi-level rig (4.2.4).
 
-    ``move(cage, points)`` sets a cage's points where the user put them, in the current configuration;
-    the displacement from where the cage's parent carries them is kept, so a later move of the parent
-    carries the edited points along (v'' = T'_parent(v) + U(v)). Changes propagate downward only.
-    Internal cages' coordinates of the points they own are computed once, at rig construction.
+    ``move(cage, points)`` sets a cage's points where the user put them, in the current configuration.
+    Points no internal cage owns keep that displacement. Points a parent owns are re-anchored to the
+    parent as it stands (new coordinates of the moved points for MVC and GC; the lambda-displacement
+    scheme for HC, which is defined inside the cage only), so later moves of the parent carry the
+    edit along, transformed. Changes propagate downward only; mesh coordinates are never recomputed.
     """
 
     def __init__(self, rig: Rig) -> None:
         self.rig = rig
-        self.offset = np.zeros_like(rig.vertices)  # the user's displacement U of every rig vertex
+        self.offset = np.zeros_like(rig.vertices)  # displacement of vertices no cage owns
+        self.parent_of = np.full(len(rig.vertices), "", dtype=object)
+        for name, (ids, _) in rig.owned.items():
+            self.parent_of[ids] = name
+        self.anchors: dict[str, list[_Anchor]] = {name: [] for name in rig.owned}
+        self.latest = np.full(len(rig.vertices), -1)  # which anchor of its parent places a vertex
 
     def positions(self) -> np.ndarray:
         """Current positions of every rig vertex (parents first, then the points they own)."""
@@ -653,20 +774,18 @@ class Pose:
         v = rig.vertices + self.offset
         for cage in sorted(rig.internal_cages, key=lambda c: -c.level):
             ids, coords = rig.owned[cage.name]
-            carried = coords.vertex @ v[coords.ids]
-            if coords.face is not None:
-                from suture.pipeline.cages.coords import face_normals, stretch_factors
-
-                n = (
-                    face_normals(v, coords.faces)
-                    * stretch_factors(rig.vertices, v, coords.faces)[:, None]
-                )
-                carried = carried + coords.face @ n
-            v[ids] = carried + self.offset[ids]
+            placed = _carry(coords, v, rig.vertices)
+            keep = self.latest[ids] < 0
+            v[ids[keep]] = placed[keep]
+            for k, anchor in enumerate(self.anchors[cage.name]):
+                mine = self.latest[anchor.ids] == k
+                if mine.any():
+                    v[anchor.ids[mine]] = anchor.place(v, rig.vertices)[mine]
         return v
 
     def move(self, name: str, points: np.ndarray) -> None:
-        by = {c.name: c for c in self.rig.all_cages}
+        rig = self.rig
+        by = {c.name: c for c in rig.all_cages}
         if name not in by:
             raise UsageError(f"unknown cage '{name}'")
         ids = by[name].points
@@ -674,7 +793,65 @@ class Pose:
         if points.shape != (len(ids), 3):
             raise UsageError(f"cage {name}: {len(points)} points for {len(ids)} cage points")
         current = self.positions()
-        self.offset[ids] += points - current[ids]
+        size = float(np.ptp(rig.vertices, axis=0).max()) or 1.0
+        changed = np.abs(points - current[ids]).max(axis=1) > 1e-12 * size
+        free = changed & (self.parent_of[ids] == "")
+        self.offset[ids[free]] += points[free] - current[ids[free]]
+        for parent in sorted(set(self.parent_of[ids[changed & ~free]])):
+            sel = changed & (self.parent_of[ids] == parent)
+            anchor = self._anchor(by[parent], ids[sel], points[sel], current)
+            self.anchors[parent].append(anchor)
+            self.latest[ids[sel]] = len(self.anchors[parent]) - 1
+
+    def _anchor(self, parent: Cage, ids: np.ndarray, target: np.ndarray, v: np.ndarray) -> _Anchor:
+        rig = self.rig
+        if parent.coords != "hc":
+            cids = np.unique(parent.faces)
+            local = np.searchsorted(cids, parent.faces).astype(np.int32)
+            if parent.coords == "gc":
+                phi, psi = green(v[cids], local, target)
+                coords = Coordinates(ids=cids, vertex=phi, face=psi, faces=parent.faces)
+            else:
+                coords = Coordinates(
+                    ids=cids,
+                    vertex=mean_value(v[cids], local, target),
+                    face=None,
+                    faces=parent.faces,
+                )
+            return _Anchor(ids=ids, coords=coords, ref=v.copy())
+        # lambda-displacement: dv's rest preimage r + delta, with delta along J^-1 U, small and inside.
+        rest = rig.vertices
+        owned, all_coords = rig.owned[parent.name]
+        rows = np.searchsorted(owned, ids)
+        base = Coordinates(
+            ids=all_coords.ids, vertex=all_coords.vertex[rows], face=None, faces=parent.faces
+        )
+        r = rest[ids]
+        tv = _carry(base, v, rest)
+        U = target - tv
+        step = 0.25 * rig._hc[_faces_key(parent.faces)].spacing
+        jac = np.zeros((len(ids), 3, 3))
+        for ax in range(3):
+            e = np.zeros(3)
+            e[ax] = 0.5 * step
+            plus = _carry(rig._coords(parent.faces, "hc", r + e), v, rest)
+            minus = _carry(rig._coords(parent.faces, "hc", r - e), v, rest)
+            jac[:, :, ax] = (plus - minus) / step
+        delta = np.linalg.solve(jac, U[:, :, None])[:, :, 0]
+        length = np.linalg.norm(delta, axis=1, keepdims=True)
+        delta *= np.minimum(1.0, step / np.maximum(length, 1e-300))
+        import trimesh
+
+        cage_mesh = trimesh.Trimesh(rest, parent.faces, process=False)
+        for _ in range(30):
+            out = ~cage_mesh.contains(r + delta)
+            if not out.any():
+                break
+            delta[out] *= 0.5
+        coords = rig._coords(parent.faces, "hc", r + delta)
+        dU = _carry(coords, v, rest) - tv
+        lam = (U * dU).sum(1) / np.maximum((dU * dU).sum(1), 1e-300)
+        return _Anchor(ids=ids, coords=coords, base=base, lam=lam, residual=U - lam[:, None] * dU)
 
     def leaf_points(self) -> dict[str, np.ndarray]:
         """Leaf cages' current points, as ``Binding.deform`` takes them."""

@@ -27,8 +27,13 @@ def read_description(path: Path | None) -> dict:
     if not isinstance(cages, dict):
         raise InputError("expected an object with a 'cages' object", path)
     for name, opts in cages.items():
-        if not isinstance(opts, dict) or set(opts) - {"coords", "h", "parent"}:
-            raise InputError(f"cage {name}: settings are coords, h and parent", path)
+        if not isinstance(opts, dict) or set(opts) - {"coords", "h", "parent", "borders"}:
+            raise InputError(f"cage {name}: settings are coords, h, parent and borders", path)
+        borders = opts.get("borders", {})
+        if not isinstance(borders, dict) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in borders.values()
+        ):
+            raise InputError(f"cage {name}: borders maps adjacent cage names to h values", path)
         if "coords" in opts and opts["coords"] not in COORDS:
             raise InputError(f"cage {name}: unknown coords '{opts['coords']}'", path)
     return cages
@@ -104,6 +109,10 @@ def bind_asset(
             p.GetAttribute("suture:cage:coords").Set(c.coords)
             p.GetAttribute("suture:cage:h").Set(float(c.h))
             p.GetAttribute("suture:cage:level").Set(int(c.level))
+            if c.borders:
+                names = sorted(c.borders)
+                p.GetAttribute("suture:cage:borderCages").Set(names)
+                p.GetAttribute("suture:cage:borderH").Set([float(c.borders[n]) for n in names])
             p.GetAttribute("suture:cage:rigVertex").Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)))
             p.SetCustomDataByKey("suture:cageName", c.name)
             path_of[c.name] = p.GetPath()
@@ -327,6 +336,11 @@ def _stored_rig(stage):
             "coords": str(p.GetAttribute("suture:cage:coords").Get()),
             "h": float(p.GetAttribute("suture:cage:h").Get()),
         }
+        names = p.GetAttribute("suture:cage:borderCages").Get()
+        if names:
+            opts["borders"] = dict(
+                zip(names, map(float, p.GetAttribute("suture:cage:borderH").Get()), strict=True)
+            )
         targets = p.GetRelationship("suture:cage:parent").GetTargets()
         if targets:
             opts["parent"] = name_of[targets[0]]
