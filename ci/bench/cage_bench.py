@@ -148,10 +148,11 @@ def hc_vs_igl() -> None:
     for res in (16, 24, 32):
         hc, t = timed(lambda res=res: harmonic(v, f, resolution=res))
         err = np.abs(hc.lookup(probe) @ v - probe).max()
-        ratio = f", {(t_tet + t_igl) / t:.1f}x igl's time" if t_igl is not None else ""
-        print(
-            f"suture HC grid {res}^3: bind {t:.2f} s{ratio}, linear precision on the same points {err:.2e}"
+        ratio = (
+            f" (igl.harmonic takes {(t_tet + t_igl) / t:.0f}x as long)" if t_igl is not None else ""
         )
+        print(f"suture HC grid {res}^3 ({int(hc.inside.sum())} valued nodes): bind {t:.2f} s{ratio}, "
+              f"linear precision on the same points {err:.2e}")  # fmt: skip
 
 
 def table2() -> None:
