@@ -39,7 +39,7 @@ def cage_group() -> None:
     "--per-cage",
     "per_cage",
     type=click.Path(dir_okay=False, path_type=Path),
-    help='JSON: {"cages": {"name": {"coords": "gc", "h": 0.4}}}.',
+    help='JSON: {"cages": {"name": {"coords": "gc", "h": 0.4, "parent": "P", "borders": {"other": 0.3}}}}.',
 )
 @click.option(
     "--h",
@@ -48,6 +48,13 @@ def cage_group() -> None:
     show_default=True,
     type=click.FloatRange(0, 1, min_open=True),
     help="Boundary weight parameter of Eq. 20.",
+)
+@click.option(
+    "--distance",
+    type=click.Choice(["auto", "mvc", "hc"]),
+    default="auto",
+    show_default=True,
+    help="Coordinates for Omega's distances (Eq. 16): auto = MVC in convex join cages, HC otherwise.",
 )
 @force_option
 @json_option
@@ -58,13 +65,16 @@ def bind_cmd(
     coords: str,
     per_cage: Path | None,
     h: float,
+    distance: str,
     force: bool,
     as_json: bool,
 ) -> None:
     """Bind every mesh of ASSET to the cages; writes cage.usdc (cage prims and sparse bindings)."""
     from suture.pipeline.cages.stage import bind_asset, read_description
 
-    rep = bind_asset(asset, cages_file, coords, read_description(per_cage), h, force=force)
+    rep = bind_asset(
+        asset, cages_file, coords, read_description(per_cage), h, force=force, distance=distance
+    )
     if as_json:
         emit_json(rep)
         return

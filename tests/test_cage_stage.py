@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import trimesh
 from pxr import Usd, UsdGeom, Vt
 from suture.pipeline import export
@@ -41,7 +42,7 @@ def setup(tmp_path):
 def test_bind_deform_influence(tmp_path, run):
     a, bar, _, (vb, fb) = setup(tmp_path)
     desc = tmp_path / "cages.json"
-    desc.write_text(json.dumps({"cages": {"B": {"coords": "gc", "h": 0.4}}}))
+    desc.write_text(json.dumps({"cages": {"B": {"coords": "gc", "h": 0.4, "borders": {"A": 0.3}}}}))
     r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", desc, "--json")
     assert r.code == 0, r.err
     rep = json.loads(r.out)
@@ -58,6 +59,8 @@ def test_bind_deform_influence(tmp_path, run):
         "SutureCageAPI" in cage_b.GetAppliedSchemas()
         and cage_b.GetAttribute("suture:cage:coords").Get() == "gc"
     )
+    assert list(cage_b.GetAttribute("suture:cage:borderCages").Get()) == ["A"]
+    assert list(cage_b.GetAttribute("suture:cage:borderH").Get()) == [pytest.approx(0.3)]
     # A time-sampled pose: frame 1 at rest, frame 10 translated (GC and MVC both reproduce translations).
     pose = Usd.Stage.CreateNew(str(tmp_path / "pose.usda"))
     m = UsdGeom.Mesh.Define(pose, "/B")

@@ -309,6 +309,22 @@ def test_per_border_h():
         )
 
 
+def test_distance_coordinates_can_be_overridden():
+    """Eq. 16's d defaults to MVC in convex join cages; HC may be forced. Both keep S exact at rest and C1."""
+    pts = points_in((0.6, 0.6, 0.1), (1.4, 1.4, 0.9), n=200, seed=5)
+    meshes = [(f"c{i}{j}0", *hexa((i, j, 0), (i + 1, j + 1, 1))) for i in (0, 1) for j in (0, 1)]
+    auto, hc = Rig.from_meshes(meshes), Rig.from_meshes(meshes, distance="hc")
+    assert auto._distance_kind(int(auto.boundary[0][0])) == "mvc" and hc._distance_kind(0) == "hc"
+    posed = _pose(auto, "c100", lambda v: v[:, 0] > 1.5, [0.3, 0.4, 0.1])
+    a, h = auto.bind(pts), hc.bind(pts)
+    np.testing.assert_allclose(h.deform({}), pts, atol=1e-9)
+    assert np.abs(a.deform(posed) - h.deform(posed)).max() > 1e-4  # a different blend
+    _, dl, dr = _one_sided(hc, posed, np.array([[1.0, 0.4, 0.6]]), axis=0)
+    assert np.abs(dl - dr).max() < 2e-3
+    with pytest.raises(UsageError, match="unknown distance coordinates"):
+        Rig(auto.vertices, auto.all_cages, distance="gc")
+
+
 def test_hierarchy_errors():
     va, fa = hexa((0, 0, 0), (1, 1, 1))
     vp, fp = hexa((-1, -1, -1), (2, 2, 2))

@@ -71,9 +71,14 @@ def _key(face) -> tuple:
 class Rig:
     """A set of closed cages sharing vertices and border faces."""
 
-    def __init__(self, vertices: np.ndarray, cages: list[Cage], coords: str = "mvc") -> None:
+    def __init__(
+        self, vertices: np.ndarray, cages: list[Cage], coords: str = "mvc", distance: str = "auto"
+    ) -> None:
         if coords not in COORDS:
             raise UsageError(f"unknown coordinates '{coords}' (mvc, gc or hc)")
+        if distance not in ("auto", "mvc", "hc"):
+            raise UsageError(f"unknown distance coordinates '{distance}' (auto, mvc or hc)")
+        self.distance = distance  # Eq. 16's d: auto = MVC for convex join cages, HC otherwise
         self.vertices = np.asarray(vertices, float)
         self.coords = coords  # used for join cages
         self.all_cages = cages
@@ -97,6 +102,7 @@ class Rig:
         meshes: list[tuple[str, np.ndarray, np.ndarray]],
         coords: str = "mvc",
         per_cage: dict | None = None,
+        distance: str = "auto",
     ) -> Rig:
         """Cages from (name, points, triangles); leaf-cage vertices shared by position are one rig vertex.
 
@@ -142,10 +148,12 @@ class Rig:
                     file_ids=ids,
                 )
             )
-        return cls(np.concatenate(vertices), cages, coords)
+        return cls(np.concatenate(vertices), cages, coords, distance)
 
     @classmethod
-    def load(cls, path, coords: str = "mvc", per_cage: dict | None = None) -> Rig:
+    def load(
+        cls, path, coords: str = "mvc", per_cage: dict | None = None, distance: str = "auto"
+    ) -> Rig:
         """Every mesh of a USD/OBJ/glTF file is a cage (its name is the cage's name), in world space."""
         from suture.pipeline import ingest
 
@@ -156,7 +164,7 @@ class Rig:
             meshes.append(
                 (m.name, (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3], m.triangles)
             )
-        return cls.from_meshes(meshes, coords, per_cage)
+        return cls.from_meshes(meshes, coords, per_cage, distance)
 
     def _check(self) -> None:
         import trimesh
@@ -347,6 +355,8 @@ class Rig:
         """d of Eq. 16 uses MVC when the join cage jc(v) is convex, HC otherwise."""
         import trimesh
 
+        if self.distance != "auto":
+            return self.distance
         cs, faces, _ = self.join_cage(v)
         key = tuple(cs)
         if key not in self._dist_kind:

@@ -64,6 +64,7 @@ def bind_asset(
     per_cage: dict | None = None,
     h: float = 0.6,
     force: bool = False,
+    distance: str = "auto",
 ) -> dict:
     """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``."""
     from pxr import UsdGeom, Vt
@@ -72,7 +73,7 @@ def bind_asset(
 
     root = root_layer_path(asset_dir)
     settings = {name: {"h": h, **opts} for name, opts in (per_cage or {}).items()}
-    rig = Rig.load(cages_file, coords=coords, per_cage=settings)
+    rig = Rig.load(cages_file, coords=coords, per_cage=settings, distance=distance)
     for c in rig.all_cages:
         if c.name not in settings:
             c.h = h
