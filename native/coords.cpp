@@ -55,8 +55,8 @@ MvcCage mvc_cage(const int32_t *cf, size_t nf) {
   return c;
 }
 
-void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, const MvcCage &cage, V3 x, double *w,
-               std::vector<V3> &u, std::vector<double> &d, std::vector<EdgeAngle> &ang) {
+void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, const MvcCage &cage, V3 x,
+               double *w, std::vector<V3> &u, std::vector<double> &d, std::vector<EdgeAngle> &ang) {
   std::fill(w, w + nv, 0.0);
   for (size_t i = 0; i < nv; ++i) {
     V3 p = sub(at(cv, i), x);
@@ -108,7 +108,8 @@ void mvc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, const 
     if (skip) continue;
     for (int k = 0; k < 3; ++k) {
       int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
-      w[id[k]] += (g[k]->th - c[k1] * g[k2]->th - c[k2] * g[k1]->th) / (d[size_t(id[k])] * g[k1]->sth * s[k2]);
+      w[id[k]] +=
+          (g[k]->th - c[k1] * g[k2]->th - c[k2] * g[k1]->th) / (d[size_t(id[k])] * g[k1]->sth * s[k2]);
     }
   }
   double total = 0.0;
@@ -212,15 +213,15 @@ void gc_point(const double *cv, size_t nv, const int32_t *cf, size_t nf, V3 eta,
 // The same Green coordinates from closed forms that share one line integral per edge.
 // With the point at the origin, E_l = \int_{edge l} 1/r = log((R_b + s_b) / (R_a + s_a)) (R: distances to the
 // edge's ends, s: their coordinates along it). Lipman's II_l, the integral of 1/r over the triangle (origin,
-// edge l), is -1/(4 pi) delta_l E_l (delta_l: distance to the edge's line), and the signed sum of his I_l, the
-// integral of 1/r over the face, is sum_l d_l E_l - |h| Omega (d_l: in-plane distance of the projected point
-// to edge l, h: distance to the face's plane, Omega: the solid angle, Van Oosterom and Strackee). Three logs
-// and one atan2 per face instead of six GCTriInt calls; the results agree with gc_point to rounding.
+// edge l), is -1/(4 pi) delta_l E_l (delta_l: distance to the edge's line), and the signed sum of his I_l,
+// the integral of 1/r over the face, is sum_l d_l E_l - |h| Omega (d_l: in-plane distance of the projected
+// point to edge l, h: distance to the face's plane, Omega: the solid angle, Van Oosterom and Strackee). Three
+// logs and one atan2 per face instead of six GCTriInt calls; the results agree with gc_point to rounding.
 struct GreenFace {
   int32_t id[3];
-  V3 n;        // unit normal
-  V3 t[3];     // unit direction of edge l (vertex l to l + 1)
-  V3 m[3];     // in-plane inward normal of edge l
+  V3 n;         // unit normal
+  V3 t[3];      // unit direction of edge l (vertex l to l + 1)
+  V3 m[3];      // in-plane inward normal of edge l
   double L[3];  // edge lengths
   bool ok;
 };
@@ -285,7 +286,8 @@ void gc_point_closed(const double *cv, size_t nv, const std::vector<GreenFace> &
       single += -dot(a[l], g.m[l]) * E;
     }
     double det = dot(a[0], cross(a[1], a[2]));
-    double den = R[0] * R[1] * R[2] + dot(a[0], a[1]) * R[2] + dot(a[0], a[2]) * R[1] + dot(a[1], a[2]) * R[0];
+    double den =
+        R[0] * R[1] * R[2] + dot(a[0], a[1]) * R[2] + dot(a[0], a[2]) * R[1] + dot(a[1], a[2]) * R[0];
     double omega = 2.0 * std::atan2(std::fabs(det), den);
     single -= std::fabs(h) * omega;
     double Is = -k4pi * std::max(single, 0.0);
@@ -312,7 +314,8 @@ void green_closed(const double *cage_v, size_t nv, const int32_t *cage_f, size_t
                   size_t n, double *phi, double *psi, int threads) {
   std::vector<GreenFace> faces = green_faces(cage_v, cage_f, nf);
   parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
-    for (size_t i = lo; i < hi; ++i) gc_point_closed(cage_v, nv, faces, at(points, i), phi + i * nv, psi + i * nf);
+    for (size_t i = lo; i < hi; ++i)
+      gc_point_closed(cage_v, nv, faces, at(points, i), phi + i * nv, psi + i * nf);
   });
 }
 
@@ -333,6 +336,42 @@ void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, co
   parallel_for(n, threads, 64, [&](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i)
       gc_point(cage_v, nv, cage_f, nf, at(points, i), phi + i * nv, psi + i * nf);
+  });
+}
+
+void apply_blocks(const double *weights, const int64_t *cols, const int64_t *rows, const int64_t *table,
+                  size_t nb, const double *src, double *out, bool accumulate, int threads) {
+  // table rows: (first row in `rows`, row count, first column in `cols`, column count, first weight)
+  std::vector<size_t> start(nb + 1, 0);
+  for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + size_t(table[5 * b + 1]);
+  parallel_for(start[nb], threads, 4096, [&](size_t lo, size_t hi) {
+    std::vector<double> local;  // the block's source rows, gathered once: the row loop reads them in order
+    size_t b = size_t(std::upper_bound(start.begin(), start.end(), lo) - start.begin()) - 1, loaded = nb;
+    for (size_t g = lo; g < hi; ++g) {
+      while (g >= start[b + 1]) ++b;
+      const int64_t *t = table + 5 * b;
+      size_t r = g - start[b], k = size_t(t[3]);
+      if (loaded != b) {
+        local.resize(3 * k);
+        for (size_t j = 0; j < k; ++j)
+          for (int d = 0; d < 3; ++d) local[3 * j + size_t(d)] = src[3 * cols[t[2] + int64_t(j)] + d];
+        loaded = b;
+      }
+      const double *w = weights + t[4] + r * k;
+      const double *p = local.data();
+      double x = 0, y = 0, z = 0;
+      for (size_t j = 0; j < k; ++j) {
+        x += w[j] * p[3 * j];
+        y += w[j] * p[3 * j + 1];
+        z += w[j] * p[3 * j + 2];
+      }
+      double *o = out + 3 * rows[t[0] + int64_t(r)];
+      if (accumulate) {
+        o[0] += x, o[1] += y, o[2] += z;
+      } else {
+        o[0] = x, o[1] = y, o[2] = z;
+      }
+    }
   });
 }
 

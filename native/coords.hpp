@@ -19,4 +19,8 @@ void green(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, co
 void green_closed(const double *cage_v, size_t nv, const int32_t *cage_f, size_t nf, const double *points,
                   size_t n, double *phi, double *psi, int threads);
 
+// out[rows[r]] (=|+=) sum_j W[r, j] src[cols[j]] for every row of dense weight blocks (a *Cages binding).
+void apply_blocks(const double *weights, const int64_t *cols, const int64_t *rows, const int64_t *table,
+                  size_t nb, const double *src, double *out, bool accumulate, int threads);
+
 }  // namespace suture

@@ -303,6 +303,34 @@ NB_MODULE(_native, m) {
       "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
       "Green coordinates (phi per cage vertex, psi per cage face) of points in a closed, outward cage.");
 
+  m.def(
+      "apply_blocks",
+      [](nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> w,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> cols,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> rows,
+         nb::ndarray<const int64_t, nb::shape<-1, 5>, nb::c_contig, nb::device::cpu> table, CageV src,
+         nb::ndarray<double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> out, bool accumulate,
+         int threads) {
+        size_t nb_ = table.shape(0), m_ = src.shape(0), n_ = out.shape(0);
+        for (size_t b = 0; b < nb_; ++b) {
+          const int64_t *t = table.data() + 5 * b;
+          if (t[0] < 0 || t[1] < 0 || t[2] < 0 || t[3] < 0 || t[4] < 0 ||
+              size_t(t[0] + t[1]) > rows.shape(0) || size_t(t[2] + t[3]) > cols.shape(0) ||
+              size_t(t[4] + t[1] * t[3]) > w.shape(0))
+            throw suture::FormatError("weight block out of range");
+        }
+        for (size_t i = 0; i < cols.shape(0); ++i)
+          if (cols.data()[i] < 0 || size_t(cols.data()[i]) >= m_)
+            throw suture::FormatError("block column out of range");
+        for (size_t i = 0; i < rows.shape(0); ++i)
+          if (rows.data()[i] < 0 || size_t(rows.data()[i]) >= n_)
+            throw suture::FormatError("block row out of range");
+        nb::gil_scoped_release release;
+        suture::apply_blocks(w.data(), cols.data(), rows.data(), table.data(), nb_, src.data(), out.data(),
+                             accumulate, threads);
+      },
+      "weights"_a, "cols"_a, "rows"_a, "table"_a, "src"_a, "out"_a, "accumulate"_a, "threads"_a = 2,
+      "out[rows] (+)= dense weight blocks times src[cols]: a *Cages binding's deformation.");
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,
         "Welds rows by exact value: (first occurrence indices, inverse map).");

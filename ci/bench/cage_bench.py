@@ -26,7 +26,11 @@ HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parent))
 
 
-def timed(fn, repeat: int = 1):
+def timed(fn, repeat: int = 1, warmup: int = 0):
+    for _ in range(
+        warmup
+    ):  # deform times are steady only after some calls (page and cache warm-up)
+        fn()
     best, out = float("inf"), None
     for _ in range(repeat):
         t = time.perf_counter()
@@ -74,7 +78,7 @@ def stars(meshes, pts, coords, h=0.6, label=""):
     rig = Rig.from_meshes(meshes, coords, per)
     bd, t_bind = timed(lambda: rig.bind(pts))
     pose = {c.name: bend(rig.vertices[c.points]) for c in rig.cages}
-    _, t_def = timed(lambda: bd.deform(pose), repeat=5)
+    _, t_def = timed(lambda: bd.deform(pose), repeat=30, warmup=20)
     return rig, bd, t_bind, t_def
 
 
@@ -85,7 +89,7 @@ def single(rig, pts, coords):
     one = Rig.from_meshes([("union", uv, uf)], coords)
     bd, t_bind = timed(lambda: one.bind(pts))
     pose = {"union": bend(one.vertices[one.cages[0].points])}
-    _, t_def = timed(lambda: bd.deform(pose), repeat=5)
+    _, t_def = timed(lambda: bd.deform(pose), repeat=30, warmup=20)
     return one, bd, t_bind, t_def
 
 

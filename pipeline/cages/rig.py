@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import csr_matrix
+from suture import _native
 from suture.pipeline.cages.coords import face_normals, green, harmonic, mean_value, stretch_factors
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.weld import weld
@@ -660,10 +661,34 @@ class Binding:
     b: np.ndarray  # the boundary weight of each point (the influence map of Fig. 50)
     leaf: np.ndarray = field(repr=False)
 
+    def __post_init__(self) -> None:
+        # One contiguous copy of the blocks for the native kernel; the blocks become views of it.
+        self._rows = np.concatenate([k.rows for k in self.blocks]).astype(np.int64)
+        self._packed = {}
+        for which, cname in (("V", "vcols"), ("F", "fcols")):
+            mats = [getattr(k, which) for k in self.blocks]
+            cols = [getattr(k, cname).astype(np.int64) for k in self.blocks]
+            w = np.concatenate([m.ravel() for m in mats])
+            c = np.concatenate(cols)
+            table = np.zeros((len(self.blocks), 5), np.int64)
+            r0 = c0 = w0 = 0
+            for i, (m, cc) in enumerate(zip(mats, cols, strict=True)):
+                table[i] = (r0, m.shape[0], c0, len(cc), w0)
+                setattr(self.blocks[i], which, w[w0 : w0 + m.size].reshape(m.shape))
+                setattr(self.blocks[i], cname, c[c0 : c0 + len(cc)])
+                r0, c0, w0 = r0 + m.shape[0], c0 + len(cc), w0 + m.size
+            self._packed[which] = (w, c, table)
+        r0 = 0
+        for k in self.blocks:
+            k.rows = self._rows[r0 : r0 + len(k.rows)]
+            r0 += len(k.rows)
+
     @property
     def nbytes(self) -> int:
         """Memory of the weights deformation reads."""
-        return sum(k.nbytes for k in self.blocks)
+        return self._rows.nbytes + sum(
+            w.nbytes + c.nbytes + t.nbytes for w, c, t in self._packed.values()
+        )
 
     def _sparse(self, which: str) -> csr_matrix:
         n = len(self.b)
@@ -695,35 +720,38 @@ class Binding:
         """Points under posed cages ({cage name: its points in the cage file's vertex order}); unlisted cages stay at rest."""
         rig = self.rig
         v = rig.vertices.copy()
-        set_by = np.full(len(v), -1)
+        ids_all, pts_all, who = [], [], []
         for name, pts in posed.items():
             if name not in rig.by_name:
                 raise UsageError(
                     f"unknown cage '{name}' (cages: {', '.join(c.name for c in rig.cages)})"
                 )
-            c = rig.cages[rig.by_name[name]]
-            ids = c.points
+            ids = rig.cages[rig.by_name[name]].points
             pts = np.asarray(pts, float)
             if pts.shape != (len(ids), 3):
                 raise UsageError(
                     f"cage {name}: {len(pts)} posed points for {len(ids)} cage vertices"
                 )
-            clash = (set_by[ids] >= 0) & np.any(np.abs(v[ids] - pts) > 1e-9, axis=1)
+            ids_all.append(ids)
+            pts_all.append(pts)
+            who += [name] * len(ids)
+        if ids_all:
+            ids, pts = np.concatenate(ids_all), np.concatenate(pts_all)
+            _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+            clash = np.any(np.abs(pts - pts[first][inverse]) > 1e-9, axis=1)
             if clash.any():
+                k = int(np.argmax(clash))
                 raise UsageError(
-                    f"cage {name} and cage {rig.cages[set_by[ids][clash][0]].name} disagree on a shared vertex"
+                    f"cage {who[k]} and cage {who[first[inverse[k]]]} disagree on a shared vertex"
                 )
             v[ids] = pts
-            set_by[ids] = rig.by_name[name]
         out = np.empty((len(self.b), 3))
-        n = None
-        if len(self.faces):
+        w, c, t = self._packed["V"]
+        _native.apply_blocks(w, c, self._rows, t, np.ascontiguousarray(v), out, False)
+        if len(self._packed["F"][0]):  # GC face terms
             n = face_normals(v, self.faces) * stretch_factors(rig.vertices, v, self.faces)[:, None]
-        for k in self.blocks:
-            res = k.V @ v[k.vcols]
-            if len(k.fcols):
-                res += k.F @ n[k.fcols]
-            out[k.rows] = res
+            w, c, t = self._packed["F"]
+            _native.apply_blocks(w, c, self._rows, t, np.ascontiguousarray(n), out, True)
         return out
 
 
