@@ -325,6 +325,30 @@ def test_distance_coordinates_can_be_overridden():
         Rig(auto.vertices, auto.all_cages, distance="gc")
 
 
+@pytest.mark.parametrize("coords", ["mvc", "gc"])
+def test_moving_one_vertex_updates_only_its_reach(coords):
+    """Deformed.move updates the points whose weights use the vertex (and its GC faces) and agrees
+    with a full deform; in a 4-cage row a corner of the first cage reaches the first two cages only."""
+    from suture.pipeline.cages import Deformed
+
+    rig = grid_rig(4, 1, 1, coords)
+    pts = points_in((0.02, 0.02, 0.02), (3.98, 0.98, 0.98), n=800, seed=9)
+    bd = rig.bind(pts)
+    posed = posed_all(rig, lambda v: v * [1.0, 1.1, 0.9])
+    live = Deformed(bd, posed)
+    before = live.points.copy()
+    c = rig.cages[rig.by_name["c000"]]
+    k = int(np.argmin(np.linalg.norm(rig.vertices[c.points] - [0, 0, 0], axis=1)))
+    target = posed["c000"][k] + [0.2, -0.1, 0.3]
+    after = live.move("c000", k, target).copy()
+    posed["c000"][k] = target
+    np.testing.assert_allclose(after, bd.deform(posed), atol=1e-12)
+    changed = np.abs(after - before).max(1) > 0
+    assert changed.any() and (pts[changed, 0] < 2.0).all()
+    with pytest.raises(UsageError, match="has 8 points"):
+        live.move("c000", 8, target)
+
+
 def test_hierarchy_errors():
     va, fa = hexa((0, 0, 0), (1, 1, 1))
     vp, fp = hexa((-1, -1, -1), (2, 2, 2))

@@ -71,6 +71,30 @@ def union_cage(rig):
     return rig.vertices[ids], np.searchsorted(ids, faces)
 
 
+def per_vertex(bd, pose, count: int = 24) -> tuple[float, float]:
+    """The thesis' deform time: the mean time to update the mesh after moving one cage vertex
+    (Deformed.move, which touches only the points that vertex reaches), and the largest difference
+    from a full deform of the final pose."""
+    from suture.pipeline.cages import Deformed
+
+    rig = bd.rig
+    live = Deformed(bd, pose)
+    rng = np.random.default_rng(3)
+    moves = []
+    for _ in range(count):
+        c = rig.cages[int(rng.integers(len(rig.cages)))]
+        k = int(rng.integers(len(c.points)))
+        moves.append((c.name, k, live.v[c.points[k]] + rng.normal(scale=0.05, size=3)))
+    for name, k, _ in moves[:4]:  # warm-up
+        live.move(name, k, live.v[rig.cages[rig.by_name[name]].points[k]])
+    t = time.perf_counter()
+    for name, k, target in moves:
+        live.move(name, k, target)
+    dt = (time.perf_counter() - t) / count
+    final = {c.name: live.v[c.points] for c in rig.cages}
+    return dt, float(np.abs(live.points - bd.deform(final)).max())
+
+
 def stars(meshes, pts, coords, h=0.6, label=""):
     from suture.pipeline.cages.rig import Rig
 
@@ -167,13 +191,19 @@ def table2() -> None:
     for coords in ("mvc", "gc"):
         rig, bd, t_bind, t_def = stars(meshes, pts, coords)
         one, ub, u_bind, u_def = single(rig, pts, coords)
-        paper = {"mvc": (13.54, 52.52, 3, 10), "gc": (34.94, 155.41, 10, 20)}[coords]
+        paper = {"mvc": (13.54, 52.52, 3, 10, 0.20), "gc": (34.94, 155.41, 10, 20, 0.06)}[coords]
+        pose = {c.name: bend(rig.vertices[c.points]) for c in rig.cages}
+        m_star, err_star = per_vertex(bd, pose)
+        m_one, err_one = per_vertex(ub, {"union": bend(one.vertices[one.cages[0].points])})
+        print(f"Table 2 scale, {coords.upper()}, moving one cage vertex (the thesis' deform time): *Cages {m_star * 1e3:.3f} ms, "
+              f"single cage {m_one * 1e3:.3f} ms, ratio {m_star / m_one:.2f}x (target <= 0.25x; paper {paper[4]}x); "
+              f"largest difference from a full deform {max(err_star, err_one):.1e}")  # fmt: skip
         print(f"Table 2 scale, {coords.upper()}: {len(rig.cages)} cages, {len(rig.vertices)} cage vertices, {len(faces)} triangles "
               f"({len(pts)} points): *Cages bind {t_bind:.2f} s (target {paper[2]} s), deform {t_def * 1e3:.1f} ms "
               f"(target {paper[3]} ms), stored {binding_mb(bd):.1f} MB (paper {paper[0]} MB); single cage "
               f"({len(one.vertices)} vertices): bind {u_bind:.2f} s, deform {u_def * 1e3:.1f} ms, stored {binding_mb(ub):.1f} MB "
               f"(paper {paper[1]} MB); *Cages/single: bind {t_bind / u_bind:.2f}x, deform {t_def / u_def:.2f}x "
-              f"(target <= 0.25x), memory {binding_mb(bd) / binding_mb(ub):.2f}x")  # fmt: skip
+              f"(whole pose at once), memory {binding_mb(bd) / binding_mb(ub):.2f}x")  # fmt: skip
 
 
 def table1() -> None:

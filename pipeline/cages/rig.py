@@ -755,6 +755,92 @@ class Binding:
         return out
 
 
+class Deformed:
+    """A posed binding kept current as cage vertices move one at a time (an artist dragging a
+    vertex): only the points whose weights use that vertex (and, for GC, its faces) are updated, so
+    the cost follows the vertex's reach, which *Cages keeps local (the thesis' deform times, Table 2)."""
+
+    def __init__(self, binding: Binding, posed: dict[str, np.ndarray] | None = None) -> None:
+        self.binding = binding
+        self.points = binding.deform(posed or {})
+        rig = binding.rig
+        self.v = rig.vertices.copy()
+        for name, pts in (posed or {}).items():
+            self.v[rig.cages[rig.by_name[name]].points] = pts
+        self._vcol: dict[int, list[tuple[int, int]]] = {}
+        self._fcol: dict[int, list[tuple[int, int]]] = {}
+        for bi, k in enumerate(binding.blocks):
+            for j, c in enumerate(k.vcols):
+                self._vcol.setdefault(int(c), []).append((bi, j))
+            for j, c in enumerate(k.fcols):
+                self._fcol.setdefault(int(c), []).append((bi, j))
+        self._where = [  # a block's rows as a slice when they are contiguous (no fancy-index copy)
+            slice(int(k.rows[0]), int(k.rows[-1]) + 1)
+            if len(k.rows)
+            and k.rows[-1] - k.rows[0] + 1 == len(k.rows)
+            and (np.diff(k.rows) == 1).all()
+            else k.rows
+            for k in binding.blocks
+        ]
+        faces = binding.faces
+        if len(faces):
+            order = np.argsort(faces.ravel(), kind="stable")
+            verts = faces.ravel()[order]
+            starts = np.searchsorted(verts, np.arange(len(rig.vertices) + 1))
+            self._face_of = (order // 3, starts)
+            t = rig.vertices[faces]
+            u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+            area = np.linalg.norm(np.cross(u, w), axis=1) / 2
+            self._rest = np.stack([(u * u).sum(1), (w * w).sum(1), (u * w).sum(1), area], 1)
+
+    def _face_terms(self, faces: np.ndarray) -> np.ndarray:
+        """s n' of a few faces (normals times stretch factors), with the rest terms precomputed."""
+        t = self.v[self.binding.faces[faces]]
+        u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        n = np.empty_like(u)
+        n[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+        n[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+        n[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+        uu, vv, uv, area = self._rest[faces].T
+        num = (u * u).sum(1) * vv - 2 * (u * w).sum(1) * uv + (w * w).sum(1) * uu
+        scale = np.sqrt(np.maximum(num, 0)) / (np.sqrt(8) * np.maximum(area, 1e-300))
+        return n * (scale / np.maximum(np.sqrt((n * n).sum(1)), 1e-300))[:, None]
+
+    def move(self, cage: str, index: int, position) -> np.ndarray:
+        """Moves point ``index`` of ``cage`` (the cage file's order) to ``position``; returns the points."""
+        rig, b = self.binding.rig, self.binding
+        if cage not in rig.by_name:
+            raise UsageError(f"unknown cage '{cage}'")
+        ids = rig.cages[rig.by_name[cage]].points
+        if not 0 <= index < len(ids):
+            raise UsageError(f"cage {cage} has {len(ids)} points, not {index + 1}")
+        vid = int(ids[index])
+        gc = len(b.faces) and len(b._packed["F"][0])
+        if gc:
+            order, starts = self._face_of
+            touched = order[starts[vid] : starts[vid + 1]]
+            before = self._face_terms(touched)
+        delta = np.asarray(position, float) - self.v[vid]
+        self.v[vid] += delta
+        per_block: dict[int, list] = {}
+        for bi, j in self._vcol.get(vid, []):
+            per_block.setdefault(bi, [None, [], []])[0] = j
+        if gc:
+            change = self._face_terms(touched) - before
+            for i, f in enumerate(touched):
+                for bi, j in self._fcol.get(int(f), []):
+                    entry = per_block.setdefault(bi, [None, [], []])
+                    entry[1].append(j)
+                    entry[2].append(i)
+        for bi, (j, fcols, which) in per_block.items():
+            k = b.blocks[bi]
+            upd = np.zeros((len(k.rows), 3)) if j is None else k.V[:, j, None] * delta
+            if fcols:
+                upd += k.F[:, fcols] @ change[which]
+            self.points[self._where[bi]] += upd
+        return self.points
+
+
 def _carry(coords: Coordinates, v: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Points placed by coordinates under cage positions v (GC stretch relative to positions ref)."""
     out = coords.vertex @ v[coords.ids]
