@@ -17,6 +17,7 @@ nanobind_add_module(_native NB_STATIC
   native/divergence.cpp
   native/raster.cpp
   native/raygen.cpp
+  native/sewing.cpp
   native/upsample.cpp
   native/weld.cpp)
 find_package(Threads REQUIRED)

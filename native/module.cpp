@@ -6,6 +6,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/unique_ptr.h>
 
+#include <climits>
 #include <vector>
 
 #include "accessor.hpp"
@@ -15,6 +16,7 @@
 #include "gltf_io.hpp"
 #include "raster.hpp"
 #include "raygen.hpp"
+#include "sewing.hpp"
 #include "upsample.hpp"
 #include "weld.hpp"
 
@@ -331,6 +333,74 @@ NB_MODULE(_native, m) {
       },
       "weights"_a, "cols"_a, "rows"_a, "table"_a, "src"_a, "out"_a, "accumulate"_a, "threads"_a = 2,
       "out[rows] (+)= dense weight blocks times src[cols]: a *Cages binding's deformation.");
+  m.def(
+      "sew_sample",
+      [](nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu> tex, int wrap_s, int wrap_t,
+         nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> cell_start,
+         nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> cell_count,
+         nb::ndarray<const uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> quadrants,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> entries,
+         nb::ndarray<const double, nb::shape<-1, 2, 3, 2>, nb::c_contig, nb::device::cpu> pos,
+         nb::ndarray<const int64_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> texel,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> pair,
+         nb::ndarray<const double, nb::shape<-1, 2, 2, 3>, nb::c_contig, nb::device::cpu> to_twin,
+         nb::ndarray<const double, nb::shape<-1, 2, 4>, nb::c_contig, nb::device::cpu> segment,
+         nb::ndarray<const double, nb::shape<-1, 2, 2, 2>, nb::c_contig, nb::device::cpu> frame, double band,
+         nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> uv, bool tangent,
+         int threads) {
+        int h = int(tex.shape(0)), w = int(tex.shape(1)), c = int(tex.shape(2));
+        if (c < 1 || c > 16) throw suture::FormatError("texture must have 1 to 16 channels");
+        size_t cells = size_t(h + 1) * size_t(w + 1), T = pos.shape(0), E = to_twin.shape(0);
+        if (cell_start.shape(0) != size_t(h + 1) || cell_start.shape(1) != size_t(w + 1) ||
+            cell_count.shape(0) != size_t(h + 1) || cell_count.shape(1) != size_t(w + 1) ||
+            quadrants.shape(0) != size_t(h + 1) || quadrants.shape(1) != size_t(w + 1))
+          throw suture::FormatError("sewing cells do not match the texture size");
+        if (texel.shape(0) != T || pair.shape(0) != T || segment.shape(0) != E || frame.shape(0) != E)
+          throw suture::FormatError("sewing triangle arrays disagree in length");
+        for (size_t i = 0; i < cells; ++i) {
+          int64_t a = cell_start.data()[i], k = cell_count.data()[i];
+          if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries.shape(0))))
+            throw suture::FormatError("sewing cell list out of range");
+        }
+        for (size_t i = 0; i < entries.shape(0); ++i) {
+          int32_t e = entries.data()[i];
+          if (e >= 0 ? size_t(e >> 1) >= T : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
+            throw suture::FormatError("sewing entry out of range");
+        }
+        for (size_t i = 0; i < T; ++i) {
+          if (pair.data()[i] < 0 || size_t(pair.data()[i]) >= E)
+            throw suture::FormatError("sewing pair out of range");
+          for (int m = 0; m < 3; ++m) {
+            int64_t raw = texel.data()[3 * i + size_t(m)];
+            if (raw < 0 || (raw & 0x7fffffff) >= int64_t(w) * h)
+              throw suture::FormatError("sewing texel out of range");
+          }
+        }
+        suture::SewingView s{w,
+                             h,
+                             cell_start.data(),
+                             cell_count.data(),
+                             quadrants.data(),
+                             entries.data(),
+                             pos.data(),
+                             texel.data(),
+                             pair.data(),
+                             to_twin.data(),
+                             segment.data(),
+                             frame.data(),
+                             band};
+        size_t n = uv.shape(0);
+        std::vector<float> out(n * size_t(c));
+        {
+          nb::gil_scoped_release release;
+          suture::sew_sample(tex.data(), c, wrap_s, wrap_t, s, uv.data(), n, out.data(), tangent, threads);
+        }
+        return to_numpy(std::move(out), {n, size_t(c)});
+      },
+      "texture"_a, "wrap_s"_a, "wrap_t"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a,
+      "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "band"_a, "uv"_a,
+      "tangent"_a = false, "threads"_a = 2,
+      "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,
         "Welds rows by exact value: (first occurrence indices, inverse map).");

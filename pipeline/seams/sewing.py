@@ -1,34 +1,23 @@
-"""Sewing the Seams (thesis 3.4), shared triangulation: for every seam pair, the trustworthy texel centers
-of both charts near the seam, the twin's carried across by T(s' -> s), triangulated once in s's texture
-space. A point on either instance is located in that one triangulation (the twin's after T(s' -> s)), so
-both sides interpolate the same three texel values with the same barycentrics: the filter is continuous
-across the seam. Away from seams the sampler is plain bilinear.
+"""Sewing the Seams (thesis 3.4) as a sampler: ``ContinuityMap`` filters textures of one atlas with
+Algorithm 1 (bilinear inside charts, barycentric on sewing triangles in cells that reach outside a
+chart, in the native core), built from the asset or loaded from the sidecar files ``seams build``
+writes (``pipeline.seams.sidecar``).
 
-Not yet here: the non-shared triangulation at seam vertices (corners where several charts meet use the
-nearest seam's triangulation), the sidecar files, mips.
+Where no sewing triangle holds a point near a seam (chart corners, where the thesis builds its
+non-shared triangulation), the sampler returns the mean of both seam instances' bilinear values,
+which is the same seen from either side, so the filter stays continuous across the seam there too.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-from scipy.spatial import Delaunay
+from suture import _native
 from suture.pipeline.core.model import Mesh
-from suture.pipeline.render.scene import bilinear
-from suture.pipeline.seams.measure import coverage
-from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+from suture.pipeline.seams.pairs import SeamPairs
+from suture.pipeline.seams.table import SewingTable, build_table
 
-RADIUS = 2.0  # texels: texel centers this close to a seam instance join its triangulation
-BAND = 1.5  # texels: points this close to a seam are filtered by the sewing triangles
-
-
-@dataclass
-class Sewing:
-    """One seam pair's triangulation in side-0 texture space; vertex k is texel ``texel[k]`` (row, column)."""
-
-    tri: Delaunay
-    texel: np.ndarray  # (n, 2) int: (j, i) of each vertex's texel in the image
+BAND = 1.5  # pixels: the corner fallback applies this close to a seam instance
+WRAP = {"repeat": 0, "clamp": 1, "mirror": 2}
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -43,53 +32,68 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.n
     return np.linalg.norm(p[:, None, :] - q, axis=2), t
 
 
+def tangent_frames(pairs: SeamPairs) -> np.ndarray:
+    """(E, 2, 2, 2): the orthogonal maps of tangent vectors from each instance's chart into its twin's
+    (the rotation of Eq. 7 without its longitudinal scale; a mirrored twin also reflects)."""
+    out = np.zeros((len(pairs), 2, 2, 2))
+    for side, (sa, sb, da, db) in enumerate(
+        ((pairs.a0, pairs.b0, pairs.a1, pairs.b1), (pairs.a1, pairs.b1, pairs.a0, pairs.b0))
+    ):
+        t0 = np.arctan2(*(sb - sa)[:, ::-1].T)
+        t1 = np.arctan2(*(db - da)[:, ::-1].T)
+
+        def rot(t):
+            c, s = np.cos(t), np.sin(t)
+            return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+        flip = np.zeros((len(pairs), 2, 2))
+        flip[:, 0, 0] = 1.0
+        flip[:, 1, 1] = np.where(pairs.mirrored, -1.0, 1.0)
+        out[:, side] = rot(t1) @ flip @ rot(-t0)
+    return out
+
+
 class ContinuityMap:
     """A continuous filter of textures on one mesh's atlas (width x height texels)."""
 
-    def __init__(self, mesh: Mesh, width: int, height: int, uv_set: str = "st") -> None:
+    def __init__(
+        self,
+        mesh: Mesh | None,
+        width: int,
+        height: int,
+        uv_set: str = "st",
+        table: SewingTable | None = None,
+    ) -> None:
         self._mesh, self._uv_set = mesh, uv_set
         self.width, self.height = width, height
-        self.pairs: SeamPairs = seam_pairs(mesh, uv_set)
-        st = mesh.uv_sets[uv_set].corners()
-        self.inside = coverage(st, width, height)
+        self.table = table if table is not None else build_table(mesh, width, height, uv_set)
+        self.pairs: SeamPairs = self.table.pairs
+        self.inside = self.table.inside
         self.scale = np.array([width, height], float)
-        back = self.pairs.matrices(False)  # T(s' -> s)
-        self.sewings: list[Sewing | None] = [self._sew(k, back[k]) for k in range(len(self.pairs))]
+        self._native_args = self._pack()
 
-    def _near_texels(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Inside texels (j, i) whose centers are within RADIUS texels of the UV segment a-b."""
-        pa, pb = a * self.scale, b * self.scale
-        lo = np.floor(np.minimum(pa, pb) - RADIUS - 1).astype(int)
-        hi = np.ceil(np.maximum(pa, pb) + RADIUS + 1).astype(int)
-        i = np.arange(max(lo[0], 0), min(hi[0], self.width))
-        jv = np.arange(
-            max(self.height - hi[1], 0), min(self.height - lo[1], self.height)
-        )  # rows from the top
-        if not len(i) or not len(jv):
-            return np.zeros(0, int), np.zeros(0, int)
-        rows, cols = np.meshgrid(jv, i, indexing="ij")
-        rows, cols = rows.ravel(), cols.ravel()
-        keep = self.inside[rows, cols]
-        rows, cols = rows[keep], cols[keep]
-        centers = np.stack([cols + 0.5, self.height - (rows + 0.5)], 1)
-        d, _ = _segment_distance(centers, pa[None], pb[None])
-        near = d[:, 0] <= RADIUS
-        return rows[near], cols[near]
-
-    def _sew(self, k: int, back: np.ndarray) -> Sewing | None:
+    def _pack(self) -> tuple:
+        t = self.table
+        fwd, back = t.matrices
+        px = lambda uv: np.stack([uv[:, 0] * self.width, (1.0 - uv[:, 1]) * self.height], 1)  # noqa: E731
         pr = self.pairs
-        j0, i0 = self._near_texels(pr.a0[k], pr.b0[k])
-        j1, i1 = self._near_texels(pr.a1[k], pr.b1[k])
-        own = np.stack([(i0 + 0.5) / self.width, 1.0 - (j0 + 0.5) / self.height], 1)
-        twin = np.stack([(i1 + 0.5) / self.width, 1.0 - (j1 + 0.5) / self.height], 1)
-        pts = np.concatenate([own, twin @ back[:2, :2].T + back[:2, 2]])
-        texel = np.concatenate([np.stack([j0, i0], 1), np.stack([j1, i1], 1)])
-        if len(pts) < 3:
-            return None
-        try:
-            return Sewing(Delaunay(pts * self.scale), texel)
-        except Exception:  # noqa: BLE001 - collinear or degenerate point sets: no sewing for this pair
-            return None
+        segment = np.stack(
+            [np.concatenate([px(pr.a0), px(pr.b0)], 1), np.concatenate([px(pr.a1), px(pr.b1)], 1)],
+            1,
+        )
+        return (
+            np.ascontiguousarray(t.cell_start, np.int32),
+            np.ascontiguousarray(t.cell_count, np.int32),
+            np.ascontiguousarray(t.quadrants, np.uint8),
+            np.ascontiguousarray(t.entries, np.int32),
+            np.ascontiguousarray(t.positions(), np.float64),
+            np.ascontiguousarray(t.tri_vertex, np.int64),
+            np.ascontiguousarray(t.tri_pair, np.int32),
+            np.ascontiguousarray(np.stack([fwd[:, :2], back[:, :2]], 1), np.float64),
+            np.ascontiguousarray(segment.reshape(len(pr), 2, 4), np.float64),
+            np.ascontiguousarray(tangent_frames(pr), np.float64),
+            BAND,
+        )
 
     texture: np.ndarray | None = None
     wrap: tuple[str, str] = ("repeat", "repeat")
@@ -144,10 +148,12 @@ class ContinuityMap:
         out, d, _ = self.travelers().travel(uv, direction)
         return out, d
 
-    def sample(self, uv: np.ndarray, texture=None, wrap=None) -> np.ndarray:
-        """(N, C) filtered values: sewing triangles near seams, plain bilinear elsewhere.
+    def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
+        """(N, C) filtered values (Algorithm 1), float32: sewing triangles near seams, bilinear elsewhere.
 
-        ``texture``: an array (rows from the top) or an image path; by default the asset's base colour.
+        ``texture``: an array (rows from the top) or an image path of the same atlas; by default the
+        asset's base colour. ``tangent``: the texture holds tangent-space vectors (xy stored as
+        (v + 1) / 2), and values fetched across a seam are rotated into the sampled chart's frame.
         """
         if texture is None:
             if self.texture is None:
@@ -159,44 +165,20 @@ class ContinuityMap:
             from suture.pipeline.core.images import read_image
 
             texture = read_image(texture)
+        if texture.shape[:2] != (self.height, self.width):
+            from suture.pipeline.core.errors import UsageError
+
+            raise UsageError(
+                f"texture is {texture.shape[1]}x{texture.shape[0]}, the continuity map {self.width}x{self.height}"
+            )
         wrap = wrap or self.wrap
-        uv = np.asarray(uv, float)
-        out = bilinear(texture, uv, wrap).astype(np.float64)
-        if not len(self.pairs):
-            return out.astype(np.float32)
-        p = uv * self.scale
-        d0, _ = _segment_distance(p, self.pairs.a0 * self.scale, self.pairs.b0 * self.scale)
-        d1, _ = _segment_distance(p, self.pairs.a1 * self.scale, self.pairs.b1 * self.scale)
-        d = np.concatenate([d0, d1], axis=1)
-        nearest = np.argmin(d, axis=1)
-        near = d[np.arange(len(p)), nearest] <= BAND
-        pair = nearest % len(self.pairs)
-        side = nearest // len(self.pairs)
-        back, fwd = self.pairs.matrices(False), self.pairs.matrices(True)
-        for k in np.unique(pair[near]):
-            sew = self.sewings[int(k)]
-            if sew is None:
-                continue
-            sel = np.nonzero(near & (pair == k))[0]
-            q = uv[sel].copy()
-            twin = side[sel] == 1
-            q[twin] = q[twin] @ back[k][:2, :2].T + back[k][:2, 2]  # into side-0 space
-            qs = q * self.scale
-            simplex = sew.tri.find_simplex(qs)
-            ok = simplex >= 0
-            if (~ok).any():
-                # Outside the triangulation (a seam's end at a chart corner): the mean of both instances'
-                # bilinear values is the same seen from either side, so the filter stays continuous.
-                q0 = q[~ok]
-                q1 = q0 @ fwd[k][:2, :2].T + fwd[k][:2, 2]
-                out[sel[~ok]] = 0.5 * (bilinear(texture, q0, wrap) + bilinear(texture, q1, wrap))
-            if not ok.any():
-                continue
-            t = sew.tri.transform[simplex[ok]]
-            b2 = np.einsum("nij,nj->ni", t[:, :2], qs[ok] - t[:, 2])
-            bary = np.c_[b2, 1.0 - b2.sum(1)]
-            verts = sew.tri.simplices[simplex[ok]]
-            texel = sew.texel[verts]  # (m, 3, 2)
-            values = texture[texel[..., 0], texel[..., 1]].astype(np.float64)  # (m, 3, C)
-            out[sel[ok]] = np.einsum("mk,mkc->mc", bary, values)
-        return out.astype(np.float32)
+        tex = texture if texture.ndim == 3 else texture[..., None]
+        uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
+        return _native.sew_sample(
+            np.ascontiguousarray(tex, np.float32),
+            WRAP.get(wrap[0], 0),
+            WRAP.get(wrap[1], 0),
+            *self._native_args,
+            uv,
+            tangent,
+        )

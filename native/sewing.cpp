@@ -1,0 +1,133 @@
+#include "sewing.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "parallel.hpp"
+
+namespace suture {
+namespace {
+
+inline int64_t wrap(int64_t i, int64_t n, int mode) {
+  if (mode == 1) return i < 0 ? 0 : (i >= n ? n - 1 : i);
+  if (mode == 2) {
+    int64_t period = 2 * n, k = ((i % period) + period) % period;
+    return k >= n ? period - 1 - k : k;
+  }
+  return ((i % n) + n) % n;
+}
+
+// The same arithmetic, in the same order, as the numpy bilinear (render.scene.bilinear).
+void bilinear(const float *tex, int w, int h, int c, int ws, int wt, double u, double v, double *o) {
+  double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
+  double x0 = std::floor(x), y0 = std::floor(y), fx = x - x0, fy = y - y0;
+  int64_t xa = wrap(int64_t(x0), w, ws), xb = wrap(int64_t(x0) + 1, w, ws);
+  int64_t ya = wrap(int64_t(y0), h, wt), yb = wrap(int64_t(y0) + 1, h, wt);
+  const float *p00 = tex + (ya * w + xa) * c, *p01 = tex + (ya * w + xb) * c;
+  const float *p10 = tex + (yb * w + xa) * c, *p11 = tex + (yb * w + xb) * c;
+  for (int k = 0; k < c; ++k) {
+    double top = double(p00[k]) * (1 - fx) + double(p01[k]) * fx;
+    double bottom = double(p10[k]) * (1 - fx) + double(p11[k]) * fx;
+    o[k] = top * (1 - fy) + bottom * fy;
+  }
+}
+
+inline double seg_dist(const double *s, double px, double py) {
+  double dx = s[2] - s[0], dy = s[3] - s[1], l2 = dx * dx + dy * dy;
+  double t = l2 > 0 ? ((px - s[0]) * dx + (py - s[1]) * dy) / l2 : 0.0;
+  t = t < 0 ? 0 : (t > 1 ? 1 : t);
+  double ex = px - (s[0] + t * dx), ey = py - (s[1] + t * dy);
+  return std::sqrt(ex * ex + ey * ey);
+}
+
+// Rotates a tangent-space vector stored as 2 v - 1 by an orthogonal 2x2 map (uv space).
+inline void rotate_tangent(const double *m, double *o) {
+  double x = 2 * o[0] - 1, y = 2 * o[1] - 1;
+  o[0] = 0.5 * (m[0] * x + m[1] * y + 1);
+  o[1] = 0.5 * (m[2] * x + m[3] * y + 1);
+}
+
+}  // namespace
+
+void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
+                size_t n, float *out, bool tangent, int threads) {
+  const int w = s.w, h = s.h;
+  parallel_for(n, threads, 4096, [&](size_t lo, size_t hi) {
+    double val[16], tmp[16];
+    for (size_t q = lo; q < hi; ++q) {
+      double u = uv[2 * q], v = uv[2 * q + 1];
+      double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
+      double fi = std::floor(x), fj = std::floor(y);
+      bool done = false;
+      if (fi >= -1 && fi <= w - 1 && fj >= -1 && fj <= h - 1) {
+        size_t cell = size_t(fj + 1) * size_t(w + 1) + size_t(fi + 1);
+        int32_t count = s.cell_count[cell];
+        if (count > 0) {
+          double px = x + 0.5, py = y + 0.5;
+          int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
+          bool search = (s.quadrants[cell] >> bit) & 1;
+          const int32_t *e = s.entries + s.cell_start[cell];
+          // The nearest seam instance among the listed triangles' decides (ties: the lower pair): both
+          // sides of a seam pick the same pair, so they read the same triangle.
+          double near = std::numeric_limits<double>::infinity();
+          int32_t near_pair = -1, near_side = 0;
+          for (int32_t k = 0; k < count; ++k) {
+            int32_t inst = e[k] >= 0 ? 2 * s.pair[e[k] >> 1] + (e[k] & 1) : -e[k] - 1;
+            int32_t side = inst & 1, pr = inst >> 1;
+            double d = seg_dist(s.segment + (size_t(pr) * 2 + size_t(side)) * 4, px, py);
+            if (d < near || (d == near && (pr < near_pair || (pr == near_pair && side < near_side))))
+              near = d, near_pair = pr, near_side = side;
+          }
+          int32_t hit = -1, hit_side = near_side;
+          double hb[3] = {0, 0, 0};
+          for (int32_t k = 0; search && k < count && hit < 0; ++k) {
+            if (e[k] < 0) continue;
+            int32_t t = e[k] >> 1, side = e[k] & 1;
+            if (s.pair[t] != near_pair || side != near_side) continue;
+            const double *P = s.pos + (size_t(t) * 2 + size_t(side)) * 6;
+            double ax = P[0], ay = P[1], bx = P[2], by = P[3], cx = P[4], cy = P[5];
+            double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+            if (std::fabs(det) < 1e-300) continue;
+            double b0 = ((by - cy) * (px - cx) + (cx - bx) * (py - cy)) / det;
+            double b1 = ((cy - ay) * (px - cx) + (ax - cx) * (py - cy)) / det;
+            double b2 = 1.0 - b0 - b1;
+            const double eps = -1e-9;
+            if (b0 >= eps && b1 >= eps && b2 >= eps) {
+              hit = t;
+              hb[0] = b0, hb[1] = b1, hb[2] = b2;
+            }
+          }
+          if (hit >= 0) {
+            for (int k = 0; k < c; ++k) val[k] = 0;
+            for (int m = 0; m < 3; ++m) {
+              int64_t raw = s.texel[size_t(hit) * 3 + size_t(m)];
+              int64_t twin = (raw >> 31) & 1, tx = raw & 0x7fffffff;
+              const float *p = tex + tx * c;
+              for (int k = 0; k < c; ++k) tmp[k] = p[k];
+              // a vertex from the other instance's chart carries that chart's tangent frame
+              if (tangent && c >= 2 && twin != hit_side)
+                rotate_tangent(s.frame + (size_t(s.pair[hit]) * 2 + size_t(twin)) * 4, tmp);
+              for (int k = 0; k < c; ++k) val[k] += hb[m] * tmp[k];
+            }
+            done = true;
+          } else if (near_pair >= 0 && near <= s.band) {
+            // no triangle holds the point (a chart corner): the mean of both instances' bilinear
+            // values is the same seen from either side
+            const double *M = s.to_twin + (size_t(near_pair) * 2 + size_t(near_side)) * 6;
+            double tx = M[0] * px + M[1] * py + M[2], ty = M[3] * px + M[4] * py + M[5];
+            bilinear(tex, w, h, c, wrap_s, wrap_t, u, v, val);
+            bilinear(tex, w, h, c, wrap_s, wrap_t, tx / w, 1.0 - ty / h, tmp);
+            if (tangent && c >= 2)
+              rotate_tangent(s.frame + (size_t(near_pair) * 2 + size_t(1 - near_side)) * 4, tmp);
+            for (int k = 0; k < c; ++k) val[k] = 0.5 * (val[k] + tmp[k]);
+            done = true;
+          }
+        }
+      }
+      if (!done) bilinear(tex, w, h, c, wrap_s, wrap_t, u, v, val);
+      for (int k = 0; k < c; ++k) out[q * size_t(c) + size_t(k)] = float(val[k]);
+    }
+  });
+}
+
+}  // namespace suture

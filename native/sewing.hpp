@@ -1,0 +1,31 @@
+// Sewing the Seams' sampler (thesis Algorithm 1): bilinear inside charts, barycentric on sewing
+// triangles in cells that reach outside a chart, the mean of both seam instances' bilinear values
+// where no triangle holds the point.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace suture {
+
+struct SewingView {
+  int w, h;                   // texture size; cells are (h + 1) x (w + 1)
+  const int32_t *cell_start;  // (h + 1) * (w + 1)
+  const int32_t *cell_count;
+  const uint8_t *quadrants;
+  const int32_t *entries;  // 2 * triangle + side
+  const double *pos;       // (T, 2, 3, 2) pixel positions per side
+  const int64_t *texel;    // (T, 3) flat texel index, bit 31 set for a side-1 (twin) texel
+  const int32_t *pair;     // (T,)
+  const double *to_twin;   // (E, 2, 2, 3): [pair][side] the pixel-space map to the other instance
+  const double *segment;   // (E, 2, 4): [pair][side] ax, ay, bx, by in pixels
+  const double *frame;     // (E, 2, 2, 2): [pair][side] tangent vectors of side's chart into the other's
+  double band;             // pixels: the fallback applies this close to a seam instance
+};
+
+// tex: (h, w, c) float32 rows from the top; wrap: 0 repeat, 1 clamp, 2 mirror; uv: (n, 2) st (v up).
+// tangent: the texture holds tangent-space vectors (xy in 2 v - 1): values fetched across a seam are
+// rotated into the sampled chart's frame.
+void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
+                size_t n, float *out, bool tangent, int threads);
+
+}  // namespace suture

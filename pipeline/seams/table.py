@@ -1,0 +1,312 @@
+"""Sewing the Seams' per-texel structure (thesis 3.4.1-3.4.2): sewing triangles, per-cell triangle
+lists with quadrant flags, everything the sampler (Algorithm 1) and the sidecar files need.
+
+Coordinates are image pixels: x = u W to the right, y = (1 - v) H downwards, texel (j, i) centred at
+(i + 0.5, j + 0.5). A *cell* is the square between four texel centres, the support of one bilinear
+lookup: cell (j, i) has corners at texels (j..j+1, i..i+1) and is stored at [j + 1, i + 1].
+
+For every seam pair k the trustworthy texel centres of side 0 near s (inside the chart, an 8-neighbour
+outside) and those of side 1 near s', carried across by T(s' -> s), are triangulated once (a
+constrained Delaunay triangulation by ``triangle``, whose segments join 4-adjacent trustworthy texels
+of one side, so triangle edges follow the edge of the bilinear region). The triangles are stored once,
+in side-0 space; a vertex is a texel index and a flag saying it is a twin texel (its position is
+T(s' -> s) of its centre). The sampler looks at side-1 points through T(s -> s'), so both sides find
+the same triangle with the same barycentrics: the filter is continuous across the seam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from suture.pipeline.core.model import Mesh
+from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+
+RADIUS = 2.0  # texels: trustworthy texels this close to a seam instance join its triangulation
+BAND = 1.5  # pixels: cells this close to a seam instance list it (the sampler's corner fallback)
+TWIN = np.int64(1) << 31  # vertex flag: a twin texel, placed by T(s' -> s)
+
+
+@dataclass
+class SewingTable:
+    """The sewing triangles of one atlas and the cells' lists of them."""
+
+    width: int
+    height: int
+    inside: np.ndarray  # (H, W) bool: texel centres covered by a chart
+    trusted: np.ndarray  # (H, W) bool: trustworthy texels (inside, an 8-neighbour outside)
+    pairs: SeamPairs
+    tri_vertex: np.ndarray  # (T, 3) int64: texel index j * W + i, | TWIN for twin texels
+    tri_pair: np.ndarray  # (T,) int32: the seam pair whose triangulation holds the triangle
+    # cells are the squares between texel centres, (H + 1, W + 1)
+    cell_start: np.ndarray  # int32 offset of the cell's list in ``entries``
+    cell_count: np.ndarray  # int32 length of the list
+    quadrants: np.ndarray  # uint8: bit 2 qy + qx set when a listed triangle reaches that quadrant
+    # entries: 2 * triangle + side (side 1: the triangle seen through T(s -> s')), or
+    # -(2 * pair + side) - 1 for a seam instance within BAND of the cell
+    entries: np.ndarray
+    chart: np.ndarray | None = None  # (H, W) chart id per texel, -1 outside
+
+    @property
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """T(s -> s') and T(s' -> s) in pixel coordinates, (E, 3, 3)."""
+        return _pixel_matrices(self.pairs, self.width, self.height)
+
+    def positions(self) -> np.ndarray:
+        """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
+        fwd, back = self.matrices
+        texel = self.tri_vertex & ~TWIN
+        centre = np.stack([texel % self.width + 0.5, texel // self.width + 0.5], -1).astype(float)
+        twin = (self.tri_vertex & TWIN) != 0
+        m = back[self.tri_pair]  # twin centres into side-0 space
+        moved = np.einsum("tij,tkj->tki", m[:, :2, :2], centre) + m[:, None, :2, 2]
+        side0 = np.where(twin[..., None], moved, centre)
+        f = fwd[self.tri_pair]
+        side1 = np.einsum("tij,tkj->tki", f[:, :2, :2], side0) + f[:, None, :2, 2]
+        side1 = np.where(twin[..., None], centre, side1)  # exactly the twin's own centres
+        return np.stack([side0, side1], 1)
+
+
+def _pixel_matrices(pairs: SeamPairs, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 7's matrices conjugated into pixel coordinates (x = u W, y = (1 - v) H)."""
+    to_px = np.array([[width, 0, 0], [0, -height, height], [0, 0, 1]], float)
+    from_px = np.linalg.inv(to_px)
+    return to_px @ pairs.matrices(True) @ from_px, to_px @ pairs.matrices(False) @ from_px
+
+
+def trustworthy(chart: np.ndarray) -> np.ndarray:
+    """Texels inside a chart with at least one of their eight neighbours outside it (3.4.1);
+    ``chart``: (H, W) chart id per texel, -1 outside every chart."""
+    pad = np.pad(chart, 1, constant_values=-1)
+    out = np.zeros(chart.shape, bool)
+    h, w = chart.shape
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dx or dy:
+                out |= pad[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] != chart
+    return (chart >= 0) & out
+
+
+def _near(
+    chart_of: np.ndarray, chart: int, a: np.ndarray, b: np.ndarray, third: np.ndarray
+) -> np.ndarray:
+    """Flat indices of trustworthy texels of ``chart`` within RADIUS of the pixel segment a-b, on the
+    side of its line where the seam face lies (``third``: the face's corner off the edge)."""
+    h, w = chart_of.shape
+    lo = np.floor(np.minimum(a, b) - RADIUS - 1).astype(int)
+    hi = np.ceil(np.maximum(a, b) + RADIUS + 1).astype(int)
+    i = np.arange(max(lo[0], 0), min(hi[0], w))
+    j = np.arange(max(lo[1], 0), min(hi[1], h))
+    if not len(i) or not len(j):
+        return np.zeros(0, np.int64)
+    jj, ii = np.meshgrid(j, i, indexing="ij")
+    jj, ii = jj.ravel(), ii.ravel()
+    keep = chart_of[jj, ii] == chart
+    jj, ii = jj[keep], ii[keep]
+    c = np.stack([ii + 0.5, jj + 0.5], 1)
+    ab = b - a
+    t = np.clip(((c - a) @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    d = np.linalg.norm(c - (a + t[:, None] * ab), axis=1)
+    face_side = ab[0] * (third[1] - a[1]) - ab[1] * (third[0] - a[0])
+    side = ab[0] * (c[:, 1] - a[1]) - ab[1] * (c[:, 0] - a[0])
+    sel = (d <= RADIUS) & (side * face_side >= 0)
+    return (jj[sel] * w + ii[sel]).astype(np.int64)
+
+
+def _segments(flat: np.ndarray, width: int, offset: int) -> list[tuple[int, int]]:
+    """PSLG segments joining 4-adjacent texels among ``flat`` (vertex ids start at ``offset``)."""
+    where = {int(t): k for k, t in enumerate(flat)}
+    segs = []
+    for k, t in enumerate(flat):
+        for nb in (int(t) + 1, int(t) + width):
+            if (nb != int(t) + 1 or (int(t) + 1) % width) and nb in where:
+                segs.append((offset + k, offset + where[nb]))
+    return segs
+
+
+def _triangulate(points: np.ndarray, segments: list[tuple[int, int]]) -> np.ndarray:
+    """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``."""
+    import triangle
+
+    key = np.round(points, 9)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if len(first) < 3:
+        return np.zeros((0, 3), np.int64)
+    segs = np.array(
+        [(inverse[a], inverse[b]) for a, b in segments if inverse[a] != inverse[b]], np.int64
+    )
+    data = {"vertices": points[first]}
+    if len(segs):
+        data["segments"] = segs
+    try:
+        out = triangle.triangulate(data, "pcQ" if len(segs) else "Q")  # c: keep the whole hull
+    except Exception:  # noqa: BLE001 - degenerate (collinear) input: no triangles for this pair
+        return np.zeros((0, 3), np.int64)
+    tri = out.get("triangles")
+    if tri is None or len(out["vertices"]) != len(first):  # no Steiner points expected
+        return np.zeros((0, 3), np.int64)
+    return first[np.asarray(tri, np.int64)]
+
+
+def build_table(mesh: Mesh, width: int, height: int, uv_set: str = "st") -> SewingTable:
+    """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas."""
+    from suture import _native
+    from suture.pipeline.core.topology import chart_ids
+
+    pairs = seam_pairs(mesh, uv_set)
+    uv = mesh.uv_sets[uv_set]
+    st = uv.corners().reshape(-1, 3, 2)
+    xy = np.stack([st[..., 0] * width, (1.0 - st[..., 1]) * height], -1)
+    face, _ = _native.rasterize(np.ascontiguousarray(xy, np.float64), width, height)
+    inside = face >= 0
+    _, labels = chart_ids(mesh, uv)
+    chart = np.where(inside, labels[np.maximum(face, 0)], -1)
+    trusted = trustworthy(chart)
+    chart_of = np.where(trusted, chart, -1)
+    sewing_mask = sewing_cells(chart, pairs)
+
+    def to_px(uv):
+        return np.stack([uv[:, 0] * width, (1.0 - uv[:, 1]) * height], 1)
+
+    a0, b0, a1, b1 = to_px(pairs.a0), to_px(pairs.b0), to_px(pairs.a1), to_px(pairs.b1)
+    third0, third1 = _third(xy[pairs.f0], a0, b0), _third(xy[pairs.f1], a1, b1)
+    _, back = _pixel_matrices(pairs, width, height)
+    verts, owner = [], []
+    for k in range(len(pairs)):
+        own = _near(chart_of, labels[pairs.f0[k]], a0[k], b0[k], third0[k])
+        twin = _near(chart_of, labels[pairs.f1[k]], a1[k], b1[k], third1[k])
+        if len(own) + len(twin) < 3 or not len(own) or not len(twin):
+            continue
+        centre = lambda t: np.stack([t % width + 0.5, t // width + 0.5], 1).astype(float)  # noqa: E731
+        moved = centre(twin) @ back[k][:2, :2].T + back[k][:2, 2]
+        points = np.concatenate([centre(own), moved])
+        segs = _segments(own, width, 0) + _segments(twin, width, len(own))
+        tri = _triangulate(points, segs)
+        if not len(tri):
+            continue
+        ids = np.concatenate([own, twin | TWIN])
+        tri = tri[_useful(points, tri, sewing_mask)]
+        verts.append(ids[tri])
+        owner.append(np.full(len(tri), k, np.int32))
+    tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
+    tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
+    table = SewingTable(
+        width=width, height=height, inside=inside, trusted=trusted, pairs=pairs,
+        tri_vertex=tri_vertex, tri_pair=tri_pair,
+        cell_start=np.zeros((height + 1, width + 1), np.int32),
+        cell_count=np.zeros((height + 1, width + 1), np.int32),
+        quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
+        chart=chart,
+    )  # fmt: skip
+    _fill_cells(table)
+    return table
+
+
+def _cells_of(lo: np.ndarray, hi: np.ndarray, w: int, h: int):
+    """(owner, j, i) of every cell reached by boxes [lo, hi] (pixel coordinates; cell i spans
+    x - 0.5 in [i, i + 1)), cells clipped to -1..W-1, -1..H-1."""
+    i0 = np.clip(np.floor(lo[:, 0] - 0.5).astype(np.int64), -1, w - 1)
+    i1 = np.clip(np.floor(hi[:, 0] - 0.5).astype(np.int64), -1, w - 1)
+    j0 = np.clip(np.floor(lo[:, 1] - 0.5).astype(np.int64), -1, h - 1)
+    j1 = np.clip(np.floor(hi[:, 1] - 0.5).astype(np.int64), -1, h - 1)
+    nx, ny = i1 - i0 + 1, j1 - j0 + 1
+    n = nx * ny
+    owner = np.repeat(np.arange(len(lo)), n)
+    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    return owner, j0[owner] + k // nx[owner], i0[owner] + k % nx[owner]
+
+
+def _all_inside_cells(chart: np.ndarray) -> np.ndarray:
+    """(H + 1, W + 1): cell [j + 1, i + 1] has its four corner texels inside one chart (plain
+    bilinear is right there; cells reaching outside the chart, or into another, need sewing)."""
+    pad = np.pad(chart, 1, constant_values=-1)
+    c = pad[:-1, :-1]
+    return (c >= 0) & (pad[1:, :-1] == c) & (pad[:-1, 1:] == c) & (pad[1:, 1:] == c)
+
+
+def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The corner of each triangle (E, 3, 2) that is farthest from its seam edge's line a-b."""
+    ab = b - a
+    n = np.stack([-ab[:, 1], ab[:, 0]], 1)
+    d = np.abs(np.einsum("ekd,ed->ek", tri - a[:, None], n))
+    return tri[np.arange(len(tri)), np.argmax(d, axis=1)]
+
+
+def _seam_cells(pairs: SeamPairs, w: int, h: int):
+    """(cell j, cell i, instance 2 * pair + side) of the cells within BAND of each seam instance."""
+    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
+    out = []
+    for side, (a, b) in enumerate(((pairs.a0, pairs.b0), (pairs.a1, pairs.b1))):
+        a, b = px(a), px(b)
+        owner, j, i = _cells_of(np.minimum(a, b) - BAND - 1, np.maximum(a, b) + BAND + 1, w, h)
+        centre = np.stack([i + 1.0, j + 1.0], 1)  # cell (j, i) spans pixels i + 0.5 .. i + 1.5
+        ab = b[owner] - a[owner]
+        t = np.clip(((centre - a[owner]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
+        d = np.linalg.norm(centre - (a[owner] + t[:, None] * ab), axis=1)
+        keep = d <= BAND + 0.75
+        out.append((j[keep], i[keep], 2 * owner[keep] + side))
+    return tuple(np.concatenate(x) for x in zip(*out, strict=True))
+
+
+def sewing_cells(chart: np.ndarray, pairs: SeamPairs) -> np.ndarray:
+    """(H + 1, W + 1) cells the sampler sews: those not inside one chart, and those near a seam."""
+    h, w = chart.shape
+    out = ~_all_inside_cells(chart)
+    j, i, _ = _seam_cells(pairs, w, h)
+    out[j + 1, i + 1] = True
+    return out
+
+
+def _useful(points: np.ndarray, tri: np.ndarray, sewing_mask: np.ndarray) -> np.ndarray:
+    """Triangles that reach a sewing cell (the others are never read)."""
+    h, w = sewing_mask.shape[0] - 1, sewing_mask.shape[1] - 1
+    t = points[tri]
+    owner, j, i = _cells_of(t.min(1), t.max(1), w, h)
+    sewing = sewing_mask[j + 1, i + 1]
+    return np.bincount(owner[sewing], minlength=len(tri)) > 0
+
+
+def _fill_cells(table: SewingTable) -> None:
+    """Lists every triangle (both sides' copies) in the sewing cells its bounding box reaches, with
+    quadrant bits (bit 2 qy + qx for the cell's half-texel quadrants)."""
+    pos = table.positions()  # (T, 2, 3, 2)
+    h, w = table.height, table.width
+    allin = ~sewing_cells(table.chart, table.pairs)
+    cells, quads, ents = [], [], []
+    for side in (0, 1):
+        p = pos[:, side]
+        lo, hi = p.min(1), p.max(1)
+        owner, j, i = _cells_of(lo, hi, w, h)
+        keep = ~allin[j + 1, i + 1]
+        owner, j, i = owner[keep], j[keep], i[keep]
+        q = np.zeros(len(owner), np.uint8)
+        for qy in (0, 1):
+            for qx in (0, 1):
+                x0, y0 = i + 0.5 + 0.5 * qx, j + 0.5 + 0.5 * qy  # the quadrant in pixel coordinates
+                hit = (lo[owner, 0] <= x0 + 0.5) & (hi[owner, 0] >= x0)
+                hit &= (lo[owner, 1] <= y0 + 0.5) & (hi[owner, 1] >= y0)
+                q |= np.where(hit, np.uint8(1 << (2 * qy + qx)), np.uint8(0))
+        cells.append((j + 1) * (w + 1) + (i + 1))
+        quads.append(q)
+        ents.append(2 * owner + side)
+    # Every seam instance is also listed, as -(2 * pair + side) - 1, in the cells within BAND of it,
+    # so the nearest instance is known even where its triangles do not reach.
+    j, i, inst = _seam_cells(table.pairs, w, h)
+    cells.append((j + 1) * (w + 1) + (i + 1))
+    quads.append(np.zeros(len(j), np.uint8))
+    ents.append(-inst - 1)
+    cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
+    if not len(cells):
+        return
+    ents = ents.astype(np.int32)
+    order = np.lexsort((ents, cells))
+    cells, quads, ents = cells[order], quads[order], ents[order]
+    count = np.bincount(cells, minlength=(h + 1) * (w + 1))
+    start = np.cumsum(count) - count
+    table.cell_count = count.reshape(h + 1, w + 1).astype(np.int32)
+    table.cell_start = np.where(count > 0, start, 0).reshape(h + 1, w + 1).astype(np.int32)
+    qm = np.zeros((h + 1) * (w + 1), np.uint8)
+    np.bitwise_or.at(qm, cells, quads)
+    table.quadrants = qm.reshape(h + 1, w + 1)
+    table.entries = ents
