@@ -1,4 +1,4 @@
-"""``suture seams``: continuity across UV seams (thesis chapter 3). So far: measure."""
+"""``suture seams``: continuity across UV seams (thesis chapter 3): build, measure, bake."""
 
 from __future__ import annotations
 
@@ -11,6 +11,60 @@ from suture.cli.app import cli, common, emit_json, force_option, json_option, sa
 @cli.group("seams", epilog="Example: suture seams measure build/model --json")
 def seams_group() -> None:
     """Texture continuity across UV seams."""
+
+
+@seams_group.command("build", epilog="Example: suture seams build build/model --mips")
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option("--uv-set", default="st", show_default=True)
+@click.option(
+    "--texture",
+    default=None,
+    help="Only the meshes using this base-colour texture (file name or path).",
+)
+@click.option(
+    "--resolution",
+    type=click.IntRange(4, 16384),
+    default=None,
+    help="Build for an N x N texture instead of the texture's own size.",
+)
+@click.option(
+    "--border",
+    default=2,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="Traveler's Map security-border width in texels.",
+)
+@click.option(
+    "--mips", is_flag=True, help="Also build every mip level (halvings down to 8 texels)."
+)
+@force_option
+@json_option
+@common
+def build_cmd(
+    asset: Path,
+    uv_set: str,
+    texture: str | None,
+    resolution: int | None,
+    border: int,
+    mips: bool,
+    force: bool,
+    as_json: bool,
+) -> None:
+    """Build the continuity map of every textured mesh: sidecar files in ASSET/textures and seams.usda."""
+    from suture.pipeline.seams.stage import build_asset
+
+    report = build_asset(asset, uv_set, texture, resolution, border, mips, force)
+    if as_json:
+        emit_json(report)
+        return
+    for m in report["maps"]:
+        for w in m["warnings"]:
+            click.echo(f"suture: warning: {m['mesh']}: {w}", err=True)
+        say(
+            f"{m['mesh']} level {m['level']} ({m['texture']} {m['size'][0]}x{m['size'][1]}): {m['seam_edges']} seam edges, "
+            f"{m['triangles']} sewing triangles, {m['sidecar_bytes'] / 1e3:.0f} kB of sidecars, {m['seconds']:.2f} s"
+        )
+    say(f"wrote {report['layer']}")
 
 
 @seams_group.command("measure", epilog="Example: suture seams measure build/model --json")

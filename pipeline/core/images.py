@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError, SutureError
+from suture.pipeline.core.staging import publish
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -76,6 +77,9 @@ def write_image(
     spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if fmt == "uint8" else oiio.FLOAT)
     if fmt != "uint8":
         spec.attribute("compression", "zip")
+    spec.attribute(
+        "DateTime", ""
+    )  # OIIO stamps the wall clock otherwise: outputs must be reproducible
     for k, v in sorted((attributes or {}).items()):
         spec.attribute(k, v)
     if px.dtype == np.uint8:
@@ -91,7 +95,7 @@ def write_image(
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)
-        os.replace(tmp, path)
+        publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

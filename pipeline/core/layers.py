@@ -18,7 +18,7 @@ from pathlib import Path
 from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.staging import staged_dir
+from suture.pipeline.core.staging import publish, staged_dir
 from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
 
 ROOT = "asset.usda"
@@ -118,7 +118,7 @@ def export_atomic(layer: Sdf.Layer, target: Path) -> None:
     os.close(fd)
     try:
         layer.Export(tmp)
-        os.replace(tmp, target)
+        publish(tmp, target)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -16,3 +16,10 @@ def register() -> None:
 
     Plug.Registry().RegisterPlugins(str(resources.files("suture.schemas")))
     _registered = True
+
+
+def load_json_schema(name: str) -> dict:
+    """The JSON Schema ``schemas/NAME.schema.json`` shipped with suture."""
+    import json
+
+    return json.loads((resources.files("suture.schemas") / f"{name}.schema.json").read_text())

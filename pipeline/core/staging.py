@@ -24,6 +24,13 @@ def _umask() -> int:
     return mask
 
 
+def publish(tmp: str | Path, target: str | Path) -> None:
+    """Renames a finished temporary file onto ``target`` with ordinary permissions (mkstemp makes
+    files 0600; outputs get 0666 less the umask, like any file the user creates)."""
+    os.chmod(tmp, 0o666 & ~_umask())
+    os.replace(tmp, target)
+
+
 @contextmanager
 def staged_dir(target: Path, force: bool = False) -> Iterator[Path]:
     """Yields an empty folder that replaces ``target`` when the block succeeds."""

@@ -10,6 +10,8 @@ which is the same seen from either side, so the filter stays continuous across t
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from suture import _native
 from suture.pipeline.core.model import Mesh
@@ -97,12 +99,14 @@ class ContinuityMap:
 
     texture: np.ndarray | None = None
     wrap: tuple[str, str] = ("repeat", "repeat")
+    source: Path | None = None  # the sidecar table it was read from, if any
 
     @classmethod
     def load(cls, path, mesh: str | None = None, uv_set: str = "st") -> ContinuityMap:
         """The continuity map of a textured mesh of an asset (a prim path; optional with one textured mesh).
 
-        It is built from the asset's geometry and base-colour texture (the sidecar files are later work).
+        An asset folder whose mesh carries ``SutureContinuityMapAPI`` (``suture seams build``) is read
+        from its sidecar files; otherwise the map is built from the geometry and base-colour texture.
         """
         from suture.pipeline import ingest
         from suture.pipeline.core.errors import InputError, UsageError
@@ -130,7 +134,21 @@ class ContinuityMap:
         m = textured[0]
         ref = asset.materials[m.material].base_color
         img = read_texture(asset.textures[ref.texture])
-        cmap = cls(m, img.shape[1], img.shape[0], uv_set)
+        stored = None
+        if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
+            from suture.pipeline.core.layers import root_layer_path
+            from suture.pipeline.seams.stage import stored_table
+
+            stored = stored_table(root_layer_path(path), m.path)
+        if stored is not None:
+            from suture.pipeline.seams.sidecar import read_sidecars
+
+            table, travelers, _ = read_sidecars(stored)
+            cmap = cls(m, table.width, table.height, uv_set, table=table)
+            cmap._travelers = travelers
+            cmap.source = stored
+        else:
+            cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
         cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         return cmap

@@ -1,0 +1,159 @@
+"""``seams build`` on an asset folder: the continuity map of every textured mesh as sidecar files in
+``ASSET_DIR/textures/`` and a ``seams.usda`` layer applying ``SutureContinuityMapAPI`` to the meshes."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.model import Asset, Mesh
+
+LAYER = "seams.usda"
+MIN_LEVEL_SIZE = 8  # texels: --mips stops before a side gets smaller
+
+
+def textured_meshes(
+    asset: Asset, uv_set: str, texture: str | None = None
+) -> list[tuple[Mesh, int]]:
+    """(mesh, texture index) of the meshes whose base colour is a texture read through ``uv_set``;
+    ``texture`` (a file name or path) keeps those using that texture."""
+    out = []
+    for m in asset.meshes:
+        mat = asset.materials[m.material] if m.material >= 0 else None
+        ref = mat.base_color if mat is not None else None
+        if ref is None or uv_set not in m.uv_sets:
+            continue
+        if texture is not None and asset.textures[ref.texture].name != Path(texture).name:
+            continue
+        out.append((m, ref.texture))
+    return out
+
+
+def level_sizes(width: int, height: int, mips: bool) -> list[tuple[int, int]]:
+    """Level 0, then halvings while both sides stay at least MIN_LEVEL_SIZE (3.5)."""
+    sizes = [(width, height)]
+    while mips and min(sizes[-1]) // 2 >= MIN_LEVEL_SIZE:
+        w, h = sizes[-1]
+        sizes.append((w // 2, h // 2))
+    return sizes
+
+
+def _base(texture_name: str, mesh: Mesh, level: int) -> str:
+    stem = Path(texture_name).stem
+    name = "".join(c if c.isalnum() or c in "-_" else "_" for c in (mesh.name or "mesh"))
+    return f"{stem}.{name}" + (f".mip{level}" if level else "")
+
+
+def build_asset(
+    asset_dir: Path,
+    uv_set: str = "st",
+    texture: str | None = None,
+    resolution: int | None = None,
+    border: int = 2,
+    mips: bool = False,
+    force: bool = False,
+) -> dict:
+    """Builds, writes and references the continuity maps; returns the report."""
+    from suture.pipeline import ingest
+    from suture.pipeline.core.images import texture_size
+    from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.sidecar import write_sidecars
+    from suture.pipeline.seams.table import build_table
+    from suture.pipeline.seams.travelers import build as build_travelers
+
+    root = root_layer_path(asset_dir)
+    folder = root.parent / TEXTURES
+    asset = ingest.load(root)
+    meshes = textured_meshes(asset, uv_set, texture)
+    if not meshes:
+        what = f" using texture {Path(texture).name}" if texture else ""
+        raise UsageError(f"no mesh with a base-colour texture on UV set '{uv_set}'{what}", root)
+    plans = []
+    for m, ti in meshes:
+        tex = asset.textures[ti]
+        w, h = (resolution, resolution) if resolution else texture_size(tex)
+        for level, (lw, lh) in enumerate(level_sizes(w, h, mips)):
+            base = _base(tex.name, m, level)
+            for kind, ext in (("travelers", "exr"), ("cells", "exr"), ("entries", "exr"), ("triangles", "exr"), ("table", "json")):  # fmt: skip
+                f = folder / f"{base}.{kind}.{ext}"
+                if f.exists() and not force:
+                    raise UsageError("already exists (use --force to replace it)", f)
+            plans.append((m, tex, level, lw, lh, base))
+    report, refs = [], {}
+    for m, tex, level, lw, lh, base in plans:
+        t0 = time.perf_counter()
+        table = build_table(m, lw, lh, uv_set)
+        travelers = build_travelers(m, lw, lh, uv_set, border)
+        meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
+                "texture": tex.name, "level": level}  # fmt: skip
+        names = write_sidecars(folder, base, table, travelers, meta)
+        seconds = time.perf_counter() - t0
+        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        covered = np.unique(table.chart[table.chart >= 0])
+        empty = sorted(set(range(n_charts)) - set(covered.tolist()))
+        warnings = [
+            f"chart {c} covers no texel centre at {lw}x{lh}: it has no trustworthy texel"
+            for c in empty[:20]
+        ]
+        if len(empty) > 20:
+            warnings.append(f"... and {len(empty) - 20} more charts without a texel centre")
+        mirrored = int(table.pairs.mirrored.sum())
+        if mirrored:
+            warnings.append(
+                f"{mirrored} seam edges join a mirrored chart to its twin (3.7): their twin is reflected"
+            )
+        size = sum((folder / n).stat().st_size for n in names.values())
+        refs.setdefault(m.path or m.name, []).append((level, names, lw, lh, tex.name))
+        report.append({
+            "mesh": m.path or m.name, "texture": tex.name, "level": level, "size": [lw, lh],
+            "seam_edges": len(table.pairs), "triangles": int(len(table.tri_vertex)),
+            "charts": int(n_charts), "sidecar_bytes": int(size), "seconds": round(seconds, 3),
+            "files": sorted(names.values()), "warnings": warnings,
+        })  # fmt: skip
+
+    def author(stage) -> None:
+        from pxr import Gf, Sdf
+
+        for path, levels in refs.items():
+            prim = stage.GetPrimAtPath(path)
+            if not prim:
+                raise InputError(f"mesh {path} is not in the composed asset", root)
+            prim.ApplyAPI("SutureContinuityMapAPI")
+            levels.sort()
+            _, names, lw, lh, tex_name = levels[0]
+            rel = lambda n: Sdf.AssetPath(f"./{TEXTURES}/{n}")  # noqa: E731
+            prim.GetAttribute("suture:continuity:table").Set(rel(names["table"]))
+            prim.GetAttribute("suture:continuity:texture").Set(rel(tex_name))
+            prim.GetAttribute("suture:continuity:uvSet").Set(uv_set)
+            prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(lw, lh))
+            prim.GetAttribute("suture:continuity:border").Set(border)
+            prim.GetAttribute("suture:continuity:version").Set(1)
+            if len(levels) > 1:
+                prim.GetAttribute("suture:continuity:mipTables").Set(
+                    [rel(n["table"]) for _, n, *_ in levels]
+                )
+
+    layer = write_stage_layer(root.parent, LAYER, author, force=force)
+    return {"layer": str(layer), "maps": report}
+
+
+def stored_table(asset_path: Path, mesh_path: str, level: int = 0) -> Path | None:
+    """The table file of a mesh's stored continuity map (None when the asset has none)."""
+    from pxr import Usd
+    from suture.pipeline.core.schemas import register
+
+    register()
+    stage = Usd.Stage.Open(str(asset_path))
+    prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
+    if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
+        return None
+    if level:
+        tables = prim.GetAttribute("suture:continuity:mipTables").Get() or []
+        if level >= len(tables):
+            return None
+        return Path(tables[level].resolvedPath)
+    path = prim.GetAttribute("suture:continuity:table").Get()
+    return Path(path.resolvedPath) if path is not None and path.resolvedPath else None

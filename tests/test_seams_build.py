@@ -1,0 +1,132 @@
+"""``suture seams build``: sidecar files, the seams.usda layer, loading the stored map, tangent maps."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from suture.pipeline import ingest, seams
+from suture.pipeline.seams.measure import sample_points
+
+
+@pytest.fixture
+def torus_asset(fixtures, tmp_path, run):
+    a = tmp_path / "torus"
+    assert run("ingest", fixtures / "torus.glb", "-o", a).code == 0
+    return a
+
+
+def test_build_writes_sidecars_layer_and_loads_them(torus_asset, run):
+    import jsonschema
+    from pxr import Usd
+    from suture.pipeline.core.schemas import load_json_schema
+
+    r = run("seams", "build", torus_asset, "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    jsonschema.validate(rep, load_json_schema("seams_build"))
+    (m,) = rep["maps"]
+    assert m["size"] == [256, 256] and m["seam_edges"] > 0 and m["triangles"] > 0
+    tex = torus_asset / "textures"
+    for name in m["files"]:
+        assert (tex / name).is_file()
+    table = json.loads((tex / "torus_field.torus.table.json").read_text())
+    jsonschema.validate(table, load_json_schema("continuity_map"))
+    assert table["resolution"] == [256, 256] and table["mesh"] == m["mesh"]
+    # the artist's texture is untouched
+    assert (tex / "torus_field.png").read_bytes() == ingest.load(torus_asset).textures[
+        0
+    ].read_bytes()
+    stage = Usd.Stage.Open(str(torus_asset / "asset.usda"))
+    assert "./seams.usda" in stage.GetRootLayer().subLayerPaths
+    prim = stage.GetPrimAtPath(m["mesh"])
+    assert "SutureContinuityMapAPI" in prim.GetAppliedSchemas()
+    path = prim.GetAttribute("suture:continuity:table").Get()
+    assert path.path == "./textures/torus_field.torus.table.json" and path.resolvedPath
+    cmap = seams.ContinuityMap.load(torus_asset / "asset.usda")
+    assert cmap.source is not None and cmap.source.name == "torus_field.torus.table.json"
+    built = seams.ContinuityMap(ingest.load(torus_asset).meshes[0], 256, 256)
+    uv = np.random.default_rng(1).uniform(0, 1, (50_000, 2))
+    p0, p1, _ = sample_points(cmap.pairs, 256, 256)
+    uv = np.vstack([uv, p0, p1])
+    assert np.array_equal(cmap.sample(uv), built.sample(uv, cmap.texture))
+    assert np.abs(cmap.sample(p0) - cmap.sample(p1)).max() < 1e-6
+    assert run("seams", "build", torus_asset).code == 2  # outputs exist: --force to replace
+    assert run("seams", "build", torus_asset, "--force").code == 0
+
+
+def test_build_is_byte_identical_and_builds_mips(torus_asset, tmp_path, run):
+    twin = tmp_path / "again"
+    shutil.copytree(torus_asset, twin)
+    assert run("seams", "build", torus_asset, "--mips").code == 0
+    assert run("seams", "build", twin, "--mips").code == 0
+    names = sorted(p.name for p in (torus_asset / "textures").iterdir())
+    assert names == sorted(p.name for p in (twin / "textures").iterdir())
+    assert any(".mip5." in n for n in names)
+    for n in names + ["../seams.usda", "../asset.usda"]:
+        assert (torus_asset / "textures" / n).read_bytes() == (
+            twin / "textures" / n
+        ).read_bytes(), n
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(torus_asset / "asset.usda"))
+    prim = next(p for p in stage.Traverse() if "SutureContinuityMapAPI" in p.GetAppliedSchemas())
+    tables = prim.GetAttribute("suture:continuity:mipTables").Get()
+    assert [json.loads(open(t.resolvedPath).read())["resolution"][0] for t in tables] == [
+        256,
+        128,
+        64,
+        32,
+        16,
+        8,
+    ]
+
+
+def test_damaged_sidecars_are_refused(torus_asset, run):
+    assert run("seams", "build", torus_asset).code == 0
+    tex = torus_asset / "textures"
+    (tex / "torus_field.torus.cells.exr").write_bytes(b"not an exr")
+    r = run("seams", "measure", torus_asset)  # measure builds from geometry: unaffected
+    assert r.code == 0
+    from suture.pipeline.core.errors import InputError
+
+    with pytest.raises(InputError, match="cannot read sidecar"):
+        seams.ContinuityMap.load(torus_asset / "asset.usda")
+    table = tex / "torus_field.torus.table.json"
+    doc = json.loads(table.read_text())
+    doc["version"] = 7
+    table.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="not a continuity map table"):
+        seams.ContinuityMap.load(torus_asset / "asset.usda")
+
+
+def test_build_without_textures_is_a_usage_error(fixtures, tmp_path, run):
+    a = tmp_path / "plain"
+    assert run("ingest", fixtures / "no_uv.obj", "-o", a).code == 0
+    r = run("seams", "build", a)
+    assert r.code == 2 and "no mesh with a base-colour texture" in r.err
+
+
+def test_tangent_space_vectors_are_rotated_across_seams(fixtures):
+    """Each chart stores the vector (1, 0) in its own tangent frame. Sampled with ``tangent=True``,
+    the value on one side of a seam, rotated into the twin chart's frame, is the twin's value."""
+    from suture.pipeline.seams.sewing import tangent_frames
+
+    mesh = ingest.load(fixtures / "torus.glb").meshes[0]
+    cmap = seams.ContinuityMap(mesh, 256, 256)
+    tex = np.zeros((256, 256, 3), np.float32)
+    tex[..., 0], tex[..., 1], tex[..., 2] = 1.0, 0.5, 1.0  # (1, 0) encoded as (v + 1) / 2
+    p0, p1, edge = sample_points(cmap.pairs, 256, 256)
+    v0 = cmap.sample(p0, tex, tangent=True)[:, :2].astype(np.float64) * 2 - 1
+    v1 = cmap.sample(p1, tex, tangent=True)[:, :2].astype(np.float64) * 2 - 1
+    rot = tangent_frames(cmap.pairs)[edge, 0]  # side 0's frame into side 1's
+    rotated = np.einsum("nij,nj->ni", rot, v0)
+    turned = np.abs(v1 - [1.0, 0.0]).max(1) > 1e-3  # seams whose charts are turned
+    assert turned.mean() > 0.3
+    np.testing.assert_allclose(rotated, v1, atol=2e-6)
+    plain = cmap.sample(p1, tex)[:, :2].astype(np.float64) * 2 - 1
+    assert (
+        np.abs(np.einsum("nij,nj->ni", rot, plain) - v1).max() > 0.1
+    )  # without the flag they differ
