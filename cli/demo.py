@@ -53,7 +53,7 @@ def demo_fixture() -> Path:
 @force_option
 @common
 def demo_cmd(out_dir: Path, force: bool) -> None:
-    """Run ingest, unwrap, inspect, cluster, cage, validate, render and export on the bundled fixture into OUT_DIR."""
+    """Run ingest, unwrap, inspect, seams, cluster, cage, validate, render and export on the bundled fixture into OUT_DIR."""
     from suture.pipeline.inspect import inspect_asset
     from suture.pipeline.unwrap import unwrap_asset
     from suture.pipeline.validate import validate_stage
@@ -78,9 +78,37 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
         f"inspect  {report['meshes_count']} meshes, {report['triangles']} triangles, "
         f"{report['uv_charts']} UV charts, {report['seam_edges']} seam edges, {len(report['textures'])} textures"
     )
+    from suture.pipeline.core.images import write_image
+    from suture.pipeline.seams.bake import bake_solved
+    from suture.pipeline.seams.measure import measure_texture
+    from suture.pipeline.seams.sewing import ContinuityMap
+    from suture.pipeline.seams.stage import build_asset
+
+    built = build_asset(asset_dir)
+    for m in built["maps"]:
+        say(
+            f"seams    continuity map of {m['mesh']}: {m['seam_edges']} seam edges, {m['triangles']} sewing triangles, "
+            f"{m['sidecar_bytes'] / 1e3:.0f} kB of sidecars -> {built['layer']}"
+        )
+    composed = ingest.load(asset_dir)
+    for m in built["maps"]:
+        mesh = next(x for x in composed.meshes if x.path == m["mesh"])
+        cmap = ContinuityMap.load(asset_dir, m["mesh"])
+        baked = bake_solved(cmap.texture, cmap.pairs, cmap.travelers(), cmap.wrap)
+        out = out_dir / f"baked_{Path(m['texture']).stem}.png"
+        write_image(out, baked)
+        err = measure_texture(
+            cmap.texture, mesh.uv_sets["st"].corners(), cmap.pairs, cmap.wrap, cmap
+        )
+        say(
+            "seams    {} cross-seam RMS (0-255): plain bilinear {:.2f}, 2-px dilation {:.2f}, baked {:.2f}, "
+            "continuity map {:.4f} -> {}".format(
+                m["mesh"].rsplit("/", 1)[-1], err["plain_bilinear"]["rms"], err["dilation_2px"]["rms"],
+                err["baked"]["rms"], err["continuity_map"]["rms"], out,
+            )
+        )  # fmt: skip
     from suture.pipeline.cluster.preview import render_clusters
     from suture.pipeline.cluster.stage import cluster_asset
-    from suture.pipeline.core.images import write_image
 
     cl = cluster_asset(
         asset_dir, ["visibility", "orientation", "material"], [0.4, 0.2, 0.5], viewpoints=42

@@ -123,17 +123,20 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
 @force_option
 @common
 def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
-    """Write a seam-aware padded copy of the base-colour texture: gutters filled from the twin chart."""
+    """Write a seam-aware padded copy of the base-colour texture: gutter texels filled from the twin chart
+    and solved so plain bilinear filtering agrees across seams; chart texels are untouched."""
     from suture.pipeline.core.images import write_image
     from suture.pipeline.core.staging import check_writable
-    from suture.pipeline.seams.bake import bake
+    from suture.pipeline.seams.bake import bake_solved
     from suture.pipeline.seams.sewing import ContinuityMap
 
     check_writable(out, force)
     cmap = ContinuityMap.load(asset, mesh)
     tm = cmap.travelers(border)
     write_image(
-        out, bake(cmap.texture, tm, cmap.wrap), "float" if out.suffix.lower() == ".exr" else "uint8"
+        out,
+        bake_solved(cmap.texture, cmap.pairs, tm, cmap.wrap),
+        "float" if out.suffix.lower() == ".exr" else "uint8",
     )
     say(
         f"wrote {out} ({cmap.width}x{cmap.height}, {int((tm.seam >= 0).sum())} border texels from twin charts)"

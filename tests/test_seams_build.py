@@ -130,3 +130,43 @@ def test_tangent_space_vectors_are_rotated_across_seams(fixtures):
     assert (
         np.abs(np.einsum("nij,nj->ni", rot, plain) - v1).max() > 0.1
     )  # without the flag they differ
+
+
+def test_render_samples_through_the_stored_map(torus_asset, tmp_path, run):
+    from suture.pipeline.render.scene import RenderScene
+    from suture.pipeline.render.stage import load, stored_maps
+
+    stats = tmp_path / "plain.json"
+    args = ("--width", "64", "--height", "64", "--shadow-samples", "2", "--ao-samples", "2")
+    assert run("render", torus_asset, "-o", tmp_path / "a.png", *args, "--stats", stats).code == 0
+    assert json.loads(stats.read_text())["textures"] == "bilinear"
+    assert run("seams", "build", torus_asset).code == 0
+    stats = tmp_path / "sewn.json"
+    assert run("render", torus_asset, "-o", tmp_path / "b.png", *args, "--stats", stats).code == 0
+    assert json.loads(stats.read_text())["textures"] == "continuity map"
+    asset, stage, _ = load(torus_asset, None)
+    scene = RenderScene.from_asset(asset, stored_maps(stage, asset))
+    (look,) = scene.looks
+    cmap = seams.ContinuityMap.load(torus_asset / "asset.usda")
+    p0, p1, _ = sample_points(cmap.pairs, cmap.width, cmap.height)
+    np.testing.assert_array_equal(
+        look.albedo(p0), (cmap.sample(p0, look.texture) * look.factor[:3]).astype(np.float32)
+    )
+    assert np.abs(look.albedo(p0) - look.albedo(p1)).max() < 1e-6  # seamless in the renderer too
+
+
+def test_solved_bake_closes_seams_with_a_gutter(fixtures):
+    """Where charts have a gutter, the least-squares bake makes plain bilinear agree across seams to
+    well under one 8-bit step (after rounding to 8 bits), without touching a chart texel."""
+    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.seams.bake import bake, bake_solved
+    from suture.pipeline.seams.measure import discontinuity
+
+    cmap = seams.ContinuityMap.load(fixtures / "capsule" / "capsule.gltf")
+    tex, wrap = cmap.texture, cmap.wrap
+    solved = np.round(bake_solved(tex, cmap.pairs, cmap.travelers(), wrap) * 255) / 255
+    first = bake(tex, cmap.travelers(), wrap)
+    assert np.abs(solved[cmap.inside] - tex[cmap.inside]).max() < 0.5 / 255 + 1e-6
+    rms = discontinuity(lambda uv: bilinear(solved, uv, wrap), cmap.pairs, cmap.width, cmap.height)["rms"]
+    before = discontinuity(lambda uv: bilinear(first, uv, wrap), cmap.pairs, cmap.width, cmap.height)["rms"]
+    assert rms < 0.5 < 5 < before

@@ -24,11 +24,17 @@ class Look:
     factor: np.ndarray
     texture: np.ndarray | None = None  # (H, W, 3) linear, row 0 at the top of the file
     wrap: tuple[str, str] = ("repeat", "repeat")
+    continuity: object | None = None  # the mesh's seams.ContinuityMap, when the asset stores one
 
     def albedo(self, uv: np.ndarray) -> np.ndarray:
-        """Plain bilinear lookup at st (v up); pixel centers at ((i+0.5)/W, 1-(j+0.5)/H)."""
+        """Texture lookup at st (v up), pixel centres at ((i+0.5)/W, 1-(j+0.5)/H): through the
+        continuity map (seamless across UV seams) when there is one, plain bilinear otherwise."""
         if self.texture is None:
             return np.broadcast_to(self.factor[:3], (len(uv), 3)).astype(np.float32)
+        if self.continuity is not None:
+            return (self.continuity.sample(uv, self.texture, self.wrap) * self.factor[:3]).astype(
+                np.float32
+            )
         return (bilinear(self.texture, uv, self.wrap) * self.factor[:3]).astype(np.float32)
 
 
@@ -80,8 +86,12 @@ class RenderScene:
         return max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
 
     @classmethod
-    def from_asset(cls, asset: Asset) -> RenderScene:
+    def from_asset(cls, asset: Asset, continuity: dict | None = None) -> RenderScene:
+        """``continuity``: {mesh prim path: seams.ContinuityMap} for meshes whose textures are sampled
+        through their continuity map."""
         from suture.pipeline.core.images import read_texture
+
+        continuity = continuity or {}
 
         tris, norms, uvs, cols, clusters, look_of = [], [], [], [], [], []
         looks: list[Look] = []
@@ -123,7 +133,9 @@ class RenderScene:
             else:
                 clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
                 base_id += len(t)
-            if m.material not in cache:
+            cmap = continuity.get(m.path)
+            key = m.material if cmap is None else (m.material, m.path)
+            if key not in cache:
                 look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))
                 if m.material >= 0:
                     mat = asset.materials[m.material]
@@ -135,9 +147,11 @@ class RenderScene:
                             img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
                         )
                         look.wrap = (mat.base_color.sampler.wrap_s, mat.base_color.sampler.wrap_t)
-                cache[m.material] = len(looks)
+                        if cmap is not None and look.texture.shape[:2] == (cmap.height, cmap.width):
+                            look.continuity = cmap
+                cache[key] = len(looks)
                 looks.append(look)
-            look_of.append(np.full(len(t), cache[m.material], dtype=np.int64))
+            look_of.append(np.full(len(t), cache[key], dtype=np.int64))
         return cls(
             tri=np.concatenate(tris),
             normals=np.concatenate(norms),

@@ -84,9 +84,29 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     return (lo + hi) / 2 + d * scene.radius * 3.0, 0.2 * scene.radius
 
 
+def stored_maps(stage, asset) -> dict:
+    """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores."""
+    from suture.pipeline.seams.sewing import ContinuityMap
+    from suture.pipeline.seams.sidecar import read_sidecars
+
+    out = {}
+    for m in asset.meshes:
+        prim = stage.GetPrimAtPath(m.path) if m.path.startswith("/") else None
+        if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
+            continue
+        table = prim.GetAttribute("suture:continuity:table").Get()
+        if table is None or not table.resolvedPath:
+            continue
+        uv_set = prim.GetAttribute("suture:continuity:uvSet").Get() or "st"
+        sewing, _, _ = read_sidecars(Path(table.resolvedPath))
+        out[m.path] = ContinuityMap(None, sewing.width, sewing.height, uv_set, table=sewing)
+    return out
+
+
 def make_evaluator(asset_path: Path, opts: RenderOptions) -> tuple[Evaluator, RenderScene, dict]:
     asset, stage, t = load(asset_path, opts.time)
-    scene = RenderScene.from_asset(asset)
+    maps = stored_maps(stage, asset) if stage is not None else {}
+    scene = RenderScene.from_asset(asset, maps)
     cam: Camera | None = None
     if opts.view is None and stage is not None:
         cam = from_usd(stage, t)
@@ -99,7 +119,10 @@ def make_evaluator(asset_path: Path, opts: RenderOptions) -> tuple[Evaluator, Re
     info = {
         "clusters": "asset"
         if scene.clusters_from_asset
-        else "per-triangle (the asset has no cluster ids)"
+        else "per-triangle (the asset has no cluster ids)",
+        "textures": "continuity map"
+        if any(k.continuity is not None for k in scene.looks)
+        else "bilinear",
     }
     return Evaluator(scene, settings), scene, info
 
@@ -155,7 +178,7 @@ def run(asset_path: Path, opts: RenderOptions) -> dict:
     t2 = time.perf_counter()
     image = shade(scene, ev.s, rec).reshape(opts.height, opts.width, 4)
     t3 = time.perf_counter()
-    stats = {"mode": opts.mode, **stats, "clusters": info["clusters"], "rays": {**ev.rays, "total": int(sum(ev.rays.values()))},
+    stats = {"mode": opts.mode, **stats, "clusters": info["clusters"], "textures": info["textures"], "rays": {**ev.rays, "total": int(sum(ev.rays.values()))},
              "size": [opts.width, opts.height]}  # fmt: skip
     stats["seconds"] = {
         **stats["seconds"],

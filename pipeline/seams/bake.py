@@ -1,5 +1,7 @@
-"""Seam-aware padding: gutter texels filled through the Traveler's Map from the twin chart (not by
-dilation), so engines that only filter bilinearly read the neighbour chart's content across a seam."""
+"""Seam-aware padding for engines that only filter bilinearly: gutter texels filled through the
+Traveler's Map from the twin chart (not by dilation), then solved in least squares so that plain
+bilinear lookups agree across every seam. Chart texels are never changed, so where charts are packed
+with no gutter between them the bake cannot close the seam (the continuity map sampler can)."""
 
 from __future__ import annotations
 
@@ -25,3 +27,62 @@ def bake(
         out = dilate(out, filled, dilate_rest)
     out[travelers.inside] = texture[travelers.inside]
     return out
+
+
+def _stencils(uv: np.ndarray, w: int, h: int, wrap) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear stencils of st points: (n, 4) flat texel indices and (n, 4) weights (as ``bilinear``)."""
+    from suture.pipeline.render.scene import _wrap
+
+    x = uv[:, 0] * w - 0.5
+    y = (1.0 - uv[:, 1]) * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    xa, xb = _wrap(x0, w, wrap[0]), _wrap(x0 + 1, w, wrap[0])
+    ya, yb = _wrap(y0, h, wrap[1]), _wrap(y0 + 1, h, wrap[1])
+    idx = np.stack([ya * w + xa, ya * w + xb, yb * w + xa, yb * w + xb], 1)
+    wts = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], 1)
+    return idx, wts
+
+
+def bake_solved(
+    texture: np.ndarray,
+    pairs,
+    travelers: TravelersMap,
+    wrap=("repeat", "repeat"),
+    per_texel: int = 8,
+) -> np.ndarray:
+    """A padded copy whose gutter texels are solved for, in least squares, so that plain bilinear
+    filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
+    instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from suture.pipeline.seams.measure import sample_points
+
+    h, w = texture.shape[:2]
+    start = bake(texture, travelers, wrap)
+    p0, p1, _ = sample_points(pairs, w, h, per_texel)
+    i0, w0 = _stencils(p0, w, h, wrap)
+    i1, w1 = _stencils(p1, w, h, wrap)
+    rows = np.repeat(np.arange(len(p0)), 4)
+    M = sp.csr_matrix(
+        (np.concatenate([w0.ravel(), -w1.ravel()]), (np.concatenate([rows, rows]), np.concatenate([i0.ravel(), i1.ravel()]))),
+        shape=(len(p0), w * h),
+    )  # fmt: skip
+    fixed = travelers.inside.reshape(-1)
+    used = np.unique(np.concatenate([i0.ravel(), i1.ravel()]))
+    free = used[~fixed[used]]
+    if not len(free):
+        return start
+    Mf = M[:, free]
+    known = np.setdiff1d(used, free)
+    Mk = M[:, known]
+    lam = 1e-2  # keeps texels the seams barely see close to their start values
+    A = (Mf.T @ Mf + lam**2 * sp.identity(len(free))).tocsc()
+    solve = spla.factorized(A)
+    flat = start.reshape(-1, start.shape[2]).astype(np.float64)
+    out = flat.copy()
+    for c in range(flat.shape[1]):
+        b = -(Mk @ flat[known, c])
+        out[free, c] = solve(Mf.T @ b + lam**2 * flat[free, c])
+    return np.clip(out, 0.0, 1.0).reshape(start.shape).astype(np.float32)

@@ -91,9 +91,9 @@ def measure_texture(
         "dilation_2px": discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h),
     }
     if cmap is not None:
-        from suture.pipeline.seams.bake import bake
+        from suture.pipeline.seams.bake import bake_solved
 
-        baked = bake(texture, cmap.travelers(), wrap)
+        baked = bake_solved(texture, pairs, cmap.travelers(), wrap)
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
         report["continuity_map"] = discontinuity(
             lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h
