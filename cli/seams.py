@@ -98,6 +98,87 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
 
 
 @seams_group.command(
+    "simulate",
+    epilog="Example: suture seams simulate build/model -o gray_scott.png --steps 4000",
+)
+@click.argument("asset", type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "out",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The pattern to write (.png or .exr): V of the Gray-Scott model, scaled to its maximum.",
+)
+@click.option(
+    "--mesh", default=None, help="Prim path of the textured mesh (optional when there is one)."
+)
+@click.option("--steps", default=3000, show_default=True, type=click.IntRange(1, 1_000_000))
+@click.option(
+    "--through",
+    type=click.Choice(["map", "plain"]),
+    default="map",
+    show_default=True,
+    help="map: the stencil reads across seams through the Traveler's Map; plain: no flux across chart edges.",
+)
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option(
+    "--border",
+    default=2,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="Security-border width in texels.",
+)
+@force_option
+@json_option
+@common
+def simulate_cmd(
+    asset: Path,
+    out: Path,
+    mesh: str | None,
+    steps: int,
+    through: str,
+    seed: int,
+    border: int,
+    force: bool,
+    as_json: bool,
+) -> None:
+    """Run Gray-Scott reaction-diffusion in texture space, reading across seams (thesis 3.6)."""
+    import time
+
+    import numpy as np
+    from suture.pipeline import ingest
+    from suture.pipeline.core.images import write_image
+    from suture.pipeline.core.staging import check_writable
+    from suture.pipeline.seams.sewing import ContinuityMap
+    from suture.pipeline.seams.simulate import inward_seam_difference, simulate
+
+    check_writable(out, force)
+    cmap = ContinuityMap.load(asset, mesh)
+    t = time.perf_counter()
+    field = simulate(cmap.travelers(border), steps, through, seed)
+    seconds = time.perf_counter() - t
+    peak = float(field.max())
+    img = np.repeat((field / peak if peak > 0 else field)[..., None], 3, axis=2)
+    write_image(out, img, "float" if out.suffix.lower() == ".exr" else "uint8")
+    target = next(
+        m for m in ingest.load(asset).meshes if m.path == cmap.mesh_path or m.name == cmap.mesh_path
+    )
+    rep = {
+        "output": str(out), "steps": steps, "through": through, "seconds": round(seconds, 3),
+        "size": [cmap.width, cmap.height],
+        "inward_seam_rms": round(inward_seam_difference(field, target, cmap.pairs), 5),
+    }  # fmt: skip
+    if as_json:
+        emit_json(rep)
+        return
+    say(
+        f"wrote {out} ({cmap.width}x{cmap.height}, {steps} steps through {through} in {seconds:.1f} s; "
+        f"V differs by {rep['inward_seam_rms']:.4f} RMS half a texel either side of the seams)"
+    )
+
+
+@seams_group.command(
     "bake",
     epilog="Example: suture seams bake build/model -o build/model/textures/albedo_padded.png",
 )

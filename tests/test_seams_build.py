@@ -167,6 +167,62 @@ def test_solved_bake_closes_seams_with_a_gutter(fixtures):
     solved = np.round(bake_solved(tex, cmap.pairs, cmap.travelers(), wrap) * 255) / 255
     first = bake(tex, cmap.travelers(), wrap)
     assert np.abs(solved[cmap.inside] - tex[cmap.inside]).max() < 0.5 / 255 + 1e-6
-    rms = discontinuity(lambda uv: bilinear(solved, uv, wrap), cmap.pairs, cmap.width, cmap.height)["rms"]
-    before = discontinuity(lambda uv: bilinear(first, uv, wrap), cmap.pairs, cmap.width, cmap.height)["rms"]
+    rms = discontinuity(lambda uv: bilinear(solved, uv, wrap), cmap.pairs, cmap.width, cmap.height)[
+        "rms"
+    ]
+    before = discontinuity(
+        lambda uv: bilinear(first, uv, wrap), cmap.pairs, cmap.width, cmap.height
+    )["rms"]
     assert rms < 0.5 < 5 < before
+
+
+def test_gray_scott_continues_across_seams(fixtures, tmp_path, run):
+    """3.6: with the stencil reading through the Traveler's Map the pattern continues across seams:
+    half a texel either side of them V differs much less than on a plainly padded atlas."""
+    from suture.pipeline.seams.simulate import inward_seam_difference, simulate
+
+    cmap = seams.ContinuityMap.load(fixtures / "capsule" / "capsule.gltf")
+    mesh = ingest.load(fixtures / "capsule" / "capsule.gltf").meshes[0]
+    tm = cmap.travelers()
+    sewn = simulate(tm, steps=3000, through="map")
+    plain = simulate(tm, steps=3000, through="plain")
+    assert (
+        sewn.max() > 0.2 and (sewn[~cmap.inside] == 0).all()
+    )  # a pattern grew, only in the charts
+    a = inward_seam_difference(sewn, mesh, cmap.pairs)
+    b = inward_seam_difference(plain, mesh, cmap.pairs)
+    assert a < 0.6 * b
+    out = tmp_path / "gs.png"
+    r = run(
+        "seams",
+        "simulate",
+        fixtures / "capsule" / "capsule.gltf",
+        "-o",
+        out,
+        "--steps",
+        "50",
+        "--json",
+    )
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["steps"] == 50 and out.is_file()
+    first = out.read_bytes()
+    assert (
+        run(
+            "seams", "simulate", fixtures / "capsule" / "capsule.gltf", "-o", out, "--steps", "50"
+        ).code
+        == 2
+    )
+    assert (
+        run(
+            "seams",
+            "simulate",
+            fixtures / "capsule" / "capsule.gltf",
+            "-o",
+            out,
+            "--steps",
+            "50",
+            "--force",
+        ).code
+        == 0
+    )
+    assert out.read_bytes() == first  # deterministic

@@ -100,6 +100,7 @@ class ContinuityMap:
     texture: np.ndarray | None = None
     wrap: tuple[str, str] = ("repeat", "repeat")
     source: Path | None = None  # the sidecar table it was read from, if any
+    mesh_path: str = ""  # the mesh it belongs to (set by load)
 
     @classmethod
     def load(cls, path, mesh: str | None = None, uv_set: str = "st") -> ContinuityMap:
@@ -150,6 +151,7 @@ class ContinuityMap:
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
+        cmap.mesh_path = m.path or m.name
         cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         return cmap
 

@@ -108,10 +108,9 @@ def write_sidecars(
     m = {"format": FORMAT, "version": VERSION, **meta}
     chart = table.chart if table.chart is not None else np.where(table.inside, 0, -1)
     _write_exr(folder / names["travelers"], {"seam": travelers.seam + 1, "chart": chart + 1}, m)
+    # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
     _write_exr(
-        folder / names["cells"],
-        {"start": table.cell_start, "count": table.cell_count, "quadrants": table.quadrants},
-        m,
+        folder / names["cells"], {"count": table.cell_count, "quadrants": table.quadrants}, m
     )
     entries = table.entries.astype(np.int32).view(np.uint32)
     _write_exr(folder / names["entries"], {"entry": _rows(entries, len(entries))[..., 0]}, m)
@@ -162,7 +161,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     folder = table_path.parent
     files = doc["files"]
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])
-    cells = _read_exr(folder / files["cells"], ["start", "count", "quadrants"])
+    cells = _read_exr(folder / files["cells"], ["count", "quadrants"])
     ents = _read_exr(folder / files["entries"], ["entry"]).reshape(-1)
     tris = _read_exr(folder / files["triangles"], ["v0", "v1", "v2", "pair"]).reshape(-1, 4)
     n_tri, n_ent = doc["counts"]["triangles"], doc["counts"]["entries"]
@@ -173,6 +172,11 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         or len(tris) < n_tri
     ):
         raise InputError("sidecar sizes do not match the table", table_path)
+    count = cells[..., 0].astype(np.int64)
+    if int(count.sum()) != n_ent:
+        raise InputError("sidecar cell counts do not add up to the table's entries", table_path)
+    flat = count.reshape(-1)
+    start = np.where(flat > 0, np.cumsum(flat) - flat, 0).reshape(count.shape)
     p = doc["pairs"]
 
     def arr(k, dt):
@@ -193,8 +197,8 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     table = SewingTable(
         width=w, height=h, inside=chart >= 0, trusted=trustworthy(chart), pairs=pairs,
         tri_vertex=tris[:n_tri, :3].astype(np.int64), tri_pair=tris[:n_tri, 3].astype(np.int32),
-        cell_start=cells[..., 0].astype(np.int32), cell_count=cells[..., 1].astype(np.int32),
-        quadrants=cells[..., 2].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(), chart=chart,
+        cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
+        quadrants=cells[..., 1].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(), chart=chart,
     )  # fmt: skip
     travelers = TravelersMap(
         seam=trav[..., 0].astype(np.int32) - 1,

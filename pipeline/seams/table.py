@@ -267,36 +267,83 @@ def _useful(points: np.ndarray, tri: np.ndarray, sewing_mask: np.ndarray) -> np.
     return np.bincount(owner[sewing], minlength=len(tri)) > 0
 
 
+def _overlaps(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Separating-axis test of triangles (n, 3, 2) against boxes [lo, hi] (n, 2): True where they meet.
+    (Element-wise minima and maxima: reductions over tiny axes are slow in numpy.)"""
+    ax, ay = tri[:, 0, 0], tri[:, 0, 1]
+    bx, by = tri[:, 1, 0], tri[:, 1, 1]
+    cx, cy = tri[:, 2, 0], tri[:, 2, 1]
+    x0, y0, x1, y1 = lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]
+    ok = (np.minimum(np.minimum(ax, bx), cx) <= x1 + eps) & (
+        np.maximum(np.maximum(ax, bx), cx) >= x0 - eps
+    )
+    ok &= (np.minimum(np.minimum(ay, by), cy) <= y1 + eps) & (
+        np.maximum(np.maximum(ay, by), cy) >= y0 - eps
+    )
+    for (px, py), (qx, qy), (rx, ry) in (
+        ((ax, ay), (bx, by), (cx, cy)),
+        ((bx, by), (cx, cy), (ax, ay)),
+        ((cx, cy), (ax, ay), (bx, by)),
+    ):
+        nx, ny = py - qy, qx - px  # normal of edge p -> q
+        tp, tr = (
+            nx * px + ny * py,
+            nx * rx + ny * ry,
+        )  # the triangle projects onto [tp, tr] (either order)
+        tmin, tmax = np.minimum(tp, tr), np.maximum(tp, tr)
+        c0, c1, c2, c3 = nx * x0 + ny * y0, nx * x1 + ny * y0, nx * x1 + ny * y1, nx * x0 + ny * y1
+        bmin = np.minimum(np.minimum(c0, c1), np.minimum(c2, c3))
+        bmax = np.maximum(np.maximum(c0, c1), np.maximum(c2, c3))
+        tol = eps * (np.abs(nx) + np.abs(ny) + 1)
+        ok &= (bmin <= tmax + tol) & (bmax >= tmin - tol)
+    return ok
+
+
 def _fill_cells(table: SewingTable) -> None:
-    """Lists every triangle (both sides' copies) in the sewing cells its bounding box reaches, with
-    quadrant bits (bit 2 qy + qx for the cell's half-texel quadrants)."""
+    """The cells' lists: every seam instance in the cells within BAND of it (as -(2 pair + side) - 1),
+    and every triangle copy in the cells it overlaps (exactly, by separating axes) that list its own
+    seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters of
+    the cell the listed triangles reach. Triangles no cell lists are dropped."""
     pos = table.positions()  # (T, 2, 3, 2)
     h, w = table.height, table.width
-    allin = ~sewing_cells(table.chart, table.pairs)
-    cells, quads, ents = [], [], []
+    n_inst = 2 * max(len(table.pairs), 1)
+    j, i, inst = _seam_cells(table.pairs, w, h)
+    inst_cell = (j + 1) * (w + 1) + (i + 1)
+    known = np.unique(inst_cell.astype(np.int64) * n_inst + inst)
+    cells, quads, ents = [inst_cell], [np.zeros(len(j), np.uint8)], [-inst - 1]
     for side in (0, 1):
         p = pos[:, side]
-        lo, hi = p.min(1), p.max(1)
-        owner, j, i = _cells_of(lo, hi, w, h)
-        keep = ~allin[j + 1, i + 1]
-        owner, j, i = owner[keep], j[keep], i[keep]
+        owner, j, i = _cells_of(p.min(1), p.max(1), w, h)
+        cell = (j + 1) * (w + 1) + (i + 1)
+        key = cell.astype(np.int64) * n_inst + 2 * table.tri_pair[owner].astype(np.int64) + side
+        where = np.searchsorted(known, key)
+        keep = (
+            known[np.minimum(where, len(known) - 1)] == key
+            if len(known)
+            else np.zeros(len(key), bool)
+        )
+        owner, j, i, cell = owner[keep], j[keep], i[keep], cell[keep]
+        cell_lo = np.stack([i + 0.5, j + 0.5], 1).astype(float)  # cell (j, i) in pixel coordinates
+        keep = _overlaps(p[owner], cell_lo, cell_lo + 1.0)
+        owner, cell, cell_lo = owner[keep], cell[keep], cell_lo[keep]
         q = np.zeros(len(owner), np.uint8)
         for qy in (0, 1):
             for qx in (0, 1):
-                x0, y0 = i + 0.5 + 0.5 * qx, j + 0.5 + 0.5 * qy  # the quadrant in pixel coordinates
-                hit = (lo[owner, 0] <= x0 + 0.5) & (hi[owner, 0] >= x0)
-                hit &= (lo[owner, 1] <= y0 + 0.5) & (hi[owner, 1] >= y0)
+                qlo = cell_lo + [0.5 * qx, 0.5 * qy]
+                hit = _overlaps(p[owner], qlo, qlo + 0.5)
                 q |= np.where(hit, np.uint8(1 << (2 * qy + qx)), np.uint8(0))
-        cells.append((j + 1) * (w + 1) + (i + 1))
+        cells.append(cell)
         quads.append(q)
         ents.append(2 * owner + side)
-    # Every seam instance is also listed, as -(2 * pair + side) - 1, in the cells within BAND of it,
-    # so the nearest instance is known even where its triangles do not reach.
-    j, i, inst = _seam_cells(table.pairs, w, h)
-    cells.append((j + 1) * (w + 1) + (i + 1))
-    quads.append(np.zeros(len(j), np.uint8))
-    ents.append(-inst - 1)
     cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
+    # drop unlisted triangles and renumber the entries
+    tri_ents = ents >= 0
+    used = np.unique(ents[tri_ents] >> 1)
+    remap = np.full(len(table.tri_vertex), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    ents = ents.astype(np.int64)
+    ents[tri_ents] = 2 * remap[ents[tri_ents] >> 1] + (ents[tri_ents] & 1)
+    table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
     if not len(cells):
         return
     ents = ents.astype(np.int32)
