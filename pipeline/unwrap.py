@@ -56,8 +56,11 @@ def unwrap_mesh(mesh: Mesh, resolution: int = 1024, padding: int = 4) -> tuple[I
 
 def unmirror(mesh: Mesh, uv: Indexed) -> Indexed:
     """Mirrors, inside its own bounding box, every chart whose UV winding is opposite to the mesh's
-    (xatlas packs some charts mirrored), so seams pair by rotation and scale alone (thesis 3.7)."""
+    (xatlas packs some charts mirrored), so seams pair by rotation and scale alone (thesis 3.7).
+    A chart whose mirrored footprint would overlap another chart (flipping u, then v) stays mirrored:
+    overlapping charts would share texels, and seams to a mirrored twin are handled by reflection."""
     from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.overlap import overlapping_charts
 
     _, labels = chart_ids(mesh, uv)
     t = uv.corners().reshape(-1, 3, 2)
@@ -66,10 +69,17 @@ def unmirror(mesh: Mesh, uv: Indexed) -> Indexed:
     chart_area = np.bincount(labels, weights=area)
     values = uv.values.copy()
     idx = uv.indices.reshape(-1, 3)
+    texel = 1e-4
     for c in np.nonzero(chart_area < 0)[0]:
         v = np.unique(idx[labels == c])
-        lo, hi = values[v, 0].min(), values[v, 0].max()
-        values[v, 0] = lo + hi - values[v, 0]
+        for axis in (0, 1):
+            trial = values.copy()
+            lo, hi = trial[v, axis].min(), trial[v, axis].max()
+            trial[v, axis] = lo + hi - trial[v, axis]
+            corners = trial[uv.indices]
+            if not any(c in pair for pair in overlapping_charts(corners, labels, texel)):
+                values = trial
+                break
     return Indexed(values, uv.indices)
 
 

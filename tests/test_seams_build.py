@@ -226,3 +226,43 @@ def test_gray_scott_continues_across_seams(fixtures, tmp_path, run):
         == 0
     )
     assert out.read_bytes() == first  # deterministic
+
+
+def test_charts_sharing_texture_space_are_reported_and_left_out(fixtures, tmp_path, run):
+    """3.7: a non-bijective atlas (one chart copied over another, as mirrored halves are) is found;
+    its seams get no sewing triangles and the report names the charts. suture's own atlases never
+    overlap."""
+    from suture.pipeline import export
+    from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.overlap import overlapping_charts
+
+    for name in ("torus.glb", "capsule/capsule.gltf"):
+        m = ingest.load(fixtures / name).meshes[0]
+        assert (
+            overlapping_charts(m.uv_sets["st"].corners(), chart_ids(m, m.uv_sets["st"])[1], 1 / 256)
+            == {}
+        )
+    asset = ingest.load(fixtures / "torus.glb")
+    m = asset.meshes[0]
+    uv = m.uv_sets["st"]
+    _, labels = chart_ids(m, uv)
+    values = uv.values.copy()
+    moved = np.unique(uv.indices.reshape(-1, 3)[labels == 1])
+    target = np.unique(uv.indices.reshape(-1, 3)[labels == 0])
+    values[moved] += values[target].mean(0) - values[moved].mean(0)  # chart 1 on top of chart 0
+    m.uv_sets["st"] = Indexed(values, uv.indices)
+    export.save(asset, tmp_path / "overlap.glb")
+    a = tmp_path / "asset"
+    assert run("ingest", tmp_path / "overlap.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    (rep,) = json.loads(r.out)["maps"]
+    assert [0, 1] in [x[:2] for x in rep["overlapping_charts"]]
+    assert any("charts 0 and 1 share texture space" in w for w in rep["warnings"])
+    cmap = seams.ContinuityMap.load(a / "asset.usda")
+    mesh = ingest.load(a).meshes[0]
+    lab = chart_ids(mesh, mesh.uv_sets["st"])[1]
+    bad = {c for x in rep["overlapping_charts"] for c in x[:2]}
+    touching = np.isin(lab[cmap.pairs.f0], list(bad)) | np.isin(lab[cmap.pairs.f1], list(bad))
+    assert touching.any() and not np.isin(cmap.table.tri_pair, np.nonzero(touching)[0]).any()

@@ -60,6 +60,7 @@ def build_asset(
     from suture.pipeline.core.images import texture_size
     from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
     from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.overlap import overlapping_charts
     from suture.pipeline.seams.sidecar import write_sidecars
     from suture.pipeline.seams.table import build_table
     from suture.pipeline.seams.travelers import build as build_travelers
@@ -85,13 +86,15 @@ def build_asset(
     report, refs = [], {}
     for m, tex, level, lw, lh, base in plans:
         t0 = time.perf_counter()
-        table = build_table(m, lw, lh, uv_set)
+        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
+        excluded = frozenset(c for pair in overlaps for c in pair)
+        table = build_table(m, lw, lh, uv_set, excluded)
         travelers = build_travelers(m, lw, lh, uv_set, border)
         meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
                 "texture": tex.name, "level": level}  # fmt: skip
         names = write_sidecars(folder, base, table, travelers, meta)
         seconds = time.perf_counter() - t0
-        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
         covered = np.unique(table.chart[table.chart >= 0])
         empty = sorted(set(range(n_charts)) - set(covered.tolist()))
         warnings = [
@@ -100,6 +103,11 @@ def build_asset(
         ]
         if len(empty) > 20:
             warnings.append(f"... and {len(empty) - 20} more charts without a texel centre")
+        for (a, b), n in overlaps.items():
+            warnings.append(
+                f"charts {a} and {b} share texture space ({n} overlapping triangle pairs, a mirrored or "
+                "duplicated atlas, 3.7): their seams are left out of the map"
+            )
         mirrored = int(table.pairs.mirrored.sum())
         if mirrored:
             warnings.append(
@@ -110,7 +118,8 @@ def build_asset(
         report.append({
             "mesh": m.path or m.name, "texture": tex.name, "level": level, "size": [lw, lh],
             "seam_edges": len(table.pairs), "triangles": int(len(table.tri_vertex)),
-            "charts": int(n_charts), "sidecar_bytes": int(size), "seconds": round(seconds, 3),
+            "charts": int(n_charts), "overlapping_charts": [[a, b, n] for (a, b), n in overlaps.items()],
+            "sidecar_bytes": int(size), "seconds": round(seconds, 3),
             "files": sorted(names.values()), "warnings": warnings,
         })  # fmt: skip
 

@@ -149,8 +149,11 @@ def _triangulate(points: np.ndarray, segments: list[tuple[int, int]]) -> np.ndar
     return first[np.asarray(tri, np.int64)]
 
 
-def build_table(mesh: Mesh, width: int, height: int, uv_set: str = "st") -> SewingTable:
-    """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas."""
+def build_table(
+    mesh: Mesh, width: int, height: int, uv_set: str = "st", exclude: frozenset[int] = frozenset()
+) -> SewingTable:
+    """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
+    seams touching the charts in ``exclude`` get no sewing triangles."""
     from suture import _native
     from suture.pipeline.core.topology import chart_ids
 
@@ -174,6 +177,8 @@ def build_table(mesh: Mesh, width: int, height: int, uv_set: str = "st") -> Sewi
     _, back = _pixel_matrices(pairs, width, height)
     verts, owner = [], []
     for k in range(len(pairs)):
+        if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
+            continue  # a chart sharing texture space with another (3.7): its texels are not its own
         own = _near(chart_of, labels[pairs.f0[k]], a0[k], b0[k], third0[k])
         twin = _near(chart_of, labels[pairs.f1[k]], a1[k], b1[k], third1[k])
         if len(own) + len(twin) < 3 or not len(own) or not len(twin):
