@@ -401,6 +401,29 @@ NB_MODULE(_native, m) {
       "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "band"_a, "uv"_a,
       "tangent"_a = false, "threads"_a = 2,
       "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
+  m.def(
+      "sew_cells",
+      [](nb::ndarray<const double, nb::shape<-1, 2, 3, 2>, nb::c_contig, nb::device::cpu> pos,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> pair, int w, int h,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> known, int64_t n_inst) {
+        size_t T = pos.shape(0);
+        if (pair.shape(0) != T) throw suture::FormatError("sewing triangle arrays disagree in length");
+        if (w < 1 || h < 1 || n_inst < 1) throw suture::FormatError("bad sewing table size");
+        std::vector<int64_t> cells;
+        std::vector<uint8_t> bits;
+        std::vector<int32_t> entries;
+        {
+          nb::gil_scoped_release release;
+          suture::sew_cells(pos.data(), pair.data(), T, w, h, known.data(), known.shape(0), n_inst, cells,
+                            bits, entries);
+        }
+        size_t n = cells.size();
+        return nb::make_tuple(to_numpy(std::move(cells), {n}), to_numpy(std::move(bits), {n}),
+                              to_numpy(std::move(entries), {n}));
+      },
+      "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
+      "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
+      "bits.");
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,
         "Welds rows by exact value: (first occurrence indices, inverse map).");

@@ -1,5 +1,6 @@
 #include "sewing.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -128,6 +129,81 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
       for (int k = 0; k < c; ++k) out[q * size_t(c) + size_t(k)] = float(val[k]);
     }
   });
+}
+
+}  // namespace suture
+
+namespace suture {
+namespace {
+
+// Separating axes of a triangle and an axis-aligned box (2D); touching within eps counts as overlap.
+bool tri_box(const double *t, double x0, double y0, double x1, double y1) {
+  const double eps = 1e-9;
+  double tx0 = std::min(std::min(t[0], t[2]), t[4]), tx1 = std::max(std::max(t[0], t[2]), t[4]);
+  double ty0 = std::min(std::min(t[1], t[3]), t[5]), ty1 = std::max(std::max(t[1], t[3]), t[5]);
+  if (tx0 > x1 + eps || tx1 < x0 - eps || ty0 > y1 + eps || ty1 < y0 - eps) return false;
+  for (int k = 0; k < 3; ++k) {
+    const double *p = t + 2 * k, *q = t + 2 * ((k + 1) % 3), *r = t + 2 * ((k + 2) % 3);
+    double nx = p[1] - q[1], ny = q[0] - p[0];
+    double tp = nx * p[0] + ny * p[1], tr = nx * r[0] + ny * r[1];
+    double tmin = std::min(tp, tr), tmax = std::max(tp, tr);
+    double c[4] = {nx * x0 + ny * y0, nx * x1 + ny * y0, nx * x1 + ny * y1, nx * x0 + ny * y1};
+    double bmin = std::min(std::min(c[0], c[1]), std::min(c[2], c[3]));
+    double bmax = std::max(std::max(c[0], c[1]), std::max(c[2], c[3]));
+    double tol = eps * (std::fabs(nx) + std::fabs(ny) + 1);
+    if (bmin > tmax + tol || bmax < tmin - tol) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, const int64_t *known,
+               size_t n_known, int64_t n_inst, std::vector<int64_t> &cells, std::vector<uint8_t> &bits,
+               std::vector<int32_t> &entries) {
+  // Two fixed halves of the triangles, each filling its own lists: the result is the same on any machine.
+  const int parts = 2;
+  std::vector<std::vector<int64_t>> pc(parts);
+  std::vector<std::vector<uint8_t>> pb(parts);
+  std::vector<std::vector<int32_t>> pe(parts);
+  auto run = [&](int part) {
+    size_t lo = T * size_t(part) / parts, hi = T * size_t(part + 1) / parts;
+    for (size_t t = lo; t < hi; ++t) {
+      for (int side = 0; side < 2; ++side) {
+        const double *P = pos + (t * 2 + size_t(side)) * 6;
+        double lx = std::min(std::min(P[0], P[2]), P[4]), hx = std::max(std::max(P[0], P[2]), P[4]);
+        double ly = std::min(std::min(P[1], P[3]), P[5]), hy = std::max(std::max(P[1], P[3]), P[5]);
+        auto clampi = [](double v, int a, int b) { return int(std::max(double(a), std::min(double(b), v))); };
+        int i0 = clampi(std::floor(lx - 0.5), -1, w - 1), i1 = clampi(std::floor(hx - 0.5), -1, w - 1);
+        int j0 = clampi(std::floor(ly - 0.5), -1, h - 1), j1 = clampi(std::floor(hy - 0.5), -1, h - 1);
+        int64_t inst = 2 * int64_t(pair[t]) + side;
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) {
+            int64_t cell = int64_t(j + 1) * (w + 1) + (i + 1), key = cell * n_inst + inst;
+            if (!std::binary_search(known, known + n_known, key)) continue;
+            double x0 = i + 0.5, y0 = j + 0.5;
+            if (!tri_box(P, x0, y0, x0 + 1, y0 + 1)) continue;
+            uint8_t q = 0;
+            for (int qy = 0; qy < 2; ++qy)
+              for (int qx = 0; qx < 2; ++qx) {
+                double ax = x0 + 0.5 * qx, ay = y0 + 0.5 * qy;
+                if (tri_box(P, ax, ay, ax + 0.5, ay + 0.5)) q |= uint8_t(1 << (2 * qy + qx));
+              }
+            pc[size_t(part)].push_back(cell);
+            pb[size_t(part)].push_back(q);
+            pe[size_t(part)].push_back(int32_t(2 * t + size_t(side)));
+          }
+      }
+    }
+  };
+  parallel_for(size_t(parts), parts, 1, [&](size_t lo, size_t hi) {
+    for (size_t k = lo; k < hi; ++k) run(int(k));
+  });
+  for (int k = 0; k < parts; ++k) {
+    cells.insert(cells.end(), pc[size_t(k)].begin(), pc[size_t(k)].end());
+    bits.insert(bits.end(), pb[size_t(k)].begin(), pb[size_t(k)].end());
+    entries.insert(entries.end(), pe[size_t(k)].begin(), pe[size_t(k)].end());
+  }
 }
 
 }  // namespace suture

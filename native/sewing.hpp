@@ -4,6 +4,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace suture {
 
@@ -27,5 +28,16 @@ struct SewingView {
 // rotated into the sampled chart's frame.
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
                 size_t n, float *out, bool tangent, int threads);
+
+}  // namespace suture
+
+namespace suture {
+
+// Cells reached by sewing triangles: for every triangle copy (pos: (T, 2, 3, 2) pixels per side) and
+// every cell its bounding box covers whose key cell * n_inst + 2 * pair + side is in `known` (sorted),
+// an exact separating-axis overlap test, then the cell's quadrant bits. Appends (cell, bits, entry).
+void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, const int64_t *known,
+               size_t n_known, int64_t n_inst, std::vector<int64_t> &cells, std::vector<uint8_t> &bits,
+               std::vector<int32_t> &entries);
 
 }  // namespace suture

@@ -56,15 +56,20 @@ class SewingTable:
         """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
         fwd, back = self.matrices
         texel = self.tri_vertex & ~TWIN
-        centre = np.stack([texel % self.width + 0.5, texel // self.width + 0.5], -1).astype(float)
+        cx, cy = (texel % self.width + 0.5).astype(float), (texel // self.width + 0.5).astype(float)
         twin = (self.tri_vertex & TWIN) != 0
-        m = back[self.tri_pair]  # twin centres into side-0 space
-        moved = np.einsum("tij,tkj->tki", m[:, :2, :2], centre) + m[:, None, :2, 2]
-        side0 = np.where(twin[..., None], moved, centre)
-        f = fwd[self.tri_pair]
-        side1 = np.einsum("tij,tkj->tki", f[:, :2, :2], side0) + f[:, None, :2, 2]
-        side1 = np.where(twin[..., None], centre, side1)  # exactly the twin's own centres
-        return np.stack([side0, side1], 1)
+        m = back[self.tri_pair][:, None]  # twin centres into side-0 space
+        mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
+        my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
+        x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
+        f = fwd[self.tri_pair][:, None]
+        x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
+        y1 = np.where(
+            twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
+        )  # twins: exactly their centres
+        out = np.empty((len(texel), 2, 3, 2))
+        out[:, 0, :, 0], out[:, 0, :, 1], out[:, 1, :, 0], out[:, 1, :, 1] = x0, y0, x1, y1
+        return out
 
 
 def _pixel_matrices(pairs: SeamPairs, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -87,55 +92,66 @@ def trustworthy(chart: np.ndarray) -> np.ndarray:
     return (chart >= 0) & out
 
 
-def _near(
-    chart_of: np.ndarray, chart: int, a: np.ndarray, b: np.ndarray, third: np.ndarray
-) -> np.ndarray:
-    """Flat indices of trustworthy texels of ``chart`` within RADIUS of the pixel segment a-b, on the
-    side of its line where the seam face lies (``third``: the face's corner off the edge)."""
+def _near_all(
+    chart_of: np.ndarray, chart: np.ndarray, a: np.ndarray, b: np.ndarray, third: np.ndarray
+):
+    """For every seam instance k (pixel segment a[k]-b[k] of a face of chart ``chart[k]``): the flat
+    indices of the trustworthy texels of that chart within RADIUS of the segment, on the side of its
+    line where the face lies (``third``: the face's corner off the edge). Returns (instance, texel),
+    sorted by instance then texel."""
     h, w = chart_of.shape
-    lo = np.floor(np.minimum(a, b) - RADIUS - 1).astype(int)
-    hi = np.ceil(np.maximum(a, b) + RADIUS + 1).astype(int)
-    i = np.arange(max(lo[0], 0), min(hi[0], w))
-    j = np.arange(max(lo[1], 0), min(hi[1], h))
-    if not len(i) or not len(j):
-        return np.zeros(0, np.int64)
-    jj, ii = np.meshgrid(j, i, indexing="ij")
-    jj, ii = jj.ravel(), ii.ravel()
-    keep = chart_of[jj, ii] == chart
-    jj, ii = jj[keep], ii[keep]
+    lo = np.floor(np.minimum(a, b) - RADIUS - 1).astype(np.int64)
+    hi = np.ceil(np.maximum(a, b) + RADIUS + 1).astype(np.int64)
+    i0, j0 = np.maximum(lo[:, 0], 0), np.maximum(lo[:, 1], 0)
+    i1, j1 = np.minimum(hi[:, 0], w), np.minimum(hi[:, 1], h)
+    nx, ny = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
+    n = nx * ny
+    k = np.repeat(np.arange(len(a)), n)
+    r = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    jj, ii = j0[k] + r // np.maximum(nx[k], 1), i0[k] + r % np.maximum(nx[k], 1)
+    keep = chart_of[jj, ii] == chart[k]
+    k, jj, ii = k[keep], jj[keep], ii[keep]
     c = np.stack([ii + 0.5, jj + 0.5], 1)
-    ab = b - a
-    t = np.clip(((c - a) @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-    d = np.linalg.norm(c - (a + t[:, None] * ab), axis=1)
-    face_side = ab[0] * (third[1] - a[1]) - ab[1] * (third[0] - a[0])
-    side = ab[0] * (c[:, 1] - a[1]) - ab[1] * (c[:, 0] - a[0])
+    ab = b[k] - a[k]
+    t = np.clip(((c - a[k]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    d = np.linalg.norm(c - (a[k] + t[:, None] * ab), axis=1)
+    face_side = ab[:, 0] * (third[k, 1] - a[k, 1]) - ab[:, 1] * (third[k, 0] - a[k, 0])
+    side = ab[:, 0] * (c[:, 1] - a[k, 1]) - ab[:, 1] * (c[:, 0] - a[k, 0])
     sel = (d <= RADIUS) & (side * face_side >= 0)
-    return (jj[sel] * w + ii[sel]).astype(np.int64)
+    return k[sel], (jj[sel] * w + ii[sel]).astype(np.int64)
 
 
-def _segments(flat: np.ndarray, width: int, offset: int) -> list[tuple[int, int]]:
-    """PSLG segments joining 4-adjacent texels among ``flat`` (vertex ids start at ``offset``)."""
-    where = {int(t): k for k, t in enumerate(flat)}
-    segs = []
-    for k, t in enumerate(flat):
-        for nb in (int(t) + 1, int(t) + width):
-            if (nb != int(t) + 1 or (int(t) + 1) % width) and nb in where:
-                segs.append((offset + k, offset + where[nb]))
-    return segs
+def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
+    """PSLG segments (m, 2), as index pairs into ``flat``, joining 4-adjacent texels of the same seam
+    instance (``inst``, ``flat`` sorted by instance then texel); sorted by their first index."""
+    key = inst.astype(np.int64) * (1 << 40) + flat
+    out = []
+    for step in (1, width):
+        nb = key + step
+        at = np.minimum(np.searchsorted(key, nb), max(len(key) - 1, 0))
+        hit = (key[at] == nb) if len(key) else np.zeros(0, bool)
+        if step == 1:
+            hit &= (flat + 1) % width != 0  # not across a row end
+        k = np.flatnonzero(hit)
+        out.append(np.stack([k, at[k]], 1))
+    seg = np.concatenate(out)
+    return seg[np.argsort(seg[:, 0], kind="stable")]
 
 
-def _triangulate(points: np.ndarray, segments: list[tuple[int, int]]) -> np.ndarray:
+def _triangulate(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``."""
     import triangle
 
     key = np.round(points, 9)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    key = (
+        np.ascontiguousarray(key).view(np.complex128).ravel()
+    )  # one value per point: a fast unique
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     if len(first) < 3:
         return np.zeros((0, 3), np.int64)
-    segs = np.array(
-        [(inverse[a], inverse[b]) for a, b in segments if inverse[a] != inverse[b]], np.int64
-    )
+    segs = inverse[np.asarray(segments, np.int64).reshape(-1, 2)]
+    segs = segs[segs[:, 0] != segs[:, 1]]
     data = {"vertices": points[first]}
     if len(segs):
         data["segments"] = segs
@@ -167,7 +183,6 @@ def build_table(
     chart = np.where(inside, labels[np.maximum(face, 0)], -1)
     trusted = trustworthy(chart)
     chart_of = np.where(trusted, chart, -1)
-    sewing_mask = sewing_cells(chart, pairs)
 
     def to_px(uv):
         return np.stack([uv[:, 0] * width, (1.0 - uv[:, 1]) * height], 1)
@@ -175,24 +190,35 @@ def build_table(
     a0, b0, a1, b1 = to_px(pairs.a0), to_px(pairs.b0), to_px(pairs.a1), to_px(pairs.b1)
     third0, third1 = _third(xy[pairs.f0], a0, b0), _third(xy[pairs.f1], a1, b1)
     _, back = _pixel_matrices(pairs, width, height)
+    k0, t0 = _near_all(chart_of, labels[pairs.f0], a0, b0, third0)
+    k1, t1 = _near_all(chart_of, labels[pairs.f1], a1, b1, third1)
+    s0, s1 = (
+        np.searchsorted(k0, np.arange(len(pairs) + 1)),
+        np.searchsorted(k1, np.arange(len(pairs) + 1)),
+    )
+    g0, g1 = _segments(k0, t0, width), _segments(k1, t1, width)
+    e0, e1 = np.searchsorted(g0[:, 0], s0), np.searchsorted(g1[:, 0], s1)
+
+    def centre(t):
+        return np.stack([t % width + 0.5, t // width + 0.5], 1).astype(float)
+
     verts, owner = [], []
     for k in range(len(pairs)):
         if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
             continue  # a chart sharing texture space with another (3.7): its texels are not its own
-        own = _near(chart_of, labels[pairs.f0[k]], a0[k], b0[k], third0[k])
-        twin = _near(chart_of, labels[pairs.f1[k]], a1[k], b1[k], third1[k])
+        own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
         if len(own) + len(twin) < 3 or not len(own) or not len(twin):
             continue
-        centre = lambda t: np.stack([t % width + 0.5, t // width + 0.5], 1).astype(float)  # noqa: E731
         moved = centre(twin) @ back[k][:2, :2].T + back[k][:2, 2]
         points = np.concatenate([centre(own), moved])
-        segs = _segments(own, width, 0) + _segments(twin, width, len(own))
+        segs = np.concatenate(
+            [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
+        )
         tri = _triangulate(points, segs)
         if not len(tri):
             continue
         ids = np.concatenate([own, twin | TWIN])
-        tri = tri[_useful(points, tri, sewing_mask)]
-        verts.append(ids[tri])
+        verts.append(ids[tri])  # triangles no sewing cell lists are dropped by _fill_cells
         owner.append(np.full(len(tri), k, np.int32))
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
     tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
@@ -315,31 +341,15 @@ def _fill_cells(table: SewingTable) -> None:
     j, i, inst = _seam_cells(table.pairs, w, h)
     inst_cell = (j + 1) * (w + 1) + (i + 1)
     known = np.unique(inst_cell.astype(np.int64) * n_inst + inst)
-    cells, quads, ents = [inst_cell], [np.zeros(len(j), np.uint8)], [-inst - 1]
-    for side in (0, 1):
-        p = pos[:, side]
-        owner, j, i = _cells_of(p.min(1), p.max(1), w, h)
-        cell = (j + 1) * (w + 1) + (i + 1)
-        key = cell.astype(np.int64) * n_inst + 2 * table.tri_pair[owner].astype(np.int64) + side
-        where = np.searchsorted(known, key)
-        keep = (
-            known[np.minimum(where, len(known) - 1)] == key
-            if len(known)
-            else np.zeros(len(key), bool)
-        )
-        owner, j, i, cell = owner[keep], j[keep], i[keep], cell[keep]
-        cell_lo = np.stack([i + 0.5, j + 0.5], 1).astype(float)  # cell (j, i) in pixel coordinates
-        keep = _overlaps(p[owner], cell_lo, cell_lo + 1.0)
-        owner, cell, cell_lo = owner[keep], cell[keep], cell_lo[keep]
-        q = np.zeros(len(owner), np.uint8)
-        for qy in (0, 1):
-            for qx in (0, 1):
-                qlo = cell_lo + [0.5 * qx, 0.5 * qy]
-                hit = _overlaps(p[owner], qlo, qlo + 0.5)
-                q |= np.where(hit, np.uint8(1 << (2 * qy + qx)), np.uint8(0))
-        cells.append(cell)
-        quads.append(q)
-        ents.append(2 * owner + side)
+    from suture import _native
+
+    tc, tq, te = _native.sew_cells(
+        np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
+        known, n_inst,
+    )  # fmt: skip
+    cells = [inst_cell.astype(np.int64), tc]
+    quads = [np.zeros(len(j), np.uint8), tq]
+    ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
     cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
     # drop unlisted triangles and renumber the entries
     tri_ents = ents >= 0
@@ -352,13 +362,16 @@ def _fill_cells(table: SewingTable) -> None:
     if not len(cells):
         return
     ents = ents.astype(np.int32)
-    order = np.lexsort((ents, cells))
+    order = np.argsort(
+        (cells.astype(np.int64) << 32) | (ents.astype(np.int64) + (1 << 31)), kind="stable"
+    )
     cells, quads, ents = cells[order], quads[order], ents[order]
     count = np.bincount(cells, minlength=(h + 1) * (w + 1))
     start = np.cumsum(count) - count
     table.cell_count = count.reshape(h + 1, w + 1).astype(np.int32)
     table.cell_start = np.where(count > 0, start, 0).reshape(h + 1, w + 1).astype(np.int32)
     qm = np.zeros((h + 1) * (w + 1), np.uint8)
-    np.bitwise_or.at(qm, cells, quads)
+    first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])  # cells are sorted
+    qm[cells[first]] = np.bitwise_or.reduceat(quads, first)
     table.quadrants = qm.reshape(h + 1, w + 1)
     table.entries = ents
