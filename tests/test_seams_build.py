@@ -266,3 +266,20 @@ def test_charts_sharing_texture_space_are_reported_and_left_out(fixtures, tmp_pa
     bad = {c for x in rep["overlapping_charts"] for c in x[:2]}
     touching = np.isin(lab[cmap.pairs.f0], list(bad)) | np.isin(lab[cmap.pairs.f1], list(bad))
     assert touching.any() and not np.isin(cmap.table.tri_pair, np.nonzero(touching)[0]).any()
+
+
+def test_mip_levels_are_seamless_and_read_from_the_stored_tables(torus_asset, run):
+    """3.5: the map of every mip level (stored by --mips) filters the box-filtered texture of that
+    level; sample_lod interpolates two levels and stays continuous across seams."""
+    assert run("seams", "build", torus_asset, "--mips").code == 0
+    cmap = seams.ContinuityMap.load(torus_asset / "asset.usda")
+    built = seams.ContinuityMap(ingest.load(torus_asset).meshes[0], 128, 128)
+    one = cmap.level(1)
+    assert (one.width, one.height) == (128, 128)
+    np.testing.assert_array_equal(one.table.entries, built.table.entries)  # from the mip1 sidecars
+    p0, p1, _ = sample_points(cmap.pairs, 256, 256)
+    np.testing.assert_array_equal(cmap.sample_lod(p0, 0.0), cmap.sample(p0))
+    for lod in (0.5, 1.0, 2.75):
+        assert np.abs(cmap.sample_lod(p0, lod) - cmap.sample_lod(p1, lod)).max() < 1e-6
+    lods = np.linspace(0, 3, len(p0))
+    assert np.abs(cmap.sample_lod(p0, lods) - cmap.sample_lod(p1, lods)).max() < 1e-6

@@ -138,7 +138,7 @@ class ContinuityMap:
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             from suture.pipeline.core.layers import root_layer_path
-            from suture.pipeline.seams.stage import stored_table
+            from suture.pipeline.seams.stage import stored_mip_tables, stored_table
 
             stored = stored_table(root_layer_path(path), m.path)
         if stored is not None:
@@ -148,6 +148,7 @@ class ContinuityMap:
             cmap = cls(m, table.width, table.height, uv_set, table=table)
             cmap._travelers = travelers
             cmap.source = stored
+            cmap._mip_tables = stored_mip_tables(root_layer_path(path), m.path)
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
@@ -167,6 +168,65 @@ class ContinuityMap:
         """Points (and directions) that left a chart, mapped onto the twin chart through the Traveler's Map."""
         out, d, _ = self.travelers().travel(uv, direction)
         return out, d
+
+    def level(self, k: int) -> ContinuityMap:
+        """The continuity map of mip level ``k`` (3.5): read from the stored mip tables when the asset
+        has them, else built from the mesh at (W >> k, H >> k)."""
+        if k == 0:
+            return self
+        cache = self.__dict__.setdefault("_levels", {})
+        if k not in cache:
+            stored = self.__dict__.get("_mip_tables")
+            if stored and k < len(stored):
+                from suture.pipeline.seams.sidecar import read_sidecars
+
+                table, travelers, _ = read_sidecars(stored[k])
+                level = ContinuityMap(
+                    self._mesh, table.width, table.height, self._uv_set, table=table
+                )
+                level._travelers = travelers
+            else:
+                if self._mesh is None:
+                    from suture.pipeline.core.errors import UsageError
+
+                    raise UsageError(
+                        f"no mip level {k}: the map was loaded without its mesh or mip tables"
+                    )
+                level = ContinuityMap(
+                    self._mesh, max(1, self.width >> k), max(1, self.height >> k), self._uv_set
+                )
+            level.wrap = self.wrap
+            cache[k] = level
+        return cache[k]
+
+    def sample_lod(
+        self, uv: np.ndarray, lod, texture=None, wrap=None, tangent: bool = False
+    ) -> np.ndarray:
+        """Seamless mip-mapped filtering (3.5): ``sample`` at the two mip levels around ``lod`` (a number
+        or one per point; level k is the texture box-filtered k times, W >> k texels wide) and
+        interpolated between them."""
+        if texture is None:
+            texture = self.texture
+        elif not isinstance(texture, np.ndarray):
+            from suture.pipeline.core.images import read_image
+
+            texture = read_image(texture)
+        uv = np.asarray(uv, float).reshape(-1, 2)
+        lod = np.broadcast_to(np.asarray(lod, float), (len(uv),))
+        top = max(0, min(int(np.floor(lod.max())) + 1, _max_level(self.width, self.height)))
+        chain = _mip_chain(texture, top)
+        lo = np.clip(np.floor(lod).astype(int), 0, top)
+        frac = np.where(lo >= top, 0.0, np.clip(lod - lo, 0.0, 1.0))
+        out = np.zeros((len(uv), chain[0].shape[2] if chain[0].ndim == 3 else 1), np.float64)
+        for k in np.unique(np.concatenate([lo, np.minimum(lo + 1, top)])):
+            for sel, weight in (
+                (lo == k, 1.0 - frac),
+                ((np.minimum(lo + 1, top) == k) & (lo < k), frac),
+            ):
+                if sel.any():
+                    v = self.level(int(k)).sample(uv[sel], chain[k], wrap, tangent)
+                    out[sel] += weight[sel, None] * v
+        return out.astype(np.float32)
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
         """(N, C) filtered values (Algorithm 1), float32: sewing triangles near seams, bilinear elsewhere.
@@ -202,3 +262,26 @@ class ContinuityMap:
             uv,
             tangent,
         )
+
+
+def _max_level(width: int, height: int) -> int:
+    """The last mip level ``seams build --mips`` makes (sides halve while both stay >= 8)."""
+    k = 0
+    while min(width >> (k + 1), height >> (k + 1)) >= 8:
+        k += 1
+    return k
+
+
+def _mip_chain(texture: np.ndarray, levels: int) -> list[np.ndarray]:
+    """Level 0 and ``levels`` 2x2 box-filtered halvings (odd rows/columns dropped, W >> k wide)."""
+    chain = [np.ascontiguousarray(texture, np.float32)]
+    for _ in range(levels):
+        t = chain[-1]
+        h, w = (t.shape[0] // 2) * 2, (t.shape[1] // 2) * 2
+        t = t[:h, :w]
+        chain.append(
+            np.ascontiguousarray(
+                0.25 * (t[0::2, 0::2] + t[1::2, 0::2] + t[0::2, 1::2] + t[1::2, 1::2])
+            )
+        )
+    return chain

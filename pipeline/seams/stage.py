@@ -166,3 +166,18 @@ def stored_table(asset_path: Path, mesh_path: str, level: int = 0) -> Path | Non
         return Path(tables[level].resolvedPath)
     path = prim.GetAttribute("suture:continuity:table").Get()
     return Path(path.resolvedPath) if path is not None and path.resolvedPath else None
+
+
+def stored_mip_tables(asset_path: Path, mesh_path: str) -> list[Path]:
+    """The table file of every stored mip level of a mesh's continuity map (empty without --mips)."""
+    from pxr import Usd
+    from suture.pipeline.core.schemas import register
+
+    register()
+    stage = Usd.Stage.Open(str(asset_path))
+    prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
+    if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
+        return []
+    return [
+        Path(t.resolvedPath) for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
+    ]

@@ -138,16 +138,20 @@ def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
     return seg[np.argsort(seg[:, 0], kind="stable")]
 
 
-def _triangulate(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``."""
+def _triangulate(points: np.ndarray, segments: np.ndarray, n_own: int) -> np.ndarray:
+    """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``; the first
+    ``n_own`` points are one chart's texel centres, the rest the twin's carried across (a carried
+    centre can land on an own one: it is merged into it)."""
     import triangle
 
-    key = np.round(points, 9)
-    key = (
-        np.ascontiguousarray(key).view(np.complex128).ravel()
-    )  # one value per point: a fast unique
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    own, twin = points[:n_own], points[n_own:]
+    same = np.all(np.abs(own[:, None, :] - twin[None, :, :]) <= 1e-9, axis=2)
+    index = np.arange(len(points))
+    dup = same.any(axis=0)
+    index[n_own:][dup] = np.argmax(same[:, dup], axis=0)
+    first = np.flatnonzero(index == np.arange(len(points)))
+    compact = np.cumsum(index == np.arange(len(points))) - 1
+    inverse = compact[index]
     if len(first) < 3:
         return np.zeros((0, 3), np.int64)
     segs = inverse[np.asarray(segments, np.int64).reshape(-1, 2)]
@@ -202,6 +206,9 @@ def build_table(
     def centre(t):
         return np.stack([t % width + 0.5, t // width + 0.5], 1).astype(float)
 
+    c0, c1 = centre(t0), centre(t1)
+    m1 = back[k1]  # every twin centre carried into its pair's side-0 space, at once
+    moved_all = np.einsum("nij,nj->ni", m1[:, :2, :2], c1) + m1[:, :2, 2]
     verts, owner = [], []
     for k in range(len(pairs)):
         if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
@@ -209,12 +216,11 @@ def build_table(
         own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
         if len(own) + len(twin) < 3 or not len(own) or not len(twin):
             continue
-        moved = centre(twin) @ back[k][:2, :2].T + back[k][:2, 2]
-        points = np.concatenate([centre(own), moved])
+        points = np.concatenate([c0[s0[k] : s0[k + 1]], moved_all[s1[k] : s1[k + 1]]])
         segs = np.concatenate(
             [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
         )
-        tri = _triangulate(points, segs)
+        tri = _triangulate(points, segs, len(own))
         if not len(tri):
             continue
         ids = np.concatenate([own, twin | TWIN])
@@ -353,7 +359,7 @@ def _fill_cells(table: SewingTable) -> None:
     cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
     # drop unlisted triangles and renumber the entries
     tri_ents = ents >= 0
-    used = np.unique(ents[tri_ents] >> 1)
+    used = np.flatnonzero(np.bincount(ents[tri_ents] >> 1, minlength=len(table.tri_vertex)))
     remap = np.full(len(table.tri_vertex), -1, np.int64)
     remap[used] = np.arange(len(used))
     ents = ents.astype(np.int64)
