@@ -119,6 +119,36 @@ def test_pass_control_picks_reference_when_interpolation_cannot_pay(tmp_path):
     assert np.array_equal(ref["image"], ir["image"])
 
 
+def test_a_far_small_object_costs_no_probe_rays(tmp_path):
+    """The scene's projected bounding box bounds its pixel coverage: a small, far object is sent to
+    the reference without a single probe, so I-Render casts exactly the reference's rays."""
+    from suture.pipeline.render.camera import look_at
+
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    a = tmp_path / "small"
+    write_asset_dir(
+        Asset(
+            name="small",
+            meshes=[Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))],
+        ),
+        a,
+        "0.1.0",
+    )
+    opts = dict(width=129, height=129, view="front", distance=6.0, **SMALL)
+    ref = run(a, RenderOptions(**opts))
+    ir = run(a, RenderOptions(mode="irender", **opts))
+    assert "covers at most" in ir["stats"]["pass_control"]["reason"]
+    assert ir["stats"]["rays"] == ref["stats"]["rays"]
+    assert np.array_equal(ref["image"], ir["image"])
+    cam = look_at([0, 0, 5.0], [0, 0, 0], fov=40)
+    assert cam.screen_fraction(np.array([-0.1] * 3), np.array([0.1] * 3), 100, 100) < 0.02
+    assert (
+        cam.screen_fraction(np.array([-50.0] * 3), np.array([50.0] * 3), 100, 100) == 1.0
+    )  # around the eye
+    whole = cam.screen_fraction(np.array([-9.0, -9.0, -1.0]), np.array([9.0, 9.0, 1.0]), 100, 100)
+    assert whole == pytest.approx(1.0)
+
+
 def test_pass_control_picks_passes_when_they_pay(clustered):
     opts = dict(width=257, height=257, shadow_samples=48, ao_samples=48)
     r = run(clustered, RenderOptions(mode="irender", **opts))

@@ -42,6 +42,24 @@ class Camera:
         o = np.broadcast_to(self.eye.astype(np.float32), d.shape)
         return np.ascontiguousarray(o, dtype=np.float32), np.ascontiguousarray(d, dtype=np.float32)
 
+    def screen_fraction(self, lo: np.ndarray, hi: np.ndarray, width: int, height: int) -> float:
+        """Fraction of the image the box [lo, hi] can cover (its projected corners' bounding
+        rectangle, clipped to the image): an upper bound on the fraction of pixels that hit it.
+        1 when a corner is not in front of the camera."""
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        v = corners - self.eye
+        depth = v @ self.forward
+        if (depth <= 1e-12).any():
+            return 1.0
+        tan = np.tan(np.radians(self.fov) / 2)
+        sx = (v @ self.right) / (depth * tan * width / height)
+        sy = (v @ self.up) / (depth * tan)
+        wx = np.clip(sx.max(), -1, 1) - np.clip(sx.min(), -1, 1)
+        wy = np.clip(sy.max(), -1, 1) - np.clip(sy.min(), -1, 1)
+        return float(wx * wy / 4.0)
+
 
 def look_at(eye, target, up_hint=(0.0, 1.0, 0.0), fov: float = 35.0) -> Camera:
     eye, target = np.asarray(eye, float), np.asarray(target, float)
