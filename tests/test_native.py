@@ -164,3 +164,46 @@ print(ok, bad)
     assert r.returncode == 0, r.stderr[-2000:]
     ok, bad = map(int, r.stdout.split())
     assert ok + bad == 300 and bad > 0
+
+
+def test_sewing_kernels_check_every_index():
+    """Malformed sewing tables raise FormatError in the native sampler and the cage kernel; they never crash."""
+    import numpy as np
+    from suture import _native
+
+    tex = np.zeros((4, 4, 3), np.float32)
+    cells = np.zeros((5, 5), np.int32)
+    count = np.zeros((5, 5), np.int32)
+    quads = np.zeros((5, 5), np.uint8)
+    pos = np.zeros((1, 2, 3, 2))
+    texel = np.zeros((1, 3), np.int64)
+    pair = np.zeros(1, np.int32)
+    to_twin = np.zeros((1, 2, 2, 3))
+    seg = np.zeros((1, 2, 4))
+    frame = np.zeros((1, 2, 2, 2))
+    uv = np.full((3, 2), 0.5)
+    ok = dict(texel=texel, pair=pair)
+
+    none = np.zeros(1, np.int32)
+
+    def call(entries=none, cell_count=count, **over):
+        a = {**ok, **over}
+        return _native.sew_sample(tex, 0, 0, cells, cell_count, quads, entries, pos, a["texel"], a["pair"],
+                                  to_twin, seg, frame, 1.5, uv)  # fmt: skip
+
+    assert call().shape == (3, 3)
+    bad_count = count.copy()
+    bad_count[2, 2] = 9  # a list past the entries
+    for kwargs in (
+        {"cell_count": bad_count},
+        {"entries": np.array([7], np.int32)},  # triangle 3 of 1
+        {"entries": np.array([-9], np.int32)},  # seam instance 8 of 2
+        {"texel": np.array([[0, 0, 99]], np.int64)},
+        {"pair": np.array([4], np.int32)},
+    ):
+        with pytest.raises(_native.FormatError):
+            call(**kwargs)
+    w = np.zeros(4)
+    with pytest.raises(_native.FormatError, match="weight block out of range"):
+        _native.apply_blocks(w, np.zeros(2, np.int64), np.zeros(2, np.int64), np.array([[0, 2, 0, 2, 1]], np.int64),
+                             np.zeros((3, 3)), np.zeros((2, 3)), False)  # fmt: skip

@@ -94,6 +94,15 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
 
     with pytest.raises(InputError, match="cannot read sidecar"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
+    assert run("seams", "build", torus_asset, "--force").code == 0
+    from suture.pipeline.seams.sidecar import _read_exr, _write_exr
+
+    tri_file = tex / "torus_field.torus.triangles.exr"
+    px = _read_exr(tri_file, ["v0", "v1", "v2", "pair"])
+    px[0, 0, 0] = 256 * 256 + 5  # a texel index past the texture
+    _write_exr(tri_file, {k: px[..., n] for n, k in enumerate(["v0", "v1", "v2", "pair"])}, {})
+    with pytest.raises(InputError, match="sidecar indices out of range"):
+        seams.ContinuityMap.load(torus_asset / "asset.usda")
     table = tex / "torus_field.torus.table.json"
     doc = json.loads(table.read_text())
     doc["version"] = 7

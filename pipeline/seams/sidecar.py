@@ -175,6 +175,18 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     count = cells[..., 0].astype(np.int64)
     if int(count.sum()) != n_ent:
         raise InputError("sidecar cell counts do not add up to the table's entries", table_path)
+    n_pairs = len(doc["pairs"]["f0"])
+    texel = tris[:n_tri, :3].astype(np.int64) & 0x7FFFFFFF
+    entry = ents[:n_ent].view(np.int32).astype(np.int64)
+    inst = -entry[entry < 0] - 1
+    if (
+        (texel >= w * h).any()
+        or (tris[:n_tri, 3].astype(np.int64) >= n_pairs).any()
+        or (entry[entry >= 0] >> 1 >= n_tri).any()
+        or (inst >= 2 * n_pairs).any()
+        or (trav[..., 0].astype(np.int64) > 2 * n_pairs).any()
+    ):
+        raise InputError("sidecar indices out of range (damaged or from another asset)", table_path)
     flat = count.reshape(-1)
     start = np.where(flat > 0, np.cumsum(flat) - flat, 0).reshape(count.shape)
     p = doc["pairs"]
