@@ -33,41 +33,71 @@ def start_size(n: int, passes: int) -> int:
 
 class SampleStore:
     """Probed and evaluated samples of the padded final grid, packed (see ``Samples.pack``) and shared by
-    every candidate pass count, so no sample is traced twice."""
+    every candidate pass count, so no sample is traced twice. Only traced samples take memory: a
+    sample's packed record lives in a slot, allocated in the order samples are first probed."""
 
     def __init__(self, ev: Evaluator, width: int, height: int, pad: int) -> None:
         self.ev = ev
         self.w, self.h = width + pad, height + pad
-        n = self.w * self.h
-        self.f = np.zeros((n, 16))
-        self.i = np.zeros((n, 4), np.int64)
-        self.i[:, 1] = -1
-        self.probed = np.zeros(n, bool)
-        self.done = np.zeros(n, bool)
+        self.slot = np.full(self.w * self.h, -1, np.int64)
+        self.used = 0
+        self._f = np.zeros((0, 16))
+        self._i = np.zeros((0, 4), np.int64)
+        self._done = np.zeros(0, bool)
+        self._pix = np.zeros(0, np.int64)
 
     def index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return y.astype(np.int64) * self.w + x
 
+    def _grow(self, extra: int) -> None:
+        need = self.used + extra
+        if need <= len(self._pix):
+            return
+        cap = max(need, 2 * len(self._pix), 4096)
+        for name, width, dtype in (("_f", 16, np.float64), ("_i", 4, np.int64)):
+            old = getattr(self, name)
+            new = np.zeros((cap, width), dtype)
+            new[: len(old)] = old
+            setattr(self, name, new)
+        for name, dtype in (("_done", bool), ("_pix", np.int64)):
+            old = getattr(self, name)
+            new = np.zeros(cap, dtype)
+            new[: len(old)] = old
+            setattr(self, name, new)
+
     def probe(self, idx: np.ndarray) -> None:
-        need = idx[~self.probed[idx]]
+        need = idx[self.slot[idx] < 0]
         if len(need):
             u = np.unique(need)
-            self.f[u], self.i[u] = self.ev.probe(u % self.w, u // self.w).pack()
-            self.probed[u] = True
+            self._grow(len(u))
+            s = np.arange(self.used, self.used + len(u))
+            self.used += len(u)
+            self.slot[u] = s
+            self._pix[s] = u
+            self._f[s], self._i[s] = self.ev.probe(u % self.w, u // self.w).pack()
 
     def evaluate(self, idx: np.ndarray) -> None:
         self.probe(idx)
-        need = idx[~self.done[idx]]
+        sl = self.slot[idx]
+        need = sl[~self._done[sl]]
         if len(need):
             u = np.unique(need)
-            rec = Samples.unpack(self.f[u], self.i[u])
-            self.ev.complete(u % self.w, u // self.w, rec)
-            self.f[u], self.i[u] = rec.pack()
-            self.done[u] = True
+            pix = self._pix[u]
+            rec = Samples.unpack(self._f[u], self._i[u])
+            self.ev.complete(pix % self.w, pix // self.w, rec)
+            self._f[u], self._i[u] = rec.pack()
+            self._done[u] = True
 
-    @property
-    def hit(self) -> np.ndarray:
-        return self.i[:, 0].astype(bool)
+    def f(self, idx: np.ndarray) -> np.ndarray:
+        """Packed float fields of (probed) samples."""
+        return self._f[self.slot[idx]]
+
+    def i(self, idx: np.ndarray) -> np.ndarray:
+        """Packed integer fields of (probed) samples."""
+        return self._i[self.slot[idx]]
+
+    def hit(self, idx: np.ndarray) -> np.ndarray:
+        return self._i[self.slot[idx], 0].astype(bool)
 
 
 NORMAL = slice(3, 6)
@@ -78,7 +108,8 @@ def pyramid(
 ):
     """Runs the passes; returns (final records cropped to the image, per-pass counts, last-pass kinds).
 
-    With ``evaluate`` False only probes are cast (classification for pass control) and no records are made.
+    With ``evaluate`` False only probes are cast (classification for pass control), no records are made
+    and the kinds are those of the whole last pass, uncropped.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -86,8 +117,8 @@ def pyramid(
     j, i = np.mgrid[0:m0, 0:n0]
     src = store.index((i * step).ravel(), (j * step).ravel())
     get(src)
-    f = store.f[src] if evaluate else None
-    key = store.i[src]
+    f = store.f(src) if evaluate else None
+    key = store.i(src)
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
@@ -101,16 +132,16 @@ def pyramid(
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
-        key[e] = store.i[e_src]
+        key[e] = store.i(e_src)
         if evaluate:
-            f[e] = store.f[e_src]  # evaluated samples keep their exact bits
+            f[e] = store.f(e_src)  # evaluated samples keep their exact bits
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
         n, m = n2, m2
-    jj, ii = np.mgrid[0:height, 0:width]
-    crop = (jj * n + ii).ravel()
-    rec = Samples.unpack(f[crop], key[crop]) if evaluate else None
-    return rec, counts, kinds[crop]
+    if not evaluate:  # classification for pass control needs the counts only
+        return None, counts, kinds
+    crop = (np.arange(height)[:, None] * n + np.arange(width)[None, :]).ravel()
+    return Samples.unpack(f[crop], key[crop]), counts, kinds[crop]
 
 
 def calibration_grid(
@@ -163,7 +194,7 @@ def choose_passes(
     per_hit = 1 + store.ev.s.ao_samples + store.ev.s.shadow_samples
     grid = store.index(*calibration_grid(width, height, max_passes))
     store.probe(grid)  # the hit fraction; every candidate evaluates these samples
-    hit_fraction = float(store.hit[grid].mean())
+    hit_fraction = float(store.hit(grid).mean())
     reference = width * height * (1 + hit_fraction * per_hit)
     predicted = {1: reference}
     detail = {}
