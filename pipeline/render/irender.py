@@ -104,12 +104,18 @@ NORMAL = slice(3, 6)
 
 
 def pyramid(
-    store: SampleStore, width: int, height: int, passes: int, evaluate: bool, force: bool = False
+    store: SampleStore,
+    width: int,
+    height: int,
+    passes: int,
+    evaluate: bool,
+    force: bool = False,
+    upto: int | None = None,
 ):
     """Runs the passes; returns (final records cropped to the image, per-pass counts, last-pass kinds).
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
-    and the kinds are those of the whole last pass, uncropped.
+    and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -125,7 +131,7 @@ def pyramid(
     if f is None:
         f = np.zeros((len(key), 3))  # classification needs the keys only
     normal = NORMAL.start if evaluate else 0
-    for _ in range(1, passes):
+    for _ in range(1, passes if upto is None else upto):
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
         f, key, kinds = _native.upsample(f, np.ascontiguousarray(key), n, m, normal, force)
@@ -188,8 +194,10 @@ def choose_passes(
     evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
     sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more and every pass ``PASS_COST``
     (fitted to timings of ci/bench/render_bench.py on this machine).
-    Candidates are classified by probing only (rays the render reuses). ``render_irender`` skips this
-    when ``reference_is_cheap``, so pass control never costs more than it could save.
+    Candidates are classified by probing only (rays the render reuses), all passes but the last, whose
+    evaluated samples are predicted from the pass before (edges: twice as many samples per doubling).
+    ``render_irender`` skips this when ``reference_is_cheap``, so pass control never costs more than it
+    could save.
     """
     per_hit = 1 + store.ev.s.ao_samples + store.ev.s.shadow_samples
     grid = store.index(*calibration_grid(width, height, max_passes))
@@ -201,10 +209,17 @@ def choose_passes(
     best = 1
 
     def cost(p: int) -> float:
-        _, counts, _ = pyramid(store, width, height, p, evaluate=False)
-        evaluated = sum(c["evaluated"] for c in counts)
-        samples = sum(c["evaluated"] + c["interpolated"] + c["reused"] for c in counts)
-        detail[p] = {"evaluated": evaluated, "samples": samples}
+        # The first p - 1 passes are classified; the last, which holds most samples, is predicted:
+        # evaluated samples follow cluster and shadow edges, curves whose sample count doubles when
+        # the grid's resolution does, while the pass's samples are the final grid's.
+        _, counts, _ = pyramid(store, width, height, p, evaluate=False, upto=p - 1)
+        n, m = counts[-1]["size"]
+        last = 2 * counts[-1]["evaluated"] if p > 2 else counts[-1]["evaluated"]
+        evaluated = sum(c["evaluated"] for c in counts) + last
+        samples = sum(c["evaluated"] + c["interpolated"] + c["reused"] for c in counts) + (
+            2 * n - 1
+        ) * (2 * m - 1)
+        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
         return e_cost + BOOKKEEPING * samples + PASS_COST * p
 
