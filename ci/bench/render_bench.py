@@ -158,17 +158,13 @@ def main() -> None:
             t_ref, t_ir = ref["stats"]["seconds"]["render"], ir["stats"]["seconds"]["render"]
             if (
                 t_ref < 2.0
-            ):  # short renders: the best of 3 runs of each, so timer noise does not decide
-                t_ref = min(
-                    [t_ref] + [run(asset, opts)["stats"]["seconds"]["render"] for _ in range(2)]
-                )
-                t_ir = min(
-                    [t_ir]
-                    + [
-                        run(asset, replace(opts, mode="irender"))["stats"]["seconds"]["render"]
-                        for _ in range(2)
-                    ]
-                )
+            ):  # short renders: best of 5 interleaved runs each, so timer noise does not decide
+                for _ in range(4):
+                    t_ref = min(t_ref, run(asset, opts)["stats"]["seconds"]["render"])
+                    t_ir = min(
+                        t_ir,
+                        run(asset, replace(opts, mode="irender"))["stats"]["seconds"]["render"],
+                    )
             print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
                   f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}")  # fmt: skip
             peer = oidn_peer(asset, opts, t_ir, ref["image"]) if label == "close" else None
