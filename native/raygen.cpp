@@ -35,9 +35,18 @@ void ao_rays(const double *points, const float *normals, const uint32_t *keys, s
       double tx = 1.0 + sign * nx * nx * a, ty = sign * b, tz = -sign * nx;
       double bx = b, by = sign + ny * ny * a, bz = -ny;
       for (int s = 0; s < k; ++s) {
-        double u1 = sample_uniform(keys[i], uint32_t(s), 0), u2 = sample_uniform(keys[i], uint32_t(s), 1);
-        double r = std::sqrt(u1), phi = 2.0 * M_PI * u2;
-        double x = r * std::cos(phi), y = r * std::sin(phi), z = std::sqrt(std::max(0.0, 1.0 - u1));
+        // Cosine-weighted (Malley): a uniform point of the unit disk, drawn by rejection (no trigonometry),
+        // lifted onto the hemisphere.
+        double x = 0.0, y = 0.0;
+        for (uint32_t a = 0; a < 32; ++a) {
+          double px = 2.0 * sample_uniform(keys[i], uint32_t(s), 4 + 2 * a) - 1.0;
+          double py = 2.0 * sample_uniform(keys[i], uint32_t(s), 5 + 2 * a) - 1.0;
+          if (px * px + py * py < 1.0) {
+            x = px, y = py;
+            break;
+          }
+        }
+        double z = std::sqrt(std::max(0.0, 1.0 - x * x - y * y));
         size_t o = (i * size_t(k) + size_t(s)) * 3;
         dirs[o] = float(x * tx + y * bx + z * nx);
         dirs[o + 1] = float(x * ty + y * by + z * ny);
@@ -57,11 +66,21 @@ void light_rays(const double *points, const float *normals, const uint32_t *keys
     for (size_t i = lo; i < hi; ++i) {
       const double *p = points + 3 * i;
       for (int s = 0; s < k; ++s) {
-        double u1 = sample_uniform(keys[i], uint32_t(s), 2), u2 = sample_uniform(keys[i], uint32_t(s), 3);
-        double z = 1.0 - 2.0 * u1, r = std::sqrt(std::max(0.0, 1.0 - z * z)), phi = 2.0 * M_PI * u2;
-        double tx = center[0] + radius * r * std::cos(phi) - p[0];
-        double ty = center[1] + radius * r * std::sin(phi) - p[1];
-        double tz = center[2] + radius * z - p[2];
+        // A uniform point of the sphere (Marsaglia 1972): rejection in the unit disk, no trigonometry.
+        double sx = 0.0, sy = 0.0, sz = 1.0;
+        for (uint32_t a = 0; a < 32; ++a) {
+          double x1 = 2.0 * sample_uniform(keys[i], uint32_t(s), 70 + 2 * a) - 1.0;
+          double x2 = 2.0 * sample_uniform(keys[i], uint32_t(s), 71 + 2 * a) - 1.0;
+          double q = x1 * x1 + x2 * x2;
+          if (q < 1.0) {
+            double f = 2.0 * std::sqrt(1.0 - q);
+            sx = x1 * f, sy = x2 * f, sz = 1.0 - 2.0 * q;
+            break;
+          }
+        }
+        double tx = center[0] + radius * sx - p[0];
+        double ty = center[1] + radius * sy - p[1];
+        double tz = center[2] + radius * sz - p[2];
         double d = std::sqrt(tx * tx + ty * ty + tz * tz);
         size_t j = i * size_t(k) + size_t(s), o = j * 3;
         double ix = d > 0 ? tx / d : 0.0, iy = d > 0 ? ty / d : 0.0, iz = d > 0 ? tz / d : 1.0;

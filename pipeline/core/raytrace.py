@@ -33,12 +33,21 @@ def build_embree(triangles_xyz: np.ndarray):
     return s
 
 
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One long-lived pool per thread count: renders call this many times per image."""
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="suture-rays")
+    return _POOLS[threads]
+
+
 def _run_batches(work, n: int, threads: int) -> None:
     """Calls ``work((start, stop))`` for every batch of rays, on ``threads`` threads (embreex drops the GIL)."""
     spans = [(i, min(n, i + BATCH)) for i in range(0, n, BATCH)]
     if threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(threads) as ex:
-            list(ex.map(work, spans))
+        list(_pool(threads).map(work, spans))
     else:
         for s in spans:
             work(s)

@@ -104,6 +104,9 @@ class Samples:
             getattr(self, k)[idx] = getattr(other, k)
 
 
+CHUNK_RAYS = 1 << 19  # secondary rays per batch of hits (about 6 MB of origins and directions)
+
+
 class Evaluator:
     """Casts rays for samples of one scene and one set of settings; counts them by kind."""
 
@@ -158,11 +161,15 @@ class Evaluator:
         return out
 
     def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
-        """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place)."""
-        s = self.s
+        """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place), in chunks of
+        hits whose rays stay a few MB (the buffers are reused instead of faulting in fresh memory)."""
         hit = np.nonzero(rec.hit)[0]
-        if not len(hit):
-            return
+        chunk = max(1, CHUNK_RAYS // max(1, self.s.ao_samples, self.s.shadow_samples))
+        for start in range(0, len(hit), chunk):
+            self._complete(x, y, rec, hit[start : start + chunk])
+
+    def _complete(self, x: np.ndarray, y: np.ndarray, rec: Samples, hit: np.ndarray) -> None:
+        s = self.s
         pixel = (y[hit].astype(np.int64) * 65536 + x[hit]).astype(
             np.uint32
         )  # the same key at every pass
