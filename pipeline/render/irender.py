@@ -123,7 +123,7 @@ def pyramid(
     j, i = np.mgrid[0:m0, 0:n0]
     src = store.index((i * step).ravel(), (j * step).ravel())
     get(src)
-    f = store.f(src) if evaluate else None
+    f = np.ascontiguousarray(store.f(src)[:, : Samples.SHADED]) if evaluate else None
     key = store.i(src)
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
@@ -140,12 +140,14 @@ def pyramid(
         get(e_src)
         key[e] = store.i(e_src)
         if evaluate:
-            f[e] = store.f(e_src)  # evaluated samples keep their exact bits
+            f[e] = store.f(e_src)[:, : Samples.SHADED]  # evaluated samples keep their exact bits
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
         n, m = n2, m2
     if not evaluate:  # classification for pass control needs the counts only
         return None, counts, kinds
+    if (n, m) == (width, height):  # 2^k + 1 sizes fill the last pass exactly: nothing to crop
+        return Samples.unpack(f, key), counts, kinds
     crop = (np.arange(height)[:, None] * n + np.arange(width)[None, :]).ravel()
     return Samples.unpack(f[crop], key[crop]), counts, kinds[crop]
 

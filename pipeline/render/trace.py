@@ -70,6 +70,7 @@ class Samples:
         ("shadow", 1),
         ("offset", 3),
     )
+    SHADED = 13  # the leading columns shading reads (offset only serves secondary rays)
 
     def pack(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 16) float64 of the interpolable attributes, (n, 4) int64 of hit, cluster, look, lit."""
@@ -85,9 +86,11 @@ class Samples:
 
     @classmethod
     def unpack(cls, f: np.ndarray, i: np.ndarray) -> Samples:
+        """The inverse of ``pack``; fields missing from a narrower ``f`` (the pyramid interpolates the
+        first ``SHADED`` columns only) are zeros."""
         out, col = {}, 0
         for k, w in cls.FLOATS:
-            v = f[:, col : col + w]
+            v = f[:, col : col + w] if col + w <= f.shape[1] else np.zeros((len(f), w))
             col += w
             out[k] = v[:, 0] if w == 1 else v
         for k in ("normal", "color", "ao", "shadow"):
