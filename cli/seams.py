@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 from suture.cli.app import cli, common, emit_json, force_option, json_option, say
+from suture.cli.progress import Progress
 
 
 @cli.group("seams", epilog="Example: suture seams measure build/model --json")
@@ -53,7 +54,9 @@ def build_cmd(
     """Build the continuity map of every textured mesh: sidecar files in ASSET/textures and seams.usda."""
     from suture.pipeline.seams.stage import build_asset
 
-    report = build_asset(asset, uv_set, texture, resolution, border, mips, force)
+    progress = Progress(as_json or click.get_current_context().obj.quiet, "seams build")
+    report = build_asset(asset, uv_set, texture, resolution, border, mips, force, progress)
+    progress.done()
     if as_json:
         emit_json(report)
         return
@@ -156,7 +159,9 @@ def simulate_cmd(
     check_writable(out, force)
     cmap = ContinuityMap.load(asset, mesh)
     t = time.perf_counter()
-    field = simulate(cmap.travelers(border), steps, through, seed)
+    progress = Progress(as_json or click.get_current_context().obj.quiet, "seams simulate")
+    field = simulate(cmap.travelers(border), steps, through, seed, progress=progress)
+    progress.done()
     seconds = time.perf_counter() - t
     peak = float(field.max())
     img = np.repeat((field / peak if peak > 0 else field)[..., None], 3, axis=2)

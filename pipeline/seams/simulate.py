@@ -62,8 +62,10 @@ def simulate(
     through: str = "map",
     seed: int = 0,
     model: GrayScott | None = None,
+    progress=None,
 ) -> np.ndarray:
-    """(H, W) concentration of V after ``steps`` steps (0 outside the charts)."""
+    """(H, W) concentration of V after ``steps`` steps (0 outside the charts); ``progress(i, n)`` is
+    called every 100 steps."""
     model = model or GrayScott()
     h, w = travelers.seam.shape
     inside = travelers.inside
@@ -85,7 +87,9 @@ def simulate(
     copy = _nearest_inside(inside)
     fill = np.flatnonzero(~inside.reshape(-1) & (copy >= 0))
     ins = inside.reshape(-1)
-    for _ in range(steps):
+    for step in range(steps):
+        if progress and step % 100 == 0:
+            progress(step, steps)
         # boundary values: zero-flux copies, then (map) the twin chart's values on security borders
         u[fill], v[fill] = u[copy[fill]], v[copy[fill]]
         if border is not None and len(border):

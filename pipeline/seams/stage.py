@@ -54,8 +54,10 @@ def build_asset(
     border: int = 2,
     mips: bool = False,
     force: bool = False,
+    progress=None,
 ) -> dict:
-    """Builds, writes and references the continuity maps; returns the report."""
+    """Builds, writes and references the continuity maps; returns the report. ``progress(i, n, label)``
+    is called before each map."""
     from suture.pipeline import ingest
     from suture.pipeline.core.images import texture_size
     from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
@@ -84,7 +86,9 @@ def build_asset(
                     raise UsageError("already exists (use --force to replace it)", f)
             plans.append((m, tex, level, lw, lh, base))
     report, refs = [], {}
-    for m, tex, level, lw, lh, base in plans:
+    for step, (m, tex, level, lw, lh, base) in enumerate(plans):
+        if progress:
+            progress(step, len(plans), f"{m.name} level {level} ({lw}x{lh})")
         t0 = time.perf_counter()
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
         overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
