@@ -8,10 +8,11 @@ lookup: cell (j, i) has corners at texels (j..j+1, i..i+1) and is stored at [j +
 For every seam pair k the trustworthy texel centres of side 0 near s (inside the chart, an 8-neighbour
 outside) and those of side 1 near s', carried across by T(s' -> s), are triangulated once (a
 constrained Delaunay triangulation by ``triangle``, whose segments join 4-adjacent trustworthy texels
-of one side, so triangle edges follow the edge of the bilinear region). The triangles are stored once,
-in side-0 space; a vertex is a texel index and a flag saying it is a twin texel (its position is
-T(s' -> s) of its centre). The sampler looks at side-1 points through T(s -> s'), so both sides find
-the same triangle with the same barycentrics: the filter is continuous across the seam.
+of one side, so triangle edges follow the edge of the bilinear region). A triangle is stored once: a
+vertex is a texel index and a flag saying it is a twin texel (placed at T(s' -> s) of its centre). The
+cells list it twice, as placed in side-0 space and carried to side 1 by T(s -> s'); an affine map keeps
+barycentrics, so a point and its twin across the seam read the same three texels with the same
+weights: the filter is continuous across the seam.
 """
 
 from __future__ import annotations
@@ -254,14 +255,6 @@ def _cells_of(lo: np.ndarray, hi: np.ndarray, w: int, h: int):
     return owner, j0[owner] + k // nx[owner], i0[owner] + k % nx[owner]
 
 
-def _all_inside_cells(chart: np.ndarray) -> np.ndarray:
-    """(H + 1, W + 1): cell [j + 1, i + 1] has its four corner texels inside one chart (plain
-    bilinear is right there; cells reaching outside the chart, or into another, need sewing)."""
-    pad = np.pad(chart, 1, constant_values=-1)
-    c = pad[:-1, :-1]
-    return (c >= 0) & (pad[1:, :-1] == c) & (pad[:-1, 1:] == c) & (pad[1:, 1:] == c)
-
-
 def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The corner of each triangle (E, 3, 2) that is farthest from its seam edge's line a-b."""
     ab = b - a
@@ -284,56 +277,6 @@ def _seam_cells(pairs: SeamPairs, w: int, h: int):
         keep = d <= BAND + 0.75
         out.append((j[keep], i[keep], 2 * owner[keep] + side))
     return tuple(np.concatenate(x) for x in zip(*out, strict=True))
-
-
-def sewing_cells(chart: np.ndarray, pairs: SeamPairs) -> np.ndarray:
-    """(H + 1, W + 1) cells the sampler sews: those not inside one chart, and those near a seam."""
-    h, w = chart.shape
-    out = ~_all_inside_cells(chart)
-    j, i, _ = _seam_cells(pairs, w, h)
-    out[j + 1, i + 1] = True
-    return out
-
-
-def _useful(points: np.ndarray, tri: np.ndarray, sewing_mask: np.ndarray) -> np.ndarray:
-    """Triangles that reach a sewing cell (the others are never read)."""
-    h, w = sewing_mask.shape[0] - 1, sewing_mask.shape[1] - 1
-    t = points[tri]
-    owner, j, i = _cells_of(t.min(1), t.max(1), w, h)
-    sewing = sewing_mask[j + 1, i + 1]
-    return np.bincount(owner[sewing], minlength=len(tri)) > 0
-
-
-def _overlaps(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float = 1e-9) -> np.ndarray:
-    """Separating-axis test of triangles (n, 3, 2) against boxes [lo, hi] (n, 2): True where they meet.
-    (Element-wise minima and maxima: reductions over tiny axes are slow in numpy.)"""
-    ax, ay = tri[:, 0, 0], tri[:, 0, 1]
-    bx, by = tri[:, 1, 0], tri[:, 1, 1]
-    cx, cy = tri[:, 2, 0], tri[:, 2, 1]
-    x0, y0, x1, y1 = lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]
-    ok = (np.minimum(np.minimum(ax, bx), cx) <= x1 + eps) & (
-        np.maximum(np.maximum(ax, bx), cx) >= x0 - eps
-    )
-    ok &= (np.minimum(np.minimum(ay, by), cy) <= y1 + eps) & (
-        np.maximum(np.maximum(ay, by), cy) >= y0 - eps
-    )
-    for (px, py), (qx, qy), (rx, ry) in (
-        ((ax, ay), (bx, by), (cx, cy)),
-        ((bx, by), (cx, cy), (ax, ay)),
-        ((cx, cy), (ax, ay), (bx, by)),
-    ):
-        nx, ny = py - qy, qx - px  # normal of edge p -> q
-        tp, tr = (
-            nx * px + ny * py,
-            nx * rx + ny * ry,
-        )  # the triangle projects onto [tp, tr] (either order)
-        tmin, tmax = np.minimum(tp, tr), np.maximum(tp, tr)
-        c0, c1, c2, c3 = nx * x0 + ny * y0, nx * x1 + ny * y0, nx * x1 + ny * y1, nx * x0 + ny * y1
-        bmin = np.minimum(np.minimum(c0, c1), np.minimum(c2, c3))
-        bmax = np.maximum(np.maximum(c0, c1), np.maximum(c2, c3))
-        tol = eps * (np.abs(nx) + np.abs(ny) + 1)
-        ok &= (bmin <= tmax + tol) & (bmax >= tmin - tol)
-    return ok
 
 
 def _fill_cells(table: SewingTable) -> None:
