@@ -38,6 +38,11 @@ def seams_group() -> None:
 @click.option(
     "--mips", is_flag=True, help="Also build every mip level (halvings down to 8 texels)."
 )
+@click.option(
+    "--mirror-fix",
+    is_flag=True,
+    help="Charts sharing texture space (3.7) get their own texels: UV set st_bijective, a texture twice as wide.",
+)
 @force_option
 @json_option
 @common
@@ -48,6 +53,7 @@ def build_cmd(
     resolution: int | None,
     border: int,
     mips: bool,
+    mirror_fix: bool,
     force: bool,
     as_json: bool,
 ) -> None:
@@ -55,7 +61,9 @@ def build_cmd(
     from suture.pipeline.seams.stage import build_asset
 
     progress = Progress(as_json or click.get_current_context().obj.quiet, "seams build")
-    report = build_asset(asset, uv_set, texture, resolution, border, mips, force, progress)
+    report = build_asset(
+        asset, uv_set, texture, resolution, border, mips, force, progress, mirror_fix
+    )
     progress.done()
     if as_json:
         emit_json(report)

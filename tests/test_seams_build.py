@@ -292,3 +292,61 @@ def test_mip_levels_are_seamless_and_read_from_the_stored_tables(torus_asset, ru
         assert np.abs(cmap.sample_lod(p0, lod) - cmap.sample_lod(p1, lod)).max() < 1e-6
     lods = np.linspace(0, 3, len(p0))
     assert np.abs(cmap.sample_lod(p0, lods) - cmap.sample_lod(p1, lods)).max() < 1e-6
+
+
+def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path, run):
+    """3.7's pre-process: with --mirror-fix a chart that shared texture space is copied into a texture
+    twice as wide under a new UV set, and the map of that atlas sews its seams too; the artist's
+    texture and UVs are unchanged."""
+    from suture.pipeline import export
+    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.overlap import overlapping_charts
+
+    asset = ingest.load(fixtures / "torus.glb")
+    m = asset.meshes[0]
+    uv = m.uv_sets["st"]
+    _, labels = chart_ids(m, uv)
+    values = uv.values.copy()
+    moved = np.unique(uv.indices.reshape(-1, 3)[labels == 1])
+    target = np.unique(uv.indices.reshape(-1, 3)[labels == 0])
+    values[moved] += values[target].mean(0) - values[moved].mean(0)
+    m.uv_sets["st"] = Indexed(values, uv.indices)
+    export.save(asset, tmp_path / "overlap.glb")
+    a = tmp_path / "asset"
+    assert run("ingest", tmp_path / "overlap.glb", "-o", a).code == 0
+    before = (a / "textures" / "torus_field.png").read_bytes()
+    st_before = ingest.load(a).meshes[0].uv_sets["st"].corners()
+    r = run("seams", "build", a, "--mirror-fix", "--json")
+    assert r.code == 0, r.err
+    (rep,) = json.loads(r.out)["maps"]
+    assert rep["mirror_fix"] == {
+        "moved_charts": [1],
+        "uv_set": "st_bijective",
+        "texture": "torus_field_bijective.png",
+    }
+    assert rep["overlapping_charts"] == [] and rep["size"] == [512, 256]
+    assert (a / "textures" / "torus_field.png").read_bytes() == before
+    mesh = ingest.load(a).meshes[0]
+    assert "st_bijective" in mesh.uv_sets
+    np.testing.assert_array_equal(
+        mesh.uv_sets["st"].corners(), st_before
+    )  # the artist's UVs unchanged
+    new_uv = mesh.uv_sets["st_bijective"]
+    assert overlapping_charts(new_uv.corners(), chart_ids(mesh, new_uv)[1], 1 / 512) == {}
+    cmap = seams.ContinuityMap.load(a / "asset.usda", uv_set="st_bijective")
+    assert cmap.source is not None and cmap.texture.shape[:2] == (256, 512)
+    np.testing.assert_array_equal(
+        cmap.texture, read_image(a / "textures" / "torus_field_bijective.png")
+    )
+    p0, p1, _ = sample_points(cmap.pairs, 512, 256)
+    assert np.abs(cmap.sample(p0) - cmap.sample(p1)).max() < 1e-6  # every seam, chart 1's included
+    # the moved chart reads the same colours as before, at its new place
+    faces = chart_ids(mesh, new_uv)[1] == 1
+    old_c = st_before.reshape(-1, 3, 2)[faces].mean(1)
+    new_c = new_uv.corners().reshape(-1, 3, 2)[faces].mean(1)
+    from suture.pipeline.render.scene import bilinear
+
+    orig = read_image(a / "textures" / "torus_field.png")
+    np.testing.assert_allclose(bilinear(cmap.texture, new_c), bilinear(orig, old_c), atol=1e-6)

@@ -98,6 +98,10 @@ def stored_maps(stage, asset) -> dict:
         if table is None or not table.resolvedPath:
             continue
         uv_set = prim.GetAttribute("suture:continuity:uvSet").Get() or "st"
+        if (
+            uv_set != "st"
+        ):  # the renderer shades through st (a --mirror-fix map serves st_bijective)
+            continue
         sewing, _, _ = read_sidecars(Path(table.resolvedPath))
         out[m.path] = ContinuityMap(None, sewing.width, sewing.height, uv_set, table=sewing)
     return out

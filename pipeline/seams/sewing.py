@@ -138,17 +138,27 @@ class ContinuityMap:
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             from suture.pipeline.core.layers import root_layer_path
-            from suture.pipeline.seams.stage import stored_mip_tables, stored_table
+            from suture.pipeline.seams.stage import stored_map
 
-            stored = stored_table(root_layer_path(path), m.path)
+            stored = stored_map(root_layer_path(path), m.path)
+            if stored is not None and stored["uv_set"] != uv_set:
+                stored = None  # a map of another UV set (e.g. --mirror-fix's st_bijective)
         if stored is not None:
+            from suture.pipeline.core.images import read_image
             from suture.pipeline.seams.sidecar import read_sidecars
 
-            table, travelers, _ = read_sidecars(stored)
+            table, travelers, _ = read_sidecars(stored["table"])
             cmap = cls(m, table.width, table.height, uv_set, table=table)
             cmap._travelers = travelers
-            cmap.source = stored
-            cmap._mip_tables = stored_mip_tables(root_layer_path(path), m.path)
+            cmap.source = stored["table"]
+            cmap._mip_tables = stored["mip_tables"]
+            if (
+                stored["texture"] is not None
+                and stored["texture"].name != asset.textures[ref.texture].name
+            ):
+                img = read_image(
+                    stored["texture"]
+                )  # the map's own texture (--mirror-fix writes one)
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img

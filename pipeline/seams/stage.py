@@ -55,6 +55,7 @@ def build_asset(
     mips: bool = False,
     force: bool = False,
     progress=None,
+    mirror_fix: bool = False,
 ) -> dict:
     """Builds, writes and references the continuity maps; returns the report. ``progress(i, n, label)``
     is called before each map."""
@@ -74,19 +75,25 @@ def build_asset(
     if not meshes:
         what = f" using texture {Path(texture).name}" if texture else ""
         raise UsageError(f"no mesh with a base-colour texture on UV set '{uv_set}'{what}", root)
-    plans = []
+    plans, fixes = [], {}
     for m, ti in meshes:
         tex = asset.textures[ti]
-        w, h = (resolution, resolution) if resolution else texture_size(tex)
+        mesh_uv = uv_set
+        if mirror_fix:
+            fixed = _mirror_fix(m, uv_set, tex, folder, force)
+            if fixed is not None:
+                m, tex, fixes[m.path or m.name] = fixed
+                mesh_uv = BIJECTIVE
+        w, h = (resolution, resolution) if resolution and mesh_uv == uv_set else texture_size(tex)
         for level, (lw, lh) in enumerate(level_sizes(w, h, mips)):
             base = _base(tex.name, m, level)
             for kind, ext in (("travelers", "exr"), ("cells", "exr"), ("entries", "exr"), ("triangles", "exr"), ("table", "json")):  # fmt: skip
                 f = folder / f"{base}.{kind}.{ext}"
                 if f.exists() and not force:
                     raise UsageError("already exists (use --force to replace it)", f)
-            plans.append((m, tex, level, lw, lh, base))
+            plans.append((m, tex, level, lw, lh, base, mesh_uv))
     report, refs = [], {}
-    for step, (m, tex, level, lw, lh, base) in enumerate(plans):
+    for step, (m, tex, level, lw, lh, base, uv_set) in enumerate(plans):
         if progress:
             progress(step, len(plans), f"{m.name} level {level} ({lw}x{lh})")
         t0 = time.perf_counter()
@@ -118,13 +125,20 @@ def build_asset(
                 f"{mirrored} seam edges join a mirrored chart to its twin (3.7): their twin is reflected"
             )
         size = sum((folder / n).stat().st_size for n in names.values())
-        refs.setdefault(m.path or m.name, []).append((level, names, lw, lh, tex.name))
+        fix = fixes.get(m.path or m.name)
+        if fix is not None and level == 0:
+            warnings.append(
+                f"--mirror-fix: charts {', '.join(map(str, fix['moved_charts']))} got their own texels in "
+                f"{fix['texture']} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
+            )
+        refs.setdefault(m.path or m.name, []).append((level, names, lw, lh, tex.name, uv_set))
         report.append({
             "mesh": m.path or m.name, "texture": tex.name, "level": level, "size": [lw, lh],
             "seam_edges": len(table.pairs), "triangles": int(len(table.tri_vertex)),
             "charts": int(n_charts), "overlapping_charts": [[a, b, n] for (a, b), n in overlaps.items()],
             "sidecar_bytes": int(size), "seconds": round(seconds, 3),
             "files": sorted(names.values()), "warnings": warnings,
+            **({"mirror_fix": fix} if fix is not None else {}),
         })  # fmt: skip
 
     def author(stage) -> None:
@@ -136,11 +150,25 @@ def build_asset(
                 raise InputError(f"mesh {path} is not in the composed asset", root)
             prim.ApplyAPI("SutureContinuityMapAPI")
             levels.sort()
-            _, names, lw, lh, tex_name = levels[0]
+            _, names, lw, lh, tex_name, map_uv = levels[0]
+            fix = fixes.get(path)
+            if fix is not None:
+                from pxr import UsdGeom, Vt
+                from suture.pipeline.core.usd_write import write_roundoff
+
+                uv = fix["_uv"]
+                pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
+                    BIJECTIVE, Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+                )
+                pv.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(uv.values.astype(np.float32))))
+                pv.SetIndices(
+                    Vt.IntArray.FromNumpy(np.ascontiguousarray(uv.indices.astype(np.int32)))
+                )
+                write_roundoff(prim, BIJECTIVE, uv.values)
             rel = lambda n: Sdf.AssetPath(f"./{TEXTURES}/{n}")  # noqa: E731
             prim.GetAttribute("suture:continuity:table").Set(rel(names["table"]))
             prim.GetAttribute("suture:continuity:texture").Set(rel(tex_name))
-            prim.GetAttribute("suture:continuity:uvSet").Set(uv_set)
+            prim.GetAttribute("suture:continuity:uvSet").Set(map_uv)
             prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(lw, lh))
             prim.GetAttribute("suture:continuity:border").Set(border)
             prim.GetAttribute("suture:continuity:version").Set(1)
@@ -150,11 +178,43 @@ def build_asset(
                 )
 
     layer = write_stage_layer(root.parent, LAYER, author, force=force)
+    for entry in report:
+        entry.get("mirror_fix", {}).pop("_uv", None)
     return {"layer": str(layer), "maps": report}
 
 
-def stored_table(asset_path: Path, mesh_path: str, level: int = 0) -> Path | None:
-    """The table file of a mesh's stored continuity map (None when the asset has none)."""
+BIJECTIVE = "st_bijective"
+
+
+def _mirror_fix(mesh, uv_set: str, tex, folder: Path, force: bool):
+    """(mesh with the bijective UV set, its texture, report) when charts overlap, else None."""
+    import dataclasses
+
+    from suture.pipeline.core.images import read_texture, write_image
+    from suture.pipeline.core.model import Texture
+    from suture.pipeline.core.staging import check_writable
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.mirrorfix import bijective_atlas
+    from suture.pipeline.seams.overlap import overlapping_charts
+
+    img = read_texture(tex)
+    h, w = img.shape[:2]
+    _, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
+    overlaps = overlapping_charts(mesh.uv_sets[uv_set].corners(), labels, 1.0 / max(w, h))
+    if not overlaps:
+        return None
+    atlas = bijective_atlas(mesh, uv_set, img, overlaps)
+    name = f"{Path(tex.name).stem}_bijective.png"
+    target = folder / name
+    check_writable(target, force)
+    write_image(target, atlas.texture)
+    fixed = dataclasses.replace(mesh, uv_sets={**mesh.uv_sets, BIJECTIVE: atlas.uv})
+    report = {"moved_charts": atlas.moved, "uv_set": BIJECTIVE, "texture": name, "_uv": atlas.uv}
+    return fixed, Texture(path=target, name=name), report
+
+
+def stored_map(asset_path: Path, mesh_path: str) -> dict | None:
+    """{table, uv_set, texture, mip_tables} of a mesh's stored continuity map, or None."""
     from pxr import Usd
     from suture.pipeline.core.schemas import register
 
@@ -163,25 +223,16 @@ def stored_table(asset_path: Path, mesh_path: str, level: int = 0) -> Path | Non
     prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
     if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
         return None
-    if level:
-        tables = prim.GetAttribute("suture:continuity:mipTables").Get() or []
-        if level >= len(tables):
-            return None
-        return Path(tables[level].resolvedPath)
-    path = prim.GetAttribute("suture:continuity:table").Get()
-    return Path(path.resolvedPath) if path is not None and path.resolvedPath else None
-
-
-def stored_mip_tables(asset_path: Path, mesh_path: str) -> list[Path]:
-    """The table file of every stored mip level of a mesh's continuity map (empty without --mips)."""
-    from pxr import Usd
-    from suture.pipeline.core.schemas import register
-
-    register()
-    stage = Usd.Stage.Open(str(asset_path))
-    prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
-    if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
-        return []
-    return [
-        Path(t.resolvedPath) for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
-    ]
+    table = prim.GetAttribute("suture:continuity:table").Get()
+    if table is None or not table.resolvedPath:
+        return None
+    tex = prim.GetAttribute("suture:continuity:texture").Get()
+    return {
+        "table": Path(table.resolvedPath),
+        "uv_set": prim.GetAttribute("suture:continuity:uvSet").Get() or "st",
+        "texture": Path(tex.resolvedPath) if tex is not None and tex.resolvedPath else None,
+        "mip_tables": [
+            Path(t.resolvedPath)
+            for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
+        ],
+    }
