@@ -350,3 +350,50 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
 
     orig = read_image(a / "textures" / "torus_field.png")
     np.testing.assert_allclose(bilinear(cmap.texture, new_c), bilinear(orig, old_c), atol=1e-6)
+
+
+def test_charts_outside_the_unit_square_are_left_out(fixtures, tmp_path, run):
+    """UVs tiled by texture wrapping (a chart at u in [2, 3]) are reported, not sewn; an atlas with no
+    sewing triangle at all still builds (empty lists) and loads, at every mip level."""
+    from suture.pipeline import export
+    from suture.pipeline.core.model import Indexed
+
+    asset = ingest.load(fixtures / "torus.glb")
+    m = asset.meshes[0]
+    uv = m.uv_sets["st"]
+    m.uv_sets["st"] = Indexed(uv.values + [2.0, 0.0], uv.indices)
+    export.save(asset, tmp_path / "tiled.glb")
+    a = tmp_path / "asset"
+    assert run("ingest", tmp_path / "tiled.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--mips", "--json")
+    assert r.code == 0, r.err
+    maps = json.loads(r.out)["maps"]
+    assert all(x["triangles"] == 0 for x in maps)
+    assert any("lies outside the unit UV square" in w for w in maps[0]["warnings"])
+    cmap = seams.ContinuityMap.load(a / "asset.usda")
+    uvs = np.random.default_rng(0).uniform(0, 1, (100, 2))
+    from suture.pipeline.render.scene import bilinear
+
+    np.testing.assert_array_equal(cmap.sample(uvs), bilinear(cmap.texture, uvs).astype(np.float32))
+    assert cmap.sample_lod(uvs, 3.5).shape == (100, 3)
+
+
+def test_build_on_corpus_assets(corpus, tmp_path, run):
+    """CesiumMan is sewn seamlessly; BoxTextured tiles its charts by wrapping (u up to 6): they are
+    reported and left out, and the build still succeeds at every mip level."""
+    a = tmp_path / "man"
+    assert (
+        run("ingest", corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb", "-o", a).code
+        == 0
+    )
+    assert run("seams", "build", a, "--mips").code == 0
+    cmap = seams.ContinuityMap.load(a / "asset.usda")
+    p0, p1, _ = sample_points(cmap.pairs, cmap.width, cmap.height)
+    assert cmap.source is not None and np.abs(cmap.sample(p0) - cmap.sample(p1)).max() < 1e-5
+    b = tmp_path / "box"
+    box = corpus / "assimp/test/models/glTF2/BoxTextured-glTF/BoxTextured.gltf"
+    assert run("ingest", box, "-o", b).code == 0
+    r = run("seams", "build", b, "--mips", "--json")
+    assert r.code == 0, r.err
+    warnings = json.loads(r.out)["maps"][0]["warnings"]
+    assert sum("lies outside the unit UV square" in w for w in warnings) == 4

@@ -88,8 +88,9 @@ def _read_exr(path: Path, names: list[str]) -> np.ndarray:
 
 
 def _rows(values: np.ndarray, count: int) -> np.ndarray:
-    """A flat array as (rows, ROW, k) pixels, zero padded."""
-    v = values.reshape(count, -1)
+    """A flat array as (rows, ROW, k) pixels, zero padded (one row of zeros when empty)."""
+    k = values.shape[1] if values.ndim == 2 else 1
+    v = values.reshape(count, k)
     rows = max(1, -(-count // ROW))
     out = np.zeros((rows * ROW, v.shape[1]), np.uint32)
     out[:count] = v

@@ -99,7 +99,8 @@ def build_asset(
         t0 = time.perf_counter()
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
         overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
-        excluded = frozenset(c for pair in overlaps for c in pair)
+        outside = _charts_outside(m.uv_sets[uv_set].corners(), labels, n_charts)
+        excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
         table = build_table(m, lw, lh, uv_set, excluded)
         travelers = build_travelers(m, lw, lh, uv_set, border)
         meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
@@ -107,13 +108,18 @@ def build_asset(
         names = write_sidecars(folder, base, table, travelers, meta)
         seconds = time.perf_counter() - t0
         covered = np.unique(table.chart[table.chart >= 0])
-        empty = sorted(set(range(n_charts)) - set(covered.tolist()))
+        empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
         warnings = [
             f"chart {c} covers no texel centre at {lw}x{lh}: it has no trustworthy texel"
             for c in empty[:20]
         ]
         if len(empty) > 20:
             warnings.append(f"... and {len(empty) - 20} more charts without a texel centre")
+        for c, (lo, hi) in outside.items():
+            warnings.append(
+                f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
+                "it relies on texture wrapping): its seams are left out of the map"
+            )
         for (a, b), n in overlaps.items():
             warnings.append(
                 f"charts {a} and {b} share texture space ({n} overlapping triangle pairs, a mirrored or "
@@ -236,3 +242,15 @@ def stored_map(asset_path: Path, mesh_path: str) -> dict | None:
             for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
         ],
     }
+
+
+def _charts_outside(uv_corners: np.ndarray, labels: np.ndarray, n_charts: int) -> dict:
+    """{chart: (uv min, uv max)} of the charts not inside [0, 1]^2 (tiled by texture wrapping)."""
+    t = uv_corners.reshape(-1, 3, 2)
+    out = {}
+    for c in range(n_charts):
+        pts = t[labels == c].reshape(-1, 2)
+        lo, hi = pts.min(0), pts.max(0)
+        if (lo < -1e-6).any() or (hi > 1 + 1e-6).any():
+            out[c] = (lo, hi)
+    return out
