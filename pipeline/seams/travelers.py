@@ -63,6 +63,10 @@ def build(mesh: Mesh, width: int, height: int, uv_set: str = "st", border: int =
     pairs = seam_pairs(mesh, uv_set)
     st = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
     inside = coverage(st, width, height)
+    if not len(pairs):  # no seams: no security border
+        return TravelersMap(
+            seam=np.full((height, width), -1, np.int32), inside=inside, pairs=pairs, border=border
+        )
     a = np.concatenate([pairs.a0, pairs.a1])
     b = np.concatenate([pairs.b0, pairs.b1])
     faces = np.concatenate([pairs.f0, pairs.f1])
