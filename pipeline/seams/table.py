@@ -55,6 +55,9 @@ class SewingTable:
 
     def positions(self) -> np.ndarray:
         """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
+        cached = self.__dict__.get("_positions")
+        if cached is not None and len(cached) == len(self.tri_vertex):
+            return cached
         fwd, back = self.matrices
         texel = self.tri_vertex & ~TWIN
         cx, cy = (texel % self.width + 0.5).astype(float), (texel // self.width + 0.5).astype(float)
@@ -139,20 +142,20 @@ def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
     return seg[np.argsort(seg[:, 0], kind="stable")]
 
 
-def _triangulate(points: np.ndarray, segments: np.ndarray, n_own: int) -> np.ndarray:
+def _triangulate(
+    points: np.ndarray, segments: np.ndarray, n_own: int, dup: np.ndarray
+) -> np.ndarray:
     """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``; the first
-    ``n_own`` points are one chart's texel centres, the rest the twin's carried across (a carried
-    centre can land on an own one: it is merged into it)."""
+    ``n_own`` points are one chart's texel centres, the rest the twin's carried across, and ``dup[j]``
+    names the own point the j-th carried one landed on (-1: none), which it is merged into."""
     import triangle
 
-    own, twin = points[:n_own], points[n_own:]
-    same = np.all(np.abs(own[:, None, :] - twin[None, :, :]) <= 1e-9, axis=2)
     index = np.arange(len(points))
-    dup = same.any(axis=0)
-    index[n_own:][dup] = np.argmax(same[:, dup], axis=0)
-    first = np.flatnonzero(index == np.arange(len(points)))
-    compact = np.cumsum(index == np.arange(len(points))) - 1
-    inverse = compact[index]
+    hit = dup >= 0
+    index[n_own:][hit] = dup[hit]
+    keep = index == np.arange(len(points))
+    first = np.flatnonzero(keep)
+    inverse = (np.cumsum(keep) - 1)[index]
     if len(first) < 3:
         return np.zeros((0, 3), np.int64)
     segs = inverse[np.asarray(segments, np.int64).reshape(-1, 2)]
@@ -210,6 +213,16 @@ def build_table(
     c0, c1 = centre(t0), centre(t1)
     m1 = back[k1]  # every twin centre carried into its pair's side-0 space, at once
     moved_all = np.einsum("nij,nj->ni", m1[:, :2, :2], c1) + m1[:, :2, 2]
+    # a carried centre that lands on one of its pair's own centres is merged into it
+    n_tex = width * height
+    own_key = k0.astype(np.int64) * n_tex + t0
+    cx, cy = np.floor(moved_all[:, 0]) + 0.5, np.floor(moved_all[:, 1]) + 0.5
+    on = (np.abs(moved_all[:, 0] - cx) <= 1e-9) & (np.abs(moved_all[:, 1] - cy) <= 1e-9)
+    on &= (cx > 0) & (cx < width) & (cy > 0) & (cy < height)
+    cand = k1.astype(np.int64) * n_tex + ((cy - 0.5) * width + (cx - 0.5)).astype(np.int64)
+    at = np.minimum(np.searchsorted(own_key, cand), max(len(own_key) - 1, 0))
+    hit = on & (own_key[at] == cand) if len(own_key) else np.zeros(len(cand), bool)
+    dup_all = np.where(hit, at - s0[k1], -1)
     verts, owner = [], []
     for k in range(len(pairs)):
         if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
@@ -221,7 +234,7 @@ def build_table(
         segs = np.concatenate(
             [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
         )
-        tri = _triangulate(points, segs, len(own))
+        tri = _triangulate(points, segs, len(own), dup_all[s1[k] : s1[k + 1]])
         if not len(tri):
             continue
         ids = np.concatenate([own, twin | TWIN])
@@ -289,7 +302,7 @@ def _fill_cells(table: SewingTable) -> None:
     n_inst = 2 * max(len(table.pairs), 1)
     j, i, inst = _seam_cells(table.pairs, w, h)
     inst_cell = (j + 1) * (w + 1) + (i + 1)
-    known = np.unique(inst_cell.astype(np.int64) * n_inst + inst)
+    known = np.sort(inst_cell.astype(np.int64) * n_inst + inst)  # each instance visits a cell once
     from suture import _native
 
     tc, tq, te = _native.sew_cells(
@@ -308,6 +321,7 @@ def _fill_cells(table: SewingTable) -> None:
     ents = ents.astype(np.int64)
     ents[tri_ents] = 2 * remap[ents[tri_ents] >> 1] + (ents[tri_ents] & 1)
     table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
+    table._positions = pos[used]  # positions() of the kept triangles, computed once
     if not len(cells):
         return
     ents = ents.astype(np.int32)
