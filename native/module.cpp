@@ -276,34 +276,26 @@ NB_MODULE(_native, m) {
       },
       "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
       "Mean value coordinates (n, cage vertices) of points in a closed triangle cage.");
-  m.def(
-      "green_gctriint",
-      [check_cage](CageV cv, CageF cf, CageV pts, int threads) {
-        check_cage(cv, cf);
-        size_t n = pts.shape(0), nv = cv.shape(0), nf = cf.shape(0);
-        std::vector<double> phi(n * nv), psi(n * nf);
-        {
-          nb::gil_scoped_release release;
-          suture::green(cv.data(), nv, cf.data(), nf, pts.data(), n, phi.data(), psi.data(), threads);
-        }
-        return std::make_pair(to_numpy(std::move(phi), {n, nv}), to_numpy(std::move(psi), {n, nf}));
-      },
-      "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
-      "Green coordinates by Lipman et al.'s GCTriInt (the reference green() is checked against).");
-  m.def(
-      "green",
-      [check_cage](CageV cv, CageF cf, CageV pts, int threads) {
-        check_cage(cv, cf);
-        size_t n = pts.shape(0), nv = cv.shape(0), nf = cf.shape(0);
-        std::vector<double> phi(n * nv), psi(n * nf);
-        {
-          nb::gil_scoped_release release;
-          suture::green_closed(cv.data(), nv, cf.data(), nf, pts.data(), n, phi.data(), psi.data(), threads);
-        }
-        return std::make_pair(to_numpy(std::move(phi), {n, nv}), to_numpy(std::move(psi), {n, nf}));
-      },
-      "cage_vertices"_a, "cage_faces"_a, "points"_a, "threads"_a = 2,
-      "Green coordinates (phi per cage vertex, psi per cage face) of points in a closed, outward cage.");
+  using GreenKernel = void (*)(const double *, size_t, const int32_t *, size_t, const double *, size_t,
+                               double *, double *, int);
+  auto green_binding = [check_cage](GreenKernel kernel) {
+    return [check_cage, kernel](CageV cv, CageF cf, CageV pts, int threads) {
+      check_cage(cv, cf);
+      size_t n = pts.shape(0), nv = cv.shape(0), nf = cf.shape(0);
+      std::vector<double> phi(n * nv), psi(n * nf);
+      {
+        nb::gil_scoped_release release;
+        kernel(cv.data(), nv, cf.data(), nf, pts.data(), n, phi.data(), psi.data(), threads);
+      }
+      return std::make_pair(to_numpy(std::move(phi), {n, nv}), to_numpy(std::move(psi), {n, nf}));
+    };
+  };
+  m.def("green_gctriint", green_binding(&suture::green), "cage_vertices"_a, "cage_faces"_a, "points"_a,
+        "threads"_a = 2,
+        "Green coordinates by Lipman et al.'s GCTriInt (the reference green() is checked against).");
+  m.def("green", green_binding(&suture::green_closed), "cage_vertices"_a, "cage_faces"_a, "points"_a,
+        "threads"_a = 2,
+        "Green coordinates (phi per cage vertex, psi per cage face) of points in a closed, outward cage.");
 
   m.def(
       "apply_blocks",
