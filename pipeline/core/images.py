@@ -61,12 +61,16 @@ def image_size(path: str | Path) -> tuple[int, int] | None:
 
 
 def write_image(
-    path: str | Path, pixels: np.ndarray, fmt: str = "uint8", attributes: dict | None = None
+    path: str | Path,
+    pixels: np.ndarray,
+    fmt: str = "uint8",
+    attributes: dict | None = None,
+    channel_names: list[str] | None = None,
 ) -> None:
     """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata.
 
-    ``fmt`` is "uint8" or "float" (written zip-compressed in EXR); ``attributes`` become string
-    metadata of the file.
+    ``fmt`` is "uint8", "float" or "uint32" (integers written as they are; both zip-compressed in
+    EXR); ``attributes`` become string metadata of the file, ``channel_names`` name the channels.
     """
     import OpenImageIO as oiio
 
@@ -74,7 +78,10 @@ def write_image(
     px = np.ascontiguousarray(pixels)
     h, w = px.shape[:2]
     c = 1 if px.ndim == 2 else px.shape[2]
-    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if fmt == "uint8" else oiio.FLOAT)
+    kind = {"uint8": oiio.UINT8, "uint32": oiio.UINT32}.get(fmt, oiio.FLOAT)
+    spec = oiio.ImageSpec(w, h, c, kind)
+    if channel_names is not None:
+        spec.channelnames = tuple(channel_names)
     if fmt != "uint8":
         spec.attribute("compression", "zip")
     spec.attribute(
@@ -82,7 +89,9 @@ def write_image(
     )  # OIIO stamps the wall clock otherwise: outputs must be reproducible
     for k, v in sorted((attributes or {}).items()):
         spec.attribute(k, v)
-    if px.dtype == np.uint8:
+    if fmt == "uint32":
+        px = px.astype(np.uint32)
+    elif px.dtype == np.uint8:
         px = px.astype(np.float32) / 255.0
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
@@ -91,7 +100,7 @@ def write_image(
         out = oiio.ImageOutput.create(tmp)
         if out is None or not out.open(tmp, spec):
             raise SutureError(f"cannot write image: {oiio.geterror()}", path)
-        ok = out.write_image(px.astype(np.float32))
+        ok = out.write_image(px if fmt == "uint32" else px.astype(np.float32))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

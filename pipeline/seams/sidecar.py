@@ -39,33 +39,12 @@ ROW = 1024  # width of the list images
 
 
 def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
-    import OpenImageIO as oiio
+    from suture.pipeline.core.images import write_image
 
     names = list(channels)
-    data = np.ascontiguousarray(np.stack([channels[n] for n in names], -1).astype(np.uint32))
-    h, w, c = data.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.UINT32)
-    spec.channelnames = tuple(names)
-    spec.attribute("compression", "zip")
-    spec.attribute(
-        "DateTime", ""
-    )  # OIIO stamps the wall clock otherwise: outputs must be reproducible
-    for k, v in sorted(meta.items()):
-        spec.attribute(f"suture:{k}", str(v))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".exr", dir=path.parent)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
-            raise InputError(f"cannot write sidecar: {oiio.geterror()}", path)
-        ok = out.write_image(data)
-        out.close()
-        if not ok:
-            raise InputError(f"cannot write sidecar: {out.geterror()}", path)
-        publish(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    data = np.stack([channels[n] for n in names], -1).astype(np.uint32)
+    attributes = {f"suture:{k}": str(v) for k, v in meta.items()}
+    write_image(path, data, "uint32", attributes, channel_names=names)
 
 
 def _read_exr(path: Path, names: list[str]) -> np.ndarray:
