@@ -153,6 +153,16 @@ class Asset:
     extensions: dict | None = None  # unknown top-level glTF extensions, passed through
     source: Path | None = None
 
+    def base_color_meshes(self, uv_set: str) -> list[tuple[Mesh, TextureRef]]:
+        """(mesh, its material's base-colour texture reference) of the meshes whose base colour is a
+        texture and that carry the UV set ``uv_set``."""
+        out = []
+        for m in self.meshes:
+            ref = self.materials[m.material].base_color if m.material >= 0 else None
+            if ref is not None and uv_set in m.uv_sets:
+                out.append((m, ref))
+        return out
+
     def world_matrix(self, node: int) -> np.ndarray:
         """The node's transform to world space (row-vector convention)."""
         m = np.eye(4)

@@ -107,11 +107,7 @@ def measure_asset(asset, uv_set: str = "st") -> dict:
     from suture.pipeline.seams.pairs import seam_pairs
 
     meshes = []
-    for m in asset.meshes:
-        mat = asset.materials[m.material] if m.material >= 0 else None
-        ref = mat.base_color if mat is not None else None
-        if ref is None or uv_set not in m.uv_sets:
-            continue
+    for m, ref in asset.base_color_meshes(uv_set):
         tex = asset.textures[ref.texture]
         img = read_texture(tex)
         pairs = seam_pairs(m, uv_set)

@@ -114,13 +114,7 @@ class ContinuityMap:
         from suture.pipeline.core.images import read_texture
 
         asset = ingest.load(path)
-        textured = [
-            m
-            for m in asset.meshes
-            if m.material >= 0
-            and asset.materials[m.material].base_color is not None
-            and uv_set in m.uv_sets
-        ]
+        textured = [m for m, _ in asset.base_color_meshes(uv_set)]
         if mesh is not None:
             textured = [m for m in textured if m.path == mesh or m.name == mesh]
         if not textured:

@@ -17,18 +17,13 @@ MIN_LEVEL_SIZE = 8  # texels: --mips stops before a side gets smaller
 def textured_meshes(
     asset: Asset, uv_set: str, texture: str | None = None
 ) -> list[tuple[Mesh, int]]:
-    """(mesh, texture index) of the meshes whose base colour is a texture read through ``uv_set``;
-    ``texture`` (a file name or path) keeps those using that texture."""
-    out = []
-    for m in asset.meshes:
-        mat = asset.materials[m.material] if m.material >= 0 else None
-        ref = mat.base_color if mat is not None else None
-        if ref is None or uv_set not in m.uv_sets:
-            continue
-        if texture is not None and asset.textures[ref.texture].name != Path(texture).name:
-            continue
-        out.append((m, ref.texture))
-    return out
+    """(mesh, texture index) of ``Asset.base_color_meshes``; ``texture`` (a file name or path) keeps
+    those using that texture."""
+    return [
+        (m, ref.texture)
+        for m, ref in asset.base_color_meshes(uv_set)
+        if texture is None or asset.textures[ref.texture].name == Path(texture).name
+    ]
 
 
 def level_sizes(width: int, height: int, mips: bool) -> list[tuple[int, int]]:
