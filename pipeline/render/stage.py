@@ -85,25 +85,19 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
 
 
 def stored_maps(stage, asset) -> dict:
-    """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores."""
+    """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores for
+    st, the UV set the renderer shades through (a --mirror-fix map serves st_bijective)."""
     from suture.pipeline.seams.sewing import ContinuityMap
     from suture.pipeline.seams.sidecar import read_sidecars
+    from suture.pipeline.seams.stage import stored_map
 
     out = {}
     for m in asset.meshes:
-        prim = stage.GetPrimAtPath(m.path) if m.path.startswith("/") else None
-        if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
+        info = stored_map(stage, m.path)
+        if info is None or info["uv_set"] != "st":
             continue
-        table = prim.GetAttribute("suture:continuity:table").Get()
-        if table is None or not table.resolvedPath:
-            continue
-        uv_set = prim.GetAttribute("suture:continuity:uvSet").Get() or "st"
-        if (
-            uv_set != "st"
-        ):  # the renderer shades through st (a --mirror-fix map serves st_bijective)
-            continue
-        sewing, _, _ = read_sidecars(Path(table.resolvedPath))
-        out[m.path] = ContinuityMap(None, sewing.width, sewing.height, uv_set, table=sewing)
+        sewing, _, _ = read_sidecars(info["table"])
+        out[m.path] = ContinuityMap(None, sewing.width, sewing.height, "st", table=sewing)
     return out
 
 

@@ -214,13 +214,18 @@ def _mirror_fix(mesh, uv_set: str, tex, folder: Path, force: bool):
     return fixed, Texture(path=target, name=name), report
 
 
-def stored_map(asset_path: Path, mesh_path: str) -> dict | None:
-    """{table, uv_set, texture, mip_tables} of a mesh's stored continuity map, or None."""
+def stored_map(stage_or_path, mesh_path: str) -> dict | None:
+    """{table, uv_set, texture, mip_tables} of a mesh's stored continuity map (its
+    ``SutureContinuityMapAPI``), or None; ``stage_or_path``: an open stage or a root layer path."""
     from pxr import Usd
     from suture.pipeline.core.schemas import register
 
     register()
-    stage = Usd.Stage.Open(str(asset_path))
+    stage = (
+        stage_or_path
+        if isinstance(stage_or_path, Usd.Stage)
+        else Usd.Stage.Open(str(stage_or_path))
+    )
     prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
     if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
         return None
