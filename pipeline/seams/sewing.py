@@ -128,7 +128,6 @@ class ContinuityMap:
             )
         m = textured[0]
         ref = asset.materials[m.material].base_color
-        img = read_texture(asset.textures[ref.texture])
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             from suture.pipeline.core.layers import root_layer_path
@@ -137,8 +136,14 @@ class ContinuityMap:
             stored = stored_map(root_layer_path(path), m.path)
             if stored is not None and stored["uv_set"] != uv_set:
                 stored = None  # a map of another UV set (e.g. --mirror-fix's st_bijective)
-        if stored is not None:
+        own = stored is not None and stored["texture"] is not None
+        if own and stored["texture"].name != asset.textures[ref.texture].name:
             from suture.pipeline.core.images import read_image
+
+            img = read_image(stored["texture"])  # the map's own texture (--mirror-fix writes one)
+        else:
+            img = read_texture(asset.textures[ref.texture])
+        if stored is not None:
             from suture.pipeline.seams.sidecar import read_sidecars
 
             table, travelers, _ = read_sidecars(stored["table"])
@@ -146,13 +151,6 @@ class ContinuityMap:
             cmap._travelers = travelers
             cmap.source = stored["table"]
             cmap._mip_tables = stored["mip_tables"]
-            if (
-                stored["texture"] is not None
-                and stored["texture"].name != asset.textures[ref.texture].name
-            ):
-                img = read_image(
-                    stored["texture"]
-                )  # the map's own texture (--mirror-fix writes one)
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
