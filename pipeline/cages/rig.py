@@ -337,11 +337,16 @@ class Rig:
         return self._join[v]
 
     # --- coordinates ------------------------------------------------------------------
-    def _coords(self, faces: np.ndarray, kind: str, points: np.ndarray) -> Coordinates:
+    def _coords(
+        self, faces: np.ndarray, kind: str, points: np.ndarray, cage_at: np.ndarray | None = None
+    ) -> Coordinates:
+        """Coordinates of ``points`` in the cage ``faces``, at rest or with its vertices at
+        ``cage_at`` (all rig vertices; MVC and GC only, HC is solved at rest)."""
         ids = np.unique(faces)
         local = np.searchsorted(ids, faces).astype(np.int32)
+        at = self.vertices if cage_at is None else cage_at
         if kind == "gc":
-            phi, psi = green(self.vertices[ids], local, points)
+            phi, psi = green(at[ids], local, points)
             return Coordinates(ids=ids, vertex=phi, face=psi, faces=faces)
         if kind == "hc":
             key = _faces_key(faces)
@@ -349,7 +354,7 @@ class Rig:
                 self._hc[key] = harmonic(self.vertices[ids], local)
             return Coordinates(ids=ids, vertex=self._hc[key].lookup(points), face=None, faces=faces)
         return Coordinates(
-            ids=ids, vertex=mean_value(self.vertices[ids], local, points), face=None, faces=faces
+            ids=ids, vertex=mean_value(at[ids], local, points), face=None, faces=faces
         )
 
     def _distance_kind(self, v: int) -> str:
@@ -930,18 +935,7 @@ class Pose:
     def _anchor(self, parent: Cage, ids: np.ndarray, target: np.ndarray, v: np.ndarray) -> _Anchor:
         rig = self.rig
         if parent.coords != "hc":
-            cids = np.unique(parent.faces)
-            local = np.searchsorted(cids, parent.faces).astype(np.int32)
-            if parent.coords == "gc":
-                phi, psi = green(v[cids], local, target)
-                coords = Coordinates(ids=cids, vertex=phi, face=psi, faces=parent.faces)
-            else:
-                coords = Coordinates(
-                    ids=cids,
-                    vertex=mean_value(v[cids], local, target),
-                    face=None,
-                    faces=parent.faces,
-                )
+            coords = rig._coords(parent.faces, parent.coords, target, cage_at=v)
             return _Anchor(ids=ids, coords=coords, ref=v.copy())
         # lambda-displacement: dv's rest preimage r + delta, with delta along J^-1 U, small and inside.
         rest = rig.vertices
