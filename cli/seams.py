@@ -8,6 +8,29 @@ import click
 from suture.cli.app import cli, common, emit_json, force_option, json_option, say
 from suture.cli.progress import Progress
 
+border_option = click.option(
+    "--border",
+    default=2,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="Traveler's Map security-border width in texels.",
+)
+mesh_option = click.option(
+    "--mesh", default=None, help="Prim path of the textured mesh (optional when there is one)."
+)
+
+
+def output_option(help_text: str):
+    """The required ``-o/--output`` image file of a command."""
+    return click.option(
+        "-o",
+        "--output",
+        "out",
+        required=True,
+        type=click.Path(dir_okay=False, path_type=Path),
+        help=help_text,
+    )
+
 
 @cli.group("seams", epilog="Example: suture seams measure build/model --json")
 def seams_group() -> None:
@@ -28,13 +51,7 @@ def seams_group() -> None:
     default=None,
     help="Build for an N x N texture instead of the texture's own size.",
 )
-@click.option(
-    "--border",
-    default=2,
-    show_default=True,
-    type=click.IntRange(1, 64),
-    help="Traveler's Map security-border width in texels.",
-)
+@border_option
 @click.option(
     "--mips", is_flag=True, help="Also build every mip level (halvings down to 8 texels)."
 )
@@ -113,17 +130,10 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
     epilog="Example: suture seams simulate build/model -o gray_scott.png --steps 4000",
 )
 @click.argument("asset", type=click.Path(path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "out",
-    required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="The pattern to write (.png or .exr): V of the Gray-Scott model, scaled to its maximum.",
+@output_option(
+    "The pattern to write (.png or .exr): V of the Gray-Scott model, scaled to its maximum."
 )
-@click.option(
-    "--mesh", default=None, help="Prim path of the textured mesh (optional when there is one)."
-)
+@mesh_option
 @click.option("--steps", default=3000, show_default=True, type=click.IntRange(1, 1_000_000))
 @click.option(
     "--through",
@@ -133,13 +143,7 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
     help="map: the stencil reads across seams through the Traveler's Map; plain: no flux across chart edges.",
 )
 @click.option("--seed", default=0, show_default=True, type=int)
-@click.option(
-    "--border",
-    default=2,
-    show_default=True,
-    type=click.IntRange(1, 64),
-    help="Security-border width in texels.",
-)
+@border_option
 @force_option
 @json_option
 @common
@@ -196,24 +200,9 @@ def simulate_cmd(
     epilog="Example: suture seams bake build/model -o build/model/textures/albedo_padded.png",
 )
 @click.argument("asset", type=click.Path(path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "out",
-    required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="The padded texture to write (.png or .exr).",
-)
-@click.option(
-    "--mesh", default=None, help="Prim path of the textured mesh (optional when there is one)."
-)
-@click.option(
-    "--border",
-    default=2,
-    show_default=True,
-    type=click.IntRange(1, 64),
-    help="Security-border width in texels.",
-)
+@output_option("The padded texture to write (.png or .exr).")
+@mesh_option
+@border_option
 @force_option
 @common
 def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
