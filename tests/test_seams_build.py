@@ -237,12 +237,36 @@ def test_gray_scott_continues_across_seams(fixtures, tmp_path, run):
     assert out.read_bytes() == first  # deterministic
 
 
+def _torus_with_uvs(fixtures, tmp_path, run, edit):
+    """The torus fixture ingested as an asset folder after ``edit(mesh, uv) -> Indexed`` rewrote its UVs."""
+    from suture.pipeline import export
+
+    asset = ingest.load(fixtures / "torus.glb")
+    m = asset.meshes[0]
+    m.uv_sets["st"] = edit(m, m.uv_sets["st"])
+    export.save(asset, tmp_path / "edited.glb")
+    a = tmp_path / "asset"
+    assert run("ingest", tmp_path / "edited.glb", "-o", a).code == 0
+    return a
+
+
+def _chart_1_over_chart_0(mesh, uv):
+    """Chart 1 moved on top of chart 0: a non-bijective atlas."""
+    from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.topology import chart_ids
+
+    _, labels = chart_ids(mesh, uv)
+    values = uv.values.copy()
+    moved = np.unique(uv.indices.reshape(-1, 3)[labels == 1])
+    target = np.unique(uv.indices.reshape(-1, 3)[labels == 0])
+    values[moved] += values[target].mean(0) - values[moved].mean(0)
+    return Indexed(values, uv.indices)
+
+
 def test_charts_sharing_texture_space_are_reported_and_left_out(fixtures, tmp_path, run):
     """3.7: a non-bijective atlas (one chart copied over another, as mirrored halves are) is found;
     its seams get no sewing triangles and the report names the charts. suture's own atlases never
     overlap."""
-    from suture.pipeline import export
-    from suture.pipeline.core.model import Indexed
     from suture.pipeline.core.topology import chart_ids
     from suture.pipeline.seams.overlap import overlapping_charts
 
@@ -252,18 +276,7 @@ def test_charts_sharing_texture_space_are_reported_and_left_out(fixtures, tmp_pa
             overlapping_charts(m.uv_sets["st"].corners(), chart_ids(m, m.uv_sets["st"])[1], 1 / 256)
             == {}
         )
-    asset = ingest.load(fixtures / "torus.glb")
-    m = asset.meshes[0]
-    uv = m.uv_sets["st"]
-    _, labels = chart_ids(m, uv)
-    values = uv.values.copy()
-    moved = np.unique(uv.indices.reshape(-1, 3)[labels == 1])
-    target = np.unique(uv.indices.reshape(-1, 3)[labels == 0])
-    values[moved] += values[target].mean(0) - values[moved].mean(0)  # chart 1 on top of chart 0
-    m.uv_sets["st"] = Indexed(values, uv.indices)
-    export.save(asset, tmp_path / "overlap.glb")
-    a = tmp_path / "asset"
-    assert run("ingest", tmp_path / "overlap.glb", "-o", a).code == 0
+    a = _torus_with_uvs(fixtures, tmp_path, run, _chart_1_over_chart_0)
     r = run("seams", "build", a, "--json")
     assert r.code == 0, r.err
     (rep,) = json.loads(r.out)["maps"]
@@ -298,24 +311,11 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
     """3.7's pre-process: with --mirror-fix a chart that shared texture space is copied into a texture
     twice as wide under a new UV set, and the map of that atlas sews its seams too; the artist's
     texture and UVs are unchanged."""
-    from suture.pipeline import export
     from suture.pipeline.core.images import read_image
-    from suture.pipeline.core.model import Indexed
     from suture.pipeline.core.topology import chart_ids
     from suture.pipeline.seams.overlap import overlapping_charts
 
-    asset = ingest.load(fixtures / "torus.glb")
-    m = asset.meshes[0]
-    uv = m.uv_sets["st"]
-    _, labels = chart_ids(m, uv)
-    values = uv.values.copy()
-    moved = np.unique(uv.indices.reshape(-1, 3)[labels == 1])
-    target = np.unique(uv.indices.reshape(-1, 3)[labels == 0])
-    values[moved] += values[target].mean(0) - values[moved].mean(0)
-    m.uv_sets["st"] = Indexed(values, uv.indices)
-    export.save(asset, tmp_path / "overlap.glb")
-    a = tmp_path / "asset"
-    assert run("ingest", tmp_path / "overlap.glb", "-o", a).code == 0
+    a = _torus_with_uvs(fixtures, tmp_path, run, _chart_1_over_chart_0)
     before = (a / "textures" / "torus_field.png").read_bytes()
     st_before = ingest.load(a).meshes[0].uv_sets["st"].corners()
     r = run("seams", "build", a, "--mirror-fix", "--json")
@@ -355,16 +355,11 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
 def test_charts_outside_the_unit_square_are_left_out(fixtures, tmp_path, run):
     """UVs tiled by texture wrapping (a chart at u in [2, 3]) are reported, not sewn; an atlas with no
     sewing triangle at all still builds (empty lists) and loads, at every mip level."""
-    from suture.pipeline import export
     from suture.pipeline.core.model import Indexed
 
-    asset = ingest.load(fixtures / "torus.glb")
-    m = asset.meshes[0]
-    uv = m.uv_sets["st"]
-    m.uv_sets["st"] = Indexed(uv.values + [2.0, 0.0], uv.indices)
-    export.save(asset, tmp_path / "tiled.glb")
-    a = tmp_path / "asset"
-    assert run("ingest", tmp_path / "tiled.glb", "-o", a).code == 0
+    a = _torus_with_uvs(
+        fixtures, tmp_path, run, lambda m, uv: Indexed(uv.values + [2.0, 0.0], uv.indices)
+    )
     r = run("seams", "build", a, "--mips", "--json")
     assert r.code == 0, r.err
     maps = json.loads(r.out)["maps"]
