@@ -51,29 +51,60 @@ def green_gctriint(
 
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     t = vertices[faces]
-    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return _unit_normals(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+
+
+def _unit_normals(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    # an explicit cross product: np.cross costs more than the arithmetic on a few faces
+    n = np.empty_like(u)
+    n[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    n[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    n[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    return n / np.maximum(np.sqrt((n * n).sum(1)), 1e-300)[:, None]
+
+
+class ScaledNormals:
+    """The face terms of Green-coordinate deformation, s_j n'_j: each posed face's unit normal times
+    Lipman et al.'s stretch factor s_j = |(u', v')| / |(u, v)| over its edge vectors u, v. The rest
+    terms are computed once, so deforming (or updating a few faces) pays for the posed ones only."""
+
+    def __init__(self, rest: np.ndarray, faces: np.ndarray) -> None:
+        self.faces = np.asarray(faces)
+        t = rest[self.faces]
+        u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        c = np.cross(u, w)
+        self.rest = np.stack(
+            [(u * u).sum(1), (w * w).sum(1), (u * w).sum(1), np.sqrt((c * c).sum(1)) / 2], 1
+        )
+
+    def stretch(self, posed: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return self._terms(posed, which)[1]
+
+    def __call__(self, posed: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """(F, 3) s n' of the faces (or of the faces ``which``) under ``posed`` vertices."""
+        n, s = self._terms(posed, which)
+        return n * s[:, None]
+
+    def _terms(self, posed, which):
+        t = posed[self.faces[which]]
+        u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        uu, vv, uw, area = self.rest[which].T
+        num = (u * u).sum(1) * vv - 2 * (u * w).sum(1) * uw + (w * w).sum(1) * uu
+        return _unit_normals(u, w), np.sqrt(np.maximum(num, 0)) / (
+            np.sqrt(8) * np.maximum(area, 1e-300)
+        )
 
 
 def stretch_factors(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Lipman et al.'s per-face scale s_j = |(u', v')| / |(u, v)| over the face's edge vectors u, v."""
-    u, v = rest[faces[:, 1]] - rest[faces[:, 0]], rest[faces[:, 2]] - rest[faces[:, 0]]
-    u2, v2 = posed[faces[:, 1]] - posed[faces[:, 0]], posed[faces[:, 2]] - posed[faces[:, 0]]
-    num = (
-        (u2 * u2).sum(1) * (v * v).sum(1)
-        - 2 * (u2 * v2).sum(1) * (u * v).sum(1)
-        + (v2 * v2).sum(1) * (u * u).sum(1)
-    )
-    area = np.linalg.norm(np.cross(u, v), axis=1) / 2
-    return np.sqrt(np.maximum(num, 0)) / (np.sqrt(8) * np.maximum(area, 1e-300))
+    return ScaledNormals(rest, faces).stretch(posed)
 
 
 def gc_deform(
     phi: np.ndarray, psi: np.ndarray, rest: np.ndarray, faces: np.ndarray, posed: np.ndarray
 ) -> np.ndarray:
     """Points deformed by Green coordinates: phi v' + psi (s n')."""
-    n = face_normals(posed, faces) * stretch_factors(rest, posed, faces)[:, None]
-    return phi @ posed + psi @ n
+    return phi @ posed + psi @ ScaledNormals(rest, faces)(posed)
 
 
 @dataclass

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse import csr_matrix
 from suture import _native
-from suture.pipeline.cages.coords import face_normals, green, harmonic, mean_value, stretch_factors
+from suture.pipeline.cages.coords import ScaledNormals, green, harmonic, mean_value
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.weld import weld
 
@@ -689,6 +689,13 @@ class Binding:
             r0 += len(k.rows)
 
     @property
+    def face_terms(self) -> ScaledNormals:
+        """s n' of the recorded GC faces (rest terms computed once per binding)."""
+        if "_face_terms" not in self.__dict__:
+            self._face_terms = ScaledNormals(self.rig.vertices, self.faces)
+        return self._face_terms
+
+    @property
     def nbytes(self) -> int:
         """Memory of the weights deformation reads."""
         return self._rows.nbytes + sum(
@@ -754,7 +761,7 @@ class Binding:
         w, c, t = self._packed["V"]
         _native.apply_blocks(w, c, self._rows, t, np.ascontiguousarray(v), out, False)
         if len(self._packed["F"][0]):  # GC face terms
-            n = face_normals(v, self.faces) * stretch_factors(rig.vertices, v, self.faces)[:, None]
+            n = self.face_terms(v)
             w, c, t = self._packed["F"]
             _native.apply_blocks(w, c, self._rows, t, np.ascontiguousarray(n), out, True)
         return out
@@ -793,23 +800,6 @@ class Deformed:
             verts = faces.ravel()[order]
             starts = np.searchsorted(verts, np.arange(len(rig.vertices) + 1))
             self._face_of = (order // 3, starts)
-            t = rig.vertices[faces]
-            u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-            area = np.linalg.norm(np.cross(u, w), axis=1) / 2
-            self._rest = np.stack([(u * u).sum(1), (w * w).sum(1), (u * w).sum(1), area], 1)
-
-    def _face_terms(self, faces: np.ndarray) -> np.ndarray:
-        """s n' of a few faces (normals times stretch factors), with the rest terms precomputed."""
-        t = self.v[self.binding.faces[faces]]
-        u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-        n = np.empty_like(u)
-        n[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
-        n[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
-        n[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-        uu, vv, uv, area = self._rest[faces].T
-        num = (u * u).sum(1) * vv - 2 * (u * w).sum(1) * uv + (w * w).sum(1) * uu
-        scale = np.sqrt(np.maximum(num, 0)) / (np.sqrt(8) * np.maximum(area, 1e-300))
-        return n * (scale / np.maximum(np.sqrt((n * n).sum(1)), 1e-300))[:, None]
 
     def move(self, cage: str, index: int, position) -> np.ndarray:
         """Moves point ``index`` of ``cage`` (the cage file's order) to ``position``; returns the points."""
@@ -824,14 +814,14 @@ class Deformed:
         if gc:
             order, starts = self._face_of
             touched = order[starts[vid] : starts[vid + 1]]
-            before = self._face_terms(touched)
+            before = b.face_terms(self.v, touched)
         delta = np.asarray(position, float) - self.v[vid]
         self.v[vid] += delta
         per_block: dict[int, list] = {}
         for bi, j in self._vcol.get(vid, []):
             per_block.setdefault(bi, [None, [], []])[0] = j
         if gc:
-            change = self._face_terms(touched) - before
+            change = b.face_terms(self.v, touched) - before
             for i, f in enumerate(touched):
                 for bi, j in self._fcol.get(int(f), []):
                     entry = per_block.setdefault(bi, [None, [], []])
@@ -850,8 +840,7 @@ def _carry(coords: Coordinates, v: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Points placed by coordinates under cage positions v (GC stretch relative to positions ref)."""
     out = coords.vertex @ v[coords.ids]
     if coords.face is not None:
-        n = face_normals(v, coords.faces) * stretch_factors(ref, v, coords.faces)[:, None]
-        out = out + coords.face @ n
+        out = out + coords.face @ ScaledNormals(ref, coords.faces)(v)
     return out
 
 

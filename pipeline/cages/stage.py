@@ -209,11 +209,11 @@ def _csr(prim, name: str, cols: int) -> csr_matrix:
 
 
 def _deformed(A, B, faces, rest, v):
-    from suture.pipeline.cages.coords import face_normals, stretch_factors
+    from suture.pipeline.cages.coords import ScaledNormals
 
     out = A @ v
     if len(faces):
-        out = out + B @ (face_normals(v, faces) * stretch_factors(rest, v, faces)[:, None])
+        out = out + B @ ScaledNormals(rest, faces)(v)
     return out
 
 
