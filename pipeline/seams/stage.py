@@ -87,16 +87,19 @@ def build_asset(
                 if f.exists() and not force:
                     raise UsageError("already exists (use --force to replace it)", f)
             plans.append((m, tex, level, lw, lh, base, mesh_uv))
-    report, refs = [], {}
+    report, refs, charts = [], {}, {}
     for step, (m, tex, level, lw, lh, base, uv_set) in enumerate(plans):
         if progress:
             progress(step, len(plans), f"{m.name} level {level} ({lw}x{lh})")
         t0 = time.perf_counter()
-        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        key = (m.path or m.name, uv_set)
+        if key not in charts:  # the same at every mip level
+            n, lab = chart_ids(m, m.uv_sets[uv_set])
+            charts[key] = (n, lab, _charts_outside(m.uv_sets[uv_set].corners(), lab, n))
+        n_charts, labels, outside = charts[key]
         overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
-        outside = _charts_outside(m.uv_sets[uv_set].corners(), labels, n_charts)
         excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
-        table = build_table(m, lw, lh, uv_set, excluded)
+        table = build_table(m, lw, lh, uv_set, excluded, labels)
         travelers = build_travelers(m, lw, lh, uv_set, border)
         meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
                 "texture": tex.name, "level": level}  # fmt: skip

@@ -174,7 +174,12 @@ def _triangulate(
 
 
 def build_table(
-    mesh: Mesh, width: int, height: int, uv_set: str = "st", exclude: frozenset[int] = frozenset()
+    mesh: Mesh,
+    width: int,
+    height: int,
+    uv_set: str = "st",
+    exclude: frozenset[int] = frozenset(),
+    labels: np.ndarray | None = None,
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
     seams touching the charts in ``exclude`` get no sewing triangles."""
@@ -187,7 +192,8 @@ def build_table(
     xy = np.stack([st[..., 0] * width, (1.0 - st[..., 1]) * height], -1)
     face, _ = _native.rasterize(np.ascontiguousarray(xy, np.float64), width, height)
     inside = face >= 0
-    _, labels = chart_ids(mesh, uv)
+    if labels is None:  # chart id per face
+        _, labels = chart_ids(mesh, uv)
     chart = np.where(inside, labels[np.maximum(face, 0)], -1)
     trusted = trustworthy(chart)
     chart_of = np.where(trusted, chart, -1)
