@@ -107,12 +107,15 @@ def build_asset(
         seconds = time.perf_counter() - t0
         covered = np.unique(table.chart[table.chart >= 0])
         empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
-        warnings = [
-            f"chart {c} covers no texel centre at {lw}x{lh}: it has no trustworthy texel"
-            for c in empty[:20]
-        ]
-        if len(empty) > 20:
-            warnings.append(f"... and {len(empty) - 20} more charts without a texel centre")
+        warnings = []
+        if empty:
+            listed = ", ".join(map(str, empty[:20])) + (
+                f" and {len(empty) - 20} more" if len(empty) > 20 else ""
+            )
+            warnings.append(
+                f"chart{'s' if len(empty) > 1 else ''} {listed} cover{'' if len(empty) > 1 else 's'} no texel "
+                f"centre at {lw}x{lh}: no trustworthy texel to sew with"
+            )
         for c, (lo, hi) in outside.items():
             warnings.append(
                 f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
