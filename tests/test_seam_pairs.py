@@ -123,6 +123,18 @@ def test_travelers_map_on_corpus_assets(corpus):
         assert tm.inside[oj, oi].mean() > 0.9, rel
 
 
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distance, parameter) of points p (n, 2) to segments a-b (e, 2): arrays (n, e)."""
+    ab = b - a
+    t = (
+        np.einsum("ned,ed->ne", p[:, None, :] - a[None], ab)
+        / np.maximum((ab * ab).sum(1), 1e-300)[None]
+    )
+    t = np.clip(t, 0.0, 1.0)
+    q = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(p[:, None, :] - q, axis=2), t
+
+
 def _texture(asset, mesh):
     from suture.pipeline.core.images import read_texture
 
@@ -149,8 +161,6 @@ def _continuity_checks(asset):
     pick = np.random.default_rng(0).choice(len(jj), min(2000, len(jj)), replace=False)
     jj, ii = jj[pick], ii[pick]
     uv = np.stack([(ii + 0.75) / w, 1 - (jj + 0.75) / h], 1)
-    from suture.pipeline.seams.sewing import _segment_distance
-
     far = np.ones(len(uv), bool)
     for a, b in ((cmap.pairs.a0, cmap.pairs.b0), (cmap.pairs.a1, cmap.pairs.b1)):
         d, _ = _segment_distance(uv * [w, h], a * [w, h], b * [w, h])

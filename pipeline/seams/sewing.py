@@ -22,18 +22,6 @@ BAND = 1.5  # pixels: the corner fallback applies this close to a seam instance
 WRAP = {"repeat": 0, "clamp": 1, "mirror": 2}
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(distance, parameter) of points p (n, 2) to segments a-b (e, 2): arrays (n, e)."""
-    ab = b - a
-    t = (
-        np.einsum("ned,ed->ne", p[:, None, :] - a[None], ab)
-        / np.maximum((ab * ab).sum(1), 1e-300)[None]
-    )
-    t = np.clip(t, 0.0, 1.0)
-    q = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(p[:, None, :] - q, axis=2), t
-
-
 def tangent_frames(pairs: SeamPairs) -> np.ndarray:
     """(E, 2, 2, 2): the orthogonal maps of tangent vectors from each instance's chart into its twin's
     (the rotation of Eq. 7 without its longitudinal scale; a mirrored twin also reflects)."""
