@@ -86,7 +86,7 @@ def write_sidecars(
         for k in ("travelers", "cells", "entries", "triangles", "table")
     }
     m = {"format": FORMAT, "version": VERSION, **meta}
-    chart = table.chart if table.chart is not None else np.where(table.inside, 0, -1)
+    chart = table.chart
     _write_exr(folder / names["travelers"], {"seam": travelers.seam + 1, "chart": chart + 1}, m)
     # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
     _write_exr(
@@ -184,13 +184,11 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         mirrored=arr("mirrored", bool),
     )  # fmt: skip
     chart = trav[..., 1].astype(np.int64) - 1
-    from suture.pipeline.seams.table import trustworthy
-
     table = SewingTable(
-        width=w, height=h, inside=chart >= 0, trusted=trustworthy(chart), pairs=pairs,
+        width=w, height=h, chart=chart, pairs=pairs,
         tri_vertex=tris[:n_tri, :3].astype(np.int64), tri_pair=tris[:n_tri, 3].astype(np.int32),
         cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
-        quadrants=cells[..., 1].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(), chart=chart,
+        quadrants=cells[..., 1].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
     )  # fmt: skip
     travelers = TravelersMap(
         seam=trav[..., 0].astype(np.int32) - 1,

@@ -34,8 +34,7 @@ class SewingTable:
 
     width: int
     height: int
-    inside: np.ndarray  # (H, W) bool: texel centres covered by a chart
-    trusted: np.ndarray  # (H, W) bool: trustworthy texels (inside, an 8-neighbour outside)
+    chart: np.ndarray  # (H, W) chart id of each texel centre, -1 outside every chart
     pairs: SeamPairs
     tri_vertex: np.ndarray  # (T, 3) int64: texel index j * W + i, | TWIN for twin texels
     tri_pair: np.ndarray  # (T,) int32: the seam pair whose triangulation holds the triangle
@@ -46,7 +45,11 @@ class SewingTable:
     # entries: 2 * triangle + side (side 1: the triangle seen through T(s -> s')), or
     # -(2 * pair + side) - 1 for a seam instance within BAND of the cell
     entries: np.ndarray
-    chart: np.ndarray | None = None  # (H, W) chart id per texel, -1 outside
+
+    @property
+    def inside(self) -> np.ndarray:
+        """(H, W) bool: texel centres covered by a chart."""
+        return self.chart >= 0
 
     @property
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -249,12 +252,11 @@ def build_table(
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
     tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
     table = SewingTable(
-        width=width, height=height, inside=inside, trusted=trusted, pairs=pairs,
+        width=width, height=height, chart=chart, pairs=pairs,
         tri_vertex=tri_vertex, tri_pair=tri_pair,
         cell_start=np.zeros((height + 1, width + 1), np.int32),
         cell_count=np.zeros((height + 1, width + 1), np.int32),
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
-        chart=chart,
     )  # fmt: skip
     _fill_cells(table)
     return table
