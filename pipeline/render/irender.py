@@ -162,26 +162,26 @@ def calibration_grid(
 
 
 def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
-    """Whether the reference costs so few rays per pixel that no pass count can pay for itself."""
+    """Whether the reference costs so few rays per pixel that no pass count can pay for itself.
+
+    The scene's projected bounding box bounds the hit fraction without a ray, so a far, small object
+    is decided for free; otherwise the coarsest pass is probed."""
     s = ev.s
-    # The scene's projected bounding box bounds the hit fraction without a ray: a far, small object
-    # is decided for free (pass control then costs nothing over the reference).
+    per_hit = 1 + s.ao_samples + s.shadow_samples
     bound = s.camera.screen_fraction(*ev.scene.bounds, s.width, s.height)
-    per_pixel = 1 + bound * (1 + s.ao_samples + s.shadow_samples)
-    if per_pixel < EXPLORE_FACTOR:
-        return True, {
-            "predicted_rays": {"1": round(per_pixel * s.width * s.height, 1)},
-            "candidates": {},
-            "reason": f"the reference is cheap (at most {per_pixel:.2f} rays per pixel: the scene covers at most "
-            f"{bound:.1%} of the image): interpolation cannot pay for itself",
-        }
-    x, y = calibration_grid(s.width, s.height)
-    hit_fraction = float(ev.probe(x, y).hit.mean())
-    per_pixel = 1 + hit_fraction * (1 + s.ao_samples + s.shadow_samples)
+    per_pixel = 1 + bound * per_hit
+    why = (
+        f"at most {per_pixel:.2f} rays per pixel: the scene covers at most {bound:.1%} of the image"
+    )
+    if per_pixel >= EXPLORE_FACTOR:
+        x, y = calibration_grid(s.width, s.height)
+        hit_fraction = float(ev.probe(x, y).hit.mean())
+        per_pixel = 1 + hit_fraction * per_hit
+        why = f"{per_pixel:.2f} rays per pixel; hit fraction {hit_fraction:.2f}"
     info = {
         "predicted_rays": {"1": round(per_pixel * s.width * s.height, 1)},
         "candidates": {},
-        "reason": f"the reference is cheap ({per_pixel:.2f} rays per pixel; hit fraction {hit_fraction:.2f}): interpolation cannot pay for itself",
+        "reason": f"the reference is cheap ({why}): interpolation cannot pay for itself",
     }
     return per_pixel < EXPLORE_FACTOR, info
 
