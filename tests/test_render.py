@@ -95,17 +95,17 @@ def test_sizes_that_are_not_power_of_two_plus_one(clustered):
         assert r["kinds"].shape == (w * h,)
 
 
+def _sphere_asset(tmp_path, name: str, radius: float):
+    """An asset folder holding one small icosphere at the origin."""
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=radius)
+    a = tmp_path / name
+    mesh = Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))
+    write_asset_dir(Asset(name=name, meshes=[mesh]), a, "0.1.0")
+    return a
+
+
 def test_pass_control_picks_reference_when_interpolation_cannot_pay(tmp_path):
-    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.02)
-    a = tmp_path / "far"
-    write_asset_dir(
-        Asset(
-            name="far",
-            meshes=[Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))],
-        ),
-        a,
-        "0.1.0",
-    )
+    a = _sphere_asset(tmp_path, "far", 0.02)
     ref = run(a, RenderOptions(width=129, height=129, view="front", fov=0.5, **SMALL))
     ir = run(
         a, RenderOptions(width=129, height=129, view="front", fov=0.5, mode="irender", **SMALL)
@@ -124,16 +124,7 @@ def test_a_far_small_object_costs_no_probe_rays(tmp_path):
     the reference without a single probe, so I-Render casts exactly the reference's rays."""
     from suture.pipeline.render.camera import look_at
 
-    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
-    a = tmp_path / "small"
-    write_asset_dir(
-        Asset(
-            name="small",
-            meshes=[Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))],
-        ),
-        a,
-        "0.1.0",
-    )
+    a = _sphere_asset(tmp_path, "small", 0.05)
     opts = dict(width=129, height=129, view="front", distance=6.0, **SMALL)
     ref = run(a, RenderOptions(**opts))
     ir = run(a, RenderOptions(mode="irender", **opts))
