@@ -337,7 +337,9 @@ NB_MODULE(_native, m) {
          nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> pair,
          nb::ndarray<const double, nb::shape<-1, 2, 2, 3>, nb::c_contig, nb::device::cpu> to_twin,
          nb::ndarray<const double, nb::shape<-1, 2, 4>, nb::c_contig, nb::device::cpu> segment,
-         nb::ndarray<const double, nb::shape<-1, 2, 2, 2>, nb::c_contig, nb::device::cpu> frame, double band,
+         nb::ndarray<const double, nb::shape<-1, 2, 2, 2>, nb::c_contig, nb::device::cpu> frame,
+         nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> chart,
+         nb::ndarray<const int32_t, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> pair_chart, double band,
          nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> uv, bool tangent,
          int threads) {
         int h = int(tex.shape(0)), w = int(tex.shape(1)), c = int(tex.shape(2));
@@ -347,8 +349,11 @@ NB_MODULE(_native, m) {
             cell_count.shape(0) != size_t(h + 1) || cell_count.shape(1) != size_t(w + 1) ||
             quadrants.shape(0) != size_t(h + 1) || quadrants.shape(1) != size_t(w + 1))
           throw suture::FormatError("sewing cells do not match the texture size");
-        if (texel.shape(0) != T || pair.shape(0) != T || segment.shape(0) != E || frame.shape(0) != E)
+        if (texel.shape(0) != T || pair.shape(0) != T || segment.shape(0) != E || frame.shape(0) != E ||
+            pair_chart.shape(0) != E)
           throw suture::FormatError("sewing triangle arrays disagree in length");
+        if (chart.shape(0) != size_t(h) || chart.shape(1) != size_t(w))
+          throw suture::FormatError("sewing chart map does not match the texture size");
         for (size_t i = 0; i < cells; ++i) {
           int64_t a = cell_start.data()[i], k = cell_count.data()[i];
           if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries.shape(0))))
@@ -380,6 +385,8 @@ NB_MODULE(_native, m) {
                              to_twin.data(),
                              segment.data(),
                              frame.data(),
+                             chart.data(),
+                             pair_chart.data(),
                              band};
         size_t n = uv.shape(0);
         std::vector<float> out(n * size_t(c));
@@ -390,8 +397,8 @@ NB_MODULE(_native, m) {
         return to_numpy(std::move(out), {n, size_t(c)});
       },
       "texture"_a, "wrap_s"_a, "wrap_t"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a,
-      "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "band"_a, "uv"_a,
-      "tangent"_a = false, "threads"_a = 2,
+      "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "chart"_a, "pair_chart"_a, "band"_a,
+      "uv"_a, "tangent"_a = false, "threads"_a = 2,
       "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
   m.def(
       "sew_cells",

@@ -33,6 +33,29 @@ void bilinear(const float *tex, int w, int h, int c, int ws, int wt, double u, d
   }
 }
 
+// Bilinear over the corners whose texel belongs to chart `chart_id` only (weights renormalized), so a
+// lookup near a chart's edge never reads the gutter or another chart. False when no corner is in it.
+bool chart_bilinear(const float *tex, const int32_t *chart, int32_t chart_id, int w, int h, int c, int ws,
+                    int wt, double u, double v, double *o) {
+  double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
+  double x0 = std::floor(x), y0 = std::floor(y), fx = x - x0, fy = y - y0;
+  int64_t xs[2] = {wrap(int64_t(x0), w, ws), wrap(int64_t(x0) + 1, w, ws)};
+  int64_t ys[2] = {wrap(int64_t(y0), h, wt), wrap(int64_t(y0) + 1, h, wt)};
+  double wx[2] = {1 - fx, fx}, wy[2] = {1 - fy, fy}, total = 0.0;
+  for (int k = 0; k < c; ++k) o[k] = 0.0;
+  for (int b = 0; b < 2; ++b)
+    for (int a = 0; a < 2; ++a) {
+      int64_t t = ys[b] * w + xs[a];
+      if (chart[t] != chart_id) continue;
+      double wt_ = wx[a] * wy[b];
+      total += wt_;
+      for (int k = 0; k < c; ++k) o[k] += wt_ * double(tex[t * c + k]);
+    }
+  if (total <= 1e-12) return false;
+  for (int k = 0; k < c; ++k) o[k] /= total;
+  return true;
+}
+
 inline double seg_dist(const double *s, double px, double py) {
   double dx = s[2] - s[0], dy = s[3] - s[1], l2 = dx * dx + dy * dy;
   double t = l2 > 0 ? ((px - s[0]) * dx + (py - s[1]) * dy) / l2 : 0.0;
@@ -112,15 +135,29 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
             }
             done = true;
           } else if (near_pair >= 0 && near <= s.band) {
-            // no triangle holds the point (a chart corner): the mean of both instances' bilinear
-            // values is the same seen from either side
+            // No triangle holds the point (a chart corner): the mean of both instances' values, each
+            // bilinear over its own chart's texels only, is the same seen from either side and never
+            // reads a gutter.
             const double *M = s.to_twin + (size_t(near_pair) * 2 + size_t(near_side)) * 6;
             double tx = M[0] * px + M[1] * py + M[2], ty = M[3] * px + M[4] * py + M[5];
-            bilinear(tex, w, h, c, wrap_s, wrap_t, u, v, val);
-            bilinear(tex, w, h, c, wrap_s, wrap_t, tx / w, 1.0 - ty / h, tmp);
-            if (tangent && c >= 2)
+            int32_t own = s.pair_chart[size_t(near_pair) * 2 + size_t(near_side)];
+            int32_t other = s.pair_chart[size_t(near_pair) * 2 + size_t(1 - near_side)];
+            bool ok0 = chart_bilinear(tex, s.chart, own, w, h, c, wrap_s, wrap_t, u, v, val);
+            bool ok1 =
+                chart_bilinear(tex, s.chart, other, w, h, c, wrap_s, wrap_t, tx / w, 1.0 - ty / h, tmp);
+            if (ok1 && tangent && c >= 2)
               rotate_tangent(s.frame + (size_t(near_pair) * 2 + size_t(1 - near_side)) * 4, tmp);
-            for (int k = 0; k < c; ++k) val[k] = 0.5 * (val[k] + tmp[k]);
+            if (!ok0 && !ok1) {  // neither chart has a texel in reach (tiny charts): plain lookups
+              bilinear(tex, w, h, c, wrap_s, wrap_t, u, v, val);
+              bilinear(tex, w, h, c, wrap_s, wrap_t, tx / w, 1.0 - ty / h, tmp);
+              if (tangent && c >= 2)
+                rotate_tangent(s.frame + (size_t(near_pair) * 2 + size_t(1 - near_side)) * 4, tmp);
+              ok0 = ok1 = true;
+            }
+            if (ok0 && ok1)
+              for (int k = 0; k < c; ++k) val[k] = 0.5 * (val[k] + tmp[k]);
+            else if (ok1)
+              for (int k = 0; k < c; ++k) val[k] = tmp[k];
             done = true;
           }
         }

@@ -13,14 +13,16 @@ struct SewingView {
   const int32_t *cell_start;  // (h + 1) * (w + 1)
   const int32_t *cell_count;
   const uint8_t *quadrants;
-  const int32_t *entries;  // 2 * triangle + side
-  const double *pos;       // (T, 2, 3, 2) pixel positions per side
-  const int64_t *texel;    // (T, 3) flat texel index, bit 31 set for a side-1 (twin) texel
-  const int32_t *pair;     // (T,)
-  const double *to_twin;   // (E, 2, 2, 3): [pair][side] the pixel-space map to the other instance
-  const double *segment;   // (E, 2, 4): [pair][side] ax, ay, bx, by in pixels
-  const double *frame;     // (E, 2, 2, 2): [pair][side] tangent vectors of side's chart into the other's
-  double band;             // pixels: the fallback applies this close to a seam instance
+  const int32_t *entries;     // 2 * triangle + side
+  const double *pos;          // (T, 2, 3, 2) pixel positions per side
+  const int64_t *texel;       // (T, 3) flat texel index, bit 31 set for a side-1 (twin) texel
+  const int32_t *pair;        // (T,)
+  const double *to_twin;      // (E, 2, 2, 3): [pair][side] the pixel-space map to the other instance
+  const double *segment;      // (E, 2, 4): [pair][side] ax, ay, bx, by in pixels
+  const double *frame;        // (E, 2, 2, 2): [pair][side] tangent vectors of side's chart into the other's
+  const int32_t *chart;       // (h, w) chart id of each texel, -1 outside
+  const int32_t *pair_chart;  // (E, 2): [pair][side] the chart of that seam instance
+  double band;                // pixels: the fallback applies this close to a seam instance
 };
 
 // tex: (h, w, c) float32 rows from the top; wrap: 0 repeat, 1 clamp, 2 mirror; uv: (n, 2) st (v up).

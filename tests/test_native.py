@@ -181,6 +181,8 @@ def test_sewing_kernels_check_every_index():
     to_twin = np.zeros((1, 2, 2, 3))
     seg = np.zeros((1, 2, 4))
     frame = np.zeros((1, 2, 2, 2))
+    charts = np.zeros((4, 4), np.int32)
+    pair_charts = np.zeros((1, 2), np.int32)
     uv = np.full((3, 2), 0.5)
     ok = dict(texel=texel, pair=pair)
 
@@ -189,7 +191,7 @@ def test_sewing_kernels_check_every_index():
     def call(entries=none, cell_count=count, **over):
         a = {**ok, **over}
         return _native.sew_sample(tex, 0, 0, cells, cell_count, quads, entries, pos, a["texel"], a["pair"],
-                                  to_twin, seg, frame, 1.5, uv)  # fmt: skip
+                                  to_twin, seg, frame, charts, pair_charts, 1.5, uv)  # fmt: skip
 
     assert call().shape == (3, 3)
     bad_count = count.copy()

@@ -82,6 +82,8 @@ class ContinuityMap:
             np.ascontiguousarray(np.stack([fwd[:, :2], back[:, :2]], 1), np.float64),
             np.ascontiguousarray(segment.reshape(len(pr), 2, 4), np.float64),
             np.ascontiguousarray(tangent_frames(pr), np.float64),
+            np.ascontiguousarray(t.chart, np.int32),
+            np.ascontiguousarray(t.pair_charts, np.int32),
             BAND,
         )
 

@@ -107,7 +107,7 @@ def write_sidecars(
         "pairs": {
             "a0": pr.a0.tolist(), "b0": pr.b0.tolist(), "a1": pr.a1.tolist(), "b1": pr.b1.tolist(),
             "f0": pr.f0.tolist(), "f1": pr.f1.tolist(), "vertices": pr.vertices.tolist(),
-            "mirrored": pr.mirrored.tolist(),
+            "mirrored": pr.mirrored.tolist(), "charts": table.pair_charts.tolist(),
         },
     }  # fmt: skip
     target = folder / names["table"]
@@ -159,8 +159,11 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     texel = tris[:n_tri, :3].astype(np.int64) & 0x7FFFFFFF
     entry = ents[:n_ent].view(np.int32).astype(np.int64)
     inst = -entry[entry < 0] - 1
+    charts = np.asarray(doc["pairs"]["charts"], np.int64).reshape(-1, 2)
     if (
-        (texel >= w * h).any()
+        len(charts) != n_pairs
+        or (charts < 0).any()
+        or (texel >= w * h).any()
         or (tris[:n_tri, 3].astype(np.int64) >= n_pairs).any()
         or (entry[entry >= 0] >> 1 >= n_tri).any()
         or (inst >= 2 * n_pairs).any()
@@ -186,6 +189,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     chart = trav[..., 1].astype(np.int64) - 1
     table = SewingTable(
         width=w, height=h, chart=chart, pairs=pairs,
+        pair_charts=np.asarray(p["charts"], np.int32).reshape(-1, 2),
         tri_vertex=tris[:n_tri, :3].astype(np.int64), tri_pair=tris[:n_tri, 3].astype(np.int32),
         cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
         quadrants=cells[..., 1].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),

@@ -36,6 +36,7 @@ class SewingTable:
     height: int
     chart: np.ndarray  # (H, W) chart id of each texel centre, -1 outside every chart
     pairs: SeamPairs
+    pair_charts: np.ndarray  # (E, 2) chart id of each seam pair's two instances
     tri_vertex: np.ndarray  # (T, 3) int64: texel index j * W + i, | TWIN for twin texels
     tri_pair: np.ndarray  # (T,) int32: the seam pair whose triangulation holds the triangle
     # cells are the squares between texel centres, (H + 1, W + 1)
@@ -253,6 +254,7 @@ def build_table(
     tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
     table = SewingTable(
         width=width, height=height, chart=chart, pairs=pairs,
+        pair_charts=np.stack([labels[pairs.f0], labels[pairs.f1]], 1).astype(np.int32),
         tri_vertex=tri_vertex, tri_pair=tri_pair,
         cell_start=np.zeros((height + 1, width + 1), np.int32),
         cell_count=np.zeros((height + 1, width + 1), np.int32),
