@@ -4,8 +4,9 @@ chart, in the native core), built from the asset or loaded from the sidecar file
 writes (``pipeline.seams.sidecar``).
 
 Where no sewing triangle holds a point near a seam (chart corners, where the thesis builds its
-non-shared triangulation), the sampler returns the mean of both seam instances' bilinear values,
-which is the same seen from either side, so the filter stays continuous across the seam there too.
+non-shared triangulation), the sampler returns the mean of both seam instances' values, each a
+bilinear lookup over its own chart's texels only (no gutter is read); the mean is the same seen from
+either side, so the filter stays continuous across the seam there too.
 """
 
 from __future__ import annotations
