@@ -173,24 +173,34 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
 namespace suture {
 namespace {
 
-// Separating axes of a triangle and an axis-aligned box (2D); touching within eps counts as overlap.
+// Whether a triangle meets the half-open box [x0, x1) x [y0, y1), the points a lookup assigns to it
+// (floor), to within eps: the triangle is clipped to the closed box and some point of the clipped
+// polygon must lie left of x1 and some above y1 (the polygon is convex, so then one lies in both).
+// Touching only the right or bottom edge does not count: those points belong to the next cell.
 bool tri_box(const double *t, double x0, double y0, double x1, double y1) {
   const double eps = 1e-9;
-  double tx0 = std::min(std::min(t[0], t[2]), t[4]), tx1 = std::max(std::max(t[0], t[2]), t[4]);
-  double ty0 = std::min(std::min(t[1], t[3]), t[5]), ty1 = std::max(std::max(t[1], t[3]), t[5]);
-  if (tx0 > x1 + eps || tx1 < x0 - eps || ty0 > y1 + eps || ty1 < y0 - eps) return false;
-  for (int k = 0; k < 3; ++k) {
-    const double *p = t + 2 * k, *q = t + 2 * ((k + 1) % 3), *r = t + 2 * ((k + 2) % 3);
-    double nx = p[1] - q[1], ny = q[0] - p[0];
-    double tp = nx * p[0] + ny * p[1], tr = nx * r[0] + ny * r[1];
-    double tmin = std::min(tp, tr), tmax = std::max(tp, tr);
-    double c[4] = {nx * x0 + ny * y0, nx * x1 + ny * y0, nx * x1 + ny * y1, nx * x0 + ny * y1};
-    double bmin = std::min(std::min(c[0], c[1]), std::min(c[2], c[3]));
-    double bmax = std::max(std::max(c[0], c[1]), std::max(c[2], c[3]));
-    double tol = eps * (std::fabs(nx) + std::fabs(ny) + 1);
-    if (bmin > tmax + tol || bmax < tmin - tol) return false;
+  double a[16], b[16];
+  int n = 3;
+  for (int k = 0; k < 6; ++k) a[k] = t[k];
+  const double lim[4] = {x0 - eps, x1 + eps, y0 - eps, y1 + eps};
+  for (int plane = 0; plane < 4 && n > 0; ++plane) {
+    int axis = plane / 2, m = 0;
+    double sign = plane % 2 ? -1.0 : 1.0;  // keep sign * (p - lim) >= 0
+    for (int k = 0; k < n; ++k) {
+      const double *p = a + 2 * k, *q = a + 2 * ((k + 1) % n);
+      double dp = sign * (p[axis] - lim[plane]), dq = sign * (q[axis] - lim[plane]);
+      if (dp >= 0) b[2 * m] = p[0], b[2 * m + 1] = p[1], ++m;
+      if ((dp >= 0) != (dq >= 0)) {
+        double s = dp / (dp - dq);
+        b[2 * m] = p[0] + s * (q[0] - p[0]), b[2 * m + 1] = p[1] + s * (q[1] - p[1]), ++m;
+      }
+    }
+    n = m;
+    for (int k = 0; k < 2 * n; ++k) a[k] = b[k];
   }
-  return true;
+  bool left = false, above = false;
+  for (int k = 0; k < n; ++k) left |= a[2 * k] < x1 - eps, above |= a[2 * k + 1] < y1 - eps;
+  return left && above;
 }
 
 }  // namespace

@@ -167,6 +167,27 @@ def _continuity_checks(asset):
         far &= d.min(axis=1) > 3
     assert far.sum() > 100
     assert np.array_equal(cmap.sample(uv[far], tex), bilinear(tex, uv[far]).astype(np.float32))
+    # So it is next to the border, in every cell whose four texels lie in one chart and that no seam
+    # crosses: the edge of that region is where the sewing triangles take over, continuously.
+    c = cmap.table.chart
+    same = (c[:-1, :-1] >= 0) & (c[:-1, :-1] == c[:-1, 1:])
+    same &= (c[:-1, :-1] == c[1:, :-1]) & (c[:-1, :-1] == c[1:, 1:])
+    jj, ii = np.nonzero(same)
+    from scipy.spatial import cKDTree
+
+    px = lambda q: np.stack([q[:, 0] * w, (1 - q[:, 1]) * h], 1)  # noqa: E731
+    a = np.concatenate([px(cmap.pairs.a0), px(cmap.pairs.a1)])
+    b = np.concatenate([px(cmap.pairs.b0), px(cmap.pairs.b1)])
+    steps = np.maximum(np.ceil(np.linalg.norm(b - a, axis=1) / 0.25), 1).astype(int)
+    t = np.concatenate([np.linspace(0, 1, n + 1) for n in steps])
+    k = np.repeat(np.arange(len(a)), steps + 1)
+    d, _ = cKDTree(a[k] + t[:, None] * (b[k] - a[k])).query(np.stack([ii + 1.0, jj + 1.0], 1))
+    near, crossed = d < 3, d <= 0.75 + 0.125  # points 0.25 apart: within 0.125 of the segment
+    jj, ii = jj[near & ~crossed], ii[near & ~crossed]
+    assert len(jj) > 100
+    f = np.random.default_rng(1).uniform(0, 1, (len(jj), 2))
+    uv = np.stack([(ii + 0.5 + f[:, 0]) / w, 1 - (jj + 0.5 + f[:, 1]) / h], 1)
+    assert np.array_equal(cmap.sample(uv, tex), bilinear(tex, uv).astype(np.float32))
 
 
 def test_continuity_map_is_continuous_on_the_fixtures(fixtures):

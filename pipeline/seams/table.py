@@ -23,7 +23,8 @@ import numpy as np
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 
-RADIUS = 2.0  # texels: trustworthy texels this close to a seam instance join its triangulation
+RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam edges that cross the
+# square of its eight neighbours' centres (3.4.1)
 BAND = 1.5  # pixels: cells this close to a seam instance list it (the sampler's corner fallback)
 TWIN = np.int64(1) << 31  # vertex flag: a twin texel, placed by T(s' -> s)
 
@@ -104,7 +105,7 @@ def _near_all(
     chart_of: np.ndarray, chart: np.ndarray, a: np.ndarray, b: np.ndarray, third: np.ndarray
 ):
     """For every seam instance k (pixel segment a[k]-b[k] of a face of chart ``chart[k]``): the flat
-    indices of the trustworthy texels of that chart within RADIUS of the segment, on the side of its
+    indices of the trustworthy texels of that chart whose neighbour square the segment crosses, on the side of its
     line where the face lies (``third``: the face's corner off the edge). Returns (instance, texel),
     sorted by instance then texel."""
     h, w = chart_of.shape
@@ -121,12 +122,29 @@ def _near_all(
     k, jj, ii = k[keep], jj[keep], ii[keep]
     c = np.stack([ii + 0.5, jj + 0.5], 1)
     ab = b[k] - a[k]
-    t = np.clip(((c - a[k]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
-    d = np.linalg.norm(c - (a[k] + t[:, None] * ab), axis=1)
+    d = _square_reach(c, a[k], b[k])
     face_side = ab[:, 0] * (third[k, 1] - a[k, 1]) - ab[:, 1] * (third[k, 0] - a[k, 0])
     side = ab[:, 0] * (c[:, 1] - a[k, 1]) - ab[:, 1] * (c[:, 0] - a[k, 0])
-    sel = (d <= RADIUS) & (side * face_side >= 0)
+    sel = d & (side * face_side >= 0)
     return k[sel], (jj[sel] * w + ii[sel]).astype(np.int64)
+
+
+def _square_reach(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each segment a-b meets the square of half-side RADIUS around c (the square of a texel's
+    eight neighbours for RADIUS 1): Liang-Barsky clipping of the segment to the square."""
+    lo, hi = np.zeros(len(c)), np.ones(len(c))
+    for axis in (0, 1):
+        d = b[:, axis] - a[:, axis]
+        e0 = c[:, axis] - RADIUS - a[:, axis]
+        e1 = c[:, axis] + RADIUS - a[:, axis]
+        flat = np.abs(d) < 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = e0 / d, e1 / d
+        t0, t1 = np.minimum(t0, t1), np.maximum(t0, t1)
+        inside = (e0 <= 0) & (e1 >= 0)
+        lo = np.where(flat, np.where(inside, lo, 2.0), np.maximum(lo, t0))
+        hi = np.where(flat, np.where(inside, hi, -1.0), np.minimum(hi, t1))
+    return lo <= hi
 
 
 def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
@@ -260,7 +278,7 @@ def build_table(
         cell_count=np.zeros((height + 1, width + 1), np.int32),
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
-    _fill_cells(table)
+    _fill_cells(table, (third0, third1))
     return table
 
 
@@ -286,8 +304,10 @@ def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return tri[np.arange(len(tri)), np.argmax(d, axis=1)]
 
 
-def _seam_cells(pairs: SeamPairs, w: int, h: int):
-    """(cell j, cell i, instance 2 * pair + side) of the cells within BAND of each seam instance."""
+def _seam_cells(pairs: SeamPairs, w: int, h: int, thirds: tuple[np.ndarray, np.ndarray]):
+    """(cell j, cell i, instance 2 * pair + side) of the cells within BAND of each seam instance that
+    reach its face's side of the seam line (``thirds``: each face's corner off the edge, per side).
+    Beyond the line lies the gutter, which no lookup of that face reads."""
     px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
     out = []
     for side, (a, b) in enumerate(((pairs.a0, pairs.b0), (pairs.a1, pairs.b1))):
@@ -297,12 +317,41 @@ def _seam_cells(pairs: SeamPairs, w: int, h: int):
         ab = b[owner] - a[owner]
         t = np.clip(((centre - a[owner]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
         d = np.linalg.norm(centre - (a[owner] + t[:, None] * ab), axis=1)
-        keep = d <= BAND + 0.75
+        third = thirds[side][owner] - a[owner]
+        toward = np.sign(ab[:, 0] * third[:, 1] - ab[:, 1] * third[:, 0])
+        length = np.maximum(np.hypot(ab[:, 0], ab[:, 1]), 1e-300)
+        reach = np.full(len(owner), -np.inf)
+        for dx, dy in ((-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):  # the cell's corners
+            q = centre + [dx, dy] - a[owner]
+            reach = np.maximum(reach, toward * (ab[:, 0] * q[:, 1] - ab[:, 1] * q[:, 0]) / length)
+        keep = (d <= BAND + 0.75) & (reach >= -1e-6)
         out.append((j[keep], i[keep], 2 * owner[keep] + side))
     return tuple(np.concatenate(x) for x in zip(*out, strict=True))
 
 
-def _fill_cells(table: SewingTable) -> None:
+def bilinear_cells(chart: np.ndarray, pairs: SeamPairs) -> np.ndarray:
+    """(H + 1, W + 1) bool: cells whose four corner texels lie in one chart and that no seam instance
+    reaches; there plain bilinear is exact and continuous, and the cell lists nothing. The edge of this
+    region joins 4-adjacent trustworthy texels, which are segments of every triangulation near it."""
+    h, w = chart.shape
+    c = chart[:-1, :-1]
+    same = (c >= 0) & (c == chart[:-1, 1:]) & (c == chart[1:, :-1]) & (c == chart[1:, 1:])
+    out = np.zeros((h + 1, w + 1), bool)
+    out[1:h, 1:w] = same
+    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
+    for a, b in ((pairs.a0, pairs.b0), (pairs.a1, pairs.b1)):
+        a, b = px(a), px(b)
+        owner, j, i = _cells_of(np.minimum(a, b), np.maximum(a, b), w, h)
+        centre = np.stack([i + 1.0, j + 1.0], 1)
+        ab = b[owner] - a[owner]
+        t = np.clip(((centre - a[owner]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
+        d = np.linalg.norm(centre - (a[owner] + t[:, None] * ab), axis=1)
+        near = d <= 0.7072  # within the cell's circumradius: the segment may cross it
+        out[j[near] + 1, i[near] + 1] = False
+    return out
+
+
+def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> None:
     """The cells' lists: every seam instance in the cells within BAND of it (as -(2 pair + side) - 1),
     and every triangle copy in the cells it overlaps (exactly, by separating axes) that list its own
     seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters of
@@ -310,7 +359,9 @@ def _fill_cells(table: SewingTable) -> None:
     pos = table.positions()  # (T, 2, 3, 2)
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
-    j, i, inst = _seam_cells(table.pairs, w, h)
+    j, i, inst = _seam_cells(table.pairs, w, h, thirds)
+    keep = ~bilinear_cells(table.chart, table.pairs)[j + 1, i + 1]
+    j, i, inst = j[keep], i[keep], inst[keep]
     inst_cell = (j + 1) * (w + 1) + (i + 1)
     known = np.sort(inst_cell.astype(np.int64) * n_inst + inst)  # each instance visits a cell once
     from suture import _native
