@@ -48,6 +48,18 @@ def test_build_writes_sidecars_layer_and_loads_them(torus_asset, run):
     cmap = seams.ContinuityMap.load(torus_asset / "asset.usda")
     assert cmap.source is not None and cmap.source.name == "torus_field.torus.table.json"
     built = seams.ContinuityMap(ingest.load(torus_asset).meshes[0], 256, 256)
+    for k in (
+        "tri_vertex",
+        "tri_pair",
+        "entries",
+        "cell_count",
+        "cell_start",
+        "quadrants",
+        "chart",
+    ):
+        assert np.array_equal(getattr(cmap.table, k), getattr(built.table, k)), k
+    for k in ("a0", "b0", "a1", "b1", "f0", "f1", "vertices", "mirrored"):
+        assert np.array_equal(getattr(cmap.pairs, k), getattr(built.pairs, k)), k  # bit-exact
     uv = np.random.default_rng(1).uniform(0, 1, (50_000, 2))
     p0, p1, _ = sample_points(cmap.pairs, 256, 256)
     uv = np.vstack([uv, p0, p1])
@@ -97,17 +109,32 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     assert run("seams", "build", torus_asset, "--force").code == 0
     from suture.pipeline.seams.sidecar import _read_exr, _write_exr
 
-    tri_file = tex / "torus_field.torus.triangles.exr"
-    px = _read_exr(tri_file, ["v0", "v1", "v2", "pair"])
+    vert_file = tex / "torus_field.torus.vertices.exr"
+    good = _read_exr(vert_file, ["texel"])
+    px = good.copy()
     px[0, 0, 0] = 256 * 256 + 5  # a texel index past the texture
-    _write_exr(tri_file, {k: px[..., n] for n, k in enumerate(["v0", "v1", "v2", "pair"])}, {})
+    _write_exr(vert_file, {"texel": px[..., 0]}, {})
     with pytest.raises(InputError, match="sidecar indices out of range"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
+    _write_exr(vert_file, {"texel": good[..., 0]}, {})
+    tri_file = tex / "torus_field.torus.triangles.exr"
+    px = _read_exr(tri_file, ["v0", "v1", "v2"])
+    px[0, 0, 1] = 10_000  # a corner past its pair's vertices
+    _write_exr(tri_file, {k: px[..., n] for n, k in enumerate(["v0", "v1", "v2"])}, {})
+    with pytest.raises(InputError, match="sidecar indices out of range"):
+        seams.ContinuityMap.load(torus_asset / "asset.usda")
+    _write_exr(tri_file, {"v0": px[..., 0], "v1": px[..., 1] * 0, "v2": px[..., 2]}, {})
+    seams.ContinuityMap.load(torus_asset / "asset.usda")  # in range again: loads
     table = tex / "torus_field.torus.table.json"
     doc = json.loads(table.read_text())
     doc["version"] = 7
     table.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="not a continuity map table"):
+        seams.ContinuityMap.load(torus_asset / "asset.usda")
+    doc["version"] = 2
+    doc["pairs"]["f0"] = doc["pairs"]["f1"][:-8]  # a truncated array
+    table.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="pairs.f0 does not decode"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
 
 

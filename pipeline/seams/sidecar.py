@@ -4,16 +4,19 @@ For a base name B (texture stem, mesh name, mip level) in ``ASSET_DIR/textures/`
 
 * ``B.travelers.exr`` (W x H): ``seam`` = 2 * pair + side + 1 of the seam instance whose security
   border holds the texel (0: none); ``chart`` = chart id + 1 of the texel centre (0: outside).
-* ``B.cells.exr`` ((W + 1) x (H + 1), the squares between texel centres): ``start`` and ``count`` of
-  the cell's list in ``B.entries.exr``, and ``quadrants``, 4 bits telling which quarters of the cell
-  a listed triangle reaches (Fig. 31).
+* ``B.cells.exr`` ((W + 1) x (H + 1), the squares between texel centres): ``cell`` = 16 * count +
+  quadrants: the length of the cell's list in ``B.entries.exr`` (lists follow each other in row-major
+  cell order) and 4 bits telling which quarters of the cell a listed triangle reaches (Fig. 31).
 * ``B.entries.exr`` (1024 wide, row-major): the lists; an entry is 2 * triangle + side, or, stored as
   a negative int32, -(2 * pair + side) - 1 for a seam instance near the cell.
-* ``B.triangles.exr`` (1024 wide, one pixel per triangle): ``v0``, ``v1``, ``v2`` = texel index
-  j * W + i of each vertex (bit 31 set for a twin texel, placed by T(s' -> s)) and ``pair``.
+* ``B.vertices.exr`` (1024 wide): each seam pair's triangulation vertices in turn (the table gives
+  how many per pair), ``texel`` = texel index j * W + i, bit 31 set for a twin texel (placed by
+  T(s' -> s)).
+* ``B.triangles.exr`` (1024 wide, one pixel per triangle, grouped by pair in pair order): ``v0``,
+  ``v1``, ``v2`` = the vertices' positions in their pair's run of ``B.vertices.exr``.
 * ``B.table.json``: the index (format, version, resolution, mesh, UV set, border, counts, file names)
-  and the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow);
-  described by ``schemas/continuity_map.schema.json``.
+  and the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow) as
+  base64 little-endian arrays; described by ``schemas/continuity_map.schema.json``.
 
 Integer channels are UINT EXR channels; every EXR carries the same metadata as string attributes.
 All files are zip-compressed and byte-identical for the same inputs.
@@ -21,9 +24,11 @@ All files are zip-compressed and byte-identical for the same inputs.
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import tempfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +39,7 @@ from suture.pipeline.seams.table import SewingTable
 from suture.pipeline.seams.travelers import TravelersMap
 
 FORMAT = "suture-continuity-map"
-VERSION = 1
+VERSION = 2
 ROW = 1024  # width of the list images
 
 
@@ -66,6 +71,49 @@ def _read_exr(path: Path, names: list[str]) -> np.ndarray:
     return px[..., [have.index(n) for n in names]]
 
 
+# the pair arrays of the table: name -> (dtype, columns; 0 for a flat array)
+PAIR_ARRAYS = {
+    "a0": ("<f8", 2), "b0": ("<f8", 2), "a1": ("<f8", 2), "b1": ("<f8", 2),
+    "f0": ("<i4", 0), "f1": ("<i4", 0), "vertices": ("<i4", 2), "mirrored": ("|u1", 0),
+    "charts": ("<i4", 2), "vertex_count": ("<i4", 0), "triangle_count": ("<i4", 0),
+}  # fmt: skip
+
+
+def _pack(values: np.ndarray, dtype: str) -> str:
+    """An array as base64 of its zlib-compressed little-endian bytes."""
+    raw = np.ascontiguousarray(values, np.dtype(dtype)).tobytes()
+    return base64.b64encode(zlib.compress(raw, 9)).decode("ascii")
+
+
+def _unpack(text: str, dtype: str, count: int, columns: int) -> np.ndarray | None:
+    """``_pack``'s array, or None when it does not decode to ``count`` rows."""
+    try:
+        raw = zlib.decompress(base64.b64decode(text, validate=True))
+    except (ValueError, zlib.error):
+        return None
+    dt = np.dtype(dtype)
+    width = max(columns, 1)
+    if len(raw) != count * width * dt.itemsize:
+        return None
+    a = np.frombuffer(raw, dt).astype(dt.newbyteorder("="))
+    return a.reshape(count, columns) if columns else a
+
+
+def _local_vertices(table: SewingTable) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertex texels grouped by pair, vertices per pair, triangle corners as positions in their
+    pair's run) of the table's triangles, which are grouped by pair in pair order."""
+    pair = table.tri_pair.astype(np.int64)
+    if len(pair) and (np.diff(pair) < 0).any():
+        raise ValueError("sewing triangles must be grouped by pair")
+    key = (pair[:, None] << 33) | table.tri_vertex.astype(np.int64)
+    unique, inverse = np.unique(key.reshape(-1), return_inverse=True)
+    n_pairs = len(table.pairs)
+    per_pair = np.bincount(unique >> 33, minlength=n_pairs)
+    start = np.cumsum(per_pair) - per_pair
+    local = inverse.reshape(-1, 3) - start[pair][:, None]
+    return unique & ((1 << 33) - 1), per_pair, local
+
+
 def _rows(values: np.ndarray, count: int) -> np.ndarray:
     """A flat array as (rows, ROW, k) pixels, zero padded (one row of zeros when empty)."""
     k = values.shape[1] if values.ndim == 2 else 1
@@ -79,36 +127,34 @@ def _rows(values: np.ndarray, count: int) -> np.ndarray:
 def write_sidecars(
     folder: Path, base: str, table: SewingTable, travelers: TravelersMap, meta: dict
 ) -> dict[str, str]:
-    """Writes the five files for one continuity map; returns {kind: file name}."""
+    """Writes the six files for one continuity map; returns {kind: file name}."""
     folder.mkdir(parents=True, exist_ok=True)
-    names = {
-        k: f"{base}.{k}.{'json' if k == 'table' else 'exr'}"
-        for k in ("travelers", "cells", "entries", "triangles", "table")
-    }
+    kinds = ("travelers", "cells", "entries", "vertices", "triangles", "table")
+    names = {k: f"{base}.{k}.{'json' if k == 'table' else 'exr'}" for k in kinds}
     m = {"format": FORMAT, "version": VERSION, **meta}
     chart = table.chart
     _write_exr(folder / names["travelers"], {"seam": travelers.seam + 1, "chart": chart + 1}, m)
     # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
-    _write_exr(
-        folder / names["cells"], {"count": table.cell_count, "quadrants": table.quadrants}, m
-    )
+    cell = (table.cell_count.astype(np.uint32) << 4) | table.quadrants.astype(np.uint32)
+    _write_exr(folder / names["cells"], {"cell": cell}, m)
     entries = table.entries.astype(np.int32).view(np.uint32)
     _write_exr(folder / names["entries"], {"entry": _rows(entries, len(entries))[..., 0]}, m)
-    tri = np.concatenate(
-        [table.tri_vertex.astype(np.uint32), table.tri_pair.astype(np.uint32)[:, None]], 1
-    )
-    px = _rows(tri, len(tri))
-    _write_exr(folder / names["triangles"], {"v0": px[..., 0], "v1": px[..., 1], "v2": px[..., 2], "pair": px[..., 3]}, m)  # fmt: skip
+    texel, per_pair, local = _local_vertices(table)
+    _write_exr(folder / names["vertices"], {"texel": _rows(texel, len(texel))[..., 0]}, m)
+    px = _rows(local, len(local))
+    _write_exr(folder / names["triangles"], {"v0": px[..., 0], "v1": px[..., 1], "v2": px[..., 2]}, m)  # fmt: skip
     pr = table.pairs
+    arrays = {
+        "a0": pr.a0, "b0": pr.b0, "a1": pr.a1, "b1": pr.b1, "f0": pr.f0, "f1": pr.f1,
+        "vertices": pr.vertices, "mirrored": pr.mirrored, "charts": table.pair_charts,
+        "vertex_count": per_pair,
+        "triangle_count": np.bincount(table.tri_pair, minlength=len(pr)),
+    }  # fmt: skip
     doc = {
         **m,
         "files": {k: v for k, v in names.items() if k != "table"},
-        "counts": {"seam_edges": len(pr), "triangles": int(len(table.tri_vertex)), "entries": int(len(table.entries))},
-        "pairs": {
-            "a0": pr.a0.tolist(), "b0": pr.b0.tolist(), "a1": pr.a1.tolist(), "b1": pr.b1.tolist(),
-            "f0": pr.f0.tolist(), "f1": pr.f1.tolist(), "vertices": pr.vertices.tolist(),
-            "mirrored": pr.mirrored.tolist(), "charts": table.pair_charts.tolist(),
-        },
+        "counts": {"seam_edges": len(pr), "vertices": int(len(texel)), "triangles": int(len(local)), "entries": int(len(table.entries))},
+        "pairs": {k: _pack(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()},
     }  # fmt: skip
     target = folder / names["table"]
     fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".json", dir=folder)
@@ -133,6 +179,12 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         raise InputError(
             f"malformed continuity map table: {e.msg} at line {e.lineno}", table_path
         ) from None
+    if isinstance(doc, dict) and doc.get("format") == FORMAT and doc.get("version") != VERSION:
+        raise InputError(
+            f"not a continuity map table of format version {VERSION} (it has version "
+            f"{doc.get('version')}): rebuild it with suture seams build --force",
+            table_path,
+        )
     try:
         jsonschema.validate(doc, load_json_schema("continuity_map"))
     except jsonschema.ValidationError as e:
@@ -140,59 +192,69 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     w, h = doc["resolution"]
     folder = table_path.parent
     files = doc["files"]
+    counts = doc["counts"]
+    n_pairs, n_vert = counts["seam_edges"], counts["vertices"]
+    n_tri, n_ent = counts["triangles"], counts["entries"]
+    p = {}
+    for k, (dtype, columns) in PAIR_ARRAYS.items():
+        rows = n_pairs
+        p[k] = _unpack(doc["pairs"][k], dtype, rows, columns)
+        if p[k] is None:
+            raise InputError(f"continuity map table: pairs.{k} does not decode", table_path)
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])
-    cells = _read_exr(folder / files["cells"], ["count", "quadrants"])
+    cells = _read_exr(folder / files["cells"], ["cell"])[..., 0]
     ents = _read_exr(folder / files["entries"], ["entry"]).reshape(-1)
-    tris = _read_exr(folder / files["triangles"], ["v0", "v1", "v2", "pair"]).reshape(-1, 4)
-    n_tri, n_ent = doc["counts"]["triangles"], doc["counts"]["entries"]
+    verts = _read_exr(folder / files["vertices"], ["texel"]).reshape(-1)
+    local = _read_exr(folder / files["triangles"], ["v0", "v1", "v2"]).reshape(-1, 3)
+    per_pair = p["vertex_count"].astype(np.int64)
+    tri_count = p["triangle_count"].astype(np.int64)
     if (
         trav.shape[:2] != (h, w)
         or cells.shape[:2] != (h + 1, w + 1)
         or len(ents) < n_ent
-        or len(tris) < n_tri
+        or len(verts) < n_vert
+        or len(local) < n_tri
+        or (per_pair < 0).any()
+        or (tri_count < 0).any()
+        or int(per_pair.sum()) != n_vert
+        or int(tri_count.sum()) != n_tri
     ):
         raise InputError("sidecar sizes do not match the table", table_path)
-    count = cells[..., 0].astype(np.int64)
+    count = (cells >> 4).astype(np.int64)
     if int(count.sum()) != n_ent:
         raise InputError("sidecar cell counts do not add up to the table's entries", table_path)
-    n_pairs = len(doc["pairs"]["f0"])
-    texel = tris[:n_tri, :3].astype(np.int64) & 0x7FFFFFFF
+    tri_pair = np.repeat(np.arange(n_pairs), tri_count)
+    local = local[:n_tri].astype(np.int64)
+    verts = verts[:n_vert].astype(np.int64)
+    texel = verts & 0x7FFFFFFF
     entry = ents[:n_ent].view(np.int32).astype(np.int64)
     inst = -entry[entry < 0] - 1
-    charts = np.asarray(doc["pairs"]["charts"], np.int64).reshape(-1, 2)
+    charts = p["charts"].astype(np.int64)
     if (
-        len(charts) != n_pairs
-        or (charts < 0).any()
+        (charts < 0).any()
         or (texel >= w * h).any()
-        or (tris[:n_tri, 3].astype(np.int64) >= n_pairs).any()
+        or (verts >> 32).any()
+        or (local >= per_pair[tri_pair][:, None]).any()
         or (entry[entry >= 0] >> 1 >= n_tri).any()
         or (inst >= 2 * n_pairs).any()
         or (trav[..., 0].astype(np.int64) > 2 * n_pairs).any()
     ):
         raise InputError("sidecar indices out of range (damaged or from another asset)", table_path)
+    start_v = np.cumsum(per_pair) - per_pair
+    tri_vertex = verts[start_v[tri_pair][:, None] + local] if n_tri else np.zeros((0, 3), np.int64)
     flat = count.reshape(-1)
     start = np.where(flat > 0, np.cumsum(flat) - flat, 0).reshape(count.shape)
-    p = doc["pairs"]
-
-    def arr(k, dt):
-        return (
-            np.asarray(p[k], dt).reshape(len(p["f0"]), -1)
-            if k not in ("f0", "f1", "mirrored")
-            else np.asarray(p[k], dt)
-        )  # noqa: E731
-
     pairs = SeamPairs(
-        a0=arr("a0", float), b0=arr("b0", float), a1=arr("a1", float), b1=arr("b1", float),
-        f0=arr("f0", np.int64), f1=arr("f1", np.int64), vertices=arr("vertices", np.int64),
-        mirrored=arr("mirrored", bool),
+        a0=p["a0"], b0=p["b0"], a1=p["a1"], b1=p["b1"],
+        f0=p["f0"].astype(np.int64), f1=p["f1"].astype(np.int64),
+        vertices=p["vertices"].astype(np.int64), mirrored=p["mirrored"].astype(bool),
     )  # fmt: skip
     chart = trav[..., 1].astype(np.int64) - 1
     table = SewingTable(
-        width=w, height=h, chart=chart, pairs=pairs,
-        pair_charts=np.asarray(p["charts"], np.int32).reshape(-1, 2),
-        tri_vertex=tris[:n_tri, :3].astype(np.int64), tri_pair=tris[:n_tri, 3].astype(np.int32),
+        width=w, height=h, chart=chart, pairs=pairs, pair_charts=charts.astype(np.int32),
+        tri_vertex=tri_vertex.reshape(-1, 3), tri_pair=tri_pair.astype(np.int32),
         cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
-        quadrants=cells[..., 1].astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
+        quadrants=(cells & 15).astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
     )  # fmt: skip
     travelers = TravelersMap(
         seam=trav[..., 0].astype(np.int32) - 1,

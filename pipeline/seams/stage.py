@@ -59,7 +59,7 @@ def build_asset(
     from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
     from suture.pipeline.core.topology import chart_ids
     from suture.pipeline.seams.overlap import overlapping_charts
-    from suture.pipeline.seams.sidecar import write_sidecars
+    from suture.pipeline.seams.sidecar import VERSION, write_sidecars
     from suture.pipeline.seams.table import build_table
     from suture.pipeline.seams.travelers import build as build_travelers
 
@@ -178,7 +178,7 @@ def build_asset(
             prim.GetAttribute("suture:continuity:uvSet").Set(map_uv)
             prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(lw, lh))
             prim.GetAttribute("suture:continuity:border").Set(border)
-            prim.GetAttribute("suture:continuity:version").Set(1)
+            prim.GetAttribute("suture:continuity:version").Set(VERSION)
             if len(levels) > 1:
                 prim.GetAttribute("suture:continuity:mipTables").Set(
                     [rel(n["table"]) for _, n, *_ in levels]
