@@ -7,6 +7,7 @@
 #include <nanobind/stl/unique_ptr.h>
 
 #include <climits>
+#include <cmath>
 #include <vector>
 
 #include "accessor.hpp"
@@ -423,6 +424,29 @@ NB_MODULE(_native, m) {
       "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
       "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
       "bits.");
+  m.def(
+      "seam_cells",
+      [](nb::ndarray<const double, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> seg,
+         nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> third,
+         nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> chart, double band) {
+        size_t n = seg.shape(0);
+        if (third.shape(0) != n) throw suture::FormatError("seam instance arrays disagree in length");
+        if (n > size_t(INT32_MAX)) throw suture::FormatError("too many seam instances");
+        int h = int(chart.shape(0)), w = int(chart.shape(1));
+        if (w < 1 || h < 1) throw suture::FormatError("bad chart map size");
+        for (size_t k = 0; k < 4 * n; ++k)
+          if (!std::isfinite(seg.data()[k])) throw suture::FormatError("seam segment is not finite");
+        std::vector<int64_t> cells;
+        std::vector<int32_t> inst;
+        {
+          nb::gil_scoped_release release;
+          suture::seam_cells(seg.data(), third.data(), n, chart.data(), w, h, band, cells, inst);
+        }
+        size_t m = cells.size();
+        return nb::make_tuple(to_numpy(std::move(cells), {m}), to_numpy(std::move(inst), {m}));
+      },
+      "segments"_a, "thirds"_a, "chart"_a, "band"_a,
+      "The cells listing each seam instance (near it, on its face's side, not where bilinear is exact).");
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,
         "Welds rows by exact value: (first occurrence indices, inverse map).");

@@ -173,21 +173,21 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
 namespace suture {
 namespace {
 
-// Whether a triangle meets the half-open box [x0, x1) x [y0, y1), the points a lookup assigns to it
-// (floor), to within eps: the triangle is clipped to the closed box and some point of the clipped
-// polygon must lie left of x1 and some above y1 (the polygon is convex, so then one lies in both).
-// Touching only the right or bottom edge does not count: those points belong to the next cell.
-bool tri_box(const double *t, double x0, double y0, double x1, double y1) {
-  const double eps = 1e-9;
-  double a[16], b[16];
-  int n = 3;
-  for (int k = 0; k < 6; ++k) a[k] = t[k];
-  const double lim[4] = {x0 - eps, x1 + eps, y0 - eps, y1 + eps};
+constexpr double kEps = 1e-9;
+
+// Clips the convex polygon (in, n points) to the closed box grown by kEps, ping-ponging between the two
+// 16-point buffers; sets *out to the one holding the result and returns its count.
+int clip_box(const double *in, int n, double x0, double y0, double x1, double y1, double *buf0, double *buf1,
+             const double **out) {
+  const double lim[4] = {x0 - kEps, x1 + kEps, y0 - kEps, y1 + kEps};
+  const double *a = in;
+  double *bufs[2] = {buf0, buf1};
   for (int plane = 0; plane < 4 && n > 0; ++plane) {
+    double *b = bufs[plane & 1];
     int axis = plane / 2, m = 0;
     double sign = plane % 2 ? -1.0 : 1.0;  // keep sign * (p - lim) >= 0
-    for (int k = 0; k < n; ++k) {
-      const double *p = a + 2 * k, *q = a + 2 * ((k + 1) % n);
+    for (int k = 0; k < n && m < 15; ++k) {
+      const double *p = a + 2 * k, *q = a + 2 * (k + 1 == n ? 0 : k + 1);
       double dp = sign * (p[axis] - lim[plane]), dq = sign * (q[axis] - lim[plane]);
       if (dp >= 0) b[2 * m] = p[0], b[2 * m + 1] = p[1], ++m;
       if ((dp >= 0) != (dq >= 0)) {
@@ -196,10 +196,18 @@ bool tri_box(const double *t, double x0, double y0, double x1, double y1) {
       }
     }
     n = m;
-    for (int k = 0; k < 2 * n; ++k) a[k] = b[k];
+    a = b;
   }
+  *out = a;
+  return n;
+}
+
+// Whether a polygon clipped to a box reaches the box's half-open part [x0, x1) x [y0, y1), the points
+// a lookup assigns to it (floor): some point must lie left of x1 and some above y1 (the polygon is
+// convex, so then one lies in both). Touching only the right or bottom edge does not count.
+bool half_open(const double *a, int n, double x1, double y1) {
   bool left = false, above = false;
-  for (int k = 0; k < n; ++k) left |= a[2 * k] < x1 - eps, above |= a[2 * k + 1] < y1 - eps;
+  for (int k = 0; k < n; ++k) left |= a[2 * k] < x1 - kEps, above |= a[2 * k + 1] < y1 - kEps;
   return left && above;
 }
 
@@ -229,12 +237,16 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
             int64_t cell = int64_t(j + 1) * (w + 1) + (i + 1), key = cell * n_inst + inst;
             if (!std::binary_search(known, known + n_known, key)) continue;
             double x0 = i + 0.5, y0 = j + 0.5;
-            if (!tri_box(P, x0, y0, x0 + 1, y0 + 1)) continue;
+            double b0[32], b1[32], b2[32], b3[32];
+            const double *poly, *sub;
+            int np_ = clip_box(P, 3, x0, y0, x0 + 1, y0 + 1, b0, b1, &poly);
+            if (!half_open(poly, np_, x0 + 1, y0 + 1)) continue;
             uint8_t q = 0;
             for (int qy = 0; qy < 2; ++qy)
               for (int qx = 0; qx < 2; ++qx) {
                 double ax = x0 + 0.5 * qx, ay = y0 + 0.5 * qy;
-                if (tri_box(P, ax, ay, ax + 0.5, ay + 0.5)) q |= uint8_t(1 << (2 * qy + qx));
+                int ns = clip_box(poly, np_, ax, ay, ax + 0.5, ay + 0.5, b2, b3, &sub);
+                if (half_open(sub, ns, ax + 0.5, ay + 0.5)) q |= uint8_t(1 << (2 * qy + qx));
               }
             pc[size_t(part)].push_back(cell);
             pb[size_t(part)].push_back(q);
@@ -250,6 +262,66 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
     cells.insert(cells.end(), pc[size_t(k)].begin(), pc[size_t(k)].end());
     bits.insert(bits.end(), pb[size_t(k)].begin(), pb[size_t(k)].end());
     entries.insert(entries.end(), pe[size_t(k)].begin(), pe[size_t(k)].end());
+  }
+}
+
+namespace {
+
+inline double point_segment(double px, double py, const double *s) {
+  double dx = s[2] - s[0], dy = s[3] - s[1], l2 = std::max(dx * dx + dy * dy, 1e-300);
+  double t = std::min(1.0, std::max(0.0, ((px - s[0]) * dx + (py - s[1]) * dy) / l2));
+  double ex = px - (s[0] + t * dx), ey = py - (s[1] + t * dy);
+  return std::sqrt(ex * ex + ey * ey);
+}
+
+// Cells (j, i) in -1 .. h - 1 x -1 .. w - 1 whose span (i + 0.5 .. i + 1.5) meets the segment's box
+// grown by `grow`, visited as f(j, i).
+template <class F>
+void cells_near(const double *s, double grow, int w, int h, F f) {
+  auto lo = [](double v, int top) { return int(std::max(-1.0, std::min(double(top), std::floor(v - 0.5)))); };
+  int i0 = lo(std::min(s[0], s[2]) - grow, w - 1), i1 = lo(std::max(s[0], s[2]) + grow, w - 1);
+  int j0 = lo(std::min(s[1], s[3]) - grow, h - 1), j1 = lo(std::max(s[1], s[3]) + grow, h - 1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) f(j, i);
+}
+
+}  // namespace
+
+void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
+                double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst) {
+  const int64_t W1 = int64_t(w) + 1;
+  std::vector<uint8_t> exact(size_t(W1) * size_t(h + 1), 0);
+  for (int j = 0; j + 1 < h; ++j)
+    for (int i = 0; i + 1 < w; ++i) {
+      int32_t c = chart[size_t(j) * size_t(w) + size_t(i)];
+      if (c >= 0 && c == chart[size_t(j) * size_t(w) + size_t(i) + 1] &&
+          c == chart[size_t(j + 1) * size_t(w) + size_t(i)] &&
+          c == chart[size_t(j + 1) * size_t(w) + size_t(i) + 1])
+        exact[size_t(j + 1) * size_t(W1) + size_t(i + 1)] = 1;
+    }
+  const double circumradius = 0.7072;  // a segment this close to the centre may cross the cell
+  for (size_t k = 0; k < n; ++k)
+    cells_near(seg + 4 * k, 1.0, w, h, [&](int j, int i) {
+      if (point_segment(i + 1.0, j + 1.0, seg + 4 * k) <= circumradius)
+        exact[size_t(j + 1) * size_t(W1) + size_t(i + 1)] = 0;
+    });
+  for (size_t k = 0; k < n; ++k) {
+    const double *s = seg + 4 * k;
+    double abx = s[2] - s[0], aby = s[3] - s[1], len = std::max(std::hypot(abx, aby), 1e-300);
+    double toward = abx * (third[2 * k + 1] - s[1]) - aby * (third[2 * k] - s[0]);
+    toward = toward > 0 ? 1.0 : (toward < 0 ? -1.0 : 0.0);
+    // the largest signed distance of the cell's corners toward the face: centre's plus half the extent
+    double spread = 0.5 * (std::fabs(abx) + std::fabs(aby)) / len;
+    cells_near(s, band + 1.0, w, h, [&](int j, int i) {
+      size_t cell = size_t(j + 1) * size_t(W1) + size_t(i + 1);
+      if (exact[cell]) return;
+      double cx = i + 1.0, cy = j + 1.0;
+      if (point_segment(cx, cy, s) > band + 0.75) return;
+      double reach = toward * (abx * (cy - s[1]) - aby * (cx - s[0])) / len + (toward != 0 ? spread : 0.0);
+      if (reach < -1e-6) return;
+      cells.push_back(int64_t(cell));
+      inst.push_back(int32_t(k));
+    });
   }
 }
 

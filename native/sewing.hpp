@@ -37,9 +37,18 @@ namespace suture {
 
 // Cells reached by sewing triangles: for every triangle copy (pos: (T, 2, 3, 2) pixels per side) and
 // every cell its bounding box covers whose key cell * n_inst + 2 * pair + side is in `known` (sorted),
-// an exact separating-axis overlap test, then the cell's quadrant bits. Appends (cell, bits, entry).
+// a half-open overlap test (the points a lookup assigns to the cell), then the cell's quadrant bits.
+// Appends (cell, bits, entry).
 void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, const int64_t *known,
                size_t n_known, int64_t n_inst, std::vector<int64_t> &cells, std::vector<uint8_t> &bits,
                std::vector<int32_t> &entries);
+
+// The cells that list seam instance k (rows of seg: ax, ay, bx, by in pixels; third: its face's corner
+// off the edge): within `band` + 0.75 of the segment's points and reaching its face's side of the seam
+// line, except cells where plain bilinear is exact: their four texels lie in one chart (chart: (h, w),
+// -1 outside) and no seam instance comes within the cell's circumradius. Appends (cell, k); cells are
+// indexed (j + 1) * (w + 1) + i + 1 for j, i in -1 .. h - 1, -1 .. w - 1.
+void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
+                double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst);
 
 }  // namespace suture

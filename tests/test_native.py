@@ -209,3 +209,28 @@ def test_sewing_kernels_check_every_index():
     with pytest.raises(_native.FormatError, match="weight block out of range"):
         _native.apply_blocks(w, np.zeros(2, np.int64), np.zeros(2, np.int64), np.array([[0, 2, 0, 2, 1]], np.int64),
                              np.zeros((3, 3)), np.zeros((2, 3)), False)  # fmt: skip
+
+
+def test_seam_cells_lists_the_face_side_and_refuses_bad_input():
+    """A seam instance is listed in the cells near it on its face's side, not where bilinear is exact."""
+    import numpy as np
+    from suture import _native
+
+    chart = np.full((8, 8), -1, np.int32)
+    chart[:, :4] = 0  # chart 0 covers the texel columns 0..3, its edge at x = 4
+    seg = np.array([[4.0, 0.0, 4.0, 8.0]])
+    cells, inst = _native.seam_cells(seg, np.array([[2.0, 4.0]]), chart, 1.5)
+    j, i = cells // 9 - 1, cells % 9 - 1
+    assert (inst == 0).all() and len(cells)
+    assert (i + 0.5 <= 4.0).all()  # every listed cell reaches x <= 4, the face's side
+    inner = (j >= 0) & (j <= 6)  # cells off the image's edge have corners outside every chart
+    assert (
+        inner.sum() == 7 and (i[inner] == 3).all()
+    )  # i <= 2: four chart texels, bilinear is exact
+    flipped, _ = _native.seam_cells(seg, np.array([[6.0, 4.0]]), chart, 1.5)  # face on the right
+    fi, fj = flipped % 9 - 1, flipped // 9 - 1
+    assert set(fi[(fj >= 0) & (fj <= 6)].tolist()) == {3, 4, 5}  # within 1.5 + 0.75 of x = 4
+    with pytest.raises(_native.FormatError, match="not finite"):
+        _native.seam_cells(np.array([[np.nan, 0, 1, 1]]), np.zeros((1, 2)), chart, 1.5)
+    with pytest.raises(_native.FormatError, match="disagree"):
+        _native.seam_cells(seg, np.zeros((2, 2)), chart, 1.5)

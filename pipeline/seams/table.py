@@ -282,20 +282,6 @@ def build_table(
     return table
 
 
-def _cells_of(lo: np.ndarray, hi: np.ndarray, w: int, h: int):
-    """(owner, j, i) of every cell reached by boxes [lo, hi] (pixel coordinates; cell i spans
-    x - 0.5 in [i, i + 1)), cells clipped to -1..W-1, -1..H-1."""
-    i0 = np.clip(np.floor(lo[:, 0] - 0.5).astype(np.int64), -1, w - 1)
-    i1 = np.clip(np.floor(hi[:, 0] - 0.5).astype(np.int64), -1, w - 1)
-    j0 = np.clip(np.floor(lo[:, 1] - 0.5).astype(np.int64), -1, h - 1)
-    j1 = np.clip(np.floor(hi[:, 1] - 0.5).astype(np.int64), -1, h - 1)
-    nx, ny = i1 - i0 + 1, j1 - j0 + 1
-    n = nx * ny
-    owner = np.repeat(np.arange(len(lo)), n)
-    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-    return owner, j0[owner] + k // nx[owner], i0[owner] + k % nx[owner]
-
-
 def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The corner of each triangle (E, 3, 2) that is farthest from its seam edge's line a-b."""
     ab = b - a
@@ -304,74 +290,37 @@ def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return tri[np.arange(len(tri)), np.argmax(d, axis=1)]
 
 
-def _seam_cells(pairs: SeamPairs, w: int, h: int, thirds: tuple[np.ndarray, np.ndarray]):
-    """(cell j, cell i, instance 2 * pair + side) of the cells within BAND of each seam instance that
-    reach its face's side of the seam line (``thirds``: each face's corner off the edge, per side).
-    Beyond the line lies the gutter, which no lookup of that face reads."""
-    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
-    out = []
-    for side, (a, b) in enumerate(((pairs.a0, pairs.b0), (pairs.a1, pairs.b1))):
-        a, b = px(a), px(b)
-        owner, j, i = _cells_of(np.minimum(a, b) - BAND - 1, np.maximum(a, b) + BAND + 1, w, h)
-        centre = np.stack([i + 1.0, j + 1.0], 1)  # cell (j, i) spans pixels i + 0.5 .. i + 1.5
-        ab = b[owner] - a[owner]
-        t = np.clip(((centre - a[owner]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
-        d = np.linalg.norm(centre - (a[owner] + t[:, None] * ab), axis=1)
-        third = thirds[side][owner] - a[owner]
-        toward = np.sign(ab[:, 0] * third[:, 1] - ab[:, 1] * third[:, 0])
-        length = np.maximum(np.hypot(ab[:, 0], ab[:, 1]), 1e-300)
-        reach = np.full(len(owner), -np.inf)
-        for dx, dy in ((-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):  # the cell's corners
-            q = centre + [dx, dy] - a[owner]
-            reach = np.maximum(reach, toward * (ab[:, 0] * q[:, 1] - ab[:, 1] * q[:, 0]) / length)
-        keep = (d <= BAND + 0.75) & (reach >= -1e-6)
-        out.append((j[keep], i[keep], 2 * owner[keep] + side))
-    return tuple(np.concatenate(x) for x in zip(*out, strict=True))
-
-
-def bilinear_cells(chart: np.ndarray, pairs: SeamPairs) -> np.ndarray:
-    """(H + 1, W + 1) bool: cells whose four corner texels lie in one chart and that no seam instance
-    reaches; there plain bilinear is exact and continuous, and the cell lists nothing. The edge of this
-    region joins 4-adjacent trustworthy texels, which are segments of every triangulation near it."""
-    h, w = chart.shape
-    c = chart[:-1, :-1]
-    same = (c >= 0) & (c == chart[:-1, 1:]) & (c == chart[1:, :-1]) & (c == chart[1:, 1:])
-    out = np.zeros((h + 1, w + 1), bool)
-    out[1:h, 1:w] = same
-    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
-    for a, b in ((pairs.a0, pairs.b0), (pairs.a1, pairs.b1)):
-        a, b = px(a), px(b)
-        owner, j, i = _cells_of(np.minimum(a, b), np.maximum(a, b), w, h)
-        centre = np.stack([i + 1.0, j + 1.0], 1)
-        ab = b[owner] - a[owner]
-        t = np.clip(((centre - a[owner]) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
-        d = np.linalg.norm(centre - (a[owner] + t[:, None] * ab), axis=1)
-        near = d <= 0.7072  # within the cell's circumradius: the segment may cross it
-        out[j[near] + 1, i[near] + 1] = False
-    return out
-
-
 def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> None:
-    """The cells' lists: every seam instance in the cells within BAND of it (as -(2 pair + side) - 1),
-    and every triangle copy in the cells it overlaps (exactly, by separating axes) that list its own
-    seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters of
-    the cell the listed triangles reach. Triangles no cell lists are dropped."""
+    """The cells' lists: every seam instance in the cells within BAND of it on its face's side of the
+    seam line (as -(2 pair + side) - 1; ``thirds``: each face's corner off the edge, per side), and
+    every triangle copy in the cells it overlaps that list its own seam instance, the only cells where
+    the sampler can pick it; quadrant bits say which quarters of the cell the listed triangles reach.
+    Cells whose four texels lie in one chart and that no seam crosses list nothing: plain bilinear is
+    exact there, and the edge of that region joins 4-adjacent trustworthy texels, segments of every
+    triangulation near it. Triangles no cell lists are dropped."""
     pos = table.positions()  # (T, 2, 3, 2)
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
-    j, i, inst = _seam_cells(table.pairs, w, h, thirds)
-    keep = ~bilinear_cells(table.chart, table.pairs)[j + 1, i + 1]
-    j, i, inst = j[keep], i[keep], inst[keep]
-    inst_cell = (j + 1) * (w + 1) + (i + 1)
-    known = np.sort(inst_cell.astype(np.int64) * n_inst + inst)  # each instance visits a cell once
     from suture import _native
+
+    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
+    pr = table.pairs
+    seg = np.stack(  # instance 2 * pair + side
+        [np.concatenate([px(pr.a0), px(pr.b0)], 1), np.concatenate([px(pr.a1), px(pr.b1)], 1)], 1
+    ).reshape(-1, 4)
+    third = np.stack(thirds, 1).reshape(-1, 2)
+    inst_cell, inst = _native.seam_cells(
+        np.ascontiguousarray(seg, np.float64), np.ascontiguousarray(third, np.float64),
+        np.ascontiguousarray(table.chart, np.int32), BAND,
+    )  # fmt: skip
+    known = np.sort(inst_cell * n_inst + inst)  # each instance visits a cell once
 
     tc, tq, te = _native.sew_cells(
         np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
         known, n_inst,
     )  # fmt: skip
     cells = [inst_cell.astype(np.int64), tc]
-    quads = [np.zeros(len(j), np.uint8), tq]
+    quads = [np.zeros(len(inst), np.uint8), tq]
     ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
     cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
     # drop unlisted triangles and renumber the entries
