@@ -8,6 +8,7 @@
 
 #include <climits>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include "accessor.hpp"
@@ -34,6 +35,15 @@ Array<T> to_numpy(std::vector<T> &&v, std::initializer_list<size_t> shape) {
   auto *heap = new std::vector<T>(std::move(v));
   nb::capsule owner(heap, [](void *p) noexcept { delete static_cast<std::vector<T> *>(p); });
   return Array<T>(heap->data(), shape, owner);
+}
+
+// An uninitialized buffer handed to numpy (for outputs the kernel writes in full, so pages are first
+// touched by the kernel's threads rather than zeroed by one).
+template <typename T>
+Array<T> to_numpy(std::unique_ptr<T[]> &&v, std::initializer_list<size_t> shape) {
+  T *data = v.release();
+  nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<T *>(p); });
+  return Array<T>(data, shape, owner);
 }
 
 template <typename T>
@@ -240,12 +250,12 @@ NB_MODULE(_native, m) {
         if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m || normal + 3 > width)
           throw suture::FormatError("upsample: sizes disagree");
         size_t total = (2 * n - 1) * (2 * m - 1);
-        std::vector<double> cf(total * width, 0.0);
-        std::vector<int64_t> ck(total * 4, 0);
+        std::unique_ptr<double[]> cf(new double[total * width]);  // upsample writes every row
+        std::unique_ptr<int64_t[]> ck(new int64_t[total * 4]);
         std::vector<int8_t> kinds(total, 2);
         {
           nb::gil_scoped_release release;
-          suture::upsample(f.data(), key.data(), n, m, width, normal, force, cf.data(), ck.data(),
+          suture::upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(),
                            kinds.data());
         }
         return nb::make_tuple(to_numpy(std::move(cf), {total, width}),

@@ -4,57 +4,62 @@
 #include <cmath>
 #include <cstring>
 
+#include "parallel.hpp"
+
 namespace suture {
 
 void upsample(const double *prev_f, const int64_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
               bool force, double *cur_f, int64_t *cur_key, int8_t *kinds) {
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
-  for (size_t j = 0; j < m2; ++j) {
-    for (size_t i = 0; i < n2; ++i) {
-      const size_t out = j * n2 + i, a = i / 2, b = j / 2;
-      const bool ox = i % 2 == 1, oy = j % 2 == 1;
-      size_t q[4] = {b * n + a, 0, 0, 0};
-      int count = 1;
-      if (ox && oy) {
-        q[1] = b * n + std::min(a + 1, n - 1);
-        q[2] = std::min(b + 1, m - 1) * n + a;
-        q[3] = std::min(b + 1, m - 1) * n + std::min(a + 1, n - 1);
-        count = 4;
-      } else if (ox) {
-        q[1] = b * n + std::min(a + 1, n - 1);
-        count = 2;
-      } else if (oy) {
-        q[1] = std::min(b + 1, m - 1) * n + a;
-        count = 2;
-      }
-      if (count == 1) {  // reused
-        std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(double));
+  // rows are independent: two threads, each a fixed half, so the output is the same on any machine
+  parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
+    for (size_t j = lo; j < hi; ++j) {
+      for (size_t i = 0; i < n2; ++i) {
+        const size_t out = j * n2 + i, a = i / 2, b = j / 2;
+        const bool ox = i % 2 == 1, oy = j % 2 == 1;
+        size_t q[4] = {b * n + a, 0, 0, 0};
+        int count = 1;
+        if (ox && oy) {
+          q[1] = b * n + std::min(a + 1, n - 1);
+          q[2] = std::min(b + 1, m - 1) * n + a;
+          q[3] = std::min(b + 1, m - 1) * n + std::min(a + 1, n - 1);
+          count = 4;
+        } else if (ox) {
+          q[1] = b * n + std::min(a + 1, n - 1);
+          count = 2;
+        } else if (oy) {
+          q[1] = std::min(b + 1, m - 1) * n + a;
+          count = 2;
+        }
+        if (count == 1) {  // reused
+          std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(double));
+          std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int64_t));
+          kinds[out] = 0;
+          continue;
+        }
+        bool same = !force;
+        for (int k = 1; k < count && same; ++k)
+          same = prev_key[q[k] * 4 + 1] == prev_key[q[0] * 4 + 1] &&
+                 prev_key[q[k] * 4 + 3] == prev_key[q[0] * 4 + 3];
+        if (!same) {
+          kinds[out] = 2;
+          continue;
+        }
+        kinds[out] = 1;
         std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int64_t));
-        kinds[out] = 0;
-        continue;
+        double *f = cur_f + out * width;
+        for (size_t c = 0; c < width; ++c) {
+          double s = 0.0;
+          for (int k = 0; k < count; ++k) s += prev_f[q[k] * width + c];
+          f[c] = s / double(count);
+        }
+        double len =
+            std::sqrt(f[normal] * f[normal] + f[normal + 1] * f[normal + 1] + f[normal + 2] * f[normal + 2]);
+        if (len > 0)
+          for (size_t c = normal; c < normal + 3; ++c) f[c] /= len;
       }
-      bool same = !force;
-      for (int k = 1; k < count && same; ++k)
-        same = prev_key[q[k] * 4 + 1] == prev_key[q[0] * 4 + 1] &&
-               prev_key[q[k] * 4 + 3] == prev_key[q[0] * 4 + 3];
-      if (!same) {
-        kinds[out] = 2;
-        continue;
-      }
-      kinds[out] = 1;
-      std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int64_t));
-      double *f = cur_f + out * width;
-      for (size_t c = 0; c < width; ++c) {
-        double s = 0.0;
-        for (int k = 0; k < count; ++k) s += prev_f[q[k] * width + c];
-        f[c] = s / double(count);
-      }
-      double len =
-          std::sqrt(f[normal] * f[normal] + f[normal + 1] * f[normal + 1] + f[normal + 2] * f[normal + 2]);
-      if (len > 0)
-        for (size_t c = normal; c < normal + 3; ++c) f[c] /= len;
     }
-  }
+  });
 }
 
 }  // namespace suture

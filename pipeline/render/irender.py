@@ -197,7 +197,8 @@ def choose_passes(
     sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more and every pass ``PASS_COST``
     (fitted to timings of ci/bench/render_bench.py on this machine).
     Candidates are classified by probing only (rays the render reuses), all passes but the last, whose
-    evaluated samples are predicted from the pass before (edges: twice as many samples per doubling).
+    evaluated samples are predicted from the pass before (edges: twice as many samples per doubling);
+    three passes are predicted from four passes' levels, which they share.
     ``render_irender`` skips this when ``reference_is_cheap``, so pass control never costs more than it
     could save.
     """
@@ -209,6 +210,10 @@ def choose_passes(
     predicted = {1: reference}
     detail = {}
     best = 1
+
+    def price(p: int, evaluated: float, samples: float) -> float:
+        e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
+        return e_cost + BOOKKEEPING * samples + PASS_COST * p
 
     def cost(p: int) -> float:
         # The first p - 1 passes are classified; the last, which holds most samples, is predicted:
@@ -222,17 +227,40 @@ def choose_passes(
             2 * n - 1
         ) * (2 * m - 1)
         detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
-        e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
-        return e_cost + BOOKKEEPING * samples + PASS_COST * p
+        if p == 4 and max_passes >= 4:
+            # Three passes share four passes' last two levels: their first pass (all of the second
+            # level) is evaluated, and the edges of the third level are the ones found above, so
+            # three passes are predicted without probing their whole first grid.
+            first = counts[1]["size"][0] * counts[1]["size"][1]
+            edges = counts[2]["evaluated"]
+            s3 = first + counts[2]["evaluated"] + counts[2]["interpolated"] + counts[2]["reused"]
+            s3 += (2 * n - 1) * (2 * m - 1)
+            detail[3] = {
+                "evaluated": first + 3 * edges,
+                "samples": s3,
+                "predicted_last_pass": 2 * edges,
+            }
+            predicted[3] = price(3, first + 3 * edges, s3)
+        return price(p, evaluated, samples)
 
-    # Three passes first (it usually wins, and two passes probe the most); then more while they pay,
-    # or two when three did not.
-    for p in range(3, max_passes + 1):
-        predicted[p] = cost(p)
-        if predicted[p] < MARGIN * predicted[best]:
-            best = p
-        else:
-            break
+    # Four passes are classified first (their levels predict three passes too); three win unless four
+    # are clearly cheaper, then more while they pay, or two when three did not.
+    if max_passes >= 4:
+        four = cost(4)
+    elif max_passes == 3:
+        predicted[3] = cost(3)
+    if max_passes >= 3 and predicted[3] < MARGIN * predicted[best]:
+        best = 3
+        if max_passes >= 4:
+            predicted[4] = four
+            if four < MARGIN * predicted[3]:
+                best = 4
+                for p in range(5, max_passes + 1):
+                    predicted[p] = cost(p)
+                    if predicted[p] < MARGIN * predicted[best]:
+                        best = p
+                    else:
+                        break
     if best == 1 and max_passes >= 2:
         predicted[2] = cost(2)
         if predicted[2] < MARGIN * predicted[1]:
