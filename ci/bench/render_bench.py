@@ -156,15 +156,13 @@ def main() -> None:
             ir = run(asset, replace(opts, mode="irender"))
             m = metrics(ref["image"], ir["image"])
             t_ref, t_ir = ref["stats"]["seconds"]["render"], ir["stats"]["seconds"]["render"]
-            if (
-                t_ref < 2.0
-            ):  # short renders: best of 5 interleaved runs each, so timer noise does not decide
-                for _ in range(4):
-                    t_ref = min(t_ref, run(asset, opts)["stats"]["seconds"]["render"])
-                    t_ir = min(
-                        t_ir,
-                        run(asset, replace(opts, mode="irender"))["stats"]["seconds"]["render"],
-                    )
+            # best of interleaved runs (5 for short renders, 3 otherwise), so timer noise and the first
+            # run's warm-up do not decide
+            for _ in range(4 if t_ref < 2.0 else 2):
+                t_ref = min(t_ref, run(asset, opts)["stats"]["seconds"]["render"])
+                t_ir = min(
+                    t_ir, run(asset, replace(opts, mode="irender"))["stats"]["seconds"]["render"]
+                )
             print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
                   f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}")  # fmt: skip
             peer = oidn_peer(asset, opts, t_ir, ref["image"]) if label == "close" else None
