@@ -267,13 +267,6 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
 
 namespace {
 
-inline double point_segment(double px, double py, const double *s) {
-  double dx = s[2] - s[0], dy = s[3] - s[1], l2 = std::max(dx * dx + dy * dy, 1e-300);
-  double t = std::min(1.0, std::max(0.0, ((px - s[0]) * dx + (py - s[1]) * dy) / l2));
-  double ex = px - (s[0] + t * dx), ey = py - (s[1] + t * dy);
-  return std::sqrt(ex * ex + ey * ey);
-}
-
 // Cells (j, i) in -1 .. h - 1 x -1 .. w - 1 whose span (i + 0.5 .. i + 1.5) meets the segment's box
 // grown by `grow`, visited as f(j, i).
 template <class F>
@@ -302,7 +295,7 @@ void seam_cells(const double *seg, const double *third, size_t n, const int32_t 
   const double circumradius = 0.7072;  // a segment this close to the centre may cross the cell
   for (size_t k = 0; k < n; ++k)
     cells_near(seg + 4 * k, 1.0, w, h, [&](int j, int i) {
-      if (point_segment(i + 1.0, j + 1.0, seg + 4 * k) <= circumradius)
+      if (seg_dist(seg + 4 * k, i + 1.0, j + 1.0) <= circumradius)
         exact[size_t(j + 1) * size_t(W1) + size_t(i + 1)] = 0;
     });
   for (size_t k = 0; k < n; ++k) {
@@ -316,7 +309,7 @@ void seam_cells(const double *seg, const double *third, size_t n, const int32_t 
       size_t cell = size_t(j + 1) * size_t(W1) + size_t(i + 1);
       if (exact[cell]) return;
       double cx = i + 1.0, cy = j + 1.0;
-      if (point_segment(cx, cy, s) > band + 0.75) return;
+      if (seg_dist(s, cx, cy) > band + 0.75) return;
       double reach = toward * (abx * (cy - s[1]) - aby * (cx - s[0])) / len + (toward != 0 ? spread : 0.0);
       if (reach < -1e-6) return;
       cells.push_back(int64_t(cell));
