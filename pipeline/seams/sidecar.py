@@ -233,7 +233,6 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     if (
         (charts < 0).any()
         or (texel >= w * h).any()
-        or (verts >> 32).any()
         or (local >= per_pair[tri_pair][:, None]).any()
         or (entry[entry >= 0] >> 1 >= n_tri).any()
         or (inst >= 2 * n_pairs).any()
