@@ -5,7 +5,8 @@ Run: .venv/bin/python ci/bench/render_bench.py [--size 1025] [--samples 64] [--c
 For close, medium and far views of a textured corpus asset (CesiumMan) and a generated ~100K-triangle
 mesh, each clustered first: reference seconds, I-Render seconds, speedup measured in the same run,
 evaluated fraction, PSNR and mean FLIP; then the reference at the AO/shadow sample count that takes
-about I-Render's time, denoised with OIDN (albedo and normal AOVs), with its PSNR and FLIP. Also the
+about I-Render's time, denoised with OIDN (albedo and normal AOVs; at its fast and its high quality,
+the fast one being the nearest OIDN gets to equal time), with its PSNR and FLIP. Also the
 reference's rays per CPU-second with 1 and 2 threads against embreex's raw rate on the same rays.
 """
 
@@ -82,7 +83,9 @@ def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
     return rates[0], rates[1], len(orig) / (time.perf_counter() - t)
 
 
-def oidn_peer(asset: Path, opts, budget: float, reference_image: np.ndarray) -> dict | None:
+def oidn_peer(
+    asset: Path, opts, budget: float, reference_image: np.ndarray, quality: str = "high"
+) -> dict | None:
     try:
         import pyoidn
     except ImportError:
@@ -104,15 +107,19 @@ def oidn_peer(asset: Path, opts, budget: float, reference_image: np.ndarray) -> 
         .reshape(opts.height, opts.width, 3)
         .astype(np.float32)
     )
+    # OIDN prefilters the AOVs (clean_aux=True, for these one-sample first-hit AOVs, was both slower
+    # and worse: FLIP 0.0117 vs 0.0087 on CesiumMan close)
     den = pyoidn.denoise(
-        np.ascontiguousarray(r["image"][..., :3]), np.ascontiguousarray(albedo), normal, hdr=True
-    )
+        np.ascontiguousarray(r["image"][..., :3]), np.ascontiguousarray(albedo), normal, hdr=True,
+        quality=quality,
+    )  # fmt: skip
     t_den = time.perf_counter() - t
     img = r["image"].copy()
     img[..., :3] = den
     m = metrics(reference_image, img)
     return {
         "samples": samples,
+        "quality": quality,
         "seconds": r["stats"]["seconds"]["render"] + t_den,
         "psnr": m["psnr"],
         "mean_flip": m["mean_flip"],
@@ -165,12 +172,12 @@ def main() -> None:
                 )
             print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
                   f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}")  # fmt: skip
-            peer = oidn_peer(asset, opts, t_ir, ref["image"]) if label == "close" else None
-            if peer:
+            peers = [oidn_peer(asset, opts, t_ir, ref["image"], q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
+            for peer in filter(None, peers):
                 print(
-                    f"          equal-time peer: reference at {peer['samples']} samples + OIDN, {peer['seconds']:.2f} s, PSNR {peer['psnr']:.2f} dB, mean FLIP {peer['mean_flip']:.4f}"
+                    f"          equal-time peer: reference at {peer['samples']} samples + OIDN ({peer['quality']} quality), {peer['seconds']:.2f} s, PSNR {peer['psnr']:.2f} dB, mean FLIP {peer['mean_flip']:.4f}"
                 )
-            elif label == "close":
+            if label == "close" and not any(peers):
                 print("          equal-time OIDN peer skipped: pyoidn is not installed")
         r1, r2, raw = raw_rate(
             asset, replace(base, width=min(args.size, 513), height=min(args.size, 513))
