@@ -66,12 +66,6 @@ class ContinuityMap:
     def _pack(self) -> tuple:
         t = self.table
         fwd, back = t.matrices
-        px = lambda uv: np.stack([uv[:, 0] * self.width, (1.0 - uv[:, 1]) * self.height], 1)  # noqa: E731
-        pr = self.pairs
-        segment = np.stack(
-            [np.concatenate([px(pr.a0), px(pr.b0)], 1), np.concatenate([px(pr.a1), px(pr.b1)], 1)],
-            1,
-        )
         return (
             np.ascontiguousarray(t.cell_start, np.int32),
             np.ascontiguousarray(t.cell_count, np.int32),
@@ -81,8 +75,8 @@ class ContinuityMap:
             np.ascontiguousarray(t.tri_vertex, np.int64),
             np.ascontiguousarray(t.tri_pair, np.int32),
             np.ascontiguousarray(np.stack([fwd[:, :2], back[:, :2]], 1), np.float64),
-            np.ascontiguousarray(segment.reshape(len(pr), 2, 4), np.float64),
-            np.ascontiguousarray(tangent_frames(pr), np.float64),
+            np.ascontiguousarray(t.segments(), np.float64),
+            np.ascontiguousarray(tangent_frames(self.pairs), np.float64),
             np.ascontiguousarray(t.chart, np.int32),
             np.ascontiguousarray(t.pair_charts, np.int32),
             BAND,

@@ -197,8 +197,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     n_tri, n_ent = counts["triangles"], counts["entries"]
     p = {}
     for k, (dtype, columns) in PAIR_ARRAYS.items():
-        rows = n_pairs
-        p[k] = _unpack(doc["pairs"][k], dtype, rows, columns)
+        p[k] = _unpack(doc["pairs"][k], dtype, n_pairs, columns)
         if p[k] is None:
             raise InputError(f"continuity map table: pairs.{k} does not decode", table_path)
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])

@@ -58,6 +58,16 @@ class SewingTable:
         """T(s -> s') and T(s' -> s) in pixel coordinates, (E, 3, 3)."""
         return _pixel_matrices(self.pairs, self.width, self.height)
 
+    def segments(self) -> np.ndarray:
+        """(E, 2, 4) each seam instance [pair][side] as ax, ay, bx, by in pixel coordinates."""
+        w, h = self.width, self.height
+        px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
+        pr = self.pairs
+        return np.stack(
+            [np.concatenate([px(pr.a0), px(pr.b0)], 1), np.concatenate([px(pr.a1), px(pr.b1)], 1)],
+            1,
+        )
+
     def positions(self) -> np.ndarray:
         """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
         cached = self.__dict__.get("_positions")
@@ -122,10 +132,10 @@ def _near_all(
     k, jj, ii = k[keep], jj[keep], ii[keep]
     c = np.stack([ii + 0.5, jj + 0.5], 1)
     ab = b[k] - a[k]
-    d = _square_reach(c, a[k], b[k])
+    crosses = _square_reach(c, a[k], b[k])
     face_side = ab[:, 0] * (third[k, 1] - a[k, 1]) - ab[:, 1] * (third[k, 0] - a[k, 0])
     side = ab[:, 0] * (c[:, 1] - a[k, 1]) - ab[:, 1] * (c[:, 0] - a[k, 0])
-    sel = d & (side * face_side >= 0)
+    sel = crosses & (side * face_side >= 0)
     return k[sel], (jj[sel] * w + ii[sel]).astype(np.int64)
 
 
@@ -303,11 +313,7 @@ def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> No
     n_inst = 2 * max(len(table.pairs), 1)
     from suture import _native
 
-    px = lambda uv: np.stack([uv[:, 0] * w, (1.0 - uv[:, 1]) * h], 1)  # noqa: E731
-    pr = table.pairs
-    seg = np.stack(  # instance 2 * pair + side
-        [np.concatenate([px(pr.a0), px(pr.b0)], 1), np.concatenate([px(pr.a1), px(pr.b1)], 1)], 1
-    ).reshape(-1, 4)
+    seg = table.segments().reshape(-1, 4)  # row 2 * pair + side: the instance
     third = np.stack(thirds, 1).reshape(-1, 2)
     inst_cell, inst = _native.seam_cells(
         np.ascontiguousarray(seg, np.float64), np.ascontiguousarray(third, np.float64),
