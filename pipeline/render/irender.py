@@ -211,42 +211,43 @@ def choose_passes(
     detail = {}
     best = 1
 
-    def price(p: int, evaluated: float, samples: float) -> float:
+    def record(p: int, evaluated: float, samples: float, last: float) -> float:
+        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
         return e_cost + BOOKKEEPING * samples + PASS_COST * p
 
-    def cost(p: int) -> float:
+    def classify(p: int) -> list[dict]:
+        return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]
+
+    def cost(p: int, counts: list[dict] | None = None) -> float:
         # The first p - 1 passes are classified; the last, which holds most samples, is predicted:
         # evaluated samples follow cluster and shadow edges, curves whose sample count doubles when
         # the grid's resolution does, while the pass's samples are the final grid's.
-        _, counts, _ = pyramid(store, width, height, p, evaluate=False, upto=p - 1)
+        counts = classify(p) if counts is None else counts
         n, m = counts[-1]["size"]
         last = 2 * counts[-1]["evaluated"] if p > 2 else counts[-1]["evaluated"]
         evaluated = sum(c["evaluated"] for c in counts) + last
         samples = sum(c["evaluated"] + c["interpolated"] + c["reused"] for c in counts) + (
             2 * n - 1
         ) * (2 * m - 1)
-        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
-        if p == 4 and max_passes >= 4:
-            # Three passes share four passes' last two levels: their first pass (all of the second
-            # level) is evaluated, and the edges of the third level are the ones found above, so
-            # three passes are predicted without probing their whole first grid.
-            first = counts[1]["size"][0] * counts[1]["size"][1]
-            edges = counts[2]["evaluated"]
-            s3 = first + counts[2]["evaluated"] + counts[2]["interpolated"] + counts[2]["reused"]
-            s3 += (2 * n - 1) * (2 * m - 1)
-            detail[3] = {
-                "evaluated": first + 3 * edges,
-                "samples": s3,
-                "predicted_last_pass": 2 * edges,
-            }
-            predicted[3] = price(3, first + 3 * edges, s3)
-        return price(p, evaluated, samples)
+        return record(p, evaluated, samples, last)
+
+    def three_from_four(counts: list[dict]) -> float:
+        # Three passes share four passes' last two levels: their first pass (all of the second level)
+        # is evaluated, and the edges of the third level are the ones four passes found, so three
+        # passes are predicted without probing their whole first grid.
+        first = counts[1]["size"][0] * counts[1]["size"][1]
+        edges = counts[2]["evaluated"]
+        n, m = counts[2]["size"]
+        samples = first + counts[2]["evaluated"] + counts[2]["interpolated"] + counts[2]["reused"]
+        return record(3, first + 3 * edges, samples + (2 * n - 1) * (2 * m - 1), 2 * edges)
 
     # Four passes are classified first (their levels predict three passes too); three win unless four
     # are clearly cheaper, then more while they pay, or two when three did not.
     if max_passes >= 4:
-        four = cost(4)
+        counts4 = classify(4)
+        four = cost(4, counts4)
+        predicted[3] = three_from_four(counts4)
     elif max_passes == 3:
         predicted[3] = cost(3)
     if max_passes >= 3 and predicted[3] < MARGIN * predicted[best]:
