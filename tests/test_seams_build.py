@@ -229,38 +229,13 @@ def test_gray_scott_continues_across_seams(fixtures, tmp_path, run):
     b = inward_seam_difference(plain, mesh, cmap.pairs)
     assert a < 0.6 * b
     out = tmp_path / "gs.png"
-    r = run(
-        "seams",
-        "simulate",
-        fixtures / "capsule" / "capsule.gltf",
-        "-o",
-        out,
-        "--steps",
-        "50",
-        "--json",
-    )
+    cmd = ("seams", "simulate", fixtures / "capsule" / "capsule.gltf", "-o", out, "--steps", "50")
+    r = run(*cmd, "--json")
     assert r.code == 0, r.err
     assert json.loads(r.out)["steps"] == 50 and out.is_file()
     first = out.read_bytes()
-    assert (
-        run(
-            "seams", "simulate", fixtures / "capsule" / "capsule.gltf", "-o", out, "--steps", "50"
-        ).code
-        == 2
-    )
-    assert (
-        run(
-            "seams",
-            "simulate",
-            fixtures / "capsule" / "capsule.gltf",
-            "-o",
-            out,
-            "--steps",
-            "50",
-            "--force",
-        ).code
-        == 0
-    )
+    assert run(*cmd).code == 2
+    assert run(*cmd, "--force").code == 0
     assert out.read_bytes() == first  # deterministic
 
 
