@@ -359,3 +359,32 @@ def test_without_clusters_falls_back_and_says_so(fixtures, tmp_path):
         ],
     )
     assert r.exit_code == 0 and "per-triangle (the asset has no cluster ids)" in r.stdout
+
+
+def test_interpolation_never_crosses_uv_charts(clustered):
+    """UVs of different charts are unrelated: I-Render's regions split clusters at chart borders, so
+    interpolated UVs land on the true surface's chart (the demo showed black streaks where a cluster
+    spanned a seam and UVs were averaged across it)."""
+    from suture.pipeline import ingest
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.render.scene import RenderScene
+
+    asset = ingest.load(clustered)
+    scene = RenderScene.from_asset(asset)
+    start, textured = 0, 0
+    for m in asset.meshes:
+        region = scene.cluster[start : start + len(m.triangles)]
+        start += len(m.triangles)
+        if asset.materials[m.material].base_color is None:
+            continue  # untextured: UVs are not read, so charts do not matter
+        textured += 1
+        n, labels = chart_ids(m, m.uv_sets["st"])
+        pairs = np.unique(np.stack([region, labels], 1), axis=0)
+        assert len(np.unique(pairs[:, 0])) == len(pairs) and n > 1  # no region holds two charts
+    assert textured
+    opts = dict(width=129, height=129, shadow_samples=4, ao_samples=4)
+    ref = run(clustered, RenderOptions(**opts))
+    ir = run(clustered, RenderOptions(mode="irender", passes="4", **opts))
+    interp = (ir["kinds"] == 1) & ref["rec"].hit & ir["rec"].hit
+    far = np.abs(ir["rec"].uv[interp] - ref["rec"].uv[interp]).max(axis=1) > 0.05
+    assert interp.sum() > 1000 and far.mean() < 0.01

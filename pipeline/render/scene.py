@@ -70,7 +70,7 @@ class RenderScene:
     normals: np.ndarray  # (T, 3, 3) float32, unit
     uv: np.ndarray  # (T, 3, 2) float64 (zeros where none)
     colors: np.ndarray | None  # (T, 3, 3) or None
-    cluster: np.ndarray  # (T,) int64
+    cluster: np.ndarray  # (T,) int64: the regions I-Render interpolates within (see from_asset)
     look_of: np.ndarray  # (T,) int64 index into looks
     looks: list[Look]
     clusters_from_asset: bool
@@ -90,10 +90,11 @@ class RenderScene:
         """``continuity``: {mesh prim path: seams.ContinuityMap} for meshes whose textures are sampled
         through their continuity map."""
         from suture.pipeline.core.images import read_texture
+        from suture.pipeline.core.topology import chart_ids
 
         continuity = continuity or {}
 
-        tris, norms, uvs, cols, clusters, look_of = [], [], [], [], [], []
+        tris, norms, uvs, cols, clusters, look_of, charts = [], [], [], [], [], [], []
         looks: list[Look] = []
         cache: dict[int, int] = {}
         have_clusters = all("clusterId" in m.attributes for m in asset.meshes)
@@ -152,12 +153,20 @@ class RenderScene:
                 cache[key] = len(looks)
                 looks.append(look)
             look_of.append(np.full(len(t), cache[key], dtype=np.int64))
+            textured = uv is not None and looks[cache[key]].texture is not None
+            charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.zeros(len(t), np.int64))  # fmt: skip
+        # UVs of different charts or materials are unrelated, so interpolating them gives texels of
+        # neither: a cluster is split where its triangles change chart or look.
+        region = np.stack(
+            [np.concatenate(clusters), np.concatenate(look_of), np.concatenate(charts)], 1
+        )
+        _, cluster = np.unique(region, axis=0, return_inverse=True)
         return cls(
             tri=np.concatenate(tris),
             normals=np.concatenate(norms),
             uv=np.concatenate(uvs),
             colors=np.concatenate(cols) if have_colors else None,
-            cluster=np.concatenate(clusters),
+            cluster=cluster.reshape(-1).astype(np.int64),
             look_of=np.concatenate(look_of),
             looks=looks,
             clusters_from_asset=have_clusters,
