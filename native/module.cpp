@@ -208,10 +208,10 @@ NB_MODULE(_native, m) {
         if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
           throw suture::FormatError("ao_rays: sizes disagree");
         size_t total = n * size_t(k);
-        std::vector<float> o(total * 3), d(total * 3);
+        std::unique_ptr<float[]> o(new float[total * 3]), d(new float[total * 3]);  // every ray is written
         {
           nb::gil_scoped_release release;
-          suture::ao_rays(points.data(), normals.data(), keys.data(), n, k, o.data(), d.data(), threads);
+          suture::ao_rays(points.data(), normals.data(), keys.data(), n, k, o.get(), d.get(), threads);
         }
         return std::make_pair(to_numpy(std::move(o), {total, size_t(3)}),
                               to_numpy(std::move(d), {total, size_t(3)}));
@@ -226,12 +226,12 @@ NB_MODULE(_native, m) {
         if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
           throw suture::FormatError("light_rays: sizes disagree");
         size_t total = n * size_t(k);
-        std::vector<float> o(total * 3), d(total * 3), far(total);
-        std::vector<uint8_t> front(total);
+        std::unique_ptr<float[]> o(new float[total * 3]), d(new float[total * 3]), far(new float[total]);
+        std::unique_ptr<uint8_t[]> front(new uint8_t[total]);  // every ray is written
         {
           nb::gil_scoped_release release;
-          suture::light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius,
-                             o.data(), d.data(), far.data(), front.data(), threads);
+          suture::light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius, o.get(),
+                             d.get(), far.get(), front.get(), threads);
         }
         return nb::make_tuple(to_numpy(std::move(o), {total, size_t(3)}),
                               to_numpy(std::move(d), {total, size_t(3)}), to_numpy(std::move(far), {total}),
@@ -243,15 +243,15 @@ NB_MODULE(_native, m) {
 
   m.def(
       "upsample",
-      [](nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu> f,
-         nb::ndarray<const int64_t, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> key, size_t n, size_t m,
+      [](nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu> f,
+         nb::ndarray<const int32_t, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> key, size_t n, size_t m,
          size_t normal, bool force) {
         size_t width = f.shape(1);
         if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m || normal + 3 > width)
           throw suture::FormatError("upsample: sizes disagree");
         size_t total = (2 * n - 1) * (2 * m - 1);
-        std::unique_ptr<double[]> cf(new double[total * width]);  // upsample writes every row
-        std::unique_ptr<int64_t[]> ck(new int64_t[total * 4]);
+        std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
+        std::unique_ptr<int32_t[]> ck(new int32_t[total * 4]);
         std::vector<int8_t> kinds(total, 2);
         {
           nb::gil_scoped_release release;

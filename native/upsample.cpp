@@ -8,8 +8,8 @@
 
 namespace suture {
 
-void upsample(const double *prev_f, const int64_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
-              bool force, double *cur_f, int64_t *cur_key, int8_t *kinds) {
+void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
+              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds) {
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
   parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
@@ -32,8 +32,8 @@ void upsample(const double *prev_f, const int64_t *prev_key, size_t n, size_t m,
           count = 2;
         }
         if (count == 1) {  // reused
-          std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(double));
-          std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int64_t));
+          std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(float));
+          std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int32_t));
           kinds[out] = 0;
           continue;
         }
@@ -46,14 +46,14 @@ void upsample(const double *prev_f, const int64_t *prev_key, size_t n, size_t m,
           continue;
         }
         kinds[out] = 1;
-        std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int64_t));
-        double *f = cur_f + out * width;
+        std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int32_t));
+        float *f = cur_f + out * width;
         for (size_t c = 0; c < width; ++c) {
-          double s = 0.0;
+          float s = 0.0f;
           for (int k = 0; k < count; ++k) s += prev_f[q[k] * width + c];
-          f[c] = s / double(count);
+          f[c] = s / float(count);
         }
-        double len =
+        float len =
             std::sqrt(f[normal] * f[normal] + f[normal + 1] * f[normal + 1] + f[normal + 2] * f[normal + 2]);
         if (len > 0)
           for (size_t c = normal; c < normal + 3; ++c) f[c] /= len;

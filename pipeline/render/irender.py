@@ -41,8 +41,8 @@ class SampleStore:
         self.w, self.h = width + pad, height + pad
         self.slot = np.full(self.w * self.h, -1, np.int64)
         self.used = 0
-        self._f = np.zeros((0, 16))
-        self._i = np.zeros((0, 4), np.int64)
+        self._f = np.zeros((0, 16), np.float32)
+        self._i = np.zeros((0, 4), np.int32)
         self._done = np.zeros(0, bool)
         self._pix = np.zeros(0, np.int64)
 
@@ -54,7 +54,7 @@ class SampleStore:
         if need <= len(self._pix):
             return
         cap = max(need, 2 * len(self._pix), 4096)
-        for name, width, dtype in (("_f", 16, np.float64), ("_i", 4, np.int64)):
+        for name, width, dtype in (("_f", 16, np.float32), ("_i", 4, np.int32)):
             old = getattr(self, name)
             new = np.zeros((cap, width), dtype)
             new[: len(old)] = old
@@ -119,17 +119,18 @@ def pyramid(
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
+    cols = Samples.SHADED if store.ev.scene.colors is not None else Samples.UNCOLORED
     step = 2 ** (passes - 1)
     j, i = np.mgrid[0:m0, 0:n0]
     src = store.index((i * step).ravel(), (j * step).ravel())
     get(src)
-    f = np.ascontiguousarray(store.f(src)[:, : Samples.SHADED]) if evaluate else None
+    f = np.ascontiguousarray(store.f(src)[:, :cols]) if evaluate else None
     key = store.i(src)
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
     if f is None:
-        f = np.zeros((len(key), 3))  # classification needs the keys only
+        f = np.zeros((len(key), 3), np.float32)  # classification needs the keys only
     normal = NORMAL.start if evaluate else 0
     for _ in range(1, passes if upto is None else upto):
         step //= 2
@@ -140,7 +141,7 @@ def pyramid(
         get(e_src)
         key[e] = store.i(e_src)
         if evaluate:
-            f[e] = store.f(e_src)[:, : Samples.SHADED]  # evaluated samples keep their exact bits
+            f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
         n, m = n2, m2

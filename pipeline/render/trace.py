@@ -54,47 +54,47 @@ class Samples:
 
     @classmethod
     def empty(cls, n: int) -> Samples:
+        f4 = np.float32
         return cls(
-            hit=np.zeros(n, bool), cluster=np.full(n, -1, np.int64), look=np.zeros(n, np.int64),
-            pos=np.zeros((n, 3)), normal=np.zeros((n, 3), np.float32), uv=np.zeros((n, 2)),
-            color=np.ones((n, 3), np.float32), lit=np.zeros(n, bool), ao=np.ones(n, np.float32),
-            shadow=np.zeros(n, np.float32), offset=np.zeros((n, 3)),
+            hit=np.zeros(n, bool), cluster=np.full(n, -1, np.int32), look=np.zeros(n, np.int32),
+            pos=np.zeros((n, 3), f4), normal=np.zeros((n, 3), f4), uv=np.zeros((n, 2), f4),
+            color=np.ones((n, 3), f4), lit=np.zeros(n, bool), ao=np.ones(n, f4),
+            shadow=np.zeros(n, f4), offset=np.zeros((n, 3), f4),
         )  # fmt: skip
 
     FLOATS = (
         ("pos", 3),
         ("normal", 3),
         ("uv", 2),
-        ("color", 3),
         ("ao", 1),
         ("shadow", 1),
+        ("color", 3),
         ("offset", 3),
     )
     SHADED = 13  # the leading columns shading reads (offset only serves secondary rays)
+    UNCOLORED = 10  # the same without vertex colours (the colour columns are all ones)
 
     def pack(self) -> tuple[np.ndarray, np.ndarray]:
-        """(n, 16) float64 of the interpolable attributes, (n, 4) int64 of hit, cluster, look, lit."""
+        """(n, 16) float32 of the interpolable attributes, (n, 4) int32 of hit, cluster, look, lit
+        (records hold float32 fields, so packing loses nothing)."""
         f = np.concatenate(
-            [
-                getattr(self, k).reshape(len(self.hit), -1).astype(np.float64)
-                for k, _ in self.FLOATS
-            ],
-            axis=1,
-        )
-        i = np.stack([self.hit, self.cluster, self.look, self.lit], axis=1).astype(np.int64)
+            [getattr(self, k).reshape(len(self.hit), -1) for k, _ in self.FLOATS], axis=1
+        ).astype(np.float32, copy=False)
+        i = np.stack([self.hit, self.cluster, self.look, self.lit], axis=1).astype(np.int32)
         return f, i
 
     @classmethod
     def unpack(cls, f: np.ndarray, i: np.ndarray) -> Samples:
         """The inverse of ``pack``; fields missing from a narrower ``f`` (the pyramid interpolates the
-        first ``SHADED`` columns only) are zeros."""
+        first ``SHADED`` or ``UNCOLORED`` columns only) are zeros, colours ones."""
         out, col = {}, 0
         for k, w in cls.FLOATS:
-            v = f[:, col : col + w] if col + w <= f.shape[1] else np.zeros((len(f), w))
+            if col + w <= f.shape[1]:
+                v = f[:, col : col + w]
+            else:
+                v = np.full((len(f), w), 1.0 if k == "color" else 0.0, np.float32)
             col += w
             out[k] = v[:, 0] if w == 1 else v
-        for k in ("normal", "color", "ao", "shadow"):
-            out[k] = out[k].astype(np.float32)
         return cls(
             hit=i[:, 0].astype(bool), cluster=i[:, 1], look=i[:, 2], lit=i[:, 3].astype(bool), **out
         )
@@ -153,7 +153,7 @@ class Evaluator:
         if sc.colors is not None:
             out.color[hit] = bary(sc.colors[t].astype(np.float64))
         # Lit mask: the light's center is visible and in front of the surface.
-        p = out.pos[hit] + out.offset[hit]
+        p = (out.pos[hit] + out.offset[hit]).astype(np.float64)  # the rounded fields, as _complete
         to_l = s.light[None, :] - p
         dist = np.sqrt(_dot(to_l, to_l))
         dl = to_l / dist[:, None]
@@ -176,7 +176,7 @@ class Evaluator:
         pixel = (y[hit].astype(np.int64) * 65536 + x[hit]).astype(
             np.uint32
         )  # the same key at every pass
-        p = rec.pos[hit] + rec.offset[hit]
+        p = (rec.pos[hit] + rec.offset[hit]).astype(np.float64)
         if s.ao_samples:
             k = s.ao_samples
             o, d = _native.ao_rays(
