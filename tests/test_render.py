@@ -140,6 +140,20 @@ def test_a_far_small_object_costs_no_probe_rays(tmp_path):
     assert whole == pytest.approx(1.0)
 
 
+def test_a_small_object_in_a_large_image_gets_passes(tmp_path):
+    """Background samples agree with each other, so they interpolate for free: a small object in a
+    large image is cheaper with passes, and pass control takes them."""
+    a = _sphere_asset(tmp_path, "small", 0.05)
+    opts = dict(width=513, height=513, view="front", distance=3.0, shadow_samples=16, ao_samples=16)
+    ref = run(a, RenderOptions(**opts))
+    ir = run(a, RenderOptions(mode="irender", **opts))
+    assert ir["stats"]["passes"] >= 3, ir["stats"]["pass_control"]["reason"]
+    assert ir["stats"]["rays"]["total"] < ref["stats"]["rays"]["total"] / 2
+    miss = ~ref["rec"].hit & ~ir["rec"].hit
+    assert miss.mean() > 0.9
+    assert np.array_equal(ir["image"].reshape(-1, 4)[miss], ref["image"].reshape(-1, 4)[miss])
+
+
 def test_pass_control_picks_passes_when_they_pay(clustered):
     opts = dict(width=257, height=257, shadow_samples=48, ao_samples=48)
     r = run(clustered, RenderOptions(mode="irender", **opts))

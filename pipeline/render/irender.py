@@ -19,11 +19,14 @@ from suture.pipeline.render.trace import Evaluator, Samples
 
 MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
 KEY_STRIDE = 65536
-# Pass-control costs in ray-equivalents (fitted to ci/bench/render_bench.py timings on this machine):
-BOOKKEEPING = 1.5  # classifying and averaging one pyramid sample (native upsample)
-EVAL_OVERHEAD = 8.0  # an evaluated sample beyond its rays (smaller batches, packing)
-PASS_COST = 4000.0  # one pass's fixed overhead
-EXPLORE_FACTOR = 6.0  # explore pass counts only when the reference costs more rays per pixel
+# Pass-control costs in ray-equivalents (a least-squares fit of render times of CesiumMan's three bench
+# views and a small sphere, at 1 to 5 passes, on this machine; one ray-equivalent is about 0.1 us):
+BOOKKEEPING = (
+    0.4  # classifying and averaging one pyramid sample (native upsample, float32 I-Buffer)
+)
+EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
+REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
+PASS_COST = 20000.0  # one pass's fixed overhead
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 
 
@@ -68,7 +71,7 @@ class SampleStore:
     def probe(self, idx: np.ndarray) -> None:
         need = idx[self.slot[idx] < 0]
         if len(need):
-            u = np.unique(need)
+            u = _distinct(need, len(self.slot))
             self._grow(len(u))
             s = np.arange(self.used, self.used + len(u))
             self.used += len(u)
@@ -81,7 +84,7 @@ class SampleStore:
         sl = self.slot[idx]
         need = sl[~self._done[sl]]
         if len(need):
-            u = np.unique(need)
+            u = _distinct(need, self.used)
             pix = self._pix[u]
             rec = Samples.unpack(self._f[u], self._i[u])
             self.ev.complete(pix % self.w, pix // self.w, rec)
@@ -98,6 +101,13 @@ class SampleStore:
 
     def hit(self, idx: np.ndarray) -> np.ndarray:
         return self._i[self.slot[idx], 0].astype(bool)
+
+
+def _distinct(idx: np.ndarray, size: int) -> np.ndarray:
+    """The distinct values of ``idx`` (all in [0, size)), ascending; as np.unique, without its sort or hash."""
+    mark = np.zeros(size, bool)
+    mark[idx] = True
+    return np.flatnonzero(mark)
 
 
 NORMAL = slice(3, 6)
@@ -162,29 +172,37 @@ def calibration_grid(
     return ii.ravel(), jj.ravel()
 
 
+def pyramid_floor(width: int, height: int) -> float:
+    """The least any pass count can cost, in ray-equivalents: every final pixel and the coarser levels
+    (a third more) are pyramid samples, and there are at least two passes."""
+    return BOOKKEEPING * width * height * 4 / 3 + 2 * PASS_COST
+
+
 def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
-    """Whether the reference costs so few rays per pixel that no pass count can pay for itself.
+    """Whether the reference costs so little that no pass count can pay for itself (``pyramid_floor``).
 
     The scene's projected bounding box bounds the hit fraction without a ray, so a far, small object
-    is decided for free; otherwise the coarsest pass is probed."""
+    in a small image is decided for free; otherwise the coarsest pass is probed. Exploring further
+    wastes no rays: when it ends with the reference, the reference reuses every probed sample."""
     s = ev.s
     per_hit = 1 + s.ao_samples + s.shadow_samples
+    pixels = s.width * s.height
+    floor = pyramid_floor(s.width, s.height)
     bound = s.camera.screen_fraction(*ev.scene.bounds, s.width, s.height)
-    per_pixel = 1 + bound * per_hit
-    why = (
-        f"at most {per_pixel:.2f} rays per pixel: the scene covers at most {bound:.1%} of the image"
-    )
-    if per_pixel >= EXPLORE_FACTOR:
+    per_pixel = 1 + REFERENCE_OVERHEAD + bound * per_hit
+    why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
+    if MARGIN * per_pixel * pixels >= floor:
         x, y = calibration_grid(s.width, s.height)
         hit_fraction = float(ev.probe(x, y).hit.mean())
-        per_pixel = 1 + hit_fraction * per_hit
-        why = f"{per_pixel:.2f} rays per pixel; hit fraction {hit_fraction:.2f}"
+        per_pixel = 1 + REFERENCE_OVERHEAD + hit_fraction * per_hit
+        why = f"{per_pixel:.2f} ray-equivalents per pixel; hit fraction {hit_fraction:.2f}"
     info = {
-        "predicted_rays": {"1": round(per_pixel * s.width * s.height, 1)},
+        "predicted_rays": {"1": round(per_pixel * pixels, 1)},
         "candidates": {},
-        "reason": f"the reference is cheap ({why}): interpolation cannot pay for itself",
+        "reason": f"the reference is cheap ({why}; any pyramid costs at least {floor:.0f}): "
+        "interpolation cannot pay for itself",
     }
-    return per_pixel < EXPLORE_FACTOR, info
+    return MARGIN * per_pixel * pixels < floor, info
 
 
 def choose_passes(
@@ -207,7 +225,7 @@ def choose_passes(
     grid = store.index(*calibration_grid(width, height, max_passes))
     store.probe(grid)  # the hit fraction; every candidate evaluates these samples
     hit_fraction = float(store.hit(grid).mean())
-    reference = width * height * (1 + hit_fraction * per_hit)
+    reference = width * height * (1 + REFERENCE_OVERHEAD + hit_fraction * per_hit)
     predicted = {1: reference}
     detail = {}
     best = 1
@@ -297,7 +315,12 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
     t1 = time.perf_counter()
     if int(passes) == 1:  # one pass is the reference: every pixel evaluated, in one batch
         jj, ii = np.mgrid[0 : s.height, 0 : s.width]
-        rec = ev.evaluate(ii.ravel(), jj.ravel())
+        if store is None:
+            rec = ev.evaluate(ii.ravel(), jj.ravel())
+        else:  # pass control probed some pixels: their rays are not cast again
+            idx = store.index(ii.ravel(), jj.ravel())
+            store.evaluate(idx)
+            rec = Samples.unpack(store.f(idx), store.i(idx))
         kinds = np.full(s.width * s.height, 2, np.int8)
         counts = [
             {
