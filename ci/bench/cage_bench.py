@@ -9,8 +9,10 @@ Prints the machine, then
   same points (igl's interior tet nodes);
 * Table 2 scale (Sintel): a 15-cage chain with 192 cage vertices around a 67K-triangle mesh, MVC and
   GC *Cages against single-cage MVC and GC on the union cage (the chain's outer surface, the same
-  192 vertices), bind, deform and stored binding, with the ratios;
-* Table 1 scale (chinchilla): 9 cages, 117 cage vertices, 140K triangles, h = 1.0, 0.6, 0.2.
+  192 vertices), bind, deform and stored binding, with the ratios, at h = 0.6 and 0.2 (the thesis
+  does not give Table 2's h);
+* Table 1 scale (chinchilla): 9 cages, 117 cage vertices, 140K triangles, h = 1.0, 0.6, 0.2, beside
+  the paper's memory for each h.
 """
 
 from __future__ import annotations
@@ -184,26 +186,32 @@ def hc_vs_igl() -> None:
 
 
 def table2() -> None:
+    """The thesis does not give Table 2's h; its Table 1 shows memory nearly proportional to h, so the
+    Table 2 scale is measured at the default h = 0.6 and at Table 1's lowest, 0.2."""
     from suture.pipeline.cages.shapes import tube_chain
 
     meshes = tube_chain(15, sides=12)
     pts, faces = tube_mesh(96, 351, 15.0)
     for coords in ("mvc", "gc"):
-        rig, bd, t_bind, t_def = stars(meshes, pts, coords)
-        one, ub, u_bind, u_def = single(rig, pts, coords)
         paper = {"mvc": (13.54, 52.52, 3, 10, 0.20), "gc": (34.94, 155.41, 10, 20, 0.06)}[coords]
-        pose = {c.name: bend(rig.vertices[c.points]) for c in rig.cages}
-        m_star, err_star = per_vertex(bd, pose)
-        m_one, err_one = per_vertex(ub, {"union": bend(one.vertices[one.cages[0].points])})
-        print(f"Table 2 scale, {coords.upper()}, moving one cage vertex (the thesis' deform time): *Cages {m_star * 1e3:.3f} ms, "
-              f"single cage {m_one * 1e3:.3f} ms, ratio {m_star / m_one:.2f}x (target <= 0.25x; paper {paper[4]}x); "
-              f"largest difference from a full deform {max(err_star, err_one):.1e}")  # fmt: skip
-        print(f"Table 2 scale, {coords.upper()}: {len(rig.cages)} cages, {len(rig.vertices)} cage vertices, {len(faces)} triangles "
-              f"({len(pts)} points): *Cages bind {t_bind:.2f} s (target {paper[2]} s), deform {t_def * 1e3:.1f} ms "
-              f"(target {paper[3]} ms), stored {binding_mb(bd):.1f} MB (paper {paper[0]} MB); single cage "
-              f"({len(one.vertices)} vertices): bind {u_bind:.2f} s, deform {u_def * 1e3:.1f} ms, stored {binding_mb(ub):.1f} MB "
-              f"(paper {paper[1]} MB); *Cages/single: bind {t_bind / u_bind:.2f}x, deform {t_def / u_def:.2f}x "
-              f"(whole pose at once), memory {binding_mb(bd) / binding_mb(ub):.2f}x")  # fmt: skip
+        one = ub = None
+        for h in (0.6, 0.2):
+            rig, bd, t_bind, t_def = stars(meshes, pts, coords, h)
+            if one is None:
+                one, ub, u_bind, u_def = single(rig, pts, coords)
+                m_one, err_one = per_vertex(ub, {"union": bend(one.vertices[one.cages[0].points])})
+            pose = {c.name: bend(rig.vertices[c.points]) for c in rig.cages}
+            m_star, err_star = per_vertex(bd, pose)
+            blend = float((bd.b < 1).mean())
+            print(f"Table 2 scale, {coords.upper()}, h = {h}, moving one cage vertex (the thesis' deform time): *Cages {m_star * 1e3:.3f} ms, "
+                  f"single cage {m_one * 1e3:.3f} ms, ratio {m_star / m_one:.2f}x (target <= 0.25x; paper {paper[4]}x); "
+                  f"largest difference from a full deform {max(err_star, err_one):.1e}")  # fmt: skip
+            print(f"Table 2 scale, {coords.upper()}, h = {h}: {len(rig.cages)} cages, {len(rig.vertices)} cage vertices, {len(faces)} triangles "
+                  f"({len(pts)} points, {blend:.0%} with b < 1): *Cages bind {t_bind:.2f} s (target {paper[2]} s), deform {t_def * 1e3:.1f} ms "
+                  f"(target {paper[3]} ms), stored {binding_mb(bd):.1f} MB (paper {paper[0]} MB, h not given); single cage "
+                  f"({len(one.vertices)} vertices): bind {u_bind:.2f} s, deform {u_def * 1e3:.1f} ms, stored {binding_mb(ub):.1f} MB "
+                  f"(paper {paper[1]} MB); *Cages/single: bind {t_bind / u_bind:.2f}x, deform {t_def / u_def:.2f}x "
+                  f"(whole pose at once), memory {binding_mb(bd) / binding_mb(ub):.2f}x")  # fmt: skip
 
 
 def table1() -> None:
@@ -215,9 +223,11 @@ def table1() -> None:
         for h in (1.0, 0.6, 0.2):
             rig, bd, t_bind, t_def = stars(meshes, pts, coords, h)
             blend = float((bd.b < 1).mean())
+            paper = {("mvc", 1.0): 45.45, ("mvc", 0.6): 29.75, ("mvc", 0.2): 14.05,
+                     ("gc", 1.0): 131.27, ("gc", 0.6): 84.35, ("gc", 0.2): 37.43}[coords, h]  # fmt: skip
             print(f"Table 1 scale, {coords.upper()} *Cages h = {h}: {len(rig.cages)} cages, {len(rig.vertices)} cage vertices, "
-                  f"{len(faces)} triangles: stored {binding_mb(bd):.1f} MB, bind {t_bind:.2f} s, deform {t_def * 1e3:.1f} ms, "
-                  f"points with b < 1: {blend:.0%}")  # fmt: skip
+                  f"{len(faces)} triangles: stored {binding_mb(bd):.1f} MB (paper's chinchilla {paper} MB), bind {t_bind:.2f} s, "
+                  f"deform {t_def * 1e3:.1f} ms, points with b < 1: {blend:.0%}")  # fmt: skip
 
 
 def main() -> None:
