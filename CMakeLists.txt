@@ -22,5 +22,6 @@ nanobind_add_module(_native NB_STATIC
   native/weld.cpp)
 find_package(Threads REQUIRED)
 target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF Threads::Threads)
-target_compile_options(_native PRIVATE -Wall -Wextra)
+# -fno-math-errno: sqrt becomes one instruction instead of a libm call (no code reads errno)
+target_compile_options(_native PRIVATE -Wall -Wextra -fno-math-errno)
 install(TARGETS _native LIBRARY DESTINATION suture)

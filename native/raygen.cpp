@@ -18,12 +18,16 @@ inline uint32_t mix(uint32_t x) {
   return x;
 }
 
-}  // namespace
-
-float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
+// Inlined into the ray loops: an opaque call per number made the compiler reload every captured
+// pointer after it.
+inline float uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
   uint32_t key = mix(pixel * 0x9E3779B1u ^ mix(sample * 0x85EBCA77u + (dim * 0x27D4EB2Fu + 1u)));
   return float(key >> 8) * (1.0f / float(1 << 24));
 }
+
+}  // namespace
+
+float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) { return uniform(pixel, sample, dim); }
 
 void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
              float *origins, float *dirs, int threads) {
@@ -39,8 +43,8 @@ void ao_rays(const double *points, const float *normals, const uint32_t *keys, s
         // lifted onto the hemisphere.
         double x = 0.0, y = 0.0;
         for (uint32_t a = 0; a < 32; ++a) {
-          double px = 2.0 * sample_uniform(keys[i], uint32_t(s), 4 + 2 * a) - 1.0;
-          double py = 2.0 * sample_uniform(keys[i], uint32_t(s), 5 + 2 * a) - 1.0;
+          double px = 2.0 * uniform(keys[i], uint32_t(s), 4 + 2 * a) - 1.0;
+          double py = 2.0 * uniform(keys[i], uint32_t(s), 5 + 2 * a) - 1.0;
           if (px * px + py * py < 1.0) {
             x = px, y = py;
             break;
@@ -69,8 +73,8 @@ void light_rays(const double *points, const float *normals, const uint32_t *keys
         // A uniform point of the sphere (Marsaglia 1972): rejection in the unit disk, no trigonometry.
         double sx = 0.0, sy = 0.0, sz = 1.0;
         for (uint32_t a = 0; a < 32; ++a) {
-          double x1 = 2.0 * sample_uniform(keys[i], uint32_t(s), 70 + 2 * a) - 1.0;
-          double x2 = 2.0 * sample_uniform(keys[i], uint32_t(s), 71 + 2 * a) - 1.0;
+          double x1 = 2.0 * uniform(keys[i], uint32_t(s), 70 + 2 * a) - 1.0;
+          double x2 = 2.0 * uniform(keys[i], uint32_t(s), 71 + 2 * a) - 1.0;
           double q = x1 * x1 + x2 * x2;
           if (q < 1.0) {
             double f = 2.0 * std::sqrt(1.0 - q);
