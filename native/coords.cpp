@@ -375,4 +375,18 @@ void apply_blocks(const double *weights, const int64_t *cols, const int64_t *row
   });
 }
 
+void add_columns(const double *weights, const int64_t *rows, const int64_t *table, const int64_t *picks,
+                 size_t n_picks, const double *vec, double *out) {
+  for (size_t p = 0; p < n_picks; ++p) {
+    const int64_t *t = table + 5 * picks[2 * p];
+    size_t j = size_t(picks[2 * p + 1]), k = size_t(t[3]);
+    const double *w = weights + t[4] + j, *v = vec + 3 * p;
+    const int64_t *r = rows + t[0];
+    for (int64_t i = 0; i < t[1]; ++i) {
+      double c = w[size_t(i) * k], *o = out + 3 * r[i];
+      o[0] += c * v[0], o[1] += c * v[1], o[2] += c * v[2];
+    }
+  }
+}
+
 }  // namespace suture

@@ -23,4 +23,9 @@ void green_closed(const double *cage_v, size_t nv, const int32_t *cage_f, size_t
 void apply_blocks(const double *weights, const int64_t *cols, const int64_t *rows, const int64_t *table,
                   size_t nb, const double *src, double *out, bool accumulate, int threads);
 
+// out[rows[r]] += W[r, j] vec[p] over the rows of each pick p = (block b, column j of the block): the
+// change of a binding's points when single sources move (one cage vertex dragged, Deformed.move).
+void add_columns(const double *weights, const int64_t *rows, const int64_t *table, const int64_t *picks,
+                 size_t n_picks, const double *vec, double *out);
+
 }  // namespace suture

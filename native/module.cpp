@@ -337,6 +337,32 @@ NB_MODULE(_native, m) {
       "weights"_a, "cols"_a, "rows"_a, "table"_a, "src"_a, "out"_a, "accumulate"_a, "threads"_a = 2,
       "out[rows] (+)= dense weight blocks times src[cols]: a *Cages binding's deformation.");
   m.def(
+      "add_columns",
+      [](nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> w,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> rows,
+         nb::ndarray<const int64_t, nb::shape<-1, 5>, nb::c_contig, nb::device::cpu> table,
+         nb::ndarray<const int64_t, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> picks,
+         nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> vec,
+         nb::ndarray<double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> out) {
+        size_t np_ = picks.shape(0), nb_ = table.shape(0), n_ = out.shape(0);
+        if (vec.shape(0) != np_) throw suture::FormatError("add_columns: one vector per pick");
+        for (size_t p = 0; p < np_; ++p) {  // only the picked blocks are checked: the cost of a move
+          int64_t b = picks.data()[2 * p], j = picks.data()[2 * p + 1];
+          if (b < 0 || size_t(b) >= nb_) throw suture::FormatError("add_columns: block out of range");
+          const int64_t *t = table.data() + 5 * b;
+          if (t[0] < 0 || t[1] < 0 || t[3] < 0 || t[4] < 0 || j < 0 || j >= t[3] ||
+              size_t(t[0] + t[1]) > rows.shape(0) || size_t(t[4] + t[1] * t[3]) > w.shape(0))
+            throw suture::FormatError("add_columns: weight block out of range");
+          for (int64_t i = 0; i < t[1]; ++i)
+            if (rows.data()[t[0] + i] < 0 || size_t(rows.data()[t[0] + i]) >= n_)
+              throw suture::FormatError("add_columns: block row out of range");
+        }
+        nb::gil_scoped_release release;
+        suture::add_columns(w.data(), rows.data(), table.data(), picks.data(), np_, vec.data(), out.data());
+      },
+      "weights"_a, "rows"_a, "table"_a, "picks"_a, "vec"_a, "out"_a,
+      "out[rows] += weight-block columns times one vector each: the points' change when sources move.");
+  m.def(
       "sew_sample",
       [](nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu> tex, int wrap_s, int wrap_t,
          nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> cell_start,

@@ -211,6 +211,32 @@ def test_sewing_kernels_check_every_index():
                              np.zeros((3, 3)), np.zeros((2, 3)), False)  # fmt: skip
 
 
+def test_add_columns_moves_the_picked_columns_and_checks_its_bounds():
+    """Deformed.move's kernel: out[rows] += W[:, j] * vec for each (block, column) pick."""
+    import numpy as np
+    from suture import _native
+
+    w = np.arange(6, dtype=float)  # one block: 3 rows x 2 columns
+    rows = np.array([4, 0, 2], np.int64)
+    table = np.array([[0, 3, 0, 2, 0]], np.int64)
+    out = np.zeros((5, 3))
+    _native.add_columns(
+        w, rows, table, np.array([[0, 1]], np.int64), np.array([[1.0, 2.0, 0.0]]), out
+    )
+    np.testing.assert_array_equal(out[[4, 0, 2], 0], [1.0, 3.0, 5.0])  # column 1 of the block
+    np.testing.assert_array_equal(out[[4, 0, 2], 1], [2.0, 6.0, 10.0])
+    assert not out[[1, 3]].any()
+    for picks, tab, r in (
+        (np.array([[1, 0]]), table, rows),  # no block 1
+        (np.array([[0, 2]]), table, rows),  # no column 2
+        (np.array([[0, 0]]), np.array([[0, 3, 0, 2, 2]]), rows),  # weights past the end
+        (np.array([[0, 0]]), table, np.array([4, 0, 7])),  # a row past the points
+    ):
+        with pytest.raises(_native.FormatError, match="add_columns"):
+            _native.add_columns(w, r.astype(np.int64), tab.astype(np.int64), picks.astype(np.int64),
+                                np.zeros((1, 3)), out)  # fmt: skip
+
+
 def test_seam_cells_lists_the_face_side_and_refuses_bad_input():
     """A seam instance is listed in the cells near it on its face's side, not where bilinear is exact."""
     import numpy as np

@@ -779,21 +779,9 @@ class Deformed:
         self.v = rig.vertices.copy()
         for name, pts in (posed or {}).items():
             self.v[rig.cages[rig.by_name[name]].points] = pts
-        self._vcol: dict[int, list[tuple[int, int]]] = {}
-        self._fcol: dict[int, list[tuple[int, int]]] = {}
-        for bi, k in enumerate(binding.blocks):
-            for j, c in enumerate(k.vcols):
-                self._vcol.setdefault(int(c), []).append((bi, j))
-            for j, c in enumerate(k.fcols):
-                self._fcol.setdefault(int(c), []).append((bi, j))
-        self._where = [  # a block's rows as a slice when they are contiguous (no fancy-index copy)
-            slice(int(k.rows[0]), int(k.rows[-1]) + 1)
-            if len(k.rows)
-            and k.rows[-1] - k.rows[0] + 1 == len(k.rows)
-            and (np.diff(k.rows) == 1).all()
-            else k.rows
-            for k in binding.blocks
-        ]
+        # (block, column in the block) of every rig vertex and GC face column the blocks use
+        self._vpick = _column_picks(binding.blocks, "vcols")
+        self._fpick = _column_picks(binding.blocks, "fcols")
         faces = binding.faces
         if len(faces):
             order = np.argsort(faces.ravel(), kind="stable")
@@ -817,23 +805,37 @@ class Deformed:
             before = b.face_terms(self.v, touched)
         delta = np.asarray(position, float) - self.v[vid]
         self.v[vid] += delta
-        per_block: dict[int, list] = {}
-        for bi, j in self._vcol.get(vid, []):
-            per_block.setdefault(bi, [None, [], []])[0] = j
+        w, _, table = b._packed["V"]
+        picks = self._vpick.get(vid)
+        if picks is not None:
+            vec = np.ascontiguousarray(np.broadcast_to(delta, (len(picks), 3)))
+            _native.add_columns(w, b._rows, table, picks, vec, self.points)
         if gc:
             change = b.face_terms(self.v, touched) - before
-            for i, f in enumerate(touched):
-                for bi, j in self._fcol.get(int(f), []):
-                    entry = per_block.setdefault(bi, [None, [], []])
-                    entry[1].append(j)
-                    entry[2].append(i)
-        for bi, (j, fcols, which) in per_block.items():
-            k = b.blocks[bi]
-            upd = np.zeros((len(k.rows), 3)) if j is None else k.V[:, j, None] * delta
-            if fcols:
-                upd += k.F[:, fcols] @ change[which]
-            self.points[self._where[bi]] += upd
+            found = [
+                (self._fpick[int(f)], i) for i, f in enumerate(touched) if int(f) in self._fpick
+            ]
+            if found:
+                picks = np.concatenate([p for p, _ in found])
+                vec = change[np.concatenate([np.full(len(p), i) for p, i in found])]
+                w, _, table = b._packed["F"]
+                _native.add_columns(
+                    w, b._rows, table, picks, np.ascontiguousarray(vec), self.points
+                )
         return self.points
+
+
+def _column_picks(blocks: list[WeightBlock], name: str) -> dict[int, np.ndarray]:
+    """{column id: (m, 2) int64 rows of (block, position in the block's columns)} over the blocks."""
+    b = np.concatenate([np.full(len(getattr(k, name)), i) for i, k in enumerate(blocks)] or [[]])
+    j = np.concatenate([np.arange(len(getattr(k, name))) for k in blocks] or [[]])
+    c = np.concatenate([getattr(k, name) for k in blocks] or [[]]).astype(np.int64)
+    order = np.argsort(c, kind="stable")
+    c, pick = c[order], np.stack([b, j], 1).astype(np.int64)[order]
+    cut = np.flatnonzero(np.diff(c)) + 1
+    return {
+        int(g[0]): p for g, p in zip(np.split(c, cut), np.split(pick, cut), strict=True) if len(g)
+    }
 
 
 def _carry(coords: Coordinates, v: np.ndarray, ref: np.ndarray) -> np.ndarray:
