@@ -247,7 +247,8 @@ NB_MODULE(_native, m) {
          nb::ndarray<const int32_t, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> key, size_t n, size_t m,
          size_t normal, bool force) {
         size_t width = f.shape(1);
-        if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m || normal + 3 > width)
+        if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m ||
+            (width > 0 && normal + 3 > width))
           throw suture::FormatError("upsample: sizes disagree");
         size_t total = (2 * n - 1) * (2 * m - 1);
         std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row

@@ -53,6 +53,7 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
           for (int k = 0; k < count; ++k) s += prev_f[q[k] * width + c];
           f[c] = s / float(count);
         }
+        if (width == 0) continue;  // classification only: keys, no attributes
         float len =
             std::sqrt(f[normal] * f[normal] + f[normal + 1] * f[normal + 1] + f[normal + 2] * f[normal + 2]);
         if (len > 0)

@@ -140,7 +140,7 @@ def pyramid(
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
     if f is None:
-        f = np.zeros((len(key), 3), np.float32)  # classification needs the keys only
+        f = np.zeros((len(key), 0), np.float32)  # classification needs the keys only
     normal = NORMAL.start if evaluate else 0
     for _ in range(1, passes if upto is None else upto):
         step //= 2
