@@ -9,7 +9,7 @@
 namespace suture {
 namespace {
 
-inline uint32_t mix(uint32_t x) {
+[[gnu::always_inline]] inline uint32_t mix(uint32_t x) {
   x ^= x >> 16;
   x *= 0x7FEB352Du;
   x ^= x >> 15;
@@ -18,9 +18,9 @@ inline uint32_t mix(uint32_t x) {
   return x;
 }
 
-// Inlined into the ray loops: an opaque call per number made the compiler reload every captured
+// Forced inline into the ray loops: an opaque call per number made the compiler reload every captured
 // pointer after it.
-inline float uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
+[[gnu::always_inline]] inline float uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
   uint32_t key = mix(pixel * 0x9E3779B1u ^ mix(sample * 0x85EBCA77u + (dim * 0x27D4EB2Fu + 1u)));
   return float(key >> 8) * (1.0f / float(1 << 24));
 }
@@ -31,7 +31,8 @@ float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) { return uni
 
 void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
              float *origins, float *dirs, int threads) {
-  parallel_for(n, threads, 256, [&](size_t lo, size_t hi) {
+  // by value: the loops keep the pointers in registers across their stores
+  parallel_for(n, threads, 256, [=](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       double nx = normals[3 * i], ny = normals[3 * i + 1], nz = normals[3 * i + 2];
       double sign = nz >= 0 ? 1.0 : -1.0;  // Duff et al. 2017 tangent frame
@@ -66,7 +67,7 @@ void ao_rays(const double *points, const float *normals, const uint32_t *keys, s
 void light_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
                 const double *center, double radius, float *origins, float *dirs, float *tfar, uint8_t *front,
                 int threads) {
-  parallel_for(n, threads, 256, [&](size_t lo, size_t hi) {
+  parallel_for(n, threads, 256, [=](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       const double *p = points + 3 * i;
       for (int s = 0; s < k; ++s) {
