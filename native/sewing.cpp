@@ -280,6 +280,28 @@ void cells_near(const double *s, double grow, int w, int h, F f) {
 
 }  // namespace
 
+namespace {
+
+// Whether segment s (ax, ay, bx, by) meets the closed square of half-side r around (cx, cy): Liang-Barsky.
+bool meets_square(const double *s, double cx, double cy, double r) {
+  double lo = 0.0, hi = 1.0;
+  for (int axis = 0; axis < 2; ++axis) {
+    double a = s[axis], d = s[2 + axis] - a, c = axis ? cy : cx;
+    double e0 = c - r - a, e1 = c + r - a;
+    if (std::fabs(d) < 1e-300) {
+      if (e0 > 0 || e1 < 0) return false;
+      continue;
+    }
+    double t0 = e0 / d, t1 = e1 / d;
+    if (t0 > t1) std::swap(t0, t1);
+    lo = std::max(lo, t0), hi = std::min(hi, t1);
+    if (lo > hi) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
                 double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst) {
   const int64_t W1 = int64_t(w) + 1;
@@ -292,10 +314,9 @@ void seam_cells(const double *seg, const double *third, size_t n, const int32_t 
           c == chart[size_t(j + 1) * size_t(w) + size_t(i) + 1])
         exact[size_t(j + 1) * size_t(W1) + size_t(i + 1)] = 1;
     }
-  const double circumradius = 0.7072;  // a segment this close to the centre may cross the cell
   for (size_t k = 0; k < n; ++k)
     cells_near(seg + 4 * k, 1.0, w, h, [&](int j, int i) {
-      if (seg_dist(seg + 4 * k, i + 1.0, j + 1.0) <= circumradius)
+      if (meets_square(seg + 4 * k, i + 1.0, j + 1.0, 0.5 + kEps))
         exact[size_t(j + 1) * size_t(W1) + size_t(i + 1)] = 0;
     });
   for (size_t k = 0; k < n; ++k) {

@@ -46,7 +46,7 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
 // The cells that list seam instance k (rows of seg: ax, ay, bx, by in pixels; third: its face's corner
 // off the edge): within `band` + 0.75 of the segment's points and reaching its face's side of the seam
 // line, except cells where plain bilinear is exact: their four texels lie in one chart (chart: (h, w),
-// -1 outside) and no seam instance comes within the cell's circumradius. Appends (cell, k); cells are
+// -1 outside) and no seam instance meets the cell's square. Appends (cell, k); cells are
 // indexed (j + 1) * (w + 1) + i + 1 for j, i in -1 .. h - 1, -1 .. w - 1.
 void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
                 double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst);

@@ -188,6 +188,49 @@ def _continuity_checks(asset):
     f = np.random.default_rng(1).uniform(0, 1, (len(jj), 2))
     uv = np.stack([(ii + 0.5 + f[:, 0]) / w, 1 - (jj + 0.5 + f[:, 1]) / h], 1)
     assert np.array_equal(cmap.sample(uv, tex), bilinear(tex, uv).astype(np.float32))
+    _continuous_inside_charts(cmap, mesh, tex)
+
+
+def _continuous_inside_charts(cmap, mesh, tex, n: int = 300_000, step: float = 0.05):
+    """Within the faces along seams, away from seam vertices, the sampler has no jumps: every step of
+    ``step`` pixels whose change exceeds 1e-3 of the value range is bisected 30 times, and what is left
+    of a jump is its size while a continuous change shrinks to nothing (the edges between bilinear
+    cells and sewing triangles are segments of the triangulation)."""
+    from scipy.spatial import cKDTree
+
+    h, w = tex.shape[:2]
+    uv = mesh.uv_sets["st"].corners().reshape(-1, 3, 2)
+    rng = np.random.default_rng(2)
+    f = rng.choice(np.unique(np.concatenate([cmap.pairs.f0, cmap.pairs.f1])), n)
+    p = np.einsum("nk,nkd->nd", rng.dirichlet([1, 1, 1], n), uv[f])
+    d = (np.einsum("nk,nkd->nd", rng.dirichlet([1, 1, 1], n), uv[f]) - p) * [w, h]
+    length = np.linalg.norm(d, axis=1)
+    keep = length > 2 * step  # q stays inside the same face
+    p, d, length = p[keep], d[keep], length[keep]
+    q = p + d / length[:, None] * step / [w, h]
+    to_px = lambda x: x * [w, -h] + [0, h]  # noqa: E731
+    ends = np.concatenate([cmap.pairs.a0, cmap.pairs.b0, cmap.pairs.a1, cmap.pairs.b1])
+    corner, _ = cKDTree(to_px(ends)).query(to_px(p))
+    away = (
+        corner > 2.0
+    )  # chart corners: the mean-of-instances fallback, no Non-Shared Triangulation
+    assert away.sum() > len(p) // 2
+    tol = 1e-3 * float(tex.max() - tex.min())
+
+    def change(a, b):
+        return np.abs(cmap.sample(a, tex).astype(np.float64) - cmap.sample(b, tex)).max(axis=1)
+
+    suspect = away & (change(p, q) > tol)
+    a, b = p[suspect], q[suspect]
+    for _ in range(30):
+        m = 0.5 * (a + b)
+        left = change(a, m) >= change(m, b)
+        a, b = np.where(left[:, None], a, m), np.where(left[:, None], m, b)
+    left = change(a, b)
+    jumps = left > tol
+    assert not jumps.any(), (
+        f"{jumps.sum()} jumps, the largest {left.max():.4f} at {to_px(a[jumps])[:3]}"
+    )
 
 
 def test_continuity_map_is_continuous_on_the_fixtures(fixtures):
