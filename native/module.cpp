@@ -201,45 +201,46 @@ NB_MODULE(_native, m) {
   using Pts = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
   using Nrm = nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
   using Keys = nb::ndarray<const uint32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+  using Out3 = nb::ndarray<float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+  using Out1 = nb::ndarray<float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+  // The rays go into the caller's buffers (reused chunk after chunk: fresh pages cost a fault and a
+  // zeroing each); they must hold at least points * k rows.
   m.def(
       "ao_rays",
-      [](Pts points, Nrm normals, Keys keys, int k, int threads) {
+      [](Pts points, Nrm normals, Keys keys, int k, Out3 origins, Out3 dirs, int threads) {
         size_t n = points.shape(0);
         if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
           throw suture::FormatError("ao_rays: sizes disagree");
         size_t total = n * size_t(k);
-        std::unique_ptr<float[]> o(new float[total * 3]), d(new float[total * 3]);  // every ray is written
-        {
-          nb::gil_scoped_release release;
-          suture::ao_rays(points.data(), normals.data(), keys.data(), n, k, o.get(), d.get(), threads);
-        }
-        return std::make_pair(to_numpy(std::move(o), {total, size_t(3)}),
-                              to_numpy(std::move(d), {total, size_t(3)}));
+        if (origins.shape(0) < total || dirs.shape(0) < total)
+          throw suture::FormatError("ao_rays: ray buffers too small");
+        nb::gil_scoped_release release;
+        suture::ao_rays(points.data(), normals.data(), keys.data(), n, k, origins.data(), dirs.data(),
+                        threads);
       },
-      "points"_a, "normals"_a, "keys"_a, "k"_a, "threads"_a = 2,
-      "k cosine-weighted AO rays per point (float32 origins, directions), seeded by the pixel keys.");
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "origins"_a, "dirs"_a, "threads"_a = 2,
+      "k cosine-weighted AO rays per point (float32 origins, directions) into the first points * k rows "
+      "of the buffers, seeded by the pixel keys.");
   m.def(
       "light_rays",
-      [](Pts points, Nrm normals, Keys keys, int k, std::array<double, 3> center, double radius,
+      [](Pts points, Nrm normals, Keys keys, int k, std::array<double, 3> center, double radius, Out3 origins,
+         Out3 dirs, Out1 far, nb::ndarray<uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> front,
          int threads) {
         size_t n = points.shape(0);
         if (normals.shape(0) != n || keys.shape(0) != n || k < 0)
           throw suture::FormatError("light_rays: sizes disagree");
         size_t total = n * size_t(k);
-        std::unique_ptr<float[]> o(new float[total * 3]), d(new float[total * 3]), far(new float[total]);
-        std::unique_ptr<uint8_t[]> front(new uint8_t[total]);  // every ray is written
-        {
-          nb::gil_scoped_release release;
-          suture::light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius, o.get(),
-                             d.get(), far.get(), front.get(), threads);
-        }
-        return nb::make_tuple(to_numpy(std::move(o), {total, size_t(3)}),
-                              to_numpy(std::move(d), {total, size_t(3)}), to_numpy(std::move(far), {total}),
-                              to_numpy(std::move(front), {total}));
+        if (origins.shape(0) < total || dirs.shape(0) < total || far.shape(0) < total ||
+            front.shape(0) < total)
+          throw suture::FormatError("light_rays: ray buffers too small");
+        nb::gil_scoped_release release;
+        suture::light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius,
+                           origins.data(), dirs.data(), far.data(), front.data(), threads);
       },
-      "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "threads"_a = 2,
-      "k rays per point to uniform points on a spherical light: origins, unit directions, distances, "
-      "in-front mask.");
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "origins"_a, "dirs"_a, "far"_a,
+      "front"_a, "threads"_a = 2,
+      "k rays per point to uniform points on a spherical light (origins, unit directions, distances, "
+      "in-front mask) into the first points * k rows of the buffers.");
 
   m.def(
       "upsample",

@@ -260,3 +260,26 @@ def test_seam_cells_lists_the_face_side_and_refuses_bad_input():
         _native.seam_cells(np.array([[np.nan, 0, 1, 1]]), np.zeros((1, 2)), chart, 1.5)
     with pytest.raises(_native.FormatError, match="disagree"):
         _native.seam_cells(seg, np.zeros((2, 2)), chart, 1.5)
+
+
+def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
+    import numpy as np
+    from suture import _native
+
+    p = np.zeros((2, 3))
+    n = np.tile(np.array([0, 0, 1], np.float32), (2, 1))
+    keys = np.array([1, 2], np.uint32)
+    o, d = np.full((9, 3), 7.0, np.float32), np.full((9, 3), 7.0, np.float32)
+    _native.ao_rays(p, n, keys, 4, o, d)
+    np.testing.assert_allclose(np.linalg.norm(d[:8], axis=1), 1.0, rtol=1e-6)
+    assert (d[:8, 2] >= 0).all() and (
+        o[:8] == 0
+    ).all()  # the hemisphere of the normal, from the point
+    assert (o[8] == 7).all() and (d[8] == 7).all()  # rows past points * k are left alone
+    far, front = np.zeros(8, np.float32), np.zeros(8, np.uint8)
+    _native.light_rays(p, n, keys, 4, [0.0, 0.0, 5.0], 0.5, o, d, far, front)
+    assert ((far > 4.4) & (far < 5.6)).all() and front.all()
+    with pytest.raises(_native.FormatError, match="ray buffers too small"):
+        _native.ao_rays(p, n, keys, 5, o, d)
+    with pytest.raises(_native.FormatError, match="ray buffers too small"):
+        _native.light_rays(p, n, keys, 4, [0.0, 0.0, 5.0], 0.5, o, d, far[:7], front)

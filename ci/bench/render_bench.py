@@ -70,11 +70,15 @@ def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
     hit = np.nonzero(rec.hit)[0]
     k = opts.ao_samples
     pix = (jj.ravel()[hit] * 65536 + ii.ravel()[hit]).astype(np.uint32)
-    orig, dirs = _native.ao_rays(
-        np.ascontiguousarray(rec.pos[hit] + rec.offset[hit]),
+    orig = np.empty((len(hit) * k, 3), np.float32)
+    dirs = np.empty_like(orig)
+    _native.ao_rays(
+        np.ascontiguousarray(rec.pos[hit] + rec.offset[hit], np.float64),
         np.ascontiguousarray(rec.normal[hit]),
         pix,
         k,
+        orig,
+        dirs,
         1,
     )
     far = np.full(len(orig), ev.ao_radius, np.float32)

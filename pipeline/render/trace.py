@@ -177,22 +177,24 @@ class Evaluator:
             np.uint32
         )  # the same key at every pass
         p = (rec.pos[hit] + rec.offset[hit]).astype(np.float64)
+        normal = np.ascontiguousarray(rec.normal[hit])
+        buf = self._ray_buffers(len(hit) * max(s.ao_samples, s.shadow_samples))
         if s.ao_samples:
             k = s.ao_samples
-            o, d = _native.ao_rays(
-                np.ascontiguousarray(p), np.ascontiguousarray(rec.normal[hit]), pixel, k, s.threads
-            )
-            blocked = occluded_rays(
-                self.es, o, d, np.full(len(o), self.ao_radius, np.float32), s.threads
-            )
+            n = len(hit) * k
+            _native.ao_rays(p, normal, pixel, k, buf["o"], buf["d"], s.threads)
+            o, d = buf["o"][:n], buf["d"][:n]
+            blocked = occluded_rays(self.es, o, d, buf["ao_far"][:n], s.threads)
             self.rays["ao"] += len(o)
             rec.ao[hit] = (k - blocked.reshape(-1, k).sum(axis=1)).astype(np.float32) / np.float32(
                 k
             )
         if s.shadow_samples:
             k = s.shadow_samples
-            o, d, far, front = _native.light_rays(np.ascontiguousarray(p), np.ascontiguousarray(rec.normal[hit]), pixel, k,
-                                                  [float(c) for c in s.light], float(s.light_radius), s.threads)  # fmt: skip
+            n = len(hit) * k
+            _native.light_rays(p, normal, pixel, k, [float(c) for c in s.light], float(s.light_radius),
+                               buf["o"], buf["d"], buf["far"], buf["front"], s.threads)  # fmt: skip
+            o, d, far, front = buf["o"][:n], buf["d"][:n], buf["far"][:n], buf["front"][:n]
             blocked = occluded_rays(self.es, o, d, far, s.threads)
             self.rays["shadow"] += len(o)
             rec.shadow[hit] = ((blocked | (front == 0)).reshape(-1, k).sum(axis=1)).astype(
@@ -200,6 +202,17 @@ class Evaluator:
             ) / np.float32(k)
         else:
             rec.shadow[hit] = np.where(rec.lit[hit], 0.0, 1.0).astype(np.float32)
+
+    def _ray_buffers(self, rays: int) -> dict[str, np.ndarray]:
+        """Secondary-ray buffers of at least ``rays`` rows, kept for the next chunk."""
+        buf = self.__dict__.get("_buffers")
+        if buf is None or len(buf["o"]) < rays:
+            rows = max(rays, CHUNK_RAYS)
+            buf = {"o": np.empty((rows, 3), np.float32), "d": np.empty((rows, 3), np.float32),
+                   "far": np.empty(rows, np.float32), "front": np.empty(rows, np.uint8),
+                   "ao_far": np.full(rows, self.ao_radius, np.float32)}  # fmt: skip
+            self._buffers = buf
+        return buf
 
     def evaluate(self, x: np.ndarray, y: np.ndarray) -> Samples:
         rec = self.probe(x, y)
