@@ -8,9 +8,20 @@ measured in the same run (their ratio), and the cross-seam RMS (0-255) of plain 
 dilation, a Blender-style "adjacent faces" gutter fill (each gutter texel reflected across its nearest
 seam edge into the neighbouring face), suture's solved bake and the continuity map, with the time of
 each fill and the fraction of chart texels it changed. Then the sidecar bytes of one atlas built at
-1024, 2048 and 4096 (O(n) in the texture side, the perimeter of the charts). seam-erasure
-(zfergus/seam-erasure) is the other peer the issue names: its PyPI 1.0.5 does not build and its GitHub
-head cannot be fetched here, so it is reported as unavailable.
+1024, 2048 and 4096 (O(n) in the texture side, the perimeter of the charts).
+
+seam-erasure (zfergus/seam-erasure), the other peer, when installed. Its PyPI 1.0.5 sdist builds only
+without build isolation, with its imports present (GitHub, whose head is fixed, is unreachable here):
+
+    .venv/bin/pip install tqdm recordclass pillow wheel cvxopt
+    .venv/bin/pip install --no-build-isolation --no-deps seam-erasure==1.0.5
+
+1.0.5 also uses two SciPy APIs that SciPy 1.14 removed, and the bench adapts both before importing it
+(the GitHub head made the same changes): sparse matrices' ``.A`` becomes ``toarray()``, and
+``cg(tol=...)`` becomes ``cg(rtol=...)``. It runs on textures up to ``--seam-erasure-max`` texels
+(default 512²): above about 2M non-zeros it switches from its direct solver to conjugate gradients,
+which had not converged after 10 minutes on the 1024² atlas here, so the ~5K atlas is also packed and
+measured at 512² for it.
 """
 
 from __future__ import annotations
@@ -103,7 +114,7 @@ def adjacent_faces_fill(tex: np.ndarray, cmap, margin: int = 2) -> np.ndarray:
     return out
 
 
-def report(name: str, mesh, tex: np.ndarray, charts: int) -> None:
+def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 << 18) -> None:
     from suture import _native
     from suture.pipeline.render.scene import bilinear
     from suture.pipeline.seams.bake import bake_solved
@@ -166,7 +177,62 @@ def report(name: str, mesh, tex: np.ndarray, charts: int) -> None:
     for k, r, secs, changed in rows:
         print(f"    {k:32s} RMS {r['rms']:8.4f}  max {r['max']:6.1f}  edges > 1: {r['edges_above_1']:6.1%}  "
               f"{secs:6.2f} s  chart texels changed {changed:.1%}")  # fmt: skip
-    print("    seam-erasure: not available here (PyPI 1.0.5 does not build; GitHub is unreachable)")
+    print("    " + seam_erasure_peer(mesh, tex, cmap, max_texels))
+
+
+def seam_erasure_peer(mesh, tex: np.ndarray, cmap, max_texels: int) -> str:
+    """seam-erasure's erased texture, measured like the fills above; a line saying why when it cannot run."""
+    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.seams.measure import discontinuity
+
+    name = f"{'seam-erasure (zfergus, 1.0.5)':32s}"
+    h, w = tex.shape[:2]
+    if h * w > max_texels:
+        return f"{name} skipped: {w}x{h} is over --seam-erasure-max {max_texels}"
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    for cls in (sp.coo_matrix, sp.csr_matrix, sp.csc_matrix, sp.lil_matrix, sp.dok_matrix):
+        if not hasattr(cls, "A"):  # removed in SciPy 1.14; 1.0.5 still reads it
+            cls.A = property(lambda self: self.toarray())
+    if not getattr(spla.cg, "_tol_adapter", False):  # 1.0.5 passes tol=, SciPy 1.14 takes rtol=
+        plain_cg = spla.cg
+
+        def cg(a, b, x0=None, tol=None, **kw):
+            if tol is not None:
+                kw.setdefault("rtol", tol)
+            return plain_cg(a, np.ravel(b), x0=x0, **kw)
+
+        cg._tol_adapter = True
+        spla.cg = cg
+    try:
+        from seam_erasure import obj_reader, seam_erasure
+    except ImportError as e:
+        return f"{name} not installed ({e}; see this file's docstring)"
+    import logging
+
+    logging.getLogger().setLevel(logging.ERROR)  # its progress and solver-choice lines
+    uv = mesh.uv_sets["st"]
+    idx = np.asarray(uv.indices).reshape(-1, 3)
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "mesh.obj"
+        with open(path, "w") as f:
+            f.write("".join("v %.9g %.9g %.9g\n" % tuple(p) for p in mesh.points))
+            f.write("".join("vt %.9g %.9g\n" % tuple(t) for t in uv.values))
+            f.write("".join(f"f {a + 1}/{x + 1} {b + 1}/{y + 1} {c + 1}/{z + 1}\n"
+                            for (a, b, c), (x, y, z) in zip(mesh.triangles, idx, strict=True)))  # fmt: skip
+        m = obj_reader.quads_to_triangles(obj_reader.load_obj(str(path)))
+    t = time.perf_counter()
+    # its rows run from v = 0 up (y = v h - 0.5)
+    out = seam_erasure.erase_seam(m, np.ascontiguousarray(tex[::-1], np.float64))
+    secs = time.perf_counter() - t
+    img = np.clip(np.asarray(out).reshape(h, w, -1)[::-1], 0.0, 1.0)
+    q8 = np.round(img * 255) / 255
+    inside = cmap.inside
+    changed = float((np.abs(q8[inside] - tex[inside]).max(axis=1) > 0.5 / 255).mean())
+    r = discontinuity(lambda q: bilinear(q8, q), cmap.pairs, w, h)
+    return (f"{name} RMS {r['rms']:8.4f}  max {r['max']:6.1f}  edges > 1: {r['edges_above_1']:6.1%}  "
+            f"{secs:6.2f} s  chart texels changed {changed:.1%}")  # fmt: skip
 
 
 def growth(mesh) -> None:
@@ -191,16 +257,20 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--corpus", type=Path, default=HERE.parents[3] / "shared" / "corpus")
     ap.add_argument("--quick", action="store_true", help="only the small atlas")
+    ap.add_argument("--seam-erasure-max", type=int, default=1 << 18,
+                    help="largest texture (texels) the seam-erasure peer runs on")  # fmt: skip
     args = ap.parse_args()
     import suture.pipeline  # noqa: F401
     from ingest_bench import machine
 
     print(f"machine: {machine()}")
     small = sphere_atlas(5000, 1024)
-    report("sphere ~5K", *small)
+    cap = args.seam_erasure_max
+    report("sphere ~5K", *small, cap)
+    report("sphere ~5K at 512² (seam-erasure's direct-solver size)", *sphere_atlas(5000, 512), cap)
     if args.quick:
         return
-    report("sphere ~80K", *sphere_atlas(80000, 2048))
+    report("sphere ~80K", *sphere_atlas(80000, 2048), cap)
     man = args.corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if man.exists():
         from suture.pipeline import ingest
@@ -211,7 +281,8 @@ def main() -> None:
         tex = read_texture(asset.textures[asset.materials[m.material].base_color.texture])[..., :3]
         from suture.pipeline.core.topology import chart_ids
 
-        report("CesiumMan (corpus)", m, np.ascontiguousarray(tex), chart_ids(m, m.uv_sets["st"])[0])
+        charts = chart_ids(m, m.uv_sets["st"])[0]
+        report("CesiumMan (corpus)", m, np.ascontiguousarray(tex), charts, cap)
     growth(small[0])
 
 
