@@ -8,6 +8,8 @@ evaluated fraction, PSNR and mean FLIP; then the reference at the AO/shadow samp
 about I-Render's time, denoised with OIDN (albedo and normal AOVs; at its fast and its high quality,
 the fast one being the nearest OIDN gets to equal time), with its PSNR and FLIP. Also the
 reference's rays per CPU-second with 1 and 2 threads against embreex's raw rate on the same rays.
+First, a pass-control sweep on small scenes (a small sphere far and near, the demo fixture; 129-513
+pixels, 4-64 samples) with the slowest I-Render time against the reference's.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parent))
 
 
-def prepare(src, out: Path) -> Path:
+def prepare(src, out: Path, cluster: bool = True) -> Path:
     from click.testing import CliRunner
     from suture.cli.main import cli
 
@@ -36,6 +38,8 @@ def prepare(src, out: Path) -> Path:
         from suture.pipeline.core.layers import write_asset_dir
 
         write_asset_dir(src, out, "bench")
+    if not cluster:
+        return out
     t = time.perf_counter()
     res = r.invoke(
         cli,
@@ -130,6 +134,47 @@ def oidn_peer(
     }
 
 
+def pass_control_sweep(work: Path) -> None:
+    """I-Render with --passes auto against the reference on small scenes where the reference is cheap:
+    a small sphere (a cluster id per triangle) far and near, and the demo fixture, at 129-513 pixels and
+    4-64 samples; best of 3 each. Pass control must never be clearly slower than the reference."""
+    import trimesh
+    from suture.pipeline.core.model import Asset, Mesh
+    from suture.pipeline.render.stage import RenderOptions, run
+
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    sphere = prepare(
+        Asset(
+            name="s",
+            meshes=[Mesh("s", np.asarray(ico.vertices, float), np.asarray(ico.faces, np.int32))],
+        ),
+        work / "sphere",
+        cluster=False,
+    )
+    demo = prepare(HERE.parents[2] / "fixtures" / "demo" / "scene.glb", work / "demo")
+    worst = (0.0, "")
+    for asset, label, view, dist in ((sphere, "sphere far", "front", 3.0), (sphere, "sphere near", "front", 0.3), (demo, "demo", "iso", None)):  # fmt: skip
+        cells = []
+        for size in (129, 257, 513):
+            for samples in (4, 16, 64):
+                o = dict(
+                    width=size, height=size, view=view, shadow_samples=samples, ao_samples=samples
+                )
+                if dist:
+                    o["distance"] = dist
+                t_ref = min(
+                    run(asset, RenderOptions(**o))["stats"]["seconds"]["render"] for _ in range(3)
+                )
+                irs = [run(asset, RenderOptions(mode="irender", **o)) for _ in range(3)]
+                t_ir = min(r["stats"]["seconds"]["render"] for r in irs)
+                cells.append(f"{size}/{samples}: {t_ref / t_ir:.2f}x ({irs[0]['stats']['passes']})")
+                worst = max(worst, (t_ir / t_ref, f"{label} {size}² {samples} samples"))
+        print(f"  {label}: speedup (passes) at size/samples " + ", ".join(cells))
+    print(
+        f"  slowest I-Render against the reference: {worst[0]:.2f}x the reference's time ({worst[1]})"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, default=1025)
@@ -146,6 +191,8 @@ def main() -> None:
         f"machine: {machine()}; {args.size}x{args.size}, {args.samples} AO + {args.samples} shadow samples"
     )
     work = Path(tempfile.mkdtemp(prefix="suture-render-bench-"))
+    print("pass control on small scenes (reference seconds / I-Render seconds, passes chosen):")
+    pass_control_sweep(work)
     subjects = []
     cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if cesium.is_file():

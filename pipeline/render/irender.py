@@ -173,9 +173,11 @@ def calibration_grid(
 
 
 def pyramid_floor(width: int, height: int) -> float:
-    """The least any pass count can cost, in ray-equivalents: every final pixel and the coarser levels
-    (a third more) are pyramid samples, and there are at least two passes."""
-    return BOOKKEEPING * width * height * 4 / 3 + 2 * PASS_COST
+    """The least exploring pass counts can pay back, in ray-equivalents: a pyramid's every final pixel
+    and coarser levels (a third more) are samples, with at least two passes; and exploring itself, lost
+    when it ends with the reference, classifies levels up to half the resolution (two passes more)."""
+    pixels = width * height
+    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST
 
 
 def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
@@ -318,9 +320,17 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
         if store is None:
             rec = ev.evaluate(ii.ravel(), jj.ravel())
         else:  # pass control probed some pixels: their rays are not cast again
-            idx = store.index(ii.ravel(), jj.ravel())
-            store.evaluate(idx)
-            rec = Samples.unpack(store.f(idx), store.i(idx))
+            x, y = ii.ravel(), jj.ravel()
+            idx = store.index(x, y)
+            probed = store.slot[idx] >= 0
+            rec = Samples.empty(len(idx))
+            fresh = np.flatnonzero(~probed)  # most pixels: the reference's own batch, no packing
+            if len(fresh):
+                rec.put(fresh, ev.evaluate(x[fresh], y[fresh]))
+            old = np.flatnonzero(probed)
+            if len(old):
+                store.evaluate(idx[old])
+                rec.put(old, Samples.unpack(store.f(idx[old]), store.i(idx[old])))
         kinds = np.full(s.width * s.height, 2, np.int8)
         counts = [
             {
