@@ -21,9 +21,7 @@ MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
 KEY_STRIDE = 65536
 # Pass-control costs in ray-equivalents (a least-squares fit of render times of CesiumMan's three bench
 # views and a small sphere, at 1 to 5 passes, on this machine; one ray-equivalent is about 0.1 us):
-BOOKKEEPING = (
-    0.4  # classifying and averaging one pyramid sample (native upsample, float32 I-Buffer)
-)
+BOOKKEEPING = 0.4  # classifying and averaging one pyramid sample (native upsample)
 EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
 REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0  # one pass's fixed overhead
