@@ -18,6 +18,9 @@ def torus_asset(fixtures, tmp_path, run):
     return a
 
 
+SIDECAR_KINDS = ("travelers", "cells", "entries", "triangles", "table")
+
+
 def test_build_writes_sidecars_layer_and_loads_them(torus_asset, run):
     import jsonschema
     from pxr import Usd
@@ -66,6 +69,12 @@ def test_build_writes_sidecars_layer_and_loads_them(torus_asset, run):
     assert np.array_equal(cmap.sample(uv), built.sample(uv, cmap.texture))
     assert np.abs(cmap.sample(p0) - cmap.sample(p1)).max() < 1e-6
     assert run("seams", "build", torus_asset).code == 2  # outputs exist: --force to replace
+    textures = torus_asset / "textures"
+    for f in textures.iterdir():  # any one of the six files is guarded, the vertex runs included
+        if ".vertices." not in f.name and f.name.split(".")[-2] in SIDECAR_KINDS:
+            f.unlink()
+    r = run("seams", "build", torus_asset)
+    assert r.code == 2 and "vertices.exr" in r.err and "already exists" in r.err
     assert run("seams", "build", torus_asset, "--force").code == 0
 
 

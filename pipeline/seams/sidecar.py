@@ -124,13 +124,18 @@ def _rows(values: np.ndarray, count: int) -> np.ndarray:
     return out.reshape(rows, ROW, v.shape[1])
 
 
+def sidecar_names(base: str) -> dict[str, str]:
+    """{kind: file name} of the six files of the continuity map named ``base``."""
+    kinds = ("travelers", "cells", "entries", "vertices", "triangles", "table")
+    return {k: f"{base}.{k}.{'json' if k == 'table' else 'exr'}" for k in kinds}
+
+
 def write_sidecars(
     folder: Path, base: str, table: SewingTable, travelers: TravelersMap, meta: dict
 ) -> dict[str, str]:
     """Writes the six files for one continuity map; returns {kind: file name}."""
     folder.mkdir(parents=True, exist_ok=True)
-    kinds = ("travelers", "cells", "entries", "vertices", "triangles", "table")
-    names = {k: f"{base}.{k}.{'json' if k == 'table' else 'exr'}" for k in kinds}
+    names = sidecar_names(base)
     m = {"format": FORMAT, "version": VERSION, **meta}
     chart = table.chart
     _write_exr(folder / names["travelers"], {"seam": travelers.seam + 1, "chart": chart + 1}, m)

@@ -59,7 +59,7 @@ def build_asset(
     from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
     from suture.pipeline.core.topology import chart_ids
     from suture.pipeline.seams.overlap import overlapping_charts
-    from suture.pipeline.seams.sidecar import VERSION, write_sidecars
+    from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
     from suture.pipeline.seams.table import build_table
     from suture.pipeline.seams.travelers import build as build_travelers
 
@@ -82,8 +82,8 @@ def build_asset(
         w, h = (resolution, resolution) if resolution and mesh_uv == uv_set else texture_size(tex)
         for level, (lw, lh) in enumerate(level_sizes(w, h, mips)):
             base = _base(tex.name, m, level)
-            for kind, ext in (("travelers", "exr"), ("cells", "exr"), ("entries", "exr"), ("triangles", "exr"), ("table", "json")):  # fmt: skip
-                f = folder / f"{base}.{kind}.{ext}"
+            for name in sidecar_names(base).values():
+                f = folder / name
                 if f.exists() and not force:
                     raise UsageError("already exists (use --force to replace it)", f)
             plans.append((m, tex, level, lw, lh, base, mesh_uv))
