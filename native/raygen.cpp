@@ -18,16 +18,14 @@ namespace {
   return x;
 }
 
-// Forced inline into the ray loops: an opaque call per number made the compiler reload every captured
-// pointer after it.
+// The renderer's random number for (pixel key, sample, dimension), in [0, 1). Forced inline into the ray
+// loops: an opaque call per number made the compiler reload every captured pointer after it.
 [[gnu::always_inline]] inline float uniform(uint32_t pixel, uint32_t sample, uint32_t dim) {
   uint32_t key = mix(pixel * 0x9E3779B1u ^ mix(sample * 0x85EBCA77u + (dim * 0x27D4EB2Fu + 1u)));
   return float(key >> 8) * (1.0f / float(1 << 24));
 }
 
 }  // namespace
-
-float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim) { return uniform(pixel, sample, dim); }
 
 void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
              float *origins, float *dirs, int threads) {

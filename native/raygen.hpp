@@ -5,9 +5,6 @@
 
 namespace suture {
 
-// The renderer's random number for (pixel key, sample, dimension), in [0, 1).
-float sample_uniform(uint32_t pixel, uint32_t sample, uint32_t dim);
-
 // For n shading points (origin already offset), k cosine-weighted directions around each unit
 // normal: dirs (n*k*3) float32; origins are the points repeated (n*k*3).
 void ao_rays(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,

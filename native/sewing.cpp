@@ -278,10 +278,6 @@ void cells_near(const double *s, double grow, int w, int h, F f) {
     for (int i = i0; i <= i1; ++i) f(j, i);
 }
 
-}  // namespace
-
-namespace {
-
 // Whether segment s (ax, ay, bx, by) meets the closed square of half-side r around (cx, cy): Liang-Barsky.
 bool meets_square(const double *s, double cx, double cy, double r) {
   double lo = 0.0, hi = 1.0;

@@ -41,8 +41,10 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
         for (int k = 1; k < count && same; ++k)
           same = prev_key[q[k] * 4 + 1] == prev_key[q[0] * 4 + 1] &&
                  prev_key[q[k] * 4 + 3] == prev_key[q[0] * 4 + 3];
-        if (!same) {
+        if (!same) {  // evaluated: the caller fills the row; zeros until then, never stale memory
           kinds[out] = 2;
+          std::memset(cur_f + out * width, 0, width * sizeof(float));
+          std::memset(cur_key + out * 4, 0, 4 * sizeof(int32_t));
           continue;
         }
         kinds[out] = 1;
