@@ -120,6 +120,7 @@ class Evaluator:
         self.eps = 1e-4 * scene.radius
         self.ao_radius = settings.ao_radius or 0.25 * scene.radius
         self.rays = {"primary": 0, "light": 0, "shadow": 0, "ao": 0}
+        self._buffers: dict[str, np.ndarray] | None = None  # secondary rays, see _ray_buffers
 
     def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Primary hit attributes and the lit mask of pixels (x, y)."""
@@ -205,7 +206,7 @@ class Evaluator:
 
     def _ray_buffers(self, rays: int) -> dict[str, np.ndarray]:
         """Secondary-ray buffers of at least ``rays`` rows, kept for the next chunk."""
-        buf = self.__dict__.get("_buffers")
+        buf = self._buffers
         if buf is None or len(buf["o"]) < rays:
             rows = max(rays, CHUNK_RAYS)
             buf = {"o": np.empty((rows, 3), np.float32), "d": np.empty((rows, 3), np.float32),
