@@ -178,13 +178,12 @@ def pyramid_floor(width: int, height: int) -> float:
     return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST
 
 
-def reference_is_cheap(ev: Evaluator, get_store) -> tuple[bool, dict]:
+def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     """Whether the reference costs so little that no pass count can pay for itself (``pyramid_floor``).
 
     The scene's projected bounding box bounds the hit fraction without a ray, so a far, small object
-    in a small image is decided for free; otherwise the coarsest pass is probed into the sample store
-    (``get_store()``). No probe is wasted: pass control starts from those samples, and a reference
-    chosen after probing reuses every probed sample."""
+    in a small image is decided for free; otherwise the coarsest pass is probed. Exploring further
+    wastes no rays: when it ends with the reference, the reference reuses every probed sample."""
     s = ev.s
     per_hit = 1 + s.ao_samples + s.shadow_samples
     pixels = s.width * s.height
@@ -193,10 +192,8 @@ def reference_is_cheap(ev: Evaluator, get_store) -> tuple[bool, dict]:
     per_pixel = 1 + REFERENCE_OVERHEAD + bound * per_hit
     why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
     if MARGIN * per_pixel * pixels >= floor:
-        store = get_store()
-        grid = store.index(*calibration_grid(s.width, s.height))
-        store.probe(grid)
-        hit_fraction = float(store.hit(grid).mean())
+        x, y = calibration_grid(s.width, s.height)
+        hit_fraction = float(ev.probe(x, y).hit.mean())
         per_pixel = 1 + REFERENCE_OVERHEAD + hit_fraction * per_hit
         why = f"{per_pixel:.2f} ray-equivalents per pixel; hit fraction {hit_fraction:.2f}"
     info = {
@@ -305,25 +302,16 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
     s = ev.s
     t0 = time.perf_counter()
     control = None
-    store = None
-
-    def get_store() -> (
-        SampleStore
-    ):  # made on first use: a cheap reference decided by bounds needs none
-        nonlocal store
-        if store is None:
-            pad = 2 ** (max(MAX_PASSES, 0 if passes == "auto" else int(passes)) - 1) + 1
-            store = SampleStore(ev, s.width, s.height, pad=pad)
-        return store
-
     if passes == "auto":
-        cheap, control = reference_is_cheap(ev, get_store)
+        cheap, control = reference_is_cheap(ev)
         if cheap:
             passes = 1
-        else:
-            passes, control = choose_passes(get_store(), s.width, s.height)
-    elif passes != 1:
-        get_store()
+    store = None
+    if passes != 1:
+        pad = 2 ** (max(MAX_PASSES, 0 if passes == "auto" else int(passes)) - 1) + 1
+        store = SampleStore(ev, s.width, s.height, pad=pad)
+        if passes == "auto":
+            passes, control = choose_passes(store, s.width, s.height)
     t1 = time.perf_counter()
     if int(passes) == 1:  # one pass is the reference: every pixel evaluated, in one batch
         jj, ii = np.mgrid[0 : s.height, 0 : s.width]
