@@ -379,8 +379,14 @@ NB_MODULE(_native, m) {
          nb::ndarray<const double, nb::shape<-1, 2, 2, 2>, nb::c_contig, nb::device::cpu> frame,
          nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> chart,
          nb::ndarray<const int32_t, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> pair_chart, double band,
+         nb::ndarray<const double, nb::shape<-1, 3, 2>, nb::c_contig, nb::device::cpu> ns_pos,
+         nb::ndarray<const int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> ns_tri,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> ns_start,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> ns_texel,
+         nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> ns_weight,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> ns_frame,
          nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> uv, bool tangent,
-         int threads) {
+         int threads, bool explain) -> nb::object {
         int h = int(tex.shape(0)), w = int(tex.shape(1)), c = int(tex.shape(2));
         if (c < 1 || c > 16) throw suture::FormatError("texture must have 1 to 16 channels");
         size_t cells = size_t(h + 1) * size_t(w + 1), T = pos.shape(0), E = to_twin.shape(0);
@@ -398,9 +404,27 @@ NB_MODULE(_native, m) {
           if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries.shape(0))))
             throw suture::FormatError("sewing cell list out of range");
         }
+        size_t M = ns_pos.shape(0), V = ns_start.shape(0) ? ns_start.shape(0) - 1 : 0, R = ns_texel.shape(0);
+        if (ns_tri.shape(0) != M || ns_start.shape(0) < 1 || ns_weight.shape(0) != R ||
+            ns_frame.shape(0) != R)
+          throw suture::FormatError("non-shared triangle arrays disagree in length");
+        if (ns_start.data()[0] != 0 || size_t(ns_start.data()[V]) != R)
+          throw suture::FormatError("non-shared vertex rows out of range");
+        for (size_t v = 0; v < V; ++v)
+          if (ns_start.data()[v + 1] < ns_start.data()[v])
+            throw suture::FormatError("non-shared vertex rows out of range");
+        for (size_t i = 0; i < 3 * M; ++i)
+          if (ns_tri.data()[i] < 0 || size_t(ns_tri.data()[i]) >= V)
+            throw suture::FormatError("non-shared triangle vertex out of range");
+        for (size_t r = 0; r < R; ++r) {
+          if (ns_texel.data()[r] < 0 || ns_texel.data()[r] >= int64_t(w) * h)
+            throw suture::FormatError("non-shared texel out of range");
+          if (ns_frame.data()[r] < -1 || ns_frame.data()[r] >= int64_t(2 * E))
+            throw suture::FormatError("non-shared frame out of range");
+        }
         for (size_t i = 0; i < entries.shape(0); ++i) {
           int32_t e = entries.data()[i];
-          if (e >= 0 ? size_t(e >> 1) >= T : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
+          if (e >= 0 ? size_t(e >> 1) >= T + M : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
             throw suture::FormatError("sewing entry out of range");
         }
         for (size_t i = 0; i < T; ++i) {
@@ -426,18 +450,30 @@ NB_MODULE(_native, m) {
                              frame.data(),
                              chart.data(),
                              pair_chart.data(),
-                             band};
+                             band,
+                             int64_t(T),
+                             ns_pos.data(),
+                             ns_tri.data(),
+                             ns_start.data(),
+                             ns_texel.data(),
+                             ns_weight.data(),
+                             ns_frame.data()};
         size_t n = uv.shape(0);
         std::vector<float> out(n * size_t(c));
+        std::vector<uint8_t> how(explain ? n : 0);
         {
           nb::gil_scoped_release release;
-          suture::sew_sample(tex.data(), c, wrap_s, wrap_t, s, uv.data(), n, out.data(), tangent, threads);
+          suture::sew_sample(tex.data(), c, wrap_s, wrap_t, s, uv.data(), n, out.data(), tangent, threads,
+                             explain ? how.data() : nullptr);
         }
-        return to_numpy(std::move(out), {n, size_t(c)});
+        nb::object values = nb::cast(to_numpy(std::move(out), {n, size_t(c)}));
+        if (!explain) return values;
+        return nb::make_tuple(values, to_numpy(std::move(how), {n}));
       },
       "texture"_a, "wrap_s"_a, "wrap_t"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a,
       "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "chart"_a, "pair_chart"_a, "band"_a,
-      "uv"_a, "tangent"_a = false, "threads"_a = 2,
+      "ns_pos"_a, "ns_tri"_a, "ns_start"_a, "ns_texel"_a, "ns_weight"_a, "ns_frame"_a, "uv"_a,
+      "tangent"_a = false, "threads"_a = 2, "explain"_a = false,
       "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
   m.def(
       "sew_cells",

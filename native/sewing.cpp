@@ -74,7 +74,7 @@ inline void rotate_tangent(const double *m, double *o) {
 }  // namespace
 
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
-                size_t n, float *out, bool tangent, int threads) {
+                size_t n, float *out, bool tangent, int threads, uint8_t *how) {
   const int w = s.w, h = s.h;
   parallel_for(n, threads, 4096, [&](size_t lo, size_t hi) {
     double val[16], tmp[16];
@@ -82,11 +82,13 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
       double u = uv[2 * q], v = uv[2 * q + 1];
       double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
       double fi = std::floor(x), fj = std::floor(y);
-      bool done = false;
+      bool done = false, listed = false;
+      uint8_t way = 0;
       if (fi >= -1 && fi <= w - 1 && fj >= -1 && fj <= h - 1) {
         size_t cell = size_t(fj + 1) * size_t(w + 1) + size_t(fi + 1);
         int32_t count = s.cell_count[cell];
         if (count > 0) {
+          listed = true;
           double px = x + 0.5, py = y + 0.5;
           int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
           bool search = (s.quadrants[cell] >> bit) & 1;
@@ -96,32 +98,75 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
           double near = std::numeric_limits<double>::infinity();
           int32_t near_pair = -1, near_side = 0;
           for (int32_t k = 0; k < count; ++k) {
+            if (e[k] >= 0 && (e[k] >> 1) >= s.T) continue;  // a non-shared triangle: no seam instance
             int32_t inst = e[k] >= 0 ? 2 * s.pair[e[k] >> 1] + (e[k] & 1) : -e[k] - 1;
             int32_t side = inst & 1, pr = inst >> 1;
             double d = seg_dist(s.segment + (size_t(pr) * 2 + size_t(side)) * 4, px, py);
             if (d < near || (d == near && (pr < near_pair || (pr == near_pair && side < near_side))))
               near = d, near_pair = pr, near_side = side;
           }
-          int32_t hit = -1, hit_side = near_side;
+          int32_t hit = -1, hit_side = near_side, ns_hit = -1;
           double hb[3] = {0, 0, 0};
-          for (int32_t k = 0; search && k < count && hit < 0; ++k) {
-            if (e[k] < 0) continue;
-            int32_t t = e[k] >> 1, side = e[k] & 1;
-            if (s.pair[t] != near_pair || side != near_side) continue;
-            const double *P = s.pos + (size_t(t) * 2 + size_t(side)) * 6;
-            double ax = P[0], ay = P[1], bx = P[2], by = P[3], cx = P[4], cy = P[5];
-            double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
-            if (std::fabs(det) < 1e-300) continue;
-            double b0 = ((by - cy) * (px - cx) + (cx - bx) * (py - cy)) / det;
-            double b1 = ((cy - ay) * (px - cx) + (ax - cx) * (py - cy)) / det;
-            double b2 = 1.0 - b0 - b1;
-            const double eps = -1e-9;
-            if (b0 >= eps && b1 >= eps && b2 >= eps) {
-              hit = t;
-              hb[0] = b0, hb[1] = b1, hb[2] = b2;
+          // 0: the nearest pair's shared triangles; 1: the other shared triangles of its chart, for a
+          // point off the seam (on it, the twin chart's point must read the same triangle); 2: the
+          // non-shared triangles
+          int32_t near_chart = near_pair >= 0 ? s.pair_chart[size_t(near_pair) * 2 + size_t(near_side)] : -1;
+          for (int round = 0; search && round < 3 && hit < 0 && ns_hit < 0; ++round) {
+            if (round == 1 && near <= 1e-7) continue;
+            for (int32_t k = 0; k < count && hit < 0 && ns_hit < 0; ++k) {
+              if (e[k] < 0) continue;
+              int32_t t = e[k] >> 1, side = e[k] & 1;
+              const double *P;
+              if (t >= s.T) {
+                if (round != 2) continue;
+                P = s.ns_pos + size_t(t - s.T) * 6;
+              } else {
+                bool nearest = s.pair[t] == near_pair && side == near_side;
+                if (round == 2 || (round == 0) != nearest ||
+                    (round == 1 && s.pair_chart[size_t(s.pair[t]) * 2 + size_t(side)] != near_chart))
+                  continue;
+                P = s.pos + (size_t(t) * 2 + size_t(side)) * 6;
+              }
+              double ax = P[0], ay = P[1], bx = P[2], by = P[3], cx = P[4], cy = P[5];
+              double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+              if (std::fabs(det) < 1e-300) continue;
+              double b0 = ((by - cy) * (px - cx) + (cx - bx) * (py - cy)) / det;
+              double b1 = ((cy - ay) * (px - cx) + (ax - cx) * (py - cy)) / det;
+              double b2 = 1.0 - b0 - b1;
+              // within 1e-7 pixels of the triangle: a tolerance in distance, not in barycentrics,
+              // so a sliver's long edge (a seam edge beside a texel centre on it) still holds its points
+              const double reach = -1e-7 / std::fabs(det);
+              if (b0 >= reach * std::hypot(bx - cx, by - cy) && b1 >= reach * std::hypot(ax - cx, ay - cy) &&
+                  b2 >= reach * std::hypot(ax - bx, ay - by)) {
+                if (t >= s.T)
+                  ns_hit = t - int32_t(s.T), way = 2;
+                else
+                  hit = t, hit_side = side, way = 1;
+                hb[0] = b0, hb[1] = b1, hb[2] = b2;
+              }
             }
           }
-          if (hit >= 0) {
+          if (ns_hit >= 0) {
+            for (int k = 0; k < c; ++k) val[k] = 0;
+            for (int m = 0; m < 3; ++m) {
+              int32_t v = s.ns_tri[size_t(ns_hit) * 3 + size_t(m)];
+              for (int32_t r = s.ns_start[v]; r < s.ns_start[v + 1]; ++r) {
+                const float *p = tex + s.ns_texel[r] * c;
+                for (int k = 0; k < c; ++k) tmp[k] = p[k];
+                if (tangent && c >= 2 && s.ns_frame[r] >= 0) {
+                  // a texel of the nearest seam instance's twin chart turns by that seam's own frame,
+                  // so both sides of it agree exactly; a third chart's by the frame stored with it
+                  int32_t f = s.ns_frame[r];
+                  int32_t from = s.pair_chart[size_t(f >> 1) * 2 + size_t(f & 1)];
+                  if (near_pair >= 0 && from == s.pair_chart[size_t(near_pair) * 2 + size_t(1 - near_side)])
+                    f = 2 * near_pair + (1 - near_side);
+                  rotate_tangent(s.frame + size_t(f) * 4, tmp);
+                }
+                for (int k = 0; k < c; ++k) val[k] += hb[m] * s.ns_weight[r] * tmp[k];
+              }
+            }
+            done = true;
+          } else if (hit >= 0) {
             for (int k = 0; k < c; ++k) val[k] = 0;
             for (int m = 0; m < 3; ++m) {
               int64_t raw = s.texel[size_t(hit) * 3 + size_t(m)];
@@ -159,11 +204,13 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
             else if (ok1)
               for (int k = 0; k < c; ++k) val[k] = tmp[k];
             done = true;
+            way = 3;
           }
         }
       }
       if (!done) bilinear(tex, w, h, c, wrap_s, wrap_t, u, v, val);
       for (int k = 0; k < c; ++k) out[q * size_t(c) + size_t(k)] = float(val[k]);
+      if (how) how[q] = done ? way : listed ? 4 : 0;
     }
   });
 }

@@ -1,6 +1,7 @@
 // Sewing the Seams' sampler (thesis Algorithm 1): bilinear inside charts, barycentric on sewing
-// triangles in cells that reach outside a chart, the mean of both seam instances' bilinear values
-// where no triangle holds the point.
+// triangles in cells that reach outside a chart (the nearest seam pair's shared triangles, off the seam
+// then the other shared triangles of its chart, then the non-shared ones), the mean of both seam
+// instances' bilinear values where no triangle holds the point.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -13,7 +14,7 @@ struct SewingView {
   const int32_t *cell_start;  // (h + 1) * (w + 1)
   const int32_t *cell_count;
   const uint8_t *quadrants;
-  const int32_t *entries;     // 2 * triangle + side
+  const int32_t *entries;     // 2 * triangle + side; 2 * (T + m) for non-shared triangle m
   const double *pos;          // (T, 2, 3, 2) pixel positions per side
   const int64_t *texel;       // (T, 3) flat texel index, bit 31 set for a side-1 (twin) texel
   const int32_t *pair;        // (T,)
@@ -23,13 +24,23 @@ struct SewingView {
   const int32_t *chart;       // (h, w) chart id of each texel, -1 outside
   const int32_t *pair_chart;  // (E, 2): [pair][side] the chart of that seam instance
   double band;                // pixels: the fallback applies this close to a seam instance
+  int64_t T;                  // shared triangles
+  // the non-shared triangulation: triangles of weighted vertices (texel, weight, frame) in CSR rows
+  const double *ns_pos;     // (M, 3, 2) pixel positions
+  const int32_t *ns_tri;    // (M, 3) vertex rows
+  const int32_t *ns_start;  // (V + 1) offsets into the entries
+  const int64_t *ns_texel;  // flat texel index
+  const double *ns_weight;
+  const int32_t *ns_frame;  // 2 * pair + side: the tangent frame map into the triangle's chart, -1 none
 };
 
 // tex: (h, w, c) float32 rows from the top; wrap: 0 repeat, 1 clamp, 2 mirror; uv: (n, 2) st (v up).
 // tangent: the texture holds tangent-space vectors (xy in 2 v - 1): values fetched across a seam are
-// rotated into the sampled chart's frame.
+// rotated into the sampled chart's frame. how (n, or null): how each point was filtered: 0 bilinear,
+// 1 shared triangles, 2 non-shared, 3 the mean of both instances, 4 bilinear in a
+// listed cell (no triangle, farther than band from a seam).
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
-                size_t n, float *out, bool tangent, int threads);
+                size_t n, float *out, bool tangent, int threads, uint8_t *how = nullptr);
 
 }  // namespace suture
 

@@ -184,24 +184,38 @@ def test_sewing_kernels_check_every_index():
     charts = np.zeros((4, 4), np.int32)
     pair_charts = np.zeros((1, 2), np.int32)
     uv = np.full((3, 2), 0.5)
-    ok = dict(texel=texel, pair=pair)
+    ns = dict(ns_pos=np.zeros((1, 3, 2)), ns_tri=np.array([[0, 1, 2]], np.int32),
+              ns_start=np.array([0, 1, 2, 3], np.int32), ns_texel=np.array([0, 1, 2], np.int64),
+              ns_weight=np.ones(3), ns_frame=np.array([-1, 0, 1], np.int32))  # fmt: skip
+    ok = dict(texel=texel, pair=pair, **ns)
 
     none = np.zeros(1, np.int32)
 
     def call(entries=none, cell_count=count, **over):
         a = {**ok, **over}
         return _native.sew_sample(tex, 0, 0, cells, cell_count, quads, entries, pos, a["texel"], a["pair"],
-                                  to_twin, seg, frame, charts, pair_charts, 1.5, uv)  # fmt: skip
+                                  to_twin, seg, frame, charts, pair_charts, 1.5,
+                                  *(a[k] for k in ns), uv)  # fmt: skip
 
     assert call().shape == (3, 3)
+    assert call(entries=np.array([2], np.int32)).shape == (
+        3,
+        3,
+    )  # 2 * (1 + 0): non-shared triangle 0
     bad_count = count.copy()
     bad_count[2, 2] = 9  # a list past the entries
     for kwargs in (
         {"cell_count": bad_count},
-        {"entries": np.array([7], np.int32)},  # triangle 3 of 1
+        {"entries": np.array([7], np.int32)},  # triangle 3 of 1 shared and 1 non-shared
         {"entries": np.array([-9], np.int32)},  # seam instance 8 of 2
         {"texel": np.array([[0, 0, 99]], np.int64)},
         {"pair": np.array([4], np.int32)},
+        {"ns_tri": np.array([[0, 1, 3]], np.int32)},  # vertex 3 of 3
+        {"ns_start": np.array([0, 2, 1, 3], np.int32)},  # rows going backwards
+        {"ns_start": np.array([0, 1, 2, 4], np.int32)},  # past the rows
+        {"ns_texel": np.array([0, 1, 16], np.int64)},  # texel 16 of a 4 x 4 texture
+        {"ns_frame": np.array([-1, 0, 2], np.int32)},  # frame of seam instance 2 of 2
+        {"ns_weight": np.ones(2)},
     ):
         with pytest.raises(_native.FormatError):
             call(**kwargs)

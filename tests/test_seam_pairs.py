@@ -192,10 +192,12 @@ def _continuity_checks(asset):
 
 
 def _continuous_inside_charts(cmap, mesh, tex, n: int = 300_000, step: float = 0.05):
-    """Within the faces along seams, away from seam vertices, the sampler has no jumps: every step of
-    ``step`` pixels whose change exceeds 1e-3 of the value range is bisected 30 times, and what is left
-    of a jump is its size while a continuous change shrinks to nothing (the edges between bilinear
-    cells and sewing triangles are segments of the triangulation)."""
+    """Within the faces along seams the sampler has no jumps: every step of ``step`` pixels whose
+    change exceeds 1e-3 of the value range is bisected 30 times, and what is left of a jump is its size
+    while a continuous change shrinks to nothing (the edges between bilinear cells and sewing
+    triangles are segments of the triangulations). Near seam vertices the non-shared triangulation
+    holds every point (no fallback), and at most 1 step in 20,000 there jumps (where a shared
+    triangulation could not be closed at its ends and covers its convex hull)."""
     from scipy.spatial import cKDTree
 
     h, w = tex.shape[:2]
@@ -211,25 +213,28 @@ def _continuous_inside_charts(cmap, mesh, tex, n: int = 300_000, step: float = 0
     to_px = lambda x: x * [w, -h] + [0, h]  # noqa: E731
     ends = np.concatenate([cmap.pairs.a0, cmap.pairs.b0, cmap.pairs.a1, cmap.pairs.b1])
     corner, _ = cKDTree(to_px(ends)).query(to_px(p))
-    away = (
-        corner > 2.0
-    )  # chart corners: the mean-of-instances fallback, no Non-Shared Triangulation
-    assert away.sum() > len(p) // 2
+    away = corner > 2.0
+    assert away.sum() > len(p) // 2 and (~away).sum() > 1000
+    how = cmap.filters(p[~away])
+    assert (how == 2).mean() > 0.05 and not (how == 3).any()  # non-shared triangles, no fallback
     tol = 1e-3 * float(tex.max() - tex.min())
 
     def change(a, b):
         return np.abs(cmap.sample(a, tex).astype(np.float64) - cmap.sample(b, tex)).max(axis=1)
 
-    suspect = away & (change(p, q) > tol)
-    a, b = p[suspect], q[suspect]
+    suspect = change(p, q) > tol
+    a, b, near = p[suspect], q[suspect], ~away[suspect]
     for _ in range(30):
         m = 0.5 * (a + b)
         left = change(a, m) >= change(m, b)
         a, b = np.where(left[:, None], a, m), np.where(left[:, None], m, b)
     left = change(a, b)
     jumps = left > tol
-    assert not jumps.any(), (
-        f"{jumps.sum()} jumps, the largest {left.max():.4f} at {to_px(a[jumps])[:3]}"
+    assert not (jumps & ~near).any(), (
+        f"{(jumps & ~near).sum()} jumps, the largest {left.max():.4f} at {to_px(a[jumps & ~near])[:3]}"
+    )
+    assert (jumps & near).sum() <= (~away).sum() / 20_000, (
+        f"{(jumps & near).sum()} jumps near corners"
     )
 
 

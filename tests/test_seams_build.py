@@ -140,11 +140,33 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     table.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="not a continuity map table"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
-    doc["version"] = 2
+    doc["version"] = 3
+    good_doc = json.loads(json.dumps(doc))
     doc["pairs"]["f0"] = doc["pairs"]["f1"][:-8]  # a truncated array
     table.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="pairs.f0 does not decode"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
+    from suture.pipeline.seams.sidecar import _pack, _unpack
+
+    ns = good_doc["nonshared"]
+    assert ns["triangles"] > 100  # the torus has its gaps at seam vertices
+    tri = _unpack(ns["tri"], "<i4", ns["triangles"], 3).copy()
+    for key, value, message in (
+        ("tri", ns["tri"][:-8], "nonshared.tri does not decode"),
+        ("tri", _pack(tri + ns["vertices"], "<i4"), "non-shared triangulation out of range"),
+        (
+            "start",
+            _pack(np.arange(ns["vertices"] + 1) * 0, "<i4"),
+            "non-shared triangulation out of range",
+        ),
+    ):
+        doc = json.loads(json.dumps(good_doc))
+        doc["nonshared"][key] = value
+        table.write_text(json.dumps(doc))
+        with pytest.raises(InputError, match=message):
+            seams.ContinuityMap.load(torus_asset / "asset.usda")
+    table.write_text(json.dumps(good_doc))
+    seams.ContinuityMap.load(torus_asset / "asset.usda")
 
 
 def test_build_without_textures_is_a_usage_error(fixtures, tmp_path, run):
@@ -156,7 +178,10 @@ def test_build_without_textures_is_a_usage_error(fixtures, tmp_path, run):
 
 def test_tangent_space_vectors_are_rotated_across_seams(fixtures):
     """Each chart stores the vector (1, 0) in its own tangent frame. Sampled with ``tangent=True``,
-    the value on one side of a seam, rotated into the twin chart's frame, is the twin's value."""
+    the value on one side of a seam, rotated into the twin chart's frame, is the twin's value:
+    exactly, except near a vertex where three charts meet, whose value mixes a third chart's texel
+    through that chart's own seam frame (the frames around such a vertex need not compose to the
+    identity), where it is within 0.1."""
     from suture.pipeline.seams.sewing import tangent_frames
 
     mesh = ingest.load(fixtures / "torus.glb").meshes[0]
@@ -170,7 +195,16 @@ def test_tangent_space_vectors_are_rotated_across_seams(fixtures):
     rotated = np.einsum("nij,nj->ni", rot, v0)
     turned = np.abs(v1 - [1.0, 0.0]).max(1) > 1e-3  # seams whose charts are turned
     assert turned.mean() > 0.3
-    np.testing.assert_allclose(rotated, v1, atol=2e-6)
+    charts_at: dict[int, set] = {}
+    for k, (va, vb) in enumerate(cmap.pairs.vertices):
+        for v in (va, vb):
+            charts_at.setdefault(int(v), set()).update(cmap.table.pair_charts[k].tolist())
+    ends = np.concatenate([cmap.pairs.a0, cmap.pairs.b0]) * [256, -256]
+    three = np.array([len(charts_at[int(v)]) >= 3 for v in cmap.pairs.vertices.T.reshape(-1)])
+    near = np.linalg.norm((p0 * [256, -256])[:, None] - ends[three][None], axis=2).min(1) < 2.5
+    assert 0 < near.sum() < 0.25 * len(near)
+    np.testing.assert_allclose(rotated[~near], v1[~near], atol=2e-6)
+    assert np.abs(rotated[near] - v1[near]).max() < 0.1
     plain = cmap.sample(p1, tex)[:, :2].astype(np.float64) * 2 - 1
     assert (
         np.abs(np.einsum("nij,nj->ni", rot, plain) - v1).max() > 0.1

@@ -1,12 +1,13 @@
 """Sewing the Seams (thesis 3.4) as a sampler: ``ContinuityMap`` filters textures of one atlas with
 Algorithm 1 (bilinear inside charts, barycentric on sewing triangles in cells that reach outside a
-chart, in the native core), built from the asset or loaded from the sidecar files ``seams build``
-writes (``pipeline.seams.sidecar``).
+chart: the nearest seam pair's shared triangles, then the non-shared triangulation at seam vertices,
+in the native core), built from the asset or loaded from the sidecar files ``seams build`` writes
+(``pipeline.seams.sidecar``).
 
-Where no sewing triangle holds a point near a seam (chart corners, where the thesis builds its
-non-shared triangulation), the sampler returns the mean of both seam instances' values, each a
-bilinear lookup over its own chart's texels only (no gutter is read); the mean is the same seen from
-either side, so the filter stays continuous across the seam there too.
+Where no sewing triangle holds a point near a seam (a gap the non-shared triangulation could not
+fill), the sampler returns the mean of both seam instances' values, each a bilinear lookup over its
+own chart's texels only (no gutter is read); the mean is the same seen from either side, so the
+filter stays continuous across the seam there too.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.pairs import SeamPairs
 from suture.pipeline.seams.table import SewingTable, build_table
 
-BAND = 1.5  # pixels: the corner fallback applies this close to a seam instance
+BAND = 1.5  # pixels: the fallback applies this close to a seam instance
 WRAP = {"repeat": 0, "clamp": 1, "mirror": 2}
 
 
@@ -65,6 +66,7 @@ class ContinuityMap:
 
     def _pack(self) -> tuple:
         t = self.table
+        ns = t.nonshared
         fwd, back = t.matrices
         return (
             np.ascontiguousarray(t.cell_start, np.int32),
@@ -80,6 +82,12 @@ class ContinuityMap:
             np.ascontiguousarray(t.chart, np.int32),
             np.ascontiguousarray(t.pair_charts, np.int32),
             BAND,
+            np.ascontiguousarray(ns.xy[ns.tri].reshape(-1, 3, 2), np.float64),
+            np.ascontiguousarray(ns.tri, np.int32),
+            np.ascontiguousarray(ns.start, np.int32),
+            np.ascontiguousarray(ns.texel, np.int64),
+            np.ascontiguousarray(ns.weight, np.float64),
+            np.ascontiguousarray(ns.frame, np.int32),
         )
 
     texture: np.ndarray | None = None
@@ -214,6 +222,15 @@ class ContinuityMap:
                     v = self.level(int(k)).sample(uv[sel], chain[k], wrap, tangent)
                     out[sel] += weight[sel, None] * v
         return out.astype(np.float32)
+
+    def filters(self, uv: np.ndarray) -> np.ndarray:
+        """(N,) uint8: how ``sample`` filters each point: 0 bilinear, 1 the shared triangulation of its
+        nearest seam pair (or, off the seam, another of its chart's), 2 the non-shared triangulation, 3 the mean of both seam instances (no sewing
+        triangle holds the point), 4 bilinear in a cell that lists seams (no triangle holds the point
+        and no seam is within the fallback's reach)."""
+        tex = np.zeros((self.height, self.width, 1), np.float32)
+        uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
+        return _native.sew_sample(tex, 0, 0, *self._native_args, uv, explain=True)[1]
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
         """(N, C) filtered values (Algorithm 1), float32: sewing triangles near seams, bilinear elsewhere.

@@ -14,9 +14,11 @@ For a base name B (texture stem, mesh name, mip level) in ``ASSET_DIR/textures/`
   T(s' -> s)).
 * ``B.triangles.exr`` (1024 wide, one pixel per triangle, grouped by pair in pair order): ``v0``,
   ``v1``, ``v2`` = the vertices' positions in their pair's run of ``B.vertices.exr``.
-* ``B.table.json``: the index (format, version, resolution, mesh, UV set, border, counts, file names)
-  and the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow) as
-  base64 little-endian arrays; described by ``schemas/continuity_map.schema.json``.
+* ``B.table.json``: the index (format, version, resolution, mesh, UV set, border, counts, file names),
+  the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow) and the
+  non-shared triangulation (weighted-vertex triangles at seam vertices; entries 2 * (T + m) name its
+  triangle m, T being the shared triangles' count) as base64 little-endian arrays; described by
+  ``schemas/continuity_map.schema.json``.
 
 Integer channels are UINT EXR channels; every EXR carries the same metadata as string attributes.
 All files are zip-compressed and byte-identical for the same inputs.
@@ -34,12 +36,13 @@ from pathlib import Path
 import numpy as np
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.staging import publish
+from suture.pipeline.seams.nonshared import NonShared
 from suture.pipeline.seams.pairs import SeamPairs
 from suture.pipeline.seams.table import SewingTable
 from suture.pipeline.seams.travelers import TravelersMap
 
 FORMAT = "suture-continuity-map"
-VERSION = 2
+VERSION = 3
 ROW = 1024  # width of the list images
 
 
@@ -76,6 +79,14 @@ PAIR_ARRAYS = {
     "a0": ("<f8", 2), "b0": ("<f8", 2), "a1": ("<f8", 2), "b1": ("<f8", 2),
     "f0": ("<i4", 0), "f1": ("<i4", 0), "vertices": ("<i4", 2), "mirrored": ("|u1", 0),
     "charts": ("<i4", 2), "vertex_count": ("<i4", 0), "triangle_count": ("<i4", 0),
+}  # fmt: skip
+
+
+# the non-shared triangulation's arrays: name -> (dtype, columns, rows: V, V + 1, R or M)
+NONSHARED_ARRAYS = {
+    "xy": ("<f8", 2, "vertices"), "start": ("<i4", 0, "vertices+1"), "texel": ("<u4", 0, "rows"),
+    "weight": ("<f8", 0, "rows"), "frame": ("<i4", 0, "rows"), "tri": ("<i4", 3, "triangles"),
+    "chart": ("<i4", 0, "triangles"),
 }  # fmt: skip
 
 
@@ -155,8 +166,13 @@ def write_sidecars(
         "vertex_count": per_pair,
         "triangle_count": np.bincount(table.tri_pair, minlength=len(pr)),
     }  # fmt: skip
+    ns = table.nonshared
     doc = {
         **m,
+        "nonshared": {
+            "vertices": len(ns.xy), "rows": len(ns.texel), "triangles": len(ns.tri),
+            **{k: _pack(getattr(ns, k), spec[0]) for k, spec in NONSHARED_ARRAYS.items()},
+        },
         "files": {k: v for k, v in names.items() if k != "table"},
         "counts": {"seam_edges": len(pr), "vertices": int(len(texel)), "triangles": int(len(local)), "entries": int(len(table.entries))},
         "pairs": {k: _pack(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()},
@@ -205,6 +221,23 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         p[k] = _unpack(doc["pairs"][k], dtype, n_pairs, columns)
         if p[k] is None:
             raise InputError(f"continuity map table: pairs.{k} does not decode", table_path)
+    nsd = doc["nonshared"]
+    sizes = {"vertices": nsd["vertices"], "vertices+1": nsd["vertices"] + 1, "rows": nsd["rows"],
+             "triangles": nsd["triangles"]}  # fmt: skip
+    q = {}
+    for k, (dtype, columns, rows) in NONSHARED_ARRAYS.items():
+        q[k] = _unpack(nsd[k], dtype, sizes[rows], columns)
+        if q[k] is None:
+            raise InputError(f"continuity map table: nonshared.{k} does not decode", table_path)
+    start_ns = q["start"].astype(np.int64)
+    if (
+        start_ns[0] != 0 or start_ns[-1] != nsd["rows"] or (np.diff(start_ns) < 0).any()
+        or (q["tri"] < 0).any() or (q["tri"] >= nsd["vertices"]).any()
+        or (q["texel"].astype(np.int64) >= w * h).any()
+        or (q["frame"] < -1).any() or (q["frame"] >= 2 * n_pairs).any() or (q["chart"] < 0).any()
+        or not np.isfinite(q["xy"]).all() or not np.isfinite(q["weight"]).all()
+    ):  # fmt: skip
+        raise InputError("continuity map table: non-shared triangulation out of range", table_path)
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])
     cells = _read_exr(folder / files["cells"], ["cell"])[..., 0]
     ents = _read_exr(folder / files["entries"], ["entry"]).reshape(-1)
@@ -238,7 +271,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         (charts < 0).any()
         or (texel >= w * h).any()
         or (local >= per_pair[tri_pair][:, None]).any()
-        or (entry[entry >= 0] >> 1 >= n_tri).any()
+        or (entry[entry >= 0] >> 1 >= n_tri + nsd["triangles"]).any()
         or (inst >= 2 * n_pairs).any()
         or (trav[..., 0].astype(np.int64) > 2 * n_pairs).any()
     ):
@@ -258,6 +291,11 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         tri_vertex=tri_vertex.reshape(-1, 3), tri_pair=tri_pair.astype(np.int32),
         cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
         quadrants=(cells & 15).astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
+        nonshared=NonShared(
+            xy=q["xy"], start=start_ns.astype(np.int32), texel=q["texel"].astype(np.int64),
+            weight=q["weight"], frame=q["frame"].astype(np.int32), tri=q["tri"].astype(np.int32),
+            chart=q["chart"].astype(np.int32),
+        ),
     )  # fmt: skip
     travelers = TravelersMap(
         seam=trav[..., 0].astype(np.int32) - 1,

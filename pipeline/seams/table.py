@@ -8,7 +8,10 @@ lookup: cell (j, i) has corners at texels (j..j+1, i..i+1) and is stored at [j +
 For every seam pair k the trustworthy texel centres of side 0 near s (inside the chart, an 8-neighbour
 outside) and those of side 1 near s', carried across by T(s' -> s), are triangulated once (a
 constrained Delaunay triangulation by ``triangle``, whose segments join 4-adjacent trustworthy texels
-of one side, so triangle edges follow the edge of the bilinear region). A triangle is stored once: a
+of one side, so triangle edges follow the edge of the bilinear region, closed at both ends of the
+seam edge by a segment from an own to a twin texel). Texels associated with two or more seam edges
+(their eight neighbours' square meets both) join no shared triangulation: they and the gaps at seam
+vertices go to the non-shared triangulation (``pipeline.seams.nonshared``). A triangle is stored once: a
 vertex is a texel index and a flag saying it is a twin texel (placed at T(s' -> s) of its centre). The
 cells list it twice, as placed in side-0 space and carried to side 1 by T(s -> s'); an affine map keeps
 barycentrics, so a point and its twin across the seam read the same three texels with the same
@@ -17,15 +20,16 @@ weights: the filter is continuous across the seam.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from suture.pipeline.core.model import Mesh
+from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 
 RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam edges that cross the
 # square of its eight neighbours' centres (3.4.1)
-BAND = 1.5  # pixels: cells this close to a seam instance list it (the sampler's corner fallback)
+BAND = 1.5  # pixels: cells this close to a seam instance list it (the sampler's fallback)
 TWIN = np.int64(1) << 31  # vertex flag: a twin texel, placed by T(s' -> s)
 
 
@@ -47,6 +51,7 @@ class SewingTable:
     # entries: 2 * triangle + side (side 1: the triangle seen through T(s -> s')), or
     # -(2 * pair + side) - 1 for a seam instance within BAND of the cell
     entries: np.ndarray
+    nonshared: NonShared = field(default_factory=NonShared)  # entries 2 * (T + m): its triangle m
 
     @property
     def inside(self) -> np.ndarray:
@@ -175,13 +180,22 @@ def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
 
 
 def _triangulate(
-    points: np.ndarray, segments: np.ndarray, n_own: int, dup: np.ndarray
+    points: np.ndarray,
+    segments: np.ndarray,
+    n_own: int,
+    dup: np.ndarray,
+    axis: np.ndarray,
+    left: np.ndarray,
 ) -> np.ndarray:
     """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``; the first
     ``n_own`` points are one chart's texel centres, the rest the twin's carried across, and ``dup[j]``
-    names the own point the j-th carried one landed on (-1: none), which it is merged into."""
-    import triangle
+    names the own point the j-th carried one landed on (-1: none), which it is merged into.
 
+    The PSLG is closed at both ends of the seam edge (``axis``: its two ends) by a segment from the
+    extreme own texel to the extreme twin texel (3.4.1), so the triangulation is the strip between the
+    two texel chains and never covers texels it does not use (``left``: the pair's texels left to the
+    non-shared triangulation); where that strip does not close (a chain that is not 4-connected), the
+    convex hull of the points is triangulated instead."""
     index = np.arange(len(points))
     hit = dup >= 0
     index[n_own:][hit] = dup[hit]
@@ -192,17 +206,123 @@ def _triangulate(
         return np.zeros((0, 3), np.int64)
     segs = inverse[np.asarray(segments, np.int64).reshape(-1, 2)]
     segs = segs[segs[:, 0] != segs[:, 1]]
-    data = {"vertices": points[first]}
+    pts = points[first]
+    for keep, seg, outside in _closings(pts, segs, first < n_own, axis):
+        tri = _cdt(pts[keep], seg, "pQ")
+        if tri is None or not np.bincount(tri.reshape(-1), minlength=len(keep)).all():  # not closed
+            continue
+        if len(left) or len(outside):  # it must not cover a texel it leaves out
+            q = np.concatenate([left.reshape(-1, 2), pts[outside]])
+            if _covers(pts[keep], tri, q):
+                continue
+        return first[keep[tri]]
+    tri = _cdt(pts, segs, "pcQ" if len(segs) else "Q")  # c: the whole convex hull
+    return np.zeros((0, 3), np.int64) if tri is None else first[tri]
+
+
+def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
+    """``triangle``'s triangles of a PSLG, or None when it fails or adds Steiner points."""
+    import triangle
+
+    data = {"vertices": pts}
     if len(segs):
         data["segments"] = segs
     try:
-        out = triangle.triangulate(data, "pcQ" if len(segs) else "Q")  # c: keep the whole hull
-    except Exception:  # noqa: BLE001 - degenerate (collinear) input: no triangles for this pair
-        return np.zeros((0, 3), np.int64)
+        out = triangle.triangulate(data, opts)
+    except Exception:  # noqa: BLE001 - degenerate (collinear) input
+        return None
     tri = out.get("triangles")
-    if tri is None or len(out["vertices"]) != len(first):  # no Steiner points expected
-        return np.zeros((0, 3), np.int64)
-    return first[np.asarray(tri, np.int64)]
+    if tri is None or len(out["vertices"]) != len(pts) or not len(tri):
+        return None
+    return np.asarray(tri, np.int64)
+
+
+def _covers(pts: np.ndarray, tri: np.ndarray, q: np.ndarray) -> bool:
+    """Whether a point of ``q`` lies strictly inside one of the triangles."""
+    a, b, c = (pts[tri[:, k]][None] for k in range(3))
+    p = q[:, None]
+    cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    det = cr(b - a, c - a)
+    sgn = np.sign(det)
+    d0, d1, d2 = cr(b - a, p - a) * sgn, cr(c - b, p - b) * sgn, cr(a - c, p - c) * sgn
+    return bool(((d0 > 1e-9) & (d1 > 1e-9) & (d2 > 1e-9)).any())
+
+
+def _closings(pts: np.ndarray, segs: np.ndarray, own: np.ndarray, axis: np.ndarray):
+    """Ways to close a shared triangulation's PSLG at both ends of its seam edge (3.4.1), best first:
+    (kept points, segments renumbered to them, points left out). At each end, from the extremes
+    inwards, an own and a twin texel whose joining segment crosses the seam edge and no segment of
+    the PSLG; the texels beyond it are left to the non-shared triangulation."""
+    a, b = axis
+    along = (pts - a) @ (b - a)
+    a, b = a.tolist(), b.tolist()
+    o, t = np.flatnonzero(own), np.flatnonzero(~own)
+    if not len(o) or not len(t):
+        return
+    plist, sarr = pts.tolist(), segs.reshape(-1, 2)
+
+    def candidates(sign: float):
+        oo = o[np.argsort(sign * along[o], kind="stable")]
+        tt = t[np.argsort(sign * along[t], kind="stable")]
+        for total in range(min(len(oo) + len(tt) - 1, 8)):
+            for i in range(max(0, total - len(tt) + 1), min(total, len(oo) - 1) + 1):
+                j = total - i
+                if _crosses(a, b, plist[oo[i]], plist[tt[j]]) and not _hits(
+                    pts, sarr, oo[i], tt[j]
+                ):
+                    yield np.concatenate([oo[:i], tt[:j]]), (oo[i], tt[j])
+
+    ends = [candidates(1.0), candidates(-1.0)]  # from the a end, then from the b end
+    options: list[list] = [[], []]
+
+    def option(end: int, k: int):
+        while len(options[end]) <= k:
+            nxt = next(ends[end], None)
+            if nxt is None:
+                return None
+            options[end].append(nxt)
+        return options[end][k]
+
+    for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
+        oa, ob = option(0, x), option(1, y)
+        if oa is None or ob is None:
+            continue
+        (drop_a, close_a), (drop_b, close_b) = oa, ob
+        dropped = np.concatenate([drop_a, drop_b]).astype(np.int64)
+        keep_mask = np.ones(len(pts), bool)
+        keep_mask[dropped] = False
+        if not keep_mask[list(close_a) + list(close_b)].all():
+            continue  # one end's closing texel lies beyond the other end's
+        index = np.cumsum(keep_mask) - 1
+        seg = np.concatenate([segs.reshape(-1, 2), np.array([close_a, close_b], np.int64)])
+        seg = seg[keep_mask[seg].all(axis=1)]
+        seg = index[seg]
+        yield np.flatnonzero(keep_mask), seg[seg[:, 0] != seg[:, 1]], dropped
+
+
+def _crosses(a, b, p, q) -> bool:
+    """Whether segment p-q crosses segment a-b (strictly inside both); points as pairs of floats."""
+    dx, dy, rx, ry = b[0] - a[0], b[1] - a[1], q[0] - p[0], q[1] - p[1]
+    den = dx * ry - dy * rx
+    if abs(den) < 1e-300:
+        return False
+    wx, wy = p[0] - a[0], p[1] - a[1]
+    t = (wx * ry - wy * rx) / den
+    u = (wx * dy - wy * dx) / den
+    return 0 < t < 1 and 0 < u < 1
+
+
+def _hits(pts: np.ndarray, segs: np.ndarray, i: int, j: int) -> bool:
+    """Whether segment pts[i]-pts[j] properly crosses one of ``segs`` (not at shared ends)."""
+    if not len(segs):
+        return False
+    a, b = pts[segs[:, 0]], pts[segs[:, 1]]
+    p, q = pts[i], pts[j]
+    cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    d1, d2 = cr(q - p, a - p), cr(q - p, b - p)
+    d3, d4 = cr(b - a, p - a), cr(b - a, q - a)
+    ends = (segs == i) | (segs == j)
+    return bool(((d1 * d2 < 0) & (d3 * d4 < 0) & ~ends.any(axis=1)).any())
 
 
 def build_table(
@@ -238,6 +358,24 @@ def build_table(
     _, back = _pixel_matrices(pairs, width, height)
     k0, t0 = _near_all(chart_of, labels[pairs.f0], a0, b0, third0)
     k1, t1 = _near_all(chart_of, labels[pairs.f1], a1, b1, third1)
+    assoc = _Associations(np.concatenate([2 * k0, 2 * k1 + 1]), np.concatenate([t0, t1]))
+    # texels associated with two or more seam edges go to the non-shared triangulation (3.4.1)
+    texels, uses = np.unique(np.concatenate([t0, t1]), return_counts=True)
+    multi = texels[uses > 1]
+    keep0, keep1 = ~np.isin(t0, multi), ~np.isin(t1, multi)
+    # the left-out texels of each pair in its side-0 space, which its closing segments must leave out
+    xk1, xt1 = k1[~keep1], t1[~keep1]
+    xm = back[xk1]
+    xc1 = np.stack([xt1 % width + 0.5, xt1 // width + 0.5], 1).astype(float)
+    left_k = np.concatenate([k0[~keep0], xk1])
+    left_p = np.concatenate([
+        np.stack([t0[~keep0] % width + 0.5, t0[~keep0] // width + 0.5], 1).astype(float),
+        np.einsum("nij,nj->ni", xm[:, :2, :2], xc1) + xm[:, :2, 2],
+    ])  # fmt: skip
+    order = np.argsort(left_k, kind="stable")
+    left_k, left_p = left_k[order], left_p[order]
+    left_at = np.searchsorted(left_k, np.arange(len(pairs) + 1))
+    k0, t0, k1, t1 = k0[keep0], t0[keep0], k1[keep1], t1[keep1]
     s0, s1 = (
         np.searchsorted(k0, np.arange(len(pairs) + 1)),
         np.searchsorted(k1, np.arange(len(pairs) + 1)),
@@ -261,7 +399,7 @@ def build_table(
     at = np.minimum(np.searchsorted(own_key, cand), max(len(own_key) - 1, 0))
     hit = on & (own_key[at] == cand) if len(own_key) else np.zeros(len(cand), bool)
     dup_all = np.where(hit, at - s0[k1], -1)
-    verts, owner = [], []
+    verts, owner, shared = [], [], [None] * len(pairs)
     for k in range(len(pairs)):
         if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
             continue  # a chart sharing texture space with another (3.7): its texels are not its own
@@ -272,10 +410,14 @@ def build_table(
         segs = np.concatenate(
             [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
         )
-        tri = _triangulate(points, segs, len(own), dup_all[s1[k] : s1[k + 1]])
+        tri = _triangulate(
+            points, segs, len(own), dup_all[s1[k] : s1[k + 1]], np.stack([a0[k], b0[k]]),
+            left_p[left_at[k] : left_at[k + 1]],
+        )  # fmt: skip
         if not len(tri):
             continue
         ids = np.concatenate([own, twin | TWIN])
+        shared[k] = Shared(ids=ids, points=points, tri=tri)
         verts.append(ids[tri])  # triangles no sewing cell lists are dropped by _fill_cells
         owner.append(np.full(len(tri), k, np.int32))
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
@@ -288,8 +430,32 @@ def build_table(
         cell_count=np.zeros((height + 1, width + 1), np.int32),
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
+    table.nonshared = build_nonshared(
+        width,
+        height,
+        pairs,
+        table.pair_charts,
+        table.segments(),
+        chart,
+        chart_of,
+        assoc,
+        shared,
+        exclude,
+    )
     _fill_cells(table, (third0, third1))
     return table
+
+
+class _Associations:
+    """Seam instance (2 * pair + side) -> the trustworthy texels associated with it."""
+
+    def __init__(self, inst: np.ndarray, texel: np.ndarray) -> None:
+        order = np.lexsort((texel, inst))
+        self._inst, self._texel = inst[order], texel[order]
+
+    def get(self, inst: int, default=()):
+        lo, hi = np.searchsorted(self._inst, [inst, inst + 1])
+        return self._texel[lo:hi].tolist() if hi > lo else default
 
 
 def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -328,7 +494,28 @@ def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> No
     cells = [inst_cell.astype(np.int64), tc]
     quads = [np.zeros(len(inst), np.uint8), tq]
     ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
+    ns = table.nonshared
+    if len(ns):  # in the cells listing a seam instance of their chart, as entries -(m + 1) - 2**40
+        n_charts = int(max(ns.chart.max(), table.pair_charts.max())) + 1
+        inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
+        known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
+        xy = ns.xy[ns.tri]
+        nc, nq, ne = _native.sew_cells(
+            np.ascontiguousarray(np.stack([xy, xy], 1), np.float64),
+            np.ascontiguousarray(ns.chart, np.int32), w, h, known_chart, 2 * n_charts,
+        )  # fmt: skip
+        cells.append(nc)
+        quads.append(nq)
+        ents.append(-(ne.astype(np.int64) >> 1) - 1 - (1 << 40))
     cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
+    nst = ents <= -(1 << 40)
+    if len(ns):  # drop unlisted non-shared triangles; their entries follow the shared ones'
+        m = -(ents[nst] + (1 << 40)) - 1
+        kept = np.flatnonzero(np.bincount(m, minlength=len(ns)))
+        at = np.full(len(ns), -1, np.int64)
+        at[kept] = np.arange(len(kept))
+        table.nonshared = ns.subset(kept)
+        nst_index = at[m]
     # drop unlisted triangles and renumber the entries
     tri_ents = ents >= 0
     used = np.flatnonzero(np.bincount(ents[tri_ents] >> 1, minlength=len(table.tri_vertex)))
@@ -336,6 +523,8 @@ def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> No
     remap[used] = np.arange(len(used))
     ents = ents.astype(np.int64)
     ents[tri_ents] = 2 * remap[ents[tri_ents] >> 1] + (ents[tri_ents] & 1)
+    if nst.any():
+        ents[nst] = 2 * (len(used) + nst_index)
     table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
     table._positions = pos[used]  # positions() of the kept triangles, computed once
     if not len(cells):

@@ -1,0 +1,670 @@
+"""The Non-Shared Triangulation (thesis 3.4.1): the sewing triangles between the shared
+triangulations' ends, built for each chart on its own.
+
+Near a seam vertex the shared triangulations of its two seam edges stop short of it: texels
+associated with both edges (their eight neighbours' square meets both) join neither, because each
+edge would carry them to the twin chart with a different T(s -> s'). Each shared triangulation's
+hull crosses its seam edge at an *intersection vertex* I, valued by the linear interpolation along
+the crossing hull edge, so I has the same value seen from either chart. A *gap* runs along a chart's
+border from one intersection vertex, through the seam vertices between (and along whole seam edges
+whose shared triangulation is empty: subtexel edges), to the next intersection vertex, and back
+inside the chart along 4-adjacent trustworthy texels. Its polygon is triangulated by ``triangle``
+(constrained Delaunay, the polygon's edges as segments). A seam vertex takes the mean of the nearest
+trustworthy texel of every chart it lies on, the same in every chart, so the gaps of the charts
+meeting there agree along the seam edges they share: the filter stays continuous across seams and
+from the shared triangles into the gaps. A chart whose whole border has no shared triangulation (a
+chart of a few texels) is one gap: its border loop, its trustworthy texels inside.
+
+A vertex is a list of (texel, weight, frame) entries; frame 2 * pair + side names the tangent-frame
+map from that instance's chart into the gap's chart (the same as the shared triangles use), -1 none.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TWIN = np.int64(1) << 31
+
+
+@dataclass
+class NonShared:
+    """Weighted-vertex triangles: ``tri`` (M, 3) rows of ``xy`` in chart ``chart[m]``'s pixel space."""
+
+    xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    start: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int32))  # CSR into entries
+    texel: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    weight: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    frame: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    tri: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int32))
+    chart: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+
+    def __len__(self) -> int:
+        return len(self.tri)
+
+    def subset(self, keep: np.ndarray) -> NonShared:
+        """The triangles ``keep`` (indices), with only the vertices they use."""
+        tri = self.tri[keep]
+        used = np.unique(tri)
+        remap = np.full(len(self.xy), -1, np.int64)
+        remap[used] = np.arange(len(used))
+        lengths = np.diff(self.start)[used]
+        rows = (
+            np.concatenate([np.arange(self.start[v], self.start[v + 1]) for v in used])
+            if len(used)
+            else np.zeros(0, np.int64)
+        )
+        return NonShared(
+            xy=self.xy[used], start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
+            texel=self.texel[rows], weight=self.weight[rows], frame=self.frame[rows],
+            tri=remap[tri].astype(np.int32), chart=self.chart[keep],
+        )  # fmt: skip
+
+
+@dataclass
+class Shared:
+    """One seam pair's shared triangulation: vertex ids (texel | TWIN), side-0 positions, triangles."""
+
+    ids: np.ndarray
+    points: np.ndarray
+    tri: np.ndarray
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
+    """How each pair's shared triangulation covers its seam edge a[k]-b[k] (side-0 pixels), at each
+    end: "in" (the end lies inside it), None (it does not reach the edge) or (t, u, p, q): its
+    boundary edge p-q (vertex ids) crosses the edge at a + t (b - a) = P_p + u (P_q - P_p), the
+    crossing nearest that end. None for a pair without one."""
+    have = [k for k, st in enumerate(shared) if st is not None]
+    out: list = [None] * len(shared)
+    if not have:
+        return out
+    pts = np.concatenate([shared[k].points for k in have])
+    ids = np.concatenate([shared[k].ids for k in have])
+    base = np.cumsum([0] + [len(shared[k].points) for k in have])[:-1]
+    tri = np.concatenate([shared[k].tri + o for k, o in zip(have, base, strict=True)])
+    owner = np.concatenate([np.full(len(shared[k].tri), k) for k in have])
+    # boundary edges: used by one triangle
+    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    key = e[:, 0] * len(pts) + e[:, 1]
+    uniq, first, count = np.unique(key, return_index=True, return_counts=True)
+    edge, pair = e[first[count == 1]], np.tile(owner, 3)[first[count == 1]]
+    p, q = pts[edge[:, 0]], pts[edge[:, 1]]
+    sa, sb = a[pair], b[pair]
+    d, r = sb - sa, q - p
+    den = _cross(d, r)
+    ok = np.abs(den) > 1e-300
+    den = np.where(ok, den, 1.0)
+    t, u = _cross(p - sa, r) / den, _cross(p - sa, d) / den
+    ok &= (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    hit = np.flatnonzero(ok)
+    inside = [_inside_any(pts, tri, owner, end) for end in (a, b)]
+    by_pair = {}
+    for h in hit[np.lexsort((t[hit], pair[hit]))]:
+        by_pair.setdefault(int(pair[h]), []).append(h)
+    for k in have:
+        hits = by_pair.get(k, [])
+        ends = []
+        for end in (0, 1):
+            if inside[end][k]:
+                ends.append("in")
+            elif not hits:
+                ends.append(None)
+            else:
+                h = hits[0] if end == 0 else hits[-1]
+                ends.append((float(t[h]), float(u[h]), int(ids[edge[h, 0]]), int(ids[edge[h, 1]])))
+        out[k] = tuple(ends)
+    return out
+
+
+def _inside_any(
+    pts: np.ndarray, tri: np.ndarray, owner: np.ndarray, point: np.ndarray
+) -> np.ndarray:
+    """(E,) bool: whether point[k] lies in one of pair k's triangles."""
+    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+    p = point[owner]
+    det = _cross(b - a, c - a)
+    ok = np.abs(det) > 1e-300
+    l1 = _cross(p - a, c - a) / np.where(ok, det, 1.0)
+    l2 = _cross(b - a, p - a) / np.where(ok, det, 1.0)
+    hit = ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)
+    return np.bincount(owner[hit], minlength=len(point)) > 0
+
+
+def _cdt(pts: np.ndarray, segs: np.ndarray):
+    """(triangles, Steiner points it added) of ``triangle``'s constrained Delaunay triangulation of the
+    polygons ``segs`` close (p: only their insides), or None when it fails."""
+    import triangle
+
+    try:
+        out = triangle.triangulate({"vertices": pts, "segments": segs}, "pQ")
+    except Exception:  # noqa: BLE001 - degenerate input
+        return None
+    tri = out.get("triangles")
+    if tri is None or not len(tri):
+        return None
+    return np.asarray(tri, np.int64), np.asarray(out["vertices"])[len(pts) :]
+
+
+def _strictly_inside(p, ring: list) -> bool:
+    """Whether point p lies inside the polygon ``ring`` and farther than 1e-9 from its edges."""
+    inside = False
+    n = len(ring)
+    for k in range(n):
+        a, b = ring[k], ring[(k + 1) % n]
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        l2 = dx * dx + dy * dy
+        t = 0.0 if l2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2))
+        if (p[0] - a[0] - t * dx) ** 2 + (p[1] - a[1] - t * dy) ** 2 <= 1e-18:
+            return False
+        if (a[1] > p[1]) != (b[1] > p[1]) and p[0] < a[0] + (p[1] - a[1]) * dx / dy:
+            inside = not inside
+    return inside
+
+
+def _proper(p, q, a, b) -> bool:
+    """Whether segments p-q and a-b cross at a point inside both (tuples)."""
+    d1 = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+    d2 = (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0])
+    if d1 * d2 >= 0:
+        return False
+    d3 = (q[0] - p[0]) * (a[1] - p[1]) - (q[1] - p[1]) * (a[0] - p[0])
+    d4 = (q[0] - p[0]) * (b[1] - p[1]) - (q[1] - p[1]) * (b[0] - p[0])
+    return d3 * d4 < 0
+
+
+class _Builder:
+    """Collects the gaps' polygons and triangulates them."""
+
+    def __init__(
+        self, width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
+    ):
+        self.w, self.h = width, height
+        self.pairs, self.pair_charts = pairs, pair_charts
+        self.seg = segments  # (E, 2, 4) each instance in its own chart's pixels
+        self.chart = chart  # (H, W) chart of each texel centre, -1 outside
+        self.chart_of = chart_of  # (H, W) chart of trustworthy texels, -1 elsewhere
+        self.assoc = assoc  # inst -> texels associated with it (multi-edge ones included)
+        self.shared = shared  # pair -> Shared or None
+        self.exclude = exclude
+        self.xy, self.start, self.texel, self.weight, self.frame = [], [0], [], [], []
+        self.tri, self.tri_chart = [], []
+        self.candidates, self.pending, self.failed = [], [], 0
+        self.loops: dict[int, list] = {}
+        self.vertex_value: dict[int, list[tuple[int, int]]] = {}
+        self._ends()
+
+    # the border graph: instance ends meeting at one point of a chart
+    def _ends(self) -> None:
+        E = len(self.pairs)
+        self.state = {}
+        self.own = {}
+        self.ends: dict[tuple, list[tuple[int, int]]] = {}
+        self.charts_at: dict[int, list[tuple[int, float, float]]] = {}
+        verts = self.pairs.vertices
+        covers = all_caps(self.shared, self.seg[:, 0, :2], self.seg[:, 0, 2:])
+        self.pairs_at: dict[int, list[int]] = {}
+        for k in range(E):
+            for v in verts[k]:
+                self.pairs_at.setdefault(int(v), []).append(k)
+            st = self.shared[k]
+            blocked = any(int(c) in self.exclude for c in self.pair_charts[k])
+            cover = (None, None) if st is None or blocked else covers[k]
+            for s in (0, 1):
+                inst = 2 * k + s
+                c = int(self.pair_charts[k, s])
+                self.state[inst] = "blocked" if blocked else cover
+                if st is not None:
+                    ids = st.ids[np.unique(st.tri)]
+                    flag = (ids & TWIN) != 0
+                    self.own[inst] = set((ids[flag == bool(s)] & ~TWIN).tolist())
+                for end in (0, 1):
+                    x, y = self.seg[k, s, 2 * end], self.seg[k, s, 2 * end + 1]
+                    v = int(verts[k, end])
+                    self.ends.setdefault((c, v, x, y), []).append((inst, end))
+                    at = self.charts_at.setdefault(v, [])
+                    if (c, x, y) not in at:
+                        at.append((c, x, y))
+
+    def _end_key(self, inst: int, end: int) -> tuple:
+        k, s = inst >> 1, inst & 1
+        return (int(self.pair_charts[k, s]), int(self.pairs.vertices[k, end]),
+                self.seg[k, s, 2 * end], self.seg[k, s, 2 * end + 1])  # fmt: skip
+
+    def _next(self, inst: int, end: int):
+        """The other instance end at this end's point of the chart, or None (not exactly two there)."""
+        at = self.ends[self._end_key(inst, end)]
+        if len(at) != 2:
+            return None
+        return at[1] if at[0] == (inst, end) else at[0]
+
+    def _value(self, v: int) -> list[tuple[int, int]]:
+        """(texel, chart) entries of seam vertex v: the nearest trustworthy texel of each chart it is on."""
+        if v in self.vertex_value:
+            return self.vertex_value[v]
+        out = []
+        for c, x, y in self.charts_at[v]:
+            if c in self.exclude:
+                continue
+            i0, j0 = int(np.floor(x)) - 3, int(np.floor(y)) - 3
+            win = self.chart_of[max(j0, 0) : max(j0 + 7, 0), max(i0, 0) : max(i0 + 7, 0)]
+            jj, ii = np.nonzero(win == c)
+            if not len(jj):
+                continue
+            jj, ii = jj + max(j0, 0), ii + max(i0, 0)
+            d = (ii + 0.5 - x) ** 2 + (jj + 0.5 - y) ** 2
+            best = np.lexsort((jj * self.w + ii, d))[0]
+            out.append((int(jj[best] * self.w + ii[best]), c))
+        self.vertex_value[v] = out
+        return out
+
+    def _frame_into(self, chart: int, other: int, v: int, prefer: list[int]) -> int:
+        """The frame code from ``other`` into ``chart`` through a seam edge at vertex v (one of the
+        pairs ``prefer`` if it joins them), -1 if none."""
+        if other == chart:
+            return -1
+        at = self.pairs_at.get(v, ())
+        for k in [k for k in prefer if k in at] + list(at):
+            c0, c1 = int(self.pair_charts[k, 0]), int(self.pair_charts[k, 1])
+            if (c0, c1) == (chart, other):
+                return 2 * int(k) + 1
+            if (c0, c1) == (other, chart):
+                return 2 * int(k)
+        return -1
+
+    def _cap_vertex(self, inst: int, end: int):
+        """(position, entries, own texel) of the intersection vertex at this instance end."""
+        k, s = inst >> 1, inst & 1
+        t, u, p, q = self.state[inst][end]
+        a, b = self.seg[k, s, :2], self.seg[k, s, 2:]
+        entries, own = [], None
+        for vid, wgt in ((p, 1.0 - u), (q, u)):
+            side = 1 if vid & int(TWIN) else 0
+            tex = vid & ~int(TWIN)
+            if side == s:
+                own = tex
+            entries.append((tex, wgt, -1 if side == s else 2 * k + side))
+        return a + t * (b - a), entries, own
+
+    def _centre(self, texel: int) -> np.ndarray:
+        return np.array([texel % self.w + 0.5, texel // self.w + 0.5])
+
+    def _path(
+        self, start: int, goal: int, allowed: set[int], walls: np.ndarray, diagonal: bool = False
+    ) -> list[int] | None:
+        """The shortest 4-connected (or 8-connected) texel path start -> goal through ``allowed`` whose
+        steps cross none of ``walls`` ((m, 4) segments: the gap's seam side)."""
+        if start == goal:
+            return [start]
+        wl = [((x0, y0), (x1, y1)) for x0, y0, x1, y1 in walls.tolist()]
+
+        def blocked(t: int, n: int) -> bool:
+            p, q = (t % w + 0.5, t // w + 0.5), (n % w + 0.5, n // w + 0.5)
+            return any(_proper(p, q, a, b) for a, b in wl)
+
+        prev = {start: -1}
+        todo = deque([start])
+        w = self.w
+        steps = (-1, 1, -w, w, -w - 1, -w + 1, w - 1, w + 1) if diagonal else (-1, 1, -w, w)
+        while todo:
+            t = todo.popleft()
+            for n in (t + d for d in steps):
+                if n in allowed and n not in prev and abs(n % w - t % w) <= 1 and not blocked(t, n):
+                    prev[n] = t
+                    if n == goal:
+                        out = [n]
+                        while prev[out[-1]] >= 0:
+                            out.append(prev[out[-1]])
+                        return out[::-1]
+                    todo.append(n)
+        return None
+
+    def gap(self, inst: int, end: int, seen: set) -> None:
+        """The gap that starts at the cap of this instance end, if it closes at another cap."""
+        chart = int(self.pair_charts[inst >> 1, inst & 1])
+        cur, cur_end, along = inst, end, [inst]
+        border = []  # seam vertices (3D id, position)
+        for _ in range(4 * len(self.pairs) + 4):
+            k, s = cur >> 1, cur & 1
+            border.append(
+                (
+                    int(self.pairs.vertices[k, cur_end]),
+                    self.seg[k, s, 2 * cur_end : 2 * cur_end + 2],
+                )
+            )
+            nxt = self._next(cur, cur_end)
+            if nxt is None:
+                return
+            j, je = nxt
+            st = self.state[j]
+            if st == "blocked" or st[je] == "in":
+                return
+            if st[je] is not None:
+                break
+            if (
+                st[1 - je] is not None
+            ):  # an edge the shared triangulation covers only at its far end
+                return
+            along.append(j)
+            cur, cur_end = j, 1 - je
+        else:
+            return
+        key = frozenset([(inst, end), (j, je)])
+        if key in seen:
+            return
+        seen.add(key)
+        along.append(j)
+        i_pos, i_ent, x_i = self._cap_vertex(inst, end)
+        j_pos, j_ent, x_j = self._cap_vertex(j, je)
+        if x_i is None or x_j is None:
+            return
+        near = set()
+        for a in along:
+            near.update(self.assoc.get(a, ()))
+        covered = self.own.get(inst, set()) | self.own.get(j, set())
+        allowed = (near - covered) | {x_i, x_j}
+        side = np.array(
+            [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
+        )
+        walls = np.concatenate([side[:-1], side[1:]], 1)
+        path = self._path(x_j, x_i, allowed, walls)
+        if (
+            path is None
+        ):  # the border's texels are only 8-connected there, or through a shared one's
+            wider = near | {x_i, x_j}
+            path = self._path(x_j, x_i, wider, walls) or self._path(x_j, x_i, wider, walls, True)
+        if path is None:  # a seam vertex closer to a texel row than the row's texels: around it
+            lo = np.floor(walls.reshape(-1, 2).min(0) - 2).astype(int)
+            hi = np.ceil(walls.reshape(-1, 2).max(0) + 2).astype(int)
+            lo, hi = np.maximum(lo, 0), np.minimum(hi, [self.w, self.h])
+            jj, ii = np.nonzero(self.chart[lo[1] : hi[1], lo[0] : hi[0]] == chart)
+            wider = set(((jj + lo[1]) * self.w + ii + lo[0]).tolist()) | {x_i, x_j}
+            path = self._path(x_j, x_i, wider, walls)
+        if path is None:
+            self.failed += 1
+            return
+        ring = [(i_pos, i_ent)]
+        prefer = [a >> 1 for a in along]
+        for v, pos in border:
+            ring.append(
+                (pos, [(t, 1.0, self._frame_into(chart, c, v, prefer)) for t, c in self._value(v)])
+            )
+        ring.append((j_pos, j_ent))
+        ring += [(self._centre(t), [(t, 1.0, -1)]) for t in path]
+        extra = sorted(allowed - set(path))
+        pieces = [(("cap", inst >> 1, end), inst & 1), (("cap", j >> 1, je), j & 1)]
+        pieces += [(("whole", a >> 1), a & 1) for a in along[1:-1]]
+        self._polygon(chart, ring, [(self._centre(t), [(t, 1.0, -1)]) for t in extra], pieces)
+
+    def loop(self, inst: int, seen_inst: set) -> None:
+        """A chart whose border is seam edges without shared triangles all round: one gap."""
+        chart = int(self.pair_charts[inst >> 1, inst & 1])
+        cur, cur_end, along, border = inst, 1, [inst], []
+        for _ in range(4 * len(self.pairs) + 4):
+            k, s = cur >> 1, cur & 1
+            border.append(
+                (
+                    int(self.pairs.vertices[k, cur_end]),
+                    self.seg[k, s, 2 * cur_end : 2 * cur_end + 2],
+                )
+            )
+            nxt = self._next(cur, cur_end)
+            if nxt is None:
+                return
+            j, je = nxt
+            if self.state[j] != (None, None):
+                return
+            if j == inst:
+                break
+            along.append(j)
+            cur, cur_end = j, 1 - je
+        else:
+            return
+        seen_inst.update(along)
+        prefer = [a >> 1 for a in along]
+        ring = [
+            (pos, [(t, 1.0, self._frame_into(chart, c, v, prefer)) for t, c in self._value(v)])
+            for v, pos in border
+        ]
+        texels = set()
+        for a in along:
+            texels.update(self.assoc.get(a, ()))
+        pieces = [(("whole", a >> 1), a & 1) for a in along]
+        extra = [(self._centre(t), [(t, 1.0, -1)]) for t in sorted(texels)]
+        self.loops.setdefault(chart, []).append((ring, extra, pieces))
+
+    def close_loops(self) -> None:
+        """The border loops of each chart become one gap: the loop that holds the chart's texels, less
+        the loops around its holes. A chart without exactly one such loop is left to the fallback."""
+        for chart, loops in sorted(self.loops.items()):
+            outer, holes = [], []
+            for ring, extra, pieces in loops:
+                xy = [(float(p[0]), float(p[1])) for p, _ in ring]
+                inside = sum(_strictly_inside((float(p[0]), float(p[1])), xy) for p, _ in extra)
+                # a chart that covers no texel centre is its loop, valued by its seam vertices alone
+                (outer if not extra or 2 * inside > len(extra) else holes).append(
+                    (xy, ring, extra, pieces)
+                )
+            if not outer:  # only loops around holes (the outer border has shared triangles): each
+                for hole in holes:  # fills the hull of its texels, less the hole
+                    found = self._with_holes(None, [hole])
+                    if found is None:
+                        self.failed += 1
+                    else:
+                        self.candidates.append((chart, *found))
+                continue
+            if len(outer) != 1:
+                self.failed += len(loops)
+                continue
+            if not holes:
+                _, ring, extra, pieces = outer[0]
+                self._polygon(chart, ring, extra, pieces)
+                continue
+            found = self._with_holes(outer[0], holes)
+            if found is None:
+                self.failed += len(loops)
+            else:
+                self.candidates.append((chart, *found))
+
+    def _with_holes(self, outer, holes):
+        """(points, triangles, pieces) of a border loop with hole loops inside it, or None; without
+        the border loop (None), the convex hull of the holes' texels less the holes."""
+        import triangle
+
+        rings = ([outer] if outer else []) + holes
+        clean, segs, marks = [], [], []
+        for _, ring, _, _ in rings:
+            base = len(clean)
+            clean += [((float(p[0]), float(p[1])), e) for p, e in ring]
+            segs += [(base + i, base + (i + 1) % len(ring)) for i in range(len(ring))]
+        for xy, *_ in holes:  # a point just inside each hole, beside the middle of one of its edges
+            mark = None
+            for k in range(len(xy)):
+                a, b = xy[k], xy[(k + 1) % len(xy)]
+                mx, my, nx, ny = (a[0] + b[0]) / 2, (a[1] + b[1]) / 2, a[1] - b[1], b[0] - a[0]
+                norm = max(np.hypot(nx, ny), 1e-300)
+                for sgn in (1e-3, -1e-3):
+                    q = (mx + sgn * nx / norm, my + sgn * ny / norm)
+                    if _strictly_inside(q, xy):
+                        mark = q
+                        break
+                if mark:
+                    break
+            if mark is None:
+                return None
+            marks.append(mark)
+        for p, e in outer[2] if outer else [x for h in holes for x in h[2]]:
+            q = (float(p[0]), float(p[1]))
+            if outer and not _strictly_inside(q, outer[0]):
+                continue
+            if not any(_strictly_inside(q, h[0]) for h in holes):
+                clean.append((q, e))
+        pts = np.array([p for p, _ in clean])
+        if len(np.unique(pts, axis=0)) != len(pts):
+            return None
+        try:
+            out = triangle.triangulate(
+                {"vertices": pts, "segments": np.array(segs), "holes": np.array(marks)},
+                "pQ" if outer else "pcQ",
+            )
+        except Exception:  # noqa: BLE001 - degenerate input
+            return None
+        tri = out.get("triangles")
+        if tri is None or not len(tri) or len(out["vertices"]) != len(pts):
+            return None
+        return clean, np.asarray(tri, np.int64), [p for r in rings for p in r[3]]
+
+    def _polygon(self, chart: int, ring: list, extra: list, pieces: list) -> None:
+        """Keeps a gap's polygon (``ring``, with ``extra`` points inside it) for triangulation;
+        ``pieces``: (seam piece, side) it covers along its seam edges."""
+        clean = []
+        for pos, ent in ring:  # drop repeated points (a crossing exactly at a seam vertex)
+            if not ent:
+                self.failed += 1
+                return
+            pos = (float(pos[0]), float(pos[1]))
+            if (
+                clean
+                and abs(clean[-1][0][0] - pos[0]) <= 1e-9
+                and abs(clean[-1][0][1] - pos[1]) <= 1e-9
+            ):
+                continue
+            clean.append((pos, ent))
+        if (
+            len(clean) > 1
+            and max(abs(clean[0][0][0] - clean[-1][0][0]), abs(clean[0][0][1] - clean[-1][0][1]))
+            <= 1e-9
+        ):
+            clean.pop()
+        if len(clean) < 3:
+            self.failed += 1
+            return
+        n = len(clean)
+        ring_xy = [q for q, _ in clean]
+        for pos, ent in extra:
+            pos = (float(pos[0]), float(pos[1]))
+            if _strictly_inside(pos, ring_xy):
+                clean.append((pos, ent))
+        self.pending.append((chart, clean, n, pieces))
+
+    def _triangulate_all(self) -> None:
+        """All kept polygons in one ``triangle`` call; a polygon that call does not triangulate on its
+        own (it crosses itself or another, or repeats another's point) is triangulated alone."""
+        if not self.pending:
+            return
+        pts, segs, owner = [], [], []
+        for idx, (_, clean, n, _) in enumerate(self.pending):
+            base = len(pts)
+            pts.extend(p for p, _ in clean)
+            owner.extend([idx] * len(clean))
+            segs.extend((base + i, base + (i + 1) % n) for i in range(n))
+        pts_a, owner = np.array(pts), np.array(owner)
+        bad = np.zeros(len(self.pending), bool)
+        # a point two polygons share goes alone (triangle can crash on repeated points)
+        _, inverse, count = np.unique(pts_a, axis=0, return_inverse=True, return_counts=True)
+        bad[owner[count[inverse.reshape(-1)] > 1]] = True
+        keep = ~bad[owner]
+        index = np.cumsum(keep) - 1
+        segs = np.array(segs, np.int64).reshape(-1, 2)
+        segs = index[segs[keep[segs[:, 0]]]]
+        pts_a, owner, kept = pts_a[keep], owner[keep], np.flatnonzero(keep)
+        tri = _cdt(pts_a, segs) if len(pts_a) >= 3 else None
+        if tri is None:
+            bad[:] = True
+            tri, o = np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+        else:
+            tri, extra_pts = tri
+            if len(extra_pts):  # Steiner points: the polygons around them
+                lo = np.array([np.min([p for p, _ in c[1]], axis=0) for c in self.pending]) - 1e-6
+                hi = np.array([np.max([p for p, _ in c[1]], axis=0) for c in self.pending]) + 1e-6
+                for q in extra_pts:
+                    bad |= ((lo <= q) & (q <= hi)).all(axis=1)
+                tri = tri[(tri < len(pts_a)).all(axis=1)]
+            o = owner[tri]
+            mixed = (o[:, 0] != o[:, 1]) | (o[:, 1] != o[:, 2])
+            bad[o[mixed].ravel()] = True
+            tri, o = tri[~mixed], o[~mixed, 0]
+        order = np.argsort(o, kind="stable")
+        tri, o = kept[tri[order]], o[order]  # back to the numbering of all the points
+        at = np.searchsorted(o, np.arange(len(self.pending) + 1))
+        base = np.cumsum([0] + [len(c[1]) for c in self.pending])
+        for idx, (chart, clean, n, pieces) in enumerate(self.pending):
+            local = tri[at[idx] : at[idx + 1]] - base[idx]
+            if (
+                not bad[idx]
+                and len(local)
+                and np.bincount(local.reshape(-1), minlength=n)[:n].all()
+            ):
+                self.candidates.append((chart, clean, local, pieces))
+                continue
+            one = _cdt(
+                np.array([p for p, _ in clean]), np.stack([np.arange(n), (np.arange(n) + 1) % n], 1)
+            )
+            if one is None or len(one[1]):
+                self.failed += 1  # the polygon crosses itself: left to the sampler's fallback
+            else:
+                self.candidates.append((chart, clean, one[0], pieces))
+        self.pending = []
+
+    def result(self) -> NonShared:
+        """The candidates whose every seam piece the twin chart's gaps also cover: a gap one chart
+        could not triangulate makes its twins fall back too, so both sides agree along the seam."""
+        self._triangulate_all()
+        alive = list(self.candidates)
+        while True:
+            have = {p for c in alive for p in c[3]}
+            keep = [c for c in alive if all((key, 1 - side) in have for key, side in c[3])]
+            if len(keep) == len(alive):
+                break
+            self.failed += len(alive) - len(keep)
+            alive = keep
+        if not alive:
+            return NonShared()
+        xy, ents, tris, charts, base = [], [], [], [], 0
+        for chart, clean, tri, _ in alive:
+            xy += [p for p, _ in clean]
+            ents += [e for _, e in clean]
+            tris.append(tri + base)
+            charts.append(np.full(len(tri), chart, np.int32))
+            base += len(clean)
+        lengths = np.array([len(e) for e in ents])
+        flat = np.array([x for e in ents for x in e], float).reshape(-1, 3)  # texel, weight, frame
+        total = np.repeat(
+            np.bincount(np.repeat(np.arange(len(ents)), lengths), flat[:, 1]), lengths
+        )
+        return NonShared(
+            xy=np.array(xy, float).reshape(-1, 2), start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
+            texel=flat[:, 0].astype(np.int64), weight=flat[:, 1] / total, frame=flat[:, 2].astype(np.int32),
+            tri=np.concatenate(tris).astype(np.int32), chart=np.concatenate(charts),
+        )  # fmt: skip
+
+
+def build_nonshared(
+    width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
+) -> NonShared:
+    """The gaps' triangles of an atlas. ``segments``: (E, 2, 4) seam instances in pixels; ``chart``,
+    ``chart_of``: (H, W) chart ids of every / of the trustworthy texel centres (-1: none); ``assoc``:
+    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None."""
+    b = _Builder(
+        width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
+    )
+    seen: set = set()
+    for inst in sorted(b.state):
+        st = b.state[inst]
+        if st == "blocked":
+            continue
+        for end in (0, 1):
+            if st[end] not in (None, "in"):
+                b.gap(inst, end, seen)
+    looped: set = set()
+    for inst in sorted(b.state):
+        if b.state[inst] == (None, None) and inst not in looped:
+            b.loop(inst, looped)
+    b.close_loops()
+    return b.result()
