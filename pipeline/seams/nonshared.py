@@ -246,23 +246,34 @@ class _Builder:
 
     def _value(self, v: int) -> list[tuple[int, int]]:
         """(texel, chart) entries of seam vertex v: the nearest trustworthy texel of each chart it is on."""
-        if v in self.vertex_value:
-            return self.vertex_value[v]
-        out = []
-        for c, x, y in self.charts_at[v]:
-            if c in self.exclude:
-                continue
-            i0, j0 = int(np.floor(x)) - 3, int(np.floor(y)) - 3
-            win = self.chart_of[max(j0, 0) : max(j0 + 7, 0), max(i0, 0) : max(i0 + 7, 0)]
-            jj, ii = np.nonzero(win == c)
-            if not len(jj):
-                continue
-            jj, ii = jj + max(j0, 0), ii + max(i0, 0)
-            d = (ii + 0.5 - x) ** 2 + (jj + 0.5 - y) ** 2
-            best = np.lexsort((jj * self.w + ii, d))[0]
-            out.append((int(jj[best] * self.w + ii[best]), c))
-        self.vertex_value[v] = out
-        return out
+        if not self.vertex_value:
+            self._values()
+        return self.vertex_value.get(v, [])
+
+    def _values(self) -> None:
+        """Every seam vertex's entries at once: in a 7 x 7 window around each chart instance of it."""
+        rows = [(v, c, x, y) for v, at in self.charts_at.items() for c, x, y in at if c not in self.exclude]
+        if not rows:
+            self.vertex_value[-1] = []
+            return
+        v, c = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        xy = np.array([(r[2], r[3]) for r in rows], float)
+        di, dj = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4))
+        ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
+        jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
+        ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
+        hit = ok & (self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None])
+        d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
+        flat = jj * self.w + ii
+        # nearest, ties to the lower texel index: order by distance, then index
+        rank = np.where(hit, d, np.inf)
+        best = np.lexsort((np.where(hit, flat, np.iinfo(np.int64).max), rank), axis=1)[:, 0]
+        found = hit[np.arange(len(rows)), best]
+        texel = flat[np.arange(len(rows)), best]
+        for k in range(len(rows)):
+            entries = self.vertex_value.setdefault(int(v[k]), [])
+            if found[k]:
+                entries.append((int(texel[k]), int(c[k])))
 
     def _frame_into(self, chart: int, other: int, v: int, prefer: list[int]) -> int:
         """The frame code from ``other`` into ``chart`` through a seam edge at vertex v (one of the
@@ -327,6 +338,8 @@ class _Builder:
 
     def gap(self, inst: int, end: int, seen: set) -> None:
         """The gap that starts at the cap of this instance end, if it closes at another cap."""
+        if (inst, end) in seen:  # reached from its other end already
+            return
         chart = int(self.pair_charts[inst >> 1, inst & 1])
         cur, cur_end, along = inst, end, [inst]
         border = []  # seam vertices (3D id, position)
@@ -355,10 +368,7 @@ class _Builder:
             cur, cur_end = j, 1 - je
         else:
             return
-        key = frozenset([(inst, end), (j, je)])
-        if key in seen:
-            return
-        seen.add(key)
+        seen.update([(inst, end), (j, je)])
         along.append(j)
         i_pos, i_ent, x_i = self._cap_vertex(inst, end)
         j_pos, j_ent, x_j = self._cap_vertex(j, je)
@@ -547,9 +557,11 @@ class _Builder:
             return
         n = len(clean)
         ring_xy = [q for q, _ in clean]
+        x0, x1 = min(q[0] for q in ring_xy), max(q[0] for q in ring_xy)
+        y0, y1 = min(q[1] for q in ring_xy), max(q[1] for q in ring_xy)
         for pos, ent in extra:
             pos = (float(pos[0]), float(pos[1]))
-            if _strictly_inside(pos, ring_xy):
+            if x0 < pos[0] < x1 and y0 < pos[1] < y1 and _strictly_inside(pos, ring_xy):
                 clean.append((pos, ent))
         self.pending.append((chart, clean, n, pieces))
 

@@ -26,6 +26,7 @@ import numpy as np
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+from suture.pipeline.seams.strips import batch_strips
 
 RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam edges that cross the
 # square of its eight neighbours' centres (3.4.1)
@@ -239,6 +240,10 @@ def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
 
 def _covers(pts: np.ndarray, tri: np.ndarray, q: np.ndarray) -> bool:
     """Whether a point of ``q`` lies strictly inside one of the triangles."""
+    used = pts[tri.reshape(-1)]
+    q = q[((q > used.min(0)) & (q < used.max(0))).all(axis=1)]
+    if not len(q):
+        return False
     a, b, c = (pts[tri[:, k]][None] for k in range(3))
     p = q[:, None]
     cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
@@ -255,22 +260,24 @@ def _closings(pts: np.ndarray, segs: np.ndarray, own: np.ndarray, axis: np.ndarr
     the PSLG; the texels beyond it are left to the non-shared triangulation."""
     a, b = axis
     along = (pts - a) @ (b - a)
-    a, b = a.tolist(), b.tolist()
-    o, t = np.flatnonzero(own), np.flatnonzero(~own)
-    if not len(o) or not len(t):
+    if own.all() or not own.any():
         return
-    plist, sarr = pts.tolist(), segs.reshape(-1, 2)
+    order = np.argsort(along, kind="stable")
+    sarr = segs.reshape(-1, 2)
 
     def candidates(sign: float):
-        oo = o[np.argsort(sign * along[o], kind="stable")]
-        tt = t[np.argsort(sign * along[t], kind="stable")]
-        for total in range(min(len(oo) + len(tt) - 1, 8)):
-            for i in range(max(0, total - len(tt) + 1), min(total, len(oo) - 1) + 1):
-                j = total - i
-                if _crosses(a, b, plist[oo[i]], plist[tt[j]]) and not _hits(
-                    pts, sarr, oo[i], tt[j]
-                ):
-                    yield np.concatenate([oo[:i], tt[:j]]), (oo[i], tt[j])
+        seq = order if sign > 0 else order[::-1]
+        oo, tt = seq[own[seq]], seq[~own[seq]]
+        combos = [
+            (i, total - i)
+            for total in range(min(len(oo) + len(tt) - 1, 8))
+            for i in range(max(0, total - len(tt) + 1), min(total, len(oo) - 1) + 1)
+        ]
+        ci, cj = np.array(combos).T
+        ok = _crosses_all(a, b, pts[oo[ci]], pts[tt[cj]])
+        ok[ok] = ~_hits_all(pts, sarr, oo[ci[ok]], tt[cj[ok]])
+        for i, j in zip(ci[ok].tolist(), cj[ok].tolist(), strict=True):
+            yield np.concatenate([oo[:i], tt[:j]]), (int(oo[i]), int(tt[j]))
 
     ends = [candidates(1.0), candidates(-1.0)]  # from the a end, then from the b end
     options: list[list] = [[], []]
@@ -300,29 +307,28 @@ def _closings(pts: np.ndarray, segs: np.ndarray, own: np.ndarray, axis: np.ndarr
         yield np.flatnonzero(keep_mask), seg[seg[:, 0] != seg[:, 1]], dropped
 
 
-def _crosses(a, b, p, q) -> bool:
-    """Whether segment p-q crosses segment a-b (strictly inside both); points as pairs of floats."""
-    dx, dy, rx, ry = b[0] - a[0], b[1] - a[1], q[0] - p[0], q[1] - p[1]
-    den = dx * ry - dy * rx
-    if abs(den) < 1e-300:
-        return False
-    wx, wy = p[0] - a[0], p[1] - a[1]
-    t = (wx * ry - wy * rx) / den
-    u = (wx * dy - wy * dx) / den
-    return 0 < t < 1 and 0 < u < 1
+def _crosses_all(a: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Whether each segment p[k]-q[k] crosses segment a-b (strictly inside both)."""
+    d, r, w = b - a, q - p, p - a
+    den = d[0] * r[:, 1] - d[1] * r[:, 0]
+    ok = np.abs(den) > 1e-300
+    den = np.where(ok, den, 1.0)
+    t = (w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]) / den
+    u = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
+    return ok & (t > 0) & (t < 1) & (u > 0) & (u < 1)
 
 
-def _hits(pts: np.ndarray, segs: np.ndarray, i: int, j: int) -> bool:
-    """Whether segment pts[i]-pts[j] properly crosses one of ``segs`` (not at shared ends)."""
-    if not len(segs):
-        return False
-    a, b = pts[segs[:, 0]], pts[segs[:, 1]]
-    p, q = pts[i], pts[j]
+def _hits_all(pts: np.ndarray, segs: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Whether each segment pts[i[k]]-pts[j[k]] properly crosses one of ``segs`` (not at shared ends)."""
+    if not len(segs) or not len(i):
+        return np.zeros(len(i), bool)
+    a, b = pts[segs[:, 0]][None], pts[segs[:, 1]][None]
+    p, q = pts[i][:, None], pts[j][:, None]
     cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
     d1, d2 = cr(q - p, a - p), cr(q - p, b - p)
     d3, d4 = cr(b - a, p - a), cr(b - a, q - a)
-    ends = (segs == i) | (segs == j)
-    return bool(((d1 * d2 < 0) & (d3 * d4 < 0) & ~ends.any(axis=1)).any())
+    ends = (segs[None] == i[:, None, None]) | (segs[None] == j[:, None, None])
+    return ((d1 * d2 < 0) & (d3 * d4 < 0) & ~ends.any(axis=2)).any(axis=1)
 
 
 def build_table(
@@ -400,6 +406,7 @@ def build_table(
     hit = on & (own_key[at] == cand) if len(own_key) else np.zeros(len(cand), bool)
     dup_all = np.where(hit, at - s0[k1], -1)
     verts, owner, shared = [], [], [None] * len(pairs)
+    todo, inputs = [], []
     for k in range(len(pairs)):
         if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
             continue  # a chart sharing texture space with another (3.7): its texels are not its own
@@ -410,12 +417,17 @@ def build_table(
         segs = np.concatenate(
             [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
         )
-        tri = _triangulate(
-            points, segs, len(own), dup_all[s1[k] : s1[k + 1]], np.stack([a0[k], b0[k]]),
-            left_p[left_at[k] : left_at[k + 1]],
-        )  # fmt: skip
+        todo.append(k)
+        inputs.append((points, segs, len(own), dup_all[s1[k] : s1[k + 1]],
+                       np.stack([a0[k], b0[k]]), left_p[left_at[k] : left_at[k + 1]]))  # fmt: skip
+    batch = batch_strips(inputs)
+    for k, args, tri in zip(todo, inputs, batch, strict=True):
+        if tri is None:  # not closed in the batch: alone, trying more closings
+            tri = _triangulate(*args)
         if not len(tri):
             continue
+        own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
+        points = args[0]
         ids = np.concatenate([own, twin | TWIN])
         shared[k] = Shared(ids=ids, points=points, tri=tri)
         verts.append(ids[tri])  # triangles no sewing cell lists are dropped by _fill_cells

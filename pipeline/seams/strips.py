@@ -1,0 +1,161 @@
+"""The shared triangulations of all seam pairs at once (thesis 3.4.1): every pair's strip between its
+own and its twin texel chains, closed at both ends, in one ``triangle`` call.
+
+Each pair's PSLG is its two chains (segments joining 4-adjacent texels) closed at each end of the seam
+edge by the first own-to-twin segment, from the extremes inwards, that crosses the seam edge and no
+chain segment; texels beyond a closing segment are left out. A strip is kept when the call
+triangulates it on its own (no point added, none shared with another strip, no triangle reaching
+another strip), uses all its points and covers none of the texels it leaves out; the caller
+triangulates the others one by one, trying more closings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+COMBOS = [(i, t - i) for t in range(8) for i in range(t + 1)]  # (own rank, twin rank), nearest first
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
+    """``pairs``: (points (n, 2), segments (m, 2) into points, own count, dup (twins' merge targets,
+    -1 none), axis (2, 2): the seam edge's ends, left (l, 2): texels to leave uncovered) per pair.
+    Returns each pair's triangles as indices into its points, or None where it must go alone."""
+    from suture.pipeline.seams.nonshared import _cdt
+
+    K = len(pairs)
+    out: list[np.ndarray | None] = [None] * K
+    if not K:
+        return out
+    n = np.array([len(p[0]) for p in pairs])
+    base = np.r_[0, np.cumsum(n)[:-1]]
+    pid = np.repeat(np.arange(K), n)
+    local = np.arange(n.sum()) - base[pid]
+    pts = np.concatenate([p[0] for p in pairs])
+    n_own = np.array([p[2] for p in pairs])
+    own = local < n_own[pid]
+    # twins that landed on an own centre are merged into it
+    target = np.arange(len(pts))
+    dup = np.concatenate([np.asarray(p[3], np.int64) for p in pairs])
+    twin_at = np.flatnonzero(~own)
+    hit = dup >= 0
+    target[twin_at[hit]] = base[pid[twin_at[hit]]] + dup[hit]
+    keep = target == np.arange(len(pts))
+    segs = np.concatenate([np.asarray(p[1], np.int64).reshape(-1, 2) + b for p, b in zip(pairs, base, strict=True)])
+    segs = target[segs]
+    segs = segs[segs[:, 0] != segs[:, 1]]
+    seg_pid = pid[segs[:, 0]]
+    a = np.array([p[4][0] for p in pairs], float)
+    b = np.array([p[4][1] for p in pairs], float)
+    along = ((pts - a[pid]) * (b - a)[pid]).sum(axis=1)
+    # ranks of the kept own / twin points of each pair along the seam edge, from either end
+    rank = {}
+    for end, sign in ((0, 1.0), (1, -1.0)):
+        for kind, mask in (("own", own & keep), ("twin", ~own & keep)):
+            idx = np.flatnonzero(mask)
+            order = idx[np.lexsort((sign * along[idx], pid[idx]))]
+            first = np.searchsorted(pid[order], np.arange(K))
+            r = np.arange(len(order)) - first[pid[order]]
+            table = np.full((K, 8), -1, np.int64)
+            sel = r < 8
+            table[pid[order[sel]], r[sel]] = order[sel]
+            rank[end, kind] = table
+    # the first closing per pair end that crosses the seam edge and no chain segment
+    seg_at = np.searchsorted(seg_pid[np.argsort(seg_pid, kind="stable")], np.arange(K + 1))
+    segs = segs[np.argsort(seg_pid, kind="stable")]
+    closing = np.full((K, 2, 2), -1, np.int64)  # [pair, end] = (own point, twin point)
+    drop_rank = np.zeros((K, 2, 2), np.int64)  # [pair, end] = (own rank, twin rank) of the closing
+    for i, j in COMBOS:
+        for end in (0, 1):
+            todo = np.flatnonzero(closing[:, end, 0] < 0)
+            p, q = rank[end, "own"][todo, i], rank[end, "twin"][todo, j]
+            ok = (p >= 0) & (q >= 0)
+            todo, p, q = todo[ok], p[ok], q[ok]
+            if not len(todo):
+                continue
+            d, r, w = (b - a)[todo], pts[q] - pts[p], pts[p] - a[todo]
+            den = _cross(d, r)
+            good = np.abs(den) > 1e-300
+            den = np.where(good, den, 1.0)
+            t, u = _cross(w, r) / den, _cross(w, d) / den
+            good &= (t > 0) & (t < 1) & (u > 0) & (u < 1)
+            todo, p, q = todo[good], p[good], q[good]
+            # against the pair's chain segments
+            cnt = seg_at[todo + 1] - seg_at[todo]
+            c = np.repeat(np.arange(len(todo)), cnt)
+            sidx = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(seg_at[todo], cnt)
+            s0, s1 = segs[sidx, 0], segs[sidx, 1]
+            P, Q, A, B = pts[p[c]], pts[q[c]], pts[s0], pts[s1]
+            crosses = (_cross(Q - P, A - P) * _cross(Q - P, B - P) < 0) & (_cross(B - A, P - A) * _cross(B - A, Q - A) < 0)
+            crosses &= (s0 != p[c]) & (s0 != q[c]) & (s1 != p[c]) & (s1 != q[c])
+            blocked = np.bincount(c[crosses], minlength=len(todo)) > 0
+            todo, p, q = todo[~blocked], p[~blocked], q[~blocked]
+            closing[todo, end] = np.stack([p, q], 1)
+            drop_rank[todo, end] = (i, j)
+    closed = (closing >= 0).all(axis=(1, 2))
+    # points beyond a closing are left out; one end's closing must not be beyond the other's
+    dropped = np.zeros(len(pts), bool)
+    for end in (0, 1):
+        for kind, col in (("own", 0), ("twin", 1)):
+            tab = rank[end, kind]
+            beyond = (np.arange(8)[None] < drop_rank[:, end, col][:, None]) & (tab >= 0) & closed[:, None]
+            dropped[tab[beyond]] = True
+    closed &= ~dropped[closing.reshape(K, 4)].any(axis=1)
+    use = keep & ~dropped & closed[pid]
+    # a point two strips share sends both alone (triangle can crash on repeated points)
+    uniq, inverse, count = np.unique(pts[use], axis=0, return_inverse=True, return_counts=True)
+    shared_pt = np.zeros(len(pts), bool)
+    shared_pt[np.flatnonzero(use)] = count[inverse.reshape(-1)] > 1
+    closed &= np.bincount(pid[shared_pt], minlength=K) == 0
+    use = keep & ~dropped & closed[pid]
+    compact = np.cumsum(use) - 1
+    chain = segs[use[segs].all(axis=1)]
+    ends = closing[closed].reshape(-1, 2)
+    all_segs = compact[np.concatenate([chain, ends])]
+    if use.sum() < 3:
+        return out
+    found = _cdt(pts[use], all_segs)
+    if found is None:
+        return out
+    tri, steiner = found
+    back = np.flatnonzero(use)
+    bad = np.zeros(K, bool)
+    if len(steiner):  # the strips around an added point
+        lo = np.full((K, 2), np.inf)
+        hi = np.full((K, 2), -np.inf)
+        np.minimum.at(lo, pid[use], pts[use])
+        np.maximum.at(hi, pid[use], pts[use])
+        for s in steiner:
+            bad |= ((lo - 1e-6 <= s) & (s <= hi + 1e-6)).all(axis=1)
+        tri = tri[(tri < use.sum()).all(axis=1)]
+    g = back[tri]
+    o = pid[g]
+    mixed = (o[:, 0] != o[:, 1]) | (o[:, 1] != o[:, 2])
+    bad[o[mixed].reshape(-1)] = True
+    g, o = g[~mixed], o[~mixed, 0]
+    # every kept point used, no left-out texel covered
+    used = np.zeros(len(pts), bool)
+    used[g.reshape(-1)] = True
+    bad |= np.bincount(pid[use & ~used], minlength=K) > 0
+    bad |= ~closed
+    left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
+    q_pid = np.concatenate([np.full(len(x), k) for k, x in enumerate(left)] + [pid[keep & dropped]]).astype(np.int64)
+    q_pts = np.concatenate(left + [pts[keep & dropped]])
+    order = np.argsort(o, kind="stable")
+    g, o = g[order], o[order]
+    t_at = np.searchsorted(o, np.arange(K + 1))
+    if len(q_pts):
+        cnt = (t_at[q_pid + 1] - t_at[q_pid]) * (~bad[q_pid])
+        qi = np.repeat(np.arange(len(q_pts)), cnt)
+        ti = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(t_at[q_pid], cnt)
+        A, B, C = pts[g[ti, 0]], pts[g[ti, 1]], pts[g[ti, 2]]
+        P = q_pts[qi]
+        sgn = np.sign(_cross(B - A, C - A))
+        inside = (_cross(B - A, P - A) * sgn > 1e-9) & (_cross(C - B, P - B) * sgn > 1e-9) & (_cross(A - C, P - C) * sgn > 1e-9)
+        bad[q_pid[qi[inside]]] = True
+    for k in np.flatnonzero(~bad):
+        out[k] = local[g[t_at[k] : t_at[k + 1]]]
+    return out
