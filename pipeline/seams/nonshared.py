@@ -203,30 +203,36 @@ class _Builder:
     # the border graph: instance ends meeting at one point of a chart
     def _ends(self) -> None:
         E = len(self.pairs)
+        self.seg_list = self.seg.tolist()
+        self.vert_list = self.pairs.vertices.tolist()
+        self.chart_list = self.pair_charts.tolist()
         self.state = {}
         self.own = {}
         self.ends: dict[tuple, list[tuple[int, int]]] = {}
         self.charts_at: dict[int, list[tuple[int, float, float]]] = {}
-        verts = self.pairs.vertices
         covers = all_caps(self.shared, self.seg[:, 0, :2], self.seg[:, 0, 2:])
         self.pairs_at: dict[int, list[int]] = {}
         for k in range(E):
-            for v in verts[k]:
-                self.pairs_at.setdefault(int(v), []).append(k)
+            vk, ck, sk = self.vert_list[k], self.chart_list[k], self.seg_list[k]
+            for v in vk:
+                self.pairs_at.setdefault(v, []).append(k)
             st = self.shared[k]
-            blocked = any(int(c) in self.exclude for c in self.pair_charts[k])
+            blocked = ck[0] in self.exclude or ck[1] in self.exclude
             cover = (None, None) if st is None or blocked else covers[k]
+            if st is not None:
+                used = np.zeros(len(st.ids), bool)
+                used[st.tri.reshape(-1)] = True
+                ids = st.ids[used]
+                twin = (ids & TWIN) != 0
+                owns = (set(ids[~twin].tolist()), set((ids[twin] & ~TWIN).tolist()))
             for s in (0, 1):
                 inst = 2 * k + s
-                c = int(self.pair_charts[k, s])
+                c = ck[s]
                 self.state[inst] = "blocked" if blocked else cover
                 if st is not None:
-                    ids = st.ids[np.unique(st.tri)]
-                    flag = (ids & TWIN) != 0
-                    self.own[inst] = set((ids[flag == bool(s)] & ~TWIN).tolist())
+                    self.own[inst] = owns[s]
                 for end in (0, 1):
-                    x, y = self.seg[k, s, 2 * end], self.seg[k, s, 2 * end + 1]
-                    v = int(verts[k, end])
+                    x, y, v = sk[s][2 * end], sk[s][2 * end + 1], vk[end]
                     self.ends.setdefault((c, v, x, y), []).append((inst, end))
                     at = self.charts_at.setdefault(v, [])
                     if (c, x, y) not in at:
@@ -234,8 +240,8 @@ class _Builder:
 
     def _end_key(self, inst: int, end: int) -> tuple:
         k, s = inst >> 1, inst & 1
-        return (int(self.pair_charts[k, s]), int(self.pairs.vertices[k, end]),
-                self.seg[k, s, 2 * end], self.seg[k, s, 2 * end + 1])  # fmt: skip
+        sg = self.seg_list[k][s]
+        return (self.chart_list[k][s], self.vert_list[k][end], sg[2 * end], sg[2 * end + 1])
 
     def _next(self, inst: int, end: int):
         """The other instance end at this end's point of the chart, or None (not exactly two there)."""
@@ -252,7 +258,12 @@ class _Builder:
 
     def _values(self) -> None:
         """Every seam vertex's entries at once: in a 7 x 7 window around each chart instance of it."""
-        rows = [(v, c, x, y) for v, at in self.charts_at.items() for c, x, y in at if c not in self.exclude]
+        rows = [
+            (v, c, x, y)
+            for v, at in self.charts_at.items()
+            for c, x, y in at
+            if c not in self.exclude
+        ]
         if not rows:
             self.vertex_value[-1] = []
             return
@@ -262,7 +273,9 @@ class _Builder:
         ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
         jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
         ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
-        hit = ok & (self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None])
+        hit = ok & (
+            self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None]
+        )
         d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
         flat = jj * self.w + ii
         # nearest, ties to the lower texel index: order by distance, then index
@@ -293,7 +306,7 @@ class _Builder:
         """(position, entries, own texel) of the intersection vertex at this instance end."""
         k, s = inst >> 1, inst & 1
         t, u, p, q = self.state[inst][end]
-        a, b = self.seg[k, s, :2], self.seg[k, s, 2:]
+        ax, ay, bx, by = self.seg_list[k][s]
         entries, own = [], None
         for vid, wgt in ((p, 1.0 - u), (q, u)):
             side = 1 if vid & int(TWIN) else 0
@@ -301,19 +314,19 @@ class _Builder:
             if side == s:
                 own = tex
             entries.append((tex, wgt, -1 if side == s else 2 * k + side))
-        return a + t * (b - a), entries, own
+        return (ax + t * (bx - ax), ay + t * (by - ay)), entries, own
 
-    def _centre(self, texel: int) -> np.ndarray:
-        return np.array([texel % self.w + 0.5, texel // self.w + 0.5])
+    def _centre(self, texel: int) -> tuple[float, float]:
+        return (texel % self.w + 0.5, texel // self.w + 0.5)
 
     def _path(
-        self, start: int, goal: int, allowed: set[int], walls: np.ndarray, diagonal: bool = False
+        self, start: int, goal: int, allowed: set[int], walls: list, diagonal: bool = False
     ) -> list[int] | None:
         """The shortest 4-connected (or 8-connected) texel path start -> goal through ``allowed`` whose
-        steps cross none of ``walls`` ((m, 4) segments: the gap's seam side)."""
+        steps cross none of ``walls`` (segments as pairs of points: the gap's seam side)."""
         if start == goal:
             return [start]
-        wl = [((x0, y0), (x1, y1)) for x0, y0, x1, y1 in walls.tolist()]
+        wl = walls
 
         def blocked(t: int, n: int) -> bool:
             p, q = (t % w + 0.5, t // w + 0.5), (n % w + 0.5, n // w + 0.5)
@@ -340,17 +353,13 @@ class _Builder:
         """The gap that starts at the cap of this instance end, if it closes at another cap."""
         if (inst, end) in seen:  # reached from its other end already
             return
-        chart = int(self.pair_charts[inst >> 1, inst & 1])
+        chart = self.chart_list[inst >> 1][inst & 1]
         cur, cur_end, along = inst, end, [inst]
         border = []  # seam vertices (3D id, position)
         for _ in range(4 * len(self.pairs) + 4):
             k, s = cur >> 1, cur & 1
-            border.append(
-                (
-                    int(self.pairs.vertices[k, cur_end]),
-                    self.seg[k, s, 2 * cur_end : 2 * cur_end + 2],
-                )
-            )
+            sg = self.seg_list[k][s]
+            border.append((self.vert_list[k][cur_end], (sg[2 * cur_end], sg[2 * cur_end + 1])))
             nxt = self._next(cur, cur_end)
             if nxt is None:
                 return
@@ -379,10 +388,8 @@ class _Builder:
             near.update(self.assoc.get(a, ()))
         covered = self.own.get(inst, set()) | self.own.get(j, set())
         allowed = (near - covered) | {x_i, x_j}
-        side = np.array(
-            [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
-        )
-        walls = np.concatenate([side[:-1], side[1:]], 1)
+        side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
+        walls = list(zip(side[:-1], side[1:], strict=True))
         path = self._path(x_j, x_i, allowed, walls)
         if (
             path is None
@@ -390,8 +397,8 @@ class _Builder:
             wider = near | {x_i, x_j}
             path = self._path(x_j, x_i, wider, walls) or self._path(x_j, x_i, wider, walls, True)
         if path is None:  # a seam vertex closer to a texel row than the row's texels: around it
-            lo = np.floor(walls.reshape(-1, 2).min(0) - 2).astype(int)
-            hi = np.ceil(walls.reshape(-1, 2).max(0) + 2).astype(int)
+            lo = np.floor(np.min(side, axis=0) - 2).astype(int)
+            hi = np.ceil(np.max(side, axis=0) + 2).astype(int)
             lo, hi = np.maximum(lo, 0), np.minimum(hi, [self.w, self.h])
             jj, ii = np.nonzero(self.chart[lo[1] : hi[1], lo[0] : hi[0]] == chart)
             wider = set(((jj + lo[1]) * self.w + ii + lo[0]).tolist()) | {x_i, x_j}
@@ -418,12 +425,8 @@ class _Builder:
         cur, cur_end, along, border = inst, 1, [inst], []
         for _ in range(4 * len(self.pairs) + 4):
             k, s = cur >> 1, cur & 1
-            border.append(
-                (
-                    int(self.pairs.vertices[k, cur_end]),
-                    self.seg[k, s, 2 * cur_end : 2 * cur_end + 2],
-                )
-            )
+            sg = self.seg_list[k][s]
+            border.append((self.vert_list[k][cur_end], (sg[2 * cur_end], sg[2 * cur_end + 1])))
             nxt = self._next(cur, cur_end)
             if nxt is None:
                 return
@@ -606,14 +609,19 @@ class _Builder:
         tri, o = kept[tri[order]], o[order]  # back to the numbering of all the points
         at = np.searchsorted(o, np.arange(len(self.pending) + 1))
         base = np.cumsum([0] + [len(c[1]) for c in self.pending])
+        # a polygon must use every vertex of its ring
+        ring_n = np.array([c[2] for c in self.pending])
+        used = np.zeros(int(base[-1]), bool)
+        used[tri.reshape(-1)] = True
+        ring = np.concatenate([np.arange(b, b + r) for b, r in zip(base[:-1], ring_n, strict=True)])
+        ring_owner = np.repeat(np.arange(len(self.pending)), ring_n)
+        bad |= np.bincount(ring_owner[~used[ring]], minlength=len(self.pending)) > 0
+        bad |= at[1:] == at[:-1]
         for idx, (chart, clean, n, pieces) in enumerate(self.pending):
-            local = tri[at[idx] : at[idx + 1]] - base[idx]
-            if (
-                not bad[idx]
-                and len(local)
-                and np.bincount(local.reshape(-1), minlength=n)[:n].all()
-            ):
-                self.candidates.append((chart, clean, local, pieces))
+            if not bad[idx]:
+                self.candidates.append(
+                    (chart, clean, tri[at[idx] : at[idx + 1]] - base[idx], pieces)
+                )
                 continue
             one = _cdt(
                 np.array([p for p, _ in clean]), np.stack([np.arange(n), (np.arange(n) + 1) % n], 1)

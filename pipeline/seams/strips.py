@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-COMBOS = [(i, t - i) for t in range(8) for i in range(t + 1)]  # (own rank, twin rank), nearest first
+COMBOS = [
+    (i, t - i) for t in range(8) for i in range(t + 1)
+]  # (own rank, twin rank), nearest first
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -44,7 +46,9 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     hit = dup >= 0
     target[twin_at[hit]] = base[pid[twin_at[hit]]] + dup[hit]
     keep = target == np.arange(len(pts))
-    segs = np.concatenate([np.asarray(p[1], np.int64).reshape(-1, 2) + b for p, b in zip(pairs, base, strict=True)])
+    segs = np.concatenate(
+        [np.asarray(p[1], np.int64).reshape(-1, 2) + b for p, b in zip(pairs, base, strict=True)]
+    )
     segs = target[segs]
     segs = segs[segs[:, 0] != segs[:, 1]]
     seg_pid = pid[segs[:, 0]]
@@ -86,10 +90,16 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
             # against the pair's chain segments
             cnt = seg_at[todo + 1] - seg_at[todo]
             c = np.repeat(np.arange(len(todo)), cnt)
-            sidx = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(seg_at[todo], cnt)
+            sidx = (
+                np.arange(cnt.sum())
+                - np.repeat(np.cumsum(cnt) - cnt, cnt)
+                + np.repeat(seg_at[todo], cnt)
+            )
             s0, s1 = segs[sidx, 0], segs[sidx, 1]
             P, Q, A, B = pts[p[c]], pts[q[c]], pts[s0], pts[s1]
-            crosses = (_cross(Q - P, A - P) * _cross(Q - P, B - P) < 0) & (_cross(B - A, P - A) * _cross(B - A, Q - A) < 0)
+            crosses = (_cross(Q - P, A - P) * _cross(Q - P, B - P) < 0) & (
+                _cross(B - A, P - A) * _cross(B - A, Q - A) < 0
+            )
             crosses &= (s0 != p[c]) & (s0 != q[c]) & (s1 != p[c]) & (s1 != q[c])
             blocked = np.bincount(c[crosses], minlength=len(todo)) > 0
             todo, p, q = todo[~blocked], p[~blocked], q[~blocked]
@@ -101,7 +111,11 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     for end in (0, 1):
         for kind, col in (("own", 0), ("twin", 1)):
             tab = rank[end, kind]
-            beyond = (np.arange(8)[None] < drop_rank[:, end, col][:, None]) & (tab >= 0) & closed[:, None]
+            beyond = (
+                (np.arange(8)[None] < drop_rank[:, end, col][:, None])
+                & (tab >= 0)
+                & closed[:, None]
+            )
             dropped[tab[beyond]] = True
     closed &= ~dropped[closing.reshape(K, 4)].any(axis=1)
     use = keep & ~dropped & closed[pid]
@@ -142,7 +156,9 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     bad |= np.bincount(pid[use & ~used], minlength=K) > 0
     bad |= ~closed
     left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
-    q_pid = np.concatenate([np.full(len(x), k) for k, x in enumerate(left)] + [pid[keep & dropped]]).astype(np.int64)
+    q_pid = np.concatenate(
+        [np.full(len(x), k) for k, x in enumerate(left)] + [pid[keep & dropped]]
+    ).astype(np.int64)
     q_pts = np.concatenate(left + [pts[keep & dropped]])
     order = np.argsort(o, kind="stable")
     g, o = g[order], o[order]
@@ -150,11 +166,19 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     if len(q_pts):
         cnt = (t_at[q_pid + 1] - t_at[q_pid]) * (~bad[q_pid])
         qi = np.repeat(np.arange(len(q_pts)), cnt)
-        ti = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(t_at[q_pid], cnt)
+        ti = (
+            np.arange(cnt.sum())
+            - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            + np.repeat(t_at[q_pid], cnt)
+        )
         A, B, C = pts[g[ti, 0]], pts[g[ti, 1]], pts[g[ti, 2]]
         P = q_pts[qi]
         sgn = np.sign(_cross(B - A, C - A))
-        inside = (_cross(B - A, P - A) * sgn > 1e-9) & (_cross(C - B, P - B) * sgn > 1e-9) & (_cross(A - C, P - C) * sgn > 1e-9)
+        inside = (
+            (_cross(B - A, P - A) * sgn > 1e-9)
+            & (_cross(C - B, P - B) * sgn > 1e-9)
+            & (_cross(A - C, P - C) * sgn > 1e-9)
+        )
         bad[q_pid[qi[inside]]] = True
     for k in np.flatnonzero(~bad):
         out[k] = local[g[t_at[k] : t_at[k + 1]]]

@@ -463,11 +463,13 @@ class _Associations:
 
     def __init__(self, inst: np.ndarray, texel: np.ndarray) -> None:
         order = np.lexsort((texel, inst))
-        self._inst, self._texel = inst[order], texel[order]
+        inst, texel = inst[order].tolist(), texel[order].tolist()
+        self._lists: dict[int, list[int]] = {}
+        for i, t in zip(inst, texel, strict=True):
+            self._lists.setdefault(i, []).append(t)
 
     def get(self, inst: int, default=()):
-        lo, hi = np.searchsorted(self._inst, [inst, inst + 1])
-        return self._texel[lo:hi].tolist() if hi > lo else default
+        return self._lists.get(inst, default)
 
 
 def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
