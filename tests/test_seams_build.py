@@ -151,14 +151,13 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     ns = good_doc["nonshared"]
     assert ns["triangles"] > 100  # the torus has its gaps at seam vertices
     tri = _unpack(ns["tri"], "<i4", ns["triangles"], 3).copy()
+    tri[-1, 0] += ns["vertices"]  # the last triangle's corners past the vertices
+    lengths = _unpack(ns["lengths"], "<u2", ns["vertices"], 0).copy()
+    lengths[0] += 1  # one row more than the rows
     for key, value, message in (
         ("tri", ns["tri"][:-8], "nonshared.tri does not decode"),
-        ("tri", _pack(tri + ns["vertices"], "<i4"), "non-shared triangulation out of range"),
-        (
-            "start",
-            _pack(np.arange(ns["vertices"] + 1) * 0, "<i4"),
-            "non-shared triangulation out of range",
-        ),
+        ("tri", _pack(tri, "<i4"), "non-shared triangulation out of range"),
+        ("lengths", _pack(lengths, "<u2"), "non-shared triangulation out of range"),
     ):
         doc = json.loads(json.dumps(good_doc))
         doc["nonshared"][key] = value

@@ -82,12 +82,38 @@ PAIR_ARRAYS = {
 }  # fmt: skip
 
 
-# the non-shared triangulation's arrays: name -> (dtype, columns, rows: V, V + 1, R or M)
+# the non-shared triangulation's arrays: name -> (dtype, columns, rows). A vertex that is a texel
+# centre (one row of weight 1, no frame) is implicit: only the other vertices store their position,
+# and only their rows a weight and a frame.
 NONSHARED_ARRAYS = {
-    "xy": ("<f8", 2, "vertices"), "start": ("<i4", 0, "vertices+1"), "texel": ("<u4", 0, "rows"),
-    "weight": ("<f8", 0, "rows"), "frame": ("<i4", 0, "rows"), "tri": ("<i4", 3, "triangles"),
-    "chart": ("<i4", 0, "triangles"),
+    "explicit": ("|u1", 0, "vertices"), "xy": ("<f8", 2, "explicit"),
+    "lengths": ("<u2", 0, "vertices"), "texel": ("<u4", 0, "rows"),
+    "weight": ("<f8", 0, "explicit_rows"), "frame": ("<i4", 0, "explicit_rows"),
+    "tri": ("<i4", 3, "triangles"), "chart": ("<i4", 0, "triangles"),
 }  # fmt: skip
+
+
+def _nonshared_arrays(ns: NonShared, width: int) -> dict[str, np.ndarray]:
+    """The stored arrays of a non-shared triangulation (implicit texel-centre vertices left out)."""
+    first = ns.start[:-1].astype(np.int64)
+    lengths = np.diff(ns.start)
+    implicit = np.zeros(len(ns.xy), bool)
+    if len(first):
+        t = ns.texel[np.minimum(first, max(len(ns.texel) - 1, 0))]
+        centre = np.stack([t % width + 0.5, t // width + 0.5], 1)
+        implicit = (lengths == 1) & (ns.weight[first] == 1.0) & (ns.frame[first] == -1)
+        implicit &= (ns.xy == centre).all(axis=1)
+    rows = np.repeat(~implicit, lengths)
+    tri = ns.tri.astype(np.int64)
+    delta = np.zeros_like(
+        tri
+    )  # first corners as steps from the previous triangle's, the others from it
+    if len(tri):
+        delta[:, 0] = np.diff(tri[:, 0], prepend=0)
+        delta[:, 1:] = tri[:, 1:] - tri[:, :1]
+    return {"explicit": (~implicit).astype(np.uint8), "xy": ns.xy[~implicit], "lengths": lengths,
+            "texel": ns.texel, "weight": ns.weight[rows], "frame": ns.frame[rows], "tri": delta,
+            "chart": ns.chart}  # fmt: skip
 
 
 def _pack(values: np.ndarray, dtype: str) -> str:
@@ -166,12 +192,13 @@ def write_sidecars(
         "vertex_count": per_pair,
         "triangle_count": np.bincount(table.tri_pair, minlength=len(pr)),
     }  # fmt: skip
-    ns = table.nonshared
+    ns = _nonshared_arrays(table.nonshared, table.width)
     doc = {
         **m,
         "nonshared": {
-            "vertices": len(ns.xy), "rows": len(ns.texel), "triangles": len(ns.tri),
-            **{k: _pack(getattr(ns, k), spec[0]) for k, spec in NONSHARED_ARRAYS.items()},
+            "vertices": len(ns["explicit"]), "rows": len(ns["texel"]), "triangles": len(ns["tri"]),
+            "explicit_count": int(len(ns["xy"])), "explicit_rows": int(len(ns["weight"])),
+            **{k: _pack(ns[k], spec[0]) for k, spec in NONSHARED_ARRAYS.items()},
         },
         "files": {k: v for k, v in names.items() if k != "table"},
         "counts": {"seam_edges": len(pr), "vertices": int(len(texel)), "triangles": int(len(local)), "entries": int(len(table.entries))},
@@ -222,22 +249,37 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         if p[k] is None:
             raise InputError(f"continuity map table: pairs.{k} does not decode", table_path)
     nsd = doc["nonshared"]
-    sizes = {"vertices": nsd["vertices"], "vertices+1": nsd["vertices"] + 1, "rows": nsd["rows"],
-             "triangles": nsd["triangles"]}  # fmt: skip
+    sizes = {k: nsd[k] for k in ("vertices", "rows", "triangles", "explicit_rows")}
+    sizes["explicit"] = nsd["explicit_count"]
+    sizes["vertices+1"] = nsd["vertices"] + 1
     q = {}
     for k, (dtype, columns, rows) in NONSHARED_ARRAYS.items():
         q[k] = _unpack(nsd[k], dtype, sizes[rows], columns)
         if q[k] is None:
             raise InputError(f"continuity map table: nonshared.{k} does not decode", table_path)
-    start_ns = q["start"].astype(np.int64)
+    lengths = q["lengths"].astype(np.int64)
+    start_ns = np.r_[0, np.cumsum(lengths)]
+    explicit = q["explicit"].astype(bool)
+    delta = q["tri"].astype(np.int64)
+    tri_ns = np.cumsum(delta[:, :1], axis=0) + np.c_[np.zeros(len(delta), np.int64), delta[:, 1:]]
     if (
-        start_ns[0] != 0 or start_ns[-1] != nsd["rows"] or (np.diff(start_ns) < 0).any()
-        or (q["tri"] < 0).any() or (q["tri"] >= nsd["vertices"]).any()
+        start_ns[-1] != nsd["rows"]
+        or explicit.sum() != nsd["explicit_count"] or (~explicit & (lengths != 1)).any()
+        or int(lengths[explicit].sum()) != nsd["explicit_rows"]
+        or (tri_ns < 0).any() or (tri_ns >= nsd["vertices"]).any()
         or (q["texel"].astype(np.int64) >= w * h).any()
         or (q["frame"] < -1).any() or (q["frame"] >= 2 * n_pairs).any() or (q["chart"] < 0).any()
         or not np.isfinite(q["xy"]).all() or not np.isfinite(q["weight"]).all()
     ):  # fmt: skip
         raise InputError("continuity map table: non-shared triangulation out of range", table_path)
+    texel_ns = q["texel"].astype(np.int64)
+    first = texel_ns[start_ns[:-1][~explicit]]
+    xy_ns = np.zeros((nsd["vertices"], 2))
+    xy_ns[~explicit] = np.stack([first % w + 0.5, first // w + 0.5], 1)
+    xy_ns[explicit] = q["xy"]
+    rows = np.repeat(explicit, lengths)
+    weight_ns, frame_ns = np.ones(nsd["rows"]), np.full(nsd["rows"], -1, np.int32)
+    weight_ns[rows], frame_ns[rows] = q["weight"], q["frame"]
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])
     cells = _read_exr(folder / files["cells"], ["cell"])[..., 0]
     ents = _read_exr(folder / files["entries"], ["entry"]).reshape(-1)
@@ -292,9 +334,8 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
         quadrants=(cells & 15).astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
         nonshared=NonShared(
-            xy=q["xy"], start=start_ns.astype(np.int32), texel=q["texel"].astype(np.int64),
-            weight=q["weight"], frame=q["frame"].astype(np.int32), tri=q["tri"].astype(np.int32),
-            chart=q["chart"].astype(np.int32),
+            xy=xy_ns, start=start_ns.astype(np.int32), texel=texel_ns, weight=weight_ns,
+            frame=frame_ns, tri=tri_ns.astype(np.int32), chart=q["chart"].astype(np.int32),
         ),
     )  # fmt: skip
     travelers = TravelersMap(
