@@ -90,7 +90,8 @@ def build_cmd(
             click.echo(f"suture: warning: {m['mesh']}: {w}", err=True)
         say(
             f"{m['mesh']} level {m['level']} ({m['texture']} {m['size'][0]}x{m['size'][1]}): {m['seam_edges']} seam edges, "
-            f"{m['triangles']} sewing triangles, {m['sidecar_bytes'] / 1e3:.0f} kB of sidecars, {m['seconds']:.2f} s"
+            f"{m['triangles']} shared and {m['nonshared_triangles']} non-shared sewing triangles, "
+            f"{m['sidecar_bytes'] / 1e3:.0f} kB of sidecars, {m['seconds']:.2f} s"
         )
     say(f"wrote {report['layer']}")
 

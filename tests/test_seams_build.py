@@ -32,6 +32,7 @@ def test_build_writes_sidecars_layer_and_loads_them(torus_asset, run):
     jsonschema.validate(rep, load_json_schema("seams_build"))
     (m,) = rep["maps"]
     assert m["size"] == [256, 256] and m["seam_edges"] > 0 and m["triangles"] > 0
+    assert m["nonshared_triangles"] > 100
     tex = torus_asset / "textures"
     for name in m["files"]:
         assert (tex / name).is_file()
@@ -407,7 +408,7 @@ def test_charts_outside_the_unit_square_are_left_out(fixtures, tmp_path, run):
     r = run("seams", "build", a, "--mips", "--json")
     assert r.code == 0, r.err
     maps = json.loads(r.out)["maps"]
-    assert all(x["triangles"] == 0 for x in maps)
+    assert all(x["triangles"] == 0 and x["nonshared_triangles"] == 0 for x in maps)
     assert any("lies outside the unit UV square" in w for w in maps[0]["warnings"])
     cmap = seams.ContinuityMap.load(a / "asset.usda")
     uvs = np.random.default_rng(0).uniform(0, 1, (100, 2))

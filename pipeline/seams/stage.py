@@ -142,6 +142,7 @@ def build_asset(
         report.append({
             "mesh": m.path or m.name, "texture": tex.name, "level": level, "size": [lw, lh],
             "seam_edges": len(table.pairs), "triangles": int(len(table.tri_vertex)),
+            "nonshared_triangles": int(len(table.nonshared)),
             "charts": int(n_charts), "overlapping_charts": [[a, b, n] for (a, b), n in overlaps.items()],
             "sidecar_bytes": int(size), "seconds": round(seconds, 3),
             "files": sorted(names.values()), "warnings": warnings,
