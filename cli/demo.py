@@ -87,8 +87,9 @@ def demo_cmd(out_dir: Path, force: bool) -> None:
     built = build_asset(asset_dir)
     for m in built["maps"]:
         say(
-            f"seams    continuity map of {m['mesh']}: {m['seam_edges']} seam edges, {m['triangles']} sewing triangles, "
-            f"{m['sidecar_bytes'] / 1e3:.0f} kB of sidecars -> {built['layer']}"
+            f"seams    continuity map of {m['mesh']}: {m['seam_edges']} seam edges, {m['triangles']} shared and "
+            f"{m['nonshared_triangles']} non-shared sewing triangles, {m['sidecar_bytes'] / 1e3:.0f} kB of sidecars "
+            f"-> {built['layer']}"
         )
     composed = ingest.load(asset_dir)
     for m in built["maps"]:
