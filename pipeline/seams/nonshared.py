@@ -137,11 +137,21 @@ def _inside_any(
     return np.bincount(owner[hit], minlength=len(point)) > 0
 
 
+def repeats(pts: np.ndarray) -> bool:
+    """Whether two rows of ``pts`` are equal, or one is not finite."""
+    if not np.isfinite(pts).all():
+        return True
+    d = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+    return bool((d[1:] == d[:-1]).all(axis=1).any())
+
+
 def _cdt(pts: np.ndarray, segs: np.ndarray):
     """(triangles, Steiner points it added) of ``triangle``'s constrained Delaunay triangulation of the
     polygons ``segs`` close (p: only their insides), or None when it fails."""
     import triangle
 
+    if repeats(pts):
+        return None  # triangle can crash on repeated points
     try:
         out = triangle.triangulate({"vertices": pts, "segments": segs}, "pQ")
     except Exception:  # noqa: BLE001 - degenerate input
@@ -519,8 +529,8 @@ class _Builder:
             if not any(_strictly_inside(q, h[0]) for h in holes):
                 clean.append((q, e))
         pts = np.array([p for p, _ in clean])
-        if len(np.unique(pts, axis=0)) != len(pts):
-            return None
+        if repeats(pts):
+            return None  # triangle can crash on repeated points
         try:
             out = triangle.triangulate(
                 {"vertices": pts, "segments": np.array(segs), "holes": np.array(marks)},

@@ -224,7 +224,10 @@ def _triangulate(
 def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
     """``triangle``'s triangles of a PSLG, or None when it fails or adds Steiner points."""
     import triangle
+    from suture.pipeline.seams.nonshared import repeats
 
+    if repeats(pts):
+        return None  # triangle can crash on repeated points
     data = {"vertices": pts}
     if len(segs):
         data["segments"] = segs
