@@ -246,27 +246,52 @@ NB_MODULE(_native, m) {
       "upsample",
       [](nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu> f,
          nb::ndarray<const int32_t, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> key, size_t n, size_t m,
-         size_t normal, bool force) {
+         size_t normal, bool force,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> cluster_chart,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> chart_map,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> look_off,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> look_w,
+         nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> look_h, size_t uv) {
         size_t width = f.shape(1);
         if (n < 1 || m < 1 || f.shape(0) != n * m || key.shape(0) != n * m ||
             (width > 0 && normal + 3 > width))
           throw suture::FormatError("upsample: sizes disagree");
+        suture::ChartCheck check;
+        size_t L = look_off.shape(0);
+        if (L && width > 0) {
+          if (look_w.shape(0) != L || look_h.shape(0) != L || uv + 2 > width)
+            throw suture::FormatError("upsample: chart maps disagree");
+          for (size_t l = 0; l < L; ++l) {
+            int64_t o = look_off.data()[l], w = look_w.data()[l], h = look_h.data()[l];
+            if (o < 0 || w < 0 || h < 0 || o + w * h > int64_t(chart_map.shape(0)))
+              throw suture::FormatError("upsample: chart map out of range");
+          }
+          check = {cluster_chart.data(),
+                   cluster_chart.shape(0),
+                   chart_map.data(),
+                   look_off.data(),
+                   look_w.data(),
+                   look_h.data(),
+                   L,
+                   uv};
+        }
         size_t total = (2 * n - 1) * (2 * m - 1);
         std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
         std::unique_ptr<int32_t[]> ck(new int32_t[total * 4]);
         std::vector<int8_t> kinds(total, 2);
         {
           nb::gil_scoped_release release;
-          suture::upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(),
-                           kinds.data());
+          suture::upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(), kinds.data(),
+                           check);
         }
         return nb::make_tuple(to_numpy(std::move(cf), {total, width}),
                               to_numpy(std::move(ck), {total, size_t(4)}),
                               to_numpy(std::move(kinds), {total}));
       },
-      "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a,
+      "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a, "cluster_chart"_a, "chart_map"_a, "look_off"_a,
+      "look_w"_a, "look_h"_a, "uv"_a = 0,
       "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
-      "evaluate).");
+      "evaluate); an interpolated UV off its cluster's chart (chart maps per look) is evaluated.");
 
   using CageV = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
   using CageF = nb::ndarray<const int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;

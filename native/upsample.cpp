@@ -8,8 +8,30 @@
 
 namespace suture {
 
+namespace {
+
+// Whether one of the four texels a bilinear lookup at f's UV reads lies in the sample's cluster's chart.
+bool in_chart(const ChartCheck &ck, const int32_t *key, const float *f) {
+  int32_t c = key[1], l = key[2];
+  if (c < 0 || size_t(c) >= ck.n_clusters || l < 0 || size_t(l) >= ck.n_looks) return true;
+  int32_t chart = ck.cluster_chart[c], w = ck.look_w[l], h = ck.look_h[l];
+  if (chart < 0 || w <= 0 || h <= 0) return true;
+  double x = double(f[ck.uv]) * w - 0.5, y = (1.0 - double(f[ck.uv + 1])) * h - 0.5;
+  if (!std::isfinite(x) || !std::isfinite(y)) return false;
+  int64_t x0 = int64_t(std::floor(x)), y0 = int64_t(std::floor(y));
+  const int32_t *map = ck.chart_map + ck.look_off[l];
+  for (int64_t dy = 0; dy < 2; ++dy)
+    for (int64_t dx = 0; dx < 2; ++dx) {
+      int64_t xi = ((x0 + dx) % w + w) % w, yi = ((y0 + dy) % h + h) % h;
+      if (map[yi * w + xi] == chart) return true;
+    }
+  return false;
+}
+
+}  // namespace
+
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
-              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds) {
+              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check) {
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
   parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
@@ -56,6 +78,12 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
           f[c] = s / float(count);
         }
         if (width == 0) continue;  // classification only: keys, no attributes
+        if (check.n_looks && !in_chart(check, cur_key + out * 4, f)) {  // a UV off its chart: evaluate
+          kinds[out] = 2;
+          std::memset(f, 0, width * sizeof(float));
+          std::memset(cur_key + out * 4, 0, 4 * sizeof(int32_t));
+          continue;
+        }
         float len =
             std::sqrt(f[normal] * f[normal] + f[normal + 1] * f[normal + 1] + f[normal + 2] * f[normal + 2]);
         if (len > 0)

@@ -9,7 +9,21 @@ namespace suture {
 // cur_key for reused (kind 0) and interpolated (kind 1) samples; evaluated ones (kind 2) are zeroed and
 // left for the caller (every row is written). Interpolation averages 2 or 4 neighbours whose cluster and lit
 // agree, then renormalizes columns [normal, normal + 3); width 0 classifies (keys and kinds only).
+// An interpolated UV must land in its cluster's chart: the texture of look l has texels look_w[l] x
+// look_h[l] at chart_map[look_off[l]...] (row-major, chart id per texel centre, -1 none) and cluster c
+// lies in chart cluster_chart[c] (-1: not checked). A sample none of whose four bilinear texels is in
+// that chart is left to the caller to evaluate (kind 2). n_looks 0 turns the check off.
+struct ChartCheck {
+  const int32_t *cluster_chart = nullptr;
+  size_t n_clusters = 0;
+  const int32_t *chart_map = nullptr;
+  const int64_t *look_off = nullptr;
+  const int32_t *look_w = nullptr, *look_h = nullptr;
+  size_t n_looks = 0;
+  size_t uv = 0;  // the UV columns of the floats
+};
+
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
-              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds);
+              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check = {});
 
 }  // namespace suture

@@ -297,3 +297,31 @@ def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
         _native.ao_rays(p, n, keys, 5, o, d)
     with pytest.raises(_native.FormatError, match="ray buffers too small"):
         _native.light_rays(p, n, keys, 4, [0.0, 0.0, 5.0], 0.5, o, d, far[:7], front)
+
+
+def test_upsample_evaluates_an_interpolated_uv_off_its_chart():
+    """Two samples of one cluster on either arm of a U-shaped chart: their midpoint's UV falls in the gap
+    between the arms, so upsample leaves it to evaluate instead of interpolating a texel of no chart."""
+    import numpy as np
+    from suture import _native
+
+    f = np.zeros((2, 8), np.float32)  # position, normal, uv
+    f[:, 5] = 1.0
+    f[0, 6:8], f[1, 6:8] = (0.1, 0.5), (0.9, 0.5)
+    key = np.array([[1, 0, 0, 1], [1, 0, 0, 1]], np.int32)  # hit, cluster 0, look 0, lit
+    chart = np.full((4, 4), -1, np.int32)
+    chart[:, [0, 3]] = 7  # the U's arms; cluster 0 lies in chart 7
+    args = dict(cluster_chart=np.array([7], np.int32), look_off=np.zeros(1, np.int64),
+                look_w=np.array([4], np.int32), look_h=np.array([4], np.int32), uv=6)  # fmt: skip
+    _, _, kinds = _native.upsample(f, key, 2, 1, 3, False, chart_map=chart.reshape(-1), **args)
+    assert kinds.tolist() == [0, 2, 0]
+    chart[:, :] = 7  # a chart without the gap: the midpoint is interpolated
+    out, _, kinds = _native.upsample(f, key, 2, 1, 3, False, chart_map=chart.reshape(-1), **args)
+    assert kinds.tolist() == [0, 1, 0] and np.allclose(out[1, 6:8], (0.5, 0.5))
+    none = np.zeros(0, np.int32)
+    _, _, kinds = _native.upsample(
+        f, key, 2, 1, 3, False, none, none, np.zeros(0, np.int64), none, none
+    )
+    assert kinds.tolist() == [0, 1, 0]  # no chart maps: no check
+    with pytest.raises(_native.FormatError, match="chart map out of range"):
+        _native.upsample(f, key, 2, 1, 3, False, chart_map=chart.reshape(-1)[:8], **args)

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 from suture import _native
+from suture.pipeline.render.scene import charts_of_nothing
 from suture.pipeline.render.trace import Evaluator, Samples
 
 MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
@@ -109,6 +110,7 @@ def _distinct(idx: np.ndarray, size: int) -> np.ndarray:
 
 
 NORMAL = slice(3, 6)
+UV = slice(6, 8)
 
 
 def pyramid(
@@ -140,10 +142,14 @@ def pyramid(
     if f is None:
         f = np.zeros((len(key), 0), np.float32)  # classification needs the keys only
     normal = NORMAL.start if evaluate else 0
+    # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
+    check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
     for _ in range(1, passes if upto is None else upto):
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
-        f, key, kinds = _native.upsample(f, np.ascontiguousarray(key), n, m, normal, force)
+        f, key, kinds = _native.upsample(
+            f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start
+        )
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)

@@ -74,6 +74,8 @@ class RenderScene:
     look_of: np.ndarray  # (T,) int64 index into looks
     looks: list[Look]
     clusters_from_asset: bool
+    # (cluster chart, chart maps, look offsets, widths, heights): see charts_of; empty: no check
+    chart_check: tuple = field(default_factory=lambda: charts_of_nothing())
     bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -94,7 +96,7 @@ class RenderScene:
 
         continuity = continuity or {}
 
-        tris, norms, uvs, cols, clusters, look_of, charts = [], [], [], [], [], [], []
+        tris, norms, uvs, cols, clusters, look_of, charts, mesh_of = [], [], [], [], [], [], [], []
         looks: list[Look] = []
         cache: dict[int, int] = {}
         have_clusters = all("clusterId" in m.attributes for m in asset.meshes)
@@ -154,20 +156,67 @@ class RenderScene:
                 looks.append(look)
             look_of.append(np.full(len(t), cache[key], dtype=np.int64))
             textured = uv is not None and looks[cache[key]].texture is not None
-            charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.zeros(len(t), np.int64))  # fmt: skip
+            charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.full(len(t), -1, np.int64))  # fmt: skip
+            mesh_of.append(np.full(len(t), len(mesh_of), np.int64))
         # UVs of different charts or materials are unrelated, so interpolating them gives texels of
-        # neither: a cluster is split where its triangles change chart or look.
+        # neither: a cluster is split where its triangles change mesh, chart or look.
         region = np.stack(
-            [np.concatenate(clusters), np.concatenate(look_of), np.concatenate(charts)], 1
-        )
+            [np.concatenate(clusters), np.concatenate(look_of), np.concatenate(charts),
+             np.concatenate(mesh_of)], 1
+        )  # fmt: skip
         _, cluster = np.unique(region, axis=0, return_inverse=True)
+        cluster = cluster.reshape(-1).astype(np.int64)
+        uv_all, look_all = np.concatenate(uvs), np.concatenate(look_of)
         return cls(
             tri=np.concatenate(tris),
             normals=np.concatenate(norms),
-            uv=np.concatenate(uvs),
+            uv=uv_all,
             colors=np.concatenate(cols) if have_colors else None,
-            cluster=cluster.reshape(-1).astype(np.int64),
-            look_of=np.concatenate(look_of),
+            cluster=cluster,
+            look_of=look_all,
             looks=looks,
             clusters_from_asset=have_clusters,
+            chart_check=charts_of(uv_all, look_all, cluster, region[:, 2:], looks),
         )
+
+
+def charts_of_nothing() -> tuple:
+    """The chart check turned off."""
+    return (np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.int64),
+            np.zeros(0, np.int32), np.zeros(0, np.int32))  # fmt: skip
+
+
+def charts_of(
+    uv: np.ndarray, look_of: np.ndarray, cluster: np.ndarray, chart: np.ndarray, looks
+) -> tuple:
+    """What I-Render needs to keep interpolated UVs on their chart: (chart of each cluster, -1 where
+    unchecked; every textured look's chart map, each texel centre's chart or -1, flattened; each look's
+    offset into it, width and height, 0 for untextured looks). ``chart``: (T, 2) each triangle's
+    mesh-local chart (-1 untextured) and mesh. Charts reaching outside the unit square (tiled by
+    wrapping) are not checked."""
+    from suture import _native
+
+    _, gchart = np.unique(chart, axis=0, return_inverse=True)
+    gchart = gchart.reshape(-1).astype(np.int32)
+    gchart[chart[:, 0] < 0] = -1
+    outside = np.zeros(gchart.max() + 2 if len(gchart) else 1, bool)
+    off_square = ((uv < -1e-6) | (uv > 1 + 1e-6)).any(axis=(1, 2))
+    outside[gchart[off_square] + 1] = True
+    cluster_chart = np.full(int(cluster.max()) + 1 if len(cluster) else 0, -1, np.int32)
+    cluster_chart[cluster] = np.where(outside[gchart + 1], -1, gchart)
+    maps, off, ws, hs, at = [], [], [], [], 0
+    for k, look in enumerate(looks):
+        sel = np.flatnonzero((look_of == k) & (gchart >= 0))
+        if look.texture is None or not len(sel):
+            off.append(at), ws.append(0), hs.append(0)
+            continue
+        h, w = look.texture.shape[:2]
+        xy = np.stack([uv[sel, :, 0] * w, (1.0 - uv[sel, :, 1]) * h], -1)
+        face, _ = _native.rasterize(np.ascontiguousarray(xy, np.float64), w, h)
+        maps.append(
+            np.where(face >= 0, gchart[sel][np.maximum(face, 0)], -1).astype(np.int32).reshape(-1)
+        )
+        off.append(at), ws.append(w), hs.append(h)
+        at += w * h
+    return (cluster_chart, np.concatenate(maps) if maps else np.zeros(0, np.int32),
+            np.array(off, np.int64), np.array(ws, np.int32), np.array(hs, np.int32))  # fmt: skip
