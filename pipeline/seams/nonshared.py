@@ -592,8 +592,10 @@ class _Builder:
         pts_a, owner = np.array(pts), np.array(owner)
         bad = np.zeros(len(self.pending), bool)
         # a point two polygons share goes alone (triangle can crash on repeated points)
-        _, inverse, count = np.unique(pts_a, axis=0, return_inverse=True, return_counts=True)
-        bad[owner[count[inverse.reshape(-1)] > 1]] = True
+        order = np.lexsort((pts_a[:, 1], pts_a[:, 0]))
+        same = (pts_a[order[1:]] == pts_a[order[:-1]]).all(axis=1)
+        bad[owner[order[1:][same]]] = True
+        bad[owner[order[:-1][same]]] = True
         keep = ~bad[owner]
         index = np.cumsum(keep) - 1
         segs = np.array(segs, np.int64).reshape(-1, 2)
@@ -606,10 +608,12 @@ class _Builder:
         else:
             tri, extra_pts = tri
             if len(extra_pts):  # Steiner points: the polygons around them
-                lo = np.array([np.min([p for p, _ in c[1]], axis=0) for c in self.pending]) - 1e-6
-                hi = np.array([np.max([p for p, _ in c[1]], axis=0) for c in self.pending]) + 1e-6
+                lo = np.full((len(self.pending), 2), np.inf)
+                hi = np.full((len(self.pending), 2), -np.inf)
+                np.minimum.at(lo, owner, pts_a)
+                np.maximum.at(hi, owner, pts_a)
                 for q in extra_pts:
-                    bad |= ((lo <= q) & (q <= hi)).all(axis=1)
+                    bad |= ((lo - 1e-6 <= q) & (q <= hi + 1e-6)).all(axis=1)
                 tri = tri[(tri < len(pts_a)).all(axis=1)]
             o = owner[tri]
             mixed = (o[:, 0] != o[:, 1]) | (o[:, 1] != o[:, 2])

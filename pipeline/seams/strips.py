@@ -26,7 +26,6 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     """``pairs``: (points (n, 2), segments (m, 2) into points, own count, dup (twins' merge targets,
     -1 none), axis (2, 2): the seam edge's ends, left (l, 2): texels to leave uncovered) per pair.
     Returns each pair's triangles as indices into its points, or None where it must go alone."""
-    from suture.pipeline.seams.nonshared import _cdt
 
     K = len(pairs)
     out: list[np.ndarray | None] = [None] * K
@@ -70,11 +69,13 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     # the first closing per pair end that crosses the seam edge and no chain segment
     seg_at = np.searchsorted(seg_pid[np.argsort(seg_pid, kind="stable")], np.arange(K + 1))
     segs = segs[np.argsort(seg_pid, kind="stable")]
-    closing = np.full((K, 2, 2), -1, np.int64)  # [pair, end] = (own point, twin point)
-    drop_rank = np.zeros((K, 2, 2), np.int64)  # [pair, end] = (own rank, twin rank) of the closing
+    # up to three closings per pair end, nearest the end first
+    options = np.full((K, 2, 3, 2), -1, np.int64)  # [pair, end, option] = (own point, twin point)
+    ranks = np.zeros((K, 2, 3, 2), np.int64)  # the same as (own rank, twin rank)
+    found = np.zeros((K, 2), np.int64)
     for i, j in COMBOS:
         for end in (0, 1):
-            todo = np.flatnonzero(closing[:, end, 0] < 0)
+            todo = np.flatnonzero(found[:, end] < 3)
             p, q = rank[end, "own"][todo, i], rank[end, "twin"][todo, j]
             ok = (p >= 0) & (q >= 0)
             todo, p, q = todo[ok], p[ok], q[ok]
@@ -103,9 +104,32 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
             crosses &= (s0 != p[c]) & (s0 != q[c]) & (s1 != p[c]) & (s1 != q[c])
             blocked = np.bincount(c[crosses], minlength=len(todo)) > 0
             todo, p, q = todo[~blocked], p[~blocked], q[~blocked]
-            closing[todo, end] = np.stack([p, q], 1)
-            drop_rank[todo, end] = (i, j)
-    closed = (closing >= 0).all(axis=(1, 2))
+            slot = found[todo, end]
+            options[todo, end, slot] = np.stack([p, q], 1)
+            ranks[todo, end, slot] = (i, j)
+            found[todo, end] += 1
+    done = np.zeros(K, bool)
+    left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
+    for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
+        active = ~done & (found[:, 0] > x) & (found[:, 1] > y)
+        if not active.any():
+            continue
+        closing = np.stack([options[:, 0, x], options[:, 1, y]], 1)
+        drop_rank = np.stack([ranks[:, 0, x], ranks[:, 1, y]], 1)
+        for k, tri in _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left):
+            out[k] = tri
+            done[k] = True
+    return out
+
+
+def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left):
+    """(pair, triangles) of the ``active`` pairs whose strips, closed by ``closing`` (K, 2, 2), one
+    ``triangle`` call triangulates on their own, using all their points and covering none of the
+    texels they leave out."""
+    from suture.pipeline.seams.nonshared import _cdt
+
+    K = len(active)
+    closed = active.copy()
     # points beyond a closing are left out; one end's closing must not be beyond the other's
     dropped = np.zeros(len(pts), bool)
     for end in (0, 1):
@@ -130,10 +154,10 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     ends = closing[closed].reshape(-1, 2)
     all_segs = compact[np.concatenate([chain, ends])]
     if use.sum() < 3:
-        return out
+        return []
     found = _cdt(pts[use], all_segs)
     if found is None:
-        return out
+        return []
     tri, steiner = found
     back = np.flatnonzero(use)
     bad = np.zeros(K, bool)
@@ -155,7 +179,6 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
     used[g.reshape(-1)] = True
     bad |= np.bincount(pid[use & ~used], minlength=K) > 0
     bad |= ~closed
-    left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
     q_pid = np.concatenate(
         [np.full(len(x), k) for k, x in enumerate(left)] + [pid[keep & dropped]]
     ).astype(np.int64)
@@ -180,6 +203,4 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
             & (_cross(A - C, P - C) * sgn > 1e-9)
         )
         bad[q_pid[qi[inside]]] = True
-    for k in np.flatnonzero(~bad):
-        out[k] = local[g[t_at[k] : t_at[k + 1]]]
-    return out
+    return [(k, local[g[t_at[k] : t_at[k + 1]]]) for k in np.flatnonzero(~bad)]
