@@ -4,16 +4,18 @@ triangulations' ends, built for each chart on its own.
 Near a seam vertex the shared triangulations of its two seam edges stop short of it: texels
 associated with both edges (their eight neighbours' square meets both) join neither, because each
 edge would carry them to the twin chart with a different T(s -> s'). Each shared triangulation's
-hull crosses its seam edge at an *intersection vertex* I, valued by the linear interpolation along
-the crossing hull edge, so I has the same value seen from either chart. A *gap* runs along a chart's
-border from one intersection vertex, through the seam vertices between (and along whole seam edges
-whose shared triangulation is empty: subtexel edges), to the next intersection vertex, and back
-inside the chart along 4-adjacent trustworthy texels. Its polygon is triangulated by ``triangle``
-(constrained Delaunay, the polygon's edges as segments). A seam vertex takes the mean of the nearest
-trustworthy texel of every chart it lies on, the same in every chart, so the gaps of the charts
-meeting there agree along the seam edges they share: the filter stays continuous across seams and
-from the shared triangles into the gaps. A chart whose whole border has no shared triangulation (a
-chart of a few texels) is one gap: its border loop, its trustworthy texels inside.
+closing segment (its boundary edge that crosses the seam edge, nearest that end) crosses it at an
+*intersection vertex* I, valued by the linear interpolation along that edge, so I has the same value
+seen from either chart. A *gap* runs along a chart's border from one intersection vertex, through the
+seam vertices between (and along whole seam edges without a shared triangulation: subtexel edges),
+to the next intersection vertex, and back inside the chart along 4-adjacent trustworthy texels. The
+gaps' polygons are triangulated by ``triangle`` (constrained Delaunay, the polygon's edges as
+segments), all in one call. A seam vertex takes the mean of the nearest trustworthy texel of every
+chart it lies on, the same in every chart, so the gaps of the charts meeting there agree along the
+seam edges they share: the filter stays continuous across seams and from the shared triangles into
+the gaps. A chart whose whole border has no shared triangulation (a chart of a few texels) is its
+border loop, holes cut out. A gap that cannot be triangulated takes its twins' gaps with it, so both
+sides of a seam always agree (``result``).
 
 A vertex is a list of (texel, weight, frame) entries; frame 2 * pair + side names the tangent-frame
 map from that instance's chart into the gap's chart (the same as the shared triangles use), -1 none.
