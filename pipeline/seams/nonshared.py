@@ -52,11 +52,10 @@ class NonShared:
         used = np.unique(tri)
         remap = np.full(len(self.xy), -1, np.int64)
         remap[used] = np.arange(len(used))
-        lengths = np.diff(self.start)[used]
-        rows = (
-            np.concatenate([np.arange(self.start[v], self.start[v + 1]) for v in used])
-            if len(used)
-            else np.zeros(0, np.int64)
+        lengths = np.diff(self.start)[used].astype(np.int64)
+        head = np.cumsum(lengths) - lengths
+        rows = np.repeat(self.start[used].astype(np.int64) - head, lengths) + np.arange(
+            lengths.sum()
         )
         return NonShared(
             xy=self.xy[used], start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
@@ -205,8 +204,6 @@ class _Builder:
         self.assoc = assoc  # inst -> texels associated with it (multi-edge ones included)
         self.shared = shared  # pair -> Shared or None
         self.exclude = exclude
-        self.xy, self.start, self.texel, self.weight, self.frame = [], [0], [], [], []
-        self.tri, self.tri_chart = [], []
         self.candidates, self.pending, self.failed = [], [], 0
         self.loops: dict[int, list] = {}
         self.vertex_value: dict[int, list[tuple[int, int]]] = {}
