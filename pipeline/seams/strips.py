@@ -109,7 +109,11 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
             ranks[todo, end, slot] = (i, j)
             found[todo, end] += 1
     done = np.zeros(K, bool)
-    left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
+    left_list = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
+    left = (
+        np.repeat(np.arange(K), [len(x) for x in left_list]).astype(np.int64),
+        np.concatenate(left_list),
+    )  # (pair, point) of every pair's texels to leave uncovered
     for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
         active = ~done & (found[:, 0] > x) & (found[:, 1] > y)
         if not active.any():
@@ -144,9 +148,11 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     closed &= ~dropped[closing.reshape(K, 4)].any(axis=1)
     use = keep & ~dropped & closed[pid]
     # a point two strips share sends both alone (triangle can crash on repeated points)
-    uniq, inverse, count = np.unique(pts[use], axis=0, return_inverse=True, return_counts=True)
+    at = np.flatnonzero(use)
+    order = at[np.lexsort((pts[at, 1], pts[at, 0]))]
+    same = (pts[order[1:]] == pts[order[:-1]]).all(axis=1)
     shared_pt = np.zeros(len(pts), bool)
-    shared_pt[np.flatnonzero(use)] = count[inverse.reshape(-1)] > 1
+    shared_pt[order[1:][same]] = shared_pt[order[:-1][same]] = True
     closed &= np.bincount(pid[shared_pt], minlength=K) == 0
     use = keep & ~dropped & closed[pid]
     compact = np.cumsum(use) - 1
@@ -179,10 +185,10 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     used[g.reshape(-1)] = True
     bad |= np.bincount(pid[use & ~used], minlength=K) > 0
     bad |= ~closed
-    q_pid = np.concatenate(
-        [np.full(len(x), k) for k, x in enumerate(left)] + [pid[keep & dropped]]
-    ).astype(np.int64)
-    q_pts = np.concatenate(left + [pts[keep & dropped]])
+    q_pid = np.concatenate([left[0], pid[keep & dropped]])
+    q_pts = np.concatenate([left[1], pts[keep & dropped]])
+    mine = active[q_pid]
+    q_pid, q_pts = q_pid[mine], q_pts[mine]
     order = np.argsort(o, kind="stable")
     g, o = g[order], o[order]
     t_at = np.searchsorted(o, np.arange(K + 1))
