@@ -180,23 +180,12 @@ def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
     return seg[np.argsort(seg[:, 0], kind="stable")]
 
 
-def _triangulate(
-    points: np.ndarray,
-    segments: np.ndarray,
-    n_own: int,
-    dup: np.ndarray,
-    axis: np.ndarray,
-    left: np.ndarray,
-) -> np.ndarray:
-    """Constrained Delaunay triangles of a PSLG (``triangle``), as indices into ``points``; the first
-    ``n_own`` points are one chart's texel centres, the rest the twin's carried across, and ``dup[j]``
-    names the own point the j-th carried one landed on (-1: none), which it is merged into.
-
-    The PSLG is closed at both ends of the seam edge (``axis``: its two ends) by a segment from the
-    extreme own texel to the extreme twin texel (3.4.1), so the triangulation is the strip between the
-    two texel chains and never covers texels it does not use (``left``: the pair's texels left to the
-    non-shared triangulation); where that strip does not close (a chain that is not 4-connected), the
-    convex hull of the points is triangulated instead."""
+def _hull(points: np.ndarray, segments: np.ndarray, n_own: int, dup: np.ndarray) -> np.ndarray:
+    """A shared triangulation that could not be closed as a strip (``strips.batch_strips``): the
+    constrained Delaunay triangulation of the convex hull of its PSLG (``triangle``), as indices into
+    ``points``; the first ``n_own`` points are one chart's texel centres, the rest the twin's carried
+    across, and ``dup[j]`` names the own point the j-th carried one landed on (-1: none), which it is
+    merged into."""
     index = np.arange(len(points))
     hit = dup >= 0
     index[n_own:][hit] = dup[hit]
@@ -207,17 +196,7 @@ def _triangulate(
         return np.zeros((0, 3), np.int64)
     segs = inverse[np.asarray(segments, np.int64).reshape(-1, 2)]
     segs = segs[segs[:, 0] != segs[:, 1]]
-    pts = points[first]
-    for keep, seg, outside in _closings(pts, segs, first < n_own, axis):
-        tri = _cdt(pts[keep], seg, "pQ")
-        if tri is None or not np.bincount(tri.reshape(-1), minlength=len(keep)).all():  # not closed
-            continue
-        if len(left) or len(outside):  # it must not cover a texel it leaves out
-            q = np.concatenate([left.reshape(-1, 2), pts[outside]])
-            if _covers(pts[keep], tri, q):
-                continue
-        return first[keep[tri]]
-    tri = _cdt(pts, segs, "pcQ" if len(segs) else "Q")  # c: the whole convex hull
+    tri = _cdt(points[first], segs, "pcQ" if len(segs) else "Q")  # c: the whole convex hull
     return np.zeros((0, 3), np.int64) if tri is None else first[tri]
 
 
@@ -239,99 +218,6 @@ def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
     if tri is None or len(out["vertices"]) != len(pts) or not len(tri):
         return None
     return np.asarray(tri, np.int64)
-
-
-def _covers(pts: np.ndarray, tri: np.ndarray, q: np.ndarray) -> bool:
-    """Whether a point of ``q`` lies strictly inside one of the triangles."""
-    used = pts[tri.reshape(-1)]
-    q = q[((q > used.min(0)) & (q < used.max(0))).all(axis=1)]
-    if not len(q):
-        return False
-    a, b, c = (pts[tri[:, k]][None] for k in range(3))
-    p = q[:, None]
-    cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
-    det = cr(b - a, c - a)
-    sgn = np.sign(det)
-    d0, d1, d2 = cr(b - a, p - a) * sgn, cr(c - b, p - b) * sgn, cr(a - c, p - c) * sgn
-    return bool(((d0 > 1e-9) & (d1 > 1e-9) & (d2 > 1e-9)).any())
-
-
-def _closings(pts: np.ndarray, segs: np.ndarray, own: np.ndarray, axis: np.ndarray):
-    """Ways to close a shared triangulation's PSLG at both ends of its seam edge (3.4.1), best first:
-    (kept points, segments renumbered to them, points left out). At each end, from the extremes
-    inwards, an own and a twin texel whose joining segment crosses the seam edge and no segment of
-    the PSLG; the texels beyond it are left to the non-shared triangulation."""
-    a, b = axis
-    along = (pts - a) @ (b - a)
-    if own.all() or not own.any():
-        return
-    order = np.argsort(along, kind="stable")
-    sarr = segs.reshape(-1, 2)
-
-    def candidates(sign: float):
-        seq = order if sign > 0 else order[::-1]
-        oo, tt = seq[own[seq]], seq[~own[seq]]
-        combos = [
-            (i, total - i)
-            for total in range(min(len(oo) + len(tt) - 1, 8))
-            for i in range(max(0, total - len(tt) + 1), min(total, len(oo) - 1) + 1)
-        ]
-        ci, cj = np.array(combos).T
-        ok = _crosses_all(a, b, pts[oo[ci]], pts[tt[cj]])
-        ok[ok] = ~_hits_all(pts, sarr, oo[ci[ok]], tt[cj[ok]])
-        for i, j in zip(ci[ok].tolist(), cj[ok].tolist(), strict=True):
-            yield np.concatenate([oo[:i], tt[:j]]), (int(oo[i]), int(tt[j]))
-
-    ends = [candidates(1.0), candidates(-1.0)]  # from the a end, then from the b end
-    options: list[list] = [[], []]
-
-    def option(end: int, k: int):
-        while len(options[end]) <= k:
-            nxt = next(ends[end], None)
-            if nxt is None:
-                return None
-            options[end].append(nxt)
-        return options[end][k]
-
-    for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
-        oa, ob = option(0, x), option(1, y)
-        if oa is None or ob is None:
-            continue
-        (drop_a, close_a), (drop_b, close_b) = oa, ob
-        dropped = np.concatenate([drop_a, drop_b]).astype(np.int64)
-        keep_mask = np.ones(len(pts), bool)
-        keep_mask[dropped] = False
-        if not keep_mask[list(close_a) + list(close_b)].all():
-            continue  # one end's closing texel lies beyond the other end's
-        index = np.cumsum(keep_mask) - 1
-        seg = np.concatenate([segs.reshape(-1, 2), np.array([close_a, close_b], np.int64)])
-        seg = seg[keep_mask[seg].all(axis=1)]
-        seg = index[seg]
-        yield np.flatnonzero(keep_mask), seg[seg[:, 0] != seg[:, 1]], dropped
-
-
-def _crosses_all(a: np.ndarray, b: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Whether each segment p[k]-q[k] crosses segment a-b (strictly inside both)."""
-    d, r, w = b - a, q - p, p - a
-    den = d[0] * r[:, 1] - d[1] * r[:, 0]
-    ok = np.abs(den) > 1e-300
-    den = np.where(ok, den, 1.0)
-    t = (w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]) / den
-    u = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
-    return ok & (t > 0) & (t < 1) & (u > 0) & (u < 1)
-
-
-def _hits_all(pts: np.ndarray, segs: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Whether each segment pts[i[k]]-pts[j[k]] properly crosses one of ``segs`` (not at shared ends)."""
-    if not len(segs) or not len(i):
-        return np.zeros(len(i), bool)
-    a, b = pts[segs[:, 0]][None], pts[segs[:, 1]][None]
-    p, q = pts[i][:, None], pts[j][:, None]
-    cr = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
-    d1, d2 = cr(q - p, a - p), cr(q - p, b - p)
-    d3, d4 = cr(b - a, p - a), cr(b - a, q - a)
-    ends = (segs[None] == i[:, None, None]) | (segs[None] == j[:, None, None])
-    return ((d1 * d2 < 0) & (d3 * d4 < 0) & ~ends.any(axis=2)).any(axis=1)
 
 
 def build_table(
@@ -425,8 +311,10 @@ def build_table(
                        np.stack([a0[k], b0[k]]), left_p[left_at[k] : left_at[k + 1]]))  # fmt: skip
     batch = batch_strips(inputs)
     for k, args, tri in zip(todo, inputs, batch, strict=True):
-        if tri is None:  # not closed in the batch: alone, trying more closings
-            tri = _triangulate(*args)
+        if tri is None:  # alone, away from the strips it met in the batch, else its hull
+            tri = batch_strips([args])[0]
+        if tri is None:
+            tri = _hull(*args[:4])
         if not len(tri):
             continue
         own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
