@@ -358,18 +358,43 @@ class _Builder:
                     todo.append(n)
         return None
 
+    def _walk(self, inst: int, end: int):
+        """Along the chart's border from this instance end: per seam vertex, ((3D id, position),
+        the next instance end there or None), at most once round every instance."""
+        cur, cur_end = inst, end
+        for _ in range(4 * len(self.pairs) + 4):
+            k, s = cur >> 1, cur & 1
+            sg = self.seg_list[k][s]
+            nxt = self._next(cur, cur_end)
+            yield (self.vert_list[k][cur_end], (sg[2 * cur_end], sg[2 * cur_end + 1])), nxt
+            if nxt is None:
+                return
+            cur, cur_end = nxt[0], 1 - nxt[1]
+
+    def _associated(self, along: list[int]) -> set[int]:
+        """The texels associated with any of these instances."""
+        out: set[int] = set()
+        for a in along:
+            out.update(self.assoc.get(a, ()))
+        return out
+
+    def _seam_vertices(self, chart: int, border: list, along: list[int]) -> list:
+        """Ring entries of a gap's seam vertices, each texel turned into ``chart``'s frame through the
+        gap's own seam edges where one joins its chart."""
+        prefer = [a >> 1 for a in along]
+        return [
+            (pos, [(t, 1.0, self._frame_into(chart, c, v, prefer)) for t, c in self._value(v)])
+            for v, pos in border
+        ]
+
     def gap(self, inst: int, end: int, seen: set) -> None:
         """The gap that starts at the cap of this instance end, if it closes at another cap."""
         if (inst, end) in seen:  # reached from its other end already
             return
         chart = self.chart_list[inst >> 1][inst & 1]
-        cur, cur_end, along = inst, end, [inst]
-        border = []  # seam vertices (3D id, position)
-        for _ in range(4 * len(self.pairs) + 4):
-            k, s = cur >> 1, cur & 1
-            sg = self.seg_list[k][s]
-            border.append((self.vert_list[k][cur_end], (sg[2 * cur_end], sg[2 * cur_end + 1])))
-            nxt = self._next(cur, cur_end)
+        along, border = [inst], []  # instances; seam vertices (3D id, position)
+        for point, nxt in self._walk(inst, end):
+            border.append(point)
             if nxt is None:
                 return
             j, je = nxt
@@ -383,7 +408,6 @@ class _Builder:
             ):  # an edge the shared triangulation covers only at its far end
                 return
             along.append(j)
-            cur, cur_end = j, 1 - je
         else:
             return
         seen.update([(inst, end), (j, je)])
@@ -392,9 +416,7 @@ class _Builder:
         j_pos, j_ent, x_j = self._cap_vertex(j, je)
         if x_i is None or x_j is None:
             return
-        near = set()
-        for a in along:
-            near.update(self.assoc.get(a, ()))
+        near = self._associated(along)
         covered = self.own.get(inst, set()) | self.own.get(j, set())
         allowed = (near - covered) | {x_i, x_j}
         side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
@@ -415,13 +437,7 @@ class _Builder:
         if path is None:
             self.failed += 1
             return
-        ring = [(i_pos, i_ent)]
-        prefer = [a >> 1 for a in along]
-        for v, pos in border:
-            ring.append(
-                (pos, [(t, 1.0, self._frame_into(chart, c, v, prefer)) for t, c in self._value(v)])
-            )
-        ring.append((j_pos, j_ent))
+        ring = [(i_pos, i_ent), *self._seam_vertices(chart, border, along), (j_pos, j_ent)]
         ring += [(self._centre(t), [(t, 1.0, -1)]) for t in path]
         extra = sorted(allowed - set(path))
         pieces = [(("cap", inst >> 1, end), inst & 1), (("cap", j >> 1, je), j & 1)]
@@ -430,33 +446,23 @@ class _Builder:
 
     def loop(self, inst: int, seen_inst: set) -> None:
         """A chart whose border is seam edges without shared triangles all round: one gap."""
-        chart = int(self.pair_charts[inst >> 1, inst & 1])
-        cur, cur_end, along, border = inst, 1, [inst], []
-        for _ in range(4 * len(self.pairs) + 4):
-            k, s = cur >> 1, cur & 1
-            sg = self.seg_list[k][s]
-            border.append((self.vert_list[k][cur_end], (sg[2 * cur_end], sg[2 * cur_end + 1])))
-            nxt = self._next(cur, cur_end)
+        chart = self.chart_list[inst >> 1][inst & 1]
+        along, border = [inst], []
+        for point, nxt in self._walk(inst, 1):
+            border.append(point)
             if nxt is None:
                 return
-            j, je = nxt
+            j, _ = nxt
             if self.state[j] != (None, None):
                 return
             if j == inst:
                 break
             along.append(j)
-            cur, cur_end = j, 1 - je
         else:
             return
         seen_inst.update(along)
-        prefer = [a >> 1 for a in along]
-        ring = [
-            (pos, [(t, 1.0, self._frame_into(chart, c, v, prefer)) for t, c in self._value(v)])
-            for v, pos in border
-        ]
-        texels = set()
-        for a in along:
-            texels.update(self.assoc.get(a, ()))
+        ring = self._seam_vertices(chart, border, along)
+        texels = self._associated(along)
         pieces = [(("whole", a >> 1), a & 1) for a in along]
         extra = [(self._centre(t), [(t, 1.0, -1)]) for t in sorted(texels)]
         self.loops.setdefault(chart, []).append((ring, extra, pieces))
