@@ -19,6 +19,7 @@
 #include "raster.hpp"
 #include "raygen.hpp"
 #include "sewing.hpp"
+#include "texel_path.hpp"
 #include "upsample.hpp"
 #include "weld.hpp"
 
@@ -523,6 +524,47 @@ NB_MODULE(_native, m) {
       "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
       "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
       "bits.");
+  m.def(
+      "texel_paths",
+      [](nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> start,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> goal,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> allowed,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> allowed_at,
+         nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> line,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> line_at, int64_t width,
+         bool diagonal, int threads) {
+        size_t G = start.shape(0);
+        if (width < 1) throw suture::FormatError("bad texel path width");
+        if (goal.shape(0) != G || allowed_at.shape(0) != G + 1 || line_at.shape(0) != G + 1)
+          throw suture::FormatError("texel path arrays disagree in length");
+        auto check = [G](const int64_t *at, size_t total, const char *what) {
+          if (at[0] != 0 || size_t(at[G]) != total) throw suture::FormatError(what);
+          for (size_t g = 0; g < G; ++g)
+            if (at[g + 1] < at[g]) throw suture::FormatError(what);
+        };
+        check(allowed_at.data(), allowed.shape(0), "texel path allowed offsets out of range");
+        check(line_at.data(), line.shape(0), "texel path line offsets out of range");
+        for (size_t k = 0; k < 2 * line.shape(0); ++k)
+          if (!std::isfinite(line.data()[k])) throw suture::FormatError("texel path line is not finite");
+        auto texel_ok = [](int64_t t) { return t >= 0 && t < (int64_t(1) << 48); };
+        for (size_t g = 0; g < G; ++g)
+          if (!texel_ok(start.data()[g]) || !texel_ok(goal.data()[g]))
+            throw suture::FormatError("texel path end out of range");
+        for (size_t k = 0; k < allowed.shape(0); ++k)
+          if (!texel_ok(allowed.data()[k])) throw suture::FormatError("texel path texel out of range");
+        std::vector<int64_t> paths, path_at;
+        {
+          nb::gil_scoped_release release;
+          suture::texel_paths(G, start.data(), goal.data(), allowed.data(), allowed_at.data(), line.data(),
+                              line_at.data(), width, diagonal, threads, paths, path_at);
+        }
+        size_t n = paths.size();
+        return nb::make_tuple(to_numpy(std::move(paths), {n}), to_numpy(std::move(path_at), {G + 1}));
+      },
+      "start"_a, "goal"_a, "allowed"_a, "allowed_at"_a, "line"_a, "line_at"_a, "width"_a,
+      "diagonal"_a = false, "threads"_a = 2,
+      "Shortest texel paths start -> goal through each search's allowed texels whose steps cross no segment "
+      "of its polyline: (paths, offsets); an empty path where there is none.");
   m.def(
       "seam_cells",
       [](nb::ndarray<const double, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> seg,

@@ -276,6 +276,67 @@ def test_seam_cells_lists_the_face_side_and_refuses_bad_input():
         _native.seam_cells(seg, np.zeros((2, 2)), chart, 1.5)
 
 
+def test_texel_paths_go_around_the_wall_and_refuse_bad_offsets():
+    """The gap path search: shortest 4-connected paths through the allowed texels that never step
+    across the wall polyline, 8-connected on request, none when the wall cuts the way, and bad offsets
+    or texels raise instead of reading out of bounds."""
+    import numpy as np
+    from suture import _native
+
+    w = 5  # a 5 x 5 image; texel j * 5 + i
+    grid = np.arange(25, dtype=np.int64)
+    wall = np.array([[2.0, 0.0], [2.0, 3.0]])  # x = 2 from the top down to y = 3
+    diag = np.array([0, 6, 12], np.int64)  # a diagonal chain of texels
+
+    def run(start, goal, allowed, line, diagonal=False):
+        paths, at = _native.texel_paths(
+            np.array([start], np.int64), np.array([goal], np.int64), allowed,
+            np.array([0, len(allowed)], np.int64), line, np.array([0, len(line)], np.int64), w,
+            diagonal,
+        )  # fmt: skip
+        assert at.tolist() == [0, len(paths)]
+        return paths.tolist()
+
+    # from (1, 0) to (2, 0): round the bottom of the wall, 4-adjacent steps only
+    path = run(1, 2, grid, wall)
+    assert path[0] == 1 and path[-1] == 2 and len(path) == 8
+    steps = np.diff(path)
+    assert set(np.abs(steps).tolist()) <= {1, 5}
+    assert all(
+        not (a % w == 1 and b % w == 2 and a // w < 3)
+        for a, b in zip(path[:-1], path[1:], strict=True)
+    )
+    assert run(1, 2, grid, np.zeros((0, 2))) == [1, 2]  # no wall: one step
+    assert run(0, 12, diag, np.zeros((0, 2))) == []  # only diagonal neighbours
+    assert run(0, 12, diag, np.zeros((0, 2)), diagonal=True) == [0, 6, 12]
+    assert run(1, 2, grid, np.array([[2.0, 0.0], [2.0, 5.0]])) == []  # the wall cuts the image
+    assert run(7, 7, grid[:0], wall) == [7]
+    # several searches at once give what each gives alone
+    paths, at = _native.texel_paths(
+        np.array([1, 0], np.int64), np.array([2, 12], np.int64), np.r_[grid, diag],
+        np.array([0, 25, 28], np.int64), np.r_[wall, np.zeros((0, 2))], np.array([0, 2, 2], np.int64),
+        w, True,
+    )  # fmt: skip
+    assert paths[at[1] : at[2]].tolist() == [0, 6, 12] and at[1] - at[0] >= 4
+    one = np.array([0], np.int64)
+    bad = [
+        dict(allowed_at=np.array([0, 26], np.int64)),  # past the end of allowed
+        dict(allowed_at=np.array([1, 25], np.int64)),
+        dict(line_at=np.array([0, 3], np.int64)),
+        dict(line_at=np.array([0], np.int64)),
+        dict(allowed=np.r_[grid[:-1], -4]),
+        dict(line=np.array([[np.nan, 0.0], [1.0, 1.0]])),
+        dict(goal=np.array([1 << 60], np.int64)),
+    ]
+    for change in bad:
+        args = dict(start=one, goal=np.array([2], np.int64), allowed=grid,
+                    allowed_at=np.array([0, 25], np.int64), line=wall,
+                    line_at=np.array([0, 2], np.int64), width=w)  # fmt: skip
+        args.update(change)
+        with pytest.raises(_native.FormatError, match="texel path"):
+            _native.texel_paths(**args)
+
+
 def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
     import numpy as np
     from suture import _native

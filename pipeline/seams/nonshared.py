@@ -23,7 +23,6 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -179,15 +178,22 @@ def _strictly_inside(p, ring: list) -> bool:
     return inside
 
 
-def _proper(p, q, a, b) -> bool:
-    """Whether segments p-q and a-b cross at a point inside both (tuples)."""
-    d1 = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
-    d2 = (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0])
-    if d1 * d2 >= 0:
-        return False
-    d3 = (q[0] - p[0]) * (a[1] - p[1]) - (q[1] - p[1]) * (a[0] - p[0])
-    d4 = (q[0] - p[0]) * (b[1] - p[1]) - (q[1] - p[1]) * (b[0] - p[0])
-    return d3 * d4 < 0
+@dataclass
+class _Gap:
+    """A gap found along a chart's border, waiting for its path back through the chart's texels."""
+
+    chart: int
+    start: tuple[int, int]  # (instance, end) of the first cap
+    stop: tuple[int, int]  # and of the last
+    along: list  # the instances it runs along
+    border: list  # its seam vertices: (3D id, position)
+    near: set  # texels associated with its instances
+    allowed: set  # those a first path may use
+    side: list  # its seam side, the wall a path step may not cross
+    x_i: int  # the own texels of its two caps
+    x_j: int
+    cap_i: tuple  # the caps' ring entries (position, vertex)
+    cap_j: tuple
 
 
 class _Builder:
@@ -204,7 +210,7 @@ class _Builder:
         self.assoc = assoc  # inst -> texels associated with it (multi-edge ones included)
         self.shared = shared  # pair -> Shared or None
         self.exclude = exclude
-        self.candidates, self.pending, self.failed = [], [], 0
+        self.candidates, self.pending, self.gaps, self.failed = [], [], [], 0
         self.loops: dict[int, list] = {}
         self.vertex_value: dict[int, list[tuple[int, int]]] = {}
         self._ends()
@@ -328,35 +334,27 @@ class _Builder:
     def _centre(self, texel: int) -> tuple[float, float]:
         return (texel % self.w + 0.5, texel // self.w + 0.5)
 
-    def _path(
-        self, start: int, goal: int, allowed: set[int], walls: list, diagonal: bool = False
-    ) -> list[int] | None:
-        """The shortest 4-connected (or 8-connected) texel path start -> goal through ``allowed`` whose
-        steps cross none of ``walls`` (segments as pairs of points: the gap's seam side)."""
-        if start == goal:
-            return [start]
-        wl = walls
+    def _paths(self, searches: list, diagonal: bool = False) -> list:
+        """For each search (start, goal, allowed texels, wall polyline: the gap's seam side), the
+        shortest 4-connected (or 8-connected) texel path start -> goal through the allowed texels whose
+        steps cross no wall, or None; all at once, natively."""
+        from suture import _native
 
-        def blocked(t: int, n: int) -> bool:
-            p, q = (t % w + 0.5, t // w + 0.5), (n % w + 0.5, n // w + 0.5)
-            return any(_proper(p, q, a, b) for a, b in wl)
-
-        prev = {start: -1}
-        todo = deque([start])
-        w = self.w
-        steps = (-1, 1, -w, w, -w - 1, -w + 1, w - 1, w + 1) if diagonal else (-1, 1, -w, w)
-        while todo:
-            t = todo.popleft()
-            for n in (t + d for d in steps):
-                if n in allowed and n not in prev and abs(n % w - t % w) <= 1 and not blocked(t, n):
-                    prev[n] = t
-                    if n == goal:
-                        out = [n]
-                        while prev[out[-1]] >= 0:
-                            out.append(prev[out[-1]])
-                        return out[::-1]
-                    todo.append(n)
-        return None
+        if not searches:
+            return []
+        sizes = [len(s[2]) for s in searches]
+        lines = [len(s[3]) for s in searches]
+        paths, at = _native.texel_paths(
+            np.array([s[0] for s in searches], np.int64),
+            np.array([s[1] for s in searches], np.int64),
+            np.fromiter((t for s in searches for t in s[2]), np.int64, sum(sizes)),
+            np.r_[0, np.cumsum(sizes)].astype(np.int64),
+            np.array([p for s in searches for p in s[3]], float).reshape(-1, 2),
+            np.r_[0, np.cumsum(lines)].astype(np.int64),
+            self.w, diagonal,
+        )  # fmt: skip
+        paths, at = paths.tolist(), at.tolist()
+        return [paths[at[g] : at[g + 1]] or None for g in range(len(searches))]
 
     def _walk(self, inst: int, end: int):
         """Along the chart's border from this instance end: per seam vertex, ((3D id, position),
@@ -388,7 +386,8 @@ class _Builder:
         ]
 
     def gap(self, inst: int, end: int, seen: set) -> None:
-        """The gap that starts at the cap of this instance end, if it closes at another cap."""
+        """The gap that starts at the cap of this instance end, if it closes at another cap: its path
+        search is queued in ``self.gaps`` for ``close_gaps``."""
         if (inst, end) in seen:  # reached from its other end already
             return
         chart = self.chart_list[inst >> 1][inst & 1]
@@ -420,29 +419,50 @@ class _Builder:
         covered = self.own.get(inst, set()) | self.own.get(j, set())
         allowed = (near - covered) | {x_i, x_j}
         side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
-        walls = list(zip(side[:-1], side[1:], strict=True))
-        path = self._path(x_j, x_i, allowed, walls)
-        if (
-            path is None
-        ):  # the border's texels are only 8-connected there, or through a shared one's
-            wider = near | {x_i, x_j}
-            path = self._path(x_j, x_i, wider, walls) or self._path(x_j, x_i, wider, walls, True)
-        if path is None:  # a seam vertex closer to a texel row than the row's texels: around it
-            lo = np.floor(np.min(side, axis=0) - 2).astype(int)
-            hi = np.ceil(np.max(side, axis=0) + 2).astype(int)
-            lo, hi = np.maximum(lo, 0), np.minimum(hi, [self.w, self.h])
-            jj, ii = np.nonzero(self.chart[lo[1] : hi[1], lo[0] : hi[0]] == chart)
-            wider = set(((jj + lo[1]) * self.w + ii + lo[0]).tolist()) | {x_i, x_j}
-            path = self._path(x_j, x_i, wider, walls)
-        if path is None:
-            self.failed += 1
-            return
-        ring = [(i_pos, i_ent), *self._seam_vertices(chart, border, along), (j_pos, j_ent)]
-        ring += [(self._centre(t), [(t, 1.0, -1)]) for t in path]
-        extra = sorted(allowed - set(path))
-        pieces = [(("cap", inst >> 1, end), inst & 1), (("cap", j >> 1, je), j & 1)]
-        pieces += [(("whole", a >> 1), a & 1) for a in along[1:-1]]
-        self._polygon(chart, ring, [(self._centre(t), [(t, 1.0, -1)]) for t in extra], pieces)
+        self.gaps.append(
+            _Gap(chart, (inst, end), (j, je), along, border, near, allowed, side, x_i, x_j,
+                 (i_pos, i_ent), (j_pos, j_ent))
+        )  # fmt: skip
+
+    def close_gaps(self) -> None:
+        """Each queued gap's path back through the chart's texels and its polygon, in the order the
+        gaps were found. The path runs through 4-adjacent associated texels away from its own strips'
+        texels; else, where the border's texels are only 8-connected or joined through a strip's,
+        through any associated ones, 4- then 8-adjacent; else, where a seam vertex is closer to a
+        texel row than the row's texels, around it through any texel of the chart nearby."""
+        gaps, self.gaps = self.gaps, []
+        found = self._paths([(g.x_j, g.x_i, g.allowed, g.side) for g in gaps])
+        retry = [k for k, p in enumerate(found) if p is None]
+        for tier in range(3):
+            if not retry:
+                break
+            searches = []
+            for k in retry:
+                g = gaps[k]
+                wider = g.near if tier < 2 else self._around(g.chart, g.side)
+                searches.append((g.x_j, g.x_i, wider | {g.x_i, g.x_j}, g.side))
+            for k, p in zip(retry, self._paths(searches, tier == 1), strict=True):
+                found[k] = p
+            retry = [k for k in retry if found[k] is None]
+        for g, path in zip(gaps, found, strict=True):
+            if path is None:
+                self.failed += 1
+                continue
+            (inst, end), (j, je) = g.start, g.stop
+            ring = [g.cap_i, *self._seam_vertices(g.chart, g.border, g.along), g.cap_j]
+            ring += [(self._centre(t), [(t, 1.0, -1)]) for t in path]
+            extra = sorted(g.allowed - set(path))
+            pieces = [(("cap", inst >> 1, end), inst & 1), (("cap", j >> 1, je), j & 1)]
+            pieces += [(("whole", a >> 1), a & 1) for a in g.along[1:-1]]
+            self._polygon(g.chart, ring, [(self._centre(t), [(t, 1.0, -1)]) for t in extra], pieces)
+
+    def _around(self, chart: int, side: list) -> set[int]:
+        """The texels of ``chart`` in the box around these points grown by 2 pixels."""
+        lo = np.floor(np.min(side, axis=0) - 2).astype(int)
+        hi = np.ceil(np.max(side, axis=0) + 2).astype(int)
+        lo, hi = np.maximum(lo, 0), np.minimum(hi, [self.w, self.h])
+        jj, ii = np.nonzero(self.chart[lo[1] : hi[1], lo[0] : hi[0]] == chart)
+        return set(((jj + lo[1]) * self.w + ii + lo[0]).tolist())
 
     def loop(self, inst: int, seen_inst: set) -> None:
         """A chart whose border is seam edges without shared triangles all round: one gap."""
@@ -701,6 +721,7 @@ def build_nonshared(
         for end in (0, 1):
             if st[end] not in (None, "in"):
                 b.gap(inst, end, seen)
+    b.close_gaps()
     looped: set = set()
     for inst in sorted(b.state):
         if b.state[inst] == (None, None) and inst not in looped:

@@ -20,9 +20,11 @@ weights: the filter is continuous across the seam.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
@@ -230,6 +232,18 @@ def build_table(
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
     seams touching the charts in ``exclude`` get no sewing triangles."""
+    with gc_paused():  # about 10% of the build went to the collector's passes over its tuples
+        return _build_table(mesh, width, height, uv_set, exclude, labels)
+
+
+def _build_table(
+    mesh: Mesh,
+    width: int,
+    height: int,
+    uv_set: str = "st",
+    exclude: frozenset[int] = frozenset(),
+    labels: np.ndarray | None = None,
+) -> SewingTable:
     from suture import _native
     from suture.pipeline.core.topology import chart_ids
 
@@ -333,19 +347,13 @@ def build_table(
         cell_count=np.zeros((height + 1, width + 1), np.int32),
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
-    table.nonshared = build_nonshared(
-        width,
-        height,
-        pairs,
-        table.pair_charts,
-        table.segments(),
-        chart,
-        chart_of,
-        assoc,
-        shared,
-        exclude,
-    )
-    _fill_cells(table, (third0, third1))
+    with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work
+        cells = pool.submit(_shared_cells, table, (third0, third1))
+        table.nonshared = build_nonshared(
+            width, height, pairs, table.pair_charts, table.segments(), chart, chart_of, assoc,
+            shared, exclude,
+        )  # fmt: skip
+        _fill_cells(table, cells.result())
     return table
 
 
@@ -371,19 +379,15 @@ def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return tri[np.arange(len(tri)), np.argmax(d, axis=1)]
 
 
-def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> None:
-    """The cells' lists: every seam instance in the cells within BAND of it on its face's side of the
-    seam line (as -(2 pair + side) - 1; ``thirds``: each face's corner off the edge, per side), and
-    every triangle copy in the cells it overlaps that list its own seam instance, the only cells where
-    the sampler can pick it; quadrant bits say which quarters of the cell the listed triangles reach.
-    Cells whose four texels lie in one chart and that no seam crosses list nothing: plain bilinear is
-    exact there, and the edge of that region joins 4-adjacent trustworthy texels, segments of every
-    triangulation near it. Triangles no cell lists are dropped."""
+def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> tuple:
+    """The shared triangles' positions, the cells listing each seam instance (``thirds``: each face's
+    corner off its seam edge, per side) and the cells each shared triangle copy lists in; native, so
+    it runs beside the non-shared triangulation."""
+    from suture import _native
+
     pos = table.positions()  # (T, 2, 3, 2)
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
-    from suture import _native
-
     seg = table.segments().reshape(-1, 4)  # row 2 * pair + side: the instance
     third = np.stack(thirds, 1).reshape(-1, 2)
     inst_cell, inst = _native.seam_cells(
@@ -396,6 +400,21 @@ def _fill_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> No
         np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
         known, n_inst,
     )  # fmt: skip
+    return pos, inst_cell, inst, known, tc, tq, te
+
+
+def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
+    """The cells' lists: every seam instance in the cells within BAND of it on its face's side of the
+    seam line (as -(2 pair + side) - 1), and every triangle copy in the cells it overlaps that list its
+    own seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters
+    of the cell the listed triangles reach. Cells whose four texels lie in one chart and that no seam
+    crosses list nothing: plain bilinear is exact there, and the edge of that region joins 4-adjacent
+    trustworthy texels, segments of every triangulation near it. Triangles no cell lists are dropped.
+    ``shared_cells``: what ``_shared_cells`` returned."""
+    pos, inst_cell, inst, known, tc, tq, te = shared_cells
+    h, w = table.height, table.width
+    from suture import _native
+
     cells = [inst_cell.astype(np.int64), tc]
     quads = [np.zeros(len(inst), np.uint8), tq]
     ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
