@@ -126,7 +126,7 @@ def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 <<
     h, w = tex.shape[:2]
     t0 = time.perf_counter()
     cmap = ContinuityMap(mesh, w, h)
-    travelers = build_travelers(mesh, w, h)
+    travelers = build_travelers(mesh, w, h, pairs=cmap.pairs, inside=cmap.inside)  # as seams build
     t_build = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         names = write_sidecars(Path(d), "b", cmap.table, travelers, {"resolution": [w, h]})
@@ -244,7 +244,7 @@ def growth(mesh) -> None:
     for size in (1024, 2048, 4096):
         t = time.perf_counter()
         table = build_table(mesh, size, size)
-        trav = build_travelers(mesh, size, size)
+        trav = build_travelers(mesh, size, size, pairs=table.pairs, inside=table.inside)
         secs = time.perf_counter() - t
         with tempfile.TemporaryDirectory() as d:
             names = write_sidecars(Path(d), "b", table, trav, {"resolution": [size, size]})

@@ -24,6 +24,7 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import chain
 
 import numpy as np
 
@@ -89,7 +90,7 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
     ids = np.concatenate([shared[k].ids for k in have])
     base = np.cumsum([0] + [len(shared[k].points) for k in have])[:-1]
     tri = np.concatenate([shared[k].tri + o for k, o in zip(have, base, strict=True)])
-    owner = np.concatenate([np.full(len(shared[k].tri), k) for k in have])
+    owner = np.repeat(have, [len(shared[k].tri) for k in have])
     # boundary edges: used by one triangle
     e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
     key = e[:, 0] * len(pts) + e[:, 1]
@@ -106,8 +107,11 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
     hit = np.flatnonzero(ok)
     inside = [_inside_any(pts, tri, owner, end) for end in (a, b)]
     by_pair = {}
-    for h in hit[np.lexsort((t[hit], pair[hit]))]:
-        by_pair.setdefault(int(pair[h]), []).append(h)
+    order = hit[np.lexsort((t[hit], pair[hit]))]
+    for h, k in zip(order.tolist(), pair[order].tolist(), strict=True):
+        by_pair.setdefault(k, []).append(h)
+    t, u, p_id, q_id = t.tolist(), u.tolist(), ids[edge[:, 0]].tolist(), ids[edge[:, 1]].tolist()
+    inside = [x.tolist() for x in inside]
     for k in have:
         hits = by_pair.get(k, [])
         ends = []
@@ -118,7 +122,7 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
                 ends.append(None)
             else:
                 h = hits[0] if end == 0 else hits[-1]
-                ends.append((float(t[h]), float(u[h]), int(ids[edge[h, 0]]), int(ids[edge[h, 1]])))
+                ends.append((t[h], u[h], p_id[h], q_id[h]))
         out[k] = tuple(ends)
     return out
 
@@ -310,7 +314,7 @@ class _Builder:
             return -1
         at = self.pairs_at.get(v, ())
         for k in [k for k in prefer if k in at] + list(at):
-            c0, c1 = int(self.pair_charts[k, 0]), int(self.pair_charts[k, 1])
+            c0, c1 = self.chart_list[k]
             if (c0, c1) == (chart, other):
                 return 2 * int(k) + 1
             if (c0, c1) == (other, chart):
@@ -595,8 +599,8 @@ class _Builder:
             return
         n = len(clean)
         ring_xy = [q for q, _ in clean]
-        x0, x1 = min(q[0] for q in ring_xy), max(q[0] for q in ring_xy)
-        y0, y1 = min(q[1] for q in ring_xy), max(q[1] for q in ring_xy)
+        xs, ys = zip(*ring_xy, strict=True)
+        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
         for pos, ent in extra:
             pos = (float(pos[0]), float(pos[1]))
             if x0 < pos[0] < x1 and y0 < pos[1] < y1 and _strictly_inside(pos, ring_xy):
@@ -608,13 +612,15 @@ class _Builder:
         own (it crosses itself or another, or repeats another's point) is triangulated alone."""
         if not self.pending:
             return
-        pts, segs, owner = [], [], []
-        for idx, (_, clean, n, _) in enumerate(self.pending):
-            base = len(pts)
-            pts.extend(p for p, _ in clean)
-            owner.extend([idx] * len(clean))
-            segs.extend((base + i, base + (i + 1) % n) for i in range(n))
-        pts_a, owner = np.array(pts), np.array(owner)
+        sizes = np.array([len(c[1]) for c in self.pending])
+        ring_n = np.array([c[2] for c in self.pending])
+        pts_a = np.array([p for c in self.pending for p, _ in c[1]], float).reshape(-1, 2)
+        owner = np.repeat(np.arange(len(self.pending)), sizes)
+        first = np.cumsum(sizes) - sizes  # each polygon's ring: segments i -> i + 1, closed
+        i = np.arange(ring_n.sum()) - np.repeat(np.cumsum(ring_n) - ring_n, ring_n)
+        n = np.repeat(ring_n, ring_n)
+        start = np.repeat(first, ring_n)
+        segs = np.stack([start + i, start + (i + 1) % n], 1)
         bad = np.zeros(len(self.pending), bool)
         # a point two polygons share goes alone (triangle can crash on repeated points)
         order = np.lexsort((pts_a[:, 1], pts_a[:, 0]))
@@ -623,7 +629,6 @@ class _Builder:
         bad[owner[order[:-1][same]]] = True
         keep = ~bad[owner]
         index = np.cumsum(keep) - 1
-        segs = np.array(segs, np.int64).reshape(-1, 2)
         segs = index[segs[keep[segs[:, 0]]]]
         pts_a, owner, kept = pts_a[keep], owner[keep], np.flatnonzero(keep)
         tri = _cdt(pts_a, segs) if len(pts_a) >= 3 else None
@@ -647,15 +652,15 @@ class _Builder:
         order = np.argsort(o, kind="stable")
         tri, o = kept[tri[order]], o[order]  # back to the numbering of all the points
         at = np.searchsorted(o, np.arange(len(self.pending) + 1))
-        base = np.cumsum([0] + [len(c[1]) for c in self.pending])
+        base = np.r_[first, sizes.sum()]
         # a polygon must use every vertex of its ring
-        ring_n = np.array([c[2] for c in self.pending])
         used = np.zeros(int(base[-1]), bool)
         used[tri.reshape(-1)] = True
-        ring = np.concatenate([np.arange(b, b + r) for b, r in zip(base[:-1], ring_n, strict=True)])
+        ring = start + i
         ring_owner = np.repeat(np.arange(len(self.pending)), ring_n)
         bad |= np.bincount(ring_owner[~used[ring]], minlength=len(self.pending)) > 0
-        bad |= at[1:] == at[:-1]
+        bad = (bad | (at[1:] == at[:-1])).tolist()
+        at, base = at.tolist(), base.tolist()
         for idx, (chart, clean, n, pieces) in enumerate(self.pending):
             if not bad[idx]:
                 self.candidates.append(
@@ -685,22 +690,24 @@ class _Builder:
             alive = keep
         if not alive:
             return NonShared()
-        xy, ents, tris, charts, base = [], [], [], [], 0
-        for chart, clean, tri, _ in alive:
+        xy, ents, tris, base = [], [], [], 0
+        for _, clean, tri, _ in alive:
             xy += [p for p, _ in clean]
             ents += [e for _, e in clean]
             tris.append(tri + base)
-            charts.append(np.full(len(tri), chart, np.int32))
             base += len(clean)
-        lengths = np.array([len(e) for e in ents])
-        flat = np.array([x for e in ents for x in e], float).reshape(-1, 3)  # texel, weight, frame
+        charts = np.repeat([c[0] for c in alive], [len(c[2]) for c in alive]).astype(np.int32)
+        lengths = np.fromiter(map(len, ents), np.int64, len(ents))
+        flat = np.array(list(chain.from_iterable(ents)), float).reshape(
+            -1, 3
+        )  # texel, weight, frame
         total = np.repeat(
             np.bincount(np.repeat(np.arange(len(ents)), lengths), flat[:, 1]), lengths
         )
         return NonShared(
             xy=np.array(xy, float).reshape(-1, 2), start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
             texel=flat[:, 0].astype(np.int64), weight=flat[:, 1] / total, frame=flat[:, 2].astype(np.int32),
-            tri=np.concatenate(tris).astype(np.int32), chart=np.concatenate(charts),
+            tri=np.concatenate(tris).astype(np.int32), chart=charts,
         )  # fmt: skip
 
 

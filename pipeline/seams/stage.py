@@ -100,7 +100,7 @@ def build_asset(
         overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
         excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
         table = build_table(m, lw, lh, uv_set, excluded, labels)
-        travelers = build_travelers(m, lw, lh, uv_set, border)
+        travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
         meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
                 "texture": tex.name, "level": level}  # fmt: skip
         names = write_sidecars(folder, base, table, travelers, meta)

@@ -11,6 +11,8 @@ triangulates the others one by one, trying more closings.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 COMBOS = [
@@ -22,37 +24,89 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
-def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
-    """``pairs``: (points (n, 2), segments (m, 2) into points, own count, dup (twins' merge targets,
-    -1 none), axis (2, 2): the seam edge's ends, left (l, 2): texels to leave uncovered) per pair.
-    Returns each pair's triangles as indices into its points, or None where it must go alone."""
+def _ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The concatenation of arange(lo[i], hi[i]) over i."""
+    n = hi - lo
+    return np.arange(n.sum()) - np.repeat(np.cumsum(n) - n - lo, n)
 
-    K = len(pairs)
+
+@dataclass
+class Strips:
+    """The PSLGs of K seam pairs, concatenated: pair i's points are ``pts[base[i] : base[i] + n[i]]``,
+    its own texel centres first (``n_own[i]``), then the twin's carried across; ``segs`` (m, 2) index
+    ``pts``; ``dup`` names, per point, the own point (index within its pair) a carried one landed on, -1
+    none; ``axis`` (K, 2, 2) each seam edge's ends; ``left_pid``, ``left_pts``: the texels each pair must
+    leave uncovered."""
+
+    pts: np.ndarray
+    n: np.ndarray
+    n_own: np.ndarray
+    segs: np.ndarray
+    dup: np.ndarray
+    axis: np.ndarray
+    left_pid: np.ndarray
+    left_pts: np.ndarray
+
+    @property
+    def base(self) -> np.ndarray:
+        return np.cumsum(self.n) - self.n
+
+    @classmethod
+    def of(cls, pairs: list[tuple]) -> Strips:
+        """From per-pair tuples (points (n, 2), segments (m, 2) into points, own count, dup (the twins'
+        merge targets, -1 none), axis (2, 2), left (l, 2))."""
+        n = np.array([len(p[0]) for p in pairs], np.int64)
+        base = np.cumsum(n) - n
+        n_own = np.array([p[2] for p in pairs], np.int64)
+        dup = np.concatenate(
+            [
+                np.r_[np.full(o, -1), np.asarray(p[3], np.int64)]
+                for p, o in zip(pairs, n_own, strict=True)
+            ]
+        )
+        segs = np.concatenate(
+            [
+                np.asarray(p[1], np.int64).reshape(-1, 2) + b
+                for p, b in zip(pairs, base, strict=True)
+            ]
+        )
+        left = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
+        return cls(
+            pts=np.concatenate([p[0] for p in pairs]).reshape(-1, 2), n=n, n_own=n_own, segs=segs,
+            dup=dup, axis=np.array([p[4] for p in pairs], float).reshape(-1, 2, 2),
+            left_pid=np.repeat(np.arange(len(pairs)), [len(x) for x in left]).astype(np.int64),
+            left_pts=np.concatenate(left) if left else np.zeros((0, 2)),
+        )  # fmt: skip
+
+    def pair(self, i: int) -> tuple:
+        """Pair i's PSLG as the tuple ``of`` takes."""
+        b, n, o = int(self.base[i]), int(self.n[i]), int(self.n_own[i])
+        seg = self.segs[(self.segs[:, 0] >= b) & (self.segs[:, 0] < b + n)] - b
+        left = self.left_pts[self.left_pid == i]
+        return self.pts[b : b + n], seg, o, self.dup[b + o : b + n], self.axis[i], left
+
+
+def batch_strips(strips: Strips) -> list[np.ndarray | None]:
+    """Each pair's triangles as indices into its points, or None where it must go alone."""
+
+    K = len(strips.n)
     out: list[np.ndarray | None] = [None] * K
     if not K:
         return out
-    n = np.array([len(p[0]) for p in pairs])
-    base = np.r_[0, np.cumsum(n)[:-1]]
+    n, n_own, pts = strips.n, strips.n_own, strips.pts
+    base = np.cumsum(n) - n
     pid = np.repeat(np.arange(K), n)
     local = np.arange(n.sum()) - base[pid]
-    pts = np.concatenate([p[0] for p in pairs])
-    n_own = np.array([p[2] for p in pairs])
     own = local < n_own[pid]
     # twins that landed on an own centre are merged into it
     target = np.arange(len(pts))
-    dup = np.concatenate([np.asarray(p[3], np.int64) for p in pairs])
-    twin_at = np.flatnonzero(~own)
-    hit = dup >= 0
-    target[twin_at[hit]] = base[pid[twin_at[hit]]] + dup[hit]
+    hit = strips.dup >= 0
+    target[hit] = base[pid[hit]] + strips.dup[hit]
     keep = target == np.arange(len(pts))
-    segs = np.concatenate(
-        [np.asarray(p[1], np.int64).reshape(-1, 2) + b for p, b in zip(pairs, base, strict=True)]
-    )
-    segs = target[segs]
+    segs = target[strips.segs]
     segs = segs[segs[:, 0] != segs[:, 1]]
     seg_pid = pid[segs[:, 0]]
-    a = np.array([p[4][0] for p in pairs], float)
-    b = np.array([p[4][1] for p in pairs], float)
+    a, b = strips.axis[:, 0], strips.axis[:, 1]
     along = ((pts - a[pid]) * (b - a)[pid]).sum(axis=1)
     # ranks of the kept own / twin points of each pair along the seam edge, from either end
     rank = {}
@@ -109,11 +163,7 @@ def batch_strips(pairs: list[tuple]) -> list[np.ndarray | None]:
             ranks[todo, end, slot] = (i, j)
             found[todo, end] += 1
     done = np.zeros(K, bool)
-    left_list = [np.asarray(p[5], float).reshape(-1, 2) for p in pairs]
-    left = (
-        np.repeat(np.arange(K), [len(x) for x in left_list]).astype(np.int64),
-        np.concatenate(left_list),
-    )  # (pair, point) of every pair's texels to leave uncovered
+    left = (strips.left_pid, strips.left_pts)  # (pair, point) of the texels to leave uncovered
     for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
         active = ~done & (found[:, 0] > x) & (found[:, 1] > y)
         if not active.any():
@@ -200,9 +250,10 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
             - np.repeat(np.cumsum(cnt) - cnt, cnt)
             + np.repeat(t_at[q_pid], cnt)
         )
-        A, B, C = pts[g[ti, 0]], pts[g[ti, 1]], pts[g[ti, 2]]
+        corners = pts[g]  # (T, 3, 2)
+        sgn = np.sign(_cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))[ti]
+        A, B, C = corners[ti, 0], corners[ti, 1], corners[ti, 2]
         P = q_pts[qi]
-        sgn = np.sign(_cross(B - A, C - A))
         inside = (
             (_cross(B - A, P - A) * sgn > 1e-9)
             & (_cross(C - B, P - B) * sgn > 1e-9)

@@ -28,7 +28,7 @@ from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
-from suture.pipeline.seams.strips import batch_strips
+from suture.pipeline.seams.strips import Strips, _ranges, batch_strips
 
 RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam edges that cross the
 # square of its eight neighbours' centres (3.4.1)
@@ -309,32 +309,30 @@ def _build_table(
     hit = on & (own_key[at] == cand) if len(own_key) else np.zeros(len(cand), bool)
     dup_all = np.where(hit, at - s0[k1], -1)
     verts, owner, shared = [], [], [None] * len(pairs)
-    todo, inputs = [], []
-    for k in range(len(pairs)):
-        if labels[pairs.f0[k]] in exclude or labels[pairs.f1[k]] in exclude:
-            continue  # a chart sharing texture space with another (3.7): its texels are not its own
-        own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
-        if len(own) + len(twin) < 3 or not len(own) or not len(twin):
-            continue
-        points = np.concatenate([c0[s0[k] : s0[k + 1]], moved_all[s1[k] : s1[k + 1]]])
-        segs = np.concatenate(
-            [g0[e0[k] : e0[k + 1]] - s0[k], g1[e1[k] : e1[k + 1]] - s1[k] + len(own)]
-        )
-        todo.append(k)
-        inputs.append((points, segs, len(own), dup_all[s1[k] : s1[k + 1]],
-                       np.stack([a0[k], b0[k]]), left_p[left_at[k] : left_at[k + 1]]))  # fmt: skip
-    batch = batch_strips(inputs)
-    for k, args, tri in zip(todo, inputs, batch, strict=True):
-        if tri is None:  # alone, away from the strips it met in the batch, else its hull
-            tri = batch_strips([args])[0]
+    # a chart sharing texture space with another (3.7): its texels are not its own
+    ex = np.fromiter(exclude, np.int64, len(exclude))
+    no, nt = np.diff(s0), np.diff(s1)
+    todo = np.flatnonzero(
+        ~np.isin(labels[pairs.f0], ex) & ~np.isin(labels[pairs.f1], ex) & (no > 0) & (nt > 0)
+        & (no + nt >= 3)
+    )  # fmt: skip
+    strips = _strip_inputs(todo, (c0, moved_all, s0, s1, g0, g1, e0, e1, dup_all), a0, b0,
+                           (left_p, left_at))  # fmt: skip
+    batch = batch_strips(strips)
+    retry = [i for i, tri in enumerate(batch) if tri is None]  # together, away from the strips they
+    if retry:  # met in the batch; then alone; then their hulls
+        again = batch_strips(Strips.of([strips.pair(i) for i in retry]))
+        for i, tri in zip(retry, again, strict=True):
+            batch[i] = tri if tri is not None else batch_strips(Strips.of([strips.pair(i)]))[0]
+    base = strips.base.tolist()
+    for i, (k, tri) in enumerate(zip(todo.tolist(), batch, strict=True)):
         if tri is None:
-            tri = _hull(*args[:4])
+            tri = _hull(*strips.pair(i)[:4])
         if not len(tri):
             continue
         own, twin = t0[s0[k] : s0[k + 1]], t1[s1[k] : s1[k + 1]]
-        points = args[0]
         ids = np.concatenate([own, twin | TWIN])
-        shared[k] = Shared(ids=ids, points=points, tri=tri)
+        shared[k] = Shared(ids=ids, points=strips.pts[base[i] : base[i] + len(ids)], tri=tri)
         verts.append(ids[tri])  # triangles no sewing cell lists are dropped by _fill_cells
         owner.append(np.full(len(tri), k, np.int32))
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
@@ -355,6 +353,40 @@ def _build_table(
         )  # fmt: skip
         _fill_cells(table, cells.result())
     return table
+
+
+def _strip_inputs(todo, parts, a0, b0, left) -> Strips:
+    """The PSLGs of the pairs ``todo`` (strips.Strips) from every pair's own centres ``c0`` and carried
+    twin centres ``c1`` (pair k's at s0[k] .. s0[k + 1], s1[k] .. s1[k + 1]), chain segments ``g0``,
+    ``g1`` (pair k's at e0[k] .. e0[k + 1], indexing c0 / c1), twins' merge targets ``dup``, and the
+    left-out texels ``left`` (points, pair k's at at[k] .. at[k + 1])."""
+    c0, c1, s0, s1, g0, g1, e0, e1, dup = parts
+    no, nt = s0[todo + 1] - s0[todo], s1[todo + 1] - s1[todo]
+    n = no + nt
+    base = np.cumsum(n) - n
+    own, twin = _ranges(s0[todo], s0[todo + 1]), _ranges(s1[todo], s1[todo + 1])
+    at_own = own - np.repeat(s0[todo] - base, no)  # where each lands in the concatenation
+    at_twin = twin - np.repeat(s1[todo] - base - no, nt)
+    pts = np.empty((int(n.sum()), 2))
+    pts[at_own], pts[at_twin] = c0[own], c1[twin]
+    dups = np.full(len(pts), -1, np.int64)
+    dups[at_twin] = dup[twin]
+    r0, r1 = _ranges(e0[todo], e0[todo + 1]), _ranges(e1[todo], e1[todo + 1])
+    n0, n1 = e0[todo + 1] - e0[todo], e1[todo + 1] - e1[todo]
+    seg0 = g0[r0] - np.repeat(s0[todo] - base, n0)[:, None]
+    seg1 = g1[r1] - np.repeat(s1[todo] - base - no, n1)[:, None]
+    # pair by pair, own chain first, as the per-pair PSLGs list them
+    order = np.argsort(np.r_[np.repeat(2 * np.arange(len(todo)), n0),
+                             np.repeat(2 * np.arange(len(todo)) + 1, n1)], kind="stable")  # fmt: skip
+    left_p, left_at = left
+    lr = _ranges(left_at[todo], left_at[todo + 1])
+    return Strips(
+        pts=pts, n=n.astype(np.int64), n_own=no.astype(np.int64),
+        segs=np.concatenate([seg0, seg1]).reshape(-1, 2)[order].astype(np.int64), dup=dups,
+        axis=np.stack([a0[todo], b0[todo]], 1),
+        left_pid=np.repeat(np.arange(len(todo)), left_at[todo + 1] - left_at[todo]).astype(np.int64),
+        left_pts=left_p[lr].reshape(-1, 2),
+    )  # fmt: skip
 
 
 class _Associations:

@@ -57,12 +57,22 @@ def _outward(a: np.ndarray, b: np.ndarray, third: np.ndarray) -> np.ndarray:
     return np.where(inward[:, None], -n, n)
 
 
-def build(mesh: Mesh, width: int, height: int, uv_set: str = "st", border: int = 2) -> TravelersMap:
+def build(
+    mesh: Mesh,
+    width: int,
+    height: int,
+    uv_set: str = "st",
+    border: int = 2,
+    pairs: SeamPairs | None = None,
+    inside: np.ndarray | None = None,
+) -> TravelersMap:
     """Security-border quads (border texels wide) on both instances of every seam, with endpoint normals
-    averaged over the seam instances meeting at that UV point, rasterized outside the charts."""
-    pairs = seam_pairs(mesh, uv_set)
+    averaged over the seam instances meeting at that UV point, rasterized outside the charts.
+    ``pairs`` and ``inside`` (the texel centres the charts cover), when the caller has them already
+    (a SewingTable of the same mesh, UV set and size), are not computed again."""
+    pairs = seam_pairs(mesh, uv_set) if pairs is None else pairs
     st = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
-    inside = coverage(st, width, height)
+    inside = coverage(st, width, height) if inside is None else inside
     if not len(pairs):  # no seams: no security border
         return TravelersMap(
             seam=np.full((height, width), -1, np.int32), inside=inside, pairs=pairs, border=border
