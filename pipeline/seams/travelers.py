@@ -102,8 +102,8 @@ def build(
     xy[..., 1] = (1.0 - quads[..., 1]) * height
     tris = np.concatenate([xy[:, [0, 1, 2]], xy[:, [0, 2, 3]]])
     ids, _ = _native.rasterize(np.ascontiguousarray(tris), width, height)
-    instance = np.where(ids >= 0, ids % len(a), -1)
-    side = np.where(instance >= len(pairs), 1, 0)
-    pair = np.where(instance >= len(pairs), instance - len(pairs), instance)
-    seam = np.where((instance >= 0) & ~inside, 2 * pair + side, -1).astype(np.int32)
+    border_texel = (ids >= 0) & ~inside
+    instance = ids[border_texel] % len(a)  # pairs' side-0 instances first, then their side 1
+    seam = np.full((height, width), -1, np.int32)
+    seam[border_texel] = 2 * (instance % len(pairs)) + (instance >= len(pairs))
     return TravelersMap(seam=seam, inside=inside, pairs=pairs, border=border)
