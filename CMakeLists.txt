@@ -14,6 +14,7 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_write.cpp
   native/accessor.cpp
   native/coords.cpp
+  native/cover.cpp
   native/divergence.cpp
   native/raster.cpp
   native/raygen.cpp

@@ -13,6 +13,7 @@
 
 #include "accessor.hpp"
 #include "coords.hpp"
+#include "cover.hpp"
 #include "divergence.hpp"
 #include "errors.hpp"
 #include "gltf_io.hpp"
@@ -524,6 +525,29 @@ NB_MODULE(_native, m) {
       "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
       "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
       "bits.");
+  m.def(
+      "points_covered",
+      [](nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> pts,
+         nb::ndarray<const double, nb::shape<-1, 3, 2>, nb::c_contig, nb::device::cpu> corners,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> lo,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> hi, double eps) {
+        size_t n = pts.shape(0);
+        int64_t T = int64_t(corners.shape(0));
+        if (lo.shape(0) != n || hi.shape(0) != n)
+          throw suture::FormatError("covered: arrays disagree in length");
+        for (size_t q = 0; q < n; ++q)
+          if (lo.data()[q] < 0 || hi.data()[q] < lo.data()[q] || hi.data()[q] > T)
+            throw suture::FormatError("covered: triangle range out of bounds");
+        std::unique_ptr<uint8_t[]> out(new uint8_t[n]);
+        {
+          nb::gil_scoped_release release;
+          suture::points_covered(pts.data(), n, corners.data(), lo.data(), hi.data(), eps, out.get());
+        }
+        return to_numpy(std::move(out), {n});
+      },
+      "points"_a, "corners"_a, "lo"_a, "hi"_a, "eps"_a,
+      "Whether each point lies inside one of the triangles lo[q] .. hi[q], farther than eps from their "
+      "edges.");
   m.def(
       "texel_paths",
       [](nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> start,

@@ -337,6 +337,24 @@ def test_texel_paths_go_around_the_wall_and_refuse_bad_offsets():
             _native.texel_paths(**args)
 
 
+def test_points_covered_only_by_their_own_triangles_and_checks_ranges():
+    """A strip's left-out texel counts as covered only strictly inside one of its own triangles."""
+    import numpy as np
+    from suture import _native
+
+    corners = np.array([[[0, 0], [4, 0], [0, 4]], [[10, 10], [10, 14], [14, 10]]], float)  # ccw, cw
+    pts = np.array([[1, 1], [11, 11], [11, 11], [2, 0], [5, 5]], float)
+    lo = np.array([0, 1, 0, 0, 0], np.int64)
+    hi = np.array([1, 2, 1, 2, 2], np.int64)
+    got = _native.points_covered(pts, corners, lo, hi, 1e-9)
+    # inside; inside its own (clockwise) triangle; not in the range given; on an edge; outside
+    assert got.tolist() == [1, 1, 0, 0, 0]
+    for a, b in [(np.array([0] * 5), np.array([3] * 5)), (np.array([1] * 5), np.array([0] * 5)),
+                 (np.array([-1] * 5), np.array([1] * 5)), (lo[:4], hi[:4])]:  # fmt: skip
+        with pytest.raises(_native.FormatError, match="covered"):
+            _native.points_covered(pts, corners, a.astype(np.int64), b.astype(np.int64), 1e-9)
+
+
 def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
     import numpy as np
     from suture import _native

@@ -243,21 +243,13 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     g, o = g[order], o[order]
     t_at = np.searchsorted(o, np.arange(K + 1))
     if len(q_pts):
-        cnt = (t_at[q_pid + 1] - t_at[q_pid]) * (~bad[q_pid])
-        qi = np.repeat(np.arange(len(q_pts)), cnt)
-        ti = (
-            np.arange(cnt.sum())
-            - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            + np.repeat(t_at[q_pid], cnt)
-        )
-        corners = pts[g]  # (T, 3, 2)
-        sgn = np.sign(_cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))[ti]
-        A, B, C = corners[ti, 0], corners[ti, 1], corners[ti, 2]
-        P = q_pts[qi]
-        inside = (
-            (_cross(B - A, P - A) * sgn > 1e-9)
-            & (_cross(C - B, P - B) * sgn > 1e-9)
-            & (_cross(A - C, P - C) * sgn > 1e-9)
-        )
-        bad[q_pid[qi[inside]]] = True
+        from suture import _native
+
+        lo = t_at[q_pid]
+        hi = np.where(bad[q_pid], lo, t_at[q_pid + 1])
+        covered = _native.points_covered(
+            np.ascontiguousarray(q_pts, np.float64), np.ascontiguousarray(pts[g], np.float64),
+            lo.astype(np.int64), hi.astype(np.int64), 1e-9,
+        )  # fmt: skip
+        bad[q_pid[covered.astype(bool)]] = True
     return [(k, local[g[t_at[k] : t_at[k + 1]]]) for k in np.flatnonzero(~bad)]

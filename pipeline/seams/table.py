@@ -432,7 +432,11 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
         np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
         known, n_inst,
     )  # fmt: skip
-    return pos, inst_cell, inst, known, tc, tq, te
+    # the cells listing a seam instance of each chart, where the non-shared triangles go
+    n_charts = int(max(table.chart.max(), table.pair_charts.max(initial=0))) + 1
+    inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
+    known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
+    return pos, inst_cell, inst, tc, tq, te, n_charts, known_chart
 
 
 def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
@@ -443,7 +447,7 @@ def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
     crosses list nothing: plain bilinear is exact there, and the edge of that region joins 4-adjacent
     trustworthy texels, segments of every triangulation near it. Triangles no cell lists are dropped.
     ``shared_cells``: what ``_shared_cells`` returned."""
-    pos, inst_cell, inst, known, tc, tq, te = shared_cells
+    pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells
     h, w = table.height, table.width
     from suture import _native
 
@@ -452,9 +456,6 @@ def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
     ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
     ns = table.nonshared
     if len(ns):  # in the cells listing a seam instance of their chart, as entries -(m + 1) - 2**40
-        n_charts = int(max(ns.chart.max(), table.pair_charts.max())) + 1
-        inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
-        known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
         xy = ns.xy[ns.tri]
         nc, nq, ne = _native.sew_cells(
             np.ascontiguousarray(np.stack([xy, xy], 1), np.float64),
