@@ -28,29 +28,34 @@ bool in_chart(const ChartCheck &ck, const int32_t *key, const float *f) {
   return false;
 }
 
-}  // namespace
-
-void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
-              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check) {
+// The pass with the row width W known at compile time (W > 0), or the runtime `width` (W == 0), so the
+// averaging loops of the usual widths unroll. The arithmetic is the same in every instance.
+template <size_t W>
+void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t runtime_width,
+                   size_t normal, bool force, float *cur_f, int32_t *cur_key, int8_t *kinds,
+                   const ChartCheck &check) {
+  const size_t width = W ? W : runtime_width;
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
   parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
     for (size_t j = lo; j < hi; ++j) {
+      const size_t b = j / 2, b1 = std::min(b + 1, m - 1);
+      const bool oy = j % 2 == 1;
       for (size_t i = 0; i < n2; ++i) {
-        const size_t out = j * n2 + i, a = i / 2, b = j / 2;
-        const bool ox = i % 2 == 1, oy = j % 2 == 1;
+        const size_t out = j * n2 + i, a = i / 2, a1 = std::min(a + 1, n - 1);
+        const bool ox = i % 2 == 1;
         size_t q[4] = {b * n + a, 0, 0, 0};
         int count = 1;
         if (ox && oy) {
-          q[1] = b * n + std::min(a + 1, n - 1);
-          q[2] = std::min(b + 1, m - 1) * n + a;
-          q[3] = std::min(b + 1, m - 1) * n + std::min(a + 1, n - 1);
+          q[1] = b * n + a1;
+          q[2] = b1 * n + a;
+          q[3] = b1 * n + a1;
           count = 4;
         } else if (ox) {
-          q[1] = b * n + std::min(a + 1, n - 1);
+          q[1] = b * n + a1;
           count = 2;
         } else if (oy) {
-          q[1] = std::min(b + 1, m - 1) * n + a;
+          q[1] = b1 * n + a;
           count = 2;
         }
         if (count == 1) {  // reused
@@ -71,13 +76,15 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
         }
         kinds[out] = 1;
         std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int32_t));
-        float *f = cur_f + out * width;
-        for (size_t c = 0; c < width; ++c) {
-          float s = 0.0f;
-          for (int k = 0; k < count; ++k) s += prev_f[q[k] * width + c];
-          f[c] = s / float(count);
-        }
         if (width == 0) continue;  // classification only: keys, no attributes
+        float *f = cur_f + out * width;
+        const float *p0 = prev_f + q[0] * width, *p1 = prev_f + q[1] * width;
+        if (count == 2) {
+          for (size_t c = 0; c < width; ++c) f[c] = ((0.0f + p0[c]) + p1[c]) / 2.0f;
+        } else {
+          const float *p2 = prev_f + q[2] * width, *p3 = prev_f + q[3] * width;
+          for (size_t c = 0; c < width; ++c) f[c] = ((((0.0f + p0[c]) + p1[c]) + p2[c]) + p3[c]) / 4.0f;
+        }
         if (check.n_looks && !in_chart(check, cur_key + out * 4, f)) {  // a UV off its chart: evaluate
           kinds[out] = 2;
           std::memset(f, 0, width * sizeof(float));
@@ -91,6 +98,20 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
       }
     }
   });
+}
+
+}  // namespace
+
+void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
+              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check) {
+  switch (width) {
+    case 10:
+      return upsample_rows<10>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+    case 13:
+      return upsample_rows<13>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+    default:
+      return upsample_rows<0>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+  }
 }
 
 }  // namespace suture
