@@ -93,8 +93,8 @@ void light_rays(const double *points, const float *normals, const uint32_t *keys
         origins[o] = float(p[0]);
         origins[o + 1] = float(p[1]);
         origins[o + 2] = float(p[2]);
-        tfar[j] = float(d);
         front[j] = (ix * normals[3 * i] + iy * normals[3 * i + 1] + iz * normals[3 * i + 2]) > 0 ? 1 : 0;
+        tfar[j] = front[j] ? float(d) : -1.0f;  // behind the surface: shadowed whatever it hits, not traced
       }
     }
   });

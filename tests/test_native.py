@@ -372,6 +372,9 @@ def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
     far, front = np.zeros(8, np.float32), np.zeros(8, np.uint8)
     _native.light_rays(p, n, keys, 4, [0.0, 0.0, 5.0], 0.5, o, d, far, front)
     assert ((far > 4.4) & (far < 5.6)).all() and front.all()
+    # a light sample behind the surface is shadowed without a ray: tfar -1
+    _native.light_rays(p, n, keys, 4, [0.0, 0.0, -5.0], 0.5, o, d, far, front)
+    assert (far == -1).all() and not front.any()
     with pytest.raises(_native.FormatError, match="ray buffers too small"):
         _native.ao_rays(p, n, keys, 5, o, d)
     with pytest.raises(_native.FormatError, match="ray buffers too small"):

@@ -402,3 +402,21 @@ def test_interpolation_never_crosses_uv_charts(clustered):
     interp = (ir["kinds"] == 1) & ref["rec"].hit & ir["rec"].hit
     far = np.abs(ir["rec"].uv[interp] - ref["rec"].uv[interp]).max(axis=1) > 0.05
     assert interp.sum() > 1000 and far.mean() < 0.01
+
+
+def test_occluded_rays_segments_and_rays_not_to_trace():
+    """A segment is blocked only when the triangle lies inside it; a negative tfar is an empty
+    segment, or, for light samples behind the surface, a ray not traced that counts as blocked."""
+    import numpy as np
+    from suture.pipeline.core.raytrace import build_embree, occluded_rays
+
+    es = build_embree(np.array([[[-1, -1, 1], [1, -1, 1], [0, 1, 1]]], float))  # the plane z = 1
+    o = np.zeros((4, 3), np.float32)
+    d = np.tile(np.array([0, 0, 1], np.float32), (4, 1))
+    far = np.array([2.0, 0.5, -1.0, 2.0], np.float32)
+    assert occluded_rays(es, o, d, far, threads=1).tolist() == [True, False, False, True]
+    hits = occluded_rays(es, o, d, far, threads=1, negative_blocked=True)
+    assert hits.tolist() == [True, False, True, True]
+    away = np.tile(np.array([0, 0, -1], np.float32), (4, 1))  # nothing behind: only tfar -1 blocks
+    got = occluded_rays(es, o, away, far, threads=1, negative_blocked=True)
+    assert got.tolist() == [False, False, True, False]

@@ -54,18 +54,27 @@ def _run_batches(work, n: int, threads: int) -> None:
 
 
 def occluded_rays(
-    es, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray, threads: int = 2
+    es,
+    origins: np.ndarray,
+    dirs: np.ndarray,
+    tfar: np.ndarray,
+    threads: int = 2,
+    negative_blocked: bool = False,
 ) -> np.ndarray:
-    """True where the segment origin + t * dir, 0 < t < tfar, hits a triangle."""
+    """True where the segment origin + t * dir, 0 < t < tfar, hits a triangle. A negative tfar is an
+    empty segment (False), or with ``negative_blocked`` a ray not to trace that counts as blocked:
+    Embree returns at once for a ray whose tfar is below 0 (its mark of an occluded ray), so such rays
+    cost a call and no traversal, without compacting the batch."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
-    far = np.ascontiguousarray(np.maximum(tfar, 0), dtype=np.float32)
+    far = np.ascontiguousarray(tfar if negative_blocked else np.maximum(tfar, 0), dtype=np.float32)
     out = np.zeros(len(o), dtype=bool)
 
     def work(span):
         a, b = span
-        r = es.run(o[a:b], d[a:b], dists=far[a:b].copy(), query="OCCLUDED")
-        out[a:b] = np.asarray(r) == 0
+        f = far[a:b]
+        r = es.run(o[a:b], d[a:b], dists=f.copy(), query="OCCLUDED")
+        out[a:b] = (np.asarray(r) == 0) | (f < 0) if negative_blocked else np.asarray(r) == 0
 
     _run_batches(work, len(o), threads)
     return out

@@ -196,8 +196,9 @@ class Evaluator:
             _native.light_rays(p, normal, pixel, k, [float(c) for c in s.light], float(s.light_radius),
                                buf["o"], buf["d"], buf["far"], buf["front"], s.threads)  # fmt: skip
             o, d, far, front = buf["o"][:n], buf["d"][:n], buf["far"][:n], buf["front"][:n]
-            blocked = occluded_rays(self.es, o, d, far, s.threads)
-            self.rays["shadow"] += len(o)
+            # light samples behind the surface (tfar -1) are shadowed without a ray
+            blocked = occluded_rays(self.es, o, d, far, s.threads, negative_blocked=True)
+            self.rays["shadow"] += int(np.count_nonzero(front))
             rec.shadow[hit] = ((blocked | (front == 0)).reshape(-1, k).sum(axis=1)).astype(
                 np.float32
             ) / np.float32(k)
