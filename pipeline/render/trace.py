@@ -159,8 +159,10 @@ class Evaluator:
         dist = np.sqrt(_dot(to_l, to_l))
         dl = to_l / dist[:, None]
         front = _dot(out.normal[hit].astype(np.float64), dl) > 0
-        blocked = occluded_rays(self.es, p, dl, dist, s.threads)
-        self.rays["light"] += len(p)
+        # a surface facing away from the light is unlit without a ray
+        far = np.where(front, dist, -1.0)
+        blocked = occluded_rays(self.es, p, dl, far, s.threads, negative_blocked=True)
+        self.rays["light"] += int(np.count_nonzero(front))
         out.lit[hit] = front & ~blocked
         return out
 
