@@ -214,15 +214,19 @@ def main() -> None:
             ir = run(asset, replace(opts, mode="irender"))
             m = metrics(ref["image"], ir["image"])
             t_ref, t_ir = ref["stats"]["seconds"]["render"], ir["stats"]["seconds"]["render"]
+            s_ref, s_ir = ref["stats"]["seconds"]["shade"], ir["stats"]["seconds"]["shade"]
             # best of interleaved runs (5 for short renders, 3 otherwise), so timer noise and the first
             # run's warm-up do not decide
             for _ in range(4 if t_ref < 2.0 else 2):
-                t_ref = min(t_ref, run(asset, opts)["stats"]["seconds"]["render"])
-                t_ir = min(
-                    t_ir, run(asset, replace(opts, mode="irender"))["stats"]["seconds"]["render"]
-                )
+                sec = run(asset, opts)["stats"]["seconds"]
+                t_ref, s_ref = min(t_ref, sec["render"]), min(s_ref, sec["shade"])
+                sec = run(asset, replace(opts, mode="irender"))["stats"]["seconds"]
+                t_ir, s_ir = min(t_ir, sec["render"]), min(s_ir, sec["shade"])
+            # render: tracing and interpolation; shading (texture and Lambert per final pixel) is the
+            # same work in both modes and is printed apart, with the speedup it leaves
             print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
-                  f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}")  # fmt: skip
+                  f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}; "
+                  f"shading {s_ref:.3f} / {s_ir:.3f} s, with it {(t_ref + s_ref) / (t_ir + s_ir):.2f}x")  # fmt: skip
             peers = [oidn_peer(asset, opts, t_ir, ref["image"], q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
             for peer in filter(None, peers):
                 print(
