@@ -19,6 +19,7 @@ nanobind_add_module(_native NB_STATIC
   native/raster.cpp
   native/raygen.cpp
   native/sewing.cpp
+  native/shade.cpp
   native/texel_path.cpp
   native/upsample.cpp
   native/weld.cpp)

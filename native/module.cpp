@@ -20,6 +20,7 @@
 #include "raster.hpp"
 #include "raygen.hpp"
 #include "sewing.hpp"
+#include "shade.hpp"
 #include "texel_path.hpp"
 #include "upsample.hpp"
 #include "weld.hpp"
@@ -525,6 +526,65 @@ NB_MODULE(_native, m) {
       "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
       "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
       "bits.");
+  m.def(
+      "bilinear",
+      [](nb::ndarray<nb::ndim<3>, nb::c_contig, nb::device::cpu> tex,
+         nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> uv, int wrap_s,
+         int wrap_t, int threads) {
+        int64_t h = int64_t(tex.shape(0)), w = int64_t(tex.shape(1)), c = int64_t(tex.shape(2));
+        if (h < 1 || w < 1 || c < 1) throw suture::FormatError("bilinear: empty texture");
+        if (wrap_s < 0 || wrap_s > 2 || wrap_t < 0 || wrap_t > 2)
+          throw suture::FormatError("bilinear: bad wrap");
+        size_t n = uv.shape(0);
+        std::unique_ptr<double[]> out(new double[n * size_t(c)]);
+        bool f32 = tex.dtype() == nb::dtype<float>(), f64 = tex.dtype() == nb::dtype<double>();
+        if (!f32 && !f64) throw suture::FormatError("bilinear: texture must be float32 or float64");
+        {
+          nb::gil_scoped_release release;
+          if (f32)
+            suture::bilinear(static_cast<const float *>(tex.data()), h, w, c, uv.data(), n,
+                             suture::Wrap(wrap_s), suture::Wrap(wrap_t), out.get(), threads);
+          else
+            suture::bilinear(static_cast<const double *>(tex.data()), h, w, c, uv.data(), n,
+                             suture::Wrap(wrap_s), suture::Wrap(wrap_t), out.get(), threads);
+        }
+        return to_numpy(std::move(out), {n, size_t(c)});
+      },
+      "texture"_a, "uv"_a, "wrap_s"_a, "wrap_t"_a, "threads"_a = 2,
+      "Bilinear lookups of an (H, W, C) texture at st points (0 repeat, 1 clamp, 2 mirror).");
+  m.def(
+      "lambert",
+      [](nb::ndarray<float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> out,
+         nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> hit,
+         nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> albedo,
+         nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu> color,
+         nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu> pos,
+         nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu> normal,
+         nb::ndarray<const float, nb::ndim<1>, nb::device::cpu> ao,
+         nb::ndarray<const float, nb::ndim<1>, nb::device::cpu> shadow, std::array<double, 3> light,
+         double ambient, double key, int threads) {
+        size_t n = out.shape(0), m = hit.shape(0);
+        if (albedo.shape(0) != m) throw suture::FormatError("lambert: albedo rows disagree");
+        if (color.shape(0) != n || pos.shape(0) != n || normal.shape(0) != n || ao.shape(0) != n ||
+            shadow.shape(0) != n)
+          throw suture::FormatError("lambert: record fields disagree in length");
+        for (size_t k = 0; k < m; ++k)
+          if (hit.data()[k] < 0 || size_t(hit.data()[k]) >= n)
+            throw suture::FormatError("lambert: row out of range");
+        auto field = [](auto &a, bool matrix) {
+          return suture::Field{a.data(), int64_t(a.stride(0)), matrix ? int64_t(a.stride(1)) : 0};
+        };
+        suture::Field fc = field(color, true), fp = field(pos, true), fn = field(normal, true);
+        suture::Field fa = field(ao, false), fs = field(shadow, false);
+        {
+          nb::gil_scoped_release release;
+          suture::lambert(m, hit.data(), albedo.data(), fc, fp, fn, fa, fs, light.data(), ambient, key,
+                          out.data(), threads);
+        }
+      },
+      "out"_a, "hit"_a, "albedo"_a, "color"_a, "pos"_a, "normal"_a, "ao"_a, "shadow"_a, "light"_a,
+      "ambient"_a, "key"_a, "threads"_a = 2,
+      "Lambert shading of the record rows `hit` into `out` (strided record fields read in place).");
   m.def(
       "points_covered",
       [](nb::ndarray<const double, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu> pts,

@@ -355,6 +355,41 @@ def test_points_covered_only_by_their_own_triangles_and_checks_ranges():
             _native.points_covered(pts, corners, a.astype(np.int64), b.astype(np.int64), 1e-9)
 
 
+def test_bilinear_and_lambert_kernels_check_their_input():
+    """The shading kernels: texel centres read their texel exactly, wraps fold indices as numpy's
+    scene.bilinear did, Lambert writes only the hit rows, and bad input raises instead of reading
+    out of bounds."""
+    import numpy as np
+    from suture import _native
+
+    tex = np.arange(2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)  # row 0 at the top
+    uv = np.array([[0.125, 0.75], [0.875, 0.25], [1.125, 0.75], [-0.125, 0.75]])
+    got = _native.bilinear(tex, uv, 0, 0)
+    assert got[0].tolist() == tex[0, 0].tolist() and got[1].tolist() == tex[1, 3].tolist()
+    assert got[2].tolist() == tex[0, 0].tolist()  # repeat: one texel past the right edge
+    assert got[3].tolist() == tex[0, 3].tolist()
+    assert _native.bilinear(tex, uv[3:], 1, 1)[0].tolist() == tex[0, 0].tolist()  # clamp
+    assert _native.bilinear(tex, uv[3:], 2, 2)[0].tolist() == tex[0, 0].tolist()  # mirror
+    with pytest.raises(_native.FormatError, match="bad wrap"):
+        _native.bilinear(tex, uv, 3, 0)
+    with pytest.raises(_native.FormatError, match="float32 or float64"):
+        _native.bilinear(tex.astype(np.int32), uv, 0, 0)
+    out = np.zeros((3, 4), np.float32)
+    rec = np.zeros((3, 3), np.float32)
+    normal = np.tile(np.array([0, 0, 1], np.float32), (3, 1))
+    ones, zeros = np.ones(3, np.float32), np.zeros(3, np.float32)
+    _native.lambert(out, np.array([1], np.int64), np.full((1, 3), 0.5, np.float32), np.ones((3, 3), np.float32),
+                    rec, normal, ones, zeros, [0.0, 0.0, 2.0], 0.3, 0.9)  # fmt: skip
+    np.testing.assert_allclose(out[1], [0.6, 0.6, 0.6, 1.0], rtol=1e-6)  # 0.5 x (0.3 + 0.9)
+    assert not out[[0, 2]].any()
+    with pytest.raises(_native.FormatError, match="row out of range"):
+        _native.lambert(out, np.array([3], np.int64), np.zeros((1, 3), np.float32), rec, rec, normal,
+                        ones, zeros, [0.0, 0.0, 2.0], 0.3, 0.9)  # fmt: skip
+    with pytest.raises(_native.FormatError, match="disagree"):
+        _native.lambert(out, np.array([0], np.int64), np.zeros((1, 3), np.float32), rec[:2], rec,
+                        normal, ones, zeros, [0.0, 0.0, 2.0], 0.3, 0.9)  # fmt: skip
+
+
 def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
     import numpy as np
     from suture import _native

@@ -38,6 +38,9 @@ class Look:
         return (bilinear(self.texture, uv, self.wrap) * self.factor[:3]).astype(np.float32)
 
 
+WRAPS = {"repeat": 0, "clamp": 1, "mirror": 2}
+
+
 def _wrap(i: np.ndarray, n: int, mode: str) -> np.ndarray:
     if mode == "clamp":
         return np.clip(i, 0, n - 1)
@@ -49,17 +52,16 @@ def _wrap(i: np.ndarray, n: int, mode: str) -> np.ndarray:
 
 
 def bilinear(tex: np.ndarray, uv: np.ndarray, wrap=("repeat", "repeat")) -> np.ndarray:
-    h, w = tex.shape[:2]
-    x = uv[:, 0].astype(np.float64) * w - 0.5
-    y = (1.0 - uv[:, 1].astype(np.float64)) * h - 0.5
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
-    xa, xb = _wrap(x0, w, wrap[0]), _wrap(x0 + 1, w, wrap[0])
-    ya, yb = _wrap(y0, h, wrap[1]), _wrap(y0 + 1, h, wrap[1])
-    top = tex[ya, xa] * (1 - fx) + tex[ya, xb] * fx
-    bottom = tex[yb, xa] * (1 - fx) + tex[yb, xb] * fx
-    return top * (1 - fy) + bottom * fy
+    """(N, C) float64 bilinear lookups of an (H, W, C) texture at st points (v up, texel centres at
+    ((i + 0.5) / W, 1 - (j + 0.5) / H)), natively; wrap modes "repeat", "clamp" or "mirror"."""
+    from suture import _native
+
+    t = tex if tex.dtype in (np.float32, np.float64) else tex.astype(np.float64)
+    t = np.ascontiguousarray(t if t.ndim == 3 else t[..., None])
+    out = _native.bilinear(
+        t, np.ascontiguousarray(uv, np.float64).reshape(-1, 2), WRAPS[wrap[0]], WRAPS[wrap[1]]
+    )
+    return out if tex.ndim == 3 else out[:, 0]
 
 
 @dataclass

@@ -243,13 +243,7 @@ def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
     for k in np.unique(rec.look[hit]):
         sel = rec.look[hit] == k
         albedo[sel] = scene.looks[int(k)].albedo(rec.uv[hit][sel])
-    albedo *= rec.color[hit]
-    n = _unit(rec.normal[hit].astype(np.float64))
-    to_l = _unit(settings.light[None, :] - rec.pos[hit])
-    ndl = np.maximum(0.0, _dot(n, to_l))
-    light = AMBIENT * rec.ao[hit].astype(np.float64) + KEY * ndl * (
-        1.0 - rec.shadow[hit].astype(np.float64)
-    )
-    out[hit, :3] = (albedo * light[:, None]).astype(np.float32)
-    out[hit, 3] = 1.0
+    # the record fields are read in place (I-Render's are strided views of its pyramid)
+    _native.lambert(out, hit.astype(np.int64), albedo, rec.color, rec.pos, rec.normal, rec.ao,
+                    rec.shadow, [float(c) for c in settings.light], AMBIENT, KEY, settings.threads)  # fmt: skip
     return out

@@ -1,0 +1,29 @@
+// The renderer's per-pixel shading (pipeline/render/trace.py shade, scene.bilinear), natively.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace suture {
+
+enum class Wrap { repeat = 0, clamp = 1, mirror = 2 };
+
+// Bilinear lookups of an (h, w, c) texture at n st points (v up, texel centres at (i + 0.5) / w): out
+// (n, c) double, in numpy's arithmetic of scene.bilinear (float64 weights, texels promoted exactly).
+template <typename T>
+void bilinear(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, size_t n, Wrap ws, Wrap wt,
+              double *out, int threads);
+
+// A strided float32 field of the sample records: element (i, j) at data[i * row + j * col].
+struct Field {
+  const float *data;
+  int64_t row, col;
+  float at(size_t i, int j = 0) const { return data[int64_t(i) * row + int64_t(j) * col]; }
+};
+
+// out rows hit[0..m): albedo[k] x color x (ambient ao + key (n . l) (1 - shadow)), alpha 1, for the record
+// rows hit[k]; the other rows are left alone. The expressions of trace.shade.
+void lambert(size_t m, const int64_t *hit, const float *albedo, Field color, Field pos, Field normal,
+             Field ao, Field shadow, const double *light, double ambient, double key, float *out,
+             int threads);
+
+}  // namespace suture
