@@ -239,10 +239,15 @@ def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
     hit = np.nonzero(rec.hit)[0]
     if not len(hit):
         return out
-    albedo = np.empty((len(hit), 3), dtype=np.float32)
-    for k in np.unique(rec.look[hit]):
-        sel = rec.look[hit] == k
-        albedo[sel] = scene.looks[int(k)].albedo(rec.uv[hit][sel])
+    look, uv = rec.look[hit], rec.uv[hit]
+    lo, hi = int(look.min()), int(look.max())
+    if lo == hi:  # one material: no per-look selection
+        albedo = np.ascontiguousarray(scene.looks[lo].albedo(uv), np.float32)
+    else:
+        albedo = np.empty((len(hit), 3), dtype=np.float32)
+        for k in np.unique(look):
+            sel = look == k
+            albedo[sel] = scene.looks[int(k)].albedo(uv[sel])
     # the record fields are read in place (I-Render's are strided views of its pyramid)
     _native.lambert(out, hit.astype(np.int64), albedo, rec.color, rec.pos, rec.normal, rec.ao,
                     rec.shadow, [float(c) for c in settings.light], AMBIENT, KEY, settings.threads)  # fmt: skip
