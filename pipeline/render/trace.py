@@ -86,13 +86,13 @@ class Samples:
     @classmethod
     def unpack(cls, f: np.ndarray, i: np.ndarray) -> Samples:
         """The inverse of ``pack``; fields missing from a narrower ``f`` (the pyramid interpolates the
-        first ``SHADED`` or ``UNCOLORED`` columns only) are zeros, colours ones."""
+        first ``SHADED`` or ``UNCOLORED`` columns only) are zeros, colours ones (read-only)."""
         out, col = {}, 0
         for k, w in cls.FLOATS:
             if col + w <= f.shape[1]:
                 v = f[:, col : col + w]
-            else:
-                v = np.full((len(f), w), 1.0 if k == "color" else 0.0, np.float32)
+            else:  # read-only constant views: a final pyramid level of a million rows needs no copies
+                v = np.broadcast_to(np.float32(1.0 if k == "color" else 0.0), (len(f), w))
             col += w
             out[k] = v[:, 0] if w == 1 else v
         return cls(
