@@ -11,6 +11,7 @@ from scipy.sparse import csr_matrix
 from suture.pipeline.cluster.channels import Channel, ChannelData
 from suture.pipeline.cluster.divergence import Divergence
 from suture.pipeline.cluster.scene import Scene
+from suture.pipeline.core.arrays import ranges
 
 
 @dataclass
@@ -70,10 +71,7 @@ def _grow(labels: np.ndarray, seed_of: list[int], active: list[int], adj: csr_ma
     while len(frontier):
         starts, ends = adj.indptr[frontier], adj.indptr[frontier + 1]
         reps = ends - starts
-        nb = adj.indices[
-            np.repeat(starts, reps)
-            + (np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps))
-        ]
+        nb = adj.indices[ranges(starts, ends)]
         cl = np.repeat(labels[frontier], reps)
         free = labels[nb] < 0
         nb, cl = nb[free], cl[free]

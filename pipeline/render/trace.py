@@ -249,6 +249,6 @@ def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
             sel = look == k
             albedo[sel] = scene.looks[int(k)].albedo(uv[sel])
     # the record fields are read in place (I-Render's are strided views of its pyramid)
-    _native.lambert(out, hit.astype(np.int64), albedo, rec.color, rec.pos, rec.normal, rec.ao,
+    _native.lambert(out, hit.astype(np.int64, copy=False), albedo, rec.color, rec.pos, rec.normal, rec.ao,
                     rec.shadow, [float(c) for c in settings.light], AMBIENT, KEY, settings.threads)  # fmt: skip
     return out

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from suture import _native
+from suture.pipeline.core.arrays import ranges
 from suture.pipeline.render.scene import bilinear
 from suture.pipeline.seams.pairs import SeamPairs
 
@@ -52,7 +53,7 @@ def sample_points(pairs: SeamPairs, width: int, height: int, per_texel: int = 4)
     )
     n = np.maximum(1, np.ceil(per_texel * length)).astype(np.int64)
     edge = np.repeat(np.arange(len(pairs)), n)
-    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    k = ranges(0, n)
     t = ((k + 0.5) / n[edge])[:, None]
     p0 = pairs.a0[edge] + t * (pairs.b0[edge] - pairs.a0[edge])
     p1 = pairs.a1[edge] + t * (pairs.b1[edge] - pairs.a1[edge])

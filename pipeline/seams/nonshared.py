@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from itertools import chain
 
 import numpy as np
+from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
 
@@ -617,7 +618,7 @@ class _Builder:
         pts_a = np.array([p for c in self.pending for p, _ in c[1]], float).reshape(-1, 2)
         owner = np.repeat(np.arange(len(self.pending)), sizes)
         first = np.cumsum(sizes) - sizes  # each polygon's ring: segments i -> i + 1, closed
-        i = np.arange(ring_n.sum()) - np.repeat(np.cumsum(ring_n) - ring_n, ring_n)
+        i = ranges(0, ring_n)
         n = np.repeat(ring_n, ring_n)
         start = np.repeat(first, ring_n)
         segs = np.stack([start + i, start + (i + 1) % n], 1)

@@ -5,6 +5,7 @@ cannot be sewn; they are found here and left out of the continuity map with a wa
 from __future__ import annotations
 
 import numpy as np
+from suture.pipeline.core.arrays import ranges
 
 
 def _tri_overlap(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
@@ -35,7 +36,7 @@ def overlapping_charts(
     nx, ny = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
     n = nx * ny
     owner = np.repeat(np.arange(len(t)), n)
-    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    k = ranges(0, n)
     cx, cy = c0[owner, 0] + k % nx[owner], c0[owner, 1] + k // nx[owner]
     key = (cx - cx.min()) * (cy.max() - cy.min() + 1) + (cy - cy.min())
     order = np.argsort(key, kind="stable")

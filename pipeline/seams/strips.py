@@ -24,12 +24,6 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
-def _ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The concatenation of arange(lo[i], hi[i]) over i."""
-    n = hi - lo
-    return np.arange(n.sum()) - np.repeat(np.cumsum(n) - n - lo, n)
-
-
 @dataclass
 class Strips:
     """The PSLGs of K seam pairs, concatenated: pair i's points are ``pts[base[i] : base[i] + n[i]]``,

@@ -24,11 +24,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from suture.pipeline.core.arrays import ranges
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
-from suture.pipeline.seams.strips import Strips, _ranges, batch_strips
+from suture.pipeline.seams.strips import Strips, batch_strips
 
 RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam edges that cross the
 # square of its eight neighbours' centres (3.4.1)
@@ -134,7 +135,7 @@ def _near_all(
     nx, ny = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
     n = nx * ny
     k = np.repeat(np.arange(len(a)), n)
-    r = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    r = ranges(0, n)
     jj, ii = j0[k] + r // np.maximum(nx[k], 1), i0[k] + r % np.maximum(nx[k], 1)
     keep = chart_of[jj, ii] == chart[k]
     k, jj, ii = k[keep], jj[keep], ii[keep]
@@ -222,6 +223,7 @@ def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
     return np.asarray(tri, np.int64)
 
 
+@gc_paused()  # about 10% of the build went to the collector's passes over its tuples
 def build_table(
     mesh: Mesh,
     width: int,
@@ -232,18 +234,6 @@ def build_table(
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
     seams touching the charts in ``exclude`` get no sewing triangles."""
-    with gc_paused():  # about 10% of the build went to the collector's passes over its tuples
-        return _build_table(mesh, width, height, uv_set, exclude, labels)
-
-
-def _build_table(
-    mesh: Mesh,
-    width: int,
-    height: int,
-    uv_set: str = "st",
-    exclude: frozenset[int] = frozenset(),
-    labels: np.ndarray | None = None,
-) -> SewingTable:
     from suture import _native
     from suture.pipeline.core.topology import chart_ids
 
@@ -364,14 +354,14 @@ def _strip_inputs(todo, parts, a0, b0, left) -> Strips:
     no, nt = s0[todo + 1] - s0[todo], s1[todo + 1] - s1[todo]
     n = no + nt
     base = np.cumsum(n) - n
-    own, twin = _ranges(s0[todo], s0[todo + 1]), _ranges(s1[todo], s1[todo + 1])
+    own, twin = ranges(s0[todo], s0[todo + 1]), ranges(s1[todo], s1[todo + 1])
     at_own = own - np.repeat(s0[todo] - base, no)  # where each lands in the concatenation
     at_twin = twin - np.repeat(s1[todo] - base - no, nt)
     pts = np.empty((int(n.sum()), 2))
     pts[at_own], pts[at_twin] = c0[own], c1[twin]
     dups = np.full(len(pts), -1, np.int64)
     dups[at_twin] = dup[twin]
-    r0, r1 = _ranges(e0[todo], e0[todo + 1]), _ranges(e1[todo], e1[todo + 1])
+    r0, r1 = ranges(e0[todo], e0[todo + 1]), ranges(e1[todo], e1[todo + 1])
     n0, n1 = e0[todo + 1] - e0[todo], e1[todo + 1] - e1[todo]
     seg0 = g0[r0] - np.repeat(s0[todo] - base, n0)[:, None]
     seg1 = g1[r1] - np.repeat(s1[todo] - base - no, n1)[:, None]
@@ -379,7 +369,7 @@ def _strip_inputs(todo, parts, a0, b0, left) -> Strips:
     order = np.argsort(np.r_[np.repeat(2 * np.arange(len(todo)), n0),
                              np.repeat(2 * np.arange(len(todo)) + 1, n1)], kind="stable")  # fmt: skip
     left_p, left_at = left
-    lr = _ranges(left_at[todo], left_at[todo + 1])
+    lr = ranges(left_at[todo], left_at[todo + 1])
     return Strips(
         pts=pts, n=n.astype(np.int64), n_own=no.astype(np.int64),
         segs=np.concatenate([seg0, seg1]).reshape(-1, 2)[order].astype(np.int64), dup=dups,
