@@ -1,17 +1,41 @@
-"""The click group, shared options and the error-to-exit-code mapping."""
+"""The click group, the shared options and output helpers, and the error-to-exit-code mapping."""
 
 from __future__ import annotations
 
 import functools
+import importlib
 import json
+import os
 import sys
 import traceback
 from collections.abc import Callable
 
 import click
-from suture.pipeline.core.errors import SutureError
+from suture.cli.progress import Progress
+from suture.pipeline.core.errors import (
+    OptionError,
+    OutputExists,
+    OutsidePath,
+    StaleSidecar,
+    SutureError,
+)
 
 EXIT_INTERNAL = 4
+
+# The commands, imported only when run (or listed by --help): each loads only the stages it uses.
+COMMANDS = {
+    "ingest": "suture.cli.commands:ingest_cmd",
+    "export": "suture.cli.commands:export_cmd",
+    "convert": "suture.cli.commands:convert_cmd",
+    "unwrap": "suture.cli.commands:unwrap_cmd",
+    "inspect": "suture.cli.commands:inspect_cmd",
+    "validate": "suture.cli.commands:validate_cmd",
+    "seams": "suture.cli.seams:seams_group",
+    "cluster": "suture.cli.cluster:cluster_cmd",
+    "render": "suture.cli.render:render_cmd",
+    "cage": "suture.cli.cage:cage_group",
+    "demo": "suture.cli.demo:demo_cmd",
+}
 
 
 class Context:
@@ -47,6 +71,49 @@ def emit_json(data: dict) -> None:
     click.echo(json.dumps(data, indent=2, sort_keys=True))
 
 
+def flag_of(option: str) -> str:
+    """The current command's flag for an options field: the click option of that name, else --name."""
+    ctx = click.get_current_context(silent=True)
+    for p in ctx.command.params if ctx is not None else ():
+        if p.name == option and isinstance(p, click.Option):
+            return max(p.opts, key=len)
+    return "--" + option.replace("_", "-")
+
+
+def message(e: SutureError) -> str:
+    """The error's one line as the command line says it: the flag that changes the outcome added."""
+    if isinstance(e, OptionError):
+        text = f"{flag_of(e.option)} {e.problem}"
+        return f"{e.path}: {text}" if e.path else text
+    hint = {
+        OutputExists: "use --force to replace it",
+        OutsidePath: "refused; use --allow-external to read it",
+        StaleSidecar: "rebuild it with suture seams build --force",
+    }
+    for kind, text in hint.items():
+        if isinstance(e, kind):
+            return f"{e} ({text})"
+    return str(e)
+
+
+def _fail(code: int, text: str, path: str | None, as_json: bool) -> None:
+    if as_json:
+        click.echo(
+            json.dumps({"error": {"code": code, "message": text, "file": path}}, sort_keys=True)
+        )
+    click.echo(f"suture: {'internal ' if code == EXIT_INTERNAL else ''}error: {text}", err=True)
+    sys.exit(code)
+
+
+def _closed_stdout() -> None:
+    """stdout's reader went away (``| head``): not an error for a command-line tool."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except OSError:
+        pass
+    sys.exit(0)
+
+
 def common(fn: Callable) -> Callable:
     """Adds --quiet and --debug, and maps errors to one line and an exit code."""
 
@@ -62,22 +129,24 @@ def common(fn: Callable) -> Callable:
         except SutureError as e:
             if debug:
                 traceback.print_exc()
-            click.echo(f"suture: error: {e}", err=True)
-            sys.exit(e.exit_code)
+            _fail(e.exit_code, message(e), e.path, c.json)
         except click.exceptions.ClickException:
             raise
         except KeyboardInterrupt:
             click.echo("suture: interrupted", err=True)
             sys.exit(130)
+        except BrokenPipeError:
+            _closed_stdout()
         except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit code 4
             if debug:
                 traceback.print_exc()
             first = str(e).strip().splitlines()[0] if str(e).strip() else ""
-            click.echo(
-                f"suture: internal error: {type(e).__name__}: {first} (run with --debug for the traceback)",
-                err=True,
+            _fail(
+                EXIT_INTERNAL,
+                f"{type(e).__name__}: {first} (run with --debug for the traceback)",
+                None,
+                c.json,
             )
-            sys.exit(EXIT_INTERNAL)
 
     return wrapper
 
@@ -92,7 +161,34 @@ def force_option(fn: Callable) -> Callable:
     return click.option("--force", "-f", is_flag=True, help="Replace existing outputs.")(fn)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+def progress_for(title: str):
+    """The stderr progress line of a long stage (off with --quiet, --json or when not a terminal)."""
+    c = ctx_obj()
+    return Progress(c.quiet or c.json, title)
+
+
+class LazyGroup(click.Group):
+    """A group whose commands are imported when used, so a command loads only what it needs."""
+
+    def __init__(self, *args, lazy: dict[str, str], **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.lazy = lazy
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in self.lazy:
+            module, attr = self.lazy[name].split(":")
+            return getattr(importlib.import_module(module), attr)
+        return super().get_command(ctx, name)
+
+
+@click.group(
+    cls=LazyGroup,
+    lazy=COMMANDS,
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+)
 @click.version_option(package_name="suture", prog_name="suture")
 def cli() -> None:
     """suture: meshes to production USD and glTF assets, with seam, cage and cluster stages.

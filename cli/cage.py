@@ -5,10 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import cli, common, emit_json, force_option, json_option, say
+from suture.cli.app import common, emit_json, force_option, json_option, say
+from suture.pipeline.cages.stage import (
+    BindOptions,
+    DeformOptions,
+    InfluenceOptions,
+    bind_asset,
+    deform_asset,
+    influence_asset,
+)
 
 
-@cli.group(
+@click.group(
     "cage",
     epilog="Example: suture cage bind build/model --cages rig.usda && suture cage deform build/model --pose posed.usda",
 )
@@ -22,80 +30,50 @@ def cage_group() -> None:
 )
 @click.argument("asset", type=click.Path(path_type=Path))
 @click.option(
-    "--cages",
-    "cages_file",
-    required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
+    "--cages", "cages_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
     help="USD/OBJ/glTF file of closed cage meshes (mesh names are cage names).",
-)
+)  # fmt: skip
 @click.option(
-    "--coords",
-    type=click.Choice(["mvc", "gc", "hc"]),
-    default="mvc",
-    show_default=True,
+    "--coords", type=click.Choice(["mvc", "gc", "hc"]), default="mvc", show_default=True,
     help="Coordinates of cages (and join cages) without their own setting.",
-)
+)  # fmt: skip
 @click.option(
-    "--per-cage",
-    "per_cage",
-    type=click.Path(dir_okay=False, path_type=Path),
+    "--per-cage", "per_cage", type=click.Path(dir_okay=False, path_type=Path),
     help='JSON: {"cages": {"name": {"coords": "gc", "h": 0.4, "parent": "P", "borders": {"other": 0.3}}}}.',
-)
+)  # fmt: skip
 @click.option(
-    "--h",
-    "h",
-    default=0.6,
-    show_default=True,
-    type=click.FloatRange(0, 1, min_open=True),
+    "--h", "h", default=0.6, show_default=True, type=click.FloatRange(0, 1, min_open=True),
     help="Boundary weight parameter of Eq. 20.",
-)
+)  # fmt: skip
 @click.option(
-    "--distance",
-    type=click.Choice(["auto", "mvc", "hc"]),
-    default="auto",
-    show_default=True,
+    "--distance", type=click.Choice(["auto", "mvc", "hc"]), default="auto", show_default=True,
     help="Coordinates for Omega's distances (Eq. 16): auto = MVC in convex join cages, HC otherwise.",
-)
+)  # fmt: skip
 @force_option
 @json_option
 @common
-def bind_cmd(
-    asset: Path,
-    cages_file: Path,
-    coords: str,
-    per_cage: Path | None,
-    h: float,
-    distance: str,
-    force: bool,
-    as_json: bool,
-) -> None:
+def bind_cmd(asset: Path, cages_file: Path, coords: str, per_cage: Path | None, h: float, distance: str,
+             force: bool, as_json: bool) -> None:  # fmt: skip
     """Bind every mesh of ASSET to the cages; writes cage.usdc (cage prims and sparse bindings)."""
-    from suture.pipeline.cages.stage import bind_asset, read_description
-
-    rep = bind_asset(
-        asset, cages_file, coords, read_description(per_cage), h, force=force, distance=distance
-    )
+    r = bind_asset(asset, cages_file, BindOptions(coords, per_cage, h, distance, force))
     if as_json:
-        emit_json(rep)
+        emit_json(r.report())
         return
-    for c in rep["cages"]:
+    for c in r.cages:
         say(
-            f"cage {c['name']}: {c['coords']}, h {c['h']}, {c['vertices']} vertices, neighbours {', '.join(c['neighbours']) or '-'}"
+            f"cage {c.name}: {c.coords}, h {c.h}, {c.vertices} vertices, neighbours {', '.join(c.neighbours) or '-'}"
         )
-    for m in rep["meshes"]:
-        say(f"{m['mesh']}: {m['points']} points, {m['weights']} stored weights")
-    say(f"wrote {rep['layer']}")
+    for m in r.meshes:
+        say(f"{m.mesh}: {m.points} points, {m.weights} stored weights")
+    say(f"wrote {r.layer}")
 
 
 @cage_group.command("deform", epilog="Example: suture cage deform build/model --pose posed.usda")
 @click.argument("asset", type=click.Path(path_type=Path))
 @click.option(
-    "--pose",
-    "pose",
-    required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
+    "--pose", "pose", required=True, type=click.Path(dir_okay=False, path_type=Path),
     help="USD file with the cage meshes (matched by name), moved, optionally time-sampled.",
-)
+)  # fmt: skip
 @click.option(
     "-o",
     "--output",
@@ -109,22 +87,14 @@ def bind_cmd(
 @common
 def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) -> None:
     """Write the meshes' deformed points (time samples for animated poses) into deform.usdc."""
-    from suture.pipeline.cages.stage import deform_asset
-
-    if "/" in layer or not layer.endswith((".usda", ".usdc")):
-        from suture.pipeline.core.errors import UsageError
-
-        raise UsageError(f"-o takes a layer file name ending in .usda or .usdc, not '{layer}'")
-    rep = deform_asset(asset, pose, layer, force=force)
+    r = deform_asset(asset, pose, DeformOptions(layer, force))
     if as_json:
-        emit_json(rep)
+        emit_json(r.report())
         return
-    say(
-        f"posed cages: {', '.join(rep['cages_posed'])}; {len(rep['time_samples']) or 'no'} time samples"
-    )
-    if rep["ignored"]:
-        say(f"ignored meshes that name no cage: {', '.join(rep['ignored'])}")
-    say(f"wrote {rep['layer']}")
+    say(f"posed cages: {', '.join(r.cages_posed)}; {len(r.time_samples) or 'no'} time samples")
+    if r.ignored:
+        say(f"ignored meshes that name no cage: {', '.join(r.ignored)}")
+    say(f"wrote {r.layer}")
 
 
 @cage_group.command("influence", epilog="Example: suture cage influence build/model")
@@ -134,10 +104,8 @@ def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) 
 @common
 def influence_cmd(asset: Path, force: bool, as_json: bool) -> None:
     """Paint the boundary weight b (Fig. 50) as a blue-red displayColor in influence.usda."""
-    from suture.pipeline.cages.stage import influence_asset
-
-    rep = influence_asset(asset, force=force)
+    r = influence_asset(asset, InfluenceOptions(force))
     if as_json:
-        emit_json(rep)
+        emit_json(r.report())
         return
-    say(f"wrote {rep['layer']}")
+    say(f"wrote {r.layer}")

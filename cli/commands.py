@@ -5,95 +5,82 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import cli, common, emit_json, force_option, json_option, say, warn
-from suture.cli.progress import Progress
-from suture.pipeline import __version__, export, ingest
-from suture.pipeline.core.errors import UsageError, ValidationFailed
-from suture.pipeline.core.layers import root_layer_path, write_asset_dir
+from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
+from suture.pipeline import ingest, validate
+from suture.pipeline.core.errors import ValidationFailed
+from suture.pipeline.export import WriteOptions
+from suture.pipeline.export.stage import ExportOptions, export_file
+from suture.pipeline.ingest.stage import IngestOptions, ingest_file
+from suture.pipeline.inspect import InspectOptions, inspect_file
+from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
 allow_external_option = click.option(
     "--allow-external", is_flag=True, help="Allow URIs that point outside the input file's folder."
 )
 
 
-def _load(path: str, allow_external: bool = False):
-    asset = ingest.load(path, allow_external=allow_external)
-    for w in asset.warnings:
-        warn(f"{path}: {w}")
-    return asset
+def _warn_all(source, warnings) -> None:
+    for w in warnings:
+        warn(f"{source}: {w}")
 
 
-@cli.command("ingest", epilog="Example: suture ingest model.glb -o build/model")
-@click.argument("input", type=click.Path(dir_okay=False, path_type=str))
+@click.command("ingest", epilog="Example: suture ingest model.glb -o build/model")
+@click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "-o",
     "--output",
     "out",
     required=True,
-    type=click.Path(path_type=str),
+    type=click.Path(path_type=Path),
     help="Asset folder to write.",
 )
 @allow_external_option
 @force_option
 @json_option
 @common
-def ingest_cmd(input: str, out: str, allow_external: bool, force: bool, as_json: bool) -> None:
+def ingest_cmd(input: Path, out: Path, allow_external: bool, force: bool, as_json: bool) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    asset = _load(input, allow_external)
-    root = write_asset_dir(asset, Path(out), __version__, force=force)
-    tris = sum(m.triangles.shape[0] for m in asset.meshes)
+    r = ingest_file(input, out, IngestOptions(ingest.ReadOptions(allow_external), force))
+    _warn_all(input, r.warnings)
     if as_json:
-        emit_json(
-            {
-                "asset": str(root),
-                "meshes": len(asset.meshes),
-                "triangles": tris,
-                "textures": len(asset.textures),
-                "warnings": asset.warnings,
-            }
-        )
-    say(
-        f"wrote {root} ({len(asset.meshes)} meshes, {tris} triangles, {len(asset.textures)} textures)"
+        emit_json(r.report())
+    say(f"wrote {r.asset} ({r.meshes} meshes, {r.triangles} triangles, {r.textures} textures)")
+
+
+def _export(source: Path, out: Path, allow_external: bool, force: bool) -> None:
+    r = export_file(
+        source, out, ExportOptions(ingest.ReadOptions(allow_external), WriteOptions(force))
     )
+    _warn_all(source, r.warnings)
+    say("wrote " + ", ".join(str(p) for p in r.files))
 
 
-@cli.command("export", epilog="Example: suture export build/model -o dist/model.glb")
-@click.argument("asset", type=click.Path(path_type=str))
+@click.command("export", epilog="Example: suture export build/model -o dist/model.glb")
+@click.argument("asset", type=click.Path(path_type=Path))
 @click.option(
-    "-o",
-    "--output",
-    "out",
-    required=True,
-    type=click.Path(path_type=str),
+    "-o", "--output", "out", required=True, type=click.Path(path_type=Path),
     help="Output file: .glb .gltf .usda .usdc .usdz .obj",
-)
+)  # fmt: skip
 @force_option
 @common
-def export_cmd(asset: str, out: str, force: bool) -> None:
+def export_cmd(asset: Path, out: Path, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    written = export.save(_load(asset), Path(out), force=force)
-    say("wrote " + ", ".join(str(p) for p in written))
+    _export(asset, out, False, force)
 
 
-@cli.command("convert", epilog="Example: suture convert model.obj model.usdz")
-@click.argument("input", type=click.Path(dir_okay=False, path_type=str))
-@click.argument("output", type=click.Path(path_type=str))
+@click.command("convert", epilog="Example: suture convert model.obj model.usdz")
+@click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("output", type=click.Path(path_type=Path))
 @allow_external_option
 @force_option
 @common
-def convert_cmd(input: str, output: str, allow_external: bool, force: bool) -> None:
+def convert_cmd(input: Path, output: Path, allow_external: bool, force: bool) -> None:
     """Convert between any supported formats in one step (USD output is self-contained)."""
-    if Path(output).suffix.lower() not in export.OUTPUT_FORMATS:
-        raise UsageError(
-            f"unsupported output format '{Path(output).suffix or output}' (supported: {', '.join(export.OUTPUT_FORMATS)})",
-            output,
-        )
-    written = export.save(_load(input, allow_external), Path(output), force=force)
-    say("wrote " + ", ".join(str(p) for p in written))
+    _export(input, output, allow_external, force)
 
 
-@cli.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
-@click.argument("asset", type=click.Path(path_type=str))
+@click.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
+@click.argument("asset", type=click.Path(path_type=Path))
 @click.option(
     "--resolution",
     default=1024,
@@ -117,88 +104,72 @@ def convert_cmd(input: str, output: str, allow_external: bool, force: bool) -> N
 @json_option
 @common
 def unwrap_cmd(
-    asset: str, resolution: int, padding: int, bake_field: bool, force: bool, as_json: bool
+    asset: Path, resolution: int, padding: int, bake_field: bool, force: bool, as_json: bool
 ) -> None:
     """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in uv.usdc."""
-    from suture.pipeline.unwrap import unwrap_asset
-
-    root_layer_path(Path(asset))
-    progress = Progress(bool(as_json) or click.get_current_context().obj.quiet, "unwrap")
-    summary = unwrap_asset(
-        Path(asset), resolution, padding, force=force, bake=bake_field, progress=progress
-    )
+    progress = progress_for("unwrap")
+    opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force)
+    r = unwrap_asset(asset, opts, progress)
     progress.done()
     if as_json:
-        emit_json(summary)
+        emit_json(r.report())
         return
-    for m in summary["meshes"]:
-        tex = f", texture {m['texture']}" if m["texture"] else ""
+    for m in r.meshes:
+        tex = f", texture {m.texture}" if m.texture else ""
         say(
-            f"{m['mesh']}: {m['charts']} charts, utilization {m['utilization']:.1%}, L2 stretch {m['l2_stretch']:.3f} (max {m['max_stretch']:.3f}){tex}"
+            f"{m.mesh}: {m.charts} charts, utilization {m.utilization:.1%}, L2 stretch {m.l2_stretch:.3f} (max {m.max_stretch:.3f}){tex}"
         )
-    for p in summary["skipped"]:
+    for p in r.skipped:
         say(f"{p}: has UVs, kept (use --force to unwrap it too)")
-    say(f"wrote {summary['layer']}" if summary["layer"] else "nothing to unwrap")
+    say(f"wrote {r.layer}" if r.layer else "nothing to unwrap")
 
 
-@cli.command("inspect", epilog="Example: suture inspect build/model --json")
-@click.argument("asset", type=click.Path(path_type=str))
+@click.command("inspect", epilog="Example: suture inspect build/model --json")
+@click.argument("asset", type=click.Path(path_type=Path))
 @allow_external_option
 @json_option
 @common
-def inspect_cmd(asset: str, allow_external: bool, as_json: bool) -> None:
+def inspect_cmd(asset: Path, allow_external: bool, as_json: bool) -> None:
     """Report meshes, triangles, UV charts, seams, materials, textures, layers and defects."""
-    from suture.pipeline.inspect import inspect_asset
-
-    p = Path(asset)
-    root = root_layer_path(p) if p.is_dir() else p
-    report = inspect_asset(_load(asset, allow_external), root)
+    r = inspect_file(asset, InspectOptions(ingest.ReadOptions(allow_external)))
+    _warn_all(asset, r.warnings)
     if as_json:
-        emit_json(report)
+        emit_json(r.report())
         return
+    say(f"{asset}: {r.meshes_count} meshes, {r.triangles} triangles, {r.vertices} vertices")
+    say(f"  UV sets {', '.join(r.uv_sets) or '-'}; {r.uv_charts} charts, {r.seam_edges} seam edges")
     say(
-        f"{asset}: {report['meshes_count']} meshes, {report['triangles']} triangles, {report['vertices']} vertices"
+        f"  defects: {r.degenerate_triangles} degenerate triangles, {r.nonmanifold_edges} non-manifold edges, {r.boundary_edges} boundary edges"
     )
+    say(f"  materials: {', '.join(r.materials) or '-'}")
+    for t in r.textures:
+        say(f"  texture {t.name}: {t.width}x{t.height}")
+    for layer in r.layers:
+        say(f"  layer {layer.layer}{'' if layer.exists else ' (missing)'}")
+    b = r.bounds
     say(
-        f"  UV sets {', '.join(report['uv_sets']) or '-'}; {report['uv_charts']} charts, {report['seam_edges']} seam edges"
+        f"  bounds {tuple(round(x, 6) for x in b.min)} .. {tuple(round(x, 6) for x in b.max)}; metersPerUnit {r.meters_per_unit}, upAxis {r.up_axis}"
     )
-    say(
-        f"  defects: {report['degenerate_triangles']} degenerate triangles, {report['nonmanifold_edges']} non-manifold edges, {report['boundary_edges']} boundary edges"
-    )
-    say(f"  materials: {', '.join(report['materials']) or '-'}")
-    for t in report["textures"]:
-        say(f"  texture {t['name']}: {t['width']}x{t['height']}")
-    for layer in report["layers"]:
-        say(f"  layer {layer['layer']}{'' if layer['exists'] else ' (missing)'}")
-    b = report["bounds"]
-    say(
-        f"  bounds {tuple(round(x, 6) for x in b['min'])} .. {tuple(round(x, 6) for x in b['max'])}; metersPerUnit {report['meters_per_unit']}, upAxis {report['up_axis']}"
-    )
-    for m in report["meshes"]:
+    for m in r.meshes:
         say(
-            f"  mesh {m['path'] or m['name']}: {m['triangles']} triangles, {m['vertices']} vertices, {m['uv_charts']} charts, {m['seam_edges']} seams"
+            f"  mesh {m.path or m.name}: {m.triangles} triangles, {m.vertices} vertices, {m.uv_charts} charts, {m.seam_edges} seams"
         )
 
 
-@cli.command(
+@click.command(
     "validate", epilog="Example: suture validate build/model --json || echo 'asset is invalid'"
 )
-@click.argument("asset", type=click.Path(path_type=str))
+@click.argument("asset", type=click.Path(path_type=Path))
 @json_option
 @common
-def validate_cmd(asset: str, as_json: bool) -> None:
+def validate_cmd(asset: Path, as_json: bool) -> None:
     """Run every USD validator and suture's primvar size checks; exit 1 when any fails."""
-    from suture.pipeline.validate import validate_stage
-
-    report = validate_stage(Path(asset))
+    r = validate.validate_asset(asset)
     if as_json:
-        emit_json(report)
+        emit_json(r.report())
     else:
-        for line in report["usd_validation"] + report["primvar_sizes"]:
+        for line in r.errors:
             click.echo(f"  {line}")
-        say(f"{report['file']}: {'ok' if report['ok'] else 'FAILED'}")
-    if not report["ok"]:
-        raise ValidationFailed(
-            f"{len(report['usd_validation']) + len(report['primvar_sizes'])} validation errors",
-            report["file"],
-        )
+        say(f"{r.file}: {'ok' if r.ok else 'FAILED'}")
+    if not r.ok:
+        raise ValidationFailed(f"{len(r.errors)} validation errors", r.file)

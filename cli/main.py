@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from suture.cli import cage, cluster, commands, demo, render, seams  # noqa: F401 - registers the commands
 from suture.cli.app import cli
 
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import cli, common, emit_json, force_option, json_option, say
+from suture.cli.app import common, emit_json, force_option, json_option, say
 from suture.pipeline.core.errors import UsageError
+from suture.pipeline.render.stage import AOVS, MODES, RenderOptions, compare, render_to
 
 
-def _background(text: str) -> tuple[float, float, float, float]:
+def _background(text: str) -> tuple[float, ...]:
     if text == "transparent":
         return (0.0, 0.0, 0.0, 0.0)
     try:
@@ -18,10 +19,24 @@ def _background(text: str) -> tuple[float, float, float, float]:
         v = []
     if len(v) not in (3, 4):
         raise UsageError(f"--background takes r,g,b (linear, 0..1) or 'transparent', not '{text}'")
-    return (v[0], v[1], v[2], v[3] if len(v) == 4 else 1.0)
+    return tuple(v) if len(v) == 4 else (*v, 1.0)
 
 
-@cli.command(
+class PassesType(click.ParamType):
+    """A pass count or "auto"."""
+
+    name = "N|auto"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) or value == "auto":
+            return value
+        try:
+            return int(value)
+        except ValueError:
+            self.fail(f"takes a number or 'auto', not '{value}'", param, ctx)
+
+
+@click.command(
     "render",
     epilog="Example: suture render build/model -o shot.png --mode irender --width 1025 --height 1025 --stats stats.json",
 )
@@ -34,15 +49,11 @@ def _background(text: str) -> tuple[float, float, float, float]:
     type=click.Path(path_type=Path),
     help="Image (.exr linear, .png sRGB), or a folder with --compare.",
 )
+@click.option("--mode", type=click.Choice(MODES), default="reference", show_default=True)
 @click.option(
-    "--mode", type=click.Choice(["reference", "irender"]), default="reference", show_default=True
-)
-@click.option(
-    "--passes",
-    default="auto",
-    show_default=True,
-    help="I-Render passes (1..8) or auto (pass control).",
-)
+    "--passes", default="auto", show_default=True, type=PassesType(),
+    help="I-Render passes (1..5) or auto (pass control).",
+)  # fmt: skip
 @click.option("--width", default=512, show_default=True, type=click.IntRange(1, 16384))
 @click.option("--height", default=512, show_default=True, type=click.IntRange(1, 16384))
 @click.option(
@@ -54,7 +65,7 @@ def _background(text: str) -> tuple[float, float, float, float]:
     "--fov",
     default=35.0,
     show_default=True,
-    type=click.FloatRange(1, 170),
+    type=click.FloatRange(0, 180, min_open=True, max_open=True),
     help="Vertical field of view in degrees (framed views).",
 )
 @click.option("--shadow-samples", default=16, show_default=True, type=click.IntRange(0, 4096))
@@ -81,7 +92,7 @@ def _background(text: str) -> tuple[float, float, float, float]:
 )
 @click.option(
     "--aov",
-    type=click.Choice(["beauty", "clusters", "mask", "depth", "normal", "albedo"]),
+    type=click.Choice(AOVS),
     default="beauty",
     show_default=True,
 )
@@ -93,6 +104,7 @@ def _background(text: str) -> tuple[float, float, float, float]:
 )
 @click.option(
     "--compare",
+    "compare_flag",
     is_flag=True,
     help="Write reference and I-Render images, the FLIP error map and compare.json into OUTPUT.",
 )
@@ -100,28 +112,24 @@ def _background(text: str) -> tuple[float, float, float, float]:
 @force_option
 @json_option
 @common
-def render_cmd(asset: Path, out: Path, mode: str, passes: str, width: int, height: int, view: str | None, fov: float,
+def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int, height: int, view: str | None, fov: float,
                shadow_samples: int, ao_samples: int, ao_radius: float, background: str, time_code: float | None, aov: str,
-               stats_path: Path | None, compare: bool, threads: int, force: bool, as_json: bool) -> None:  # fmt: skip
+               stats_path: Path | None, compare_flag: bool, threads: int, force: bool, as_json: bool) -> None:  # fmt: skip
     """Render an asset on Embree: the reference ray tracer or I-Render's interpolated passes."""
-    from suture.pipeline.render.stage import RenderOptions, render_to
-    from suture.pipeline.render.stage import compare as run_compare
-
     opts = RenderOptions(width=width, height=height, mode=mode, passes=passes, view=view, fov=fov, shadow_samples=shadow_samples,
                          ao_samples=ao_samples, ao_radius=ao_radius, background=_background(background), time=time_code,
-                         threads=threads)  # fmt: skip
-    if compare:
-        report = run_compare(asset, out, opts, force=force)
+                         threads=threads, aov=aov, force=force)  # fmt: skip
+    if compare_flag:
+        rep = compare(asset, out, opts)
         if as_json:
-            emit_json(report)
+            emit_json(rep.report())
             return
         say(f"wrote {out}/reference.png, irender.png, error.png, mask.png, compare.json")
         say(
-            f"PSNR {report['psnr']} dB, mean FLIP {report['mean_flip']}, {report['passes']} passes, evaluated {report['evaluated_fraction']:.1%}, speedup {report['speedup']}x"
+            f"PSNR {rep.psnr} dB, mean FLIP {rep.mean_flip}, {rep.passes} passes, evaluated {rep.evaluated_fraction:.1%}, speedup {rep.speedup}x"
         )
         return
-    r = render_to(asset, out, opts, aov=aov, stats_path=stats_path, force=force)
-    stats = r["stats"]
+    stats = render_to(asset, out, opts, stats_path).stats
     if as_json:
         emit_json(stats)
         return

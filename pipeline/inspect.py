@@ -2,99 +2,176 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pxr import Sdf
+from suture.pipeline import ingest
 from suture.pipeline.core.images import texture_size
+from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.results import Result
 from suture.pipeline.core.topology import chart_ids, degenerate_count, edge_stats, seam_mask
 
+TOTALS = (
+    "triangles",
+    "vertices",
+    "uv_charts",
+    "seam_edges",
+    "degenerate_triangles",
+    "boundary_edges",
+    "nonmanifold_edges",
+)
 
-def _bounds(points: np.ndarray) -> dict:
-    if len(points) == 0:
-        return {"min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}
-    return {"min": [float(x) for x in points.min(0)], "max": [float(x) for x in points.max(0)]}
+
+@dataclass(frozen=True)
+class InspectOptions:
+    read: ingest.ReadOptions = ingest.ReadOptions()
 
 
-def layers_of(path: Path) -> list[dict]:
+@dataclass(frozen=True)
+class Bounds:
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+
+    @classmethod
+    def of(cls, points: np.ndarray) -> Bounds:
+        if len(points) == 0:
+            return cls((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        return cls(tuple(float(x) for x in points.min(0)), tuple(float(x) for x in points.max(0)))
+
+
+@dataclass(frozen=True)
+class MeshInfo:
+    name: str
+    path: str
+    triangles: int
+    vertices: int
+    uv_sets: tuple[str, ...]
+    uv_charts: int  # of the st set (else the first)
+    seam_edges: int
+    uv: dict  # {uv set: {"charts": n, "seam_edges": n}}
+    normals: bool
+    colors: bool
+    material: str | None
+    degenerate_triangles: int
+    boundary_edges: int
+    nonmanifold_edges: int
+    bounds: Bounds  # world space
+
+
+@dataclass(frozen=True)
+class TextureInfo:
+    name: str
+    width: int | None  # None when the header cannot be read
+    height: int | None
+
+
+@dataclass(frozen=True)
+class LayerInfo:
+    layer: str  # as the root layer lists it
+    exists: bool
+
+
+@dataclass(frozen=True)
+class InspectResult(Result):
+    source: str | None
+    meshes_count: int
+    triangles: int
+    vertices: int
+    uv_charts: int
+    seam_edges: int
+    degenerate_triangles: int
+    boundary_edges: int
+    nonmanifold_edges: int
+    uv_sets: tuple[str, ...]
+    materials: tuple[str, ...]
+    textures: tuple[TextureInfo, ...]
+    layers: tuple[LayerInfo, ...]  # the root layer's subLayers, strongest first
+    meters_per_unit: float
+    up_axis: str
+    bounds: Bounds
+    warnings: tuple[str, ...]
+    meshes: tuple[MeshInfo, ...]
+
+
+def layers_of(root: Path) -> tuple[LayerInfo, ...]:
     """The root layer's subLayers (strongest first) and whether each file exists."""
-    from pxr import Sdf
-
-    layer = Sdf.Layer.FindOrOpen(str(path))
+    layer = Sdf.Layer.FindOrOpen(str(root))
     if layer is None:
-        return []
-    return [{"layer": p, "exists": (path.parent / p).is_file()} for p in layer.subLayerPaths]
+        return ()
+    return tuple(LayerInfo(p, (root.parent / p).is_file()) for p in layer.subLayerPaths)
 
 
-def inspect_asset(asset: Asset, root: Path | None = None) -> dict:
-    """Totals and per-mesh figures (world-space bounds)."""
-    meshes = []
-    world_pts = []
-    for m in asset.meshes:
-        e = edge_stats(m.triangles)
-        uv_info = {}
-        seams = charts = 0
-        for name, uv in sorted(m.uv_sets.items()):
-            c, _ = chart_ids(m, uv)
-            s = int(np.count_nonzero(seam_mask(m, uv)[2]))
-            uv_info[name] = {"charts": c, "seam_edges": s}
-            if name == "st" or not seams:
-                seams, charts = s, c
-        w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
-        pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
-        world_pts.append(pts)
-        meshes.append(
-            {
-                "name": m.name,
-                "path": m.path,
-                "triangles": int(m.triangles.shape[0]),
-                "vertices": int(len(m.points)),
-                "uv_sets": sorted(m.uv_sets),
-                "uv_charts": charts,
-                "seam_edges": seams,
-                "uv": uv_info,
-                "normals": m.normals is not None,
-                "colors": m.colors is not None,
-                "material": asset.materials[m.material].name if m.material >= 0 else None,
-                "degenerate_triangles": degenerate_count(m.points, m.triangles),
-                "boundary_edges": e["boundary_edges"],
-                "nonmanifold_edges": e["nonmanifold_edges"],
-                "bounds": _bounds(pts),
-            }
-        )
+def mesh_info(asset: Asset, index: int) -> tuple[MeshInfo, np.ndarray]:
+    """One mesh's figures and its world-space points."""
+    m = asset.meshes[index]
+    e = edge_stats(m.triangles)
+    uv_info = {}
+    seams = charts = 0
+    for name, uv in sorted(m.uv_sets.items()):
+        c, _ = chart_ids(m, uv)
+        s = int(np.count_nonzero(seam_mask(m, uv)[2]))
+        uv_info[name] = {"charts": c, "seam_edges": s}
+        if name == "st" or not seams:
+            seams, charts = s, c
+    w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
+    pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+    info = MeshInfo(
+        name=m.name,
+        path=m.path,
+        triangles=int(m.triangles.shape[0]),
+        vertices=int(len(m.points)),
+        uv_sets=tuple(sorted(m.uv_sets)),
+        uv_charts=charts,
+        seam_edges=seams,
+        uv=uv_info,
+        normals=m.normals is not None,
+        colors=m.colors is not None,
+        material=asset.materials[m.material].name if m.material >= 0 else None,
+        degenerate_triangles=degenerate_count(m.points, m.triangles),
+        boundary_edges=e["boundary_edges"],
+        nonmanifold_edges=e["nonmanifold_edges"],
+        bounds=Bounds.of(pts),
+    )
+    return info, pts
+
+
+def inspect_asset(asset: Asset, root: Path | None = None) -> InspectResult:
+    """Totals and per-mesh figures (world-space bounds) of a read asset; ``root``: its root layer,
+    whose subLayers are listed."""
+    meshes, world = (
+        zip(*(mesh_info(asset, i) for i in range(len(asset.meshes))), strict=True)
+        if asset.meshes
+        else ((), ())
+    )
     textures = []
     for t in asset.textures:
         size = texture_size(t)
-        textures.append(
-            {
-                "name": t.name,
-                "width": size[0] if size else None,
-                "height": size[1] if size else None,
-            }
-        )
-    total = {
-        k: int(sum(m[k] for m in meshes))
-        for k in (
-            "triangles",
-            "vertices",
-            "uv_charts",
-            "seam_edges",
-            "degenerate_triangles",
-            "boundary_edges",
-            "nonmanifold_edges",
-        )
-    }
-    return {
-        "source": str(asset.source) if asset.source else None,
-        "meshes_count": len(meshes),
-        **total,
-        "uv_sets": sorted({s for m in asset.meshes for s in m.uv_sets}),
-        "materials": [m.name for m in asset.materials],
-        "textures": textures,
-        "layers": layers_of(root) if root is not None and root.suffix == ".usda" else [],
-        "meters_per_unit": asset.meters_per_unit,
-        "up_axis": asset.up_axis,
-        "bounds": _bounds(np.concatenate(world_pts)) if world_pts else _bounds(np.zeros((0, 3))),
-        "warnings": list(asset.warnings),
-        "meshes": meshes,
-    }
+        textures.append(TextureInfo(t.name, size[0] if size else None, size[1] if size else None))
+    totals = {k: int(sum(getattr(m, k) for m in meshes)) for k in TOTALS}
+    return InspectResult(
+        source=str(asset.source) if asset.source else None,
+        meshes_count=len(meshes),
+        **totals,
+        uv_sets=tuple(sorted({s for m in asset.meshes for s in m.uv_sets})),
+        materials=tuple(m.name for m in asset.materials),
+        textures=tuple(textures),
+        layers=layers_of(root) if root is not None and root.suffix == ".usda" else (),
+        meters_per_unit=asset.meters_per_unit,
+        up_axis=asset.up_axis,
+        bounds=Bounds.of(np.concatenate(world) if world else np.zeros((0, 3))),
+        warnings=tuple(asset.warnings),
+        meshes=tuple(meshes),
+    )
+
+
+def inspect_file(path: Path, options: InspectOptions = InspectOptions()) -> InspectResult:
+    """``inspect_asset`` of a mesh file or an asset folder."""
+    p = Path(path)
+    root = root_layer_path(p) if p.is_dir() else p
+    return inspect_asset(ingest.load(p, options.read), root)
+
+
+__all__ = ["InspectOptions", "InspectResult", "inspect_asset", "inspect_file"]

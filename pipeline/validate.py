@@ -2,10 +2,26 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pxr import Usd, UsdGeom, UsdValidation
+from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.results import Result
+from suture.pipeline.core.usd_read import open_stage
+
+
+@dataclass(frozen=True)
+class ValidateResult(Result):
+    file: Path  # the root layer validated
+    ok: bool
+    usd_validation: tuple[str, ...]  # error findings of pxr.UsdValidation's validators
+    primvar_sizes: tuple[str, ...]  # primvars whose length disagrees with their mesh
+
+    @property
+    def errors(self) -> tuple[str, ...]:
+        return self.usd_validation + self.primvar_sizes
 
 
 def usd_validation_errors(stage: Usd.Stage) -> list[str]:
@@ -65,18 +81,12 @@ def primvar_size_errors(stage: Usd.Stage) -> list[str]:
     return sorted(out)
 
 
-def validate_stage(path: Path) -> dict:
+def validate_asset(path: Path) -> ValidateResult:
     """The validation report of a USD file or asset folder."""
-    from suture.pipeline.core.layers import root_layer_path
-    from suture.pipeline.core.usd_read import open_stage
-
     root = root_layer_path(path)
     stage = open_stage(root)
     usd = usd_validation_errors(stage)
     sizes = primvar_size_errors(stage)
-    return {
-        "file": str(root),
-        "ok": not usd and not sizes,
-        "usd_validation": usd,
-        "primvar_sizes": sizes,
-    }
+    return ValidateResult(
+        file=root, ok=not usd and not sizes, usd_validation=tuple(usd), primvar_sizes=tuple(sizes)
+    )

@@ -50,10 +50,10 @@ def torus(triangles: int):
 def run_one(size: int, corpus_path: str | None) -> dict:
     import suture.pipeline  # noqa: F401
     from suture.pipeline.cluster import (
-        ClusterOptions,
         OrientationChannel,
         Scene,
         StretchChannel,
+        Tuning,
         VisibilityChannel,
         cluster_channel,
     )
@@ -74,7 +74,7 @@ def run_one(size: int, corpus_path: str | None) -> dict:
         t = time.perf_counter()
         out = []
         for cl in clusters:
-            out.extend(cluster_channel(scene, cl, ch, th, 0, ClusterOptions()))
+            out.extend(cluster_channel(scene, cl, ch, th, 0, Tuning()))
         clusters = out
         times[ch.name] = round(time.perf_counter() - t, 3)
         counts[ch.name] = len(clusters)

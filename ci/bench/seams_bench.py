@@ -86,7 +86,7 @@ def adjacent_faces_fill(tex: np.ndarray, cmap, margin: int = 2) -> np.ndarray:
     """Blender-style "adjacent faces" margin: every gutter texel within ``margin`` of a seam takes
     the texture at its centre reflected across the nearest seam edge into the neighbouring face."""
     from scipy.spatial import cKDTree
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
 
     h, w = tex.shape[:2]
     pr = cmap.pairs
@@ -116,11 +116,12 @@ def adjacent_faces_fill(tex: np.ndarray, cmap, margin: int = 2) -> np.ndarray:
 
 def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 << 18) -> None:
     from suture import _native
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
     from suture.pipeline.seams.bake import bake_solved
-    from suture.pipeline.seams.measure import dilate, discontinuity
+    from suture.pipeline.seams.measure import discontinuity
     from suture.pipeline.seams.sewing import ContinuityMap
     from suture.pipeline.seams.sidecar import write_sidecars
+    from suture.pipeline.seams.texels import dilate
     from suture.pipeline.seams.travelers import build as build_travelers
 
     h, w = tex.shape[:2]
@@ -182,7 +183,7 @@ def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 <<
 
 def seam_erasure_peer(mesh, tex: np.ndarray, cmap, max_texels: int) -> str:
     """seam-erasure's erased texture, measured like the fills above; a line saying why when it cannot run."""
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
     from suture.pipeline.seams.measure import discontinuity
 
     name = f"{'seam-erasure (zfergus, 1.0.5)':32s}"

@@ -2,5 +2,16 @@
 
 from suture.pipeline.cages.coords import gc_deform, green, harmonic, mean_value
 from suture.pipeline.cages.rig import Binding, Cage, Deformed, Rig
+from suture.pipeline.cages.shapes import box_cage
 
-__all__ = ["Binding", "Cage", "Deformed", "Rig", "gc_deform", "green", "harmonic", "mean_value"]
+__all__ = [
+    "Binding",
+    "Cage",
+    "Deformed",
+    "Rig",
+    "box_cage",
+    "gc_deform",
+    "green",
+    "harmonic",
+    "mean_value",
+]

@@ -16,7 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
 from suture import _native
+from suture.pipeline.core.raytrace import build_embree, intersect_rays
 
 
 def _cage(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -193,8 +195,6 @@ def _axis_crossings(v, f, origins, axis, sign, spacing):
     """Where the segments origin -> origin + sign * spacing * e_axis cross the cage: (theta in (0, 1],
     triangle, barycentrics), exact in float64 (Embree finds the triangle); theta 1 and triangle -1 where
     no crossing is found within the segment."""
-    from suture.pipeline.core.raytrace import build_embree, intersect_rays
-
     d = np.zeros((len(origins), 3))
     d[:, axis] = sign
     hits = intersect_rays(build_embree(v[f]), origins, d)
@@ -224,9 +224,8 @@ def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> H
     cage ends where it crosses the surface, at the cage's piecewise-linear hat functions there, so
     linear functions are reproduced exactly (linear precision to rounding). Outside nodes next to the
     surface get the values extrapolated linearly along their arms, for trilinear lookup in cut cells."""
-    import scipy.sparse as sp
+    import scipy.sparse as sp  # deferred with the solver: HC alone needs scipy.sparse.linalg
     import scipy.sparse.linalg as spla
-    import trimesh
 
     v, f = _cage(vertices, faces)
     lo, hi = v.min(0), v.max(0)
@@ -316,7 +315,7 @@ def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> H
     flat[near] = acc[near] / count[near, None]
     # Corners of cut cells that touch the cage only diagonally: extrapolated from two valued nodes in
     # line (2 u1 - u2, exact for linear functions), until every corner of a cell meeting the inside has one.
-    from scipy.ndimage import binary_dilation
+    from scipy.ndimage import binary_dilation  # deferred: HC alone needs it
 
     valued = (inside.reshape(-1) | near).reshape(shape)
     band = binary_dilation(inside, structure=np.ones((3, 3, 3), bool)) & ~valued

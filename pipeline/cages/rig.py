@@ -11,10 +11,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import manifold3d
 import numpy as np
+import trimesh
 from scipy.sparse import csr_matrix
 from suture import _native
-from suture.pipeline.cages.coords import ScaledNormals, green, harmonic, mean_value
+from suture.pipeline import ingest
+from suture.pipeline.cages.coords import (
+    ScaledNormals,
+    closest_on_surface,
+    green,
+    harmonic,
+    mean_value,
+)
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.weld import weld
 
@@ -156,8 +165,6 @@ class Rig:
         cls, path, coords: str = "mvc", per_cage: dict | None = None, distance: str = "auto"
     ) -> Rig:
         """Every mesh of a USD/OBJ/glTF file is a cage (its name is the cage's name), in world space."""
-        from suture.pipeline import ingest
-
         asset = ingest.load(path)
         meshes = []
         for m in asset.meshes:
@@ -168,8 +175,6 @@ class Rig:
         return cls.from_meshes(meshes, coords, per_cage, distance)
 
     def _check(self) -> None:
-        import trimesh
-
         for c in self.all_cages:
             if c.coords not in COORDS:
                 raise UsageError(f"cage {c.name}: unknown coordinates '{c.coords}'")
@@ -219,8 +224,6 @@ class Rig:
                 np.concatenate([c.points for c in self.all_cages if c.parent == p.name])
             )
             if p.coords == "hc":  # defined inside only: what the cage owns must lie in it at rest
-                import trimesh
-
                 t = trimesh.Trimesh(self.vertices, p.faces, process=False)
                 out = ids[~t.contains(self.vertices[ids])]
                 if len(out):
@@ -235,8 +238,6 @@ class Rig:
         return Pose(self)
 
     def _solid(self, cage: Cage):
-        import manifold3d
-
         mesh = manifold3d.Mesh(
             vert_properties=self.vertices.astype(np.float32), tri_verts=cage.faces.astype(np.uint32)
         )
@@ -250,8 +251,6 @@ class Rig:
     def _check_overlaps(self) -> None:
         """Leaf cages may touch but not overlap (manifold3d intersection volume), and where they touch
         they must share identical faces."""
-        from suture.pipeline.cages.coords import closest_on_surface
-
         solids = [self._solid(c) for c in self.cages]
         size = float(np.ptp(self.vertices, axis=0).max()) or 1.0
         boxes = [
@@ -359,8 +358,6 @@ class Rig:
 
     def _distance_kind(self, v: int) -> str:
         """d of Eq. 16 uses MVC when the join cage jc(v) is convex, HC otherwise."""
-        import trimesh
-
         if self.distance != "auto":
             return self.distance
         cs, faces, _ = self.join_cage(v)
@@ -385,9 +382,6 @@ class Rig:
     def leaf_of(self, points: np.ndarray) -> np.ndarray:
         """Index of the cage containing each point (-1 outside every cage); points on a cage's
         surface count as inside it."""
-        import trimesh
-        from suture.pipeline.cages.coords import closest_on_surface
-
         out = np.full(len(points), -1, dtype=np.int64)
         meshes = [trimesh.Trimesh(self.vertices, c.faces, process=False) for c in self.cages]
         for i, t in enumerate(meshes):
@@ -949,8 +943,6 @@ class Pose:
         delta = np.linalg.solve(jac, U[:, :, None])[:, :, 0]
         length = np.linalg.norm(delta, axis=1, keepdims=True)
         delta *= np.minimum(1.0, step / np.maximum(length, 1e-300))
-        import trimesh
-
         cage_mesh = trimesh.Trimesh(rest, parent.faces, process=False)
         for _ in range(30):
             out = ~cage_mesh.contains(r + delta)

@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pxr import Sdf, Usd, UsdGeom, Vt
 from scipy.sparse import csr_matrix
+from suture.pipeline.cages.coords import ScaledNormals
 from suture.pipeline.cages.rig import COORDS, Binding, Rig
-from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.errors import InputError, OptionError, UsageError
+from suture.pipeline.core.layers import open_without, root_layer_path, write_stage_layer
+from suture.pipeline.core.results import Result
+from suture.pipeline.core.usd_read import open_stage
+from suture.pipeline.core.usd_write import prim_name
 
 BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER = "cage.usdc", "deform.usdc", "influence.usda"
+USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
 
 
 def read_description(path: Path | None) -> dict:
@@ -39,10 +48,63 @@ def read_description(path: Path | None) -> dict:
     return cages
 
 
+@dataclass(frozen=True)
+class BindOptions:
+    coords: str = "mvc"  # of cages (and join cages) without their own setting
+    per_cage: Mapping | Path | None = (
+        None  # {name: {"coords", "h", "parent", "borders"}} or its JSON file
+    )
+    h: float = 0.6  # boundary weight parameter of Eq. 20
+    distance: str = "auto"  # coordinates for Omega's distances (Eq. 16): auto, mvc or hc
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        if self.coords not in COORDS:
+            raise OptionError(
+                "BindOptions", "coords", f"must be one of {', '.join(COORDS)}, not '{self.coords}'"
+            )
+        if not 0 < self.h <= 1:
+            raise OptionError("BindOptions", "h", f"must lie in (0, 1], not {self.h}")
+        if self.distance not in ("auto", "mvc", "hc"):
+            raise OptionError(
+                "BindOptions", "distance", f"must be auto, mvc or hc, not '{self.distance}'"
+            )
+
+    def cage_settings(self) -> dict:
+        """Every described cage's settings, with the default h filled in."""
+        per = (
+            read_description(self.per_cage)
+            if isinstance(self.per_cage, Path)
+            else dict(self.per_cage or {})
+        )
+        return {name: {"h": self.h, **opts} for name, opts in per.items()}
+
+
+@dataclass(frozen=True)
+class CageInfo:
+    name: str
+    coords: str
+    h: float
+    vertices: int
+    neighbours: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class BoundMesh:
+    mesh: str
+    points: int
+    weights: int  # stored non-zeros
+
+
+@dataclass(frozen=True)
+class BindResult(Result):
+    layer: Path
+    cages: tuple[CageInfo, ...]
+    meshes: tuple[BoundMesh, ...]
+
+
 def _mesh_points(stage, time=None):
     """(prim, world points, local-to-world matrix) of every mesh of the composed asset."""
-    from pxr import Usd, UsdGeom
-
     t = Usd.TimeCode.Default() if time is None else time
     out = []
     for prim in stage.Traverse():
@@ -58,25 +120,15 @@ def _rig_path(stage):
 
 
 def bind_asset(
-    asset_dir: Path,
-    cages_file: Path,
-    coords: str = "mvc",
-    per_cage: dict | None = None,
-    h: float = 0.6,
-    force: bool = False,
-    distance: str = "auto",
-) -> dict:
+    asset_dir: Path, cages_file: Path, options: BindOptions = BindOptions()
+) -> BindResult:
     """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``."""
-    from pxr import UsdGeom, Vt
-    from suture.pipeline.core.layers import open_without, root_layer_path, write_stage_layer
-    from suture.pipeline.core.usd_write import prim_name
-
     root = root_layer_path(asset_dir)
-    settings = {name: {"h": h, **opts} for name, opts in (per_cage or {}).items()}
-    rig = Rig.load(cages_file, coords=coords, per_cage=settings, distance=distance)
+    settings = options.cage_settings()
+    rig = Rig.load(cages_file, coords=options.coords, per_cage=settings, distance=options.distance)
     for c in rig.all_cages:
         if c.name not in settings:
-            c.h = h
+            c.h = options.h
     # Bind the rest pose: the asset without an earlier binding or deformation.
     stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER])
     meshes = _mesh_points(stage)
@@ -88,92 +140,98 @@ def bind_asset(
             raise InputError(f"mesh {prim.GetPath()}: {e.problem}", cages_file) from None
 
     def author(st) -> None:
-        rig_path = _rig_path(st)
-        UsdGeom.Scope.Define(st, rig_path)
-        taken: set[str] = set()
-        cage_paths = []
-        path_of = {}
-        for c in rig.all_cages:
-            ids = c.points  # the cage file's point order, so a pose file's points match it
-            local = np.empty(len(rig.vertices), dtype=np.int32)
-            local[ids] = np.arange(len(ids), dtype=np.int32)
-            m = UsdGeom.Mesh.Define(st, rig_path.AppendChild(prim_name(c.name, taken)))
-            m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rig.vertices[ids].astype(np.float32)))
-            m.CreateFaceVertexCountsAttr([3] * len(c.faces))
-            m.CreateFaceVertexIndicesAttr(
-                Vt.IntArray.FromNumpy(np.ascontiguousarray(local[c.faces].ravel()))
-            )
-            m.CreateSubdivisionSchemeAttr("none")
-            m.CreatePurposeAttr(UsdGeom.Tokens.guide)
-            p = m.GetPrim()
-            p.ApplyAPI("SutureCageAPI")
-            p.GetAttribute("suture:cage:coords").Set(c.coords)
-            p.GetAttribute("suture:cage:h").Set(float(c.h))
-            p.GetAttribute("suture:cage:level").Set(int(c.level))
-            if c.borders:
-                names = sorted(c.borders)
-                p.GetAttribute("suture:cage:borderCages").Set(names)
-                p.GetAttribute("suture:cage:borderH").Set([float(c.borders[n]) for n in names])
-            p.GetAttribute("suture:cage:rigVertex").Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)))
-            p.SetCustomDataByKey("suture:cageName", c.name)
-            path_of[c.name] = p.GetPath()
-            if c.level == 0:
-                cage_paths.append(p.GetPath())
-        for c in rig.all_cages:
-            if c.parent is not None:
-                st.GetPrimAtPath(path_of[c.name]).GetRelationship("suture:cage:parent").SetTargets(
-                    [path_of[c.parent]]
-                )
+        cage_paths = _author_rig(st, rig)
         for (prim, _, _), bd in zip(meshes, bindings, strict=True):
-            p = st.GetPrimAtPath(prim.GetPath())
-            p.ApplyAPI("SutureCageBindingAPI")
-            p.GetRelationship("suture:cage:rig").SetTargets(cage_paths)
-            for name, mat in (("vertexWeights", bd.A), ("faceWeights", bd.B)):
-                p.GetAttribute(f"suture:cage:{name}:indptr").Set(
-                    Vt.IntArray.FromNumpy(mat.indptr.astype(np.int32))
-                )
-                p.GetAttribute(f"suture:cage:{name}:indices").Set(
-                    Vt.IntArray.FromNumpy(mat.indices.astype(np.int32))
-                )
-                p.GetAttribute(f"suture:cage:{name}:values").Set(
-                    Vt.DoubleArray.FromNumpy(mat.data.astype(np.float64))
-                )
-            p.GetAttribute("suture:cage:faces").Set(
-                Vt.IntArray.FromNumpy(bd.faces.astype(np.int32).ravel())
-            )
-            p.GetAttribute("suture:cage:restVertices").Set(Vt.Vec3dArray.FromNumpy(rig.vertices))
-            p.GetAttribute("suture:cage:boundaryWeight").Set(
-                Vt.FloatArray.FromNumpy(bd.b.astype(np.float32))
-            )
+            _author_binding(st.GetPrimAtPath(prim.GetPath()), bd, rig, cage_paths)
 
-    layer = write_stage_layer(root.parent, BIND_LAYER, author, force=force)
-    return {
-        "layer": str(layer),
-        "cages": [
-            {
-                "name": c.name,
-                "coords": c.coords,
-                "h": c.h,
-                "vertices": int(len(c.vertices)),
-                "neighbours": [rig.cages[j].name for j in rig.adjacent[i]],
-            }
+    layer = write_stage_layer(root.parent, BIND_LAYER, author, force=options.force)
+    return BindResult(
+        layer=layer,
+        cages=tuple(
+            CageInfo(
+                c.name,
+                c.coords,
+                c.h,
+                int(len(c.vertices)),
+                tuple(rig.cages[j].name for j in rig.adjacent[i]),
+            )
             for i, c in enumerate(rig.cages)
-        ],
-        "meshes": [
-            {
-                "mesh": str(prim.GetPath()),
-                "points": int(bd.A.shape[0]),
-                "weights": int(bd.A.nnz + bd.B.nnz),
-            }
+        ),
+        meshes=tuple(
+            BoundMesh(str(prim.GetPath()), int(bd.A.shape[0]), int(bd.A.nnz + bd.B.nnz))
             for (prim, _, _), bd in zip(meshes, bindings, strict=True)
-        ],
-    }
+        ),
+    )
+
+
+def _author_rig(st, rig: Rig) -> list:
+    """The cage prims (guide purpose, ``SutureCageAPI``) under the root's Rig scope; returns the
+    top-level cages' paths."""
+    rig_path = _rig_path(st)
+    UsdGeom.Scope.Define(st, rig_path)
+    taken: set[str] = set()
+    cage_paths = []
+    path_of = {}
+    for c in rig.all_cages:
+        ids = c.points  # the cage file's point order, so a pose file's points match it
+        local = np.empty(len(rig.vertices), dtype=np.int32)
+        local[ids] = np.arange(len(ids), dtype=np.int32)
+        m = UsdGeom.Mesh.Define(st, rig_path.AppendChild(prim_name(c.name, taken)))
+        m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rig.vertices[ids].astype(np.float32)))
+        m.CreateFaceVertexCountsAttr([3] * len(c.faces))
+        m.CreateFaceVertexIndicesAttr(
+            Vt.IntArray.FromNumpy(np.ascontiguousarray(local[c.faces].ravel()))
+        )
+        m.CreateSubdivisionSchemeAttr("none")
+        m.CreatePurposeAttr(UsdGeom.Tokens.guide)
+        p = m.GetPrim()
+        p.ApplyAPI("SutureCageAPI")
+        p.GetAttribute("suture:cage:coords").Set(c.coords)
+        p.GetAttribute("suture:cage:h").Set(float(c.h))
+        p.GetAttribute("suture:cage:level").Set(int(c.level))
+        if c.borders:
+            names = sorted(c.borders)
+            p.GetAttribute("suture:cage:borderCages").Set(names)
+            p.GetAttribute("suture:cage:borderH").Set([float(c.borders[n]) for n in names])
+        p.GetAttribute("suture:cage:rigVertex").Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)))
+        p.SetCustomDataByKey("suture:cageName", c.name)
+        path_of[c.name] = p.GetPath()
+        if c.level == 0:
+            cage_paths.append(p.GetPath())
+    for c in rig.all_cages:
+        if c.parent is not None:
+            st.GetPrimAtPath(path_of[c.name]).GetRelationship("suture:cage:parent").SetTargets(
+                [path_of[c.parent]]
+            )
+    return cage_paths
+
+
+def _author_binding(p, bd: Binding, rig: Rig, cage_paths: list) -> None:
+    """A mesh's ``SutureCageBindingAPI``: S's sparse weights, the faces and rest vertices, b."""
+    p.ApplyAPI("SutureCageBindingAPI")
+    p.GetRelationship("suture:cage:rig").SetTargets(cage_paths)
+    for name, mat in (("vertexWeights", bd.A), ("faceWeights", bd.B)):
+        p.GetAttribute(f"suture:cage:{name}:indptr").Set(
+            Vt.IntArray.FromNumpy(mat.indptr.astype(np.int32))
+        )
+        p.GetAttribute(f"suture:cage:{name}:indices").Set(
+            Vt.IntArray.FromNumpy(mat.indices.astype(np.int32))
+        )
+        p.GetAttribute(f"suture:cage:{name}:values").Set(
+            Vt.DoubleArray.FromNumpy(mat.data.astype(np.float64))
+        )
+    p.GetAttribute("suture:cage:faces").Set(
+        Vt.IntArray.FromNumpy(bd.faces.astype(np.int32).ravel())
+    )
+    p.GetAttribute("suture:cage:restVertices").Set(Vt.Vec3dArray.FromNumpy(rig.vertices))
+    p.GetAttribute("suture:cage:boundaryWeight").Set(
+        Vt.FloatArray.FromNumpy(bd.b.astype(np.float32))
+    )
 
 
 def load_bindings(stage) -> tuple[dict[str, np.ndarray], list]:
-    """(rig vertex ids of each cage by name, [(mesh prim, Binding-like arrays)]) stored in the asset."""
-    from pxr import UsdGeom
-
+    """(rig vertex ids of each cage by name, [(mesh prim, A, B, faces, rest vertices, b)]) stored in
+    the asset."""
     cages = {}
     for prim in stage.Traverse():
         if "SutureCageAPI" in prim.GetAppliedSchemas():
@@ -185,7 +243,6 @@ def load_bindings(stage) -> tuple[dict[str, np.ndarray], list]:
     for prim in stage.Traverse():
         if not prim.IsA(UsdGeom.Mesh) or "SutureCageBindingAPI" not in prim.GetAppliedSchemas():
             continue
-
         rest = np.asarray(prim.GetAttribute("suture:cage:restVertices").Get(), dtype=np.float64)
         faces = np.asarray(prim.GetAttribute("suture:cage:faces").Get(), dtype=np.int64).reshape(
             -1, 3
@@ -209,39 +266,65 @@ def _csr(prim, name: str, cols: int) -> csr_matrix:
 
 
 def _deformed(A, B, faces, rest, v):
-    from suture.pipeline.cages.coords import ScaledNormals
-
     out = A @ v
     if len(faces):
         out = out + B @ ScaledNormals(rest, faces)(v)
     return out
 
 
-def deform_asset(
-    asset_dir: Path, pose_file: Path, out_layer: str = DEFORM_LAYER, force: bool = False
-) -> dict:
-    """Writes the meshes' deformed points (time samples when the pose has them) into ``deform.usdc``."""
-    from pxr import Usd, UsdGeom, Vt
-    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
-    from suture.pipeline.core.usd_read import open_stage
+@dataclass(frozen=True)
+class DeformOptions:
+    layer: str = DEFORM_LAYER  # the layer's file name in the asset folder
+    force: bool = False
 
+    def __post_init__(self) -> None:
+        if "/" in self.layer or not self.layer.endswith((".usda", ".usdc")):
+            raise OptionError(
+                "DeformOptions",
+                "layer",
+                f"takes a layer file name ending in .usda or .usdc, not '{self.layer}'",
+            )
+
+
+@dataclass(frozen=True)
+class DeformResult(Result):
+    layer: Path
+    time_samples: tuple[float, ...]
+    cages_posed: tuple[str, ...]
+    ignored: tuple[str, ...]  # pose meshes that name no cage
+    meshes: tuple[str, ...]
+
+
+def _world_points(prim, code) -> np.ndarray:
+    pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code), dtype=np.float64)
+    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code))
+    return (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
+
+
+def _checked(name: str, pts: np.ndarray, expected: int, pose_file: Path) -> np.ndarray:
+    if len(pts) != expected:
+        raise InputError(
+            f"cage {name}: {len(pts)} posed points for {expected} cage points", pose_file
+        )
+    return pts
+
+
+def deform_asset(
+    asset_dir: Path, pose_file: Path, options: DeformOptions = DeformOptions()
+) -> DeformResult:
+    """Writes the meshes' deformed points (time samples when the pose has them) into the deform layer."""
     root = root_layer_path(asset_dir)
     stage = open_stage(root)
     cages, bindings = load_bindings(stage)
-    pose = (
-        open_stage(Path(pose_file))
-        if Path(pose_file).suffix.lower() in (".usda", ".usdc", ".usd", ".usdz")
-        else None
-    )
-    if pose is None:
+    if Path(pose_file).suffix.lower() not in USD_FORMATS:
         raise InputError(
             "the pose must be a USD file holding the cage meshes (time-sampled or not)", pose_file
         )
+    pose = open_stage(Path(pose_file))
     posed_prims = {}
     for prim in pose.Traverse():
         if prim.IsA(UsdGeom.Mesh):
             posed_prims.setdefault(prim.GetName(), prim)
-    unknown = [n for n in posed_prims if n not in cages]
     matched = [n for n in posed_prims if n in cages]
     if not matched:
         raise InputError(f"no mesh matches a cage name ({', '.join(sorted(cages))})", pose_file)
@@ -250,78 +333,63 @@ def deform_asset(
     )
     codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
     rest = bindings[0][4]
-
-    def leaf_points(code) -> np.ndarray:
-        v = rest.copy()
-        for n in matched:
-            prim = posed_prims[n]
-            pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code), dtype=np.float64)
-            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code))
-            pts = (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
-            if len(pts) != len(cages[n]):
-                raise InputError(
-                    f"cage {n}: {len(pts)} posed points for {len(cages[n])} cage points", pose_file
-                )
-            v[cages[n]] = pts
-        return v
-
     hierarchy = _stored_rig(stage)
-    if hierarchy is not None:
-        rig_h, order = hierarchy
+    if hierarchy is None:
+        unknown = [n for n in posed_prims if n not in cages]
 
-        def posed_points(
+        def rig_points(code) -> np.ndarray:
+            v = rest.copy()
+            for n in matched:
+                v[cages[n]] = _checked(
+                    n, _world_points(posed_prims[n], code), len(cages[n]), pose_file
+                )
+            return v
+    else:
+        rig_h, order = hierarchy
+        matched = [c.name for c in order if c.name in posed_prims]
+        unknown = [n for n in posed_prims if n not in {c.name for c in order}]
+
+        def rig_points(
             code,
         ) -> np.ndarray:  # multi-level: parents first, changes propagate downward
             pose_h = rig_h.pose()
             for c in order:
                 if c.name in posed_prims:
-                    prim = posed_prims[c.name]
-                    pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(code), dtype=np.float64)
-                    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(code))
-                    pts = (np.c_[pts, np.ones(len(pts))] @ m)[:, :3]
-                    if len(pts) != len(c.points):
-                        raise InputError(
-                            f"cage {c.name}: {len(pts)} posed points for {len(c.points)} cage points",
-                            pose_file,
-                        )
-                    pose_h.move(c.name, pts)
+                    pts = _world_points(posed_prims[c.name], code)
+                    pose_h.move(c.name, _checked(c.name, pts, len(c.points), pose_file))
             return pose_h.positions()[: len(rest)]
 
-        matched = [c.name for c in order if c.name in posed_prims]
-        unknown = [n for n in posed_prims if n not in {c.name for c in order}]
-    rig_points = posed_points if hierarchy is not None else leaf_points
     frames = [(code, rig_points(code)) for code in codes]
+    layer = write_stage_layer(
+        root.parent,
+        options.layer,
+        lambda st: _author_deformed(st, bindings, frames),
+        force=options.force,
+    )
+    return DeformResult(
+        layer=layer,
+        time_samples=tuple(times),
+        cages_posed=tuple(matched),
+        ignored=tuple(unknown),
+        meshes=tuple(str(b[0].GetPath()) for b in bindings),
+    )
 
-    def author(st) -> None:
-        for prim, A, B, faces, rest_v, _ in bindings:
-            attr = UsdGeom.Mesh(st.GetPrimAtPath(prim.GetPath())).GetPointsAttr()
-            inv = np.linalg.inv(
-                np.array(
-                    UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
-                )
-            )
-            for code, v in frames:
-                world = _deformed(A, B, faces, rest_v, v)
-                local = (np.c_[world, np.ones(len(world))] @ inv)[:, :3]
-                attr.Set(
-                    Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32)), code
-                )
 
-    layer = write_stage_layer(root.parent, out_layer, author, force=force)
-    return {
-        "layer": str(layer),
-        "time_samples": times,
-        "cages_posed": matched,
-        "ignored": unknown,
-        "meshes": [str(b[0].GetPath()) for b in bindings],
-    }
+def _author_deformed(st, bindings: list, frames: list) -> None:
+    for prim, A, B, faces, rest_v, _ in bindings:
+        attr = UsdGeom.Mesh(st.GetPrimAtPath(prim.GetPath())).GetPointsAttr()
+        inv = np.linalg.inv(
+            np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+        )
+        for code, v in frames:
+            world = _deformed(A, B, faces, rest_v, v)
+            local = (np.c_[world, np.ones(len(world))] @ inv)[:, :3]
+            attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32)), code)
 
 
 def _stored_rig(stage):
     """For a multi-level rig stored in the asset: the rig rebuilt from its cage prims (cage points'
     coordinates only; mesh coordinates stay as bound) and the cages ordered parents first."""
-    from pxr import UsdGeom
-
     prims = [p for p in stage.Traverse() if "SutureCageAPI" in p.GetAppliedSchemas()]
     if not any(p.GetRelationship("suture:cage:parent").GetTargets() for p in prims):
         return None
@@ -350,12 +418,27 @@ def _stored_rig(stage):
     return rig, sorted(rig.all_cages, key=lambda c: -c.level)
 
 
-def influence_asset(asset_dir: Path, force: bool = False) -> dict:
-    """Fig. 50's influence map: b as a blue-red displayColor primvar in ``influence.usda``."""
-    from pxr import Sdf, UsdGeom, Vt
-    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
-    from suture.pipeline.core.usd_read import open_stage
+@dataclass(frozen=True)
+class InfluenceOptions:
+    force: bool = False
 
+
+@dataclass(frozen=True)
+class MeshInfluence:
+    mesh: str
+    mean_b: float
+
+
+@dataclass(frozen=True)
+class InfluenceResult(Result):
+    layer: Path
+    meshes: tuple[MeshInfluence, ...]
+
+
+def influence_asset(
+    asset_dir: Path, options: InfluenceOptions = InfluenceOptions()
+) -> InfluenceResult:
+    """Fig. 50's influence map: b as a blue-red displayColor primvar in ``influence.usda``."""
     root = root_layer_path(asset_dir)
     _, bindings = load_bindings(open_stage(root))
 
@@ -370,13 +453,10 @@ def influence_asset(asset_dir: Path, force: bool = False) -> dict:
             pv.Set(Vt.Vec3fArray.FromNumpy(color))
             pv.BlockIndices()  # a weaker layer's indexed colours must not index these
 
-    layer = write_stage_layer(root.parent, INFLUENCE_LAYER, author, force=force)
-    return {
-        "layer": str(layer),
-        "meshes": [
-            {"mesh": str(b[0].GetPath()), "mean_b": round(float(b[5].mean()), 4)} for b in bindings
-        ],
-    }
-
-
-__all__ = ["Binding", "bind_asset", "deform_asset", "influence_asset", "read_description"]
+    layer = write_stage_layer(root.parent, INFLUENCE_LAYER, author, force=options.force)
+    return InfluenceResult(
+        layer=layer,
+        meshes=tuple(
+            MeshInfluence(str(b[0].GetPath()), round(float(b[5].mean()), 4)) for b in bindings
+        ),
+    )

@@ -2,7 +2,7 @@
 
 ``cluster_scene`` runs Algorithm 3 over a ``Scene``: each channel refines the
 clusters the previous one produced; animated scenes are refined keyframe by
-keyframe. ``cluster_asset`` does it for an asset folder and writes ``clusters.usda``.
+keyframe. ``stage.cluster_asset`` does it for an asset folder and writes ``clusters.usda``.
 """
 
 from suture.pipeline.cluster.channels import (
@@ -14,19 +14,22 @@ from suture.pipeline.cluster.channels import (
     StretchChannel,
     VisibilityChannel,
 )
-from suture.pipeline.cluster.clustering import ClusterOptions, cluster_channel, cluster_scene
+from suture.pipeline.cluster.clustering import Tuning, cluster_channel, cluster_scene
+from suture.pipeline.cluster.preview import palette, render_clusters
 from suture.pipeline.cluster.scene import Scene
 
 __all__ = [
     "CHANNELS",
     "Channel",
     "ChannelData",
-    "ClusterOptions",
     "MaterialChannel",
     "OrientationChannel",
     "Scene",
     "StretchChannel",
+    "Tuning",
     "VisibilityChannel",
     "cluster_channel",
     "cluster_scene",
+    "palette",
+    "render_clusters",
 ]

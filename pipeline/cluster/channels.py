@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from suture.pipeline.cluster.scene import Scene
+from suture.pipeline.core.raytrace import cached, occluded
 
 
 @dataclass
@@ -70,15 +71,11 @@ class VisibilityChannel(Channel):
 
     def occlusion_ratio(self, scene: Scene, frame: int) -> np.ndarray:
         """(T, N) OR of every triangle from every viewpoint, cached per scene frame."""
-        from suture.pipeline.core.raytrace import cached
-
         return cached(
             scene, ("occlusion", self.viewpoints, frame), lambda: self._occlusion(scene, frame)
         )
 
     def _occlusion(self, scene: Scene, frame: int) -> np.ndarray:
-        from suture.pipeline.core.raytrace import occluded
-
         pts = scene.frames[frame]
         lo, hi = pts.min(0), pts.max(0)
         center = (lo + hi) / 2
@@ -118,7 +115,7 @@ class OrientationChannel(Channel):
     name = "orientation"
 
     def __init__(self, subdivisions: int = 2) -> None:
-        import trimesh
+        import trimesh  # deferred: 1.2 s of start-up; render imports this package too
 
         self.directions = np.asarray(trimesh.creation.icosphere(subdivisions=subdivisions).vertices)
 
@@ -205,8 +202,6 @@ class StretchChannel(Channel):
         return None if scene.uv is not None and not np.isnan(scene.uv).all() else "no mesh has UVs"
 
     def init(self, scene: Scene, tris: np.ndarray, frame: int) -> ChannelData:
-        from suture.pipeline.core.raytrace import cached
-
         s = cached(scene, ("stretch", frame), lambda: degener_stretch(scene, frame))[tris]
         q = np.minimum((s * self.bins).astype(np.int64), self.bins - 1)
         bins = np.unique(q, return_inverse=True)[1].reshape(-1)

@@ -11,11 +11,12 @@ from scipy.sparse import csr_matrix
 from suture.pipeline.cluster.channels import Channel, ChannelData
 from suture.pipeline.cluster.divergence import Divergence
 from suture.pipeline.cluster.scene import Scene
+from suture.pipeline.cluster.smoothing import smooth_boundaries
 from suture.pipeline.core.arrays import ranges
 
 
-@dataclass
-class ClusterOptions:
+@dataclass(frozen=True)
+class Tuning:
     """Knobs beyond the per-channel thresholds (defaults documented in the README)."""
 
     max_seeds: int = 64  # the seed search of 5.2.2.2 stops here; growth covers the rest
@@ -103,7 +104,7 @@ def _components(labels: np.ndarray, adj: csr_matrix) -> np.ndarray:
 
 
 def _merge_small(labels: np.ndarray, seed_of: list[int], adj: csr_matrix, div: Divergence, th: float,
-                 opts: ClusterOptions, rank: np.ndarray) -> None:  # fmt: skip
+                 opts: Tuning, rank: np.ndarray) -> None:  # fmt: skip
     """Merges clusters below ``min_size`` into the neighbour whose seed is most similar."""
     if opts.min_size <= 1:
         return
@@ -137,10 +138,10 @@ def cluster_channel(
     channel: Channel,
     th: float,
     frame: int = 0,
-    opts: ClusterOptions | None = None,
+    opts: Tuning | None = None,
 ) -> list[np.ndarray]:
     """Clusters the triangles ``tris`` (global ids) by one channel; returns the clusters as id arrays."""
-    opts = opts or ClusterOptions()
+    opts = opts or Tuning()
     tris = np.asarray(tris, dtype=np.int64)
     if len(tris) == 1 or th >= 1.0:
         return [tris] if th >= 1.0 else [tris]
@@ -163,8 +164,6 @@ def cluster_channel(
         _grow(labels, seed_of, [len(seed_of) - 1], adj, div, th, rank)
     _merge_small(labels, seed_of, adj, div, th, opts, rank)
     if opts.smooth:
-        from suture.pipeline.cluster.smoothing import smooth_boundaries
-
         labels = smooth_boundaries(scene, tris, labels, seed_of, adj, div, frame)
     labels = _components(labels, adj)
     return [tris[labels == c] for c in np.unique(labels)]
@@ -174,7 +173,7 @@ def cluster_scene(
     scene: Scene,
     channels: list[Channel],
     thresholds: list[float],
-    opts: ClusterOptions | None = None,
+    opts: Tuning | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> np.ndarray:
     """Algorithm 3 over every keyframe in turn; returns dense cluster ids per triangle.
@@ -182,7 +181,7 @@ def cluster_scene(
     IDs are numbered in the geometric order of each cluster's first triangle, so
     they do not depend on triangle order.
     """
-    opts = opts or ClusterOptions()
+    opts = opts or Tuning()
     clusters = [np.arange(scene.count)]
     steps = scene.frames.shape[0] * len(channels)
     step = 0

@@ -10,6 +10,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from suture.pipeline.cluster.divergence import Divergence
 from suture.pipeline.cluster.scene import Scene
+from suture.pipeline.core.raytrace import cached
 
 
 def _astar(
@@ -42,7 +43,6 @@ def _astar(
 
 def _global_edge_counts(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Sorted undirected edge keys of the whole scene and how many triangles use each."""
-    from suture.pipeline.core.raytrace import cached
 
     def make():
         t = scene.triangles

@@ -1,35 +1,89 @@
-"""The cluster stage on an asset folder: reads the composed asset (every time sample),
-clusters it and writes ``clusters.usda``."""
+"""The cluster stage on an asset folder: reads the composed asset (every time sample), clusters it and
+writes ``clusters.usda``; optionally a picture of the clusters."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.cluster.channels import CHANNELS, VisibilityChannel
-from suture.pipeline.cluster.clustering import ClusterOptions, cluster_scene
+from pxr import Sdf, Usd, UsdGeom, Vt
+from suture.pipeline.cluster.channels import CHANNELS, Channel, VisibilityChannel
+from suture.pipeline.cluster.clustering import Tuning, cluster_scene
+from suture.pipeline.cluster.preview import render_clusters
 from suture.pipeline.cluster.scene import Scene
-from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.errors import OptionError, OutputExists
+from suture.pipeline.core.images import write_image
+from suture.pipeline.core.layers import root_layer_path, write_stage_layer
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.results import INTERNAL, Result
+from suture.pipeline.core.staging import check_writable
+from suture.pipeline.core.usd_read import open_stage, read_stage
 
 LAYER = "clusters.usda"
 
 
-def make_channels(names: list[str], viewpoints: int, threads: int = 2):
-    out = []
-    for n in names:
-        if n not in CHANNELS:
-            raise UsageError(f"unknown channel '{n}' (choose from {', '.join(CHANNELS)})")
-        out.append(CHANNELS[n](viewpoints, threads) if n == "visibility" else CHANNELS[n]())
-    return out
+@dataclass(frozen=True)
+class ClusterOptions:
+    channels: tuple[str, ...] = ("visibility", "orientation", "stretch")  # applied in sequence
+    thresholds: tuple[float, ...] = (0.5, 0.3, 0.1)  # one Jensen-Shannon threshold per channel
+    viewpoints: int = 42  # of the visibility channel
+    tuning: Tuning = Tuning()
+    preview: Path | None = None  # also write a PNG picture of the clusters
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        unknown = [n for n in self.channels if n not in CHANNELS]
+        if unknown:
+            raise OptionError(
+                "ClusterOptions",
+                "channels",
+                f"has unknown channel '{unknown[0]}' (choose from {', '.join(CHANNELS)})",
+            )
+        if len(self.channels) != len(self.thresholds):
+            raise OptionError(
+                "ClusterOptions",
+                "thresholds",
+                f"gives {len(self.thresholds)} values for {len(self.channels)} channels",
+            )
+        if any(not 0.0 <= t <= 1.0 for t in self.thresholds):
+            raise OptionError("ClusterOptions", "thresholds", "must lie in [0, 1]")
+        if not 4 <= self.viewpoints <= 1024:
+            raise OptionError(
+                "ClusterOptions", "viewpoints", f"must be 4..1024, not {self.viewpoints}"
+            )
 
 
-def load_scene(asset_dir: Path) -> tuple[Scene, object, list[float]]:
+@dataclass(frozen=True)
+class MeshClusters:
+    mesh: str
+    clusters: int
+
+
+@dataclass(frozen=True)
+class ClusterResult(Result):
+    layer: Path
+    clusters: int  # ids are 0..clusters-1
+    channels: tuple[str, ...]  # applied, in order (skipped ones are in warnings)
+    thresholds: tuple[float, ...]
+    keyframes: int
+    triangles: int
+    seconds: float
+    meshes: tuple[MeshClusters, ...]
+    warnings: tuple[str, ...]
+    preview: Path | None
+    ids: np.ndarray = field(metadata=INTERNAL, compare=False)  # per triangle of ``scene``
+    scene: Scene = field(metadata=INTERNAL, compare=False)
+
+
+def make_channels(names: tuple[str, ...], viewpoints: int, threads: int = 2) -> list[Channel]:
+    return [CHANNELS[n](viewpoints, threads) if n == "visibility" else CHANNELS[n]() for n in names]
+
+
+def load_scene(asset_dir: Path) -> tuple[Scene, Asset, list[float]]:
     """The asset's scene with one frame per authored time sample of any mesh's points."""
-    from pxr import Usd, UsdGeom
-    from suture.pipeline.core.layers import root_layer_path
-    from suture.pipeline.core.usd_read import open_stage, read_stage
-
     root = root_layer_path(asset_dir)
     stage = open_stage(root)
     times: set[float] = set()
@@ -46,29 +100,20 @@ def load_scene(asset_dir: Path) -> tuple[Scene, object, list[float]]:
 
 def cluster_asset(
     asset_dir: Path,
-    channels: list[str],
-    thresholds: list[float],
-    viewpoints: int = 42,
-    options: ClusterOptions | None = None,
-    force: bool = False,
-    progress=None,
-) -> dict:
-    """Clusters the asset and writes ``clusters.usda``; returns the summary (and the ids)."""
-    from pxr import Sdf, UsdGeom, Vt
-    from suture.pipeline.core.layers import root_layer_path, write_stage_layer
-
-    chans = make_channels(channels, viewpoints)
-    if len(channels) != len(thresholds):
-        raise UsageError(f"{len(channels)} channels but {len(thresholds)} thresholds")
-    if any(not 0.0 <= t <= 1.0 for t in thresholds):
-        raise UsageError("thresholds must lie in [0, 1]")
+    options: ClusterOptions = ClusterOptions(),
+    progress: Callable[[int, int, str], None] | None = None,
+) -> ClusterResult:
+    """Clusters the asset and writes ``clusters.usda`` (and the preview picture)."""
     root = root_layer_path(asset_dir)
-    if (root.parent / LAYER).exists() and not force:
-        raise UsageError("already exists (use --force to replace it)", root.parent / LAYER)
+    if (root.parent / LAYER).exists() and not options.force:
+        raise OutputExists(root.parent / LAYER)
+    if options.preview is not None:
+        check_writable(options.preview, options.force)
     scene, asset, codes = load_scene(root.parent)
-    warnings = []
-    used, ths = [], []
-    for ch, th in zip(chans, thresholds, strict=True):
+    warnings, used, ths = [], [], []
+    for ch, th in zip(
+        make_channels(options.channels, options.viewpoints), options.thresholds, strict=True
+    ):
         why = ch.available(scene)
         if why:
             warnings.append(f"channel {ch.name} skipped: {why}")
@@ -76,46 +121,43 @@ def cluster_asset(
         used.append(ch)
         ths.append(th)
     t0 = time.perf_counter()
-    ids = cluster_scene(scene, used, ths, options, progress)
+    ids = cluster_scene(scene, used, ths, options.tuning, progress)
     seconds = time.perf_counter() - t0
     count = int(ids.max()) + 1 if len(ids) else 0
+    layer = write_stage_layer(
+        root.parent,
+        LAYER,
+        lambda st: _author(st, asset, scene, ids, used, ths, count),
+        force=options.force,
+    )
+    if options.preview is not None:
+        write_preview(scene, ids, options.preview)
+    return ClusterResult(
+        layer=layer, clusters=count, channels=tuple(c.name for c in used), thresholds=tuple(ths),
+        keyframes=len(codes) or 1, triangles=scene.count, seconds=round(seconds, 3),
+        meshes=tuple(
+            MeshClusters(m.path, int(len(np.unique(ids[scene.mesh_of == i])))) for i, m in enumerate(asset.meshes)
+        ),
+        warnings=tuple(warnings), preview=options.preview, ids=ids, scene=scene,
+    )  # fmt: skip
 
-    def author(stage) -> None:
-        for i, mesh in enumerate(asset.meshes):
-            prim = stage.GetPrimAtPath(mesh.path)
-            mine = ids[scene.mesh_of == i]
-            pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
-                "suture:clusterId", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform
-            )
-            pv.Set(
-                Vt.IntArray.FromNumpy(np.ascontiguousarray(_per_face(mesh, mine), dtype=np.int32))
-            )
-            prim.ApplyAPI("SutureClusterAPI")
-            prim.GetAttribute("suture:cluster:channels").Set([c.name for c in used])
-            prim.GetAttribute("suture:cluster:thresholds").Set(
-                Vt.FloatArray([float(t) for t in ths])
-            )
-            prim.GetAttribute("suture:cluster:count").Set(count)
-            vis = next((c for c in used if isinstance(c, VisibilityChannel)), None)
-            prim.GetAttribute("suture:cluster:viewpoints").Set(vis.viewpoints if vis else 0)
 
-    layer = write_stage_layer(root.parent, LAYER, author, force=force)
-    return {
-        "layer": str(layer),
-        "clusters": count,
-        "channels": [c.name for c in used],
-        "thresholds": ths,
-        "keyframes": len(codes) or 1,
-        "triangles": scene.count,
-        "seconds": round(seconds, 3),
-        "meshes": [
-            {"mesh": m.path, "clusters": int(len(np.unique(ids[scene.mesh_of == i])))}
-            for i, m in enumerate(asset.meshes)
-        ],
-        "warnings": warnings,
-        "_ids": ids,
-        "_scene": scene,
-    }
+def _author(
+    stage, asset: Asset, scene: Scene, ids: np.ndarray, used: list, ths: list, count: int
+) -> None:
+    vis = next((c for c in used if isinstance(c, VisibilityChannel)), None)
+    for i, mesh in enumerate(asset.meshes):
+        prim = stage.GetPrimAtPath(mesh.path)
+        mine = ids[scene.mesh_of == i]
+        pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
+            "suture:clusterId", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform
+        )
+        pv.Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(_per_face(mesh, mine), dtype=np.int32)))
+        prim.ApplyAPI("SutureClusterAPI")
+        prim.GetAttribute("suture:cluster:channels").Set([c.name for c in used])
+        prim.GetAttribute("suture:cluster:thresholds").Set(Vt.FloatArray([float(t) for t in ths]))
+        prim.GetAttribute("suture:cluster:count").Set(count)
+        prim.GetAttribute("suture:cluster:viewpoints").Set(vis.viewpoints if vis else 0)
 
 
 def _per_face(mesh, tri_ids: np.ndarray) -> np.ndarray:
@@ -125,6 +167,12 @@ def _per_face(mesh, tri_ids: np.ndarray) -> np.ndarray:
         return tri_ids
     first = np.unique(faces, return_index=True)[1]
     return tri_ids[first]
+
+
+def write_preview(scene: Scene, ids: np.ndarray, out: Path) -> None:
+    """The clusters' picture as a PNG."""
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    write_image(out, render_clusters(scene, ids))
 
 
 def existing_ids(asset_dir: Path) -> tuple[Scene, np.ndarray] | None:
@@ -137,3 +185,13 @@ def existing_ids(asset_dir: Path) -> tuple[Scene, np.ndarray] | None:
             return None
         parts.append(a.corners().reshape(-1, 3)[:, 0].astype(np.int64))
     return scene, np.concatenate(parts)
+
+
+def preview_clusters(asset_dir: Path, out: Path, force: bool = False) -> bool:
+    """Draws an already clustered asset's clusters to ``out``; False when the asset has no ids."""
+    check_writable(out, force)
+    found = existing_ids(asset_dir)
+    if found is None:
+        return False
+    write_preview(*found, out)
+    return True

@@ -1,7 +1,8 @@
 """Errors with the exit codes a script can rely on.
 
-0 success, 1 validation failure, 2 usage (including refusing to replace an
-output without --force), 3 bad input, 4 internal error.
+0 success, 1 validation failure, 2 usage (including refusing to replace an output that exists),
+3 bad input, 4 internal error. Messages name the problem in the library's terms; the command-line
+tool adds the flag that changes the outcome (``cli.app.flag_hint``).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ class InputError(SutureError):
 
 
 class UsageError(SutureError):
-    """The call itself is wrong (bad option, output exists without --force)."""
+    """The call itself is wrong (a bad option, an output that exists)."""
 
     exit_code = 2
 
@@ -36,3 +37,27 @@ class ValidationFailed(SutureError):
     """An asset was read fine but does not pass validation."""
 
     exit_code = 1
+
+
+class OutputExists(UsageError):
+    """An output is there already and the call did not ask to replace it (``force``)."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__("already exists", path)
+
+
+class OptionError(UsageError):
+    """A field of a stage's options object has a value the stage cannot take."""
+
+    def __init__(self, owner: str, option: str, problem: str) -> None:
+        self.owner, self.option = owner, option
+        super().__init__(f"{owner}.{option} {problem}")
+        self.problem = problem
+
+
+class OutsidePath(InputError):
+    """A file names another outside its own folder, and external files were not allowed."""
+
+
+class StaleSidecar(InputError):
+    """A continuity map written by an older suture: the asset's map must be rebuilt."""

@@ -13,7 +13,7 @@ from suture.pipeline.core.staging import publish
 
 def read_image(path: str | Path) -> np.ndarray:
     """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
@@ -49,7 +49,7 @@ def texture_size(tex) -> tuple[int, int] | None:
 
 def image_size(path: str | Path) -> tuple[int, int] | None:
     """(width, height) from the file header, or None when unreadable."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
@@ -72,7 +72,7 @@ def write_image(
     ``fmt`` is "uint8", "float" or "uint32" (integers written as they are; both zip-compressed in
     EXR); ``attributes`` become string metadata of the file, ``channel_names`` name the channels.
     """
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     path = Path(path)
     px = np.ascontiguousarray(pixels)

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
-from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import publish, staged_dir
 from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
@@ -80,7 +80,7 @@ def write_stage_layer(
     root = root_layer_path(asset_dir)
     target = root.parent / layer_name
     if target.exists() and not force:
-        raise UsageError("already exists (use --force to replace it)", target)
+        raise OutputExists(target)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
     rel = f"./{layer_name}"
     # Compose without the old version of this layer so the stage sees what is under it.

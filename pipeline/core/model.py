@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from suture.pipeline.core.weld import weld
 
 
 @dataclass
@@ -35,8 +36,6 @@ class Indexed:
     @classmethod
     def from_corners(cls, corners: np.ndarray) -> Indexed:
         """Indexes a per-corner array by exact value (first-occurrence order)."""
-        from suture.pipeline.core.weld import weld
-
         first, inverse = weld(corners)
         return cls(np.ascontiguousarray(corners[first]), inverse)
 

@@ -1,8 +1,11 @@
-"""Registers suture's codeless USD schema plugin before any stage is opened."""
+"""Registers suture's codeless USD schema plugin before any stage is opened; reads its JSON Schemas."""
 
 from __future__ import annotations
 
+import json
 from importlib import resources
+
+from pxr import Plug
 
 _registered = False
 
@@ -12,14 +15,10 @@ def register() -> None:
     global _registered
     if _registered:
         return
-    from pxr import Plug
-
     Plug.Registry().RegisterPlugins(str(resources.files("suture.schemas")))
     _registered = True
 
 
 def load_json_schema(name: str) -> dict:
     """The JSON Schema ``schemas/NAME.schema.json`` shipped with suture."""
-    import json
-
     return json.loads((resources.files("suture.schemas") / f"{name}.schema.json").read_text())

@@ -9,13 +9,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.errors import OutputExists
 
 
 def check_writable(target: Path, force: bool) -> None:
     """Refuses to replace an existing output unless ``force``."""
     if target.exists() and not force:
-        raise UsageError("already exists (use --force to replace it)", target)
+        raise OutputExists(target)
 
 
 def _umask() -> int:

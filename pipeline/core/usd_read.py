@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdShade
+from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdShade
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import (
     Asset,
@@ -18,6 +18,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.weld import weld
 
 SLOTS = {
     "diffuseColor": "base_color",
@@ -130,7 +131,6 @@ class StageReader:
             self.asset.warnings.append(f"{where}: no triangles; skipped")
             return
         # Weld by position so 3D adjacency is exact (USD meshes may repeat points).
-        from suture.pipeline.core.weld import weld
 
         first, inverse = weld(points)
         mesh = Mesh(
@@ -260,8 +260,6 @@ class StageReader:
                 n += 1
             data = None
             if "[" in resolved:  # a file inside a .usdz package
-                from pxr import Ar
-
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
                 data = bytes(asset.GetBuffer()) if asset else None
             self.asset.textures.append(Texture(path=Path(resolved), name=name, data=data))
@@ -374,8 +372,6 @@ def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -
 
 def open_stage(path: Path) -> Usd.Stage:
     """Opens a USD file, turning USD's errors into a one-line InputError."""
-    from pxr import Tf
-
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
+from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
 
 SLOT_INPUT = {
@@ -59,8 +59,7 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
     m.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
     api = UsdGeom.PrimvarsAPI(m)
     for name, uv in sorted(mesh.uv_sets.items()):
-        _set_indexed_primvar(api, name, Sdf.ValueTypeNames.TexCoord2fArray, uv, Vt.Vec2fArray)
-        write_roundoff(m.GetPrim(), name, uv.values)
+        write_uv_set(m.GetPrim(), name, uv)
     if mesh.normals is not None:
         _set_indexed_primvar(
             api, "normals", Sdf.ValueTypeNames.Normal3fArray, mesh.normals, Vt.Vec3fArray
@@ -101,6 +100,14 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
     if mesh.group:
         prim.SetCustomDataByKey("suture:gltfMesh", mesh.group)
     return m
+
+
+def write_uv_set(prim: Usd.Prim, name: str, uv: Indexed) -> None:
+    """Authors a UV set as an indexed faceVarying texCoord2f primvar, with its float32 round-off."""
+    _set_indexed_primvar(
+        UsdGeom.PrimvarsAPI(prim), name, Sdf.ValueTypeNames.TexCoord2fArray, uv, Vt.Vec2fArray
+    )
+    write_roundoff(prim, name, uv.values)
 
 
 def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
@@ -289,8 +296,6 @@ def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:
 
 def define_root(stage: Usd.Stage, root_name: str, asset: Asset, version: str) -> Usd.Prim:
     """The component-kind default prim, with SutureAssetAPI applied."""
-    from pxr import Kind
-
     prim = UsdGeom.Xform.Define(stage, f"/{root_name}").GetPrim()
     Usd.ModelAPI(prim).SetKind(Kind.Tokens.component)
     prim.ApplyAPI("SutureAssetAPI")

@@ -1,32 +1,47 @@
-"""Writers: the asset model out to glTF/GLB, OBJ and self-contained USD."""
+"""Writers: the asset model out to glTF/GLB, OBJ and self-contained USD (``save``); the export stage
+reads any input and writes it out (``stage.export_file``)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from suture.pipeline.core.errors import UsageError
 from suture.pipeline.core.model import Asset
+from suture.pipeline.export.gltf import write_gltf
+from suture.pipeline.export.obj import write_obj
+from suture.pipeline.export.usd import write_usd
 
 OUTPUT_FORMATS = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".obj")
 
 
-def save(asset: Asset, out: str | Path, force: bool = False) -> list[Path]:
+@dataclass(frozen=True)
+class WriteOptions:
+    """Writer settings shared by every format."""
+
+    force: bool = False  # replace existing outputs
+
+
+def check_format(out: str | Path) -> None:
+    """Refuses an output whose extension names no supported format."""
+    ext = Path(out).suffix.lower()
+    if ext not in OUTPUT_FORMATS:
+        raise UsageError(
+            f"unsupported output format '{ext or Path(out).name}' (supported: {', '.join(OUTPUT_FORMATS)})",
+            out,
+        )
+
+
+def save(asset: Asset, out: str | Path, options: WriteOptions = WriteOptions()) -> list[Path]:
     """Writes ``asset`` to ``out`` (format from its extension); returns the files written."""
     out = Path(out)
+    check_format(out)
     ext = out.suffix.lower()
     if ext in (".glb", ".gltf"):
-        from suture.pipeline.export.gltf import write_gltf
-
-        return write_gltf(asset, out, force)
+        return write_gltf(asset, out, options.force)
     if ext == ".obj":
-        from suture.pipeline.export.obj import write_obj
+        return write_obj(asset, out, options.force)
+    return write_usd(asset, out, options.force)
 
-        return write_obj(asset, out, force)
-    if ext in (".usda", ".usdc", ".usdz"):
-        from suture.pipeline.export.usd import write_usd
 
-        return write_usd(asset, out, force)
-    raise UsageError(
-        f"unsupported output format '{ext or out.name}' (supported: {', '.join(OUTPUT_FORMATS)})",
-        out,
-    )
+__all__ = ["OUTPUT_FORMATS", "WriteOptions", "check_format", "save"]

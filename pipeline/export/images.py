@@ -26,7 +26,7 @@ def _named(name: str, ext: str, *alts: str) -> str:
 
 def to_png(name: str, data: bytes) -> bytes:
     """Re-encodes an image OpenImageIO can read as PNG."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     with tempfile.TemporaryDirectory() as d:
         src = Path(d) / Path(name).name

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import shutil
+import struct
 import tempfile
 from pathlib import Path
 
 from pxr import Sdf, Usd, UsdUtils
 from suture.pipeline import __version__
-from suture.pipeline.core.errors import SutureError
+from suture.pipeline.core.errors import OutputExists, SutureError
 from suture.pipeline.core.layers import root_name, write_textures
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import staged_files
@@ -30,8 +31,6 @@ def clear_zip_times(path: Path) -> None:
 
     Only the 2-byte time and date fields change, so USDZ's 64-byte data alignment is kept.
     """
-    import struct
-
     data = bytearray(path.read_bytes())
     end = data.rfind(b"PK\x05\x06")
     if end < 0:
@@ -67,11 +66,7 @@ def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     with staged_files([out], force) as tmp:
         if asset.textures and (out.parent / tex_name).exists():
             if not force:
-                from suture.pipeline.core.errors import UsageError
-
-                raise UsageError(
-                    "already exists (use --force to replace it)", out.parent / tex_name
-                )
+                raise OutputExists(out.parent / tex_name)
             shutil.rmtree(out.parent / tex_name)
         _write_layer(asset, tmp / out.name, tmp / tex_name, f"./{tex_name}/")
     return targets

@@ -1,47 +1,47 @@
-"""Readers: any supported file (or suture asset folder) into the asset model."""
+"""Readers: any supported file (or suture asset folder) into the asset model (``load``); the ingest
+stage writes one into an asset folder (``stage.ingest_file``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.usd_read import open_stage, read_stage
+from suture.pipeline.ingest.gltf import read_gltf
+from suture.pipeline.ingest.obj import read_obj
+from suture.pipeline.ingest.options import ReadOptions
+from suture.pipeline.ingest.ply import read_ply
+from suture.pipeline.ingest.trimesh_formats import read_trimesh
 
 MESH_FORMATS = (".gltf", ".glb", ".obj", ".ply", ".stl", ".off", ".usda", ".usdc", ".usd", ".usdz")
+USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
 
 
-def load(path: str | Path, allow_external: bool = False) -> Asset:
+def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads ``path`` (a mesh file or an asset folder) into the model."""
     p = Path(path)
     if p.is_dir():
-        from suture.pipeline.core.layers import root_layer_path
-
         p = root_layer_path(p)
     if not p.exists():
         raise InputError("no such file", p)
     ext = p.suffix.lower()
     if ext in (".gltf", ".glb"):
-        from suture.pipeline.ingest.gltf import read_gltf
-
-        return read_gltf(p, allow_external)
+        return read_gltf(p, options)
     if ext == ".obj":
-        from suture.pipeline.ingest.obj import read_obj
-
-        return read_obj(p, allow_external)
+        return read_obj(p, options)
     if ext == ".ply":
-        from suture.pipeline.ingest.ply import read_ply
-
-        return read_ply(p, allow_external)
+        return read_ply(p, options)
     if ext in (".stl", ".off"):
-        from suture.pipeline.ingest.trimesh_formats import read_trimesh
-
-        return read_trimesh(p, allow_external)
-    if ext in (".usda", ".usdc", ".usd", ".usdz"):
-        from suture.pipeline.core.usd_read import open_stage, read_stage
-
+        return read_trimesh(p, options)
+    if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
         return read_stage(open_stage(p), p)
     raise InputError(
         f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
     )
+
+
+__all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load"]

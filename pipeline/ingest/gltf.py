@@ -20,6 +20,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.weld import weld
 from suture.pipeline.ingest import gltf_json
+from suture.pipeline.ingest.options import ReadOptions
 
 WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
 FILTER = {
@@ -447,9 +448,9 @@ def _apply_uv_transform(uv: Indexed, xf: np.ndarray) -> Indexed:
     return Indexed(out, uv.indices)
 
 
-def read_gltf(path: Path, allow_external: bool = False) -> Asset:
+def read_gltf(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads a .gltf or .glb file into the model."""
-    return _Reader(Path(path), allow_external).read()
+    return _Reader(Path(path), options.allow_external).read()
 
 
 def json_dumps(value) -> str:

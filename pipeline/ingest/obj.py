@@ -9,6 +9,7 @@ from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import read_input
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
 from suture.pipeline.core.weld import weld
+from suture.pipeline.ingest.options import ReadOptions
 
 
 def _floats(rows: list[list[str]], width: int, what: str, path: Path) -> np.ndarray:
@@ -78,7 +79,7 @@ def _read_mtl(path: Path, asset: Asset, warn: list[str]) -> dict[str, int]:
     return out
 
 
-def read_obj(path: Path, allow_external: bool = False) -> Asset:
+def read_obj(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads an OBJ file (and its MTL libraries and textures)."""
     path = Path(path)
     text = read_input(path).decode("utf-8", errors="replace")

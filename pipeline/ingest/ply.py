@@ -9,6 +9,7 @@ from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import read_input
 from suture.pipeline.core.model import Asset, Indexed, Mesh
 from suture.pipeline.core.weld import weld
+from suture.pipeline.ingest.options import ReadOptions
 
 TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -142,7 +143,7 @@ def _fan(faces: list[np.ndarray]) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
-def read_ply(path: Path, allow_external: bool = False) -> Asset:
+def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads a PLY file: vertex positions (and u/v or s/t, colors, normals), faces or tristrips."""
     path = Path(path)
     raw = read_input(path)

@@ -8,11 +8,12 @@ import numpy as np
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset, Mesh
 from suture.pipeline.core.weld import weld
+from suture.pipeline.ingest.options import ReadOptions
 
 
-def read_trimesh(path: Path, allow_external: bool = False) -> Asset:
+def read_trimesh(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads STL or OFF geometry."""
-    import trimesh
+    import trimesh  # deferred: 1.2 s of start-up, only for STL and OFF
 
     path = Path(path)
     if not path.is_file():

@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from suture.pipeline.core.errors import UsageError
+from pxr import UsdGeom
+from suture.pipeline.core.errors import OptionError
 
 VIEWS = {
     "front": (0.0, 0.0, 1.0),
@@ -72,23 +73,34 @@ def look_at(eye, target, up_hint=(0.0, 1.0, 0.0), fov: float = 35.0) -> Camera:
     return Camera(eye=eye, forward=f, right=r, up=np.cross(r, f), fov=fov)
 
 
-def framed(
-    view: str, lo: np.ndarray, hi: np.ndarray, fov: float = 35.0, distance: float = 1.0
-) -> Camera:
-    """A camera looking at the bounds' center from ``view`` (front/back/left/right/top/iso/orbit:K)."""
+def check_view(view: str, owner: str = "view") -> np.ndarray:
+    """The unit direction from the scene's center towards the camera of a named view
+    (front/back/left/right/top/iso/orbit:DEGREES)."""
     if view.startswith("orbit:"):
         try:
-            angle = np.radians(float(view[6:]))
+            degrees = float(view[6:])
         except ValueError:
-            raise UsageError(
-                f"--view orbit:K takes an angle in degrees, not '{view[6:]}'"
-            ) from None
+            degrees = float("nan")
+        if not np.isfinite(degrees):
+            raise OptionError(owner, "view", f"orbit:K takes an angle in degrees, not '{view[6:]}'")
+        angle = np.radians(degrees)
         d = np.array([np.sin(angle), 0.6, np.cos(angle)])
     elif view in VIEWS:
         d = np.array(VIEWS[view])
     else:
-        raise UsageError(f"unknown view '{view}' (front, back, left, right, top, iso, orbit:K)")
-    d /= np.linalg.norm(d)
+        raise OptionError(
+            owner,
+            "view",
+            f"is an unknown view '{view}' (front, back, left, right, top, iso, orbit:K)",
+        )
+    return d / np.linalg.norm(d)
+
+
+def framed(
+    view: str, lo: np.ndarray, hi: np.ndarray, fov: float = 35.0, distance: float = 1.0
+) -> Camera:
+    """A camera looking at the bounds' center from ``view`` (front/back/left/right/top/iso/orbit:K)."""
+    d = check_view(view)
     center = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
     dist = radius / np.sin(np.radians(fov) / 2) * 1.05 * distance
@@ -97,8 +109,6 @@ def framed(
 
 def from_usd(stage, time) -> Camera | None:
     """The first UsdGeomCamera of the stage, or None."""
-    from pxr import UsdGeom
-
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Camera):
             gf = UsdGeom.Camera(prim).GetCamera(time)

@@ -304,7 +304,7 @@ def choose_passes(
 
 
 def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bool = False):
-    """(final records, kinds of the last pass, stats)."""
+    """(final records, kinds of the last pass, stats); ``passes``: 1..MAX_PASSES or "auto"."""
     s = ev.s
     t0 = time.perf_counter()
     control = None
@@ -314,12 +314,12 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
             passes = 1
     store = None
     if passes != 1:
-        pad = 2 ** (max(MAX_PASSES, 0 if passes == "auto" else int(passes)) - 1) + 1
+        pad = 2 ** (MAX_PASSES - 1) + 1
         store = SampleStore(ev, s.width, s.height, pad=pad)
         if passes == "auto":
             passes, control = choose_passes(store, s.width, s.height)
     t1 = time.perf_counter()
-    if int(passes) == 1:  # one pass is the reference: every pixel evaluated, in one batch
+    if passes == 1:  # one pass is the reference: every pixel evaluated, in one batch
         jj, ii = np.mgrid[0 : s.height, 0 : s.width]
         if store is None:
             rec = ev.evaluate(ii.ravel(), jj.ravel())
@@ -347,11 +347,11 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
         ]
     else:
         rec, counts, kinds = pyramid(
-            store, s.width, s.height, int(passes), evaluate=True, force=force_evaluate
+            store, s.width, s.height, passes, evaluate=True, force=force_evaluate
         )
     t2 = time.perf_counter()
     stats = {
-        "passes": int(passes),
+        "passes": passes,
         "per_pass": counts,
         "seconds": {"pass_control": round(t1 - t0, 4), "passes": round(t2 - t1, 4)},
     }

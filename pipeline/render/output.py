@@ -6,9 +6,9 @@ import json
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.errors import OutputExists, UsageError
 from suture.pipeline.core.images import write_image
-from suture.pipeline.render.scene import linear_to_srgb
+from suture.pipeline.core.sampling import linear_to_srgb
 
 MASK_COLORS = {
     0: (0.2, 0.8, 0.2),
@@ -27,7 +27,7 @@ def write(
     """Writes (H, W, 4) linear RGBA: .exr as float with metadata, .png as 8-bit sRGB (or as data when ``linear_data``)."""
     path = Path(path)
     if path.exists() and not force:
-        raise UsageError("already exists (use --force to replace it)", path)
+        raise OutputExists(path)
     ext = path.suffix.lower()
     if ext not in (".exr", ".png"):
         raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
@@ -46,7 +46,7 @@ def write(
 
 def metrics(reference: np.ndarray, test: np.ndarray) -> dict:
     """PSNR (dB, on sRGB values 0..1) and mean FLIP (OpenImageIO's FLIP_diff, LDR) between two linear images."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     def buf(img):
         b = oiio.ImageBuf(oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.FLOAT))

@@ -5,16 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from suture import _native
+from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.model import Asset
-
-
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
-
-
-def linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    c = np.clip(c, 0.0, 1.0)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+from suture.pipeline.core.sampling import bilinear, srgb_to_linear
+from suture.pipeline.core.topology import chart_ids
 
 
 @dataclass
@@ -36,32 +31,6 @@ class Look:
                 np.float32
             )
         return (bilinear(self.texture, uv, self.wrap) * self.factor[:3]).astype(np.float32)
-
-
-WRAPS = {"repeat": 0, "clamp": 1, "mirror": 2}
-
-
-def _wrap(i: np.ndarray, n: int, mode: str) -> np.ndarray:
-    if mode == "clamp":
-        return np.clip(i, 0, n - 1)
-    if mode == "mirror":
-        period = 2 * n
-        i = np.mod(i, period)
-        return np.where(i >= n, period - 1 - i, i)
-    return np.mod(i, n)
-
-
-def bilinear(tex: np.ndarray, uv: np.ndarray, wrap=("repeat", "repeat")) -> np.ndarray:
-    """(N, C) float64 bilinear lookups of an (H, W, C) texture at st points (v up, texel centres at
-    ((i + 0.5) / W, 1 - (j + 0.5) / H)), natively; wrap modes "repeat", "clamp" or "mirror"."""
-    from suture import _native
-
-    t = tex if tex.dtype in (np.float32, np.float64) else tex.astype(np.float64)
-    t = np.ascontiguousarray(t if t.ndim == 3 else t[..., None])
-    out = _native.bilinear(
-        t, np.ascontiguousarray(uv, np.float64).reshape(-1, 2), WRAPS[wrap[0]], WRAPS[wrap[1]]
-    )
-    return out if tex.ndim == 3 else out[:, 0]
 
 
 @dataclass
@@ -93,9 +62,6 @@ class RenderScene:
     def from_asset(cls, asset: Asset, continuity: dict | None = None) -> RenderScene:
         """``continuity``: {mesh prim path: seams.ContinuityMap} for meshes whose textures are sampled
         through their continuity map."""
-        from suture.pipeline.core.images import read_texture
-        from suture.pipeline.core.topology import chart_ids
-
         continuity = continuity or {}
 
         tris, norms, uvs, cols, clusters, look_of, charts, mesh_of = [], [], [], [], [], [], [], []
@@ -196,8 +162,6 @@ def charts_of(
     offset into it, width and height, 0 for untextured looks). ``chart``: (T, 2) each triangle's
     mesh-local chart (-1 untextured) and mesh. Charts reaching outside the unit square (tiled by
     wrapping) are not checked."""
-    from suture import _native
-
     _, gchart = np.unique(chart, axis=0, return_inverse=True)
     gchart = gchart.reshape(-1).astype(np.int32)
     gchart[chart[:, 0] < 0] = -1

@@ -3,77 +3,164 @@
 from __future__ import annotations
 
 import json
+import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.errors import UsageError
-from suture.pipeline.render.camera import Camera, framed, from_usd
-from suture.pipeline.render.irender import render_irender, render_reference
+from pxr import Usd, UsdGeom, UsdLux
+from suture.pipeline import cluster, ingest, seams
+from suture.pipeline.core.errors import OptionError, OutputExists
+from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.results import INTERNAL, Result
+from suture.pipeline.core.usd_read import open_stage, read_stage
+from suture.pipeline.render.camera import Camera, check_view, framed, from_usd
+from suture.pipeline.render.irender import MAX_PASSES, render_irender, render_reference
 from suture.pipeline.render.output import MASK_COLORS, heat, metrics, write
 from suture.pipeline.render.scene import RenderScene
 from suture.pipeline.render.trace import Evaluator, Samples, Settings, shade
 
 AOVS = ("beauty", "clusters", "mask", "depth", "normal", "albedo")
+MODES = ("reference", "irender")
+COMPARE_FILES = (
+    "reference.exr",
+    "reference.png",
+    "irender.exr",
+    "irender.png",
+    "error.png",
+    "compare.json",
+)
 
 
-@dataclass
+def _bad(option: str, problem: str) -> OptionError:
+    return OptionError("RenderOptions", option, problem)
+
+
+@dataclass(frozen=True)
 class RenderOptions:
     width: int = 512
     height: int = 512
-    mode: str = "reference"
-    passes: str = "auto"
-    view: str | None = None
-    fov: float = 35.0
+    mode: str = "reference"  # reference (every pixel ray traced) or irender
+    passes: int | str = "auto"  # I-Render passes, 1..MAX_PASSES, or "auto" (pass control, 5.3.2)
+    view: str | None = (
+        None  # front/back/left/right/top/iso/orbit:DEG; None: the asset's camera, else iso
+    )
+    fov: float = 35.0  # vertical, degrees (framed views)
     distance: float = 1.0  # framed views: camera distance relative to the framing distance
     shadow_samples: int = 16
     ao_samples: int = 16
-    ao_radius: float = 0.0
-    background: tuple[float, float, float, float] = (0.05, 0.05, 0.06, 1.0)
-    time: float | None = None
+    ao_radius: float = 0.0  # 0: a quarter of the scene radius
+    background: tuple[float, float, float, float] = (0.05, 0.05, 0.06, 1.0)  # linear RGBA, 0..1
+    time: float | None = None  # USD time code (None: the first authored time sample, if any)
     threads: int = 2
-    force_evaluate: bool = False
+    force_evaluate: bool = False  # I-Render evaluates every pixel (a test of its bookkeeping)
+    aov: str = "beauty"
+    force: bool = False  # replace existing outputs
 
-
-def load(asset_path: Path, time_code: float | None):
-    """The composed asset at a time code (deform layers and time samples included) and its stage."""
-    from pxr import Usd
-    from suture.pipeline.core.layers import root_layer_path
-    from suture.pipeline.core.usd_read import open_stage, read_stage
-
-    p = Path(asset_path)
-    if p.is_dir() or p.suffix.lower() in (".usda", ".usdc", ".usd", ".usdz"):
-        root = root_layer_path(p)
-        stage = open_stage(root)
-        t = Usd.TimeCode(time_code) if time_code is not None else Usd.TimeCode.Default()
-        if time_code is None:
-            # A deformed or animated asset renders its first authored time sample.
-            from pxr import UsdGeom
-
-            samples = sorted(
-                {
-                    s
-                    for prim in stage.Traverse()
-                    if prim.IsA(UsdGeom.Mesh)
-                    for s in UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples()
-                }
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            if not 1 <= getattr(self, name) <= 16384:
+                raise _bad(name, f"must be 1..16384, not {getattr(self, name)}")
+        if self.mode not in MODES:
+            raise _bad("mode", f"must be reference or irender, not '{self.mode}'")
+        if self.passes != "auto" and (
+            not isinstance(self.passes, int)
+            or isinstance(self.passes, bool)
+            or not 1 <= self.passes <= MAX_PASSES
+        ):
+            raise _bad("passes", f"must be 1..{MAX_PASSES} or auto, not '{self.passes}'")
+        if self.view is not None:
+            check_view(self.view, "RenderOptions")
+        if not (math.isfinite(self.fov) and 0 < self.fov < 180):
+            raise _bad("fov", f"must lie strictly between 0 and 180 degrees, not {self.fov}")
+        if not (math.isfinite(self.distance) and self.distance > 0):
+            raise _bad("distance", f"must be a positive number, not {self.distance}")
+        for name in ("shadow_samples", "ao_samples"):
+            if not 0 <= getattr(self, name) <= 4096:
+                raise _bad(name, f"must be 0..4096, not {getattr(self, name)}")
+        if not (math.isfinite(self.ao_radius) and self.ao_radius >= 0):
+            raise _bad("ao_radius", f"must be 0 or more, not {self.ao_radius}")
+        if len(self.background) != 4 or not all(
+            math.isfinite(c) and 0 <= c <= 1 for c in self.background
+        ):
+            raise _bad(
+                "background",
+                f"takes r,g,b(,a) in linear 0..1, not {', '.join(map(str, self.background))}",
             )
-            if samples:
-                t = Usd.TimeCode(samples[0])
-        return read_stage(stage, root, t), stage, t
-    if time_code is not None:
-        raise UsageError("--time needs a USD asset")
-    from suture.pipeline import ingest
+        if self.time is not None and not math.isfinite(self.time):
+            raise _bad("time", f"must be a finite time code, not {self.time}")
+        if not 1 <= self.threads <= 256:
+            raise _bad("threads", f"must be 1..256, not {self.threads}")
+        if self.aov not in AOVS:
+            raise _bad("aov", f"must be one of {', '.join(AOVS)}, not '{self.aov}'")
 
-    return ingest.load(p), None, None
+
+@dataclass(frozen=True)
+class Render(Result):
+    """One rendered image and what produced it; ``report()`` is its stats."""
+
+    stats: dict = field(metadata=INTERNAL)
+    image: np.ndarray = field(metadata=INTERNAL, compare=False)  # (H, W, 4) linear RGBA beauty
+    records: Samples = field(metadata=INTERNAL, compare=False)  # the final I-Buffer
+    kinds: np.ndarray = field(
+        metadata=INTERNAL, compare=False
+    )  # per pixel: 0 reused, 1 interpolated, 2 evaluated
+    evaluator: Evaluator = field(metadata=INTERNAL, compare=False)
+    scene: RenderScene = field(metadata=INTERNAL, compare=False)
+
+    def report(self) -> dict:
+        return self.stats
+
+    def aov(self, name: str) -> np.ndarray:
+        """(H, W, 4) image of an AOV of this render."""
+        return aov_image(name, self.scene, self.evaluator, self.records, self.kinds)
+
+
+@dataclass(frozen=True)
+class CompareResult(Result):
+    psnr: float | None  # None when the images are identical
+    mean_flip: float
+    reference_seconds: float
+    irender_seconds: float
+    speedup: float
+    passes: int
+    evaluated_fraction: float
+    rays: dict
+    irender: dict  # I-Render's stats
+
+
+def load(
+    asset_path: Path, time_code: float | None
+) -> tuple[Asset, Usd.Stage | None, Usd.TimeCode | None]:
+    """The composed asset at a time code (deform layers and time samples included) and its stage."""
+    p = Path(asset_path)
+    if not (p.is_dir() or p.suffix.lower() in ingest.USD_FORMATS):
+        if time_code is not None:
+            raise _bad("time", "needs a USD asset")
+        return ingest.load(p), None, None
+    root = root_layer_path(p)
+    stage = open_stage(root)
+    t = Usd.TimeCode(time_code) if time_code is not None else Usd.TimeCode.Default()
+    if time_code is None:
+        # A deformed or animated asset renders its first authored time sample.
+        samples = sorted(
+            {
+                s
+                for prim in stage.Traverse()
+                if prim.IsA(UsdGeom.Mesh)
+                for s in UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples()
+            }
+        )
+        if samples:
+            t = Usd.TimeCode(samples[0])
+    return read_stage(stage, root, t), stage, t
 
 
 def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     """A UsdLuxSphereLight of the asset, or the default key light above, right and in front."""
     if stage is not None:
-        from pxr import UsdGeom, UsdLux
-
         for prim in stage.Traverse():
             if prim.IsA(UsdLux.SphereLight):
                 m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0))
@@ -84,20 +171,14 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     return (lo + hi) / 2 + d * scene.radius * 3.0, 0.2 * scene.radius
 
 
-def stored_maps(stage, asset) -> dict:
+def stored_maps(stage, asset: Asset) -> dict:
     """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores for
-    st, the UV set the renderer shades through (a --mirror-fix map serves st_bijective)."""
-    from suture.pipeline.seams.sewing import ContinuityMap
-    from suture.pipeline.seams.sidecar import read_sidecars
-    from suture.pipeline.seams.stage import stored_map
-
+    st, the UV set the renderer shades through (a mirror-fix map serves st_bijective)."""
     out = {}
     for m in asset.meshes:
-        info = stored_map(stage, m.path)
-        if info is None or info["uv_set"] != "st":
-            continue
-        sewing, _, _ = read_sidecars(info["table"])
-        out[m.path] = ContinuityMap(None, sewing.width, sewing.height, "st", table=sewing)
+        cmap = seams.ContinuityMap.stored(stage, m.path, "st")
+        if cmap is not None:
+            out[m.path] = cmap
     return out
 
 
@@ -135,9 +216,7 @@ def aov_image(
     out = np.zeros((h * w, 4), np.float32)
     out[:, 3] = 1.0
     if name == "clusters":
-        from suture.pipeline.cluster.preview import palette
-
-        out[rec.hit, :3] = palette(rec.cluster[rec.hit])
+        out[rec.hit, :3] = cluster.palette(rec.cluster[rec.hit])
     elif name == "mask":
         for k, c in MASK_COLORS.items():
             out[kinds == k, :3] = c
@@ -153,26 +232,15 @@ def aov_image(
     return out.reshape(h, w, 4)
 
 
-def run(asset_path: Path, opts: RenderOptions) -> dict:
-    """Renders in ``opts.mode``; returns the records, kinds, image and stats."""
-    if opts.mode not in ("reference", "irender"):
-        raise UsageError(f"unknown mode '{opts.mode}' (reference or irender)")
-    if opts.passes != "auto":
-        try:
-            p = int(opts.passes)
-        except ValueError:
-            raise UsageError(f"--passes takes a number or 'auto', not '{opts.passes}'") from None
-        if not 1 <= p <= 8:
-            raise UsageError("--passes must be 1..8 or auto")
+def run(asset_path: Path, opts: RenderOptions) -> Render:
+    """Renders in ``opts.mode`` (nothing written)."""
     t0 = time.perf_counter()
     ev, scene, info = make_evaluator(asset_path, opts)
     t1 = time.perf_counter()
     if opts.mode == "reference":
         rec, kinds, stats = render_reference(ev)
     else:
-        rec, kinds, stats = render_irender(
-            ev, opts.passes if opts.passes == "auto" else int(opts.passes), opts.force_evaluate
-        )
+        rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate)
     t2 = time.perf_counter()
     image = shade(scene, ev.s, rec).reshape(opts.height, opts.width, 4)
     t3 = time.perf_counter()
@@ -187,7 +255,7 @@ def run(asset_path: Path, opts: RenderOptions) -> dict:
     }
     evaluated = sum(c["evaluated"] for c in stats["per_pass"])
     stats["evaluated_fraction"] = round(evaluated / (opts.width * opts.height), 4)
-    return {"image": image, "rec": rec, "kinds": kinds, "stats": stats, "ev": ev, "scene": scene}
+    return Render(stats=stats, image=image, records=rec, kinds=kinds, evaluator=ev, scene=scene)
 
 
 def settings_metadata(opts: RenderOptions, stats: dict) -> dict:
@@ -199,78 +267,52 @@ def settings_metadata(opts: RenderOptions, stats: dict) -> dict:
 def render_to(
     asset_path: Path,
     out: Path,
-    opts: RenderOptions,
-    aov: str = "beauty",
+    opts: RenderOptions = RenderOptions(),
     stats_path: Path | None = None,
-    force: bool = False,
-) -> dict:
-    if aov not in AOVS:
-        raise UsageError(f"unknown AOV '{aov}' ({', '.join(AOVS)})")
+) -> Render:
+    """Renders ``opts.aov`` to ``out`` (.exr linear with the settings as metadata, .png sRGB), and the
+    stats as JSON to ``stats_path``."""
     for p in (out, stats_path):
-        if p is not None and Path(p).exists() and not force:
-            raise UsageError("already exists (use --force to replace it)", p)
+        if p is not None and Path(p).exists() and not opts.force:
+            raise OutputExists(p)
     r = run(asset_path, opts)
-    img = aov_image(aov, r["scene"], r["ev"], r["rec"], r["kinds"])
-    write(
-        out,
-        img,
-        settings_metadata(opts, r["stats"]) | {"aov": aov},
-        force=force,
-        linear_data=aov != "beauty",
-    )
+    write(out, r.aov(opts.aov), settings_metadata(opts, r.stats) | {"aov": opts.aov}, force=opts.force,
+          linear_data=opts.aov != "beauty")  # fmt: skip
     if stats_path is not None:
-        Path(stats_path).write_text(json.dumps(r["stats"], indent=2, sort_keys=True) + "\n")
+        Path(stats_path).write_text(json.dumps(r.stats, indent=2, sort_keys=True) + "\n")
     return r
 
 
-def compare(asset_path: Path, out_dir: Path, opts: RenderOptions, force: bool = False) -> dict:
-    """Reference and I-Render of the same view, the FLIP error map and compare.json."""
-    from dataclasses import replace
-
+def compare(
+    asset_path: Path, out_dir: Path, opts: RenderOptions = RenderOptions()
+) -> CompareResult:
+    """Reference and I-Render of the same view, the FLIP error map, the R/I/E mask and compare.json."""
     out_dir = Path(out_dir)
-    names = [
-        "reference.exr",
-        "reference.png",
-        "irender.exr",
-        "irender.png",
-        "error.png",
-        "compare.json",
-    ]
-    if any((out_dir / n).exists() for n in names) and not force:
-        raise UsageError(
-            "already exists (use --force to replace it)",
-            out_dir / next(n for n in names if (out_dir / n).exists()),
-        )
+    existing = [out_dir / n for n in COMPARE_FILES if (out_dir / n).exists()]
+    if existing and not opts.force:
+        raise OutputExists(existing[0])
     ref = run(asset_path, replace(opts, mode="reference"))
     ir = run(asset_path, replace(opts, mode="irender"))
-    m = metrics(ref["image"], ir["image"])
+    m = metrics(ref.image, ir.image)
     for name, r in (("reference", ref), ("irender", ir)):
-        meta = settings_metadata(replace(opts, mode=r["stats"]["mode"]), r["stats"])
-        write(out_dir / f"{name}.exr", r["image"], meta, force=True)
-        write(out_dir / f"{name}.png", r["image"], meta, force=True)
+        meta = settings_metadata(replace(opts, mode=r.stats["mode"]), r.stats)
+        write(out_dir / f"{name}.exr", r.image, meta, force=True)
+        write(out_dir / f"{name}.png", r.image, meta, force=True)
     write(out_dir / "error.png", heat(m["flip_map"]), {"aov": "flip"}, force=True, linear_data=True)
-    write(
-        out_dir / "mask.png",
-        aov_image("mask", ir["scene"], ir["ev"], ir["rec"], ir["kinds"]),
-        {"aov": "mask"},
-        force=True,
-        linear_data=True,
+    write(out_dir / "mask.png", ir.aov("mask"), {"aov": "mask"}, force=True, linear_data=True)
+    ref_s, ir_s = ref.stats["seconds"]["render"], ir.stats["seconds"]["render"]
+    result = CompareResult(
+        psnr=round(m["psnr"], 3) if np.isfinite(m["psnr"]) else None,
+        mean_flip=round(m["mean_flip"], 5),
+        reference_seconds=ref_s,
+        irender_seconds=ir_s,
+        speedup=round(ref_s / max(ir_s, 1e-9), 3),
+        passes=ir.stats["passes"],
+        evaluated_fraction=ir.stats["evaluated_fraction"],
+        rays={"reference": ref.stats["rays"]["total"], "irender": ir.stats["rays"]["total"]},
+        irender=ir.stats,
     )
-    report = {
-        "psnr": round(m["psnr"], 3) if np.isfinite(m["psnr"]) else None,
-        "mean_flip": round(m["mean_flip"], 5),
-        "reference_seconds": ref["stats"]["seconds"]["render"],
-        "irender_seconds": ir["stats"]["seconds"]["render"],
-        "speedup": round(
-            ref["stats"]["seconds"]["render"] / max(ir["stats"]["seconds"]["render"], 1e-9), 3
-        ),
-        "passes": ir["stats"]["passes"],
-        "evaluated_fraction": ir["stats"]["evaluated_fraction"],
-        "rays": {
-            "reference": ref["stats"]["rays"]["total"],
-            "irender": ir["stats"]["rays"]["total"],
-        },
-        "irender": ir["stats"],
-    }
-    (out_dir / "compare.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
-    return report
+    (out_dir / "compare.json").write_text(
+        json.dumps(result.report(), indent=2, sort_keys=True) + "\n"
+    )
+    return result

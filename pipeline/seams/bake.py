@@ -6,8 +6,8 @@ with no gutter between them the bake cannot close the seam (the continuity map s
 from __future__ import annotations
 
 import numpy as np
-from suture.pipeline.render.scene import bilinear
-from suture.pipeline.seams.measure import dilate
+from suture.pipeline.core.sampling import bilinear, bilinear_stencils
+from suture.pipeline.seams.texels import dilate, sample_points
 from suture.pipeline.seams.travelers import TravelersMap
 
 
@@ -29,22 +29,6 @@ def bake(
     return out
 
 
-def _stencils(uv: np.ndarray, w: int, h: int, wrap) -> tuple[np.ndarray, np.ndarray]:
-    """Bilinear stencils of st points: (n, 4) flat texel indices and (n, 4) weights (as ``bilinear``)."""
-    from suture.pipeline.render.scene import _wrap
-
-    x = uv[:, 0] * w - 0.5
-    y = (1.0 - uv[:, 1]) * h - 0.5
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = x - x0, y - y0
-    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
-    xa, xb = _wrap(x0, w, wrap[0]), _wrap(x0 + 1, w, wrap[0])
-    ya, yb = _wrap(y0, h, wrap[1]), _wrap(y0 + 1, h, wrap[1])
-    idx = np.stack([ya * w + xa, ya * w + xb, yb * w + xa, yb * w + xb], 1)
-    wts = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], 1)
-    return idx, wts
-
-
 def bake_solved(
     texture: np.ndarray,
     pairs,
@@ -55,15 +39,14 @@ def bake_solved(
     """A padded copy whose gutter texels are solved for, in least squares, so that plain bilinear
     filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
     instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``."""
-    import scipy.sparse as sp
+    import scipy.sparse as sp  # deferred: scipy.sparse costs 0.6 s of start-up
     import scipy.sparse.linalg as spla
-    from suture.pipeline.seams.measure import sample_points
 
     h, w = texture.shape[:2]
     start = bake(texture, travelers, wrap)
     p0, p1, _ = sample_points(pairs, w, h, per_texel)
-    i0, w0 = _stencils(p0, w, h, wrap)
-    i1, w1 = _stencils(p1, w, h, wrap)
+    i0, w0 = bilinear_stencils(p0, w, h, wrap)
+    i1, w1 = bilinear_stencils(p1, w, h, wrap)
     rows = np.repeat(np.arange(len(p0)), 4)
     M = sp.csr_matrix(
         (np.concatenate([w0.ravel(), -w1.ravel()]), (np.concatenate([rows, rows]), np.concatenate([i0.ravel(), i1.ravel()]))),

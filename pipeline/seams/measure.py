@@ -8,56 +8,12 @@ scale, the 95th percentile of the per-edge mean differences and the fraction of 
 from __future__ import annotations
 
 import numpy as np
-from suture import _native
-from suture.pipeline.core.arrays import ranges
-from suture.pipeline.render.scene import bilinear
-from suture.pipeline.seams.pairs import SeamPairs
-
-
-def coverage(uv_corners: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(H, W) bool: texels whose centers lie in some UV triangle (row 0 at the top of the image)."""
-    st = uv_corners.reshape(-1, 3, 2)
-    xy = np.empty_like(st, dtype=np.float64)
-    xy[..., 0] = st[..., 0] * width
-    xy[..., 1] = (1.0 - st[..., 1]) * height
-    tri, _ = _native.rasterize(np.ascontiguousarray(xy), width, height)
-    return tri >= 0
-
-
-def dilate(texture: np.ndarray, mask: np.ndarray, pixels: int = 2) -> np.ndarray:
-    """Ordinary padding: each ring of empty texels takes the mean of its covered 8-neighbours."""
-    tex = texture.astype(np.float64).copy()
-    filled = mask.copy()
-    for _ in range(pixels):
-        acc = np.zeros_like(tex)
-        count = np.zeros(mask.shape)
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dx == dy == 0:
-                    continue
-                # np.roll wraps at the image border, as repeat-wrapped texture filtering does
-                count += np.roll(filled, (dy, dx), axis=(0, 1))
-                acc += np.roll(tex * filled[..., None], (dy, dx), axis=(0, 1))
-        new = ~filled & (count > 0)
-        tex[new] = acc[new] / count[new][:, None]
-        filled |= new
-    return tex.astype(np.float32)
-
-
-def sample_points(pairs: SeamPairs, width: int, height: int, per_texel: int = 4):
-    """(points on s, points on s', edge of each point)."""
-    scale = np.array([width, height], float)
-    length = np.maximum(
-        np.linalg.norm((pairs.b0 - pairs.a0) * scale, axis=1),
-        np.linalg.norm((pairs.b1 - pairs.a1) * scale, axis=1),
-    )
-    n = np.maximum(1, np.ceil(per_texel * length)).astype(np.int64)
-    edge = np.repeat(np.arange(len(pairs)), n)
-    k = ranges(0, n)
-    t = ((k + 0.5) / n[edge])[:, None]
-    p0 = pairs.a0[edge] + t * (pairs.b0[edge] - pairs.a0[edge])
-    p1 = pairs.a1[edge] + t * (pairs.b1[edge] - pairs.a1[edge])
-    return p0, p1, edge
+from suture.pipeline.core.images import read_texture
+from suture.pipeline.core.sampling import bilinear
+from suture.pipeline.seams.bake import bake_solved
+from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+from suture.pipeline.seams.sewing import ContinuityMap
+from suture.pipeline.seams.texels import coverage, dilate, sample_points
 
 
 def discontinuity(sampler, pairs: SeamPairs, width: int, height: int) -> dict:
@@ -92,8 +48,6 @@ def measure_texture(
         "dilation_2px": discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h),
     }
     if cmap is not None:
-        from suture.pipeline.seams.bake import bake_solved
-
         baked = bake_solved(texture, pairs, cmap.travelers(), wrap)
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
         report["continuity_map"] = discontinuity(
@@ -102,11 +56,8 @@ def measure_texture(
     return report
 
 
-def measure_asset(asset, uv_set: str = "st") -> dict:
+def measure_meshes(asset, uv_set: str = "st") -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``."""
-    from suture.pipeline.core.images import read_texture
-    from suture.pipeline.seams.pairs import seam_pairs
-
     meshes = []
     for m, ref in asset.base_color_meshes(uv_set):
         tex = asset.textures[ref.texture]
@@ -114,8 +65,6 @@ def measure_asset(asset, uv_set: str = "st") -> dict:
         pairs = seam_pairs(m, uv_set)
         if not len(pairs):
             continue
-        from suture.pipeline.seams.sewing import ContinuityMap
-
         cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
         report = measure_texture(
             img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t), cmap
@@ -129,4 +78,4 @@ def measure_asset(asset, uv_set: str = "st") -> dict:
                 **report,
             }
         )
-    return {"uv_set": uv_set, "meshes": meshes}
+    return meshes

@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Indexed, Mesh
+from suture.pipeline.core.topology import chart_ids
 
 PAD = 4  # texels around a relocated chart
 
@@ -44,8 +45,6 @@ def _groups(pairs: list[tuple[int, int]]) -> dict[int, int]:
 
 def bijective_atlas(mesh: Mesh, uv_set: str, texture: np.ndarray, overlaps: dict) -> BijectiveAtlas:
     """The re-laid-out atlas for the overlapping charts in ``overlaps`` ({(a, b): n})."""
-    from suture.pipeline.core.topology import chart_ids
-
     h, w = texture.shape[:2]
     _, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
     root = _groups(list(overlaps))
@@ -65,7 +64,7 @@ def bijective_atlas(mesh: Mesh, uv_set: str, texture: np.ndarray, overlaps: dict
         if x + bw > 2 * w:
             x, y, shelf = w + PAD, y + shelf + PAD, 0
         if y + bh > h:
-            raise UsageError(f"--mirror-fix: no room for chart {c} in the new atlas half")
+            raise InputError(f"mirror fix: no room for chart {c} in the new atlas half")
         out[y : y + bh, x : x + bw] = texture[lo[1] : hi[1], lo[0] : lo[0] + bw]
         shift[faces] = [x - lo[0], y - lo[1]]
         x, shelf = x + bw + PAD, max(shelf, bh)

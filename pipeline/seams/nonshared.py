@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from itertools import chain
 
 import numpy as np
+from suture import _native
 from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
@@ -153,7 +154,7 @@ def repeats(pts: np.ndarray) -> bool:
 def _cdt(pts: np.ndarray, segs: np.ndarray):
     """(triangles, Steiner points it added) of ``triangle``'s constrained Delaunay triangulation of the
     polygons ``segs`` close (p: only their insides), or None when it fails."""
-    import triangle
+    import triangle  # deferred: 0.2 s of start-up, only when a map is built
 
     if repeats(pts):
         return None  # triangle can crash on repeated points
@@ -343,8 +344,6 @@ class _Builder:
         """For each search (start, goal, allowed texels, wall polyline: the gap's seam side), the
         shortest 4-connected (or 8-connected) texel path start -> goal through the allowed texels whose
         steps cross no wall, or None; all at once, natively."""
-        from suture import _native
-
         if not searches:
             return []
         sizes = [len(s[2]) for s in searches]
@@ -528,7 +527,7 @@ class _Builder:
     def _with_holes(self, outer, holes):
         """(points, triangles, pieces) of a border loop with hole loops inside it, or None; without
         the border loop (None), the convex hull of the holes' texels less the holes."""
-        import triangle
+        import triangle  # deferred: 0.2 s of start-up, only when a map is built
 
         rings = ([outer] if outer else []) + holes
         clean, segs, marks = [], [], []

@@ -15,13 +15,21 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from pxr import Usd
 from suture import _native
+from suture.pipeline import ingest
+from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.images import read_image, read_texture
+from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Mesh
+from suture.pipeline.core.sampling import WRAP_MODES
 from suture.pipeline.seams.pairs import SeamPairs
+from suture.pipeline.seams.sidecar import read_sidecars, stored_map
 from suture.pipeline.seams.table import SewingTable, build_table
+from suture.pipeline.seams.travelers import TravelersMap
+from suture.pipeline.seams.travelers import build as build_travelers
 
 BAND = 1.5  # pixels: the fallback applies this close to a seam instance
-WRAP = {"repeat": 0, "clamp": 1, "mirror": 2}
 
 
 def tangent_frames(pairs: SeamPairs) -> np.ndarray:
@@ -64,6 +72,11 @@ class ContinuityMap:
         self.scale = np.array([width, height], float)
         self._native_args = self._pack()
 
+    @property
+    def mesh(self) -> Mesh | None:
+        """The mesh whose atlas this is (None for a map read from sidecars alone)."""
+        return self._mesh
+
     def _pack(self) -> tuple:
         t = self.table
         ns = t.nonshared
@@ -102,10 +115,6 @@ class ContinuityMap:
         An asset folder whose mesh carries ``SutureContinuityMapAPI`` (``suture seams build``) is read
         from its sidecar files; otherwise the map is built from the geometry and base-colour texture.
         """
-        from suture.pipeline import ingest
-        from suture.pipeline.core.errors import InputError, UsageError
-        from suture.pipeline.core.images import read_texture
-
         asset = ingest.load(path)
         textured = [m for m, _ in asset.base_color_meshes(uv_set)]
         if mesh is not None:
@@ -123,27 +132,17 @@ class ContinuityMap:
         ref = asset.materials[m.material].base_color
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
-            from suture.pipeline.core.layers import root_layer_path
-            from suture.pipeline.seams.stage import stored_map
-
             stored = stored_map(root_layer_path(path), m.path)
-            if stored is not None and stored["uv_set"] != uv_set:
-                stored = None  # a map of another UV set (e.g. --mirror-fix's st_bijective)
-        own = stored is not None and stored["texture"] is not None
-        if own and stored["texture"].name != asset.textures[ref.texture].name:
-            from suture.pipeline.core.images import read_image
-
-            img = read_image(stored["texture"])  # the map's own texture (--mirror-fix writes one)
+            if stored is not None and stored.uv_set != uv_set:
+                stored = None  # a map of another UV set (e.g. the mirror fix's st_bijective)
+        own = stored is not None and stored.texture is not None
+        if own and stored.texture.name != asset.textures[ref.texture].name:
+            img = read_image(stored.texture)  # the map's own texture (the mirror fix writes one)
         else:
             img = read_texture(asset.textures[ref.texture])
         if stored is not None:
-            from suture.pipeline.seams.sidecar import read_sidecars
-
-            table, travelers, _ = read_sidecars(stored["table"])
-            cmap = cls(m, table.width, table.height, uv_set, table=table)
-            cmap._travelers = travelers
-            cmap.source = stored["table"]
-            cmap._mip_tables = stored["mip_tables"]
+            cmap = cls._from_sidecars(stored.table, m, uv_set)
+            cmap._mip_tables = stored.mip_tables
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
@@ -151,12 +150,31 @@ class ContinuityMap:
         cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         return cmap
 
-    def travelers(self, border: int = 2):
-        """The Traveler's Map of this atlas (built once per border width)."""
-        from suture.pipeline.seams.travelers import build
+    @classmethod
+    def stored(cls, stage: Usd.Stage, mesh_path: str, uv_set: str = "st") -> ContinuityMap | None:
+        """The map an open asset stores for the mesh at ``mesh_path`` on ``uv_set``, read from its
+        sidecars without the mesh (enough to sample; no Traveler's Map rebuild), or None."""
+        info = stored_map(stage, mesh_path)
+        if info is None or info.uv_set != uv_set:
+            return None
+        cmap = cls._from_sidecars(info.table, None, uv_set)
+        cmap.mesh_path = mesh_path
+        return cmap
 
+    @classmethod
+    def _from_sidecars(cls, table_path: Path, mesh: Mesh | None, uv_set: str) -> ContinuityMap:
+        table, travelers, _ = read_sidecars(table_path)
+        cmap = cls(mesh, table.width, table.height, uv_set, table=table)
+        cmap._travelers = travelers
+        cmap.source = Path(table_path)
+        return cmap
+
+    def travelers(self, border: int = 2) -> TravelersMap:
+        """The Traveler's Map of this atlas (built once per border width)."""
         if getattr(self, "_travelers", None) is None or self._travelers.border != border:
-            self._travelers = build(self._mesh, self.width, self.height, self._uv_set, border)
+            self._travelers = build_travelers(
+                self._mesh, self.width, self.height, self._uv_set, border
+            )
         return self._travelers
 
     def travel(self, uv: np.ndarray, direction: np.ndarray | None = None):
@@ -173,17 +191,9 @@ class ContinuityMap:
         if k not in cache:
             stored = self.__dict__.get("_mip_tables")
             if stored and k < len(stored):
-                from suture.pipeline.seams.sidecar import read_sidecars
-
-                table, travelers, _ = read_sidecars(stored[k])
-                level = ContinuityMap(
-                    self._mesh, table.width, table.height, self._uv_set, table=table
-                )
-                level._travelers = travelers
+                level = ContinuityMap._from_sidecars(stored[k], self._mesh, self._uv_set)
             else:
                 if self._mesh is None:
-                    from suture.pipeline.core.errors import UsageError
-
                     raise UsageError(
                         f"no mip level {k}: the map was loaded without its mesh or mip tables"
                     )
@@ -203,8 +213,6 @@ class ContinuityMap:
         if texture is None:
             texture = self.texture
         elif not isinstance(texture, np.ndarray):
-            from suture.pipeline.core.images import read_image
-
             texture = read_image(texture)
         uv = np.asarray(uv, float).reshape(-1, 2)
         lod = np.broadcast_to(np.asarray(lod, float), (len(uv),))
@@ -241,17 +249,11 @@ class ContinuityMap:
         """
         if texture is None:
             if self.texture is None:
-                from suture.pipeline.core.errors import UsageError
-
                 raise UsageError("no texture: pass one, or use ContinuityMap.load")
             texture = self.texture
         elif not isinstance(texture, np.ndarray):
-            from suture.pipeline.core.images import read_image
-
             texture = read_image(texture)
         if texture.shape[:2] != (self.height, self.width):
-            from suture.pipeline.core.errors import UsageError
-
             raise UsageError(
                 f"texture is {texture.shape[1]}x{texture.shape[0]}, the continuity map {self.width}x{self.height}"
             )
@@ -260,8 +262,8 @@ class ContinuityMap:
         uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
         return _native.sew_sample(
             np.ascontiguousarray(tex, np.float32),
-            WRAP.get(wrap[0], 0),
-            WRAP.get(wrap[1], 0),
+            WRAP_MODES.get(wrap[0], 0),
+            WRAP_MODES.get(wrap[1], 0),
             *self._native_args,
             uv,
             tangent,

@@ -31,10 +31,14 @@ import json
 import os
 import tempfile
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.errors import InputError
+from pxr import Usd
+from suture.pipeline.core.errors import InputError, StaleSidecar
+from suture.pipeline.core.images import write_image
+from suture.pipeline.core.schemas import load_json_schema
 from suture.pipeline.core.staging import publish
 from suture.pipeline.seams.nonshared import NonShared
 from suture.pipeline.seams.pairs import SeamPairs
@@ -47,8 +51,6 @@ ROW = 1024  # width of the list images
 
 
 def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
-    from suture.pipeline.core.images import write_image
-
     names = list(channels)
     data = np.stack([channels[n] for n in names], -1).astype(np.uint32)
     attributes = {f"suture:{k}": str(v) for k, v in meta.items()}
@@ -56,7 +58,7 @@ def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
 
 
 def _read_exr(path: Path, names: list[str]) -> np.ndarray:
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when a map is read
 
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
@@ -215,8 +217,7 @@ def write_sidecars(
 
 def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     """The continuity map stored by ``write_sidecars``, checked against its JSON Schema and sizes."""
-    import jsonschema
-    from suture.pipeline.core.schemas import load_json_schema
+    import jsonschema  # deferred: 0.2 s of start-up, only when a map is read
 
     table_path = Path(table_path)
     try:
@@ -228,9 +229,9 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
             f"malformed continuity map table: {e.msg} at line {e.lineno}", table_path
         ) from None
     if isinstance(doc, dict) and doc.get("format") == FORMAT and doc.get("version") != VERSION:
-        raise InputError(
+        raise StaleSidecar(
             f"not a continuity map table of format version {VERSION} (it has version "
-            f"{doc.get('version')}): rebuild it with suture seams build --force",
+            f"{doc.get('version')})",
             table_path,
         )
     try:
@@ -345,3 +346,39 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         border=int(doc["border"]),
     )
     return table, travelers, doc
+
+
+@dataclass(frozen=True)
+class StoredMap:
+    """Where an asset stores a mesh's continuity map (its ``SutureContinuityMapAPI`` attributes)."""
+
+    table: Path  # level 0's B.table.json
+    uv_set: str
+    texture: Path | None  # the texture the map was built for
+    mip_tables: tuple[Path, ...]  # every level's table, level 0 first (empty without --mips)
+
+
+def stored_map(stage_or_path, mesh_path: str) -> StoredMap | None:
+    """The continuity map an asset stores for a mesh, or None; ``stage_or_path``: an open stage or a
+    root layer path."""
+    stage = (
+        stage_or_path
+        if isinstance(stage_or_path, Usd.Stage)
+        else Usd.Stage.Open(str(stage_or_path))
+    )
+    prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
+    if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
+        return None
+    table = prim.GetAttribute("suture:continuity:table").Get()
+    if table is None or not table.resolvedPath:
+        return None
+    tex = prim.GetAttribute("suture:continuity:texture").Get()
+    return StoredMap(
+        table=Path(table.resolvedPath),
+        uv_set=prim.GetAttribute("suture:continuity:uvSet").Get() or "st",
+        texture=Path(tex.resolvedPath) if tex is not None and tex.resolvedPath else None,
+        mip_tables=tuple(
+            Path(t.resolvedPath)
+            for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
+        ),
+    )

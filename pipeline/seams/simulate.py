@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from suture.pipeline.core.sampling import bilinear, bilinear_stencils
+from suture.pipeline.seams.texels import sample_points
 from suture.pipeline.seams.travelers import TravelersMap
 
 
@@ -28,13 +30,11 @@ class GrayScott:
 
 def _border_stencils(travelers: TravelersMap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(border texel flat ids, (n, 4) source texels, (n, 4) weights) through the Traveler's Map."""
-    from suture.pipeline.seams.bake import _stencils
-
     h, w = travelers.seam.shape
     j, i = np.nonzero(travelers.seam >= 0)
     centre = np.stack([(i + 0.5) / w, 1.0 - (j + 0.5) / h], 1)
     moved, _, _ = travelers.travel(centre)
-    idx, wts = _stencils(moved, w, h, ("repeat", "repeat"))
+    idx, wts = bilinear_stencils(moved, w, h, ("repeat", "repeat"))
     # only chart texels are sources: drop (and renormalize away) gutter texels in the stencil
     inside = travelers.inside.reshape(-1)[idx]
     wts = np.where(inside, wts, 0.0)
@@ -112,9 +112,6 @@ def inward_seam_difference(
     """RMS difference of ``field`` (H, W) sampled ``offset`` texels inside each chart, on both sides of
     every seam (a pattern that continues across the seam gives close values there; a broken one
     does not)."""
-    from suture.pipeline.render.scene import bilinear
-    from suture.pipeline.seams.measure import sample_points
-
     h, w = field.shape[:2]
     st = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
     p0, p1, edge = sample_points(pairs, w, h, 2)

@@ -1,17 +1,112 @@
-"""``seams build`` on an asset folder: the continuity map of every textured mesh as sidecar files in
-``ASSET_DIR/textures/`` and a ``seams.usda`` layer applying ``SutureContinuityMapAPI`` to the meshes."""
+"""The seams stage on an asset folder: ``build_asset`` writes the continuity map of every textured mesh
+as sidecar files in ``ASSET_DIR/textures/`` and a ``seams.usda`` layer applying
+``SutureContinuityMapAPI``; ``measure_asset``, ``bake_asset`` and ``simulate_asset`` use them."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.errors import InputError, UsageError
-from suture.pipeline.core.model import Asset, Mesh
+from pxr import Gf, Sdf
+from suture.pipeline import ingest
+from suture.pipeline.core.errors import InputError, OptionError, OutputExists
+from suture.pipeline.core.images import read_texture, texture_size, write_image
+from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
+from suture.pipeline.core.model import Asset, Indexed, Mesh, Texture
+from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
+from suture.pipeline.core.staging import check_writable
+from suture.pipeline.core.topology import chart_ids
+from suture.pipeline.core.usd_write import write_uv_set
+from suture.pipeline.seams.bake import bake_solved
+from suture.pipeline.seams.measure import measure_meshes
+from suture.pipeline.seams.mirrorfix import bijective_atlas
+from suture.pipeline.seams.overlap import overlapping_charts
+from suture.pipeline.seams.sewing import ContinuityMap
+from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
+from suture.pipeline.seams.simulate import inward_seam_difference, simulate
+from suture.pipeline.seams.table import build_table
+from suture.pipeline.seams.travelers import build as build_travelers
 
 LAYER = "seams.usda"
-MIN_LEVEL_SIZE = 8  # texels: --mips stops before a side gets smaller
+MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
+BIJECTIVE = "st_bijective"  # the mirror fix's UV set
+Progress = Callable[[int, int, str], None]
+
+
+def _check_border(owner: str, border: int) -> None:
+    if not 1 <= border <= 64:
+        raise OptionError(owner, "border", f"must be 1..64 texels, not {border}")
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    uv_set: str = "st"
+    texture: str | None = None  # only the meshes using this base-colour texture (file name or path)
+    resolution: int | None = None  # build for an N x N texture instead of the texture's own size
+    border: int = 2  # Traveler's Map security border, texels
+    mips: bool = False  # also every mip level (halvings down to MIN_LEVEL_SIZE)
+    mirror_fix: bool = False  # charts sharing texture space get their own texels (3.7)
+    force: bool = False  # replace existing sidecars and seams.usda
+
+    def __post_init__(self) -> None:
+        _check_border("BuildOptions", self.border)
+        if self.resolution is not None and not 4 <= self.resolution <= 16384:
+            raise OptionError(
+                "BuildOptions", "resolution", f"must be 4..16384, not {self.resolution}"
+            )
+
+
+@dataclass(frozen=True)
+class MirrorFix:
+    """Charts given their own texels in a new texture twice as wide, read through a new UV set."""
+
+    moved_charts: tuple[int, ...]
+    uv_set: str
+    texture: str  # file name in ASSET_DIR/textures
+    uv: Indexed = field(metadata=INTERNAL, compare=False)
+
+
+@dataclass(frozen=True)
+class MapReport:
+    mesh: str
+    texture: str
+    level: int
+    size: tuple[int, int]
+    seam_edges: int
+    triangles: int  # shared sewing triangles
+    nonshared_triangles: int
+    charts: int
+    overlapping_charts: tuple[tuple[int, int, int], ...]
+    sidecar_bytes: int
+    seconds: float
+    files: tuple[str, ...]
+    warnings: tuple[str, ...]
+    mirror_fix: MirrorFix | None = field(default=None, metadata=OMIT_NONE)
+    uv_set: str = field(default="st", metadata=INTERNAL)  # the UV set the map was built on
+    table: str = field(default="", metadata=INTERNAL)  # its B.table.json
+
+
+@dataclass(frozen=True)
+class BuildResult(Result):
+    layer: Path
+    maps: tuple[MapReport, ...]
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """One continuity map to build: a mesh's atlas at one mip level."""
+
+    mesh: Mesh
+    texture: Texture
+    level: int
+    width: int
+    height: int
+    base: str  # the sidecars' base name
+    uv_set: str
 
 
 def textured_meshes(
@@ -42,169 +137,169 @@ def _base(texture_name: str, mesh: Mesh, level: int) -> str:
 
 
 def build_asset(
-    asset_dir: Path,
-    uv_set: str = "st",
-    texture: str | None = None,
-    resolution: int | None = None,
-    border: int = 2,
-    mips: bool = False,
-    force: bool = False,
-    progress=None,
-    mirror_fix: bool = False,
-) -> dict:
-    """Builds, writes and references the continuity maps; returns the report. ``progress(i, n, label)``
-    is called before each map."""
-    from suture.pipeline import ingest
-    from suture.pipeline.core.images import texture_size
-    from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
-    from suture.pipeline.core.topology import chart_ids
-    from suture.pipeline.seams.overlap import overlapping_charts
-    from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
-    from suture.pipeline.seams.table import build_table
-    from suture.pipeline.seams.travelers import build as build_travelers
-
+    asset_dir: Path, options: BuildOptions = BuildOptions(), progress: Progress | None = None
+) -> BuildResult:
+    """Builds, writes and references the continuity maps. ``progress(i, n, label)`` is called before
+    each map."""
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
     asset = ingest.load(root)
-    meshes = textured_meshes(asset, uv_set, texture)
+    plans, fixes = _plan(asset, root, folder, options)
+    charts: dict = {}
+    maps = []
+    for step, plan in enumerate(plans):
+        if progress:
+            progress(
+                step,
+                len(plans),
+                f"{plan.mesh.name} level {plan.level} ({plan.width}x{plan.height})",
+            )
+        maps.append(
+            _build_map(
+                plan, folder, options.border, charts, fixes.get(plan.mesh.path or plan.mesh.name)
+            )
+        )
+    layer = write_stage_layer(
+        root.parent, LAYER, lambda st: _author(st, root, maps, fixes, options.border), options.force
+    )
+    return BuildResult(layer=layer, maps=tuple(maps))
+
+
+def _plan(
+    asset: Asset, root: Path, folder: Path, options: BuildOptions
+) -> tuple[list[_Plan], dict[str, MirrorFix]]:
+    """Every map to build, and the mirror fixes made for them (their textures are written here);
+    refuses sidecars that exist unless ``force``."""
+    meshes = textured_meshes(asset, options.uv_set, options.texture)
     if not meshes:
-        what = f" using texture {Path(texture).name}" if texture else ""
-        raise UsageError(f"no mesh with a base-colour texture on UV set '{uv_set}'{what}", root)
+        what = f" using texture {Path(options.texture).name}" if options.texture else ""
+        raise InputError(
+            f"no mesh with a base-colour texture on UV set '{options.uv_set}'{what}", root
+        )
     plans, fixes = [], {}
     for m, ti in meshes:
         tex = asset.textures[ti]
-        mesh_uv = uv_set
-        if mirror_fix:
-            fixed = _mirror_fix(m, uv_set, tex, folder, force)
+        mesh_uv = options.uv_set
+        if options.mirror_fix:
+            fixed = _mirror_fix(m, options.uv_set, tex, folder, options.force)
             if fixed is not None:
                 m, tex, fixes[m.path or m.name] = fixed
                 mesh_uv = BIJECTIVE
-        w, h = (resolution, resolution) if resolution and mesh_uv == uv_set else texture_size(tex)
-        for level, (lw, lh) in enumerate(level_sizes(w, h, mips)):
+        if options.resolution and mesh_uv == options.uv_set:
+            w, h = options.resolution, options.resolution
+        else:
+            size = texture_size(tex)
+            if size is None:
+                raise InputError(f"cannot read the header of texture {tex.name}", root)
+            w, h = size
+        for level, (lw, lh) in enumerate(level_sizes(w, h, options.mips)):
             base = _base(tex.name, m, level)
             for name in sidecar_names(base).values():
-                f = folder / name
-                if f.exists() and not force:
-                    raise UsageError("already exists (use --force to replace it)", f)
-            plans.append((m, tex, level, lw, lh, base, mesh_uv))
-    report, refs, charts = [], {}, {}
-    for step, (m, tex, level, lw, lh, base, uv_set) in enumerate(plans):
-        if progress:
-            progress(step, len(plans), f"{m.name} level {level} ({lw}x{lh})")
-        t0 = time.perf_counter()
-        key = (m.path or m.name, uv_set)
-        if key not in charts:  # the same at every mip level
-            n, lab = chart_ids(m, m.uv_sets[uv_set])
-            charts[key] = (n, lab, _charts_outside(m.uv_sets[uv_set].corners(), lab, n))
-        n_charts, labels, outside = charts[key]
-        overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
-        excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
-        table = build_table(m, lw, lh, uv_set, excluded, labels)
-        travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
-        meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
-                "texture": tex.name, "level": level}  # fmt: skip
-        names = write_sidecars(folder, base, table, travelers, meta)
-        seconds = time.perf_counter() - t0
-        covered = np.unique(table.chart[table.chart >= 0])
-        empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
-        warnings = []
-        if empty:
-            listed = ", ".join(map(str, empty[:20])) + (
-                f" and {len(empty) - 20} more" if len(empty) > 20 else ""
-            )
-            warnings.append(
-                f"chart{'s' if len(empty) > 1 else ''} {listed} cover{'' if len(empty) > 1 else 's'} no texel "
-                f"centre at {lw}x{lh}: no trustworthy texel to sew with"
-            )
-        for c, (lo, hi) in outside.items():
-            warnings.append(
-                f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
-                "it relies on texture wrapping): its seams are left out of the map"
-            )
-        for (a, b), n in overlaps.items():
-            warnings.append(
-                f"charts {a} and {b} share texture space ({n} overlapping triangle pairs, a mirrored or "
-                "duplicated atlas, 3.7): their seams are left out of the map"
-            )
-        mirrored = int(table.pairs.mirrored.sum())
-        if mirrored:
-            warnings.append(
-                f"{mirrored} seam edges join a mirrored chart to its twin (3.7): their twin is reflected"
-            )
-        size = sum((folder / n).stat().st_size for n in names.values())
-        fix = fixes.get(m.path or m.name)
-        if fix is not None and level == 0:
-            warnings.append(
-                f"--mirror-fix: charts {', '.join(map(str, fix['moved_charts']))} got their own texels in "
-                f"{fix['texture']} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
-            )
-        refs.setdefault(m.path or m.name, []).append((level, names, lw, lh, tex.name, uv_set))
-        report.append({
-            "mesh": m.path or m.name, "texture": tex.name, "level": level, "size": [lw, lh],
-            "seam_edges": len(table.pairs), "triangles": int(len(table.tri_vertex)),
-            "nonshared_triangles": int(len(table.nonshared)),
-            "charts": int(n_charts), "overlapping_charts": [[a, b, n] for (a, b), n in overlaps.items()],
-            "sidecar_bytes": int(size), "seconds": round(seconds, 3),
-            "files": sorted(names.values()), "warnings": warnings,
-            **({"mirror_fix": fix} if fix is not None else {}),
-        })  # fmt: skip
-
-    def author(stage) -> None:
-        from pxr import Gf, Sdf
-
-        for path, levels in refs.items():
-            prim = stage.GetPrimAtPath(path)
-            if not prim:
-                raise InputError(f"mesh {path} is not in the composed asset", root)
-            prim.ApplyAPI("SutureContinuityMapAPI")
-            levels.sort()
-            _, names, lw, lh, tex_name, map_uv = levels[0]
-            fix = fixes.get(path)
-            if fix is not None:
-                from pxr import UsdGeom, Vt
-                from suture.pipeline.core.usd_write import write_roundoff
-
-                uv = fix["_uv"]
-                pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
-                    BIJECTIVE, Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
-                )
-                pv.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(uv.values.astype(np.float32))))
-                pv.SetIndices(
-                    Vt.IntArray.FromNumpy(np.ascontiguousarray(uv.indices.astype(np.int32)))
-                )
-                write_roundoff(prim, BIJECTIVE, uv.values)
-            rel = lambda n: Sdf.AssetPath(f"./{TEXTURES}/{n}")  # noqa: E731
-            prim.GetAttribute("suture:continuity:table").Set(rel(names["table"]))
-            prim.GetAttribute("suture:continuity:texture").Set(rel(tex_name))
-            prim.GetAttribute("suture:continuity:uvSet").Set(map_uv)
-            prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(lw, lh))
-            prim.GetAttribute("suture:continuity:border").Set(border)
-            prim.GetAttribute("suture:continuity:version").Set(VERSION)
-            if len(levels) > 1:
-                prim.GetAttribute("suture:continuity:mipTables").Set(
-                    [rel(n["table"]) for _, n, *_ in levels]
-                )
-
-    layer = write_stage_layer(root.parent, LAYER, author, force=force)
-    for entry in report:
-        entry.get("mirror_fix", {}).pop("_uv", None)
-    return {"layer": str(layer), "maps": report}
+                if (folder / name).exists() and not options.force:
+                    raise OutputExists(folder / name)
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv))
+    return plans, fixes
 
 
-BIJECTIVE = "st_bijective"
+def _build_map(
+    plan: _Plan, folder: Path, border: int, charts: dict, fix: MirrorFix | None
+) -> MapReport:
+    """Builds and writes one map's sidecars; ``charts`` caches each mesh's chart labels across levels."""
+    m, lw, lh, uv_set = plan.mesh, plan.width, plan.height, plan.uv_set
+    t0 = time.perf_counter()
+    key = (m.path or m.name, uv_set)
+    if key not in charts:  # the same at every mip level
+        n, lab = chart_ids(m, m.uv_sets[uv_set])
+        charts[key] = (n, lab, _charts_outside(m.uv_sets[uv_set].corners(), lab, n))
+    n_charts, labels, outside = charts[key]
+    overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
+    excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
+    table = build_table(m, lw, lh, uv_set, excluded, labels)
+    travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
+    meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
+            "texture": plan.texture.name, "level": plan.level}  # fmt: skip
+    names = write_sidecars(folder, plan.base, table, travelers, meta)
+    seconds = time.perf_counter() - t0
+    covered = np.unique(table.chart[table.chart >= 0])
+    empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
+    warnings = _map_warnings(empty, outside, overlaps, int(table.pairs.mirrored.sum()), lw, lh)
+    if fix is not None and plan.level == 0:
+        warnings.append(
+            f"mirror fix: charts {', '.join(map(str, fix.moved_charts))} got their own texels in "
+            f"{fix.texture} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
+        )
+    return MapReport(
+        mesh=m.path or m.name, texture=plan.texture.name, level=plan.level, size=(lw, lh),
+        seam_edges=len(table.pairs), triangles=int(len(table.tri_vertex)),
+        nonshared_triangles=int(len(table.nonshared)), charts=int(n_charts),
+        overlapping_charts=tuple((a, b, n) for (a, b), n in overlaps.items()),
+        sidecar_bytes=int(sum((folder / n).stat().st_size for n in names.values())),
+        seconds=round(seconds, 3), files=tuple(sorted(names.values())), warnings=tuple(warnings),
+        mirror_fix=fix, uv_set=uv_set, table=names["table"],
+    )  # fmt: skip
 
 
-def _mirror_fix(mesh, uv_set: str, tex, folder: Path, force: bool):
-    """(mesh with the bijective UV set, its texture, report) when charts overlap, else None."""
-    import dataclasses
+def _map_warnings(
+    empty: list[int], outside: dict, overlaps: dict, mirrored: int, w: int, h: int
+) -> list[str]:
+    out = []
+    if empty:
+        listed = ", ".join(map(str, empty[:20])) + (
+            f" and {len(empty) - 20} more" if len(empty) > 20 else ""
+        )
+        out.append(
+            f"chart{'s' if len(empty) > 1 else ''} {listed} cover{'' if len(empty) > 1 else 's'} no texel "
+            f"centre at {w}x{h}: no trustworthy texel to sew with"
+        )
+    for c, (lo, hi) in outside.items():
+        out.append(
+            f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
+            "it relies on texture wrapping): its seams are left out of the map"
+        )
+    for (a, b), n in overlaps.items():
+        out.append(
+            f"charts {a} and {b} share texture space ({n} overlapping triangle pairs, a mirrored or "
+            "duplicated atlas, 3.7): their seams are left out of the map"
+        )
+    if mirrored:
+        out.append(
+            f"{mirrored} seam edges join a mirrored chart to its twin (3.7): their twin is reflected"
+        )
+    return out
 
-    from suture.pipeline.core.images import read_texture, write_image
-    from suture.pipeline.core.model import Texture
-    from suture.pipeline.core.staging import check_writable
-    from suture.pipeline.core.topology import chart_ids
-    from suture.pipeline.seams.mirrorfix import bijective_atlas
-    from suture.pipeline.seams.overlap import overlapping_charts
 
+def _author(
+    stage, root: Path, maps: list[MapReport], fixes: dict[str, MirrorFix], border: int
+) -> None:
+    levels: dict[str, list[MapReport]] = {}
+    for r in maps:
+        levels.setdefault(r.mesh, []).append(r)
+    for path, mine in levels.items():
+        prim = stage.GetPrimAtPath(path)
+        if not prim:
+            raise InputError(f"mesh {path} is not in the composed asset", root)
+        prim.ApplyAPI("SutureContinuityMapAPI")
+        mine.sort(key=lambda r: r.level)
+        top = mine[0]
+        fix = fixes.get(path)
+        if fix is not None:
+            write_uv_set(prim, BIJECTIVE, fix.uv)
+        prim.GetAttribute("suture:continuity:table").Set(_rel(top.table))
+        prim.GetAttribute("suture:continuity:texture").Set(_rel(top.texture))
+        prim.GetAttribute("suture:continuity:uvSet").Set(top.uv_set)
+        prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(*top.size))
+        prim.GetAttribute("suture:continuity:border").Set(border)
+        prim.GetAttribute("suture:continuity:version").Set(VERSION)
+        if len(mine) > 1:
+            prim.GetAttribute("suture:continuity:mipTables").Set([_rel(r.table) for r in mine])
+
+
+def _rel(name: str) -> Sdf.AssetPath:
+    return Sdf.AssetPath(f"./{TEXTURES}/{name}")
+
+
+def _mirror_fix(mesh: Mesh, uv_set: str, tex: Texture, folder: Path, force: bool):
+    """(mesh with the bijective UV set, its texture, MirrorFix) when charts overlap, else None."""
     img = read_texture(tex)
     h, w = img.shape[:2]
     _, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
@@ -217,38 +312,8 @@ def _mirror_fix(mesh, uv_set: str, tex, folder: Path, force: bool):
     check_writable(target, force)
     write_image(target, atlas.texture)
     fixed = dataclasses.replace(mesh, uv_sets={**mesh.uv_sets, BIJECTIVE: atlas.uv})
-    report = {"moved_charts": atlas.moved, "uv_set": BIJECTIVE, "texture": name, "_uv": atlas.uv}
-    return fixed, Texture(path=target, name=name), report
-
-
-def stored_map(stage_or_path, mesh_path: str) -> dict | None:
-    """{table, uv_set, texture, mip_tables} of a mesh's stored continuity map (its
-    ``SutureContinuityMapAPI``), or None; ``stage_or_path``: an open stage or a root layer path."""
-    from pxr import Usd
-    from suture.pipeline.core.schemas import register
-
-    register()
-    stage = (
-        stage_or_path
-        if isinstance(stage_or_path, Usd.Stage)
-        else Usd.Stage.Open(str(stage_or_path))
-    )
-    prim = stage.GetPrimAtPath(mesh_path) if mesh_path.startswith("/") else None
-    if not prim or "SutureContinuityMapAPI" not in prim.GetAppliedSchemas():
-        return None
-    table = prim.GetAttribute("suture:continuity:table").Get()
-    if table is None or not table.resolvedPath:
-        return None
-    tex = prim.GetAttribute("suture:continuity:texture").Get()
-    return {
-        "table": Path(table.resolvedPath),
-        "uv_set": prim.GetAttribute("suture:continuity:uvSet").Get() or "st",
-        "texture": Path(tex.resolvedPath) if tex is not None and tex.resolvedPath else None,
-        "mip_tables": [
-            Path(t.resolvedPath)
-            for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
-        ],
-    }
+    fix = MirrorFix(moved_charts=tuple(atlas.moved), uv_set=BIJECTIVE, texture=name, uv=atlas.uv)
+    return fixed, Texture(path=target, name=name), fix
 
 
 def _charts_outside(uv_corners: np.ndarray, labels: np.ndarray, n_charts: int) -> dict:
@@ -261,3 +326,118 @@ def _charts_outside(uv_corners: np.ndarray, labels: np.ndarray, n_charts: int) -
         if (lo < -1e-6).any() or (hi > 1 + 1e-6).any():
             out[c] = (lo, hi)
     return out
+
+
+@dataclass(frozen=True)
+class MeasureOptions:
+    uv_set: str = "st"
+
+
+@dataclass(frozen=True)
+class MeasureResult(Result):
+    uv_set: str
+    meshes: tuple[
+        dict, ...
+    ]  # per mesh: plain_bilinear, dilation_2px, baked, continuity_map reports
+
+
+def measure_asset(path: Path, options: MeasureOptions = MeasureOptions()) -> MeasureResult:
+    """The cross-seam difference of every textured mesh with seams, filtered four ways."""
+    meshes = measure_meshes(ingest.load(path), options.uv_set)
+    if not meshes:
+        raise InputError(
+            f"no mesh with seams and a base-colour texture on UV set '{options.uv_set}'", path
+        )
+    return MeasureResult(uv_set=options.uv_set, meshes=tuple(meshes))
+
+
+@dataclass(frozen=True)
+class BakeOptions:
+    mesh: str | None = None  # prim path of the textured mesh (optional when there is one)
+    border: int = 2
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        _check_border("BakeOptions", self.border)
+
+
+@dataclass(frozen=True)
+class BakeResult(Result):
+    output: Path
+    size: tuple[int, int]
+    border_texels: int  # security-border texels filled from twin charts
+
+
+def _image_format(out: Path) -> str:
+    return "float" if out.suffix.lower() == ".exr" else "uint8"
+
+
+def bake_asset(asset_dir: Path, out: Path, options: BakeOptions = BakeOptions()) -> BakeResult:
+    """A seam-aware padded copy of the mesh's base-colour texture, written to ``out``."""
+    check_writable(out, options.force)
+    cmap = ContinuityMap.load(asset_dir, options.mesh)
+    tm = cmap.travelers(options.border)
+    write_image(out, bake_solved(cmap.texture, cmap.pairs, tm, cmap.wrap), _image_format(out))
+    return BakeResult(
+        output=out, size=(cmap.width, cmap.height), border_texels=int((tm.seam >= 0).sum())
+    )
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    mesh: str | None = None
+    steps: int = 3000
+    through: str = (
+        "map"  # map: across seams through the Traveler's Map; plain: no flux across chart edges
+    )
+    seed: int = 0
+    border: int = 2
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        _check_border("SimulateOptions", self.border)
+        if not 1 <= self.steps <= 1_000_000:
+            raise OptionError("SimulateOptions", "steps", f"must be 1..1000000, not {self.steps}")
+        if self.through not in ("map", "plain"):
+            raise OptionError(
+                "SimulateOptions", "through", f"must be map or plain, not '{self.through}'"
+            )
+
+
+@dataclass(frozen=True)
+class SimulateResult(Result):
+    output: Path
+    steps: int
+    through: str
+    seconds: float
+    size: tuple[int, int]
+    inward_seam_rms: float  # how much V differs half a texel either side of the seams
+
+
+def simulate_asset(
+    asset_dir: Path,
+    out: Path,
+    options: SimulateOptions = SimulateOptions(),
+    progress: Progress | None = None,
+) -> SimulateResult:
+    """Gray-Scott reaction-diffusion in texture space (thesis 3.6), V written to ``out`` scaled to its
+    maximum."""
+    check_writable(out, options.force)
+    cmap = ContinuityMap.load(asset_dir, options.mesh)
+    t = time.perf_counter()
+    v = simulate(
+        cmap.travelers(options.border),
+        options.steps,
+        options.through,
+        options.seed,
+        progress=progress,
+    )
+    seconds = time.perf_counter() - t
+    peak = float(v.max())
+    write_image(
+        out, np.repeat((v / peak if peak > 0 else v)[..., None], 3, axis=2), _image_format(out)
+    )
+    return SimulateResult(
+        output=out, steps=options.steps, through=options.through, seconds=round(seconds, 3),
+        size=(cmap.width, cmap.height), inward_seam_rms=round(inward_seam_difference(v, cmap.mesh, cmap.pairs), 5),
+    )  # fmt: skip

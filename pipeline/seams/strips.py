@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from suture import _native
+from suture.pipeline.seams.nonshared import _cdt
 
 COMBOS = [
     (i, t - i) for t in range(8) for i in range(t + 1)
@@ -174,8 +176,6 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     """(pair, triangles) of the ``active`` pairs whose strips, closed by ``closing`` (K, 2, 2), one
     ``triangle`` call triangulates on their own, using all their points and covering none of the
     texels they leave out."""
-    from suture.pipeline.seams.nonshared import _cdt
-
     K = len(active)
     closed = active.copy()
     # points beyond a closing are left out; one end's closing must not be beyond the other's
@@ -237,8 +237,6 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     g, o = g[order], o[order]
     t_at = np.searchsorted(o, np.arange(K + 1))
     if len(q_pts):
-        from suture import _native
-
         lo = t_at[q_pid]
         hi = np.where(bad[q_pid], lo, t_at[q_pid + 1])
         covered = _native.points_covered(

@@ -24,10 +24,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from suture import _native
 from suture.pipeline.core.arrays import ranges
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.model import Mesh
-from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared
+from suture.pipeline.core.topology import chart_ids
+from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared, repeats
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 from suture.pipeline.seams.strips import Strips, batch_strips
 
@@ -205,8 +207,7 @@ def _hull(points: np.ndarray, segments: np.ndarray, n_own: int, dup: np.ndarray)
 
 def _cdt(pts: np.ndarray, segs: np.ndarray, opts: str) -> np.ndarray | None:
     """``triangle``'s triangles of a PSLG, or None when it fails or adds Steiner points."""
-    import triangle
-    from suture.pipeline.seams.nonshared import repeats
+    import triangle  # deferred: 0.2 s of start-up, only when a map is built
 
     if repeats(pts):
         return None  # triangle can crash on repeated points
@@ -234,9 +235,6 @@ def build_table(
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
     seams touching the charts in ``exclude`` get no sewing triangles."""
-    from suture import _native
-    from suture.pipeline.core.topology import chart_ids
-
     pairs = seam_pairs(mesh, uv_set)
     uv = mesh.uv_sets[uv_set]
     st = uv.corners().reshape(-1, 3, 2)
@@ -405,8 +403,6 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
     """The shared triangles' positions, the cells listing each seam instance (``thirds``: each face's
     corner off its seam edge, per side) and the cells each shared triangle copy lists in; native, so
     it runs beside the non-shared triangulation."""
-    from suture import _native
-
     pos = table.positions()  # (T, 2, 3, 2)
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
@@ -439,7 +435,6 @@ def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
     ``shared_cells``: what ``_shared_cells`` returned."""
     pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells
     h, w = table.height, table.width
-    from suture import _native
 
     cells = [inst_cell.astype(np.int64), tc]
     quads = [np.zeros(len(inst), np.uint8), tq]

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from suture import _native
 from suture.pipeline.core.model import Mesh
-from suture.pipeline.seams.measure import coverage
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
+from suture.pipeline.seams.texels import coverage
 
 
 @dataclass
