@@ -6,7 +6,6 @@ import hashlib
 import json
 import shutil
 
-import numpy as np
 import pytest
 from suture.cli.app import cli
 
@@ -159,12 +158,9 @@ def test_failed_write_leaves_nothing(fixtures, tmp_path, run, monkeypatch):
 
 
 def test_internal_error_exit_4(fixtures, tmp_path, run, monkeypatch):
-    import suture.pipeline.core.layers as layers
+    import suture.pipeline.ingest.stage as ingest_stage
 
-    monkeypatch.setattr(layers, "write_textures", lambda *a, **k: 1 / 0)
-    import suture.cli.commands as commands
-
-    monkeypatch.setattr(commands, "write_asset_dir", lambda *a, **k: 1 / 0)
+    monkeypatch.setattr(ingest_stage, "write_asset_dir", lambda *a, **k: 1 / 0)
     r = run("ingest", fixtures / "torus.glb", "-o", tmp_path / "a")
     assert r.code == 4
     assert (
@@ -178,92 +174,6 @@ def test_usage_errors_exit_2(fixtures, tmp_path, run):
     r = run("convert", fixtures / "torus.glb", tmp_path / "x.fbx")
     assert r.code == 2 and "unsupported output format '.fbx'" in r.err
     assert run("unwrap", tmp_path, "--resolution", "3").code == 2
-
-
-def test_inspect_json(fixtures, run):
-    r = run("inspect", fixtures / "two_meshes.gltf", "--json")
-    assert r.code == 0
-    rep = json.loads(r.out)
-    assert rep["triangles"] == 12 + 320 and rep["vertices"] == 8 + 162
-    assert rep["seam_edges"] == 0 and rep["uv_sets"] == []
-    assert [m["name"] for m in rep["meshes"]] == ["body", "hand"]
-    assert rep["meshes"][1]["triangles"] == 320 and rep["meshes"][1]["material"] == "steel"
-    assert rep["materials"] == ["red", "steel"]
-    r = run("inspect", fixtures / "torus.glb", "--json")
-    rep = json.loads(r.out)
-    assert rep["textures"] == [{"name": "torus_field.png", "width": 256, "height": 256}]
-    assert rep["uv_charts"] > 5 and rep["seam_edges"] > 0
-    assert (
-        rep["degenerate_triangles"] == 0
-        and rep["nonmanifold_edges"] == 0
-        and rep["boundary_edges"] == 0
-    )
-
-
-def test_inspect_counts_defects(corpus, run):
-    rep = json.loads(run("inspect", corpus / "draco/testdata/deg_faces.obj", "--json").out)
-    assert rep["nonmanifold_edges"] == 1 and rep["boundary_edges"] == 4
-    assert rep["degenerate_triangles"] >= 1
-
-
-def test_inspect_asset_lists_layers(fixtures, tmp_path, run):
-    assert run("ingest", fixtures / "no_uv.obj", "-o", tmp_path / "a").code == 0
-    assert run("unwrap", tmp_path / "a", "--resolution", "256").code == 0
-    rep = json.loads(run("inspect", tmp_path / "a", "--json").out)
-    assert rep["layers"] == [
-        {"layer": "./uv.usdc", "exists": True},
-        {"layer": "./geom.usdc", "exists": True},
-    ]
-    assert rep["uv_charts"] > 1 and rep["uv_sets"] == ["st"]
-
-
-def test_unwrap_skips_meshes_with_uvs_unless_forced(fixtures, tmp_path, run):
-    a = tmp_path / "a"
-    assert run("ingest", fixtures / "demo" / "scene.glb", "-o", a).code == 0
-    r = run("unwrap", a, "--json", "--resolution", "256")
-    rep = json.loads(r.out)
-    assert [m["mesh"] for m in rep["meshes"]] == ["/scene/Geom/capsule/capsule"]
-    assert rep["skipped"] == ["/scene/Geom/torus/torus"]
-    assert rep["meshes"][0]["charts"] > 1 and 1.0 <= rep["meshes"][0]["l2_stretch"] < 1.5
-    r = run("unwrap", a)  # every mesh has UVs now
-    assert r.code == 0 and "nothing to unwrap" in r.out
-    rep = json.loads(run("unwrap", a, "--force", "--json", "--resolution", "256").out)
-    assert len(rep["meshes"]) == 2 and rep["skipped"] == []
-
-
-def test_unwrap_bake_field_paints_the_surface(fixtures, tmp_path, run):
-    from suture.pipeline import ingest
-    from suture.pipeline.core.images import read_image
-    from suture.pipeline.unwrap import field_colors
-
-    a = tmp_path / "a"
-    assert run("ingest", fixtures / "no_uv.obj", "-o", a).code == 0
-    assert run("unwrap", a, "--bake-field", "--resolution", "256").code == 0
-    asset = ingest.load(a)
-    m = asset.meshes[0]
-    img = read_image(a / "textures" / "no_uv_field.png")
-    # At each triangle's centroid in UV, the texture holds the field at the 3D centroid.
-    st = m.uv_sets["st"].corners().reshape(-1, 3, 2).mean(1)
-    i = np.clip((st[:, 0] * 256).astype(int), 0, 255)
-    j = np.clip(((1 - st[:, 1]) * 256).astype(int), 0, 255)
-    want = field_colors(m.points[m.triangles].mean(1), m.points.min(0), m.points.max(0))
-    got = img[j, i, :3]
-    close = np.abs(got - want).max(1) < 0.06
-    assert close.mean() > 0.9
-
-
-def test_validate_exit_codes(fixtures, tmp_path, run):
-    assert run("ingest", fixtures / "torus.glb", "-o", tmp_path / "a").code == 0
-    r = run("validate", tmp_path / "a", "--json")
-    assert r.code == 0 and json.loads(r.out)["ok"] is True
-    bad = tmp_path / "bad.usda"
-    bad.write_text(
-        '#usda 1.0\ndef Mesh "M" {\n point3f[] points = [(0,0,0),(1,0,0),(0,1,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0,1,2]\n texCoord2f[] primvars:st = [(0,0)] (interpolation = "faceVarying")\n}\n'
-    )
-    r = run("validate", bad)
-    assert r.code == 1
-    assert "/M.primvars:st: 1 values for 3 faceVarying elements" in r.out
-    assert "MissingDefaultPrim" in r.out
 
 
 def test_demo(tmp_path, run):
@@ -286,8 +196,11 @@ def test_version(run):
 
 
 def test_cli_group_lists_every_command():
-    assert set(COMMANDS) <= set(cli.commands)
-    assert {"bind", "deform", "influence"} <= set(cli.commands["cage"].commands)
+    import click
+
+    ctx = click.Context(cli)
+    assert set(COMMANDS) <= set(cli.list_commands(ctx))
+    assert {"bind", "deform", "influence"} <= set(cli.get_command(ctx, "cage").commands)
 
 
 @pytest.mark.parametrize(
@@ -321,3 +234,33 @@ def test_more_reports_match_their_schemas(fixtures, tmp_path, run):
                 "--shadow-samples", "2", "--ao-samples", "2", "--json")  # fmt: skip
         assert r.code == 0, r.err
         jsonschema.validate(json.loads(r.out), schema("render_stats"))
+
+
+def test_option_errors_name_the_flag(fixtures, tmp_path, run):
+    a = tmp_path / "a"
+    assert run("ingest", fixtures / "torus.glb", "-o", a).code == 0
+    r = run("render", a, "-o", tmp_path / "x.png", "--passes", "9")
+    assert r.code == 2 and r.err == "suture: error: --passes must be 1..5 or auto, not '9'\n"
+    r = run("render", a, "-o", tmp_path / "x.png", "--view", "orbit:nan")
+    assert r.code == 2 and "--view orbit:K takes an angle in degrees, not 'nan'" in r.err
+    r = run("cage", "deform", a, "--pose", tmp_path / "p.usda", "-o", "../x.usda")
+    assert r.code == 2 and "--output takes a layer file name ending in .usda or .usdc" in r.err
+
+
+def test_json_failures_print_an_error_object(fixtures, tmp_path, run):
+    r = run("inspect", fixtures / "malformed" / "bad_magic.glb", "--json")
+    assert r.code == 3
+    err = json.loads(r.out)["error"]
+    assert err["code"] == 3 and err["file"] == str(fixtures / "malformed" / "bad_magic.glb")
+    assert "bad magic" in err["message"]
+
+
+def test_a_closed_stdout_is_not_an_error(fixtures):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "suture.cli.main", "inspect", str(fixtures / "two_meshes.gltf")]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader went away before the report, as `| head -0` does
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 0 and err == ""

@@ -249,7 +249,7 @@ def test_cluster_ids_export_as_mesh_features(fixtures, tmp_path, run):
 @pytest.mark.parametrize("args, message", [
     (["--channels", "smell"], "unknown channel 'smell'"),
     (["--channels", "orientation", "--thresholds", "1.5"], "thresholds must lie in [0, 1]"),
-    (["--channels", "orientation,stretch", "--thresholds", "0.1"], "2 channels but 1 thresholds"),
+    (["--channels", "orientation,stretch", "--thresholds", "0.1"], "--thresholds gives 1 values for 2 channels"),
     (["--thresholds", "a,b"], "comma-separated numbers"),
 ])  # fmt: skip
 def test_cluster_usage_errors(fixtures, tmp_path, run, args, message):

@@ -181,3 +181,21 @@ def test_exports_pass_khronos_validator(fixtures, tmp_path, run, corpus):
     assert len(reports) == len(files)
     for rep in reports:
         assert rep["errors"] == 0, rep
+
+
+def test_export_from_python_with_its_options(fixtures, tmp_path):
+    from suture.pipeline.core.errors import OutputExists, UsageError
+    from suture.pipeline.export import WriteOptions
+    from suture.pipeline.export.stage import ExportOptions, export_file
+
+    out = tmp_path / "t.glb"
+    r = export_file(fixtures / "torus.glb", out)
+    assert r.files == (out,) and out.stat().st_size > 1000
+    with pytest.raises(OutputExists) as e:
+        export_file(fixtures / "torus.glb", out)
+    assert str(e.value) == f"{out}: already exists"  # the library names no command-line flag
+    assert export_file(
+        fixtures / "torus.glb", out, ExportOptions(write=WriteOptions(force=True))
+    ).files == (out,)
+    with pytest.raises(UsageError, match="unsupported output format '.fbx'"):
+        export_file(tmp_path / "not_read_first.obj", tmp_path / "x.fbx")  # refused before reading

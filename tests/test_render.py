@@ -48,24 +48,22 @@ def clustered(tmp_path_factory):
 def test_evaluated_pixels_equal_reference(clustered):
     opts = RenderOptions(width=97, height=81, **SMALL)
     ref = run(clustered, opts)
-    ir = run(clustered, RenderOptions(width=97, height=81, mode="irender", passes="4", **SMALL))
-    e = ir["kinds"] == 2
+    ir = run(clustered, RenderOptions(width=97, height=81, mode="irender", passes=4, **SMALL))
+    e = ir.kinds == 2
     assert 0 < e.sum() < e.size
-    a, b = ref["image"].reshape(-1, 4), ir["image"].reshape(-1, 4)
+    a, b = ref.image.reshape(-1, 4), ir.image.reshape(-1, 4)
     assert np.array_equal(a[e], b[e])  # bit for bit
-    assert ir["stats"]["clusters"] == "asset"
+    assert ir.stats["clusters"] == "asset"
 
 
 def test_forced_evaluation_equals_reference(clustered):
     ref = run(clustered, RenderOptions(width=65, height=50, **SMALL))
     forced = run(
         clustered,
-        RenderOptions(
-            width=65, height=50, mode="irender", passes="3", force_evaluate=True, **SMALL
-        ),
+        RenderOptions(width=65, height=50, mode="irender", passes=3, force_evaluate=True, **SMALL),
     )
-    assert np.array_equal(ref["image"], forced["image"])
-    assert (forced["kinds"] != 1).all()
+    assert np.array_equal(ref.image, forced.image)
+    assert (forced.kinds != 1).all()
 
 
 def test_interpolation_never_crosses_cluster_or_lit_changes(clustered):
@@ -90,9 +88,9 @@ def test_interpolation_never_crosses_cluster_or_lit_changes(clustered):
 
 def test_sizes_that_are_not_power_of_two_plus_one(clustered):
     for w, h in ((50, 33), (64, 64), (17, 90)):
-        r = run(clustered, RenderOptions(width=w, height=h, mode="irender", passes="3", **SMALL))
-        assert r["image"].shape == (h, w, 4)
-        assert r["kinds"].shape == (w * h,)
+        r = run(clustered, RenderOptions(width=w, height=h, mode="irender", passes=3, **SMALL))
+        assert r.image.shape == (h, w, 4)
+        assert r.kinds.shape == (w * h,)
 
 
 def _sphere_asset(tmp_path, name: str, radius: float):
@@ -110,13 +108,13 @@ def test_pass_control_picks_reference_when_interpolation_cannot_pay(tmp_path):
     ir = run(
         a, RenderOptions(width=129, height=129, view="front", fov=0.5, mode="irender", **SMALL)
     )
-    assert ir["stats"]["passes"] == 1
+    assert ir.stats["passes"] == 1
     assert (
-        "cheap" in ir["stats"]["pass_control"]["reason"]
-        or "no pass count" in ir["stats"]["pass_control"]["reason"]
+        "cheap" in ir.stats["pass_control"]["reason"]
+        or "no pass count" in ir.stats["pass_control"]["reason"]
     )
-    assert ir["stats"]["rays"]["total"] <= ref["stats"]["rays"]["total"] + (129 // 16 + 1) ** 2 * 2
-    assert np.array_equal(ref["image"], ir["image"])
+    assert ir.stats["rays"]["total"] <= ref.stats["rays"]["total"] + (129 // 16 + 1) ** 2 * 2
+    assert np.array_equal(ref.image, ir.image)
 
 
 def test_a_far_small_object_costs_no_probe_rays(tmp_path):
@@ -128,9 +126,9 @@ def test_a_far_small_object_costs_no_probe_rays(tmp_path):
     opts = dict(width=129, height=129, view="front", distance=6.0, **SMALL)
     ref = run(a, RenderOptions(**opts))
     ir = run(a, RenderOptions(mode="irender", **opts))
-    assert "covers at most" in ir["stats"]["pass_control"]["reason"]
-    assert ir["stats"]["rays"] == ref["stats"]["rays"]
-    assert np.array_equal(ref["image"], ir["image"])
+    assert "covers at most" in ir.stats["pass_control"]["reason"]
+    assert ir.stats["rays"] == ref.stats["rays"]
+    assert np.array_equal(ref.image, ir.image)
     cam = look_at([0, 0, 5.0], [0, 0, 0], fov=40)
     assert cam.screen_fraction(np.array([-0.1] * 3), np.array([0.1] * 3), 100, 100) < 0.02
     assert (
@@ -147,20 +145,20 @@ def test_a_small_object_in_a_large_image_gets_passes(tmp_path):
     opts = dict(width=513, height=513, view="front", distance=3.0, shadow_samples=16, ao_samples=16)
     ref = run(a, RenderOptions(**opts))
     ir = run(a, RenderOptions(mode="irender", **opts))
-    assert ir["stats"]["passes"] >= 3, ir["stats"]["pass_control"]["reason"]
-    assert ir["stats"]["rays"]["total"] < ref["stats"]["rays"]["total"] / 2
-    miss = ~ref["rec"].hit & ~ir["rec"].hit
+    assert ir.stats["passes"] >= 3, ir.stats["pass_control"]["reason"]
+    assert ir.stats["rays"]["total"] < ref.stats["rays"]["total"] / 2
+    miss = ~ref.records.hit & ~ir.records.hit
     assert miss.mean() > 0.9
-    assert np.array_equal(ir["image"].reshape(-1, 4)[miss], ref["image"].reshape(-1, 4)[miss])
+    assert np.array_equal(ir.image.reshape(-1, 4)[miss], ref.image.reshape(-1, 4)[miss])
 
 
 def test_pass_control_picks_passes_when_they_pay(clustered):
     opts = dict(width=257, height=257, shadow_samples=48, ao_samples=48)
     r = run(clustered, RenderOptions(mode="irender", **opts))
-    assert r["stats"]["passes"] > 1
+    assert r.stats["passes"] > 1
     ref = run(clustered, RenderOptions(**opts))
-    assert r["stats"]["rays"]["total"] < 0.6 * ref["stats"]["rays"]["total"]
-    assert "predict" in r["stats"]["pass_control"]["reason"]
+    assert r.stats["rays"]["total"] < 0.6 * ref.stats["rays"]["total"]
+    assert "predict" in r.stats["pass_control"]["reason"]
 
 
 def test_textured_plane_renders_its_texture(tmp_path):
@@ -180,16 +178,14 @@ def test_textured_plane_renders_its_texture(tmp_path):
                   textures=[Texture(path=png, name="checker.png")])  # fmt: skip
     a = tmp_path / "plane"
     write_asset_dir(asset, a, "0.1.0")
-    from suture.pipeline.render.stage import aov_image
-
     r = run(
         a, RenderOptions(width=64, height=64, view="front", fov=20, shadow_samples=0, ao_samples=0)
     )
-    albedo = aov_image("albedo", r["scene"], r["ev"], r["rec"], r["kinds"])
-    hit = r["rec"].hit.reshape(64, 64)
+    albedo = r.aov("albedo")
+    hit = r.records.hit.reshape(64, 64)
     assert hit[32, 32] and not hit[0, 0]
     # At pixels whose UV sits at a texel center, the albedo is that texel (sRGB decoded to linear).
-    uv = r["rec"].uv.reshape(64, 64, 2)
+    uv = r.records.uv.reshape(64, 64, 2)
     for i, j in [(0, 0), (1, 0), (2, 1), (3, 3)]:
         center = np.array([(i + 0.5) / 4, 1 - (j + 0.5) / 4])
         dist = np.linalg.norm(uv - center, axis=2) + np.where(hit, 0, 9)
@@ -398,9 +394,9 @@ def test_interpolation_never_crosses_uv_charts(clustered):
     assert textured
     opts = dict(width=129, height=129, shadow_samples=4, ao_samples=4)
     ref = run(clustered, RenderOptions(**opts))
-    ir = run(clustered, RenderOptions(mode="irender", passes="4", **opts))
-    interp = (ir["kinds"] == 1) & ref["rec"].hit & ir["rec"].hit
-    far = np.abs(ir["rec"].uv[interp] - ref["rec"].uv[interp]).max(axis=1) > 0.05
+    ir = run(clustered, RenderOptions(mode="irender", passes=4, **opts))
+    interp = (ir.kinds == 1) & ref.records.hit & ir.records.hit
+    far = np.abs(ir.records.uv[interp] - ref.records.uv[interp]).max(axis=1) > 0.05
     assert interp.sum() > 1000 and far.mean() < 0.01
 
 

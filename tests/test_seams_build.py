@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 from suture.pipeline import ingest, seams
-from suture.pipeline.seams.measure import sample_points
+from suture.pipeline.seams.texels import sample_points
 
 
 @pytest.fixture
@@ -169,11 +169,11 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     seams.ContinuityMap.load(torus_asset / "asset.usda")
 
 
-def test_build_without_textures_is_a_usage_error(fixtures, tmp_path, run):
+def test_build_without_textures_is_bad_input(fixtures, tmp_path, run):
     a = tmp_path / "plain"
     assert run("ingest", fixtures / "no_uv.obj", "-o", a).code == 0
     r = run("seams", "build", a)
-    assert r.code == 2 and "no mesh with a base-colour texture" in r.err
+    assert r.code == 3 and "no mesh with a base-colour texture" in r.err
 
 
 def test_tangent_space_vectors_are_rotated_across_seams(fixtures):
@@ -237,7 +237,7 @@ def test_render_samples_through_the_stored_map(torus_asset, tmp_path, run):
 def test_solved_bake_closes_seams_with_a_gutter(fixtures):
     """Where charts have a gutter, the least-squares bake makes plain bilinear agree across seams to
     well under one 8-bit step (after rounding to 8 bits), without touching a chart texel."""
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
     from suture.pipeline.seams.bake import bake, bake_solved
     from suture.pipeline.seams.measure import discontinuity
 
@@ -391,7 +391,7 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
     faces = chart_ids(mesh, new_uv)[1] == 1
     old_c = st_before.reshape(-1, 3, 2)[faces].mean(1)
     new_c = new_uv.corners().reshape(-1, 3, 2)[faces].mean(1)
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
 
     orig = read_image(a / "textures" / "torus_field.png")
     np.testing.assert_allclose(bilinear(cmap.texture, new_c), bilinear(orig, old_c), atol=1e-6)
@@ -412,7 +412,7 @@ def test_charts_outside_the_unit_square_are_left_out(fixtures, tmp_path, run):
     assert any("lies outside the unit UV square" in w for w in maps[0]["warnings"])
     cmap = seams.ContinuityMap.load(a / "asset.usda")
     uvs = np.random.default_rng(0).uniform(0, 1, (100, 2))
-    from suture.pipeline.render.scene import bilinear
+    from suture.pipeline.core.sampling import bilinear
 
     np.testing.assert_array_equal(cmap.sample(uvs), bilinear(cmap.texture, uvs).astype(np.float32))
     assert cmap.sample_lod(uvs, 3.5).shape == (100, 3)

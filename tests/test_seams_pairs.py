@@ -70,11 +70,13 @@ def test_seams_measure_reports_plain_and_dilated(fixtures, run):
     assert plain["rms"] > 10 and dilated["rms"] < plain["rms"]
     assert 0 <= plain["edges_above_1"] <= 1 and plain["max"] <= 255
     r = run("seams", "measure", fixtures / "no_uv.obj")
-    assert r.code == 2 and "no mesh with seams and a base-colour texture" in r.err
+    assert (
+        r.code == 3 and "no mesh with seams and a base-colour texture" in r.err
+    )  # the input's fault
 
 
 def test_dilation_fills_only_the_gutter():
-    from suture.pipeline.seams.measure import dilate
+    from suture.pipeline.seams.texels import dilate
 
     tex = np.zeros((8, 8, 3), np.float32)
     mask = np.zeros((8, 8), bool)
@@ -142,9 +144,9 @@ def _texture(asset, mesh):
 
 
 def _continuity_checks(asset):
-    from suture.pipeline.render.scene import bilinear
-    from suture.pipeline.seams.measure import sample_points
+    from suture.pipeline.core.sampling import bilinear
     from suture.pipeline.seams.sewing import ContinuityMap
+    from suture.pipeline.seams.texels import sample_points
 
     mesh = asset.meshes[0]
     tex = _texture(asset, mesh)
