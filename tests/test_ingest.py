@@ -87,10 +87,17 @@ def test_texture_transform_is_applied(corpus):
     assert plain[:, 0].min() >= 0.5 - 1e-6
 
 
-def test_skin_animation_warning(corpus):
+def test_skin_and_animation_are_read(corpus):
     a = ingest.load(corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb")
-    assert any("1 skin(s), 1 animation(s)" in w for w in a.warnings)
-    assert a.meshes[0].triangles.shape[0] == 4672
+    assert a.warnings == []
+    m = a.meshes[0]
+    assert m.triangles.shape[0] == 4672
+    assert len(a.skins) == 1 and len(a.skins[0].joints) == 19
+    assert a.skins[0].inverse_bind.shape == (19, 4, 4)
+    assert m.skin.indices.shape == (len(m.points), 4)
+    np.testing.assert_allclose(m.skin.weights.sum(axis=1), 1.0, atol=1e-6)
+    assert len(a.animations) == 1 and len(a.animations[0].channels) == 57
+    assert a.animations[0].time_range() == (0.0, 2.0)
 
 
 def _manifest(corpus):

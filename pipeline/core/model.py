@@ -8,6 +8,9 @@ Plain dataclasses over numpy arrays, in the spirit of trimesh:
   array: ``values[indices]`` gives one row per corner, corner ``3 * t + k``
   being corner ``k`` of triangle ``t``. A UV seam is exactly an edge whose two
   faces disagree in UV.
+* Per-point data (skin weights, morph-target point offsets) rides along the
+  welded points: the readers weld by position *and* that data, so no point
+  is given a weight or an offset it did not have.
 * UVs use the USD ``st`` convention (v up); glTF's (v down) is flipped on the
   way in and out. UV values are float64 so that the flip is exact and a glTF
   round trip returns every float32 UV bit for bit.
@@ -19,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from suture.pipeline.core.transforms import decompose
 from suture.pipeline.core.weld import weld
 
 
@@ -101,6 +105,25 @@ class Material:
 
 
 @dataclass
+class SkinWeights:
+    """A mesh's binding to ``Asset.skins[skin]``: ``indices`` (V, k) into the skin's joint list and
+    ``weights`` (V, k), one row per point, each row summing to 1 (k is 4 or 8)."""
+
+    skin: int
+    indices: np.ndarray
+    weights: np.ndarray
+
+
+@dataclass
+class MorphTarget:
+    """One blend shape: ``points`` (V, 3) offsets per point; ``normals`` per-corner offsets."""
+
+    name: str
+    points: np.ndarray
+    normals: Indexed | None = None
+
+
+@dataclass
 class Mesh:
     """One triangle mesh with one material."""
 
@@ -110,6 +133,7 @@ class Mesh:
     uv_sets: dict[str, Indexed] = field(default_factory=dict)
     normals: Indexed | None = None
     colors: Indexed | None = None
+    tangents: Indexed | None = None  # (n, 4) float32: xyz and the bitangent sign w (+1 or -1)
     material: int = -1
     node: int = -1
     path: str = ""
@@ -119,6 +143,10 @@ class Mesh:
     source_faces: np.ndarray | None = (
         None  # USD face of each triangle, when the source had polygons
     )
+    skin: SkinWeights | None = None
+    morph_targets: list[MorphTarget] = field(default_factory=list)
+    morph_weights: np.ndarray | None = None  # default weights, one per target
+    instances: list[int] = field(default_factory=list)  # further nodes that show this mesh
 
     @property
     def corner_count(self) -> int:
@@ -134,6 +162,95 @@ class Node:
     parent: int = -1
     path: str = ""
     extras: dict | None = None
+    camera: int = -1  # index into Asset.cameras
+    light: int = -1  # index into Asset.lights
+
+    def trs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(translation, rotation quaternion xyzw, scale) of ``matrix`` (no shear assumed)."""
+        return decompose(self.matrix)
+
+
+@dataclass
+class Skin:
+    """A glTF skin: its joints (node indices, in the order ``SkinWeights.indices`` use) and each
+    joint's inverse bind matrix (J, 4, 4), row-vector convention."""
+
+    name: str
+    joints: list[int]
+    inverse_bind: np.ndarray
+    skeleton: int = -1  # the node glTF names as the skeleton root, -1 when unset
+    path: str = ""  # the UsdSkel Skeleton prim, once written
+
+
+@dataclass
+class Channel:
+    """Keys of one animated property of one node.
+
+    ``path`` is translation, rotation (xyzw quaternions), scale or weights (morph weights of the
+    node's mesh). ``values`` is (K, n); for CUBICSPLINE (K, 3, n): in-tangent, value, out-tangent.
+    """
+
+    node: int
+    path: str
+    times: np.ndarray  # (K,) seconds, increasing
+    values: np.ndarray
+    interpolation: str = "LINEAR"  # STEP, LINEAR or CUBICSPLINE
+
+
+@dataclass
+class Animation:
+    """One clip."""
+
+    name: str
+    channels: list[Channel] = field(default_factory=list)
+
+    def time_range(self) -> tuple[float, float]:
+        """(first, last) key time in seconds; (0, 0) without keys."""
+        times = [c.times for c in self.channels if len(c.times)]
+        if not times:
+            return (0.0, 0.0)
+        return (float(min(t[0] for t in times)), float(max(t[-1] for t in times)))
+
+
+@dataclass
+class Camera:
+    """A glTF camera: perspective (yfov radians, aspect ratio) or orthographic (xmag, ymag)."""
+
+    name: str
+    type: str = "perspective"
+    yfov: float = 0.8
+    aspect_ratio: float | None = None
+    xmag: float = 1.0
+    ymag: float = 1.0
+    znear: float = 0.01
+    zfar: float | None = None  # None: infinite (perspective only)
+
+
+@dataclass
+class Light:
+    """KHR_lights_punctual: point, spot or directional; cone angles in radians."""
+
+    name: str
+    type: str = "point"
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    range: float | None = None
+    inner_cone_angle: float = 0.0
+    outer_cone_angle: float = 0.7853981633974483
+
+
+@dataclass
+class PointInstancer:
+    """EXT_mesh_gpu_instancing on ``node``: the meshes ``meshes`` (one glTF mesh's primitives)
+    drawn once per row of translations (N, 3), rotations (N, 4 xyzw) and scales (N, 3), each in
+    the node's space."""
+
+    node: int
+    meshes: list[int]
+    translations: np.ndarray
+    rotations: np.ndarray
+    scales: np.ndarray
+    path: str = ""
 
 
 @dataclass
@@ -145,8 +262,14 @@ class Asset:
     materials: list[Material] = field(default_factory=list)
     textures: list[Texture] = field(default_factory=list)
     nodes: list[Node] = field(default_factory=list)
+    skins: list[Skin] = field(default_factory=list)
+    animations: list[Animation] = field(default_factory=list)
+    cameras: list[Camera] = field(default_factory=list)
+    lights: list[Light] = field(default_factory=list)
+    instancers: list[PointInstancer] = field(default_factory=list)
     meters_per_unit: float = 1.0
     up_axis: str = "Y"
+    frames_per_second: float = 30.0  # USD timeCodesPerSecond; CUBICSPLINE keys are sampled at it
     warnings: list[str] = field(default_factory=list)
     extras: dict | None = None
     extensions: dict | None = None  # unknown top-level glTF extensions, passed through

@@ -6,7 +6,8 @@ import json
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
+from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
+from suture.pipeline.core import usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
 
 SLOT_INPUT = {
@@ -63,6 +64,15 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
     if mesh.normals is not None:
         _set_indexed_primvar(
             api, "normals", Sdf.ValueTypeNames.Normal3fArray, mesh.normals, Vt.Vec3fArray
+        )
+    if mesh.tangents is not None:
+        xyz = Indexed(mesh.tangents.values[:, :3], mesh.tangents.indices)
+        _set_indexed_primvar(
+            api, "tangents", Sdf.ValueTypeNames.Vector3fArray, xyz, Vt.Vec3fArray
+        )
+        sign = Indexed(mesh.tangents.values[:, 3], mesh.tangents.indices)
+        _set_indexed_primvar(
+            api, "tangentSigns", Sdf.ValueTypeNames.FloatArray, sign, Vt.FloatArray
         )
     if mesh.colors is not None:
         rgb = Indexed(mesh.colors.values[:, :3], mesh.colors.indices)
@@ -242,12 +252,22 @@ def write_material(
 def write_asset_prims(
     stage: Usd.Stage, root: Sdf.Path, asset: Asset, texture_paths: list[str]
 ) -> None:
-    """Defines ``root``/Geom (nodes and meshes) and ``root``/Materials for ``asset``.
+    """Defines ``root``/Geom (nodes, meshes, skeletons) and ``root``/Materials for ``asset``.
 
     Each node's meshes are authored right after the node and before its child
-    nodes, so a traversal meets meshes in the model's order.
+    nodes, so a traversal meets meshes in the model's order. Joint nodes live in
+    their Skeleton (``usd_skel``), not as prims.
     """
-    geom = UsdGeom.Scope.Define(stage, root.AppendChild("Geom")).GetPath()
+    plans = usd_skel.plan_skeletons(asset)
+    joints = {j: p for p in plans for j in p.joints}
+    skel_roots = {p.root for p in plans}
+    animated = set(usd_skel.animated_nodes(asset, plans))
+    geom_path = root.AppendChild("Geom")
+    geom = (
+        UsdSkel.Root.Define(stage, geom_path)
+        if -1 in skel_roots
+        else UsdGeom.Scope.Define(stage, geom_path)
+    ).GetPath()
     mat_paths: list[Sdf.Path] = []
     if asset.materials:
         looks = UsdGeom.Scope.Define(stage, root.AppendChild("Materials")).GetPath()
@@ -257,32 +277,66 @@ def write_asset_prims(
             write_material(stage, p, mat, asset, texture_paths)
             mat_paths.append(p)
     taken: dict[Sdf.Path, set[str]] = {}
-    by_node: dict[int, list[Mesh]] = {}
-    for mesh in asset.meshes:
-        by_node.setdefault(mesh.node, []).append(mesh)
+    by_node: dict[int, list[int]] = {}
+    for i, mesh in enumerate(asset.meshes):
+        by_node.setdefault(mesh.node, []).append(i)
+    mesh_prims: dict[int, Usd.Prim] = {}
 
-    def define_meshes(parent: Sdf.Path, meshes: list[Mesh]) -> None:
-        for mesh in meshes:
+    def define_meshes(parent: Sdf.Path, meshes: list[int]) -> None:
+        for i in meshes:
+            mesh = asset.meshes[i]
             p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
             m = write_mesh_prim(stage, p, mesh)
             mesh.path = str(p)
+            mesh_prims[i] = m.GetPrim()
             if mesh.material >= 0:
                 material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
                 UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
 
-    node_paths: list[Sdf.Path] = []
+    node_paths: list[Sdf.Path | None] = []
+    attached = []
     for i, node in enumerate(asset.nodes):
-        parent = geom if node.parent < 0 else node_paths[node.parent]
+        matrix = node.matrix
+        parent_node = node.parent
+        if i in joints:
+            has_content = (
+                i in by_node
+                or node.camera >= 0
+                or node.light >= 0
+                or any(
+                    asset.nodes[c].parent == i and c not in joints
+                    for c in range(i + 1, len(asset.nodes))
+                )
+            )
+            if not has_content:
+                node_paths.append(None)
+                node.path = ""
+                continue
+            # content under a joint: placed at the joint's rest pose, in the Skeleton's space
+            plan = joints[i]
+            world_p = asset.world_matrix(plan.parent) if plan.parent >= 0 else np.eye(4)
+            matrix = asset.world_matrix(i) @ np.linalg.inv(world_p)
+            parent_node = plan.parent
+            attached.append(node.name)
+        parent = geom if parent_node < 0 else node_paths[parent_node]
         p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
-        xf = UsdGeom.Xform.Define(stage, p)
-        if not np.array_equal(node.matrix, np.eye(4)):
-            xf.AddTransformOp().Set(Gf.Matrix4d(node.matrix.tolist()))
+        xf = (UsdSkel.Root if i in skel_roots else UsdGeom.Xform).Define(stage, p)
+        if i in animated:
+            usd_skel.add_trs_ops(xf, matrix)
+        elif not np.array_equal(matrix, np.eye(4)):
+            xf.AddTransformOp().Set(Gf.Matrix4d(matrix.tolist()))
         if node.extras:
             xf.GetPrim().SetCustomDataByKey("suture:gltfExtras", json_dumps(node.extras))
         node_paths.append(p)
         node.path = str(p)
         define_meshes(p, by_node.get(i, []))
     define_meshes(geom, by_node.get(-1, []))
+    if attached:
+        asset.warnings.append(
+            "content under joints follows them at the rest pose only: " + ", ".join(attached)
+        )
+    usd_skel.write_skeletons(stage, asset, plans, node_paths, geom, mesh_prims)
+    usd_skel.write_animation(stage, asset, plans, node_paths, stage.GetPrimAtPath(root))
 
 
 def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:
@@ -292,6 +346,14 @@ def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:
         stage, UsdGeom.Tokens.z if asset.up_axis.upper() == "Z" else UsdGeom.Tokens.y
     )
     UsdGeom.SetStageMetersPerUnit(stage, float(asset.meters_per_unit))
+    if asset.animations:
+        fps = float(asset.frames_per_second)
+        usd_skel.set_time_range(
+            stage,
+            fps,
+            min(a.time_range()[0] for a in asset.animations) * fps,
+            max(a.time_range()[1] for a in asset.animations) * fps,
+        )
 
 
 def define_root(stage: Usd.Stage, root_name: str, asset: Asset, version: str) -> Usd.Prim:

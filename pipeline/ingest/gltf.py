@@ -13,13 +13,16 @@ from suture.pipeline.core.model import (
     Indexed,
     Material,
     Mesh,
+    MorphTarget,
     Node,
     Sampler,
+    SkinWeights,
     Texture,
     TextureRef,
 )
-from suture.pipeline.core.weld import weld
-from suture.pipeline.ingest import gltf_json
+from suture.pipeline.core.transforms import compose
+from suture.pipeline.core.weld import weld, weld_wide
+from suture.pipeline.ingest import gltf_json, gltf_scene
 from suture.pipeline.ingest.options import ReadOptions
 
 WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
@@ -31,7 +34,7 @@ FILTER = {
     9986: "nearest_mipmap_linear",
     9987: "linear_mipmap_linear",
 }
-KNOWN_EXTENSIONS = {"KHR_texture_transform", "KHR_mesh_quantization"}
+KNOWN_EXTENSIONS = {"KHR_texture_transform", "KHR_mesh_quantization", "KHR_lights_punctual"}
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -51,19 +54,11 @@ def trs_matrix(node: dict) -> np.ndarray:
             raise ValueError("matrix must be 16 finite numbers")
         return m.reshape(4, 4)  # column-major glTF == row-vector USD
     t = np.asarray(node.get("translation", [0, 0, 0]), dtype=np.float64)
-    x, y, z, w = np.asarray(node.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
+    r = np.asarray(node.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
     s = np.asarray(node.get("scale", [1, 1, 1]), dtype=np.float64)
-    r = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    m = np.eye(4)
-    m[:3, :3] = (r * s[None, :]).T
-    m[3, :3] = t
-    return m
+    if t.shape != (3,) or r.shape != (4,) or s.shape != (3,):
+        raise ValueError("translation, rotation and scale must have 3, 4 and 3 numbers")
+    return compose(t, r, s)
 
 
 def _uv_transform(ext: dict | None) -> np.ndarray | None:
@@ -135,8 +130,14 @@ class _Reader:
         self._textures()
         self._materials()
         self._nodes()
-        self._carried_warning()
         a = self.asset
+        a.skins = gltf_scene.read_skins(self.doc, self.node_map, self.accessor, self.fail)
+        for mesh in a.meshes:
+            if mesh.skin is not None and mesh.skin.skin >= len(a.skins):
+                self.fail(f"mesh {mesh.name} refers to a missing skin {mesh.skin.skin}")
+        a.animations = gltf_scene.read_animations(
+            self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
+        )
         if not a.meshes:
             self.fail("no triangle meshes in file")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
@@ -294,6 +295,25 @@ class _Reader:
         stack = [(r, -1) for r in reversed(roots)]
         seen: set[int] = set()
         used_meshes: set[int] = set()
+        self.node_map: dict[int, int] = {}
+        self.morph_counts: dict[int, int] = {}
+        self.placed: dict[tuple, list[Mesh]] = {}
+        animated_weights = {
+            c.get("target", {}).get("node")
+            for a in self.doc.get("animations", [])
+            for c in a.get("channels", [])
+            if c.get("target", {}).get("path") == "weights"
+        }
+        cameras = self.doc.get("cameras", [])
+        self.asset.cameras = [
+            gltf_scene.read_camera(self.doc, i, self.fail) for i in range(len(cameras))
+        ]
+        lights = ((self.doc.get("extensions") or {}).get("KHR_lights_punctual") or {}).get(
+            "lights", []
+        )
+        self.asset.lights = [
+            gltf_scene.read_light(self.doc, i, self.fail) for i in range(len(lights))
+        ]
         while stack:
             i, parent = stack.pop()
             if i in seen:
@@ -306,38 +326,90 @@ class _Reader:
                 self.fail(f"node {i}: {e}")
             node = Node(name=n.get("name") or f"node_{i}", matrix=matrix, parent=parent)
             node.extras = n.get("extras") if isinstance(n.get("extras"), dict) else None
+            if "camera" in n:
+                if not isinstance(n["camera"], int) or not 0 <= n["camera"] < len(cameras):
+                    self.fail(f"node {i} refers to a missing camera {n['camera']!r}")
+                node.camera = n["camera"]
+            light = ((n.get("extensions") or {}).get("KHR_lights_punctual") or {}).get("light")
+            if light is not None:
+                if not isinstance(light, int) or not 0 <= light < len(lights):
+                    self.fail(f"node {i} refers to a missing light {light!r}")
+                node.light = light
             self.asset.nodes.append(node)
             me = len(self.asset.nodes) - 1
+            self.node_map[i] = me
             if "mesh" in n:
                 m = n["mesh"]
                 if not isinstance(m, int) or not 0 <= m < len(self.doc.get("meshes", [])):
                     self.fail(f"node {i} refers to a missing mesh {m!r}")
                 used_meshes.add(m)
-                self._mesh(m, me)
+                skin = n.get("skin", -1)
+                if skin != -1 and (
+                    not isinstance(skin, int) or not 0 <= skin < len(self.doc.get("skins", []))
+                ):
+                    self.fail(f"node {i} refers to a missing skin {skin!r}")
+                weights = n.get("weights")
+                # one prototype per (mesh, skin, default weights); a node whose weights are
+                # animated keeps a mesh of its own
+                key = (m, skin, json.dumps(weights), i if i in animated_weights else -1)
+                if key in self.placed:
+                    for mesh in self.placed[key]:
+                        mesh.instances.append(me)
+                else:
+                    self.placed[key] = self._mesh(m, me, skin, weights)
+                gm = self.doc["meshes"][m]
+                self.morph_counts[me] = max(
+                    (len(p.get("targets", [])) for p in gm["primitives"]), default=0
+                )
             stack.extend((c, me) for c in reversed(n.get("children", [])))
         for m in range(len(self.doc.get("meshes", []))):
             if m not in used_meshes:
-                self._mesh(m, -1)
+                self._mesh(m, -1, -1, None)
 
-    def _mesh(self, index: int, node: int) -> None:
+    def _mesh(self, index: int, node: int, skin: int, weights) -> list[Mesh]:
         gmesh = self.doc["meshes"][index]
         base = gmesh.get("name") or f"mesh_{index}"
         prims = gmesh["primitives"]
         group = f"{base}#{index}#{node}"
+        names = (
+            gmesh.get("extras", {}).get("targetNames")
+            if isinstance(gmesh.get("extras"), dict)
+            else None
+        )
+        default = weights if weights is not None else gmesh.get("weights")
+        out = []
         for j, prim in enumerate(prims):
             name = base if len(prims) == 1 else f"{base}_{j}"
-            mesh = self._primitive(
-                prim, name, f"mesh {index} primitive {j}", self.zero_indices.get((index, j))
-            )
+            what = f"mesh {index} primitive {j}"
+            mesh = self._primitive(prim, name, what, self.zero_indices.get((index, j)), skin, names)
             if mesh is None:
                 continue
+            if mesh.morph_targets:
+                w = (
+                    np.zeros(len(mesh.morph_targets))
+                    if default is None
+                    else np.asarray(default, dtype=np.float64)
+                )
+                if w.shape != (len(mesh.morph_targets),):
+                    self.fail(
+                        f"{what}: {len(mesh.morph_targets)} morph targets but {w.size} weights"
+                    )
+                mesh.morph_weights = w
             mesh.node = node
             mesh.group = group
             mesh.extras = gmesh.get("extras") if isinstance(gmesh.get("extras"), dict) else None
             self.asset.meshes.append(mesh)
+            out.append(mesh)
+        return out
 
     def _primitive(
-        self, prim: dict, name: str, what: str, zero_indices: int | None = None
+        self,
+        prim: dict,
+        name: str,
+        what: str,
+        zero_indices: int | None = None,
+        skin: int = -1,
+        target_names: list | None = None,
     ) -> Mesh | None:
         mode = prim.get("mode", 4)
         if mode in (0, 1, 2, 3):
@@ -370,23 +442,41 @@ class _Reader:
             self.warnings.append(f"{what}: no triangles; skipped")
             return None
         corners = tri.reshape(-1).astype(np.int32)
-        first, inverse = weld(pos)
+        streams = {}
+        for key, acc in sorted(attrs.items()):
+            if key == "POSITION":
+                continue
+            streams[key] = self.accessor(acc)
+            if streams[key].shape[0] != nv:
+                self.fail(
+                    f"{what}: attribute {key} has {streams[key].shape[0]} elements, POSITION has {nv}"
+                )
+        skin_weights = self._skin_weights(streams, nv, skin, what)
+        targets = self._targets(prim, nv, what)
+        # weld by position and by what rides on the points, so no point gets another's data
+        key = [pos.astype(np.float64)]
+        if skin_weights is not None:
+            key += [skin_weights[0], skin_weights[1]]
+        key += [t["POSITION"] for t in targets if "POSITION" in t]
+        first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(pos)
         mesh = Mesh(
             name=name, points=pos[first].astype(np.float64), triangles=inverse[tri].astype(np.int32)
         )
+        if skin_weights is not None:
+            mesh.skin = SkinWeights(skin, skin_weights[0][first], skin_weights[1][first])
+        for k, t in enumerate(targets):
+            label = target_names[k] if target_names and k < len(target_names) else f"target_{k}"
+            offsets = t["POSITION"][first] if "POSITION" in t else np.zeros((len(first), 3))
+            normals = Indexed(t["NORMAL"].astype(np.float32), corners) if "NORMAL" in t else None
+            mesh.morph_targets.append(MorphTarget(str(label), offsets, normals))
+        if any("TANGENT" in t for t in targets):
+            self.warnings.append(f"{what}: morph target TANGENT offsets not carried")
         mat = prim.get("material", -1)
         if mat != -1:
             if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
                 self.fail(f"{what}: material {mat!r} does not exist")
             mesh.material = mat
-        for key, acc in sorted(attrs.items()):
-            if key == "POSITION":
-                continue
-            data = self.accessor(acc)
-            if data.shape[0] != nv:
-                self.fail(
-                    f"{what}: attribute {key} has {data.shape[0]} elements, POSITION has {nv}"
-                )
+        for key, data in streams.items():
             if key.startswith("TEXCOORD_"):
                 if data.shape[1] != 2:
                     self.fail(f"{what}: {key} must be VEC2")
@@ -395,6 +485,10 @@ class _Reader:
                 mesh.uv_sets[_set_name(int(key[9:]))] = Indexed(st, corners)
             elif key == "NORMAL":
                 mesh.normals = Indexed(np.array(data, dtype=np.float32), corners)
+            elif key == "TANGENT":
+                if data.shape[1] != 4:
+                    self.fail(f"{what}: TANGENT must be VEC4")
+                mesh.tangents = Indexed(np.array(data, dtype=np.float32), corners)
             elif key == "COLOR_0":
                 rgba = (
                     data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
@@ -404,36 +498,68 @@ class _Reader:
                 mesh.attributes["clusterId"] = Indexed(np.array(data)[:, 0], corners)
             elif key.startswith("_"):
                 mesh.attributes[key[1:]] = Indexed(np.array(data), corners)
+            elif not key.startswith(("JOINTS_", "WEIGHTS_")):
+                self.warnings.append(f"{what}: attribute {key} not carried")
         if mesh.material >= 0:
             for set_name, (src, xf) in self.uv_transforms[mesh.material].items():
                 if src in mesh.uv_sets:
                     mesh.uv_sets[set_name] = _apply_uv_transform(mesh.uv_sets[src], xf)
         return mesh
 
-    def _carried_warning(self) -> None:
-        skins = len(self.doc.get("skins", []))
-        anims = len(self.doc.get("animations", []))
-        morphs = sum(
-            1
-            for m in self.doc.get("meshes", [])
-            for p in m.get("primitives", [])
-            if p.get("targets")
-        )
-        lost = [
-            f"{n} {w}"
-            for n, w in (
-                (skins, "skin(s)"),
-                (anims, "animation(s)"),
-                (morphs, "morph target set(s)"),
-            )
-            if n
-        ]
-        if lost:
-            self.warnings.append(
-                "kept the bind-pose mesh only; not carried: "
-                + ", ".join(lost)
-                + " (UsdSkel conversion is later work)"
-            )
+    def _skin_weights(
+        self, data: dict, nv: int, skin: int, what: str
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(joint indices, normalized weights), (nv, 4 or 8), of a skinned primitive."""
+        sets = sorted(int(k[7:]) for k in data if k.startswith("JOINTS_"))
+        if skin < 0 or not sets:
+            if skin >= 0:
+                self.fail(f"{what}: the node has a skin but the primitive has no JOINTS_0")
+            return None
+        sets = sets[:2]
+        if len(sets) < len(sorted(k for k in data if k.startswith("JOINTS_"))):
+            self.warnings.append(f"{what}: JOINTS_2 and above not carried")
+        joints, weights = [], []
+        for n in sets:
+            if f"WEIGHTS_{n}" not in data:
+                self.fail(f"{what}: JOINTS_{n} without WEIGHTS_{n}")
+            j, w = data[f"JOINTS_{n}"], data[f"WEIGHTS_{n}"]
+            if j.shape[1] != 4 or w.shape[1] != 4:
+                self.fail(f"{what}: JOINTS_{n} and WEIGHTS_{n} must be VEC4")
+            joints.append(j)
+            weights.append(w)
+        j = np.hstack(joints).astype(np.int32)
+        w = np.hstack(weights).astype(np.float64)
+        count = len(self.doc["skins"][skin].get("joints", []))
+        if np.any(w < 0) or not np.all(np.isfinite(w)):
+            self.fail(f"{what}: negative or non-finite joint weights")
+        used = w > 0
+        if np.any(used & ((j < 0) | (j >= count))):
+            self.fail(f"{what}: joint index out of range (the skin has {count} joints)")
+        j = np.where(used, j, 0)
+        total = w.sum(axis=1, keepdims=True)
+        if np.any(total <= 0):
+            self.fail(f"{what}: a vertex has no joint weight")
+        return j, (w / total).astype(np.float32)
+
+    def _targets(self, prim: dict, nv: int, what: str) -> list[dict[str, np.ndarray]]:
+        targets = prim.get("targets", [])
+        if not isinstance(targets, list):
+            self.fail(f"{what}: targets must be an array")
+        out = []
+        accessors = len(self.doc.get("accessors", []))
+        for k, t in enumerate(targets):
+            if not isinstance(t, dict):
+                self.fail(f"{what}: morph target {k} is not an object")
+            got = {}
+            for attr, acc in t.items():
+                if not isinstance(acc, int) or not 0 <= acc < accessors:
+                    self.fail(f"{what}: morph target {k} {attr} refers to a missing accessor")
+                arr = np.asarray(self.accessor(acc), dtype=np.float64)
+                if arr.shape != (nv, 3):
+                    self.fail(f"{what}: morph target {k} {attr} must be {nv} VEC3")
+                got[attr] = arr
+            out.append(got)
+        return out
 
 
 def _set_name(coord: int) -> str:

@@ -1,0 +1,87 @@
+"""Independent evaluations of animated assets for the fidelity tests: three.js (GLTFLoader and
+AnimationMixer, in node) for glTF files, UsdSkel's own skinning (``UsdSkel.BakeSkinning`` on a
+flattened copy) for USD; both give the world-space points of every mesh at given times."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom, UsdSkel
+from scipy.spatial import cKDTree
+
+ROOT = Path(__file__).resolve().parents[1]
+MODULES = Path(os.environ.get("SUTURE_NODE_MODULES", str(ROOT / "ci" / "node" / "node_modules")))
+
+
+def three_available() -> bool:
+    return bool(shutil.which("node")) and (MODULES / "three").is_dir()
+
+
+def three_points(path: Path, clip: int, times: list[float]) -> tuple[list[dict], list[np.ndarray]]:
+    """(the clips three.js sees, world points at each time in seconds) of a glTF file."""
+    p = subprocess.run(
+        ["node", str(ROOT / "ci" / "gltf_eval.mjs"), str(path), str(clip), *(repr(float(t)) for t in times)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "SUTURE_NODE_MODULES": str(MODULES)},
+    )
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    return out["clips"], [np.asarray(s, dtype=np.float64).reshape(-1, 3) for s in out["samples"]]
+
+
+def usd_points(path: Path, variant: str | None, times: list[float]) -> list[np.ndarray]:
+    """World points of every mesh of a USD file at each time (seconds), skinned by UsdSkel."""
+    stage = Usd.Stage.Open(str(path))
+    if variant is not None:
+        stage.SetEditTarget(stage.GetSessionLayer())
+        stage.GetDefaultPrim().GetVariantSet("animation").SetVariantSelection(variant)
+    flat = Usd.Stage.Open(stage.Flatten())
+    codes = [t * flat.GetTimeCodesPerSecond() for t in times]
+    # BakeSkinning computes at the animations' own samples: give them one at each time asked,
+    # holding USD's own interpolated value there
+    for prim in flat.Traverse():
+        if prim.IsA(UsdSkel.Animation):
+            for attr in prim.GetAttributes():
+                if attr.GetNumTimeSamples():
+                    values = [attr.Get(tc) for tc in codes]
+                    for tc, v in zip(codes, values, strict=True):
+                        attr.Set(v, tc)
+    if codes:
+        assert UsdSkel.BakeSkinning(flat.Traverse(), Gf.Interval(min(codes), max(codes)))
+    out = []
+    for tc in codes:
+        pts = []
+        for prim in flat.Traverse():
+            if prim.IsA(UsdGeom.Mesh):
+                p = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(tc), dtype=np.float64)
+                m = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+                pts.append(p @ m[:3, :3] + m[3, :3])
+        out.append(np.concatenate(pts) if pts else np.zeros((0, 3)))
+    return out
+
+
+def set_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric Hausdorff distance between two point sets (vertex order and welding free)."""
+    if len(a) == 0 or len(b) == 0:
+        return 0.0 if len(a) == len(b) else float("inf")
+    return float(max(cKDTree(b).query(a)[0].max(), cKDTree(a).query(b)[0].max()))
+
+
+def diagonal(points: np.ndarray) -> float:
+    return float(np.linalg.norm(points.max(0) - points.min(0)))
+
+
+def variant_names(path: Path) -> list[str]:
+    stage = Usd.Stage.Open(str(path))
+    vs = stage.GetDefaultPrim().GetVariantSets()
+    return list(vs.GetVariantSet("animation").GetVariantNames()) if vs.HasVariantSet("animation") else []
+
+
+__all__ = ["diagonal", "set_distance", "three_available", "three_points", "usd_points", "variant_names"]
