@@ -25,7 +25,13 @@ def three_available() -> bool:
 def three_points(path: Path, clip: int, times: list[float]) -> tuple[list[dict], list[np.ndarray]]:
     """(the clips three.js sees, world points at each time in seconds) of a glTF file."""
     p = subprocess.run(
-        ["node", str(ROOT / "ci" / "gltf_eval.mjs"), str(path), str(clip), *(repr(float(t)) for t in times)],
+        [
+            "node",
+            str(ROOT / "ci" / "gltf_eval.mjs"),
+            str(path),
+            str(clip),
+            *(repr(float(t)) for t in times),
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -79,9 +85,83 @@ def diagonal(points: np.ndarray) -> float:
 
 
 def variant_names(path: Path) -> list[str]:
-    stage = Usd.Stage.Open(str(path))
-    vs = stage.GetDefaultPrim().GetVariantSets()
-    return list(vs.GetVariantSet("animation").GetVariantNames()) if vs.HasVariantSet("animation") else []
+    """The ``animation`` variants of a USD file in clip order."""
+    from suture.pipeline.core.usd_skel_read import clip_variants
+
+    return clip_variants(Usd.Stage.Open(str(path)))
 
 
-__all__ = ["diagonal", "set_distance", "three_available", "three_points", "usd_points", "variant_names"]
+__all__ = [
+    "diagonal",
+    "set_distance",
+    "three_available",
+    "three_points",
+    "usd_points",
+    "variant_names",
+]
+
+
+def khronos(path: Path) -> dict:
+    """The Khronos validator's report of one file: errors, warnings and the codes of both."""
+    from tests.conftest import node_validator
+
+    cmd = node_validator()
+    if cmd is None:
+        if os.environ.get("CI"):
+            raise AssertionError("gltf-validator (npm) is missing in CI; ci/setup installs it")
+        import pytest
+
+        pytest.skip("gltf-validator (npm) is not installed; ci/setup installs it")
+    r = subprocess.run(cmd + [str(path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    rep["codes"] = {m["code"] for m in rep["messages"] if m["severity"] <= 1}
+    return rep
+
+
+class GltfBuilder:
+    """A small glTF document assembled from numpy arrays (one embedded buffer), for generated cases."""
+
+    def __init__(self) -> None:
+        self.doc: dict = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": []}]}
+        self.blob = bytearray()
+
+    def add(self, key: str, item: dict) -> int:
+        self.doc.setdefault(key, []).append(item)
+        return len(self.doc[key]) - 1
+
+    def accessor(
+        self, arr, ctype: int = 5126, kind: str | None = None, minmax: bool = False
+    ) -> int:
+        dtype = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[ctype]
+        a = np.ascontiguousarray(np.asarray(arr, dtype=dtype))
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view = self.add(
+            "bufferViews", {"buffer": 0, "byteOffset": len(self.blob), "byteLength": a.nbytes}
+        )
+        self.blob += a.tobytes()
+        width = 1 if a.ndim == 1 else a.shape[1]
+        acc = {
+            "bufferView": view,
+            "componentType": ctype,
+            "count": int(a.shape[0]),
+            "type": kind or {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}[width],
+        }
+        if minmax:
+            m = a.reshape(a.shape[0], -1)
+            acc["min"], acc["max"] = m.min(0).tolist(), m.max(0).tolist()
+        return self.add("accessors", acc)
+
+    def save(self, path: Path) -> Path:
+        import base64
+
+        self.doc["buffers"] = [
+            {
+                "byteLength": len(self.blob),
+                "uri": "data:application/octet-stream;base64,"
+                + base64.b64encode(bytes(self.blob)).decode(),
+            }
+        ]
+        path.write_text(json.dumps(self.doc))
+        return path

@@ -15,10 +15,12 @@ from suture.pipeline.core.model import (
     Mesh,
     Node,
     Sampler,
+    SkinWeights,
     Texture,
     TextureRef,
 )
-from suture.pipeline.core.weld import weld
+from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
+from suture.pipeline.core.weld import weld, weld_wide
 
 SLOTS = {
     "diffuseColor": "base_color",
@@ -61,6 +63,7 @@ class StageReader:
         self.material_index: dict[Sdf.Path, int] = {}
         self.texture_index: dict[str, int] = {}
         self.xcache = UsdGeom.XformCache(self.time)
+        self.skel = SkelReader(stage, self.asset, self._node)
 
     def read(self) -> Asset:
         if self.root != self.stage.GetPseudoRoot():
@@ -84,6 +87,14 @@ class StageReader:
                 self._mesh(prim)
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
+        self.skel.default_weights()
+        animated = [
+            self.stage.GetPrimAtPath(p)
+            for p in self.node_index
+            if UsdGeom.Xformable(self.stage.GetPrimAtPath(p)).TransformMightBeTimeVarying()
+        ]
+        self.skel.read_animations(animated, self.node_index)
+        self.asset.frames_per_second = float(self.stage.GetTimeCodesPerSecond())
         return self.asset
 
     def _node(self, prim: Usd.Prim) -> int:
@@ -130,15 +141,37 @@ class StageReader:
         if tri.shape[0] == 0:
             self.asset.warnings.append(f"{where}: no triangles; skipped")
             return
-        # Weld by position so 3D adjacency is exact (USD meshes may repeat points).
-
-        first, inverse = weld(points)
+        # Weld by position (and skin and blend-shape data) so 3D adjacency is exact (USD meshes may
+        # repeat points).
+        skel = self.skel.skeleton_of(prim)
+        skinning = mesh_skinning(prim, len(points), self.asset.warnings) if skel else None
+        targets = (
+            blend_shapes(prim, len(points), idx[corner.reshape(-1)], self.asset.warnings)
+            if skel
+            else []
+        )
+        key = [points]
+        if skinning is not None:
+            key += [skinning[0], skinning[1]]
+        key += [t.points for t in targets]
+        first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
             name=prim.GetName(),
             points=points[first],
             triangles=inverse[tri].astype(np.int32),
             path=str(prim.GetPath()),
         )
+        if skinning is not None:
+            try:
+                skin = self.skel.skin_for(prim, skel)
+            except ValueError as e:
+                raise InputError(f"{where}: {e}", self.path) from None
+            mesh.skin = SkinWeights(skin, skinning[0][first], skinning[1][first])
+        for t in targets:
+            t.points = t.points[first]
+        mesh.morph_targets = targets
+        if skel is not None:
+            self.skel.bound.append((len(self.asset.meshes), prim, skel))
         flat_corner, flat_face = corner.reshape(-1), np.repeat(face, 3)
         api = UsdGeom.PrimvarsAPI(prim)
         for pv in api.GetPrimvarsWithValues():
@@ -160,6 +193,19 @@ class StageReader:
                 mesh.uv_sets[str(name)] = Indexed(values, data.indices)
             elif name == "normals":
                 mesh.normals = data
+            elif name == "tangents":
+                signs = api.GetPrimvar("tangentSigns")
+                w = (
+                    self._corner_values(signs, idx, flat_corner, flat_face, len(points), where)
+                    if signs and signs.HasValue()
+                    else None
+                )
+                sign = (
+                    w.corners().reshape(-1, 1) if w is not None else np.ones((len(flat_corner), 1))
+                )
+                mesh.tangents = Indexed.from_corners(
+                    np.hstack([data.corners(), sign]).astype(np.float32)
+                )
             elif name == "displayColor":
                 alpha = api.GetPrimvar("displayOpacity")
                 a = (

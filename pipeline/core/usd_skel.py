@@ -28,11 +28,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 from suture.pipeline.core.model import Animation, Asset, Channel, Mesh
-from suture.pipeline.core.transforms import decompose, sample
+from suture.pipeline.core.transforms import sample
 
 STEP_EPSILON = 1e-3  # time codes
 ANIMATION_VSET = "animation"
 KEYS = "suture:animationKeys"
+CLIP_VARIANTS = "suture:clipVariants"  # customData on the default prim: the variants in clip order
 SKIN_JOINT = "suture:skinJoint"  # customData on a Skeleton: which of its joints the skin lists
 
 
@@ -397,16 +398,16 @@ def animated_nodes(asset: Asset, plans: list[SkelPlan]) -> list[int]:
     )
 
 
-def add_trs_ops(xf: UsdGeom.Xformable, matrix: np.ndarray) -> None:
-    """translate/orient/scale ops holding ``matrix`` (an animated node's rest pose)."""
-    t, r, s = decompose(matrix)
-    xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat).Set(Gf.Vec3f(*map(float, t)))
-    xf.AddOrientOp().Set(Gf.Quatf(float(r[3]), float(r[0]), float(r[1]), float(r[2])))
-    xf.AddScaleOp().Set(Gf.Vec3f(*map(float, s)))
+def add_trs_ops(xf: UsdGeom.Xformable) -> None:
+    """translate/orient/scale ops, without values: each clip authors the rest pose and samples
+    (an opinion outside the variants would be stronger than theirs)."""
+    xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
+    xf.AddOrientOp()
+    xf.AddScaleOp()
 
 
 def _write_node_samples(
-    stage: Usd.Stage, asset: Asset, n: int, path: Sdf.Path, clip: _Clip
+    stage: Usd.Stage, asset: Asset, n: int, path: Sdf.Path, clip: _Clip | None
 ) -> None:
     prim = stage.GetPrimAtPath(path)
     t, r, s = asset.nodes[n].trs()
@@ -416,14 +417,16 @@ def _write_node_samples(
         "scale": ("xformOp:scale", lambda v: Gf.Vec3f(*map(float, v)), s),
     }
     for path_name, (op, conv, rest) in ops.items():
-        tc = clip.times([(n, path_name)])
+        attr = prim.GetAttribute(op)
+        attr.Set(conv(rest))
+        tc = clip.times([(n, path_name)]) if clip is not None else np.zeros(0)
         if len(tc) == 0:
             continue
         values = clip.value((n, path_name), tc, rest)
-        attr = prim.GetAttribute(op)
         for i, t_ in enumerate(tc):
             attr.Set(conv(values[i]), Usd.TimeCode(float(t_)))
-    clip.record(prim, {p: (n, p) for p in ops})
+    if clip is not None:
+        clip.record(prim, {p: (n, p) for p in ops})
 
 
 def write_animation(
@@ -441,15 +444,12 @@ def write_animation(
     def author(clip: _Clip | None) -> None:
         for plan in plans:
             _write_skel_animation(stage, asset, plan, clip)
-        if clip is not None:
-            for n in nodes:
-                _write_node_samples(stage, asset, n, node_paths[n], clip)
+        for n in nodes:
+            _write_node_samples(stage, asset, n, node_paths[n], clip)
 
     if len(clips) <= 1:
         author(clips[0] if clips else None)
-    else:
-        for plan in plans:  # the prims exist outside the variants; their samples live inside
-            _write_skel_animation(stage, asset, plan, None)
+    else:  # everything animated lives in the variants: a value outside would be stronger
         vset = root.GetVariantSets().AddVariantSet(ANIMATION_VSET)
         names = _clip_names(asset)
         for clip, name in zip(clips, names, strict=True):
@@ -458,11 +458,12 @@ def write_animation(
             with vset.GetVariantEditContext():
                 author(clip)
         vset.SetVariantSelection(names[0])
+        root.SetCustomDataByKey(CLIP_VARIANTS, Vt.StringArray(names))  # USD lists variants sorted
+    if clips:  # this layer's own rate, so its samples are not rescaled under the root layer
+        stage.SetTimeCodesPerSecond(fps)
         root.SetCustomDataByKey(
             "suture:clipNames", Vt.StringArray([a.name for a in asset.animations])
         )
-    if clips:  # this layer's own rate, so its samples are not rescaled under the root layer
-        stage.SetTimeCodesPerSecond(fps)
 
 
 def set_time_range(stage: Usd.Stage, fps: float, start: float, end: float) -> None:

@@ -67,9 +67,7 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
         )
     if mesh.tangents is not None:
         xyz = Indexed(mesh.tangents.values[:, :3], mesh.tangents.indices)
-        _set_indexed_primvar(
-            api, "tangents", Sdf.ValueTypeNames.Vector3fArray, xyz, Vt.Vec3fArray
-        )
+        _set_indexed_primvar(api, "tangents", Sdf.ValueTypeNames.Vector3fArray, xyz, Vt.Vec3fArray)
         sign = Indexed(mesh.tangents.values[:, 3], mesh.tangents.indices)
         _set_indexed_primvar(
             api, "tangentSigns", Sdf.ValueTypeNames.FloatArray, sign, Vt.FloatArray
@@ -322,7 +320,7 @@ def write_asset_prims(
         p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
         xf = (UsdSkel.Root if i in skel_roots else UsdGeom.Xform).Define(stage, p)
         if i in animated:
-            usd_skel.add_trs_ops(xf, matrix)
+            usd_skel.add_trs_ops(xf)
         elif not np.array_equal(matrix, np.eye(4)):
             xf.AddTransformOp().Set(Gf.Matrix4d(matrix.tolist()))
         if node.extras:

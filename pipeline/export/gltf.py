@@ -11,7 +11,8 @@ from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import staged_files
-from suture.pipeline.core.weld import weld
+from suture.pipeline.core.weld import weld_wide
+from suture.pipeline.export import gltf_scene
 from suture.pipeline.export.images import gltf_image
 
 WRAP = {"clamp": 33071, "mirror": 33648, "repeat": 10497}
@@ -24,7 +25,7 @@ FILTER = {
     "linear_mipmap_linear": 9987,
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
-TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
 
 class _Builder:
@@ -191,7 +192,7 @@ class _Builder:
         sets += sorted((s for s in mesh.uv_sets if s not in sets), key=lambda s: (s != "st", s))
         cols = [mesh.triangles.reshape(-1)]
         streams: list[tuple[str, Indexed | None]] = [(s, mesh.uv_sets.get(s)) for s in sets]
-        extra = [("NORMAL", mesh.normals), ("COLOR_0", mesh.colors)]
+        extra = [("NORMAL", mesh.normals), ("TANGENT", mesh.tangents), ("COLOR_0", mesh.colors)]
         extra += [
             ("_FEATURE_ID_0" if name == "clusterId" else f"_{name.upper()}", a)
             for name, a in sorted(mesh.attributes.items())
@@ -199,12 +200,15 @@ class _Builder:
         for _, a in streams + extra:
             if a is not None:
                 cols.append(a.indices)
+        cols += [t.normals.indices for t in mesh.morph_targets if t.normals is not None]
         key = np.stack(cols, axis=1).astype(np.float64)
-        first, inverse = weld(key)  # one glTF vertex per distinct corner combination
+        first, inverse = weld_wide(key)  # one glTF vertex per distinct corner combination
         corner = first
         attrs: dict[str, int] = {}
-        pts = mesh.points[mesh.triangles.reshape(-1)[corner]].astype(np.float32)
+        point_of = mesh.triangles.reshape(-1)[corner]
+        pts = mesh.points[point_of].astype(np.float32)
         attrs["POSITION"] = self.accessor(pts, FLOAT, 34962, minmax=True)
+        gltf_scene.skin_attributes(self, mesh, point_of, attrs)
         for k, (name, uv) in enumerate(streams):
             if uv is None:
                 self.asset.warnings.append(
@@ -221,6 +225,13 @@ class _Builder:
             if a is None:
                 continue
             vals = a.values[a.indices[corner]].astype(np.float32)
+            if name == "TANGENT":
+                xyz = vals[:, :3]
+                length = np.linalg.norm(xyz, axis=1, keepdims=True)
+                xyz = np.divide(
+                    xyz, length, out=np.tile(np.float32([1, 0, 0]), (len(xyz), 1)), where=length > 0
+                )
+                vals = np.hstack([xyz, np.where(vals[:, 3:] < 0, -1.0, 1.0)]).astype(np.float32)
             if name == "NORMAL":
                 length = np.linalg.norm(vals, axis=1, keepdims=True)
                 bad = ~(np.abs(length - 1.0) < 5e-4)
@@ -245,6 +256,8 @@ class _Builder:
         }
         if mesh.material >= 0:
             prim["material"] = mesh.material
+        if mesh.morph_targets:
+            prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
         if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
             ids = mesh.attributes["clusterId"]
             count = int(len(np.unique(ids.values[ids.indices])))
@@ -261,13 +274,21 @@ class _Builder:
             key = (mesh.node, mesh.group or f"#{i}")
             groups.setdefault(key, []).append(i)
         node_list = self.lists["nodes"]
-        for node in a.nodes:
+        animated = gltf_scene.animated_nodes(a)
+        for i, node in enumerate(a.nodes):
             n: dict = {"name": node.name}
-            if not np.array_equal(node.matrix, np.eye(4)):
+            if i in animated:
+                n.update(gltf_scene.trs_fields(node.matrix))
+            elif not np.array_equal(node.matrix, np.eye(4)):
                 n["matrix"] = [float(x) for x in node.matrix.reshape(-1)]
             if node.extras:
                 n["extras"] = node.extras
+            if node.camera >= 0:
+                n["camera"] = node.camera
+            if node.light >= 0:
+                n["extensions"] = {"KHR_lights_punctual": {"light": node.light}}
             node_list.append(n)
+        weight_node: dict[int, int] = {}
         for (node, _), members in groups.items():
             first = a.meshes[members[0]]
             gm: dict = {
@@ -276,20 +297,41 @@ class _Builder:
             }
             if first.extras:
                 gm["extras"] = first.extras
+            if first.morph_weights is not None:
+                gm["weights"] = [float(w) for w in first.morph_weights]
+                names = [t.name for t in first.morph_targets]
+                if names != [f"target_{k}" for k in range(len(names))]:
+                    gm["extras"] = {**(gm.get("extras") or {}), "targetNames": names}
             self.lists["meshes"].append(gm)
             mi = len(self.lists["meshes"]) - 1
-            if node >= 0 and "mesh" not in node_list[node]:
-                node_list[node]["mesh"] = mi
-            else:
-                node_list.append({"name": gm["name"], "mesh": mi})
-                if node >= 0:
-                    node_list[node].setdefault("children", []).append(len(node_list) - 1)
+            for place in [node, *first.instances]:
+                if place >= 0 and "mesh" not in node_list[place]:
+                    holder = place
+                else:
+                    node_list.append({"name": gm["name"]})
+                    holder = len(node_list) - 1
+                    if place >= 0:
+                        node_list[place].setdefault("children", []).append(holder)
+                node_list[holder]["mesh"] = mi
+                if first.skin is not None:
+                    node_list[holder]["skin"] = first.skin.skin
+                if first.morph_targets and place >= 0:
+                    weight_node[place] = holder
         parents = {c for n in node_list for c in n.get("children", [])}
         for i, node in enumerate(a.nodes):
             if node.parent >= 0:
                 node_list[node.parent].setdefault("children", []).append(i)
                 parents.add(i)
         roots = [i for i in range(len(node_list)) if i not in parents]
+        if a.skins:
+            self.doc["skins"] = gltf_scene.skins(self, a)
+        clips = gltf_scene.animations(self, a, weight_node)
+        if clips:
+            self.doc["animations"] = clips
+        if a.cameras:
+            self.doc["cameras"] = gltf_scene.cameras(a)
+        if a.lights:
+            self.extensions_used.add("KHR_lights_punctual")
         self.doc["scene"] = 0
         self.doc["scenes"] = [{"nodes": roots}]
         for k, v in self.lists.items():
@@ -298,8 +340,12 @@ class _Builder:
         if a.extras:
             self.doc["extras"] = a.extras
         if a.extensions:
-            self.doc["extensions"] = a.extensions
+            self.doc["extensions"] = dict(a.extensions)
             self.extensions_used.update(a.extensions)
+        if a.lights:
+            self.doc.setdefault("extensions", {})["KHR_lights_punctual"] = {
+                "lights": gltf_scene.lights(a)
+            }
         _collect_extensions(self.doc, self.extensions_used)
         if self.extensions_used:
             self.doc["extensionsUsed"] = sorted(self.extensions_used)
