@@ -10,6 +10,12 @@ find_package(TinyGLTF REQUIRED)
 
 nanobind_add_module(_native NB_STATIC
   native/module.cpp
+  native/bind_cages.cpp
+  native/bind_cluster.cpp
+  native/bind_core.cpp
+  native/bind_io.cpp
+  native/bind_render.cpp
+  native/bind_seams.cpp
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp

@@ -1,0 +1,130 @@
+// Bindings of the render stage's kernels: secondary-ray generation, I-Render's upsampling pass and
+// Lambert shading of the sample records.
+#include <nanobind/stl/array.h>
+
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "bindings.hpp"
+#include "raygen.hpp"
+#include "shade.hpp"
+#include "upsample.hpp"
+
+namespace suture {
+
+using namespace nb::literals;
+
+void bind_render(nb::module_ &m) {
+  using Pts = In<double, nb::shape<-1, 3>>;
+  using Nrm = In<float, nb::shape<-1, 3>>;
+  using Keys = In<uint32_t>;
+  using Out3 = Out<float, nb::shape<-1, 3>>;
+  // The rays go into the caller's buffers (reused chunk after chunk: fresh pages cost a fault and a
+  // zeroing each); they must hold at least points * k rows.
+  m.def(
+      "ao_rays",
+      [](Pts points, Nrm normals, Keys keys, int k, Out3 origins, Out3 dirs, int threads) {
+        size_t n = points.shape(0);
+        require(normals.shape(0) == n && keys.shape(0) == n && k >= 0, "ao_rays: sizes disagree");
+        size_t total = n * size_t(k);
+        require(origins.shape(0) >= total && dirs.shape(0) >= total, "ao_rays: ray buffers too small");
+        nb::gil_scoped_release release;
+        ao_rays(points.data(), normals.data(), keys.data(), n, k, origins.data(), dirs.data(), threads);
+      },
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "origins"_a, "dirs"_a, "threads"_a = 2,
+      "k cosine-weighted AO rays per point (float32 origins, directions) into the first points * k rows "
+      "of the buffers, seeded by the pixel keys.");
+  m.def(
+      "light_rays",
+      [](Pts points, Nrm normals, Keys keys, int k, std::array<double, 3> center, double radius, Out3 origins,
+         Out3 dirs, Out<float> far, Out<uint8_t> front, int threads) {
+        size_t n = points.shape(0);
+        require(normals.shape(0) == n && keys.shape(0) == n && k >= 0, "light_rays: sizes disagree");
+        size_t total = n * size_t(k);
+        require(origins.shape(0) >= total && dirs.shape(0) >= total && far.shape(0) >= total &&
+                    front.shape(0) >= total,
+                "light_rays: ray buffers too small");
+        nb::gil_scoped_release release;
+        light_rays(points.data(), normals.data(), keys.data(), n, k, center.data(), radius, origins.data(),
+                   dirs.data(), far.data(), front.data(), threads);
+      },
+      "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "origins"_a, "dirs"_a, "far"_a,
+      "front"_a, "threads"_a = 2,
+      "k rays per point to uniform points on a spherical light (origins, unit directions, distances, "
+      "in-front mask) into the first points * k rows of the buffers.");
+
+  m.def(
+      "upsample",
+      [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, size_t normal,
+         bool force, In<int32_t> cluster_chart, In<int32_t> chart_map, In<int64_t> look_off,
+         In<int32_t> look_w, In<int32_t> look_h, size_t uv) {
+        size_t width = f.shape(1);
+        require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m &&
+                    (width == 0 || normal + 3 <= width),
+                "upsample: sizes disagree");
+        ChartCheck check;
+        size_t L = look_off.shape(0);
+        if (L && width > 0) {
+          require(look_w.shape(0) == L && look_h.shape(0) == L && uv + 2 <= width,
+                  "upsample: chart maps disagree");
+          for (size_t l = 0; l < L; ++l) {
+            int64_t o = look_off.data()[l], w = look_w.data()[l], h = look_h.data()[l];
+            require(o >= 0 && w >= 0 && h >= 0 && o + w * h <= int64_t(chart_map.shape(0)),
+                    "upsample: chart map out of range");
+          }
+          check = {cluster_chart.data(),
+                   cluster_chart.shape(0),
+                   chart_map.data(),
+                   look_off.data(),
+                   look_w.data(),
+                   look_h.data(),
+                   L,
+                   uv};
+        }
+        size_t total = (2 * n - 1) * (2 * m - 1);
+        std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
+        std::unique_ptr<int32_t[]> ck(new int32_t[total * 4]);
+        std::vector<int8_t> kinds(total, 2);
+        {
+          nb::gil_scoped_release release;
+          upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(), kinds.data(), check);
+        }
+        return nb::make_tuple(to_numpy(std::move(cf), {total, width}),
+                              to_numpy(std::move(ck), {total, size_t(4)}),
+                              to_numpy(std::move(kinds), {total}));
+      },
+      "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a, "cluster_chart"_a, "chart_map"_a, "look_off"_a,
+      "look_w"_a, "look_h"_a, "uv"_a = 0,
+      "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
+      "evaluate); an interpolated UV off its cluster's chart (chart maps per look) is evaluated.");
+
+  // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
+  using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;
+  using Field1 = nb::ndarray<const float, nb::ndim<1>, nb::device::cpu>;
+  m.def(
+      "lambert",
+      [](Out<float, nb::shape<-1, 4>> out, In<int64_t> hit, In<float, nb::shape<-1, 3>> albedo, Field3 color,
+         Field3 pos, Field3 normal, Field1 ao, Field1 shadow, std::array<double, 3> light, double ambient,
+         double key, int threads) {
+        size_t n = out.shape(0), m = hit.shape(0);
+        check_rows(m, "lambert: albedo rows disagree", albedo);
+        check_rows(n, "lambert: record fields disagree in length", color, pos, normal, ao, shadow);
+        check_index_range(hit.data(), m, n, "lambert: row out of range");
+        auto field = [](auto &a, bool matrix) {
+          return Field{a.data(), int64_t(a.stride(0)), matrix ? int64_t(a.stride(1)) : 0};
+        };
+        Field fc = field(color, true), fp = field(pos, true), fn = field(normal, true);
+        Field fa = field(ao, false), fs = field(shadow, false);
+        {
+          nb::gil_scoped_release release;
+          lambert(m, hit.data(), albedo.data(), fc, fp, fn, fa, fs, light.data(), ambient, key, out.data(),
+                  threads);
+        }
+      },
+      "out"_a, "hit"_a, "albedo"_a, "color"_a, "pos"_a, "normal"_a, "ao"_a, "shadow"_a, "light"_a,
+      "ambient"_a, "key"_a, "threads"_a = 2,
+      "Lambert shading of the record rows `hit` into `out` (strided record fields read in place).");
+}
+
+}  // namespace suture

@@ -1,0 +1,201 @@
+// Bindings of the seams stage's kernels: the sewing table and its sampler (Algorithm 1), the table's
+// cell lists, the gap path search and the strips' coverage test.
+#include <climits>
+#include <cmath>
+#include <vector>
+
+#include "bindings.hpp"
+#include "cover.hpp"
+#include "sewing.hpp"
+#include "texel_path.hpp"
+
+namespace suture {
+
+using namespace nb::literals;
+
+void bind_seams(nb::module_ &m) {
+  m.def(
+      "sew_sample",
+      [](In<float, nb::ndim<3>> tex, int wrap_s, int wrap_t, In<int32_t, nb::ndim<2>> cell_start,
+         In<int32_t, nb::ndim<2>> cell_count, In<uint8_t, nb::ndim<2>> quadrants, In<int32_t> entries,
+         In<double, nb::shape<-1, 2, 3, 2>> pos, In<int64_t, nb::shape<-1, 3>> texel, In<int32_t> pair,
+         In<double, nb::shape<-1, 2, 2, 3>> to_twin, In<double, nb::shape<-1, 2, 4>> segment,
+         In<double, nb::shape<-1, 2, 2, 2>> frame, In<int32_t, nb::ndim<2>> chart,
+         In<int32_t, nb::shape<-1, 2>> pair_chart, double band, In<double, nb::shape<-1, 3, 2>> ns_pos,
+         In<int32_t, nb::shape<-1, 3>> ns_tri, In<int32_t> ns_start, In<int64_t> ns_texel,
+         In<double> ns_weight, In<int32_t> ns_frame, In<double, nb::shape<-1, 2>> uv, bool tangent,
+         int threads, bool explain) -> nb::object {
+        int h = int(tex.shape(0)), w = int(tex.shape(1)), c = int(tex.shape(2));
+        require(c >= 1 && c <= 16, "texture must have 1 to 16 channels");
+        size_t cells = size_t(h + 1) * size_t(w + 1), T = pos.shape(0), E = to_twin.shape(0);
+        require(cell_start.shape(0) == size_t(h + 1) && cell_start.shape(1) == size_t(w + 1) &&
+                    cell_count.shape(0) == size_t(h + 1) && cell_count.shape(1) == size_t(w + 1) &&
+                    quadrants.shape(0) == size_t(h + 1) && quadrants.shape(1) == size_t(w + 1),
+                "sewing cells do not match the texture size");
+        check_rows(T, "sewing triangle arrays disagree in length", texel, pair);
+        check_rows(E, "sewing triangle arrays disagree in length", segment, frame, pair_chart);
+        require(chart.shape(0) == size_t(h) && chart.shape(1) == size_t(w),
+                "sewing chart map does not match the texture size");
+        for (size_t i = 0; i < cells; ++i) {
+          int64_t a = cell_start.data()[i], k = cell_count.data()[i];
+          if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries.shape(0))))
+            throw FormatError("sewing cell list out of range");
+        }
+        size_t M = ns_pos.shape(0), V = ns_start.shape(0) ? ns_start.shape(0) - 1 : 0, R = ns_texel.shape(0);
+        require(ns_tri.shape(0) == M && ns_start.shape(0) >= 1 && ns_weight.shape(0) == R &&
+                    ns_frame.shape(0) == R,
+                "non-shared triangle arrays disagree in length");
+        check_offsets(ns_start.data(), V, R, "non-shared vertex rows out of range");
+        check_index_range(ns_tri.data(), 3 * M, V, "non-shared triangle vertex out of range");
+        const int64_t texels = int64_t(w) * h;
+        for (size_t r = 0; r < R; ++r) {
+          require(ns_texel.data()[r] >= 0 && ns_texel.data()[r] < texels, "non-shared texel out of range");
+          require(ns_frame.data()[r] >= -1 && ns_frame.data()[r] < int64_t(2 * E),
+                  "non-shared frame out of range");
+        }
+        for (size_t i = 0; i < entries.shape(0); ++i) {
+          int32_t e = entries.data()[i];
+          if (e >= 0 ? size_t(e >> 1) >= T + M : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
+            throw FormatError("sewing entry out of range");
+        }
+        for (size_t i = 0; i < T; ++i) {
+          require(pair.data()[i] >= 0 && size_t(pair.data()[i]) < E, "sewing pair out of range");
+          for (size_t j = 0; j < 3; ++j) {
+            int64_t raw = texel.data()[3 * i + j];
+            require(raw >= 0 && (raw & 0x7fffffff) < texels, "sewing texel out of range");
+          }
+        }
+        SewingView s{w,
+                     h,
+                     cell_start.data(),
+                     cell_count.data(),
+                     quadrants.data(),
+                     entries.data(),
+                     pos.data(),
+                     texel.data(),
+                     pair.data(),
+                     to_twin.data(),
+                     segment.data(),
+                     frame.data(),
+                     chart.data(),
+                     pair_chart.data(),
+                     band,
+                     int64_t(T),
+                     ns_pos.data(),
+                     ns_tri.data(),
+                     ns_start.data(),
+                     ns_texel.data(),
+                     ns_weight.data(),
+                     ns_frame.data()};
+        size_t n = uv.shape(0);
+        std::vector<float> out(n * size_t(c));
+        std::vector<uint8_t> how(explain ? n : 0);
+        {
+          nb::gil_scoped_release release;
+          sew_sample(tex.data(), c, wrap_s, wrap_t, s, uv.data(), n, out.data(), tangent, threads,
+                     explain ? how.data() : nullptr);
+        }
+        nb::object values = nb::cast(to_numpy(std::move(out), {n, size_t(c)}));
+        if (!explain) return values;
+        return nb::make_tuple(values, to_numpy(std::move(how), {n}));
+      },
+      "texture"_a, "wrap_s"_a, "wrap_t"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a,
+      "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "chart"_a, "pair_chart"_a, "band"_a,
+      "ns_pos"_a, "ns_tri"_a, "ns_start"_a, "ns_texel"_a, "ns_weight"_a, "ns_frame"_a, "uv"_a,
+      "tangent"_a = false, "threads"_a = 2, "explain"_a = false,
+      "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
+  m.def(
+      "sew_cells",
+      [](In<double, nb::shape<-1, 2, 3, 2>> pos, In<int32_t> pair, int w, int h, In<int64_t> known,
+         int64_t n_inst) {
+        size_t T = pos.shape(0);
+        check_rows(T, "sewing triangle arrays disagree in length", pair);
+        require(w >= 1 && h >= 1 && n_inst >= 1, "bad sewing table size");
+        std::vector<int64_t> cells;
+        std::vector<uint8_t> bits;
+        std::vector<int32_t> entries;
+        {
+          nb::gil_scoped_release release;
+          sew_cells(pos.data(), pair.data(), T, w, h, known.data(), known.shape(0), n_inst, cells, bits,
+                    entries);
+        }
+        size_t n = cells.size();
+        return nb::make_tuple(to_numpy(std::move(cells), {n}), to_numpy(std::move(bits), {n}),
+                              to_numpy(std::move(entries), {n}));
+      },
+      "pos"_a, "pair"_a, "width"_a, "height"_a, "known"_a, "n_inst"_a,
+      "The cells each sewing triangle copy overlaps (where its seam instance is listed), with quadrant "
+      "bits.");
+  m.def(
+      "seam_cells",
+      [](In<double, nb::shape<-1, 4>> seg, In<double, nb::shape<-1, 2>> third, In<int32_t, nb::ndim<2>> chart,
+         double band) {
+        size_t n = seg.shape(0);
+        check_rows(n, "seam instance arrays disagree in length", third);
+        require(n <= size_t(INT32_MAX), "too many seam instances");
+        int h = int(chart.shape(0)), w = int(chart.shape(1));
+        require(w >= 1 && h >= 1, "bad chart map size");
+        check_finite(seg.data(), 4 * n, "seam segment is not finite");
+        std::vector<int64_t> cells;
+        std::vector<int32_t> inst;
+        {
+          nb::gil_scoped_release release;
+          seam_cells(seg.data(), third.data(), n, chart.data(), w, h, band, cells, inst);
+        }
+        size_t k = cells.size();
+        return nb::make_tuple(to_numpy(std::move(cells), {k}), to_numpy(std::move(inst), {k}));
+      },
+      "segments"_a, "thirds"_a, "chart"_a, "band"_a,
+      "The cells listing each seam instance (near it, on its face's side, not where bilinear is exact).");
+  m.def(
+      "texel_paths",
+      [](In<int64_t> start, In<int64_t> goal, In<int64_t> allowed, In<int64_t> allowed_at,
+         In<double, nb::shape<-1, 2>> line, In<int64_t> line_at, int64_t width, bool diagonal, int threads) {
+        size_t G = start.shape(0);
+        require(width >= 1, "bad texel path width");
+        require(goal.shape(0) == G && allowed_at.shape(0) == G + 1 && line_at.shape(0) == G + 1,
+                "texel path arrays disagree in length");
+        check_offsets(allowed_at.data(), G, allowed.shape(0), "texel path allowed offsets out of range");
+        check_offsets(line_at.data(), G, line.shape(0), "texel path line offsets out of range");
+        check_finite(line.data(), 2 * line.shape(0), "texel path line is not finite");
+        auto texel_ok = [](int64_t t) { return t >= 0 && t < (int64_t(1) << 48); };
+        for (size_t g = 0; g < G; ++g)
+          require(texel_ok(start.data()[g]) && texel_ok(goal.data()[g]), "texel path end out of range");
+        for (size_t k = 0; k < allowed.shape(0); ++k)
+          require(texel_ok(allowed.data()[k]), "texel path texel out of range");
+        std::vector<int64_t> paths, path_at;
+        {
+          nb::gil_scoped_release release;
+          texel_paths(G, start.data(), goal.data(), allowed.data(), allowed_at.data(), line.data(),
+                      line_at.data(), width, diagonal, threads, paths, path_at);
+        }
+        size_t n = paths.size();
+        return nb::make_tuple(to_numpy(std::move(paths), {n}), to_numpy(std::move(path_at), {G + 1}));
+      },
+      "start"_a, "goal"_a, "allowed"_a, "allowed_at"_a, "line"_a, "line_at"_a, "width"_a,
+      "diagonal"_a = false, "threads"_a = 2,
+      "Shortest texel paths start -> goal through each search's allowed texels whose steps cross no segment "
+      "of its polyline: (paths, offsets); an empty path where there is none.");
+  m.def(
+      "points_covered",
+      [](In<double, nb::shape<-1, 2>> pts, In<double, nb::shape<-1, 3, 2>> corners, In<int64_t> lo,
+         In<int64_t> hi, double eps) {
+        size_t n = pts.shape(0);
+        int64_t T = int64_t(corners.shape(0));
+        check_rows(n, "covered: arrays disagree in length", lo, hi);
+        for (size_t q = 0; q < n; ++q)
+          require(lo.data()[q] >= 0 && hi.data()[q] >= lo.data()[q] && hi.data()[q] <= T,
+                  "covered: triangle range out of bounds");
+        std::unique_ptr<uint8_t[]> out(new uint8_t[n]);
+        {
+          nb::gil_scoped_release release;
+          points_covered(pts.data(), n, corners.data(), lo.data(), hi.data(), eps, out.get());
+        }
+        return to_numpy(std::move(out), {n});
+      },
+      "points"_a, "corners"_a, "lo"_a, "hi"_a, "eps"_a,
+      "Whether each point lies inside one of the triangles lo[q] .. hi[q], farther than eps from their "
+      "edges.");
+}
+
+}  // namespace suture
