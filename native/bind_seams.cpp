@@ -13,80 +13,166 @@ namespace suture {
 
 using namespace nb::literals;
 
+namespace {
+
+// The arrays of one atlas's sewing table (pipeline/seams/sewing.py ContinuityMap._pack builds them),
+// every bound the sampler relies on checked once here. The table keeps the arrays alive and the
+// sampler reads them in place: they must not be written while the table exists.
+class NativeSewingTable {
+ public:
+  // the arrays' types, per shared triangle (T), seam pair (E) or non-shared triangle (M)
+  using Cells = In<int32_t, nb::ndim<2>>;  // (h + 1, w + 1) per cell, (h, w) the chart map
+  using Quadrants = In<uint8_t, nb::ndim<2>>;
+  using I32 = In<int32_t>;
+  using I64 = In<int64_t>;
+  using F64 = In<double>;
+  using Pos = In<double, nb::shape<-1, 2, 3, 2>>;     // (T, side, corner, xy)
+  using Texel = In<int64_t, nb::shape<-1, 3>>;        // (T, corner)
+  using ToTwin = In<double, nb::shape<-1, 2, 2, 3>>;  // (E, side, 2 x 3 matrix)
+  using Segment = In<double, nb::shape<-1, 2, 4>>;    // (E, side, ax ay bx by)
+  using Frame = In<double, nb::shape<-1, 2, 2, 2>>;   // (E, side, 2 x 2 matrix)
+  using PairChart = In<int32_t, nb::shape<-1, 2>>;    // (E, side)
+  using NsPos = In<double, nb::shape<-1, 3, 2>>;      // (M, corner, xy)
+  using NsTri = In<int32_t, nb::shape<-1, 3>>;        // (M, corner)
+
+  NativeSewingTable(int width, int height, Cells cell_start, Cells cell_count, Quadrants quadrants,
+                    I32 entries, Pos pos, Texel texel, I32 pair, ToTwin to_twin, Segment segment, Frame frame,
+                    Cells chart, PairChart pair_chart, double band, NsPos ns_pos, NsTri ns_tri, I32 ns_start,
+                    I64 ns_texel, F64 ns_weight, I32 ns_frame)
+      : cell_start_(std::move(cell_start)),
+        cell_count_(std::move(cell_count)),
+        quadrants_(std::move(quadrants)),
+        entries_(std::move(entries)),
+        pos_(std::move(pos)),
+        texel_(std::move(texel)),
+        pair_(std::move(pair)),
+        to_twin_(std::move(to_twin)),
+        segment_(std::move(segment)),
+        frame_(std::move(frame)),
+        chart_(std::move(chart)),
+        pair_chart_(std::move(pair_chart)),
+        ns_pos_(std::move(ns_pos)),
+        ns_tri_(std::move(ns_tri)),
+        ns_start_(std::move(ns_start)),
+        ns_texel_(std::move(ns_texel)),
+        ns_weight_(std::move(ns_weight)),
+        ns_frame_(std::move(ns_frame)) {
+    const int w = width, h = height;
+    require(w >= 0 && h >= 0, "bad sewing table size");
+    // cells are (h + 1) x (w + 1) for an (h, w) texture
+    size_t rows = size_t(h) + 1, cols = size_t(w) + 1, cells = rows * cols;
+    size_t T = pos_.shape(0), E = to_twin_.shape(0);
+    require(cell_start_.shape(0) == rows && cell_start_.shape(1) == cols && cell_count_.shape(0) == rows &&
+                cell_count_.shape(1) == cols && quadrants_.shape(0) == rows && quadrants_.shape(1) == cols,
+            "sewing cells do not match the texture size");
+    check_rows(T, "sewing triangle arrays disagree in length", texel_, pair_);
+    check_rows(E, "sewing triangle arrays disagree in length", segment_, frame_, pair_chart_);
+    require(chart_.shape(0) == size_t(h) && chart_.shape(1) == size_t(w),
+            "sewing chart map does not match the texture size");
+    for (size_t i = 0; i < cells; ++i) {
+      int64_t a = cell_start_.data()[i], k = cell_count_.data()[i];
+      if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries_.shape(0))))
+        throw FormatError("sewing cell list out of range");
+    }
+    size_t M = ns_pos_.shape(0), V = ns_start_.shape(0) ? ns_start_.shape(0) - 1 : 0, R = ns_texel_.shape(0);
+    require(ns_tri_.shape(0) == M && ns_start_.shape(0) >= 1 && ns_weight_.shape(0) == R &&
+                ns_frame_.shape(0) == R,
+            "non-shared triangle arrays disagree in length");
+    check_offsets(ns_start_.data(), V, R, "non-shared vertex rows out of range");
+    check_index_range(ns_tri_.data(), 3 * M, V, "non-shared triangle vertex out of range");
+    const int64_t texels = int64_t(w) * h;
+    for (size_t r = 0; r < R; ++r) {
+      require(ns_texel_.data()[r] >= 0 && ns_texel_.data()[r] < texels, "non-shared texel out of range");
+      require(ns_frame_.data()[r] >= -1 && ns_frame_.data()[r] < int64_t(2 * E),
+              "non-shared frame out of range");
+    }
+    for (size_t i = 0; i < entries_.shape(0); ++i) {
+      int32_t e = entries_.data()[i];
+      if (e >= 0 ? size_t(e >> 1) >= T + M : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
+        throw FormatError("sewing entry out of range");
+    }
+    for (size_t i = 0; i < T; ++i) {
+      require(pair_.data()[i] >= 0 && size_t(pair_.data()[i]) < E, "sewing pair out of range");
+      for (size_t m = 0; m < 3; ++m) {
+        int64_t raw = texel_.data()[3 * i + m];
+        require(raw >= 0 && (raw & 0x7fffffff) < texels, "sewing texel out of range");
+      }
+    }
+    view_ = {w,
+             h,
+             cell_start_.data(),
+             cell_count_.data(),
+             quadrants_.data(),
+             entries_.data(),
+             pos_.data(),
+             texel_.data(),
+             pair_.data(),
+             to_twin_.data(),
+             segment_.data(),
+             frame_.data(),
+             chart_.data(),
+             pair_chart_.data(),
+             band,
+             int64_t(T),
+             ns_pos_.data(),
+             ns_tri_.data(),
+             ns_start_.data(),
+             ns_texel_.data(),
+             ns_weight_.data(),
+             ns_frame_.data()};
+  }
+
+  const SewingView &view() const { return view_; }
+
+ private:
+  Cells cell_start_, cell_count_;
+  Quadrants quadrants_;
+  I32 entries_;
+  Pos pos_;
+  Texel texel_;
+  I32 pair_;
+  ToTwin to_twin_;
+  Segment segment_;
+  Frame frame_;
+  Cells chart_;
+  PairChart pair_chart_;
+  NsPos ns_pos_;
+  NsTri ns_tri_;
+  I32 ns_start_;
+  I64 ns_texel_;
+  F64 ns_weight_;
+  I32 ns_frame_;
+  SewingView view_{};
+};
+
+}  // namespace
+
 void bind_seams(nb::module_ &m) {
+  using Table = NativeSewingTable;
+  nb::class_<Table>(m, "SewingTable",
+                    "A sewing table for sew_sample: an atlas's (height, width) texel grid, its (height + 1, "
+                    "width + 1) cells' lists of sewing triangles, the triangles and seam instances, and the "
+                    "non-shared triangulation (ContinuityMap._pack's arrays). Every index is checked once, "
+                    "here; the arrays are kept and read in place, and must not be written afterwards.")
+      .def(nb::init<int, int, Table::Cells, Table::Cells, Table::Quadrants, Table::I32, Table::Pos,
+                    Table::Texel, Table::I32, Table::ToTwin, Table::Segment, Table::Frame, Table::Cells,
+                    Table::PairChart, double, Table::NsPos, Table::NsTri, Table::I32, Table::I64, Table::F64,
+                    Table::I32>(),
+           "width"_a, "height"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a, "pos"_a,
+           "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "chart"_a, "pair_chart"_a, "band"_a,
+           "ns_pos"_a, "ns_tri"_a, "ns_start"_a, "ns_texel"_a, "ns_weight"_a, "ns_frame"_a)
+      .def_prop_ro("width", [](const Table &t) { return t.view().w; })
+      .def_prop_ro("height", [](const Table &t) { return t.view().h; });
+
   m.def(
       "sew_sample",
-      [](In<float, nb::ndim<3>> tex, int wrap_s, int wrap_t, In<int32_t, nb::ndim<2>> cell_start,
-         In<int32_t, nb::ndim<2>> cell_count, In<uint8_t, nb::ndim<2>> quadrants, In<int32_t> entries,
-         In<double, nb::shape<-1, 2, 3, 2>> pos, In<int64_t, nb::shape<-1, 3>> texel, In<int32_t> pair,
-         In<double, nb::shape<-1, 2, 2, 3>> to_twin, In<double, nb::shape<-1, 2, 4>> segment,
-         In<double, nb::shape<-1, 2, 2, 2>> frame, In<int32_t, nb::ndim<2>> chart,
-         In<int32_t, nb::shape<-1, 2>> pair_chart, double band, In<double, nb::shape<-1, 3, 2>> ns_pos,
-         In<int32_t, nb::shape<-1, 3>> ns_tri, In<int32_t> ns_start, In<int64_t> ns_texel,
-         In<double> ns_weight, In<int32_t> ns_frame, In<double, nb::shape<-1, 2>> uv, bool tangent,
-         int threads, bool explain) -> nb::object {
-        int h = int(tex.shape(0)), w = int(tex.shape(1)), c = int(tex.shape(2));
+      [](In<float, nb::ndim<3>> tex, int wrap_s, int wrap_t, const Table &table,
+         In<double, nb::shape<-1, 2>> uv, bool tangent, int threads, bool explain) -> nb::object {
+        const SewingView &s = table.view();
+        int c = int(tex.shape(2));
         require(c >= 1 && c <= 16, "texture must have 1 to 16 channels");
-        size_t cells = size_t(h + 1) * size_t(w + 1), T = pos.shape(0), E = to_twin.shape(0);
-        require(cell_start.shape(0) == size_t(h + 1) && cell_start.shape(1) == size_t(w + 1) &&
-                    cell_count.shape(0) == size_t(h + 1) && cell_count.shape(1) == size_t(w + 1) &&
-                    quadrants.shape(0) == size_t(h + 1) && quadrants.shape(1) == size_t(w + 1),
+        require(tex.shape(0) == size_t(s.h) && tex.shape(1) == size_t(s.w),
                 "sewing cells do not match the texture size");
-        check_rows(T, "sewing triangle arrays disagree in length", texel, pair);
-        check_rows(E, "sewing triangle arrays disagree in length", segment, frame, pair_chart);
-        require(chart.shape(0) == size_t(h) && chart.shape(1) == size_t(w),
-                "sewing chart map does not match the texture size");
-        for (size_t i = 0; i < cells; ++i) {
-          int64_t a = cell_start.data()[i], k = cell_count.data()[i];
-          if (k < 0 || (k > 0 && (a < 0 || size_t(a + k) > entries.shape(0))))
-            throw FormatError("sewing cell list out of range");
-        }
-        size_t M = ns_pos.shape(0), V = ns_start.shape(0) ? ns_start.shape(0) - 1 : 0, R = ns_texel.shape(0);
-        require(ns_tri.shape(0) == M && ns_start.shape(0) >= 1 && ns_weight.shape(0) == R &&
-                    ns_frame.shape(0) == R,
-                "non-shared triangle arrays disagree in length");
-        check_offsets(ns_start.data(), V, R, "non-shared vertex rows out of range");
-        check_index_range(ns_tri.data(), 3 * M, V, "non-shared triangle vertex out of range");
-        const int64_t texels = int64_t(w) * h;
-        for (size_t r = 0; r < R; ++r) {
-          require(ns_texel.data()[r] >= 0 && ns_texel.data()[r] < texels, "non-shared texel out of range");
-          require(ns_frame.data()[r] >= -1 && ns_frame.data()[r] < int64_t(2 * E),
-                  "non-shared frame out of range");
-        }
-        for (size_t i = 0; i < entries.shape(0); ++i) {
-          int32_t e = entries.data()[i];
-          if (e >= 0 ? size_t(e >> 1) >= T + M : (e == INT32_MIN || size_t(-(e + 1) >> 1) >= E))
-            throw FormatError("sewing entry out of range");
-        }
-        for (size_t i = 0; i < T; ++i) {
-          require(pair.data()[i] >= 0 && size_t(pair.data()[i]) < E, "sewing pair out of range");
-          for (size_t j = 0; j < 3; ++j) {
-            int64_t raw = texel.data()[3 * i + j];
-            require(raw >= 0 && (raw & 0x7fffffff) < texels, "sewing texel out of range");
-          }
-        }
-        SewingView s{w,
-                     h,
-                     cell_start.data(),
-                     cell_count.data(),
-                     quadrants.data(),
-                     entries.data(),
-                     pos.data(),
-                     texel.data(),
-                     pair.data(),
-                     to_twin.data(),
-                     segment.data(),
-                     frame.data(),
-                     chart.data(),
-                     pair_chart.data(),
-                     band,
-                     int64_t(T),
-                     ns_pos.data(),
-                     ns_tri.data(),
-                     ns_start.data(),
-                     ns_texel.data(),
-                     ns_weight.data(),
-                     ns_frame.data()};
         size_t n = uv.shape(0);
         std::vector<float> out(n * size_t(c));
         std::vector<uint8_t> how(explain ? n : 0);
@@ -99,11 +185,10 @@ void bind_seams(nb::module_ &m) {
         if (!explain) return values;
         return nb::make_tuple(values, to_numpy(std::move(how), {n}));
       },
-      "texture"_a, "wrap_s"_a, "wrap_t"_a, "cell_start"_a, "cell_count"_a, "quadrants"_a, "entries"_a,
-      "pos"_a, "texel"_a, "pair"_a, "to_twin"_a, "segment"_a, "frame"_a, "chart"_a, "pair_chart"_a, "band"_a,
-      "ns_pos"_a, "ns_tri"_a, "ns_start"_a, "ns_texel"_a, "ns_weight"_a, "ns_frame"_a, "uv"_a,
-      "tangent"_a = false, "threads"_a = 2, "explain"_a = false,
-      "Sewing the Seams' filter (Algorithm 1) of a texture at st points.");
+      "texture"_a, "wrap_s"_a, "wrap_t"_a, "table"_a, "uv"_a, "tangent"_a = false, "threads"_a = 2,
+      "explain"_a = false,
+      "Sewing the Seams' filter (Algorithm 1) of a texture (the table's height x width) at st points: (n, "
+      "channels) float32, and with explain, also how each point was filtered.");
   m.def(
       "sew_cells",
       [](In<double, nb::shape<-1, 2, 3, 2>> pos, In<int32_t> pair, int w, int h, In<int64_t> known,

@@ -167,7 +167,8 @@ print(ok, bad)
 
 
 def test_sewing_kernels_check_every_index():
-    """Malformed sewing tables raise FormatError in the native sampler and the cage kernel; they never crash."""
+    """Malformed sewing tables raise FormatError when the native table is built (every bound the sampler
+    relies on is checked once, there) and in the cage kernel; they never crash."""
     import numpy as np
     from suture import _native
 
@@ -187,15 +188,19 @@ def test_sewing_kernels_check_every_index():
     ns = dict(ns_pos=np.zeros((1, 3, 2)), ns_tri=np.array([[0, 1, 2]], np.int32),
               ns_start=np.array([0, 1, 2, 3], np.int32), ns_texel=np.array([0, 1, 2], np.int64),
               ns_weight=np.ones(3), ns_frame=np.array([-1, 0, 1], np.int32))  # fmt: skip
-    ok = dict(texel=texel, pair=pair, **ns)
+    ok = dict(texel=texel, pair=pair, cell_start=cells, quadrants=quads, segment=seg, chart=charts,
+              width=4, **ns)  # fmt: skip
 
     none = np.zeros(1, np.int32)
 
-    def call(entries=none, cell_count=count, **over):
+    def table(entries=none, cell_count=count, **over):
         a = {**ok, **over}
-        return _native.sew_sample(tex, 0, 0, cells, cell_count, quads, entries, pos, a["texel"], a["pair"],
-                                  to_twin, seg, frame, charts, pair_charts, 1.5,
-                                  *(a[k] for k in ns), uv)  # fmt: skip
+        return _native.SewingTable(a["width"], 4, a["cell_start"], cell_count, a["quadrants"], entries, pos,
+                                   a["texel"], a["pair"], to_twin, a["segment"], frame, a["chart"],
+                                   pair_charts, 1.5, *(a[k] for k in ns))  # fmt: skip
+
+    def call(**kwargs):
+        return _native.sew_sample(tex, 0, 0, table(**kwargs), uv)
 
     assert call().shape == (3, 3)
     assert call(entries=np.array([2], np.int32)).shape == (
@@ -204,25 +209,59 @@ def test_sewing_kernels_check_every_index():
     )  # 2 * (1 + 0): non-shared triangle 0
     bad_count = count.copy()
     bad_count[2, 2] = 9  # a list past the entries
-    for kwargs in (
-        {"cell_count": bad_count},
-        {"entries": np.array([7], np.int32)},  # triangle 3 of 1 shared and 1 non-shared
-        {"entries": np.array([-9], np.int32)},  # seam instance 8 of 2
-        {"texel": np.array([[0, 0, 99]], np.int64)},
-        {"pair": np.array([4], np.int32)},
-        {"ns_tri": np.array([[0, 1, 3]], np.int32)},  # vertex 3 of 3
-        {"ns_start": np.array([0, 2, 1, 3], np.int32)},  # rows going backwards
-        {"ns_start": np.array([0, 1, 2, 4], np.int32)},  # past the rows
-        {"ns_texel": np.array([0, 1, 16], np.int64)},  # texel 16 of a 4 x 4 texture
-        {"ns_frame": np.array([-1, 0, 2], np.int32)},  # frame of seam instance 2 of 2
-        {"ns_weight": np.ones(2)},
-    ):
-        with pytest.raises(_native.FormatError):
-            call(**kwargs)
+    for kwargs, message in (
+        ({"cell_count": bad_count}, "sewing cell list out of range"),
+        ({"entries": np.array([7], np.int32)}, "sewing entry out of range"),  # triangle 3 of 1 shared and 1 non-shared
+        ({"entries": np.array([-9], np.int32)}, "sewing entry out of range"),  # seam instance 8 of 2
+        ({"texel": np.array([[0, 0, 99]], np.int64)}, "sewing texel out of range"),
+        ({"pair": np.array([4], np.int32)}, "sewing pair out of range"),
+        ({"ns_tri": np.array([[0, 1, 3]], np.int32)}, "non-shared triangle vertex out of range"),  # vertex 3 of 3
+        ({"ns_start": np.array([0, 2, 1, 3], np.int32)}, "non-shared vertex rows out of range"),  # going backwards
+        ({"ns_start": np.array([0, 1, 2, 4], np.int32)}, "non-shared vertex rows out of range"),  # past the rows
+        ({"ns_texel": np.array([0, 1, 16], np.int64)}, "non-shared texel out of range"),  # texel 16 of 4 x 4
+        ({"ns_frame": np.array([-1, 0, 2], np.int32)}, "non-shared frame out of range"),  # seam instance 2 of 2
+        ({"ns_weight": np.ones(2)}, "non-shared triangle arrays disagree in length"),
+        ({"cell_start": np.zeros((4, 5), np.int32)}, "sewing cells do not match the texture size"),
+        ({"quadrants": np.zeros((5, 4), np.uint8)}, "sewing cells do not match the texture size"),
+        ({"width": 5}, "sewing cells do not match the texture size"),
+        ({"width": -1}, "bad sewing table size"),
+        ({"segment": np.zeros((2, 2, 4))}, "sewing triangle arrays disagree in length"),
+        ({"chart": np.zeros((4, 5), np.int32)}, "sewing chart map does not match the texture size"),
+    ):  # fmt: skip
+        with pytest.raises(_native.FormatError, match=message):
+            table(**kwargs)  # refused when the table is built, before any sampling
+    good = table()
+    assert (good.width, good.height) == (4, 4)
+    wrong = np.zeros((5, 4, 3), np.float32)  # not the table's texture size
+    with pytest.raises(_native.FormatError, match="sewing cells do not match the texture size"):
+        _native.sew_sample(wrong, 0, 0, good, uv)
+    with pytest.raises(_native.FormatError, match="texture must have 1 to 16 channels"):
+        _native.sew_sample(np.zeros((4, 4, 17), np.float32), 0, 0, good, uv)
     w = np.zeros(4)
     with pytest.raises(_native.FormatError, match="weight block out of range"):
         _native.apply_blocks(w, np.zeros(2, np.int64), np.zeros(2, np.int64), np.array([[0, 2, 0, 2, 1]], np.int64),
                              np.zeros((3, 3)), np.zeros((2, 3)), False)  # fmt: skip
+
+
+def test_sewing_table_keeps_its_arrays(fixtures):
+    """The native sewing table holds the arrays it was built from and reads them in place: with the
+    only Python references to them gone and their memory handed out again, sampling is unchanged."""
+    import gc
+
+    from suture.pipeline import ingest, seams
+
+    cmap = seams.ContinuityMap(ingest.load(fixtures / "torus.glb").meshes[0], 128, 128)
+    rng = np.random.default_rng(0)
+    uv = rng.uniform(0, 1, (20000, 2))
+    tex = rng.random((128, 128, 3)).astype(np.float32)
+    before = cmap.sample(uv, tex), cmap.filters(uv)
+    assert {1, 2} <= set(before[1].tolist())  # shared and non-shared triangles are read
+    cmap._native_table = cmap._pack()  # positions, frames, ...: arrays only the native table holds
+    gc.collect()
+    junk = [np.full(1 << k, -1, np.int64) for k in range(8, 20) for _ in range(4)]
+    np.testing.assert_array_equal(cmap.sample(uv, tex), before[0])
+    np.testing.assert_array_equal(cmap.filters(uv), before[1])
+    del junk
 
 
 def test_add_columns_moves_the_picked_columns_and_checks_its_bounds():

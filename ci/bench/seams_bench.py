@@ -132,13 +132,12 @@ def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 <<
         names = write_sidecars(Path(d), "b", cmap.table, travelers, {"resolution": [w, h]})
         size = sum((Path(d) / n).stat().st_size for n in names.values())
     uv = np.random.default_rng(0).uniform(0, 1, (2_000_000, 2))
-    args = list(cmap._native_args)
-    zero = np.zeros_like(args[1])  # no sewing cells: the native sampler is plain bilinear
-    plain_args = [args[0], zero, *args[2:]]
+    # no sewing cells: the native sampler is plain bilinear
+    plain = cmap._pack(cell_count=np.zeros_like(cmap.table.cell_count))
     texc = np.ascontiguousarray(tex, np.float32)
-    _native.sew_sample(texc, 0, 0, *plain_args, uv[:1000], False)
+    _native.sew_sample(texc, 0, 0, plain, uv[:1000], False)
     t = time.perf_counter()
-    _native.sew_sample(texc, 0, 0, *plain_args, uv, False)
+    _native.sew_sample(texc, 0, 0, plain, uv, False)
     t_plain = time.perf_counter() - t
     t = time.perf_counter()
     cmap.sample(uv, texc)

@@ -62,15 +62,20 @@ class ContinuityMap:
         self.pairs: SeamPairs = self.table.pairs
         self.inside = self.table.inside
         self.scale = np.array([width, height], float)
-        self._native_args = self._pack()
+        self._native_table = self._pack()
 
-    def _pack(self) -> tuple:
+    def _pack(self, cell_count: np.ndarray | None = None) -> _native.SewingTable:
+        """The native sampler's table: its bounds checked once, the arrays read in place (so not to be
+        written while it exists); ``cell_count`` replaces the cells' list lengths (zeros: no cell
+        lists, plain bilinear everywhere)."""
         t = self.table
         ns = t.nonshared
         fwd, back = t.matrices
-        return (
+        return _native.SewingTable(
+            self.width,
+            self.height,
             np.ascontiguousarray(t.cell_start, np.int32),
-            np.ascontiguousarray(t.cell_count, np.int32),
+            np.ascontiguousarray(t.cell_count if cell_count is None else cell_count, np.int32),
             np.ascontiguousarray(t.quadrants, np.uint8),
             np.ascontiguousarray(t.entries, np.int32),
             np.ascontiguousarray(t.positions(), np.float64),
@@ -230,7 +235,7 @@ class ContinuityMap:
         and no seam is within the fallback's reach)."""
         tex = np.zeros((self.height, self.width, 1), np.float32)
         uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
-        return _native.sew_sample(tex, 0, 0, *self._native_args, uv, explain=True)[1]
+        return _native.sew_sample(tex, 0, 0, self._native_table, uv, explain=True)[1]
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
         """(N, C) filtered values (Algorithm 1), float32: sewing triangles near seams, bilinear elsewhere.
@@ -262,7 +267,7 @@ class ContinuityMap:
             np.ascontiguousarray(tex, np.float32),
             WRAP.get(wrap[0], 0),
             WRAP.get(wrap[1], 0),
-            *self._native_args,
+            self._native_table,
             uv,
             tangent,
         )
