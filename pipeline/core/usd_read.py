@@ -413,7 +413,11 @@ class StageReader:
 
 def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> Asset:
     """The asset model of a composed stage."""
-    return StageReader(stage, path, time).read()
+    reader = StageReader(stage, path, time)
+    try:
+        return reader.read()
+    finally:  # the skeleton reader holds the reader's node method: free the stage without the GC
+        reader.skel = None
 
 
 def open_stage(path: Path) -> Usd.Stage:
