@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdShade
+from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import (
     Asset,
@@ -370,14 +372,19 @@ def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -
     return StageReader(stage, path, time).read()
 
 
-def open_stage(path: Path) -> Usd.Stage:
-    """Opens a USD file, turning USD's errors into a one-line InputError."""
+def open_stage(path: Path, diagnostics: list[Diagnostic] | None = None) -> Usd.Stage:
+    """Opens a USD file, turning USD's errors into a one-line InputError; with a ``diagnostics``
+    list, the warnings it posts go there instead of to stderr (without one, they go to an enclosing
+    ``diagnostics.captured()`` block, if any)."""
     try:
-        stage = Usd.Stage.Open(str(path))
+        with captured() if diagnostics is not None else nullcontext([]) as found:
+            stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:
         msg = str(e).strip().splitlines()
         detail = next((ln.strip() for ln in reversed(msg) if ln.strip()), "unreadable USD file")
         raise InputError(f"cannot open USD: {detail}", path) from None
+    if diagnostics is not None:
+        diagnostics.extend(found)
     if stage is None:
         raise InputError("cannot open USD file", path)
     return stage

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
@@ -38,7 +39,10 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
     if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
-        return read_stage(open_stage(p), p)
+        with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
+            asset = read_stage(open_stage(p), p)
+        asset.warnings.extend(d.warning for d in diagnostics)
+        return asset
     raise InputError(
         f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
     )
