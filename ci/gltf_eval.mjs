@@ -85,16 +85,22 @@ gltf.scene.traverse((o) => {
 });
 const samples = [];
 const v = new THREE.Vector3();
+const instance = new THREE.Matrix4();
 for (const t of times.map(Number)) {
   mixer.setTime(t);
   gltf.scene.updateMatrixWorld(true);
   const out = [];
   for (const m of meshes) {
     const n = m.geometry.attributes.position.count;
-    for (let i = 0; i < n; i++) {
-      m.getVertexPosition(i, v);
-      v.applyMatrix4(m.matrixWorld);
-      out.push(v.x, v.y, v.z);
+    const copies = m.isInstancedMesh ? m.count : 1; // EXT_mesh_gpu_instancing
+    for (let k = 0; k < copies; k++) {
+      if (m.isInstancedMesh) m.getMatrixAt(k, instance);
+      for (let i = 0; i < n; i++) {
+        m.getVertexPosition(i, v);
+        if (m.isInstancedMesh) v.applyMatrix4(instance);
+        v.applyMatrix4(m.matrixWorld);
+        out.push(v.x, v.y, v.z);
+      }
     }
   }
   samples.push(out);

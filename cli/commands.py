@@ -19,6 +19,28 @@ allow_external_option = click.option(
 )
 
 
+def scene_options(f):
+    """--fps and --purpose: how an animated glTF is sampled and which USD purposes are read."""
+    f = click.option(
+        "--purpose",
+        "purposes",
+        multiple=True,
+        type=click.Choice(["proxy", "guide"]),
+        help="Also read USD prims of this purpose (render and default ones always are); repeatable.",
+    )(f)
+    return click.option(
+        "--fps",
+        default=30.0,
+        show_default=True,
+        type=click.FloatRange(0, 1000, min_open=True),
+        help="USD timeCodesPerSecond of an animated glTF; CUBICSPLINE keys are sampled at it.",
+    )(f)
+
+
+def _read(allow_external: bool, fps: float = 30.0, purposes: tuple[str, ...] = ()):
+    return ingest.ReadOptions(allow_external, fps=fps, include_purposes=tuple(purposes))
+
+
 def _warn_all(source, warnings) -> None:
     for w in warnings:
         warn(f"{source}: {w}")
@@ -35,22 +57,29 @@ def _warn_all(source, warnings) -> None:
     help="Asset folder to write.",
 )
 @allow_external_option
+@scene_options
 @force_option
 @json_option
 @common
-def ingest_cmd(input: Path, out: Path, allow_external: bool, force: bool, as_json: bool) -> None:
+def ingest_cmd(
+    input: Path,
+    out: Path,
+    allow_external: bool,
+    fps: float,
+    purposes: tuple[str, ...],
+    force: bool,
+    as_json: bool,
+) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    r = ingest_file(input, out, IngestOptions(ingest.ReadOptions(allow_external), force))
+    r = ingest_file(input, out, IngestOptions(_read(allow_external, fps, purposes), force))
     _warn_all(input, r.warnings)
     if as_json:
         emit_json(r.report())
     say(f"wrote {r.asset} ({r.meshes} meshes, {r.triangles} triangles, {r.textures} textures)")
 
 
-def _export(source: Path, out: Path, allow_external: bool, force: bool) -> None:
-    r = export_file(
-        source, out, ExportOptions(ingest.ReadOptions(allow_external), WriteOptions(force))
-    )
+def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> None:
+    r = export_file(source, out, ExportOptions(read, WriteOptions(force)))
     _warn_all(source, r.warnings)
     say("wrote " + ", ".join(str(p) for p in r.files))
 
@@ -65,18 +94,26 @@ def _export(source: Path, out: Path, allow_external: bool, force: bool) -> None:
 @common
 def export_cmd(asset: Path, out: Path, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, False, force)
+    _export(asset, out, _read(False), force)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")
 @click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("output", type=click.Path(path_type=Path))
 @allow_external_option
+@scene_options
 @force_option
 @common
-def convert_cmd(input: Path, output: Path, allow_external: bool, force: bool) -> None:
+def convert_cmd(
+    input: Path,
+    output: Path,
+    allow_external: bool,
+    fps: float,
+    purposes: tuple[str, ...],
+    force: bool,
+) -> None:
     """Convert between any supported formats in one step (USD output is self-contained)."""
-    _export(input, output, allow_external, force)
+    _export(input, output, _read(allow_external, fps, purposes), force)
 
 
 @click.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
@@ -154,6 +191,26 @@ def inspect_cmd(asset: Path, allow_external: bool, as_json: bool) -> None:
         say(
             f"  mesh {m.path or m.name}: {m.triangles} triangles, {m.vertices} vertices, {m.uv_charts} charts, {m.seam_edges} seams"
         )
+    _say_scene(r.scene)
+
+
+def _say_scene(s) -> None:
+    for k in s.skins:
+        say(f"  skin {k.path or k.name}: {k.joints} joints")
+    for a in s.animations:
+        say(
+            f"  animation {a.name}: {a.start:g} .. {a.end:g} s, {a.channels} channels, {a.keys} keys"
+        )
+    if s.blend_shapes:
+        say(f"  blend shapes: {s.blend_shapes}")
+    if s.prototypes:
+        say(f"  instancing: {s.prototypes} prototypes shown {s.instances} times")
+    if s.point_instancers:
+        say(f"  point instancers: {s.point_instancers}, {s.instancer_rows} instances")
+    if s.cameras:
+        say(f"  cameras: {', '.join(s.cameras)}")
+    if s.lights:
+        say(f"  lights: {', '.join(s.lights)}")
 
 
 @click.command(

@@ -75,6 +75,60 @@ class LayerInfo:
 
 
 @dataclass(frozen=True)
+class SkinInfo:
+    name: str
+    joints: int
+    path: str  # the UsdSkel Skeleton, when read from USD
+
+
+@dataclass(frozen=True)
+class ClipInfo:
+    name: str
+    start: float  # seconds
+    end: float
+    channels: int
+    keys: int
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """What an asset carries beyond static triangles."""
+
+    skins: tuple[SkinInfo, ...]
+    animations: tuple[ClipInfo, ...]
+    blend_shapes: int  # morph targets over all meshes
+    prototypes: int  # meshes shown by several nodes
+    instances: int  # placements of those meshes, the first included
+    point_instancers: int
+    instancer_rows: int
+    cameras: tuple[str, ...]  # "name (perspective)"
+    lights: tuple[str, ...]  # "name (spot)"
+
+
+def scene_info(asset: Asset) -> SceneInfo:
+    shared = [m for m in asset.meshes if m.instances]
+    return SceneInfo(
+        skins=tuple(SkinInfo(s.name, len(s.joints), s.path) for s in asset.skins),
+        animations=tuple(
+            ClipInfo(
+                a.name,
+                *a.time_range(),
+                len(a.channels),
+                sum(len(c.times) for c in a.channels),
+            )
+            for a in asset.animations
+        ),
+        blend_shapes=sum(len(m.morph_targets) for m in asset.meshes),
+        prototypes=len(shared),
+        instances=sum(1 + len(m.instances) for m in shared),
+        point_instancers=len(asset.instancers),
+        instancer_rows=sum(len(i.translations) for i in asset.instancers),
+        cameras=tuple(f"{c.name} ({c.type})" for c in asset.cameras),
+        lights=tuple(f"{lt.name} ({lt.type})" for lt in asset.lights),
+    )
+
+
+@dataclass(frozen=True)
 class InspectResult(Result):
     source: str | None
     meshes_count: int
@@ -94,6 +148,7 @@ class InspectResult(Result):
     bounds: Bounds
     warnings: tuple[str, ...]
     meshes: tuple[MeshInfo, ...]
+    scene: SceneInfo
 
 
 def layers_of(root: Path) -> tuple[LayerInfo, ...]:
@@ -105,7 +160,7 @@ def layers_of(root: Path) -> tuple[LayerInfo, ...]:
 
 
 def mesh_info(asset: Asset, index: int) -> tuple[MeshInfo, np.ndarray]:
-    """One mesh's figures and its world-space points."""
+    """One mesh's figures and its world-space points (of every placement: instances included)."""
     m = asset.meshes[index]
     e = edge_stats(m.triangles)
     uv_info = {}
@@ -116,8 +171,8 @@ def mesh_info(asset: Asset, index: int) -> tuple[MeshInfo, np.ndarray]:
         uv_info[name] = {"charts": c, "seam_edges": s}
         if name == "st" or not seams:
             seams, charts = s, c
-    w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
-    pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+    local = np.c_[m.points, np.ones(len(m.points))]
+    pts = np.concatenate([(local @ w)[:, :3] for w in asset.placements(index)])
     info = MeshInfo(
         name=m.name,
         path=m.path,
@@ -164,6 +219,7 @@ def inspect_asset(asset: Asset, root: Path | None = None) -> InspectResult:
         bounds=Bounds.of(np.concatenate(world) if world else np.zeros((0, 3))),
         warnings=tuple(asset.warnings),
         meshes=tuple(meshes),
+        scene=scene_info(asset),
     )
 
 

@@ -61,16 +61,40 @@ def usd_points(path: Path, variant: str | None, times: list[float]) -> list[np.n
                         attr.Set(v, tc)
     if codes:
         assert UsdSkel.BakeSkinning(flat.Traverse(), Gf.Interval(min(codes), max(codes)))
-    out = []
-    for tc in codes:
-        pts = []
-        for prim in flat.Traverse():
-            if prim.IsA(UsdGeom.Mesh):
-                p = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(tc), dtype=np.float64)
-                m = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
-                pts.append(p @ m[:3, :3] + m[3, :3])
-        out.append(np.concatenate(pts) if pts else np.zeros((0, 3)))
-    return out
+    return [_world_points(flat, tc) for tc in codes]
+
+
+def _world_points(stage: Usd.Stage, tc: float) -> np.ndarray:
+    """Every mesh's points in world space: instances and point-instancer copies each drawn."""
+    pts = []
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
+    for prim in it:
+        if prim.IsA(UsdGeom.PointInstancer):
+            it.PruneChildren()
+            pi = UsdGeom.PointInstancer(prim)
+            rows = pi.ComputeInstanceTransformsAtTime(tc, tc)
+            idx = pi.GetProtoIndicesAttr().Get(tc)
+            world = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            for k, proto in enumerate(pi.GetPrototypesRel().GetTargets()):
+                base = np.asarray(
+                    UsdGeom.Xformable(stage.GetPrimAtPath(proto)).ComputeLocalToWorldTransform(tc)
+                )
+                for mp in Usd.PrimRange(stage.GetPrimAtPath(proto)):
+                    if not mp.IsA(UsdGeom.Mesh):
+                        continue
+                    local = np.asarray(
+                        UsdGeom.Xformable(mp).ComputeLocalToWorldTransform(tc)
+                    ) @ np.linalg.inv(base)
+                    p = np.asarray(UsdGeom.Mesh(mp).GetPointsAttr().Get(tc), dtype=np.float64)
+                    for j, r in enumerate(rows):
+                        if idx[j] == k:
+                            m = local @ np.asarray(r) @ world
+                            pts.append(p @ m[:3, :3] + m[3, :3])
+        elif prim.IsA(UsdGeom.Mesh):
+            p = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(tc), dtype=np.float64)
+            m = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            pts.append(p @ m[:3, :3] + m[3, :3])
+    return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
 def set_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -152,6 +176,22 @@ class GltfBuilder:
             m = a.reshape(a.shape[0], -1)
             acc["min"], acc["max"] = m.min(0).tolist(), m.max(0).tolist()
         return self.add("accessors", acc)
+
+    def save_glb(self, path: Path) -> Path:
+        import struct
+
+        self.doc["buffers"] = [{"byteLength": len(self.blob)}]
+        text = json.dumps(self.doc).encode()
+        text += b" " * ((-len(text)) % 4)
+        blob = bytes(self.blob) + b"\0" * ((-len(self.blob)) % 4)
+        body = (
+            struct.pack("<II", len(text), 0x4E4F534A)
+            + text
+            + struct.pack("<II", len(blob), 0x004E4942)
+            + blob
+        )
+        path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+        return path
 
     def save(self, path: Path) -> Path:
         import base64

@@ -13,6 +13,7 @@ import pytest
 from suture.pipeline import ingest
 from suture.pipeline.core.topology import seam_edge_count
 from suture.pipeline.ingest import gltf_json
+from suture.pipeline.ingest.gltf import trs_matrix
 
 from tests.conftest import node_validator
 
@@ -86,7 +87,7 @@ def test_roundtrip_keeps_materials_textures_and_transforms(fixtures, tmp_path, r
     n0 = {n["name"]: n for n in doc0["nodes"]}
     n1 = {n["name"]: n for n in doc1["nodes"]}
     for name in ("rig", "arm"):
-        np.testing.assert_allclose(n1[name]["matrix"], n0[name]["matrix"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(trs_matrix(n1[name]), trs_matrix(n0[name]), rtol=0, atol=1e-12)
         assert n1[name].get("extras") == n0[name].get("extras")
 
 

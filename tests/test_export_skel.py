@@ -335,3 +335,14 @@ def SkelRoot "Root"
         _, got = three_points(out, 0, times)
         for t, u, g in zip(times, usd_points(usda, None, times), got, strict=True):
             assert set_distance(u, g) <= TOL * diagonal(u), t
+
+
+def test_ingest_fps_flag_sets_the_time_codes(tmp_path, run):
+    src = _generated(tmp_path / "gen.gltf")
+    assert run("ingest", src, "-o", tmp_path / "a", "--fps", "24").code == 0
+    stage = Usd.Stage.Open(str(tmp_path / "a" / "asset.usda"))
+    assert stage.GetTimeCodesPerSecond() == 24
+    end = max(a.time_range()[1] for a in ingest.load(src).animations)
+    assert stage.GetEndTimeCode() == pytest.approx(end * 24)
+    r = run("ingest", src, "-o", tmp_path / "b", "--fps", "0")
+    assert r.code == 2 and "--fps" in r.err

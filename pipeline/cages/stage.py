@@ -15,6 +15,7 @@ from suture.pipeline.cages.rig import COORDS, Binding, Rig
 from suture.pipeline.core.errors import InputError, OptionError, UsageError
 from suture.pipeline.core.layers import open_without, root_layer_path, write_stage_layer
 from suture.pipeline.core.results import Result
+from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage
 from suture.pipeline.core.usd_write import prim_name
 
@@ -104,13 +105,15 @@ class BindResult(Result):
 
 
 def _mesh_points(stage, time=None):
-    """(prim, world points, local-to-world matrix) of every mesh of the composed asset."""
+    """(prim, world points, local-to-world matrix) of every mesh of the composed asset; an instanced
+    mesh once, as its prototype prim placed where its first instance is (its binding and
+    deformation reach every instance)."""
     t = Usd.TimeCode.Default() if time is None else time
     out = []
-    for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh) and not prim.GetPath().HasPrefix(_rig_path(stage)):
-            pts = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(t), dtype=np.float64)
-            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t))
+    for prim, placed in mesh_prims(stage):
+        if not prim.GetPath().HasPrefix(_rig_path(stage)):
+            pts = np.asarray(UsdGeom.Mesh(placed).GetPointsAttr().Get(t), dtype=np.float64)
+            m = np.array(UsdGeom.Xformable(placed).ComputeLocalToWorldTransform(t))
             out.append((prim, (np.c_[pts, np.ones(len(pts))] @ m)[:, :3], m))
     return out
 
@@ -240,8 +243,8 @@ def load_bindings(stage) -> tuple[dict[str, np.ndarray], list]:
                 prim.GetAttribute("suture:cage:rigVertex").Get(), dtype=np.int64
             )
     out = []
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdGeom.Mesh) or "SutureCageBindingAPI" not in prim.GetAppliedSchemas():
+    for prim, _ in mesh_prims(stage):
+        if "SutureCageBindingAPI" not in prim.GetAppliedSchemas():
             continue
         rest = np.asarray(prim.GetAttribute("suture:cage:restVertices").Get(), dtype=np.float64)
         faces = np.asarray(prim.GetAttribute("suture:cage:faces").Get(), dtype=np.int64).reshape(

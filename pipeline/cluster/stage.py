@@ -20,6 +20,7 @@ from suture.pipeline.core.layers import root_layer_path, write_stage_layer
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
 from suture.pipeline.core.staging import check_writable
+from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage, read_stage
 
 LAYER = "clusters.usda"
@@ -87,9 +88,8 @@ def load_scene(asset_dir: Path) -> tuple[Scene, Asset, list[float]]:
     root = root_layer_path(asset_dir)
     stage = open_stage(root)
     times: set[float] = set()
-    for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh):
-            times.update(UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples())
+    for prim, _ in mesh_prims(stage):
+        times.update(UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples())
     codes = sorted(times)
     if codes:
         poses = [read_stage(stage, root, Usd.TimeCode(t)) for t in codes]

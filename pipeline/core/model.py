@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.transforms import decompose
+from suture.pipeline.core.transforms import compose, decompose
 from suture.pipeline.core.weld import weld
 
 
@@ -284,6 +284,22 @@ class Asset:
             if ref is not None and uv_set in m.uv_sets:
                 out.append((m, ref))
         return out
+
+    def placements(self, index: int) -> list[np.ndarray]:
+        """World matrices of every placement of mesh ``index``: its node and its instances' nodes,
+        or each row of the point instancer that draws it."""
+        mesh = self.meshes[index]
+        for inst in self.instancers:
+            if index in inst.meshes:
+                inner = np.eye(4)  # the mesh's transform inside the instancer's space
+                n = mesh.node
+                while n >= 0 and n != inst.node:
+                    inner = inner @ self.nodes[n].matrix
+                    n = self.nodes[n].parent
+                outer = self.world_matrix(inst.node) if inst.node >= 0 else np.eye(4)
+                rows = compose(inst.translations, inst.rotations, inst.scales)
+                return [inner @ m @ outer for m in rows]
+        return [self.world_matrix(n) if n >= 0 else np.eye(4) for n in [mesh.node, *mesh.instances]]
 
     def world_matrix(self, node: int) -> np.ndarray:
         """The node's transform to world space (row-vector convention)."""

@@ -7,7 +7,8 @@ from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
-from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdShade
+from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
+from suture.pipeline.core import usd_cameras, usd_instances
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import (
@@ -16,6 +17,7 @@ from suture.pipeline.core.model import (
     Material,
     Mesh,
     Node,
+    PointInstancer,
     Sampler,
     SkinWeights,
     Texture,
@@ -51,7 +53,13 @@ def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarra
 class StageReader:
     """Builds an Asset from a stage, resolving textures through their layers."""
 
-    def __init__(self, stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> None:
+    def __init__(
+        self,
+        stage: Usd.Stage,
+        path: Path,
+        time: Usd.TimeCode | None = None,
+        purposes: tuple[str, ...] = (),
+    ) -> None:
         self.stage = stage
         self.path = path
         self.time = Usd.TimeCode.Default() if time is None else time
@@ -66,6 +74,9 @@ class StageReader:
         self.texture_index: dict[str, int] = {}
         self.xcache = UsdGeom.XformCache(self.time)
         self.skel = SkelReader(stage, self.asset, self._node)
+        self.purposes = tuple(purposes)
+        self.prototype_meshes: dict[Sdf.Path, int] = {}
+        self.not_carried: set[str] = set()
 
     def read(self) -> Asset:
         if self.root != self.stage.GetPseudoRoot():
@@ -77,16 +88,41 @@ class StageReader:
         for prim in prims:  # materials first, in authored order, so their indices are stable
             if prim.IsA(UsdShade.Material):
                 self._material(UsdShade.Material(prim))
+        instanced: set[Sdf.Path] = set()  # prototypes of point instancers, read through them
         for prim in prims:
-            img = UsdGeom.Imageable(prim)
-            # guide prims (cage rigs) are not part of the asset's geometry
-            visible = (
-                img.ComputeVisibility(self.time) != "invisible"
-                if prim.IsA(UsdGeom.Imageable)
-                else False
-            )
-            if prim.IsA(UsdGeom.Mesh) and visible and img.ComputePurpose() != UsdGeom.Tokens.guide:
+            if prim.IsA(UsdGeom.PointInstancer) and self._shown(prim):
+                instanced.update(self._point_instancer(UsdGeom.PointInstancer(prim)))
+        skipped = {"proxy": 0, "guide": 0}
+        for prim in prims:
+            if not prim.IsA(UsdGeom.Imageable) or any(
+                prim.GetPath().HasPrefix(p) for p in instanced
+            ):
+                continue
+            purpose = UsdGeom.Imageable(prim).ComputePurpose()
+            if not self._shown(prim):
+                if purpose in skipped and prim.IsA(UsdGeom.Gprim):
+                    skipped[purpose] += 1
+                continue
+            if prim.IsA(UsdGeom.Mesh):
                 self._mesh(prim)
+            elif prim.IsA(UsdGeom.Camera):
+                self._attach(prim, "camera", self.asset.cameras, usd_cameras.read_camera(prim))
+            elif prim.HasAPI(UsdLux.LightAPI):
+                light = usd_cameras.read_light(prim)
+                if light is None:
+                    self.not_carried.add(f"{prim.GetTypeName()} lights")
+                else:
+                    self._attach(prim, "light", self.asset.lights, light)
+            elif prim.IsA(UsdGeom.Gprim):
+                self.not_carried.add(f"{prim.GetTypeName()} prims")
+        # guide prims (cage rigs) and proxies are not part of the asset's geometry by default
+        for purpose, n in skipped.items():
+            if n and purpose != "guide":
+                self.asset.warnings.append(
+                    f"{n} {purpose}-purpose prim(s) skipped (include them with the {purpose} purpose)"
+                )
+        for kind in sorted(self.not_carried):
+            self.asset.warnings.append(f"not carried: {kind}")
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
@@ -98,6 +134,56 @@ class StageReader:
         self.skel.read_animations(animated, self.node_index)
         self.asset.frames_per_second = float(self.stage.GetTimeCodesPerSecond())
         return self.asset
+
+    def _shown(self, prim: Usd.Prim) -> bool:
+        """Visible, and of the default or render purpose (or one the reader was asked to include)."""
+        img = UsdGeom.Imageable(prim)
+        if img.ComputeVisibility(self.time) == UsdGeom.Tokens.invisible:
+            return False
+        return img.ComputePurpose() in (
+            UsdGeom.Tokens.default_,
+            UsdGeom.Tokens.render,
+            *self.purposes,
+        )
+
+    def _attach(self, prim: Usd.Prim, field: str, items: list, item) -> None:
+        """A camera or light on its parent node (or a node of its own when it has a transform)."""
+        items.append(item)
+        parent = self._node(prim.GetParent())
+        local, _ = self.xcache.GetLocalTransformation(prim)
+        if (
+            parent < 0
+            or getattr(self.asset.nodes[parent], field) >= 0
+            or not np.allclose(local, np.eye(4))
+        ):
+            parent = self._node(prim)
+        setattr(self.asset.nodes[parent], field, len(items) - 1)
+
+    def _point_instancer(self, pi: UsdGeom.PointInstancer) -> list[Sdf.Path]:
+        """One PointInstancer per prototype: its meshes, with the rows that draw them."""
+        idx, pos, rot, sc = usd_instances.read_point_instancer(pi, self.time)
+        node = self._node(pi.GetPrim())
+        protos = pi.GetPrototypesRel().GetTargets()
+        inv = np.linalg.inv(np.asarray(self.xcache.GetLocalToWorldTransform(pi.GetPrim())))
+        for k, path in enumerate(protos):
+            rows = idx == k
+            first = len(self.asset.meshes)
+            for prim in Usd.PrimRange(self.stage.GetPrimAtPath(path)):
+                if prim.IsA(UsdGeom.Mesh):
+                    rel = np.asarray(self.xcache.GetLocalToWorldTransform(prim)) @ inv
+                    self._mesh(prim, node, rel)
+            if len(self.asset.meshes) > first and rows.any():
+                self.asset.instancers.append(
+                    PointInstancer(
+                        node,
+                        list(range(first, len(self.asset.meshes))),
+                        pos[rows],
+                        rot[rows],
+                        sc[rows],
+                        str(pi.GetPath()),
+                    )
+                )
+        return list(protos)
 
     def _node(self, prim: Usd.Prim) -> int:
         """Index of the node for an Xformable ancestor chain (below the default prim)."""
@@ -118,7 +204,15 @@ class StageReader:
         self.node_index[prim.GetPath()] = len(self.asset.nodes) - 1
         return len(self.asset.nodes) - 1
 
-    def _mesh(self, prim: Usd.Prim) -> None:
+    def _mesh(
+        self, prim: Usd.Prim, node: int | None = None, local: np.ndarray | None = None
+    ) -> None:
+        """Reads a mesh; ``node``/``local``: its node and transform inside a point instancer."""
+        source = usd_instances.authoring_prim(prim)
+        if source != prim and source.GetPath() in self.prototype_meshes:
+            mesh = self.asset.meshes[self.prototype_meshes[source.GetPath()]]
+            mesh.instances.append(self._placement(prim, None, None))
+            return
         m = UsdGeom.Mesh(prim)
         t = self.time
         pts = m.GetPointsAttr().Get(t)
@@ -241,19 +335,26 @@ class StageReader:
         mesh.extras = _json(prim, "suture:gltfExtras")
         group = prim.GetCustomDataByKey("suture:gltfMesh")
         mesh.group = group if isinstance(group, str) else ""
-        # The mesh's own transform, if any, becomes a node of its own.
-        parent = self._node(prim.GetParent())
-        local, _ = self.xcache.GetLocalTransformation(prim)
+        mesh.node = self._placement(prim, node, local)
+        mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if mat:
+            mesh.material = self._material(mat)
+        if source != prim:  # the first instance of a prototype: stages author on the prototype
+            mesh.path = str(source.GetPath())
+            self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)
+        self.asset.meshes.append(mesh)
+
+    def _placement(self, prim: Usd.Prim, node: int | None, local: np.ndarray | None) -> int:
+        """The node a mesh hangs from; its own transform, if any, becomes a node of its own."""
+        parent = self._node(prim.GetParent()) if node is None else node
+        if local is None:
+            local, _ = self.xcache.GetLocalTransformation(prim)
         if not np.allclose(np.array(local), np.eye(4), rtol=0, atol=0):
             self.asset.nodes.append(
                 Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent)
             )
             parent = len(self.asset.nodes) - 1
-        mesh.node = parent
-        mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-        if mat:
-            mesh.material = self._material(mat)
-        self.asset.meshes.append(mesh)
+        return parent
 
     def _corner_values(self, pv, idx, flat_corner, flat_face, npoints, where) -> Indexed | None:
         values = pv.Get(self.time)
@@ -413,9 +514,13 @@ class StageReader:
             mat.occlusion = self._texture(oc)
 
 
-def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> Asset:
-    """The asset model of a composed stage."""
-    reader = StageReader(stage, path, time)
+def read_stage(
+    stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None, purposes: tuple[str, ...] = ()
+) -> Asset:
+    """The asset model of a composed stage: prims of the default and render purposes (and of
+    ``purposes``, e.g. ("proxy", "guide")) that are visible; references, payloads and the selected
+    variants as composed; instances read once, as prototypes placed at several nodes."""
+    reader = StageReader(stage, path, time, purposes)
     try:
         return reader.read()
     finally:  # the skeleton reader holds the reader's node method: free the stage without the GC

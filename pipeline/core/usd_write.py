@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
-from suture.pipeline.core import usd_skel
+from suture.pipeline.core import usd_cameras, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
 
 SLOT_INPUT = {
@@ -275,9 +275,13 @@ def write_asset_prims(
             write_material(stage, p, mat, asset, texture_paths)
             mat_paths.append(p)
     taken: dict[Sdf.Path, set[str]] = {}
+    groups = usd_instances.instanced_groups(asset)
+    shared = {m for members in groups.values() for m in members}
+    drawn = {m for inst in asset.instancers for m in inst.meshes}
     by_node: dict[int, list[int]] = {}
     for i, mesh in enumerate(asset.meshes):
-        by_node.setdefault(mesh.node, []).append(i)
+        if i not in shared and i not in drawn:
+            by_node.setdefault(mesh.node, []).append(i)
     mesh_prims: dict[int, Usd.Prim] = {}
 
     def define_meshes(parent: Sdf.Path, meshes: list[int]) -> None:
@@ -291,6 +295,23 @@ def write_asset_prims(
                 material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
                 UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
 
+    prototypes: dict[tuple[int, str], Sdf.Path] = {}
+    placed_at: dict[int, list[tuple[int, str]]] = {}
+    if groups:
+        scope = usd_instances.prototypes_scope(stage, root)
+        for key, members in groups.items():
+            label = _group_label(asset, members)
+            p = scope.AppendChild(prim_name(label, taken.setdefault(scope, set())))
+            UsdGeom.Xform.Define(stage, p)
+            define_meshes(p, members)
+            prototypes[key] = p
+            first = asset.meshes[members[0]]
+            for n in [first.node, *first.instances]:
+                placed_at.setdefault(n, []).append(key)
+    instancers_at: dict[int, list] = {}
+    for inst in asset.instancers:
+        instancers_at.setdefault(inst.node, []).append(inst)
+    parents = {n.parent for n in asset.nodes}
     node_paths: list[Sdf.Path | None] = []
     attached = []
     for i, node in enumerate(asset.nodes):
@@ -328,6 +349,38 @@ def write_asset_prims(
         node_paths.append(p)
         node.path = str(p)
         define_meshes(p, by_node.get(i, []))
+        alone = not (
+            by_node.get(i)
+            or i in parents
+            or i in skel_roots
+            or i in instancers_at
+            or node.camera >= 0
+            or node.light >= 0
+            or len(placed_at.get(i, [])) != 1
+        )
+        for key in placed_at.get(i, []):
+            if alone:  # the node itself is the instance
+                usd_instances.place(stage, p, prototypes[key])
+                continue
+            label = _group_label(asset, groups[key])
+            usd_instances.place(
+                stage, p.AppendChild(prim_name(label, taken.setdefault(p, set()))), prototypes[key]
+            )
+        for inst in instancers_at.get(i, []):
+            label = _group_label(asset, inst.meshes) + "_instances"
+            path = p.AppendChild(prim_name(label, taken.setdefault(p, set())))
+            _, proto = usd_instances.write_point_instancer(stage, path, inst)
+            define_meshes(proto, inst.meshes)
+        if node.camera >= 0:
+            cam = asset.cameras[node.camera]
+            usd_cameras.write_camera(
+                stage, p.AppendChild(prim_name(cam.name, taken.setdefault(p, set()))), cam
+            )
+        if node.light >= 0:
+            light = asset.lights[node.light]
+            usd_cameras.write_light(
+                stage, p.AppendChild(prim_name(light.name, taken.setdefault(p, set()))), light
+            )
     define_meshes(geom, by_node.get(-1, []))
     if attached:
         asset.warnings.append(
@@ -335,6 +388,11 @@ def write_asset_prims(
         )
     usd_skel.write_skeletons(stage, asset, plans, node_paths, geom, mesh_prims)
     usd_skel.write_animation(stage, asset, plans, node_paths, stage.GetPrimAtPath(root))
+
+
+def _group_label(asset: Asset, members: list[int]) -> str:
+    first = asset.meshes[members[0]]
+    return first.group.split("#")[0] if first.group else first.name
 
 
 def set_stage_metadata(stage: Usd.Stage, asset: Asset, root_name: str) -> None:

@@ -277,10 +277,7 @@ class _Builder:
         animated = gltf_scene.animated_nodes(a)
         for i, node in enumerate(a.nodes):
             n: dict = {"name": node.name}
-            if i in animated:
-                n.update(gltf_scene.trs_fields(node.matrix))
-            elif not np.array_equal(node.matrix, np.eye(4)):
-                n["matrix"] = [float(x) for x in node.matrix.reshape(-1)]
+            n.update(gltf_scene.transform_fields(node.matrix, i in animated))
             if node.extras:
                 n["extras"] = node.extras
             if node.camera >= 0:
@@ -289,6 +286,7 @@ class _Builder:
                 n["extensions"] = {"KHR_lights_punctual": {"light": node.light}}
             node_list.append(n)
         weight_node: dict[int, int] = {}
+        instancer_of = {m: inst for inst in a.instancers for m in inst.meshes}
         for (node, _), members in groups.items():
             first = a.meshes[members[0]]
             gm: dict = {
@@ -317,6 +315,11 @@ class _Builder:
                     node_list[holder]["skin"] = first.skin.skin
                 if first.morph_targets and place >= 0:
                     weight_node[place] = holder
+                inst = instancer_of.get(members[0])
+                if inst is not None:
+                    node_list[holder].setdefault("extensions", {})["EXT_mesh_gpu_instancing"] = (
+                        gltf_scene.gpu_instancing(self, inst)
+                    )
         parents = {c for n in node_list for c in n.get("children", [])}
         for i, node in enumerate(a.nodes):
             if node.parent >= 0:

@@ -4,8 +4,8 @@ skins, animations, cameras and KHR_lights_punctual."""
 from __future__ import annotations
 
 import numpy as np
-from suture.pipeline.core.model import Asset, Mesh
-from suture.pipeline.core.transforms import decompose
+from suture.pipeline.core.model import Asset, Mesh, PointInstancer
+from suture.pipeline.core.transforms import compose, decompose
 
 FLOAT, UBYTE, USHORT = 5126, 5121, 5123
 ARRAY_BUFFER = 34962
@@ -47,8 +47,14 @@ def animated_nodes(asset: Asset) -> set[int]:
     return {c.node for a in asset.animations for c in a.channels if c.path != "weights"}
 
 
-def trs_fields(matrix: np.ndarray) -> dict:
+def transform_fields(matrix: np.ndarray, animated: bool) -> dict:
+    """A node's transform: TRS when it reproduces the matrix (or the node is animated, which
+    glTF requires), else the matrix; nothing for the identity."""
+    if np.array_equal(matrix, np.eye(4)):
+        return {}
     t, r, s = decompose(matrix)
+    if not animated and not np.allclose(compose(t, r, s), matrix, rtol=0, atol=1e-12):
+        return {"matrix": [float(x) for x in matrix.reshape(-1)]}
     out = {}
     if np.any(t != 0):
         out["translation"] = [float(x) for x in t]
@@ -57,6 +63,16 @@ def trs_fields(matrix: np.ndarray) -> dict:
     if np.any(s != 1):
         out["scale"] = [float(x) for x in s]
     return out
+
+
+def gpu_instancing(builder, inst: PointInstancer) -> dict:
+    """EXT_mesh_gpu_instancing of a point instancer: per-instance TRS accessors."""
+    attrs = {
+        "TRANSLATION": builder.accessor(inst.translations.astype(np.float32), FLOAT, None),
+        "ROTATION": builder.accessor(inst.rotations.astype(np.float32), FLOAT, None),
+        "SCALE": builder.accessor(inst.scales.astype(np.float32), FLOAT, None),
+    }
+    return {"attributes": attrs}
 
 
 def skins(builder, asset: Asset) -> list[dict]:

@@ -22,8 +22,8 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     mtl = out.with_suffix(".mtl")
     parts = [f"# suture\nmtllib {mtl.name}\n"] if asset.materials else ["# suture\n"]
     base_v = base_t = base_n = 0
-    for mesh in asset.meshes:
-        w = asset.world_matrix(mesh.node) if mesh.node >= 0 else np.eye(4)
+    placed = [(m, w) for i, m in enumerate(asset.meshes) for w in asset.placements(i)]
+    for mesh, w in placed:  # OBJ has no instancing: each placement is written out
         pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
         parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))
         uv = mesh.uv_sets.get("st") or next(iter(mesh.uv_sets.values()), None)

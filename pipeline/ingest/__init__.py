@@ -40,7 +40,7 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
         with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
-            asset = read_stage(open_stage(p), p)
+            asset = read_stage(open_stage(p), p, purposes=options.include_purposes)
         asset.warnings.extend(d.warning for d in diagnostics)
         return asset
     raise InputError(

@@ -15,6 +15,7 @@ from suture.pipeline.core.model import (
     Mesh,
     MorphTarget,
     Node,
+    PointInstancer,
     Sampler,
     SkinWeights,
     Texture,
@@ -34,7 +35,12 @@ FILTER = {
     9986: "nearest_mipmap_linear",
     9987: "linear_mipmap_linear",
 }
-KNOWN_EXTENSIONS = {"KHR_texture_transform", "KHR_mesh_quantization", "KHR_lights_punctual"}
+KNOWN_EXTENSIONS = {
+    "KHR_texture_transform",
+    "KHR_mesh_quantization",
+    "KHR_lights_punctual",
+    "EXT_mesh_gpu_instancing",
+}
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -349,15 +355,20 @@ class _Reader:
                 ):
                     self.fail(f"node {i} refers to a missing skin {skin!r}")
                 weights = n.get("weights")
-                # one prototype per (mesh, skin, default weights); a node whose weights are
-                # animated keeps a mesh of its own
-                key = (m, skin, json.dumps(weights), i if i in animated_weights else -1)
+                gm = self.doc["meshes"][m]
+                morphed = any(p.get("targets") for p in gm["primitives"])
+                gpu = (n.get("extensions") or {}).get("EXT_mesh_gpu_instancing")
+                # one prototype per mesh used by several nodes; skinned, morphed and GPU-instanced
+                # uses keep meshes of their own
+                own = skin != -1 or morphed or gpu is not None or i in animated_weights
+                key = (m, i if own else -1)
                 if key in self.placed:
                     for mesh in self.placed[key]:
                         mesh.instances.append(me)
                 else:
                     self.placed[key] = self._mesh(m, me, skin, weights)
-                gm = self.doc["meshes"][m]
+                if gpu is not None:
+                    self._gpu_instances(gpu, me, self.placed[key], f"node {i}")
                 self.morph_counts[me] = max(
                     (len(p.get("targets", [])) for p in gm["primitives"]), default=0
                 )
@@ -365,6 +376,37 @@ class _Reader:
         for m in range(len(self.doc.get("meshes", []))):
             if m not in used_meshes:
                 self._mesh(m, -1, -1, None)
+
+    def _gpu_instances(self, ext: dict, node: int, meshes: list[Mesh], what: str) -> None:
+        """EXT_mesh_gpu_instancing: a point instancer drawing the node's mesh."""
+        attrs = ext.get("attributes") or {}
+        rows = {}
+        for key, width in (("TRANSLATION", 3), ("ROTATION", 4), ("SCALE", 3)):
+            if key in attrs:
+                data = np.asarray(self.accessor(attrs[key]), dtype=np.float64)
+                if data.ndim != 2 or data.shape[1] != width or not np.all(np.isfinite(data)):
+                    self.fail(f"{what}: EXT_mesh_gpu_instancing {key} must be finite VEC{width}")
+                rows[key] = data
+        counts = {len(v) for v in rows.values()}
+        if len(counts) != 1:
+            self.fail(
+                f"{what}: EXT_mesh_gpu_instancing attributes differ in count ({sorted(counts)})"
+            )
+        n = counts.pop()
+        rot = rows.get("ROTATION", np.tile([0.0, 0, 0, 1], (n, 1)))
+        norm = np.linalg.norm(rot, axis=1, keepdims=True)
+        if np.any(norm == 0):
+            self.fail(f"{what}: EXT_mesh_gpu_instancing ROTATION has a zero quaternion")
+        first = len(self.asset.meshes) - len(meshes)
+        self.asset.instancers.append(
+            PointInstancer(
+                node=node,
+                meshes=list(range(first, first + len(meshes))),
+                translations=rows.get("TRANSLATION", np.zeros((n, 3))),
+                rotations=rot / norm,
+                scales=rows.get("SCALE", np.ones((n, 3))),
+            )
+        )
 
     def _mesh(self, index: int, node: int, skin: int, weights) -> list[Mesh]:
         gmesh = self.doc["meshes"][index]
@@ -576,7 +618,9 @@ def _apply_uv_transform(uv: Indexed, xf: np.ndarray) -> Indexed:
 
 def read_gltf(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads a .gltf or .glb file into the model."""
-    return _Reader(Path(path), options.allow_external).read()
+    asset = _Reader(Path(path), options.allow_external).read()
+    asset.frames_per_second = float(options.fps)
+    return asset
 
 
 def json_dumps(value) -> str:

@@ -70,62 +70,68 @@ class RenderScene:
         have_clusters = all("clusterId" in m.attributes for m in asset.meshes)
         have_colors = any(m.colors is not None for m in asset.meshes)
         base_id = 0
-        for m in asset.meshes:
-            w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
-            pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
-            t = pts[m.triangles]
-            tris.append(t)
-            g = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-            g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-30)
-            if m.normals is not None:
-                nrm = (
-                    m.normals.corners().reshape(-1, 3, 3).astype(np.float64)
-                    @ np.linalg.inv(w[:3, :3]).T
+        for index, m in enumerate(asset.meshes):
+            for w in asset.placements(index):  # every instance is drawn
+                pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+                t = pts[m.triangles]
+                tris.append(t)
+                g = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+                g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-30)
+                if m.normals is not None:
+                    nrm = (
+                        m.normals.corners().reshape(-1, 3, 3).astype(np.float64)
+                        @ np.linalg.inv(w[:3, :3]).T
+                    )
+                    nrm /= np.maximum(np.linalg.norm(nrm, axis=2, keepdims=True), 1e-30)
+                else:
+                    nrm = np.repeat(g[:, None, :], 3, axis=1)
+                norms.append(nrm.astype(np.float32))
+                uv = m.uv_sets.get("st") or next(iter(m.uv_sets.values()), None)
+                uvs.append(
+                    uv.corners().reshape(-1, 3, 2) if uv is not None else np.zeros((len(t), 3, 2))
                 )
-                nrm /= np.maximum(np.linalg.norm(nrm, axis=2, keepdims=True), 1e-30)
-            else:
-                nrm = np.repeat(g[:, None, :], 3, axis=1)
-            norms.append(nrm.astype(np.float32))
-            uv = m.uv_sets.get("st") or next(iter(m.uv_sets.values()), None)
-            uvs.append(
-                uv.corners().reshape(-1, 3, 2) if uv is not None else np.zeros((len(t), 3, 2))
-            )
-            if have_colors:
-                c = (
-                    m.colors.corners()[:, :3].reshape(-1, 3, 3)
-                    if m.colors is not None
-                    else np.ones((len(t), 3, 3))
-                )
-                cols.append(c.astype(np.float32))
-            if have_clusters:
-                clusters.append(
-                    m.attributes["clusterId"].corners().reshape(-1)[::3].astype(np.int64)
-                )
-            else:
-                clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
-                base_id += len(t)
-            cmap = continuity.get(m.path)
-            key = m.material if cmap is None else (m.material, m.path)
-            if key not in cache:
-                look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))
-                if m.material >= 0:
-                    mat = asset.materials[m.material]
-                    look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
-                    if mat.base_color is not None:
-                        tex = asset.textures[mat.base_color.texture]
-                        img = read_texture(tex)
-                        look.texture = srgb_to_linear(
-                            img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
-                        )
-                        look.wrap = (mat.base_color.sampler.wrap_s, mat.base_color.sampler.wrap_t)
-                        if cmap is not None and look.texture.shape[:2] == (cmap.height, cmap.width):
-                            look.continuity = cmap
-                cache[key] = len(looks)
-                looks.append(look)
-            look_of.append(np.full(len(t), cache[key], dtype=np.int64))
-            textured = uv is not None and looks[cache[key]].texture is not None
-            charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.full(len(t), -1, np.int64))  # fmt: skip
-            mesh_of.append(np.full(len(t), len(mesh_of), np.int64))
+                if have_colors:
+                    c = (
+                        m.colors.corners()[:, :3].reshape(-1, 3, 3)
+                        if m.colors is not None
+                        else np.ones((len(t), 3, 3))
+                    )
+                    cols.append(c.astype(np.float32))
+                if have_clusters:
+                    clusters.append(
+                        m.attributes["clusterId"].corners().reshape(-1)[::3].astype(np.int64)
+                    )
+                else:
+                    clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
+                    base_id += len(t)
+                cmap = continuity.get(m.path)
+                key = m.material if cmap is None else (m.material, m.path)
+                if key not in cache:
+                    look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))
+                    if m.material >= 0:
+                        mat = asset.materials[m.material]
+                        look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
+                        if mat.base_color is not None:
+                            tex = asset.textures[mat.base_color.texture]
+                            img = read_texture(tex)
+                            look.texture = srgb_to_linear(
+                                img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
+                            )
+                            look.wrap = (
+                                mat.base_color.sampler.wrap_s,
+                                mat.base_color.sampler.wrap_t,
+                            )
+                            if cmap is not None and look.texture.shape[:2] == (
+                                cmap.height,
+                                cmap.width,
+                            ):
+                                look.continuity = cmap
+                    cache[key] = len(looks)
+                    looks.append(look)
+                look_of.append(np.full(len(t), cache[key], dtype=np.int64))
+                textured = uv is not None and looks[cache[key]].texture is not None
+                charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.full(len(t), -1, np.int64))  # fmt: skip
+                mesh_of.append(np.full(len(t), len(mesh_of), np.int64))
         # UVs of different charts or materials are unrelated, so interpolating them gives texels of
         # neither: a cluster is split where its triangles change mesh, chart or look.
         region = np.stack(

@@ -15,6 +15,7 @@ from suture.pipeline.core.errors import OptionError, OutputExists
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
+from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.render.camera import Camera, check_view, framed, from_usd
 from suture.pipeline.render.irender import MAX_PASSES, render_irender, render_reference
@@ -148,8 +149,7 @@ def load(
         samples = sorted(
             {
                 s
-                for prim in stage.Traverse()
-                if prim.IsA(UsdGeom.Mesh)
+                for prim, _ in mesh_prims(stage)
                 for s in UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples()
             }
         )
