@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+from importlib import resources
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdLux
@@ -190,6 +192,19 @@ def test_inspect_lists_the_scene(tmp_path, run):
     assert r.code == 0 and "  lights: bulb (point), lamp (spot), sun (directional)" in r.out
     r = run("inspect", src, "--json")
     assert json.loads(r.out)["scene"]["lights"] == list(s.lights)
+    spec = json.loads((resources.files("suture.schemas") / "inspect.schema.json").read_text())
+    jsonschema.validate(json.loads(r.out), spec)
+
+
+def test_inspect_lists_skins_and_clips(corpus, run):
+    src = corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
+    r = run("inspect", src)
+    assert "  skin Armature: 19 joints" in r.out
+    assert "  animation animation_0: 0 .. 2 s, 57 channels, 2793 keys" in r.out
+    rep = json.loads(run("inspect", src, "--json").out)
+    spec = json.loads((resources.files("suture.schemas") / "inspect.schema.json").read_text())
+    jsonschema.validate(rep, spec)
+    assert rep["scene"]["skins"] == [{"name": "Armature", "joints": 19, "path": ""}]
 
 
 def test_convert_purpose_flag(tmp_path, run):
