@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, say
+from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say
 from suture.pipeline.cages.stage import (
     BindOptions,
     DeformOptions,
@@ -55,7 +55,10 @@ def cage_group() -> None:
 def bind_cmd(asset: Path, cages_file: Path, coords: str, per_cage: Path | None, h: float, distance: str,
              force: bool, as_json: bool) -> None:  # fmt: skip
     """Bind every mesh of ASSET to the cages; writes cage.usdc (cage prims and sparse bindings)."""
-    r = bind_asset(asset, cages_file, BindOptions(coords, per_cage, h, distance, force))
+    with progress_for("cage bind") as progress:
+        r = bind_asset(
+            asset, cages_file, BindOptions(coords, per_cage, h, distance, force), progress
+        )
     if as_json:
         emit_json(r.report())
         return

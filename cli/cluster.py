@@ -71,9 +71,8 @@ def cluster_cmd(asset: Path, channels: str, thresholds: str, viewpoints: int, ma
         preview=preview,
         force=force,
     )
-    progress = progress_for("cluster")
-    r = cluster_asset(root.parent, opts, progress)
-    progress.done()
+    with progress_for("cluster") as progress:
+        r = cluster_asset(root.parent, opts, progress)
     for w in r.warnings:
         warn(w)
     if as_json:

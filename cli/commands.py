@@ -107,10 +107,9 @@ def unwrap_cmd(
     asset: Path, resolution: int, padding: int, bake_field: bool, force: bool, as_json: bool
 ) -> None:
     """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in uv.usdc."""
-    progress = progress_for("unwrap")
     opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force)
-    r = unwrap_asset(asset, opts, progress)
-    progress.done()
+    with progress_for("unwrap") as progress:
+        r = unwrap_asset(asset, opts, progress)
     if as_json:
         emit_json(r.report())
         return

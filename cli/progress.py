@@ -1,27 +1,59 @@
-"""Progress on stderr: shown only on a terminal and without --quiet."""
+"""Progress on stderr with rich: shown only on a terminal and without --quiet."""
 
 from __future__ import annotations
 
 import sys
-import time
+
+
+def enabled(quiet: bool) -> bool:
+    """Whether progress is drawn: stderr is a terminal and --quiet was not given."""
+    return not quiet and sys.stderr.isatty()
+
+
+def bars():
+    """A started rich Progress on stderr: description, bar, i/n, elapsed and ETA."""
+    from rich.console import Console  # deferred: rich is imported only to draw on a terminal
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    out = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True), transient=True,
+                   refresh_per_second=10)  # fmt: skip
+    out.start()
+    return out
 
 
 class Progress:
-    """``progress(i, n, label)`` callable that redraws one stderr line, at most 10 times a second."""
+    """``progress(i, n, label)`` callable of a long stage (called before item ``i`` of ``n``): one bar;
+    a context manager that clears it."""
 
     def __init__(self, quiet: bool, title: str) -> None:
-        self.enabled = not quiet and sys.stderr.isatty()
+        self.enabled = enabled(quiet)
         self.title = title
-        self.last = 0.0
+        self.bars = None
 
     def __call__(self, i: int, n: int, label: str = "") -> None:
-        if not self.enabled or time.monotonic() - self.last < 0.1:
+        if not self.enabled:
             return
-        self.last = time.monotonic()
-        sys.stderr.write(f"\r\033[K{self.title}: {i + 1}/{n} {label}"[:200])
-        sys.stderr.flush()
+        if self.bars is None:
+            self.bars = bars()
+            self.task = self.bars.add_task(self.title, total=n)
+        self.bars.update(self.task, completed=i, total=n, description=f"{self.title}: {label}"[:80])
 
     def done(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
+        if self.bars is not None:
+            self.bars.stop()
+            self.bars = None
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.done()
+

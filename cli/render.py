@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, say
+from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say
 from suture.pipeline.core.errors import UsageError
 from suture.pipeline.render.stage import AOVS, MODES, RenderOptions, compare, render_to
 
@@ -120,7 +120,8 @@ def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int,
                          ao_samples=ao_samples, ao_radius=ao_radius, background=_background(background), time=time_code,
                          threads=threads, aov=aov, force=force)  # fmt: skip
     if compare_flag:
-        rep = compare(asset, out, opts)
+        with progress_for("render --compare") as progress:
+            rep = compare(asset, out, opts, progress)
         if as_json:
             emit_json(rep.report())
             return
@@ -129,7 +130,8 @@ def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int,
             f"PSNR {rep.psnr} dB, mean FLIP {rep.mean_flip}, {rep.passes} passes, evaluated {rep.evaluated_fraction:.1%}, speedup {rep.speedup}x"
         )
         return
-    stats = render_to(asset, out, opts, stats_path).stats
+    with progress_for("render") as progress:
+        stats = render_to(asset, out, opts, stats_path, progress).stats
     if as_json:
         emit_json(stats)
         return

@@ -74,11 +74,9 @@ def seams_group() -> None:
 def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | None, border: int, mips: bool,
               mirror_fix: bool, force: bool, as_json: bool) -> None:  # fmt: skip
     """Build the continuity map of every textured mesh: sidecar files in ASSET/textures and seams.usda."""
-    progress = progress_for("seams build")
-    r = build_asset(
-        asset, BuildOptions(uv_set, texture, resolution, border, mips, mirror_fix, force), progress
-    )
-    progress.done()
+    opts = BuildOptions(uv_set, texture, resolution, border, mips, mirror_fix, force)
+    with progress_for("seams build") as progress:
+        r = build_asset(asset, opts, progress)
     if as_json:
         emit_json(r.report())
         return
@@ -100,7 +98,8 @@ def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | N
 @common
 def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
     """Cross-seam RGB difference (0-255) of each textured mesh, plain bilinear, 2-pixel dilation, continuity map."""
-    r = measure_asset(asset, MeasureOptions(uv_set))
+    with progress_for("seams measure") as progress:
+        r = measure_asset(asset, MeasureOptions(uv_set), progress)
     if as_json:
         emit_json(r.report())
         return
@@ -136,11 +135,9 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
 def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: str, seed: int, border: int,
                  force: bool, as_json: bool) -> None:  # fmt: skip
     """Run Gray-Scott reaction-diffusion in texture space, reading across seams (thesis 3.6)."""
-    progress = progress_for("seams simulate")
-    r = simulate_asset(
-        asset, out, SimulateOptions(mesh, steps, through, seed, border, force), progress
-    )
-    progress.done()
+    opts = SimulateOptions(mesh, steps, through, seed, border, force)
+    with progress_for("seams simulate") as progress:
+        r = simulate_asset(asset, out, opts, progress)
     if as_json:
         emit_json(r.report())
         return
@@ -163,7 +160,8 @@ def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: 
 def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
     """Write a seam-aware padded copy of the base-colour texture: gutter texels filled from the twin chart
     and solved so plain bilinear filtering agrees across seams; chart texels are untouched."""
-    r = bake_asset(asset, out, BakeOptions(mesh, border, force))
+    with progress_for("seams bake") as progress:
+        r = bake_asset(asset, out, BakeOptions(mesh, border, force), progress)
     say(
         f"wrote {r.output} ({r.size[0]}x{r.size[1]}, {r.border_texels} border texels from twin charts)"
     )

@@ -414,8 +414,9 @@ class Rig:
         a, b = self.cages[ci], self.cages[cj]
         return a.borders.get(b.name, b.borders.get(a.name))
 
-    def bind(self, points: np.ndarray) -> Binding:
-        """The smooth transformation S (Eq. 10) of every point, as sparse weights."""
+    def bind(self, points: np.ndarray, progress=None) -> Binding:
+        """The smooth transformation S (Eq. 10) of every point, as sparse weights; ``progress(i, n,
+        cage name)`` is called before each cage."""
         points = np.asarray(points, float)
         leaf = self.leaf_of(points)
         if (leaf < 0).any():
@@ -427,6 +428,8 @@ class Rig:
         blocks: list[WeightBlock] = []
         b_all = np.ones(len(points))
         for ci, cage in enumerate(self.cages):
+            if progress:
+                progress(ci, len(self.cages), cage.name)
             rows = np.nonzero(leaf == ci)[0]
             if not len(rows):
                 continue

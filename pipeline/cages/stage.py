@@ -120,9 +120,10 @@ def _rig_path(stage):
 
 
 def bind_asset(
-    asset_dir: Path, cages_file: Path, options: BindOptions = BindOptions()
+    asset_dir: Path, cages_file: Path, options: BindOptions = BindOptions(), progress=None
 ) -> BindResult:
-    """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``."""
+    """Binds every mesh of the asset to the rig in ``cages_file``; writes ``cage.usdc``;
+    ``progress(i, n, label)`` is called before each cage of each mesh."""
     root = root_layer_path(asset_dir)
     settings = options.cage_settings()
     rig = Rig.load(cages_file, coords=options.coords, per_cage=settings, distance=options.distance)
@@ -133,9 +134,9 @@ def bind_asset(
     stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER])
     meshes = _mesh_points(stage)
     bindings = []
-    for prim, pts, _ in meshes:
+    for k, (prim, pts, _) in enumerate(meshes):
         try:
-            bindings.append(rig.bind(pts))
+            bindings.append(rig.bind(pts, _per_mesh(progress, k, len(meshes), prim.GetName())))
         except InputError as e:
             raise InputError(f"mesh {prim.GetPath()}: {e.problem}", cages_file) from None
 
@@ -162,6 +163,13 @@ def bind_asset(
             for (prim, _, _), bd in zip(meshes, bindings, strict=True)
         ),
     )
+
+
+def _per_mesh(progress, k: int, count: int, mesh: str):
+    """Mesh ``k`` of ``count``'s share of a per-cage ``progress`` callback."""
+    if progress is None:
+        return None
+    return lambda i, n, cage: progress(k * n + i, count * n, f"{mesh}: cage {cage}")
 
 
 def _author_rig(st, rig: Rig) -> list:

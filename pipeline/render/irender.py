@@ -121,8 +121,10 @@ def pyramid(
     evaluate: bool,
     force: bool = False,
     upto: int | None = None,
+    progress=None,
 ):
     """Runs the passes; returns (final records cropped to the image, per-pass counts, last-pass kinds).
+    ``progress(i, n, label)`` is called before each pass.
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
     and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
@@ -133,6 +135,8 @@ def pyramid(
     step = 2 ** (passes - 1)
     j, i = np.mgrid[0:m0, 0:n0]
     src = store.index((i * step).ravel(), (j * step).ravel())
+    if progress:
+        progress(0, passes, "pass 1")
     get(src)
     f = np.ascontiguousarray(store.f(src)[:, :cols]) if evaluate else None
     key = store.i(src)
@@ -144,7 +148,9 @@ def pyramid(
     normal = NORMAL.start if evaluate else 0
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
-    for _ in range(1, passes if upto is None else upto):
+    for k in range(1, passes if upto is None else upto):
+        if progress:
+            progress(k, passes, f"pass {k + 1}")
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
         f, key, kinds = _native.upsample(
@@ -303,12 +309,17 @@ def choose_passes(
     }
 
 
-def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bool = False):
-    """(final records, kinds of the last pass, stats); ``passes``: 1..MAX_PASSES or "auto"."""
+def render_irender(
+    ev: Evaluator, passes: int | str = "auto", force_evaluate: bool = False, progress=None
+):
+    """(final records, kinds of the last pass, stats); ``passes``: 1..MAX_PASSES or "auto";
+    ``progress(i, n, label)`` hears of pass control and each pass."""
     s = ev.s
     t0 = time.perf_counter()
     control = None
     if passes == "auto":
+        if progress:
+            progress(0, 1, "pass control")
         cheap, control = reference_is_cheap(ev)
         if cheap:
             passes = 1
@@ -320,6 +331,8 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
             passes, control = choose_passes(store, s.width, s.height)
     t1 = time.perf_counter()
     if passes == 1:  # one pass is the reference: every pixel evaluated, in one batch
+        if progress:
+            progress(0, 1, "pass 1 (every pixel)")
         jj, ii = np.mgrid[0 : s.height, 0 : s.width]
         if store is None:
             rec = ev.evaluate(ii.ravel(), jj.ravel())
@@ -347,7 +360,7 @@ def render_irender(ev: Evaluator, passes: int | str = "auto", force_evaluate: bo
         ]
     else:
         rec, counts, kinds = pyramid(
-            store, s.width, s.height, passes, evaluate=True, force=force_evaluate
+            store, s.width, s.height, passes, evaluate=True, force=force_evaluate, progress=progress
         )
     t2 = time.perf_counter()
     stats = {

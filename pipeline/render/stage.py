@@ -232,15 +232,17 @@ def aov_image(
     return out.reshape(h, w, 4)
 
 
-def run(asset_path: Path, opts: RenderOptions) -> Render:
-    """Renders in ``opts.mode`` (nothing written)."""
+def run(asset_path: Path, opts: RenderOptions, progress=None) -> Render:
+    """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass."""
     t0 = time.perf_counter()
     ev, scene, info = make_evaluator(asset_path, opts)
     t1 = time.perf_counter()
     if opts.mode == "reference":
+        if progress:
+            progress(0, 1, "reference")
         rec, kinds, stats = render_reference(ev)
     else:
-        rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate)
+        rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate, progress)
     t2 = time.perf_counter()
     image = shade(scene, ev.s, rec).reshape(opts.height, opts.width, 4)
     t3 = time.perf_counter()
@@ -269,13 +271,14 @@ def render_to(
     out: Path,
     opts: RenderOptions = RenderOptions(),
     stats_path: Path | None = None,
+    progress=None,
 ) -> Render:
     """Renders ``opts.aov`` to ``out`` (.exr linear with the settings as metadata, .png sRGB), and the
     stats as JSON to ``stats_path``."""
     for p in (out, stats_path):
         if p is not None and Path(p).exists() and not opts.force:
             raise OutputExists(p)
-    r = run(asset_path, opts)
+    r = run(asset_path, opts, progress)
     write(out, r.aov(opts.aov), settings_metadata(opts, r.stats) | {"aov": opts.aov}, force=opts.force,
           linear_data=opts.aov != "beauty")  # fmt: skip
     if stats_path is not None:
@@ -284,15 +287,16 @@ def render_to(
 
 
 def compare(
-    asset_path: Path, out_dir: Path, opts: RenderOptions = RenderOptions()
+    asset_path: Path, out_dir: Path, opts: RenderOptions = RenderOptions(), progress=None
 ) -> CompareResult:
-    """Reference and I-Render of the same view, the FLIP error map, the R/I/E mask and compare.json."""
+    """Reference and I-Render of the same view, the FLIP error map, the R/I/E mask and compare.json;
+    ``progress(i, n, label)`` hears of each render's passes."""
     out_dir = Path(out_dir)
     existing = [out_dir / n for n in COMPARE_FILES if (out_dir / n).exists()]
     if existing and not opts.force:
         raise OutputExists(existing[0])
-    ref = run(asset_path, replace(opts, mode="reference"))
-    ir = run(asset_path, replace(opts, mode="irender"))
+    ref = run(asset_path, replace(opts, mode="reference"), _labelled(progress, "reference"))
+    ir = run(asset_path, replace(opts, mode="irender"), _labelled(progress, "I-Render"))
     m = metrics(ref.image, ir.image)
     for name, r in (("reference", ref), ("irender", ir)):
         meta = settings_metadata(replace(opts, mode=r.stats["mode"]), r.stats)
@@ -316,3 +320,10 @@ def compare(
         json.dumps(result.report(), indent=2, sort_keys=True) + "\n"
     )
     return result
+
+
+def _labelled(progress, prefix: str):
+    """``progress`` with ``prefix`` before each label."""
+    if progress is None:
+        return None
+    return lambda i, n, label: progress(i, n, f"{prefix} {label}")

@@ -56,10 +56,14 @@ def measure_texture(
     return report
 
 
-def measure_meshes(asset, uv_set: str = "st") -> list[dict]:
-    """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``."""
+def measure_meshes(asset, uv_set: str = "st", progress=None) -> list[dict]:
+    """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
+    (``progress(i, n, label)`` before each)."""
     meshes = []
-    for m, ref in asset.base_color_meshes(uv_set):
+    todo = asset.base_color_meshes(uv_set)
+    for i, (m, ref) in enumerate(todo):
+        if progress:
+            progress(i, len(todo), m.name)
         tex = asset.textures[ref.texture]
         img = read_texture(tex)
         pairs = seam_pairs(m, uv_set)

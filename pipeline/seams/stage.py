@@ -34,6 +34,7 @@ from suture.pipeline.seams.travelers import build as build_travelers
 LAYER = "seams.usda"
 MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
 BIJECTIVE = "st_bijective"  # the mirror fix's UV set
+PHASES = 3  # of building one map, for progress: sewing table, Traveler's Map, sidecars
 Progress = Callable[[int, int, str], None]
 
 
@@ -140,7 +141,7 @@ def build_asset(
     asset_dir: Path, options: BuildOptions = BuildOptions(), progress: Progress | None = None
 ) -> BuildResult:
     """Builds, writes and references the continuity maps. ``progress(i, n, label)`` is called before
-    each map."""
+    each phase (sewing table, Traveler's Map, sidecars) of each map."""
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
     asset = ingest.load(root)
@@ -148,17 +149,18 @@ def build_asset(
     charts: dict = {}
     maps = []
     for step, plan in enumerate(plans):
-        if progress:
-            progress(
-                step,
-                len(plans),
-                f"{plan.mesh.name} level {plan.level} ({plan.width}x{plan.height})",
-            )
+        label = f"{plan.mesh.name} level {plan.level} ({plan.width}x{plan.height})"
+
+        def phase(k: int, what: str, step=step, label=label) -> None:
+            if progress:
+                progress(PHASES * step + k, PHASES * len(plans), f"{label}: {what}")
+
         maps.append(
             _build_map(
-                plan, folder, options.border, charts, fixes.get(plan.mesh.path or plan.mesh.name)
+                plan, folder, options.border, charts, fixes.get(plan.mesh.path or plan.mesh.name),
+                phase,
             )
-        )
+        )  # fmt: skip
     layer = write_stage_layer(
         root.parent, LAYER, lambda st: _author(st, root, maps, fixes, options.border), options.force
     )
@@ -202,9 +204,11 @@ def _plan(
 
 
 def _build_map(
-    plan: _Plan, folder: Path, border: int, charts: dict, fix: MirrorFix | None
+    plan: _Plan, folder: Path, border: int, charts: dict, fix: MirrorFix | None, phase=None
 ) -> MapReport:
-    """Builds and writes one map's sidecars; ``charts`` caches each mesh's chart labels across levels."""
+    """Builds and writes one map's sidecars; ``charts`` caches each mesh's chart labels across levels;
+    ``phase(k, name)`` hears of each of the PHASES."""
+    phase = phase or (lambda k, name: None)
     m, lw, lh, uv_set = plan.mesh, plan.width, plan.height, plan.uv_set
     t0 = time.perf_counter()
     key = (m.path or m.name, uv_set)
@@ -214,10 +218,13 @@ def _build_map(
     n_charts, labels, outside = charts[key]
     overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
     excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
+    phase(0, "sewing table")
     table = build_table(m, lw, lh, uv_set, excluded, labels)
+    phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
     meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
             "texture": plan.texture.name, "level": plan.level}  # fmt: skip
+    phase(2, "sidecars")
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
     covered = np.unique(table.chart[table.chart >= 0])
@@ -341,9 +348,12 @@ class MeasureResult(Result):
     ]  # per mesh: plain_bilinear, dilation_2px, baked, continuity_map reports
 
 
-def measure_asset(path: Path, options: MeasureOptions = MeasureOptions()) -> MeasureResult:
-    """The cross-seam difference of every textured mesh with seams, filtered four ways."""
-    meshes = measure_meshes(ingest.load(path), options.uv_set)
+def measure_asset(
+    path: Path, options: MeasureOptions = MeasureOptions(), progress: Progress | None = None
+) -> MeasureResult:
+    """The cross-seam difference of every textured mesh with seams, filtered four ways;
+    ``progress(i, n, label)`` is called before each mesh."""
+    meshes = measure_meshes(ingest.load(path), options.uv_set, progress)
     if not meshes:
         raise InputError(
             f"no mesh with seams and a base-colour texture on UV set '{options.uv_set}'", path
@@ -372,11 +382,21 @@ def _image_format(out: Path) -> str:
     return "float" if out.suffix.lower() == ".exr" else "uint8"
 
 
-def bake_asset(asset_dir: Path, out: Path, options: BakeOptions = BakeOptions()) -> BakeResult:
-    """A seam-aware padded copy of the mesh's base-colour texture, written to ``out``."""
+def bake_asset(
+    asset_dir: Path,
+    out: Path,
+    options: BakeOptions = BakeOptions(),
+    progress: Progress | None = None,
+) -> BakeResult:
+    """A seam-aware padded copy of the mesh's base-colour texture, written to ``out``;
+    ``progress(i, n, label)`` hears of each phase."""
     check_writable(out, options.force)
+    step = progress or (lambda i, n, label: None)
+    step(0, 3, "continuity map")
     cmap = ContinuityMap.load(asset_dir, options.mesh)
+    step(1, 3, "traveler's map")
     tm = cmap.travelers(options.border)
+    step(2, 3, "least-squares solve")
     write_image(out, bake_solved(cmap.texture, cmap.pairs, tm, cmap.wrap), _image_format(out))
     return BakeResult(
         output=out, size=(cmap.width, cmap.height), border_texels=int((tm.seam >= 0).sum())

@@ -68,12 +68,14 @@ def unwrap_asset(
 ) -> UnwrapResult:
     """Unwraps the asset's meshes without UVs (all with ``all_meshes``) into ``uv.usdc``; with
     ``bake_field`` also writes ``textures/<mesh>_field.png`` on each new atlas and binds a material
-    using it. ``progress(i, n, label)`` is called before each mesh."""
+    using it. ``progress(i, n, label)`` is called before each mesh and each field bake."""
     root = root_layer_path(asset_dir)
     asset = ingest.load(root)
     atlases = _unwrap_meshes(asset, options, progress)
     tex_dir = root.parent / TEXTURES
-    textures = _bake_fields(asset, atlases, tex_dir, options) if options.bake_field else {}
+    textures = (
+        _bake_fields(asset, atlases, tex_dir, options, progress) if options.bake_field else {}
+    )
     try:
         layer = None
         if atlases:
@@ -117,7 +119,7 @@ def _unwrap_meshes(
 
 
 def _bake_fields(
-    asset: Asset, atlases: dict, tex_dir: Path, options: UnwrapOptions
+    asset: Asset, atlases: dict, tex_dir: Path, options: UnwrapOptions, progress=None
 ) -> dict[int, str]:
     """{mesh index: texture file name} of the fields baked on the new atlases (over the whole asset's
     world bounds, so one field runs through every mesh)."""
@@ -131,8 +133,10 @@ def _bake_fields(
     every = np.concatenate(list(world.values()))
     lo, hi = every.min(0), every.max(0)
     out = {}
-    for i, (uv, _) in atlases.items():
+    for k, (i, (uv, _)) in enumerate(atlases.items()):
         m = asset.meshes[i]
+        if progress:
+            progress(k, len(atlases), f"field bake {m.name}")
         name = texture_name(m.name)
         if (tex_dir / name).exists() and not options.force:
             raise OutputExists(tex_dir / name)
