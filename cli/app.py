@@ -35,6 +35,7 @@ COMMANDS = {
     "render": "suture.cli.render:render_cmd",
     "cage": "suture.cli.cage:cage_group",
     "demo": "suture.cli.demo:demo_cmd",
+    "build": "suture.cli.build:build_cmd",
 }
 
 

@@ -57,3 +57,72 @@ class Progress:
     def __exit__(self, *exc) -> None:
         self.done()
 
+
+class BuildDisplay:
+    """The build's display, fed the build's events: assets done / running / failed with the ETA,
+    one bar per stage, and one line per running asset with its stage's own progress."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.enabled = enabled(quiet)
+        self.bars = None
+        self.stages: dict[str, int] = {}
+        self.running: dict[str, int] = {}  # asset: its line
+        self.done = self.failed = 0
+
+    def __call__(self, event: dict) -> None:
+        if not self.enabled:
+            return
+        kind = event["event"]
+        if kind == "plan":
+            self._plan(event)
+            return
+        if self.bars is None:
+            return
+        asset = event.get("asset")
+        if kind == "start":
+            self._line(asset, f"  {asset}: {event['stage']}", None)
+        elif kind == "progress":
+            self._line(asset, f"  {asset}: {event['stage']} {event['label']}"[:70], event["n"], event["i"])  # fmt: skip
+        elif kind in ("done", "failed"):
+            self._drop(asset)
+            if event["stage"] in self.stages:
+                self.bars.advance(self.stages[event["stage"]])
+        elif kind == "asset":
+            self._drop(asset)
+            self.failed += event["failed"]
+            self.done += not event["failed"]
+            self.bars.advance(self.overall)
+        self._title()
+
+    def _plan(self, event: dict) -> None:
+        if not event["todo"]:
+            return
+        self.bars = bars()
+        self.overall = self.bars.add_task("", total=event["todo"])
+        for stage, n in event["stages"].items():
+            self.stages[stage] = self.bars.add_task(f"  {stage}", total=n)
+        self._title()
+
+    def _title(self) -> None:
+        text = f"assets: {self.done} done, {len(self.running)} running, {self.failed} failed"
+        self.bars.update(self.overall, description=text)
+
+    def _line(self, asset: str, text: str, total: int | None, completed: int = 0) -> None:
+        task = self.running.get(asset)
+        if task is None:
+            self.running[asset] = self.bars.add_task(text, total=total, completed=completed)
+        else:
+            self.bars.update(task, description=text, total=total, completed=completed)
+
+    def _drop(self, asset: str) -> None:
+        task = self.running.pop(asset, None)
+        if task is not None:
+            self.bars.remove_task(task)
+
+    def __enter__(self) -> BuildDisplay:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.bars is not None:
+            self.bars.stop()
+            self.bars = None

@@ -6,6 +6,9 @@ from pathlib import Path
 
 from suture.pipeline.core.errors import InputError
 
+MESH_FORMATS = (".gltf", ".glb", ".obj", ".ply", ".stl", ".off", ".usda", ".usdc", ".usd", ".usdz")
+USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
+
 
 def read_input(path: Path) -> bytes:
     """The file's bytes; InputError when it cannot be read or is empty."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.usd_read import open_stage, read_stage
@@ -14,9 +15,6 @@ from suture.pipeline.ingest.obj import read_obj
 from suture.pipeline.ingest.options import ReadOptions
 from suture.pipeline.ingest.ply import read_ply
 from suture.pipeline.ingest.trimesh_formats import read_trimesh
-
-MESH_FORMATS = (".gltf", ".glb", ".obj", ".ply", ".stl", ".off", ".usda", ".usdc", ".usd", ".usdz")
-USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
 
 
 def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:

@@ -1,0 +1,186 @@
+"""The build cache: content-addressed files and one entry per (asset, stage) key.
+
+``objects/ab/<digest>`` holds every file a stage wrote, named by the BLAKE3 of its bytes;
+``entries/ab/<key>.json`` says which files (relative to the asset's output folder) the stage with
+that key wrote or removed. Every write is a temporary file in ``tmp/`` renamed into place, objects
+before the entries naming them, so concurrent writers (other processes, other machines over a
+network file system) can only race to write the same bytes, and a killed writer leaves no entry.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import blake3
+
+CHUNK = 1 << 22
+MANIFEST = ".suture-build.json"  # in each asset's output folder: what the last build put there
+
+
+def digest_bytes(data: bytes) -> str:
+    return blake3.blake3(data).hexdigest()
+
+
+def digest_file(path: Path) -> str:
+    """BLAKE3 of a file's bytes."""
+    h = blake3.blake3()
+    with open(path, "rb") as f:
+        while chunk := f.read(CHUNK):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def digest_json(value) -> str:
+    """BLAKE3 of ``value`` as canonical JSON."""
+    return digest_bytes(json.dumps(value, sort_keys=True, separators=(",", ":")).encode())
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What one stage did to an asset's output folder."""
+
+    status: str  # ran or skipped (the stage had nothing to do for this asset)
+    files: dict = field(default_factory=dict)  # relative path: object digest, or {"texture": i}
+    removed: tuple[str, ...] = ()
+
+
+class Cache:
+    """A cache folder (created on first write)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def _entry_path(self, key: str) -> Path:
+        return self.root / "entries" / key[:2] / f"{key}.json"
+
+    def _object_path(self, digest: str) -> Path:
+        return self.root / "objects" / digest[:2] / digest
+
+    def get(self, key: str) -> Entry | None:
+        try:
+            d = json.loads(self._entry_path(key).read_text())
+        except (OSError, ValueError):
+            return None
+        return Entry(d["status"], d["files"], tuple(d["removed"]))
+
+    def has(self, key: str) -> bool:
+        return self._entry_path(key).is_file()
+
+    def put(self, key: str, entry: Entry) -> None:
+        text = json.dumps({"status": entry.status, "files": entry.files, "removed": list(entry.removed)},
+                          sort_keys=True, indent=1)  # fmt: skip
+        self._write(self._entry_path(key), lambda f: f.write(text.encode()))
+
+    def put_object(self, path: Path, digest: str) -> None:
+        """Stores the file ``path`` whose BLAKE3 is ``digest`` (nothing to do when it is there)."""
+        target = self._object_path(digest)
+        if not target.exists():
+            with open(path, "rb") as src:
+                self._write(target, lambda f: shutil.copyfileobj(src, f, CHUNK))
+
+    def copy_object(self, digest: str, dst: Path) -> None:
+        src = self._object_path(digest)
+        if not src.is_file():
+            raise FileNotFoundError(f"cache object {digest} is missing from {self.root}")
+        shutil.copyfile(src, dst)
+
+    def _write(self, target: Path, fill) -> None:
+        tmp_dir = self.root / "tmp"
+        tmp_dir.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=tmp_dir, prefix=target.name[:16] + ".")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                fill(f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o644)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(tmp, target)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+class Folder:
+    """An asset's output folder as a stage sees it, tracked so what each stage changed can be
+    recorded (``diff``) or replayed from the cache (``apply``)."""
+
+    def __init__(self, root: Path, cache: Cache, textures: tuple[Path, ...] = ()) -> None:
+        self.root = Path(root)
+        self.cache = cache
+        self.textures = textures  # the source's images, which ingest copies verbatim
+        self.files: dict[str, tuple[str, int, int]] = {}  # relative path: (digest, size, mtime_ns)
+
+    def _walk(self) -> list[str]:
+        out = []
+        for dirpath, dirs, names in os.walk(self.root):
+            dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+            rel = Path(dirpath).relative_to(self.root)
+            out += [(rel / n).as_posix() for n in names if not n.startswith(".")]
+        return sorted(out)
+
+    def _record(self, rel: str, digest: str) -> None:
+        st = (self.root / rel).stat()
+        self.files[rel] = (digest, st.st_size, st.st_mtime_ns)
+
+    def apply(self, entry: Entry) -> None:
+        """Replays a cached stage: its files copied in, the ones it removed removed."""
+        for rel, obj in sorted(entry.files.items()):
+            dst = self.root / rel
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            if isinstance(obj, dict):
+                src = self.textures[obj["texture"]]
+                shutil.copyfile(src, dst)
+                self._record(rel, digest_file(dst))
+            else:
+                self.cache.copy_object(obj, dst)
+                self._record(rel, obj)
+        for rel in entry.removed:
+            (self.root / rel).unlink(missing_ok=True)
+            self.files.pop(rel, None)
+
+    def diff(self, status: str, passthrough: bool = False) -> Entry:
+        """What changed since the last ``apply``/``diff``, stored in the cache; with ``passthrough``,
+        files identical to a source texture are recorded as that texture (read again on replay)."""
+        sources = {(p.name, digest_file(p)): i for i, p in enumerate(self.textures) if p.is_file()} if passthrough else {}  # fmt: skip
+        present = self._walk()
+        changed = {}
+        for rel in present:
+            st = (self.root / rel).stat()
+            old = self.files.get(rel)
+            if old and (old[1], old[2]) == (st.st_size, st.st_mtime_ns):
+                continue
+            digest = digest_file(self.root / rel)
+            self._record(rel, digest)
+            if old and old[0] == digest:
+                continue
+            if (Path(rel).name, digest) in sources:
+                changed[rel] = {"texture": sources[Path(rel).name, digest]}
+            else:
+                self.cache.put_object(self.root / rel, digest)
+                changed[rel] = digest
+        gone = tuple(sorted(set(self.files) - set(present)))
+        for rel in gone:
+            del self.files[rel]
+        return Entry(status, changed, gone)
+
+    def manifest(self) -> dict:
+        """{relative path: [digest, size, mtime_ns]} of the tracked files."""
+        return {rel: list(v) for rel, v in sorted(self.files.items())}
+
+
+def unchanged(folder: Path, files: dict) -> bool:
+    """Whether ``folder`` holds exactly the files of a manifest, by size and modification time."""
+    try:
+        for rel, (_, size, mtime) in files.items():
+            st = (folder / rel).stat()
+            if (st.st_size, st.st_mtime_ns) != (size, mtime):
+                return False
+    except OSError:
+        return False
+    return Folder(folder, Cache(folder))._walk() == sorted(files)

@@ -1,0 +1,146 @@
+"""The build's inputs: the mesh files its globs match, their asset names, and every file each
+references (glTF buffers and images, OBJ material libraries and their maps, USD layers and assets)."""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import unquote
+
+from suture.pipeline.core.errors import InputError, UsageError
+from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tga", ".bmp", ".tif", ".tiff", ".hdr", ".ktx2", ".webp")  # fmt: skip
+MTL_MAPS = ("map_", "bump", "disp", "decal", "refl", "norm")
+
+
+@dataclass(frozen=True)
+class Source:
+    """One input of the build: ``path`` (absolute), named ``name`` (relative, no suffix)."""
+
+    name: str
+    path: Path
+    files: tuple[Path, ...]  # referenced files other than textures (.bin, .mtl, USD layers)
+    textures: tuple[Path, ...]  # referenced image files
+
+    @property
+    def stem(self) -> str:
+        return self.path.stem
+
+
+def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = ()) -> list[Path]:
+    """The mesh files under ``root`` matching any glob (``**`` and ``{a,b}`` allowed), sorted,
+    leaving out anything under ``exclude`` (the output and cache folders)."""
+    from wcmatch import glob  # deferred: only a build expands globs
+
+    flags = glob.GLOBSTAR | glob.BRACE | glob.NODIR
+    found: set[Path] = set()
+    for pattern in patterns:
+        matches = glob.glob(pattern, flags=flags, root_dir=str(root))
+        if not matches and not glob.is_magic(pattern, flags=flags):
+            raise InputError("no such file", root / pattern)
+        for m in matches:
+            p = (root / m).resolve()
+            if p.suffix.lower() in MESH_FORMATS and not any(p.is_relative_to(x) for x in exclude):
+                found.add(p)
+    if not found:
+        raise UsageError(f"no mesh file matches {', '.join(patterns)} under {root}")
+    return sorted(found)
+
+
+def asset_names(paths: list[Path], root: Path) -> list[str]:
+    """Each file's path relative to ``root`` without its suffix; files sharing that name
+    (``cube.stl``, ``cube.off``) keep their suffix after an underscore (``cube_stl``)."""
+    rel = [_relative(p, root) for p in paths]
+    stems = [r.with_suffix("").as_posix() for r in rel]
+    clash = {s for s in stems if stems.count(s) > 1}
+    return [f"{s}_{r.suffix[1:].lower()}" if s in clash else s for s, r in zip(stems, rel)]
+
+
+def _relative(p: Path, root: Path) -> Path:
+    try:
+        return p.relative_to(root.resolve())
+    except ValueError:
+        return Path(p.name)
+
+
+def source(path: Path, name: str) -> Source:
+    """The input ``path`` with the files it references (missing ones are left for ingest to report)."""
+    files, textures = references(path)
+    return Source(name=name, path=path, files=tuple(files), textures=tuple(textures))
+
+
+def references(path: Path) -> tuple[list[Path], list[Path]]:
+    """(referenced non-image files, referenced images) of a mesh file, each once, in file order."""
+    ext = path.suffix.lower()
+    if ext in (".gltf", ".glb"):
+        refs = _gltf_refs(path)
+    elif ext == ".obj":
+        refs = _obj_refs(path)
+    elif ext in USD_FORMATS:
+        refs = _usd_refs(path)
+    else:
+        refs = ([], [])
+    return _unique(refs[0]), _unique(refs[1])
+
+
+def _unique(paths: list[Path]) -> list[Path]:
+    return list(dict.fromkeys(p.resolve() for p in paths))
+
+
+def _gltf_refs(path: Path) -> tuple[list[Path], list[Path]]:
+    try:
+        raw = path.read_bytes()
+        if raw[:4] == b"glTF":
+            (length,) = struct.unpack_from("<I", raw, 12)
+            raw = raw[20 : 20 + length]
+        doc = json.loads(raw)
+    except (OSError, ValueError, struct.error):
+        return [], []  # ingest reports what is wrong with it
+    if not isinstance(doc, dict):
+        return [], []
+
+    def uris(key: str) -> list[Path]:
+        items = doc.get(key) if isinstance(doc.get(key), list) else []
+        out = []
+        for item in items:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:") and ":" not in uri[:10]:
+                out.append(path.parent / unquote(uri))
+        return out
+
+    return uris("buffers"), uris("images")
+
+
+def _obj_refs(path: Path) -> tuple[list[Path], list[Path]]:
+    libraries, images = [], []
+    try:
+        with path.open("rb") as f:
+            for raw in f:
+                if raw.startswith(b"mtllib"):
+                    line = raw.decode(errors="replace").split("#", 1)[0]
+                    libraries += [path.parent / n for n in line.split()[1:]]
+    except OSError:
+        return [], []
+    for mtl in libraries:
+        try:
+            lines = mtl.read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            parts = line.split("#", 1)[0].split()
+            if len(parts) > 1 and parts[0].lower().startswith(MTL_MAPS):
+                images.append(mtl.parent / parts[-1].replace("\\", "/"))
+    return libraries, images
+
+
+def _usd_refs(path: Path) -> tuple[list[Path], list[Path]]:
+    from pxr import UsdUtils  # deferred: only USD inputs need USD to list their dependencies
+
+    layers, assets, _ = UsdUtils.ComputeAllDependencies(str(path))
+    files = [Path(layer.realPath) for layer in layers if layer.realPath and Path(layer.realPath) != path.resolve()]  # fmt: skip
+    images = [Path(a) for a in assets if Path(a).suffix.lower() in IMAGE_SUFFIXES]
+    files += [Path(a) for a in assets if Path(a).suffix.lower() not in IMAGE_SUFFIXES]
+    return files, images

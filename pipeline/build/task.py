@@ -1,0 +1,158 @@
+"""Running an asset's stages where an executor put them: all of them in one process (the local
+pool), or one (asset, stage) at a time with ``assemble`` at the end (Dask). Either way every stage
+that ran is stored in the cache as it ends, and the output folder is replaced in one rename once the
+last stage is done, so a killed build leaves the previous output or the new one, never a mix."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from suture.pipeline.build.cache import MANIFEST, Cache, Folder
+from suture.pipeline.build.plan import AssetJob, Call, StageJob
+from suture.pipeline.build.result import StageOutcome
+from suture.pipeline.core.errors import SutureError
+from suture.pipeline.core.results import plain
+from suture.pipeline.core.staging import publish, staged_dir
+
+Emit = Callable[[dict], None]
+
+
+@dataclass(frozen=True)
+class Done:
+    """An asset's outcome as a worker reports it."""
+
+    name: str
+    stages: tuple[StageOutcome, ...]
+    failed: bool
+    log: str  # the log file written
+
+
+class Failed(Exception):
+    def __init__(self, outcome: StageOutcome) -> None:
+        self.outcome = outcome
+
+
+def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]) -> StageOutcome:
+    """Runs one stage in ``folder`` and stores what it changed under its key; raises ``Failed``."""
+    name = asset.source.name
+    emit({"event": "start", "asset": name, "stage": job.label})
+    last = [0.0]
+
+    def progress(i: int, n: int, label: str = "") -> None:
+        now = time.monotonic()
+        if now - last[0] >= 0.1:
+            last[0] = now
+            emit({"event": "progress", "asset": name, "stage": job.label, "i": i, "n": n, "label": label})  # fmt: skip
+
+    t0 = time.perf_counter()
+    call = Call(folder.root, asset.source, job.options, job.files, job.fmt, progress)
+    try:
+        status, result = job.stage.run(call)
+    except Exception as e:  # noqa: BLE001 - one asset's failure, of any kind, does not stop the build
+        error = str(e).replace(str(folder.root), str(asset.folder))  # the scratch folder's name means nothing
+        if not isinstance(e, SutureError):
+            error = f"internal error: {type(e).__name__}: {error}"
+        log += [f"{job.label}: FAILED: {error}", traceback.format_exc()]
+        outcome = StageOutcome(job.label, "failed", round(time.perf_counter() - t0, 3), error=error)
+        emit({"event": "failed", "asset": name, "stage": job.label})
+        raise Failed(outcome) from None
+    entry = folder.diff(status, passthrough=job.stage.name == "ingest")
+    folder.cache.put(job.key, entry)
+    seconds = round(time.perf_counter() - t0, 3)
+    log.append(f"{job.label}: {status} in {seconds:.2f} s (key {job.key[:16]})")
+    if result is not None:
+        text = result if isinstance(result, str) else json.dumps(plain(result), sort_keys=True)
+        log.append("  " + text.replace(str(folder.root), str(asset.folder)))
+    emit({"event": "done", "asset": name, "stage": job.label})
+    return StageOutcome(job.label, status, seconds)
+
+
+def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
+    """Every stage of ``asset`` in this process, in its staged output folder: cached ones replayed,
+    the others run (the asset stays on disk between them, read by each stage in turn)."""
+    cache = Cache(cache_dir)
+    outcomes: list[StageOutcome] = []
+    log = [f"{asset.source.name} from {asset.relative}"]
+    failed = False
+    try:
+        with staged_dir(asset.folder, force=True) as tmp:
+            folder = Folder(tmp, cache, asset.source.textures)
+            for job in asset.stages:
+                entry = None if force else cache.get(job.key)
+                if entry is None:
+                    outcomes.append(run_stage(job, folder, asset, emit, log))
+                else:
+                    folder.apply(entry)
+                    outcomes.append(StageOutcome(job.label, "cached"))
+                    log.append(f"{job.label}: cached (key {job.key[:16]})")
+            write_manifest(tmp, asset, folder)
+    except Failed as f:
+        outcomes.append(f.outcome)
+        failed = True
+    return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)))
+
+
+def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
+    manifest = {
+        "config": asset.config,
+        "inputs": asset.inputs,
+        "stages": {j.label: {"key": j.key, "material": j.material} for j in asset.stages},
+        "files": tracked.manifest(),
+    }
+    (folder / MANIFEST).write_text(json.dumps(manifest, sort_keys=True, indent=1))
+
+
+def write_log(logs: Path, asset: AssetJob, lines: list[str]) -> Path:
+    """``logs/NAME.log``, replaced in one rename."""
+    path = logs / f"{asset.source.name}.log"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    publish(tmp, path)
+    return path
+
+
+# Dask: one task per (asset, stage), then one per asset putting its output in place.
+
+
+def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None) -> dict:
+    """Stage ``index`` of ``asset`` in a scratch folder rebuilt from the cache entries of the stages
+    before it (``before``: the previous stage's outcome, a failure stops here)."""
+    if before is not None and before["failed"]:
+        return before
+    cache = Cache(cache_dir)
+    job = asset.stages[index]
+    outcomes = list(before["stages"]) if before else []
+    if not force and cache.has(job.key):
+        return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
+    log = list((before or {}).get("log", []))
+    with tempfile.TemporaryDirectory(prefix="suture-build-") as tmp:
+        folder = Folder(Path(tmp), cache, asset.source.textures)
+        for prev in asset.stages[:index]:
+            folder.apply(cache.get(prev.key))
+        try:
+            outcomes.append(run_stage(job, folder, asset, lambda e: None, log))
+        except Failed as f:
+            return {"failed": True, "stages": [*outcomes, f.outcome], "log": log}
+    return {"failed": False, "stages": outcomes, "log": log}
+
+
+def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
+    """Puts the asset's output folder in place from the cache once its last stage is done."""
+    log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
+    if not last["failed"]:
+        cache = Cache(cache_dir)
+        with staged_dir(asset.folder, force=True) as tmp:
+            folder = Folder(tmp, cache, asset.source.textures)
+            for job in asset.stages:
+                folder.apply(cache.get(job.key))
+            write_manifest(tmp, asset, folder)
+    return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)))

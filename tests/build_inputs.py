@@ -1,0 +1,85 @@
+"""Inputs of the build tests: the fixtures, generated textured boxes with a cage rig, and the
+suture.toml that builds them."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from suture.pipeline import export
+from suture.pipeline.cages.shapes import box_cage
+from suture.pipeline.core.model import Asset, Mesh
+
+from tests.conftest import FIXTURES, Result
+
+sys.path.insert(0, str(FIXTURES))
+from boxes import write_box  # noqa: E402 - fixtures/boxes.py
+
+FIXTURE_FILES = ("torus.glb", "capsule", "two_meshes.gltf", "two_meshes.bin", "no_uv.obj",
+                 "cube.stl", "cube.off", "quad.ply", "strips.ply", "demo/scene.glb")  # fmt: skip
+STAGES = ["ingest", "unwrap", "seams", "cluster", "validate", "export:glb"]
+BOX_STAGES = ["ingest", "unwrap", "seams", "cluster", "cage", "validate", "export:glb"]
+CLUSTER = {"channels": ["orientation", "stretch"], "thresholds": [0.3, 0.1]}
+
+TOML = f"""
+[build]
+inputs = ["fixtures/**/*.{{glb,gltf,obj,stl,off,ply}}", "generated/*.obj"]
+output = "out"
+stages = {STAGES}
+
+[build.options.unwrap]
+resolution = 256
+
+[build.options.cluster]
+channels = {CLUSTER["channels"]}
+thresholds = {CLUSTER["thresholds"]}
+
+[[build.override]]
+glob = "generated/*"
+stages = {BOX_STAGES}
+[build.override.options.cage]
+cages = "rig.usda"
+"""
+
+
+def make_inputs(root: Path, fixtures: tuple[str, ...] = FIXTURE_FILES, boxes: int = 10) -> Path:
+    """``root`` with fixtures/, generated/ (``boxes`` boxes), rig.usda and suture.toml."""
+    for name in fixtures:
+        src, dst = FIXTURES / name, root / "fixtures" / name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            shutil.copytree(src, dst)
+        else:
+            shutil.copyfile(src, dst)
+    for i in range(boxes):
+        write_box(root / "generated", f"box{i}", i, size=0.8 + 0.05 * i)
+    lo, hi = (-0.9, -0.9, -0.9), (0.9, 0.9, 0.9)
+    points, faces = box_cage(lo, hi)
+    rig = Asset(name="rig", meshes=[Mesh("cage", points, faces)])
+    export.save(rig, root / "rig.usda", export.WriteOptions(force=True))
+    (root / "suture.toml").write_text(TOML)
+    return root
+
+
+def tree_digest(folder: Path, skip: tuple[str, ...] = ()) -> dict[str, str]:
+    """{relative path: sha256} of every file under ``folder`` (hidden folders and ``skip`` out)."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        rel = p.relative_to(folder).as_posix()
+        if p.is_file() and not any(part.startswith(".") for part in rel.split("/")):
+            if not rel.startswith(skip):
+                out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+SUTURE = Path(sys.executable).parent / "suture"
+
+
+def suture(*args, cwd: Path, timeout: float = 600) -> Result:
+    """The installed ``suture`` command run in ``cwd``."""
+    p = subprocess.run([str(SUTURE), *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                       timeout=timeout)  # fmt: skip
+    return Result(p.returncode, p.stdout, p.stderr)

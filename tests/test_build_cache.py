@@ -1,0 +1,191 @@
+"""suture build on the local process pool: the fixtures and 10 generated assets, the cache (a
+rerun runs nothing, a touched texture or a changed option reruns exactly what reads it), outputs
+identical to the commands run one by one, and failures that stop only their asset."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from suture.pipeline.core.images import read_image, write_image
+
+from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, make_inputs, suture, tree_digest
+
+TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
+
+
+def build(root: Path, *args: str):
+    r = suture("build", "-j", "2", "--json", *args, cwd=root)
+    return r, (json.loads(r.out) if r.out.strip().startswith("{") else None)
+
+
+def stages_by_status(summary: dict, name: str) -> dict[str, list[str]]:
+    asset = next(a for a in summary["assets"] if a["name"] == name)
+    out: dict[str, list[str]] = {}
+    for s in asset["stages"]:
+        out.setdefault(s["status"], []).append(s["stage"])
+    return out
+
+
+def ran(summary: dict) -> dict[str, list[str]]:
+    """{asset: stages that ran} of a build summary, assets that ran none left out."""
+    out = {}
+    for a in summary["assets"]:
+        mine = [s["stage"] for s in a["stages"] if s["status"] in ("ran", "skipped")]
+        if mine:
+            out[a["name"]] = mine
+    return out
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The fixtures and 10 generated boxes, built once; (root, first summary)."""
+    root = make_inputs(tmp_path_factory.mktemp("build"))
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    return root, summary
+
+
+@pytest.fixture
+def copy_of(tmp_path):
+    """A copy of a built root (inputs, outputs and cache), to change without touching the shared one."""
+
+    def _copy(root: Path) -> Path:
+        dst = tmp_path / "copy"
+        shutil.copytree(root, dst, symlinks=True)
+        return dst
+
+    return _copy
+
+
+def test_the_fixtures_and_generated_assets_build(built):
+    root, summary = built
+    names = {a["name"] for a in summary["assets"]}
+    assert len(names) == 19 and {f"generated/box{i}" for i in range(10)} <= names
+    assert {
+        "fixtures/cube_stl",
+        "fixtures/cube_off",
+    } <= names  # same stem: the extension tells them apart
+    assert summary["failed"] == [] and summary["cached"] == 0
+    for a in summary["assets"]:
+        assert a["status"] == "built"
+        labels = [s["stage"] for s in a["stages"]]
+        assert labels == (BOX_STAGES if a["name"].startswith("generated/") else STAGES)
+        out = root / "out" / a["name"]
+        assert (out / "asset" / "asset.usda").is_file()
+        assert (out / f"{Path(a['source']).stem}.glb").stat().st_size > 0
+        assert json.loads((out / "validate.json").read_text())["ok"] is True
+        assert "export:glb: ran" in (root / "out" / "logs" / f"{a['name']}.log").read_text()
+        seams = next(s for s in a["stages"] if s["stage"] == "seams")
+        textured = a["name"] in TEXTURED or a["name"].startswith("generated/")
+        assert seams["status"] == ("ran" if textured else "skipped"), a["name"]
+        assert (out / "asset" / "seams.usda").exists() == textured
+    box = root / "out" / "generated" / "box0" / "asset"
+    assert {"cage.usdc", "clusters.usda", "seams.usda"} <= {p.name for p in box.iterdir()}
+
+
+def test_a_second_run_executes_no_stage(built):
+    root, _ = built
+    before = {p: p.stat().st_mtime_ns for p in (root / "out").rglob("*.glb")}
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert summary["ran"] == 0 and ran(summary) == {}
+    assert {a["status"] for a in summary["assets"]} == {"up to date"}
+    assert {p: p.stat().st_mtime_ns for p in (root / "out").rglob("*.glb")} == before
+
+
+def _one_by_one(run, root: Path, src: str, out: Path, cage: bool) -> None:
+    """The build's pipeline as single commands (in-process, as a script would call them)."""
+    asset = out / "asset"
+    assert run("ingest", root / src, "-o", asset).code == 0
+    assert run("unwrap", asset, "--resolution", "256").code == 0
+    run("seams", "build", asset)  # exit 3 on an untextured asset: the build skips it
+    r = run("cluster", asset, "--channels", ",".join(CLUSTER["channels"]),
+            "--thresholds", ",".join(map(str, CLUSTER["thresholds"])))  # fmt: skip
+    assert r.code == 0, r.err
+    if cage:
+        assert run("cage", "bind", asset, "--cages", root / "rig.usda").code == 0
+    assert run("validate", asset).code == 0
+    assert run("export", asset, "-o", out / f"{Path(src).stem}.glb").code == 0
+
+
+@pytest.mark.parametrize(
+    "name, src",
+    [("fixtures/torus", "fixtures/torus.glb"), ("fixtures/capsule/capsule", "fixtures/capsule/capsule.gltf"),
+     ("fixtures/no_uv", "fixtures/no_uv.obj"), ("generated/box0", "generated/box0.obj")],
+)  # fmt: skip
+def test_outputs_are_those_of_the_commands_run_one_by_one(built, run, tmp_path, name, src):
+    root, _ = built
+    _one_by_one(run, root, src, tmp_path, cage=name.startswith("generated/"))
+    built_tree = tree_digest(root / "out" / name, skip=("validate.json",))
+    assert built_tree == tree_digest(tmp_path) and len(built_tree) >= 4
+
+
+def touch_texture(path: Path) -> None:
+    """Changes a few texels of a PNG texture."""
+    pixels = read_image(path)
+    pixels[:8, :8] = 0.0
+    write_image(path, np.round(pixels[..., :3] * 255).astype(np.uint8))
+
+
+def test_a_touched_texture_reruns_exactly_the_stages_that_read_it(built, copy_of, run, tmp_path):
+    root = copy_of(built[0])
+    texture = root / "generated" / "box3.png"
+    touch_texture(texture)
+    r = suture("build", "--dry-run", cwd=root)
+    assert r.code == 0, r.err
+    assert "generated/box3: would build" in r.out
+    assert "  seams: runs (texture box3.png changed)" in r.out
+    assert "generated/box2: up to date" in r.out
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert ran(summary) == {"generated/box3": ["seams", "validate", "export:glb"]}
+    cached = stages_by_status(summary, "generated/box3")["cached"]
+    assert cached == ["ingest", "unwrap", "cluster", "cage"]
+    out = root / "out" / "generated" / "box3"
+    assert (out / "asset" / "textures" / "box3.png").read_bytes() == texture.read_bytes()
+    _one_by_one(run, root, "generated/box3.obj", tmp_path / "one", cage=True)
+    assert tree_digest(out, skip=("validate.json",)) == tree_digest(tmp_path / "one")
+
+
+def test_a_changed_option_reruns_that_stage_and_what_depends_on_it(built, copy_of):
+    root = copy_of(built[0])
+    r, summary = build(root, "-O", "cluster.thresholds=0.4,0.1")
+    assert r.code == 0, r.err
+    assert len(ran(summary)) == 19
+    assert all(v == ["cluster", "validate", "export:glb"] for v in ran(summary).values())
+    r, summary = build(root, "-O", "unwrap.padding=2")
+    after = {"fixtures/torus": STAGES[1:], "generated/box1": BOX_STAGES[1:]}
+    assert {k: ran(summary)[k] for k in after} == after
+
+
+def test_an_edited_output_is_restored_from_the_cache(built, copy_of):
+    root = copy_of(built[0])
+    glb = root / "out" / "generated" / "box5" / "box5.glb"
+    good = glb.read_bytes()
+    glb.write_bytes(b"edited by hand")
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert summary["ran"] == 0 and glb.read_bytes() == good
+    assert next(a for a in summary["assets"] if a["name"] == "generated/box5")["status"] == "built"
+
+
+def test_a_failing_asset_stops_only_itself(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    (root / "fixtures" / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00" + b"\x00" * 12)
+    r, summary = build(root)
+    assert r.code == 1
+    assert "suture: fixtures/broken failed at ingest: " in r.err
+    assert [(f["asset"], f["stage"]) for f in summary["failed"]] == [("fixtures/broken", "ingest")]
+    status = {a["name"]: a["status"] for a in summary["assets"]}
+    assert status == {"fixtures/broken": "failed", "fixtures/no_uv": "built",
+                      "fixtures/torus": "built", "generated/box0": "built"}  # fmt: skip
+    assert not (root / "out" / "fixtures" / "broken").exists()
+    assert "ingest: FAILED: " in (root / "out" / "logs" / "fixtures" / "broken.log").read_text()
+    assert (root / "out" / "fixtures" / "torus" / "torus.glb").is_file()
+    r, summary = build(root)  # the good ones are up to date, the bad one is tried again
+    assert r.code == 1 and ran(summary) == {}
+    assert {a["name"]: a["status"] for a in summary["assets"]}["fixtures/torus"] == "up to date"
