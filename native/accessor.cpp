@@ -72,15 +72,19 @@ double read_component(const unsigned char *p, int ctype, bool normalized) {
 }
 
 // Checks that `count` elements of `elem` bytes at `stride` starting at
-// `offset` fit in `length` bytes.
+// `offset` fit in `length` bytes, without overflow for any field values.
 void check_span(int acc, const char *what, uint64_t offset, uint64_t count, uint64_t elem, uint64_t stride,
                 uint64_t length) {
   if (count == 0) return;
   if (count > kMaxElements) fail(acc, std::string(what) + " count is too large");
-  uint64_t last = offset + stride * (count - 1) + elem;  // no overflow: count < 2^31, stride < 2^32
-  if (offset > length || last > length)
-    fail(acc, std::string(what) + " reads " + std::to_string(last) + " bytes but its bufferView holds " +
-                  std::to_string(length));
+  if (offset > length || elem > length - offset ||
+      (count > 1 && stride > (length - offset - elem) / (count - 1))) {
+    std::string need = stride <= (uint64_t(1) << 32) && offset <= (uint64_t(1) << 32)
+                           ? std::to_string(offset + stride * (count - 1) + elem)
+                           : std::string("more");
+    fail(acc,
+         std::string(what) + " reads " + need + " bytes but its bufferView holds " + std::to_string(length));
+  }
 }
 
 struct Layout {
@@ -106,26 +110,33 @@ const tinygltf::Accessor &get(const tinygltf::Model &m, int index) {
   return m.accessors[size_t(index)];
 }
 
-// Calls fn(element, component, pointer) for every stored component.
-template <typename Fn>
-void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l, Fn &&fn) {
+// Where an accessor's bytes are, every span checked against its bufferView: nothing is read or
+// allocated before this has passed.
+struct Spans {
+  const unsigned char *base = nullptr;  // dense data (nullptr: zeros)
+  uint64_t stride = 0;
+  const unsigned char *sparse_indices = nullptr, *sparse_values = nullptr;
+  int isize = 0;
+};
+
+Spans check_spans(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, const Layout &l) {
+  Spans s;
+  if (a.count > kMaxElements) fail(index, "count is too large");
   if (a.bufferView >= 0) {
     uint64_t length, stride;
-    const unsigned char *base = view_bytes(m, index, a.bufferView, &length, &stride);
+    s.base = view_bytes(m, index, a.bufferView, &length, &stride);
     if (stride == 0) stride = l.elem;
     if (stride < l.elem) fail(index, "byteStride " + std::to_string(stride) + " is smaller than the element");
     check_span(index, "data", a.byteOffset, a.count, l.elem, stride, length);
-    for (uint64_t i = 0; i < a.count; ++i) {
-      const unsigned char *p = base + a.byteOffset + i * stride;
-      for (int c = 0; c < l.ncomp; ++c) fn(i, c, p + uint64_t(c) * uint64_t(l.csize));
-    }
+    s.base += a.byteOffset;
+    s.stride = stride;
   }
-  if (!a.sparse.isSparse) return;
+  if (!a.sparse.isSparse) return s;
   const auto &sp = a.sparse;
   if (sp.count <= 0 || uint64_t(sp.count) > a.count)
     fail(index, "sparse count " + std::to_string(sp.count) + " is out of range");
   if (sp.indices.byteOffset < 0 || sp.values.byteOffset < 0) fail(index, "negative sparse byteOffset");
-  int isize = component_size(sp.indices.componentType);
+  s.isize = component_size(sp.indices.componentType);
   if (sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
       sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
       sp.indices.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
@@ -133,16 +144,32 @@ void walk(const tinygltf::Model &m, int index, const tinygltf::Accessor &a, cons
   uint64_t ilen, istride, vlen, vstride;
   const unsigned char *ib = view_bytes(m, index, sp.indices.bufferView, &ilen, &istride);
   const unsigned char *vb = view_bytes(m, index, sp.values.bufferView, &vlen, &vstride);
-  check_span(index, "sparse indices", uint64_t(sp.indices.byteOffset), uint64_t(sp.count), uint64_t(isize),
-             uint64_t(isize), ilen);
+  check_span(index, "sparse indices", uint64_t(sp.indices.byteOffset), uint64_t(sp.count), uint64_t(s.isize),
+             uint64_t(s.isize), ilen);
   check_span(index, "sparse values", uint64_t(sp.values.byteOffset), uint64_t(sp.count), l.elem, l.elem,
              vlen);
+  s.sparse_indices = ib + uint64_t(sp.indices.byteOffset);
+  s.sparse_values = vb + uint64_t(sp.values.byteOffset);
+  return s;
+}
+
+// Calls fn(element, component, pointer) for every stored component of checked spans.
+template <typename Fn>
+void walk(const tinygltf::Accessor &a, int index, const Layout &l, const Spans &s, Fn &&fn) {
+  if (s.base) {
+    for (uint64_t i = 0; i < a.count; ++i) {
+      const unsigned char *p = s.base + i * s.stride;
+      for (int c = 0; c < l.ncomp; ++c) fn(i, c, p + uint64_t(c) * uint64_t(l.csize));
+    }
+  }
+  if (!s.sparse_indices) return;
+  const auto &sp = a.sparse;
   for (uint64_t k = 0; k < uint64_t(sp.count); ++k) {
-    uint64_t target = uint64_t(read_component(ib + uint64_t(sp.indices.byteOffset) + k * uint64_t(isize),
-                                              sp.indices.componentType, false));
+    uint64_t target =
+        uint64_t(read_component(s.sparse_indices + k * uint64_t(s.isize), sp.indices.componentType, false));
     if (target >= a.count)
       fail(index, "sparse index " + std::to_string(target) + " >= count " + std::to_string(a.count));
-    const unsigned char *p = vb + uint64_t(sp.values.byteOffset) + k * l.elem;
+    const unsigned char *p = s.sparse_values + k * l.elem;
     for (int c = 0; c < l.ncomp; ++c) fn(target, c, p + uint64_t(c) * uint64_t(l.csize));
   }
 }
@@ -239,13 +266,14 @@ std::vector<float> decode_float(const tinygltf::Model &m, int index, int *ncomp,
   *count = a.count;
   std::vector<float> out;
   if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT && packed_copy(m, index, a, l, &out)) return out;
+  const Spans spans = check_spans(m, index, a, l);
   out.assign(size_t(a.count) * size_t(l.ncomp), 0.0f);
   if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT) {
-    walk(m, index, a, l, [&](uint64_t i, int c, const unsigned char *p) {
+    walk(a, index, l, spans, [&](uint64_t i, int c, const unsigned char *p) {
       std::memcpy(&out[size_t(i) * size_t(l.ncomp) + size_t(c)], p, 4);
     });
   } else {
-    walk(m, index, a, l, [&](uint64_t i, int c, const unsigned char *p) {
+    walk(a, index, l, spans, [&](uint64_t i, int c, const unsigned char *p) {
       out[size_t(i) * size_t(l.ncomp) + size_t(c)] = float(read_component(p, ct, norm));
     });
   }
@@ -264,8 +292,9 @@ std::vector<uint32_t> decode_indices(const tinygltf::Model &m, int index, size_t
   *count = a.count;
   std::vector<uint32_t> out;
   if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT && packed_copy(m, index, a, l, &out)) return out;
+  const Spans spans = check_spans(m, index, a, l);
   out.assign(size_t(a.count), 0u);
-  walk(m, index, a, l, [&](uint64_t i, int, const unsigned char *p) {
+  walk(a, index, l, spans, [&](uint64_t i, int, const unsigned char *p) {
     uint32_t v;
     if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
       std::memcpy(&v, p, 4);

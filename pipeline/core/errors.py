@@ -59,5 +59,25 @@ class OutsidePath(InputError):
     """A file names another outside its own folder, and external files were not allowed."""
 
 
+class MissingFile(InputError):
+    """A file names another (a texture, a material library, a layer) that does not exist."""
+
+    def __init__(self, message: str, path: str | Path | None = None, authored: str = "") -> None:
+        super().__init__(message, path)
+        self.authored = authored  # the reference as the file wrote it
+
+
+class LimitExceeded(InputError):
+    """An input needs more than a resource limit allows (``core.limits``); ``limit`` names it."""
+
+    def __init__(self, message: str, path: str | Path | None, limit: str) -> None:
+        super().__init__(message, path)
+        self.limit = limit
+
+
+class OutputUnwritable(UsageError):
+    """An output cannot be created where it was asked for (read-only, a file in the way, ...)."""
+
+
 class StaleSidecar(InputError):
     """A continuity map written by an older suture: the asset's map must be rebuilt."""

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from suture.pipeline.core.errors import MissingFile
+from suture.pipeline.core.files import read_input
 from suture.pipeline.core.weld import weld
 
 
@@ -58,10 +60,15 @@ class Texture:
     name: str
     mime_type: str = ""
     data: bytes | None = None  # encoded bytes of an embedded image (path is then only a name)
+    missing: bool = False  # not found on ingest (allow_missing): ``path`` is the authored path
 
     def read_bytes(self) -> bytes:
         """The encoded image file."""
-        return self.data if self.data is not None else Path(self.path).read_bytes()
+        if self.missing:
+            raise MissingFile(
+                f"texture '{self.path}' was missing when the asset was read", self.path
+            )
+        return self.data if self.data is not None else read_input(self.path, "texture")
 
 
 @dataclass

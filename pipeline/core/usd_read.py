@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdShade
-from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.errors import InputError, MissingFile
+from suture.pipeline.core.files import input_folder, resolve_ref
 from suture.pipeline.core.model import (
     Asset,
     Indexed,
@@ -18,6 +19,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.usd_paths import checked_layers
 from suture.pipeline.core.weld import weld
 
 SLOTS = {
@@ -47,9 +49,17 @@ def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarra
 class StageReader:
     """Builds an Asset from a stage, resolving textures through their layers."""
 
-    def __init__(self, stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> None:
+    def __init__(
+        self,
+        stage: Usd.Stage,
+        path: Path,
+        time: Usd.TimeCode | None = None,
+        allow_external: bool = True,
+        allow_missing: bool = False,
+    ) -> None:
         self.stage = stage
         self.path = path
+        self.allow_external, self.allow_missing = allow_external, allow_missing
         self.time = Usd.TimeCode.Default() if time is None else time
         root = stage.GetDefaultPrim() or stage.GetPseudoRoot()
         name = root.GetName() if root != stage.GetPseudoRoot() else path.stem
@@ -244,11 +254,7 @@ class StageReader:
         ap = f.Get() if f else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
-        resolved = ap.resolvedPath
-        if not resolved:
-            raise InputError(
-                f"missing texture file '{ap.path}' (shader {shader.GetPath()})", self.path
-            )
+        resolved, missing = self._resolve_texture(f, ap)
         key = resolved
         if key not in self.texture_index:
             names = {t.name for t in self.asset.textures}
@@ -259,10 +265,12 @@ class StageReader:
                 name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
                 n += 1
             data = None
-            if "[" in resolved:  # a file inside a .usdz package
+            if "[" in resolved and not missing:  # a file inside a .usdz package
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
                 data = bytes(asset.GetBuffer()) if asset else None
-            self.asset.textures.append(Texture(path=Path(resolved), name=name, data=data))
+            self.asset.textures.append(
+                Texture(path=Path(resolved), name=name, data=data, missing=missing)
+            )
             self.texture_index[key] = len(self.asset.textures) - 1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
@@ -290,6 +298,34 @@ class StageReader:
             sampler=sampler,
             scale=float(scale) if scale is not None else 1.0,
         )
+
+    def _resolve_texture(self, f: UsdShade.Input, ap: Sdf.AssetPath) -> tuple[str, bool]:
+        """(the file a texture input names, whether it is missing), by the path rules; backslashes
+        are read as separators."""
+        written = ap.path
+        stack = f.GetAttr().GetPropertyStack(Usd.TimeCode.Default())
+        layer = stack[0].layer if stack else self.stage.GetRootLayer()
+        if "[" in ap.resolvedPath:  # a file inside a .usdz package
+            return ap.resolvedPath, False
+        folder = Path(layer.realPath).parent if layer.realPath else self.path.parent
+        try:
+            real = resolve_ref(
+                written,
+                Path(layer.realPath or self.path),
+                "texture",
+                self.allow_external,
+                self.asset.warnings,
+                folder,
+                input_folder(self.path),
+            )
+        except MissingFile as e:
+            if not self.allow_missing:
+                raise MissingFile(
+                    f"{e.problem} (shader {f.GetPrim().GetPath()})", e.path, written
+                ) from None
+            self.asset.warnings.append(f"{e.problem}; the material keeps its path")
+            return written.replace("\\", "/"), True
+        return str(real), False
 
     def _material(self, material: UsdShade.Material) -> int:
         path = material.GetPath()
@@ -365,13 +401,27 @@ class StageReader:
             mat.occlusion = self._texture(oc)
 
 
-def read_stage(stage: Usd.Stage, path: Path, time: Usd.TimeCode | None = None) -> Asset:
-    """The asset model of a composed stage."""
-    return StageReader(stage, path, time).read()
+def read_stage(
+    stage: Usd.Stage,
+    path: Path,
+    time: Usd.TimeCode | None = None,
+    allow_external: bool = True,
+    allow_missing: bool = False,
+) -> Asset:
+    """The asset model of a composed stage; textures by the path rules (``core.files``)."""
+    return StageReader(stage, path, time, allow_external, allow_missing).read()
 
 
-def open_stage(path: Path) -> Usd.Stage:
-    """Opens a USD file, turning USD's errors into a one-line InputError."""
+def open_stage(
+    path: Path,
+    allow_external: bool = True,
+    allow_missing: bool = False,
+    warnings: list[str] | None = None,
+) -> Usd.Stage:
+    """Opens a USD file, turning USD's errors into a one-line InputError. Its layers are checked
+    by the path rules first (``core.usd_paths``): outside the input's folder only with
+    ``allow_external``; a missing one is an error unless ``allow_missing``."""
+    layers = checked_layers(Path(path), allow_external, allow_missing, warnings)  # noqa: F841
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:

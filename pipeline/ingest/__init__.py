@@ -38,7 +38,11 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
     if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
-        return read_stage(open_stage(p), p)
+        warnings: list[str] = []
+        stage = open_stage(p, options.allow_external, options.allow_missing, warnings)
+        asset = read_stage(stage, p, None, options.allow_external, options.allow_missing)
+        asset.warnings[:0] = warnings
+        return asset
     raise InputError(
         f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
     )

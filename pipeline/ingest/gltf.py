@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.errors import InputError, MissingFile
+from suture.pipeline.core.files import input_folder
 from suture.pipeline.core.model import (
     Asset,
     Indexed,
@@ -96,10 +98,13 @@ def _triangulate(mode: int, idx: np.ndarray) -> np.ndarray:
 
 
 class _Reader:
-    def __init__(self, path: Path, allow_external: bool) -> None:
+    def __init__(self, path: Path, options: ReadOptions) -> None:
         self.path = path
+        self.options = options
+        allow_external = options.allow_external
+        self.warnings: list[str] = []
         self.doc, binary = gltf_json.read_document(path)
-        gltf_json.check(self.doc, path, allow_external)
+        gltf_json.check(self.doc, path, allow_external, options.allow_missing, self.warnings)
         self.zero_indices = gltf_json.zero_index_primitives(self.doc)
         try:
             if self.zero_indices and not binary:
@@ -107,14 +112,13 @@ class _Reader:
                 for i, j in self.zero_indices:
                     del patched["meshes"][i]["primitives"][j]["indices"]
                 self.native = _native.load_gltf_text(
-                    json.dumps(patched), str(path.parent), allow_external
+                    json.dumps(patched), str(input_folder(path)), allow_external
                 )
             else:
                 self.native = _native.load_gltf(str(path), binary, allow_external)
         except _native.FormatError as e:
             raise InputError(str(e), path) from None
         self.asset = Asset(name=path.stem)
-        self.warnings: list[str] = []
 
     def fail(self, msg: str) -> None:
         raise InputError(msg, self.path)
@@ -159,11 +163,16 @@ class _Reader:
             if uri is not None:
                 data = gltf_json.data_uri_bytes(uri, f"image {i}", self.path)
             if uri is not None and data is None:
-                p = gltf_json.resolve_uri(
-                    uri, self.path.parent, "texture", self.path, allow_external=True
-                )
-                name = p.name
-                tex = Texture(path=p, name=name, mime_type=mime)
+                try:
+                    p = gltf_json.resolve_uri(
+                        uri, self.path, "texture", self.options.allow_external
+                    )
+                    tex = Texture(path=p, name=p.name, mime_type=mime)
+                except MissingFile as e:  # checked: only with allow_missing
+                    self.warnings.append(f"{e.problem}; the material keeps its path")
+                    written = unquote(uri).replace("\\", "/")
+                    tex = Texture(path=Path(written), name=Path(written).name, mime_type=mime,
+                                  missing=True)  # fmt: skip
             else:
                 data = self.native.image_bytes(i) if data is None else data
                 stem = img.get("name") or f"image_{i}"
@@ -450,7 +459,7 @@ def _apply_uv_transform(uv: Indexed, xf: np.ndarray) -> Indexed:
 
 def read_gltf(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads a .gltf or .glb file into the model."""
-    return _Reader(Path(path), options.allow_external).read()
+    return _Reader(Path(path), options).read()
 
 
 def json_dumps(value) -> str:

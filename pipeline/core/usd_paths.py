@@ -1,0 +1,71 @@
+"""The path rules for USD inputs: every layer a file composes (sublayers, references, payloads,
+in every variant) is checked before the stage is opened, so nothing outside the input's folder,
+nothing missing and nothing but a regular file is read without leave."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pxr import Sdf, Tf
+from suture.pipeline.core.errors import InputError, MissingFile
+from suture.pipeline.core.files import input_folder, regular_file, resolve_ref
+
+
+def _open_layer(identifier: str, source: Path) -> Sdf.Layer:
+    try:
+        layer = Sdf.Layer.FindOrOpen(identifier)
+    except Tf.ErrorException as e:
+        lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+        raise InputError(
+            f"cannot open USD layer: {lines[-1] if lines else identifier}", source
+        ) from None
+    if layer is None:
+        raise InputError(f"cannot open USD layer '{identifier}'", source)
+    return layer
+
+
+def checked_layers(
+    path: Path, allow_external: bool, allow_missing: bool, warnings: list[str] | None
+) -> list[Sdf.Layer]:
+    """Opens ``path`` and the layers it composes, each by the path rules; returns them (keep them
+    alive while the stage opens, so USD reuses them instead of reading the files again)."""
+    path = Path(path)
+    regular_file(path)
+    root = input_folder(path)
+    layers: list[Sdf.Layer] = []
+    seen: set[str] = set()
+    todo = [str(path)]
+    while todo:
+        identifier = todo.pop()
+        if identifier in seen:
+            continue
+        seen.add(identifier)
+        layer = _open_layer(identifier, path)
+        layers.append(layer)
+        packaged = "[" in layer.identifier  # a layer inside a .usdz: relative paths stay inside
+        for ref in sorted(layer.GetCompositionAssetDependencies()):
+            if not ref:
+                continue
+            if packaged and not ref.startswith("/"):
+                todo.append(layer.ComputeAbsolutePath(ref))
+                continue
+            folder = Path(os.path.dirname(layer.realPath)) if layer.realPath else root
+            try:
+                real = resolve_ref(
+                    ref,
+                    Path(layer.realPath or path),
+                    "layer",
+                    allow_external,
+                    warnings,
+                    folder,
+                    root,
+                )
+            except MissingFile as e:
+                if not allow_missing:
+                    raise
+                if warnings is not None:
+                    warnings.append(f"{e.problem}; skipped")
+                continue
+            todo.append(str(real))
+    return layers
