@@ -164,7 +164,7 @@ def test_obj_mtl_with_backslash_paths(fixtures, tmp_path):
 def test_obj_errors_name_the_problem(tmp_path):
     p = tmp_path / "bad.obj"
     p.write_text("v 0 0 0\nv 1 0 0\nf 1 2 5\n")
-    with pytest.raises(InputError, match=r"bad.obj: face v index 5 out of range \(2 v\)"):
+    with pytest.raises(InputError, match=r"bad.obj: line 3: face v index 5 out of range \(2 v\)"):
         ingest.load(p)
     p.write_text("v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     with pytest.raises(InputError, match="NaN/Inf vertex positions"):

@@ -1,0 +1,148 @@
+"""Wavefront MTL material libraries: PBR materials and their textures, by the path rules."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from suture.pipeline.core.errors import InputError, MissingFile
+from suture.pipeline.core.files import normalize_ref, read_input, resolve_ref
+from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
+from suture.pipeline.ingest.options import ReadOptions
+
+# map_* options and how many arguments each takes (-o, -s, -t take 1 to 3 numbers)
+MAP_OPTIONS = {
+    "-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1, "-imfchan": 1,
+    "-mm": 2, "-texres": 1, "-type": 1, "-o": 3, "-s": 3, "-t": 3,
+}  # fmt: skip
+SLOTS = {"map_kd": "base_color", "map_bump": "normal", "bump": "normal", "norm": "normal",
+         "map_ke": "emissive"}  # fmt: skip
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def map_file(arg: str) -> str:
+    """The file name of a map_* statement: what follows its options (it may contain spaces)."""
+    parts = arg.split()
+    i = 0
+    while i < len(parts) and parts[i].lower() in MAP_OPTIONS:
+        n = MAP_OPTIONS[parts[i].lower()]
+        i += 1
+        for _ in range(n):
+            if i < len(parts) - 1 and (n == 1 or _is_number(parts[i])):
+                i += 1
+    return " ".join(parts[i:])
+
+
+class _Lib:
+    def __init__(self, path: Path, source: Path, asset: Asset, options: ReadOptions,
+                 textures: dict[str, int]) -> None:  # fmt: skip
+        self.path, self.source, self.asset, self.options = path, source, asset, options
+        self.textures = textures
+        self.line = 0
+        self.clipped = False
+
+    def fail(self, msg: str) -> None:
+        raise InputError(f"line {self.line}: {msg}", self.path)
+
+    def numbers(self, key: str, arg: str, counts: tuple[int, ...]) -> list[float]:
+        """The finite numbers of a statement, which must have one of ``counts`` of them."""
+        parts = arg.split()
+        try:
+            vals = [float(x) for x in parts]
+        except ValueError:
+            vals = []
+        if len(vals) not in counts or not all(math.isfinite(v) for v in vals):
+            need = " or ".join(map(str, counts))
+            self.fail(
+                f"{key} takes {need} finite number{'s' if counts[-1] > 1 else ''}, not '{arg}'"
+            )
+        return vals
+
+    def unit(self, values: list[float]) -> tuple[float, ...]:
+        """Colour or alpha values as glTF needs them, in [0, 1] (clipping noted once)."""
+        out = tuple(min(max(v, 0.0), 1.0) for v in values)
+        if out != tuple(values) and not self.clipped:
+            self.clipped = True
+            self.asset.warnings.append(f"{self.path.name}: colour values outside 0..1 clipped")
+        return out
+
+    def texture(self, key: str, arg: str) -> TextureRef | None:
+        name = map_file(arg)
+        if not name:
+            self.fail(f"{key} names no file")
+        warnings = self.asset.warnings
+        try:
+            p = resolve_ref(name, self.path, "texture", self.options.allow_external, warnings,
+                            root=self.source.parent)  # fmt: skip
+            key_path, tex = str(p), Texture(path=p, name=p.name)
+        except MissingFile as e:
+            if not self.options.allow_missing:
+                raise
+            written = normalize_ref(name, "texture", self.path, None)
+            warnings.append(f"{e.problem} (from {self.path.name}); the material keeps its path")
+            key_path = written
+            tex = Texture(path=Path(written), name=Path(written).name, missing=True)
+        if key_path not in self.textures:
+            self.textures[key_path] = len(self.asset.textures)
+            self.asset.textures.append(tex)
+        return TextureRef(texture=self.textures[key_path])
+
+    def read(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        cur: Material | None = None
+        text = read_input(self.path, "material library").decode("utf-8", "replace")
+        for self.line, raw in enumerate(text.splitlines(), 1):
+            line = (
+                raw.split("#", 1)[0].strip()
+                if not raw.lstrip().lower().startswith("map")
+                else raw.strip()
+            )
+            if not line or line.startswith("#"):
+                continue
+            key, _, arg = line.partition(" ")
+            arg = arg.strip()
+            k = key.lower()
+            if k == "newmtl":
+                cur = Material(
+                    name=arg or f"material_{len(self.asset.materials)}", metallic_factor=0.0
+                )
+                out[arg] = len(self.asset.materials)
+                self.asset.materials.append(cur)
+            elif cur is None:
+                continue
+            elif k in ("kd", "ke") and arg.split()[:1] in (["spectral"], ["xyz"]):
+                self.asset.warnings.append(
+                    f"{self.path.name} line {self.line}: {key} {arg.split()[0]} not read"
+                )
+            elif k == "kd":
+                v = self.numbers(key, arg, (1, 3))
+                rgb = self.unit(v * 3 if len(v) == 1 else v)
+                cur.base_color_factor = (*rgb, cur.base_color_factor[3])
+            elif k in ("d", "tr"):
+                (v,) = self.numbers(key, arg.split()[-1] if arg else "", (1,))
+                a = self.unit([v if k == "d" else 1.0 - v])[0]
+                cur.base_color_factor = (*cur.base_color_factor[:3], a)
+                cur.alpha_mode = "BLEND" if a < 1.0 else cur.alpha_mode
+            elif k == "ke":
+                v = self.numbers(key, arg, (1, 3))
+                cur.emissive_factor = tuple(v * 3 if len(v) == 1 else v)
+            elif k == "ns":
+                (v,) = self.numbers(key, arg, (1,))
+                cur.roughness_factor = min(max(1.0 - math.sqrt(max(v, 0.0) / 1000.0), 0.0), 1.0)
+            elif k in SLOTS:
+                setattr(cur, SLOTS[k], self.texture(key, arg))
+        return out
+
+
+def read_mtl(path: Path, source: Path, asset: Asset, options: ReadOptions,
+             textures: dict[str, int]) -> dict[str, int]:  # fmt: skip
+    """Adds the materials of the library ``path`` (named by ``source``) to ``asset``; returns their
+    indices by name. ``textures`` (index by path) is shared by every library of one OBJ."""
+    return _Lib(path, source, asset, options, textures).read()
