@@ -61,11 +61,9 @@ def checked_layers(
                     folder,
                     root,
                 )
-            except MissingFile as e:
+            except MissingFile:
                 if not allow_missing:
                     raise
-                if warnings is not None:
-                    warnings.append(f"{e.problem}; skipped")
-                continue
+                continue  # USD warns about it as it composes (core.diagnostics captures that)
             todo.append(str(real))
     return layers

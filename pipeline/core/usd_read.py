@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdShade
+from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, resolve_ref
 from suture.pipeline.core.model import (
@@ -414,20 +416,26 @@ def read_stage(
 
 def open_stage(
     path: Path,
+    diagnostics: list[Diagnostic] | None = None,
     allow_external: bool = True,
-    allow_missing: bool = False,
+    allow_missing: bool = True,
     warnings: list[str] | None = None,
 ) -> Usd.Stage:
-    """Opens a USD file, turning USD's errors into a one-line InputError. Its layers are checked
-    by the path rules first (``core.usd_paths``): outside the input's folder only with
-    ``allow_external``; a missing one is an error unless ``allow_missing``."""
+    """Opens a USD file, turning USD's errors into a one-line InputError; with a ``diagnostics``
+    list, the warnings it posts go there instead of to stderr (without one, they go to an enclosing
+    ``diagnostics.captured()`` block, if any). Its layers are checked by the path rules first
+    (``core.usd_paths``): outside the input's folder only with ``allow_external``; a missing one
+    is an error unless ``allow_missing`` (then a line in ``warnings``)."""
     layers = checked_layers(Path(path), allow_external, allow_missing, warnings)  # noqa: F841
     try:
-        stage = Usd.Stage.Open(str(path))
+        with captured() if diagnostics is not None else nullcontext([]) as found:
+            stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:
         msg = str(e).strip().splitlines()
         detail = next((ln.strip() for ln in reversed(msg) if ln.strip()), "unreadable USD file")
         raise InputError(f"cannot open USD: {detail}", path) from None
+    if diagnostics is not None:
+        diagnostics.extend(found)
     if stage is None:
         raise InputError("cannot open USD file", path)
     return stage

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
@@ -39,9 +40,16 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
         warnings: list[str] = []
-        stage = open_stage(p, options.allow_external, options.allow_missing, warnings)
-        asset = read_stage(stage, p, None, options.allow_external, options.allow_missing)
+        with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
+            stage = open_stage(
+                p,
+                allow_external=options.allow_external,
+                allow_missing=options.allow_missing,
+                warnings=warnings,
+            )
+            asset = read_stage(stage, p, None, options.allow_external, options.allow_missing)
         asset.warnings[:0] = warnings
+        asset.warnings.extend(d.warning for d in diagnostics)
         return asset
     raise InputError(
         f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
