@@ -52,15 +52,31 @@ def _warn_all(source, warnings) -> None:
     type=click.Path(path_type=Path),
     help="Asset folder to write.",
 )
+@click.option(
+    "--base-color",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Texture for meshes without one (a UsdPreviewSurface on their UVs).",
+)
+@click.option(
+    "--normal-map",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Normal map to go with --base-color.",
+)
 @read_options
 @force_option
 @json_option
 @common
 def ingest_cmd(
-    input: Path, out: Path, read: ingest.ReadOptions, force: bool, as_json: bool
+    input: Path,
+    out: Path,
+    base_color: Path | None,
+    normal_map: Path | None,
+    read: ingest.ReadOptions,
+    force: bool,
+    as_json: bool,
 ) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    r = ingest_file(input, out, IngestOptions(read, force))
+    r = ingest_file(input, out, IngestOptions(read, force, base_color, normal_map))
     _warn_all(input, r.warnings)
     if as_json:
         emit_json(r.report())

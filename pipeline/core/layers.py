@@ -31,10 +31,14 @@ def root_name(asset: Asset) -> str:
 
 
 def write_textures(asset: Asset, folder: Path, prefix: str) -> list[str]:
-    """Copies every texture into ``folder`` and returns their layer-relative paths."""
+    """Copies every texture into ``folder`` and returns their layer-relative paths (a texture
+    that was missing on ingest keeps the path its file authored)."""
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     for tex in asset.textures:
+        if tex.missing:
+            out.append(tex.path.as_posix())
+            continue
         (folder / tex.name).write_bytes(tex.read_bytes())
         out.append(f"{prefix}{tex.name}")
     return out

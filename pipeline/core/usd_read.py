@@ -260,7 +260,7 @@ class StageReader:
         key = resolved
         if key not in self.texture_index:
             names = {t.name for t in self.asset.textures}
-            name = Path(ap.path.split("[")[-1].rstrip("]")).name
+            name = Path(ap.path.replace("\\", "/").split("[")[-1].rstrip("]")).name
             base, n = name, 1
             while name in names:
                 stem, dot, ext = base.rpartition(".")

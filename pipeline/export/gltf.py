@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 from suture import _native
@@ -88,8 +89,13 @@ class _Builder:
     def image(self, tex: int) -> int:
         if tex not in self.image_index:
             t = self.asset.textures[tex]
-            name, mime, data = gltf_image(t)
             img: dict = {"name": Path(t.name).stem}
+            if t.missing:  # kept as authored (--allow-missing)
+                img["uri"] = quote(t.path.as_posix())
+                self.lists["images"].append(img)
+                self.image_index[tex] = len(self.lists["images"]) - 1
+                return self.image_index[tex]
+            name, mime, data = gltf_image(t)
             if self.binary:
                 img["bufferView"] = self.view(data, None)
                 img["mimeType"] = mime

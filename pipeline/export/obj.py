@@ -60,7 +60,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
             )
         base_v += len(mesh.points)
     targets = (
-        [out] + ([mtl] if asset.materials else []) + [out.parent / t.name for t in asset.textures]
+        [out]
+        + ([mtl] if asset.materials else [])
+        + [out.parent / t.name for t in asset.textures if not t.missing]
     )
     with staged_files(targets, force) as tmp:
         (tmp / out.name).write_text("".join(parts))
@@ -77,8 +79,10 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                     ("map_Ke", m.emissive),
                 ):
                     if ref is not None:
-                        lines.append(f"{key} {asset.textures[ref.texture].name}\n")
+                        t = asset.textures[ref.texture]
+                        lines.append(f"{key} {t.path.as_posix() if t.missing else t.name}\n")
             (tmp / mtl.name).write_text("".join(lines))
         for t in asset.textures:
-            (tmp / t.name).write_bytes(t.read_bytes())
+            if not t.missing:
+                (tmp / t.name).write_bytes(t.read_bytes())
     return targets

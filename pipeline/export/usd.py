@@ -9,7 +9,7 @@ from pathlib import Path
 
 from pxr import Sdf, Usd, UsdUtils
 from suture.pipeline import __version__
-from suture.pipeline.core.errors import OutputExists, SutureError
+from suture.pipeline.core.errors import InputError, OutputExists, SutureError
 from suture.pipeline.core.layers import root_name, write_textures
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import staged_files
@@ -55,6 +55,13 @@ def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     out = Path(out)
     tex_name = f"{out.stem}_textures"
     if out.suffix.lower() == ".usdz":
+        missing = next((t for t in asset.textures if t.missing), None)
+        if missing is not None:
+            raise InputError(
+                f"texture '{missing.path.as_posix()}' is missing, and a .usdz must hold its "
+                "textures (write .usda or .usdc to keep the path)",
+                asset.source,
+            )
         with staged_files([out], force) as tmp, tempfile.TemporaryDirectory() as work:
             layer = Path(work) / f"{out.stem}.usdc"
             _write_layer(asset, layer, Path(work) / "textures", "./textures/")
