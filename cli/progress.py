@@ -1,27 +1,128 @@
-"""Progress on stderr: shown only on a terminal and without --quiet."""
+"""Progress on stderr with rich: shown only on a terminal and without --quiet."""
 
 from __future__ import annotations
 
 import sys
-import time
+
+
+def enabled(quiet: bool) -> bool:
+    """Whether progress is drawn: stderr is a terminal and --quiet was not given."""
+    return not quiet and sys.stderr.isatty()
+
+
+def bars():
+    """A started rich Progress on stderr: description, bar, i/n, elapsed and ETA."""
+    from rich.console import Console  # deferred: rich is imported only to draw on a terminal
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    out = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True), transient=True,
+                   refresh_per_second=10)  # fmt: skip
+    out.start()
+    return out
 
 
 class Progress:
-    """``progress(i, n, label)`` callable that redraws one stderr line, at most 10 times a second."""
+    """``progress(i, n, label)`` callable of a long stage (called before item ``i`` of ``n``): one bar;
+    a context manager that clears it."""
 
     def __init__(self, quiet: bool, title: str) -> None:
-        self.enabled = not quiet and sys.stderr.isatty()
+        self.enabled = enabled(quiet)
         self.title = title
-        self.last = 0.0
+        self.bars = None
 
     def __call__(self, i: int, n: int, label: str = "") -> None:
-        if not self.enabled or time.monotonic() - self.last < 0.1:
+        if not self.enabled:
             return
-        self.last = time.monotonic()
-        sys.stderr.write(f"\r\033[K{self.title}: {i + 1}/{n} {label}"[:200])
-        sys.stderr.flush()
+        if self.bars is None:
+            self.bars = bars()
+            self.task = self.bars.add_task(self.title, total=n)
+        self.bars.update(self.task, completed=i, total=n, description=f"{self.title}: {label}"[:80])
 
     def done(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
+        if self.bars is not None:
+            self.bars.stop()
+            self.bars = None
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.done()
+
+
+class BuildDisplay:
+    """The build's display, fed the build's events: assets done / running / failed with the ETA,
+    one bar per stage, and one line per running asset with its stage's own progress."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.enabled = enabled(quiet)
+        self.bars = None
+        self.stages: dict[str, int] = {}
+        self.running: dict[str, int] = {}  # asset: its line
+        self.done = self.failed = 0
+
+    def __call__(self, event: dict) -> None:
+        if not self.enabled:
+            return
+        kind = event["event"]
+        if kind == "plan":
+            self._plan(event)
+            return
+        if self.bars is None:
+            return
+        asset = event.get("asset")
+        if kind == "start":
+            self._line(asset, f"  {asset}: {event['stage']}", None)
+        elif kind == "progress":
+            self._line(asset, f"  {asset}: {event['stage']} {event['label']}"[:70], event["n"], event["i"])  # fmt: skip
+        elif kind in ("done", "failed"):
+            self._drop(asset)
+            if event["stage"] in self.stages:
+                self.bars.advance(self.stages[event["stage"]])
+        elif kind == "asset":
+            self._drop(asset)
+            self.failed += event["failed"]
+            self.done += not event["failed"]
+            self.bars.advance(self.overall)
+        self._title()
+
+    def _plan(self, event: dict) -> None:
+        if not event["todo"]:
+            return
+        self.bars = bars()
+        self.overall = self.bars.add_task("", total=event["todo"])
+        for stage, n in event["stages"].items():
+            self.stages[stage] = self.bars.add_task(f"  {stage}", total=n)
+        self._title()
+
+    def _title(self) -> None:
+        text = f"assets: {self.done} done, {len(self.running)} running, {self.failed} failed"
+        self.bars.update(self.overall, description=text)
+
+    def _line(self, asset: str, text: str, total: int | None, completed: int = 0) -> None:
+        task = self.running.get(asset)
+        if task is None:
+            self.running[asset] = self.bars.add_task(text, total=total, completed=completed)
+        else:
+            self.bars.update(task, description=text, total=total, completed=completed)
+
+    def _drop(self, asset: str) -> None:
+        task = self.running.pop(asset, None)
+        if task is not None:
+            self.bars.remove_task(task)
+
+    def __enter__(self) -> BuildDisplay:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.bars is not None:
+            self.bars.stop()
+            self.bars = None

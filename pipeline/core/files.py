@@ -26,6 +26,9 @@ _KINDS = (
     (stat.S_ISSOCK, "a socket"),
 )
 
+MESH_FORMATS = (".gltf", ".glb", ".obj", ".ply", ".stl", ".off", ".usda", ".usdc", ".usd", ".usdz")
+USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
+
 
 def _kind(mode: int) -> str:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
