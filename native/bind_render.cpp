@@ -58,7 +58,7 @@ void bind_render(nb::module_ &m) {
       "upsample",
       [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, size_t normal,
          bool force, In<int32_t> cluster_chart, In<int32_t> chart_map, In<int64_t> look_off,
-         In<int32_t> look_w, In<int32_t> look_h, size_t uv) {
+         In<int32_t> look_w, In<int32_t> look_h, size_t uv, double min_cos, double max_slope, size_t pos) {
         size_t width = f.shape(1);
         require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m &&
                     (width == 0 || normal + 3 <= width),
@@ -82,22 +82,30 @@ void bind_render(nb::module_ &m) {
                    L,
                    uv};
         }
+        GeomCheck geom;
+        if (width > 0 && min_cos >= -1.0) {  // below -1 (the default): no geometry check
+          require(pos + 3 <= width, "upsample: position columns out of range");
+          geom = {true, pos, normal, float(min_cos), float(max_slope)};
+        }
         size_t total = (2 * n - 1) * (2 * m - 1);
         std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
         std::unique_ptr<int32_t[]> ck(new int32_t[total * 4]);
         std::vector<int8_t> kinds(total, 2);
         {
           nb::gil_scoped_release release;
-          upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(), kinds.data(), check);
+          upsample(f.data(), key.data(), n, m, width, normal, force, cf.get(), ck.get(), kinds.data(), check,
+                   geom);
         }
         return nb::make_tuple(to_numpy(std::move(cf), {total, width}),
                               to_numpy(std::move(ck), {total, size_t(4)}),
                               to_numpy(std::move(kinds), {total}));
       },
       "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a, "cluster_chart"_a, "chart_map"_a, "look_off"_a,
-      "look_w"_a, "look_h"_a, "uv"_a = 0,
+      "look_w"_a, "look_h"_a, "uv"_a = 0, "min_cos"_a = -2.0, "max_slope"_a = 1.0, "pos"_a = 0,
       "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
-      "evaluate); an interpolated UV off its cluster's chart (chart maps per look) is evaluated.");
+      "evaluate); an interpolated UV off its cluster's chart (chart maps per look) is evaluated, and so is a "
+      "sample whose hit neighbours' normals differ by more than acos(min_cos) or lie off each other's "
+      "tangent planes by more than max_slope (positions at column pos; min_cos -2: no geometry check).");
 
   // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
   using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;

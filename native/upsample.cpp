@@ -28,12 +28,26 @@ bool in_chart(const ChartCheck &ck, const int32_t *key, const float *f) {
   return false;
 }
 
+// Whether the surface between two hit samples a and b may be smooth: normals within the crease angle
+// and each sample near the other's tangent plane (a depth step, a crack's wall or a fold behind a
+// silhouette puts the chord steeply across it).
+bool smooth_between(const GeomCheck &g, const float *a, const float *b) {
+  const float *na = a + g.normal, *nb = b + g.normal;
+  float dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
+  if (!(dn >= g.min_cos)) return false;
+  float d[3] = {b[g.pos] - a[g.pos], b[g.pos + 1] - a[g.pos + 1], b[g.pos + 2] - a[g.pos + 2]};
+  float len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  float ha = std::fabs(na[0] * d[0] + na[1] * d[1] + na[2] * d[2]);
+  float hb = std::fabs(nb[0] * d[0] + nb[1] * d[1] + nb[2] * d[2]);
+  return ha <= g.max_slope * len && hb <= g.max_slope * len;
+}
+
 // The pass with the row width W known at compile time (W > 0), or the runtime `width` (W == 0), so the
 // averaging loops of the usual widths unroll. The arithmetic is the same in every instance.
 template <size_t W>
 void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t runtime_width,
                    size_t normal, bool force, float *cur_f, int32_t *cur_key, int8_t *kinds,
-                   const ChartCheck &check) {
+                   const ChartCheck &check, const GeomCheck &geom) {
   const size_t width = W ? W : runtime_width;
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
@@ -68,6 +82,10 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
         for (int k = 1; k < count && same; ++k)
           same = prev_key[q[k] * 4 + 1] == prev_key[q[0] * 4 + 1] &&
                  prev_key[q[k] * 4 + 3] == prev_key[q[0] * 4 + 3];
+        if (same && geom.on && prev_key[q[0] * 4] != 0)  // hits: no crease, crack or fold between them
+          for (int k = 0; k < count && same; ++k)
+            for (int l = k + 1; l < count && same; ++l)
+              same = smooth_between(geom, prev_f + q[k] * width, prev_f + q[l] * width);
         if (!same) {  // evaluated: the caller fills the row; zeros until then, never stale memory
           kinds[out] = 2;
           std::memset(cur_f + out * width, 0, width * sizeof(float));
@@ -103,14 +121,18 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
 }  // namespace
 
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
-              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check) {
+              bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check,
+              const GeomCheck &geom) {
   switch (width) {
     case 10:
-      return upsample_rows<10>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+      return upsample_rows<10>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,
+                               geom);
     case 13:
-      return upsample_rows<13>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+      return upsample_rows<13>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,
+                               geom);
     default:
-      return upsample_rows<0>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check);
+      return upsample_rows<0>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,
+                              geom);
   }
 }
 

@@ -397,7 +397,7 @@ def test_interpolation_never_crosses_uv_charts(clustered):
     ir = run(clustered, RenderOptions(mode="irender", passes=4, **opts))
     interp = (ir.kinds == 1) & ref.records.hit & ir.records.hit
     far = np.abs(ir.records.uv[interp] - ref.records.uv[interp]).max(axis=1) > 0.05
-    assert interp.sum() > 1000 and far.mean() < 0.01
+    assert interp.sum() > 500 and far.mean() < 0.01  # the fixture's creases are evaluated
 
 
 def test_occluded_rays_segments_and_rays_not_to_trace():
@@ -416,3 +416,53 @@ def test_occluded_rays_segments_and_rays_not_to_trace():
     away = np.tile(np.array([0, 0, -1], np.float32), (4, 1))  # nothing behind: only tfar -1 blocks
     got = occluded_rays(es, o, away, far, threads=1, negative_blocked=True)
     assert got.tolist() == [False, False, True, False]
+
+
+def _relief_asset(tmp_path, n: int = 100):
+    """A height field in one cluster: a crease (two planes meeting at 17 degrees) along x = -0.35 and
+    a crack (a V groove 0.1 wide, 0.2 deep) across it; faceted, so the crease's normals jump."""
+    x, y = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
+    z = 0.3 * np.abs(x + 0.35) * (x > -0.35)
+    d = np.abs(y - 0.5 * x - 0.25) / np.hypot(1, 0.5)
+    z -= 0.2 * np.clip(1 - d / 0.05, 0, None)
+    i = np.arange(n * n).reshape(n, n)
+    a, b, c, e = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()
+    tri = np.r_[np.c_[a, b, c], np.c_[a, c, e]].astype(np.int32)
+    one = Indexed(np.zeros(1, np.int32), np.zeros(3 * len(tri), np.int64))
+    mesh = Mesh(
+        "relief", np.c_[x.ravel(), y.ravel(), z.ravel()], tri, attributes={"clusterId": one}
+    )
+    path = tmp_path / "relief"
+    write_asset_dir(Asset(name="relief", meshes=[mesh]), path, "0.1.0")
+    return path
+
+
+def test_worst_tile_is_the_largest_tile_mean():
+    from suture.pipeline.render.output import worst_tile
+
+    v = np.zeros((40, 33))
+    v[20:24, 30:33] = 1.0  # 4 of them in the partial tile of rows 16..31 and column 32 alone
+    assert worst_tile(v) == pytest.approx(4 / 16)  # the partial edge tile: 4 of its 16 pixels
+    v[:] = 0
+    v[0:16, 0:16] = 0.5
+    assert worst_tile(v) == pytest.approx(0.5)
+
+
+def test_creases_and_cracks_inside_a_cluster_are_not_smoothed(tmp_path):
+    """The thesis' criteria (same cluster, same lit mask) hold across this crease and crack, so they
+    were interpolated away (worst 16 x 16 tile FLIP 0.13-0.53 at 3-5 passes); comparing the neighbours'
+    normals and tangent planes evaluates them instead."""
+    from suture.pipeline.render.output import metrics
+
+    a = _relief_asset(tmp_path)
+    o = dict(width=257, height=257, view="front", fov=50, shadow_samples=8, ao_samples=8)
+    ref = run(a, RenderOptions(**o))
+    for passes in (4, 5):
+        ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        assert (
+            ir.stats["clusters"] == "asset"
+            and len(np.unique(ir.records.cluster[ir.records.hit])) == 1
+        )
+        m = metrics(ref.image, ir.image)
+        assert m["worst_tile_flip"] <= 0.1, (passes, m["worst_tile_flip"])
+        assert ir.stats["evaluated_fraction"] < 0.1  # the flat parts still interpolate

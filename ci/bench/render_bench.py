@@ -4,7 +4,8 @@ Run: .venv/bin/python ci/bench/render_bench.py [--size 1025] [--samples 64] [--c
 (The OIDN peer needs `pip install pyoidn`; it is skipped when that is missing.)
 For close, medium and far views of a textured corpus asset (CesiumMan) and a generated ~100K-triangle
 mesh, each clustered first: reference seconds, I-Render seconds, speedup measured in the same run,
-evaluated fraction, PSNR and mean FLIP; then the reference at the AO/shadow sample count that takes
+evaluated fraction, PSNR, mean FLIP and the worst 16x16 tile's mean FLIP, beside I-Render with the
+thesis' criteria alone (no geometry check) in the same run; then the reference at the AO/shadow sample count that takes
 about I-Render's time, denoised with OIDN (albedo and normal AOVs; at its fast and its high quality,
 the fast one being the nearest OIDN gets to equal time), with its PSNR and FLIP. Also the
 reference's rays per CPU-second with 1 and 2 threads against embreex's raw rate on the same rays.
@@ -18,6 +19,7 @@ import argparse
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -67,7 +69,7 @@ def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
     rates = []
     for threads in (1, 2):
         r = run(asset, replace(opts, threads=threads))
-        rates.append(r["stats"]["rays"]["total"] / (r["stats"]["seconds"]["render"] * threads))
+        rates.append(r.stats["rays"]["total"] / (r.stats["seconds"]["render"] * threads))
     ev, _, _ = make_evaluator(asset, replace(opts, threads=1))
     jj, ii = np.mgrid[0 : opts.height, 0 : opts.width]
     rec = ev.probe(ii.ravel(), jj.ravel())
@@ -104,31 +106,31 @@ def oidn_peer(
     samples = max(1, opts.ao_samples)
     while samples > 1:
         trial = run(asset, replace(opts, ao_samples=samples, shadow_samples=samples))
-        if trial["stats"]["seconds"]["render"] <= budget:
+        if trial.stats["seconds"]["render"] <= budget:
             break
         samples //= 2
     r = run(asset, replace(opts, ao_samples=samples, shadow_samples=samples))
     t = time.perf_counter()
-    albedo = aov_image("albedo", r["scene"], r["ev"], r["rec"], r["kinds"])[..., :3]
+    albedo = aov_image("albedo", r.scene, r.evaluator, r.records, r.kinds)[..., :3]
     normal = (
-        np.where(r["rec"].hit[:, None], r["rec"].normal, 0)
+        np.where(r.records.hit[:, None], r.records.normal, 0)
         .reshape(opts.height, opts.width, 3)
         .astype(np.float32)
     )
     # OIDN prefilters the AOVs (clean_aux=True, for these one-sample first-hit AOVs, was both slower
     # and worse: FLIP 0.0117 vs 0.0087 on CesiumMan close)
     den = pyoidn.denoise(
-        np.ascontiguousarray(r["image"][..., :3]), np.ascontiguousarray(albedo), normal, hdr=True,
+        np.ascontiguousarray(r.image[..., :3]), np.ascontiguousarray(albedo), normal, hdr=True,
         quality=quality,
     )  # fmt: skip
     t_den = time.perf_counter() - t
-    img = r["image"].copy()
+    img = r.image.copy()
     img[..., :3] = den
     m = metrics(reference_image, img)
     return {
         "samples": samples,
         "quality": quality,
-        "seconds": r["stats"]["seconds"]["render"] + t_den,
+        "seconds": r.stats["seconds"]["render"] + t_den,
         "psnr": m["psnr"],
         "mean_flip": m["mean_flip"],
     }
@@ -163,16 +165,29 @@ def pass_control_sweep(work: Path) -> None:
                 if dist:
                     o["distance"] = dist
                 t_ref = min(
-                    run(asset, RenderOptions(**o))["stats"]["seconds"]["render"] for _ in range(3)
+                    run(asset, RenderOptions(**o)).stats["seconds"]["render"] for _ in range(3)
                 )
                 irs = [run(asset, RenderOptions(mode="irender", **o)) for _ in range(3)]
-                t_ir = min(r["stats"]["seconds"]["render"] for r in irs)
-                cells.append(f"{size}/{samples}: {t_ref / t_ir:.2f}x ({irs[0]['stats']['passes']})")
+                t_ir = min(r.stats["seconds"]["render"] for r in irs)
+                cells.append(f"{size}/{samples}: {t_ref / t_ir:.2f}x ({irs[0].stats['passes']})")
                 worst = max(worst, (t_ir / t_ref, f"{label} {size}² {samples} samples"))
         print(f"  {label}: speedup (passes) at size/samples " + ", ".join(cells))
     print(
         f"  slowest I-Render against the reference: {worst[0]:.2f}x the reference's time ({worst[1]})"
     )
+
+
+@contextmanager
+def thesis_criteria_only():
+    """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check."""
+    from suture.pipeline.render import irender
+
+    saved = irender.CREASE_DEGREES, irender.SLOPE_DEGREES
+    irender.CREASE_DEGREES, irender.SLOPE_DEGREES = 180.0, 90.0  # every normal and chord passes
+    try:
+        yield
+    finally:
+        irender.CREASE_DEGREES, irender.SLOPE_DEGREES = saved
 
 
 def main() -> None:
@@ -212,22 +227,33 @@ def main() -> None:
             opts = replace(base, distance=dist)
             ref = run(asset, opts)
             ir = run(asset, replace(opts, mode="irender"))
-            m = metrics(ref["image"], ir["image"])
-            t_ref, t_ir = ref["stats"]["seconds"]["render"], ir["stats"]["seconds"]["render"]
-            s_ref, s_ir = ref["stats"]["seconds"]["shade"], ir["stats"]["seconds"]["shade"]
+            m = metrics(ref.image, ir.image)
+            with thesis_criteria_only():
+                plain = run(asset, replace(opts, mode="irender"))
+            m_plain = metrics(ref.image, plain.image)
+            t_plain = plain.stats["seconds"]["render"]
+            t_ref, t_ir = ref.stats["seconds"]["render"], ir.stats["seconds"]["render"]
+            s_ref, s_ir = ref.stats["seconds"]["shade"], ir.stats["seconds"]["shade"]
             # best of interleaved runs (5 for short renders, 3 otherwise), so timer noise and the first
             # run's warm-up do not decide
             for _ in range(4 if t_ref < 2.0 else 2):
-                sec = run(asset, opts)["stats"]["seconds"]
+                sec = run(asset, opts).stats["seconds"]
                 t_ref, s_ref = min(t_ref, sec["render"]), min(s_ref, sec["shade"])
-                sec = run(asset, replace(opts, mode="irender"))["stats"]["seconds"]
+                sec = run(asset, replace(opts, mode="irender")).stats["seconds"]
                 t_ir, s_ir = min(t_ir, sec["render"]), min(s_ir, sec["shade"])
+                with thesis_criteria_only():
+                    t_plain = min(
+                        t_plain,
+                        run(asset, replace(opts, mode="irender")).stats["seconds"]["render"],
+                    )
             # render: tracing and interpolation; shading (texture and Lambert per final pixel) is the
             # same work in both modes and is printed apart, with the speedup it leaves
-            print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir['stats']['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
-                  f"evaluated {ir['stats']['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}; "
+            print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir.stats['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
+                  f"evaluated {ir.stats['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}, worst tile {m['worst_tile_flip']:.4f}; "
                   f"shading {s_ref:.3f} / {s_ir:.3f} s, with it {(t_ref + s_ref) / (t_ir + s_ir):.2f}x")  # fmt: skip
-            peers = [oidn_peer(asset, opts, t_ir, ref["image"], q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
+            print(f"          thesis' criteria alone (no geometry check): {t_plain:.3f} s ({plain.stats['passes']} passes), speedup {t_ref / t_plain:.2f}x, "
+                  f"evaluated {plain.stats['evaluated_fraction']:.1%}, mean FLIP {m_plain['mean_flip']:.4f}, worst tile {m_plain['worst_tile_flip']:.4f}")  # fmt: skip
+            peers = [oidn_peer(asset, opts, t_ir, ref.image, q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
             for peer in filter(None, peers):
                 print(
                     f"          equal-time peer: reference at {peer['samples']} samples + OIDN ({peer['quality']} quality), {peer['seconds']:.2f} s, PSNR {peer['psnr']:.2f} dB, mean FLIP {peer['mean_flip']:.4f}"

@@ -27,6 +27,12 @@ EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller bat
 REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0  # one pass's fixed overhead
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
+# No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
+# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
+# SLOPE_DEGREES (a depth step: a crack's wall, a fold behind a silhouette), are evaluated between.
+CREASE_DEGREES = 20.0
+SLOPE_DEGREES = 10.0
+GEOMETRY = 6  # the packed columns the check reads: position and normal
 
 
 def start_size(n: int, passes: int) -> int:
@@ -128,6 +134,9 @@ def pyramid(
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
     and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
+    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease or depth step
+    between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``); classifying reads the positions and
+    normals for that, so its counts are the render's.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -138,14 +147,19 @@ def pyramid(
     if progress:
         progress(0, passes, "pass 1")
     get(src)
-    f = np.ascontiguousarray(store.f(src)[:, :cols]) if evaluate else None
+    if not evaluate:
+        cols = GEOMETRY  # classification needs the keys and what the geometry check reads
+    f = np.ascontiguousarray(store.f(src)[:, :cols])
     key = store.i(src)
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
-    if f is None:
-        f = np.zeros((len(key), 0), np.float32)  # classification needs the keys only
-    normal = NORMAL.start if evaluate else 0
+    normal = NORMAL.start
+    geometry = dict(
+        min_cos=math.cos(math.radians(CREASE_DEGREES)),
+        max_slope=math.sin(math.radians(SLOPE_DEGREES)),
+        pos=0,
+    )
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
     for k in range(1, passes if upto is None else upto):
@@ -154,14 +168,13 @@ def pyramid(
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
         f, key, kinds = _native.upsample(
-            f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start
+            f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start, **geometry
         )
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
         key[e] = store.i(e_src)
-        if evaluate:
-            f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
+        f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
         n, m = n2, m2

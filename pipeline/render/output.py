@@ -44,8 +44,25 @@ def write(
     write_image(path, px, "float" if ext == ".exr" else "uint8", attributes)
 
 
+TILE = 16  # the worst tile's side: a mean over the image hides a smoothed detail, a tile's mean does not
+
+
+def worst_tile(values: np.ndarray, tile: int = TILE) -> float:
+    """The largest mean of ``values`` (H, W) over the tiles of a ``tile`` x ``tile`` grid (edge tiles
+    partial)."""
+    h, w = values.shape
+    ny, nx = -(-h // tile), -(-w // tile)
+    rows = np.repeat(np.arange(ny), tile)[:h]
+    cols = np.repeat(np.arange(nx), tile)[:w]
+    cell = (rows[:, None] * nx + cols[None, :]).ravel()
+    sums = np.bincount(cell, weights=values.ravel(), minlength=ny * nx)
+    counts = np.bincount(cell, minlength=ny * nx)
+    return float((sums / counts).max())
+
+
 def metrics(reference: np.ndarray, test: np.ndarray) -> dict:
-    """PSNR (dB, on sRGB values 0..1) and mean FLIP (OpenImageIO's FLIP_diff, LDR) between two linear images."""
+    """PSNR (dB, on sRGB values 0..1), mean FLIP (OpenImageIO's FLIP_diff, LDR) and the worst 16 x 16
+    tile's mean FLIP between two linear images."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     def buf(img):
@@ -66,6 +83,7 @@ def metrics(reference: np.ndarray, test: np.ndarray) -> dict:
     return {
         "psnr": psnr,
         "mean_flip": float(fmap.mean()),
+        "worst_tile_flip": worst_tile(fmap),
         "max_error": float(cmp.maxerror),
         "flip_map": fmap,
     }

@@ -122,6 +122,7 @@ class Render(Result):
 class CompareResult(Result):
     psnr: float | None  # None when the images are identical
     mean_flip: float
+    worst_tile_flip: float  # the largest mean FLIP of a 16 x 16 tile
     reference_seconds: float
     irender_seconds: float
     speedup: float
@@ -308,6 +309,7 @@ def compare(
     result = CompareResult(
         psnr=round(m["psnr"], 3) if np.isfinite(m["psnr"]) else None,
         mean_flip=round(m["mean_flip"], 5),
+        worst_tile_flip=round(m["worst_tile_flip"], 5),
         reference_seconds=ref_s,
         irender_seconds=ir_s,
         speedup=round(ref_s / max(ir_s, 1e-9), 3),
