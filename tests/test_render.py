@@ -466,3 +466,67 @@ def test_creases_and_cracks_inside_a_cluster_are_not_smoothed(tmp_path):
         m = metrics(ref.image, ir.image)
         assert m["worst_tile_flip"] <= 0.1, (passes, m["worst_tile_flip"])
         assert ir.stats["evaluated_fraction"] < 0.1  # the flat parts still interpolate
+
+
+def test_pass_control_runs_passes_only_when_its_prediction_is_a_gain():
+    from suture.pipeline.render.irender import MARGIN, decide
+
+    assert decide({1: 100.0}) == 1
+    assert decide({1: 100.0, 3: 0.9 * 100.0, 4: 0.85 * 100.0}) == 1  # not clearly cheaper
+    assert decide({1: 100.0, 2: 120.0, 3: 130.0}) == 1  # the reference is cheaper
+    assert (
+        decide({1: 100.0, 3: 70.0, 4: 60.0}) == 3
+    )  # four passes are not clearly cheaper than three
+    assert decide({1: 100.0, 3: 70.0, 4: 50.0, 5: 45.0}) == 4
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        predicted = {1: 100.0} | {
+            p: float(rng.uniform(20, 200)) for p in rng.choice([2, 3, 4, 5], 2)
+        }
+        best = decide(predicted)
+        assert best == 1 or predicted[best] < MARGIN * predicted[1]
+        if best == 1:
+            assert all(v >= MARGIN * 100.0 for k, v in predicted.items() if k > 1)
+
+
+def _checker_plane(tmp_path, n: int):
+    """A textured unit quad facing +z with an n x n checker texture."""
+    from suture.pipeline.core.images import write_image
+
+    tex = np.zeros((n, n, 3), np.float32)
+    tex[(np.arange(n)[:, None] // 8 + np.arange(n)[None, :] // 8) % 2 == 0] = 1.0
+    png = tmp_path / "checker.png"
+    write_image(png, tex)
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    tri = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    st = Indexed(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float), tri.reshape(-1))
+    mat = Material(name="m", base_color=TextureRef(texture=0))
+    asset = Asset(name="plane", meshes=[Mesh("q", pts, tri, uv_sets={"st": st}, material=0)], materials=[mat],
+                  textures=[Texture(path=png, name="checker.png")])  # fmt: skip
+    a = tmp_path / "plane"
+    write_asset_dir(asset, a, "0.1.0")
+    return a
+
+
+def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
+    """A pyramid first rasterizes every textured look's charts (about 1.5 ray-equivalents a texel):
+    pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
+    on a small render keeps the reference, which never builds it."""
+    from suture.pipeline.render.irender import CHART_TEXEL, MARGIN, decide, pyramid_floor
+
+    opts = dict(width=257, height=257, view="front", fov=20, shadow_samples=16, ao_samples=16)
+    (tmp_path / "small").mkdir()
+    small = run(_checker_plane(tmp_path / "small", 256), RenderOptions(mode="irender", **opts))
+    control = small.stats["pass_control"]
+    assert small.stats["passes"] > 1 and "chart_check" in small.scene.__dict__
+    for c in control["candidates"].values():
+        assert c["fixed"] == pytest.approx(CHART_TEXEL * 256 * 256)
+    predicted = {int(k): v for k, v in control["predicted_rays"].items()}
+    assert decide(predicted) == small.stats["passes"]
+    (tmp_path / "large").mkdir()
+    large = run(_checker_plane(tmp_path / "large", 1024), RenderOptions(mode="irender", **opts))
+    assert large.stats["passes"] == 1 and "cheap" in large.stats["pass_control"]["reason"]
+    assert "chart_check" not in large.scene.__dict__  # the reference never builds it
+    reference = large.stats["pass_control"]["predicted_rays"]["1"]
+    assert MARGIN * reference >= pyramid_floor(257, 257)  # without the fixed cost it would explore
+    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 1024 * 1024)

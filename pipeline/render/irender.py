@@ -26,6 +26,7 @@ BOOKKEEPING = 0.4  # classifying and averaging one pyramid sample (native upsamp
 EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
 REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0  # one pass's fixed overhead
+CHART_TEXEL = 1.5  # building the chart check, per texel of the textured looks (once per scene)
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
 # by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
@@ -195,12 +196,30 @@ def calibration_grid(
     return ii.ravel(), jj.ravel()
 
 
-def pyramid_floor(width: int, height: int) -> float:
+def fixed_cost(scene) -> float:
+    """Ray-equivalents any pyramid pays before its first sample: the chart check's maps, when the
+    scene has not built them yet."""
+    return CHART_TEXEL * scene.chart_texels()
+
+
+def pyramid_floor(width: int, height: int, fixed: float = 0.0) -> float:
     """The least exploring pass counts can pay back, in ray-equivalents: a pyramid's every final pixel
-    and coarser levels (a third more) are samples, with at least two passes; and exploring itself, lost
-    when it ends with the reference, classifies levels up to half the resolution (two passes more)."""
+    and coarser levels (a third more) are samples, with at least two passes, plus its ``fixed`` cost;
+    and exploring itself, lost when it ends with the reference, classifies levels up to half the
+    resolution (two passes more)."""
     pixels = width * height
-    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST
+    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+
+
+def decide(predicted: dict[int, float]) -> int:
+    """The pass count to run from predicted costs ({passes: ray-equivalents}, 1 the reference, fixed
+    costs included): the reference unless a pass count predicts less than ``MARGIN`` times its cost,
+    and more passes (blurrier) only when they predict less than ``MARGIN`` times fewer passes'."""
+    best = 1
+    for p in sorted(k for k in predicted if k > 1):
+        if predicted[p] < MARGIN * predicted[best]:
+            best = p
+    return best
 
 
 def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
@@ -212,7 +231,7 @@ def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     s = ev.s
     per_hit = 1 + s.ao_samples + s.shadow_samples
     pixels = s.width * s.height
-    floor = pyramid_floor(s.width, s.height)
+    floor = pyramid_floor(s.width, s.height, fixed_cost(ev.scene))
     bound = s.camera.screen_fraction(*ev.scene.bounds, s.width, s.height)
     per_pixel = 1 + REFERENCE_OVERHEAD + bound * per_hit
     why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
@@ -238,8 +257,9 @@ def choose_passes(
 
     The cost is counted in ray-equivalents, so the choice (and the image) is the same on every run:
     evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
-    sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more and every pass ``PASS_COST``
-    (fitted to timed renders on this machine, see the constants).
+    sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more, every pass ``PASS_COST``
+    and the pyramid its ``fixed_cost`` (fitted to timed renders on this machine, see the constants);
+    ``decide`` picks from the predictions, so passes run only when they predict a gain.
     Candidates are classified by probing only (rays the render reuses), all passes but the last, whose
     evaluated samples are predicted from the pass before (edges: twice as many samples per doubling);
     three passes are predicted from four passes' levels, which they share.
@@ -251,14 +271,16 @@ def choose_passes(
     store.probe(grid)  # the hit fraction; every candidate evaluates these samples
     hit_fraction = float(store.hit(grid).mean())
     reference = width * height * (1 + REFERENCE_OVERHEAD + hit_fraction * per_hit)
+    fixed = fixed_cost(store.ev.scene)
     predicted = {1: reference}
     detail = {}
     best = 1
 
     def record(p: int, evaluated: float, samples: float, last: float) -> float:
-        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
+        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last,
+                     "fixed": round(fixed, 1)}  # fmt: skip
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
-        return e_cost + BOOKKEEPING * samples + PASS_COST * p
+        return e_cost + BOOKKEEPING * samples + PASS_COST * p + fixed
 
     def classify(p: int) -> list[dict]:
         return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]
@@ -308,8 +330,7 @@ def choose_passes(
                         break
     if best == 1 and max_passes >= 2:
         predicted[2] = cost(2)
-        if predicted[2] < MARGIN * predicted[1]:
-            best = 2
+    best = decide(predicted)
     reason = (
         f"{best} passes predict {predicted[best]:.0f} ray-equivalents vs {reference:.0f} for the reference (hit fraction {hit_fraction:.2f})"
         if best > 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from suture import _native
@@ -45,13 +46,30 @@ class RenderScene:
     look_of: np.ndarray  # (T,) int64 index into looks
     looks: list[Look]
     clusters_from_asset: bool
-    # (cluster chart, chart maps, look offsets, widths, heights): see charts_of; empty: no check
-    chart_check: tuple = field(default_factory=lambda: charts_of_nothing())
+    # what charts_of reads: (UVs, looks, clusters, (T, 2) chart and mesh of each triangle); None: no check
+    chart_inputs: tuple | None = None
     bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
 
     def __post_init__(self) -> None:
         p = self.tri.reshape(-1, 3)
         self.bounds = (p.min(0), p.max(0))
+
+    @cached_property
+    def chart_check(self) -> tuple:
+        """(cluster chart, chart maps, look offsets, widths, heights), see ``charts_of``; built when an
+        I-Render pass first interpolates (rasterizing every textured look's charts costs about 1.5
+        ray-equivalents a texel, which the reference never pays)."""
+        if self.chart_inputs is None:
+            return charts_of_nothing()
+        return charts_of(*self.chart_inputs, self.looks)
+
+    def chart_texels(self) -> int:
+        """Texels the chart check rasterizes (0 once built or when there is none)."""
+        if self.chart_inputs is None or "chart_check" in self.__dict__:
+            return 0
+        return sum(
+            k.texture.shape[0] * k.texture.shape[1] for k in self.looks if k.texture is not None
+        )
 
     @property
     def radius(self) -> float:
@@ -144,7 +162,7 @@ class RenderScene:
             look_of=look_all,
             looks=looks,
             clusters_from_asset=have_clusters,
-            chart_check=charts_of(uv_all, look_all, cluster, region[:, 2:], looks),
+            chart_inputs=(uv_all, look_all, cluster, region[:, 2:]),
         )
 
 
