@@ -26,7 +26,14 @@ BOOKKEEPING = 0.4  # classifying and averaging one pyramid sample (native upsamp
 EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
 REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0  # one pass's fixed overhead
+CHART_TEXEL = 1.5  # building the chart check, per texel of the textured looks (once per scene)
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
+# No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
+# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
+# SLOPE_DEGREES (a depth step: a crack's wall, a fold behind a silhouette), are evaluated between.
+CREASE_DEGREES = 20.0
+SLOPE_DEGREES = 10.0
+GEOMETRY = 6  # the packed columns the check reads: position and normal
 
 
 def start_size(n: int, passes: int) -> int:
@@ -128,6 +135,9 @@ def pyramid(
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
     and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
+    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease or depth step
+    between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``); classifying reads the positions and
+    normals for that, so its counts are the render's.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -138,14 +148,19 @@ def pyramid(
     if progress:
         progress(0, passes, "pass 1")
     get(src)
-    f = np.ascontiguousarray(store.f(src)[:, :cols]) if evaluate else None
+    if not evaluate:
+        cols = GEOMETRY  # classification needs the keys and what the geometry check reads
+    f = np.ascontiguousarray(store.f(src)[:, :cols])
     key = store.i(src)
     counts = [{"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}]
     kinds = np.full(n0 * m0, 2, np.int8)  # 0 reused, 1 interpolated, 2 evaluated
     n, m = n0, m0
-    if f is None:
-        f = np.zeros((len(key), 0), np.float32)  # classification needs the keys only
-    normal = NORMAL.start if evaluate else 0
+    normal = NORMAL.start
+    geometry = dict(
+        min_cos=math.cos(math.radians(CREASE_DEGREES)),
+        max_slope=math.sin(math.radians(SLOPE_DEGREES)),
+        pos=0,
+    )
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
     for k in range(1, passes if upto is None else upto):
@@ -154,14 +169,13 @@ def pyramid(
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
         f, key, kinds = _native.upsample(
-            f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start
+            f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start, **geometry
         )
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
         key[e] = store.i(e_src)
-        if evaluate:
-            f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
+        f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
         n, m = n2, m2
@@ -182,12 +196,30 @@ def calibration_grid(
     return ii.ravel(), jj.ravel()
 
 
-def pyramid_floor(width: int, height: int) -> float:
+def fixed_cost(scene) -> float:
+    """Ray-equivalents any pyramid pays before its first sample: the chart check's maps, when the
+    scene has not built them yet."""
+    return CHART_TEXEL * scene.chart_texels()
+
+
+def pyramid_floor(width: int, height: int, fixed: float = 0.0) -> float:
     """The least exploring pass counts can pay back, in ray-equivalents: a pyramid's every final pixel
-    and coarser levels (a third more) are samples, with at least two passes; and exploring itself, lost
-    when it ends with the reference, classifies levels up to half the resolution (two passes more)."""
+    and coarser levels (a third more) are samples, with at least two passes, plus its ``fixed`` cost;
+    and exploring itself, lost when it ends with the reference, classifies levels up to half the
+    resolution (two passes more)."""
     pixels = width * height
-    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST
+    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+
+
+def decide(predicted: dict[int, float]) -> int:
+    """The pass count to run from predicted costs ({passes: ray-equivalents}, 1 the reference, fixed
+    costs included): the reference unless a pass count predicts less than ``MARGIN`` times its cost,
+    and more passes (blurrier) only when they predict less than ``MARGIN`` times fewer passes'."""
+    best = 1
+    for p in sorted(k for k in predicted if k > 1):
+        if predicted[p] < MARGIN * predicted[best]:
+            best = p
+    return best
 
 
 def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
@@ -199,7 +231,7 @@ def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     s = ev.s
     per_hit = 1 + s.ao_samples + s.shadow_samples
     pixels = s.width * s.height
-    floor = pyramid_floor(s.width, s.height)
+    floor = pyramid_floor(s.width, s.height, fixed_cost(ev.scene))
     bound = s.camera.screen_fraction(*ev.scene.bounds, s.width, s.height)
     per_pixel = 1 + REFERENCE_OVERHEAD + bound * per_hit
     why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
@@ -225,8 +257,9 @@ def choose_passes(
 
     The cost is counted in ray-equivalents, so the choice (and the image) is the same on every run:
     evaluated samples cost their primary and light rays plus, for hits, AO and shadow rays; every pyramid
-    sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more and every pass ``PASS_COST``
-    (fitted to timed renders on this machine, see the constants).
+    sample costs ``BOOKKEEPING``, every evaluated one ``EVAL_OVERHEAD`` more, every pass ``PASS_COST``
+    and the pyramid its ``fixed_cost`` (fitted to timed renders on this machine, see the constants);
+    ``decide`` picks from the predictions, so passes run only when they predict a gain.
     Candidates are classified by probing only (rays the render reuses), all passes but the last, whose
     evaluated samples are predicted from the pass before (edges: twice as many samples per doubling);
     three passes are predicted from four passes' levels, which they share.
@@ -238,14 +271,16 @@ def choose_passes(
     store.probe(grid)  # the hit fraction; every candidate evaluates these samples
     hit_fraction = float(store.hit(grid).mean())
     reference = width * height * (1 + REFERENCE_OVERHEAD + hit_fraction * per_hit)
+    fixed = fixed_cost(store.ev.scene)
     predicted = {1: reference}
     detail = {}
     best = 1
 
     def record(p: int, evaluated: float, samples: float, last: float) -> float:
-        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last}
+        detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last,
+                     "fixed": round(fixed, 1)}  # fmt: skip
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
-        return e_cost + BOOKKEEPING * samples + PASS_COST * p
+        return e_cost + BOOKKEEPING * samples + PASS_COST * p + fixed
 
     def classify(p: int) -> list[dict]:
         return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]
@@ -295,8 +330,7 @@ def choose_passes(
                         break
     if best == 1 and max_passes >= 2:
         predicted[2] = cost(2)
-        if predicted[2] < MARGIN * predicted[1]:
-            best = 2
+    best = decide(predicted)
     reason = (
         f"{best} passes predict {predicted[best]:.0f} ray-equivalents vs {reference:.0f} for the reference (hit fraction {hit_fraction:.2f})"
         if best > 1
