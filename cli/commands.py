@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -14,9 +17,25 @@ from suture.pipeline.ingest.stage import IngestOptions, ingest_file
 from suture.pipeline.inspect import InspectOptions, inspect_file
 from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
-allow_external_option = click.option(
-    "--allow-external", is_flag=True, help="Allow URIs that point outside the input file's folder."
-)
+
+def read_options(fn: Callable) -> Callable:
+    """--allow-external and --allow-missing, handed to the command as ``read`` (ReadOptions)."""
+
+    @click.option(
+        "--allow-external",
+        is_flag=True,
+        help="Allow files named by the input outside its folder (absolute, ../, symlinks).",
+    )
+    @click.option(
+        "--allow-missing",
+        is_flag=True,
+        help="A missing texture, material library or layer is a warning (its path kept).",
+    )
+    @functools.wraps(fn)
+    def wrapper(*args, allow_external: bool, allow_missing: bool, **kwargs):
+        return fn(*args, read=ingest.ReadOptions(allow_external, allow_missing), **kwargs)
+
+    return wrapper
 
 
 def scene_options(f):
@@ -37,8 +56,8 @@ def scene_options(f):
     )(f)
 
 
-def _read(allow_external: bool, fps: float = 30.0, purposes: tuple[str, ...] = ()):
-    return ingest.ReadOptions(allow_external, fps=fps, include_purposes=tuple(purposes))
+def _scene(read: ingest.ReadOptions, fps: float, purposes: tuple[str, ...]) -> ingest.ReadOptions:
+    return dataclasses.replace(read, fps=fps, include_purposes=tuple(purposes))
 
 
 def _warn_all(source, warnings) -> None:
@@ -56,7 +75,17 @@ def _warn_all(source, warnings) -> None:
     type=click.Path(path_type=Path),
     help="Asset folder to write.",
 )
-@allow_external_option
+@click.option(
+    "--base-color",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Texture for meshes without one (a UsdPreviewSurface on their UVs).",
+)
+@click.option(
+    "--normal-map",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Normal map to go with --base-color.",
+)
+@read_options
 @scene_options
 @force_option
 @json_option
@@ -64,14 +93,18 @@ def _warn_all(source, warnings) -> None:
 def ingest_cmd(
     input: Path,
     out: Path,
-    allow_external: bool,
+    base_color: Path | None,
+    normal_map: Path | None,
+    read: ingest.ReadOptions,
     fps: float,
     purposes: tuple[str, ...],
     force: bool,
     as_json: bool,
 ) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    r = ingest_file(input, out, IngestOptions(_read(allow_external, fps, purposes), force))
+    r = ingest_file(
+        input, out, IngestOptions(_scene(read, fps, purposes), force, base_color, normal_map)
+    )
     _warn_all(input, r.warnings)
     if as_json:
         emit_json(r.report())
@@ -94,26 +127,26 @@ def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> N
 @common
 def export_cmd(asset: Path, out: Path, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, _read(False), force)
+    _export(asset, out, ingest.ReadOptions(), force)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")
 @click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("output", type=click.Path(path_type=Path))
-@allow_external_option
+@read_options
 @scene_options
 @force_option
 @common
 def convert_cmd(
     input: Path,
     output: Path,
-    allow_external: bool,
+    read: ingest.ReadOptions,
     fps: float,
     purposes: tuple[str, ...],
     force: bool,
 ) -> None:
     """Convert between any supported formats in one step (USD output is self-contained)."""
-    _export(input, output, _read(allow_external, fps, purposes), force)
+    _export(input, output, _scene(read, fps, purposes), force)
 
 
 @click.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
@@ -162,12 +195,12 @@ def unwrap_cmd(
 
 @click.command("inspect", epilog="Example: suture inspect build/model --json")
 @click.argument("asset", type=click.Path(path_type=Path))
-@allow_external_option
+@read_options
 @json_option
 @common
-def inspect_cmd(asset: Path, allow_external: bool, as_json: bool) -> None:
+def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
     """Report meshes, triangles, UV charts, seams, materials, textures, layers and defects."""
-    r = inspect_file(asset, InspectOptions(ingest.ReadOptions(allow_external)))
+    r = inspect_file(asset, InspectOptions(read))
     _warn_all(asset, r.warnings)
     if as_json:
         emit_json(r.report())

@@ -39,14 +39,14 @@ def test_open_stage_and_load_turn_them_into_warnings(tmp_path, capfd):
     posted = []
     assert open_stage(p, posted)
     assert len(posted) == 2
-    asset = ingest.load(p)
+    asset = ingest.load(p, ingest.ReadOptions(allow_missing=True))
     assert capfd.readouterr().err == ""
     usd = [w for w in asset.warnings if w.startswith("USD: ")]
     assert len(usd) == 2 and "nope.usda" in usd[0]
 
 
 def test_cli_shows_them_as_suture_warnings(tmp_path, run_process):
-    r = run_process("ingest", _broken(tmp_path), "-o", tmp_path / "out")
+    r = run_process("ingest", _broken(tmp_path), "-o", tmp_path / "out", "--allow-missing")
     assert r.code == 0, r.err
     lines = r.err.splitlines()
     assert "Warning: in" not in r.err

@@ -37,8 +37,23 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
     if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
+        warnings: list[str] = []
         with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
-            asset = read_stage(open_stage(p), p, purposes=options.include_purposes)
+            stage = open_stage(
+                p,
+                allow_external=options.allow_external,
+                allow_missing=options.allow_missing,
+                warnings=warnings,
+            )
+            asset = read_stage(
+                stage,
+                p,
+                None,
+                options.allow_external,
+                options.allow_missing,
+                purposes=options.include_purposes,
+            )
+        asset.warnings[:0] = warnings
         asset.warnings.extend(d.warning for d in diagnostics)
         return asset
     raise InputError(

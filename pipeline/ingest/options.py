@@ -12,6 +12,7 @@ class ReadOptions:
     """Reader settings shared by every format."""
 
     allow_external: bool = False  # follow references that leave the input file's folder
+    allow_missing: bool = False  # a missing texture or layer: a warning, its path kept
     fps: float = 30.0  # USD timeCodesPerSecond of an animated glTF; CUBICSPLINE keys sampled at it
     include_purposes: tuple[str, ...] = ()  # USD purposes read besides default/render: proxy, guide
 
