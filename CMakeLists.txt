@@ -19,6 +19,7 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp
+  native/components.cpp
   native/coords.cpp
   native/cover.cpp
   native/divergence.cpp

@@ -7,7 +7,14 @@ from pathlib import Path
 import click
 from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say
 from suture.pipeline.core.errors import UsageError
-from suture.pipeline.render.stage import AOVS, MODES, RenderOptions, compare, render_to
+from suture.pipeline.render.stage import (
+    AOVS,
+    MODES,
+    RenderOptions,
+    compare,
+    render_views,
+    view_path,
+)
 
 
 def _background(text: str) -> tuple[float, ...]:
@@ -58,8 +65,10 @@ class PassesType(click.ParamType):
 @click.option("--height", default=512, show_default=True, type=click.IntRange(1, 16384))
 @click.option(
     "--view",
-    default=None,
-    help="front, back, left, right, top, iso or orbit:DEGREES (default: the asset's camera, else iso).",
+    "views",
+    multiple=True,
+    help="front, back, left, right, top, iso or orbit:DEGREES (default: the asset's camera, else iso); "
+    "repeat it for several views of one load, each written to OUTPUT with {view} replaced by its name.",
 )
 @click.option(
     "--fov",
@@ -67,6 +76,13 @@ class PassesType(click.ParamType):
     show_default=True,
     type=click.FloatRange(0, 180, min_open=True, max_open=True),
     help="Vertical field of view in degrees (framed views).",
+)
+@click.option(
+    "--distance",
+    default=1.0,
+    show_default=True,
+    type=click.FloatRange(0, min_open=True),
+    help="Framed views: camera distance relative to the framing distance (0.5 is twice as close).",
 )
 @click.option("--shadow-samples", default=16, show_default=True, type=click.IntRange(0, 4096))
 @click.option("--ao-samples", default=16, show_default=True, type=click.IntRange(0, 4096))
@@ -112,14 +128,16 @@ class PassesType(click.ParamType):
 @force_option
 @json_option
 @common
-def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int, height: int, view: str | None, fov: float,
+def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int, height: int, views: tuple[str, ...], fov: float, distance: float,
                shadow_samples: int, ao_samples: int, ao_radius: float, background: str, time_code: float | None, aov: str,
                stats_path: Path | None, compare_flag: bool, threads: int, force: bool, as_json: bool) -> None:  # fmt: skip
     """Render an asset on Embree: the reference ray tracer or I-Render's interpolated passes."""
-    opts = RenderOptions(width=width, height=height, mode=mode, passes=passes, view=view, fov=fov, shadow_samples=shadow_samples,
-                         ao_samples=ao_samples, ao_radius=ao_radius, background=_background(background), time=time_code,
-                         threads=threads, aov=aov, force=force)  # fmt: skip
+    opts = RenderOptions(width=width, height=height, mode=mode, passes=passes, view=views[0] if views else None, fov=fov, distance=distance,
+                         shadow_samples=shadow_samples, ao_samples=ao_samples, ao_radius=ao_radius,
+                         background=_background(background), time=time_code, threads=threads, aov=aov, force=force)  # fmt: skip
     if compare_flag:
+        if len(views) > 1:
+            raise UsageError("--compare renders one view; give --view once")
         with progress_for("render --compare") as progress:
             rep = compare(asset, out, opts, progress)
         if as_json:
@@ -131,19 +149,21 @@ def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int,
         )
         return
     with progress_for("render") as progress:
-        stats = render_to(asset, out, opts, stats_path, progress).stats
+        renders = render_views(asset, out, opts, views, stats_path, progress)
     if as_json:
-        emit_json(stats)
+        emit_json(renders[0].stats if len(renders) == 1 else {"views": [r.stats for r in renders]})
         return
-    extra = (
-        f", {stats['passes']} passes ({stats['pass_control']['reason']})"
-        if "pass_control" in stats
-        else ""
-    )
-    say(
-        f"wrote {out} ({width}x{height} {mode}{extra}; {stats['rays']['total']} rays in {stats['seconds']['render']:.2f} s)"
-    )
-    if stats["clusters"] != "asset" and mode == "irender":
-        say(f"  clusters: {stats['clusters']}")
-    if stats_path:
-        say(f"wrote {stats_path}")
+    for r in renders:
+        stats, view = r.stats, r.stats.get("view")
+        extra = (
+            f", {stats['passes']} passes ({stats['pass_control']['reason']})"
+            if "pass_control" in stats
+            else ""
+        )
+        say(
+            f"wrote {r.path} ({width}x{height} {mode}{extra}; {stats['rays']['total']} rays in {stats['seconds']['render']:.2f} s)"
+        )
+        if stats["clusters"] != "asset" and mode == "irender":
+            say(f"  clusters: {stats['clusters']}")
+        if stats_path:
+            say(f"wrote {view_path(stats_path, view or opts.view)}")

@@ -1,5 +1,5 @@
 // Bindings of the kernels several stages use: texel-centre rasterization (seams, render, unwrap),
-// bilinear texture lookups (render's scene, seams' simulate) and welding (core).
+// bilinear texture lookups (render's scene, seams' simulate), welding and connected components (core).
 #include <nanobind/stl/pair.h>
 
 #include <memory>
@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bindings.hpp"
+#include "components.hpp"
 #include "raster.hpp"
 #include "shade.hpp"
 #include "weld.hpp"
@@ -35,6 +36,24 @@ std::pair<Array<int64_t>, Array<int32_t>> weld_points(In<T, nb::ndim<2>> pts) {
 }  // namespace
 
 void bind_core(nb::module_ &m) {
+  m.def(
+      "components",
+      [](size_t n, In<int64_t> a, In<int64_t> b) {
+        require(a.shape(0) == b.shape(0), "components: edge arrays disagree in length");
+        check_index_range(a.data(), a.shape(0), n, "components: node out of range");
+        check_index_range(b.data(), b.shape(0), n, "components: node out of range");
+        std::vector<int64_t> labels(n);
+        int64_t count;
+        {
+          nb::gil_scoped_release release;
+          count = components(n, a.data(), b.data(), a.shape(0), labels.data());
+        }
+        return std::make_pair(count, to_numpy(std::move(labels), {n}));
+      },
+      "n"_a, "a"_a, "b"_a,
+      "Connected components of the undirected graph on n nodes with edges (a[i], b[i]): (count, labels "
+      "in the order of each component's smallest node, as scipy's connected_components).");
+
   m.def(
       "rasterize",
       [](In<double, nb::shape<-1, 3, 2>> xy, int width, int height) {

@@ -481,3 +481,18 @@ def test_upsample_evaluates_an_interpolated_uv_off_its_chart():
     assert kinds.tolist() == [0, 1, 0]  # no chart maps: no check
     with pytest.raises(_native.FormatError, match="chart map out of range"):
         _native.upsample(f, key, 2, 1, 3, False, chart_map=chart.reshape(-1)[:8], **args)
+
+
+def test_components_match_scipy():
+    """chart_ids' native union-find labels components as scipy's connected_components does."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(0)
+    for n, m in ((1, 0), (10, 0), (50, 30), (1000, 900), (20000, 30000)):
+        a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        count, labels = _native.components(n, a, b)
+        want = connected_components(coo_matrix((np.ones(m), (a, b)), shape=(n, n)), directed=False)
+        assert count == want[0] and np.array_equal(labels, want[1])
+    with pytest.raises(ValueError, match="node out of range"):
+        _native.components(3, np.array([0, 3]), np.array([1, 2]))

@@ -530,3 +530,48 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     reference = large.stats["pass_control"]["predicted_rays"]["1"]
     assert MARGIN * reference >= pyramid_floor(257, 257)  # without the fixed cost it would explore
     assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 1024 * 1024)
+
+
+def test_several_views_share_one_load_and_each_gets_its_file(clustered, tmp_path):
+    """--view repeated: the asset is read, its scene and BVH built once, and every view is written to
+    -o with {view} replaced; each image is the bytes a render of that view alone writes."""
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+    from suture.pipeline.render.stage import render_to, render_views
+
+    opts = RenderOptions(width=33, height=29, mode="irender", **SMALL)
+    renders = render_views(
+        clustered, tmp_path / "shot_{view}.png", opts, ("front", "orbit:30", "iso")
+    )
+    assert [r.path.name for r in renders] == ["shot_front.png", "shot_orbit30.png", "shot_iso.png"]
+    assert renders[0].scene is renders[1].scene is renders[2].scene
+    assert renders[0].evaluator.es is renders[2].evaluator.es  # one BVH
+    assert [r.stats["view"] for r in renders] == ["front", "orbit30", "iso"]
+    for r, view in zip(renders, ("front", "orbit:30", "iso"), strict=True):
+        alone = tmp_path / f"alone_{r.stats['view']}.png"
+        render_to(
+            clustered, alone, RenderOptions(width=33, height=29, mode="irender", view=view, **SMALL)
+        )
+        assert alone.read_bytes() == r.path.read_bytes()
+    runner = CliRunner()
+    args = [
+        "render",
+        str(clustered),
+        "--width",
+        "17",
+        "--height",
+        "17",
+        "--view",
+        "front",
+        "--view",
+        "top",
+    ]
+    r = runner.invoke(cli, [*args, "-o", str(tmp_path / "one.png")])
+    assert r.exit_code == 2 and "2 views need {view} in the output name" in r.output
+    r = runner.invoke(cli, [*args, "-o", str(tmp_path / "cli_{view}.png"), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert [v["view"] for v in doc["views"]] == ["front", "top"]
+    assert (tmp_path / "cli_front.png").is_file() and (tmp_path / "cli_top.png").is_file()
+    r = runner.invoke(cli, [*args, "-o", str(tmp_path / "cli_{view}.png")])
+    assert r.exit_code == 2 and "already exists" in r.output  # nothing replaced without --force

@@ -16,6 +16,8 @@ pixels, 4-64 samples) with the slowest I-Render time against the reference's.
 from __future__ import annotations
 
 import argparse
+import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -136,10 +138,71 @@ def oidn_peer(
     }
 
 
+def whole_process(args: list, repeat: int = 3, exe: Path | None = None) -> tuple[float, float]:
+    """(best wall seconds, best CPU seconds) of ``suture ARGS`` run as a fresh process: start-up,
+    imports, load, BVH, render and image writing, what a user waits for. CPU seconds (user + system,
+    from the child's rusage) are steadier than wall time on a shared machine."""
+    exe = exe or Path(sys.executable).with_name("suture")
+    wall = cpu = float("inf")
+    for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        subprocess.run([str(exe), *map(str, args), "--force", "--quiet"], check=True)
+        wall = min(wall, time.perf_counter() - t)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = min(cpu, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path | None) -> None:
+    """Whole-process timings, cold processes, in one run: Python's start-up with the render command's
+    imports; a 17x17 render in both modes; the close view in both modes (the speedup a user sees);
+    three views in one process (one load, one BVH) against three processes; with ``baseline`` (the
+    ``suture`` of another checkout's venv) the 17x17 render and the close view by it too."""
+    out = work / "e2e"
+    out.mkdir(exist_ok=True)
+    t = time.perf_counter()
+    for _ in range(3):
+        subprocess.run([sys.executable, "-c", "import suture.cli.render"], check=True)
+    imports = (time.perf_counter() - t) / 3
+    print(
+        f"  whole process (best wall s / CPU s): Python with the render command's imports {imports:.2f} s"
+    )
+    tiny = ["render", asset, "--view", "iso", "--width", 17, "--height", 17, "--shadow-samples", 16,
+            "--ao-samples", 16]  # fmt: skip
+    close = ["render", asset, "--view", "iso", "--distance", 0.55, "--width", size, "--height", size,
+             "--shadow-samples", samples, "--ao-samples", samples]  # fmt: skip
+    runs = [("17x17", tiny, 5), (f"close {size}x{size}", close, 1)]
+    for label, args, repeat in runs:
+        row = {}
+        for who, exe in (("", None), ("baseline ", baseline)):
+            if who and exe is None:
+                continue
+            for mode in ("reference", "irender"):
+                png = out / f"{label.split()[0]}_{who.strip()}{mode}.png"
+                row[who + mode] = whole_process([*args, "--mode", mode, "-o", png], repeat, exe)
+        cells = ", ".join(f"{k} {w:.2f} / {c:.2f}" for k, (w, c) in row.items())
+        ratio = row["reference"][0] / row["irender"][0]
+        print(f"  {label}: {cells}; I-Render {ratio:.2f}x the reference (wall)")
+        if "baseline irender" in row:
+            print(f"    this checkout vs the baseline, I-Render: {row['baseline irender'][0] / row['irender'][0]:.2f}x (wall), "
+                  f"{row['baseline irender'][1] / row['irender'][1]:.2f}x (CPU)")  # fmt: skip
+    views = ["front", "iso", "orbit:120"]
+    small = ["render", asset, "--width", 129, "--height", 129, "--mode", "irender"]
+    one = whole_process(
+        [*small, *sum((["--view", v] for v in views), []), "-o", out / "v_{view}.png"], 2
+    )
+    three = [whole_process([*small, "--view", v, "-o", out / f"p_{v}.png"], 2) for v in views]
+    wall3, cpu3 = sum(w for w, _ in three), sum(c for _, c in three)
+    print(f"  three 129x129 views: one process {one[0]:.2f} / {one[1]:.2f} s, three processes {wall3:.2f} / {cpu3:.2f} s "
+          f"({wall3 / one[0]:.2f}x wall, {cpu3 / one[1]:.2f}x CPU)")  # fmt: skip
+
+
 def pass_control_sweep(work: Path) -> None:
     """I-Render with --passes auto against the reference on small scenes where the reference is cheap:
     a small sphere (a cluster id per triangle) far and near, and the demo fixture, at 129-513 pixels and
-    4-64 samples; best of 3 each. Pass control must never be clearly slower than the reference."""
+    4-64 samples, measured end to end (cold processes, best of 2 each; ratios of CPU seconds, steadier
+    than wall time on a shared machine, with wall beside). Pass control must never be slower."""
     import trimesh
     from suture.pipeline.core.model import Asset, Mesh
     from suture.pipeline.render.stage import RenderOptions, run
@@ -155,25 +218,24 @@ def pass_control_sweep(work: Path) -> None:
     )
     demo = prepare(HERE.parents[2] / "fixtures" / "demo" / "scene.glb", work / "demo")
     worst = (0.0, "")
-    for asset, label, view, dist in ((sphere, "sphere far", "front", 3.0), (sphere, "sphere near", "front", 0.3), (demo, "demo", "iso", None)):  # fmt: skip
+    for asset, label, view, dist in ((sphere, "sphere far", "front", 3.0), (sphere, "sphere near", "front", 0.3), (demo, "demo", "iso", 1.0)):  # fmt: skip
         cells = []
-        for size in (129, 257, 513):
-            for samples in (4, 16, 64):
-                o = dict(
-                    width=size, height=size, view=view, shadow_samples=samples, ao_samples=samples
+        for size in (129, 513):
+            for samples in (4, 64):
+                args = ["render", asset, "--view", view, "--distance", dist, "--width", size, "--height", size,
+                        "--shadow-samples", samples, "--ao-samples", samples]  # fmt: skip
+                png = work / "sweep.png"
+                w_ref, c_ref = whole_process([*args, "-o", png], 2)
+                w_ir, c_ir = whole_process([*args, "--mode", "irender", "-o", png], 2)
+                o = dict(width=size, height=size, view=view, distance=dist, shadow_samples=samples, ao_samples=samples)  # fmt: skip
+                passes = run(asset, RenderOptions(mode="irender", **o)).stats["passes"]
+                cells.append(
+                    f"{size}/{samples}: {c_ref / c_ir:.2f}x CPU, {w_ref / w_ir:.2f}x wall ({passes})"
                 )
-                if dist:
-                    o["distance"] = dist
-                t_ref = min(
-                    run(asset, RenderOptions(**o)).stats["seconds"]["render"] for _ in range(3)
-                )
-                irs = [run(asset, RenderOptions(mode="irender", **o)) for _ in range(3)]
-                t_ir = min(r.stats["seconds"]["render"] for r in irs)
-                cells.append(f"{size}/{samples}: {t_ref / t_ir:.2f}x ({irs[0].stats['passes']})")
-                worst = max(worst, (t_ir / t_ref, f"{label} {size}² {samples} samples"))
+                worst = max(worst, (c_ir / c_ref, f"{label} {size}² {samples} samples"))
         print(f"  {label}: speedup (passes) at size/samples " + ", ".join(cells))
     print(
-        f"  slowest I-Render against the reference: {worst[0]:.2f}x the reference's time ({worst[1]})"
+        f"  slowest I-Render against the reference, whole process: {worst[0]:.2f}x the reference's CPU time ({worst[1]})"
     )
 
 
@@ -195,6 +257,10 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1025)
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--corpus", default=str(HERE.parents[2].parent / "shared" / "corpus"))
+    ap.add_argument(
+        "--baseline", type=Path, help="another checkout's suture (e.g. main/.venv/bin/suture)"
+    )
+    ap.add_argument("--skip-sweep", action="store_true", help="leave out the pass-control sweep")
     args = ap.parse_args()
     import suture.pipeline  # noqa: F401
     from cluster_bench import torus
@@ -206,8 +272,11 @@ def main() -> None:
         f"machine: {machine()}; {args.size}x{args.size}, {args.samples} AO + {args.samples} shadow samples"
     )
     work = Path(tempfile.mkdtemp(prefix="suture-render-bench-"))
-    print("pass control on small scenes (reference seconds / I-Render seconds, passes chosen):")
-    pass_control_sweep(work)
+    if not args.skip_sweep:
+        print(
+            "pass control on small scenes, whole processes (reference / I-Render, passes chosen):"
+        )
+        pass_control_sweep(work)
     subjects = []
     cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if cesium.is_file():
@@ -216,6 +285,7 @@ def main() -> None:
     for name, src in subjects:
         print(f"{name}:")
         asset = prepare(src, work / name.split()[0])
+        end_to_end(work, asset, args.size, args.samples, args.baseline)
         base = RenderOptions(
             width=args.size,
             height=args.size,

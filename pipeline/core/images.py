@@ -91,7 +91,7 @@ def write_image(
         spec.attribute(k, v)
     if fmt == "uint32":
         px = px.astype(np.uint32)
-    elif px.dtype == np.uint8:
+    elif px.dtype == np.uint8 and fmt != "uint8":
         px = px.astype(np.float32) / 255.0
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
@@ -100,7 +100,10 @@ def write_image(
         out = oiio.ImageOutput.create(tmp)
         if out is None or not out.open(tmp, spec):
             raise SutureError(f"cannot write image: {oiio.geterror()}", path)
-        ok = out.write_image(px if fmt == "uint32" else px.astype(np.float32))
+        as_is = fmt == "uint32" or (
+            fmt == "uint8" and px.dtype == np.uint8
+        )  # 8 bits in, 8 bits out
+        ok = out.write_image(px if as_is else px.astype(np.float32))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

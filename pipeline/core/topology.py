@@ -5,8 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from suture import _native
 from suture.pipeline.core.model import Indexed, Mesh
 
 
@@ -83,9 +82,8 @@ def chart_ids(mesh: Mesh, uv: Indexed) -> tuple[int, np.ndarray]:
         return 0, np.zeros(0, dtype=np.int32)
     h0, h1, is_seam = seam_mask(mesh, uv)
     keep = ~is_seam
-    f0, f1 = h0[keep] // 3, h1[keep] // 3
-    g = coo_matrix((np.ones(len(f0), dtype=np.int8), (f0, f1)), shape=(n, n))
-    count, labels = connected_components(g, directed=False)
+    # native union-find: counting charts needs no scipy.sparse (a tenth of a second of start-up)
+    count, labels = _native.components(n, h0[keep] // 3, h1[keep] // 3)
     return int(count), labels.astype(np.int32)
 
 

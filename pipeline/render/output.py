@@ -32,11 +32,12 @@ def write(
     if ext not in (".exr", ".png"):
         raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
     px = np.ascontiguousarray(rgba, dtype=np.float32)
-    if ext == ".png":
-        px = px.copy()
-        if not linear_data:
-            px[..., :3] = linear_to_srgb(px[..., :3])
-        px = np.round(np.clip(px, 0, 1) * 255) / 255
+    if ext == ".png":  # straight to 8 bits: the rounded values, no float image in between
+        rgb = px[..., :3] if linear_data else linear_to_srgb(px[..., :3])
+        out = np.empty(px.shape, np.uint8)
+        np.rint(np.clip(rgb, 0, 1) * 255, out=out[..., :3], casting="unsafe")
+        np.rint(np.clip(px[..., 3:], 0, 1) * 255, out=out[..., 3:], casting="unsafe")
+        px = out
     attributes = {
         f"suture:{k}": json.dumps(v) if not isinstance(v, str) else v
         for k, v in (metadata or {}).items()

@@ -9,9 +9,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdLux
-from suture.pipeline import cluster, ingest, seams
-from suture.pipeline.core.errors import OptionError, OutputExists
+from pxr import Usd, UsdGeom
+from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
@@ -109,6 +108,7 @@ class Render(Result):
     )  # per pixel: 0 reused, 1 interpolated, 2 evaluated
     evaluator: Evaluator = field(metadata=INTERNAL, compare=False)
     scene: RenderScene = field(metadata=INTERNAL, compare=False)
+    path: Path | None = field(default=None, metadata=INTERNAL, compare=False)  # the image written
 
     def report(self) -> dict:
         return self.stats
@@ -137,9 +137,11 @@ def load(
 ) -> tuple[Asset, Usd.Stage | None, Usd.TimeCode | None]:
     """The composed asset at a time code (deform layers and time samples included) and its stage."""
     p = Path(asset_path)
-    if not (p.is_dir() or p.suffix.lower() in ingest.USD_FORMATS):
+    if not (p.is_dir() or p.suffix.lower().startswith(".usd")):  # .usda, .usdc, .usd, .usdz
         if time_code is not None:
             raise _bad("time", "needs a USD asset")
+        from suture.pipeline import ingest  # deferred: the mesh readers, only for a non-USD input
+
         return ingest.load(p), None, None
     root = root_layer_path(p)
     stage = open_stage(root)
@@ -163,7 +165,9 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     """A UsdLuxSphereLight of the asset, or the default key light above, right and in front."""
     if stage is not None:
         for prim in stage.Traverse():
-            if prim.IsA(UsdLux.SphereLight):
+            if prim.GetTypeName() == "SphereLight":
+                from pxr import UsdLux  # deferred: only an asset with a light needs its schemas
+
                 m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0))
                 radius = UsdLux.SphereLight(prim).GetRadiusAttr().Get() or 0.5
                 return m[3, :3].copy(), float(radius)
@@ -176,26 +180,42 @@ def stored_maps(stage, asset: Asset) -> dict:
     """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores for
     st, the UV set the renderer shades through (a mirror-fix map serves st_bijective)."""
     out = {}
-    for m in asset.meshes:
+    mapped = [m for m in asset.meshes if _has_map(stage, m.path)]
+    if not mapped:
+        return out
+    from suture.pipeline import seams  # deferred: the seams stage, for stored maps only
+
+    for m in mapped:
         cmap = seams.ContinuityMap.stored(stage, m.path, "st")
         if cmap is not None:
             out[m.path] = cmap
     return out
 
 
-def make_evaluator(asset_path: Path, opts: RenderOptions) -> tuple[Evaluator, RenderScene, dict]:
-    asset, stage, t = load(asset_path, opts.time)
+def _has_map(stage, path: str) -> bool:
+    prim = stage.GetPrimAtPath(path) if path.startswith("/") else None
+    return bool(prim) and "SutureContinuityMapAPI" in prim.GetAppliedSchemas()
+
+
+@dataclass
+class Loaded:
+    """What every view of one asset shares: the render scene (its BVH is built once, on first use), the
+    light, and the stage the asset's camera comes from."""
+
+    scene: RenderScene
+    stage: Usd.Stage | None
+    time: Usd.TimeCode | None
+    light: tuple[np.ndarray, float]
+    info: dict
+    seconds: float  # what loading took
+
+
+def load_scene(asset_path: Path, time_code: float | None = None) -> Loaded:
+    """The asset read and turned into a render scene once, for any number of views."""
+    t0 = time.perf_counter()
+    asset, stage, t = load(asset_path, time_code)
     maps = stored_maps(stage, asset) if stage is not None else {}
     scene = RenderScene.from_asset(asset, maps)
-    cam: Camera | None = None
-    if opts.view is None and stage is not None:
-        cam = from_usd(stage, t)
-    if cam is None:
-        cam = framed(opts.view or "iso", *scene.bounds, fov=opts.fov, distance=opts.distance)
-    light, radius = light_of(stage, scene)
-    settings = Settings(width=opts.width, height=opts.height, camera=cam, light=light, light_radius=radius,
-                        shadow_samples=opts.shadow_samples, ao_samples=opts.ao_samples, ao_radius=opts.ao_radius,
-                        background=opts.background, threads=opts.threads)  # fmt: skip
     info = {
         "clusters": "asset"
         if scene.clusters_from_asset
@@ -204,7 +224,26 @@ def make_evaluator(asset_path: Path, opts: RenderOptions) -> tuple[Evaluator, Re
         if any(k.continuity is not None for k in scene.looks)
         else "bilinear",
     }
-    return Evaluator(scene, settings), scene, info
+    light = light_of(stage, scene)
+    return Loaded(scene, stage, t, light, info, time.perf_counter() - t0)
+
+
+def make_evaluator(
+    asset_path: Path, opts: RenderOptions, loaded: Loaded | None = None
+) -> tuple[Evaluator, RenderScene, dict]:
+    """An evaluator of ``opts``' view; ``loaded`` (from ``load_scene``) is reused when given."""
+    loaded = loaded or load_scene(asset_path, opts.time)
+    scene = loaded.scene
+    cam: Camera | None = None
+    if opts.view is None and loaded.stage is not None:
+        cam = from_usd(loaded.stage, loaded.time)
+    if cam is None:
+        cam = framed(opts.view or "iso", *scene.bounds, fov=opts.fov, distance=opts.distance)
+    light, radius = loaded.light
+    settings = Settings(width=opts.width, height=opts.height, camera=cam, light=light, light_radius=radius,
+                        shadow_samples=opts.shadow_samples, ao_samples=opts.ao_samples, ao_radius=opts.ao_radius,
+                        background=opts.background, threads=opts.threads)  # fmt: skip
+    return Evaluator(scene, settings), scene, loaded.info
 
 
 def aov_image(
@@ -217,6 +256,8 @@ def aov_image(
     out = np.zeros((h * w, 4), np.float32)
     out[:, 3] = 1.0
     if name == "clusters":
+        from suture.pipeline import cluster  # deferred: the clustering stage, only for its palette
+
         out[rec.hit, :3] = cluster.palette(rec.cluster[rec.hit])
     elif name == "mask":
         for k, c in MASK_COLORS.items():
@@ -233,10 +274,13 @@ def aov_image(
     return out.reshape(h, w, 4)
 
 
-def run(asset_path: Path, opts: RenderOptions, progress=None) -> Render:
-    """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass."""
+def run(
+    asset_path: Path, opts: RenderOptions, progress=None, loaded: Loaded | None = None
+) -> Render:
+    """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass;
+    ``loaded`` (``load_scene``) shares one scene and its BVH between renders."""
     t0 = time.perf_counter()
-    ev, scene, info = make_evaluator(asset_path, opts)
+    ev, scene, info = make_evaluator(asset_path, opts, loaded)
     t1 = time.perf_counter()
     if opts.mode == "reference":
         if progress:
@@ -267,6 +311,56 @@ def settings_metadata(opts: RenderOptions, stats: dict) -> dict:
             "time": opts.time}  # fmt: skip
 
 
+def view_name(view: str | None) -> str:
+    """A view as it goes into file names (``{view}``): orbit:30 is orbit30, the asset's camera is camera."""
+    return "camera" if view is None else view.replace(":", "")
+
+
+def view_path(pattern: Path, view: str | None) -> Path:
+    return Path(str(pattern).replace("{view}", view_name(view)))
+
+
+def render_views(
+    asset_path: Path,
+    out: Path,
+    opts: RenderOptions,
+    views: tuple[str | None, ...],
+    stats_path: Path | None = None,
+    progress=None,
+) -> list[Render]:
+    """Renders ``opts.aov`` of every view to ``out`` with ``{view}`` replaced by the view's name (and the
+    stats to ``stats_path`` likewise); the asset, its scene and BVH are loaded and built once."""
+    views = tuple(dict.fromkeys(views)) or (opts.view,)
+    for v in views:
+        if v is not None:
+            check_view(v, "RenderOptions")
+    for p in (out, stats_path):
+        if p is not None and len(views) > 1 and "{view}" not in str(p):
+            raise UsageError(f"{len(views)} views need {{view}} in the output name", Path(p))
+    targets = [(view_path(out, v), view_path(stats_path, v) if stats_path else None) for v in views]
+    for pair in targets:
+        for p in pair:
+            if p is not None and p.exists() and not opts.force:
+                raise OutputExists(p)
+    loaded = load_scene(asset_path, opts.time)
+    renders = []
+    for k, (v, (image_path, stats_file)) in enumerate(zip(views, targets, strict=True)):
+        view_opts = replace(opts, view=v)
+        label = _labelled(progress, view_name(v)) if len(views) > 1 else progress
+        r = run(asset_path, view_opts, label, loaded)
+        if len(views) > 1:
+            r.stats["view"] = view_name(v)
+        if k == 0:  # the first view reports the loading every view shares
+            for key in ("load", "total"):
+                r.stats["seconds"][key] = round(r.stats["seconds"][key] + loaded.seconds, 4)
+        write(image_path, r.aov(opts.aov), settings_metadata(view_opts, r.stats) | {"aov": opts.aov},
+              force=opts.force, linear_data=opts.aov != "beauty")  # fmt: skip
+        if stats_file is not None:
+            stats_file.write_text(json.dumps(r.stats, indent=2, sort_keys=True) + "\n")
+        renders.append(replace(r, path=image_path))
+    return renders
+
+
 def render_to(
     asset_path: Path,
     out: Path,
@@ -276,15 +370,7 @@ def render_to(
 ) -> Render:
     """Renders ``opts.aov`` to ``out`` (.exr linear with the settings as metadata, .png sRGB), and the
     stats as JSON to ``stats_path``."""
-    for p in (out, stats_path):
-        if p is not None and Path(p).exists() and not opts.force:
-            raise OutputExists(p)
-    r = run(asset_path, opts, progress)
-    write(out, r.aov(opts.aov), settings_metadata(opts, r.stats) | {"aov": opts.aov}, force=opts.force,
-          linear_data=opts.aov != "beauty")  # fmt: skip
-    if stats_path is not None:
-        Path(stats_path).write_text(json.dumps(r.stats, indent=2, sort_keys=True) + "\n")
-    return r
+    return render_views(asset_path, out, opts, (opts.view,), stats_path, progress)[0]
 
 
 def compare(
@@ -296,8 +382,9 @@ def compare(
     existing = [out_dir / n for n in COMPARE_FILES if (out_dir / n).exists()]
     if existing and not opts.force:
         raise OutputExists(existing[0])
-    ref = run(asset_path, replace(opts, mode="reference"), _labelled(progress, "reference"))
-    ir = run(asset_path, replace(opts, mode="irender"), _labelled(progress, "I-Render"))
+    loaded = load_scene(asset_path, opts.time)  # one scene and BVH for both
+    ref = run(asset_path, replace(opts, mode="reference"), _labelled(progress, "reference"), loaded)
+    ir = run(asset_path, replace(opts, mode="irender"), _labelled(progress, "I-Render"), loaded)
     m = metrics(ref.image, ir.image)
     for name, r in (("reference", ref), ("irender", ir)):
         meta = settings_metadata(replace(opts, mode=r.stats["mode"]), r.stats)
