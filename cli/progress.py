@@ -78,6 +78,10 @@ class BuildDisplay:
             return
         if self.bars is None:
             return
+        if kind == "planned":  # a worker planned an asset: its stages that will run
+            for stage in event["stages"]:
+                self._count(stage)
+            return
         asset = event.get("asset")
         if kind == "start":
             self._line(asset, f"  {asset}: {event['stage']}", None)
@@ -100,8 +104,15 @@ class BuildDisplay:
         self.bars = bars()
         self.overall = self.bars.add_task("", total=event["todo"])
         for stage, n in event["stages"].items():
-            self.stages[stage] = self.bars.add_task(f"  {stage}", total=n)
+            self._count(stage, n)
         self._title()
+
+    def _count(self, stage: str, n: int = 1) -> None:
+        """``n`` more of ``stage`` to run."""
+        if stage not in self.stages:
+            self.stages[stage] = self.bars.add_task(f"  {stage}", total=0)
+        task = self.bars.tasks[[t.id for t in self.bars.tasks].index(self.stages[stage])]
+        self.bars.update(self.stages[stage], total=(task.total or 0) + n)
 
     def _title(self) -> None:
         text = f"assets: {self.done} done, {len(self.running)} running, {self.failed} failed"

@@ -189,3 +189,33 @@ def test_a_failing_asset_stops_only_itself(tmp_path):
     r, summary = build(root)  # the good ones are up to date, the bad one is tried again
     assert r.code == 1 and ran(summary) == {}
     assert {a["name"]: a["status"] for a in summary["assets"]}["fixtures/torus"] == "up to date"
+
+
+def test_a_shared_cache_builds_a_second_output_without_running_a_stage(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
+    r, first = build(root, "-o", "a", "--cache", "shared")
+    assert r.code == 0, r.err
+    assert first["ran"] == 13 and not (root / "a" / ".suture-cache").exists()
+    r, second = build(root, "-o", "b", "--cache", "shared")
+    assert r.code == 0, r.err
+    assert second["ran"] == 0 and second["cached"] == 13
+    assert {a["status"] for a in second["assets"]} == {"built"}
+    assert tree_digest(root / "a", skip=("logs/",)) == tree_digest(root / "b", skip=("logs/",))
+    r, forced = build(root, "-o", "b", "--cache", "shared", "--force")
+    assert forced["ran"] == 13 and tree_digest(root / "b", skip=("logs/",)) == tree_digest(root / "a", skip=("logs/",))  # fmt: skip
+    r = suture(
+        "build", "-o", "b", "--cache", "shared", "--dry-run", "-O", "unwrap.padding=2", cwd=root
+    )
+    assert "  unwrap: runs (options changed)" in r.out and "  seams: runs (after unwrap)" in r.out
+
+
+def test_a_bad_stage_option_stops_the_build_with_a_usage_error(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("no_uv.obj",), boxes=0)
+    for args, message in [
+        (("-O", "unwrap.resolution=3"), "stage option unwrap.resolution must be 16..16384, not 3"),
+        (("-O", "cluster.colour=red", "--dry-run"), "stage option cluster.colour is not an option (choose from channels, thresholds, viewpoints)"),
+        (("--stages", "ingest,export:fbx"), "--stages has 'export:fbx': export writes glb, gltf, usdz, usdc, usda, obj"),
+    ]:  # fmt: skip
+        r = suture("build", *args, cwd=root)
+        assert (r.code, r.err.strip()) == (2, f"suture: error: {message}")
+    assert not (root / "out" / "fixtures").exists()

@@ -12,7 +12,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from suture.pipeline.build import task
-from suture.pipeline.build.plan import AssetJob
+from suture.pipeline.build.plan import AssetJob, Request
 from suture.pipeline.core.errors import UsageError
 
 _events = None  # a worker's queue to the build's display
@@ -28,12 +28,12 @@ def _emit(event: dict) -> None:
         _events.put(event)
 
 
-def _run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path) -> task.Done:
-    return task.run_asset(asset, cache_dir, force, logs, _emit)
+def _run_asset(req: Request, cache_dir: Path, force: bool, logs: Path) -> task.Done:
+    return task.plan_and_run(req, cache_dir, force, logs, _emit)
 
 
 def run_local(
-    assets: list[AssetJob],
+    assets: list[Request],
     jobs: int,
     cache_dir: Path,
     force: bool,
@@ -41,8 +41,9 @@ def run_local(
     emit: Callable[[dict], None],
     preload: list[str] = (),
 ) -> Iterator[task.Done]:
-    """Each asset's stages in one of ``jobs`` worker processes, forked from a server that imported
-    ``preload`` once; yields each asset's outcome as it ends, passing the workers' events to ``emit``."""
+    """Each asset planned and its stages run in one of ``jobs`` worker processes, forked from a
+    server that imported ``preload`` once; yields each asset's outcome as it ends, passing the
+    workers' events to ``emit``; a bad option stops the build."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["suture.pipeline.build.task", *preload])
     events = ctx.Queue()
@@ -61,7 +62,10 @@ def run_local(
     try:
         futures = [pool.submit(_run_asset, a, cache_dir, force, logs) for a in assets]
         for f in as_completed(futures):
-            yield f.result()
+            done = f.result()
+            if done.usage is not None:
+                raise UsageError(done.usage)
+            yield done
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         stop.set()

@@ -18,7 +18,7 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, digest_file, digest_json, unchanged
 from suture.pipeline.build.config import make_options
 from suture.pipeline.build.inputs import Source
-from suture.pipeline.core.errors import OptionError
+from suture.pipeline.core.errors import OptionError, UsageError
 from suture.pipeline.core.results import plain
 
 
@@ -126,18 +126,25 @@ def read_manifest(folder: Path) -> dict | None:
         return None
 
 
-def plan_asset(
-    source: Source,
-    relative: str,
-    folder: Path,
-    labels: tuple[str, ...],
-    options: dict,
-    stages: dict[str, Stage],
-    root: Path,
-    version: str,
-    digests: Callable[[Path], str],
-) -> AssetJob:
-    """The asset's stage jobs with their options objects (``options``: {stage: {field: value}}) and keys."""
+@dataclass(frozen=True)
+class Request:
+    """An asset to plan (in the build's process for a dry run or Dask, else in the worker, so the
+    build's process imports no stage)."""
+
+    source: Source
+    relative: str  # the source relative to the build's root
+    folder: Path  # output/NAME
+    labels: tuple[str, ...]
+    options: dict  # {stage: {field: value}} as given
+    root: Path
+    version: str
+    stages: dict[str, Stage]
+
+
+def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
+    """The asset's stage jobs with their options objects and keys."""
+    source, folder, labels, options, stages = req.source, req.folder, req.labels, req.options, req.stages  # fmt: skip
+    root, version = req.root, req.version
     check_labels(labels, stages)
 
     def file_digest(p: Path) -> str:
@@ -166,14 +173,16 @@ def plan_asset(
             if name in given:
                 files[name] = (root / str(given.pop(name))).resolve()
             elif name in stage.required:
-                raise OptionError(f"build.options.{stage.name}", name, f"is required (the {name} file)")  # fmt: skip
+                raise UsageError(f"stage option {stage.name}.{name} is required (the {name} file)")
         cls = stage.options_type()
         obj = None
-        if cls is not None:
-            obj = make_options(cls, given, f"build.options.{stage.name}", stage.hidden)
-            obj = _resolve_paths(obj, root)
-        elif given:
-            raise OptionError(f"build.options.{stage.name}", next(iter(given)), f"is not an option ({stage.name} takes none)")  # fmt: skip
+        try:
+            if cls is not None:
+                obj = _resolve_paths(make_options(cls, given, stage.name, stage.hidden), root)
+            elif given:
+                raise OptionError(stage.name, next(iter(given)), "is not an option (the stage takes none)")  # fmt: skip
+        except OptionError as e:  # named as -O and suture.toml name it, not as the class does
+            raise UsageError(f"stage option {stage.name}.{e.option} {e.problem}") from None
         file_digests = {name: file_digest(p) for name, p in sorted(files.items())}
         opt_files = _option_files(obj)
         file_digests |= {f"options.{k}": file_digest(p) for k, p in opt_files.items()}
@@ -192,7 +201,7 @@ def plan_asset(
         if stage.textures:
             material["textures"] = textures
         jobs.append(StageJob(label, stage, fmt, obj, files, digest_json(material), material))
-    return AssetJob(source, relative, folder, tuple(jobs), inputs, config_digest(labels, options, version))
+    return AssetJob(source, req.relative, folder, tuple(jobs), inputs, config_digest(labels, options, version))
 
 
 def _resolve_paths(obj, root: Path):

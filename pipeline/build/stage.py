@@ -21,6 +21,7 @@ from suture.pipeline.build.inputs import asset_names, discover, source
 from suture.pipeline.build.plan import (
     AssetJob,
     Call,
+    Request,
     Stage,
     check_labels,
     config_digest,
@@ -226,7 +227,7 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
 
     cache = Cache(cache_dir)
     done: dict[str, AssetOutcome] = {}
-    todo: list[AssetJob] = []
+    todo: list[Request] = []
     for path, name in zip(paths, asset_names(paths, options.root)):
         relative = path.relative_to(options.root.resolve()).as_posix() if path.is_relative_to(options.root.resolve()) else str(path)  # fmt: skip
         labels, opts = _for_asset(options, relative)
@@ -235,21 +236,23 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
         if manifest is not None:
             done[name] = AssetOutcome(name, relative, "up to date", tuple(StageOutcome(s, "cached") for s in labels))  # fmt: skip
             continue
-        src = source(path, name)
-        todo.append(plan_asset(src, relative, folder, labels, opts, STAGES, options.root, __version__, digests))  # fmt: skip
+        check_labels(labels, STAGES)
+        todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES))  # fmt: skip
+    # a dry run and Dask need every key here; the local pool plans in its workers
+    jobs = [plan_asset(r, digests) for r in todo] if options.dry_run or options.scheduler or options.dask_local else []  # fmt: skip
     if options.dry_run:
-        for a in todo:
+        for a in jobs:
             old = read_manifest(a.folder)
             stages = tuple(StageOutcome(j.label, "cached") if not options.force and cache.has(j.key)
                            else StageOutcome(j.label, "run", why=why(j, old, options.force)) for j in a.stages)  # fmt: skip
             done[a.source.name] = AssetOutcome(a.source.name, a.relative, "would build", stages)
         return _result(options, "dry run", done, [], t0)
-    emit({"event": "plan", "todo": len(todo), "stages": _stage_counts(todo, cache, options.force)})
+    emit({"event": "plan", "todo": len(todo), "stages": _stage_counts(jobs, cache, options.force)})
     failures = []
     logs = out / "logs"
-    for d in _execute(options, todo, cache_dir, logs, emit):
-        a = next(x for x in todo if x.source.name == d.name)
-        done[d.name] = AssetOutcome(d.name, a.relative, "failed" if d.failed else "built", d.stages, d.log)
+    relative = {r.source.name: r.relative for r in todo}
+    for d in _execute(options, todo, jobs, cache_dir, logs, emit):
+        done[d.name] = AssetOutcome(d.name, relative[d.name], "failed" if d.failed else "built", d.stages, d.log)  # fmt: skip
         if d.failed:
             bad = d.stages[-1]
             failures.append(Failure(d.name, bad.stage, bad.error or "failed", d.log))
@@ -278,12 +281,12 @@ def _executor(options: BuildOptions) -> str:
     return f"local -j {_jobs(options)}"
 
 
-def _execute(options: BuildOptions, todo: list[AssetJob], cache_dir: Path, logs: Path, emit):
+def _execute(options: BuildOptions, todo: list[Request], jobs: list[AssetJob], cache_dir: Path, logs: Path, emit):  # fmt: skip
     if not todo:
         return iter(())
     if options.scheduler or options.dask_local:
-        return executors.run_dask(todo, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit)  # fmt: skip
-    used = sorted({MODULES[j.stage.name] for a in todo for j in a.stages})
+        return executors.run_dask(jobs, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit)  # fmt: skip
+    used = sorted({MODULES[label.partition(":")[0]] for r in todo for label in r.labels})
     return executors.run_local(todo, _jobs(options), cache_dir, options.force, logs, emit, used)
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 import time
 import traceback
@@ -14,14 +15,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from suture.pipeline.build.cache import MANIFEST, Cache, Folder
-from suture.pipeline.build.plan import AssetJob, Call, StageJob
+from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
+from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
-from suture.pipeline.core.errors import SutureError
+from suture.pipeline.core.errors import SutureError, UsageError
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import publish, staged_dir
 
 Emit = Callable[[dict], None]
+STALE = 15 * 60  # seconds: a staged folder this old was left by a killed build
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,7 @@ class Done:
     stages: tuple[StageOutcome, ...]
     failed: bool
     log: str  # the log file written
+    usage: str | None = None  # a bad stage option: the build stops
 
 
 class Failed(Exception):
@@ -74,6 +77,17 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
     return StageOutcome(job.label, status, seconds)
 
 
+def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
+    """Plans the asset here, then ``run_asset``."""
+    try:
+        asset = plan_asset(req, digest_file)
+    except UsageError as e:
+        return Done(req.source.name, (), True, "", usage=str(e))
+    cache = Cache(cache_dir)
+    emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key)]})  # fmt: skip
+    return run_asset(asset, cache_dir, force, logs, emit)
+
+
 def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Every stage of ``asset`` in this process, in its staged output folder: cached ones replayed,
     the others run (the asset stays on disk between them, read by each stage in turn)."""
@@ -81,6 +95,7 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
     failed = False
+    clear_stale(asset.folder)
     try:
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
@@ -97,6 +112,17 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
         outcomes.append(f.outcome)
         failed = True
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)))
+
+
+def clear_stale(target: Path) -> None:
+    """Removes the staged folders a killed build left beside ``target`` (those not written to for
+    STALE seconds: a live build's are newer)."""
+    for p in target.parent.glob(f".{target.name}.*"):
+        try:
+            if p.is_dir() and time.time() - p.stat().st_mtime > STALE:
+                shutil.rmtree(p, ignore_errors=True)
+        except OSError:
+            continue
 
 
 def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
@@ -149,6 +175,7 @@ def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
+        clear_stale(asset.folder)
         cache = Cache(cache_dir)
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
