@@ -1,0 +1,159 @@
+"""Benchmark: suture build of N assets (the fixtures, small corpus assets when present, generated
+textured boxes) against the same stages run as single commands in a shell loop, in one run.
+
+Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop]
+Prints the machine and, as whole-process wall times: the cold build with -j 1 and -j 2, the warm
+build (everything cached), the build after one touched texture, the cold build on a 2-worker Dask
+LocalCluster and the shell loop; then the ratios the issue sets targets for (warm <= 1 s, -j 2 >=
+1.7x -j 1, the build >= 2x the shell loop, LocalCluster within 15% of the local pool).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+from suture.pipeline.build.inputs import references  # noqa: E402
+from suture.pipeline.core.images import read_image, write_image  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+from ingest_bench import machine  # noqa: E402
+
+from tests.build_inputs import STAGES, make_inputs  # noqa: E402
+
+SUTURE = Path(sys.executable).parent / "suture"
+CORPUS = REPO.parent / "shared" / "corpus"
+if not CORPUS.is_dir():
+    CORPUS = Path(os.environ.get("SUTURE_CORPUS", "/work/shared/corpus"))
+CORPUS_MAX_TRIANGLES = 12000
+
+
+def corpus_assets(root: Path, limit: int) -> int:
+    """Copies up to ``limit`` small valid corpus assets (with the files they reference) into
+    ``root/corpus``; returns how many."""
+    manifest = CORPUS / "MANIFEST.tsv"
+    if not manifest.is_file():
+        return 0
+    n = 0
+    with manifest.open() as f:
+        for row in csv.DictReader(f, delimiter="\t"):
+            if n >= limit:
+                break
+            if row["category"] not in ("uv_textured", "gltf_sample") or row["format"] not in (
+                "glb",
+                "gltf",
+                "obj",
+            ):
+                continue
+            try:
+                if not 0 < int(row["triangles"] or 0) <= CORPUS_MAX_TRIANGLES:
+                    continue
+            except ValueError:
+                continue
+            src = CORPUS / row["path"]
+            if not src.is_file():
+                continue
+            files, textures = references(src)
+            dst = root / "corpus" / f"c{n:02d}" / src.name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+            for ref in (*files, *textures):
+                try:
+                    target = dst.parent / ref.relative_to(src.parent)
+                except ValueError:
+                    continue
+                if ref.is_file():
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(ref, target)
+            n += 1
+    return n
+
+
+def timed(args: list, cwd: Path) -> tuple[float, dict | None]:
+    t = time.perf_counter()
+    p = subprocess.run([str(SUTURE), *map(str, args)], cwd=cwd, capture_output=True, text=True)
+    seconds = time.perf_counter() - t
+    if p.returncode not in (0, 1):
+        sys.exit(f"suture {' '.join(map(str, args))} failed ({p.returncode}): {p.stderr[-2000:]}")
+    return seconds, (json.loads(p.stdout) if p.stdout.strip().startswith("{") else None)
+
+
+def shell_loop(root: Path, summary: dict, out: Path) -> float:
+    """The build's stages for every asset, one ``suture`` process each, as a shell script would."""
+    lines = ["set -u"]
+    cl = "--channels orientation,stretch --thresholds 0.3,0.1"
+    for a in summary["assets"]:
+        if a["status"] == "failed":
+            continue
+        d, src = out / a["name"], root / a["source"]
+        cmds = [f"ingest '{src}' -o '{d}/asset'", f"unwrap '{d}/asset' --resolution 256",
+                f"seams build '{d}/asset'", f"cluster '{d}/asset' {cl}"]  # fmt: skip
+        if a["name"].startswith("generated/"):
+            cmds.append(f"cage bind '{d}/asset' --cages '{root / 'rig.usda'}'")
+        cmds += [f"validate '{d}/asset' --json > '{d}/validate.json'", f"export '{d}/asset' -o '{d}/{src.stem}.glb'"]  # fmt: skip
+        lines += [f"mkdir -p '{d}'"] + [f"'{SUTURE}' -q {c} || true" for c in cmds]
+    script = out.parent / "loop.sh"
+    script.write_text("\n".join(lines) + "\n")
+    t = time.perf_counter()
+    subprocess.run(["bash", str(script)], capture_output=True)
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--assets", type=int, default=50)
+    ap.add_argument("--no-shell-loop", action="store_true")
+    args = ap.parse_args()
+    print(f"machine: {machine()}", flush=True)
+    with tempfile.TemporaryDirectory(prefix="suture-build-bench-") as tmp:
+        root = Path(tmp)
+        make_inputs(root, boxes=0)
+        fixtures = len([p for p in (root / "fixtures").rglob("*") if p.suffix in (".glb", ".gltf", ".obj", ".stl", ".off", ".ply")])  # fmt: skip
+        corpus = corpus_assets(root, max(0, min(10, args.assets - fixtures - 1)))
+        boxes = max(1, args.assets - fixtures - corpus)
+        make_inputs(root, fixtures=(), boxes=boxes)
+        toml = (root / "suture.toml").read_text().replace('"generated/*.obj"]', '"generated/*.obj", "corpus/**/*.{glb,gltf,obj}"]')  # fmt: skip
+        (root / "suture.toml").write_text(toml)
+        print(f"inputs: {fixtures} fixtures, {corpus} corpus assets, {boxes} generated boxes; stages {','.join(STAGES)} (+cage for the boxes)")  # fmt: skip
+        rows = {}
+        rows["cold -j 1"], s1 = timed(["build", "--json", "-j", "1", "-o", "j1"], root)
+        rows["cold -j 2"], s2 = timed(["build", "--json", "-j", "2", "-o", "j2"], root)
+        rows["warm -j 2"], warm = timed(["build", "--json", "-j", "2", "-o", "j2"], root)
+        tex = sorted((root / "generated").glob("*.png"))[0]
+        img = read_image(tex)
+        img[:8, :8] = 0.0
+        write_image(tex, np.round(img[..., :3] * 255).astype(np.uint8))
+        rows["one touched texture -j 2"], touched = timed(["build", "--json", "-j", "2", "-o", "j2"], root)  # fmt: skip
+        rows["cold Dask LocalCluster 2"], sd = timed(["build", "--json", "--dask-local", "2", "-o", "dask"], root)  # fmt: skip
+        if not args.no_shell_loop:
+            rows["shell loop of single commands"] = shell_loop(root, s2, root / "loop")
+        n = len(s2["assets"])
+        stages = s2["ran"]
+        failed = len(s2["failed"])
+        print(f"{n} assets, {stages} stages run cold ({failed} assets failed: {', '.join(f['asset'] + ' at ' + f['stage'] for f in s2['failed']) or 'none'})")  # fmt: skip
+        for name, seconds in rows.items():
+            print(f"  {name:32s} {seconds:8.2f} s")
+        print(f"  warm build: {warm['ran']} stages ran, {warm['cached']} cached; touched texture: {touched['ran']} stages ran")  # fmt: skip
+        print(f"ratios: -j 2 vs -j 1 {rows['cold -j 1'] / rows['cold -j 2']:.2f}x (target >= 1.7x on 2 free cores); "
+              f"LocalCluster / local pool {rows['cold Dask LocalCluster 2'] / rows['cold -j 2']:.2f} (target <= 1.15); "
+              f"warm {rows['warm -j 2']:.2f} s (target <= 1 s)")  # fmt: skip
+        if "shell loop of single commands" in rows:
+            print(f"        build -j 1 vs shell loop {rows['shell loop of single commands'] / rows['cold -j 1']:.2f}x, "
+                  f"-j 2 {rows['shell loop of single commands'] / rows['cold -j 2']:.2f}x (target >= 2x)")  # fmt: skip
+        assert s1["failed"] == s2["failed"] == sd["failed"]
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""suture build on Dask (a LocalCluster, and a scheduler with two workers started here), and
+killed builds: the same outputs and cache entries as the local pool, whatever was killed."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from suture.pipeline.build.cache import MANIFEST
+
+from tests.build_inputs import SUTURE, make_inputs, suture, tree_digest
+
+pytestmark = pytest.mark.slow
+SMALL = ("torus.glb", "capsule", "no_uv.obj")  # with 4 boxes: the killed builds' inputs
+
+
+def build(root: Path, *args: str, out: str = "out"):
+    r = suture("build", "--json", "-o", out, *args, cwd=root)
+    return r, (json.loads(r.out) if r.out.strip().startswith("{") else None)
+
+
+def outputs(root: Path, out: str = "out") -> dict[str, str]:
+    """Every output file's digest (logs out: they carry timings)."""
+    return tree_digest(root / out, skip=("logs/",))
+
+
+def cache_entries(root: Path, out: str = "out") -> dict[str, str]:
+    cache = root / out / ".suture-cache"
+    return tree_digest(cache / "entries") | {"objects": str(sorted(tree_digest(cache / "objects")))}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The fixtures and 10 boxes built by the local pool: (root, outputs, cache entries)."""
+    root = make_inputs(tmp_path_factory.mktemp("farm"))
+    r, _ = build(root, "-j", "2")
+    assert r.code == 0, r.err
+    return root, outputs(root), cache_entries(root)
+
+
+def test_a_local_cluster_builds_the_same_outputs_and_cache(reference):
+    root, want, entries = reference
+    r, summary = build(root, "--dask-local", "2", out="dask")
+    assert r.code == 0, r.err
+    assert summary["executor"] == "dask LocalCluster 2" and summary["failed"] == []
+    assert outputs(root, "dask") == want and len(want) > 100
+    assert cache_entries(root, "dask") == entries
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+
+
+def _stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+
+
+def test_a_scheduler_and_two_workers_build_the_same_even_when_one_is_killed(reference, tmp_path):
+    root, want, entries = reference
+    dask = str(Path(sys.executable).parent / "dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_start([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], tmp_path / "scheduler.log")]  # fmt: skip
+    try:
+        for i in range(2):
+            cmd = [dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--name", f"w{i}"]  # fmt: skip
+            procs.append(_start(cmd, tmp_path / f"worker{i}.log"))
+        b = subprocess.Popen([str(SUTURE), "build", "--json", "-o", "sched", "--scheduler", address],
+                             cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        entries_dir = root / "sched" / ".suture-cache" / "entries"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(entries_dir.rglob("*.json"))) < 20:
+            time.sleep(0.2)
+        assert b.poll() is None, b.communicate()
+        _stop(procs[1])  # a worker lost mid-build: Dask reruns its tasks on the other
+        out, err = b.communicate(timeout=600)
+        assert b.returncode == 0, err
+        summary = json.loads(out)
+        assert summary["failed"] == [] and summary["executor"] == f"dask {address}"
+        assert outputs(root, "sched") == want
+        assert cache_entries(root, "sched") == entries
+    finally:
+        for p in procs:
+            _stop(p)
+
+
+def test_a_build_killed_at_random_points_resumes_to_the_same_outputs(tmp_path):
+    root = make_inputs(tmp_path / "in", fixtures=SMALL, boxes=4)
+    r, _ = build(root, "-j", "2", out="whole")
+    assert r.code == 0, r.err
+    want = outputs(root, "whole")
+    rng = random.Random(17)
+    for attempt in range(5):
+        p = subprocess.Popen([str(SUTURE), "build", "-q", "-j", "2", "-o", "killed"], cwd=root, start_new_session=True)  # fmt: skip
+        time.sleep(rng.uniform(0.5, 6.0))
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        for manifest in (root / "killed").rglob(MANIFEST):  # each output folder there is complete
+            name = manifest.parent.relative_to(root / "killed").as_posix() + "/"
+            there = {k: v for k, v in outputs(root, "killed").items() if k.startswith(name)}
+            assert there == {k: v for k, v in want.items() if k.startswith(name)}, (
+                f"try {attempt}: {name}"
+            )
+    r, summary = build(root, "-j", "2", out="killed")
+    assert r.code == 0, r.err
+    assert outputs(root, "killed") == want
