@@ -13,6 +13,7 @@ from collections.abc import Callable
 import click
 from suture.cli.progress import Progress
 from suture.pipeline.core.errors import (
+    MissingFile,
     OptionError,
     OutputExists,
     OutsidePath,
@@ -94,6 +95,8 @@ def message(e: SutureError) -> str:
     for kind, text in hint.items():
         if isinstance(e, kind):
             return f"{e} ({text})"
+    if isinstance(e, MissingFile) and e.authored:
+        return f"{e} (use --allow-missing to go on without it, keeping its path)"
     return str(e)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -14,9 +16,25 @@ from suture.pipeline.ingest.stage import IngestOptions, ingest_file
 from suture.pipeline.inspect import InspectOptions, inspect_file
 from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
-allow_external_option = click.option(
-    "--allow-external", is_flag=True, help="Allow URIs that point outside the input file's folder."
-)
+
+def read_options(fn: Callable) -> Callable:
+    """--allow-external and --allow-missing, handed to the command as ``read`` (ReadOptions)."""
+
+    @click.option(
+        "--allow-external",
+        is_flag=True,
+        help="Allow files named by the input outside its folder (absolute, ../, symlinks).",
+    )
+    @click.option(
+        "--allow-missing",
+        is_flag=True,
+        help="A missing texture, material library or layer is a warning (its path kept).",
+    )
+    @functools.wraps(fn)
+    def wrapper(*args, allow_external: bool, allow_missing: bool, **kwargs):
+        return fn(*args, read=ingest.ReadOptions(allow_external, allow_missing), **kwargs)
+
+    return wrapper
 
 
 def _warn_all(source, warnings) -> None:
@@ -34,23 +52,39 @@ def _warn_all(source, warnings) -> None:
     type=click.Path(path_type=Path),
     help="Asset folder to write.",
 )
-@allow_external_option
+@click.option(
+    "--base-color",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Texture for meshes without one (a UsdPreviewSurface on their UVs).",
+)
+@click.option(
+    "--normal-map",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Normal map to go with --base-color.",
+)
+@read_options
 @force_option
 @json_option
 @common
-def ingest_cmd(input: Path, out: Path, allow_external: bool, force: bool, as_json: bool) -> None:
+def ingest_cmd(
+    input: Path,
+    out: Path,
+    base_color: Path | None,
+    normal_map: Path | None,
+    read: ingest.ReadOptions,
+    force: bool,
+    as_json: bool,
+) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    r = ingest_file(input, out, IngestOptions(ingest.ReadOptions(allow_external), force))
+    r = ingest_file(input, out, IngestOptions(read, force, base_color, normal_map))
     _warn_all(input, r.warnings)
     if as_json:
         emit_json(r.report())
     say(f"wrote {r.asset} ({r.meshes} meshes, {r.triangles} triangles, {r.textures} textures)")
 
 
-def _export(source: Path, out: Path, allow_external: bool, force: bool) -> None:
-    r = export_file(
-        source, out, ExportOptions(ingest.ReadOptions(allow_external), WriteOptions(force))
-    )
+def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> None:
+    r = export_file(source, out, ExportOptions(read, WriteOptions(force)))
     _warn_all(source, r.warnings)
     say("wrote " + ", ".join(str(p) for p in r.files))
 
@@ -65,18 +99,18 @@ def _export(source: Path, out: Path, allow_external: bool, force: bool) -> None:
 @common
 def export_cmd(asset: Path, out: Path, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, False, force)
+    _export(asset, out, ingest.ReadOptions(), force)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")
 @click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("output", type=click.Path(path_type=Path))
-@allow_external_option
+@read_options
 @force_option
 @common
-def convert_cmd(input: Path, output: Path, allow_external: bool, force: bool) -> None:
+def convert_cmd(input: Path, output: Path, read: ingest.ReadOptions, force: bool) -> None:
     """Convert between any supported formats in one step (USD output is self-contained)."""
-    _export(input, output, allow_external, force)
+    _export(input, output, read, force)
 
 
 @click.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
@@ -125,12 +159,12 @@ def unwrap_cmd(
 
 @click.command("inspect", epilog="Example: suture inspect build/model --json")
 @click.argument("asset", type=click.Path(path_type=Path))
-@allow_external_option
+@read_options
 @json_option
 @common
-def inspect_cmd(asset: Path, allow_external: bool, as_json: bool) -> None:
+def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
     """Report meshes, triangles, UV charts, seams, materials, textures, layers and defects."""
-    r = inspect_file(asset, InspectOptions(ingest.ReadOptions(allow_external)))
+    r = inspect_file(asset, InspectOptions(read))
     _warn_all(asset, r.warnings)
     if as_json:
         emit_json(r.report())
