@@ -19,7 +19,7 @@ from suture.pipeline.build.plan import AssetJob, Call, StageJob
 from suture.pipeline.build.result import StageOutcome
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.results import plain
-from suture.pipeline.core.staging import publish, staged_dir
+from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 
 Emit = Callable[[dict], None]
 
@@ -113,7 +113,7 @@ def write_log(logs: Path, asset: AssetJob, lines: list[str]) -> Path:
     """``logs/NAME.log``, replaced in one rename."""
     path = logs / f"{asset.source.name}.log"
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    fd, tmp = mkstemp_beside(path)
     with os.fdopen(fd, "w") as f:
         f.write("\n".join(lines) + "\n")
     publish(tmp, path)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError, SutureError
-from suture.pipeline.core.staging import publish
+from suture.pipeline.core.staging import mkstemp_beside, publish
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -94,7 +94,7 @@ def write_image(
     elif px.dtype == np.uint8:
         px = px.astype(np.float32) / 255.0
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    fd, tmp = mkstemp_beside(path, path.suffix)
     os.close(fd)
     try:
         out = oiio.ImageOutput.create(tmp)

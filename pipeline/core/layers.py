@@ -11,14 +11,13 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.staging import publish, staged_dir
+from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
 
 ROOT = "asset.usda"
@@ -118,7 +117,7 @@ def open_without(asset_dir: Path, excluded: list[str]) -> Usd.Stage:
 
 def export_atomic(layer: Sdf.Layer, target: Path) -> None:
     """Exports ``layer`` to a temporary file beside ``target``, then renames it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
+    fd, tmp = mkstemp_beside(target, target.suffix)
     os.close(fd)
     try:
         layer.Export(tmp)

@@ -29,7 +29,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +38,7 @@ from pxr import Usd
 from suture.pipeline.core.errors import InputError, StaleSidecar
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.schemas import load_json_schema
-from suture.pipeline.core.staging import publish
+from suture.pipeline.core.staging import mkstemp_beside, publish
 from suture.pipeline.seams.nonshared import NonShared
 from suture.pipeline.seams.pairs import SeamPairs
 from suture.pipeline.seams.table import SewingTable
@@ -207,7 +206,7 @@ def write_sidecars(
         "pairs": {k: _pack(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()},
     }  # fmt: skip
     target = folder / names["table"]
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".json", dir=folder)
+    fd, tmp = mkstemp_beside(target, ".json")
     with os.fdopen(fd, "w") as f:
         json.dump(doc, f, sort_keys=True, separators=(",", ":"))
         f.write("\n")
