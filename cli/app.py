@@ -9,10 +9,13 @@ import os
 import sys
 import traceback
 from collections.abc import Callable
+from pathlib import Path
 
 import click
 from suture.cli.progress import Progress
+from suture.pipeline.core import limits
 from suture.pipeline.core.errors import (
+    LimitExceeded,
     MissingFile,
     OptionError,
     OutputExists,
@@ -22,6 +25,7 @@ from suture.pipeline.core.errors import (
 )
 
 EXIT_INTERNAL = 4
+LIMIT_FLAGS = ("max_memory", "max_texture_pixels", "max_triangles")
 
 # The commands, imported only when run (or listed by --help): each loads only the stages it uses.
 COMMANDS = {
@@ -95,6 +99,9 @@ def message(e: SutureError) -> str:
     for kind, text in hint.items():
         if isinstance(e, kind):
             return f"{e} ({text})"
+    if isinstance(e, LimitExceeded):
+        flag = f"--{e.limit.replace('_', '-')} or " if e.limit in LIMIT_FLAGS else ""
+        return f"{e} (raise it with {flag}[limits] {e.limit} in suture.toml)"
     if isinstance(e, MissingFile) and e.authored:
         return f"{e} (use --allow-missing to go on without it, keeping its path)"
     return str(e)
@@ -123,13 +130,33 @@ def common(fn: Callable) -> Callable:
 
     @click.option("--quiet", "-q", is_flag=True, help="Print nothing but errors.")
     @click.option("--debug", is_flag=True, help="Show tracebacks for errors.")
+    @click.option(
+        "--max-memory", metavar="SIZE", help="Largest array, image or file read (e.g. 8G)."
+    )
+    @click.option("--max-texture-pixels", metavar="N", help="Largest texture, width x height.")
+    @click.option("--max-triangles", metavar="N", help="Most triangles of one input file.")
     @functools.wraps(fn)
-    def wrapper(*args, quiet: bool, debug: bool, **kwargs):
+    def wrapper(
+        *args,
+        quiet: bool,
+        debug: bool,
+        max_memory: str | None,
+        max_texture_pixels: str | None,
+        max_triangles: str | None,
+        **kwargs,
+    ):
         c = ctx_obj()
         c.quiet, c.debug = quiet, debug
         c.json = bool(kwargs.get("as_json", False))
         try:
-            return fn(*args, **kwargs)
+            chosen = limits.from_config(
+                Path.cwd(),
+                max_memory=max_memory,
+                max_texture_pixels=max_texture_pixels,
+                max_triangles=max_triangles,
+            )
+            with limits.applied(chosen):
+                return fn(*args, **kwargs)
         except SutureError as e:
             if debug:
                 traceback.print_exc()

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError, SutureError
+from suture.pipeline.core.files import regular_file
+from suture.pipeline.core.limits import current
 from suture.pipeline.core.staging import mkstemp_beside, publish
 
 
@@ -15,6 +17,14 @@ def read_image(path: str | Path) -> np.ndarray:
     """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
+    regular_file(path, "image")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        why = (oiio.geterror() or "not an image").strip().splitlines()
+        raise InputError(f"cannot read image: {why[0] if why else 'not an image'}", path)
+    spec = inp.spec()
+    inp.close()
+    current().check_pixels(int(spec.width), int(spec.height), "image", path)
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
         raise InputError(f"cannot read image: {buf.geterror().splitlines()[0]}", path)

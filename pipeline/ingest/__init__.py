@@ -9,6 +9,7 @@ from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
 from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.ingest.gltf import read_gltf
@@ -19,8 +20,13 @@ from suture.pipeline.ingest.trimesh_formats import read_trimesh
 
 
 def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
-    """Reads ``path`` (a mesh file or an asset folder) into the model."""
-    p = Path(path)
+    """Reads ``path`` (a mesh file or an asset folder) into the model, within ``core.limits``."""
+    asset = _read(Path(path), options)
+    current().check_triangles(sum(int(m.triangles.shape[0]) for m in asset.meshes), asset.source)
+    return asset
+
+
+def _read(p: Path, options: ReadOptions) -> Asset:
     if p.is_dir():
         p = root_layer_path(p)
     if not p.exists():

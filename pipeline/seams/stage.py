@@ -16,6 +16,7 @@ from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import read_texture, texture_size, write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
+from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Texture
 from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable
@@ -194,6 +195,7 @@ def _plan(
             if size is None:
                 raise InputError(f"cannot read the header of texture {tex.name}", root)
             w, h = size
+            current().check_pixels(w, h, f"texture {tex.name}", root)
         for level, (lw, lh) in enumerate(level_sizes(w, h, options.mips)):
             base = _base(tex.name, m, level)
             for name in sidecar_names(base).values():

@@ -1,0 +1,172 @@
+"""Resource limits: checked from headers and counts before anything is allocated, exit 3 naming
+the file and the limit."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import zlib
+
+import pytest
+from suture.pipeline.core.errors import LimitExceeded, UsageError
+from suture.pipeline.core.limits import Limits, from_config, parse_size
+from suture.pipeline.ingest.stage import ingest_file
+
+from tests.conftest import FIXTURES
+
+
+def png_header(width: int, height: int) -> bytes:
+    """A PNG whose header claims ``width`` x ``height`` pixels (its data is one empty IDAT)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", b"") + chunk(b"IEND", b"")
+
+
+@pytest.fixture(scope="module")
+def asset_dir(tmp_path_factory):
+    """The capsule ingested once for the module."""
+    out = tmp_path_factory.mktemp("limits") / "capsule"
+    ingest_file(FIXTURES / "capsule" / "capsule.gltf", out)
+    return out
+
+
+def real_png(width: int, height: int) -> bytes:
+    """A real grey PNG of ``width`` x ``height`` zero pixels (a few hundred kB for 20000^2)."""
+    z = zlib.compressobj(9)
+    row = bytes(width + 1)  # filter byte 0 and the pixels
+    data = b"".join(z.compress(row) for _ in range(height)) + z.flush()
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", data) + chunk(b"IEND", b"")
+
+
+@pytest.fixture(scope="module")
+def png_20000() -> bytes:
+    return real_png(20000, 20000)
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (b"", "empty|cannot read the header"),
+        (png_header(60000, 60000), "corrupt or malicious header|cannot read the header"),
+        ("real", "is 20000x20000 \\(400000000 pixels\\), over the max_texture_pixels limit"),
+        (b"\x89PNG\r\n\x1a\n" + b"\0" * 40, "cannot read"),
+    ],
+    ids=["empty", "lying-60000^2", "real-20000^2", "truncated"],
+)
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("seams", "build"),
+        ("seams", "measure"),
+        ("seams", "bake", "-o", "{tmp}/baked.png"),
+        ("render", "-o", "{tmp}/r.png", "--width", "32", "--height", "32"),
+    ],
+    ids=["seams-build", "seams-measure", "seams-bake", "render"],
+)
+def test_empty_or_lying_texture_is_exit_3(
+    asset_dir, png_20000, tmp_path, run, bad, message, command
+):
+    a = tmp_path / "a"
+    shutil.copytree(asset_dir, a)
+    (tex,) = (a / "textures").iterdir()
+    tex.write_bytes(png_20000 if bad == "real" else bad)
+    args = [c.format(tmp=tmp_path) for c in command]
+    r = run(*args[:2], a, *args[2:]) if args[0] == "seams" else run(args[0], a, *args[1:])
+    assert r.code == 3, r.err
+    assert r.err.count("\n") == 1 and "Traceback" not in r.err
+    assert re.search(message, r.err) and r.err.startswith("suture: error: ")
+    assert tex.name in r.err or "texture" in r.err
+    if "max_texture_pixels" in message:
+        assert "raise it with --max-texture-pixels or [limits] max_texture_pixels" in r.err
+
+
+GLB_2G = {
+    "asset": {"version": "2.0"},
+    "buffers": [{"byteLength": 25600}],
+    "bufferViews": [{"buffer": 0, "byteLength": 25600}, {"buffer": 0, "byteLength": 36}],
+    "accessors": [
+        {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3",
+         "min": [0, 0, 0], "max": [1, 1, 0]},
+        {"bufferView": 0, "componentType": 5125, "count": 2147483647, "type": "SCALAR"},
+    ],
+    "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+    "nodes": [{"mesh": 0}], "scenes": [{"nodes": [0]}], "scene": 0,
+}  # fmt: skip
+
+
+def glb(doc: dict, binary: bytes) -> bytes:
+    j = json.dumps(doc).encode()
+    j += b" " * (-len(j) % 4)
+    binary += b"\0" * (-len(binary) % 4)
+    total = 12 + 8 + len(j) + 8 + len(binary)
+    return (
+        struct.pack("<4sII", b"glTF", 2, total)
+        + struct.pack("<II", len(j), 0x4E4F534A)
+        + j
+        + struct.pack("<II", len(binary), 0x004E4942)
+        + binary
+    )
+
+
+def test_2g_element_accessor_refused_before_allocating(tmp_path):
+    p = tmp_path / "big_index.glb"
+    p.write_bytes(glb(GLB_2G, bytes(25600)))
+    # in a fresh process: the peak memory of the refusal above that of importing suture
+    code = (
+        "import resource, time, sys\n"
+        "from suture.pipeline import ingest\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "t = time.perf_counter()\n"
+        "try:\n"
+        f"    ingest.load({str(p)!r})\n"
+        "except Exception as e:\n"
+        "    print(type(e).__name__, e)\n"
+        "print(time.perf_counter() - t)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    error, seconds, extra_kib = out.stdout.strip().splitlines()
+    assert error.startswith("InputError") and "accessor 1: data reads 8589934588 bytes" in error
+    assert int(extra_kib) < 100 * 1024  # under 100 MB
+    print(f"refused in {float(seconds) * 1000:.1f} ms, {int(extra_kib) / 1024:.1f} MiB")
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf", ".obj", ".stl", ".ply", ".off"])
+def test_2gb_sparse_file_of_zeros_is_refused_from_its_head(tmp_path, run, ext):
+    p = tmp_path / f"zeros{ext}"
+    with open(p, "wb") as f:
+        f.truncate(2 << 30)
+    r = run("inspect", p)
+    assert r.code == 3 and r.err.count("\n") == 1 and r.err.startswith(f"suture: error: {p}: ")
+
+
+def test_triangle_limit_from_flag_and_config(tmp_path, run):
+    src = FIXTURES / "torus.glb"
+    r = run("inspect", src, "--max-triangles", "1000")
+    assert r.code == 3 and "2304 triangles, over the max_triangles limit of 1000" in r.err
+    assert "raise it with --max-triangles or [limits] max_triangles in suture.toml" in r.err
+    (tmp_path / "suture.toml").write_text('[limits]\nmax_triangles = 1000\nmax_memory = "8G"\n')
+    assert from_config(tmp_path) == Limits(max_triangles=1000, max_memory=8 << 30)
+    assert from_config(tmp_path, max_triangles="5000").max_triangles == 5000
+    (tmp_path / "suture.toml").write_text("[limits]\nmax_cats = 1\n")
+    with pytest.raises(UsageError, match="unknown keys max_cats"):
+        from_config(tmp_path)
+    assert parse_size("1.5k") == 1536 and parse_size(7) == 7
+    with pytest.raises(LimitExceeded, match="over the max_memory limit of 1 KiB"):
+        Limits(max_memory=1024).check_memory(4096, "an array", None)
