@@ -25,7 +25,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.transforms import compose
 from suture.pipeline.core.weld import weld, weld_wide
-from suture.pipeline.ingest import gltf_json, gltf_scene
+from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene
 from suture.pipeline.ingest.options import ReadOptions
 
 WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
@@ -105,10 +105,14 @@ class _Reader:
         allow_external = options.allow_external
         self.warnings: list[str] = []
         self.doc, binary = gltf_json.read_document(path)
+        decoded = gltf_decode.compressed(self.doc)
+        if decoded:  # Draco and meshopt data decoded into one embedded buffer
+            glb = gltf_decode.glb_bin(path) if binary else None
+            self.doc = gltf_decode.decoded_document(self.doc, glb, path, allow_external)
         gltf_json.check(self.doc, path, allow_external, options.allow_missing, self.warnings)
         self.zero_indices = gltf_json.zero_index_primitives(self.doc)
         try:
-            if self.zero_indices and not binary:
+            if decoded or (self.zero_indices and not binary):
                 patched = json.loads(json.dumps(self.doc))
                 for i, j in self.zero_indices:
                     del patched["meshes"][i]["primitives"][j]["indices"]
@@ -565,6 +569,8 @@ class _Reader:
         if skin < 0 or not sets:
             if skin >= 0:
                 self.fail(f"{what}: the node has a skin but the primitive has no JOINTS_0")
+            if sets:  # glTF ignores joints without a skin
+                self.warnings.append(f"{what}: JOINTS/WEIGHTS on a node without a skin not carried")
             return None
         sets = sets[:2]
         if len(sets) < len(sorted(k for k in data if k.startswith("JOINTS_"))):
