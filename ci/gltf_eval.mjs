@@ -18,6 +18,9 @@ const here = path.dirname(new URL(import.meta.url).pathname);
 const modules = path.resolve(process.env.SUTURE_NODE_MODULES || path.join(here, "node", "node_modules"));
 const THREE = await import(pathToFileURL(path.join(modules, "three/build/three.module.js")));
 const { GLTFLoader } = await import(pathToFileURL(path.join(modules, "three/examples/jsm/loaders/GLTFLoader.js")));
+const { MeshoptDecoder } = await import(
+  pathToFileURL(path.join(modules, "three/examples/jsm/libs/meshopt_decoder.module.js"))
+);
 
 // The document with every buffer as a data URI and without images (geometry is all we evaluate).
 function selfContained(file) {
@@ -37,6 +40,7 @@ function selfContained(file) {
   }
   (doc.buffers || []).forEach((b, i) => {
     let data;
+    if (b.uri === undefined && b.extensions?.EXT_meshopt_compression?.fallback) return;
     if (b.uri === undefined) data = bin;
     else if (b.uri.startsWith("data:")) return;
     else data = fs.readFileSync(path.join(path.dirname(file), decodeURIComponent(b.uri)));
@@ -60,7 +64,7 @@ function selfContained(file) {
 const [file, clipArg, ...times] = process.argv.slice(2);
 const doc = selfContained(file);
 const gltf = await new Promise((resolve, reject) =>
-  new GLTFLoader().parse(JSON.stringify(doc), "", resolve, reject),
+  new GLTFLoader().setMeshoptDecoder(MeshoptDecoder).parse(JSON.stringify(doc), "", resolve, reject),
 );
 // glTF rotations are unit quaternions; three.js would apply a non-unit key as a scale too
 for (const c of gltf.animations)

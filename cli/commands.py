@@ -111,8 +111,10 @@ def ingest_cmd(
     say(f"wrote {r.asset} ({r.meshes} meshes, {r.triangles} triangles, {r.textures} textures)")
 
 
-def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> None:
-    r = export_file(source, out, ExportOptions(read, WriteOptions(force)))
+def _export(
+    source: Path, out: Path, read: ingest.ReadOptions, force: bool, compress: str | None = None
+) -> None:
+    r = export_file(source, out, ExportOptions(read, WriteOptions(force, compress)))
     _warn_all(source, r.warnings)
     say("wrote " + ", ".join(str(p) for p in r.files))
 
@@ -123,11 +125,16 @@ def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> N
     "-o", "--output", "out", required=True, type=click.Path(path_type=Path),
     help="Output file: .glb .gltf .usda .usdc .usdz .obj",
 )  # fmt: skip
+@click.option(
+    "--compress",
+    type=click.Choice(["draco", "meshopt"]),
+    help="Compress glTF geometry: KHR_draco_mesh_compression or EXT_meshopt_compression.",
+)
 @force_option
 @common
-def export_cmd(asset: Path, out: Path, force: bool) -> None:
+def export_cmd(asset: Path, out: Path, compress: str | None, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, ingest.ReadOptions(), force)
+    _export(asset, out, ingest.ReadOptions(), force, compress)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")

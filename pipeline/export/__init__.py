@@ -6,13 +6,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.errors import OptionError, UsageError
 from suture.pipeline.core.model import Asset
 from suture.pipeline.export.gltf import write_gltf
 from suture.pipeline.export.obj import write_obj
 from suture.pipeline.export.usd import write_usd
 
 OUTPUT_FORMATS = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".obj")
+COMPRESSIONS = ("draco", "meshopt")
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,13 @@ class WriteOptions:
     """Writer settings shared by every format."""
 
     force: bool = False  # replace existing outputs
+    compress: str | None = None  # glTF geometry: "draco" or "meshopt"
+
+    def __post_init__(self) -> None:
+        if self.compress not in (None, *COMPRESSIONS):
+            raise OptionError(
+                "WriteOptions", "compress", f"must be draco or meshopt, not {self.compress!r}"
+            )
 
 
 def check_format(out: str | Path) -> None:
@@ -38,7 +46,9 @@ def save(asset: Asset, out: str | Path, options: WriteOptions = WriteOptions()) 
     check_format(out)
     ext = out.suffix.lower()
     if ext in (".glb", ".gltf"):
-        return write_gltf(asset, out, options.force)
+        return write_gltf(asset, out, options.force, options.compress)
+    if options.compress:
+        raise UsageError(f"--compress applies to glTF output, not {ext}", out)
     if ext == ".obj":
         return write_obj(asset, out, options.force)
     return write_usd(asset, out, options.force)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 from urllib.parse import quote
 
@@ -13,7 +14,7 @@ from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import staged_files
 from suture.pipeline.core.weld import weld_wide
-from suture.pipeline.export import gltf_scene
+from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
 
 WRAP = {"clamp": 33071, "mirror": 33648, "repeat": 10497}
@@ -26,6 +27,7 @@ FILTER = {
     "linear_mipmap_linear": 9987,
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
+CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
 TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
 
@@ -377,24 +379,48 @@ def _collect_extensions(value, found: set[str]) -> None:
             _collect_extensions(v, found)
 
 
-def write_gltf(asset: Asset, out: Path, force: bool = False) -> list[Path]:
-    """Writes .glb (one file) or .gltf (+ .bin + image files beside it)."""
+def write_gltf(
+    asset: Asset, out: Path, force: bool = False, compress: str | None = None
+) -> list[Path]:
+    """Writes .glb (one file) or .gltf (+ .bin + image files beside it); ``compress``: "draco" or
+    "meshopt" geometry (``gltf_compress``)."""
     out = Path(out)
     binary = out.suffix.lower() == ".glb"
     builder = _Builder(asset, binary, image_prefix="")
     doc_json, data = builder.build()
     bin_name = out.stem + ".bin"
     doc = json.loads(doc_json)
+    if compress:
+        doc, data = gltf_compress.compress(doc, data, compress)
     doc["buffers"][0]["uri"] = bin_name  # served from memory; the native writer embeds it in a GLB
     doc_json = json.dumps(doc, sort_keys=True)
     targets = [out] + (
         [] if binary else [out.parent / bin_name] + [out.parent / n for n in builder.image_files]
     )
     with staged_files(targets, force) as tmp:
-        try:
-            _native.write_gltf(doc_json, data, bin_name, str(tmp / out.name), binary)
-        except _native.FormatError as e:
-            raise SutureError(str(e), out) from None
+        if compress:  # a fallback buffer without data, which tinygltf's writer cannot hold
+            _write_plain(tmp / out.name, doc, data, binary)
+        else:
+            try:
+                _native.write_gltf(doc_json, data, bin_name, str(tmp / out.name), binary)
+            except _native.FormatError as e:
+                raise SutureError(str(e), out) from None
         for name, blob in builder.image_files.items():
             (tmp / name).write_bytes(blob)
     return targets
+
+
+def _write_plain(path: Path, doc: dict, data: bytes, binary: bool) -> None:
+    """The document and buffer 0 as a GLB, or as .gltf JSON beside buffer 0's .bin file."""
+    if not binary:
+        path.write_text(json.dumps(doc, sort_keys=True))
+        (path.parent / doc["buffers"][0]["uri"]).write_bytes(data)
+        return
+    doc = json.loads(json.dumps(doc))
+    del doc["buffers"][0]["uri"]
+    text = json.dumps(doc, sort_keys=True).encode()
+    text += b" " * (-len(text) % 4)
+    data += b"\0" * (-len(data) % 4)
+    body = struct.pack("<II", len(text), CHUNK_JSON) + text
+    body += struct.pack("<II", len(data), CHUNK_BIN) + data
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
