@@ -73,6 +73,21 @@ void bind_core(nb::module_ &m) {
       "Texel-center rasterization of (n, 3, 2) pixel-space triangles: (triangle id or -1, barycentrics).");
 
   m.def(
+      "rasterize_ids",
+      [](In<double, nb::shape<-1, 3, 2>> xy, int width, int height) {
+        require(width > 0 && height > 0 && width <= 65536 && height <= 65536,
+                "rasterize_ids: size must be 1..65536");
+        std::vector<int32_t> tri(size_t(width) * size_t(height), -1);
+        {
+          nb::gil_scoped_release release;
+          rasterize(xy.data(), xy.shape(0), width, height, tri.data(), nullptr);
+        }
+        return to_numpy(std::move(tri), {size_t(height), size_t(width)});
+      },
+      "xy"_a, "width"_a, "height"_a,
+      "rasterize's triangle ids alone (no barycentrics: a quarter of its memory).");
+
+  m.def(
       "bilinear",
       [](nb::ndarray<nb::ndim<3>, nb::c_contig, nb::device::cpu> tex, In<double, nb::shape<-1, 2>> uv,
          int wrap_s, int wrap_t, int threads) {

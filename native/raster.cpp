@@ -28,6 +28,7 @@ void rasterize(const double *xy, size_t n, int w, int h, int32_t *tri, float *ba
         size_t k = size_t(j) * size_t(w) + size_t(i);
         if (tri[k] >= 0) continue;
         tri[k] = int32_t(t);
+        if (!bary) continue;
         bary[k * 3] = float(b0);
         bary[k * 3 + 1] = float(b1);
         bary[k * 3 + 2] = float(b2);

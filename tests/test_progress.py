@@ -32,7 +32,7 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     measure_asset(asset, progress=measured)
     assert [(i, n) for i, n, _ in measured.calls] == [(0, 1)]
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
-    assert [label for *_, label in baked.calls] == ["continuity map", "traveler's map", "least-squares solve"]  # fmt: skip
+    assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip
 
 
 def test_render_reports_each_pass_and_cage_bind_each_cage(fixtures, tmp_path):

@@ -110,8 +110,8 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     assert run("seams", "build", torus_asset).code == 0
     tex = torus_asset / "textures"
     (tex / "torus_field.torus.cells.exr").write_bytes(b"not an exr")
-    r = run("seams", "measure", torus_asset)  # measure builds from geometry: unaffected
-    assert r.code == 0
+    r = run("seams", "measure", torus_asset)  # measure reads the stored map
+    assert r.code == 3 and "cannot read sidecar" in r.err and "cells.exr" in r.err
     from suture.pipeline.core.errors import InputError
 
     with pytest.raises(InputError, match="cannot read sidecar"):

@@ -1,6 +1,6 @@
 """Benchmark: continuity maps (thesis chapter 3) on generated xatlas atlases and corpus assets.
 
-Run: .venv/bin/python ci/bench/seams_bench.py [--corpus ../shared/corpus] [--quick]
+Run: .venv/bin/python ci/bench/seams_bench.py [--corpus ../shared/corpus] [--quick] [--production 4k]
 Prints the machine, then for a ~5K-triangle atlas at 1024² and an ~80K-triangle atlas at 2048²
 (bumpy spheres unwrapped by xatlas, a procedural field baked on them) and CesiumMan when the corpus is
 present: build time and sidecar bytes, sampler throughput beside the native plain bilinear lookup
@@ -9,6 +9,11 @@ dilation, a Blender-style "adjacent faces" gutter fill (each gutter texel reflec
 seam edge into the neighbouring face), suture's solved bake and the continuity map, with the time of
 each fill and the fraction of chart texels it changed. Then the sidecar bytes of one atlas built at
 1024, 2048 and 4096 (O(n) in the texture side, the perimeter of the charts).
+
+Production atlases (``--production``, both by default): a generated 4,740-chart atlas at 4096² and a
+10,000-chart one at 8192² (``tests/atlases.py``), ``suture seams build``, ``measure`` and ``bake`` each
+in its own process with its wall time and peak RSS, and as a ratio to a baseline process measured in
+the same run that only loads the asset and decodes its texture (what every one of them must do).
 
 seam-erasure (zfergus/seam-erasure), the other peer, when installed. Its PyPI 1.0.5 sdist builds only
 without build isolation, with its imports present (GitHub, whose head is fixed, is unreachable here):
@@ -253,10 +258,67 @@ def growth(mesh) -> None:
           + f"; bytes per texel of side {out[0][1] / out[0][0]:.0f}, {out[1][1] / out[1][0]:.0f}, {out[2][1] / out[2][0]:.0f}")  # fmt: skip
 
 
+def _run_measured(args: list[str]) -> tuple[float, float, int]:
+    """(wall seconds, peak RSS in GB, exit status) of one command in its own process."""
+    import os
+    import subprocess
+
+    t = time.perf_counter()
+    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(p.pid, 0)
+    secs = time.perf_counter() - t
+    err = p.stderr.read().decode(errors="replace").strip() if p.stderr else ""
+    p.stderr.close()
+    code = os.waitstatus_to_exitcode(status)
+    if code:
+        print(f"    {' '.join(args[1:4])} failed ({code}): {err.splitlines()[-1] if err else ''}")
+    return secs, usage.ru_maxrss / 1e6, code  # ru_maxrss is in KB on Linux
+
+
+def production(charts: int, size: int) -> None:
+    """``seams build``, ``measure`` and ``bake`` on a generated production-size atlas (``tests.atlases``:
+    square charts on a torus, each rotated and scaled into its own tile), each in its own process for
+    its peak RSS, beside a baseline process that only loads the asset and decodes its texture."""
+    sys.path.insert(0, str(HERE.parents[2]))
+    from suture.pipeline import export
+    from suture.pipeline.ingest.stage import IngestOptions, ingest_file
+
+    from tests.atlases import AtlasSpec, atlas_asset
+
+    exe = Path(sys.executable)
+    suture_cli = [str(exe.parent / "suture")]
+    t = time.perf_counter()
+    asset = atlas_asset(AtlasSpec(charts=charts, size=size))
+    tris = len(asset.meshes[0].triangles)
+    with tempfile.TemporaryDirectory() as d:
+        glb, folder = Path(d) / "atlas.glb", Path(d) / "atlas"
+        export.save(asset, glb)
+        del asset
+        ingest_file(glb, folder, IngestOptions())
+        gen = time.perf_counter() - t
+        base = [str(exe), "-c", "import sys, suture.pipeline; from suture.pipeline import ingest; "
+                "from suture.pipeline.core.images import read_texture; "
+                "a = ingest.load(sys.argv[1]); read_texture(a.textures[0])", str(folder)]  # fmt: skip
+        b_s, b_gb, _ = _run_measured(base)
+        rows = [
+            ("build", _run_measured([*suture_cli, "seams", "build", str(folder), "--quiet"])),
+            ("measure", _run_measured([*suture_cli, "seams", "measure", str(folder), "--json"])),
+            ("bake", _run_measured([*suture_cli, "seams", "bake", str(folder), "-o", str(Path(d) / "baked.png")])),
+        ]  # fmt: skip
+    print(f"production atlas: {charts} charts, {tris} triangles, {size}x{size} (generated in {gen:.1f} s); "
+          f"baseline (load the asset, decode the texture) {b_s:.2f} s, {b_gb:.2f} GB")  # fmt: skip
+    for name, (secs, gb, _) in rows:
+        print(
+            f"    seams {name:8s} {secs:7.2f} s ({secs / b_s:5.1f}x baseline)  peak RSS {gb:5.2f} GB"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--corpus", type=Path, default=HERE.parents[3] / "shared" / "corpus")
     ap.add_argument("--quick", action="store_true", help="only the small atlas")
+    ap.add_argument("--production", choices=["none", "4k", "all"], default="all",
+                    help="the generated 4,740-chart 4096² (4k) and 10,000-chart 8192² atlases")  # fmt: skip
     ap.add_argument("--seam-erasure-max", type=int, default=1 << 18,
                     help="largest texture (texels) the seam-erasure peer runs on")  # fmt: skip
     args = ap.parse_args()
@@ -270,6 +332,10 @@ def main() -> None:
     report("sphere ~5K at 512² (seam-erasure's direct-solver size)", *sphere_atlas(5000, 512), cap)
     if args.quick:
         return
+    if args.production != "none":
+        production(4740, 4096)
+    if args.production == "all":
+        production(10000, 8192)
     report("sphere ~80K", *sphere_atlas(80000, 2048), cap)
     man = args.corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if man.exists():

@@ -113,7 +113,7 @@ def write_image(
         as_is = fmt == "uint32" or (
             fmt == "uint8" and px.dtype == np.uint8
         )  # 8 bits in, 8 bits out
-        ok = out.write_image(px if as_is else px.astype(np.float32))
+        ok = out.write_image(px if as_is else px.astype(np.float32, copy=False))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

@@ -56,9 +56,10 @@ def measure_texture(
     return report
 
 
-def measure_meshes(asset, uv_set: str = "st", progress=None) -> list[dict]:
+def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
-    (``progress(i, n, label)`` before each)."""
+    (``progress(i, n, label)`` before each); the continuity map is the one ``stage`` (the asset's open
+    stage) stores for the mesh at the texture's size, else built."""
     meshes = []
     todo = asset.base_color_meshes(uv_set)
     for i, (m, ref) in enumerate(todo):
@@ -69,7 +70,11 @@ def measure_meshes(asset, uv_set: str = "st", progress=None) -> list[dict]:
         pairs = seam_pairs(m, uv_set)
         if not len(pairs):
             continue
-        cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
+        cmap = (
+            None if stage is None or not m.path else ContinuityMap.stored(stage, m.path, uv_set, m)
+        )
+        if cmap is None or (cmap.width, cmap.height) != (img.shape[1], img.shape[0]):
+            cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
         report = measure_texture(
             img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t), cmap
         )

@@ -21,7 +21,7 @@ from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_image, read_texture
 from suture.pipeline.core.layers import root_layer_path
-from suture.pipeline.core.model import Mesh
+from suture.pipeline.core.model import Asset, Mesh, TextureRef
 from suture.pipeline.core.sampling import WRAP_MODES
 from suture.pipeline.seams.pairs import SeamPairs
 from suture.pipeline.seams.sidecar import read_sidecars, stored_map
@@ -51,6 +51,24 @@ def tangent_frames(pairs: SeamPairs) -> np.ndarray:
         flip[:, 1, 1] = np.where(pairs.mirrored, -1.0, 1.0)
         out[:, side] = rot(t1) @ flip @ rot(-t0)
     return out
+
+
+def textured_mesh(asset: Asset, path, mesh: str | None, uv_set: str) -> tuple[Mesh, TextureRef]:
+    """The mesh named ``mesh`` (prim path or name; optional when one mesh has a base-colour texture on
+    ``uv_set``) and its base-colour texture reference."""
+    textured = asset.base_color_meshes(uv_set)
+    if mesh is not None:
+        textured = [(m, r) for m, r in textured if m.path == mesh or m.name == mesh]
+    if not textured:
+        raise InputError(
+            f"no textured mesh{' ' + mesh if mesh else ''} with UV set '{uv_set}'", path
+        )
+    if len(textured) > 1:
+        raise UsageError(
+            f"several textured meshes; name one of: {', '.join(m.path or m.name for m, _ in textured)}",
+            path,
+        )
+    return textured[0]
 
 
 class ContinuityMap:
@@ -121,20 +139,7 @@ class ContinuityMap:
         from its sidecar files; otherwise the map is built from the geometry and base-colour texture.
         """
         asset = ingest.load(path)
-        textured = [m for m, _ in asset.base_color_meshes(uv_set)]
-        if mesh is not None:
-            textured = [m for m in textured if m.path == mesh or m.name == mesh]
-        if not textured:
-            raise InputError(
-                f"no textured mesh{' ' + mesh if mesh else ''} with UV set '{uv_set}'", path
-            )
-        if len(textured) > 1:
-            raise UsageError(
-                f"several textured meshes; name one of: {', '.join(m.path or m.name for m in textured)}",
-                path,
-            )
-        m = textured[0]
-        ref = asset.materials[m.material].base_color
+        m, ref = textured_mesh(asset, path, mesh, uv_set)
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             stored = stored_map(root_layer_path(path), m.path)
@@ -156,13 +161,16 @@ class ContinuityMap:
         return cmap
 
     @classmethod
-    def stored(cls, stage: Usd.Stage, mesh_path: str, uv_set: str = "st") -> ContinuityMap | None:
+    def stored(
+        cls, stage: Usd.Stage, mesh_path: str, uv_set: str = "st", mesh: Mesh | None = None
+    ) -> ContinuityMap | None:
         """The map an open asset stores for the mesh at ``mesh_path`` on ``uv_set``, read from its
-        sidecars without the mesh (enough to sample; no Traveler's Map rebuild), or None."""
+        sidecars (enough to sample; without ``mesh``, the Traveler's Map of another border width
+        cannot be rebuilt), or None."""
         info = stored_map(stage, mesh_path)
         if info is None or info.uv_set != uv_set:
             return None
-        cmap = cls._from_sidecars(info.table, None, uv_set)
+        cmap = cls._from_sidecars(info.table, mesh, uv_set)
         cmap.mesh_path = mesh_path
         return cmap
 

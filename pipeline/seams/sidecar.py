@@ -30,6 +30,7 @@ import base64
 import json
 import os
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -194,16 +195,20 @@ def write_sidecars(
         "triangle_count": np.bincount(table.tri_pair, minlength=len(pr)),
     }  # fmt: skip
     ns = _nonshared_arrays(table.nonshared, table.width)
+    jobs = [(ns[k], spec[0]) for k, spec in NONSHARED_ARRAYS.items()]
+    jobs += [(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()]
+    with ThreadPoolExecutor(2) as pool:  # zlib leaves the GIL: both cores compress
+        packed = iter(list(pool.map(lambda job: _pack(*job), jobs)))
     doc = {
         **m,
         "nonshared": {
             "vertices": len(ns["explicit"]), "rows": len(ns["texel"]), "triangles": len(ns["tri"]),
             "explicit_count": int(len(ns["xy"])), "explicit_rows": int(len(ns["weight"])),
-            **{k: _pack(ns[k], spec[0]) for k, spec in NONSHARED_ARRAYS.items()},
+            **{k: next(packed) for k in NONSHARED_ARRAYS},
         },
         "files": {k: v for k, v in names.items() if k != "table"},
         "counts": {"seam_edges": len(pr), "vertices": int(len(texel)), "triangles": int(len(local)), "entries": int(len(table.entries))},
-        "pairs": {k: _pack(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()},
+        "pairs": {k: next(packed) for k in arrays},
     }  # fmt: skip
     target = folder / names["table"]
     fd, tmp = mkstemp_beside(target, ".json")
@@ -299,7 +304,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         or int(tri_count.sum()) != n_tri
     ):
         raise InputError("sidecar sizes do not match the table", table_path)
-    count = (cells >> 4).astype(np.int64)
+    count = (cells >> 4).astype(np.int32)
     if int(count.sum()) != n_ent:
         raise InputError("sidecar cell counts do not add up to the table's entries", table_path)
     tri_pair = np.repeat(np.arange(n_pairs), tri_count)
@@ -327,7 +332,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         f0=p["f0"].astype(np.int64), f1=p["f1"].astype(np.int64),
         vertices=p["vertices"].astype(np.int64), mirrored=p["mirrored"].astype(bool),
     )  # fmt: skip
-    chart = trav[..., 1].astype(np.int64) - 1
+    chart = trav[..., 1].astype(np.int32) - 1
     table = SewingTable(
         width=w, height=h, chart=chart, pairs=pairs, pair_charts=charts.astype(np.int32),
         tri_vertex=tri_vertex.reshape(-1, 3), tri_pair=tri_pair.astype(np.int32),

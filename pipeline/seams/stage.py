@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf
+from pxr import Gf, Sdf, Usd
 from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import read_texture, texture_size, write_image
@@ -26,7 +26,7 @@ from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts
-from suture.pipeline.seams.sewing import ContinuityMap
+from suture.pipeline.seams.sewing import ContinuityMap, textured_mesh
 from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
@@ -353,9 +353,14 @@ class MeasureResult(Result):
 def measure_asset(
     path: Path, options: MeasureOptions = MeasureOptions(), progress: Progress | None = None
 ) -> MeasureResult:
-    """The cross-seam difference of every textured mesh with seams, filtered four ways;
-    ``progress(i, n, label)`` is called before each mesh."""
-    meshes = measure_meshes(ingest.load(path), options.uv_set, progress)
+    """The cross-seam difference of every textured mesh with seams, filtered four ways (through the
+    continuity maps ``seams build`` stored, else built); ``progress(i, n, label)`` is called before
+    each mesh."""
+    asset = ingest.load(path)
+    stage = None
+    if Path(path).is_dir() or Path(path).suffix.lower() in (".usda", ".usdc", ".usd"):
+        stage = Usd.Stage.Open(str(root_layer_path(path)))
+    meshes = measure_meshes(asset, options.uv_set, progress, stage)
     if not meshes:
         raise InputError(
             f"no mesh with seams and a base-colour texture on UV set '{options.uv_set}'", path
@@ -394,15 +399,18 @@ def bake_asset(
     ``progress(i, n, label)`` hears of each phase."""
     check_writable(out, options.force)
     step = progress or (lambda i, n, label: None)
-    step(0, 3, "continuity map")
-    cmap = ContinuityMap.load(asset_dir, options.mesh)
-    step(1, 3, "traveler's map")
-    tm = cmap.travelers(options.border)
-    step(2, 3, "least-squares solve")
-    write_image(out, bake_solved(cmap.texture, cmap.pairs, tm, cmap.wrap), _image_format(out))
-    return BakeResult(
-        output=out, size=(cmap.width, cmap.height), border_texels=int((tm.seam >= 0).sum())
-    )
+    step(0, 3, "traveler's map")
+    asset = ingest.load(asset_dir)
+    m, ref = textured_mesh(asset, asset_dir, options.mesh, "st")
+    img = read_texture(asset.textures[ref.texture])
+    h, w = img.shape[:2]
+    tm = build_travelers(m, w, h, "st", options.border)  # all the bake needs of the map
+    wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+    step(1, 3, "least-squares solve")
+    baked = bake_solved(img, tm.pairs, tm, wrap, in_place=True)
+    step(2, 3, "writing")
+    write_image(out, baked, _image_format(out))
+    return BakeResult(output=out, size=(w, h), border_texels=int((tm.seam >= 0).sum()))
 
 
 @dataclass(frozen=True)

@@ -239,7 +239,7 @@ def build_table(
     uv = mesh.uv_sets[uv_set]
     st = uv.corners().reshape(-1, 3, 2)
     xy = np.stack([st[..., 0] * width, (1.0 - st[..., 1]) * height], -1)
-    face, _ = _native.rasterize(np.ascontiguousarray(xy, np.float64), width, height)
+    face = _native.rasterize_ids(np.ascontiguousarray(xy, np.float64), width, height)
     inside = face >= 0
     if labels is None:  # chart id per face
         _, labels = chart_ids(mesh, uv)

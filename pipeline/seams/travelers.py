@@ -101,7 +101,7 @@ def build(
     xy[..., 0] = quads[..., 0] * width
     xy[..., 1] = (1.0 - quads[..., 1]) * height
     tris = np.concatenate([xy[:, [0, 1, 2]], xy[:, [0, 2, 3]]])
-    ids, _ = _native.rasterize(np.ascontiguousarray(tris), width, height)
+    ids = _native.rasterize_ids(np.ascontiguousarray(tris), width, height)
     border_texel = (ids >= 0) & ~inside
     instance = ids[border_texel] % len(a)  # pairs' side-0 instances first, then their side 1
     seam = np.full((height, width), -1, np.int32)

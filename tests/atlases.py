@@ -1,0 +1,123 @@
+"""Generated production-like atlases (for the seams tests and ``ci/bench/seams_bench.py``): a torus cut
+into thousands of square charts, each packed rotated and scaled into its own tile of the texture, and a
+smooth 3D field baked on them, so every chart edge is a seam and plain bilinear breaks at every one.
+
+Some charts can be mirrored (their UVs reflected: their seams join a chart to a mirror twin, 3.7),
+smaller than a texel, or shifted one period out of the unit square (read through texture wrapping).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from suture import _native
+from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
+from suture.pipeline.unwrap import field_colors
+
+
+@dataclass(frozen=True)
+class AtlasSpec:
+    charts: int  # about this many (a rectangle of blocks on the torus)
+    size: int  # texture side, texels
+    quads: int = 3  # each chart is quads x quads quads (2 triangles each)
+    gutter: float = 3.0  # texels between a chart's bounding circle and its tile's edge
+    mirrored: tuple[int, ...] = ()  # charts whose UVs are reflected
+    subtexel: tuple[int, ...] = ()  # charts shrunk below one texel
+    wrapped: tuple[int, ...] = ()  # charts moved one period to the right (u > 1)
+    seed: int = 0
+    extra: dict = field(default_factory=dict, compare=False)
+
+
+def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
+    """The mesh (UV set ``st``) and its (size, size, 3) uint8 texture."""
+    rng = np.random.default_rng(spec.seed)
+    nb_u = max(2, int(round(np.sqrt(spec.charts * 1.6))))
+    nb_v = max(2, int(round(spec.charts / nb_u)))
+    q = spec.quads
+    nu, nv = nb_u * q, nb_v * q
+    a = 2 * np.pi * np.arange(nu) / nu
+    b = 2 * np.pi * np.arange(nv) / nv
+    aa, bb = np.meshgrid(a, b, indexing="ij")
+    r = 0.4 * (1 + 0.1 * np.sin(3 * aa) * np.cos(2 * bb))
+    points = np.stack(
+        [(1 + r * np.cos(bb)) * np.cos(aa), (1 + r * np.cos(bb)) * np.sin(aa), r * np.sin(bb)], -1
+    ).reshape(-1, 3)
+    iu, iv = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    iu, iv = iu.reshape(-1), iv.reshape(-1)
+
+    def vid(u, v):
+        return (u % nu) * nv + (v % nv)
+
+    quad = np.stack([vid(iu, iv), vid(iu + 1, iv), vid(iu + 1, iv + 1), vid(iu, iv + 1)], 1)
+    tris = np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]]).astype(np.int32)
+    # corner offsets (du, dv) of each triangle's corners within its quad
+    off = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    corner_off = np.concatenate([np.repeat(off[None, [0, 1, 2]], len(quad), 0),
+                                 np.repeat(off[None, [0, 2, 3]], len(quad), 0)])  # fmt: skip
+    qu, qv = np.concatenate([iu, iu]), np.concatenate([iv, iv])
+    chart = (qu // q) * nb_v + (qv // q)  # per triangle
+    n_charts = nb_u * nb_v
+    local = np.stack([qu % q, qv % q], 1)[:, None, :] + corner_off - q / 2.0  # (T, 3, 2)
+
+    tiles = int(np.ceil(np.sqrt(n_charts)))
+    tile = 1.0 / tiles
+    room = tile - 2 * spec.gutter / spec.size  # the chart's bounding circle's diameter
+    theta = rng.uniform(0, 2 * np.pi, n_charts)
+    scale = room / (q * np.sqrt(2)) * rng.uniform(0.75, 1.0, n_charts)
+    scale[list(spec.subtexel)] = 0.6 / spec.size / q
+    flip = np.ones(n_charts)
+    flip[list(spec.mirrored)] = -1.0
+    tx, ty = np.arange(n_charts) % tiles, np.arange(n_charts) // tiles
+    centre = np.stack([(tx + 0.5) * tile, (ty + 0.5) * tile], 1)
+    centre += rng.uniform(-0.3, 0.3, (n_charts, 2)) / spec.size  # off the texel grid
+    c, s = np.cos(theta), np.sin(theta)
+    lx, ly = local[..., 0] * flip[chart, None], local[..., 1]
+    k = chart[:, None]
+    st = np.stack([c[k] * lx - s[k] * ly, s[k] * lx + c[k] * ly], -1) * scale[k, None]
+    st += centre[chart][:, None, :]
+    st[np.isin(chart, spec.wrapped), :, 0] += 1.0
+    # one UV value per (chart, grid vertex)
+    key = chart[:, None].astype(np.int64) * (nu * nv) + tris
+    _, first, inverse = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
+    uv = Indexed(st.reshape(-1, 2)[first].astype(np.float64), inverse.astype(np.int32))
+    mesh = Mesh(name="atlas", points=points, triangles=tris, uv_sets={"st": uv})
+    return mesh, _bake(points, tris, np.mod(st, 1.0), spec.size)
+
+
+def _bake(points: np.ndarray, tris: np.ndarray, st: np.ndarray, size: int) -> np.ndarray:
+    """The 3D field on every texel centre a triangle covers; the rest black."""
+    xy = np.stack([st[..., 0] * size, (1.0 - st[..., 1]) * size], -1)
+    face, bary = _native.rasterize(np.ascontiguousarray(xy, np.float64), size, size)
+    img = np.zeros((size, size, 3), np.uint8)
+    lo, hi = points.min(0), points.max(0)
+    rows = 1 << max(0, 22 - int(np.log2(size)))  # a few M texels at a time
+    for y in range(0, size, rows):
+        f, w = face[y : y + rows], bary[y : y + rows]
+        inside = f >= 0
+        pos = np.einsum("nk,nkd->nd", w[inside].astype(np.float64), points[tris[f[inside]]])
+        img[y : y + rows][inside] = np.round(field_colors(pos, lo, hi) * 255).astype(np.uint8)
+    return img
+
+
+def atlas_asset(spec: AtlasSpec, wrap: str = "repeat") -> Asset:
+    """The atlas as an Asset with one material whose base colour is the texture (PNG bytes)."""
+    import tempfile  # deferred: only to encode the PNG
+
+    from suture.pipeline.core.images import write_image
+    from suture.pipeline.core.model import Sampler
+
+    mesh, img = grid_atlas(spec)
+    mesh.material = 0
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "atlas.png"
+        write_image(p, img)
+        data = p.read_bytes()
+    tex = Texture(path=Path("atlas.png"), name="atlas.png", mime_type="image/png", data=data)
+    mat = Material(
+        name="atlas_mat",
+        metallic_factor=0.0,
+        base_color=TextureRef(texture=0, sampler=Sampler(wrap_s=wrap, wrap_t=wrap)),
+    )
+    return Asset(name="atlas", meshes=[mesh], materials=[mat], textures=[tex])
