@@ -37,8 +37,6 @@ MALFORMED = {
     "nan_positions.gltf": "NaN/Inf",
     "empty_mesh.gltf": "no triangle meshes",
     "points_only.gltf": "no triangle meshes",
-    "draco.gltf": "KHR_draco_mesh_compression is not supported",
-    "meshopt.gltf": "EXT_meshopt_compression is not supported",
     "not_an_object.gltf": "not a JSON object",
     "truncated.glb": "GLB length mismatch",
     "bad_magic.glb": "bad magic",
@@ -63,6 +61,13 @@ def test_help_has_an_example(run, command):
     assert "Example: suture " + command in r.out
     if command not in ("cage", "seams"):  # groups only list their commands
         assert "--quiet" in r.out and "--debug" in r.out
+
+
+@pytest.mark.parametrize("name", ["draco.gltf", "meshopt.gltf"])
+def test_compression_declared_but_unused_loads(fixtures, tmp_path, run, name):
+    """Both used to be refused; a file that requires the extension on plain data now reads."""
+    r = run("ingest", fixtures / "malformed" / name, "-o", tmp_path / "out")
+    assert r.code == 0 and "1 meshes, 1 triangles" in r.out
 
 
 @pytest.mark.parametrize("name, message", sorted(MALFORMED.items()))

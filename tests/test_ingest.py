@@ -125,7 +125,7 @@ def test_corpus_seams_and_charts_match_manifest(corpus):
 
 
 def test_corpus_invalid_files_fail_cleanly(corpus):
-    rows = [r for r in _manifest(corpus) if r["category"] in ("invalid", "gltf_draco")]
+    rows = [r for r in _manifest(corpus) if r["category"] == "invalid"]
     assert len(rows) > 10
     for r in rows:
         if r["path"].endswith("badExtension.gltf"):
@@ -136,9 +136,14 @@ def test_corpus_invalid_files_fail_cleanly(corpus):
         assert "\n" not in str(e.value)
 
 
-def test_corpus_draco_names_extension(corpus):
-    with pytest.raises(InputError, match="KHR_draco_mesh_compression is not supported"):
-        ingest.load(corpus / "draco/testdata/Box/glTF_Binary/Box_Draco.glb")
+def test_corpus_draco_files_load(corpus):
+    """Draco used to be refused; every gltf_draco file of the corpus now reads (its triangles as
+    the manifest counts them)."""
+    rows = [r for r in _manifest(corpus) if r["category"] == "gltf_draco"]
+    assert rows
+    for r in rows:
+        a = ingest.load(corpus / r["path"])
+        assert sum(m.triangles.shape[0] for m in a.meshes) == int(r["triangles"]), r["path"]
 
 
 def test_corpus_valid_controls_and_edge_cases(corpus):
