@@ -7,6 +7,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(nanobind CONFIG REQUIRED)
 find_package(TinyGLTF REQUIRED)
+find_package(embree 3 REQUIRED)  # Debian's libembree-dev: the renderer's packet ray queries
 
 nanobind_add_module(_native NB_STATIC
   native/module.cpp
@@ -23,6 +24,7 @@ nanobind_add_module(_native NB_STATIC
   native/coords.cpp
   native/cover.cpp
   native/divergence.cpp
+  native/embree_rays.cpp
   native/raster.cpp
   native/raygen.cpp
   native/sewing.cpp
@@ -31,7 +33,7 @@ nanobind_add_module(_native NB_STATIC
   native/upsample.cpp
   native/weld.cpp)
 find_package(Threads REQUIRED)
-target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF Threads::Threads)
+target_link_libraries(_native PRIVATE TinyGLTF::TinyGLTF embree Threads::Threads)
 # -fno-math-errno: sqrt becomes one instruction instead of a libm call (no code reads errno)
 target_compile_options(_native PRIVATE -Wall -Wextra -fno-math-errno)
 install(TARGETS _native LIBRARY DESTINATION suture)

@@ -1,5 +1,5 @@
-// Bindings of the render stage's kernels: secondary-ray generation, I-Render's upsampling pass and
-// Lambert shading of the sample records.
+// Bindings of the render stage's kernels: Embree ray queries in packets, secondary-ray generation,
+// I-Render's upsampling pass and Lambert shading of the sample records.
 #include <nanobind/stl/array.h>
 
 #include <array>
@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bindings.hpp"
+#include "embree_rays.hpp"
 #include "raygen.hpp"
 #include "shade.hpp"
 #include "upsample.hpp"
@@ -16,6 +17,63 @@ namespace suture {
 using namespace nb::literals;
 
 void bind_render(nb::module_ &m) {
+  using Rays = In<float, nb::shape<-1, 3>>;
+  nb::class_<EmbreeRays>(
+      m, "EmbreeRays",
+      "A static triangle scene on Embree 3: first hits 16 rays at a time (rtcIntersect16), "
+      "occlusion in streams (rtcOccluded1M); rays start at t = 0.")
+      .def(
+          "__init__",
+          [](EmbreeRays *self, In<float, nb::shape<-1, 3, 3>> corners) {
+            size_t t = corners.shape(0);
+            require(t < (size_t(1) << 31) / 3, "EmbreeRays: too many triangles");
+            for (size_t i = 0; i < 9 * t; ++i)
+              require(std::isfinite(corners.data()[i]), "EmbreeRays: corners must be finite");
+            nb::gil_scoped_release release;
+            new (self) EmbreeRays(corners.data(), t);
+          },
+          "corners"_a, "From (T, 3, 3) float32 triangle corners; a hit's primitive id is its triangle.")
+      .def_prop_ro("triangles", &EmbreeRays::triangles)
+      .def(
+          "intersect",
+          [](const EmbreeRays &self, Rays origins, Rays dirs, int threads) {
+            size_t n = origins.shape(0);
+            require(dirs.shape(0) == n, "intersect: origins and directions disagree in length");
+            std::vector<int64_t> prim(n);
+            std::vector<float> tfar(n), u(n), v(n), ng(3 * n);
+            {
+              nb::gil_scoped_release release;
+              self.intersect(origins.data(), dirs.data(), n, threads, prim.data(), tfar.data(), u.data(),
+                             v.data(), ng.data());
+            }
+            nb::dict out;
+            out["primID"] = to_numpy(std::move(prim), {n});
+            out["tfar"] = to_numpy(std::move(tfar), {n});
+            out["u"] = to_numpy(std::move(u), {n});
+            out["v"] = to_numpy(std::move(v), {n});
+            out["Ng"] = to_numpy(std::move(ng), {n, size_t(3)});
+            return out;
+          },
+          "origins"_a, "dirs"_a, "threads"_a = 2,
+          "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}.")
+      .def(
+          "occluded",
+          [](const EmbreeRays &self, Rays origins, Rays dirs, In<float> tfar, bool negative_blocked,
+             int threads) {
+            size_t n = origins.shape(0);
+            require(dirs.shape(0) == n && tfar.shape(0) == n, "occluded: ray arrays disagree in length");
+            std::vector<uint8_t> blocked(n);
+            {
+              nb::gil_scoped_release release;
+              self.occluded(origins.data(), dirs.data(), tfar.data(), n, negative_blocked, threads,
+                            blocked.data());
+            }
+            return to_numpy(std::move(blocked), {n});
+          },
+          "origins"_a, "dirs"_a, "tfar"_a, "negative_blocked"_a = false, "threads"_a = 2,
+          "1 where the segment 0 <= t <= tfar hits a triangle; a negative tfar is not traced and counts "
+          "as negative_blocked.");
+
   using Pts = In<double, nb::shape<-1, 3>>;
   using Nrm = In<float, nb::shape<-1, 3>>;
   using Keys = In<uint32_t>;

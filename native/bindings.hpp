@@ -26,7 +26,7 @@ void bind_core(nb::module_ &m);     // rasterize, bilinear, weld
 void bind_io(nb::module_ &m);       // Document, load_gltf, load_gltf_text, write_gltf
 void bind_seams(nb::module_ &m);    // SewingTable, sew_sample, sew_cells, seam_cells, texel_paths, ...
 void bind_cages(nb::module_ &m);    // mean_value, green, green_gctriint, apply_blocks, add_columns
-void bind_render(nb::module_ &m);   // ao_rays, light_rays, upsample, lambert
+void bind_render(nb::module_ &m);   // EmbreeRays, ao_rays, light_rays, upsample, lambert
 void bind_cluster(nb::module_ &m);  // row_entropy, js_pairs
 
 // A numpy array returned to Python.

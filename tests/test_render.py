@@ -575,3 +575,73 @@ def test_several_views_share_one_load_and_each_gets_its_file(clustered, tmp_path
     assert (tmp_path / "cli_front.png").is_file() and (tmp_path / "cli_top.png").is_file()
     r = runner.invoke(cli, [*args, "-o", str(tmp_path / "cli_{view}.png")])
     assert r.exit_code == 2 and "already exists" in r.output  # nothing replaced without --force
+
+
+def test_native_embree_gives_embreex_hits():
+    """The renderer's native Embree 3 packets/streams and embreex (Embree 4, one batch call) see the
+    same first hits and occlusion, within float tolerance (ties on shared edges aside)."""
+    from suture import _native
+    from suture.pipeline.core.raytrace import (
+        build_embree,
+        build_rays,
+        intersect_rays,
+        occluded_rays,
+    )
+
+    mesh = trimesh.creation.torus(
+        major_radius=1.0, minor_radius=0.35, major_sections=48, minor_sections=24
+    )
+    tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+    native, ex = build_rays(tri), build_embree(tri)
+    assert native.triangles == len(tri)
+    rng = np.random.default_rng(3)
+    n = 20000
+    o = rng.uniform(-2, 2, (n, 3))
+    o[:, 2] = 3.0
+    d = np.c_[rng.normal(0, 0.2, (n, 2)), -np.ones(n)]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    a, b = intersect_rays(native, o, d), intersect_rays(ex, o, d)
+    assert 0.2 < (a["primID"] >= 0).mean() < 0.9
+    same = a["primID"] == b["primID"]
+    assert same.mean() > 0.999
+    hit = same & (a["primID"] >= 0)
+    np.testing.assert_allclose(a["tfar"][hit], b["tfar"][hit], rtol=1e-5)
+    np.testing.assert_allclose(a["u"][hit], b["u"][hit], atol=1e-4)
+    np.testing.assert_allclose(a["v"][hit], b["v"][hit], atol=1e-4)
+    np.testing.assert_allclose(a["Ng"][hit], b["Ng"][hit], rtol=1e-4, atol=1e-9)
+    assert np.isinf(a["tfar"][a["primID"] < 0]).all()
+    # occlusion over segments of every length, some not to trace (negative tfar)
+    far = rng.uniform(0, 6, n).astype(np.float32)
+    far[::9] = -1.0
+    for blocked in (False, True):
+        x = occluded_rays(native, o, d, far, negative_blocked=blocked)
+        y = occluded_rays(ex, o, d, far, negative_blocked=blocked)
+        assert x.dtype == bool and (x == y).mean() > 0.999
+        assert (x[::9] == blocked).all()
+    with pytest.raises(ValueError, match="finite"):
+        _native.EmbreeRays(np.full((1, 3, 3), np.nan, np.float32))
+    with pytest.raises(ValueError, match="disagree"):
+        native.intersect(np.zeros((2, 3), np.float32), np.zeros((3, 3), np.float32))
+
+
+def test_reference_images_on_native_embree_match_embreex(clustered, tmp_path):
+    """The reference image is the one embreex traced, within float tolerance: barycentrics differ in
+    the last bits (colour differences under 1e-4), and only where a ray meets a shared edge exactly
+    may the other triangle answer (on the grid-aligned relief, 36 of 16,641 primary rays, 4 pixels
+    over 1e-3)."""
+    from suture.pipeline.core.raytrace import build_embree
+    from suture.pipeline.render.irender import render_reference
+    from suture.pipeline.render.stage import make_evaluator
+    from suture.pipeline.render.trace import shade
+
+    for asset, view in ((clustered, "iso"), (clustered, "front"), (_relief_asset(tmp_path), "iso")):
+        opts = RenderOptions(width=97, height=81, view=view, shadow_samples=8, ao_samples=8)
+        new = run(asset, opts)
+        ev, scene, _ = make_evaluator(asset, opts)
+        ev.es = build_embree(scene.tri)  # the same scene traced by embreex
+        rec, _, _ = render_reference(ev)
+        old = shade(scene, ev.s, rec).reshape(new.image.shape)
+        diff = np.abs(new.image - old).max(axis=2)
+        assert np.array_equal(new.records.hit, rec.hit)
+        assert (diff <= 1e-4).mean() >= 0.999, (view, (diff > 1e-4).sum())
+        assert (diff > 1e-3).sum() <= 2, (view, (diff > 1e-3).sum())

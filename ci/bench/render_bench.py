@@ -62,17 +62,22 @@ def prepare(src, out: Path, cluster: bool = True) -> Path:
     return out
 
 
-def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
-    """(end-to-end rays/CPU-s of the reference with 1 thread, with 2 threads, embreex raw rays/s on the same AO rays)."""
+def raw_rate(asset: Path, opts) -> dict:
+    """Rays per CPU-second: the reference end to end (1 and 2 threads; rays over the render phase's
+    process CPU time), and raw queries on the same rays, one thread, best of 3, in one run: embreex
+    (one call per 65536-ray batch) against the native Embree scene (16-ray packets for the primary
+    rays, 256-ray streams for the AO rays)."""
     from suture import _native
-    from suture.pipeline.core.raytrace import occluded_rays
+    from suture.pipeline.core.raytrace import build_embree, intersect_rays, occluded_rays
     from suture.pipeline.render.stage import make_evaluator, run
 
-    rates = []
+    out = {}
     for threads in (1, 2):
+        c = time.process_time()
         r = run(asset, replace(opts, threads=threads))
-        rates.append(r.stats["rays"]["total"] / (r.stats["seconds"]["render"] * threads))
-    ev, _, _ = make_evaluator(asset, replace(opts, threads=1))
+        cpu = time.process_time() - c - r.stats["seconds"]["load"] - r.stats["seconds"]["shade"]
+        out[f"reference {threads}"] = r.stats["rays"]["total"] / max(cpu, 1e-9)
+    ev, scene, _ = make_evaluator(asset, replace(opts, threads=1))
     jj, ii = np.mgrid[0 : opts.height, 0 : opts.width]
     rec = ev.probe(ii.ravel(), jj.ravel())
     hit = np.nonzero(rec.hit)[0]
@@ -90,9 +95,28 @@ def raw_rate(asset: Path, opts) -> tuple[float, float, float]:
         1,
     )
     far = np.full(len(orig), ev.ao_radius, np.float32)
-    t = time.perf_counter()
-    occluded_rays(ev.es, orig, dirs, far, threads=1)
-    return rates[0], rates[1], len(orig) / (time.perf_counter() - t)
+    po, pd = (np.ascontiguousarray(a, np.float32) for a in opts_rays(ev, ii.ravel(), jj.ravel()))
+    embreex = build_embree(scene.tri)
+
+    def best(f) -> float:
+        t = float("inf")
+        for _ in range(3):
+            c = time.process_time()
+            f()
+            t = min(t, time.process_time() - c)
+        return t
+
+    for name, es in (("embreex", embreex), ("native", ev.es)):
+        out[f"{name} ao"] = len(orig) / best(
+            lambda es=es: occluded_rays(es, orig, dirs, far, threads=1)
+        )
+        out[f"{name} primary"] = len(po) / best(lambda es=es: intersect_rays(es, po, pd, threads=1))
+    return out
+
+
+def opts_rays(ev, x: np.ndarray, y: np.ndarray):
+    """The primary rays (origins, directions) of pixels (x, y) of an evaluator's view."""
+    return ev.s.camera.rays(x, y, ev.s.width, ev.s.height)
 
 
 def oidn_peer(
@@ -330,12 +354,12 @@ def main() -> None:
                 )
             if label == "close" and not any(peers):
                 print("          equal-time OIDN peer skipped: pyoidn is not installed")
-        r1, r2, raw = raw_rate(
-            asset, replace(base, width=min(args.size, 513), height=min(args.size, 513))
-        )
-        print(
-            f"  rays per CPU-second, reference end to end: {r1 / 1e6:.2f} M (1 thread), {r2 / 1e6:.2f} M (2 threads); embreex raw on the same AO rays: {raw / 1e6:.2f} M/s; ratio {r1 / raw:.2f}"
-        )
+        rate = raw_rate(asset, replace(base, width=min(args.size, 513), height=min(args.size, 513)))
+        m = {k: v / 1e6 for k, v in rate.items()}
+        print(f"  rays per CPU-second (M): reference end to end {m['reference 1']:.2f} (1 thread), {m['reference 2']:.2f} (2 threads); "
+              f"raw, same rays, one run: AO embreex {m['embreex ao']:.2f}, native streams {m['native ao']:.2f} ({rate['native ao'] / rate['embreex ao']:.2f}x); "
+              f"primary embreex {m['embreex primary']:.2f}, native packets {m['native primary']:.2f} ({rate['native primary'] / rate['embreex primary']:.2f}x); "
+              f"reference end to end / embreex raw AO {rate['reference 1'] / rate['embreex ao']:.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
-"""Ray queries on Embree (embreex): batched, float32, threaded over ray batches.
+"""Ray queries on Embree: the native core's packets and streams (``build_rays``, Debian's Embree 3, the
+renderer's), or embreex (``build_embree``, the clustering stage's visibility), both batched and float32.
 
+The native scene runs its own threads over 16-ray packets (first hits) and 256-ray streams (occlusion),
+at 2-3x embreex's rays per CPU-second; ``intersect_rays`` and ``occluded_rays`` take either scene.
 embreex's sharp edges, handled here: rays must be float32; OCCLUDED returns 0 for
 occluded and -1 for free and is not combined with ``output=1``; ``tnear`` is 0, so
 callers offset secondary origins; a float32 ``dists`` array is overwritten in place
@@ -11,6 +14,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+from suture import _native
 
 BATCH = 1 << 16
 
@@ -31,6 +35,11 @@ def build_embree(triangles_xyz: np.ndarray):
     s = rtcs.EmbreeScene()
     TriangleMesh(s, np.ascontiguousarray(triangles_xyz, dtype=np.float32))
     return s
+
+
+def build_rays(triangles_xyz: np.ndarray) -> _native.EmbreeRays:
+    """A native Embree scene of (T, 3, 3) triangles (packet and stream queries)."""
+    return _native.EmbreeRays(np.ascontiguousarray(triangles_xyz, dtype=np.float32))
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
@@ -67,6 +76,9 @@ def occluded_rays(
     cost a call and no traversal, without compacting the batch."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
+    if isinstance(es, _native.EmbreeRays):  # a negative tfar is not traced there
+        far = np.ascontiguousarray(tfar, dtype=np.float32)
+        return es.occluded(o, d, far, negative_blocked, threads).view(bool)
     far = np.ascontiguousarray(tfar if negative_blocked else np.maximum(tfar, 0), dtype=np.float32)
     out = np.zeros(len(o), dtype=bool)
 
@@ -86,6 +98,8 @@ def intersect_rays(
     """First hits: primID (-1 for a miss), tfar, barycentric u and v, geometric normal Ng."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
+    if isinstance(es, _native.EmbreeRays):
+        return es.intersect(o, d, threads)
     n = len(o)
     out = {"primID": np.full(n, -1, np.int64), "tfar": np.full(n, np.inf, np.float32), "u": np.zeros(n, np.float32),
            "v": np.zeros(n, np.float32), "Ng": np.zeros((n, 3), np.float32)}  # fmt: skip

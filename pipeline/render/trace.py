@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.raytrace import build_embree, cached, intersect_rays, occluded_rays
+from suture.pipeline.core.raytrace import build_rays, cached, intersect_rays, occluded_rays
 from suture.pipeline.render.camera import Camera
 from suture.pipeline.render.scene import RenderScene
 
@@ -116,7 +116,9 @@ class Evaluator:
     def __init__(self, scene: RenderScene, settings: Settings) -> None:
         self.scene = scene
         self.s = settings
-        self.es = cached(scene, "embree", lambda: build_embree(scene.tri))
+        self.es = cached(
+            scene, "rays", lambda: build_rays(scene.tri)
+        )  # native Embree, once per scene
         self.eps = 1e-4 * scene.radius
         self.ao_radius = settings.ao_radius or 0.25 * scene.radius
         self.rays = {"primary": 0, "light": 0, "shadow": 0, "ao": 0}

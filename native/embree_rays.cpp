@@ -1,0 +1,132 @@
+#include "embree_rays.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "errors.hpp"
+#include "parallel.hpp"
+
+namespace suture {
+
+namespace {
+
+constexpr size_t PACKET = 16;
+constexpr size_t GRAIN = 4096;  // rays per thread at least
+
+std::string device_error(RTCDevice device) {
+  RTCError e = rtcGetDeviceError(device);
+  return "embree: error " + std::to_string(int(e));
+}
+
+}  // namespace
+
+EmbreeRays::EmbreeRays(const float *corners, size_t triangles) : triangles_(triangles) {
+  device_ = rtcNewDevice("verbose=0");
+  if (!device_) throw FormatError("embree: cannot create a device");
+  scene_ = rtcNewScene(device_);
+  rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+  if (triangles > 0) {
+    RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto *vert = static_cast<float *>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 3 * triangles));
+    auto *index = static_cast<unsigned *>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), triangles));
+    if (!vert || !index) {
+      rtcReleaseGeometry(geom);
+      throw FormatError(device_error(device_));
+    }
+    std::copy(corners, corners + 9 * triangles, vert);
+    for (size_t i = 0; i < 3 * triangles; ++i) index[i] = unsigned(i);
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(scene_, geom);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(scene_);
+  if (rtcGetDeviceError(device_) != RTC_ERROR_NONE) throw FormatError(device_error(device_));
+}
+
+EmbreeRays::~EmbreeRays() {
+  if (scene_) rtcReleaseScene(scene_);
+  if (device_) rtcReleaseDevice(device_);
+}
+
+void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads, int64_t *prim, float *tfar,
+                           float *u, float *v, float *ng) const {
+  parallel_for((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[PACKET];
+    for (size_t p = lo; p < hi; ++p) {
+      size_t base = p * PACKET, count = std::min(PACKET, n - base);
+      for (size_t k = 0; k < PACKET; ++k) {
+        size_t i = base + std::min(k, count - 1);
+        valid[k] = k < count ? -1 : 0;
+        rh.ray.org_x[k] = o[3 * i], rh.ray.org_y[k] = o[3 * i + 1], rh.ray.org_z[k] = o[3 * i + 2];
+        rh.ray.dir_x[k] = d[3 * i], rh.ray.dir_y[k] = d[3 * i + 1], rh.ray.dir_z[k] = d[3 * i + 2];
+        rh.ray.tnear[k] = 0.0f;
+        rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+        rh.ray.time[k] = 0.0f;
+        rh.ray.mask[k] = ~0u;
+        rh.ray.id[k] = unsigned(k);
+        rh.ray.flags[k] = 0;
+        rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+      }
+      rtcIntersect16(valid, scene_, &ctx, &rh);
+      for (size_t k = 0; k < count; ++k) {
+        size_t i = base + k;
+        bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        prim[i] = hit ? int64_t(rh.hit.primID[k]) : -1;
+        tfar[i] = hit ? rh.ray.tfar[k] : std::numeric_limits<float>::infinity();
+        u[i] = hit ? rh.hit.u[k] : 0.0f;
+        v[i] = hit ? rh.hit.v[k] : 0.0f;
+        ng[3 * i] = hit ? rh.hit.Ng_x[k] : 0.0f;
+        ng[3 * i + 1] = hit ? rh.hit.Ng_y[k] : 0.0f;
+        ng[3 * i + 2] = hit ? rh.hit.Ng_z[k] : 0.0f;
+      }
+    }
+  });
+}
+
+void EmbreeRays::occluded(const float *o, const float *d, const float *tfar, size_t n, bool negative_blocked,
+                          int threads, uint8_t *blocked) const {
+  constexpr size_t M = 256;
+  parallel_for((n + M - 1) / M, threads, GRAIN / M, [&](size_t lo, size_t hi) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    alignas(64) RTCRay rays[M];
+    size_t idx[M];
+    for (size_t p = lo; p < hi; ++p) {
+      size_t base = p * M, count = std::min(M, n - base), m = 0;
+      for (size_t k = 0; k < count; ++k) {
+        size_t i = base + k;
+        float far = tfar[i];
+        if (!(far >= 0.0f)) {
+          blocked[i] = uint8_t(negative_blocked);
+          continue;
+        }
+        RTCRay &r = rays[m];
+        r.org_x = o[3 * i], r.org_y = o[3 * i + 1], r.org_z = o[3 * i + 2];
+        r.dir_x = d[3 * i], r.dir_y = d[3 * i + 1], r.dir_z = d[3 * i + 2];
+        r.tnear = 0.0f;
+        r.tfar = far;
+        r.time = 0.0f;
+        r.mask = ~0u;
+        r.id = unsigned(k);
+        r.flags = 0;
+        idx[m++] = i;
+      }
+      rtcOccluded1M(scene_, &ctx, rays, unsigned(m), sizeof(RTCRay));
+      for (size_t k = 0; k < m; ++k)
+        blocked[idx[k]] = uint8_t(rays[k].tfar == -std::numeric_limits<float>::infinity());
+    }
+  });
+}
+
+}  // namespace suture

@@ -1,0 +1,37 @@
+// Ray queries on Embree 3 (Debian's libembree-dev): first hits in packets of 16 (rtcIntersect16),
+// occlusion in streams of 256 incoherent rays (rtcOccluded1M: 1.2x the rate of 16-ray packets and 1.5x
+// single rays on the renderer's AO rays); the renderer's primary, light, shadow and AO rays.
+#pragma once
+#include <embree3/rtcore.h>
+
+#include <cstddef>
+#include <cstdint>
+
+namespace suture {
+
+// One static triangle scene: (T, 3, 3) float32 corners, each triangle its own three vertices, so a
+// hit's primitive id is the triangle's index. Rays start at t = 0 (callers offset secondary origins).
+class EmbreeRays {
+ public:
+  EmbreeRays(const float *corners, size_t triangles);
+  ~EmbreeRays();
+  EmbreeRays(const EmbreeRays &) = delete;
+  EmbreeRays &operator=(const EmbreeRays &) = delete;
+
+  size_t triangles() const { return triangles_; }
+  // First hits of n rays (origins, directions: n x 3): primitive id (-1: none), distance (inf: none),
+  // barycentric u, v and the unnormalized geometric normal (n x 3).
+  void intersect(const float *origins, const float *dirs, size_t n, int threads, int64_t *prim, float *tfar,
+                 float *u, float *v, float *ng) const;
+  // Whether the segment origin + t dir, 0 <= t <= tfar, hits a triangle. A negative tfar is not
+  // traced: it is `negative_blocked` (a ray the caller counts as blocked) or free.
+  void occluded(const float *origins, const float *dirs, const float *tfar, size_t n, bool negative_blocked,
+                int threads, uint8_t *blocked) const;
+
+ private:
+  RTCDevice device_ = nullptr;
+  RTCScene scene_ = nullptr;
+  size_t triangles_ = 0;
+};
+
+}  // namespace suture
