@@ -149,19 +149,29 @@ def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: 
 
 @seams_group.command(
     "bake",
-    epilog="Example: suture seams bake build/model -o build/model/textures/albedo_padded.png",
+    epilog="Example: suture seams bake build/model (every texture, rebound in bake.usda), or "
+    "suture seams bake build/model -o build/model/textures/albedo_padded.png",
 )
 @click.argument("asset", type=click.Path(path_type=Path))
-@output_option("The padded texture to write (.png or .exr).")
+@click.option(
+    "-o", "--output", "out", default=None, type=click.Path(dir_okay=False, path_type=Path),
+    help="The padded texture to write (.png or .exr) when the asset (or --mesh) reads one texture; "
+    "without it every texture is baked into ASSET/textures/STEM_baked.png and bake.usda rebinds the materials.",
+)  # fmt: skip
 @mesh_option
 @border_option
 @force_option
 @common
-def bake_cmd(asset: Path, out: Path, mesh: str | None, border: int, force: bool) -> None:
-    """Write a seam-aware padded copy of the base-colour texture: gutter texels filled from the twin chart
-    and solved so plain bilinear filtering agrees across seams; chart texels are untouched."""
+def bake_cmd(asset: Path, out: Path | None, mesh: str | None, border: int, force: bool) -> None:
+    """Write seam-aware padded copies of base-colour textures, each once for every mesh reading it:
+    gutter texels filled from the twin chart and solved so plain bilinear filtering agrees across
+    seams; chart texels are untouched."""
     with progress_for("seams bake") as progress:
         r = bake_asset(asset, out, BakeOptions(mesh, border, force), progress)
-    say(
-        f"wrote {r.output} ({r.size[0]}x{r.size[1]}, {r.border_texels} border texels from twin charts)"
-    )
+    for t in r.textures:
+        say(
+            f"wrote {t.output} ({t.size[0]}x{t.size[1]}, {len(t.meshes)} mesh{'es' if len(t.meshes) > 1 else ''}, "
+            f"{t.border_texels} border texels from twin charts)"
+        )
+    if out is None:
+        say(f"wrote {r.output} (materials read the baked textures)")

@@ -74,3 +74,50 @@ def test_dilation_fills_rings_with_the_mean_of_covered_neighbours():
     assert out[2, 5, 0] == np.float32((0.75 + 0.75 + 0.75) / 3)  # ring 2 reads ring 1's values
     assert out[5, 6, 0] == 0  # three texels away (the image wraps: rows 5 and 0 are neighbours)
     assert (out[mask] == tex[mask]).all()
+
+
+def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
+    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
+    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
+    the material to it."""
+    import dataclasses
+
+    from suture.pipeline import ingest
+    from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.topology import chart_ids
+
+    asset = atlas_asset(AtlasSpec(charts=64, size=256, gutter=4.0))
+    whole = asset.meshes[0]
+    _, labels = chart_ids(whole, whole.uv_sets["st"])
+    uv = whole.uv_sets["st"].corners().reshape(-1, 3, 2)
+    asset.meshes = [
+        dataclasses.replace(
+            whole, name=f"part{k}", triangles=whole.triangles[labels % 2 == k],
+            uv_sets={"st": Indexed.from_corners(uv[labels % 2 == k].reshape(-1, 2))},
+        )
+        for k in (0, 1)
+    ]  # fmt: skip
+    export.save(asset, tmp_path / "two.glb")
+    a = tmp_path / "two"
+    assert run("ingest", tmp_path / "two.glb", "-o", a).code == 0
+    r = run("seams", "bake", a)
+    assert r.code == 0, r.err
+    assert "2 meshes" in r.out + r.err and (a / "bake.usda").is_file()
+    baked = read_image(a / "textures" / "atlas_baked.png")
+    loaded = ingest.load(a)  # through bake.usda
+    assert {t.name for t in loaded.textures} == {"atlas_baked.png"}
+    original = read_image(a / "textures" / "atlas.png")
+    meshes = [m for m in ingest.load(tmp_path / "two.glb").meshes]
+    inside = np.zeros(original.shape[:2], bool)
+    for m in meshes:
+        inside |= seams.coverage(m.uv_sets["st"].corners(), 256, 256)
+    assert np.array_equal(baked[inside], original[inside])
+    for m in meshes:
+        pairs = seams.seam_pairs(m)
+        assert len(pairs) > 50
+        before = seams.discontinuity(lambda uv: bilinear(original, uv), pairs, 256, 256)
+        after = seams.discontinuity(lambda uv: bilinear(baked, uv), pairs, 256, 256)
+        assert after["rms"] < 1.0 < 10 < before["rms"]
+    assert run("seams", "bake", a).code == 2  # bake.usda exists, no --force
+    assert run("seams", "bake", a, "--force").code == 0  # from the artist's texture again
+    assert np.array_equal(read_image(a / "textures" / "atlas_baked.png"), baked)

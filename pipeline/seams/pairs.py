@@ -34,6 +34,18 @@ class SeamPairs:
     def __len__(self) -> int:
         return len(self.f0)
 
+    @classmethod
+    def concat(cls, parts: list[SeamPairs], faces: list[int], points: list[int]) -> SeamPairs:
+        """The seam pairs of several meshes on one atlas, their face and vertex ids offset by the
+        ``faces`` and ``points`` counts of the meshes before."""
+        f_off, p_off = np.cumsum([0, *faces[:-1]]), np.cumsum([0, *points[:-1]])
+        return cls(
+            **{k: np.concatenate([getattr(p, k) for p in parts]) for k in ("a0", "b0", "a1", "b1", "mirrored")},
+            f0=np.concatenate([p.f0 + o for p, o in zip(parts, f_off, strict=True)]),
+            f1=np.concatenate([p.f1 + o for p, o in zip(parts, f_off, strict=True)]),
+            vertices=np.concatenate([p.vertices + o for p, o in zip(parts, p_off, strict=True)]),
+        )  # fmt: skip
+
     def matrices(self, forward: bool = True) -> np.ndarray:
         """(E, 3, 3) T(s -> s') (``forward``) or T(s' -> s), acting on homogeneous column vectors (u, v, 1)."""
         src_a, src_b, dst_a, dst_b = (

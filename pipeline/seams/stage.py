@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd
 from suture.pipeline import ingest
-from suture.pipeline.core.errors import InputError, OptionError, OutputExists
+from suture.pipeline.core.errors import InputError, OptionError, OutputExists, UsageError
 from suture.pipeline.core.images import read_texture, texture_size, write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
 from suture.pipeline.core.limits import current
@@ -31,6 +31,7 @@ from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
+from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
 
 LAYER = "seams.usda"
 MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
@@ -379,38 +380,151 @@ class BakeOptions:
 
 
 @dataclass(frozen=True)
-class BakeResult(Result):
+class BakedTexture:
+    """One texture baked once for every mesh that reads it."""
+
+    texture: str  # the artist's texture (file name)
     output: Path
     size: tuple[int, int]
+    meshes: tuple[str, ...]
     border_texels: int  # security-border texels filled from twin charts
+
+
+@dataclass(frozen=True)
+class BakeResult(Result):
+    output: Path  # the -o texture, or the bake.usda layer rebinding the materials to the baked ones
+    size: tuple[int, int]  # of the first texture
+    border_texels: int  # security-border texels filled from twin charts, in all
+    textures: tuple[BakedTexture, ...] = ()
+
+
+BAKE_LAYER = "bake.usda"
 
 
 def _image_format(out: Path) -> str:
     return "float" if out.suffix.lower() == ".exr" else "uint8"
 
 
+def _bake_groups(asset: Asset, path: Path, mesh: str | None) -> list[tuple[int, list[Mesh]]]:
+    """(texture index, the meshes whose base colour it is) to bake: the named mesh's texture, or
+    every base-colour texture on UV set st."""
+    textured = asset.base_color_meshes("st")
+    if mesh is not None:
+        wanted = {textured_mesh(asset, path, mesh, "st")[1].texture}
+    else:
+        if not textured:
+            raise InputError("no textured mesh with UV set 'st'", path)
+        wanted = {r.texture for _, r in textured}
+    return [(ti, [m for m, r in textured if r.texture == ti]) for ti in sorted(wanted)]
+
+
 def bake_asset(
     asset_dir: Path,
-    out: Path,
+    out: Path | None = None,
     options: BakeOptions = BakeOptions(),
     progress: Progress | None = None,
 ) -> BakeResult:
-    """A seam-aware padded copy of the mesh's base-colour texture, written to ``out``;
-    ``progress(i, n, label)`` hears of each phase."""
-    check_writable(out, options.force)
-    step = progress or (lambda i, n, label: None)
-    step(0, 3, "traveler's map")
+    """Seam-aware padded copies of base-colour textures, each baked once for every mesh that reads it:
+    the one texture (of ``options.mesh``, or the asset's only one) written to ``out``, or, with no
+    ``out``, every texture written to ``ASSET_DIR/textures/STEM_baked.png`` and a ``bake.usda`` layer
+    rebinding the materials to them; ``progress(i, n, label)`` hears of each phase."""
     asset = ingest.load(asset_dir)
-    m, ref = textured_mesh(asset, asset_dir, options.mesh, "st")
-    img = read_texture(asset.textures[ref.texture])
-    h, w = img.shape[:2]
-    tm = build_travelers(m, w, h, "st", options.border)  # all the bake needs of the map
-    wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
-    step(1, 3, "least-squares solve")
-    baked = bake_solved(img, tm.pairs, tm, wrap, in_place=True)
-    step(2, 3, "writing")
-    write_image(out, baked, _image_format(out))
-    return BakeResult(output=out, size=(w, h), border_texels=int((tm.seam >= 0).sum()))
+    if Path(asset_dir).is_dir() or Path(asset_dir).suffix.lower() in (".usda", ".usdc", ".usd"):
+        asset = _unbaked(asset, root_layer_path(asset_dir))
+    groups = _bake_groups(asset, asset_dir, options.mesh)
+    if out is not None and len(groups) > 1:
+        names = ", ".join(asset.textures[ti].name for ti, _ in groups)
+        raise UsageError(
+            f"the meshes read {len(groups)} base-colour textures ({names}): name a mesh, or leave "
+            "out the output to bake them all into the asset",
+            asset_dir,
+        )
+    root = None if out is not None else root_layer_path(asset_dir)
+    if out is not None:
+        targets = [out]
+    else:
+        stems = [Path(asset.textures[ti].name).stem for ti, _ in groups]
+        targets = [root.parent / TEXTURES / f"{stem}_baked.png" for stem in stems]
+        check_writable(root.parent / BAKE_LAYER, options.force)
+    for t in targets:
+        check_writable(t, options.force)
+    step = progress or (lambda i, n, label: None)
+    n = 3 * len(groups)
+    baked = []
+    for k, ((ti, meshes), target) in enumerate(zip(groups, targets, strict=True)):
+        tex = asset.textures[ti]
+        label = "" if len(groups) == 1 else f"{tex.name}: "
+        step(3 * k, n, f"{label}traveler's map")
+        img = read_texture(tex)
+        h, w = img.shape[:2]
+        tm = build_shared_travelers(meshes, w, h, "st", options.border)  # all the bake needs
+        ref = asset.materials[meshes[0].material].base_color
+        step(3 * k + 1, n, f"{label}least-squares solve")
+        img = bake_solved(
+            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True
+        )
+        step(3 * k + 2, n, f"{label}writing")
+        write_image(target, img, _image_format(target))
+        del img
+        baked.append(BakedTexture(
+            texture=tex.name, output=target, size=(w, h), meshes=tuple(m.path or m.name for m in meshes),
+            border_texels=int((tm.seam >= 0).sum()),
+        ))  # fmt: skip
+    output = out
+    if out is None:
+        pairs = [
+            (Path(asset.textures[ti].path), b.output)
+            for (ti, _), b in zip(groups, baked, strict=True)
+        ]
+        output = write_stage_layer(
+            root.parent, BAKE_LAYER, lambda st: _rebind(st, pairs), options.force
+        )
+    return BakeResult(
+        output=output, size=baked[0].size, border_texels=sum(b.border_texels for b in baked),
+        textures=tuple(baked),
+    )  # fmt: skip
+
+
+def _rebind(stage, pairs: list[tuple[Path, Path]]) -> None:
+    """Points every UsdUVTexture reading one of the textures at its baked copy."""
+    swap = {src.resolve(): dst for src, dst in pairs}
+    for prim in stage.Traverse():
+        if prim.GetTypeName() != "Shader" or prim.GetAttribute("info:id").Get() != "UsdUVTexture":
+            continue
+        attr = prim.GetAttribute("inputs:file")
+        value = attr.Get() if attr else None
+        if value is None or not value.resolvedPath:
+            continue
+        src = Path(value.resolvedPath).resolve()
+        if src in swap:
+            attr.Set(Sdf.AssetPath(f"./{TEXTURES}/{swap[src].name}"))
+            attr.SetCustomDataByKey("suture:bakedFrom", f"./{TEXTURES}/{src.name}")
+
+
+def _unbaked(asset: Asset, root: Path) -> Asset:
+    """The asset with the textures a previous bake.usda rebound read from the artist's files again."""
+    layer = root.parent / BAKE_LAYER
+    if not layer.is_file():
+        return asset
+    spec = Sdf.Layer.FindOrOpen(str(layer))
+    back: dict[str, str] = {}
+
+    def visit(path: Sdf.Path) -> None:
+        if path.IsPropertyPath():
+            attr = spec.GetAttributeAtPath(path)
+            src = attr.customData.get("suture", {}).get("bakedFrom") if attr else None
+            if src and attr.default is not None:
+                back[Path(attr.default.path).name] = Path(src).name
+
+    spec.Traverse(Sdf.Path.absoluteRootPath, visit)
+    folder = root.parent / TEXTURES
+    textures = [
+        Texture(path=folder / back[t.name], name=back[t.name])
+        if t.name in back and (folder / back[t.name]).is_file()
+        else t
+        for t in asset.textures
+    ]
+    return dataclasses.replace(asset, textures=textures)
 
 
 @dataclass(frozen=True)

@@ -107,3 +107,28 @@ def build(
     seam = np.full((height, width), -1, np.int32)
     seam[border_texel] = 2 * (instance % len(pairs)) + (instance >= len(pairs))
     return TravelersMap(seam=seam, inside=inside, pairs=pairs, border=border)
+
+
+def build_shared(
+    meshes: list[Mesh], width: int, height: int, uv_set: str = "st", border: int = 2
+) -> TravelersMap:
+    """The Traveler's Map of a texture several meshes read: every mesh's security border (its seam
+    ids offset past the meshes' before it), none on a texel some mesh's chart covers."""
+    if len(meshes) == 1:
+        return build(meshes[0], width, height, uv_set, border)
+    parts = [build(m, width, height, uv_set, border) for m in meshes]
+    seam = np.full((height, width), -1, np.int32)
+    inside = np.zeros((height, width), bool)
+    offset = 0
+    for t in parts:
+        free = (t.seam >= 0) & (seam < 0)
+        seam[free] = t.seam[free] + 2 * offset
+        inside |= t.inside
+        offset += len(t.pairs)
+    seam[inside] = -1
+    pairs = SeamPairs.concat(
+        [t.pairs for t in parts],
+        [len(m.triangles) for m in meshes],
+        [len(m.points) for m in meshes],
+    )
+    return TravelersMap(seam=seam, inside=inside, pairs=pairs, border=border)
