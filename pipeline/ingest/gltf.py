@@ -153,7 +153,9 @@ class _Reader:
             self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
         )
         if not a.meshes:
-            self.fail("no triangle meshes in file")
+            lines = sum(w.endswith("point/line primitive skipped") for w in self.warnings)
+            why = f" ({lines} point/line primitive(s): not carried)" if lines else ""
+            self.fail(f"no triangle meshes in file{why}")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
         unknown = {
             k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
