@@ -16,19 +16,32 @@ from suture.pipeline.seams.sewing import ContinuityMap
 from suture.pipeline.seams.texels import coverage, dilate, sample_points
 
 
-def discontinuity(sampler, pairs: SeamPairs, width: int, height: int) -> dict:
-    """The report of one filtering method: ``sampler(uv) -> (N, >=3)`` values in 0..1."""
+def edge_differences(
+    sampler, pairs: SeamPairs, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(the RGB difference of every sample pair, (N, 3) on 0..255; each seam edge's mean of them)
+    for ``sampler(uv) -> (N, >=3)`` values in 0..1."""
     p0, p1, edge = sample_points(pairs, width, height)
     d = np.abs(sampler(p0)[:, :3] - sampler(p1)[:, :3]) * 255.0
     per_edge = np.bincount(edge, weights=d.mean(axis=1), minlength=len(pairs)) / np.bincount(
         edge, minlength=len(pairs)
     )
+    return d, per_edge
+
+
+def discontinuity(sampler, pairs: SeamPairs, width: int, height: int) -> dict:
+    """The report of one filtering method: ``sampler(uv) -> (N, >=3)`` values in 0..1."""
+    return discontinuity_summary(*edge_differences(sampler, pairs, width, height))
+
+
+def discontinuity_summary(d: np.ndarray, per_edge: np.ndarray) -> dict:
+    """``discontinuity``'s report of ``edge_differences``."""
     return {
         "rms": round(float(np.sqrt((d**2).mean())), 4),
         "max": round(float(d.max()), 4),
         "p95_edge_mean": round(float(np.percentile(per_edge, 95)), 4),
         "edges_above_1": round(float((per_edge > 1.0).mean()), 4),
-        "samples": int(len(p0)),
+        "samples": int(len(d)),
     }
 
 

@@ -14,8 +14,8 @@ For a base name B (texture stem, mesh name, mip level) in ``ASSET_DIR/textures/`
   T(s' -> s)).
 * ``B.triangles.exr`` (1024 wide, one pixel per triangle, grouped by pair in pair order): ``v0``,
   ``v1``, ``v2`` = the vertices' positions in their pair's run of ``B.vertices.exr``.
-* ``B.table.json``: the index (format, version, resolution, mesh, UV set, border, counts, file names),
-  the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow) and the
+* ``B.table.json``: the index (format, version, resolution, mesh, UV set, border, counts, file names,
+  and the hashes of the texture and UV set the map was built from, ``sources``), the seam pairs (both UV instances of every seam edge, from which Eq. 7's matrices follow) and the
   non-shared triangulation (weighted-vertex triangles at seam vertices; entries 2 * (T + m) name its
   triangle m, T being the shared triangles' count) as base64 little-endian arrays; described by
   ``schemas/continuity_map.schema.json``.
@@ -27,6 +27,7 @@ All files are zip-compressed and byte-identical for the same inputs.
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 import os
 import tempfile
@@ -38,6 +39,7 @@ import numpy as np
 from pxr import Usd
 from suture.pipeline.core.errors import InputError, StaleSidecar
 from suture.pipeline.core.images import write_image
+from suture.pipeline.core.model import Mesh, Texture
 from suture.pipeline.core.schemas import load_json_schema
 from suture.pipeline.core.staging import publish
 from suture.pipeline.seams.nonshared import NonShared
@@ -169,6 +171,47 @@ def sidecar_names(base: str) -> dict[str, str]:
     return {k: f"{base}.{k}.{'json' if k == 'table' else 'exr'}" for k in kinds}
 
 
+def source_hashes(mesh: Mesh, uv_set: str, texture: Texture) -> dict:
+    """What a map is built from, as the table's ``sources``: SHA-256 of the mesh's triangles with the
+    UV set's per-corner values, and of the base-colour texture file. A map whose sources no longer
+    hash the same is stale."""
+    uv = hashlib.sha256(np.ascontiguousarray(mesh.triangles, "<i4").tobytes())
+    uv.update(np.ascontiguousarray(mesh.uv_sets[uv_set].corners(), "<f8").tobytes())
+    return {
+        "uv_set": uv_set,
+        "uv_sha256": uv.hexdigest(),
+        "texture": texture.name,
+        "texture_sha256": hashlib.sha256(texture.read_bytes()).hexdigest(),
+    }
+
+
+def table_sources(table_path: Path) -> dict | None:
+    """The ``sources`` a map's table records (None for tables written before suture recorded them);
+    InputError when the table cannot be read, StaleSidecar when it is of another format version."""
+    doc = _table_doc(Path(table_path))
+    sources = doc.get("sources") if isinstance(doc, dict) else None
+    return sources if isinstance(sources, dict) else None
+
+
+def _table_doc(table_path: Path):
+    """A table's JSON, InputError when unreadable, StaleSidecar when of another format version."""
+    try:
+        doc = json.loads(table_path.read_text())
+    except OSError as e:
+        raise InputError(f"cannot read continuity map ({e.strerror})", table_path) from None
+    except json.JSONDecodeError as e:
+        raise InputError(
+            f"malformed continuity map table: {e.msg} at line {e.lineno}", table_path
+        ) from None
+    if isinstance(doc, dict) and doc.get("format") == FORMAT and doc.get("version") != VERSION:
+        raise StaleSidecar(
+            f"not a continuity map table of format version {VERSION} (it has version "
+            f"{doc.get('version')})",
+            table_path,
+        )
+    return doc
+
+
 def write_sidecars(
     folder: Path, base: str, table: SewingTable, travelers: TravelersMap, meta: dict
 ) -> dict[str, str]:
@@ -220,20 +263,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     import jsonschema  # deferred: 0.2 s of start-up, only when a map is read
 
     table_path = Path(table_path)
-    try:
-        doc = json.loads(table_path.read_text())
-    except OSError as e:
-        raise InputError(f"cannot read continuity map ({e.strerror})", table_path) from None
-    except json.JSONDecodeError as e:
-        raise InputError(
-            f"malformed continuity map table: {e.msg} at line {e.lineno}", table_path
-        ) from None
-    if isinstance(doc, dict) and doc.get("format") == FORMAT and doc.get("version") != VERSION:
-        raise StaleSidecar(
-            f"not a continuity map table of format version {VERSION} (it has version "
-            f"{doc.get('version')})",
-            table_path,
-        )
+    doc = _table_doc(table_path)
     try:
         jsonschema.validate(doc, load_json_schema("continuity_map"))
     except jsonschema.ValidationError as e:

@@ -26,7 +26,7 @@ from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts
 from suture.pipeline.seams.sewing import ContinuityMap
-from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
+from suture.pipeline.seams.sidecar import VERSION, sidecar_names, source_hashes, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
@@ -107,6 +107,7 @@ class _Plan:
     height: int
     base: str  # the sidecars' base name
     uv_set: str
+    sources: dict  # sidecar.source_hashes of the artist's texture and UV set
 
 
 def textured_meshes(
@@ -180,6 +181,7 @@ def _plan(
     for m, ti in meshes:
         tex = asset.textures[ti]
         mesh_uv = options.uv_set
+        sources = source_hashes(m, options.uv_set, tex)
         if options.mirror_fix:
             fixed = _mirror_fix(m, options.uv_set, tex, folder, options.force)
             if fixed is not None:
@@ -197,7 +199,7 @@ def _plan(
             for name in sidecar_names(base).values():
                 if (folder / name).exists() and not options.force:
                     raise OutputExists(folder / name)
-            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv))
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources))
     return plans, fixes
 
 
@@ -217,7 +219,7 @@ def _build_map(
     table = build_table(m, lw, lh, uv_set, excluded, labels)
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
     meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
-            "texture": plan.texture.name, "level": plan.level}  # fmt: skip
+            "texture": plan.texture.name, "level": plan.level, "sources": plan.sources}  # fmt: skip
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
     covered = np.unique(table.chart[table.chart >= 0])
