@@ -377,14 +377,17 @@ def deform_asset(
 
 def _author_deformed(st, bindings: list, frames: list) -> None:
     for prim, A, B, faces, rest_v, _ in bindings:
-        attr = UsdGeom.Mesh(st.GetPrimAtPath(prim.GetPath())).GetPointsAttr()
+        mesh = UsdGeom.Mesh(st.GetPrimAtPath(prim.GetPath()))
+        attr, extent = mesh.GetPointsAttr(), mesh.GetExtentAttr()
         inv = np.linalg.inv(
             np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
         )
         for code, v in frames:
             world = _deformed(A, B, faces, rest_v, v)
             local = (np.c_[world, np.ones(len(world))] @ inv)[:, :3]
-            attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32)), code)
+            points = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32))
+            attr.Set(points, code)
+            extent.Set(UsdGeom.PointBased.ComputeExtent(points), code)  # the rest pose's is stale
 
 
 def _stored_rig(stage):
