@@ -29,7 +29,7 @@ COMMANDS = {
     "convert": "suture.cli.commands:convert_cmd",
     "unwrap": "suture.cli.commands:unwrap_cmd",
     "inspect": "suture.cli.commands:inspect_cmd",
-    "validate": "suture.cli.commands:validate_cmd",
+    "validate": "suture.cli.validate:validate_cmd",
     "seams": "suture.cli.seams:seams_group",
     "cluster": "suture.cli.cluster:cluster_cmd",
     "render": "suture.cli.render:render_cmd",

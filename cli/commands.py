@@ -1,4 +1,4 @@
-"""The asset commands: ingest, export, convert, unwrap, inspect, validate."""
+"""The asset commands: ingest, export, convert, unwrap, inspect."""
 
 from __future__ import annotations
 
@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
-from suture.pipeline import ingest, validate
-from suture.pipeline.core.errors import ValidationFailed
+from suture.pipeline import ingest
 from suture.pipeline.export import WriteOptions
 from suture.pipeline.export.stage import ExportOptions, export_file
 from suture.pipeline.ingest.stage import IngestOptions, ingest_file
@@ -154,22 +153,3 @@ def inspect_cmd(asset: Path, allow_external: bool, as_json: bool) -> None:
         say(
             f"  mesh {m.path or m.name}: {m.triangles} triangles, {m.vertices} vertices, {m.uv_charts} charts, {m.seam_edges} seams"
         )
-
-
-@click.command(
-    "validate", epilog="Example: suture validate build/model --json || echo 'asset is invalid'"
-)
-@click.argument("asset", type=click.Path(path_type=Path))
-@json_option
-@common
-def validate_cmd(asset: Path, as_json: bool) -> None:
-    """Run every USD validator and suture's primvar size checks; exit 1 when any fails."""
-    r = validate.validate_asset(asset)
-    if as_json:
-        emit_json(r.report())
-    else:
-        for line in r.errors:
-            click.echo(f"  {line}")
-        say(f"{r.file}: {'ok' if r.ok else 'FAILED'}")
-    if not r.ok:
-        raise ValidationFailed(f"{len(r.errors)} validation errors", r.file)

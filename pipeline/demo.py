@@ -20,7 +20,7 @@ from suture.pipeline.inspect import inspect_file
 from suture.pipeline.render.stage import RenderOptions, compare
 from suture.pipeline.seams.stage import build_asset
 from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 FORCE = export.WriteOptions(force=True)
 
@@ -133,7 +133,12 @@ def run_demo(
     )
     step("cage", f"posed the right cage -> {deform_asset(asset_dir, pose).layer}")
     v = validate_asset(asset_dir)
-    step("validate", "ok" if v.ok else "FAILED: " + "; ".join(v.errors))
+    step(
+        "validate",
+        "ok"
+        if v.ok
+        else "FAILED: " + "; ".join(f.line() for f in v.findings if f.severity == "error"),
+    )
     rep = compare(
         asset_dir,
         out_dir / "render",

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 
 def test_unwrap_skips_meshes_with_uvs_unless_forced(fixtures, tmp_path, run):

@@ -1,67 +1,228 @@
-"""The validate stage: UsdValidation and primvar sizes, exit codes."""
+"""suture validate as a CI gate: inputs (paths, folders, globs, every kind), exit codes, stderr,
+configuration, --fix, and the JSON and JUnit reports."""
 
 from __future__ import annotations
 
 import json
+import shutil
+import xml.etree.ElementTree as ET
+from importlib import resources
 
-from pxr import Sdf, Usd, UsdGeom
-from suture.pipeline.validate import primvar_size_errors, usd_validation_errors, validate_asset
+import jsonschema
+import numpy as np
+import pytest
+from suture.pipeline.ingest.stage import ingest_file
+from suture.pipeline.validate import RULES
+from suture.pipeline.validate.registry import markdown_table
 
+from tests.conftest import ROOT
+from tests.validate_cases import usd_mesh
 
-def test_validate_exit_codes(fixtures, tmp_path, run):
-    assert run("ingest", fixtures / "torus.glb", "-o", tmp_path / "a").code == 0
-    r = run("validate", tmp_path / "a", "--json")
-    assert r.code == 0 and json.loads(r.out)["ok"] is True
-    bad = tmp_path / "bad.usda"
-    bad.write_text(
-        '#usda 1.0\ndef Mesh "M" {\n point3f[] points = [(0,0,0),(1,0,0),(0,1,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0,1,2]\n texCoord2f[] primvars:st = [(0,0)] (interpolation = "faceVarying")\n}\n'
-    )
-    r = run("validate", bad)
-    assert r.code == 1
-    assert "/M.primvars:st: 1 values for 3 faceVarying elements" in r.out
-    assert "MissingDefaultPrim" in r.out
-
-
-def test_written_assets_pass_usd_validation(fixtures, tmp_path, run):
-    for name in ("torus.glb", "two_meshes.gltf", "demo/scene.glb", "no_uv.obj"):
-        out = tmp_path / name.replace("/", "_")
-        assert run("ingest", fixtures / name, "-o", out).code == 0
-        assert validate_asset(out).report() == {
-            "file": str(out / "asset.usda"),
-            "ok": True,
-            "usd_validation": [],
-            "primvar_sizes": [],
-        }
-    assert run("convert", fixtures / "torus.glb", tmp_path / "t.usdz").code == 0
-    assert validate_asset(tmp_path / "t.usdz").ok
+SCHEMA = json.loads((resources.files("suture.schemas") / "validate.schema.json").read_text())
+UVS = [(0, 0), (1, 0), (1, 1), (0, 1)]
 
 
-def test_validators_catch_missing_metadata(tmp_path):
-    stage = Usd.Stage.CreateNew(str(tmp_path / "bare.usda"))
-    UsdGeom.Xform.Define(stage, "/A")
-    errors = usd_validation_errors(stage)
-    assert any(
-        e.startswith("usdGeomValidators:StageMetadataChecker MissingMetersPerUnitMetadata")
-        for e in errors
-    )
-    assert any("MissingDefaultPrim" in e for e in errors)
-    assert errors == sorted(errors)
+def _report(r) -> dict:
+    doc = json.loads(r.out)
+    jsonschema.validate(doc, SCHEMA)
+    return doc
 
 
-def test_primvar_size_check_catches_short_arrays(tmp_path):
-    stage = Usd.Stage.CreateInMemory()
-    m = UsdGeom.Mesh.Define(stage, "/M")
-    m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
-    m.CreateFaceVertexCountsAttr([3])
-    m.CreateFaceVertexIndicesAttr([0, 1, 2])
-    api = UsdGeom.PrimvarsAPI(m)
-    api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, "faceVarying").Set([(0, 0), (1, 0)])
-    api.CreatePrimvar("id", Sdf.ValueTypeNames.IntArray, "uniform").Set([1, 2])
-    pv = api.CreatePrimvar("st1", Sdf.ValueTypeNames.TexCoord2fArray, "faceVarying")
-    pv.Set([(0, 0)])
-    pv.SetIndices([0, 0, 3])
-    assert primvar_size_errors(stage) == [
-        "/M.primvars:id: 2 values for 1 uniform elements",
-        "/M.primvars:st1: index out of range (1 values)",
-        "/M.primvars:st: 2 values for 3 faceVarying elements",
+@pytest.fixture
+def tree(fixtures, tmp_path):
+    """A folder of inputs: an asset folder, a clean USD layer, a glTF, an STL in a subfolder."""
+    t = tmp_path / "tree"
+    ingest_file(fixtures / "torus.glb", t / "torus")
+    usd_mesh(t / "quad.usda")
+    shutil.copy(fixtures / "two_meshes.gltf", t)
+    shutil.copy(fixtures / "two_meshes.bin", t)
+    (t / "sub").mkdir()
+    shutil.copy(fixtures / "cube.stl", t / "sub")
+    (t / "notes.txt").write_text("not an input")
+    return t
+
+
+def test_folders_globs_and_every_kind(tree, run):
+    doc = _report(run("validate", tree, "--json"))
+    assert doc["exit_code"] == 0 and doc["ok"]
+    got = [(a["input"].removeprefix(str(tree) + "/"), a["kind"]) for a in doc["assets"]]
+    assert got == [
+        ("quad.usda", "usd"),
+        ("sub/cube.stl", "mesh"),
+        ("torus", "usd"),
+        ("two_meshes.gltf", "gltf"),
     ]
+    assert all(a["readable"] and a["rules"] for a in doc["assets"])
+    globbed = _report(run("validate", f"{tree}/**/*.stl", f"{tree}/*.gltf", "--json"))
+    assert [a["kind"] for a in globbed["assets"]] == ["mesh", "gltf"]
+    assert "gltf/khronos" in globbed["assets"][1]["rules"]
+
+
+def test_exit_codes_and_one_line_per_failing_asset(tree, fixtures, tmp_path, run_process):
+    bad = tmp_path / "bad.usda"
+    usd_mesh(bad, normals=[(0, 0, 2)] * 4)
+    r = run_process("validate", tree / "quad.usda", bad)
+    assert r.code == 1
+    assert "error geometry/normals /Root/M: 4 of 4 normals are not of unit length" in r.out
+    assert r.err.splitlines() == [f"suture: {bad}: FAILED (1 errors, 0 warnings)"]
+
+    not_glb = tmp_path / "x.glb"  # the new user's first try: not USD, and here not even a GLB
+    shutil.copy(fixtures / "cube.stl", not_glb)
+    r = run_process("validate", not_glb, tree / "quad.usda", tmp_path / "nothere.obj")
+    assert r.code == 3
+    assert r.err.splitlines() == [
+        f"suture: {not_glb}: unreadable: not a GLB file (bad magic)",
+        f"suture: {tmp_path / 'nothere.obj'}: unreadable: no such file",
+    ]
+    assert run_process("validate", fixtures / "malformed" / "unsupported.fbx").code == 3
+
+    r = run_process("validate", bad, "--max-warnings", "0", "--ignore", "geometry/normals")
+    assert r.code == 0
+    warned = tmp_path / "warned.usda"
+    usd_mesh(warned, up=None, meters=1.0)
+    r = run_process("validate", warned, "--select", "geometry/up-axis", "--max-warnings", "0")
+    assert r.code == 1 and "1 warnings, more than the 0 allowed" in r.err
+
+
+def test_unresolvable_texture_is_a_finding_not_a_crash(tmp_path, run_process):
+    """It exited 4 with an AttributeError after raw pxr warnings."""
+    p = tmp_path / "tex.usda"
+    usd_mesh(p, uvs=UVS, texture="./nope.png")
+    sub = tmp_path / "sub.usda"
+    stage = usd_mesh(sub)
+    stage.GetRootLayer().subLayerPaths.append("./missing_sub.usda")
+    stage.GetRootLayer().Save()
+    r = run_process("validate", p, sub)
+    assert r.code == 1
+    assert (
+        "error texture/missing /Root/M_mat/tex: texture file './nope.png' does not resolve" in r.out
+    )
+    assert "UnresolvableDependency" in r.out and "CompositionError" in r.out
+    assert "Warning" not in r.err and "Traceback" not in r.err
+    assert len(r.err.splitlines()) == 2
+
+
+def test_list_rules_is_the_readme_table(run):
+    r = run("validate", "--list-rules")
+    assert r.code == 0 and r.out == markdown_table()
+    assert markdown_table() in (ROOT / "README.md").read_text()
+    doc = json.loads(run("validate", "--list-rules", "--json").out)
+    assert [x["id"] for x in doc["rules"]][:3] and len(doc["rules"]) == len(RULES)
+    cats = {x["category"] for x in doc["rules"]}
+    assert cats == {"usd", "gltf", "geometry", "texture", "suture", "render"}
+    assert all(
+        x["description"] and x["severity"] in ("error", "warning", "info") for x in doc["rules"]
+    )
+
+
+def test_config_file_profiles_and_selection(tmp_path, run, monkeypatch):
+    p = tmp_path / "odd.usda"
+    from suture.pipeline.core.images import write_image
+
+    write_image(tmp_path / "odd.png", np.full((60, 100, 3), 0.5, np.float32))
+    usd_mesh(p, uvs=UVS, texture="./odd.png")
+
+    def npot(doc):
+        return [
+            f["severity"]
+            for f in doc["assets"][0]["findings"]
+            if f["rule"] == "texture/non-power-of-two"
+        ]
+
+    doc = _report(run("validate", p, "--json"))
+    assert npot(doc) == ["info"] and doc["exit_code"] == 0
+    assert npot(_report(run("validate", p, "--json", "--profile", "web"))) == ["warning"]
+    strict = _report(run("validate", p, "--json", "--profile", "strict"))
+    assert npot(strict) == ["info"] and strict["exit_code"] == 0  # infos stay infos
+    promoted = _report(
+        run("validate", p, "--json", "--profile", "strict", "--threshold", "max-texture-size=64")
+    )
+    assert promoted["exit_code"] == 1
+    assert [
+        f["severity"]
+        for f in promoted["assets"][0]["findings"]
+        if f["rule"] == "texture/resolution"
+    ] == ["error"]
+
+    (tmp_path / "suture.toml").write_text(
+        '[validate]\nignore = ["geometry"]\n[validate.severity]\n"texture/non-power-of-two" = "error"\n'
+    )
+    sub = tmp_path / "deeper"
+    sub.mkdir()
+    monkeypatch.chdir(sub)  # found from the current folder upward
+    doc = _report(run("validate", p, "--json"))
+    assert npot(doc) == ["error"] and not any(
+        f["rule"].startswith("geometry") for f in doc["assets"][0]["findings"]
+    )
+    assert doc["exit_code"] == 1
+    assert _report(run("validate", p, "--json", "--isolated"))["exit_code"] == 0
+    (tmp_path / "suture.toml").write_text('[validate]\nselect = ["nonsense"]\n')
+    r = run("validate", p)
+    assert r.code == 2 and "names no rule or category: 'nonsense'" in r.err
+
+
+def test_parallel_gives_the_same_report(tree, run):
+    one = _report(run("validate", tree, "--json"))
+    two = _report(run("validate", tree, "--json", "-j", "2"))
+    assert one == two
+
+
+def test_fix_validates_clean_and_leaves_the_inputs(tmp_path, run):
+    p = tmp_path / "fixme.usda"
+    usd_mesh(p, meters=None, up=None, default_prim=False, extent=False, normals=[(0, 0, 2)] * 4)
+    before = p.read_bytes()
+    dry = _report(
+        run(
+            "validate",
+            p,
+            "--fix",
+            "--dry-run",
+            "--meters-per-unit",
+            "0.01",
+            "--up-axis",
+            "Z",
+            "--json",
+        )
+    )
+    changes = [c["change"] for c in dry["assets"][0]["fixes"]]
+    assert changes == [
+        "defaultPrim = Root",
+        "metersPerUnit = 0.01",
+        "upAxis = Z",
+        "extent computed from the points",
+        "primvars:normals recomputed (area-weighted, per vertex)",
+    ]
+    assert "fix_layer" not in dry["assets"][0] and not (tmp_path / "fixme.fix.usda").exists()
+    doc = _report(
+        run("validate", p, "--fix", "--meters-per-unit", "0.01", "--up-axis", "Z", "--json")
+    )
+    assert doc["assets"][0]["fix_layer"] == str(tmp_path / "fixme.fix.usda")
+    assert p.read_bytes() == before
+    clean = _report(run("validate", tmp_path / "fixme.fix.usda", "--json"))
+    assert clean["exit_code"] == 0 and clean["totals"]["warnings"] == 0, clean
+    assert run("validate", p, "--fix").code == 2  # the fix layer exists: --force replaces it
+
+
+def test_junit_counts_equal_the_json_report(tree, tmp_path, run):
+    bad = tree / "bad.usda"
+    usd_mesh(bad, normals=[(0, 0, 2)] * 4)
+    (tree / "broken.obj").write_text("v 0 0 0\nf 1 2 3\n")
+    junit, js = tmp_path / "r.xml", tmp_path / "r.json"
+    r = run("validate", tree, "--junit", junit, "--report-json", js)
+    assert r.code == 3
+    doc = json.loads(js.read_text())
+    jsonschema.validate(doc, SCHEMA)
+    root = ET.parse(junit).getroot()
+    suites = root.findall("testsuite")
+    assert [s.get("name") for s in suites] == [a["input"] for a in doc["assets"]]
+    readable = [a for a in doc["assets"] if a["readable"]]
+    assert int(root.get("tests")) == doc["totals"]["rules_run"] + doc["totals"]["unreadable"]
+    assert int(root.get("failures")) == doc["totals"]["failed_rules"] == 1
+    assert int(root.get("errors")) == doc["totals"]["unreadable"] == 1
+    assert len(root.findall(".//testcase")) == int(root.get("tests"))
+    for s, a in zip(suites, doc["assets"], strict=True):
+        if a["readable"]:
+            assert [c.get("name") for c in s.findall("testcase")] == a["rules"]
+    fail = root.find(".//testcase[@name='geometry/normals']/failure")
+    assert "4 of 4 normals are not of unit length" in fail.text
+    assert len(readable) == 5

@@ -31,6 +31,20 @@ def publish(tmp: str | Path, target: str | Path) -> None:
     os.replace(tmp, target)
 
 
+def atomic_write_text(target: Path, text: str) -> None:
+    """Writes ``text`` to a temporary file beside ``target`` and renames it into place."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        publish(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
 @contextmanager
 def staged_dir(target: Path, force: bool = False) -> Iterator[Path]:
     """Yields an empty folder that replaces ``target`` when the block succeeds."""

@@ -11,6 +11,7 @@ from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.ingest.gltf import read_gltf
+from suture.pipeline.ingest.gltf_json import read_document
 from suture.pipeline.ingest.obj import read_obj
 from suture.pipeline.ingest.options import ReadOptions
 from suture.pipeline.ingest.ply import read_ply
@@ -48,4 +49,4 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
     )
 
 
-__all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load"]
+__all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load", "read_document"]

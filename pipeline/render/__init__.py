@@ -2,6 +2,7 @@
 
 from suture.pipeline.render.camera import Camera, framed, look_at
 from suture.pipeline.render.irender import render_irender, render_reference
+from suture.pipeline.render.output import heat, metrics
 from suture.pipeline.render.scene import RenderScene
 from suture.pipeline.render.trace import Evaluator, Samples, Settings, shade
 
@@ -12,7 +13,9 @@ __all__ = [
     "Samples",
     "Settings",
     "framed",
+    "heat",
     "look_at",
+    "metrics",
     "render_irender",
     "render_reference",
     "shade",

@@ -1,0 +1,133 @@
+"""One input validated: opened, every selected rule that applies run on it, findings resolved,
+fixes applied (or listed), pictures made for the HTML report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from suture.pipeline.core.diagnostics import captured
+from suture.pipeline.core.errors import InputError
+from suture.pipeline.validate import pictures
+from suture.pipeline.validate.findings import Finding, Issue
+from suture.pipeline.validate.fix import FixLayer
+from suture.pipeline.validate.inputs import kind_of
+from suture.pipeline.validate.options import ValidateOptions
+from suture.pipeline.validate.results import AssetReport
+from suture.pipeline.validate.selection import Selection
+from suture.pipeline.validate.subject import Subject, Tools
+
+
+def _unreadable(path: Path, kind: str | None, problem: str) -> AssetReport:
+    return AssetReport(input=str(path), kind=kind, readable=False, rules=(), findings=(), errors=0,
+                       warnings=0, infos=0, failed_rules=(), problem=problem)  # fmt: skip
+
+
+def _problem_of(path: Path) -> str:
+    if not path.exists():
+        return "no such file"
+    if path.is_dir():
+        return "not a suture asset (no asset.usda)"
+    return f"unsupported format '{path.suffix or path.name}'"
+
+
+def validate_input(
+    path: Path, key: str, options: ValidateOptions, tools: Tools, selection: Selection
+) -> AssetReport:
+    """The report of one input; ``key`` names its golden image."""
+    path = Path(path)
+    kind = kind_of(path) if path.exists() else None
+    if kind is None:
+        return _unreadable(path, kind, _problem_of(path))
+    s = Subject(path, kind, key, options, tools)
+    rules = selection.rules()
+    s.selected = {r.id for r in rules}
+    ran, findings, seconds = [], [], {}
+
+    def run(rule) -> None:
+        if not rule.applies(s):
+            return
+        t0 = time.perf_counter()
+        try:
+            issues = list(rule.check(s))
+        except InputError as e:
+            issues = [Issue(f"cannot check: {e.problem}", e.path or "", "unreadable")]
+        seconds[rule.id] = time.perf_counter() - t0
+        ran.append(rule)
+        for issue in issues:
+            f = selection.finding(rule, issue, rule.fixer is not None)
+            if f is not None:
+                findings.append(f)
+
+    with captured() as posted:
+        try:
+            s.open()
+        except InputError as e:
+            return _unreadable(path, kind, e.problem)
+        for rule in rules:
+            if not rule.last:
+                run(rule)
+    s.diagnostics += [d for d in posted if d not in s.diagnostics]
+    for rule in rules:
+        if rule.last:
+            run(rule)
+    changes, fix_layer = _fix(s, ran, findings) if options.fix else ((), None)
+    if options.pictures:
+        with captured():
+            _pictures(s)
+    errors = sum(f.severity == "error" for f in findings)
+    return AssetReport(
+        input=str(path), kind=kind, readable=True, rules=tuple(r.id for r in ran),
+        findings=tuple(findings), errors=errors,
+        warnings=sum(f.severity == "warning" for f in findings),
+        infos=sum(f.severity == "info" for f in findings),
+        failed_rules=tuple(r.id for r in ran if any(f.rule == r.id and f.severity == "error" for f in findings)),
+        fixes=tuple(changes), file=str(s.file), fix_layer=fix_layer, golden=s.notes.get("golden"),
+        pictures=s.pictures, seconds=seconds,
+    )  # fmt: skip
+
+
+def _fix(s: Subject, ran: list, findings: list[Finding]):
+    """The fixers' changes of the findings; applied into the fix layer unless dry_run."""
+    if s.kind != "usd":
+        return (), None
+    planned, seen = [], set()
+    for rule in ran:
+        mine = [f for f in findings if f.rule == rule.id]
+        if rule.fixer is None or not mine:
+            continue
+        for change, apply in rule.fixer(s, mine):
+            if (change.location, change.change) not in seen:  # two rules, one fix
+                seen.add((change.location, change.change))
+                planned.append((change, apply))
+    if not planned or s.options.dry_run:
+        return tuple(c for c, _ in planned), None
+    layer = FixLayer(s, s.options.force)
+    with captured():
+        for _, apply in planned:
+            apply(layer)
+        written = layer.save()
+    return tuple(c for c, _ in planned), str(written)
+
+
+def _pictures(s: Subject) -> None:
+    """The thumbnail, cluster preview, influence map and seam heat map of what the input has."""
+    if s.kind == "usd" and s.asset is None:
+        return
+    try:
+        s.pictures["thumbnail"] = pictures.png(s.tools.render(s.file, pictures.THUMBNAIL, 4))
+    except InputError:
+        return
+    preview = pictures.cluster_preview(s.asset)
+    if preview is not None:
+        s.pictures["clusters"] = pictures.png(preview, srgb=False)
+    if s.stage is not None and any(
+        "SutureCageBindingAPI" in p.GetAppliedSchemas() and p.HasAttribute("primvars:displayColor")
+        for p in s.stage.Traverse()
+    ):
+        image = s.tools.render(s.file, pictures.THUMBNAIL, 4, aov="albedo")
+        s.pictures["influence"] = pictures.png(image, srgb=False)
+    measured = s.notes.get("seam-errors", {})
+    if measured:
+        key = max(measured, key=lambda k: k[1])  # the continuity map's where there is one
+        s.pictures["seams"] = pictures.png(pictures.seam_heat_map(*measured[key]), srgb=False)

@@ -1,0 +1,119 @@
+"""The meshes the geometry rules look at, as polygons: read from a USD stage as authored (so a
+broken mesh is still looked at, and a missing texture does not stop it), or from the asset model
+of the other formats."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+from suture.pipeline.core.model import Asset
+
+UV_TYPES = (
+    Sdf.ValueTypeNames.TexCoord2fArray,
+    Sdf.ValueTypeNames.TexCoord2dArray,
+    Sdf.ValueTypeNames.TexCoord2hArray,
+    Sdf.ValueTypeNames.Float2Array,
+)
+
+
+@dataclass
+class MeshView:
+    path: str
+    points: np.ndarray  # (V, 3) float64, the mesh's own space
+    counts: np.ndarray  # corners per face
+    indices: np.ndarray  # point of each corner
+    world: np.ndarray = field(default_factory=lambda: np.eye(4))  # local to world (row vectors)
+    normals: np.ndarray | None = None  # the normal values, any interpolation
+    uvs: dict[str, np.ndarray] = field(default_factory=dict)  # UV set -> its values
+    extent: np.ndarray | None = None  # (2, 3) as authored (USD only)
+    problem: str = ""  # why the faces cannot be used ("" when they can)
+
+    def world_points(self) -> np.ndarray:
+        return (np.c_[self.points, np.ones(len(self.points))] @ self.world)[:, :3]
+
+    def next_corner(self) -> np.ndarray:
+        """The next corner of each corner's face."""
+        starts = np.cumsum(self.counts) - self.counts
+        face = np.repeat(np.arange(len(self.counts)), self.counts)
+        pos = np.arange(len(self.indices)) - starts[face]
+        return starts[face] + (pos + 1) % self.counts[face]
+
+
+def _array(value, dtype, columns: int = 0) -> np.ndarray:
+    a = np.asarray(value if value is not None else [], dtype=dtype)
+    return a.reshape(-1, columns) if columns else a.reshape(-1)
+
+
+def _value(attr):
+    """An attribute's default value, else its earliest time sample."""
+    if not attr:
+        return None
+    v = attr.Get()
+    return (
+        v
+        if v is not None or not attr.GetNumTimeSamples()
+        else attr.Get(Usd.TimeCode.EarliestTime())
+    )
+
+
+def _topology_problem(points, counts, indices) -> str:
+    if int(counts.sum()) != len(indices):
+        return f"faceVertexCounts add up to {int(counts.sum())} corners but faceVertexIndices has {len(indices)}"
+    if len(indices) and (indices.min() < 0 or indices.max() >= len(points)):
+        return f"faceVertexIndices reach outside the {len(points)} points"
+    if (counts < 3).any():
+        return f"{int((counts < 3).sum())} faces have fewer than 3 corners"
+    if not np.isfinite(points).all():
+        return f"{int((~np.isfinite(points)).any(axis=1).sum())} points are NaN or infinite"
+    return ""
+
+
+def usd_meshes(stage: Usd.Stage) -> list[MeshView]:
+    """Every visible, non-guide mesh of the stage (guides are cage rigs)."""
+    cache = UsdGeom.XformCache()
+    out = []
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    for prim in Usd.PrimRange.Stage(stage, predicate):
+        if not prim.IsA(UsdGeom.Mesh) or UsdGeom.Imageable(prim).ComputePurpose() == "guide":
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        points = _array(_value(mesh.GetPointsAttr()), np.float64, 3)
+        counts = _array(_value(mesh.GetFaceVertexCountsAttr()), np.int64)
+        indices = _array(_value(mesh.GetFaceVertexIndicesAttr()), np.int64)
+        api = UsdGeom.PrimvarsAPI(prim)
+        pv = api.GetPrimvar("normals")
+        normals = pv.Get() if pv and pv.HasValue() else _value(mesh.GetNormalsAttr())
+        uvs = {
+            str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
+            for p in api.GetPrimvarsWithValues()
+            if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
+        }
+        extent = _value(mesh.GetExtentAttr())
+        out.append(
+            MeshView(
+                path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
+                world=np.array(cache.GetLocalToWorldTransform(prim)),
+                normals=None if normals is None else _array(normals, np.float64, 3), uvs=uvs,
+                extent=None if extent is None else _array(extent, np.float64, 3),
+                problem=_topology_problem(points, counts, indices),
+            )
+        )  # fmt: skip
+    return out
+
+
+def asset_meshes(asset: Asset) -> list[MeshView]:
+    """The meshes of an asset read from glTF, OBJ, PLY, STL or OFF (triangles)."""
+    return [
+        MeshView(
+            path=m.path or m.name,
+            points=np.asarray(m.points, np.float64),
+            counts=np.full(len(m.triangles), 3, np.int64),
+            indices=np.asarray(m.triangles, np.int64).reshape(-1),
+            world=asset.world_matrix(m.node) if m.node >= 0 else np.eye(4),
+            normals=None if m.normals is None else np.asarray(m.normals.values, np.float64),
+            uvs={k: np.asarray(v.values, np.float64) for k, v in m.uv_sets.items()},
+        )  # fmt: skip
+        for m in asset.meshes
+    ]

@@ -1,0 +1,209 @@
+"""geometry rules: faces, edges, normals, UVs, extents, scale and up axis of every mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, Vt
+from suture.pipeline.core.weld import weld
+from suture.pipeline.validate.findings import Change, Issue
+from suture.pipeline.validate.registry import rule
+from suture.pipeline.validate.rules.usd import up_axis_fix
+
+
+def _usable(s):
+    return [m for m in s.meshes if not m.problem and len(m.counts)]
+
+
+def _faces(m) -> np.ndarray:
+    """The face of each corner."""
+    return np.repeat(np.arange(len(m.counts)), m.counts)
+
+
+def face_areas(m) -> np.ndarray:
+    """Each face's area (Newell's vector area, exact for planar polygons)."""
+    p = m.points[m.indices]
+    cross = np.cross(p, p[m.next_corner()])
+    face = _faces(m)
+    vec = np.stack([np.bincount(face, cross[:, k], len(m.counts)) for k in range(3)], 1)
+    return 0.5 * np.linalg.norm(vec, axis=1)
+
+
+@rule("geometry/topology", "error",
+      "faceVertexCounts, faceVertexIndices and points agree (counts add up, indices in range, "
+      "at least 3 corners, finite points)", ("usd",))  # fmt: skip
+def topology(s):
+    return [Issue(m.problem, m.path) for m in s.meshes if m.problem]
+
+
+@rule("geometry/degenerate-faces", "warning",
+      "faces with a repeated vertex or zero area (degenerate and zero-area triangles)")  # fmt: skip
+def degenerate(s):
+    out = []
+    for m in _usable(s):
+        a, b = m.indices, m.indices[m.next_corner()]
+        repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
+        size = float(np.ptp(m.points, axis=0).max()) if len(m.points) else 0.0
+        bad = repeated | (face_areas(m) <= 1e-12 * size * size)
+        if bad.any():
+            first = np.flatnonzero(bad)[:5].tolist()
+            out.append(
+                Issue(
+                    f"{int(bad.sum())} of {len(bad)} faces are degenerate (faces {first})", m.path
+                )
+            )
+    return out
+
+
+@rule("geometry/non-manifold-edges", "warning", "edges shared by more than two faces")
+def non_manifold(s):
+    out = []
+    for m in _usable(s):
+        _, weld_id = weld(m.points)
+        a, b = weld_id[m.indices], weld_id[m.indices[m.next_corner()]]
+        keep = a != b
+        key = np.sort(np.stack([a[keep], b[keep]], 1), axis=1)
+        unique, counts = np.unique(key, axis=0, return_counts=True)
+        many = counts > 2
+        if many.any():
+            out.append(
+                Issue(
+                    f"{int(many.sum())} of {len(unique)} edges are shared by more than two faces",
+                    m.path,
+                )
+            )
+    return out
+
+
+def _normals_fixer(s, findings):
+    paths = sorted({f.location for f in findings})
+    return [(Change("geometry/normals", p, "primvars:normals recomputed (area-weighted, per vertex)"),
+             lambda fix, p=p: recompute_normals(fix.stage.GetPrimAtPath(p))) for p in paths]  # fmt: skip
+
+
+def recompute_normals(prim) -> None:
+    """Area-weighted vertex normals of a mesh as its ``primvars:normals`` (vertex interpolation;
+    indices of a weaker layer blocked)."""
+    mesh = UsdGeom.Mesh(prim)
+    p = np.asarray(mesh.GetPointsAttr().Get(), np.float64)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), np.int64)
+    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), np.int64)
+    starts = np.cumsum(counts) - counts
+    face = np.repeat(np.arange(len(counts)), counts)
+    pos = np.arange(len(idx)) - starts[face]
+    nxt = starts[face] + (pos + 1) % counts[face]
+    cross = np.cross(p[idx], p[idx[nxt]])
+    fn = np.stack([np.bincount(face, cross[:, k], len(counts)) for k in range(3)], 1)
+    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+        fn = -fn
+    vn = np.stack([np.bincount(idx, fn[face, k], len(p)) for k in range(3)], 1)
+    length = np.linalg.norm(vn, axis=1, keepdims=True)
+    vn = np.where(length > 0, vn / np.where(length > 0, length, 1), [0.0, 1.0, 0.0])
+    pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
+        "normals", Sdf.ValueTypeNames.Normal3fArray, UsdGeom.Tokens.vertex
+    )
+    pv.Set(Vt.Vec3fArray.FromNumpy(vn.astype(np.float32)))
+    pv.BlockIndices()
+
+
+@rule("geometry/normals", "error", "normals that are NaN, infinite or not of unit length",
+      fixer=_normals_fixer)  # fmt: skip
+def normals(s):
+    tol = s.options.value("normal-tolerance")
+    out = []
+    for m in s.meshes:
+        if m.normals is None or not len(m.normals):
+            continue
+        finite = np.isfinite(m.normals).all(axis=1)
+        length = np.linalg.norm(np.where(finite[:, None], m.normals, 0.0), axis=1)
+        off = finite & (np.abs(length - 1.0) > tol)
+        if (~finite).any():
+            out.append(
+                Issue(
+                    f"{int((~finite).sum())} of {len(finite)} normals are NaN or infinite", m.path
+                )
+            )
+        if off.any():
+            worst = float(length[off][np.argmax(np.abs(length[off] - 1))])
+            out.append(Issue(f"{int(off.sum())} of {len(finite)} normals are not of unit length "
+                             f"(one has length {worst:.4g})", m.path))  # fmt: skip
+    return out
+
+
+@rule("geometry/uvs", "error", "UV values that are NaN or infinite")
+def uvs(s):
+    out = []
+    for m in s.meshes:
+        for name, v in sorted(m.uvs.items()):
+            bad = ~np.isfinite(v).all(axis=1) if len(v) else np.zeros(0, bool)
+            if bad.any():
+                out.append(
+                    Issue(
+                        f"UV set {name}: {int(bad.sum())} of {len(v)} values are NaN or infinite",
+                        m.path,
+                    )
+                )
+    return out
+
+
+def _extent_fixer(s, findings):
+    paths = sorted({f.location for f in findings})
+    return [(Change("geometry/extent", p, "extent computed from the points"),
+             lambda fix, p=p: compute_extent(fix.stage.GetPrimAtPath(p))) for p in paths]  # fmt: skip
+
+
+def compute_extent(prim) -> None:
+    """The mesh's extent from its points, at its default and at every time sample of the points."""
+    mesh = UsdGeom.Mesh(prim)
+    attr = mesh.GetExtentAttr()
+    for t in [Usd.TimeCode.Default(), *map(Usd.TimeCode, mesh.GetPointsAttr().GetTimeSamples())]:
+        ext = UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, t)
+        if ext is not None:
+            attr.Set(ext, t)
+
+
+@rule("geometry/extent", "error", "each mesh's extent is authored and bounds its points",
+      ("usd",), fixer=_extent_fixer)  # fmt: skip
+def extent(s):
+    out = []
+    for m in _usable(s):
+        if m.extent is None:
+            out.append(Issue("no extent authored", m.path, "missing", "warning"))
+            continue
+        lo, hi = m.points.min(0), m.points.max(0)
+        slack = 1e-6 * max(float(np.ptp(m.points, axis=0).max()), 1e-12)
+        if (
+            m.extent.shape != (2, 3)
+            or (m.extent[0] > lo + slack).any()
+            or (m.extent[1] < hi - slack).any()
+        ):
+            out.append(Issue(f"extent {m.extent.round(6).tolist()} does not bound the points "
+                             f"({lo.round(6).tolist()} .. {hi.round(6).tolist()})", m.path, "stale"))  # fmt: skip
+    return out
+
+
+@rule("geometry/scale", "warning",
+      "the asset's size in metres (its declared metersPerUnit) is plausible: a 2 km chair is not",
+      ("usd", "gltf"))  # fmt: skip
+def scale(s):
+    mpu = s.meters_per_unit()
+    pts = [m.world_points() for m in _usable(s)]
+    if mpu is None or not pts:
+        return []
+    side = float(np.ptp(np.concatenate(pts), axis=0).max()) * mpu
+    lo, hi = s.options.value("scale-min-m"), s.options.value("scale-max-m")
+    if lo <= side <= hi:
+        return []
+    return [Issue(f"its largest side is {side:.4g} m (metersPerUnit {mpu:g}); plausible is "
+                  f"{lo:g} m to {hi:g} m", "/")]  # fmt: skip
+
+
+def _up_axis_fixer(s, findings):
+    return [up_axis_fix("geometry/up-axis", s.options.up_axis)] if s.options.up_axis else []
+
+
+@rule("geometry/up-axis", "warning", "the stage declares its up axis (upAxis)", ("usd",),
+      fixer=_up_axis_fixer)  # fmt: skip
+def up_axis(s):
+    if s.stage.HasAuthoredMetadata("upAxis"):
+        return []
+    return [Issue("no upAxis declared (readers assume Y)", "/")]

@@ -1,0 +1,49 @@
+"""gltf rules: the Khronos glTF validator on glTF/GLB inputs and on the GLB suture would export from
+a USD input, its codes and JSON pointers carried as the findings' codes and locations; and whether
+suture can read a glTF input at all."""
+
+from __future__ import annotations
+
+from functools import cache
+
+from suture.pipeline.validate import khronos
+from suture.pipeline.validate.findings import Issue
+from suture.pipeline.validate.registry import rule
+
+
+@cache
+def installed() -> bool:
+    return khronos.node_modules() is not None
+
+
+def issues(report: dict | None, prefix: str = "") -> list[Issue]:
+    """The validator's messages as issues, in its order."""
+    if report is None:
+        return []
+    if "failure" in report:
+        return [
+            Issue(f"{prefix}the validator failed: {report['failure']}", "", "VALIDATOR_FAILURE")
+        ]
+    return [
+        Issue(prefix + m["message"], m["pointer"], m["code"], khronos.SEVERITY[m["severity"]])
+        for m in report["messages"]
+    ]
+
+
+@rule("gltf/khronos", "error",
+      "the Khronos glTF validator's report of the file (codes as the validator names them)",
+      ("gltf",), needs=lambda s: installed())  # fmt: skip
+def validator_report(s):
+    return issues(s.gltf_report)
+
+
+@rule("gltf/export", "error",
+      "the Khronos glTF validator's report of the GLB suture exports from the USD asset",
+      ("usd",), needs=lambda s: installed() and s.asset is not None)  # fmt: skip
+def export_report(s):
+    return issues(s.exported_gltf_report, "in the exported GLB: ")
+
+
+@rule("gltf/import", "error", "suture reads the file into its asset model", ("gltf",))
+def import_(s):
+    return [] if s.asset is not None else [Issue(f"suture cannot read it: {s.asset_problem}")]

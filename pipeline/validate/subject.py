@@ -1,0 +1,108 @@
+"""One input as the rules see it: what was read of it (each read once, on first use) and what the
+rules leave for the report's pictures."""
+
+from __future__ import annotations
+
+import tempfile
+from functools import cached_property
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from pxr import UsdGeom
+from suture.pipeline import export, ingest
+from suture.pipeline.core.diagnostics import Diagnostic
+from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.model import Asset
+from suture.pipeline.core.usd_read import open_stage, read_stage
+from suture.pipeline.validate import khronos
+from suture.pipeline.validate.meshes import MeshView, asset_meshes, usd_meshes
+from suture.pipeline.validate.options import ValidateOptions
+
+
+class Tools(Protocol):
+    """The other stages' entry points that rules call (a stage's library may not import them:
+    ``validate.stage`` passes them in)."""
+
+    def render(self, path: Path, size: int, samples: int, aov: str = "beauty") -> np.ndarray:
+        """(H, W, 4) linear image of the asset, reference mode, its camera or the iso view."""
+
+    def build_seams(self, asset_dir: Path, **options):
+        """``seams.stage.build_asset`` with BuildOptions(**options)."""
+
+    def cage_bindings(self, stage) -> tuple[dict, list]:
+        """``cages.stage.load_bindings``: (rig vertex ids by cage name, per bound mesh (prim, A, B,
+        faces, rest vertices, b))."""
+
+
+class Subject:
+    """An input being validated: ``open()`` it (InputError when it cannot be read at all), then
+    the rules read ``stage``, ``asset``, ``meshes``, ``gltf_report`` ... ."""
+
+    def __init__(self, path: Path, kind: str, key: str, options: ValidateOptions, tools: Tools):
+        self.path, self.kind, self.key = Path(path), kind, key
+        self.options, self.tools = options, tools
+        self.file = self.path
+        self.stage = None
+        self.diagnostics: list[Diagnostic] = []  # what USD posted while this input was validated
+        self.asset_problem = ""  # why ``asset`` is None
+        self.pictures: dict[str, bytes] = {}  # PNGs for the HTML report, by name
+        self.notes: dict = {}  # what one rule measured that another (or a picture) reuses
+
+    def open(self) -> None:
+        if self.kind == "usd":
+            self.file = root_layer_path(self.path)
+            self.stage = open_stage(self.file, self.diagnostics)
+        elif not self.path.is_file():
+            raise InputError("no such file", self.path)
+        elif self.kind == "gltf":
+            try:
+                ingest.read_document(self.path)
+            except InputError:  # unreadable when the Khronos validator cannot read it either
+                if self.gltf_report is None or "failure" in self.gltf_report:
+                    raise
+        elif self.kind == "mesh" and self.asset is None:
+            raise InputError(self.asset_problem, self.path)
+
+    @cached_property
+    def asset(self) -> Asset | None:
+        """The asset model (USD through the stage already open), or None with ``asset_problem``."""
+        try:
+            if self.stage is not None:
+                return read_stage(self.stage, self.file)
+            return ingest.load(self.file, self.options.read)
+        except InputError as e:
+            self.asset_problem = e.problem
+            return None
+
+    @cached_property
+    def meshes(self) -> list[MeshView]:
+        if self.stage is not None:
+            return usd_meshes(self.stage)
+        return asset_meshes(self.asset) if self.asset is not None else []
+
+    @cached_property
+    def gltf_report(self) -> dict | None:
+        """The Khronos validator's report of this glTF/GLB file (None when it is not installed)."""
+        v = khronos.validator()
+        return v.report(self.file) if v is not None else None
+
+    @cached_property
+    def exported_gltf_report(self) -> dict | None:
+        """The Khronos validator's report of the GLB suture exports from this asset."""
+        v = khronos.validator()
+        if v is None or self.asset is None:
+            return None
+        with tempfile.TemporaryDirectory(prefix="suture-validate-") as tmp:
+            glb = Path(tmp) / f"{self.file.stem}.glb"
+            export.save(self.asset, glb)
+            return v.report(glb)
+
+    def meters_per_unit(self) -> float | None:
+        """As declared: the stage's metersPerUnit, 1 for glTF, None for formats without units."""
+        if self.kind == "gltf":
+            return 1.0
+        if self.stage is None:
+            return None
+        return float(UsdGeom.GetStageMetersPerUnit(self.stage))
