@@ -122,6 +122,7 @@ class Render(Result):
 class CompareResult(Result):
     psnr: float | None  # None when the images are identical
     mean_flip: float
+    worst_tile_flip: float  # the largest mean FLIP of a 16 x 16 tile
     reference_seconds: float
     irender_seconds: float
     speedup: float
@@ -232,15 +233,17 @@ def aov_image(
     return out.reshape(h, w, 4)
 
 
-def run(asset_path: Path, opts: RenderOptions) -> Render:
-    """Renders in ``opts.mode`` (nothing written)."""
+def run(asset_path: Path, opts: RenderOptions, progress=None) -> Render:
+    """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass."""
     t0 = time.perf_counter()
     ev, scene, info = make_evaluator(asset_path, opts)
     t1 = time.perf_counter()
     if opts.mode == "reference":
+        if progress:
+            progress(0, 1, "reference")
         rec, kinds, stats = render_reference(ev)
     else:
-        rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate)
+        rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate, progress)
     t2 = time.perf_counter()
     image = shade(scene, ev.s, rec).reshape(opts.height, opts.width, 4)
     t3 = time.perf_counter()
@@ -269,13 +272,14 @@ def render_to(
     out: Path,
     opts: RenderOptions = RenderOptions(),
     stats_path: Path | None = None,
+    progress=None,
 ) -> Render:
     """Renders ``opts.aov`` to ``out`` (.exr linear with the settings as metadata, .png sRGB), and the
     stats as JSON to ``stats_path``."""
     for p in (out, stats_path):
         if p is not None and Path(p).exists() and not opts.force:
             raise OutputExists(p)
-    r = run(asset_path, opts)
+    r = run(asset_path, opts, progress)
     write(out, r.aov(opts.aov), settings_metadata(opts, r.stats) | {"aov": opts.aov}, force=opts.force,
           linear_data=opts.aov != "beauty")  # fmt: skip
     if stats_path is not None:
@@ -284,15 +288,16 @@ def render_to(
 
 
 def compare(
-    asset_path: Path, out_dir: Path, opts: RenderOptions = RenderOptions()
+    asset_path: Path, out_dir: Path, opts: RenderOptions = RenderOptions(), progress=None
 ) -> CompareResult:
-    """Reference and I-Render of the same view, the FLIP error map, the R/I/E mask and compare.json."""
+    """Reference and I-Render of the same view, the FLIP error map, the R/I/E mask and compare.json;
+    ``progress(i, n, label)`` hears of each render's passes."""
     out_dir = Path(out_dir)
     existing = [out_dir / n for n in COMPARE_FILES if (out_dir / n).exists()]
     if existing and not opts.force:
         raise OutputExists(existing[0])
-    ref = run(asset_path, replace(opts, mode="reference"))
-    ir = run(asset_path, replace(opts, mode="irender"))
+    ref = run(asset_path, replace(opts, mode="reference"), _labelled(progress, "reference"))
+    ir = run(asset_path, replace(opts, mode="irender"), _labelled(progress, "I-Render"))
     m = metrics(ref.image, ir.image)
     for name, r in (("reference", ref), ("irender", ir)):
         meta = settings_metadata(replace(opts, mode=r.stats["mode"]), r.stats)
@@ -304,6 +309,7 @@ def compare(
     result = CompareResult(
         psnr=round(m["psnr"], 3) if np.isfinite(m["psnr"]) else None,
         mean_flip=round(m["mean_flip"], 5),
+        worst_tile_flip=round(m["worst_tile_flip"], 5),
         reference_seconds=ref_s,
         irender_seconds=ir_s,
         speedup=round(ref_s / max(ir_s, 1e-9), 3),
@@ -316,3 +322,10 @@ def compare(
         json.dumps(result.report(), indent=2, sort_keys=True) + "\n"
     )
     return result
+
+
+def _labelled(progress, prefix: str):
+    """``progress`` with ``prefix`` before each label."""
+    if progress is None:
+        return None
+    return lambda i, n, label: progress(i, n, f"{prefix} {label}")
