@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
+from suture.pipeline.core.topology import unique_pairs
 from suture.pipeline.core.weld import weld
 from suture.pipeline.validate.findings import Change, Issue
 from suture.pipeline.validate.registry import rule
@@ -61,8 +62,7 @@ def non_manifold(s):
         _, weld_id = weld(m.points)
         a, b = weld_id[m.indices], weld_id[m.indices[m.next_corner()]]
         keep = a != b
-        key = np.sort(np.stack([a[keep], b[keep]], 1), axis=1)
-        unique, counts = np.unique(key, axis=0, return_counts=True)
+        unique, _, counts = unique_pairs(np.stack([a[keep], b[keep]], 1))
         many = counts > 2
         if many.any():
             out.append(
