@@ -226,3 +226,29 @@ def test_junit_counts_equal_the_json_report(tree, tmp_path, run):
     fail = root.find(".//testcase[@name='geometry/normals']/failure")
     assert "4 of 4 normals are not of unit length" in fail.text
     assert len(readable) == 5
+
+
+def test_fix_rebuilds_a_stale_continuity_map(fixtures, tmp_path, run):
+    from suture.pipeline.core.images import read_image, write_image
+    from suture.pipeline.seams.stage import build_asset
+
+    a = tmp_path / "torus"
+    ingest_file(fixtures / "torus.glb", a)
+    build_asset(a)
+    tex = a / "textures" / "torus_field.png"
+    img = read_image(tex)
+    img[64:80, 64:80, :3] = 1.0 - img[64:80, 64:80, :3]
+    write_image(tex, img)
+    before = {p: p.read_bytes() for p in sorted(a.rglob("*")) if p.is_file()}
+    doc = _report(run("validate", a, "--fix", "--json"))
+    assert [f["code"] for f in doc["assets"][0]["findings"]] == ["stale"]
+    assert [c["change"] for c in doc["assets"][0]["fixes"]] == [
+        "continuity maps rebuilt (border 2)"
+    ]
+    assert {p: p.read_bytes() for p in before} == before
+    assert (a / "fix_textures" / "torus_field.torus.table.json").is_file()
+    clean = _report(run("validate", a / "fix.usda", "--json"))
+    assert clean["exit_code"] == 0 and clean["assets"][0]["findings"] == [], clean
+    assert (
+        _report(run("validate", a, "--json"))["exit_code"] == 1
+    )  # the input still has its stale map

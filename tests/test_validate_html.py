@@ -10,11 +10,13 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
+from suture.pipeline.cages.stage import influence_asset
+from suture.pipeline.cluster.stage import cluster_asset
 from suture.pipeline.core.images import read_image, write_image
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.seams.stage import build_asset
 
-from tests.validate_cases import usd_mesh
+from tests.validate_cases import bound_bar, usd_mesh
 
 CHROMIUM = shutil.which("chromium")
 DRIVER = shutil.which("chromedriver")
@@ -50,11 +52,13 @@ def browser():
 
 @pytest.fixture
 def report(fixtures, tmp_path, run) -> Path:
-    """A report over an asset whose texture changed since its golden image and continuity map were
-    made, and a USD file with an error and a warning."""
+    """A report over a clustered asset whose texture changed since its golden image and continuity
+    map were made, a USD file with an error and a warning, and a cage-bound asset with its
+    influence map."""
     a = tmp_path / "torus"
     ingest_file(fixtures / "torus.glb", a)
     build_asset(a)
+    cluster_asset(a)
     golden = tmp_path / "golden"
     assert run("validate", a, "--golden", golden, "--update-golden", "--select", "render").code == 0
     tex = a / "textures" / "torus_field.png"  # one block of texels changed: golden and map fail
@@ -63,8 +67,10 @@ def report(fixtures, tmp_path, run) -> Path:
     write_image(tex, img)
     bad = tmp_path / "bad.usda"
     usd_mesh(bad, normals=[(0, 0, 2)] * 4, extent=False)
+    bar = bound_bar(tmp_path)
+    influence_asset(bar)
     out = tmp_path / "report.html"
-    r = run("validate", a, bad, "--golden", golden, "--html", out)
+    r = run("validate", a, bad, bar, "--golden", golden, "--html", out)
     assert r.code == 1, r.err
     return out
 
@@ -92,7 +98,8 @@ def test_html_report_in_chromium(report, browser):
     )
     alts = [alt for alt, _, _ in images]
     for want in ("rendered by suture", "golden image", "FLIP error against the golden image",
-                 "seam heat map: cross-seam difference on the UV layout"):  # fmt: skip
+                 "seam heat map: cross-seam difference on the UV layout", "cluster preview",
+                 "cage influence map"):  # fmt: skip
         assert want in alts, alts
     assert all(done and width > 0 for _, done, width in images), images
 
