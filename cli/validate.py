@@ -8,7 +8,6 @@ from pathlib import Path
 
 import click
 from suture.cli.app import common, ctx_obj, emit_json, force_option, json_option, progress_for, say
-from suture.cli.commands import allow_external_option
 from suture.pipeline import ingest
 from suture.pipeline.core.errors import UsageError
 from suture.pipeline.core.staging import atomic_write_text, check_writable
@@ -171,7 +170,8 @@ def _print(result) -> None:
     is_flag=True,
     help="List every rule (a Markdown table; with --json, JSON) and exit.",
 )
-@allow_external_option
+@click.option("--allow-external", is_flag=True,
+              help="Allow files named by an input outside its folder (absolute, ../, symlinks).")  # fmt: skip
 @force_option
 @json_option
 @common
@@ -203,7 +203,7 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
         "pictures": html is not None,
     }
     changes |= {k: v for k, v in flags.items() if v}
-    changes["read"] = ingest.ReadOptions(allow_external)
+    changes["read"] = ingest.ReadOptions(allow_external, allow_missing=True)  # missing: findings
     options = dataclasses.replace(base, **changes)
     for report in (junit, report_json, html):
         if report is not None:

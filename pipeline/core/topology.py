@@ -39,7 +39,9 @@ def unique_pairs(pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     if not len(key):
         return key.reshape(0, 2), np.zeros(0, np.int64), np.zeros(0, np.int64)
     n = int(key[:, 1].max()) + 1
-    codes, edge, counts = np.unique(key[:, 0] * n + key[:, 1], return_inverse=True, return_counts=True)
+    codes, edge, counts = np.unique(
+        key[:, 0] * n + key[:, 1], return_inverse=True, return_counts=True
+    )
     return np.stack([codes // n, codes % n], axis=1), edge.reshape(-1), counts
 
 

@@ -52,6 +52,7 @@ class BuildOptions:
     mips: bool = False  # also every mip level (halvings down to MIN_LEVEL_SIZE)
     mirror_fix: bool = False  # charts sharing texture space get their own texels (3.7)
     force: bool = False  # replace existing sidecars and seams.usda
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         _check_border("BuildOptions", self.border)
@@ -145,7 +146,7 @@ def build_asset(
     each phase (sewing table, Traveler's Map, sidecars) of each map."""
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
-    asset = ingest.load(root)
+    asset = ingest.load(root, options.read)
     plans, fixes = _plan(asset, root, folder, options)
     charts: dict = {}
     maps = []

@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 
 from pxr import Sdf, Usd
+from suture.pipeline import ingest
 from suture.pipeline.core.errors import OutputExists
 from suture.pipeline.core.layers import TEXTURES, export_atomic
 
@@ -62,7 +63,10 @@ class FixLayer:
             if self.layer.defaultPrim:
                 root.defaultPrim = self.layer.defaultPrim
             root.Save()
-            built = self.subject.tools.build_seams(staging, **options)
+            # the staging root names the input's root layer by absolute path: outside its folder,
+            # so allowed here (the input's own layers and textures passed the path rules already)
+            read = ingest.ReadOptions(allow_external=True, allow_missing=True)
+            built = self.subject.tools.build_seams(staging, read=read, **options)
             if self.maps.exists():
                 shutil.rmtree(self.maps)
             os.replace(staging / TEXTURES, self.maps)

@@ -53,7 +53,7 @@ class ValidateOptions:
     jobs: int = 1  # worker processes
     max_warnings: int | None = None  # more warnings than this fail the run
     pictures: bool = False  # thumbnails, golden comparison, cluster, influence and seam pictures
-    read: ingest.ReadOptions = ingest.ReadOptions()
+    read: ingest.ReadOptions = ingest.ReadOptions(allow_missing=True)  # a missing file: a finding
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:

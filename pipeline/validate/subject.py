@@ -53,7 +53,7 @@ class Subject:
     def open(self) -> None:
         if self.kind == "usd":
             self.file = root_layer_path(self.path)
-            self.stage = open_stage(self.file, self.diagnostics)
+            self.stage = open_stage(self.file, self.diagnostics, self.options.read.allow_external)
         elif not self.path.is_file():
             raise InputError("no such file", self.path)
         elif self.kind == "gltf":
@@ -70,7 +70,10 @@ class Subject:
         """The asset model (USD through the stage already open), or None with ``asset_problem``."""
         try:
             if self.stage is not None:
-                return read_stage(self.stage, self.file)
+                read = self.options.read
+                return read_stage(
+                    self.stage, self.file, None, read.allow_external, read.allow_missing
+                )
             return ingest.load(self.file, self.options.read)
         except InputError as e:
             self.asset_problem = e.problem

@@ -149,6 +149,13 @@ def primvar_sizes(s):
     return sorted(out, key=lambda i: i.location)
 
 
+@rule("usd/asset-model", "error",
+      "suture reads the stage into its asset model (meshes, materials, textures by the path rules); "
+      "the rules that need it do not run when it cannot", ("usd",))  # fmt: skip
+def asset_model(s):
+    return [] if s.asset is not None else [Issue(f"suture cannot read it: {s.asset_problem}")]
+
+
 def _code(kind: str) -> str:
     """TF_DIAGNOSTIC_WARNING_TYPE -> warning."""
     return kind.removeprefix("TF_DIAGNOSTIC_").removesuffix("_TYPE").lower()
