@@ -8,13 +8,23 @@ import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 from suture.pipeline.core.images import read_image, write_image
+from suture.pipeline.ingest import ReadOptions
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.seams.stage import BuildOptions, build_asset
 from suture.pipeline.validate import RULES, ValidateOptions
 from suture.pipeline.validate.rules.usd import VALIDATORS, rule_id
 from suture.pipeline.validate.stage import golden_key, validate_asset
 
-from tests.validate_cases import QUAD, add_mesh, bound_bar, over_layer, usd_mesh
+from tests.validate_cases import (
+    PACKAGE_CASES,
+    QUAD,
+    USD_CASES,
+    add_mesh,
+    bound_bar,
+    over_layer,
+    usd_case,
+    usd_mesh,
+)
 
 FIXTURES = ("torus.glb", "capsule/capsule.gltf", "two_meshes.gltf", "no_uv.obj", "quad.ply",
             "strips.ply", "cube.stl", "cube.off", "demo/scene.glb")  # fmt: skip
@@ -370,3 +380,34 @@ def test_render_golden(torus, tmp_path):
     assert [x.code for x in f] == ["changed"], f
     missing = validate_asset(torus, ValidateOptions(select=("render",), golden=tmp_path / "none"))
     assert [x.code for x in missing.findings] == ["missing"]
+
+
+@pytest.mark.parametrize("rule", sorted(USD_CASES) + sorted(PACKAGE_CASES))
+def test_usd_validator_fires_on_its_case(tmp_path, rule):
+    code = USD_CASES[rule][1] if rule in USD_CASES else PACKAGE_CASES[rule]
+    read = ReadOptions(allow_external=True, allow_missing=True)  # the package case reaches out
+    assert code in codes(usd_case(tmp_path / "case", rule), rule, read=read)
+
+
+def test_usd_validator_cases_cover_every_validator():
+    tested = {"usd/core/stage-metadata-checker", "usd/geom/stage-metadata-checker",
+              "usd/core/composition-error-test", "usd/utils/missing-reference-validator",
+              "usd/geom/encapsulation-checker", "usd/shade/material-binding-api-applied-validator",
+              "usd/shade/material-binding-relationships", "usd/skel/skel-binding-api-applied-validator",
+              "usd/geom/subset-parent-is-imageable", "usd/core/attribute-type-mismatch"}  # fmt: skip
+    assert tested | set(USD_CASES) | set(PACKAGE_CASES) == set(VALIDATORS)
+
+
+def test_asset_model(tmp_path, fixtures):
+    p = tmp_path / "abs.usda"  # a texture by absolute path: refused by the path rules
+    usd_mesh(
+        p,
+        uvs=[(0, 0), (1, 0), (1, 1), (0, 1)],
+        texture=str(fixtures / "capsule" / "capsule_field.png"),
+    )
+    [f] = findings(p, "usd/asset-model")
+    assert f.message.startswith("suture cannot read it:") and "absolute" in f.message
+    assert (
+        findings(tmp_path / "abs.usda", "usd/asset-model", read=ReadOptions(allow_external=True))
+        == []
+    )
