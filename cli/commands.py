@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
 from pathlib import Path
@@ -36,6 +37,28 @@ def read_options(fn: Callable) -> Callable:
     return wrapper
 
 
+def scene_options(f):
+    """--fps and --purpose: how an animated glTF is sampled and which USD purposes are read."""
+    f = click.option(
+        "--purpose",
+        "purposes",
+        multiple=True,
+        type=click.Choice(["proxy", "guide"]),
+        help="Also read USD prims of this purpose (render and default ones always are); repeatable.",
+    )(f)
+    return click.option(
+        "--fps",
+        default=30.0,
+        show_default=True,
+        type=click.FloatRange(0, 1000, min_open=True),
+        help="USD timeCodesPerSecond of an animated glTF; CUBICSPLINE keys are sampled at it.",
+    )(f)
+
+
+def _scene(read: ingest.ReadOptions, fps: float, purposes: tuple[str, ...]) -> ingest.ReadOptions:
+    return dataclasses.replace(read, fps=fps, include_purposes=tuple(purposes))
+
+
 def _warn_all(source, warnings) -> None:
     for w in warnings:
         warn(f"{source}: {w}")
@@ -62,6 +85,7 @@ def _warn_all(source, warnings) -> None:
     help="Normal map to go with --base-color.",
 )
 @read_options
+@scene_options
 @force_option
 @json_option
 @common
@@ -71,11 +95,15 @@ def ingest_cmd(
     base_color: Path | None,
     normal_map: Path | None,
     read: ingest.ReadOptions,
+    fps: float,
+    purposes: tuple[str, ...],
     force: bool,
     as_json: bool,
 ) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
-    r = ingest_file(input, out, IngestOptions(read, force, base_color, normal_map))
+    r = ingest_file(
+        input, out, IngestOptions(_scene(read, fps, purposes), force, base_color, normal_map)
+    )
     _warn_all(input, r.warnings)
     if as_json:
         emit_json(r.report())
@@ -105,11 +133,19 @@ def export_cmd(asset: Path, out: Path, force: bool) -> None:
 @click.argument("input", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("output", type=click.Path(path_type=Path))
 @read_options
+@scene_options
 @force_option
 @common
-def convert_cmd(input: Path, output: Path, read: ingest.ReadOptions, force: bool) -> None:
+def convert_cmd(
+    input: Path,
+    output: Path,
+    read: ingest.ReadOptions,
+    fps: float,
+    purposes: tuple[str, ...],
+    force: bool,
+) -> None:
     """Convert between any supported formats in one step (USD output is self-contained)."""
-    _export(input, output, read, force)
+    _export(input, output, _scene(read, fps, purposes), force)
 
 
 @click.command("unwrap", epilog="Example: suture unwrap build/model --resolution 2048 --bake-field")
@@ -186,3 +222,23 @@ def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
         say(
             f"  mesh {m.path or m.name}: {m.triangles} triangles, {m.vertices} vertices, {m.uv_charts} charts, {m.seam_edges} seams"
         )
+    _say_scene(r.scene)
+
+
+def _say_scene(s) -> None:
+    for k in s.skins:
+        say(f"  skin {k.path or k.name}: {k.joints} joints")
+    for a in s.animations:
+        say(
+            f"  animation {a.name}: {a.start:g} .. {a.end:g} s, {a.channels} channels, {a.keys} keys"
+        )
+    if s.blend_shapes:
+        say(f"  blend shapes: {s.blend_shapes}")
+    if s.prototypes:
+        say(f"  instancing: {s.prototypes} prototypes shown {s.instances} times")
+    if s.point_instancers:
+        say(f"  point instancers: {s.point_instancers}, {s.instancer_rows} instances")
+    if s.cameras:
+        say(f"  cameras: {', '.join(s.cameras)}")
+    if s.lights:
+        say(f"  lights: {', '.join(s.lights)}")
