@@ -14,7 +14,7 @@ from suture.pipeline.core.errors import InputError
 from suture.pipeline.export.stage import export_file
 from suture.pipeline.ingest import gltf_json
 from suture.pipeline.ingest.stage import ingest_file
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 from tests.evaluate import diagonal, khronos, set_distance
 
