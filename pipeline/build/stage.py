@@ -148,13 +148,14 @@ class Validate(Stage):
     name, textures = "validate", True
 
     def run(self, c: Call):
-        from suture.pipeline.validate import validate_asset  # deferred: imported when a build uses it
+        from suture.pipeline.validate.stage import validate_asset  # deferred: imported when a build uses it
 
         r = validate_asset(c.asset)
-        report = r.report() | {"file": f"{ASSET}/{r.file.name}"}
+        report = r.report() | {"ok": r.ok, "input": ASSET, "file": f"{ASSET}/{Path(r.file).name}"}
         (c.folder / "validate.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
         if not r.ok:
-            raise ValidationFailed(f"{len(r.errors)} validation errors, the first: {r.errors[0]}", c.asset)  # fmt: skip
+            errors = [f.line() for f in r.findings if f.severity == "error"]
+            raise ValidationFailed(f"{len(errors)} validation errors, the first: {errors[0]}", c.asset)  # fmt: skip
         return "ran", None
 
 
@@ -192,7 +193,7 @@ MODULES = {  # what a worker process imports once, before its first asset
     "ingest": "suture.pipeline.ingest.stage", "unwrap": "suture.pipeline.unwrap.stage",
     "seams": "suture.pipeline.seams.stage", "bake": "suture.pipeline.seams.stage",
     "cluster": "suture.pipeline.cluster.stage", "cage": "suture.pipeline.cages.stage",
-    "validate": "suture.pipeline.validate", "export": "suture.pipeline.export.stage",
+    "validate": "suture.pipeline.validate.stage", "export": "suture.pipeline.export.stage",
     "render": "suture.pipeline.render.stage",
 }  # fmt: skip
 
