@@ -10,7 +10,7 @@ from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.export.stage import export_file
 from suture.pipeline.ingest.stage import ingest_file
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 from tests.evaluate import diagonal, khronos, set_distance, three_available, three_points
 
