@@ -55,7 +55,7 @@ def make_inputs(root: Path, fixtures: tuple[str, ...] = FIXTURE_FILES, boxes: in
         else:
             shutil.copyfile(src, dst)
     for i in range(boxes):
-        write_box(root / "generated", f"box{i}", i, size=0.8 + 0.05 * i)
+        write_box(root / "generated", f"box{i}", i, size=0.8 + 0.05 * (i % 10))  # inside the rig
     lo, hi = (-0.9, -0.9, -0.9), (0.9, 0.9, 0.9)
     points, faces = box_cage(lo, hi)
     rig = Asset(name="rig", meshes=[Mesh("cage", points, faces)])

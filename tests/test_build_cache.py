@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import json
 import shutil
+from importlib import resources
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from suture.pipeline.core.images import read_image, write_image
@@ -63,6 +65,8 @@ def copy_of(tmp_path):
 
 def test_the_fixtures_and_generated_assets_build(built):
     root, summary = built
+    spec = json.loads((resources.files("suture.schemas") / "build.schema.json").read_text())
+    jsonschema.validate(summary, spec)
     names = {a["name"] for a in summary["assets"]}
     assert len(names) == 19 and {f"generated/box{i}" for i in range(10)} <= names
     assert {
@@ -186,6 +190,7 @@ def test_a_failing_asset_stops_only_itself(tmp_path):
     assert not (root / "out" / "fixtures" / "broken").exists()
     assert "ingest: FAILED: " in (root / "out" / "logs" / "fixtures" / "broken.log").read_text()
     assert (root / "out" / "fixtures" / "torus" / "torus.glb").is_file()
+    jsonschema.validate(summary, json.loads((resources.files("suture.schemas") / "build.schema.json").read_text()))  # fmt: skip
     r, summary = build(root)  # the good ones are up to date, the bad one is tried again
     assert r.code == 1 and ran(summary) == {}
     assert {a["name"]: a["status"] for a in summary["assets"]}["fixtures/torus"] == "up to date"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import stat
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,6 +105,42 @@ class Cache:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+
+
+class Digests:
+    """Input files' BLAKE3, remembered in the cache folder by path, size, modification time and
+    inode, so a warm build stats its inputs instead of reading them."""
+
+    def __init__(self, cache: Cache) -> None:
+        self.cache = cache
+        self.path = cache.root / "digests.json"
+        try:
+            self.known = json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            self.known = {}
+        self.seen: dict[str, list] = {}
+
+    def __call__(self, p: Path) -> str:
+        key = str(p)
+        if key not in self.seen:
+            try:
+                st = p.stat()
+            except OSError:
+                return "missing"
+            if not stat.S_ISREG(st.st_mode):
+                return "missing"
+            stamp = [st.st_size, st.st_mtime_ns, st.st_ino]
+            old = self.known.get(key)
+            digest = old[3] if old and old[:3] == stamp else digest_file(p)
+            self.seen[key] = [*stamp, digest]
+        return self.seen[key][3]
+
+    def save(self) -> None:
+        """Writes what this build hashed (when it hashed anything new), by rename."""
+        merged = self.known | self.seen
+        if merged != self.known:
+            text = json.dumps(merged, sort_keys=True)
+            self.cache._write(self.path, lambda f: f.write(text.encode()))
 
 
 class Folder:

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from suture.pipeline.core.errors import InputError, OptionError
+from suture.pipeline.core.errors import InputError, OptionError, UsageError
 
 CONFIG = "suture.toml"
 DEFAULT_OUTPUT = "build"
@@ -44,7 +44,7 @@ class BuildOptions:
 
     def __post_init__(self) -> None:
         if not self.inputs:
-            raise OptionError("BuildOptions", "inputs", "is empty: give globs or [build] inputs in suture.toml")
+            raise UsageError("no inputs: give globs, or [build] inputs in suture.toml")
         if not self.stages:
             raise OptionError("BuildOptions", "stages", "is empty")
         if self.jobs is not None and not 1 <= self.jobs <= 1024:

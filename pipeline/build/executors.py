@@ -4,6 +4,7 @@ asset putting its output in place), an existing one or a LocalCluster started fo
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import queue
 import threading
@@ -12,7 +13,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from suture.pipeline.build import task
-from suture.pipeline.build.plan import AssetJob, Request
+from suture.pipeline.build.cache import Cache
+from suture.pipeline.build.plan import Request
 from suture.pipeline.core.errors import UsageError
 
 _events = None  # a worker's queue to the build's display
@@ -26,6 +28,11 @@ def _init_worker(events) -> None:
 def _emit(event: dict) -> None:
     if _events is not None:
         _events.put(event)
+
+
+def _import_all(modules: list[str]) -> None:
+    for m in modules:
+        importlib.import_module(m)
 
 
 def _run_asset(req: Request, cache_dir: Path, force: bool, logs: Path) -> task.Done:
@@ -73,29 +80,47 @@ def run_local(
 
 
 def run_dask(
-    assets: list[AssetJob],
+    requests: list[Request],
     scheduler: str | None,
     local_workers: int | None,
     cache_dir: Path,
     force: bool,
     logs: Path,
     emit: Callable[[dict], None],
+    preload: list[str] = (),
 ) -> Iterator[task.Done]:
-    """Every (asset, stage) as a Dask task depending on the one before, on the scheduler at
+    """Each asset planned on a worker, then every (asset, stage) as a Dask task depending on the one before, on the scheduler at
     ``scheduler`` or a LocalCluster of ``local_workers`` processes; Dask reruns the tasks of a lost
     worker (what they wrote before is replaced by the same bytes)."""
     try:
-        from distributed import Client, LocalCluster, as_completed  # deferred: only farm builds need Dask
+        import dask  # deferred: only farm builds need Dask
+        from distributed import Client, LocalCluster, as_completed  # deferred: as above
+        from distributed.utils import get_mp_context  # deferred: as above
     except ImportError:
         raise UsageError("Dask is not installed (pip install 'suture[farm]')") from None
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)  # fmt: skip
+        # workers forked from a server that imported the stages once (as the local pool's are),
+        # without the statistical profiler sampling every task's stack 100 times a second
+        settings = {"distributed.worker.profile.enabled": False, "distributed.worker.multiprocessing-method": "forkserver"}  # fmt: skip
+        with dask.config.set(settings):
+            get_mp_context().set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])  # fmt: skip
+            cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=40)  # fmt: skip
     try:
         with Client(cluster if cluster is not None else scheduler, timeout="20s") as client:
+            if cluster is None:  # a farm's workers import the stages before the first task
+                client.run(_import_all, list(preload))
+            # planned on the workers (imports the stages where they are imported anyway)
+            planned = client.gather(client.map(task.plan, requests, pure=False, retries=2))
+            bad = next((p for p in planned if isinstance(p, str)), None)
+            if bad is not None:
+                raise UsageError(bad)
+            cache = Cache(cache_dir)
+            for a in planned:
+                emit({"event": "planned", "asset": a.source.name, "stages": [j.label for j in a.stages if force or not cache.has(j.key)]})  # fmt: skip
             finals = []
-            for a in assets:
+            for a in planned:
                 name = a.source.name
                 prev = None
                 for i, job in enumerate(a.stages):

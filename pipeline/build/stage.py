@@ -15,7 +15,7 @@ from pathlib import Path
 
 from suture.pipeline import __version__
 from suture.pipeline.build import executors
-from suture.pipeline.build.cache import Cache, digest_file
+from suture.pipeline.build.cache import Cache, Digests
 from suture.pipeline.build.config import BuildOptions
 from suture.pipeline.build.inputs import asset_names, discover, source
 from suture.pipeline.build.plan import (
@@ -218,14 +218,8 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     out, cache_dir = options.output.resolve(), options.cache_dir.resolve()
     check_labels(options.stages, STAGES)
     paths = discover(options.inputs, options.root, exclude=(out, cache_dir))
-    memo: dict[Path, str] = {}
-
-    def digests(p: Path) -> str:
-        if p not in memo:
-            memo[p] = digest_file(p) if p.is_file() else "missing"
-        return memo[p]
-
     cache = Cache(cache_dir)
+    digests = Digests(cache)
     done: dict[str, AssetOutcome] = {}
     todo: list[Request] = []
     for path, name in zip(paths, asset_names(paths, options.root)):
@@ -238,20 +232,19 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
             continue
         check_labels(labels, STAGES)
         todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES))  # fmt: skip
-    # a dry run and Dask need every key here; the local pool plans in its workers
-    jobs = [plan_asset(r, digests) for r in todo] if options.dry_run or options.scheduler or options.dask_local else []  # fmt: skip
-    if options.dry_run:
-        for a in jobs:
+    if options.dry_run:  # every key here; a build plans in its workers
+        for a in (plan_asset(r, digests) for r in todo):
             old = read_manifest(a.folder)
             stages = tuple(StageOutcome(j.label, "cached") if not options.force and cache.has(j.key)
                            else StageOutcome(j.label, "run", why=why(j, old, options.force)) for j in a.stages)  # fmt: skip
             done[a.source.name] = AssetOutcome(a.source.name, a.relative, "would build", stages)
         return _result(options, "dry run", done, [], t0)
-    emit({"event": "plan", "todo": len(todo), "stages": _stage_counts(jobs, cache, options.force)})
+    digests.save()
+    emit({"event": "plan", "todo": len(todo), "stages": {}})
     failures = []
     logs = out / "logs"
     relative = {r.source.name: r.relative for r in todo}
-    for d in _execute(options, todo, jobs, cache_dir, logs, emit):
+    for d in _execute(options, todo, cache_dir, logs, emit):
         done[d.name] = AssetOutcome(d.name, relative[d.name], "failed" if d.failed else "built", d.stages, d.log)  # fmt: skip
         if d.failed:
             bad = d.stages[-1]
@@ -260,17 +253,10 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     return _result(options, _executor(options), done, failures, t0)
 
 
-def _stage_counts(todo: list[AssetJob], cache: Cache, force: bool) -> dict[str, int]:
-    counts: dict[str, int] = {}
-    for a in todo:
-        for j in a.stages:
-            if force or not cache.has(j.key):
-                counts[j.label] = counts.get(j.label, 0) + 1
-    return counts
-
-
 def _jobs(options: BuildOptions) -> int:
-    return options.jobs or os.cpu_count() or 1
+    """-j, else the cores this process may run on."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return options.jobs or cores or 1
 
 
 def _executor(options: BuildOptions) -> str:
@@ -281,12 +267,12 @@ def _executor(options: BuildOptions) -> str:
     return f"local -j {_jobs(options)}"
 
 
-def _execute(options: BuildOptions, todo: list[Request], jobs: list[AssetJob], cache_dir: Path, logs: Path, emit):  # fmt: skip
+def _execute(options: BuildOptions, todo: list[Request], cache_dir: Path, logs: Path, emit):
     if not todo:
         return iter(())
-    if options.scheduler or options.dask_local:
-        return executors.run_dask(jobs, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit)  # fmt: skip
     used = sorted({MODULES[label.partition(":")[0]] for r in todo for label in r.labels})
+    if options.scheduler or options.dask_local:
+        return executors.run_dask(todo, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit, used)  # fmt: skip
     return executors.run_local(todo, _jobs(options), cache_dir, options.force, logs, emit, used)
 
 

@@ -77,12 +77,19 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
     return StageOutcome(job.label, status, seconds)
 
 
+def plan(req: Request) -> AssetJob | str:
+    """The asset's job, planned here, or what is wrong with its stage options."""
+    try:
+        return plan_asset(req, digest_file)
+    except UsageError as e:
+        return str(e)
+
+
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
-    try:
-        asset = plan_asset(req, digest_file)
-    except UsageError as e:
-        return Done(req.source.name, (), True, "", usage=str(e))
+    asset = plan(req)
+    if isinstance(asset, str):
+        return Done(req.source.name, (), True, "", usage=asset)
     cache = Cache(cache_dir)
     emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key)]})  # fmt: skip
     return run_asset(asset, cache_dir, force, logs, emit)
