@@ -8,13 +8,23 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.errors import InputError, SutureError
-from suture.pipeline.core.staging import publish
+from suture.pipeline.core.files import regular_file
+from suture.pipeline.core.limits import current
+from suture.pipeline.core.staging import mkstemp_beside, publish
 
 
 def read_image(path: str | Path) -> np.ndarray:
     """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
+    regular_file(path, "image")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        why = (oiio.geterror() or "not an image").strip().splitlines()
+        raise InputError(f"cannot read image: {why[0] if why else 'not an image'}", path)
+    spec = inp.spec()
+    inp.close()
+    current().check_pixels(int(spec.width), int(spec.height), "image", path)
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
         raise InputError(f"cannot read image: {buf.geterror().splitlines()[0]}", path)
@@ -94,7 +104,7 @@ def write_image(
     elif px.dtype == np.uint8 and fmt != "uint8":
         px = px.astype(np.float32) / 255.0
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    fd, tmp = mkstemp_beside(path, path.suffix)
     os.close(fd)
     try:
         out = oiio.ImageOutput.create(tmp)
