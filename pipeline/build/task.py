@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import tempfile
 import time
 import traceback
@@ -23,7 +22,6 @@ from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 
 Emit = Callable[[dict], None]
-STALE = 15 * 60  # seconds: a staged folder this old was left by a killed build
 
 
 @dataclass(frozen=True)
@@ -102,7 +100,6 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
     failed = False
-    clear_stale(asset.folder)
     try:
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
@@ -119,17 +116,6 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
         outcomes.append(f.outcome)
         failed = True
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)))
-
-
-def clear_stale(target: Path) -> None:
-    """Removes the staged folders a killed build left beside ``target`` (those not written to for
-    STALE seconds: a live build's are newer)."""
-    for p in target.parent.glob(f".{target.name}.*"):
-        try:
-            if p.is_dir() and time.time() - p.stat().st_mtime > STALE:
-                shutil.rmtree(p, ignore_errors=True)
-        except OSError:
-            continue
 
 
 def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
@@ -182,7 +168,6 @@ def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
-        clear_stale(asset.folder)
         cache = Cache(cache_dir)
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
