@@ -16,7 +16,7 @@ from suture.pipeline import ingest
 from suture.pipeline.export.stage import export_file
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.inspect import inspect_file
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 from tests.evaluate import GltfBuilder, khronos
 
