@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say
+from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
 from suture.pipeline.cages.stage import (
     BindOptions,
     DeformOptions,
@@ -91,12 +91,14 @@ def bind_cmd(asset: Path, cages_file: Path, coords: str, per_cage: Path | None, 
 def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) -> None:
     """Write the meshes' deformed points (time samples for animated poses) into deform.usdc."""
     r = deform_asset(asset, pose, DeformOptions(layer, force))
+    if r.ignored:
+        warn(f"{pose}: meshes that name no cage, ignored: {', '.join(r.ignored)}")
+    if r.unposed:
+        warn(f"{pose}: no mesh for cages {', '.join(r.unposed)}; they keep their rest shape")
     if as_json:
         emit_json(r.report())
         return
     say(f"posed cages: {', '.join(r.cages_posed)}; {len(r.time_samples) or 'no'} time samples")
-    if r.ignored:
-        say(f"ignored meshes that name no cage: {', '.join(r.ignored)}")
     say(f"wrote {r.layer}")
 
 

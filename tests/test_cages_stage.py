@@ -172,3 +172,43 @@ def test_multi_level_rig_through_the_commands(tmp_path, run):
     np.testing.assert_allclose(
         pts, bar.vertices + [0.0, 0.4, 0.0], atol=1e-5
     )  # the parent carries both leaves
+
+
+def _rig_file(tmp_path, name: str, va, vb, shift=(0.0, 0.0, 0.0), names=("A", "B")) -> None:
+    fa = hexa((0, 0, 0), (1, 1, 1))[1].astype(np.int32)
+    meshes = [Mesh(names[0], va + shift, fa), Mesh(names[1], vb + shift, fa)]
+    export.save(Asset(name="rig", meshes=meshes), tmp_path / name)
+
+
+@pytest.mark.parametrize("fmt", [".obj", ".glb"])
+def test_cages_and_pose_in_any_mesh_format(tmp_path, run, fmt):
+    """cage bind --cages and cage deform --pose take the same formats (OBJ was refused as a pose)."""
+    a, bar, (va, _), (vb, _) = setup(tmp_path)
+    _rig_file(tmp_path, f"rig{fmt}", va, vb)
+    assert run("cage", "bind", a, "--cages", tmp_path / f"rig{fmt}").code == 0
+    _rig_file(tmp_path, f"posed{fmt}", va, vb, shift=(0.5, 0.0, 0.0))
+    r = run("cage", "deform", a, "--pose", tmp_path / f"posed{fmt}", "--json")
+    assert r.code == 0, r.err
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    pts = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/bar/Geom/bar")).GetPointsAttr().Get())
+    np.testing.assert_allclose(pts, np.asarray(bar.vertices) + [0.5, 0, 0], atol=1e-4)
+
+
+def test_pose_with_nan_or_other_cages_is_named(tmp_path, run):
+    a, _, (va, _), (vb, _) = setup(tmp_path)
+    assert run("cage", "bind", a, "--cages", tmp_path / "rig.usda").code == 0
+    bad = vb.copy()
+    bad[3, 1] = np.nan
+    _rig_file(tmp_path, "nan.usda", va, bad)
+    r = run("cage", "deform", a, "--pose", tmp_path / "nan.usda")
+    assert (
+        r.code == 3
+        and r.err == f"suture: error: {tmp_path / 'nan.usda'}: cage B: NaN/Inf posed points\n"
+    )
+    assert not (a / "deform.usdc").exists()
+    _rig_file(tmp_path, "other.usda", va, vb, names=("A", "Z"))
+    r = run("cage", "deform", a, "--pose", tmp_path / "other.usda")
+    assert r.code == 0, r.err
+    pose = tmp_path / "other.usda"
+    assert f"suture: warning: {pose}: meshes that name no cage, ignored: Z\n" in r.err
+    assert f"suture: warning: {pose}: no mesh for cages B; they keep their rest shape\n" in r.err

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 from scipy.sparse import csr_matrix
+from suture.pipeline import ingest
 from suture.pipeline.cages.coords import ScaledNormals
 from suture.pipeline.cages.rig import COORDS, Binding, Rig
 from suture.pipeline.core.errors import InputError, OptionError, UsageError
@@ -300,6 +301,7 @@ class DeformResult(Result):
     time_samples: tuple[float, ...]
     cages_posed: tuple[str, ...]
     ignored: tuple[str, ...]  # pose meshes that name no cage
+    unposed: tuple[str, ...]  # cages the pose has no mesh for: they keep their rest shape
     meshes: tuple[str, ...]
 
 
@@ -314,7 +316,41 @@ def _checked(name: str, pts: np.ndarray, expected: int, pose_file: Path) -> np.n
         raise InputError(
             f"cage {name}: {len(pts)} posed points for {expected} cage points", pose_file
         )
+    if not np.all(np.isfinite(pts)):
+        raise InputError(f"cage {name}: NaN/Inf posed points", pose_file)
     return pts
+
+
+class _Pose:
+    """The posed cage meshes of a pose file, by name: a USD file (time-sampled or not) or any mesh
+    file ``ingest`` reads (one pose)."""
+
+    def __init__(self, pose_file: Path) -> None:
+        self.prims: dict[str, Usd.Prim] = {}
+        self.static: dict[str, np.ndarray] = {}
+        self.stage = None  # kept open while its prims are read
+        if pose_file.suffix.lower() in USD_FORMATS:
+            self.stage = open_stage(pose_file)
+            for prim in self.stage.Traverse():
+                if prim.IsA(UsdGeom.Mesh):
+                    self.prims.setdefault(prim.GetName(), prim)
+        else:
+            asset = ingest.load(pose_file)
+            for m in asset.meshes:
+                w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
+                pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+                self.static.setdefault(m.name, pts)
+        self.names = list(self.prims) or list(self.static)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.prims or name in self.static
+
+    def times(self, names: list[str]) -> list[float]:
+        samples = (UsdGeom.Mesh(self.prims[n]).GetPointsAttr().GetTimeSamples() for n in names)
+        return sorted({t for ts in samples for t in ts}) if self.prims else []
+
+    def points(self, name: str, code) -> np.ndarray:
+        return _world_points(self.prims[name], code) if self.prims else self.static[name]
 
 
 def deform_asset(
@@ -324,38 +360,29 @@ def deform_asset(
     root = root_layer_path(asset_dir)
     stage = open_stage(root)
     cages, bindings = load_bindings(stage)
-    if Path(pose_file).suffix.lower() not in USD_FORMATS:
-        raise InputError(
-            "the pose must be a USD file holding the cage meshes (time-sampled or not)", pose_file
-        )
-    pose = open_stage(Path(pose_file))
-    posed_prims = {}
-    for prim in pose.Traverse():
-        if prim.IsA(UsdGeom.Mesh):
-            posed_prims.setdefault(prim.GetName(), prim)
-    matched = [n for n in posed_prims if n in cages]
+    pose_file = Path(pose_file)
+    posed_prims = _Pose(pose_file)
+    matched = [n for n in posed_prims.names if n in cages]
     if not matched:
         raise InputError(f"no mesh matches a cage name ({', '.join(sorted(cages))})", pose_file)
-    times = sorted(
-        {t for n in matched for t in UsdGeom.Mesh(posed_prims[n]).GetPointsAttr().GetTimeSamples()}
-    )
+    times = posed_prims.times(matched)
     codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
     rest = bindings[0][4]
     hierarchy = _stored_rig(stage)
     if hierarchy is None:
-        unknown = [n for n in posed_prims if n not in cages]
+        unknown = [n for n in posed_prims.names if n not in cages]
+        unposed = [n for n in cages if n not in posed_prims]
 
         def rig_points(code) -> np.ndarray:
             v = rest.copy()
             for n in matched:
-                v[cages[n]] = _checked(
-                    n, _world_points(posed_prims[n], code), len(cages[n]), pose_file
-                )
+                v[cages[n]] = _checked(n, posed_prims.points(n, code), len(cages[n]), pose_file)
             return v
     else:
         rig_h, order = hierarchy
         matched = [c.name for c in order if c.name in posed_prims]
-        unknown = [n for n in posed_prims if n not in {c.name for c in order}]
+        unknown = [n for n in posed_prims.names if n not in {c.name for c in order}]
+        unposed = [c.name for c in order if c.name not in posed_prims]
 
         def rig_points(
             code,
@@ -363,7 +390,7 @@ def deform_asset(
             pose_h = rig_h.pose()
             for c in order:
                 if c.name in posed_prims:
-                    pts = _world_points(posed_prims[c.name], code)
+                    pts = posed_prims.points(c.name, code)
                     pose_h.move(c.name, _checked(c.name, pts, len(c.points), pose_file))
             return pose_h.positions()[: len(rest)]
 
@@ -379,6 +406,7 @@ def deform_asset(
         time_samples=tuple(times),
         cages_posed=tuple(matched),
         ignored=tuple(unknown),
+        unposed=tuple(unposed),
         meshes=tuple(str(b[0].GetPath()) for b in bindings),
     )
 
