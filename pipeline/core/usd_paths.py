@@ -12,11 +12,20 @@ from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, regular_file, resolve_ref
 
 
+def tf_message(e: Exception) -> str:
+    """The text of a pxr error (which cannot always be made a str: it may quote bytes that are
+    not UTF-8)."""
+    try:
+        return str(e).strip()
+    except UnicodeDecodeError:
+        return "the file is not UTF-8 text"
+
+
 def _open_layer(identifier: str, source: Path) -> Sdf.Layer:
     try:
         layer = Sdf.Layer.FindOrOpen(identifier)
     except Tf.ErrorException as e:
-        lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+        lines = [ln.strip() for ln in tf_message(e).splitlines() if ln.strip()]
         raise InputError(
             f"cannot open USD layer: {lines[-1] if lines else identifier}", source
         ) from None

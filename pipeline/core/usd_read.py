@@ -22,7 +22,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
-from suture.pipeline.core.usd_paths import checked_layers
+from suture.pipeline.core.usd_paths import checked_layers, tf_message
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
 from suture.pipeline.core.weld import weld, weld_wide
 
@@ -481,7 +481,7 @@ def open_stage(
         with captured() if diagnostics is not None else nullcontext([]) as found:
             stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:
-        msg = str(e).strip().splitlines()
+        msg = tf_message(e).splitlines()
         detail = next((ln.strip() for ln in reversed(msg) if ln.strip()), "unreadable USD file")
         raise InputError(f"cannot open USD: {detail}", path) from None
     if diagnostics is not None:

@@ -176,7 +176,7 @@ def _faces(body, line_no, before: np.ndarray, state: np.ndarray, st: _State) -> 
         st.fail("face with fewer than 3 corners", int(line_no[few[0]]))
     nums, nfield = _corner_fields(raw, tpos)
     if nums is None or len(nums) != int(nfield.sum()) or nfield.max() > 3:
-        lines = raw.split(b"\n")
+        lines = raw.split(b"\n")[: len(line_no)]
         k = next((i for i, t in enumerate(lines) if not _FACE.fullmatch(t)), 0)
         text = body.tobytes().split(b"\n")[k].decode(errors="replace").strip()
         st.fail(f"malformed face corner in 'f {text}'", int(line_no[k]))

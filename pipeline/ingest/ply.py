@@ -71,6 +71,11 @@ def _header(path: Path) -> _Header:
             raise InputError(f"malformed PLY header line '{line}'", path) from None
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise InputError(f"unknown PLY format '{fmt}'", path)
+    for el in elements:
+        names = [n for n, _, ct in el.props for n in ((n, f"{n}#n") if ct else (n,))]
+        twice = next((n for n in names if names.count(n) > 1), None)
+        if twice is not None:
+            raise InputError(f"element '{el.name}' has property '{twice}' twice", path)
     return _Header(fmt, elements, body, texture)
 
 

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd
 from suture.pipeline.core.errors import InputError, StaleSidecar
+from suture.pipeline.core.files import read_input, resolve_ref
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.schemas import load_json_schema
 from suture.pipeline.core.staging import mkstemp_beside, publish
@@ -219,14 +220,17 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     import jsonschema  # deferred: 0.2 s of start-up, only when a map is read
 
     table_path = Path(table_path)
+    raw = read_input(table_path, "continuity map")
     try:
-        doc = json.loads(table_path.read_text())
-    except OSError as e:
-        raise InputError(f"cannot read continuity map ({e.strerror})", table_path) from None
+        doc = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError("malformed continuity map table: not UTF-8 text", table_path) from None
     except json.JSONDecodeError as e:
         raise InputError(
             f"malformed continuity map table: {e.msg} at line {e.lineno}", table_path
         ) from None
+    except RecursionError:
+        raise InputError("malformed continuity map table: nested too deep", table_path) from None
     if isinstance(doc, dict) and doc.get("format") == FORMAT and doc.get("version") != VERSION:
         raise StaleSidecar(
             f"not a continuity map table of format version {VERSION} (it has version "
@@ -280,6 +284,8 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     rows = np.repeat(explicit, lengths)
     weight_ns, frame_ns = np.ones(nsd["rows"]), np.full(nsd["rows"], -1, np.int32)
     weight_ns[rows], frame_ns[rows] = q["weight"], q["frame"]
+    for k in ("travelers", "cells", "entries", "vertices", "triangles"):  # by the path rules
+        resolve_ref(files[k], table_path, f"sidecar {k}", allow_external=False)
     trav = _read_exr(folder / files["travelers"], ["seam", "chart"])
     cells = _read_exr(folder / files["cells"], ["cell"])[..., 0]
     ents = _read_exr(folder / files["entries"], ["entry"]).reshape(-1)
