@@ -51,7 +51,14 @@ def _read(p: Path, options: ReadOptions) -> Asset:
                 allow_missing=options.allow_missing,
                 warnings=warnings,
             )
-            asset = read_stage(stage, p, None, options.allow_external, options.allow_missing)
+            asset = read_stage(
+                stage,
+                p,
+                None,
+                options.allow_external,
+                options.allow_missing,
+                purposes=options.include_purposes,
+            )
         asset.warnings[:0] = warnings
         asset.warnings.extend(d.warning for d in diagnostics)
         return asset

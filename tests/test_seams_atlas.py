@@ -1,0 +1,123 @@
+"""Continuity maps on generated production-like atlases (``tests/atlases.py``): a thousand charts, each
+rotated and scaled into its own tile, every chart edge a seam."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from suture.pipeline import export, seams
+from suture.pipeline.core.images import read_image
+from suture.pipeline.core.sampling import bilinear
+from suture.pipeline.seams.texels import dilate, sample_points
+
+from tests.atlases import AtlasSpec, atlas_asset
+
+
+def _per_edge_max(cmap, texture) -> np.ndarray:
+    """The largest difference of the map's values at the same edge parameter on both seam instances,
+    per seam edge (4 samples per texel of edge length)."""
+    p0, p1, edge = sample_points(cmap.pairs, cmap.width, cmap.height)
+    d = np.abs(cmap.sample(p0, texture) - cmap.sample(p1, texture)).max(axis=1)
+    out = np.zeros(len(cmap.pairs))
+    np.maximum.at(out, edge, d)
+    return out
+
+
+@pytest.fixture(scope="module")
+def atlas(tmp_path_factory):
+    """A 1,024-chart atlas at 1024² ingested as an asset, its map built and its texture baked."""
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    d = tmp_path_factory.mktemp("atlas")
+    export.save(atlas_asset(AtlasSpec(charts=1024, size=1024)), d / "atlas.glb")
+    run = CliRunner()
+    for args in (
+        ["ingest", d / "atlas.glb", "-o", d / "a"],
+        ["seams", "build", d / "a", "--quiet"],
+        ["seams", "bake", d / "a", "-o", d / "baked.png"],
+    ):
+        r = run.invoke(cli, [str(a) for a in args], catch_exceptions=False)
+        assert r.exit_code == 0, r.output
+    return d
+
+
+def test_thousand_chart_atlas_is_continuous_on_every_seam(atlas):
+    cmap = seams.ContinuityMap.load(atlas / "a")
+    assert cmap.source is not None  # read from the sidecars seams build wrote
+    assert len(np.unique(cmap.table.pair_charts)) >= 1000 and len(cmap.pairs) > 5000
+    worst = _per_edge_max(cmap, cmap.texture)
+    assert worst.max() <= 1e-5  # of the 0..1 range, on every seam edge
+    plain = seams.discontinuity(
+        lambda uv: bilinear(cmap.texture, uv, cmap.wrap), cmap.pairs, 1024, 1024
+    )
+    assert plain["edges_above_1"] > 0.9  # where plain bilinear breaks at almost every seam
+
+
+def test_bake_keeps_every_chart_texel(atlas):
+    cmap = seams.ContinuityMap.load(atlas / "a")
+    baked = read_image(atlas / "baked.png")
+    assert np.array_equal(baked[cmap.inside], cmap.texture[cmap.inside])
+    gutter = ~cmap.inside & (np.abs(baked - cmap.texture).max(axis=2) > 0)
+    assert gutter.sum() > 10_000  # it did fill the gutters
+
+
+def test_dilation_fills_rings_with_the_mean_of_covered_neighbours():
+    tex = np.zeros((6, 7, 1), np.float32)
+    mask = np.zeros((6, 7), bool)
+    mask[2, 2], tex[2, 2] = True, 0.25
+    mask[2, 3], tex[2, 3] = True, 0.75
+    out = dilate(tex, mask, 2)
+    assert out[1, 1, 0] == 0.25  # only (2, 2) is its neighbour
+    assert out[1, 2, 0] == 0.5  # both
+    assert out[0, 0, 0] == 0.25  # second ring: the mean of (1, 1) alone
+    assert out[2, 5, 0] == np.float32((0.75 + 0.75 + 0.75) / 3)  # ring 2 reads ring 1's values
+    assert out[5, 6, 0] == 0  # three texels away (the image wraps: rows 5 and 0 are neighbours)
+    assert (out[mask] == tex[mask]).all()
+
+
+def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
+    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
+    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
+    the material to it."""
+    import dataclasses
+
+    from suture.pipeline import ingest
+    from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.topology import chart_ids
+
+    asset = atlas_asset(AtlasSpec(charts=64, size=256, gutter=4.0))
+    whole = asset.meshes[0]
+    _, labels = chart_ids(whole, whole.uv_sets["st"])
+    uv = whole.uv_sets["st"].corners().reshape(-1, 3, 2)
+    asset.meshes = [
+        dataclasses.replace(
+            whole, name=f"part{k}", triangles=whole.triangles[labels % 2 == k],
+            uv_sets={"st": Indexed.from_corners(uv[labels % 2 == k].reshape(-1, 2))},
+        )
+        for k in (0, 1)
+    ]  # fmt: skip
+    export.save(asset, tmp_path / "two.glb")
+    a = tmp_path / "two"
+    assert run("ingest", tmp_path / "two.glb", "-o", a).code == 0
+    r = run("seams", "bake", a)
+    assert r.code == 0, r.err
+    assert "2 meshes" in r.out + r.err and (a / "bake.usda").is_file()
+    baked = read_image(a / "textures" / "atlas_baked.png")
+    loaded = ingest.load(a)  # through bake.usda
+    assert {t.name for t in loaded.textures} == {"atlas_baked.png"}
+    original = read_image(a / "textures" / "atlas.png")
+    meshes = [m for m in ingest.load(tmp_path / "two.glb").meshes]
+    inside = np.zeros(original.shape[:2], bool)
+    for m in meshes:
+        inside |= seams.coverage(m.uv_sets["st"].corners(), 256, 256)
+    assert np.array_equal(baked[inside], original[inside])
+    for m in meshes:
+        pairs = seams.seam_pairs(m)
+        assert len(pairs) > 50
+        before = seams.discontinuity(lambda uv: bilinear(original, uv), pairs, 256, 256)
+        after = seams.discontinuity(lambda uv: bilinear(baked, uv), pairs, 256, 256)
+        assert after["rms"] < 1.0 < 10 < before["rms"]
+    assert run("seams", "bake", a).code == 2  # bake.usda exists, no --force
+    assert run("seams", "bake", a, "--force").code == 0  # from the artist's texture again
+    assert np.array_equal(read_image(a / "textures" / "atlas_baked.png"), baked)
