@@ -1,4 +1,4 @@
-"""The asset commands: ingest, export, convert, unwrap, inspect, validate."""
+"""The asset commands: ingest, export, convert, unwrap, inspect."""
 
 from __future__ import annotations
 
@@ -9,8 +9,7 @@ from pathlib import Path
 
 import click
 from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
-from suture.pipeline import ingest, validate
-from suture.pipeline.core.errors import ValidationFailed
+from suture.pipeline import ingest
 from suture.pipeline.export import WriteOptions
 from suture.pipeline.export.stage import ExportOptions, export_file
 from suture.pipeline.ingest.stage import IngestOptions, ingest_file
@@ -111,8 +110,10 @@ def ingest_cmd(
     say(f"wrote {r.asset} ({r.meshes} meshes, {r.triangles} triangles, {r.textures} textures)")
 
 
-def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> None:
-    r = export_file(source, out, ExportOptions(read, WriteOptions(force)))
+def _export(
+    source: Path, out: Path, read: ingest.ReadOptions, force: bool, compress: str | None = None
+) -> None:
+    r = export_file(source, out, ExportOptions(read, WriteOptions(force, compress)))
     _warn_all(source, r.warnings)
     say("wrote " + ", ".join(str(p) for p in r.files))
 
@@ -123,11 +124,16 @@ def _export(source: Path, out: Path, read: ingest.ReadOptions, force: bool) -> N
     "-o", "--output", "out", required=True, type=click.Path(path_type=Path),
     help="Output file: .glb .gltf .usda .usdc .usdz .obj",
 )  # fmt: skip
+@click.option(
+    "--compress",
+    type=click.Choice(["draco", "meshopt"]),
+    help="Compress glTF geometry: KHR_draco_mesh_compression or EXT_meshopt_compression.",
+)
 @force_option
 @common
-def export_cmd(asset: Path, out: Path, force: bool) -> None:
+def export_cmd(asset: Path, out: Path, compress: str | None, force: bool) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, ingest.ReadOptions(), force)
+    _export(asset, out, ingest.ReadOptions(), force, compress)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")
@@ -243,22 +249,3 @@ def _say_scene(s) -> None:
         say(f"  cameras: {', '.join(s.cameras)}")
     if s.lights:
         say(f"  lights: {', '.join(s.lights)}")
-
-
-@click.command(
-    "validate", epilog="Example: suture validate build/model --json || echo 'asset is invalid'"
-)
-@click.argument("asset", type=click.Path(path_type=Path))
-@json_option
-@common
-def validate_cmd(asset: Path, as_json: bool) -> None:
-    """Run every USD validator and suture's primvar size checks; exit 1 when any fails."""
-    r = validate.validate_asset(asset)
-    if as_json:
-        emit_json(r.report())
-    else:
-        for line in r.errors:
-            click.echo(f"  {line}")
-        say(f"{r.file}: {'ok' if r.ok else 'FAILED'}")
-    if not r.ok:
-        raise ValidationFailed(f"{len(r.errors)} validation errors", r.file)
