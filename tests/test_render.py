@@ -142,7 +142,7 @@ def test_a_small_object_in_a_large_image_gets_passes(tmp_path):
     """Background samples agree with each other, so they interpolate for free: a small object in a
     large image is cheaper with passes, and pass control takes them."""
     a = _sphere_asset(tmp_path, "small", 0.05)
-    opts = dict(width=513, height=513, view="front", distance=3.0, shadow_samples=16, ao_samples=16)
+    opts = dict(width=513, height=513, view="front", distance=3.0, shadow_samples=64, ao_samples=64)
     ref = run(a, RenderOptions(**opts))
     ir = run(a, RenderOptions(mode="irender", **opts))
     assert ir.stats["passes"] >= 3, ir.stats["pass_control"]["reason"]
@@ -509,7 +509,7 @@ def _checker_plane(tmp_path, n: int):
 
 
 def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
-    """A pyramid first rasterizes every textured look's charts (about 1.5 ray-equivalents a texel):
+    """A pyramid first rasterizes every textured look's charts (about 3.75 ray-equivalents a texel):
     pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
     on a small render keeps the reference, which never builds it."""
     from suture.pipeline.render.irender import CHART_TEXEL, MARGIN, decide, pyramid_floor

@@ -63,20 +63,21 @@ def prepare(src, out: Path, cluster: bool = True) -> Path:
 
 
 def raw_rate(asset: Path, opts) -> dict:
-    """Rays per CPU-second: the reference end to end (1 and 2 threads; rays over the render phase's
-    process CPU time), and raw queries on the same rays, one thread, best of 3, in one run: embreex
+    """Rays per CPU-second: the reference end to end (1 and 2 threads; rays over the process CPU time
+    of a render and its shading, the scene loaded and its BVH built before), and raw queries on the same rays, one thread, best of 3, in one run: embreex
     (one call per 65536-ray batch) against the native Embree scene (16-ray packets for the primary
     rays, 256-ray streams for the AO rays)."""
     from suture import _native
     from suture.pipeline.core.raytrace import build_embree, intersect_rays, occluded_rays
-    from suture.pipeline.render.stage import make_evaluator, run
+    from suture.pipeline.render.stage import load_scene, make_evaluator, run
 
     out = {}
+    loaded = load_scene(asset)
+    run(asset, opts, loaded=loaded)  # the BVH, built once
     for threads in (1, 2):
         c = time.process_time()
-        r = run(asset, replace(opts, threads=threads))
-        cpu = time.process_time() - c - r.stats["seconds"]["load"] - r.stats["seconds"]["shade"]
-        out[f"reference {threads}"] = r.stats["rays"]["total"] / max(cpu, 1e-9)
+        r = run(asset, replace(opts, threads=threads), loaded=loaded)
+        out[f"reference {threads}"] = r.stats["rays"]["total"] / (time.process_time() - c)
     ev, scene, _ = make_evaluator(asset, replace(opts, threads=1))
     jj, ii = np.mgrid[0 : opts.height, 0 : opts.width]
     rec = ev.probe(ii.ravel(), jj.ravel())
@@ -263,6 +264,73 @@ def pass_control_sweep(work: Path) -> None:
     )
 
 
+def hair_like(strands: int = 600, seed: int = 7):
+    """A head-sized sphere with thin curled strands (triangular prisms, 12 segments each) standing on
+    it: detail finer than I-Render's coarse passes, inside clusters."""
+    import trimesh
+    from suture.pipeline.core.model import Asset, Mesh
+
+    rng = np.random.default_rng(seed)
+    head = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    pts, tris = [np.asarray(head.vertices)], [np.asarray(head.faces)]
+    base = len(pts[0])
+    roots = rng.normal(size=(strands, 3))
+    roots /= np.linalg.norm(roots, axis=1, keepdims=True)
+    roots = roots[roots[:, 1] > -0.2]  # a scalp, not a beard
+    seg, width = 12, 0.012
+    for r in roots:
+        side = np.cross(r, [0.3, 1.0, 0.1])
+        side /= np.linalg.norm(side)
+        up = np.cross(r, side)
+        t = np.linspace(0, 1, seg + 1)[:, None]
+        curl = 0.08 * (np.sin(9 * t + rng.uniform(0, 6)) * side + np.cos(9 * t) * up)
+        axis = r * (1.0 + 0.35 * t) + curl
+        ring = np.stack(
+            [axis + width * np.cos(a) * side + width * np.sin(a) * up for a in (0, 2.1, 4.2)], 1
+        )
+        pts.append(ring.reshape(-1, 3))
+        k = np.arange(seg)[:, None] * 3 + base
+        for a in range(3):
+            b = (a + 1) % 3
+            tris.append(np.c_[k + a, k + b, k + 3 + b])
+            tris.append(np.c_[k + a, k + 3 + b, k + 3 + a])
+        base += ring.size // 3
+    mesh = Mesh("hair", np.concatenate(pts), np.concatenate(tris).astype(np.int32))
+    return Asset(name="hair", meshes=[mesh])
+
+
+def detail_scenes(work: Path, size: int, samples: int) -> None:
+    """Worst 16x16 tile and mean FLIP of I-Render (--passes auto) with the geometry check and with the
+    thesis' criteria alone, on a hair-like mesh (clustered) and the tests' relief (a crease and a crack
+    in one cluster), close views."""
+    import importlib.util
+
+    from suture.pipeline.render.output import metrics
+    from suture.pipeline.render.stage import RenderOptions, run
+
+    spec = importlib.util.spec_from_file_location(
+        "test_render", HERE.parents[2] / "tests" / "test_render.py"
+    )
+    tests = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tests)
+    (work / "relief").mkdir(exist_ok=True)
+    scenes = [("hair-like strands", prepare(hair_like(), work / "hair"), "front", 0.8),
+              ("relief (crease, crack)", tests._relief_asset(work / "relief"), "front", 1.0)]  # fmt: skip
+    for name, asset, view, dist in scenes:
+        opts = RenderOptions(width=size, height=size, view=view, distance=dist, shadow_samples=samples, ao_samples=samples)  # fmt: skip
+        ref = run(asset, opts)
+        ir = run(asset, replace(opts, mode="irender"))
+        with thesis_criteria_only():
+            plain = run(asset, replace(opts, mode="irender"))
+        row = []
+        for label, r in (("with the geometry check", ir), ("thesis' criteria alone", plain)):
+            m = metrics(ref.image, r.image)
+            t = ref.stats["seconds"]["render"] / r.stats["seconds"]["render"]
+            row.append(f"{label}: worst tile {m['worst_tile_flip']:.4f}, mean FLIP {m['mean_flip']:.4f}, "
+                       f"{r.stats['passes']} passes, evaluated {r.stats['evaluated_fraction']:.1%}, {t:.2f}x")  # fmt: skip
+        print(f"  {name} ({len(ref.scene.tri)} triangles): " + "; ".join(row))
+
+
 @contextmanager
 def thesis_criteria_only():
     """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check."""
@@ -301,6 +369,8 @@ def main() -> None:
             "pass control on small scenes, whole processes (reference / I-Render, passes chosen):"
         )
         pass_control_sweep(work)
+    print("fine geometric detail inside clusters (render phase):")
+    detail_scenes(work, args.size, args.samples)
     subjects = []
     cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if cesium.is_file():

@@ -21,12 +21,17 @@ from suture.pipeline.render.trace import Evaluator, Samples
 MAX_PASSES = 5  # the thesis: more than 5 passes blur and swim
 KEY_STRIDE = 65536
 # Pass-control costs in ray-equivalents (a least-squares fit of render times of CesiumMan's three bench
-# views and a small sphere, at 1 to 5 passes, on this machine; one ray-equivalent is about 0.1 us):
-BOOKKEEPING = 0.4  # classifying and averaging one pyramid sample (native upsample)
-EVAL_OVERHEAD = 4.0  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
-REFERENCE_OVERHEAD = 0.7  # a reference pixel beyond its rays (one batch)
-PASS_COST = 20000.0  # one pass's fixed overhead
-CHART_TEXEL = 1.5  # building the chart check, per texel of the textured looks (once per scene)
+# views and a small sphere, at 1 to 5 passes, when rays went through embreex at about 0.1 us each; the
+# native Embree streams cast them 2.5x faster, so the costs of everything but rays are 2.5x as many
+# ray-equivalents as fitted):
+RAY_SPEEDUP = 2.5  # native Embree's rays per CPU-second over embreex's (render bench, same rays)
+BOOKKEEPING = 0.4 * RAY_SPEEDUP  # classifying and averaging one pyramid sample (native upsample)
+EVAL_OVERHEAD = (
+    4.0 * RAY_SPEEDUP
+)  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
+REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
+PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
+CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
 # by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
