@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from suture.pipeline import export, seams
 from suture.pipeline.core.images import read_image
+from suture.pipeline.core.model import Indexed
 from suture.pipeline.core.sampling import bilinear
 from suture.pipeline.seams.texels import dilate, sample_points
 
-from tests.atlases import AtlasSpec, atlas_asset
+from tests.atlases import AtlasSpec, atlas_asset, grid_atlas
 
 
 def _per_edge_max(cmap, texture) -> np.ndarray:
@@ -121,3 +122,33 @@ def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
     assert run("seams", "bake", a).code == 2  # bake.usda exists, no --force
     assert run("seams", "bake", a, "--force").code == 0  # from the artist's texture again
     assert np.array_equal(read_image(a / "textures" / "atlas_baked.png"), baked)
+
+
+def test_mirror_fix_grows_the_atlas_when_the_new_half_is_full():
+    """Fourteen charts stacked on one chart's texels do not fit the new half's 64 rows: the bijective
+    atlas grows taller instead of failing, and every moved chart reads its old colours."""
+    from suture.pipeline.core.topology import chart_ids
+    from suture.pipeline.seams.mirrorfix import bijective_atlas
+
+    mesh, img = grid_atlas(AtlasSpec(charts=16, size=64, gutter=1.0))
+    uv = mesh.uv_sets["st"]
+    _, labels = chart_ids(mesh, uv)
+    st = uv.corners().reshape(-1, 3, 2).copy()
+    centre = [st[labels == c].reshape(-1, 2).mean(0) for c in range(labels.max() + 1)]
+    for c in range(1, labels.max() + 1):
+        st[labels == c] += centre[0] - centre[c]  # onto chart 0's texels
+    mesh.uv_sets["st"] = Indexed.from_corners(st.reshape(-1, 2))
+    _, labels = chart_ids(mesh, mesh.uv_sets["st"])
+    overlaps = seams.overlapping_charts(mesh.uv_sets["st"].corners(), labels, 1 / 64)
+    n = labels.max() + 1
+    assert n == 15 and len({c for pair in overlaps for c in pair}) == n
+    atlas = bijective_atlas(mesh, "st", img.astype(np.float32) / 255, overlaps)
+    assert atlas.moved == list(range(1, n))
+    assert atlas.texture.shape[1] == 128 and atlas.texture.shape[0] > 64  # grown
+    new = atlas.uv.corners()
+    assert seams.overlapping_charts(new, labels, 1 / 128) == {}
+    inner = st.reshape(-1, 3, 2).mean(1)  # triangle centroids, before and after
+    moved = atlas.uv.corners().reshape(-1, 3, 2).mean(1)
+    np.testing.assert_allclose(
+        bilinear(atlas.texture, moved), bilinear(img.astype(np.float32) / 255, inner), atol=1e-6
+    )
