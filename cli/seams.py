@@ -160,18 +160,34 @@ def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: 
 )  # fmt: skip
 @mesh_option
 @border_option
+@click.option(
+    "--allow-chart-edits", is_flag=True,
+    help="Also solve the chart texels that bilinear lookups on seams read (the least change in least "
+    "squares), for atlases whose charts touch with no gutter; by default chart texels are untouched.",
+)  # fmt: skip
 @force_option
 @common
-def bake_cmd(asset: Path, out: Path | None, mesh: str | None, border: int, force: bool) -> None:
+def bake_cmd(
+    asset: Path, out: Path | None, mesh: str | None, border: int, allow_chart_edits: bool,
+    force: bool,
+) -> None:  # fmt: skip
     """Write seam-aware padded copies of base-colour textures, each once for every mesh reading it:
     gutter texels filled from the twin chart and solved so plain bilinear filtering agrees across
-    seams; chart texels are untouched."""
+    seams; chart texels are untouched unless --allow-chart-edits."""
+    opts = BakeOptions(mesh, border, force, allow_chart_edits)
     with progress_for("seams bake") as progress:
-        r = bake_asset(asset, out, BakeOptions(mesh, border, force), progress)
+        r = bake_asset(asset, out, opts, progress)
     for t in r.textures:
+        e = t.chart_edits
+        edits = (
+            f"; {e.changed} of {e.texels} chart texels changed, by up to {e.max:.1f}/255 "
+            f"({e.rms:.2f} RMS)"
+            if allow_chart_edits
+            else ""
+        )
         say(
             f"wrote {t.output} ({t.size[0]}x{t.size[1]}, {len(t.meshes)} mesh{'es' if len(t.meshes) > 1 else ''}, "
-            f"{t.border_texels} border texels from twin charts)"
+            f"{t.border_texels} border texels from twin charts{edits})"
         )
     if out is None:
         say(f"wrote {r.output} (materials read the baked textures)")

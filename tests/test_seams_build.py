@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -437,3 +439,53 @@ def test_build_on_corpus_assets(corpus, tmp_path, run):
     assert r.code == 0, r.err
     warnings = json.loads(r.out)["maps"][0]["warnings"]
     assert sum("lies outside the unit UV square" in w for w in warnings) == 4
+
+
+def _bake_errors(run, asset: Path, out: Path, *flags: str) -> tuple[dict, np.ndarray, object]:
+    """(plain bilinear's cross-seam report on the baked texture, the baked texture, the map)."""
+    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.sampling import bilinear
+
+    r = run("seams", "bake", asset, "-o", out, *flags)
+    assert r.code == 0, r.err
+    cmap = seams.ContinuityMap.load(asset)
+    baked = read_image(out)
+    report = seams.discontinuity(
+        lambda uv: bilinear(baked, uv, cmap.wrap), cmap.pairs, cmap.width, cmap.height
+    )
+    return report, baked, cmap
+
+
+def test_allow_chart_edits_closes_seams_of_touching_charts(corpus, tmp_path, run):
+    """CesiumMan's charts touch with no gutter: the default bake changes no chart texel and cannot
+    close its seams; --allow-chart-edits solves the chart texels the seams read and reaches 0.5/255,
+    saying how many it changed and by how much."""
+    a = tmp_path / "man"
+    man = corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
+    assert run("ingest", man, "-o", a).code == 0
+    plain, baked, cmap = _bake_errors(run, a, tmp_path / "plain.png")
+    assert np.array_equal(baked[cmap.inside], cmap.texture[cmap.inside])  # 0 chart texels changed
+    assert plain["rms"] > 10
+    r = run("seams", "bake", a, "-o", tmp_path / "edit.png", "--allow-chart-edits")
+    assert r.code == 0, r.err
+    m = re.search(r"; (\d+) of (\d+) chart texels changed, by up to ([\d.]+)/255", r.out + r.err)
+    assert m, r.out + r.err
+    edited, baked, _ = _bake_errors(run, a, tmp_path / "edit.png", "--allow-chart-edits", "--force")
+    assert edited["rms"] <= 0.5, edited
+    changed = (np.abs(baked - cmap.texture).max(axis=2) > 0.5 / 255) & cmap.inside
+    # counted before 8-bit rounding: a change of just over half a step may round back
+    assert abs(int(changed.sum()) - int(m[1])) <= 0.02 * int(m[1]) and 0 < int(m[1]) <= int(m[2])
+    assert np.abs(baked - cmap.texture)[cmap.inside].max() * 255 == pytest.approx(
+        float(m[3]), abs=0.6
+    )  # the reported change, before 8-bit rounding
+
+
+def test_allow_chart_edits_on_the_gutterless_torus(fixtures, tmp_path, run):
+    """The torus fixture's xatlas charts are packed with hardly a gutter: chart edits close its seams
+    further than the gutter alone, and the default still keeps every chart texel."""
+    plain, baked, cmap = _bake_errors(run, fixtures / "torus.glb", tmp_path / "plain.png")
+    assert np.abs(baked[cmap.inside] - cmap.texture[cmap.inside]).max() < 1 / 255 + 1e-6
+    edited, _, _ = _bake_errors(
+        run, fixtures / "torus.glb", tmp_path / "edit.png", "--allow-chart-edits"
+    )
+    assert edited["rms"] <= 0.5 and edited["rms"] < plain["rms"], (edited, plain)

@@ -1,9 +1,13 @@
 """Seam-aware padding for engines that only filter bilinearly: gutter texels filled through the
 Traveler's Map from the twin chart (not by dilation), then solved in least squares so that plain
-bilinear lookups agree across every seam. Chart texels are never changed, so where charts are packed
-with no gutter between them the bake cannot close the seam (the continuity map sampler can)."""
+bilinear lookups agree across every seam. Chart texels are never changed by default, so where charts
+are packed with no gutter between them the bake cannot close the seam (the continuity map sampler
+can); ``edit_charts`` also solves the chart texels the seams' bilinear footprints read, for the
+least change from the artist's values that closes the seams (what seam erasure does)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from suture.pipeline.core.sampling import bilinear, bilinear_stencils
@@ -34,6 +38,16 @@ def bake(
     return out
 
 
+@dataclass(frozen=True)
+class ChartEdits:
+    """What ``bake_solved_edits`` did to chart texels (differences on 0..255, after the solve)."""
+
+    texels: int  # chart texels the solve was allowed to change
+    changed: int  # of them, how many changed by more than half an 8-bit step
+    max: float  # the largest change of any channel
+    rms: float  # RMS change over the changed texels' channels (0 when none changed)
+
+
 def bake_solved(
     texture: np.ndarray,
     pairs,
@@ -46,6 +60,26 @@ def bake_solved(
     filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
     instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``;
     ``in_place``: a float32 ``texture`` becomes the result (no second full-size copy)."""
+    return bake_solved_edits(texture, pairs, travelers, wrap, per_texel, in_place)[0]
+
+
+CHART_WEIGHT = 1e-2  # regularization of a chart texel toward the artist's value (gutter: LAM)
+LAM = 1e-2  # keeps texels the seams barely see close to their start values
+CLAMP_ROUNDS = 8  # solves at most, each holding the texels the last pushed out of 0..1 at 0 or 1
+
+
+def bake_solved_edits(
+    texture: np.ndarray,
+    pairs,
+    travelers: TravelersMap,
+    wrap=("repeat", "repeat"),
+    per_texel: int = 8,
+    in_place: bool = False,
+    edit_charts: bool = False,
+) -> tuple[np.ndarray, ChartEdits]:
+    """``bake_solved``; with ``edit_charts`` the chart texels that the seams' bilinear stencils read are
+    unknowns too, regularized toward their own values (CHART_WEIGHT), so charts packed with no gutter
+    still close their seams with the least change. Returns the image and what changed in charts."""
     import scipy.sparse as sp  # deferred: scipy.sparse costs 0.6 s of start-up
     import scipy.sparse.linalg as spla
 
@@ -53,22 +87,53 @@ def bake_solved(
     start = bake(texture, travelers, wrap, in_place=in_place)
     M, used = _seam_matrix(pairs, w, h, wrap, per_texel)
     fixed = travelers.inside.reshape(-1)[used]
+    if edit_charts:
+        weight = np.where(fixed, CHART_WEIGHT, LAM)
+        fixed = np.zeros_like(fixed)
+    else:
+        weight = np.full(len(used), LAM)
     free, known = np.flatnonzero(~fixed), np.flatnonzero(fixed)  # positions in ``used``
-    if not len(free):
-        return start
-    Mf, Mk = M[:, free], M[:, known]
-    del M
-    lam = 1e-2  # keeps texels the seams barely see close to their start values
-    A = (Mf.T @ Mf + lam**2 * sp.identity(len(free))).tocsc()
     flat = start.reshape(-1, start.shape[2])
+    in_chart = used[travelers.inside.reshape(-1)[used]] if edit_charts else np.zeros(0, np.int64)
+    before = flat[in_chart].copy()
+    if not len(free):
+        return start, ChartEdits(0, 0, 0.0, 0.0)
     values = flat[used].astype(np.float64)
-    rhs = [Mf.T @ -(Mk @ values[known, c]) + lam**2 * values[free, c] for c in range(flat.shape[1])]
-    del Mf, Mk, values  # before the factorization, the largest allocation
-    solve = spla.factorized(A)
-    out = np.stack([solve(b) for b in rhs], 1)
+    lo, hi = 0.0, 1.0
+    # with chart edits, texels the solve pushes out of 0..1 are clamped and held there, then the rest
+    # solved again (the gutter's few overshoots are just clipped)
+    for _ in range(CLAMP_ROUNDS if edit_charts else 1):
+        Mf, Mk = M[:, free], M[:, known]
+        reg = sp.diags(weight[free] ** 2)
+        A = (Mf.T @ Mf + reg).tocsc()
+        rhs = [
+            Mf.T @ -(Mk @ values[known, c]) + reg @ values[free, c] for c in range(flat.shape[1])
+        ]
+        del Mf, Mk  # before the factorization, the largest allocation
+        out = np.stack([spla.factorized(A)(b) for b in rhs], 1)
+        del A, rhs
+        off = ((out < lo - 1e-6) | (out > hi + 1e-6)).any(axis=1)
+        values[free] = np.clip(out, lo, hi)
+        if not off.any():
+            break
+        known = np.sort(np.concatenate([known, free[off]]))
+        free = free[~off]
+    del M
     np.clip(start, 0.0, 1.0, out=start)
-    flat[used[free]] = np.clip(out, 0.0, 1.0)
-    return start
+    flat[used] = values.astype(np.float32)
+    return start, _chart_edits(before, flat[in_chart])
+
+
+def _chart_edits(before: np.ndarray, after: np.ndarray) -> ChartEdits:
+    if not len(before):
+        return ChartEdits(0, 0, 0.0, 0.0)
+    d = np.abs(after.astype(np.float64) - before) * 255.0
+    changed = (d > 0.5).any(axis=1)
+    rms = float(np.sqrt((d[changed] ** 2).mean())) if changed.any() else 0.0
+    return ChartEdits(
+        texels=len(before), changed=int(changed.sum()), max=round(float(d.max()), 4),
+        rms=round(rms, 4),
+    )  # fmt: skip
 
 
 def _seam_matrix(pairs, w: int, h: int, wrap, per_texel: int, chunk: int = 1 << 18):

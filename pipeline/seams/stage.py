@@ -22,7 +22,7 @@ from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.core.usd_write import write_uv_set
-from suture.pipeline.seams.bake import bake_solved
+from suture.pipeline.seams.bake import ChartEdits, bake_solved_edits
 from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts
@@ -377,6 +377,7 @@ class BakeOptions:
     mesh: str | None = None  # prim path of the textured mesh (optional when there is one)
     border: int = 2
     force: bool = False
+    allow_chart_edits: bool = False  # also solve the chart texels seams read (least change)
 
     def __post_init__(self) -> None:
         _check_border("BakeOptions", self.border)
@@ -391,6 +392,7 @@ class BakedTexture:
     size: tuple[int, int]
     meshes: tuple[str, ...]
     border_texels: int  # security-border texels filled from twin charts
+    chart_edits: ChartEdits = ChartEdits(0, 0, 0.0, 0.0)  # what --allow-chart-edits changed
 
 
 @dataclass(frozen=True)
@@ -463,15 +465,16 @@ def bake_asset(
         tm = build_shared_travelers(meshes, w, h, "st", options.border)  # all the bake needs
         ref = asset.materials[meshes[0].material].base_color
         step(3 * k + 1, n, f"{label}least-squares solve")
-        img = bake_solved(
-            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True
-        )
+        img, edits = bake_solved_edits(
+            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
+            edit_charts=options.allow_chart_edits,
+        )  # fmt: skip
         step(3 * k + 2, n, f"{label}writing")
         write_image(target, img, _image_format(target))
         del img
         baked.append(BakedTexture(
             texture=tex.name, output=target, size=(w, h), meshes=tuple(m.path or m.name for m in meshes),
-            border_texels=int((tm.seam >= 0).sum()),
+            border_texels=int((tm.seam >= 0).sum()), chart_edits=edits,
         ))  # fmt: skip
     output = out
     if out is None:
