@@ -41,6 +41,7 @@ COMMANDS = {
     "cage": "suture.cli.cage:cage_group",
     "demo": "suture.cli.demo:demo_cmd",
     "build": "suture.cli.build:build_cmd",
+    "view": "suture.cli.view:view_cmd",
 }
 
 

@@ -1,0 +1,187 @@
+// Sewing the Seams' sampler (thesis Algorithm 1) in GLSL ES 3.00: the port of suture's CPU sampler
+// (native/sewing.cpp, sew_sample) over the textures of schemas/continuity_map_gpu.md. Bilinear inside
+// charts; in cells that list sewing triangles, the barycentric blend of the triangle holding the point
+// (the nearest seam pair's shared triangles, off the seam then its chart's other shared triangles, then
+// the non-shared ones); near a seam where no triangle holds the point, the mean of both seam
+// instances' bilinear values over their own charts' texels.
+precision highp float;
+precision highp int;
+precision highp sampler2D;
+precision highp isampler2D;
+
+uniform sampler2D sewTexture;  // the base colour, RGBA8, row 0 = the image's top row, texelFetch only
+uniform isampler2D sewCells;   // (W + 1) x (H + 1): start, count, quadrant bits
+uniform isampler2D sewEntries;
+uniform sampler2D sewPositions;  // 2 texels per triangle copy: (ax, ay, bx, by), (cx, cy, -, -)
+uniform isampler2D sewTriangles;  // texel 0, texel 1, texel 2, seam pair
+uniform sampler2D sewInstances;   // 3 texels per seam instance: segment, to-twin rows 0 and 1
+uniform isampler2D sewInstanceChart;
+uniform isampler2D sewChart;  // W x H chart id of each texel, -1 outside
+uniform isampler2D sewNsTriangles;
+uniform isampler2D sewNsStart;
+uniform isampler2D sewNsRows;  // texel, float bits of the weight
+uniform ivec2 sewSize;
+uniform ivec2 sewWrap;  // 0 repeat, 1 clamp, 2 mirror
+uniform int sewT;       // shared triangles
+uniform int sewLine;    // texels per row of the linear textures
+uniform float sewBand;
+
+// float32 counterparts of the CPU's double-precision tolerances (in pixels)
+const float SEW_REACH = 1e-4;  // a point this close outside a triangle is in it
+const float SEW_ON = 1e-4;     // a point this close to its nearest seam is on it
+
+ivec2 sewAt(int i) { return ivec2(i % sewLine, i / sewLine); }
+
+int sewWrapIndex(int i, int n, int mode) {
+  if (mode == 1) return clamp(i, 0, n - 1);
+  if (mode == 2) {
+    int period = 2 * n, k = ((i % period) + period) % period;
+    return k >= n ? period - 1 - k : k;
+  }
+  return ((i % n) + n) % n;
+}
+
+vec4 sewTexel(int index) { return texelFetch(sewTexture, ivec2(index % sewSize.x, index / sewSize.x), 0); }
+
+vec4 sewBilinear(vec2 uv) {
+  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  float x0 = floor(x), y0 = floor(y), fx = x - x0, fy = y - y0;
+  int xa = sewWrapIndex(int(x0), sewSize.x, sewWrap.x), xb = sewWrapIndex(int(x0) + 1, sewSize.x, sewWrap.x);
+  int ya = sewWrapIndex(int(y0), sewSize.y, sewWrap.y), yb = sewWrapIndex(int(y0) + 1, sewSize.y, sewWrap.y);
+  vec4 top = texelFetch(sewTexture, ivec2(xa, ya), 0) * (1.0 - fx) + texelFetch(sewTexture, ivec2(xb, ya), 0) * fx;
+  vec4 bottom = texelFetch(sewTexture, ivec2(xa, yb), 0) * (1.0 - fx) + texelFetch(sewTexture, ivec2(xb, yb), 0) * fx;
+  return top * (1.0 - fy) + bottom * fy;
+}
+
+// Bilinear over the corners whose texel is in chart `id` only (weights renormalized); false when none is.
+bool sewChartBilinear(int id, vec2 uv, out vec4 o) {
+  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  float x0 = floor(x), y0 = floor(y), fx = x - x0, fy = y - y0;
+  o = vec4(0.0);
+  float total = 0.0;
+  for (int b = 0; b < 2; ++b)
+    for (int a = 0; a < 2; ++a) {
+      ivec2 t = ivec2(sewWrapIndex(int(x0) + a, sewSize.x, sewWrap.x), sewWrapIndex(int(y0) + b, sewSize.y, sewWrap.y));
+      if (texelFetch(sewChart, t, 0).r != id) continue;
+      float wgt = (a == 1 ? fx : 1.0 - fx) * (b == 1 ? fy : 1.0 - fy);
+      total += wgt;
+      o += wgt * texelFetch(sewTexture, t, 0);
+    }
+  if (total <= 1e-12) return false;
+  o /= total;
+  return true;
+}
+
+float sewSegDist(vec4 s, vec2 p) {
+  vec2 d = s.zw - s.xy;
+  float l2 = dot(d, d);
+  float t = l2 > 0.0 ? clamp(dot(p - s.xy, d) / l2, 0.0, 1.0) : 0.0;
+  return length(p - (s.xy + t * d));
+}
+
+int sewPair(int t) { return texelFetch(sewTriangles, sewAt(t), 0).w; }
+int sewInstChart(int inst) { return texelFetch(sewInstanceChart, sewAt(inst), 0).r; }
+
+// The filtered value at uv (st, v up); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
+// of both instances, 4 bilinear in a listed cell (numbered as the CPU sampler's explain output).
+vec4 sewSample(vec2 uv, out int way) {
+  way = 0;
+  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  float fi = floor(x), fj = floor(y);
+  if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return sewBilinear(uv);
+  ivec4 cell = texelFetch(sewCells, ivec2(int(fi) + 1, int(fj) + 1), 0);
+  int start = cell.x, count = cell.y;
+  if (count <= 0) return sewBilinear(uv);
+  way = 4;
+  vec2 p = vec2(x + 0.5, y + 0.5);
+  int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
+  bool search = ((cell.z >> bit) & 1) != 0;
+  // the nearest seam instance among the listed ones decides (ties: the lower pair)
+  float near = 3.0e38;
+  int nearPair = -1, nearSide = 0;
+  for (int k = 0; k < count; ++k) {
+    int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
+    if (e >= 0 && (e >> 1) >= sewT) continue;
+    int inst = e >= 0 ? 2 * sewPair(e >> 1) + (e & 1) : -e - 1;
+    int side = inst & 1, pr = inst >> 1;
+    float d = sewSegDist(texelFetch(sewInstances, sewAt(3 * inst), 0), p);
+    if (d < near || (d == near && (pr < nearPair || (pr == nearPair && side < nearSide)))) {
+      near = d;
+      nearPair = pr;
+      nearSide = side;
+    }
+  }
+  int hit = -1, nsHit = -1;
+  vec3 hb = vec3(0.0);
+  int nearChart = nearPair >= 0 ? sewInstChart(2 * nearPair + nearSide) : -1;
+  for (int round = 0; search && round < 3 && hit < 0 && nsHit < 0; ++round) {
+    if (round == 1 && near <= SEW_ON) continue;
+    for (int k = 0; k < count && hit < 0 && nsHit < 0; ++k) {
+      int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
+      if (e < 0) continue;
+      int t = e >> 1, side = e & 1, copy;
+      if (t >= sewT) {
+        if (round != 2) continue;
+        copy = t + sewT;
+      } else {
+        int pt = sewPair(t);
+        bool nearest = pt == nearPair && side == nearSide;
+        if (round == 2 || (round == 0) != nearest || (round == 1 && sewInstChart(2 * pt + side) != nearChart)) continue;
+        copy = e;
+      }
+      vec4 P0 = texelFetch(sewPositions, sewAt(2 * copy), 0);
+      vec2 c = texelFetch(sewPositions, sewAt(2 * copy + 1), 0).xy;
+      vec2 a = P0.xy, b = P0.zw;
+      float det = (b.y - c.y) * (a.x - c.x) + (c.x - b.x) * (a.y - c.y);
+      if (abs(det) < 1e-30) continue;
+      float b0 = ((b.y - c.y) * (p.x - c.x) + (c.x - b.x) * (p.y - c.y)) / det;
+      float b1 = ((c.y - a.y) * (p.x - c.x) + (a.x - c.x) * (p.y - c.y)) / det;
+      float b2 = 1.0 - b0 - b1;
+      float reach = -SEW_REACH / abs(det);  // a distance tolerance: slivers keep their points
+      if (b0 >= reach * length(b - c) && b1 >= reach * length(a - c) && b2 >= reach * length(a - b)) {
+        if (t >= sewT) {
+          nsHit = t - sewT;
+          way = 2;
+        } else {
+          hit = t;
+          way = 1;
+        }
+        hb = vec3(b0, b1, b2);
+      }
+    }
+  }
+  if (nsHit >= 0) {
+    ivec4 tv = texelFetch(sewNsTriangles, sewAt(nsHit), 0);
+    vec4 val = vec4(0.0);
+    for (int m = 0; m < 3; ++m) {
+      int v = m == 0 ? tv.x : (m == 1 ? tv.y : tv.z);
+      int r0 = texelFetch(sewNsStart, sewAt(v), 0).r, r1 = texelFetch(sewNsStart, sewAt(v + 1), 0).r;
+      for (int r = r0; r < r1; ++r) {
+        ivec2 row = texelFetch(sewNsRows, sewAt(r), 0).rg;
+        val += hb[m] * intBitsToFloat(row.y) * sewTexel(row.x);
+      }
+    }
+    return val;
+  }
+  if (hit >= 0) {
+    ivec4 tv = texelFetch(sewTriangles, sewAt(hit), 0);
+    return hb.x * sewTexel(tv.x) + hb.y * sewTexel(tv.y) + hb.z * sewTexel(tv.z);
+  }
+  if (nearPair >= 0 && near <= sewBand) {
+    int inst = 2 * nearPair + nearSide;
+    vec4 r0 = texelFetch(sewInstances, sewAt(3 * inst + 1), 0), r1 = texelFetch(sewInstances, sewAt(3 * inst + 2), 0);
+    vec2 twin = vec2(dot(r0.xyz, vec3(p, 1.0)), dot(r1.xyz, vec3(p, 1.0)));
+    vec2 tuv = vec2(twin.x / float(sewSize.x), 1.0 - twin.y / float(sewSize.y));
+    int own = sewInstChart(inst), other = sewInstChart(2 * nearPair + 1 - nearSide);
+    vec4 v0, v1;
+    bool ok0 = sewChartBilinear(own, uv, v0), ok1 = sewChartBilinear(other, tuv, v1);
+    if (!ok0 && !ok1) {  // neither chart has a texel in reach (tiny charts): plain lookups
+      v0 = sewBilinear(uv);
+      v1 = sewBilinear(tuv);
+      ok0 = ok1 = true;
+    }
+    way = 3;
+    return ok0 && ok1 ? 0.5 * (v0 + v1) : (ok1 ? v1 : v0);
+  }
+  return sewBilinear(uv);
+}

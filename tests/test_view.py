@@ -1,0 +1,225 @@
+"""``suture view``: the page, and its GLSL continuity-map sampler checked against the CPU sampler in
+headless Chromium (Debian's, WebGL2 through SwiftShader)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import shutil
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+from suture.pipeline import ingest, seams, view
+from suture.pipeline.seams import sample_points
+
+CHROMIUM = shutil.which("chromium")
+DRIVER = shutil.which("chromedriver")
+browser_only = pytest.mark.skipif(
+    CHROMIUM is None or DRIVER is None, reason="needs Debian's chromium and chromium-driver"
+)
+
+
+@pytest.fixture(scope="module")
+def torus(tmp_path_factory):
+    """The torus fixture ingested, with its continuity map built (sidecars), and its page."""
+    from click.testing import CliRunner
+    from suture.cli.app import cli
+
+    fixtures_dir = Path(__file__).parent.parent / "fixtures"
+    root = tmp_path_factory.mktemp("view")
+    asset = root / "torus"
+    runner = CliRunner()
+    for args in (
+        ["ingest", str(fixtures_dir / "torus.glb"), "-o", str(asset)],
+        ["seams", "build", str(asset)],
+    ):
+        r = runner.invoke(cli, args)
+        assert r.exit_code == 0, r.output
+    page = root / "view.html"
+    r = runner.invoke(cli, ["view", str(asset), "-o", str(page), "--json"])
+    assert r.exit_code == 0, r.output
+    return asset, page, json.loads(r.output)
+
+
+@pytest.fixture(scope="module")
+def browser(torus):
+    """Headless Chromium on the torus page, with its console and network logged."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-dev-shm-usage",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--window-size=800,600",
+    ):
+        opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver.set_script_timeout(300)
+    try:
+        driver.get(torus[1].as_uri())
+        state = driver.execute_async_script(
+            "const done = arguments[0];"
+            "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
+            " done(document.body.dataset.ready); } }, 50);"
+        )
+        assert state == "1", driver.find_element("id", "status").text
+        yield driver
+    finally:
+        driver.quit()
+
+
+def test_view_writes_one_self_contained_page(torus, run):
+    import jsonschema
+    from suture.pipeline.core.schemas import load_json_schema
+
+    asset, page, rep = torus
+    jsonschema.validate(rep, load_json_schema("view"))
+    html = page.read_text(encoding="utf-8")
+    (m,) = rep["meshes"]
+    assert m["continuity_map"] == "sidecars" and m["texture"] == "torus_field.png"
+    assert rep["bytes"] == len(html.encode("utf-8"))
+    # nothing to fetch: no external script, stylesheet, image or URL
+    assert (
+        "<script src" not in html
+        and "<link" not in html
+        and "http://" not in html.split("suture-data")[0]
+    )
+    assert html.count("<script") == 2
+    assert run("view", asset, "-o", page).code == 2  # exists: --force replaces it
+    assert run("view", asset, "-o", page, "--force").code == 0
+    assert page.read_text(encoding="utf-8") == html  # same inputs, same bytes
+    r = run("view", asset)
+    assert r.code == 2 and "--serve" in r.err
+    r = run("view", asset.parent / "nope", "-o", asset.parent / "x.html")
+    assert r.code == 3 and "nope" in r.err and not (asset.parent / "x.html").exists()
+
+
+def test_serve_prints_a_local_url_that_answers_with_the_page(torus):
+    asset, page, _ = torus
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "suture.cli.main", "view", str(asset), "--serve"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline()
+        while line and "serving" not in line:
+            line = proc.stdout.readline()
+        url = line.split()[1]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=30) as resp:
+            assert resp.status == 200 and resp.read() == page.read_bytes()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _uv_probes(cmap: seams.ContinuityMap) -> np.ndarray:
+    """A grid of UVs, points on both instances of every seam and the seams' end points (chart corners)."""
+    g = (np.arange(96) + 0.37) / 96
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    p0, p1, _ = sample_points(cmap.pairs, cmap.width, cmap.height)
+    pr = cmap.pairs
+    corners = np.vstack([pr.a0, pr.b0, pr.a1, pr.b1])
+    texel = (np.arange(0, cmap.width, 7) + 0.5) / cmap.width  # texel centres and cell edges
+    exact = np.stack(np.meshgrid(texel, texel + 0.5 / cmap.width), -1).reshape(-1, 2)
+    return np.vstack([grid, p0, p1, corners, exact])
+
+
+@browser_only
+def test_gpu_continuity_map_equals_the_cpu_sampler(torus, browser):
+    asset, _, _ = torus
+    cmap = seams.ContinuityMap.load(asset)
+    uv = _uv_probes(cmap)
+    tex = view.rgba8(cmap.texture).astype(np.float32) / 255.0  # what the page uploads
+    # the CPU samples the exact points (on the seams, at the corners), the GPU their float32 nearest
+    cpu = cmap.sample(uv, tex)
+    gpu_uv = uv.astype(np.float32).reshape(-1).tolist()
+    gpu = np.array(
+        browser.execute_script("return window.suture.sampleUV(0, arguments[0]);", gpu_uv)
+    )
+    gpu = gpu.reshape(-1, 4)
+    err = np.abs(gpu - cpu).max(axis=1)
+    worst = int(err.argmax())
+    assert err.max() < 1e-3, (
+        f"{(err >= 1e-3).sum()} of {len(uv)} points differ; worst {err.max():.4f} at uv {uv[worst]} "
+        f"(filter {cmap.filters(uv[worst : worst + 1])[0]})"
+    )
+    # every branch of the sampler was exercised
+    assert set(np.unique(cmap.filters(uv))) >= {0, 1, 2, 3}
+    # plain bilinear is the same function as the CPU's outside listed cells, and differs near seams
+    plain = np.array(
+        browser.execute_script("return window.suture.sampleUV(0, arguments[0], true);", gpu_uv)
+    ).reshape(-1, 4)
+    assert np.abs(plain - cpu).max() > 0.05
+
+
+def _seam_points(asset: Path, cmap: seams.ContinuityMap):
+    mesh = ingest.load(asset).meshes[0]
+    p0, p1, edge = sample_points(cmap.pairs, cmap.width, cmap.height)
+    pr = cmap.pairs
+    t = np.linalg.norm(p0 - pr.a0[edge], axis=1) / np.linalg.norm(pr.b0 - pr.a0, axis=1)[edge]
+    a, b = mesh.points[pr.vertices[edge, 0]], mesh.points[pr.vertices[edge, 1]]
+    return (
+        (a + t[:, None] * (b - a)).astype(np.float32),
+        p0.astype(np.float32),
+        p1.astype(np.float32),
+    )
+
+
+@browser_only
+def test_screen_space_cross_seam_difference(torus, browser):
+    asset, _, _ = torus
+    cmap = seams.ContinuityMap.load(asset)
+    xyz, p0, p1 = _seam_points(asset, cmap)
+    diffs = {}
+    for mode in ("map", "plain"):
+        a, b = browser.execute_script(
+            "return window.suture.probe(0, arguments[0], arguments[1], arguments[2], arguments[3]);",
+            xyz.reshape(-1).tolist(),
+            p0.reshape(-1).tolist(),
+            p1.reshape(-1).tolist(),
+            mode,
+        )
+        a, b = (
+            np.frombuffer(base64.b64decode(s), np.uint8).reshape(-1, 4).astype(int) for s in (a, b)
+        )
+        covered = (a[:, 3] > 0) & (b[:, 3] > 0)
+        assert covered.sum() > 500  # the seams cover many pixels of the 256 x 256 view
+        diffs[mode] = np.abs(a[covered, :3] - b[covered, :3]).max(axis=1)
+    assert diffs["map"].max() <= 1  # within one 8-bit step
+    assert diffs["plain"].max() > 20 and (diffs["plain"] > 1).mean() > 0.1
+
+
+@browser_only
+def test_page_loads_without_console_errors_or_network_requests(torus, browser):
+    _, page, _ = torus
+    for mode in ("plain", "baked", "map"):
+        for overlay in ("clusters", "filter", "error", "colors", "none"):
+            browser.execute_script(
+                "window.suture.set('mode', arguments[0]); window.suture.set('overlay', arguments[1]);",
+                mode,
+                overlay,
+            )
+    browser.execute_script("window.suture.set('seams', true);")
+    logs = browser.get_log("browser")
+    bad = [e for e in logs if e["level"] in ("SEVERE", "WARNING")]
+    assert not bad, bad
+    requests = [
+        json.loads(e["message"])["message"]
+        for e in browser.get_log("performance")
+        if '"Network.requestWillBeSent"' in e["message"]
+    ]
+    urls = [r["params"]["request"]["url"] for r in requests]
+    assert urls and all(u == page.as_uri() for u in urls), urls
