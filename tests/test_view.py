@@ -18,9 +18,14 @@ from suture.pipeline.seams import sample_points
 
 CHROMIUM = shutil.which("chromium")
 DRIVER = shutil.which("chromedriver")
-browser_only = pytest.mark.skipif(
+_no_browser = pytest.mark.skipif(
     CHROMIUM is None or DRIVER is None, reason="needs Debian's chromium and chromium-driver"
 )
+
+
+def browser_only(test):
+    """Needs the browser; slow (SwiftShader: about 50 s for these tests together)."""
+    return pytest.mark.slow(_no_browser(test))
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +41,13 @@ def torus(tmp_path_factory):
     for args in (
         ["ingest", str(fixtures_dir / "torus.glb"), "-o", str(asset)],
         ["seams", "build", str(asset)],
+        [
+            "seams",
+            "bake",
+            str(asset),
+            "-o",
+            str(root / "baked" / "torus.png"),
+        ],  # as build lays it out
     ):
         r = runner.invoke(cli, args)
         assert r.exit_code == 0, r.output
@@ -87,6 +99,7 @@ def test_view_writes_one_self_contained_page(torus, run):
     html = page.read_text(encoding="utf-8")
     (m,) = rep["meshes"]
     assert m["continuity_map"] == "sidecars" and m["texture"] == "torus_field.png"
+    assert m["baked"] == str(asset.parent / "baked" / "torus.png")
     assert rep["bytes"] == len(html.encode("utf-8"))
     # nothing to fetch: no external script, stylesheet, image or URL
     assert (
@@ -184,7 +197,7 @@ def test_screen_space_cross_seam_difference(torus, browser):
     cmap = seams.ContinuityMap.load(asset)
     xyz, p0, p1 = _seam_points(asset, cmap)
     diffs = {}
-    for mode in ("map", "plain"):
+    for mode in ("map", "plain", "baked"):
         a, b = browser.execute_script(
             "return window.suture.probe(0, arguments[0], arguments[1], arguments[2], arguments[3]);",
             xyz.reshape(-1).tolist(),
@@ -200,18 +213,16 @@ def test_screen_space_cross_seam_difference(torus, browser):
         diffs[mode] = np.abs(a[covered, :3] - b[covered, :3]).max(axis=1)
     assert diffs["map"].max() <= 1  # within one 8-bit step
     assert diffs["plain"].max() > 20 and (diffs["plain"] > 1).mean() > 0.1
+    assert diffs["baked"].max() < diffs["plain"].max()  # the bake's padding helps plain bilinear
 
 
 @browser_only
 def test_page_loads_without_console_errors_or_network_requests(torus, browser):
     _, page, _ = torus
-    for mode in ("plain", "baked", "map"):
-        for overlay in ("clusters", "filter", "error", "colors", "none"):
-            browser.execute_script(
-                "window.suture.set('mode', arguments[0]); window.suture.set('overlay', arguments[1]);",
-                mode,
-                overlay,
-            )
+    for key, value in [("mode", m) for m in ("plain", "baked", "map")] + [
+        ("overlay", o) for o in ("clusters", "filter", "error", "colors", "none")
+    ]:
+        browser.execute_script("window.suture.set(arguments[0], arguments[1]);", key, value)
     browser.execute_script("window.suture.set('seams', true);")
     logs = browser.get_log("browser")
     bad = [e for e in logs if e["level"] in ("SEVERE", "WARNING")]
@@ -223,3 +234,26 @@ def test_page_loads_without_console_errors_or_network_requests(torus, browser):
     ]
     urls = [r["params"]["request"]["url"] for r in requests]
     assert urls and all(u == page.as_uri() for u in urls), urls
+
+
+@browser_only
+def test_untextured_asset_page_loads_clean(fixtures, tmp_path, run, browser):
+    page = tmp_path / "cube.html"
+    assert run("view", fixtures / "cube.stl", "-o", page).code == 0
+    browser.get_log("browser")
+    browser.get(page.as_uri())
+    state = browser.execute_async_script(
+        "const done = arguments[0];"
+        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
+        " done(document.body.dataset.ready); } }, 50);"
+    )
+    assert state == "1"
+    for mode in ("map", "plain"):
+        for overlay in ("error", "filter", "none"):
+            browser.execute_script(
+                "window.suture.set('mode', arguments[0]); window.suture.set('overlay', arguments[1]);",
+                mode,
+                overlay,
+            )
+    bad = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")]
+    assert not bad, bad

@@ -160,9 +160,10 @@ const UV_FRAGMENT = `
 ${SEWING}
 uniform sampler2D uvs;
 uniform bool plain;
+uniform int grid;  // > 0: sample the uv grid of the target's pixel centres instead of the uvs texture
 out vec4 fragColor;
 void main() {
-  vec2 uv = texelFetch(uvs, ivec2(gl_FragCoord.xy), 0).xy;
+  vec2 uv = grid > 0 ? gl_FragCoord.xy / float(grid) : texelFetch(uvs, ivec2(gl_FragCoord.xy), 0).xy;
   int way;
   fragColor = plain ? sewBilinear(uv) : sewSample(uv, way);
 }`;
@@ -309,7 +310,7 @@ async function main() {
       const uvTex = dataTexture(src, "float32", 4, w, h);
       quad.material = new THREE.RawShaderMaterial({
         glslVersion: THREE.GLSL3, vertexShader: "in vec3 position; void main() { gl_Position = vec4(position, 1.0); }",
-        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: uvTex }, plain: { value: plain } },
+        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: uvTex }, plain: { value: plain }, grid: { value: 0 } },
       });
       const target = new THREE.WebGLRenderTarget(w, h, { type: THREE.FloatType, format: THREE.RGBAFormat, depthBuffer: false });
       renderer.setRenderTarget(target);
@@ -357,6 +358,26 @@ async function main() {
       target.dispose(); material.dispose(); pts.dispose();
       void mesh;
       return shots;
+    },
+    // Mean milliseconds per full-screen UV-space pass over a size x size float target (every pixel
+    // samples map `index`: the continuity map, or with plain the shader's own bilinear).
+    passTime(index, plain, frames = 5, size = 1024) {
+      const material = new THREE.RawShaderMaterial({
+        glslVersion: THREE.GLSL3, vertexShader: "in vec3 position; void main() { gl_Position = vec4(position, 1.0); }",
+        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: null }, plain: { value: plain }, grid: { value: size } },
+      });
+      quad.material = material;
+      const target = new THREE.WebGLRenderTarget(size, size, { type: THREE.FloatType, format: THREE.RGBAFormat, depthBuffer: false });
+      const px = new Float32Array(4);
+      renderer.setRenderTarget(target);
+      const once = () => { renderer.render(quadScene, ortho); renderer.readRenderTargetPixels(target, 0, 0, 1, 1, px); };
+      once();
+      const t0 = performance.now();
+      for (let i = 0; i < frames; ++i) once();
+      const ms = (performance.now() - t0) / frames;
+      renderer.setRenderTarget(null);
+      target.dispose(); material.dispose();
+      return ms;
     },
     // Mean milliseconds per frame of `frames` renders of the whole view at size x size in `mode`.
     frameTime(mode, frames = 10, size = 1024) {
