@@ -257,3 +257,50 @@ def test_untextured_asset_page_loads_clean(fixtures, tmp_path, run, browser):
             )
     bad = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")]
     assert not bad, bad
+
+
+@browser_only
+def test_gpu_sampler_on_a_1024_atlas_follows_the_cpu_up_to_its_own_jumps(
+    corpus, tmp_path, run, browser
+):
+    """CesiumMan (1024x1024, 270 seam edges): the GPU's value is the CPU's within 1e-3, except within
+    float32 reach (2e-4 pixels) of a jump of the CPU sampler itself, where it is one of the values
+    beside the jump."""
+    glb = corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
+    if not glb.is_file():
+        pytest.skip("CesiumMan is not in the corpus")
+    asset, page = tmp_path / "cm", tmp_path / "cm.html"
+    for args in (
+        ("ingest", glb, "-o", asset),
+        ("seams", "build", asset),
+        ("view", asset, "-o", page),
+    ):
+        assert run(*args).code == 0
+    browser.get(page.as_uri())
+    state = browser.execute_async_script(
+        "const done = arguments[0];"
+        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
+        " done(document.body.dataset.ready); } }, 50);"
+    )
+    assert state == "1"
+    cmap = seams.ContinuityMap.load(asset)
+    uv = _uv_probes(cmap)
+    tex = view.rgba8(cmap.texture).astype(np.float32) / 255.0
+    cpu = cmap.sample(uv, tex)
+    gpu = np.array(
+        browser.execute_script(
+            "return window.suture.sampleUV(0, arguments[0]);",
+            uv.astype(np.float32).reshape(-1).tolist(),
+        )
+    ).reshape(-1, 4)
+    err = np.abs(gpu - cpu).max(axis=1)
+    off = np.flatnonzero(err >= 1e-3)
+    assert len(off) <= len(uv) // 5000, f"{len(off)} of {len(uv)} points differ"
+    r = 2e-4 / np.array([cmap.width, cmap.height])
+    for i in off:
+        near = (
+            uv[i]
+            + np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [-1, -1], [1, -1], [-1, 1]]) * r
+        )
+        jump = np.abs(cmap.sample(near, tex) - cpu[i]).max()
+        assert err[i] <= jump + 1e-3, (uv[i], err[i], jump)

@@ -132,7 +132,7 @@ def build_page(
             cmap = seams.ContinuityMap.load(path, mesh=mesh.path or mesh.name, uv_set=uv_set)
             packed = pack_map(cmap)
             packed["arrays"] = {
-                k: {"dtype": d, "components": c, "data": _blob(a)}
+                k: {"dtype": d, "components": c, "count": len(a), "data": _blob(a)}
                 for k, (d, c, a) in packed["arrays"].items()
             }
             own = cmap.source.name if cmap.source is not None else tex.name

@@ -26,9 +26,12 @@ uniform int sewT;       // shared triangles
 uniform int sewLine;    // texels per row of the linear textures
 uniform float sewBand;
 
-// float32 counterparts of the CPU's double-precision tolerances (in pixels)
-const float SEW_REACH = 1e-4;  // a point this close outside a triangle is in it
-const float SEW_ON = 1e-4;     // a point this close to its nearest seam is on it
+// The float32 counterpart of the CPU's double-precision tolerance (1e-7 pixels): 1e-4 pixels up to a
+// 1024-texel side (a float32 uv there is good to 6e-5 pixels), in proportion above. Tighter, points
+// on seam edges fall out of their triangles; looser, points just outside a non-shared triangle,
+// where the CPU takes the fallback mean, fall in (CesiumMan: 133 / 6 / 10 of 74,347 probes off by
+// more than 1e-3 at 3e-5 / 1e-4 / 4e-4 pixels).
+float sewTolerance() { return 1e-4 * max(1.0, float(max(sewSize.x, sewSize.y)) / 1024.0); }
 
 ivec2 sewAt(int i) { return ivec2(i % sewLine, i / sewLine); }
 
@@ -115,7 +118,7 @@ vec4 sewSample(vec2 uv, out int way) {
   vec3 hb = vec3(0.0);
   int nearChart = nearPair >= 0 ? sewInstChart(2 * nearPair + nearSide) : -1;
   for (int round = 0; search && round < 3 && hit < 0 && nsHit < 0; ++round) {
-    if (round == 1 && near <= SEW_ON) continue;
+    if (round == 1 && near <= sewTolerance()) continue;  // on the seam
     for (int k = 0; k < count && hit < 0 && nsHit < 0; ++k) {
       int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
       if (e < 0) continue;
@@ -137,7 +140,7 @@ vec4 sewSample(vec2 uv, out int way) {
       float b0 = ((b.y - c.y) * (p.x - c.x) + (c.x - b.x) * (p.y - c.y)) / det;
       float b1 = ((c.y - a.y) * (p.x - c.x) + (a.x - c.x) * (p.y - c.y)) / det;
       float b2 = 1.0 - b0 - b1;
-      float reach = -SEW_REACH / abs(det);  // a distance tolerance: slivers keep their points
+      float reach = -sewTolerance() / abs(det);  // a distance tolerance: slivers keep their points
       if (b0 >= reach * length(b - c) && b1 >= reach * length(a - c) && b2 >= reach * length(a - b)) {
         if (t >= sewT) {
           nsHit = t - sewT;

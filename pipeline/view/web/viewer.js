@@ -200,6 +200,13 @@ async function main() {
   const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1000);
   const controls = new OrbitControls(camera, canvas);
 
+  // every texture must fit the device: the cells texture is (W + 1) x (H + 1), a linear one `line` wide
+  const gl = renderer.getContext(), limit = gl.getParameter(gl.MAX_TEXTURE_SIZE);
+  for (const m of data.maps) {
+    const rows = Math.max(...Object.values(m.arrays).map((a) => Math.ceil(a.count / a.components / m.line)));
+    if (Math.max(m.width + 1, m.height + 1, rows) > limit)
+      throw new Error(`a ${m.width}x${m.height} continuity map needs textures over this device's ${limit} texels`);
+  }
   const images = await Promise.all(data.images.map((img) => inflate(img.data)));
   const maps = await Promise.all(data.maps.map((m) => mapUniforms(m, data.images[m.image], images[m.image])));
   const state = { mode: data.maps.length ? "map" : "plain", overlay: "none", lit: true, seams: false };
