@@ -117,6 +117,32 @@ def test_view_writes_one_self_contained_page(torus, run):
     assert r.code == 3 and "nope" in r.err and not (asset.parent / "x.html").exists()
 
 
+def _payload(page: Path) -> dict:
+    html = page.read_text(encoding="utf-8")
+    start = html.index('<script id="suture-data" type="application/json">') + len(
+        '<script id="suture-data" type="application/json">'
+    )
+    return json.loads(html[start : html.index("</script>", start)])
+
+
+def test_bake_layer_gives_the_baked_switch_and_keeps_the_artists_texture_for_plain(
+    torus, tmp_path, run
+):
+    asset = tmp_path / "torus"
+    shutil.copytree(torus[0], asset)
+    assert run("seams", "bake", asset).code == 0  # ASSET/textures/torus_field_baked.png + bake.usda
+    page = tmp_path / "v.html"
+    r = run("view", asset, "-o", page, "--json")
+    assert r.code == 0, r.err
+    (m,) = json.loads(r.out)["meshes"]
+    assert m["baked"] == str(asset / "textures" / "torus_field_baked.png")
+    data = _payload(page)
+    (mesh,) = data["meshes"]
+    names = [img["name"] for img in data["images"]]
+    assert names[mesh["baked"]] == "torus_field_baked.png"
+    assert mesh["image"] == data["maps"][0]["image"] != mesh["baked"]  # plain: the artist's texture
+
+
 def test_serve_prints_a_local_url_that_answers_with_the_page(torus):
     asset, page, _ = torus
     proc = subprocess.Popen(

@@ -21,6 +21,7 @@ from suture.pipeline.view.pack import pack_map
 
 BUNDLE = Path(__file__).parent / "data" / "viewer.bundle.js"
 WRAP = {"repeat": 0, "clamp": 1, "mirror": 2}
+BAKED_SUFFIX = "_baked"  # seams bake's ASSET/textures/STEM_baked.png, which bake.usda binds
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,6 @@ def build_page(
         if ref is not None and id(mesh) in textured:
             tex = asset.textures[ref.texture]
             tex_name = tex.name
-            entry["image"] = images.add(tex.name, read_texture(tex))
             entry["wrap"] = [WRAP.get(ref.sampler.wrap_s, 0), WRAP.get(ref.sampler.wrap_t, 0)]
             cmap = seams.ContinuityMap.load(path, mesh=mesh.path or mesh.name, uv_set=uv_set)
             packed = pack_map(cmap)
@@ -142,9 +142,16 @@ def build_page(
             maps.append(packed)
             entry["seams"] = _blob(seam_lines(asset, mesh, cmap))
             how = "sidecars" if cmap.source is not None else "built"
-            if baked is not None:
-                candidate = baked / f"{mesh.name}.png"
-                if candidate.is_file():
+            if cmap.source is not None and Path(tex.name).stem.endswith(BAKED_SUFFIX):
+                # seams bake rebound the material (bake.usda): plain shows the artist's texture
+                # the map was built for, the baked switch the material's
+                entry["image"] = packed["image"]
+                entry["baked"] = images.add(tex.name, read_texture(tex))
+                baked_path = str(tex.path)
+            else:
+                entry["image"] = images.add(tex.name, read_texture(tex))
+                candidate = baked / f"{mesh.name}.png" if baked is not None else None
+                if candidate is not None and candidate.is_file():
                     img = read_image(candidate)
                     if img.shape[:2] == cmap.texture.shape[:2]:
                         entry["baked"] = images.add(str(candidate), img)
