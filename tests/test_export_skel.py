@@ -15,7 +15,7 @@ from suture.pipeline import ingest
 from suture.pipeline.export import WriteOptions
 from suture.pipeline.export.stage import ExportOptions, export_file
 from suture.pipeline.ingest.stage import IngestOptions, ingest_file
-from suture.pipeline.validate import validate_asset
+from suture.pipeline.validate.stage import validate_asset
 
 from tests.evaluate import (
     GltfBuilder,

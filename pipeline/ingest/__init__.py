@@ -13,6 +13,7 @@ from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.ingest.gltf import read_gltf
+from suture.pipeline.ingest.gltf_json import read_document
 from suture.pipeline.ingest.obj import read_obj
 from suture.pipeline.ingest.options import ReadOptions
 from suture.pipeline.ingest.ply import read_ply
@@ -67,4 +68,4 @@ def _read(p: Path, options: ReadOptions) -> Asset:
     )
 
 
-__all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load"]
+__all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load", "read_document"]

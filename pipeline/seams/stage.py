@@ -27,7 +27,7 @@ from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts
 from suture.pipeline.seams.sewing import ContinuityMap, textured_mesh
-from suture.pipeline.seams.sidecar import VERSION, sidecar_names, write_sidecars
+from suture.pipeline.seams.sidecar import VERSION, sidecar_names, source_hashes, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
@@ -54,6 +54,7 @@ class BuildOptions:
     mips: bool = False  # also every mip level (halvings down to MIN_LEVEL_SIZE)
     mirror_fix: bool = False  # charts sharing texture space get their own texels (3.7)
     force: bool = False  # replace existing sidecars and seams.usda
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         _check_border("BuildOptions", self.border)
@@ -110,6 +111,7 @@ class _Plan:
     height: int
     base: str  # the sidecars' base name
     uv_set: str
+    sources: dict  # sidecar.source_hashes of the artist's texture and UV set
 
 
 def textured_meshes(
@@ -146,7 +148,7 @@ def build_asset(
     each phase (sewing table, Traveler's Map, sidecars) of each map."""
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
-    asset = ingest.load(root)
+    asset = ingest.load(root, options.read)
     plans, fixes = _plan(asset, root, folder, options)
     charts: dict = {}
     maps = []
@@ -184,6 +186,7 @@ def _plan(
     for m, ti in meshes:
         tex = asset.textures[ti]
         mesh_uv = options.uv_set
+        sources = source_hashes(m, options.uv_set, tex)
         if options.mirror_fix:
             fixed = _mirror_fix(m, options.uv_set, tex, folder, options.force)
             if fixed is not None:
@@ -202,7 +205,7 @@ def _plan(
             for name in sidecar_names(base).values():
                 if (folder / name).exists() and not options.force:
                     raise OutputExists(folder / name)
-            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv))
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources))
     return plans, fixes
 
 
@@ -226,7 +229,7 @@ def _build_map(
     phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
     meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
-            "texture": plan.texture.name, "level": plan.level}  # fmt: skip
+            "texture": plan.texture.name, "level": plan.level, "sources": plan.sources}  # fmt: skip
     phase(2, "sidecars")
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
