@@ -26,6 +26,8 @@ class AtlasSpec:
     mirrored: tuple[int, ...] = ()  # charts whose UVs are reflected
     subtexel: tuple[int, ...] = ()  # charts shrunk below one texel
     wrapped: tuple[int, ...] = ()  # charts moved one period to the right (u > 1)
+    wrap: str = "repeat"  # how wrapped charts are moved: repeat shifts them, mirror reflects them
+    # into u 1..2 (where a mirror sampler reads them back at their tile)
     seed: int = 0
     extra: dict = field(default_factory=dict, compare=False)
 
@@ -77,13 +79,15 @@ def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
     k = chart[:, None]
     st = np.stack([c[k] * lx - s[k] * ly, s[k] * lx + c[k] * ly], -1) * scale[k, None]
     st += centre[chart][:, None, :]
-    st[np.isin(chart, spec.wrapped), :, 0] += 1.0
+    home = st.copy()  # where the texels are
+    moved = np.isin(chart, spec.wrapped)
+    st[moved, :, 0] = (2.0 - st[moved, :, 0]) if spec.wrap == "mirror" else st[moved, :, 0] + 1.0
     # one UV value per (chart, grid vertex)
     key = chart[:, None].astype(np.int64) * (nu * nv) + tris
     _, first, inverse = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
     uv = Indexed(st.reshape(-1, 2)[first].astype(np.float64), inverse.astype(np.int32))
     mesh = Mesh(name="atlas", points=points, triangles=tris, uv_sets={"st": uv})
-    return mesh, _bake(points, tris, np.mod(st, 1.0), spec.size)
+    return mesh, _bake(points, tris, home, spec.size)
 
 
 def _bake(points: np.ndarray, tris: np.ndarray, st: np.ndarray, size: int) -> np.ndarray:
@@ -121,3 +125,49 @@ def atlas_asset(spec: AtlasSpec, wrap: str = "repeat") -> Asset:
         base_color=TextureRef(texture=0, sampler=Sampler(wrap_s=wrap, wrap_t=wrap)),
     )
     return Asset(name="atlas", meshes=[mesh], materials=[mat], textures=[tex])
+
+
+def welded_seams(mesh: Mesh, uv_set: str = "st") -> tuple[np.ndarray, ...]:
+    """An independent finding of the seams, for checking maps: vertices welded by position (1e-6 of
+    the bounding box), every edge two faces share whose UVs differ there, as (a0, b0, a1, b1), both
+    instances oriented from the same welded vertex to the other."""
+    pts = mesh.points
+    span = float(np.ptp(pts, axis=0).max()) or 1.0
+    _, weld = np.unique(np.round(pts / (span * 1e-6)).astype(np.int64), axis=0, return_inverse=True)
+    tri = weld.reshape(-1)[mesh.triangles]
+    uv = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
+    a, b = tri.reshape(-1), np.roll(tri, -1, axis=1).reshape(-1)
+    ua, ub = uv.reshape(-1, 2), np.roll(uv, -1, axis=1).reshape(-1, 2)
+    key = np.minimum(a, b).astype(np.int64) * (int(weld.max()) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    start = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+    count = np.diff(np.r_[start, len(ks)])
+    h0, h1 = order[start[count == 2]], order[start[count == 2] + 1]
+
+    def oriented(h):
+        flip = (a[h] > b[h])[:, None]
+        return np.where(flip, ub[h], ua[h]), np.where(flip, ua[h], ub[h])
+
+    (a0, b0), (a1, b1) = oriented(h0), oriented(h1)
+    seam = (np.abs(a0 - a1).max(axis=1) > 1e-7) | (np.abs(b0 - b1).max(axis=1) > 1e-7)
+    return a0[seam], b0[seam], a1[seam], b1[seam]
+
+
+def worst_seam(sampler, seams_: tuple[np.ndarray, ...], width: int, height: int) -> np.ndarray:
+    """Per welded seam edge (``welded_seams``), the largest difference of ``sampler(uv)`` (N, C)
+    between its two instances at the same edge parameter, 4 samples per texel of the longer one."""
+    a0, b0, a1, b1 = seams_
+    size = np.array([width, height], float)
+    length = np.maximum(
+        np.linalg.norm((b0 - a0) * size, axis=1), np.linalg.norm((b1 - a1) * size, axis=1)
+    )
+    n = np.maximum(1, np.ceil(4 * length).astype(np.int64))
+    edge = np.repeat(np.arange(len(n)), n)
+    t = ((np.arange(len(edge)) - np.repeat(np.cumsum(n) - n, n)) + 0.5) / n[edge]
+    p0 = a0[edge] + (b0 - a0)[edge] * t[:, None]
+    p1 = a1[edge] + (b1 - a1)[edge] * t[:, None]
+    d = np.abs(sampler(p0).astype(np.float64) - sampler(p1)).max(axis=1)
+    out = np.zeros(len(n))
+    np.maximum.at(out, edge, d)
+    return out

@@ -3,6 +3,8 @@ rotated and scaled into its own tile, every chart edge a seam."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from suture.pipeline import export, seams
@@ -11,7 +13,7 @@ from suture.pipeline.core.model import Indexed
 from suture.pipeline.core.sampling import bilinear
 from suture.pipeline.seams.texels import dilate, sample_points
 
-from tests.atlases import AtlasSpec, atlas_asset, grid_atlas
+from tests.atlases import AtlasSpec, atlas_asset, grid_atlas, welded_seams, worst_seam
 
 
 def _per_edge_max(cmap, texture) -> np.ndarray:
@@ -152,3 +154,34 @@ def test_mirror_fix_grows_the_atlas_when_the_new_half_is_full():
     np.testing.assert_allclose(
         bilinear(atlas.texture, moved), bilinear(img.astype(np.float32) / 255, inner), atol=1e-6
     )
+
+
+@pytest.mark.parametrize("wrap", ["repeat", "mirror"])
+def test_charts_relying_on_wrapping_are_sewn_where_the_sampler_reads_them(wrap, tmp_path, run):
+    """Charts moved out of the unit square (shifted a period for repeat, reflected into u 1..2 for
+    mirror) are placed back by the sampler's wrap mode and sewn: every seam, found independently by
+    welding positions and sampled at the mesh's own UVs, is continuous; plain bilinear is not."""
+    from suture.pipeline import ingest
+
+    spec = AtlasSpec(charts=64, size=256, wrapped=(3, 10, 20), wrap=wrap)
+    export.save(atlas_asset(spec, wrap=wrap), tmp_path / "w.glb")
+    a = tmp_path / "w"
+    assert run("ingest", tmp_path / "w.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    warnings = json.loads(r.out)["maps"][0]["warnings"]
+    assert (
+        f"charts 3, 10, 20 outside the unit UV square mapped into it as the {wrap}/{wrap} sampler "
+        "reads them, and sewn there" in warnings
+    )
+    assert not any("left out" in w for w in warnings), warnings
+    mesh = ingest.load(a).meshes[0]
+    assert mesh.uv_sets["st"].values[:, 0].max() > 1.2  # the asset's UVs are as they were
+    cmap = seams.ContinuityMap.load(a)
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs) > 300
+    assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+    plain = worst_seam(lambda uv: bilinear(cmap.texture, uv, cmap.wrap), welded, 256, 256)
+    assert (plain > 0.05).mean() > 0.9
+    m = json.loads(run("seams", "measure", a, "--json").out)["meshes"][0]
+    assert m["continuity_map"]["max"] <= 255e-5 and m["plain_bilinear"]["rms"] > 10

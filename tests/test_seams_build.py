@@ -399,30 +399,53 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
     np.testing.assert_allclose(bilinear(cmap.texture, new_c), bilinear(orig, old_c), atol=1e-6)
 
 
-def test_charts_outside_the_unit_square_are_left_out(fixtures, tmp_path, run):
-    """UVs tiled by texture wrapping (a chart at u in [2, 3]) are reported, not sewn; an atlas with no
+def test_charts_tiled_by_wrapping_are_sewn_or_reported(fixtures, tmp_path, run):
+    """The torus' atlas moved two periods (u in [2, 3]) is sewn where its repeat sampler reads it, with
+    the same triangles as the unmoved atlas and continuous at the mesh's own UVs. Scaled ten times,
+    its charts span several periods each: they are reported and left out, and an atlas with no
     sewing triangle at all still builds (empty lists) and loads, at every mip level."""
     from suture.pipeline.core.model import Indexed
+    from suture.pipeline.core.sampling import bilinear
+
+    plain = _torus_with_uvs(fixtures, tmp_path / "plain", run, lambda m, uv: uv)
+    moved = _torus_with_uvs(
+        fixtures, tmp_path / "moved", run, lambda m, uv: Indexed(uv.values + [2.0, 0.0], uv.indices)
+    )
+    built = []
+    for a in (plain, moved):
+        r = run("seams", "build", a, "--json")
+        assert r.code == 0, r.err
+        built.append(json.loads(r.out)["maps"][0])
+    assert built[1]["triangles"] == built[0]["triangles"] > 0
+    assert built[1]["nonshared_triangles"] == built[0]["nonshared_triangles"]
+    assert any("as the repeat/repeat sampler reads them" in w for w in built[1]["warnings"])
+    cmap = seams.ContinuityMap.load(moved / "asset.usda")
+    p0, p1, _ = sample_points(seams.seam_pairs(ingest.load(moved).meshes[0]), 256, 256)
+    assert p0[:, 0].min() > 1.5  # sampled at the mesh's own UVs
+    assert np.abs(cmap.sample(p0) - cmap.sample(p1)).max() <= 1e-5
 
     a = _torus_with_uvs(
-        fixtures, tmp_path, run, lambda m, uv: Indexed(uv.values + [2.0, 0.0], uv.indices)
+        fixtures, tmp_path / "tiled", run, lambda m, uv: Indexed(uv.values * 10.0, uv.indices)
     )
     r = run("seams", "build", a, "--mips", "--json")
     assert r.code == 0, r.err
     maps = json.loads(r.out)["maps"]
     assert all(x["triangles"] == 0 and x["nonshared_triangles"] == 0 for x in maps)
-    assert any("lies outside the unit UV square" in w for w in maps[0]["warnings"])
+    assert any("cannot be wrapped into it" in w for w in maps[0]["warnings"])
     cmap = seams.ContinuityMap.load(a / "asset.usda")
     uvs = np.random.default_rng(0).uniform(0, 1, (100, 2))
-    from suture.pipeline.core.sampling import bilinear
-
-    np.testing.assert_array_equal(cmap.sample(uvs), bilinear(cmap.texture, uvs).astype(np.float32))
+    plain = cmap.filters(uvs) == 0  # the rest is near a left-out seam: its instances' mean
+    assert plain.sum() > 50
+    np.testing.assert_array_equal(
+        cmap.sample(uvs)[plain], bilinear(cmap.texture, uvs[plain]).astype(np.float32)
+    )
     assert cmap.sample_lod(uvs, 3.5).shape == (100, 3)
 
 
 def test_build_on_corpus_assets(corpus, tmp_path, run):
-    """CesiumMan is sewn seamlessly; BoxTextured tiles its charts by wrapping (u up to 6): they are
-    reported and left out, and the build still succeeds at every mip level."""
+    """CesiumMan is sewn seamlessly; BoxTextured tiles its charts by wrapping (u up to 6): mapped into
+    the unit square they share its texels, so they are reported and left out, and the build still
+    succeeds at every mip level."""
     a = tmp_path / "man"
     assert (
         run("ingest", corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb", "-o", a).code
@@ -438,7 +461,14 @@ def test_build_on_corpus_assets(corpus, tmp_path, run):
     r = run("seams", "build", b, "--mips", "--json")
     assert r.code == 0, r.err
     warnings = json.loads(r.out)["maps"][0]["warnings"]
-    assert sum("lies outside the unit UV square" in w for w in warnings) == 4
+    # u in 0..1, 3..4, 4..5 and 5..6 map onto the same texels (mirror wrap): they overlap, and chart
+    # 2 (u 1..3) spans two periods
+    assert sum("lies outside the unit UV square" in w for w in warnings) == 1
+    assert (
+        "charts 0, 1, 3 outside the unit UV square mapped into it as the mirror/clamp"
+        in " ".join(warnings)
+    )
+    assert sum("share texture space" in w for w in warnings) == 6
 
 
 def _bake_errors(run, asset: Path, out: Path, *flags: str) -> tuple[dict, np.ndarray, object]:

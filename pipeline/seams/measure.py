@@ -10,10 +10,12 @@ from __future__ import annotations
 import numpy as np
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.sampling import bilinear
+from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap
 from suture.pipeline.seams.texels import coverage, dilate, sample_points
+from suture.pipeline.seams.wrapping import placed_mesh
 
 
 def edge_differences(
@@ -80,17 +82,20 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
             progress(i, len(todo), m.name)
         tex = asset.textures[ref.texture]
         img = read_texture(tex)
-        pairs = seam_pairs(m, uv_set)
+        pairs = seam_pairs(m, uv_set)  # as the mesh has them: charts out of 0..1 read by wrapping
         if not len(pairs):
             continue
+        wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        placed = placed_mesh(m, uv_set, labels, n_charts, wrap)[0]  # where seams build sews them
         cmap = (
-            None if stage is None or not m.path else ContinuityMap.stored(stage, m.path, uv_set, m)
+            None
+            if stage is None or not m.path
+            else ContinuityMap.stored(stage, m.path, uv_set, placed)
         )
         if cmap is None or (cmap.width, cmap.height) != (img.shape[1], img.shape[0]):
-            cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
-        report = measure_texture(
-            img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t), cmap
-        )
+            cmap = ContinuityMap(placed, img.shape[1], img.shape[0], uv_set)
+        report = measure_texture(img, placed.uv_sets[uv_set].corners(), pairs, wrap, cmap)
         meshes.append(
             {
                 "mesh": m.path or m.name,

@@ -23,11 +23,13 @@ from suture.pipeline.core.images import read_image, read_texture
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset, Mesh, TextureRef
 from suture.pipeline.core.sampling import WRAP_MODES
+from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.pairs import SeamPairs
 from suture.pipeline.seams.sidecar import read_sidecars, stored_map
 from suture.pipeline.seams.table import SewingTable, build_table
 from suture.pipeline.seams.travelers import TravelersMap
 from suture.pipeline.seams.travelers import build as build_travelers
+from suture.pipeline.seams.wrapping import into_unit, placed_mesh
 
 BAND = 1.5  # pixels: the fallback applies this close to a seam instance
 
@@ -140,6 +142,11 @@ class ContinuityMap:
         """
         asset = ingest.load(path)
         m, ref = textured_mesh(asset, path, mesh, uv_set)
+        wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        m = placed_mesh(m, uv_set, labels, n_charts, wrap)[
+            0
+        ]  # charts out of 0..1 where they're read
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             stored = stored_map(root_layer_path(path), m.path)
@@ -157,7 +164,7 @@ class ContinuityMap:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
         cmap.mesh_path = m.path or m.name
-        cmap.wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        cmap.wrap = wrap
         return cmap
 
     @classmethod
@@ -250,7 +257,7 @@ class ContinuityMap:
         triangle holds the point), 4 bilinear in a cell that lists seams (no triangle holds the point
         and no seam is within the fallback's reach)."""
         tex = np.zeros((self.height, self.width, 1), np.float32)
-        uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
+        uv = np.ascontiguousarray(into_unit(np.asarray(uv, float).reshape(-1, 2), self.wrap))
         return _native.sew_sample(tex, 0, 0, self._native_table, uv, explain=True)[1]
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
@@ -272,7 +279,9 @@ class ContinuityMap:
             )
         wrap = wrap or self.wrap
         tex = texture if texture.ndim == 3 else texture[..., None]
-        uv = np.ascontiguousarray(np.asarray(uv, float).reshape(-1, 2))
+        # a point outside 0..1 on a repeat or mirror axis is read where the sampler wraps it, where
+        # seams build placed the charts that rely on wrapping
+        uv = np.ascontiguousarray(into_unit(np.asarray(uv, float).reshape(-1, 2), wrap))
         return _native.sew_sample(
             np.ascontiguousarray(tex, np.float32),
             WRAP_MODES.get(wrap[0], 0),

@@ -32,6 +32,7 @@ from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
+from suture.pipeline.seams.wrapping import placed_mesh
 
 LAYER = "seams.usda"
 MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
@@ -112,6 +113,10 @@ class _Plan:
     base: str  # the sidecars' base name
     uv_set: str
     sources: dict  # sidecar.source_hashes of the artist's texture and UV set
+    wrap: tuple[str, str] = (
+        "repeat",
+        "repeat",
+    )  # the base colour's sampler: where charts out of 0..1 lie
 
 
 def textured_meshes(
@@ -183,8 +188,13 @@ def _plan(
             f"no mesh with a base-colour texture on UV set '{options.uv_set}'{what}", root
         )
     plans, fixes = [], {}
+    wraps = {
+        id(m): (r.sampler.wrap_s, r.sampler.wrap_t)
+        for m, r in asset.base_color_meshes(options.uv_set)
+    }
     for m, ti in meshes:
         tex = asset.textures[ti]
+        wrap = wraps[id(m)]
         mesh_uv = options.uv_set
         sources = source_hashes(m, options.uv_set, tex)
         if options.mirror_fix:
@@ -205,7 +215,7 @@ def _plan(
             for name in sidecar_names(base).values():
                 if (folder / name).exists() and not options.force:
                     raise OutputExists(folder / name)
-            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources))
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources, wrap))
     return plans, fixes
 
 
@@ -220,8 +230,9 @@ def _build_map(
     key = (m.path or m.name, uv_set)
     if key not in charts:  # the same at every mip level
         n, lab = chart_ids(m, m.uv_sets[uv_set])
-        charts[key] = (n, lab, _charts_outside(m.uv_sets[uv_set].corners(), lab, n))
-    n_charts, labels, outside = charts[key]
+        charts[key] = (n, lab, *placed_mesh(m, uv_set, lab, n, plan.wrap))
+    n_charts, labels, m, wrapped = charts[key]  # charts out of 0..1 placed where the sampler reads
+    outside = wrapped.outside
     overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
     excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
     phase(0, "sewing table")
@@ -236,6 +247,14 @@ def _build_map(
     covered = np.unique(table.chart[table.chart >= 0])
     empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
     warnings = _map_warnings(empty, outside, overlaps, int(table.pairs.mirrored.sum()), lw, lh)
+    if wrapped.moved and plan.level == 0:
+        listed = ", ".join(map(str, sorted(wrapped.moved)[:20]))
+        more = len(wrapped.moved) - 20
+        warnings.append(
+            f"chart{'s' if len(wrapped.moved) > 1 else ''} {listed}{f' and {more} more' if more > 0 else ''} "
+            f"outside the unit UV square mapped into it as the {'/'.join(plan.wrap)} sampler reads "
+            f"{'them' if len(wrapped.moved) > 1 else 'it'}, and sewn there"
+        )
     if fix is not None and plan.level == 0:
         warnings.append(
             f"mirror fix: charts {', '.join(map(str, fix.moved_charts))} got their own texels in "
@@ -266,8 +285,9 @@ def _map_warnings(
         )
     for c, (lo, hi) in outside.items():
         out.append(
-            f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
-            "it relies on texture wrapping): its seams are left out of the map"
+            f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}) "
+            "and cannot be wrapped into it (it spans more than one period, or its sampler clamps): its "
+            "seams are left out of the map"
         )
     for (a, b), n in overlaps.items():
         out.append(
@@ -327,18 +347,6 @@ def _mirror_fix(mesh: Mesh, uv_set: str, tex: Texture, folder: Path, force: bool
     fixed = dataclasses.replace(mesh, uv_sets={**mesh.uv_sets, BIJECTIVE: atlas.uv})
     fix = MirrorFix(moved_charts=tuple(atlas.moved), uv_set=BIJECTIVE, texture=name, uv=atlas.uv)
     return fixed, Texture(path=target, name=name), fix
-
-
-def _charts_outside(uv_corners: np.ndarray, labels: np.ndarray, n_charts: int) -> dict:
-    """{chart: (uv min, uv max)} of the charts not inside [0, 1]^2 (tiled by texture wrapping)."""
-    t = uv_corners.reshape(-1, 3, 2)
-    out = {}
-    for c in range(n_charts):
-        pts = t[labels == c].reshape(-1, 2)
-        lo, hi = pts.min(0), pts.max(0)
-        if (lo < -1e-6).any() or (hi > 1 + 1e-6).any():
-            out[c] = (lo, hi)
-    return out
 
 
 @dataclass(frozen=True)
@@ -462,8 +470,10 @@ def bake_asset(
         step(3 * k, n, f"{label}traveler's map")
         img = read_texture(tex)
         h, w = img.shape[:2]
-        tm = build_shared_travelers(meshes, w, h, "st", options.border)  # all the bake needs
         ref = asset.materials[meshes[0].material].base_color
+        wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
+        tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
         step(3 * k + 1, n, f"{label}least-squares solve")
         img, edits = bake_solved_edits(
             img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
@@ -489,6 +499,12 @@ def bake_asset(
         output=output, size=baked[0].size, border_texels=sum(b.border_texels for b in baked),
         textures=tuple(baked),
     )  # fmt: skip
+
+
+def _placed(mesh: Mesh, uv_set: str, wrap: tuple[str, str]) -> Mesh:
+    """``wrapping.placed_mesh`` of one mesh."""
+    n, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
+    return placed_mesh(mesh, uv_set, labels, n, wrap)[0]
 
 
 def _rebind(stage, pairs: list[tuple[Path, Path]]) -> None:
