@@ -26,22 +26,31 @@ def _per_edge_max(cmap, texture) -> np.ndarray:
     return out
 
 
+ATLAS = AtlasSpec(
+    charts=1024, size=1024, mirrored=(7, 100, 555), subtexel=(40, 41, 300), wrapped=(9, 200, 800)
+)
+
+
 @pytest.fixture(scope="module")
 def atlas(tmp_path_factory):
-    """A 1,024-chart atlas at 1024² ingested as an asset, its map built and its texture baked."""
+    """A 1,024-chart atlas at 1024² ingested as an asset, its map built and its texture baked; some
+    charts mirrored (their seams join mirror twins), some smaller than a texel (two of them side by
+    side), some moved a period out of the unit square (read through repeat wrapping)."""
     from click.testing import CliRunner
     from suture.cli.main import cli
 
     d = tmp_path_factory.mktemp("atlas")
-    export.save(atlas_asset(AtlasSpec(charts=1024, size=1024)), d / "atlas.glb")
+    export.save(atlas_asset(ATLAS), d / "atlas.glb")
     run = CliRunner()
     for args in (
         ["ingest", d / "atlas.glb", "-o", d / "a"],
-        ["seams", "build", d / "a", "--quiet"],
+        ["seams", "build", d / "a", "--json"],
         ["seams", "bake", d / "a", "-o", d / "baked.png"],
     ):
         r = run.invoke(cli, [str(a) for a in args], catch_exceptions=False)
         assert r.exit_code == 0, r.output
+        if "--json" in args:
+            (d / "build.json").write_text(r.stdout)
     return d
 
 
@@ -51,6 +60,17 @@ def test_thousand_chart_atlas_is_continuous_on_every_seam(atlas):
     assert len(np.unique(cmap.table.pair_charts)) >= 1000 and len(cmap.pairs) > 5000
     worst = _per_edge_max(cmap, cmap.texture)
     assert worst.max() <= 1e-5  # of the 0..1 range, on every seam edge
+    # and on every seam found independently (welded positions), at the mesh's own UVs
+    from suture.pipeline import ingest
+
+    mesh = ingest.load(atlas / "a").meshes[0]
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs)
+    assert worst_seam(cmap.sample, welded, 1024, 1024).max() <= 1e-5
+    warnings = json.loads((atlas / "build.json").read_text())["maps"][0]["warnings"]
+    assert "chart 41 covers no texel centre at 1024x1024" in " ".join(warnings)  # 40, 300 cover one
+    assert "charts 9, 200, 800 outside the unit UV square mapped into it" in " ".join(warnings)
+    assert not any("left out" in w for w in warnings), warnings
     plain = seams.discontinuity(
         lambda uv: bilinear(cmap.texture, uv, cmap.wrap), cmap.pairs, 1024, 1024
     )

@@ -281,7 +281,7 @@ def _map_warnings(
         )
         out.append(
             f"chart{'s' if len(empty) > 1 else ''} {listed} cover{'' if len(empty) > 1 else 's'} no texel "
-            f"centre at {w}x{h}: no trustworthy texel to sew with"
+            f"centre at {w}x{h}: sewn through the twin charts' texels (no texel of their own)"
         )
     for c, (lo, hi) in outside.items():
         out.append(
