@@ -81,10 +81,11 @@ def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | N
         emit_json(r.report())
         return
     for m in r.maps:
+        who = f"{len(m.meshes)} meshes ({', '.join(m.meshes)})" if m.meshes else m.mesh
         for w in m.warnings:
-            warn(f"{m.mesh}: {w}")
+            warn(f"{who}: {w}")
         say(
-            f"{m.mesh} level {m.level} ({m.texture} {m.size[0]}x{m.size[1]}): {m.seam_edges} seam edges, "
+            f"{who} level {m.level} ({m.texture} {m.size[0]}x{m.size[1]}): {m.seam_edges} seam edges, "
             f"{m.triangles} shared and {m.nonshared_triangles} non-shared sewing triangles, "
             f"{m.sidecar_bytes / 1e3:.0f} kB of sidecars, {m.seconds:.2f} s"
         )

@@ -99,14 +99,10 @@ def test_dilation_fills_rings_with_the_mean_of_covered_neighbours():
     assert (out[mask] == tex[mask]).all()
 
 
-def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
-    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
-    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
-    the material to it."""
+def _two_meshes_on_one_texture(tmp_path, run):
+    """Charts of one atlas dealt alternately to two meshes that read the same texture, ingested."""
     import dataclasses
 
-    from suture.pipeline import ingest
-    from suture.pipeline.core.model import Indexed
     from suture.pipeline.core.topology import chart_ids
 
     asset = atlas_asset(AtlasSpec(charts=64, size=256, gutter=4.0))
@@ -123,6 +119,52 @@ def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
     export.save(asset, tmp_path / "two.glb")
     a = tmp_path / "two"
     assert run("ingest", tmp_path / "two.glb", "-o", a).code == 0
+    return a
+
+
+def test_a_texture_two_meshes_share_has_one_map_for_both(tmp_path, run):
+    """One map (one set of sidecars) for the texture both meshes read, named by both meshes'
+    SutureContinuityMapAPI, loadable by mesh or by texture, continuous on both meshes' seams (found by
+    welding positions, at each mesh's own UVs); measure and validate read it for each mesh."""
+    from pxr import Usd
+    from suture.pipeline import ingest
+
+    a = _two_meshes_on_one_texture(tmp_path, run)
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    maps = json.loads(r.out)["maps"]
+    assert len(maps) == 1 and len(maps[0]["meshes"]) == 2, maps
+    assert sorted(p.name for p in (a / "textures").glob("*.table.json")) == ["atlas.table.json"]
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    meshes = ingest.load(a).meshes
+    tables = {
+        stage.GetPrimAtPath(m.path).GetAttribute("suture:continuity:table").Get().path
+        for m in meshes
+    }
+    assert tables == {"./textures/atlas.table.json"}
+    by_texture = seams.ContinuityMap.load(a, texture="atlas.png")
+    assert len(by_texture.pairs) == sum(len(seams.seam_pairs(m)) for m in meshes)
+    for m in meshes:
+        cmap = seams.ContinuityMap.load(a, mesh=m.path)
+        assert cmap.source == by_texture.source
+        welded = welded_seams(m)
+        assert len(welded[0]) > 50
+        assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+        plain = worst_seam(lambda uv, t=cmap.texture: bilinear(t, uv), welded, 256, 256)
+        assert (plain > 0.05).mean() > 0.9
+    measured = json.loads(run("seams", "measure", a, "--json").out)["meshes"]
+    assert len(measured) == 2 and all(x["continuity_map"]["max"] == 0 for x in measured)
+    v = run("validate", a, "--json")  # suture/continuity-map-current: each mesh's own UV hash
+    assert v.code == 0 and "stale" not in v.out, v.out
+
+
+def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
+    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
+    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
+    the material to it."""
+    from suture.pipeline import ingest
+
+    a = _two_meshes_on_one_texture(tmp_path, run)
     r = run("seams", "bake", a)
     assert r.code == 0, r.err
     assert "2 meshes" in r.out + r.err and (a / "bake.usda").is_file()

@@ -57,14 +57,14 @@ def measure_texture(
     """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map on one texture
     (0..1 values, row 0 at the top)."""
     h, w = texture.shape[:2]
-    padded = dilate(texture, coverage(uv_corners, w, h), 2)
-    report = {
-        "plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h),
-        "dilation_2px": discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h),
-    }
+    report = {"plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h)}
+    padded = dilate(texture, coverage(uv_corners, w, h), 2)  # one padded copy alive at a time
+    report["dilation_2px"] = discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h)
+    padded = None  # noqa: F841 - frees it before the bake
     if cmap is not None:
         baked = bake_solved(texture, pairs, cmap.travelers(), wrap)
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
+        baked = None  # noqa: F841 - frees it before the map is sampled
         report["continuity_map"] = discontinuity(
             lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h
         )

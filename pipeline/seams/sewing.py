@@ -25,10 +25,11 @@ from suture.pipeline.core.model import Asset, Mesh, TextureRef
 from suture.pipeline.core.sampling import WRAP_MODES
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.pairs import SeamPairs
-from suture.pipeline.seams.sidecar import read_sidecars, stored_map
+from suture.pipeline.seams.sidecar import read_sidecars, stored_map, table_meshes
 from suture.pipeline.seams.table import SewingTable, build_table
 from suture.pipeline.seams.travelers import TravelersMap
 from suture.pipeline.seams.travelers import build as build_travelers
+from suture.pipeline.seams.union import union_mesh
 from suture.pipeline.seams.wrapping import into_unit, placed_mesh
 
 BAND = 1.5  # pixels: the fallback applies this close to a seam instance
@@ -55,15 +56,23 @@ def tangent_frames(pairs: SeamPairs) -> np.ndarray:
     return out
 
 
-def textured_mesh(asset: Asset, path, mesh: str | None, uv_set: str) -> tuple[Mesh, TextureRef]:
+def textured_mesh(
+    asset: Asset, path, mesh: str | None, uv_set: str, texture: str | None = None
+) -> tuple[Mesh, TextureRef]:
     """The mesh named ``mesh`` (prim path or name; optional when one mesh has a base-colour texture on
-    ``uv_set``) and its base-colour texture reference."""
+    ``uv_set``, or when ``texture``, a file name, is given: then the first mesh reading it) and its
+    base-colour texture reference."""
     textured = asset.base_color_meshes(uv_set)
     if mesh is not None:
         textured = [(m, r) for m, r in textured if m.path == mesh or m.name == mesh]
+    if texture is not None:
+        name = Path(texture).name
+        textured = [(m, r) for m, r in textured if asset.textures[r.texture].name == name]
+        textured = textured[:1]
     if not textured:
+        what = f" reading texture {Path(texture).name}" if texture is not None else ""
         raise InputError(
-            f"no textured mesh{' ' + mesh if mesh else ''} with UV set '{uv_set}'", path
+            f"no textured mesh{' ' + mesh if mesh else ''}{what} with UV set '{uv_set}'", path
         )
     if len(textured) > 1:
         raise UsageError(
@@ -134,24 +143,39 @@ class ContinuityMap:
     mesh_path: str = ""  # the mesh it belongs to (set by load)
 
     @classmethod
-    def load(cls, path, mesh: str | None = None, uv_set: str = "st") -> ContinuityMap:
-        """The continuity map of a textured mesh of an asset (a prim path; optional with one textured mesh).
+    def load(
+        cls, path, mesh: str | None = None, uv_set: str = "st", texture: str | None = None
+    ) -> ContinuityMap:
+        """The continuity map of a textured mesh of an asset (a prim path; optional with one textured
+        mesh), or of a texture (``texture``, a file name: the map of every mesh reading it).
 
         An asset folder whose mesh carries ``SutureContinuityMapAPI`` (``suture seams build``) is read
-        from its sidecar files; otherwise the map is built from the geometry and base-colour texture.
+        from its sidecar files (a texture several meshes read has one map for all of them); otherwise
+        the map is built from the geometry and base-colour texture (with ``texture``, of all the
+        meshes reading it).
         """
         asset = ingest.load(path)
-        m, ref = textured_mesh(asset, path, mesh, uv_set)
+        m, ref = textured_mesh(asset, path, mesh, uv_set, texture)
+        mesh_path = m.path or m.name
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
-        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
-        m = placed_mesh(m, uv_set, labels, n_charts, wrap)[
-            0
-        ]  # charts out of 0..1 where they're read
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
             stored = stored_map(root_layer_path(path), m.path)
             if stored is not None and stored.uv_set != uv_set:
                 stored = None  # a map of another UV set (e.g. the mirror fix's st_bijective)
+        sharing = [
+            x for x, r in asset.base_color_meshes(uv_set)
+            if r.texture == ref.texture and (r.sampler.wrap_s, r.sampler.wrap_t) == wrap
+        ]  # fmt: skip
+        if stored is not None:  # the meshes a shared stored map covers, in the order it was built
+            members = table_meshes(stored.table)
+            by_path = {x.path: x for x in sharing}
+            if members and all(p in by_path for p in members):
+                m = union_mesh([by_path[p] for p in members], uv_set, "shared")
+        elif texture is not None and len(sharing) > 1:
+            m = union_mesh(sharing, uv_set, "shared")
+        n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
+        m = placed_mesh(m, uv_set, labels, n_charts, wrap)[0]  # charts out of 0..1 where read
         own = stored is not None and stored.texture is not None
         if own and stored.texture.name != asset.textures[ref.texture].name:
             img = read_image(stored.texture)  # the map's own texture (the mirror fix writes one)
@@ -163,7 +187,7 @@ class ContinuityMap:
         else:
             cmap = cls(m, img.shape[1], img.shape[0], uv_set)
         cmap.texture = img
-        cmap.mesh_path = m.path or m.name
+        cmap.mesh_path = mesh_path
         cmap.wrap = wrap
         return cmap
 

@@ -194,6 +194,13 @@ def table_sources(table_path: Path) -> dict | None:
     return sources if isinstance(sources, dict) else None
 
 
+def table_meshes(table_path: Path) -> list[str]:
+    """The prim paths of the meshes a shared map covers (empty for a map of one mesh)."""
+    doc = _table_doc(Path(table_path))
+    meshes = doc.get("meshes") if isinstance(doc, dict) else None
+    return [str(x) for x in meshes] if isinstance(meshes, list) else []
+
+
 def _table_doc(table_path: Path):
     """A table's JSON, InputError when unreadable, StaleSidecar when of another format version."""
     raw = read_input(table_path, "continuity map")

@@ -32,6 +32,7 @@ from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
+from suture.pipeline.seams.union import union_mesh
 from suture.pipeline.seams.wrapping import placed_mesh
 
 LAYER = "seams.usda"
@@ -91,6 +92,9 @@ class MapReport:
     files: tuple[str, ...]
     warnings: tuple[str, ...]
     mirror_fix: MirrorFix | None = field(default=None, metadata=OMIT_NONE)
+    meshes: tuple[str, ...] | None = field(
+        default=None, metadata=OMIT_NONE
+    )  # a shared map's meshes
     uv_set: str = field(default="st", metadata=INTERNAL)  # the UV set the map was built on
     table: str = field(default="", metadata=INTERNAL)  # its B.table.json
 
@@ -113,10 +117,10 @@ class _Plan:
     base: str  # the sidecars' base name
     uv_set: str
     sources: dict  # sidecar.source_hashes of the artist's texture and UV set
-    wrap: tuple[str, str] = (
-        "repeat",
-        "repeat",
-    )  # the base colour's sampler: where charts out of 0..1 lie
+    # the base colour's sampler: where charts out of 0..1 lie
+    wrap: tuple[str, str] = ("repeat", "repeat")
+    # the meshes sharing the texture, when the map is theirs (``mesh`` is then their union)
+    members: tuple[str, ...] = ()
 
 
 def textured_meshes(
@@ -140,8 +144,11 @@ def level_sizes(width: int, height: int, mips: bool) -> list[tuple[int, int]]:
     return sizes
 
 
-def _base(texture_name: str, mesh: Mesh, level: int) -> str:
+def _base(texture_name: str, mesh: Mesh, level: int, shared: bool = False) -> str:
+    """The sidecars' base name: texture stem and mesh name (a shared map: the texture stem alone)."""
     stem = Path(texture_name).stem
+    if shared:
+        return stem + (f".mip{level}" if level else "")
     name = "".join(c if c.isalnum() or c in "-_" else "_" for c in (mesh.name or "mesh"))
     return f"{stem}.{name}" + (f".mip{level}" if level else "")
 
@@ -192,6 +199,7 @@ def _plan(
         id(m): (r.sampler.wrap_s, r.sampler.wrap_t)
         for m, r in asset.base_color_meshes(options.uv_set)
     }
+    groups: dict[tuple, list] = {}  # meshes reading one texture the same way share one map
     for m, ti in meshes:
         tex = asset.textures[ti]
         wrap = wraps[id(m)]
@@ -210,12 +218,22 @@ def _plan(
                 raise InputError(f"cannot read the header of texture {tex.name}", root)
             w, h = size
             current().check_pixels(w, h, f"texture {tex.name}", root)
+        key = (tex.name, str(tex.path), wrap, w, h) if mesh_uv == options.uv_set else (id(m),)
+        groups.setdefault(key, []).append((m, tex, mesh_uv, sources, wrap, w, h))
+    for members in groups.values():
+        m, tex, mesh_uv, sources, wrap, w, h = members[0]
+        names: tuple[str, ...] = ()
+        if len(members) > 1:
+            names = tuple(x[0].path or x[0].name for x in members)
+            m = union_mesh([x[0] for x in members], mesh_uv, f"{Path(tex.name).stem}.shared")
+            sources = {**source_hashes(m, mesh_uv, tex),
+                       "meshes": {n: x[3]["uv_sha256"] for n, x in zip(names, members, strict=True)}}  # fmt: skip
         for level, (lw, lh) in enumerate(level_sizes(w, h, options.mips)):
-            base = _base(tex.name, m, level)
+            base = _base(tex.name, m, level, shared=bool(names))
             for name in sidecar_names(base).values():
                 if (folder / name).exists() and not options.force:
                     raise OutputExists(folder / name)
-            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources, wrap))
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources, wrap, names))
     return plans, fixes
 
 
@@ -239,8 +257,11 @@ def _build_map(
     table = build_table(m, lw, lh, uv_set, excluded, labels)
     phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
-    meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
-            "texture": plan.texture.name, "level": plan.level, "sources": plan.sources}  # fmt: skip
+    meta = {"resolution": [lw, lh], "mesh": plan.members[0] if plan.members else m.path or m.name,
+            "uv_set": uv_set, "border": border, "texture": plan.texture.name, "level": plan.level,
+            "sources": plan.sources}  # fmt: skip
+    if plan.members:
+        meta["meshes"] = list(plan.members)
     phase(2, "sidecars")
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
@@ -261,13 +282,13 @@ def _build_map(
             f"{fix.texture} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
         )
     return MapReport(
-        mesh=m.path or m.name, texture=plan.texture.name, level=plan.level, size=(lw, lh),
+        mesh=meta["mesh"], texture=plan.texture.name, level=plan.level, size=(lw, lh),
         seam_edges=len(table.pairs), triangles=int(len(table.tri_vertex)),
         nonshared_triangles=int(len(table.nonshared)), charts=int(n_charts),
         overlapping_charts=tuple((a, b, n) for (a, b), n in overlaps.items()),
         sidecar_bytes=int(sum((folder / n).stat().st_size for n in names.values())),
         seconds=round(seconds, 3), files=tuple(sorted(names.values())), warnings=tuple(warnings),
-        mirror_fix=fix, uv_set=uv_set, table=names["table"],
+        mirror_fix=fix, meshes=plan.members or None, uv_set=uv_set, table=names["table"],
     )  # fmt: skip
 
 
@@ -306,7 +327,8 @@ def _author(
 ) -> None:
     levels: dict[str, list[MapReport]] = {}
     for r in maps:
-        levels.setdefault(r.mesh, []).append(r)
+        for path in r.meshes or (r.mesh,):  # a shared map: every mesh reading its texture
+            levels.setdefault(path, []).append(r)
     for path, mine in levels.items():
         prim = stage.GetPrimAtPath(path)
         if not prim:

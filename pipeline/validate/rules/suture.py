@@ -91,8 +91,10 @@ def map_current(s):
             out.append(Issue(f"stale: UV set {uv_set} it was built from is gone", m.path, "stale"))
             continue
         now = seams.source_hashes(m, uv_set, s.asset.textures[ref.texture])
+        # a map shared by the meshes reading one texture records each mesh's own UV hash
+        was = {**sources, "uv_sha256": sources.get("meshes", {}).get(m.path, sources["uv_sha256"])}
         changed = [what for key, what in (("texture_sha256", "the texture"), ("uv_sha256", f"UV set {uv_set}"))
-                   if now[key] != sources[key]]  # fmt: skip
+                   if now[key] != was[key]]  # fmt: skip
         if changed:
             out.append(
                 Issue(
