@@ -190,3 +190,34 @@ def test_device_as_input_is_refused(tmp_path, run, ext):
     link.symlink_to("/dev/zero")
     r = run("inspect", link)
     assert r.code == 3 and "is not a regular file (a character device)" in r.err
+
+
+def test_texture_name_too_long_is_a_bad_input(tmp_path, run):
+    (tmp_path / "m.mtl").write_text(f"newmtl a\nmap_Kd {'x' * 300}.png\n")
+    (tmp_path / "m.obj").write_text(OBJ.format(mtl="m.mtl"))
+    r = run("inspect", tmp_path / "m.obj")
+    assert r.code == 3 and "(File name too long)" in r.err
+    assert r.err.startswith(f"suture: error: {tmp_path / 'm.mtl'}: cannot read texture")
+
+
+def test_usd_attribute_of_unknown_or_wrong_type_is_a_bad_input(tmp_path, run):
+    mesh = '#usda 1.0\ndef Mesh "m"\n{{\n int[] faceVertexCounts = [3]\n'
+    mesh += " int[] faceVertexIndices = [0, 1, 2]\n {decl} points = {value}\n}}\n"
+    for i, (decl, value, message) in enumerate(
+        [
+            ("point1f[]", "[(0, 0, 0), (1, 0, 0), (0, 1, 0)]", "unknown value type 'point1f[]'"),
+            (
+                "float2[]",
+                "[(0, 0), (1, 0), (0, 1)]",
+                "declared float2[], its schema says point3f[]",
+            ),
+            ("float", "1", "declared float, its schema says point3f[]"),
+        ]
+    ):
+        p = tmp_path / f"m{i}.usda"  # a name of its own: the runner's exc_info keeps a layer open
+        p.write_text(mesh.format(decl=decl, value=value))
+        r = run("inspect", p)
+        assert r.code == 3 and r.err.strip() == f"suture: error: {p}: /m.points: {message}"
+    p = tmp_path / "wider.usda"
+    p.write_text(mesh.format(decl="double3[]", value="[(0, 0, 0), (1, 0, 0), (0, 1, 0)]"))
+    assert run("inspect", p).code == 0  # another width of the same shape reads as the schema's

@@ -129,7 +129,11 @@ def resolve_ref(
     real = Path(os.path.realpath(ref if absolute else base / ref))
     if not allow_external and not real.is_relative_to(allowed):
         raise OutsidePath(f"{what} '{written}' escapes the input's folder", source)
-    if not real.exists():
-        raise MissingFile(f"missing {what} file '{written}'", source, authored=written)
+    try:
+        real.stat()
+    except FileNotFoundError:
+        raise MissingFile(f"missing {what} file '{written}'", source, authored=written) from None
+    except OSError as e:  # a name too long, a loop of links: the reference is at fault
+        raise InputError(f"cannot read {what} '{written[:80]}' ({e.strerror})", source) from None
     regular_file(real, f"{what} '{written}'", named_by=source)
     return real

@@ -90,6 +90,8 @@ class StageReader:
         prims = list(
             Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
         )
+        for prim in prims:
+            _check_types(prim, self.path)
         for prim in prims:  # materials first, in authored order, so their indices are stable
             if prim.IsA(UsdShade.Material):
                 self._material(UsdShade.Material(prim))
@@ -589,3 +591,37 @@ def open_stage(
     if stage is None:
         raise InputError("cannot open USD file", path)
     return stage
+
+
+def _shape(type_name: Sdf.ValueTypeName) -> tuple[bool, str, int]:
+    """What a reader relies on in a value type: array or not, its kind and element width (a
+    ``double3[] points`` reads as well as ``point3f[]``; a ``string[] points`` does not)."""
+    d = type_name.scalarType.defaultValue
+    kind = (
+        "text"
+        if isinstance(d, str)
+        else type(d).__name__
+        if isinstance(d, Sdf.AssetPath)
+        else "number"
+    )
+    width = len(d) if hasattr(d, "__len__") and kind == "number" else 1
+    return type_name.isArray, kind, width
+
+
+def _check_types(prim: Usd.Prim, path: Path) -> None:
+    """Refuses an attribute whose strongest opinion is of an unknown value type, or of another
+    shape than its schema declares (``point1f[] points``, ``float points``): the readers rely on the schema's types."""
+    definition = prim.GetPrimDefinition()
+    for attr in prim.GetAuthoredAttributes():
+        stack = attr.GetPropertyStack(Usd.TimeCode.Default())
+        if not stack:
+            continue
+        written = str(stack[0].typeName)
+        authored = Sdf.ValueTypeNames.Find(written)
+        if not authored:
+            raise InputError(f"{attr.GetPath()}: unknown value type '{written}'", path)
+        spec = definition.GetAttributeDefinition(attr.GetName()) if definition else None
+        if spec and spec.GetTypeName() and _shape(authored) != _shape(spec.GetTypeName()):
+            raise InputError(
+                f"{attr.GetPath()}: declared {written}, its schema says {spec.GetTypeName()}", path
+            )

@@ -56,7 +56,7 @@ def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_externa
         return start, len(data)
 
     views = []
-    for i, view in enumerate(doc.get("bufferViews", [])):
+    for i, view in enumerate(gltf_json.array_of_objects(doc, "bufferViews", path)):
         v = {k: val for k, val in view.items() if k != "extensions"}
         ext = view.get("extensions") or {}
         rest = {k: val for k, val in ext.items() if k not in MESHOPT}
@@ -65,25 +65,21 @@ def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_externa
         mo = next((ext[k] for k in MESHOPT if k in ext), None)
         if mo is not None:
             data = _meshopt(mo, buffers, f"bufferView {i}", path)
-            if len(data) != view["byteLength"]:
+            if len(data) != view.get("byteLength"):
                 raise InputError(
                     f"bufferView {i}: meshopt data decodes to {len(data)} bytes, not its byteLength {view['byteLength']}",
                     path,
                 )
         else:
-            src = buffers[view["buffer"]]
-            if src is None:
-                raise InputError(f"bufferView {i} reads a buffer that holds no data", path)
-            off = view.get("byteOffset", 0)
-            data = src[off : off + view["byteLength"]]
+            data = _slice(view, buffers, f"bufferView {i}", path, "its data")
         v["buffer"], (v["byteOffset"], v["byteLength"]) = 0, append(data)
         views.append(v)
     out["bufferViews"] = views
     accessors = [dict(a) for a in doc.get("accessors", [])]
     meshes = []
-    for mi, mesh in enumerate(doc.get("meshes", [])):
+    for mi, mesh in enumerate(gltf_json.array_of_objects(doc, "meshes", path)):
         prims = []
-        for pi, prim in enumerate(mesh.get("primitives", [])):
+        for pi, prim in enumerate(gltf_json.array_of_objects(mesh, "primitives", path)):
             ext = (prim.get("extensions") or {}).get(DRACO)
             if ext is None:
                 prims.append(prim)
@@ -135,15 +131,15 @@ def _buffers(doc: dict, glb_bin: bytes | None, path: Path, allow_external: bool)
     return out
 
 
-def _slice(ext: dict, buffers: list, what: str, path: Path) -> bytes:
+def _slice(ext: dict, buffers: list, what: str, path: Path, data: str = "compressed data") -> bytes:
     b = ext.get("buffer")
-    if not isinstance(b, int) or not 0 <= b < len(buffers) or buffers[b] is None:
-        raise InputError(f"{what}: compressed data refers to a missing buffer {b!r}", path)
+    if not gltf_json.is_int(b) or not 0 <= b < len(buffers) or buffers[b] is None:
+        raise InputError(f"{what}: {data} refers to a missing buffer {b!r}", path)
     off, n = ext.get("byteOffset", 0), ext.get("byteLength")
-    if not isinstance(off, int) or not isinstance(n, int) or off < 0 or n < 0:
-        raise InputError(f"{what}: compressed data has an invalid byteOffset/byteLength", path)
+    if not gltf_json.is_int(off) or not gltf_json.is_int(n) or off < 0 or n < 0:
+        raise InputError(f"{what}: {data} has an invalid byteOffset/byteLength", path)
     if off + n > len(buffers[b]):
-        raise InputError(f"{what}: compressed data runs past the end of buffer {b}", path)
+        raise InputError(f"{what}: {data} runs past the end of buffer {b}", path)
     return buffers[b][off : off + n]
 
 

@@ -116,7 +116,7 @@ def _glb_json(head: bytes, size: int, path: Path) -> bytes:
         return f.read(chunk_len)
 
 
-def _array(doc: dict, key: str, path: Path) -> list:
+def array_of_objects(doc: dict, key: str, path: Path) -> list:
     value = doc.get(key, [])
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
         raise InputError(f"malformed glTF: '{key}' must be an array of objects", path)
@@ -187,9 +187,9 @@ def _numbers(value, count: int, what: str, path: Path) -> None:
 def _check_texture_info(info, what: str, path: Path) -> None:
     if info is None:
         return
-    if not isinstance(info, dict) or not _is_int(info.get("index")):
+    if not isinstance(info, dict) or not is_int(info.get("index")):
         raise InputError(f"{what} must be an object with an integer index", path)
-    if not _is_int(info.get("texCoord", 0)) or info.get("texCoord", 0) < 0:
+    if not is_int(info.get("texCoord", 0)) or info.get("texCoord", 0) < 0:
         raise InputError(f"{what} texCoord must be a non-negative integer", path)
     for key in ("scale", "strength"):
         if key in info:
@@ -202,18 +202,18 @@ def _check_texture_info(info, what: str, path: Path) -> None:
     for key, n in (("offset", 2), ("scale", 2), ("rotation", 0)):
         if key in xf:
             _numbers(xf[key], n, f"{what} KHR_texture_transform {key}", path)
-    if "texCoord" in xf and (not _is_int(xf["texCoord"]) or xf["texCoord"] < 0):
+    if "texCoord" in xf and (not is_int(xf["texCoord"]) or xf["texCoord"] < 0):
         raise InputError(
             f"{what} KHR_texture_transform texCoord must be a non-negative integer", path
         )
 
 
-def _is_int(v) -> bool:
+def is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
 def _check_materials(doc: dict, path: Path) -> None:
-    for i, m in enumerate(_array(doc, "materials", path)):
+    for i, m in enumerate(array_of_objects(doc, "materials", path)):
         pbr = m.get("pbrMetallicRoughness", {})
         if not isinstance(pbr, dict):
             raise InputError(f"material {i} pbrMetallicRoughness must be an object", path)
@@ -242,12 +242,12 @@ def _check_accessor(i: int, acc: dict, views: list, path: Path) -> None:
         raise InputError(f"{what} has an invalid componentType {ctype!r}", path)
     if kind not in TYPE_COMPONENTS:
         raise InputError(f"{what} has an invalid type {kind!r}", path)
-    if not _is_int(count) or count < 0:
+    if not is_int(count) or count < 0:
         raise InputError(f"{what} count must be a non-negative integer, not {count!r}", path)
     if count > MAX_ELEMENTS:
         raise InputError(f"{what} count {count} is too large", path)
     offset = acc.get("byteOffset", 0)
-    if not _is_int(offset) or offset < 0:
+    if not is_int(offset) or offset < 0:
         raise InputError(f"{what} byteOffset must be a non-negative integer, not {offset!r}", path)
     elem = COMPONENT_SIZE[ctype] * TYPE_COMPONENTS[kind]
     current().check_memory(count * TYPE_COMPONENTS[kind] * 4, f"{what} ({count} elements)", path)
@@ -268,7 +268,7 @@ def _check_accessor(i: int, acc: dict, views: list, path: Path) -> None:
     if sparse is None:
         return
     n = sparse.get("count") if isinstance(sparse, dict) else None
-    if not _is_int(n) or not 1 <= n <= count:
+    if not is_int(n) or not 1 <= n <= count:
         raise InputError(f"{what}: sparse count {n!r} must be 1..{count}", path)
     for part, size in (("indices", None), ("values", elem)):
         sp = sparse.get(part)
@@ -276,7 +276,7 @@ def _check_accessor(i: int, acc: dict, views: list, path: Path) -> None:
             raise InputError(f"{what}: sparse {part} must be an object", path)
         v = _index(sp.get("bufferView"), len(views), f"{what} sparse {part}", path)
         off = sp.get("byteOffset", 0)
-        if not _is_int(off) or off < 0:
+        if not is_int(off) or off < 0:
             raise InputError(
                 f"{what}: sparse {part} byteOffset must be a non-negative integer", path
             )
@@ -314,9 +314,9 @@ def _check_primitive(
         acc = accessors[_index(prim["indices"], len(accessors), f"{what} indices", path)]
         if acc.get("type") != "SCALAR" or acc.get("componentType") not in (5121, 5123, 5125):
             raise InputError(f"{what}: indices must be SCALAR unsigned byte, short or int", path)
-    if "material" in prim and not _is_int(prim["material"]):
+    if "material" in prim and not is_int(prim["material"]):
         raise InputError(f"{what}: material must be an integer", path)
-    if not _is_int(prim.get("mode", 4)):
+    if not is_int(prim.get("mode", 4)):
         raise InputError(f"{what}: mode must be an integer", path)
 
 
@@ -342,10 +342,10 @@ def check(
         if name not in REQUIRED_OK and not name.startswith(REQUIRED_CARRIED):
             raise InputError(f"the file requires extension {name}, which suture cannot read", path)
     quantized = "KHR_mesh_quantization" in doc.get("extensionsUsed", [])
-    buffers = _array(doc, "buffers", path)
+    buffers = array_of_objects(doc, "buffers", path)
     for i, b in enumerate(buffers):
         length = b.get("byteLength")
-        if not _is_int(length) or length < 0:
+        if not is_int(length) or length < 0:
             raise InputError(f"buffer {i} has no valid byteLength", path)
         uri = b.get("uri")
         if uri is None:
@@ -365,11 +365,11 @@ def check(
             raise InputError(
                 f"buffer {i} file '{uri}' holds {size} bytes but byteLength is {length}", path
             )
-    views = _array(doc, "bufferViews", path)
+    views = array_of_objects(doc, "bufferViews", path)
     for i, v in enumerate(views):
         b = _index(v.get("buffer"), len(buffers), f"bufferView {i}", path)
         off, ln = v.get("byteOffset", 0), v.get("byteLength")
-        if not _is_int(off) or not _is_int(ln) or off < 0 or ln < 0:
+        if not is_int(off) or not is_int(ln) or off < 0 or ln < 0:
             raise InputError(f"bufferView {i} has an invalid byteOffset/byteLength", path)
         if off + ln > buffers[b]["byteLength"]:
             raise InputError(
@@ -377,9 +377,9 @@ def check(
                 path,
             )
         stride = v.get("byteStride")
-        if stride is not None and (not _is_int(stride) or not 4 <= stride <= 252):
+        if stride is not None and (not is_int(stride) or not 4 <= stride <= 252):
             raise InputError(f"bufferView {i} byteStride must be 4..252, not {stride!r}", path)
-    for i, img in enumerate(_array(doc, "images", path)):
+    for i, img in enumerate(array_of_objects(doc, "images", path)):
         if "bufferView" in img:
             _index(img["bufferView"], len(views), f"image {i}", path)
         elif isinstance(img.get("uri"), str):
@@ -391,10 +391,10 @@ def check(
                         raise
         else:
             raise InputError(f"image {i} has neither a uri nor a bufferView", path)
-    accessors = _array(doc, "accessors", path)
+    accessors = array_of_objects(doc, "accessors", path)
     for i, acc in enumerate(accessors):
         _check_accessor(i, acc, views, path)
-    for i, mesh in enumerate(_array(doc, "meshes", path)):
+    for i, mesh in enumerate(array_of_objects(doc, "meshes", path)):
         prims = mesh.get("primitives")
         if not isinstance(prims, list) or not all(isinstance(p, dict) for p in prims):
             raise InputError(f"mesh {i} has no valid primitives array", path)
@@ -410,4 +410,4 @@ def check(
         "animations",
         "cameras",
     ):
-        _array(doc, key, path)
+        array_of_objects(doc, key, path)
