@@ -4,6 +4,7 @@ or a crash is a bug. Shared by the atheris runner (``ci/fuzz/run``) and the repl
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -110,7 +111,10 @@ def _sidecar(data: bytes) -> None:
 def _glob(*patterns: str) -> Callable[[], list[Path]]:
     def seeds() -> list[Path]:
         out = []
-        for base in (Path(__file__).parent / "seeds", FIXTURES, CORPUS):
+        bases = [Path(__file__).parent / "seeds", FIXTURES]
+        if not os.environ.get("SUTURE_FUZZ_REPO_SEEDS"):  # set by reproducible runs
+            bases.append(CORPUS)
+        for base in bases:
             for pat in patterns:
                 out += sorted(
                     p for p in base.rglob(pat) if p.is_file() and p.stat().st_size < 1 << 20
