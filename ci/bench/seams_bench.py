@@ -32,6 +32,7 @@ measured at 512² for it.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
@@ -122,7 +123,7 @@ def adjacent_faces_fill(tex: np.ndarray, cmap, margin: int = 2) -> np.ndarray:
 def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 << 18) -> None:
     from suture import _native
     from suture.pipeline.core.sampling import bilinear
-    from suture.pipeline.seams.bake import bake_solved
+    from suture.pipeline.seams.bake import bake_solved, bake_solved_edits
     from suture.pipeline.seams.measure import discontinuity
     from suture.pipeline.seams.sewing import ContinuityMap
     from suture.pipeline.seams.sidecar import write_sidecars
@@ -162,6 +163,9 @@ def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 <<
     )
     t = time.perf_counter()
     fills["suture seams bake"] = (bake_solved(tex, cmap.pairs, travelers), time.perf_counter() - t)
+    t = time.perf_counter()
+    edited = bake_solved_edits(tex, cmap.pairs, travelers, edit_charts=True)[0]
+    fills["  --allow-chart-edits"] = (edited, time.perf_counter() - t)
     rows = [
         ("plain bilinear", discontinuity(lambda q: bilinear(tex, q), cmap.pairs, w, h), 0.0, 0.0)
     ]
@@ -258,17 +262,21 @@ def growth(mesh) -> None:
           + f"; bytes per texel of side {out[0][1] / out[0][0]:.0f}, {out[1][1] / out[1][0]:.0f}, {out[2][1] / out[2][0]:.0f}")  # fmt: skip
 
 
-def _run_measured(args: list[str]) -> tuple[float, float, int]:
-    """(wall seconds, peak RSS in GB, exit status) of one command in its own process."""
+def _run_measured(args: list[str], stdout: Path | None = None) -> tuple[float, float, int]:
+    """(wall seconds, peak RSS in GB, exit status) of one command in its own process (its standard
+    output into ``stdout`` when given)."""
     import os
     import subprocess
 
     t = time.perf_counter()
-    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    out = open(stdout, "wb") if stdout is not None else subprocess.DEVNULL  # noqa: SIM115
+    p = subprocess.Popen(args, stdout=out, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(p.pid, 0)
     secs = time.perf_counter() - t
     err = p.stderr.read().decode(errors="replace").strip() if p.stderr else ""
     p.stderr.close()
+    if stdout is not None:
+        out.close()
     code = os.waitstatus_to_exitcode(status)
     if code:
         print(f"    {' '.join(args[1:4])} failed ({code}): {err.splitlines()[-1] if err else ''}")
@@ -300,17 +308,24 @@ def production(charts: int, size: int) -> None:
                 "from suture.pipeline.core.images import read_texture; "
                 "a = ingest.load(sys.argv[1]); read_texture(a.textures[0])", str(folder)]  # fmt: skip
         b_s, b_gb, _ = _run_measured(base)
+        report = Path(d) / "measure.json"
         rows = [
             ("build", _run_measured([*suture_cli, "seams", "build", str(folder), "--quiet"])),
-            ("measure", _run_measured([*suture_cli, "seams", "measure", str(folder), "--json"])),
+            ("measure", _run_measured([*suture_cli, "seams", "measure", str(folder), "--json"], report)),
             ("bake", _run_measured([*suture_cli, "seams", "bake", str(folder), "-o", str(Path(d) / "baked.png")])),
         ]  # fmt: skip
+        measured = json.loads(report.read_text())["meshes"][0] if report.stat().st_size else None
     print(f"production atlas: {charts} charts, {tris} triangles, {size}x{size} (generated in {gen:.1f} s); "
           f"baseline (load the asset, decode the texture) {b_s:.2f} s, {b_gb:.2f} GB")  # fmt: skip
     for name, (secs, gb, _) in rows:
         print(
             f"    seams {name:8s} {secs:7.2f} s ({secs / b_s:5.1f}x baseline)  peak RSS {gb:5.2f} GB"
         )
+    if measured is not None:  # the cross-seam difference (0-255) seams measure reported
+        print("    cross-seam " + ", ".join(
+            f"{k} RMS {measured[k]['rms']:.4f} max {measured[k]['max']:.2f}"
+            for k in ("plain_bilinear", "dilation_2px", "baked", "continuity_map")
+        ))  # fmt: skip
 
 
 def main() -> None:

@@ -476,10 +476,15 @@ def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
         (cells.astype(np.int64) << 32) | (ents.astype(np.int64) + (1 << 31)), kind="stable"
     )
     cells, quads, ents = cells[order], quads[order], ents[order]
-    count = np.bincount(cells, minlength=(h + 1) * (w + 1))
-    start = np.cumsum(count) - count
-    table.cell_count = count.reshape(h + 1, w + 1).astype(np.int32)
-    table.cell_start = np.where(count > 0, start, 0).reshape(h + 1, w + 1).astype(np.int32)
+    # int32 throughout (the entries' count fits): (H + 1) x (W + 1) int64 temporaries were the
+    # build's peak memory at 4096²
+    count = np.bincount(cells, minlength=(h + 1) * (w + 1)).astype(np.int32)
+    start = np.cumsum(count, dtype=np.int32)
+    start -= count
+    start[count == 0] = 0
+    table.cell_count = count.reshape(h + 1, w + 1)
+    table.cell_start = start.reshape(h + 1, w + 1)
+    del count, start
     qm = np.zeros((h + 1) * (w + 1), np.uint8)
     first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])  # cells are sorted
     qm[cells[first]] = np.bitwise_or.reduceat(quads, first)
