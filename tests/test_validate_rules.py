@@ -168,6 +168,11 @@ def test_geometry_rules(tmp_path):
         p, np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0]], float), [[0, 1, 2], [0, 1, 3]]
     )
     assert "1 of 2 faces are degenerate" in findings(p, "geometry/degenerate-faces")[0].message
+    p = tmp_path / "polygons.usda"  # not all triangles: a repeated corner, a flat quad, a good one
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [3, 0, 0]], float)
+    usd_mesh(p, pts, [[0, 1, 1, 2], [0, 1, 4, 5], [0, 1, 2, 3], [0, 2, 3]])
+    [f] = findings(p, "geometry/degenerate-faces")
+    assert f.message == "2 of 4 faces are degenerate (faces [0, 1])"
 
     p = tmp_path / "fin.usda"
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float)

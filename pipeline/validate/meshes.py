@@ -31,7 +31,10 @@ class MeshView:
     problem: str = ""  # why the faces cannot be used ("" when they can)
 
     def world_points(self) -> np.ndarray:
-        return (np.c_[self.points, np.ones(len(self.points))] @ self.world)[:, :3]
+        if np.array_equal(self.world[:, 3], [0.0, 0.0, 0.0, 1.0]):  # affine: no homogeneous divide
+            return self.points @ self.world[:3, :3] + self.world[3, :3]
+        h = np.c_[self.points, np.ones(len(self.points))] @ self.world
+        return h[:, :3] / h[:, 3:]
 
     def next_corner(self) -> np.ndarray:
         """The next corner of each corner's face."""

@@ -20,8 +20,25 @@ def _faces(m) -> np.ndarray:
     return np.repeat(np.arange(len(m.counts)), m.counts)
 
 
+def _cross_norm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a x b| row by row (column arithmetic: a third of np.cross's time on large arrays)."""
+    x = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    y = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    z = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return np.sqrt(x * x + y * y + z * z)
+
+
+def _triangles(m) -> np.ndarray | None:
+    """(F, 3) corners' points when every face is a triangle, else None."""
+    return m.indices.reshape(-1, 3) if (m.counts == 3).all() else None
+
+
 def face_areas(m) -> np.ndarray:
     """Each face's area (Newell's vector area, exact for planar polygons)."""
+    tri = _triangles(m)
+    if tri is not None:
+        a = m.points[tri[:, 0]]
+        return 0.5 * _cross_norm(m.points[tri[:, 1]] - a, m.points[tri[:, 2]] - a)
     p = m.points[m.indices]
     cross = np.cross(p, p[m.next_corner()])
     face = _faces(m)
@@ -41,8 +58,14 @@ def topology(s):
 def degenerate(s):
     out = []
     for m in _usable(s):
-        a, b = m.indices, m.indices[m.next_corner()]
-        repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
+        tri = _triangles(m)
+        if tri is not None:
+            repeated = (
+                (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
+            )
+        else:
+            a, b = m.indices, m.indices[m.next_corner()]
+            repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
         size = float(np.ptp(m.points, axis=0).max()) if len(m.points) else 0.0
         bad = repeated | (face_areas(m) <= 1e-12 * size * size)
         if bad.any():

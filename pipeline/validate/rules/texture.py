@@ -141,9 +141,12 @@ def _density(s, mesh, ref) -> float | None:
       "meshes whose base-colour texels per metre differ from the asset's median by more than "
       "texel-density-ratio (4x)", needs=lambda s: s.asset is not None)  # fmt: skip
 def texel_density(s):
+    refs = [(m, s.asset.materials[m.material].base_color if m.material >= 0 else None)
+            for m in s.asset.meshes]  # fmt: skip
+    if sum(ref is not None for _, ref in refs) < 2:  # one textured mesh is its own median
+        return []
     dens = {}
-    for m in s.asset.meshes:
-        ref = s.asset.materials[m.material].base_color if m.material >= 0 else None
+    for m, ref in refs:
         d = _density(s, m, ref) if ref is not None else None
         if d is not None:
             dens[m.path or m.name] = d
