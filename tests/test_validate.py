@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import xml.etree.ElementTree as ET
 from importlib import resources
+from pathlib import Path
 
 import jsonschema
 import numpy as np
@@ -42,8 +44,14 @@ def tree(fixtures, tmp_path):
     return t
 
 
+def _files(folder) -> dict:
+    return {f: f.read_bytes() for f in sorted(folder.rglob("*")) if f.is_file()}
+
+
 def test_folders_globs_and_every_kind(tree, run):
+    before = _files(tree)
     doc = _report(run("validate", tree, "--json"))
+    assert _files(tree) == before  # read in memory: nothing written beside the inputs, none changed
     assert doc["exit_code"] == 0 and doc["ok"]
     got = [(a["input"].removeprefix(str(tree) + "/"), a["kind"]) for a in doc["assets"]]
     assert got == [
@@ -112,6 +120,44 @@ def test_list_rules_is_the_readme_table(run):
     assert cats == {"usd", "gltf", "geometry", "texture", "suture", "render"}
     assert all(
         x["description"] and x["severity"] in ("error", "warning", "info") for x in doc["rules"]
+    )
+
+
+def _validation_section() -> str:
+    text = (ROOT / "README.md").read_text()
+    return text[text.index("## Validation") : text.index("## Library")]
+
+
+def test_readme_gives_every_option_an_example_and_every_threshold():
+    """The README's Validation section: a row per option of `suture validate --help` whose example
+    is a validate command using it, and the thresholds table with each default."""
+    from suture.cli.validate import validate_cmd
+    from suture.pipeline.validate import THRESHOLDS
+
+    rows = {}
+    for line in _validation_section().splitlines():
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        if len(cells) == 3 and cells[1].startswith("`suture validate"):
+            rows[cells[0]] = cells[1].strip("`") + " "
+    options = [p for p in validate_cmd.params if p.param_type_name == "option"]
+    assert len(options) > 20 and len(rows) == len(options), sorted(rows)
+    for opt in options:
+        [(names, example)] = [(k, v) for k, v in rows.items() if f"`{opt.opts[-1]}" in k]
+        assert any(f" {o} " in example or f" {o}=" in example for o in opt.opts), (names, example)
+    for name, (default, _) in THRESHOLDS.items():
+        assert f"| `{name}` | {default:g} |" in _validation_section(), name
+
+
+def test_without_the_khronos_validator_says_how_to_get_it(fixtures, run_process, monkeypatch):
+    monkeypatch.setenv("PATH", str(Path(sys.executable).parent))  # no node on it
+    r = run_process("validate", fixtures / "torus.glb", "--json")
+    doc = json.loads(r.out)
+    assert r.code == 0 and not any(x.startswith("gltf/khronos") for x in doc["assets"][0]["rules"])
+    assert "gltf/import" in doc["assets"][0]["rules"]
+    assert r.err == (
+        "suture: warning: the Khronos glTF validator is not installed: the gltf rules did not run "
+        "(install node and 'npm install gltf-validator', then set SUTURE_NODE_MODULES to that "
+        "node_modules folder)\n"
     )
 
 
