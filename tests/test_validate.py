@@ -272,6 +272,11 @@ def test_junit_counts_equal_the_json_report(tree, tmp_path, run):
     fail = root.find(".//testcase[@name='geometry/normals']/failure")
     assert "4 of 4 normals are not of unit length" in fail.text
     assert len(readable) == 5
+    again = run("validate", tree, "--junit", tmp_path / "r2.xml", "--report-json", tmp_path / "r2.json",
+                "-j", "2")  # fmt: skip
+    assert again.code == 3  # the same inputs and flags, in two workers: byte-identical reports
+    assert (tmp_path / "r2.xml").read_bytes() == junit.read_bytes()
+    assert (tmp_path / "r2.json").read_bytes() == js.read_bytes()
 
 
 def test_fix_rebuilds_a_stale_continuity_map(fixtures, tmp_path, run):
