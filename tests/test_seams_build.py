@@ -519,3 +519,39 @@ def test_allow_chart_edits_on_the_gutterless_torus(fixtures, tmp_path, run):
         run, fixtures / "torus.glb", tmp_path / "edit.png", "--allow-chart-edits"
     )
     assert edited["rms"] <= 0.5 and edited["rms"] < plain["rms"], (edited, plain)
+
+
+def test_spot_is_continuous_on_every_welded_seam(corpus, tmp_path, run):
+    """Spot (a quad-remeshed, triangulated cow whose texture no MTL references, attached here): the
+    stored map is continuous on every seam found by welding positions, where plain bilinear is not,
+    and the default bake keeps every chart texel."""
+    from suture.pipeline import export
+    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.model import Material, Sampler, Texture, TextureRef
+    from suture.pipeline.core.sampling import bilinear
+
+    from tests.atlases import welded_seams, worst_seam
+
+    folder = corpus / "common-3d-test-models/data/spot_zip/spot"
+    asset = ingest.load(folder / "spot_triangulated.obj")
+    png = (folder / "spot_texture.png").read_bytes()
+    asset.textures = [Texture(path=Path("spot_texture.png"), name="spot_texture.png",
+                              mime_type="image/png", data=png)]  # fmt: skip
+    asset.materials = [Material(name="spot", metallic_factor=0.0,
+                                base_color=TextureRef(texture=0, sampler=Sampler()))]  # fmt: skip
+    for m in asset.meshes:
+        m.material = 0
+    export.save(asset, tmp_path / "spot.glb")
+    a = tmp_path / "spot"
+    assert run("ingest", tmp_path / "spot.glb", "-o", a).code == 0
+    assert run("seams", "build", a).code == 0
+    assert run("seams", "bake", a, "-o", tmp_path / "baked.png").code == 0
+    cmap = seams.ContinuityMap.load(a)
+    mesh = ingest.load(a).meshes[0]
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs) == 288
+    assert worst_seam(cmap.sample, welded, 1024, 1024).max() <= 1e-5
+    plain = worst_seam(lambda uv: bilinear(cmap.texture, uv, cmap.wrap), welded, 1024, 1024)
+    assert plain.max() > 0.02
+    baked = read_image(tmp_path / "baked.png")
+    assert np.array_equal(baked[cmap.inside], cmap.texture[cmap.inside])
