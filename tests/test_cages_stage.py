@@ -136,7 +136,19 @@ def test_cage_errors(tmp_path, run):
     assert r.code == 3 and "unknown coords 'xyz'" in r.err
     bad.write_text('{"cages": {"Z": {"h": 0.5}}}')
     r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
-    assert r.code == 2 and "unknown cages: Z" in r.err
+    assert r.code == 3 and r.err == f"suture: error: {bad}: per-cage settings name unknown cages: Z\n"
+
+
+def test_cage_file_errors_name_the_file(tmp_path, run):
+    a, _, (va, fa), _ = setup(tmp_path)
+    rig = tmp_path / "open.obj"
+    export.save(Asset(name="open", meshes=[Mesh("A", va, fa[:-2].astype(np.int32))]), rig)
+    r = run("cage", "bind", a, "--cages", rig)
+    assert r.code == 3 and r.err == f"suture: error: {rig}: cage A is open or non-manifold\n"
+    inward = tmp_path / "inward.usda"
+    export.save(Asset(name="in", meshes=[Mesh("A", va, fa[:, ::-1].astype(np.int32))]), inward)
+    r = run("cage", "bind", a, "--cages", inward)
+    assert r.code == 3 and r.err.startswith(f"suture: error: {inward}: cage A has inward faces")
 
 
 def test_multi_level_rig_through_the_commands(tmp_path, run):

@@ -172,7 +172,12 @@ class Rig:
             meshes.append(
                 (m.name, (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3], m.triangles)
             )
-        return cls.from_meshes(meshes, coords, per_cage, distance)
+        try:
+            return cls.from_meshes(meshes, coords, per_cage, distance)
+        except InputError as e:  # a property of the cages file: name it
+            if e.path is None:
+                raise InputError(e.problem, path) from None
+            raise
 
     def _check(self) -> None:
         for c in self.all_cages:

@@ -130,7 +130,14 @@ def bind_asset(
     ``progress(i, n, label)`` is called before each cage of each mesh."""
     root = root_layer_path(asset_dir)
     settings = options.cage_settings()
-    rig = Rig.load(cages_file, coords=options.coords, per_cage=settings, distance=options.distance)
+    try:
+        rig = Rig.load(
+            cages_file, coords=options.coords, per_cage=settings, distance=options.distance
+        )
+    except UsageError as e:  # settings the per-cage file gave: name it
+        if e.path is None and isinstance(options.per_cage, Path):
+            raise InputError(e.problem, options.per_cage) from None
+        raise
     for c in rig.all_cages:
         if c.name not in settings:
             c.h = options.h
