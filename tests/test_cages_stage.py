@@ -136,7 +136,9 @@ def test_cage_errors(tmp_path, run):
     assert r.code == 3 and "unknown coords 'xyz'" in r.err
     bad.write_text('{"cages": {"Z": {"h": 0.5}}}')
     r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
-    assert r.code == 3 and r.err == f"suture: error: {bad}: per-cage settings name unknown cages: Z\n"
+    assert (
+        r.code == 3 and r.err == f"suture: error: {bad}: per-cage settings name unknown cages: Z\n"
+    )
 
 
 def test_cage_file_errors_name_the_file(tmp_path, run):

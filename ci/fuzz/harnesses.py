@@ -4,6 +4,7 @@ or a crash is a bug. Shared by the atheris runner (``ci/fuzz/run``) and the repl
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +12,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "fixtures"
 CORPUS = ROOT.parent / "shared" / "corpus"
+if not CORPUS.is_dir():  # as the tests find it (tests/conftest.py)
+    CORPUS = Path(os.environ.get("SUTURE_CORPUS", "/nonexistent"))
 FOUND = FIXTURES / "malformed" / "fuzz"  # regression files: inputs the fuzzer once broke suture on
 _OBJ_WITH_MTL = (
     b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl a\nf 1/1 2/2 3/3\n"
@@ -107,6 +110,63 @@ def _sidecar(data: bytes) -> None:
         pass
 
 
+def _validate(data: bytes) -> None:
+    """validate on a USD file: its own readers of meshes, materials and layers (the Khronos
+    validator and the renders are left out: they are other programs and other targets)."""
+    from suture.pipeline.core.errors import SutureError
+    from suture.pipeline.validate.stage import ValidateOptions, validate_asset
+
+    try:
+        validate_asset(_file("v.usda", data), ValidateOptions(ignore=("gltf",)))
+    except SutureError:
+        pass
+
+
+def _config(data: bytes) -> None:
+    """suture.toml as each of its readers takes it: [build], [validate] and [limits]."""
+    from suture.pipeline.build.config import load_config, make_options
+    from suture.pipeline.build.stage import STAGES
+    from suture.pipeline.core.errors import SutureError
+    from suture.pipeline.core.limits import from_config
+    from suture.pipeline.validate.config import read_config
+
+    folder = _work / "config"
+    folder.mkdir(exist_ok=True)
+    path = folder / "suture.toml"
+    path.write_bytes(data)
+
+    def build_options() -> None:  # and each stage's options, as a build makes them
+        config = load_config(path)
+        for table in (config.options, *(o.options for o in config.overrides)):
+            for name, given in table.items():
+                stage = STAGES.get(name)
+                cls = stage.options_type() if stage is not None else None
+                if cls is not None:
+                    files = set(stage.file_options)
+                    given = {k: v for k, v in given.items() if k not in files}
+                    make_options(cls, given, name, stage.hidden)
+
+    for read in (build_options, lambda: read_config(path), lambda: from_config(folder)):
+        try:
+            read()
+        except SutureError:
+            pass
+
+
+def _ktx2(data: bytes) -> None:
+    """A KTX2 texture (glTF's KHR_texture_basisu carries them as files): the header read for
+    inspect's resolutions and the decode of the texture stages."""
+    from suture.pipeline.core.errors import SutureError
+    from suture.pipeline.core.images import image_size, read_image
+
+    path = _file("t.ktx2", data)
+    image_size(path)
+    try:
+        read_image(path)
+    except SutureError:
+        pass
+
+
 def _glob(*patterns: str) -> Callable[[], list[Path]]:
     def seeds() -> list[Path]:
         out = []
@@ -124,6 +184,54 @@ def _sidecar_seeds() -> list[Path]:
     return [_sidecar_asset().with_suffix(".seed")]
 
 
+def _compressed(kind: str, *patterns: str) -> Callable[[], list[Path]]:
+    """GLBs whose geometry is ``kind`` compressed: the corpus' and the fixtures written so."""
+
+    def seeds() -> list[Path]:
+        from suture.pipeline import export, ingest
+
+        out = _work / f"seeds-{kind}"
+        out.mkdir(exist_ok=True)
+        for src in (FIXTURES / "torus.glb", FIXTURES / "two_meshes.gltf"):
+            dst = out / f"{src.stem}.glb"
+            if not dst.exists():
+                export.save(ingest.load(src), dst, export.WriteOptions(compress=kind))
+        return sorted(out.glob("*.glb")) + _glob(*patterns)()
+
+    return seeds
+
+
+def _skel_seeds() -> list[Path]:
+    """UsdSkel layers: the seed written by hand and the corpus' skinned and morphed glTFs as USD."""
+    from suture.pipeline import export, ingest
+
+    out = _work / "seeds-skel"
+    out.mkdir(exist_ok=True)
+    for name in ("simple_skin.gltf", "AnimatedMorphCube.glb", "SimpleMorph.gltf"):
+        for src in sorted(CORPUS.rglob(name))[:1] if CORPUS.is_dir() else []:
+            dst = out / f"{src.stem}.usda"
+            if not dst.exists():
+                export.save(ingest.load(src), dst)
+    return [Path(__file__).parent / "seeds" / "skin.usda", *sorted(out.glob("*.usda"))]
+
+
+def _ktx2_seeds() -> list[Path]:
+    """The corpus' KTX2 files, and a 2x2 RGBA8 one written here (the corpus may be absent)."""
+    import struct
+
+    p = _work / "seed.ktx2"
+    if not p.exists():
+        ident = b"\xabKTX 20\xbb\r\n\x1a\n"
+        pixels = bytes(range(16))
+        dfd = struct.pack("<I", 4)  # an empty data format descriptor block list
+        header = struct.pack("<9I", 37, 1, 2, 2, 0, 0, 1, 1, 0)  # VK_FORMAT_R8G8B8A8_UNORM
+        at = 12 + 36 + 32 + 24  # identifier, header, index, one level's entry: the DFD follows
+        index = struct.pack("<4I2Q", at, len(dfd), 0, 0, 0, 0)
+        level = struct.pack("<3Q", at + len(dfd), len(pixels), len(pixels))
+        p.write_bytes(ident + header + index + level + dfd + pixels)
+    return [p, *_glob("*.ktx2")()]
+
+
 TARGETS = {
     t.name: t
     for t in (
@@ -138,6 +246,12 @@ TARGETS = {
         Target("texture", _texture, _glob("*.png")),
         Target("rig", _rig, _glob("*.obj")),
         Target("sidecar", _sidecar, _sidecar_seeds),
+        Target("draco", _load(".glb"), _compressed("draco", "*Draco*.glb", "*draco*.glb")),
+        Target("meshopt", _load(".glb"), _compressed("meshopt", "*Meshopt*.glb")),
+        Target("skel", _load(".usda"), _skel_seeds),
+        Target("ktx2", _ktx2, _ktx2_seeds),
+        Target("validate", _validate, _glob("*.usda")),
+        Target("config", _config, _glob("suture.toml")),
     )
 }
 

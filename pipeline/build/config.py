@@ -90,7 +90,10 @@ def load_config(
     if "stages" in base:
         kw["stages"] = tuple(_strings(base["stages"], "stages", file))
     kw["options"] = _stage_tables(base.get("options", {}), "options", file)
-    kw["overrides"] = tuple(_override(o, file) for o in base.get("override", []))
+    overrides = base.get("override", [])
+    if not isinstance(overrides, list):
+        raise InputError("[[build.override]] must be an array of tables", file)
+    kw["overrides"] = tuple(_override(o, file) for o in overrides)
     if inputs:
         kw["inputs"] = tuple(inputs)
         if file is None or root != cwd:
@@ -121,6 +124,8 @@ def _read_toml(path: Path) -> dict:
         doc = tomllib.loads(path.read_text())
     except OSError as e:
         raise InputError(f"cannot read ({e.strerror})", path) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text ({e.reason} at byte {e.start})", path) from None
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"malformed TOML: {e}", path) from None
     build = doc.get("build")
@@ -217,7 +222,7 @@ def coerce(hint, value, owner: str, name: str):
             if hint is int and isinstance(value, float):
                 raise ValueError
             return hint(value)
-        except ValueError:
+        except (ValueError, TypeError, OverflowError):
             raise OptionError(owner, name, f"takes a number, not '{value}'") from None
     if hint is str:
         if not isinstance(value, str):

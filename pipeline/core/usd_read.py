@@ -560,6 +560,10 @@ def read_stage(
     reader = StageReader(stage, path, time, allow_external, allow_missing, purposes)
     try:
         return reader.read()
+    except (TypeError, ValueError, IndexError, KeyError, np.linalg.LinAlgError) as e:
+        # a value of the wrong type or shape (an unregistered type name, a ragged array, a
+        # singular bind matrix): the file's data, not a bug of the reader's
+        raise InputError(f"malformed USD data ({type(e).__name__}: {e})", path) from e
     finally:  # the skeleton reader holds the reader's node method: free the stage without the GC
         reader.skel = None
 

@@ -54,6 +54,8 @@ def read_config(path: Path) -> dict:
         doc = tomllib.loads(Path(path).read_text())
     except OSError as e:
         raise UsageError(f"cannot read configuration ({e.strerror})", path) from None
+    except UnicodeDecodeError as e:
+        raise UsageError(f"not UTF-8 text ({e.reason} at byte {e.start})", path) from None
     except tomllib.TOMLDecodeError as e:
         raise UsageError(f"malformed TOML: {e}", path) from None
     table = doc.get("validate", {})

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset
 
 UV_TYPES = (
@@ -78,29 +79,37 @@ def usd_meshes(stage: Usd.Stage) -> list[MeshView]:
     for prim in Usd.PrimRange.Stage(stage, predicate):
         if not prim.IsA(UsdGeom.Mesh) or UsdGeom.Imageable(prim).ComputePurpose() == "guide":
             continue
-        mesh = UsdGeom.Mesh(prim)
-        points = _array(_value(mesh.GetPointsAttr()), np.float64, 3)
-        counts = _array(_value(mesh.GetFaceVertexCountsAttr()), np.int64)
-        indices = _array(_value(mesh.GetFaceVertexIndicesAttr()), np.int64)
-        api = UsdGeom.PrimvarsAPI(prim)
-        pv = api.GetPrimvar("normals")
-        normals = pv.Get() if pv and pv.HasValue() else _value(mesh.GetNormalsAttr())
-        uvs = {
-            str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
-            for p in api.GetPrimvarsWithValues()
-            if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
-        }
-        extent = _value(mesh.GetExtentAttr())
-        out.append(
-            MeshView(
-                path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
-                world=np.array(cache.GetLocalToWorldTransform(prim)),
-                normals=None if normals is None else _array(normals, np.float64, 3), uvs=uvs,
-                extent=None if extent is None else _array(extent, np.float64, 3),
-                problem=_topology_problem(points, counts, indices),
-            )
-        )  # fmt: skip
+        try:
+            out.append(_usd_mesh(prim, cache))
+        except (TypeError, ValueError) as e:  # a value of an unregistered type or ragged shape
+            raise InputError(
+                f"mesh {prim.GetPath()}: malformed attribute value ({e})",
+                stage.GetRootLayer().realPath or None,
+            ) from None
     return out
+
+
+def _usd_mesh(prim: Usd.Prim, cache: UsdGeom.XformCache) -> MeshView:
+    mesh = UsdGeom.Mesh(prim)
+    points = _array(_value(mesh.GetPointsAttr()), np.float64, 3)
+    counts = _array(_value(mesh.GetFaceVertexCountsAttr()), np.int64)
+    indices = _array(_value(mesh.GetFaceVertexIndicesAttr()), np.int64)
+    api = UsdGeom.PrimvarsAPI(prim)
+    pv = api.GetPrimvar("normals")
+    normals = pv.Get() if pv and pv.HasValue() else _value(mesh.GetNormalsAttr())
+    uvs = {
+        str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
+        for p in api.GetPrimvarsWithValues()
+        if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
+    }
+    extent = _value(mesh.GetExtentAttr())
+    return MeshView(
+        path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
+        world=np.array(cache.GetLocalToWorldTransform(prim)),
+        normals=None if normals is None else _array(normals, np.float64, 3), uvs=uvs,
+        extent=None if extent is None else _array(extent, np.float64, 3),
+        problem=_topology_problem(points, counts, indices),
+    )  # fmt: skip
 
 
 def asset_meshes(asset: Asset) -> list[MeshView]:
