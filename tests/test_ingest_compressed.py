@@ -114,3 +114,21 @@ def test_meshopt_count_mismatch_is_refused(corpus, tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="runs past the end of buffer 0"):
         ingest.load(path)
+
+
+@pytest.mark.parametrize("name", ["BoxDraco.gltf", "BoxMeshopt.gltf"])
+def test_decompressed_size_is_checked_before_decoding(corpus, tmp_path, run, name):
+    """A count claiming 2^31 elements is refused from the document, in under 100 MB, before the
+    decoder allocates (Draco: the accessors the data must fill; meshopt: count x byteStride)."""
+    path = _copy(corpus, tmp_path, name)
+    doc = json.loads(path.read_text())
+    if "Draco" in name:
+        doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["count"] = (
+            2**31
+        )
+    else:
+        doc["bufferViews"][2]["extensions"]["EXT_meshopt_compression"]["count"] = 2**31
+    path.write_text(json.dumps(doc))
+    r = run("inspect", path, "--max-memory", "1G")
+    assert r.code == 3 and r.err.count("\n") == 1 and r.err.startswith(f"suture: error: {path}: ")
+    assert "over the max_memory limit of 1 GiB" in r.err, r.err

@@ -45,6 +45,7 @@ def glb_bin(path: Path) -> bytes | None:
 def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_external: bool) -> dict:
     """A copy of ``doc`` without compression: every bufferView in one data-URI buffer, meshopt
     views decoded in place and Draco primitives' accessors given views of their decoded data."""
+    gltf_json.check_layout(doc, path, allow_external)
     buffers = _buffers(doc, glb_bin, path, allow_external)
     out = dict(doc)
     blob = bytearray()
@@ -58,7 +59,7 @@ def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_externa
     views = []
     for i, view in enumerate(doc.get("bufferViews", [])):
         v = {k: val for k, val in view.items() if k != "extensions"}
-        ext = view.get("extensions") or {}
+        ext = _extensions(view, f"bufferView {i}", path)
         rest = {k: val for k, val in ext.items() if k not in MESHOPT}
         if rest:
             v["extensions"] = rest
@@ -84,7 +85,7 @@ def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_externa
     for mi, mesh in enumerate(doc.get("meshes", [])):
         prims = []
         for pi, prim in enumerate(mesh.get("primitives", [])):
-            ext = (prim.get("extensions") or {}).get(DRACO)
+            ext = _extensions(prim, f"mesh {mi} primitive {pi}", path).get(DRACO)
             if ext is None:
                 prims.append(prim)
                 continue
@@ -113,13 +114,21 @@ def decoded_document(doc: dict, glb_bin: bytes | None, path: Path, allow_externa
     return out
 
 
+def _extensions(obj: dict, what: str, path: Path) -> dict:
+    ext = obj.get("extensions") or {}
+    if not isinstance(ext, dict) or not all(isinstance(v, dict) for v in ext.values()):
+        raise InputError(f"{what}: 'extensions' must be an object of objects", path)
+    return ext
+
+
 def _buffers(doc: dict, glb_bin: bytes | None, path: Path, allow_external: bool) -> list:
     """Each buffer's bytes; None for a meshopt fallback buffer that holds none."""
     out: list[bytes | None] = []
     for i, b in enumerate(doc.get("buffers", [])):
         uri = b.get("uri")
         if uri is None:
-            fallback = any((b.get("extensions") or {}).get(k, {}).get("fallback") for k in MESHOPT)
+            ext = _extensions(b, f"buffer {i}", path)
+            fallback = any(isinstance(ext.get(k), dict) and ext[k].get("fallback") for k in MESHOPT)
             if fallback:
                 out.append(None)
             elif i == 0 and glb_bin is not None:
@@ -200,6 +209,14 @@ def _draco(prim, ext, views, blob, accessors, append, what, path) -> dict:
     if not isinstance(v, int) or not 0 <= v < len(views):
         raise InputError(f"{what}: {DRACO} refers to a missing bufferView {v!r}", path)
     start, length = views[v]["byteOffset"], views[v]["byteLength"]
+    # what the decoded data must fill, from the accessors, within the memory limit before decoding
+    attrs = prim.get("attributes")
+    wanted = [prim.get("indices"), *(attrs.values() if isinstance(attrs, dict) else ())]
+    for a in wanted:
+        acc = accessors[a] if isinstance(a, int) and 0 <= a < len(accessors) else {}
+        count, width = acc.get("count"), WIDTH.get(acc.get("type"), 1)
+        if isinstance(count, int) and count >= 0:
+            current().check_memory(count * width * 8, f"{what}: Draco data", path)
     try:
         mesh = DracoPy.decode(bytes(blob[start : start + length]))
     except Exception as e:  # DracoPy raises its own and ValueError/RuntimeError
@@ -235,7 +252,10 @@ def _draco(prim, ext, views, blob, accessors, append, what, path) -> dict:
 
     if "indices" in prim:
         fill(prim["indices"], np.asarray(mesh.faces).reshape(-1), "indices")
-    for name, uid in (ext.get("attributes") or {}).items():
+    attributes = ext.get("attributes") or {}
+    if not isinstance(attributes, dict) or not isinstance(prim.get("attributes", {}), dict):
+        raise InputError(f"{what}: Draco or primitive 'attributes' is not an object", path)
+    for name, uid in attributes.items():
         if name not in prim.get("attributes", {}):
             continue
         attr = mesh.get_attribute_by_unique_id(uid) if isinstance(uid, int) else None

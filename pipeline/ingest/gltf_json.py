@@ -320,28 +320,21 @@ def _check_primitive(
         raise InputError(f"{what}: mode must be an integer", path)
 
 
-def check(
-    doc: dict,
-    path: Path,
-    allow_external: bool,
-    allow_missing: bool = False,
-    warnings: list[str] | None = None,
+def check_layout(
+    doc: dict, path: Path, allow_external: bool, warnings: list[str] | None = None
 ) -> None:
-    """Structural checks the native loader relies on; raises InputError naming the problem.
-
-    Every count, offset and stride is checked against its buffer here, in time independent of the
-    data, before the native loader allocates anything."""
+    """The document's arrays, buffers and bufferViews: what decoding compressed data (Draco,
+    meshopt) reads before ``check`` can run on the decoded document."""
     for key in ("extensionsRequired", "extensionsUsed"):
         names = doc.get(key, [])
         if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
             raise InputError(f"malformed glTF: '{key}' must be an array of names", path)
-        for name in UNSUPPORTED_EXTENSIONS:
-            if name in names:
-                raise InputError(f"{name} is not supported (decompress the file first)", path)
-    for name in doc.get("extensionsRequired", []):
-        if name not in REQUIRED_OK and not name.startswith(REQUIRED_CARRIED):
-            raise InputError(f"the file requires extension {name}, which suture cannot read", path)
-    quantized = "KHR_mesh_quantization" in doc.get("extensionsUsed", [])
+    for key in ("accessors", "images"):
+        _array(doc, key, path)
+    for i, mesh in enumerate(_array(doc, "meshes", path)):
+        prims = mesh.get("primitives")
+        if not isinstance(prims, list) or not all(isinstance(p, dict) for p in prims):
+            raise InputError(f"mesh {i} has no valid primitives array", path)
     buffers = _array(doc, "buffers", path)
     for i, b in enumerate(buffers):
         length = b.get("byteLength")
@@ -379,6 +372,30 @@ def check(
         stride = v.get("byteStride")
         if stride is not None and (not _is_int(stride) or not 4 <= stride <= 252):
             raise InputError(f"bufferView {i} byteStride must be 4..252, not {stride!r}", path)
+
+
+def check(
+    doc: dict,
+    path: Path,
+    allow_external: bool,
+    allow_missing: bool = False,
+    warnings: list[str] | None = None,
+) -> None:
+    """Structural checks the native loader relies on; raises InputError naming the problem.
+
+    Every count, offset and stride is checked against its buffer here, in time independent of the
+    data, before the native loader allocates anything."""
+    check_layout(doc, path, allow_external, warnings)
+    for key in ("extensionsRequired", "extensionsUsed"):
+        names = doc.get(key, [])
+        for name in UNSUPPORTED_EXTENSIONS:
+            if name in names:
+                raise InputError(f"{name} is not supported (decompress the file first)", path)
+    for name in doc.get("extensionsRequired", []):
+        if name not in REQUIRED_OK and not name.startswith(REQUIRED_CARRIED):
+            raise InputError(f"the file requires extension {name}, which suture cannot read", path)
+    quantized = "KHR_mesh_quantization" in doc.get("extensionsUsed", [])
+    views = doc.get("bufferViews", [])
     for i, img in enumerate(_array(doc, "images", path)):
         if "bufferView" in img:
             _index(img["bufferView"], len(views), f"image {i}", path)
