@@ -170,3 +170,34 @@ def test_triangle_limit_from_flag_and_config(tmp_path, run):
     assert parse_size("1.5k") == 1536 and parse_size(7) == 7
     with pytest.raises(LimitExceeded, match="over the max_memory limit of 1 KiB"):
         Limits(max_memory=1024).check_memory(4096, "an array", None)
+
+
+@pytest.mark.slow
+def test_5_million_obj_faces_convert_under_2gb(tmp_path):
+    """The OBJ reader streams: 5 million faces (a 1583^2 vertex grid) convert to GLB within 2 GB."""
+    import numpy as np
+
+    n = 1583
+    src = tmp_path / "grid.obj"
+    xs, ys = np.meshgrid(np.arange(n), np.arange(n))
+    i = (np.arange(n - 1)[None, :] + n * np.arange(n - 1)[:, None]).ravel() + 1
+    faces = np.r_[np.c_[i, i + 1, i + n], np.c_[i + 1, i + n + 1, i + n]]
+    with open(src, "w") as f:
+        np.savetxt(f, np.c_[xs.ravel(), ys.ravel()], fmt="v %d %d 0")
+        np.savetxt(f, faces, fmt="f %d %d %d")
+    assert len(faces) == 2 * (n - 1) ** 2 > 5_000_000
+    code = (  # in a fresh process, so that only this command's peak is measured
+        "import resource, subprocess, sys\n"
+        f"p = subprocess.run([sys.executable, '-m', 'suture.cli.main', 'convert', {str(src)!r}, "
+        f"{str(tmp_path / 'grid.glb')!r}], capture_output=True, text=True)\n"
+        "print(p.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, p.stderr)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    rc, kib, err = out.stdout.split(" ", 2)
+    assert rc == "0", err
+    assert int(kib) < 2 << 20, f"peak {int(kib) >> 10} MiB"
+    doc_len = struct.unpack_from("<I", (tmp_path / "grid.glb").read_bytes()[:16], 12)[0]
+    doc = json.loads((tmp_path / "grid.glb").read_bytes()[20 : 20 + doc_len])
+    (prim,) = doc["meshes"][0]["primitives"]
+    assert doc["accessors"][prim["indices"]]["count"] == 3 * len(faces)
+    print(f"peak {int(kib) >> 10} MiB")
