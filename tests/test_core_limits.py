@@ -96,6 +96,27 @@ def test_empty_or_lying_texture_is_exit_3(
         assert "raise it with --max-texture-pixels or [limits] max_texture_pixels" in r.err
 
 
+def ktx2_header(width: int, height: int) -> bytes:
+    """The identifier and header of a KTX2 file claiming ``width`` x ``height`` RGBA8 pixels."""
+    return b"\xabKTX 20\xbb\r\n\x1a\n" + struct.pack("<9I", 37, 1, width, height, 0, 0, 1, 1, 0)
+
+
+def test_ktx2_dimensions_come_from_its_header(asset_dir, tmp_path, run):
+    """OpenImageIO reads no KTX2: its header still gives inspect the size and the pixel limit."""
+    from suture.pipeline.core.images import image_size
+
+    p = tmp_path / "t.ktx2"
+    p.write_bytes(ktx2_header(40, 30) + bytes(64))
+    assert image_size(p) == (40, 30)
+    a = tmp_path / "a"
+    shutil.copytree(asset_dir, a)
+    (tex,) = (a / "textures").iterdir()
+    tex.write_bytes(ktx2_header(20000, 20000) + bytes(64))
+    r = run("seams", "build", a)
+    assert r.code == 3 and r.err.count("\n") == 1
+    assert "is 20000x20000 (400000000 pixels), over the max_texture_pixels limit" in r.err
+
+
 GLB_2G = {
     "asset": {"version": "2.0"},
     "buffers": [{"byteLength": 25600}],

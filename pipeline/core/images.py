@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import struct
 import tempfile
 from pathlib import Path
 
@@ -57,10 +58,26 @@ def texture_size(tex) -> tuple[int, int] | None:
     return _with_file(tex, image_size)
 
 
+KTX2_IDENTIFIER = b"\xabKTX 20\xbb\r\n\x1a\n"
+
+
 def image_size(path: str | Path) -> tuple[int, int] | None:
-    """(width, height) from the file header, or None when unreadable."""
+    """(width, height) from the file header, or None when unreadable. KTX2 (which OpenImageIO
+    does not read) from its own header: pixelWidth and pixelHeight."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
+    if not os.path.isfile(path):  # a FIFO or a device is never opened
+        return None
+    try:
+        with open(path, "rb") as f:
+            head = f.read(28)
+    except OSError:
+        return None
+    if head.startswith(KTX2_IDENTIFIER):
+        if len(head) < 28:
+            return None
+        width, height = struct.unpack_from("<2I", head, 20)
+        return (width, max(height, 1)) if width else None
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
         oiio.geterror()
