@@ -69,7 +69,10 @@ def test_output_whose_parent_is_a_file_is_one_line(tmp_path, run, fixtures):
     ):
         r = run(*args)
         assert r.code == 2 and r.err.count("\n") == 1 and "Traceback" not in r.err
-        assert r.err.startswith(f"suture: error: {args[-1]}: cannot write the output here (")
+        assert (
+            r.err
+            == f"suture: error: {args[-1]}: cannot write the output here ({tmp_path / 'file'} is a file)\n"
+        )
         assert "stage-" not in r.err
 
 
@@ -106,3 +109,27 @@ def test_concurrent_force_writers_take_turns(tmp_path, fixtures, run, writers):
     assert [p.wait(timeout=300) for p in procs] == [0] * writers
     _check_whole(a, run)
     assert _leftovers(a) == []
+
+
+def test_output_on_a_read_only_file_system_is_one_line(tmp_path, run, fixtures):
+    """Needs a read-only mount: root may make one (a container may refuse: then it skips)."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    mount = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(ro)],
+                           capture_output=True)  # fmt: skip
+    if mount.returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here")
+    try:
+        for args in (
+            ("ingest", fixtures / "torus.glb", "-o", ro / "asset"),
+            ("convert", fixtures / "torus.glb", ro / "x.glb"),
+            ("export", fixtures / "torus.glb", "-o", ro / "sub" / "x.usdz"),
+        ):
+            r = run(*args)
+            assert r.code == 2, r.err
+            assert (
+                r.err
+                == f"suture: error: {args[-1]}: cannot write the output here (Read-only file system)\n"
+            )
+    finally:
+        subprocess.run(["umount", str(ro)], check=True)

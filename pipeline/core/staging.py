@@ -79,6 +79,13 @@ def sweep(target: str | Path) -> int:
 
 
 def _unwritable(e: OSError, target: Path) -> OutputUnwritable:
+    for folder in Path(target).parents:  # mkdir's EEXIST for a file in the way says too little
+        if folder.exists() or folder.is_symlink():
+            if not folder.is_dir():
+                return OutputUnwritable(
+                    f"cannot write the output here ({folder} is a file)", target
+                )
+            break
     return OutputUnwritable(f"cannot write the output here ({e.strerror})", target)
 
 
