@@ -30,3 +30,20 @@ def test_malformed_fixtures_through_every_reader(target):
 
 def test_every_target_has_seeds():
     assert {name for name, t in TARGETS.items() if not t.seeds()} == set()
+
+
+EXT = {"gltf": ".gltf", "glb": ".glb", "obj": ".obj", "ply": ".ply", "stl": ".stl", "off": ".off",
+       "usda": ".usda", "skel": ".usda", "draco": ".glb", "meshopt": ".glb"}  # fmt: skip
+AS_FILES = [(t, p) for t, p in found_inputs() if t in EXT]
+
+
+@pytest.mark.parametrize("target, path", AS_FILES, ids=[f"{t}/{p.name}" for t, p in AS_FILES])
+def test_found_inputs_are_one_line_errors_of_the_cli(target, path, tmp_path, run):
+    """As a command meets them: exit 0, or exit 3 with one line naming the file, never 4."""
+    src = tmp_path / f"in{EXT[target]}"
+    src.write_bytes(path.read_bytes())
+    r = run("inspect", src)
+    assert r.code in (0, 3), r.err
+    assert "Traceback" not in r.err and "internal error" not in r.err
+    if r.code == 3:
+        assert r.err.count("\n") == 1 and r.err.startswith(f"suture: error: {src}: "), r.err

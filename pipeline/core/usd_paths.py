@@ -5,6 +5,7 @@ nothing missing and nothing but a regular file is read without leave."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from pxr import Sdf, Tf
@@ -19,6 +20,16 @@ def tf_message(e: Exception) -> str:
         return str(e).strip()
     except UnicodeDecodeError:
         return "the file is not UTF-8 text"
+
+
+def tf_problem(e: Exception, default: str = "USD error") -> str:
+    """The last line of a pxr error without its source location ("Error in 'Fn' at line N in file
+    F : 'text'" gives text)."""
+    lines = [ln.strip() for ln in tf_message(e).splitlines() if ln.strip()]
+    if not lines:
+        return default
+    m = re.match(r"Error in '.*?' at line \d+ in file \S+ : '?(.*?)'?$", lines[-1])
+    return m.group(1) if m else lines[-1]
 
 
 def _open_layer(identifier: str, source: Path) -> Sdf.Layer:

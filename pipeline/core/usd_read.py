@@ -24,7 +24,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
-from suture.pipeline.core.usd_paths import checked_layers, tf_message
+from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
 from suture.pipeline.core.weld import weld, weld_wide
 
@@ -564,6 +564,8 @@ def read_stage(
         # a value of the wrong type or shape (an unregistered type name, a ragged array, a
         # singular bind matrix): the file's data, not a bug of the reader's
         raise InputError(f"malformed USD data ({type(e).__name__}: {e})", path) from e
+    except Tf.ErrorException as e:  # composition errors: an attribute where a relationship goes
+        raise InputError(f"malformed USD: {tf_problem(e)}", path) from e
     finally:  # the skeleton reader holds the reader's node method: free the stage without the GC
         reader.skel = None
 

@@ -6,8 +6,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from pxr import Tf
 from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
+from suture.pipeline.core.usd_paths import tf_problem
 from suture.pipeline.validate import pictures
 from suture.pipeline.validate.findings import Finding, Issue
 from suture.pipeline.validate.fix import FixLayer
@@ -52,6 +54,14 @@ def validate_input(
             issues = list(rule.check(s))
         except InputError as e:
             issues = [Issue(f"cannot check: {e.problem}", e.path or "", "unreadable")]
+        except (TypeError, ValueError, Tf.ErrorException) as e:
+            # a value of an unregistered type or wrong shape, a relationship authored as an
+            # attribute: the input's data, reported as the rule's finding
+            detail = (
+                tf_problem(e) if isinstance(e, Tf.ErrorException) else f"{type(e).__name__}: {e}"
+            )
+            problem = f"malformed data ({detail})"
+            issues = [Issue(f"cannot check: {problem}", str(path), "unreadable")]
         seconds[rule.id] = time.perf_counter() - t0
         ran.append(rule)
         for issue in issues:
