@@ -248,6 +248,16 @@ def test_option_errors_name_the_flag(fixtures, tmp_path, run):
     assert r.code == 2 and r.err == "suture: error: --passes must be 1..5 or auto, not '9'\n"
     r = run("render", a, "-o", tmp_path / "x.png", "--view", "orbit:nan")
     assert r.code == 2 and "--view orbit:K takes an angle in degrees, not 'nan'" in r.err
+    for flag, value, message in (
+        ("--fov", "nan", "--fov must lie strictly between 0 and 180 degrees, not nan"),
+        ("--background", "nan,0,0", "--background takes r,g,b(,a) in linear 0..1, not nan"),
+        ("--background", "-5,2,1e9", "--background takes r,g,b(,a) in linear 0..1, not -5.0"),
+        ("--distance", "nan", "--distance must be a positive number, not nan"),
+        ("--time", "nan", "--time must be a finite time code, not nan"),
+    ):
+        r = run("render", a, "-o", tmp_path / "x.png", flag, value)
+        assert r.code == 2 and r.err.startswith(f"suture: error: {message}"), r.err
+        assert r.err.count("\n") == 1 and not (tmp_path / "x.png").exists()
     r = run("cage", "deform", a, "--pose", tmp_path / "p.usda", "-o", "../x.usda")
     assert r.code == 2 and "--output takes a layer file name ending in .usda or .usdc" in r.err
 
