@@ -170,7 +170,10 @@ def _ktx2(data: bytes) -> None:
 def _glob(*patterns: str) -> Callable[[], list[Path]]:
     def seeds() -> list[Path]:
         out = []
-        for base in (Path(__file__).parent / "seeds", FIXTURES, CORPUS):
+        bases = [Path(__file__).parent / "seeds", FIXTURES]
+        if not os.environ.get("SUTURE_FUZZ_REPO_SEEDS"):  # set by reproducible runs
+            bases.append(CORPUS)
+        for base in bases:
             for pat in patterns:
                 out += sorted(
                     p for p in base.rglob(pat) if p.is_file() and p.stat().st_size < 1 << 20
@@ -201,6 +204,11 @@ def _compressed(kind: str, *patterns: str) -> Callable[[], list[Path]]:
     return seeds
 
 
+def _corpus_seeds() -> bool:
+    """Whether seeds come from the corpus too (not in reproducible runs: ci/fuzz/run --runs)."""
+    return CORPUS.is_dir() and not os.environ.get("SUTURE_FUZZ_REPO_SEEDS")
+
+
 def _skel_seeds() -> list[Path]:
     """UsdSkel layers: the seed written by hand and the corpus' skinned and morphed glTFs as USD."""
     from suture.pipeline import export, ingest
@@ -208,7 +216,7 @@ def _skel_seeds() -> list[Path]:
     out = _work / "seeds-skel"
     out.mkdir(exist_ok=True)
     for name in ("simple_skin.gltf", "AnimatedMorphCube.glb", "SimpleMorph.gltf"):
-        for src in sorted(CORPUS.rglob(name))[:1] if CORPUS.is_dir() else []:
+        for src in sorted(CORPUS.rglob(name))[:1] if _corpus_seeds() else []:
             dst = out / f"{src.stem}.usda"
             if not dst.exists():
                 export.save(ingest.load(src), dst)
