@@ -28,18 +28,36 @@ bool in_chart(const ChartCheck &ck, const int32_t *key, const float *f) {
   return false;
 }
 
-// Whether the surface between two hit samples a and b may be smooth: normals within the crease angle
-// and each sample near the other's tangent plane (a depth step, a crack's wall or a fold behind a
-// silhouette puts the chord steeply across it).
-bool smooth_between(const GeomCheck &g, const float *a, const float *b) {
+// Whether the surface between two hit samples a and b may be smooth: shading normals within the crease
+// angle and each sample near the other's facet plane (a depth step, a crack's wall or a fold behind a
+// silhouette puts the chord steeply across it). The chord is held to the geometric normals, not the
+// shading ones: on a coarse mesh with smooth normals the surface is its flat facets, and a chord along
+// a facet leaves the shading tangent plane by as much as the normals bend.
+// Whether triangle t's UV map predicts the UV difference duv (UV units) for the chord d within max_texels.
+bool uv_predicted(const GeomCheck &g, int32_t t, const float *d, const float *duv) {
+  if (t < 0 || size_t(t) >= g.n_tris) return true;
+  const float *j = g.uv_jacobian + size_t(t) * 8;
+  float ex = (duv[0] - (j[0] * d[0] + j[1] * d[1] + j[2] * d[2])) * j[6];
+  float ey = (duv[1] - (j[3] * d[0] + j[4] * d[1] + j[5] * d[2])) * j[7];
+  return ex * ex + ey * ey <= g.max_texels * g.max_texels;
+}
+
+bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb) {
   const float *na = a + g.normal, *nb = b + g.normal;
   float dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
   if (!(dn >= g.min_cos)) return false;
   float d[3] = {b[g.pos] - a[g.pos], b[g.pos + 1] - a[g.pos + 1], b[g.pos + 2] - a[g.pos + 2]};
-  float len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-  float ha = std::fabs(na[0] * d[0] + na[1] * d[1] + na[2] * d[2]);
-  float hb = std::fabs(nb[0] * d[0] + nb[1] * d[1] + nb[2] * d[2]);
-  return ha <= g.max_slope * len && hb <= g.max_slope * len;
+  float len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+  const float *fa = a + g.facet, *fb = b + g.facet;
+  float ha = fa[0] * d[0] + fa[1] * d[1] + fa[2] * d[2];
+  float hb = fb[0] * d[0] + fb[1] * d[1] + fb[2] * d[2];
+  float s2 = g.max_slope * g.max_slope * len2;  // |f . d| <= max_slope |f| |d|, squared
+  if (!(ha * ha <= s2 * (fa[0] * fa[0] + fa[1] * fa[1] + fa[2] * fa[2]) &&
+        hb * hb <= s2 * (fb[0] * fb[0] + fb[1] * fb[1] + fb[2] * fb[2])))
+    return false;
+  if (g.uv_jacobian == nullptr || ta == tb) return true;  // one triangle: its UVs are linear along it
+  float duv[2] = {b[g.uv] - a[g.uv], b[g.uv + 1] - a[g.uv + 1]};
+  return uv_predicted(g, ta, d, duv) && uv_predicted(g, tb, d, duv);
 }
 
 // The pass with the row width W known at compile time (W > 0), or the runtime `width` (W == 0), so the
@@ -85,7 +103,8 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
         if (same && geom.on && prev_key[q[0] * 4] != 0)  // hits: no crease, crack or fold between them
           for (int k = 0; k < count && same; ++k)
             for (int l = k + 1; l < count && same; ++l)
-              same = smooth_between(geom, prev_f + q[k] * width, prev_f + q[l] * width);
+              same = smooth_between(geom, prev_f + q[k] * width, prev_f + q[l] * width,
+                                    prev_key[q[k] * 4] - 1, prev_key[q[l] * 4] - 1);
         if (!same) {  // evaluated: the caller fills the row; zeros until then, never stale memory
           kinds[out] = 2;
           std::memset(cur_f + out * width, 0, width * sizeof(float));
@@ -124,8 +143,8 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
               bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check,
               const GeomCheck &geom) {
   switch (width) {
-    case 10:
-      return upsample_rows<10>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,
+    case 16:
+      return upsample_rows<16>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,
                                geom);
     case 13:
       return upsample_rows<13>(prev_f, prev_key, n, m, width, normal, force, cur_f, cur_key, kinds, check,

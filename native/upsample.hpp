@@ -5,15 +5,15 @@
 
 namespace suture {
 
-// prev_f: (n*m, width) float32, prev_key: (n*m, 4) int32 (hit, cluster, look, lit). Fills cur_f and
-// cur_key for reused (kind 0) and interpolated (kind 1) samples; evaluated ones (kind 2) are zeroed and
-// left for the caller (every row is written). Interpolation averages 2 or 4 neighbours whose cluster and lit
-// agree (and, with geom.on, no crease, crack or fold lies between them: see GeomCheck), then renormalizes
-// columns [normal, normal + 3); width 0 classifies (keys and kinds only). An interpolated UV must land in its
-// cluster's chart: the texture of look l has texels look_w[l] x look_h[l] at chart_map[look_off[l]...]
-// (row-major, chart id per texel centre, -1 none) and cluster c lies in chart cluster_chart[c] (-1: not
-// checked). A sample none of whose four bilinear texels is in that chart is left to the caller to evaluate
-// (kind 2). n_looks 0 turns the check off.
+// prev_f: (n*m, width) float32, prev_key: (n*m, 4) int32 (triangle + 1 or 0 for none, cluster, look, lit).
+// Fills cur_f and cur_key for reused (kind 0) and interpolated (kind 1) samples; evaluated ones (kind 2) are
+// zeroed and left for the caller (every row is written). Interpolation averages 2 or 4 neighbours whose
+// cluster and lit agree (and, with geom.on, no crease, crack or fold lies between them: see GeomCheck), then
+// renormalizes columns [normal, normal + 3); width 0 classifies (keys and kinds only). An interpolated UV
+// must land in its cluster's chart: the texture of look l has texels look_w[l] x look_h[l] at
+// chart_map[look_off[l]...] (row-major, chart id per texel centre, -1 none) and cluster c lies in chart
+// cluster_chart[c] (-1: not checked). A sample none of whose four bilinear texels is in that chart is left to
+// the caller to evaluate (kind 2). n_looks 0 turns the check off.
 struct ChartCheck {
   const int32_t *cluster_chart = nullptr;
   size_t n_clusters = 0;
@@ -24,13 +24,22 @@ struct ChartCheck {
   size_t uv = 0;  // the UV columns of the floats
 };
 
-// Geometry between interpolated samples (on: width holds positions at [pos, pos + 3) and unit normals at
-// [normal, normal + 3)): hit neighbours interpolate only when, pairwise, their normals are within
-// acos(min_cos) and each lies within max_slope (the sine of the chord's angle) of the other's tangent plane.
+// Geometry between interpolated samples (on: width holds positions at [pos, pos + 3), unit shading normals
+// at [normal, normal + 3) and geometric normals of any length at [facet, facet + 3)): hit neighbours
+// interpolate only when, pairwise, their shading normals are within acos(min_cos) and the chord between
+// them lies within max_slope (the sine of its angle) of each one's facet plane.
 struct GeomCheck {
   bool on = false;
   size_t pos = 0, normal = 0;
   float min_cos = 1.0f, max_slope = 0.0f;
+  size_t facet = 0;  // columns [facet, facet + 3): the geometric normal (any length) the chord is held to
+  // With uv_jacobian (n_tris rows of 8: a triangle's 2 x 3 derivative of UV along world positions, then
+  // its texture's width and height, 0 unchecked) and the UVs at [uv, uv + 2): two hit samples whose keys
+  // name their triangles (key[0] - 1) interpolate only when their UV difference is what either triangle's
+  // map predicts for their chord, within max_texels texels.
+  const float *uv_jacobian = nullptr;
+  size_t n_tris = 0, uv = 0;
+  float max_texels = 0.0f;
 };
 
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,

@@ -645,3 +645,92 @@ def test_reference_images_on_native_embree_match_embreex(clustered, tmp_path):
         assert np.array_equal(new.records.hit, rec.hit)
         assert (diff <= 1e-4).mean() >= 0.999, (view, (diff > 1e-4).sum())
         assert (diff > 1e-3).sum() <= 2, (view, (diff > 1e-3).sum())
+
+
+def _kinked_uv_plane(tmp_path):
+    """One cluster of four coplanar triangles around a centre vertex whose UV is moved off the middle:
+    UVs continuous across the diagonals but with a different derivative on each triangle, under a
+    fine checker (8-texel squares on 256 x 256)."""
+    from suture.pipeline.core.images import write_image
+
+    n = 256
+    tex = np.zeros((n, n, 3), np.float32)
+    tex[(np.arange(n)[:, None] // 8 + np.arange(n)[None, :] // 8) % 2 == 0] = 1.0
+    png = tmp_path / "checker.png"
+    write_image(png, tex)
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [0, 0, 0]], float)
+    tri = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]], np.int32)
+    st = Indexed(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.72, 0.63]], float), tri.reshape(-1))
+    one = Indexed(np.zeros(1, np.int32), np.zeros(3 * len(tri), np.int64))
+    mat = Material(name="m", base_color=TextureRef(texture=0))
+    mesh = Mesh("q", pts, tri, uv_sets={"st": st}, material=0, attributes={"clusterId": one})
+    asset = Asset(name="kinked", meshes=[mesh], materials=[mat],
+                  textures=[Texture(path=png, name="checker.png")])  # fmt: skip
+    a = tmp_path / "kinked"
+    write_asset_dir(asset, a, "0.1.0")
+    return a
+
+
+def test_uvs_are_not_interpolated_across_a_kink_of_the_uv_map(tmp_path, monkeypatch):
+    """Cluster, chart and lit mask agree across the diagonals of this plane, and the surface is flat, but
+    each triangle maps positions to UVs differently: a UV averaged across a diagonal is off by texels and
+    the checker's edges bend. Neighbours on different triangles interpolate only when their UVs differ
+    as either triangle's map predicts (within half a texel)."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    a = _kinked_uv_plane(tmp_path)
+    o = dict(width=257, height=257, view="front", fov=40, shadow_samples=4, ao_samples=4)
+    ref = run(a, RenderOptions(**o))
+    for passes in (4, 5):
+        ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        assert len(np.unique(ir.records.tri[ir.records.hit])) == 4
+        checked = metrics(ref.image, ir.image)
+        assert checked["worst_tile_flip"] <= 0.1, (passes, checked["worst_tile_flip"])
+        assert ir.stats["evaluated_fraction"] < 0.2  # the triangles' insides still interpolate
+        monkeypatch.setattr(irender, "UV_TEXELS", 1e9)  # no UV check: the kinks are averaged
+        plain = metrics(ref.image, run(a, RenderOptions(mode="irender", passes=passes, **o)).image)
+        monkeypatch.undo()
+        assert plain["worst_tile_flip"] > 0.1 and plain["mean_flip"] > checked["mean_flip"], (
+            passes, plain["worst_tile_flip"])  # fmt: skip
+
+
+def test_8bit_textures_linearize_by_table_to_the_same_floats(tmp_path):
+    """The renderer reads 8-bit textures as their codes and linearizes them through a 256-entry table:
+    the same float32 values as OpenImageIO's float pixels through the sRGB curve, for every code."""
+    from suture.pipeline.core.images import read_image, write_image
+    from suture.pipeline.core.sampling import srgb_to_linear
+
+    codes = np.arange(256, dtype=np.float32).reshape(16, 16, 1).repeat(3, 2) / 255
+    write_image(tmp_path / "codes.png", codes)
+    raw, flt = (
+        read_image(tmp_path / "codes.png", keep_8bit=True),
+        read_image(tmp_path / "codes.png"),
+    )
+    assert raw.dtype == np.uint8 and sorted(np.unique(raw)) == list(range(256))
+    assert np.array_equal(srgb_to_linear(raw), srgb_to_linear(flt))
+
+
+def test_render_reads_one_time_and_no_clips(corpus):
+    """The renderer draws one time: it reads the asset without its clips (CesiumMan's 19 joints x 48
+    keys were most of a small render's load), and the meshes are those of the full read."""
+    from suture.pipeline.core.usd_read import open_stage, read_stage
+    from suture.pipeline.render.stage import load
+
+    src = corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
+    if not src.is_file():
+        pytest.skip("CesiumMan is not in the corpus")
+    import tempfile
+
+    from click.testing import CliRunner
+    from suture.cli.main import cli
+
+    with tempfile.TemporaryDirectory() as d:
+        a = Path(d) / "cm"
+        assert CliRunner().invoke(cli, ["ingest", str(src), "-o", str(a), "--quiet"]).exit_code == 0
+        asset, stage, t = load(a, None)
+        full = read_stage(open_stage(a / "asset.usda"), a / "asset.usda", t)
+        assert asset.animations == [] and len(full.animations) == 1 and full.animations[0].channels
+        assert len(asset.meshes) == len(full.meshes)
+        for m, f in zip(asset.meshes, full.meshes, strict=True):
+            assert np.array_equal(m.points, f.points) and np.array_equal(m.triangles, f.triangles)

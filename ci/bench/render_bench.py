@@ -336,12 +336,13 @@ def thesis_criteria_only():
     """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check."""
     from suture.pipeline.render import irender
 
-    saved = irender.CREASE_DEGREES, irender.SLOPE_DEGREES
-    irender.CREASE_DEGREES, irender.SLOPE_DEGREES = 180.0, 90.0  # every normal and chord passes
+    saved = irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS
+    # every normal, chord and UV passes
+    irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS = 180.0, 90.0, 1e30
     try:
         yield
     finally:
-        irender.CREASE_DEGREES, irender.SLOPE_DEGREES = saved
+        irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS = saved
 
 
 def main() -> None:

@@ -13,8 +13,9 @@ from suture.pipeline.core.limits import current
 from suture.pipeline.core.staging import mkstemp_beside, publish
 
 
-def read_image(path: str | Path) -> np.ndarray:
-    """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1."""
+def read_image(path: str | Path, keep_8bit: bool = False) -> np.ndarray:
+    """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1. With
+    ``keep_8bit``, a file of 8-bit channels comes as its uint8 values (no float copy)."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     regular_file(path, "image")
@@ -28,13 +29,15 @@ def read_image(path: str | Path) -> np.ndarray:
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
         raise InputError(f"cannot read image: {buf.geterror().splitlines()[0]}", path)
-    px = buf.get_pixels(oiio.FLOAT)
+    raw = keep_8bit and buf.spec().format == oiio.UINT8
+    px = buf.get_pixels(oiio.UINT8 if raw else oiio.FLOAT)
     if px is None or buf.has_error:
         raise InputError(
             f"cannot decode image: {buf.geterror().splitlines()[0] if buf.has_error else 'no pixels'}",
             path,
         )
-    return np.asarray(px, dtype=np.float32).reshape(buf.spec().height, buf.spec().width, -1)
+    dtype = np.uint8 if raw else np.float32
+    return np.asarray(px, dtype=dtype).reshape(buf.spec().height, buf.spec().width, -1)
 
 
 def _with_file(tex, fn):
@@ -47,9 +50,9 @@ def _with_file(tex, fn):
         return fn(p)
 
 
-def read_texture(tex) -> np.ndarray:
+def read_texture(tex, keep_8bit: bool = False) -> np.ndarray:
     """``read_image`` of a model Texture, embedded or on disk."""
-    return _with_file(tex, read_image)
+    return _with_file(tex, lambda p: read_image(p, keep_8bit))
 
 
 def texture_size(tex) -> tuple[int, int] | None:

@@ -53,8 +53,15 @@ def bilinear_stencils(uv: np.ndarray, w: int, h: int, wrap) -> tuple[np.ndarray,
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values (0..1) to linear, float32."""
+    """sRGB-encoded values (0..1, or uint8 codes 0..255) to linear, float32; uint8 goes through a
+    256-entry table (the values of the codes as OpenImageIO makes them floats, code * (1 / 255) in
+    float32, converted: the same result without a float pass over the image)."""
+    if c.dtype == np.uint8:
+        return _SRGB_TABLE[c]
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+_SRGB_TABLE = srgb_to_linear(np.arange(256, dtype=np.float32) * np.float32(1 / 255))
 
 
 def linear_to_srgb(c: np.ndarray) -> np.ndarray:

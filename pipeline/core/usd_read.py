@@ -63,8 +63,10 @@ class StageReader:
         allow_external: bool = True,
         allow_missing: bool = False,
         purposes: tuple[str, ...] = (),
+        animations: bool = True,
     ) -> None:
         self.stage = stage
+        self.animations = animations
         self.path = path
         self.allow_external, self.allow_missing = allow_external, allow_missing
         self.time = Usd.TimeCode.Default() if time is None else time
@@ -131,12 +133,13 @@ class StageReader:
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
-        animated = [
-            self.stage.GetPrimAtPath(p)
-            for p in self.node_index
-            if UsdGeom.Xformable(self.stage.GetPrimAtPath(p)).TransformMightBeTimeVarying()
-        ]
-        self.skel.read_animations(animated, self.node_index)
+        if self.animations:
+            animated = [
+                self.stage.GetPrimAtPath(p)
+                for p in self.node_index
+                if UsdGeom.Xformable(self.stage.GetPrimAtPath(p)).TransformMightBeTimeVarying()
+            ]
+            self.skel.read_animations(animated, self.node_index)
         self.asset.frames_per_second = float(self.stage.GetTimeCodesPerSecond())
         return self.asset
 
@@ -552,12 +555,15 @@ def read_stage(
     allow_external: bool = True,
     allow_missing: bool = False,
     purposes: tuple[str, ...] = (),
+    animations: bool = True,
 ) -> Asset:
     """The asset model of a composed stage: prims of the default and render purposes (and of
     ``purposes``, e.g. ("proxy", "guide")) that are visible; references, payloads and the selected
     variants as composed; instances read once, as prototypes placed at several nodes; textures by
-    the path rules (``core.files``)."""
-    reader = StageReader(stage, path, time, allow_external, allow_missing, purposes)
+    the path rules (``core.files``). ``animations=False`` leaves the clips out (``asset.animations``
+    empty): a reader of one time, such as the renderer, does not pay for every sample of every
+    channel."""
+    reader = StageReader(stage, path, time, allow_external, allow_missing, purposes, animations)
     try:
         return reader.read()
     finally:  # the skeleton reader holds the reader's node method: free the stage without the GC

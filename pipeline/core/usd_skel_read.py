@@ -272,6 +272,13 @@ class SkelReader:
             if not attr or attr.GetNumTimeSamples() == 0:
                 continue
             samples = attr.GetTimeSamples()
+            converted: dict[float, np.ndarray] = {}  # each time's joint array, read once
+
+            def at(time: float, attr=attr, conv=conv, converted=converted) -> np.ndarray:
+                if time not in converted:
+                    converted[time] = conv(attr.Get(time))
+                return converted[time]
+
             for k, t in enumerate(joints):
                 if t not in index:
                     continue
@@ -280,7 +287,7 @@ class SkelReader:
                 if keys and key is None:
                     continue
                 times = np.asarray(key["times"]) if key else np.asarray(samples) / tcps
-                values = np.stack([conv(attr.Get(float(s * tcps)))[k] for s in times])
+                values = np.stack([at(float(s * tcps))[k] for s in times])
                 if (
                     key is None
                     and np.allclose(values, values[0])

@@ -34,11 +34,15 @@ PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
 CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
-# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
-# SLOPE_DEGREES (a depth step: a crack's wall, a fold behind a silhouette), are evaluated between.
+# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's facet plane (the geometric
+# normal's: a coarse mesh with smooth normals is flat along its facets) by more than SLOPE_DEGREES (a depth
+# step: a crack's wall, a fold behind a silhouette), are evaluated between.
 CREASE_DEGREES = 20.0
 SLOPE_DEGREES = 10.0
-GEOMETRY = 6  # the packed columns the check reads: position and normal
+UV_TEXELS = 0.5  # ... or whose UVs differ by more texels than either triangle's UV map predicts
+GEOMETRY = (
+    11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
+)
 
 
 def start_size(n: int, passes: int) -> int:
@@ -122,7 +126,8 @@ def _distinct(idx: np.ndarray, size: int) -> np.ndarray:
 
 
 NORMAL = slice(3, 6)
-UV = slice(6, 8)
+OFFSET = slice(6, 9)  # the geometric normal, facing the eye, times the ray offset
+UV = slice(9, 11)
 
 
 def pyramid(
@@ -140,9 +145,10 @@ def pyramid(
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
     and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
-    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease or depth step
-    between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``); classifying reads the positions and
-    normals for that, so its counts are the render's.
+    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease, depth step or
+    kink of the UV map between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``, ``UV_TEXELS``);
+    classifying reads the positions, normals, facet normals and UVs for that, so its counts are the
+    render's.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -165,6 +171,9 @@ def pyramid(
         min_cos=math.cos(math.radians(CREASE_DEGREES)),
         max_slope=math.sin(math.radians(SLOPE_DEGREES)),
         pos=0,
+        facet=OFFSET.start,
+        uv_jacobian=store.ev.scene.uv_jacobian,
+        max_texels=UV_TEXELS,
     )
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()

@@ -55,6 +55,33 @@ class RenderScene:
         self.bounds = (p.min(0), p.max(0))
 
     @cached_property
+    def uv_jacobian(self) -> np.ndarray:
+        """(T, 8) float32 per triangle: the 2 x 3 derivative of its UVs along world positions in its
+        plane (row-major), then its look's texture width and height (0 untextured or degenerate: not
+        checked). I-Render's geometry check holds an interpolated UV to it: the UVs of two samples on
+        different triangles differ as either triangle's map predicts, within a fraction of a texel."""
+        t = self.tri.astype(np.float64)
+        e = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], 2)  # (T, 3, 2)
+        duv = np.stack(
+            [self.uv[:, 1] - self.uv[:, 0], self.uv[:, 2] - self.uv[:, 0]], 2
+        )  # (T, 2, 2)
+        g = np.einsum("tki,tkj->tij", e, e)  # E^T E
+        det = g[:, 0, 0] * g[:, 1, 1] - g[:, 0, 1] * g[:, 1, 0]
+        ok = det > 1e-24 * np.maximum(g[:, 0, 0] * g[:, 1, 1], 1e-300)
+        inv = np.zeros_like(g)
+        d = np.where(ok, det, 1.0)
+        inv[:, 0, 0], inv[:, 1, 1] = g[:, 1, 1] / d, g[:, 0, 0] / d
+        inv[:, 0, 1], inv[:, 1, 0] = -g[:, 0, 1] / d, -g[:, 1, 0] / d
+        jac = duv @ inv @ e.transpose(0, 2, 1)  # (T, 2, 3): Duv (E^T E)^-1 E^T
+        size = np.zeros((len(t), 2))
+        for k, look in enumerate(self.looks):
+            if look.texture is not None:
+                size[self.look_of == k] = (look.texture.shape[1], look.texture.shape[0])
+        size[~ok | ~np.isfinite(jac).all(axis=(1, 2))] = 0
+        out = np.concatenate([np.nan_to_num(jac).reshape(-1, 6), size], 1)
+        return np.ascontiguousarray(out, np.float32)
+
+    @cached_property
     def chart_check(self) -> tuple:
         """(cluster chart, chart maps, look offsets, widths, heights), see ``charts_of``; built when an
         I-Render pass first interpolates (rasterizing every textured look's charts costs about 3.75
@@ -131,7 +158,7 @@ class RenderScene:
                         look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
                         if mat.base_color is not None:
                             tex = asset.textures[mat.base_color.texture]
-                            img = read_texture(tex)
+                            img = read_texture(tex, keep_8bit=True)  # linearized by table
                             look.texture = srgb_to_linear(
                                 img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
                             )

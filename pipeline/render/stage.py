@@ -158,7 +158,8 @@ def load(
         )
         if samples:
             t = Usd.TimeCode(samples[0])
-    return read_stage(stage, root, t), stage, t
+    # one time is drawn: the clips' channels are not read
+    return read_stage(stage, root, t, animations=False), stage, t
 
 
 def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:

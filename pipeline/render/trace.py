@@ -51,6 +51,7 @@ class Samples:
     offset: np.ndarray = field(
         repr=False
     )  # origin offset for secondary rays (geometric normal, facing the eye)
+    tri: np.ndarray = field(repr=False)  # the triangle hit, -1 none
 
     @classmethod
     def empty(cls, n: int) -> Samples:
@@ -59,28 +60,31 @@ class Samples:
             hit=np.zeros(n, bool), cluster=np.full(n, -1, np.int32), look=np.zeros(n, np.int32),
             pos=np.zeros((n, 3), f4), normal=np.zeros((n, 3), f4), uv=np.zeros((n, 2), f4),
             color=np.ones((n, 3), f4), lit=np.zeros(n, bool), ao=np.ones(n, f4),
-            shadow=np.zeros(n, f4), offset=np.zeros((n, 3), f4),
+            shadow=np.zeros(n, f4), offset=np.zeros((n, 3), f4), tri=np.full(n, -1, np.int32),
         )  # fmt: skip
 
     FLOATS = (
         ("pos", 3),
         ("normal", 3),
+        ("offset", 3),
         ("uv", 2),
         ("ao", 1),
         ("shadow", 1),
         ("color", 3),
-        ("offset", 3),
     )
-    SHADED = 13  # the leading columns shading reads (offset only serves secondary rays)
-    UNCOLORED = 10  # the same without vertex colours (the colour columns are all ones)
+    # the leading columns I-Render interpolates: shading's and the offset (the geometric normal, which its
+    # geometry check reads)
+    SHADED = 16
+    UNCOLORED = 13  # the same without vertex colours (the colour columns are all ones)
 
     def pack(self) -> tuple[np.ndarray, np.ndarray]:
-        """(n, 16) float32 of the interpolable attributes, (n, 4) int32 of hit, cluster, look, lit
-        (records hold float32 fields, so packing loses nothing)."""
+        """(n, 16) float32 of the interpolable attributes, (n, 4) int32 of the triangle hit plus one
+        (0: no hit), cluster, look, lit (records hold float32 fields, so packing loses nothing)."""
         f = np.concatenate(
             [getattr(self, k).reshape(len(self.hit), -1) for k, _ in self.FLOATS], axis=1
         ).astype(np.float32, copy=False)
-        i = np.stack([self.hit, self.cluster, self.look, self.lit], axis=1).astype(np.int32)
+        tri = np.where(self.hit, self.tri + 1, 0)
+        i = np.stack([tri, self.cluster, self.look, self.lit], axis=1).astype(np.int32)
         return f, i
 
     @classmethod
@@ -96,7 +100,12 @@ class Samples:
             col += w
             out[k] = v[:, 0] if w == 1 else v
         return cls(
-            hit=i[:, 0].astype(bool), cluster=i[:, 1], look=i[:, 2], lit=i[:, 3].astype(bool), **out
+            hit=i[:, 0] != 0,
+            cluster=i[:, 1],
+            look=i[:, 2],
+            lit=i[:, 3].astype(bool),
+            tri=i[:, 0] - 1,
+            **out,
         )
 
     def take(self, idx: np.ndarray) -> Samples:
@@ -142,6 +151,7 @@ class Evaluator:
             return (1 - u - v) * a[:, 0] + u * a[:, 1] + v * a[:, 2]
 
         out.hit = hit
+        out.tri[hit] = t
         out.cluster[hit] = sc.cluster[t]
         out.look[hit] = sc.look_of[t]
         out.pos[hit] = bary(sc.tri[t])
