@@ -734,3 +734,47 @@ def test_render_reads_one_time_and_no_clips(corpus):
         assert len(asset.meshes) == len(full.meshes)
         for m, f in zip(asset.meshes, full.meshes, strict=True):
             assert np.array_equal(m.points, f.points) and np.array_equal(m.triangles, f.triangles)
+
+
+def _strands_over_plane(tmp_path):
+    """A plane (cluster 0) with thin tilted bars (cluster 1) a little in front of it, each about a
+    pixel wide in a 257 x 257 front view: thinner than the pyramid's coarse grids."""
+    pts, tri, cid = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]], [0, 0]
+    for k, x in enumerate(np.linspace(-0.83, 0.81, 9)):
+        w, b = 0.003 + 0.001 * k, len(pts)
+        z = 0.05 + 2 * w  # tilted 63 degrees: lit unlike the plane
+        pts += [[x, -0.9, 0.05], [x + w, -0.9, z], [x + w, 0.9, z], [x, 0.9, 0.05]]
+        tri += [[b, b + 1, b + 2], [b, b + 2, b + 3]]
+        cid += [1, 1]
+    tri = np.array(tri, np.int32)
+    ids = Indexed(np.array(cid, np.int32), np.repeat(np.arange(len(tri)), 3))
+    mesh = Mesh("strands", np.array(pts, float), tri, attributes={"clusterId": ids})
+    path = tmp_path / "strands"
+    write_asset_dir(Asset(name="strands", meshes=[mesh]), path, "0.1.0")
+    return path
+
+
+def test_detail_thinner_than_the_grid_is_not_interpolated_away(tmp_path, monkeypatch):
+    """Bars about a pixel wide fall between coarse samples that agree (the plane's cluster behind), so
+    the thesis' criteria interpolate over them; each interpolated sample's own primary ray must hit its
+    neighbours' cluster, so every pixel shows the cluster the reference's does and no bar is lost."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    a = _strands_over_plane(tmp_path)
+    o = dict(width=257, height=257, view="front", fov=45, shadow_samples=16, ao_samples=16)
+    ref = run(a, RenderOptions(**o))
+    hit = ref.records.cluster[ref.records.hit]
+    assert (
+        hit != np.bincount(hit).argmax()
+    ).sum() > 500  # the bars are seen, off the plane's cluster
+    for passes in (3, 4, 5):
+        ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        assert np.array_equal(ir.records.cluster, ref.records.cluster), passes
+        assert metrics(ref.image, ir.image)["worst_tile_flip"] <= 0.05
+        assert ir.stats["evaluated_fraction"] < 0.15  # the plane between the bars interpolates
+    monkeypatch.setattr(irender, "FIRST_HIT_CHECK", False)  # the thesis' criteria: bars vanish
+    for passes in (4, 5):
+        ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        lost = (ir.records.cluster != ref.records.cluster).sum()
+        assert lost > 500 and metrics(ref.image, ir.image)["worst_tile_flip"] > 0.1, passes

@@ -333,16 +333,20 @@ def detail_scenes(work: Path, size: int, samples: int) -> None:
 
 @contextmanager
 def thesis_criteria_only():
-    """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check."""
+    """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check and
+    the interpolated samples' own primary rays."""
     from suture.pipeline.render import irender
 
-    saved = irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS
-    # every normal, chord and UV passes
-    irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS = 180.0, 90.0, 1e30
+    names = ("CREASE_DEGREES", "SLOPE_DEGREES", "UV_TEXELS", "FIRST_HIT_CHECK")
+    saved = [getattr(irender, k) for k in names]
+    # every normal, chord and UV passes, and interpolated samples cast no primary ray of their own
+    for k, v in zip(names, (180.0, 90.0, 1e30, False), strict=True):
+        setattr(irender, k, v)
     try:
         yield
     finally:
-        irender.CREASE_DEGREES, irender.SLOPE_DEGREES, irender.UV_TEXELS = saved
+        for k, v in zip(names, saved, strict=True):
+            setattr(irender, k, v)
 
 
 def main() -> None:

@@ -32,6 +32,10 @@ EVAL_OVERHEAD = (
 REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
 CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
+# Each interpolated sample casts its own primary ray (see pyramid), FIRST_HIT ray-equivalents per pyramid
+# sample (3 in 4 are new)
+FIRST_HIT_CHECK = True
+FIRST_HIT = 0.9
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
 # by more than CREASE_DEGREES (a crease), or whose chord leaves either one's facet plane (the geometric
@@ -148,7 +152,8 @@ def pyramid(
     Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease, depth step or
     kink of the UV map between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``, ``UV_TEXELS``);
     classifying reads the positions, normals, facet normals and UVs for that, so its counts are the
-    render's.
+    render's. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
+    thinner than the grid), in both modes.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -185,6 +190,13 @@ def pyramid(
         f, key, kinds = _native.upsample(
             f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start, **geometry
         )
+        # Detail thinner than the grid (a strand, a thin crack, a small part in front) lies between
+        # samples that agree: each interpolated sample's own primary ray must hit its neighbours'
+        # cluster (the background's -1 for a miss), or it is evaluated.
+        it = np.nonzero(kinds == 1)[0] if FIRST_HIT_CHECK else []
+        if len(it):
+            hit_cluster = store.ev.first_clusters((it % n2) * step, (it // n2) * step)
+            kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
@@ -222,7 +234,11 @@ def pyramid_floor(width: int, height: int, fixed: float = 0.0) -> float:
     and exploring itself, lost when it ends with the reference, classifies levels up to half the
     resolution (two passes more)."""
     pixels = width * height
-    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+    return (BOOKKEEPING + first_hit()) * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+
+
+def first_hit() -> float:
+    return FIRST_HIT if FIRST_HIT_CHECK else 0.0
 
 
 def decide(predicted: dict[int, float]) -> int:
@@ -294,7 +310,7 @@ def choose_passes(
         detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last,
                      "fixed": round(fixed, 1)}  # fmt: skip
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
-        return e_cost + BOOKKEEPING * samples + PASS_COST * p + fixed
+        return e_cost + (BOOKKEEPING + first_hit()) * samples + PASS_COST * p + fixed
 
     def classify(p: int) -> list[dict]:
         return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]

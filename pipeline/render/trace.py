@@ -178,6 +178,25 @@ class Evaluator:
         out.lit[hit] = front & ~blocked
         return out
 
+    def first_clusters(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The render cluster the primary ray of each pixel (x, y) hits, -1 none: one ray a pixel, none
+        for pixels outside the scene's projected bounds (they see nothing)."""
+        s = self.s
+        out = np.full(len(x), -1, np.int64)
+        rect = s.camera.pixel_rect(*self.scene.bounds, s.width, s.height)
+        inside = (
+            np.ones(len(x), bool)
+            if rect is None
+            else (x >= rect[0]) & (x <= rect[1]) & (y >= rect[2]) & (y <= rect[3])
+        )
+        sel = np.flatnonzero(inside)
+        if len(sel):
+            o, d = s.camera.rays(x[sel], y[sel], s.width, s.height)
+            prim = intersect_rays(self.es, o, d, s.threads)["primID"]
+            self.rays["primary"] += len(o)
+            out[sel] = np.where(prim >= 0, self.scene.cluster[np.maximum(prim, 0)], -1)
+        return out
+
     def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
         """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place), in chunks of
         hits whose rays stay a few MB (the buffers are reused instead of faulting in fresh memory)."""
