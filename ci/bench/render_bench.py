@@ -1,6 +1,7 @@
 """Benchmark: reference ray tracing vs I-Render, and the equal-time OIDN-denoised peer.
 
 Run: .venv/bin/python ci/bench/render_bench.py [--size 1025] [--samples 64] [--corpus ../shared/corpus]
+[--head SCAN.obj] (a scanned head for the fine-detail scenes; none is bundled or in the corpus)
 (The OIDN peer needs `pip install pyoidn`; it is skipped when that is missing.)
 For close, medium and far views of a textured corpus asset (CesiumMan) and a generated ~100K-triangle
 mesh, each clustered first: reference seconds, I-Render seconds, speedup measured in the same run,
@@ -16,6 +17,7 @@ pixels, 4-64 samples) with the slowest I-Render time against the reference's.
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import subprocess
 import sys
@@ -168,11 +170,14 @@ def whole_process(args: list, repeat: int = 3, exe: Path | None = None) -> tuple
     imports, load, BVH, render and image writing, what a user waits for. CPU seconds (user + system,
     from the child's rusage) are steadier than wall time on a shared machine."""
     exe = exe or Path(sys.executable).with_name("suture")
+    # as an installed suture runs: its modules' bytecode cached (a shell that sets
+    # PYTHONDONTWRITEBYTECODE would compile every module of the editable install on every start)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     wall = cpu = float("inf")
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
-        subprocess.run([str(exe), *map(str, args), "--force", "--quiet"], check=True)
+        subprocess.run([str(exe), *map(str, args), "--force", "--quiet"], check=True, env=env)
         wall = min(wall, time.perf_counter() - t)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = min(cpu, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
@@ -299,10 +304,10 @@ def hair_like(strands: int = 600, seed: int = 7):
     return Asset(name="hair", meshes=[mesh])
 
 
-def detail_scenes(work: Path, size: int, samples: int) -> None:
+def detail_scenes(work: Path, size: int, samples: int, head: Path | None = None) -> None:
     """Worst 16x16 tile and mean FLIP of I-Render (--passes auto) with the geometry check and with the
-    thesis' criteria alone, on a hair-like mesh (clustered) and the tests' relief (a crease and a crack
-    in one cluster), close views."""
+    thesis' criteria alone, on a hair-like mesh (clustered), the tests' relief (a crease and a crack
+    in one cluster) and, given ``head``, a scanned head, close views."""
     import importlib.util
 
     from suture.pipeline.render.output import metrics
@@ -316,6 +321,8 @@ def detail_scenes(work: Path, size: int, samples: int) -> None:
     (work / "relief").mkdir(exist_ok=True)
     scenes = [("hair-like strands", prepare(hair_like(), work / "hair"), "front", 0.8),
               ("relief (crease, crack)", tests._relief_asset(work / "relief"), "front", 1.0)]  # fmt: skip
+    if head is not None:  # a scanned head (any file ingest reads), clustered like the others
+        scenes.append((f"scanned head {head.name}", prepare(head, work / "head"), "front", 0.8))
     for name, asset, view, dist in scenes:
         opts = RenderOptions(width=size, height=size, view=view, distance=dist, shadow_samples=samples, ao_samples=samples)  # fmt: skip
         ref = run(asset, opts)
@@ -358,6 +365,9 @@ def main() -> None:
         "--baseline", type=Path, help="another checkout's suture (e.g. main/.venv/bin/suture)"
     )
     ap.add_argument("--skip-sweep", action="store_true", help="leave out the pass-control sweep")
+    ap.add_argument(
+        "--head", type=Path, help="a scanned head mesh for the fine-detail scenes (none is bundled)"
+    )
     args = ap.parse_args()
     import suture.pipeline  # noqa: F401
     from cluster_bench import torus
@@ -375,7 +385,7 @@ def main() -> None:
         )
         pass_control_sweep(work)
     print("fine geometric detail inside clusters (render phase):")
-    detail_scenes(work, args.size, args.samples)
+    detail_scenes(work, args.size, args.samples, args.head)
     subjects = []
     cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if cesium.is_file():
