@@ -18,7 +18,12 @@ from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
-from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
+from suture.pipeline.core.usd_write import (
+    define_root,
+    ktx2_name,
+    set_stage_metadata,
+    write_asset_prims,
+)
 
 ROOT = "asset.usda"
 GEOM = "geom.usdc"
@@ -39,6 +44,8 @@ def write_textures(asset: Asset, folder: Path, prefix: str) -> list[str]:
             out.append(tex.path.as_posix())
             continue
         (folder / tex.name).write_bytes(tex.read_bytes())
+        if tex.ktx2 is not None:  # the KHR_texture_basisu original, beside its PNG
+            (folder / ktx2_name(tex.name)).write_bytes(tex.ktx2)
         out.append(f"{prefix}{tex.name}")
     return out
 

@@ -65,6 +65,11 @@ class Texture:
     mime_type: str = ""
     data: bytes | None = None  # encoded bytes of an embedded image (path is then only a name)
     missing: bool = False  # not found on ingest (allow_missing): ``path`` is the authored path
+    # KHR_texture_basisu: the KTX2 file the glTF carried (the texture itself is its PNG decode,
+    # which USD and the stages read), written back as the extension's image on glTF export;
+    # ktx2_fallback: the glTF also had a PNG/JPEG ``source`` for viewers without the extension
+    ktx2: bytes | None = None
+    ktx2_fallback: bool = False
 
     def read_bytes(self) -> bytes:
         """The encoded image file."""

@@ -11,7 +11,7 @@ from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from suture.pipeline.core import usd_cameras, usd_instances
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
-from suture.pipeline.core.files import input_folder, resolve_ref
+from suture.pipeline.core.files import input_folder, read_input, resolve_ref
 from suture.pipeline.core.model import (
     Asset,
     Indexed,
@@ -26,6 +26,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.usd_paths import checked_layers, tf_message
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
+from suture.pipeline.core.usd_write import KTX2_ATTR
 from suture.pipeline.core.weld import weld, weld_wide
 
 SLOTS = {
@@ -412,9 +413,10 @@ class StageReader:
             if "[" in resolved and not missing:  # a file inside a .usdz package
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
                 data = bytes(asset.GetBuffer()) if asset else None
-            self.asset.textures.append(
-                Texture(path=Path(resolved), name=name, data=data, missing=missing)
-            )
+            tex = Texture(path=Path(resolved), name=name, data=data, missing=missing)
+            tex.ktx2 = self._ktx2_original(shader)
+            tex.ktx2_fallback = bool(shader.GetPrim().GetCustomDataByKey("suture:ktx2Fallback"))
+            self.asset.textures.append(tex)
             self.texture_index[key] = len(self.asset.textures) - 1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
@@ -443,11 +445,34 @@ class StageReader:
             scale=float(scale) if scale is not None else 1.0,
         )
 
-    def _resolve_texture(self, f: UsdShade.Input, ap: Sdf.AssetPath) -> tuple[str, bool]:
+    def _ktx2_original(self, shader: UsdShade.Shader) -> bytes | None:
+        """The KTX2 file a suture texture was decoded from (``suture:ktx2``), for glTF export;
+        when it is gone the texture is exported as its PNG, with a warning."""
+        attr = shader.GetPrim().GetAttribute(KTX2_ATTR)
+        ap = attr.Get() if attr else None
+        if not isinstance(ap, Sdf.AssetPath) or not ap.path:
+            return None
+        try:
+            resolved, _missing = self._resolve_texture(attr, ap, allow_missing=False)
+        except MissingFile as e:
+            self.asset.warnings.append(f"{e.problem}: the texture is exported as its PNG")
+            return None
+        if "[" in resolved:  # inside a .usdz package
+            found = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+            return bytes(found.GetBuffer()) if found else None
+        return read_input(Path(resolved), "texture")
+
+    def _resolve_texture(
+        self,
+        f: UsdShade.Input | Usd.Attribute,
+        ap: Sdf.AssetPath,
+        allow_missing: bool | None = None,
+    ) -> tuple[str, bool]:
         """(the file a texture input names, whether it is missing), by the path rules; backslashes
         are read as separators."""
         written = ap.path
-        stack = f.GetAttr().GetPropertyStack(Usd.TimeCode.Default())
+        attr = f if isinstance(f, Usd.Attribute) else f.GetAttr()
+        stack = attr.GetPropertyStack(Usd.TimeCode.Default())
         layer = stack[0].layer if stack else self.stage.GetRootLayer()
         if "[" in ap.resolvedPath:  # a file inside a .usdz package
             return ap.resolvedPath, False
@@ -463,7 +488,7 @@ class StageReader:
                 input_folder(self.path),
             )
         except MissingFile as e:
-            if not self.allow_missing:
+            if not (self.allow_missing if allow_missing is None else allow_missing):
                 raise MissingFile(
                     f"{e.problem} (shader {f.GetPrim().GetPath()})", e.path, written
                 ) from None

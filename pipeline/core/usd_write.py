@@ -132,6 +132,15 @@ def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
         prim.GetAttribute(name).Block()
 
 
+KTX2_ATTR = "suture:ktx2"  # on a UsdUVTexture: the KHR_texture_basisu file its PNG was decoded from
+
+
+def ktx2_name(png_path: str) -> str:
+    """Where a texture's KTX2 original sits: beside it, with the .ktx2 suffix."""
+    stem, dot, _ext = png_path.rpartition(".")
+    return f"{stem if dot else png_path}.ktx2"
+
+
 def _texture_shader(
     stage: Usd.Stage,
     mat_path: Sdf.Path,
@@ -166,6 +175,11 @@ def _texture_shader(
     else:
         t.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(*scale))
     prim = t.GetPrim()
+    tex = asset.textures[ref.texture]
+    if tex.ktx2 is not None and not tex.missing:  # the KTX2 glTF export writes back
+        attr = prim.CreateAttribute(KTX2_ATTR, Sdf.ValueTypeNames.Asset, custom=True)
+        attr.Set(Sdf.AssetPath(ktx2_name(texture_paths[ref.texture])))
+        prim.SetCustomDataByKey("suture:ktx2Fallback", bool(tex.ktx2_fallback))
     prim.SetCustomDataByKey("suture:magFilter", ref.sampler.mag_filter)
     prim.SetCustomDataByKey("suture:minFilter", ref.sampler.min_filter)
     prim.SetCustomDataByKey("suture:scale", float(ref.scale))

@@ -52,7 +52,9 @@ class _Builder:
                 "nodes",
             )
         }
-        self.texture_keys: dict[tuple, int] = {}
+        self.texture_keys: dict[str, int] = {}
+        self.ktx2_index: dict[int, int] = {}
+        self.extensions_required: set[str] = set()
         self.sampler_keys: dict[tuple, int] = {}
         self.image_index: dict[int, int] = {}
         self.extensions_used: set[str] = set()
@@ -119,11 +121,37 @@ class _Builder:
                 s["minFilter"] = FILTER[sampler.min_filter]
             self.lists["samplers"].append(s)
             self.sampler_keys[skey] = len(self.lists["samplers"]) - 1
-        key = (self.image(tex), self.sampler_keys[skey])
+        t = self.asset.textures[tex]
+        if t.ktx2 is not None and not t.missing:  # KHR_texture_basisu, as the source had it
+            entry = {"extensions": {"KHR_texture_basisu": {"source": self.ktx2_image(tex)}}}
+            if t.ktx2_fallback:
+                entry["source"] = self.image(tex)
+            else:
+                self.extensions_required.add("KHR_texture_basisu")
+        else:
+            entry = {"source": self.image(tex)}
+        entry["sampler"] = self.sampler_keys[skey]
+        key = json.dumps(entry, sort_keys=True)
         if key not in self.texture_keys:
-            self.lists["textures"].append({"source": key[0], "sampler": key[1]})
+            self.lists["textures"].append(entry)
             self.texture_keys[key] = len(self.lists["textures"]) - 1
         return self.texture_keys[key]
+
+    def ktx2_image(self, tex: int) -> int:
+        """The glTF image of a texture's KTX2 original."""
+        if tex not in self.ktx2_index:
+            t = self.asset.textures[tex]
+            img: dict = {"name": Path(t.name).stem}
+            if self.binary:
+                img["bufferView"] = self.view(t.ktx2, None)
+                img["mimeType"] = "image/ktx2"
+            else:
+                name = Path(t.name).stem + ".ktx2"
+                img["uri"] = self.image_prefix + name
+                self.image_files[name] = t.ktx2
+            self.lists["images"].append(img)
+            self.ktx2_index[tex] = len(self.lists["images"]) - 1
+        return self.ktx2_index[tex]
 
     def material_sets(self, m: int) -> list[str]:
         """The UV sets material ``m`` reads, in TEXCOORD order ("st" first)."""
@@ -360,6 +388,8 @@ class _Builder:
         _collect_extensions(self.doc, self.extensions_used)
         if self.extensions_used:
             self.doc["extensionsUsed"] = sorted(self.extensions_used)
+        if self.extensions_required:
+            self.doc["extensionsRequired"] = sorted(self.extensions_required)
         data = b"".join(self.chunks)
         data += b"\0" * ((-len(data)) % 4)
         self.doc["buffers"] = [{"byteLength": len(data)}]

@@ -8,8 +8,9 @@ from urllib.parse import unquote
 
 import numpy as np
 from suture import _native
+from suture.pipeline.core import ktx2
 from suture.pipeline.core.errors import InputError, MissingFile
-from suture.pipeline.core.files import input_folder
+from suture.pipeline.core.files import input_folder, read_input
 from suture.pipeline.core.model import (
     Asset,
     Indexed,
@@ -181,6 +182,8 @@ class _Reader:
                         uri, self.path, "texture", self.options.allow_external
                     )
                     tex = Texture(path=p, name=p.name, mime_type=mime)
+                    if mime == "image/ktx2" or p.suffix.lower() == ".ktx2":
+                        tex = self._ktx2(read_input(p, "texture"), p.stem, p)
                 except MissingFile as e:  # checked: only with allow_missing
                     self.warnings.append(f"{e.problem}; the material keeps its path")
                     written = unquote(uri).replace("\\", "/")
@@ -189,10 +192,12 @@ class _Reader:
             else:
                 data = self.native.image_bytes(i) if data is None else data
                 stem = img.get("name") or f"image_{i}"
-                name = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) + _sniff_ext(
-                    data, mime
-                )
-                tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
+                stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem)
+                if ktx2.is_ktx2(data):
+                    tex = self._ktx2(data, stem, self.path)
+                else:
+                    name = stem + _sniff_ext(data, mime)
+                    tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
             base, n = tex.name, 1
             while tex.name in used:
                 stem, dot, ext = base.rpartition(".")
@@ -202,6 +207,27 @@ class _Reader:
             self.image_textures[i] = len(self.asset.textures)
             self.asset.textures.append(tex)
 
+    def _ktx2(self, data: bytes, stem: str, where: Path) -> Texture:
+        """A KTX2 image as the PNG USD reads, keeping the KTX2 for glTF export."""
+        name = (stem or "image") + ".png"
+        png = ktx2.to_png(data, where)
+        return Texture(path=Path(name), name=name, mime_type="image/png", data=png, ktx2=data)
+
+    def _source(self, t: int) -> int | None:
+        """The image glTF texture ``t`` shows: KHR_texture_basisu's KTX2 when it has one (its PNG
+        or JPEG ``source``, if any, then becomes the fallback written back beside it)."""
+        tex = self.doc.get("textures", [])[t]
+        src = tex.get("source")
+        basisu = ((tex.get("extensions") or {}).get("KHR_texture_basisu") or {}).get("source")
+        if basisu not in self.image_textures:
+            return src
+        if src in self.image_textures and src != basisu:
+            fallback = self.asset.textures[self.image_textures[src]]
+            fallback.ktx2 = self.asset.textures[self.image_textures[basisu]].ktx2
+            fallback.ktx2_fallback = True
+            return src
+        return basisu
+
     def _texref(self, info: dict | None) -> tuple[TextureRef | None, np.ndarray | None]:
         if not isinstance(info, dict) or "index" not in info:
             return None, None
@@ -210,7 +236,7 @@ class _Reader:
         if not isinstance(t, int) or not 0 <= t < len(textures):
             self.fail(f"material texture index {t!r} refers to a missing texture")
         tex = textures[t]
-        src = tex.get("source")
+        src = self._source(t)
         if src not in self.image_textures:
             self.warnings.append(f"texture {t} has no supported image source; dropped")
             return None, None
@@ -245,9 +271,7 @@ class _Reader:
         for k, v in value.items():
             if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
                 textures = self.doc.get("textures", [])
-                src = (
-                    textures[v["index"]].get("source") if 0 <= v["index"] < len(textures) else None
-                )
+                src = self._source(v["index"]) if 0 <= v["index"] < len(textures) else None
                 if src in self.image_textures:
                     out[k] = {**v, "index": self.image_textures[src]}
                 continue

@@ -23,7 +23,7 @@ UNSUPPORTED_EXTENSIONS = (
 )
 # extensionsRequired entries suture can honour: those it interprets, and material extensions,
 # which it carries through to USD and back unchanged
-REQUIRED_OK = ("KHR_texture_transform", "KHR_mesh_quantization")
+REQUIRED_OK = ("KHR_texture_transform", "KHR_mesh_quantization", "KHR_texture_basisu")
 REQUIRED_CARRIED = ("KHR_materials_",)
 COMPONENT_SIZE = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
 TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
