@@ -1,6 +1,7 @@
 // An independent glTF evaluator for the tests: three.js's GLTFLoader and AnimationMixer.
 // Usage: node gltf_eval.mjs FILE CLIP TIME... (CLIP -1: no animation)
-// Prints one JSON object: {"clips": [{"name", "duration"}], "samples": [[x, y, z, ...] per time]}
+// Prints one JSON object: {"clips": [{"name", "duration"}], "samples": [[x, y, z, ...] per time],
+// "strokes": [{"kind": "Points"|"LineSegments"|"LineLoop"|"Line", "points": [x, y, z, ...]}]}
 // with the world-space positions of every mesh vertex (skinned and morphed), meshes in scene order.
 import fs from "node:fs";
 import path from "node:path";
@@ -109,4 +110,18 @@ for (const t of times.map(Number)) {
   }
   samples.push(out);
 }
-console.log(JSON.stringify({ clips, samples }));
+// point and line objects (drawn as they stand after the last time): their kind and the world
+// positions of their vertices in drawing order (the index applied)
+const strokes = [];
+gltf.scene.traverse((o) => {
+  if (!(o.isPoints || o.isLine)) return;
+  const pos = o.geometry.attributes.position;
+  const order = o.geometry.index ? Array.from(o.geometry.index.array) : [...Array(pos.count).keys()];
+  const points = [];
+  for (const i of order) {
+    v.fromBufferAttribute(pos, i).applyMatrix4(o.matrixWorld);
+    points.push(v.x, v.y, v.z);
+  }
+  strokes.push({ kind: o.type, points });
+});
+console.log(JSON.stringify({ clips, samples, strokes }));

@@ -249,3 +249,5 @@ def _say_scene(s) -> None:
         say(f"  cameras: {', '.join(s.cameras)}")
     if s.lights:
         say(f"  lights: {', '.join(s.lights)}")
+    if s.curves:
+        say(f"  points and lines: {', '.join(s.curves)}")

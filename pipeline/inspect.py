@@ -103,6 +103,10 @@ class SceneInfo:
     instancer_rows: int
     cameras: tuple[str, ...]  # "name (perspective)"
     lights: tuple[str, ...]  # "name (spot)"
+    curves: tuple[str, ...]  # "name (line strip, 5 points)": glTF point and line primitives
+
+
+CURVE_KINDS = {0: "points", 1: "lines", 2: "line loop", 3: "line strip"}
 
 
 def scene_info(asset: Asset) -> SceneInfo:
@@ -125,6 +129,9 @@ def scene_info(asset: Asset) -> SceneInfo:
         instancer_rows=sum(len(i.translations) for i in asset.instancers),
         cameras=tuple(f"{c.name} ({c.type})" for c in asset.cameras),
         lights=tuple(f"{lt.name} ({lt.type})" for lt in asset.lights),
+        curves=tuple(
+            f"{c.name} ({CURVE_KINDS[c.mode]}, {len(c.points)} points)" for c in asset.curves
+        ),
     )
 
 

@@ -42,6 +42,61 @@ def three_points(path: Path, clip: int, times: list[float]) -> tuple[list[dict],
     return out["clips"], [np.asarray(s, dtype=np.float64).reshape(-1, 3) for s in out["samples"]]
 
 
+def three_strokes(path: Path) -> list[tuple[str, np.ndarray]]:
+    """(three.js object type, world points in drawing order) of a glTF file's points and lines."""
+    p = subprocess.run(
+        ["node", str(ROOT / "ci" / "gltf_eval.mjs"), str(path), "-1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "SUTURE_NODE_MODULES": str(MODULES)},
+    )
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)["strokes"]
+    return [(s["kind"], np.asarray(s["points"], dtype=np.float64).reshape(-1, 3)) for s in out]
+
+
+def usd_strokes(path: Path) -> list[tuple[str, np.ndarray]]:
+    """The same of a USD file, read by UsdGeom: Points, and linear BasisCurves as the three.js
+    object that draws them (one two-point curve per segment: LineSegments; one periodic curve:
+    LineLoop; one open curve: Line)."""
+    stage = Usd.Stage.Open(str(path))
+    out = []
+    for prim in Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()):
+        if not (prim.IsA(UsdGeom.Points) or prim.IsA(UsdGeom.BasisCurves)):
+            continue
+        p = np.asarray(UsdGeom.PointBased(prim).GetPointsAttr().Get(), dtype=np.float64)
+        m = np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0.0))
+        p = p @ m[:3, :3] + m[3, :3]
+        if prim.IsA(UsdGeom.Points):
+            out.append(("Points", p))
+            continue
+        c = UsdGeom.BasisCurves(prim)
+        counts = list(c.GetCurveVertexCountsAttr().Get())
+        periodic = c.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
+        assert c.GetTypeAttr().Get() == UsdGeom.Tokens.linear
+        if len(counts) == 1:
+            out.append(("LineLoop" if periodic else "Line", p))
+        else:
+            assert set(counts) == {2} and not periodic, counts
+            out.append(("LineSegments", p))
+    return out
+
+
+def segments(kind: str, p: np.ndarray) -> set[tuple]:
+    """What a point or line object draws, order free: its points, or its segments as unordered
+    pairs of points (rounded to 1e-6)."""
+    q = [tuple(np.round(x, 6)) for x in p]
+    if kind == "Points":
+        return set(q)
+    if kind == "LineSegments":
+        pairs = [(q[i], q[i + 1]) for i in range(0, len(q) - 1, 2)]
+    else:
+        ring = q + ([q[0]] if kind == "LineLoop" else [])
+        pairs = list(zip(ring[:-1], ring[1:], strict=True))
+    return {tuple(sorted(s)) for s in pairs}
+
+
 def usd_points(path: Path, variant: str | None, times: list[float]) -> list[np.ndarray]:
     """World points of every mesh of a USD file at each time (seconds), skinned by UsdSkel."""
     stage = Usd.Stage.Open(str(path))
@@ -117,6 +172,9 @@ def variant_names(path: Path) -> list[str]:
 
 __all__ = [
     "diagonal",
+    "segments",
+    "three_strokes",
+    "usd_strokes",
     "set_distance",
     "three_available",
     "three_points",

@@ -8,6 +8,7 @@ import shutil
 
 import pytest
 from suture.cli.app import cli
+from suture.pipeline import ingest
 
 COMMANDS = [
     "ingest",
@@ -35,8 +36,7 @@ MALFORMED = {
     "missing_accessor.gltf": "indices refers to a missing object",
     "index_out_of_range.gltf": "index 9 out of range (3 vertices)",
     "nan_positions.gltf": "NaN/Inf",
-    "empty_mesh.gltf": "no triangle meshes",
-    "points_only.gltf": "no triangle meshes",
+    "empty_mesh.gltf": "no meshes in file",
     "not_an_object.gltf": "not a JSON object",
     "truncated.glb": "GLB length mismatch",
     "bad_magic.glb": "bad magic",
@@ -90,18 +90,14 @@ def test_errors_have_no_traceback_unless_debug(fixtures, tmp_path, run_process):
     assert r.code == 3 and "Traceback" in r.err
 
 
-def test_points_with_triangles_warns(fixtures, tmp_path, run):
-    r = run("ingest", fixtures / "malformed" / "points_and_triangles.gltf", "-o", tmp_path / "a")
-    assert r.code == 0
-    assert "warning: " in r.err and "point/line primitive skipped" in r.err
-    r = run(
-        "ingest",
-        fixtures / "malformed" / "points_and_triangles.gltf",
-        "-o",
-        tmp_path / "b",
-        "--quiet",
-    )
-    assert r.code == 0 and r.out == "" and r.err == ""
+def test_points_with_triangles_are_both_kept(fixtures, tmp_path, run):
+    cases = (("points_and_triangles.gltf", 1, [(1, 2)]), ("points_only.gltf", 0, [(0, 3)]))
+    for name, meshes, curves in cases:  # a 3-point LINES primitive draws one segment
+        r = run("ingest", fixtures / "malformed" / name, "-o", tmp_path / name)
+        assert r.code == 0 and r.err == ""
+        assert f"({meshes} meshes, {meshes} triangles" in r.out
+        a = ingest.load(tmp_path / name / "asset.usda")
+        assert [(c.mode, len(c.points)) for c in a.curves] == curves
 
 
 def test_allow_external(fixtures, tmp_path, run):

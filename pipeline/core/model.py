@@ -252,6 +252,21 @@ class Light:
 
 
 @dataclass
+class Curves:
+    """A glTF point or line primitive (mode 0 points, 1 lines, 2 line loop, 3 line strip): its
+    vertices in drawing order (indices applied), as ``UsdGeomPoints`` or linear
+    ``UsdGeomBasisCurves``. The stages, which work on triangles, leave them as they are."""
+
+    name: str
+    mode: int
+    points: np.ndarray  # (V, 3) float64
+    colors: np.ndarray | None = None  # (V, 3 or 4) float32, glTF COLOR_0
+    material: int = -1
+    node: int = -1
+    path: str = ""
+
+
+@dataclass
 class PointInstancer:
     """EXT_mesh_gpu_instancing on ``node``: the meshes ``meshes`` (one glTF mesh's primitives)
     drawn once per row of translations (N, 3), rotations (N, 4 xyzw) and scales (N, 3), each in
@@ -279,6 +294,7 @@ class Asset:
     cameras: list[Camera] = field(default_factory=list)
     lights: list[Light] = field(default_factory=list)
     instancers: list[PointInstancer] = field(default_factory=list)
+    curves: list[Curves] = field(default_factory=list)  # point and line primitives
     meters_per_unit: float = 1.0
     up_axis: str = "Y"
     frames_per_second: float = 30.0  # USD timeCodesPerSecond; CUBICSPLINE keys are sampled at it

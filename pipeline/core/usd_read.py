@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
-from suture.pipeline.core import usd_cameras, usd_instances
+from suture.pipeline.core import usd_cameras, usd_curves, usd_instances
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input, resolve_ref
@@ -111,6 +111,8 @@ class StageReader:
                 continue
             if prim.IsA(UsdGeom.Mesh):
                 self._mesh(prim)
+            elif prim.IsA(UsdGeom.Points) or prim.IsA(UsdGeom.BasisCurves):
+                self._curves(prim)
             elif prim.IsA(UsdGeom.Camera):
                 self._attach(prim, "camera", self.asset.cameras, usd_cameras.read_camera(prim))
             elif prim.HasAPI(UsdLux.LightAPI):
@@ -129,7 +131,7 @@ class StageReader:
                 )
         for kind in sorted(self.not_carried):
             self.asset.warnings.append(f"not carried: {kind}")
-        if not self.asset.meshes:
+        if not self.asset.meshes and not self.asset.curves:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
         animated = [
@@ -349,6 +351,22 @@ class StageReader:
             mesh.path = str(source.GetPath())
             self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)
         self.asset.meshes.append(mesh)
+
+    def _curves(self, prim: Usd.Prim) -> None:
+        """Points and linear BasisCurves as glTF point and line primitives."""
+        c = usd_curves.read_curves(prim, self.time)
+        if isinstance(c, str):
+            self.not_carried.add(c)
+            return
+        if len(c.points) == 0:
+            self.asset.warnings.append(f"{prim.GetTypeName()} {prim.GetPath()}: no points; skipped")
+            return
+        c.node = self._placement(prim, None, None)
+        c.path = str(prim.GetPath())
+        mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if mat:
+            c.material = self._material(mat)
+        self.asset.curves.append(c)
 
     def _placement(self, prim: Usd.Prim, node: int | None, local: np.ndarray | None) -> int:
         """The node a mesh hangs from; its own transform, if any, becomes a node of its own."""

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
-from suture.pipeline.core import usd_cameras, usd_instances, usd_skel
+from suture.pipeline.core import usd_cameras, usd_curves, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
 
 SLOT_INPUT = {
@@ -297,6 +297,18 @@ def write_asset_prims(
         if i not in shared and i not in drawn:
             by_node.setdefault(mesh.node, []).append(i)
     mesh_prims: dict[int, Usd.Prim] = {}
+    curves_at: dict[int, list] = {}
+    for c in asset.curves:
+        curves_at.setdefault(c.node, []).append(c)
+
+    def define_curves(parent: Sdf.Path, node: int) -> None:
+        for c in curves_at.get(node, []):
+            p = parent.AppendChild(prim_name(c.name, taken.setdefault(parent, set())))
+            prim = usd_curves.write_curves(stage, p, c)
+            c.path = str(p)
+            if c.material >= 0:
+                material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[c.material]))
+                UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
 
     def define_meshes(parent: Sdf.Path, meshes: list[int]) -> None:
         for i in meshes:
@@ -334,6 +346,7 @@ def write_asset_prims(
         if i in joints:
             has_content = (
                 i in by_node
+                or i in curves_at
                 or node.camera >= 0
                 or node.light >= 0
                 or any(
@@ -363,8 +376,10 @@ def write_asset_prims(
         node_paths.append(p)
         node.path = str(p)
         define_meshes(p, by_node.get(i, []))
+        define_curves(p, i)
         alone = not (
             by_node.get(i)
+            or curves_at.get(i)
             or i in parents
             or i in skel_roots
             or i in instancers_at
@@ -396,6 +411,7 @@ def write_asset_prims(
                 stage, p.AppendChild(prim_name(light.name, taken.setdefault(p, set()))), light
             )
     define_meshes(geom, by_node.get(-1, []))
+    define_curves(geom, -1)
     if attached:
         asset.warnings.append(
             "content under joints follows them at the rest pose only: " + ", ".join(attached)

@@ -302,6 +302,32 @@ class _Builder:
             }
         return prim
 
+    def curve_meshes(self, node_list: list[dict]) -> None:
+        """Point and line primitives: one glTF mesh per node, on the node itself when it has no
+        triangle mesh, else on a child node."""
+        at: dict[int, list] = {}
+        for c in self.asset.curves:
+            at.setdefault(c.node, []).append(c)
+        for node, items in at.items():
+            prims = []
+            for c in items:
+                attrs = {"POSITION": self.accessor(c.points.astype(np.float32), FLOAT, 34962, True)}
+                if c.colors is not None:
+                    attrs["COLOR_0"] = self.accessor(c.colors.astype(np.float32), FLOAT, 34962)
+                prim = {"attributes": attrs, "mode": int(c.mode)}
+                if c.material >= 0:
+                    prim["material"] = c.material
+                prims.append(prim)
+            self.lists["meshes"].append({"name": items[0].name, "primitives": prims})
+            if node >= 0 and "mesh" not in node_list[node]:
+                holder = node
+            else:
+                node_list.append({"name": items[0].name})
+                holder = len(node_list) - 1
+                if node >= 0:
+                    node_list[node].setdefault("children", []).append(holder)
+            node_list[holder]["mesh"] = len(self.lists["meshes"]) - 1
+
     def build(self) -> tuple[str, bytes]:
         a = self.asset
         self.materials()
@@ -356,6 +382,7 @@ class _Builder:
                     node_list[holder].setdefault("extensions", {})["EXT_mesh_gpu_instancing"] = (
                         gltf_scene.gpu_instancing(self, inst)
                     )
+        self.curve_meshes(node_list)
         parents = {c for n in node_list for c in n.get("children", [])}
         for i, node in enumerate(a.nodes):
             if node.parent >= 0:

@@ -23,6 +23,8 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     parts = [f"# suture\nmtllib {mtl.name}\n"] if asset.materials else ["# suture\n"]
     base_v = base_t = base_n = 0
     placed = [(m, w) for i, m in enumerate(asset.meshes) for w in asset.placements(i)]
+    if asset.curves:
+        asset.warnings.append(f"not carried in OBJ: {len(asset.curves)} point/line primitive(s)")
     for mesh, w in placed:  # OBJ has no instancing: each placement is written out
         pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
         parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))

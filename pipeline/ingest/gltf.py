@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -13,6 +14,7 @@ from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input
 from suture.pipeline.core.model import (
     Asset,
+    Curves,
     Indexed,
     Material,
     Mesh,
@@ -153,10 +155,8 @@ class _Reader:
         a.animations = gltf_scene.read_animations(
             self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
         )
-        if not a.meshes:
-            lines = sum(w.endswith("point/line primitive skipped") for w in self.warnings)
-            why = f" ({lines} point/line primitive(s): not carried)" if lines else ""
-            self.fail(f"no triangle meshes in file{why}")
+        if not a.meshes and not a.curves:
+            self.fail("no meshes in file")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
         unknown = {
             k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
@@ -343,6 +343,8 @@ class _Reader:
         self.node_map: dict[int, int] = {}
         self.morph_counts: dict[int, int] = {}
         self.placed: dict[tuple, list[Mesh]] = {}
+        self.placed_curves: dict[tuple, list[Curves]] = {}
+        self.curves_of: tuple | None = None
         animated_weights = {
             c.get("target", {}).get("node")
             for a in self.doc.get("animations", [])
@@ -404,7 +406,10 @@ class _Reader:
                 if key in self.placed:
                     for mesh in self.placed[key]:
                         mesh.instances.append(me)
+                    for c in self.placed_curves.get(key, []):  # points and lines are copied
+                        self.asset.curves.append(replace(c, node=me))
                 else:
+                    self.curves_of = key
                     self.placed[key] = self._mesh(m, me, skin, weights)
                 if gpu is not None:
                     self._gpu_instances(gpu, me, self.placed[key], f"node {i}")
@@ -459,9 +464,17 @@ class _Reader:
         )
         default = weights if weights is not None else gmesh.get("weights")
         out = []
+        key, self.curves_of = self.curves_of, None
         for j, prim in enumerate(prims):
             name = base if len(prims) == 1 else f"{base}_{j}"
             what = f"mesh {index} primitive {j}"
+            if prim.get("mode", 4) in (0, 1, 2, 3):
+                c = self._curves(prim, name, what, self.zero_indices.get((index, j)), skin)
+                if c is not None:
+                    c.node = node
+                    self.asset.curves.append(c)
+                    self.placed_curves.setdefault(key, []).append(c)
+                continue
             mesh = self._primitive(prim, name, what, self.zero_indices.get((index, j)), skin, names)
             if mesh is None:
                 continue
@@ -483,6 +496,58 @@ class _Reader:
             out.append(mesh)
         return out
 
+    def _curves(
+        self, prim: dict, name: str, what: str, zero_indices: int | None, skin: int
+    ) -> Curves | None:
+        """A point, line, line-loop or line-strip primitive, its vertices in drawing order."""
+        mode = prim["mode"]
+        attrs = prim["attributes"]
+        if "POSITION" not in attrs:
+            self.fail(f"{what}: no POSITION attribute")
+        pos = self.accessor(attrs["POSITION"])
+        if pos.shape[1] != 3:
+            self.fail(f"{what}: POSITION must be VEC3")
+        if not np.all(np.isfinite(pos)):
+            bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
+            self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
+        nv = pos.shape[0]
+        if zero_indices is not None:
+            idx = np.zeros(zero_indices, dtype=np.int64)
+        elif "indices" in prim:
+            idx = self.indices(prim["indices"]).astype(np.int64)
+        else:
+            idx = np.arange(nv, dtype=np.int64)
+        if len(idx) and int(idx.max()) >= nv:
+            self.fail(f"{what}: index {int(idx.max())} out of range ({nv} vertices)")
+        if mode == 1:
+            idx = idx[: len(idx) // 2 * 2]
+        if len(idx) < (1 if mode == 0 else 2):
+            self.warnings.append(f"{what}: no points or segments; skipped")
+            return None
+        c = Curves(name=name, mode=mode, points=pos[idx].astype(np.float64))
+        if "COLOR_0" in attrs:
+            colors = self.accessor(attrs["COLOR_0"])
+            if colors.shape[0] != nv:
+                self.fail(
+                    f"{what}: attribute COLOR_0 has {colors.shape[0]} elements, POSITION has {nv}"
+                )
+            c.colors = colors[idx].astype(np.float32)
+        dropped = sorted(k for k in attrs if k not in ("POSITION", "COLOR_0"))
+        if prim.get("targets"):
+            dropped.append("morph targets")
+        if skin != -1:
+            dropped.append("skin")
+        if dropped:
+            self.warnings.append(
+                f"{what}: {', '.join(dropped)} of a point/line primitive not carried"
+            )
+        mat = prim.get("material", -1)
+        if mat != -1:
+            if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
+                self.fail(f"{what}: material {mat!r} does not exist")
+            c.material = mat
+        return c
+
     def _primitive(
         self,
         prim: dict,
@@ -493,9 +558,6 @@ class _Reader:
         target_names: list | None = None,
     ) -> Mesh | None:
         mode = prim.get("mode", 4)
-        if mode in (0, 1, 2, 3):
-            self.warnings.append(f"{what}: point/line primitive skipped")
-            return None
         if mode not in (4, 5, 6):
             self.fail(f"{what}: unknown primitive mode {mode!r}")
         attrs = prim["attributes"]
