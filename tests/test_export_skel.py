@@ -104,7 +104,7 @@ def test_corpus_gltf_usd_gltf(name, corpus, tmp_path):
 
 
 @needs_three
-@pytest.mark.parametrize("name", ["CesiumMan", "AnimatedMorphCube"])
+@pytest.mark.parametrize("name", sorted(CORPUS_CASES))
 def test_corpus_usd_gltf_usd(name, corpus, tmp_path):
     """suture's USD written out as glTF and read back: UsdSkel evaluates both the same."""
     usd, out = _roundtrip(corpus / CORPUS_CASES[name], tmp_path / "a")
@@ -112,7 +112,8 @@ def test_corpus_usd_gltf_usd(name, corpus, tmp_path):
     ingest_file(out, again)
     assert validate_asset(again).ok
     first = ingest.load(usd)
-    times = [0.0, *(t * first.animations[0].time_range()[1] for t in (0.3, 0.55, 0.8))]
+    end = first.animations[0].time_range()[1] if first.animations else 0.0
+    times = [0.0, *(t * end for t in (0.3, 0.55, 0.8))] if end else [0.0]
     for a, b in zip(
         usd_points(usd, None, times), usd_points(again / "asset.usda", None, times), strict=True
     ):

@@ -151,6 +151,7 @@ class Mesh:
     path: str = ""
     attributes: dict[str, Indexed] = field(default_factory=dict)  # custom per-corner data
     extras: dict | None = None
+    extensions: dict | None = None  # the glTF primitive's uninterpreted extensions, passed through
     group: str = ""  # meshes sharing a group were primitives of one glTF mesh
     source_faces: np.ndarray | None = (
         None  # USD face of each triangle, when the source had polygons

@@ -26,7 +26,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.usd_paths import checked_layers, tf_message
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
-from suture.pipeline.core.usd_write import KTX2_ATTR
+from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, texture_infos
 from suture.pipeline.core.weld import weld, weld_wide
 
 SLOTS = {
@@ -341,6 +341,7 @@ class StageReader:
             if sel is not None and len(arr) and sel.max() < len(arr):
                 mesh.normals = Indexed(arr, sel.astype(np.int32))
         mesh.extras = _json(prim, "suture:gltfExtras")
+        mesh.extensions = self._extensions(prim)
         group = prim.GetCustomDataByKey("suture:gltfMesh")
         mesh.group = group if isinstance(group, str) else ""
         mesh.node = self._placement(prim, node, local)
@@ -463,6 +464,45 @@ class StageReader:
             scale=float(scale) if scale is not None else 1.0,
         )
 
+    def _extensions(self, prim: Usd.Prim) -> dict | None:
+        """A prim's passed-through glTF extensions, their textures read from ``suture:gltfTextures``
+        (by the path rules) into the asset's textures."""
+        ext = _json(prim, "suture:gltfExtensions")
+        attr = prim.GetAttribute(EXT_TEXTURES)
+        files = list(attr.Get() or []) if ext and attr else []
+        index: dict[int, int] = {}
+        for k, ap in enumerate(files):
+            if not ap.path:
+                continue
+            resolved, missing = self._resolve_texture(attr, ap)
+            if resolved not in self.texture_index:
+                data = None
+                if "[" in resolved and not missing:  # a file inside a .usdz package
+                    found = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+                    data = bytes(found.GetBuffer()) if found else None
+                self.asset.textures.append(
+                    Texture(
+                        path=Path(resolved),
+                        name=self._texture_name(ap.path),
+                        data=data,
+                        missing=missing,
+                    )
+                )
+                self.texture_index[resolved] = len(self.asset.textures) - 1
+            index[k] = self.texture_index[resolved]
+        return texture_infos(ext, index.get) if ext else None
+
+    def _texture_name(self, written: str) -> str:
+        """A file name for a texture, unique among the asset's."""
+        names = {t.name for t in self.asset.textures}
+        name = Path(written.replace("\\", "/").split("[")[-1].rstrip("]")).name
+        base, n = name, 1
+        while name in names:
+            stem, dot, ext = base.rpartition(".")
+            name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
+            n += 1
+        return name
+
     def _ktx2_original(self, shader: UsdShade.Shader) -> bytes | None:
         """The KTX2 file a suture texture was decoded from (``suture:ktx2``), for glTF export;
         when it is gone the texture is exported as its PNG, with a warning."""
@@ -526,7 +566,7 @@ class StageReader:
         mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
         mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
         mat.extras = _json(prim, "suture:gltfExtras")
-        mat.extensions = _json(prim, "suture:gltfExtensions")
+        mat.extensions = self._extensions(prim)
         self.asset.materials.append(mat)
         self.material_index[path] = len(self.asset.materials) - 1
         return self.material_index[path]

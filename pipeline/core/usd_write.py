@@ -257,8 +257,51 @@ def write_material(
     if mat.extras:
         prim.SetCustomDataByKey("suture:gltfExtras", json_dumps(mat.extras))
     if mat.extensions:
-        prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(mat.extensions))
+        write_extensions(prim, mat.extensions, texture_paths)
     return material
+
+
+EXT_TEXTURES = "suture:gltfTextures"  # the files that passed-through extensions' textures name
+
+
+def texture_infos(value, fn):
+    """``value`` (extension JSON) with ``fn(index)`` as the index of every textureInfo in it (keys
+    ``texture`` and ``...Texture``); those ``fn`` gives None are left out."""
+    if isinstance(value, list):
+        return [texture_infos(v, fn) for v in value]
+    if not isinstance(value, dict):
+        return value
+    out = {}
+    for k, v in value.items():
+        if (
+            (k == "texture" or k.endswith("Texture"))
+            and isinstance(v, dict)
+            and isinstance(v.get("index"), int)
+        ):
+            i = fn(v["index"])
+            if i is not None:
+                out[k] = {**v, "index": i}
+            continue
+        out[k] = texture_infos(v, fn)
+    return out
+
+
+def write_extensions(prim: Usd.Prim, extensions: dict, texture_paths: list[str]) -> None:
+    """Uninterpreted glTF extensions as JSON customData; the textures they name are listed in an
+    asset-array attribute (so packaging and path resolution see them) and indexed into it."""
+    files: list[str] = []
+
+    def local(i: int) -> int | None:
+        if not 0 <= i < len(texture_paths):
+            return None
+        if texture_paths[i] not in files:
+            files.append(texture_paths[i])
+        return files.index(texture_paths[i])
+
+    prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(texture_infos(extensions, local)))
+    if files:
+        attr = prim.CreateAttribute(EXT_TEXTURES, Sdf.ValueTypeNames.AssetArray, custom=True)
+        attr.Set(Sdf.AssetPathArray([Sdf.AssetPath(f) for f in files]))
 
 
 def write_asset_prims(
@@ -315,6 +358,8 @@ def write_asset_prims(
             mesh = asset.meshes[i]
             p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
             m = write_mesh_prim(stage, p, mesh)
+            if mesh.extensions:
+                write_extensions(m.GetPrim(), mesh.extensions, texture_paths)
             mesh.path = str(p)
             mesh_prims[i] = m.GetPrim()
             if mesh.material >= 0:

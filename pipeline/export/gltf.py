@@ -27,6 +27,22 @@ FILTER = {
     "linear_mipmap_linear": 9987,
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
+SAMPLER_KEY = "suture:sampler"  # a passed-through textureInfo's glTF sampler (ingest keeps it)
+
+
+def _sampler(fields) -> Sampler:
+    """The model Sampler of a glTF sampler object (glTF's defaults where it says nothing)."""
+    fields = fields if isinstance(fields, dict) else {}
+    wrap = {v: k for k, v in WRAP.items()}
+    filt = {v: k for k, v in FILTER.items()}
+    return Sampler(
+        wrap_s=wrap.get(fields.get("wrapS"), "repeat"),
+        wrap_t=wrap.get(fields.get("wrapT"), "repeat"),
+        mag_filter=filt.get(fields.get("magFilter"), "default"),
+        min_filter=filt.get(fields.get("minFilter"), "default"),
+    )
+
+
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
 TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
@@ -216,9 +232,15 @@ class _Builder:
             return value
         out = {}
         for k, v in value.items():
-            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+            if (
+                (k == "texture" or k.endswith("Texture"))
+                and isinstance(v, dict)
+                and isinstance(v.get("index"), int)
+            ):
                 if 0 <= v["index"] < len(self.asset.textures):
-                    out[k] = {**v, "index": self.texture(v["index"], Sampler())}
+                    info = {kk: vv for kk, vv in v.items() if kk != SAMPLER_KEY}
+                    info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
+                    out[k] = info
                 continue
             out[k] = self._texture_infos(v)
         return out
@@ -294,12 +316,17 @@ class _Builder:
             prim["material"] = mesh.material
         if mesh.morph_targets:
             prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
+        if mesh.extensions:  # passed through from the source, textures remapped
+            prim["extensions"] = self._texture_infos(mesh.extensions)
+            self.extensions_used.update(mesh.extensions)
         if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
             ids = mesh.attributes["clusterId"]
             count = int(len(np.unique(ids.values[ids.indices])))
-            prim["extensions"] = {
-                "EXT_mesh_features": {"featureIds": [{"featureCount": count, "attribute": 0}]}
-            }
+            features = prim.setdefault("extensions", {}).setdefault("EXT_mesh_features", {})
+            features["featureIds"] = [
+                *features.get("featureIds", []),
+                {"featureCount": count, "attribute": 0},
+            ]
         return prim
 
     def curve_meshes(self, node_list: list[dict]) -> None:

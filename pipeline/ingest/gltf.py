@@ -46,6 +46,8 @@ KNOWN_EXTENSIONS = {
     "KHR_lights_punctual",
     "EXT_mesh_gpu_instancing",
 }
+# the glTF sampler of a texture that an uninterpreted extension names, kept inside its textureInfo
+SAMPLER_KEY = "suture:sampler"
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -269,11 +271,19 @@ class _Reader:
             return value
         out = {}
         for k, v in value.items():
-            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+            if (
+                (k == "texture" or k.endswith("Texture"))
+                and isinstance(v, dict)
+                and isinstance(v.get("index"), int)
+            ):
                 textures = self.doc.get("textures", [])
                 src = self._source(v["index"]) if 0 <= v["index"] < len(textures) else None
                 if src in self.image_textures:
                     out[k] = {**v, "index": self.image_textures[src]}
+                    s = textures[v["index"]].get("sampler")
+                    samplers = self.doc.get("samplers", [])
+                    if isinstance(s, int) and 0 <= s < len(samplers) and samplers[s]:
+                        out[k][SAMPLER_KEY] = dict(samplers[s])  # kept for the export
                 continue
             out[k] = self._image_indices(v)
         return out
@@ -316,6 +326,7 @@ class _Reader:
                     transforms[name] = (ref.uv_set, xf)
                     ref.uv_set = name
                 setattr(mat, slot, ref)
+            mat.extensions = self._unbake(mat.extensions, transforms, mat.name)
             self.uv_transforms.append(transforms)
             self.asset.materials.append(mat)
 
@@ -496,6 +507,52 @@ class _Reader:
             out.append(mesh)
         return out
 
+    def _unbake(self, value, transforms: dict, material: str):
+        """Passed-through textureInfos whose KHR_texture_transform is the one baked into their
+        UV set in place lose it (the set already carries it); another one cannot be kept."""
+        if isinstance(value, list):
+            return [self._unbake(v, transforms, material) for v in value]
+        if not isinstance(value, dict):
+            return value
+        out = {}
+        for k, v in value.items():
+            ext = (v.get("extensions") or {}) if isinstance(v, dict) else {}
+            if isinstance(v, dict) and "index" in v and "KHR_texture_transform" in ext:
+                tt = ext["KHR_texture_transform"]
+                uv = _set_name(int(tt.get("texCoord", v.get("texCoord", 0))))
+                baked = transforms.get(uv)
+                if baked is not None and baked[0] == uv:
+                    rest = {e: x for e, x in ext.items() if e != "KHR_texture_transform"}
+                    v = {kk: vv for kk, vv in v.items() if kk != "extensions"}
+                    if rest:
+                        v["extensions"] = rest
+                    if not np.allclose(_uv_transform(tt), baked[1]):
+                        self.warnings.append(
+                            f"material {material}: {k}'s KHR_texture_transform differs from its "
+                            "UV set's; not carried"
+                        )
+                out[k] = v
+                continue
+            out[k] = self._unbake(v, transforms, material)
+        return out
+
+    def _primitive_extensions(self, prim: dict) -> dict | None:
+        """A primitive's extensions that travel through USD untouched: all but EXT_mesh_features
+        of cluster-style ids (feature ids in _FEATURE_ID_0, which the export writes itself)."""
+        ext = dict(prim.get("extensions") or {})
+        features = ext.get("EXT_mesh_features")
+        ids = features.get("featureIds") if isinstance(features, dict) else None
+        if (
+            isinstance(ids, list)
+            and len(ids) == 1
+            and isinstance(ids[0], dict)
+            and set(ids[0]) <= {"attribute", "featureCount"}
+            and ids[0].get("attribute") == 0
+            and set(features) == {"featureIds"}
+        ):
+            del ext["EXT_mesh_features"]
+        return self._image_indices(ext) or None
+
     def _curves(
         self, prim: dict, name: str, what: str, zero_indices: int | None, skin: int
     ) -> Curves | None:
@@ -619,6 +676,7 @@ class _Reader:
             if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
                 self.fail(f"{what}: material {mat!r} does not exist")
             mesh.material = mat
+        mesh.extensions = self._primitive_extensions(prim)
         for key, data in streams.items():
             if key.startswith("TEXCOORD_"):
                 if data.shape[1] != 2:
@@ -637,7 +695,11 @@ class _Reader:
                     data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
                 )
                 mesh.colors = Indexed(rgba, corners)
-            elif key == "_FEATURE_ID_0" and "EXT_mesh_features" in (prim.get("extensions") or {}):
+            elif (
+                key == "_FEATURE_ID_0"
+                and "EXT_mesh_features" not in (mesh.extensions or {})
+                and "EXT_mesh_features" in (prim.get("extensions") or {})
+            ):
                 mesh.attributes["clusterId"] = Indexed(np.array(data)[:, 0], corners)
             elif key.startswith("_"):
                 mesh.attributes[key[1:]] = Indexed(np.array(data), corners)
