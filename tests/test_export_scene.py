@@ -45,7 +45,9 @@ def test_corpus_cameras(corpus, tmp_path):
     assert [c.GetProjectionAttr().Get() for c in cams] == ["perspective", "orthographic"]
     for c in cams:
         assert tuple(c.GetClippingRangeAttr().Get()) == pytest.approx((0.01, 100.0))
-        m = np.asarray(c.GetPrim().GetParent().GetAttribute("xformOp:transform").Get())
+        node = UsdGeom.Xformable(c.GetPrim().GetParent())
+        assert [op.GetOpName() for op in node.GetOrderedXformOps()] == ["xformOp:translate"]
+        m = np.asarray(node.GetLocalTransformation(Usd.TimeCode.Default()))
         assert m[3, :3] == pytest.approx([0.5, 0.5, 3.0])
     persp = cams[0]
     fov = 2 * math.atan(

@@ -9,6 +9,7 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
+from suture.pipeline.core.transforms import decompose
 
 SLOT_INPUT = {
     "base_color": "diffuseColor",
@@ -415,7 +416,7 @@ def write_asset_prims(
         if i in animated:
             usd_skel.add_trs_ops(xf)
         elif not np.array_equal(matrix, np.eye(4)):
-            xf.AddTransformOp().Set(Gf.Matrix4d(matrix.tolist()))
+            add_static_ops(xf, matrix)
         if node.extras:
             xf.GetPrim().SetCustomDataByKey("suture:gltfExtras", json_dumps(node.extras))
         node_paths.append(p)
@@ -463,6 +464,36 @@ def write_asset_prims(
         )
     usd_skel.write_skeletons(stage, asset, plans, node_paths, geom, mesh_prims)
     usd_skel.write_animation(stage, asset, plans, node_paths, stage.GetPrimAtPath(root))
+
+
+def add_static_ops(xf: UsdGeom.Xformable, matrix: np.ndarray) -> None:
+    """A node's fixed transform as translate/orient/scale ops (double precision) when USD composes
+    those back to exactly ``matrix``, else one 4x4 transform op: placements that only move or
+    scale take 24-byte ops instead of a 128-byte matrix, losing nothing."""
+    m = np.asarray(matrix, dtype=np.float64)
+    if np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
+        t, q, s = decompose(m)
+        ops = []
+        if np.any(t != 0.0):
+            ops.append(("translate", Gf.Vec3d(*map(float, t)), Gf.Matrix4d().SetTranslate))
+        quat = Gf.Quatd(float(q[3]), *map(float, q[:3]))
+        if not np.array_equal(q, [0.0, 0.0, 0.0, 1.0]):
+            ops.append(("orient", quat, Gf.Matrix4d().SetRotate))
+        if np.any(s != 1.0):
+            ops.append(("scale", Gf.Vec3d(*map(float, s)), Gf.Matrix4d().SetScale))
+        # USD applies the ops in xformOpOrder from the right: scale, then orient, then translate
+        composed = Gf.Matrix4d(1.0)
+        for _, value, make in ops:
+            composed = make(value) * composed
+        if np.array_equal(np.asarray(composed), m):
+            double = UsdGeom.XformOp.PrecisionDouble
+            for kind, value, _ in ops:
+                add = {"translate": xf.AddTranslateOp, "orient": xf.AddOrientOp}.get(
+                    kind, xf.AddScaleOp
+                )
+                add(double).Set(value)
+            return
+    xf.AddTransformOp().Set(Gf.Matrix4d(m.tolist()))
 
 
 def _group_label(asset: Asset, members: list[int]) -> str:
