@@ -471,6 +471,9 @@ def add_static_ops(xf: UsdGeom.Xformable, matrix: np.ndarray) -> None:
     those back to exactly ``matrix``, else one 4x4 transform op: placements that only move or
     scale take 24-byte ops instead of a 128-byte matrix, losing nothing."""
     m = np.asarray(matrix, dtype=np.float64)
+    if np.array_equal(m[:3, :3], np.eye(3)) and np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
+        xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*m[3, :3].tolist()))
+        return  # a pure move (the common placement): SetTranslate gives back exactly m
     if np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
         t, q, s = decompose(m)
         ops = []
