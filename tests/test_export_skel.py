@@ -347,3 +347,74 @@ def test_ingest_fps_flag_sets_the_time_codes(tmp_path, run):
     assert stage.GetEndTimeCode() == pytest.approx(end * 24)
     r = run("ingest", src, "-o", tmp_path / "b", "--fps", "0")
     assert r.code == 2 and "--fps" in r.err
+
+
+def test_usd_blend_shape_inbetweens_are_kept(tmp_path):
+    """A UsdSkel blend shape with an inbetween (at weight 0.5) goes through suture's USD: UsdSkel
+    evaluates the source and the asset the same at weights between and past the inbetween; a glTF
+    export, which cannot hold it, says so."""
+    usda = tmp_path / "face.usda"
+    usda.write_text(
+        """#usda 1.0
+(
+    defaultPrim = "Root"
+    timeCodesPerSecond = 24
+    startTimeCode = 0
+    endTimeCode = 24
+)
+def SkelRoot "Root"
+{
+    def Skeleton "Skel" (
+        prepend apiSchemas = ["SkelBindingAPI"]
+    )
+    {
+        uniform token[] joints = ["Head"]
+        uniform matrix4d[] bindTransforms = [((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1))]
+        uniform matrix4d[] restTransforms = [((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1))]
+        rel skel:animationSource = </Root/Skel/Anim>
+        def SkelAnimation "Anim"
+        {
+            uniform token[] blendShapes = ["smile"]
+            float[] blendShapeWeights.timeSamples = { 0: [0], 24: [1] }
+        }
+    }
+    def Mesh "Face" (
+        prepend apiSchemas = ["SkelBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0)]
+        uniform token[] skel:blendShapes = ["smile"]
+        rel skel:blendShapeTargets = </Root/Face/Smile>
+        rel skel:skeleton = </Root/Skel>
+        def BlendShape "Smile" (
+            prepend apiSchemas = ["BlendShapeInbetween"]
+        )
+        {
+            uniform vector3f[] offsets = [(0, 0, 1), (0, 0, 1)]
+            uniform int[] pointIndices = [2, 3]
+            uniform vector3f[] inbetweens:half = [(0.5, 0, 0), (-0.5, 0, 0)] (
+                weight = 0.5
+            )
+        }
+    }
+}
+"""
+    )
+    a = ingest.load(usda)
+    (t,) = a.meshes[0].morph_targets
+    assert [w for w, _ in t.inbetweens] == [0.5]
+    assert not any("inbetween" in w for w in a.warnings)
+    asset = tmp_path / "asset"
+    ingest_file(usda, asset)
+    assert validate_asset(asset).ok
+    times = [0.0, 0.25, 0.5, 0.75, 1.0]  # seconds: weights 0 .. 1 through the inbetween
+    src, got = usd_points(usda, None, times), usd_points(asset / "asset.usda", None, times)
+    for tm, s, g in zip(times, src, got, strict=True):
+        assert set_distance(s, g) <= TOL * diagonal(s), tm
+    # the inbetween bends the path: at weight 0.5 the top points sit at its offsets (x +- 0.5),
+    # not halfway to the full shape's (z 0.5)
+    assert set_distance(src[2][2:], np.array([[1.5, 1, 0], [-0.5, 1, 0]])) < 1e-6
+    r = export_file(asset, tmp_path / "face.glb")
+    assert any("1 blend-shape inbetween(s) not carried (glTF has none)" in w for w in r.warnings)

@@ -133,6 +133,8 @@ class MorphTarget:
     name: str
     points: np.ndarray
     normals: Indexed | None = None
+    # UsdSkel inbetween shapes: (weight, (V, 3) point offsets), kept through USD (glTF has none)
+    inbetweens: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
 
 @dataclass

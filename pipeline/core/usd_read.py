@@ -258,6 +258,7 @@ class StageReader:
         if skinning is not None:
             key += [skinning[0], skinning[1]]
         key += [t.points for t in targets]
+        key += [offsets for t in targets for _, offsets in t.inbetweens]
         first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
             name=prim.GetName(),
@@ -273,6 +274,7 @@ class StageReader:
             mesh.skin = SkinWeights(skin, skinning[0][first], skinning[1][first])
         for t in targets:
             t.points = t.points[first]
+            t.inbetweens = [(w, offsets[first]) for w, offsets in t.inbetweens]
         mesh.morph_targets = targets
         if skel is not None:
             self.skel.bound.append((len(self.asset.meshes), prim, skel))

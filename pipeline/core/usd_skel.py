@@ -226,6 +226,12 @@ def _bind_mesh(
             )
             if t.normals is not None:
                 _normal_offsets(shape, t.normals, mesh)
+            for k, (weight, offsets) in enumerate(t.inbetweens):
+                ib = shape.CreateInbetween(f"inbetween_{k}")
+                ib.SetWeight(float(weight))
+                ib.SetOffsets(
+                    Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(offsets.astype(np.float32)))
+                )
             shape.GetPrim().SetCustomDataByKey("suture:targetName", t.name)
             tokens.append(f"{node_name}_{name}")
             targets.append(shape.GetPath())

@@ -76,7 +76,6 @@ def blend_shapes(
         binding.GetBlendShapeTargetsRel().GetTargets() if binding.GetBlendShapeTargetsRel() else []
     )
     out = []
-    inbetweens = 0
     for path in targets:
         shape = UsdSkel.BlendShape(prim.GetStage().GetPrimAtPath(path))
         if not shape:
@@ -101,11 +100,22 @@ def blend_shapes(
             n = np.zeros((npoints, 3), dtype=np.float32)
             n[at] = _vec(shape.GetNormalOffsetsAttr().Get())
             normals = Indexed(n, corner_points.astype(np.int32))
-        inbetweens += len(shape.GetInbetweens())
+        between = []
+        for ib in sorted(shape.GetInbetweens(), key=lambda ib: ib.GetWeight()):
+            offs = _vec(ib.GetOffsets() or [])
+            if len(offs) != len(at):
+                warnings.append(
+                    f"blend shape {path}: inbetween {ib.GetAttr().GetName()} has {len(offs)} "
+                    f"offsets for {len(at)} points; dropped"
+                )
+                continue
+            full = np.zeros((npoints, 3))
+            full[at] = offs
+            between.append((float(ib.GetWeight()), full))
+            if ib.GetNormalOffsetsAttr().HasValue():
+                warnings.append(f"blend shape {path}: inbetween normal offsets not carried")
         name = p.GetCustomDataByKey("suture:targetName") or p.GetName()
-        out.append(MorphTarget(str(name), dense, normals))
-    if inbetweens:
-        warnings.append(f"mesh {prim.GetPath()}: {inbetweens} blend-shape inbetween(s) not carried")
+        out.append(MorphTarget(str(name), dense, normals, between))
     return out
 
 
@@ -304,7 +314,10 @@ class SkelReader:
             cols = [index.get(str(t)) for t in tokens]
             if skel.GetPath() != skel_path or not mesh.morph_targets or None in cols:
                 continue
-            if mesh.node in done or mesh.node < 0:
+            if mesh.node < 0:  # glTF animates weights on a node: give the mesh one of its own
+                self.asset.nodes.append(Node(name=f"{prim.GetName()}_node"))
+                mesh.node = len(self.asset.nodes) - 1
+            if mesh.node in done:
                 continue
             done.add(mesh.node)
             key = keys.get(f"{self.asset.nodes[mesh.node].path}|weights")

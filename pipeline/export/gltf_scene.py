@@ -29,6 +29,11 @@ def skin_attributes(builder, mesh: Mesh, points: np.ndarray, attrs: dict) -> Non
 def morph_targets(builder, mesh: Mesh, points: np.ndarray, corner: np.ndarray) -> list[dict]:
     """The primitive's targets: POSITION offsets per vertex, NORMAL where the model has them."""
     out = []
+    between = sum(len(t.inbetweens) for t in mesh.morph_targets)
+    if between:
+        builder.asset.warnings.append(
+            f"mesh {mesh.name}: {between} blend-shape inbetween(s) not carried (glTF has none)"
+        )
     for t in mesh.morph_targets:
         target = {
             "POSITION": builder.accessor(
