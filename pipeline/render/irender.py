@@ -32,13 +32,21 @@ EVAL_OVERHEAD = (
 REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
 CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
+# Each interpolated sample casts its own primary ray (see pyramid), FIRST_HIT ray-equivalents per pyramid
+# sample (3 in 4 are new)
+FIRST_HIT_CHECK = True
+FIRST_HIT = 0.9
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
-# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's tangent plane by more than
-# SLOPE_DEGREES (a depth step: a crack's wall, a fold behind a silhouette), are evaluated between.
+# by more than CREASE_DEGREES (a crease), or whose chord leaves either one's facet plane (the geometric
+# normal's: a coarse mesh with smooth normals is flat along its facets) by more than SLOPE_DEGREES (a depth
+# step: a crack's wall, a fold behind a silhouette), are evaluated between.
 CREASE_DEGREES = 20.0
 SLOPE_DEGREES = 10.0
-GEOMETRY = 6  # the packed columns the check reads: position and normal
+UV_TEXELS = 0.5  # ... or whose UVs differ by more texels than either triangle's UV map predicts
+GEOMETRY = (
+    11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
+)
 
 
 def start_size(n: int, passes: int) -> int:
@@ -122,7 +130,8 @@ def _distinct(idx: np.ndarray, size: int) -> np.ndarray:
 
 
 NORMAL = slice(3, 6)
-UV = slice(6, 8)
+OFFSET = slice(6, 9)  # the geometric normal, facing the eye, times the ray offset
+UV = slice(9, 11)
 
 
 def pyramid(
@@ -140,9 +149,11 @@ def pyramid(
 
     With ``evaluate`` False only probes are cast (classification for pass control), no records are made
     and the kinds are those of the whole last pass, uncropped; ``upto`` stops after that many passes.
-    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease or depth step
-    between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``); classifying reads the positions and
-    normals for that, so its counts are the render's.
+    Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease, depth step or
+    kink of the UV map between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``, ``UV_TEXELS``);
+    classifying reads the positions, normals, facet normals and UVs for that, so its counts are the
+    render's. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
+    thinner than the grid), in both modes.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
     get = store.evaluate if evaluate else store.probe
@@ -165,6 +176,9 @@ def pyramid(
         min_cos=math.cos(math.radians(CREASE_DEGREES)),
         max_slope=math.sin(math.radians(SLOPE_DEGREES)),
         pos=0,
+        facet=OFFSET.start,
+        uv_jacobian=store.ev.scene.uv_jacobian,
+        max_texels=UV_TEXELS,
     )
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
@@ -176,6 +190,13 @@ def pyramid(
         f, key, kinds = _native.upsample(
             f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start, **geometry
         )
+        # Detail thinner than the grid (a strand, a thin crack, a small part in front) lies between
+        # samples that agree: each interpolated sample's own primary ray must hit its neighbours'
+        # cluster (the background's -1 for a miss), or it is evaluated.
+        it = np.nonzero(kinds == 1)[0] if FIRST_HIT_CHECK else []
+        if len(it):
+            hit_cluster = store.ev.first_clusters((it % n2) * step, (it // n2) * step)
+            kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
         get(e_src)
@@ -213,7 +234,11 @@ def pyramid_floor(width: int, height: int, fixed: float = 0.0) -> float:
     and exploring itself, lost when it ends with the reference, classifies levels up to half the
     resolution (two passes more)."""
     pixels = width * height
-    return BOOKKEEPING * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+    return (BOOKKEEPING + first_hit()) * pixels * (4 / 3 + 1 / 4) + 4 * PASS_COST + fixed
+
+
+def first_hit() -> float:
+    return FIRST_HIT if FIRST_HIT_CHECK else 0.0
 
 
 def decide(predicted: dict[int, float]) -> int:
@@ -285,7 +310,7 @@ def choose_passes(
         detail[p] = {"evaluated": evaluated, "samples": samples, "predicted_last_pass": last,
                      "fixed": round(fixed, 1)}  # fmt: skip
         e_cost = evaluated * (1 + EVAL_OVERHEAD + hit_fraction * per_hit)
-        return e_cost + BOOKKEEPING * samples + PASS_COST * p + fixed
+        return e_cost + (BOOKKEEPING + first_hit()) * samples + PASS_COST * p + fixed
 
     def classify(p: int) -> list[dict]:
         return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]
