@@ -222,3 +222,28 @@ def test_5_million_obj_faces_convert_under_2gb(tmp_path):
     (prim,) = doc["meshes"][0]["primitives"]
     assert doc["accessors"][prim["indices"]]["count"] == 3 * len(faces)
     print(f"peak {int(kib) >> 10} MiB")
+
+
+def test_usdz_with_compressed_entries_is_refused_without_inflating(tmp_path, run):
+    """USD reads only stored zip entries: a deflated one (200 MB of zeros in 200 kB) is refused,
+    never inflated."""
+    import zipfile
+
+    src = tmp_path / "c.usdz"
+    assert run("convert", FIXTURES / "capsule" / "capsule.gltf", src).code == 0
+    names = zipfile.ZipFile(src).namelist()
+    for name, deflated in (("layer", names[:1]), ("texture", names[1:])):
+        bad = tmp_path / f"deflated_{name}.usdz"
+        with zipfile.ZipFile(src) as z, zipfile.ZipFile(bad, "w") as out:
+            for n in names:
+                data = z.read(n) if n not in deflated or name == "layer" else bytes(200 << 20)
+                kind = zipfile.ZIP_DEFLATED if n in deflated else zipfile.ZIP_STORED
+                out.writestr(n, data, compress_type=kind)
+        assert bad.stat().st_size < 1 << 20
+        r = run("inspect", bad)
+        assert (
+            r.code == 3 and r.err.count("\n") == 1 and r.err.startswith(f"suture: error: {bad}: ")
+        )
+        assert "Error in '" not in r.err  # pxr's source location is left out
+        if name == "texture":
+            assert "compressed files are not supported" in r.err

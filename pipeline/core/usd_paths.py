@@ -36,10 +36,7 @@ def _open_layer(identifier: str, source: Path) -> Sdf.Layer:
     try:
         layer = Sdf.Layer.FindOrOpen(identifier)
     except Tf.ErrorException as e:
-        lines = [ln.strip() for ln in tf_message(e).splitlines() if ln.strip()]
-        raise InputError(
-            f"cannot open USD layer: {lines[-1] if lines else identifier}", source
-        ) from None
+        raise InputError(f"cannot open USD layer: {tf_problem(e, identifier)}", source) from None
     if layer is None:
         raise InputError(f"cannot open USD layer '{identifier}'", source)
     return layer
