@@ -96,6 +96,27 @@ def test_empty_or_lying_texture_is_exit_3(
         assert "raise it with --max-texture-pixels or [limits] max_texture_pixels" in r.err
 
 
+def ktx2_header(width: int, height: int) -> bytes:
+    """The identifier and header of a KTX2 file claiming ``width`` x ``height`` RGBA8 pixels."""
+    return b"\xabKTX 20\xbb\r\n\x1a\n" + struct.pack("<9I", 37, 1, width, height, 0, 0, 1, 1, 0)
+
+
+def test_ktx2_dimensions_come_from_its_header(asset_dir, tmp_path, run):
+    """OpenImageIO reads no KTX2: its header still gives inspect the size and the pixel limit."""
+    from suture.pipeline.core.images import image_size
+
+    p = tmp_path / "t.ktx2"
+    p.write_bytes(ktx2_header(40, 30) + bytes(64))
+    assert image_size(p) == (40, 30)
+    a = tmp_path / "a"
+    shutil.copytree(asset_dir, a)
+    (tex,) = (a / "textures").iterdir()
+    tex.write_bytes(ktx2_header(20000, 20000) + bytes(64))
+    r = run("seams", "build", a)
+    assert r.code == 3 and r.err.count("\n") == 1
+    assert "is 20000x20000 (400000000 pixels), over the max_texture_pixels limit" in r.err
+
+
 GLB_2G = {
     "asset": {"version": "2.0"},
     "buffers": [{"byteLength": 25600}],
@@ -170,3 +191,59 @@ def test_triangle_limit_from_flag_and_config(tmp_path, run):
     assert parse_size("1.5k") == 1536 and parse_size(7) == 7
     with pytest.raises(LimitExceeded, match="over the max_memory limit of 1 KiB"):
         Limits(max_memory=1024).check_memory(4096, "an array", None)
+
+
+@pytest.mark.slow
+def test_5_million_obj_faces_convert_under_2gb(tmp_path):
+    """The OBJ reader streams: 5 million faces (a 1583^2 vertex grid) convert to GLB within 2 GB."""
+    import numpy as np
+
+    n = 1583
+    src = tmp_path / "grid.obj"
+    xs, ys = np.meshgrid(np.arange(n), np.arange(n))
+    i = (np.arange(n - 1)[None, :] + n * np.arange(n - 1)[:, None]).ravel() + 1
+    faces = np.r_[np.c_[i, i + 1, i + n], np.c_[i + 1, i + n + 1, i + n]]
+    with open(src, "w") as f:
+        np.savetxt(f, np.c_[xs.ravel(), ys.ravel()], fmt="v %d %d 0")
+        np.savetxt(f, faces, fmt="f %d %d %d")
+    assert len(faces) == 2 * (n - 1) ** 2 > 5_000_000
+    code = (  # in a fresh process, so that only this command's peak is measured
+        "import resource, subprocess, sys\n"
+        f"p = subprocess.run([sys.executable, '-m', 'suture.cli.main', 'convert', {str(src)!r}, "
+        f"{str(tmp_path / 'grid.glb')!r}], capture_output=True, text=True)\n"
+        "print(p.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, p.stderr)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    rc, kib, err = out.stdout.split(" ", 2)
+    assert rc == "0", err
+    assert int(kib) < 2 << 20, f"peak {int(kib) >> 10} MiB"
+    doc_len = struct.unpack_from("<I", (tmp_path / "grid.glb").read_bytes()[:16], 12)[0]
+    doc = json.loads((tmp_path / "grid.glb").read_bytes()[20 : 20 + doc_len])
+    (prim,) = doc["meshes"][0]["primitives"]
+    assert doc["accessors"][prim["indices"]]["count"] == 3 * len(faces)
+    print(f"peak {int(kib) >> 10} MiB")
+
+
+def test_usdz_with_compressed_entries_is_refused_without_inflating(tmp_path, run):
+    """USD reads only stored zip entries: a deflated one (200 MB of zeros in 200 kB) is refused,
+    never inflated."""
+    import zipfile
+
+    src = tmp_path / "c.usdz"
+    assert run("convert", FIXTURES / "capsule" / "capsule.gltf", src).code == 0
+    names = zipfile.ZipFile(src).namelist()
+    for name, deflated in (("layer", names[:1]), ("texture", names[1:])):
+        bad = tmp_path / f"deflated_{name}.usdz"
+        with zipfile.ZipFile(src) as z, zipfile.ZipFile(bad, "w") as out:
+            for n in names:
+                data = z.read(n) if n not in deflated or name == "layer" else bytes(200 << 20)
+                kind = zipfile.ZIP_DEFLATED if n in deflated else zipfile.ZIP_STORED
+                out.writestr(n, data, compress_type=kind)
+        assert bad.stat().st_size < 1 << 20
+        r = run("inspect", bad)
+        assert (
+            r.code == 3 and r.err.count("\n") == 1 and r.err.startswith(f"suture: error: {bad}: ")
+        )
+        assert "Error in '" not in r.err  # pxr's source location is left out
+        if name == "texture":
+            assert "compressed files are not supported" in r.err
