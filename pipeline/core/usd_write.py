@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
-from suture.pipeline.core import usd_cameras, usd_instances, usd_skel
+from suture.pipeline.core import usd_cameras, usd_curves, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
+from suture.pipeline.core.transforms import decompose
 
 SLOT_INPUT = {
     "base_color": "diffuseColor",
@@ -132,6 +133,15 @@ def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
         prim.GetAttribute(name).Block()
 
 
+KTX2_ATTR = "suture:ktx2"  # on a UsdUVTexture: the KHR_texture_basisu file its PNG was decoded from
+
+
+def ktx2_name(png_path: str) -> str:
+    """Where a texture's KTX2 original sits: beside it, with the .ktx2 suffix."""
+    stem, dot, _ext = png_path.rpartition(".")
+    return f"{stem if dot else png_path}.ktx2"
+
+
 def _texture_shader(
     stage: Usd.Stage,
     mat_path: Sdf.Path,
@@ -166,6 +176,11 @@ def _texture_shader(
     else:
         t.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(*scale))
     prim = t.GetPrim()
+    tex = asset.textures[ref.texture]
+    if tex.ktx2 is not None and not tex.missing:  # the KTX2 glTF export writes back
+        attr = prim.CreateAttribute(KTX2_ATTR, Sdf.ValueTypeNames.Asset, custom=True)
+        attr.Set(Sdf.AssetPath(ktx2_name(texture_paths[ref.texture])))
+        prim.SetCustomDataByKey("suture:ktx2Fallback", bool(tex.ktx2_fallback))
     prim.SetCustomDataByKey("suture:magFilter", ref.sampler.mag_filter)
     prim.SetCustomDataByKey("suture:minFilter", ref.sampler.min_filter)
     prim.SetCustomDataByKey("suture:scale", float(ref.scale))
@@ -243,8 +258,51 @@ def write_material(
     if mat.extras:
         prim.SetCustomDataByKey("suture:gltfExtras", json_dumps(mat.extras))
     if mat.extensions:
-        prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(mat.extensions))
+        write_extensions(prim, mat.extensions, texture_paths)
     return material
+
+
+EXT_TEXTURES = "suture:gltfTextures"  # the files that passed-through extensions' textures name
+
+
+def texture_infos(value, fn):
+    """``value`` (extension JSON) with ``fn(index)`` as the index of every textureInfo in it (keys
+    ``texture`` and ``...Texture``); those ``fn`` gives None are left out."""
+    if isinstance(value, list):
+        return [texture_infos(v, fn) for v in value]
+    if not isinstance(value, dict):
+        return value
+    out = {}
+    for k, v in value.items():
+        if (
+            (k == "texture" or k.endswith("Texture"))
+            and isinstance(v, dict)
+            and isinstance(v.get("index"), int)
+        ):
+            i = fn(v["index"])
+            if i is not None:
+                out[k] = {**v, "index": i}
+            continue
+        out[k] = texture_infos(v, fn)
+    return out
+
+
+def write_extensions(prim: Usd.Prim, extensions: dict, texture_paths: list[str]) -> None:
+    """Uninterpreted glTF extensions as JSON customData; the textures they name are listed in an
+    asset-array attribute (so packaging and path resolution see them) and indexed into it."""
+    files: list[str] = []
+
+    def local(i: int) -> int | None:
+        if not 0 <= i < len(texture_paths):
+            return None
+        if texture_paths[i] not in files:
+            files.append(texture_paths[i])
+        return files.index(texture_paths[i])
+
+    prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(texture_infos(extensions, local)))
+    if files:
+        attr = prim.CreateAttribute(EXT_TEXTURES, Sdf.ValueTypeNames.AssetArray, custom=True)
+        attr.Set(Sdf.AssetPathArray([Sdf.AssetPath(f) for f in files]))
 
 
 def write_asset_prims(
@@ -283,12 +341,26 @@ def write_asset_prims(
         if i not in shared and i not in drawn:
             by_node.setdefault(mesh.node, []).append(i)
     mesh_prims: dict[int, Usd.Prim] = {}
+    curves_at: dict[int, list] = {}
+    for c in asset.curves:
+        curves_at.setdefault(c.node, []).append(c)
+
+    def define_curves(parent: Sdf.Path, node: int) -> None:
+        for c in curves_at.get(node, []):
+            p = parent.AppendChild(prim_name(c.name, taken.setdefault(parent, set())))
+            prim = usd_curves.write_curves(stage, p, c)
+            c.path = str(p)
+            if c.material >= 0:
+                material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[c.material]))
+                UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
 
     def define_meshes(parent: Sdf.Path, meshes: list[int]) -> None:
         for i in meshes:
             mesh = asset.meshes[i]
             p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
             m = write_mesh_prim(stage, p, mesh)
+            if mesh.extensions:
+                write_extensions(m.GetPrim(), mesh.extensions, texture_paths)
             mesh.path = str(p)
             mesh_prims[i] = m.GetPrim()
             if mesh.material >= 0:
@@ -320,6 +392,7 @@ def write_asset_prims(
         if i in joints:
             has_content = (
                 i in by_node
+                or i in curves_at
                 or node.camera >= 0
                 or node.light >= 0
                 or any(
@@ -343,14 +416,16 @@ def write_asset_prims(
         if i in animated:
             usd_skel.add_trs_ops(xf)
         elif not np.array_equal(matrix, np.eye(4)):
-            xf.AddTransformOp().Set(Gf.Matrix4d(matrix.tolist()))
+            add_static_ops(xf, matrix)
         if node.extras:
             xf.GetPrim().SetCustomDataByKey("suture:gltfExtras", json_dumps(node.extras))
         node_paths.append(p)
         node.path = str(p)
         define_meshes(p, by_node.get(i, []))
+        define_curves(p, i)
         alone = not (
             by_node.get(i)
+            or curves_at.get(i)
             or i in parents
             or i in skel_roots
             or i in instancers_at
@@ -382,12 +457,46 @@ def write_asset_prims(
                 stage, p.AppendChild(prim_name(light.name, taken.setdefault(p, set()))), light
             )
     define_meshes(geom, by_node.get(-1, []))
+    define_curves(geom, -1)
     if attached:
         asset.warnings.append(
             "content under joints follows them at the rest pose only: " + ", ".join(attached)
         )
     usd_skel.write_skeletons(stage, asset, plans, node_paths, geom, mesh_prims)
     usd_skel.write_animation(stage, asset, plans, node_paths, stage.GetPrimAtPath(root))
+
+
+def add_static_ops(xf: UsdGeom.Xformable, matrix: np.ndarray) -> None:
+    """A node's fixed transform as translate/orient/scale ops (double precision) when USD composes
+    those back to exactly ``matrix``, else one 4x4 transform op: placements that only move or
+    scale take 24-byte ops instead of a 128-byte matrix, losing nothing."""
+    m = np.asarray(matrix, dtype=np.float64)
+    if np.array_equal(m[:3, :3], np.eye(3)) and np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
+        xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*m[3, :3].tolist()))
+        return  # a pure move (the common placement): SetTranslate gives back exactly m
+    if np.array_equal(m[:, 3], [0.0, 0.0, 0.0, 1.0]):
+        t, q, s = decompose(m)
+        ops = []
+        if np.any(t != 0.0):
+            ops.append(("translate", Gf.Vec3d(*map(float, t)), Gf.Matrix4d().SetTranslate))
+        quat = Gf.Quatd(float(q[3]), *map(float, q[:3]))
+        if not np.array_equal(q, [0.0, 0.0, 0.0, 1.0]):
+            ops.append(("orient", quat, Gf.Matrix4d().SetRotate))
+        if np.any(s != 1.0):
+            ops.append(("scale", Gf.Vec3d(*map(float, s)), Gf.Matrix4d().SetScale))
+        # USD applies the ops in xformOpOrder from the right: scale, then orient, then translate
+        composed = Gf.Matrix4d(1.0)
+        for _, value, make in ops:
+            composed = make(value) * composed
+        if np.array_equal(np.asarray(composed), m):
+            double = UsdGeom.XformOp.PrecisionDouble
+            for kind, value, _ in ops:
+                add = {"translate": xf.AddTranslateOp, "orient": xf.AddOrientOp}.get(
+                    kind, xf.AddScaleOp
+                )
+                add(double).Set(value)
+            return
+    xf.AddTransformOp().Set(Gf.Matrix4d(m.tolist()))
 
 
 def _group_label(asset: Asset, members: list[int]) -> str:

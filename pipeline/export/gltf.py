@@ -27,6 +27,22 @@ FILTER = {
     "linear_mipmap_linear": 9987,
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
+SAMPLER_KEY = "suture:sampler"  # a passed-through textureInfo's glTF sampler (ingest keeps it)
+
+
+def _sampler(fields) -> Sampler:
+    """The model Sampler of a glTF sampler object (glTF's defaults where it says nothing)."""
+    fields = fields if isinstance(fields, dict) else {}
+    wrap = {v: k for k, v in WRAP.items()}
+    filt = {v: k for k, v in FILTER.items()}
+    return Sampler(
+        wrap_s=wrap.get(fields.get("wrapS"), "repeat"),
+        wrap_t=wrap.get(fields.get("wrapT"), "repeat"),
+        mag_filter=filt.get(fields.get("magFilter"), "default"),
+        min_filter=filt.get(fields.get("minFilter"), "default"),
+    )
+
+
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
 TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
@@ -52,7 +68,9 @@ class _Builder:
                 "nodes",
             )
         }
-        self.texture_keys: dict[tuple, int] = {}
+        self.texture_keys: dict[str, int] = {}
+        self.ktx2_index: dict[int, int] = {}
+        self.extensions_required: set[str] = set()
         self.sampler_keys: dict[tuple, int] = {}
         self.image_index: dict[int, int] = {}
         self.extensions_used: set[str] = set()
@@ -119,11 +137,37 @@ class _Builder:
                 s["minFilter"] = FILTER[sampler.min_filter]
             self.lists["samplers"].append(s)
             self.sampler_keys[skey] = len(self.lists["samplers"]) - 1
-        key = (self.image(tex), self.sampler_keys[skey])
+        t = self.asset.textures[tex]
+        if t.ktx2 is not None and not t.missing:  # KHR_texture_basisu, as the source had it
+            entry = {"extensions": {"KHR_texture_basisu": {"source": self.ktx2_image(tex)}}}
+            if t.ktx2_fallback:
+                entry["source"] = self.image(tex)
+            else:
+                self.extensions_required.add("KHR_texture_basisu")
+        else:
+            entry = {"source": self.image(tex)}
+        entry["sampler"] = self.sampler_keys[skey]
+        key = json.dumps(entry, sort_keys=True)
         if key not in self.texture_keys:
-            self.lists["textures"].append({"source": key[0], "sampler": key[1]})
+            self.lists["textures"].append(entry)
             self.texture_keys[key] = len(self.lists["textures"]) - 1
         return self.texture_keys[key]
+
+    def ktx2_image(self, tex: int) -> int:
+        """The glTF image of a texture's KTX2 original."""
+        if tex not in self.ktx2_index:
+            t = self.asset.textures[tex]
+            img: dict = {"name": Path(t.name).stem}
+            if self.binary:
+                img["bufferView"] = self.view(t.ktx2, None)
+                img["mimeType"] = "image/ktx2"
+            else:
+                name = Path(t.name).stem + ".ktx2"
+                img["uri"] = self.image_prefix + name
+                self.image_files[name] = t.ktx2
+            self.lists["images"].append(img)
+            self.ktx2_index[tex] = len(self.lists["images"]) - 1
+        return self.ktx2_index[tex]
 
     def material_sets(self, m: int) -> list[str]:
         """The UV sets material ``m`` reads, in TEXCOORD order ("st" first)."""
@@ -188,9 +232,15 @@ class _Builder:
             return value
         out = {}
         for k, v in value.items():
-            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+            if (
+                (k == "texture" or k.endswith("Texture"))
+                and isinstance(v, dict)
+                and isinstance(v.get("index"), int)
+            ):
                 if 0 <= v["index"] < len(self.asset.textures):
-                    out[k] = {**v, "index": self.texture(v["index"], Sampler())}
+                    info = {kk: vv for kk, vv in v.items() if kk != SAMPLER_KEY}
+                    info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
+                    out[k] = info
                 continue
             out[k] = self._texture_infos(v)
         return out
@@ -266,13 +316,44 @@ class _Builder:
             prim["material"] = mesh.material
         if mesh.morph_targets:
             prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
+        if mesh.extensions:  # passed through from the source, textures remapped
+            prim["extensions"] = self._texture_infos(mesh.extensions)
+            self.extensions_used.update(mesh.extensions)
         if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
             ids = mesh.attributes["clusterId"]
             count = int(len(np.unique(ids.values[ids.indices])))
-            prim["extensions"] = {
-                "EXT_mesh_features": {"featureIds": [{"featureCount": count, "attribute": 0}]}
-            }
+            features = prim.setdefault("extensions", {}).setdefault("EXT_mesh_features", {})
+            features["featureIds"] = [
+                *features.get("featureIds", []),
+                {"featureCount": count, "attribute": 0},
+            ]
         return prim
+
+    def curve_meshes(self, node_list: list[dict]) -> None:
+        """Point and line primitives: one glTF mesh per node, on the node itself when it has no
+        triangle mesh, else on a child node."""
+        at: dict[int, list] = {}
+        for c in self.asset.curves:
+            at.setdefault(c.node, []).append(c)
+        for node, items in at.items():
+            prims = []
+            for c in items:
+                attrs = {"POSITION": self.accessor(c.points.astype(np.float32), FLOAT, 34962, True)}
+                if c.colors is not None:
+                    attrs["COLOR_0"] = self.accessor(c.colors.astype(np.float32), FLOAT, 34962)
+                prim = {"attributes": attrs, "mode": int(c.mode)}
+                if c.material >= 0:
+                    prim["material"] = c.material
+                prims.append(prim)
+            self.lists["meshes"].append({"name": items[0].name, "primitives": prims})
+            if node >= 0 and "mesh" not in node_list[node]:
+                holder = node
+            else:
+                node_list.append({"name": items[0].name})
+                holder = len(node_list) - 1
+                if node >= 0:
+                    node_list[node].setdefault("children", []).append(holder)
+            node_list[holder]["mesh"] = len(self.lists["meshes"]) - 1
 
     def build(self) -> tuple[str, bytes]:
         a = self.asset
@@ -328,6 +409,7 @@ class _Builder:
                     node_list[holder].setdefault("extensions", {})["EXT_mesh_gpu_instancing"] = (
                         gltf_scene.gpu_instancing(self, inst)
                     )
+        self.curve_meshes(node_list)
         parents = {c for n in node_list for c in n.get("children", [])}
         for i, node in enumerate(a.nodes):
             if node.parent >= 0:
@@ -360,6 +442,8 @@ class _Builder:
         _collect_extensions(self.doc, self.extensions_used)
         if self.extensions_used:
             self.doc["extensionsUsed"] = sorted(self.extensions_used)
+        if self.extensions_required:
+            self.doc["extensionsRequired"] = sorted(self.extensions_required)
         data = b"".join(self.chunks)
         data += b"\0" * ((-len(data)) % 4)
         self.doc["buffers"] = [{"byteLength": len(data)}]
