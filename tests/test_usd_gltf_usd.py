@@ -24,7 +24,10 @@ CASES = {
     "Box_Draco": "draco/testdata/Box/glTF_Binary/Box_Draco.glb",
     "DracoSparseMesh": "gltf-transform/DracoSparseMesh.gltf",
     "TwoCubes": "gltf-transform/TwoCubes.glb",
-    **{f"Mesh_PrimitiveMode_{c}": MODES.format(c) for c in ("04", "05", "06", "11", "12", "13")},
+    **{
+        f"Mesh_PrimitiveMode_{c}": MODES.format(c)
+        for c in ("04", "05", "06", "11", "12", "13", "14", "15")
+    },
 }
 
 
