@@ -217,6 +217,8 @@ def _draco(prim, ext, views, blob, accessors, append, what, path) -> dict:
         mesh = DracoPy.decode(bytes(blob[start : start + length]))
     except Exception as e:  # DracoPy raises its own and ValueError/RuntimeError
         raise InputError(f"{what}: Draco data does not decode ({e})", path) from None
+    if getattr(mesh, "points", None) is None:
+        raise InputError(f"{what}: Draco data holds no points", path)
     points = len(mesh.points)
     out = {k: val for k, val in prim.items() if k != "extensions"}
     rest = {k: val for k, val in (prim.get("extensions") or {}).items() if k != DRACO}
@@ -247,6 +249,8 @@ def _draco(prim, ext, views, blob, accessors, append, what, path) -> dict:
         acc.pop("sparse", None)
 
     if "indices" in prim:
+        if getattr(mesh, "faces", None) is None:
+            raise InputError(f"{what}: Draco data holds no faces for the indices", path)
         fill(prim["indices"], np.asarray(mesh.faces).reshape(-1), "indices")
     attributes = ext.get("attributes") or {}
     if not isinstance(attributes, dict) or not isinstance(prim.get("attributes", {}), dict):
