@@ -12,7 +12,7 @@ import sys
 import zlib
 
 import pytest
-from suture.pipeline.core.errors import LimitExceeded, UsageError
+from suture.pipeline.core.errors import InputError, LimitExceeded, UsageError
 from suture.pipeline.core.limits import Limits, from_config, parse_size
 from suture.pipeline.ingest.stage import ingest_file
 
@@ -247,3 +247,23 @@ def test_usdz_with_compressed_entries_is_refused_without_inflating(tmp_path, run
         assert "Error in '" not in r.err  # pxr's source location is left out
         if name == "texture":
             assert "compressed files are not supported" in r.err
+
+
+def test_ktx2_zlib_level_is_inflated_no_further_than_its_pixels():
+    """A KTX2 whose ZLIB-supercompressed level holds 256 MiB of zeros for 64x64 pixels: only the
+    16 kB the pixels need are inflated; data that is not zlib is exit 3, not a zlib.error."""
+    from suture.pipeline.core import ktx2
+
+    def file(level: bytes, width: int = 64) -> bytes:
+        at = 12 + 36 + 32 + 24
+        return (
+            ktx2_header(width, width)[:-4] + struct.pack("<I", 3)  # supercompression ZLIB
+            + struct.pack("<4I2Q", 0, 0, 0, 0, 0, 0) + struct.pack("<3Q", at, len(level), 0)
+            + level
+        )  # fmt: skip
+
+    bomb = zlib.compress(bytes(1 << 28), 9)
+    assert len(bomb) < 1 << 20
+    assert ktx2.decode(file(bomb), "bomb.ktx2").shape == (64, 64, 4)
+    with pytest.raises(InputError, match="KTX2 level 0 does not inflate"):
+        ktx2.decode(file(b"not zlib data"), "bad.ktx2")

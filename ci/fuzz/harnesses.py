@@ -156,15 +156,17 @@ def _config(data: bytes) -> None:
 def _ktx2(data: bytes) -> None:
     """A KTX2 texture (glTF's KHR_texture_basisu carries them as files): the header read for
     inspect's resolutions and the decode of the texture stages."""
+    from suture.pipeline.core import ktx2
     from suture.pipeline.core.errors import SutureError
     from suture.pipeline.core.images import image_size, read_image
 
     path = _file("t.ktx2", data)
     image_size(path)
-    try:
-        read_image(path)
-    except SutureError:
-        pass
+    for read in (lambda: read_image(path), lambda: ktx2.decode(data, path)):
+        try:
+            read()
+        except SutureError:
+            pass
 
 
 def _glob(*patterns: str) -> Callable[[], list[Path]]:

@@ -69,8 +69,15 @@ def decode(data: bytes, path: str | Path | None) -> np.ndarray:
             f"KTX2 vkFormat {hd.vk_format} not supported (Basis Universal or 8-bit R/RG/RGB/RGBA)",
             path,
         )
-    if hd.scheme == 3:
-        raw = zlib.decompress(data[hd.level0[0] : hd.level0[0] + hd.level0[1]])
+    c = PLAIN[hd.vk_format]
+    need = hd.width * hd.height * c
+    if hd.scheme == 3:  # inflated no further than the pixels need: a zlib bomb stops there
+        try:
+            raw = zlib.decompressobj().decompress(
+                data[hd.level0[0] : hd.level0[0] + hd.level0[1]], need
+            )
+        except zlib.error as e:
+            raise InputError(f"KTX2 level 0 does not inflate ({e})", path) from None
     elif hd.scheme == 0:
         raw = data[hd.level0[0] : hd.level0[0] + hd.level0[1]]
     else:
@@ -79,8 +86,6 @@ def decode(data: bytes, path: str | Path | None) -> np.ndarray:
             f"format not supported",
             path,
         )
-    c = PLAIN[hd.vk_format]
-    need = hd.width * hd.height * c
     if len(raw) < need:
         raise InputError(
             f"KTX2 level 0 holds {len(raw)} bytes, {need} needed for {hd.width}x{hd.height}", path
