@@ -102,8 +102,11 @@ def bake_solved_edits(
     lo, hi = 0.0, 1.0
     # with chart edits, texels the solve pushes out of 0..1 are clamped and held there, then the rest
     # solved again (the gutter's few overshoots are just clipped)
-    for _ in range(CLAMP_ROUNDS if edit_charts else 1):
+    rounds = CLAMP_ROUNDS if edit_charts else 1
+    for r in range(rounds):
         Mf, Mk = M[:, free], M[:, known]
+        if r == rounds - 1:
+            M = None  # its columns are all the last round needs: not alive beside the factor
         reg = sp.diags(weight[free] ** 2)
         A = (Mf.T @ Mf + reg).tocsc()
         rhs = [

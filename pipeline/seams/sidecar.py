@@ -230,17 +230,7 @@ def write_sidecars(
     folder.mkdir(parents=True, exist_ok=True)
     names = sidecar_names(base)
     m = {"format": FORMAT, "version": VERSION, **meta}
-    chart = table.chart
-    _write_exr(folder / names["travelers"], {"seam": travelers.seam + 1, "chart": chart + 1}, m)
-    # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
-    cell = (table.cell_count.astype(np.uint32) << 4) | table.quadrants.astype(np.uint32)
-    _write_exr(folder / names["cells"], {"cell": cell}, m)
-    entries = table.entries.astype(np.int32).view(np.uint32)
-    _write_exr(folder / names["entries"], {"entry": _rows(entries, len(entries))[..., 0]}, m)
     texel, per_pair, local = _local_vertices(table)
-    _write_exr(folder / names["vertices"], {"texel": _rows(texel, len(texel))[..., 0]}, m)
-    px = _rows(local, len(local))
-    _write_exr(folder / names["triangles"], {"v0": px[..., 0], "v1": px[..., 1], "v2": px[..., 2]}, m)  # fmt: skip
     pr = table.pairs
     arrays = {
         "a0": pr.a0, "b0": pr.b0, "a1": pr.a1, "b1": pr.b1, "f0": pr.f0, "f1": pr.f1,
@@ -251,8 +241,23 @@ def write_sidecars(
     ns = _nonshared_arrays(table.nonshared, table.width)
     jobs = [(ns[k], spec[0]) for k, spec in NONSHARED_ARRAYS.items()]
     jobs += [(v, PAIR_ARRAYS[k][0]) for k, v in arrays.items()]
-    with ThreadPoolExecutor(2) as pool:  # zlib leaves the GIL: both cores compress
-        packed = iter(list(pool.map(lambda job: _pack(*job), jobs)))
+    # zlib and OpenImageIO both leave the GIL: the table's arrays are compressed on two threads
+    # while the EXRs are written (they were one after the other)
+    with ThreadPoolExecutor(2) as pool:
+        futures = [pool.submit(_pack, *job) for job in jobs]
+        _write_exr(
+            folder / names["travelers"], {"seam": travelers.seam + 1, "chart": table.chart + 1}, m
+        )
+        # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
+        cell = (table.cell_count.astype(np.uint32) << 4) | table.quadrants.astype(np.uint32)
+        _write_exr(folder / names["cells"], {"cell": cell}, m)
+        del cell
+        entries = table.entries.astype(np.int32).view(np.uint32)
+        _write_exr(folder / names["entries"], {"entry": _rows(entries, len(entries))[..., 0]}, m)
+        _write_exr(folder / names["vertices"], {"texel": _rows(texel, len(texel))[..., 0]}, m)
+        px = _rows(local, len(local))
+        _write_exr(folder / names["triangles"], {"v0": px[..., 0], "v1": px[..., 1], "v2": px[..., 2]}, m)  # fmt: skip
+        packed = iter([f.result() for f in futures])
     doc = {
         **m,
         "nonshared": {

@@ -243,9 +243,12 @@ def build_table(
     inside = face >= 0
     if labels is None:  # chart id per face
         _, labels = chart_ids(mesh, uv)
-    chart = np.where(inside, labels[np.maximum(face, 0)], -1)
+    # (H, W) int32 (not int64): full-texture arrays alive through the whole build
+    chart = np.where(inside, labels.astype(np.int32)[np.maximum(face, 0)], np.int32(-1))
+    del face, inside
     trusted = trustworthy(chart)
-    chart_of = np.where(trusted, chart, -1)
+    chart_of = np.where(trusted, chart, np.int32(-1))
+    del trusted
 
     def to_px(uv):
         return np.stack([uv[:, 0] * width, (1.0 - uv[:, 1]) * height], 1)
