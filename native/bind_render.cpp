@@ -4,6 +4,7 @@
 #include <nanobind/stl/optional.h>
 
 #include <array>
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -58,6 +59,37 @@ void bind_render(nb::module_ &m) {
           },
           "origins"_a, "dirs"_a, "threads"_a = 2,
           "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}.")
+      .def(
+          "first_prims",
+          [](const EmbreeRays &self, std::array<double, 3> eye, std::array<double, 3> forward,
+             std::array<double, 3> right, std::array<double, 3> up, double tan, double aspect, double width,
+             double height, In<int64_t> x, In<int64_t> y, int threads) {
+            size_t n = x.shape(0);
+            require(y.shape(0) == n, "first_prims: x and y disagree in length");
+            std::vector<int64_t> prim(n);
+            {
+              nb::gil_scoped_release release;
+              // Camera.rays' arithmetic: direction through the pixel centre, in doubles, then float32
+              std::vector<float> o(3 * n), d(3 * n), tfar(n), u(n), v(n), ng(3 * n);
+              for (size_t i = 0; i < n; ++i) {
+                double sx = ((double(x.data()[i]) + 0.5) / width * 2 - 1) * tan * aspect;
+                double sy = (1 - (double(y.data()[i]) + 0.5) / height * 2) * tan;
+                double w[3];
+                for (int c = 0; c < 3; ++c) w[c] = forward[c] + sx * right[c] + sy * up[c];
+                double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+                for (int c = 0; c < 3; ++c) {
+                  o[3 * i + c] = float(eye[c]);
+                  d[3 * i + c] = float(w[c] / len);
+                }
+              }
+              self.intersect(o.data(), d.data(), n, threads, prim.data(), tfar.data(), u.data(), v.data(),
+                             ng.data());
+            }
+            return to_numpy(std::move(prim), {n});
+          },
+          "eye"_a, "forward"_a, "right"_a, "up"_a, "tan"_a, "aspect"_a, "width"_a, "height"_a, "x"_a, "y"_a,
+          "threads"_a = 2,
+          "The primitive id (-1: none) each pinhole camera ray through pixel centre (x, y) hits first.")
       .def(
           "occluded",
           [](const EmbreeRays &self, Rays origins, Rays dirs, In<float> tfar, bool negative_blocked,

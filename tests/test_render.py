@@ -778,3 +778,21 @@ def test_detail_thinner_than_the_grid_is_not_interpolated_away(tmp_path, monkeyp
         ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
         lost = (ir.records.cluster != ref.records.cluster).sum()
         assert lost > 500 and metrics(ref.image, ir.image)["worst_tile_flip"] > 0.1, passes
+
+
+def test_native_first_hits_are_the_camera_rays_hits(clustered):
+    """The first-hit check's rays, made natively, are Camera.rays' to the bit: the same hits."""
+    from suture.pipeline.core.raytrace import intersect_rays
+    from suture.pipeline.render.stage import make_evaluator
+
+    ev, scene, _ = make_evaluator(clustered, RenderOptions(width=200, height=150, view="iso"))
+    jj, ii = np.mgrid[0:150, 0:200]
+    x, y = ii.ravel(), jj.ravel()
+    c, s = ev.s.camera, ev.s
+    prim = ev.es.first_prims(c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
+                             s.width / s.height, s.width, s.height, x, y, 1)  # fmt: skip
+    o, d = c.rays(x, y, s.width, s.height)
+    assert (prim >= 0).mean() > 0.1
+    assert np.array_equal(prim, intersect_rays(ev.es, o, d, 1)["primID"])
+    expect = np.where(prim >= 0, scene.cluster[np.maximum(prim, 0)], -1)
+    assert np.array_equal(ev.first_clusters(x, y), expect)

@@ -231,7 +231,7 @@ def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path 
 def pass_control_sweep(work: Path) -> None:
     """I-Render with --passes auto against the reference on small scenes where the reference is cheap:
     a small sphere (a cluster id per triangle) far and near, and the demo fixture, at 129-513 pixels and
-    4-64 samples, measured end to end (cold processes, best of 2 each; ratios of CPU seconds, steadier
+    4-64 samples, measured end to end (cold processes, best of 4 at 129 pixels and 2 at 513; ratios of CPU seconds, steadier
     than wall time on a shared machine, with wall beside). Pass control must never be slower."""
     import trimesh
     from suture.pipeline.core.model import Asset, Mesh
@@ -255,8 +255,11 @@ def pass_control_sweep(work: Path) -> None:
                 args = ["render", asset, "--view", view, "--distance", dist, "--width", size, "--height", size,
                         "--shadow-samples", samples, "--ao-samples", samples]  # fmt: skip
                 png = work / "sweep.png"
-                w_ref, c_ref = whole_process([*args, "-o", png], 2)
-                w_ir, c_ir = whole_process([*args, "--mode", "irender", "-o", png], 2)
+                reps = (
+                    4 if size < 513 else 2
+                )  # short processes: more tries against a shared machine
+                w_ref, c_ref = whole_process([*args, "-o", png], reps)
+                w_ir, c_ir = whole_process([*args, "--mode", "irender", "-o", png], reps)
                 o = dict(width=size, height=size, view=view, distance=dist, shadow_samples=samples, ao_samples=samples)  # fmt: skip
                 passes = run(asset, RenderOptions(mode="irender", **o)).stats["passes"]
                 cells.append(

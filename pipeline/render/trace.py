@@ -191,9 +191,17 @@ class Evaluator:
         )
         sel = np.flatnonzero(inside)
         if len(sel):
-            o, d = s.camera.rays(x[sel], y[sel], s.width, s.height)
-            prim = intersect_rays(self.es, o, d, s.threads)["primID"]
-            self.rays["primary"] += len(o)
+            c = s.camera
+            if isinstance(self.es, _native.EmbreeRays):  # rays made and traced natively
+                tan = float(np.tan(np.radians(c.fov) / 2))
+                prim = self.es.first_prims(
+                    c.eye, c.forward, c.right, c.up, tan, s.width / s.height, s.width, s.height,
+                    x[sel].astype(np.int64), y[sel].astype(np.int64), s.threads,
+                )  # fmt: skip
+            else:
+                o, d = c.rays(x[sel], y[sel], s.width, s.height)
+                prim = intersect_rays(self.es, o, d, s.threads)["primID"]
+            self.rays["primary"] += len(sel)
             out[sel] = np.where(prim >= 0, self.scene.cluster[np.maximum(prim, 0)], -1)
         return out
 
