@@ -512,7 +512,13 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     """A pyramid first rasterizes every textured look's charts (about 3.75 ray-equivalents a texel):
     pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
     on a small render keeps the reference, which never builds it."""
-    from suture.pipeline.render.irender import CHART_TEXEL, MARGIN, decide, pyramid_floor
+    from suture.pipeline.render.irender import (
+        CHART_TEXEL,
+        MARGIN,
+        UV_TRIANGLE,
+        decide,
+        pyramid_floor,
+    )
 
     opts = dict(width=257, height=257, view="front", fov=20, shadow_samples=16, ao_samples=16)
     (tmp_path / "small").mkdir()
@@ -520,7 +526,8 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     control = small.stats["pass_control"]
     assert small.stats["passes"] > 1 and "chart_check" in small.scene.__dict__
     for c in control["candidates"].values():
-        assert c["fixed"] == pytest.approx(CHART_TEXEL * 256 * 256)
+        # the chart maps and the plane's two triangles' UV maps
+        assert c["fixed"] == pytest.approx(CHART_TEXEL * 256 * 256 + UV_TRIANGLE * 2)
     predicted = {int(k): v for k, v in control["predicted_rays"].items()}
     assert decide(predicted) == small.stats["passes"]
     (tmp_path / "large").mkdir()

@@ -32,6 +32,7 @@ EVAL_OVERHEAD = (
 REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
 CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
+UV_TRIANGLE = 7.0  # a textured triangle's UV map for the geometry check (0.28 us, once)
 # Each interpolated sample casts its own primary ray (see pyramid), FIRST_HIT ray-equivalents per pyramid
 # sample (3 in 4 are new)
 FIRST_HIT_CHECK = True
@@ -223,9 +224,9 @@ def calibration_grid(
 
 
 def fixed_cost(scene) -> float:
-    """Ray-equivalents any pyramid pays before its first sample: the chart check's maps, when the
-    scene has not built them yet."""
-    return CHART_TEXEL * scene.chart_texels()
+    """Ray-equivalents any pyramid pays before its first sample: the chart check's maps and the
+    textured triangles' UV maps, when the scene has not built them yet."""
+    return CHART_TEXEL * scene.chart_texels() + UV_TRIANGLE * scene.uv_triangles()
 
 
 def pyramid_floor(width: int, height: int, fixed: float = 0.0) -> float:

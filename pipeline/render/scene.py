@@ -59,12 +59,19 @@ class RenderScene:
         """(T, 8) float32 per triangle: the 2 x 3 derivative of its UVs along world positions in its
         plane (row-major), then its look's texture width and height (0 untextured or degenerate: not
         checked). I-Render's geometry check holds an interpolated UV to it: the UVs of two samples on
-        different triangles differ as either triangle's map predicts, within a fraction of a texel."""
-        t = self.tri.astype(np.float64)
+        different triangles differ as either triangle's map predicts, within a fraction of a texel. No
+        rows when nothing is textured (no check); only textured triangles' maps are computed."""
+        size = np.zeros((len(self.tri), 2))
+        for k, look in enumerate(self.looks):
+            if look.texture is not None:
+                size[self.look_of == k] = (look.texture.shape[1], look.texture.shape[0])
+        textured = np.flatnonzero(size[:, 0] > 0)
+        out = np.zeros((len(self.tri) if len(textured) else 0, 8), np.float32)
+        if not len(textured):
+            return out
+        t, uv = self.tri[textured].astype(np.float64), self.uv[textured]
         e = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], 2)  # (T, 3, 2)
-        duv = np.stack(
-            [self.uv[:, 1] - self.uv[:, 0], self.uv[:, 2] - self.uv[:, 0]], 2
-        )  # (T, 2, 2)
+        duv = np.stack([uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]], 2)  # (T, 2, 2)
         g = np.einsum("tki,tkj->tij", e, e)  # E^T E
         det = g[:, 0, 0] * g[:, 1, 1] - g[:, 0, 1] * g[:, 1, 0]
         ok = det > 1e-24 * np.maximum(g[:, 0, 0] * g[:, 1, 1], 1e-300)
@@ -73,13 +80,17 @@ class RenderScene:
         inv[:, 0, 0], inv[:, 1, 1] = g[:, 1, 1] / d, g[:, 0, 0] / d
         inv[:, 0, 1], inv[:, 1, 0] = -g[:, 0, 1] / d, -g[:, 1, 0] / d
         jac = duv @ inv @ e.transpose(0, 2, 1)  # (T, 2, 3): Duv (E^T E)^-1 E^T
-        size = np.zeros((len(t), 2))
-        for k, look in enumerate(self.looks):
-            if look.texture is not None:
-                size[self.look_of == k] = (look.texture.shape[1], look.texture.shape[0])
-        size[~ok | ~np.isfinite(jac).all(axis=(1, 2))] = 0
-        out = np.concatenate([np.nan_to_num(jac).reshape(-1, 6), size], 1)
-        return np.ascontiguousarray(out, np.float32)
+        sz = size[textured]
+        sz[~ok | ~np.isfinite(jac).all(axis=(1, 2))] = 0
+        out[textured] = np.concatenate([np.nan_to_num(jac).reshape(-1, 6), sz], 1)
+        return out
+
+    def uv_triangles(self) -> int:
+        """Textured triangles whose UV maps ``uv_jacobian`` computes (0 once built)."""
+        if "uv_jacobian" in self.__dict__:
+            return 0
+        textured = [k for k, look in enumerate(self.looks) if look.texture is not None]
+        return int(np.isin(self.look_of, textured).sum()) if textured else 0
 
     @cached_property
     def chart_check(self) -> tuple:
