@@ -65,6 +65,11 @@ class Texture:
     mime_type: str = ""
     data: bytes | None = None  # encoded bytes of an embedded image (path is then only a name)
     missing: bool = False  # not found on ingest (allow_missing): ``path`` is the authored path
+    # KHR_texture_basisu: the KTX2 file the glTF carried (the texture itself is its PNG decode,
+    # which USD and the stages read), written back as the extension's image on glTF export;
+    # ktx2_fallback: the glTF also had a PNG/JPEG ``source`` for viewers without the extension
+    ktx2: bytes | None = None
+    ktx2_fallback: bool = False
 
     def read_bytes(self) -> bytes:
         """The encoded image file."""
@@ -128,6 +133,8 @@ class MorphTarget:
     name: str
     points: np.ndarray
     normals: Indexed | None = None
+    # UsdSkel inbetween shapes: (weight, (V, 3) point offsets), kept through USD (glTF has none)
+    inbetweens: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
 
 @dataclass
@@ -146,6 +153,7 @@ class Mesh:
     path: str = ""
     attributes: dict[str, Indexed] = field(default_factory=dict)  # custom per-corner data
     extras: dict | None = None
+    extensions: dict | None = None  # the glTF primitive's uninterpreted extensions, passed through
     group: str = ""  # meshes sharing a group were primitives of one glTF mesh
     source_faces: np.ndarray | None = (
         None  # USD face of each triangle, when the source had polygons
@@ -247,6 +255,21 @@ class Light:
 
 
 @dataclass
+class Curves:
+    """A glTF point or line primitive (mode 0 points, 1 lines, 2 line loop, 3 line strip): its
+    vertices in drawing order (indices applied), as ``UsdGeomPoints`` or linear
+    ``UsdGeomBasisCurves``. The stages, which work on triangles, leave them as they are."""
+
+    name: str
+    mode: int
+    points: np.ndarray  # (V, 3) float64
+    colors: np.ndarray | None = None  # (V, 3 or 4) float32, glTF COLOR_0
+    material: int = -1
+    node: int = -1
+    path: str = ""
+
+
+@dataclass
 class PointInstancer:
     """EXT_mesh_gpu_instancing on ``node``: the meshes ``meshes`` (one glTF mesh's primitives)
     drawn once per row of translations (N, 3), rotations (N, 4 xyzw) and scales (N, 3), each in
@@ -274,6 +297,7 @@ class Asset:
     cameras: list[Camera] = field(default_factory=list)
     lights: list[Light] = field(default_factory=list)
     instancers: list[PointInstancer] = field(default_factory=list)
+    curves: list[Curves] = field(default_factory=list)  # point and line primitives
     meters_per_unit: float = 1.0
     up_axis: str = "Y"
     frames_per_second: float = 30.0  # USD timeCodesPerSecond; CUBICSPLINE keys are sampled at it
