@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import urllib.request
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,23 @@ def torus(tmp_path_factory):
     return asset, page, json.loads(r.output)
 
 
+def _open(driver, page: Path) -> None:
+    """Loads ``page`` and waits for its script (``document.body.dataset.ready``)."""
+    driver.get(page.as_uri())
+    state = driver.execute_async_script(
+        "const done = arguments[0];"
+        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
+        " done(document.body.dataset.ready); } }, 50);"
+    )
+    assert state == "1", driver.find_element("id", "status").text
+
+
+def _snapshot(driver, size: int = 256) -> np.ndarray:
+    """(size * size, 4) int RGBA8 of the view as drawn now."""
+    px = driver.execute_script("return window.suture.snapshot(arguments[0]);", size)
+    return np.frombuffer(base64.b64decode(px), np.uint8).reshape(-1, 4).astype(int)
+
+
 @pytest.fixture(scope="module")
 def browser(torus):
     """Headless Chromium on the torus page, with its console and network logged."""
@@ -78,13 +96,7 @@ def browser(torus):
     driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
     driver.set_script_timeout(300)
     try:
-        driver.get(torus[1].as_uri())
-        state = driver.execute_async_script(
-            "const done = arguments[0];"
-            "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
-            " done(document.body.dataset.ready); } }, 50);"
-        )
-        assert state == "1", driver.find_element("id", "status").text
+        _open(driver, torus[1])
         yield driver
     finally:
         driver.quit()
@@ -199,7 +211,7 @@ def test_gpu_continuity_map_equals_the_cpu_sampler(torus, browser):
     assert set(np.unique(cmap.filters(uv))) >= {0, 1, 2, 3}
     # plain bilinear is the same function as the CPU's outside listed cells, and differs near seams
     plain = np.array(
-        browser.execute_script("return window.suture.sampleUV(0, arguments[0], true);", gpu_uv)
+        browser.execute_script("return window.suture.sampleUV(0, arguments[0], 'plain');", gpu_uv)
     ).reshape(-1, 4)
     assert np.abs(plain - cpu).max() > 0.05
 
@@ -243,10 +255,103 @@ def test_screen_space_cross_seam_difference(torus, browser):
 
 
 @browser_only
+def test_cross_seam_error_overlay_measures_the_filters_jump(torus, browser):
+    """The heat overlay's value at a seam point is |f(point) - f(twin)|: the CPU's for plain bilinear
+    (large), below 1/255 for the continuity map; on screen, hot pixels with plain and none with it."""
+    from suture.pipeline.core.sampling import bilinear
+
+    asset, page, _ = torus
+    _open(browser, page)
+    cmap = seams.ContinuityMap.load(asset)
+    p0, p1, edge = sample_points(cmap.pairs, cmap.width, cmap.height)
+    tex = view.rgba8(cmap.texture).astype(np.float64) / 255.0
+    uv = p0.astype(np.float32).reshape(-1).tolist()
+    js = "return window.suture.sampleUV(0, arguments[0], arguments[1]);"
+    got = {
+        w: np.array(browser.execute_script(js, uv, w)).reshape(-1, 4)
+        for w in ("error-plain", "error-map")
+    }
+    assert (got["error-plain"][:, 3] == 1).all() and (got["error-map"][:, 3] == 1).all()  # in reach
+    cpu_plain = np.abs(bilinear(tex, p0) - bilinear(tex, p1))[:, :3].max(axis=1)
+    gpu_plain = got["error-plain"][:, :3].max(axis=1)
+    # at a seam's end the nearest seam may be the neighbouring one (a tie at distance 0): its jump
+    pr = cmap.pairs
+    px = p0 * [cmap.width, cmap.height]
+    ends = np.vstack([pr.a0, pr.b0]) * [cmap.width, cmap.height]
+    inner = np.linalg.norm(px[:, None] - ends[None], axis=2).min(axis=1) > 0.05
+    assert inner.mean() > 0.9
+    assert np.abs(gpu_plain - cpu_plain)[inner].max() < 1e-3
+    assert cpu_plain.max() > 0.1 and (cpu_plain > 1 / 255).mean() > 0.3  # plain jumps at its seams
+    assert got["error-map"][:, :3].max() < 1 / 255  # the map does not
+    browser.execute_script(
+        "window.suture.set('lit', false); window.suture.set('overlay', 'error');"
+    )
+    hot = {}
+    for mode in ("plain", "map"):
+        browser.execute_script("window.suture.set('mode', arguments[0]);", mode)
+        px = _snapshot(browser)
+        hot[mode] = int((px[:, 0] - px[:, 2] >= 24).sum())  # heat >= 1/255; the rest is grey
+    browser.execute_script("window.suture.set('overlay', 'none'); window.suture.set('lit', true);")
+    assert hot["plain"] > 200 and hot["map"] == 0, hot
+
+
+@browser_only
+def test_cage_influence_overlay_shows_b(tmp_path, run, browser):
+    """A cage-bound asset: the page carries the binding's b per corner and paints it red (T) to blue
+    (J), as the thesis' influence map (Fig. 50)."""
+    from pxr import Usd
+
+    from tests.test_cages_stage import setup
+
+    a, bar, _, _ = setup(tmp_path)
+    assert run("cage", "bind", a, "--cages", tmp_path / "rig.usda").code == 0
+    page = tmp_path / "bar.html"
+    r = run("view", a, "-o", page, "--json")
+    assert r.code == 0, r.err
+    (m,) = json.loads(r.out)["meshes"]
+    assert m["cage_influence"] is True and m["texture"] is None
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    prim = stage.GetPrimAtPath("/bar/Geom/bar")
+    b = np.asarray(prim.GetAttribute("suture:cage:boundaryWeight").Get(), np.float64)
+    assert b.min() < 0.05 and b.max() > 0.95  # the bar spans both cages: T and J regions
+    (mesh,) = _payload(page)["meshes"]
+    corners = np.frombuffer(zlib.decompress(base64.b64decode(mesh["influence"])), np.float32)
+    tri = ingest.load(a).meshes[0].triangles.reshape(-1)
+    np.testing.assert_allclose(corners, b[tri], atol=1e-6)
+    _open(browser, page)
+    browser.execute_script(
+        "window.suture.set('lit', false); window.suture.set('overlay', 'influence');"
+    )
+    px = _snapshot(browser)
+    shown = px[np.any(px[:, :3] != px[0, :3], axis=1)]  # not the background (the corner's)
+    assert len(shown) > 2000
+    assert (shown[:, 1] == 0).all() and (np.abs(shown[:, 0] + shown[:, 2] - 255) <= 1).all()
+    assert (shown[:, 0] > 240).sum() > 100 and (shown[:, 2] > 240).sum() > 100  # red and blue
+    # an asset without a binding: grey
+    r = run("view", bar_glb(tmp_path, bar), "-o", tmp_path / "plain.html", "--json")
+    assert r.code == 0 and json.loads(r.out)["meshes"][0]["cage_influence"] is False
+    _open(browser, tmp_path / "plain.html")
+    browser.execute_script(
+        "window.suture.set('lit', false); window.suture.set('overlay', 'influence');"
+    )
+    px = _snapshot(browser)
+    shown = px[np.any(px[:, :3] != px[0, :3], axis=1)]
+    assert len(shown) > 2000 and (np.abs(shown[:, :3] - 128) <= 1).all()
+
+
+def bar_glb(tmp_path: Path, bar) -> Path:
+    out = tmp_path / "bar.glb"
+    bar.export(out)
+    return out
+
+
+@browser_only
 def test_page_loads_without_console_errors_or_network_requests(torus, browser):
     _, page, _ = torus
+    browser.get_log("browser"), browser.get_log("performance")  # what earlier tests left
+    _open(browser, page)
     for key, value in [("mode", m) for m in ("plain", "baked", "map")] + [
-        ("overlay", o) for o in ("clusters", "filter", "error", "colors", "none")
+        ("overlay", o) for o in ("clusters", "filter", "error", "influence", "colors", "none")
     ]:
         browser.execute_script("window.suture.set(arguments[0], arguments[1]);", key, value)
     browser.execute_script("window.suture.set('seams', true);")
@@ -259,7 +364,7 @@ def test_page_loads_without_console_errors_or_network_requests(torus, browser):
         if '"Network.requestWillBeSent"' in e["message"]
     ]
     urls = [r["params"]["request"]["url"] for r in requests]
-    assert urls and all(u == page.as_uri() for u in urls), urls
+    assert urls == [page.as_uri()], urls
 
 
 @browser_only
@@ -267,13 +372,7 @@ def test_untextured_asset_page_loads_clean(fixtures, tmp_path, run, browser):
     page = tmp_path / "cube.html"
     assert run("view", fixtures / "cube.stl", "-o", page).code == 0
     browser.get_log("browser")
-    browser.get(page.as_uri())
-    state = browser.execute_async_script(
-        "const done = arguments[0];"
-        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
-        " done(document.body.dataset.ready); } }, 50);"
-    )
-    assert state == "1"
+    _open(browser, page)
     for mode in ("map", "plain"):
         for overlay in ("error", "filter", "none"):
             browser.execute_script(
@@ -302,13 +401,7 @@ def test_gpu_sampler_on_a_1024_atlas_follows_the_cpu_up_to_its_own_jumps(
         ("view", asset, "-o", page),
     ):
         assert run(*args).code == 0
-    browser.get(page.as_uri())
-    state = browser.execute_async_script(
-        "const done = arguments[0];"
-        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
-        " done(document.body.dataset.ready); } }, 50);"
-    )
-    assert state == "1"
+    _open(browser, page)
     cmap = seams.ContinuityMap.load(asset)
     uv = _uv_probes(cmap)
     tex = view.rgba8(cmap.texture).astype(np.float32) / 255.0

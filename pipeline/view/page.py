@@ -14,9 +14,12 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline import seams
+from suture.pipeline.cages import stage as cages_stage
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_image, read_texture
+from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset, Mesh
+from suture.pipeline.core.usd_read import open_stage
 from suture.pipeline.view.pack import pack_map
 
 BUNDLE = Path(__file__).parent / "data" / "viewer.bundle.js"
@@ -33,6 +36,7 @@ class MeshView:
     texture: str | None  # the base-colour texture's name
     continuity_map: str | None  # "sidecars", "built" (no sidecars: built from the mesh) or None
     baked: str | None  # the baked texture's path
+    cage_influence: bool  # a cage binding's b for the influence overlay
 
 
 def _blob(a: np.ndarray) -> str:
@@ -65,8 +69,28 @@ class _Images:
         return self._index[key]
 
 
-def _corners(asset: Asset, mesh: Mesh, uv_set: str) -> dict[str, np.ndarray]:
-    """Per-corner world positions, normals, uvs, cluster ids and colours of a mesh."""
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def cage_influence(path: Path) -> dict[str, np.ndarray]:
+    """The cage binding's boundary weight b (thesis Eq. 10, Fig. 50's influence map) of each bound
+    mesh of the asset at ``path``, by prim path; empty for an asset without cage bindings."""
+    path = Path(path)
+    root = root_layer_path(path)
+    if root.suffix.lower() not in USD_SUFFIXES:
+        return {}
+    try:
+        _, bindings = cages_stage.load_bindings(open_stage(root))
+    except UsageError:  # no binding
+        return {}
+    return {str(prim.GetPath()): b for prim, _, _, _, _, b in bindings}
+
+
+def _corners(
+    asset: Asset, mesh: Mesh, uv_set: str, influence: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """Per-corner world positions, normals, uvs, cluster ids, colours and cage influence b (-1
+    without a binding) of a mesh."""
     m = asset.world_matrix(mesh.node) if mesh.node >= 0 else np.eye(4)
     pts = mesh.points @ m[:3, :3] + m[3, :3]
     tri = mesh.triangles.reshape(-1, 3)
@@ -81,12 +105,16 @@ def _corners(asset: Asset, mesh: Mesh, uv_set: str) -> dict[str, np.ndarray]:
     ids = mesh.attributes.get("clusterId")
     cluster = ids.corners().reshape(-1) if ids is not None else np.zeros(len(pos))
     colors = mesh.colors.corners()[:, :3] if mesh.colors is not None else np.ones((len(pos), 3))
+    b = -np.ones(len(pos))
+    if influence is not None and len(influence) == len(mesh.points):
+        b = np.asarray(influence, np.float64)[tri].reshape(-1)
     return {
         "position": pos.astype(np.float32),
         "normal": nrm.astype(np.float32),
         "uv": np.asarray(uv, np.float32),
         "cluster": np.asarray(cluster, np.float32),
         "color": np.asarray(colors, np.float32),
+        "influence": b.astype(np.float32),
     }
 
 
@@ -111,6 +139,7 @@ def build_page(
     meshes: list[dict] = []
     views: list[MeshView] = []
     textured = {id(m) for m, _ in asset.base_color_meshes(uv_set)}
+    influence = cage_influence(path)
     for mesh in asset.meshes:
         mat = asset.materials[mesh.material] if mesh.material >= 0 else None
         ref = mat.base_color if mat is not None else None
@@ -156,10 +185,18 @@ def build_page(
                     if img.shape[:2] == cmap.texture.shape[:2]:
                         entry["baked"] = images.add(str(candidate), img)
                         baked_path = str(candidate)
-        entry.update({k: _blob(v) for k, v in _corners(asset, mesh, uv_set).items()})
+        b = influence.get(mesh.path)
+        entry.update({k: _blob(v) for k, v in _corners(asset, mesh, uv_set, b).items()})
         meshes.append(entry)
         views.append(
-            MeshView(mesh.path or mesh.name, len(mesh.triangles), tex_name, how, baked_path)
+            MeshView(
+                mesh.path or mesh.name,
+                len(mesh.triangles),
+                tex_name,
+                how,
+                baked_path,
+                b is not None,
+            )
         )
     data = json.dumps(
         {"meshes": meshes, "maps": maps, "images": images.entries}, sort_keys=True
@@ -195,8 +232,9 @@ html, body {{ margin: 0; height: 100%; background: #292b30; color: #ddd; font: 1
 <option value="none">none</option>
 <option value="clusters">cluster ids</option>
 <option value="filter">sampler path (green shared, blue non-shared, red mean, yellow listed)</option>
-<option value="error">bilinear's error against the continuity map</option>
-<option value="colors">vertex colours (cage influence)</option>
+<option value="error">cross-seam error of the filter (heat, full scale 32/255)</option>
+<option value="influence">cage influence b (red T, blue J)</option>
+<option value="colors">vertex colours</option>
 </select></label>
 <label><input type="checkbox" id="seams"> seam edges</label>
 <label><input type="checkbox" id="lit"> lighting</label>

@@ -85,6 +85,53 @@ float sewSegDist(vec4 s, vec2 p) {
 int sewPair(int t) { return texelFetch(sewTriangles, sewAt(t), 0).w; }
 int sewInstChart(int inst) { return texelFetch(sewInstanceChart, sewAt(inst), 0).r; }
 
+// The seam instance nearest p (pixels) among those the cell's entries list (ties: the lower pair, then
+// side 0); pair -1 when the cell lists none.
+void sewNearest(int start, int count, vec2 p, out float near, out int nearPair, out int nearSide) {
+  near = 3.0e38;
+  nearPair = -1;
+  nearSide = 0;
+  for (int k = 0; k < count; ++k) {
+    int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
+    if (e >= 0 && (e >> 1) >= sewT) continue;
+    int inst = e >= 0 ? 2 * sewPair(e >> 1) + (e & 1) : -e - 1;
+    int side = inst & 1, pr = inst >> 1;
+    float d = sewSegDist(texelFetch(sewInstances, sewAt(3 * inst), 0), p);
+    if (d < near || (d == near && (pr < nearPair || (pr == nearPair && side < nearSide)))) {
+      near = d;
+      nearPair = pr;
+      nearSide = side;
+    }
+  }
+}
+
+// For the cross-seam error: the seam point q nearest uv (on the nearest listed seam instance, within
+// `reach` pixels) and its twin on the other instance, both as uvs; false away from every seam.
+bool sewSeamPoint(vec2 uv, float reach, out vec2 quv, out vec2 tuv) {
+  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  float fi = floor(x), fj = floor(y);
+  quv = tuv = uv;
+  if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return false;
+  ivec4 cell = texelFetch(sewCells, ivec2(int(fi) + 1, int(fj) + 1), 0);
+  if (cell.y <= 0) return false;
+  vec2 p = vec2(x + 0.5, y + 0.5);
+  float near;
+  int pr, side;
+  sewNearest(cell.x, cell.y, p, near, pr, side);
+  if (pr < 0 || near > reach) return false;
+  int inst = 2 * pr + side;
+  vec4 s = texelFetch(sewInstances, sewAt(3 * inst), 0);
+  vec2 d = s.zw - s.xy;
+  float l2 = dot(d, d);
+  vec2 q = s.xy + (l2 > 0.0 ? clamp(dot(p - s.xy, d) / l2, 0.0, 1.0) : 0.0) * d;
+  vec4 r0 = texelFetch(sewInstances, sewAt(3 * inst + 1), 0), r1 = texelFetch(sewInstances, sewAt(3 * inst + 2), 0);
+  vec2 t = vec2(dot(r0.xyz, vec3(q, 1.0)), dot(r1.xyz, vec3(q, 1.0)));
+  vec2 size = vec2(sewSize);
+  quv = vec2(q.x / size.x, 1.0 - q.y / size.y);
+  tuv = vec2(t.x / size.x, 1.0 - t.y / size.y);
+  return true;
+}
+
 // The filtered value at uv (st, v up); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
 // of both instances, 4 bilinear in a listed cell (numbered as the CPU sampler's explain output).
 vec4 sewSample(vec2 uv, out int way) {
@@ -100,20 +147,9 @@ vec4 sewSample(vec2 uv, out int way) {
   int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
   bool search = ((cell.z >> bit) & 1) != 0;
   // the nearest seam instance among the listed ones decides (ties: the lower pair)
-  float near = 3.0e38;
-  int nearPair = -1, nearSide = 0;
-  for (int k = 0; k < count; ++k) {
-    int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
-    if (e >= 0 && (e >> 1) >= sewT) continue;
-    int inst = e >= 0 ? 2 * sewPair(e >> 1) + (e & 1) : -e - 1;
-    int side = inst & 1, pr = inst >> 1;
-    float d = sewSegDist(texelFetch(sewInstances, sewAt(3 * inst), 0), p);
-    if (d < near || (d == near && (pr < nearPair || (pr == nearPair && side < nearSide)))) {
-      near = d;
-      nearPair = pr;
-      nearSide = side;
-    }
-  }
+  float near;
+  int nearPair, nearSide;
+  sewNearest(start, count, p, near, nearPair, nearSide);
   int hit = -1, nsHit = -1;
   vec3 hb = vec3(0.0);
   int nearChart = nearPair >= 0 ? sewInstChart(2 * nearPair + nearSide) : -1;

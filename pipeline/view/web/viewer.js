@@ -7,7 +7,10 @@ import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 import SEWING from "./sewing.glsl";
 
 const MODES = { plain: 0, map: 1, baked: 2 };
-const OVERLAYS = { none: 0, clusters: 1, filter: 2, error: 3, colors: 4 };
+const OVERLAYS = { none: 0, clusters: 1, filter: 2, error: 3, influence: 4, colors: 5 };
+// what the UV-space pass writes: the continuity map, the shader's bilinear, or the cross-seam error
+// (|value at the nearest seam point - value at its twin|, alpha 1 where a seam is in reach) of either
+const UV_WHAT = { map: 0, plain: 1, "error-plain": 2, "error-map": 3 };
 
 async function inflate(b64) {
   const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
@@ -90,6 +93,7 @@ in vec3 normal;
 in vec2 uv;
 in float cluster;
 in vec3 color;
+in float influence;
 uniform mat4 modelViewMatrix;
 uniform mat4 projectionMatrix;
 uniform mat3 normalMatrix;
@@ -97,11 +101,13 @@ uniform float pointSize;
 out vec2 vUv;
 out vec3 vNormal;
 out vec3 vColor;
+out float vInfluence;
 flat out int vCluster;
 void main() {
   vUv = uv;
   vNormal = normalize(normalMatrix * normal);
   vColor = color;
+  vInfluence = influence;
   vCluster = int(cluster);
   gl_PointSize = pointSize;
   gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
@@ -110,7 +116,7 @@ void main() {
 const FRAGMENT = `
 ${SEWING}
 uniform int mode;     // 0 plain bilinear (the hardware's), 1 the continuity map, 2 the baked texture
-uniform int overlay;  // 0 none, 1 cluster ids, 2 the sampler's filter kind, 3 bilinear's error, 4 vertex colours
+uniform int overlay;  // 0 none, 1 cluster ids, 2 the sampler's filter kind, 3 cross-seam error, 4 cage influence b, 5 vertex colours
 uniform bool hasTexture;
 uniform bool hasMap;
 uniform bool hasBaked;
@@ -121,11 +127,20 @@ uniform sampler2D bakedTexture;
 in vec2 vUv;
 in vec3 vNormal;
 in vec3 vColor;
+in float vInfluence;  // the cage binding's b (0 J .. 1 T), -1 on a mesh without a binding
 flat in int vCluster;
 out vec4 fragColor;
 
 vec3 hue(float h) { return clamp(abs(mod(h * 6.0 + vec3(0.0, 4.0, 2.0), 6.0) - 3.0) - 1.0, 0.0, 1.0); }
 vec3 heat(float t) { return clamp(vec3(3.0 * t, 3.0 * t - 1.0, 3.0 * t - 2.0), 0.0, 1.0); }
+
+// The texture's value at uv under the current filter (what the view shows).
+vec4 filtered(vec2 uv) {
+  int way;
+  if (mode == 1 && hasMap) return sewSample(uv, way);
+  if (mode == 2 && hasBaked) return texture(bakedTexture, vec2(uv.x, 1.0 - uv.y));
+  return texture(plainTexture, vec2(uv.x, 1.0 - uv.y));
+}
 
 void main() {
   vec2 flipped = vec2(vUv.x, 1.0 - vUv.y);  // GL's t = 0 is the image's top row
@@ -142,11 +157,17 @@ void main() {
     int w2;
     if (hasMap) sewSample(vUv, w2); else w2 = 0;
     c.rgb = w2 == 0 ? c.rgb * 0.35 : (w2 == 1 ? vec3(0.1, 0.8, 0.2) : (w2 == 2 ? vec3(0.2, 0.4, 1.0) : (w2 == 3 ? vec3(1.0, 0.3, 0.1) : vec3(0.9, 0.9, 0.2))));
-  } else if (overlay == 3 && hasMap) {
-    int w3;
-    vec4 d = abs(sewSample(vUv, w3) - sewBilinear(vUv));
-    c.rgb = heat(max(d.r, max(d.g, d.b)) * 8.0);  // full scale: 32/255
-  } else if (overlay == 4) c.rgb = vColor;
+  } else if (overlay == 3) {
+    // the cross-seam error of the current filter: within the sampler's band of a seam, the difference
+    // between the value at the nearest seam point and at its twin on the other chart (black: none;
+    // full scale 32/255); elsewhere the texture in dim grey
+    vec2 q, t;
+    if (hasTexture && hasMap && sewSeamPoint(vUv, sewBand, q, t)) {
+      vec4 d = abs(filtered(q) - filtered(t));
+      c.rgb = heat(max(d.r, max(d.g, d.b)) * 8.0);
+    } else c.rgb = vec3(0.3 * dot(c.rgb, vec3(0.299, 0.587, 0.114)) + 0.1);
+  } else if (overlay == 4) c.rgb = vInfluence < 0.0 ? vec3(0.5) : vec3(vInfluence, 0.0, 1.0 - vInfluence);  // red T, blue J
+  else if (overlay == 5) c.rgb = vColor;
   vec3 rgb = c.rgb;
   if (lit) {
     vec3 n = normalize(vNormal) * (gl_FrontFacing ? 1.0 : -1.0);
@@ -159,13 +180,22 @@ void main() {
 const UV_FRAGMENT = `
 ${SEWING}
 uniform sampler2D uvs;
-uniform bool plain;
+uniform int what;  // UV_WHAT
 uniform int grid;  // > 0: sample the uv grid of the target's pixel centres instead of the uvs texture
 out vec4 fragColor;
+vec4 value(vec2 uv, bool plain) {
+  int way;
+  return plain ? sewBilinear(uv) : sewSample(uv, way);
+}
 void main() {
   vec2 uv = grid > 0 ? gl_FragCoord.xy / float(grid) : texelFetch(uvs, ivec2(gl_FragCoord.xy), 0).xy;
-  int way;
-  fragColor = plain ? sewBilinear(uv) : sewSample(uv, way);
+  if (what < 2) {
+    fragColor = value(uv, what == 1);
+    return;
+  }
+  vec2 q, t;
+  bool near = sewSeamPoint(uv, sewBand, q, t);
+  fragColor = near ? vec4(abs(value(q, what == 2) - value(t, what == 2)).rgb, 1.0) : vec4(0.0);
 }`;
 
 // A mesh without a map still binds textures of the sampler's types (an empty float texture on an
@@ -222,6 +252,7 @@ async function main() {
     geo.setAttribute("uv", new THREE.BufferAttribute(await f32(mesh.uv), 2));
     geo.setAttribute("cluster", new THREE.BufferAttribute(await f32(mesh.cluster), 1));
     geo.setAttribute("color", new THREE.BufferAttribute(await f32(mesh.color), 3));
+    geo.setAttribute("influence", new THREE.BufferAttribute(await f32(mesh.influence), 1));
     geo.computeBoundingBox();
     box.union(geo.boundingBox);
     const mapU = mesh.map >= 0 ? maps[mesh.map] : DEFAULT_UNIFORMS();
@@ -308,16 +339,17 @@ async function main() {
   window.suture = {
     info: () => ({ meshes: data.meshes.map((m) => ({ name: m.name, map: m.map, image: m.image, baked: m.baked })), maps: data.maps.length }),
     set: (key, value) => { state[key] = value; apply(); draw(); },
-    // The continuity map (or, plain, the manual bilinear) of map `index` at uvs ([u0, v0, u1, ...]),
-    // rendered by a full-screen pass into a float target: [r, g, b, a] per point.
-    sampleUV(index, uvs, plain = false) {
+    // The continuity map (what "map"), the manual bilinear ("plain") or the cross-seam error of either
+    // ("error-map", "error-plain"; UV_WHAT) of map `index` at uvs ([u0, v0, u1, ...]), rendered by a
+    // full-screen pass into a float target: [r, g, b, a] per point.
+    sampleUV(index, uvs, what = "map") {
       const n = uvs.length / 2, w = Math.min(n, 1024), h = Math.ceil(n / w);
       const src = new Float32Array(w * h * 4);
       for (let i = 0; i < n; ++i) { src[4 * i] = uvs[2 * i]; src[4 * i + 1] = uvs[2 * i + 1]; }
       const uvTex = dataTexture(src, "float32", 4, w, h);
       quad.material = new THREE.RawShaderMaterial({
         glslVersion: THREE.GLSL3, vertexShader: "in vec3 position; void main() { gl_Position = vec4(position, 1.0); }",
-        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: uvTex }, plain: { value: plain }, grid: { value: 0 } },
+        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: uvTex }, what: { value: UV_WHAT[what] }, grid: { value: 0 } },
       });
       const target = new THREE.WebGLRenderTarget(w, h, { type: THREE.FloatType, format: THREE.RGBAFormat, depthBuffer: false });
       renderer.setRenderTarget(target);
@@ -343,6 +375,7 @@ async function main() {
       pts.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(3 * n), 3));
       pts.setAttribute("cluster", new THREE.BufferAttribute(new Float32Array(n), 1));
       pts.setAttribute("color", new THREE.BufferAttribute(new Float32Array(3 * n), 3));
+      pts.setAttribute("influence", new THREE.BufferAttribute(new Float32Array(n), 1));
       const points = new THREE.Points(pts, material);
       points.frustumCulled = false;
       const probeScene = new THREE.Scene();
@@ -371,7 +404,7 @@ async function main() {
     passTime(index, plain, frames = 5, size = 1024) {
       const material = new THREE.RawShaderMaterial({
         glslVersion: THREE.GLSL3, vertexShader: "in vec3 position; void main() { gl_Position = vec4(position, 1.0); }",
-        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: null }, plain: { value: plain }, grid: { value: size } },
+        fragmentShader: UV_FRAGMENT, uniforms: { ...maps[index], uvs: { value: null }, what: { value: plain ? 1 : 0 }, grid: { value: size } },
       });
       quad.material = material;
       const target = new THREE.WebGLRenderTarget(size, size, { type: THREE.FloatType, format: THREE.RGBAFormat, depthBuffer: false });
@@ -385,6 +418,16 @@ async function main() {
       renderer.setRenderTarget(null);
       target.dispose(); material.dispose();
       return ms;
+    },
+    // The view as drawn now at size x size (the page's camera, the current state): RGBA8 rows from the
+    // bottom, base64.
+    snapshot(size = 256) {
+      renderer.setSize(size, size, false);
+      camera.aspect = 1; camera.updateProjectionMatrix();
+      renderer.render(scene, camera);
+      const gl = renderer.getContext(), px = new Uint8Array(size * size * 4);
+      gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      return b64(px);
     },
     // Mean milliseconds per frame of `frames` renders of the whole view at size x size in `mode`.
     frameTime(mode, frames = 10, size = 1024) {
