@@ -16,6 +16,7 @@ from suture.pipeline.validate.html import write_html
 from suture.pipeline.validate.junit import write_junit
 from suture.pipeline.validate.registry import markdown_table, ordered
 from suture.pipeline.validate.stage import validate_paths
+from suture.pipeline.view.stage import ViewOptions, report_pages
 
 
 def _selectors(value: str | None) -> tuple[str, ...] | None:
@@ -166,6 +167,12 @@ def _print(result) -> None:
     help="Write a self-contained HTML report with pictures.",
 )
 @click.option(
+    "--views",
+    is_flag=True,
+    help="With --html: write a suture view page of each input into REPORT_views/ beside the report "
+    "and link it from the report.",
+)
+@click.option(
     "--list-rules",
     is_flag=True,
     help="List every rule (a Markdown table; with --json, JSON) and exit.",
@@ -177,7 +184,7 @@ def _print(result) -> None:
 @common
 def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, thresholds, config, isolated,
                  golden, update_golden, fix, dry_run, meters_per_unit, up_axis, max_warnings, junit,
-                 report_json, html, list_rules, allow_external, force, as_json) -> None:  # fmt: skip
+                 report_json, html, views, list_rules, allow_external, force, as_json) -> None:  # fmt: skip
     """Validate USD assets and layers, glTF/GLB, OBJ, PLY, STL and OFF files (paths, folders, globs):
     every rule of the profile; exit 0 clean, 1 an error (or more warnings than --max-warnings),
     3 an input that cannot be read."""
@@ -205,7 +212,10 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
     changes |= {k: v for k, v in flags.items() if v}
     changes["read"] = ingest.ReadOptions(allow_external, allow_missing=True)  # missing: findings
     options = dataclasses.replace(base, **changes)
-    for report in (junit, report_json, html):
+    if views and html is None:
+        raise UsageError("--views needs --html (the report that links the pages)")
+    views_dir = html.with_name(f"{html.stem}_views") if views else None
+    for report in (junit, report_json, html, views_dir):
         if report is not None:
             check_writable(report, force)
     progress = progress_for("validate")
@@ -216,7 +226,14 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
     if report_json is not None:
         atomic_write_text(report_json, json.dumps(result.report(), indent=2, sort_keys=True) + "\n")
     if html is not None:
-        write_html(result, html)
+        links = None
+        if views_dir is not None:
+            readable = [(i, a.input) for i, a in enumerate(result.assets) if a.readable]
+            pages = report_pages(
+                [name for _, name in readable], views_dir, ViewOptions(force=force)
+            )
+            links = {i: (p.href, p.problem) for (i, _), p in zip(readable, pages, strict=True)}
+        write_html(result, html, links)
     if as_json:
         emit_json(result.report())
     else:

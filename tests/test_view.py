@@ -423,3 +423,44 @@ def test_gpu_sampler_on_a_1024_atlas_follows_the_cpu_up_to_its_own_jumps(
         )
         jump = np.abs(cmap.sample(near, tex) - cpu[i]).max()
         assert err[i] <= jump + 1e-3, (uv[i], err[i], jump)
+
+
+@browser_only
+def test_validate_html_report_links_a_viewer_page_per_input(
+    torus, fixtures, tmp_path, run, browser
+):
+    asset, page, _ = torus
+    report = tmp_path / "report.html"
+    args = ("validate", asset, fixtures / "cube.stl", "--select", "geometry", "--html", report)
+    r = run(*args, "--views")
+    assert r.code in (0, 1), r.err
+    folder = tmp_path / "report_views"
+    assert sorted(p.name for p in folder.iterdir()) == ["0-torus.html", "1-cube.stl.html"]
+    html = report.read_text(encoding="utf-8")
+    assert html.count('<p class="viewer">') == 2
+    assert (
+        'href="report_views/0-torus.html"' in html and 'href="report_views/1-cube.stl.html"' in html
+    )
+    # the page is the one suture view writes
+    assert (folder / "0-torus.html").read_bytes() == page.read_bytes()
+    # outputs are replaced only with --force; --views needs the report
+    report.unlink()
+    r = run(*args, "--views")
+    assert r.code == 2 and "report_views" in r.err and not report.exists()
+    assert run(*args, "--views", "--force").code in (0, 1)
+    assert (folder / "0-torus.html").read_bytes() == page.read_bytes()
+    r = run("validate", asset, "--views")
+    assert r.code == 2 and "--views needs --html" in r.err
+    # without --views the report stays self-contained: no link
+    plain = tmp_path / "plain.html"
+    assert run(*args[:-1], plain).code in (0, 1)
+    assert "report_views" not in plain.read_text(encoding="utf-8")
+    # in the browser the report's link opens the viewer
+    browser.get(report.as_uri())
+    browser.find_element("css selector", "p.viewer a").click()
+    state = browser.execute_async_script(
+        "const done = arguments[0];"
+        "const t = setInterval(() => { if (document.body.dataset.ready) { clearInterval(t);"
+        " done(document.body.dataset.ready); } }, 50);"
+    )
+    assert state == "1" and browser.current_url == (folder / "0-torus.html").as_uri()

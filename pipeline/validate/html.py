@@ -1,13 +1,15 @@
 """The HTML report: one self-contained file (styles, script and pictures inline, no external URL):
 a summary table of every finding, sortable by any column and filterable by severity and rule, then
 per input its pictures (thumbnail, golden comparison with the FLIP error map, clusters, cage
-influence, seam heat map), findings and fixes."""
+influence, seam heat map), findings and fixes; with ``suture validate --views``, a link per input
+to its ``suture view`` page in a folder beside the report (the one thing not inline)."""
 
 from __future__ import annotations
 
 import base64
 from html import escape
 from pathlib import Path
+from urllib.parse import quote
 
 from suture.pipeline.core.staging import atomic_write_text
 from suture.pipeline.validate.results import AssetReport, ValidateResult
@@ -85,7 +87,16 @@ def _rows(result: ValidateResult) -> list[str]:
     return rows
 
 
-def _section(i: int, a: AssetReport) -> str:
+def _viewer(view: tuple[str | None, str | None]) -> str:
+    href, problem = view
+    if href is None:
+        return f"<p>suture view: no page ({escape(problem or '')})</p>"
+    return (f'<p class="viewer">suture view: <a href="{escape(quote(href))}">{escape(href)}</a> '
+            "(the asset in WebGL2: plain bilinear, the continuity map, the baked texture; cluster, "
+            "seam, cross-seam error and cage influence overlays)</p>")  # fmt: skip
+
+
+def _section(i: int, a: AssetReport, view: tuple[str | None, str | None] | None = None) -> str:
     if not a.readable:
         status = f'<span class="failed">unreadable: {escape(a.problem or "")}</span>'
     elif a.errors:
@@ -94,6 +105,8 @@ def _section(i: int, a: AssetReport) -> str:
         status = f'<span class="ok">ok</span>: {a.warnings} warnings, {a.infos} infos'
     parts = [f'<section class="asset" id="asset-{i}"><h2>{escape(a.input)}</h2><p>{status}; '
              f"{len(a.rules)} rules ran</p>"]  # fmt: skip
+    if view is not None:
+        parts.append(_viewer(view))
     parts += [_img(name, data) for name, data in a.pictures.items()]
     if a.golden and not a.golden.get("updated"):
         parts.append(
@@ -108,7 +121,10 @@ def _section(i: int, a: AssetReport) -> str:
     return "".join(parts) + "</section>"
 
 
-def html_report(result: ValidateResult) -> str:
+def html_report(result: ValidateResult, views: dict | None = None) -> str:
+    """The report; ``views``: asset index -> (href of its viewer page relative to the report, or
+    None and why there is none), the pages ``suture validate --views`` writes beside it."""
+    views = views or {}
     t = result.totals
     summary = (f"{t['assets']} inputs: {t['failed']} failed, {t['unreadable']} unreadable; "
                f"{t['errors']} errors, {t['warnings']} warnings, {t['infos']} infos; exit code {result.exit_code}")  # fmt: skip
@@ -125,10 +141,10 @@ def html_report(result: ValidateResult) -> str:
 <table id="findings"><thead><tr>{head}</tr></thead><tbody>
 {chr(10).join(_rows(result))}
 </tbody></table>
-{chr(10).join(_section(i, a) for i, a in enumerate(result.assets))}
+{chr(10).join(_section(i, a, views.get(i)) for i, a in enumerate(result.assets))}
 <script>{SCRIPT}</script></body></html>
 """
 
 
-def write_html(result: ValidateResult, path: Path) -> None:
-    atomic_write_text(Path(path), html_report(result))
+def write_html(result: ValidateResult, path: Path, views: dict | None = None) -> None:
+    atomic_write_text(Path(path), html_report(result, views))

@@ -14,12 +14,9 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline import seams
-from suture.pipeline.cages import stage as cages_stage
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_image, read_texture
-from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset, Mesh
-from suture.pipeline.core.usd_read import open_stage
 from suture.pipeline.view.pack import pack_map
 
 BUNDLE = Path(__file__).parent / "data" / "viewer.bundle.js"
@@ -69,23 +66,6 @@ class _Images:
         return self._index[key]
 
 
-USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
-
-
-def cage_influence(path: Path) -> dict[str, np.ndarray]:
-    """The cage binding's boundary weight b (thesis Eq. 10, Fig. 50's influence map) of each bound
-    mesh of the asset at ``path``, by prim path; empty for an asset without cage bindings."""
-    path = Path(path)
-    root = root_layer_path(path)
-    if root.suffix.lower() not in USD_SUFFIXES:
-        return {}
-    try:
-        _, bindings = cages_stage.load_bindings(open_stage(root))
-    except UsageError:  # no binding
-        return {}
-    return {str(prim.GetPath()): b for prim, _, _, _, _, b in bindings}
-
-
 def _corners(
     asset: Asset, mesh: Mesh, uv_set: str, influence: np.ndarray | None = None
 ) -> dict[str, np.ndarray]:
@@ -126,10 +106,15 @@ def seam_lines(asset: Asset, mesh: Mesh, cmap: seams.ContinuityMap) -> np.ndarra
 
 
 def build_page(
-    path: Path, asset: Asset, uv_set: str = "st", baked: Path | None = None
+    path: Path,
+    asset: Asset,
+    uv_set: str = "st",
+    baked: Path | None = None,
+    influence: dict[str, np.ndarray] | None = None,
 ) -> tuple[bytes, list[MeshView]]:
     """The HTML page of the asset at ``path`` (loaded as ``asset``) and what it shows per mesh;
-    ``baked``: a folder of ``MESH.png`` baked textures (``seams bake``, ``build``'s ``baked/``)."""
+    ``baked``: a folder of ``MESH.png`` baked textures (``seams bake``, ``build``'s ``baked/``);
+    ``influence``: the cage binding's b of each bound mesh by prim path."""
     if not BUNDLE.is_file():
         raise UsageError(f"the viewer's script is not built ({BUNDLE}): run ci/bundle_viewer")
     if not asset.meshes:
@@ -139,7 +124,7 @@ def build_page(
     meshes: list[dict] = []
     views: list[MeshView] = []
     textured = {id(m) for m, _ in asset.base_color_meshes(uv_set)}
-    influence = cage_influence(path)
+    influence = influence or {}
     for mesh in asset.meshes:
         mat = asset.materials[mesh.material] if mesh.material >= 0 else None
         ref = mat.base_color if mat is not None else None

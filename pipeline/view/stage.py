@@ -1,17 +1,24 @@
 """The view stage: ``view_asset`` writes the self-contained viewer page of an asset (``page``);
-``serve`` hands it to a browser from 127.0.0.1."""
+``serve`` hands it to a browser from 127.0.0.1; ``report_pages`` writes one page per input of a
+validate run into a folder the HTML report links."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from suture.pipeline import ingest
-from suture.pipeline.core.errors import OptionError
+from suture.pipeline.cages import stage as cages_stage
+from suture.pipeline.core.errors import InputError, OptionError, UsageError
+from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
-from suture.pipeline.core.staging import check_writable, publish
+from suture.pipeline.core.staging import check_writable, publish, staged_dir
+from suture.pipeline.core.usd_read import open_stage
 from suture.pipeline.view.page import MeshView, build_page
 
 
@@ -36,6 +43,23 @@ class ViewResult(Result):
     page: bytes = field(default=b"", metadata=INTERNAL, repr=False)
 
 
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def cage_influence(path: Path) -> dict[str, np.ndarray]:
+    """The cage binding's boundary weight b (thesis Eq. 10, Fig. 50's influence map) of each bound
+    mesh of the asset at ``path``, by prim path; empty for an asset without cage bindings."""
+    path = Path(path)
+    root = root_layer_path(path)
+    if root.suffix.lower() not in USD_SUFFIXES:
+        return {}
+    try:
+        _, bindings = cages_stage.load_bindings(open_stage(root))
+    except UsageError:  # no binding
+        return {}
+    return {str(prim.GetPath()): b for prim, _, _, _, _, b in bindings}
+
+
 def view_asset(asset: Path, out: Path | None, options: ViewOptions = ViewOptions()) -> ViewResult:
     """The viewer page of ``asset`` (an asset folder or a mesh file), written to ``out`` when given."""
     asset = Path(asset)
@@ -46,7 +70,7 @@ def view_asset(asset: Path, out: Path | None, options: ViewOptions = ViewOptions
     if baked is None:
         guess = (asset if asset.is_dir() else asset.parent).parent / "baked"
         baked = guess if guess.is_dir() else None
-    page, views = build_page(asset, model, options.uv_set, baked)
+    page, views = build_page(asset, model, options.uv_set, baked, cage_influence(asset))
     if out is not None:
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -59,3 +83,35 @@ def view_asset(asset: Path, out: Path | None, options: ViewOptions = ViewOptions
             if os.path.exists(tmp):
                 os.unlink(tmp)
     return ViewResult(out, len(page), views, page)
+
+
+@dataclass(frozen=True)
+class ReportPage:
+    """The viewer page of one input of a report: ``href`` relative to the report's folder, or why
+    there is none."""
+
+    input: str
+    href: str | None
+    problem: str | None = None
+
+
+def report_pages(
+    inputs: list[str], folder: Path, options: ViewOptions = ViewOptions()
+) -> list[ReportPage]:
+    """One viewer page per input (``NN-NAME.html``) into ``folder``, which is written whole (staged,
+    replaced only with ``options.force``); an input the viewer cannot show (no meshes, unreadable)
+    gets its problem instead. ``href`` is ``FOLDER_NAME/NN-NAME.html``."""
+    folder = Path(folder)
+    width = len(str(max(len(inputs) - 1, 0)))
+    pages = []
+    with staged_dir(folder, options.force) as tmp:
+        for i, name in enumerate(inputs):
+            stem = re.sub(r"[^A-Za-z0-9._-]+", "_", Path(name).name) or "input"
+            file = f"{i:0{width}d}-{stem}.html"
+            try:
+                view_asset(Path(name), tmp / file, dataclasses.replace(options, force=False))
+            except InputError as e:
+                pages.append(ReportPage(name, None, e.problem))
+                continue
+            pages.append(ReportPage(name, f"{folder.name}/{file}"))
+    return pages
