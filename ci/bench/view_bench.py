@@ -15,12 +15,16 @@ which are the same ratio on a software rasterizer.
 from __future__ import annotations
 
 import argparse
+import base64
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).parent))
@@ -75,11 +79,14 @@ def main() -> None:
             js = "return window.suture.frameTime(arguments[0], arguments[1], arguments[2]);"
             plain_view = driver.execute_script(js, "plain", f, n)
             map_view = driver.execute_script(js, "map", f, n)
+            shot = driver.execute_script("return window.suture.snapshot(arguments[0]);", n)
+            px = np.frombuffer(base64.b64decode(shot), np.uint8).reshape(-1, 4)[:, :3]
+            covered = float(np.any(px != px[0], axis=1).mean())  # not the background's colour
         finally:
             driver.quit()
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}, load average {os.getloadavg()[0]:.1f} at the end")
     print(f"renderer: {renderer} (software: SwiftShader on the CPU)")
     print(
         f"whole processes: ingest + seams build {t1 - t0:.1f} s, suture view {t2 - t1:.1f} s "
@@ -90,7 +97,7 @@ def main() -> None:
     print(
         f"  continuity map        {map_pass:8.1f} ms/frame  ({map_pass / plain_pass:.2f}x bilinear)"
     )
-    print(f"torus view at {n}x{n}, {f} frames:")
+    print(f"torus view at {n}x{n} (the torus covers {covered:.0%} of the frame), {f} frames:")
     print(f"  plain bilinear        {plain_view:8.1f} ms/frame")
     print(f"  continuity map        {map_view:8.1f} ms/frame  ({map_view / plain_view:.2f}x plain)")
     print("thesis (GTX 280): > 1150 fps against 2400 fps plain, <= 2.1x plain's frame time")
