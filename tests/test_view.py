@@ -464,3 +464,42 @@ def test_validate_html_report_links_a_viewer_page_per_input(
         " done(document.body.dataset.ready); } }, 50);"
     )
     assert state == "1" and browser.current_url == (folder / "0-torus.html").as_uri()
+
+
+def _hue(ids: np.ndarray) -> np.ndarray:
+    """The cluster overlay's colour of each id, as the shader computes it, in 0..255."""
+    h = np.modf(ids * 0.618034)[0][:, None]
+    rgb = np.clip(np.abs(np.mod(h * 6.0 + np.array([0.0, 4.0, 2.0]), 6.0) - 3.0) - 1.0, 0.0, 1.0)
+    return (rgb * 0.8 + 0.2) * 255.0
+
+
+@browser_only
+def test_cluster_overlay_and_seam_edges(torus, tmp_path, run, browser):
+    """Clustered: each corner carries its triangle's cluster id and the overlay paints only the ids'
+    colours; the seam-edge lines add one colour and nothing else."""
+    asset = tmp_path / "torus"
+    shutil.copytree(torus[0], asset)
+    assert run("cluster", asset).code == 0
+    page = tmp_path / "clusters.html"
+    assert run("view", asset, "-o", page).code == 0
+    (mesh,) = _payload(page)["meshes"]
+    corners = np.frombuffer(zlib.decompress(base64.b64decode(mesh["cluster"])), np.float32)
+    ids = ingest.load(asset).meshes[0].attributes["clusterId"].corners().reshape(-1)
+    assert np.array_equal(corners, ids) and len(np.unique(ids)) > 3
+    _open(browser, page)
+    browser.execute_script(
+        "window.suture.set('lit', false); window.suture.set('overlay', 'clusters');"
+    )
+    px = _snapshot(browser)
+    shown = px[np.any(px[:, :3] != px[0, :3], axis=1), :3]
+    colours = _hue(np.unique(ids))
+    nearest = np.abs(shown[:, None, :] - colours[None]).max(axis=2).min(axis=1)
+    assert len(shown) > 2000 and nearest.max() <= 1.0  # every pixel is some cluster's colour
+    assert len({tuple(c) for c in shown}) > 3
+    browser.execute_script("window.suture.set('seams', true);")
+    lines = _snapshot(browser)
+    browser.execute_script(
+        "window.suture.set('seams', false); window.suture.set('overlay', 'none');"
+    )
+    changed = lines[np.any(lines != px, axis=1), :3]
+    assert len(changed) > 100 and len({tuple(c) for c in changed}) == 1, changed[:5]
