@@ -22,7 +22,7 @@ from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.core.usd_write import write_uv_set
-from suture.pipeline.seams.bake import bake_solved
+from suture.pipeline.seams.bake import ChartEdits, bake_solved_edits
 from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts
@@ -32,6 +32,8 @@ from suture.pipeline.seams.simulate import inward_seam_difference, simulate
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
+from suture.pipeline.seams.union import union_mesh
+from suture.pipeline.seams.wrapping import placed_mesh
 
 LAYER = "seams.usda"
 MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
@@ -90,6 +92,9 @@ class MapReport:
     files: tuple[str, ...]
     warnings: tuple[str, ...]
     mirror_fix: MirrorFix | None = field(default=None, metadata=OMIT_NONE)
+    meshes: tuple[str, ...] | None = field(
+        default=None, metadata=OMIT_NONE
+    )  # a shared map's meshes
     uv_set: str = field(default="st", metadata=INTERNAL)  # the UV set the map was built on
     table: str = field(default="", metadata=INTERNAL)  # its B.table.json
 
@@ -112,6 +117,10 @@ class _Plan:
     base: str  # the sidecars' base name
     uv_set: str
     sources: dict  # sidecar.source_hashes of the artist's texture and UV set
+    # the base colour's sampler: where charts out of 0..1 lie
+    wrap: tuple[str, str] = ("repeat", "repeat")
+    # the meshes sharing the texture, when the map is theirs (``mesh`` is then their union)
+    members: tuple[str, ...] = ()
 
 
 def textured_meshes(
@@ -135,8 +144,11 @@ def level_sizes(width: int, height: int, mips: bool) -> list[tuple[int, int]]:
     return sizes
 
 
-def _base(texture_name: str, mesh: Mesh, level: int) -> str:
+def _base(texture_name: str, mesh: Mesh, level: int, shared: bool = False) -> str:
+    """The sidecars' base name: texture stem and mesh name (a shared map: the texture stem alone)."""
     stem = Path(texture_name).stem
+    if shared:
+        return stem + (f".mip{level}" if level else "")
     name = "".join(c if c.isalnum() or c in "-_" else "_" for c in (mesh.name or "mesh"))
     return f"{stem}.{name}" + (f".mip{level}" if level else "")
 
@@ -183,8 +195,14 @@ def _plan(
             f"no mesh with a base-colour texture on UV set '{options.uv_set}'{what}", root
         )
     plans, fixes = [], {}
+    wraps = {
+        id(m): (r.sampler.wrap_s, r.sampler.wrap_t)
+        for m, r in asset.base_color_meshes(options.uv_set)
+    }
+    groups: dict[tuple, list] = {}  # meshes reading one texture the same way share one map
     for m, ti in meshes:
         tex = asset.textures[ti]
+        wrap = wraps[id(m)]
         mesh_uv = options.uv_set
         sources = source_hashes(m, options.uv_set, tex)
         if options.mirror_fix:
@@ -200,12 +218,22 @@ def _plan(
                 raise InputError(f"cannot read the header of texture {tex.name}", root)
             w, h = size
             current().check_pixels(w, h, f"texture {tex.name}", root)
+        key = (tex.name, str(tex.path), wrap, w, h) if mesh_uv == options.uv_set else (id(m),)
+        groups.setdefault(key, []).append((m, tex, mesh_uv, sources, wrap, w, h))
+    for members in groups.values():
+        m, tex, mesh_uv, sources, wrap, w, h = members[0]
+        names: tuple[str, ...] = ()
+        if len(members) > 1:
+            names = tuple(x[0].path or x[0].name for x in members)
+            m = union_mesh([x[0] for x in members], mesh_uv, f"{Path(tex.name).stem}.shared")
+            sources = {**source_hashes(m, mesh_uv, tex),
+                       "meshes": {n: x[3]["uv_sha256"] for n, x in zip(names, members, strict=True)}}  # fmt: skip
         for level, (lw, lh) in enumerate(level_sizes(w, h, options.mips)):
-            base = _base(tex.name, m, level)
+            base = _base(tex.name, m, level, shared=bool(names))
             for name in sidecar_names(base).values():
                 if (folder / name).exists() and not options.force:
                     raise OutputExists(folder / name)
-            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources))
+            plans.append(_Plan(m, tex, level, lw, lh, base, mesh_uv, sources, wrap, names))
     return plans, fixes
 
 
@@ -220,35 +248,47 @@ def _build_map(
     key = (m.path or m.name, uv_set)
     if key not in charts:  # the same at every mip level
         n, lab = chart_ids(m, m.uv_sets[uv_set])
-        charts[key] = (n, lab, _charts_outside(m.uv_sets[uv_set].corners(), lab, n))
-    n_charts, labels, outside = charts[key]
+        charts[key] = (n, lab, *placed_mesh(m, uv_set, lab, n, plan.wrap))
+    n_charts, labels, m, wrapped = charts[key]  # charts out of 0..1 placed where the sampler reads
+    outside = wrapped.outside
     overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
     excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
     phase(0, "sewing table")
     table = build_table(m, lw, lh, uv_set, excluded, labels)
     phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
-    meta = {"resolution": [lw, lh], "mesh": m.path or m.name, "uv_set": uv_set, "border": border,
-            "texture": plan.texture.name, "level": plan.level, "sources": plan.sources}  # fmt: skip
+    meta = {"resolution": [lw, lh], "mesh": plan.members[0] if plan.members else m.path or m.name,
+            "uv_set": uv_set, "border": border, "texture": plan.texture.name, "level": plan.level,
+            "sources": plan.sources}  # fmt: skip
+    if plan.members:
+        meta["meshes"] = list(plan.members)
     phase(2, "sidecars")
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
     covered = np.unique(table.chart[table.chart >= 0])
     empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
     warnings = _map_warnings(empty, outside, overlaps, int(table.pairs.mirrored.sum()), lw, lh)
+    if wrapped.moved and plan.level == 0:
+        listed = ", ".join(map(str, sorted(wrapped.moved)[:20]))
+        more = len(wrapped.moved) - 20
+        warnings.append(
+            f"chart{'s' if len(wrapped.moved) > 1 else ''} {listed}{f' and {more} more' if more > 0 else ''} "
+            f"outside the unit UV square mapped into it as the {'/'.join(plan.wrap)} sampler reads "
+            f"{'them' if len(wrapped.moved) > 1 else 'it'}, and sewn there"
+        )
     if fix is not None and plan.level == 0:
         warnings.append(
             f"mirror fix: charts {', '.join(map(str, fix.moved_charts))} got their own texels in "
             f"{fix.texture} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
         )
     return MapReport(
-        mesh=m.path or m.name, texture=plan.texture.name, level=plan.level, size=(lw, lh),
+        mesh=meta["mesh"], texture=plan.texture.name, level=plan.level, size=(lw, lh),
         seam_edges=len(table.pairs), triangles=int(len(table.tri_vertex)),
         nonshared_triangles=int(len(table.nonshared)), charts=int(n_charts),
         overlapping_charts=tuple((a, b, n) for (a, b), n in overlaps.items()),
         sidecar_bytes=int(sum((folder / n).stat().st_size for n in names.values())),
         seconds=round(seconds, 3), files=tuple(sorted(names.values())), warnings=tuple(warnings),
-        mirror_fix=fix, uv_set=uv_set, table=names["table"],
+        mirror_fix=fix, meshes=plan.members or None, uv_set=uv_set, table=names["table"],
     )  # fmt: skip
 
 
@@ -262,12 +302,13 @@ def _map_warnings(
         )
         out.append(
             f"chart{'s' if len(empty) > 1 else ''} {listed} cover{'' if len(empty) > 1 else 's'} no texel "
-            f"centre at {w}x{h}: no trustworthy texel to sew with"
+            f"centre at {w}x{h}: sewn through the twin charts' texels (no texel of their own)"
         )
     for c, (lo, hi) in outside.items():
         out.append(
-            f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}; "
-            "it relies on texture wrapping): its seams are left out of the map"
+            f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}) "
+            "and cannot be wrapped into it (it spans more than one period, or its sampler clamps): its "
+            "seams are left out of the map"
         )
     for (a, b), n in overlaps.items():
         out.append(
@@ -286,7 +327,8 @@ def _author(
 ) -> None:
     levels: dict[str, list[MapReport]] = {}
     for r in maps:
-        levels.setdefault(r.mesh, []).append(r)
+        for path in r.meshes or (r.mesh,):  # a shared map: every mesh reading its texture
+            levels.setdefault(path, []).append(r)
     for path, mine in levels.items():
         prim = stage.GetPrimAtPath(path)
         if not prim:
@@ -329,18 +371,6 @@ def _mirror_fix(mesh: Mesh, uv_set: str, tex: Texture, folder: Path, force: bool
     return fixed, Texture(path=target, name=name), fix
 
 
-def _charts_outside(uv_corners: np.ndarray, labels: np.ndarray, n_charts: int) -> dict:
-    """{chart: (uv min, uv max)} of the charts not inside [0, 1]^2 (tiled by texture wrapping)."""
-    t = uv_corners.reshape(-1, 3, 2)
-    out = {}
-    for c in range(n_charts):
-        pts = t[labels == c].reshape(-1, 2)
-        lo, hi = pts.min(0), pts.max(0)
-        if (lo < -1e-6).any() or (hi > 1 + 1e-6).any():
-            out[c] = (lo, hi)
-    return out
-
-
 @dataclass(frozen=True)
 class MeasureOptions:
     uv_set: str = "st"
@@ -377,6 +407,7 @@ class BakeOptions:
     mesh: str | None = None  # prim path of the textured mesh (optional when there is one)
     border: int = 2
     force: bool = False
+    allow_chart_edits: bool = False  # also solve the chart texels seams read (least change)
 
     def __post_init__(self) -> None:
         _check_border("BakeOptions", self.border)
@@ -391,6 +422,7 @@ class BakedTexture:
     size: tuple[int, int]
     meshes: tuple[str, ...]
     border_texels: int  # security-border texels filled from twin charts
+    chart_edits: ChartEdits = ChartEdits(0, 0, 0.0, 0.0)  # what --allow-chart-edits changed
 
 
 @dataclass(frozen=True)
@@ -460,18 +492,21 @@ def bake_asset(
         step(3 * k, n, f"{label}traveler's map")
         img = read_texture(tex)
         h, w = img.shape[:2]
-        tm = build_shared_travelers(meshes, w, h, "st", options.border)  # all the bake needs
         ref = asset.materials[meshes[0].material].base_color
+        wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
+        tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
         step(3 * k + 1, n, f"{label}least-squares solve")
-        img = bake_solved(
-            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True
-        )
+        img, edits = bake_solved_edits(
+            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
+            edit_charts=options.allow_chart_edits,
+        )  # fmt: skip
         step(3 * k + 2, n, f"{label}writing")
         write_image(target, img, _image_format(target))
         del img
         baked.append(BakedTexture(
             texture=tex.name, output=target, size=(w, h), meshes=tuple(m.path or m.name for m in meshes),
-            border_texels=int((tm.seam >= 0).sum()),
+            border_texels=int((tm.seam >= 0).sum()), chart_edits=edits,
         ))  # fmt: skip
     output = out
     if out is None:
@@ -486,6 +521,12 @@ def bake_asset(
         output=output, size=baked[0].size, border_texels=sum(b.border_texels for b in baked),
         textures=tuple(baked),
     )  # fmt: skip
+
+
+def _placed(mesh: Mesh, uv_set: str, wrap: tuple[str, str]) -> Mesh:
+    """``wrapping.placed_mesh`` of one mesh."""
+    n, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
+    return placed_mesh(mesh, uv_set, labels, n, wrap)[0]
 
 
 def _rebind(stage, pairs: list[tuple[Path, Path]]) -> None:
