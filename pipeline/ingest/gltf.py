@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 from suture import _native
+from suture.pipeline.core import ktx2
 from suture.pipeline.core.errors import InputError, MissingFile
-from suture.pipeline.core.files import input_folder
+from suture.pipeline.core.files import input_folder, read_input
 from suture.pipeline.core.model import (
     Asset,
+    Curves,
     Indexed,
     Material,
     Mesh,
@@ -43,6 +46,8 @@ KNOWN_EXTENSIONS = {
     "KHR_lights_punctual",
     "EXT_mesh_gpu_instancing",
 }
+# the glTF sampler of a texture that an uninterpreted extension names, kept inside its textureInfo
+SAMPLER_KEY = "suture:sampler"
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -152,10 +157,8 @@ class _Reader:
         a.animations = gltf_scene.read_animations(
             self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
         )
-        if not a.meshes:
-            lines = sum(w.endswith("point/line primitive skipped") for w in self.warnings)
-            why = f" ({lines} point/line primitive(s): not carried)" if lines else ""
-            self.fail(f"no triangle meshes in file{why}")
+        if not a.meshes and not a.curves:
+            self.fail("no meshes in file")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
         unknown = {
             k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
@@ -181,6 +184,8 @@ class _Reader:
                         uri, self.path, "texture", self.options.allow_external
                     )
                     tex = Texture(path=p, name=p.name, mime_type=mime)
+                    if mime == "image/ktx2" or p.suffix.lower() == ".ktx2":
+                        tex = self._ktx2(read_input(p, "texture"), p.stem, p)
                 except MissingFile as e:  # checked: only with allow_missing
                     self.warnings.append(f"{e.problem}; the material keeps its path")
                     written = unquote(uri).replace("\\", "/")
@@ -189,10 +194,12 @@ class _Reader:
             else:
                 data = self.native.image_bytes(i) if data is None else data
                 stem = img.get("name") or f"image_{i}"
-                name = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) + _sniff_ext(
-                    data, mime
-                )
-                tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
+                stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem)
+                if ktx2.is_ktx2(data):
+                    tex = self._ktx2(data, stem, self.path)
+                else:
+                    name = stem + _sniff_ext(data, mime)
+                    tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
             base, n = tex.name, 1
             while tex.name in used:
                 stem, dot, ext = base.rpartition(".")
@@ -202,6 +209,27 @@ class _Reader:
             self.image_textures[i] = len(self.asset.textures)
             self.asset.textures.append(tex)
 
+    def _ktx2(self, data: bytes, stem: str, where: Path) -> Texture:
+        """A KTX2 image as the PNG USD reads, keeping the KTX2 for glTF export."""
+        name = (stem or "image") + ".png"
+        png = ktx2.to_png(data, where)
+        return Texture(path=Path(name), name=name, mime_type="image/png", data=png, ktx2=data)
+
+    def _source(self, t: int) -> int | None:
+        """The image glTF texture ``t`` shows: KHR_texture_basisu's KTX2 when it has one (its PNG
+        or JPEG ``source``, if any, then becomes the fallback written back beside it)."""
+        tex = self.doc.get("textures", [])[t]
+        src = tex.get("source")
+        basisu = ((tex.get("extensions") or {}).get("KHR_texture_basisu") or {}).get("source")
+        if basisu not in self.image_textures:
+            return src
+        if src in self.image_textures and src != basisu:
+            fallback = self.asset.textures[self.image_textures[src]]
+            fallback.ktx2 = self.asset.textures[self.image_textures[basisu]].ktx2
+            fallback.ktx2_fallback = True
+            return src
+        return basisu
+
     def _texref(self, info: dict | None) -> tuple[TextureRef | None, np.ndarray | None]:
         if not isinstance(info, dict) or "index" not in info:
             return None, None
@@ -210,7 +238,7 @@ class _Reader:
         if not isinstance(t, int) or not 0 <= t < len(textures):
             self.fail(f"material texture index {t!r} refers to a missing texture")
         tex = textures[t]
-        src = tex.get("source")
+        src = self._source(t)
         if src not in self.image_textures:
             self.warnings.append(f"texture {t} has no supported image source; dropped")
             return None, None
@@ -243,13 +271,19 @@ class _Reader:
             return value
         out = {}
         for k, v in value.items():
-            if k.endswith("Texture") and isinstance(v, dict) and isinstance(v.get("index"), int):
+            if (
+                (k == "texture" or k.endswith("Texture"))
+                and isinstance(v, dict)
+                and isinstance(v.get("index"), int)
+            ):
                 textures = self.doc.get("textures", [])
-                src = (
-                    textures[v["index"]].get("source") if 0 <= v["index"] < len(textures) else None
-                )
+                src = self._source(v["index"]) if 0 <= v["index"] < len(textures) else None
                 if src in self.image_textures:
                     out[k] = {**v, "index": self.image_textures[src]}
+                    s = textures[v["index"]].get("sampler")
+                    samplers = self.doc.get("samplers", [])
+                    if isinstance(s, int) and 0 <= s < len(samplers) and samplers[s]:
+                        out[k][SAMPLER_KEY] = dict(samplers[s])  # kept for the export
                 continue
             out[k] = self._image_indices(v)
         return out
@@ -292,6 +326,7 @@ class _Reader:
                     transforms[name] = (ref.uv_set, xf)
                     ref.uv_set = name
                 setattr(mat, slot, ref)
+            mat.extensions = self._unbake(mat.extensions, transforms, mat.name)
             self.uv_transforms.append(transforms)
             self.asset.materials.append(mat)
 
@@ -319,6 +354,8 @@ class _Reader:
         self.node_map: dict[int, int] = {}
         self.morph_counts: dict[int, int] = {}
         self.placed: dict[tuple, list[Mesh]] = {}
+        self.placed_curves: dict[tuple, list[Curves]] = {}
+        self.curves_of: tuple | None = None
         animated_weights = {
             c.get("target", {}).get("node")
             for a in self.doc.get("animations", [])
@@ -380,7 +417,10 @@ class _Reader:
                 if key in self.placed:
                     for mesh in self.placed[key]:
                         mesh.instances.append(me)
+                    for c in self.placed_curves.get(key, []):  # points and lines are copied
+                        self.asset.curves.append(replace(c, node=me))
                 else:
+                    self.curves_of = key
                     self.placed[key] = self._mesh(m, me, skin, weights)
                 if gpu is not None:
                     self._gpu_instances(gpu, me, self.placed[key], f"node {i}")
@@ -435,9 +475,17 @@ class _Reader:
         )
         default = weights if weights is not None else gmesh.get("weights")
         out = []
+        key, self.curves_of = self.curves_of, None
         for j, prim in enumerate(prims):
             name = base if len(prims) == 1 else f"{base}_{j}"
             what = f"mesh {index} primitive {j}"
+            if prim.get("mode", 4) in (0, 1, 2, 3):
+                c = self._curves(prim, name, what, self.zero_indices.get((index, j)), skin)
+                if c is not None:
+                    c.node = node
+                    self.asset.curves.append(c)
+                    self.placed_curves.setdefault(key, []).append(c)
+                continue
             mesh = self._primitive(prim, name, what, self.zero_indices.get((index, j)), skin, names)
             if mesh is None:
                 continue
@@ -459,6 +507,104 @@ class _Reader:
             out.append(mesh)
         return out
 
+    def _unbake(self, value, transforms: dict, material: str):
+        """Passed-through textureInfos whose KHR_texture_transform is the one baked into their
+        UV set in place lose it (the set already carries it); another one cannot be kept."""
+        if isinstance(value, list):
+            return [self._unbake(v, transforms, material) for v in value]
+        if not isinstance(value, dict):
+            return value
+        out = {}
+        for k, v in value.items():
+            ext = (v.get("extensions") or {}) if isinstance(v, dict) else {}
+            if isinstance(v, dict) and "index" in v and "KHR_texture_transform" in ext:
+                tt = ext["KHR_texture_transform"]
+                uv = _set_name(int(tt.get("texCoord", v.get("texCoord", 0))))
+                baked = transforms.get(uv)
+                if baked is not None and baked[0] == uv:
+                    rest = {e: x for e, x in ext.items() if e != "KHR_texture_transform"}
+                    v = {kk: vv for kk, vv in v.items() if kk != "extensions"}
+                    if rest:
+                        v["extensions"] = rest
+                    if not np.allclose(_uv_transform(tt), baked[1]):
+                        self.warnings.append(
+                            f"material {material}: {k}'s KHR_texture_transform differs from its "
+                            "UV set's; not carried"
+                        )
+                out[k] = v
+                continue
+            out[k] = self._unbake(v, transforms, material)
+        return out
+
+    def _primitive_extensions(self, prim: dict) -> dict | None:
+        """A primitive's extensions that travel through USD untouched: all but EXT_mesh_features
+        of cluster-style ids (feature ids in _FEATURE_ID_0, which the export writes itself)."""
+        ext = dict(prim.get("extensions") or {})
+        features = ext.get("EXT_mesh_features")
+        ids = features.get("featureIds") if isinstance(features, dict) else None
+        if (
+            isinstance(ids, list)
+            and len(ids) == 1
+            and isinstance(ids[0], dict)
+            and set(ids[0]) <= {"attribute", "featureCount"}
+            and ids[0].get("attribute") == 0
+            and set(features) == {"featureIds"}
+        ):
+            del ext["EXT_mesh_features"]
+        return self._image_indices(ext) or None
+
+    def _curves(
+        self, prim: dict, name: str, what: str, zero_indices: int | None, skin: int
+    ) -> Curves | None:
+        """A point, line, line-loop or line-strip primitive, its vertices in drawing order."""
+        mode = prim["mode"]
+        attrs = prim["attributes"]
+        if "POSITION" not in attrs:
+            self.fail(f"{what}: no POSITION attribute")
+        pos = self.accessor(attrs["POSITION"])
+        if pos.shape[1] != 3:
+            self.fail(f"{what}: POSITION must be VEC3")
+        if not np.all(np.isfinite(pos)):
+            bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
+            self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
+        nv = pos.shape[0]
+        if zero_indices is not None:
+            idx = np.zeros(zero_indices, dtype=np.int64)
+        elif "indices" in prim:
+            idx = self.indices(prim["indices"]).astype(np.int64)
+        else:
+            idx = np.arange(nv, dtype=np.int64)
+        if len(idx) and int(idx.max()) >= nv:
+            self.fail(f"{what}: index {int(idx.max())} out of range ({nv} vertices)")
+        if mode == 1:
+            idx = idx[: len(idx) // 2 * 2]
+        if len(idx) < (1 if mode == 0 else 2):
+            self.warnings.append(f"{what}: no points or segments; skipped")
+            return None
+        c = Curves(name=name, mode=mode, points=pos[idx].astype(np.float64))
+        if "COLOR_0" in attrs:
+            colors = self.accessor(attrs["COLOR_0"])
+            if colors.shape[0] != nv:
+                self.fail(
+                    f"{what}: attribute COLOR_0 has {colors.shape[0]} elements, POSITION has {nv}"
+                )
+            c.colors = colors[idx].astype(np.float32)
+        dropped = sorted(k for k in attrs if k not in ("POSITION", "COLOR_0"))
+        if prim.get("targets"):
+            dropped.append("morph targets")
+        if skin != -1:
+            dropped.append("skin")
+        if dropped:
+            self.warnings.append(
+                f"{what}: {', '.join(dropped)} of a point/line primitive not carried"
+            )
+        mat = prim.get("material", -1)
+        if mat != -1:
+            if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
+                self.fail(f"{what}: material {mat!r} does not exist")
+            c.material = mat
+        return c
+
     def _primitive(
         self,
         prim: dict,
@@ -469,9 +615,6 @@ class _Reader:
         target_names: list | None = None,
     ) -> Mesh | None:
         mode = prim.get("mode", 4)
-        if mode in (0, 1, 2, 3):
-            self.warnings.append(f"{what}: point/line primitive skipped")
-            return None
         if mode not in (4, 5, 6):
             self.fail(f"{what}: unknown primitive mode {mode!r}")
         attrs = prim["attributes"]
@@ -533,6 +676,7 @@ class _Reader:
             if not isinstance(mat, int) or not 0 <= mat < len(self.asset.materials):
                 self.fail(f"{what}: material {mat!r} does not exist")
             mesh.material = mat
+        mesh.extensions = self._primitive_extensions(prim)
         for key, data in streams.items():
             if key.startswith("TEXCOORD_"):
                 if data.shape[1] != 2:
@@ -551,7 +695,11 @@ class _Reader:
                     data if data.shape[1] == 4 else np.hstack([data, np.ones((nv, 1), np.float32)])
                 )
                 mesh.colors = Indexed(rgba, corners)
-            elif key == "_FEATURE_ID_0" and "EXT_mesh_features" in (prim.get("extensions") or {}):
+            elif (
+                key == "_FEATURE_ID_0"
+                and "EXT_mesh_features" not in (mesh.extensions or {})
+                and "EXT_mesh_features" in (prim.get("extensions") or {})
+            ):
                 mesh.attributes["clusterId"] = Indexed(np.array(data)[:, 0], corners)
             elif key.startswith("_"):
                 mesh.attributes[key[1:]] = Indexed(np.array(data), corners)
