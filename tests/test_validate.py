@@ -92,6 +92,25 @@ def test_exit_codes_and_one_line_per_failing_asset(tree, fixtures, tmp_path, run
     assert r.code == 1 and "1 warnings, more than the 0 allowed" in r.err
 
 
+def test_every_malformed_fixture_is_a_finding_or_unreadable(fixtures, run_process):
+    """The malformed fixtures and the fuzz run's regression files (a USD attribute of an unknown
+    value type exited 4 here): each input's one stderr line, no internal error, no pxr output."""
+    r = run_process("validate", fixtures / "malformed", "--isolated", "--json")
+    doc = json.loads(r.out)
+    assert r.code == 3 and doc["totals"]["unreadable"] > 0 and doc["totals"]["failed"] > 10
+    inputs = {a["input"] for a in doc["assets"]}
+    assert str(fixtures / "malformed" / "fuzz" / "usda" / "unknown_value_type.usda") in inputs
+    for line in r.err.splitlines():
+        path, _, rest = line.removeprefix("suture: ").partition(": ")
+        assert path in inputs and (
+            rest.startswith("unreadable: ") or rest.startswith("FAILED (")
+        ), line
+    bad = next(a for a in doc["assets"] if a["input"].endswith("unknown_value_type.usda"))
+    assert "points holds no usable value (declared 'point1f[]')" in [
+        f["message"] for f in bad["findings"] if f["rule"] == "geometry/topology"
+    ]
+
+
 def test_unresolvable_texture_is_a_finding_not_a_crash(tmp_path, run_process):
     """It exited 4 with an AttributeError after raw pxr warnings."""
     p = tmp_path / "tex.usda"

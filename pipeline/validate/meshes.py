@@ -61,6 +61,20 @@ def _value(attr):
     )
 
 
+def _read(attr, dtype, columns: int = 0) -> tuple[np.ndarray, str]:
+    """An attribute's value as an array, or an empty one and why it cannot be used (a value of an
+    unknown type such as ``point1f[]``, or of another shape than the schema's)."""
+    value = _value(attr)
+    try:
+        return _array(value, dtype, columns), ""
+    except (TypeError, ValueError):
+        stack = attr.GetPropertyStack(Usd.TimeCode.Default())
+        written = str(stack[0].typeName) if stack else str(attr.GetTypeName())
+        return _array(
+            None, dtype, columns
+        ), f"{attr.GetName()} holds no usable value (declared '{written}')"
+
+
 def _topology_problem(points, counts, indices) -> str:
     if int(counts.sum()) != len(indices):
         return f"faceVertexCounts add up to {int(counts.sum())} corners but faceVertexIndices has {len(indices)}"
@@ -82,25 +96,28 @@ def usd_meshes(stage: Usd.Stage) -> list[MeshView]:
         if not prim.IsA(UsdGeom.Mesh) or UsdGeom.Imageable(prim).ComputePurpose() == "guide":
             continue
         mesh = UsdGeom.Mesh(prim)
-        points = _array(_value(mesh.GetPointsAttr()), np.float64, 3)
-        counts = _array(_value(mesh.GetFaceVertexCountsAttr()), np.int64)
-        indices = _array(_value(mesh.GetFaceVertexIndicesAttr()), np.int64)
+        points, bad_points = _read(mesh.GetPointsAttr(), np.float64, 3)
+        counts, bad_counts = _read(mesh.GetFaceVertexCountsAttr(), np.int64)
+        indices, bad_indices = _read(mesh.GetFaceVertexIndicesAttr(), np.int64)
         api = UsdGeom.PrimvarsAPI(prim)
         pv = api.GetPrimvar("normals")
-        normals = pv.Get() if pv and pv.HasValue() else _value(mesh.GetNormalsAttr())
+        attr = pv.GetAttr() if pv and pv.HasValue() else mesh.GetNormalsAttr()
+        normals, bad_normals = (
+            _read(attr, np.float64, 3) if _value(attr) is not None else (None, "")
+        )
         uvs = {
             str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
             for p in api.GetPrimvarsWithValues()
             if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
         }
-        extent = _value(mesh.GetExtentAttr())
+        extent, bad_extent = _read(mesh.GetExtentAttr(), np.float64, 3)
+        unusable = bad_points or bad_counts or bad_indices or bad_normals or bad_extent
         out.append(
             MeshView(
                 path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
-                world=np.array(cache.GetLocalToWorldTransform(prim)),
-                normals=None if normals is None else _array(normals, np.float64, 3), uvs=uvs,
-                extent=None if extent is None else _array(extent, np.float64, 3),
-                problem=_topology_problem(points, counts, indices),
+                world=np.array(cache.GetLocalToWorldTransform(prim)), normals=normals, uvs=uvs,
+                extent=extent if _value(mesh.GetExtentAttr()) is not None and not bad_extent else None,
+                problem=unusable or _topology_problem(points, counts, indices),
             )
         )  # fmt: skip
     return out

@@ -122,6 +122,8 @@ def primvar_sizes(s):
         mesh = UsdGeom.Mesh(prim)
         counts = mesh.GetFaceVertexCountsAttr().Get() or []
         points = mesh.GetPointsAttr().Get() or []
+        if not all(hasattr(v, "__len__") for v in (counts, points)):
+            continue  # values of an unknown type or shape: geometry/topology reports them
         expected = {
             "uniform": len(counts),
             "faceVarying": int(np.sum(counts)) if len(counts) else 0,
