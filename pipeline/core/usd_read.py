@@ -24,7 +24,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
-from suture.pipeline.core.usd_paths import checked_layers, tf_message
+from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
 from suture.pipeline.core.weld import weld, weld_wide
 
@@ -63,8 +63,10 @@ class StageReader:
         allow_external: bool = True,
         allow_missing: bool = False,
         purposes: tuple[str, ...] = (),
+        animations: bool = True,
     ) -> None:
         self.stage = stage
+        self.animations = animations
         self.path = path
         self.allow_external, self.allow_missing = allow_external, allow_missing
         self.time = Usd.TimeCode.Default() if time is None else time
@@ -133,12 +135,13 @@ class StageReader:
         if not self.asset.meshes:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
-        animated = [
-            self.stage.GetPrimAtPath(p)
-            for p in self.node_index
-            if UsdGeom.Xformable(self.stage.GetPrimAtPath(p)).TransformMightBeTimeVarying()
-        ]
-        self.skel.read_animations(animated, self.node_index)
+        if self.animations:
+            animated = [
+                self.stage.GetPrimAtPath(p)
+                for p in self.node_index
+                if UsdGeom.Xformable(self.stage.GetPrimAtPath(p)).TransformMightBeTimeVarying()
+            ]
+            self.skel.read_animations(animated, self.node_index)
         self.asset.frames_per_second = float(self.stage.GetTimeCodesPerSecond())
         return self.asset
 
@@ -554,14 +557,23 @@ def read_stage(
     allow_external: bool = True,
     allow_missing: bool = False,
     purposes: tuple[str, ...] = (),
+    animations: bool = True,
 ) -> Asset:
     """The asset model of a composed stage: prims of the default and render purposes (and of
     ``purposes``, e.g. ("proxy", "guide")) that are visible; references, payloads and the selected
     variants as composed; instances read once, as prototypes placed at several nodes; textures by
-    the path rules (``core.files``)."""
-    reader = StageReader(stage, path, time, allow_external, allow_missing, purposes)
+    the path rules (``core.files``). ``animations=False`` leaves the clips out (``asset.animations``
+    empty): a reader of one time, such as the renderer, does not pay for every sample of every
+    channel."""
+    reader = StageReader(stage, path, time, allow_external, allow_missing, purposes, animations)
     try:
         return reader.read()
+    except (TypeError, ValueError, IndexError, KeyError, np.linalg.LinAlgError) as e:
+        # a value of the wrong type or shape (an unregistered type name, a ragged array, a
+        # singular bind matrix): the file's data, not a bug of the reader's
+        raise InputError(f"malformed USD data ({type(e).__name__}: {e})", path) from e
+    except Tf.ErrorException as e:  # composition errors: an attribute where a relationship goes
+        raise InputError(f"malformed USD: {tf_problem(e)}", path) from e
     finally:  # the skeleton reader holds the reader's node method: free the stage without the GC
         reader.skel = None
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset
 
 UV_TYPES = (
@@ -70,9 +71,8 @@ def _read(attr, dtype, columns: int = 0) -> tuple[np.ndarray, str]:
     except (TypeError, ValueError):
         stack = attr.GetPropertyStack(Usd.TimeCode.Default())
         written = str(stack[0].typeName) if stack else str(attr.GetTypeName())
-        return _array(
-            None, dtype, columns
-        ), f"{attr.GetName()} holds no usable value (declared '{written}')"
+        why = f"{attr.GetName()} holds no usable value (declared '{written}')"
+        return _array(None, dtype, columns), why
 
 
 def _topology_problem(points, counts, indices) -> str:
@@ -95,32 +95,40 @@ def usd_meshes(stage: Usd.Stage) -> list[MeshView]:
     for prim in Usd.PrimRange.Stage(stage, predicate):
         if not prim.IsA(UsdGeom.Mesh) or UsdGeom.Imageable(prim).ComputePurpose() == "guide":
             continue
-        mesh = UsdGeom.Mesh(prim)
-        points, bad_points = _read(mesh.GetPointsAttr(), np.float64, 3)
-        counts, bad_counts = _read(mesh.GetFaceVertexCountsAttr(), np.int64)
-        indices, bad_indices = _read(mesh.GetFaceVertexIndicesAttr(), np.int64)
-        api = UsdGeom.PrimvarsAPI(prim)
-        pv = api.GetPrimvar("normals")
-        attr = pv.GetAttr() if pv and pv.HasValue() else mesh.GetNormalsAttr()
-        normals, bad_normals = (
-            _read(attr, np.float64, 3) if _value(attr) is not None else (None, "")
-        )
-        uvs = {
-            str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
-            for p in api.GetPrimvarsWithValues()
-            if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
-        }
-        extent, bad_extent = _read(mesh.GetExtentAttr(), np.float64, 3)
-        unusable = bad_points or bad_counts or bad_indices or bad_normals or bad_extent
-        out.append(
-            MeshView(
-                path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
-                world=np.array(cache.GetLocalToWorldTransform(prim)), normals=normals, uvs=uvs,
-                extent=extent if _value(mesh.GetExtentAttr()) is not None and not bad_extent else None,
-                problem=unusable or _topology_problem(points, counts, indices),
-            )
-        )  # fmt: skip
+        try:
+            out.append(_usd_mesh(prim, cache))
+        except (TypeError, ValueError) as e:  # a value of an unregistered type or ragged shape
+            raise InputError(
+                f"mesh {prim.GetPath()}: malformed attribute value ({e})",
+                stage.GetRootLayer().realPath or None,
+            ) from None
     return out
+
+
+def _usd_mesh(prim: Usd.Prim, cache: UsdGeom.XformCache) -> MeshView:
+    """One mesh as authored; an attribute that holds no usable value makes its ``problem``."""
+    mesh = UsdGeom.Mesh(prim)
+    points, bad_points = _read(mesh.GetPointsAttr(), np.float64, 3)
+    counts, bad_counts = _read(mesh.GetFaceVertexCountsAttr(), np.int64)
+    indices, bad_indices = _read(mesh.GetFaceVertexIndicesAttr(), np.int64)
+    api = UsdGeom.PrimvarsAPI(prim)
+    pv = api.GetPrimvar("normals")
+    attr = pv.GetAttr() if pv and pv.HasValue() else mesh.GetNormalsAttr()
+    normals, bad_normals = _read(attr, np.float64, 3) if _value(attr) is not None else (None, "")
+    uvs = {
+        str(p.GetPrimvarName()): _array(p.Get(), np.float64, 2)
+        for p in api.GetPrimvarsWithValues()
+        if p.GetTypeName() in UV_TYPES and not p.GetPrimvarName().startswith("suture:")
+    }
+    extent, bad_extent = _read(mesh.GetExtentAttr(), np.float64, 3)
+    authored_extent = _value(mesh.GetExtentAttr()) is not None and not bad_extent
+    unusable = bad_points or bad_counts or bad_indices or bad_normals or bad_extent
+    return MeshView(
+        path=str(prim.GetPath()), points=points, counts=counts, indices=indices,
+        world=np.array(cache.GetLocalToWorldTransform(prim)), normals=normals, uvs=uvs,
+        extent=extent if authored_extent else None,
+        problem=unusable or _topology_problem(points, counts, indices),
+    )  # fmt: skip
 
 
 def asset_meshes(asset: Asset) -> list[MeshView]:
