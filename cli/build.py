@@ -48,17 +48,22 @@ EPILOG = (
     "--dask-local", type=click.IntRange(1, 1024), metavar="N",
     help="Run on a Dask LocalCluster of N worker processes.",
 )  # fmt: skip
+@click.option(
+    "--report", type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the validate HTML report of every asset built (replaced on each build); needs the validate stage.",
+)  # fmt: skip
 @click.option("--dry-run", is_flag=True, help="Print what would run and why; build nothing.")
 @click.option("--force", "-f", is_flag=True, help="Ignore the cache: run every stage.")
 @json_option
 @common
 def build_cmd(inputs: tuple[str, ...], output: Path | None, stages: str | None, options: tuple[str, ...],
               config_file: Path | None, cache: Path | None, jobs: int | None, scheduler: str | None,
-              dask_local: int | None, dry_run: bool, force: bool, as_json: bool) -> None:  # fmt: skip
+              dask_local: int | None, report: Path | None, dry_run: bool, force: bool, as_json: bool) -> None:  # fmt: skip
     """Build many assets: inputs (globs, or [build] of suture.toml) through a pipeline of stages,
     each (asset, stage) cached by a hash of what it reads, on local processes or Dask."""
     cfg = load_config(config_file, inputs=inputs, stages=stages, options=options, output=output, cache=cache,
-                      jobs=jobs, scheduler=scheduler, dask_local=dask_local, dry_run=dry_run, force=force)  # fmt: skip
+                      jobs=jobs, scheduler=scheduler, dask_local=dask_local, report=report, dry_run=dry_run,
+                      force=force)  # fmt: skip
     with BuildDisplay(ctx_obj().quiet or as_json) as display:
         r = build(cfg, display)
     if as_json:
@@ -92,3 +97,5 @@ def _say_summary(r: BuildResult) -> None:
         f"{len(r.assets)} assets: {built} built, {current} up to date, {len(r.failed)} failed; "
         f"{r.ran} stages ran, {r.cached} cached, in {r.seconds:.1f} s ({r.executor}) -> {r.output}"
     )
+    if r.html_report is not None:
+        say(f"validate report: {r.html_report}")

@@ -219,8 +219,68 @@ def test_a_bad_stage_option_stops_the_build_with_a_usage_error(tmp_path):
     for args, message in [
         (("-O", "unwrap.resolution=3"), "stage option unwrap.resolution must be 16..16384, not 3"),
         (("-O", "cluster.colour=red", "--dry-run"), "stage option cluster.colour is not an option (choose from channels, thresholds, viewpoints)"),
+        (("-O", "validate.profile=nope"), "stage option validate.profile must be one of default, web, film, strict, not 'nope'"),
         (("--stages", "ingest,export:fbx"), "--stages has 'export:fbx': export writes glb, gltf, usdz, usdc, usda, obj"),
     ]:  # fmt: skip
         r = suture("build", *args, cwd=root)
         assert (r.code, r.err.strip()) == (2, f"suture: error: {message}")
     assert not (root / "out" / "fixtures").exists()
+
+
+def test_report_writes_the_validate_html_of_every_asset(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    (root / "fixtures" / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00")
+    with (root / "suture.toml").open("a") as f:  # the torus's one info finding made an error
+        f.write('\n[[build.override]]\nglob = "fixtures/torus*"\n'
+                '[build.override.options.validate]\nseverity = [["gltf/export", "error"]]\n')  # fmt: skip
+    r, summary = build(root, "--report", "report.html", "-O", "validate.pictures=true")
+    assert r.code == 1, r.err
+    assert summary["html_report"] == str(root / "report.html")
+    jsonschema.validate(summary, json.loads((resources.files("suture.schemas") / "build.schema.json").read_text()))  # fmt: skip
+    assert [(f["asset"], f["stage"]) for f in summary["failed"]] == [("fixtures/broken", "ingest"), ("fixtures/torus", "validate")]  # fmt: skip
+    html = (root / "report.html").read_text()
+    sections = {s.split("</h2>")[0]: s for s in html.split("<h2>")[1:]}
+    assert list(sections) == [
+        "fixtures/broken",
+        "fixtures/no_uv",
+        "fixtures/torus",
+        "generated/box0",
+    ]
+    assert "unreadable: failed at ingest, before validate: " in sections["fixtures/broken"]
+    assert '<span class="failed">FAILED</span>: 1 errors' in sections["fixtures/torus"]
+    assert 'data-rule="gltf/export/UNSUPPORTED_EXTENSION"' in html and "EXT_mesh_features" in html
+    assert '<span class="ok">ok</span>' in sections["generated/box0"]
+    captions = {name: s.count("<figure>") for name, s in sections.items()}
+    assert captions == {
+        "fixtures/broken": 0,
+        "fixtures/no_uv": 2,
+        "fixtures/torus": 3,
+        "generated/box0": 4,
+    }
+    assert (
+        "cage influence map" in sections["generated/box0"]
+        and "seam heat map" in sections["fixtures/torus"]
+    )
+    box = root / "out" / "generated" / "box0"
+    assert json.loads((box / "validate.json").read_text())["pictures"] == ["thumbnail", "clusters", "influence", "seams"]  # fmt: skip
+    assert (box / "validate" / "thumbnail.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    first = (root / "report.html").read_bytes()
+    r, summary = build(root, "--report", "report.html", "-O", "validate.pictures=true")
+    assert (
+        r.code == 1 and ran(summary) == {}
+    )  # torus's validate runs (and fails) again: not counted as ran
+    assert (root / "report.html").read_bytes() == first
+    r = suture("build", "fixtures/torus.glb", "--stages", "ingest", "--report", "x.html", cwd=root)
+    assert (r.code, r.err.strip()) == (2, "suture: error: --report needs the validate stage (no input's stages have it)")  # fmt: skip
+    assert not (root / "x.html").exists()
+
+
+def test_tuple_options_take_toml_lists_item_by_item():
+    from suture.pipeline.build.config import make_options
+    from suture.pipeline.core.errors import OptionError
+    from suture.pipeline.validate import ValidateOptions
+
+    o = make_options(ValidateOptions, {"thresholds": [["max-texture-size", 4096]], "severity": [["gltf", "error"]]}, "validate")  # fmt: skip
+    assert (o.thresholds, o.severity) == ((("max-texture-size", 4096.0),), (("gltf", "error"),))
+    with pytest.raises(OptionError, match=r"thresholds takes 2 values, not \['max-texture-size'\]"):
+        make_options(ValidateOptions, {"thresholds": [["max-texture-size"]]}, "validate")

@@ -41,6 +41,7 @@ class BuildOptions:
     dask_local: int | None = None  # workers of a Dask LocalCluster
     dry_run: bool = False
     force: bool = False  # run every stage, whatever the cache holds
+    report: Path | None = None  # the validate HTML report of every asset validated, written after the build
 
     def __post_init__(self) -> None:
         if not self.inputs:
@@ -87,6 +88,8 @@ def load_config(
         kw["output"] = root / str(base["output"])
     if "cache" in base:
         kw["cache"] = root / str(base["cache"])
+    if "report" in base:
+        kw["report"] = root / str(base["report"])
     if "stages" in base:
         kw["stages"] = tuple(_strings(base["stages"], "stages", file))
     kw["options"] = _stage_tables(base.get("options", {}), "options", file)
@@ -103,7 +106,7 @@ def load_config(
         kw["overrides"] = tuple(dataclasses.replace(o, options=_set(o.options, stage, name, value)) for o in kw["overrides"])  # fmt: skip
     for name, value in settings.items():
         if value is not None:
-            kw[name] = cwd / value if name in ("output", "cache") else value
+            kw[name] = cwd / value if name in ("output", "cache", "report") else value
     kw.setdefault("output", root / DEFAULT_OUTPUT)
     return BuildOptions(**kw)
 
@@ -126,7 +129,7 @@ def _read_toml(path: Path) -> dict:
     build = doc.get("build")
     if not isinstance(build, dict):
         raise InputError("has no [build] table", path)
-    known = {"inputs", "output", "cache", "stages", "options", "override"}
+    known = {"inputs", "output", "cache", "report", "stages", "options", "override"}
     unknown = sorted(set(build) - known)
     if unknown:
         raise InputError(f"[build] has unknown key '{unknown[0]}' (known: {', '.join(sorted(known))})", path)  # fmt: skip
@@ -198,6 +201,10 @@ def coerce(hint, value, owner: str, name: str):
         items = value.split(",") if isinstance(value, str) else value
         if not isinstance(items, (list, tuple)):
             raise OptionError(owner, name, f"takes a list, not '{value}'")
+        if len(args) > 1 and args[-1] is not Ellipsis:  # a fixed tuple: one type per item
+            if len(items) != len(args):
+                raise OptionError(owner, name, f"takes {len(args)} values, not {value!r}")
+            return tuple(coerce(a, v.strip() if isinstance(v, str) else v, owner, name) for a, v in zip(args, items))  # fmt: skip
         kind = args[0] if args else str
         return tuple(coerce(kind, v.strip() if isinstance(v, str) else v, owner, name) for v in items)
     if hint in (Mapping, dict):

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from suture.pipeline.build.cache import MANIFEST, digest_file, digest_json, unchanged
+from suture.pipeline.build.cache import MANIFEST, digest_json, unchanged
 from suture.pipeline.build.config import make_options
 from suture.pipeline.build.inputs import Source
 from suture.pipeline.core.errors import OptionError, UsageError

@@ -14,12 +14,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from suture.pipeline import __version__
-from suture.pipeline.build import executors
+from suture.pipeline.build import executors, task
 from suture.pipeline.build.cache import Cache, Digests
-from suture.pipeline.build.config import BuildOptions
+from suture.pipeline.build.config import BuildOptions, make_options
 from suture.pipeline.build.inputs import asset_names, discover, source
 from suture.pipeline.build.plan import (
-    AssetJob,
     Call,
     Request,
     Stage,
@@ -31,7 +30,7 @@ from suture.pipeline.build.plan import (
     why,
 )
 from suture.pipeline.build.result import AssetOutcome, BuildResult, Failure, StageOutcome
-from suture.pipeline.core.errors import ValidationFailed
+from suture.pipeline.core.errors import UsageError, ValidationFailed
 
 ASSET = "asset"  # the asset folder inside each asset's output folder
 
@@ -143,19 +142,34 @@ class Cage(Stage):
 
 
 class Validate(Stage):
-    """``validate``, its report in ``validate.json``; an asset that fails it fails the build."""
+    """``validate`` with its options (``ValidateOptions``: profile, select, ignore, severity,
+    thresholds, max_warnings, pictures), its report in ``validate.json`` and with ``pictures`` the
+    report's pictures in ``validate/NAME.png``; an asset that fails it fails the build."""
 
     name, textures = "validate", True
+    hidden = ("force", "fix", "dry_run", "update_golden", "jobs", "read", "golden", "meters_per_unit", "up_axis")  # fmt: skip
+
+    def options_type(self):
+        from suture.pipeline.validate import ValidateOptions  # deferred: imported when a build uses it
+
+        return ValidateOptions
 
     def run(self, c: Call):
-        from suture.pipeline.validate.stage import validate_asset  # deferred: imported when a build uses it
+        from suture.pipeline.validate.stage import validate_asset  # deferred: as above
 
-        r = validate_asset(c.asset)
-        report = r.report() | {"ok": r.ok, "input": ASSET, "file": f"{ASSET}/{Path(r.file).name}"}
+        r = validate_asset(c.asset, c.options)
+        pictures = list(r.pictures)
+        file = f"{ASSET}/{Path(r.file).name}" if r.file else None
+        report = r.report() | {"ok": r.ok, "input": ASSET, "file": file, "pictures": pictures}
         (c.folder / "validate.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
-        if not r.ok:
+        for name in pictures:
+            (c.folder / "validate").mkdir(exist_ok=True)
+            (c.folder / "validate" / f"{name}.png").write_bytes(r.pictures[name])
+        too_many = c.options.max_warnings is not None and r.warnings > c.options.max_warnings
+        if not r.ok or too_many:
             errors = [f.line() for f in r.findings if f.severity == "error"]
-            raise ValidationFailed(f"{len(errors)} validation errors, the first: {errors[0]}", c.asset)  # fmt: skip
+            problem = f"{len(errors)} validation errors, the first: {errors[0]}" if errors else f"{r.warnings} warnings, more than the {c.options.max_warnings} allowed"  # fmt: skip
+            raise ValidationFailed(problem, c.asset)
         return "ran", None
 
 
@@ -223,9 +237,11 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     digests = Digests(cache)
     done: dict[str, AssetOutcome] = {}
     todo: list[Request] = []
+    labels_of: dict[str, tuple[str, ...]] = {}
     for path, name in zip(paths, asset_names(paths, options.root)):
         relative = path.relative_to(options.root.resolve()).as_posix() if path.is_relative_to(options.root.resolve()) else str(path)  # fmt: skip
         labels, opts = _for_asset(options, relative)
+        labels_of[name] = labels
         folder = out / name
         manifest = None if options.force else up_to_date(folder, config_digest(labels, opts, __version__), options.root, digests)  # fmt: skip
         if manifest is not None:
@@ -233,6 +249,8 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
             continue
         check_labels(labels, STAGES)
         todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES))  # fmt: skip
+    if options.report is not None and not any("validate" in labels for labels in labels_of.values()):
+        raise UsageError("--report needs the validate stage (no input's stages have it)")
     if options.dry_run:  # every key here; a build plans in its workers
         for a in (plan_asset(r, digests) for r in todo):
             old = read_manifest(a.folder)
@@ -243,6 +261,7 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     digests.save()
     emit({"event": "plan", "todo": len(todo), "stages": {}})
     failures = []
+    failed_validate: dict[str, dict] = {}
     logs = out / "logs"
     relative = {r.source.name: r.relative for r in todo}
     for d in _execute(options, todo, cache_dir, logs, emit):
@@ -250,8 +269,58 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
         if d.failed:
             bad = d.stages[-1]
             failures.append(Failure(d.name, bad.stage, bad.error or "failed", d.log))
+            if d.validate is not None:
+                failed_validate[d.name] = d.validate
         emit({"event": "asset", "asset": d.name, "failed": d.failed})
+    if options.report is not None:
+        _write_report(options, out, done, labels_of, failures, failed_validate)
     return _result(options, _executor(options), done, failures, t0)
+
+
+def _write_report(options: BuildOptions, out: Path, done: dict, labels_of: dict, failures: list, failed_validate: dict) -> None:  # fmt: skip
+    """The validate HTML report of every asset whose stages have validate: its report as the
+    validate stage left it (built, cached or failed there), or for an asset that failed before
+    validate a line saying where."""
+    from suture.pipeline.validate import ValidateOptions, write_html  # deferred: only --report needs them
+    from suture.pipeline.validate.stage import summarize  # deferred: as above
+
+    failed = {f.asset: f for f in failures}
+    reports = []
+    for name in sorted(done):
+        if "validate" not in labels_of[name]:
+            continue
+        data = failed_validate.get(name) if name in failed else task.read_validate(out / name)
+        if data is not None:
+            reports.append(_asset_report(name, data))
+        else:
+            f = failed.get(name)
+            problem = f"failed at {f.stage}, before validate: {f.error}" if f else "no validate report in its output folder"  # fmt: skip
+            reports.append(_unvalidated(name, problem))
+    given = dict(options.options.get("validate", {}))
+    vopts = make_options(ValidateOptions, given, "validate", STAGES["validate"].hidden)
+    options.report.parent.mkdir(parents=True, exist_ok=True)
+    write_html(summarize(tuple(reports), vopts), options.report)
+
+
+def _asset_report(name: str, data: dict):
+    """A validate ``AssetReport`` from the stage's ``validate.json`` (and pictures)."""
+    from suture.pipeline.validate import AssetReport, Change, Finding  # deferred: only --report needs them
+
+    d = data["report"]
+    return AssetReport(
+        input=name, kind=d.get("kind"), readable=d["readable"], rules=tuple(d["rules"]),
+        findings=tuple(Finding(**f) for f in d["findings"]), errors=d["errors"], warnings=d["warnings"],
+        infos=d["infos"], failed_rules=tuple(d["failed_rules"]), fixes=tuple(Change(**c) for c in d.get("fixes", [])),
+        file=f"{name}/{d['file']}" if d.get("file") else None, problem=d.get("problem"),
+        golden=d.get("golden"), pictures=data["pictures"],
+    )  # fmt: skip
+
+
+def _unvalidated(name: str, problem: str):
+    from suture.pipeline.validate import AssetReport  # deferred: only --report needs it
+
+    return AssetReport(input=name, kind=None, readable=False, rules=(), findings=(), errors=0, warnings=0,
+                       infos=0, failed_rules=(), problem=problem)  # fmt: skip
 
 
 def _jobs(options: BuildOptions) -> int:
@@ -289,5 +358,6 @@ def _result(options: BuildOptions, executor: str, done: dict, failures: list, t0
         failed=tuple(sorted(failures, key=lambda f: f.asset)),
         ran=sum(s.status in ("ran", "skipped") for s in stages),
         cached=sum(s.status == "cached" for s in stages),
+        html_report=None if options.report is None or options.dry_run else options.report.resolve(),
         seconds=round(time.perf_counter() - t0, 3),
     )

@@ -33,11 +33,24 @@ class Done:
     failed: bool
     log: str  # the log file written
     usage: str | None = None  # a bad stage option: the build stops
+    validate: dict | None = None  # a failed validate stage's report (``read_validate``)
 
 
 class Failed(Exception):
-    def __init__(self, outcome: StageOutcome) -> None:
+    def __init__(self, outcome: StageOutcome, validate: dict | None = None) -> None:
         self.outcome = outcome
+        self.validate = validate
+
+
+def read_validate(folder: Path) -> dict | None:
+    """The validate stage's report in an asset's output folder: {"report": validate.json,
+    "pictures": {name: PNG bytes}}, or None when there is none."""
+    try:
+        report = json.loads((folder / "validate.json").read_text())
+        pictures = {n: (folder / "validate" / f"{n}.png").read_bytes() for n in report.get("pictures", [])}  # fmt: skip
+    except (OSError, ValueError):
+        return None
+    return {"report": report, "pictures": pictures}
 
 
 def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]) -> StageOutcome:
@@ -63,7 +76,7 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
         log += [f"{job.label}: FAILED: {error}", traceback.format_exc()]
         outcome = StageOutcome(job.label, "failed", round(time.perf_counter() - t0, 3), error=error)
         emit({"event": "failed", "asset": name, "stage": job.label})
-        raise Failed(outcome) from None
+        raise Failed(outcome, read_validate(folder.root) if job.stage.name == "validate" else None) from None  # fmt: skip
     entry = folder.diff(status, passthrough=job.stage.name == "ingest")
     folder.cache.put(job.key, entry)
     seconds = round(time.perf_counter() - t0, 3)
@@ -99,7 +112,7 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     cache = Cache(cache_dir)
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
-    failed = False
+    failed, validate = False, None
     try:
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
@@ -114,8 +127,8 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
             write_manifest(tmp, asset, folder)
     except Failed as f:
         outcomes.append(f.outcome)
-        failed = True
-    return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)))
+        failed, validate = True, f.validate
+    return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
 
 
 def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
@@ -160,7 +173,7 @@ def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: d
         try:
             outcomes.append(run_stage(job, folder, asset, lambda e: None, log))
         except Failed as f:
-            return {"failed": True, "stages": [*outcomes, f.outcome], "log": log}
+            return {"failed": True, "stages": [*outcomes, f.outcome], "log": log, "validate": f.validate}
     return {"failed": False, "stages": outcomes, "log": log}
 
 
@@ -174,4 +187,5 @@ def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
             for job in asset.stages:
                 folder.apply(cache.get(job.key))
             write_manifest(tmp, asset, folder)
-    return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)))
+    return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)),
+                validate=last.get("validate"))  # fmt: skip

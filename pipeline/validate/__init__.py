@@ -5,6 +5,7 @@ a fix layer, and JUnit, JSON and HTML reports; ``stage`` runs it on any number o
 from suture.pipeline.validate import rules
 from suture.pipeline.validate.config import find_config, options_from_config, read_config
 from suture.pipeline.validate.findings import Change, Finding, Issue
+from suture.pipeline.validate.html import html_report, write_html
 from suture.pipeline.validate.options import THRESHOLDS, ValidateOptions
 from suture.pipeline.validate.profiles import PROFILES
 from suture.pipeline.validate.registry import CATEGORIES, RULES, Rule, ordered
@@ -23,8 +24,10 @@ __all__ = [
     "ValidateOptions",
     "ValidateResult",
     "find_config",
+    "html_report",
     "options_from_config",
     "ordered",
     "read_config",
     "rules",
+    "write_html",
 ]
