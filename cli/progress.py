@@ -46,16 +46,21 @@ class Progress:
             self.task = self.bars.add_task(self.title, total=n)
         self.bars.update(self.task, completed=i, total=n, description=f"{self.title}: {label}"[:80])
 
-    def done(self) -> None:
+    def done(self, finished: bool = True) -> None:
+        """Clears the bar, filled first when the stage ``finished`` (the calls come before each
+        item, so the last one said n - 1)."""
         if self.bars is not None:
+            if finished:
+                self.bars.update(self.task, completed=self.bars.tasks[0].total)
+                self.bars.refresh()
             self.bars.stop()
             self.bars = None
 
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.done()
+    def __exit__(self, kind, *exc) -> None:
+        self.done(kind is None)
 
 
 class BuildDisplay:
@@ -83,7 +88,10 @@ class BuildDisplay:
                 self._count(stage)
             return
         asset = event.get("asset")
-        if kind == "start":
+        if kind == "dropped":  # an asset failed: its later stages will not run
+            for stage in event["stages"]:
+                self._count(stage, -1)
+        elif kind == "start":
             self._line(asset, f"  {asset}: {event['stage']}", None)
         elif kind == "progress":
             self._line(asset, f"  {asset}: {event['stage']} {event['label']}"[:70], event["n"], event["i"])  # fmt: skip

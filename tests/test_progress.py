@@ -1,16 +1,23 @@
 """The long stages report their progress: seams build per map and phase, measure per mesh, bake
-per phase, render per pass, cage bind per mesh and cage."""
+per phase, render per pass, cage bind per mesh and cage; suture build relays them from its workers;
+the bars are drawn on stderr when it is a terminal, never with --quiet or off a terminal."""
 
 from __future__ import annotations
 
+import os
+import pty
+import re
+import subprocess
 from pathlib import Path
 
+from suture.pipeline.build import load_config
+from suture.pipeline.build.stage import build
 from suture.pipeline.cages.stage import bind_asset
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.render.stage import RenderOptions, render_to
 from suture.pipeline.seams.stage import bake_asset, build_asset, measure_asset
 
-from tests.build_inputs import make_inputs
+from tests.build_inputs import SUTURE, make_inputs, suture
 
 
 class Recorder:
@@ -50,3 +57,89 @@ def test_render_reports_each_pass_and_cage_bind_each_cage(fixtures, tmp_path):
     bound = Recorder()
     bind_asset(box, Path(root / "rig.usda"), progress=bound)
     assert bound.calls == [(0, 1, "box0: cage cage")]
+
+
+def on_a_terminal(*args, cwd: Path) -> tuple[int, str, str]:
+    """``suture ARGS`` with stderr on a pseudo-terminal: (exit code, stdout, what the terminal got
+    with the escape sequences taken out)."""
+    master, slave = pty.openpty()
+    env = {**os.environ, "COLUMNS": "120", "TERM": "xterm"}
+    p = subprocess.Popen([str(SUTURE), *map(str, args)], cwd=cwd, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.PIPE, stderr=slave, env=env)  # fmt: skip
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 1 << 16)
+        except OSError:  # the other end closed
+            break
+        if not data:
+            break
+        chunks.append(data)
+    out = p.stdout.read().decode()
+    p.wait(timeout=600)
+    os.close(master)
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", b"".join(chunks).decode(errors="replace"))
+    return p.returncode, out, text
+
+
+def last_frame(text: str, prefix: str) -> str:
+    """The last line of the terminal's output starting with ``prefix`` (after its indent)."""
+    lines = [line.strip() for line in re.split(r"[\r\n]+", text)]
+    return [line for line in lines if line.startswith(prefix)][-1]
+
+
+def test_build_draws_its_progress_on_a_terminal_and_nowhere_else(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    (root / "fixtures" / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00")
+    code, out, err = on_a_terminal("build", "-j", "2", "-o", "tty", cwd=root)
+    assert code == 1 and "4 assets: 3 built, 0 up to date, 1 failed" in out
+    overall = last_frame(err, "assets:")
+    assert (
+        overall.startswith("assets: 3 done, 0 running, 1 failed")
+        and " 4/4 " in overall
+        and "ETA" in overall
+    )
+    # one bar per stage: counts of the stages that ran; broken's stages after ingest are dropped
+    assert " 4/4 " in last_frame(err, "ingest") and " 3/3 " in last_frame(err, "unwrap")
+    assert " 1/1 " in last_frame(err, "cage") and " 3/3 " in last_frame(err, "export:glb")
+    assert "fixtures/broken failed at ingest" in err
+    code, out, err = on_a_terminal("build", "-j", "2", "-o", "quiet", "--quiet", cwd=root)
+    assert (
+        code == 1 and "assets:" not in err and "ingest" not in err.replace("failed at ingest", "")
+    )
+    r = suture("build", "-j", "2", "-o", "piped", cwd=root)  # stderr a pipe: the failure lines only
+    assert r.code == 1 and r.err.splitlines()[0].startswith(
+        "suture: fixtures/broken failed at ingest"
+    )
+    assert len(r.err.splitlines()) == 2 and "assets:" not in r.err
+
+
+def test_single_commands_draw_progress_on_a_terminal_only(fixtures, tmp_path):
+    asset = tmp_path / "torus"
+    ingest_file(fixtures / "torus.glb", asset)
+    code, _, err = on_a_terminal("seams", "build", asset, "--force", cwd=tmp_path)
+    assert code == 0 and "seams build: " in err and " 3/3 " in last_frame(err, "seams build")
+    code, _, err = on_a_terminal("seams", "build", asset, "--force", "--quiet", cwd=tmp_path)
+    assert code == 0 and err == ""
+    r = suture("seams", "build", asset, "--force", cwd=tmp_path)
+    assert r.code == 0 and r.err == ""
+
+
+def test_build_relays_each_stage_s_own_progress_from_its_workers(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    events = []
+    r = build(load_config(cwd=root, jobs=2), events.append)
+    assert r.failed == () and r.ran == 19
+    progress = {}
+    for e in events:
+        if e["event"] == "progress":
+            progress.setdefault(e["stage"], set()).add(e["asset"])
+    assert progress["unwrap"] == {"fixtures/no_uv"}  # the one asset without UVs
+    assert progress["seams"] == {"fixtures/torus", "generated/box0"} and progress["cage"] == {"generated/box0"}  # fmt: skip
+    assert progress["cluster"] == {"fixtures/torus", "fixtures/no_uv", "generated/box0"}
+    starts = [(e["asset"], e["stage"]) for e in events if e["event"] == "start"]
+    assert len(starts) == 19 and ("generated/box0", "cage") in starts
+    assert [e["asset"] for e in events if e["event"] == "asset"] != [] and events[0][
+        "event"
+    ] == "plan"

@@ -128,6 +128,8 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     except Failed as f:
         outcomes.append(f.outcome)
         failed, validate = True, f.validate
+        later = asset.stages[len(outcomes) :]
+        emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
 
 
