@@ -284,3 +284,39 @@ def test_tuple_options_take_toml_lists_item_by_item():
     assert (o.thresholds, o.severity) == ((("max-texture-size", 4096.0),), (("gltf", "error"),))
     with pytest.raises(OptionError, match=r"thresholds takes 2 values, not \['max-texture-size'\]"):
         make_options(ValidateOptions, {"thresholds": [["max-texture-size"]]}, "validate")
+
+
+ALL_STAGES = "ingest,unwrap,seams,bake,cluster,cage,validate,export:glb,render:png"
+
+
+def test_a_touched_texture_reruns_seams_bake_validate_export_and_render_only(tmp_path):
+    root = make_inputs(tmp_path, fixtures=(), boxes=2)
+    (root / "suture.toml").write_text(f"""
+[build]
+inputs = ["generated/*.obj"]
+output = "out"
+stages = {ALL_STAGES.split(",")}
+[build.options.unwrap]
+resolution = 256
+[build.options.cage]
+cages = "rig.usda"
+[build.options.render]
+width = 32
+height = 32
+shadow_samples = 1
+ao_samples = 1
+""")
+    r, first = build(root)
+    assert r.code == 0, r.err
+    assert ran(first) == {f"generated/box{i}": ALL_STAGES.split(",") for i in range(2)}
+    out = root / "out" / "generated" / "box1"
+    before = {p: p.read_bytes() for p in (out / "render.png", out / "baked" / "box1.png", out / "box1.glb")}  # fmt: skip
+    touch_texture(root / "generated" / "box1.png")
+    r = suture("build", "--dry-run", cwd=root)
+    reads = ["seams", "bake", "validate", "export:glb", "render:png"]
+    assert [line.strip() for line in r.out.splitlines() if "runs (" in line] == [f"{s}: runs (texture box1.png changed)" for s in reads]  # fmt: skip
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert ran(summary) == {"generated/box1": reads}
+    assert stages_by_status(summary, "generated/box1")["cached"] == ["ingest", "unwrap", "cluster", "cage"]  # fmt: skip
+    assert {p.name: p.read_bytes() != data for p, data in before.items()} == {"render.png": True, "box1.png": True, "box1.glb": True}

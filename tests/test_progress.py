@@ -16,6 +16,7 @@ from suture.pipeline.cages.stage import bind_asset
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.render.stage import RenderOptions, render_to
 from suture.pipeline.seams.stage import bake_asset, build_asset, measure_asset
+from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
 from tests.build_inputs import SUTURE, make_inputs, suture
 
@@ -37,9 +38,26 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     assert [label.rsplit(": ", 1)[1] for *_, label in built.calls] == ["sewing table", "traveler's map", "sidecars"]  # fmt: skip
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
-    assert [(i, n) for i, n, _ in measured.calls] == [(0, 1)]
+    assert measured.calls == [(0, 5, "torus: reading"), (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
+                              (3, 5, "torus: seam-aware bake"), (4, 5, "torus: continuity map")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
     assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip
+
+
+def test_unwrap_reports_each_mesh_and_its_field_bake_in_blocks(fixtures, tmp_path):
+    asset = tmp_path / "no_uv"
+    ingest_file(fixtures / "no_uv.obj", asset)
+    unwrapped = Recorder()
+    unwrap_asset(asset, UnwrapOptions(resolution=2048, bake_field=True), progress=unwrapped)
+    (_, _, name), *field = unwrapped.calls
+    assert unwrapped.calls[0][:2] == (0, 1) and field[-1] == (
+        90,
+        100,
+        f"field bake {name}: writing",
+    )
+    blocks = [(i, label.split(": ")[1]) for i, n, label in field[:-1]]
+    assert len(blocks) >= 2 and blocks[0] == (0, f"texels 0 of {blocks[0][1].split(' of ')[1]}")
+    assert [i for i, _ in blocks] == sorted({i for i, _ in blocks}) and blocks[-1][0] < 90
 
 
 def test_render_reports_each_pass_and_cage_bind_each_cage(fixtures, tmp_path):

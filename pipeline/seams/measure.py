@@ -51,33 +51,53 @@ def measure_texture(
     pairs: SeamPairs,
     wrap=("repeat", "repeat"),
     cmap=None,
+    step=None,
 ) -> dict:
     """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map on one texture
-    (0..1 values, row 0 at the top)."""
+    (0..1 values, row 0 at the top); ``step(label)`` is called before each of them."""
     h, w = texture.shape[:2]
+    say = step or (lambda label: None)
+    say("plain bilinear")
+    report = {"plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h)}
+    say("2-pixel dilation")
     padded = dilate(texture, coverage(uv_corners, w, h), 2)
-    report = {
-        "plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h),
-        "dilation_2px": discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h),
-    }
+    report["dilation_2px"] = discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h)
     if cmap is not None:
+        say("seam-aware bake")
         baked = bake_solved(texture, pairs, cmap.travelers(), wrap)
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
+        say("continuity map")
         report["continuity_map"] = discontinuity(
             lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h
         )
     return report
 
 
+MEASURE_STEPS = (
+    "reading",
+    "plain bilinear",
+    "2-pixel dilation",
+    "seam-aware bake",
+    "continuity map",
+)
+
+
 def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
-    (``progress(i, n, label)`` before each); the continuity map is the one ``stage`` (the asset's open
-    stage) stores for the mesh at the texture's size, else built."""
+    (``progress(i, n, label)`` before each mesh's steps, ``MEASURE_STEPS``); the continuity map is the
+    one ``stage`` (the asset's open stage) stores for the mesh at the texture's size, else built."""
     meshes = []
     todo = asset.base_color_meshes(uv_set)
+    steps = len(MEASURE_STEPS)
     for i, (m, ref) in enumerate(todo):
-        if progress:
-            progress(i, len(todo), m.name)
+
+        def step(label: str, i=i, name=m.name) -> None:
+            if progress:
+                progress(
+                    i * steps + MEASURE_STEPS.index(label), len(todo) * steps, f"{name}: {label}"
+                )
+
+        step("reading")
         tex = asset.textures[ref.texture]
         img = read_texture(tex)
         pairs = seam_pairs(m, uv_set)
@@ -89,7 +109,12 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
         if cmap is None or (cmap.width, cmap.height) != (img.shape[1], img.shape[0]):
             cmap = ContinuityMap(m, img.shape[1], img.shape[0], uv_set)
         report = measure_texture(
-            img, m.uv_sets[uv_set].corners(), pairs, (ref.sampler.wrap_s, ref.sampler.wrap_t), cmap
+            img,
+            m.uv_sets[uv_set].corners(),
+            pairs,
+            (ref.sampler.wrap_s, ref.sampler.wrap_t),
+            cmap,
+            step,
         )
         meshes.append(
             {

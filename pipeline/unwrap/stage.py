@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -135,16 +136,22 @@ def _bake_fields(
     out = {}
     for k, (i, (uv, _)) in enumerate(atlases.items()):
         m = asset.meshes[i]
-        if progress:
-            progress(k, len(atlases), f"field bake {m.name}")
         name = texture_name(m.name)
         if (tex_dir / name).exists() and not options.force:
             raise OutputExists(tex_dir / name)
-        write_image(
-            tex_dir / name, bake_field(world[i], m.triangles, uv, options.resolution, lo, hi)
-        )
+        step = partial(_field_step, progress, k, len(atlases), m.name)
+        image = bake_field(world[i], m.triangles, uv, options.resolution, lo, hi, step)
+        step(1, 1, "writing")
+        write_image(tex_dir / name, image)
         out[i] = name
     return out
+
+
+def _field_step(progress, k: int, count: int, mesh: str, j: int, n: int, label: str) -> None:
+    """Block ``j`` of ``n`` of the field bake of mesh ``k`` of ``count``, in percent of each mesh:
+    the bake's blocks 0..90, writing its texture the rest."""
+    if progress:
+        progress(k * 100 + 90 * j // n, count * 100, f"field bake {mesh}: {label}")
 
 
 def _author(stage, asset: Asset, atlases: dict, textures: dict[int, str], tex_dir: Path) -> None:
