@@ -311,7 +311,8 @@ ao_samples = 1
     assert ran(first) == {f"generated/box{i}": ALL_STAGES.split(",") for i in range(2)}
     out = root / "out" / "generated" / "box1"
     before = {p: p.read_bytes() for p in (out / "render.png", out / "baked" / "box1.png", out / "box1.glb")}  # fmt: skip
-    touch_texture(root / "generated" / "box1.png")
+    tex = root / "generated" / "box1.png"  # every texel changed, so the 32² render sees it
+    write_image(tex, np.round((1.0 - read_image(tex)[..., :3]) * 255).astype(np.uint8))
     r = suture("build", "--dry-run", cwd=root)
     reads = ["seams", "bake", "validate", "export:glb", "render:png"]
     assert [line.strip() for line in r.out.splitlines() if "runs (" in line] == [f"{s}: runs (texture box1.png changed)" for s in reads]  # fmt: skip
@@ -319,4 +320,4 @@ ao_samples = 1
     assert r.code == 0, r.err
     assert ran(summary) == {"generated/box1": reads}
     assert stages_by_status(summary, "generated/box1")["cached"] == ["ingest", "unwrap", "cluster", "cage"]  # fmt: skip
-    assert {p.name: p.read_bytes() != data for p, data in before.items()} == {"render.png": True, "box1.png": True, "box1.glb": True}
+    assert all(p.read_bytes() != data for p, data in before.items())  # each reader's output changed
