@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 from importlib import resources
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 from suture.pipeline.core.images import read_image, write_image
 
-from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, make_inputs, suture, tree_digest
+from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, SUTURE, make_inputs, suture, tree_digest
 
 TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
 
@@ -321,3 +322,22 @@ ao_samples = 1
     assert ran(summary) == {"generated/box1": reads}
     assert stages_by_status(summary, "generated/box1")["cached"] == ["ingest", "unwrap", "cluster", "cage"]  # fmt: skip
     assert all(p.read_bytes() != data for p, data in before.items())  # each reader's output changed
+
+
+def test_two_builds_at_once_share_one_cache(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=2)
+    args = [str(SUTURE), "build", "--json", "-j", "1", "--cache", "shared", "-o"]
+    procs = [subprocess.Popen([*args, out], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for out in ("a", "b")]  # fmt: skip
+    done = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], done[0][1] + done[1][1]
+    summaries = [json.loads(out) for out, _ in done]
+    assert all(s["failed"] == [] and s["ran"] + s["cached"] == 26 for s in summaries)
+    assert tree_digest(root / "a", skip=("logs/",)) == tree_digest(root / "b", skip=("logs/",))
+    shared = root / "shared"
+    assert list((shared / "tmp").iterdir()) == []  # every write renamed into place
+    for entry in (shared / "entries").rglob("*.json"):
+        for digest in json.loads(entry.read_text())["files"].values():
+            assert isinstance(digest, dict) or (shared / "objects" / digest[:2] / digest).is_file()
+    r, third = build(root, "-o", "c", "--cache", "shared")
+    assert r.code == 0 and third["ran"] == 0 and third["cached"] == 26
