@@ -341,3 +341,40 @@ def test_two_builds_at_once_share_one_cache(tmp_path):
             assert isinstance(digest, dict) or (shared / "objects" / digest[:2] / digest).is_file()
     r, third = build(root, "-o", "c", "--cache", "shared")
     assert r.code == 0 and third["ran"] == 0 and third["cached"] == 26
+
+
+def test_a_dask_worker_keeps_an_asset_s_folder_for_its_next_stage(tmp_path):
+    """What a Dask task does, in-process: each stage in the folder the one before left (not one
+    refilled from the cache), removed after the last; a stage not in it is refilled."""
+    from suture.pipeline import __version__
+    from suture.pipeline.build import task
+    from suture.pipeline.build.cache import digest_file
+    from suture.pipeline.build.inputs import source
+    from suture.pipeline.build.plan import Request, plan_asset
+    from suture.pipeline.build.stage import STAGES
+
+    root = make_inputs(tmp_path, fixtures=("no_uv.obj",), boxes=0)
+    labels = ("ingest", "unwrap", "cluster", "export:glb")
+    src = source(root / "fixtures" / "no_uv.obj", "fixtures/no_uv")
+    req = Request(src, "fixtures/no_uv.obj", root / "out" / "fixtures" / "no_uv", labels,
+                  {"unwrap": {"resolution": 256}}, root, __version__, STAGES)  # fmt: skip
+    asset = plan_asset(req, digest_file)
+    cache = root / "cache"
+    before, kept = None, []
+    for i in range(len(labels)):
+        before = task.run_one(asset, i, cache, False, before)
+        assert not before["failed"], before
+        kept.append([(s.path, s.index) for s in task._scratch.values()])
+    scratch = kept[0][0][0]
+    assert kept == [[(scratch, 0)], [(scratch, 1)], [(scratch, 2)], []] and not scratch.exists()
+    done = task.assemble(asset, cache, root / "logs", before)
+    glb = root / "out" / "fixtures" / "no_uv" / "no_uv.glb"
+    assert not done.failed and glb.stat().st_size > 0
+    first = glb.read_bytes()
+    (cache / "entries" / asset.stages[3].key[:2] / f"{asset.stages[3].key}.json").unlink()
+    before = None
+    for i in range(len(labels)):  # 0..2 cached; export runs in a folder refilled from the cache
+        before = task.run_one(asset, i, cache, False, before)
+    assert [s.status for s in before["stages"]] == ["cached", "cached", "cached", "ran"]
+    task.assemble(asset, cache, root / "logs", before)
+    assert glb.read_bytes() == first and task._scratch == {}

@@ -106,7 +106,7 @@ def run_dask(
         with dask.config.set(settings):
             get_mp_context().set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])  # fmt: skip
             cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)  # fmt: skip
+                                   dashboard_address=":0", silence_logs=50)  # fmt: skip
     try:
         with Client(cluster if cluster is not None else scheduler, timeout="20s") as client:
             if cluster is None:  # a farm's workers import the stages before the first task

@@ -1,5 +1,6 @@
 """Running an asset's stages where an executor put them: all of them in one process (the local
-pool), or one (asset, stage) at a time with ``assemble`` at the end (Dask). Either way every stage
+pool), or one (asset, stage) at a time with ``assemble`` at the end (Dask: in the scratch folder
+the asset's previous stage left on that worker, else one refilled from the cache). Either way every stage
 that ran is stored in the cache as it ends, and the output folder is replaced in one rename once the
 last stage is done, so a killed build leaves the previous output or the new one, never a mix."""
 
@@ -7,7 +8,9 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -157,9 +160,49 @@ def write_log(logs: Path, asset: AssetJob, lines: list[str]) -> Path:
 # Dask: one task per (asset, stage), then one per asset putting its output in place.
 
 
+class Scratch:
+    """A Dask worker's scratch folder of one asset, holding what its stages up to ``index`` wrote."""
+
+    def __init__(self, cache: Cache, asset: AssetJob) -> None:
+        self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
+        self.folder = Folder(self.path, cache, asset.source.textures)
+        self.index = -1
+
+    def remove(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+_scratch: dict[tuple, Scratch] = {}  # a worker's folders, by asset folder and stage keys
+_scratch_lock = threading.Lock()
+SCRATCH_KEPT = 8  # folders a worker keeps for the next stage of their asset
+
+
+def _take_scratch(asset: AssetJob, index: int, cache: Cache) -> Scratch:
+    """The folder of ``asset`` with stages 0..index-1 in it: the one this worker left after an
+    earlier stage of the asset (the next stage usually runs where its input is), brought up to
+    date from the cache, else a new one filled from the cache."""
+    with _scratch_lock:
+        s = _scratch.pop((str(asset.folder), tuple(j.key for j in asset.stages)), None)
+    if s is None or s.index >= index:
+        if s is not None:
+            s.remove()
+        s = Scratch(cache, asset)
+    for prev in asset.stages[s.index + 1 : index]:
+        s.folder.apply(cache.get(prev.key))
+    s.index = index - 1
+    return s
+
+
+def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
+    with _scratch_lock:
+        _scratch[(str(asset.folder), tuple(j.key for j in asset.stages))] = s
+        while len(_scratch) > SCRATCH_KEPT:
+            _scratch.pop(next(iter(_scratch))).remove()
+
+
 def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None) -> dict:
-    """Stage ``index`` of ``asset`` in a scratch folder rebuilt from the cache entries of the stages
-    before it (``before``: the previous stage's outcome, a failure stops here)."""
+    """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
+    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here)."""
     if before is not None and before["failed"]:
         return before
     cache = Cache(cache_dir)
@@ -168,14 +211,20 @@ def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: d
     if not force and cache.has(job.key):
         return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
     log = list((before or {}).get("log", []))
-    with tempfile.TemporaryDirectory(prefix="suture-build-") as tmp:
-        folder = Folder(Path(tmp), cache, asset.source.textures)
-        for prev in asset.stages[:index]:
-            folder.apply(cache.get(prev.key))
-        try:
-            outcomes.append(run_stage(job, folder, asset, lambda e: None, log))
-        except Failed as f:
-            return {"failed": True, "stages": [*outcomes, f.outcome], "log": log, "validate": f.validate}
+    s = _take_scratch(asset, index, cache)
+    try:
+        outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+    except Failed as f:
+        s.remove()
+        return {"failed": True, "stages": [*outcomes, f.outcome], "log": log, "validate": f.validate}
+    except BaseException:
+        s.remove()
+        raise
+    s.index = index
+    if index + 1 < len(asset.stages):
+        _keep_scratch(asset, s)
+    else:
+        s.remove()
     return {"failed": False, "stages": outcomes, "log": log}
 
 
