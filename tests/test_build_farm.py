@@ -120,3 +120,28 @@ def test_a_build_killed_at_random_points_resumes_to_the_same_outputs(tmp_path):
     r, summary = build(root, "-j", "2", out="killed")
     assert r.code == 0, r.err
     assert outputs(root, "killed") == want
+
+
+def test_ctrl_c_stops_a_build_cleanly_and_the_next_run_resumes(tmp_path):
+    root = make_inputs(tmp_path / "in", fixtures=SMALL, boxes=4)
+    r, _ = build(root, "-j", "2", out="whole")
+    assert r.code == 0, r.err
+    want = outputs(root, "whole")
+    p = subprocess.Popen([str(SUTURE), "build", "-j", "2", "-o", "stopped"], cwd=root, start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    entries = root / "stopped" / ".suture-cache" / "entries"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(entries.rglob("*.json"))) < 8:
+        time.sleep(0.1)
+    os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends: the build and its workers
+    _, err = p.communicate(timeout=120)
+    assert (p.returncode, err.splitlines()[-1]) == (130, "suture: interrupted")
+    staged = [q for q in (root / "stopped").rglob(".*") if ".stage-" in q.name]
+    assert staged == []  # no half-written folder left
+    for manifest in (root / "stopped").rglob(MANIFEST):  # each output folder there is complete
+        name = manifest.parent.relative_to(root / "stopped").as_posix() + "/"
+        there = {k: v for k, v in outputs(root, "stopped").items() if k.startswith(name)}
+        assert there == {k: v for k, v in want.items() if k.startswith(name)}, name
+    r, summary = build(root, "-j", "2", out="stopped")
+    assert r.code == 0 and summary["cached"] >= 8
+    assert outputs(root, "stopped") == want
