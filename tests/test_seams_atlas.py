@@ -3,6 +3,8 @@ rotated and scaled into its own tile, every chart edge a seam."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from suture.pipeline import export, seams
@@ -11,7 +13,7 @@ from suture.pipeline.core.model import Indexed
 from suture.pipeline.core.sampling import bilinear
 from suture.pipeline.seams.texels import dilate, sample_points
 
-from tests.atlases import AtlasSpec, atlas_asset, grid_atlas
+from tests.atlases import AtlasSpec, atlas_asset, grid_atlas, welded_seams, worst_seam
 
 
 def _per_edge_max(cmap, texture) -> np.ndarray:
@@ -24,22 +26,31 @@ def _per_edge_max(cmap, texture) -> np.ndarray:
     return out
 
 
+ATLAS = AtlasSpec(
+    charts=1024, size=1024, mirrored=(7, 100, 555), subtexel=(40, 41, 300), wrapped=(9, 200, 800)
+)
+
+
 @pytest.fixture(scope="module")
 def atlas(tmp_path_factory):
-    """A 1,024-chart atlas at 1024² ingested as an asset, its map built and its texture baked."""
+    """A 1,024-chart atlas at 1024² ingested as an asset, its map built and its texture baked; some
+    charts mirrored (their seams join mirror twins), some smaller than a texel (two of them side by
+    side), some moved a period out of the unit square (read through repeat wrapping)."""
     from click.testing import CliRunner
     from suture.cli.main import cli
 
     d = tmp_path_factory.mktemp("atlas")
-    export.save(atlas_asset(AtlasSpec(charts=1024, size=1024)), d / "atlas.glb")
+    export.save(atlas_asset(ATLAS), d / "atlas.glb")
     run = CliRunner()
     for args in (
         ["ingest", d / "atlas.glb", "-o", d / "a"],
-        ["seams", "build", d / "a", "--quiet"],
+        ["seams", "build", d / "a", "--json"],
         ["seams", "bake", d / "a", "-o", d / "baked.png"],
     ):
         r = run.invoke(cli, [str(a) for a in args], catch_exceptions=False)
         assert r.exit_code == 0, r.output
+        if "--json" in args:
+            (d / "build.json").write_text(r.stdout)
     return d
 
 
@@ -49,6 +60,17 @@ def test_thousand_chart_atlas_is_continuous_on_every_seam(atlas):
     assert len(np.unique(cmap.table.pair_charts)) >= 1000 and len(cmap.pairs) > 5000
     worst = _per_edge_max(cmap, cmap.texture)
     assert worst.max() <= 1e-5  # of the 0..1 range, on every seam edge
+    # and on every seam found independently (welded positions), at the mesh's own UVs
+    from suture.pipeline import ingest
+
+    mesh = ingest.load(atlas / "a").meshes[0]
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs)
+    assert worst_seam(cmap.sample, welded, 1024, 1024).max() <= 1e-5
+    warnings = json.loads((atlas / "build.json").read_text())["maps"][0]["warnings"]
+    assert "chart 41 covers no texel centre at 1024x1024" in " ".join(warnings)  # 40, 300 cover one
+    assert "charts 9, 200, 800 outside the unit UV square mapped into it" in " ".join(warnings)
+    assert not any("left out" in w for w in warnings), warnings
     plain = seams.discontinuity(
         lambda uv: bilinear(cmap.texture, uv, cmap.wrap), cmap.pairs, 1024, 1024
     )
@@ -77,14 +99,10 @@ def test_dilation_fills_rings_with_the_mean_of_covered_neighbours():
     assert (out[mask] == tex[mask]).all()
 
 
-def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
-    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
-    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
-    the material to it."""
+def _two_meshes_on_one_texture(tmp_path, run):
+    """Charts of one atlas dealt alternately to two meshes that read the same texture, ingested."""
     import dataclasses
 
-    from suture.pipeline import ingest
-    from suture.pipeline.core.model import Indexed
     from suture.pipeline.core.topology import chart_ids
 
     asset = atlas_asset(AtlasSpec(charts=64, size=256, gutter=4.0))
@@ -101,6 +119,52 @@ def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
     export.save(asset, tmp_path / "two.glb")
     a = tmp_path / "two"
     assert run("ingest", tmp_path / "two.glb", "-o", a).code == 0
+    return a
+
+
+def test_a_texture_two_meshes_share_has_one_map_for_both(tmp_path, run):
+    """One map (one set of sidecars) for the texture both meshes read, named by both meshes'
+    SutureContinuityMapAPI, loadable by mesh or by texture, continuous on both meshes' seams (found by
+    welding positions, at each mesh's own UVs); measure and validate read it for each mesh."""
+    from pxr import Usd
+    from suture.pipeline import ingest
+
+    a = _two_meshes_on_one_texture(tmp_path, run)
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    maps = json.loads(r.out)["maps"]
+    assert len(maps) == 1 and len(maps[0]["meshes"]) == 2, maps
+    assert sorted(p.name for p in (a / "textures").glob("*.table.json")) == ["atlas.table.json"]
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    meshes = ingest.load(a).meshes
+    tables = {
+        stage.GetPrimAtPath(m.path).GetAttribute("suture:continuity:table").Get().path
+        for m in meshes
+    }
+    assert tables == {"./textures/atlas.table.json"}
+    by_texture = seams.ContinuityMap.load(a, texture="atlas.png")
+    assert len(by_texture.pairs) == sum(len(seams.seam_pairs(m)) for m in meshes)
+    for m in meshes:
+        cmap = seams.ContinuityMap.load(a, mesh=m.path)
+        assert cmap.source == by_texture.source
+        welded = welded_seams(m)
+        assert len(welded[0]) > 50
+        assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+        plain = worst_seam(lambda uv, t=cmap.texture: bilinear(t, uv), welded, 256, 256)
+        assert (plain > 0.05).mean() > 0.9
+    measured = json.loads(run("seams", "measure", a, "--json").out)["meshes"]
+    assert len(measured) == 2 and all(x["continuity_map"]["max"] == 0 for x in measured)
+    v = run("validate", a, "--json")  # suture/continuity-map-current: each mesh's own UV hash
+    assert v.code == 0 and "stale" not in v.out, v.out
+
+
+def test_a_texture_two_meshes_share_is_baked_once_for_both(tmp_path, run):
+    """Charts of two meshes interleaved on one texture: one bake (no -o) fills the gutters so plain
+    bilinear agrees across both meshes' seams, keeps both meshes' chart texels, and bake.usda rebinds
+    the material to it."""
+    from suture.pipeline import ingest
+
+    a = _two_meshes_on_one_texture(tmp_path, run)
     r = run("seams", "bake", a)
     assert r.code == 0, r.err
     assert "2 meshes" in r.out + r.err and (a / "bake.usda").is_file()
@@ -152,3 +216,34 @@ def test_mirror_fix_grows_the_atlas_when_the_new_half_is_full():
     np.testing.assert_allclose(
         bilinear(atlas.texture, moved), bilinear(img.astype(np.float32) / 255, inner), atol=1e-6
     )
+
+
+@pytest.mark.parametrize("wrap", ["repeat", "mirror"])
+def test_charts_relying_on_wrapping_are_sewn_where_the_sampler_reads_them(wrap, tmp_path, run):
+    """Charts moved out of the unit square (shifted a period for repeat, reflected into u 1..2 for
+    mirror) are placed back by the sampler's wrap mode and sewn: every seam, found independently by
+    welding positions and sampled at the mesh's own UVs, is continuous; plain bilinear is not."""
+    from suture.pipeline import ingest
+
+    spec = AtlasSpec(charts=64, size=256, wrapped=(3, 10, 20), wrap=wrap)
+    export.save(atlas_asset(spec, wrap=wrap), tmp_path / "w.glb")
+    a = tmp_path / "w"
+    assert run("ingest", tmp_path / "w.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    warnings = json.loads(r.out)["maps"][0]["warnings"]
+    assert (
+        f"charts 3, 10, 20 outside the unit UV square mapped into it as the {wrap}/{wrap} sampler "
+        "reads them, and sewn there" in warnings
+    )
+    assert not any("left out" in w for w in warnings), warnings
+    mesh = ingest.load(a).meshes[0]
+    assert mesh.uv_sets["st"].values[:, 0].max() > 1.2  # the asset's UVs are as they were
+    cmap = seams.ContinuityMap.load(a)
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs) > 300
+    assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+    plain = worst_seam(lambda uv: bilinear(cmap.texture, uv, cmap.wrap), welded, 256, 256)
+    assert (plain > 0.05).mean() > 0.9
+    m = json.loads(run("seams", "measure", a, "--json").out)["meshes"][0]
+    assert m["continuity_map"]["max"] <= 255e-5 and m["plain_bilinear"]["rms"] > 10
