@@ -41,7 +41,9 @@ class BuildOptions:
     dask_local: int | None = None  # workers of a Dask LocalCluster
     dry_run: bool = False
     force: bool = False  # run every stage, whatever the cache holds
-    report: Path | None = None  # the validate HTML report of every asset validated, written after the build
+    report: Path | None = (
+        None  # the validate HTML report of every asset validated, written after the build
+    )
 
     def __post_init__(self) -> None:
         if not self.inputs:
@@ -51,7 +53,9 @@ class BuildOptions:
         if self.jobs is not None and not 1 <= self.jobs <= 1024:
             raise OptionError("BuildOptions", "jobs", f"must be 1..1024, not {self.jobs}")
         if self.dask_local is not None and not 1 <= self.dask_local <= 1024:
-            raise OptionError("BuildOptions", "dask_local", f"must be 1..1024, not {self.dask_local}")
+            raise OptionError(
+                "BuildOptions", "dask_local", f"must be 1..1024, not {self.dask_local}"
+            )
         if self.scheduler is not None and self.dask_local is not None:
             raise OptionError("BuildOptions", "scheduler", "and dask_local exclude each other")
         if self.scheduler is not None and "://" not in self.scheduler:
@@ -204,9 +208,11 @@ def coerce(hint, value, owner: str, name: str):
         if len(args) > 1 and args[-1] is not Ellipsis:  # a fixed tuple: one type per item
             if len(items) != len(args):
                 raise OptionError(owner, name, f"takes {len(args)} values, not {value!r}")
-            return tuple(coerce(a, v.strip() if isinstance(v, str) else v, owner, name) for a, v in zip(args, items))  # fmt: skip
+            return tuple(coerce(a, v.strip() if isinstance(v, str) else v, owner, name) for a, v in zip(args, items, strict=True))  # fmt: skip
         kind = args[0] if args else str
-        return tuple(coerce(kind, v.strip() if isinstance(v, str) else v, owner, name) for v in items)
+        return tuple(
+            coerce(kind, v.strip() if isinstance(v, str) else v, owner, name) for v in items
+        )
     if hint in (Mapping, dict):
         if not isinstance(value, Mapping):
             raise OptionError(owner, name, f"takes a table, not {value!r}")
@@ -214,7 +220,16 @@ def coerce(hint, value, owner: str, name: str):
     if hint is bool:
         if isinstance(value, bool):
             return value
-        if isinstance(value, str) and value.lower() in ("true", "yes", "1", "on", "false", "no", "0", "off"):
+        if isinstance(value, str) and value.lower() in (
+            "true",
+            "yes",
+            "1",
+            "on",
+            "false",
+            "no",
+            "0",
+            "off",
+        ):
             return value.lower() in ("true", "yes", "1", "on")
         raise OptionError(owner, name, f"takes true or false, not '{value}'")
     if hint in (int, float):

@@ -56,7 +56,9 @@ def asset_names(paths: list[Path], root: Path) -> list[str]:
     rel = [_relative(p, root) for p in paths]
     stems = [r.with_suffix("").as_posix() for r in rel]
     clash = {s for s in stems if stems.count(s) > 1}
-    return [f"{s}_{r.suffix[1:].lower()}" if s in clash else s for s, r in zip(stems, rel)]
+    return [
+        f"{s}_{r.suffix[1:].lower()}" if s in clash else s for s, r in zip(stems, rel, strict=True)
+    ]
 
 
 def _relative(p: Path, root: Path) -> Path:

@@ -47,7 +47,8 @@ class Stage:
     textures = False  # reads the images' bytes
     formats: tuple[str, ...] = ()  # after the colon; the first is the default
     hidden: tuple[str, ...] = ("force",)  # options fields a build does not set
-    file_options: tuple[str, ...] = ()  # build-level options naming a file (not on the options type)
+    # build-level options naming a file (not on the options type)
+    file_options: tuple[str, ...] = ()
     required: tuple[str, ...] = ()  # of those, the ones that must be given
 
     def options_type(self) -> type | None:
@@ -107,7 +108,9 @@ def config_digest(labels: tuple[str, ...], options: dict, version: str) -> str:
     return digest_json({"suture": version, "stages": list(labels), "options": {k: options.get(k.partition(":")[0], {}) for k in labels}})  # fmt: skip
 
 
-def up_to_date(folder: Path, config: str, root: Path, digests: Callable[[Path], str]) -> dict | None:
+def up_to_date(
+    folder: Path, config: str, root: Path, digests: Callable[[Path], str]
+) -> dict | None:
     """The manifest of ``folder`` when its last build had this ``config``, every input it read
     still has the same bytes and every output is in place; else None."""
     manifest = read_manifest(folder)
@@ -157,6 +160,7 @@ def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
             return p.as_posix()
 
     base = source.path.parent
+
     def key(p: Path) -> str:
         return rel(p, root.resolve())
 
@@ -201,7 +205,9 @@ def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
         if stage.textures:
             material["textures"] = textures
         jobs.append(StageJob(label, stage, fmt, obj, files, digest_json(material), material))
-    return AssetJob(source, req.relative, folder, tuple(jobs), inputs, config_digest(labels, options, version))
+    return AssetJob(
+        source, req.relative, folder, tuple(jobs), inputs, config_digest(labels, options, version)
+    )
 
 
 def _resolve_paths(obj, root: Path):

@@ -55,4 +55,5 @@ class BuildResult(Result):
     ran: int  # stages run (skipped ones included)
     cached: int  # stages taken from the cache or already in place
     seconds: float
-    html_report: Path | None = field(default=None, metadata=OMIT_NONE)  # the validate HTML report written (--report)
+    # the validate HTML report written (--report)
+    html_report: Path | None = field(default=None, metadata=OMIT_NONE)

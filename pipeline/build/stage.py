@@ -39,12 +39,12 @@ class Ingest(Stage):
     name, geometry = "ingest", True
 
     def options_type(self):
-        from suture.pipeline.ingest import ReadOptions  # deferred: imported when a build uses it
+        from suture.pipeline.ingest import ReadOptions  # deferred
 
         return ReadOptions
 
     def run(self, c: Call):
-        from suture.pipeline.ingest.stage import IngestOptions, ingest_file  # deferred: as above
+        from suture.pipeline.ingest.stage import IngestOptions, ingest_file  # deferred
 
         return "ran", ingest_file(c.source.path, c.asset, IngestOptions(read=c.options))
 
@@ -53,19 +53,19 @@ class Unwrap(Stage):
     name, geometry, reads = "unwrap", True, "geometry"
 
     def options_type(self):
-        from suture.pipeline.unwrap.stage import UnwrapOptions  # deferred: imported when a build uses it
+        from suture.pipeline.unwrap.stage import UnwrapOptions  # deferred
 
         return UnwrapOptions
 
     def run(self, c: Call):
-        from suture.pipeline.unwrap.stage import unwrap_asset  # deferred: as above
+        from suture.pipeline.unwrap.stage import unwrap_asset  # deferred
 
         return "ran", unwrap_asset(c.asset, c.options, c.progress)
 
 
 def _textured(asset: Path, uv_set: str, texture: str | None = None) -> list:
-    from suture.pipeline import ingest  # deferred: imported when a build uses it
-    from suture.pipeline.seams.stage import textured_meshes  # deferred: as above
+    from suture.pipeline import ingest  # deferred
+    from suture.pipeline.seams.stage import textured_meshes  # deferred
 
     return textured_meshes(ingest.load(asset), uv_set, texture)
 
@@ -74,12 +74,12 @@ class Seams(Stage):
     name, reads, textures = "seams", "all", True
 
     def options_type(self):
-        from suture.pipeline.seams.stage import BuildOptions  # deferred: imported when a build uses it
+        from suture.pipeline.seams.stage import BuildOptions  # deferred
 
         return BuildOptions
 
     def run(self, c: Call):
-        from suture.pipeline.seams.stage import build_asset  # deferred: as above
+        from suture.pipeline.seams.stage import build_asset  # deferred
 
         if not _textured(c.asset, c.options.uv_set, c.options.texture):
             return "skipped", f"no mesh with a base-colour texture on UV set '{c.options.uv_set}'"
@@ -92,14 +92,14 @@ class Bake(Stage):
     name, textures, hidden = "bake", True, ("force", "mesh")
 
     def options_type(self):
-        from suture.pipeline.seams.stage import BakeOptions  # deferred: imported when a build uses it
+        from suture.pipeline.seams.stage import BakeOptions  # deferred
 
         return BakeOptions
 
     def run(self, c: Call):
-        from dataclasses import replace  # deferred: as above
+        from dataclasses import replace  # deferred
 
-        from suture.pipeline.seams.stage import bake_asset  # deferred: as above
+        from suture.pipeline.seams.stage import bake_asset  # deferred
 
         if not (c.asset / "seams.usda").is_file():
             return "skipped", "no continuity map (run seams before bake)"
@@ -114,12 +114,12 @@ class Cluster(Stage):
     hidden = ("force", "preview", "tuning")
 
     def options_type(self):
-        from suture.pipeline.cluster.stage import ClusterOptions  # deferred: imported when a build uses it
+        from suture.pipeline.cluster.stage import ClusterOptions  # deferred
 
         return ClusterOptions
 
     def run(self, c: Call):
-        from suture.pipeline.cluster.stage import cluster_asset  # deferred: as above
+        from suture.pipeline.cluster.stage import cluster_asset  # deferred
 
         return "ran", cluster_asset(c.asset, c.options, c.progress)
 
@@ -131,12 +131,12 @@ class Cage(Stage):
     file_options = required = ("cages",)
 
     def options_type(self):
-        from suture.pipeline.cages.stage import BindOptions  # deferred: imported when a build uses it
+        from suture.pipeline.cages.stage import BindOptions  # deferred
 
         return BindOptions
 
     def run(self, c: Call):
-        from suture.pipeline.cages.stage import bind_asset  # deferred: as above
+        from suture.pipeline.cages.stage import bind_asset  # deferred
 
         return "ran", bind_asset(c.asset, c.files["cages"], c.options, c.progress)
 
@@ -150,12 +150,12 @@ class Validate(Stage):
     hidden = ("force", "fix", "dry_run", "update_golden", "jobs", "read", "golden", "meters_per_unit", "up_axis")  # fmt: skip
 
     def options_type(self):
-        from suture.pipeline.validate import ValidateOptions  # deferred: imported when a build uses it
+        from suture.pipeline.validate import ValidateOptions  # deferred
 
         return ValidateOptions
 
     def run(self, c: Call):
-        from suture.pipeline.validate.stage import validate_asset  # deferred: as above
+        from suture.pipeline.validate.stage import validate_asset  # deferred
 
         r = validate_asset(c.asset, c.options)
         pictures = list(r.pictures)
@@ -180,7 +180,7 @@ class Export(Stage):
     formats = ("glb", "gltf", "usdz", "usdc", "usda", "obj")
 
     def run(self, c: Call):
-        from suture.pipeline.export.stage import export_file  # deferred: imported when a build uses it
+        from suture.pipeline.export.stage import export_file  # deferred
 
         return "ran", export_file(c.asset, c.folder / f"{c.source.stem}.{c.fmt}")
 
@@ -191,12 +191,12 @@ class Render(Stage):
     name, textures, formats = "render", True, ("png", "exr")
 
     def options_type(self):
-        from suture.pipeline.render.stage import RenderOptions  # deferred: imported when a build uses it
+        from suture.pipeline.render.stage import RenderOptions  # deferred
 
         return RenderOptions
 
     def run(self, c: Call):
-        from suture.pipeline.render.stage import render_to  # deferred: as above
+        from suture.pipeline.render.stage import render_to  # deferred
 
         r = render_to(c.asset, c.folder / f"render.{c.fmt}", c.options, None, c.progress)
         return "ran", {"stats": r.stats}
@@ -238,7 +238,7 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     done: dict[str, AssetOutcome] = {}
     todo: list[Request] = []
     labels_of: dict[str, tuple[str, ...]] = {}
-    for path, name in zip(paths, asset_names(paths, options.root)):
+    for path, name in zip(paths, asset_names(paths, options.root), strict=True):
         relative = path.relative_to(options.root.resolve()).as_posix() if path.is_relative_to(options.root.resolve()) else str(path)  # fmt: skip
         labels, opts = _for_asset(options, relative)
         labels_of[name] = labels
@@ -249,7 +249,9 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
             continue
         check_labels(labels, STAGES)
         todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES))  # fmt: skip
-    if options.report is not None and not any("validate" in labels for labels in labels_of.values()):
+    if options.report is not None and not any(
+        "validate" in labels for labels in labels_of.values()
+    ):
         raise UsageError("--report needs the validate stage (no input's stages have it)")
     if options.dry_run:  # every key here; a build plans in its workers
         for a in (plan_asset(r, digests) for r in todo):
@@ -281,8 +283,8 @@ def _write_report(options: BuildOptions, out: Path, done: dict, labels_of: dict,
     """The validate HTML report of every asset whose stages have validate: its report as the
     validate stage left it (built, cached or failed there), or for an asset that failed before
     validate a line saying where."""
-    from suture.pipeline.validate import ValidateOptions, write_html  # deferred: only --report needs them
-    from suture.pipeline.validate.stage import summarize  # deferred: as above
+    from suture.pipeline.validate import ValidateOptions, write_html  # deferred: --report
+    from suture.pipeline.validate.stage import summarize  # deferred
 
     failed = {f.asset: f for f in failures}
     reports = []
@@ -304,7 +306,7 @@ def _write_report(options: BuildOptions, out: Path, done: dict, labels_of: dict,
 
 def _asset_report(name: str, data: dict):
     """A validate ``AssetReport`` from the stage's ``validate.json`` (and pictures)."""
-    from suture.pipeline.validate import AssetReport, Change, Finding  # deferred: only --report needs them
+    from suture.pipeline.validate import AssetReport, Change, Finding  # deferred: --report
 
     d = data["report"]
     return AssetReport(
@@ -317,7 +319,7 @@ def _asset_report(name: str, data: dict):
 
 
 def _unvalidated(name: str, problem: str):
-    from suture.pipeline.validate import AssetReport  # deferred: only --report needs it
+    from suture.pipeline.validate import AssetReport  # deferred: --report
 
     return AssetReport(input=name, kind=None, readable=False, rules=(), findings=(), errors=0, warnings=0,
                        infos=0, failed_rules=(), problem=problem)  # fmt: skip
@@ -346,7 +348,9 @@ def _execute(options: BuildOptions, todo: list[Request], cache_dir: Path, logs: 
     return executors.run_local(todo, _jobs(options), cache_dir, options.force, logs, emit, used)
 
 
-def _result(options: BuildOptions, executor: str, done: dict, failures: list, t0: float) -> BuildResult:
+def _result(
+    options: BuildOptions, executor: str, done: dict, failures: list, t0: float
+) -> BuildResult:
     assets = tuple(done[k] for k in sorted(done))
     stages = [s for a in assets for s in a.stages]
     return BuildResult(

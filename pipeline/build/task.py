@@ -56,7 +56,9 @@ def read_validate(folder: Path) -> dict | None:
     return {"report": report, "pictures": pictures}
 
 
-def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]) -> StageOutcome:
+def run_stage(
+    job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]
+) -> StageOutcome:
     """Runs one stage in ``folder`` and stores what it changed under its key; raises ``Failed``."""
     name = asset.source.name
     emit({"event": "start", "asset": name, "stage": job.label})
@@ -73,7 +75,8 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
     try:
         status, result = job.stage.run(call)
     except Exception as e:  # noqa: BLE001 - one asset's failure, of any kind, does not stop the build
-        error = str(e).replace(str(folder.root), str(asset.folder))  # the scratch folder's name means nothing
+        # the scratch folder's name means nothing: the output folder's is given
+        error = str(e).replace(str(folder.root), str(asset.folder))
         if not isinstance(e, SutureError):
             error = f"internal error: {type(e).__name__}: {error}"
         log += [f"{job.label}: FAILED: {error}", traceback.format_exc()]
@@ -200,7 +203,9 @@ def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
             _scratch.pop(next(iter(_scratch))).remove()
 
 
-def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None) -> dict:
+def run_one(
+    asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None
+) -> dict:
     """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
     (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here)."""
     if before is not None and before["failed"]:
@@ -216,7 +221,12 @@ def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: d
         outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
     except Failed as f:
         s.remove()
-        return {"failed": True, "stages": [*outcomes, f.outcome], "log": log, "validate": f.validate}
+        return {
+            "failed": True,
+            "stages": [*outcomes, f.outcome],
+            "log": log,
+            "validate": f.validate,
+        }
     except BaseException:
         s.remove()
         raise
