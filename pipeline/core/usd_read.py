@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
-from suture.pipeline.core import usd_cameras, usd_instances
+from suture.pipeline.core import usd_cameras, usd_curves, usd_instances
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
-from suture.pipeline.core.files import input_folder, resolve_ref
+from suture.pipeline.core.files import input_folder, read_input, resolve_ref
 from suture.pipeline.core.model import (
     Asset,
     Indexed,
@@ -26,6 +26,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
+from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, texture_infos
 from suture.pipeline.core.weld import weld, weld_wide
 
 SLOTS = {
@@ -114,6 +115,8 @@ class StageReader:
                 continue
             if prim.IsA(UsdGeom.Mesh):
                 self._mesh(prim)
+            elif prim.IsA(UsdGeom.Points) or prim.IsA(UsdGeom.BasisCurves):
+                self._curves(prim)
             elif prim.IsA(UsdGeom.Camera):
                 self._attach(prim, "camera", self.asset.cameras, usd_cameras.read_camera(prim))
             elif prim.HasAPI(UsdLux.LightAPI):
@@ -132,7 +135,7 @@ class StageReader:
                 )
         for kind in sorted(self.not_carried):
             self.asset.warnings.append(f"not carried: {kind}")
-        if not self.asset.meshes:
+        if not self.asset.meshes and not self.asset.curves:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
         if self.animations:
@@ -260,6 +263,7 @@ class StageReader:
         if skinning is not None:
             key += [skinning[0], skinning[1]]
         key += [t.points for t in targets]
+        key += [offsets for t in targets for _, offsets in t.inbetweens]
         first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
             name=prim.GetName(),
@@ -275,6 +279,7 @@ class StageReader:
             mesh.skin = SkinWeights(skin, skinning[0][first], skinning[1][first])
         for t in targets:
             t.points = t.points[first]
+            t.inbetweens = [(w, offsets[first]) for w, offsets in t.inbetweens]
         mesh.morph_targets = targets
         if skel is not None:
             self.skel.bound.append((len(self.asset.meshes), prim, skel))
@@ -343,6 +348,7 @@ class StageReader:
             if sel is not None and len(arr) and sel.max() < len(arr):
                 mesh.normals = Indexed(arr, sel.astype(np.int32))
         mesh.extras = _json(prim, "suture:gltfExtras")
+        mesh.extensions = self._extensions(prim)
         group = prim.GetCustomDataByKey("suture:gltfMesh")
         mesh.group = group if isinstance(group, str) else ""
         mesh.node = self._placement(prim, node, local)
@@ -353,6 +359,22 @@ class StageReader:
             mesh.path = str(source.GetPath())
             self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)
         self.asset.meshes.append(mesh)
+
+    def _curves(self, prim: Usd.Prim) -> None:
+        """Points and linear BasisCurves as glTF point and line primitives."""
+        c = usd_curves.read_curves(prim, self.time)
+        if isinstance(c, str):
+            self.not_carried.add(c)
+            return
+        if len(c.points) == 0:
+            self.asset.warnings.append(f"{prim.GetTypeName()} {prim.GetPath()}: no points; skipped")
+            return
+        c.node = self._placement(prim, None, None)
+        c.path = str(prim.GetPath())
+        mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if mat:
+            c.material = self._material(mat)
+        self.asset.curves.append(c)
 
     def _placement(self, prim: Usd.Prim, node: int | None, local: np.ndarray | None) -> int:
         """The node a mesh hangs from; its own transform, if any, becomes a node of its own."""
@@ -417,9 +439,10 @@ class StageReader:
             if "[" in resolved and not missing:  # a file inside a .usdz package
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
                 data = bytes(asset.GetBuffer()) if asset else None
-            self.asset.textures.append(
-                Texture(path=Path(resolved), name=name, data=data, missing=missing)
-            )
+            tex = Texture(path=Path(resolved), name=name, data=data, missing=missing)
+            tex.ktx2 = self._ktx2_original(shader)
+            tex.ktx2_fallback = bool(shader.GetPrim().GetCustomDataByKey("suture:ktx2Fallback"))
+            self.asset.textures.append(tex)
             self.texture_index[key] = len(self.asset.textures) - 1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
@@ -448,11 +471,73 @@ class StageReader:
             scale=float(scale) if scale is not None else 1.0,
         )
 
-    def _resolve_texture(self, f: UsdShade.Input, ap: Sdf.AssetPath) -> tuple[str, bool]:
+    def _extensions(self, prim: Usd.Prim) -> dict | None:
+        """A prim's passed-through glTF extensions, their textures read from ``suture:gltfTextures``
+        (by the path rules) into the asset's textures."""
+        ext = _json(prim, "suture:gltfExtensions")
+        attr = prim.GetAttribute(EXT_TEXTURES)
+        files = list(attr.Get() or []) if ext and attr else []
+        index: dict[int, int] = {}
+        for k, ap in enumerate(files):
+            if not ap.path:
+                continue
+            resolved, missing = self._resolve_texture(attr, ap)
+            if resolved not in self.texture_index:
+                data = None
+                if "[" in resolved and not missing:  # a file inside a .usdz package
+                    found = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+                    data = bytes(found.GetBuffer()) if found else None
+                self.asset.textures.append(
+                    Texture(
+                        path=Path(resolved),
+                        name=self._texture_name(ap.path),
+                        data=data,
+                        missing=missing,
+                    )
+                )
+                self.texture_index[resolved] = len(self.asset.textures) - 1
+            index[k] = self.texture_index[resolved]
+        return texture_infos(ext, index.get) if ext else None
+
+    def _texture_name(self, written: str) -> str:
+        """A file name for a texture, unique among the asset's."""
+        names = {t.name for t in self.asset.textures}
+        name = Path(written.replace("\\", "/").split("[")[-1].rstrip("]")).name
+        base, n = name, 1
+        while name in names:
+            stem, dot, ext = base.rpartition(".")
+            name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
+            n += 1
+        return name
+
+    def _ktx2_original(self, shader: UsdShade.Shader) -> bytes | None:
+        """The KTX2 file a suture texture was decoded from (``suture:ktx2``), for glTF export;
+        when it is gone the texture is exported as its PNG, with a warning."""
+        attr = shader.GetPrim().GetAttribute(KTX2_ATTR)
+        ap = attr.Get() if attr else None
+        if not isinstance(ap, Sdf.AssetPath) or not ap.path:
+            return None
+        try:
+            resolved, _missing = self._resolve_texture(attr, ap, allow_missing=False)
+        except MissingFile as e:
+            self.asset.warnings.append(f"{e.problem}: the texture is exported as its PNG")
+            return None
+        if "[" in resolved:  # inside a .usdz package
+            found = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+            return bytes(found.GetBuffer()) if found else None
+        return read_input(Path(resolved), "texture")
+
+    def _resolve_texture(
+        self,
+        f: UsdShade.Input | Usd.Attribute,
+        ap: Sdf.AssetPath,
+        allow_missing: bool | None = None,
+    ) -> tuple[str, bool]:
         """(the file a texture input names, whether it is missing), by the path rules; backslashes
         are read as separators."""
         written = ap.path
-        stack = f.GetAttr().GetPropertyStack(Usd.TimeCode.Default())
+        attr = f if isinstance(f, Usd.Attribute) else f.GetAttr()
+        stack = attr.GetPropertyStack(Usd.TimeCode.Default())
         layer = stack[0].layer if stack else self.stage.GetRootLayer()
         if "[" in ap.resolvedPath:  # a file inside a .usdz package
             return ap.resolvedPath, False
@@ -468,7 +553,7 @@ class StageReader:
                 input_folder(self.path),
             )
         except MissingFile as e:
-            if not self.allow_missing:
+            if not (self.allow_missing if allow_missing is None else allow_missing):
                 raise MissingFile(
                     f"{e.problem} (shader {f.GetPrim().GetPath()})", e.path, written
                 ) from None
@@ -488,7 +573,7 @@ class StageReader:
         mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
         mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
         mat.extras = _json(prim, "suture:gltfExtras")
-        mat.extensions = _json(prim, "suture:gltfExtensions")
+        mat.extensions = self._extensions(prim)
         self.asset.materials.append(mat)
         self.material_index[path] = len(self.asset.materials) - 1
         return self.material_index[path]
