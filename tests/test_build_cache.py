@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 from importlib import resources
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 from suture.pipeline.core.images import read_image, write_image
 
-from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, make_inputs, suture, tree_digest
+from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, SUTURE, make_inputs, suture, tree_digest
 
 TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
 
@@ -219,8 +220,161 @@ def test_a_bad_stage_option_stops_the_build_with_a_usage_error(tmp_path):
     for args, message in [
         (("-O", "unwrap.resolution=3"), "stage option unwrap.resolution must be 16..16384, not 3"),
         (("-O", "cluster.colour=red", "--dry-run"), "stage option cluster.colour is not an option (choose from channels, thresholds, viewpoints)"),
+        (("-O", "validate.profile=nope"), "stage option validate.profile must be one of default, web, film, strict, not 'nope'"),
         (("--stages", "ingest,export:fbx"), "--stages has 'export:fbx': export writes glb, gltf, usdz, usdc, usda, obj"),
     ]:  # fmt: skip
         r = suture("build", *args, cwd=root)
         assert (r.code, r.err.strip()) == (2, f"suture: error: {message}")
     assert not (root / "out" / "fixtures").exists()
+
+
+def test_report_writes_the_validate_html_of_every_asset(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    (root / "fixtures" / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00")
+    with (root / "suture.toml").open("a") as f:  # the torus's one info finding made an error
+        f.write('\n[[build.override]]\nglob = "fixtures/torus*"\n'
+                '[build.override.options.validate]\nseverity = [["gltf/export", "error"]]\n')  # fmt: skip
+    r, summary = build(root, "--report", "report.html", "-O", "validate.pictures=true")
+    assert r.code == 1, r.err
+    assert summary["html_report"] == str(root / "report.html")
+    jsonschema.validate(summary, json.loads((resources.files("suture.schemas") / "build.schema.json").read_text()))  # fmt: skip
+    assert [(f["asset"], f["stage"]) for f in summary["failed"]] == [("fixtures/broken", "ingest"), ("fixtures/torus", "validate")]  # fmt: skip
+    html = (root / "report.html").read_text()
+    sections = {s.split("</h2>")[0]: s for s in html.split("<h2>")[1:]}
+    assert list(sections) == [
+        "fixtures/broken",
+        "fixtures/no_uv",
+        "fixtures/torus",
+        "generated/box0",
+    ]
+    assert "unreadable: failed at ingest, before validate: " in sections["fixtures/broken"]
+    assert '<span class="failed">FAILED</span>: 1 errors' in sections["fixtures/torus"]
+    assert 'data-rule="gltf/export/UNSUPPORTED_EXTENSION"' in html and "EXT_mesh_features" in html
+    assert '<span class="ok">ok</span>' in sections["generated/box0"]
+    captions = {name: s.count("<figure>") for name, s in sections.items()}
+    assert captions == {
+        "fixtures/broken": 0,
+        "fixtures/no_uv": 2,
+        "fixtures/torus": 3,
+        "generated/box0": 4,
+    }
+    assert (
+        "cage influence map" in sections["generated/box0"]
+        and "seam heat map" in sections["fixtures/torus"]
+    )
+    box = root / "out" / "generated" / "box0"
+    assert json.loads((box / "validate.json").read_text())["pictures"] == ["thumbnail", "clusters", "influence", "seams"]  # fmt: skip
+    assert (box / "validate" / "thumbnail.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    first = (root / "report.html").read_bytes()
+    r, summary = build(root, "--report", "report.html", "-O", "validate.pictures=true")
+    assert (
+        r.code == 1 and ran(summary) == {}
+    )  # torus's validate runs (and fails) again: not counted as ran
+    assert (root / "report.html").read_bytes() == first
+    r = suture("build", "fixtures/torus.glb", "--stages", "ingest", "--report", "x.html", cwd=root)
+    assert (r.code, r.err.strip()) == (2, "suture: error: --report needs the validate stage (no input's stages have it)")  # fmt: skip
+    assert not (root / "x.html").exists()
+
+
+def test_tuple_options_take_toml_lists_item_by_item():
+    from suture.pipeline.build.config import make_options
+    from suture.pipeline.core.errors import OptionError
+    from suture.pipeline.validate import ValidateOptions
+
+    o = make_options(ValidateOptions, {"thresholds": [["max-texture-size", 4096]], "severity": [["gltf", "error"]]}, "validate")  # fmt: skip
+    assert (o.thresholds, o.severity) == ((("max-texture-size", 4096.0),), (("gltf", "error"),))
+    with pytest.raises(OptionError, match=r"thresholds takes 2 values, not \['max-texture-size'\]"):
+        make_options(ValidateOptions, {"thresholds": [["max-texture-size"]]}, "validate")
+
+
+ALL_STAGES = "ingest,unwrap,seams,bake,cluster,cage,validate,export:glb,render:png"
+
+
+def test_a_touched_texture_reruns_seams_bake_validate_export_and_render_only(tmp_path):
+    root = make_inputs(tmp_path, fixtures=(), boxes=2)
+    (root / "suture.toml").write_text(f"""
+[build]
+inputs = ["generated/*.obj"]
+output = "out"
+stages = {ALL_STAGES.split(",")}
+[build.options.unwrap]
+resolution = 256
+[build.options.cage]
+cages = "rig.usda"
+[build.options.render]
+width = 32
+height = 32
+shadow_samples = 1
+ao_samples = 1
+""")
+    r, first = build(root)
+    assert r.code == 0, r.err
+    assert ran(first) == {f"generated/box{i}": ALL_STAGES.split(",") for i in range(2)}
+    out = root / "out" / "generated" / "box1"
+    before = {p: p.read_bytes() for p in (out / "render.png", out / "baked" / "box1.png", out / "box1.glb")}  # fmt: skip
+    tex = root / "generated" / "box1.png"  # every texel changed, so the 32² render sees it
+    write_image(tex, np.round((1.0 - read_image(tex)[..., :3]) * 255).astype(np.uint8))
+    r = suture("build", "--dry-run", cwd=root)
+    reads = ["seams", "bake", "validate", "export:glb", "render:png"]
+    assert [line.strip() for line in r.out.splitlines() if "runs (" in line] == [f"{s}: runs (texture box1.png changed)" for s in reads]  # fmt: skip
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert ran(summary) == {"generated/box1": reads}
+    assert stages_by_status(summary, "generated/box1")["cached"] == ["ingest", "unwrap", "cluster", "cage"]  # fmt: skip
+    assert all(p.read_bytes() != data for p, data in before.items())  # each reader's output changed
+
+
+def test_two_builds_at_once_share_one_cache(tmp_path):
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=2)
+    args = [str(SUTURE), "build", "--json", "-j", "1", "--cache", "shared", "-o"]
+    procs = [subprocess.Popen([*args, out], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for out in ("a", "b")]  # fmt: skip
+    done = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], done[0][1] + done[1][1]
+    summaries = [json.loads(out) for out, _ in done]
+    assert all(s["failed"] == [] and s["ran"] + s["cached"] == 26 for s in summaries)
+    assert tree_digest(root / "a", skip=("logs/",)) == tree_digest(root / "b", skip=("logs/",))
+    shared = root / "shared"
+    assert list((shared / "tmp").iterdir()) == []  # every write renamed into place
+    for entry in (shared / "entries").rglob("*.json"):
+        for digest in json.loads(entry.read_text())["files"].values():
+            assert isinstance(digest, dict) or (shared / "objects" / digest[:2] / digest).is_file()
+    r, third = build(root, "-o", "c", "--cache", "shared")
+    assert r.code == 0 and third["ran"] == 0 and third["cached"] == 26
+
+
+def test_a_dask_worker_keeps_an_asset_s_folder_for_its_next_stage(tmp_path):
+    """What a Dask task does, in-process: each stage in the folder the one before left (not one
+    refilled from the cache), removed after the last; a stage not in it is refilled."""
+    from suture.pipeline import __version__
+    from suture.pipeline.build import task
+    from suture.pipeline.build.cache import digest_file
+    from suture.pipeline.build.inputs import source
+    from suture.pipeline.build.plan import Request, plan_asset
+    from suture.pipeline.build.stage import STAGES
+
+    root = make_inputs(tmp_path, fixtures=("no_uv.obj",), boxes=0)
+    labels = ("ingest", "unwrap", "cluster", "export:glb")
+    src = source(root / "fixtures" / "no_uv.obj", "fixtures/no_uv")
+    req = Request(src, "fixtures/no_uv.obj", root / "out" / "fixtures" / "no_uv", labels,
+                  {"unwrap": {"resolution": 256}}, root, __version__, STAGES)  # fmt: skip
+    asset = plan_asset(req, digest_file)
+    cache = root / "cache"
+    before, kept = None, []
+    for i in range(len(labels)):
+        before = task.run_one(asset, i, cache, False, before)
+        assert not before["failed"], before
+        kept.append([(s.path, s.index) for s in task._scratch.values()])
+    scratch = kept[0][0][0]
+    assert kept == [[(scratch, 0)], [(scratch, 1)], [(scratch, 2)], []] and not scratch.exists()
+    done = task.assemble(asset, cache, root / "logs", before)
+    glb = root / "out" / "fixtures" / "no_uv" / "no_uv.glb"
+    assert not done.failed and glb.stat().st_size > 0
+    first = glb.read_bytes()
+    (cache / "entries" / asset.stages[3].key[:2] / f"{asset.stages[3].key}.json").unlink()
+    before = None
+    for i in range(len(labels)):  # 0..2 cached; export runs in a folder refilled from the cache
+        before = task.run_one(asset, i, cache, False, before)
+    assert [s.status for s in before["stages"]] == ["cached", "cached", "cached", "ran"]
+    task.assemble(asset, cache, root / "logs", before)
+    assert glb.read_bytes() == first and task._scratch == {}

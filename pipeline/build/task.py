@@ -1,5 +1,6 @@
 """Running an asset's stages where an executor put them: all of them in one process (the local
-pool), or one (asset, stage) at a time with ``assemble`` at the end (Dask). Either way every stage
+pool), or one (asset, stage) at a time with ``assemble`` at the end (Dask: in the scratch folder
+the asset's previous stage left on that worker, else one refilled from the cache). Either way every stage
 that ran is stored in the cache as it ends, and the output folder is replaced in one rename once the
 last stage is done, so a killed build leaves the previous output or the new one, never a mix."""
 
@@ -7,7 +8,9 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -33,14 +36,29 @@ class Done:
     failed: bool
     log: str  # the log file written
     usage: str | None = None  # a bad stage option: the build stops
+    validate: dict | None = None  # a failed validate stage's report (``read_validate``)
 
 
 class Failed(Exception):
-    def __init__(self, outcome: StageOutcome) -> None:
+    def __init__(self, outcome: StageOutcome, validate: dict | None = None) -> None:
         self.outcome = outcome
+        self.validate = validate
 
 
-def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]) -> StageOutcome:
+def read_validate(folder: Path) -> dict | None:
+    """The validate stage's report in an asset's output folder: {"report": validate.json,
+    "pictures": {name: PNG bytes}}, or None when there is none."""
+    try:
+        report = json.loads((folder / "validate.json").read_text())
+        pictures = {n: (folder / "validate" / f"{n}.png").read_bytes() for n in report.get("pictures", [])}  # fmt: skip
+    except (OSError, ValueError):
+        return None
+    return {"report": report, "pictures": pictures}
+
+
+def run_stage(
+    job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: list[str]
+) -> StageOutcome:
     """Runs one stage in ``folder`` and stores what it changed under its key; raises ``Failed``."""
     name = asset.source.name
     emit({"event": "start", "asset": name, "stage": job.label})
@@ -57,13 +75,14 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
     try:
         status, result = job.stage.run(call)
     except Exception as e:  # noqa: BLE001 - one asset's failure, of any kind, does not stop the build
-        error = str(e).replace(str(folder.root), str(asset.folder))  # the scratch folder's name means nothing
+        # the scratch folder's name means nothing: the output folder's is given
+        error = str(e).replace(str(folder.root), str(asset.folder))
         if not isinstance(e, SutureError):
             error = f"internal error: {type(e).__name__}: {error}"
         log += [f"{job.label}: FAILED: {error}", traceback.format_exc()]
         outcome = StageOutcome(job.label, "failed", round(time.perf_counter() - t0, 3), error=error)
         emit({"event": "failed", "asset": name, "stage": job.label})
-        raise Failed(outcome) from None
+        raise Failed(outcome, read_validate(folder.root) if job.stage.name == "validate" else None) from None  # fmt: skip
     entry = folder.diff(status, passthrough=job.stage.name == "ingest")
     folder.cache.put(job.key, entry)
     seconds = round(time.perf_counter() - t0, 3)
@@ -99,7 +118,7 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     cache = Cache(cache_dir)
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
-    failed = False
+    failed, validate = False, None
     try:
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
@@ -114,8 +133,10 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
             write_manifest(tmp, asset, folder)
     except Failed as f:
         outcomes.append(f.outcome)
-        failed = True
-    return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)))
+        failed, validate = True, f.validate
+        later = asset.stages[len(outcomes) :]
+        emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
+    return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
 
 
 def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
@@ -142,9 +163,51 @@ def write_log(logs: Path, asset: AssetJob, lines: list[str]) -> Path:
 # Dask: one task per (asset, stage), then one per asset putting its output in place.
 
 
-def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None) -> dict:
-    """Stage ``index`` of ``asset`` in a scratch folder rebuilt from the cache entries of the stages
-    before it (``before``: the previous stage's outcome, a failure stops here)."""
+class Scratch:
+    """A Dask worker's scratch folder of one asset, holding what its stages up to ``index`` wrote."""
+
+    def __init__(self, cache: Cache, asset: AssetJob) -> None:
+        self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
+        self.folder = Folder(self.path, cache, asset.source.textures)
+        self.index = -1
+
+    def remove(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+_scratch: dict[tuple, Scratch] = {}  # a worker's folders, by asset folder and stage keys
+_scratch_lock = threading.Lock()
+SCRATCH_KEPT = 8  # folders a worker keeps for the next stage of their asset
+
+
+def _take_scratch(asset: AssetJob, index: int, cache: Cache) -> Scratch:
+    """The folder of ``asset`` with stages 0..index-1 in it: the one this worker left after an
+    earlier stage of the asset (the next stage usually runs where its input is), brought up to
+    date from the cache, else a new one filled from the cache."""
+    with _scratch_lock:
+        s = _scratch.pop((str(asset.folder), tuple(j.key for j in asset.stages)), None)
+    if s is None or s.index >= index:
+        if s is not None:
+            s.remove()
+        s = Scratch(cache, asset)
+    for prev in asset.stages[s.index + 1 : index]:
+        s.folder.apply(cache.get(prev.key))
+    s.index = index - 1
+    return s
+
+
+def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
+    with _scratch_lock:
+        _scratch[(str(asset.folder), tuple(j.key for j in asset.stages))] = s
+        while len(_scratch) > SCRATCH_KEPT:
+            _scratch.pop(next(iter(_scratch))).remove()
+
+
+def run_one(
+    asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None
+) -> dict:
+    """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
+    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here)."""
     if before is not None and before["failed"]:
         return before
     cache = Cache(cache_dir)
@@ -153,14 +216,25 @@ def run_one(asset: AssetJob, index: int, cache_dir: Path, force: bool, before: d
     if not force and cache.has(job.key):
         return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
     log = list((before or {}).get("log", []))
-    with tempfile.TemporaryDirectory(prefix="suture-build-") as tmp:
-        folder = Folder(Path(tmp), cache, asset.source.textures)
-        for prev in asset.stages[:index]:
-            folder.apply(cache.get(prev.key))
-        try:
-            outcomes.append(run_stage(job, folder, asset, lambda e: None, log))
-        except Failed as f:
-            return {"failed": True, "stages": [*outcomes, f.outcome], "log": log}
+    s = _take_scratch(asset, index, cache)
+    try:
+        outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+    except Failed as f:
+        s.remove()
+        return {
+            "failed": True,
+            "stages": [*outcomes, f.outcome],
+            "log": log,
+            "validate": f.validate,
+        }
+    except BaseException:
+        s.remove()
+        raise
+    s.index = index
+    if index + 1 < len(asset.stages):
+        _keep_scratch(asset, s)
+    else:
+        s.remove()
     return {"failed": False, "stages": outcomes, "log": log}
 
 
@@ -174,4 +248,5 @@ def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
             for job in asset.stages:
                 folder.apply(cache.get(job.key))
             write_manifest(tmp, asset, folder)
-    return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)))
+    return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)),
+                validate=last.get("validate"))  # fmt: skip
