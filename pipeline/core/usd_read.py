@@ -24,9 +24,10 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
-from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, texture_infos
+from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR
 from suture.pipeline.core.weld import weld, weld_wide
 
 SLOTS = {
@@ -497,7 +498,7 @@ class StageReader:
                 )
                 self.texture_index[resolved] = len(self.asset.textures) - 1
             index[k] = self.texture_index[resolved]
-        return texture_infos(ext, index.get) if ext else None
+        return map_texture_infos(ext, reindexed(index.get)) if ext else None
 
     def _texture_name(self, written: str) -> str:
         """A file name for a texture, unique among the asset's."""

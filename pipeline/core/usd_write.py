@@ -9,6 +9,7 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
+from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.transforms import decompose
 
 SLOT_INPUT = {
@@ -265,28 +266,6 @@ def write_material(
 EXT_TEXTURES = "suture:gltfTextures"  # the files that passed-through extensions' textures name
 
 
-def texture_infos(value, fn):
-    """``value`` (extension JSON) with ``fn(index)`` as the index of every textureInfo in it (keys
-    ``texture`` and ``...Texture``); those ``fn`` gives None are left out."""
-    if isinstance(value, list):
-        return [texture_infos(v, fn) for v in value]
-    if not isinstance(value, dict):
-        return value
-    out = {}
-    for k, v in value.items():
-        if (
-            (k == "texture" or k.endswith("Texture"))
-            and isinstance(v, dict)
-            and isinstance(v.get("index"), int)
-        ):
-            i = fn(v["index"])
-            if i is not None:
-                out[k] = {**v, "index": i}
-            continue
-        out[k] = texture_infos(v, fn)
-    return out
-
-
 def write_extensions(prim: Usd.Prim, extensions: dict, texture_paths: list[str]) -> None:
     """Uninterpreted glTF extensions as JSON customData; the textures they name are listed in an
     asset-array attribute (so packaging and path resolution see them) and indexed into it."""
@@ -299,7 +278,9 @@ def write_extensions(prim: Usd.Prim, extensions: dict, texture_paths: list[str])
             files.append(texture_paths[i])
         return files.index(texture_paths[i])
 
-    prim.SetCustomDataByKey("suture:gltfExtensions", json_dumps(texture_infos(extensions, local)))
+    prim.SetCustomDataByKey(
+        "suture:gltfExtensions", json_dumps(map_texture_infos(extensions, reindexed(local)))
+    )
     if files:
         attr = prim.CreateAttribute(EXT_TEXTURES, Sdf.ValueTypeNames.AssetArray, custom=True)
         attr.Set(Sdf.AssetPathArray([Sdf.AssetPath(f) for f in files]))

@@ -13,6 +13,7 @@ from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.weld import weld_wide
 from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
@@ -221,29 +222,17 @@ class _Builder:
             if mat.extras:
                 out["extras"] = mat.extras
             if mat.extensions:
-                out["extensions"] = self._texture_infos(mat.extensions)
+                out["extensions"] = map_texture_infos(mat.extensions, self._texture_info)
                 self.extensions_used.update(mat.extensions)
             self.lists["materials"].append(out)
 
-    def _texture_infos(self, value):
-        if isinstance(value, list):
-            return [self._texture_infos(v) for v in value]
-        if not isinstance(value, dict):
-            return value
-        out = {}
-        for k, v in value.items():
-            if (
-                (k == "texture" or k.endswith("Texture"))
-                and isinstance(v, dict)
-                and isinstance(v.get("index"), int)
-            ):
-                if 0 <= v["index"] < len(self.asset.textures):
-                    info = {kk: vv for kk, vv in v.items() if kk != SAMPLER_KEY}
-                    info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
-                    out[k] = info
-                continue
-            out[k] = self._texture_infos(v)
-        return out
+    def _texture_info(self, v: dict) -> dict | None:
+        """A passed-through extension's textureInfo pointed at this document's texture."""
+        if not 0 <= v["index"] < len(self.asset.textures):
+            return None
+        info = {kk: vv for kk, vv in v.items() if kk != SAMPLER_KEY}
+        info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
+        return info
 
     def primitive(self, mesh: Mesh) -> dict:
         sets = self.material_sets(mesh.material) if mesh.material >= 0 else []
@@ -317,7 +306,7 @@ class _Builder:
         if mesh.morph_targets:
             prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
         if mesh.extensions:  # passed through from the source, textures remapped
-            prim["extensions"] = self._texture_infos(mesh.extensions)
+            prim["extensions"] = map_texture_infos(mesh.extensions, self._texture_info)
             self.extensions_used.update(mesh.extensions)
         if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
             ids = mesh.attributes["clusterId"]

@@ -26,6 +26,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.transforms import compose
 from suture.pipeline.core.weld import weld, weld_wide
 from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene
@@ -263,29 +264,18 @@ class _Reader:
         )
         return ref, _uv_transform(ext)
 
-    def _image_indices(self, value):
-        """Points textureInfo objects (keys ending in 'Texture') inside extensions at model textures."""
-        if isinstance(value, list):
-            return [self._image_indices(v) for v in value]
-        if not isinstance(value, dict):
-            return value
-        out = {}
-        for k, v in value.items():
-            if (
-                (k == "texture" or k.endswith("Texture"))
-                and isinstance(v, dict)
-                and isinstance(v.get("index"), int)
-            ):
-                textures = self.doc.get("textures", [])
-                src = self._source(v["index"]) if 0 <= v["index"] < len(textures) else None
-                if src in self.image_textures:
-                    out[k] = {**v, "index": self.image_textures[src]}
-                    s = textures[v["index"]].get("sampler")
-                    samplers = self.doc.get("samplers", [])
-                    if isinstance(s, int) and 0 <= s < len(samplers) and samplers[s]:
-                        out[k][SAMPLER_KEY] = dict(samplers[s])  # kept for the export
-                continue
-            out[k] = self._image_indices(v)
+    def _image_texture(self, v: dict) -> dict | None:
+        """An extension's textureInfo pointed at the model texture of its image (with its sampler,
+        kept for the export); None when the texture has no image."""
+        textures = self.doc.get("textures", [])
+        src = self._source(v["index"]) if 0 <= v["index"] < len(textures) else None
+        if src not in self.image_textures:
+            return None
+        out = {**v, "index": self.image_textures[src]}
+        s = textures[v["index"]].get("sampler")
+        samplers = self.doc.get("samplers", [])
+        if isinstance(s, int) and 0 <= s < len(samplers) and samplers[s]:
+            out[SAMPLER_KEY] = dict(samplers[s])
         return out
 
     def _materials(self) -> None:
@@ -306,7 +296,7 @@ class _Reader:
             unknown = {
                 k: v for k, v in (m.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
             }
-            mat.extensions = self._image_indices(unknown) or None
+            mat.extensions = map_texture_infos(unknown, self._image_texture) or None
             slots = {
                 "base_color": pbr.get("baseColorTexture"),
                 "metallic_roughness": pbr.get("metallicRoughnessTexture"),
@@ -551,14 +541,10 @@ class _Reader:
             and set(features) == {"featureIds"}
         ):
             del ext["EXT_mesh_features"]
-        return self._image_indices(ext) or None
+        return map_texture_infos(ext, self._image_texture) or None
 
-    def _curves(
-        self, prim: dict, name: str, what: str, zero_indices: int | None, skin: int
-    ) -> Curves | None:
-        """A point, line, line-loop or line-strip primitive, its vertices in drawing order."""
-        mode = prim["mode"]
-        attrs = prim["attributes"]
+    def _positions(self, attrs: dict, what: str) -> np.ndarray:
+        """A primitive's POSITION, checked to be finite VEC3."""
         if "POSITION" not in attrs:
             self.fail(f"{what}: no POSITION attribute")
         pos = self.accessor(attrs["POSITION"])
@@ -567,6 +553,15 @@ class _Reader:
         if not np.all(np.isfinite(pos)):
             bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
             self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
+        return pos
+
+    def _curves(
+        self, prim: dict, name: str, what: str, zero_indices: int | None, skin: int
+    ) -> Curves | None:
+        """A point, line, line-loop or line-strip primitive, its vertices in drawing order."""
+        mode = prim["mode"]
+        attrs = prim["attributes"]
+        pos = self._positions(attrs, what)
         nv = pos.shape[0]
         if zero_indices is not None:
             idx = np.zeros(zero_indices, dtype=np.int64)
@@ -618,14 +613,7 @@ class _Reader:
         if mode not in (4, 5, 6):
             self.fail(f"{what}: unknown primitive mode {mode!r}")
         attrs = prim["attributes"]
-        if "POSITION" not in attrs:
-            self.fail(f"{what}: no POSITION attribute")
-        pos = self.accessor(attrs["POSITION"])
-        if pos.shape[1] != 3:
-            self.fail(f"{what}: POSITION must be VEC3")
-        if not np.all(np.isfinite(pos)):
-            bad = int(np.nonzero(~np.all(np.isfinite(pos), axis=1))[0][0])
-            self.fail(f"{what}: POSITION has NaN/Inf values (first at vertex {bad})")
+        pos = self._positions(attrs, what)
         nv = pos.shape[0]
         if zero_indices is not None:
             idx = np.zeros(zero_indices, dtype=np.uint32)
