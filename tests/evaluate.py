@@ -22,37 +22,28 @@ def three_available() -> bool:
     return bool(shutil.which("node")) and (MODULES / "three").is_dir()
 
 
-def three_points(path: Path, clip: int, times: list[float]) -> tuple[list[dict], list[np.ndarray]]:
-    """(the clips three.js sees, world points at each time in seconds) of a glTF file."""
+def node_json(script: str, *args: str):
+    """The JSON that ``node ci/SCRIPT ARGS`` prints (with suture's npm modules)."""
     p = subprocess.run(
-        [
-            "node",
-            str(ROOT / "ci" / "gltf_eval.mjs"),
-            str(path),
-            str(clip),
-            *(repr(float(t)) for t in times),
-        ],
+        ["node", str(ROOT / "ci" / script), *args],
         capture_output=True,
         text=True,
         timeout=120,
         env={**os.environ, "SUTURE_NODE_MODULES": str(MODULES)},
     )
     assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
+    return json.loads(p.stdout)
+
+
+def three_points(path: Path, clip: int, times: list[float]) -> tuple[list[dict], list[np.ndarray]]:
+    """(the clips three.js sees, world points at each time in seconds) of a glTF file."""
+    out = node_json("gltf_eval.mjs", str(path), str(clip), *(repr(float(t)) for t in times))
     return out["clips"], [np.asarray(s, dtype=np.float64).reshape(-1, 3) for s in out["samples"]]
 
 
 def three_strokes(path: Path) -> list[tuple[str, np.ndarray]]:
     """(three.js object type, world points in drawing order) of a glTF file's points and lines."""
-    p = subprocess.run(
-        ["node", str(ROOT / "ci" / "gltf_eval.mjs"), str(path), "-1"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, "SUTURE_NODE_MODULES": str(MODULES)},
-    )
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)["strokes"]
+    out = node_json("gltf_eval.mjs", str(path), "-1")["strokes"]
     return [(s["kind"], np.asarray(s["points"], dtype=np.float64).reshape(-1, 3)) for s in out]
 
 

@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import struct
-import subprocess
 import zipfile
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from suture.pipeline.export.stage import ExportOptions, export_file
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.validate.stage import validate_asset
 
-from tests.evaluate import MODULES, ROOT, khronos
+from tests.evaluate import khronos, node_json, three_available
 
 BOX = "assimp/test/models/glTF2/BoxTextured-glTF"
 KTX = "gltf-transform"
@@ -35,19 +34,11 @@ BASIS = ["2d_etc1s", "2d_uastc", "test"]
 
 def _three_decode(path: Path) -> np.ndarray:
     """RGBA8 of a Basis KTX2 by three.js's Basis Universal transcoder (wasm, in node)."""
-    if not (shutil.which("node") and (MODULES / "three").is_dir()):
+    if not three_available():
         if os.environ.get("CI"):
             raise AssertionError("three (npm) is missing in CI; ci/setup installs it")
         pytest.skip("three (npm) is not installed; ci/setup installs it")
-    p = subprocess.run(
-        ["node", str(ROOT / "ci" / "ktx2_decode.mjs"), str(path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, "SUTURE_NODE_MODULES": str(MODULES)},
-    )
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
+    out = node_json("ktx2_decode.mjs", str(path))
     rgba = np.frombuffer(base64.b64decode(out["rgba"]), np.uint8)
     return rgba.reshape(out["height"], out["width"], 4)
 
