@@ -145,7 +145,7 @@ def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int,
             return
         say(f"wrote {out}/reference.png, irender.png, error.png, mask.png, compare.json")
         say(
-            f"PSNR {rep.psnr} dB, mean FLIP {rep.mean_flip} (worst 16x16 tile {rep.worst_tile_flip}), {rep.passes} passes, evaluated {rep.evaluated_fraction:.1%}, speedup {rep.speedup}x"
+            f"{rep.psnr_text}, mean FLIP {rep.mean_flip} (worst 16x16 tile {rep.worst_tile_flip}), {rep.passes} passes, evaluated {rep.evaluated_fraction:.1%}, speedup {rep.speedup}x"
         )
         return
     with progress_for("render") as progress:

@@ -147,7 +147,7 @@ def run_demo(
     step(
         "render",
         f"reference vs I-Render ({rep.passes} passes, {rep.evaluated_fraction:.1%} evaluated): "
-        f"speedup {rep.speedup}x, PSNR {rep.psnr} dB, mean FLIP {rep.mean_flip} -> {out_dir / 'render'}",
+        f"speedup {rep.speedup}x, {rep.psnr_text}, mean FLIP {rep.mean_flip} -> {out_dir / 'render'}",
     )
     step("cage", f"influence map (b as displayColor) -> {influence_asset(asset_dir).layer}")
     composed = ingest.load(asset_dir)

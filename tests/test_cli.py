@@ -183,6 +183,10 @@ def test_demo(tmp_path, run):
     assert r.code == 0, r.err
     for line in ("ingest ", "unwrap ", "inspect ", "validate ok", "export "):
         assert line in r.out
+    (render,) = [line for line in r.out.splitlines() if line.startswith("render ")]
+    psnr = json.loads((out / "render" / "compare.json").read_text())["psnr"]
+    assert ("identical images" if psnr is None else f"PSNR {psnr} dB") in render
+    assert "None" not in render
     assert (out / "scene.glb").is_file() and (out / "scene.usdz").is_file()
     assert (out / "asset" / "uv.usdc").is_file() and (
         out / "asset" / "textures" / "capsule_field.png"

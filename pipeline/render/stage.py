@@ -132,6 +132,11 @@ class CompareResult(Result):
     rays: dict
     irender: dict  # I-Render's stats
 
+    @property
+    def psnr_text(self) -> str:
+        """The PSNR as a report line shows it ("identical" when the images are)."""
+        return "identical images" if self.psnr is None else f"PSNR {self.psnr} dB"
+
 
 def load(
     asset_path: Path, time_code: float | None
