@@ -71,6 +71,55 @@ inline void rotate_tangent(const double *m, double *o) {
   o[1] = 0.5 * (m[2] * x + m[3] * y + 1);
 }
 
+// The sewing triangle holding pixel point (px, py) among the lists of cell `cell` (Algorithm 1's
+// search; `bit`: the quarter of the cell the point lies in), given the nearest listed seam instance
+// (near_pair, near_side) at distance `near`: round 0 the nearest pair's shared triangles, round 1 (off
+// the seam; on it, the twin chart's point must read the same triangle) the other shared triangles of
+// its chart, round 2 the non-shared triangles. Sets hit (shared triangle) or ns_hit (non-shared), the
+// barycentrics hb and way (1 or 2); leaves them when no triangle holds the point.
+void find(const SewingView &s, size_t cell, int bit, double px, double py, double near, int32_t near_pair,
+          int32_t near_side, int32_t &hit, int32_t &hit_side, int32_t &ns_hit, double *hb, uint8_t &way) {
+  if (!((s.quadrants[cell] >> bit) & 1)) return;  // no listed triangle reaches the point's quarter
+  const int32_t count = s.cell_count[cell];
+  const int32_t *e = s.entries + s.cell_start[cell];
+  int32_t near_chart = near_pair >= 0 ? s.pair_chart[size_t(near_pair) * 2 + size_t(near_side)] : -1;
+  for (int round = 0; round < 3 && hit < 0 && ns_hit < 0; ++round) {
+    if (round == 1 && near <= 1e-7) continue;
+    for (int32_t k = 0; k < count && hit < 0 && ns_hit < 0; ++k) {
+      if (e[k] < 0) continue;
+      int32_t t = e[k] >> 1, side = e[k] & 1;
+      const double *P;
+      if (t >= s.T) {
+        if (round != 2) continue;
+        P = s.ns_pos + size_t(t - s.T) * 6;
+      } else {
+        bool nearest = s.pair[t] == near_pair && side == near_side;
+        if (round == 2 || (round == 0) != nearest ||
+            (round == 1 && s.pair_chart[size_t(s.pair[t]) * 2 + size_t(side)] != near_chart))
+          continue;
+        P = s.pos + (size_t(t) * 2 + size_t(side)) * 6;
+      }
+      double ax = P[0], ay = P[1], bx = P[2], by = P[3], cx = P[4], cy = P[5];
+      double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+      if (std::fabs(det) < 1e-300) continue;
+      double b0 = ((by - cy) * (px - cx) + (cx - bx) * (py - cy)) / det;
+      double b1 = ((cy - ay) * (px - cx) + (ax - cx) * (py - cy)) / det;
+      double b2 = 1.0 - b0 - b1;
+      // within 1e-7 pixels of the triangle: a tolerance in distance, not in barycentrics,
+      // so a sliver's long edge (a seam edge beside a texel centre on it) still holds its points
+      const double reach = -1e-7 / std::fabs(det);
+      if (b0 >= reach * std::hypot(bx - cx, by - cy) && b1 >= reach * std::hypot(ax - cx, ay - cy) &&
+          b2 >= reach * std::hypot(ax - bx, ay - by)) {
+        if (t >= s.T)
+          ns_hit = t - int32_t(s.T), way = 2;
+        else
+          hit = t, hit_side = side, way = 1;
+        hb[0] = b0, hb[1] = b1, hb[2] = b2;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
@@ -91,7 +140,6 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
           listed = true;
           double px = x + 0.5, py = y + 0.5;
           int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
-          bool search = (s.quadrants[cell] >> bit) & 1;
           const int32_t *e = s.entries + s.cell_start[cell];
           // The nearest seam instance among the listed triangles' decides (ties: the lower pair): both
           // sides of a seam pick the same pair, so they read the same triangle.
@@ -107,42 +155,24 @@ void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingVie
           }
           int32_t hit = -1, hit_side = near_side, ns_hit = -1;
           double hb[3] = {0, 0, 0};
-          // 0: the nearest pair's shared triangles; 1: the other shared triangles of its chart, for a
-          // point off the seam (on it, the twin chart's point must read the same triangle); 2: the
-          // non-shared triangles
-          int32_t near_chart = near_pair >= 0 ? s.pair_chart[size_t(near_pair) * 2 + size_t(near_side)] : -1;
-          for (int round = 0; search && round < 3 && hit < 0 && ns_hit < 0; ++round) {
-            if (round == 1 && near <= 1e-7) continue;
-            for (int32_t k = 0; k < count && hit < 0 && ns_hit < 0; ++k) {
-              if (e[k] < 0) continue;
-              int32_t t = e[k] >> 1, side = e[k] & 1;
-              const double *P;
-              if (t >= s.T) {
-                if (round != 2) continue;
-                P = s.ns_pos + size_t(t - s.T) * 6;
-              } else {
-                bool nearest = s.pair[t] == near_pair && side == near_side;
-                if (round == 2 || (round == 0) != nearest ||
-                    (round == 1 && s.pair_chart[size_t(s.pair[t]) * 2 + size_t(side)] != near_chart))
-                  continue;
-                P = s.pos + (size_t(t) * 2 + size_t(side)) * 6;
-              }
-              double ax = P[0], ay = P[1], bx = P[2], by = P[3], cx = P[4], cy = P[5];
-              double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
-              if (std::fabs(det) < 1e-300) continue;
-              double b0 = ((by - cy) * (px - cx) + (cx - bx) * (py - cy)) / det;
-              double b1 = ((cy - ay) * (px - cx) + (ax - cx) * (py - cy)) / det;
-              double b2 = 1.0 - b0 - b1;
-              // within 1e-7 pixels of the triangle: a tolerance in distance, not in barycentrics,
-              // so a sliver's long edge (a seam edge beside a texel centre on it) still holds its points
-              const double reach = -1e-7 / std::fabs(det);
-              if (b0 >= reach * std::hypot(bx - cx, by - cy) && b1 >= reach * std::hypot(ax - cx, ay - cy) &&
-                  b2 >= reach * std::hypot(ax - bx, ay - by)) {
-                if (t >= s.T)
-                  ns_hit = t - int32_t(s.T), way = 2;
-                else
-                  hit = t, hit_side = side, way = 1;
-                hb[0] = b0, hb[1] = b1, hb[2] = b2;
+          find(s, cell, bit, px, py, near, near_pair, near_side, hit, hit_side, ns_hit, hb, way);
+          if (hit < 0 && ns_hit < 0 && near_pair >= 0 && near <= s.band) {
+            // No triangle holds the point: one just off a chart's corner, outside the gap triangles
+            // there (a float32 uv on the seam lands there as often as not). The triangles at the nearest
+            // point of the nearest seam instance hold its value: the limit of the values inside the
+            // chart, and the same as the twin chart's at that seam point.
+            const double *g = s.segment + (size_t(near_pair) * 2 + size_t(near_side)) * 4;
+            double dx = g[2] - g[0], dy = g[3] - g[1], l2 = dx * dx + dy * dy;
+            double t = l2 > 0 ? ((px - g[0]) * dx + (py - g[1]) * dy) / l2 : 0.0;
+            t = t < 0 ? 0 : (t > 1 ? 1 : t);
+            double qx = g[0] + t * dx, qy = g[1] + t * dy;
+            double qi = std::floor(qx - 0.5), qj = std::floor(qy - 0.5);
+            if (qi >= -1 && qi <= w - 1 && qj >= -1 && qj <= h - 1) {
+              size_t qcell = size_t(qj + 1) * size_t(w + 1) + size_t(qi + 1);
+              int qbit = 2 * int(qy - 0.5 - qj >= 0.5) + int(qx - 0.5 - qi >= 0.5);
+              if (s.cell_count[qcell] > 0) {
+                find(s, qcell, qbit, qx, qy, 0.0, near_pair, near_side, hit, hit_side, ns_hit, hb, way);
+                if (hit >= 0 || ns_hit >= 0) way = 5;
               }
             }
           }

@@ -1,7 +1,8 @@
 // Sewing the Seams' sampler (thesis Algorithm 1): bilinear inside charts, barycentric on sewing
 // triangles in cells that reach outside a chart (the nearest seam pair's shared triangles, off the seam
-// then the other shared triangles of its chart, then the non-shared ones), the mean of both seam
-// instances' bilinear values where no triangle holds the point.
+// then the other shared triangles of its chart, then the non-shared ones); where no triangle holds a
+// point near a seam, the triangles at the seam point nearest it, else the mean of both seam instances'
+// bilinear values.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -37,8 +38,9 @@ struct SewingView {
 // tex: (h, w, c) float32 rows from the top; wrap: 0 repeat, 1 clamp, 2 mirror; uv: (n, 2) st (v up).
 // tangent: the texture holds tangent-space vectors (xy in 2 v - 1): values fetched across a seam are
 // rotated into the sampled chart's frame. how (n, or null): how each point was filtered: 0 bilinear,
-// 1 shared triangles, 2 non-shared, 3 the mean of both instances, 4 bilinear in a
-// listed cell (no triangle, farther than band from a seam).
+// 1 shared triangles, 2 non-shared, 3 the mean of both instances, 4 bilinear in a listed cell (no
+// triangle, farther than band from a seam), 5 the triangles at the nearest point of the nearest seam
+// instance (within band of it, no triangle holds the point itself: just off a chart's corner).
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
                 size_t n, float *out, bool tangent, int threads, uint8_t *how = nullptr);
 

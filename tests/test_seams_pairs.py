@@ -287,3 +287,61 @@ def test_seams_bake_keeps_chart_texels(fixtures, tmp_path, run):
         np.abs(baked[border] - cmap.texture[border]).mean() > 0.05
     )  # the black gutter got content
     assert run("seams", "bake", fixtures / "torus.glb", "-o", out).code == 2  # exists, no --force
+
+
+def _off_seam_worst(cmap, tex, delta: float) -> tuple[float, np.ndarray]:
+    """(the largest difference, as a fraction of the value range, between the map at a seam sample
+    point moved ``delta`` pixels off its seam instance, either way, and the map at its twin point on the
+    other instance; the filters of the moved points)."""
+    from suture.pipeline.seams.texels import sample_points
+
+    w, h = cmap.width, cmap.height
+    pr = cmap.pairs
+    p0, p1, edge = sample_points(pr, w, h)
+    value_range = float(tex.max() - tex.min())
+    worst, how = 0.0, []
+    for here, twin, a, b in ((p0, p1, pr.a0, pr.b0), (p1, p0, pr.a1, pr.b1)):
+        d = (b - a)[edge] * [w, h]
+        normal = np.stack([-d[:, 1], d[:, 0]], 1) / np.linalg.norm(d, axis=1)[:, None]
+        ref = cmap.sample(twin, tex).astype(np.float64)
+        for sign in (1.0, -1.0):
+            moved = here + sign * delta * normal / [w, h]
+            worst = max(worst, float(np.abs(cmap.sample(moved, tex) - ref).max()) / value_range)
+            how.append(cmap.filters(moved))
+    return worst, np.concatenate(how)
+
+
+def test_points_just_off_a_seam_end_read_the_seam_value(fixtures):
+    """A point a hair off a seam, outside its chart next to a seam vertex, lies in no sewing triangle
+    (the gap triangles stop at the chart's border): the sampler reads the triangles at its nearest seam
+    point, so it agrees with the twin point across the seam (it used to take the mean of both
+    instances' bilinear values there, up to 78/255 away on CesiumMan)."""
+    for name in ("torus.glb", "capsule/capsule.gltf"):
+        asset = ingest.load(fixtures / name)
+        from suture.pipeline.seams.sewing import ContinuityMap
+
+        tex = _texture(asset, asset.meshes[0])
+        cmap = ContinuityMap(asset.meshes[0], tex.shape[1], tex.shape[0])
+        worst, how = _off_seam_worst(cmap, tex, 1e-7)
+        assert worst <= 1e-5, (name, worst)
+        assert (how == 5).sum() > 400 and not (how == 3).any(), (name, np.bincount(how))
+
+
+def test_points_just_off_cesiumman_seams_read_the_seam_value(corpus):
+    """On CesiumMan, 1e-7 px off every seam sample point (both sides, both ways) is within 1e-5 of the
+    range of its twin (6.2e-6: the steepest gap triangles change by 60x the range per pixel), and the
+    float32 roundings of the seam points (what the viewer's GPU gets, good to 6e-5 px) within 1/255
+    (0.38/255; 77.8/255 while such points took the mean fallback)."""
+    from suture.pipeline.seams.sewing import ContinuityMap
+    from suture.pipeline.seams.texels import sample_points
+
+    asset = ingest.load(corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb")
+    tex = _texture(asset, asset.meshes[0])
+    cmap = ContinuityMap(asset.meshes[0], tex.shape[1], tex.shape[0])
+    worst, how = _off_seam_worst(cmap, tex, 1e-7)
+    assert worst <= 1e-5 and (how == 5).sum() > 1000 and not (how == 3).any(), worst
+    p0, p1, _ = sample_points(cmap.pairs, cmap.width, cmap.height)
+    assert len(p0) == 21_221
+    f32 = [p.astype(np.float32).astype(np.float64) for p in (p0, p1)]
+    d = np.abs(cmap.sample(f32[0], tex) - cmap.sample(f32[1], tex).astype(np.float64)).max(axis=1)
+    assert d.max() < 1 / 255 and not (cmap.filters(np.vstack(f32)) == 3).any(), d.max() * 255

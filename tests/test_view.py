@@ -207,8 +207,9 @@ def test_gpu_continuity_map_equals_the_cpu_sampler(torus, browser):
         f"{(err >= 1e-3).sum()} of {len(uv)} points differ; worst {err.max():.4f} at uv {uv[worst]} "
         f"(filter {cmap.filters(uv[worst : worst + 1])[0]})"
     )
-    # every branch of the sampler was exercised
-    assert set(np.unique(cmap.filters(uv))) >= {0, 1, 2, 3}
+    # every branch of the sampler was exercised (but the mean fallback: the torus has no gap the
+    # non-shared triangulation could not fill; points just off its charts' corners read their seam point)
+    assert set(np.unique(cmap.filters(uv))) >= {0, 1, 2, 5}
     # plain bilinear is the same function as the CPU's outside listed cells, and differs near seams
     plain = np.array(
         browser.execute_script("return window.suture.sampleUV(0, arguments[0], 'plain');", gpu_uv)

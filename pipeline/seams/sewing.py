@@ -4,8 +4,11 @@ chart: the nearest seam pair's shared triangles, then the non-shared triangulati
 in the native core), built from the asset or loaded from the sidecar files ``seams build`` writes
 (``pipeline.seams.sidecar``).
 
-Where no sewing triangle holds a point near a seam (a gap the non-shared triangulation could not
-fill), the sampler returns the mean of both seam instances' values, each a bilinear lookup over its
+Where no sewing triangle holds a point near a seam, the sampler reads the triangles at the nearest
+point of the nearest seam instance: a point just off a chart's corner (the gap triangles there stop at
+the chart's border; a float32 uv on a seam lands outside as often as inside) takes the value of the seam
+point beside it, which the twin chart shares. Where none holds that point either (a gap the non-shared
+triangulation could not fill), it returns the mean of both seam instances' values, each a bilinear lookup over its
 own chart's texels only (no gutter is read); the mean is the same seen from either side, so the
 filter stays continuous across the seam there too.
 """
@@ -278,8 +281,10 @@ class ContinuityMap:
     def filters(self, uv: np.ndarray) -> np.ndarray:
         """(N,) uint8: how ``sample`` filters each point: 0 bilinear, 1 the shared triangulation of its
         nearest seam pair (or, off the seam, another of its chart's), 2 the non-shared triangulation, 3 the mean of both seam instances (no sewing
-        triangle holds the point), 4 bilinear in a cell that lists seams (no triangle holds the point
-        and no seam is within the fallback's reach)."""
+        triangle holds the point or its nearest seam point), 4 bilinear in a cell that lists seams (no
+        triangle holds the point and no seam is within the fallback's reach), 5 the sewing triangles at
+        the point of the nearest seam instance nearest it (none holds the point itself: just off a
+        chart's corner, outside the gap triangles there)."""
         tex = np.zeros((self.height, self.width, 1), np.float32)
         uv = np.ascontiguousarray(into_unit(np.asarray(uv, float).reshape(-1, 2), self.wrap))
         return _native.sew_sample(tex, 0, 0, self._native_table, uv, explain=True)[1]

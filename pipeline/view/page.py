@@ -216,7 +216,7 @@ html, body {{ margin: 0; height: 100%; background: #292b30; color: #ddd; font: 1
 <label>overlay <select id="overlay">
 <option value="none">none</option>
 <option value="clusters">cluster ids</option>
-<option value="filter">sampler path (green shared, blue non-shared, red mean, yellow listed)</option>
+<option value="filter">sampler path (green shared, blue non-shared, purple nearest seam point, red mean, yellow listed)</option>
 <option value="error">cross-seam error of the filter (heat, full scale 32/255)</option>
 <option value="influence">cage influence b (red T, blue J)</option>
 <option value="colors">vertex colours</option>

@@ -2,8 +2,8 @@
 // (native/sewing.cpp, sew_sample) over the textures of schemas/continuity_map_gpu.md. Bilinear inside
 // charts; in cells that list sewing triangles, the barycentric blend of the triangle holding the point
 // (the nearest seam pair's shared triangles, off the seam then its chart's other shared triangles, then
-// the non-shared ones); near a seam where no triangle holds the point, the mean of both seam
-// instances' bilinear values over their own charts' texels.
+// the non-shared ones); near a seam where no triangle holds the point, the triangles at the seam point
+// nearest it, else the mean of both seam instances' bilinear values over their own charts' texels.
 precision highp float;
 precision highp int;
 precision highp sampler2D;
@@ -132,28 +132,14 @@ bool sewSeamPoint(vec2 uv, float reach, out vec2 quv, out vec2 tuv) {
   return true;
 }
 
-// The filtered value at uv (st, v up); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
-// of both instances, 4 bilinear in a listed cell (numbered as the CPU sampler's explain output).
-vec4 sewSample(vec2 uv, out int way) {
-  way = 0;
-  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
-  float fi = floor(x), fj = floor(y);
-  if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return sewBilinear(uv);
-  ivec4 cell = texelFetch(sewCells, ivec2(int(fi) + 1, int(fj) + 1), 0);
-  int start = cell.x, count = cell.y;
-  if (count <= 0) return sewBilinear(uv);
-  way = 4;
-  vec2 p = vec2(x + 0.5, y + 0.5);
-  int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
-  bool search = ((cell.z >> bit) & 1) != 0;
-  // the nearest seam instance among the listed ones decides (ties: the lower pair)
-  float near;
-  int nearPair, nearSide;
-  sewNearest(start, count, p, near, nearPair, nearSide);
-  int hit = -1, nsHit = -1;
-  vec3 hb = vec3(0.0);
+// The sewing triangle holding p (pixels) among the `count` entries from `start` of its cell, given the
+// nearest listed seam instance (nearPair, nearSide) at distance `near` (Algorithm 1's search: the
+// nearest pair's shared triangles, off the seam its chart's other shared triangles, then the non-shared
+// ones); sets hit or nsHit, the barycentrics and way (1 or 2), else leaves them.
+void sewFind(int start, int count, vec2 p, float near, int nearPair, int nearSide, inout int hit, inout int nsHit,
+             inout vec3 hb, inout int way) {
   int nearChart = nearPair >= 0 ? sewInstChart(2 * nearPair + nearSide) : -1;
-  for (int round = 0; search && round < 3 && hit < 0 && nsHit < 0; ++round) {
+  for (int round = 0; round < 3 && hit < 0 && nsHit < 0; ++round) {
     if (round == 1 && near <= sewTolerance()) continue;  // on the seam
     for (int k = 0; k < count && hit < 0 && nsHit < 0; ++k) {
       int e = texelFetch(sewEntries, sewAt(start + k), 0).r;
@@ -186,6 +172,47 @@ vec4 sewSample(vec2 uv, out int way) {
           way = 1;
         }
         hb = vec3(b0, b1, b2);
+      }
+    }
+  }
+}
+
+// The filtered value at uv (st, v up); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
+// of both instances, 4 bilinear in a listed cell, 5 the triangles at the nearest seam point (numbered as
+// the CPU sampler's explain output).
+vec4 sewSample(vec2 uv, out int way) {
+  way = 0;
+  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  float fi = floor(x), fj = floor(y);
+  if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return sewBilinear(uv);
+  ivec4 cell = texelFetch(sewCells, ivec2(int(fi) + 1, int(fj) + 1), 0);
+  int start = cell.x, count = cell.y;
+  if (count <= 0) return sewBilinear(uv);
+  way = 4;
+  vec2 p = vec2(x + 0.5, y + 0.5);
+  int bit = 2 * int(y - fj >= 0.5) + int(x - fi >= 0.5);
+  bool search = ((cell.z >> bit) & 1) != 0;
+  // the nearest seam instance among the listed ones decides (ties: the lower pair)
+  float near;
+  int nearPair, nearSide;
+  sewNearest(start, count, p, near, nearPair, nearSide);
+  int hit = -1, nsHit = -1;
+  vec3 hb = vec3(0.0);
+  if (search) sewFind(start, count, p, near, nearPair, nearSide, hit, nsHit, hb, way);
+  if (hit < 0 && nsHit < 0 && nearPair >= 0 && near <= sewBand) {
+    // no triangle holds the point (just off a chart's corner): the triangles at the nearest point of
+    // the nearest seam instance, the limit of the chart's values there and the twin chart's value
+    vec4 s = texelFetch(sewInstances, sewAt(3 * (2 * nearPair + nearSide)), 0);
+    vec2 d = s.zw - s.xy;
+    float l2 = dot(d, d);
+    vec2 q = s.xy + (l2 > 0.0 ? clamp(dot(p - s.xy, d) / l2, 0.0, 1.0) : 0.0) * d;
+    float qi = floor(q.x - 0.5), qj = floor(q.y - 0.5);
+    if (qi >= -1.0 && qi <= float(sewSize.x - 1) && qj >= -1.0 && qj <= float(sewSize.y - 1)) {
+      ivec4 qc = texelFetch(sewCells, ivec2(int(qi) + 1, int(qj) + 1), 0);
+      int qbit = 2 * int(q.y - 0.5 - qj >= 0.5) + int(q.x - 0.5 - qi >= 0.5);
+      if (qc.y > 0 && ((qc.z >> qbit) & 1) != 0) {
+        sewFind(qc.x, qc.y, q, 0.0, nearPair, nearSide, hit, nsHit, hb, way);
+        if (hit >= 0 || nsHit >= 0) way = 5;
       }
     }
   }

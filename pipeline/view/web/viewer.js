@@ -156,7 +156,7 @@ void main() {
   else if (overlay == 2) {
     int w2;
     if (hasMap) sewSample(vUv, w2); else w2 = 0;
-    c.rgb = w2 == 0 ? c.rgb * 0.35 : (w2 == 1 ? vec3(0.1, 0.8, 0.2) : (w2 == 2 ? vec3(0.2, 0.4, 1.0) : (w2 == 3 ? vec3(1.0, 0.3, 0.1) : vec3(0.9, 0.9, 0.2))));
+    c.rgb = w2 == 0 ? c.rgb * 0.35 : (w2 == 1 ? vec3(0.1, 0.8, 0.2) : (w2 == 2 ? vec3(0.2, 0.4, 1.0) : (w2 == 3 ? vec3(1.0, 0.3, 0.1) : (w2 == 5 ? vec3(0.7, 0.3, 0.9) : vec3(0.9, 0.9, 0.2)))));
   } else if (overlay == 3) {
     // the cross-seam error of the current filter: within the sampler's band of a seam, the difference
     // between the value at the nearest seam point and at its twin on the other chart (black: none;
