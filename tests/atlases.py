@@ -3,7 +3,8 @@ into thousands of square charts, each packed rotated and scaled into its own til
 smooth 3D field baked on them, so every chart edge is a seam and plain bilinear breaks at every one.
 
 Some charts can be mirrored (their UVs reflected: their seams join a chart to a mirror twin, 3.7),
-smaller than a texel, or shifted one period out of the unit square (read through texture wrapping).
+smaller than a texel, or shifted one period out of the unit square (read through texture wrapping);
+the second half of the charts can share the first half's texels as mirror twins or duplicates.
 """
 
 from __future__ import annotations
@@ -28,6 +29,13 @@ class AtlasSpec:
     wrapped: tuple[int, ...] = ()  # charts moved one period to the right (u > 1)
     wrap: str = "repeat"  # how wrapped charts are moved: repeat shifts them, mirror reflects them
     # into u 1..2 (where a mirror sampler reads them back at their tile)
+    # charts sharing texels (3.7): the charts of the second half of the torus (in its long direction)
+    # are "mirror" twins of the first half's (block k of the second half mirrors the first half's block
+    # from its end, as mirrored halves of a model do) or "copy" duplicates (block k repeats block k),
+    # on the same texels, their UVs shifted by ``twin_shift`` periods in u (mirror twins unshifted: the
+    # two charts meeting where the halves meet fold into one)
+    twins: str | None = None
+    twin_shift: int = 0
     seed: int = 0
     extra: dict = field(default_factory=dict, compare=False)
 
@@ -36,6 +44,7 @@ def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
     """The mesh (UV set ``st``) and its (size, size, 3) uint8 texture."""
     rng = np.random.default_rng(spec.seed)
     nb_u = max(2, int(round(np.sqrt(spec.charts * 1.6))))
+    nb_u += nb_u % 2 if spec.twins else 0
     nb_v = max(2, int(round(spec.charts / nb_u)))
     q = spec.quads
     nu, nv = nb_u * q, nb_v * q
@@ -53,11 +62,16 @@ def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
         return (u % nu) * nv + (v % nv)
 
     quad = np.stack([vid(iu, iv), vid(iu + 1, iv), vid(iu + 1, iv + 1), vid(iu, iv + 1)], 1)
-    tris = np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]]).astype(np.int32)
+    # each quad's two triangles: split along its diagonal 0-2, or 1-3 in the mirror twins' half (so
+    # a twin's triangles are its original's, mirrored)
+    other = (iu >= nu // 2) & (spec.twins == "mirror")
+    tri_a = np.where(other[:, None], [0, 1, 3], [0, 1, 2])
+    tri_b = np.where(other[:, None], [1, 2, 3], [0, 2, 3])
+    rows = np.arange(len(quad))[:, None]
+    tris = np.concatenate([quad[rows, tri_a], quad[rows, tri_b]]).astype(np.int32)
     # corner offsets (du, dv) of each triangle's corners within its quad
     off = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
-    corner_off = np.concatenate([np.repeat(off[None, [0, 1, 2]], len(quad), 0),
-                                 np.repeat(off[None, [0, 2, 3]], len(quad), 0)])  # fmt: skip
+    corner_off = np.concatenate([off[tri_a], off[tri_b]])
     qu, qv = np.concatenate([iu, iu]), np.concatenate([iv, iv])
     chart = (qu // q) * nb_v + (qv // q)  # per triangle
     n_charts = nb_u * nb_v
@@ -79,7 +93,21 @@ def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
     k = chart[:, None]
     st = np.stack([c[k] * lx - s[k] * ly, s[k] * lx + c[k] * ly], -1) * scale[k, None]
     st += centre[chart][:, None, :]
-    home = st.copy()  # where the texels are
+    if spec.twins:  # nb_u is even: block bu mirrors block nb_u - 1 - bu, or copies bu - nb_u / 2
+        bu, bv = chart // nb_v, chart % nb_v
+        twin = bu >= nb_u // 2
+        mirror = spec.twins == "mirror"
+        src = ((nb_u - 1 - bu if mirror else bu - nb_u // 2) * nb_v + bv)[twin]
+        k = src[:, None]  # the original chart, at the (mirrored) grid position
+        lx, ly = (-1.0 if mirror else 1.0) * local[twin, :, 0] * flip[k], local[twin, :, 1]
+        st[twin] = np.stack([c[k] * lx - s[k] * ly, s[k] * lx + c[k] * ly], -1) * scale[k, None]
+        st[twin] += centre[src][:, None, :]
+        # on a grid of 2^-20 (exact in float32 up to u 8): shifted a period, a copy stays exact
+        st = np.round(st * 2.0**20) / 2.0**20
+        st[twin, :, 0] += spec.twin_shift
+    # where the texels are: the twins' texels are the first half's (its field is baked there)
+    baked = chart // nb_v < nb_u // 2 if spec.twins else np.ones(len(st), bool)
+    home = st.copy()
     moved = np.isin(chart, spec.wrapped)
     st[moved, :, 0] = (2.0 - st[moved, :, 0]) if spec.wrap == "mirror" else st[moved, :, 0] + 1.0
     # one UV value per (chart, grid vertex)
@@ -87,7 +115,7 @@ def grid_atlas(spec: AtlasSpec) -> tuple[Mesh, np.ndarray]:
     _, first, inverse = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
     uv = Indexed(st.reshape(-1, 2)[first].astype(np.float64), inverse.astype(np.int32))
     mesh = Mesh(name="atlas", points=points, triangles=tris, uv_sets={"st": uv})
-    return mesh, _bake(points, tris, home, spec.size)
+    return mesh, _bake(points, tris[baked], home[baked], spec.size)
 
 
 def _bake(points: np.ndarray, tris: np.ndarray, st: np.ndarray, size: int) -> np.ndarray:

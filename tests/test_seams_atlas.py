@@ -247,3 +247,46 @@ def test_charts_relying_on_wrapping_are_sewn_where_the_sampler_reads_them(wrap, 
     assert (plain > 0.05).mean() > 0.9
     m = json.loads(run("seams", "measure", a, "--json").out)["meshes"][0]
     assert m["continuity_map"]["max"] <= 255e-5 and m["plain_bilinear"]["rms"] > 10
+
+
+@pytest.mark.parametrize(
+    ("twins", "shift", "first"),
+    [("mirror", 0, "charts 30 on 18, 31 on 19"), ("mirror", 1, "charts 30 on 24, 31 on 25"),
+     ("copy", 1, "charts 30 on 0, 31 on 1")],
+)  # fmt: skip
+def test_charts_sharing_texels_as_mirror_twins_or_copies_are_sewn(
+    twins, shift, first, tmp_path, run
+):
+    """3.7 without --mirror-fix: the second half's charts are mirror twins (or duplicates) of the
+    first half's on the same texels, on the same UVs (where the halves meet, mirror twins fold into
+    one chart) or a period over (read through repeat wrapping; then the seams where the halves meet
+    join a chart to its mirror twin). Each copy is sewn as the chart it copies: every seam, found
+    independently by welding positions and sampled at the mesh's own UVs, is continuous; none is left
+    out; the bake keeps every chart texel."""
+    from suture.pipeline import ingest
+
+    spec = AtlasSpec(charts=64, size=256, gutter=4.0, twins=twins, twin_shift=shift)
+    export.save(atlas_asset(spec), tmp_path / "t.glb")
+    a = tmp_path / "t"
+    assert run("ingest", tmp_path / "t.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--json")
+    assert r.code == 0, r.err
+    (rep,) = json.loads(r.out)["maps"]
+    assert len(rep["overlapping_charts"]) >= 18  # the charts do share texels
+    copies = [w for w in rep["warnings"] if "share texture space as exact copies" in w]
+    assert len(copies) == 1 and copies[0].startswith(first), rep["warnings"]
+    assert not any("left out" in w or "no texel centre" in w for w in rep["warnings"])
+    mesh = ingest.load(a).meshes[0]
+    welded = welded_seams(mesh)
+    cmap = seams.ContinuityMap.load(a)
+    assert len(welded[0]) >= 300 and len(cmap.pairs) < len(welded[0])  # the copies' seams sewn once
+    if shift:  # where the halves meet: seams between a chart and its twin, a period apart
+        assert (np.abs(welded[0][:, 0] - welded[2][:, 0]) > 0.5).sum() >= 24
+    assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+    plain = worst_seam(lambda uv: bilinear(cmap.texture, uv, cmap.wrap), welded, 256, 256)
+    assert (plain > 0.05).mean() >= 0.9  # the rest: mirror twins' seams read on one texel line
+    m = json.loads(run("seams", "measure", a, "--json").out)["meshes"][0]
+    assert m["continuity_map"]["max"] <= 255e-5 and m["plain_bilinear"]["rms"] > 10
+    assert run("seams", "bake", a, "-o", tmp_path / "baked.png").code == 0
+    baked = read_image(tmp_path / "baked.png")
+    assert np.array_equal(baked[cmap.inside], cmap.texture[cmap.inside])

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from suture.pipeline.core.model import Indexed, Mesh
 from suture.pipeline.core.topology import chart_ids
+from suture.pipeline.seams.overlap import overlap_groups
 
 PAD = 4  # texels around a relocated chart
 
@@ -25,29 +26,11 @@ class BijectiveAtlas:
     moved: list[int]  # relocated chart ids
 
 
-def _groups(pairs: list[tuple[int, int]]) -> dict[int, int]:
-    """Chart -> smallest chart id of its overlap group (union-find)."""
-    parent: dict[int, int] = {}
-
-    def find(x: int) -> int:
-        parent.setdefault(x, x)
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for a, b in pairs:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    return {c: find(c) for c in parent}
-
-
 def bijective_atlas(mesh: Mesh, uv_set: str, texture: np.ndarray, overlaps: dict) -> BijectiveAtlas:
     """The re-laid-out atlas for the overlapping charts in ``overlaps`` ({(a, b): n})."""
     h, w = texture.shape[:2]
     _, labels = chart_ids(mesh, mesh.uv_sets[uv_set])
-    root = _groups(list(overlaps))
+    root = overlap_groups(list(overlaps))
     moved = sorted(c for c, r in root.items() if c != r)
     st = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
     px = np.stack([st[..., 0] * w, (1.0 - st[..., 1]) * h], -1)  # pixels, y down

@@ -1,11 +1,17 @@
 """Non-bijective atlases (thesis 3.7): charts that share texture space, as mirrored halves of a model
-often do. Texel content there belongs to two places on the surface, so seams touching those charts
+often do. Texel content there belongs to two places on the surface. Where a chart is an exact copy of
+another in UV (a mirror twin, or a duplicate) and every seam of the copies lies on a seam of the
+originals leading to the same twin (the seams of mirrored halves do), the copies are sewn as the
+original chart: its texels and seams serve both places (``shared_texels``). Other overlapping charts
 cannot be sewn; they are found here and left out of the continuity map with a warning."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from suture.pipeline.core.arrays import ranges
+from suture.pipeline.core.model import Mesh
 
 
 def _tri_overlap(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
@@ -69,3 +75,78 @@ def overlapping_charts(
         k2 = (int(min(x, y)), int(max(x, y)))
         out[k2] = out.get(k2, 0) + 1
     return dict(sorted(out.items()))
+
+
+def overlap_groups(pairs) -> dict[int, int]:
+    """Chart -> smallest chart id of its group of overlapping charts (union-find over ``pairs``)."""
+    parent: dict[int, int] = {}
+
+    def find(x: int) -> int:
+        parent.setdefault(x, x)
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in pairs:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    return {c: find(c) for c in parent}
+
+
+def _shape(ids: np.ndarray) -> np.ndarray:
+    """A chart's triangles as rows of their corners' place ids (``pairs.snap``; (n, 3)), each row
+    sorted, then the rows sorted: the same for a copy in any order or orientation."""
+    q = np.sort(ids, axis=1)
+    return q[np.lexsort(q.T[::-1])]
+
+
+@dataclass(frozen=True)
+class SharedTexels:
+    """How the charts that share texture space are sewn: ``labels`` per face, each copy's faces under
+    its original chart's id; ``twins`` {copy: original}; ``left_out``: the charts of the groups that
+    cannot be sewn (not exact copies, or a copy's seam lying on another's that leads elsewhere)."""
+
+    labels: np.ndarray
+    twins: dict
+    left_out: frozenset
+
+
+def shared_texels(
+    mesh: Mesh, uv_set: str, labels: np.ndarray, overlaps: dict, texel: float
+) -> SharedTexels:
+    """``SharedTexels`` of the overlapping charts ``overlaps`` ({(a, b): n}, ``overlapping_charts``);
+    ``texel``: one texel in UV units (copies agree within a thousandth of one)."""
+    if not overlaps:
+        return SharedTexels(labels, {}, frozenset())
+    from suture.pipeline.seams.pairs import coincident, seam_pairs, snap  # pairs uses no overlap
+
+    tol = 1e-3 * texel
+    t = mesh.uv_sets[uv_set].corners().reshape(-1, 3, 2)
+    root = overlap_groups(list(overlaps))
+    groups: dict[int, list[int]] = {}
+    for c, r in sorted(root.items()):
+        groups.setdefault(r, []).append(c)
+    faces = np.flatnonzero(np.isin(labels, list(root)))
+    place = np.full((len(t), 3), -1, np.int64)
+    place[faces] = snap(t[faces], tol).reshape(-1, 3)
+    twins = {}
+    for r, members in groups.items():
+        base = _shape(place[labels == r])
+        copies = [c for c in members if c != r]
+        if all(np.array_equal(_shape(place[labels == c]), base) for c in copies):
+            twins.update({c: r for c in copies})
+    sewn = labels
+    for _ in range(len(groups) + 1):  # drop the groups whose copies' seams clash, until none do
+        lut = np.arange(int(labels.max()) + 1)
+        for c, r in twins.items():
+            lut[c] = r
+        sewn = lut[labels]
+        _, _, clash = coincident(seam_pairs(mesh, uv_set), sewn, tol)
+        bad = {r for r in set(twins.values()) if r in clash}
+        if not bad:
+            break
+        twins = {c: r for c, r in twins.items() if r not in bad}
+    left_out = frozenset(c for c in root if c not in twins and c not in set(twins.values()))
+    return SharedTexels(sewn.astype(labels.dtype), twins, left_out)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from suture import _native
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.core.topology import edges, seam_mask
 
@@ -128,3 +129,93 @@ def seam_pairs(mesh: Mesh, uv_set: str = "st") -> SeamPairs:
         vertices=np.stack([va, vb], 1),
         mirrored=orient[f0] != orient[f1],
     )
+
+
+def snap(points: np.ndarray, tol: float) -> np.ndarray:
+    """(N,) int64: one id per cluster of points joined by distances up to ``tol`` (the same id for
+    the same place, whatever rounding the points went through), numbered by their first point."""
+    from scipy.spatial import cKDTree  # deferred: only for atlases with shared texels
+
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    close = cKDTree(pts).query_pairs(tol, output_type="ndarray").astype(np.int64)
+    _, ids = _native.components(len(pts), close[:, 0], close[:, 1])
+    return np.asarray(ids, np.int64)
+
+
+def _instance_keys(pairs: SeamPairs, labels: np.ndarray, tol: float):
+    """Per side, each pair's instance as an integer key row (chart, then its endpoints' ``snap``
+    ids, the lower first) and whether that order is b before a."""
+    n = len(pairs)
+    ids = snap(np.concatenate([pairs.a0, pairs.b0, pairs.a1, pairs.b1]), tol).reshape(4, n)
+    out = []
+    for f, ia, ib in ((pairs.f0, ids[0], ids[1]), (pairs.f1, ids[2], ids[3])):
+        flip = ia > ib
+        out.append(
+            (
+                np.column_stack(
+                    [labels[f].astype(np.int64), np.minimum(ia, ib), np.maximum(ia, ib)]
+                ),
+                flip,
+            )
+        )
+    return out
+
+
+def _lex_less(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a < b, lexicographically."""
+    diff = a != b
+    first = np.argmax(diff, axis=1)
+    rows = np.arange(len(a))
+    return diff.any(axis=1) & (a[rows, first] < b[rows, first])
+
+
+def coincident(pairs: SeamPairs, labels: np.ndarray, tol: float):
+    """Seam pairs that lie on one another in UV (both instances' ends within ``tol``, the same charts
+    by ``labels`` per face, the same mirroring): the seams of mirrored or duplicated halves that share
+    their texels (3.7). Returns (rep, aligned, clash): the first pair each one repeats (itself for the
+    first of its kind); each pair's 3D vertices in the order that matches its repeats'; the charts of
+    instances that lie on another pair's instance but lead to a different twin (their texels would
+    have to sew two seams at once)."""
+    n = len(pairs)
+    if not n:
+        return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), set()
+    (k0, f0), (k1, f1) = _instance_keys(pairs, labels, tol)
+    low_is_1 = _lex_less(k1, k0)
+    lo = np.where(low_is_1[:, None], k1, k0)
+    hi = np.where(low_is_1[:, None], k0, k1)
+    key = np.column_stack([lo, hi, pairs.mirrored.astype(np.int64)])
+    _, first, which = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    which = which.reshape(-1)
+    rep = first[which]
+    flip = np.where(low_is_1, f1, f0)  # the lower instance's endpoints, in its sorted order
+    v = pairs.vertices.astype(np.int64)
+    aligned = np.where(flip[:, None], v[:, ::-1], v)
+    # an instance that lies where another pair's does but belongs to a different pair key: a clash
+    inst = np.concatenate([k0, k1])
+    owner = np.concatenate([which, which])
+    ik, iwhich = np.unique(inst, axis=0, return_inverse=True)
+    iwhich = iwhich.reshape(-1)
+    both = np.unique(np.column_stack([iwhich, owner]), axis=0)
+    many = np.flatnonzero(np.bincount(both[:, 0], minlength=len(ik)) > 1)
+    return rep, aligned, {int(c) for c in ik[many, 0]}
+
+
+def distinct(pairs: SeamPairs, labels: np.ndarray, tol: float) -> SeamPairs:
+    """The pairs less those lying on an earlier one (``coincident``), the 3D vertices of the repeats
+    merged into the kept pairs' (the lowest id of the vertices they align with), so a chart border
+    walked along kept pairs meets the same vertex ids whichever copy each seam came from."""
+    rep, aligned, _ = coincident(pairs, labels, tol)
+    dup = np.flatnonzero(rep != np.arange(len(pairs)))
+    if not len(dup):
+        return pairs
+    # union-find over vertices, joined where a repeat aligns with its kept pair
+    n_v = int(pairs.vertices.max()) + 1
+    count, comp = _native.components(n_v, aligned[dup].reshape(-1), aligned[rep[dup]].reshape(-1))
+    low = np.full(int(count), n_v, np.int64)
+    np.minimum.at(low, comp, np.arange(n_v))
+    keep = rep == np.arange(len(pairs))
+    return SeamPairs(
+        a0=pairs.a0[keep], b0=pairs.b0[keep], a1=pairs.a1[keep], b1=pairs.b1[keep],
+        f0=pairs.f0[keep], f1=pairs.f1[keep], vertices=low[comp][pairs.vertices[keep]],
+        mirrored=pairs.mirrored[keep],
+    )  # fmt: skip

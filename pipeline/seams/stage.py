@@ -25,7 +25,8 @@ from suture.pipeline.core.usd_write import write_uv_set
 from suture.pipeline.seams.bake import ChartEdits, bake_solved_edits
 from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
-from suture.pipeline.seams.overlap import overlapping_charts
+from suture.pipeline.seams.overlap import overlapping_charts, shared_texels
+from suture.pipeline.seams.pairs import distinct, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap, textured_mesh
 from suture.pipeline.seams.sidecar import VERSION, sidecar_names, source_hashes, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
@@ -252,9 +253,14 @@ def _build_map(
     n_charts, labels, m, wrapped = charts[key]  # charts out of 0..1 placed where the sampler reads
     outside = wrapped.outside
     overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
-    excluded = frozenset([c for pair in overlaps for c in pair] + list(outside))
+    # mirror twins and duplicates are sewn as their original charts; other overlaps are left out
+    shared = shared_texels(m, uv_set, labels, overlaps, 1.0 / max(lw, lh))
+    excluded = frozenset(list(shared.left_out) + list(outside))
     phase(0, "sewing table")
-    table = build_table(m, lw, lh, uv_set, excluded, labels)
+    sewn = None  # the twins' seams lie on their originals': sewn once
+    if shared.twins:
+        sewn = distinct(seam_pairs(m, uv_set), shared.labels, 1e-3 / max(lw, lh))
+    table = build_table(m, lw, lh, uv_set, excluded, shared.labels, sewn)
     phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
     meta = {"resolution": [lw, lh], "mesh": plan.members[0] if plan.members else m.path or m.name,
@@ -266,8 +272,17 @@ def _build_map(
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
     covered = np.unique(table.chart[table.chart >= 0])
-    empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside))
-    warnings = _map_warnings(empty, outside, overlaps, int(table.pairs.mirrored.sum()), lw, lh)
+    empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside) - set(shared.twins))
+    left_out = {k: n for k, n in overlaps.items() if k[0] in shared.left_out}
+    warnings = _map_warnings(empty, outside, left_out, int(table.pairs.mirrored.sum()), lw, lh)
+    if shared.twins and plan.level == 0:
+        listed = ", ".join(f"{c} on {r}" for c, r in sorted(shared.twins.items())[:20])
+        more = len(shared.twins) - 20
+        warnings.append(
+            f"chart{'s' if len(shared.twins) > 1 else ''} {listed}{f' and {more} more' if more > 0 else ''} "
+            "share texture space as exact copies (mirror twins or duplicates, 3.7): sewn as the "
+            "charts they copy, whose texels and seams serve both"
+        )
     if wrapped.moved and plan.level == 0:
         listed = ", ".join(map(str, sorted(wrapped.moved)[:20]))
         more = len(wrapped.moved) - 20

@@ -232,10 +232,12 @@ def build_table(
     uv_set: str = "st",
     exclude: frozenset[int] = frozenset(),
     labels: np.ndarray | None = None,
+    pairs: SeamPairs | None = None,
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
-    seams touching the charts in ``exclude`` get no sewing triangles."""
-    pairs = seam_pairs(mesh, uv_set)
+    seams touching the charts in ``exclude`` get no sewing triangles; ``pairs``: the seam pairs to
+    sew, when not all of the mesh's (``pairs.distinct``: mirror twins' seams once)."""
+    pairs = seam_pairs(mesh, uv_set) if pairs is None else pairs
     uv = mesh.uv_sets[uv_set]
     st = uv.corners().reshape(-1, 3, 2)
     xy = np.stack([st[..., 0] * width, (1.0 - st[..., 1]) * height], -1)
