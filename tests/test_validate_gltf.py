@@ -1,5 +1,6 @@
 """The gltf rules carry the Khronos glTF validator's report: for every glTF/GLB of the corpus, the
-findings' codes and counts equal the validator's own report run directly on the file."""
+findings' codes and counts equal the validator's own report run directly on the file; and every file
+the validator finds no error in, suture reads (gltf/import)."""
 
 from __future__ import annotations
 
@@ -50,8 +51,8 @@ def test_gltf_findings_equal_the_validators_report(corpus):
     files = [corpus / r[0] for r in rows if r[2] in ("gltf", "glb") and (corpus / r[0]).is_file()]
     assert len(files) > 20
     direct = _direct(files)
-    result = validate_paths(files, ValidateOptions(select=("gltf/khronos",), jobs=2))
-    compared = 0
+    result = validate_paths(files, ValidateOptions(select=("gltf/khronos", "gltf/import"), jobs=2))
+    compared = imported = 0
     for f, a in zip(files, result.assets, strict=True):
         want = direct[str(f)]
         if "failure" in want:  # not a glTF at all, for the validator too: unreadable, exit 3
@@ -64,5 +65,10 @@ def test_gltf_findings_equal_the_validators_report(corpus):
         ), f
         assert sum(x.severity == "error" for x in got) == want["errors"], f
         assert sum(x.severity == "warning" for x in got) == want["warnings"], f
+        if want["errors"] == 0:  # valid glTF (no meshes, points and lines included) imports
+            assert [
+                x.message for x in a.findings if x.rule == "gltf/import" and x.severity == "error"
+            ] == [], f
+            imported += 1
         compared += 1
-    assert compared > 20
+    assert compared > 20 and imported > 20

@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.images import read_image, write_image
 from suture.pipeline.ingest import ReadOptions
 from suture.pipeline.ingest.stage import ingest_file
@@ -151,6 +152,61 @@ def test_gltf_rules(fixtures, tmp_path):
     p = tmp_path / "nan_uv.usda"  # the GLB suture exports of it carries the NaN
     usd_mesh(p, uvs=[(0, 0), (1, 0), (np.nan, 1), (0, 1)])
     assert "ACCESSOR_INVALID_FLOAT" in codes(p, "gltf/export")
+
+
+def _gltf(path, primitives, nodes=()):
+    """A glTF of 4 points (POSITION only) drawn by ``primitives`` (mode, indices) of one mesh, or
+    with no mesh at all when there are none."""
+    import base64
+    import json
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    blob = pos.tobytes()
+    views = [{"buffer": 0, "byteLength": 48, "target": 34962}]
+    accessors = [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+                  "min": [0, 0, 0], "max": [1, 1, 0]}]  # fmt: skip
+    prims = []
+    for mode, idx in primitives:
+        view = {"buffer": 0, "byteOffset": len(blob), "byteLength": 2 * len(idx), "target": 34963}
+        blob += np.array(idx, np.uint16).tobytes() + b"\0" * (2 * len(idx) % 4)
+        views.append(view)
+        accessors.append({"bufferView": len(views) - 1, "componentType": 5123, "count": len(idx),
+                          "type": "SCALAR"})  # fmt: skip
+        prims.append({"attributes": {"POSITION": 0}, "indices": len(accessors) - 1, "mode": mode})
+    doc = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "scene": 0,
+           "nodes": [{"name": "N", **({"mesh": 0} if prims else {})}, *nodes]}  # fmt: skip
+    if prims:
+        uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+        doc |= {"buffers": [{"byteLength": len(blob), "uri": uri}], "bufferViews": views,
+                "accessors": accessors, "meshes": [{"primitives": prims}]}  # fmt: skip
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_gltf_without_meshes_and_with_points_and_lines(tmp_path):
+    """Valid glTF that suture reads: one with no mesh at all is an info (not an import error), one
+    of points and lines imports them (UsdGeomPoints and BasisCurves) and every rule is silent."""
+    from suture.pipeline import ingest
+
+    empty = _gltf(tmp_path / "empty.gltf", [])
+    with pytest.raises(InputError, match="no meshes in file"):
+        ingest.load(empty)  # ingest still refuses to make an asset of nothing
+    r = validate_asset(empty)
+    assert r.readable and r.errors == 0 and r.warnings == 0, r.findings
+    assert [
+        (f.rule, f.code, f.severity, f.location) for f in r.findings if f.rule == "gltf/import"
+    ] == [("gltf/import", "no-meshes", "info", "/")]
+    strokes = _gltf(
+        tmp_path / "strokes.gltf", [(0, [0, 1, 2, 3]), (1, [0, 1, 1, 2]), (3, [0, 1, 2, 3])]
+    )
+    assert [(c.mode, len(c.points)) for c in ingest.load(strokes).curves] == [
+        (0, 4),
+        (1, 4),
+        (3, 4),
+    ]
+    r = validate_asset(strokes)
+    assert r.readable and "gltf/import" in r.rules and "gltf/khronos" in r.rules
+    assert [(f.rule, f.code, f.message) for f in r.findings] == []
 
 
 def test_geometry_rules(tmp_path):

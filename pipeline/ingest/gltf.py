@@ -158,7 +158,7 @@ class _Reader:
         a.animations = gltf_scene.read_animations(
             self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
         )
-        if not a.meshes and not a.curves:
+        if not a.meshes and not a.curves and not self.options.allow_empty:
             self.fail("no meshes in file")
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
         unknown = {

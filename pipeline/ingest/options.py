@@ -15,6 +15,7 @@ class ReadOptions:
     allow_missing: bool = False  # a missing texture or layer: a warning, its path kept
     fps: float = 30.0  # USD timeCodesPerSecond of an animated glTF; CUBICSPLINE keys sampled at it
     include_purposes: tuple[str, ...] = ()  # USD purposes read besides default/render: proxy, guide
+    allow_empty: bool = False  # a glTF without meshes reads as an asset with none (validate)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.fps, int | float) and 0 < self.fps <= 1000):

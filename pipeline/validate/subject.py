@@ -4,6 +4,7 @@ rules leave for the report's pictures."""
 from __future__ import annotations
 
 import tempfile
+from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
 from typing import Protocol
@@ -74,7 +75,10 @@ class Subject:
                 return read_stage(
                     self.stage, self.file, None, read.allow_external, read.allow_missing
                 )
-            return ingest.load(self.file, self.options.read)
+            # a glTF without meshes is valid glTF: gltf/import reports it, the other rules see none
+            return ingest.load(
+                self.file, replace(self.options.read, allow_empty=self.kind == "gltf")
+            )
         except InputError as e:
             self.asset_problem = e.problem
             return None

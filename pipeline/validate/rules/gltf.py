@@ -44,6 +44,13 @@ def export_report(s):
     return issues(s.exported_gltf_report, "in the exported GLB: ")
 
 
-@rule("gltf/import", "error", "suture reads the file into its asset model", ("gltf",))
+@rule("gltf/import", "error",
+      "suture reads the file into its asset model (one without meshes or curves: an info)",
+      ("gltf",))  # fmt: skip
 def import_(s):
-    return [] if s.asset is not None else [Issue(f"suture cannot read it: {s.asset_problem}")]
+    if s.asset is None:
+        return [Issue(f"suture cannot read it: {s.asset_problem}")]
+    if not s.asset.meshes and not s.asset.curves:
+        return [Issue("no meshes, points or lines: nothing for suture to ingest", "/",
+                      "no-meshes", "info")]  # fmt: skip
+    return []
