@@ -262,12 +262,16 @@ def growth(mesh) -> None:
           + f"; bytes per texel of side {out[0][1] / out[0][0]:.0f}, {out[1][1] / out[1][0]:.0f}, {out[2][1] / out[2][0]:.0f}")  # fmt: skip
 
 
-def _run_measured(args: list[str], stdout: Path | None = None) -> tuple[float, float, int]:
-    """(wall seconds, peak RSS in GB, exit status) of one command in its own process (its standard
-    output into ``stdout`` when given)."""
+def _run_measured(
+    args: list[str], stdout: Path | None = None
+) -> tuple[float, float, int, float, float]:
+    """(wall seconds, peak RSS in GB, exit status, CPU seconds (user + system), the 1-minute load
+    average when it started) of one command in its own process (its standard output into
+    ``stdout`` when given)."""
     import os
     import subprocess
 
+    load = os.getloadavg()[0]
     t = time.perf_counter()
     out = open(stdout, "wb") if stdout is not None else subprocess.DEVNULL  # noqa: SIM115
     p = subprocess.Popen(args, stdout=out, stderr=subprocess.PIPE)
@@ -280,7 +284,8 @@ def _run_measured(args: list[str], stdout: Path | None = None) -> tuple[float, f
     code = os.waitstatus_to_exitcode(status)
     if code:
         print(f"    {' '.join(args[1:4])} failed ({code}): {err.splitlines()[-1] if err else ''}")
-    return secs, usage.ru_maxrss / 1e6, code  # ru_maxrss is in KB on Linux
+    cpu = usage.ru_utime + usage.ru_stime
+    return secs, usage.ru_maxrss / 1e6, code, cpu, load  # ru_maxrss is in KB on Linux
 
 
 def production(charts: int, size: int) -> None:
@@ -307,7 +312,7 @@ def production(charts: int, size: int) -> None:
         base = [str(exe), "-c", "import sys, suture.pipeline; from suture.pipeline import ingest; "
                 "from suture.pipeline.core.images import read_texture; "
                 "a = ingest.load(sys.argv[1]); read_texture(a.textures[0])", str(folder)]  # fmt: skip
-        b_s, b_gb, _ = _run_measured(base)
+        b_s, b_gb, _, b_cpu, b_load = _run_measured(base)
         report = Path(d) / "measure.json"
         rows = [
             ("build", _run_measured([*suture_cli, "seams", "build", str(folder), "--quiet"])),
@@ -316,11 +321,11 @@ def production(charts: int, size: int) -> None:
         ]  # fmt: skip
         measured = json.loads(report.read_text())["meshes"][0] if report.stat().st_size else None
     print(f"production atlas: {charts} charts, {tris} triangles, {size}x{size} (generated in {gen:.1f} s); "
-          f"baseline (load the asset, decode the texture) {b_s:.2f} s, {b_gb:.2f} GB")  # fmt: skip
-    for name, (secs, gb, _) in rows:
-        print(
-            f"    seams {name:8s} {secs:7.2f} s ({secs / b_s:5.1f}x baseline)  peak RSS {gb:5.2f} GB"
-        )
+          f"baseline (load the asset, decode the texture) {b_s:.2f} s, CPU {b_cpu:.2f} s, {b_gb:.2f} GB, "
+          f"load average {b_load:.1f}")  # fmt: skip
+    for name, (secs, gb, _, cpu, load) in rows:
+        print(f"    seams {name:8s} {secs:7.2f} s ({secs / b_s:5.1f}x baseline)  CPU {cpu:7.2f} s  "
+              f"peak RSS {gb:5.2f} GB  load average {load:4.1f}")  # fmt: skip
     if measured is not None:  # the cross-seam difference (0-255) seams measure reported
         print("    cross-seam " + ", ".join(
             f"{k} RMS {measured[k]['rms']:.4f} max {measured[k]['max']:.2f}"
