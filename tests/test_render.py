@@ -509,7 +509,7 @@ def _checker_plane(tmp_path, n: int):
 
 
 def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
-    """A pyramid first rasterizes every textured look's charts (about 3.75 ray-equivalents a texel):
+    """A pyramid first rasterizes every textured look's charts (about 0.3 ray-equivalents a texel):
     pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
     on a small render keeps the reference, which never builds it."""
     from suture.pipeline.render.irender import (
@@ -531,12 +531,12 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     predicted = {int(k): v for k, v in control["predicted_rays"].items()}
     assert decide(predicted) == small.stats["passes"]
     (tmp_path / "large").mkdir()
-    large = run(_checker_plane(tmp_path / "large", 1024), RenderOptions(mode="irender", **opts))
+    large = run(_checker_plane(tmp_path / "large", 2048), RenderOptions(mode="irender", **opts))
     assert large.stats["passes"] == 1 and "cheap" in large.stats["pass_control"]["reason"]
     assert "chart_check" not in large.scene.__dict__  # the reference never builds it
     reference = large.stats["pass_control"]["predicted_rays"]["1"]
     assert MARGIN * reference >= pyramid_floor(257, 257)  # without the fixed cost it would explore
-    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 1024 * 1024)
+    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 2048 * 2048)
 
 
 def test_several_views_share_one_load_and_each_gets_its_file(clustered, tmp_path):

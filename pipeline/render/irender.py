@@ -31,7 +31,9 @@ EVAL_OVERHEAD = (
 )  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
 REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
-CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
+# building the chart check, per texel of the textured looks (once): 0.012-0.015 us of CPU a texel (the
+# native rasterizer) against about 0.045 us a reference ray-equivalent, measured on 256² to 2048² textures
+CHART_TEXEL = 0.3
 UV_TRIANGLE = 7.0  # a textured triangle's UV map for the geometry check (0.28 us, once)
 # Each interpolated sample casts its own primary ray (see pyramid), FIRST_HIT ray-equivalents per pyramid
 # sample (3 in 4 are new)

@@ -95,7 +95,7 @@ class RenderScene:
     @cached_property
     def chart_check(self) -> tuple:
         """(cluster chart, chart maps, look offsets, widths, heights), see ``charts_of``; built when an
-        I-Render pass first interpolates (rasterizing every textured look's charts costs about 3.75
+        I-Render pass first interpolates (rasterizing every textured look's charts costs about 0.3
         ray-equivalents a texel, which the reference never pays)."""
         if self.chart_inputs is None:
             return charts_of_nothing()
