@@ -151,7 +151,8 @@ void bind_render(nb::module_ &m) {
       [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, size_t normal,
          bool force, In<int32_t> cluster_chart, In<int32_t> chart_map, In<int64_t> look_off,
          In<int32_t> look_w, In<int32_t> look_h, size_t uv, double min_cos, double max_slope, size_t pos,
-         size_t facet, std::optional<In<float, nb::shape<-1, 8>>> uv_jacobian, double max_texels) {
+         size_t facet, std::optional<In<float, nb::shape<-1, 8>>> uv_jacobian, double max_texels, size_t ao,
+         double max_contrast) {
         size_t width = f.shape(1);
         require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m &&
                     (width == 0 || normal + 3 <= width),
@@ -186,6 +187,11 @@ void bind_render(nb::module_ &m) {
             geom.uv = uv;
             geom.max_texels = float(max_texels);
           }
+          if (max_contrast >= 0.0) {
+            require(ao + 2 <= width, "upsample: AO and shadow columns out of range");
+            geom.ao = ao;
+            geom.max_contrast = float(max_contrast);
+          }
         }
         size_t total = (2 * n - 1) * (2 * m - 1);
         std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
@@ -202,7 +208,7 @@ void bind_render(nb::module_ &m) {
       },
       "f"_a, "key"_a, "n"_a, "m"_a, "normal"_a, "force"_a, "cluster_chart"_a, "chart_map"_a, "look_off"_a,
       "look_w"_a, "look_h"_a, "uv"_a = 0, "min_cos"_a = -2.0, "max_slope"_a = 1.0, "pos"_a = 0, "facet"_a = 0,
-      "uv_jacobian"_a = nb::none(), "max_texels"_a = 0.5,
+      "uv_jacobian"_a = nb::none(), "max_texels"_a = 0.5, "ao"_a = 0, "max_contrast"_a = -1.0,
       "One I-Render pass from an (n, m) level: (floats, keys, kinds 0 reused / 1 interpolated / 2 to "
       "evaluate); an interpolated UV off its cluster's chart (chart maps per look) is evaluated, and so is a "
       "sample whose hit neighbours' normals differ by more than acos(min_cos) or lie off each other's "
@@ -210,7 +216,9 @@ void bind_render(nb::module_ &m) {
       "column facet; min_cos -2: no geometry check); with uv_jacobian ((T, 8) per triangle: its UV map's "
       "2 x 3 derivative and texture size, see RenderScene.uv_jacobian) and keys naming triangles + 1, "
       "neighbours on different triangles whose UVs differ from what either map predicts by more than "
-      "max_texels texels are evaluated between.");
+      "max_texels texels are evaluated between; with max_contrast >= 0, so are hit neighbours whose lighting "
+      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2), AO at column ao and the shadow ratio next to it, differs by more "
+      "than max_contrast.");
 
   // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
   using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;

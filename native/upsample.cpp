@@ -42,7 +42,13 @@ bool uv_predicted(const GeomCheck &g, int32_t t, const float *d, const float *du
   return ex * ex + ey * ey <= g.max_texels * g.max_texels;
 }
 
+// The lighting a sample's AO and shadow ratio give, as the display shows it (see GeomCheck::max_contrast).
+float lighting(const GeomCheck &g, const float *f) {
+  return std::pow(std::max(0.0f, 0.3f * f[g.ao] + 0.9f * (1.0f - f[g.ao + 1])), 1.0f / 2.2f);
+}
+
 bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb) {
+  if (g.max_contrast >= 0.0f && !(std::fabs(lighting(g, a) - lighting(g, b)) <= g.max_contrast)) return false;
   const float *na = a + g.normal, *nb = b + g.normal;
   float dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
   if (!(dn >= g.min_cos)) return false;

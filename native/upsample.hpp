@@ -40,6 +40,13 @@ struct GeomCheck {
   const float *uv_jacobian = nullptr;
   size_t n_tris = 0, uv = 0;
   float max_texels = 0.0f;
+  // With max_contrast >= 0 (and the columns there): hit neighbours whose lighting differs by more than
+  // max_contrast after display gamma are evaluated between: L = (0.3 AO + 0.9 (1 - shadow))^(1/2.2), AO at
+  // column ao and the shadow ratio at ao + 1 (the shading's weights with the key light's cosine at 1). A
+  // groove's wall, a contact shadow or a penumbra changes faster than the grid, and the same difference
+  // shows more in the dark.
+  size_t ao = 0;
+  float max_contrast = -1.0f;
 };
 
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,

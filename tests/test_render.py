@@ -468,6 +468,29 @@ def test_creases_and_cracks_inside_a_cluster_are_not_smoothed(tmp_path):
         assert ir.stats["evaluated_fraction"] < 0.1  # the flat parts still interpolate
 
 
+def test_lighting_changing_faster_than_the_grid_is_evaluated(tmp_path, monkeypatch):
+    """At 513² the crack's walls are many samples wide and pass every geometric test, but their ambient
+    occlusion darkens towards the groove's floor faster than coarse passes sample it: interpolated, the
+    worst 16 x 16 tile's FLIP is 0.12; comparing the neighbours' lighting (LIGHTING_CONTRAST) evaluates
+    those walls and keeps it under 0.1 with a few percent more samples."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    a = _relief_asset(tmp_path)
+    o = dict(width=513, height=513, view="front", fov=35, shadow_samples=16, ao_samples=16)
+    ref = run(a, RenderOptions(**o))
+    for passes in (4, 5):
+        with_check = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        with monkeypatch.context() as m:
+            m.setattr(irender, "LIGHTING_CONTRAST", -1.0)  # off
+            without = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        worst = metrics(ref.image, with_check.image)["worst_tile_flip"]
+        assert metrics(ref.image, without.image)["worst_tile_flip"] > 0.11, passes
+        assert worst <= 0.1, (passes, worst)
+        more = with_check.stats["evaluated_fraction"] - without.stats["evaluated_fraction"]
+        assert 0 < more < 0.01 and with_check.stats["evaluated_fraction"] < 0.06, passes
+
+
 def test_pass_control_runs_passes_only_when_its_prediction_is_a_gain():
     from suture.pipeline.render.irender import MARGIN, decide
 

@@ -347,10 +347,11 @@ def thesis_criteria_only():
     the interpolated samples' own primary rays."""
     from suture.pipeline.render import irender
 
-    names = ("CREASE_DEGREES", "SLOPE_DEGREES", "UV_TEXELS", "FIRST_HIT_CHECK")
+    names = ("CREASE_DEGREES", "SLOPE_DEGREES", "UV_TEXELS", "FIRST_HIT_CHECK", "LIGHTING_CONTRAST")
     saved = [getattr(irender, k) for k in names]
-    # every normal, chord and UV passes, and interpolated samples cast no primary ray of their own
-    for k, v in zip(names, (180.0, 90.0, 1e30, False), strict=True):
+    # every normal, chord, UV and lighting difference passes, and interpolated samples cast no primary ray
+    # of their own
+    for k, v in zip(names, (180.0, 90.0, 1e30, False, -1.0), strict=True):
         setattr(irender, k, v)
     try:
         yield

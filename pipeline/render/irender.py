@@ -47,6 +47,12 @@ MARGIN = 0.8  # another pass count must predict at most this fraction of the bes
 CREASE_DEGREES = 20.0
 SLOPE_DEGREES = 10.0
 UV_TEXELS = 0.5  # ... or whose UVs differ by more texels than either triangle's UV map predicts
+# ... or whose lighting differs by more than LIGHTING_CONTRAST as the display shows it, (0.3 AO + 0.9 (1 -
+# shadow))^(1/2.2) (lighting that changes faster than the grid: a groove's wall, a contact shadow, a
+# penumbra; the same difference shows more in the dark). Evaluating only: classification has no AO, so
+# pass control does not foresee these samples (10-20% more rays on the bench's close views).
+LIGHTING_CONTRAST = 0.06
+AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
     11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
 )
@@ -155,7 +161,8 @@ def pyramid(
     Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease, depth step or
     kink of the UV map between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``, ``UV_TEXELS``);
     classifying reads the positions, normals, facet normals and UVs for that, so its counts are the
-    render's. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
+    render's but for the lighting contrast (``LIGHTING_CONTRAST``), which needs the AO and shadows only
+    evaluating has. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
     thinner than the grid), in both modes.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
@@ -183,6 +190,8 @@ def pyramid(
         uv_jacobian=store.ev.scene.uv_jacobian,
         max_texels=UV_TEXELS,
     )
+    if evaluate:  # classification has no AO or shadows to compare
+        geometry.update(ao=AO, max_contrast=LIGHTING_CONTRAST)
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
     for k in range(1, passes if upto is None else upto):
