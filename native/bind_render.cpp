@@ -67,23 +67,13 @@ void bind_render(nb::module_ &m) {
             size_t n = x.shape(0);
             require(y.shape(0) == n, "first_prims: x and y disagree in length");
             std::vector<int64_t> prim(n);
+            EmbreeRays::Pinhole cam;
+            for (int c = 0; c < 3; ++c)
+              cam.eye[c] = eye[c], cam.forward[c] = forward[c], cam.right[c] = right[c], cam.up[c] = up[c];
+            cam.tan = tan, cam.aspect = aspect, cam.width = width, cam.height = height;
             {
               nb::gil_scoped_release release;
-              // Camera.rays' arithmetic: direction through the pixel centre, in doubles, then float32
-              std::vector<float> o(3 * n), d(3 * n), tfar(n), u(n), v(n), ng(3 * n);
-              for (size_t i = 0; i < n; ++i) {
-                double sx = ((double(x.data()[i]) + 0.5) / width * 2 - 1) * tan * aspect;
-                double sy = (1 - (double(y.data()[i]) + 0.5) / height * 2) * tan;
-                double w[3];
-                for (int c = 0; c < 3; ++c) w[c] = forward[c] + sx * right[c] + sy * up[c];
-                double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-                for (int c = 0; c < 3; ++c) {
-                  o[3 * i + c] = float(eye[c]);
-                  d[3 * i + c] = float(w[c] / len);
-                }
-              }
-              self.intersect(o.data(), d.data(), n, threads, prim.data(), tfar.data(), u.data(), v.data(),
-                             ng.data());
+              self.first_prims(cam, x.data(), y.data(), n, threads, prim.data());
             }
             return to_numpy(std::move(prim), {n});
           },

@@ -93,6 +93,45 @@ void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads
   });
 }
 
+void EmbreeRays::first_prims(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
+                             int64_t *prim) const {
+  const float eye[3] = {float(cam.eye[0]), float(cam.eye[1]), float(cam.eye[2])};
+  parallel_for((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[PACKET];
+    for (size_t p = lo; p < hi; ++p) {
+      size_t base = p * PACKET, count = std::min(PACKET, n - base);
+      for (size_t k = 0; k < PACKET; ++k) {
+        size_t i = base + std::min(k, count - 1);
+        valid[k] = k < count ? -1 : 0;
+        double sx = ((double(x[i]) + 0.5) / cam.width * 2 - 1) * cam.tan * cam.aspect;
+        double sy = (1 - (double(y[i]) + 0.5) / cam.height * 2) * cam.tan;
+        double w[3];
+        for (int c = 0; c < 3; ++c) w[c] = cam.forward[c] + sx * cam.right[c] + sy * cam.up[c];
+        double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+        rh.ray.org_x[k] = eye[0], rh.ray.org_y[k] = eye[1], rh.ray.org_z[k] = eye[2];
+        rh.ray.dir_x[k] = float(w[0] / len), rh.ray.dir_y[k] = float(w[1] / len);
+        rh.ray.dir_z[k] = float(w[2] / len);
+        rh.ray.tnear[k] = 0.0f;
+        rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+        rh.ray.time[k] = 0.0f;
+        rh.ray.mask[k] = ~0u;
+        rh.ray.id[k] = unsigned(k);
+        rh.ray.flags[k] = 0;
+        rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+      }
+      rtcIntersect16(valid, scene_, &ctx, &rh);
+      for (size_t k = 0; k < count; ++k)
+        prim[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? int64_t(rh.hit.primID[k]) : -1;
+    }
+  });
+}
+
 void EmbreeRays::occluded(const float *o, const float *d, const float *tfar, size_t n, bool negative_blocked,
                           int threads, uint8_t *blocked) const {
   constexpr size_t M = 256;

@@ -23,6 +23,15 @@ class EmbreeRays {
   // barycentric u, v and the unnormalized geometric normal (n x 3).
   void intersect(const float *origins, const float *dirs, size_t n, int threads, int64_t *prim, float *tfar,
                  float *u, float *v, float *ng) const;
+  // The primitive id (-1: none) the pinhole camera ray through each pixel centre (x[i], y[i]) hits first:
+  // Camera.rays' arithmetic (the direction forward + sx right + sy up in doubles, normalized, then float32,
+  // from the eye), the rays made inside the packet loop, only the ids written.
+  struct Pinhole {
+    double eye[3], forward[3], right[3], up[3];
+    double tan, aspect, width, height;
+  };
+  void first_prims(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
+                   int64_t *prim) const;
   // Whether the segment origin + t dir, 0 <= t <= tfar, hits a triangle. A negative tfar is not
   // traced: it is `negative_blocked` (a ray the caller counts as blocked) or free.
   void occluded(const float *origins, const float *dirs, const float *tfar, size_t n, bool negative_blocked,

@@ -826,3 +826,24 @@ def test_native_first_hits_are_the_camera_rays_hits(clustered):
     assert np.array_equal(prim, intersect_rays(ev.es, o, d, 1)["primID"])
     expect = np.where(prim >= 0, scene.cluster[np.maximum(prim, 0)], -1)
     assert np.array_equal(ev.first_clusters(x, y), expect)
+
+
+def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
+    """Pass control classifies the levels the render interpolates again, and probed samples know their
+    first hit: the store casts an interpolated sample's own primary ray once, and the image is the one
+    casting it every time gives."""
+    from suture.pipeline.render import irender
+
+    opts = RenderOptions(mode="irender", width=257, height=257, shadow_samples=48, ao_samples=48)
+    cached = run(clustered, opts)
+    assert cached.stats["passes"] > 1
+    monkeypatch.setattr(
+        irender.SampleStore,
+        "first_clusters",
+        lambda self, idx: self.ev.first_clusters(idx % self.w, idx // self.w),
+    )
+    every_time = run(clustered, opts)
+    assert every_time.stats["passes"] == cached.stats["passes"]
+    assert np.array_equal(every_time.image, cached.image)
+    saved = every_time.stats["rays"]["primary"] - cached.stats["rays"]["primary"]
+    assert saved > 0.05 * every_time.stats["rays"]["primary"], saved

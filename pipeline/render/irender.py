@@ -76,6 +76,7 @@ class SampleStore:
         self._i = np.zeros((0, 4), np.int32)
         self._done = np.zeros(0, bool)
         self._pix = np.zeros(0, np.int64)
+        self._first: np.ndarray | None = None  # see first_clusters; -2 not known yet
 
     def index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return y.astype(np.int64) * self.w + x
@@ -126,6 +127,25 @@ class SampleStore:
     def i(self, idx: np.ndarray) -> np.ndarray:
         """Packed integer fields of (probed) samples."""
         return self._i[self.slot[idx]]
+
+    def first_clusters(self, idx: np.ndarray) -> np.ndarray:
+        """The cluster each sample's own primary ray hits (-1 none), as ``Evaluator.first_clusters``: a
+        probed sample's key answers, and a ray is cast once per sample whichever pass counts ask (pass
+        control classifies the levels the render then interpolates again)."""
+        if self._first is None:
+            self._first = np.full(len(self.slot), -2, np.int64)
+        out = self._first[idx]
+        need = np.flatnonzero(out == -2)
+        if len(need):
+            sl = self.slot[idx[need]]
+            probed = sl >= 0
+            out[need[probed]] = self._i[sl[probed], 1]
+            cast = need[~probed]
+            if len(cast):
+                pix = idx[cast]
+                out[cast] = self.ev.first_clusters(pix % self.w, pix // self.w)
+            self._first[idx[need]] = out[need]
+        return out
 
     def hit(self, idx: np.ndarray) -> np.ndarray:
         return self._i[self.slot[idx], 0].astype(bool)
@@ -207,7 +227,7 @@ def pyramid(
         # cluster (the background's -1 for a miss), or it is evaluated.
         it = np.nonzero(kinds == 1)[0] if FIRST_HIT_CHECK else []
         if len(it):
-            hit_cluster = store.ev.first_clusters((it % n2) * step, (it // n2) * step)
+            hit_cluster = store.first_clusters(store.index((it % n2) * step, (it // n2) * step))
             kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
