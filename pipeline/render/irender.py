@@ -31,7 +31,9 @@ EVAL_OVERHEAD = (
 )  # a pyramid's evaluated sample beyond its rays (smaller batches, packing)
 REFERENCE_OVERHEAD = 0.7 * RAY_SPEEDUP  # a reference pixel beyond its rays (one batch)
 PASS_COST = 20000.0 * RAY_SPEEDUP  # one pass's fixed overhead
-CHART_TEXEL = 1.5 * RAY_SPEEDUP  # building the chart check, per texel of the textured looks (once)
+# building the chart check, per texel of the textured looks (once): 0.012-0.015 us of CPU a texel (the
+# native rasterizer) against about 0.045 us a reference ray-equivalent, measured on 256² to 2048² textures
+CHART_TEXEL = 0.3
 UV_TRIANGLE = 7.0  # a textured triangle's UV map for the geometry check (0.28 us, once)
 # Each interpolated sample casts its own primary ray (see pyramid), FIRST_HIT ray-equivalents per pyramid
 # sample (3 in 4 are new)
@@ -45,6 +47,12 @@ MARGIN = 0.8  # another pass count must predict at most this fraction of the bes
 CREASE_DEGREES = 20.0
 SLOPE_DEGREES = 10.0
 UV_TEXELS = 0.5  # ... or whose UVs differ by more texels than either triangle's UV map predicts
+# ... or whose lighting differs by more than LIGHTING_CONTRAST as the display shows it, (0.3 AO + 0.9 (1 -
+# shadow))^(1/2.2) (lighting that changes faster than the grid: a groove's wall, a contact shadow, a
+# penumbra; the same difference shows more in the dark). Evaluating only: classification has no AO, so
+# pass control does not foresee these samples (10-20% more rays on the bench's close views).
+LIGHTING_CONTRAST = 0.06
+AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
     11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
 )
@@ -68,6 +76,7 @@ class SampleStore:
         self._i = np.zeros((0, 4), np.int32)
         self._done = np.zeros(0, bool)
         self._pix = np.zeros(0, np.int64)
+        self._first: np.ndarray | None = None  # see first_clusters; -2 not known yet
 
     def index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return y.astype(np.int64) * self.w + x
@@ -119,6 +128,25 @@ class SampleStore:
         """Packed integer fields of (probed) samples."""
         return self._i[self.slot[idx]]
 
+    def first_clusters(self, idx: np.ndarray) -> np.ndarray:
+        """The cluster each sample's own primary ray hits (-1 none), as ``Evaluator.first_clusters``: a
+        probed sample's key answers, and a ray is cast once per sample whichever pass counts ask (pass
+        control classifies the levels the render then interpolates again)."""
+        if self._first is None:
+            self._first = np.full(len(self.slot), -2, np.int64)
+        out = self._first[idx]
+        need = np.flatnonzero(out == -2)
+        if len(need):
+            sl = self.slot[idx[need]]
+            probed = sl >= 0
+            out[need[probed]] = self._i[sl[probed], 1]
+            cast = need[~probed]
+            if len(cast):
+                pix = idx[cast]
+                out[cast] = self.ev.first_clusters(pix % self.w, pix // self.w)
+            self._first[idx[need]] = out[need]
+        return out
+
     def hit(self, idx: np.ndarray) -> np.ndarray:
         return self._i[self.slot[idx], 0].astype(bool)
 
@@ -153,7 +181,8 @@ def pyramid(
     Interpolation needs the thesis' criteria (same cluster and lit mask) and no crease, depth step or
     kink of the UV map between the neighbours (``CREASE_DEGREES``, ``SLOPE_DEGREES``, ``UV_TEXELS``);
     classifying reads the positions, normals, facet normals and UVs for that, so its counts are the
-    render's. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
+    render's but for the lighting contrast (``LIGHTING_CONTRAST``), which needs the AO and shadows only
+    evaluating has. An interpolated sample's own primary ray must also hit its neighbours' cluster (detail
     thinner than the grid), in both modes.
     """
     n0, m0 = start_size(width, passes), start_size(height, passes)
@@ -181,6 +210,8 @@ def pyramid(
         uv_jacobian=store.ev.scene.uv_jacobian,
         max_texels=UV_TEXELS,
     )
+    if evaluate:  # classification has no AO or shadows to compare
+        geometry.update(ao=AO, max_contrast=LIGHTING_CONTRAST)
     # evaluating, interpolated UVs must stay on their chart; classifying has no UVs to check
     check = store.ev.scene.chart_check if evaluate else charts_of_nothing()
     for k in range(1, passes if upto is None else upto):
@@ -196,7 +227,7 @@ def pyramid(
         # cluster (the background's -1 for a miss), or it is evaluated.
         it = np.nonzero(kinds == 1)[0] if FIRST_HIT_CHECK else []
         if len(it):
-            hit_cluster = store.ev.first_clusters((it % n2) * step, (it // n2) * step)
+            hit_cluster = store.first_clusters(store.index((it % n2) * step, (it // n2) * step))
             kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
