@@ -120,7 +120,7 @@ def write_image(
     for k, v in sorted((attributes or {}).items()):
         spec.attribute(k, v)
     if fmt == "uint32":
-        px = px.astype(np.uint32)
+        px = px.astype(np.uint32, copy=False)
     elif px.dtype == np.uint8 and fmt != "uint8":
         px = px.astype(np.float32) / 255.0
     path.parent.mkdir(parents=True, exist_ok=True)

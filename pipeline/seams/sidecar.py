@@ -55,7 +55,13 @@ ROW = 1024  # width of the list images
 
 def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
     names = list(channels)
-    data = np.stack([channels[n] for n in names], -1).astype(np.uint32)
+    one = channels[names[0]]
+    if len(names) == 1 and one.dtype == np.uint32:
+        data = one[..., None]  # a view: no full-texture copy
+    else:  # filled channel by channel (stacking, then casting, made two full-size temporaries)
+        data = np.empty((*one.shape, len(names)), np.uint32)
+        for k, n in enumerate(names):
+            data[..., k] = channels[n]
     attributes = {f"suture:{k}": str(v) for k, v in meta.items()}
     write_image(path, data, "uint32", attributes, channel_names=names)
 
@@ -249,7 +255,9 @@ def write_sidecars(
             folder / names["travelers"], {"seam": travelers.seam + 1, "chart": table.chart + 1}, m
         )
         # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
-        cell = (table.cell_count.astype(np.uint32) << 4) | table.quadrants.astype(np.uint32)
+        cell = table.cell_count.astype(np.uint32)
+        cell <<= 4
+        cell |= table.quadrants
         _write_exr(folder / names["cells"], {"cell": cell}, m)
         del cell
         entries = table.entries.astype(np.int32).view(np.uint32)
