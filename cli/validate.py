@@ -16,7 +16,6 @@ from suture.pipeline.validate.html import write_html
 from suture.pipeline.validate.junit import write_junit
 from suture.pipeline.validate.registry import markdown_table, ordered
 from suture.pipeline.validate.stage import validate_paths
-from suture.pipeline.view.stage import ViewOptions, report_pages
 
 
 def _selectors(value: str | None) -> tuple[str, ...] | None:
@@ -228,6 +227,9 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
     if html is not None:
         links = None
         if views_dir is not None:
+            # deferred: the view stage's imports (the cages stage's trimesh) are start-up time
+            from suture.pipeline.view.stage import ViewOptions, report_pages
+
             readable = [(i, a.input) for i, a in enumerate(result.assets) if a.readable]
             pages = report_pages(
                 [name for _, name in readable], views_dir, ViewOptions(force=force)

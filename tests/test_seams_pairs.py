@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 from suture.pipeline import ingest
-from suture.pipeline.core.topology import seam_edge_count
+from suture.pipeline.core.model import Indexed, Mesh
+from suture.pipeline.core.topology import seam_edge_count, seam_mask
 from suture.pipeline.seams import seam_pairs
 
 
@@ -24,6 +25,52 @@ def test_pairs_cover_every_seam_and_transforms_invert(fixtures):
     h = lambda p: np.c_[p, np.ones(len(p))]  # noqa: E731
     np.testing.assert_allclose(np.einsum("eij,ej->ei", fwd, h(sp.a0))[:, :2], sp.a1, atol=1e-9)
     np.testing.assert_allclose(np.einsum("eij,ej->ei", fwd, h(sp.b0))[:, :2], sp.b1, atol=1e-9)
+
+
+def _grid(n: int, rng, split: float, extra: int = 0):
+    """A shuffled n x n grid of triangles (``extra`` of them repeated flipped: non-manifold edges)
+    whose corners each leave the shared UV at the rate ``split`` for a copy (half of them equal in
+    value, half moved)."""
+    u, v = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    pts = np.stack([u.ravel(), v.ravel(), 0 * u.ravel()], 1)
+    k = np.arange(n - 1)
+    a = (k[:, None] * n + k[None, :]).ravel()
+    tri = np.concatenate([np.stack([a, a + 1, a + n + 1], 1), np.stack([a, a + n + 1, a + n], 1)])
+    tri = tri[rng.permutation(len(tri))]
+    tri = np.concatenate([tri, tri[:extra, ::-1]]).astype(np.int32)
+    idx = tri.reshape(-1).astype(np.int64)
+    values = np.stack([u.ravel(), v.ravel()], 1)
+    moved = rng.random(len(idx)) < split
+    copies = values[idx[moved]] + rng.choice([0.0, 0.5], size=(int(moved.sum()), 1))
+    idx[moved] = len(values) + np.arange(int(moved.sum()))
+    uv = Indexed(np.concatenate([values, copies]), idx)
+    return Mesh(name="grid", points=pts, triangles=tri, material=0, uv_sets={"st": uv})
+
+
+def test_pairs_equal_every_interior_edge_compared(fixtures):
+    """seam_pairs groups only the edges at vertices with split UVs: the same seams, in the same
+    order, as comparing both sides of every interior edge (``seam_mask``), also where one end of an
+    edge is split (a cut's tip), faces are flipped or edges non-manifold, and split UVs equal."""
+    rng = np.random.default_rng(3)
+    meshes = [ingest.load(fixtures / "torus.glb").meshes[0]]
+    meshes += [
+        _grid(12, rng, split, extra) for split in (0.0, 0.005, 0.05, 0.5) for extra in (0, 20)
+    ]
+    compared = 0
+    for mesh in meshes:
+        h0, h1, seam = seam_mask(mesh, mesh.uv_sets["st"])
+        sp = seam_pairs(mesh)
+        np.testing.assert_array_equal(sp.f0, h0[seam] // 3)
+        np.testing.assert_array_equal(sp.f1, h1[seam] // 3)
+        corners = mesh.uv_sets["st"].corners()
+        nxt = lambda h: h - h % 3 + (h % 3 + 1) % 3  # noqa: E731
+        np.testing.assert_array_equal(sp.a0, corners[h0[seam]])
+        np.testing.assert_array_equal(sp.b0, corners[nxt(h0[seam])])
+        ends = {tuple(sorted(e)) for e in sp.vertices.tolist()}
+        assert len(ends) == len(sp)
+        compared += len(sp)
+    assert compared > 200
+    assert len(seam_pairs(meshes[1])) == 0  # no split UVs, no seams
 
 
 def test_travel_lands_inside_the_twin_chart(fixtures):

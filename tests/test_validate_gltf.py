@@ -7,10 +7,12 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import tempfile
 from collections import Counter
 
 import pytest
-from suture.pipeline.validate import ValidateOptions
+from suture.pipeline.ingest.stage import ingest_file
+from suture.pipeline.validate import ValidateOptions, khronos, ordered
 from suture.pipeline.validate.stage import validate_paths
 
 from tests.conftest import ROOT, node_validator
@@ -72,3 +74,40 @@ def test_gltf_findings_equal_the_validators_report(corpus):
             imported += 1
         compared += 1
     assert compared > 20 and imported > 20
+
+
+def test_queued_files_are_answered_in_order(fixtures, tmp_path, monkeypatch):
+    """The validator process takes files queued while suture works on other rules: each answer is
+    its own file's, in order, as asked one at a time; the GLB exported for gltf/export is removed
+    once answered."""
+    if node_validator() is None:
+        pytest.skip("the Khronos glTF validator is not installed (ci/setup installs it)")
+    v = khronos.Validator(khronos.node_modules())
+    files = [fixtures / "torus.glb", fixtures / "malformed" / "index_out_of_range.gltf",
+             fixtures / "two_meshes.gltf"] * 2  # fmt: skip
+    answered = []
+    queued = [v.submit(f, then=lambda f=f: answered.append(f)) for f in files]
+    reports = [q.result(120) for q in queued]
+    assert answered == files
+    assert [v.report(f) for f in files[:3]] == reports[:3] == reports[3:]
+    assert reports[0]["errors"] == 0 and reports[1]["errors"] > 0
+    assert "ACCESSOR_INDEX_OOB" in {m["code"] for m in reports[1]["messages"]}
+    v.close()
+    assert v.proc.returncode == 0
+    with pytest.raises(RuntimeError, match="process ended"):
+        v.submit(files[0]).result(10)
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    assets = [tmp_path / f"torus{i}" for i in range(3)]
+    for a in assets:
+        ingest_file(fixtures / "torus.glb", a)
+    r = validate_paths(assets, ValidateOptions(select=("gltf/export",)))
+    assert [a.rules for a in r.assets] == [("gltf/export",)] * 3
+    assert len({tuple(a.findings) for a in r.assets}) == 1
+    assert list(scratch.iterdir()) == []
+    # the gltf rules collect their answers after the others ran; the report keeps registry order
+    (a,) = validate_paths([assets[0]], ValidateOptions()).assets
+    assert "gltf/export" in a.rules and "geometry/degenerate-faces" in a.rules
+    assert list(a.rules) == [r.id for r in ordered() if r.id in a.rules]
+    assert list(scratch.iterdir()) == []

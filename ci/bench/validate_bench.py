@@ -6,10 +6,11 @@ whole processes on the same files in the same run:
 
 * baseline: ``pxr.UsdValidation`` (every validator, as usdchecker runs them) on the asset folders,
   one Python process; the Khronos glTF validator on the GLBs, one node process;
-* ``suture validate`` on the asset folders and the GLBs with ``-j 1`` and ``-j 2``.
+* ``suture validate`` on the asset folders and the GLBs with ``-j 1`` and ``-j 2``;
 
-Prints the machine, seconds per asset of each, the ratio to the baseline (the issue's target: at most
-2x) and, per rule, where suture's seconds go (from the JSON report's runs, -j 1).
+for the small assets, the large ones and all of them. Prints the machine, the load average, wall and
+CPU seconds (of each process and its children: node included), seconds per asset, the ratio to the
+validators alone (the issue's target: at most 2x) and, per rule, where suture's seconds go.
 
 Run: .venv/bin/python ci/bench/validate_bench.py [--small 100] [--large 5]
 """
@@ -20,6 +21,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -32,7 +34,8 @@ from suture.pipeline import export
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Sampler, Texture, TextureRef
 from suture.pipeline.ingest.stage import ingest_file
-from suture.pipeline.validate.stage import validate_asset
+from suture.pipeline.validate import ValidateOptions
+from suture.pipeline.validate.stage import validate_in_order
 
 ROOT = Path(__file__).resolve().parents[2]
 MODULES = Path(os.environ.get("SUTURE_NODE_MODULES", ROOT / "ci" / "node" / "node_modules"))
@@ -96,10 +99,61 @@ def make_assets(folder: Path, small: int, large: int) -> tuple[list[Path], list[
     return glbs, assets
 
 
-def timed(cmd: list[str]) -> tuple[float, subprocess.CompletedProcess]:
+def timed(cmd: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
+    """(wall seconds, CPU seconds of the process and its children, the process)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
-    return time.perf_counter() - t, p
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, p
+
+
+def measure(name: str, folder: Path, glbs: list[Path], assets: list[Path], suture: str) -> dict:
+    """Baseline and suture validate -j 1 / -j 2 on one group of assets (each as GLB and folder),
+    whole processes, one after the other in this run."""
+    n = len(glbs)
+    usd_s, usd_cpu, p = timed([sys.executable, "-c", USD_ALONE, *map(str, assets)])
+    assert p.returncode == 0, p.stderr
+    gltf_s, gltf_cpu, p = timed(
+        ["node", "--input-type=module", "-e", KHRONOS_ALONE, str(MODULES), *map(str, glbs)]
+    )
+    assert p.returncode == 0, p.stderr
+    base, base_cpu = usd_s + gltf_s, usd_cpu + gltf_cpu
+    print(f"{name}: {n} assets, load average {os.getloadavg()[0]:.2f}")
+    print(f"  validators alone   {base:7.2f} s wall {base_cpu:7.2f} s CPU = {base / n:.3f} s per asset "
+          f"(UsdValidation {usd_s:.2f} s, Khronos {gltf_s:.2f} s)")  # fmt: skip
+    row = {"assets": n, "baseline_s": base}
+    for jobs in (1, 2):
+        report = folder / f"report-{name}-{jobs}.json"
+        s, cpu, p = timed([suture, "validate", *map(str, assets), *map(str, glbs), "-j", str(jobs),
+                           "--report-json", str(report), "-q"])  # fmt: skip
+        doc = json.loads(report.read_text())
+        assert doc["totals"]["unreadable"] == 0, doc["totals"]
+        assert doc["totals"]["assets"] == 2 * n, doc["totals"]
+        print(f"  suture validate -j {jobs} {s:7.2f} s wall {cpu:7.2f} s CPU = {s / n:.3f} s per asset, "
+              f"{s / base:.2f}x the validators alone ({doc['totals']['rules_run']} rule runs, "
+              f"{doc['totals']['errors']} errors, exit {p.returncode})")  # fmt: skip
+        row[f"j{jobs}_s"] = s
+    return row
+
+
+def per_rule(glbs: list[Path], assets: list[Path]) -> None:
+    """Where suture's seconds go, in this process (-j 1, inputs pipelined as the command does):
+    wall and CPU seconds per rule summed over the inputs ("(open)": opening them; a rule that
+    collects the Khronos validator's answer counts the wait for it; the asset model is read by the
+    first rule that needs it)."""
+    wall, cpu = defaultdict(float), defaultdict(float)
+    t, c = time.perf_counter(), time.process_time()
+    for r in validate_in_order([*assets, *glbs], ValidateOptions()):
+        for rule, sec in r.seconds.items():
+            wall[rule] += sec
+            cpu[rule] += r.cpu_seconds[rule]
+    t, c = time.perf_counter() - t, time.process_time() - c
+    top = sorted(cpu, key=lambda k: -cpu[k])[:8]
+    print(f"    {len(assets)} folders + {len(glbs)} GLBs in {t:.2f} s wall, {c:.2f} s CPU (this "
+          f"process): " + ", ".join(f"{k} {wall[k]:.2f}/{cpu[k]:.2f}" for k in top))  # fmt: skip
 
 
 def main() -> None:
@@ -113,35 +167,25 @@ def main() -> None:
         folder = Path(tmp)
         t = time.perf_counter()
         glbs, assets = make_assets(folder, args.small, args.large)
-        n = len(glbs)
         print(f"assets: {args.small} small (2k triangles, 256² texture) + {args.large} large (400k triangles, "
               f"2048²), each as GLB and asset folder; generated in {time.perf_counter() - t:.1f} s")  # fmt: skip
-        usd_s, p = timed([sys.executable, "-c", USD_ALONE, *map(str, assets)])
-        assert p.returncode == 0, p.stderr
-        gltf_s, p = timed(
-            ["node", "--input-type=module", "-e", KHRONOS_ALONE, str(MODULES), *map(str, glbs)]
+        k = args.small
+        rows = [
+            measure("small", folder, glbs[:k], assets[:k], suture),
+            measure("large", folder, glbs[k:], assets[k:], suture),
+            measure("all", folder, glbs, assets, suture),
+        ]
+        print(
+            "seconds per asset (GLB + asset folder), whole processes, and the ratio to the validators alone:"
         )
-        assert p.returncode == 0, p.stderr
-        base = usd_s + gltf_s
-        print(f"baseline  UsdValidation alone {usd_s:7.2f} s  Khronos alone {gltf_s:7.2f} s  "
-              f"together {base:7.2f} s = {base / n:.3f} s per asset (whole processes)")  # fmt: skip
-        for jobs in (1, 2):
-            report = folder / f"report{jobs}.json"
-            s, p = timed([suture, "validate", str(folder / "usd"), str(folder / "glb"), "-j", str(jobs),
-                          "--report-json", str(report), "-q"])  # fmt: skip
-            doc = json.loads(report.read_text())
-            assert doc["totals"]["unreadable"] == 0, doc["totals"]
-            print(f"suture validate -j {jobs}  {s:7.2f} s = {s / n:.3f} s per asset, {s / base:.2f}x the "
-                  f"baseline ({doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, "
-                  f"exit {p.returncode})")  # fmt: skip
-            if jobs == 1:
-                per_rule = defaultdict(float)
-                for a in (assets[0], glbs[0], *assets[args.small :][:1]):
-                    for rule, sec in validate_asset(a).seconds.items():
-                        per_rule[rule] += sec
-                top = sorted(per_rule.items(), key=lambda kv: -kv[1])[:6]
-                print("  in-process phases, one small USD + one small GLB + one large USD: "
-                      + ", ".join(f"{r} {sec:.2f} s" for r, sec in top))  # fmt: skip
+        print("  group   assets  alone     -j 1            -j 2")
+        for name, r in zip(("small", "large", "all"), rows, strict=True):
+            n, b = r["assets"], r["baseline_s"]
+            print(f"  {name:6s} {n:6d} {b / n:7.3f}  {r['j1_s'] / n:7.3f} {r['j1_s'] / b:5.2f}x  "
+                  f"{r['j2_s'] / n:7.3f} {r['j2_s'] / b:5.2f}x")  # fmt: skip
+        print("  per rule (in-process, -j 1), wall/CPU seconds:")
+        per_rule(glbs[: min(k, 20)], assets[: min(k, 20)])
+        per_rule(glbs[k:], assets[k:])
 
 
 if __name__ == "__main__":

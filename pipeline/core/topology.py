@@ -52,10 +52,14 @@ def _corner_pairs(n_tri: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _interior_pairs(e: Edges) -> tuple[np.ndarray, np.ndarray]:
     """For edges with exactly two faces: the two half-edge ids (h0, h1)."""
-    order = np.argsort(e.edge, kind="stable")
-    sorted_edge = e.edge[order]
-    starts = np.searchsorted(sorted_edge, np.arange(len(e.counts)))
-    two = np.nonzero(e.counts == 2)[0]
+    return _two_sided(e.edge, e.counts)
+
+
+def _two_sided(edge: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two members (h0 < h1) of every group of ``edge`` (group ids) with ``counts`` == 2."""
+    order = np.argsort(edge, kind="stable")
+    starts = np.searchsorted(edge[order], np.arange(len(counts)))
+    two = np.nonzero(counts == 2)[0]
     return order[starts[two]], order[starts[two] + 1]
 
 
@@ -77,6 +81,39 @@ def seam_mask(
     b1 = np.where(same_dir[:, None], uvc[end[h1]], uvc[start[h1]])
     is_seam = np.any(a0 != a1, axis=1) | np.any(b0 != b1, axis=1)
     return h0, h1, is_seam
+
+
+def seam_half_edges(mesh: Mesh, uv: Indexed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(h0, h1, same): for every UV seam edge (an interior edge whose two faces disagree in UV), the
+    half-edge ids of its two sides as ``seam_mask`` gives them (in edge order, h0 < h1; half-edge
+    3t + k runs from corner k of triangle t to the next) and whether h1 runs the way h0 does. Only
+    the half-edges at a vertex whose corners use more than one UV index are grouped: elsewhere both
+    faces of an edge read the same UV values, so a mesh without UV splits costs a few linear
+    passes."""
+    t = np.asarray(mesh.triangles, dtype=np.int64)
+    none = np.zeros(0, np.int64)
+    if not len(t):
+        return none, none, np.zeros(0, bool)
+    start = t.reshape(-1)  # the vertex each half-edge starts at, and ends at
+    end = t[:, [1, 2, 0]].reshape(-1)
+    uv_index = np.asarray(uv.indices, dtype=np.int64).reshape(-1)
+    some = np.zeros(max(len(mesh.points), int(start.max()) + 1), np.int64)
+    some[start] = uv_index  # one of each vertex's UV indices
+    split = np.zeros(len(some), bool)
+    split[start[some[start] != uv_index]] = True
+    near = np.flatnonzero(split[start] | split[end])
+    if not len(near):
+        return none, none, np.zeros(0, bool)
+    _, edge, counts = unique_pairs(np.stack([start[near], end[near]], axis=1))
+    s0, s1 = _two_sided(edge, counts)
+    h0, h1 = near[s0], near[s1]
+    nxt = h0 - h0 % 3 + (h0 % 3 + 1) % 3, h1 - h1 % 3 + (h1 % 3 + 1) % 3  # the corners they end at
+    same = start[h0] == start[h1]
+    a0, b0 = uv.values[uv_index[h0]], uv.values[uv_index[nxt[0]]]
+    a1 = uv.values[uv_index[np.where(same, h1, nxt[1])]]
+    b1 = uv.values[uv_index[np.where(same, nxt[1], h1)]]
+    seam = np.any(a0 != a1, axis=1) | np.any(b0 != b1, axis=1)
+    return h0[seam], h1[seam], same[seam]
 
 
 def seam_edge_count(mesh: Mesh, uv_set: str | None = None) -> int:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from suture.pipeline.core.model import Mesh
-from suture.pipeline.core.topology import edges, seam_mask
+from suture.pipeline.core.topology import seam_half_edges
 
 
 @dataclass
@@ -102,29 +102,29 @@ class SeamPairs:
 def seam_pairs(mesh: Mesh, uv_set: str = "st") -> SeamPairs:
     """Every seam edge of ``mesh`` (two faces disagreeing in UV) with its two UV instances."""
     uv = mesh.uv_sets[uv_set]
-    e = edges(mesh.triangles)
-    h0, h1, is_seam = seam_mask(mesh, uv, e)
-    h0, h1 = h0[is_seam], h1[is_seam]
-    corners = uv.corners()
-    start = np.arange(mesh.corner_count).reshape(-1, 3)
-    end = np.roll(start, -1, axis=1)
-    s, t = start.reshape(-1), end.reshape(-1)
-    va, vb = e.half[h0, 0], e.half[h0, 1]
-    a0, b0 = corners[s[h0]], corners[t[h0]]
-    same = e.half[h1, 0] == va  # orient side 1 so that a1 is the same 3D vertex as a0
-    a1 = np.where(same[:, None], corners[s[h1]], corners[t[h1]])
-    b1 = np.where(same[:, None], corners[t[h1]], corners[s[h1]])
-    tri = corners.reshape(-1, 3, 2)
-    d1, d2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    orient = np.sign(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    h0, h1, same = seam_half_edges(mesh, uv)  # same: side 1 runs as side 0 does
+    idx = np.asarray(uv.indices, dtype=np.int64).reshape(-1)
+    tri = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1)
+    nxt = lambda h: h - h % 3 + (h % 3 + 1) % 3  # noqa: E731 - the corner a half-edge ends at
+    va, vb = tri[h0], tri[nxt(h0)]
+    a0, b0 = uv.values[idx[h0]], uv.values[idx[nxt(h0)]]
+    # side 1 oriented so that a1 is the same 3D vertex as a0
+    a1 = uv.values[idx[np.where(same, h1, nxt(h1))]]
+    b1 = uv.values[idx[np.where(same, nxt(h1), h1)]]
     f0, f1 = h0 // 3, h1 // 3
+
+    def orient(f):
+        corners = uv.values[idx.reshape(-1, 3)[f]]
+        d1, d2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+        return np.sign(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
     return SeamPairs(
-        a0=a0,
-        b0=b0,
-        a1=a1,
-        b1=b1,
+        a0=a0.reshape(-1, 2),
+        b0=b0.reshape(-1, 2),
+        a1=a1.reshape(-1, 2),
+        b1=b1.reshape(-1, 2),
         f0=f0,
         f1=f1,
         vertices=np.stack([va, vb], 1),
-        mirrored=orient[f0] != orient[f1],
+        mirrored=orient(f0) != orient(f1),
     )

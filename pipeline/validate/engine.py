@@ -33,23 +33,24 @@ def _problem_of(path: Path) -> str:
     return f"unsupported format '{path.suffix or path.name}'"
 
 
-def validate_input(
-    path: Path, key: str, options: ValidateOptions, tools: Tools, selection: Selection
-) -> AssetReport:
-    """The report of one input; ``key`` names its golden image."""
-    path = Path(path)
-    kind = kind_of(path) if path.exists() else None
-    if kind is None:
-        return _unreadable(path, kind, _problem_of(path))
-    s = Subject(path, kind, key, options, tools)
-    rules = selection.rules()
-    s.selected = {r.id for r in rules}
-    ran, findings, seconds = [], [], {}
+class Pending:
+    """An input whose rules ran but for those collecting background work (the Khronos validator's
+    answers), the last rules, fixes and pictures: ``finish()`` makes its report. Beginning the next
+    input before finishing this one keeps the validator busy while this process works."""
 
-    def run(rule) -> None:
-        if not rule.applies(s):
-            return
-        t0 = time.perf_counter()
+    def __init__(self, s: Subject, selection: Selection, rules: list) -> None:
+        self.s, self.selection, self.rules = s, selection, rules
+        self.found: dict[str, list[Finding]] = {}
+        self.seconds: dict[str, float] = {}  # per rule (and "(open)"), wall
+        self.cpu: dict[str, float] = {}  # the same, this process's CPU time
+
+    def timed(self, key: str, t0: float, c0: float) -> None:
+        self.seconds[key] = self.seconds.get(key, 0.0) + time.perf_counter() - t0
+        self.cpu[key] = self.cpu.get(key, 0.0) + time.process_time() - c0
+
+    def run(self, rule) -> None:
+        s = self.s
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             issues = list(rule.check(s))
         except InputError as e:
@@ -61,40 +62,84 @@ def validate_input(
                 tf_problem(e) if isinstance(e, Tf.ErrorException) else f"{type(e).__name__}: {e}"
             )
             problem = f"malformed data ({detail})"
-            issues = [Issue(f"cannot check: {problem}", str(path), "unreadable")]
-        seconds[rule.id] = time.perf_counter() - t0
-        ran.append(rule)
+            issues = [Issue(f"cannot check: {problem}", str(s.path), "unreadable")]
+        self.timed(rule.id, t0, c0)
+        out = self.found.setdefault(rule.id, [])
         for issue in issues:
-            f = selection.finding(rule, issue, rule.fixer is not None)
+            f = self.selection.finding(rule, issue, rule.fixer is not None)
             if f is not None:
-                findings.append(f)
+                out.append(f)
 
+    def finish(self) -> AssetReport:
+        s = self.s
+        try:
+            for rule in self.rules:
+                if rule.start is not None and not rule.last:
+                    self.run(rule)
+            for rule in self.rules:
+                if rule.last and rule.applies(s):
+                    self.run(rule)
+        finally:
+            s.close()
+        ran = [r for r in self.rules if r.id in self.found]  # registry order
+        findings = [f for r in ran for f in self.found[r.id]]
+        changes, fix_layer = _fix(s, ran, findings) if s.options.fix else ((), None)
+        if s.options.pictures:
+            with captured():
+                _pictures(s)
+        errors = sum(f.severity == "error" for f in findings)
+        return AssetReport(
+            input=str(s.path), kind=s.kind, readable=True, rules=tuple(r.id for r in ran),
+            findings=tuple(findings), errors=errors,
+            warnings=sum(f.severity == "warning" for f in findings),
+            infos=sum(f.severity == "info" for f in findings),
+            failed_rules=tuple(r.id for r in ran if any(f.severity == "error" for f in self.found[r.id])),
+            fixes=tuple(changes), file=str(s.file), fix_layer=fix_layer, golden=s.notes.get("golden"),
+            pictures=s.pictures, seconds=self.seconds, cpu_seconds=self.cpu,
+        )  # fmt: skip
+
+
+def begin_input(
+    path: Path, key: str, options: ValidateOptions, tools: Tools, selection: Selection
+) -> Pending | AssetReport:
+    """Opens one input, queues its background work and runs its rules but those that collect it
+    and the last ones; an input that cannot be read is its report at once. ``key`` names its
+    golden image."""
+    path = Path(path)
+    kind = kind_of(path) if path.exists() else None
+    if kind is None:
+        return _unreadable(path, kind, _problem_of(path))
+    s = Subject(path, kind, key, options, tools)
+    chosen = selection.rules()
+    s.selected = {r.id for r in chosen}
+    pending = Pending(s, selection, [])
     with captured() as posted:
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             s.open()
         except InputError as e:
+            s.close()
             return _unreadable(path, kind, e.problem)
+        rules = pending.rules = [r for r in chosen if r.last or r.applies(s)]
+        pending.timed("(open)", t0, c0)
         for rule in rules:
-            if not rule.last:
-                run(rule)
+            if rule.start is not None and not rule.last:
+                t0, c0 = time.perf_counter(), time.process_time()
+                rule.start(s)
+                pending.timed(rule.id, t0, c0)
+        for rule in rules:
+            if rule.start is None and not rule.last:
+                pending.run(rule)
     s.diagnostics += [d for d in posted if d not in s.diagnostics]
-    for rule in rules:
-        if rule.last:
-            run(rule)
-    changes, fix_layer = _fix(s, ran, findings) if options.fix else ((), None)
-    if options.pictures:
-        with captured():
-            _pictures(s)
-    errors = sum(f.severity == "error" for f in findings)
-    return AssetReport(
-        input=str(path), kind=kind, readable=True, rules=tuple(r.id for r in ran),
-        findings=tuple(findings), errors=errors,
-        warnings=sum(f.severity == "warning" for f in findings),
-        infos=sum(f.severity == "info" for f in findings),
-        failed_rules=tuple(r.id for r in ran if any(f.rule == r.id and f.severity == "error" for f in findings)),
-        fixes=tuple(changes), file=str(s.file), fix_layer=fix_layer, golden=s.notes.get("golden"),
-        pictures=s.pictures, seconds=seconds,
-    )  # fmt: skip
+    return pending
+
+
+def validate_input(
+    path: Path, key: str, options: ValidateOptions, tools: Tools, selection: Selection
+) -> AssetReport:
+    """The report of one input; ``key`` names its golden image."""
+    begun = begin_input(path, key, options, tools, selection)
+    return begun.finish() if isinstance(begun, Pending) else begun
 
 
 def _fix(s: Subject, ran: list, findings: list[Finding]):

@@ -1,12 +1,18 @@
 """The Khronos glTF validator (npm ``gltf-validator``), run by node as one long-lived process per
-worker (``khronos.mjs``), so its start-up (half a second) is paid once."""
+worker (``khronos.mjs``), so its start-up (half a second) is paid once; files are queued to it and
+answered while the worker goes on with other rules (node runs on the other core)."""
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import shutil
 import subprocess
+import threading
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future
 from pathlib import Path
 
 SCRIPT = Path(__file__).with_name("khronos.mjs")
@@ -14,6 +20,7 @@ HOW_TO_GET = (
     "the Khronos glTF validator is not installed: the gltf rules did not run (install node and "
     "'npm install gltf-validator', then set SUTURE_NODE_MODULES to that node_modules folder)"
 )
+ENDED = "the Khronos glTF validator process ended"
 SEVERITY = {0: "error", 1: "warning", 2: "info", 3: "info"}  # hints are reported as info
 
 
@@ -29,7 +36,8 @@ def node_modules() -> Path | None:
 
 
 class Validator:
-    """One node process answering file after file."""
+    """One node process answering file after file, in the order they were submitted; a thread
+    reads its answers, so files can be queued while the caller does other work (``submit``)."""
 
     def __init__(self, modules: Path) -> None:
         self.proc = subprocess.Popen(
@@ -40,16 +48,62 @@ class Validator:
             text=True,
             bufsize=1,
         )
+        self._lock = threading.Lock()
+        self._waiting: deque[tuple[Future, Callable | None]] = deque()
+        self._ended = False
+        threading.Thread(target=self._answers, daemon=True).start()
+        atexit.register(self.close)
+
+    def close(self) -> None:
+        """Ends the node process (its input closed) and waits for it."""
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+    def submit(self, path: Path, then: Callable[[], None] | None = None) -> Future:
+        """Queues one file; the future's result is its report (see ``report``). ``then`` runs once
+        the validator is done with the file (to remove a temporary one)."""
+        fut: Future = Future()
+        with self._lock:
+            if not self._ended:
+                self._waiting.append((fut, then))
+                try:
+                    self.proc.stdin.write(str(Path(path).resolve()) + "\n")
+                    self.proc.stdin.flush()
+                    return fut
+                except OSError:  # the process ended: its reader fails what is waiting
+                    self._waiting.pop()
+        if then is not None:
+            then()
+        fut.set_exception(RuntimeError(ENDED))
+        return fut
 
     def report(self, path: Path) -> dict:
         """The validator's report of one file: counts and messages (code, severity, pointer,
         message), or {"failure": why} when it could not validate it."""
-        self.proc.stdin.write(str(Path(path).resolve()) + "\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
-        if not line:
-            raise RuntimeError("the Khronos glTF validator process ended")
-        return json.loads(line)
+        return self.submit(path).result()
+
+    def _answers(self) -> None:
+        for line in self.proc.stdout:
+            with self._lock:
+                fut, then = self._waiting.popleft()
+            if then is not None:
+                then()
+            fut.set_result(json.loads(line))
+        with self._lock:
+            self._ended = True
+            left = list(self._waiting)
+            self._waiting.clear()
+        for fut, then in left:
+            if then is not None:
+                then()
+            fut.set_exception(RuntimeError(ENDED))
 
 
 _validator: Validator | None = None

@@ -5,6 +5,7 @@ of the other formats."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
@@ -31,9 +32,30 @@ class MeshView:
     extent: np.ndarray | None = None  # (2, 3) as authored (USD only)
     problem: str = ""  # why the faces cannot be used ("" when they can)
 
+    @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) of the points (computed once: the rules share it)."""
+        return self.points.min(axis=0), self.points.max(axis=0)
+
+    def size(self) -> float:
+        """The longest side of the points' bounding box."""
+        lo, hi = self.bounds
+        return float((hi - lo).max()) if len(self.points) else 0.0
+
+    def world_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) of the points in world space."""
+        if np.array_equal(self.world, np.eye(4)):
+            return self.bounds
+        p = self.world_points()
+        return p.min(axis=0), p.max(axis=0)
+
     def world_points(self) -> np.ndarray:
-        if np.array_equal(self.world[:, 3], [0.0, 0.0, 0.0, 1.0]):  # affine: no homogeneous divide
-            return self.points @ self.world[:3, :3] + self.world[3, :3]
+        w = self.world
+        if np.array_equal(w, np.eye(4)):
+            return self.points
+        if np.array_equal(w[:, 3], [0.0, 0.0, 0.0, 1.0]):  # affine: no homogeneous divide
+            p = self.points  # column arithmetic, not a BLAS call (its threads spin under load)
+            return p[:, :1] * w[0, :3] + p[:, 1:2] * w[1, :3] + p[:, 2:3] * w[2, :3] + w[3, :3]
         h = np.c_[self.points, np.ones(len(self.points))] @ self.world
         return h[:, :3] / h[:, 3:]
 

@@ -7,7 +7,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline import cluster, render, seams
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.sampling import linear_to_srgb
 
@@ -31,6 +30,8 @@ def seam_heat_map(mesh, pairs, per_edge: np.ndarray) -> np.ndarray:
     """The mesh's UV layout (covered texels grey) with each seam edge drawn from black through red
     to white by its mean cross-seam difference (SEAM_SCALE and above: white), both of its UV
     instances."""
+    from suture.pipeline import render, seams  # deferred, as the pictures are: start-up
+
     n = LAYOUT
     img = np.full((n, n, 3), 0.06, np.float32)
     covered = seams.coverage(mesh.uv_sets["st"].corners(), n, n)
@@ -47,6 +48,8 @@ def seam_heat_map(mesh, pairs, per_edge: np.ndarray) -> np.ndarray:
 
 def cluster_preview(asset) -> np.ndarray | None:
     """The clusters drawn (``cluster.render_clusters``) when every mesh carries cluster ids."""
+    from suture.pipeline import cluster  # deferred: scipy.sparse's start-up, for a picture
+
     ids = []
     for m in asset.meshes:
         a = m.attributes.get("clusterId")

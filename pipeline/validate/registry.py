@@ -25,6 +25,9 @@ class Rule:
     fixer: Callable | None = None  # (Subject, [Finding]) -> [(Change, apply(FixLayer))]
     default: bool = True  # selected without being asked for
     last: bool = False  # runs after the others (it reports what they caused)
+    # (Subject) -> None: queues background work (the Khronos validator) as soon as the input is
+    # open; the check then runs after the other rules and collects it
+    start: Callable | None = None
 
     @property
     def category(self) -> str:
@@ -46,11 +49,12 @@ def rule(
     fixer: Callable | None = None,
     default: bool = True,
     last: bool = False,
+    start: Callable | None = None,
 ) -> Callable:
     """Registers the decorated check as a rule."""
 
     def register(check: Callable[..., Iterable[Issue]]) -> Callable:
-        add(Rule(id, severity, description, check, kinds, needs, fixer, default, last))
+        add(Rule(id, severity, description, check, kinds, needs, fixer, default, last, start))
         return check
 
     return register

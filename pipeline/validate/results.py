@@ -25,7 +25,10 @@ class AssetReport(Result):
     fix_layer: str | None = field(default=None, metadata=OMIT_NONE)  # the fix layer written
     golden: dict | None = field(default=None, metadata=OMIT_NONE)  # the golden comparison
     pictures: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)  # name -> PNG
-    seconds: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)  # per rule
+    # per rule (its check, and its background work's start), "(open)" for opening the input: wall
+    # seconds, and CPU seconds of the validating process
+    seconds: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)
+    cpu_seconds: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)
 
     @property
     def ok(self) -> bool:

@@ -26,22 +26,32 @@ class Selection:
         self.ignore = list(options.ignore)
         self.severity = {**profile.severity, **dict(options.severity)}
         self.promote = profile.warnings_are_errors
+        self._rules: list[Rule] | None = None
+        self._keys: dict[str, tuple[bool, str | None]] = {}
 
     def rules(self) -> list[Rule]:
         """The selected rules, in registry order (a rule runs when a code below it is selected)."""
-        return [
-            r
-            for r in ordered()
-            if enabled(r.id, self.select, self.ignore)
-            or any(s.startswith(r.id + "/") for s in self.select)
-        ]
+        if self._rules is None:
+            self._rules = [
+                r
+                for r in ordered()
+                if enabled(r.id, self.select, self.ignore)
+                or any(s.startswith(r.id + "/") for s in self.select)
+            ]
+        return list(self._rules)
 
     def finding(self, rule: Rule, issue: Issue, fixable: bool) -> Finding | None:
         """The issue as a finding, or None when its key is ignored or its severity is off."""
         key = f"{rule.id}/{issue.code}" if issue.code else rule.id
-        if not enabled(key, self.select, self.ignore):
+        if key not in self._keys:  # (enabled, its severity from the options and the profile)
+            self._keys[key] = (
+                enabled(key, self.select, self.ignore),
+                most_specific(key, self.severity),
+            )
+        on, chosen = self._keys[key]
+        if not on:
             return None
-        level = most_specific(key, self.severity) or issue.severity or rule.severity
+        level = chosen or issue.severity or rule.severity
         if level == "off":
             return None
         if self.promote and level == "warning":

@@ -3,7 +3,9 @@ rules leave for the report's pictures."""
 
 from __future__ import annotations
 
+import shutil
 import tempfile
+from concurrent.futures import Future
 from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
@@ -50,6 +52,7 @@ class Subject:
         self.asset_problem = ""  # why ``asset`` is None
         self.pictures: dict[str, bytes] = {}  # PNGs for the HTML report, by name
         self.notes: dict = {}  # what one rule measured that another (or a picture) reuses
+        self._queued: dict[str, Future] = {}  # the Khronos validator's answers to come
 
     def open(self) -> None:
         if self.kind == "usd":
@@ -89,22 +92,45 @@ class Subject:
             return usd_meshes(self.stage)
         return asset_meshes(self.asset) if self.asset is not None else []
 
+    def queue_gltf(self) -> None:
+        """Queues this glTF/GLB file to the Khronos validator (``gltf_report`` collects it)."""
+        v = khronos.validator()
+        if v is not None and "gltf" not in self._queued:
+            self._queued["gltf"] = v.submit(self.file)
+
+    def queue_export(self) -> None:
+        """Exports the asset as a GLB into a temporary folder (removed once validated) and queues
+        it to the Khronos validator (``exported_gltf_report`` collects it)."""
+        v = khronos.validator()
+        if v is None or self.asset is None or "export" in self._queued:
+            return
+        tmp = Path(tempfile.mkdtemp(prefix="suture-validate-"))
+        try:
+            glb = tmp / f"{self.file.stem}.glb"
+            export.save(self.asset, glb)
+        except Exception as e:  # raised where the rule collects it, as the rule's own error
+            shutil.rmtree(tmp, ignore_errors=True)
+            self._queued["export"] = failed = Future()
+            failed.set_exception(e)
+            return
+        self._queued["export"] = v.submit(glb, then=lambda: shutil.rmtree(tmp, ignore_errors=True))
+
     @cached_property
     def gltf_report(self) -> dict | None:
         """The Khronos validator's report of this glTF/GLB file (None when it is not installed)."""
-        v = khronos.validator()
-        return v.report(self.file) if v is not None else None
+        self.queue_gltf()
+        return self._queued["gltf"].result() if "gltf" in self._queued else None
 
     @cached_property
     def exported_gltf_report(self) -> dict | None:
         """The Khronos validator's report of the GLB suture exports from this asset."""
-        v = khronos.validator()
-        if v is None or self.asset is None:
-            return None
-        with tempfile.TemporaryDirectory(prefix="suture-validate-") as tmp:
-            glb = Path(tmp) / f"{self.file.stem}.glb"
-            export.save(self.asset, glb)
-            return v.report(glb)
+        self.queue_export()
+        return self._queued["export"].result() if "export" in self._queued else None
+
+    def close(self) -> None:
+        """Waits for what is still queued (its temporary files go)."""
+        for fut in self._queued.values():
+            fut.exception()
 
     def meters_per_unit(self) -> float | None:
         """As declared: the stage's metersPerUnit, 1 for glTF, None for formats without units."""

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
-from suture.pipeline.core.topology import unique_pairs
 from suture.pipeline.core.weld import weld
 from suture.pipeline.validate.findings import Change, Issue
 from suture.pipeline.validate.registry import rule
@@ -66,7 +65,7 @@ def degenerate(s):
         else:
             a, b = m.indices, m.indices[m.next_corner()]
             repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
-        size = float(np.ptp(m.points, axis=0).max()) if len(m.points) else 0.0
+        size = m.size()
         bad = repeated | (face_areas(m) <= 1e-12 * size * size)
         if bad.any():
             first = np.flatnonzero(bad)[:5].tolist()
@@ -82,17 +81,23 @@ def degenerate(s):
 def non_manifold(s):
     out = []
     for m in _usable(s):
-        _, weld_id = weld(m.points)
-        a, b = weld_id[m.indices], weld_id[m.indices[m.next_corner()]]
-        keep = a != b
-        unique, _, counts = unique_pairs(np.stack([a[keep], b[keep]], 1))
-        many = counts > 2
-        if many.any():
+        ids = weld(m.points)[1][
+            m.indices
+        ]  # by position (the model's points may differ in skin data)
+        tri = _triangles(m)
+        nxt = (
+            np.roll(ids.reshape(-1, 3), -1, axis=1).reshape(-1)
+            if tri is not None
+            else ids[m.next_corner()]
+        )
+        lo, hi = np.minimum(ids, nxt), np.maximum(ids, nxt)
+        keep = lo != hi
+        key = np.sort(lo[keep].astype(np.int64) * (int(hi.max(initial=0)) + 1) + hi[keep])
+        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else key
+        many = int(np.count_nonzero(np.diff(np.r_[starts, len(key)]) > 2))
+        if many:
             out.append(
-                Issue(
-                    f"{int(many.sum())} of {len(unique)} edges are shared by more than two faces",
-                    m.path,
-                )
+                Issue(f"{many} of {len(starts)} edges are shared by more than two faces", m.path)
             )
     return out
 
@@ -192,8 +197,8 @@ def extent(s):
         if m.extent is None:
             out.append(Issue("no extent authored", m.path, "missing", "warning"))
             continue
-        lo, hi = m.points.min(0), m.points.max(0)
-        slack = 1e-6 * max(float(np.ptp(m.points, axis=0).max()), 1e-12)
+        lo, hi = m.bounds
+        slack = 1e-6 * max(m.size(), 1e-12)
         if (
             m.extent.shape != (2, 3)
             or (m.extent[0] > lo + slack).any()
@@ -209,10 +214,12 @@ def extent(s):
       ("usd", "gltf"))  # fmt: skip
 def scale(s):
     mpu = s.meters_per_unit()
-    pts = [m.world_points() for m in _usable(s)]
-    if mpu is None or not pts:
+    meshes = [m for m in _usable(s) if len(m.points)]
+    if mpu is None or not meshes:
         return []
-    side = float(np.ptp(np.concatenate(pts), axis=0).max()) * mpu
+    bounds = [m.world_bounds() for m in meshes]
+    lo3, hi3 = np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)
+    side = float((hi3 - lo3).max()) * mpu
     lo, hi = s.options.value("scale-min-m"), s.options.value("scale-max-m")
     if lo <= side <= hi:
         return []

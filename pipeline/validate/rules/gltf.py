@@ -32,14 +32,15 @@ def issues(report: dict | None, prefix: str = "") -> list[Issue]:
 
 @rule("gltf/khronos", "error",
       "the Khronos glTF validator's report of the file (codes as the validator names them)",
-      ("gltf",), needs=lambda s: installed())  # fmt: skip
+      ("gltf",), needs=lambda s: installed(), start=lambda s: s.queue_gltf())  # fmt: skip
 def validator_report(s):
     return issues(s.gltf_report)
 
 
 @rule("gltf/export", "error",
       "the Khronos glTF validator's report of the GLB suture exports from the USD asset",
-      ("usd",), needs=lambda s: installed() and s.asset is not None)  # fmt: skip
+      ("usd",), needs=lambda s: installed() and s.asset is not None,
+      start=lambda s: s.queue_export())  # fmt: skip
 def export_report(s):
     return issues(s.exported_gltf_report, "in the exported GLB: ")
 

@@ -4,7 +4,6 @@ or the iso view) against a golden image, by mean and per-tile FLIP (OpenImageIO'
 from __future__ import annotations
 
 import numpy as np
-from suture.pipeline import render
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.images import read_image, write_image
 from suture.pipeline.validate.findings import Issue
@@ -34,6 +33,8 @@ def golden_path(s):
       "(0.005) and no 16x16 tile's mean FLIP above flip-tile (0.05)",
       needs=lambda s: s.options.golden is not None and (s.kind != "usd" or s.asset is not None))  # fmt: skip
 def golden(s):
+    from suture.pipeline import render  # deferred: start-up, for --golden only
+
     size = int(s.options.value("golden-size"))
     image = s.tools.render(s.file, size, SAMPLES)
     path = golden_path(s)
