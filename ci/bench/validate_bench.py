@@ -141,9 +141,9 @@ def measure(name: str, folder: Path, glbs: list[Path], assets: list[Path], sutur
 
 def per_rule(glbs: list[Path], assets: list[Path]) -> None:
     """Where suture's seconds go, in this process (-j 1, inputs pipelined as the command does):
-    wall and CPU seconds per rule summed over the inputs ("(open)": opening them; a rule that
-    collects the Khronos validator's answer counts the wait for it; the asset model is read by the
-    first rule that needs it)."""
+    wall and CPU seconds per rule summed over the inputs ("(open)": opening them and finding which
+    rules apply, which reads the asset model; a rule that collects the Khronos validator's answer
+    counts the wait for it)."""
     wall, cpu = defaultdict(float), defaultdict(float)
     t, c = time.perf_counter(), time.process_time()
     for r in validate_in_order([*assets, *glbs], ValidateOptions()):
