@@ -167,8 +167,14 @@ void bind_seams(nb::module_ &m) {
   m.def(
       "sew_sample",
       [](In<float, nb::ndim<3>> tex, int wrap_s, int wrap_t, const Table &table,
-         In<double, nb::shape<-1, 2>> uv, bool tangent, int threads, bool explain) -> nb::object {
+         In<double, nb::shape<-1, 2>> uv, bool tangent, int threads, bool explain, int left, int top,
+         int own_width, int own_height) -> nb::object {
         const SewingView &s = table.view();
+        require(left >= 0 && top >= 0 && own_width >= 0 && own_height >= 0 &&
+                    (own_width == 0) == (own_height == 0) && left + own_width <= s.w &&
+                    top + own_height <= s.h,
+                "the texture's place on the sewing grid lies outside it");
+        Origin origin{left, top, own_width, own_height};
         int c = int(tex.shape(2));
         require(c >= 1 && c <= 16, "texture must have 1 to 16 channels");
         require(tex.shape(0) == size_t(s.h) && tex.shape(1) == size_t(s.w),
@@ -179,16 +185,18 @@ void bind_seams(nb::module_ &m) {
         {
           nb::gil_scoped_release release;
           sew_sample(tex.data(), c, wrap_s, wrap_t, s, uv.data(), n, out.data(), tangent, threads,
-                     explain ? how.data() : nullptr);
+                     explain ? how.data() : nullptr, origin);
         }
         nb::object values = nb::cast(to_numpy(std::move(out), {n, size_t(c)}));
         if (!explain) return values;
         return nb::make_tuple(values, to_numpy(std::move(how), {n}));
       },
       "texture"_a, "wrap_s"_a, "wrap_t"_a, "table"_a, "uv"_a, "tangent"_a = false, "threads"_a = 2,
-      "explain"_a = false,
+      "explain"_a = false, "left"_a = 0, "top"_a = 0, "own_width"_a = 0, "own_height"_a = 0,
       "Sewing the Seams' filter (Algorithm 1) of a texture (the table's height x width) at st points: (n, "
-      "channels) float32, and with explain, also how each point was filtered.");
+      "channels) float32, and with explain, also how each point was filtered. A grid grown beyond the "
+      "texture the points are of (charts beyond a clamped edge): that texture's own_width x own_height "
+      "texels start at grid texel (left, top), and `texture` is the grown one.");
   m.def(
       "sew_cells",
       [](In<double, nb::shape<-1, 2, 3, 2>> pos, In<int32_t> pair, int w, int h, In<int64_t> known,

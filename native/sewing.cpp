@@ -123,13 +123,16 @@ void find(const SewingView &s, size_t cell, int bit, double px, double py, doubl
 }  // namespace
 
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
-                size_t n, float *out, bool tangent, int threads, uint8_t *how) {
+                size_t n, float *out, bool tangent, int threads, uint8_t *how, const Origin &origin) {
   const int w = s.w, h = s.h;
+  const bool grown = origin.w > 0;  // the table's grid grows beyond the texture the points are of
+  const double ow = grown ? origin.w : w, oh = grown ? origin.h : h;
   parallel_for(n, threads, 4096, [&](size_t lo, size_t hi) {
     double val[16], tmp[16];
     for (size_t q = lo; q < hi; ++q) {
       double u = uv[2 * q], v = uv[2 * q + 1];
-      double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
+      double x = u * ow + origin.left - 0.5, y = (1.0 - v) * oh + origin.top - 0.5;
+      if (grown) u = (x + 0.5) / w, v = 1.0 - (y + 0.5) / h;  // the point on the grid, for lookups
       double fi = std::floor(x), fj = std::floor(y);
       bool done = false, listed = false;
       uint8_t way = 0;

@@ -35,14 +35,22 @@ struct SewingView {
   const int32_t *ns_frame;  // 2 * pair + side: the tangent frame map into the triangle's chart, -1 none
 };
 
-// tex: (h, w, c) float32 rows from the top; wrap: 0 repeat, 1 clamp, 2 mirror; uv: (n, 2) st (v up).
-// tangent: the texture holds tangent-space vectors (xy in 2 v - 1): values fetched across a seam are
-// rotated into the sampled chart's frame. how (n, or null): how each point was filtered: 0 bilinear,
-// 1 shared triangles, 2 non-shared, 3 the mean of both instances, 4 bilinear in a listed cell (no
-// triangle, farther than band from a seam), 5 the triangles at the nearest point of the nearest seam
-// instance (within band of it, no triangle holds the point itself: just off a chart's corner).
+// Where the texture the points are of lies on the table's grid when the grid grows beyond it (for
+// charts beyond a clamp-to-edge edge): its w x h texels start at texel (left, top); w = 0: the grid is
+// the texture. A point's pixel is x = u w + left, y = (1 - v) h + top.
+struct Origin {
+  int left = 0, top = 0, w = 0, h = 0;
+};
+
+// tex: (h, w, c) float32 rows from the top (the grid's: grown, when origin says so); wrap: 0 repeat, 1 clamp,
+// 2 mirror; uv: (n, 2) st (v up). tangent: the texture holds tangent-space vectors (xy in 2 v - 1): values
+// fetched across a seam are rotated into the sampled chart's frame. how (n, or null): how each point was
+// filtered: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean of both instances, 4 bilinear in a
+// listed cell (no triangle, farther than band from a seam), 5 the triangles at the nearest point of the
+// nearest seam instance (within band of it, no triangle holds the point itself: just off a chart's corner).
 void sew_sample(const float *tex, int c, int wrap_s, int wrap_t, const SewingView &s, const double *uv,
-                size_t n, float *out, bool tangent, int threads, uint8_t *how = nullptr);
+                size_t n, float *out, bool tangent, int threads, uint8_t *how = nullptr,
+                const Origin &origin = Origin());
 
 }  // namespace suture
 

@@ -290,3 +290,51 @@ def test_charts_sharing_texels_as_mirror_twins_or_copies_are_sewn(
     assert run("seams", "bake", a, "-o", tmp_path / "baked.png").code == 0
     baked = read_image(tmp_path / "baked.png")
     assert np.array_equal(baked[cmap.inside], cmap.texture[cmap.inside])
+
+
+def test_charts_beyond_a_clamped_edge_are_sewn_as_they_lie(tmp_path, run):
+    """Charts moved a period right (u 1..2) under a clamp-to-edge sampler read the texture's last
+    column repeated: the map is built on the texture grown to hold them (the grown texels copies of
+    the edge ones) and sews their seams as they lie. Every seam, found independently by welding
+    positions and sampled at the mesh's own UVs, is continuous (plain bilinear is not); the stored
+    table says how far it grew, and every mip level is seamless too."""
+    from suture.pipeline import ingest
+
+    spec = AtlasSpec(charts=64, size=256, wrapped=(3, 10, 20), wrap="clamp")
+    export.save(atlas_asset(spec, wrap="clamp"), tmp_path / "c.glb")
+    a = tmp_path / "c"
+    assert run("ingest", tmp_path / "c.glb", "-o", a).code == 0
+    r = run("seams", "build", a, "--mips", "--json")
+    assert r.code == 0, r.err
+    maps = json.loads(r.out)["maps"]
+    warnings = maps[0]["warnings"]
+    held = [w for w in warnings if "on a clamp-to-edge axis sewn as they lie" in w]
+    assert len(held) == 1 and held[0].startswith("charts 3, 10, 20 outside the unit UV square")
+    assert not any("left out" in w for w in warnings), warnings
+    mesh = ingest.load(a).meshes[0]
+    assert mesh.uv_sets["st"].values[:, 0].max() > 1.2  # the asset's UVs are as they were
+    cmap = seams.ContinuityMap.load(a)
+    assert cmap.padding.right > 4 and not (cmap.padding.left or cmap.padding.top)
+    assert cmap.table.width == 256 + cmap.padding.right and (cmap.width, cmap.height) == (256, 256)
+    table = json.loads((a / "textures" / "atlas.atlas.table.json").read_text())
+    assert table["padding"] == [0, 0, cmap.padding.right, 0]
+    welded = welded_seams(mesh)
+    assert len(welded[0]) == len(cmap.pairs) > 300
+    assert worst_seam(cmap.sample, welded, 256, 256).max() <= 1e-5
+    plain = worst_seam(lambda uv: bilinear(cmap.texture, uv, cmap.wrap), welded, 256, 256)
+    held_edges = (welded[0][:, 0] > 1) | (welded[2][:, 0] > 1)
+    assert held_edges.sum() >= 30 and (plain[held_edges] > 0.05).mean() > 0.9
+    # the texture's own texels read as plain bilinear away from the seams, as before
+    assert cmap.inside.shape == (256, 256) and cmap.inside.sum() > 10_000
+    for k in (1, 2):
+        level = cmap.level(k)
+        assert level.source is not None and level.padding.right > 0  # the stored mip table
+        lw, lh = level.width, level.height
+        p0, p1, _ = sample_points(level.pairs, lw, lh)
+        tex = np.asarray(cmap.texture[: lh * (1 << k), : lw * (1 << k)], np.float32)
+        for _ in range(k):
+            tex = 0.25 * (tex[0::2, 0::2] + tex[1::2, 0::2] + tex[0::2, 1::2] + tex[1::2, 1::2])
+        assert np.abs(level.sample(p0, tex) - level.sample(p1, tex)).max() <= 1e-5
+    for measured in (a, tmp_path / "c.glb"):  # the stored map, and one built for the glb alone
+        m = json.loads(run("seams", "measure", measured, "--json").out)["meshes"][0]
+        assert m["continuity_map"]["max"] <= 255e-5 and m["plain_bilinear"]["rms"] > 10

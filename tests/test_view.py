@@ -504,3 +504,46 @@ def test_cluster_overlay_and_seam_edges(torus, tmp_path, run, browser):
     )
     changed = lines[np.any(lines != px, axis=1), :3]
     assert len(changed) > 100 and len({tuple(c) for c in changed}) == 1, changed[:5]
+
+
+@browser_only
+def test_gpu_samples_a_map_grown_for_charts_beyond_a_clamped_edge(browser, tmp_path, run):
+    """Charts a period right of the square under clamp-to-edge: the page carries the grown grid
+    (pad) and the grown texture, and the shader moves texture points onto that grid as the CPU
+    sampler does: the same values on the grid of probes, the seams and the chart corners, on the
+    clamped charts' seams too."""
+    from suture.pipeline import export
+
+    from tests.atlases import AtlasSpec, atlas_asset
+
+    export.save(atlas_asset(AtlasSpec(charts=64, size=256, wrapped=(3, 10, 20), wrap="clamp"), wrap="clamp"),
+                tmp_path / "c.glb")  # fmt: skip
+    a, page = tmp_path / "c", tmp_path / "c.html"
+    for args in (
+        ("ingest", tmp_path / "c.glb", "-o", a),
+        ("seams", "build", a),
+        ("view", a, "-o", page),
+    ):
+        assert run(*args).code == 0
+    cmap = seams.ContinuityMap.load(a)
+    (packed,) = _payload(page)["maps"]
+    assert packed["pad"] == [0, 0, cmap.padding.right, 0] and cmap.padding.right > 4
+    assert (packed["width"], packed["height"]) == (cmap.table.width, 256)
+    uv = _uv_probes(cmap)
+    assert (uv[:, 0] > 1).sum() > 100  # on the clamped charts
+    tex = view.rgba8(cmap.texture).astype(np.float32) / 255.0
+    cpu = cmap.sample(uv, tex)
+    try:
+        _open(browser, page)
+        gpu = np.array(
+            browser.execute_script(
+                "return window.suture.sampleUV(0, arguments[0]);",
+                uv.astype(np.float32).reshape(-1).tolist(),
+            )
+        ).reshape(-1, 4)
+    finally:
+        browser.get("about:blank")
+    err = np.abs(gpu - cpu).max(axis=1)
+    assert err.max() < 1e-3, (
+        f"{(err >= 1e-3).sum()} of {len(uv)} differ, worst {err.max():.4f} at {uv[err.argmax()]}"
+    )

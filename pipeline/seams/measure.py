@@ -15,7 +15,7 @@ from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap
 from suture.pipeline.seams.texels import coverage, dilate, sample_points
-from suture.pipeline.seams.wrapping import placed_mesh
+from suture.pipeline.seams.wrapping import padding, placed_mesh
 
 
 def edge_differences(
@@ -109,14 +109,15 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
             continue
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
-        placed = placed_mesh(m, uv_set, labels, n_charts, wrap)[0]  # where seams build sews them
+        placed, how = placed_mesh(m, uv_set, labels, n_charts, wrap)  # where seams build sews them
         cmap = (
             None
             if stage is None or not m.path
             else ContinuityMap.stored(stage, m.path, uv_set, placed)
         )
-        if cmap is None or (cmap.width, cmap.height) != (img.shape[1], img.shape[0]):
-            cmap = ContinuityMap(placed, img.shape[1], img.shape[0], uv_set)
+        h, w = img.shape[:2]
+        if cmap is None or (cmap.width, cmap.height) != (w, h):  # grown for charts beyond a clamp
+            cmap = ContinuityMap(placed, w, h, uv_set, padding=padding(how.clamped, w, h))
         report = measure_texture(img, placed.uv_sets[uv_set].corners(), pairs, wrap, cmap, step)
         meshes.append(
             {

@@ -15,6 +15,7 @@ filter stays continuous across the seam there too.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +34,17 @@ from suture.pipeline.seams.table import SewingTable, build_table
 from suture.pipeline.seams.travelers import TravelersMap
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.union import union_mesh
-from suture.pipeline.seams.wrapping import into_unit, placed_mesh
+from suture.pipeline.seams.wrapping import (
+    MARGIN,
+    Padding,
+    grown_mesh,
+    into_unit,
+    padding,
+    placed_mesh,
+)
 
 BAND = 1.5  # pixels: the fallback applies this close to a seam instance
+NO_PADDING = Padding()
 
 
 def tangent_frames(pairs: SeamPairs) -> np.ndarray:
@@ -86,7 +95,11 @@ def textured_mesh(
 
 
 class ContinuityMap:
-    """A continuous filter of textures on one mesh's atlas (width x height texels)."""
+    """A continuous filter of textures on one mesh's atlas (width x height texels).
+
+    ``padding``: charts lying beyond a clamp-to-edge edge are sewn on the texture grown by that many
+    texels (``wrapping.Padding``); ``table`` is then the grown texture's, while ``pairs``, ``inside``
+    and the sampled points are the texture's own."""
 
     def __init__(
         self,
@@ -95,12 +108,26 @@ class ContinuityMap:
         height: int,
         uv_set: str = "st",
         table: SewingTable | None = None,
+        padding: Padding = NO_PADDING,
     ) -> None:
         self._mesh, self._uv_set = mesh, uv_set
         self.width, self.height = width, height
-        self.table = table if table is not None else build_table(mesh, width, height, uv_set)
+        self.padding = padding
+        gw, gh = padding.size(width, height)
+        if table is None:
+            table = build_table(grown_mesh(mesh, uv_set, padding, width, height), gw, gh, uv_set)
+        self.table = table
         self.pairs: SeamPairs = self.table.pairs
         self.inside = self.table.inside
+        if padding:  # the seam pairs and the covered texels of the texture itself
+            back = lambda uv: padding.from_grown(uv, width, height)  # noqa: E731
+            pr = self.table.pairs
+            self.pairs = dataclasses.replace(
+                pr, a0=back(pr.a0), b0=back(pr.b0), a1=back(pr.a1), b1=back(pr.b1)
+            )
+            self.inside = self.table.inside[
+                padding.top : padding.top + height, padding.left : padding.left + width
+            ]
         self.scale = np.array([width, height], float)
         self._native_table = self._pack()
 
@@ -117,8 +144,8 @@ class ContinuityMap:
         ns = t.nonshared
         fwd, back = t.matrices
         return _native.SewingTable(
-            self.width,
-            self.height,
+            t.width,
+            t.height,
             np.ascontiguousarray(t.cell_start, np.int32),
             np.ascontiguousarray(t.cell_count if cell_count is None else cell_count, np.int32),
             np.ascontiguousarray(t.quadrants, np.uint8),
@@ -178,7 +205,7 @@ class ContinuityMap:
         elif texture is not None and len(sharing) > 1:
             m = union_mesh(sharing, uv_set, "shared")
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
-        m = placed_mesh(m, uv_set, labels, n_charts, wrap)[0]  # charts out of 0..1 where read
+        m, how = placed_mesh(m, uv_set, labels, n_charts, wrap)  # charts out of 0..1 where read
         own = stored is not None and stored.texture is not None
         if own and stored.texture.name != asset.textures[ref.texture].name:
             img = read_image(stored.texture)  # the map's own texture (the mirror fix writes one)
@@ -188,7 +215,8 @@ class ContinuityMap:
             cmap = cls._from_sidecars(stored.table, m, uv_set)
             cmap._mip_tables = stored.mip_tables
         else:
-            cmap = cls(m, img.shape[1], img.shape[0], uv_set)
+            w, h = img.shape[1], img.shape[0]
+            cmap = cls(m, w, h, uv_set, padding=padding(how.clamped, w, h))
         cmap.texture = img
         cmap.mesh_path = mesh_path
         cmap.wrap = wrap
@@ -210,15 +238,21 @@ class ContinuityMap:
 
     @classmethod
     def _from_sidecars(cls, table_path: Path, mesh: Mesh | None, uv_set: str) -> ContinuityMap:
-        table, travelers, _ = read_sidecars(table_path)
-        cmap = cls(mesh, table.width, table.height, uv_set, table=table)
-        cmap._travelers = travelers
+        table, travelers, doc = read_sidecars(table_path)
+        pad = Padding(*doc.get("padding", (0, 0, 0, 0)))
+        w, h = table.width - pad.left - pad.right, table.height - pad.top - pad.bottom
+        if w < 1 or h < 1:
+            raise InputError("continuity map table: padding exceeds its resolution", table_path)
+        cmap = cls(mesh, w, h, uv_set, table=table, padding=pad)
+        cmap._travelers = None if pad else travelers  # a grown map's is the grown texture's
         cmap.source = Path(table_path)
         return cmap
 
     def travelers(self, border: int = 2) -> TravelersMap:
         """The Traveler's Map of this atlas (built once per border width)."""
         if getattr(self, "_travelers", None) is None or self._travelers.border != border:
+            if self._mesh is None:
+                raise UsageError("no Traveler's Map: the map was loaded without its mesh")
             self._travelers = build_travelers(
                 self._mesh, self.width, self.height, self._uv_set, border
             )
@@ -244,9 +278,13 @@ class ContinuityMap:
                     raise UsageError(
                         f"no mip level {k}: the map was loaded without its mesh or mip tables"
                     )
-                level = ContinuityMap(
-                    self._mesh, max(1, self.width >> k), max(1, self.height >> k), self._uv_set
-                )
+                lw, lh = max(1, self.width >> k), max(1, self.height >> k)
+                p = self.padding  # grown as much at this level, with the margin to spare
+                grow = [
+                    -(-x // (1 << k)) + (MARGIN if x else 0)
+                    for x in (p.left, p.top, p.right, p.bottom)
+                ]
+                level = ContinuityMap(self._mesh, lw, lh, self._uv_set, padding=Padding(*grow))
             level.wrap = self.wrap
             cache[k] = level
         return cache[k]
@@ -285,9 +323,18 @@ class ContinuityMap:
         triangle holds the point and no seam is within the fallback's reach), 5 the sewing triangles at
         the point of the nearest seam instance nearest it (none holds the point itself: just off a
         chart's corner, outside the gap triangles there)."""
-        tex = np.zeros((self.height, self.width, 1), np.float32)
+        tex = np.zeros((self.table.height, self.table.width, 1), np.float32)
         uv = np.ascontiguousarray(into_unit(np.asarray(uv, float).reshape(-1, 2), self.wrap))
-        return _native.sew_sample(tex, 0, 0, self._native_table, uv, explain=True)[1]
+        return _native.sew_sample(
+            tex, 0, 0, self._native_table, uv, explain=True, **self._origin()
+        )[1]
+
+    def _origin(self) -> dict:
+        """Where the texture lies on the table's grid, for the native sampler (a grown grid only)."""
+        p = self.padding
+        if not p:
+            return {}
+        return {"left": p.left, "top": p.top, "own_width": self.width, "own_height": self.height}
 
     def sample(self, uv: np.ndarray, texture=None, wrap=None, tangent: bool = False) -> np.ndarray:
         """(N, C) filtered values (Algorithm 1), float32: sewing triangles near seams, bilinear elsewhere.
@@ -312,12 +359,13 @@ class ContinuityMap:
         # seams build placed the charts that rely on wrapping
         uv = np.ascontiguousarray(into_unit(np.asarray(uv, float).reshape(-1, 2), wrap))
         return _native.sew_sample(
-            np.ascontiguousarray(tex, np.float32),
+            np.ascontiguousarray(self.padding.grow(tex), np.float32),
             WRAP_MODES.get(wrap[0], 0),
             WRAP_MODES.get(wrap[1], 0),
             self._native_table,
             uv,
             tangent,
+            **self._origin(),
         )
 
 

@@ -34,7 +34,7 @@ from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
 from suture.pipeline.seams.union import union_mesh
-from suture.pipeline.seams.wrapping import placed_mesh
+from suture.pipeline.seams.wrapping import MAX_SIDE, Padding, grown_mesh, padding, placed_mesh
 
 LAYER = "seams.usda"
 MIN_LEVEL_SIZE = 8  # texels: mips stop before a side gets smaller
@@ -251,21 +251,29 @@ def _build_map(
         n, lab = chart_ids(m, m.uv_sets[uv_set])
         charts[key] = (n, lab, *placed_mesh(m, uv_set, lab, n, plan.wrap))
     n_charts, labels, m, wrapped = charts[key]  # charts out of 0..1 placed where the sampler reads
-    outside = wrapped.outside
-    overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(lw, lh))
+    outside, held = wrapped.outside, wrapped.clamped
+    # charts beyond a clamp-to-edge edge: sewn as they lie, on the texture grown to hold them
+    pad = padding(held, lw, lh)
+    if max(pad.size(lw, lh)) > MAX_SIDE:  # too far out to grow the texture to: left out
+        outside, held, pad = {**outside, **held}, {}, Padding()
+    gw, gh = pad.size(lw, lh)
+    m = grown_mesh(m, uv_set, pad, lw, lh)
+    overlaps = overlapping_charts(m.uv_sets[uv_set].corners(), labels, 1.0 / max(gw, gh))
     # mirror twins and duplicates are sewn as their original charts; other overlaps are left out
-    shared = shared_texels(m, uv_set, labels, overlaps, 1.0 / max(lw, lh))
+    shared = shared_texels(m, uv_set, labels, overlaps, 1.0 / max(gw, gh))
     excluded = frozenset(list(shared.left_out) + list(outside))
     phase(0, "sewing table")
     sewn = None  # the twins' seams lie on their originals': sewn once
     if shared.twins:
-        sewn = distinct(seam_pairs(m, uv_set), shared.labels, 1e-3 / max(lw, lh))
-    table = build_table(m, lw, lh, uv_set, excluded, shared.labels, sewn)
+        sewn = distinct(seam_pairs(m, uv_set), shared.labels, 1e-3 / max(gw, gh))
+    table = build_table(m, gw, gh, uv_set, excluded, shared.labels, sewn)
     phase(1, "traveler's map")
-    travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
-    meta = {"resolution": [lw, lh], "mesh": plan.members[0] if plan.members else m.path or m.name,
+    travelers = build_travelers(m, gw, gh, uv_set, border, table.pairs, table.inside)
+    meta = {"resolution": [gw, gh], "mesh": plan.members[0] if plan.members else m.path or m.name,
             "uv_set": uv_set, "border": border, "texture": plan.texture.name, "level": plan.level,
             "sources": plan.sources}  # fmt: skip
+    if pad:
+        meta["padding"] = [pad.left, pad.top, pad.right, pad.bottom]
     if plan.members:
         meta["meshes"] = list(plan.members)
     phase(2, "sidecars")
@@ -290,6 +298,15 @@ def _build_map(
             f"chart{'s' if len(wrapped.moved) > 1 else ''} {listed}{f' and {more} more' if more > 0 else ''} "
             f"outside the unit UV square mapped into it as the {'/'.join(plan.wrap)} sampler reads "
             f"{'them' if len(wrapped.moved) > 1 else 'it'}, and sewn there"
+        )
+    if held and plan.level == 0:
+        listed = ", ".join(map(str, sorted(held)[:20]))
+        more = len(held) - 20
+        warnings.append(
+            f"chart{'s' if len(held) > 1 else ''} {listed}{f' and {more} more' if more > 0 else ''} "
+            f"outside the unit UV square on a clamp-to-edge axis sewn as {'they lie' if len(held) > 1 else 'it lies'}, "
+            "on the edge texels the sampler repeats there (the map's grid grown by "
+            f"{pad.left}/{pad.top}/{pad.right}/{pad.bottom} texels left/top/right/bottom)"
         )
     if fix is not None and plan.level == 0:
         warnings.append(
@@ -322,7 +339,8 @@ def _map_warnings(
     for c, (lo, hi) in outside.items():
         out.append(
             f"chart {c} lies outside the unit UV square (u {lo[0]:.3g}..{hi[0]:.3g}, v {lo[1]:.3g}..{hi[1]:.3g}) "
-            "and cannot be wrapped into it (it spans more than one period, or its sampler clamps): its "
+            "and cannot be wrapped into it (it spans more than one period of a repeat or mirror axis, or "
+            f"lies farther beyond a clamped edge than the map's grid can grow, {MAX_SIDE} texels): its "
             "seams are left out of the map"
         )
     for (a, b), n in overlaps.items():

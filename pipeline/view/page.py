@@ -150,8 +150,12 @@ def build_page(
                 for k, (d, c, a) in packed["arrays"].items()
             }
             own = cmap.source.name if cmap.source is not None else tex.name
-            packed["image"] = images.add(f"{own}:map", cmap.texture)
+            # a map grown for charts beyond a clamped edge samples the grown texture (edge texels
+            # repeated), its points moved onto the grown grid by pad
+            packed["image"] = images.add(f"{own}:map", cmap.padding.grow(cmap.texture))
             packed["wrap"] = entry["wrap"]
+            pad = cmap.padding
+            packed["pad"] = [pad.left, pad.top, pad.right, pad.bottom]
             entry["map"] = len(maps)
             maps.append(packed)
             entry["seams"] = _blob(seam_lines(asset, mesh, cmap))

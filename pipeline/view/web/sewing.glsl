@@ -20,7 +20,8 @@ uniform isampler2D sewChart;  // W x H chart id of each texel, -1 outside
 uniform isampler2D sewNsTriangles;
 uniform isampler2D sewNsStart;
 uniform isampler2D sewNsRows;  // texel, float bits of the weight
-uniform ivec2 sewSize;
+uniform ivec2 sewSize;  // the map's grid: the texture's size, grown by sewPad
+uniform ivec4 sewPad;   // texels the grid grows beyond the texture left, top, right, bottom (clamped charts)
 uniform ivec2 sewWrap;  // 0 repeat, 1 clamp, 2 mirror
 uniform int sewT;       // shared triangles
 uniform int sewLine;    // texels per row of the linear textures
@@ -34,6 +35,14 @@ uniform float sewBand;
 float sewTolerance() { return 1e-4 * max(1.0, float(max(sewSize.x, sewSize.y)) / 1024.0); }
 
 ivec2 sewAt(int i) { return ivec2(i % sewLine, i / sewLine); }
+
+// A point of the texture (st) as a point of the map's grid (the same uv without padding).
+vec2 sewToGrid(vec2 uv) {
+  if (sewPad == ivec4(0)) return uv;
+  vec2 own = vec2(sewSize - sewPad.xy - sewPad.zw);
+  return vec2((uv.x * own.x + float(sewPad.x)) / float(sewSize.x),
+              1.0 - ((1.0 - uv.y) * own.y + float(sewPad.y)) / float(sewSize.y));
+}
 
 int sewWrapIndex(int i, int n, int mode) {
   if (mode == 1) return clamp(i, 0, n - 1);
@@ -108,7 +117,8 @@ void sewNearest(int start, int count, vec2 p, out float near, out int nearPair, 
 // For the cross-seam error: the seam point q nearest uv (on the nearest listed seam instance, within
 // `reach` pixels) and its twin on the other instance, both as uvs; false away from every seam.
 bool sewSeamPoint(vec2 uv, float reach, out vec2 quv, out vec2 tuv) {
-  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  vec2 own = vec2(sewSize - sewPad.xy - sewPad.zw);
+  float x = uv.x * own.x + float(sewPad.x) - 0.5, y = (1.0 - uv.y) * own.y + float(sewPad.y) - 0.5;
   float fi = floor(x), fj = floor(y);
   quv = tuv = uv;
   if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return false;
@@ -126,9 +136,9 @@ bool sewSeamPoint(vec2 uv, float reach, out vec2 quv, out vec2 tuv) {
   vec2 q = s.xy + (l2 > 0.0 ? clamp(dot(p - s.xy, d) / l2, 0.0, 1.0) : 0.0) * d;
   vec4 r0 = texelFetch(sewInstances, sewAt(3 * inst + 1), 0), r1 = texelFetch(sewInstances, sewAt(3 * inst + 2), 0);
   vec2 t = vec2(dot(r0.xyz, vec3(q, 1.0)), dot(r1.xyz, vec3(q, 1.0)));
-  vec2 size = vec2(sewSize);
-  quv = vec2(q.x / size.x, 1.0 - q.y / size.y);
-  tuv = vec2(t.x / size.x, 1.0 - t.y / size.y);
+  vec2 at = vec2(sewPad.xy);  // back to the texture's uvs
+  quv = vec2((q.x - at.x) / own.x, 1.0 - (q.y - at.y) / own.y);
+  tuv = vec2((t.x - at.x) / own.x, 1.0 - (t.y - at.y) / own.y);
   return true;
 }
 
@@ -177,12 +187,15 @@ void sewFind(int start, int count, vec2 p, float near, int nearPair, int nearSid
   }
 }
 
-// The filtered value at uv (st, v up); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
+// The filtered value at uv (st, v up, a point of the texture); `way`: 0 bilinear, 1 shared triangles, 2 non-shared, 3 the mean
 // of both instances, 4 bilinear in a listed cell, 5 the triangles at the nearest seam point (numbered as
 // the CPU sampler's explain output).
 vec4 sewSample(vec2 uv, out int way) {
   way = 0;
-  float x = uv.x * float(sewSize.x) - 0.5, y = (1.0 - uv.y) * float(sewSize.y) - 0.5;
+  // the point's pixel on the grid from the texture's uv in one step, as the CPU sampler computes it
+  vec2 own = vec2(sewSize - sewPad.xy - sewPad.zw);
+  float x = uv.x * own.x + float(sewPad.x) - 0.5, y = (1.0 - uv.y) * own.y + float(sewPad.y) - 0.5;
+  if (sewPad != ivec4(0)) uv = vec2((x + 0.5) / float(sewSize.x), 1.0 - (y + 0.5) / float(sewSize.y));
   float fi = floor(x), fj = floor(y);
   if (fi < -1.0 || fi > float(sewSize.x - 1) || fj < -1.0 || fj > float(sewSize.y - 1)) return sewBilinear(uv);
   ivec4 cell = texelFetch(sewCells, ivec2(int(fi) + 1, int(fj) + 1), 0);

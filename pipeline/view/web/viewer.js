@@ -80,6 +80,7 @@ async function mapUniforms(map, image, pixels) {
     sewNsStart: { value: lin("ns_start") },
     sewNsRows: { value: lin("ns_rows") },
     sewSize: { value: new THREE.Vector2(map.width, map.height) },
+    sewPad: { value: new THREE.Vector4(...(map.pad || [0, 0, 0, 0])) },
     sewWrap: { value: new THREE.Vector2(map.wrap[0], map.wrap[1]) },
     sewT: { value: map.triangles },
     sewLine: { value: map.line },
@@ -185,7 +186,7 @@ uniform int grid;  // > 0: sample the uv grid of the target's pixel centres inst
 out vec4 fragColor;
 vec4 value(vec2 uv, bool plain) {
   int way;
-  return plain ? sewBilinear(uv) : sewSample(uv, way);
+  return plain ? sewBilinear(sewToGrid(uv)) : sewSample(uv, way);
 }
 void main() {
   vec2 uv = grid > 0 ? gl_FragCoord.xy / float(grid) : texelFetch(uvs, ivec2(gl_FragCoord.xy), 0).xy;
@@ -208,7 +209,8 @@ const DEFAULT_UNIFORMS = () => {
   return {
     sewTexture: f4(), sewCells: i4(), sewEntries: i1(), sewPositions: f4(), sewTriangles: i4(), sewInstances: f4(),
     sewInstanceChart: i1(), sewChart: i1(), sewNsTriangles: i4(), sewNsStart: i1(), sewNsRows: i2(),
-    sewSize: { value: new THREE.Vector2(1, 1) }, sewWrap: { value: new THREE.Vector2(0, 0) }, sewT: { value: 0 },
+    sewSize: { value: new THREE.Vector2(1, 1) }, sewPad: { value: new THREE.Vector4(0, 0, 0, 0) },
+    sewWrap: { value: new THREE.Vector2(0, 0) }, sewT: { value: 0 },
     sewLine: { value: 1 }, sewBand: { value: 0 },
   };
 };
