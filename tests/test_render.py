@@ -468,6 +468,29 @@ def test_creases_and_cracks_inside_a_cluster_are_not_smoothed(tmp_path):
         assert ir.stats["evaluated_fraction"] < 0.1  # the flat parts still interpolate
 
 
+def test_lighting_changing_faster_than_the_grid_is_evaluated(tmp_path, monkeypatch):
+    """At 513² the crack's walls are many samples wide and pass every geometric test, but their ambient
+    occlusion darkens towards the groove's floor faster than coarse passes sample it: interpolated, the
+    worst 16 x 16 tile's FLIP is 0.12; comparing the neighbours' lighting (LIGHTING_CONTRAST) evaluates
+    those walls and keeps it under 0.1 with a few percent more samples."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    a = _relief_asset(tmp_path)
+    o = dict(width=513, height=513, view="front", fov=35, shadow_samples=16, ao_samples=16)
+    ref = run(a, RenderOptions(**o))
+    for passes in (4, 5):
+        with_check = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        with monkeypatch.context() as m:
+            m.setattr(irender, "LIGHTING_CONTRAST", -1.0)  # off
+            without = run(a, RenderOptions(mode="irender", passes=passes, **o))
+        worst = metrics(ref.image, with_check.image)["worst_tile_flip"]
+        assert metrics(ref.image, without.image)["worst_tile_flip"] > 0.11, passes
+        assert worst <= 0.1, (passes, worst)
+        more = with_check.stats["evaluated_fraction"] - without.stats["evaluated_fraction"]
+        assert 0 < more < 0.01 and with_check.stats["evaluated_fraction"] < 0.06, passes
+
+
 def test_pass_control_runs_passes_only_when_its_prediction_is_a_gain():
     from suture.pipeline.render.irender import MARGIN, decide
 
@@ -509,7 +532,7 @@ def _checker_plane(tmp_path, n: int):
 
 
 def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
-    """A pyramid first rasterizes every textured look's charts (about 3.75 ray-equivalents a texel):
+    """A pyramid first rasterizes every textured look's charts (about 0.3 ray-equivalents a texel):
     pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
     on a small render keeps the reference, which never builds it."""
     from suture.pipeline.render.irender import (
@@ -531,12 +554,12 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     predicted = {int(k): v for k, v in control["predicted_rays"].items()}
     assert decide(predicted) == small.stats["passes"]
     (tmp_path / "large").mkdir()
-    large = run(_checker_plane(tmp_path / "large", 1024), RenderOptions(mode="irender", **opts))
+    large = run(_checker_plane(tmp_path / "large", 2048), RenderOptions(mode="irender", **opts))
     assert large.stats["passes"] == 1 and "cheap" in large.stats["pass_control"]["reason"]
     assert "chart_check" not in large.scene.__dict__  # the reference never builds it
     reference = large.stats["pass_control"]["predicted_rays"]["1"]
     assert MARGIN * reference >= pyramid_floor(257, 257)  # without the fixed cost it would explore
-    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 1024 * 1024)
+    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 2048 * 2048)
 
 
 def test_several_views_share_one_load_and_each_gets_its_file(clustered, tmp_path):
