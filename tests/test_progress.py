@@ -39,7 +39,7 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
     assert measured.calls == [(0, 5, "torus: reading"), (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
-                              (3, 5, "torus: seam-aware bake"), (4, 5, "torus: continuity map")]  # fmt: skip
+                              (3, 5, "torus: continuity map"), (4, 5, "torus: seam-aware bake")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
     assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip
 

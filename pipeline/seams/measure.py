@@ -66,14 +66,16 @@ def measure_texture(
     report["dilation_2px"] = discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h)
     padded = None  # noqa: F841 - frees it before the bake
     if cmap is not None:
-        say("seam-aware bake")
-        baked = bake_solved(texture, pairs, cmap.travelers(), wrap)
-        report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
-        baked = None  # noqa: F841 - frees it before the map is sampled
+        # the map is sampled first and let go (its tables are most of its memory), so that the bake,
+        # this measure's largest allocation, does not have it alive beside its factorization
+        travelers = cmap.travelers()
         say("continuity map")
-        report["continuity_map"] = discontinuity(
-            lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h
-        )
+        mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h)
+        cmap = None
+        say("seam-aware bake")
+        baked = bake_solved(texture, pairs, travelers, wrap)
+        report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
+        report["continuity_map"] = mapped
     return report
 
 
@@ -81,8 +83,8 @@ MEASURE_STEPS = (
     "reading",
     "plain bilinear",
     "2-pixel dilation",
-    "seam-aware bake",
     "continuity map",
+    "seam-aware bake",
 )
 
 
@@ -118,7 +120,9 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
         h, w = img.shape[:2]
         if cmap is None or (cmap.width, cmap.height) != (w, h):  # grown for charts beyond a clamp
             cmap = ContinuityMap(placed, w, h, uv_set, padding=padding(how.clamped, w, h))
-        report = measure_texture(img, placed.uv_sets[uv_set].corners(), pairs, wrap, cmap, step)
+        # handed over, not kept here: measure_texture lets the map go before its bake
+        held, cmap = [cmap], None
+        report = measure_texture(img, placed.uv_sets[uv_set].corners(), pairs, wrap, held.pop(), step)
         meshes.append(
             {
                 "mesh": m.path or m.name,
