@@ -122,7 +122,9 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
             cmap = ContinuityMap(placed, w, h, uv_set, padding=padding(how.clamped, w, h))
         # handed over, not kept here: measure_texture lets the map go before its bake
         held, cmap = [cmap], None
-        report = measure_texture(img, placed.uv_sets[uv_set].corners(), pairs, wrap, held.pop(), step)
+        report = measure_texture(
+            img, placed.uv_sets[uv_set].corners(), pairs, wrap, held.pop(), step
+        )
         meshes.append(
             {
                 "mesh": m.path or m.name,
