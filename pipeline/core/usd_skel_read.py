@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdSkel
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 from suture.pipeline.core.model import Animation, Asset, Channel, Indexed, MorphTarget, Node, Skin
 from suture.pipeline.core.transforms import decompose
 from suture.pipeline.core.usd_skel import ANIMATION_VSET, CLIP_VARIANTS, KEYS
@@ -15,14 +15,22 @@ from suture.pipeline.core.usd_skel import ANIMATION_VSET, CLIP_VARIANTS, KEYS
 MAX_INFLUENCES = 8
 
 
+_QUAT_ARRAYS = (Vt.QuatfArray, Vt.QuatdArray, Vt.QuathArray)
+_VEC3_ARRAYS = (Vt.Vec3fArray, Vt.Vec3dArray, Vt.Vec3hArray)
+
+
 def _quats(values) -> np.ndarray:
-    """Gf quaternions as (n, 4) xyzw."""
+    """Gf quaternions as (n, 4) xyzw (a Vt array of them is laid out so: imaginary, then real)."""
+    if isinstance(values, _QUAT_ARRAYS):  # the same numbers without a Python object per element
+        return np.asarray(values).astype(np.float64).reshape(-1, 4)
     return np.array([[*q.GetImaginary(), q.GetReal()] for q in values], dtype=np.float64).reshape(
         -1, 4
     )
 
 
 def _vec(values, width: int = 3) -> np.ndarray:
+    if width == 3 and isinstance(values, _VEC3_ARRAYS):
+        return np.asarray(values).astype(np.float64).reshape(-1, 3)
     return np.array([list(v) for v in values], dtype=np.float64).reshape(-1, width)
 
 
