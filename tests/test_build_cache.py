@@ -90,6 +90,9 @@ def test_the_fixtures_and_generated_assets_build(built):
         assert (out / "asset" / "seams.usda").exists() == textured
     box = root / "out" / "generated" / "box0" / "asset"
     assert {"cage.usdc", "clusters.usda", "seams.usda"} <= {p.name for p in box.iterdir()}
+    # the torus has UVs, so unwrap writes no layer and seams (two reads) gets unwrap's model
+    log = (root / "out" / "logs" / "fixtures" / "torus.log").read_text()
+    assert "asset model: read 2 times, kept in memory for 2 more reads" in log
 
 
 def test_a_second_run_executes_no_stage(built):

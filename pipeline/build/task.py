@@ -21,6 +21,7 @@ from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
 from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.core.held import Hold
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 
@@ -114,13 +115,15 @@ def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: E
 
 def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Every stage of ``asset`` in this process, in its staged output folder: cached ones replayed,
-    the others run (the asset stays on disk between them, read by each stage in turn)."""
+    the others run (the asset folder on disk between them; its model, read by a stage, kept in
+    memory for the next stage while the folder's layers stay the same: ``core.held``)."""
     cache = Cache(cache_dir)
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
     failed, validate = False, None
+    hold = Hold()
     try:
-        with staged_dir(asset.folder, force=True) as tmp:
+        with staged_dir(asset.folder, force=True) as tmp, hold.active():
             folder = Folder(tmp, cache, asset.source.textures)
             for job in asset.stages:
                 entry = None if force else cache.get(job.key)
@@ -136,6 +139,8 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
         failed, validate = True, f.validate
         later = asset.stages[len(outcomes) :]
         emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
+    if hold.reads or hold.reused:
+        log.append(f"asset model: read {hold.reads} times, kept in memory for {hold.reused} more reads")  # fmt: skip
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
 
 
@@ -170,6 +175,7 @@ class Scratch:
         self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
         self.folder = Folder(self.path, cache, asset.source.textures)
         self.index = -1
+        self.hold = Hold()  # the asset's model, from one of its stages to the next
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
@@ -218,7 +224,8 @@ def run_one(
     log = list((before or {}).get("log", []))
     s = _take_scratch(asset, index, cache)
     try:
-        outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+        with s.hold.active():
+            outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
     except Failed as f:
         s.remove()
         return {

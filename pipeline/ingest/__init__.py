@@ -8,7 +8,8 @@ from pathlib import Path
 from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
-from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.held import held_read
+from suture.pipeline.core.layers import ROOT, root_layer_path
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.usd_read import open_stage, read_stage
@@ -44,28 +45,36 @@ def _read(p: Path, options: ReadOptions) -> Asset:
     if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
-        warnings: list[str] = []
-        with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
-            stage = open_stage(
-                p,
-                allow_external=options.allow_external,
-                allow_missing=options.allow_missing,
-                warnings=warnings,
-            )
-            asset = read_stage(
-                stage,
-                p,
-                None,
-                options.allow_external,
-                options.allow_missing,
-                purposes=options.include_purposes,
-            )
-        asset.warnings[:0] = warnings
-        asset.warnings.extend(d.warning for d in diagnostics)
-        return asset
+        if p.name == ROOT and not options.allow_external:  # an asset folder, all of it inside
+            # inside a build task, the model an earlier stage read of the same layers
+            return held_read(p, (options, current()), lambda: _read_usd(p, options))
+        return _read_usd(p, options)
     raise InputError(
         f"unsupported format '{ext or p.name}' (supported: {', '.join(MESH_FORMATS)})", p
     )
+
+
+def _read_usd(p: Path, options: ReadOptions) -> Asset:
+    """A USD file into the model, USD's warnings among the asset's."""
+    warnings: list[str] = []
+    with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
+        stage = open_stage(
+            p,
+            allow_external=options.allow_external,
+            allow_missing=options.allow_missing,
+            warnings=warnings,
+        )
+        asset = read_stage(
+            stage,
+            p,
+            None,
+            options.allow_external,
+            options.allow_missing,
+            purposes=options.include_purposes,
+        )
+    asset.warnings[:0] = warnings
+    asset.warnings.extend(d.warning for d in diagnostics)
+    return asset
 
 
 __all__ = ["MESH_FORMATS", "USD_FORMATS", "ReadOptions", "load", "read_document"]
