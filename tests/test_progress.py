@@ -60,6 +60,36 @@ def test_unwrap_reports_each_mesh_and_its_field_bake_in_blocks(fixtures, tmp_pat
     assert [i for i, _ in blocks] == sorted({i for i, _ in blocks}) and blocks[-1][0] < 90
 
 
+def test_xatlas_runs_apart_with_a_heartbeat_and_gives_the_same_atlas(monkeypatch):
+    """xatlas holds the GIL and reports nothing: a big mesh is unwrapped in a child process while
+    the stage says every half second (here every 10 ms) how long it has been at it."""
+    import numpy as np
+    import trimesh
+    from suture.pipeline.core.model import Mesh
+    from suture.pipeline.unwrap import unwrap_mesh, xatlas_run
+
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    mesh = Mesh("sphere", np.asarray(sphere.vertices), np.asarray(sphere.faces, dtype=np.int32))
+    assert len(mesh.triangles) >= xatlas_run.APART
+    monkeypatch.setattr(xatlas_run, "BEAT", 0.01)
+    beats: list[float] = []
+    apart, stats = unwrap_mesh(mesh, 256, 2, beat=beats.append)
+    here, here_stats = unwrap_mesh(mesh, 256, 2)  # in this process: no beat asked for
+    assert len(beats) >= 2 and beats == sorted(beats) and beats[0] >= 0.01
+    assert np.array_equal(apart.values, here.values) and np.array_equal(apart.indices, here.indices)
+    assert stats == here_stats and stats.charts > 1
+
+
+def test_a_failing_xatlas_child_is_one_error_line():
+    import numpy as np
+    import pytest
+    from suture.pipeline.unwrap import xatlas_run
+
+    bad = np.array([[0, 1, 7]], dtype=np.uint32)  # a corner past the 3 points
+    with pytest.raises(RuntimeError, match=r"^xatlas failed on 1 triangles \("):
+        xatlas_run.generate_apart(np.zeros((3, 3)), bad, 64, 1, lambda s: None)
+
+
 def test_render_reports_each_pass_and_cage_bind_each_cage(fixtures, tmp_path):
     asset = tmp_path / "torus"
     ingest_file(fixtures / "torus.glb", asset)

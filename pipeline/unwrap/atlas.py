@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import xatlas
 from suture.pipeline import seams
 from suture.pipeline.core.model import Indexed, Mesh
 from suture.pipeline.core.topology import chart_ids
+from suture.pipeline.unwrap import xatlas_run
 
 
 @dataclass
@@ -23,32 +24,26 @@ class AtlasStats:
     atlas_height: int
 
 
-def unwrap_mesh(mesh: Mesh, resolution: int = 1024, padding: int = 4) -> tuple[Indexed, AtlasStats]:
-    """A multi-chart atlas for ``mesh`` (st convention, 0..1) and its statistics."""
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(
-        np.ascontiguousarray(mesh.points, dtype=np.float32),
-        np.ascontiguousarray(mesh.triangles, dtype=np.uint32),
-    )
-    pack = xatlas.PackOptions()
-    pack.resolution = int(resolution)
-    pack.padding = int(padding)
-    pack.bilinear = True
-    atlas.generate(xatlas.ChartOptions(), pack)
-    vmapping, indices, uvs = atlas[0]
+def unwrap_mesh(
+    mesh: Mesh,
+    resolution: int = 1024,
+    padding: int = 4,
+    beat: Callable[[float], None] | None = None,
+) -> tuple[Indexed, AtlasStats]:
+    """A multi-chart atlas for ``mesh`` (st convention, 0..1) and its statistics. With ``beat``, a
+    mesh of ``xatlas_run.APART`` triangles or more is unwrapped in a child process while
+    ``beat(seconds)`` is called every half second (xatlas itself reports nothing)."""
+    if beat is not None and len(mesh.triangles) >= xatlas_run.APART:
+        got = xatlas_run.generate_apart(mesh.points, mesh.triangles, resolution, padding, beat)
+    else:
+        got = xatlas_run.generate(mesh.points, mesh.triangles, resolution, padding)
+    vmapping, indices, uvs = got["vmapping"], got["indices"], got["uvs"]
     if not np.array_equal(vmapping[indices], mesh.triangles):
         # the corner mapping relies on face order: a bug, not bad input
         raise RuntimeError("xatlas reordered faces")
     uv = unmirror(mesh, Indexed(uvs.astype(np.float64), indices.reshape(-1).astype(np.int32)))
     l2, mx = stretch(mesh, uv)
-    stats = AtlasStats(
-        int(atlas.chart_count),
-        float(atlas.utilization),
-        l2,
-        mx,
-        int(atlas.width),
-        int(atlas.height),
-    )
+    stats = AtlasStats(got["charts"], got["utilization"], l2, mx, got["width"], got["height"])
     return uv, stats
 
 

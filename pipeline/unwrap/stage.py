@@ -113,10 +113,18 @@ def _unwrap_meshes(
     todo = [i for i, m in enumerate(asset.meshes) if options.all_meshes or not m.uv_sets]
     out = {}
     for n, i in enumerate(todo):
+        name = asset.meshes[i].name
+        beat = None
         if progress:
-            progress(n, len(todo), asset.meshes[i].name)
-        out[i] = unwrap_mesh(asset.meshes[i], options.resolution, options.padding)
+            progress(n, len(todo), name)
+            beat = partial(_xatlas_beat, progress, n, len(todo), name)
+        out[i] = unwrap_mesh(asset.meshes[i], options.resolution, options.padding, beat)
     return out
+
+
+def _xatlas_beat(progress, n: int, count: int, mesh: str, seconds: float) -> None:
+    """xatlas at work on mesh ``n`` of ``count`` for ``seconds`` (it says nothing of its own)."""
+    progress(n, count, f"{mesh}: xatlas charts and packing, {seconds:.0f} s")
 
 
 def _bake_fields(
