@@ -34,11 +34,13 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     ingest_file(fixtures / "torus.glb", asset)
     built = Recorder()
     build_asset(asset, progress=built)
-    assert [(i, n) for i, n, _ in built.calls] == [(0, 3), (1, 3), (2, 3)]
-    assert [label.rsplit(": ", 1)[1] for *_, label in built.calls] == ["sewing table", "traveler's map", "sidecars"]  # fmt: skip
+    table = ["sewing table: " + p for p in ("charts", "seam pairs", "texels", "seam texels", "shared triangles", "non-shared triangles")]  # fmt: skip
+    assert [(i, n) for i, n, _ in built.calls] == [(0, 3)] * len(table) + [(1, 3), (2, 3)]
+    assert [label.split(": ", 1)[1] for *_, label in built.calls] == [*table, "traveler's map", "sidecars"]  # fmt: skip
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
-    assert measured.calls == [(0, 5, "torus: reading"), (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
+    reading = [(0, 5, f"torus: reading: {p}") for p in ("texture", "seams", "charts", "continuity map")]  # fmt: skip
+    assert measured.calls == [*reading, (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
                               (3, 5, "torus: seam-aware bake"), (4, 5, "torus: continuity map")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
     assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip

@@ -88,7 +88,8 @@ MEASURE_STEPS = (
 
 def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
-    (``progress(i, n, label)`` before each mesh's steps, ``MEASURE_STEPS``); the continuity map is the
+    (``progress(i, n, label)`` before each mesh's steps, ``MEASURE_STEPS``, and the parts of reading:
+    texture, seams, charts, continuity map); the continuity map is the
     one ``stage`` (the asset's open stage) stores for the mesh at the texture's size, else built."""
     meshes = []
     todo = asset.base_color_meshes(uv_set)
@@ -98,18 +99,23 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
         def step(label: str, i=i, name=m.name) -> None:
             if progress:
                 progress(
-                    i * steps + MEASURE_STEPS.index(label), len(todo) * steps, f"{name}: {label}"
+                    i * steps + MEASURE_STEPS.index(label.split(":")[0]),
+                    len(todo) * steps,
+                    f"{name}: {label}",
                 )
 
-        step("reading")
+        step("reading: texture")
         tex = asset.textures[ref.texture]
         img = read_texture(tex)
+        step("reading: seams")
         pairs = seam_pairs(m, uv_set)  # as the mesh has them: charts out of 0..1 read by wrapping
         if not len(pairs):
             continue
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
+        step("reading: charts")
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
         placed = placed_mesh(m, uv_set, labels, n_charts, wrap)[0]  # where seams build sews them
+        step("reading: continuity map")
         cmap = (
             None
             if stage is None or not m.path

@@ -158,7 +158,8 @@ def build_asset(
     asset_dir: Path, options: BuildOptions = BuildOptions(), progress: Progress | None = None
 ) -> BuildResult:
     """Builds, writes and references the continuity maps. ``progress(i, n, label)`` is called before
-    each phase (sewing table, Traveler's Map, sidecars) of each map."""
+    each phase (sewing table, Traveler's Map, sidecars) of each map, and before each part of the
+    sewing table (``sewing table: texels`` ...)."""
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
     asset = ingest.load(root, options.read)
@@ -247,6 +248,7 @@ def _build_map(
     m, lw, lh, uv_set = plan.mesh, plan.width, plan.height, plan.uv_set
     t0 = time.perf_counter()
     key = (m.path or m.name, uv_set)
+    phase(0, "sewing table: charts")
     if key not in charts:  # the same at every mip level
         n, lab = chart_ids(m, m.uv_sets[uv_set])
         charts[key] = (n, lab, *placed_mesh(m, uv_set, lab, n, plan.wrap))
@@ -256,11 +258,11 @@ def _build_map(
     # mirror twins and duplicates are sewn as their original charts; other overlaps are left out
     shared = shared_texels(m, uv_set, labels, overlaps, 1.0 / max(lw, lh))
     excluded = frozenset(list(shared.left_out) + list(outside))
-    phase(0, "sewing table")
     sewn = None  # the twins' seams lie on their originals': sewn once
     if shared.twins:
+        phase(0, "sewing table: seam pairs")
         sewn = distinct(seam_pairs(m, uv_set), shared.labels, 1e-3 / max(lw, lh))
-    table = build_table(m, lw, lh, uv_set, excluded, shared.labels, sewn)
+    table = build_table(m, lw, lh, uv_set, excluded, shared.labels, sewn, lambda what: phase(0, f"sewing table: {what}"))  # fmt: skip
     phase(1, "traveler's map")
     travelers = build_travelers(m, lw, lh, uv_set, border, table.pairs, table.inside)
     meta = {"resolution": [lw, lh], "mesh": plan.members[0] if plan.members else m.path or m.name,

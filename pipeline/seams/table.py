@@ -20,6 +20,7 @@ weights: the filter is continuous across the seam.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -233,11 +234,17 @@ def build_table(
     exclude: frozenset[int] = frozenset(),
     labels: np.ndarray | None = None,
     pairs: SeamPairs | None = None,
+    step: Callable[[str], None] | None = None,
 ) -> SewingTable:
     """Trustworthy texels, the per-pair triangulations and the cells' triangle lists of one atlas;
     seams touching the charts in ``exclude`` get no sewing triangles; ``pairs``: the seam pairs to
-    sew, when not all of the mesh's (``pairs.distinct``: mirror twins' seams once)."""
-    pairs = seam_pairs(mesh, uv_set) if pairs is None else pairs
+    sew, when not all of the mesh's (``pairs.distinct``: mirror twins' seams once); ``step(name)``
+    hears of each part (seam pairs, texels, seam texels, shared and non-shared triangles)."""
+    say = step or (lambda name: None)
+    if pairs is None:
+        say("seam pairs")
+        pairs = seam_pairs(mesh, uv_set)
+    say("texels")
     uv = mesh.uv_sets[uv_set]
     st = uv.corners().reshape(-1, 3, 2)
     xy = np.stack([st[..., 0] * width, (1.0 - st[..., 1]) * height], -1)
@@ -255,6 +262,7 @@ def build_table(
     a0, b0, a1, b1 = to_px(pairs.a0), to_px(pairs.b0), to_px(pairs.a1), to_px(pairs.b1)
     third0, third1 = _third(xy[pairs.f0], a0, b0), _third(xy[pairs.f1], a1, b1)
     _, back = _pixel_matrices(pairs, width, height)
+    say("seam texels")
     k0, t0 = _near_all(chart_of, labels[pairs.f0], a0, b0, third0)
     k1, t1 = _near_all(chart_of, labels[pairs.f1], a1, b1, third1)
     assoc = _Associations(np.concatenate([2 * k0, 2 * k1 + 1]), np.concatenate([t0, t1]))
@@ -306,6 +314,7 @@ def build_table(
         ~np.isin(labels[pairs.f0], ex) & ~np.isin(labels[pairs.f1], ex) & (no > 0) & (nt > 0)
         & (no + nt >= 3)
     )  # fmt: skip
+    say("shared triangles")
     strips = _strip_inputs(todo, (c0, moved_all, s0, s1, g0, g1, e0, e1, dup_all), a0, b0,
                            (left_p, left_at))  # fmt: skip
     batch = batch_strips(strips)
@@ -335,6 +344,7 @@ def build_table(
         cell_count=np.zeros((height + 1, width + 1), np.int32),
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
+    say("non-shared triangles")
     with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work
         cells = pool.submit(_shared_cells, table, (third0, third1))
         table.nonshared = build_nonshared(
