@@ -4,10 +4,12 @@ asset putting its output in place), an existing one or a LocalCluster started fo
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import multiprocessing
 import queue
 import threading
+import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -89,9 +91,12 @@ def run_dask(
     emit: Callable[[dict], None],
     preload: list[str] = (),
 ) -> Iterator[task.Done]:
-    """Each asset planned on a worker, then every (asset, stage) as a Dask task depending on the one before, on the scheduler at
-    ``scheduler`` or a LocalCluster of ``local_workers`` processes; Dask reruns the tasks of a lost
-    worker (what they wrote before is replaced by the same bytes)."""
+    """Every asset as Dask tasks on the scheduler at ``scheduler`` or a LocalCluster of
+    ``local_workers`` processes: its planning, each of its stages depending on the one before, and
+    putting its output in place; the whole graph is submitted at once (a plan goes to its stages
+    on the worker that made it, not through this process), while a LocalCluster's workers are
+    still starting. Dask reruns the tasks of a lost worker (what they wrote before is replaced by
+    the same bytes)."""
     try:
         import dask  # deferred: only farm builds need Dask
         from distributed import Client, LocalCluster, as_completed  # deferred: as above
@@ -99,38 +104,76 @@ def run_dask(
     except ImportError:
         raise UsageError("Dask is not installed (pip install 'suture[farm]')") from None
     cluster = None
-    if scheduler is None:
-        # workers forked from a server that imported the stages once (as the local pool's are),
-        # without the statistical profiler sampling every task's stack 100 times a second
-        settings = {"distributed.worker.profile.enabled": False, "distributed.worker.multiprocessing-method": "forkserver"}  # fmt: skip
-        with dask.config.set(settings):
-            get_mp_context().set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])  # fmt: skip
-            cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=50)  # fmt: skip
+    # this build's task keys, apart from another build's on a shared scheduler
+    build = uuid.uuid4().hex[:8]
+    # a LocalCluster's workers forked from a server that imported the stages once (as the local
+    # pool's are), and none of what a build on two cores pays for and does not use: the dashboard,
+    # the statistical profiler sampling every task's stack 100 times a second, the memory monitor
+    # of every worker and nanny (10 times a second; the local pool has none either), the system
+    # monitor's samples twice a second and each event loop's 50 ticks a second
+    settings = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.worker.multiprocessing-method": "forkserver",
+        "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
+        "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
+        "distributed.admin.system-monitor.interval": "10s", "distributed.admin.tick.interval": "1s",
+    }  # fmt: skip
     try:
-        with Client(cluster if cluster is not None else scheduler, timeout="20s") as client:
-            if cluster is None:  # a farm's workers import the stages before the first task
-                client.run(_import_all, list(preload))
-            # planned on the workers (imports the stages where they are imported anyway)
-            planned = client.gather(client.map(task.plan, requests, pure=False, retries=2))
-            bad = next((p for p in planned if isinstance(p, str)), None)
-            if bad is not None:
-                raise UsageError(bad)
-            cache = Cache(cache_dir)
-            for a in planned:
-                emit({"event": "planned", "asset": a.source.name, "stages": [j.label for j in a.stages if force or not cache.has(j.key)]})  # fmt: skip
-            finals = []
-            for a in planned:
-                name = a.source.name
-                prev = None
-                for i, job in enumerate(a.stages):
-                    prev = client.submit(task.run_one, a, i, cache_dir, force, prev, key=f"{name}:{job.label}:{job.key[:12]}", pure=False, retries=2)  # fmt: skip
-                    prev.add_done_callback(lambda f, n=name, s=job.label: emit({"event": "done", "asset": n, "stage": s}))  # fmt: skip
-                finals.append(client.submit(task.assemble, a, cache_dir, logs, prev, key=f"{name}:assemble:{a.config[:12]}", pure=False, retries=2))  # fmt: skip
-            for f in as_completed(finals):
-                yield f.result()
+        with contextlib.ExitStack() as stack:
+            if scheduler is None:
+                stack.enter_context(dask.config.set(settings))  # read by the workers as they start
+                get_mp_context().set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])  # fmt: skip
+                # its workers start while the graph goes in (scale does not wait for them), and
+                # each starts on it as soon as it is up, without waiting for the others
+                cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=50)  # fmt: skip
+                cluster.scale(local_workers)
+            client = stack.enter_context(Client(cluster if cluster is not None else scheduler, timeout="20s"))  # fmt: skip
+            yield from _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed)  # fmt: skip
     except OSError as e:
         raise UsageError(f"cannot reach the Dask scheduler: {e}", scheduler) from None
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed):  # fmt: skip
+    """The build's whole graph submitted to ``client`` in one ``compute``; yields each asset's
+    outcome as it ends. Keys are STEP-ASSET-BUILD: Dask groups the tasks by STEP, so the plans (the
+    roots) form one group that it hands out as workers have room, each asset's stages following
+    its plan."""
+    from dask import delayed  # deferred: only farm builds need Dask
+
+    if cluster is None:  # a farm's workers import the stages before the first task
+        client.run(_import_all, list(preload))
+    plans, stages, finals, names = [], [], [], []
+    for r in requests:
+        name = r.source.name
+        planned = delayed(task.plan, pure=False, traverse=False)(r, dask_key_name=f"plan-{name}-{build}")  # fmt: skip
+        prev = None
+        for i, label in enumerate(r.labels):
+            prev = delayed(task.run_one, pure=False, traverse=False)(planned, i, cache_dir, force, prev, dask_key_name=f"{label}-{name}-{build}")  # fmt: skip
+            stages.append(prev)
+            names.append((name, label))
+        finals.append(delayed(task.assemble, pure=False, traverse=False)(planned, cache_dir, logs, prev, dask_key_name=f"assemble-{name}-{build}"))  # fmt: skip
+        plans.append(planned)
+    futures = client.compute([*plans, *finals, *stages], retries=2, optimize_graph=False)
+    plan_f, final_f, stage_f = futures[: len(plans)], futures[len(plans) : len(plans) + len(finals)], futures[len(plans) + len(finals) :]  # fmt: skip
+    for f, (n, s) in zip(stage_f, names, strict=True):
+        f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
+    del futures, stage_f  # a stage's result is let go once the next has it
+    plan_keys = {f.key for f in plan_f}
+    cache = Cache(cache_dir)
+    for f in as_completed([*plan_f, *final_f]):
+        if (
+            f.key in plan_keys
+        ):  # its stages that will run, for the display; a bad option stops the build
+            a = f.result()
+            if isinstance(a, str):
+                raise UsageError(a)
+            emit({"event": "planned", "asset": a.source.name, "stages": [j.label for j in a.stages if force or not cache.has(j.key)]})  # fmt: skip
+            continue
+        done = f.result()
+        if done.usage is not None:
+            raise UsageError(done.usage)
+        yield done

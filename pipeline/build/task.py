@@ -210,10 +210,13 @@ def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
 
 
 def run_one(
-    asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None
+    asset: AssetJob | str, index: int, cache_dir: Path, force: bool, before: dict | None = None
 ) -> dict:
     """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
-    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here)."""
+    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here; ``asset``:
+    ``plan``'s result, a str when a stage option is bad)."""
+    if isinstance(asset, str):
+        return {"failed": True, "stages": [], "log": [], "usage": asset}
     if before is not None and before["failed"]:
         return before
     cache = Cache(cache_dir)
@@ -245,8 +248,10 @@ def run_one(
     return {"failed": False, "stages": outcomes, "log": log}
 
 
-def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
+def assemble(asset: AssetJob | str, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
+    if isinstance(asset, str):  # a bad stage option: the build stops
+        return Done("", (), True, "", usage=asset)
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
         cache = Cache(cache_dir)
