@@ -145,3 +145,23 @@ def test_ctrl_c_stops_a_build_cleanly_and_the_next_run_resumes(tmp_path):
     r, summary = build(root, "-j", "2", out="stopped")
     assert r.code == 0 and summary["cached"] >= 8
     assert outputs(root, "stopped") == want
+
+
+def test_a_local_cluster_build_tells_the_display_of_every_plan_and_stage(tmp_path):
+    """The whole graph goes to Dask at once: the display still hears, per asset, the stages that
+    will run (when its plan is back) and the end of each of them."""
+    from suture.pipeline.build import load_config
+    from suture.pipeline.build.stage import build as run_build
+
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "no_uv.obj"), boxes=1)
+    events: list[dict] = []
+    result = run_build(load_config(cwd=root, dask_local=1), events.append)
+    assert result.failed == () and result.ran == 6 + 6 + 7
+    planned = {e["asset"]: e["stages"] for e in events if e["event"] == "planned"}
+    done: dict[str, list[str]] = {}
+    for e in events:
+        if e["event"] == "done":
+            done.setdefault(e["asset"], []).append(e["stage"])
+    assert planned.keys() == done.keys() == {"fixtures/torus", "fixtures/no_uv", "generated/box0"}
+    for name, stages in planned.items():
+        assert sorted(done[name]) == sorted(stages) and len(stages) == (7 if name.startswith("generated/") else 6)  # fmt: skip

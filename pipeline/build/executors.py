@@ -15,7 +15,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from suture.pipeline.build import task
-from suture.pipeline.build.cache import Cache
 from suture.pipeline.build.plan import Request
 from suture.pipeline.core.errors import UsageError
 
@@ -149,7 +148,7 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     plans, stages, finals, names = [], [], [], []
     for r in requests:
         name = r.source.name
-        planned = delayed(task.plan, pure=False, traverse=False)(r, dask_key_name=f"plan-{name}-{build}")  # fmt: skip
+        planned = delayed(task.plan_todo, pure=False, traverse=False)(r, cache_dir, force, dask_key_name=f"plan-{name}-{build}")  # fmt: skip
         prev = None
         for i, label in enumerate(r.labels):
             prev = delayed(task.run_one, pure=False, traverse=False)(planned, i, cache_dir, force, prev, dask_key_name=f"{label}-{name}-{build}")  # fmt: skip
@@ -161,17 +160,14 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     plan_f, final_f, stage_f = futures[: len(plans)], futures[len(plans) : len(plans) + len(finals)], futures[len(plans) + len(finals) :]  # fmt: skip
     for f, (n, s) in zip(stage_f, names, strict=True):
         f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
-    del futures, stage_f  # a stage's result is let go once the next has it
+    # stage_f is kept to the end: a future let go loses its callback (the results are small dicts)
     plan_keys = {f.key for f in plan_f}
-    cache = Cache(cache_dir)
     for f in as_completed([*plan_f, *final_f]):
-        if (
-            f.key in plan_keys
-        ):  # its stages that will run, for the display; a bad option stops the build
-            a = f.result()
-            if isinstance(a, str):
-                raise UsageError(a)
-            emit({"event": "planned", "asset": a.source.name, "stages": [j.label for j in a.stages if force or not cache.has(j.key)]})  # fmt: skip
+        if f.key in plan_keys:  # the stages it will run, for the display; a bad option stops all
+            p = f.result()
+            if isinstance(p.job, str):
+                raise UsageError(p.job)
+            emit({"event": "planned", "asset": p.job.source.name, "stages": list(p.todo)})
             continue
         done = f.result()
         if done.usage is not None:

@@ -103,6 +103,23 @@ def plan(req: Request) -> AssetJob | str:
         return str(e)
 
 
+@dataclass(frozen=True)
+class Planned:
+    """An asset planned on a Dask worker: its job (a str when a stage option is bad) and its stages
+    that were not in the cache then, before any of them ran (for the display)."""
+
+    job: AssetJob | str
+    todo: tuple[str, ...]
+
+
+def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
+    job = plan(req)
+    if isinstance(job, str):
+        return Planned(job, ())
+    cache = Cache(cache_dir)
+    return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
+
+
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
@@ -210,11 +227,17 @@ def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
 
 
 def run_one(
-    asset: AssetJob | str, index: int, cache_dir: Path, force: bool, before: dict | None = None
+    asset: AssetJob | Planned | str,
+    index: int,
+    cache_dir: Path,
+    force: bool,
+    before: dict | None = None,
 ) -> dict:
     """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
     (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here; ``asset``:
     ``plan``'s result, a str when a stage option is bad)."""
+    if isinstance(asset, Planned):
+        asset = asset.job
     if isinstance(asset, str):
         return {"failed": True, "stages": [], "log": [], "usage": asset}
     if before is not None and before["failed"]:
@@ -248,8 +271,10 @@ def run_one(
     return {"failed": False, "stages": outcomes, "log": log}
 
 
-def assemble(asset: AssetJob | str, cache_dir: Path, logs: Path, last: dict) -> Done:
+def assemble(asset: AssetJob | Planned | str, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
+    if isinstance(asset, Planned):
+        asset = asset.job
     if isinstance(asset, str):  # a bad stage option: the build stops
         return Done("", (), True, "", usage=asset)
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
