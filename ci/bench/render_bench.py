@@ -232,7 +232,8 @@ def pass_control_sweep(work: Path) -> None:
     """I-Render with --passes auto against the reference on small scenes where the reference is cheap:
     a small sphere (a cluster id per triangle) far and near, and the demo fixture, at 129-513 pixels and
     4-64 samples, measured end to end (cold processes, best of 4 at 129 pixels and 2 at 513; ratios of CPU seconds, steadier
-    than wall time on a shared machine, with wall beside). Pass control must never be slower."""
+    than wall time on a shared machine, with wall beside, and the reference's rays over I-Render's). Pass
+    control must never be slower."""
     import trimesh
     from suture.pipeline.core.model import Asset, Mesh
     from suture.pipeline.render.stage import RenderOptions, run
@@ -261,10 +262,13 @@ def pass_control_sweep(work: Path) -> None:
                 w_ref, c_ref = whole_process([*args, "-o", png], reps)
                 w_ir, c_ir = whole_process([*args, "--mode", "irender", "-o", png], reps)
                 o = dict(width=size, height=size, view=view, distance=dist, shadow_samples=samples, ao_samples=samples)  # fmt: skip
-                passes = run(asset, RenderOptions(mode="irender", **o)).stats["passes"]
-                cells.append(
-                    f"{size}/{samples}: {c_ref / c_ir:.2f}x CPU, {w_ref / w_ir:.2f}x wall ({passes})"
-                )
+                ir = run(asset, RenderOptions(mode="irender", **o)).stats
+                ref_rays = run(asset, RenderOptions(**o)).stats["rays"]["total"]
+                passes, rays = ir["passes"], ref_rays / ir["rays"]["total"]
+                # the rays, unlike the times, do not depend on the machine's load: with one pass I-Render
+                # does the reference's work (and its rays) plus pass control's few probes
+                cells.append(f"{size}/{samples}: {c_ref / c_ir:.2f}x CPU, {w_ref / w_ir:.2f}x wall, "
+                             f"{rays:.2f}x rays ({passes})")  # fmt: skip
                 worst = max(worst, (c_ir / c_ref, f"{label} {size}² {samples} samples"))
         print(f"  {label}: speedup (passes) at size/samples " + ", ".join(cells))
     print(
