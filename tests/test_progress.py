@@ -34,11 +34,13 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     ingest_file(fixtures / "torus.glb", asset)
     built = Recorder()
     build_asset(asset, progress=built)
-    assert [(i, n) for i, n, _ in built.calls] == [(0, 3), (1, 3), (2, 3)]
-    assert [label.rsplit(": ", 1)[1] for *_, label in built.calls] == ["sewing table", "traveler's map", "sidecars"]  # fmt: skip
+    table = ["sewing table: " + p for p in ("charts", "seam pairs", "texels", "seam texels", "shared triangles", "non-shared triangles")]  # fmt: skip
+    assert [(i, n) for i, n, _ in built.calls] == [(0, 3)] * len(table) + [(1, 3), (2, 3)]
+    assert [label.split(": ", 1)[1] for *_, label in built.calls] == [*table, "traveler's map", "sidecars"]  # fmt: skip
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
-    assert measured.calls == [(0, 5, "torus: reading"), (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
+    reading = [(0, 5, f"torus: reading: {p}") for p in ("texture", "seams", "charts", "continuity map")]  # fmt: skip
+    assert measured.calls == [*reading, (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
                               (3, 5, "torus: continuity map"), (4, 5, "torus: seam-aware bake")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
     assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip
@@ -58,6 +60,36 @@ def test_unwrap_reports_each_mesh_and_its_field_bake_in_blocks(fixtures, tmp_pat
     blocks = [(i, label.split(": ")[1]) for i, n, label in field[:-1]]
     assert len(blocks) >= 2 and blocks[0] == (0, f"texels 0 of {blocks[0][1].split(' of ')[1]}")
     assert [i for i, _ in blocks] == sorted({i for i, _ in blocks}) and blocks[-1][0] < 90
+
+
+def test_xatlas_runs_apart_with_a_heartbeat_and_gives_the_same_atlas(monkeypatch):
+    """xatlas holds the GIL and reports nothing: a big mesh is unwrapped in a child process while
+    the stage says every half second (here every 10 ms) how long it has been at it."""
+    import numpy as np
+    import trimesh
+    from suture.pipeline.core.model import Mesh
+    from suture.pipeline.unwrap import unwrap_mesh, xatlas_run
+
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    mesh = Mesh("sphere", np.asarray(sphere.vertices), np.asarray(sphere.faces, dtype=np.int32))
+    assert len(mesh.triangles) >= xatlas_run.APART
+    monkeypatch.setattr(xatlas_run, "BEAT", 0.01)
+    beats: list[float] = []
+    apart, stats = unwrap_mesh(mesh, 256, 2, beat=beats.append)
+    here, here_stats = unwrap_mesh(mesh, 256, 2)  # in this process: no beat asked for
+    assert len(beats) >= 2 and beats == sorted(beats) and beats[0] >= 0.01
+    assert np.array_equal(apart.values, here.values) and np.array_equal(apart.indices, here.indices)
+    assert stats == here_stats and stats.charts > 1
+
+
+def test_a_failing_xatlas_child_is_one_error_line():
+    import numpy as np
+    import pytest
+    from suture.pipeline.unwrap import xatlas_run
+
+    bad = np.array([[0, 1, 7]], dtype=np.uint32)  # a corner past the 3 points
+    with pytest.raises(RuntimeError, match=r"^xatlas failed on 1 triangles \("):
+        xatlas_run.generate_apart(np.zeros((3, 3)), bad, 64, 1, lambda s: None)
 
 
 def test_render_reports_each_pass_and_cage_bind_each_cage(fixtures, tmp_path):

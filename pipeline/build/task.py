@@ -21,6 +21,7 @@ from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
 from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.core.held import Hold
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 
@@ -102,6 +103,23 @@ def plan(req: Request) -> AssetJob | str:
         return str(e)
 
 
+@dataclass(frozen=True)
+class Planned:
+    """An asset planned on a Dask worker: its job (a str when a stage option is bad) and its stages
+    that were not in the cache then, before any of them ran (for the display)."""
+
+    job: AssetJob | str
+    todo: tuple[str, ...]
+
+
+def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
+    job = plan(req)
+    if isinstance(job, str):
+        return Planned(job, ())
+    cache = Cache(cache_dir)
+    return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
+
+
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
@@ -114,13 +132,15 @@ def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: E
 
 def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Every stage of ``asset`` in this process, in its staged output folder: cached ones replayed,
-    the others run (the asset stays on disk between them, read by each stage in turn)."""
+    the others run (the asset folder on disk between them; its model, read by a stage, kept in
+    memory for the next stage while the folder's layers stay the same: ``core.held``)."""
     cache = Cache(cache_dir)
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
     failed, validate = False, None
+    hold = Hold()
     try:
-        with staged_dir(asset.folder, force=True) as tmp:
+        with staged_dir(asset.folder, force=True) as tmp, hold.active():
             folder = Folder(tmp, cache, asset.source.textures)
             for job in asset.stages:
                 entry = None if force else cache.get(job.key)
@@ -136,6 +156,8 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
         failed, validate = True, f.validate
         later = asset.stages[len(outcomes) :]
         emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
+    if hold.reads or hold.reused:
+        log.append(f"asset model: read {hold.reads} times, kept in memory for {hold.reused} more reads")  # fmt: skip
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
 
 
@@ -170,6 +192,7 @@ class Scratch:
         self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
         self.folder = Folder(self.path, cache, asset.source.textures)
         self.index = -1
+        self.hold = Hold()  # the asset's model, from one of its stages to the next
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
@@ -204,10 +227,19 @@ def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
 
 
 def run_one(
-    asset: AssetJob, index: int, cache_dir: Path, force: bool, before: dict | None = None
+    asset: AssetJob | Planned | str,
+    index: int,
+    cache_dir: Path,
+    force: bool,
+    before: dict | None = None,
 ) -> dict:
     """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
-    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here)."""
+    (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here; ``asset``:
+    ``plan``'s result, a str when a stage option is bad)."""
+    if isinstance(asset, Planned):
+        asset = asset.job
+    if isinstance(asset, str):
+        return {"failed": True, "stages": [], "log": [], "usage": asset}
     if before is not None and before["failed"]:
         return before
     cache = Cache(cache_dir)
@@ -218,7 +250,8 @@ def run_one(
     log = list((before or {}).get("log", []))
     s = _take_scratch(asset, index, cache)
     try:
-        outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+        with s.hold.active():
+            outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
     except Failed as f:
         s.remove()
         return {
@@ -238,8 +271,12 @@ def run_one(
     return {"failed": False, "stages": outcomes, "log": log}
 
 
-def assemble(asset: AssetJob, cache_dir: Path, logs: Path, last: dict) -> Done:
+def assemble(asset: AssetJob | Planned | str, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
+    if isinstance(asset, Planned):
+        asset = asset.job
+    if isinstance(asset, str):  # a bad stage option: the build stops
+        return Done("", (), True, "", usage=asset)
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
         cache = Cache(cache_dir)
