@@ -12,7 +12,7 @@ import sys
 import zlib
 
 import pytest
-from suture.pipeline.core.errors import InputError, LimitExceeded, UsageError
+from suture.pipeline.core.errors import InputError, LimitExceeded
 from suture.pipeline.core.limits import Limits, from_config, parse_size
 from suture.pipeline.ingest.stage import ingest_file
 
@@ -186,7 +186,7 @@ def test_triangle_limit_from_flag_and_config(tmp_path, run):
     assert from_config(tmp_path) == Limits(max_triangles=1000, max_memory=8 << 30)
     assert from_config(tmp_path, max_triangles="5000").max_triangles == 5000
     (tmp_path / "suture.toml").write_text("[limits]\nmax_cats = 1\n")
-    with pytest.raises(UsageError, match="unknown keys max_cats"):
+    with pytest.raises(InputError, match="unknown keys max_cats"):
         from_config(tmp_path)
     assert parse_size("1.5k") == 1536 and parse_size(7) == 7
     with pytest.raises(LimitExceeded, match="over the max_memory limit of 1 KiB"):

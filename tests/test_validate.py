@@ -204,7 +204,7 @@ def test_config_file_profiles_and_selection(tmp_path, run, monkeypatch):
     assert _report(run("validate", p, "--json", "--isolated"))["exit_code"] == 0
     (tmp_path / "suture.toml").write_text('[validate]\nselect = ["nonsense"]\n')
     r = run("validate", p)
-    assert r.code == 2 and "names no rule or category: 'nonsense'" in r.err
+    assert r.code == 3 and "names no rule or category: 'nonsense'" in r.err
 
 
 def test_parallel_gives_the_same_report(tree, run):

@@ -41,6 +41,9 @@ class BuildOptions:
     dask_local: int | None = None  # workers of a Dask LocalCluster
     dry_run: bool = False
     force: bool = False  # run every stage, whatever the cache holds
+    config: Path | None = None  # the suture.toml read: what it gave is bad input when wrong
+    # what the command line gave over it: "stages" and (stage, field) of each -O
+    given: frozenset = frozenset()
 
     def __post_init__(self) -> None:
         if not self.inputs:
@@ -94,20 +97,25 @@ def load_config(
     if not isinstance(overrides, list):
         raise InputError("[[build.override]] must be an array of tables", file)
     kw["overrides"] = tuple(_override(o, file) for o in overrides)
+    given: set = set()
     if inputs:
         kw["inputs"] = tuple(inputs)
         if file is None or root != cwd:
             kw["root"] = cwd
     if stages:
         kw["stages"] = tuple(s.strip() for s in stages.split(",") if s.strip())
+        given.add("stages")
     for text in options:  # over the file's options and its overrides' too
         stage, name, value = _option_text(text)
+        given.add((stage, name))
         kw["options"] = _set(kw["options"], stage, name, value)
         kw["overrides"] = tuple(dataclasses.replace(o, options=_set(o.options, stage, name, value)) for o in kw["overrides"])  # fmt: skip
     for name, value in settings.items():
         if value is not None:
             kw[name] = cwd / value if name in ("output", "cache") else value
     kw.setdefault("output", root / DEFAULT_OUTPUT)
+    if file is not None:
+        kw["config"], kw["given"] = Path(file), frozenset(given)
     return BuildOptions(**kw)
 
 

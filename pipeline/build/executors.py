@@ -71,7 +71,7 @@ def run_local(
         for f in as_completed(futures):
             done = f.result()
             if done.usage is not None:
-                raise UsageError(done.usage)
+                raise task.refusal(done.usage)
             yield done
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -113,9 +113,9 @@ def run_dask(
                 client.run(_import_all, list(preload))
             # planned on the workers (imports the stages where they are imported anyway)
             planned = client.gather(client.map(task.plan, requests, pure=False, retries=2))
-            bad = next((p for p in planned if isinstance(p, str)), None)
+            bad = next((p for p in planned if isinstance(p, tuple)), None)
             if bad is not None:
-                raise UsageError(bad)
+                raise task.refusal(bad)
             cache = Cache(cache_dir)
             for a in planned:
                 emit({"event": "planned", "asset": a.source.name, "stages": [j.label for j in a.stages if force or not cache.has(j.key)]})  # fmt: skip

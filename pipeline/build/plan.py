@@ -18,7 +18,7 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, digest_file, digest_json, unchanged
 from suture.pipeline.build.config import make_options
 from suture.pipeline.build.inputs import Source
-from suture.pipeline.core.errors import OptionError, UsageError
+from suture.pipeline.core.errors import InputError, OptionError, UsageError
 from suture.pipeline.core.results import plain
 
 
@@ -139,6 +139,9 @@ class Request:
     root: Path
     version: str
     stages: dict[str, Stage]
+    # where in suture.toml each of ``options`` came from (build.stage._for_asset), and the file
+    origins: dict = field(default_factory=dict)
+    config: Path | None = None
 
 
 def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
@@ -182,6 +185,9 @@ def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
             elif given:
                 raise OptionError(stage.name, next(iter(given)), "is not an option (the stage takes none)")  # fmt: skip
         except OptionError as e:  # named as -O and suture.toml name it, not as the class does
+            where = req.origins.get((stage.name, e.option))
+            if where is not None:  # the file's value: bad input, named where it is
+                raise InputError(f"{where} options.{stage.name}.{e.option} {e.problem}", req.config) from None  # fmt: skip
             raise UsageError(f"stage option {stage.name}.{e.option} {e.problem}") from None
         file_digests = {name: file_digest(p) for name, p in sorted(files.items())}
         opt_files = _option_files(obj)

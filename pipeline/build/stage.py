@@ -31,7 +31,7 @@ from suture.pipeline.build.plan import (
     why,
 )
 from suture.pipeline.build.result import AssetOutcome, BuildResult, Failure, StageOutcome
-from suture.pipeline.core.errors import ValidationFailed
+from suture.pipeline.core.errors import InputError, OptionError, ValidationFailed
 
 ASSET = "asset"  # the asset folder inside each asset's output folder
 
@@ -198,17 +198,35 @@ MODULES = {  # what a worker process imports once, before its first asset
 }  # fmt: skip
 
 
-def _for_asset(options: BuildOptions, relative: str) -> tuple[tuple[str, ...], dict]:
-    """The stages and {stage: {field: value}} of the input at ``relative`` (overrides applied)."""
+def _for_asset(options: BuildOptions, relative: str) -> tuple[tuple[str, ...], dict, dict]:
+    """The stages and {stage: {field: value}} of the input at ``relative`` (overrides applied), and
+    where in suture.toml each came from ({"stages" or (stage, field): "[build]" or
+    "[[build.override]] 'GLOB'"}; the command line's values are not in it)."""
     from wcmatch import glob  # deferred: only a build matches globs
 
     stages, opts = options.stages, {k: dict(v) for k, v in options.options.items()}
+    origins: dict = {}
+    if options.config is not None:
+        origins = {(k, f): "[build]" for k, v in opts.items() for f in v} | {"stages": "[build]"}
     for o in options.overrides:
         if glob.globmatch(relative, o.glob, flags=glob.GLOBSTAR | glob.BRACE):
-            stages = o.stages or stages
+            where = f"[[build.override]] '{o.glob}'"
+            if o.stages:
+                stages, origins["stages"] = o.stages, where
             for k, v in o.options.items():
                 opts[k] = {**opts.get(k, {}), **v}
-    return stages, opts
+                origins |= {(k, f): where for f in v}
+    return stages, opts, {k: v for k, v in origins.items() if k not in options.given}
+
+
+def _check_stages(options: BuildOptions, labels: tuple[str, ...], origins: dict) -> None:
+    """check_labels; stages that suture.toml gave are bad input there (exit 3, naming the file)."""
+    try:
+        check_labels(labels, STAGES)
+    except OptionError as e:
+        if "stages" in origins:
+            raise InputError(f"{origins['stages']} stages {e.problem}", options.config) from None
+        raise
 
 
 def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None) -> BuildResult:
@@ -217,7 +235,8 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     t0 = time.perf_counter()
     emit = on_event or (lambda event: None)
     out, cache_dir = options.output.resolve(), options.cache_dir.resolve()
-    check_labels(options.stages, STAGES)
+    from_file = options.config is not None and "stages" not in options.given
+    _check_stages(options, options.stages, {"stages": "[build]"} if from_file else {})
     paths = discover(options.inputs, options.root, exclude=(out, cache_dir))
     cache = Cache(cache_dir)
     digests = Digests(cache)
@@ -225,14 +244,14 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     todo: list[Request] = []
     for path, name in zip(paths, asset_names(paths, options.root)):
         relative = path.relative_to(options.root.resolve()).as_posix() if path.is_relative_to(options.root.resolve()) else str(path)  # fmt: skip
-        labels, opts = _for_asset(options, relative)
+        labels, opts, origins = _for_asset(options, relative)
         folder = out / name
         manifest = None if options.force else up_to_date(folder, config_digest(labels, opts, __version__), options.root, digests)  # fmt: skip
         if manifest is not None:
             done[name] = AssetOutcome(name, relative, "up to date", tuple(StageOutcome(s, "cached") for s in labels))  # fmt: skip
             continue
-        check_labels(labels, STAGES)
-        todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES))  # fmt: skip
+        _check_stages(options, labels, origins)
+        todo.append(Request(source(path, name), relative, folder, labels, opts, options.root, __version__, STAGES, origins, options.config))  # fmt: skip
     if options.dry_run:  # every key here; a build plans in its workers
         for a in (plan_asset(r, digests) for r in todo):
             old = read_manifest(a.folder)

@@ -17,7 +17,7 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
-from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.core.errors import InputError, SutureError, UsageError
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
 
@@ -32,7 +32,7 @@ class Done:
     stages: tuple[StageOutcome, ...]
     failed: bool
     log: str  # the log file written
-    usage: str | None = None  # a bad stage option: the build stops
+    usage: tuple | None = None  # a bad stage option (``refusal``): the build stops
 
 
 class Failed(Exception):
@@ -75,18 +75,26 @@ def run_stage(job: StageJob, folder: Folder, asset: AssetJob, emit: Emit, log: l
     return StageOutcome(job.label, status, seconds)
 
 
-def plan(req: Request) -> AssetJob | str:
-    """The asset's job, planned here, or what is wrong with its stage options."""
+def plan(req: Request) -> AssetJob | tuple:
+    """The asset's job, planned here, or what is wrong with its stage options: (exit code,
+    problem, file), which ``refusal`` raises where the build runs."""
     try:
         return plan_asset(req, digest_file)
-    except UsageError as e:
-        return str(e)
+    except (UsageError, InputError) as e:
+        return (e.exit_code, e.problem, e.path)
+
+
+def refusal(bad: tuple) -> SutureError:
+    """The error ``plan`` returned: a bad option on the command line (exit 2) or in suture.toml
+    (exit 3, naming it)."""
+    code, problem, path = bad
+    return (InputError if code == InputError.exit_code else UsageError)(problem, path)
 
 
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
-    if isinstance(asset, str):
+    if isinstance(asset, tuple):
         return Done(req.source.name, (), True, "", usage=asset)
     cache = Cache(cache_dir)
     emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key)]})  # fmt: skip

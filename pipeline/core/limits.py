@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from suture.pipeline.core.errors import LimitExceeded, OptionError, UsageError
+from suture.pipeline.core.errors import InputError, LimitExceeded, OptionError
 
 KIB, MIB, GIB = 1 << 10, 1 << 20, 1 << 30
 CONFIG = "suture.toml"
@@ -147,18 +147,21 @@ def from_config(start: Path, **overrides: int | str | None) -> Limits:
         try:
             table = tomllib.loads(path.read_text()).get("limits", {})
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-            raise UsageError(f"cannot read the configuration: {e}", path) from None
+            raise InputError(f"cannot read the configuration: {e}", path) from None
         known = {f.name for f in fields(Limits)}
         if not isinstance(table, dict) or set(table) - known:
             unknown = ", ".join(sorted(set(table) - known)) if isinstance(table, dict) else "?"
-            raise UsageError(
+            raise InputError(
                 f"[limits] has unknown keys {unknown} (known: {', '.join(sorted(known))})", path
             )
         for k, v in table.items():
             try:
                 values[k] = parse_size(v)
+                replace(Limits(), **{k: values[k]})
             except ValueError as e:
-                raise UsageError(f"[limits] {k}: {e}", path) from None
+                raise InputError(f"[limits] {k}: {e}", path) from None
+            except OptionError as e:
+                raise InputError(f"[limits] {k} {e.problem}", path) from None
     for k, v in overrides.items():
         if v is not None:
             try:

@@ -23,7 +23,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from suture.pipeline.core.errors import OptionError, UsageError
+from suture.pipeline.core.errors import InputError, OptionError
 from suture.pipeline.validate.options import ValidateOptions
 
 if sys.version_info >= (3, 11):
@@ -49,27 +49,27 @@ def find_config(start: Path) -> Path | None:
 
 def read_config(path: Path) -> dict:
     """The ValidateOptions fields the file's ``[validate]`` table sets (checked: a bad value is a
-    UsageError naming the file)."""
+    InputError naming the file: a bad configuration is bad input, exit 3)."""
     try:
         doc = tomllib.loads(Path(path).read_text())
     except OSError as e:
-        raise UsageError(f"cannot read configuration ({e.strerror})", path) from None
+        raise InputError(f"cannot read configuration ({e.strerror})", path) from None
     except UnicodeDecodeError as e:
-        raise UsageError(f"not UTF-8 text ({e.reason} at byte {e.start})", path) from None
+        raise InputError(f"not UTF-8 text ({e.reason} at byte {e.start})", path) from None
     except tomllib.TOMLDecodeError as e:
-        raise UsageError(f"malformed TOML: {e}", path) from None
+        raise InputError(f"malformed TOML: {e}", path) from None
     table = doc.get("validate", {})
     if not isinstance(table, dict):
-        raise UsageError("[validate] must be a table", path)
+        raise InputError("[validate] must be a table", path)
     fields = {}
     for key, value in table.items():
         kind = KEYS.get(key)
         if kind is None:
-            raise UsageError(f"[validate] has no key '{key}' (keys: {', '.join(KEYS)})", path)
+            raise InputError(f"[validate] has no key '{key}' (keys: {', '.join(KEYS)})", path)
         if not isinstance(value, kind) or isinstance(value, bool):
-            raise UsageError(f"[validate] {key} must be a {kind.__name__}", path)
+            raise InputError(f"[validate] {key} must be a {kind.__name__}", path)
         if kind is list and not all(isinstance(v, str) for v in value):
-            raise UsageError(f"[validate] {key} must list selectors (strings)", path)
+            raise InputError(f"[validate] {key} must list selectors (strings)", path)
         name = key.replace("-", "_")
         if kind is list:
             value = tuple(value)
@@ -81,7 +81,7 @@ def read_config(path: Path) -> dict:
     try:
         ValidateOptions(**fields)
     except OptionError as e:
-        raise UsageError(f"[validate] {e.option.replace('_', '-')} {e.problem}", path) from None
+        raise InputError(f"[validate] {e.option.replace('_', '-')} {e.problem}", path) from None
     return fields
 
 
