@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 import tempfile
+import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -14,27 +18,50 @@ from suture.pipeline.core.limits import current
 from suture.pipeline.core.staging import mkstemp_beside, publish
 
 
-def read_image(path: str | Path, keep_8bit: bool = False) -> np.ndarray:
+@contextmanager
+def _codec_quiet() -> Iterator[None]:
+    """The process' stderr (file descriptor 2) sent to /dev/null for the block: libpng and libjpeg
+    print their complaints there themselves ("libpng error: IDAT: ..."), which OpenImageIO also
+    returns, and suture reports as its own one-line error."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
+def read_image(path: str | Path, keep_8bit: bool = False, what: str = "image") -> np.ndarray:
     """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1. With
-    ``keep_8bit``, a file of 8-bit channels comes as its uint8 values (no float copy)."""
+    ``keep_8bit``, a file of 8-bit channels comes as its uint8 values (no float copy). ``what``
+    names the file in errors ("texture")."""
+    with _codec_quiet():
+        return _read_image(path, keep_8bit, what)
+
+
+def _read_image(path: str | Path, keep_8bit: bool, what: str) -> np.ndarray:
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
-    regular_file(path, "image")
+    regular_file(path, what)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
         why = (oiio.geterror() or "not an image").strip().splitlines()
-        raise InputError(f"cannot read image: {why[0] if why else 'not an image'}", path)
+        raise InputError(f"cannot read {what}: {why[0] if why else 'not an image'}", path)
     spec = inp.spec()
     inp.close()
-    current().check_pixels(int(spec.width), int(spec.height), "image", path)
+    current().check_pixels(int(spec.width), int(spec.height), what, path)
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
-        raise InputError(f"cannot read image: {buf.geterror().splitlines()[0]}", path)
+        raise InputError(f"cannot read {what}: {buf.geterror().splitlines()[0]}", path)
     raw = keep_8bit and buf.spec().format == oiio.UINT8
     px = buf.get_pixels(oiio.UINT8 if raw else oiio.FLOAT)
     if px is None or buf.has_error:
         raise InputError(
-            f"cannot decode image: {buf.geterror().splitlines()[0] if buf.has_error else 'no pixels'}",
+            f"cannot decode {what}: {buf.geterror().splitlines()[0] if buf.has_error else 'no pixels'}",
             path,
         )
     dtype = np.uint8 if raw else np.float32
@@ -54,6 +81,88 @@ def _with_file(tex, fn):
 def read_texture(tex, keep_8bit: bool = False) -> np.ndarray:
     """``read_image`` of a model Texture, embedded or on disk."""
     return _with_file(tex, lambda p: read_image(p, keep_8bit))
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _png_structure(data: bytes) -> str | None:
+    """What is wrong with a PNG's chunk structure (each chunk whole, its CRC right, IEND last),
+    or None: libpng stops decoding at the pixels it needs, so a file cut after them still reads."""
+    pos = len(PNG_SIGNATURE)
+    while pos + 8 <= len(data):
+        (length,) = struct.unpack_from(">I", data, pos)
+        kind = data[pos + 4 : pos + 8]
+        end = pos + 12 + length
+        name = kind.decode("latin-1")
+        if end > len(data):
+            return f"truncated PNG: chunk {name!r} at byte {pos} runs past the end of the file"
+        if zlib.crc32(data[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]:
+            return f"corrupt PNG: chunk {name!r} at byte {pos} fails its CRC"
+        if kind == b"IEND":
+            return None
+        pos = end
+    return "truncated PNG: no IEND chunk"
+
+
+def _jpeg_structure(data: bytes) -> str | None:
+    """What is wrong with a JPEG's marker structure (every segment whole, the entropy-coded data
+    of each scan followed by a marker, EOI at the end), or None: libjpeg decodes a cut file to the
+    end, filling what is missing with grey, and calls it a warning."""
+    pos = 2
+    while True:
+        if pos + 2 > len(data) or data[pos] != 0xFF:
+            return f"truncated JPEG: no marker at byte {pos}" if pos < len(data) else "truncated JPEG: no end-of-image marker"  # fmt: skip
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte
+            pos += 1
+            continue
+        if marker == 0xD9:
+            return None
+        if marker == 0x01 or 0xD0 <= marker <= 0xD7:
+            pos += 2
+            continue
+        if pos + 4 > len(data):
+            return "truncated JPEG: no end-of-image marker"
+        (length,) = struct.unpack_from(">H", data, pos + 2)
+        pos += 2 + length
+        if length < 2 or pos > len(data):
+            return f"truncated JPEG: segment 0xFF{marker:02X} runs past the end of the file"
+        if marker == 0xDA:  # a scan: entropy-coded data up to the next marker (not FF00, RSTn)
+            while True:
+                pos = data.find(b"\xff", pos)
+                if pos < 0 or pos + 1 >= len(data):
+                    return "truncated JPEG: no end-of-image marker"
+                nxt = data[pos + 1]
+                if nxt == 0 or 0xD0 <= nxt <= 0xD7 or nxt == 0xFF:
+                    pos += 1 if nxt == 0xFF else 2
+                    continue
+                break
+
+
+def verify_texture(tex, owner: str | Path | None = None) -> None:
+    """Decodes a model Texture whole, its header's size checked against the pixel limit first, and
+    drops the pixels: a truncated file, or one whose header claims more than its data holds, is an
+    InputError naming the texture's file (an embedded one: ``owner``, the file holding it) before
+    anything copies it. A KTX2 texture's pixels are suture's own decode, made on reading."""
+    if tex.missing or tex.ktx2 is not None:
+        return
+    data = tex.read_bytes()
+    wrong = None
+    if data.startswith(PNG_SIGNATURE):
+        wrong = _png_structure(data)
+    elif data.startswith(b"\xff\xd8"):
+        wrong = _jpeg_structure(data)
+    if wrong is not None:
+        if tex.data is None:
+            raise InputError(wrong, tex.path)
+        raise InputError(f"embedded texture {tex.name}: {wrong}", owner)
+    try:
+        _with_file(tex, lambda p: read_image(p, keep_8bit=True, what="texture"))
+    except InputError as e:
+        if tex.data is None:
+            raise
+        raise InputError(f"embedded texture {tex.name}: {e.problem}", owner) from None
 
 
 def texture_size(tex) -> tuple[int, int] | None:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from suture.pipeline.core.errors import OptionError, UsageError
+from suture.pipeline.core.images import verify_texture
 from suture.pipeline.core.model import Asset
 from suture.pipeline.export.gltf import write_gltf
 from suture.pipeline.export.obj import write_obj
@@ -45,6 +46,8 @@ def save(asset: Asset, out: str | Path, options: WriteOptions = WriteOptions()) 
     out = Path(out)
     check_format(out)
     ext = out.suffix.lower()
+    for tex in asset.textures:  # nothing is copied that does not decode
+        verify_texture(tex, asset.source)
     if ext in (".glb", ".gltf"):
         return write_gltf(asset, out, options.force, options.compress)
     if options.compress:
