@@ -17,7 +17,7 @@ from pathlib import Path
 from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
+from suture.pipeline.core.staging import mkstemp_beside, output_lock, publish, staged_dir
 from suture.pipeline.core.usd_write import (
     define_root,
     ktx2_name,
@@ -84,15 +84,18 @@ def write_stage_layer(
     """Writes a stage's layer of overs beside the root and adds it to the root's subLayers.
 
     ``author`` receives a stage composed of [new layer, the asset] whose edit
-    target is the new layer. The layer is staged and renamed; the root layer is
-    rewritten the same way.
+    target is the new layer. The layer is staged and renamed, then the root layer is rewritten
+    the same way, both under the asset's ``output_lock``: the root names the old layers or the
+    new set at every instant, and concurrent stages on one asset do not lose each other's layer.
     """
     root = root_layer_path(asset_dir)
     target = root.parent / layer_name
-    if target.exists() and not force:
-        raise OutputExists(target)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
     rel = f"./{layer_name}"
+    # the layer is renamed into place before the root names it: one the root does not name is
+    # what a killed run left, not part of the asset, and is replaced without ``force``
+    if target.exists() and not force and rel in root_layer.subLayerPaths:
+        raise OutputExists(target)
     # Compose without the old version of this layer so the stage sees what is under it.
     under = Sdf.Layer.CreateAnonymous(".usda")
     for p in root_layer.subLayerPaths:
@@ -105,8 +108,9 @@ def write_stage_layer(
     stage = Usd.Stage.Open(session)
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
-    export_atomic(new, target)
-    add_sublayer(root, rel)
+    with output_lock(root):  # one asset's root layer is rewritten by one run at a time
+        export_atomic(new, target)
+        add_sublayer(root, rel)
     return target
 
 
@@ -137,6 +141,7 @@ def export_atomic(layer: Sdf.Layer, target: Path) -> None:
 def add_sublayer(root: Path, rel: str) -> None:
     """Puts ``rel`` first (strongest) in the root layer's subLayers, rewriting it atomically."""
     layer = Sdf.Layer.FindOrOpen(str(root))
+    layer.Reload(force=True)  # as another run may have left it (the cache holds an older read)
     subs = [p for p in layer.subLayerPaths if p != rel]
     layer.subLayerPaths.clear()
     for p in [rel, *subs]:

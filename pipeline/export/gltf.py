@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import struct
 from pathlib import Path
@@ -12,7 +13,7 @@ from suture import _native
 from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
-from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.weld import weld_wide
 from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
@@ -476,22 +477,28 @@ def write_gltf(
     doc = json.loads(doc_json)
     if compress:
         doc, data = gltf_compress.compress(doc, data, compress)
-    doc["buffers"][0]["uri"] = bin_name  # served from memory; the native writer embeds it in a GLB
-    doc_json = json.dumps(doc, sort_keys=True)
-    targets = [out] + (
-        [] if binary else [out.parent / bin_name] + [out.parent / n for n in builder.image_files]
-    )
-    with staged_files(targets, force) as tmp:
+    sidecars = [] if binary else [bin_name, *builder.image_files]
+
+    def write(folder: Path, name_of) -> None:
+        d = copy.deepcopy(doc)
+        uri = name_of(bin_name) if not binary else bin_name
+        d["buffers"][0]["uri"] = uri  # served from memory; the native writer embeds it in a GLB
+        for img in d.get("images", []):
+            if not binary and img.get("uri") in builder.image_files:
+                img["uri"] = name_of(img["uri"])
         if compress:  # a fallback buffer without data, which tinygltf's writer cannot hold
-            _write_plain(tmp / out.name, doc, data, binary)
+            _write_plain(folder / out.name, d, data, binary)
         else:
             try:
-                _native.write_gltf(doc_json, data, bin_name, str(tmp / out.name), binary)
+                _native.write_gltf(json.dumps(d, sort_keys=True), data, uri, str(folder / out.name), binary)  # fmt: skip
             except _native.FormatError as e:
                 raise SutureError(str(e), out) from None
-        for name, blob in builder.image_files.items():
-            (tmp / name).write_bytes(blob)
-    return targets
+        if not binary:
+            for name, blob in builder.image_files.items():
+                (folder / name_of(name)).write_bytes(blob)
+
+    write_set(out, sidecars, write, force)
+    return [out] + [out.parent / n for n in sidecars]
 
 
 def _write_plain(path: Path, doc: dict, data: bytes, binary: bool) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.staging import write_set
 
 
 def _rows(prefix: str, arr: np.ndarray) -> str:
@@ -20,7 +20,7 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     """Writes ``out`` and ``<stem>.mtl``; node transforms are applied to the points."""
     out = Path(out)
     mtl = out.with_suffix(".mtl")
-    parts = [f"# suture\nmtllib {mtl.name}\n"] if asset.materials else ["# suture\n"]
+    parts = []
     base_v = base_t = base_n = 0
     placed = [(m, w) for i, m in enumerate(asset.meshes) for w in asset.placements(i)]
     if asset.curves:
@@ -61,13 +61,12 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 )
             )
         base_v += len(mesh.points)
-    targets = (
-        [out]
-        + ([mtl] if asset.materials else [])
-        + [out.parent / t.name for t in asset.textures if not t.missing]
-    )
-    with staged_files(targets, force) as tmp:
-        (tmp / out.name).write_text("".join(parts))
+    textures = list(dict.fromkeys(t.name for t in asset.textures if not t.missing))
+    sidecars = ([mtl.name] if asset.materials else []) + textures
+
+    def write(folder: Path, name_of) -> None:
+        head = f"# suture\nmtllib {name_of(mtl.name)}\n" if asset.materials else "# suture\n"
+        (folder / out.name).write_text(head + "".join(parts))
         if asset.materials:
             lines = []
             for m in asset.materials:
@@ -82,9 +81,13 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 ):
                     if ref is not None:
                         t = asset.textures[ref.texture]
-                        lines.append(f"{key} {t.path.as_posix() if t.missing else t.name}\n")
-            (tmp / mtl.name).write_text("".join(lines))
+                        lines.append(
+                            f"{key} {t.path.as_posix() if t.missing else name_of(t.name)}\n"
+                        )
+            (folder / name_of(mtl.name)).write_text("".join(lines))
         for t in asset.textures:
             if not t.missing:
-                (tmp / t.name).write_bytes(t.read_bytes())
-    return targets
+                (folder / name_of(t.name)).write_bytes(t.read_bytes())
+
+    write_set(out, sidecars, write, force)
+    return [out] + [out.parent / n for n in sidecars]

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import shutil
 import struct
 import tempfile
 from pathlib import Path
 
 from pxr import Sdf, Usd, UsdUtils
 from suture.pipeline import __version__
-from suture.pipeline.core.errors import InputError, OutputExists, SutureError
+from suture.pipeline.core.errors import InputError, SutureError
 from suture.pipeline.core.layers import root_name, write_textures
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.staging import staged_files
+from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.usd_write import define_root, set_stage_metadata, write_asset_prims
 
 
@@ -62,18 +61,24 @@ def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 "textures (write .usda or .usdc to keep the path)",
                 asset.source,
             )
-        with staged_files([out], force) as tmp, tempfile.TemporaryDirectory() as work:
-            layer = Path(work) / f"{out.stem}.usdc"
-            _write_layer(asset, layer, Path(work) / "textures", "./textures/")
-            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp / out.name)):
-                raise SutureError("could not write the .usdz package", out)
-            clear_zip_times(tmp / out.name)
+
+        def package(folder: Path, name_of) -> None:
+            with tempfile.TemporaryDirectory() as work:
+                layer = Path(work) / f"{out.stem}.usdc"
+                _write_layer(asset, layer, Path(work) / "textures", "./textures/")
+                if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(folder / out.name)):  # fmt: skip
+                    raise SutureError("could not write the .usdz package", out)
+                clear_zip_times(folder / out.name)
+
+        write_set(out, [], package, force)
         return [out]
-    targets = [out] + ([out.parent / tex_name] if asset.textures else [])
-    with staged_files([out], force) as tmp:
-        if asset.textures and (out.parent / tex_name).exists():
-            if not force:
-                raise OutputExists(out.parent / tex_name)
-            shutil.rmtree(out.parent / tex_name)
-        _write_layer(asset, tmp / out.name, tmp / tex_name, f"./{tex_name}/")
-    return targets
+    sidecars = [tex_name] if asset.textures else []
+
+    def write(folder: Path, name_of) -> None:
+        if asset.textures:
+            _write_layer(asset, folder / out.name, folder / name_of(tex_name), f"./{name_of(tex_name)}/")  # fmt: skip
+        else:
+            _write_layer(asset, folder / out.name, folder / tex_name, "")
+
+    write_set(out, sidecars, write, force)
+    return [out] + [out.parent / s for s in sidecars]
