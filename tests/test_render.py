@@ -512,7 +512,13 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     """A pyramid first rasterizes every textured look's charts (about 3.75 ray-equivalents a texel):
     pass control adds it to every candidate and to the least a pyramid can cost, so a large texture
     on a small render keeps the reference, which never builds it."""
-    from suture.pipeline.render.irender import CHART_TEXEL, MARGIN, decide, pyramid_floor
+    from suture.pipeline.render.irender import (
+        CHART_TEXEL,
+        MARGIN,
+        UV_TRIANGLE,
+        decide,
+        pyramid_floor,
+    )
 
     opts = dict(width=257, height=257, view="front", fov=20, shadow_samples=16, ao_samples=16)
     (tmp_path / "small").mkdir()
@@ -520,7 +526,8 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     control = small.stats["pass_control"]
     assert small.stats["passes"] > 1 and "chart_check" in small.scene.__dict__
     for c in control["candidates"].values():
-        assert c["fixed"] == pytest.approx(CHART_TEXEL * 256 * 256)
+        # the chart maps and the plane's two triangles' UV maps
+        assert c["fixed"] == pytest.approx(CHART_TEXEL * 256 * 256 + UV_TRIANGLE * 2)
     predicted = {int(k): v for k, v in control["predicted_rays"].items()}
     assert decide(predicted) == small.stats["passes"]
     (tmp_path / "large").mkdir()
@@ -778,3 +785,21 @@ def test_detail_thinner_than_the_grid_is_not_interpolated_away(tmp_path, monkeyp
         ir = run(a, RenderOptions(mode="irender", passes=passes, **o))
         lost = (ir.records.cluster != ref.records.cluster).sum()
         assert lost > 500 and metrics(ref.image, ir.image)["worst_tile_flip"] > 0.1, passes
+
+
+def test_native_first_hits_are_the_camera_rays_hits(clustered):
+    """The first-hit check's rays, made natively, are Camera.rays' to the bit: the same hits."""
+    from suture.pipeline.core.raytrace import intersect_rays
+    from suture.pipeline.render.stage import make_evaluator
+
+    ev, scene, _ = make_evaluator(clustered, RenderOptions(width=200, height=150, view="iso"))
+    jj, ii = np.mgrid[0:150, 0:200]
+    x, y = ii.ravel(), jj.ravel()
+    c, s = ev.s.camera, ev.s
+    prim = ev.es.first_prims(c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
+                             s.width / s.height, s.width, s.height, x, y, 1)  # fmt: skip
+    o, d = c.rays(x, y, s.width, s.height)
+    assert (prim >= 0).mean() > 0.1
+    assert np.array_equal(prim, intersect_rays(ev.es, o, d, 1)["primID"])
+    expect = np.where(prim >= 0, scene.cluster[np.maximum(prim, 0)], -1)
+    assert np.array_equal(ev.first_clusters(x, y), expect)
