@@ -170,6 +170,22 @@ def test_identical_sidecars_need_no_force_and_changed_ones_do(tmp_path, two_inpu
     assert sorted(p.name for p in out.parent.iterdir()) == ["capsule_field.png", "m.bin"]
 
 
+@pytest.mark.parametrize("ext", [".gltf", ".obj"])
+def test_concurrent_force_writers_of_one_set_take_turns(tmp_path, two_inputs, ext):
+    old, new = two_inputs
+    want = _references(tmp_path, old, new, ext)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    out = out_dir / f"m{ext}"
+    for _ in range(3):
+        procs = [
+            subprocess.Popen([EXE, "convert", src, out, "--force", "--quiet"], stderr=subprocess.PIPE)
+            for src in (old, new, old, new)
+        ]  # fmt: skip
+        assert [p.wait(timeout=300) for p in procs] == [0] * 4, [p.stderr.read() for p in procs]
+        assert SETS[ext](out) in want and _leftovers(out_dir) == []
+
+
 def _kill_randomly(tmp_path: Path, args: list, tries: int, check, seed: int) -> None:
     """``tries`` SIGKILLs at random points of ``suture ARGS`` (from 30% of its duration on, where
     the output is written); ``check()`` after each."""

@@ -6,6 +6,7 @@ import os
 import struct
 import sys
 import tempfile
+import threading
 import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,22 +18,32 @@ from suture.pipeline.core.files import regular_file
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.staging import mkstemp_beside, publish
 
+_quiet_lock = threading.Lock()
+_quiet = {"depth": 0, "saved": -1}
+
 
 @contextmanager
 def _codec_quiet() -> Iterator[None]:
     """The process' stderr (file descriptor 2) sent to /dev/null for the block: libpng and libjpeg
     print their complaints there themselves ("libpng error: IDAT: ..."), which OpenImageIO also
-    returns, and suture reports as its own one-line error."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    null = os.open(os.devnull, os.O_WRONLY)
+    returns, and suture reports as its own one-line error. Blocks of several threads nest: the
+    first one in redirects, the last one out restores."""
+    with _quiet_lock:
+        if _quiet["depth"] == 0:
+            sys.stderr.flush()
+            _quiet["saved"] = os.dup(2)
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 2)
+            os.close(null)
+        _quiet["depth"] += 1
     try:
-        os.dup2(null, 2)
         yield
     finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(null)
+        with _quiet_lock:
+            _quiet["depth"] -= 1
+            if _quiet["depth"] == 0:
+                os.dup2(_quiet["saved"], 2)
+                os.close(_quiet["saved"])
 
 
 def read_image(path: str | Path, keep_8bit: bool = False, what: str = "image") -> np.ndarray:
