@@ -61,11 +61,19 @@ def _mtl(data: bytes) -> None:
 
 
 def _texture(data: bytes) -> None:
+    """Texture decoding: export's whole check (PNG chunks, JPEG markers, the 8-bit decode), then
+    the float decode the stages read."""
     from suture.pipeline.core.errors import SutureError
-    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.images import read_image, verify_texture
+    from suture.pipeline.core.model import Texture
 
+    path = _file("t.png", data)
     try:
-        read_image(_file("t.png", data))
+        verify_texture(Texture(path=path, name=path.name))
+    except SutureError:
+        pass
+    try:
+        read_image(path)
     except SutureError:
         pass
 
@@ -253,7 +261,7 @@ TARGETS = {
         Target("stl", _load(".stl"), _glob("*.stl")),
         Target("off", _load(".off"), _glob("*.off")),
         Target("usda", _load(".usda"), _glob("*.usda")),
-        Target("texture", _texture, _glob("*.png")),
+        Target("texture", _texture, _glob("*.png", "*.jpg")),
         Target("rig", _rig, _glob("*.obj")),
         Target("sidecar", _sidecar, _sidecar_seeds),
         Target("draco", _load(".glb"), _compressed("draco", "*Draco*.glb", "*draco*.glb")),
