@@ -72,7 +72,7 @@ def run_local(
         for f in as_completed(futures):
             done = f.result()
             if done.usage is not None:
-                raise UsageError(done.usage)
+                raise task.refusal(done.usage)
             yield done
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -165,11 +165,11 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     for f in as_completed([*plan_f, *final_f]):
         if f.key in plan_keys:  # the stages it will run, for the display; a bad option stops all
             p = f.result()
-            if isinstance(p.job, str):
-                raise UsageError(p.job)
+            if isinstance(p.job, tuple):
+                raise task.refusal(p.job)
             emit({"event": "planned", "asset": p.job.source.name, "stages": list(p.todo)})
             continue
         done = f.result()
         if done.usage is not None:
-            raise UsageError(done.usage)
+            raise task.refusal(done.usage)
         yield done

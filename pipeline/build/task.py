@@ -20,7 +20,7 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
-from suture.pipeline.core.errors import SutureError, UsageError
+from suture.pipeline.core.errors import InputError, SutureError, UsageError
 from suture.pipeline.core.held import Hold
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
@@ -36,7 +36,7 @@ class Done:
     stages: tuple[StageOutcome, ...]
     failed: bool
     log: str  # the log file written
-    usage: str | None = None  # a bad stage option: the build stops
+    usage: tuple | None = None  # a bad stage option (``refusal``): the build stops
     validate: dict | None = None  # a failed validate stage's report (``read_validate``)
 
 
@@ -95,26 +95,35 @@ def run_stage(
     return StageOutcome(job.label, status, seconds)
 
 
-def plan(req: Request) -> AssetJob | str:
-    """The asset's job, planned here, or what is wrong with its stage options."""
+def plan(req: Request) -> AssetJob | tuple:
+    """The asset's job, planned here, or what is wrong with its stage options: (exit code,
+    problem, file), which ``refusal`` raises where the build runs."""
     try:
         return plan_asset(req, digest_file)
-    except UsageError as e:
-        return str(e)
+    except (UsageError, InputError) as e:
+        return (e.exit_code, e.problem, e.path)
+
+
+def refusal(bad: tuple) -> SutureError:
+    """The error ``plan`` returned: a bad option on the command line (exit 2) or in suture.toml
+    (exit 3, naming it)."""
+    code, problem, path = bad
+    return (InputError if code == InputError.exit_code else UsageError)(problem, path)
 
 
 @dataclass(frozen=True)
 class Planned:
-    """An asset planned on a Dask worker: its job (a str when a stage option is bad) and its stages
-    that were not in the cache then, before any of them ran (for the display)."""
+    """An asset planned on a Dask worker: its job (``plan``'s (exit code, problem, file) when a stage
+    option is bad) and its stages that were not in the cache then, before any of them ran (for the
+    display)."""
 
-    job: AssetJob | str
+    job: AssetJob | tuple
     todo: tuple[str, ...]
 
 
 def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
     job = plan(req)
-    if isinstance(job, str):
+    if isinstance(job, tuple):
         return Planned(job, ())
     cache = Cache(cache_dir)
     return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
@@ -123,7 +132,7 @@ def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
-    if isinstance(asset, str):
+    if isinstance(asset, tuple):
         return Done(req.source.name, (), True, "", usage=asset)
     cache = Cache(cache_dir)
     emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key)]})  # fmt: skip
@@ -235,10 +244,10 @@ def run_one(
 ) -> dict:
     """Stage ``index`` of ``asset`` in a scratch folder holding what the stages before it wrote
     (``_take_scratch``; ``before``: the previous stage's outcome, a failure stops here; ``asset``:
-    ``plan``'s result, a str when a stage option is bad)."""
+    ``plan``'s result, a tuple when a stage option is bad)."""
     if isinstance(asset, Planned):
         asset = asset.job
-    if isinstance(asset, str):
+    if isinstance(asset, tuple):
         return {"failed": True, "stages": [], "log": [], "usage": asset}
     if before is not None and before["failed"]:
         return before
@@ -271,11 +280,11 @@ def run_one(
     return {"failed": False, "stages": outcomes, "log": log}
 
 
-def assemble(asset: AssetJob | Planned | str, cache_dir: Path, logs: Path, last: dict) -> Done:
+def assemble(asset: AssetJob | Planned | tuple, cache_dir: Path, logs: Path, last: dict) -> Done:
     """Puts the asset's output folder in place from the cache once its last stage is done."""
     if isinstance(asset, Planned):
         asset = asset.job
-    if isinstance(asset, str):  # a bad stage option: the build stops
+    if isinstance(asset, tuple):  # a bad stage option: the build stops
         return Done("", (), True, "", usage=asset)
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
