@@ -52,8 +52,13 @@ EmbreeRays::~EmbreeRays() {
   if (device_) rtcReleaseDevice(device_);
 }
 
-void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads, int64_t *prim, float *tfar,
-                           float *u, float *v, float *ng) const {
+namespace {
+
+// Traces n rays in packets of 16 on `threads` threads: ray(i, org, dir) gives ray i, read(base,
+// count, rh) takes the hits of rays base .. base + count - 1 (a short last packet repeats its last
+// ray in masked-off lanes).
+template <class Ray, class Read>
+void trace16(RTCScene scene, size_t n, int threads, Ray ray, Read read) {
   parallel_for((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
@@ -63,10 +68,11 @@ void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads
     for (size_t p = lo; p < hi; ++p) {
       size_t base = p * PACKET, count = std::min(PACKET, n - base);
       for (size_t k = 0; k < PACKET; ++k) {
-        size_t i = base + std::min(k, count - 1);
+        float org[3], dir[3];
+        ray(base + std::min(k, count - 1), org, dir);
         valid[k] = k < count ? -1 : 0;
-        rh.ray.org_x[k] = o[3 * i], rh.ray.org_y[k] = o[3 * i + 1], rh.ray.org_z[k] = o[3 * i + 2];
-        rh.ray.dir_x[k] = d[3 * i], rh.ray.dir_y[k] = d[3 * i + 1], rh.ray.dir_z[k] = d[3 * i + 2];
+        rh.ray.org_x[k] = org[0], rh.ray.org_y[k] = org[1], rh.ray.org_z[k] = org[2];
+        rh.ray.dir_x[k] = dir[0], rh.ray.dir_y[k] = dir[1], rh.ray.dir_z[k] = dir[2];
         rh.ray.tnear[k] = 0.0f;
         rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
         rh.ray.time[k] = 0.0f;
@@ -77,58 +83,47 @@ void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads
         rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
         rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
       }
-      rtcIntersect16(valid, scene_, &ctx, &rh);
-      for (size_t k = 0; k < count; ++k) {
-        size_t i = base + k;
-        bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-        prim[i] = hit ? int64_t(rh.hit.primID[k]) : -1;
-        tfar[i] = hit ? rh.ray.tfar[k] : std::numeric_limits<float>::infinity();
-        u[i] = hit ? rh.hit.u[k] : 0.0f;
-        v[i] = hit ? rh.hit.v[k] : 0.0f;
-        ng[3 * i] = hit ? rh.hit.Ng_x[k] : 0.0f;
-        ng[3 * i + 1] = hit ? rh.hit.Ng_y[k] : 0.0f;
-        ng[3 * i + 2] = hit ? rh.hit.Ng_z[k] : 0.0f;
-      }
+      rtcIntersect16(valid, scene, &ctx, &rh);
+      read(base, count, rh);
+    }
+  });
+}
+
+}  // namespace
+
+void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads, int64_t *prim, float *tfar,
+                           float *u, float *v, float *ng) const {
+  auto ray = [&](size_t i, float *org, float *dir) {
+    for (int c = 0; c < 3; ++c) org[c] = o[3 * i + c], dir[c] = d[3 * i + c];
+  };
+  trace16(scene_, n, threads, ray, [&](size_t base, size_t count, const RTCRayHit16 &rh) {
+    for (size_t k = 0; k < count; ++k) {
+      size_t i = base + k;
+      bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      prim[i] = hit ? int64_t(rh.hit.primID[k]) : -1;
+      tfar[i] = hit ? rh.ray.tfar[k] : std::numeric_limits<float>::infinity();
+      u[i] = hit ? rh.hit.u[k] : 0.0f;
+      v[i] = hit ? rh.hit.v[k] : 0.0f;
+      ng[3 * i] = hit ? rh.hit.Ng_x[k] : 0.0f;
+      ng[3 * i + 1] = hit ? rh.hit.Ng_y[k] : 0.0f;
+      ng[3 * i + 2] = hit ? rh.hit.Ng_z[k] : 0.0f;
     }
   });
 }
 
 void EmbreeRays::first_prims(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
                              int64_t *prim) const {
-  const float eye[3] = {float(cam.eye[0]), float(cam.eye[1]), float(cam.eye[2])};
-  parallel_for((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    alignas(64) RTCRayHit16 rh;
-    alignas(64) int valid[PACKET];
-    for (size_t p = lo; p < hi; ++p) {
-      size_t base = p * PACKET, count = std::min(PACKET, n - base);
-      for (size_t k = 0; k < PACKET; ++k) {
-        size_t i = base + std::min(k, count - 1);
-        valid[k] = k < count ? -1 : 0;
-        double sx = ((double(x[i]) + 0.5) / cam.width * 2 - 1) * cam.tan * cam.aspect;
-        double sy = (1 - (double(y[i]) + 0.5) / cam.height * 2) * cam.tan;
-        double w[3];
-        for (int c = 0; c < 3; ++c) w[c] = cam.forward[c] + sx * cam.right[c] + sy * cam.up[c];
-        double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-        rh.ray.org_x[k] = eye[0], rh.ray.org_y[k] = eye[1], rh.ray.org_z[k] = eye[2];
-        rh.ray.dir_x[k] = float(w[0] / len), rh.ray.dir_y[k] = float(w[1] / len);
-        rh.ray.dir_z[k] = float(w[2] / len);
-        rh.ray.tnear[k] = 0.0f;
-        rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
-        rh.ray.time[k] = 0.0f;
-        rh.ray.mask[k] = ~0u;
-        rh.ray.id[k] = unsigned(k);
-        rh.ray.flags[k] = 0;
-        rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-      }
-      rtcIntersect16(valid, scene_, &ctx, &rh);
-      for (size_t k = 0; k < count; ++k)
-        prim[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? int64_t(rh.hit.primID[k]) : -1;
-    }
+  auto ray = [&](size_t i, float *org, float *dir) {
+    double sx = ((double(x[i]) + 0.5) / cam.width * 2 - 1) * cam.tan * cam.aspect;
+    double sy = (1 - (double(y[i]) + 0.5) / cam.height * 2) * cam.tan;
+    double w[3];
+    for (int c = 0; c < 3; ++c) w[c] = cam.forward[c] + sx * cam.right[c] + sy * cam.up[c];
+    double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    for (int c = 0; c < 3; ++c) org[c] = float(cam.eye[c]), dir[c] = float(w[c] / len);
+  };
+  trace16(scene_, n, threads, ray, [&](size_t base, size_t count, const RTCRayHit16 &rh) {
+    for (size_t k = 0; k < count; ++k)
+      prim[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? int64_t(rh.hit.primID[k]) : -1;
   });
 }
 
