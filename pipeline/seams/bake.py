@@ -80,8 +80,8 @@ def bake_solved_edits(
     """``bake_solved``; with ``edit_charts`` the chart texels that the seams' bilinear stencils read are
     unknowns too, regularized toward their own values (CHART_WEIGHT), so charts packed with no gutter
     still close their seams with the least change. Returns the image and what changed in charts."""
-    import scipy.sparse as sp  # deferred: scipy.sparse costs 0.6 s of start-up
-    import scipy.sparse.linalg as spla
+    import qdldl  # deferred with scipy.sparse (0.6 s of start-up)
+    import scipy.sparse as sp
 
     h, w = texture.shape[:2]
     start = bake(texture, travelers, wrap, in_place=in_place)
@@ -104,23 +104,29 @@ def bake_solved_edits(
     # solved again (the gutter's few overshoots are just clipped)
     rounds = CLAMP_ROUNDS if edit_charts else 1
     for r in range(rounds):
-        Mf, Mk = M[:, free], M[:, known]
+        # the known texels' part of every sample's difference, M @ (values, 0 on free texels): the
+        # same sums as M[:, known] @ values[known] (the zeros add nothing), without that copy of M
+        held = values.copy()
+        held[free] = 0.0
+        seen = M @ held
+        del held
+        Mf = M[:, free]
         if r == rounds - 1:
-            M = None  # its columns are all the last round needs: not alive beside the factor
-        reg = sp.diags(weight[free] ** 2)
-        A = (Mf.T @ Mf + reg).tocsc()
-        rhs = [
-            Mf.T @ -(Mk @ values[known, c]) + reg @ values[free, c] for c in range(flat.shape[1])
-        ]
-        del Mf, Mk  # before the factorization, the largest allocation
-        # factorized once for every channel; A is symmetric positive definite, so a minimum-degree
-        # ordering of A + A^T with diagonal pivots: 2.5x less fill than the default column ordering
-        # (COLAMD) and 1.6x faster on the 4,740-chart 4096² atlas
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})  # fmt: skip
+            M = None  # the free columns are all the last round needs: not alive beside the factor
+        reg = weight[free] ** 2
+        MfT = Mf.T.tocsr()
+        del Mf
+        rhs = [MfT @ -seen[:, c] + reg * values[free, c] for c in range(flat.shape[1])]
+        del seen
+        A = (MfT @ MfT.T + sp.diags(reg)).tocsc()
+        del MfT  # before the factorization, the largest allocation
+        # A is symmetric positive definite: an LDL^T factorization (QDLDL) with an approximate
+        # minimum-degree ordering, once for every channel. On the 4,740-chart 4096² atlas it takes
+        # 0.45x the CPU time of SuperLU's minimum-degree LU and 0.86x its fill
+        ldl = qdldl.Solver(A)
         del A
-        out = np.stack([lu.solve(b) for b in rhs], 1)
-        del lu, rhs
+        out = np.stack([ldl.solve(b) for b in rhs], 1)
+        del ldl, rhs
         off = ((out < lo - 1e-6) | (out > hi + 1e-6)).any(axis=1)
         values[free] = np.clip(out, lo, hi)
         if not off.any():
