@@ -23,6 +23,7 @@ nanobind_add_module(_native NB_STATIC
   native/components.cpp
   native/coords.cpp
   native/cover.cpp
+  native/dilate.cpp
   native/divergence.cpp
   native/embree_rays.cpp
   native/raster.cpp

@@ -6,6 +6,7 @@
 
 #include "bindings.hpp"
 #include "cover.hpp"
+#include "dilate.hpp"
 #include "sewing.hpp"
 #include "texel_path.hpp"
 
@@ -289,6 +290,20 @@ void bind_seams(nb::module_ &m) {
       "points"_a, "corners"_a, "lo"_a, "hi"_a, "eps"_a,
       "Whether each point lies inside one of the triangles lo[q] .. hi[q], farther than eps from their "
       "edges.");
+  m.def(
+      "dilate_rings",
+      [](Out<float, nb::ndim<3>> img, In<uint8_t, nb::ndim<2>> filled, int rings) {
+        size_t h = img.shape(0), w = img.shape(1), c = img.shape(2);
+        require(filled.shape(0) == h && filled.shape(1) == w, "dilation mask does not match the image");
+        require(h >= 1 && w >= 1 && c >= 1 && h <= size_t(INT32_MAX) && w <= size_t(INT32_MAX) && c <= 64,
+                "bad image size to dilate");
+        require(rings >= 0 && rings <= 250, "dilation rings out of range (0..250)");
+        nb::gil_scoped_release release;
+        dilate_rings(img.data(), int(h), int(w), int(c), filled.data(), rings);
+      },
+      "image"_a, "filled"_a, "rings"_a,
+      "Ordinary padding in place: `rings` rings of empty texels take the mean of their filled "
+      "8-neighbours (wrapping; pipeline/seams/texels.py dilate).");
 }
 
 }  // namespace suture

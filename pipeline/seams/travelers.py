@@ -37,15 +37,17 @@ class TravelersMap:
         out = uv.copy()
         dout = None if direction is None else np.asarray(direction, float).copy()
         if moved.any():
-            pair, side = ref[moved] // 2, ref[moved] % 2
-            m = np.where(
-                (side == 0)[:, None, None],
-                self.pairs.matrices(True)[pair],
-                self.pairs.matrices(False)[pair],
-            )
-            out[moved] = np.einsum("nij,nj->ni", m[:, :2, :2], uv[moved]) + m[:, :2, 2]
+            # the 2 x 3 affine part of T(s -> s') at 2 * pair, of T(s' -> s) at 2 * pair + 1: one
+            # gather per point instead of both directions' 3 x 3 matrices and a choice between them
+            both = np.stack([self.pairs.matrices(True), self.pairs.matrices(False)], 1)
+            m = both[:, :, :2, :].reshape(-1, 6)[ref[moved]]  # (n, 6): row-major 2 x 3
+            u, v = uv[moved, 0], uv[moved, 1]
+            out[moved, 0] = m[:, 0] * u + m[:, 1] * v + m[:, 2]
+            out[moved, 1] = m[:, 3] * u + m[:, 4] * v + m[:, 5]
             if dout is not None:
-                dout[moved] = np.einsum("nij,nj->ni", m[:, :2, :2], dout[moved])
+                du, dv = dout[moved, 0], dout[moved, 1]
+                dout[moved, 0] = m[:, 0] * du + m[:, 1] * dv
+                dout[moved, 1] = m[:, 3] * du + m[:, 4] * dv
         return out, dout, moved
 
 
