@@ -51,6 +51,7 @@ from suture.pipeline.seams.travelers import TravelersMap
 FORMAT = "suture-continuity-map"
 VERSION = 3
 ROW = 1024  # width of the list images
+ZLIB_LEVEL = 6  # of the table's arrays
 
 
 def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
@@ -128,9 +129,10 @@ def _nonshared_arrays(ns: NonShared, width: int) -> dict[str, np.ndarray]:
 
 
 def _pack(values: np.ndarray, dtype: str) -> str:
-    """An array as base64 of its zlib-compressed little-endian bytes."""
+    """An array as base64 of its zlib-compressed little-endian bytes. Level 6 (zlib's default): on
+    the 4,740-chart 4096² atlas level 9 took 5.1 s of CPU for 5.92 MB, level 6 0.53 s for 6.04 MB."""
     raw = np.ascontiguousarray(values, np.dtype(dtype)).tobytes()
-    return base64.b64encode(zlib.compress(raw, 9)).decode("ascii")
+    return base64.b64encode(zlib.compress(raw, ZLIB_LEVEL)).decode("ascii")
 
 
 def _unpack(text: str, dtype: str, count: int, columns: int) -> np.ndarray | None:
