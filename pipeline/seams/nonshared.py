@@ -31,6 +31,7 @@ from suture import _native
 from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
+GAP_BATCH = 4096  # gaps whose texel paths are searched together
 
 
 @dataclass
@@ -728,6 +729,8 @@ def build_nonshared(
         for end in (0, 1):
             if st[end] not in (None, "in"):
                 b.gap(inst, end, seen)
+        if len(b.gaps) >= GAP_BATCH:  # each gap's path and polygon are its own: closing them in
+            b.close_gaps()  # batches, in order, gives the same polygons without every gap's sets alive
     b.close_gaps()
     looped: set = set()
     for inst in sorted(b.state):

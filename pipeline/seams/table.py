@@ -354,6 +354,9 @@ def build_table(
             width, height, pairs, table.pair_charts, table.segments(), chart, chart_of, assoc,
             shared, exclude,
         )  # fmt: skip
+        # what only the triangulations read goes before the cells' lists are sorted (the peak)
+        del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
+        del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
         _fill_cells(table, cells.result())
     return table
 
@@ -493,15 +496,18 @@ def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
     cells, quads, ents = cells[order], quads[order], ents[order]
     # int32 throughout (the entries' count fits): (H + 1) x (W + 1) int64 temporaries were the
     # build's peak memory at 4096²
-    count = np.bincount(cells, minlength=(h + 1) * (w + 1)).astype(np.int32)
-    start = np.cumsum(count, dtype=np.int32)
-    start -= count
-    start[count == 0] = 0
+    # cells are sorted: each listed cell's run in the entries, written into int32 arrays (a
+    # full-size bincount was an (H + 1) x (W + 1) int64 temporary at the build's peak)
+    first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])
+    listed = cells[first]
+    count = np.zeros((h + 1) * (w + 1), np.int32)
+    count[listed] = np.diff(np.r_[first, len(cells)])
+    start = np.zeros((h + 1) * (w + 1), np.int32)
+    start[listed] = first
     table.cell_count = count.reshape(h + 1, w + 1)
     table.cell_start = start.reshape(h + 1, w + 1)
     del count, start
     qm = np.zeros((h + 1) * (w + 1), np.uint8)
-    first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])  # cells are sorted
-    qm[cells[first]] = np.bitwise_or.reduceat(quads, first)
+    qm[listed] = np.bitwise_or.reduceat(quads, first)
     table.quadrants = qm.reshape(h + 1, w + 1)
     table.entries = ents
