@@ -3,6 +3,7 @@
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
@@ -209,6 +210,45 @@ void bind_render(nb::module_ &m) {
       "max_texels texels are evaluated between; with max_contrast >= 0, so are hit neighbours whose lighting "
       "(0.3 AO + 0.9 (1 - shadow))^(1/2.2), AO at column ao and the shadow ratio next to it, differs by more "
       "than max_contrast.");
+
+  m.def(
+      "lighting_between",
+      [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, In<int64_t> samples,
+         In<float, nb::ndim<2>> sample_f, In<int32_t, nb::shape<-1, 4>> sample_key,
+         std::optional<In<int64_t>> region, size_t min_neighbours, double min_cos, double max_slope,
+         size_t pos, size_t normal, size_t facet, size_t ao, double max_contrast) {
+        size_t width = f.shape(1), count = samples.shape(0), sw = sample_f.shape(1);
+        require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m,
+                "lighting_between: sizes disagree");
+        check_rows(count, "lighting_between: sample rows disagree", sample_f, sample_key);
+        size_t cols = std::max({pos, normal, facet}) + 3;
+        require(cols <= width && cols <= sw && ao + 2 <= width, "lighting_between: columns out of range");
+        check_index_range(samples.data(), count, (2 * n - 1) * (2 * m - 1),
+                          "lighting_between: sample out of range");
+        GeomCheck geom{true, pos, normal, float(min_cos), float(max_slope), facet};
+        geom.ao = ao;
+        geom.max_contrast = float(max_contrast);
+        std::vector<uint8_t> ok(count);
+        std::unique_ptr<float[]> ratios(new float[2 * count]);
+        {
+          nb::gil_scoped_release release;
+          lighting_between(f.data(), key.data(), n, m, width, samples.data(), count, sample_f.data(), sw,
+                           sample_key.data(), region ? region->data() : nullptr,
+                           region ? region->shape(0) : 0, min_neighbours, geom, ok.data(), ratios.get());
+        }
+        return nb::make_tuple(to_numpy(std::move(ok), {count}),
+                              to_numpy(std::move(ratios), {count, size_t(2)}));
+      },
+      "f"_a, "key"_a, "n"_a, "m"_a, "samples"_a, "sample_f"_a, "sample_key"_a, "region"_a = nb::none(),
+      "min_neighbours"_a = 2, "min_cos"_a = 1.0, "max_slope"_a = 0.0, "pos"_a = 0, "normal"_a = 3,
+      "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06,
+      "Which new samples (rows of the (2n-1) x (2m-1) level from the (n, m) level f, key) whose first hits "
+      "are sample_f, sample_key may take their AO and shadow ratios (columns ao, ao + 1) from their "
+      "previous-level neighbours, and those ratios: (ok uint8, (count, 2) means over the qualifying "
+      "neighbours). A neighbour qualifies when hit, lit as the sample, in its region (region[cluster]) and "
+      "with no crease (normals beyond acos(min_cos)) or depth step (the chord beyond max_slope of either "
+      "facet plane) between it and the sample; a sample with min_neighbours distinct ones whose lighting "
+      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast.");
 
   // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
   using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;

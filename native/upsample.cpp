@@ -47,8 +47,9 @@ float lighting(const GeomCheck &g, const float *f) {
   return std::pow(std::max(0.0f, 0.3f * f[g.ao] + 0.9f * (1.0f - f[g.ao + 1])), 1.0f / 2.2f);
 }
 
-bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb) {
-  if (g.max_contrast >= 0.0f && !(std::fabs(lighting(g, a) - lighting(g, b)) <= g.max_contrast)) return false;
+// Whether no crease or depth step lies between hit samples a and b: shading normals within the crease angle
+// and the chord within max_slope of each one's facet plane.
+bool smooth_geometry(const GeomCheck &g, const float *a, const float *b) {
   const float *na = a + g.normal, *nb = b + g.normal;
   float dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
   if (!(dn >= g.min_cos)) return false;
@@ -58,10 +59,15 @@ bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t 
   float ha = fa[0] * d[0] + fa[1] * d[1] + fa[2] * d[2];
   float hb = fb[0] * d[0] + fb[1] * d[1] + fb[2] * d[2];
   float s2 = g.max_slope * g.max_slope * len2;  // |f . d| <= max_slope |f| |d|, squared
-  if (!(ha * ha <= s2 * (fa[0] * fa[0] + fa[1] * fa[1] + fa[2] * fa[2]) &&
-        hb * hb <= s2 * (fb[0] * fb[0] + fb[1] * fb[1] + fb[2] * fb[2])))
-    return false;
+  return ha * ha <= s2 * (fa[0] * fa[0] + fa[1] * fa[1] + fa[2] * fa[2]) &&
+         hb * hb <= s2 * (fb[0] * fb[0] + fb[1] * fb[1] + fb[2] * fb[2]);
+}
+
+bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb) {
+  if (g.max_contrast >= 0.0f && !(std::fabs(lighting(g, a) - lighting(g, b)) <= g.max_contrast)) return false;
+  if (!smooth_geometry(g, a, b)) return false;
   if (g.uv_jacobian == nullptr || ta == tb) return true;  // one triangle: its UVs are linear along it
+  float d[3] = {b[g.pos] - a[g.pos], b[g.pos + 1] - a[g.pos + 1], b[g.pos + 2] - a[g.pos + 2]};
   float duv[2] = {b[g.uv] - a[g.uv], b[g.uv + 1] - a[g.uv + 1]};
   return uv_predicted(g, ta, d, duv) && uv_predicted(g, tb, d, duv);
 }
@@ -144,6 +150,45 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
 }
 
 }  // namespace
+
+void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width,
+                      const int64_t *samples, size_t count, const float *sample_f, size_t sample_width,
+                      const int32_t *sample_key, const int64_t *region, size_t n_regions,
+                      size_t min_neighbours, const GeomCheck &geom, uint8_t *ok, float *ratios) {
+  const size_t n2 = 2 * n - 1;
+  for (size_t s = 0; s < count; ++s) {
+    const size_t i = size_t(samples[s]) % n2, j = size_t(samples[s]) / n2;
+    const size_t a = i / 2, b = j / 2;
+    const size_t a1 = i % 2 ? std::min(a + 1, n - 1) : a, b1 = j % 2 ? std::min(b + 1, m - 1) : b;
+    size_t q[4] = {b * n + a, b * n + a1, b1 * n + a, b1 * n + a1};
+    const float *fs = sample_f + s * sample_width;
+    const int32_t *ks = sample_key + s * 4;
+    auto region_of = [&](int32_t c) { return c >= 0 && size_t(c) < n_regions ? region[c] : int64_t(-1); };
+    const int64_t rs = region ? region_of(ks[1]) : 0;
+    size_t good = 0;
+    double ao = 0.0, shadow = 0.0;
+    float lo = INFINITY, hi = -INFINITY;
+    for (int k = 0; k < 4; ++k) {
+      bool repeat = false;  // a 2-neighbour sample names each neighbour twice
+      for (int l = 0; l < k; ++l) repeat |= q[l] == q[k];
+      if (repeat || ks[0] == 0) continue;
+      const int32_t *kq = prev_key + q[k] * 4;
+      const float *fq = prev_f + q[k] * width;
+      if (kq[0] == 0 || kq[3] != ks[3]) continue;  // hit, and lit as the sample is (5.3.1)
+      if (region && region_of(kq[1]) != rs) continue;
+      if (!smooth_geometry(geom, fs, fq)) continue;
+      float L = lighting(geom, fq);
+      lo = std::min(lo, L);
+      hi = std::max(hi, L);
+      ao += fq[geom.ao];
+      shadow += fq[geom.ao + 1];
+      ++good;
+    }
+    ok[s] = good >= min_neighbours && hi - lo <= geom.max_contrast;
+    ratios[2 * s] = good ? float(ao / double(good)) : 0.0f;
+    ratios[2 * s + 1] = good ? float(shadow / double(good)) : 0.0f;
+  }
+}
 
 void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width, size_t normal,
               bool force, float *cur_f, int32_t *cur_key, int8_t *kinds, const ChartCheck &check,

@@ -496,3 +496,56 @@ def test_components_match_scipy():
         assert count == want[0] and np.array_equal(labels, want[1])
     with pytest.raises(ValueError, match="node out of range"):
         _native.components(3, np.array([0, 3]), np.array([1, 2]))
+
+
+def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify():
+    """A new sample's AO and shadow ratios come from its previous-level neighbours when at least two
+    distinct ones are hit, lit as it is, in its region, smooth with its first hit and alike in lighting;
+    the ratios are the qualifying neighbours' means."""
+    import numpy as np
+    from suture import _native
+
+    # a 2 x 2 level: position, normal, facet normal, UV, AO, shadow (13 columns); a flat floor at z = 0
+    f = np.zeros((4, 13), np.float32)
+    f[:, 0:2] = [[0, 0], [2, 0], [0, 2], [2, 2]]
+    f[:, 5] = f[:, 8] = 1.0
+    f[:, 11] = [0.8, 0.82, 0.84, 0.86]  # AO
+    f[:, 12] = [0.0, 0.0, 0.1, 0.1]  # shadow ratio
+    key = np.tile(np.array([1, 0, 0, 1], np.int32), (4, 1))  # hit, cluster 0, look 0, lit
+    sample = np.zeros((1, 13), np.float32)
+    sample[0, 0:2] = (1, 1)  # the centre of the 3 x 3 level: row 1, column 1
+    sample[0, 5] = sample[0, 8] = 1.0
+    skey = np.array([[5, 3, 0, 1]], np.int32)  # another triangle and render cluster (a chart boundary)
+    geo = dict(min_cos=np.cos(np.radians(20)), max_slope=np.sin(np.radians(10)), max_contrast=0.06)
+
+    def run(f=f, key=key, sample=sample, skey=skey, region=None, **kw):
+        ok, r = _native.lighting_between(f, key, 2, 2, np.array([4]), sample, skey, region, **{**geo, **kw})
+        return bool(ok[0]), r[0]
+
+    ok, r = run()
+    assert ok and np.allclose(r, (0.83, 0.05))
+    lit = key.copy()
+    lit[[0, 1, 2], 3] = 0  # three neighbours in shadow, the sample lit: one qualifies
+    assert not run(key=lit)[0]
+    lit[2, 3] = 1  # two qualify: their means
+    ok, r = run(key=lit)
+    assert ok and np.allclose(r, (0.85, 0.1))
+    wall = sample.copy()
+    wall[0, 2] = 1.0  # the sample a step above the floor: a depth step to every neighbour
+    assert not run(sample=wall)[0]
+    dark = f.copy()
+    dark[3, 11] = 0.2  # one neighbour much darker: the lighting changes faster than the grid
+    assert not run(f=dark)[0]
+    region = np.array([0, 0, 0, 1], np.int64)  # render cluster 3 lies in another asset cluster
+    assert not run(region=region)[0]
+    region[3] = 0
+    assert run(region=region)[0]
+    assert not run(min_neighbours=5)[0]
+    # an edge sample (row 0, column 1) names its two neighbours twice: both must qualify
+    ok, r = _native.lighting_between(f, key, 2, 2, np.array([1]), sample, skey, **geo)
+    assert ok[0] and np.allclose(r, (0.81, 0.0))
+    one = key.copy()
+    one[0, 3] = 0
+    assert not _native.lighting_between(f, one, 2, 2, np.array([1]), sample, skey, **geo)[0][0]
+    with pytest.raises(_native.FormatError, match="sample out of range"):
+        _native.lighting_between(f, key, 2, 2, np.array([9]), sample, skey, **geo)

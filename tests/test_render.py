@@ -847,3 +847,32 @@ def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
     assert np.array_equal(every_time.image, cached.image)
     saved = every_time.stats["rays"]["primary"] - cached.stats["rays"]["primary"]
     assert saved > 0.05 * every_time.stats["rays"]["primary"], saved
+
+
+def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clustered, monkeypatch):
+    """Samples evaluated for their first hit (chart boundaries of one asset cluster) in the last two passes
+    take AO and shadows from their neighbours when the lighting's criteria hold there: their first hits are
+    the reference's bit for bit, fewer AO and shadow rays are cast, and the image stays as close."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    o = dict(width=129, height=129, shadow_samples=16, ao_samples=16)
+    ref = run(clustered, RenderOptions(**o))
+    ir = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    with monkeypatch.context() as m:
+        m.setattr(irender, "LIGHTING_PASSES", 0)
+        full = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    lit_only = ir.kinds == 3
+    assert lit_only.sum() > 50 and not (full.kinds == 3).any()
+    for k in ("pos", "normal", "uv", "cluster", "lit", "tri"):
+        assert np.array_equal(getattr(ir.records, k)[lit_only], getattr(ref.records, k)[lit_only]), k
+    assert ir.stats["per_pass"][-1]["lighting_interpolated"] == int(lit_only.sum())
+    assert (ir.kinds == 2).sum() + lit_only.sum() == (full.kinds == 2).sum()
+    rays = {k: (ir.stats["rays"][k], full.stats["rays"][k]) for k in ("ao", "shadow", "primary")}
+    assert rays["ao"][0] < rays["ao"][1] and rays["shadow"][0] < rays["shadow"][1]
+    assert rays["primary"][0] == rays["primary"][1]
+    m_ir, m_full = metrics(ref.image, ir.image), metrics(ref.image, full.image)
+    assert m_ir["worst_tile_flip"] <= max(0.1, m_full["worst_tile_flip"])
+    assert m_ir["mean_flip"] <= m_full["mean_flip"] + 0.002
+    forced = run(clustered, RenderOptions(mode="irender", passes=4, force_evaluate=True, **o))
+    assert not (forced.kinds == 3).any()  # forced evaluation evaluates everything in full

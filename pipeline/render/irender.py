@@ -52,6 +52,21 @@ UV_TEXELS = 0.5  # ... or whose UVs differ by more texels than either triangle's
 # penumbra; the same difference shows more in the dark). Evaluating only: classification has no AO, so
 # pass control does not foresee these samples (10-20% more rays on the bench's close views).
 LIGHTING_CONTRAST = 0.06
+# Secondary terms at a coarser rate than the first hit: in the last LIGHTING_PASSES passes, a sample
+# evaluated for its first hit (a chart or cluster boundary, a kink of the UV map, its own primary ray
+# leaving its neighbours' cluster) casts its primary and light-centre rays, and takes its AO and shadow
+# ratios, which the thesis interpolates like positions and UVs (5.3), from its previous-pass neighbours
+# instead of their rays where the lighting's criteria hold there: at least MIN_NEIGHBOURS distinct
+# neighbours hit, lit as the sample is (5.3.1), in its asset cluster (the visibility, orientation and
+# material channels; the render clusters' chart splits concern the texture only), with no crease or depth
+# step between them and the sample's exact first hit, and lighting within LIGHTING_CONTRAST of each other.
+# Their mean is the sample's; anything else is evaluated in full. On the bench's close views at 1025²
+# with 64 + 64 samples: CesiumMan 6.66M -> 4.90M rays (worst tile 0.083 -> 0.086), the torus 7.88M ->
+# 6.18M (0.070), the relief 3.61M -> 2.98M (0.093 -> 0.096), hair 18.3M -> 15.2M (0.046 -> 0.052); one
+# qualifying neighbour (a copy from a pixel away) gave worst tiles of 0.12 on the relief and the hair, the
+# last three passes 0.137 on CesiumMan.
+LIGHTING_PASSES = 2
+MIN_NEIGHBOURS = 2
 AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
     11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
@@ -219,6 +234,7 @@ def pyramid(
             progress(k, passes, f"pass {k + 1}")
         step //= 2
         n2, m2 = 2 * n - 1, 2 * m - 1
+        f_prev, key_prev = f, key
         f, key, kinds = _native.upsample(
             f, np.ascontiguousarray(key), n, m, normal, force, *check, uv=UV.start, **geometry
         )
@@ -231,11 +247,27 @@ def pyramid(
             kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
-        get(e_src)
+        lit_only = None
+        if evaluate and not force and k >= passes - LIGHTING_PASSES and len(e):
+            store.probe(e_src)  # the first hits: exact in every case
+            ok, ratios = _native.lighting_between(
+                f_prev, key_prev, n, m, e, store.f(e_src), store.i(e_src), store.ev.scene.lighting_region,
+                MIN_NEIGHBOURS, geometry["min_cos"], geometry["max_slope"], 0, normal, OFFSET.start, AO,
+                LIGHTING_CONTRAST,
+            )  # fmt: skip
+            ok = ok.view(bool)
+            lit_only, e_full = e[ok], e_src[~ok]
+            store.evaluate(e_full)
+        else:
+            get(e_src)
         key[e] = store.i(e_src)
         f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
+        if lit_only is not None and len(lit_only):
+            f[lit_only, AO : AO + 2] = ratios[ok]
+            kinds[lit_only] = 3
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
-                       "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum())})  # fmt: skip
+                       "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum()),
+                       "lighting_interpolated": int((kinds == 3).sum())})  # fmt: skip
         n, m = n2, m2
     if not evaluate:  # classification for pass control needs the counts only
         return None, counts, kinds

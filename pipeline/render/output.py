@@ -14,7 +14,8 @@ MASK_COLORS = {
     0: (0.2, 0.8, 0.2),
     1: (0.2, 0.4, 1.0),
     2: (1.0, 0.2, 0.2),
-}  # reused, interpolated, evaluated
+    3: (1.0, 0.7, 0.1),
+}  # reused, interpolated, evaluated, first hit evaluated with its lighting interpolated
 
 
 def write(

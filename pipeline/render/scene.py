@@ -48,6 +48,9 @@ class RenderScene:
     clusters_from_asset: bool
     # what charts_of reads: (UVs, looks, clusters, (T, 2) chart and mesh of each triangle); None: no check
     chart_inputs: tuple | None = None
+    # (clusters,) int64: the asset's cluster (and mesh) each render cluster lies in, the region whose
+    # samples share their lighting's criteria (see irender.LIGHTING_PASSES); None: the render clusters
+    lighting_region: np.ndarray | None = None
     bounds: tuple[np.ndarray, np.ndarray] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -196,6 +199,11 @@ class RenderScene:
         )  # fmt: skip
         _, cluster = np.unique(region, axis=0, return_inverse=True)
         cluster = cluster.reshape(-1).astype(np.int64)
+        # the asset's clusters group triangles by visibility, orientation and material, the criteria of
+        # the lighting; the splits by chart and look concern the texture only
+        _, lit_region = np.unique(region[:, [0, 3]], axis=0, return_inverse=True)
+        lighting_region = np.zeros(int(cluster.max()) + 1 if len(cluster) else 0, np.int64)
+        lighting_region[cluster] = lit_region.reshape(-1)
         uv_all, look_all = np.concatenate(uvs), np.concatenate(look_of)
         return cls(
             tri=np.concatenate(tris),
@@ -207,6 +215,7 @@ class RenderScene:
             looks=looks,
             clusters_from_asset=have_clusters,
             chart_inputs=(uv_all, look_all, cluster, region[:, 2:]),
+            lighting_region=lighting_region,
         )
 
 
