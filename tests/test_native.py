@@ -515,11 +515,15 @@ def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify(
     sample = np.zeros((1, 13), np.float32)
     sample[0, 0:2] = (1, 1)  # the centre of the 3 x 3 level: row 1, column 1
     sample[0, 5] = sample[0, 8] = 1.0
-    skey = np.array([[5, 3, 0, 1]], np.int32)  # another triangle and render cluster (a chart boundary)
+    skey = np.array(
+        [[5, 3, 0, 1]], np.int32
+    )  # another triangle and render cluster (a chart boundary)
     geo = dict(min_cos=np.cos(np.radians(20)), max_slope=np.sin(np.radians(10)), max_contrast=0.06)
 
     def run(f=f, key=key, sample=sample, skey=skey, region=None, **kw):
-        ok, r = _native.lighting_between(f, key, 2, 2, np.array([4]), sample, skey, region, **{**geo, **kw})
+        ok, r = _native.lighting_between(
+            f, key, 2, 2, np.array([4]), sample, skey, region, **{**geo, **kw}
+        )
         return bool(ok[0]), r[0]
 
     ok, r = run()

@@ -865,7 +865,9 @@ def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clus
     lit_only = ir.kinds == 3
     assert lit_only.sum() > 50 and not (full.kinds == 3).any()
     for k in ("pos", "normal", "uv", "cluster", "lit", "tri"):
-        assert np.array_equal(getattr(ir.records, k)[lit_only], getattr(ref.records, k)[lit_only]), k
+        assert np.array_equal(
+            getattr(ir.records, k)[lit_only], getattr(ref.records, k)[lit_only]
+        ), k
     assert ir.stats["per_pass"][-1]["lighting_interpolated"] == int(lit_only.sum())
     assert (ir.kinds == 2).sum() + lit_only.sum() == (full.kinds == 2).sum()
     rays = {k: (ir.stats["rays"][k], full.stats["rays"][k]) for k in ("ao", "shadow", "primary")}
