@@ -7,10 +7,10 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import tempfile
 from collections import Counter
 
 import pytest
+from suture.pipeline import export, ingest
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.validate import ValidateOptions, khronos, ordered
 from suture.pipeline.validate.stage import validate_paths
@@ -76,10 +76,10 @@ def test_gltf_findings_equal_the_validators_report(corpus):
     assert compared > 20 and imported > 20
 
 
-def test_queued_files_are_answered_in_order(fixtures, tmp_path, monkeypatch):
+def test_queued_files_are_answered_in_order(fixtures, tmp_path):
     """The validator process takes files queued while suture works on other rules: each answer is
-    its own file's, in order, as asked one at a time; the GLB exported for gltf/export is removed
-    once answered."""
+    its own file's, in order, as asked one at a time; self-contained bytes it validated before are
+    answered again, not validated again; the GLB exported for gltf/export is removed once answered."""
     if node_validator() is None:
         pytest.skip("the Khronos glTF validator is not installed (ci/setup installs it)")
     v = khronos.Validator(khronos.node_modules())
@@ -92,22 +92,60 @@ def test_queued_files_are_answered_in_order(fixtures, tmp_path, monkeypatch):
     assert [v.report(f) for f in files[:3]] == reports[:3] == reports[3:]
     assert reports[0]["errors"] == 0 and reports[1]["errors"] > 0
     assert "ACCESSOR_INDEX_OOB" in {m["code"] for m in reports[1]["messages"]}
+    # torus.glb and the data-URI glTF again, twice each; two_meshes.gltf reads two_meshes.bin
+    assert v.reused == 4
     v.close()
     assert v.proc.returncode == 0
     with pytest.raises(RuntimeError, match="process ended"):
         v.submit(files[0]).result(10)
-    scratch = tmp_path / "scratch"
-    scratch.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     assets = [tmp_path / f"torus{i}" for i in range(3)]
     for a in assets:
         ingest_file(fixtures / "torus.glb", a)
     r = validate_paths(assets, ValidateOptions(select=("gltf/export",)))
     assert [a.rules for a in r.assets] == [("gltf/export",)] * 3
     assert len({tuple(a.findings) for a in r.assets}) == 1
+    scratch = khronos.validator().scratch()
     assert list(scratch.iterdir()) == []
     # the gltf rules collect their answers after the others ran; the report keeps registry order
     (a,) = validate_paths([assets[0]], ValidateOptions()).assets
     assert "gltf/export" in a.rules and "geometry/degenerate-faces" in a.rules
     assert list(a.rules) == [r.id for r in ordered() if r.id in a.rules]
     assert list(scratch.iterdir()) == []
+
+
+def test_bytes_validated_again_when_they_load_external_resources(fixtures, tmp_path):
+    """The same glTF bytes with another .bin beside them are validated again (the answer depends
+    on the resource), while the GLB exported from an asset ingested from a GLB of the run gets the
+    GLB's own answer: the same findings, the exported GLB's with its prefix."""
+    if node_validator() is None:
+        pytest.skip("the Khronos glTF validator is not installed (ci/setup installs it)")
+    v = khronos.Validator(khronos.node_modules())
+    gltf = tmp_path / "two_meshes.gltf"
+    gltf.write_bytes((fixtures / "two_meshes.gltf").read_bytes())
+    (tmp_path / "two_meshes.bin").write_bytes((fixtures / "two_meshes.bin").read_bytes())
+    whole = v.report(gltf)
+    (tmp_path / "two_meshes.bin").write_bytes((fixtures / "two_meshes.bin").read_bytes()[:16])
+    cut = v.report(gltf)
+    assert whole["errors"] == 0 and cut["errors"] > 0 and v.reused == 0
+    assert "BUFFER_BYTE_LENGTH_MISMATCH" in {m["code"] for m in cut["messages"]}
+    v.close()
+    # a GLB suture exported (quad.ply's: an UNUSED_OBJECT info), and the folder ingested from it,
+    # which exports the same bytes: its gltf/export findings are the GLB's gltf/khronos findings,
+    # validated once (this process's validator counts the answer given again)
+    ingest_file(fixtures / "quad.ply", tmp_path / "quad")
+    export.save(ingest.load(tmp_path / "quad" / "asset.usda"), tmp_path / "quad.glb")
+    ingest_file(tmp_path / "quad.glb", tmp_path / "again")
+    export.save(ingest.load(tmp_path / "again" / "asset.usda"), tmp_path / "again.glb")
+    assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "quad.glb").read_bytes()
+    before = khronos.validator().reused
+    glb, folder = validate_paths(
+        [tmp_path / "quad.glb", tmp_path / "again"],
+        ValidateOptions(profile="strict", select=("gltf/khronos", "gltf/export")),
+    ).assets
+    assert khronos.validator().reused - before == 1
+    assert [(f.code, f.severity, f.location) for f in glb.findings] == [
+        ("UNUSED_OBJECT", "info", "/meshes/0/primitives/0/attributes/TEXCOORD_0")
+    ]
+    assert [(f.code, f.severity, f.location, "in the exported GLB: " + f.message)
+            for f in glb.findings] == [(f.code, f.severity, f.location, f.message)
+                                       for f in folder.findings]  # fmt: skip

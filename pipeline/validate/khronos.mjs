@@ -1,18 +1,37 @@
 // The Khronos glTF validator as one long-lived process for suture validate: it reads a file path per
 // line on stdin and answers each with one JSON line on stdout. argv[2] is the node_modules folder
 // holding gltf-validator.
+//
+// A file whose bytes were validated before in this process, and which loaded no external resource
+// then, gets the earlier answer again without a second validation: the validator's messages are a
+// function of the bytes and of the resources it loads (the uri option is only copied into the
+// report's header, which is not answered), so they are provably the same. That is the GLB suture
+// exports from an asset folder ingested from a GLB validated in the same run. Such an answer has
+// "reused": true (suture counts and drops it).
 import fs from "node:fs";
 import path from "node:path";
 import readline from "node:readline";
+import { createHash } from "node:crypto";
 import { createRequire } from "node:module";
 
 const require = createRequire(path.join(path.resolve(process.argv[2]), "x.js"));
 const validator = require("gltf-validator");
+const answered = new Map(); // sha256 of a self-contained file's bytes -> its answer
+
+const selfContained = (report) =>
+  Array.isArray(report.info?.resources) && report.info.resources.every((r) => r.storage !== "external");
 
 for await (const file of readline.createInterface({ input: process.stdin, terminal: false })) {
   let answer;
   try {
-    const report = await validator.validateBytes(new Uint8Array(fs.readFileSync(file)), {
+    const bytes = new Uint8Array(fs.readFileSync(file));
+    const key = createHash("sha256").update(bytes).digest("hex");
+    const before = answered.get(key);
+    if (before !== undefined) {
+      process.stdout.write(JSON.stringify({ ...before, reused: true }) + "\n");
+      continue;
+    }
+    const report = await validator.validateBytes(bytes, {
       uri: path.basename(file),
       maxIssues: 0,
       externalResourceFunction: (uri) =>
@@ -32,6 +51,7 @@ for await (const file of readline.createInterface({ input: process.stdin, termin
       hints: issues.numHints,
       messages: issues.messages.map((m) => ({ code: m.code, severity: m.severity, pointer: m.pointer || "", message: m.message })),
     };
+    if (selfContained(report)) answered.set(key, answer);
   } catch (e) {
     answer = { failure: String(e) };
   }

@@ -1,6 +1,8 @@
 """The Khronos glTF validator (npm ``gltf-validator``), run by node as one long-lived process per
 worker (``khronos.mjs``), so its start-up (half a second) is paid once; files are queued to it and
-answered while the worker goes on with other rules (node runs on the other core)."""
+answered while the worker goes on with other rules (node runs on the other core). Bytes it already
+validated in this process, self-contained, are answered again without a second validation (see
+``khronos.mjs``: the GLB exported from an asset ingested from a GLB of the same run)."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ import json
 import os
 import shutil
 import subprocess
+import tempfile
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -51,11 +54,13 @@ class Validator:
         self._lock = threading.Lock()
         self._waiting: deque[tuple[Future, Callable | None]] = deque()
         self._ended = False
+        self.reused = 0  # answers given again for bytes validated before
+        self._scratch: Path | None = None
         threading.Thread(target=self._answers, daemon=True).start()
         atexit.register(self.close)
 
     def close(self) -> None:
-        """Ends the node process (its input closed) and waits for it."""
+        """Ends the node process (its input closed), waits for it and removes the scratch folder."""
         try:
             self.proc.stdin.close()
         except OSError:
@@ -65,6 +70,16 @@ class Validator:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
+
+    def scratch(self) -> Path:
+        """A temporary folder for files made to be validated (one for the process: a folder made
+        and removed per file costs more than the file), removed by ``close``."""
+        if self._scratch is None or not self._scratch.is_dir():
+            self._scratch = Path(tempfile.mkdtemp(prefix="suture-validate-"))
+        return self._scratch
 
     def submit(self, path: Path, then: Callable[[], None] | None = None) -> Future:
         """Queues one file; the future's result is its report (see ``report``). ``then`` runs once
@@ -95,7 +110,10 @@ class Validator:
                 fut, then = self._waiting.popleft()
             if then is not None:
                 then()
-            fut.set_result(json.loads(line))
+            answer = json.loads(line)
+            if answer.pop("reused", False):
+                self.reused += 1
+            fut.set_result(answer)
         with self._lock:
             self._ended = True
             left = list(self._waiting)

@@ -3,8 +3,7 @@ rules leave for the report's pictures."""
 
 from __future__ import annotations
 
-import shutil
-import tempfile
+import itertools
 from concurrent.futures import Future
 from dataclasses import replace
 from functools import cached_property
@@ -22,6 +21,8 @@ from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.meshes import MeshView, asset_meshes, usd_meshes
 from suture.pipeline.validate.options import ValidateOptions
+
+_exported = itertools.count()  # names the exported GLBs in the scratch folder
 
 
 class Tools(Protocol):
@@ -99,21 +100,20 @@ class Subject:
             self._queued["gltf"] = v.submit(self.file)
 
     def queue_export(self) -> None:
-        """Exports the asset as a GLB into a temporary folder (removed once validated) and queues
-        it to the Khronos validator (``exported_gltf_report`` collects it)."""
+        """Exports the asset as a GLB into the validator's scratch folder (the file removed once
+        validated) and queues it to the Khronos validator (``exported_gltf_report`` collects it)."""
         v = khronos.validator()
         if v is None or self.asset is None or "export" in self._queued:
             return
-        tmp = Path(tempfile.mkdtemp(prefix="suture-validate-"))
+        glb = v.scratch() / f"{next(_exported)}-{self.file.stem}.glb"
         try:
-            glb = tmp / f"{self.file.stem}.glb"
             export.save(self.asset, glb)
         except Exception as e:  # raised where the rule collects it, as the rule's own error
-            shutil.rmtree(tmp, ignore_errors=True)
+            glb.unlink(missing_ok=True)
             self._queued["export"] = failed = Future()
             failed.set_exception(e)
             return
-        self._queued["export"] = v.submit(glb, then=lambda: shutil.rmtree(tmp, ignore_errors=True))
+        self._queued["export"] = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
 
     @cached_property
     def gltf_report(self) -> dict | None:
