@@ -292,18 +292,27 @@ void bind_seams(nb::module_ &m) {
       "edges.");
   m.def(
       "dilate_rings",
-      [](Out<float, nb::ndim<3>> img, In<uint8_t, nb::ndim<2>> filled, int rings) {
+      [](Out<float, nb::ndim<3>> img, In<uint8_t, nb::ndim<2>> filled, int rings, bool keep) -> nb::object {
         size_t h = img.shape(0), w = img.shape(1), c = img.shape(2);
         require(filled.shape(0) == h && filled.shape(1) == w, "dilation mask does not match the image");
         require(h >= 1 && w >= 1 && c >= 1 && h <= size_t(INT32_MAX) && w <= size_t(INT32_MAX) && c <= 64,
                 "bad image size to dilate");
         require(rings >= 0 && rings <= 250, "dilation rings out of range (0..250)");
-        nb::gil_scoped_release release;
-        dilate_rings(img.data(), int(h), int(w), int(c), filled.data(), rings);
+        std::vector<int64_t> changed;
+        std::vector<float> old;
+        {
+          nb::gil_scoped_release release;
+          dilate_rings(img.data(), int(h), int(w), int(c), filled.data(), rings, keep ? &changed : nullptr,
+                       keep ? &old : nullptr);
+        }
+        if (!keep) return nb::none();
+        size_t n = changed.size();
+        return nb::make_tuple(to_numpy(std::move(changed), {n}), to_numpy(std::move(old), {n, c}));
       },
-      "image"_a, "filled"_a, "rings"_a,
+      "image"_a, "filled"_a, "rings"_a, "keep"_a = false,
       "Ordinary padding in place: `rings` rings of empty texels take the mean of their filled "
-      "8-neighbours (wrapping; pipeline/seams/texels.py dilate).");
+      "8-neighbours (wrapping; pipeline/seams/texels.py dilate); with keep, returns (the flat indices of "
+      "the texels it changed, their values before) to undo it.");
 }
 
 }  // namespace suture

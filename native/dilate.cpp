@@ -16,7 +16,8 @@ struct Ring {
 
 }  // namespace
 
-void dilate_rings(float *img, int h, int w, int c, const uint8_t *filled, int rings) {
+void dilate_rings(float *img, int h, int w, int c, const uint8_t *filled, int rings,
+                  std::vector<int64_t> *changed, std::vector<float> *old) {
   const int64_t n = int64_t(h) * w;
   // 0: empty, 1: filled at the start, 2 + r: filled by ring r
   std::vector<uint8_t> state(size_t(n), 0);
@@ -64,6 +65,9 @@ void dilate_rings(float *img, int h, int w, int c, const uint8_t *filled, int ri
     }
     ring.row_at[size_t(h)] = int64_t(ring.texel.size());
     if (ring.texel.empty()) break;
+    if (changed) changed->insert(changed->end(), ring.texel.begin(), ring.texel.end());
+    if (old)
+      for (int64_t k : ring.texel) old->insert(old->end(), img + k * c, img + (k + 1) * c);
     for (size_t t = 0; t < ring.texel.size(); ++t) {
       state[size_t(ring.texel[t])] = uint8_t(2 + r);
       for (int ch = 0; ch < c; ++ch)

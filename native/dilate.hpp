@@ -3,6 +3,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace suture {
 
@@ -13,6 +14,9 @@ namespace suture {
 // neighbour at (j - dy, i - dx), so the result is the NumPy reference's to the bit. `filled` (h x w,
 // 0 or 1) is the texels filled at the start. Cost: one pass over the mask per ring, plus the ring
 // texels.
-void dilate_rings(float *img, int h, int w, int c, const uint8_t *filled, int rings);
+// With `changed` and `old`, the texels it changed (row-major within each ring, ring by ring) and
+// their values before (c per texel) are appended to them, so the caller can put them back.
+void dilate_rings(float *img, int h, int w, int c, const uint8_t *filled, int rings,
+                  std::vector<int64_t> *changed = nullptr, std::vector<float> *old = nullptr);
 
 }  // namespace suture

@@ -91,3 +91,21 @@ def test_dilation_2d_texture_and_bad_mask():
     assert out.shape == (3, 4) and out[1, 1] == 0.0 and out[2, 2] == 10.0
     with pytest.raises(ValueError, match="dilation mask does not match the image"):
         dilate(tex, np.zeros((4, 3), bool), 1)
+
+
+def test_dilation_kept_is_undone_exactly():
+    from suture.pipeline.seams.texels import dilate_into
+
+    rng = np.random.default_rng(7)
+    tex = rng.random((40, 30, 3), dtype=np.float32)
+    mask = rng.random((40, 30)) < 0.03
+    work = tex.copy()
+    changed, before = dilate_into(work, mask, 2, keep=True)
+    assert np.array_equal(work, dilate(tex, mask, 2))
+    assert changed.dtype == np.int64 and before.shape == (len(changed), 3)
+    # exactly the texels that differ (or were rewritten) lie in the rings, none inside the mask
+    assert not mask.reshape(-1)[changed].any() and len(np.unique(changed)) == len(changed)
+    assert set(np.flatnonzero((work != tex).any(axis=2))) <= set(changed)
+    work.reshape(-1, 3)[changed] = before
+    assert np.array_equal(work, tex)
+    assert dilate_into(work, mask, 2) is None

@@ -186,18 +186,14 @@ def report(name: str, mesh, tex: np.ndarray, charts: int, max_texels: int = 1 <<
     for k, r, secs, changed in rows:
         print(f"    {k:32s} RMS {r['rms']:8.4f}  max {r['max']:6.1f}  edges > 1: {r['edges_above_1']:6.1%}  "
               f"{secs:6.2f} s  chart texels changed {changed:.1%}")  # fmt: skip
-    print("    " + seam_erasure_peer(mesh, tex, cmap, max_texels))
+    print("    " + seam_erasure_peer(mesh, tex, cmap.pairs, cmap.inside, max_texels))
 
 
-def seam_erasure_peer(mesh, tex: np.ndarray, cmap, max_texels: int) -> str:
-    """seam-erasure's erased texture, measured like the fills above; a line saying why when it cannot run."""
-    from suture.pipeline.core.sampling import bilinear
-    from suture.pipeline.seams.measure import discontinuity
+SEAM_ERASURE = f"{'seam-erasure (zfergus, 1.0.5)':32s}"
 
-    name = f"{'seam-erasure (zfergus, 1.0.5)':32s}"
-    h, w = tex.shape[:2]
-    if h * w > max_texels:
-        return f"{name} skipped: {w}x{h} is over --seam-erasure-max {max_texels}"
+
+def _import_seam_erasure():
+    """seam-erasure's modules, adapted to SciPy 1.14+ (see the docstring), or the ImportError."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
@@ -217,7 +213,23 @@ def seam_erasure_peer(mesh, tex: np.ndarray, cmap, max_texels: int) -> str:
     try:
         from seam_erasure import obj_reader, seam_erasure
     except ImportError as e:
-        return f"{name} not installed ({e}; see this file's docstring)"
+        return e
+    return obj_reader, seam_erasure
+
+
+def seam_erasure_peer(mesh, tex: np.ndarray, pairs, inside: np.ndarray, max_texels: int) -> str:
+    """seam-erasure's erased texture, measured like the fills above; a line saying why when it cannot run."""
+    from suture.pipeline.core.sampling import bilinear
+    from suture.pipeline.seams.measure import discontinuity
+
+    name = SEAM_ERASURE
+    h, w = tex.shape[:2]
+    if h * w > max_texels:
+        return f"{name} skipped: {w}x{h} is over --seam-erasure-max {max_texels}"
+    mods = _import_seam_erasure()
+    if isinstance(mods, ImportError):
+        return f"{name} not installed ({mods}; see this file's docstring)"
+    obj_reader, seam_erasure = mods
     import logging
 
     logging.getLogger().setLevel(logging.ERROR)  # its progress and solver-choice lines
@@ -237,9 +249,8 @@ def seam_erasure_peer(mesh, tex: np.ndarray, cmap, max_texels: int) -> str:
     secs = time.perf_counter() - t
     img = np.clip(np.asarray(out).reshape(h, w, -1)[::-1], 0.0, 1.0)
     q8 = np.round(img * 255) / 255
-    inside = cmap.inside
     changed = float((np.abs(q8[inside] - tex[inside]).max(axis=1) > 0.5 / 255).mean())
-    r = discontinuity(lambda q: bilinear(q8, q), cmap.pairs, w, h)
+    r = discontinuity(lambda q: bilinear(q8, q), pairs, w, h)
     return (f"{name} RMS {r['rms']:8.4f}  max {r['max']:6.1f}  edges > 1: {r['edges_above_1']:6.1%}  "
             f"{secs:6.2f} s  chart texels changed {changed:.1%}")  # fmt: skip
 
@@ -333,6 +344,110 @@ def production(charts: int, size: int) -> None:
         ))  # fmt: skip
 
 
+def _run_limited(args: list[str], limit: float) -> tuple[float, float, int | None, float, str]:
+    """(wall seconds, peak RSS in GB, exit status or None when killed at ``limit`` seconds, CPU
+    seconds, standard output) of one command in its own process."""
+    import os
+    import subprocess
+
+    t = time.perf_counter()
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    out = b""
+    os.set_blocking(p.stdout.fileno(), False)
+    while True:
+        pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+        out += p.stdout.read() or b""
+        if pid:
+            break
+        if time.perf_counter() - t > limit:
+            p.kill()
+            _, status, usage = os.wait4(p.pid, 0)
+            status = None
+            break
+        time.sleep(0.2)
+    out += p.stdout.read() or b""
+    p.stdout.close()
+    code = None if status is None else os.waitstatus_to_exitcode(status)
+    return (time.perf_counter() - t, usage.ru_maxrss / 1e6, code, usage.ru_utime + usage.ru_stime,
+            out.decode(errors="replace").strip())  # fmt: skip
+
+
+def _grid_atlas(size: int):
+    """The production atlases' layout at ``size`` (charts in proportion to the texels: each chart
+    has as many texels as on the 4,740-chart 4096² atlas): (mesh, float texture, charts)."""
+    sys.path.insert(0, str(HERE.parents[2]))
+    from tests.atlases import AtlasSpec, grid_atlas
+
+    charts = max(16, round(4740 * (size / 4096) ** 2))
+    mesh, tex = grid_atlas(AtlasSpec(charts=charts, size=size))
+    return mesh, tex.astype(np.float32) / 255, charts
+
+
+def seam_erasure_child(size: int) -> None:
+    """(In its own process, for its time and memory) seam-erasure on ``_grid_atlas(size)``: its line."""
+    from suture.pipeline.seams.pairs import seam_pairs
+    from suture.pipeline.seams.texels import coverage
+
+    mesh, tex, _ = _grid_atlas(size)
+    inside = coverage(mesh.uv_sets["st"].corners(), size, size)
+    print(seam_erasure_peer(mesh, tex, seam_pairs(mesh), inside, size * size), flush=True)
+
+
+def seam_erasure_largest(sizes: tuple[int, ...], limit: float) -> None:
+    """seam-erasure at the largest size it finishes: ``_grid_atlas`` at each size in turn, in its own
+    process with ``limit`` seconds, until one does not finish; then ``suture seams bake`` of the
+    largest it finished, in the same run (its cross-seam RMS measured like seam-erasure's)."""
+    import os
+
+    from suture.pipeline import export
+    from suture.pipeline.core.images import read_image
+    from suture.pipeline.core.sampling import bilinear
+    from suture.pipeline.ingest.stage import IngestOptions, ingest_file
+    from suture.pipeline.seams.measure import discontinuity
+    from suture.pipeline.seams.pairs import seam_pairs
+
+    from tests.atlases import AtlasSpec, atlas_asset
+
+    if isinstance(_import_seam_erasure(), ImportError):
+        print(f"seam-erasure on the production layout: not installed ({_import_seam_erasure()}; "
+              "see this file's docstring), so no row")  # fmt: skip
+        return
+    best = None
+    print(f"seam-erasure on the production layout (charts in proportion to texels), {limit:.0f} s a size, "
+          f"load average {os.getloadavg()[0]:.1f}:")  # fmt: skip
+    for size in sizes:
+        secs, gb, code, cpu, line = _run_limited(
+            [sys.executable, str(HERE), "--seam-erasure-child", str(size)], limit
+        )
+        charts = max(16, round(4740 * (size / 4096) ** 2))
+        if code != 0:
+            why = f"not finished in {limit:.0f} s" if code is None else f"failed ({code})"
+            print(f"    {size}² ({charts} charts): {why}, peak RSS {gb:.2f} GB; stopping")
+            break
+        print(f"    {size}² ({charts} charts): {secs:.1f} s wall, CPU {cpu:.1f} s, peak RSS {gb:.2f} GB: "
+              f"{line.strip()}")  # fmt: skip
+        best = size
+    if best is None:
+        return
+    charts = max(16, round(4740 * (best / 4096) ** 2))
+    exe = Path(sys.executable)
+    with tempfile.TemporaryDirectory() as d:
+        glb, folder, out = Path(d) / "atlas.glb", Path(d) / "atlas", Path(d) / "baked.png"
+        asset = atlas_asset(AtlasSpec(charts=charts, size=best))
+        mesh = asset.meshes[0]
+        export.save(asset, glb)
+        ingest_file(glb, folder, IngestOptions())
+        secs, gb, code, cpu, _ = _run_measured(
+            [str(exe.parent / "suture"), "seams", "bake", str(folder), "-o", str(out)]
+        )
+        if code:
+            return
+        baked = read_image(out)
+        r = discontinuity(lambda q: bilinear(baked, q), seam_pairs(mesh), best, best)
+    print(f"    largest finished {best}²; suture seams bake of it: {secs:.2f} s wall, CPU {cpu:.2f} s, "
+          f"peak RSS {gb:.2f} GB, RMS {r['rms']:.4f} max {r['max']:.1f} (chart texels unchanged)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--corpus", type=Path, default=HERE.parents[3] / "shared" / "corpus")
@@ -341,7 +456,15 @@ def main() -> None:
                     help="the generated 4,740-chart 4096² (4k) and 10,000-chart 8192² atlases")  # fmt: skip
     ap.add_argument("--seam-erasure-max", type=int, default=1 << 18,
                     help="largest texture (texels) the seam-erasure peer runs on")  # fmt: skip
+    ap.add_argument("--seam-erasure-limit", type=float, default=300.0,
+                    help="seconds seam-erasure gets at each size of the production layout")  # fmt: skip
+    ap.add_argument("--seam-erasure-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.seam_erasure_child:
+        import suture.pipeline  # noqa: F401
+
+        seam_erasure_child(args.seam_erasure_child)
+        return
     import suture.pipeline  # noqa: F401
     from ingest_bench import machine
 
@@ -356,6 +479,8 @@ def main() -> None:
         production(4740, 4096)
     if args.production == "all":
         production(10000, 8192)
+    if args.production != "none":
+        seam_erasure_largest((256, 512, 1024, 2048, 4096), args.seam_erasure_limit)
     report("sphere ~80K", *sphere_atlas(80000, 2048), cap)
     man = args.corpus / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if man.exists():

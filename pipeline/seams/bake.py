@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from suture.pipeline.core.sampling import bilinear, bilinear_stencils
-from suture.pipeline.seams.texels import dilate_into, sample_points
+from suture.pipeline.seams.texels import dilate_into, sample_counts, sample_points
 from suture.pipeline.seams.travelers import TravelersMap
 
 
@@ -60,7 +60,8 @@ def bake_solved(
     filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
     instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``;
     ``in_place``: a float32 ``texture`` becomes the result (no second full-size copy)."""
-    return bake_solved_edits(texture, pairs, travelers, wrap, per_texel, in_place)[0]
+    held, travelers = [travelers], None  # passed on, not kept: the solve frees it when it is done
+    return bake_solved_edits(texture, pairs, held.pop(), wrap, per_texel, in_place)[0]
 
 
 CHART_WEIGHT = 1e-2  # regularization of a chart texel toward the artist's value (gutter: LAM)
@@ -85,16 +86,20 @@ def bake_solved_edits(
 
     h, w = texture.shape[:2]
     start = bake(texture, travelers, wrap, in_place=in_place)
-    M, used = _seam_matrix(pairs, w, h, wrap, per_texel)
-    fixed = travelers.inside.reshape(-1)[used]
+    inside = travelers.inside.reshape(-1)
+    travelers = None  # the border map is done with: freed here when the caller handed it over
+    blocks = _sample_blocks(pairs, w, h, per_texel)
+    used, column = _used_texels(pairs, w, h, wrap, per_texel, blocks)
+    chart = inside[used]  # the texels charts cover, held unless edit_charts
+    fixed = chart
     if edit_charts:
         weight = np.where(fixed, CHART_WEIGHT, LAM)
         fixed = np.zeros_like(fixed)
     else:
         weight = np.full(len(used), LAM)
-    free, known = np.flatnonzero(~fixed), np.flatnonzero(fixed)  # positions in ``used``
+    free = np.flatnonzero(~fixed)  # positions in ``used``
     flat = start.reshape(-1, start.shape[2])
-    in_chart = used[travelers.inside.reshape(-1)[used]] if edit_charts else np.zeros(0, np.int64)
+    in_chart = used[chart] if edit_charts else np.zeros(0, np.int64)
     before = flat[in_chart].copy()
     if not len(free):
         return start, ChartEdits(0, 0, 0.0, 0.0)
@@ -103,37 +108,27 @@ def bake_solved_edits(
     # with chart edits, texels the solve pushes out of 0..1 are clamped and held there, then the rest
     # solved again (the gutter's few overshoots are just clipped)
     rounds = CLAMP_ROUNDS if edit_charts else 1
-    for r in range(rounds):
-        # the known texels' part of every sample's difference, M @ (values, 0 on free texels): the
-        # same sums as M[:, known] @ values[known] (the zeros add nothing), without that copy of M
-        held = values.copy()
-        held[free] = 0.0
-        seen = M @ held
-        del held
-        Mf = M[:, free]
-        if r == rounds - 1:
-            M = None  # the free columns are all the last round needs: not alive beside the factor
+    for _ in range(rounds):
         reg = weight[free] ** 2
-        MfT = Mf.T.tocsr()
-        del Mf
-        rhs = [MfT @ -seen[:, c] + reg * values[free, c] for c in range(flat.shape[1])]
-        del seen
-        A = (MfT @ MfT.T + sp.diags(reg)).tocsc()
-        del MfT  # before the factorization, the largest allocation
+        A, rhs = _normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values)
+        if rounds == 1:
+            column = None  # not alive beside the factorization
+        # its upper triangle (all QDLDL reads), int64 indices as QDLDL takes them: no copies in it
+        A = sp.triu(A + sp.diags(reg), format="csc")
+        A.indices, A.indptr = A.indices.astype(np.int64), A.indptr.astype(np.int64)
+        rhs += reg[:, None] * values[free]
         # A is symmetric positive definite: an LDL^T factorization (QDLDL) with an approximate
         # minimum-degree ordering, once for every channel. On the 4,740-chart 4096² atlas it takes
         # 0.45x the CPU time of SuperLU's minimum-degree LU and 0.86x its fill
-        ldl = qdldl.Solver(A)
+        ldl = qdldl.Solver(A, upper=True)
         del A
-        out = np.stack([ldl.solve(b) for b in rhs], 1)
+        out = np.stack([ldl.solve(np.ascontiguousarray(rhs[:, c])) for c in range(rhs.shape[1])], 1)
         del ldl, rhs
         off = ((out < lo - 1e-6) | (out > hi + 1e-6)).any(axis=1)
         values[free] = np.clip(out, lo, hi)
         if not off.any():
             break
-        known = np.sort(np.concatenate([known, free[off]]))
         free = free[~off]
-    del M
     np.clip(start, 0.0, 1.0, out=start)
     flat[used] = values.astype(np.float32)
     return start, _chart_edits(before, flat[in_chart])
@@ -151,29 +146,64 @@ def _chart_edits(before: np.ndarray, after: np.ndarray) -> ChartEdits:
     )  # fmt: skip
 
 
-def _seam_matrix(pairs, w: int, h: int, wrap, per_texel: int, chunk: int = 1 << 18):
-    """(M, used): M's row k is the bilinear stencil at sample k on s minus the one at the same edge
-    parameter on s' (CSR, duplicates summed), over the columns ``used``, the texels (flat indices,
-    ascending) any stencil reads. Filled ``chunk`` samples at a time into preallocated arrays."""
-    import scipy.sparse as sp  # deferred: scipy.sparse costs 0.6 s of start-up
+def _sample_blocks(pairs, w: int, h: int, per_texel: int, block: int = 1 << 19) -> list[slice]:
+    """Consecutive runs of seam edges with about ``block`` sample points each (at least one edge)."""
+    n = np.cumsum(sample_counts(pairs, w, h, per_texel))
+    cuts = [0]
+    while cuts[-1] < len(n):
+        done = n[cuts[-1] - 1] if cuts[-1] else 0
+        cuts.append(max(cuts[-1] + 1, int(np.searchsorted(n, done + block, side="right"))))
+    return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
 
-    p0, p1, _ = sample_points(pairs, w, h, per_texel)
-    n = len(p0)
-    data, cols = np.empty((n, 8)), np.empty((n, 8), np.int32 if w * h < 2**31 else np.int64)
-    mark = np.zeros(w * h, bool)
-    for a in range(0, n, chunk):
-        b = min(a + chunk, n)
-        i0, w0 = bilinear_stencils(p0[a:b], w, h, wrap)
-        i1, w1 = bilinear_stencils(p1[a:b], w, h, wrap)
-        data[a:b, :4], data[a:b, 4:], cols[a:b, :4], cols[a:b, 4:] = w0, -w1, i0, i1
-        mark[i0] = True
-        mark[i1] = True
-    del p0, p1
-    used = np.flatnonzero(mark)
-    del mark
-    for a in range(0, n, chunk):
-        cols[a : a + chunk] = np.searchsorted(used, cols[a : a + chunk])
-    indptr = np.arange(0, 8 * n + 1, 8, dtype=np.int64 if 8 * n >= 2**31 else np.int32)
-    M = sp.csr_matrix((data.reshape(-1), cols.reshape(-1), indptr), shape=(n, len(used)))
-    M.sum_duplicates()  # each column at most twice per row: the same sums as from COO
-    return M, used
+
+def _stencils(pairs, w: int, h: int, wrap, per_texel: int, edges: slice):
+    """(cols, data): (n, 8) texel indices and weights of the samples of ``edges``, the bilinear
+    stencil on s minus the one at the same edge parameter on s'."""
+    p0, p1, _ = sample_points(pairs, w, h, per_texel, edges)
+    i0, w0 = bilinear_stencils(p0, w, h, wrap)
+    i1, w1 = bilinear_stencils(p1, w, h, wrap)
+    return np.concatenate([i0, i1], 1), np.concatenate([w0, -w1], 1)
+
+
+def _used_texels(pairs, w: int, h: int, wrap, per_texel: int, blocks: list[slice]):
+    """(used, column): the texels (flat indices, ascending) any sample's stencil reads, and a
+    texture-sized int32 map from each of them to its position in ``used`` (a gather, where a search
+    of ``used`` for every stencil entry took longer than the rest of the normal equations)."""
+    column = np.zeros(w * h, np.int32)
+    for edges in blocks:
+        p0, p1, _ = sample_points(pairs, w, h, per_texel, edges)
+        column[bilinear_stencils(p0, w, h, wrap)[0]] = 1
+        column[bilinear_stencils(p1, w, h, wrap)[0]] = 1
+    used = np.flatnonzero(column)
+    column[used] = np.arange(len(used), dtype=np.int32)
+    return used, column
+
+
+def _normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values):
+    """(A, b) of the least-squares system of the ``free`` texels (positions in ``used``, which
+    ``column`` maps texels to), the others held at ``values``: A = Mf^T Mf and b = -Mf^T Mk vk (one column per channel), where row k of M is
+    sample k's stencil difference over the columns ``used`` (duplicates summed) and Mf, Mk its free
+    and held columns. Accumulated one block of samples at a time, so M is never whole in memory (M
+    holds 8 entries per sample, A about 8 per unknown)."""
+    import scipy.sparse as sp
+
+    held = values.copy()
+    held[free] = 0.0  # M @ held: Mk vk, the zeros of the free columns adding nothing
+    A, b = None, np.zeros((len(free), values.shape[1]))
+    for edges in blocks:
+        cols, data = _stencils(pairs, w, h, wrap, per_texel, edges)
+        n = len(cols)
+        cols = column[cols]
+        M = sp.csr_matrix(
+            (data.reshape(-1), cols.reshape(-1), np.arange(0, 8 * n + 1, 8)), shape=(n, len(values))
+        )
+        del cols, data
+        M.sum_duplicates()
+        seen = M @ held
+        MfT = M[:, free].T.tocsr()
+        del M
+        b -= MfT @ seen
+        part = MfT @ MfT.T
+        A = part if A is None else A + part
+        del MfT, part, seen
+    return A, b

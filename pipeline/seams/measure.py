@@ -14,16 +14,17 @@ from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap
-from suture.pipeline.seams.texels import coverage, dilate, sample_points
+from suture.pipeline.seams.texels import coverage, dilate, dilate_into, sample_points
 from suture.pipeline.seams.wrapping import padding, placed_mesh
 
 
 def edge_differences(
-    sampler, pairs: SeamPairs, width: int, height: int
+    sampler, pairs: SeamPairs, width: int, height: int, points=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(the RGB difference of every sample pair, (N, 3) on 0..255; each seam edge's mean of them)
-    for ``sampler(uv) -> (N, >=3)`` values in 0..1."""
-    p0, p1, edge = sample_points(pairs, width, height)
+    for ``sampler(uv) -> (N, >=3)`` values in 0..1 (``points``: ``sample_points``' of the pairs, when
+    the caller measures several samplers on them)."""
+    p0, p1, edge = sample_points(pairs, width, height) if points is None else points
     d = np.abs(sampler(p0)[:, :3] - sampler(p1)[:, :3]) * 255.0
     per_edge = np.bincount(edge, weights=d.mean(axis=1), minlength=len(pairs)) / np.bincount(
         edge, minlength=len(pairs)
@@ -31,9 +32,9 @@ def edge_differences(
     return d, per_edge
 
 
-def discontinuity(sampler, pairs: SeamPairs, width: int, height: int) -> dict:
+def discontinuity(sampler, pairs: SeamPairs, width: int, height: int, points=None) -> dict:
     """The report of one filtering method: ``sampler(uv) -> (N, >=3)`` values in 0..1."""
-    return discontinuity_summary(*edge_differences(sampler, pairs, width, height))
+    return discontinuity_summary(*edge_differences(sampler, pairs, width, height, points))
 
 
 def discontinuity_summary(d: np.ndarray, per_edge: np.ndarray) -> dict:
@@ -54,27 +55,49 @@ def measure_texture(
     wrap=("repeat", "repeat"),
     cmap=None,
     step=None,
+    consume: bool = False,
 ) -> dict:
     """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map on one texture
-    (0..1 values, row 0 at the top); ``step(label)`` is called before each of them."""
+    (0..1 values, row 0 at the top); ``step(label)`` is called before each of them. ``consume``: a
+    C-contiguous (H, W, C) float32 ``texture`` is dilated and baked in place (it holds the baked
+    texture afterwards) instead of in full-size copies."""
     h, w = texture.shape[:2]
     say = step or (lambda label: None)
+    points = sample_points(pairs, w, h)  # every filter is measured at the same points
     say("plain bilinear")
-    report = {"plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h)}
+    report = {
+        "plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h, points)
+    }
     say("2-pixel dilation")
-    padded = dilate(texture, coverage(uv_corners, w, h), 2)  # one padded copy alive at a time
-    report["dilation_2px"] = discontinuity(lambda uv: bilinear(padded, uv, wrap), pairs, w, h)
+    own = (
+        consume and texture.dtype == np.float32 and texture.ndim == 3 and texture.flags.c_contiguous
+    )
+    mask = coverage(uv_corners, w, h)
+    if (
+        own
+    ):  # dilated in place, measured, and its rings put back (they are a fraction of the texels)
+        changed, before = dilate_into(texture, mask, 2, keep=True)
+        padded = texture
+    else:
+        padded = dilate(texture, mask, 2)  # one padded copy alive at a time
+    del mask
+    report["dilation_2px"] = discontinuity(
+        lambda uv: bilinear(padded, uv, wrap), pairs, w, h, points
+    )
     padded = None  # noqa: F841 - frees it before the bake
+    if own:
+        texture.reshape(h * w, -1)[changed] = before
+        del changed, before
     if cmap is not None:
         # the map is sampled first and let go (its tables are most of its memory), so that the bake,
         # this measure's largest allocation, does not have it alive beside its factorization
-        travelers = cmap.travelers()
+        held = [cmap.travelers()]  # handed to the bake, which frees it once the border is filled
         say("continuity map")
-        mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h)
+        mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h, points)
         cmap = None
         say("seam-aware bake")
-        baked = bake_solved(texture, pairs, travelers, wrap)
-        report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h)
+        baked = bake_solved(texture, pairs, held.pop(), wrap, in_place=own)
+        report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h, points)
         report["continuity_map"] = mapped
     return report
 
@@ -128,8 +151,9 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
             cmap = ContinuityMap(placed, w, h, uv_set, padding=padding(how.clamped, w, h))
         # handed over, not kept here: measure_texture lets the map go before its bake
         held, cmap = [cmap], None
+        # and the texture is dilated and baked in place: no full-size copy of it
         report = measure_texture(
-            img, placed.uv_sets[uv_set].corners(), pairs, wrap, held.pop(), step
+            img, placed.uv_sets[uv_set].corners(), pairs, wrap, held.pop(), step, consume=True
         )
         meshes.append(
             {

@@ -531,9 +531,11 @@ def bake_asset(
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
         tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
+        border, pairs = int((tm.seam >= 0).sum()), tm.pairs
         step(3 * k + 1, n, f"{label}least-squares solve")
+        held, tm = [tm], None  # handed over: the solve frees the border map once it is filled
         img, edits = bake_solved_edits(
-            img, tm.pairs, tm, (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
+            img, pairs, held.pop(), (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
             edit_charts=options.allow_chart_edits,
         )  # fmt: skip
         step(3 * k + 2, n, f"{label}writing")
@@ -541,7 +543,7 @@ def bake_asset(
         del img
         baked.append(BakedTexture(
             texture=tex.name, output=target, size=(w, h), meshes=tuple(m.path or m.name for m in meshes),
-            border_texels=int((tm.seam >= 0).sum()), chart_edits=edits,
+            border_texels=border, chart_edits=edits,
         ))  # fmt: skip
     output = out
     if out is None:

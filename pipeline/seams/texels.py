@@ -29,22 +29,33 @@ def dilate(texture: np.ndarray, mask: np.ndarray, pixels: int = 2) -> np.ndarray
     return out
 
 
-def dilate_into(out: np.ndarray, mask: np.ndarray, pixels: int = 2) -> None:
-    """``dilate`` in place on an (H, W, C) C-contiguous float32 array."""
-    _native.dilate_rings(out, np.ascontiguousarray(mask).view(np.uint8), pixels)
+def dilate_into(out: np.ndarray, mask: np.ndarray, pixels: int = 2, keep: bool = False):
+    """``dilate`` in place on an (H, W, C) C-contiguous float32 array; with ``keep``, returns (the flat
+    indices of the texels it changed, (N, C) their values before), to put them back."""
+    return _native.dilate_rings(out, np.ascontiguousarray(mask).view(np.uint8), pixels, keep)
 
 
-def sample_points(pairs: SeamPairs, width: int, height: int, per_texel: int = 4):
-    """(points on s, points on s', edge of each point)."""
+def sample_points(pairs: SeamPairs, width: int, height: int, per_texel: int = 4, edges=None):
+    """(points on s, points on s', edge of each point); ``edges`` (a slice of the pairs): only
+    theirs, the same points as in the whole set (``sample_counts`` sizes the slices)."""
+    n = sample_counts(pairs, width, height, per_texel)
+    first = 0
+    if edges is not None:
+        first = edges.start or 0
+        n = n[edges]
+    edge = np.repeat(np.arange(first, first + len(n)), n)
+    k = ranges(0, n)
+    t = ((k + 0.5) / n[edge - first])[:, None]
+    p0 = pairs.a0[edge] + t * (pairs.b0[edge] - pairs.a0[edge])
+    p1 = pairs.a1[edge] + t * (pairs.b1[edge] - pairs.a1[edge])
+    return p0, p1, edge
+
+
+def sample_counts(pairs: SeamPairs, width: int, height: int, per_texel: int = 4) -> np.ndarray:
+    """(E,) int64: how many points ``sample_points`` takes on each seam edge."""
     scale = np.array([width, height], float)
     length = np.maximum(
         np.linalg.norm((pairs.b0 - pairs.a0) * scale, axis=1),
         np.linalg.norm((pairs.b1 - pairs.a1) * scale, axis=1),
     )
-    n = np.maximum(1, np.ceil(per_texel * length)).astype(np.int64)
-    edge = np.repeat(np.arange(len(pairs)), n)
-    k = ranges(0, n)
-    t = ((k + 0.5) / n[edge])[:, None]
-    p0 = pairs.a0[edge] + t * (pairs.b0[edge] - pairs.a0[edge])
-    p1 = pairs.a1[edge] + t * (pairs.b1[edge] - pairs.a1[edge])
-    return p0, p1, edge
+    return np.maximum(1, np.ceil(per_texel * length)).astype(np.int64)
