@@ -165,3 +165,29 @@ def test_a_local_cluster_build_tells_the_display_of_every_plan_and_stage(tmp_pat
     assert planned.keys() == done.keys() == {"fixtures/torus", "fixtures/no_uv", "generated/box0"}
     for name, stages in planned.items():
         assert sorted(done[name]) == sorted(stages) and len(stages) == (7 if name.startswith("generated/") else 6)  # fmt: skip
+
+
+CLIENT_MODULES = """
+import sys
+from pathlib import Path
+from suture.pipeline.build import load_config
+from suture.pipeline.build.stage import build
+
+if __name__ == "__main__":
+    result = build(load_config(cwd=Path(sys.argv[1]), dask_local=1))
+    assert result.failed == () and result.ran == 6 + 7, result
+    print(" ".join(sorted(m for m in sys.modules if m.startswith("suture.pipeline.") and m.split(".")[2] not in ("build", "core"))))
+    print("trimesh" in sys.modules)
+"""
+
+
+def test_a_local_cluster_build_never_imports_the_stages_in_this_process(tmp_path):
+    """The plans stay on the workers: this process, whose thread also runs the LocalCluster's
+    scheduler, gets back only each asset's stages to run and outcome, so it never imports a stage
+    library (the scheduler stood still while it did, close to a second on the first plan back)."""
+    root = make_inputs(tmp_path / "in", fixtures=("torus.glb",), boxes=1)
+    script = tmp_path / "client.py"
+    script.write_text(CLIENT_MODULES)
+    p = subprocess.run([sys.executable, str(script), str(root)], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.stdout.splitlines() == ["", "False"]

@@ -1,19 +1,24 @@
 """Benchmark: suture build of N assets (the fixtures, small corpus assets when present, generated
 textured boxes) against the same stages run as single commands in a shell loop, in one run.
 
-Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop]
-Prints the machine and, as whole-process wall times: the cold build with -j 1 and -j 2, the warm
-build (everything cached), the build after one touched texture, the cold build on a 2-worker Dask
-LocalCluster and the shell loop; then the ratios the issue sets targets for (warm <= 1 s, -j 2 >=
-1.7x -j 1, the build >= 2x the shell loop, LocalCluster within 15% of the local pool).
+Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop] [--repeat N]
+Prints the machine and, as whole-process wall times beside the CPU time of every process each
+started (the build, its pool's or LocalCluster's processes, node; this process is their
+subreaper, so what they leave behind is counted too) and the load average as each ended: the cold
+build with -j 1 and -j 2, the warm build (everything cached), the build after one touched
+texture, the cold build on a 2-worker Dask LocalCluster and the shell loop; then the ratios the
+issue sets targets for (warm <= 1 s, -j 2 >= 1.7x -j 1, the build >= 2x the shell loop,
+LocalCluster within 15% of the local pool).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -81,16 +86,50 @@ def corpus_assets(root: Path, limit: int) -> int:
     return n
 
 
-def timed(args: list, cwd: Path) -> tuple[float, dict | None]:
-    t = time.perf_counter()
-    p = subprocess.run([str(SUTURE), *map(str, args)], cwd=cwd, capture_output=True, text=True)
-    seconds = time.perf_counter() - t
+PR_SET_CHILD_SUBREAPER = 36
+
+
+def subreaper() -> None:
+    """Makes this process the parent of what its children leave running (a pool's forkserver, a
+    LocalCluster's processes), so ``measured`` can wait for them and count their CPU time."""
+    if sys.platform == "linux":
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+
+
+def reap() -> None:
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
+def measured(run) -> tuple[float, float, float, object]:
+    """``run()``'s wall seconds, the CPU seconds of every process it started (all reaped), the
+    1-minute load average after it, and what it returned."""
+    reap()
+    r0, t = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+    value = run()
+    wall = time.perf_counter() - t
+    reap()
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return wall, cpu, os.getloadavg()[0], value
+
+
+def timed(args: list, cwd: Path) -> tuple[tuple[float, float, float], dict | None]:
+    def run():
+        return subprocess.run(
+            [str(SUTURE), *map(str, args)], cwd=cwd, capture_output=True, text=True
+        )
+
+    wall, cpu, load, p = measured(run)
     if p.returncode not in (0, 1):
         sys.exit(f"suture {' '.join(map(str, args))} failed ({p.returncode}): {p.stderr[-2000:]}")
-    return seconds, (json.loads(p.stdout) if p.stdout.strip().startswith("{") else None)
+    return (wall, cpu, load), (json.loads(p.stdout) if p.stdout.strip().startswith("{") else None)
 
 
-def shell_loop(root: Path, summary: dict, out: Path) -> float:
+def shell_loop(root: Path, summary: dict, out: Path) -> tuple[float, float, float]:
     """The build's stages for every asset, one ``suture`` process each, as a shell script would."""
     lines = ["set -u"]
     cl = "--channels orientation,stretch --thresholds 0.3,0.1"
@@ -106,17 +145,20 @@ def shell_loop(root: Path, summary: dict, out: Path) -> float:
         lines += [f"mkdir -p '{d}'"] + [f"'{SUTURE}' -q {c} || true" for c in cmds]
     script = out.parent / "loop.sh"
     script.write_text("\n".join(lines) + "\n")
-    t = time.perf_counter()
-    subprocess.run(["bash", str(script)], capture_output=True)
-    return time.perf_counter() - t
+    wall, cpu, load, _ = measured(
+        lambda: subprocess.run(["bash", str(script)], capture_output=True)
+    )
+    return wall, cpu, load
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--assets", type=int, default=50)
     ap.add_argument("--no-shell-loop", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="cold builds, each the fastest of this many (interleaved)")  # fmt: skip
     args = ap.parse_args()
-    print(f"machine: {machine()}", flush=True)
+    print(f"machine: {machine()}; load average {os.getloadavg()[0]:.2f} at the start", flush=True)
+    subreaper()
     with tempfile.TemporaryDirectory(prefix="suture-build-bench-") as tmp:
         root = Path(tmp)
         make_inputs(root, boxes=0)
@@ -128,27 +170,37 @@ def main() -> None:
         (root / "suture.toml").write_text(toml)
         print(f"inputs: {fixtures} fixtures, {corpus} corpus assets, {boxes} generated boxes; stages {','.join(STAGES)} (+cage for the boxes)")  # fmt: skip
         rows = {}
-        rows["cold -j 1"], s1 = timed(["build", "--json", "-j", "1", "-o", "j1"], root)
-        rows["cold -j 2"], s2 = timed(["build", "--json", "-j", "2", "-o", "j2"], root)
-        rows["warm -j 2"], warm = timed(["build", "--json", "-j", "2", "-o", "j2"], root)
+        cold = {"cold -j 1": ["-j", "1"], "cold -j 2": ["-j", "2"], "cold Dask LocalCluster 2": ["--dask-local", "2"]}  # fmt: skip
+        summaries = {}
+        for rep in range(args.repeat):  # interleaved, so a change in the load hits each alike
+            for (name, flags), out in zip(cold.items(), ("j1", "j2", "dask"), strict=True):
+                row, summaries[name] = timed(
+                    ["build", "--json", *flags, "-o", f"{out}-{rep}"], root
+                )
+                rows[name] = min(rows.get(name, row), row)  # the fastest run (its CPU and load)
+        s1, s2, sd = summaries.values()
+        rows["warm -j 2"], warm = timed(["build", "--json", "-j", "2", "-o", "j2-0"], root)
         tex = sorted((root / "generated").glob("*.png"))[0]
         img = read_image(tex)
         img[:8, :8] = 0.0
         write_image(tex, np.round(img[..., :3] * 255).astype(np.uint8))
-        rows["one touched texture -j 2"], touched = timed(["build", "--json", "-j", "2", "-o", "j2"], root)  # fmt: skip
-        rows["cold Dask LocalCluster 2"], sd = timed(["build", "--json", "--dask-local", "2", "-o", "dask"], root)  # fmt: skip
+        rows["one touched texture -j 2"], touched = timed(["build", "--json", "-j", "2", "-o", "j2-0"], root)  # fmt: skip
         if not args.no_shell_loop:
             rows["shell loop of single commands"] = shell_loop(root, s2, root / "loop")
         n = len(s2["assets"])
         stages = s2["ran"]
         failed = len(s2["failed"])
         print(f"{n} assets, {stages} stages run cold ({failed} assets failed: {', '.join(f['asset'] + ' at ' + f['stage'] for f in s2['failed']) or 'none'})")  # fmt: skip
-        for name, seconds in rows.items():
-            print(f"  {name:32s} {seconds:8.2f} s")
+        print(f"  {'':32s} {'wall':>8s}   {'CPU':>8s}   load")
+        for name, (wall, cpu, load) in rows.items():
+            print(f"  {name:32s} {wall:8.2f} s {cpu:8.2f} s {load:6.2f}")
+        cpu = {name: c for name, (_, c, _) in rows.items()}
+        rows = {name: wall for name, (wall, _, _) in rows.items()}
         print(f"  warm build: {warm['ran']} stages ran, {warm['cached']} cached; touched texture: {touched['ran']} stages ran")  # fmt: skip
         print(f"ratios: -j 2 vs -j 1 {rows['cold -j 1'] / rows['cold -j 2']:.2f}x (target >= 1.7x on 2 free cores); "
               f"LocalCluster / local pool {rows['cold Dask LocalCluster 2'] / rows['cold -j 2']:.2f} (target <= 1.15); "
               f"warm {rows['warm -j 2']:.2f} s (target <= 1 s)")  # fmt: skip
+        print(f"        CPU: -j 2 / -j 1 {cpu['cold -j 2'] / cpu['cold -j 1']:.2f}, LocalCluster / local pool {cpu['cold Dask LocalCluster 2'] / cpu['cold -j 2']:.2f}")  # fmt: skip
         if "shell loop of single commands" in rows:
             print(f"        build -j 1 vs shell loop {rows['shell loop of single commands'] / rows['cold -j 1']:.2f}x, "
                   f"-j 2 {rows['shell loop of single commands'] / rows['cold -j 2']:.2f}x (target >= 2x)")  # fmt: skip

@@ -109,13 +109,16 @@ def run_dask(
     # pool's are), and none of what a build on two cores pays for and does not use: the dashboard,
     # the statistical profiler sampling every task's stack 100 times a second, the memory monitor
     # of every worker and nanny (10 times a second; the local pool has none either), the system
-    # monitor's samples twice a second and each event loop's 50 ticks a second
+    # monitor's samples twice a second and each event loop's 50 ticks a second; and no work
+    # stealing: an asset's next stage runs where its scratch folder is (a stage moved to the other
+    # worker fills a new one from the cache and reads the model again)
     settings = {
         "distributed.worker.profile.enabled": False,
         "distributed.worker.multiprocessing-method": "forkserver",
         "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
         "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
         "distributed.admin.system-monitor.interval": "10s", "distributed.admin.tick.interval": "1s",
+        "distributed.scheduler.work-stealing": False,
     }  # fmt: skip
     try:
         with contextlib.ExitStack() as stack:
@@ -149,25 +152,26 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     for r in requests:
         name = r.source.name
         planned = delayed(task.plan_todo, pure=False, traverse=False)(r, cache_dir, force, dask_key_name=f"plan-{name}-{build}")  # fmt: skip
+        # what comes back here of the plan (the plan itself stays on the workers)
+        plans.append(delayed(task.todo_of, pure=False, traverse=False)(planned, dask_key_name=f"todo-{name}-{build}"))  # fmt: skip
         prev = None
         for i, label in enumerate(r.labels):
             prev = delayed(task.run_one, pure=False, traverse=False)(planned, i, cache_dir, force, prev, dask_key_name=f"{label}-{name}-{build}")  # fmt: skip
             stages.append(prev)
             names.append((name, label))
         finals.append(delayed(task.assemble, pure=False, traverse=False)(planned, cache_dir, logs, prev, dask_key_name=f"assemble-{name}-{build}"))  # fmt: skip
-        plans.append(planned)
     futures = client.compute([*plans, *finals, *stages], retries=2, optimize_graph=False)
     plan_f, final_f, stage_f = futures[: len(plans)], futures[len(plans) : len(plans) + len(finals)], futures[len(plans) + len(finals) :]  # fmt: skip
     for f, (n, s) in zip(stage_f, names, strict=True):
         f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
     # stage_f is kept to the end: a future let go loses its callback (the results are small dicts)
-    plan_keys = {f.key for f in plan_f}
+    plan_names = {f.key: r.source.name for f, r in zip(plan_f, requests, strict=True)}
     for f in as_completed([*plan_f, *final_f]):
-        if f.key in plan_keys:  # the stages it will run, for the display; a bad option stops all
-            p = f.result()
-            if isinstance(p.job, tuple):
-                raise task.refusal(p.job)
-            emit({"event": "planned", "asset": p.job.source.name, "stages": list(p.todo)})
+        if f.key in plan_names:  # the stages it will run, for the display; a bad option stops all
+            bad, todo = f.result()
+            if bad is not None:
+                raise task.refusal(bad)
+            emit({"event": "planned", "asset": plan_names[f.key], "stages": list(todo)})
             continue
         done = f.result()
         if done.usage is not None:

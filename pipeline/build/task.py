@@ -129,6 +129,15 @@ def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
     return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
 
 
+def todo_of(planned: Planned) -> tuple[tuple | None, tuple[str, ...]]:
+    """What the process running a Dask build needs of an asset's plan: ``plan``'s (exit code,
+    problem, file) when a stage option is bad, else None, and the stages that will run; plain
+    values, so that process never unpickles an ``AssetJob`` (its stages' options objects would
+    import every stage library there, in the thread that also runs a LocalCluster's scheduler)."""
+    job = planned.job
+    return (job if isinstance(job, tuple) else None), planned.todo
+
+
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
