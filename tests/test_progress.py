@@ -39,7 +39,7 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     assert [label.split(": ", 1)[1] for *_, label in built.calls] == [*table, "traveler's map", "sidecars"]  # fmt: skip
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
-    reading = [(0, 5, f"torus: reading: {p}") for p in ("texture", "seams", "charts", "continuity map")]  # fmt: skip
+    reading = [(0, 5, f"torus: reading: {p}") for p in ("seams", "charts", "continuity map", "texture")]  # fmt: skip
     assert measured.calls == [*reading, (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
                               (3, 5, "torus: continuity map"), (4, 5, "torus: seam-aware bake")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)

@@ -26,7 +26,10 @@ without build isolation, with its imports present (GitHub, whose head is fixed, 
 ``cg(tol=...)`` becomes ``cg(rtol=...)``. It runs on textures up to ``--seam-erasure-max`` texels
 (default 512²): above about 2M non-zeros it switches from its direct solver to conjugate gradients,
 which had not converged after 10 minutes on the 1024² atlas here, so the ~5K atlas is also packed and
-measured at 512² for it.
+measured at 512² for it. With the production atlases it also runs on their layout (charts in proportion
+to the texels, so each chart has as many texels as at 4096²) at 256², 512², ... 4096², each size in its
+own process with ``--seam-erasure-limit`` seconds (300), up to the largest size it finishes, whose
+``suture seams bake`` is measured in the same run; without it installed the bench says so.
 """
 
 from __future__ import annotations

@@ -102,6 +102,16 @@ def measure_texture(
     return report
 
 
+def read_texture_float(tex) -> np.ndarray:
+    """``read_texture`` (float32, 0..1), an 8-bit file decoded as 8 bits and scaled here: the same
+    values (the code times float32(1 / 255), as OpenImageIO converts), without the decoder's
+    full-size float temporaries (1.8 GB at 8192²)."""
+    img = read_texture(tex, keep_8bit=True)
+    if img.dtype != np.uint8:
+        return img
+    return np.multiply(img, np.float32(1 / 255), dtype=np.float32)
+
+
 MEASURE_STEPS = (
     "reading",
     "plain bilinear",
@@ -114,7 +124,7 @@ MEASURE_STEPS = (
 def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
     (``progress(i, n, label)`` before each mesh's steps, ``MEASURE_STEPS``, and the parts of reading:
-    texture, seams, charts, continuity map); the continuity map is the
+    seams, charts, continuity map, texture); the continuity map is the
     one ``stage`` (the asset's open stage) stores for the mesh at the texture's size, else built."""
     meshes = []
     todo = asset.base_color_meshes(uv_set)
@@ -129,25 +139,29 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
                     f"{name}: {label}",
                 )
 
-        step("reading: texture")
         tex = asset.textures[ref.texture]
-        img = read_texture(tex)
         step("reading: seams")
         pairs = seam_pairs(m, uv_set)  # as the mesh has them: charts out of 0..1 read by wrapping
         if not len(pairs):
+            read_texture(tex)  # nothing to measure, but a texture that does not decode is an error
             continue
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         step("reading: charts")
         n_charts, labels = chart_ids(m, m.uv_sets[uv_set])
         placed, how = placed_mesh(m, uv_set, labels, n_charts, wrap)  # where seams build sews them
+        # the stored map is read before the texture: its sidecars' decoding is measure's largest
+        # transient, and the texture need not be alive beside it
         step("reading: continuity map")
         cmap = (
             None
             if stage is None or not m.path
             else ContinuityMap.stored(stage, m.path, uv_set, placed)
         )
+        step("reading: texture")
+        img = read_texture_float(tex)
         h, w = img.shape[:2]
         if cmap is None or (cmap.width, cmap.height) != (w, h):  # grown for charts beyond a clamp
+            cmap = None
             cmap = ContinuityMap(placed, w, h, uv_set, padding=padding(how.clamped, w, h))
         # handed over, not kept here: measure_texture lets the map go before its bake
         held, cmap = [cmap], None

@@ -83,7 +83,10 @@ def _read_exr(path: Path, names: list[str]) -> np.ndarray:
     if px is None or buf.has_error:
         raise InputError("cannot decode sidecar", path)
     px = np.asarray(px, dtype=np.uint32).reshape(spec.height, spec.width, len(have))
-    return px[..., [have.index(n) for n in names]]
+    order = [have.index(n) for n in names]
+    if order == sorted(order):  # a view where the order is the file's or its reverse: no copy
+        return px
+    return px[..., ::-1] if order == sorted(order, reverse=True) else px[..., order]
 
 
 # the pair arrays of the table: name -> (dtype, columns; 0 for a flat array)
@@ -362,7 +365,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         or int(tri_count.sum()) != n_tri
     ):
         raise InputError("sidecar sizes do not match the table", table_path)
-    count = (cells >> 4).astype(np.int32)
+    count = (cells >> 4).view(np.int32)  # counts < 2^28: the same values, no second copy
     if int(count.sum()) != n_ent:
         raise InputError("sidecar cell counts do not add up to the table's entries", table_path)
     tri_pair = np.repeat(np.arange(n_pairs), tri_count)
@@ -378,23 +381,31 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         or (local >= per_pair[tri_pair][:, None]).any()
         or (entry[entry >= 0] >> 1 >= n_tri + nsd["triangles"]).any()
         or (inst >= 2 * n_pairs).any()
-        or (trav[..., 0].astype(np.int64) > 2 * n_pairs).any()
+        or (trav[..., 0] > 2 * n_pairs).any()
     ):
         raise InputError("sidecar indices out of range (damaged or from another asset)", table_path)
     start_v = np.cumsum(per_pair) - per_pair
     tri_vertex = verts[start_v[tri_pair][:, None] + local] if n_tri else np.zeros((0, 3), np.int64)
     flat = count.reshape(-1)
-    start = np.where(flat > 0, np.cumsum(flat) - flat, 0).reshape(count.shape)
+    # each cell's first entry (0 for an empty cell), in place: the entries fit int32
+    start = np.cumsum(flat, dtype=np.int32)
+    start -= flat
+    start[flat == 0] = 0
+    start = start.reshape(count.shape)
     pairs = SeamPairs(
         a0=p["a0"], b0=p["b0"], a1=p["a1"], b1=p["b1"],
         f0=p["f0"].astype(np.int64), f1=p["f1"].astype(np.int64),
         vertices=p["vertices"].astype(np.int64), mirrored=p["mirrored"].astype(bool),
     )  # fmt: skip
-    chart = trav[..., 1].astype(np.int32) - 1
+    chart = trav[..., 1].astype(np.int32)
+    chart -= 1  # in place: no second texture-sized array
+    seam = trav[..., 0].astype(np.int32)
+    seam -= 1
+    del trav
     table = SewingTable(
         width=w, height=h, chart=chart, pairs=pairs, pair_charts=charts.astype(np.int32),
         tri_vertex=tri_vertex.reshape(-1, 3), tri_pair=tri_pair.astype(np.int32),
-        cell_start=start.astype(np.int32), cell_count=count.astype(np.int32),
+        cell_start=start, cell_count=count,
         quadrants=(cells & 15).astype(np.uint8), entries=ents[:n_ent].view(np.int32).copy(),
         nonshared=NonShared(
             xy=xy_ns, start=start_ns.astype(np.int32), texel=texel_ns, weight=weight_ns,
@@ -402,7 +413,7 @@ def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
         ),
     )  # fmt: skip
     travelers = TravelersMap(
-        seam=trav[..., 0].astype(np.int32) - 1,
+        seam=seam,
         inside=chart >= 0,
         pairs=pairs,
         border=int(doc["border"]),
