@@ -23,8 +23,8 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
-from itertools import chain
 
 import numpy as np
 from suture import _native
@@ -218,6 +218,9 @@ class _Builder:
         self.shared = shared  # pair -> Shared or None
         self.exclude = exclude
         self.candidates, self.pending, self.gaps, self.failed = [], [], [], 0
+        # the kept polygons' vertices, flat: x, y; entries per vertex; (texel, weight, frame) rows
+        # (Python tuples and lists of them were a tenth of the build's peak memory at 4096²)
+        self.vx, self.vlen, self.ve = array("d"), array("q"), array("d")
         self.loops: dict[int, list] = {}
         self.vertex_value: dict[int, list[tuple[int, int]]] = {}
         self._ends()
@@ -246,7 +249,7 @@ class _Builder:
                 used[st.tri.reshape(-1)] = True
                 ids = st.ids[used]
                 twin = (ids & TWIN) != 0
-                owns = (set(ids[~twin].tolist()), set((ids[twin] & ~TWIN).tolist()))
+                owns = (ids[~twin], ids[twin] & ~TWIN)  # sets only for the gaps that read them
             for s in (0, 1):
                 inst = 2 * k + s
                 c = ck[s]
@@ -421,7 +424,9 @@ class _Builder:
         if x_i is None or x_j is None:
             return
         near = self._associated(along)
-        covered = self.own.get(inst, set()) | self.own.get(j, set())
+        covered = set(self.own[inst].tolist()) if inst in self.own else set()
+        if j in self.own:
+            covered.update(self.own[j].tolist())
         allowed = (near - covered) | {x_i, x_j}
         side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
         self.gaps.append(
@@ -510,7 +515,7 @@ class _Builder:
                     if found is None:
                         self.failed += 1
                     else:
-                        self.candidates.append((chart, *found))
+                        self.candidates.append((chart, self._keep(found[0]), *found[1:]))
                 continue
             if len(outer) != 1:
                 self.failed += len(loops)
@@ -523,7 +528,7 @@ class _Builder:
             if found is None:
                 self.failed += len(loops)
             else:
-                self.candidates.append((chart, *found))
+                self.candidates.append((chart, self._keep(found[0]), *found[1:]))
 
     def _with_holes(self, outer, holes):
         """(points, triangles, pieces) of a border loop with hole loops inside it, or None; without
@@ -606,16 +611,30 @@ class _Builder:
             pos = (float(pos[0]), float(pos[1]))
             if x0 < pos[0] < x1 and y0 < pos[1] < y1 and _strictly_inside(pos, ring_xy):
                 clean.append((pos, ent))
-        self.pending.append((chart, clean, n, pieces))
+        self.pending.append((chart, self._keep(clean), n, pieces))
+
+    def _keep(self, clean: list) -> tuple[int, int, int, int]:
+        """Stores a polygon's (position, entries) vertices; (first vertex, vertices, first entry
+        row, rows) of it in the flat arrays."""
+        v0, e0 = len(self.vlen), len(self.ve) // 3
+        self.vx.extend([c for p, _ in clean for c in p])
+        self.vlen.extend([len(ent) for _, ent in clean])
+        self.ve.extend([x for _, ent in clean for row in ent for x in row])
+        return v0, len(clean), e0, len(self.ve) // 3 - e0
+
+    def _xy(self, v0: int, m: int) -> np.ndarray:
+        """(m, 2) positions of the stored vertices v0 .. v0 + m."""
+        return np.frombuffer(self.vx, np.float64)[2 * v0 : 2 * (v0 + m)].reshape(-1, 2).copy()
 
     def _triangulate_all(self) -> None:
         """All kept polygons in one ``triangle`` call; a polygon that call does not triangulate on its
         own (it crosses itself or another, or repeats another's point) is triangulated alone."""
         if not self.pending:
             return
-        sizes = np.array([len(c[1]) for c in self.pending])
-        ring_n = np.array([c[2] for c in self.pending])
-        pts_a = np.array([p for c in self.pending for p, _ in c[1]], float).reshape(-1, 2)
+        sizes = np.array([c[1][1] for c in self.pending], np.int64)
+        ring_n = np.array([c[2] for c in self.pending], np.int64)
+        v0 = np.array([c[1][0] for c in self.pending], np.int64)
+        pts_a = np.frombuffer(self.vx, np.float64).reshape(-1, 2)[ranges(v0, v0 + sizes)]
         owner = np.repeat(np.arange(len(self.pending)), sizes)
         first = np.cumsum(sizes) - sizes  # each polygon's ring: segments i -> i + 1, closed
         i = ranges(0, ring_n)
@@ -662,19 +681,20 @@ class _Builder:
         bad |= np.bincount(ring_owner[~used[ring]], minlength=len(self.pending)) > 0
         bad = (bad | (at[1:] == at[:-1])).tolist()
         at, base = at.tolist(), base.tolist()
-        for idx, (chart, clean, n, pieces) in enumerate(self.pending):
+        for idx, (chart, kept_at, n, pieces) in enumerate(self.pending):
             if not bad[idx]:
                 self.candidates.append(
-                    (chart, clean, tri[at[idx] : at[idx + 1]] - base[idx], pieces)
+                    (chart, kept_at, tri[at[idx] : at[idx + 1]] - base[idx], pieces)
                 )
                 continue
             one = _cdt(
-                np.array([p for p, _ in clean]), np.stack([np.arange(n), (np.arange(n) + 1) % n], 1)
+                self._xy(kept_at[0], kept_at[1]),
+                np.stack([np.arange(n), (np.arange(n) + 1) % n], 1),
             )
             if one is None or len(one[1]):
                 self.failed += 1  # the polygon crosses itself: left to the sampler's fallback
             else:
-                self.candidates.append((chart, clean, one[0], pieces))
+                self.candidates.append((chart, kept_at, one[0], pieces))
         self.pending = []
 
     def result(self) -> NonShared:
@@ -691,22 +711,21 @@ class _Builder:
             alive = keep
         if not alive:
             return NonShared()
-        xy, ents, tris, base = [], [], [], 0
-        for _, clean, tri, _ in alive:
-            xy += [p for p, _ in clean]
-            ents += [e for _, e in clean]
-            tris.append(tri + base)
-            base += len(clean)
+        rec = np.array([c[1] for c in alive], np.int64).reshape(-1, 4)  # v0, m, e0, rows
+        base = np.cumsum(rec[:, 1]) - rec[:, 1]
+        tris = [tri + b for (_, _, tri, _), b in zip(alive, base.tolist(), strict=True)]
         charts = np.repeat([c[0] for c in alive], [len(c[2]) for c in alive]).astype(np.int32)
-        lengths = np.fromiter(map(len, ents), np.int64, len(ents))
-        flat = np.array(list(chain.from_iterable(ents)), float).reshape(
-            -1, 3
-        )  # texel, weight, frame
+        vi = ranges(rec[:, 0], rec[:, 0] + rec[:, 1])
+        xy = np.frombuffer(self.vx, np.float64).reshape(-1, 2)[vi]
+        lengths = np.frombuffer(self.vlen, np.int64)[vi]
+        flat = np.frombuffer(self.ve, np.float64).reshape(-1, 3)[
+            ranges(rec[:, 2], rec[:, 2] + rec[:, 3])
+        ]  # texel, weight, frame
         total = np.repeat(
-            np.bincount(np.repeat(np.arange(len(ents)), lengths), flat[:, 1]), lengths
+            np.bincount(np.repeat(np.arange(len(lengths)), lengths), flat[:, 1]), lengths
         )
         return NonShared(
-            xy=np.array(xy, float).reshape(-1, 2), start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
+            xy=xy, start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
             texel=flat[:, 0].astype(np.int64), weight=flat[:, 1] / total, frame=flat[:, 2].astype(np.int32),
             tri=np.concatenate(tris).astype(np.int32), chart=charts,
         )  # fmt: skip
