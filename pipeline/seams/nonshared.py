@@ -134,14 +134,17 @@ def _inside_any(
     pts: np.ndarray, tri: np.ndarray, owner: np.ndarray, point: np.ndarray
 ) -> np.ndarray:
     """(E,) bool: whether point[k] lies in one of pair k's triangles."""
-    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
-    p = point[owner]
-    det = _cross(b - a, c - a)
-    ok = np.abs(det) > 1e-300
-    l1 = _cross(p - a, c - a) / np.where(ok, det, 1.0)
-    l2 = _cross(b - a, p - a) / np.where(ok, det, 1.0)
-    hit = ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)
-    return np.bincount(owner[hit], minlength=len(point)) > 0
+    out = np.zeros(len(point), bool)
+    for lo in range(0, len(tri), 1 << 16):  # in chunks: whole-array temporaries were 0.1 GB
+        t, own = tri[lo : lo + (1 << 16)], owner[lo : lo + (1 << 16)]
+        a, b, c = pts[t[:, 0]], pts[t[:, 1]], pts[t[:, 2]]
+        p = point[own]
+        det = _cross(b - a, c - a)
+        ok = np.abs(det) > 1e-300
+        l1 = _cross(p - a, c - a) / np.where(ok, det, 1.0)
+        l2 = _cross(b - a, p - a) / np.where(ok, det, 1.0)
+        out[own[ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)]] = True
+    return out
 
 
 def repeats(pts: np.ndarray) -> bool:

@@ -63,6 +63,11 @@ def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
         data = np.empty((*one.shape, len(names)), np.uint32)
         for k, n in enumerate(names):
             data[..., k] = channels[n]
+    _write_pixels(path, names, data, meta)
+
+
+def _write_pixels(path: Path, names: list[str], data: np.ndarray, meta: dict) -> None:
+    """(H, W, C) uint32 pixels as the EXR channels ``names``."""
     attributes = {f"suture:{k}": str(v) for k, v in meta.items()}
     write_image(path, data, "uint32", attributes, channel_names=names)
 
@@ -253,9 +258,13 @@ def write_sidecars(
     # while the EXRs are written (they were one after the other)
     with ThreadPoolExecutor(2) as pool:
         futures = [pool.submit(_pack, *job) for job in jobs]
-        _write_exr(
-            folder / names["travelers"], {"seam": travelers.seam + 1, "chart": table.chart + 1}, m
-        )
+        # both channels written straight into the pixels (the + 1 copies were two more full-size
+        # arrays at the build's peak)
+        px = np.empty((*table.chart.shape, 2), np.uint32)
+        np.add(travelers.seam, 1, out=px[..., 0], casting="unsafe")
+        np.add(table.chart, 1, out=px[..., 1], casting="unsafe")
+        _write_pixels(folder / names["travelers"], ["seam", "chart"], px, m)
+        del px
         # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
         cell = table.cell_count.astype(np.uint32)
         cell <<= 4

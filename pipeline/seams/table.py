@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from suture import _native
 from suture.pipeline.core.arrays import ranges
-from suture.pipeline.core.gcpause import gc_paused
+from suture.pipeline.core.gcpause import gc_paused, trim_heap
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared, repeats
@@ -38,6 +38,7 @@ RADIUS = 1.0  # texels: a trustworthy texel joins the triangulation of the seam 
 # square of its eight neighbours' centres (3.4.1)
 BAND = 1.5  # pixels: cells this close to a seam instance list it (the sampler's fallback)
 TWIN = np.int64(1) << 31  # vertex flag: a twin texel, placed by T(s' -> s)
+CHUNK = 1 << 16  # triangles per step of the per-triangle arithmetic
 
 
 @dataclass
@@ -86,20 +87,25 @@ class SewingTable:
         if cached is not None and len(cached) == len(self.tri_vertex):
             return cached
         fwd, back = self.matrices
-        texel = self.tri_vertex & ~TWIN
-        cx, cy = (texel % self.width + 0.5).astype(float), (texel // self.width + 0.5).astype(float)
-        twin = (self.tri_vertex & TWIN) != 0
-        m = back[self.tri_pair][:, None]  # twin centres into side-0 space
-        mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
-        my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
-        x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
-        f = fwd[self.tri_pair][:, None]
-        x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
-        y1 = np.where(
-            twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
-        )  # twins: exactly their centres
-        out = np.empty((len(texel), 2, 3, 2))
-        out[:, 0, :, 0], out[:, 0, :, 1], out[:, 1, :, 0], out[:, 1, :, 1] = x0, y0, x1, y1
+        out = np.empty((len(self.tri_vertex), 2, 3, 2))
+        for lo in range(0, len(out), CHUNK):  # in chunks: whole-array temporaries were 0.2 GB
+            sl = slice(lo, lo + CHUNK)
+            vertex = self.tri_vertex[sl]
+            texel = vertex & ~TWIN
+            cx = (texel % self.width + 0.5).astype(float)
+            cy = (texel // self.width + 0.5).astype(float)
+            twin = (vertex & TWIN) != 0
+            m = back[self.tri_pair[sl]][:, None]  # twin centres into side-0 space
+            mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
+            my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
+            x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
+            f = fwd[self.tri_pair[sl]][:, None]
+            x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
+            y1 = np.where(
+                twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
+            )  # twins: exactly their centres
+            o = out[sl]
+            o[:, 0, :, 0], o[:, 0, :, 1], o[:, 1, :, 0], o[:, 1, :, 1] = x0, y0, x1, y1
         return out
 
 
@@ -357,7 +363,9 @@ def build_table(
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
         del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
         del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
+        trim_heap()  # and the non-shared triangulation's fragments
         _fill_cells(table, cells.result())
+    trim_heap()
     return table
 
 
