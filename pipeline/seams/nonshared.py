@@ -24,6 +24,7 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 from __future__ import annotations
 
 from array import array
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
 GAP_BATCH = 4096  # gaps whose texel paths are searched together
+VALUE_BATCH = 8192  # seam vertex instances whose windows are searched together
+CAPS_BATCH = 4096  # seam pairs whose caps are found together
 
 
 @dataclass
@@ -85,10 +88,15 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
     end: "in" (the end lies inside it), None (it does not reach the edge) or (t, u, p, q): its
     boundary edge p-q (vertex ids) crosses the edge at a + t (b - a) = P_p + u (P_q - P_p), the
     crossing nearest that end. None for a pair without one."""
-    have = [k for k, st in enumerate(shared) if st is not None]
+    have_all = [k for k, st in enumerate(shared) if st is not None]
     out: list = [None] * len(shared)
-    if not have:
-        return out
+    for lo in range(0, len(have_all), CAPS_BATCH):  # a pair's caps are its own: in batches, the
+        _caps(shared, a, b, have_all[lo : lo + CAPS_BATCH], out)  # temporaries were 0.3 GB
+    return out
+
+
+def _caps(shared: list, a: np.ndarray, b: np.ndarray, have: list, out: list) -> None:
+    """``all_caps`` of the pairs ``have`` (each with a shared triangulation), into ``out``."""
     pts = np.concatenate([shared[k].points for k in have])
     ids = np.concatenate([shared[k].ids for k in have])
     base = np.cumsum([0] + [len(shared[k].points) for k in have])[:-1]
@@ -127,7 +135,6 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
                 h = hits[0] if end == 0 else hits[-1]
                 ends.append((t[h], u[h], p_id[h], q_id[h]))
         out[k] = tuple(ends)
-    return out
 
 
 def _inside_any(
@@ -295,22 +302,27 @@ class _Builder:
         if not rows:
             self.vertex_value[-1] = []
             return
-        v, c = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
-        xy = np.array([(r[2], r[3]) for r in rows], float)
+        v, c_all = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        xy_all = np.array([(r[2], r[3]) for r in rows], float)
         di, dj = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4))
-        ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
-        jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
-        ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
-        hit = ok & (
-            self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None]
-        )
-        d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
-        flat = jj * self.w + ii
-        # nearest, ties to the lower texel index: order by distance, then index
-        rank = np.where(hit, d, np.inf)
-        best = np.lexsort((np.where(hit, flat, np.iinfo(np.int64).max), rank), axis=1)[:, 0]
-        found = hit[np.arange(len(rows)), best]
-        texel = flat[np.arange(len(rows)), best]
+        found, texel = np.zeros(len(rows), bool), np.zeros(len(rows), np.int64)
+        for lo in range(0, len(rows), VALUE_BATCH):  # (rows, 49) temporaries: 0.4 GB at once
+            sl = slice(lo, lo + VALUE_BATCH)
+            xy, c = xy_all[sl], c_all[sl]
+            ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
+            jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
+            ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
+            hit = ok & (
+                self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None]
+            )
+            d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
+            flat = jj * self.w + ii
+            # nearest, ties to the lower texel index: order by distance, then index
+            rank = np.where(hit, d, np.inf)
+            best = np.lexsort((np.where(hit, flat, np.iinfo(np.int64).max), rank), axis=1)[:, 0]
+            found[sl] = hit[np.arange(len(xy)), best]
+            texel[sl] = flat[np.arange(len(xy)), best]
+        c = c_all
         for k in range(len(rows)):
             entries = self.vertex_value.setdefault(int(v[k]), [])
             if found[k]:
@@ -735,14 +747,28 @@ class _Builder:
 
 
 def build_nonshared(
-    width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
+    width,
+    height,
+    pairs,
+    pair_charts,
+    segments,
+    chart,
+    chart_of,
+    assoc,
+    shared,
+    exclude,
+    graph_built: Callable[[], None] | None = None,
 ) -> NonShared:
     """The gaps' triangles of an atlas. ``segments``: (E, 2, 4) seam instances in pixels; ``chart``,
     ``chart_of``: (H, W) chart ids of every / of the trustworthy texel centres (-1: none); ``assoc``:
-    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None."""
+    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None;
+    ``graph_built()`` is called once the border graph and the caps are built (the step whose
+    temporaries are largest), for work to run beside the rest."""  # fmt: skip
     b = _Builder(
         width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
     )
+    if graph_built is not None:
+        graph_built()
     seen: set = set()
     for inst in sorted(b.state):
         st = b.state[inst]

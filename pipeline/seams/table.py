@@ -355,11 +355,18 @@ def build_table(
     )  # fmt: skip
     say("non-shared triangles")
     with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work
-        cells = pool.submit(_shared_cells, table, (third0, third1))
+        cells = []  # from when its border graph is built: their peaks do not meet
+
+        def start() -> None:
+            cells.append(pool.submit(_shared_cells, table, (third0, third1)))
+
         table.nonshared = build_nonshared(
             width, height, pairs, table.pair_charts, table.segments(), chart, chart_of, assoc,
-            shared, exclude,
+            shared, exclude, start,
         )  # fmt: skip
+        if not cells:
+            start()
+        cells = cells[0]
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
         del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
         del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
