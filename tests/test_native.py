@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 from suture import _native
-from suture.pipeline.core.weld import weld
+from suture.pipeline.core.weld import weld, weld_indices, weld_wide
 
 
 def write_gltf(tmp_path, blob: bytes, accessors: list, views: list, name: str = "t.gltf"):
@@ -115,6 +115,20 @@ def test_weld_first_occurrence_and_negative_zero():
     first, inverse = weld(pts)
     np.testing.assert_array_equal(first, [0, 1, 4])
     np.testing.assert_array_equal(inverse, [0, 1, 0, 1, 2])
+
+
+def test_weld_indices_is_weld_wide_of_the_columns():
+    """Index columns welded by first occurrence give weld_wide's (first, inverse) exactly: one
+    column, a repeated column, two and five different ones, sparse and dense values."""
+    rng = np.random.default_rng(3)
+    for n, values in ((1, 1), (50, 3), (2000, 40), (5000, 100_000)):
+        a, b = rng.integers(0, values, n), rng.integers(0, 7, n)
+        for cols in ([a], [a, a.copy()], [a, b], [a, b, a, b[::-1].copy(), a % 5]):
+            want = weld_wide(np.stack(cols, axis=1).astype(np.float64))
+            got = weld_indices(cols)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
+            assert got[0].dtype == want[0].dtype and got[1].dtype == want[1].dtype
 
 
 def test_rasterize_covers_texel_centers_once():

@@ -4,6 +4,7 @@ configuration, --fix, and the JSON and JUnit reports."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import xml.etree.ElementTree as ET
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.validate import RULES
+from suture.pipeline.validate import stage as validate_stage
 from suture.pipeline.validate.registry import markdown_table
 
 from tests.conftest import ROOT
@@ -226,10 +228,26 @@ def test_config_file_profiles_and_selection(tmp_path, run, monkeypatch):
     assert r.code == 3 and "names no rule or category: 'nonsense'" in r.err
 
 
-def test_parallel_gives_the_same_report(tree, run):
+def test_parallel_gives_the_same_report(tree, run, monkeypatch):
     one = _report(run("validate", tree, "--json"))
+    monkeypatch.setattr(
+        validate_stage, "WORKER_START_S", 1e-9
+    )  # a worker repays itself on any work
     two = _report(run("validate", tree, "--json", "-j", "2"))
     assert one == two
+
+
+def test_workers_start_where_the_work_repays_them():
+    """-j N starts a worker per 4 start-ups of estimated work (from the inputs' sizes), never more
+    than N - 1 or the CPUs but one: 200 small assets' folders and GLBs are not worth a second
+    process (its start-up is most of what it would take), 40 large ones are."""
+    cpus = len(os.sched_getaffinity(0))
+    small, large = [120_000] * 200, [20_000_000] * 40
+    assert validate_stage.planned_workers(small, 2) == 0
+    assert validate_stage.planned_workers(large, 1) == 0
+    assert validate_stage.planned_workers(large, 2) == min(1, cpus - 1)
+    assert validate_stage.planned_workers(large, 64) == min(63, cpus - 1, 2)
+    assert validate_stage.planned_workers(large[:1], 8) == 0
 
 
 def test_fix_validates_clean_and_leaves_the_inputs(tmp_path, run):
@@ -268,7 +286,7 @@ def test_fix_validates_clean_and_leaves_the_inputs(tmp_path, run):
     assert run("validate", p, "--fix").code == 2  # the fix layer exists: --force replaces it
 
 
-def test_junit_counts_equal_the_json_report(tree, tmp_path, run):
+def test_junit_counts_equal_the_json_report(tree, tmp_path, run, monkeypatch):
     bad = tree / "bad.usda"
     usd_mesh(bad, normals=[(0, 0, 2)] * 4)
     (tree / "broken.obj").write_text("v 0 0 0\nf 1 2 3\n")
@@ -291,6 +309,9 @@ def test_junit_counts_equal_the_json_report(tree, tmp_path, run):
     fail = root.find(".//testcase[@name='geometry/normals']/failure")
     assert "4 of 4 normals are not of unit length" in fail.text
     assert len(readable) == 5
+    monkeypatch.setattr(
+        validate_stage, "WORKER_START_S", 1e-9
+    )  # a worker repays itself on any work
     again = run("validate", tree, "--junit", tmp_path / "r2.xml", "--report-json", tmp_path / "r2.json",
                 "-j", "2")  # fmt: skip
     assert again.code == 3  # the same inputs and flags, in two workers: byte-identical reports

@@ -35,7 +35,7 @@ from suture.pipeline.core.images import write_image
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Sampler, Texture, TextureRef
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.validate import ValidateOptions
-from suture.pipeline.validate.stage import validate_in_order
+from suture.pipeline.validate.stage import input_size, planned_workers, validate_in_order
 
 ROOT = Path(__file__).resolve().parents[2]
 MODULES = Path(os.environ.get("SUTURE_NODE_MODULES", ROOT / "ci" / "node" / "node_modules"))
@@ -132,9 +132,10 @@ def measure(name: str, folder: Path, glbs: list[Path], assets: list[Path], sutur
         doc = json.loads(report.read_text())
         assert doc["totals"]["unreadable"] == 0, doc["totals"]
         assert doc["totals"]["assets"] == 2 * n, doc["totals"]
+        workers = planned_workers([input_size(x) for x in [*assets, *glbs]], jobs)
         print(f"  suture validate -j {jobs} {s:7.2f} s wall {cpu:7.2f} s CPU = {s / n:.3f} s per asset, "
-              f"{s / base:.2f}x the validators alone ({doc['totals']['rules_run']} rule runs, "
-              f"{doc['totals']['errors']} errors, exit {p.returncode})")  # fmt: skip
+              f"{s / base:.2f}x the validators alone ({workers} workers started, "
+              f"{doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, exit {p.returncode})")  # fmt: skip
         row[f"j{jobs}_s"] = s
     return row
 

@@ -15,7 +15,7 @@ from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.texture_infos import map_texture_infos
-from suture.pipeline.core.weld import weld_wide
+from suture.pipeline.core.weld import weld_indices
 from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
 
@@ -249,8 +249,7 @@ class _Builder:
             if a is not None:
                 cols.append(a.indices)
         cols += [t.normals.indices for t in mesh.morph_targets if t.normals is not None]
-        key = np.stack(cols, axis=1).astype(np.float64)
-        first, inverse = weld_wide(key)  # one glTF vertex per distinct corner combination
+        first, inverse = weld_indices(cols)  # one glTF vertex per distinct corner combination
         corner = first
         attrs: dict[str, int] = {}
         point_of = mesh.triangles.reshape(-1)[corner]

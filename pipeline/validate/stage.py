@@ -6,11 +6,13 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.engine import Pending, begin_input, validate_input
 from suture.pipeline.validate.inputs import expand
@@ -71,10 +73,13 @@ def validate_asset(path: Path, options: ValidateOptions = ValidateOptions()) -> 
 
 
 def validate_in_order(
-    paths: list, options: ValidateOptions, done: Callable[[int, AssetReport], None] | None = None
+    paths: Iterable,
+    options: ValidateOptions,
+    done: Callable[[int, AssetReport], None] | None = None,
 ) -> list[AssetReport]:
     """The reports of ``paths``, validated one after the other in this process, each begun before
     the one before is finished (see ``engine.Pending``); ``done(k, report)`` as the k-th finishes."""
+    keep_freed_memory()
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
     reports: list[AssetReport] = []
@@ -95,25 +100,77 @@ def validate_in_order(
     return reports
 
 
-def _size(path: Path) -> int:
+def input_size(path: Path) -> int:
     """Bytes of a file, or of the files below a folder."""
     if path.is_file():
         return path.stat().st_size
     return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
 
 
+# The estimate of an input's work that decides whether -j N starts workers (measured with -j 1 on
+# the development machine: a 2k-triangle asset's folder or GLB, a 400k-triangle one's 20 MB).
+WORK_PER_INPUT_S = 0.007  # seconds an input costs whatever its size
+WORK_PER_MB_S = 0.01  # and per megabyte of its files
+WORKER_START_S = 1.0  # a worker process's start-up: Python, suture's imports, its node process
+
+
+def _work(size: int) -> float:
+    return WORK_PER_INPUT_S + size / 1e6 * WORK_PER_MB_S
+
+
+def planned_workers(sizes: list[int], jobs: int) -> int:
+    """How many worker processes ``jobs`` starts beside this process for inputs of these sizes
+    (bytes): jobs - 1 at most, one fewer than the CPUs, and one per 4 worker start-ups of
+    estimated work (a worker ready after its start-up S that shares W seconds of work saves
+    (W - S) / 2 at best, less where node already runs on the other core)."""
+    if jobs < 2 or len(sizes) < 2:
+        return 0
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    work = sum(_work(n) for n in sizes)
+    return max(0, min(jobs - 1, (cpus or 1) - 1, int(work // (4 * WORKER_START_S))))
+
+
+def _tasks(paths: list, sizes: list[int]) -> list[list[int]]:
+    """The inputs in tasks for the processes to take, largest first: the inputs of one name (a
+    folder and the GLB it was ingested from: the second's export is answered from the first's
+    Khronos report in the same process) in one task, small ones together up to 0.1 s of work (a
+    worker's round trip is a millisecond)."""
+    groups: dict[str, list[int]] = {}
+    for i, p in enumerate(paths):
+        p = Path(p)
+        groups.setdefault(p.stem if p.is_file() else p.name, []).append(i)
+    ordered_groups = sorted(groups.values(), key=lambda g: -sum(sizes[i] for i in g))
+    tasks: list[list[int]] = []
+    work = 0.0
+    for g in ordered_groups:
+        w = sum(_work(sizes[i]) for i in g)
+        if tasks and work + w <= 0.1:
+            tasks[-1] += g
+            work += w
+        else:
+            tasks.append(list(g))
+            work = w
+    return tasks
+
+
+def _warm(node: bool) -> None:
+    """A worker's start-up before it takes inputs: its heap set, its Khronos process started."""
+    keep_freed_memory()
+    if node:
+        khronos.validator()
+
+
 def validate_paths(
     inputs: list, options: ValidateOptions = ValidateOptions(), progress: Progress | None = None
 ) -> ValidateResult:
     """Validates every input (expanded: folders recursively, globs); ``progress(i, n, input)`` is
-    called as each finishes."""
+    called as each finishes. With ``jobs`` > 1, workers are started where the inputs' estimated
+    work repays their start-up (``planned_workers``)."""
     paths = expand(inputs)
     warnings = []
     rules = Selection(options).rules()
-    if (
-        any(r.category == "gltf" and r.id != "gltf/import" for r in rules)
-        and khronos.node_modules() is None
-    ):
+    gltf = any(r.category == "gltf" and r.id != "gltf/import" for r in rules)
+    if gltf and khronos.node_modules() is None:
         warnings.append(khronos.HOW_TO_GET)
     reports: list[AssetReport | None] = [None] * len(paths)
     finished = 0
@@ -126,36 +183,58 @@ def validate_paths(
             if progress:
                 progress(finished, len(paths), str(paths[i]))
 
-    def here(indices: list[int]) -> None:
-        validate_in_order([paths[i] for i in indices], options, lambda k, r: done(indices[k], r))
+    sizes = [input_size(Path(p)) for p in paths] if options.jobs > 1 and len(paths) > 1 else []
+    workers = planned_workers(sizes, options.jobs)
+    if workers == 0:
+        validate_in_order(paths, options, done)
+        return summarize(tuple(reports), options, tuple(warnings))
+    # this process and each worker take the next task from the front as they are free (a worker
+    # once started up: this process does not wait for it)
+    tasks = deque(_tasks(paths, sizes))
+    take = threading.Lock()
 
-    if options.jobs == 1 or len(paths) < 2:
-        here(list(range(len(paths))))
-    else:
-        # the largest inputs first, a few to a task (a task's inputs overlap in its process); jobs - 1
-        # workers take tasks from the front while this process takes them from the back
-        order = sorted(range(len(paths)), key=lambda i: -_size(Path(paths[i])))
-        size = max(1, min(4, len(paths) // (options.jobs * 8)))
-        tasks = [order[k : k + size] for k in range(0, len(order), size)]
+    def next_task() -> list[int] | None:
+        with take:
+            return tasks.popleft() if tasks else None
 
-        def finished_task(fut, task: list[int]) -> None:
-            if not fut.cancelled() and fut.exception() is None:
-                for i, report in zip(task, fut.result(), strict=True):
+    failed: list[BaseException] = []
+
+    def feed(pool: ProcessPoolExecutor) -> None:
+        try:
+            pool.submit(_warm, gltf).result()
+            while (task := next_task()) is not None:
+                got = pool.submit(validate_in_order, [paths[i] for i in task], options).result()
+                for i, report in zip(task, got, strict=True):
                     done(i, report)
+        except BaseException as e:  # noqa: BLE001 - raised in this process's thread below
+            failed.append(e)
+            with take:
+                tasks.clear()
 
-        spawn = multiprocessing.get_context("spawn")  # pxr's and TBB's threads do not survive fork
-        with ProcessPoolExecutor(min(options.jobs - 1, len(tasks)), mp_context=spawn) as pool:
-            futures = []
-            for task in tasks:
-                futures.append(pool.submit(validate_in_order, [paths[i] for i in task], options))
-                futures[-1].add_done_callback(lambda f, task=task: finished_task(f, task))
-            for fut, task in zip(reversed(futures), reversed(tasks), strict=True):
-                if not fut.cancel():  # a worker has it: those before it are theirs too
-                    break
-                here(task)
-            for fut in futures:
-                if not fut.cancelled():
-                    fut.result()  # a worker's error is raised here
+    taken: list[int] = []
+
+    def mine():
+        while (task := next_task()) is not None:
+            for i in task:
+                taken.append(i)
+                yield paths[i]
+
+    spawn = multiprocessing.get_context("spawn")  # pxr's and TBB's threads do not survive fork
+    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
+        feeders = [threading.Thread(target=feed, args=(pool,)) for _ in range(workers)]
+        for t in feeders:
+            t.start()
+        try:
+            validate_in_order(mine(), options, lambda k, r: done(taken[k], r))
+        except BaseException:
+            with take:  # the workers finish what they have and take no more
+                tasks.clear()
+            raise
+        finally:
+            for t in feeders:
+                t.join()
+    if failed:
+        raise failed[0]
     return summarize(tuple(reports), options, tuple(warnings))
 
 

@@ -19,25 +19,33 @@ def _faces(m) -> np.ndarray:
     return np.repeat(np.arange(len(m.counts)), m.counts)
 
 
-def _cross_norm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """|a x b| row by row (column arithmetic: a third of np.cross's time on large arrays)."""
-    x = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    y = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    z = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return np.sqrt(x * x + y * y + z * z)
-
-
 def _triangles(m) -> np.ndarray | None:
     """(F, 3) corners' points when every face is a triangle, else None."""
     return m.indices.reshape(-1, 3) if (m.counts == 3).all() else None
+
+
+def _triangle_areas(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Each triangle's area, 0.5 |(p1 - p0) x (p2 - p0)|, in column arithmetic on contiguous
+    coordinate columns gathered one by one (less than half the time of np.cross on gathered
+    (F, 3) rows)."""
+    xyz = [np.ascontiguousarray(points[:, k]) for k in range(3)]
+    corners = [np.ascontiguousarray(tri[:, k]) for k in range(3)]
+    a, b = [], []
+    for c in xyz:
+        c0 = c[corners[0]]
+        a.append(c[corners[1]] - c0)
+        b.append(c[corners[2]] - c0)
+    x = a[1] * b[2] - a[2] * b[1]
+    y = a[2] * b[0] - a[0] * b[2]
+    z = a[0] * b[1] - a[1] * b[0]
+    return 0.5 * np.sqrt(x * x + y * y + z * z)
 
 
 def face_areas(m) -> np.ndarray:
     """Each face's area (Newell's vector area, exact for planar polygons)."""
     tri = _triangles(m)
     if tri is not None:
-        a = m.points[tri[:, 0]]
-        return 0.5 * _cross_norm(m.points[tri[:, 1]] - a, m.points[tri[:, 2]] - a)
+        return _triangle_areas(m.points, tri)
     p = m.points[m.indices]
     cross = np.cross(p, p[m.next_corner()])
     face = _faces(m)
@@ -81,18 +89,19 @@ def degenerate(s):
 def non_manifold(s):
     out = []
     for m in _usable(s):
-        ids = weld(m.points)[1][
-            m.indices
-        ]  # by position (the model's points may differ in skin data)
-        tri = _triangles(m)
-        nxt = (
-            np.roll(ids.reshape(-1, 3), -1, axis=1).reshape(-1)
-            if tri is not None
-            else ids[m.next_corner()]
-        )
+        # by position (the model's points may differ in skin data)
+        ids = weld(m.points)[1][m.indices].astype(np.int64)
+        if _triangles(m) is not None:  # edges 01, 12, 20 of each triangle, one column at a time
+            t = ids.reshape(-1, 3)
+            ids, nxt = (
+                np.concatenate([t[:, 0], t[:, 1], t[:, 2]]),
+                np.concatenate([t[:, 1], t[:, 2], t[:, 0]]),
+            )
+        else:
+            nxt = ids[m.next_corner()]
         lo, hi = np.minimum(ids, nxt), np.maximum(ids, nxt)
         keep = lo != hi
-        key = np.sort(lo[keep].astype(np.int64) * (int(hi.max(initial=0)) + 1) + hi[keep])
+        key = np.sort(lo[keep] * (int(hi.max(initial=0)) + 1) + hi[keep])
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else key
         many = int(np.count_nonzero(np.diff(np.r_[starts, len(key)]) > 2))
         if many:
