@@ -12,7 +12,7 @@ for the small assets, the large ones and all of them. Prints the machine, the lo
 CPU seconds (of each process and its children: node included), seconds per asset, the ratio to the
 validators alone (the issue's target: at most 2x) and, per rule, where suture's seconds go.
 
-Run: .venv/bin/python ci/bench/validate_bench.py [--small 100] [--large 5]
+Run: .venv/bin/python ci/bench/validate_bench.py [--small 100] [--large 5] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -110,33 +110,52 @@ def timed(cmd: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
     return wall, cpu, p
 
 
-def measure(name: str, folder: Path, glbs: list[Path], assets: list[Path], suture: str) -> dict:
+def measure(
+    name: str, folder: Path, glbs: list[Path], assets: list[Path], suture: str, repeat: int
+) -> dict:
     """Baseline and suture validate -j 1 / -j 2 on one group of assets (each as GLB and folder),
-    whole processes, one after the other in this run."""
+    whole processes, one after the other in this run; ``repeat`` rounds of the four, each figure
+    the least of its rounds (on a shared machine the other load only ever adds)."""
     n = len(glbs)
-    usd_s, usd_cpu, p = timed([sys.executable, "-c", USD_ALONE, *map(str, assets)])
-    assert p.returncode == 0, p.stderr
-    gltf_s, gltf_cpu, p = timed(
-        ["node", "--input-type=module", "-e", KHRONOS_ALONE, str(MODULES), *map(str, glbs)]
-    )
-    assert p.returncode == 0, p.stderr
-    base, base_cpu = usd_s + gltf_s, usd_cpu + gltf_cpu
-    print(f"{name}: {n} assets, load average {os.getloadavg()[0]:.2f}")
+    runs: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    docs = {}
+    for round_ in range(repeat):
+        usd_s, usd_cpu, p = timed([sys.executable, "-c", USD_ALONE, *map(str, assets)])
+        assert p.returncode == 0, p.stderr
+        runs["usd"].append((usd_s, usd_cpu))
+        gltf_s, gltf_cpu, p = timed(
+            ["node", "--input-type=module", "-e", KHRONOS_ALONE, str(MODULES), *map(str, glbs)]
+        )
+        assert p.returncode == 0, p.stderr
+        runs["gltf"].append((gltf_s, gltf_cpu))
+        runs["base"].append((usd_s + gltf_s, usd_cpu + gltf_cpu))
+        for jobs in (1, 2):
+            report = folder / f"report-{name}-{jobs}-{round_}.json"
+            s, cpu, p = timed([suture, "validate", *map(str, assets), *map(str, glbs), "-j", str(jobs),
+                               "--report-json", str(report), "-q"])  # fmt: skip
+            assert p.returncode in (0, 1), p.stderr
+            doc = json.loads(report.read_text())
+            assert doc["totals"]["unreadable"] == 0, doc["totals"]
+            assert doc["totals"]["assets"] == 2 * n, doc["totals"]
+            runs[f"j{jobs}"].append((s, cpu))
+            docs[jobs] = (doc, p.returncode)
+
+    def least(key: str) -> tuple[float, float]:
+        return min(w for w, _ in runs[key]), min(c for _, c in runs[key])
+
+    (base, base_cpu), (usd_s, _), (gltf_s, _) = least("base"), least("usd"), least("gltf")
+    print(f"{name}: {n} assets, load average {os.getloadavg()[0]:.2f}, least of {repeat} rounds")
     print(f"  validators alone   {base:7.2f} s wall {base_cpu:7.2f} s CPU = {base / n:.3f} s per asset "
           f"(UsdValidation {usd_s:.2f} s, Khronos {gltf_s:.2f} s)")  # fmt: skip
-    row = {"assets": n, "baseline_s": base}
+    row = {"assets": n, "baseline_s": base, "baseline_cpu": base_cpu}
     for jobs in (1, 2):
-        report = folder / f"report-{name}-{jobs}.json"
-        s, cpu, p = timed([suture, "validate", *map(str, assets), *map(str, glbs), "-j", str(jobs),
-                           "--report-json", str(report), "-q"])  # fmt: skip
-        doc = json.loads(report.read_text())
-        assert doc["totals"]["unreadable"] == 0, doc["totals"]
-        assert doc["totals"]["assets"] == 2 * n, doc["totals"]
+        s, cpu = least(f"j{jobs}")
+        doc, code = docs[jobs]
         workers = planned_workers([input_size(x) for x in [*assets, *glbs]], jobs)
         print(f"  suture validate -j {jobs} {s:7.2f} s wall {cpu:7.2f} s CPU = {s / n:.3f} s per asset, "
-              f"{s / base:.2f}x the validators alone ({workers} workers started, "
-              f"{doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, exit {p.returncode})")  # fmt: skip
-        row[f"j{jobs}_s"] = s
+              f"{s / base:.2f}x the validators alone, {cpu / base_cpu:.2f}x their CPU ({workers} workers "
+              f"started, {doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, exit {code})")  # fmt: skip
+        row[f"j{jobs}_s"], row[f"j{jobs}_cpu"] = s, cpu
     return row
 
 
@@ -161,6 +180,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--small", type=int, default=100)
     ap.add_argument("--large", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=1, help="rounds; each figure the least of them")
     args = ap.parse_args()
     suture = str(Path(sys.executable).with_name("suture"))
     print(f"machine: {machine()}")
@@ -172,18 +192,18 @@ def main() -> None:
               f"2048²), each as GLB and asset folder; generated in {time.perf_counter() - t:.1f} s")  # fmt: skip
         k = args.small
         rows = [
-            measure("small", folder, glbs[:k], assets[:k], suture),
-            measure("large", folder, glbs[k:], assets[k:], suture),
-            measure("all", folder, glbs, assets, suture),
+            measure("small", folder, glbs[:k], assets[:k], suture, args.repeat),
+            measure("large", folder, glbs[k:], assets[k:], suture, args.repeat),
+            measure("all", folder, glbs, assets, suture, args.repeat),
         ]
         print(
             "seconds per asset (GLB + asset folder), whole processes, and the ratio to the validators alone:"
         )
-        print("  group   assets  alone     -j 1            -j 2")
+        print("  group   assets  alone     -j 1            -j 2           CPU ratio -j 1, -j 2")
         for name, r in zip(("small", "large", "all"), rows, strict=True):
-            n, b = r["assets"], r["baseline_s"]
+            n, b, bc = r["assets"], r["baseline_s"], r["baseline_cpu"]
             print(f"  {name:6s} {n:6d} {b / n:7.3f}  {r['j1_s'] / n:7.3f} {r['j1_s'] / b:5.2f}x  "
-                  f"{r['j2_s'] / n:7.3f} {r['j2_s'] / b:5.2f}x")  # fmt: skip
+                  f"{r['j2_s'] / n:7.3f} {r['j2_s'] / b:5.2f}x  {r['j1_cpu'] / bc:5.2f}x {r['j2_cpu'] / bc:5.2f}x")  # fmt: skip
         print("  per rule (in-process, -j 1), wall/CPU seconds:")
         per_rule(glbs[: min(k, 20)], assets[: min(k, 20)])
         per_rule(glbs[k:], assets[k:])

@@ -101,6 +101,7 @@ def _png_structure(data: bytes) -> str | None:
     """What is wrong with a PNG's chunk structure (each chunk whole, its CRC right, IEND last),
     or None: libpng stops decoding at the pixels it needs, so a file cut after them still reads."""
     pos = len(PNG_SIGNATURE)
+    view = memoryview(data)  # the CRCs read the chunks in place, not copies of them
     while pos + 8 <= len(data):
         (length,) = struct.unpack_from(">I", data, pos)
         kind = data[pos + 4 : pos + 8]
@@ -108,7 +109,7 @@ def _png_structure(data: bytes) -> str | None:
         name = kind.decode("latin-1")
         if end > len(data):
             return f"truncated PNG: chunk {name!r} at byte {pos} runs past the end of the file"
-        if zlib.crc32(data[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]:
+        if zlib.crc32(view[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]:
             return f"corrupt PNG: chunk {name!r} at byte {pos} fails its CRC"
         if kind == b"IEND":
             return None

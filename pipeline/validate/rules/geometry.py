@@ -100,14 +100,20 @@ def non_manifold(s):
         else:
             nxt = ids[m.next_corner()]
         lo, hi = np.minimum(ids, nxt), np.maximum(ids, nxt)
-        keep = lo != hi
-        key = np.sort(lo[keep] * (int(hi.max(initial=0)) + 1) + hi[keep])
-        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else key
-        many = int(np.count_nonzero(np.diff(np.r_[starts, len(key)]) > 2))
+        key = lo * (int(hi.max(initial=0)) + 1) + hi
+        collapsed = lo == hi
+        if collapsed.any():
+            key = key[~collapsed]
+        key.sort()
+        # an edge's run in the sorted keys: it starts where the key changes, and a run of more
+        # than two starts where the key two further on is still the same
+        starts = np.empty(len(key), bool)
+        starts[:1] = True
+        np.not_equal(key[1:], key[:-1], out=starts[1:])
+        many = int(np.count_nonzero(starts[:-2] & (key[2:] == key[:-2])))
         if many:
-            out.append(
-                Issue(f"{many} of {len(starts)} edges are shared by more than two faces", m.path)
-            )
+            edges = int(np.count_nonzero(starts))
+            out.append(Issue(f"{many} of {edges} edges are shared by more than two faces", m.path))
     return out
 
 
