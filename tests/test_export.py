@@ -200,3 +200,20 @@ def test_export_from_python_with_its_options(fixtures, tmp_path):
     ).files == (out,)
     with pytest.raises(UsageError, match="unsupported output format '.fbx'"):
         export_file(tmp_path / "not_read_first.obj", tmp_path / "x.fbx")  # refused before reading
+
+
+def test_unstaged_glb_is_the_staged_bytes(fixtures, tmp_path):
+    """WriteOptions(staged=False) (validate's scratch GLB) writes the bytes of the staged write,
+    leaves nothing else in the folder and still refuses an existing file without force."""
+    from suture.pipeline import export
+    from suture.pipeline.core.errors import OutputExists
+
+    asset = ingest.load(fixtures / "torus.glb")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    export.save(asset, tmp_path / "a" / "t.glb")
+    export.save(asset, tmp_path / "b" / "t.glb", export.WriteOptions(staged=False))
+    assert (tmp_path / "a" / "t.glb").read_bytes() == (tmp_path / "b" / "t.glb").read_bytes()
+    assert os.listdir(tmp_path / "b") == ["t.glb"]
+    with pytest.raises(OutputExists):
+        export.save(asset, tmp_path / "b" / "t.glb", export.WriteOptions(staged=False))

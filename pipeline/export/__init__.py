@@ -23,6 +23,9 @@ class WriteOptions:
 
     force: bool = False  # replace existing outputs
     compress: str | None = None  # glTF geometry: "draco" or "meshopt"
+    # glTF: False writes in place, not as one staged set replacing the old atomically (a scratch
+    # file no one reads while it is written: validate's exported GLB)
+    staged: bool = True
 
     def __post_init__(self) -> None:
         if self.compress not in (None, *COMPRESSIONS):
@@ -49,7 +52,7 @@ def save(asset: Asset, out: str | Path, options: WriteOptions = WriteOptions()) 
     for tex in asset.textures:  # nothing is copied that does not decode
         verify_texture(tex, asset.source)
     if ext in (".glb", ".gltf"):
-        return write_gltf(asset, out, options.force, options.compress)
+        return write_gltf(asset, out, options.force, options.compress, options.staged)
     if options.compress:
         raise UsageError(f"--compress applies to glTF output, not {ext}", out)
     if ext == ".obj":

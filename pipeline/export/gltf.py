@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import json
 import struct
 from pathlib import Path
@@ -13,7 +12,7 @@ from suture import _native
 from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
-from suture.pipeline.core.staging import write_set
+from suture.pipeline.core.staging import check_writable, write_set
 from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.weld import weld_indices
 from suture.pipeline.export import gltf_compress, gltf_scene
@@ -453,10 +452,11 @@ def _collect_extensions(value, found: set[str]) -> None:
 
 
 def write_gltf(
-    asset: Asset, out: Path, force: bool = False, compress: str | None = None
+    asset: Asset, out: Path, force: bool = False, compress: str | None = None, staged: bool = True
 ) -> list[Path]:
     """Writes .glb (one file) or .gltf (+ .bin + image files beside it); ``compress``: "draco" or
-    "meshopt" geometry (``gltf_compress``)."""
+    "meshopt" geometry (``gltf_compress``). ``staged=False`` writes them in place instead of as
+    one staged set (``write_set``): for a scratch file no one reads while it is written."""
     out = Path(out)
     binary = out.suffix.lower() == ".glb"
     builder = _Builder(asset, binary, image_prefix="")
@@ -468,7 +468,10 @@ def write_gltf(
     sidecars = [] if binary else [bin_name, *builder.image_files]
 
     def write(folder: Path, name_of) -> None:
-        d = copy.deepcopy(doc)
+        # a copy of what is changed below (the buffer's and images' uris), not of the whole document
+        d = {**doc, "buffers": [dict(b) for b in doc["buffers"]]}
+        if "images" in doc:
+            d["images"] = [dict(img) for img in doc["images"]]
         uri = name_of(bin_name) if not binary else bin_name
         d["buffers"][0]["uri"] = uri  # served from memory; the native writer embeds it in a GLB
         for img in d.get("images", []):
@@ -485,7 +488,11 @@ def write_gltf(
             for name, blob in builder.image_files.items():
                 (folder / name_of(name)).write_bytes(blob)
 
-    write_set(out, sidecars, write, force)
+    if staged:
+        write_set(out, sidecars, write, force)
+    else:
+        check_writable(out, force)
+        write(out.parent, lambda name: name)
     return [out] + [out.parent / n for n in sidecars]
 
 

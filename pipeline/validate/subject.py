@@ -107,7 +107,7 @@ class Subject:
             return
         glb = v.scratch() / f"{next(_exported)}-{self.file.stem}.glb"
         try:
-            export.save(self.asset, glb)
+            export.save(self.asset, glb, export.WriteOptions(staged=False))
         except Exception as e:  # raised where the rule collects it, as the rule's own error
             glb.unlink(missing_ok=True)
             self._queued["export"] = failed = Future()
