@@ -1,0 +1,45 @@
+"""core.heap: freed memory kept for reuse where the C library is glibc."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+
+from suture.pipeline.core.heap import keep_freed_memory
+
+
+def test_keep_freed_memory_on_glibc_only():
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert keep_freed_memory() is glibc
+    assert keep_freed_memory() is glibc  # once per process; asked again, the same answer
+
+
+def test_large_temporaries_reuse_their_pages():
+    """The same 8 MB temporaries made 40 times: with the heap kept, the pages are touched once,
+    not once per temporary (fewer than a quarter of the minor page faults)."""
+    if not (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"):
+        return
+    script = """
+import resource, sys
+import numpy as np
+from suture.pipeline.core.heap import keep_freed_memory
+if sys.argv[1] == "kept":
+    keep_freed_memory()
+a = np.ones(1_000_000)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(40):
+    b = a * 2.0
+    c = b + a
+    del b, c
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+    faults = {
+        mode: int(
+            subprocess.run(
+                [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True
+            ).stdout
+        )  # fmt: skip
+        for mode in ("default", "kept")
+    }
+    assert faults["kept"] * 4 < faults["default"], faults
