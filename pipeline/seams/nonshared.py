@@ -23,8 +23,9 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 
 from __future__ import annotations
 
+from array import array
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from itertools import chain
 
 import numpy as np
 from suture import _native
@@ -32,6 +33,8 @@ from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
 GAP_BATCH = 4096  # gaps whose texel paths are searched together
+VALUE_BATCH = 8192  # seam vertex instances whose windows are searched together
+CAPS_BATCH = 4096  # seam pairs whose caps are found together
 
 
 @dataclass
@@ -85,10 +88,15 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
     end: "in" (the end lies inside it), None (it does not reach the edge) or (t, u, p, q): its
     boundary edge p-q (vertex ids) crosses the edge at a + t (b - a) = P_p + u (P_q - P_p), the
     crossing nearest that end. None for a pair without one."""
-    have = [k for k, st in enumerate(shared) if st is not None]
+    have_all = [k for k, st in enumerate(shared) if st is not None]
     out: list = [None] * len(shared)
-    if not have:
-        return out
+    for lo in range(0, len(have_all), CAPS_BATCH):  # a pair's caps are its own: in batches, the
+        _caps(shared, a, b, have_all[lo : lo + CAPS_BATCH], out)  # temporaries were 0.3 GB
+    return out
+
+
+def _caps(shared: list, a: np.ndarray, b: np.ndarray, have: list, out: list) -> None:
+    """``all_caps`` of the pairs ``have`` (each with a shared triangulation), into ``out``."""
     pts = np.concatenate([shared[k].points for k in have])
     ids = np.concatenate([shared[k].ids for k in have])
     base = np.cumsum([0] + [len(shared[k].points) for k in have])[:-1]
@@ -127,21 +135,23 @@ def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
                 h = hits[0] if end == 0 else hits[-1]
                 ends.append((t[h], u[h], p_id[h], q_id[h]))
         out[k] = tuple(ends)
-    return out
 
 
 def _inside_any(
     pts: np.ndarray, tri: np.ndarray, owner: np.ndarray, point: np.ndarray
 ) -> np.ndarray:
     """(E,) bool: whether point[k] lies in one of pair k's triangles."""
-    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
-    p = point[owner]
-    det = _cross(b - a, c - a)
-    ok = np.abs(det) > 1e-300
-    l1 = _cross(p - a, c - a) / np.where(ok, det, 1.0)
-    l2 = _cross(b - a, p - a) / np.where(ok, det, 1.0)
-    hit = ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)
-    return np.bincount(owner[hit], minlength=len(point)) > 0
+    out = np.zeros(len(point), bool)
+    for lo in range(0, len(tri), 1 << 16):  # in chunks: whole-array temporaries were 0.1 GB
+        t, own = tri[lo : lo + (1 << 16)], owner[lo : lo + (1 << 16)]
+        a, b, c = pts[t[:, 0]], pts[t[:, 1]], pts[t[:, 2]]
+        p = point[own]
+        det = _cross(b - a, c - a)
+        ok = np.abs(det) > 1e-300
+        l1 = _cross(p - a, c - a) / np.where(ok, det, 1.0)
+        l2 = _cross(b - a, p - a) / np.where(ok, det, 1.0)
+        out[own[ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)]] = True
+    return out
 
 
 def repeats(pts: np.ndarray) -> bool:
@@ -218,6 +228,9 @@ class _Builder:
         self.shared = shared  # pair -> Shared or None
         self.exclude = exclude
         self.candidates, self.pending, self.gaps, self.failed = [], [], [], 0
+        # the kept polygons' vertices, flat: x, y; entries per vertex; (texel, weight, frame) rows
+        # (Python tuples and lists of them were a tenth of the build's peak memory at 4096²)
+        self.vx, self.vlen, self.ve = array("d"), array("q"), array("d")
         self.loops: dict[int, list] = {}
         self.vertex_value: dict[int, list[tuple[int, int]]] = {}
         self._ends()
@@ -246,7 +259,7 @@ class _Builder:
                 used[st.tri.reshape(-1)] = True
                 ids = st.ids[used]
                 twin = (ids & TWIN) != 0
-                owns = (set(ids[~twin].tolist()), set((ids[twin] & ~TWIN).tolist()))
+                owns = (ids[~twin], ids[twin] & ~TWIN)  # sets only for the gaps that read them
             for s in (0, 1):
                 inst = 2 * k + s
                 c = ck[s]
@@ -289,22 +302,27 @@ class _Builder:
         if not rows:
             self.vertex_value[-1] = []
             return
-        v, c = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
-        xy = np.array([(r[2], r[3]) for r in rows], float)
+        v, c_all = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        xy_all = np.array([(r[2], r[3]) for r in rows], float)
         di, dj = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4))
-        ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
-        jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
-        ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
-        hit = ok & (
-            self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None]
-        )
-        d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
-        flat = jj * self.w + ii
-        # nearest, ties to the lower texel index: order by distance, then index
-        rank = np.where(hit, d, np.inf)
-        best = np.lexsort((np.where(hit, flat, np.iinfo(np.int64).max), rank), axis=1)[:, 0]
-        found = hit[np.arange(len(rows)), best]
-        texel = flat[np.arange(len(rows)), best]
+        found, texel = np.zeros(len(rows), bool), np.zeros(len(rows), np.int64)
+        for lo in range(0, len(rows), VALUE_BATCH):  # (rows, 49) temporaries: 0.4 GB at once
+            sl = slice(lo, lo + VALUE_BATCH)
+            xy, c = xy_all[sl], c_all[sl]
+            ii = np.floor(xy[:, :1]).astype(np.int64) + di.reshape(1, -1)
+            jj = np.floor(xy[:, 1:]).astype(np.int64) + dj.reshape(1, -1)
+            ok = (ii >= 0) & (ii < self.w) & (jj >= 0) & (jj < self.h)
+            hit = ok & (
+                self.chart_of[np.clip(jj, 0, self.h - 1), np.clip(ii, 0, self.w - 1)] == c[:, None]
+            )
+            d = (ii + 0.5 - xy[:, :1]) ** 2 + (jj + 0.5 - xy[:, 1:]) ** 2
+            flat = jj * self.w + ii
+            # nearest, ties to the lower texel index: order by distance, then index
+            rank = np.where(hit, d, np.inf)
+            best = np.lexsort((np.where(hit, flat, np.iinfo(np.int64).max), rank), axis=1)[:, 0]
+            found[sl] = hit[np.arange(len(xy)), best]
+            texel[sl] = flat[np.arange(len(xy)), best]
+        c = c_all
         for k in range(len(rows)):
             entries = self.vertex_value.setdefault(int(v[k]), [])
             if found[k]:
@@ -421,7 +439,9 @@ class _Builder:
         if x_i is None or x_j is None:
             return
         near = self._associated(along)
-        covered = self.own.get(inst, set()) | self.own.get(j, set())
+        covered = set(self.own[inst].tolist()) if inst in self.own else set()
+        if j in self.own:
+            covered.update(self.own[j].tolist())
         allowed = (near - covered) | {x_i, x_j}
         side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
         self.gaps.append(
@@ -510,7 +530,7 @@ class _Builder:
                     if found is None:
                         self.failed += 1
                     else:
-                        self.candidates.append((chart, *found))
+                        self.candidates.append((chart, self._keep(found[0]), *found[1:]))
                 continue
             if len(outer) != 1:
                 self.failed += len(loops)
@@ -523,7 +543,7 @@ class _Builder:
             if found is None:
                 self.failed += len(loops)
             else:
-                self.candidates.append((chart, *found))
+                self.candidates.append((chart, self._keep(found[0]), *found[1:]))
 
     def _with_holes(self, outer, holes):
         """(points, triangles, pieces) of a border loop with hole loops inside it, or None; without
@@ -606,16 +626,30 @@ class _Builder:
             pos = (float(pos[0]), float(pos[1]))
             if x0 < pos[0] < x1 and y0 < pos[1] < y1 and _strictly_inside(pos, ring_xy):
                 clean.append((pos, ent))
-        self.pending.append((chart, clean, n, pieces))
+        self.pending.append((chart, self._keep(clean), n, pieces))
+
+    def _keep(self, clean: list) -> tuple[int, int, int, int]:
+        """Stores a polygon's (position, entries) vertices; (first vertex, vertices, first entry
+        row, rows) of it in the flat arrays."""
+        v0, e0 = len(self.vlen), len(self.ve) // 3
+        self.vx.extend([c for p, _ in clean for c in p])
+        self.vlen.extend([len(ent) for _, ent in clean])
+        self.ve.extend([x for _, ent in clean for row in ent for x in row])
+        return v0, len(clean), e0, len(self.ve) // 3 - e0
+
+    def _xy(self, v0: int, m: int) -> np.ndarray:
+        """(m, 2) positions of the stored vertices v0 .. v0 + m."""
+        return np.frombuffer(self.vx, np.float64)[2 * v0 : 2 * (v0 + m)].reshape(-1, 2).copy()
 
     def _triangulate_all(self) -> None:
         """All kept polygons in one ``triangle`` call; a polygon that call does not triangulate on its
         own (it crosses itself or another, or repeats another's point) is triangulated alone."""
         if not self.pending:
             return
-        sizes = np.array([len(c[1]) for c in self.pending])
-        ring_n = np.array([c[2] for c in self.pending])
-        pts_a = np.array([p for c in self.pending for p, _ in c[1]], float).reshape(-1, 2)
+        sizes = np.array([c[1][1] for c in self.pending], np.int64)
+        ring_n = np.array([c[2] for c in self.pending], np.int64)
+        v0 = np.array([c[1][0] for c in self.pending], np.int64)
+        pts_a = np.frombuffer(self.vx, np.float64).reshape(-1, 2)[ranges(v0, v0 + sizes)]
         owner = np.repeat(np.arange(len(self.pending)), sizes)
         first = np.cumsum(sizes) - sizes  # each polygon's ring: segments i -> i + 1, closed
         i = ranges(0, ring_n)
@@ -662,19 +696,20 @@ class _Builder:
         bad |= np.bincount(ring_owner[~used[ring]], minlength=len(self.pending)) > 0
         bad = (bad | (at[1:] == at[:-1])).tolist()
         at, base = at.tolist(), base.tolist()
-        for idx, (chart, clean, n, pieces) in enumerate(self.pending):
+        for idx, (chart, kept_at, n, pieces) in enumerate(self.pending):
             if not bad[idx]:
                 self.candidates.append(
-                    (chart, clean, tri[at[idx] : at[idx + 1]] - base[idx], pieces)
+                    (chart, kept_at, tri[at[idx] : at[idx + 1]] - base[idx], pieces)
                 )
                 continue
             one = _cdt(
-                np.array([p for p, _ in clean]), np.stack([np.arange(n), (np.arange(n) + 1) % n], 1)
+                self._xy(kept_at[0], kept_at[1]),
+                np.stack([np.arange(n), (np.arange(n) + 1) % n], 1),
             )
             if one is None or len(one[1]):
                 self.failed += 1  # the polygon crosses itself: left to the sampler's fallback
             else:
-                self.candidates.append((chart, clean, one[0], pieces))
+                self.candidates.append((chart, kept_at, one[0], pieces))
         self.pending = []
 
     def result(self) -> NonShared:
@@ -691,36 +726,49 @@ class _Builder:
             alive = keep
         if not alive:
             return NonShared()
-        xy, ents, tris, base = [], [], [], 0
-        for _, clean, tri, _ in alive:
-            xy += [p for p, _ in clean]
-            ents += [e for _, e in clean]
-            tris.append(tri + base)
-            base += len(clean)
+        rec = np.array([c[1] for c in alive], np.int64).reshape(-1, 4)  # v0, m, e0, rows
+        base = np.cumsum(rec[:, 1]) - rec[:, 1]
+        tris = [tri + b for (_, _, tri, _), b in zip(alive, base.tolist(), strict=True)]
         charts = np.repeat([c[0] for c in alive], [len(c[2]) for c in alive]).astype(np.int32)
-        lengths = np.fromiter(map(len, ents), np.int64, len(ents))
-        flat = np.array(list(chain.from_iterable(ents)), float).reshape(
-            -1, 3
-        )  # texel, weight, frame
+        vi = ranges(rec[:, 0], rec[:, 0] + rec[:, 1])
+        xy = np.frombuffer(self.vx, np.float64).reshape(-1, 2)[vi]
+        lengths = np.frombuffer(self.vlen, np.int64)[vi]
+        flat = np.frombuffer(self.ve, np.float64).reshape(-1, 3)[
+            ranges(rec[:, 2], rec[:, 2] + rec[:, 3])
+        ]  # texel, weight, frame
         total = np.repeat(
-            np.bincount(np.repeat(np.arange(len(ents)), lengths), flat[:, 1]), lengths
+            np.bincount(np.repeat(np.arange(len(lengths)), lengths), flat[:, 1]), lengths
         )
         return NonShared(
-            xy=np.array(xy, float).reshape(-1, 2), start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
+            xy=xy, start=np.r_[0, np.cumsum(lengths)].astype(np.int32),
             texel=flat[:, 0].astype(np.int64), weight=flat[:, 1] / total, frame=flat[:, 2].astype(np.int32),
             tri=np.concatenate(tris).astype(np.int32), chart=charts,
         )  # fmt: skip
 
 
 def build_nonshared(
-    width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
+    width,
+    height,
+    pairs,
+    pair_charts,
+    segments,
+    chart,
+    chart_of,
+    assoc,
+    shared,
+    exclude,
+    graph_built: Callable[[], None] | None = None,
 ) -> NonShared:
     """The gaps' triangles of an atlas. ``segments``: (E, 2, 4) seam instances in pixels; ``chart``,
     ``chart_of``: (H, W) chart ids of every / of the trustworthy texel centres (-1: none); ``assoc``:
-    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None."""
+    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None;
+    ``graph_built()`` is called once the border graph and the caps are built (the step whose
+    temporaries are largest), for work to run beside the rest."""  # fmt: skip
     b = _Builder(
         width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
     )
+    if graph_built is not None:
+        graph_built()
     seen: set = set()
     for inst in sorted(b.state):
         st = b.state[inst]
