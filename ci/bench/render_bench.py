@@ -346,6 +346,20 @@ def detail_scenes(work: Path, size: int, samples: int, head: Path | None = None)
 
 
 @contextmanager
+def lighting_at_full_rate():
+    """I-Render with every evaluated sample's AO and shadows cast (no secondary terms at a coarser rate):
+    the renderer before LIGHTING_PASSES."""
+    from suture.pipeline.render import irender
+
+    saved = irender.LIGHTING_PASSES
+    irender.LIGHTING_PASSES = 0
+    try:
+        yield
+    finally:
+        irender.LIGHTING_PASSES = saved
+
+
+@contextmanager
 def thesis_criteria_only():
     """I-Render as the thesis states it (cluster ids and lit masks), without the geometry check and
     the interpolated samples' own primary rays."""
@@ -440,6 +454,17 @@ def main() -> None:
                   f"shading {s_ref:.3f} / {s_ir:.3f} s, with it {(t_ref + s_ref) / (t_ir + s_ir):.2f}x")  # fmt: skip
             print(f"          thesis' criteria alone (no geometry check): {t_plain:.3f} s ({plain.stats['passes']} passes), speedup {t_ref / t_plain:.2f}x, "
                   f"evaluated {plain.stats['evaluated_fraction']:.1%}, mean FLIP {m_plain['mean_flip']:.4f}, worst tile {m_plain['worst_tile_flip']:.4f}")  # fmt: skip
+            if label == "close":  # the same run without the coarser rate of the secondary terms
+                with lighting_at_full_rate():
+                    full = [run(asset, replace(opts, mode="irender")) for _ in range(3)]
+                t_full = min(r.stats["seconds"]["render"] for r in full)
+                m_full = metrics(ref.image, full[0].image)
+                rays_ref, rays_ir, rays_full = (
+                    r.stats["rays"]["total"] for r in (ref, ir, full[0])
+                )
+                print(f"          AO and shadows at the first hit's rate (every evaluated sample cast): {t_full:.3f} s, speedup {t_ref / t_full:.2f}x, "
+                      f"rays {rays_full / 1e6:.2f}M against {rays_ir / 1e6:.2f}M (the reference's {rays_ref / 1e6:.2f}M: {rays_ref / rays_full:.2f}x and {rays_ref / rays_ir:.2f}x), "
+                      f"mean FLIP {m_full['mean_flip']:.4f}, worst tile {m_full['worst_tile_flip']:.4f}")  # fmt: skip
             peers = [oidn_peer(asset, opts, t_ir, ref.image, q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
             for peer in filter(None, peers):
                 print(
