@@ -12,6 +12,10 @@ the fast one being the nearest OIDN gets to equal time), with its PSNR and FLIP.
 reference's rays per CPU-second with 1 and 2 threads against embreex's raw rate on the same rays.
 First, a pass-control sweep on small scenes (a small sphere far and near, the demo fixture; 129-513
 pixels, 4-64 samples) with the slowest I-Render time against the reference's.
+Render phases are given in wall and CPU seconds (the process's, every thread: steadier on a shared
+machine), the load average beside; the close view also without the coarser rate of the secondary terms
+(irender.LIGHTING_PASSES 0), in the same run. --skip-sweep, --skip-detail and --views close,medium,far
+run parts.
 """
 
 from __future__ import annotations
@@ -387,6 +391,10 @@ def main() -> None:
         "--baseline", type=Path, help="another checkout's suture (e.g. main/.venv/bin/suture)"
     )
     ap.add_argument("--skip-sweep", action="store_true", help="leave out the pass-control sweep")
+    ap.add_argument("--skip-detail", action="store_true", help="leave out the fine-detail scenes")
+    ap.add_argument(
+        "--views", default="close,medium,far", help="the views timed per subject (close,medium,far)"
+    )
     ap.add_argument(
         "--head", type=Path, help="a scanned head mesh for the fine-detail scenes (none is bundled)"
     )
@@ -398,7 +406,8 @@ def main() -> None:
     from suture.pipeline.render.stage import RenderOptions, run
 
     print(
-        f"machine: {machine()}; {args.size}x{args.size}, {args.samples} AO + {args.samples} shadow samples"
+        f"machine: {machine()}; {args.size}x{args.size}, {args.samples} AO + {args.samples} shadow samples; "
+        f"load average {os.getloadavg()[0]:.1f}"
     )
     work = Path(tempfile.mkdtemp(prefix="suture-render-bench-"))
     if not args.skip_sweep:
@@ -406,8 +415,9 @@ def main() -> None:
             "pass control on small scenes, whole processes (reference / I-Render, passes chosen):"
         )
         pass_control_sweep(work)
-    print("fine geometric detail inside clusters (render phase):")
-    detail_scenes(work, args.size, args.samples, args.head)
+    if not args.skip_detail:
+        print("fine geometric detail inside clusters (render phase):")
+        detail_scenes(work, args.size, args.samples, args.head)
     subjects = []
     cesium = Path(args.corpus) / "draco/testdata/CesiumMan/glTF_Binary/CesiumMan.glb"
     if cesium.is_file():
@@ -424,7 +434,12 @@ def main() -> None:
             ao_samples=args.samples,
             view="iso",
         )
-        for label, dist in (("close", 0.55), ("medium", 1.0), ("far", 4.0)):
+        views = [
+            v
+            for v in (("close", 0.55), ("medium", 1.0), ("far", 4.0))
+            if v[0] in args.views.split(",")
+        ]
+        for label, dist in views:
             opts = replace(base, distance=dist)
             ref = run(asset, opts)
             ir = run(asset, replace(opts, mode="irender"))
@@ -435,13 +450,18 @@ def main() -> None:
             t_plain = plain.stats["seconds"]["render"]
             t_ref, t_ir = ref.stats["seconds"]["render"], ir.stats["seconds"]["render"]
             s_ref, s_ir = ref.stats["seconds"]["shade"], ir.stats["seconds"]["shade"]
+            c_ref, c_ir = ref.stats["cpu_seconds"]["render"], ir.stats["cpu_seconds"]["render"]
             # best of interleaved runs (5 for short renders, 3 otherwise), so timer noise and the first
             # run's warm-up do not decide
             for _ in range(4 if t_ref < 2.0 else 2):
-                sec = run(asset, opts).stats["seconds"]
+                st = run(asset, opts).stats
+                sec = st["seconds"]
                 t_ref, s_ref = min(t_ref, sec["render"]), min(s_ref, sec["shade"])
-                sec = run(asset, replace(opts, mode="irender")).stats["seconds"]
+                c_ref = min(c_ref, st["cpu_seconds"]["render"])
+                st = run(asset, replace(opts, mode="irender")).stats
+                sec = st["seconds"]
                 t_ir, s_ir = min(t_ir, sec["render"]), min(s_ir, sec["shade"])
+                c_ir = min(c_ir, st["cpu_seconds"]["render"])
                 with thesis_criteria_only():
                     t_plain = min(
                         t_plain,
@@ -451,18 +471,20 @@ def main() -> None:
             # same work in both modes and is printed apart, with the speedup it leaves
             print(f"  {label:6s}: reference {t_ref:.3f} s, I-Render {t_ir:.3f} s ({ir.stats['passes']} passes), speedup {t_ref / t_ir:.2f}x, "
                   f"evaluated {ir.stats['evaluated_fraction']:.1%}, PSNR {m['psnr']:.2f} dB, mean FLIP {m['mean_flip']:.4f}, worst tile {m['worst_tile_flip']:.4f}; "
-                  f"shading {s_ref:.3f} / {s_ir:.3f} s, with it {(t_ref + s_ref) / (t_ir + s_ir):.2f}x")  # fmt: skip
+                  f"shading {s_ref:.3f} / {s_ir:.3f} s, with it {(t_ref + s_ref) / (t_ir + s_ir):.2f}x; "
+                  f"CPU s {c_ref:.3f} / {c_ir:.3f}, {c_ref / c_ir:.2f}x")  # fmt: skip
             print(f"          thesis' criteria alone (no geometry check): {t_plain:.3f} s ({plain.stats['passes']} passes), speedup {t_ref / t_plain:.2f}x, "
                   f"evaluated {plain.stats['evaluated_fraction']:.1%}, mean FLIP {m_plain['mean_flip']:.4f}, worst tile {m_plain['worst_tile_flip']:.4f}")  # fmt: skip
             if label == "close":  # the same run without the coarser rate of the secondary terms
                 with lighting_at_full_rate():
                     full = [run(asset, replace(opts, mode="irender")) for _ in range(3)]
                 t_full = min(r.stats["seconds"]["render"] for r in full)
+                c_full = min(r.stats["cpu_seconds"]["render"] for r in full)
                 m_full = metrics(ref.image, full[0].image)
                 rays_ref, rays_ir, rays_full = (
                     r.stats["rays"]["total"] for r in (ref, ir, full[0])
                 )
-                print(f"          AO and shadows at the first hit's rate (every evaluated sample cast): {t_full:.3f} s, speedup {t_ref / t_full:.2f}x, "
+                print(f"          AO and shadows at the first hit's rate (every evaluated sample cast): {t_full:.3f} s, speedup {t_ref / t_full:.2f}x, CPU {c_full:.3f} s, {c_ref / c_full:.2f}x, "
                       f"rays {rays_full / 1e6:.2f}M against {rays_ir / 1e6:.2f}M (the reference's {rays_ref / 1e6:.2f}M: {rays_ref / rays_full:.2f}x and {rays_ref / rays_ir:.2f}x), "
                       f"mean FLIP {m_full['mean_flip']:.4f}, worst tile {m_full['worst_tile_flip']:.4f}")  # fmt: skip
             peers = [oidn_peer(asset, opts, t_ir, ref.image, q) for q in ("fast", "high")] if label == "close" else []  # fmt: skip
@@ -474,6 +496,7 @@ def main() -> None:
                 print("          equal-time OIDN peer skipped: pyoidn is not installed")
         rate = raw_rate(asset, replace(base, width=min(args.size, 513), height=min(args.size, 513)))
         m = {k: v / 1e6 for k, v in rate.items()}
+        print(f"  load average {os.getloadavg()[0]:.1f}")
         print(f"  rays per CPU-second (M): reference end to end {m['reference 1']:.2f} (1 thread), {m['reference 2']:.2f} (2 threads); "
               f"raw, same rays, one run: AO embreex {m['embreex ao']:.2f}, native streams {m['native ao']:.2f} ({rate['native ao'] / rate['embreex ao']:.2f}x); "
               f"primary embreex {m['embreex primary']:.2f}, native packets {m['native primary']:.2f} ({rate['native primary'] / rate['embreex primary']:.2f}x); "

@@ -285,18 +285,18 @@ def run(
 ) -> Render:
     """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass;
     ``loaded`` (``load_scene``) shares one scene and its BVH between renders."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ev, scene, info = make_evaluator(asset_path, opts, loaded)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     if opts.mode == "reference":
         if progress:
             progress(0, 1, "reference")
         rec, kinds, stats = render_reference(ev)
     else:
         rec, kinds, stats = render_irender(ev, opts.passes, opts.force_evaluate, progress)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     image = shade(scene, ev.s, rec).reshape(opts.height, opts.width, 4)
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
     stats = {"mode": opts.mode, **stats, "clusters": info["clusters"], "textures": info["textures"], "rays": {**ev.rays, "total": int(sum(ev.rays.values()))},
              "size": [opts.width, opts.height]}  # fmt: skip
     stats["seconds"] = {
@@ -305,6 +305,12 @@ def run(
         "render": round(t2 - t1, 4),
         "shade": round(t3 - t2, 4),
         "total": round(t3 - t0, 4),
+    }
+    # the process's CPU time (every thread), steadier than wall time on a shared machine
+    stats["cpu_seconds"] = {
+        "render": round(c2 - c1, 4),
+        "shade": round(c3 - c2, 4),
+        "total": round(c3 - c0, 4),
     }
     evaluated = sum(c["evaluated"] for c in stats["per_pass"])
     stats["evaluated_fraction"] = round(evaluated / (opts.width * opts.height), 4)
