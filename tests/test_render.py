@@ -231,6 +231,8 @@ def test_render_command_outputs(clustered, tmp_path):
         v for k, v in s["rays"].items() if k != "total"
     )
     assert {"per_pass", "passes", "seconds", "evaluated_fraction"} <= set(s)
+    cpu = s["cpu_seconds"]  # the process's CPU time, beside the wall time
+    assert set(cpu) == {"render", "shade", "total"} and 0 < cpu["render"] <= cpu["total"]
     import OpenImageIO as oiio
 
     spec = oiio.ImageInput.open(str(out)).spec()
