@@ -340,6 +340,17 @@ def test_same_render_same_bytes(clustered, tmp_path):
         assert CliRunner().invoke(cli, [*args, "-o", str(tmp_path / name)]).exit_code == 0
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
+    # the fast PNG (zlib level 1) holds the EXR's pixels rounded to 8-bit sRGB, as the default level would
+    from suture.pipeline.core.images import read_image, write_image
+    from suture.pipeline.core.sampling import linear_to_srgb
+
+    exr = read_image(tmp_path / "a.exr")
+    want = np.rint(np.clip(linear_to_srgb(exr[..., :3]), 0, 1) * 255)
+    png = read_image(tmp_path / "a.png")
+    assert np.array_equal(np.rint(png[..., :3] * 255), want)
+    write_image(tmp_path / "c.png", (png * 255).round().astype(np.uint8))
+    assert np.array_equal(read_image(tmp_path / "c.png"), png)
+    assert (tmp_path / "c.png").stat().st_size < (tmp_path / "a.png").stat().st_size
 
 
 def test_without_clusters_falls_back_and_says_so(fixtures, tmp_path):

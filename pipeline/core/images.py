@@ -216,8 +216,10 @@ def write_image(
     fmt: str = "uint8",
     attributes: dict | None = None,
     channel_names: list[str] | None = None,
+    png_level: int | None = None,
 ) -> None:
     """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata.
+    ``png_level``: a PNG's zlib level (0-9; None: OpenImageIO's 6).
 
     ``fmt`` is "uint8", "float" or "uint32" (integers written as they are; both zip-compressed in
     EXR); ``attributes`` become string metadata of the file, ``channel_names`` name the channels.
@@ -234,6 +236,8 @@ def write_image(
         spec.channelnames = tuple(channel_names)
     if fmt != "uint8":
         spec.attribute("compression", "zip")
+    if png_level is not None:
+        spec.attribute("png:compressionLevel", int(png_level))
     spec.attribute(
         "DateTime", ""
     )  # OIIO stamps the wall clock otherwise: outputs must be reproducible

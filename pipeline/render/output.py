@@ -16,6 +16,7 @@ MASK_COLORS = {
     2: (1.0, 0.2, 0.2),
     3: (1.0, 0.7, 0.1),
 }  # reused, interpolated, evaluated, first hit evaluated with its lighting interpolated
+PNG_LEVEL = 1  # see write
 
 
 def write(
@@ -43,7 +44,9 @@ def write(
         f"suture:{k}": json.dumps(v) if not isinstance(v, str) else v
         for k, v in (metadata or {}).items()
     }
-    write_image(path, px, "float" if ext == ".exr" else "uint8", attributes)
+    # zlib level 1: a 1025² PNG in 0.07 s of CPU instead of 0.23 s at the default 6 (about a quarter of a
+    # close I-Render's whole process), 23% more bytes; the pixels are the same
+    write_image(path, px, "float" if ext == ".exr" else "uint8", attributes, png_level=PNG_LEVEL)
 
 
 TILE = 16  # the worst tile's side: a mean over the image hides a smoothed detail, a tile's mean does not
