@@ -239,6 +239,13 @@ def test_more_reports_match_their_schemas(fixtures, tmp_path, run):
                 "--shadow-samples", "2", "--ao-samples", "2", "--json")  # fmt: skip
         assert r.code == 0, r.err
         jsonschema.validate(json.loads(r.out), schema("render_stats"))
+    r = run("render", fixtures / "torus.glb", "-o", tmp_path / "passes.png", "--mode", "irender", "--passes", "3",
+            "--width", "33", "--height", "33", "--shadow-samples", "2", "--ao-samples", "2", "--json")  # fmt: skip
+    stats = json.loads(r.out)
+    assert (
+        r.code == 0 and "lighting_interpolated" in stats["per_pass"][-1] and "cpu_seconds" in stats
+    )
+    jsonschema.validate(stats, schema("render_stats"))
 
 
 def test_option_errors_name_the_flag(fixtures, tmp_path, run):
