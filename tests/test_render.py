@@ -231,6 +231,8 @@ def test_render_command_outputs(clustered, tmp_path):
         v for k, v in s["rays"].items() if k != "total"
     )
     assert {"per_pass", "passes", "seconds", "evaluated_fraction"} <= set(s)
+    cpu = s["cpu_seconds"]  # the process's CPU time, beside the wall time
+    assert set(cpu) == {"render", "shade", "total"} and 0 < cpu["render"] <= cpu["total"]
     import OpenImageIO as oiio
 
     spec = oiio.ImageInput.open(str(out)).spec()
@@ -338,6 +340,17 @@ def test_same_render_same_bytes(clustered, tmp_path):
         assert CliRunner().invoke(cli, [*args, "-o", str(tmp_path / name)]).exit_code == 0
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
+    # the fast PNG (zlib level 1) holds the EXR's pixels rounded to 8-bit sRGB, as the default level would
+    from suture.pipeline.core.images import read_image, write_image
+    from suture.pipeline.core.sampling import linear_to_srgb
+
+    exr = read_image(tmp_path / "a.exr")
+    want = np.rint(np.clip(linear_to_srgb(exr[..., :3]), 0, 1) * 255)
+    png = read_image(tmp_path / "a.png")
+    assert np.array_equal(np.rint(png[..., :3] * 255), want)
+    write_image(tmp_path / "c.png", (png * 255).round().astype(np.uint8))
+    assert np.array_equal(read_image(tmp_path / "c.png"), png)
+    assert (tmp_path / "c.png").stat().st_size < (tmp_path / "a.png").stat().st_size
 
 
 def test_without_clusters_falls_back_and_says_so(fixtures, tmp_path):
