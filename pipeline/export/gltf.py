@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import json
 import struct
 from pathlib import Path
@@ -13,9 +12,9 @@ from suture import _native
 from suture.pipeline import __version__
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
-from suture.pipeline.core.staging import write_set
+from suture.pipeline.core.staging import check_writable, write_set
 from suture.pipeline.core.texture_infos import map_texture_infos
-from suture.pipeline.core.weld import weld_wide
+from suture.pipeline.core.weld import weld_indices
 from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
 
@@ -249,8 +248,7 @@ class _Builder:
             if a is not None:
                 cols.append(a.indices)
         cols += [t.normals.indices for t in mesh.morph_targets if t.normals is not None]
-        key = np.stack(cols, axis=1).astype(np.float64)
-        first, inverse = weld_wide(key)  # one glTF vertex per distinct corner combination
+        first, inverse = weld_indices(cols)  # one glTF vertex per distinct corner combination
         corner = first
         attrs: dict[str, int] = {}
         point_of = mesh.triangles.reshape(-1)[corner]
@@ -454,10 +452,11 @@ def _collect_extensions(value, found: set[str]) -> None:
 
 
 def write_gltf(
-    asset: Asset, out: Path, force: bool = False, compress: str | None = None
+    asset: Asset, out: Path, force: bool = False, compress: str | None = None, staged: bool = True
 ) -> list[Path]:
     """Writes .glb (one file) or .gltf (+ .bin + image files beside it); ``compress``: "draco" or
-    "meshopt" geometry (``gltf_compress``)."""
+    "meshopt" geometry (``gltf_compress``). ``staged=False`` writes them in place instead of as
+    one staged set (``write_set``): for a scratch file no one reads while it is written."""
     out = Path(out)
     binary = out.suffix.lower() == ".glb"
     builder = _Builder(asset, binary, image_prefix="")
@@ -469,7 +468,10 @@ def write_gltf(
     sidecars = [] if binary else [bin_name, *builder.image_files]
 
     def write(folder: Path, name_of) -> None:
-        d = copy.deepcopy(doc)
+        # a copy of what is changed below (the buffer's and images' uris), not of the whole document
+        d = {**doc, "buffers": [dict(b) for b in doc["buffers"]]}
+        if "images" in doc:
+            d["images"] = [dict(img) for img in doc["images"]]
         uri = name_of(bin_name) if not binary else bin_name
         d["buffers"][0]["uri"] = uri  # served from memory; the native writer embeds it in a GLB
         for img in d.get("images", []):
@@ -486,7 +488,11 @@ def write_gltf(
             for name, blob in builder.image_files.items():
                 (folder / name_of(name)).write_bytes(blob)
 
-    write_set(out, sidecars, write, force)
+    if staged:
+        write_set(out, sidecars, write, force)
+    else:
+        check_writable(out, force)
+        write(out.parent, lambda name: name)
     return [out] + [out.parent / n for n in sidecars]
 
 
