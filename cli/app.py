@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import click
+from suture.cli import interrupt
 from suture.cli.progress import Progress
 from suture.pipeline.core import limits
 from suture.pipeline.core.errors import (
@@ -149,6 +150,22 @@ def common(fn: Callable) -> Callable:
         c = ctx_obj()
         c.quiet, c.debug = quiet, debug
         c.json = bool(kwargs.get("as_json", False))
+        with interrupt.noted() as interrupted:
+            try:
+                result = guarded(
+                    args, kwargs, debug, (max_memory, max_texture_pixels, max_triangles)
+                )
+            except SystemExit as e:
+                if interrupted.is_set() and e.code != 130:
+                    _interrupted()
+                raise
+            if interrupted.is_set():
+                _interrupted()
+            return result
+
+    def guarded(args: tuple, kwargs: dict, debug: bool, limit_flags: tuple):
+        c = ctx_obj()
+        max_memory, max_texture_pixels, max_triangles = limit_flags
         try:
             chosen = limits.from_config(
                 Path.cwd(),
@@ -165,8 +182,7 @@ def common(fn: Callable) -> Callable:
         except click.exceptions.ClickException:
             raise
         except KeyboardInterrupt:
-            click.echo("suture: interrupted", err=True)
-            sys.exit(130)
+            _interrupted()
         except BrokenPipeError:
             _closed_stdout()
         except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit code 4
@@ -181,6 +197,11 @@ def common(fn: Callable) -> Callable:
             )
 
     return wrapper
+
+
+def _interrupted() -> None:
+    click.echo("suture: interrupted", err=True)
+    sys.exit(130)
 
 
 def json_option(fn: Callable) -> Callable:
