@@ -19,26 +19,3 @@ def gc_paused() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
-
-
-def trim_heap() -> None:
-    """Hands the C heap's free pages back to the operating system (glibc's ``malloc_trim``; nothing
-    elsewhere). After a phase that made and dropped millions of small objects and arrays, freed
-    memory stays in the process as fragments: at 4096² with 4,740 charts, 0.35 GB of a continuity
-    map build's RSS after its sewing table was such free memory, and the sidecar writing's buffers
-    came on top of it."""
-    global _libc
-    if _libc is None:
-        import ctypes
-        import ctypes.util
-
-        try:
-            lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-            _libc = lib if hasattr(lib, "malloc_trim") else False
-        except OSError:
-            _libc = False
-    if _libc:
-        _libc.malloc_trim(0)
-
-
-_libc = None

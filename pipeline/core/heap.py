@@ -1,9 +1,9 @@
-"""The C heap's freed memory kept for reuse (glibc's mallopt), for the stages that make many
+"""The C heap (glibc): freed memory kept for reuse (``mallopt``), for the stages that make many
 large numpy temporaries of the same sizes one input after another (validate's rules): by default
 glibc returns each freed block of more than 128 KiB (or, adaptively, a few MiB) to the system and
 maps fresh pages for the next, and every first touch of a page is a page fault, which in a
 virtual machine costs more than the arithmetic on it (400k-triangle face areas: 35 ms, 8 ms with
-the memory reused)."""
+the memory reused), or handed back after a phase that fragmented it (``malloc_trim``)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,22 @@ import sys
 M_TRIM_THRESHOLD = -1  # glibc's malloc.h
 M_MMAP_THRESHOLD = -3
 _done: list[bool] = []
+_libc: list = []
+
+
+def _glibc():
+    """The C library when it is glibc (has mallopt and malloc_trim), else None; looked up once."""
+    if not _libc:
+        lib = None
+        if sys.platform.startswith("linux"):
+            try:
+                lib = ctypes.CDLL(None)
+                if not (hasattr(lib, "mallopt") and hasattr(lib, "malloc_trim")):
+                    lib = None
+            except OSError:
+                lib = None
+        _libc.append(lib)
+    return _libc[0]
 
 
 def keep_freed_memory() -> bool:
@@ -22,15 +38,21 @@ def keep_freed_memory() -> bool:
     if _done:
         return _done[0]
     ok = False
-    if sys.platform.startswith("linux"):
-        try:
-            mallopt = ctypes.CDLL(None).mallopt
-        except (OSError, AttributeError):  # not glibc
-            mallopt = None
-        if mallopt is not None:
-            mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-            ok = bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(
-                mallopt(M_TRIM_THRESHOLD, 1 << 30)
-            )
+    lib = _glibc()
+    if lib is not None:
+        mallopt = lib.mallopt
+        mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+        ok = bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(M_TRIM_THRESHOLD, 1 << 30))
     _done.append(ok)
     return ok
+
+
+def trim_heap() -> None:
+    """Hands the C heap's free pages back to the operating system (nothing where the C library is
+    not glibc). After a phase that made and dropped millions of small objects and arrays, freed
+    memory stays in the process as fragments: at 4096² with 4,740 charts, 0.35 GB of a continuity
+    map build's RSS after its sewing table was such free memory, and the sidecar writing's buffers
+    came on top of it."""
+    lib = _glibc()
+    if lib is not None:
+        lib.malloc_trim(0)

@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from suture import _native
 from suture.pipeline.core.arrays import ranges
-from suture.pipeline.core.gcpause import gc_paused, trim_heap
+from suture.pipeline.core.gcpause import gc_paused
+from suture.pipeline.core.heap import trim_heap
 from suture.pipeline.core.model import Mesh
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.nonshared import NonShared, Shared, build_nonshared, repeats
