@@ -381,3 +381,62 @@ def test_a_dask_worker_keeps_an_asset_s_folder_for_its_next_stage(tmp_path):
     assert [s.status for s in before["stages"]] == ["cached", "cached", "cached", "ran"]
     task.assemble(asset, cache, root / "logs", before)
     assert glb.read_bytes() == first and task._scratch == {}
+
+
+def test_deferred_cache_writes_land_in_order_and_are_read_back_before_they_land(tmp_path):
+    """A deferred cache (the local pool's) renames each write into place from its own thread, in
+    the order written; an entry still queued is read back (get, has) as written, and ``close``
+    leaves every write in place and nothing in tmp/."""
+    from suture.pipeline.build.cache import Cache, Entry, digest_file
+
+    data = tmp_path / "data.bin"
+    data.write_bytes(b"suture" * 1000)
+    digest = digest_file(data)
+    cache = Cache(tmp_path / "cache", deferred=True)
+    cache.put_object(data, digest)
+    cache.put("ab" * 32, Entry("ran", {"data.bin": digest}))
+    assert cache.has("ab" * 32) and cache.get("ab" * 32) == Entry("ran", {"data.bin": digest})
+    cache.put("cd" * 32, Entry("skipped"))
+    cache.close()
+    assert (tmp_path / "cache" / "objects" / digest[:2] / digest).read_bytes() == data.read_bytes()
+    assert Cache(tmp_path / "cache").get("cd" * 32) == Entry("skipped")
+    assert list((tmp_path / "cache" / "tmp").iterdir()) == []
+    assert cache._thread is None
+
+
+def test_a_failed_deferred_write_is_raised_and_nothing_after_it_lands(tmp_path):
+    """When a deferred write cannot be put in place, ``flush`` raises its error and the writes
+    queued after it (an entry that may name it) are dropped, their temporary files removed."""
+    from suture.pipeline.build.cache import Cache, Entry
+
+    root = tmp_path / "cache"
+    (root / "entries").mkdir(parents=True)
+    (root / "entries" / "ab").write_text("not a folder")  # entries/ab/KEY.json cannot be made
+    cache = Cache(root, deferred=True)
+    cache.put("ab" * 32, Entry("ran"))
+    cache.put("cd" * 32, Entry("ran"))
+    with pytest.raises(OSError):
+        cache.close()
+    assert not (root / "entries" / "cd").exists() and list((root / "tmp").iterdir()) == []
+
+
+def test_the_local_pool_takes_the_largest_assets_first(tmp_path):
+    """Assets are handed to the workers by the bytes of their files (the largest first), so the
+    few large ones do not run alone at the end of the build."""
+    from suture.pipeline.build import load_config
+    from suture.pipeline.build.inputs import input_bytes, source
+    from suture.pipeline.build.stage import build as run_build
+
+    root = make_inputs(tmp_path, fixtures=("torus.glb", "two_meshes.gltf", "two_meshes.bin", "no_uv.obj"), boxes=1)  # fmt: skip
+    events: list[dict] = []
+    result = run_build(load_config(cwd=root, jobs=1), events.append)
+    assert result.failed == ()
+    order = [e["asset"] for e in events if e["event"] == "planned"]
+    sizes = {
+        "fixtures/torus": input_bytes(source(root / "fixtures" / "torus.glb", "")),
+        "fixtures/two_meshes": input_bytes(source(root / "fixtures" / "two_meshes.gltf", "")),
+        "fixtures/no_uv": (root / "fixtures" / "no_uv.obj").stat().st_size,
+        "generated/box0": input_bytes(source(root / "generated" / "box0.obj", "")),
+    }
+    assert sizes["fixtures/two_meshes"] > (root / "fixtures" / "two_meshes.gltf").stat().st_size
+    assert len(set(sizes.values())) == 4 and order == sorted(sizes, key=lambda n: -sizes[n])

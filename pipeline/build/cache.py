@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import shutil
 import stat
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,10 +53,23 @@ class Entry:
 
 
 class Cache:
-    """A cache folder (created on first write)."""
+    """A cache folder (created on first write).
 
-    def __init__(self, root: Path) -> None:
+    With ``deferred``, each write's bytes go to its temporary file at once, and a thread of this
+    process makes them durable (fsync) and renames them into place, in the order they were
+    written (objects before the entries naming them), while the caller goes on: a stage's
+    fsyncs overlap the next stage's work instead of stopping the worker (``flush`` waits for
+    them all; ``get`` and ``has`` of an entry still queued flush first, so this process reads
+    what it wrote). A process killed before its thread is done leaves temporary files and no
+    entry naming a missing object: the stages whose entries were not renamed run again on the
+    next build."""
+
+    def __init__(self, root: Path, deferred: bool = False) -> None:
         self.root = Path(root)
+        self._queue: queue.Queue | None = queue.Queue() if deferred else None
+        self._thread: threading.Thread | None = None
+        self._pending: set[Path] = set()  # targets queued and not yet renamed
+        self._error: BaseException | None = None
 
     def _entry_path(self, key: str) -> Path:
         return self.root / "entries" / key[:2] / f"{key}.json"
@@ -63,6 +78,7 @@ class Cache:
         return self.root / "objects" / digest[:2] / digest
 
     def get(self, key: str) -> Entry | None:
+        self._settle(self._entry_path(key))
         try:
             d = json.loads(self._entry_path(key).read_text())
         except (OSError, ValueError):
@@ -70,6 +86,7 @@ class Cache:
         return Entry(d["status"], d["files"], tuple(d["removed"]))
 
     def has(self, key: str) -> bool:
+        self._settle(self._entry_path(key))
         return self._entry_path(key).is_file()
 
     def put(self, key: str, entry: Entry) -> None:
@@ -80,7 +97,7 @@ class Cache:
     def put_object(self, path: Path, digest: str) -> None:
         """Stores the file ``path`` whose BLAKE3 is ``digest`` (nothing to do when it is there)."""
         target = self._object_path(digest)
-        if not target.exists():
+        if target not in self._pending and not target.exists():
             with open(path, "rb") as src:
                 self._write(target, lambda f: shutil.copyfileobj(src, f, CHUNK))
 
@@ -91,13 +108,32 @@ class Cache:
         shutil.copyfile(src, dst)
 
     def _write(self, target: Path, fill) -> None:
+        """``fill(file)`` into a temporary file, then (now, or by this process's thread when
+        deferred) fsync and rename it to ``target``."""
         tmp_dir = self.root / "tmp"
         tmp_dir.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=tmp_dir, prefix=target.name[:16] + ".")
+        f = os.fdopen(fd, "wb")
         try:
-            with os.fdopen(fd, "wb") as f:
-                fill(f)
-                f.flush()
+            fill(f)
+            f.flush()
+        except BaseException:
+            f.close()
+            os.unlink(tmp)
+            raise
+        if self._queue is None:
+            self._finish(f, tmp, target)
+            return
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._drain, name="cache-writer", daemon=True)
+            self._thread.start()
+        self._pending.add(target)
+        self._queue.put((f, tmp, target))
+
+    @staticmethod
+    def _finish(f, tmp: str, target: Path) -> None:
+        try:
+            with f:
                 os.fsync(f.fileno())
             os.chmod(tmp, 0o644)
             target.parent.mkdir(parents=True, exist_ok=True)
@@ -105,6 +141,47 @@ class Cache:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+
+    def _drain(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:  # close
+                self._queue.task_done()
+                return
+            f, tmp, target = item
+            try:
+                if self._error is None:
+                    self._finish(f, tmp, target)
+                else:  # after a failed write nothing later is put in place (it may name it)
+                    f.close()
+                    os.unlink(tmp)
+            except BaseException as e:  # noqa: BLE001 - raised by flush, in the writer's thread
+                self._error = self._error or e
+            finally:
+                self._pending.discard(target)
+                self._queue.task_done()
+
+    def _settle(self, target: Path) -> None:
+        """``flush`` when ``target`` is still to be put in place by this process's thread."""
+        if target in self._pending:
+            self.flush()
+
+    def flush(self) -> None:
+        """Waits until every deferred write is durable and in place; raises the first that failed."""
+        if self._queue is not None and self._thread is not None:
+            self._queue.join()
+            if self._error is not None:
+                raise self._error
+
+    def close(self) -> None:
+        """``flush``, then ends the writer thread."""
+        try:
+            self.flush()
+        finally:
+            if self._thread is not None:
+                self._queue.put(None)
+                self._thread.join()
+                self._thread = None
 
 
 class Digests:

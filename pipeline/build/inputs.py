@@ -74,6 +74,19 @@ def source(path: Path, name: str) -> Source:
     return Source(name=name, path=path, files=tuple(files), textures=tuple(textures))
 
 
+def input_bytes(src: Source) -> int:
+    """Bytes of an input with every file it references (a missing one counts 0): the estimate of
+    its work by which a build hands out its assets, the largest first, so that no large one is
+    left to run alone at the end."""
+    total = 0
+    for p in (src.path, *src.files, *src.textures):
+        try:
+            total += p.stat().st_size
+        except OSError:
+            pass
+    return total
+
+
 def references(path: Path) -> tuple[list[Path], list[Path]]:
     """(referenced non-image files, referenced images) of a mesh file, each once, in file order."""
     ext = path.suffix.lower()

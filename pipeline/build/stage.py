@@ -17,7 +17,7 @@ from suture.pipeline import __version__
 from suture.pipeline.build import executors, task
 from suture.pipeline.build.cache import Cache, Digests
 from suture.pipeline.build.config import BuildOptions, make_options
-from suture.pipeline.build.inputs import asset_names, discover, source
+from suture.pipeline.build.inputs import asset_names, discover, input_bytes, source
 from suture.pipeline.build.plan import (
     Call,
     Request,
@@ -362,6 +362,7 @@ def _execute(options: BuildOptions, todo: list[Request], cache_dir: Path, logs: 
     if not todo:
         return iter(())
     used = sorted({MODULES[label.partition(":")[0]] for r in todo for label in r.labels})
+    todo = sorted(todo, key=lambda r: -input_bytes(r.source))  # the largest first (ties by name)
     if options.scheduler or options.dask_local:
         return executors.run_dask(todo, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit, used)  # fmt: skip
     return executors.run_local(todo, _jobs(options), cache_dir, options.force, logs, emit, used)

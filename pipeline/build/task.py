@@ -152,7 +152,9 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     """Every stage of ``asset`` in this process, in its staged output folder: cached ones replayed,
     the others run (the asset folder on disk between them; its model, read by a stage, kept in
     memory for the next stage while the folder's layers stay the same: ``core.held``)."""
-    cache = Cache(cache_dir)
+    # each stage's cache writes made durable and renamed by a thread while the next stage runs
+    # (the output folder is put in place once they all are)
+    cache = Cache(cache_dir, deferred=True)
     outcomes: list[StageOutcome] = []
     log = [f"{asset.source.name} from {asset.relative}"]
     failed, validate = False, None
@@ -169,11 +171,14 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
                     outcomes.append(StageOutcome(job.label, "cached"))
                     log.append(f"{job.label}: cached (key {job.key[:16]})")
             write_manifest(tmp, asset, folder)
+            cache.flush()
     except Failed as f:
         outcomes.append(f.outcome)
         failed, validate = True, f.validate
         later = asset.stages[len(outcomes) :]
         emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
+    finally:
+        cache.close()
     if hold.reads or hold.reused:
         log.append(f"asset model: read {hold.reads} times, kept in memory for {hold.reused} more reads")  # fmt: skip
     return Done(asset.source.name, tuple(outcomes), failed, str(write_log(logs, asset, log)), validate=validate)  # fmt: skip
