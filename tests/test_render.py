@@ -140,9 +140,12 @@ def test_a_far_small_object_costs_no_probe_rays(tmp_path):
 
 def test_a_small_object_in_a_large_image_gets_passes(tmp_path):
     """Background samples agree with each other, so they interpolate for free: a small object in a
-    large image is cheaper with passes, and pass control takes them."""
+    large image is cheaper with passes, and pass control takes them (at 513² the same view's gain was
+    too small to see end to end, and it keeps the reference: see the pass-control tests)."""
     a = _sphere_asset(tmp_path, "small", 0.05)
-    opts = dict(width=513, height=513, view="front", distance=3.0, shadow_samples=64, ao_samples=64)
+    opts = dict(
+        width=1025, height=1025, view="front", distance=3.0, shadow_samples=64, ao_samples=64
+    )
     ref = run(a, RenderOptions(**opts))
     ir = run(a, RenderOptions(mode="irender", **opts))
     assert ir.stats["passes"] >= 3, ir.stats["pass_control"]["reason"]
@@ -153,7 +156,7 @@ def test_a_small_object_in_a_large_image_gets_passes(tmp_path):
 
 
 def test_pass_control_picks_passes_when_they_pay(clustered):
-    opts = dict(width=257, height=257, shadow_samples=48, ao_samples=48)
+    opts = dict(width=257, height=257, shadow_samples=96, ao_samples=96)
     r = run(clustered, RenderOptions(mode="irender", **opts))
     assert r.stats["passes"] > 1
     ref = run(clustered, RenderOptions(**opts))
@@ -505,24 +508,35 @@ def test_lighting_changing_faster_than_the_grid_is_evaluated(tmp_path, monkeypat
 
 
 def test_pass_control_runs_passes_only_when_its_prediction_is_a_gain():
-    from suture.pipeline.render.irender import MARGIN, decide
+    from suture.pipeline.render.irender import MARGIN, STARTUP, WHOLE_MARGIN, decide
 
-    assert decide({1: 100.0}) == 1
-    assert decide({1: 100.0, 3: 0.9 * 100.0, 4: 0.85 * 100.0}) == 1  # not clearly cheaper
-    assert decide({1: 100.0, 2: 120.0, 3: 130.0}) == 1  # the reference is cheaper
-    assert (
-        decide({1: 100.0, 3: 70.0, 4: 60.0}) == 3
-    )  # four passes are not clearly cheaper than three
-    assert decide({1: 100.0, 3: 70.0, 4: 50.0, 5: 45.0}) == 4
+    r = 1e8  # a render large beside the process's start-up
+    assert decide({1: r}) == 1
+    assert decide({1: r, 3: 0.9 * r, 4: 0.85 * r}) == 1  # not clearly cheaper
+    assert decide({1: r, 2: 1.2 * r, 3: 1.3 * r}) == 1  # the reference is cheaper
+    assert decide({1: r, 3: 0.7 * r, 4: 0.6 * r}) == 3  # four passes not clearly cheaper than three
+    assert decide({1: r, 3: 0.7 * r, 4: 0.5 * r, 5: 0.45 * r}) == 4
+    # the pass-control sweep's far sphere at 513² (64 + 64 samples): 3 passes predicted 0.78x the
+    # reference's render, a saving of 2% of the whole process (same CPU, 0.80x the wall time measured)
+    assert decide({1: 1378374.8, 3: 1070221.3, 4: 965089.3}) == 1
+    # the near sphere at 129² and the demo at 513² (64 + 64): whole processes 1.2x and 1.4x faster
+    assert decide({1: 2192451.8, 3: 578954.5, 4: 554323.6}) == 3
+    assert decide({1: 5431032.4, 3: 1577807.5, 4: 1314206.6}) == 3
     rng = np.random.default_rng(1)
-    for _ in range(200):
-        predicted = {1: 100.0} | {
-            p: float(rng.uniform(20, 200)) for p in rng.choice([2, 3, 4, 5], 2)
+    for _ in range(400):
+        ref = float(rng.choice([1e5, 1e6, 1e7, 1e8]))
+        predicted = {1: ref} | {
+            p: float(rng.uniform(0.05, 2.0)) * ref for p in rng.choice([2, 3, 4, 5], 2)
         }
         best = decide(predicted)
-        assert best == 1 or predicted[best] < MARGIN * predicted[1]
-        if best == 1:
-            assert all(v >= MARGIN * 100.0 for k, v in predicted.items() if k > 1)
+        gains = {
+            k: v < MARGIN * ref and STARTUP + v < WHOLE_MARGIN * (STARTUP + ref)
+            for k, v in predicted.items()
+            if k > 1
+        }
+        assert gains.get(best, best == 1), (predicted, best)
+        if best == 1:  # the reference only when no pass count predicts a gain, end to end
+            assert not any(gains.values()), predicted
 
 
 def _checker_plane(tmp_path, n: int):
@@ -550,13 +564,13 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     on a small render keeps the reference, which never builds it."""
     from suture.pipeline.render.irender import (
         CHART_TEXEL,
-        MARGIN,
         UV_TRIANGLE,
         decide,
+        pays,
         pyramid_floor,
     )
 
-    opts = dict(width=257, height=257, view="front", fov=20, shadow_samples=16, ao_samples=16)
+    opts = dict(width=257, height=257, view="front", fov=20, shadow_samples=32, ao_samples=32)
     (tmp_path / "small").mkdir()
     small = run(_checker_plane(tmp_path / "small", 256), RenderOptions(mode="irender", **opts))
     control = small.stats["pass_control"]
@@ -571,8 +585,8 @@ def test_pass_control_counts_the_chart_check_it_would_build(tmp_path):
     assert large.stats["passes"] == 1 and "cheap" in large.stats["pass_control"]["reason"]
     assert "chart_check" not in large.scene.__dict__  # the reference never builds it
     reference = large.stats["pass_control"]["predicted_rays"]["1"]
-    assert MARGIN * reference >= pyramid_floor(257, 257)  # without the fixed cost it would explore
-    assert MARGIN * reference < pyramid_floor(257, 257, CHART_TEXEL * 2048 * 2048)
+    assert pays(pyramid_floor(257, 257), reference)  # without the fixed cost it would explore
+    assert not pays(pyramid_floor(257, 257, CHART_TEXEL * 2048 * 2048), reference)
 
 
 def test_several_views_share_one_load_and_each_gets_its_file(clustered, tmp_path):
@@ -847,7 +861,7 @@ def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
     casting it every time gives."""
     from suture.pipeline.render import irender
 
-    opts = RenderOptions(mode="irender", width=257, height=257, shadow_samples=48, ao_samples=48)
+    opts = RenderOptions(mode="irender", width=257, height=257, shadow_samples=96, ao_samples=96)
     cached = run(clustered, opts)
     assert cached.stats["passes"] > 1
     monkeypatch.setattr(

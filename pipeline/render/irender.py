@@ -40,6 +40,15 @@ UV_TRIANGLE = 7.0  # a textured triangle's UV map for the geometry check (0.28 u
 FIRST_HIT_CHECK = True
 FIRST_HIT = 0.9
 MARGIN = 0.8  # another pass count must predict at most this fraction of the best cost so far
+# ... and its whole process (STARTUP plus the render) at most WHOLE_MARGIN of the reference's: a gain of a
+# few percent of what the user waits for is not seen, and a pyramid's passes add synchronisation points
+# that cost wall time on a loaded machine beyond their ray-equivalents (the pass-control sweep's far
+# sphere at 513² with 64 + 64 samples: 3 passes predicted 1.07M against 1.38M for the reference, the
+# same CPU seconds end to end and 0.80-0.88x the wall time)
+WHOLE_MARGIN = 0.9
+# Python's start-up with the render command's imports and a small asset's load, in ray-equivalents: 0.3
+# to 0.4 s of CPU at about 0.05 us a ray-equivalent (bench: the 17x17 render's whole process)
+STARTUP = 6.0e6
 # No interpolation across geometric detail inside a cluster: hit neighbours whose shading normals differ
 # by more than CREASE_DEGREES (a crease), or whose chord leaves either one's facet plane (the geometric
 # normal's: a coarse mesh with smooth normals is flat along its facets) by more than SLOPE_DEGREES (a depth
@@ -305,13 +314,24 @@ def first_hit() -> float:
     return FIRST_HIT if FIRST_HIT_CHECK else 0.0
 
 
+def pays(cost: float, reference: float) -> bool:
+    """Whether a pyramid predicted to cost ``cost`` ray-equivalents (fixed costs included) is a gain a
+    user sees over the reference's ``reference``: less than ``MARGIN`` times its render, and its whole
+    process (``STARTUP`` beside the render) less than ``WHOLE_MARGIN`` times the reference's."""
+    return cost < MARGIN * reference and STARTUP + cost < WHOLE_MARGIN * (STARTUP + reference)
+
+
 def decide(predicted: dict[int, float]) -> int:
     """The pass count to run from predicted costs ({passes: ray-equivalents}, 1 the reference, fixed
-    costs included): the reference unless a pass count predicts less than ``MARGIN`` times its cost,
-    and more passes (blurrier) only when they predict less than ``MARGIN`` times fewer passes'."""
+    costs included): the reference unless a pass count ``pays`` against it, and more passes (blurrier)
+    only when they predict less than ``MARGIN`` times fewer passes'."""
     best = 1
     for p in sorted(k for k in predicted if k > 1):
-        if predicted[p] < MARGIN * predicted[best]:
+        if (
+            pays(predicted[p], predicted[1])
+            if best == 1
+            else predicted[p] < MARGIN * predicted[best]
+        ):
             best = p
     return best
 
@@ -329,7 +349,7 @@ def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     bound = s.camera.screen_fraction(*ev.scene.bounds, s.width, s.height)
     per_pixel = 1 + REFERENCE_OVERHEAD + bound * per_hit
     why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
-    if MARGIN * per_pixel * pixels >= floor:
+    if pays(floor, per_pixel * pixels):
         x, y = calibration_grid(s.width, s.height)
         hit_fraction = float(ev.probe(x, y).hit.mean())
         per_pixel = 1 + REFERENCE_OVERHEAD + hit_fraction * per_hit
@@ -337,10 +357,10 @@ def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     info = {
         "predicted_rays": {"1": round(per_pixel * pixels, 1)},
         "candidates": {},
-        "reason": f"the reference is cheap ({why}; any pyramid costs at least {floor:.0f}): "
+        "reason": f"the reference is cheap ({why}; any pyramid costs at least {floor:.0f}, beside a start-up of {STARTUP:.0f}): "
         "interpolation cannot pay for itself",
     }
-    return MARGIN * per_pixel * pixels < floor, info
+    return not pays(floor, per_pixel * pixels), info
 
 
 def choose_passes(
@@ -410,7 +430,7 @@ def choose_passes(
         predicted[3] = three_from_four(counts4)
     elif max_passes == 3:
         predicted[3] = cost(3)
-    if max_passes >= 3 and predicted[3] < MARGIN * predicted[best]:
+    if max_passes >= 3 and pays(predicted[3], reference):
         best = 3
         if max_passes >= 4:
             predicted[4] = four
