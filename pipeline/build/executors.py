@@ -1,6 +1,7 @@
 """Where a build's tasks run: a local process pool (one task per asset, its stages in turn), or a
-Dask distributed cluster (one task per (asset, stage), each depending on the one before, and one per
-asset putting its output in place), an existing one or a LocalCluster started for the build."""
+Dask distributed cluster (one task per (asset, stage), each depending on the one before, the first
+planning the asset and the last putting its output in place), an existing one or a LocalCluster
+started for the build."""
 
 from __future__ import annotations
 
@@ -91,10 +92,10 @@ def run_dask(
     preload: list[str] = (),
 ) -> Iterator[task.Done]:
     """Every asset as Dask tasks on the scheduler at ``scheduler`` or a LocalCluster of
-    ``local_workers`` processes: its planning, each of its stages depending on the one before, and
-    putting its output in place; the whole graph is submitted at once (a plan goes to its stages
-    on the worker that made it, not through this process), while a LocalCluster's workers are
-    still starting. Dask reruns the tasks of a lost worker (what they wrote before is replaced by
+    ``local_workers`` processes: each of its stages depending on the one before, the first planning
+    it and the last putting its output in place; the whole graph is submitted at once (a plan goes
+    to its stages on the worker that made it, not through this process), while a LocalCluster's
+    workers are still starting. Dask reruns the tasks of a lost worker (what they wrote before is replaced by
     the same bytes)."""
     try:
         import dask  # deferred: only farm builds need Dask
@@ -140,40 +141,43 @@ def run_dask(
 
 
 def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed):  # fmt: skip
-    """The build's whole graph submitted to ``client`` in one ``compute``; yields each asset's
-    outcome as it ends. Keys are STEP-ASSET-BUILD: Dask groups the tasks by STEP, so the plans (the
-    roots) form one group that it hands out as workers have room, each asset's stages following
-    its plan."""
+    """The build's whole graph submitted to ``client`` in one ``compute``: per asset one task per
+    stage, each depending on the one before (the first plans the asset, the last puts its output
+    in place); yields each asset's outcome as it ends. Keys are STAGE-ASSET-BUILD: Dask groups the
+    tasks by STAGE, so the first stages (the roots) form one group that it hands out as workers
+    have room, each asset's later stages following its first."""
     from dask import delayed  # deferred: only farm builds need Dask
 
     if cluster is None:  # a farm's workers import the stages before the first task
         client.run(_import_all, list(preload))
-    plans, stages, finals, names = [], [], [], []
+    topic = task.planned_topic(build)
+    # each asset's stages to run, told by the worker that planned it (the plan stays there)
+    client.subscribe_topic(topic, lambda event: emit({"event": "planned", **event[1]}))
+    steps, finals, names = [], [], []
     for r in requests:
         name = r.source.name
-        planned = delayed(task.plan_todo, pure=False, traverse=False)(r, cache_dir, force, dask_key_name=f"plan-{name}-{build}")  # fmt: skip
-        # what comes back here of the plan (the plan itself stays on the workers)
-        plans.append(delayed(task.todo_of, pure=False, traverse=False)(planned, dask_key_name=f"todo-{name}-{build}"))  # fmt: skip
-        prev = None
+        first = prev = None
         for i, label in enumerate(r.labels):
-            prev = delayed(task.run_one, pure=False, traverse=False)(planned, i, cache_dir, force, prev, dask_key_name=f"{label}-{name}-{build}")  # fmt: skip
-            stages.append(prev)
+            last = i == len(r.labels) - 1
+            prev = delayed(task.run_step, pure=False, traverse=False)(
+                r if i == 0 else first, i, cache_dir, force, prev, logs if last else None, build,
+                dask_key_name=f"{label}-{name}-{build}",
+            )  # fmt: skip
+            first = prev if i == 0 else first
+            steps.append(prev)
             names.append((name, label))
-        finals.append(delayed(task.assemble, pure=False, traverse=False)(planned, cache_dir, logs, prev, dask_key_name=f"assemble-{name}-{build}"))  # fmt: skip
-    futures = client.compute([*plans, *finals, *stages], retries=2, optimize_graph=False)
-    plan_f, final_f, stage_f = futures[: len(plans)], futures[len(plans) : len(plans) + len(finals)], futures[len(plans) + len(finals) :]  # fmt: skip
-    for f, (n, s) in zip(stage_f, names, strict=True):
-        f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
-    # stage_f is kept to the end: a future let go loses its callback (the results are small dicts)
-    plan_names = {f.key: r.source.name for f, r in zip(plan_f, requests, strict=True)}
-    for f in as_completed([*plan_f, *final_f]):
-        if f.key in plan_names:  # the stages it will run, for the display; a bad option stops all
-            bad, todo = f.result()
-            if bad is not None:
-                raise task.refusal(bad)
-            emit({"event": "planned", "asset": plan_names[f.key], "stages": list(todo)})
-            continue
-        done = f.result()
-        if done.usage is not None:
-            raise task.refusal(done.usage)
-        yield done
+        finals.append(prev)
+    try:
+        futures = client.compute(steps, retries=2, optimize_graph=False)
+        for f, (n, s) in zip(futures, names, strict=True):
+            f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
+        # every future is kept to the end: a future let go loses its callback (and the first
+        # stages' results, the plans, stay on the workers: only the last ones come back here)
+        last = {d.key for d in finals}
+        for f in as_completed([f for f in futures if f.key in last]):
+            done = f.result()
+            if done.usage is not None:
+                raise task.refusal(done.usage)
+            yield done
+    finally:
+        client.unsubscribe_topic(topic)

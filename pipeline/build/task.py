@@ -129,15 +129,6 @@ def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
     return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
 
 
-def todo_of(planned: Planned) -> tuple[tuple | None, tuple[str, ...]]:
-    """What the process running a Dask build needs of an asset's plan: ``plan``'s (exit code,
-    problem, file) when a stage option is bad, else None, and the stages that will run; plain
-    values, so that process never unpickles an ``AssetJob`` (its stages' options objects would
-    import every stage library there, in the thread that also runs a LocalCluster's scheduler)."""
-    job = planned.job
-    return (job if isinstance(job, tuple) else None), planned.todo
-
-
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
     """Plans the asset here, then ``run_asset``."""
     asset = plan(req)
@@ -310,3 +301,54 @@ def assemble(asset: AssetJob | Planned | tuple, cache_dir: Path, logs: Path, las
             write_manifest(tmp, asset, folder)
     return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)),
                 validate=last.get("validate"))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class First:
+    """The result of an asset's first Dask task, kept on its worker: the asset's plan (its later
+    stages' tasks read it there) and the first stage's outcome."""
+
+    planned: Planned
+    outcome: dict
+
+
+def planned_topic(build: str) -> str:
+    """The Dask event topic on which a build's workers tell its client each asset's stages to run."""
+    return f"suture-build-planned-{build}"
+
+
+def run_step(
+    asset: Request | First,
+    index: int,
+    cache_dir: Path,
+    force: bool,
+    before: First | dict | None = None,
+    logs: Path | None = None,
+    build: str = "",
+) -> First | dict | Done:
+    """One Dask task: stage ``index`` of an asset (``run_one``). The first plans the asset from its
+    request and tells the client (the Dask event ``planned_topic(build)``) the stages that will
+    run, so the plan itself never leaves the workers; with ``logs`` (the last stage) the task
+    also puts the asset's output in place (``assemble``) and returns its outcome. One task per
+    stage and none besides: each task is a round trip to the scheduler."""
+    if index == 0:
+        planned = plan_todo(asset, cache_dir, force)
+        _tell_planned(build, asset.source.name, planned)
+    else:
+        planned = asset.planned
+    if isinstance(before, First):
+        before = before.outcome
+    outcome = run_one(planned, index, cache_dir, force, before)
+    if logs is not None:
+        return assemble(planned, cache_dir, logs, outcome)
+    return First(planned, outcome) if index == 0 else outcome
+
+
+def _tell_planned(build: str, name: str, planned: Planned) -> None:
+    try:
+        from distributed import get_worker  # deferred: only farm builds need Dask
+
+        worker = get_worker()
+    except (ImportError, ValueError):  # not on a Dask worker
+        return
+    worker.log_event(planned_topic(build), {"asset": name, "stages": list(planned.todo)})
