@@ -26,6 +26,7 @@ nanobind_add_module(_native NB_STATIC
   native/dilate.cpp
   native/divergence.cpp
   native/embree_rays.cpp
+  native/gaps.cpp
   native/raster.cpp
   native/raygen.cpp
   native/sewing.cpp

@@ -7,6 +7,7 @@
 #include "bindings.hpp"
 #include "cover.hpp"
 #include "dilate.hpp"
+#include "gaps.hpp"
 #include "sewing.hpp"
 #include "texel_path.hpp"
 
@@ -241,6 +242,75 @@ void bind_seams(nb::module_ &m) {
       },
       "segments"_a, "thirds"_a, "chart"_a, "band"_a,
       "The cells listing each seam instance (near it, on its face's side, not where bilinear is exact).");
+  m.def(
+      "gap_polygons",
+      [](In<double, nb::shape<-1, 2, 4>> seg, In<int64_t, nb::shape<-1, 2>> verts,
+         In<int32_t, nb::shape<-1, 2>> charts, In<int8_t, nb::shape<-1, 2>> kind,
+         In<double, nb::shape<-1, 2, 2>> tu, In<int64_t, nb::shape<-1, 2, 2>> pq, In<int64_t> own_at,
+         In<int64_t> own, In<int64_t> assoc_at, In<int64_t> assoc, In<int64_t> value_v, In<int64_t> value_at,
+         In<int64_t> value_texel, In<int32_t> value_chart, In<int32_t, nb::ndim<2>> chart) {
+        size_t E = seg.shape(0), h = chart.shape(0), w = chart.shape(1);
+        require(h >= 1 && w >= 1 && h <= (size_t(1) << 24) && w <= (size_t(1) << 24),
+                "bad gap chart map size");
+        int64_t n_tex = int64_t(h) * int64_t(w);
+        check_rows(E, "gap pair arrays disagree in length", verts, charts);
+        check_rows(2 * E, "gap instance arrays disagree in length", kind, tu, pq);
+        require(own_at.shape(0) == 2 * E + 1 && assoc_at.shape(0) == 2 * E + 1,
+                "gap offsets disagree in length");
+        check_offsets(own_at.data(), 2 * E, own.shape(0), "gap own texel offsets out of range");
+        check_offsets(assoc_at.data(), 2 * E, assoc.shape(0), "gap associated texel offsets out of range");
+        check_finite(seg.data(), 8 * E, "gap seam segments are not finite");
+        auto texel_ok = [n_tex](int64_t t) { return t >= 0 && t < n_tex; };
+        for (size_t q = 0; q < own.shape(0); ++q)
+          require(texel_ok(own.data()[q]), "gap own texel out of range");
+        for (size_t q = 0; q < assoc.shape(0); ++q)
+          require(texel_ok(assoc.data()[q]), "gap associated texel out of range");
+        const int64_t twin = int64_t(1) << 31;
+        for (size_t q = 0; q < 4 * E; ++q) {
+          int8_t k = kind.data()[q];
+          require(k >= 0 && k <= 3, "gap end kind out of range");
+          require((k == 3) == (kind.data()[q ^ 1] == 3), "gap instance blocked at one end only");
+          if (k != 2) continue;
+          require(std::isfinite(tu.data()[2 * q]) && std::isfinite(tu.data()[2 * q + 1]),
+                  "gap cap is not finite");
+          for (int c = 0; c < 2; ++c) {
+            int64_t id = pq.data()[2 * q + size_t(c)];
+            require(id >= 0 && texel_ok(id & ~twin), "gap cap vertex out of range");
+          }
+        }
+        size_t V = value_v.shape(0);
+        require(value_at.shape(0) == V + 1, "gap value offsets disagree in length");
+        check_offsets(value_at.data(), V, value_texel.shape(0), "gap value offsets out of range");
+        check_rows(value_texel.shape(0), "gap value arrays disagree in length", value_chart);
+        for (size_t q = 1; q < V; ++q)
+          require(value_v.data()[q - 1] < value_v.data()[q], "gap value vertices not sorted");
+        for (size_t q = 0; q < value_texel.shape(0); ++q)
+          require(texel_ok(value_texel.data()[q]), "gap value texel out of range");
+        GapInput in;
+        in.E = E, in.seg = seg.data(), in.verts = verts.data(), in.charts = charts.data(),
+        in.kind = kind.data();
+        in.tu = tu.data(), in.pq = pq.data(), in.own_at = own_at.data(), in.own = own.data();
+        in.assoc_at = assoc_at.data(), in.assoc = assoc.data(), in.n_value_v = V, in.value_v = value_v.data();
+        in.value_at = value_at.data(), in.value_texel = value_texel.data(),
+        in.value_chart = value_chart.data();
+        in.chart_img = chart.data(), in.w = int64_t(w), in.h = int64_t(h);
+        GapOutput out;
+        {
+          nb::gil_scoped_release release;
+          gap_polygons(in, out);
+        }
+        size_t nv = out.vlen.size(), nr = out.ve.size() / 3, np_ = out.rec.size() / 6, ne = out.pieces.size();
+        return nb::make_tuple(to_numpy(std::move(out.vx), {nv, 2}), to_numpy(std::move(out.vlen), {nv}),
+                              to_numpy(std::move(out.ve), {nr, 3}), to_numpy(std::move(out.rec), {np_, 6}),
+                              to_numpy(std::move(out.piece_at), {np_ + 1}),
+                              to_numpy(std::move(out.pieces), {ne}), out.failed);
+      },
+      "segments"_a, "vertices"_a, "charts"_a, "kind"_a, "tu"_a, "pq"_a, "own_at"_a, "own"_a, "assoc_at"_a,
+      "assoc"_a, "value_v"_a, "value_at"_a, "value_texel"_a, "value_chart"_a, "chart"_a,
+      "The non-shared triangulation's gaps (pipeline/seams/nonshared.py): walked along every chart border "
+      "from cap to cap, each gap's texel path and polygon; (xy, entries per vertex, texel/weight/frame rows, "
+      "per polygon chart/first vertex/vertices/first row/rows/ring vertices, piece offsets, pieces, "
+      "failed).");
   m.def(
       "texel_paths",
       [](In<int64_t> start, In<int64_t> goal, In<int64_t> allowed, In<int64_t> allowed_at,

@@ -390,6 +390,67 @@ def test_texel_paths_go_around_the_wall_and_refuse_bad_offsets():
             _native.texel_paths(**args)
 
 
+def test_gap_polygons_walk_from_cap_to_cap_and_refuse_bad_input():
+    """The native gap walk on one corner of a chart: two seam edges meet at seam vertex 10, each
+    shared triangulation stops short of it with a cap; the gap's ring is the first cap, the seam
+    vertex (its texels, the other chart's through the seam's frame), the second cap and the texel path
+    back (4-adjacent, through the associated texels no strip holds), with its two cap pieces; bad
+    kinds, offsets, texels or segments raise instead of reading out of bounds."""
+    import numpy as np
+    from suture import _native
+
+    # an 8 x 8 image, texel j * 8 + i; chart 0 left of x = 4 and above y = 4
+    seg = np.array([
+        [[0, 4, 4, 4], [4, 8, 0, 8]],  # pair 0: chart 0's bottom edge; its twin in chart 1
+        [[4, 4, 4, 0], [8, 8, 4, 8]],  # pair 1: chart 0's right edge
+    ], float)  # fmt: skip
+    verts = np.array([[5, 10], [10, 6]], np.int64)
+    charts = np.array([[0, 1], [0, 1]], np.int32)
+    kind = np.zeros((4, 2), np.int8)
+    tu, pq = np.zeros((4, 2, 2)), np.zeros((4, 2, 2), np.int64)
+    kind[0, 1], tu[0, 1], pq[0, 1] = 2, (0.5, 0.5), (25, 26)  # instance 0's cap near vertex 10
+    kind[2, 0], tu[2, 0], pq[2, 0] = 2, (0.5, 0.5), (11, 19)  # instance 2's
+    own_at, own = np.array([0, 2, 2, 4, 4], np.int64), np.array([25, 26, 11, 19], np.int64)
+    assoc_at, assoc = np.array([0, 2, 2, 4, 4], np.int64), np.array([26, 27, 19, 27], np.int64)
+    value_v, value_at = np.array([10], np.int64), np.array([0, 2], np.int64)
+    value_texel, value_chart = np.array([27, 40], np.int64), np.array([0, 1], np.int32)
+    chart = np.zeros((8, 8), np.int32)
+    args = dict(segments=seg, vertices=verts, charts=charts, kind=kind, tu=tu, pq=pq, own_at=own_at,
+                own=own, assoc_at=assoc_at, assoc=assoc, value_v=value_v, value_at=value_at,
+                value_texel=value_texel, value_chart=value_chart, chart=chart)  # fmt: skip
+    xy, vlen, ve, rec, piece_at, pieces, failed = _native.gap_polygons(**args)
+    assert failed == 0
+    # one polygon: chart, first vertex, vertices, first entry row, rows, ring vertices
+    assert rec.tolist() == [[0, 0, 6, 0, 9, 6]]
+    assert xy.tolist() == [[2, 4], [4, 4], [4, 2], [3.5, 2.5], [3.5, 3.5], [2.5, 3.5]]
+    assert vlen.tolist() == [2, 2, 2, 1, 1, 1]
+    assert ve.tolist() == [
+        [25, 0.5, -1], [26, 0.5, -1],  # the caps: their own texels, weighted by u
+        [27, 1, -1], [40, 1, 1],  # the seam vertex: chart 1's texel through pair 0 into chart 0
+        [11, 0.5, -1], [19, 0.5, -1],
+        [19, 1, -1], [27, 1, -1], [26, 1, -1],  # the path from the second cap's texel to the first's
+    ]  # fmt: skip
+    assert piece_at.tolist() == [0, 2] and pieces.tolist() == [(1 * 2) | 0, (3 * 2) | 0]
+    no_values = dict(args, value_v=np.zeros(0, np.int64), value_at=np.zeros(1, np.int64),
+                     value_texel=np.zeros(0, np.int64), value_chart=np.zeros(0, np.int32))  # fmt: skip
+    assert _native.gap_polygons(**no_values)[6] == 1  # a seam vertex without a value: no polygon
+    bad = [
+        dict(kind=np.where(kind == 2, 5, kind).astype(np.int8)),
+        dict(own=np.array([25, 26, 11, 64], np.int64)),
+        dict(own_at=np.array([0, 2, 2, 4, 5], np.int64)),
+        dict(assoc_at=np.array([0, 3, 2, 4, 4], np.int64)),
+        dict(assoc=np.array([26, 27, -1, 27], np.int64)),
+        dict(pq=np.where(pq == 19, 99, pq)),
+        dict(value_texel=np.array([27, 1 << 40], np.int64)),
+        dict(value_v=np.array([10, 9], np.int64), value_at=np.array([0, 1, 2], np.int64)),
+        dict(segments=np.where(seg == 8, np.nan, seg)),
+        dict(vertices=verts[:1]),
+    ]
+    for change in bad:
+        with pytest.raises(_native.FormatError, match="gap"):
+            _native.gap_polygons(**{**args, **change})
+
+
 def test_points_covered_only_by_their_own_triangles_and_checks_ranges():
     """A strip's left-out texel counts as covered only strictly inside one of its own triangles."""
     import numpy as np

@@ -8,7 +8,8 @@ closing segment (its boundary edge that crosses the seam edge, nearest that end)
 *intersection vertex* I, valued by the linear interpolation along that edge, so I has the same value
 seen from either chart. A *gap* runs along a chart's border from one intersection vertex, through the
 seam vertices between (and along whole seam edges without a shared triangulation: subtexel edges),
-to the next intersection vertex, and back inside the chart along 4-adjacent trustworthy texels. The
+to the next intersection vertex, and back inside the chart along 4-adjacent trustworthy texels (the
+walk, the path search and the polygons run natively: ``_native.gap_polygons``, native/gaps.cpp). The
 gaps' polygons are triangulated by ``triangle`` (constrained Delaunay, the polygon's edges as
 segments), all in one call. A seam vertex takes the mean of the nearest trustworthy texel of every
 chart it lies on, the same in every chart, so the gaps of the charts meeting there agree along the
@@ -32,7 +33,6 @@ from suture import _native
 from suture.pipeline.core.arrays import ranges
 
 TWIN = np.int64(1) << 31
-GAP_BATCH = 4096  # gaps whose texel paths are searched together
 VALUE_BATCH = 8192  # seam vertex instances whose windows are searched together
 CAPS_BATCH = 4096  # seam pairs whose caps are found together
 
@@ -81,6 +81,12 @@ class Shared:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _piece(pair: int, what: int, side: int) -> int:
+    """A seam piece a gap's polygon covers on one side of the seam: what 0 / 1 the cap at that end of
+    the pair's edge, 2 the whole edge; its twin piece (the other side) is the code ^ 1."""
+    return ((pair * 3 + what) << 1) | side
 
 
 def all_caps(shared: list, a: np.ndarray, b: np.ndarray) -> list:
@@ -195,24 +201,6 @@ def _strictly_inside(p, ring: list) -> bool:
     return inside
 
 
-@dataclass
-class _Gap:
-    """A gap found along a chart's border, waiting for its path back through the chart's texels."""
-
-    chart: int
-    start: tuple[int, int]  # (instance, end) of the first cap
-    stop: tuple[int, int]  # and of the last
-    along: list  # the instances it runs along
-    border: list  # its seam vertices: (3D id, position)
-    near: set  # texels associated with its instances
-    allowed: set  # those a first path may use
-    side: list  # its seam side, the wall a path step may not cross
-    x_i: int  # the own texels of its two caps
-    x_j: int
-    cap_i: tuple  # the caps' ring entries (position, vertex)
-    cap_j: tuple
-
-
 class _Builder:
     """Collects the gaps' polygons and triangulates them."""
 
@@ -227,7 +215,7 @@ class _Builder:
         self.assoc = assoc  # inst -> texels associated with it (multi-edge ones included)
         self.shared = shared  # pair -> Shared or None
         self.exclude = exclude
-        self.candidates, self.pending, self.gaps, self.failed = [], [], [], 0
+        self.candidates, self.pending, self.failed = [], [], 0
         # the kept polygons' vertices, flat: x, y; entries per vertex; (texel, weight, frame) rows
         # (Python tuples and lists of them were a tenth of the build's peak memory at 4096²)
         self.vx, self.vlen, self.ve = array("d"), array("q"), array("d")
@@ -247,6 +235,13 @@ class _Builder:
         self.charts_at: dict[int, list[tuple[int, float, float]]] = {}
         covers = all_caps(self.shared, self.seg[:, 0, :2], self.seg[:, 0, 2:])
         self.pairs_at: dict[int, list[int]] = {}
+        # the same per instance end for the native gap walk: kind (0 no cap, 1 inside, 2 a cap, 3
+        # blocked), the caps' t, u and vertex ids, each instance's own texels
+        self.kind = np.zeros((2 * E, 2), np.int8)
+        self.tu = np.zeros((2 * E, 2, 2))
+        self.pq = np.zeros((2 * E, 2, 2), np.int64)
+        own_n = np.zeros(2 * E, np.int64)
+        own_parts = []
         for k in range(E):
             vk, ck, sk = self.vert_list[k], self.chart_list[k], self.seg_list[k]
             for v in vk:
@@ -264,14 +259,30 @@ class _Builder:
                 inst = 2 * k + s
                 c = ck[s]
                 self.state[inst] = "blocked" if blocked else cover
+                if blocked:
+                    self.kind[inst] = 3
+                else:
+                    for end, cap in enumerate(cover):
+                        if cap == "in":
+                            self.kind[inst, end] = 1
+                        elif cap is not None:
+                            self.kind[inst, end] = 2
+                            self.tu[inst, end] = cap[:2]
+                            self.pq[inst, end] = cap[2:]
                 if st is not None:
                     self.own[inst] = owns[s]
+                    own_parts.append(owns[s])
+                    own_n[inst] = len(owns[s])
                 for end in (0, 1):
                     x, y, v = sk[s][2 * end], sk[s][2 * end + 1], vk[end]
                     self.ends.setdefault((c, v, x, y), []).append((inst, end))
                     at = self.charts_at.setdefault(v, [])
                     if (c, x, y) not in at:
                         at.append((c, x, y))
+        self.own_at = np.r_[0, np.cumsum(own_n)].astype(np.int64)
+        self.own_texels = (
+            np.concatenate(own_parts).astype(np.int64) if own_parts else np.zeros(0, np.int64)
+        )
 
     def _end_key(self, inst: int, end: int) -> tuple:
         k, s = inst >> 1, inst & 1
@@ -301,6 +312,8 @@ class _Builder:
         ]
         if not rows:
             self.vertex_value[-1] = []
+            self.value_v, self.value_at = np.zeros(0, np.int64), np.zeros(1, np.int64)
+            self.value_texel, self.value_chart = np.zeros(0, np.int64), np.zeros(0, np.int32)
             return
         v, c_all = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
         xy_all = np.array([(r[2], r[3]) for r in rows], float)
@@ -327,6 +340,13 @@ class _Builder:
             entries = self.vertex_value.setdefault(int(v[k]), [])
             if found[k]:
                 entries.append((int(texel[k]), int(c[k])))
+        # the same as CSR arrays for the native gap walk: each vertex's entries in the rows' order
+        order = np.argsort(v[found], kind="stable")
+        self.value_texel = texel[found][order]
+        self.value_chart = c[found][order].astype(np.int32)
+        vs = v[found][order].astype(np.int64)
+        self.value_v, first = np.unique(vs, return_index=True)
+        self.value_at = np.r_[first, len(vs)].astype(np.int64)
 
     def _frame_into(self, chart: int, other: int, v: int, prefer: list[int]) -> int:
         """The frame code from ``other`` into ``chart`` through a seam edge at vertex v (one of the
@@ -342,42 +362,8 @@ class _Builder:
                 return 2 * int(k)
         return -1
 
-    def _cap_vertex(self, inst: int, end: int):
-        """(position, entries, own texel) of the intersection vertex at this instance end."""
-        k, s = inst >> 1, inst & 1
-        t, u, p, q = self.state[inst][end]
-        ax, ay, bx, by = self.seg_list[k][s]
-        entries, own = [], None
-        for vid, wgt in ((p, 1.0 - u), (q, u)):
-            side = 1 if vid & int(TWIN) else 0
-            tex = vid & ~int(TWIN)
-            if side == s:
-                own = tex
-            entries.append((tex, wgt, -1 if side == s else 2 * k + side))
-        return (ax + t * (bx - ax), ay + t * (by - ay)), entries, own
-
     def _centre(self, texel: int) -> tuple[float, float]:
         return (texel % self.w + 0.5, texel // self.w + 0.5)
-
-    def _paths(self, searches: list, diagonal: bool = False) -> list:
-        """For each search (start, goal, allowed texels, wall polyline: the gap's seam side), the
-        shortest 4-connected (or 8-connected) texel path start -> goal through the allowed texels whose
-        steps cross no wall, or None; all at once, natively."""
-        if not searches:
-            return []
-        sizes = [len(s[2]) for s in searches]
-        lines = [len(s[3]) for s in searches]
-        paths, at = _native.texel_paths(
-            np.array([s[0] for s in searches], np.int64),
-            np.array([s[1] for s in searches], np.int64),
-            np.fromiter((t for s in searches for t in s[2]), np.int64, sum(sizes)),
-            np.r_[0, np.cumsum(sizes)].astype(np.int64),
-            np.array([p for s in searches for p in s[3]], float).reshape(-1, 2),
-            np.r_[0, np.cumsum(lines)].astype(np.int64),
-            self.w, diagonal,
-        )  # fmt: skip
-        paths, at = paths.tolist(), at.tolist()
-        return [paths[at[g] : at[g + 1]] or None for g in range(len(searches))]
 
     def _walk(self, inst: int, end: int):
         """Along the chart's border from this instance end: per seam vertex, ((3D id, position),
@@ -408,86 +394,32 @@ class _Builder:
             for v, pos in border
         ]
 
-    def gap(self, inst: int, end: int, seen: set) -> None:
-        """The gap that starts at the cap of this instance end, if it closes at another cap: its path
-        search is queued in ``self.gaps`` for ``close_gaps``."""
-        if (inst, end) in seen:  # reached from its other end already
-            return
-        chart = self.chart_list[inst >> 1][inst & 1]
-        along, border = [inst], []  # instances; seam vertices (3D id, position)
-        for point, nxt in self._walk(inst, end):
-            border.append(point)
-            if nxt is None:
-                return
-            j, je = nxt
-            st = self.state[j]
-            if st == "blocked" or st[je] == "in":
-                return
-            if st[je] is not None:
-                break
-            if (
-                st[1 - je] is not None
-            ):  # an edge the shared triangulation covers only at its far end
-                return
-            along.append(j)
-        else:
-            return
-        seen.update([(inst, end), (j, je)])
-        along.append(j)
-        i_pos, i_ent, x_i = self._cap_vertex(inst, end)
-        j_pos, j_ent, x_j = self._cap_vertex(j, je)
-        if x_i is None or x_j is None:
-            return
-        near = self._associated(along)
-        covered = set(self.own[inst].tolist()) if inst in self.own else set()
-        if j in self.own:
-            covered.update(self.own[j].tolist())
-        allowed = (near - covered) | {x_i, x_j}
-        side = [self._centre(x_i), i_pos, *[p for _, p in border], j_pos, self._centre(x_j)]
-        self.gaps.append(
-            _Gap(chart, (inst, end), (j, je), along, border, near, allowed, side, x_i, x_j,
-                 (i_pos, i_ent), (j_pos, j_ent))
+    def gaps(self) -> None:
+        """Every gap from one cap to the next along a chart's border, its path back through the chart's
+        texels and its polygon, natively (gap_polygons: what this walk did in Python, the same
+        polygons in the same order). The path runs through 4-adjacent associated texels away from its
+        own strips' texels; else, where the border's texels are only 8-connected or joined through a
+        strip's, through any associated ones, 4- then 8-adjacent; else, where a seam vertex is closer
+        to a texel row than the row's texels, around it through any texel of the chart nearby."""
+        if not self.vertex_value:
+            self._values()
+        xy, vlen, ve, rec, piece_at, pieces, failed = _native.gap_polygons(
+            np.ascontiguousarray(self.seg, np.float64), np.ascontiguousarray(self.pairs.vertices, np.int64),
+            np.ascontiguousarray(self.pair_charts, np.int32), self.kind, self.tu, self.pq, self.own_at,
+            self.own_texels, self.assoc.at, self.assoc.texel, self.value_v, self.value_at,
+            self.value_texel, self.value_chart, np.ascontiguousarray(self.chart, np.int32),
         )  # fmt: skip
-
-    def close_gaps(self) -> None:
-        """Each queued gap's path back through the chart's texels and its polygon, in the order the
-        gaps were found. The path runs through 4-adjacent associated texels away from its own strips'
-        texels; else, where the border's texels are only 8-connected or joined through a strip's,
-        through any associated ones, 4- then 8-adjacent; else, where a seam vertex is closer to a
-        texel row than the row's texels, around it through any texel of the chart nearby."""
-        gaps, self.gaps = self.gaps, []
-        found = self._paths([(g.x_j, g.x_i, g.allowed, g.side) for g in gaps])
-        retry = [k for k, p in enumerate(found) if p is None]
-        for tier in range(3):
-            if not retry:
-                break
-            searches = []
-            for k in retry:
-                g = gaps[k]
-                wider = g.near if tier < 2 else self._around(g.chart, g.side)
-                searches.append((g.x_j, g.x_i, wider | {g.x_i, g.x_j}, g.side))
-            for k, p in zip(retry, self._paths(searches, tier == 1), strict=True):
-                found[k] = p
-            retry = [k for k in retry if found[k] is None]
-        for g, path in zip(gaps, found, strict=True):
-            if path is None:
-                self.failed += 1
-                continue
-            (inst, end), (j, je) = g.start, g.stop
-            ring = [g.cap_i, *self._seam_vertices(g.chart, g.border, g.along), g.cap_j]
-            ring += [(self._centre(t), [(t, 1.0, -1)]) for t in path]
-            extra = sorted(g.allowed - set(path))
-            pieces = [(("cap", inst >> 1, end), inst & 1), (("cap", j >> 1, je), j & 1)]
-            pieces += [(("whole", a >> 1), a & 1) for a in g.along[1:-1]]
-            self._polygon(g.chart, ring, [(self._centre(t), [(t, 1.0, -1)]) for t in extra], pieces)
-
-    def _around(self, chart: int, side: list) -> set[int]:
-        """The texels of ``chart`` in the box around these points grown by 2 pixels."""
-        lo = np.floor(np.min(side, axis=0) - 2).astype(int)
-        hi = np.ceil(np.max(side, axis=0) + 2).astype(int)
-        lo, hi = np.maximum(lo, 0), np.minimum(hi, [self.w, self.h])
-        jj, ii = np.nonzero(self.chart[lo[1] : hi[1], lo[0] : hi[0]] == chart)
-        return set(((jj + lo[1]) * self.w + ii + lo[0]).tolist())
+        self.failed += failed
+        v_base, e_base = len(self.vlen), len(self.ve) // 3
+        self.vx.frombytes(xy.tobytes())
+        self.vlen.frombytes(vlen.tobytes())
+        self.ve.frombytes(ve.tobytes())
+        rec = rec + np.array([0, v_base, 0, e_base, 0, 0])
+        pieces, piece_at = pieces.tolist(), piece_at.tolist()
+        for g, (chart, v0, m, e0, rows, n) in enumerate(rec.tolist()):
+            self.pending.append(
+                (chart, (v0, m, e0, rows), n, pieces[piece_at[g] : piece_at[g + 1]])
+            )
 
     def loop(self, inst: int, seen_inst: set) -> None:
         """A chart whose border is seam edges without shared triangles all round: one gap."""
@@ -508,7 +440,7 @@ class _Builder:
         seen_inst.update(along)
         ring = self._seam_vertices(chart, border, along)
         texels = self._associated(along)
-        pieces = [(("whole", a >> 1), a & 1) for a in along]
+        pieces = [_piece(a >> 1, 2, a & 1) for a in along]
         extra = [(self._centre(t), [(t, 1.0, -1)]) for t in sorted(texels)]
         self.loops.setdefault(chart, []).append((ring, extra, pieces))
 
@@ -595,7 +527,7 @@ class _Builder:
 
     def _polygon(self, chart: int, ring: list, extra: list, pieces: list) -> None:
         """Keeps a gap's polygon (``ring``, with ``extra`` points inside it) for triangulation;
-        ``pieces``: (seam piece, side) it covers along its seam edges."""
+        ``pieces``: the seam pieces (``_piece``) it covers along its seam edges."""
         clean = []
         for pos, ent in ring:  # drop repeated points (a crossing exactly at a seam vertex)
             if not ent:
@@ -719,7 +651,7 @@ class _Builder:
         alive = list(self.candidates)
         while True:
             have = {p for c in alive for p in c[3]}
-            keep = [c for c in alive if all((key, 1 - side) in have for key, side in c[3])]
+            keep = [c for c in alive if all(p ^ 1 in have for p in c[3])]
             if len(keep) == len(alive):
                 break
             self.failed += len(alive) - len(keep)
@@ -769,17 +701,7 @@ def build_nonshared(
     )
     if graph_built is not None:
         graph_built()
-    seen: set = set()
-    for inst in sorted(b.state):
-        st = b.state[inst]
-        if st == "blocked":
-            continue
-        for end in (0, 1):
-            if st[end] not in (None, "in"):
-                b.gap(inst, end, seen)
-        if len(b.gaps) >= GAP_BATCH:  # each gap's path and polygon are its own: closing them in
-            b.close_gaps()  # batches, in order, gives the same polygons without every gap's sets alive
-    b.close_gaps()
+    b.gaps()
     looped: set = set()
     for inst in sorted(b.state):
         if b.state[inst] == (None, None) and inst not in looped:

@@ -275,7 +275,9 @@ def build_table(
     say("seam texels")
     k0, t0 = _near_all(chart_of, labels[pairs.f0], a0, b0, third0)
     k1, t1 = _near_all(chart_of, labels[pairs.f1], a1, b1, third1)
-    assoc = _Associations(np.concatenate([2 * k0, 2 * k1 + 1]), np.concatenate([t0, t1]))
+    assoc = _Associations(
+        np.concatenate([2 * k0, 2 * k1 + 1]), np.concatenate([t0, t1]), 2 * len(pairs)
+    )
     # texels associated with two or more seam edges go to the non-shared triangulation (3.4.1)
     texels, uses = np.unique(np.concatenate([t0, t1]), return_counts=True)
     multi = texels[uses > 1]
@@ -412,17 +414,17 @@ def _strip_inputs(todo, parts, a0, b0, left) -> Strips:
 
 
 class _Associations:
-    """Seam instance (2 * pair + side) -> the trustworthy texels associated with it."""
+    """Seam instance (2 * pair + side) -> the trustworthy texels associated with it: ``texel``
+    sorted by instance then texel, instance i's at ``at[i] .. at[i + 1]``."""
 
-    def __init__(self, inst: np.ndarray, texel: np.ndarray) -> None:
+    def __init__(self, inst: np.ndarray, texel: np.ndarray, n_inst: int) -> None:
         order = np.lexsort((texel, inst))
-        inst, texel = inst[order].tolist(), texel[order].tolist()
-        self._lists: dict[int, list[int]] = {}
-        for i, t in zip(inst, texel, strict=True):
-            self._lists.setdefault(i, []).append(t)
+        self.texel = np.ascontiguousarray(texel[order], np.int64)
+        self.at = np.searchsorted(inst[order], np.arange(n_inst + 1)).astype(np.int64)
 
     def get(self, inst: int, default=()):
-        return self._lists.get(inst, default)
+        lo, hi = self.at[inst], self.at[inst + 1]
+        return self.texel[lo:hi].tolist() if hi > lo else default
 
 
 def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
