@@ -85,6 +85,33 @@ def test_bake_keeps_every_chart_texel(atlas):
     assert gutter.sum() > 10_000  # it did fill the gutters
 
 
+def test_solved_bake_read_only_on_seams_is_the_whole_bake_there():
+    """``reads`` (what seams measure passes: the texels its samples read) skips the dilation of the
+    gutter beyond the security border only when no texel read lies there: the texels read keep the
+    whole bake's bits, and a read texel in that gutter brings the whole bake back."""
+    from suture.pipeline.core.sampling import bilinear_stencils
+    from suture.pipeline.seams.bake import bake_solved
+
+    mesh, img = grid_atlas(AtlasSpec(charts=64, size=256))
+    tex = (img / np.float32(255)).astype(np.float32)
+    cmap = seams.ContinuityMap(mesh, 256, 256, "st")
+    tm = cmap.travelers()
+    whole = bake_solved(tex, cmap.pairs, cmap.travelers()).reshape(256 * 256, -1)
+    p0, p1, _ = sample_points(cmap.pairs, 256, 256)
+    reads = np.unique([bilinear_stencils(p, 256, 256, ("repeat",) * 2)[0] for p in (p0, p1)])
+    filled = (tm.inside | (tm.seam >= 0)).reshape(-1)
+    assert filled[reads].all()  # the samples read charts and security borders only
+    part = bake_solved(tex, cmap.pairs, cmap.travelers(), reads=reads).reshape(256 * 256, -1)
+    np.testing.assert_array_equal(part[reads], whole[reads])
+    assert (part != whole).any(axis=1).sum() > 1000  # the rest of the gutter left undilated
+    # a texel read just beyond the border (its left neighbour is in it): dilated, the whole bake
+    grid = filled.reshape(256, 256)
+    far = np.flatnonzero(np.roll(grid, 1, axis=1) & ~grid)[:1]
+    assert len(far) and (whole[far] != tex.reshape(256 * 256, -1)[far]).any()
+    part = bake_solved(tex, cmap.pairs, cmap.travelers(), reads=np.r_[reads, far])
+    np.testing.assert_array_equal(part.reshape(256 * 256, -1), whole)
+
+
 def test_dilation_fills_rings_with_the_mean_of_covered_neighbours():
     tex = np.zeros((6, 7, 1), np.float32)
     mask = np.zeros((6, 7), bool)

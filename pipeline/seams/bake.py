@@ -55,13 +55,15 @@ def bake_solved(
     wrap=("repeat", "repeat"),
     per_texel: int = 8,
     in_place: bool = False,
+    reads: np.ndarray | None = None,
 ) -> np.ndarray:
     """A padded copy whose gutter texels are solved for, in least squares, so that plain bilinear
     filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
     instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``;
-    ``in_place``: a float32 ``texture`` becomes the result (no second full-size copy)."""
+    ``in_place``: a float32 ``texture`` becomes the result (no second full-size copy). ``reads``:
+    the only texels (flat indices) the caller reads from the result, see ``bake_solved_edits``."""
     held, travelers = [travelers], None  # passed on, not kept: the solve frees it when it is done
-    return bake_solved_edits(texture, pairs, held.pop(), wrap, per_texel, in_place)[0]
+    return bake_solved_edits(texture, pairs, held.pop(), wrap, per_texel, in_place, reads=reads)[0]
 
 
 CHART_WEIGHT = 1e-2  # regularization of a chart texel toward the artist's value (gutter: LAM)
@@ -77,19 +79,27 @@ def bake_solved_edits(
     per_texel: int = 8,
     in_place: bool = False,
     edit_charts: bool = False,
+    reads: np.ndarray | None = None,
 ) -> tuple[np.ndarray, ChartEdits]:
     """``bake_solved``; with ``edit_charts`` the chart texels that the seams' bilinear stencils read are
     unknowns too, regularized toward their own values (CHART_WEIGHT), so charts packed with no gutter
-    still close their seams with the least change. Returns the image and what changed in charts."""
+    still close their seams with the least change. Returns the image and what changed in charts.
+    ``reads`` (flat texel indices): the caller reads only these texels of the result (``seams
+    measure`` samples it on the seams), so the gutter beyond the security border is dilated only
+    where the solve or they read it; when none of them is there, not at all (the dilation is a pass
+    over the whole texture, and the values read are the same either way)."""
     import qdldl  # deferred with scipy.sparse (0.6 s of start-up)
     import scipy.sparse as sp
 
     h, w = texture.shape[:2]
-    start = bake(texture, travelers, wrap, in_place=in_place)
-    inside = travelers.inside.reshape(-1)
-    travelers = None  # the border map is done with: freed here when the caller handed it over
     blocks = _sample_blocks(pairs, w, h, per_texel)
     used, column = _used_texels(pairs, w, h, wrap, per_texel, blocks)
+    rest = 2  # rings of ordinary dilation beyond the security border
+    if reads is not None and _all_filled(travelers, used, reads):
+        rest = 0
+    start = bake(texture, travelers, wrap, dilate_rest=rest, in_place=in_place)
+    inside = travelers.inside.reshape(-1)
+    travelers = None  # the border map is done with: freed here when the caller handed it over
     chart = inside[used]  # the texels charts cover, held unless edit_charts
     fixed = chart
     if edit_charts:
@@ -132,6 +142,13 @@ def bake_solved_edits(
     np.clip(start, 0.0, 1.0, out=start)
     flat[used] = values.astype(np.float32)
     return start, _chart_edits(before, flat[in_chart])
+
+
+def _all_filled(travelers: TravelersMap, *texels: np.ndarray) -> bool:
+    """Whether every one of these flat texel indices lies in a chart or in the security border:
+    texels that ``bake``'s dilation of the rest of the gutter leaves as they are."""
+    inside, seam = travelers.inside.reshape(-1), travelers.seam.reshape(-1)
+    return all(bool((inside[t] | (seam[t] >= 0)).all()) for t in texels)
 
 
 def _chart_edits(before: np.ndarray, after: np.ndarray) -> ChartEdits:

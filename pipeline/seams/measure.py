@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from suture.pipeline.core.images import read_texture
-from suture.pipeline.core.sampling import bilinear
+from suture.pipeline.core.sampling import bilinear, bilinear_stencils
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
@@ -96,10 +96,20 @@ def measure_texture(
         mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h, points)
         cmap = None
         say("seam-aware bake")
-        baked = bake_solved(texture, pairs, held.pop(), wrap, in_place=own)
+        # only its texels that the measure's samples read need their values
+        reads = _read_texels(points, w, h, wrap)
+        baked = bake_solved(texture, pairs, held.pop(), wrap, in_place=own, reads=reads)
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h, points)
         report["continuity_map"] = mapped
     return report
+
+
+def _read_texels(points, w: int, h: int, wrap) -> np.ndarray:
+    """The flat indices (ascending) of the texels bilinear lookups at ``sample_points``' points read."""
+    read = np.zeros(w * h, bool)
+    for p in points[:2]:
+        read[bilinear_stencils(p, w, h, wrap)[0]] = True
+    return np.flatnonzero(read)
 
 
 def read_texture_float(tex) -> np.ndarray:
