@@ -119,6 +119,13 @@ def test_damaged_sidecars_are_refused(torus_asset, run):
     with pytest.raises(InputError, match="cannot read sidecar"):
         seams.ContinuityMap.load(torus_asset / "asset.usda")
     assert run("seams", "build", torus_asset, "--force").code == 0
+    cells = tex / "torus_field.torus.cells.exr"
+    whole = cells.read_bytes()
+    cells.write_bytes(whole[: len(whole) // 2])  # its header intact, half its pixels
+    r = run("seams", "measure", torus_asset)
+    assert r.code == 3 and "cells.exr: cannot decode sidecar: " in r.err
+    assert len(r.err.strip().splitlines()) == 1  # the decoder's message, said once
+    cells.write_bytes(whole)
     from suture.pipeline.seams.sidecar import _read_exr, _write_exr
 
     vert_file = tex / "torus_field.torus.vertices.exr"

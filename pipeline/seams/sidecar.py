@@ -75,23 +75,31 @@ def _write_pixels(path: Path, names: list[str], data: np.ndarray, meta: dict) ->
 def _read_exr(path: Path, names: list[str]) -> np.ndarray:
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when a map is read
 
-    buf = oiio.ImageBuf(str(path))
-    if buf.has_error:
-        raise InputError(f"cannot read sidecar: {buf.geterror().splitlines()[0]}", path)
-    spec = buf.spec()
-    have = list(spec.channelnames)  # EXR keeps channels sorted by name
-    if sorted(have) != sorted(names) or spec.format != oiio.UINT32:
-        raise InputError(
-            f"sidecar channels are {have} ({spec.format}), expected UINT {names}", path
-        )
-    px = buf.get_pixels(oiio.UINT32)
-    if px is None or buf.has_error:
-        raise InputError("cannot decode sidecar", path)
+    # read straight into the array (an ImageBuf decodes into its own buffer, then copies it out)
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise InputError(f"cannot read sidecar: {_first_line(oiio.geterror())}", path)
+    try:
+        spec = inp.spec()
+        have = list(spec.channelnames)  # EXR keeps channels sorted by name
+        if sorted(have) != sorted(names) or spec.format != oiio.UINT32 or spec.deep:
+            raise InputError(
+                f"sidecar channels are {have} ({spec.format}), expected UINT {names}", path
+            )
+        px = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT32)
+        if px is None or inp.has_error:
+            raise InputError(f"cannot decode sidecar: {_first_line(inp.geterror())}", path)
+    finally:
+        inp.close()
     px = np.asarray(px, dtype=np.uint32).reshape(spec.height, spec.width, len(have))
     order = [have.index(n) for n in names]
     if order == sorted(order):  # a view where the order is the file's or its reverse: no copy
         return px
     return px[..., ::-1] if order == sorted(order, reverse=True) else px[..., order]
+
+
+def _first_line(message: str) -> str:
+    return (message.strip().splitlines() or ["unknown error"])[0]
 
 
 # the pair arrays of the table: name -> (dtype, columns; 0 for a flat array)
