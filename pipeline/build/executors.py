@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import importlib.util
 import multiprocessing
+import multiprocessing.forkserver
 import queue
 import threading
 import uuid
@@ -97,10 +99,16 @@ def run_dask(
     to its stages on the worker that made it, not through this process), while a LocalCluster's
     workers are still starting. Dask reruns the tasks of a lost worker (what they wrote before is replaced by
     the same bytes)."""
+    if scheduler is None and importlib.util.find_spec("distributed") is not None:
+        # the LocalCluster's workers are forked from a server that imports Dask and the stages
+        # once; started first, it imports them on the other core while this process imports Dask
+        # and starts the scheduler (the workers' start-up no longer waits for both, one by one)
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])
+        multiprocessing.forkserver.ensure_running()
     try:
         import dask  # deferred: only farm builds need Dask
         from distributed import Client, LocalCluster, as_completed  # deferred: as above
-        from distributed.utils import get_mp_context  # deferred: as above
     except ImportError:
         raise UsageError("Dask is not installed (pip install 'suture[farm]')") from None
     cluster = None
@@ -125,7 +133,6 @@ def run_dask(
         with contextlib.ExitStack() as stack:
             if scheduler is None:
                 stack.enter_context(dask.config.set(settings))  # read by the workers as they start
-                get_mp_context().set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])  # fmt: skip
                 # its workers start while the graph goes in (scale does not wait for them), and
                 # each starts on it as soon as it is up, without waiting for the others
                 cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
