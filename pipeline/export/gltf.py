@@ -10,6 +10,7 @@ from urllib.parse import quote
 import numpy as np
 from suture import _native
 from suture.pipeline import __version__
+from suture.pipeline.core.arrays import column_bounds
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import check_writable, write_set
@@ -102,9 +103,9 @@ class _Builder:
             "type": TYPE[width],
         }
         if minmax and a.shape[0]:
-            m = a.reshape(a.shape[0], -1)
-            acc["min"] = [float(x) for x in m.min(axis=0)]
-            acc["max"] = [float(x) for x in m.max(axis=0)]
+            lo, hi = column_bounds(a.reshape(a.shape[0], -1))
+            acc["min"] = [float(x) for x in lo]
+            acc["max"] = [float(x) for x in hi]
         self.lists["accessors"].append(acc)
         return len(self.lists["accessors"]) - 1
 

@@ -9,6 +9,7 @@ from functools import cached_property
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
+from suture.pipeline.core.arrays import column_bounds
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset
 
@@ -35,7 +36,7 @@ class MeshView:
     @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(min, max) of the points (computed once: the rules share it)."""
-        return self.points.min(axis=0), self.points.max(axis=0)
+        return column_bounds(self.points)
 
     def size(self) -> float:
         """The longest side of the points' bounding box."""
@@ -47,7 +48,7 @@ class MeshView:
         if np.array_equal(self.world, np.eye(4)):
             return self.bounds
         p = self.world_points()
-        return p.min(axis=0), p.max(axis=0)
+        return column_bounds(p)
 
     def world_points(self) -> np.ndarray:
         w = self.world

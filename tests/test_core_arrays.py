@@ -1,0 +1,34 @@
+"""core.arrays: column_bounds gives numpy's axis-0 min and max exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from suture.pipeline.core.arrays import column_bounds
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int32, np.int64])
+@pytest.mark.parametrize("width", [1, 2, 3, 4])
+def test_column_bounds_equal_axis0_min_max(dtype, width):
+    rng = np.random.default_rng(width)
+    a = (rng.standard_normal((1001, width)) * 1000).astype(dtype)
+    lo, hi = column_bounds(a)
+    assert lo.dtype == a.dtype and hi.dtype == a.dtype
+    assert lo.tobytes() == a.min(axis=0).tobytes()
+    assert hi.tobytes() == a.max(axis=0).tobytes()
+    # a strided view (every other row, the columns reversed) the same way
+    v = a[::2, ::-1]
+    assert column_bounds(v)[0].tobytes() == v.min(axis=0).tobytes()
+    assert column_bounds(v)[1].tobytes() == v.max(axis=0).tobytes()
+
+
+def test_column_bounds_nan_propagates_and_empty_raises():
+    a = np.array([[0.0, 1.0, 2.0], [np.nan, -1.0, 5.0], [3.0, np.inf, -np.inf]])
+    lo, hi = column_bounds(a)
+    assert np.isnan(lo[0]) and np.isnan(hi[0])
+    assert lo[1:].tolist() == [-1.0, -np.inf] and hi[1:].tolist() == [np.inf, 5.0]
+    with pytest.raises(ValueError):
+        column_bounds(np.zeros((0, 3)))
+    with pytest.raises(ValueError):
+        np.zeros((0, 3)).min(axis=0)
+    assert column_bounds(np.zeros((4, 0)))[0].shape == (0,)
