@@ -137,6 +137,9 @@ def test_bytes_validated_again_when_they_load_external_resources(fixtures, tmp_p
     ingest_file(tmp_path / "quad.glb", tmp_path / "again")
     export.save(ingest.load(tmp_path / "again" / "asset.usda"), tmp_path / "again.glb")
     assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "quad.glb").read_bytes()
+    # a fresh process validator: one that answered these bytes in an earlier test (quad.ply's GLB)
+    # would give both answers again
+    khronos.validator().close()
     before = khronos.validator().reused
     glb, folder = validate_paths(
         [tmp_path / "quad.glb", tmp_path / "again"],
