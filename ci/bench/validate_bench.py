@@ -18,6 +18,7 @@ Run: .venv/bin/python ci/bench/validate_bench.py [--small 100] [--large 5] [--re
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import platform
@@ -30,6 +31,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+import suture.cli
 from suture.pipeline import export
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Sampler, Texture, TextureRef
@@ -97,6 +99,16 @@ def make_assets(folder: Path, small: int, large: int) -> tuple[list[Path], list[
         glbs.append(glb)
         assets.append(folder / "usd" / f"a{i:03d}")
     return glbs, assets
+
+
+def byte_compile() -> None:
+    """Byte-compiles suture's modules (those missing or older than their source) as an installed
+    package holds them: pip compiles a wheel's modules when it installs them, and the validators'
+    own Python modules are installed so. Where PYTHONDONTWRITEBYTECODE is set, an editable
+    checkout's modules are otherwise compiled again by every process (0.1 s CPU of each
+    ``suture`` start-up)."""
+    for root in (Path(export.__file__).resolve().parents[1], Path(suture.cli.__file__).parent):
+        compileall.compile_dir(root, quiet=1)
 
 
 def timed(cmd: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
@@ -184,6 +196,8 @@ def main() -> None:
     args = ap.parse_args()
     suture = str(Path(sys.executable).with_name("suture"))
     print(f"machine: {machine()}")
+    byte_compile()
+    print("suture's modules byte-compiled, as an installed package holds them")
     with tempfile.TemporaryDirectory(prefix="suture-validate-bench-") as tmp:
         folder = Path(tmp)
         t = time.perf_counter()
