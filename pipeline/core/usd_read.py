@@ -45,6 +45,10 @@ def _json(prim: Usd.Prim, key: str) -> dict | None:
 
 def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fan-triangulates polygons: (triangles, corner of each triangle corner, face of each triangle)."""
+    n = len(counts)
+    if n and len(indices) == 3 * n and (counts == 3).all():  # triangles: the same, without gathers
+        tri = np.array(indices.reshape(n, 3))
+        return tri, np.arange(3 * n, dtype=np.int64).reshape(n, 3), np.arange(n, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     ntri = np.maximum(counts - 2, 0)
     face = np.repeat(np.arange(len(counts)), ntri)
@@ -398,14 +402,15 @@ class StageReader:
             return None
         arr = arr.astype(np.float64 if arr.dtype == np.float64 else np.float32)
         interp = pv.GetInterpolation()
-        sel = {
-            "vertex": idx[flat_corner],
-            "varying": idx[flat_corner],
-            "faceVarying": flat_corner,
-            "uniform": flat_face,
-            "constant": np.zeros(len(flat_corner), dtype=np.int64),
-        }.get(interp)
-        if sel is None:
+        if interp in ("vertex", "varying"):  # only the interpolation's own selection is made
+            sel = idx[flat_corner]
+        elif interp == "faceVarying":
+            sel = flat_corner
+        elif interp == "uniform":
+            sel = flat_face
+        elif interp == "constant":
+            sel = np.zeros(len(flat_corner), dtype=np.int64)
+        else:
             return None
         if pv.IsIndexed():
             ind = np.asarray(pv.GetIndices(self.time), dtype=np.int64)

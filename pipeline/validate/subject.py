@@ -61,7 +61,7 @@ class Subject:
             self.stage = open_stage(self.file, self.diagnostics, self.options.read.allow_external)
         elif not self.path.is_file():
             raise InputError("no such file", self.path)
-        elif self.kind == "gltf":
+        elif self.kind == "gltf" and self.asset is None:  # its model reads: so did its document
             try:
                 ingest.read_document(self.path)
             except InputError:  # unreadable when the Khronos validator cannot read it either
