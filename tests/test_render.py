@@ -905,3 +905,25 @@ def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clus
     assert m_ir["mean_flip"] <= m_full["mean_flip"] + 0.002
     forced = run(clustered, RenderOptions(mode="irender", passes=4, force_evaluate=True, **o))
     assert not (forced.kinds == 3).any()  # forced evaluation evaluates everything in full
+
+
+def test_renders_reuse_freed_memory(clustered):
+    """The passes' and ray chunks' temporaries come from freed heap memory (core.heap): by a third
+    view of one loaded scene a render faults in few fresh pages (1.4K of 4 KiB here; 9.8K with
+    glibc's default thresholds)."""
+    import resource
+
+    from suture.pipeline.core.heap import keep_freed_memory
+    from suture.pipeline.render.stage import load_scene
+
+    loaded = load_scene(clustered)
+    opts = RenderOptions(mode="irender", width=513, height=513, shadow_samples=32, ao_samples=32)
+    faults = []
+    for _ in range(3):
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        r = run(clustered, opts, loaded=loaded)
+        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    if not keep_freed_memory():
+        pytest.skip("the C library is not glibc")
+    assert r.stats["passes"] == 3
+    assert faults[2] < 4000, faults

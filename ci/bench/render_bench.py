@@ -72,7 +72,7 @@ def raw_rate(asset: Path, opts) -> dict:
     """Rays per CPU-second: the reference end to end (1 and 2 threads; rays over the process CPU time
     of a render and its shading, the scene loaded and its BVH built before), and raw queries on the same rays, one thread, best of 3, in one run: embreex
     (one call per 65536-ray batch) against the native Embree scene (16-ray packets for the primary
-    rays, 256-ray streams for the AO rays)."""
+    rays, 256-ray streams for the AO rays), the primary rays also sorted into 4x4 pixel tiles."""
     from suture import _native
     from suture.pipeline.core.raytrace import build_embree, intersect_rays, occluded_rays
     from suture.pipeline.render.stage import load_scene, make_evaluator, run
@@ -104,6 +104,9 @@ def raw_rate(asset: Path, opts) -> dict:
     far = np.full(len(orig), ev.ao_radius, np.float32)
     po, pd = (np.ascontiguousarray(a, np.float32) for a in opts_rays(ev, ii.ravel(), jj.ravel()))
     embreex = build_embree(scene.tri)
+    x, y = ii.ravel(), jj.ravel()
+    tiles = np.lexsort((x % 4, y % 4, x // 4, y // 4))
+    to, td = np.ascontiguousarray(po[tiles]), np.ascontiguousarray(pd[tiles])
 
     def best(f) -> float:
         t = float("inf")
@@ -118,6 +121,11 @@ def raw_rate(asset: Path, opts) -> dict:
             lambda es=es: occluded_rays(es, orig, dirs, far, threads=1)
         )
         out[f"{name} primary"] = len(po) / best(lambda es=es: intersect_rays(es, po, pd, threads=1))
+        # the same rays sorted into 4x4 pixel tiles (a packet of 16 is a tile, not 16 pixels of a row):
+        # how much the packets' coherence is worth (the renderer casts them in rows)
+        out[f"{name} primary tiles"] = len(po) / best(
+            lambda es=es: intersect_rays(es, to, td, threads=1)
+        )
     return out
 
 
@@ -499,7 +507,8 @@ def main() -> None:
         print(f"  load average {os.getloadavg()[0]:.1f}")
         print(f"  rays per CPU-second (M): reference end to end {m['reference 1']:.2f} (1 thread), {m['reference 2']:.2f} (2 threads); "
               f"raw, same rays, one run: AO embreex {m['embreex ao']:.2f}, native streams {m['native ao']:.2f} ({rate['native ao'] / rate['embreex ao']:.2f}x); "
-              f"primary embreex {m['embreex primary']:.2f}, native packets {m['native primary']:.2f} ({rate['native primary'] / rate['embreex primary']:.2f}x); "
+              f"primary embreex {m['embreex primary']:.2f}, native packets {m['native primary']:.2f} ({rate['native primary'] / rate['embreex primary']:.2f}x; "
+              f"sorted into 4x4 tiles: embreex {m['embreex primary tiles']:.2f}, native {m['native primary tiles']:.2f}, {rate['native primary tiles'] / rate['embreex primary tiles']:.2f}x); "
               f"reference end to end / embreex raw AO {rate['reference 1'] / rate['embreex ao']:.2f}")  # fmt: skip
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdGeom
 from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
+from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
@@ -285,6 +286,9 @@ def run(
 ) -> Render:
     """Renders in ``opts.mode`` (nothing written); ``progress(i, n, label)`` hears of each pass;
     ``loaded`` (``load_scene``) shares one scene and its BVH between renders."""
+    # the passes' and ray chunks' arrays of a few MB reuse freed heap memory instead of faulting in
+    # fresh pages (CesiumMan's close I-Render at 1025²: 57K page faults -> 37K, a second view 32K -> 78)
+    keep_freed_memory()
     t0, c0 = time.perf_counter(), time.process_time()
     ev, scene, info = make_evaluator(asset_path, opts, loaded)
     t1, c1 = time.perf_counter(), time.process_time()
