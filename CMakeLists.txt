@@ -20,6 +20,7 @@ nanobind_add_module(_native NB_STATIC
   native/gltf_load.cpp
   native/gltf_write.cpp
   native/accessor.cpp
+  native/closings.cpp
   native/components.cpp
   native/coords.cpp
   native/cover.cpp

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "bindings.hpp"
+#include "closings.hpp"
 #include "cover.hpp"
 #include "dilate.hpp"
 #include "gaps.hpp"
@@ -311,6 +312,29 @@ void bind_seams(nb::module_ &m) {
       "from cap to cap, each gap's texel path and polygon; (xy, entries per vertex, texel/weight/frame rows, "
       "per polygon chart/first vertex/vertices/first row/rows/ring vertices, piece offsets, pieces, "
       "failed).");
+  m.def(
+      "strip_closings",
+      [](In<double, nb::shape<-1, 2>> pts, In<double, nb::shape<-1, 2, 2>> axis,
+         In<int64_t, nb::shape<2, 2, -1, 8>> rank, In<int64_t, nb::shape<-1, 2>> segs, In<int64_t> seg_at) {
+        size_t K = axis.shape(0), n = pts.shape(0), m = segs.shape(0);
+        require(rank.shape(2) == K && seg_at.shape(0) == K + 1, "strip closing arrays disagree in length");
+        check_offsets(seg_at.data(), K, m, "strip closing segment offsets out of range");
+        for (size_t q = 0; q < 4 * K * 8; ++q)
+          require(rank.data()[q] >= -1 && rank.data()[q] < int64_t(n), "strip closing rank out of range");
+        check_index_range(segs.data(), 2 * m, n, "strip closing segment out of range");
+        std::unique_ptr<int64_t[]> options(new int64_t[K * 12]), ranks(new int64_t[K * 12]),
+            found(new int64_t[K * 2]);
+        {
+          nb::gil_scoped_release release;
+          strip_closings(K, pts.data(), axis.data(), rank.data(), segs.data(), seg_at.data(), options.get(),
+                         ranks.get(), found.get());
+        }
+        return nb::make_tuple(to_numpy(std::move(options), {K, 2, 3, 2}), to_numpy(std::move(ranks), {K, 2, 3, 2}),
+                              to_numpy(std::move(found), {K, 2}));
+      },
+      "points"_a, "axis"_a, "rank"_a, "segments"_a, "segment_at"_a,
+      "Up to three closings per seam pair end of the shared triangulations' strips (pipeline/seams/strips.py): "
+      "(options (K, 2, 3, 2) own and twin point, their ranks, found (K, 2)).");
   m.def(
       "texel_paths",
       [](In<int64_t> start, In<int64_t> goal, In<int64_t> allowed, In<int64_t> allowed_at,

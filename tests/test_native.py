@@ -451,6 +451,44 @@ def test_gap_polygons_walk_from_cap_to_cap_and_refuse_bad_input():
             _native.gap_polygons(**{**args, **change})
 
 
+def test_strip_closings_nearest_first_around_chain_segments_and_checks_ranges():
+    """The strips' closings: per pair end the first three own-to-twin segments by rank sum (own rank
+    first within a sum) that cross the seam edge and no chain segment of the pair; a pair without twin
+    points gets none; bad ranks, segments or offsets raise instead of reading out of bounds."""
+    import numpy as np
+    from suture import _native
+
+    # pair 0: seam edge (0, 0) - (10, 0), own points above it, twin points below, and a chain segment
+    # 6 - 7 at y = 0.5 from x = 0 to 1.8 that blocks the closings from own point 0 to twins 3 and 4
+    pts = np.array([[1, 1], [3, 1], [5, 1], [1, -1], [3, -1], [5, -1], [0, 0.5], [1.8, 0.5]], float)
+    axis = np.array([[[0, 0], [10, 0]], [[0, 0], [10, 0]]], float)
+    rank = np.full((2, 2, 2, 8), -1, np.int64)  # [end, own / twin, pair, rank]
+    rank[0, 0, 0, :3], rank[0, 1, 0, :3] = (0, 1, 2), (3, 4, 5)  # from the edge's first end
+    rank[1, 0, 0, :3], rank[1, 1, 0, :3] = (2, 1, 0), (5, 4, 3)
+    rank[:, 0, 1, 0] = 1  # pair 1: one own point, no twin
+    segs = np.array([[0, 1], [1, 2], [3, 4], [4, 5], [6, 7]], np.int64)
+    seg_at = np.array([0, 5, 5], np.int64)
+    options, ranks, found = _native.strip_closings(pts, axis, rank, segs, seg_at)
+    assert found.tolist() == [[3, 3], [0, 0]]
+    assert options[0, 0].tolist() == [[1, 3], [0, 5], [1, 4]]  # (0, 3) and (0, 4) cross 6 - 7
+    assert ranks[0, 0].tolist() == [[1, 0], [0, 2], [1, 1]]
+    assert options[0, 1].tolist() == [[2, 5], [2, 4], [1, 5]]
+    assert ranks[0, 1].tolist() == [[0, 0], [0, 1], [1, 0]]
+    assert (options[1] == -1).all() and (ranks[1] == 0).all()
+    no_block = _native.strip_closings(pts, axis, rank, segs[:4], np.array([0, 4, 4], np.int64))
+    assert no_block[0][0, 0].tolist() == [[0, 3], [0, 4], [1, 3]]
+    bad = [
+        (pts, axis, np.where(rank == 5, 8, rank), segs, seg_at),
+        (pts, axis, rank, np.where(segs == 7, -1, segs), seg_at),
+        (pts, axis, rank, segs, np.array([0, 6, 5], np.int64)),
+        (pts, axis, rank, segs, np.array([0, 5], np.int64)),
+        (pts, axis[:1], rank, segs, seg_at),
+    ]
+    for args in bad:
+        with pytest.raises(_native.FormatError, match="strip closing"):
+            _native.strip_closings(*args)
+
+
 def test_points_covered_only_by_their_own_triangles_and_checks_ranges():
     """A strip's left-out texel counts as covered only strictly inside one of its own triangles."""
     import numpy as np

@@ -168,12 +168,13 @@ def repeats(pts: np.ndarray) -> bool:
     return bool((d[1:] == d[:-1]).all(axis=1).any())
 
 
-def _cdt(pts: np.ndarray, segs: np.ndarray):
+def _cdt(pts: np.ndarray, segs: np.ndarray, distinct: bool = False):
     """(triangles, Steiner points it added) of ``triangle``'s constrained Delaunay triangulation of the
-    polygons ``segs`` close (p: only their insides), or None when it fails."""
+    polygons ``segs`` close (p: only their insides), or None when it fails; ``distinct``: the caller
+    has left out every repeated point (no second sort to find them)."""
     import triangle  # deferred: 0.2 s of start-up, only when a map is built
 
-    if repeats(pts):
+    if not np.isfinite(pts).all() if distinct else repeats(pts):
         return None  # triangle can crash on repeated points
     try:
         out = triangle.triangulate({"vertices": pts, "segments": segs}, "pQ")
@@ -598,7 +599,8 @@ class _Builder:
         index = np.cumsum(keep) - 1
         segs = index[segs[keep[segs[:, 0]]]]
         pts_a, owner, kept = pts_a[keep], owner[keep], np.flatnonzero(keep)
-        tri = _cdt(pts_a, segs) if len(pts_a) >= 3 else None
+        # the points two polygons share are left out above: distinct
+        tri = _cdt(pts_a, segs, distinct=True) if len(pts_a) >= 3 else None
         if tri is None:
             bad[:] = True
             tri, o = np.zeros((0, 3), np.int64), np.zeros(0, np.int64)

@@ -29,6 +29,9 @@ def _tri_overlap(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
     return ok
 
 
+PAIR_SLICE = 1 << 22  # triangle pairs tested at once
+
+
 def overlapping_charts(
     uv_corners: np.ndarray, labels: np.ndarray, texel: float
 ) -> dict[tuple[int, int], int]:
@@ -49,18 +52,20 @@ def overlapping_charts(
     key, owner = key[order], owner[order]
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     ends = np.r_[starts[1:], len(key)]
+    # every pair (i < j) of the triangles listed in one grid cell, for all cells at once (a Python loop
+    # over the cells was 0.3 s at 4,740 charts), in slices of about 4M pairs
+    # (later: how many of its cell's triangles come after each)
+    later = np.repeat(ends, ends - starts) - np.arange(len(key)) - 1
+    cut = np.searchsorted(
+        np.cumsum(later), np.arange(1, int(later.sum()) // PAIR_SLICE + 1) * PAIR_SLICE
+    )
     pa, pb = [], []
-    for s, e in zip(starts, ends, strict=True):
-        if e - s < 2:
-            continue
-        ids = owner[s:e]
-        i, j = np.triu_indices(len(ids), 1)
-        a, b = ids[i], ids[j]
+    for x0, x1 in zip(np.r_[0, cut], np.r_[cut, len(key)], strict=True):
+        first = np.repeat(np.arange(x0, x1), later[x0:x1])
+        a, b = owner[first], owner[first + 1 + ranges(0, later[x0:x1])]
         diff = labels[a] != labels[b]
         pa.append(a[diff])
         pb.append(b[diff])
-    if not pa:
-        return {}
     a, b = np.concatenate(pa), np.concatenate(pb)
     pair = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], 1), axis=0)
     if not len(pair):

@@ -17,14 +17,6 @@ import numpy as np
 from suture import _native
 from suture.pipeline.seams.nonshared import _cdt
 
-COMBOS = [
-    (i, t - i) for t in range(8) for i in range(t + 1)
-]  # (own rank, twin rank), nearest first
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
 
 @dataclass
 class Strips:
@@ -119,45 +111,13 @@ def batch_strips(strips: Strips) -> list[np.ndarray | None]:
     # the first closing per pair end that crosses the seam edge and no chain segment
     seg_at = np.searchsorted(seg_pid[np.argsort(seg_pid, kind="stable")], np.arange(K + 1))
     segs = segs[np.argsort(seg_pid, kind="stable")]
-    # up to three closings per pair end, nearest the end first
-    options = np.full((K, 2, 3, 2), -1, np.int64)  # [pair, end, option] = (own point, twin point)
-    ranks = np.zeros((K, 2, 3, 2), np.int64)  # the same as (own rank, twin rank)
-    found = np.zeros((K, 2), np.int64)
-    for i, j in COMBOS:
-        for end in (0, 1):
-            todo = np.flatnonzero(found[:, end] < 3)
-            p, q = rank[end, "own"][todo, i], rank[end, "twin"][todo, j]
-            ok = (p >= 0) & (q >= 0)
-            todo, p, q = todo[ok], p[ok], q[ok]
-            if not len(todo):
-                continue
-            d, r, w = (b - a)[todo], pts[q] - pts[p], pts[p] - a[todo]
-            den = _cross(d, r)
-            good = np.abs(den) > 1e-300
-            den = np.where(good, den, 1.0)
-            t, u = _cross(w, r) / den, _cross(w, d) / den
-            good &= (t > 0) & (t < 1) & (u > 0) & (u < 1)
-            todo, p, q = todo[good], p[good], q[good]
-            # against the pair's chain segments
-            cnt = seg_at[todo + 1] - seg_at[todo]
-            c = np.repeat(np.arange(len(todo)), cnt)
-            sidx = (
-                np.arange(cnt.sum())
-                - np.repeat(np.cumsum(cnt) - cnt, cnt)
-                + np.repeat(seg_at[todo], cnt)
-            )
-            s0, s1 = segs[sidx, 0], segs[sidx, 1]
-            P, Q, A, B = pts[p[c]], pts[q[c]], pts[s0], pts[s1]
-            crosses = (_cross(Q - P, A - P) * _cross(Q - P, B - P) < 0) & (
-                _cross(B - A, P - A) * _cross(B - A, Q - A) < 0
-            )
-            crosses &= (s0 != p[c]) & (s0 != q[c]) & (s1 != p[c]) & (s1 != q[c])
-            blocked = np.bincount(c[crosses], minlength=len(todo)) > 0
-            todo, p, q = todo[~blocked], p[~blocked], q[~blocked]
-            slot = found[todo, end]
-            options[todo, end, slot] = np.stack([p, q], 1)
-            ranks[todo, end, slot] = (i, j)
-            found[todo, end] += 1
+    # up to three closings per pair end, nearest the end first (own rank, twin rank with rank sums 0,
+    # 1, ... 7), natively: [pair, end, option] = (own point, twin point), the same as their ranks
+    options, ranks, found = _native.strip_closings(
+        np.ascontiguousarray(pts, np.float64), np.ascontiguousarray(strips.axis, np.float64),
+        np.ascontiguousarray([[rank[end, "own"], rank[end, "twin"]] for end in (0, 1)], np.int64),
+        np.ascontiguousarray(segs, np.int64), seg_at.astype(np.int64),
+    )  # fmt: skip
     done = np.zeros(K, bool)
     left = (strips.left_pid, strips.left_pts)  # (pair, point) of the texels to leave uncovered
     for x, y in ((0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0)):
@@ -205,7 +165,7 @@ def _attempt(pts, pid, local, keep, segs, rank, closing, drop_rank, active, left
     all_segs = compact[np.concatenate([chain, ends])]
     if use.sum() < 3:
         return []
-    found = _cdt(pts[use], all_segs)
+    found = _cdt(pts[use], all_segs, distinct=True)  # the strips sharing a point are left out
     if found is None:
         return []
     tri, steiner = found
