@@ -329,11 +329,12 @@ void bind_seams(nb::module_ &m) {
           strip_closings(K, pts.data(), axis.data(), rank.data(), segs.data(), seg_at.data(), options.get(),
                          ranks.get(), found.get());
         }
-        return nb::make_tuple(to_numpy(std::move(options), {K, 2, 3, 2}), to_numpy(std::move(ranks), {K, 2, 3, 2}),
-                              to_numpy(std::move(found), {K, 2}));
+        return nb::make_tuple(to_numpy(std::move(options), {K, 2, 3, 2}),
+                              to_numpy(std::move(ranks), {K, 2, 3, 2}), to_numpy(std::move(found), {K, 2}));
       },
       "points"_a, "axis"_a, "rank"_a, "segments"_a, "segment_at"_a,
-      "Up to three closings per seam pair end of the shared triangulations' strips (pipeline/seams/strips.py): "
+      "Up to three closings per seam pair end of the shared triangulations' strips "
+      "(pipeline/seams/strips.py): "
       "(options (K, 2, 3, 2) own and twin point, their ranks, found (K, 2)).");
   m.def(
       "texel_paths",
