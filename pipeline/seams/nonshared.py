@@ -24,6 +24,7 @@ map from that instance's chart into the gap's chart (the same as the shared tria
 
 from __future__ import annotations
 
+import functools
 from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -231,31 +232,18 @@ class _Builder:
         self.vert_list = self.pairs.vertices.tolist()
         self.chart_list = self.pair_charts.tolist()
         self.state = {}
-        self.own = {}
-        self.ends: dict[tuple, list[tuple[int, int]]] = {}
         self.charts_at: dict[int, list[tuple[int, float, float]]] = {}
         covers = all_caps(self.shared, self.seg[:, 0, :2], self.seg[:, 0, 2:])
-        self.pairs_at: dict[int, list[int]] = {}
         # the same per instance end for the native gap walk: kind (0 no cap, 1 inside, 2 a cap, 3
-        # blocked), the caps' t, u and vertex ids, each instance's own texels
+        # blocked), the caps' t, u and vertex ids
         self.kind = np.zeros((2 * E, 2), np.int8)
         self.tu = np.zeros((2 * E, 2, 2))
         self.pq = np.zeros((2 * E, 2, 2), np.int64)
-        own_n = np.zeros(2 * E, np.int64)
-        own_parts = []
+        caps = []
         for k in range(E):
             vk, ck, sk = self.vert_list[k], self.chart_list[k], self.seg_list[k]
-            for v in vk:
-                self.pairs_at.setdefault(v, []).append(k)
-            st = self.shared[k]
             blocked = ck[0] in self.exclude or ck[1] in self.exclude
-            cover = (None, None) if st is None or blocked else covers[k]
-            if st is not None:
-                used = np.zeros(len(st.ids), bool)
-                used[st.tri.reshape(-1)] = True
-                ids = st.ids[used]
-                twin = (ids & TWIN) != 0
-                owns = (ids[~twin], ids[twin] & ~TWIN)  # sets only for the gaps that read them
+            cover = (None, None) if self.shared[k] is None or blocked else covers[k]
             for s in (0, 1):
                 inst = 2 * k + s
                 c = ck[s]
@@ -268,22 +256,60 @@ class _Builder:
                             self.kind[inst, end] = 1
                         elif cap is not None:
                             self.kind[inst, end] = 2
-                            self.tu[inst, end] = cap[:2]
-                            self.pq[inst, end] = cap[2:]
-                if st is not None:
-                    self.own[inst] = owns[s]
-                    own_parts.append(owns[s])
-                    own_n[inst] = len(owns[s])
+                            caps.append((2 * inst + end, *cap))
                 for end in (0, 1):
                     x, y, v = sk[s][2 * end], sk[s][2 * end + 1], vk[end]
-                    self.ends.setdefault((c, v, x, y), []).append((inst, end))
                     at = self.charts_at.setdefault(v, [])
                     if (c, x, y) not in at:
                         at.append((c, x, y))
-        self.own_at = np.r_[0, np.cumsum(own_n)].astype(np.int64)
-        self.own_texels = (
-            np.concatenate(own_parts).astype(np.int64) if own_parts else np.zeros(0, np.int64)
-        )
+        if caps:
+            at = np.array([c[0] for c in caps], np.int64)
+            self.tu.reshape(-1, 2)[at] = [c[1:3] for c in caps]
+            self.pq.reshape(-1, 2)[at] = [c[3:] for c in caps]
+        # each instance's own texels: its shared triangulation's vertices that its triangles use, in
+        # the triangulation's order (side 1's: the twin texels)
+        have = [k for k in range(E) if self.shared[k] is not None]
+        sizes = np.array([len(self.shared[k].ids) for k in have], np.int64)
+        if have:
+            ids = np.concatenate([self.shared[k].ids for k in have]).astype(np.int64)
+            base = np.cumsum(sizes) - sizes
+            used = np.zeros(len(ids), bool)
+            used[
+                np.concatenate(
+                    [
+                        self.shared[k].tri.reshape(-1) + b
+                        for k, b in zip(have, base.tolist(), strict=True)
+                    ]
+                )
+            ] = True
+            inst = 2 * np.repeat(np.array(have, np.int64), sizes)[used] + ((ids[used] & TWIN) != 0)
+            order = np.argsort(inst, kind="stable")
+            self.own_texels = np.ascontiguousarray((ids[used] & ~TWIN)[order])
+            self.own_at = np.searchsorted(inst[order], np.arange(2 * E + 1)).astype(np.int64)
+        else:
+            self.own_texels, self.own_at = np.zeros(0, np.int64), np.zeros(2 * E + 1, np.int64)
+
+    @functools.cached_property
+    def ends(self) -> dict[tuple, list[tuple[int, int]]]:
+        """(chart, seam vertex, x, y) -> the instance ends there (only the border loops read it)."""
+        out: dict[tuple, list[tuple[int, int]]] = {}
+        for k, (vk, ck, sk) in enumerate(
+            zip(self.vert_list, self.chart_list, self.seg_list, strict=True)
+        ):
+            for s in (0, 1):
+                for end in (0, 1):
+                    key = (ck[s], vk[end], sk[s][2 * end], sk[s][2 * end + 1])
+                    out.setdefault(key, []).append((2 * k + s, end))
+        return out
+
+    @functools.cached_property
+    def pairs_at(self) -> dict[int, list[int]]:
+        """Seam vertex -> the pairs whose edge ends there, in pair order (only the border loops read it)."""
+        out: dict[int, list[int]] = {}
+        for k, vk in enumerate(self.vert_list):
+            for v in vk:
+                out.setdefault(v, []).append(k)
+        return out
 
     def _end_key(self, inst: int, end: int) -> tuple:
         k, s = inst >> 1, inst & 1
