@@ -173,13 +173,19 @@ def _sample_blocks(pairs, w: int, h: int, per_texel: int, block: int = 1 << 19) 
     return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
 
 
-def _stencils(pairs, w: int, h: int, wrap, per_texel: int, edges: slice):
-    """(cols, data): (n, 8) texel indices and weights of the samples of ``edges``, the bilinear
-    stencil on s minus the one at the same edge parameter on s'."""
+def _rows(pairs, w: int, h: int, wrap, per_texel: int, column: np.ndarray, edges: slice):
+    """(cols, data): (n, 8) int32 columns (``column`` of the texels) and weights of the samples of
+    ``edges``, the bilinear stencil on s minus the one at the same edge parameter on s', each side
+    written into its half (no stacked copies)."""
     p0, p1, _ = sample_points(pairs, w, h, per_texel, edges)
-    i0, w0 = bilinear_stencils(p0, w, h, wrap)
-    i1, w1 = bilinear_stencils(p1, w, h, wrap)
-    return np.concatenate([i0, i1], 1), np.concatenate([w0, -w1], 1)
+    cols, data = np.empty((len(p0), 8), np.int32), np.empty((len(p0), 8))
+    texels, weights = bilinear_stencils(p0, w, h, wrap)
+    cols[:, :4], data[:, :4] = column[texels], weights
+    del p0, texels, weights
+    texels, weights = bilinear_stencils(p1, w, h, wrap)
+    cols[:, 4:] = column[texels]
+    np.negative(weights, out=data[:, 4:])
+    return cols, data
 
 
 def _used_texels(pairs, w: int, h: int, wrap, per_texel: int, blocks: list[slice]):
@@ -208,9 +214,8 @@ def _normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values
     held[free] = 0.0  # M @ held: Mk vk, the zeros of the free columns adding nothing
     A, b = None, np.zeros((len(free), values.shape[1]))
     for edges in blocks:
-        cols, data = _stencils(pairs, w, h, wrap, per_texel, edges)
+        cols, data = _rows(pairs, w, h, wrap, per_texel, column, edges)
         n = len(cols)
-        cols = column[cols]
         M = sp.csr_matrix(
             (data.reshape(-1), cols.reshape(-1), np.arange(0, 8 * n + 1, 8)), shape=(n, len(values))
         )
