@@ -55,6 +55,24 @@ def test_a_local_cluster_builds_the_same_outputs_and_cache(reference):
     assert cache_entries(root, "dask") == entries
 
 
+def test_a_local_cluster_build_beside_a_dashboard_on_8787_prints_nothing(tmp_path):
+    """Another cluster's dashboard holding port 8787 is no concern of this build's stderr."""
+    root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=0)
+    with socket.socket() as held:
+        held.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            held.bind(("0.0.0.0", 8787))
+        except OSError:
+            pass  # already held by someone else: the same situation
+        held.listen()
+        r = suture(
+            "build", "--quiet", "--dask-local", "1", "-o", "out", "fixtures/torus.glb", cwd=root
+        )
+    assert r.code == 0, r.err
+    assert r.err == ""
+    assert (root / "out" / "fixtures" / "torus" / "torus.glb").is_file()
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -135,8 +135,12 @@ def run_dask(
                 stack.enter_context(dask.config.set(settings))  # read by the workers as they start
                 # its workers start while the graph goes in (scale does not wait for them), and
                 # each starts on it as soon as it is up, without waiting for the others
+                # the scheduler's HTTP server (health routes) starts even with no dashboard, by
+                # default on port 8787: a free loopback port instead, so another cluster or
+                # dashboard holding 8787 costs no "Port 8787 is already in use" warning on stderr
                 cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=50)  # fmt: skip
+                                       dashboard_address=None, silence_logs=50,
+                                       scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})  # fmt: skip
                 cluster.scale(local_workers)
             client = stack.enter_context(Client(cluster if cluster is not None else scheduler, timeout="20s"))  # fmt: skip
             yield from _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed)  # fmt: skip
