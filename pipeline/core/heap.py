@@ -8,43 +8,36 @@ the memory reused), or handed back after a phase that fragmented it (``malloc_tr
 from __future__ import annotations
 
 import ctypes
+import functools
 import sys
 
 M_TRIM_THRESHOLD = -1  # glibc's malloc.h
 M_MMAP_THRESHOLD = -3
-_done: list[bool] = []
-_libc: list = []
 
 
+@functools.cache
 def _glibc():
     """The C library when it is glibc (has mallopt and malloc_trim), else None; looked up once."""
-    if not _libc:
-        lib = None
-        if sys.platform.startswith("linux"):
-            try:
-                lib = ctypes.CDLL(None)
-                if not (hasattr(lib, "mallopt") and hasattr(lib, "malloc_trim")):
-                    lib = None
-            except OSError:
-                lib = None
-        _libc.append(lib)
-    return _libc[0]
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        lib = ctypes.CDLL(None)
+    except OSError:
+        return None
+    return lib if hasattr(lib, "mallopt") and hasattr(lib, "malloc_trim") else None
 
 
+@functools.cache
 def keep_freed_memory() -> bool:
     """Blocks up to 32 MiB (glibc's largest mmap threshold) come from the heap, and the heap is
     trimmed only when 1 GiB lies free at its top; True when set (Linux with glibc), else nothing
-    changes. The process keeps its peak heap until it exits."""
-    if _done:
-        return _done[0]
-    ok = False
+    changes. The process keeps its peak heap until it exits (set once per process)."""
     lib = _glibc()
-    if lib is not None:
-        mallopt = lib.mallopt
-        mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-        ok = bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(M_TRIM_THRESHOLD, 1 << 30))
-    _done.append(ok)
-    return ok
+    if lib is None:
+        return False
+    mallopt = lib.mallopt
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(M_TRIM_THRESHOLD, 1 << 30))
 
 
 def trim_heap() -> None:
