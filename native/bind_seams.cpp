@@ -262,10 +262,8 @@ void bind_seams(nb::module_ &m) {
         check_offsets(assoc_at.data(), 2 * E, assoc.shape(0), "gap associated texel offsets out of range");
         check_finite(seg.data(), 8 * E, "gap seam segments are not finite");
         auto texel_ok = [n_tex](int64_t t) { return t >= 0 && t < n_tex; };
-        for (size_t q = 0; q < own.shape(0); ++q)
-          require(texel_ok(own.data()[q]), "gap own texel out of range");
-        for (size_t q = 0; q < assoc.shape(0); ++q)
-          require(texel_ok(assoc.data()[q]), "gap associated texel out of range");
+        check_index_range(own.data(), own.shape(0), size_t(n_tex), "gap own texel out of range");
+        check_index_range(assoc.data(), assoc.shape(0), size_t(n_tex), "gap associated texel out of range");
         const int64_t twin = int64_t(1) << 31;
         for (size_t q = 0; q < 4 * E; ++q) {
           int8_t k = kind.data()[q];
@@ -285,8 +283,8 @@ void bind_seams(nb::module_ &m) {
         check_rows(value_texel.shape(0), "gap value arrays disagree in length", value_chart);
         for (size_t q = 1; q < V; ++q)
           require(value_v.data()[q - 1] < value_v.data()[q], "gap value vertices not sorted");
-        for (size_t q = 0; q < value_texel.shape(0); ++q)
-          require(texel_ok(value_texel.data()[q]), "gap value texel out of range");
+        check_index_range(value_texel.data(), value_texel.shape(0), size_t(n_tex),
+                          "gap value texel out of range");
         GapInput in;
         in.E = E, in.seg = seg.data(), in.verts = verts.data(), in.charts = charts.data(),
         in.kind = kind.data();
