@@ -153,7 +153,8 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
         step("reading: seams")
         pairs = seam_pairs(m, uv_set)  # as the mesh has them: charts out of 0..1 read by wrapping
         if not len(pairs):
-            read_texture(tex)  # nothing to measure, but a texture that does not decode is an error
+            # nothing to measure, but a texture that does not decode is an error
+            read_texture(tex, keep_8bit=True)
             continue
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         step("reading: charts")
