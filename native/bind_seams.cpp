@@ -1,6 +1,7 @@
 // Bindings of the seams stage's kernels: the sewing table and its sampler (Algorithm 1), the table's
 // cell lists, the gap path search and the strips' coverage test.
 #include <climits>
+#include <memory>
 #include <cmath>
 #include <vector>
 
@@ -243,6 +244,27 @@ void bind_seams(nb::module_ &m) {
       },
       "segments"_a, "thirds"_a, "chart"_a, "band"_a,
       "The cells listing each seam instance (near it, on its face's side, not where bilinear is exact).");
+  m.def(
+      "cell_lists",
+      [](In<int32_t> cell, In<uint8_t> bits, In<int32_t> entry, int64_t n_cells) {
+        size_t n = cell.shape(0);
+        check_rows(n, "cell list arrays disagree in length", bits, entry);
+        require(n_cells >= 1 && n_cells <= INT32_MAX && n <= size_t(INT32_MAX), "bad cell list size");
+        size_t c = size_t(n_cells);
+        check_index_range(cell.data(), n, c, "cell list cell out of range");
+        std::unique_ptr<int32_t[]> start(new int32_t[c]), count(new int32_t[c]), sorted(new int32_t[n]);
+        std::unique_ptr<uint8_t[]> quadrants(new uint8_t[c]);
+        {
+          nb::gil_scoped_release release;
+          cell_lists(cell.data(), bits.data(), entry.data(), n, c, start.get(), count.get(), quadrants.get(),
+                     sorted.get());
+        }
+        return nb::make_tuple(to_numpy(std::move(start), {c}), to_numpy(std::move(count), {c}),
+                              to_numpy(std::move(quadrants), {c}), to_numpy(std::move(sorted), {n}));
+      },
+      "cell"_a, "bits"_a, "entry"_a, "n_cells"_a,
+      "The cells' lists of (cell, quadrant bits, entry) rows: (start, count, quadrants) per cell and the "
+      "entries grouped by cell, ascending within one (start 0 for an empty cell).");
   m.def(
       "gap_polygons",
       [](In<double, nb::shape<-1, 2, 4>> seg, In<int64_t, nb::shape<-1, 2>> verts,

@@ -415,4 +415,22 @@ void seam_cells(const double *seg, const double *third, size_t n, const int32_t 
   }
 }
 
+void cell_lists(const int32_t *cell, const uint8_t *bits, const int32_t *entry, size_t n, size_t n_cells,
+                int32_t *start, int32_t *count, uint8_t *quadrants, int32_t *sorted) {
+  std::fill(count, count + n_cells, 0);
+  std::fill(quadrants, quadrants + n_cells, uint8_t(0));
+  for (size_t k = 0; k < n; ++k) {
+    ++count[cell[k]];
+    quadrants[cell[k]] |= bits[k];
+  }
+  int32_t at = 0;  // each cell's run begins where the cells before it end
+  for (size_t c = 0; c < n_cells; ++c) start[c] = at, at += count[c];
+  for (size_t k = 0; k < n; ++k) sorted[start[cell[k]]++] = entry[k];  // start: the run's cursor
+  for (size_t c = 0; c < n_cells; ++c) {
+    start[c] -= count[c];  // the cursor stopped at the run's end
+    if (count[c] > 1) std::sort(sorted + start[c], sorted + start[c] + count[c]);
+    if (!count[c]) start[c] = 0;
+  }
+}
+
 }  // namespace suture

@@ -72,4 +72,12 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
 void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
                 double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst);
 
+// The cells' lists from rows (cell[k], bits[k], entry[k]) in any order (every cell in 0 .. n_cells):
+// count[c] rows name cell c, its entries are sorted[start[c] .. start[c] + count[c]) (start 0 for an
+// empty cell), grouped by cell in cell order and ascending within one, and quadrants[c] is the OR of
+// its rows' bits. A counting sort into the caller's arrays (n_cells each, n sorted): no per-row keys
+// or permutation.
+void cell_lists(const int32_t *cell, const uint8_t *bits, const int32_t *entry, size_t n, size_t n_cells,
+                int32_t *start, int32_t *count, uint8_t *quadrants, int32_t *sorted);
+
 }  // namespace suture

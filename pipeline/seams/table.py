@@ -369,12 +369,12 @@ def build_table(
         )  # fmt: skip
         if not cells:
             start()
-        cells = cells[0]
+        result = [cells.pop().result()]  # the list alone holds it: _fill_cells frees it as it goes
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
         del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
         del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
         trim_heap()  # and the non-shared triangulation's fragments
-        _fill_cells(table, cells.result())
+        _fill_cells(table, result)
     trim_heap()
     return table
 
@@ -461,71 +461,58 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
     return pos, inst_cell, inst, tc, tq, te, n_charts, known_chart
 
 
-def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
+def _fill_cells(table: SewingTable, shared_cells: list) -> None:
     """The cells' lists: every seam instance in the cells within BAND of it on its face's side of the
     seam line (as -(2 pair + side) - 1), and every triangle copy in the cells it overlaps that list its
     own seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters
     of the cell the listed triangles reach. Cells whose four texels lie in one chart and that no seam
     crosses list nothing: plain bilinear is exact there, and the edge of that region joins 4-adjacent
     trustworthy texels, segments of every triangulation near it. Triangles no cell lists are dropped.
-    ``shared_cells``: what ``_shared_cells`` returned."""
-    pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells
+    ``shared_cells``: a list holding what ``_shared_cells`` returned, taken out of it so that each of
+    its arrays is freed once used (this is the build's peak memory)."""
+    pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells.pop()
     h, w = table.height, table.width
-
-    cells = [inst_cell.astype(np.int64), tc]
-    quads = [np.zeros(len(inst), np.uint8), tq]
-    ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
     ns = table.nonshared
-    if len(ns):  # in the cells listing a seam instance of their chart, as entries -(m + 1) - 2**40
+    nc, nq, ne = np.zeros(0, np.int64), np.zeros(0, np.uint8), np.zeros(0, np.int32)
+    if len(ns):  # in the cells listing a seam instance of their chart
         xy = ns.xy[ns.tri]
         nc, nq, ne = _native.sew_cells(
             np.ascontiguousarray(np.stack([xy, xy], 1), np.float64),
             np.ascontiguousarray(ns.chart, np.int32), w, h, known_chart, 2 * n_charts,
         )  # fmt: skip
-        cells.append(nc)
-        quads.append(nq)
-        ents.append(-(ne.astype(np.int64) >> 1) - 1 - (1 << 40))
-    cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
-    nst = ents <= -(1 << 40)
-    if len(ns):  # drop unlisted non-shared triangles; their entries follow the shared ones'
-        m = -(ents[nst] + (1 << 40)) - 1
+        del xy
+    del known_chart
+    # drop unlisted triangles; entries, int32 throughout (their count fits): a triangle copy 2 * t +
+    # side renumbered over the kept triangles, then the kept non-shared triangles m as 2 * (T + m)
+    used = np.flatnonzero(np.bincount(te >> 1, minlength=len(table.tri_vertex)))
+    remap = np.full(len(table.tri_vertex), -1, np.int32)
+    remap[used] = np.arange(len(used), dtype=np.int32)
+    te = 2 * remap[te >> 1] + (te & 1)
+    del remap
+    if len(ns):
+        m = ne >> 1
         kept = np.flatnonzero(np.bincount(m, minlength=len(ns)))
-        at = np.full(len(ns), -1, np.int64)
-        at[kept] = np.arange(len(kept))
+        at = np.full(len(ns), -1, np.int32)
+        at[kept] = np.arange(len(kept), dtype=np.int32)
         table.nonshared = ns.subset(kept)
-        nst_index = at[m]
-    # drop unlisted triangles and renumber the entries
-    tri_ents = ents >= 0
-    used = np.flatnonzero(np.bincount(ents[tri_ents] >> 1, minlength=len(table.tri_vertex)))
-    remap = np.full(len(table.tri_vertex), -1, np.int64)
-    remap[used] = np.arange(len(used))
-    ents = ents.astype(np.int64)
-    ents[tri_ents] = 2 * remap[ents[tri_ents] >> 1] + (ents[tri_ents] & 1)
-    if nst.any():
-        ents[nst] = 2 * (len(used) + nst_index)
+        ne = 2 * (np.int32(len(used)) + at[m])
+        del m, at, kept
     table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
     table._positions = pos[used]  # positions() of the kept triangles, computed once
-    if not len(cells):
+    del pos, used
+    n = len(inst) + len(tc) + len(nc)
+    if not n:
         return
-    ents = ents.astype(np.int32)
-    order = np.argsort(
-        (cells.astype(np.int64) << 32) | (ents.astype(np.int64) + (1 << 31)), kind="stable"
-    )
-    cells, quads, ents = cells[order], quads[order], ents[order]
-    # int32 throughout (the entries' count fits): (H + 1) x (W + 1) int64 temporaries were the
-    # build's peak memory at 4096²
-    # cells are sorted: each listed cell's run in the entries, written into int32 arrays (a
-    # full-size bincount was an (H + 1) x (W + 1) int64 temporary at the build's peak)
-    first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])
-    listed = cells[first]
-    count = np.zeros((h + 1) * (w + 1), np.int32)
-    count[listed] = np.diff(np.r_[first, len(cells)])
-    start = np.zeros((h + 1) * (w + 1), np.int32)
-    start[listed] = first
-    table.cell_count = count.reshape(h + 1, w + 1)
+    cells = np.concatenate([inst_cell, tc, nc]).astype(np.int32)
+    del inst_cell, tc, nc
+    quads = np.concatenate([np.zeros(len(inst), np.uint8), tq, nq])
+    del tq, nq
+    ents = np.concatenate([(-inst - 1).astype(np.int32), te.astype(np.int32), ne.astype(np.int32)])
+    del inst, te, ne
+    # a counting sort by cell into the table's int32 arrays (argsort's int64 keys and permutation
+    # and the sorted copies were the build's peak memory at 4096²)
+    start, count, qm, ents = _native.cell_lists(cells, quads, ents, (h + 1) * (w + 1))
     table.cell_start = start.reshape(h + 1, w + 1)
-    del count, start
-    qm = np.zeros((h + 1) * (w + 1), np.uint8)
-    qm[listed] = np.bitwise_or.reduceat(quads, first)
+    table.cell_count = count.reshape(h + 1, w + 1)
     table.quadrants = qm.reshape(h + 1, w + 1)
     table.entries = ents
