@@ -31,15 +31,15 @@ import hashlib
 import json
 import os
 import zlib
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pxr import Usd
-from suture.pipeline.core.errors import InputError, StaleSidecar
+from suture.pipeline.core.errors import InputError, StaleSidecar, SutureError
 from suture.pipeline.core.files import read_input, resolve_ref
-from suture.pipeline.core.images import write_image
 from suture.pipeline.core.model import Mesh, Texture
 from suture.pipeline.core.schemas import load_json_schema
 from suture.pipeline.core.staging import mkstemp_beside, publish
@@ -68,8 +68,52 @@ def _write_exr(path: Path, channels: dict[str, np.ndarray], meta: dict) -> None:
 
 def _write_pixels(path: Path, names: list[str], data: np.ndarray, meta: dict) -> None:
     """(H, W, C) uint32 pixels as the EXR channels ``names``."""
-    attributes = {f"suture:{k}": str(v) for k, v in meta.items()}
-    write_image(path, data, "uint32", attributes, channel_names=names)
+    _write_strips(path, names, data.shape[:2], lambda y0, y1: data[y0:y1], meta)
+
+
+STRIP = 256  # rows of a texture-sized EXR built and written at a time
+
+
+def _write_strips(
+    path: Path,
+    names: list[str],
+    shape: tuple[int, int],
+    strip: Callable[[int, int], np.ndarray],
+    meta: dict,
+) -> None:
+    """An (H, W) = ``shape`` image of uint32 EXR channels ``names``, zip-compressed, whose rows y0 ..
+    y1 ``strip(y0, y1)`` gives as (y1 - y0, W, C) uint32, STRIP rows at a time: the bytes
+    ``core.images.write_image`` writes from the whole array (OpenEXR compresses whole line blocks
+    however the scanlines arrive), without a texture-sized pixel array (the travelers' two channels
+    were the sidecar phase's peak, 134 MB at 4096²)."""
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when a map is written
+
+    h, w = shape
+    spec = oiio.ImageSpec(w, h, len(names), oiio.UINT32)
+    spec.channelnames = tuple(names)
+    spec.attribute("compression", "zip")
+    spec.attribute("DateTime", "")  # OIIO stamps the wall clock otherwise
+    for k, v in sorted({f"suture:{k}": str(v) for k, v in meta.items()}.items()):
+        spec.attribute(k, v)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = mkstemp_beside(path, path.suffix)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None or not out.open(tmp, spec):
+            raise SutureError(f"cannot write image: {oiio.geterror()}", path)
+        ok = True
+        for y0 in range(0, h, STRIP):
+            y1 = min(h, y0 + STRIP)
+            rows = np.ascontiguousarray(strip(y0, y1), np.uint32).reshape(y1 - y0, w, len(names))
+            ok = ok and out.write_scanlines(y0, y1, 0, rows)
+        out.close()
+        if not ok:
+            raise SutureError(f"cannot write image: {out.geterror()}", path)
+        publish(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _read_exr(path: Path, names: list[str]) -> np.ndarray:
@@ -269,19 +313,24 @@ def write_sidecars(
     # while the EXRs are written (they were one after the other)
     with ThreadPoolExecutor(2) as pool:
         futures = [pool.submit(_pack, *job) for job in jobs]
-        # both channels written straight into the pixels (the + 1 copies were two more full-size
-        # arrays at the build's peak)
-        px = np.empty((*table.chart.shape, 2), np.uint32)
-        np.add(travelers.seam, 1, out=px[..., 0], casting="unsafe")
-        np.add(table.chart, 1, out=px[..., 1], casting="unsafe")
-        _write_pixels(folder / names["travelers"], ["seam", "chart"], px, m)
-        del px
+
+        # both channels written straight into each strip's pixels (no texture-sized copies)
+        def travelers_rows(y0: int, y1: int) -> np.ndarray:
+            px = np.empty((y1 - y0, table.width, 2), np.uint32)
+            np.add(travelers.seam[y0:y1], 1, out=px[..., 0], casting="unsafe")
+            np.add(table.chart[y0:y1], 1, out=px[..., 1], casting="unsafe")
+            return px
+
+        _write_strips(folder / names["travelers"], ["seam", "chart"], table.chart.shape, travelers_rows, m)  # fmt: skip
+
         # a cell's list starts where the previous cells' (row-major) end: only the counts are stored
-        cell = table.cell_count.astype(np.uint32)
-        cell <<= 4
-        cell |= table.quadrants
-        _write_exr(folder / names["cells"], {"cell": cell}, m)
-        del cell
+        def cell_rows(y0: int, y1: int) -> np.ndarray:
+            cell = table.cell_count[y0:y1].astype(np.uint32)
+            cell <<= 4
+            cell |= table.quadrants[y0:y1]
+            return cell
+
+        _write_strips(folder / names["cells"], ["cell"], table.cell_count.shape, cell_rows, m)
         entries = table.entries.astype(np.int32).view(np.uint32)
         _write_exr(folder / names["entries"], {"entry": _rows(entries, len(entries))[..., 0]}, m)
         _write_exr(folder / names["vertices"], {"texel": _rows(texel, len(texel))[..., 0]}, m)

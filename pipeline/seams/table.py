@@ -348,6 +348,11 @@ def build_table(
         owner.append(np.full(len(tri), k, np.int32))
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
     tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
+    # what only the strips read goes before the non-shared triangulation (whose peak meets the
+    # shared cells'): it reads ``shared`` (views of the strips' points), ``assoc`` and ``chart_of``
+    del verts, owner, batch, strips, moved_all, c0, c1, dup_all, m1, xm, own_key, cand, at, hit
+    del t0, t1, k0, k1, g0, g1, left_p, left_k, on, cx, cy, xc1, keep0, keep1, xt1, xk1
+    del texels, uses, multi
     table = SewingTable(
         width=width, height=height, chart=chart, pairs=pairs,
         pair_charts=np.stack([labels[pairs.f0], labels[pairs.f1]], 1).astype(np.int32),
@@ -371,8 +376,7 @@ def build_table(
             start()
         result = [cells.pop().result()]  # the list alone holds it: _fill_cells frees it as it goes
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
-        del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
-        del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
+        del chart_of, assoc, shared
         trim_heap()  # and the non-shared triangulation's fragments
         _fill_cells(table, result)
     trim_heap()
