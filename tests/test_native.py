@@ -329,6 +329,38 @@ def test_seam_cells_lists_the_face_side_and_refuses_bad_input():
         _native.seam_cells(seg, np.zeros((2, 2)), chart, 1.5)
 
 
+def test_cell_lists_group_entries_by_cell_and_refuse_bad_input():
+    """The counting sort of the cells' lists: the (cell, entry)-sorted order an argsort gives, each
+    cell's run start (0 when empty), count and OR of quadrant bits."""
+    import numpy as np
+    from suture import _native
+
+    rng = np.random.default_rng(3)
+    n, n_cells = 5000, 300
+    cell = rng.integers(0, n_cells, n).astype(np.int32)
+    cell[cell == 7] = 8  # cell 7 lists nothing
+    bits = rng.integers(0, 16, n).astype(np.uint8)
+    entry = rng.integers(-50, 2000, n).astype(np.int32)
+    start, count, quadrants, sorted_ = _native.cell_lists(cell, bits, entry, n_cells)
+    order = np.lexsort((entry, cell))
+    assert np.array_equal(sorted_, entry[order])
+    assert np.array_equal(count, np.bincount(cell, minlength=n_cells))
+    first = np.cumsum(count) - count
+    assert np.array_equal(start, np.where(count > 0, first, 0)) and start[7] == 0 and count[7] == 0
+    want = np.zeros(n_cells, np.uint8)
+    np.bitwise_or.at(want, cell, bits)
+    assert np.array_equal(quadrants, want) and quadrants.dtype == np.uint8
+    assert [len(a) for a in _native.cell_lists(cell[:0], bits[:0], entry[:0], 4)] == [4, 4, 4, 0]
+    for bad, message in (
+        ((np.array([4], np.int32), bits[:1], entry[:1], 4), "cell out of range"),
+        ((np.array([-1], np.int32), bits[:1], entry[:1], 4), "cell out of range"),
+        ((cell[:2], bits[:1], entry[:2], n_cells), "disagree"),
+        ((cell[:1], bits[:1], entry[:1], 0), "bad cell list size"),
+    ):
+        with pytest.raises(_native.FormatError, match=message):
+            _native.cell_lists(*bad)
+
+
 def test_texel_paths_go_around_the_wall_and_refuse_bad_offsets():
     """The gap path search: shortest 4-connected paths through the allowed texels that never step
     across the wall polyline, 8-connected on request, none when the wall cuts the way, and bad offsets
