@@ -28,6 +28,7 @@ import functools
 from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import chain
 
 import numpy as np
 from suture import _native
@@ -676,14 +677,23 @@ class _Builder:
         """The candidates whose every seam piece the twin chart's gaps also cover: a gap one chart
         could not triangulate makes its twins fall back too, so both sides agree along the seam."""
         self._triangulate_all()
-        alive = list(self.candidates)
+        alive = self.candidates
+        # every candidate's pieces flat (owner: its candidate), dropped round by round until each
+        # live candidate's pieces all have their twins among the live ones' (sets of Python ints
+        # were 0.7 s of CPU at 4096²)
+        n_pieces = np.array([len(c[3]) for c in alive], np.int64)
+        piece = np.fromiter(chain.from_iterable(c[3] for c in alive), np.int64, int(n_pieces.sum()))
+        owner = np.repeat(np.arange(len(alive)), n_pieces)
+        live = np.ones(len(alive), bool)
         while True:
-            have = {p for c in alive for p in c[3]}
-            keep = [c for c in alive if all(p ^ 1 in have for p in c[3])]
-            if len(keep) == len(alive):
+            on = live[owner]
+            lost = on & ~np.isin(piece ^ 1, piece[on])
+            if not lost.any():
                 break
-            self.failed += len(alive) - len(keep)
-            alive = keep
+            dead = np.unique(owner[lost])
+            self.failed += len(dead)
+            live[dead] = False
+        alive = [c for c, keep in zip(alive, live.tolist(), strict=True) if keep]
         if not alive:
             return NonShared()
         rec = np.array([c[1] for c in alive], np.int64).reshape(-1, 4)  # v0, m, e0, rows
