@@ -83,31 +83,38 @@ class SewingTable:
         )
 
     def positions(self) -> np.ndarray:
-        """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
+        """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side
+        1's; computed once, when first asked for (the build itself reads them a chunk at a time)."""
         cached = self.__dict__.get("_positions")
         if cached is not None and len(cached) == len(self.tri_vertex):
             return cached
-        fwd, back = self.matrices
         out = np.empty((len(self.tri_vertex), 2, 3, 2))
         for lo in range(0, len(out), CHUNK):  # in chunks: whole-array temporaries were 0.2 GB
-            sl = slice(lo, lo + CHUNK)
-            vertex = self.tri_vertex[sl]
-            texel = vertex & ~TWIN
-            cx = (texel % self.width + 0.5).astype(float)
-            cy = (texel // self.width + 0.5).astype(float)
-            twin = (vertex & TWIN) != 0
-            m = back[self.tri_pair[sl]][:, None]  # twin centres into side-0 space
-            mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
-            my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
-            x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
-            f = fwd[self.tri_pair[sl]][:, None]
-            x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
-            y1 = np.where(
-                twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
-            )  # twins: exactly their centres
-            o = out[sl]
-            o[:, 0, :, 0], o[:, 0, :, 1], o[:, 1, :, 0], o[:, 1, :, 1] = x0, y0, x1, y1
+            out[lo : lo + CHUNK] = self.placed(lo, lo + CHUNK)
+        self._positions = out
         return out
+
+    def placed(self, lo: int, hi: int) -> np.ndarray:
+        """``positions()[lo:hi]``, computed without the others."""
+        fwd, back = self.matrices
+        sl = slice(lo, hi)
+        vertex = self.tri_vertex[sl]
+        texel = vertex & ~TWIN
+        cx = (texel % self.width + 0.5).astype(float)
+        cy = (texel // self.width + 0.5).astype(float)
+        twin = (vertex & TWIN) != 0
+        m = back[self.tri_pair[sl]][:, None]  # twin centres into side-0 space
+        mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
+        my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
+        x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
+        f = fwd[self.tri_pair[sl]][:, None]
+        x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
+        y1 = np.where(
+            twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
+        )  # twins: exactly their centres
+        o = np.empty((len(vertex), 2, 3, 2))
+        o[:, 0, :, 0], o[:, 0, :, 1], o[:, 1, :, 0], o[:, 1, :, 1] = x0, y0, x1, y1
+        return o
 
 
 def _pixel_matrices(pairs: SeamPairs, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -440,10 +447,9 @@ def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> tuple:
-    """The shared triangles' positions, the cells listing each seam instance (``thirds``: each face's
-    corner off its seam edge, per side) and the cells each shared triangle copy lists in; native, so
-    it runs beside the non-shared triangulation."""
-    pos = table.positions()  # (T, 2, 3, 2)
+    """The cells listing each seam instance (``thirds``: each face's corner off its seam edge, per
+    side) and the cells each shared triangle copy lists in; native, so it runs beside the non-shared
+    triangulation."""
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
     seg = table.segments().reshape(-1, 4)  # row 2 * pair + side: the instance
@@ -454,15 +460,25 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
     )  # fmt: skip
     known = np.sort(inst_cell * n_inst + inst)  # each instance visits a cell once
 
-    tc, tq, te = _native.sew_cells(
-        np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
-        known, n_inst,
-    )  # fmt: skip
+    # the triangles' positions CHUNK at a time ((T, 2, 3, 2) float64, 57 MB at 4096², were held
+    # through the non-shared triangulation's peak); their rows' order does not matter, the cells'
+    # lists are sorted
+    pair = np.ascontiguousarray(table.tri_pair, np.int32)
+    parts = [(np.zeros(0, np.int64), np.zeros(0, np.uint8), np.zeros(0, np.int32))]
+    for lo in range(0, len(pair), CHUNK):
+        c, q, e = _native.sew_cells(
+            table.placed(lo, lo + CHUNK), pair[lo : lo + CHUNK], w, h, known, n_inst
+        )
+        e += np.int32(2 * lo)  # entries 2 * t + side of the chunk's triangles: of all of them
+        parts.append((c, q, e))
+    del known
+    tc, tq, te = (np.concatenate(x) for x in zip(*parts, strict=True))
+    del parts
     # the cells listing a seam instance of each chart, where the non-shared triangles go
     n_charts = int(max(table.chart.max(), table.pair_charts.max(initial=0))) + 1
     inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
     known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
-    return pos, inst_cell, inst, tc, tq, te, n_charts, known_chart
+    return inst_cell, inst, tc, tq, te, n_charts, known_chart
 
 
 def _fill_cells(table: SewingTable, shared_cells: list) -> None:
@@ -474,7 +490,7 @@ def _fill_cells(table: SewingTable, shared_cells: list) -> None:
     trustworthy texels, segments of every triangulation near it. Triangles no cell lists are dropped.
     ``shared_cells``: a list holding what ``_shared_cells`` returned, taken out of it so that each of
     its arrays is freed once used (this is the build's peak memory)."""
-    pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells.pop()
+    inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells.pop()
     h, w = table.height, table.width
     ns = table.nonshared
     nc, nq, ne = np.zeros(0, np.int64), np.zeros(0, np.uint8), np.zeros(0, np.int32)
@@ -502,8 +518,7 @@ def _fill_cells(table: SewingTable, shared_cells: list) -> None:
         ne = 2 * (np.int32(len(used)) + at[m])
         del m, at, kept
     table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
-    table._positions = pos[used]  # positions() of the kept triangles, computed once
-    del pos, used
+    del used
     n = len(inst) + len(tc) + len(nc)
     if not n:
         return
