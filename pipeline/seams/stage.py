@@ -281,7 +281,7 @@ def _build_map(
     phase(2, "sidecars")
     names = write_sidecars(folder, plan.base, table, travelers, meta)
     seconds = time.perf_counter() - t0
-    covered = np.unique(table.chart[table.chart >= 0])
+    covered = _charts_present(table.chart)
     empty = sorted(set(range(n_charts)) - set(covered.tolist()) - set(outside) - set(shared.twins))
     left_out = {k: n for k, n in overlaps.items() if k[0] in shared.left_out}
     warnings = _map_warnings(empty, outside, left_out, int(table.pairs.mirrored.sum()), lw, lh)
@@ -324,6 +324,15 @@ def _build_map(
         seconds=round(seconds, 3), files=tuple(sorted(names.values())), warnings=tuple(warnings),
         mirror_fix=fix, meshes=plan.members or None, uv_set=uv_set, table=names["table"],
     )  # fmt: skip
+
+
+def _charts_present(chart: np.ndarray) -> np.ndarray:
+    """The sorted chart ids some texel centre lies in (``chart``: (H, W), -1 outside every chart),
+    marked a strip of rows at a time (a masked copy of the map and its sort were 0.13 GB at 4096²)."""
+    seen = np.zeros(int(chart.max(initial=-1)) + 2, bool)  # its last slot: where -1 lands
+    for y in range(0, len(chart), 256):
+        seen[chart[y : y + 256]] = True
+    return np.flatnonzero(seen[:-1])
 
 
 def _map_warnings(
