@@ -32,7 +32,7 @@ from itertools import chain
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.arrays import ranges
+from suture.pipeline.core.arrays import ranges, unique_sorted
 
 TWIN = np.int64(1) << 31
 VALUE_BATCH = 8192  # seam vertex instances whose windows are searched together
@@ -57,7 +57,7 @@ class NonShared:
     def subset(self, keep: np.ndarray) -> NonShared:
         """The triangles ``keep`` (indices), with only the vertices they use."""
         tri = self.tri[keep]
-        used = np.unique(tri)
+        used = unique_sorted(tri)
         remap = np.full(len(self.xy), -1, np.int64)
         remap[used] = np.arange(len(used))
         lengths = np.diff(self.start)[used].astype(np.int64)
@@ -690,7 +690,7 @@ class _Builder:
             lost = on & ~np.isin(piece ^ 1, piece[on])
             if not lost.any():
                 break
-            dead = np.unique(owner[lost])
+            dead = unique_sorted(owner[lost])
             self.failed += len(dead)
             live[dead] = False
         alive = [c for c, keep in zip(alive, live.tolist(), strict=True) if keep]

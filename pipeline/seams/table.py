@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.arrays import ranges
+from suture.pipeline.core.arrays import ranges, unique_sorted
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.heap import trim_heap
 from suture.pipeline.core.model import Mesh
@@ -477,7 +477,7 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
     # the cells listing a seam instance of each chart, where the non-shared triangles go
     n_charts = int(max(table.chart.max(), table.pair_charts.max(initial=0))) + 1
     inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
-    known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
+    known_chart = unique_sorted(inst_cell * (2 * n_charts) + 2 * inst_chart)
     return inst_cell, inst, tc, tq, te, n_charts, known_chart
 
 
