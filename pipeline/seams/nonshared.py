@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import functools
 from array import array
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import chain
 
@@ -727,18 +726,13 @@ def build_nonshared(
     assoc,
     shared,
     exclude,
-    graph_built: Callable[[], None] | None = None,
 ) -> NonShared:
     """The gaps' triangles of an atlas. ``segments``: (E, 2, 4) seam instances in pixels; ``chart``,
     ``chart_of``: (H, W) chart ids of every / of the trustworthy texel centres (-1: none); ``assoc``:
-    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None;
-    ``graph_built()`` is called once the border graph and the caps are built (the step whose
-    temporaries are largest), for work to run beside the rest."""  # fmt: skip
+    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None."""  # fmt: skip
     b = _Builder(
         width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
     )
-    if graph_built is not None:
-        graph_built()
     b.gaps()
     looped: set = set()
     for inst in sorted(b.state):

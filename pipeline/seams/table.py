@@ -369,18 +369,14 @@ def build_table(
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
     say("non-shared triangles")
-    with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work
-        cells = []  # from when its border graph is built: their peaks do not meet
-
-        def start() -> None:
-            cells.append(pool.submit(_shared_cells, table, (third0, third1)))
-
+    with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work,
+        # from its start (they waited for its border graph, when their peaks met; the cells are
+        # now sewn a chunk at a time, and the build waited 1 s for them at 4096²)
+        cells = [pool.submit(_shared_cells, table, (third0, third1))]
         table.nonshared = build_nonshared(
             width, height, pairs, table.pair_charts, table.segments(), chart, chart_of, assoc,
-            shared, exclude, start,
+            shared, exclude,
         )  # fmt: skip
-        if not cells:
-            start()
         result = [cells.pop().result()]  # the list alone holds it: _fill_cells frees it as it goes
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
         del chart_of, assoc, shared
