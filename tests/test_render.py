@@ -877,7 +877,7 @@ def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
 
 
 def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clustered, monkeypatch):
-    """Samples evaluated for their first hit (chart boundaries of one asset cluster) in the last two passes
+    """Samples evaluated for their first hit (chart boundaries of one asset cluster) in the last three passes
     take AO and shadows from their neighbours when the lighting's criteria hold there: their first hits are
     the reference's bit for bit, fewer AO and shadow rays are cast, and the image stays as close."""
     from suture.pipeline.render import irender

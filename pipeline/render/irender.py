@@ -70,11 +70,14 @@ LIGHTING_CONTRAST = 0.06
 # material channels; the render clusters' chart splits concern the texture only), with no crease or depth
 # step between them and the sample's exact first hit, and lighting within LIGHTING_CONTRAST of each other.
 # Their mean is the sample's; anything else is evaluated in full. On the bench's close views at 1025²
-# with 64 + 64 samples: CesiumMan 6.66M -> 4.90M rays (worst tile 0.083 -> 0.086), the torus 7.88M ->
-# 6.18M (0.070), the relief 3.61M -> 2.98M (0.093 -> 0.096), hair 18.3M -> 15.2M (0.046 -> 0.052); one
-# qualifying neighbour (a copy from a pixel away) gave worst tiles of 0.12 on the relief and the hair, the
-# last three passes 0.137 on CesiumMan.
-LIGHTING_PASSES = 2
+# with 64 + 64 samples, the last two passes: CesiumMan 6.66M -> 4.90M rays (worst tile 0.083 -> 0.086),
+# the torus 7.88M -> 6.18M (0.070), the relief 3.61M -> 2.98M (0.093 -> 0.096), hair 18.3M -> 15.2M
+# (0.046 -> 0.052); one qualifying neighbour (a copy from a pixel away) gave worst tiles of 0.12 on the
+# relief and the hair. The last three passes (with four passes: all but the first, whose samples are 8
+# pixels apart at 1025²), measured again on 2026-12-24: CesiumMan 4.90M -> 4.63M rays (worst tile 0.086
+# -> 0.082), the torus 6.18M -> 5.89M (0.070 -> 0.072), the relief 2.98M -> 2.91M (0.096 -> 0.096), the
+# hair unchanged (3 passes), the torus' medium view 3.29M -> 3.02M (0.060); mean FLIPs unchanged to 1e-4.
+LIGHTING_PASSES = 3
 MIN_NEIGHBOURS = 2
 AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
