@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "parallel.hpp"
 
@@ -63,8 +64,10 @@ bool smooth_geometry(const GeomCheck &g, const float *a, const float *b) {
          hb * hb <= s2 * (fb[0] * fb[0] + fb[1] * fb[1] + fb[2] * fb[2]);
 }
 
-bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb) {
-  if (g.max_contrast >= 0.0f && !(std::fabs(lighting(g, a) - lighting(g, b)) <= g.max_contrast)) return false;
+// la, lb: the samples' lighting (see lighting), when g.max_contrast >= 0.
+bool smooth_between(const GeomCheck &g, const float *a, const float *b, int32_t ta, int32_t tb, float la,
+                    float lb) {
+  if (g.max_contrast >= 0.0f && !(std::fabs(la - lb) <= g.max_contrast)) return false;
   if (!smooth_geometry(g, a, b)) return false;
   if (g.uv_jacobian == nullptr || ta == tb) return true;  // one triangle: its UVs are linear along it
   float d[3] = {b[g.pos] - a[g.pos], b[g.pos + 1] - a[g.pos + 1], b[g.pos + 2] - a[g.pos + 2]};
@@ -80,6 +83,15 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
                    const ChartCheck &check, const GeomCheck &geom) {
   const size_t width = W ? W : runtime_width;
   const size_t n2 = 2 * n - 1, m2 = 2 * m - 1;
+  // each previous sample's lighting once (a sample is a neighbour of up to 8 new ones, in up to 12 pairs)
+  std::vector<float> light;
+  const bool contrast = geom.on && geom.max_contrast >= 0.0f;
+  if (contrast) {
+    light.resize(n * m);
+    parallel_for(n * m, 2, 4096, [&](size_t lo, size_t hi) {
+      for (size_t i = lo; i < hi; ++i) light[i] = lighting(geom, prev_f + i * width);
+    });
+  }
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
   parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
     for (size_t j = lo; j < hi; ++j) {
@@ -116,7 +128,8 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
           for (int k = 0; k < count && same; ++k)
             for (int l = k + 1; l < count && same; ++l)
               same = smooth_between(geom, prev_f + q[k] * width, prev_f + q[l] * width,
-                                    prev_key[q[k] * 4] - 1, prev_key[q[l] * 4] - 1);
+                                    prev_key[q[k] * 4] - 1, prev_key[q[l] * 4] - 1,
+                                    contrast ? light[q[k]] : 0.0f, contrast ? light[q[l]] : 0.0f);
         if (!same) {  // evaluated: the caller fills the row; zeros until then, never stale memory
           kinds[out] = 2;
           std::memset(cur_f + out * width, 0, width * sizeof(float));
