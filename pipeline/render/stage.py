@@ -116,7 +116,10 @@ class Render(Result):
         return self.stats
 
     def aov(self, name: str) -> np.ndarray:
-        """(H, W, 4) image of an AOV of this render."""
+        """(H, W, 4) image of an AOV of this render (the beauty is ``image``, shaded once: not again for
+        writing it)."""
+        if name == "beauty":
+            return self.image
         return aov_image(name, self.scene, self.evaluator, self.records, self.kinds)
 
 
