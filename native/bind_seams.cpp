@@ -1,8 +1,8 @@
 // Bindings of the seams stage's kernels: the sewing table and its sampler (Algorithm 1), the table's
 // cell lists, the gap path search and the strips' coverage test.
 #include <climits>
-#include <memory>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include "bindings.hpp"
