@@ -44,6 +44,11 @@ COMMANDS = {
     "build": "suture.cli.build:build_cmd",
     "view": "suture.cli.view:view_cmd",
 }
+# Helper processes a command starts before it is imported, so that their start-up overlaps its
+# imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
+# on the other core, which the first glTF answer otherwise waits for).
+PRESTART = {"validate": "suture.pipeline.validate.khronos:validator"}
+NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
 
 
 class Context:
@@ -229,6 +234,18 @@ class LazyGroup(click.Group):
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        name = args[0] if args else None
+        if (
+            name in PRESTART
+            and len(args) > 1
+            and not ctx.resilient_parsing
+            and not NO_WORK_FLAGS & set(args[1:])
+        ):
+            module, attr = PRESTART[name].split(":")
+            getattr(importlib.import_module(module), attr)()
+        return super().resolve_command(ctx, args)
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name in self.lazy:

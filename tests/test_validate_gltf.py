@@ -152,3 +152,27 @@ def test_bytes_validated_again_when_they_load_external_resources(fixtures, tmp_p
     assert [(f.code, f.severity, f.location, "in the exported GLB: " + f.message)
             for f in glb.findings] == [(f.code, f.severity, f.location, f.message)
                                        for f in folder.findings]  # fmt: skip
+
+
+def test_node_starts_before_the_command_is_imported_and_gltf_is_queued_first(
+    fixtures, run, monkeypatch
+):
+    """``suture validate INPUTS`` starts the validator's node process before importing the command
+    (its start-up overlaps the imports), listing the rules or asking for help starts none; a glTF
+    input is queued to the validator before suture reads its model, so node validates it while
+    this process reads it."""
+    from suture.pipeline.validate import subject
+
+    events = []
+    monkeypatch.setattr(khronos, "validator", lambda real=khronos.validator: events.append("node") or real())  # fmt: skip
+    assert run("validate", "--list-rules").code == 0
+    assert run("validate", "--help").code == 0
+    assert events == []
+    queue, load = subject.Subject.queue_gltf, ingest.load
+    monkeypatch.setattr(subject.Subject, "queue_gltf", lambda s: events.append("queue") or queue(s))
+    monkeypatch.setattr(ingest, "load", lambda *a, **k: events.append("load") or load(*a, **k))
+    r = run("validate", fixtures / "torus.glb", "--select", "gltf")
+    assert r.code == 0, r.err
+    assert events[0] == "node"
+    if khronos.node_modules() is not None:
+        assert events.index("queue") < events.index("load")

@@ -114,6 +114,13 @@ def begin_input(
     s.selected = {r.id for r in chosen}
     pending = Pending(s, selection, [])
     with captured() as posted:
+        early = [
+            r for r in chosen if r.early and r.start is not None and not r.last and r.applies(s)
+        ]
+        for rule in early:  # before the model is read: the validator works while this process does
+            t0, c0 = time.perf_counter(), time.process_time()
+            rule.start(s)
+            pending.timed(rule.id, t0, c0)
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             s.open()
@@ -123,7 +130,7 @@ def begin_input(
         rules = pending.rules = [r for r in chosen if r.last or r.applies(s)]
         pending.timed("(open)", t0, c0)
         for rule in rules:
-            if rule.start is not None and not rule.last:
+            if rule.start is not None and not rule.last and rule not in early:
                 t0, c0 = time.perf_counter(), time.process_time()
                 rule.start(s)
                 pending.timed(rule.id, t0, c0)

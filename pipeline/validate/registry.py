@@ -28,6 +28,9 @@ class Rule:
     # (Subject) -> None: queues background work (the Khronos validator) as soon as the input is
     # open; the check then runs after the other rules and collects it
     start: Callable | None = None
+    # ``start`` needs only the file: it runs before the input is opened (queued before the model
+    # is read, the validator works while this process reads it)
+    early: bool = False
 
     @property
     def category(self) -> str:
@@ -40,6 +43,13 @@ class Rule:
 RULES: dict[str, Rule] = {}
 
 
+def registered() -> dict[str, Rule]:
+    """``RULES`` with every rule of the ``rules`` package registered (imported on first use)."""
+    from suture.pipeline.validate import rules  # noqa: F401 - registers them
+
+    return RULES
+
+
 def rule(
     id: str,
     severity: str,
@@ -50,11 +60,14 @@ def rule(
     default: bool = True,
     last: bool = False,
     start: Callable | None = None,
+    early: bool = False,
 ) -> Callable:
     """Registers the decorated check as a rule."""
 
     def register(check: Callable[..., Iterable[Issue]]) -> Callable:
-        add(Rule(id, severity, description, check, kinds, needs, fixer, default, last, start))
+        add(
+            Rule(id, severity, description, check, kinds, needs, fixer, default, last, start, early)
+        )
         return check
 
     return register
@@ -72,7 +85,7 @@ def matches(selector: str, key: str) -> bool:
 
 def known(selector: str) -> bool:
     """Whether a selector names a category, a rule, or a code below a rule."""
-    return any(matches(selector, r) or selector.startswith(r + "/") for r in RULES)
+    return any(matches(selector, r) or selector.startswith(r + "/") for r in registered())
 
 
 def enabled(key: str, select: Iterable[str], ignore: Iterable[str]) -> bool:
@@ -95,7 +108,7 @@ def most_specific(key: str, table: dict[str, str]) -> str | None:
 
 def ordered() -> list[Rule]:
     """Every rule, by category then id."""
-    return sorted(RULES.values(), key=lambda r: (CATEGORIES.index(r.category), r.id))
+    return sorted(registered().values(), key=lambda r: (CATEGORIES.index(r.category), r.id))
 
 
 def markdown_table() -> str:

@@ -12,13 +12,13 @@ from __future__ import annotations
 from suture.pipeline.validate.findings import Finding, Issue
 from suture.pipeline.validate.options import ValidateOptions
 from suture.pipeline.validate.profiles import PROFILES
-from suture.pipeline.validate.registry import RULES, Rule, enabled, most_specific, ordered
+from suture.pipeline.validate.registry import Rule, enabled, most_specific, ordered, registered
 
 
 class Selection:
     def __init__(self, options: ValidateOptions) -> None:
         profile = PROFILES[options.profile]
-        base = [r.id for r in RULES.values() if r.default] + list(profile.extend_select)
+        base = [r.id for r in registered().values() if r.default] + list(profile.extend_select)
         self.select = [
             *(base if options.select is None else options.select),
             *options.extend_select,

@@ -4,7 +4,7 @@ rules leave for the report's pictures."""
 from __future__ import annotations
 
 import itertools
-from concurrent.futures import Future
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
@@ -23,6 +23,29 @@ from suture.pipeline.validate.meshes import MeshView, asset_meshes, usd_meshes
 from suture.pipeline.validate.options import ValidateOptions
 
 _exported = itertools.count()  # names the exported GLBs in the scratch folder
+
+
+_export_pool: ThreadPoolExecutor | None = None
+
+
+def _exporter() -> ThreadPoolExecutor:
+    """The thread exporting the GLBs that ``gltf/export`` validates (one for the process, so they
+    are written and queued in order). Most of an export runs without the GIL (the texture decoded
+    and CRC-checked, the GLB written by the native writer): on a large asset it overlaps this
+    thread's other rules."""
+    global _export_pool
+    if _export_pool is None:
+        _export_pool = ThreadPoolExecutor(1, thread_name_prefix="suture-export")
+    return _export_pool
+
+
+def _relay(done: Future, to: Future) -> None:
+    """``to`` takes ``done``'s result or exception."""
+    e = done.exception()
+    if e is not None:
+        to.set_exception(e)
+    else:
+        to.set_result(done.result())
 
 
 class Tools(Protocol):
@@ -101,19 +124,26 @@ class Subject:
 
     def queue_export(self) -> None:
         """Exports the asset as a GLB into the validator's scratch folder (the file removed once
-        validated) and queues it to the Khronos validator (``exported_gltf_report`` collects it)."""
+        validated) and queues it to the Khronos validator (``exported_gltf_report`` collects it),
+        both on the exporter thread (``_exporter``) while this one goes on with the other rules."""
         v = khronos.validator()
-        if v is None or self.asset is None or "export" in self._queued:
+        asset = self.asset
+        if v is None or asset is None or "export" in self._queued:
             return
         glb = v.scratch() / f"{next(_exported)}-{self.file.stem}.glb"
-        try:
-            export.save(self.asset, glb, export.WriteOptions(staged=False))
-        except Exception as e:  # raised where the rule collects it, as the rule's own error
-            glb.unlink(missing_ok=True)
-            self._queued["export"] = failed = Future()
-            failed.set_exception(e)
-            return
-        self._queued["export"] = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
+        self._queued["export"] = answer = Future()
+
+        def work() -> None:
+            try:
+                export.save(asset, glb, export.WriteOptions(staged=False))
+            except Exception as e:  # raised where the rule collects it, as the rule's own error
+                glb.unlink(missing_ok=True)
+                answer.set_exception(e)
+                return
+            validated = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
+            validated.add_done_callback(lambda f: _relay(f, answer))
+
+        _exporter().submit(work)
 
     @cached_property
     def gltf_report(self) -> dict | None:

@@ -32,7 +32,7 @@ def issues(report: dict | None, prefix: str = "") -> list[Issue]:
 
 @rule("gltf/khronos", "error",
       "the Khronos glTF validator's report of the file (codes as the validator names them)",
-      ("gltf",), needs=lambda s: installed(), start=lambda s: s.queue_gltf())  # fmt: skip
+      ("gltf",), needs=lambda s: installed(), start=lambda s: s.queue_gltf(), early=True)  # fmt: skip
 def validator_report(s):
     return issues(s.gltf_report)
 
