@@ -8,6 +8,7 @@ from pathlib import Path
 
 from suture.pipeline import ingest
 from suture.pipeline.core.errors import OptionError
+from suture.pipeline.validate import rules as _rules  # noqa: F401 - registers every rule (known)
 from suture.pipeline.validate.findings import SEVERITIES
 from suture.pipeline.validate.profiles import PROFILES
 from suture.pipeline.validate.registry import known

@@ -43,13 +43,6 @@ class Rule:
 RULES: dict[str, Rule] = {}
 
 
-def registered() -> dict[str, Rule]:
-    """``RULES`` with every rule of the ``rules`` package registered (imported on first use)."""
-    from suture.pipeline.validate import rules  # noqa: F401 - registers them
-
-    return RULES
-
-
 def rule(
     id: str,
     severity: str,
@@ -85,7 +78,7 @@ def matches(selector: str, key: str) -> bool:
 
 def known(selector: str) -> bool:
     """Whether a selector names a category, a rule, or a code below a rule."""
-    return any(matches(selector, r) or selector.startswith(r + "/") for r in registered())
+    return any(matches(selector, r) or selector.startswith(r + "/") for r in RULES)
 
 
 def enabled(key: str, select: Iterable[str], ignore: Iterable[str]) -> bool:
@@ -108,7 +101,7 @@ def most_specific(key: str, table: dict[str, str]) -> str | None:
 
 def ordered() -> list[Rule]:
     """Every rule, by category then id."""
-    return sorted(registered().values(), key=lambda r: (CATEGORIES.index(r.category), r.id))
+    return sorted(RULES.values(), key=lambda r: (CATEGORIES.index(r.category), r.id))
 
 
 def markdown_table() -> str:

@@ -9,16 +9,17 @@ else the rule's; the strict profile makes warnings errors.
 
 from __future__ import annotations
 
+from suture.pipeline.validate import rules as _rules  # noqa: F401 - registers every rule
 from suture.pipeline.validate.findings import Finding, Issue
 from suture.pipeline.validate.options import ValidateOptions
 from suture.pipeline.validate.profiles import PROFILES
-from suture.pipeline.validate.registry import Rule, enabled, most_specific, ordered, registered
+from suture.pipeline.validate.registry import RULES, Rule, enabled, most_specific, ordered
 
 
 class Selection:
     def __init__(self, options: ValidateOptions) -> None:
         profile = PROFILES[options.profile]
-        base = [r.id for r in registered().values() if r.default] + list(profile.extend_select)
+        base = [r.id for r in RULES.values() if r.default] + list(profile.extend_select)
         self.select = [
             *(base if options.select is None else options.select),
             *options.extend_select,
