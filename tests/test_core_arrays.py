@@ -32,3 +32,30 @@ def test_column_bounds_nan_propagates_and_empty_raises():
     with pytest.raises(ValueError):
         np.zeros((0, 3)).min(axis=0)
     assert column_bounds(np.zeros((4, 0)))[0].shape == (0,)
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.int64])
+@pytest.mark.parametrize("width", [1, 2, 4])
+def test_unique_rows_inverse_equals_numpys(dtype, width):
+    from suture.pipeline.core.arrays import unique_rows_inverse
+
+    rng = np.random.default_rng(width)
+    a = rng.integers(-3, 40, size=(5000, width)).astype(dtype)
+    a[:, 0] *= 1000  # columns of different ranges, negative values
+    want = np.unique(a, axis=0, return_inverse=True)[1].reshape(-1)
+    got = unique_rows_inverse(a)
+    assert np.array_equal(got, want)
+    assert np.array_equal(
+        unique_rows_inverse(a[:, ::-1]),
+        np.unique(a[:, ::-1], axis=0, return_inverse=True)[1].reshape(-1),
+    )
+
+
+def test_unique_rows_inverse_falls_back_when_the_key_overflows():
+    from suture.pipeline.core.arrays import unique_rows_inverse
+
+    a = np.array(
+        [[2**40, 0, -(2**40)], [0, 2**40, 5], [2**40, 0, -(2**40)], [-(2**40), 1, 1]], np.int64
+    )
+    assert unique_rows_inverse(a).tolist() == [2, 1, 2, 0]
+    assert unique_rows_inverse(np.zeros((0, 2), np.int64)).tolist() == []

@@ -25,3 +25,24 @@ def column_bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         np.array([c.min() for c in cols], dtype=a.dtype),
         np.array([c.max() for c in cols], dtype=a.dtype),
     )
+
+
+def unique_rows_inverse(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a, axis=0, return_inverse=True)[1]`` (1-D) of an (N, K) integer array: each row's
+    index among the distinct rows in lexicographic order, by one int64 key per row (a 1-D sort) when
+    the columns' ranges fit one, else by numpy's row sort (a structured sort: 0.11 s of a 100K-triangle
+    render's 0.23 s scene load)."""
+    a = np.asarray(a)
+    if a.ndim != 2 or not len(a) or a.shape[1] == 0 or a.dtype.kind not in "iu":
+        return np.unique(a, axis=0, return_inverse=True)[1].reshape(-1)
+    lo, hi = column_bounds(a)
+    spans = [int(b) - int(a0) + 1 for a0, b in zip(lo, hi, strict=True)]
+    if int(np.prod([float(s) for s in spans])) >= 2**62:  # the key would overflow: the row sort
+        return np.unique(a, axis=0, return_inverse=True)[1].reshape(-1)
+    key = np.zeros(len(a), np.int64)
+    for k, s in enumerate(
+        spans
+    ):  # mixed radix, the first column most significant: lexicographic order
+        key *= s
+        key += a[:, k].astype(np.int64) - int(lo[k])
+    return np.unique(key, return_inverse=True)[1].reshape(-1)

@@ -7,6 +7,7 @@ from functools import cached_property
 
 import numpy as np
 from suture import _native
+from suture.pipeline.core.arrays import unique_rows_inverse
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.sampling import bilinear, srgb_to_linear
@@ -197,11 +198,10 @@ class RenderScene:
             [np.concatenate(clusters), np.concatenate(look_of), np.concatenate(charts),
              np.concatenate(mesh_of)], 1
         )  # fmt: skip
-        _, cluster = np.unique(region, axis=0, return_inverse=True)
-        cluster = cluster.reshape(-1).astype(np.int64)
+        cluster = unique_rows_inverse(region).astype(np.int64)
         # the asset's clusters group triangles by visibility, orientation and material, the criteria of
         # the lighting; the splits by chart and look concern the texture only
-        _, lit_region = np.unique(region[:, [0, 3]], axis=0, return_inverse=True)
+        lit_region = unique_rows_inverse(region[:, [0, 3]])
         lighting_region = np.zeros(int(cluster.max()) + 1 if len(cluster) else 0, np.int64)
         lighting_region[cluster] = lit_region.reshape(-1)
         uv_all, look_all = np.concatenate(uvs), np.concatenate(look_of)
@@ -233,8 +233,7 @@ def charts_of(
     offset into it, width and height, 0 for untextured looks). ``chart``: (T, 2) each triangle's
     mesh-local chart (-1 untextured) and mesh. Charts reaching outside the unit square (tiled by
     wrapping) are not checked."""
-    _, gchart = np.unique(chart, axis=0, return_inverse=True)
-    gchart = gchart.reshape(-1).astype(np.int32)
+    gchart = unique_rows_inverse(chart).astype(np.int32)
     gchart[chart[:, 0] < 0] = -1
     outside = np.zeros(gchart.max() + 2 if len(gchart) else 1, bool)
     off_square = ((uv < -1e-6) | (uv > 1 + 1e-6)).any(axis=(1, 2))
