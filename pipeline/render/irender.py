@@ -164,14 +164,15 @@ class SampleStore:
         out = self._first[idx]
         need = np.flatnonzero(out == -2)
         if len(need):
-            sl = self.slot[idx[need]]
+            asked = idx[need]
+            sl = self.slot[asked]
             probed = sl >= 0
             out[need[probed]] = self._i[sl[probed], 1]
-            cast = need[~probed]
+            cast = np.flatnonzero(~probed)
             if len(cast):
-                pix = idx[cast]
-                out[cast] = self.ev.first_clusters(pix % self.w, pix // self.w)
-            self._first[idx[need]] = out[need]
+                y, x = np.divmod(asked[cast], self.w)
+                out[need[cast]] = self.ev.first_clusters(x, y)
+            self._first[asked] = out[need]
         return out
 
     def hit(self, idx: np.ndarray) -> np.ndarray:

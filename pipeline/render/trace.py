@@ -182,27 +182,32 @@ class Evaluator:
         """The render cluster the primary ray of each pixel (x, y) hits, -1 none: one ray a pixel, none
         for pixels outside the scene's projected bounds (they see nothing)."""
         s = self.s
-        out = np.full(len(x), -1, np.int64)
         rect = s.camera.pixel_rect(*self.scene.bounds, s.width, s.height)
-        inside = (
-            np.ones(len(x), bool)
-            if rect is None
-            else (x >= rect[0]) & (x <= rect[1]) & (y >= rect[2]) & (y <= rect[3])
-        )
-        sel = np.flatnonzero(inside)
-        if len(sel):
+        sel = None  # every pixel
+        if rect is not None:
+            inside = (x >= rect[0]) & (x <= rect[1]) & (y >= rect[2]) & (y <= rect[3])
+            if not inside.all():
+                sel = np.flatnonzero(inside)
+                x, y = x[sel], y[sel]
+        clusters = np.full(len(x), -1, np.int64)
+        if len(x):
             c = s.camera
             if isinstance(self.es, _native.EmbreeRays):  # rays made and traced natively
                 tan = float(np.tan(np.radians(c.fov) / 2))
                 prim = self.es.first_prims(
                     c.eye, c.forward, c.right, c.up, tan, s.width / s.height, s.width, s.height,
-                    x[sel].astype(np.int64), y[sel].astype(np.int64), s.threads,
+                    np.ascontiguousarray(x, np.int64), np.ascontiguousarray(y, np.int64), s.threads,
                 )  # fmt: skip
             else:
-                o, d = c.rays(x[sel], y[sel], s.width, s.height)
+                o, d = c.rays(x, y, s.width, s.height)
                 prim = intersect_rays(self.es, o, d, s.threads)["primID"]
-            self.rays["primary"] += len(sel)
-            out[sel] = np.where(prim >= 0, self.scene.cluster[np.maximum(prim, 0)], -1)
+            self.rays["primary"] += len(x)
+            hit = prim >= 0
+            clusters[hit] = self.scene.cluster[prim[hit]]
+        if sel is None:
+            return clusters
+        out = np.full(len(inside), -1, np.int64)
+        out[sel] = clusters
         return out
 
     def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
