@@ -401,6 +401,11 @@ def choose_passes(
         return e_cost + (BOOKKEEPING + first_hit()) * samples + PASS_COST * p + fixed
 
     def classify(p: int) -> list[dict]:
+        if p == 2:  # one pass classified is its first, evaluated in full: its counts need no ray
+            n0, m0 = start_size(width, 2), start_size(height, 2)
+            return [
+                {"pass": 1, "size": [n0, m0], "evaluated": n0 * m0, "interpolated": 0, "reused": 0}
+            ]
         return pyramid(store, width, height, p, evaluate=False, upto=p - 1)[1]
 
     def cost(p: int, counts: list[dict] | None = None) -> float:
