@@ -1,14 +1,17 @@
 """Benchmark: suture build of N assets (the fixtures, small corpus assets when present, generated
 textured boxes) against the same stages run as single commands in a shell loop, in one run.
 
-Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop] [--repeat N]
+Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop] [--repeat 3]
 Prints the machine and, as whole-process wall times beside the CPU time of every process each
 started (the build, its pool's or LocalCluster's processes, node; this process is their
 subreaper, so what they leave behind is counted too) and the load average as each ended: the cold
 build with -j 1 and -j 2, the warm build (everything cached), the build after one touched
 texture, the cold build on a 2-worker Dask LocalCluster and the shell loop; then the ratios the
 issue sets targets for (warm <= 1 s, -j 2 >= 1.7x -j 1, the build >= 2x the shell loop,
-LocalCluster within 15% of the local pool).
+LocalCluster within 15% of the local pool). The cold builds run in --repeat rounds (after one
+uncounted build that compiles bytecode and fills the page cache), interleaved and each round in
+the other order, on the same files; each is printed as its median with the least and greatest,
+and each ratio is taken within a round (the same load) and printed the same way.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -151,11 +155,16 @@ def shell_loop(root: Path, summary: dict, out: Path) -> tuple[float, float, floa
     return wall, cpu, load
 
 
+def spread(values: list[float]) -> str:
+    """The median of ``values`` with their least and greatest: "median (min-max)"."""
+    return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--assets", type=int, default=50)
     ap.add_argument("--no-shell-loop", action="store_true")
-    ap.add_argument("--repeat", type=int, default=1, help="cold builds, each the fastest of this many (interleaved)")  # fmt: skip
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of the cold builds (interleaved); medians, spreads and per-round ratios")  # fmt: skip
     args = ap.parse_args()
     print(f"machine: {machine()}; load average {os.getloadavg()[0]:.2f} at the start", flush=True)
     subreaper()
@@ -169,16 +178,21 @@ def main() -> None:
         toml = (root / "suture.toml").read_text().replace('"generated/*.obj"]', '"generated/*.obj", "corpus/**/*.{glb,gltf,obj}"]')  # fmt: skip
         (root / "suture.toml").write_text(toml)
         print(f"inputs: {fixtures} fixtures, {corpus} corpus assets, {boxes} generated boxes; stages {','.join(STAGES)} (+cage for the boxes)")  # fmt: skip
-        rows = {}
+        # the first build of all only compiles bytecode and warms the page cache: not counted
+        timed(["build", "--json", "-j", "2", "-o", "warmup"], root)
+        shutil.rmtree(root / "warmup")
         cold = {"cold -j 1": ["-j", "1"], "cold -j 2": ["-j", "2"], "cold Dask LocalCluster 2": ["--dask-local", "2"]}  # fmt: skip
+        runs: dict[str, list[tuple[float, float, float]]] = {name: [] for name in cold}
         summaries = {}
         for rep in range(args.repeat):  # interleaved, so a change in the load hits each alike
-            for (name, flags), out in zip(cold.items(), ("j1", "j2", "dask"), strict=True):
-                row, summaries[name] = timed(
-                    ["build", "--json", *flags, "-o", f"{out}-{rep}"], root
-                )
-                rows[name] = min(rows.get(name, row), row)  # the fastest run (its CPU and load)
-        s1, s2, sd = summaries.values()
+            order = list(zip(cold.items(), ("j1", "j2", "dask"), strict=True))
+            if rep % 2:  # and in turn first and last in a round
+                order.reverse()
+            for (name, flags), out in order:
+                row, summaries[name] = timed(["build", "--json", *flags, "-o", f"{out}-{rep}"], root)  # fmt: skip
+                runs[name].append(row)
+        s1, s2, sd = (summaries[name] for name in cold)
+        rows = {}
         rows["warm -j 2"], warm = timed(["build", "--json", "-j", "2", "-o", "j2-0"], root)
         tex = sorted((root / "generated").glob("*.png"))[0]
         img = read_image(tex)
@@ -191,19 +205,27 @@ def main() -> None:
         stages = s2["ran"]
         failed = len(s2["failed"])
         print(f"{n} assets, {stages} stages run cold ({failed} assets failed: {', '.join(f['asset'] + ' at ' + f['stage'] for f in s2['failed']) or 'none'})")  # fmt: skip
-        print(f"  {'':32s} {'wall':>8s}   {'CPU':>8s}   load")
+        print(f"{args.repeat} rounds of cold builds: median (least-greatest) of each")
+        print(f"  {'':32s} {'wall s':>17s}   {'CPU s':>17s}   {'load':>17s}")
+        for name, rs in runs.items():
+            wall, cpu, load = ([r[i] for r in rs] for i in range(3))
+            print(f"  {name:32s} {spread(wall):>17s}   {spread(cpu):>17s}   {spread(load):>17s}")
         for name, (wall, cpu, load) in rows.items():
-            print(f"  {name:32s} {wall:8.2f} s {cpu:8.2f} s {load:6.2f}")
-        cpu = {name: c for name, (_, c, _) in rows.items()}
-        rows = {name: wall for name, (wall, _, _) in rows.items()}
+            print(f"  {name:32s} {wall:17.2f}   {cpu:17.2f}   {load:17.2f}")
         print(f"  warm build: {warm['ran']} stages ran, {warm['cached']} cached; touched texture: {touched['ran']} stages ran")  # fmt: skip
-        print(f"ratios: -j 2 vs -j 1 {rows['cold -j 1'] / rows['cold -j 2']:.2f}x (target >= 1.7x on 2 free cores); "
-              f"LocalCluster / local pool {rows['cold Dask LocalCluster 2'] / rows['cold -j 2']:.2f} (target <= 1.15); "
-              f"warm {rows['warm -j 2']:.2f} s (target <= 1 s)")  # fmt: skip
-        print(f"        CPU: -j 2 / -j 1 {cpu['cold -j 2'] / cpu['cold -j 1']:.2f}, LocalCluster / local pool {cpu['cold Dask LocalCluster 2'] / cpu['cold -j 2']:.2f}")  # fmt: skip
+
+        def ratios(a: str, b: str, i: int = 0) -> str:  # a / b in each round (the same load)
+            return spread([ra[i] / rb[i] for ra, rb in zip(runs[a], runs[b], strict=True)])
+
+        print("ratios per round, median (least-greatest):")
+        print(f"  -j 2 vs -j 1 {ratios('cold -j 1', 'cold -j 2')}x (target >= 1.7x on 2 free cores); CPU -j 2 / -j 1 {ratios('cold -j 2', 'cold -j 1', 1)}")  # fmt: skip
+        print(f"  LocalCluster / local pool {ratios('cold Dask LocalCluster 2', 'cold -j 2')} (target <= 1.15); CPU {ratios('cold Dask LocalCluster 2', 'cold -j 2', 1)}")  # fmt: skip
+        print(f"  warm {rows['warm -j 2'][0]:.2f} s (target <= 1 s)")
         if "shell loop of single commands" in rows:
-            print(f"        build -j 1 vs shell loop {rows['shell loop of single commands'] / rows['cold -j 1']:.2f}x, "
-                  f"-j 2 {rows['shell loop of single commands'] / rows['cold -j 2']:.2f}x (target >= 2x)")  # fmt: skip
+            loop = rows["shell loop of single commands"][0]
+            j1 = statistics.median(r[0] for r in runs["cold -j 1"])
+            j2 = statistics.median(r[0] for r in runs["cold -j 2"])
+            print(f"  shell loop vs build -j 1 {loop / j1:.2f}x, -j 2 {loop / j2:.2f}x (medians; target >= 2x)")  # fmt: skip
         assert s1["failed"] == s2["failed"] == sd["failed"]
 
 
