@@ -7,9 +7,8 @@ and stay out of the report; ``OMIT_NONE`` fields appear only when set.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from pathlib import Path
-
-import numpy as np
 
 INTERNAL = {"report": False}
 OMIT_NONE = {"omit_none": True}  # a field left out of the report when it is None
@@ -30,7 +29,10 @@ def plain(value):
         return [plain(v) for v in value]
     if isinstance(value, Path):
         return str(value)
-    if isinstance(value, np.generic):
+    # numpy is not imported for this: a process that has not imported it (suture build's own, which
+    # runs no stage) holds no numpy scalar
+    np = sys.modules.get("numpy")
+    if np is not None and isinstance(value, np.generic):
         return value.item()
     return value
 
