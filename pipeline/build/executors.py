@@ -10,7 +10,6 @@ import importlib
 import importlib.util
 import multiprocessing
 import multiprocessing.forkserver
-import queue
 import threading
 import uuid
 from collections.abc import Callable, Iterator
@@ -58,14 +57,10 @@ def run_local(
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["suture.pipeline.build.task", *preload])
     events = ctx.Queue()
-    stop = threading.Event()
 
-    def relay() -> None:
-        while not stop.is_set():
-            try:
-                emit(events.get(timeout=0.1))
-            except queue.Empty:
-                continue
+    def relay() -> None:  # until the None put after the workers have ended (no polling)
+        while (event := events.get()) is not None:
+            emit(event)
 
     relay_thread = threading.Thread(target=relay, daemon=True)
     relay_thread.start()
@@ -79,7 +74,9 @@ def run_local(
             yield done
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-        stop.set()
+        # the workers have ended, their events sent: the relay ends at once after the last one
+        # (polling for a stop flag every 0.1 s kept every build up to 0.1 s longer)
+        events.put(None)
         relay_thread.join()
 
 
