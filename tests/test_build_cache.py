@@ -440,3 +440,24 @@ def test_the_local_pool_takes_the_largest_assets_first(tmp_path):
     }
     assert sizes["fixtures/two_meshes"] > (root / "fixtures" / "two_meshes.gltf").stat().st_size
     assert len(set(sizes.values())) == 4 and order == sorted(sizes, key=lambda n: -sizes[n])
+
+
+def test_each_worker_gets_its_share_of_the_cores_for_the_numeric_libraries(monkeypatch):
+    """The fork server's environment gives OpenBLAS and OpenMP the cores divided among the pool's
+    workers, at least one (an idle OpenBLAS thread spins beside the other worker); a value the
+    user set is kept, and the build's own environment is as it was once the server is started."""
+    import os
+
+    from suture.pipeline.build import executors
+
+    monkeypatch.setattr(executors, "_cores", lambda: 4)
+    for name in executors.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    with executors._library_threads(2):
+        assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("2", "2")
+        assert os.environ["MKL_NUM_THREADS"] == "3"
+    with executors._library_threads(8):
+        assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("1", "1")
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
+    assert os.environ["MKL_NUM_THREADS"] == "3"

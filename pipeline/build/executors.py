@@ -10,6 +10,7 @@ import importlib
 import importlib.util
 import multiprocessing
 import multiprocessing.forkserver
+import os
 import threading
 import uuid
 from collections.abc import Callable, Iterator
@@ -42,6 +43,35 @@ def _run_asset(req: Request, cache_dir: Path, force: bool, logs: Path) -> task.D
     return task.plan_and_run(req, cache_dir, force, logs, _emit)
 
 
+# the thread pools of the numeric libraries the stages load (numpy's and scipy's OpenBLAS, OpenMP)
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def _library_threads(workers: int) -> Iterator[None]:
+    """The numeric libraries' threads per worker process: the cores shared among ``workers``
+    (at least 1), in the environment of the fork server started inside (the libraries read it
+    when they load there; the variables the user set are kept). OpenBLAS's idle threads spin:
+    with -j 2 on 2 cores each worker's spun beside the other worker (0.27 s CPU of a 50-asset
+    build with -j 1, on the core the worker does not use)."""
+    threads = max(1, _cores() // max(1, workers))
+    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
+    for k in THREAD_VARIABLES:
+        os.environ.setdefault(k, str(threads))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def run_local(
     assets: list[Request],
     jobs: int,
@@ -56,6 +86,9 @@ def run_local(
     workers' events to ``emit``; a bad option stops the build."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["suture.pipeline.build.task", *preload])
+    workers = min(jobs, len(assets)) or 1
+    with _library_threads(workers):  # the server imports the stages while the pool is made
+        multiprocessing.forkserver.ensure_running()
     events = ctx.Queue()
 
     def relay() -> None:  # until the None put after the workers have ended (no polling)
@@ -64,7 +97,7 @@ def run_local(
 
     relay_thread = threading.Thread(target=relay, daemon=True)
     relay_thread.start()
-    pool = ProcessPoolExecutor(min(jobs, len(assets)) or 1, mp_context=ctx, initializer=_init_worker, initargs=(events,))  # fmt: skip
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(events,))  # fmt: skip
     try:
         futures = [pool.submit(_run_asset, a, cache_dir, force, logs) for a in assets]
         for f in as_completed(futures):
@@ -102,7 +135,8 @@ def run_dask(
         # and starts the scheduler (the workers' start-up no longer waits for both, one by one)
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])
-        multiprocessing.forkserver.ensure_running()
+        with _library_threads(local_workers or 1):  # as the local pool's workers
+            multiprocessing.forkserver.ensure_running()
     try:
         import dask  # deferred: only farm builds need Dask
         from distributed import Client, LocalCluster, as_completed  # deferred: as above
