@@ -263,9 +263,17 @@ def run_one(
         return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
     log = list((before or {}).get("log", []))
     s = _take_scratch(asset, index, cache)
+    # the stage's cache writes made durable and renamed by a thread while it hashes and copies
+    # the rest of what it wrote (as a local worker's are; one fsync after another held the task
+    # up), all in place before the task ends: its next stage may run on another worker
+    writes = Cache(cache_dir, deferred=True)
+    s.folder.cache = writes
     try:
-        with s.hold.active():
-            outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+        try:
+            with s.hold.active():
+                outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
+        finally:
+            writes.close()
     except Failed as f:
         s.remove()
         return {
