@@ -28,6 +28,9 @@ class Rule:
     # (Subject) -> None: queues background work (the Khronos validator) as soon as the input is
     # open; the check then runs after the other rules and collects it
     start: Callable | None = None
+    # ``start`` needs only the file: it runs before the input is opened (queued before the model
+    # is read, the validator works while this process reads it)
+    early: bool = False
 
     @property
     def category(self) -> str:
@@ -50,11 +53,14 @@ def rule(
     default: bool = True,
     last: bool = False,
     start: Callable | None = None,
+    early: bool = False,
 ) -> Callable:
     """Registers the decorated check as a rule."""
 
     def register(check: Callable[..., Iterable[Issue]]) -> Callable:
-        add(Rule(id, severity, description, check, kinds, needs, fixer, default, last, start))
+        add(
+            Rule(id, severity, description, check, kinds, needs, fixer, default, last, start, early)
+        )
         return check
 
     return register

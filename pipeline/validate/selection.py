@@ -9,6 +9,7 @@ else the rule's; the strict profile makes warnings errors.
 
 from __future__ import annotations
 
+from suture.pipeline.validate import rules as _rules  # noqa: F401 - registers every rule
 from suture.pipeline.validate.findings import Finding, Issue
 from suture.pipeline.validate.options import ValidateOptions
 from suture.pipeline.validate.profiles import PROFILES
