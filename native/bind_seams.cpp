@@ -245,6 +245,32 @@ void bind_seams(nb::module_ &m) {
       "segments"_a, "thirds"_a, "chart"_a, "band"_a,
       "The cells listing each seam instance (near it, on its face's side, not where bilinear is exact).");
   m.def(
+      "near_texels",
+      [](In<double, nb::shape<-1, 2>> a, In<double, nb::shape<-1, 2>> b, In<double, nb::shape<-1, 2>> third,
+         In<int32_t> chart_k, In<int32_t, nb::ndim<2>> chart_of, double radius) {
+        size_t n = a.shape(0);
+        check_rows(n, "seam instance arrays disagree in length", b, third, chart_k);
+        int h = int(chart_of.shape(0)), w = int(chart_of.shape(1));
+        require(w >= 1 && h >= 1 && chart_of.shape(0) <= size_t(INT32_MAX) &&
+                    chart_of.shape(1) <= size_t(INT32_MAX),
+                "bad chart map size");
+        require(std::isfinite(radius) && radius >= 0, "bad texel radius");
+        check_finite(a.data(), 2 * n, "seam segment is not finite");
+        check_finite(b.data(), 2 * n, "seam segment is not finite");
+        check_finite(third.data(), 2 * n, "seam face corner is not finite");
+        std::vector<int64_t> inst, texel;
+        {
+          nb::gil_scoped_release release;
+          near_texels(a.data(), b.data(), third.data(), chart_k.data(), n, chart_of.data(), w, h, radius,
+                      inst, texel);
+        }
+        size_t k = inst.size();
+        return nb::make_tuple(to_numpy(std::move(inst), {k}), to_numpy(std::move(texel), {k}));
+      },
+      "a"_a, "b"_a, "third"_a, "chart"_a, "chart_of"_a, "radius"_a,
+      "The trustworthy texels of each seam instance's chart whose neighbour square its segment crosses, "
+      "on its face's side: (instance, texel index), sorted by instance then texel.");
+  m.def(
       "cell_lists",
       [](In<int32_t> cell, In<uint8_t> bits, In<int32_t> entry, int64_t n_cells) {
         size_t n = cell.shape(0);

@@ -415,6 +415,45 @@ void seam_cells(const double *seg, const double *third, size_t n, const int32_t 
   }
 }
 
+void near_texels(const double *a, const double *b, const double *third, const int32_t *chart_k, size_t n,
+                 const int32_t *chart_of, int w, int h, double radius, std::vector<int64_t> &inst,
+                 std::vector<int64_t> &texel) {
+  // box bounds as int64 after floor / ceil, clamped first so that the conversion is defined
+  auto to_int = [](double v) { return int64_t(std::max(-4.0e18, std::min(4.0e18, v))); };
+  for (size_t k = 0; k < n; ++k) {
+    const double ax = a[2 * k], ay = a[2 * k + 1], bx = b[2 * k], by = b[2 * k + 1];
+    int64_t i0 = std::max<int64_t>(to_int(std::floor(std::min(ax, bx) - radius - 1)), 0);
+    int64_t j0 = std::max<int64_t>(to_int(std::floor(std::min(ay, by) - radius - 1)), 0);
+    int64_t i1 = std::min<int64_t>(to_int(std::ceil(std::max(ax, bx) + radius + 1)), w);
+    int64_t j1 = std::min<int64_t>(to_int(std::ceil(std::max(ay, by) + radius + 1)), h);
+    const double abx = bx - ax, aby = by - ay;
+    const double face_side = abx * (third[2 * k + 1] - ay) - aby * (third[2 * k] - ax);
+    const int32_t c = chart_k[k];
+    for (int64_t j = j0; j < j1; ++j)
+      for (int64_t i = i0; i < i1; ++i) {
+        if (chart_of[size_t(j) * size_t(w) + size_t(i)] != c) continue;
+        const double cx = double(i) + 0.5, cy = double(j) + 0.5;
+        double lo = 0.0, hi = 1.0;
+        for (int axis = 0; axis < 2; ++axis) {
+          const double p = axis ? ay : ax, d = (axis ? by : bx) - p, q = axis ? cy : cx;
+          const double e0 = q - radius - p, e1 = q + radius - p;
+          if (std::fabs(d) < 1e-300) {
+            if (!(e0 <= 0 && e1 >= 0)) lo = 2.0, hi = -1.0;
+            continue;
+          }
+          double t0 = e0 / d, t1 = e1 / d;
+          if (t0 > t1) std::swap(t0, t1);
+          lo = std::max(lo, t0), hi = std::min(hi, t1);
+        }
+        if (!(lo <= hi)) continue;
+        const double side = abx * (cy - ay) - aby * (cx - ax);
+        if (!(side * face_side >= 0)) continue;
+        inst.push_back(int64_t(k));
+        texel.push_back(j * int64_t(w) + i);
+      }
+  }
+}
+
 void cell_lists(const int32_t *cell, const uint8_t *bits, const int32_t *entry, size_t n, size_t n_cells,
                 int32_t *start, int32_t *count, uint8_t *quadrants, int32_t *sorted) {
   std::fill(count, count + n_cells, 0);

@@ -72,6 +72,16 @@ void sew_cells(const double *pos, const int32_t *pair, size_t T, int w, int h, c
 void seam_cells(const double *seg, const double *third, size_t n, const int32_t *chart, int w, int h,
                 double band, std::vector<int64_t> &cells, std::vector<int32_t> &inst);
 
+// The trustworthy texels near each seam instance k (a[k] - b[k] in pixels, a face of chart
+// chart_k[k] with its corner third[k] off the edge): texel (j, i) of chart_of (h, w; -1 where no
+// trustworthy texel is) in the box of the segment grown by radius + 1, whose chart is chart_k[k], whose
+// square of half-side radius around its centre the segment meets (Liang-Barsky) and whose centre lies
+// on the face's side of the segment's line (or on it). Appends (k, j * w + i) in k order, then row-major;
+// the same arithmetic as pipeline/seams/table.py's numpy version it replaces, operation by operation.
+void near_texels(const double *a, const double *b, const double *third, const int32_t *chart_k, size_t n,
+                 const int32_t *chart_of, int w, int h, double radius, std::vector<int64_t> &inst,
+                 std::vector<int64_t> &texel);
+
 // The cells' lists from rows (cell[k], bits[k], entry[k]) in any order (every cell in 0 .. n_cells):
 // count[c] rows name cell c, its entries are sorted[start[c] .. start[c] + count[c]) (start 0 for an
 // empty cell), grouped by cell in cell order and ascending within one, and quadrants[c] is the OR of

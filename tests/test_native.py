@@ -361,6 +361,45 @@ def test_cell_lists_group_entries_by_cell_and_refuse_bad_input():
             _native.cell_lists(*bad)
 
 
+def test_near_texels_are_the_trustworthy_texels_whose_square_the_seam_crosses_on_its_face_side():
+    """near_texels against a direct test of every texel: its chart, the segment meeting the square
+    of half-side 1 around its centre, its centre on the face's side; and bad input refused."""
+    import numpy as np
+    from suture import _native
+
+    rng = np.random.default_rng(5)
+    chart_of = rng.integers(-1, 3, (12, 14)).astype(np.int32)
+    a = rng.uniform(-2, 15, (40, 2))
+    b = a + rng.uniform(-4, 4, (40, 2))
+    b[:5, 0] = a[:5, 0]  # vertical segments: no run along x
+    third = a + rng.uniform(-3, 3, (40, 2))
+    chart = rng.integers(0, 3, 40).astype(np.int32)
+    inst, texel = _native.near_texels(a, b, third, chart, chart_of, 1.0)
+    want = []
+    for k in range(40):
+        ab = b[k] - a[k]
+        face = ab[0] * (third[k, 1] - a[k, 1]) - ab[1] * (third[k, 0] - a[k, 0])
+        for j in range(12):
+            for i in range(14):
+                c = np.array([i + 0.5, j + 0.5])
+                t = np.linspace(0, 1, 4001)[:, None] * ab + a[k]  # the segment, densely
+                meets = (np.abs(t - c) <= 1.0 + 1e-12).all(axis=1).any()
+                side = ab[0] * (c[1] - a[k, 1]) - ab[1] * (c[0] - a[k, 0])
+                if chart_of[j, i] == chart[k] and meets and side * face >= 0:
+                    want.append((k, j * 14 + i))
+    got = list(zip(inst.tolist(), texel.tolist(), strict=True))
+    # sampling the segment can miss a square it only grazes: every sampled hit is found, and at most
+    # a few grazing ones more
+    assert len(want) > 50 and set(want) <= set(got) and len(got) - len(want) <= 3
+    assert got == sorted(got)
+    with pytest.raises(_native.FormatError, match="not finite"):
+        _native.near_texels(a * np.nan, b, third, chart, chart_of, 1.0)
+    with pytest.raises(_native.FormatError, match="disagree"):
+        _native.near_texels(a, b[:3], third, chart, chart_of, 1.0)
+    with pytest.raises(_native.FormatError, match="radius"):
+        _native.near_texels(a, b, third, chart, chart_of, -1.0)
+
+
 def test_texel_paths_go_around_the_wall_and_refuse_bad_offsets():
     """The gap path search: shortest 4-connected paths through the allowed texels that never step
     across the wall polyline, 8-connected on request, none when the wall cuts the way, and bad offsets

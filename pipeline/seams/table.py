@@ -141,46 +141,15 @@ def _near_all(
     chart_of: np.ndarray, chart: np.ndarray, a: np.ndarray, b: np.ndarray, third: np.ndarray
 ):
     """For every seam instance k (pixel segment a[k]-b[k] of a face of chart ``chart[k]``): the flat
-    indices of the trustworthy texels of that chart whose neighbour square the segment crosses, on the side of its
-    line where the face lies (``third``: the face's corner off the edge). Returns (instance, texel),
-    sorted by instance then texel."""
-    h, w = chart_of.shape
-    lo = np.floor(np.minimum(a, b) - RADIUS - 1).astype(np.int64)
-    hi = np.ceil(np.maximum(a, b) + RADIUS + 1).astype(np.int64)
-    i0, j0 = np.maximum(lo[:, 0], 0), np.maximum(lo[:, 1], 0)
-    i1, j1 = np.minimum(hi[:, 0], w), np.minimum(hi[:, 1], h)
-    nx, ny = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
-    n = nx * ny
-    k = np.repeat(np.arange(len(a)), n)
-    r = ranges(0, n)
-    jj, ii = j0[k] + r // np.maximum(nx[k], 1), i0[k] + r % np.maximum(nx[k], 1)
-    keep = chart_of[jj, ii] == chart[k]
-    k, jj, ii = k[keep], jj[keep], ii[keep]
-    c = np.stack([ii + 0.5, jj + 0.5], 1)
-    ab = b[k] - a[k]
-    crosses = _square_reach(c, a[k], b[k])
-    face_side = ab[:, 0] * (third[k, 1] - a[k, 1]) - ab[:, 1] * (third[k, 0] - a[k, 0])
-    side = ab[:, 0] * (c[:, 1] - a[k, 1]) - ab[:, 1] * (c[:, 0] - a[k, 0])
-    sel = crosses & (side * face_side >= 0)
-    return k[sel], (jj[sel] * w + ii[sel]).astype(np.int64)
-
-
-def _square_reach(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Whether each segment a-b meets the square of half-side RADIUS around c (the square of a texel's
-    eight neighbours for RADIUS 1): Liang-Barsky clipping of the segment to the square."""
-    lo, hi = np.zeros(len(c)), np.ones(len(c))
-    for axis in (0, 1):
-        d = b[:, axis] - a[:, axis]
-        e0 = c[:, axis] - RADIUS - a[:, axis]
-        e1 = c[:, axis] + RADIUS - a[:, axis]
-        flat = np.abs(d) < 1e-300
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0, t1 = e0 / d, e1 / d
-        t0, t1 = np.minimum(t0, t1), np.maximum(t0, t1)
-        inside = (e0 <= 0) & (e1 >= 0)
-        lo = np.where(flat, np.where(inside, lo, 2.0), np.maximum(lo, t0))
-        hi = np.where(flat, np.where(inside, hi, -1.0), np.minimum(hi, t1))
-    return lo <= hi
+    indices of the trustworthy texels of that chart whose neighbour square (half-side RADIUS) the
+    segment crosses (Liang-Barsky clipping), on the side of its line where the face lies (``third``:
+    the face's corner off the edge). Returns (instance, texel), sorted by instance then texel;
+    native (numpy's boxes of candidate texels were 0.55 s of CPU at 4096² with 4,740 charts)."""
+    return _native.near_texels(
+        np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64),
+        np.ascontiguousarray(third, np.float64), np.ascontiguousarray(chart, np.int32),
+        np.ascontiguousarray(chart_of, np.int32), RADIUS,
+    )  # fmt: skip
 
 
 def _segments(inst: np.ndarray, flat: np.ndarray, width: int) -> np.ndarray:
