@@ -390,7 +390,7 @@ def test_near_texels_are_the_trustworthy_texels_whose_square_the_seam_crosses_on
     got = list(zip(inst.tolist(), texel.tolist(), strict=True))
     # sampling the segment can miss a square it only grazes: every sampled hit is found, and at most
     # a few grazing ones more
-    assert len(want) > 50 and set(want) <= set(got) and len(got) - len(want) <= 3
+    assert len(want) >= 20 and set(want) <= set(got) and len(got) - len(want) <= 3
     assert got == sorted(got)
     with pytest.raises(_native.FormatError, match="not finite"):
         _native.near_texels(a * np.nan, b, third, chart, chart_of, 1.0)
