@@ -237,6 +237,23 @@ def test_parallel_gives_the_same_report(tree, run, monkeypatch):
     assert one == two
 
 
+def test_inputs_in_flight_give_the_same_reports_in_order(tree, fixtures, monkeypatch):
+    """Up to IN_FLIGHT inputs are begun before the oldest is finished (the validator may lag behind):
+    the reports are those of one input at a time, each announced in input order."""
+    from suture.pipeline.validate import ValidateOptions
+    from suture.pipeline.validate.inputs import expand
+
+    paths = [*expand([tree]), fixtures / "missing.glb", *expand([tree])]
+    got = {}
+    for flight in (1, 4):
+        monkeypatch.setattr(validate_stage, "IN_FLIGHT", flight)
+        order = []
+        reports = validate_stage.validate_in_order(paths, ValidateOptions(), lambda k, r, o=order: o.append((k, r.input)))  # fmt: skip
+        assert order == [(k, str(p)) for k, p in enumerate(paths)]
+        got[flight] = [(r.input, r.readable, r.rules, r.findings) for r in reports]
+    assert got[1] == got[4] and not got[4][len(paths) // 2][1]
+
+
 def test_workers_start_where_the_work_repays_them():
     """-j N starts a worker per 4 start-ups of estimated work (from the inputs' sizes), never more
     than N - 1 or the CPUs but one: 200 small assets' folders and GLBs are not worth a second

@@ -44,6 +44,10 @@ class Pending:
         self.seconds: dict[str, float] = {}  # per rule (and "(open)"), wall
         self.cpu: dict[str, float] = {}  # the same, this process's CPU time
 
+    def ready(self) -> bool:
+        """Whether its background work is done (``finish`` waits for nothing)."""
+        return self.s.ready()
+
     def timed(self, key: str, t0: float, c0: float) -> None:
         self.seconds[key] = self.seconds.get(key, 0.0) + time.perf_counter() - t0
         self.cpu[key] = self.cpu.get(key, 0.0) + time.process_time() - c0

@@ -78,7 +78,8 @@ def validate_in_order(
     done: Callable[[int, AssetReport], None] | None = None,
 ) -> list[AssetReport]:
     """The reports of ``paths``, validated one after the other in this process, each begun before
-    the one before is finished (see ``engine.Pending``); ``done(k, report)`` as the k-th finishes."""
+    the ones before are finished (up to ``IN_FLIGHT`` begun, see ``engine.Pending``);
+    ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
@@ -89,15 +90,24 @@ def validate_in_order(
         if done is not None:
             done(len(reports) - 1, reports[-1])
 
-    pending = None
+    pending: deque[Pending | AssetReport] = deque()
     for p in paths:
-        begun = begin_input(Path(p), golden_key(p), options, tools, selection)
-        if pending is not None:
-            settle(pending)
-        pending = begun
-    if pending is not None:
-        settle(pending)
+        pending.append(begin_input(Path(p), golden_key(p), options, tools, selection))
+        # the oldest is finished once its answers came, or when IN_FLIGHT wait: the validator may
+        # lag a few inputs behind (a large asset's exported GLB takes node longer than this
+        # process takes for the next input), and this process goes on meanwhile
+        while pending and (len(pending) > IN_FLIGHT or _ready(pending[0])):
+            settle(pending.popleft())
+    while pending:
+        settle(pending.popleft())
     return reports
+
+
+IN_FLIGHT = 4  # inputs begun and not yet finished, at most (each holds its stage and model)
+
+
+def _ready(begun: Pending | AssetReport) -> bool:
+    return not isinstance(begun, Pending) or begun.ready()
 
 
 def input_size(path: Path) -> int:

@@ -157,6 +157,10 @@ class Subject:
         self.queue_export()
         return self._queued["export"].result() if "export" in self._queued else None
 
+    def ready(self) -> bool:
+        """Whether every answer queued for it has come."""
+        return all(fut.done() for fut in self._queued.values())
+
     def close(self) -> None:
         """Waits for what is still queued (its temporary files go)."""
         for fut in self._queued.values():
