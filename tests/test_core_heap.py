@@ -43,3 +43,40 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
         for mode in ("default", "kept")
     }
     assert faults["kept"] * 4 < faults["default"], faults
+
+
+def test_a_threads_large_blocks_reuse_the_kept_heap():
+    """A thread making the same four 20 MB blocks 20 times (validate's exporter thread writing GLBs):
+    with the main arena shared, they come from the heap kept for reuse, not from a thread arena
+    whose heaps are mapped and unmapped again (fewer than a third of the minor page faults)."""
+    if not (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"):
+        return
+    script = """
+import resource, sys, threading
+from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
+keep_freed_memory()
+if sys.argv[1] == "shared":
+    assert share_main_arena()
+
+def work():
+    for _ in range(20):
+        blocks = [bytearray(20_000_000) for _ in range(4)]  # more than a thread heap holds
+        for b in blocks:
+            b[::4096] = b"x" * len(b[::4096])
+        del blocks
+
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+t = threading.Thread(target=work)
+t.start()
+t.join()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+    faults = {
+        mode: int(
+            subprocess.run(
+                [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True
+            ).stdout
+        )  # fmt: skip
+        for mode in ("own", "shared")
+    }
+    assert faults["shared"] * 3 < faults["own"], faults

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from pathlib import Path
 
+from suture.pipeline.core.heap import share_main_arena
+
 SCRIPT = Path(__file__).with_name("khronos.mjs")
 HOW_TO_GET = (
     "the Khronos glTF validator is not installed: the gltf rules did not run (install node and "
@@ -131,6 +133,7 @@ def validator() -> Validator | None:
     """This process's validator (started on first use), or None when it is not installed."""
     global _validator
     if _validator is None or _validator.proc.poll() is not None:
+        share_main_arena()  # before the first thread of the process (its answers' reader) starts
         modules = node_modules()
         _validator = Validator(modules) if modules is not None else None
     return _validator

@@ -12,7 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.heap import keep_freed_memory
+from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.engine import Pending, begin_input, validate_input
 from suture.pipeline.validate.inputs import expand
@@ -81,6 +81,7 @@ def validate_in_order(
     the ones before are finished (up to ``IN_FLIGHT`` begun, see ``engine.Pending``);
     ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
+    share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._exporter)
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
     reports: list[AssetReport] = []
@@ -166,6 +167,7 @@ def _tasks(paths: list, sizes: list[int]) -> list[list[int]]:
 def _warm(node: bool) -> None:
     """A worker's start-up before it takes inputs: its heap set, its Khronos process started."""
     keep_freed_memory()
+    share_main_arena()
     if node:
         khronos.validator()
 
