@@ -175,7 +175,9 @@ def per_rule(glbs: list[Path], assets: list[Path]) -> None:
     """Where suture's seconds go, in this process (-j 1, inputs pipelined as the command does):
     wall and CPU seconds per rule summed over the inputs ("(open)": opening them and finding which
     rules apply, which reads the asset model; a rule that collects the Khronos validator's answer
-    counts the wait for it)."""
+    counts the wait for it). CPU seconds are those of the thread running the rule, and gltf/export's
+    include the exporter thread's export of the GLB (its wall too, though it overlaps the others):
+    the process's CPU seconds are about their sum."""
     wall, cpu = defaultdict(float), defaultdict(float)
     t, c = time.perf_counter(), time.process_time()
     for r in validate_in_order([*assets, *glbs], ValidateOptions()):

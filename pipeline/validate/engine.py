@@ -42,7 +42,8 @@ class Pending:
         self.s, self.selection, self.rules = s, selection, rules
         self.found: dict[str, list[Finding]] = {}
         self.seconds: dict[str, float] = {}  # per rule (and "(open)"), wall
-        self.cpu: dict[str, float] = {}  # the same, this process's CPU time
+        self.cpu: dict[str, float] = {}  # the same, CPU time of the thread running it (and of
+        # the background work it queued: the exporter thread's, ``Subject.background``)
 
     def ready(self) -> bool:
         """Whether its background work is done (``finish`` waits for nothing)."""
@@ -50,11 +51,11 @@ class Pending:
 
     def timed(self, key: str, t0: float, c0: float) -> None:
         self.seconds[key] = self.seconds.get(key, 0.0) + time.perf_counter() - t0
-        self.cpu[key] = self.cpu.get(key, 0.0) + time.process_time() - c0
+        self.cpu[key] = self.cpu.get(key, 0.0) + time.thread_time() - c0
 
     def run(self, rule) -> None:
         s = self.s
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             issues = list(rule.check(s))
         except InputError as e:
@@ -85,6 +86,9 @@ class Pending:
                     self.run(rule)
         finally:
             s.close()
+        for key, (wall, cpu) in s.background.items():
+            self.seconds[key] = self.seconds.get(key, 0.0) + wall
+            self.cpu[key] = self.cpu.get(key, 0.0) + cpu
         ran = [r for r in self.rules if r.id in self.found]  # registry order
         findings = [f for r in ran for f in self.found[r.id]]
         changes, fix_layer = _fix(s, ran, findings) if s.options.fix else ((), None)
@@ -122,10 +126,10 @@ def begin_input(
             r for r in chosen if r.early and r.start is not None and not r.last and r.applies(s)
         ]
         for rule in early:  # before the model is read: the validator works while this process does
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), time.thread_time()
             rule.start(s)
             pending.timed(rule.id, t0, c0)
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             s.open()
         except InputError as e:
@@ -135,7 +139,7 @@ def begin_input(
         pending.timed("(open)", t0, c0)
         for rule in rules:
             if rule.start is not None and not rule.last and rule not in early:
-                t0, c0 = time.perf_counter(), time.process_time()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 rule.start(s)
                 pending.timed(rule.id, t0, c0)
         for rule in rules:

@@ -4,6 +4,7 @@ rules leave for the report's pictures."""
 from __future__ import annotations
 
 import itertools
+import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from functools import cached_property
@@ -77,6 +78,7 @@ class Subject:
         self.pictures: dict[str, bytes] = {}  # PNGs for the HTML report, by name
         self.notes: dict = {}  # what one rule measured that another (or a picture) reuses
         self._queued: dict[str, Future] = {}  # the Khronos validator's answers to come
+        self.background: dict[str, tuple[float, float]] = {}  # rule -> (wall, CPU) on other threads
 
     def open(self) -> None:
         if self.kind == "usd":
@@ -134,11 +136,17 @@ class Subject:
         self._queued["export"] = answer = Future()
 
         def work() -> None:
+            t0, c0 = time.perf_counter(), time.thread_time()
+            failed = None
             try:
                 export.save(asset, glb, export.WriteOptions(staged=False))
             except Exception as e:  # raised where the rule collects it, as the rule's own error
                 glb.unlink(missing_ok=True)
-                answer.set_exception(e)
+                failed = e
+            # before the answer can come (the report reads it once the answers came)
+            self.background["gltf/export"] = (time.perf_counter() - t0, time.thread_time() - c0)
+            if failed is not None:
+                answer.set_exception(failed)
                 return
             validated = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
             validated.add_done_callback(lambda f: _relay(f, answer))
