@@ -47,7 +47,7 @@ COMMANDS = {
 # Helper processes a command starts before it is imported, so that their start-up overlaps its
 # imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
 # on the other core, which the first glTF answer otherwise waits for).
-PRESTART = {"validate": "suture.pipeline.validate.khronos:validator"}
+PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
 
 

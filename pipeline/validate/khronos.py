@@ -133,7 +133,14 @@ def validator() -> Validator | None:
     """This process's validator (started on first use), or None when it is not installed."""
     global _validator
     if _validator is None or _validator.proc.poll() is not None:
-        share_main_arena()  # before the first thread of the process (its answers' reader) starts
         modules = node_modules()
         _validator = Validator(modules) if modules is not None else None
     return _validator
+
+
+def prestart() -> None:
+    """The validate command's first step, before its imports: the process's threads share the main
+    heap (``core.heap.share_main_arena``, set before its first thread, the answers' reader,
+    starts) and the validator is started, its start-up overlapping the imports."""
+    share_main_arena()
+    validator()
