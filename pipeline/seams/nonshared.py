@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import functools
 from array import array
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import chain
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.arrays import ranges
+from suture.pipeline.core.arrays import ranges, unique_sorted
 
 TWIN = np.int64(1) << 31
 VALUE_BATCH = 8192  # seam vertex instances whose windows are searched together
@@ -56,7 +56,7 @@ class NonShared:
     def subset(self, keep: np.ndarray) -> NonShared:
         """The triangles ``keep`` (indices), with only the vertices they use."""
         tri = self.tri[keep]
-        used = np.unique(tri)
+        used = unique_sorted(tri)
         remap = np.full(len(self.xy), -1, np.int64)
         remap[used] = np.arange(len(used))
         lengths = np.diff(self.start)[used].astype(np.int64)
@@ -676,14 +676,23 @@ class _Builder:
         """The candidates whose every seam piece the twin chart's gaps also cover: a gap one chart
         could not triangulate makes its twins fall back too, so both sides agree along the seam."""
         self._triangulate_all()
-        alive = list(self.candidates)
+        alive = self.candidates
+        # every candidate's pieces flat (owner: its candidate), dropped round by round until each
+        # live candidate's pieces all have their twins among the live ones' (sets of Python ints
+        # were 0.7 s of CPU at 4096²)
+        n_pieces = np.array([len(c[3]) for c in alive], np.int64)
+        piece = np.fromiter(chain.from_iterable(c[3] for c in alive), np.int64, int(n_pieces.sum()))
+        owner = np.repeat(np.arange(len(alive)), n_pieces)
+        live = np.ones(len(alive), bool)
         while True:
-            have = {p for c in alive for p in c[3]}
-            keep = [c for c in alive if all(p ^ 1 in have for p in c[3])]
-            if len(keep) == len(alive):
+            on = live[owner]
+            lost = on & ~np.isin(piece ^ 1, piece[on])
+            if not lost.any():
                 break
-            self.failed += len(alive) - len(keep)
-            alive = keep
+            dead = unique_sorted(owner[lost])
+            self.failed += len(dead)
+            live[dead] = False
+        alive = [c for c, keep in zip(alive, live.tolist(), strict=True) if keep]
         if not alive:
             return NonShared()
         rec = np.array([c[1] for c in alive], np.int64).reshape(-1, 4)  # v0, m, e0, rows
@@ -717,18 +726,13 @@ def build_nonshared(
     assoc,
     shared,
     exclude,
-    graph_built: Callable[[], None] | None = None,
 ) -> NonShared:
     """The gaps' triangles of an atlas. ``segments``: (E, 2, 4) seam instances in pixels; ``chart``,
     ``chart_of``: (H, W) chart ids of every / of the trustworthy texel centres (-1: none); ``assoc``:
-    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None;
-    ``graph_built()`` is called once the border graph and the caps are built (the step whose
-    temporaries are largest), for work to run beside the rest."""  # fmt: skip
+    instance 2 * pair + side -> its associated trustworthy texels; ``shared``: pair -> Shared or None."""  # fmt: skip
     b = _Builder(
         width, height, pairs, pair_charts, segments, chart, chart_of, assoc, shared, exclude
     )
-    if graph_built is not None:
-        graph_built()
     b.gaps()
     looped: set = set()
     for inst in sorted(b.state):

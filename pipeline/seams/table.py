@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from suture import _native
-from suture.pipeline.core.arrays import ranges
+from suture.pipeline.core.arrays import ranges, unique_sorted
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.heap import trim_heap
 from suture.pipeline.core.model import Mesh
@@ -83,31 +83,38 @@ class SewingTable:
         )
 
     def positions(self) -> np.ndarray:
-        """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side 1's."""
+        """(T, 2, 3, 2) triangle vertices in pixel coordinates: [:, 0] in side-0 space, [:, 1] in side
+        1's; computed once, when first asked for (the build itself reads them a chunk at a time)."""
         cached = self.__dict__.get("_positions")
         if cached is not None and len(cached) == len(self.tri_vertex):
             return cached
-        fwd, back = self.matrices
         out = np.empty((len(self.tri_vertex), 2, 3, 2))
         for lo in range(0, len(out), CHUNK):  # in chunks: whole-array temporaries were 0.2 GB
-            sl = slice(lo, lo + CHUNK)
-            vertex = self.tri_vertex[sl]
-            texel = vertex & ~TWIN
-            cx = (texel % self.width + 0.5).astype(float)
-            cy = (texel // self.width + 0.5).astype(float)
-            twin = (vertex & TWIN) != 0
-            m = back[self.tri_pair[sl]][:, None]  # twin centres into side-0 space
-            mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
-            my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
-            x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
-            f = fwd[self.tri_pair[sl]][:, None]
-            x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
-            y1 = np.where(
-                twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
-            )  # twins: exactly their centres
-            o = out[sl]
-            o[:, 0, :, 0], o[:, 0, :, 1], o[:, 1, :, 0], o[:, 1, :, 1] = x0, y0, x1, y1
+            out[lo : lo + CHUNK] = self.placed(lo, lo + CHUNK)
+        self._positions = out
         return out
+
+    def placed(self, lo: int, hi: int) -> np.ndarray:
+        """``positions()[lo:hi]``, computed without the others."""
+        fwd, back = self.matrices
+        sl = slice(lo, hi)
+        vertex = self.tri_vertex[sl]
+        texel = vertex & ~TWIN
+        cx = (texel % self.width + 0.5).astype(float)
+        cy = (texel // self.width + 0.5).astype(float)
+        twin = (vertex & TWIN) != 0
+        m = back[self.tri_pair[sl]][:, None]  # twin centres into side-0 space
+        mx = m[..., 0, 0] * cx + m[..., 0, 1] * cy + m[..., 0, 2]
+        my = m[..., 1, 0] * cx + m[..., 1, 1] * cy + m[..., 1, 2]
+        x0, y0 = np.where(twin, mx, cx), np.where(twin, my, cy)
+        f = fwd[self.tri_pair[sl]][:, None]
+        x1 = np.where(twin, cx, f[..., 0, 0] * x0 + f[..., 0, 1] * y0 + f[..., 0, 2])
+        y1 = np.where(
+            twin, cy, f[..., 1, 0] * x0 + f[..., 1, 1] * y0 + f[..., 1, 2]
+        )  # twins: exactly their centres
+        o = np.empty((len(vertex), 2, 3, 2))
+        o[:, 0, :, 0], o[:, 0, :, 1], o[:, 1, :, 0], o[:, 1, :, 1] = x0, y0, x1, y1
+        return o
 
 
 def _pixel_matrices(pairs: SeamPairs, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -348,6 +355,11 @@ def build_table(
         owner.append(np.full(len(tri), k, np.int32))
     tri_vertex = np.concatenate(verts) if verts else np.zeros((0, 3), np.int64)
     tri_pair = np.concatenate(owner) if owner else np.zeros(0, np.int32)
+    # what only the strips read goes before the non-shared triangulation (whose peak meets the
+    # shared cells'): it reads ``shared`` (views of the strips' points), ``assoc`` and ``chart_of``
+    del verts, owner, batch, strips, moved_all, c0, c1, dup_all, m1, xm, own_key, cand, at, hit
+    del t0, t1, k0, k1, g0, g1, left_p, left_k, on, cx, cy, xc1, keep0, keep1, xt1, xk1
+    del texels, uses, multi
     table = SewingTable(
         width=width, height=height, chart=chart, pairs=pairs,
         pair_charts=np.stack([labels[pairs.f0], labels[pairs.f1]], 1).astype(np.int32),
@@ -357,24 +369,19 @@ def build_table(
         quadrants=np.zeros((height + 1, width + 1), np.uint8), entries=np.zeros(0, np.int32),
     )  # fmt: skip
     say("non-shared triangles")
-    with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work
-        cells = []  # from when its border graph is built: their peaks do not meet
-
-        def start() -> None:
-            cells.append(pool.submit(_shared_cells, table, (third0, third1)))
-
+    with ThreadPoolExecutor(1) as pool:  # the shared triangles' cells beside the non-shared work,
+        # from its start (they waited for its border graph, when their peaks met; the cells are
+        # now sewn a chunk at a time, and the build waited 1 s for them at 4096²)
+        cells = [pool.submit(_shared_cells, table, (third0, third1))]
         table.nonshared = build_nonshared(
             width, height, pairs, table.pair_charts, table.segments(), chart, chart_of, assoc,
-            shared, exclude, start,
+            shared, exclude,
         )  # fmt: skip
-        if not cells:
-            start()
-        cells = cells[0]
+        result = [cells.pop().result()]  # the list alone holds it: _fill_cells frees it as it goes
         # what only the triangulations read goes before the cells' lists are sorted (the peak)
-        del chart_of, assoc, shared, strips, batch, verts, owner, moved_all, c0, c1, dup_all
-        del t0, t1, k0, k1, g0, g1, own_key, cand, left_p, left_k, m1, xm, at, hit, on, cx, cy
+        del chart_of, assoc, shared
         trim_heap()  # and the non-shared triangulation's fragments
-        _fill_cells(table, cells.result())
+        _fill_cells(table, result)
     trim_heap()
     return table
 
@@ -436,10 +443,9 @@ def _third(tri: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> tuple:
-    """The shared triangles' positions, the cells listing each seam instance (``thirds``: each face's
-    corner off its seam edge, per side) and the cells each shared triangle copy lists in; native, so
-    it runs beside the non-shared triangulation."""
-    pos = table.positions()  # (T, 2, 3, 2)
+    """The cells listing each seam instance (``thirds``: each face's corner off its seam edge, per
+    side) and the cells each shared triangle copy lists in; native, so it runs beside the non-shared
+    triangulation."""
     h, w = table.height, table.width
     n_inst = 2 * max(len(table.pairs), 1)
     seg = table.segments().reshape(-1, 4)  # row 2 * pair + side: the instance
@@ -450,82 +456,78 @@ def _shared_cells(table: SewingTable, thirds: tuple[np.ndarray, np.ndarray]) -> 
     )  # fmt: skip
     known = np.sort(inst_cell * n_inst + inst)  # each instance visits a cell once
 
-    tc, tq, te = _native.sew_cells(
-        np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(table.tri_pair, np.int32), w, h,
-        known, n_inst,
-    )  # fmt: skip
+    # the triangles' positions CHUNK at a time ((T, 2, 3, 2) float64, 57 MB at 4096², were held
+    # through the non-shared triangulation's peak); their rows' order does not matter, the cells'
+    # lists are sorted
+    pair = np.ascontiguousarray(table.tri_pair, np.int32)
+    parts = [(np.zeros(0, np.int64), np.zeros(0, np.uint8), np.zeros(0, np.int32))]
+    for lo in range(0, len(pair), CHUNK):
+        c, q, e = _native.sew_cells(
+            table.placed(lo, lo + CHUNK), pair[lo : lo + CHUNK], w, h, known, n_inst
+        )
+        e += np.int32(2 * lo)  # entries 2 * t + side of the chunk's triangles: of all of them
+        parts.append((c, q, e))
+    del known
+    tc, tq, te = (np.concatenate(x) for x in zip(*parts, strict=True))
+    del parts
     # the cells listing a seam instance of each chart, where the non-shared triangles go
     n_charts = int(max(table.chart.max(), table.pair_charts.max(initial=0))) + 1
     inst_chart = table.pair_charts.reshape(-1)[inst].astype(np.int64)
-    known_chart = np.unique(inst_cell * (2 * n_charts) + 2 * inst_chart)
-    return pos, inst_cell, inst, tc, tq, te, n_charts, known_chart
+    known_chart = unique_sorted(inst_cell * (2 * n_charts) + 2 * inst_chart)
+    return inst_cell, inst, tc, tq, te, n_charts, known_chart
 
 
-def _fill_cells(table: SewingTable, shared_cells: tuple) -> None:
+def _fill_cells(table: SewingTable, shared_cells: list) -> None:
     """The cells' lists: every seam instance in the cells within BAND of it on its face's side of the
     seam line (as -(2 pair + side) - 1), and every triangle copy in the cells it overlaps that list its
     own seam instance, the only cells where the sampler can pick it; quadrant bits say which quarters
     of the cell the listed triangles reach. Cells whose four texels lie in one chart and that no seam
     crosses list nothing: plain bilinear is exact there, and the edge of that region joins 4-adjacent
     trustworthy texels, segments of every triangulation near it. Triangles no cell lists are dropped.
-    ``shared_cells``: what ``_shared_cells`` returned."""
-    pos, inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells
+    ``shared_cells``: a list holding what ``_shared_cells`` returned, taken out of it so that each of
+    its arrays is freed once used (this is the build's peak memory)."""
+    inst_cell, inst, tc, tq, te, n_charts, known_chart = shared_cells.pop()
     h, w = table.height, table.width
-
-    cells = [inst_cell.astype(np.int64), tc]
-    quads = [np.zeros(len(inst), np.uint8), tq]
-    ents = [(-inst - 1).astype(np.int64), te.astype(np.int64)]
     ns = table.nonshared
-    if len(ns):  # in the cells listing a seam instance of their chart, as entries -(m + 1) - 2**40
+    nc, nq, ne = np.zeros(0, np.int64), np.zeros(0, np.uint8), np.zeros(0, np.int32)
+    if len(ns):  # in the cells listing a seam instance of their chart
         xy = ns.xy[ns.tri]
         nc, nq, ne = _native.sew_cells(
             np.ascontiguousarray(np.stack([xy, xy], 1), np.float64),
             np.ascontiguousarray(ns.chart, np.int32), w, h, known_chart, 2 * n_charts,
         )  # fmt: skip
-        cells.append(nc)
-        quads.append(nq)
-        ents.append(-(ne.astype(np.int64) >> 1) - 1 - (1 << 40))
-    cells, quads, ents = np.concatenate(cells), np.concatenate(quads), np.concatenate(ents)
-    nst = ents <= -(1 << 40)
-    if len(ns):  # drop unlisted non-shared triangles; their entries follow the shared ones'
-        m = -(ents[nst] + (1 << 40)) - 1
+        del xy
+    del known_chart
+    # drop unlisted triangles; entries, int32 throughout (their count fits): a triangle copy 2 * t +
+    # side renumbered over the kept triangles, then the kept non-shared triangles m as 2 * (T + m)
+    used = np.flatnonzero(np.bincount(te >> 1, minlength=len(table.tri_vertex)))
+    remap = np.full(len(table.tri_vertex), -1, np.int32)
+    remap[used] = np.arange(len(used), dtype=np.int32)
+    te = 2 * remap[te >> 1] + (te & 1)
+    del remap
+    if len(ns):
+        m = ne >> 1
         kept = np.flatnonzero(np.bincount(m, minlength=len(ns)))
-        at = np.full(len(ns), -1, np.int64)
-        at[kept] = np.arange(len(kept))
+        at = np.full(len(ns), -1, np.int32)
+        at[kept] = np.arange(len(kept), dtype=np.int32)
         table.nonshared = ns.subset(kept)
-        nst_index = at[m]
-    # drop unlisted triangles and renumber the entries
-    tri_ents = ents >= 0
-    used = np.flatnonzero(np.bincount(ents[tri_ents] >> 1, minlength=len(table.tri_vertex)))
-    remap = np.full(len(table.tri_vertex), -1, np.int64)
-    remap[used] = np.arange(len(used))
-    ents = ents.astype(np.int64)
-    ents[tri_ents] = 2 * remap[ents[tri_ents] >> 1] + (ents[tri_ents] & 1)
-    if nst.any():
-        ents[nst] = 2 * (len(used) + nst_index)
+        ne = 2 * (np.int32(len(used)) + at[m])
+        del m, at, kept
     table.tri_vertex, table.tri_pair = table.tri_vertex[used], table.tri_pair[used]
-    table._positions = pos[used]  # positions() of the kept triangles, computed once
-    if not len(cells):
+    del used
+    n = len(inst) + len(tc) + len(nc)
+    if not n:
         return
-    ents = ents.astype(np.int32)
-    order = np.argsort(
-        (cells.astype(np.int64) << 32) | (ents.astype(np.int64) + (1 << 31)), kind="stable"
-    )
-    cells, quads, ents = cells[order], quads[order], ents[order]
-    # int32 throughout (the entries' count fits): (H + 1) x (W + 1) int64 temporaries were the
-    # build's peak memory at 4096²
-    # cells are sorted: each listed cell's run in the entries, written into int32 arrays (a
-    # full-size bincount was an (H + 1) x (W + 1) int64 temporary at the build's peak)
-    first = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])
-    listed = cells[first]
-    count = np.zeros((h + 1) * (w + 1), np.int32)
-    count[listed] = np.diff(np.r_[first, len(cells)])
-    start = np.zeros((h + 1) * (w + 1), np.int32)
-    start[listed] = first
-    table.cell_count = count.reshape(h + 1, w + 1)
+    cells = np.concatenate([inst_cell, tc, nc]).astype(np.int32)
+    del inst_cell, tc, nc
+    quads = np.concatenate([np.zeros(len(inst), np.uint8), tq, nq])
+    del tq, nq
+    ents = np.concatenate([(-inst - 1).astype(np.int32), te.astype(np.int32), ne.astype(np.int32)])
+    del inst, te, ne
+    # a counting sort by cell into the table's int32 arrays (argsort's int64 keys and permutation
+    # and the sorted copies were the build's peak memory at 4096²)
+    start, count, qm, ents = _native.cell_lists(cells, quads, ents, (h + 1) * (w + 1))
     table.cell_start = start.reshape(h + 1, w + 1)
-    del count, start
-    qm = np.zeros((h + 1) * (w + 1), np.uint8)
-    qm[listed] = np.bitwise_or.reduceat(quads, first)
+    table.cell_count = count.reshape(h + 1, w + 1)
     table.quadrants = qm.reshape(h + 1, w + 1)
     table.entries = ents

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from pathlib import Path
 
+from suture.pipeline.core.heap import share_main_arena
+
 SCRIPT = Path(__file__).with_name("khronos.mjs")
 HOW_TO_GET = (
     "the Khronos glTF validator is not installed: the gltf rules did not run (install node and "
@@ -134,3 +136,11 @@ def validator() -> Validator | None:
         modules = node_modules()
         _validator = Validator(modules) if modules is not None else None
     return _validator
+
+
+def prestart() -> None:
+    """The validate command's first step, before its imports: the process's threads share the main
+    heap (``core.heap.share_main_arena``, set before its first thread, the answers' reader,
+    starts) and the validator is started, its start-up overlapping the imports."""
+    share_main_arena()
+    validator()

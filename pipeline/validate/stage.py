@@ -12,7 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.heap import keep_freed_memory
+from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.engine import Pending, begin_input, validate_input
 from suture.pipeline.validate.inputs import expand
@@ -78,8 +78,10 @@ def validate_in_order(
     done: Callable[[int, AssetReport], None] | None = None,
 ) -> list[AssetReport]:
     """The reports of ``paths``, validated one after the other in this process, each begun before
-    the one before is finished (see ``engine.Pending``); ``done(k, report)`` as the k-th finishes."""
+    the ones before are finished (up to ``IN_FLIGHT`` begun, see ``engine.Pending``);
+    ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
+    share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._exporter)
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
     reports: list[AssetReport] = []
@@ -89,15 +91,24 @@ def validate_in_order(
         if done is not None:
             done(len(reports) - 1, reports[-1])
 
-    pending = None
+    pending: deque[Pending | AssetReport] = deque()
     for p in paths:
-        begun = begin_input(Path(p), golden_key(p), options, tools, selection)
-        if pending is not None:
-            settle(pending)
-        pending = begun
-    if pending is not None:
-        settle(pending)
+        pending.append(begin_input(Path(p), golden_key(p), options, tools, selection))
+        # the oldest is finished once its answers came, or when IN_FLIGHT wait: the validator may
+        # lag a few inputs behind (a large asset's exported GLB takes node longer than this
+        # process takes for the next input), and this process goes on meanwhile
+        while pending and (len(pending) > IN_FLIGHT or _ready(pending[0])):
+            settle(pending.popleft())
+    while pending:
+        settle(pending.popleft())
     return reports
+
+
+IN_FLIGHT = 4  # inputs begun and not yet finished, at most (each holds its stage and model)
+
+
+def _ready(begun: Pending | AssetReport) -> bool:
+    return not isinstance(begun, Pending) or begun.ready()
 
 
 def input_size(path: Path) -> int:
@@ -156,6 +167,7 @@ def _tasks(paths: list, sizes: list[int]) -> list[list[int]]:
 def _warm(node: bool) -> None:
     """A worker's start-up before it takes inputs: its heap set, its Khronos process started."""
     keep_freed_memory()
+    share_main_arena()
     if node:
         khronos.validator()
 
