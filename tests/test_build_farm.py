@@ -209,3 +209,29 @@ def test_a_local_cluster_build_never_imports_the_stages_in_this_process(tmp_path
     p = subprocess.run([sys.executable, str(script), str(root)], capture_output=True, text=True, timeout=300)  # fmt: skip
     assert p.returncode == 0, p.stderr[-3000:]
     assert p.stdout.splitlines() == ["", "False"]
+
+
+def test_a_killed_worker_ends_the_build_in_one_line_and_the_next_run_resumes(tmp_path):
+    """A local pool's worker killed mid-build (the out-of-memory killer, a signal): the build ends
+    at once with one line saying so (exit 4), never hangs, and the next run finishes the rest."""
+    root = make_inputs(tmp_path / "in", fixtures=SMALL, boxes=4)
+    r, _ = build(root, "-j", "2", out="whole")
+    assert r.code == 0, r.err
+    p = subprocess.Popen([str(SUTURE), "build", "-j", "2", "-o", "lost"], cwd=root, start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    entries = root / "lost" / ".suture-cache" / "entries"
+    deadline = time.monotonic() + 120
+    workers: list[str] = []
+    while time.monotonic() < deadline and not (workers and list(entries.rglob("*.json"))):
+        time.sleep(0.05)
+        servers = subprocess.run(["pgrep", "-f", "-s", str(p.pid), "forkserver import main"],
+                                 capture_output=True, text=True).stdout.split()  # fmt: skip
+        workers = [w for s in servers for w in subprocess.run(["pgrep", "-P", s], capture_output=True, text=True).stdout.split()]  # fmt: skip
+    os.kill(int(workers[0]), signal.SIGKILL)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 4 and len(err.splitlines()) == 1, err
+    assert "a build worker process ended abruptly (killed, or out of memory?) with " in err
+    assert err.rstrip().endswith("run the build again to resume")
+    r, _ = build(root, "-j", "2", out="lost")
+    assert r.code == 0, r.err
+    assert outputs(root, "lost") == outputs(root, "whole")

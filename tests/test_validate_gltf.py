@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 from collections import Counter
 
 import pytest
@@ -176,3 +177,17 @@ def test_node_starts_before_the_command_is_imported_and_gltf_is_queued_first(
     assert events[0] == "node"
     if khronos.node_modules() is not None:
         assert events.index("queue") < events.index("load")
+
+
+def test_a_process_ends_without_waiting_for_its_exporter_thread():
+    """The thread exporting ``gltf/export``'s GLBs never holds its process's exit: a build worker
+    stopped by Ctrl-C with an export queued (or while that thread started) ends at once."""
+    code = (
+        "import threading\n"
+        "from suture.pipeline.validate import subject\n"
+        "subject._export_later(threading.Event().wait)\n"  # work that never ends
+        "subject._export_later(print)\n"
+        "print(sorted(t.name for t in threading.enumerate()))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (r.returncode, r.stdout, r.stderr) == (0, "['MainThread', 'suture-export']\n", "")

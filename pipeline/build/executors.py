@@ -14,11 +14,13 @@ import os
 import threading
 import uuid
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from suture.pipeline.build import task
 from suture.pipeline.build.plan import Request
+from suture.pipeline.build.result import WorkerLost
 from suture.pipeline.core.errors import UsageError
 
 _events = None  # a worker's queue to the build's display
@@ -91,17 +93,25 @@ def run_local(
         multiprocessing.forkserver.ensure_running()
     events = ctx.Queue()
 
+    relayed = [0]  # events passed on so far
+
     def relay() -> None:  # until the None put after the workers have ended (no polling)
         while (event := events.get()) is not None:
             emit(event)
+            relayed[0] += 1
 
     relay_thread = threading.Thread(target=relay, daemon=True)
     relay_thread.start()
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(events,))  # fmt: skip
     try:
-        futures = [pool.submit(_run_asset, a, cache_dir, force, logs) for a in assets]
+        futures = {pool.submit(_run_asset, a, cache_dir, force, logs): a for a in assets}
         for f in as_completed(futures):
-            done = f.result()
+            try:
+                done = f.result()
+            except BrokenProcessPool:
+                raise WorkerLost(
+                    [a.relative for g, a in futures.items() if not _finished(g)]
+                ) from None
             if done.usage is not None:
                 raise task.refusal(done.usage)
             yield done
@@ -110,7 +120,28 @@ def run_local(
         # the workers have ended, their events sent: the relay ends at once after the last one
         # (polling for a stop flag every 0.1 s kept every build up to 0.1 s longer)
         events.put(None)
-        relay_thread.join()
+        _join_relay(relay_thread, relayed, events)
+
+
+def _finished(f: Future) -> bool:
+    """Whether the asset's task ended with its outcome (a lost worker fails the rest)."""
+    return f.done() and not f.cancelled() and f.exception() is None
+
+
+RELAY_GRACE = 1.0  # seconds the relay may pass on nothing before the build stops waiting for it
+
+
+def _join_relay(relay_thread: threading.Thread, relayed: list[int], events) -> None:
+    """Waits for the relay while it passes events on. A worker killed while it wrote to the queue
+    (the pool's own SIGTERM to the rest once one died, a SIGKILL) leaves the queue's write lock
+    held: the None never arrives, and this process stops waiting instead of hanging (its own
+    write of the None abandoned, so that its exit does not wait for it either)."""
+    while relay_thread.is_alive():
+        seen = relayed[0]
+        relay_thread.join(RELAY_GRACE)
+        if relay_thread.is_alive() and relayed[0] == seen:
+            events.cancel_join_thread()
+            return
 
 
 def run_dask(

@@ -18,6 +18,18 @@ class BuildFailed(SutureError):
         super().__init__(f"{failed} of {total} assets failed")
 
 
+class WorkerLost(SutureError):
+    """A worker process of a local build ended abruptly (a signal, the kernel's out-of-memory
+    killer); what finished before is in place and cached."""
+
+    def __init__(self, unfinished: list[str]) -> None:
+        super().__init__(
+            f"a build worker process ended abruptly (killed, or out of memory?) with "
+            f"{len(unfinished)} assets unfinished (the first: {unfinished[0]}); the assets built "
+            "are in place and cached: run the build again to resume"
+        )
+
+
 @dataclass(frozen=True)
 class StageOutcome:
     stage: str  # its label: export:glb

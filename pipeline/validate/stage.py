@@ -81,7 +81,7 @@ def validate_in_order(
     the ones before are finished (up to ``IN_FLIGHT`` begun, see ``engine.Pending``);
     ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
-    share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._exporter)
+    share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._export_later)
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
     reports: list[AssetReport] = []

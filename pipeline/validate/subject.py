@@ -4,8 +4,12 @@ rules leave for the report's pictures."""
 from __future__ import annotations
 
 import itertools
+import os
+import queue
+import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
@@ -26,18 +30,30 @@ from suture.pipeline.validate.options import ValidateOptions
 _exported = itertools.count()  # names the exported GLBs in the scratch folder
 
 
-_export_pool: ThreadPoolExecutor | None = None
+_exports: queue.SimpleQueue | None = None  # the exporter thread's work, and the process it is in
+_exports_pid = 0
 
 
-def _exporter() -> ThreadPoolExecutor:
-    """The thread exporting the GLBs that ``gltf/export`` validates (one for the process, so they
-    are written and queued in order). Most of an export runs without the GIL (the texture decoded
-    and CRC-checked, the GLB written by the native writer): on a large asset it overlaps this
-    thread's other rules."""
-    global _export_pool
-    if _export_pool is None:
-        _export_pool = ThreadPoolExecutor(1, thread_name_prefix="suture-export")
-    return _export_pool
+def _export_later(work: Callable[[], None]) -> None:
+    """Runs ``work`` on the exporter thread of this process (one, so the GLBs that ``gltf/export``
+    validates are written and queued in order). Most of an export runs without the GIL (the texture
+    decoded and CRC-checked, the GLB written by the native writer): on a large asset it overlaps
+    this thread's other rules. A daemon thread: a process that ends never waits for it (a build's
+    worker stopped by Ctrl-C while the thread started, or with work queued, would otherwise hang in
+    its exit); reports wait for their answers themselves (``Subject.close``)."""
+    global _exports, _exports_pid
+    if _exports is None or _exports_pid != os.getpid():  # a forked child has no such thread
+        todo: queue.SimpleQueue = queue.SimpleQueue()
+        thread = threading.Thread(target=_run_exports, args=(todo,), name="suture-export")
+        thread.daemon = True
+        thread.start()
+        _exports, _exports_pid = todo, os.getpid()  # set once it runs (start may be interrupted)
+    _exports.put(work)
+
+
+def _run_exports(todo: queue.SimpleQueue) -> None:
+    while True:
+        todo.get()()
 
 
 def _relay(done: Future, to: Future) -> None:
@@ -127,7 +143,7 @@ class Subject:
     def queue_export(self) -> None:
         """Exports the asset as a GLB into the validator's scratch folder (the file removed once
         validated) and queues it to the Khronos validator (``exported_gltf_report`` collects it),
-        both on the exporter thread (``_exporter``) while this one goes on with the other rules."""
+        both on the exporter thread (``_export_later``) while this one goes on with the others."""
         v = khronos.validator()
         asset = self.asset
         if v is None or asset is None or "export" in self._queued:
@@ -135,23 +151,22 @@ class Subject:
         glb = v.scratch() / f"{next(_exported)}-{self.file.stem}.glb"
         self._queued["export"] = answer = Future()
 
-        def work() -> None:
+        def work() -> None:  # resolves ``answer`` whatever happens (the report waits for it)
             t0, c0 = time.perf_counter(), time.thread_time()
-            failed = None
             try:
-                export.save(asset, glb, export.WriteOptions(staged=False))
+                try:
+                    export.save(asset, glb, export.WriteOptions(staged=False))
+                finally:  # before the answer can come (the report reads it once the answers came)
+                    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+                    self.background["gltf/export"] = (wall, cpu)
+                validated = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
             except Exception as e:  # raised where the rule collects it, as the rule's own error
                 glb.unlink(missing_ok=True)
-                failed = e
-            # before the answer can come (the report reads it once the answers came)
-            self.background["gltf/export"] = (time.perf_counter() - t0, time.thread_time() - c0)
-            if failed is not None:
-                answer.set_exception(failed)
+                answer.set_exception(e)
                 return
-            validated = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
             validated.add_done_callback(lambda f: _relay(f, answer))
 
-        _exporter().submit(work)
+        _export_later(work)
 
     @cached_property
     def gltf_report(self) -> dict | None:
