@@ -59,3 +59,17 @@ def test_unique_rows_inverse_falls_back_when_the_key_overflows():
     )
     assert unique_rows_inverse(a).tolist() == [2, 1, 2, 0]
     assert unique_rows_inverse(np.zeros((0, 2), np.int64)).tolist() == []
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.int64, np.uint32])
+def test_unique_sorted_equals_numpys(dtype):
+    from suture.pipeline.core.arrays import unique_sorted
+
+    rng = np.random.default_rng(7)
+    for a in (rng.integers(0, 50, 1000), rng.integers(0, 2**31 - 1, 10_000), np.array([5, 5, 5])):
+        got = unique_sorted(a.astype(dtype))
+        assert got.dtype == dtype and got.tolist() == np.unique(a).tolist()
+    grid = rng.integers(0, 9, (4, 5))  # flattened, as np.unique does
+    assert unique_sorted(grid).tolist() == np.unique(grid).tolist()
+    empty = unique_sorted(np.zeros(0, dtype))
+    assert empty.shape == (0,) and empty.dtype == dtype

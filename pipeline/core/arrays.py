@@ -39,10 +39,8 @@ def unique_rows_inverse(a: np.ndarray) -> np.ndarray:
     spans = [int(b) - int(a0) + 1 for a0, b in zip(lo, hi, strict=True)]
     if int(np.prod([float(s) for s in spans])) >= 2**62:  # the key would overflow: the row sort
         return np.unique(a, axis=0, return_inverse=True)[1].reshape(-1)
-    key = np.zeros(len(a), np.int64)
-    for k, s in enumerate(
-        spans
-    ):  # mixed radix, the first column most significant: lexicographic order
+    key = np.zeros(len(a), np.int64)  # mixed radix, the first column most significant: row order
+    for k, s in enumerate(spans):
         key *= s
         key += a[:, k].astype(np.int64) - int(lo[k])
     return np.unique(key, return_inverse=True)[1].reshape(-1)
