@@ -219,7 +219,8 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     in place); yields each asset's outcome as it ends. Keys are STAGE-ASSET-BUILD: Dask groups the
     tasks by STAGE, so the first stages (the roots) form one group that it hands out as workers
     have room, each asset's later stages following its first."""
-    from dask import delayed  # deferred: only farm builds need Dask
+    import dask  # deferred: only farm builds need Dask
+    from dask import delayed  # deferred: as above
 
     if cluster is None:  # a farm's workers import the stages before the first task
         client.run(_import_all, list(preload))
@@ -227,18 +228,22 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
     # each asset's stages to run, told by the worker that planned it (the plan stays there)
     client.subscribe_topic(topic, lambda event: emit({"event": "planned", **event[1]}))
     steps, finals, names = [], [], []
-    for r in requests:
+    for rank, r in enumerate(requests):
         name = r.source.name
         first = prev = None
-        for i, label in enumerate(r.labels):
-            last = i == len(r.labels) - 1
-            prev = delayed(task.run_step, pure=False, traverse=False)(
-                r if i == 0 else first, i, cache_dir, force, prev, logs if last else None, build,
-                dask_key_name=f"{label}-{name}-{build}",
-            )  # fmt: skip
-            first = prev if i == 0 else first
-            steps.append(prev)
-            names.append((name, label))
+        # the assets in the order given (the largest first), each asset's stages before the next
+        # asset's, as the local pool runs them (left to Dask's own order, the last assets given
+        # came first, and the largest ran alone at the end)
+        with dask.annotate(priority=len(requests) - rank):
+            for i, label in enumerate(r.labels):
+                last = i == len(r.labels) - 1
+                prev = delayed(task.run_step, pure=False, traverse=False)(
+                    r if i == 0 else first, i, cache_dir, force, prev, logs if last else None, build,
+                    dask_key_name=f"{label}-{name}-{build}",
+                )  # fmt: skip
+                first = prev if i == 0 else first
+                steps.append(prev)
+                names.append((name, label))
         finals.append(prev)
     try:
         futures = client.compute(steps, retries=2, optimize_graph=False)
