@@ -6,6 +6,7 @@ last stage is done, so a killed build leaves the previous output or the new one,
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -17,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from suture.pipeline.build.cache import MANIFEST, Cache, Folder, digest_file
+from suture.pipeline.build.cache import MANIFEST, Cache, Entry, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
 from suture.pipeline.core.errors import InputError, SutureError, UsageError
@@ -200,44 +201,89 @@ def write_log(logs: Path, asset: AssetJob, lines: list[str]) -> Path:
 
 
 class Scratch:
-    """A Dask worker's scratch folder of one asset, holding what its stages up to ``index`` wrote."""
+    """A Dask worker's scratch folder of one asset, holding what its stages up to ``index`` wrote.
+    Its stages' cache writes are made durable and renamed by a thread of its own (``writes``)
+    while the asset's next stages run on this worker, as a local worker's are; ``remove`` waits
+    for them, so they are in place before the asset's output is. A stage that runs on another
+    worker waits for them there (``_settled``)."""
 
-    def __init__(self, cache: Cache, asset: AssetJob) -> None:
+    def __init__(self, cache_dir: Path, asset: AssetJob) -> None:
         self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
-        self.folder = Folder(self.path, cache, asset.source.textures)
+        self.writes = Cache(cache_dir, deferred=True)
+        self.folder = Folder(self.path, self.writes, asset.source.textures)
         self.index = -1
         self.hold = Hold()  # the asset's model, from one of its stages to the next
 
     def remove(self) -> None:
-        shutil.rmtree(self.path, ignore_errors=True)
+        """Removes the folder once its stages' cache writes are in place (raises the first that
+        failed)."""
+        try:
+            self.writes.close()
+        finally:
+            shutil.rmtree(self.path, ignore_errors=True)
+
+    def discard(self) -> None:
+        """``remove``, its failed writes left out (the stages whose entries they were run again)."""
+        with contextlib.suppress(Exception):
+            self.remove()
 
 
 _scratch: dict[tuple, Scratch] = {}  # a worker's folders, by asset folder and stage keys
 _scratch_lock = threading.Lock()
 SCRATCH_KEPT = 8  # folders a worker keeps for the next stage of their asset
+SETTLE_SECONDS = 10.0  # how long a stage waits for another worker's cache entry to land
 
 
-def _take_scratch(asset: AssetJob, index: int, cache: Cache) -> Scratch:
+def _scratch_key(asset: AssetJob) -> tuple:
+    return (str(asset.folder), tuple(j.key for j in asset.stages))
+
+
+def _pop_scratch(asset: AssetJob) -> Scratch | None:
+    with _scratch_lock:
+        return _scratch.pop(_scratch_key(asset), None)
+
+
+def _settled(cache: Cache, key: str) -> Entry | None:
+    """The entry of ``key``, waited for while another worker's writer may still be putting it in
+    place (its task has ended, so it is on its way), up to ``SETTLE_SECONDS``; None if it never
+    lands (that worker was lost first)."""
+    deadline = time.monotonic() + SETTLE_SECONDS
+    while (entry := cache.get(key)) is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return entry
+
+
+def _take_scratch(asset: AssetJob, index: int, cache_dir: Path, log: list[str]) -> Scratch:
     """The folder of ``asset`` with stages 0..index-1 in it: the one this worker left after an
     earlier stage of the asset (the next stage usually runs where its input is), brought up to
-    date from the cache, else a new one filled from the cache."""
-    with _scratch_lock:
-        s = _scratch.pop((str(asset.folder), tuple(j.key for j in asset.stages)), None)
+    date from the cache, else a new one filled from the cache; a stage whose entry never landed
+    is run again here (``run_stage`` raises ``Failed``)."""
+    s = _pop_scratch(asset)
     if s is None or s.index >= index:
         if s is not None:
-            s.remove()
-        s = Scratch(cache, asset)
-    for prev in asset.stages[s.index + 1 : index]:
-        s.folder.apply(cache.get(prev.key))
+            s.discard()
+        s = Scratch(cache_dir, asset)
+    cache = Cache(cache_dir)
+    try:
+        for prev in asset.stages[s.index + 1 : index]:
+            entry = _settled(cache, prev.key)
+            if entry is None:
+                run_stage(prev, s.folder, asset, lambda e: None, log)
+            else:
+                s.folder.apply(entry)
+    except BaseException:
+        s.discard()
+        raise
     s.index = index - 1
     return s
 
 
 def _keep_scratch(asset: AssetJob, s: Scratch) -> None:
     with _scratch_lock:
-        _scratch[(str(asset.folder), tuple(j.key for j in asset.stages))] = s
-        while len(_scratch) > SCRATCH_KEPT:
-            _scratch.pop(next(iter(_scratch))).remove()
+        _scratch[_scratch_key(asset)] = s
+        evicted = [_scratch.pop(next(iter(_scratch))) for _ in range(len(_scratch) - SCRATCH_KEPT)]
+    for old in evicted:
+        old.discard()
 
 
 def run_one(
@@ -262,20 +308,14 @@ def run_one(
     if not force and cache.has(job.key):
         return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
     log = list((before or {}).get("log", []))
-    s = _take_scratch(asset, index, cache)
-    # the stage's cache writes made durable and renamed by a thread while it hashes and copies
-    # the rest of what it wrote (as a local worker's are; one fsync after another held the task
-    # up), all in place before the task ends: its next stage may run on another worker
-    writes = Cache(cache_dir, deferred=True)
-    s.folder.cache = writes
+    s = None
     try:
-        try:
-            with s.hold.active():
-                outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
-        finally:
-            writes.close()
+        s = _take_scratch(asset, index, cache_dir, log)
+        with s.hold.active():
+            outcomes.append(run_stage(job, s.folder, asset, lambda e: None, log))
     except Failed as f:
-        s.remove()
+        if s is not None:
+            s.discard()
         return {
             "failed": True,
             "stages": [*outcomes, f.outcome],
@@ -283,13 +323,14 @@ def run_one(
             "validate": f.validate,
         }
     except BaseException:
-        s.remove()
+        if s is not None:
+            s.discard()
         raise
     s.index = index
     if index + 1 < len(asset.stages):
-        _keep_scratch(asset, s)
+        _keep_scratch(asset, s)  # its cache writes land while the next stage runs
     else:
-        s.remove()
+        s.remove()  # its writes in place before the output is
     return {"failed": False, "stages": outcomes, "log": log}
 
 
@@ -301,11 +342,18 @@ def assemble(asset: AssetJob | Planned | tuple, cache_dir: Path, logs: Path, las
         return Done("", (), True, "", usage=asset)
     log = [f"{asset.source.name} from {asset.relative}", *last["log"]]
     if not last["failed"]:
+        kept = _pop_scratch(asset)  # an earlier stage ran here, the last was cached
+        if kept is not None:
+            kept.remove()
         cache = Cache(cache_dir)
+        entries = [_settled(cache, job.key) for job in asset.stages]
+        if None in entries:  # a worker was lost before its writes landed: its stages run here
+            _take_scratch(asset, len(asset.stages), cache_dir, log).remove()
+            entries = [cache.get(job.key) for job in asset.stages]
         with staged_dir(asset.folder, force=True) as tmp:
             folder = Folder(tmp, cache, asset.source.textures)
-            for job in asset.stages:
-                folder.apply(cache.get(job.key))
+            for entry in entries:
+                folder.apply(entry)
             write_manifest(tmp, asset, folder)
     return Done(asset.source.name, tuple(last["stages"]), last["failed"], str(write_log(logs, asset, log)),
                 validate=last.get("validate"))  # fmt: skip
