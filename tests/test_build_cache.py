@@ -383,6 +383,47 @@ def test_a_dask_worker_keeps_an_asset_s_folder_for_its_next_stage(tmp_path):
     assert glb.read_bytes() == first and task._scratch == {}
 
 
+def test_a_dask_stage_on_another_worker_waits_for_the_entries_it_needs_or_runs_them(tmp_path, monkeypatch):  # fmt: skip
+    """A stage task leaves its cache writes to its asset's writer thread and ends; the asset's
+    next stage on another worker (here: this worker's folder forgotten) replays the entries once
+    they land, and runs a stage whose entry never landed (its worker lost first) itself: the
+    same output and cache entries either way."""
+    from suture.pipeline import __version__
+    from suture.pipeline.build import task
+    from suture.pipeline.build.cache import digest_file
+    from suture.pipeline.build.inputs import source
+    from suture.pipeline.build.plan import Request, plan_asset
+    from suture.pipeline.build.stage import STAGES
+
+    monkeypatch.setattr(task, "SETTLE_SECONDS", 0.2)
+    root = make_inputs(tmp_path, fixtures=("no_uv.obj",), boxes=0)
+    labels = ("ingest", "unwrap", "export:glb")
+    src = source(root / "fixtures" / "no_uv.obj", "fixtures/no_uv")
+    glb = root / "out" / "fixtures" / "no_uv" / "no_uv.glb"
+
+    def run(cache: Path, lose: bool) -> tuple[dict, bytes, dict]:
+        req = Request(src, "fixtures/no_uv.obj", root / "out" / "fixtures" / "no_uv", labels,
+                      {"unwrap": {"resolution": 256}}, root, __version__, STAGES)  # fmt: skip
+        asset = plan_asset(req, digest_file)
+        before = task.run_one(asset, 0, cache, False, None)
+        other = task._scratch.pop(next(iter(task._scratch)))  # stage 1 runs on "another worker"
+        other.remove()  # its writes land (the worker goes on) ...
+        if lose:  # ... or never do: the worker was lost before they landed
+            (cache / "entries" / asset.stages[0].key[:2] / f"{asset.stages[0].key}.json").unlink()
+        for i in (1, 2):
+            before = task.run_one(asset, i, cache, False, before)
+        done = task.assemble(asset, cache, root / "logs", before)
+        assert not done.failed and task._scratch == {}
+        return before, glb.read_bytes(), tree_digest(cache / "entries")
+
+    landed, first, entries = run(root / "c1", lose=False)
+    lost, second, again = run(root / "c2", lose=True)
+    assert [s.status for s in landed["stages"]] == [s.status for s in lost["stages"]] == ["ran"] * 3
+    ingests = [[line.split(" in ")[0] for line in r["log"] if line.startswith("ingest:")] for r in (landed, lost)]  # fmt: skip
+    assert ingests == [["ingest: ran"], ["ingest: ran", "ingest: ran"]]  # run again in the second
+    assert first == second and entries == again
+
+
 def test_deferred_cache_writes_land_in_order_and_are_read_back_before_they_land(tmp_path):
     """A deferred cache (the local pool's) renames each write into place from its own thread, in
     the order written; an entry still queued is read back (get, has) as written, and ``close``

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from suture.pipeline.build.cache import MANIFEST
+from suture.pipeline.build.inputs import asset_names, discover, input_bytes, source
 
 from tests.build_inputs import SUTURE, make_inputs, suture, tree_digest
 
@@ -183,6 +184,15 @@ def test_a_local_cluster_build_tells_the_display_of_every_plan_and_stage(tmp_pat
     assert planned.keys() == done.keys() == {"fixtures/torus", "fixtures/no_uv", "generated/box0"}
     for name, stages in planned.items():
         assert sorted(done[name]) == sorted(stages) and len(stages) == (7 if name.startswith("generated/") else 6)  # fmt: skip
+    # the assets started in the local pool's order, the largest first (Dask's own order, without
+    # the priorities, started the last given first)
+    paths = discover(("fixtures/*", "generated/*.obj"), root)
+    sizes = {
+        n: input_bytes(source(p, n)) for p, n in zip(paths, asset_names(paths, root), strict=True)
+    }
+    assert [e["asset"] for e in events if e["event"] == "planned"] == sorted(
+        sizes, key=lambda n: (-sizes[n], n)
+    )
 
 
 CLIENT_MODULES = """
