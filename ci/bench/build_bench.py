@@ -71,7 +71,9 @@ def corpus_assets(root: Path, limit: int) -> int:
                     continue
             except ValueError:
                 continue
-            src = CORPUS / row["path"]
+            # resolved as references() resolves what it names: a corpus reached through a
+            # symlink (REPO/../shared -> the real folder) left every referenced file out
+            src = (CORPUS / row["path"]).resolve()
             if not src.is_file():
                 continue
             files, textures = references(src)
@@ -204,7 +206,7 @@ def main() -> None:
         n = len(s2["assets"])
         stages = s2["ran"]
         failed = len(s2["failed"])
-        print(f"{n} assets, {stages} stages run cold ({failed} assets failed: {', '.join(f['asset'] + ' at ' + f['stage'] for f in s2['failed']) or 'none'})")  # fmt: skip
+        print(f"{n} assets, {stages} stages run cold ({failed} assets failed: {', '.join(f['asset'] + ' at ' + f['stage'] + ' (' + f['error'] + ')' for f in s2['failed']) or 'none'})")  # fmt: skip
         print(f"{args.repeat} rounds of cold builds: median (least-greatest) of each")
         print(f"  {'':32s} {'wall s':>17s}   {'CPU s':>17s}   {'load':>17s}")
         for name, rs in runs.items():
@@ -226,7 +228,9 @@ def main() -> None:
             j1 = statistics.median(r[0] for r in runs["cold -j 1"])
             j2 = statistics.median(r[0] for r in runs["cold -j 2"])
             print(f"  shell loop vs build -j 1 {loop / j1:.2f}x, -j 2 {loop / j2:.2f}x (medians; target >= 2x)")  # fmt: skip
-        assert s1["failed"] == s2["failed"] == sd["failed"]
+        failed = [[(f["asset"], f["stage"], f["error"]) for f in s["failed"]] for s in (s1, s2, sd)]
+        # the same assets fail at the same stages on every executor
+        assert len({tuple(f[:2] for f in fs) for fs in failed}) == 1, failed
 
 
 if __name__ == "__main__":
