@@ -40,8 +40,8 @@ def test_seams_stages_report_each_phase(fixtures, tmp_path):
     measured, baked = Recorder(), Recorder()
     measure_asset(asset, progress=measured)
     reading = [(0, 5, f"torus: reading: {p}") for p in ("seams", "charts", "continuity map", "texture")]  # fmt: skip
-    assert measured.calls == [*reading, (1, 5, "torus: plain bilinear"), (2, 5, "torus: 2-pixel dilation"),
-                              (3, 5, "torus: continuity map"), (4, 5, "torus: seam-aware bake")]  # fmt: skip
+    assert measured.calls == [*reading, (1, 5, "torus: continuity map"), (2, 5, "torus: plain bilinear"),
+                              (3, 5, "torus: 2-pixel dilation"), (4, 5, "torus: seam-aware bake")]  # fmt: skip
     bake_asset(asset, tmp_path / "baked.png", progress=baked)
     assert [label for *_, label in baked.calls] == ["traveler's map", "least-squares solve", "writing"]  # fmt: skip
 

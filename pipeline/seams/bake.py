@@ -10,8 +10,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from suture.pipeline.core.sampling import bilinear, bilinear_stencils
-from suture.pipeline.seams.texels import dilate_into, sample_counts, sample_points
+from suture.pipeline.core.background import Background
+from suture.pipeline.core.sampling import bilinear
+from suture.pipeline.seams.system import (
+    LAM,
+    SeamSystem,
+    normal_equations,
+    sample_blocks,
+    used_texels,
+)
+from suture.pipeline.seams.texels import dilate_into
 from suture.pipeline.seams.travelers import TravelersMap
 
 
@@ -56,18 +64,21 @@ def bake_solved(
     per_texel: int = 8,
     in_place: bool = False,
     reads: np.ndarray | None = None,
+    system: SeamSystem | Background[SeamSystem] | None = None,
 ) -> np.ndarray:
     """A padded copy whose gutter texels are solved for, in least squares, so that plain bilinear
     filtering agrees across every seam (``per_texel`` points per texel of seam length, both UV
     instances); chart texels are never changed. Starts from (and is regularized toward) ``bake``;
     ``in_place``: a float32 ``texture`` becomes the result (no second full-size copy). ``reads``:
-    the only texels (flat indices) the caller reads from the result, see ``bake_solved_edits``."""
+    the only texels (flat indices) the caller reads from the result, see ``bake_solved_edits``;
+    ``system``: this layout's ``SeamSystem`` when the caller prepared it (at ``per_texel``)."""
     held, travelers = [travelers], None  # passed on, not kept: the solve frees it when it is done
-    return bake_solved_edits(texture, pairs, held.pop(), wrap, per_texel, in_place, reads=reads)[0]
+    return bake_solved_edits(
+        texture, pairs, held.pop(), wrap, per_texel, in_place, reads=reads, system=system
+    )[0]
 
 
 CHART_WEIGHT = 1e-2  # regularization of a chart texel toward the artist's value (gutter: LAM)
-LAM = 1e-2  # keeps texels the seams barely see close to their start values
 CLAMP_ROUNDS = 8  # solves at most, each holding the texels the last pushed out of 0..1 at 0 or 1
 
 
@@ -80,6 +91,7 @@ def bake_solved_edits(
     in_place: bool = False,
     edit_charts: bool = False,
     reads: np.ndarray | None = None,
+    system: SeamSystem | Background[SeamSystem] | None = None,
 ) -> tuple[np.ndarray, ChartEdits]:
     """``bake_solved``; with ``edit_charts`` the chart texels that the seams' bilinear stencils read are
     unknowns too, regularized toward their own values (CHART_WEIGHT), so charts packed with no gutter
@@ -87,61 +99,83 @@ def bake_solved_edits(
     ``reads`` (flat texel indices): the caller reads only these texels of the result (``seams
     measure`` samples it on the seams), so the gutter beyond the security border is dilated only
     where the solve or they read it; when none of them is there, not at all (the dilation is a pass
-    over the whole texture, and the values read are the same either way)."""
+    over the whole texture, and the values read are the same either way). ``system``: the
+    layout's ``SeamSystem`` (chart texels held) when the caller prepared it, or a ``Background``
+    preparing it while the start is baked."""
+    h, w = texture.shape[:2]
+    if not edit_charts:
+        if system is None:
+            system = SeamSystem(pairs, w, h, wrap, travelers.inside, texture, per_texel)
+        held, travelers = [travelers], None  # handed on: freed once the start is baked
+        baked = _bake_held(texture, held.pop(), wrap, in_place, reads, system)
+        return baked, ChartEdits(0, 0, 0.0, 0.0)
     import qdldl  # deferred with scipy.sparse (0.6 s of start-up)
     import scipy.sparse as sp
 
-    h, w = texture.shape[:2]
-    blocks = _sample_blocks(pairs, w, h, per_texel)
-    used, column = _used_texels(pairs, w, h, wrap, per_texel, blocks)
+    blocks = sample_blocks(pairs, w, h, per_texel)
+    used, column = used_texels(pairs, w, h, wrap, per_texel, blocks)
     rest = 2  # rings of ordinary dilation beyond the security border
     if reads is not None and _all_filled(travelers, used, reads):
         rest = 0
     start = bake(texture, travelers, wrap, dilate_rest=rest, in_place=in_place)
-    inside = travelers.inside.reshape(-1)
+    chart = travelers.inside.reshape(-1)[used]  # the texels charts cover
     travelers = None  # the border map is done with: freed here when the caller handed it over
-    chart = inside[used]  # the texels charts cover, held unless edit_charts
-    fixed = chart
-    if edit_charts:
-        weight = np.where(fixed, CHART_WEIGHT, LAM)
-        fixed = np.zeros_like(fixed)
-    else:
-        weight = np.full(len(used), LAM)
-    free = np.flatnonzero(~fixed)  # positions in ``used``
+    weight = np.where(chart, CHART_WEIGHT, LAM)
+    free = np.arange(len(used))  # positions in ``used``: every one an unknown
     flat = start.reshape(-1, start.shape[2])
-    in_chart = used[chart] if edit_charts else np.zeros(0, np.int64)
+    in_chart = used[chart]
     before = flat[in_chart].copy()
-    if not len(free):
+    if not len(used):
         return start, ChartEdits(0, 0, 0.0, 0.0)
     values = flat[used].astype(np.float64)
     lo, hi = 0.0, 1.0
-    # with chart edits, texels the solve pushes out of 0..1 are clamped and held there, then the rest
-    # solved again (the gutter's few overshoots are just clipped)
-    rounds = CLAMP_ROUNDS if edit_charts else 1
-    for _ in range(rounds):
+    # texels the solve pushes out of 0..1 are clamped and held there, then the rest solved again
+    for _ in range(CLAMP_ROUNDS):
         reg = weight[free] ** 2
-        A, rhs = _normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values)
-        if rounds == 1:
-            column = None  # not alive beside the factorization
-        # its upper triangle (all QDLDL reads), int64 indices as QDLDL takes them: no copies in it
+        A, rhs = normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values)
+        # its upper triangle (all QDLDL reads), int64 indices as QDLDL takes them
         A = sp.triu(A + sp.diags(reg), format="csc")
         A.indices, A.indptr = A.indices.astype(np.int64), A.indptr.astype(np.int64)
         rhs += reg[:, None] * values[free]
-        # A is symmetric positive definite: an LDL^T factorization (QDLDL) with an approximate
-        # minimum-degree ordering, once for every channel. On the 4,740-chart 4096² atlas it takes
-        # 0.45x the CPU time of SuperLU's minimum-degree LU and 0.86x its fill
-        ldl = qdldl.Solver(A, upper=True)
+        ldl = qdldl.Solver(A, upper=True)  # as SeamSystem's, once for every channel
         del A
         out = np.stack([ldl.solve(np.ascontiguousarray(rhs[:, c])) for c in range(rhs.shape[1])], 1)
         del ldl, rhs
         off = ((out < lo - 1e-6) | (out > hi + 1e-6)).any(axis=1)
         values[free] = np.clip(out, lo, hi)
-        if not off.any():
-            break
         free = free[~off]
+        if not off.any() or not len(free):
+            break
     np.clip(start, 0.0, 1.0, out=start)
     flat[used] = values.astype(np.float32)
     return start, _chart_edits(before, flat[in_chart])
+
+
+def _bake_held(texture, travelers, wrap, in_place: bool, reads, system) -> np.ndarray:
+    """``bake_solved_edits`` with chart texels held: ``bake``'s start, the gutter texels the seams
+    read solved by ``system`` (a ``SeamSystem``, or a ``Background`` preparing one: waited for
+    once the start is baked, unless ``reads`` needs it first)."""
+    rest = 2  # rings of ordinary dilation beyond the security border
+    if reads is not None:
+        system = _ready(system)
+        if _all_filled(travelers, system.used, reads):
+            rest = 0
+    start = bake(texture, travelers, wrap, dilate_rest=rest, in_place=in_place)
+    travelers = None  # noqa: F841 - the border map is done with (freed when the caller handed it over)
+    system = _ready(system)
+    used = system.used
+    flat = start.reshape(-1, start.shape[2])
+    if len(system.free):
+        values = flat[used].astype(np.float64)
+        # the gutter's few overshoots are just clipped
+        values[system.free] = np.clip(system.solve(values), 0.0, 1.0)
+        np.clip(start, 0.0, 1.0, out=start)
+        flat[used] = values.astype(np.float32)
+    return start
+
+
+def _ready(system) -> SeamSystem:
+    return system.result() if isinstance(system, Background) else system
 
 
 def _all_filled(travelers: TravelersMap, *texels: np.ndarray) -> bool:
@@ -161,71 +195,3 @@ def _chart_edits(before: np.ndarray, after: np.ndarray) -> ChartEdits:
         texels=len(before), changed=int(changed.sum()), max=round(float(d.max()), 4),
         rms=round(rms, 4),
     )  # fmt: skip
-
-
-def _sample_blocks(pairs, w: int, h: int, per_texel: int, block: int = 1 << 19) -> list[slice]:
-    """Consecutive runs of seam edges with about ``block`` sample points each (at least one edge)."""
-    n = np.cumsum(sample_counts(pairs, w, h, per_texel))
-    cuts = [0]
-    while cuts[-1] < len(n):
-        done = n[cuts[-1] - 1] if cuts[-1] else 0
-        cuts.append(max(cuts[-1] + 1, int(np.searchsorted(n, done + block, side="right"))))
-    return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
-
-
-def _rows(pairs, w: int, h: int, wrap, per_texel: int, column: np.ndarray, edges: slice):
-    """(cols, data): (n, 8) int32 columns (``column`` of the texels) and weights of the samples of
-    ``edges``, the bilinear stencil on s minus the one at the same edge parameter on s', each side
-    written into its half (no stacked copies)."""
-    p0, p1, _ = sample_points(pairs, w, h, per_texel, edges)
-    cols, data = np.empty((len(p0), 8), np.int32), np.empty((len(p0), 8))
-    texels, weights = bilinear_stencils(p0, w, h, wrap)
-    cols[:, :4], data[:, :4] = column[texels], weights
-    del p0, texels, weights
-    texels, weights = bilinear_stencils(p1, w, h, wrap)
-    cols[:, 4:] = column[texels]
-    np.negative(weights, out=data[:, 4:])
-    return cols, data
-
-
-def _used_texels(pairs, w: int, h: int, wrap, per_texel: int, blocks: list[slice]):
-    """(used, column): the texels (flat indices, ascending) any sample's stencil reads, and a
-    texture-sized int32 map from each of them to its position in ``used`` (a gather, where a search
-    of ``used`` for every stencil entry took longer than the rest of the normal equations)."""
-    column = np.zeros(w * h, np.int32)
-    for edges in blocks:
-        p0, p1, _ = sample_points(pairs, w, h, per_texel, edges)
-        column[bilinear_stencils(p0, w, h, wrap)[0]] = 1
-        column[bilinear_stencils(p1, w, h, wrap)[0]] = 1
-    used = np.flatnonzero(column)
-    column[used] = np.arange(len(used), dtype=np.int32)
-    return used, column
-
-
-def _normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values):
-    """(A, b) of the least-squares system of the ``free`` texels (positions in ``used``, which
-    ``column`` maps texels to), the others held at ``values``: A = Mf^T Mf and b = -Mf^T Mk vk (one column per channel), where row k of M is
-    sample k's stencil difference over the columns ``used`` (duplicates summed) and Mf, Mk its free
-    and held columns. Accumulated one block of samples at a time, so M is never whole in memory (M
-    holds 8 entries per sample, A about 8 per unknown)."""
-    import scipy.sparse as sp
-
-    held = values.copy()
-    held[free] = 0.0  # M @ held: Mk vk, the zeros of the free columns adding nothing
-    A, b = None, np.zeros((len(free), values.shape[1]))
-    for edges in blocks:
-        cols, data = _rows(pairs, w, h, wrap, per_texel, column, edges)
-        n = len(cols)
-        M = sp.csr_matrix(
-            (data.reshape(-1), cols.reshape(-1), np.arange(0, 8 * n + 1, 8)), shape=(n, len(values))
-        )
-        del cols, data
-        M.sum_duplicates()
-        seen = M @ held
-        MfT = M[:, free].T.tocsr()
-        del M
-        b -= MfT @ seen
-        part = MfT @ MfT.T
-        A = part if A is None else A + part
-        del MfT, part, seen
-    return A, b

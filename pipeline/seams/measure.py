@@ -8,12 +8,14 @@ scale, the 95th percentile of the per-edge mean differences and the fraction of 
 from __future__ import annotations
 
 import numpy as np
+from suture.pipeline.core.background import Background
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.sampling import bilinear, bilinear_stencils
 from suture.pipeline.core.topology import chart_ids
 from suture.pipeline.seams.bake import bake_solved
 from suture.pipeline.seams.pairs import SeamPairs, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap
+from suture.pipeline.seams.system import SeamSystem
 from suture.pipeline.seams.texels import coverage, dilate, dilate_into, sample_points
 from suture.pipeline.seams.wrapping import padding, placed_mesh
 
@@ -57,25 +59,38 @@ def measure_texture(
     step=None,
     consume: bool = False,
 ) -> dict:
-    """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map on one texture
-    (0..1 values, row 0 at the top); ``step(label)`` is called before each of them. ``consume``: a
-    C-contiguous (H, W, C) float32 ``texture`` is dilated and baked in place (it holds the baked
-    texture afterwards) instead of in full-size copies."""
+    """Plain bilinear, 2-pixel dilation padding and (given ``cmap``) the continuity map and the
+    seam-aware bake on one texture (0..1 values, row 0 at the top); ``step(label)`` is called
+    before each of them. ``consume``: a C-contiguous (H, W, C) float32 ``texture`` is dilated and
+    baked in place (it holds the baked texture afterwards) instead of in full-size copies."""
     h, w = texture.shape[:2]
     say = step or (lambda label: None)
     points = sample_points(pairs, w, h)  # every filter is measured at the same points
+    report, system, held = {}, None, []
+    if cmap is not None:
+        # the map is sampled first and let go (its tables are most of its memory): the bake's
+        # system, which depends on the layout and the chart texels only, is then factorized on a
+        # second core while the other filters are measured, without the tables alive beside it
+        held.append(
+            cmap.travelers()
+        )  # handed to the bake, which frees it once the border is filled
+        say("continuity map")
+        mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h, points)
+        cmap = None
+        system = Background(SeamSystem, pairs, w, h, wrap, held[0].inside, texture)
     say("plain bilinear")
-    report = {
-        "plain_bilinear": discontinuity(lambda uv: bilinear(texture, uv, wrap), pairs, w, h, points)
-    }
+    report["plain_bilinear"] = discontinuity(
+        lambda uv: bilinear(texture, uv, wrap), pairs, w, h, points
+    )
     say("2-pixel dilation")
     own = (
         consume and texture.dtype == np.float32 and texture.ndim == 3 and texture.flags.c_contiguous
     )
     mask = coverage(uv_corners, w, h)
-    if (
-        own
-    ):  # dilated in place, measured, and its rings put back (they are a fraction of the texels)
+    if own and system is not None and not np.array_equal(mask, held[0].inside):
+        system.result()  # it reads the chart texels: none may change under it
+    # dilated in place, measured, and its rings put back (they are a fraction of the texels)
+    if own:
         changed, before = dilate_into(texture, mask, 2, keep=True)
         padded = texture
     else:
@@ -85,20 +100,17 @@ def measure_texture(
         lambda uv: bilinear(padded, uv, wrap), pairs, w, h, points
     )
     padded = None  # noqa: F841 - frees it before the bake
-    if own:
+    if own:  # chart texels, which the system reads, are not among them
         texture.reshape(h * w, -1)[changed] = before
         del changed, before
-    if cmap is not None:
-        # the map is sampled first and let go (its tables are most of its memory), so that the bake,
-        # this measure's largest allocation, does not have it alive beside its factorization
-        held = [cmap.travelers()]  # handed to the bake, which frees it once the border is filled
-        say("continuity map")
-        mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h, points)
-        cmap = None
+    if system is not None:
         say("seam-aware bake")
         # only its texels that the measure's samples read need their values
         reads = _read_texels(points, w, h, wrap)
-        baked = bake_solved(texture, pairs, held.pop(), wrap, in_place=own, reads=reads)
+        baked = bake_solved(
+            texture, pairs, held.pop(), wrap, in_place=own, reads=reads, system=system
+        )
+        system = None
         report["baked"] = discontinuity(lambda uv: bilinear(baked, uv, wrap), pairs, w, h, points)
         report["continuity_map"] = mapped
     return report
@@ -124,9 +136,9 @@ def read_texture_float(tex) -> np.ndarray:
 
 MEASURE_STEPS = (
     "reading",
+    "continuity map",
     "plain bilinear",
     "2-pixel dilation",
-    "continuity map",
     "seam-aware bake",
 )
 

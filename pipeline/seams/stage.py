@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd
 from suture.pipeline import ingest
+from suture.pipeline.core.background import Background
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists, UsageError
 from suture.pipeline.core.images import read_texture, texture_size, write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
@@ -30,6 +31,7 @@ from suture.pipeline.seams.pairs import distinct, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap, textured_mesh
 from suture.pipeline.seams.sidecar import VERSION, sidecar_names, source_hashes, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
+from suture.pipeline.seams.system import SeamSystem
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
@@ -534,19 +536,37 @@ def bake_asset(
         tex = asset.textures[ti]
         label = "" if len(groups) == 1 else f"{tex.name}: "
         step(3 * k, n, f"{label}traveler's map")
-        img = read_texture(tex)
-        h, w = img.shape[:2]
+        # decoded on a second core while the border map is built from the header's size
+        decode = Background(read_texture, tex, name="suture-decode")
+        size = texture_size(tex)
+        if size is None:
+            img = decode.result()  # raises what makes the file unreadable
+            size = (img.shape[1], img.shape[0])
+        w, h = size
         ref = asset.materials[meshes[0].material].base_color
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
         tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
         border, pairs = int((tm.seam >= 0).sum()), tm.pairs
+        # and the least-squares system factorized while the start is baked
+        system = None
+        if not options.allow_chart_edits:
+            system = Background(
+                SeamSystem, pairs, w, h, wrap, tm.inside, decode, name="suture-solve"
+            )
+        img = decode.result()
+        if img.shape[:2] != (h, w):
+            raise InputError(
+                f"the texture's header says {w}x{h} but it decodes to "
+                f"{img.shape[1]}x{img.shape[0]}", tex.path,
+            )  # fmt: skip
         step(3 * k + 1, n, f"{label}least-squares solve")
         held, tm = [tm], None  # handed over: the solve frees the border map once it is filled
         img, edits = bake_solved_edits(
-            img, pairs, held.pop(), (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
-            edit_charts=options.allow_chart_edits,
+            img, pairs, held.pop(), wrap, in_place=True, edit_charts=options.allow_chart_edits,
+            system=system,
         )  # fmt: skip
+        decode = system = None  # the decoded texture is img now; the system is spent
         step(3 * k + 2, n, f"{label}writing")
         write_image(target, img, _image_format(target))
         del img
