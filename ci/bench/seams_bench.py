@@ -307,6 +307,7 @@ def production(charts: int, size: int) -> None:
     square charts on a torus, each rotated and scaled into its own tile), each in its own process for
     its peak RSS, beside a baseline process that only loads the asset and decodes its texture."""
     sys.path.insert(0, str(HERE.parents[2]))
+    from installed import byte_compile
     from suture.pipeline import export
     from suture.pipeline.ingest.stage import IngestOptions, ingest_file
 
@@ -314,6 +315,7 @@ def production(charts: int, size: int) -> None:
 
     exe = Path(sys.executable)
     suture_cli = [str(exe.parent / "suture")]
+    byte_compile()  # each command timed as an installed suture starts, not compiling its modules
     t = time.perf_counter()
     asset = atlas_asset(AtlasSpec(charts=charts, size=size))
     tris = len(asset.meshes[0].triangles)
