@@ -17,7 +17,7 @@ from suture.pipeline.seams.system import (
     SeamSystem,
     rows,
     sample_blocks,
-    upper_with_diagonal,
+    upper_csc,
     used_texels,
 )
 
@@ -71,17 +71,19 @@ def test_a_bake_with_the_system_prepared_on_another_thread_has_the_same_bits(atl
 
 
 @pytest.mark.parametrize("n, density, missing", [(60, 0.1, False), (300, 0.02, False), (40, 0.2, True)])  # fmt: skip
-def test_the_upper_triangle_with_its_diagonal_is_the_one_scipy_makes(n, density, missing):
+def test_the_upper_triangle_from_the_lower_one_is_the_one_scipy_makes_of_the_whole(
+    n, density, missing
+):
     B = sp.random(n, n, density=density, random_state=1, format="csr")
     A = (B @ B.T + sp.eye(n)).tocsr()
-    if missing:  # a row with no diagonal entry takes scipy's own path
+    if missing:  # a row with no diagonal entry
         A = A.tolil()
         A[3, 3] = 0
         A = A.tocsr()
         A.eliminate_zeros()
     d = np.random.default_rng(2).random(n)
     ref = sp.triu(A + sp.diags(d), format="csc")
-    got = upper_with_diagonal(A.copy(), d)
+    got = upper_csc(sp.tril(A, format="csr"), d)
     assert got.indices.dtype == np.int64 and got.indptr.dtype == np.int64
     np.testing.assert_array_equal(got.indptr, ref.indptr)
     np.testing.assert_array_equal(got.indices, ref.indices)

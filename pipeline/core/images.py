@@ -211,6 +211,9 @@ def image_size(path: str | Path) -> tuple[int, int] | None:
     return int(spec.width), int(spec.height)
 
 
+WRITE_ROWS = 256  # rows of an image ``write_image`` hands OpenImageIO at a time
+
+
 def write_image(
     path: str | Path,
     pixels: np.ndarray,
@@ -258,7 +261,15 @@ def write_image(
         as_is = fmt == "uint32" or (
             fmt == "uint8" and px.dtype == np.uint8
         )  # 8 bits in, 8 bits out
-        ok = out.write_image(px if as_is else px.astype(np.float32, copy=False))
+        if not as_is:
+            px = px.astype(np.float32, copy=False)
+        # handed over WRITE_ROWS rows at a time: OpenImageIO converts what it is given into the
+        # file's type in a buffer of its own, and the whole image's made a 4096² float texture's
+        # write 0.25 GB larger than the texture; the file's bytes are the same
+        ok = True
+        for y0 in range(0, h, WRITE_ROWS):
+            y1 = min(h, y0 + WRITE_ROWS)
+            ok = ok and out.write_scanlines(y0, y1, 0, px[y0:y1].reshape(y1 - y0, w, c))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

@@ -7,6 +7,7 @@ least change from the artist's values that closes the seams (what seam erasure d
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,10 +105,10 @@ def bake_solved_edits(
     preparing it while the start is baked."""
     h, w = texture.shape[:2]
     if not edit_charts:
-        if system is None:
-            system = SeamSystem(pairs, w, h, wrap, travelers.inside, texture, per_texel)
+        if system is None:  # built once the start is baked (its temporaries freed), on its texels
+            system = functools.partial(SeamSystem, pairs, w, h, wrap, travelers.inside)
         held, travelers = [travelers], None  # handed on: freed once the start is baked
-        baked = _bake_held(texture, held.pop(), wrap, in_place, reads, system)
+        baked = _bake_held(texture, held.pop(), wrap, in_place, reads, system, per_texel)
         return baked, ChartEdits(0, 0, 0.0, 0.0)
     import qdldl  # deferred with scipy.sparse (0.6 s of start-up)
     import scipy.sparse as sp
@@ -151,18 +152,21 @@ def bake_solved_edits(
     return start, _chart_edits(before, flat[in_chart])
 
 
-def _bake_held(texture, travelers, wrap, in_place: bool, reads, system) -> np.ndarray:
+def _bake_held(
+    texture, travelers, wrap, in_place: bool, reads, system, per_texel: int = 8
+) -> np.ndarray:
     """``bake_solved_edits`` with chart texels held: ``bake``'s start, the gutter texels the seams
-    read solved by ``system`` (a ``SeamSystem``, or a ``Background`` preparing one: waited for
-    once the start is baked, unless ``reads`` needs it first)."""
+    read solved by ``system``: a ``SeamSystem``, a ``Background`` preparing one (waited for once the
+    start is baked, unless ``reads`` needs it first), or ``SeamSystem`` less its texture and
+    ``per_texel``, called on the start (whose chart texels are the texture's)."""
     rest = 2  # rings of ordinary dilation beyond the security border
     if reads is not None:
-        system = _ready(system)
+        system = _ready(system, texture, per_texel)
         if _all_filled(travelers, system.used, reads):
             rest = 0
     start = bake(texture, travelers, wrap, dilate_rest=rest, in_place=in_place)
     travelers = None  # noqa: F841 - the border map is done with (freed when the caller handed it over)
-    system = _ready(system)
+    system = _ready(system, start, per_texel)
     used = system.used
     flat = start.reshape(-1, start.shape[2])
     if len(system.free):
@@ -174,8 +178,10 @@ def _bake_held(texture, travelers, wrap, in_place: bool, reads, system) -> np.nd
     return start
 
 
-def _ready(system) -> SeamSystem:
-    return system.result() if isinstance(system, Background) else system
+def _ready(system, texture: np.ndarray, per_texel: int) -> SeamSystem:
+    if isinstance(system, Background):
+        return system.result()
+    return system if isinstance(system, SeamSystem) else system(texture, per_texel)
 
 
 def _all_filled(travelers: TravelersMap, *texels: np.ndarray) -> bool:

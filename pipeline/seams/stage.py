@@ -31,7 +31,6 @@ from suture.pipeline.seams.pairs import distinct, seam_pairs
 from suture.pipeline.seams.sewing import ContinuityMap, textured_mesh
 from suture.pipeline.seams.sidecar import VERSION, sidecar_names, source_hashes, write_sidecars
 from suture.pipeline.seams.simulate import inward_seam_difference, simulate
-from suture.pipeline.seams.system import SeamSystem
 from suture.pipeline.seams.table import build_table
 from suture.pipeline.seams.travelers import build as build_travelers
 from suture.pipeline.seams.travelers import build_shared as build_shared_travelers
@@ -548,12 +547,6 @@ def bake_asset(
         placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
         tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
         border, pairs = int((tm.seam >= 0).sum()), tm.pairs
-        # and the least-squares system factorized while the start is baked
-        system = None
-        if not options.allow_chart_edits:
-            system = Background(
-                SeamSystem, pairs, w, h, wrap, tm.inside, decode, name="suture-solve"
-            )
         img = decode.result()
         if img.shape[:2] != (h, w):
             raise InputError(
@@ -564,9 +557,8 @@ def bake_asset(
         held, tm = [tm], None  # handed over: the solve frees the border map once it is filled
         img, edits = bake_solved_edits(
             img, pairs, held.pop(), wrap, in_place=True, edit_charts=options.allow_chart_edits,
-            system=system,
         )  # fmt: skip
-        decode = system = None  # the decoded texture is img now; the system is spent
+        decode = None  # the decoded texture is img now
         step(3 * k + 2, n, f"{label}writing")
         write_image(target, img, _image_format(target))
         del img

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 from suture.pipeline.core.background import Background
+from suture.pipeline.core.heap import trim_heap
 from suture.pipeline.core.sampling import bilinear_stencils
 from suture.pipeline.seams.texels import sample_counts, sample_points
 
@@ -49,15 +50,21 @@ class SeamSystem:
         # as the bake's float32 start holds them
         values[held] = flat[self.used[held]].astype(np.float32, copy=False)
         texture = flat = None
-        A, self._b = normal_equations(
-            pairs, width, height, wrap, per_texel, blocks, column, self.free, values, held_only=True
-        )
+        lower, self._b = normal_equations(
+            pairs, width, height, wrap, per_texel, blocks, column, self.free, values,
+            held_only=True, lower=True,
+        )  # fmt: skip
         del column, values  # not alive beside the factorization
         self._reg = np.full(len(self.free), LAM**2)
-        A = upper_with_diagonal(A, self._reg)
+        A = upper_csc(lower, self._reg)
+        del lower
+        # the blocks freed since (here and by a caller baking the start beside this) stay resident
+        # in the threads' heaps unless handed back before the largest allocation, the factorization
+        trim_heap()
         # A is symmetric positive definite: on the 4,740-chart 4096² atlas LDL^T takes 0.45x the CPU
         # time of SuperLU's minimum-degree LU and 0.86x its fill
         self._ldl = qdldl.Solver(A, upper=True)
+        del A
 
     def solve(self, values: np.ndarray) -> np.ndarray:
         """(len(free), C) float64: the free texels' least-squares values, regularized toward their
@@ -72,40 +79,30 @@ class SeamSystem:
         )
 
 
-def upper_with_diagonal(A, diagonal: np.ndarray):
-    """The upper triangle of the symmetric CSR ``A + diag(diagonal)`` as CSC with int64 indices, what
-    QDLDL reads: column j of it is row j of A up to its diagonal, so it is selected from A's arrays
-    (the matrix ``sp.triu(A + sp.diags(diagonal), format="csc")`` is, without its full-size copies
-    and COO temporaries)."""
+def upper_csc(lower, diagonal: np.ndarray):
+    """The upper triangle of the symmetric matrix whose lower triangle is the CSR ``lower``, plus
+    diag(``diagonal``), as CSC with int64 indices, what QDLDL reads: a lower triangle's CSR arrays
+    are its transpose's CSC arrays (``sp.triu(A + sp.diags(diagonal), format="csc")`` of the whole
+    matrix A, without A)."""
     import scipy.sparse as sp
 
-    n = A.shape[0]
-    A.sort_indices()
-    row = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
-    keep = A.indices <= row
-    indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(row[keep], minlength=n), out=indptr[1:])
-    del row
-    indices, data = A.indices[keep].astype(np.int64), A.data[keep]
-    del keep
-    last = indptr[1:] - 1  # each column's last entry: its diagonal, when it has one
-    if not (np.diff(indptr) > 0).all() or (indices[last] != np.arange(n)).any():
-        upper = sp.triu(A + sp.diags(diagonal), format="csc")  # a row with no diagonal entry
-        upper.indices, upper.indptr = upper.indices.astype(np.int64), upper.indptr.astype(np.int64)
-        return upper
-    data[last] += diagonal
-    upper = sp.csc_matrix((data, indices.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
-    upper.indices, upper.indptr = indices, indptr  # as QDLDL takes them: no copies in it
+    low = (lower + sp.diags(diagonal)).tocsr()
+    low.sort_indices()
+    upper = sp.csc_matrix((low.data, low.indices, low.indptr), shape=low.shape)
+    upper.indices, upper.indptr = low.indices.astype(np.int64), low.indptr.astype(np.int64)
     return upper
 
 
-def normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values, held_only=False):
+def normal_equations(
+    pairs, w, h, wrap, per_texel, blocks, column, free, values, held_only=False, lower=False
+):
     """(A, b) of the least-squares system of the ``free`` texels (positions in ``used``, which
     ``column`` maps texels to), the others held at ``values``: A = Mf^T Mf and b = -Mf^T Mk vk (one
     column per channel), where row k of M is sample k's stencil difference over the columns
     ``used`` (duplicates summed) and Mf, Mk its free and held columns. Accumulated one block of
     samples at a time, so M is never whole in memory (M holds 8 entries per sample, A about 8 per
-    unknown). ``held_only``: ``values``' free rows are zeros already (no copy of it is made)."""
+    unknown). ``held_only``: ``values``' free rows are zeros already (no copy of it is made);
+    ``lower``: A's lower triangle only (CSR), half of it accumulated."""
     import scipy.sparse as sp
 
     held = values
@@ -126,6 +123,8 @@ def normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values,
         del M
         b -= MfT @ seen
         part = MfT @ MfT.T
+        if lower:
+            part = sp.tril(part, format="csr")
         A = part if A is None else A + part
         del MfT, part, seen
     return A, b
