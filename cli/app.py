@@ -48,6 +48,9 @@ COMMANDS = {
 # imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
 # on the other core, which the first glTF answer otherwise waits for).
 PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
+# Commands whose process ends without the interpreter's finalization once their outputs are written
+# (main._exit_now): they leave no Python threads, child processes or open files behind.
+FAST_EXIT = {"render"}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
 
 
@@ -228,6 +231,10 @@ def progress_for(title: str):
 class LazyGroup(click.Group):
     """A group whose commands are imported when used, so a command loads only what it needs."""
 
+    # main's start-up: called once a command's module is imported; the command resolved last
+    on_import: Callable[[], None] | None = None
+    resolved: str | None = None
+
     def __init__(self, *args, lazy: dict[str, str], **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.lazy = lazy
@@ -245,12 +252,17 @@ class LazyGroup(click.Group):
         ):
             module, attr = PRESTART[name].split(":")
             getattr(importlib.import_module(module), attr)()
-        return super().resolve_command(ctx, args)
+        resolved = super().resolve_command(ctx, args)
+        LazyGroup.resolved = resolved[0]
+        return resolved
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name in self.lazy:
             module, attr = self.lazy[name].split(":")
-            return getattr(importlib.import_module(module), attr)
+            command = getattr(importlib.import_module(module), attr)
+            if LazyGroup.on_import is not None:
+                LazyGroup.on_import()
+            return command
         return super().get_command(ctx, name)
 
 
