@@ -15,8 +15,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from pxr import UsdUtils
-
 _NAMESPACE = re.compile(r"pxrInternal_v\d+_\d+(_\d+)?__pxrReserved__::")
 _ADDRESS = re.compile(r"\s*<0x[0-9a-fA-F]+>")
 
@@ -46,6 +44,8 @@ def _clean(text: str) -> str:
 def captured() -> Iterator[list[Diagnostic]]:
     """Collects USD's diagnostics posted inside the block (nothing reaches stderr) into the list it
     yields, filled when the block ends."""
+    from pxr import UsdUtils  # deferred: only for a block (its module imports zipfile)
+
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
     found: list[Diagnostic] = []
     try:

@@ -139,11 +139,11 @@ def find_config(start: Path) -> Path | None:
 def from_config(start: Path, **overrides: int | str | None) -> Limits:
     """The defaults, then the ``[limits]`` table of the ``suture.toml`` above ``start``, then the
     ``overrides`` that are not None (sizes may be written as "8G")."""
-    import tomllib  # deferred: only when a command configures its limits
-
     values: dict = {}
     path = find_config(start)
     if path is not None:
+        import tomllib  # deferred: only when there is a suture.toml to read
+
         try:
             table = tomllib.loads(path.read_text()).get("limits", {})
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:

@@ -11,10 +11,13 @@ callers offset secondary origins; a float32 ``dists`` array is overwritten in pl
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 from suture import _native
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
 
 BATCH = 1 << 16
 
@@ -48,6 +51,8 @@ _POOLS: dict[int, ThreadPoolExecutor] = {}
 def _pool(threads: int) -> ThreadPoolExecutor:
     """One long-lived pool per thread count: renders call this many times per image."""
     if threads not in _POOLS:
+        from concurrent.futures import ThreadPoolExecutor  # deferred: embreex's queries only
+
         _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="suture-rays")
     return _POOLS[threads]
 

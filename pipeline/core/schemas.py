@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from importlib import resources
+from importlib.util import find_spec
+from pathlib import Path
 
 from pxr import Plug
 
@@ -15,10 +16,16 @@ def register() -> None:
     global _registered
     if _registered:
         return
-    Plug.Registry().RegisterPlugins(str(resources.files("suture.schemas")))
+    Plug.Registry().RegisterPlugins(str(_folder()))
     _registered = True
 
 
 def load_json_schema(name: str) -> dict:
     """The JSON Schema ``schemas/NAME.schema.json`` shipped with suture."""
-    return json.loads((resources.files("suture.schemas") / f"{name}.schema.json").read_text())
+    return json.loads((_folder() / f"{name}.schema.json").read_text())
+
+
+def _folder() -> Path:
+    """``suture/schemas`` (found without importlib.resources, which costs every process its imports of
+    tempfile and zipfile)."""
+    return Path(find_spec("suture.schemas").submodule_search_locations[0])

@@ -16,7 +16,6 @@ import ctypes
 import errno
 import fcntl
 import filecmp
-import hashlib
 import os
 import re
 import shutil
@@ -288,6 +287,8 @@ def _same(a: Path, b: Path) -> bool:
 
 def _digest(folder: Path) -> str:
     """12 hex digits of SHA-256 over every file's path and bytes under ``folder``."""
+    import hashlib  # deferred: OpenSSL's load, for digests only
+
     h = hashlib.sha256()
     for p in sorted(folder.rglob("*")):
         if p.is_file():
