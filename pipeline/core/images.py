@@ -218,9 +218,11 @@ def write_image(
     attributes: dict | None = None,
     channel_names: list[str] | None = None,
     png_level: int | None = None,
+    png_filter: int | None = None,
 ) -> None:
     """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata.
-    ``png_level``: a PNG's zlib level (0-9; None: OpenImageIO's 6).
+    ``png_level``: a PNG's zlib level (0-9; None: OpenImageIO's 6); ``png_filter``: libpng's row
+    filters to choose from (PNG_FILTER_NONE 8, SUB 16, UP 32, AVG 64, PAETH 128, or a sum; None: all).
 
     ``fmt`` is "uint8", "float" or "uint32" (integers written as they are; both zip-compressed in
     EXR); ``attributes`` become string metadata of the file, ``channel_names`` name the channels.
@@ -239,6 +241,8 @@ def write_image(
         spec.attribute("compression", "zip")
     if png_level is not None:
         spec.attribute("png:compressionLevel", int(png_level))
+    if png_filter is not None:
+        spec.attribute("png:filter", int(png_filter))
     spec.attribute(
         "DateTime", ""
     )  # OIIO stamps the wall clock otherwise: outputs must be reproducible

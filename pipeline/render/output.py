@@ -17,6 +17,7 @@ MASK_COLORS = {
     3: (1.0, 0.7, 0.1),
 }  # reused, interpolated, evaluated, first hit evaluated with its lighting interpolated
 PNG_LEVEL = 1  # see write
+PNG_FILTER = 32  # libpng's PNG_FILTER_UP alone, see write
 
 
 def write(
@@ -45,8 +46,11 @@ def write(
         for k, v in (metadata or {}).items()
     }
     # zlib level 1: a 1025² PNG in 0.07 s of CPU instead of 0.23 s at the default 6 (about a quarter of a
-    # close I-Render's whole process), 23% more bytes; the pixels are the same
-    write_image(path, px, "float" if ext == ".exr" else "uint8", attributes, png_level=PNG_LEVEL)
+    # close I-Render's whole process), 23% more bytes; each row filtered by the row above (up) instead of
+    # libpng trying all five filters on every row: 0.024 s instead of 0.046 s for CesiumMan's close view,
+    # 1.4% more bytes. The pixels are the same.
+    write_image(path, px, "float" if ext == ".exr" else "uint8", attributes, png_level=PNG_LEVEL,
+                png_filter=PNG_FILTER)  # fmt: skip
 
 
 TILE = 16  # the worst tile's side: a mean over the image hides a smoothed detail, a tile's mean does not
