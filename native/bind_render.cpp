@@ -28,15 +28,19 @@ void bind_render(nb::module_ &m) {
       "occlusion in streams (rtcOccluded1M); rays start at t = 0.")
       .def(
           "__init__",
-          [](EmbreeRays *self, In<float, nb::shape<-1, 3, 3>> corners) {
+          [](EmbreeRays *self, In<float, nb::shape<-1, 3, 3>> corners, int quality) {
             size_t t = corners.shape(0);
             require(t < (size_t(1) << 31) / 3, "EmbreeRays: too many triangles");
+            require(quality >= 0 && quality <= 2,
+                    "EmbreeRays: quality must be 0 (low), 1 (medium) or 2 (high)");
             for (size_t i = 0; i < 9 * t; ++i)
               require(std::isfinite(corners.data()[i]), "EmbreeRays: corners must be finite");
             nb::gil_scoped_release release;
-            new (self) EmbreeRays(corners.data(), t);
+            new (self) EmbreeRays(corners.data(), t, quality);
           },
-          "corners"_a, "From (T, 3, 3) float32 triangle corners; a hit's primitive id is its triangle.")
+          "corners"_a, "quality"_a = 2,
+          "From (T, 3, 3) float32 triangle corners; a hit's primitive id is its triangle; quality: the "
+          "BVH build's, 0 low, 1 medium, 2 high.")
       .def_prop_ro("triangles", &EmbreeRays::triangles)
       .def(
           "intersect",

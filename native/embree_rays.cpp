@@ -22,11 +22,11 @@ std::string device_error(RTCDevice device) {
 
 }  // namespace
 
-EmbreeRays::EmbreeRays(const float *corners, size_t triangles) : triangles_(triangles) {
+EmbreeRays::EmbreeRays(const float *corners, size_t triangles, int quality) : triangles_(triangles) {
   device_ = rtcNewDevice("verbose=0");
   if (!device_) throw FormatError("embree: cannot create a device");
   scene_ = rtcNewScene(device_);
-  rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(scene_, RTCBuildQuality(quality));
   if (triangles > 0) {
     RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto *vert = static_cast<float *>(rtcSetNewGeometryBuffer(

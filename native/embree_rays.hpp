@@ -13,7 +13,8 @@ namespace suture {
 // hit's primitive id is the triangle's index. Rays start at t = 0 (callers offset secondary origins).
 class EmbreeRays {
  public:
-  EmbreeRays(const float *corners, size_t triangles);
+  // quality: the BVH build's RTC_BUILD_QUALITY (LOW 0, MEDIUM 1, HIGH 2).
+  EmbreeRays(const float *corners, size_t triangles, int quality = 2);
   ~EmbreeRays();
   EmbreeRays(const EmbreeRays &) = delete;
   EmbreeRays &operator=(const EmbreeRays &) = delete;

@@ -675,6 +675,15 @@ def test_native_embree_gives_embreex_hits():
         y = occluded_rays(ex, o, d, far, negative_blocked=blocked)
         assert x.dtype == bool and (x == y).mean() > 0.999
         assert (x[::9] == blocked).all()
+    # the renderer's BVH (medium build quality) and Embree's high quality one answer the same rays
+    high = _native.EmbreeRays(np.asarray(tri, np.float32), quality=2)
+    c = intersect_rays(high, o, d)
+    assert (a["primID"] == c["primID"]).mean() > 0.9999
+    same = (a["primID"] == c["primID"]) & (a["primID"] >= 0)
+    np.testing.assert_array_equal(a["tfar"][same], c["tfar"][same])
+    np.testing.assert_array_equal(occluded_rays(native, o, d, far), occluded_rays(high, o, d, far))
+    with pytest.raises(ValueError, match="quality must be"):
+        _native.EmbreeRays(np.asarray(tri, np.float32), quality=3)
     with pytest.raises(ValueError, match="finite"):
         _native.EmbreeRays(np.full((1, 3, 3), np.nan, np.float32))
     with pytest.raises(ValueError, match="disagree"):

@@ -40,9 +40,19 @@ def build_embree(triangles_xyz: np.ndarray):
     return s
 
 
+# The BVH's build quality: Embree's medium (binned SAH) builds a fifth of the time of its high quality
+# (spatial splits), the 100K-triangle torus in 33 ms of CPU instead of 168 ms, CesiumMan's 4.7K in 1.5 ms
+# instead of 7.8, and the bench's close views (1025², 64 + 64 samples) trace in the same time to 2%, with
+# byte-identical images, reference and I-Render: a render's whole process pays the build every time,
+# and high quality gains nothing here to pay it back.
+BUILD_QUALITY = 1  # RTC_BUILD_QUALITY_MEDIUM
+
+
 def build_rays(triangles_xyz: np.ndarray) -> _native.EmbreeRays:
     """A native Embree scene of (T, 3, 3) triangles (packet and stream queries)."""
-    return _native.EmbreeRays(np.ascontiguousarray(triangles_xyz, dtype=np.float32))
+    return _native.EmbreeRays(
+        np.ascontiguousarray(triangles_xyz, dtype=np.float32), quality=BUILD_QUALITY
+    )
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
