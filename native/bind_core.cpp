@@ -1,8 +1,10 @@
 // Bindings of the kernels several stages use: texel-centre rasterization (seams, render, unwrap),
 // bilinear texture lookups (render's scene, seams' simulate), welding and connected components (core).
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 
 #include <memory>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -90,17 +92,23 @@ void bind_core(nb::module_ &m) {
   m.def(
       "bilinear",
       [](nb::ndarray<nb::ndim<3>, nb::c_contig, nb::device::cpu> tex, In<double, nb::shape<-1, 2>> uv,
-         int wrap_s, int wrap_t, int threads) {
+         int wrap_s, int wrap_t, int threads, std::optional<In<float, nb::shape<256>>> table) {
         int64_t h = int64_t(tex.shape(0)), w = int64_t(tex.shape(1)), c = int64_t(tex.shape(2));
         require(h >= 1 && w >= 1 && c >= 1, "bilinear: empty texture");
         require(wrap_s >= 0 && wrap_s <= 2 && wrap_t >= 0 && wrap_t <= 2, "bilinear: bad wrap");
         size_t n = uv.shape(0);
         std::unique_ptr<double[]> out(new double[n * size_t(c)]);
         bool f32 = tex.dtype() == nb::dtype<float>(), f64 = tex.dtype() == nb::dtype<double>();
-        require(f32 || f64, "bilinear: texture must be float32 or float64");
+        bool u8 = tex.dtype() == nb::dtype<uint8_t>();
+        require(table ? u8 : f32 || f64,
+                table ? "bilinear: a table goes with a uint8 texture"
+                      : "bilinear: texture must be float32 or float64 (uint8 with a table)");
         {
           nb::gil_scoped_release release;
-          if (f32)
+          if (table)
+            bilinear_coded(static_cast<const uint8_t *>(tex.data()), table->data(), h, w, c, uv.data(), n,
+                           Wrap(wrap_s), Wrap(wrap_t), out.get(), threads);
+          else if (f32)
             bilinear(static_cast<const float *>(tex.data()), h, w, c, uv.data(), n, Wrap(wrap_s),
                      Wrap(wrap_t), out.get(), threads);
           else
@@ -109,8 +117,9 @@ void bind_core(nb::module_ &m) {
         }
         return to_numpy(std::move(out), {n, size_t(c)});
       },
-      "texture"_a, "uv"_a, "wrap_s"_a, "wrap_t"_a, "threads"_a = 2,
-      "Bilinear lookups of an (H, W, C) texture at st points (0 repeat, 1 clamp, 2 mirror).");
+      "texture"_a, "uv"_a, "wrap_s"_a, "wrap_t"_a, "threads"_a = 2, "table"_a = nb::none(),
+      "Bilinear lookups of an (H, W, C) texture at st points (0 repeat, 1 clamp, 2 mirror); a uint8 "
+      "texture with a table (256 float32) is looked up as table[code].");
 
   m.def("weld", &weld_points<float>, "points"_a);
   m.def("weld", &weld_points<double>, "points"_a,

@@ -21,9 +21,12 @@ double max0(double x) { return std::isnan(x) ? x : (x > 0.0 ? x : 0.0); }  // np
 
 }  // namespace
 
-template <typename T>
-void bilinear(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, size_t n, Wrap ws, Wrap wt,
-              double *out, int threads) {
+namespace {
+
+// value(t): a texel's channel as a double
+template <typename T, typename Value>
+void bilinear_of(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, size_t n, Wrap ws, Wrap wt,
+                 double *out, int threads, Value value) {
   parallel_for(n, threads, 4096, [=](size_t lo, size_t hi) {
     for (size_t i = lo; i < hi; ++i) {
       double x = uv[2 * i] * double(w) - 0.5, y = (1.0 - uv[2 * i + 1]) * double(h) - 0.5;
@@ -38,12 +41,25 @@ void bilinear(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, s
       const T *aa = tex + (ya * w + xa) * c, *ab = tex + (ya * w + xb) * c;
       const T *ba = tex + (yb * w + xa) * c, *bb = tex + (yb * w + xb) * c;
       for (int64_t k = 0; k < c; ++k) {
-        double top = double(aa[k]) * (1 - fx) + double(ab[k]) * fx;
-        double bottom = double(ba[k]) * (1 - fx) + double(bb[k]) * fx;
+        double top = value(aa[k]) * (1 - fx) + value(ab[k]) * fx;
+        double bottom = value(ba[k]) * (1 - fx) + value(bb[k]) * fx;
         out[int64_t(i) * c + k] = top * (1 - fy) + bottom * fy;
       }
     }
   });
+}
+
+}  // namespace
+
+template <typename T>
+void bilinear(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, size_t n, Wrap ws, Wrap wt,
+              double *out, int threads) {
+  bilinear_of(tex, h, w, c, uv, n, ws, wt, out, threads, [](T t) { return double(t); });
+}
+
+void bilinear_coded(const uint8_t *tex, const float *table, int64_t h, int64_t w, int64_t c, const double *uv,
+                    size_t n, Wrap ws, Wrap wt, double *out, int threads) {
+  bilinear_of(tex, h, w, c, uv, n, ws, wt, out, threads, [table](uint8_t t) { return double(table[t]); });
 }
 
 template void bilinear<float>(const float *, int64_t, int64_t, int64_t, const double *, size_t, Wrap, Wrap,

@@ -12,6 +12,10 @@ enum class Wrap { repeat = 0, clamp = 1, mirror = 2 };
 template <typename T>
 void bilinear(const T *tex, int64_t h, int64_t w, int64_t c, const double *uv, size_t n, Wrap ws, Wrap wt,
               double *out, int threads);
+// The same of an 8-bit texture whose codes stand for table[code] (the float32 values of the 256 codes): the
+// same result as bilinear of the texture's values, without a float copy of the texture.
+void bilinear_coded(const uint8_t *tex, const float *table, int64_t h, int64_t w, int64_t c, const double *uv,
+                    size_t n, Wrap ws, Wrap wt, double *out, int threads);
 
 // A strided float32 field of the sample records: element (i, j) at data[i * row + j * col].
 struct Field {

@@ -777,6 +777,64 @@ def test_8bit_textures_linearize_by_table_to_the_same_floats(tmp_path):
     assert np.array_equal(srgb_to_linear(raw), srgb_to_linear(flt))
 
 
+def test_8bit_textures_are_looked_up_through_the_table_as_their_linear_floats():
+    """A look's 8-bit texture is sampled as its codes through the sRGB table: bit for bit the lookups
+    of the linear float32 texture, under every wrap mode, without making it."""
+    from suture.pipeline.core.sampling import bilinear, srgb_table, srgb_to_linear
+    from suture.pipeline.render.scene import Look
+
+    rng = np.random.default_rng(5)
+    codes = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    uv = rng.uniform(-1.5, 2.5, (5000, 2))
+    for wrap in (("repeat", "clamp"), ("mirror", "repeat"), ("clamp", "mirror")):
+        coded = bilinear(codes, uv, wrap, srgb_table())
+        assert np.array_equal(coded, bilinear(srgb_to_linear(codes), uv, wrap))
+    look = Look(factor=np.array([0.5, 1.0, 0.25, 1.0], np.float32), image=codes)
+    albedo = look.albedo(uv)
+    assert "texture" not in look.__dict__  # the float texture was not made
+    want = (bilinear(srgb_to_linear(codes), uv) * look.factor[:3]).astype(np.float32)
+    assert albedo.dtype == np.float32 and np.array_equal(albedo, want)
+    assert np.array_equal(look.texture, srgb_to_linear(codes))
+    with pytest.raises(ValueError, match="uint8"):
+        bilinear(codes.astype(np.float32), uv, table=srgb_table())
+
+
+def test_render_process_exits_after_writing_everything(clustered, tmp_path):
+    """A ``suture render`` process ends without the interpreter's finalization: its image, stats and
+    JSON report are whole, and its exit codes are those of the command (0, 2 output exists, 3 bad
+    input, with the error line on stderr)."""
+    import subprocess
+    import sys
+
+    from suture.pipeline.core.images import read_image
+
+    out, stats = tmp_path / "shot.png", tmp_path / "stats.json"
+    cmd = [sys.executable, "-m", "suture.cli.main", "render", str(clustered), "-o", str(out),
+           "--mode", "irender", "--width", "33", "--height", "21", "--shadow-samples", "2",
+           "--ao-samples", "2", "--stats", str(stats), "--json"]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout)
+    assert report == json.loads(stats.read_text())
+    assert report["size"] == [33, 21]
+    assert read_image(out).shape == (21, 33, 4)
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "already exists" in again.stderr
+    bad = subprocess.run([*cmd[:4], str(tmp_path / "nothing"), "-o", str(tmp_path / "x.png")],
+                         capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 3 and "error:" in bad.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_importing_the_command_line_leaves_the_collector_on():
+    """The entry point turns the garbage collector off for its start-up only."""
+    import gc
+
+    import suture.cli.main  # noqa: F401
+
+    assert gc.isenabled()
+
+
 def test_render_reads_one_time_and_no_clips(corpus):
     """The renderer draws one time: it reads the asset without its clips (CesiumMan's 19 joints x 48
     keys were most of a small render's load), and the meshes are those of the full read."""

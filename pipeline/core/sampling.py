@@ -23,16 +23,26 @@ def wrap_index(i: np.ndarray, n: int, mode: str) -> np.ndarray:
     return np.mod(i, n)
 
 
-def bilinear(tex: np.ndarray, uv: np.ndarray, wrap=("repeat", "repeat")) -> np.ndarray:
+def bilinear(
+    tex: np.ndarray, uv: np.ndarray, wrap=("repeat", "repeat"), table: np.ndarray | None = None
+) -> np.ndarray:
     """(N, C) float64 bilinear lookups of an (H, W, C) texture at st points, natively; (N,) for an
-    (H, W) texture."""
-    t = tex if tex.dtype in (np.float32, np.float64) else tex.astype(np.float64)
+    (H, W) texture. With ``table`` (256 float32), a uint8 texture's codes stand for ``table[code]``:
+    the lookups of ``table[tex]`` without making it (``srgb_table()``: of the linear values)."""
+    extra = {}
+    if table is not None:
+        if tex.dtype != np.uint8:
+            raise ValueError(f"bilinear: a table goes with a uint8 texture, not {tex.dtype}")
+        t, extra["table"] = tex, np.ascontiguousarray(table, np.float32)
+    else:
+        t = tex if tex.dtype in (np.float32, np.float64) else tex.astype(np.float64)
     t = np.ascontiguousarray(t if t.ndim == 3 else t[..., None])
     out = _native.bilinear(
         t,
         np.ascontiguousarray(uv, np.float64).reshape(-1, 2),
         WRAP_MODES[wrap[0]],
         WRAP_MODES[wrap[1]],
+        **extra,
     )
     return out if tex.ndim == 3 else out[:, 0]
 
@@ -62,6 +72,12 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
 
 
 _SRGB_TABLE = srgb_to_linear(np.arange(256, dtype=np.float32) * np.float32(1 / 255))
+_SRGB_TABLE.flags.writeable = False
+
+
+def srgb_table() -> np.ndarray:
+    """The 256 linear float32 values of the sRGB codes, as ``srgb_to_linear`` gives them (read-only)."""
+    return _SRGB_TABLE
 
 
 def linear_to_srgb(c: np.ndarray) -> np.ndarray:

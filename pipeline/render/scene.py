@@ -10,7 +10,7 @@ from suture import _native
 from suture.pipeline.core.arrays import unique_rows_inverse
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.sampling import bilinear, srgb_to_linear
+from suture.pipeline.core.sampling import bilinear, srgb_table, srgb_to_linear
 from suture.pipeline.core.topology import chart_ids
 
 
@@ -19,20 +19,32 @@ class Look:
     """A material as the renderer shades it: base colour factor times (linear) texture."""
 
     factor: np.ndarray
-    texture: np.ndarray | None = None  # (H, W, 3) linear, row 0 at the top of the file
+    # (H, W, 3) sRGB-encoded texture as read (8-bit codes, or floats), row 0 at the top of the file
+    image: np.ndarray | None = None
     wrap: tuple[str, str] = ("repeat", "repeat")
     continuity: object | None = None  # the mesh's seams.ContinuityMap, when the asset stores one
+
+    @cached_property
+    def texture(self) -> np.ndarray | None:
+        """(H, W, 3) linear float32 texture, made on first use: plain bilinear lookups of 8-bit codes
+        read them through the sRGB table instead (a render's process spares a float pass over the
+        texture and its memory, the same values)."""
+        return None if self.image is None else srgb_to_linear(self.image)
 
     def albedo(self, uv: np.ndarray) -> np.ndarray:
         """Texture lookup at st (v up), pixel centres at ((i+0.5)/W, 1-(j+0.5)/H): through the
         continuity map (seamless across UV seams) when there is one, plain bilinear otherwise."""
-        if self.texture is None:
+        if self.image is None:
             return np.broadcast_to(self.factor[:3], (len(uv), 3)).astype(np.float32)
         if self.continuity is not None:
             return (self.continuity.sample(uv, self.texture, self.wrap) * self.factor[:3]).astype(
                 np.float32
             )
-        return (bilinear(self.texture, uv, self.wrap) * self.factor[:3]).astype(np.float32)
+        if self.image.dtype == np.uint8:
+            texels = bilinear(self.image, uv, self.wrap, srgb_table())
+        else:
+            texels = bilinear(self.texture, uv, self.wrap)
+        return (texels * self.factor[:3]).astype(np.float32)
 
 
 @dataclass
@@ -67,8 +79,8 @@ class RenderScene:
         rows when nothing is textured (no check); only textured triangles' maps are computed."""
         size = np.zeros((len(self.tri), 2))
         for k, look in enumerate(self.looks):
-            if look.texture is not None:
-                size[self.look_of == k] = (look.texture.shape[1], look.texture.shape[0])
+            if look.image is not None:
+                size[self.look_of == k] = (look.image.shape[1], look.image.shape[0])
         textured = np.flatnonzero(size[:, 0] > 0)
         out = np.zeros((len(self.tri) if len(textured) else 0, 8), np.float32)
         if not len(textured):
@@ -93,7 +105,7 @@ class RenderScene:
         """Textured triangles whose UV maps ``uv_jacobian`` computes (0 once built)."""
         if "uv_jacobian" in self.__dict__:
             return 0
-        textured = [k for k, look in enumerate(self.looks) if look.texture is not None]
+        textured = [k for k, look in enumerate(self.looks) if look.image is not None]
         return int(np.isin(self.look_of, textured).sum()) if textured else 0
 
     @cached_property
@@ -109,9 +121,7 @@ class RenderScene:
         """Texels the chart check rasterizes (0 once built or when there is none)."""
         if self.chart_inputs is None or "chart_check" in self.__dict__:
             return 0
-        return sum(
-            k.texture.shape[0] * k.texture.shape[1] for k in self.looks if k.texture is not None
-        )
+        return sum(k.image.shape[0] * k.image.shape[1] for k in self.looks if k.image is not None)
 
     @property
     def radius(self) -> float:
@@ -174,14 +184,14 @@ class RenderScene:
                         if mat.base_color is not None:
                             tex = asset.textures[mat.base_color.texture]
                             img = read_texture(tex, keep_8bit=True)  # linearized by table
-                            look.texture = srgb_to_linear(
+                            look.image = np.ascontiguousarray(
                                 img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
                             )
                             look.wrap = (
                                 mat.base_color.sampler.wrap_s,
                                 mat.base_color.sampler.wrap_t,
                             )
-                            if cmap is not None and look.texture.shape[:2] == (
+                            if cmap is not None and look.image.shape[:2] == (
                                 cmap.height,
                                 cmap.width,
                             ):
@@ -189,7 +199,7 @@ class RenderScene:
                     cache[key] = len(looks)
                     looks.append(look)
                 look_of.append(np.full(len(t), cache[key], dtype=np.int64))
-                textured = uv is not None and looks[cache[key]].texture is not None
+                textured = uv is not None and looks[cache[key]].image is not None
                 charts.append(chart_ids(m, uv)[1].astype(np.int64) if textured else np.full(len(t), -1, np.int64))  # fmt: skip
                 mesh_of.append(np.full(len(t), len(mesh_of), np.int64))
         # UVs of different charts or materials are unrelated, so interpolating them gives texels of
@@ -243,10 +253,10 @@ def charts_of(
     maps, off, ws, hs, at = [], [], [], [], 0
     for k, look in enumerate(looks):
         sel = np.flatnonzero((look_of == k) & (gchart >= 0))
-        if look.texture is None or not len(sel):
+        if look.image is None or not len(sel):
             off.append(at), ws.append(0), hs.append(0)
             continue
-        h, w = look.texture.shape[:2]
+        h, w = look.image.shape[:2]
         xy = np.stack([uv[sel, :, 0] * w, (1.0 - uv[sel, :, 1]) * h], -1)
         face, _ = _native.rasterize(np.ascontiguousarray(xy, np.float64), w, h)
         maps.append(
