@@ -49,6 +49,10 @@ COMMANDS = {
 # on the other core, which the first glTF answer otherwise waits for).
 PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
+# Commands whose process ends without the interpreter's teardown once they are done (its atexit
+# handlers still run, see ``cli.main``): freeing a validate run's pxr, numpy and model objects one
+# by one and the final garbage collection take 0.1-0.2 s that nobody waits for.
+QUICK_EXIT = {"validate"}
 
 
 class Context:
@@ -235,8 +239,11 @@ class LazyGroup(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(super().list_commands(ctx)) | set(self.lazy))
 
+    resolved: str | None = None  # the command this process runs (``cli.main`` reads it)
+
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name = args[0] if args else None
+        LazyGroup.resolved = name
         if (
             name in PRESTART
             and len(args) > 1

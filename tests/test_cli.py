@@ -286,3 +286,53 @@ def test_a_closed_stdout_is_not_an_error(fixtures):
     p.stdout.close()  # the reader went away before the report, as `| head -0` does
     err = p.stderr.read().decode()
     assert p.wait(timeout=60) == 0 and err == ""
+
+
+@pytest.mark.parametrize(
+    "code, status, err", [("None", 0, ""), ("3", 3, ""), ("'no good'", 1, "no good\n")]
+)
+def test_quick_exit_ends_as_sys_exit_does_after_the_atexit_handlers(tmp_path, code, status, err):
+    """``cli.main.quick_exit``: sys.exit's status, stdout flushed, other threads waited for and
+    the atexit handlers run, without the interpreter's teardown."""
+    import subprocess
+    import sys
+
+    script = (
+        "import atexit, threading, time\n"
+        "from pathlib import Path\n"
+        "from suture.cli.main import quick_exit\n"
+        f"out = Path({str(tmp_path)!r})\n"
+        "atexit.register(lambda: (out / 'atexit').write_text('ran'))\n"
+        "threading.Thread(target=lambda: (time.sleep(0.3), (out / 'thread').write_text('done'))).start()\n"
+        "print('buffered', end='')\n"
+        f"quick_exit({code})\n"
+        "print('not reached')\n"
+    )
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert (p.returncode, p.stdout, p.stderr) == (status, "buffered", err)
+    assert (tmp_path / "atexit").read_text() == "ran"
+    assert (tmp_path / "thread").read_text() == "done"
+
+
+def test_a_validate_process_cleans_up_and_flushes_before_its_quick_exit(fixtures, tmp_path):
+    """``suture validate`` ends by ``quick_exit``: its report on a pipe is whole, its exit code
+    that of the result, and its temporary folders (the Khronos validator's scratch, the embedded
+    textures') are gone."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("suture")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    inputs = [str(fixtures / "torus.glb"), str(tmp_path / "nothere.glb")]
+    p = subprocess.run([exe, "validate", *inputs], capture_output=True, text=True, env=env,
+                       timeout=300)  # fmt: skip
+    assert p.returncode == 3, p.stderr
+    lines = p.stdout.splitlines()
+    assert lines[0] == f"{inputs[0]}: ok (0 errors, 1 warnings, 0 infos)"
+    assert lines[-2:] == [f"{inputs[1]}: unreadable: no such file",
+                          "2 inputs: 0 failed, 1 unreadable; 0 errors, 1 warnings, 0 infos"]  # fmt: skip
+    assert list(scratch.iterdir()) == []
