@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import struct
 import sys
 import tempfile
@@ -79,14 +81,37 @@ def _read_image(path: str | Path, keep_8bit: bool, what: str) -> np.ndarray:
     return np.asarray(px, dtype=dtype).reshape(buf.spec().height, buf.spec().width, -1)
 
 
+_scratch = threading.local()  # (process id, folder) of each thread's embedded images
+
+
+def _scratch_folder() -> Path:
+    """This thread's folder for embedded images written out for OpenImageIO (which reads files),
+    made once per thread and process and removed at exit: a folder made and removed per image
+    costs a millisecond or more on a journaling file system, a file in it a twentieth of that."""
+    pid, folder = getattr(_scratch, "folder", (0, None))
+    if pid != os.getpid() or not folder.is_dir():  # a forked child makes its own
+        folder = Path(tempfile.mkdtemp(prefix="suture-images-"))
+        atexit.register(_remove_scratch, folder, os.getpid())
+        _scratch.folder = (os.getpid(), folder)
+    return folder
+
+
+def _remove_scratch(folder: Path, pid: int) -> None:
+    if os.getpid() == pid:  # not a forked child's inherited handler
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _with_file(tex, fn):
-    """``fn(path)`` on a model Texture: its file, or its embedded bytes in a temporary file."""
+    """``fn(path)`` on a model Texture: its file, or its embedded bytes in a temporary file of
+    the texture's own name (which OpenImageIO's messages quote)."""
     if tex.data is None:
         return fn(tex.path)
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / (Path(tex.name).name or "image.png")
+    p = _scratch_folder() / (Path(tex.name).name or "image.png")
+    try:
         p.write_bytes(tex.data)
         return fn(p)
+    finally:
+        p.unlink(missing_ok=True)
 
 
 def read_texture(tex, keep_8bit: bool = False) -> np.ndarray:
