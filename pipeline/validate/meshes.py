@@ -12,6 +12,7 @@ from pxr import Sdf, Usd, UsdGeom
 from suture.pipeline.core.arrays import column_bounds
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.model import Asset
+from suture.pipeline.validate.memo import digest
 
 UV_TYPES = (
     Sdf.ValueTypeNames.TexCoord2fArray,
@@ -32,6 +33,12 @@ class MeshView:
     uvs: dict[str, np.ndarray] = field(default_factory=dict)  # UV set -> its values
     extent: np.ndarray | None = None  # (2, 3) as authored (USD only)
     problem: str = ""  # why the faces cannot be used ("" when they can)
+
+    @cached_property
+    def content(self) -> bytes:
+        """The digest of its points and faces (``memo``): a mesh of another input with the same
+        arrays shares the rules' results."""
+        return digest(self.points, self.counts, self.indices)
 
     @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -6,6 +6,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 from suture.pipeline.core.weld import weld
 from suture.pipeline.validate.findings import Change, Issue
+from suture.pipeline.validate.memo import remembered
 from suture.pipeline.validate.registry import rule
 from suture.pipeline.validate.rules.usd import up_axis_fix
 
@@ -65,56 +66,60 @@ def topology(s):
 def degenerate(s):
     out = []
     for m in _usable(s):
-        tri = _triangles(m)
-        if tri is not None:
-            repeated = (
-                (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
-            )
-        else:
-            a, b = m.indices, m.indices[m.next_corner()]
-            repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
-        size = m.size()
-        bad = repeated | (face_areas(m) <= 1e-12 * size * size)
-        if bad.any():
-            first = np.flatnonzero(bad)[:5].tolist()
-            out.append(
-                Issue(
-                    f"{int(bad.sum())} of {len(bad)} faces are degenerate (faces {first})", m.path
-                )
-            )
+        bad, faces, first = remembered("degenerate-faces", m.content, lambda m=m: _degenerate(m))
+        if bad:
+            out.append(Issue(f"{bad} of {faces} faces are degenerate (faces {first})", m.path))
     return out
+
+
+def _degenerate(m) -> tuple[int, int, list[int]]:
+    """(degenerate faces, faces, the first five degenerate faces)."""
+    tri = _triangles(m)
+    if tri is not None:
+        repeated = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
+    else:
+        a, b = m.indices, m.indices[m.next_corner()]
+        repeated = np.bincount(_faces(m), a == b, len(m.counts)) > 0
+    size = m.size()
+    bad = repeated | (face_areas(m) <= 1e-12 * size * size)
+    return int(bad.sum()), len(bad), np.flatnonzero(bad)[:5].tolist()
 
 
 @rule("geometry/non-manifold-edges", "warning", "edges shared by more than two faces")
 def non_manifold(s):
     out = []
     for m in _usable(s):
-        # by position (the model's points may differ in skin data)
-        ids = weld(m.points)[1][m.indices].astype(np.int64)
-        if _triangles(m) is not None:  # edges 01, 12, 20 of each triangle, one column at a time
-            t = ids.reshape(-1, 3)
-            ids, nxt = (
-                np.concatenate([t[:, 0], t[:, 1], t[:, 2]]),
-                np.concatenate([t[:, 1], t[:, 2], t[:, 0]]),
-            )
-        else:
-            nxt = ids[m.next_corner()]
-        lo, hi = np.minimum(ids, nxt), np.maximum(ids, nxt)
-        key = lo * (int(hi.max(initial=0)) + 1) + hi
-        collapsed = lo == hi
-        if collapsed.any():
-            key = key[~collapsed]
-        key.sort()
-        # an edge's run in the sorted keys: it starts where the key changes, and a run of more
-        # than two starts where the key two further on is still the same
-        starts = np.empty(len(key), bool)
-        starts[:1] = True
-        np.not_equal(key[1:], key[:-1], out=starts[1:])
-        many = int(np.count_nonzero(starts[:-2] & (key[2:] == key[:-2])))
+        many, edges = remembered("non-manifold-edges", m.content, lambda m=m: _non_manifold(m))
         if many:
-            edges = int(np.count_nonzero(starts))
             out.append(Issue(f"{many} of {edges} edges are shared by more than two faces", m.path))
     return out
+
+
+def _non_manifold(m) -> tuple[int, int]:
+    """(edges shared by more than two faces, edges)."""
+    # by position (the model's points may differ in skin data)
+    ids = weld(m.points)[1][m.indices].astype(np.int64)
+    if _triangles(m) is not None:  # edges 01, 12, 20 of each triangle, one column at a time
+        t = ids.reshape(-1, 3)
+        ids, nxt = (
+            np.concatenate([t[:, 0], t[:, 1], t[:, 2]]),
+            np.concatenate([t[:, 1], t[:, 2], t[:, 0]]),
+        )
+    else:
+        nxt = ids[m.next_corner()]
+    lo, hi = np.minimum(ids, nxt), np.maximum(ids, nxt)
+    key = lo * (int(hi.max(initial=0)) + 1) + hi
+    collapsed = lo == hi
+    if collapsed.any():
+        key = key[~collapsed]
+    key.sort()
+    # an edge's run in the sorted keys: it starts where the key changes, and a run of more than
+    # two starts where the key two further on is still the same
+    starts = np.empty(len(key), bool)
+    starts[:1] = True
+    np.not_equal(key[1:], key[:-1], out=starts[1:])
+    many = int(np.count_nonzero(starts[:-2] & (key[2:] == key[:-2])))
+    return many, int(np.count_nonzero(starts)) if many else 0
 
 
 def _normals_fixer(s, findings):

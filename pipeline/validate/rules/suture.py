@@ -10,6 +10,7 @@ from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.sampling import bilinear
 from suture.pipeline.validate.findings import Change, Issue
+from suture.pipeline.validate.memo import digest, remembered
 from suture.pipeline.validate.registry import rule
 
 MAP_API = "SutureContinuityMapAPI"
@@ -52,6 +53,14 @@ def _rebuild_fixer(s, findings):
              lambda fix: fix.rebuild_continuity_maps(options))]  # fmt: skip
 
 
+def _seam_pairs(mesh):
+    """``seams.seam_pairs`` of the mesh's st set (``memo``: the triangles, the UV set and the
+    point count are all it reads)."""
+    uv = mesh.uv_sets["st"]
+    key = digest(mesh.triangles, uv.indices, uv.values, np.array(len(mesh.points)))
+    return remembered("seam-pairs", key, lambda: seams.seam_pairs(mesh, "st"))
+
+
 def _usd_with_asset(s) -> bool:
     return s.stage is not None and s.asset is not None
 
@@ -62,7 +71,7 @@ def _usd_with_asset(s) -> bool:
       default=False)  # fmt: skip
 def map_present(s):
     return [Issue("no continuity map (suture seams build)", m.path)
-            for m, _ in _textured(s) if not _has_map(s, m) and len(seams.seam_pairs(m, "st"))]  # fmt: skip
+            for m, _ in _textured(s) if not _has_map(s, m) and len(_seam_pairs(m))]  # fmt: skip
 
 
 @rule("suture/continuity-map-current", "error",
@@ -108,7 +117,7 @@ def map_current(s):
 
 def _seam_errors(s, mesh, ref, through_map: bool):
     """(per-sample differences, per-edge means) across the mesh's seams, or None without seams."""
-    pairs = seams.seam_pairs(mesh, "st")
+    pairs = _seam_pairs(mesh)
     if not len(pairs):
         return None
     tex = s.asset.textures[ref.texture]
