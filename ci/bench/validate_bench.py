@@ -7,12 +7,15 @@ whole processes on the same files in the same run:
 * baseline: ``pxr.UsdValidation`` (every validator, as usdchecker runs them) on the asset folders,
   one Python process; the Khronos glTF validator on the GLBs, one node process;
 * ``suture validate`` on the asset folders and the GLBs with ``-j 1`` and ``-j 2``;
+* with ``--baseline OTHER/.venv/bin/suture``, another checkout's ``suture validate`` the same way,
+  in the same rounds (the code before a change, measured beside it);
 
 for the small assets, the large ones and all of them. Prints the machine, the load average, wall and
 CPU seconds (of each process and its children: node included), seconds per asset, the ratio to the
 validators alone (the issue's target: at most 2x) and, per rule, where suture's seconds go.
 
 Run: .venv/bin/python ci/bench/validate_bench.py [--small 100] [--large 5] [--repeat 1]
+     [--baseline OTHER/.venv/bin/suture]
 """
 
 from __future__ import annotations
@@ -101,13 +104,15 @@ def make_assets(folder: Path, small: int, large: int) -> tuple[list[Path], list[
     return glbs, assets
 
 
-def byte_compile() -> None:
+def byte_compile(checkouts: tuple[Path, ...] = ()) -> None:
     """Byte-compiles suture's modules (those missing or older than their source) as an installed
     package holds them: pip compiles a wheel's modules when it installs them, and the validators'
     own Python modules are installed so. Where PYTHONDONTWRITEBYTECODE is set, an editable
     checkout's modules are otherwise compiled again by every process (0.1 s CPU of each
-    ``suture`` start-up)."""
-    for root in (Path(export.__file__).resolve().parents[1], Path(suture.cli.__file__).parent):
+    ``suture`` start-up); ``checkouts``: other source trees, their pipeline/ and cli/."""
+    roots = [Path(export.__file__).resolve().parents[1], Path(suture.cli.__file__).parent]
+    roots += [c / d for c in checkouts for d in ("pipeline", "cli")]
+    for root in roots:
         compileall.compile_dir(root, quiet=1)
 
 
@@ -123,15 +128,23 @@ def timed(cmd: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
 
 
 def measure(
-    name: str, folder: Path, glbs: list[Path], assets: list[Path], suture: str, repeat: int
+    name: str,
+    folder: Path,
+    glbs: list[Path],
+    assets: list[Path],
+    sutures: dict[str, str],
+    repeat: int,
 ) -> dict:
-    """Baseline and suture validate -j 1 / -j 2 on one group of assets (each as GLB and folder),
-    whole processes, one after the other in this run; ``repeat`` rounds of the four, each figure
-    the least of its rounds (on a shared machine the other load only ever adds)."""
+    """Baseline and suture validate -j 1 / -j 2 (of each checkout in ``sutures``, by label) on one
+    group of assets (each as GLB and folder), whole processes, one after the other in this run;
+    ``repeat`` rounds of them all, each figure the least of its rounds (on a shared machine the
+    other load only ever adds)."""
     n = len(glbs)
     runs: dict[str, list[tuple[float, float]]] = defaultdict(list)
     docs = {}
+    loads = []
     for round_ in range(repeat):
+        loads.append(os.getloadavg()[0])
         usd_s, usd_cpu, p = timed([sys.executable, "-c", USD_ALONE, *map(str, assets)])
         assert p.returncode == 0, p.stderr
         runs["usd"].append((usd_s, usd_cpu))
@@ -141,33 +154,39 @@ def measure(
         assert p.returncode == 0, p.stderr
         runs["gltf"].append((gltf_s, gltf_cpu))
         runs["base"].append((usd_s + gltf_s, usd_cpu + gltf_cpu))
-        for jobs in (1, 2):
-            report = folder / f"report-{name}-{jobs}-{round_}.json"
-            s, cpu, p = timed([suture, "validate", *map(str, assets), *map(str, glbs), "-j", str(jobs),
-                               "--report-json", str(report), "-q"])  # fmt: skip
-            assert p.returncode in (0, 1), p.stderr
-            doc = json.loads(report.read_text())
-            assert doc["totals"]["unreadable"] == 0, doc["totals"]
-            assert doc["totals"]["assets"] == 2 * n, doc["totals"]
-            runs[f"j{jobs}"].append((s, cpu))
-            docs[jobs] = (doc, p.returncode)
+        for label, exe in sutures.items():
+            for jobs in (1, 2):
+                report = folder / f"report-{name}-{label}-{jobs}-{round_}.json"
+                s, cpu, p = timed([exe, "validate", *map(str, assets), *map(str, glbs), "-j", str(jobs),
+                                   "--report-json", str(report), "-q"])  # fmt: skip
+                assert p.returncode in (0, 1), p.stderr
+                doc = json.loads(report.read_text())
+                assert doc["totals"]["unreadable"] == 0, doc["totals"]
+                assert doc["totals"]["assets"] == 2 * n, doc["totals"]
+                runs[f"{label}j{jobs}"].append((s, cpu))
+                docs[label, jobs] = (doc, p.returncode)
+        loads.append(os.getloadavg()[0])
 
     def least(key: str) -> tuple[float, float]:
         return min(w for w, _ in runs[key]), min(c for _, c in runs[key])
 
     (base, base_cpu), (usd_s, _), (gltf_s, _) = least("base"), least("usd"), least("gltf")
-    print(f"{name}: {n} assets, load average {os.getloadavg()[0]:.2f}, least of {repeat} rounds")
+    print(
+        f"{name}: {n} assets, load average {min(loads):.2f}-{max(loads):.2f}, least of {repeat} rounds"
+    )
     print(f"  validators alone   {base:7.2f} s wall {base_cpu:7.2f} s CPU = {base / n:.3f} s per asset "
           f"(UsdValidation {usd_s:.2f} s, Khronos {gltf_s:.2f} s)")  # fmt: skip
     row = {"assets": n, "baseline_s": base, "baseline_cpu": base_cpu}
-    for jobs in (1, 2):
-        s, cpu = least(f"j{jobs}")
-        doc, code = docs[jobs]
-        workers = planned_workers([input_size(x) for x in [*assets, *glbs]], jobs)
-        print(f"  suture validate -j {jobs} {s:7.2f} s wall {cpu:7.2f} s CPU = {s / n:.3f} s per asset, "
-              f"{s / base:.2f}x the validators alone, {cpu / base_cpu:.2f}x their CPU ({workers} workers "
-              f"started, {doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, exit {code})")  # fmt: skip
-        row[f"j{jobs}_s"], row[f"j{jobs}_cpu"] = s, cpu
+    for label in sutures:
+        for jobs in (1, 2):
+            s, cpu = least(f"{label}j{jobs}")
+            doc, code = docs[label, jobs]
+            workers = planned_workers([input_size(x) for x in [*assets, *glbs]], jobs)
+            who = "suture validate" if label == "" else f"{label} validate"
+            print(f"  {who} -j {jobs} {s:7.2f} s wall {cpu:7.2f} s CPU = {s / n:.3f} s per asset, "
+                  f"{s / base:.2f}x the validators alone, {cpu / base_cpu:.2f}x their CPU ({workers} workers "
+                  f"started, {doc['totals']['rules_run']} rule runs, {doc['totals']['errors']} errors, exit {code})")  # fmt: skip
+            row[f"{label}j{jobs}_s"], row[f"{label}j{jobs}_cpu"] = s, cpu
     return row
 
 
@@ -195,10 +214,16 @@ def main() -> None:
     ap.add_argument("--small", type=int, default=100)
     ap.add_argument("--large", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=1, help="rounds; each figure the least of them")
+    ap.add_argument(
+        "--baseline", type=Path, help="another checkout's suture (e.g. main/.venv/bin/suture)"
+    )
     args = ap.parse_args()
-    suture = str(Path(sys.executable).with_name("suture"))
+    sutures = {"": str(Path(sys.executable).with_name("suture"))}
+    if args.baseline is not None:
+        sutures["baseline"] = str(args.baseline)
     print(f"machine: {machine()}")
-    byte_compile()
+    # OTHER/.venv/bin/suture: its checkout is OTHER (an editable install runs its sources)
+    byte_compile(() if args.baseline is None else (args.baseline.resolve().parents[2],))
     print("suture's modules byte-compiled, as an installed package holds them")
     with tempfile.TemporaryDirectory(prefix="suture-validate-bench-") as tmp:
         folder = Path(tmp)
@@ -208,18 +233,23 @@ def main() -> None:
               f"2048²), each as GLB and asset folder; generated in {time.perf_counter() - t:.1f} s")  # fmt: skip
         k = args.small
         rows = [
-            measure("small", folder, glbs[:k], assets[:k], suture, args.repeat),
-            measure("large", folder, glbs[k:], assets[k:], suture, args.repeat),
-            measure("all", folder, glbs, assets, suture, args.repeat),
+            measure("small", folder, glbs[:k], assets[:k], sutures, args.repeat),
+            measure("large", folder, glbs[k:], assets[k:], sutures, args.repeat),
+            measure("all", folder, glbs, assets, sutures, args.repeat),
         ]
         print(
             "seconds per asset (GLB + asset folder), whole processes, and the ratio to the validators alone:"
         )
         print("  group   assets  alone     -j 1            -j 2           CPU ratio -j 1, -j 2")
-        for name, r in zip(("small", "large", "all"), rows, strict=True):
-            n, b, bc = r["assets"], r["baseline_s"], r["baseline_cpu"]
-            print(f"  {name:6s} {n:6d} {b / n:7.3f}  {r['j1_s'] / n:7.3f} {r['j1_s'] / b:5.2f}x  "
-                  f"{r['j2_s'] / n:7.3f} {r['j2_s'] / b:5.2f}x  {r['j1_cpu'] / bc:5.2f}x {r['j2_cpu'] / bc:5.2f}x")  # fmt: skip
+        for label in sutures:
+            if label:
+                print(f"  {label}:")
+            for name, r in zip(("small", "large", "all"), rows, strict=True):
+                n, b, bc = r["assets"], r["baseline_s"], r["baseline_cpu"]
+                j1, j2 = r[f"{label}j1_s"], r[f"{label}j2_s"]
+                c1, c2 = r[f"{label}j1_cpu"], r[f"{label}j2_cpu"]
+                print(f"  {name:6s} {n:6d} {b / n:7.3f}  {j1 / n:7.3f} {j1 / b:5.2f}x  "
+                      f"{j2 / n:7.3f} {j2 / b:5.2f}x  {c1 / bc:5.2f}x {c2 / bc:5.2f}x")  # fmt: skip
         print("  per rule (in-process, -j 1), wall/CPU seconds:")
         per_rule(glbs[: min(k, 20)], assets[: min(k, 20)])
         per_rule(glbs[k:], assets[k:])
