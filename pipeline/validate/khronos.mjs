@@ -24,7 +24,7 @@ const selfContained = (report) =>
 for await (const file of readline.createInterface({ input: process.stdin, terminal: false })) {
   let answer;
   try {
-    const bytes = new Uint8Array(fs.readFileSync(file));
+    const bytes = fs.readFileSync(file); // a Buffer is a Uint8Array: validated without a copy
     const key = createHash("sha256").update(bytes).digest("hex");
     const before = answered.get(key);
     if (before !== undefined) {
