@@ -12,8 +12,6 @@ from suture.pipeline import ingest
 from suture.pipeline.core.errors import UsageError
 from suture.pipeline.core.staging import atomic_write_text, check_writable
 from suture.pipeline.validate import PROFILES, THRESHOLDS, ValidateOptions, options_from_config
-from suture.pipeline.validate.html import write_html
-from suture.pipeline.validate.junit import write_junit
 from suture.pipeline.validate.registry import markdown_table, ordered
 from suture.pipeline.validate.stage import validate_paths
 
@@ -221,6 +219,8 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
     result = validate_paths(list(inputs), options, progress)
     progress.done()
     if junit is not None:
+        from suture.pipeline.validate.junit import write_junit  # deferred: xml, only when asked
+
         write_junit(result, junit)
     if report_json is not None:
         atomic_write_text(report_json, json.dumps(result.report(), indent=2, sort_keys=True) + "\n")
@@ -235,6 +235,8 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
                 [name for _, name in readable], views_dir, ViewOptions(force=force)
             )
             links = {i: (p.href, p.problem) for (i, _), p in zip(readable, pages, strict=True)}
+        from suture.pipeline.validate.html import write_html  # deferred: only when asked
+
         write_html(result, html, links)
     if as_json:
         emit_json(result.report())

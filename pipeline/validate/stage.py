@@ -3,12 +3,10 @@ process or a pool of them (``jobs``), into one typed result; ``validate_asset`` 
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import threading
 from collections import deque
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -208,6 +206,10 @@ def validate_paths(
     def next_task() -> list[int] | None:
         with take:
             return tasks.popleft() if tasks else None
+
+    # deferred: multiprocessing and its pool, only where workers start
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     failed: list[BaseException] = []
 
