@@ -254,6 +254,44 @@ def test_inputs_in_flight_give_the_same_reports_in_order(tree, fixtures, monkeyp
     assert got[1] == got[4] and not got[4][len(paths) // 2][1]
 
 
+def test_inputs_in_flight_are_bounded_by_count_and_by_their_files_bytes(tree, monkeypatch):
+    """Once an input is begun, the oldest are finished until at most IN_FLIGHT inputs and at most
+    IN_FLIGHT_BYTES of their files wait (a folder counts the files at its top): an input larger
+    than the budget is finished before the next begins."""
+    from suture.pipeline.validate import ValidateOptions
+    from suture.pipeline.validate.inputs import expand
+
+    paths = expand([tree])
+    sizes = [validate_stage._held_bytes(p) for p in paths]
+    folder = next(i for i, p in enumerate(paths) if p.is_dir())
+    assert sizes[folder] == sum(f.stat().st_size for f in paths[folder].iterdir() if f.is_file())
+    assert all(sizes[i] == p.stat().st_size for i, p in enumerate(paths) if i != folder)
+    monkeypatch.setattr(validate_stage, "_ready", lambda begun: False)  # answers never in time
+    begin = validate_stage.begin_input
+
+    def events(count: int, budget: int) -> list:
+        monkeypatch.setattr(validate_stage, "IN_FLIGHT", count)
+        monkeypatch.setattr(validate_stage, "IN_FLIGHT_BYTES", budget)
+        out = []
+        monkeypatch.setattr(validate_stage, "begin_input", lambda p, *a: out.append(("begin", p)) or begin(p, *a))  # fmt: skip
+        validate_stage.validate_in_order(paths, ValidateOptions(), lambda k, r: out.append(("done", k)))  # fmt: skip
+        return [(e, k if e == "done" else paths.index(k)) for e, k in out]
+
+    n = len(paths)
+    assert events(64, 1 << 40) == [("begin", k) for k in range(n)] + [("done", k) for k in range(n)]
+    assert events(64, 1) == [e for k in range(n) for e in (("begin", k), ("done", k))]
+    one_behind = [e for k in range(1, n) for e in (("begin", k), ("done", k - 1))]
+    assert events(1, 1 << 40) == [("begin", 0), *one_behind, ("done", n - 1)]
+    two = sizes[0] + sizes[1]  # the first two fit, a third more does not (when it has bytes)
+    got = events(64, two)
+    assert got[:2] == [("begin", 0), ("begin", 1)] and got[-1] == ("done", n - 1)
+    held = 0
+    for e, k in got:  # what waits when the next input begins: within the budget
+        assert e == "done" or held <= two
+        held += sizes[k] if e == "begin" else -sizes[k]
+    assert held == 0 and got.index(("done", 0)) < got.index(("begin", n - 1))  # not all at once
+
+
 def test_workers_start_where_the_work_repays_them():
     """-j N starts a worker per 4 start-ups of estimated work (from the inputs' sizes), never more
     than N - 1 or the CPUs but one: 200 small assets' folders and GLBs are not worth a second

@@ -76,37 +76,59 @@ def validate_in_order(
     done: Callable[[int, AssetReport], None] | None = None,
 ) -> list[AssetReport]:
     """The reports of ``paths``, validated one after the other in this process, each begun before
-    the ones before are finished (up to ``IN_FLIGHT`` begun, see ``engine.Pending``);
-    ``done(k, report)`` as the k-th finishes, in order."""
+    the ones before are finished (up to ``IN_FLIGHT`` begun, holding up to ``IN_FLIGHT_BYTES``, see
+    ``engine.Pending``); ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
     share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._export_later)
     tools = StageTools(1 if options.jobs > 1 else 2)
     selection = Selection(options)
     reports: list[AssetReport] = []
+    held = 0
 
-    def settle(begun: Pending | AssetReport) -> None:
+    def settle() -> None:
+        nonlocal held
+        begun, size = pending.popleft()
+        held -= size
         reports.append(begun.finish() if isinstance(begun, Pending) else begun)
         if done is not None:
             done(len(reports) - 1, reports[-1])
 
-    pending: deque[Pending | AssetReport] = deque()
+    pending: deque[tuple[Pending | AssetReport, int]] = deque()
     for p in paths:
-        pending.append(begin_input(Path(p), golden_key(p), options, tools, selection))
-        # the oldest is finished once its answers came, or when IN_FLIGHT wait: the validator may
-        # lag a few inputs behind (a large asset's exported GLB takes node longer than this
-        # process takes for the next input), and this process goes on meanwhile
-        while pending and (len(pending) > IN_FLIGHT or _ready(pending[0])):
-            settle(pending.popleft())
+        begun = begin_input(Path(p), golden_key(p), options, tools, selection)
+        size = _held_bytes(Path(p)) if isinstance(begun, Pending) else 0
+        pending.append((begun, size))
+        held += size
+        # the oldest is finished once its answers came, or when too many wait: the validator may
+        # lag inputs behind (a large asset's exported GLB takes node longer than this process
+        # takes for the next input; small inputs after large ones go on meanwhile)
+        while pending and (
+            len(pending) > IN_FLIGHT or held > IN_FLIGHT_BYTES or _ready(pending[0][0])
+        ):
+            settle()
     while pending:
-        settle(pending.popleft())
+        settle()
     return reports
 
 
-IN_FLIGHT = 4  # inputs begun and not yet finished, at most (each holds its stage and model)
+IN_FLIGHT = 64  # inputs begun and not yet finished, at most (each holds its stage and model)
+IN_FLIGHT_BYTES = 128 << 20  # and their files' bytes, at most (``_held_bytes``; one input any)
 
 
 def _ready(begun: Pending | AssetReport) -> bool:
     return not isinstance(begun, Pending) or begun.ready()
+
+
+def _held_bytes(path: Path) -> int:
+    """What an input begun holds, estimated by its files: a file's bytes, or those of the files at
+    the top of a folder (an asset folder's layers; its textures are read as the rules need them)."""
+    try:
+        if not path.is_dir():
+            return path.stat().st_size
+        with os.scandir(path) as entries:
+            return sum(e.stat().st_size for e in entries if e.is_file())
+    except OSError:
+        return 0
 
 
 def input_size(path: Path) -> int:
