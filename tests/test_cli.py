@@ -323,16 +323,22 @@ def test_a_validate_process_cleans_up_and_flushes_before_its_quick_exit(fixtures
     import sys
     from pathlib import Path
 
+    from suture.pipeline.ingest.stage import ingest_file
+
     exe = Path(sys.executable).with_name("suture")
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
-    inputs = [str(fixtures / "torus.glb"), str(tmp_path / "nothere.glb")]
+    ingest_file(fixtures / "torus.glb", tmp_path / "torus")  # its GLB exported into the scratch
+    inputs = [str(tmp_path / "torus"), str(fixtures / "torus.glb"), str(tmp_path / "nothere.glb")]
     p = subprocess.run([exe, "validate", *inputs], capture_output=True, text=True, env=env,
                        timeout=300)  # fmt: skip
     assert p.returncode == 3, p.stderr
     lines = p.stdout.splitlines()
-    assert lines[0] == f"{inputs[0]}: ok (0 errors, 1 warnings, 0 infos)"
-    assert lines[-2:] == [f"{inputs[1]}: unreadable: no such file",
-                          "2 inputs: 0 failed, 1 unreadable; 0 errors, 1 warnings, 0 infos"]  # fmt: skip
+    assert [ln for ln in lines if not ln.startswith("  ")] == [
+        f"{inputs[0]}: ok (0 errors, 1 warnings, 0 infos)",
+        f"{inputs[1]}: ok (0 errors, 1 warnings, 0 infos)",
+        f"{inputs[2]}: unreadable: no such file",
+        "3 inputs: 0 failed, 1 unreadable; 0 errors, 2 warnings, 0 infos",
+    ]
     assert list(scratch.iterdir()) == []
