@@ -32,9 +32,13 @@ def quick_exit(code: object) -> NoReturn:
     else:
         print(code, file=sys.stderr)
         status = 1
-    for t in threading.enumerate():
-        if t is not threading.main_thread() and not t.daemon:
-            t.join()
+    shutdown = getattr(threading, "_shutdown", None)
+    if shutdown is not None:  # as the interpreter's exit: threading's exit hooks (a thread pool's
+        shutdown()  # idle workers woken), then every other thread that is not a daemon joined
+    else:  # pragma: no cover - an interpreter without it
+        for t in threading.enumerate():
+            if t is not threading.main_thread() and not t.daemon:
+                t.join()
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:

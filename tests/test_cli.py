@@ -304,6 +304,9 @@ def test_quick_exit_ends_as_sys_exit_does_after_the_atexit_handlers(tmp_path, co
         f"out = Path({str(tmp_path)!r})\n"
         "atexit.register(lambda: (out / 'atexit').write_text('ran'))\n"
         "threading.Thread(target=lambda: (time.sleep(0.3), (out / 'thread').write_text('done'))).start()\n"
+        "from concurrent.futures import ThreadPoolExecutor\n"
+        "pool = ThreadPoolExecutor(2)\n"  # left open: its idle workers end as at any exit
+        "pool.submit(time.sleep, 0.1)\n"
         "print('buffered', end='')\n"
         f"quick_exit({code})\n"
         "print('not reached')\n"
