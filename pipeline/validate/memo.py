@@ -14,7 +14,7 @@ import blake3
 import numpy as np
 
 T = TypeVar("T")
-BUDGET = 256 << 20  # bytes of arrays kept (a few numbers count 64), the oldest dropped first
+BUDGET = 64 << 20  # bytes of arrays kept (a few numbers count 64), the oldest dropped first
 
 _kept: dict[tuple[str, bytes], tuple[object, int]] = {}
 _held = 0
