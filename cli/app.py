@@ -48,10 +48,12 @@ COMMANDS = {
 # imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
 # on the other core, which the first glTF answer otherwise waits for).
 PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
-# Commands whose process ends without the interpreter's finalization once their outputs are written
-# (main._exit_now): they leave no Python threads, child processes or open files behind.
-FAST_EXIT = {"render"}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
+# Commands whose process ends without the interpreter's teardown once their outputs are written (its
+# atexit handlers still run, see ``cli.main.quick_exit``): freeing a run's pxr, numpy, OpenImageIO
+# and model objects one by one, joining the libraries' thread pools and the final garbage
+# collection take 0.1-0.3 s that nobody waits for.
+QUICK_EXIT = {"render", "validate", "seams"}
 
 
 class Context:

@@ -7,6 +7,7 @@ import gc
 import os
 import sys
 import threading
+from typing import NoReturn
 
 # the collector is off while this module's imports run too (see main), unless an importer turned it off
 _collecting = gc.isenabled()
@@ -34,8 +35,8 @@ def main() -> None:
     finally:
         app.LazyGroup.on_import = None
         gc.enable()
-    if app.LazyGroup.resolved in app.FAST_EXIT:
-        _exit_now(code)
+    if app.LazyGroup.resolved in app.QUICK_EXIT:
+        quick_exit(code)
     sys.exit(code)
 
 
@@ -44,23 +45,32 @@ def _started() -> None:
     gc.enable()
 
 
-def _exit_now(code: object) -> None:
-    """Ends the process as ``sys.exit(code)`` would, less the interpreter's finalization (tearing down
-    every module and library object of numpy, pxr and OpenImageIO, and joining the libraries' thread
-    pools: about 0.1 s of CPU and 0.2-0.3 s of wall time under load, after the outputs are written).
-    The exit handlers still run and the standard streams are flushed; with another Python thread
-    alive, or a code that is not a number, it exits the ordinary way."""
+def quick_exit(code: object) -> NoReturn:
+    """Ends the process as ``sys.exit(code)`` would, without the interpreter's teardown: other
+    threads that are not daemons are waited for, the atexit handlers run (the Khronos validator's
+    process ended, temporary folders removed), stdout and stderr flushed; the modules and objects
+    are not freed one by one and there is no final garbage collection."""
     if code is None:
-        code = 0
-    if not isinstance(code, int) or threading.active_count() > 1:
-        sys.exit(code)
+        status = 0
+    elif isinstance(code, int):
+        status = code
+    else:
+        print(code, file=sys.stderr)
+        status = 1
+    shutdown = getattr(threading, "_shutdown", None)
+    if shutdown is not None:  # as the interpreter's exit: threading's exit hooks (a thread pool's
+        shutdown()  # idle workers woken), then every other thread that is not a daemon joined
+    else:  # pragma: no cover - an interpreter without it
+        for t in threading.enumerate():
+            if t is not threading.main_thread() and not t.daemon:
+                t.join()
     atexit._run_exitfuncs()
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):  # a closed or broken stream: let the interpreter report it
-        sys.exit(code)
-    os._exit(code & 0xFF)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader gone (| head) or the stream closed
+            pass
+    os._exit(status)
 
 
 if __name__ == "__main__":
