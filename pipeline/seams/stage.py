@@ -15,6 +15,7 @@ from pxr import Gf, Sdf, Usd
 from suture.pipeline import ingest
 from suture.pipeline.core.background import Background
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists, UsageError
+from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
 from suture.pipeline.core.images import read_texture, texture_size, write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
 from suture.pipeline.core.limits import current
@@ -435,6 +436,11 @@ def measure_asset(
     """The cross-seam difference of every textured mesh with seams, filtered four ways (through the
     continuity maps ``seams build`` stored, else built); ``progress(i, n, label)`` is called before
     each mesh."""
+    # its filters make and drop texture-sized and seam-sized arrays one after another, on two
+    # threads: freed blocks are kept for reuse, from one heap (at 4096², 4,740 charts: 380K page
+    # faults -> 240K, 2.0-2.8 s of system CPU -> 1.8)
+    keep_freed_memory()
+    share_main_arena()
     asset = ingest.load(path)
     stage = None
     if Path(path).is_dir() or Path(path).suffix.lower() in (".usda", ".usdc", ".usd"):
