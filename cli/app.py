@@ -49,6 +49,11 @@ COMMANDS = {
 # on the other core, which the first glTF answer otherwise waits for).
 PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
+# Commands whose process ends without the interpreter's teardown once their outputs are written (its
+# atexit handlers still run, see ``cli.main.quick_exit``): freeing a run's pxr, numpy, OpenImageIO
+# and model objects one by one, joining the libraries' thread pools and the final garbage
+# collection take 0.1-0.3 s that nobody waits for.
+QUICK_EXIT = {"render", "validate", "seams"}
 
 
 class Context:
@@ -228,6 +233,10 @@ def progress_for(title: str):
 class LazyGroup(click.Group):
     """A group whose commands are imported when used, so a command loads only what it needs."""
 
+    # main's start-up: called once a command's module is imported; the command resolved last
+    on_import: Callable[[], None] | None = None
+    resolved: str | None = None
+
     def __init__(self, *args, lazy: dict[str, str], **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.lazy = lazy
@@ -245,12 +254,17 @@ class LazyGroup(click.Group):
         ):
             module, attr = PRESTART[name].split(":")
             getattr(importlib.import_module(module), attr)()
-        return super().resolve_command(ctx, args)
+        resolved = super().resolve_command(ctx, args)
+        LazyGroup.resolved = resolved[0]
+        return resolved
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name in self.lazy:
             module, attr = self.lazy[name].split(":")
-            return getattr(importlib.import_module(module), attr)
+            command = getattr(importlib.import_module(module), attr)
+            if LazyGroup.on_import is not None:
+                LazyGroup.on_import()
+            return command
         return super().get_command(ctx, name)
 
 

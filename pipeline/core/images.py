@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import struct
 import sys
 import tempfile
@@ -79,14 +81,37 @@ def _read_image(path: str | Path, keep_8bit: bool, what: str) -> np.ndarray:
     return np.asarray(px, dtype=dtype).reshape(buf.spec().height, buf.spec().width, -1)
 
 
+_scratch = threading.local()  # (process id, folder) of each thread's embedded images
+
+
+def _scratch_folder() -> Path:
+    """This thread's folder for embedded images written out for OpenImageIO (which reads files),
+    made once per thread and process and removed at exit: a folder made and removed per image
+    costs a millisecond or more on a journaling file system, a file in it a twentieth of that."""
+    pid, folder = getattr(_scratch, "folder", (0, None))
+    if pid != os.getpid() or not folder.is_dir():  # a forked child makes its own
+        folder = Path(tempfile.mkdtemp(prefix="suture-images-"))
+        atexit.register(_remove_scratch, folder, os.getpid())
+        _scratch.folder = (os.getpid(), folder)
+    return folder
+
+
+def _remove_scratch(folder: Path, pid: int) -> None:
+    if os.getpid() == pid:  # not a forked child's inherited handler
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _with_file(tex, fn):
-    """``fn(path)`` on a model Texture: its file, or its embedded bytes in a temporary file."""
+    """``fn(path)`` on a model Texture: its file, or its embedded bytes in a temporary file of
+    the texture's own name (which OpenImageIO's messages quote)."""
     if tex.data is None:
         return fn(tex.path)
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / (Path(tex.name).name or "image.png")
+    p = _scratch_folder() / (Path(tex.name).name or "image.png")
+    try:
         p.write_bytes(tex.data)
         return fn(p)
+    finally:
+        p.unlink(missing_ok=True)
 
 
 def read_texture(tex, keep_8bit: bool = False) -> np.ndarray:
@@ -211,6 +236,9 @@ def image_size(path: str | Path) -> tuple[int, int] | None:
     return int(spec.width), int(spec.height)
 
 
+WRITE_ROWS = 256  # rows of an image ``write_image`` hands OpenImageIO at a time
+
+
 def write_image(
     path: str | Path,
     pixels: np.ndarray,
@@ -218,9 +246,11 @@ def write_image(
     attributes: dict | None = None,
     channel_names: list[str] | None = None,
     png_level: int | None = None,
+    png_filter: int | None = None,
 ) -> None:
     """Writes (H, W, C) pixels (0..1 floats, or uint8) atomically, with no timestamp metadata.
-    ``png_level``: a PNG's zlib level (0-9; None: OpenImageIO's 6).
+    ``png_level``: a PNG's zlib level (0-9; None: OpenImageIO's 6); ``png_filter``: libpng's row
+    filters to choose from (PNG_FILTER_NONE 8, SUB 16, UP 32, AVG 64, PAETH 128, or a sum; None: all).
 
     ``fmt`` is "uint8", "float" or "uint32" (integers written as they are; both zip-compressed in
     EXR); ``attributes`` become string metadata of the file, ``channel_names`` name the channels.
@@ -239,6 +269,8 @@ def write_image(
         spec.attribute("compression", "zip")
     if png_level is not None:
         spec.attribute("png:compressionLevel", int(png_level))
+    if png_filter is not None:
+        spec.attribute("png:filter", int(png_filter))
     spec.attribute(
         "DateTime", ""
     )  # OIIO stamps the wall clock otherwise: outputs must be reproducible
@@ -258,7 +290,15 @@ def write_image(
         as_is = fmt == "uint32" or (
             fmt == "uint8" and px.dtype == np.uint8
         )  # 8 bits in, 8 bits out
-        ok = out.write_image(px if as_is else px.astype(np.float32, copy=False))
+        if not as_is:
+            px = px.astype(np.float32, copy=False)
+        # handed over WRITE_ROWS rows at a time: OpenImageIO converts what it is given into the
+        # file's type in a buffer of its own, and the whole image's made a 4096² float texture's
+        # write 0.25 GB larger than the texture; the file's bytes are the same
+        ok = True
+        for y0 in range(0, h, WRITE_ROWS):
+            y1 = min(h, y0 + WRITE_ROWS)
+            ok = ok and out.write_scanlines(y0, y1, 0, px[y0:y1].reshape(y1 - y0, w, c))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

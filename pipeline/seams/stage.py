@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd
 from suture.pipeline import ingest
+from suture.pipeline.core.background import Background
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists, UsageError
+from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
 from suture.pipeline.core.images import read_texture, texture_size, write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
 from suture.pipeline.core.limits import current
@@ -434,6 +436,11 @@ def measure_asset(
     """The cross-seam difference of every textured mesh with seams, filtered four ways (through the
     continuity maps ``seams build`` stored, else built); ``progress(i, n, label)`` is called before
     each mesh."""
+    # its filters make and drop texture-sized and seam-sized arrays one after another, on two
+    # threads: freed blocks are kept for reuse, from one heap (at 4096², 4,740 charts: 380K page
+    # faults -> 240K, 2.0-2.8 s of system CPU -> 1.8)
+    keep_freed_memory()
+    share_main_arena()
     asset = ingest.load(path)
     stage = None
     if Path(path).is_dir() or Path(path).suffix.lower() in (".usda", ".usdc", ".usd"):
@@ -534,19 +541,30 @@ def bake_asset(
         tex = asset.textures[ti]
         label = "" if len(groups) == 1 else f"{tex.name}: "
         step(3 * k, n, f"{label}traveler's map")
-        img = read_texture(tex)
-        h, w = img.shape[:2]
+        # decoded on a second core while the border map is built from the header's size
+        decode = Background(read_texture, tex, name="suture-decode")
+        size = texture_size(tex)
+        if size is None:
+            img = decode.result()  # raises what makes the file unreadable
+            size = (img.shape[1], img.shape[0])
+        w, h = size
         ref = asset.materials[meshes[0].material].base_color
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         placed = [_placed(m, "st", wrap) for m in meshes]  # charts out of 0..1 where they are read
         tm = build_shared_travelers(placed, w, h, "st", options.border)  # all the bake needs
         border, pairs = int((tm.seam >= 0).sum()), tm.pairs
+        img = decode.result()
+        if img.shape[:2] != (h, w):
+            raise InputError(
+                f"the texture's header says {w}x{h} but it decodes to "
+                f"{img.shape[1]}x{img.shape[0]}", tex.path,
+            )  # fmt: skip
         step(3 * k + 1, n, f"{label}least-squares solve")
         held, tm = [tm], None  # handed over: the solve frees the border map once it is filled
         img, edits = bake_solved_edits(
-            img, pairs, held.pop(), (ref.sampler.wrap_s, ref.sampler.wrap_t), in_place=True,
-            edit_charts=options.allow_chart_edits,
+            img, pairs, held.pop(), wrap, in_place=True, edit_charts=options.allow_chart_edits,
         )  # fmt: skip
+        decode = None  # the decoded texture is img now
         step(3 * k + 2, n, f"{label}writing")
         write_image(target, img, _image_format(target))
         del img
