@@ -27,6 +27,7 @@ All files are zip-compressed and byte-identical for the same inputs.
 from __future__ import annotations
 
 import base64
+import functools
 import hashlib
 import json
 import os
@@ -357,16 +358,27 @@ def write_sidecars(
     return names
 
 
+@functools.cache
+def _table_validator():
+    """The table's JSON Schema validator, its schema checked once per process (``jsonschema.validate``
+    checks it against the metaschema on every call: 6% of a build's task time)."""
+    from jsonschema.validators import validator_for
+
+    schema = load_json_schema("continuity_map")
+    cls = validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema)
+
+
 def read_sidecars(table_path: Path) -> tuple[SewingTable, TravelersMap, dict]:
     """The continuity map stored by ``write_sidecars``, checked against its JSON Schema and sizes."""
-    import jsonschema  # deferred: 0.2 s of start-up, only when a map is read
+    from jsonschema.exceptions import best_match  # deferred: 0.2 s of start-up, when a map is read
 
     table_path = Path(table_path)
     doc = _table_doc(table_path)
-    try:
-        jsonschema.validate(doc, load_json_schema("continuity_map"))
-    except jsonschema.ValidationError as e:
-        raise InputError(f"not a continuity map table: {e.message}", table_path) from None
+    error = best_match(_table_validator().iter_errors(doc))  # what jsonschema.validate raises
+    if error is not None:
+        raise InputError(f"not a continuity map table: {error.message}", table_path) from None
     w, h = doc["resolution"]
     folder = table_path.parent
     files = doc["files"]
