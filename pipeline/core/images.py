@@ -10,7 +10,7 @@ import sys
 import tempfile
 import threading
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -280,6 +280,21 @@ def write_image(
         px = px.astype(np.uint32, copy=False)
     elif px.dtype == np.uint8 and fmt != "uint8":
         px = px.astype(np.float32) / 255.0
+    as_is = fmt == "uint32" or (fmt == "uint8" and px.dtype == np.uint8)  # 8 bits in, 8 bits out
+    if not as_is:
+        px = px.astype(np.float32, copy=False)
+    write_rows(path, spec, lambda y0, y1: px[y0:y1].reshape(y1 - y0, w, c))
+
+
+def write_rows(path: str | Path, spec, rows: Callable[[int, int], np.ndarray]) -> None:
+    """Writes an image of ``spec`` (an OpenImageIO ImageSpec) atomically, its rows y0 .. y1 given by
+    ``rows(y0, y1)`` as (y1 - y0, W, C) pixels, WRITE_ROWS rows at a time: OpenImageIO converts what
+    it is given into the file's type in a buffer of its own (the whole image's made a 4096² float
+    texture's write 0.25 GB larger than the texture), and the file's bytes are the same as from the
+    whole image (OpenEXR compresses whole line blocks however the scanlines arrive)."""
+    import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are written
+
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = mkstemp_beside(path, path.suffix)
     os.close(fd)
@@ -287,18 +302,10 @@ def write_image(
         out = oiio.ImageOutput.create(tmp)
         if out is None or not out.open(tmp, spec):
             raise SutureError(f"cannot write image: {oiio.geterror()}", path)
-        as_is = fmt == "uint32" or (
-            fmt == "uint8" and px.dtype == np.uint8
-        )  # 8 bits in, 8 bits out
-        if not as_is:
-            px = px.astype(np.float32, copy=False)
-        # handed over WRITE_ROWS rows at a time: OpenImageIO converts what it is given into the
-        # file's type in a buffer of its own, and the whole image's made a 4096² float texture's
-        # write 0.25 GB larger than the texture; the file's bytes are the same
         ok = True
-        for y0 in range(0, h, WRITE_ROWS):
-            y1 = min(h, y0 + WRITE_ROWS)
-            ok = ok and out.write_scanlines(y0, y1, 0, px[y0:y1].reshape(y1 - y0, w, c))
+        for y0 in range(0, spec.height, WRITE_ROWS):
+            y1 = min(spec.height, y0 + WRITE_ROWS)
+            ok = ok and out.write_scanlines(y0, y1, 0, rows(y0, y1))
         out.close()
         if not ok:
             raise SutureError(f"cannot write image: {out.geterror()}", path)

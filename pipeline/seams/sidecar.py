@@ -39,8 +39,9 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Usd
-from suture.pipeline.core.errors import InputError, StaleSidecar, SutureError
+from suture.pipeline.core.errors import InputError, StaleSidecar
 from suture.pipeline.core.files import read_input, resolve_ref
+from suture.pipeline.core.images import write_rows
 from suture.pipeline.core.model import Mesh, Texture
 from suture.pipeline.core.schemas import load_json_schema
 from suture.pipeline.core.staging import mkstemp_beside, publish
@@ -72,9 +73,6 @@ def _write_pixels(path: Path, names: list[str], data: np.ndarray, meta: dict) ->
     _write_strips(path, names, data.shape[:2], lambda y0, y1: data[y0:y1], meta)
 
 
-STRIP = 256  # rows of a texture-sized EXR built and written at a time
-
-
 def _write_strips(
     path: Path,
     names: list[str],
@@ -83,9 +81,8 @@ def _write_strips(
     meta: dict,
 ) -> None:
     """An (H, W) = ``shape`` image of uint32 EXR channels ``names``, zip-compressed, whose rows y0 ..
-    y1 ``strip(y0, y1)`` gives as (y1 - y0, W, C) uint32, STRIP rows at a time: the bytes
-    ``core.images.write_image`` writes from the whole array (OpenEXR compresses whole line blocks
-    however the scanlines arrive), without a texture-sized pixel array (the travelers' two channels
+    y1 ``strip(y0, y1)`` gives as (y1 - y0, W, C) uint32, a strip at a time
+    (``core.images.write_rows``), without a texture-sized pixel array (the travelers' two channels
     were the sidecar phase's peak, 134 MB at 4096²)."""
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when a map is written
 
@@ -96,25 +93,13 @@ def _write_strips(
     spec.attribute("DateTime", "")  # OIIO stamps the wall clock otherwise
     for k, v in sorted({f"suture:{k}": str(v) for k, v in meta.items()}.items()):
         spec.attribute(k, v)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = mkstemp_beside(path, path.suffix)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
-            raise SutureError(f"cannot write image: {oiio.geterror()}", path)
-        ok = True
-        for y0 in range(0, h, STRIP):
-            y1 = min(h, y0 + STRIP)
-            rows = np.ascontiguousarray(strip(y0, y1), np.uint32).reshape(y1 - y0, w, len(names))
-            ok = ok and out.write_scanlines(y0, y1, 0, rows)
-        out.close()
-        if not ok:
-            raise SutureError(f"cannot write image: {out.geterror()}", path)
-        publish(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_rows(
+        path,
+        spec,
+        lambda y0, y1: np.ascontiguousarray(strip(y0, y1), np.uint32).reshape(
+            y1 - y0, w, len(names)
+        ),
+    )
 
 
 def _read_exr(path: Path, names: list[str]) -> np.ndarray:
