@@ -18,6 +18,7 @@ from suture.pipeline.seams.system import (
     SeamSystem,
     normal_equations,
     sample_blocks,
+    upper_csc,
     used_texels,
 )
 from suture.pipeline.seams.texels import dilate_into
@@ -111,7 +112,6 @@ def bake_solved_edits(
         baked = _bake_held(texture, held.pop(), wrap, in_place, reads, system, per_texel)
         return baked, ChartEdits(0, 0, 0.0, 0.0)
     import qdldl  # deferred with scipy.sparse (0.6 s of start-up)
-    import scipy.sparse as sp
 
     blocks = sample_blocks(pairs, w, h, per_texel)
     used, column = used_texels(pairs, w, h, wrap, per_texel, blocks)
@@ -133,10 +133,11 @@ def bake_solved_edits(
     # texels the solve pushes out of 0..1 are clamped and held there, then the rest solved again
     for _ in range(CLAMP_ROUNDS):
         reg = weight[free] ** 2
-        A, rhs = normal_equations(pairs, w, h, wrap, per_texel, blocks, column, free, values)
-        # its upper triangle (all QDLDL reads), int64 indices as QDLDL takes them
-        A = sp.triu(A + sp.diags(reg), format="csc")
-        A.indices, A.indptr = A.indices.astype(np.int64), A.indptr.astype(np.int64)
+        lower, rhs = normal_equations(
+            pairs, w, h, wrap, per_texel, blocks, column, free, values, lower=True
+        )
+        A = upper_csc(lower, reg)
+        del lower
         rhs += reg[:, None] * values[free]
         ldl = qdldl.Solver(A, upper=True)  # as SeamSystem's, once for every channel
         del A

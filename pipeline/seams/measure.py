@@ -66,14 +66,12 @@ def measure_texture(
     h, w = texture.shape[:2]
     say = step or (lambda label: None)
     points = sample_points(pairs, w, h)  # every filter is measured at the same points
-    report, system, held = {}, None, []
+    report, system = {}, None
     if cmap is not None:
         # the map is sampled first and let go (its tables are most of its memory): the bake's
         # system, which depends on the layout and the chart texels only, is then factorized on a
         # second core while the other filters are measured, without the tables alive beside it
-        held.append(
-            cmap.travelers()
-        )  # handed to the bake, which frees it once the border is filled
+        held = [cmap.travelers()]  # handed to the bake, which frees it once the border is filled
         say("continuity map")
         mapped = discontinuity(lambda uv: cmap.sample(uv, texture, wrap), pairs, w, h, points)
         cmap = None
