@@ -34,14 +34,7 @@ for _ in range(40):
     del b, c
 print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
-    faults = {
-        mode: int(
-            subprocess.run(
-                [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True
-            ).stdout
-        )  # fmt: skip
-        for mode in ("default", "kept")
-    }
+    faults = _faults(script, "default", "kept")
     assert faults["kept"] * 4 < faults["default"], faults
 
 
@@ -71,12 +64,17 @@ t.start()
 t.join()
 print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
-    faults = {
+    faults = _faults(script, "own", "shared")
+    assert faults["shared"] * 3 < faults["own"], faults
+
+
+def _faults(script: str, *modes: str) -> dict[str, int]:
+    """The minor page faults ``script`` prints, run in a process of its own with each mode."""
+    return {
         mode: int(
             subprocess.run(
                 [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True
             ).stdout
-        )  # fmt: skip
-        for mode in ("own", "shared")
+        )
+        for mode in modes
     }
-    assert faults["shared"] * 3 < faults["own"], faults
