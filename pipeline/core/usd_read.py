@@ -30,6 +30,7 @@ from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_sk
 from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR
 from suture.pipeline.core.weld import weld, weld_wide
 
+_IDENTITY = np.eye(4)
 SLOTS = {
     "diffuseColor": "base_color",
     "emissiveColor": "emissive",
@@ -386,7 +387,7 @@ class StageReader:
         parent = self._node(prim.GetParent()) if node is None else node
         if local is None:
             local, _ = self.xcache.GetLocalTransformation(prim)
-        if not np.allclose(np.array(local), np.eye(4), rtol=0, atol=0):
+        if not np.array_equal(local, _IDENTITY):  # exactly: any other matrix is a node of its own
             self.asset.nodes.append(
                 Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent)
             )
@@ -711,6 +712,21 @@ def _shape(type_name: Sdf.ValueTypeName) -> tuple[bool, str, int]:
     return type_name.isArray, kind, width
 
 
+_SHAPES: dict[str, tuple[bool, str, int]] = {}  # value type name -> its _shape
+
+
+def _shape_of(type_name: str) -> tuple[bool, str, int] | None:
+    """``_shape`` of the value type of this name, None for an unknown one (a known one's kept by
+    name: stages have a few type names and many attributes)."""
+    shape = _SHAPES.get(type_name)
+    if shape is None:
+        found = Sdf.ValueTypeNames.Find(type_name)
+        if not found:
+            return None
+        shape = _SHAPES[type_name] = _shape(found)
+    return shape
+
+
 def _check_types(prim: Usd.Prim, path: Path) -> None:
     """Refuses an attribute whose strongest opinion is of an unknown value type, or of another
     shape than its schema declares (``point1f[] points``, ``float points``): the readers rely on the schema's types."""
@@ -720,11 +736,12 @@ def _check_types(prim: Usd.Prim, path: Path) -> None:
         if not stack:
             continue
         written = str(stack[0].typeName)
-        authored = Sdf.ValueTypeNames.Find(written)
-        if not authored:
+        shape = _shape_of(written)
+        if shape is None:
             raise InputError(f"{attr.GetPath()}: unknown value type '{written}'", path)
         spec = definition.GetAttributeDefinition(attr.GetName()) if definition else None
-        if spec and spec.GetTypeName() and _shape(authored) != _shape(spec.GetTypeName()):
+        declared = spec.GetTypeName() if spec else None
+        if declared and shape != _shape_of(str(declared)):
             raise InputError(
-                f"{attr.GetPath()}: declared {written}, its schema says {spec.GetTypeName()}", path
+                f"{attr.GetPath()}: declared {written}, its schema says {declared}", path
             )
