@@ -292,6 +292,25 @@ def test_inputs_in_flight_are_bounded_by_count_and_by_their_files_bytes(tree, mo
     assert held == 0 and got.index(("done", 0)) < got.index(("begin", n - 1))  # not all at once
 
 
+def test_rule_cpu_seconds_only_when_asked(tree, monkeypatch):
+    """Each rule's wall seconds are in every report; its CPU seconds (the thread's CPU clock, a
+    system call per reading) only once ``measure_cpu`` asked for them, for the same keys."""
+    from suture.pipeline.validate import ValidateOptions, subject
+    from suture.pipeline.validate.inputs import expand
+
+    paths = expand([tree])
+    monkeypatch.setattr(subject, "CPU_SECONDS", False)
+    plain = validate_stage.validate_in_order(paths, ValidateOptions())
+    assert all(r.seconds and not r.cpu_seconds for r in plain)
+    subject.measure_cpu()
+    timed = validate_stage.validate_in_order(paths, ValidateOptions())
+    for a, b in zip(plain, timed, strict=True):
+        assert b.cpu_seconds.keys() == b.seconds.keys() == a.seconds.keys()
+        assert all(v >= 0 for v in b.cpu_seconds.values()) and "(open)" in b.cpu_seconds
+        assert (a.rules, a.findings) == (b.rules, b.findings)
+    assert any("gltf/export" in r.cpu_seconds for r in timed)  # the exporter thread's, added
+
+
 def test_workers_start_where_the_work_repays_them():
     """-j N starts a worker per 4 start-ups of estimated work (from the inputs' sizes), never more
     than N - 1 or the CPUs but one: 200 small assets' folders and GLBs are not worth a second

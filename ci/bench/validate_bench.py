@@ -41,6 +41,7 @@ from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Sampler, 
 from suture.pipeline.ingest.stage import ingest_file
 from suture.pipeline.validate import ValidateOptions
 from suture.pipeline.validate.stage import input_size, planned_workers, validate_in_order
+from suture.pipeline.validate.subject import measure_cpu
 
 ROOT = Path(__file__).resolve().parents[2]
 MODULES = Path(os.environ.get("SUTURE_NODE_MODULES", ROOT / "ci" / "node" / "node_modules"))
@@ -197,6 +198,7 @@ def per_rule(glbs: list[Path], assets: list[Path]) -> None:
     counts the wait for it). CPU seconds are those of the thread running the rule, and gltf/export's
     include the exporter thread's export of the GLB (its wall too, though it overlaps the others):
     the process's CPU seconds are about their sum."""
+    measure_cpu()
     wall, cpu = defaultdict(float), defaultdict(float)
     t, c = time.perf_counter(), time.process_time()
     for r in validate_in_order([*assets, *glbs], ValidateOptions()):

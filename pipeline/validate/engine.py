@@ -3,21 +3,20 @@ fixes applied (or listed), pictures made for the HTML report."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from pxr import Tf
 from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.usd_paths import tf_problem
-from suture.pipeline.validate import pictures
+from suture.pipeline.validate import pictures, subject
 from suture.pipeline.validate.findings import Finding, Issue
 from suture.pipeline.validate.fix import FixLayer
 from suture.pipeline.validate.inputs import kind_of
 from suture.pipeline.validate.options import ValidateOptions
 from suture.pipeline.validate.results import AssetReport
 from suture.pipeline.validate.selection import Selection
-from suture.pipeline.validate.subject import Subject, Tools
+from suture.pipeline.validate.subject import Subject, Tools, clock
 
 
 def _unreadable(path: Path, kind: str | None, problem: str) -> AssetReport:
@@ -43,19 +42,22 @@ class Pending:
         self.found: dict[str, list[Finding]] = {}
         self.seconds: dict[str, float] = {}  # per rule (and "(open)"), wall
         self.cpu: dict[str, float] = {}  # the same, CPU time of the thread running it (and of
-        # the background work it queued: the exporter thread's, ``Subject.background``)
+        # the background work it queued: the exporter thread's, ``Subject.background``), only
+        # with ``subject.measure_cpu``
 
     def ready(self) -> bool:
         """Whether its background work is done (``finish`` waits for nothing)."""
         return self.s.ready()
 
     def timed(self, key: str, t0: float, c0: float) -> None:
-        self.seconds[key] = self.seconds.get(key, 0.0) + time.perf_counter() - t0
-        self.cpu[key] = self.cpu.get(key, 0.0) + time.thread_time() - c0
+        t1, c1 = clock()
+        self.seconds[key] = self.seconds.get(key, 0.0) + t1 - t0
+        if subject.CPU_SECONDS:
+            self.cpu[key] = self.cpu.get(key, 0.0) + c1 - c0
 
     def run(self, rule) -> None:
         s = self.s
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = clock()
         try:
             issues = list(rule.check(s))
         except InputError as e:
@@ -88,7 +90,8 @@ class Pending:
             s.close()
         for key, (wall, cpu) in s.background.items():
             self.seconds[key] = self.seconds.get(key, 0.0) + wall
-            self.cpu[key] = self.cpu.get(key, 0.0) + cpu
+            if subject.CPU_SECONDS:
+                self.cpu[key] = self.cpu.get(key, 0.0) + cpu
         ran = [r for r in self.rules if r.id in self.found]  # registry order
         findings = [f for r in ran for f in self.found[r.id]]
         changes, fix_layer = _fix(s, ran, findings) if s.options.fix else ((), None)
@@ -126,10 +129,10 @@ def begin_input(
             r for r in chosen if r.early and r.start is not None and not r.last and r.applies(s)
         ]
         for rule in early:  # before the model is read: the validator works while this process does
-            t0, c0 = time.perf_counter(), time.thread_time()
+            t0, c0 = clock()
             rule.start(s)
             pending.timed(rule.id, t0, c0)
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = clock()
         try:
             s.open()
         except InputError as e:
@@ -139,7 +142,7 @@ def begin_input(
         pending.timed("(open)", t0, c0)
         for rule in rules:
             if rule.start is not None and not rule.last and rule not in early:
-                t0, c0 = time.perf_counter(), time.thread_time()
+                t0, c0 = clock()
                 rule.start(s)
                 pending.timed(rule.id, t0, c0)
         for rule in rules:

@@ -26,7 +26,7 @@ class AssetReport(Result):
     golden: dict | None = field(default=None, metadata=OMIT_NONE)  # the golden comparison
     pictures: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)  # name -> PNG
     # per rule (its check, and its background work's start), "(open)" for opening the input: wall
-    # seconds, and CPU seconds of the validating process
+    # seconds, and (with ``subject.measure_cpu``; else none) CPU seconds of the thread running it
     seconds: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)
     cpu_seconds: dict = field(default_factory=dict, metadata=INTERNAL, compare=False)
 

@@ -29,6 +29,21 @@ from suture.pipeline.validate.options import ValidateOptions
 
 _exported = itertools.count()  # names the exported GLBs in the scratch folder
 
+CPU_SECONDS = False  # whether reports carry each rule's CPU seconds (``measure_cpu``)
+
+
+def measure_cpu(on: bool = True) -> None:
+    """Reports carry each rule's CPU seconds (``AssetReport.cpu_seconds``) beside its wall
+    seconds. A thread's CPU clock is a system call (the wall clock is not): two per rule and input
+    are 0.1-0.2 ms of a small input's 4 ms, so only a benchmark that reads them asks for them."""
+    global CPU_SECONDS
+    CPU_SECONDS = on
+
+
+def clock() -> tuple[float, float]:
+    """(wall seconds, this thread's CPU seconds, 0 unless ``measure_cpu``), to time a rule by."""
+    return time.perf_counter(), time.thread_time() if CPU_SECONDS else 0.0
+
 
 _exports: queue.SimpleQueue | None = None  # the exporter thread's work, and the process it is in
 _exports_pid = 0
@@ -152,12 +167,13 @@ class Subject:
         self._queued["export"] = answer = Future()
 
         def work() -> None:  # resolves ``answer`` whatever happens (the report waits for it)
-            t0, c0 = time.perf_counter(), time.thread_time()
+            t0, c0 = clock()
             try:
                 try:
                     export.save(asset, glb, export.WriteOptions(staged=False))
                 finally:  # before the answer can come (the report reads it once the answers came)
-                    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+                    t1, c1 = clock()
+                    wall, cpu = t1 - t0, c1 - c0
                     self.background["gltf/export"] = (wall, cpu)
                 validated = v.submit(glb, then=lambda: glb.unlink(missing_ok=True))
             except Exception as e:  # raised where the rule collects it, as the rule's own error
