@@ -30,6 +30,7 @@ nanobind_add_module(_native NB_STATIC
   native/gaps.cpp
   native/raster.cpp
   native/raygen.cpp
+  native/screen_cover.cpp
   native/sewing.cpp
   native/shade.cpp
   native/texel_path.cpp

@@ -1,5 +1,5 @@
 // Bindings of the render stage's kernels: Embree ray queries in packets, secondary-ray generation,
-// I-Render's upsampling pass and Lambert shading of the sample records.
+// I-Render's upsampling pass, the view's coverage mask and Lambert shading of the sample records.
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 
@@ -13,6 +13,7 @@
 #include "bindings.hpp"
 #include "embree_rays.hpp"
 #include "raygen.hpp"
+#include "screen_cover.hpp"
 #include "shade.hpp"
 #include "upsample.hpp"
 
@@ -253,6 +254,35 @@ void bind_render(nb::module_ &m) {
       "with no crease (normals beyond acos(min_cos)) or depth step (the chord beyond max_slope of either "
       "facet plane) between it and the sample; a sample with min_neighbours distinct ones whose lighting "
       "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast.");
+
+  m.def(
+      "screen_cover",
+      [](In<double, nb::shape<-1, 3, 3>> corners, std::array<double, 3> eye, std::array<double, 3> forward,
+         std::array<double, 3> right, std::array<double, 3> up, double tan, double aspect, size_t width,
+         size_t height) {
+        size_t t = corners.shape(0);
+        require(width >= 1 && height >= 1 && width <= 65536 && height <= 65536,
+                "screen_cover: image size out of range");
+        require(std::isfinite(tan) && tan > 0 && std::isfinite(aspect) && aspect > 0,
+                "screen_cover: tan and aspect must be positive");
+        for (size_t i = 0; i < 9 * t; ++i)
+          require(std::isfinite(corners.data()[i]), "screen_cover: corners must be finite");
+        PinholeView view;
+        for (int c = 0; c < 3; ++c)
+          view.eye[c] = eye[c], view.forward[c] = forward[c], view.right[c] = right[c], view.up[c] = up[c];
+        view.tan = tan, view.aspect = aspect, view.width = width, view.height = height;
+        std::unique_ptr<uint8_t[]> cover(new uint8_t[width * height]());
+        {
+          nb::gil_scoped_release release;
+          screen_cover(view, corners.data(), t, cover.get());
+        }
+        return to_numpy(std::move(cover), {height, width});
+      },
+      "corners"_a, "eye"_a, "forward"_a, "right"_a, "up"_a, "tan"_a, "aspect"_a, "width"_a, "height"_a,
+      "(height, width) uint8: 1 where a pixel centre lies within a pixel of a (T, 3, 3) triangle's projected "
+      "bounding rectangle (every pixel when one reaches the eye's plane), so the primary ray of a 0 pixel "
+      "hits "
+      "nothing; the pinhole of first_prims (right, up, forward orthonormal).");
 
   // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
   using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;

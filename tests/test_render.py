@@ -922,6 +922,61 @@ def test_native_first_hits_are_the_camera_rays_hits(clustered):
     assert np.array_equal(ev.first_clusters(x, y), expect)
 
 
+def test_coverage_holds_every_hit_and_spares_the_background(clustered):
+    """The view's coverage mask is conservative (every pixel whose primary ray hits is covered) and tight
+    enough to matter (a far view's background is not); first_clusters casts rays for covered pixels only
+    and answers as casting every ray would."""
+    from suture.pipeline.render.stage import make_evaluator
+
+    w, h = 200, 150
+    jj, ii = np.mgrid[0:h, 0:w]
+    x, y = ii.ravel(), jj.ravel()
+    for distance in (1.0, 3.0):
+        ev, scene, _ = make_evaluator(
+            clustered, RenderOptions(width=w, height=h, view="iso", distance=distance)
+        )
+        c, s = ev.s.camera, ev.s
+        prim = ev.es.first_prims(c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
+                                 s.width / s.height, w, h, x, y, 1)  # fmt: skip
+        cover = ev.coverage()
+        assert cover.shape == (h, w) and cover.dtype == bool
+        hit = prim >= 0
+        assert hit.sum() > 100 and cover.ravel()[hit].all(), distance
+        before = ev.rays["primary"]
+        expect = np.where(hit, scene.cluster[np.maximum(prim, 0)], -1)
+        assert np.array_equal(ev.first_clusters(x, y), expect)
+        assert ev.rays["primary"] - before == cover.sum()
+        if distance == 3.0:  # a small object: most of the image needs no ray
+            assert cover.mean() < 0.2 and cover.sum() < 2 * hit.sum(), (cover.mean(), hit.mean())
+
+
+def test_screen_cover_of_single_triangles():
+    """A triangle in front covers its projection (a pixel wider), nothing far from it; one wholly behind
+    the eye covers nothing; one reaching across the eye's plane covers every pixel; bad input is refused."""
+    from suture import _native
+
+    eye, fwd, right, up = (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+
+    def cover(tri):
+        return _native.screen_cover(
+            np.asarray([tri], np.float64), eye, fwd, right, up, 1.0, 1.0, 100, 100
+        )
+
+    # pixel x of a point: (X / depth + 1) / 2 * 100 - 0.5; this triangle spans x 49.5..74.5, y 24.5..49.5
+    c = cover([[0.0, 0.0, -1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]])
+    assert c.dtype == np.uint8 and c.shape == (100, 100)
+    ys, xs = np.nonzero(c)
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == (48, 76, 23, 51)
+    assert c.sum() == 29 * 29
+    assert not cover([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0], [0.0, 0.5, 1.0]]).any()  # behind the eye
+    assert cover([[0.0, 0.0, 1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]]).all()  # across its plane
+    assert not cover([[5.0, 5.0, -1.0], [6.0, 5.0, -1.0], [5.0, 6.0, -1.0]]).any()  # off the image
+    with pytest.raises(ValueError, match="finite"):
+        cover([[np.nan, 0.0, -1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]])
+    with pytest.raises(ValueError, match="positive"):
+        _native.screen_cover(np.zeros((1, 3, 3)), eye, fwd, right, up, 0.0, 1.0, 10, 10)
+
+
 def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
     """Pass control classifies the levels the render interpolates again, and probed samples know their
     first hit: the store casts an interpolated sample's own primary ray once, and the image is the one

@@ -43,26 +43,6 @@ class Camera:
         o = np.broadcast_to(self.eye.astype(np.float32), d.shape)
         return np.ascontiguousarray(o, dtype=np.float32), np.ascontiguousarray(d, dtype=np.float32)
 
-    def pixel_rect(
-        self, lo: np.ndarray, hi: np.ndarray, width: int, height: int
-    ) -> tuple[float, float, float, float] | None:
-        """(x0, x1, y0, y1): pixel coordinates bounding where the box [lo, hi] projects (its corners'
-        rectangle, a pixel wider each side), so a pixel centre outside it sees nothing of the box;
-        None when a corner is not in front of the camera."""
-        corners = np.array(
-            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-        )
-        v = corners - self.eye
-        depth = v @ self.forward
-        if (depth <= 1e-12).any():
-            return None
-        tan = np.tan(np.radians(self.fov) / 2)
-        sx = (v @ self.right) / (depth * tan * width / height)
-        sy = (v @ self.up) / (depth * tan)
-        px = (sx + 1) / 2 * width - 0.5
-        py = (1 - sy) / 2 * height - 0.5
-        return float(px.min() - 1), float(px.max() + 1), float(py.min() - 1), float(py.max() + 1)
-
     def screen_fraction(self, lo: np.ndarray, hi: np.ndarray, width: int, height: int) -> float:
         """Fraction of the image the box [lo, hi] can cover (its projected corners' bounding
         rectangle, clipped to the image): an upper bound on the fraction of pixels that hit it.

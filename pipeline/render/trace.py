@@ -132,6 +132,7 @@ class Evaluator:
         self.ao_radius = settings.ao_radius or 0.25 * scene.radius
         self.rays = {"primary": 0, "light": 0, "shadow": 0, "ao": 0}
         self._buffers: dict[str, np.ndarray] | None = None  # secondary rays, see _ray_buffers
+        self._coverage: np.ndarray | None = None  # see coverage
 
     def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Primary hit attributes and the lit mask of pixels (x, y)."""
@@ -180,15 +181,15 @@ class Evaluator:
 
     def first_clusters(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The render cluster the primary ray of each pixel (x, y) hits, -1 none: one ray a pixel, none
-        for pixels outside the scene's projected bounds (they see nothing)."""
+        for pixels no triangle's projection comes near (``coverage``: they see nothing)."""
         s = self.s
-        rect = s.camera.pixel_rect(*self.scene.bounds, s.width, s.height)
+        # the pyramid's padding beyond the image has no mask: its rays are cast
+        edge = (x >= s.width) | (y >= s.height)
+        seen = self.coverage().ravel()[np.where(edge, 0, y * s.width + x)]
         sel = None  # every pixel
-        if rect is not None:
-            inside = (x >= rect[0]) & (x <= rect[1]) & (y >= rect[2]) & (y <= rect[3])
-            if not inside.all():
-                sel = np.flatnonzero(inside)
-                x, y = x[sel], y[sel]
+        if not seen.all():
+            sel = np.flatnonzero(seen | edge)
+            x, y = x[sel], y[sel]
         clusters = np.full(len(x), -1, np.int64)
         if len(x):
             c = s.camera
@@ -206,9 +207,22 @@ class Evaluator:
             clusters[hit] = self.scene.cluster[prim[hit]]
         if sel is None:
             return clusters
-        out = np.full(len(inside), -1, np.int64)
+        out = np.full(len(seen), -1, np.int64)
         out[sel] = clusters
         return out
+
+    def coverage(self) -> np.ndarray:
+        """(height, width) bool: the pixels whose primary rays may hit the scene (within a pixel of a
+        triangle's projected bounding rectangle; ``_native.screen_cover``), made once per view. A pixel
+        outside sees the background without a ray."""
+        if self._coverage is None:
+            s, c = self.s, self.s.camera
+            tan = float(np.tan(np.radians(c.fov) / 2))
+            self._coverage = _native.screen_cover(
+                np.ascontiguousarray(self.scene.tri, np.float64), c.eye, c.forward, c.right, c.up, tan,
+                s.width / s.height, s.width, s.height,
+            ).view(bool)  # fmt: skip
+        return self._coverage
 
     def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
         """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place), in chunks of
