@@ -247,13 +247,17 @@ void bind_render(nb::module_ &m) {
       "f"_a, "key"_a, "n"_a, "m"_a, "samples"_a, "sample_f"_a, "sample_key"_a, "region"_a = nb::none(),
       "min_neighbours"_a = 2, "min_cos"_a = 1.0, "max_slope"_a = 0.0, "pos"_a = 0, "normal"_a = 3,
       "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06,
-      "Which new samples (rows of the (2n-1) x (2m-1) level from the (n, m) level f, key) whose first hits "
-      "are sample_f, sample_key may take their AO and shadow ratios (columns ao, ao + 1) from their "
-      "previous-level neighbours, and those ratios: (ok uint8, (count, 2) means over the qualifying "
-      "neighbours). A neighbour qualifies when hit, lit as the sample, in its region (region[cluster]) and "
-      "with no crease (normals beyond acos(min_cos)) or depth step (the chord beyond max_slope of either "
-      "facet plane) between it and the sample; a sample with min_neighbours distinct ones whose lighting "
-      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast.");
+      "Which of the AO and shadow ratios (columns ao, ao + 1) of new samples (rows of the (2n-1) x (2m-1) "
+      "level from the (n, m) level f, key) whose first hits are sample_f, sample_key may come from their "
+      "previous-level neighbours, and those ratios: (ok uint8: 3 both, 1 the AO ratio alone, 2 the shadow "
+      "ratio alone, 0 neither; (count, 2) means over the qualifying neighbours). A neighbour qualifies when "
+      "hit, in the sample's region (region[cluster]) and with no crease (normals beyond acos(min_cos)) or "
+      "depth step (the chord beyond max_slope of either facet plane) between it and the sample, and for the "
+      "shadow ratio lit as the sample; both terms with min_neighbours distinct lit-alike ones whose lighting "
+      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast, one term alone when "
+      "min_neighbours "
+      "qualifying ones differ by at most that in the lighting that term gives beside the other's darkest "
+      "value among them (full shadow for an unlit sample).");
 
   m.def(
       "screen_cover",

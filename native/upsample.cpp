@@ -44,9 +44,11 @@ bool uv_predicted(const GeomCheck &g, int32_t t, const float *d, const float *du
 }
 
 // The lighting a sample's AO and shadow ratio give, as the display shows it (see GeomCheck::max_contrast).
-float lighting(const GeomCheck &g, const float *f) {
-  return std::pow(std::max(0.0f, 0.3f * f[g.ao] + 0.9f * (1.0f - f[g.ao + 1])), 1.0f / 2.2f);
+float shown(float ao, float shadow) {
+  return std::pow(std::max(0.0f, 0.3f * ao + 0.9f * (1.0f - shadow)), 1.0f / 2.2f);
 }
+
+float lighting(const GeomCheck &g, const float *f) { return shown(f[g.ao], f[g.ao + 1]); }
 
 // Whether no crease or depth step lies between hit samples a and b: shading normals within the crease angle
 // and the chord within max_slope of each one's facet plane.
@@ -178,28 +180,58 @@ void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, si
     const int32_t *ks = sample_key + s * 4;
     auto region_of = [&](int32_t c) { return c >= 0 && size_t(c) < n_regions ? region[c] : int64_t(-1); };
     const int64_t rs = region ? region_of(ks[1]) : 0;
-    size_t good = 0;
-    double ao = 0.0, shadow = 0.0;
-    float lo = INFINITY, hi = -INFINITY;
+    // the lit ones (lit as the sample: both terms, 5.3.1) and every one (the AO term alone)
+    const float *lit[4], *any[4];
+    size_t n_lit = 0, n_any = 0;
     for (int k = 0; k < 4; ++k) {
       bool repeat = false;  // a 2-neighbour sample names each neighbour twice
       for (int l = 0; l < k; ++l) repeat |= q[l] == q[k];
       if (repeat || ks[0] == 0) continue;
       const int32_t *kq = prev_key + q[k] * 4;
       const float *fq = prev_f + q[k] * width;
-      if (kq[0] == 0 || kq[3] != ks[3]) continue;  // hit, and lit as the sample is (5.3.1)
+      if (kq[0] == 0) continue;  // hit
       if (region && region_of(kq[1]) != rs) continue;
       if (!smooth_geometry(geom, fs, fq)) continue;
-      float L = lighting(geom, fq);
-      lo = std::min(lo, L);
-      hi = std::max(hi, L);
-      ao += fq[geom.ao];
-      shadow += fq[geom.ao + 1];
-      ++good;
+      any[n_any++] = fq;
+      if (kq[3] == ks[3]) lit[n_lit++] = fq;
     }
-    ok[s] = good >= min_neighbours && hi - lo <= geom.max_contrast;
-    ratios[2 * s] = good ? float(ao / double(good)) : 0.0f;
-    ratios[2 * s + 1] = good ? float(shadow / double(good)) : 0.0f;
+    // the spread of the display's lighting over neighbours as one term varies, the other held at ref
+    auto spread = [&](const float *const *set, size_t count_, int term, float ref) {
+      float lo = INFINITY, hi = -INFINITY;
+      for (size_t k = 0; k < count_; ++k) {
+        float v = set[k][geom.ao + term];
+        float L = term == 0 ? shown(v, ref) : shown(ref, v);
+        lo = std::min(lo, L), hi = std::max(hi, L);
+      }
+      return hi - lo;
+    };
+    auto mean = [&](const float *const *set, size_t count_, int term) {
+      double sum = 0.0;
+      for (size_t k = 0; k < count_; ++k) sum += set[k][geom.ao + term];
+      return count_ ? float(sum / double(count_)) : 0.0f;
+    };
+    float lo = INFINITY, hi = -INFINITY;
+    for (size_t k = 0; k < n_lit; ++k) {
+      float L = lighting(geom, lit[k]);
+      lo = std::min(lo, L), hi = std::max(hi, L);
+    }
+    uint8_t code = 0;
+    if (n_lit >= min_neighbours && hi - lo <= geom.max_contrast) {
+      code = 3;
+    } else {
+      // one term alone, judged where the display shows it most (the darkest value of the other term the
+      // sample may have: full shadow for an unlit sample)
+      float darkest_shadow = ks[3] ? 0.0f : 1.0f, darkest_ao = 1.0f;
+      for (size_t k = 0; k < n_any; ++k) darkest_shadow = std::max(darkest_shadow, any[k][geom.ao + 1]);
+      for (size_t k = 0; k < n_lit; ++k) darkest_ao = std::min(darkest_ao, lit[k][geom.ao]);
+      if (n_any >= min_neighbours && spread(any, n_any, 0, darkest_shadow) <= geom.max_contrast)
+        code = 1;
+      else if (n_lit >= min_neighbours && spread(lit, n_lit, 1, darkest_ao) <= geom.max_contrast)
+        code = 2;
+    }
+    ok[s] = code;
+    ratios[2 * s] = code == 1 ? mean(any, n_any, 0) : mean(lit, n_lit, 0);
+    ratios[2 * s + 1] = mean(lit, n_lit, 1);
   }
 }
 

@@ -55,12 +55,15 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
 
 // Secondary terms at a coarser rate: for new samples `samples` (rows of the (2n-1)-wide level) whose first
 // hits are known (sample_f: count rows of sample_width floats in the columns of prev_f; sample_key their
-// keys), whether their AO and shadow ratios may come from their previous-level neighbours, and those ratios
-// (count x 2: the neighbours' means). A neighbour qualifies when it and the sample are hit, it is lit as the
-// sample is, lies in the sample's region (region[cluster], when region is given) and no crease or depth step
-// lies between it and the sample's first hit (geom's normals and facet planes); the sample qualifies with at
-// least min_neighbours distinct neighbours whose lighting (geom.ao, see GeomCheck) differs by at most
-// geom.max_contrast.
+// keys), which of their AO and shadow ratios may come from their previous-level neighbours, and those ratios
+// (count x 2: the neighbours' means). A neighbour qualifies when it and the sample are hit, it lies in the
+// sample's region (region[cluster], when region is given) and no crease or depth step lies between it and
+// the sample's first hit (geom's normals and facet planes); for the shadow ratio it must also be lit as the
+// sample is (5.3.1). ok[s] is 3 (both terms) with at least min_neighbours distinct lit-alike neighbours whose
+// lighting (geom.ao, see GeomCheck) differs by at most geom.max_contrast; else 1 (the AO ratio alone) when
+// min_neighbours qualifying ones differ by at most that in the lighting their AO gives beside the darkest
+// shadow ratio among them (full shadow for an unlit sample); else 2 (the shadow ratio alone) when
+// min_neighbours lit-alike ones do beside their darkest AO; else 0.
 void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width,
                       const int64_t *samples, size_t count, const float *sample_f, size_t sample_width,
                       const int32_t *sample_key, const int64_t *region, size_t n_regions,

@@ -684,8 +684,9 @@ def test_components_match_scipy():
 
 def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify():
     """A new sample's AO and shadow ratios come from its previous-level neighbours when at least two
-    distinct ones are hit, lit as it is, in its region, smooth with its first hit and alike in lighting;
-    the ratios are the qualifying neighbours' means."""
+    distinct ones are hit, lit as it is, in its region, smooth with its first hit and alike in lighting
+    (code 3); the ratios are the qualifying neighbours' means. Else one term may (1: AO, from neighbours
+    lit or not; 2: the shadow ratio) when the lighting that term alone gives is alike."""
     import numpy as np
     from suture import _native
 
@@ -708,32 +709,54 @@ def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify(
         ok, r = _native.lighting_between(
             f, key, 2, 2, np.array([4]), sample, skey, region, **{**geo, **kw}
         )
-        return bool(ok[0]), r[0]
+        return int(ok[0]), r[0]
 
     ok, r = run()
-    assert ok and np.allclose(r, (0.83, 0.05))
+    assert ok == 3 and np.allclose(r, (0.83, 0.05))
     lit = key.copy()
-    lit[[0, 1, 2], 3] = 0  # three neighbours in shadow, the sample lit: one qualifies
-    assert not run(key=lit)[0]
+    lit[[0, 1, 2], 3] = (
+        0  # three neighbours in shadow, the sample lit: one qualifies for both terms,
+    )
+    ok, r = run(key=lit)  # all four for AO, alike beside their darkest shadow ratio (0.1)
+    assert ok == 1 and np.isclose(r[0], 0.83)
     lit[2, 3] = 1  # two qualify: their means
     ok, r = run(key=lit)
-    assert ok and np.allclose(r, (0.85, 0.1))
+    assert ok == 3 and np.allclose(r, (0.85, 0.1))
     wall = sample.copy()
     wall[0, 2] = 1.0  # the sample a step above the floor: a depth step to every neighbour
-    assert not run(sample=wall)[0]
+    assert run(sample=wall)[0] == 0
     dark = f.copy()
-    dark[3, 11] = 0.2  # one neighbour much darker: the lighting changes faster than the grid
-    assert not run(f=dark)[0]
+    dark[3, 11] = (
+        0.2  # one neighbour much darker in AO: the lighting changes faster than the grid, and
+    )
+    ok, r = run(
+        f=dark
+    )  # so does the AO term; the shadow ratios 0 and 0.1 beside AO 0.2 differ by 0.043
+    assert ok == 2 and np.isclose(r[1], 0.05)
+    dark[2, 12] = dark[3, 12] = 0.3  # and now the shadow ratios too
+    assert run(f=dark)[0] == 0
     region = np.array([0, 0, 0, 1], np.int64)  # render cluster 3 lies in another asset cluster
-    assert not run(region=region)[0]
+    assert run(region=region)[0] == 0
     region[3] = 0
-    assert run(region=region)[0]
-    assert not run(min_neighbours=5)[0]
+    assert run(region=region)[0] == 3
+    assert run(min_neighbours=5)[0] == 0
+    unlit = skey.copy()
+    unlit[0, 3] = 0  # an unlit sample among lit neighbours: no shadow ratio from them; their AO is
+    ok, r = run(skey=unlit)  # judged beside full shadow, where 0.8 and 0.86 still look alike
+    assert ok == 1 and np.isclose(r[0], 0.83)
+    spread = f.copy()
+    spread[:, 11] = [
+        0.5,
+        0.55,
+        0.6,
+        0.7,
+    ]  # alike beside the lit neighbours' shadow, not beside full shadow
+    assert run(f=spread)[0] == 3 and run(f=spread, skey=unlit)[0] == 0
     # an edge sample (row 0, column 1) names its two neighbours twice: both must qualify
     ok, r = _native.lighting_between(f, key, 2, 2, np.array([1]), sample, skey, **geo)
-    assert ok[0] and np.allclose(r, (0.81, 0.0))
+    assert ok[0] == 3 and np.allclose(r, (0.81, 0.0))
     one = key.copy()
     one[0, 3] = 0
-    assert not _native.lighting_between(f, one, 2, 2, np.array([1]), sample, skey, **geo)[0][0]
+    assert _native.lighting_between(f, one, 2, 2, np.array([1]), sample, skey, **geo)[0][0] == 1
     with pytest.raises(_native.FormatError, match="sample out of range"):
         _native.lighting_between(f, key, 2, 2, np.array([9]), sample, skey, **geo)

@@ -1029,6 +1029,35 @@ def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clus
     assert not (forced.kinds == 3).any()  # forced evaluation evaluates everything in full
 
 
+def test_one_secondary_term_comes_from_the_neighbours_where_only_it_qualifies(
+    clustered, monkeypatch
+):
+    """Where the neighbours agree in one secondary term only (AO smooth across a shadow boundary), an
+    evaluated sample casts the other term's rays alone: the same first hits and kinds as casting both,
+    fewer AO rays, and an image as close to the reference."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    o = dict(width=129, height=129, shadow_samples=16, ao_samples=16)
+    ref = run(clustered, RenderOptions(**o))
+    ir = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    with monkeypatch.context() as m:
+        m.setattr(irender, "PER_TERM", False)
+        both = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    one = [p.get("one_term_interpolated", 0) for p in ir.stats["per_pass"]]
+    assert sum(one) > 20, one
+    assert not any(p.get("one_term_interpolated", 0) for p in both.stats["per_pass"])
+    assert np.array_equal(ir.kinds, both.kinds)
+    for k in ("hit", "cluster", "lit", "pos", "normal", "uv"):
+        assert np.array_equal(getattr(ir.records, k), getattr(both.records, k)), k
+    rays = {k: (ir.stats["rays"][k], both.stats["rays"][k]) for k in ("ao", "shadow", "primary")}
+    assert rays["ao"][0] < rays["ao"][1] and rays["shadow"][0] <= rays["shadow"][1]
+    assert rays["primary"][0] == rays["primary"][1]
+    m_ir, m_both = metrics(ref.image, ir.image), metrics(ref.image, both.image)
+    assert m_ir["worst_tile_flip"] <= max(0.1, m_both["worst_tile_flip"])
+    assert m_ir["mean_flip"] <= m_both["mean_flip"] + 0.002
+
+
 def test_renders_reuse_freed_memory(clustered):
     """The passes' and ray chunks' temporaries come from freed heap memory (core.heap): by a third
     view of one loaded scene a render faults in few fresh pages (1.4K of 4 KiB here; 9.8K with

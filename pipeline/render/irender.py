@@ -79,6 +79,13 @@ LIGHTING_CONTRAST = 0.06
 # hair unchanged (3 passes), the torus' medium view 3.29M -> 3.02M (0.060); mean FLIPs unchanged to 1e-4.
 LIGHTING_PASSES = 3
 MIN_NEIGHBOURS = 2
+# ... and where both terms cannot come from the neighbours, one may: AO and shadows are separate signals (a
+# shadow boundary or a penumbra leaves AO smooth, a contact crease in full light leaves the shadow ratio at
+# 0), so a sample whose neighbours agree in one term casts only the other's rays. A term qualifies on the
+# same neighbours (the shadow ratio's lit as the sample, the AO's lit or not) when the lighting that term
+# alone gives, beside the darkest value of the other among them (full shadow for an unlit sample), varies
+# by at most LIGHTING_CONTRAST.
+PER_TERM = True
 AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
     11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
@@ -146,6 +153,19 @@ class SampleStore:
             self.ev.complete(pix % self.w, pix // self.w, rec)
             self._f[u], self._i[u] = rec.pack()
             self._done[u] = True
+
+    def evaluate_term(self, idx: np.ndarray, ao: bool) -> None:
+        """The AO (``ao``) or the shadow term alone of samples not evaluated yet, cast into their records,
+        which stay not done (the caller gives them the other term)."""
+        self.probe(idx)
+        sl = self.slot[idx]
+        need = sl[~self._done[sl]]
+        if len(need):
+            u = _distinct(need, self.used)
+            pix = self._pix[u]
+            rec = Samples.unpack(self._f[u], self._i[u])
+            self.ev.complete(pix % self.w, pix // self.w, rec, ao=ao, shadow=not ao)
+            self._f[u], self._i[u] = rec.pack()
 
     def f(self, idx: np.ndarray) -> np.ndarray:
         """Packed float fields of (probed) samples."""
@@ -260,27 +280,37 @@ def pyramid(
             kinds[it[hit_cluster != key[it, 1]]] = 2
         e = np.nonzero(kinds == 2)[0]
         e_src = store.index((e % n2) * step, (e // n2) * step)
-        lit_only = None
+        terms = None
         if evaluate and not force and k >= passes - LIGHTING_PASSES and len(e):
             store.probe(e_src)  # the first hits: exact in every case
-            ok, ratios = _native.lighting_between(
+            terms, ratios = _native.lighting_between(
                 f_prev, key_prev, n, m, e, store.f(e_src), store.i(e_src), store.ev.scene.lighting_region,
                 MIN_NEIGHBOURS, geometry["min_cos"], geometry["max_slope"], 0, normal, OFFSET.start, AO,
                 LIGHTING_CONTRAST,
             )  # fmt: skip
-            ok = ok.view(bool)
-            lit_only, e_full = e[ok], e_src[~ok]
-            store.evaluate(e_full)
+            if not PER_TERM:
+                terms[terms != 3] = 0
+            store.evaluate(e_src[terms == 0])
+            store.evaluate_term(e_src[terms == 2], ao=True)  # the shadow ratio from the neighbours
+            store.evaluate_term(e_src[terms == 1], ao=False)  # the AO ratio from the neighbours
         else:
             get(e_src)
         key[e] = store.i(e_src)
         f[e] = store.f(e_src)[:, :cols]  # evaluated samples keep their exact bits
-        if lit_only is not None and len(lit_only):
-            f[lit_only, AO : AO + 2] = ratios[ok]
-            kinds[lit_only] = 3
+        if terms is not None:
+            for code, columns in (
+                (3, slice(AO, AO + 2)),
+                (1, slice(AO, AO + 1)),
+                (2, slice(AO + 1, AO + 2)),
+            ):
+                sel = np.flatnonzero(terms == code)
+                if len(sel):
+                    f[e[sel], columns] = ratios[sel, columns.start - AO : columns.stop - AO]
+            kinds[e[terms == 3]] = 3
+        one_term = 0 if terms is None else int(np.count_nonzero((terms == 1) | (terms == 2)))
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum()),
-                       "lighting_interpolated": int((kinds == 3).sum())})  # fmt: skip
+                       "lighting_interpolated": int((kinds == 3).sum()), "one_term_interpolated": one_term})  # fmt: skip
         n, m = n2, m2
     if not evaluate:  # classification for pass control needs the counts only
         return None, counts, kinds

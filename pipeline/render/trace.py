@@ -224,15 +224,20 @@ class Evaluator:
             ).view(bool)  # fmt: skip
         return self._coverage
 
-    def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
-        """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place), in chunks of
-        hits whose rays stay a few MB (the buffers are reused instead of faulting in fresh memory)."""
+    def complete(
+        self, x: np.ndarray, y: np.ndarray, rec: Samples, ao: bool = True, shadow: bool = True
+    ) -> None:
+        """Ambient occlusion and soft shadows (or the one of them asked for) for the hit samples of ``rec``
+        (in place), in chunks of hits whose rays stay a few MB (the buffers are reused instead of faulting
+        in fresh memory)."""
         hit = np.nonzero(rec.hit)[0]
         chunk = max(1, CHUNK_RAYS // max(1, self.s.ao_samples, self.s.shadow_samples))
         for start in range(0, len(hit), chunk):
-            self._complete(x, y, rec, hit[start : start + chunk])
+            self._complete(x, y, rec, hit[start : start + chunk], ao, shadow)
 
-    def _complete(self, x: np.ndarray, y: np.ndarray, rec: Samples, hit: np.ndarray) -> None:
+    def _complete(
+        self, x: np.ndarray, y: np.ndarray, rec: Samples, hit: np.ndarray, ao: bool, shadow: bool
+    ) -> None:
         s = self.s
         pixel = (y[hit].astype(np.int64) * 65536 + x[hit]).astype(
             np.uint32
@@ -240,7 +245,7 @@ class Evaluator:
         p = (rec.pos[hit] + rec.offset[hit]).astype(np.float64)
         normal = np.ascontiguousarray(rec.normal[hit])
         buf = self._ray_buffers(len(hit) * max(s.ao_samples, s.shadow_samples))
-        if s.ao_samples:
+        if ao and s.ao_samples:
             k = s.ao_samples
             n = len(hit) * k
             _native.ao_rays(p, normal, pixel, k, buf["o"], buf["d"], s.threads)
@@ -250,6 +255,8 @@ class Evaluator:
             rec.ao[hit] = (k - blocked.reshape(-1, k).sum(axis=1)).astype(np.float32) / np.float32(
                 k
             )
+        if not shadow:
+            return
         if s.shadow_samples:
             k = s.shadow_samples
             n = len(hit) * k
