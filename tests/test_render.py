@@ -950,6 +950,30 @@ def test_coverage_holds_every_hit_and_spares_the_background(clustered):
             assert cover.mean() < 0.2 and cover.sum() < 2 * hit.sum(), (cover.mean(), hit.mean())
 
 
+def test_background_between_misses_needs_no_first_hit_ray(clustered, monkeypatch):
+    """A sample interpolated from misses whose pixel the coverage mask leaves out sees the background: the
+    pyramid asks no first hit for it, and the image and rays are those of asking for every one."""
+    from suture.pipeline.render import irender
+
+    o = RenderOptions(mode="irender", passes=4, width=257, height=257, distance=2.0, **SMALL)
+    asked = []
+    real = irender.SampleStore.first_clusters
+
+    def counting(self, idx):
+        asked.append(len(idx))
+        return real(self, idx)
+
+    monkeypatch.setattr(irender.SampleStore, "first_clusters", counting)
+    masked = run(clustered, o)
+    n_masked, asked[:] = sum(asked), []
+    monkeypatch.setattr(
+        irender.SampleStore, "covered", lambda self, step, n, m: np.ones(n * m, bool)
+    )
+    every = run(clustered, o)
+    assert np.array_equal(masked.image, every.image) and masked.stats["rays"] == every.stats["rays"]
+    assert n_masked < 0.5 * sum(asked), (n_masked, sum(asked))
+
+
 def test_screen_cover_of_single_triangles():
     """A triangle in front covers its projection (a pixel wider), nothing far from it; one wholly behind
     the eye covers nothing; one reaching across the eye's plane covers every pixel; bad input is refused."""

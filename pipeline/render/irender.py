@@ -195,6 +195,14 @@ class SampleStore:
             self._first[asked] = out[need]
         return out
 
+    def covered(self, step: int, n: int, m: int) -> np.ndarray:
+        """Flat (m * n) bool over the pass grid whose sample (i, j) is pixel (i * step, j * step): the
+        view's ``Evaluator.coverage`` there, True beyond the image (the padding has no mask)."""
+        cover = self.ev.coverage()[::step, ::step][:m, :n]
+        out = np.ones((m, n), bool)
+        out[: cover.shape[0], : cover.shape[1]] = cover
+        return out.ravel()
+
     def hit(self, idx: np.ndarray) -> np.ndarray:
         return self._i[self.slot[idx], 0].astype(bool)
 
@@ -275,6 +283,10 @@ def pyramid(
         # samples that agree: each interpolated sample's own primary ray must hit its neighbours'
         # cluster (the background's -1 for a miss), or it is evaluated.
         it = np.nonzero(kinds == 1)[0] if FIRST_HIT_CHECK else []
+        if len(
+            it
+        ):  # one interpolated from misses whose pixel no triangle nears sees the background too
+            it = it[(key[it, 1] != -1) | store.covered(step, n2, m2)[it]]
         if len(it):
             hit_cluster = store.first_clusters(store.index((it % n2) * step, (it // n2) * step))
             kinds[it[hit_cluster != key[it, 1]]] = 2
