@@ -221,7 +221,7 @@ void bind_render(nb::module_ &m) {
       [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, In<int64_t> samples,
          In<float, nb::ndim<2>> sample_f, In<int32_t, nb::shape<-1, 4>> sample_key,
          std::optional<In<int64_t>> region, size_t min_neighbours, double min_cos, double max_slope,
-         size_t pos, size_t normal, size_t facet, size_t ao, double max_contrast) {
+         size_t pos, size_t normal, size_t facet, size_t ao, double max_contrast, size_t min_shadow) {
         size_t width = f.shape(1), count = samples.shape(0), sw = sample_f.shape(1);
         require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m,
                 "lighting_between: sizes disagree");
@@ -239,14 +239,15 @@ void bind_render(nb::module_ &m) {
           nb::gil_scoped_release release;
           lighting_between(f.data(), key.data(), n, m, width, samples.data(), count, sample_f.data(), sw,
                            sample_key.data(), region ? region->data() : nullptr,
-                           region ? region->shape(0) : 0, min_neighbours, geom, ok.data(), ratios.get());
+                           region ? region->shape(0) : 0, min_neighbours, geom, ok.data(), ratios.get(),
+                           min_shadow);
         }
         return nb::make_tuple(to_numpy(std::move(ok), {count}),
                               to_numpy(std::move(ratios), {count, size_t(2)}));
       },
       "f"_a, "key"_a, "n"_a, "m"_a, "samples"_a, "sample_f"_a, "sample_key"_a, "region"_a = nb::none(),
       "min_neighbours"_a = 2, "min_cos"_a = 1.0, "max_slope"_a = 0.0, "pos"_a = 0, "normal"_a = 3,
-      "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06,
+      "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06, "min_shadow"_a = 0,
       "Which of the AO and shadow ratios (columns ao, ao + 1) of new samples (rows of the (2n-1) x (2m-1) "
       "level from the (n, m) level f, key) whose first hits are sample_f, sample_key may come from their "
       "previous-level neighbours, and those ratios: (ok uint8: 3 both, 1 the AO ratio alone, 2 the shadow "
@@ -257,7 +258,9 @@ void bind_render(nb::module_ &m) {
       "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast, one term alone when "
       "min_neighbours "
       "qualifying ones differ by at most that in the lighting that term gives beside the other's darkest "
-      "value among them (full shadow for an unlit sample).");
+      "value among them (full shadow for an unlit sample); for the shadow ratio alone min_shadow (0: "
+      "min_neighbours) lit-alike ones suffice when their ratios are 0 or 1 and no hit neighbour is lit "
+      "otherwise.");
 
   m.def(
       "screen_cover",

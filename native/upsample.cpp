@@ -169,7 +169,9 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
 void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width,
                       const int64_t *samples, size_t count, const float *sample_f, size_t sample_width,
                       const int32_t *sample_key, const int64_t *region, size_t n_regions,
-                      size_t min_neighbours, const GeomCheck &geom, uint8_t *ok, float *ratios) {
+                      size_t min_neighbours, const GeomCheck &geom, uint8_t *ok, float *ratios,
+                      size_t min_shadow) {
+  if (!min_shadow) min_shadow = min_neighbours;
   const size_t n2 = 2 * n - 1;
   for (size_t s = 0; s < count; ++s) {
     const size_t i = size_t(samples[s]) % n2, j = size_t(samples[s]) / n2;
@@ -182,7 +184,7 @@ void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, si
     const int64_t rs = region ? region_of(ks[1]) : 0;
     // the lit ones (lit as the sample: both terms, 5.3.1) and every one (the AO term alone)
     const float *lit[4], *any[4];
-    size_t n_lit = 0, n_any = 0;
+    size_t n_lit = 0, n_any = 0, n_unlike = 0;  // n_unlike: hit neighbours lit otherwise, wherever they lie
     for (int k = 0; k < 4; ++k) {
       bool repeat = false;  // a 2-neighbour sample names each neighbour twice
       for (int l = 0; l < k; ++l) repeat |= q[l] == q[k];
@@ -190,6 +192,7 @@ void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, si
       const int32_t *kq = prev_key + q[k] * 4;
       const float *fq = prev_f + q[k] * width;
       if (kq[0] == 0) continue;  // hit
+      n_unlike += kq[3] != ks[3];
       if (region && region_of(kq[1]) != rs) continue;
       if (!smooth_geometry(geom, fs, fq)) continue;
       any[n_any++] = fq;
@@ -210,6 +213,13 @@ void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, si
       for (size_t k = 0; k < count_; ++k) sum += set[k][geom.ao + term];
       return count_ ? float(sum / double(count_)) : 0.0f;
     };
+    // fewer than min_neighbours (min_shadow): shadow ratios of 0 or 1 only (full light or an umbra, no
+    // penumbra), and no shadow boundary at hand (a hit neighbour lit otherwise, wherever it lies)
+    auto whole = [&](const float *const *set, size_t count_) {
+      for (size_t k = 0; k < count_; ++k)
+        if (set[k][geom.ao + 1] != 0.0f && set[k][geom.ao + 1] != 1.0f) return false;
+      return true;
+    };
     float lo = INFINITY, hi = -INFINITY;
     for (size_t k = 0; k < n_lit; ++k) {
       float L = lighting(geom, lit[k]);
@@ -226,7 +236,8 @@ void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, si
       for (size_t k = 0; k < n_lit; ++k) darkest_ao = std::min(darkest_ao, lit[k][geom.ao]);
       if (n_any >= min_neighbours && spread(any, n_any, 0, darkest_shadow) <= geom.max_contrast)
         code = 1;
-      else if (n_lit >= min_neighbours && spread(lit, n_lit, 1, darkest_ao) <= geom.max_contrast)
+      else if (n_lit >= min_shadow && spread(lit, n_lit, 1, darkest_ao) <= geom.max_contrast &&
+               (n_lit >= min_neighbours || (n_unlike == 0 && whole(lit, n_lit))))
         code = 2;
     }
     ok[s] = code;

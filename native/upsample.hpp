@@ -63,10 +63,12 @@ void upsample(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, 
 // lighting (geom.ao, see GeomCheck) differs by at most geom.max_contrast; else 1 (the AO ratio alone) when
 // min_neighbours qualifying ones differ by at most that in the lighting their AO gives beside the darkest
 // shadow ratio among them (full shadow for an unlit sample); else 2 (the shadow ratio alone) when
-// min_neighbours lit-alike ones do beside their darkest AO; else 0.
+// min_neighbours lit-alike ones do beside their darkest AO, or min_shadow (0: min_neighbours) lit-alike ones
+// do with shadow ratios of exactly 0 or 1 (no penumbra) and no hit neighbour lit otherwise; else 0.
 void lighting_between(const float *prev_f, const int32_t *prev_key, size_t n, size_t m, size_t width,
                       const int64_t *samples, size_t count, const float *sample_f, size_t sample_width,
                       const int32_t *sample_key, const int64_t *region, size_t n_regions,
-                      size_t min_neighbours, const GeomCheck &geom, uint8_t *ok, float *ratios);
+                      size_t min_neighbours, const GeomCheck &geom, uint8_t *ok, float *ratios,
+                      size_t min_shadow = 0);
 
 }  // namespace suture

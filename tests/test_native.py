@@ -735,6 +735,23 @@ def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify(
     assert ok == 2 and np.isclose(r[1], 0.05)
     dark[2, 12] = dark[3, 12] = 0.3  # and now the shadow ratios too
     assert run(f=dark)[0] == 0
+    # one qualifying lit neighbour (the others across a depth step), its AO far from theirs: no term from
+    # two; the shadow ratio from one where min_shadow allows it, that ratio is 0 or 1 and no hit neighbour
+    # is lit otherwise
+    alone = f.copy()  # in an umbra: the sample and every neighbour unlit
+    alone[3, 11], alone[3, 12] = 0.2, 1.0
+    alone[[0, 1, 2], 2] = 1.0  # lifted off the floor: steps between them and the sample
+    umbra, unlit = key.copy(), skey.copy()
+    umbra[:, 3] = unlit[:, 3] = 0
+    assert run(f=alone, key=umbra, skey=unlit)[0] == 0
+    ok, r = run(f=alone, key=umbra, skey=unlit, min_shadow=1)
+    assert ok == 2 and np.isclose(r[1], 1.0)
+    penumbra = alone.copy()
+    penumbra[3, 12] = 0.5
+    assert run(f=penumbra, key=umbra, skey=unlit, min_shadow=1)[0] == 0
+    boundary = umbra.copy()
+    boundary[0, 3] = 1  # a lit neighbour beside: a shadow boundary at hand
+    assert run(f=alone, key=boundary, skey=unlit, min_shadow=1)[0] == 0
     region = np.array([0, 0, 0, 1], np.int64)  # render cluster 3 lies in another asset cluster
     assert run(region=region)[0] == 0
     region[3] = 0

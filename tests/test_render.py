@@ -1071,7 +1071,10 @@ def test_one_secondary_term_comes_from_the_neighbours_where_only_it_qualifies(
     one = [p.get("one_term_interpolated", 0) for p in ir.stats["per_pass"]]
     assert sum(one) > 20, one
     assert not any(p.get("one_term_interpolated", 0) for p in both.stats["per_pass"])
-    assert np.array_equal(ir.kinds, both.kinds)
+    # the mask shows them as lighting-interpolated: only exact samples are evaluated (kind 2)
+    changed = ir.kinds != both.kinds
+    assert ((ir.kinds[changed] == 3) & (both.kinds[changed] == 2)).all()
+    assert changed.sum() == one[-1]
     for k in ("hit", "cluster", "lit", "pos", "normal", "uv"):
         assert np.array_equal(getattr(ir.records, k), getattr(both.records, k)), k
     rays = {k: (ir.stats["rays"][k], both.stats["rays"][k]) for k in ("ao", "shadow", "primary")}
@@ -1080,6 +1083,14 @@ def test_one_secondary_term_comes_from_the_neighbours_where_only_it_qualifies(
     m_ir, m_both = metrics(ref.image, ir.image), metrics(ref.image, both.image)
     assert m_ir["worst_tile_flip"] <= max(0.1, m_both["worst_tile_flip"])
     assert m_ir["mean_flip"] <= m_both["mean_flip"] + 0.002
+    with (
+        monkeypatch.context() as m
+    ):  # the last pass's shadow ratio from two neighbours, as elsewhere
+        m.setattr(irender, "LAST_PASS_SHADOW_NEIGHBOURS", irender.MIN_NEIGHBOURS)
+        two = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    assert ir.stats["rays"]["shadow"] < two.stats["rays"]["shadow"]
+    assert ir.stats["rays"]["ao"] >= two.stats["rays"]["ao"]
+    assert m_ir["mean_flip"] <= metrics(ref.image, two.image)["mean_flip"] + 0.002
 
 
 def test_renders_reuse_freed_memory(clustered):

@@ -86,6 +86,15 @@ MIN_NEIGHBOURS = 2
 # alone gives, beside the darkest value of the other among them (full shadow for an unlit sample), varies
 # by at most LIGHTING_CONTRAST.
 PER_TERM = True
+# In the last pass the previous level's neighbours are the adjacent pixels, and there the shadow ratio alone
+# may come from one lit-alike neighbour smooth with the sample's first hit (two elsewhere; the sample then casts
+# its AO rays only), when that ratio is 0 or 1 (full light or an umbra) and no hit neighbour is lit otherwise
+# (no shadow boundary at hand): on the bench's close views at 1025² CesiumMan's shadow rays 1.62M -> 1.28M
+# (worst tile 0.0823, mean FLIP 0.0036, both unchanged); the tests' relief at 513² with 16 + 16 samples
+# 86K -> 60K (worst tile 0.0985 unchanged). Without those two conditions the relief's worst tile rose to
+# 0.101 there; one neighbour for AO as well put it at 0.107 at 1025², one for both terms in every pass
+# CesiumMan's at 0.18.
+LAST_PASS_SHADOW_NEIGHBOURS = 1
 AO = 11  # the packed AO column, the shadow ratio's next to it
 GEOMETRY = (
     11  # the packed columns the check reads: position, normal, offset (the facet's normal), UV
@@ -298,7 +307,7 @@ def pyramid(
             terms, ratios = _native.lighting_between(
                 f_prev, key_prev, n, m, e, store.f(e_src), store.i(e_src), store.ev.scene.lighting_region,
                 MIN_NEIGHBOURS, geometry["min_cos"], geometry["max_slope"], 0, normal, OFFSET.start, AO,
-                LIGHTING_CONTRAST,
+                LIGHTING_CONTRAST, LAST_PASS_SHADOW_NEIGHBOURS if k == passes - 1 else 0,
             )  # fmt: skip
             if not PER_TERM:
                 terms[terms != 3] = 0
@@ -318,7 +327,7 @@ def pyramid(
                 sel = np.flatnonzero(terms == code)
                 if len(sel):
                     f[e[sel], columns] = ratios[sel, columns.start - AO : columns.stop - AO]
-            kinds[e[terms == 3]] = 3
+            kinds[e[terms != 0]] = 3  # first hits exact, one or both ratios from the neighbours
         one_term = 0 if terms is None else int(np.count_nonzero((terms == 1) | (terms == 2)))
         counts.append({"pass": len(counts) + 1, "size": [n2, m2], "evaluated": int(len(e)),
                        "interpolated": int((kinds == 1).sum()), "reused": int((kinds == 0).sum()),
