@@ -1,5 +1,5 @@
 // Bindings of the render stage's kernels: Embree ray queries in packets, secondary-ray generation,
-// I-Render's upsampling pass and Lambert shading of the sample records.
+// I-Render's upsampling pass, the view's coverage mask and Lambert shading of the sample records.
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 
@@ -13,6 +13,7 @@
 #include "bindings.hpp"
 #include "embree_rays.hpp"
 #include "raygen.hpp"
+#include "screen_cover.hpp"
 #include "shade.hpp"
 #include "upsample.hpp"
 
@@ -220,7 +221,7 @@ void bind_render(nb::module_ &m) {
       [](In<float, nb::ndim<2>> f, In<int32_t, nb::shape<-1, 4>> key, size_t n, size_t m, In<int64_t> samples,
          In<float, nb::ndim<2>> sample_f, In<int32_t, nb::shape<-1, 4>> sample_key,
          std::optional<In<int64_t>> region, size_t min_neighbours, double min_cos, double max_slope,
-         size_t pos, size_t normal, size_t facet, size_t ao, double max_contrast) {
+         size_t pos, size_t normal, size_t facet, size_t ao, double max_contrast, size_t min_shadow) {
         size_t width = f.shape(1), count = samples.shape(0), sw = sample_f.shape(1);
         require(n >= 1 && m >= 1 && f.shape(0) == n * m && key.shape(0) == n * m,
                 "lighting_between: sizes disagree");
@@ -238,21 +239,57 @@ void bind_render(nb::module_ &m) {
           nb::gil_scoped_release release;
           lighting_between(f.data(), key.data(), n, m, width, samples.data(), count, sample_f.data(), sw,
                            sample_key.data(), region ? region->data() : nullptr,
-                           region ? region->shape(0) : 0, min_neighbours, geom, ok.data(), ratios.get());
+                           region ? region->shape(0) : 0, min_neighbours, geom, ok.data(), ratios.get(),
+                           min_shadow);
         }
         return nb::make_tuple(to_numpy(std::move(ok), {count}),
                               to_numpy(std::move(ratios), {count, size_t(2)}));
       },
       "f"_a, "key"_a, "n"_a, "m"_a, "samples"_a, "sample_f"_a, "sample_key"_a, "region"_a = nb::none(),
       "min_neighbours"_a = 2, "min_cos"_a = 1.0, "max_slope"_a = 0.0, "pos"_a = 0, "normal"_a = 3,
-      "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06,
-      "Which new samples (rows of the (2n-1) x (2m-1) level from the (n, m) level f, key) whose first hits "
-      "are sample_f, sample_key may take their AO and shadow ratios (columns ao, ao + 1) from their "
-      "previous-level neighbours, and those ratios: (ok uint8, (count, 2) means over the qualifying "
-      "neighbours). A neighbour qualifies when hit, lit as the sample, in its region (region[cluster]) and "
-      "with no crease (normals beyond acos(min_cos)) or depth step (the chord beyond max_slope of either "
-      "facet plane) between it and the sample; a sample with min_neighbours distinct ones whose lighting "
-      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast.");
+      "facet"_a = 6, "ao"_a = 11, "max_contrast"_a = 0.06, "min_shadow"_a = 0,
+      "Which of the AO and shadow ratios (columns ao, ao + 1) of new samples (rows of the (2n-1) x (2m-1) "
+      "level from the (n, m) level f, key) whose first hits are sample_f, sample_key may come from their "
+      "previous-level neighbours, and those ratios: (ok uint8: 3 both, 1 the AO ratio alone, 2 the shadow "
+      "ratio alone, 0 neither; (count, 2) means over the qualifying neighbours). A neighbour qualifies when "
+      "hit, in the sample's region (region[cluster]) and with no crease (normals beyond acos(min_cos)) or "
+      "depth step (the chord beyond max_slope of either facet plane) between it and the sample, and for the "
+      "shadow ratio lit as the sample; both terms with min_neighbours distinct lit-alike ones whose lighting "
+      "(0.3 AO + 0.9 (1 - shadow))^(1/2.2) differs by at most max_contrast, one term alone when "
+      "min_neighbours "
+      "qualifying ones differ by at most that in the lighting that term gives beside the other's darkest "
+      "value among them (full shadow for an unlit sample); for the shadow ratio alone min_shadow (0: "
+      "min_neighbours) lit-alike ones suffice when their ratios are 0 or 1 and no hit neighbour is lit "
+      "otherwise.");
+
+  m.def(
+      "screen_cover",
+      [](In<double, nb::shape<-1, 3, 3>> corners, std::array<double, 3> eye, std::array<double, 3> forward,
+         std::array<double, 3> right, std::array<double, 3> up, double tan, double aspect, size_t width,
+         size_t height) {
+        size_t t = corners.shape(0);
+        require(width >= 1 && height >= 1 && width <= 65536 && height <= 65536,
+                "screen_cover: image size out of range");
+        require(std::isfinite(tan) && tan > 0 && std::isfinite(aspect) && aspect > 0,
+                "screen_cover: tan and aspect must be positive");
+        for (size_t i = 0; i < 9 * t; ++i)
+          require(std::isfinite(corners.data()[i]), "screen_cover: corners must be finite");
+        PinholeView view;
+        for (int c = 0; c < 3; ++c)
+          view.eye[c] = eye[c], view.forward[c] = forward[c], view.right[c] = right[c], view.up[c] = up[c];
+        view.tan = tan, view.aspect = aspect, view.width = width, view.height = height;
+        std::unique_ptr<uint8_t[]> cover(new uint8_t[width * height]());
+        {
+          nb::gil_scoped_release release;
+          screen_cover(view, corners.data(), t, cover.get());
+        }
+        return to_numpy(std::move(cover), {height, width});
+      },
+      "corners"_a, "eye"_a, "forward"_a, "right"_a, "up"_a, "tan"_a, "aspect"_a, "width"_a, "height"_a,
+      "(height, width) uint8: 1 where a pixel centre lies within a pixel of a (T, 3, 3) triangle's projected "
+      "bounding rectangle (every pixel when one reaches the eye's plane), so the primary ray of a 0 pixel "
+      "hits "
+      "nothing; the pinhole of first_prims (right, up, forward orthonormal).");
 
   // The sample records' fields are read in place (I-Render's are strided views of its pyramid).
   using Field3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::device::cpu>;

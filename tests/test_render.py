@@ -922,6 +922,85 @@ def test_native_first_hits_are_the_camera_rays_hits(clustered):
     assert np.array_equal(ev.first_clusters(x, y), expect)
 
 
+def test_coverage_holds_every_hit_and_spares_the_background(clustered):
+    """The view's coverage mask is conservative (every pixel whose primary ray hits is covered) and tight
+    enough to matter (a far view's background is not); first_clusters casts rays for covered pixels only
+    and answers as casting every ray would."""
+    from suture.pipeline.render.stage import make_evaluator
+
+    w, h = 200, 150
+    jj, ii = np.mgrid[0:h, 0:w]
+    x, y = ii.ravel(), jj.ravel()
+    for distance in (1.0, 3.0):
+        ev, scene, _ = make_evaluator(
+            clustered, RenderOptions(width=w, height=h, view="iso", distance=distance)
+        )
+        c, s = ev.s.camera, ev.s
+        prim = ev.es.first_prims(c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
+                                 s.width / s.height, w, h, x, y, 1)  # fmt: skip
+        cover = ev.coverage()
+        assert cover.shape == (h, w) and cover.dtype == bool
+        hit = prim >= 0
+        assert hit.sum() > 100 and cover.ravel()[hit].all(), distance
+        before = ev.rays["primary"]
+        expect = np.where(hit, scene.cluster[np.maximum(prim, 0)], -1)
+        assert np.array_equal(ev.first_clusters(x, y), expect)
+        assert ev.rays["primary"] - before == cover.sum()
+        if distance == 3.0:  # a small object: most of the image needs no ray
+            assert cover.mean() < 0.2 and cover.sum() < 2 * hit.sum(), (cover.mean(), hit.mean())
+
+
+def test_background_between_misses_needs_no_first_hit_ray(clustered, monkeypatch):
+    """A sample interpolated from misses whose pixel the coverage mask leaves out sees the background: the
+    pyramid asks no first hit for it, and the image and rays are those of asking for every one."""
+    from suture.pipeline.render import irender
+
+    o = RenderOptions(mode="irender", passes=4, width=257, height=257, distance=2.0, **SMALL)
+    asked = []
+    real = irender.SampleStore.first_clusters
+
+    def counting(self, idx):
+        asked.append(len(idx))
+        return real(self, idx)
+
+    monkeypatch.setattr(irender.SampleStore, "first_clusters", counting)
+    masked = run(clustered, o)
+    n_masked, asked[:] = sum(asked), []
+    monkeypatch.setattr(
+        irender.SampleStore, "covered", lambda self, step, n, m: np.ones(n * m, bool)
+    )
+    every = run(clustered, o)
+    assert np.array_equal(masked.image, every.image) and masked.stats["rays"] == every.stats["rays"]
+    assert n_masked < 0.5 * sum(asked), (n_masked, sum(asked))
+
+
+def test_screen_cover_of_single_triangles():
+    """A triangle in front covers its projection (a pixel wider), nothing far from it; one wholly behind
+    the eye covers nothing; one reaching across the eye's plane covers every pixel; bad input is refused."""
+    from suture import _native
+
+    eye, fwd, right, up = (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+
+    def cover(tri):
+        return _native.screen_cover(
+            np.asarray([tri], np.float64), eye, fwd, right, up, 1.0, 1.0, 100, 100
+        )
+
+    # pixel x of a point: (X / depth + 1) / 2 * 100 - 0.5; this triangle spans x 49.5..74.5, y 24.5..49.5
+    c = cover([[0.0, 0.0, -1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]])
+    assert c.dtype == np.uint8 and c.shape == (100, 100)
+    ys, xs = np.nonzero(c)
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == (48, 76, 23, 51)
+    assert c.sum() == 29 * 29
+    assert not cover([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0], [0.0, 0.5, 1.0]]).any()  # behind the eye
+    assert cover([[0.0, 0.0, 1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]]).all()  # across its plane
+    assert not cover([[5.0, 5.0, -1.0], [6.0, 5.0, -1.0], [5.0, 6.0, -1.0]]).any()  # off the image
+    with pytest.raises(ValueError, match="finite"):
+        cover([[np.nan, 0.0, -1.0], [0.5, 0.0, -1.0], [0.0, 0.5, -1.0]])
+    with pytest.raises(ValueError, match="positive"):
+        _native.screen_cover(np.zeros((1, 3, 3)), eye, fwd, right, up, 0.0, 1.0, 10, 10)
+
+
 def test_first_hit_rays_are_cast_once_per_sample(clustered, monkeypatch):
     """Pass control classifies the levels the render interpolates again, and probed samples know their
     first hit: the store casts an interpolated sample's own primary ray once, and the image is the one
@@ -972,6 +1051,46 @@ def test_lighting_is_interpolated_where_only_the_first_hit_needs_evaluating(clus
     assert m_ir["mean_flip"] <= m_full["mean_flip"] + 0.002
     forced = run(clustered, RenderOptions(mode="irender", passes=4, force_evaluate=True, **o))
     assert not (forced.kinds == 3).any()  # forced evaluation evaluates everything in full
+
+
+def test_one_secondary_term_comes_from_the_neighbours_where_only_it_qualifies(
+    clustered, monkeypatch
+):
+    """Where the neighbours agree in one secondary term only (AO smooth across a shadow boundary), an
+    evaluated sample casts the other term's rays alone: the same first hits and kinds as casting both,
+    fewer AO rays, and an image as close to the reference."""
+    from suture.pipeline.render import irender
+    from suture.pipeline.render.output import metrics
+
+    o = dict(width=129, height=129, shadow_samples=16, ao_samples=16)
+    ref = run(clustered, RenderOptions(**o))
+    ir = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    with monkeypatch.context() as m:
+        m.setattr(irender, "PER_TERM", False)
+        both = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    one = [p.get("one_term_interpolated", 0) for p in ir.stats["per_pass"]]
+    assert sum(one) > 20, one
+    assert not any(p.get("one_term_interpolated", 0) for p in both.stats["per_pass"])
+    # the mask shows them as lighting-interpolated: only exact samples are evaluated (kind 2)
+    changed = ir.kinds != both.kinds
+    assert ((ir.kinds[changed] == 3) & (both.kinds[changed] == 2)).all()
+    assert changed.sum() == one[-1]
+    for k in ("hit", "cluster", "lit", "pos", "normal", "uv"):
+        assert np.array_equal(getattr(ir.records, k), getattr(both.records, k)), k
+    rays = {k: (ir.stats["rays"][k], both.stats["rays"][k]) for k in ("ao", "shadow", "primary")}
+    assert rays["ao"][0] < rays["ao"][1] and rays["shadow"][0] <= rays["shadow"][1]
+    assert rays["primary"][0] == rays["primary"][1]
+    m_ir, m_both = metrics(ref.image, ir.image), metrics(ref.image, both.image)
+    assert m_ir["worst_tile_flip"] <= max(0.1, m_both["worst_tile_flip"])
+    assert m_ir["mean_flip"] <= m_both["mean_flip"] + 0.002
+    with (
+        monkeypatch.context() as m
+    ):  # the last pass's shadow ratio from two neighbours, as elsewhere
+        m.setattr(irender, "LAST_PASS_SHADOW_NEIGHBOURS", irender.MIN_NEIGHBOURS)
+        two = run(clustered, RenderOptions(mode="irender", passes=4, **o))
+    assert ir.stats["rays"]["shadow"] < two.stats["rays"]["shadow"]
+    assert ir.stats["rays"]["ao"] >= two.stats["rays"]["ao"]
+    assert m_ir["mean_flip"] <= metrics(ref.image, two.image)["mean_flip"] + 0.002
 
 
 def test_renders_reuse_freed_memory(clustered):

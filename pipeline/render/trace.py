@@ -132,6 +132,7 @@ class Evaluator:
         self.ao_radius = settings.ao_radius or 0.25 * scene.radius
         self.rays = {"primary": 0, "light": 0, "shadow": 0, "ao": 0}
         self._buffers: dict[str, np.ndarray] | None = None  # secondary rays, see _ray_buffers
+        self._coverage: np.ndarray | None = None  # see coverage
 
     def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Primary hit attributes and the lit mask of pixels (x, y)."""
@@ -180,15 +181,15 @@ class Evaluator:
 
     def first_clusters(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The render cluster the primary ray of each pixel (x, y) hits, -1 none: one ray a pixel, none
-        for pixels outside the scene's projected bounds (they see nothing)."""
+        for pixels no triangle's projection comes near (``coverage``: they see nothing)."""
         s = self.s
-        rect = s.camera.pixel_rect(*self.scene.bounds, s.width, s.height)
+        # the pyramid's padding beyond the image has no mask: its rays are cast
+        edge = (x >= s.width) | (y >= s.height)
+        seen = self.coverage().ravel()[np.where(edge, 0, y * s.width + x)]
         sel = None  # every pixel
-        if rect is not None:
-            inside = (x >= rect[0]) & (x <= rect[1]) & (y >= rect[2]) & (y <= rect[3])
-            if not inside.all():
-                sel = np.flatnonzero(inside)
-                x, y = x[sel], y[sel]
+        if not seen.all():
+            sel = np.flatnonzero(seen | edge)
+            x, y = x[sel], y[sel]
         clusters = np.full(len(x), -1, np.int64)
         if len(x):
             c = s.camera
@@ -206,19 +207,37 @@ class Evaluator:
             clusters[hit] = self.scene.cluster[prim[hit]]
         if sel is None:
             return clusters
-        out = np.full(len(inside), -1, np.int64)
+        out = np.full(len(seen), -1, np.int64)
         out[sel] = clusters
         return out
 
-    def complete(self, x: np.ndarray, y: np.ndarray, rec: Samples) -> None:
-        """Ambient occlusion and soft shadows for the hit samples of ``rec`` (in place), in chunks of
-        hits whose rays stay a few MB (the buffers are reused instead of faulting in fresh memory)."""
+    def coverage(self) -> np.ndarray:
+        """(height, width) bool: the pixels whose primary rays may hit the scene (within a pixel of a
+        triangle's projected bounding rectangle; ``_native.screen_cover``), made once per view. A pixel
+        outside sees the background without a ray."""
+        if self._coverage is None:
+            s, c = self.s, self.s.camera
+            tan = float(np.tan(np.radians(c.fov) / 2))
+            self._coverage = _native.screen_cover(
+                np.ascontiguousarray(self.scene.tri, np.float64), c.eye, c.forward, c.right, c.up, tan,
+                s.width / s.height, s.width, s.height,
+            ).view(bool)  # fmt: skip
+        return self._coverage
+
+    def complete(
+        self, x: np.ndarray, y: np.ndarray, rec: Samples, ao: bool = True, shadow: bool = True
+    ) -> None:
+        """Ambient occlusion and soft shadows (or the one of them asked for) for the hit samples of ``rec``
+        (in place), in chunks of hits whose rays stay a few MB (the buffers are reused instead of faulting
+        in fresh memory)."""
         hit = np.nonzero(rec.hit)[0]
         chunk = max(1, CHUNK_RAYS // max(1, self.s.ao_samples, self.s.shadow_samples))
         for start in range(0, len(hit), chunk):
-            self._complete(x, y, rec, hit[start : start + chunk])
+            self._complete(x, y, rec, hit[start : start + chunk], ao, shadow)
 
-    def _complete(self, x: np.ndarray, y: np.ndarray, rec: Samples, hit: np.ndarray) -> None:
+    def _complete(
+        self, x: np.ndarray, y: np.ndarray, rec: Samples, hit: np.ndarray, ao: bool, shadow: bool
+    ) -> None:
         s = self.s
         pixel = (y[hit].astype(np.int64) * 65536 + x[hit]).astype(
             np.uint32
@@ -226,7 +245,7 @@ class Evaluator:
         p = (rec.pos[hit] + rec.offset[hit]).astype(np.float64)
         normal = np.ascontiguousarray(rec.normal[hit])
         buf = self._ray_buffers(len(hit) * max(s.ao_samples, s.shadow_samples))
-        if s.ao_samples:
+        if ao and s.ao_samples:
             k = s.ao_samples
             n = len(hit) * k
             _native.ao_rays(p, normal, pixel, k, buf["o"], buf["d"], s.threads)
@@ -236,6 +255,8 @@ class Evaluator:
             rec.ao[hit] = (k - blocked.reshape(-1, k).sum(axis=1)).astype(np.float32) / np.float32(
                 k
             )
+        if not shadow:
+            return
         if s.shadow_samples:
             k = s.shadow_samples
             n = len(hit) * k
