@@ -53,7 +53,7 @@ NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
 # atexit handlers still run, see ``cli.main.quick_exit``): freeing a run's pxr, numpy, OpenImageIO
 # and model objects one by one, joining the libraries' thread pools and the final garbage
 # collection take 0.1-0.3 s that nobody waits for.
-QUICK_EXIT = {"render", "validate", "seams"}
+QUICK_EXIT = {"render", "validate", "seams", "build"}
 
 
 class Context:

@@ -83,3 +83,29 @@ def suture(*args, cwd: Path, timeout: float = 600) -> Result:
     p = subprocess.run([str(SUTURE), *map(str, args)], capture_output=True, text=True, cwd=cwd,
                        timeout=timeout)  # fmt: skip
     return Result(p.returncode, p.stdout, p.stderr)
+
+
+def left_running(root: Path, *args: str) -> list[str]:
+    """``suture build ARGS`` run in ``root`` in a session of its own, its output to a file; once it
+    has exited, the processes of that session still running (not zombies), as "PID COMMAND";
+    multiprocessing's resource tracker left out (it ends by itself once the last process holding
+    its pipe has, a moment after the build)."""
+    with open(root / "build-output.txt", "w") as out:
+        p = subprocess.Popen([str(SUTURE), "build", *args], cwd=root, stdout=out, stderr=out,
+                             start_new_session=True)  # fmt: skip
+        assert p.wait(timeout=600) in (0, 1), (root / "build-output.txt").read_text()[-2000:]
+    running = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:  # ended meanwhile
+            continue
+        name, fields = text[text.index("(") + 1 : text.rindex(")")], text[text.rindex(")") + 2 :].split()  # fmt: skip
+        if int(fields[3]) == p.pid and fields[0] != "Z":
+            try:
+                command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if "multiprocessing.resource_tracker" not in command:
+                running.append(f"{stat.parent.name} {name}")
+    return running

@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 from suture.pipeline.core.images import read_image, write_image
 
-from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, SUTURE, make_inputs, suture, tree_digest
+from tests.build_inputs import (
+    BOX_STAGES,
+    CLUSTER,
+    STAGES,
+    SUTURE,
+    left_running,
+    make_inputs,
+    suture,
+    tree_digest,
+)
 
 TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
 
@@ -459,6 +468,15 @@ def test_a_failed_deferred_write_is_raised_and_nothing_after_it_lands(tmp_path):
     with pytest.raises(OSError):
         cache.close()
     assert not (root / "entries" / "cd").exists() and list((root / "tmp").iterdir()) == []
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads /proc")
+def test_nothing_a_local_build_started_runs_on_once_it_has_exited(tmp_path):
+    """The pool's fork server is ended with the build: left to itself it outlived the build by
+    the teardown of an interpreter holding the stages' libraries, holding the build's stdout."""
+    root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
+    assert left_running(root, "-j", "2", "--json") == []
+    assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
 
 
 def test_the_local_pool_takes_the_largest_assets_first(tmp_path):

@@ -17,7 +17,7 @@ import pytest
 from suture.pipeline.build.cache import MANIFEST
 from suture.pipeline.build.inputs import asset_names, discover, input_bytes, source
 
-from tests.build_inputs import SUTURE, make_inputs, suture, tree_digest
+from tests.build_inputs import SUTURE, left_running, make_inputs, suture, tree_digest
 
 pytestmark = pytest.mark.slow
 SMALL = ("torus.glb", "capsule", "no_uv.obj")  # with 4 boxes: the killed builds' inputs
@@ -193,6 +193,15 @@ def test_a_local_cluster_build_tells_the_display_of_every_plan_and_stage(tmp_pat
     assert [e["asset"] for e in events if e["event"] == "planned"] == sorted(
         sizes, key=lambda n: (-sizes[n], n)
     )
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads /proc")
+def test_nothing_a_local_cluster_build_started_runs_on_once_it_has_exited(tmp_path):
+    """The LocalCluster's workers and their fork server end with the build (the server, left to
+    itself, outlived it by its interpreter's teardown)."""
+    root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
+    assert left_running(root, "--dask-local", "2", "--json") == []
+    assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
 
 
 CLIENT_MODULES = """

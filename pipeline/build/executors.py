@@ -11,6 +11,7 @@ import importlib.util
 import multiprocessing
 import multiprocessing.forkserver
 import os
+import signal
 import threading
 import uuid
 from collections.abc import Callable, Iterator
@@ -74,6 +75,20 @@ def _library_threads(workers: int) -> Iterator[None]:
                 os.environ[k] = v
 
 
+def _stop_forkserver() -> None:
+    """Ends the fork server at once, once the workers it forked have ended. Left to itself it ends
+    when this process does, tearing down an interpreter holding the stages' libraries (pxr,
+    scipy, OpenBLAS's threads): 0.3-0.4 s after the build, which a caller reading the build's
+    output waits for (the server holds its stdout)."""
+    server = multiprocessing.forkserver._forkserver
+    with server._lock:
+        if server._forkserver_pid is None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(server._forkserver_pid, signal.SIGKILL)
+        server._stop_unlocked()  # reaps it, closes its pipe and removes its socket
+
+
 def run_local(
     assets: list[Request],
     jobs: int,
@@ -121,6 +136,7 @@ def run_local(
         # (polling for a stop flag every 0.1 s kept every build up to 0.1 s longer)
         events.put(None)
         _join_relay(relay_thread, relayed, events)
+        _stop_forkserver()
 
 
 def _finished(f: Future) -> bool:
@@ -211,6 +227,7 @@ def run_dask(
     finally:
         if cluster is not None:
             cluster.close()
+            _stop_forkserver()
 
 
 def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed):  # fmt: skip
