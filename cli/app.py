@@ -47,7 +47,10 @@ COMMANDS = {
 # Helper processes a command starts before it is imported, so that their start-up overlaps its
 # imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
 # on the other core, which the first glTF answer otherwise waits for).
-PRESTART = {"validate": "suture.pipeline.validate.khronos:prestart"}
+PRESTART = {
+    "validate": "suture.pipeline.validate.khronos:prestart",
+    "build": "suture.pipeline.build.server:prestart",  # the workers' fork server
+}
 NO_WORK_FLAGS = {"-h", "--help", "--list-rules"}
 # Commands whose process ends without the interpreter's teardown once their outputs are written (its
 # atexit handlers still run, see ``cli.main.quick_exit``): freeing a run's pxr, numpy, OpenImageIO

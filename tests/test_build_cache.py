@@ -5,8 +5,10 @@ identical to the commands run one by one, and failures that stop only their asse
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
+import sys
 from importlib import resources
 from pathlib import Path
 
@@ -26,6 +28,7 @@ from tests.build_inputs import (
     tree_digest,
 )
 
+PRELOAD = "preload.json"  # the file a prestarted fork server waits for
 TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
 
 
@@ -477,6 +480,20 @@ def test_nothing_a_local_build_started_runs_on_once_it_has_exited(tmp_path):
     root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
     assert left_running(root, "-j", "2", "--json") == []
     assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
+    # the fork server started before the build knew it had nothing to run ends with it too
+    assert left_running(root, "-j", "2", "--json") == [] and "up to date" in (root / "build-output.txt").read_text()  # fmt: skip
+    assert left_running(root, "--dry-run") == []
+
+
+def test_a_prestarted_fork_server_imports_what_it_is_told_with_the_threads_given(tmp_path):
+    """The fork server ``prestart`` starts waits for the file naming the modules to import and the
+    numeric libraries' thread counts, which come before they load."""
+    told = tmp_path / PRELOAD
+    told.write_text(json.dumps({"modules": ["json.tool", "no_such_module_here"], "environment": {"OPENBLAS_NUM_THREADS": "3"}}))  # fmt: skip
+    code = "import os, sys, suture.pipeline.build.preload; print('json.tool' in sys.modules, os.environ['OPENBLAS_NUM_THREADS'], 'SUTURE_BUILD_PRELOAD' in os.environ)"  # fmt: skip
+    env = {**os.environ, "SUTURE_BUILD_PRELOAD": str(told), "OPENBLAS_NUM_THREADS": "1"}
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert (p.returncode, p.stdout.split()) == (0, ["True", "3", "False"]), p.stderr[-2000:]
 
 
 def test_the_local_pool_takes_the_largest_assets_first(tmp_path):
@@ -507,16 +524,16 @@ def test_each_worker_gets_its_share_of_the_cores_for_the_numeric_libraries(monke
     user set is kept, and the build's own environment is as it was once the server is started."""
     import os
 
-    from suture.pipeline.build import executors
+    from suture.pipeline.build import server
 
-    monkeypatch.setattr(executors, "_cores", lambda: 4)
-    for name in executors.THREAD_VARIABLES:
+    monkeypatch.setattr(server, "_cores", lambda: 4)
+    for name in server.THREAD_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "3")
-    with executors._library_threads(2):
+    with server._library_threads(2):
         assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("2", "2")
         assert os.environ["MKL_NUM_THREADS"] == "3"
-    with executors._library_threads(8):
+    with server._library_threads(8):
         assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("1", "1")
     assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
     assert os.environ["MKL_NUM_THREADS"] == "3"

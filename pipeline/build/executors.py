@@ -9,9 +9,6 @@ import contextlib
 import importlib
 import importlib.util
 import multiprocessing
-import multiprocessing.forkserver
-import os
-import signal
 import threading
 import uuid
 from collections.abc import Callable, Iterator
@@ -22,6 +19,7 @@ from pathlib import Path
 from suture.pipeline.build import task
 from suture.pipeline.build.plan import Request
 from suture.pipeline.build.result import WorkerLost
+from suture.pipeline.build.server import start_server, stop_server
 from suture.pipeline.core.errors import UsageError
 
 _events = None  # a worker's queue to the build's display
@@ -46,49 +44,6 @@ def _run_asset(req: Request, cache_dir: Path, force: bool, logs: Path) -> task.D
     return task.plan_and_run(req, cache_dir, force, logs, _emit)
 
 
-# the thread pools of the numeric libraries the stages load (numpy's and scipy's OpenBLAS, OpenMP)
-THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def _library_threads(workers: int) -> Iterator[None]:
-    """The numeric libraries' threads per worker process: the cores shared among ``workers``
-    (at least 1), in the environment of the fork server started inside (the libraries read it
-    when they load there; the variables the user set are kept). OpenBLAS's idle threads spin:
-    with -j 2 on 2 cores each worker's spun beside the other worker (0.27 s CPU of a 50-asset
-    build with -j 1, on the core the worker does not use)."""
-    threads = max(1, _cores() // max(1, workers))
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    for k in THREAD_VARIABLES:
-        os.environ.setdefault(k, str(threads))
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _stop_forkserver() -> None:
-    """Ends the fork server at once, once the workers it forked have ended. Left to itself it ends
-    when this process does, tearing down an interpreter holding the stages' libraries (pxr,
-    scipy, OpenBLAS's threads): 0.3-0.4 s after the build, which a caller reading the build's
-    output waits for (the server holds its stdout)."""
-    server = multiprocessing.forkserver._forkserver
-    with server._lock:
-        if server._forkserver_pid is None:
-            return
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(server._forkserver_pid, signal.SIGKILL)
-        server._stop_unlocked()  # reaps it, closes its pipe and removes its socket
-
-
 def run_local(
     assets: list[Request],
     jobs: int,
@@ -102,10 +57,8 @@ def run_local(
     server that imported ``preload`` once; yields each asset's outcome as it ends, passing the
     workers' events to ``emit``; a bad option stops the build."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["suture.pipeline.build.task", *preload])
     workers = min(jobs, len(assets)) or 1
-    with _library_threads(workers):  # the server imports the stages while the pool is made
-        multiprocessing.forkserver.ensure_running()
+    start_server(["suture.pipeline.build.task", *preload], workers)
     events = ctx.Queue()
 
     relayed = [0]  # events passed on so far
@@ -136,7 +89,7 @@ def run_local(
         # (polling for a stop flag every 0.1 s kept every build up to 0.1 s longer)
         events.put(None)
         _join_relay(relay_thread, relayed, events)
-        _stop_forkserver()
+        stop_server()
 
 
 def _finished(f: Future) -> bool:
@@ -180,10 +133,7 @@ def run_dask(
         # the LocalCluster's workers are forked from a server that imports Dask and the stages
         # once; started first, it imports them on the other core while this process imports Dask
         # and starts the scheduler (the workers' start-up no longer waits for both, one by one)
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])
-        with _library_threads(local_workers or 1):  # as the local pool's workers
-            multiprocessing.forkserver.ensure_running()
+        start_server(["distributed", "suture.pipeline.build.task", *preload], local_workers or 1)
     try:
         import dask  # deferred: only farm builds need Dask
         from distributed import Client, LocalCluster, as_completed  # deferred: as above
@@ -227,7 +177,7 @@ def run_dask(
     finally:
         if cluster is not None:
             cluster.close()
-            _stop_forkserver()
+            stop_server()
 
 
 def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed):  # fmt: skip
