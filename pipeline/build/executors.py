@@ -191,10 +191,11 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
 
     if cluster is None:  # a farm's workers import the stages before the first task
         client.run(_import_all, list(preload))
-    topic = task.planned_topic(build)
-    # each asset's stages to run, told by the worker that planned it (the plan stays there)
-    client.subscribe_topic(topic, lambda event: emit({"event": "planned", **event[1]}))
-    steps, finals, names = [], [], []
+    topic = task.events_topic(build)
+    # each asset's stages to run, told by the worker that planned it (the plan stays there), and
+    # each stage's end, told by its worker
+    client.subscribe_topic(topic, lambda event: emit(event[1]))
+    finals = []
     for rank, r in enumerate(requests):
         name = r.source.name
         first = prev = None
@@ -209,17 +210,14 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
                     dask_key_name=f"{label}-{name}-{build}",
                 )  # fmt: skip
                 first = prev if i == 0 else first
-                steps.append(prev)
-                names.append((name, label))
         finals.append(prev)
     try:
-        futures = client.compute(steps, retries=2, optimize_graph=False)
-        for f, (n, s) in zip(futures, names, strict=True):
-            f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
-        # every future is kept to the end: a future let go loses its callback (and the first
-        # stages' results, the plans, stay on the workers: only the last ones come back here)
-        last = {d.key for d in finals}
-        for f in as_completed([f for f in futures if f.key in last]):
+        # only the last stages' results come back here (the earlier ones, the plans among them,
+        # stay on the workers); a future for every stage, with a done callback each for the
+        # display, cost this process (whose thread runs the scheduler) a report and a hand-off
+        # to Dask's callback thread per stage
+        futures = client.compute(finals, retries=2, optimize_graph=False)
+        for f in as_completed(futures):
             done = f.result()
             if done.usage is not None:
                 raise task.refusal(done.usage)

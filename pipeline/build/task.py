@@ -368,9 +368,10 @@ class First:
     outcome: dict
 
 
-def planned_topic(build: str) -> str:
-    """The Dask event topic on which a build's workers tell its client each asset's stages to run."""
-    return f"suture-build-planned-{build}"
+def events_topic(build: str) -> str:
+    """The Dask event topic on which a build's workers tell its client each asset's stages to run
+    and each stage's end (display events: ``planned`` and ``done``)."""
+    return f"suture-build-events-{build}"
 
 
 def run_step(
@@ -383,28 +384,32 @@ def run_step(
     build: str = "",
 ) -> First | dict | Done:
     """One Dask task: stage ``index`` of an asset (``run_one``). The first plans the asset from its
-    request and tells the client (the Dask event ``planned_topic(build)``) the stages that will
-    run, so the plan itself never leaves the workers; with ``logs`` (the last stage) the task
+    request and tells the client (the Dask event ``events_topic(build)``) the stages that will
+    run, so the plan itself never leaves the workers; each tells the stage's end the same way
+    (the client follows only the last stages' futures); with ``logs`` (the last stage) the task
     also puts the asset's output in place (``assemble``) and returns its outcome. One task per
     stage and none besides: each task is a round trip to the scheduler."""
     if index == 0:
         planned = plan_todo(asset, cache_dir, force)
-        _tell_planned(build, asset.source.name, planned)
+        _tell(build, {"event": "planned", "asset": asset.source.name, "stages": list(planned.todo)})
     else:
         planned = asset.planned
     if isinstance(before, First):
         before = before.outcome
     outcome = run_one(planned, index, cache_dir, force, before)
+    if not isinstance(planned.job, tuple):
+        job = planned.job
+        _tell(build, {"event": "done", "asset": job.source.name, "stage": job.stages[index].label})
     if logs is not None:
         return assemble(planned, cache_dir, logs, outcome)
     return First(planned, outcome) if index == 0 else outcome
 
 
-def _tell_planned(build: str, name: str, planned: Planned) -> None:
+def _tell(build: str, event: dict) -> None:
     try:
         from distributed import get_worker  # deferred: only farm builds need Dask
 
         worker = get_worker()
     except (ImportError, ValueError):  # not on a Dask worker
         return
-    worker.log_event(planned_topic(build), {"asset": name, "stages": list(planned.todo)})
+    worker.log_event(events_topic(build), event)
