@@ -2,6 +2,7 @@
 textured boxes) against the same stages run as single commands in a shell loop, in one run.
 
 Run: .venv/bin/python ci/bench/build_bench.py [--assets 50] [--no-shell-loop] [--repeat 3]
+     [--baseline OTHER/.venv/bin/suture]
 Prints the machine and, as whole-process wall times beside the CPU time of every process each
 started (the build, its pool's or LocalCluster's processes, node; this process is their
 subreaper, so what they leave behind is counted too) and the load average as each ended: the cold
@@ -11,7 +12,9 @@ issue sets targets for (warm <= 1 s, -j 2 >= 1.7x -j 1, the build >= 2x the shel
 LocalCluster within 15% of the local pool). The cold builds run in --repeat rounds (after one
 uncounted build that compiles bytecode and fills the page cache), interleaved and each round in
 the other order, on the same files; each is printed as its median with the least and greatest,
-and each ratio is taken within a round (the same load) and printed the same way.
+and each ratio is taken within a round (the same load) and printed the same way. With
+--baseline, another installation's cold builds (the code before a change) run in the same rounds,
+each beside this one's, with their ratios and this code's time over theirs per round.
 """
 
 from __future__ import annotations
@@ -123,11 +126,9 @@ def measured(run) -> tuple[float, float, float, object]:
     return wall, cpu, os.getloadavg()[0], value
 
 
-def timed(args: list, cwd: Path) -> tuple[tuple[float, float, float], dict | None]:
+def timed(args: list, cwd: Path, exe: Path = SUTURE) -> tuple[tuple[float, float, float], dict | None]:  # fmt: skip
     def run():
-        return subprocess.run(
-            [str(SUTURE), *map(str, args)], cwd=cwd, capture_output=True, text=True
-        )
+        return subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True)
 
     wall, cpu, load, p = measured(run)
     if p.returncode not in (0, 1):
@@ -167,6 +168,7 @@ def main() -> None:
     ap.add_argument("--assets", type=int, default=50)
     ap.add_argument("--no-shell-loop", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of the cold builds (interleaved); medians, spreads and per-round ratios")  # fmt: skip
+    ap.add_argument("--baseline", type=Path, metavar="SUTURE", help="another installation's suture command (the code before a change): its cold builds run in the same rounds, each beside this one's")  # fmt: skip
     args = ap.parse_args()
     print(f"machine: {machine()}; load average {os.getloadavg()[0]:.2f} at the start", flush=True)
     subreaper()
@@ -184,16 +186,17 @@ def main() -> None:
         timed(["build", "--json", "-j", "2", "-o", "warmup"], root)
         shutil.rmtree(root / "warmup")
         cold = {"cold -j 1": ["-j", "1"], "cold -j 2": ["-j", "2"], "cold Dask LocalCluster 2": ["--dask-local", "2"]}  # fmt: skip
-        runs: dict[str, list[tuple[float, float, float]]] = {name: [] for name in cold}
+        exes = {"": SUTURE} | ({" (baseline)": args.baseline} if args.baseline else {})
+        runs: dict[str, list[tuple[float, float, float]]] = {name + b: [] for name in cold for b in exes}  # fmt: skip
         summaries = {}
         for rep in range(args.repeat):  # interleaved, so a change in the load hits each alike
-            order = list(zip(cold.items(), ("j1", "j2", "dask"), strict=True))
+            order = [(name, flags, out, b, exe) for (name, flags), out in zip(cold.items(), ("j1", "j2", "dask"), strict=True) for b, exe in exes.items()]  # fmt: skip
             if rep % 2:  # and in turn first and last in a round
                 order.reverse()
-            for (name, flags), out in order:
-                row, summaries[name] = timed(["build", "--json", *flags, "-o", f"{out}-{rep}"], root)  # fmt: skip
-                runs[name].append(row)
-        s1, s2, sd = (summaries[name] for name in cold)
+            for name, flags, out, b, exe in order:
+                row, summaries[name + b] = timed(["build", "--json", *flags, "-o", f"{out}{'-base' if b else ''}-{rep}"], root, exe)  # fmt: skip
+                runs[name + b].append(row)
+        s2 = summaries["cold -j 2"]
         rows = {}
         rows["warm -j 2"], warm = timed(["build", "--json", "-j", "2", "-o", "j2-0"], root)
         tex = sorted((root / "generated").glob("*.png"))[0]
@@ -222,13 +225,20 @@ def main() -> None:
         print("ratios per round, median (least-greatest):")
         print(f"  -j 2 vs -j 1 {ratios('cold -j 1', 'cold -j 2')}x (target >= 1.7x on 2 free cores); CPU -j 2 / -j 1 {ratios('cold -j 2', 'cold -j 1', 1)}")  # fmt: skip
         print(f"  LocalCluster / local pool {ratios('cold Dask LocalCluster 2', 'cold -j 2')} (target <= 1.15); CPU {ratios('cold Dask LocalCluster 2', 'cold -j 2', 1)}")  # fmt: skip
+        if args.baseline:
+            b = " (baseline)"
+            print(f"  baseline: -j 2 vs -j 1 {ratios('cold -j 1' + b, 'cold -j 2' + b)}x, LocalCluster / local pool {ratios('cold Dask LocalCluster 2' + b, 'cold -j 2' + b)}")  # fmt: skip
+            for name in cold:
+                print(f"  {name} / baseline: wall {ratios(name, name + b)}, CPU {ratios(name, name + b, 1)}")  # fmt: skip
         print(f"  warm {rows['warm -j 2'][0]:.2f} s (target <= 1 s)")
         if "shell loop of single commands" in rows:
             loop = rows["shell loop of single commands"][0]
             j1 = statistics.median(r[0] for r in runs["cold -j 1"])
             j2 = statistics.median(r[0] for r in runs["cold -j 2"])
             print(f"  shell loop vs build -j 1 {loop / j1:.2f}x, -j 2 {loop / j2:.2f}x (medians; target >= 2x)")  # fmt: skip
-        failed = [[(f["asset"], f["stage"], f["error"]) for f in s["failed"]] for s in (s1, s2, sd)]
+        failed = [
+            [(f["asset"], f["stage"], f["error"]) for f in s["failed"]] for s in summaries.values()
+        ]
         # the same assets fail at the same stages on every executor
         assert len({tuple(f[:2] for f in fs) for fs in failed}) == 1, failed
 
