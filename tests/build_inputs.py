@@ -88,8 +88,9 @@ def suture(*args, cwd: Path, timeout: float = 600) -> Result:
 def left_running(root: Path, *args: str) -> list[str]:
     """``suture build ARGS`` run in ``root`` in a session of its own, its output to a file; once it
     has exited, the processes of that session still running (not zombies), as "PID COMMAND";
-    multiprocessing's resource tracker left out (it ends by itself once the last process holding
-    its pipe has, a moment after the build)."""
+    left out are those that end by themselves a moment after the processes they serve:
+    multiprocessing's resource tracker (once the last process holding its pipe has ended) and the
+    workers' Khronos validators (node, once its worker's end closed its input)."""
     with open(root / "build-output.txt", "w") as out:
         p = subprocess.Popen([str(SUTURE), "build", *args], cwd=root, stdout=out, stderr=out,
                              start_new_session=True)  # fmt: skip
@@ -106,6 +107,6 @@ def left_running(root: Path, *args: str) -> list[str]:
                 command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
             except OSError:
                 continue
-            if "multiprocessing.resource_tracker" not in command:
+            if "multiprocessing.resource_tracker" not in command and name != "node":
                 running.append(f"{stat.parent.name} {name}")
     return running

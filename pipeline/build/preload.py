@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import signal
 import time
 
 from suture.pipeline.build.server import PRELOAD_FILE
@@ -18,6 +19,10 @@ def _wait() -> None:
     path = os.environ.pop(PRELOAD_FILE, None)
     if path is None:
         return
+    # a Ctrl-C reaches this whole process group: the build ends the server at exit, which
+    # ignores it once it serves (multiprocessing's own choice), so it ignores it here as well
+    # instead of printing a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     build = os.getppid()
     while not os.path.exists(path):
         if os.getppid() != build:  # the build ended without telling (nothing to run, an error)
