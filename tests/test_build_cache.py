@@ -487,13 +487,14 @@ def test_nothing_a_local_build_started_runs_on_once_it_has_exited(tmp_path):
 
 def test_a_prestarted_fork_server_imports_what_it_is_told_with_the_threads_given(tmp_path):
     """The fork server ``prestart`` starts waits for the file naming the modules to import and the
-    numeric libraries' thread counts, which come before they load."""
+    numeric libraries' thread counts, which come before they load; its workers get Ctrl-C's
+    handler back."""
     told = tmp_path / PRELOAD
     told.write_text(json.dumps({"modules": ["json.tool", "no_such_module_here"], "environment": {"OPENBLAS_NUM_THREADS": "3"}}))  # fmt: skip
-    code = "import os, sys, suture.pipeline.build.preload; print('json.tool' in sys.modules, os.environ['OPENBLAS_NUM_THREADS'], 'SUTURE_BUILD_PRELOAD' in os.environ)"  # fmt: skip
+    code = "import os, signal, sys, suture.pipeline.build.preload; print('json.tool' in sys.modules, os.environ['OPENBLAS_NUM_THREADS'], 'SUTURE_BUILD_PRELOAD' in os.environ, signal.getsignal(signal.SIGINT) is signal.default_int_handler)"  # fmt: skip
     env = {**os.environ, "SUTURE_BUILD_PRELOAD": str(told), "OPENBLAS_NUM_THREADS": "1"}
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert (p.returncode, p.stdout.split()) == (0, ["True", "3", "False"]), p.stderr[-2000:]
+    assert (p.returncode, p.stdout.split()) == (0, ["True", "3", "False", "True"]), p.stderr[-2000:]
 
 
 def test_the_local_pool_takes_the_largest_assets_first(tmp_path):

@@ -19,23 +19,26 @@ def _wait() -> None:
     path = os.environ.pop(PRELOAD_FILE, None)
     if path is None:
         return
-    # a Ctrl-C reaches this whole process group: the build ends the server at exit, which
-    # ignores it once it serves (multiprocessing's own choice), so it ignores it here as well
-    # instead of printing a traceback
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    build = os.getppid()
-    while not os.path.exists(path):
-        if os.getppid() != build:  # the build ended without telling (nothing to run, an error)
-            os._exit(0)
-        time.sleep(POLL)
-    with open(path) as f:
-        told = json.load(f)
-    os.environ.update(told["environment"])  # before the libraries that read it load
-    for name in told["modules"]:
-        try:
-            importlib.import_module(name)
-        except ImportError:  # as the fork server's own preloading: the worker reports it
-            pass
+    # a Ctrl-C reaches this whole process group: the server ignores it while it waits and imports
+    # (as it does once it serves; the build ends it at exit) instead of printing a traceback, and
+    # puts back the handler its forked workers get
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        build = os.getppid()
+        while not os.path.exists(path):
+            if os.getppid() != build:  # the build ended without telling (nothing to run, an error)
+                os._exit(0)
+            time.sleep(POLL)
+        with open(path) as f:
+            told = json.load(f)
+        os.environ.update(told["environment"])  # before the libraries that read it load
+        for name in told["modules"]:
+            try:
+                importlib.import_module(name)
+            except ImportError:  # as the fork server's own preloading: the worker reports it
+                pass
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 _wait()
