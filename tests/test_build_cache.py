@@ -5,8 +5,10 @@ identical to the commands run one by one, and failures that stop only their asse
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
+import sys
 from importlib import resources
 from pathlib import Path
 
@@ -15,8 +17,18 @@ import numpy as np
 import pytest
 from suture.pipeline.core.images import read_image, write_image
 
-from tests.build_inputs import BOX_STAGES, CLUSTER, STAGES, SUTURE, make_inputs, suture, tree_digest
+from tests.build_inputs import (
+    BOX_STAGES,
+    CLUSTER,
+    STAGES,
+    SUTURE,
+    left_running,
+    make_inputs,
+    suture,
+    tree_digest,
+)
 
+PRELOAD = "preload.json"  # the file a prestarted fork server waits for
 TEXTURED = ("fixtures/torus", "fixtures/capsule/capsule", "fixtures/demo/scene")
 
 
@@ -461,6 +473,30 @@ def test_a_failed_deferred_write_is_raised_and_nothing_after_it_lands(tmp_path):
     assert not (root / "entries" / "cd").exists() and list((root / "tmp").iterdir()) == []
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads /proc")
+def test_nothing_a_local_build_started_runs_on_once_it_has_exited(tmp_path):
+    """The pool's fork server is ended with the build: left to itself it outlived the build by
+    the teardown of an interpreter holding the stages' libraries, holding the build's stdout."""
+    root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
+    assert left_running(root, "-j", "2", "--json") == []
+    assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
+    # the fork server started before the build knew it had nothing to run ends with it too
+    assert left_running(root, "-j", "2", "--json") == [] and "up to date" in (root / "build-output.txt").read_text()  # fmt: skip
+    assert left_running(root, "--dry-run") == []
+
+
+def test_a_prestarted_fork_server_imports_what_it_is_told_with_the_threads_given(tmp_path):
+    """The fork server ``prestart`` starts waits for the file naming the modules to import and the
+    numeric libraries' thread counts, which come before they load; its workers get Ctrl-C's
+    handler back."""
+    told = tmp_path / PRELOAD
+    told.write_text(json.dumps({"modules": ["json.tool", "no_such_module_here"], "environment": {"OPENBLAS_NUM_THREADS": "3"}}))  # fmt: skip
+    code = "import os, signal, sys, suture.pipeline.build.preload; print('json.tool' in sys.modules, os.environ['OPENBLAS_NUM_THREADS'], 'SUTURE_BUILD_PRELOAD' in os.environ, signal.getsignal(signal.SIGINT) is signal.default_int_handler)"  # fmt: skip
+    env = {**os.environ, "SUTURE_BUILD_PRELOAD": str(told), "OPENBLAS_NUM_THREADS": "1"}
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert (p.returncode, p.stdout.split()) == (0, ["True", "3", "False", "True"]), p.stderr[-2000:]
+
+
 def test_the_local_pool_takes_the_largest_assets_first(tmp_path):
     """Assets are handed to the workers by the bytes of their files (the largest first), so the
     few large ones do not run alone at the end of the build."""
@@ -489,16 +525,16 @@ def test_each_worker_gets_its_share_of_the_cores_for_the_numeric_libraries(monke
     user set is kept, and the build's own environment is as it was once the server is started."""
     import os
 
-    from suture.pipeline.build import executors
+    from suture.pipeline.build import server
 
-    monkeypatch.setattr(executors, "_cores", lambda: 4)
-    for name in executors.THREAD_VARIABLES:
+    monkeypatch.setattr(server, "_cores", lambda: 4)
+    for name in server.THREAD_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "3")
-    with executors._library_threads(2):
+    with server._library_threads(2):
         assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("2", "2")
         assert os.environ["MKL_NUM_THREADS"] == "3"
-    with executors._library_threads(8):
+    with server._library_threads(8):
         assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("1", "1")
     assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
     assert os.environ["MKL_NUM_THREADS"] == "3"

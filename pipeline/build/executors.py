@@ -9,8 +9,6 @@ import contextlib
 import importlib
 import importlib.util
 import multiprocessing
-import multiprocessing.forkserver
-import os
 import threading
 import uuid
 from collections.abc import Callable, Iterator
@@ -21,6 +19,7 @@ from pathlib import Path
 from suture.pipeline.build import task
 from suture.pipeline.build.plan import Request
 from suture.pipeline.build.result import WorkerLost
+from suture.pipeline.build.server import start_server, stop_server
 from suture.pipeline.core.errors import UsageError
 
 _events = None  # a worker's queue to the build's display
@@ -45,35 +44,6 @@ def _run_asset(req: Request, cache_dir: Path, force: bool, logs: Path) -> task.D
     return task.plan_and_run(req, cache_dir, force, logs, _emit)
 
 
-# the thread pools of the numeric libraries the stages load (numpy's and scipy's OpenBLAS, OpenMP)
-THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def _library_threads(workers: int) -> Iterator[None]:
-    """The numeric libraries' threads per worker process: the cores shared among ``workers``
-    (at least 1), in the environment of the fork server started inside (the libraries read it
-    when they load there; the variables the user set are kept). OpenBLAS's idle threads spin:
-    with -j 2 on 2 cores each worker's spun beside the other worker (0.27 s CPU of a 50-asset
-    build with -j 1, on the core the worker does not use)."""
-    threads = max(1, _cores() // max(1, workers))
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    for k in THREAD_VARIABLES:
-        os.environ.setdefault(k, str(threads))
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def run_local(
     assets: list[Request],
     jobs: int,
@@ -87,10 +57,8 @@ def run_local(
     server that imported ``preload`` once; yields each asset's outcome as it ends, passing the
     workers' events to ``emit``; a bad option stops the build."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["suture.pipeline.build.task", *preload])
     workers = min(jobs, len(assets)) or 1
-    with _library_threads(workers):  # the server imports the stages while the pool is made
-        multiprocessing.forkserver.ensure_running()
+    start_server(["suture.pipeline.build.task", *preload], workers)
     events = ctx.Queue()
 
     relayed = [0]  # events passed on so far
@@ -121,6 +89,7 @@ def run_local(
         # (polling for a stop flag every 0.1 s kept every build up to 0.1 s longer)
         events.put(None)
         _join_relay(relay_thread, relayed, events)
+        stop_server()
 
 
 def _finished(f: Future) -> bool:
@@ -164,10 +133,7 @@ def run_dask(
         # the LocalCluster's workers are forked from a server that imports Dask and the stages
         # once; started first, it imports them on the other core while this process imports Dask
         # and starts the scheduler (the workers' start-up no longer waits for both, one by one)
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["distributed", "suture.pipeline.build.task", *preload])
-        with _library_threads(local_workers or 1):  # as the local pool's workers
-            multiprocessing.forkserver.ensure_running()
+        start_server(["distributed", "suture.pipeline.build.task", *preload], local_workers or 1)
     try:
         import dask  # deferred: only farm builds need Dask
         from distributed import Client, LocalCluster, as_completed  # deferred: as above
@@ -211,6 +177,7 @@ def run_dask(
     finally:
         if cluster is not None:
             cluster.close()
+            stop_server()
 
 
 def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, build, as_completed):  # fmt: skip
@@ -224,10 +191,11 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
 
     if cluster is None:  # a farm's workers import the stages before the first task
         client.run(_import_all, list(preload))
-    topic = task.planned_topic(build)
-    # each asset's stages to run, told by the worker that planned it (the plan stays there)
-    client.subscribe_topic(topic, lambda event: emit({"event": "planned", **event[1]}))
-    steps, finals, names = [], [], []
+    topic = task.events_topic(build)
+    # each asset's stages to run, told by the worker that planned it (the plan stays there), and
+    # each stage's end, told by its worker
+    client.subscribe_topic(topic, lambda event: emit(event[1]))
+    finals = []
     for rank, r in enumerate(requests):
         name = r.source.name
         first = prev = None
@@ -242,17 +210,14 @@ def _submit(client, cluster, requests, cache_dir, force, logs, emit, preload, bu
                     dask_key_name=f"{label}-{name}-{build}",
                 )  # fmt: skip
                 first = prev if i == 0 else first
-                steps.append(prev)
-                names.append((name, label))
         finals.append(prev)
     try:
-        futures = client.compute(steps, retries=2, optimize_graph=False)
-        for f, (n, s) in zip(futures, names, strict=True):
-            f.add_done_callback(lambda f, n=n, s=s: emit({"event": "done", "asset": n, "stage": s}))
-        # every future is kept to the end: a future let go loses its callback (and the first
-        # stages' results, the plans, stay on the workers: only the last ones come back here)
-        last = {d.key for d in finals}
-        for f in as_completed([f for f in futures if f.key in last]):
+        # only the last stages' results come back here (the earlier ones, the plans among them,
+        # stay on the workers); a future for every stage, with a done callback each for the
+        # display, cost this process (whose thread runs the scheduler) a report and a hand-off
+        # to Dask's callback thread per stage
+        futures = client.compute(finals, retries=2, optimize_graph=False)
+        for f in as_completed(futures):
             done = f.result()
             if done.usage is not None:
                 raise task.refusal(done.usage)
