@@ -4,6 +4,7 @@ suture.toml that builds them."""
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import subprocess
 import sys
@@ -85,15 +86,17 @@ def suture(*args, cwd: Path, timeout: float = 600) -> Result:
     return Result(p.returncode, p.stdout, p.stderr)
 
 
-def left_running(root: Path, *args: str) -> list[str]:
-    """``suture build ARGS`` run in ``root`` in a session of its own, its output to a file; once it
-    has exited, the processes of that session still running (not zombies), as "PID COMMAND";
+def left_running(root: Path, *args: str, tmp: Path | None = None) -> list[str]:
+    """``suture build ARGS`` run in ``root`` in a session of its own (``tmp``: its TMPDIR), its
+    output to a file; once it has exited, the processes of that session still running (not
+    zombies), as "PID COMMAND";
     left out are those that end by themselves a moment after the processes they serve:
     multiprocessing's resource tracker (once the last process holding its pipe has ended) and the
     workers' Khronos validators (node, once its worker's end closed its input)."""
     with open(root / "build-output.txt", "w") as out:
+        env = {**os.environ, "TMPDIR": str(tmp)} if tmp is not None else None
         p = subprocess.Popen([str(SUTURE), "build", *args], cwd=root, stdout=out, stderr=out,
-                             start_new_session=True)  # fmt: skip
+                             start_new_session=True, env=env)  # fmt: skip
         assert p.wait(timeout=600) in (0, 1), (root / "build-output.txt").read_text()[-2000:]
     running = []
     for stat in Path("/proc").glob("[0-9]*/stat"):

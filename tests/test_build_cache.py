@@ -478,8 +478,12 @@ def test_nothing_a_local_build_started_runs_on_once_it_has_exited(tmp_path):
     """The pool's fork server is ended with the build: left to itself it outlived the build by
     the teardown of an interpreter holding the stages' libraries, holding the build's stdout."""
     root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
-    assert left_running(root, "-j", "2", "--json") == []
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    assert left_running(root, "-j", "2", "--json", tmp=tmp) == []
     assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
+    # nor any temporary folder: the workers end by os._exit, their validators' scratch removed
+    assert sorted(p.name for p in tmp.iterdir() if p.name.startswith("suture-")) == []
     # the fork server started before the build knew it had nothing to run ends with it too
     assert left_running(root, "-j", "2", "--json") == [] and "up to date" in (root / "build-output.txt").read_text()  # fmt: skip
     assert left_running(root, "--dry-run") == []

@@ -200,7 +200,10 @@ def test_nothing_a_local_cluster_build_started_runs_on_once_it_has_exited(tmp_pa
     """The LocalCluster's workers and their fork server end with the build (the server, left to
     itself, outlived it by its interpreter's teardown)."""
     root = make_inputs(tmp_path, fixtures=("torus.glb",), boxes=1)
-    assert left_running(root, "--dask-local", "2", "--json") == []
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    assert left_running(root, "--dask-local", "2", "--json", tmp=tmp) == []
+    assert sorted(p.name for p in tmp.iterdir() if p.name.startswith("suture-")) == []
     assert len(list((root / "out").glob("*/*/.suture-build.json"))) == 2
 
 

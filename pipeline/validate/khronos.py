@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
 from collections import deque
@@ -60,6 +61,10 @@ class Validator:
         self._scratch: Path | None = None
         threading.Thread(target=self._answers, daemon=True).start()
         atexit.register(self.close)
+        # a multiprocessing worker (a build's) ends by os._exit: its atexit handlers never run,
+        # multiprocessing's own finalizers do
+        if (mp := sys.modules.get("multiprocessing.util")) is not None:
+            mp.Finalize(None, self.close, exitpriority=0)
 
     def close(self) -> None:
         """Ends the node process (its input closed), waits for it and removes the scratch folder."""
