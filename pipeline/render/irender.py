@@ -152,20 +152,15 @@ class SampleStore:
             self._f[s], self._i[s] = self.ev.probe(u % self.w, u // self.w).pack()
 
     def evaluate(self, idx: np.ndarray) -> None:
-        self.probe(idx)
-        sl = self.slot[idx]
-        need = sl[~self._done[sl]]
-        if len(need):
-            u = _distinct(need, self.used)
-            pix = self._pix[u]
-            rec = Samples.unpack(self._f[u], self._i[u])
-            self.ev.complete(pix % self.w, pix // self.w, rec)
-            self._f[u], self._i[u] = rec.pack()
-            self._done[u] = True
+        self._cast(idx, ao=True, shadow=True)
 
     def evaluate_term(self, idx: np.ndarray, ao: bool) -> None:
         """The AO (``ao``) or the shadow term alone of samples not evaluated yet, cast into their records,
         which stay not done (the caller gives them the other term)."""
+        self._cast(idx, ao=ao, shadow=not ao)
+
+    def _cast(self, idx: np.ndarray, ao: bool, shadow: bool) -> None:
+        """The asked terms of samples not evaluated yet, into their records; done once both are cast."""
         self.probe(idx)
         sl = self.slot[idx]
         need = sl[~self._done[sl]]
@@ -173,8 +168,10 @@ class SampleStore:
             u = _distinct(need, self.used)
             pix = self._pix[u]
             rec = Samples.unpack(self._f[u], self._i[u])
-            self.ev.complete(pix % self.w, pix // self.w, rec, ao=ao, shadow=not ao)
+            self.ev.complete(pix % self.w, pix // self.w, rec, ao=ao, shadow=shadow)
             self._f[u], self._i[u] = rec.pack()
+            if ao and shadow:
+                self._done[u] = True
 
     def f(self, idx: np.ndarray) -> np.ndarray:
         """Packed float fields of (probed) samples."""
