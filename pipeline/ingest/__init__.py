@@ -9,10 +9,8 @@ from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
 from suture.pipeline.core.held import held_read
-from suture.pipeline.core.layers import ROOT, root_layer_path
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset
-from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.ingest.gltf import read_gltf
 from suture.pipeline.ingest.gltf_json import read_document
 from suture.pipeline.ingest.obj import read_obj
@@ -30,6 +28,8 @@ def load(path: str | Path, options: ReadOptions = ReadOptions()) -> Asset:
 
 def _read(p: Path, options: ReadOptions) -> Asset:
     if p.is_dir():
+        from suture.pipeline.core.layers import root_layer_path  # deferred: pxr, for USD only
+
         p = root_layer_path(p)
     if not p.exists():
         raise InputError("no such file", p)
@@ -45,6 +45,8 @@ def _read(p: Path, options: ReadOptions) -> Asset:
     if ext in USD_FORMATS:
         if p.stat().st_size == 0:
             raise InputError("file is empty", p)
+        from suture.pipeline.core.layers import ROOT
+
         if p.name == ROOT and not options.allow_external:  # an asset folder, all of it inside
             # inside a build task, the model an earlier stage read of the same layers
             return held_read(p, (options, current()), lambda: _read_usd(p, options))
@@ -56,6 +58,9 @@ def _read(p: Path, options: ReadOptions) -> Asset:
 
 def _read_usd(p: Path, options: ReadOptions) -> Asset:
     """A USD file into the model, USD's warnings among the asset's."""
+    # deferred: pxr and the USD reader, imported only for a USD input (a mesh file reads without them)
+    from suture.pipeline.core.usd_read import open_stage, read_stage
+
     warnings: list[str] = []
     with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
         stage = open_stage(

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import UsdGeom
 from suture.pipeline.core.errors import OptionError
 
 VIEWS = {
@@ -109,6 +108,8 @@ def framed(
 
 def from_usd(stage, time) -> Camera | None:
     """The first UsdGeomCamera of the stage, or None."""
+    from pxr import UsdGeom  # deferred: a mesh-file input has no stage, and its render no pxr
+
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Camera):
             gf = UsdGeom.Camera(prim).GetCamera(time)

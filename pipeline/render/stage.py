@@ -7,21 +7,21 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pxr import Usd, UsdGeom
 from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
 from suture.pipeline.core.heap import keep_freed_memory
-from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
-from suture.pipeline.core.usd_instances import mesh_prims
-from suture.pipeline.core.usd_read import open_stage, read_stage
 from suture.pipeline.render.camera import Camera, check_view, framed, from_usd
 from suture.pipeline.render.irender import MAX_PASSES, render_irender, render_reference
 from suture.pipeline.render.output import MASK_COLORS, heat, metrics, write
 from suture.pipeline.render.scene import RenderScene
 from suture.pipeline.render.trace import Evaluator, Samples, Settings, shade
+
+if TYPE_CHECKING:
+    from pxr import Usd
 
 AOVS = ("beauty", "clusters", "mask", "depth", "normal", "albedo")
 MODES = ("reference", "irender")
@@ -153,6 +153,17 @@ def load(
         from suture.pipeline import ingest  # deferred: the mesh readers, only for a non-USD input
 
         return ingest.load(p), None, None
+    return _load_usd(p, time_code)
+
+
+def _load_usd(p: Path, time_code: float | None) -> tuple[Asset, Usd.Stage, Usd.TimeCode]:
+    # deferred: pxr and suture's USD readers, imported only for a USD input (a mesh file renders
+    # without them)
+    from pxr import Usd, UsdGeom
+    from suture.pipeline.core.layers import root_layer_path
+    from suture.pipeline.core.usd_instances import mesh_prims
+    from suture.pipeline.core.usd_read import open_stage, read_stage
+
     root = root_layer_path(p)
     stage = open_stage(root)
     t = Usd.TimeCode(time_code) if time_code is not None else Usd.TimeCode.Default()
@@ -176,7 +187,7 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     if stage is not None:
         for prim in stage.Traverse():
             if prim.GetTypeName() == "SphereLight":
-                from pxr import UsdLux  # deferred: only an asset with a light needs its schemas
+                from pxr import UsdGeom, UsdLux  # deferred: only an asset with a light needs them
 
                 m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0))
                 radius = UsdLux.SphereLight(prim).GetRadiusAttr().Get() or 0.5

@@ -1,0 +1,126 @@
+"""Start-up: what a command imports before it needs it, and suture's USD schema plugin registered
+either through PXR_PLUGINPATH_NAME (pxr not imported yet) or through USD's plugin registry."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from suture.pipeline.core import schemas
+
+# a layer whose prim applies one of suture's API schemas: the schema's fallbacks show only when
+# the plugin is registered
+LAYER = """#usda 1.0
+def Mesh "M" (
+    prepend apiSchemas = ["SutureClusterAPI"]
+)
+{
+}
+"""
+CHECK_STAGE = (
+    "from pxr import Usd\n"
+    "stage = Usd.Stage.Open(sys.argv[1])\n"
+    "prim = stage.GetPrimAtPath('/M')\n"
+    "attr = prim.GetAttribute('suture:cluster:count')\n"
+    "print(json.dumps({'pxr_first': pxr_first, 'env': os.environ.get('PXR_PLUGINPATH_NAME'),\n"
+    "  'has_api': prim.HasAPI('SutureClusterAPI'), 'count': attr.Get() if attr else None,\n"
+    "  'typed': bool(Usd.SchemaRegistry().FindAppliedAPIPrimDefinition('SutureAssetAPI'))}))\n"
+)
+
+
+def _python(script: str, *args: str, env: dict[str, str] | None = None) -> str:
+    p = subprocess.run([sys.executable, "-c", script, *args], capture_output=True, text=True,
+                       env=env, timeout=120)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
+def _env(**extra: str) -> dict[str, str]:
+    """This environment without the plugin path this test process itself set up."""
+    env = {k: v for k, v in os.environ.items() if k != schemas.PLUGIN_PATH}
+    return env | extra
+
+
+@pytest.fixture
+def layer(tmp_path) -> Path:
+    p = tmp_path / "clustered.usda"
+    p.write_text(LAYER)
+    return p
+
+
+def test_schemas_register_through_the_plugin_path_before_pxr_is_imported(layer, tmp_path):
+    other = tmp_path / "other_plugins"  # a user's own plugin folder is kept, after suture's
+    script = (
+        "import json, os, sys\n"
+        "import suture.pipeline\n"
+        "pxr_first = any(m == 'pxr' or m.startswith('pxr.') for m in sys.modules)\n"
+        "suture.pipeline.core.schemas.register()\n" + CHECK_STAGE  # again: once per process
+    )
+    out = json.loads(_python(script, str(layer), env=_env(PXR_PLUGINPATH_NAME=str(other))))
+    folder = str(Path(schemas._folder()))
+    assert out == {"pxr_first": False, "env": f"{folder}{os.pathsep}{other}", "has_api": True,
+                   "count": 0, "typed": True}  # fmt: skip
+
+
+def test_schemas_register_with_usd_when_pxr_was_imported_first(layer):
+    script = (
+        "import json, os, sys\n"
+        "from pxr import Usd\n"
+        "pxr_first = 'pxr' in sys.modules\n"
+        "import suture.pipeline\n" + CHECK_STAGE
+    )
+    out = json.loads(_python(script, str(layer), env=_env()))
+    assert out == {"pxr_first": True, "env": None, "has_api": True, "count": 0, "typed": True}
+
+
+def test_without_registering_the_schema_is_unknown(layer):
+    """The two tests above can fail: USD alone does not know suture's schemas."""
+    script = "import json, os, sys\npxr_first = None\n" + CHECK_STAGE
+    out = json.loads(_python(script, str(layer), env=_env()))
+    assert out["has_api"] is False and out["count"] is None and out["typed"] is False
+
+
+RENDER = (
+    "import atexit, json, sys\n"
+    "if sys.argv[1] == 'pxr-first':\n"
+    "    from pxr import Usd, UsdGeom\n"
+    "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'pxr'))))\n"
+    "sys.argv = ['suture', *sys.argv[2:]]\n"
+    "from suture.cli.main import main\n"
+    "main()\n"
+)
+
+
+@pytest.mark.parametrize("name", ["torus.glb", "two_meshes.gltf", "no_uv.obj", "quad.ply"])
+def test_a_mesh_file_renders_without_importing_pxr(fixtures, tmp_path, name):
+    """``suture render MESH`` ingests the file in memory: no USD stage, so no pxr; its image is
+    the one a process that had imported pxr renders."""
+    images = {}
+    for order in ("plain", "pxr-first"):
+        out = tmp_path / f"{order}.png"
+        args = ["render", str(fixtures / name), "-o", str(out), "--width", "17", "--height", "17"]
+        printed = _python(RENDER, order, *args, "-q", env=_env())
+        modules = json.loads(printed)  # what the atexit hook printed
+        if order == "plain":
+            assert modules == []
+        else:
+            assert "pxr.Usd" in modules
+        images[order] = out.read_bytes()
+    assert images["plain"] == images["pxr-first"]
+    assert images["plain"][:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_an_asset_folder_still_renders_through_usd(fixtures, tmp_path):
+    """The USD branch imports what the mesh-file branch left out (pxr, the USD reader)."""
+    from suture.pipeline.ingest.stage import ingest_file
+
+    ingest_file(fixtures / "torus.glb", tmp_path / "torus")
+    out = tmp_path / "folder.png"
+    args = ["render", str(tmp_path / "torus"), "-o", str(out), "--width", "17", "--height", "17"]
+    modules = json.loads(_python(RENDER, "plain", *args, "-q", env=_env()))
+    assert "pxr.Usd" in modules and "pxr.UsdGeom" in modules
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
