@@ -44,6 +44,33 @@ COMMANDS = {
     "build": "suture.cli.build:build_cmd",
     "view": "suture.cli.view:view_cmd",
 }
+# The first paragraph of each command's help: ``suture --help`` lists the commands from it without
+# importing them (their stages' numpy, pxr, trimesh and scipy: 1.4 s); a test checks that it agrees
+# with each command's own help.
+SUMMARIES = {
+    "ingest": "Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/).",
+    "export": "Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer.",
+    "convert": "Convert between any supported formats in one step (USD output is self-contained).",
+    "unwrap": "Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in "
+    "uv.usdc.",
+    "inspect": "Report meshes, triangles, UV charts, seams, materials, textures, layers and defects.",
+    "validate": "Validate USD assets and layers, glTF/GLB, OBJ, PLY, STL and OFF files (paths, "
+    "folders, globs): every rule of the profile; exit 0 clean, 1 an error (or more warnings than "
+    "--max-warnings), 3 an input that cannot be read.",
+    "seams": "Texture continuity across UV seams.",
+    "cluster": "Cluster triangles (visibility, orientation, stretch, ...) into "
+    "primvars:suture:clusterId in clusters.usda.",
+    "render": "Render an asset on Embree: the reference ray tracer or I-Render's interpolated passes.",
+    "cage": "Multi-cage rigs: bind a mesh to closed cages, deform it by posed cages, show the blend "
+    "regions.",
+    "demo": "Run ingest, unwrap, inspect, seams, cluster, cage, validate, render and export on the "
+    "bundled fixture into OUT_DIR.",
+    "build": "Build many assets: inputs (globs, or [build] of suture.toml) through a pipeline of "
+    "stages, each (asset, stage) cached by a hash of what it reads, on local processes or Dask.",
+    "view": "Write a self-contained web page showing the asset, filtered plain, through the "
+    "continuity maps (a WebGL2 shader) or with the baked texture, with cluster, seam and error "
+    "overlays.",
+}
 # Helper processes a command starts before it is imported, so that their start-up overlaps its
 # imports: validate's Khronos glTF validator (node and the validator's module, a tenth of a second
 # on the other core, which the first glTF answer otherwise waits for).
@@ -240,12 +267,33 @@ class LazyGroup(click.Group):
     on_import: Callable[[], None] | None = None
     resolved: str | None = None
 
-    def __init__(self, *args, lazy: dict[str, str], **kwargs) -> None:
+    def __init__(
+        self, *args, lazy: dict[str, str], summaries: dict[str, str] | None = None, **kwargs
+    ) -> None:
         super().__init__(*args, **kwargs)
         self.lazy = lazy
+        self.summaries = summaries or {}
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands' list as click writes it, a lazy command's line from its summary (the
+        command is not imported)."""
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            if name in self.lazy and name in self.summaries:  # shortened as click shortens help
+                cmd = click.Command(name, help=self.summaries[name])
+            else:
+                cmd = self.get_command(ctx, name)
+            if cmd is not None and not cmd.hidden:
+                rows.append((name, cmd.get_short_help_str(limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name = args[0] if args else None
@@ -274,6 +322,7 @@ class LazyGroup(click.Group):
 @click.group(
     cls=LazyGroup,
     lazy=COMMANDS,
+    summaries=SUMMARIES,
     context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
 )
 @click.version_option(package_name="suture", prog_name="suture")

@@ -124,3 +124,42 @@ def test_an_asset_folder_still_renders_through_usd(fixtures, tmp_path):
     modules = json.loads(_python(RENDER, "plain", *args, "-q", env=_env()))
     assert "pxr.Usd" in modules and "pxr.UsdGeom" in modules
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("width", [60, 80, 100])
+def test_the_help_lists_each_command_as_its_own_help_would(width):
+    """``suture --help`` writes the commands' lines from ``app.SUMMARIES``; they are what click
+    writes from the imported commands' own help."""
+    import click
+    from suture.cli.app import COMMANDS, SUMMARIES, cli
+
+    assert set(SUMMARIES) == set(COMMANDS)
+    ctx = click.Context(cli)
+    listed = []
+    for fmt in (cli.format_commands, lambda c, f: click.Group.format_commands(cli, c, f)):
+        formatter = click.HelpFormatter(width=width)
+        fmt(ctx, formatter)
+        listed.append(formatter.getvalue())
+    assert listed[0] == listed[1]
+    assert "  render    Render an asset on Embree" in listed[0]
+
+
+def test_the_help_imports_no_command():
+    script = (
+        "import sys\n"
+        "sys.argv = ['suture', '--help']\n"
+        "from suture.cli.main import main\n"
+        "try:\n"
+        "    main()\n"
+        "finally:\n"
+        "    heavy = {'numpy', 'pxr', 'trimesh', 'scipy'}\n"
+        "    print(sorted(m for m in sys.modules if m.startswith('suture.cli.') or m in heavy))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    usage, imported = p.stdout.rsplit("\n", 2)[:2]
+    assert "Commands:" in usage
+    assert (
+        imported
+        == "['suture.cli.app', 'suture.cli.interrupt', 'suture.cli.main', 'suture.cli.progress']"
+    )
