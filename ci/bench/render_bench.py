@@ -198,11 +198,15 @@ def whole_process(args: list, repeat: int = 3, exe: Path | None = None) -> tuple
 
 def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path | None) -> None:
     """Whole-process timings, cold processes, in one run: Python's start-up with the render command's
-    imports; a 17x17 render in both modes; the close view in both modes (the speedup a user sees);
+    imports; a 17x17 render in both modes, of the asset folder and of the asset exported as a GLB (a
+    mesh file, read in memory without pxr); the close view in both modes (the speedup a user sees);
     three views in one process (one load, one BVH) against three processes; with ``baseline`` (the
-    ``suture`` of another checkout's venv) the 17x17 render and the close view by it too."""
+    ``suture`` of another checkout's venv) the 17x17 renders and the close view by it too."""
     out = work / "e2e"
     out.mkdir(exist_ok=True)
+    glb = out / f"{asset.name}.glb"
+    subprocess.run([Path(sys.executable).with_name("suture"), "export", asset, "-o", glb, "-f", "-q"],
+                   check=True)  # fmt: skip
     t = time.perf_counter()
     for _ in range(3):
         subprocess.run([sys.executable, "-c", "import suture.cli.render"], check=True)
@@ -214,14 +218,15 @@ def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path 
             "--ao-samples", 16]  # fmt: skip
     close = ["render", asset, "--view", "iso", "--distance", 0.55, "--width", size, "--height", size,
              "--shadow-samples", samples, "--ao-samples", samples]  # fmt: skip
-    runs = [("17x17", tiny, 5), (f"close {size}x{size}", close, 1)]
+    tiny_glb = ["render", glb, *tiny[2:]]
+    runs = [("17x17", tiny, 5), ("17x17 GLB", tiny_glb, 5), (f"close {size}x{size}", close, 1)]
     for label, args, repeat in runs:
         row = {}
         for who, exe in (("", None), ("baseline ", baseline)):
             if who and exe is None:
                 continue
             for mode in ("reference", "irender"):
-                png = out / f"{label.split()[0]}_{who.strip()}{mode}.png"
+                png = out / f"{label.replace(' ', '_')}_{who.strip()}{mode}.png"
                 row[who + mode] = whole_process([*args, "--mode", mode, "-o", png], repeat, exe)
         cells = ", ".join(f"{k} {w:.2f} / {c:.2f}" for k, (w, c) in row.items())
         ratio = row["reference"][0] / row["irender"][0]

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
+from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import INTERNAL, Result
@@ -158,11 +159,13 @@ def load(
 
 def _load_usd(p: Path, time_code: float | None) -> tuple[Asset, Usd.Stage, Usd.TimeCode]:
     # deferred: pxr and suture's USD readers, imported only for a USD input (a mesh file renders
-    # without them)
-    from pxr import Usd, UsdGeom
-    from suture.pipeline.core.layers import root_layer_path
-    from suture.pipeline.core.usd_instances import mesh_prims
-    from suture.pipeline.core.usd_read import open_stage, read_stage
+    # without them); with the collector off, as the command's own imports (cli.main): it would
+    # otherwise walk pxr's new objects some 20 times over (10-20 ms)
+    with gc_paused():
+        from pxr import Usd, UsdGeom
+        from suture.pipeline.core.layers import root_layer_path
+        from suture.pipeline.core.usd_instances import mesh_prims
+        from suture.pipeline.core.usd_read import open_stage, read_stage
 
     root = root_layer_path(p)
     stage = open_stage(root)
