@@ -10,11 +10,9 @@ from pathlib import Path
 import click
 from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
 from suture.pipeline import ingest
-from suture.pipeline.export import WriteOptions
-from suture.pipeline.export.stage import ExportOptions, export_file
-from suture.pipeline.ingest.stage import IngestOptions, ingest_file
-from suture.pipeline.inspect import InspectOptions, inspect_file
-from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
+
+# Each command imports its stage when it runs: they share this module, and a stage's imports (pxr for
+# those that write or read USD) are not every command's (a GLB converted to OBJ needs no USD).
 
 
 def read_options(fn: Callable) -> Callable:
@@ -101,6 +99,8 @@ def ingest_cmd(
     as_json: bool,
 ) -> None:
     """Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/)."""
+    from suture.pipeline.ingest.stage import IngestOptions, ingest_file
+
     r = ingest_file(
         input, out, IngestOptions(_scene(read, fps, purposes), force, base_color, normal_map)
     )
@@ -113,6 +113,9 @@ def ingest_cmd(
 def _export(
     source: Path, out: Path, read: ingest.ReadOptions, force: bool, compress: str | None = None
 ) -> None:
+    from suture.pipeline.export import WriteOptions
+    from suture.pipeline.export.stage import ExportOptions, export_file
+
     r = export_file(source, out, ExportOptions(read, WriteOptions(force, compress)))
     _warn_all(source, r.warnings)
     say("wrote " + ", ".join(str(p) for p in r.files))
@@ -183,6 +186,8 @@ def unwrap_cmd(
     asset: Path, resolution: int, padding: int, bake_field: bool, force: bool, as_json: bool
 ) -> None:
     """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in uv.usdc."""
+    from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
+
     opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force)
     with progress_for("unwrap") as progress:
         r = unwrap_asset(asset, opts, progress)
@@ -206,6 +211,8 @@ def unwrap_cmd(
 @common
 def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
     """Report meshes, triangles, UV charts, seams, materials, textures, layers and defects."""
+    from suture.pipeline.inspect import InspectOptions, inspect_file
+
     r = inspect_file(asset, InspectOptions(read))
     _warn_all(asset, r.warnings)
     if as_json:

@@ -6,10 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf
 from suture.pipeline import ingest
 from suture.pipeline.core.images import texture_size
-from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.results import Result
 from suture.pipeline.core.topology import chart_ids, degenerate_count, edge_stats, seam_mask
@@ -160,6 +158,8 @@ class InspectResult(Result):
 
 def layers_of(root: Path) -> tuple[LayerInfo, ...]:
     """The root layer's subLayers (strongest first) and whether each file exists."""
+    from pxr import Sdf  # deferred: a mesh file has no layers, and its inspection no pxr
+
     layer = Sdf.Layer.FindOrOpen(str(root))
     if layer is None:
         return ()
@@ -233,7 +233,11 @@ def inspect_asset(asset: Asset, root: Path | None = None) -> InspectResult:
 def inspect_file(path: Path, options: InspectOptions = InspectOptions()) -> InspectResult:
     """``inspect_asset`` of a mesh file or an asset folder."""
     p = Path(path)
-    root = root_layer_path(p) if p.is_dir() else p
+    root = p
+    if p.is_dir():
+        from suture.pipeline.core.layers import root_layer_path  # deferred: pxr, for folders only
+
+        root = root_layer_path(p)
     return inspect_asset(ingest.load(p, options.read), root)
 
 

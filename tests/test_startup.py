@@ -84,7 +84,7 @@ def test_without_registering_the_schema_is_unknown(layer):
     assert out["has_api"] is False and out["count"] is None and out["typed"] is False
 
 
-RENDER = (
+COMMAND = (  # suture ARGV in-process; its last line of stdout: the pxr modules imported
     "import atexit, json, sys\n"
     "if sys.argv[1] == 'pxr-first':\n"
     "    from pxr import Usd, UsdGeom\n"
@@ -103,7 +103,7 @@ def test_a_mesh_file_renders_without_importing_pxr(fixtures, tmp_path, name):
     for order in ("plain", "pxr-first"):
         out = tmp_path / f"{order}.png"
         args = ["render", str(fixtures / name), "-o", str(out), "--width", "17", "--height", "17"]
-        printed = _python(RENDER, order, *args, "-q", env=_env())
+        printed = _python(COMMAND, order, *args, "-q", env=_env())
         modules = json.loads(printed)  # what the atexit hook printed
         if order == "plain":
             assert modules == []
@@ -114,6 +114,33 @@ def test_a_mesh_file_renders_without_importing_pxr(fixtures, tmp_path, name):
     assert images["plain"][:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.parametrize(
+    "args, outputs",
+    [
+        (["export", "torus.glb", "-o", "OUT/t.gltf", "-q"], ["t.gltf", "t.bin", "torus_field.png"]),
+        (["convert", "torus.glb", "OUT/t.obj", "-q"], ["t.obj", "t.mtl", "torus_field.png"]),
+        (["convert", "two_meshes.gltf", "OUT/m.glb", "-q"], ["m.glb"]),
+        (["inspect", "torus.glb", "--json"], []),
+    ],
+)
+def test_mesh_file_commands_import_no_pxr(fixtures, tmp_path, args, outputs):
+    """Exporting, converting and inspecting a mesh file into a mesh format needs no USD: nothing of
+    pxr is imported, and the files and report are those of a process that had imported it."""
+    results = {}
+    for order in ("plain", "pxr-first"):
+        out = tmp_path / order
+        out.mkdir()
+        argv = [a.replace("OUT", str(out)) if "OUT" in a else a for a in args]
+        argv[1] = str(fixtures / argv[1])
+        *report, printed = _python(COMMAND, order, *argv, env=_env()).splitlines()
+        modules = json.loads(printed)
+        assert modules == [] if order == "plain" else "pxr.Usd" in modules
+        results[order] = (report, {n: (out / n).read_bytes() for n in outputs})
+    assert results["plain"] == results["pxr-first"]
+    if args[0] == "inspect":
+        assert json.loads("\n".join(results["plain"][0]))["triangles"] == 2304
+
+
 def test_an_asset_folder_still_renders_through_usd(fixtures, tmp_path):
     """The USD branch imports what the mesh-file branch left out (pxr, the USD reader)."""
     from suture.pipeline.ingest.stage import ingest_file
@@ -121,7 +148,7 @@ def test_an_asset_folder_still_renders_through_usd(fixtures, tmp_path):
     ingest_file(fixtures / "torus.glb", tmp_path / "torus")
     out = tmp_path / "folder.png"
     args = ["render", str(tmp_path / "torus"), "-o", str(out), "--width", "17", "--height", "17"]
-    modules = json.loads(_python(RENDER, "plain", *args, "-q", env=_env()))
+    modules = json.loads(_python(COMMAND, "plain", *args, "-q", env=_env()))
     assert "pxr.Usd" in modules and "pxr.UsdGeom" in modules
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

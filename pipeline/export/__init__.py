@@ -11,7 +11,6 @@ from suture.pipeline.core.images import verify_texture
 from suture.pipeline.core.model import Asset
 from suture.pipeline.export.gltf import write_gltf
 from suture.pipeline.export.obj import write_obj
-from suture.pipeline.export.usd import write_usd
 
 OUTPUT_FORMATS = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".obj")
 COMPRESSIONS = ("draco", "meshopt")
@@ -57,6 +56,8 @@ def save(asset: Asset, out: str | Path, options: WriteOptions = WriteOptions()) 
         raise UsageError(f"--compress applies to glTF output, not {ext}", out)
     if ext == ".obj":
         return write_obj(asset, out, options.force)
+    from suture.pipeline.export.usd import write_usd  # deferred: pxr, for USD output only
+
     return write_usd(asset, out, options.force)
 
 
