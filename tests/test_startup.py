@@ -84,11 +84,12 @@ def test_without_registering_the_schema_is_unknown(layer):
     assert out["has_api"] is False and out["count"] is None and out["typed"] is False
 
 
-COMMAND = (  # suture ARGV in-process; its last line of stdout: the pxr modules imported
-    "import atexit, json, sys\n"
+COMMAND = (  # suture ARGV in-process; its last line of stdout: the modules of WATCH (pxr) imported
+    "import atexit, json, os, sys\n"
     "if sys.argv[1] == 'pxr-first':\n"
     "    from pxr import Usd, UsdGeom\n"
-    "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'pxr'))))\n"
+    "watch = os.environ.get('WATCH', 'pxr').split(',')\n"
+    "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in watch))))\n"
     "sys.argv = ['suture', *sys.argv[2:]]\n"
     "from suture.cli.main import main\n"
     "main()\n"
@@ -151,6 +152,22 @@ def test_an_asset_folder_still_renders_through_usd(fixtures, tmp_path):
     modules = json.loads(_python(COMMAND, "plain", *args, "-q", env=_env()))
     assert "pxr.Usd" in modules and "pxr.UsdGeom" in modules
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_viewing_an_asset_without_cage_bindings_imports_no_cage_stage(fixtures, tmp_path):
+    """``suture view`` reads cage bindings only from an asset that has them: the cage stage's
+    trimesh and manifold3d (a second of CPU) are not imported for one without."""
+    from suture.pipeline.ingest.stage import ingest_file
+
+    ingest_file(fixtures / "torus.glb", tmp_path / "torus")
+    args = ["view", str(tmp_path / "torus"), "-o", str(tmp_path / "v.html"), "-q"]
+    *_, printed = _python(
+        COMMAND, "plain", *args, env=_env(WATCH="trimesh,manifold3d,pxr")
+    ).splitlines()
+    modules = json.loads(printed)
+    assert "pxr.Usd" in modules  # a USD asset
+    assert [m for m in modules if not m.startswith("pxr")] == []
+    assert (tmp_path / "v.html").read_bytes().startswith(b"<!doctype html>")
 
 
 @pytest.mark.parametrize("width", [60, 80, 100])

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline import ingest
-from suture.pipeline.cages import stage as cages_stage
 from suture.pipeline.core.errors import InputError, OptionError, UsageError
 from suture.pipeline.core.layers import root_layer_path
 from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable, publish, staged_dir
+from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage
 from suture.pipeline.view.page import MeshView, build_page
 
@@ -53,8 +53,13 @@ def cage_influence(path: Path) -> dict[str, np.ndarray]:
     root = root_layer_path(path)
     if root.suffix.lower() not in USD_SUFFIXES:
         return {}
+    stage = open_stage(root)
+    if not any("SutureCageBindingAPI" in p.GetAppliedSchemas() for p, _ in mesh_prims(stage)):
+        return {}  # as load_bindings would say; the cage stage (trimesh, manifold3d: 1 s) not imported
+    from suture.pipeline.cages import stage as cages_stage  # deferred: a bound asset only
+
     try:
-        _, bindings = cages_stage.load_bindings(open_stage(root))
+        _, bindings = cages_stage.load_bindings(stage)
     except UsageError:  # no binding
         return {}
     return {str(prim.GetPath()): b for prim, _, _, _, _, b in bindings}
