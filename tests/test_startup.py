@@ -207,3 +207,26 @@ def test_the_help_imports_no_command():
         imported
         == "['suture.cli.app', 'suture.cli.interrupt', 'suture.cli.main', 'suture.cli.progress']"
     )
+
+
+def test_deforming_and_showing_a_stored_binding_import_no_trimesh(tmp_path, run):
+    """``cage deform`` and ``cage influence`` read the binding ``cage bind`` stored: the rig's
+    checks (trimesh, manifold3d: 0.9 s of start-up) are not run, so neither is imported."""
+    from pxr import Usd, UsdGeom, Vt
+
+    from tests.test_cages_rig import hexa
+    from tests.test_cages_stage import setup
+
+    a, _, _, (vb, _) = setup(tmp_path)
+    assert run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "-q").code == 0
+    pose = Usd.Stage.CreateNew(str(tmp_path / "pose.usda"))
+    for name, v in (("A", hexa((0, 0, 0), (1, 1, 1))[0]), ("B", vb)):
+        pts = (v + [0.25, 0.0, 0.0]).astype("float32")
+        UsdGeom.Mesh.Define(pose, f"/{name}").GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts))
+    pose.Save()
+    env = _env(WATCH="trimesh,manifold3d")
+    for args in (["deform", str(a), "--pose", str(tmp_path / "pose.usda")], ["influence", str(a)]):
+        assert json.loads(_python(COMMAND, "plain", "cage", *args, "-q", env=env)) == []
+    stage = Usd.Stage.Open(str(a / "asset.usda"))
+    layers = list(stage.GetRootLayer().subLayerPaths)
+    assert layers[:3] == ["./influence.usda", "./deform.usdc", "./cage.usdc"]

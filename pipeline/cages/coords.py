@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
 from suture import _native
 from suture.pipeline.core.raytrace import build_embree, intersect_rays
 
@@ -226,6 +225,7 @@ def harmonic(vertices: np.ndarray, faces: np.ndarray, resolution: int = 24) -> H
     surface get the values extrapolated linearly along their arms, for trilinear lookup in cut cells."""
     import scipy.sparse as sp  # deferred with the solver: HC alone needs scipy.sparse.linalg
     import scipy.sparse.linalg as spla
+    import trimesh  # deferred too: 0.9 s of start-up, for HC's inside test alone
 
     v, f = _cage(vertices, faces)
     lo, hi = v.min(0), v.max(0)

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import manifold3d
 import numpy as np
-import trimesh
 from scipy.sparse import csr_matrix
 from suture import _native
 from suture.pipeline import ingest
@@ -180,6 +178,8 @@ class Rig:
             raise
 
     def _check(self) -> None:
+        import trimesh  # deferred: building or checking a rig needs it, a stored binding's deform not
+
         for c in self.all_cages:
             if c.coords not in COORDS:
                 raise UsageError(f"cage {c.name}: unknown coordinates '{c.coords}'")
@@ -198,6 +198,8 @@ class Rig:
 
     def _hierarchy(self) -> None:
         """Levels, ownership and the checks of 4.2.4: a DAG, one parent per cage vertex."""
+        import trimesh  # deferred, as in _check
+
         by = {c.name: c for c in self.all_cages}
         for c in self.all_cages:
             seen, cur = {c.name}, c.parent
@@ -243,6 +245,8 @@ class Rig:
         return Pose(self)
 
     def _solid(self, cage: Cage):
+        import manifold3d  # deferred, as trimesh in _check
+
         mesh = manifold3d.Mesh(
             vert_properties=self.vertices.astype(np.float32), tri_verts=cage.faces.astype(np.uint32)
         )
@@ -363,6 +367,8 @@ class Rig:
 
     def _distance_kind(self, v: int) -> str:
         """d of Eq. 16 uses MVC when the join cage jc(v) is convex, HC otherwise."""
+        import trimesh  # deferred, as in _check
+
         if self.distance != "auto":
             return self.distance
         cs, faces, _ = self.join_cage(v)
@@ -387,6 +393,8 @@ class Rig:
     def leaf_of(self, points: np.ndarray) -> np.ndarray:
         """Index of the cage containing each point (-1 outside every cage); points on a cage's
         surface count as inside it."""
+        import trimesh  # deferred, as in _check
+
         out = np.full(len(points), -1, dtype=np.int64)
         meshes = [trimesh.Trimesh(self.vertices, c.faces, process=False) for c in self.cages]
         for i, t in enumerate(meshes):
@@ -926,6 +934,8 @@ class Pose:
             self.latest[ids[sel]] = len(self.anchors[parent]) - 1
 
     def _anchor(self, parent: Cage, ids: np.ndarray, target: np.ndarray, v: np.ndarray) -> _Anchor:
+        import trimesh  # deferred, as in Rig._check
+
         rig = self.rig
         if parent.coords != "hc":
             coords = rig._coords(parent.faces, parent.coords, target, cage_at=v)
