@@ -204,11 +204,13 @@ class Render(Stage):
 
 STAGES: dict[str, Stage] = {s.name: s for s in (Ingest(), Unwrap(), Seams(), Bake(), Cluster(), Cage(), Validate(), Export(), Render())}  # fmt: skip
 MODULES = {  # what a worker process imports once, before its first asset
-    "ingest": "suture.pipeline.ingest.stage", "unwrap": "suture.pipeline.unwrap.stage",
-    "seams": "suture.pipeline.seams.stage", "bake": "suture.pipeline.seams.stage",
-    "cluster": "suture.pipeline.cluster.stage", "cage": "suture.pipeline.cages.stage",
-    "validate": "suture.pipeline.validate.stage", "export": "suture.pipeline.export.stage",
-    "render": "suture.pipeline.render.stage",
+    "ingest": ("suture.pipeline.ingest.stage",), "unwrap": ("suture.pipeline.unwrap.stage",),
+    "seams": ("suture.pipeline.seams.stage",), "bake": ("suture.pipeline.seams.stage",),
+    "cluster": ("suture.pipeline.cluster.stage",),
+    # the rig's checks import trimesh and manifold3d when a bind runs (cage deform needs neither)
+    "cage": ("suture.pipeline.cages.stage", "trimesh", "manifold3d"),
+    "validate": ("suture.pipeline.validate.stage",), "export": ("suture.pipeline.export.stage",),
+    "render": ("suture.pipeline.render.stage",),
 }  # fmt: skip
 
 
@@ -361,7 +363,7 @@ def _executor(options: BuildOptions) -> str:
 def _execute(options: BuildOptions, todo: list[Request], cache_dir: Path, logs: Path, emit):
     if not todo:
         return iter(())
-    used = sorted({MODULES[label.partition(":")[0]] for r in todo for label in r.labels})
+    used = sorted({m for r in todo for label in r.labels for m in MODULES[label.partition(":")[0]]})
     todo = sorted(todo, key=lambda r: -input_bytes(r.source))  # the largest first (ties by name)
     if options.scheduler or options.dask_local:
         return executors.run_dask(todo, options.scheduler, options.dask_local, cache_dir, options.force, logs, emit, used)  # fmt: skip
