@@ -58,10 +58,11 @@ _told: Path | None = None  # the file a server started by ``prestart`` waits for
 
 def prestart() -> None:
     """``suture build``'s first step, before its imports (``cli.app.PRESTART``): the server starts
-    now and imports the build's own modules (with pxr's plug-ins, 0.2 s) while this process
-    imports the command, reads the configuration and plans, then waits to be told the stages'
-    modules (``start_server``). Not for --scheduler or --dry-run, which fork no worker; a server
-    never told (nothing to run, an error, a scheduler from suture.toml) is ended at exit."""
+    now and imports the build's own modules (0.1 s, no pxr: suture's schema plug-in goes to USD
+    through PXR_PLUGINPATH_NAME) while this process imports the command, reads the configuration
+    and plans, then waits to be told the stages' modules (``start_server``). Not for --scheduler
+    or --dry-run, which fork no worker; a server never told (nothing to run, an error, a scheduler
+    from suture.toml) is ended at exit."""
     global _told
     args = sys.argv[sys.argv.index("build") + 1 :] if "build" in sys.argv else []
     if any(a.partition("=")[0] in ("--scheduler", "--dry-run") for a in args):
