@@ -12,6 +12,7 @@ import threading
 import zlib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -203,8 +204,26 @@ def verify_texture(tex, owner: str | Path | None = None) -> None:
 
 
 def texture_size(tex) -> tuple[int, int] | None:
-    """``image_size`` of a model Texture, embedded or on disk."""
+    """``image_size`` of a model Texture, embedded or on disk. An embedded PNG is written out up
+    to its first IDAT chunk's header only: all that libpng reads to open it (its header and the
+    chunks before its pixels), not the pixels (a 2048² texture's 12 MB written per GLB)."""
+    if tex.data is not None and tex.data.startswith(PNG_SIGNATURE):
+        head = _png_head(tex.data)
+        if head is not None:
+            return _with_file(replace(tex, data=head), image_size)
     return _with_file(tex, image_size)
+
+
+def _png_head(data: bytes) -> bytes | None:
+    """A PNG's bytes up to and with its first IDAT chunk's length and type, None when no whole
+    chunk before it says IDAT."""
+    pos = len(PNG_SIGNATURE)
+    while pos + 8 <= len(data):
+        length, kind = struct.unpack_from(">I4s", data, pos)
+        if kind == b"IDAT":
+            return data[: pos + 8]
+        pos += 12 + length
+    return None
 
 
 KTX2_IDENTIFIER = b"\xabKTX 20\xbb\r\n\x1a\n"
