@@ -81,10 +81,11 @@ void bind_io(nb::module_ &m) {
       "write_gltf",
       [](const std::string &json, nb::bytes bin, const std::string &bin_uri, const std::string &out_path,
          bool binary) {
+        // read in place without the GIL: bytes are immutable and ``bin`` holds them for the call
         const auto *p = static_cast<const unsigned char *>(bin.data());
-        std::vector<unsigned char> data(p, p + bin.size());
+        const size_t n = bin.size();
         nb::gil_scoped_release release;
-        write_gltf(json, data, bin_uri, out_path, binary);
+        write_gltf(json, p, n, bin_uri, out_path, binary);
       },
       "json"_a, "bin"_a, "bin_uri"_a, "out_path"_a, "binary"_a);
 }

@@ -22,8 +22,8 @@ std::unique_ptr<Document> load_gltf_text(const std::string &json, const std::str
                                          bool allow_external);
 
 // Writes `json` (a complete glTF document whose buffer 0 has uri `bin_uri`,
-// served from `bin`) to `out_path` as .glb (binary) or .gltf + .bin.
-void write_gltf(const std::string &json, const std::vector<unsigned char> &bin, const std::string &bin_uri,
-                const std::string &out_path, bool binary);
+// served from the bin_size bytes at `bin`) to `out_path` as .glb (binary) or .gltf + .bin.
+void write_gltf(const std::string &json, const unsigned char *bin, size_t bin_size,
+                const std::string &bin_uri, const std::string &out_path, bool binary);
 
 }  // namespace suture

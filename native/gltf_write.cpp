@@ -5,7 +5,8 @@ namespace suture {
 namespace {
 
 struct MemoryBuffer {
-  const std::vector<unsigned char> *bin;
+  const unsigned char *bin;
+  size_t size;
   std::string uri;
 };
 
@@ -22,7 +23,7 @@ bool serve_read(std::vector<unsigned char> *out, std::string *err, const std::st
     if (err) *err += "unexpected external reference '" + path + "'\n";
     return false;
   }
-  *out = *mb->bin;
+  out->assign(mb->bin, mb->bin + mb->size);
   return true;
 }
 
@@ -44,9 +45,9 @@ bool keep_uri(const std::string *, const std::string *, const tinygltf::Image *,
 
 }  // namespace
 
-void write_gltf(const std::string &json, const std::vector<unsigned char> &bin, const std::string &bin_uri,
-                const std::string &out_path, bool binary) {
-  MemoryBuffer mb{&bin, bin_uri};
+void write_gltf(const std::string &json, const unsigned char *bin, size_t bin_size,
+                const std::string &bin_uri, const std::string &out_path, bool binary) {
+  MemoryBuffer mb{bin, bin_size, bin_uri};
   tinygltf::TinyGLTF io;
   io.SetFsCallbacks({&serve_exists, &expand_path, &serve_read, &no_write, &mb});
   io.SetImageLoader(&skip_image, nullptr);
