@@ -59,6 +59,31 @@ def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return indices[corners], corners, face
 
 
+class _Corners:
+    """Each triangle corner's selection of a primvar's elements per interpolation, made on first
+    use: the mesh corner (faceVarying), its point (vertex, varying), its face (uniform), 0
+    (constant)."""
+
+    def __init__(self, corner: np.ndarray, face: np.ndarray, idx: np.ndarray, in_order: bool):
+        # in_order: ``corner`` is 0, 1, 2, ...: the mesh's own corners (its faces triangles)
+        self.corner, self._face, self._idx, self.in_order = corner, face, idx, in_order
+        self._made: dict[str, np.ndarray] = {}
+
+    def of(self, interp: str) -> np.ndarray | None:
+        if interp not in self._made:
+            if interp in ("vertex", "varying"):
+                self._made[interp] = self._idx[self.corner]
+            elif interp == "faceVarying":
+                self._made[interp] = self.corner
+            elif interp == "uniform":
+                self._made[interp] = np.repeat(self._face, 3)
+            elif interp == "constant":
+                self._made[interp] = np.zeros(len(self.corner), dtype=np.int64)
+            else:
+                return None
+        return self._made[interp]
+
+
 class StageReader:
     """Builds an Asset from a stage, resolving textures through their layers."""
 
@@ -251,8 +276,10 @@ class StageReader:
         if not np.all(np.isfinite(points)):
             raise InputError(f"{where}: points have NaN/Inf values", self.path)
         tri, corner, face = _fan(counts, idx)
+        # _fan's triangles are the faces themselves, their corners in order
+        in_order = len(idx) == 3 * len(counts) and bool((counts == 3).all())
         if m.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded:
-            tri, corner = tri[:, ::-1], corner[:, ::-1]
+            tri, corner, in_order = tri[:, ::-1], corner[:, ::-1], False
         if tri.shape[0] == 0:
             self.asset.warnings.append(f"{where}: no triangles; skipped")
             return
@@ -289,12 +316,13 @@ class StageReader:
         mesh.morph_targets = targets
         if skel is not None:
             self.skel.bound.append((len(self.asset.meshes), prim, skel))
-        flat_corner, flat_face = corner.reshape(-1), np.repeat(face, 3)
+        sel = _Corners(corner.reshape(-1), face, idx, in_order)
+        flat_corner = sel.corner
         api = UsdGeom.PrimvarsAPI(prim)
         for pv in api.GetPrimvarsWithValues():
             name = pv.GetPrimvarName()
             role = pv.GetTypeName()
-            data = self._corner_values(pv, idx, flat_corner, flat_face, len(points), where)
+            data = self._corner_values(pv, sel, len(points), where)
             if data is None:
                 continue
             if role in (
@@ -313,7 +341,7 @@ class StageReader:
             elif name == "tangents":
                 signs = api.GetPrimvar("tangentSigns")
                 w = (
-                    self._corner_values(signs, idx, flat_corner, flat_face, len(points), where)
+                    self._corner_values(signs, sel, len(points), where)
                     if signs and signs.HasValue()
                     else None
                 )
@@ -326,7 +354,7 @@ class StageReader:
             elif name == "displayColor":
                 alpha = api.GetPrimvar("displayOpacity")
                 a = (
-                    self._corner_values(alpha, idx, flat_corner, flat_face, len(points), where)
+                    self._corner_values(alpha, sel, len(points), where)
                     if alpha and alpha.HasValue()
                     else None
                 )
@@ -345,14 +373,9 @@ class StageReader:
             n = m.GetNormalsAttr().Get(t)
             interp = m.GetNormalsInterpolation()
             arr = np.asarray(n, dtype=np.float32)
-            sel = {
-                "vertex": idx[flat_corner],
-                "varying": idx[flat_corner],
-                "faceVarying": flat_corner,
-                "uniform": flat_face,
-            }.get(interp)
-            if sel is not None and len(arr) and sel.max() < len(arr):
-                mesh.normals = Indexed(arr, sel.astype(np.int32))
+            chosen = sel.of(interp) if interp != "constant" else None
+            if chosen is not None and len(arr) and chosen.max() < len(arr):
+                mesh.normals = Indexed(arr, chosen.astype(np.int32))
         mesh.extras = _json(prim, "suture:gltfExtras")
         mesh.extensions = self._extensions(prim)
         group = prim.GetCustomDataByKey("suture:gltfMesh")
@@ -394,7 +417,7 @@ class StageReader:
             parent = len(self.asset.nodes) - 1
         return parent
 
-    def _corner_values(self, pv, idx, flat_corner, flat_face, npoints, where) -> Indexed | None:
+    def _corner_values(self, pv, corners: _Corners, npoints, where) -> Indexed | None:
         values = pv.Get(self.time)
         if values is None:
             return None
@@ -403,15 +426,8 @@ class StageReader:
             return None
         arr = arr.astype(np.float64 if arr.dtype == np.float64 else np.float32)
         interp = pv.GetInterpolation()
-        if interp in ("vertex", "varying"):  # only the interpolation's own selection is made
-            sel = idx[flat_corner]
-        elif interp == "faceVarying":
-            sel = flat_corner
-        elif interp == "uniform":
-            sel = flat_face
-        elif interp == "constant":
-            sel = np.zeros(len(flat_corner), dtype=np.int64)
-        else:
+        sel = corners.of(interp)  # only the interpolation's own selection is made
+        if sel is None:
             return None
         if pv.IsIndexed():
             ind = np.asarray(pv.GetIndices(self.time), dtype=np.int64)
@@ -419,6 +435,8 @@ class StageReader:
                 raise InputError(
                     f"{where}: primvar {pv.GetPrimvarName()} indices out of range", self.path
                 )
+            if interp == "faceVarying" and corners.in_order and len(ind) == len(sel):
+                return Indexed(arr, ind.astype(np.int32))  # ind[sel] is ind itself
             sel = ind[sel]
         elif len(arr) == 0 or sel.max() >= len(arr):
             raise InputError(
