@@ -111,7 +111,11 @@ def validate_in_order(
     return reports
 
 
-IN_FLIGHT = 64  # inputs begun and not yet finished, at most (each holds its stage and model)
+# inputs begun and not yet finished, at most (each holds its stage and model): with 64, 100
+# small and 5 large pairs left the main thread waiting 0.2-0.3 s for node's answers on the large
+# exports while the GLBs after them could go on (the same peak memory with 256: the byte budget
+# bounds large inputs)
+IN_FLIGHT = 256
 IN_FLIGHT_BYTES = 128 << 20  # and their files' bytes, at most (``_held_bytes``; one input any)
 
 
