@@ -68,7 +68,12 @@ class RenderScene:
 
     def __post_init__(self) -> None:
         p = self.tri.reshape(-1, 3)
-        self.bounds = (p.min(0), p.max(0))
+        # a column at a time: numpy reduces an (N, 3) array along its rows 20x slower (22 ms for the
+        # 100K-triangle torus' corners, 1 ms so)
+        self.bounds = (
+            np.array([p[:, k].min() for k in range(3)], p.dtype),
+            np.array([p[:, k].max() for k in range(3)], p.dtype),
+        )
 
     @cached_property
     def uv_jacobian(self) -> np.ndarray:
@@ -142,10 +147,10 @@ class RenderScene:
         base_id = 0
         for index, m in enumerate(asset.meshes):
             for w in asset.placements(index):  # every instance is drawn
-                pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
+                pts = _placed(m.points, w)
                 t = pts[m.triangles]
                 tris.append(t)
-                g = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+                g = _cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
                 g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-30)
                 if m.normals is not None:
                     nrm = (
@@ -227,6 +232,34 @@ class RenderScene:
             chart_inputs=(uv_all, look_all, cluster, region[:, 2:]),
             lighting_region=lighting_region,
         )
+
+
+# OpenBLAS computes a product of more than 262,144 multiply-adds on every core, and its threads then
+# spin for a while waiting for more work: a 100K-triangle torus' 50K points placed in one product kept
+# a core busy for about 0.2 s of the render that followed (its rays' threads and the BVH build's).
+GEMM_ROWS = 16384  # 16,384 points by a 4 x 4 matrix: within the calling thread's share
+
+
+def _placed(points: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(N, 3) points placed by the row-major 4 x 4 ``w``: the product of the homogeneous points and ``w``
+    in blocks of at most ``GEMM_ROWS`` rows, on the calling thread. The blocks are of equal size (to a
+    row), never a few rows, which numpy would multiply as vectors: the same bits as one product."""
+    h = np.c_[points, np.ones(len(points))]
+    out = np.empty((len(h), 4))
+    cuts = np.linspace(0, len(h), -(-len(h) // GEMM_ROWS) + 1).round().astype(int)
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        np.matmul(h[a:b], w, out=out[a:b])
+    return out[:, :3]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (N, 3) arrays: np.cross's arithmetic (the same bits) in a fifth of its
+    time, without its temporaries."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def charts_of_nothing() -> tuple:
