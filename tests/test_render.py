@@ -799,6 +799,57 @@ def test_8bit_textures_are_looked_up_through_the_table_as_their_linear_floats():
         bilinear(codes.astype(np.float32), uv, table=srgb_table())
 
 
+def test_render_pngs_are_openimageio_s_bytes_written_without_it(tmp_path):
+    """The renderer writes its PNGs with zlib alone: the bytes OpenImageIO's writer makes of the same
+    pixels and text (zlib level 1, rows filtered by the one above), and a render process writing a PNG
+    of an untextured asset does not import OpenImageIO; pixels it cannot match so (one row, alpha neither 0 nor 255, text
+    beyond printable ASCII) are not taken."""
+    import subprocess
+    import sys
+
+    from suture.pipeline.core.images import read_image, write_image
+    from suture.pipeline.render import png
+    from suture.pipeline.render.output import PNG_FILTER, PNG_LEVEL
+
+    rng = np.random.default_rng(4)
+    text = {"suture:mode": "irender", "suture:view": "orbit:30", "suture:note": '{"a": [1, 2]}'}
+    for h, w, c in ((2, 2, 3), (17, 17, 4), (40, 63, 4), (129, 130, 3), (300, 257, 4)):
+        px = rng.integers(0, 256, (h, w, c), dtype=np.uint8)
+        if c == 4:
+            px[..., 3] = np.where(rng.random((h, w)) < 0.3, 0, 255)
+        assert png.writes(px, text)
+        png.write_png(tmp_path / "mine.png", px, text, PNG_LEVEL)
+        write_image(
+            tmp_path / "oiio.png", px, "uint8", text, png_level=PNG_LEVEL, png_filter=PNG_FILTER
+        )
+        assert (tmp_path / "mine.png").read_bytes() == (tmp_path / "oiio.png").read_bytes(), (
+            h,
+            w,
+            c,
+        )
+        back = np.rint(read_image(tmp_path / "mine.png") * 255)
+        seen = px[..., 3] == 255 if c == 4 else np.ones((h, w), bool)  # reading premultiplies
+        assert np.array_equal(back[seen], px[seen])
+    px = rng.integers(1, 255, (17, 17, 4), dtype=np.uint8)
+    assert not png.writes(px, {})  # alpha between 0 and 255: OpenImageIO unpremultiplies
+    rgb = np.ascontiguousarray(px[..., :3])
+    assert png.writes(rgb, {}) and not png.writes(rgb[:1], {})
+    assert not png.writes(rgb, {"suture:view": "caf\u00e9"}) and not png.writes(
+        rgb, {"suture:view": ""}
+    )
+    code = (
+        "import sys; from pathlib import Path; "
+        "from suture.pipeline.render.stage import RenderOptions, render_to; "
+        f"render_to(Path({str(_sphere_asset(tmp_path, 's', 0.5))!r}), Path({str(tmp_path / 'r.png')!r}), "
+        "RenderOptions(width=20, height=16, shadow_samples=2, ao_samples=2)); "
+        "print('OpenImageIO' in sys.modules)"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "False"
+    assert read_image(tmp_path / "r.png").shape == (16, 20, 4)
+
+
 def test_render_process_exits_after_writing_everything(clustered, tmp_path):
     """A ``suture render`` process ends without the interpreter's finalization: its image, stats and
     JSON report are whole, and its exit codes are those of the command (0, 2 output exists, 3 bad

@@ -9,6 +9,7 @@ import numpy as np
 from suture.pipeline.core.errors import OutputExists, UsageError
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.sampling import linear_to_srgb
+from suture.pipeline.render import png
 
 MASK_COLORS = {
     0: (0.2, 0.8, 0.2),
@@ -36,21 +37,41 @@ def write(
         raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
     px = np.ascontiguousarray(rgba, dtype=np.float32)
     if ext == ".png":  # straight to 8 bits: the rounded values, no float image in between
-        rgb = px[..., :3] if linear_data else linear_to_srgb(px[..., :3])
-        out = np.empty(px.shape, np.uint8)
-        np.rint(np.clip(rgb, 0, 1) * 255, out=out[..., :3], casting="unsafe")
-        np.rint(np.clip(px[..., 3:], 0, 1) * 255, out=out[..., 3:], casting="unsafe")
-        px = out
+        px = _eight_bit(px, linear_data)
     attributes = {
         f"suture:{k}": json.dumps(v) if not isinstance(v, str) else v
         for k, v in (metadata or {}).items()
     }
+    if ext == ".png" and PNG_FILTER == 32 and png.writes(px, attributes):
+        # OpenImageIO's bytes, written without importing it (see png)
+        png.write_png(path, px, attributes, PNG_LEVEL)
+        return
     # zlib level 1: a 1025² PNG in 0.07 s of CPU instead of 0.23 s at the default 6 (about a quarter of a
     # close I-Render's whole process), 23% more bytes; each row filtered by the row above (up) instead of
     # libpng trying all five filters on every row: 0.024 s instead of 0.046 s for CesiumMan's close view,
     # 1.4% more bytes. The pixels are the same.
     write_image(path, px, "float" if ext == ".exr" else "uint8", attributes, png_level=PNG_LEVEL,
                 png_filter=PNG_FILTER)  # fmt: skip
+
+
+CONVERT_ROWS = 32  # rows converted to 8 bits at a time: their float temporaries stay in the cache
+
+
+def _eight_bit(px: np.ndarray, linear_data: bool) -> np.ndarray:
+    """(H, W, C) float pixels as 8-bit codes: sRGB-encoded (or as they are, ``linear_data``), clipped to
+    0..1 and rounded, alpha clipped and rounded; a block of rows at a time (the same values, in half the time of
+    the whole image's temporaries, which fault in fresh pages)."""
+    out = np.empty(px.shape, np.uint8)
+    for a in range(0, len(px), CONVERT_ROWS):
+        block = px[a : a + CONVERT_ROWS]
+        rgb = block[..., :3] if linear_data else linear_to_srgb(block[..., :3])
+        np.rint(np.clip(rgb, 0, 1) * 255, out=out[a : a + CONVERT_ROWS, :, :3], casting="unsafe")
+        np.rint(
+            np.clip(block[..., 3:], 0, 1) * 255,
+            out=out[a : a + CONVERT_ROWS, :, 3:],
+            casting="unsafe",
+        )
+    return out
 
 
 TILE = 16  # the worst tile's side: a mean over the image hides a smoothed detail, a tile's mean does not
