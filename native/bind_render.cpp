@@ -296,27 +296,33 @@ void bind_render(nb::module_ &m) {
   using Field1 = nb::ndarray<const float, nb::ndim<1>, nb::device::cpu>;
   m.def(
       "lambert",
-      [](Out<float, nb::shape<-1, 4>> out, In<int64_t> hit, In<float, nb::shape<-1, 3>> albedo, Field3 color,
-         Field3 pos, Field3 normal, Field1 ao, Field1 shadow, std::array<double, 3> light, double ambient,
-         double key, int threads) {
+      [](Out<float, nb::shape<-1, 4>> out, In<int64_t> hit, Field3 albedo, Field3 color, Field3 pos,
+         Field3 normal, Field1 ao, Field1 shadow, std::array<double, 3> light, double ambient, double key,
+         int threads, std::optional<std::array<float, 4>> background) {
         size_t n = out.shape(0), m = hit.shape(0);
         check_rows(m, "lambert: albedo rows disagree", albedo);
         check_rows(n, "lambert: record fields disagree in length", color, pos, normal, ao, shadow);
         check_index_range(hit.data(), m, n, "lambert: row out of range");
+        if (background)
+          for (size_t k = 1; k < m; ++k)
+            require(hit.data()[k - 1] < hit.data()[k], "lambert: rows must ascend to fill the background");
         auto field = [](auto &a, bool matrix) {
           return Field{a.data(), int64_t(a.stride(0)), matrix ? int64_t(a.stride(1)) : 0};
         };
-        Field fc = field(color, true), fp = field(pos, true), fn = field(normal, true);
-        Field fa = field(ao, false), fs = field(shadow, false);
+        Field fb = field(albedo, true), fc = field(color, true), fp = field(pos, true);
+        Field fn = field(normal, true), fa = field(ao, false), fs = field(shadow, false);
+        std::array<float, 4> bg = background.value_or(std::array<float, 4>{});
         {
           nb::gil_scoped_release release;
-          lambert(m, hit.data(), albedo.data(), fc, fp, fn, fa, fs, light.data(), ambient, key, out.data(),
-                  threads);
+          lambert(m, hit.data(), fb, fc, fp, fn, fa, fs, light.data(), ambient, key, out.data(), n,
+                  background ? bg.data() : nullptr, threads);
         }
       },
       "out"_a, "hit"_a, "albedo"_a, "color"_a, "pos"_a, "normal"_a, "ao"_a, "shadow"_a, "light"_a,
-      "ambient"_a, "key"_a, "threads"_a = 2,
-      "Lambert shading of the record rows `hit` into `out` (strided record fields read in place).");
+      "ambient"_a, "key"_a, "threads"_a = 2, "background"_a = nb::none(),
+      "Lambert shading of the record rows `hit` into `out` (strided record fields and albedo rows read in "
+      "place: a row stride of 0 is one colour for all); with `background` (RGBA) every other row of out "
+      "is that colour (`hit` ascending).");
 }
 
 }  // namespace suture

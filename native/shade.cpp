@@ -67,12 +67,18 @@ template void bilinear<float>(const float *, int64_t, int64_t, int64_t, const do
 template void bilinear<double>(const double *, int64_t, int64_t, int64_t, const double *, size_t, Wrap, Wrap,
                                double *, int);
 
-void lambert(size_t m, const int64_t *hit, const float *albedo, Field color, Field pos, Field normal,
-             Field ao, Field shadow, const double *light, double ambient, double key, float *out,
-             int threads) {
+void lambert(size_t m, const int64_t *hit, Field albedo, Field color, Field pos, Field normal, Field ao,
+             Field shadow, const double *light, double ambient, double key, float *out, size_t n,
+             const float *background, int threads) {
   parallel_for(m, threads, 4096, [=](size_t lo, size_t hi) {
+    // the background rows before each hit row (and, in the last range, after the last), when asked for
+    auto fill = [=](size_t from, size_t to) {
+      for (size_t r = from; background && r < to; ++r)
+        for (int c = 0; c < 4; ++c) out[4 * r + size_t(c)] = background[c];
+    };
     for (size_t k = lo; k < hi; ++k) {
       size_t r = size_t(hit[k]);
+      fill(k == 0 ? 0 : size_t(hit[k - 1]) + 1, r);
       double nx = normal.at(r, 0), ny = normal.at(r, 1), nz = normal.at(r, 2);
       double len = std::sqrt(nx * nx + ny * ny + nz * nz);
       len = std::isnan(len) || len > 1e-30 ? len : 1e-30;  // np.maximum(len, 1e-30)
@@ -85,9 +91,10 @@ void lambert(size_t m, const int64_t *hit, const float *albedo, Field color, Fie
       double ndl = max0(nx * lx + ny * ly + nz * lz);
       double lit = ambient * double(ao.at(r)) + key * ndl * (1.0 - double(shadow.at(r)));
       float *o = out + 4 * r;
-      for (int c = 0; c < 3; ++c) o[c] = float(double(albedo[3 * k + size_t(c)] * color.at(r, c)) * lit);
+      for (int c = 0; c < 3; ++c) o[c] = float(double(albedo.at(k, c) * color.at(r, c)) * lit);
       o[3] = 1.0f;
     }
+    if (hi == m && m > 0) fill(size_t(hit[m - 1]) + 1, n);
   });
 }
 

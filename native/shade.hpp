@@ -24,10 +24,11 @@ struct Field {
   float at(size_t i, int j = 0) const { return data[int64_t(i) * row + int64_t(j) * col]; }
 };
 
-// out rows hit[0..m): albedo[k] x color x (ambient ao + key (n . l) (1 - shadow)), alpha 1, for the record
-// rows hit[k]; the other rows are left alone. The expressions of trace.shade.
-void lambert(size_t m, const int64_t *hit, const float *albedo, Field color, Field pos, Field normal,
-             Field ao, Field shadow, const double *light, double ambient, double key, float *out,
-             int threads);
+// out rows hit[0..m): albedo row k x color x (ambient ao + key (n . l) (1 - shadow)), alpha 1, for the
+// record rows hit[k]; with a background (RGBA), every other row of the n rows of out is that colour (hit
+// ascending), else they are left alone. The expressions of trace.shade.
+void lambert(size_t m, const int64_t *hit, Field albedo, Field color, Field pos, Field normal, Field ao,
+             Field shadow, const double *light, double ambient, double key, float *out, size_t n,
+             const float *background, int threads);
 
 }  // namespace suture

@@ -611,6 +611,17 @@ def test_bilinear_and_lambert_kernels_check_their_input():
     with pytest.raises(_native.FormatError, match="disagree"):
         _native.lambert(out, np.array([0], np.int64), np.zeros((1, 3), np.float32), rec[:2], rec,
                         normal, ones, zeros, [0.0, 0.0, 2.0], 0.3, 0.9)  # fmt: skip
+    # one albedo for every row (a row stride of 0) and the background written around the hit rows
+    rows = np.array([1, 2], np.int64)
+    one = np.broadcast_to(np.full(3, 0.5, np.float32), (2, 3))
+    filled = np.full((3, 4), 7.0, np.float32)
+    _native.lambert(filled, rows, one, np.ones((3, 3), np.float32), rec, normal, ones, zeros,
+                    [0.0, 0.0, 2.0], 0.3, 0.9, 2, [0.1, 0.2, 0.3, 0.5])  # fmt: skip
+    np.testing.assert_allclose(filled[1:], [[0.6, 0.6, 0.6, 1.0]] * 2, rtol=1e-6)
+    assert filled[0].tolist() == np.float32([0.1, 0.2, 0.3, 0.5]).tolist()
+    with pytest.raises(_native.FormatError, match="ascend"):
+        _native.lambert(filled, rows[::-1].copy(), one, np.ones((3, 3), np.float32), rec, normal, ones,
+                        zeros, [0.0, 0.0, 2.0], 0.3, 0.9, 2, [0.0, 0.0, 0.0, 1.0])  # fmt: skip
 
 
 def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():

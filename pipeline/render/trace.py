@@ -300,20 +300,29 @@ def _unit(a: np.ndarray) -> np.ndarray:
 def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
     """(n, 4) linear RGBA of sample records: albedo (texture at the UV) x (ambient AO + key light x (1 - shadow))."""
     out = np.empty((len(rec.hit), 4), dtype=np.float32)
-    out[:] = np.asarray(settings.background, dtype=np.float32)
-    hit = np.nonzero(rec.hit)[0]
+    hit = np.flatnonzero(rec.hit)
     if not len(hit):
+        out[:] = np.asarray(settings.background, dtype=np.float32)
         return out
-    look, uv = rec.look[hit], rec.uv[hit]
-    lo, hi = int(look.min()), int(look.max())
+    if len(scene.looks) == 1:  # one material: every hit's (no look column to gather)
+        lo = hi = 0
+    else:
+        look = rec.look[hit]
+        lo, hi = int(look.min()), int(look.max())
     if lo == hi:  # one material: no per-look selection
-        albedo = np.ascontiguousarray(scene.looks[lo].albedo(uv), np.float32)
+        one = scene.looks[lo]
+        if one.image is None:  # one colour: a row stride of 0, read in place
+            albedo = np.broadcast_to(one.factor[:3].astype(np.float32), (len(hit), 3))
+        else:
+            albedo = np.ascontiguousarray(one.albedo(rec.uv[hit]), np.float32)
     else:
         albedo = np.empty((len(hit), 3), dtype=np.float32)
         for k in np.unique(look):
             sel = look == k
-            albedo[sel] = scene.looks[int(k)].albedo(uv[sel])
-    # the record fields are read in place (I-Render's are strided views of its pyramid)
-    _native.lambert(out, hit.astype(np.int64, copy=False), albedo, rec.color, rec.pos, rec.normal, rec.ao,
-                    rec.shadow, [float(c) for c in settings.light], AMBIENT, KEY, settings.threads)  # fmt: skip
+            albedo[sel] = scene.looks[int(k)].albedo(rec.uv[hit[sel]])
+    # the record fields are read in place (I-Render's are strided views of its pyramid); the kernel writes
+    # the background rows too, on its threads (their first touches of out's pages among them)
+    _native.lambert(out, hit, albedo, rec.color, rec.pos, rec.normal, rec.ao, rec.shadow,
+                    [float(c) for c in settings.light], AMBIENT, KEY, settings.threads,
+                    [float(c) for c in np.asarray(settings.background, dtype=np.float32)])  # fmt: skip
     return out
