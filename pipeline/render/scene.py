@@ -118,8 +118,8 @@ class RenderScene:
         """(cluster chart, chart maps, look offsets, widths, heights), see ``charts_of``; built when an
         I-Render pass first interpolates (rasterizing every textured look's charts costs about 0.3
         ray-equivalents a texel, which the reference never pays)."""
-        if self.chart_inputs is None:
-            return charts_of_nothing()
+        if self.chart_inputs is None or all(k.image is None for k in self.looks):
+            return charts_of_nothing()  # nothing textured: every chart is unchecked
         return charts_of(*self.chart_inputs, self.looks)
 
     def chart_texels(self) -> int:
