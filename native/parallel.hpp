@@ -15,11 +15,19 @@ void parallel_for(size_t n, int threads, size_t grain, Fn &&fn) {
     fn(size_t(0), n);
     return;
   }
+  // the calling thread takes the first range: one thread fewer started (a start and a join cost 50-350
+  // us in a virtual machine, and a render calls this some 70 times)
   std::vector<std::thread> pool;
   size_t step = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 0; t < threads; ++t) {
+  for (int t = 1; t < threads; ++t) {
     size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
     if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
+  }
+  try {
+    fn(size_t(0), std::min(n, step));
+  } catch (...) {
+    for (auto &th : pool) th.join();
+    throw;
   }
   for (auto &th : pool) th.join();
 }
