@@ -817,8 +817,8 @@ def test_render_pngs_are_openimageio_s_bytes_written_without_it(tmp_path):
         px = rng.integers(0, 256, (h, w, c), dtype=np.uint8)
         if c == 4:
             px[..., 3] = np.where(rng.random((h, w)) < 0.3, 0, 255)
-        assert png.writes(px, text)
-        png.write_png(tmp_path / "mine.png", px, text, PNG_LEVEL)
+        assert png.writes(px.shape, px[..., 3] if c == 4 else None, text)
+        png.write_png(tmp_path / "mine.png", px.shape, lambda a, b, px=px: px[a:b], text, PNG_LEVEL)
         write_image(
             tmp_path / "oiio.png", px, "uint8", text, png_level=PNG_LEVEL, png_filter=PNG_FILTER
         )
@@ -831,12 +831,11 @@ def test_render_pngs_are_openimageio_s_bytes_written_without_it(tmp_path):
         seen = px[..., 3] == 255 if c == 4 else np.ones((h, w), bool)  # reading premultiplies
         assert np.array_equal(back[seen], px[seen])
     px = rng.integers(1, 255, (17, 17, 4), dtype=np.uint8)
-    assert not png.writes(px, {})  # alpha between 0 and 255: OpenImageIO unpremultiplies
-    rgb = np.ascontiguousarray(px[..., :3])
-    assert png.writes(rgb, {}) and not png.writes(rgb[:1], {})
-    assert not png.writes(rgb, {"suture:view": "caf\u00e9"}) and not png.writes(
-        rgb, {"suture:view": ""}
-    )
+    assert not png.writes(px.shape, px[..., 3], {})  # alpha neither 0 nor 255: unpremultiplied
+    rgb = (17, 17, 3)
+    assert png.writes(rgb, None, {}) and not png.writes((1, 17, 3), None, {})
+    assert not png.writes(rgb, None, {"suture:view": "caf\u00e9"})
+    assert not png.writes(rgb, None, {"suture:view": ""})
     code = (
         "import sys; from pathlib import Path; "
         "from suture.pipeline.render.stage import RenderOptions, render_to; "

@@ -36,16 +36,18 @@ def write(
     if ext not in (".exr", ".png"):
         raise UsageError(f"unsupported image format '{ext or path.name}' (use .exr or .png)", path)
     px = np.ascontiguousarray(rgba, dtype=np.float32)
-    if ext == ".png":  # straight to 8 bits: the rounded values, no float image in between
-        px = _eight_bit(px, linear_data)
     attributes = {
         f"suture:{k}": json.dumps(v) if not isinstance(v, str) else v
         for k, v in (metadata or {}).items()
     }
-    if ext == ".png" and PNG_FILTER == 32 and png.writes(px, attributes):
-        # OpenImageIO's bytes, written without importing it (see png)
-        png.write_png(path, px, attributes, PNG_LEVEL)
-        return
+    if ext == ".png":
+        alpha = _codes(px[..., 3]) if px.ndim == 3 and px.shape[2] == 4 else None
+        if PNG_FILTER == 32 and png.writes(px.shape, alpha, attributes):
+            # OpenImageIO's bytes, without importing it (see png); rows made while others compress
+            png.write_png(path, px.shape, lambda a, b: _eight_bit(px[a:b], linear_data), attributes,
+                          PNG_LEVEL)  # fmt: skip
+            return
+        px = _eight_bit(px, linear_data)  # straight to 8 bits: the rounded values, no float image
     # zlib level 1: a 1025² PNG in 0.07 s of CPU instead of 0.23 s at the default 6 (about a quarter of a
     # close I-Render's whole process), 23% more bytes; each row filtered by the row above (up) instead of
     # libpng trying all five filters on every row: 0.024 s instead of 0.046 s for CesiumMan's close view,
@@ -55,6 +57,13 @@ def write(
 
 
 CONVERT_ROWS = 32  # rows converted to 8 bits at a time: their float temporaries stay in the cache
+
+
+def _codes(values: np.ndarray) -> np.ndarray:
+    """0..1 values as 8-bit codes, as ``_eight_bit`` rounds alpha."""
+    out = np.empty(values.shape, np.uint8)
+    np.rint(np.clip(values, 0, 1) * 255, out=out, casting="unsafe")
+    return out
 
 
 def _eight_bit(px: np.ndarray, linear_data: bool) -> np.ndarray:

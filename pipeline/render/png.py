@@ -5,8 +5,11 @@ of a render process) or handing it the pixels a second time."""
 from __future__ import annotations
 
 import os
+import queue
 import struct
+import threading
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,19 +32,15 @@ COLOUR_CHUNKS = (
 )
 
 
-def writes(pixels: np.ndarray, text: dict[str, str]) -> bool:
-    """Whether ``write_png`` makes OpenImageIO's bytes of these: (H, W, 3 or 4) uint8 pixels of two rows
-    or more (libpng filters a single row otherwise), alpha 0 or 255 (OpenImageIO divides colours by any
-    other: it takes them as premultiplied), and text of printable ASCII keys (1-79 characters, no spaces
-    at their ends or doubled) and values."""
-    if pixels.dtype != np.uint8 or pixels.ndim != 3 or pixels.shape[2] not in COLOR_TYPES:
+def writes(shape: tuple[int, ...], alpha: np.ndarray | None, text: dict[str, str]) -> bool:
+    """Whether ``write_png`` makes OpenImageIO's bytes of an image of ``shape`` (H, W, 3 or 4) and 8-bit
+    ``alpha`` codes (None without): two rows or more (libpng filters a single row otherwise), alpha 0 or
+    255 (OpenImageIO divides colours by any other: it takes them as premultiplied), and text of
+    printable ASCII keys (1-79 characters, no spaces at their ends or doubled) and values."""
+    if len(shape) != 3 or shape[2] not in COLOR_TYPES or shape[0] < 2:
         return False
-    if pixels.shape[0] < 2:
+    if shape[2] == 4 and (alpha is None or not np.all((alpha == 0) | (alpha == 255))):
         return False
-    if pixels.shape[2] == 4:
-        alpha = pixels[..., 3]
-        if not np.all((alpha == 0) | (alpha == 255)):
-            return False
     for k, v in text.items():
         if not (0 < len(k) < 80 and k == k.strip() and "  " not in k and _printable(k)):
             return False
@@ -54,25 +53,44 @@ def _printable(s: str) -> bool:
     return s.isascii() and s.isprintable()
 
 
-def write_png(path: Path, pixels: np.ndarray, text: dict[str, str], level: int = 1) -> None:
-    """Writes (H, W, C) uint8 pixels (``writes`` them) as a PNG, atomically, with ``text`` as tEXt
-    chunks in key order; zlib ``level``, every row filtered by the one above."""
-    h, w, c = pixels.shape
-    px = np.ascontiguousarray(pixels).reshape(h, w * c)
+def write_png(
+    path: Path,
+    shape: tuple[int, int, int],
+    rows: Callable[[int, int], np.ndarray],
+    text: dict[str, str],
+    level: int = 1,
+) -> None:
+    """Writes an (H, W, C) 8-bit image (``writes`` it) as a PNG, atomically, with ``text`` as tEXt
+    chunks in key order; zlib ``level``, every row filtered by the one above. ``rows(a, b)`` gives rows
+    a..b-1 as (b - a, W, C) uint8, asked in order, ``ROWS`` at a time: the next block is made while zlib
+    compresses the last on a thread of its own (zlib lets go of the GIL), one stream in order."""
+    h, w, c = shape
     data_size = h * (1 + w * c)
     comp = zlib.compressobj(level, zlib.DEFLATED, _window_bits(data_size), 8, zlib.Z_FILTERED)
-    parts = []
-    for a in range(0, h, ROWS):
-        b = min(h, a + ROWS)
-        rows = np.empty((b - a, 1 + w * c), np.uint8)
-        rows[:, 0] = FILTER_UP
-        if a == 0:  # the first row's "above" is zeros
-            rows[0, 1:] = px[0]
-            np.subtract(px[1:b], px[: b - 1], out=rows[1:, 1:])
-        else:
-            np.subtract(px[a:b], px[a - 1 : b - 1], out=rows[:, 1:])  # modulo 256
-        parts.append(comp.compress(rows))
-    parts.append(comp.flush())
+    blocks: queue.SimpleQueue = queue.SimpleQueue()
+    parts: list[bytes] = []
+
+    def compress() -> None:
+        while (block := blocks.get()) is not None:
+            parts.append(comp.compress(block))
+        parts.append(comp.flush())
+
+    worker = threading.Thread(target=compress, name="suture-png", daemon=True)
+    worker.start()
+    try:
+        above = np.zeros(w * c, np.uint8)  # the first row's "above" is zeros
+        for a in range(0, h, ROWS):
+            b = min(h, a + ROWS)
+            px = np.ascontiguousarray(rows(a, b), np.uint8).reshape(b - a, w * c)
+            block = np.empty((b - a, 1 + w * c), np.uint8)
+            block[:, 0] = FILTER_UP
+            np.subtract(px[0], above, out=block[0, 1:])  # modulo 256
+            np.subtract(px[1:], px[:-1], out=block[1:, 1:])
+            above = px[-1]
+            blocks.put(block)
+    finally:
+        blocks.put(None)
+        worker.join()
     stream = bytearray(b"".join(parts))
     _optimize_cmf(stream, data_size)
     out = [SIGNATURE, _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, COLOR_TYPES[c], 0, 0, 0))]
