@@ -12,6 +12,7 @@
 
 #include "bindings.hpp"
 #include "embree_rays.hpp"
+#include "hit_attributes.hpp"
 #include "raygen.hpp"
 #include "screen_cover.hpp"
 #include "shade.hpp"
@@ -262,6 +263,34 @@ void bind_render(nb::module_ &m) {
       "value among them (full shadow for an unlit sample); for the shadow ratio alone min_shadow (0: "
       "min_neighbours) lit-alike ones suffice when their ratios are 0 or 1 and no hit neighbour is lit "
       "otherwise.");
+
+  auto attributes = [](auto corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+    size_t n = tri.shape(0), k = corners.shape(2);
+    require(corners.shape(1) == 3, "hit_attributes: corners must be (T, 3, k)");
+    check_rows(n, "hit_attributes: tri, u and v disagree in length", u, v);
+    check_index_range(tri.data(), n, corners.shape(0), "hit_attributes: triangle out of range");
+    std::unique_ptr<double[]> out(new double[n * k]);
+    {
+      nb::gil_scoped_release release;
+      hit_attributes(corners.data(), k, tri.data(), u.data(), v.data(), n, out.get(), threads);
+    }
+    return to_numpy(std::move(out), {n, k});
+  };
+  const char *attributes_doc =
+      "(n, k) float64: (1 - u - v) a + u b + v c of the (T, 3, k) corners a, b, c of triangles tri, in "
+      "numpy's order of operations (((1 - u) - v) a + u b) + v c.";
+  m.def(
+      "hit_attributes",
+      [attributes](In<float, nb::ndim<3>> corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+        return attributes(corners, tri, u, v, threads);
+      },
+      "corners"_a, "tri"_a, "u"_a, "v"_a, "threads"_a = 2, attributes_doc);
+  m.def(
+      "hit_attributes",
+      [attributes](In<double, nb::ndim<3>> corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+        return attributes(corners, tri, u, v, threads);
+      },
+      "corners"_a, "tri"_a, "u"_a, "v"_a, "threads"_a = 2, attributes_doc);
 
   m.def(
       "screen_cover",

@@ -788,3 +788,26 @@ def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify(
     assert _native.lighting_between(f, one, 2, 2, np.array([1]), sample, skey, **geo)[0][0] == 1
     with pytest.raises(_native.FormatError, match="sample out of range"):
         _native.lighting_between(f, key, 2, 2, np.array([9]), sample, skey, **geo)
+
+
+def test_hit_attributes_are_numpys_barycentric_sums_to_the_bit():
+    """(1 - u - v) a + u b + v c of each hit triangle's corners, natively, in numpy's order of operations
+    (float32 and float64 corners, any attribute width), and refused out of range."""
+    rng = np.random.default_rng(8)
+    t = rng.integers(0, 500, 3000).astype(np.int64)
+    u = rng.random(3000, dtype=np.float32) * 0.6
+    v = rng.random(3000, dtype=np.float32) * 0.4
+    uu, vv = u.astype(np.float64)[:, None], v.astype(np.float64)[:, None]
+    for corners in (
+        rng.normal(size=(500, 3, 3)) * 50,
+        rng.random((500, 3, 2)),
+        rng.random((500, 3, 3), np.float32),
+    ):
+        a = corners[t].astype(np.float64)
+        want = (1 - uu - vv) * a[:, 0] + uu * a[:, 1] + vv * a[:, 2]
+        got = _native.hit_attributes(corners, t, u, v, 2)
+        assert got.dtype == np.float64 and np.array_equal(got, want)
+    with pytest.raises(_native.FormatError, match="out of range"):
+        _native.hit_attributes(corners, np.array([500], np.int64), u[:1], v[:1])
+    with pytest.raises(_native.FormatError, match="disagree"):
+        _native.hit_attributes(corners, t, u[:5], v)

@@ -144,29 +144,29 @@ class Evaluator:
         out = Samples.empty(len(o))
         hit = r["primID"] >= 0
         t = r["primID"][hit]
-        u, v = r["u"][hit].astype(np.float64)[:, None], r["v"][hit].astype(np.float64)[:, None]
+        u, v = r["u"][hit], r["v"][hit]
         sc = self.scene
 
-        def bary(
-            a: np.ndarray,
-        ) -> np.ndarray:  # elementwise, so a sample's bits never depend on its batch
-            return (1 - u - v) * a[:, 0] + u * a[:, 1] + v * a[:, 2]
+        def bary(a: np.ndarray) -> np.ndarray:
+            # (1 - u - v) a0 + u a1 + v a2 of the hit triangles' corners in doubles, natively in numpy's
+            # order; elementwise, so a sample's bits never depend on its batch
+            return _native.hit_attributes(a, t, u, v, s.threads)
 
         out.hit = hit
         out.tri[hit] = t
         out.cluster[hit] = sc.cluster[t]
         out.look[hit] = sc.look_of[t]
-        out.pos[hit] = bary(sc.tri[t])
-        n = _unit(bary(sc.normals[t].astype(np.float64)))
+        out.pos[hit] = bary(sc.tri)
+        n = _unit(bary(sc.normals))
         g = _unit(r["Ng"][hit].astype(np.float64))
         dh = d[hit].astype(np.float64)
         g *= np.where(_dot(g, dh) > 0, -1.0, 1.0)[:, None]
         n = np.where((_dot(n, g) < 0)[:, None], -n, n)  # shading normal on the eye's side
         out.normal[hit] = n
         out.offset[hit] = g * self.eps
-        out.uv[hit] = bary(sc.uv[t])
+        out.uv[hit] = bary(sc.uv)
         if sc.colors is not None:
-            out.color[hit] = bary(sc.colors[t].astype(np.float64))
+            out.color[hit] = bary(sc.colors)
         # Lit mask: the light's center is visible and in front of the surface.
         p = (out.pos[hit] + out.offset[hit]).astype(np.float64)  # the rounded fields, as _complete
         to_l = s.light[None, :] - p
