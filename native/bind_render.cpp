@@ -12,6 +12,7 @@
 
 #include "bindings.hpp"
 #include "embree_rays.hpp"
+#include "hit_attributes.hpp"
 #include "raygen.hpp"
 #include "screen_cover.hpp"
 #include "shade.hpp"
@@ -45,7 +46,7 @@ void bind_render(nb::module_ &m) {
       .def_prop_ro("triangles", &EmbreeRays::triangles)
       .def(
           "intersect",
-          [](const EmbreeRays &self, Rays origins, Rays dirs, int threads) {
+          [](const EmbreeRays &self, Rays origins, Rays dirs, int threads, bool coherent) {
             size_t n = origins.shape(0);
             require(dirs.shape(0) == n, "intersect: origins and directions disagree in length");
             std::vector<int64_t> prim(n);
@@ -53,7 +54,7 @@ void bind_render(nb::module_ &m) {
             {
               nb::gil_scoped_release release;
               self.intersect(origins.data(), dirs.data(), n, threads, prim.data(), tfar.data(), u.data(),
-                             v.data(), ng.data());
+                             v.data(), ng.data(), coherent);
             }
             nb::dict out;
             out["primID"] = to_numpy(std::move(prim), {n});
@@ -63,8 +64,9 @@ void bind_render(nb::module_ &m) {
             out["Ng"] = to_numpy(std::move(ng), {n, size_t(3)});
             return out;
           },
-          "origins"_a, "dirs"_a, "threads"_a = 2,
-          "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}.")
+          "origins"_a, "dirs"_a, "threads"_a = 2, "coherent"_a = true,
+          "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}; "
+          "coherent: in 16-ray packets (rays of neighbouring pixels), else ray by ray in streams.")
       .def(
           "first_prims",
           [](const EmbreeRays &self, std::array<double, 3> eye, std::array<double, 3> forward,
@@ -262,6 +264,34 @@ void bind_render(nb::module_ &m) {
       "min_neighbours) lit-alike ones suffice when their ratios are 0 or 1 and no hit neighbour is lit "
       "otherwise.");
 
+  auto attributes = [](auto corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+    size_t n = tri.shape(0), k = corners.shape(2);
+    require(corners.shape(1) == 3, "hit_attributes: corners must be (T, 3, k)");
+    check_rows(n, "hit_attributes: tri, u and v disagree in length", u, v);
+    check_index_range(tri.data(), n, corners.shape(0), "hit_attributes: triangle out of range");
+    std::unique_ptr<double[]> out(new double[n * k]);
+    {
+      nb::gil_scoped_release release;
+      hit_attributes(corners.data(), k, tri.data(), u.data(), v.data(), n, out.get(), threads);
+    }
+    return to_numpy(std::move(out), {n, k});
+  };
+  const char *attributes_doc =
+      "(n, k) float64: (1 - u - v) a + u b + v c of the (T, 3, k) corners a, b, c of triangles tri, in "
+      "numpy's order of operations (((1 - u) - v) a + u b) + v c.";
+  m.def(
+      "hit_attributes",
+      [attributes](In<float, nb::ndim<3>> corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+        return attributes(corners, tri, u, v, threads);
+      },
+      "corners"_a, "tri"_a, "u"_a, "v"_a, "threads"_a = 2, attributes_doc);
+  m.def(
+      "hit_attributes",
+      [attributes](In<double, nb::ndim<3>> corners, In<int64_t> tri, In<float> u, In<float> v, int threads) {
+        return attributes(corners, tri, u, v, threads);
+      },
+      "corners"_a, "tri"_a, "u"_a, "v"_a, "threads"_a = 2, attributes_doc);
+
   m.def(
       "screen_cover",
       [](In<double, nb::shape<-1, 3, 3>> corners, std::array<double, 3> eye, std::array<double, 3> forward,
@@ -296,27 +326,33 @@ void bind_render(nb::module_ &m) {
   using Field1 = nb::ndarray<const float, nb::ndim<1>, nb::device::cpu>;
   m.def(
       "lambert",
-      [](Out<float, nb::shape<-1, 4>> out, In<int64_t> hit, In<float, nb::shape<-1, 3>> albedo, Field3 color,
-         Field3 pos, Field3 normal, Field1 ao, Field1 shadow, std::array<double, 3> light, double ambient,
-         double key, int threads) {
+      [](Out<float, nb::shape<-1, 4>> out, In<int64_t> hit, Field3 albedo, Field3 color, Field3 pos,
+         Field3 normal, Field1 ao, Field1 shadow, std::array<double, 3> light, double ambient, double key,
+         int threads, std::optional<std::array<float, 4>> background) {
         size_t n = out.shape(0), m = hit.shape(0);
         check_rows(m, "lambert: albedo rows disagree", albedo);
         check_rows(n, "lambert: record fields disagree in length", color, pos, normal, ao, shadow);
         check_index_range(hit.data(), m, n, "lambert: row out of range");
+        if (background)
+          for (size_t k = 1; k < m; ++k)
+            require(hit.data()[k - 1] < hit.data()[k], "lambert: rows must ascend to fill the background");
         auto field = [](auto &a, bool matrix) {
           return Field{a.data(), int64_t(a.stride(0)), matrix ? int64_t(a.stride(1)) : 0};
         };
-        Field fc = field(color, true), fp = field(pos, true), fn = field(normal, true);
-        Field fa = field(ao, false), fs = field(shadow, false);
+        Field fb = field(albedo, true), fc = field(color, true), fp = field(pos, true);
+        Field fn = field(normal, true), fa = field(ao, false), fs = field(shadow, false);
+        std::array<float, 4> bg = background.value_or(std::array<float, 4>{});
         {
           nb::gil_scoped_release release;
-          lambert(m, hit.data(), albedo.data(), fc, fp, fn, fa, fs, light.data(), ambient, key, out.data(),
-                  threads);
+          lambert(m, hit.data(), fb, fc, fp, fn, fa, fs, light.data(), ambient, key, out.data(), n,
+                  background ? bg.data() : nullptr, threads);
         }
       },
       "out"_a, "hit"_a, "albedo"_a, "color"_a, "pos"_a, "normal"_a, "ao"_a, "shadow"_a, "light"_a,
-      "ambient"_a, "key"_a, "threads"_a = 2,
-      "Lambert shading of the record rows `hit` into `out` (strided record fields read in place).");
+      "ambient"_a, "key"_a, "threads"_a = 2, "background"_a = nb::none(),
+      "Lambert shading of the record rows `hit` into `out` (strided record fields and albedo rows read in "
+      "place: a row stride of 0 is one colour for all); with `background` (RGBA) every other row of out "
+      "is that colour (`hit` ascending).");
 }
 
 }  // namespace suture

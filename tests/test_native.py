@@ -611,6 +611,17 @@ def test_bilinear_and_lambert_kernels_check_their_input():
     with pytest.raises(_native.FormatError, match="disagree"):
         _native.lambert(out, np.array([0], np.int64), np.zeros((1, 3), np.float32), rec[:2], rec,
                         normal, ones, zeros, [0.0, 0.0, 2.0], 0.3, 0.9)  # fmt: skip
+    # one albedo for every row (a row stride of 0) and the background written around the hit rows
+    rows = np.array([1, 2], np.int64)
+    one = np.broadcast_to(np.full(3, 0.5, np.float32), (2, 3))
+    filled = np.full((3, 4), 7.0, np.float32)
+    _native.lambert(filled, rows, one, np.ones((3, 3), np.float32), rec, normal, ones, zeros,
+                    [0.0, 0.0, 2.0], 0.3, 0.9, 2, [0.1, 0.2, 0.3, 0.5])  # fmt: skip
+    np.testing.assert_allclose(filled[1:], [[0.6, 0.6, 0.6, 1.0]] * 2, rtol=1e-6)
+    assert filled[0].tolist() == np.float32([0.1, 0.2, 0.3, 0.5]).tolist()
+    with pytest.raises(_native.FormatError, match="ascend"):
+        _native.lambert(filled, rows[::-1].copy(), one, np.ones((3, 3), np.float32), rec, normal, ones,
+                        zeros, [0.0, 0.0, 2.0], 0.3, 0.9, 2, [0.0, 0.0, 0.0, 1.0])  # fmt: skip
 
 
 def test_ray_generators_fill_the_callers_buffers_and_refuse_small_ones():
@@ -777,3 +788,26 @@ def test_lighting_between_takes_ao_and_shadow_only_where_the_neighbours_qualify(
     assert _native.lighting_between(f, one, 2, 2, np.array([1]), sample, skey, **geo)[0][0] == 1
     with pytest.raises(_native.FormatError, match="sample out of range"):
         _native.lighting_between(f, key, 2, 2, np.array([9]), sample, skey, **geo)
+
+
+def test_hit_attributes_are_numpys_barycentric_sums_to_the_bit():
+    """(1 - u - v) a + u b + v c of each hit triangle's corners, natively, in numpy's order of operations
+    (float32 and float64 corners, any attribute width), and refused out of range."""
+    rng = np.random.default_rng(8)
+    t = rng.integers(0, 500, 3000).astype(np.int64)
+    u = rng.random(3000, dtype=np.float32) * 0.6
+    v = rng.random(3000, dtype=np.float32) * 0.4
+    uu, vv = u.astype(np.float64)[:, None], v.astype(np.float64)[:, None]
+    for corners in (
+        rng.normal(size=(500, 3, 3)) * 50,
+        rng.random((500, 3, 2)),
+        rng.random((500, 3, 3), np.float32),
+    ):
+        a = corners[t].astype(np.float64)
+        want = (1 - uu - vv) * a[:, 0] + uu * a[:, 1] + vv * a[:, 2]
+        got = _native.hit_attributes(corners, t, u, v, 2)
+        assert got.dtype == np.float64 and np.array_equal(got, want)
+    with pytest.raises(_native.FormatError, match="out of range"):
+        _native.hit_attributes(corners, np.array([500], np.int64), u[:1], v[:1])
+    with pytest.raises(_native.FormatError, match="disagree"):
+        _native.hit_attributes(corners, t, u[:5], v)

@@ -134,38 +134,39 @@ class Evaluator:
         self._buffers: dict[str, np.ndarray] | None = None  # secondary rays, see _ray_buffers
         self._coverage: np.ndarray | None = None  # see coverage
 
-    def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
-        """Primary hit attributes and the lit mask of pixels (x, y)."""
+    def probe(self, x: np.ndarray, y: np.ndarray, coherent: bool = True) -> Samples:
+        """Primary hit attributes and the lit mask of pixels (x, y); ``coherent``: they are neighbours
+        (their rays traced in packets), else scattered (traced ray by ray)."""
         s = self.s
         o, d = s.camera.rays(x, y, s.width, s.height)
-        r = intersect_rays(self.es, o, d, s.threads)
+        r = intersect_rays(self.es, o, d, s.threads, coherent)
         self.rays["primary"] += len(o)
         out = Samples.empty(len(o))
         hit = r["primID"] >= 0
         t = r["primID"][hit]
-        u, v = r["u"][hit].astype(np.float64)[:, None], r["v"][hit].astype(np.float64)[:, None]
+        u, v = r["u"][hit], r["v"][hit]
         sc = self.scene
 
-        def bary(
-            a: np.ndarray,
-        ) -> np.ndarray:  # elementwise, so a sample's bits never depend on its batch
-            return (1 - u - v) * a[:, 0] + u * a[:, 1] + v * a[:, 2]
+        def bary(a: np.ndarray) -> np.ndarray:
+            # (1 - u - v) a0 + u a1 + v a2 of the hit triangles' corners in doubles, natively in numpy's
+            # order; elementwise, so a sample's bits never depend on its batch
+            return _native.hit_attributes(a, t, u, v, s.threads)
 
         out.hit = hit
         out.tri[hit] = t
         out.cluster[hit] = sc.cluster[t]
         out.look[hit] = sc.look_of[t]
-        out.pos[hit] = bary(sc.tri[t])
-        n = _unit(bary(sc.normals[t].astype(np.float64)))
+        out.pos[hit] = bary(sc.tri)
+        n = _unit(bary(sc.normals))
         g = _unit(r["Ng"][hit].astype(np.float64))
         dh = d[hit].astype(np.float64)
         g *= np.where(_dot(g, dh) > 0, -1.0, 1.0)[:, None]
         n = np.where((_dot(n, g) < 0)[:, None], -n, n)  # shading normal on the eye's side
         out.normal[hit] = n
         out.offset[hit] = g * self.eps
-        out.uv[hit] = bary(sc.uv[t])
+        out.uv[hit] = bary(sc.uv)
         if sc.colors is not None:
-            out.color[hit] = bary(sc.colors[t].astype(np.float64))
+            out.color[hit] = bary(sc.colors)
         # Lit mask: the light's center is visible and in front of the surface.
         p = (out.pos[hit] + out.offset[hit]).astype(np.float64)  # the rounded fields, as _complete
         to_l = s.light[None, :] - p
@@ -300,20 +301,29 @@ def _unit(a: np.ndarray) -> np.ndarray:
 def shade(scene: RenderScene, settings: Settings, rec: Samples) -> np.ndarray:
     """(n, 4) linear RGBA of sample records: albedo (texture at the UV) x (ambient AO + key light x (1 - shadow))."""
     out = np.empty((len(rec.hit), 4), dtype=np.float32)
-    out[:] = np.asarray(settings.background, dtype=np.float32)
-    hit = np.nonzero(rec.hit)[0]
+    hit = np.flatnonzero(rec.hit)
     if not len(hit):
+        out[:] = np.asarray(settings.background, dtype=np.float32)
         return out
-    look, uv = rec.look[hit], rec.uv[hit]
-    lo, hi = int(look.min()), int(look.max())
+    if len(scene.looks) == 1:  # one material: every hit's (no look column to gather)
+        lo = hi = 0
+    else:
+        look = rec.look[hit]
+        lo, hi = int(look.min()), int(look.max())
     if lo == hi:  # one material: no per-look selection
-        albedo = np.ascontiguousarray(scene.looks[lo].albedo(uv), np.float32)
+        one = scene.looks[lo]
+        if one.image is None:  # one colour: a row stride of 0, read in place
+            albedo = np.broadcast_to(one.factor[:3].astype(np.float32), (len(hit), 3))
+        else:
+            albedo = np.ascontiguousarray(one.albedo(rec.uv[hit]), np.float32)
     else:
         albedo = np.empty((len(hit), 3), dtype=np.float32)
         for k in np.unique(look):
             sel = look == k
-            albedo[sel] = scene.looks[int(k)].albedo(uv[sel])
-    # the record fields are read in place (I-Render's are strided views of its pyramid)
-    _native.lambert(out, hit.astype(np.int64, copy=False), albedo, rec.color, rec.pos, rec.normal, rec.ao,
-                    rec.shadow, [float(c) for c in settings.light], AMBIENT, KEY, settings.threads)  # fmt: skip
+            albedo[sel] = scene.looks[int(k)].albedo(rec.uv[hit[sel]])
+    # the record fields are read in place (I-Render's are strided views of its pyramid); the kernel writes
+    # the background rows too, on its threads (their first touches of out's pages among them)
+    _native.lambert(out, hit, albedo, rec.color, rec.pos, rec.normal, rec.ao, rec.shadow,
+                    [float(c) for c in settings.light], AMBIENT, KEY, settings.threads,
+                    [float(c) for c in np.asarray(settings.background, dtype=np.float32)])  # fmt: skip
     return out
