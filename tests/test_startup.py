@@ -230,3 +230,37 @@ def test_deforming_and_showing_a_stored_binding_import_no_trimesh(tmp_path, run)
     stage = Usd.Stage.Open(str(a / "asset.usda"))
     layers = list(stage.GetRootLayer().subLayerPaths)
     assert layers[:3] == ["./influence.usda", "./deform.usdc", "./cage.usdc"]
+
+
+@pytest.mark.parametrize("incomplete", ["", "c", "va", "--"])
+def test_completion_offers_what_click_offers_from_the_imported_commands(incomplete):
+    """A TAB after ``suture`` completes the commands from ``app.SUMMARIES`` with the short help
+    click would give from each imported command, then the group's options."""
+    import click
+    from suture.cli.app import cli
+
+    ctx = click.Context(cli)
+    lazy = [(i.value, i.help) for i in cli.shell_complete(ctx, incomplete)]
+    imported = [(i.value, i.help) for i in click.Group.shell_complete(cli, ctx, incomplete)]
+    assert lazy == imported
+    assert lazy != [] and all(v.startswith(incomplete) for v, _ in lazy)
+
+
+def test_completing_a_command_name_imports_no_command():
+    script = (
+        "import os, sys\n"
+        "os.environ.update(_SUTURE_COMPLETE='bash_complete', COMP_WORDS='suture ', COMP_CWORD='1')\n"
+        "sys.argv = ['suture']\n"
+        "from suture.cli.main import main\n"
+        "try:\n"
+        "    main()\n"
+        "finally:\n"
+        "    print(sorted(m for m in sys.modules if m.startswith('suture.cli.') or m == 'numpy'))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    *items, imported = p.stdout.splitlines()
+    assert "plain,render" in items and "plain,validate" in items
+    assert imported == str(
+        ["suture.cli.app", "suture.cli.interrupt", "suture.cli.main", "suture.cli.progress"]
+    )
