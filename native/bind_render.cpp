@@ -46,7 +46,7 @@ void bind_render(nb::module_ &m) {
       .def_prop_ro("triangles", &EmbreeRays::triangles)
       .def(
           "intersect",
-          [](const EmbreeRays &self, Rays origins, Rays dirs, int threads, bool coherent) {
+          [](const EmbreeRays &self, Rays origins, Rays dirs, int threads) {
             size_t n = origins.shape(0);
             require(dirs.shape(0) == n, "intersect: origins and directions disagree in length");
             std::vector<int64_t> prim(n);
@@ -54,7 +54,7 @@ void bind_render(nb::module_ &m) {
             {
               nb::gil_scoped_release release;
               self.intersect(origins.data(), dirs.data(), n, threads, prim.data(), tfar.data(), u.data(),
-                             v.data(), ng.data(), coherent);
+                             v.data(), ng.data());
             }
             nb::dict out;
             out["primID"] = to_numpy(std::move(prim), {n});
@@ -64,9 +64,8 @@ void bind_render(nb::module_ &m) {
             out["Ng"] = to_numpy(std::move(ng), {n, size_t(3)});
             return out;
           },
-          "origins"_a, "dirs"_a, "threads"_a = 2, "coherent"_a = true,
-          "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}; "
-          "coherent: in 16-ray packets (rays of neighbouring pixels), else ray by ray in streams.")
+          "origins"_a, "dirs"_a, "threads"_a = 2,
+          "First hits: {primID (-1: none), tfar (inf: none), u, v, Ng (unnormalized geometric normal)}.")
       .def(
           "first_prims",
           [](const EmbreeRays &self, std::array<double, 3> eye, std::array<double, 3> forward,

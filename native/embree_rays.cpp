@@ -92,48 +92,7 @@ void trace16(RTCScene scene, size_t n, int threads, Ray ray, Read read) {
 }  // namespace
 
 void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads, int64_t *prim, float *tfar,
-                           float *u, float *v, float *ng, bool coherent) const {
-  if (!coherent) {
-    constexpr size_t M = 256;
-    parallel_for((n + M - 1) / M, threads, GRAIN / M, [&](size_t lo, size_t hi) {
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-      alignas(64) RTCRayHit rays[M];
-      for (size_t p = lo; p < hi; ++p) {
-        size_t base = p * M, count = std::min(M, n - base);
-        for (size_t k = 0; k < count; ++k) {
-          size_t i = base + k;
-          RTCRayHit &rh = rays[k];
-          rh.ray.org_x = o[3 * i], rh.ray.org_y = o[3 * i + 1], rh.ray.org_z = o[3 * i + 2];
-          rh.ray.dir_x = d[3 * i], rh.ray.dir_y = d[3 * i + 1], rh.ray.dir_z = d[3 * i + 2];
-          rh.ray.tnear = 0.0f;
-          rh.ray.tfar = std::numeric_limits<float>::infinity();
-          rh.ray.time = 0.0f;
-          rh.ray.mask = ~0u;
-          rh.ray.id = unsigned(k);
-          rh.ray.flags = 0;
-          rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect1M(scene_, &ctx, rays, unsigned(count), sizeof(RTCRayHit));
-        for (size_t k = 0; k < count; ++k) {
-          size_t i = base + k;
-          const RTCRayHit &rh = rays[k];
-          bool hit = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-          prim[i] = hit ? int64_t(rh.hit.primID) : -1;
-          tfar[i] = hit ? rh.ray.tfar : std::numeric_limits<float>::infinity();
-          u[i] = hit ? rh.hit.u : 0.0f;
-          v[i] = hit ? rh.hit.v : 0.0f;
-          ng[3 * i] = hit ? rh.hit.Ng_x : 0.0f;
-          ng[3 * i + 1] = hit ? rh.hit.Ng_y : 0.0f;
-          ng[3 * i + 2] = hit ? rh.hit.Ng_z : 0.0f;
-        }
-      }
-    });
-    return;
-  }
+                           float *u, float *v, float *ng) const {
   auto ray = [&](size_t i, float *org, float *dir) {
     for (int c = 0; c < 3; ++c) org[c] = o[3 * i + c], dir[c] = d[3 * i + c];
   };

@@ -22,10 +22,8 @@ class EmbreeRays {
   size_t triangles() const { return triangles_; }
   // First hits of n rays (origins, directions: n x 3): primitive id (-1: none), distance (inf: none),
   // barycentric u, v and the unnormalized geometric normal (n x 3).
-  // coherent: 16-ray packets (rays of neighbouring pixels), else 256-ray streams traced ray by ray
-  // (scattered rays, whose packets would visit the union of their paths).
   void intersect(const float *origins, const float *dirs, size_t n, int threads, int64_t *prim, float *tfar,
-                 float *u, float *v, float *ng, bool coherent = true) const;
+                 float *u, float *v, float *ng) const;
   // The primitive id (-1: none) the pinhole camera ray through each pixel centre (x[i], y[i]) hits first:
   // Camera.rays' arithmetic (the direction forward + sx right + sy up in doubles, normalized, then float32,
   // from the eye), the rays made inside the packet loop, only the ids written.

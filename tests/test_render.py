@@ -972,22 +972,6 @@ def test_native_first_hits_are_the_camera_rays_hits(clustered):
     assert np.array_equal(ev.first_clusters(x, y), expect)
 
 
-def test_scattered_first_hits_ray_by_ray_are_the_packets_hits(clustered):
-    """I-Render's probes of scattered samples go through Embree ray by ray (streams) instead of packets:
-    the same hits, distances, barycentrics and normals to the bit."""
-    from suture.pipeline.core.raytrace import intersect_rays
-    from suture.pipeline.render.stage import make_evaluator
-
-    ev, _, _ = make_evaluator(clustered, RenderOptions(width=200, height=150, view="iso"))
-    rng = np.random.default_rng(2)
-    x, y = rng.integers(0, 200, 20000), rng.integers(0, 150, 20000)
-    o, d = ev.s.camera.rays(x, y, 200, 150)
-    packets, streams = (intersect_rays(ev.es, o, d, 2, coherent) for coherent in (True, False))
-    assert (packets["primID"] >= 0).mean() > 0.1
-    for k in ("primID", "tfar", "u", "v", "Ng"):
-        assert np.array_equal(packets[k], streams[k]), k
-
-
 def test_coverage_holds_every_hit_and_spares_the_background(clustered):
     """The view's coverage mask is conservative (every pixel whose primary ray hits is covered) and tight
     enough to matter (a far view's background is not); first_clusters casts rays for covered pixels only

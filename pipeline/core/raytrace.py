@@ -108,14 +108,13 @@ def occluded_rays(
 
 
 def intersect_rays(
-    es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2, coherent: bool = True
+    es, origins: np.ndarray, dirs: np.ndarray, threads: int = 2
 ) -> dict[str, np.ndarray]:
-    """First hits: primID (-1 for a miss), tfar, barycentric u and v, geometric normal Ng; the native
-    scene traces ``coherent`` rays (of neighbouring pixels) in packets, others ray by ray."""
+    """First hits: primID (-1 for a miss), tfar, barycentric u and v, geometric normal Ng."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
     if isinstance(es, _native.EmbreeRays):
-        return es.intersect(o, d, threads, coherent)
+        return es.intersect(o, d, threads)
     n = len(o)
     out = {"primID": np.full(n, -1, np.int64), "tfar": np.full(n, np.inf, np.float32), "u": np.zeros(n, np.float32),
            "v": np.zeros(n, np.float32), "Ng": np.zeros((n, 3), np.float32)}  # fmt: skip

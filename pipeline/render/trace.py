@@ -134,12 +134,11 @@ class Evaluator:
         self._buffers: dict[str, np.ndarray] | None = None  # secondary rays, see _ray_buffers
         self._coverage: np.ndarray | None = None  # see coverage
 
-    def probe(self, x: np.ndarray, y: np.ndarray, coherent: bool = True) -> Samples:
-        """Primary hit attributes and the lit mask of pixels (x, y); ``coherent``: they are neighbours
-        (their rays traced in packets), else scattered (traced ray by ray)."""
+    def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        """Primary hit attributes and the lit mask of pixels (x, y)."""
         s = self.s
         o, d = s.camera.rays(x, y, s.width, s.height)
-        r = intersect_rays(self.es, o, d, s.threads, coherent)
+        r = intersect_rays(self.es, o, d, s.threads)
         self.rays["primary"] += len(o)
         out = Samples.empty(len(o))
         hit = r["primID"] >= 0
