@@ -1163,3 +1163,19 @@ def test_renders_reuse_freed_memory(clustered):
         pytest.skip("the C library is not glibc")
     assert r.stats["passes"] == 3
     assert faults[2] < 4000, faults
+
+
+def test_scene_arrays_are_numpys_to_the_bit():
+    """The scene's points are placed in blocks OpenBLAS keeps on one thread, and its facet normals' cross
+    products are written out: the same bits as one product and np.cross."""
+    from suture.pipeline.render.scene import _cross, _placed
+
+    rng = np.random.default_rng(11)
+    for n in (1, 5, 16384, 16385, 40001):
+        p = rng.normal(size=(n, 3)) * 20
+        w = np.eye(4)
+        w[:3, :3] = rng.normal(size=(3, 3))
+        w[3, :3] = rng.normal(size=3)
+        assert np.array_equal(_placed(p, w), (np.c_[p, np.ones(n)] @ w)[:, :3]), n
+        q = rng.normal(size=(n, 3))
+        assert np.array_equal(_cross(p, q), np.cross(p, q)), n
