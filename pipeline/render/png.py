@@ -69,11 +69,19 @@ def write_png(
     comp = zlib.compressobj(level, zlib.DEFLATED, _window_bits(data_size), 8, zlib.Z_FILTERED)
     blocks: queue.SimpleQueue = queue.SimpleQueue()
     parts: list[bytes] = []
+    failed: list[BaseException] = []
 
     def compress() -> None:
-        while (block := blocks.get()) is not None:
-            parts.append(comp.compress(block))
-        parts.append(comp.flush())
+        try:
+            while (block := blocks.get()) is not None:
+                if not failed:
+                    parts.append(comp.compress(block))
+            if not failed:
+                parts.append(comp.flush())
+        except BaseException as e:  # handed to the caller: no file from a broken stream
+            failed.append(e)
+            while blocks.get() is not None:
+                pass
 
     worker = threading.Thread(target=compress, name="suture-png", daemon=True)
     worker.start()
@@ -91,6 +99,8 @@ def write_png(
     finally:
         blocks.put(None)
         worker.join()
+    if failed:
+        raise failed[0]
     stream = bytearray(b"".join(parts))
     _optimize_cmf(stream, data_size)
     out = [SIGNATURE, _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, COLOR_TYPES[c], 0, 0, 0))]
