@@ -254,6 +254,28 @@ def test_inputs_in_flight_give_the_same_reports_in_order(tree, fixtures, monkeyp
     assert got[1] == got[4] and not got[4][len(paths) // 2][1]
 
 
+def test_one_process_begins_the_largest_input_first_and_reports_in_input_order(tree, monkeypatch):
+    """Without workers, the inputs are begun largest first (a large input's export and Khronos run
+    beside the small ones); the result lists the reports in the inputs' order, each as validated alone."""
+    from suture.pipeline.validate import ValidateOptions
+    from suture.pipeline.validate.inputs import expand
+
+    paths = expand([tree])
+    sizes = [validate_stage.input_size(p) for p in paths]
+    assert len(set(sizes)) == len(sizes)  # the order below is the sizes' alone
+    begun = []
+    begin = validate_stage.begin_input
+    monkeypatch.setattr(
+        validate_stage, "begin_input", lambda p, *a: begun.append(p) or begin(p, *a)
+    )
+    result = validate_stage.validate_paths([tree], ValidateOptions())
+    assert begun == sorted(paths, key=lambda p: -validate_stage.input_size(p))
+    assert begun[0] != paths[0]  # expand's order is not already the largest first
+    assert [r.input for r in result.assets] == [str(p) for p in paths]
+    alone = [validate_stage.validate_asset(p, ValidateOptions()) for p in paths]
+    assert [(r.rules, r.findings) for r in result.assets] == [(r.rules, r.findings) for r in alone]
+
+
 def test_inputs_in_flight_are_bounded_by_count_and_by_their_files_bytes(tree, monkeypatch):
     """Once an input is begun, the oldest are finished until at most IN_FLIGHT inputs and at most
     IN_FLIGHT_BYTES of their files wait (a folder counts the files at its top): an input larger

@@ -219,10 +219,14 @@ def validate_paths(
             if progress:
                 progress(finished, len(paths), str(paths[i]))
 
-    sizes = [input_size(Path(p)) for p in paths] if options.jobs > 1 and len(paths) > 1 else []
+    sizes = [input_size(Path(p)) for p in paths] if len(paths) > 1 else []
     workers = planned_workers(sizes, options.jobs)
     if workers == 0:
-        validate_in_order(paths, options, done)
+        # largest first (the reports stay in the inputs' order): a large input's export and
+        # Khronos validation then run on the other core while this process reads the small ones,
+        # instead of node validating the last large GLBs with this process waiting
+        order = sorted(range(len(paths)), key=lambda i: -sizes[i]) if sizes else range(len(paths))
+        validate_in_order([paths[i] for i in order], options, lambda k, r: done(order[k], r))
         return summarize(tuple(reports), options, tuple(warnings))
     # this process and each worker take the next task from the front as they are free (a worker
     # once started up: this process does not wait for it)
