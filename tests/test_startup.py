@@ -89,7 +89,9 @@ COMMAND = (  # suture ARGV in-process; its last line of stdout: the modules of W
     "if sys.argv[1] == 'pxr-first':\n"
     "    from pxr import Usd, UsdGeom\n"
     "watch = os.environ.get('WATCH', 'pxr').split(',')\n"
-    "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in watch))))\n"
+    "def watched(m):\n"
+    "    return any(m == w or m.startswith(w + '.') for w in watch)\n"
+    "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules if watched(m)))))\n"
     "sys.argv = ['suture', *sys.argv[2:]]\n"
     "from suture.cli.main import main\n"
     "main()\n"
@@ -188,25 +190,15 @@ def test_the_help_lists_each_command_as_its_own_help_would(width):
     assert "  render    Render an asset on Embree" in listed[0]
 
 
+# what a command-line start-up that needs no command imports of suture's CLI
+CLI_ALONE = ["suture.cli", "suture.cli.app", "suture.cli.interrupt", "suture.cli.main", "suture.cli.progress"]  # fmt: skip
+
+
 def test_the_help_imports_no_command():
-    script = (
-        "import sys\n"
-        "sys.argv = ['suture', '--help']\n"
-        "from suture.cli.main import main\n"
-        "try:\n"
-        "    main()\n"
-        "finally:\n"
-        "    heavy = {'numpy', 'pxr', 'trimesh', 'scipy'}\n"
-        "    print(sorted(m for m in sys.modules if m.startswith('suture.cli.') or m in heavy))\n"
-    )
-    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    usage, imported = p.stdout.rsplit("\n", 2)[:2]
+    out = _python(COMMAND, "plain", "--help", env=_env(WATCH="suture.cli,numpy,pxr,trimesh,scipy"))
+    usage, imported = out.rsplit("\n", 2)[:2]
     assert "Commands:" in usage
-    assert (
-        imported
-        == "['suture.cli.app', 'suture.cli.interrupt', 'suture.cli.main', 'suture.cli.progress']"
-    )
+    assert json.loads(imported) == CLI_ALONE
 
 
 def test_deforming_and_showing_a_stored_binding_import_no_trimesh(tmp_path, run):
@@ -247,20 +239,8 @@ def test_completion_offers_what_click_offers_from_the_imported_commands(incomple
 
 
 def test_completing_a_command_name_imports_no_command():
-    script = (
-        "import os, sys\n"
-        "os.environ.update(_SUTURE_COMPLETE='bash_complete', COMP_WORDS='suture ', COMP_CWORD='1')\n"
-        "sys.argv = ['suture']\n"
-        "from suture.cli.main import main\n"
-        "try:\n"
-        "    main()\n"
-        "finally:\n"
-        "    print(sorted(m for m in sys.modules if m.startswith('suture.cli.') or m == 'numpy'))\n"
-    )
-    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    *items, imported = p.stdout.splitlines()
+    env = _env(WATCH="suture.cli,numpy", _SUTURE_COMPLETE="bash_complete", COMP_WORDS="suture ",
+               COMP_CWORD="1")  # fmt: skip
+    *items, imported = _python(COMMAND, "plain", env=env).splitlines()
     assert "plain,render" in items and "plain,validate" in items
-    assert imported == str(
-        ["suture.cli.app", "suture.cli.interrupt", "suture.cli.main", "suture.cli.progress"]
-    )
+    assert json.loads(imported) == CLI_ALONE
