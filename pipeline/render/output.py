@@ -59,9 +59,10 @@ def write(
 CONVERT_ROWS = 32  # rows converted to 8 bits at a time: their float temporaries stay in the cache
 
 
-def _codes(values: np.ndarray) -> np.ndarray:
-    """0..1 values as 8-bit codes, as ``_eight_bit`` rounds alpha."""
-    out = np.empty(values.shape, np.uint8)
+def _codes(values: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """0..1 values as 8-bit codes (clipped and rounded), into ``out`` when given."""
+    if out is None:
+        out = np.empty(values.shape, np.uint8)
     np.rint(np.clip(values, 0, 1) * 255, out=out, casting="unsafe")
     return out
 
@@ -74,12 +75,8 @@ def _eight_bit(px: np.ndarray, linear_data: bool) -> np.ndarray:
     for a in range(0, len(px), CONVERT_ROWS):
         block = px[a : a + CONVERT_ROWS]
         rgb = block[..., :3] if linear_data else linear_to_srgb(block[..., :3])
-        np.rint(np.clip(rgb, 0, 1) * 255, out=out[a : a + CONVERT_ROWS, :, :3], casting="unsafe")
-        np.rint(
-            np.clip(block[..., 3:], 0, 1) * 255,
-            out=out[a : a + CONVERT_ROWS, :, 3:],
-            casting="unsafe",
-        )
+        _codes(rgb, out[a : a + CONVERT_ROWS, :, :3])
+        _codes(block[..., 3:], out[a : a + CONVERT_ROWS, :, 3:])
     return out
 
 
