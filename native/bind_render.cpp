@@ -90,20 +90,56 @@ void bind_render(nb::module_ &m) {
       .def(
           "occluded",
           [](const EmbreeRays &self, Rays origins, Rays dirs, In<float> tfar, bool negative_blocked,
-             int threads) {
+             int threads, bool coherent) {
             size_t n = origins.shape(0);
             require(dirs.shape(0) == n && tfar.shape(0) == n, "occluded: ray arrays disagree in length");
             std::vector<uint8_t> blocked(n);
             {
               nb::gil_scoped_release release;
               self.occluded(origins.data(), dirs.data(), tfar.data(), n, negative_blocked, threads,
-                            blocked.data());
+                            blocked.data(), coherent);
             }
             return to_numpy(std::move(blocked), {n});
           },
           "origins"_a, "dirs"_a, "tfar"_a, "negative_blocked"_a = false, "threads"_a = 2,
+          "coherent"_a = false,
           "1 where the segment 0 <= t <= tfar hits a triangle; a negative tfar is not traced and counts "
-          "as negative_blocked.");
+          "as negative_blocked; coherent: rays of nearby origins and directions, traced as packets.")
+      .def(
+          "ao_blocked",
+          [](const EmbreeRays &self, In<double, nb::shape<-1, 3>> points, In<float, nb::shape<-1, 3>> normals,
+             In<uint32_t> keys, int k, float far, int threads) {
+            size_t n = points.shape(0);
+            require(normals.shape(0) == n && keys.shape(0) == n && k >= 0, "ao_blocked: sizes disagree");
+            std::vector<int32_t> counts(n);
+            {
+              nb::gil_scoped_release release;
+              self.ao_blocked(points.data(), normals.data(), keys.data(), n, k, far, threads, counts.data());
+            }
+            return to_numpy(std::move(counts), {n});
+          },
+          "points"_a, "normals"_a, "keys"_a, "k"_a, "far"_a, "threads"_a = 2,
+          "int32 per point: how many of its k AO rays (ao_rays' rays, made inside the trace loop) are "
+          "blocked "
+          "within far.")
+      .def(
+          "light_blocked",
+          [](const EmbreeRays &self, In<double, nb::shape<-1, 3>> points, In<float, nb::shape<-1, 3>> normals,
+             In<uint32_t> keys, int k, std::array<double, 3> center, double radius, int threads) {
+            size_t n = points.shape(0);
+            require(normals.shape(0) == n && keys.shape(0) == n && k >= 0, "light_blocked: sizes disagree");
+            std::vector<int32_t> counts(n);
+            size_t traced;
+            {
+              nb::gil_scoped_release release;
+              traced = self.light_blocked(points.data(), normals.data(), keys.data(), n, k, center.data(),
+                                          radius, threads, counts.data());
+            }
+            return nb::make_tuple(to_numpy(std::move(counts), {n}), traced);
+          },
+          "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "threads"_a = 2,
+          "(int32 per point: how many of its k light rays (light_rays') are blocked or leave behind the "
+          "surface, the number of rays traced: those in front).");
 
   using Pts = In<double, nb::shape<-1, 3>>;
   using Nrm = In<float, nb::shape<-1, 3>>;

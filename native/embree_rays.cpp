@@ -1,12 +1,15 @@
 #include "embree_rays.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 
 #include "errors.hpp"
 #include "parallel.hpp"
+#include "raygen.hpp"
 
 namespace suture {
 
@@ -127,13 +130,57 @@ void EmbreeRays::first_prims(const Pinhole &cam, const int64_t *x, const int64_t
   });
 }
 
+namespace {
+
+constexpr size_t STREAM = 256;
+
+// Occlusion rays gathered into streams of STREAM rays (rtcOccluded1M), each ray counted for its owner
+// (counts[owner] += blocked) when its stream is traced.
+class Stream {
+ public:
+  Stream(RTCScene scene, RTCIntersectContextFlags flags, int32_t *counts) : scene_(scene), counts_(counts) {
+    rtcInitIntersectContext(&ctx_);
+    ctx_.flags = flags;
+  }
+  void add(const float *org, const float *dir, float tfar, size_t owner) {
+    RTCRay &r = rays_[m_];
+    r.org_x = org[0], r.org_y = org[1], r.org_z = org[2];
+    r.dir_x = dir[0], r.dir_y = dir[1], r.dir_z = dir[2];
+    r.tnear = 0.0f;
+    r.tfar = tfar;
+    r.time = 0.0f;
+    r.mask = ~0u;
+    r.id = unsigned(m_);
+    r.flags = 0;
+    owner_[m_++] = owner;
+    if (m_ == STREAM) flush();
+  }
+  void flush() {
+    if (!m_) return;
+    rtcOccluded1M(scene_, &ctx_, rays_, unsigned(m_), sizeof(RTCRay));
+    for (size_t k = 0; k < m_; ++k)
+      counts_[owner_[k]] += int32_t(rays_[k].tfar == -std::numeric_limits<float>::infinity());
+    m_ = 0;
+  }
+
+ private:
+  RTCScene scene_;
+  int32_t *counts_;
+  RTCIntersectContext ctx_;
+  alignas(64) RTCRay rays_[STREAM];
+  size_t owner_[STREAM];
+  size_t m_ = 0;
+};
+
+}  // namespace
+
 void EmbreeRays::occluded(const float *o, const float *d, const float *tfar, size_t n, bool negative_blocked,
-                          int threads, uint8_t *blocked) const {
-  constexpr size_t M = 256;
+                          int threads, uint8_t *blocked, bool coherent) const {
+  constexpr size_t M = STREAM;
   parallel_for((n + M - 1) / M, threads, GRAIN / M, [&](size_t lo, size_t hi) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     alignas(64) RTCRay rays[M];
     size_t idx[M];
     for (size_t p = lo; p < hi; ++p) {
@@ -161,6 +208,60 @@ void EmbreeRays::occluded(const float *o, const float *d, const float *tfar, siz
         blocked[idx[k]] = uint8_t(rays[k].tfar == -std::numeric_limits<float>::infinity());
     }
   });
+}
+
+void EmbreeRays::ao_blocked(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
+                            float far, int threads, int32_t *counts) const {
+  const std::vector<uint32_t> first = raygen::first_hashes(k, raygen::AO_DIM);
+  std::fill(counts, counts + n, 0);
+  if (k <= 0) return;
+  size_t grain = std::max<size_t>(1, GRAIN / size_t(k));
+  parallel_for(n, threads, grain, [&](size_t lo, size_t hi) {
+    // AO rays leave a point in every direction of its hemisphere: incoherent streams (2x the rate of
+    // coherent ones on CesiumMan's, whose rays sorted by octant gain nothing either)
+    auto stream = std::make_unique<Stream>(scene_, RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT, counts);
+    for (size_t i = lo; i < hi; ++i) {
+      const raygen::Frame frame(normals + 3 * i);
+      float org[3] = {float(points[3 * i]), float(points[3 * i + 1]), float(points[3 * i + 2])}, dir[3];
+      for (int s = 0; s < k; ++s) {
+        raygen::ao_direction(frame, keys[i], s, first.data(), dir);
+        stream->add(org, dir, far, i);
+      }
+    }
+    stream->flush();
+  });
+}
+
+size_t EmbreeRays::light_blocked(const double *points, const float *normals, const uint32_t *keys, size_t n,
+                                 int k, const double *center, double radius, int threads,
+                                 int32_t *counts) const {
+  const std::vector<uint32_t> first = raygen::first_hashes(k, raygen::LIGHT_DIM);
+  std::fill(counts, counts + n, 0);
+  if (k <= 0) return 0;
+  size_t grain = std::max<size_t>(1, GRAIN / size_t(k));
+  std::atomic<size_t> traced{0};
+  parallel_for(n, threads, grain, [&](size_t lo, size_t hi) {
+    // a point's rays run to one small light: coherent streams (1.5x the rate of incoherent ones on
+    // CesiumMan's shadow rays, with the same answers)
+    auto stream = std::make_unique<Stream>(scene_, RTC_INTERSECT_CONTEXT_FLAG_COHERENT, counts);
+    size_t cast = 0;
+    for (size_t i = lo; i < hi; ++i) {
+      const double *p = points + 3 * i;
+      float org[3] = {float(p[0]), float(p[1]), float(p[2])}, dir[3], tfar;
+      for (int s = 0; s < k; ++s) {
+        if (!raygen::light_direction(p, normals + 3 * i, keys[i], s, first.data(), center, radius, dir,
+                                     tfar)) {
+          ++counts[i];  // behind the surface: shadowed without a ray
+          continue;
+        }
+        stream->add(org, dir, tfar, i);
+        ++cast;
+      }
+    }
+    stream->flush();
+    traced += cast;
+  });
+  return traced;
 }
 
 }  // namespace suture

@@ -1,6 +1,7 @@
 // Ray queries on Embree 3 (Debian's libembree-dev): first hits in packets of 16 (rtcIntersect16),
-// occlusion in streams of 256 incoherent rays (rtcOccluded1M: 1.2x the rate of 16-ray packets and 1.5x
-// single rays on the renderer's AO rays); the renderer's primary, light, shadow and AO rays.
+// occlusion in streams of 256 rays (rtcOccluded1M: incoherent, 1.2x the rate of 16-ray packets and 1.5x
+// single rays on the renderer's AO rays; coherent for rays to the light); the renderer's primary, light,
+// shadow and AO rays, the secondary ones made inside the trace loops.
 #pragma once
 #include <embree3/rtcore.h>
 
@@ -35,8 +36,17 @@ class EmbreeRays {
                    int64_t *prim) const;
   // Whether the segment origin + t dir, 0 <= t <= tfar, hits a triangle. A negative tfar is not
   // traced: it is `negative_blocked` (a ray the caller counts as blocked) or free.
+  // coherent: rays of nearby origins and directions (Embree traces them as packets).
   void occluded(const float *origins, const float *dirs, const float *tfar, size_t n, bool negative_blocked,
-                int threads, uint8_t *blocked) const;
+                int threads, uint8_t *blocked, bool coherent = false) const;
+  // counts[i]: how many of point i's k AO rays (ao_rays' rays, made in the trace loop, never stored) are
+  // blocked within far.
+  void ao_blocked(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
+                  float far, int threads, int32_t *counts) const;
+  // counts[i]: how many of point i's k light rays (light_rays') are blocked or leave behind the surface
+  // (not traced); returns the number traced.
+  size_t light_blocked(const double *points, const float *normals, const uint32_t *keys, size_t n, int k,
+                       const double *center, double radius, int threads, int32_t *counts) const;
 
  private:
   RTCDevice device_ = nullptr;

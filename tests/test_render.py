@@ -690,6 +690,49 @@ def test_native_embree_gives_embreex_hits():
         native.intersect(np.zeros((2, 3), np.float32), np.zeros((3, 3), np.float32))
 
 
+def test_fused_secondary_rays_count_what_the_stored_rays_trace():
+    """ao_blocked and light_blocked make ao_rays' and light_rays' rays inside their trace loops: per point,
+    the same number blocked as tracing the stored rays (light samples behind the surface counted blocked,
+    untraced), from a sample count that splits no stream evenly, on one and two threads."""
+    from suture import _native
+    from suture.pipeline.core.raytrace import build_rays, occluded_rays
+
+    mesh = trimesh.creation.torus(
+        major_radius=1.0, minor_radius=0.35, major_sections=48, minor_sections=24
+    )
+    native = build_rays(np.asarray(mesh.vertices)[np.asarray(mesh.faces)])
+    rng = np.random.default_rng(5)
+    n, k = 3000, 37
+    face = rng.integers(0, len(mesh.faces), n)
+    normal = np.asarray(mesh.face_normals, np.float32)[face]
+    # some facing inwards
+    normal *= np.where(rng.random(n) < 0.3, -1, 1).astype(np.float32)[:, None]
+    p = np.asarray(mesh.triangles_center)[face] + 1e-4 * normal
+    keys = rng.integers(0, 2**32, n, dtype=np.uint32)
+    o, d = np.empty((n * k, 3), np.float32), np.empty((n * k, 3), np.float32)
+    _native.ao_rays(p, normal, keys, k, o, d)
+    far = np.full(n * k, 0.3, np.float32)
+    want = occluded_rays(native, o, d, far).reshape(n, k).sum(axis=1)
+    assert 0 < want.sum() < n * k
+    light = [0.5, 2.0, 1.5]
+    for threads in (1, 2):
+        got = native.ao_blocked(p, normal, keys, k, 0.3, threads)
+        assert got.dtype == np.int32 and np.array_equal(got, want)
+    lfar, front = np.empty(n * k, np.float32), np.empty(n * k, np.uint8)
+    _native.light_rays(p, normal, keys, k, light, 0.4, o, d, lfar, front)
+    blocked = occluded_rays(native, o, d, lfar, negative_blocked=True).reshape(n, k).sum(axis=1)
+    assert 0 < front.sum() < n * k and (blocked > 0).any() and (blocked < k).any()
+    for threads in (1, 2):
+        got, traced = native.light_blocked(p, normal, keys, k, light, 0.4, threads)
+        assert np.array_equal(got, blocked) and traced == int(front.sum())
+    # coherent streams answer as incoherent ones
+    coherent = occluded_rays(native, o, d, lfar, negative_blocked=True, coherent=True)
+    assert np.array_equal(coherent.reshape(n, k).sum(axis=1), blocked)
+    assert native.ao_blocked(p, normal, keys, 0, 0.3).tolist() == [0] * n
+    with pytest.raises(ValueError, match="sizes disagree"):
+        native.ao_blocked(p, normal[:5], keys, k, 0.3)
+
+
 def test_reference_images_on_native_embree_match_embreex(clustered, tmp_path):
     """The reference image is the one embreex traced, within float tolerance: barycentrics differ in
     the last bits (colour differences under 1e-4), and only where a ray meets a shared edge exactly

@@ -84,16 +84,18 @@ def occluded_rays(
     tfar: np.ndarray,
     threads: int = 2,
     negative_blocked: bool = False,
+    coherent: bool = False,
 ) -> np.ndarray:
     """True where the segment origin + t * dir, 0 < t < tfar, hits a triangle. A negative tfar is an
     empty segment (False), or with ``negative_blocked`` a ray not to trace that counts as blocked:
     Embree returns at once for a ray whose tfar is below 0 (its mark of an occluded ray), so such rays
-    cost a call and no traversal, without compacting the batch."""
+    cost a call and no traversal, without compacting the batch. ``coherent``: rays of nearby origins
+    and directions (rays to a light), which the native scene traces as packets."""
     o = np.ascontiguousarray(origins, dtype=np.float32)
     d = np.ascontiguousarray(dirs, dtype=np.float32)
     if isinstance(es, _native.EmbreeRays):  # a negative tfar is not traced there
         far = np.ascontiguousarray(tfar, dtype=np.float32)
-        return es.occluded(o, d, far, negative_blocked, threads).view(bool)
+        return es.occluded(o, d, far, negative_blocked, threads, coherent).view(bool)
     far = np.ascontiguousarray(tfar if negative_blocked else np.maximum(tfar, 0), dtype=np.float32)
     out = np.zeros(len(o), dtype=bool)
 

@@ -232,6 +232,8 @@ class Evaluator:
         in fresh memory)."""
         hit = np.nonzero(rec.hit)[0]
         chunk = max(1, CHUNK_RAYS // max(1, self.s.ao_samples, self.s.shadow_samples))
+        if isinstance(self.es, _native.EmbreeRays):  # no ray buffers: one call
+            chunk = max(1, len(hit))
         for start in range(0, len(hit), chunk):
             self._complete(x, y, rec, hit[start : start + chunk], ao, shadow)
 
@@ -244,6 +246,22 @@ class Evaluator:
         )  # the same key at every pass
         p = (rec.pos[hit] + rec.offset[hit]).astype(np.float64)
         normal = np.ascontiguousarray(rec.normal[hit])
+        # native Embree: the rays are made inside the trace loops, never stored
+        if isinstance(self.es, _native.EmbreeRays):
+            if ao and s.ao_samples:
+                k = s.ao_samples
+                blocked = self.es.ao_blocked(p, normal, pixel, k, self.ao_radius, s.threads)
+                self.rays["ao"] += len(hit) * k
+                rec.ao[hit] = (k - blocked).astype(np.float32) / np.float32(k)
+            if shadow and s.shadow_samples:
+                k = s.shadow_samples
+                blocked, traced = self.es.light_blocked(p, normal, pixel, k, [float(c) for c in s.light],
+                                                        float(s.light_radius), s.threads)  # fmt: skip
+                self.rays["shadow"] += traced
+                rec.shadow[hit] = blocked.astype(np.float32) / np.float32(k)
+            elif shadow:
+                rec.shadow[hit] = np.where(rec.lit[hit], 0.0, 1.0).astype(np.float32)
+            return
         buf = self._ray_buffers(len(hit) * max(s.ao_samples, s.shadow_samples))
         if ao and s.ao_samples:
             k = s.ao_samples
