@@ -227,7 +227,8 @@ void bind_render(nb::module_ &m) {
           }
         }
         size_t total = (2 * n - 1) * (2 * m - 1);
-        std::unique_ptr<float[]> cf(new float[total * width]);  // upsample writes every row
+        // zeroed: upsample writes no miss's floats, so a level's background rows are never touched
+        Zeroed<float> cf = zeroed<float>(total * width);
         std::unique_ptr<int32_t[]> ck(new int32_t[total * 4]);
         std::vector<int8_t> kinds(total, 2);
         {

@@ -5,11 +5,14 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
 #include <initializer_list>
 #include <memory>
+#include <new>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -54,6 +57,27 @@ template <typename T>
 Array<T> to_numpy(std::unique_ptr<T[]> &&v, std::initializer_list<size_t> shape) {
   T *data = v.release();
   nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<T *>(p); });
+  return Array<T>(data, shape, owner);
+}
+
+// A zeroed buffer from calloc: a large one is fresh pages of the system's, each first touched (faulted in)
+// only when a kernel writes it, so rows a kernel leaves at zero cost nothing.
+struct FreeDeleter {
+  void operator()(void *p) const noexcept { std::free(p); }
+};
+template <typename T>
+using Zeroed = std::unique_ptr<T[], FreeDeleter>;
+template <typename T>
+Zeroed<T> zeroed(size_t n) {
+  static_assert(std::is_trivial_v<T>);
+  void *p = std::calloc(std::max<size_t>(n, 1), sizeof(T));
+  if (!p) throw std::bad_alloc();
+  return Zeroed<T>(static_cast<T *>(p));
+}
+template <typename T>
+Array<T> to_numpy(Zeroed<T> &&v, std::initializer_list<size_t> shape) {
+  T *data = v.release();
+  nb::capsule owner(data, [](void *p) noexcept { std::free(p); });
   return Array<T>(data, shape, owner);
 }
 

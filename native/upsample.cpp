@@ -88,10 +88,10 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
   // each previous sample's lighting once (a sample is a neighbour of up to 8 new ones, in up to 12 pairs)
   std::vector<float> light;
   const bool contrast = geom.on && geom.max_contrast >= 0.0f;
-  if (contrast) {
+  if (contrast) {  // hits only: the pairs compared are of hits
     light.resize(n * m);
     parallel_for(n * m, 2, 4096, [&](size_t lo, size_t hi) {
-      for (size_t i = lo; i < hi; ++i) light[i] = lighting(geom, prev_f + i * width);
+      for (size_t i = lo; i < hi; ++i) light[i] = prev_key[i * 4] ? lighting(geom, prev_f + i * width) : 0.0f;
     });
   }
   // rows are independent: two threads, each a fixed half, so the output is the same on any machine
@@ -116,8 +116,9 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
           q[1] = b1 * n + a;
           count = 2;
         }
+        const bool miss = prev_key[q[0] * 4] == 0;
         if (count == 1) {  // reused
-          std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(float));
+          if (!miss) std::memcpy(cur_f + out * width, prev_f + q[0] * width, width * sizeof(float));
           std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int32_t));
           kinds[out] = 0;
           continue;
@@ -126,7 +127,7 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
         for (int k = 1; k < count && same; ++k)
           same = prev_key[q[k] * 4 + 1] == prev_key[q[0] * 4 + 1] &&
                  prev_key[q[k] * 4 + 3] == prev_key[q[0] * 4 + 3];
-        if (same && geom.on && prev_key[q[0] * 4] != 0)  // hits: no crease, crack or fold between them
+        if (same && geom.on && !miss)  // hits: no crease, crack or fold between them
           for (int k = 0; k < count && same; ++k)
             for (int l = k + 1; l < count && same; ++l)
               same = smooth_between(geom, prev_f + q[k] * width, prev_f + q[l] * width,
@@ -134,13 +135,13 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
                                     contrast ? light[q[k]] : 0.0f, contrast ? light[q[l]] : 0.0f);
         if (!same) {  // evaluated: the caller fills the row; zeros until then, never stale memory
           kinds[out] = 2;
-          std::memset(cur_f + out * width, 0, width * sizeof(float));
           std::memset(cur_key + out * 4, 0, 4 * sizeof(int32_t));
           continue;
         }
         kinds[out] = 1;
         std::memcpy(cur_key + out * 4, prev_key + q[0] * 4, 4 * sizeof(int32_t));
-        if (width == 0) continue;  // classification only: keys, no attributes
+        // classification only: keys, no attributes; misses between misses: none to interpolate
+        if (width == 0 || miss) continue;
         float *f = cur_f + out * width;
         const float *p0 = prev_f + q[0] * width, *p1 = prev_f + q[1] * width;
         if (count == 2) {

@@ -6,8 +6,9 @@
 namespace suture {
 
 // prev_f: (n*m, width) float32, prev_key: (n*m, 4) int32 (triangle + 1 or 0 for none, cluster, look, lit).
-// Fills cur_f and cur_key for reused (kind 0) and interpolated (kind 1) samples; evaluated ones (kind 2) are
-// zeroed and left for the caller (every row is written). Interpolation averages 2 or 4 neighbours whose
+// Fills cur_key, and cur_f for reused (kind 0) and interpolated (kind 1) hits; cur_f comes zeroed and is
+// not written for misses (no attributes: a level's background costs no page of it) or for evaluated samples
+// (kind 2, keys zeroed: left for the caller). Interpolation averages 2 or 4 neighbours whose
 // cluster and lit agree (and, with geom.on, no crease, crack or fold lies between them: see GeomCheck), then
 // renormalizes columns [normal, normal + 3); width 0 classifies (keys and kinds only). An interpolated UV
 // must land in its cluster's chart: the texture of look l has texels look_w[l] x look_h[l] at
