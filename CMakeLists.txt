@@ -31,6 +31,7 @@ nanobind_add_module(_native NB_STATIC NOMINSIZE
   native/embree_rays.cpp
   native/gaps.cpp
   native/hit_attributes.cpp
+  native/probe.cpp
   native/raster.cpp
   native/raygen.cpp
   native/screen_cover.cpp

@@ -13,6 +13,7 @@
 #include "bindings.hpp"
 #include "embree_rays.hpp"
 #include "hit_attributes.hpp"
+#include "probe.hpp"
 #include "raygen.hpp"
 #include "screen_cover.hpp"
 #include "shade.hpp"
@@ -140,6 +141,42 @@ void bind_render(nb::module_ &m) {
           "points"_a, "normals"_a, "keys"_a, "k"_a, "center"_a, "radius"_a, "threads"_a = 2,
           "(int32 per point: how many of its k light rays (light_rays') are blocked or leave behind the "
           "surface, the number of rays traced: those in front).");
+
+  m.def(
+      "probe",
+      [](const EmbreeRays &es, std::array<double, 3> eye, std::array<double, 3> forward,
+         std::array<double, 3> right, std::array<double, 3> up, double tan, double aspect, double width,
+         double height, In<int64_t> x, In<int64_t> y, In<double, nb::shape<-1, 3, 3>> tri,
+         In<float, nb::shape<-1, 3, 3>> normals, In<double, nb::shape<-1, 3, 2>> uv,
+         std::optional<In<float, nb::shape<-1, 3, 3>>> colors, In<int64_t> cluster, In<int64_t> look_of,
+         double eps, std::array<double, 3> light, int threads) {
+        size_t n = x.shape(0), t = tri.shape(0);
+        require(y.shape(0) == n, "probe: x and y disagree in length");
+        require(t == es.triangles() && normals.shape(0) == t && uv.shape(0) == t && cluster.shape(0) == t &&
+                    look_of.shape(0) == t && (!colors || colors->shape(0) == t),
+                "probe: the scene's arrays disagree with its triangles");
+        EmbreeRays::Pinhole cam;
+        for (int c = 0; c < 3; ++c)
+          cam.eye[c] = eye[c], cam.forward[c] = forward[c], cam.right[c] = right[c], cam.up[c] = up[c];
+        cam.tan = tan, cam.aspect = aspect, cam.width = width, cam.height = height;
+        ProbeScene sc{tri.data(),     normals.data(), uv.data(), colors ? colors->data() : nullptr,
+                      cluster.data(), look_of.data(), eps,       {light[0], light[1], light[2]}};
+        std::unique_ptr<float[]> f(new float[n * 16]);  // probe writes every row
+        std::unique_ptr<int32_t[]> key(new int32_t[n * 4]);
+        size_t traced;
+        {
+          nb::gil_scoped_release release;
+          traced = probe(es, cam, x.data(), y.data(), n, sc, threads, f.get(), key.get());
+        }
+        return nb::make_tuple(to_numpy(std::move(f), {n, size_t(16)}),
+                              to_numpy(std::move(key), {n, size_t(4)}), traced);
+      },
+      "es"_a, "eye"_a, "forward"_a, "right"_a, "up"_a, "tan"_a, "aspect"_a, "width"_a, "height"_a, "x"_a,
+      "y"_a, "tri"_a, "normals"_a, "uv"_a, "colors"_a.none(), "cluster"_a, "look_of"_a, "eps"_a, "light"_a,
+      "threads"_a = 2,
+      "The pinhole camera rays through pixel centres (x, y) (first_prims' rays) probed into packed records "
+      "(Samples.pack's (n, 16) float32 and (n, 4) int32: the first hit's attributes, the lit mask of the "
+      "light's centre), and the number of light rays traced.");
 
   using Pts = In<double, nb::shape<-1, 3>>;
   using Nrm = In<float, nb::shape<-1, 3>>;

@@ -114,19 +114,46 @@ void EmbreeRays::intersect(const float *o, const float *d, size_t n, int threads
   });
 }
 
+namespace {
+
+// The pinhole camera ray through pixel centre (x, y), as Camera.rays makes it: the direction forward + sx
+// right
+// + sy up in doubles, normalized, then float32, from the eye.
+void camera_ray(const EmbreeRays::Pinhole &cam, int64_t x, int64_t y, float *org, float *dir) {
+  double sx = ((double(x) + 0.5) / cam.width * 2 - 1) * cam.tan * cam.aspect;
+  double sy = (1 - (double(y) + 0.5) / cam.height * 2) * cam.tan;
+  double w[3];
+  for (int c = 0; c < 3; ++c) w[c] = cam.forward[c] + sx * cam.right[c] + sy * cam.up[c];
+  double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  for (int c = 0; c < 3; ++c) org[c] = float(cam.eye[c]), dir[c] = float(w[c] / len);
+}
+
+}  // namespace
+
 void EmbreeRays::first_prims(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
                              int64_t *prim) const {
-  auto ray = [&](size_t i, float *org, float *dir) {
-    double sx = ((double(x[i]) + 0.5) / cam.width * 2 - 1) * cam.tan * cam.aspect;
-    double sy = (1 - (double(y[i]) + 0.5) / cam.height * 2) * cam.tan;
-    double w[3];
-    for (int c = 0; c < 3; ++c) w[c] = cam.forward[c] + sx * cam.right[c] + sy * cam.up[c];
-    double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-    for (int c = 0; c < 3; ++c) org[c] = float(cam.eye[c]), dir[c] = float(w[c] / len);
-  };
+  auto ray = [&](size_t i, float *org, float *dir) { camera_ray(cam, x[i], y[i], org, dir); };
   trace16(scene_, n, threads, ray, [&](size_t base, size_t count, const RTCRayHit16 &rh) {
     for (size_t k = 0; k < count; ++k)
       prim[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? int64_t(rh.hit.primID[k]) : -1;
+  });
+}
+
+void EmbreeRays::camera_hits(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
+                             int64_t *prim, float *u, float *v, float *ng, float *dirs) const {
+  auto ray = [&](size_t i, float *org, float *dir) { camera_ray(cam, x[i], y[i], org, dir); };
+  trace16(scene_, n, threads, ray, [&](size_t base, size_t count, const RTCRayHit16 &rh) {
+    for (size_t k = 0; k < count; ++k) {
+      size_t i = base + k;
+      bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      prim[i] = hit ? int64_t(rh.hit.primID[k]) : -1;
+      u[i] = hit ? rh.hit.u[k] : 0.0f;
+      v[i] = hit ? rh.hit.v[k] : 0.0f;
+      ng[3 * i] = hit ? rh.hit.Ng_x[k] : 0.0f;
+      ng[3 * i + 1] = hit ? rh.hit.Ng_y[k] : 0.0f;
+      ng[3 * i + 2] = hit ? rh.hit.Ng_z[k] : 0.0f;
+      dirs[3 * i] = rh.ray.dir_x[k], dirs[3 * i + 1] = rh.ray.dir_y[k], dirs[3 * i + 2] = rh.ray.dir_z[k];
+    }
   });
 }
 

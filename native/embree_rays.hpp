@@ -34,6 +34,9 @@ class EmbreeRays {
   };
   void first_prims(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
                    int64_t *prim) const;
+  // The same rays' first hits (as intersect's, but no distance) and their float32 directions (n x 3).
+  void camera_hits(const Pinhole &cam, const int64_t *x, const int64_t *y, size_t n, int threads,
+                   int64_t *prim, float *u, float *v, float *ng, float *dirs) const;
   // Whether the segment origin + t dir, 0 <= t <= tfar, hits a triangle. A negative tfar is not
   // traced: it is `negative_blocked` (a ray the caller counts as blocked) or free.
   // coherent: rays of nearby origins and directions (Embree traces them as packets).

@@ -997,6 +997,32 @@ def test_detail_thinner_than_the_grid_is_not_interpolated_away(tmp_path, monkeyp
         assert lost > 500 and metrics(ref.image, ir.image)["worst_tile_flip"] > 0.1, passes
 
 
+def test_native_probe_records_are_the_numpy_probes_bits(clustered, tmp_path):
+    """The native probe (first hits, their attributes and the lit mask) packs the numpy probe's records
+    bit for bit, vertex colours included, and counts the same rays; a sample whose light lies behind its
+    surface is unlit."""
+    from suture.pipeline.render.stage import make_evaluator
+
+    for asset, view in ((clustered, "iso"), (clustered, "left"), (_relief_asset(tmp_path), "iso")):
+        ev, scene, _ = make_evaluator(asset, RenderOptions(width=120, height=90, view=view))
+        rng = np.random.default_rng(2)
+        scene.colors = rng.random(scene.normals.shape).astype(np.float32)
+        jj, ii = np.mgrid[0:90, 0:120]
+        x, y = ii.ravel(), jj.ravel()
+        f, key = ev.probe_packed(x, y)
+        rays = dict(ev.rays)
+        want_f, want_key = ev._probe(x, y).pack()
+        hits = int(key[:, 0].astype(bool).sum())
+        assert hits > 500 and 0 < key[:, 3].sum() < hits, (view, hits)
+        assert f.dtype == np.float32 and f.shape == want_f.shape
+        assert np.array_equal(f.view(np.uint32), want_f.view(np.uint32)), view
+        assert np.array_equal(key, want_key), view
+        assert ev.rays["light"] == 2 * rays["light"] and ev.rays["primary"] == 2 * rays["primary"]
+        from suture.pipeline.render.trace import Samples
+
+        assert np.array_equal(Samples.unpack(f, key).lit, ev.probe(x, y).lit)
+
+
 def test_native_first_hits_are_the_camera_rays_hits(clustered):
     """The first-hit check's rays, made natively, are Camera.rays' to the bit: the same hits."""
     from suture.pipeline.core.raytrace import intersect_rays

@@ -198,8 +198,9 @@ def whole_process(args: list, repeat: int = 3, exe: Path | None = None) -> tuple
 
 def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path | None) -> None:
     """Whole-process timings, cold processes, in one run: Python's start-up with the render command's
-    imports; a 17x17 render in both modes, of the asset folder and of the asset exported as a GLB (a
-    mesh file, read in memory without pxr); the close view in both modes (the speedup a user sees);
+    imports; a 17x17 render and the close view (the speedup a user sees) in both modes, of the asset
+    folder and of the asset exported as a GLB (a mesh file, read in memory without pxr: the issue's "glTF
+    sample" as a user renders it), the two close views' images compared (``same_images``);
     three views in one process (one load, one BVH) against three processes; with ``baseline`` (the
     ``suture`` of another checkout's venv) the 17x17 renders and the close view by it too."""
     out = work / "e2e"
@@ -219,7 +220,9 @@ def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path 
     close = ["render", asset, "--view", "iso", "--distance", 0.55, "--width", size, "--height", size,
              "--shadow-samples", samples, "--ao-samples", samples]  # fmt: skip
     tiny_glb = ["render", glb, *tiny[2:]]
-    runs = [("17x17", tiny, 5), ("17x17 GLB", tiny_glb, 5), (f"close {size}x{size}", close, 1)]
+    close_glb = ["render", glb, *close[2:]]
+    runs = [("17x17", tiny, 5), ("17x17 GLB", tiny_glb, 5), (f"close {size}x{size}", close, 1),
+            (f"close {size}x{size} GLB", close_glb, 1)]  # fmt: skip
     for label, args, repeat in runs:
         row = {}
         for who, exe in (("", None), ("baseline ", baseline)):
@@ -234,6 +237,7 @@ def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path 
         if "baseline irender" in row:
             print(f"    this checkout vs the baseline, I-Render: {row['baseline irender'][0] / row['irender'][0]:.2f}x (wall), "
                   f"{row['baseline irender'][1] / row['irender'][1]:.2f}x (CPU)")  # fmt: skip
+    same_images(out, asset, glb, close, size)
     views = ["front", "iso", "orbit:120"]
     small = ["render", asset, "--width", 129, "--height", 129, "--mode", "irender"]
     one = whole_process(
@@ -243,6 +247,32 @@ def end_to_end(work: Path, asset: Path, size: int, samples: int, baseline: Path 
     wall3, cpu3 = sum(w for w, _ in three), sum(c for _, c in three)
     print(f"  three 129x129 views: one process {one[0]:.2f} / {one[1]:.2f} s, three processes {wall3:.2f} / {cpu3:.2f} s "
           f"({wall3 / one[0]:.2f}x wall, {cpu3 / one[1]:.2f}x CPU)")  # fmt: skip
+
+
+def same_images(out: Path, asset: Path, glb: Path, close: list, size: int) -> None:
+    """Whether the exported GLB renders the folder's close view: its PNGs (written by the processes above)
+    byte for byte in both modes, the clusters the render found (the GLB's cluster ids), else the FLIP
+    between the two I-Render images."""
+    from suture.pipeline.render.output import metrics
+    from suture.pipeline.render.stage import RenderOptions, run
+
+    label = f"close_{size}x{size}"
+    cells = []
+    for mode in ("reference", "irender"):
+        a, b = (out / f"{label}{tag}_{mode}.png" for tag in ("", "_GLB"))
+        cells.append(
+            f"{mode} {'byte-identical' if a.read_bytes() == b.read_bytes() else 'different'}"
+        )
+    samples = int(close[close.index("--ao-samples") + 1])
+    opts = RenderOptions(width=size, height=size, shadow_samples=samples, ao_samples=samples, view="iso",
+                         distance=float(close[close.index("--distance") + 1]), mode="irender")  # fmt: skip
+    folder, mesh = run(asset, opts), run(glb, opts)
+    m = metrics(folder.image, mesh.image)
+    print(f"  the GLB's close view against the folder's: PNGs {', '.join(cells)}; I-Render in process: clusters "
+          f"{folder.stats['clusters']} / {mesh.stats['clusters']}, {folder.stats['passes']} / {mesh.stats['passes']} passes, "
+          f"rays {folder.stats['rays']['total']} / {mesh.stats['rays']['total']}, images "
+          f"{'equal' if np.array_equal(folder.image, mesh.image) else 'differ'} (mean FLIP {m['mean_flip']:.4f}, "
+          f"worst tile {m['worst_tile_flip']:.4f})")  # fmt: skip
 
 
 def pass_control_sweep(work: Path) -> None:

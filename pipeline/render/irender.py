@@ -149,7 +149,7 @@ class SampleStore:
             self.used += len(u)
             self.slot[u] = s
             self._pix[s] = u
-            self._f[s], self._i[s] = self.ev.probe(u % self.w, u // self.w).pack()
+            self._f[s], self._i[s] = self.ev.probe_packed(u % self.w, u // self.w)
 
     def evaluate(self, idx: np.ndarray) -> None:
         self._cast(idx, ao=True, shadow=True)

@@ -136,6 +136,28 @@ class Evaluator:
 
     def probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Primary hit attributes and the lit mask of pixels (x, y)."""
+        if isinstance(self.es, _native.EmbreeRays):
+            return Samples.unpack(*self.probe_packed(x, y))
+        return self._probe(x, y)
+
+    def probe_packed(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``probe``'s records packed (``Samples.pack``), made natively on the native Embree scene (the
+        numpy arithmetic of ``_probe``, the same bits)."""
+        if not isinstance(self.es, _native.EmbreeRays):
+            return self._probe(x, y).pack()
+        s, c, sc = self.s, self.s.camera, self.scene
+        f, key, traced = _native.probe(
+            self.es, c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
+            s.width / s.height, s.width, s.height, np.ascontiguousarray(x, np.int64),
+            np.ascontiguousarray(y, np.int64), sc.tri, sc.normals, sc.uv, sc.colors, sc.cluster, sc.look_of,
+            self.eps, [float(v) for v in s.light], s.threads,
+        )  # fmt: skip
+        self.rays["primary"] += len(f)
+        self.rays["light"] += traced
+        return f, key
+
+    def _probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        """``probe`` in numpy, for a scene traced by embreex."""
         s = self.s
         o, d = s.camera.rays(x, y, s.width, s.height)
         r = intersect_rays(self.es, o, d, s.threads)
