@@ -16,7 +16,9 @@ namespace suture {
 namespace {
 
 constexpr size_t PACKET = 16;
-constexpr size_t GRAIN = 4096;  // rays per thread at least
+// rays per chunk a thread takes (parallel_chunks: rays that stop at their first blocker, misses and rays
+// that run to their end cost unlike amounts, so fixed halves of a batch leave a thread waiting)
+constexpr size_t GRAIN = 4096;
 
 std::string device_error(RTCDevice device) {
   RTCError e = rtcGetDeviceError(device);
@@ -62,7 +64,7 @@ namespace {
 // ray in masked-off lanes).
 template <class Ray, class Read>
 void trace16(RTCScene scene, size_t n, int threads, Ray ray, Read read) {
-  parallel_for((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
+  parallel_chunks((n + PACKET - 1) / PACKET, threads, GRAIN / PACKET, [&](size_t lo, size_t hi) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -204,7 +206,7 @@ class Stream {
 void EmbreeRays::occluded(const float *o, const float *d, const float *tfar, size_t n, bool negative_blocked,
                           int threads, uint8_t *blocked, bool coherent) const {
   constexpr size_t M = STREAM;
-  parallel_for((n + M - 1) / M, threads, GRAIN / M, [&](size_t lo, size_t hi) {
+  parallel_chunks((n + M - 1) / M, threads, GRAIN / M, [&](size_t lo, size_t hi) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
@@ -243,7 +245,7 @@ void EmbreeRays::ao_blocked(const double *points, const float *normals, const ui
   std::fill(counts, counts + n, 0);
   if (k <= 0) return;
   size_t grain = std::max<size_t>(1, GRAIN / size_t(k));
-  parallel_for(n, threads, grain, [&](size_t lo, size_t hi) {
+  parallel_chunks(n, threads, grain, [&](size_t lo, size_t hi) {
     // AO rays leave a point in every direction of its hemisphere: incoherent streams (2x the rate of
     // coherent ones on CesiumMan's, whose rays sorted by octant gain nothing either)
     auto stream = std::make_unique<Stream>(scene_, RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT, counts);
@@ -267,7 +269,7 @@ size_t EmbreeRays::light_blocked(const double *points, const float *normals, con
   if (k <= 0) return 0;
   size_t grain = std::max<size_t>(1, GRAIN / size_t(k));
   std::atomic<size_t> traced{0};
-  parallel_for(n, threads, grain, [&](size_t lo, size_t hi) {
+  parallel_chunks(n, threads, grain, [&](size_t lo, size_t hi) {
     // a point's rays run to one small light: coherent streams (1.5x the rate of incoherent ones on
     // CesiumMan's shadow rays, with the same answers)
     auto stream = std::make_unique<Stream>(scene_, RTC_INTERSECT_CONTEXT_FLAG_COHERENT, counts);
