@@ -21,11 +21,13 @@ bool in_chart(const ChartCheck &ck, const int32_t *key, const float *f) {
   if (!std::isfinite(x) || !std::isfinite(y)) return false;
   int64_t x0 = int64_t(std::floor(x)), y0 = int64_t(std::floor(y));
   const int32_t *map = ck.chart_map + ck.look_off[l];
-  for (int64_t dy = 0; dy < 2; ++dy)
-    for (int64_t dx = 0; dx < 2; ++dx) {
-      int64_t xi = ((x0 + dx) % w + w) % w, yi = ((y0 + dy) % h + h) % h;
-      if (map[yi * w + xi] == chart) return true;
-    }
+  // the texels (x0 + dx) mod w, (y0 + dy) mod h: one division each, the neighbour wrapped by a compare
+  int64_t xs[2], ys[2];
+  xs[0] = (x0 % w + w) % w, ys[0] = (y0 % h + h) % h;
+  xs[1] = xs[0] + 1 == w ? 0 : xs[0] + 1, ys[1] = ys[0] + 1 == h ? 0 : ys[0] + 1;
+  for (int dy = 0; dy < 2; ++dy)
+    for (int dx = 0; dx < 2; ++dx)
+      if (map[ys[dy] * w + xs[dx]] == chart) return true;
   return false;
 }
 
@@ -94,8 +96,9 @@ void upsample_rows(const float *prev_f, const int32_t *prev_key, size_t n, size_
       for (size_t i = lo; i < hi; ++i) light[i] = prev_key[i * 4] ? lighting(geom, prev_f + i * width) : 0.0f;
     });
   }
-  // rows are independent: two threads, each a fixed half, so the output is the same on any machine
-  parallel_for(m2, 2, 64, [&](size_t lo, size_t hi) {
+  // rows are independent, so the output is the same whichever of the two threads makes a row: chunks of rows
+  // taken in turn (a background row costs a fraction of a row across the object)
+  parallel_chunks(m2, 2, 16, [&](size_t lo, size_t hi) {
     for (size_t j = lo; j < hi; ++j) {
       const size_t b = j / 2, b1 = std::min(b + 1, m - 1);
       const bool oy = j % 2 == 1;
