@@ -167,9 +167,12 @@ class SampleStore:
         if len(need):
             u = _distinct(need, self.used)
             pix = self._pix[u]
-            rec = Samples.unpack(self._f[u], self._i[u])
+            f = self._f[u]
+            rec = Samples.unpack(
+                f, self._i[u]
+            )  # views of f: complete writes its AO and shadow columns
             self.ev.complete(pix % self.w, pix // self.w, rec, ao=ao, shadow=shadow)
-            self._f[u], self._i[u] = rec.pack()
+            self._f[u, AO : AO + 2] = f[:, AO : AO + 2]  # the rest of the record is unchanged
             if ao and shadow:
                 self._done[u] = True
 
