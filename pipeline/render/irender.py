@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from suture import _native
@@ -113,7 +114,7 @@ class SampleStore:
     def __init__(self, ev: Evaluator, width: int, height: int, pad: int) -> None:
         self.ev = ev
         self.w, self.h = width + pad, height + pad
-        self.slot = np.full(self.w * self.h, -1, np.int64)
+        self.slot = np.full(self.w * self.h, -1, np.int32)  # int32: half the pages to touch
         self.used = 0
         self._f = np.zeros((0, 16), np.float32)
         self._i = np.zeros((0, 4), np.int32)
@@ -189,7 +190,7 @@ class SampleStore:
         probed sample's key answers, and a ray is cast once per sample whichever pass counts ask (pass
         control classifies the levels the render then interpolates again)."""
         if self._first is None:
-            self._first = np.full(len(self.slot), -2, np.int64)
+            self._first = np.full(len(self.slot), -2, np.int32)
         out = self._first[idx]
         need = np.flatnonzero(out == -2)
         if len(need):
@@ -391,12 +392,15 @@ def decide(predicted: dict[int, float]) -> int:
     return best
 
 
-def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
+def reference_is_cheap(
+    ev: Evaluator, store: Callable[[], SampleStore] | None = None
+) -> tuple[bool, dict]:
     """Whether the reference costs so little that no pass count can pay for itself (``pyramid_floor``).
 
     The scene's projected bounding box bounds the hit fraction without a ray, so a far, small object
-    in a small image is decided for free; otherwise the coarsest pass is probed. Exploring further
-    wastes no rays: when it ends with the reference, the reference reuses every probed sample."""
+    in a small image is decided for free; otherwise the coarsest pass is probed, into the sample store
+    ``store()`` gives when given (pass control probes the same grid first). Exploring further wastes no
+    rays: when it ends with the reference, the reference reuses every probed sample."""
     s = ev.s
     per_hit = 1 + s.ao_samples + s.shadow_samples
     pixels = s.width * s.height
@@ -406,7 +410,13 @@ def reference_is_cheap(ev: Evaluator) -> tuple[bool, dict]:
     why = f"at most {per_pixel:.2f} ray-equivalents per pixel: the scene covers at most {bound:.1%} of the image"
     if pays(floor, per_pixel * pixels):
         x, y = calibration_grid(s.width, s.height)
-        hit_fraction = float(ev.probe(x, y).hit.mean())
+        if store is None:
+            hit_fraction = float(ev.probe(x, y).hit.mean())
+        else:
+            samples = store()
+            grid = samples.index(x, y)
+            samples.probe(grid)
+            hit_fraction = float(samples.hit(grid).mean())
         per_pixel = 1 + REFERENCE_OVERHEAD + hit_fraction * per_hit
         why = f"{per_pixel:.2f} ray-equivalents per pixel; hit fraction {hit_fraction:.2f}"
     info = {
@@ -525,16 +535,22 @@ def render_irender(
     s = ev.s
     t0 = time.perf_counter()
     control = None
+    store = None
+
+    def new_store() -> SampleStore:
+        nonlocal store
+        if store is None:
+            store = SampleStore(ev, s.width, s.height, pad=2 ** (MAX_PASSES - 1) + 1)
+        return store
+
     if passes == "auto":
         if progress:
             progress(0, 1, "pass control")
-        cheap, control = reference_is_cheap(ev)
+        cheap, control = reference_is_cheap(ev, new_store)
         if cheap:
             passes = 1
-    store = None
     if passes != 1:
-        pad = 2 ** (MAX_PASSES - 1) + 1
-        store = SampleStore(ev, s.width, s.height, pad=pad)
+        new_store()
         if passes == "auto":
             passes, control = choose_passes(store, s.width, s.height)
     t1 = time.perf_counter()
