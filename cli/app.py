@@ -254,6 +254,27 @@ def force_option(fn: Callable) -> Callable:
     return click.option("--force", "-f", is_flag=True, help="Replace existing outputs.")(fn)
 
 
+def read_options(fn: Callable) -> Callable:
+    """--allow-external and --allow-missing, handed to the command as ``read`` (ReadOptions)."""
+    from suture.pipeline.core.read_options import ReadOptions  # a dataclass: no reader imported
+
+    @click.option(
+        "--allow-external",
+        is_flag=True,
+        help="Allow files named by the input outside its folder (absolute, ../, symlinks).",
+    )
+    @click.option(
+        "--allow-missing",
+        is_flag=True,
+        help="A missing texture, material library or layer is a warning (its path kept).",
+    )
+    @functools.wraps(fn)
+    def wrapper(*args, allow_external: bool, allow_missing: bool, **kwargs):
+        return fn(*args, read=ReadOptions(allow_external, allow_missing), **kwargs)
+
+    return wrapper
+
+
 def progress_for(title: str):
     """The stderr progress line of a long stage (off with --quiet, --json or when not a terminal)."""
     c = ctx_obj()

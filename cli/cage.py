@@ -5,7 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
+from suture.cli.app import (
+    common,
+    emit_json,
+    force_option,
+    json_option,
+    progress_for,
+    read_options,
+    say,
+    warn,
+)
 from suture.pipeline.cages.stage import (
     BindOptions,
     DeformOptions,
@@ -14,6 +23,7 @@ from suture.pipeline.cages.stage import (
     deform_asset,
     influence_asset,
 )
+from suture.pipeline.core.read_options import ReadOptions
 
 
 @click.group(
@@ -49,15 +59,16 @@ def cage_group() -> None:
     "--distance", type=click.Choice(["auto", "mvc", "hc"]), default="auto", show_default=True,
     help="Coordinates for Omega's distances (Eq. 16): auto = MVC in convex join cages, HC otherwise.",
 )  # fmt: skip
+@read_options
 @force_option
 @json_option
 @common
 def bind_cmd(asset: Path, cages_file: Path, coords: str, per_cage: Path | None, h: float, distance: str,
-             force: bool, as_json: bool) -> None:  # fmt: skip
+             read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Bind every mesh of ASSET to the cages; writes cage.usdc (cage prims and sparse bindings)."""
     with progress_for("cage bind") as progress:
         r = bind_asset(
-            asset, cages_file, BindOptions(coords, per_cage, h, distance, force), progress
+            asset, cages_file, BindOptions(coords, per_cage, h, distance, force, read), progress
         )
     if as_json:
         emit_json(r.report())
@@ -85,12 +96,15 @@ def bind_cmd(asset: Path, cages_file: Path, coords: str, per_cage: Path | None, 
     show_default=True,
     help="Layer file name in the asset folder.",
 )
+@read_options
 @force_option
 @json_option
 @common
-def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) -> None:
+def deform_cmd(
+    asset: Path, pose: Path, layer: str, read: ReadOptions, force: bool, as_json: bool
+) -> None:
     """Write the meshes' deformed points (time samples for animated poses) into deform.usdc."""
-    r = deform_asset(asset, pose, DeformOptions(layer, force))
+    r = deform_asset(asset, pose, DeformOptions(layer, force, read))
     if r.ignored:
         warn(f"{pose}: meshes that name no cage, ignored: {', '.join(r.ignored)}")
     if r.unposed:
@@ -104,12 +118,13 @@ def deform_cmd(asset: Path, pose: Path, layer: str, force: bool, as_json: bool) 
 
 @cage_group.command("influence", epilog="Example: suture cage influence build/model")
 @click.argument("asset", type=click.Path(path_type=Path))
+@read_options
 @force_option
 @json_option
 @common
-def influence_cmd(asset: Path, force: bool, as_json: bool) -> None:
+def influence_cmd(asset: Path, read: ReadOptions, force: bool, as_json: bool) -> None:
     """Paint the boundary weight b (Fig. 50) as a blue-red displayColor in influence.usda."""
-    r = influence_asset(asset, InfluenceOptions(force))
+    r = influence_asset(asset, InfluenceOptions(force, read))
     if as_json:
         emit_json(r.report())
         return

@@ -5,11 +5,21 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
+from suture.cli.app import (
+    common,
+    emit_json,
+    force_option,
+    json_option,
+    progress_for,
+    read_options,
+    say,
+    warn,
+)
 from suture.pipeline.cluster import Tuning
 from suture.pipeline.cluster.stage import LAYER, ClusterOptions, cluster_asset, preview_clusters
 from suture.pipeline.core.errors import UsageError
 from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.read_options import ReadOptions
 
 CLUSTERING_FLAGS = ("channels", "thresholds", "viewpoints", "max_seeds", "no_smooth")
 
@@ -50,17 +60,18 @@ def _floats(text: str) -> tuple[float, ...]:
     "--preview", type=click.Path(dir_okay=False, path_type=Path),
     help="Also write a PNG picture of the clusters (alone on a clustered asset: just the picture).",
 )  # fmt: skip
+@read_options
 @force_option
 @json_option
 @common
 def cluster_cmd(asset: Path, channels: str, thresholds: str, viewpoints: int, max_seeds: int, no_smooth: bool,
-                preview: Path | None, force: bool, as_json: bool) -> None:  # fmt: skip
+                preview: Path | None, read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Cluster triangles (visibility, orientation, stretch, ...) into primvars:suture:clusterId in clusters.usda."""
     root = root_layer_path(asset)
     ctx = click.get_current_context()
     only_preview = all(ctx.get_parameter_source(p).name == "DEFAULT" for p in CLUSTERING_FLAGS)
     if preview is not None and only_preview and not force and (root.parent / LAYER).exists():
-        if preview_clusters(root.parent, preview):
+        if preview_clusters(root.parent, preview, read=read):
             say(f"wrote {preview}")
             return
     opts = ClusterOptions(
@@ -70,6 +81,7 @@ def cluster_cmd(asset: Path, channels: str, thresholds: str, viewpoints: int, ma
         tuning=Tuning(max_seeds=max_seeds, smooth=not no_smooth),
         preview=preview,
         force=force,
+        read=read,
     )
     with progress_for("cluster") as progress:
         r = cluster_asset(root.parent, opts, progress)

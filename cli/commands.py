@@ -3,36 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
-from collections.abc import Callable
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
+from suture.cli.app import (
+    common,
+    emit_json,
+    force_option,
+    json_option,
+    progress_for,
+    read_options,
+    say,
+    warn,
+)
 from suture.pipeline import ingest
 
 # Each command imports its stage when it runs: they share this module, and a stage's imports (pxr for
 # those that write or read USD) are not every command's (a GLB converted to OBJ needs no USD).
-
-
-def read_options(fn: Callable) -> Callable:
-    """--allow-external and --allow-missing, handed to the command as ``read`` (ReadOptions)."""
-
-    @click.option(
-        "--allow-external",
-        is_flag=True,
-        help="Allow files named by the input outside its folder (absolute, ../, symlinks).",
-    )
-    @click.option(
-        "--allow-missing",
-        is_flag=True,
-        help="A missing texture, material library or layer is a warning (its path kept).",
-    )
-    @functools.wraps(fn)
-    def wrapper(*args, allow_external: bool, allow_missing: bool, **kwargs):
-        return fn(*args, read=ingest.ReadOptions(allow_external, allow_missing), **kwargs)
-
-    return wrapper
 
 
 def scene_options(f):
@@ -132,11 +119,14 @@ def _export(
     type=click.Choice(["draco", "meshopt"]),
     help="Compress glTF geometry: KHR_draco_mesh_compression or EXT_meshopt_compression.",
 )
+@read_options
 @force_option
 @common
-def export_cmd(asset: Path, out: Path, compress: str | None, force: bool) -> None:
+def export_cmd(
+    asset: Path, out: Path, compress: str | None, read: ingest.ReadOptions, force: bool
+) -> None:
     """Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer."""
-    _export(asset, out, ingest.ReadOptions(), force, compress)
+    _export(asset, out, read, force, compress)
 
 
 @click.command("convert", epilog="Example: suture convert model.obj model.usdz")
@@ -179,16 +169,23 @@ def convert_cmd(
     is_flag=True,
     help="Bake a smooth 3D colour field into a texture on the new atlas.",
 )
+@read_options
 @force_option
 @json_option
 @common
 def unwrap_cmd(
-    asset: Path, resolution: int, padding: int, bake_field: bool, force: bool, as_json: bool
+    asset: Path,
+    resolution: int,
+    padding: int,
+    bake_field: bool,
+    read: ingest.ReadOptions,
+    force: bool,
+    as_json: bool,
 ) -> None:
     """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in uv.usdc."""
     from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
-    opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force)
+    opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force, read=read)
     with progress_for("unwrap") as progress:
         r = unwrap_asset(asset, opts, progress)
     if as_json:

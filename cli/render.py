@@ -5,8 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say
+from suture.cli.app import (
+    common,
+    emit_json,
+    force_option,
+    json_option,
+    progress_for,
+    read_options,
+    say,
+    warn,
+)
 from suture.pipeline.core.errors import UsageError
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.render.stage import (
     AOVS,
     MODES,
@@ -125,21 +135,24 @@ class PassesType(click.ParamType):
     help="Write reference and I-Render images, the FLIP error map and compare.json into OUTPUT.",
 )
 @click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 256))
+@read_options
 @force_option
 @json_option
 @common
 def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int, height: int, views: tuple[str, ...], fov: float, distance: float,
                shadow_samples: int, ao_samples: int, ao_radius: float, background: str, time_code: float | None, aov: str,
-               stats_path: Path | None, compare_flag: bool, threads: int, force: bool, as_json: bool) -> None:  # fmt: skip
+               stats_path: Path | None, compare_flag: bool, threads: int, read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Render an asset on Embree: the reference ray tracer or I-Render's interpolated passes."""
     opts = RenderOptions(width=width, height=height, mode=mode, passes=passes, view=views[0] if views else None, fov=fov, distance=distance,
                          shadow_samples=shadow_samples, ao_samples=ao_samples, ao_radius=ao_radius,
-                         background=_background(background), time=time_code, threads=threads, aov=aov, force=force)  # fmt: skip
+                         background=_background(background), time=time_code, threads=threads, aov=aov, force=force, read=read)  # fmt: skip
     if compare_flag:
         if len(views) > 1:
             raise UsageError("--compare renders one view; give --view once")
         with progress_for("render --compare") as progress:
             rep = compare(asset, out, opts, progress)
+        for w in rep.irender.get("warnings", ()):
+            warn(f"{asset}: {w}")
         if as_json:
             emit_json(rep.report())
             return
@@ -150,6 +163,8 @@ def render_cmd(asset: Path, out: Path, mode: str, passes: int | str, width: int,
         return
     with progress_for("render") as progress:
         renders = render_views(asset, out, opts, views, stats_path, progress)
+    for w in renders[0].stats.get("warnings", ()):  # one load: every view's warnings are these
+        warn(f"{asset}: {w}")
     if as_json:
         emit_json(renders[0].stats if len(renders) == 1 else {"views": [r.stats for r in renders]})
         return

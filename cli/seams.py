@@ -5,7 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, progress_for, say, warn
+from suture.cli.app import (
+    common,
+    emit_json,
+    force_option,
+    json_option,
+    progress_for,
+    read_options,
+    say,
+    warn,
+)
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.seams.stage import (
     BakeOptions,
     BuildOptions,
@@ -68,13 +78,14 @@ def seams_group() -> None:
     "--mirror-fix", is_flag=True,
     help="Charts sharing texture space (3.7) get their own texels: UV set st_bijective, a texture twice as wide.",
 )  # fmt: skip
+@read_options
 @force_option
 @json_option
 @common
 def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | None, border: int, mips: bool,
-              mirror_fix: bool, force: bool, as_json: bool) -> None:  # fmt: skip
+              mirror_fix: bool, read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Build the continuity map of every textured mesh: sidecar files in ASSET/textures and seams.usda."""
-    opts = BuildOptions(uv_set, texture, resolution, border, mips, mirror_fix, force)
+    opts = BuildOptions(uv_set, texture, resolution, border, mips, mirror_fix, force, read=read)
     with progress_for("seams build") as progress:
         r = build_asset(asset, opts, progress)
     if as_json:
@@ -95,12 +106,13 @@ def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | N
 @seams_group.command("measure", epilog="Example: suture seams measure build/model --json")
 @click.argument("asset", type=click.Path(path_type=Path))
 @click.option("--uv-set", default="st", show_default=True)
+@read_options
 @json_option
 @common
-def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
+def measure_cmd(asset: Path, uv_set: str, read: ReadOptions, as_json: bool) -> None:
     """Cross-seam RGB difference (0-255) of each textured mesh, plain bilinear, 2-pixel dilation, continuity map."""
     with progress_for("seams measure") as progress:
-        r = measure_asset(asset, MeasureOptions(uv_set), progress)
+        r = measure_asset(asset, MeasureOptions(uv_set, read), progress)
     if as_json:
         emit_json(r.report())
         return
@@ -130,13 +142,14 @@ def measure_cmd(asset: Path, uv_set: str, as_json: bool) -> None:
 )  # fmt: skip
 @click.option("--seed", default=0, show_default=True, type=int)
 @border_option
+@read_options
 @force_option
 @json_option
 @common
 def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: str, seed: int, border: int,
-                 force: bool, as_json: bool) -> None:  # fmt: skip
+                 read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Run Gray-Scott reaction-diffusion in texture space, reading across seams (thesis 3.6)."""
-    opts = SimulateOptions(mesh, steps, through, seed, border, force)
+    opts = SimulateOptions(mesh, steps, through, seed, border, force, read)
     with progress_for("seams simulate") as progress:
         r = simulate_asset(asset, out, opts, progress)
     if as_json:
@@ -166,16 +179,17 @@ def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: 
     help="Also solve the chart texels that bilinear lookups on seams read (the least change in least "
     "squares), for atlases whose charts touch with no gutter; by default chart texels are untouched.",
 )  # fmt: skip
+@read_options
 @force_option
 @common
 def bake_cmd(
     asset: Path, out: Path | None, mesh: str | None, border: int, allow_chart_edits: bool,
-    force: bool,
+    read: ReadOptions, force: bool,
 ) -> None:  # fmt: skip
     """Write seam-aware padded copies of base-colour textures, each once for every mesh reading it:
     gutter texels filled from the twin chart and solved so plain bilinear filtering agrees across
     seams; chart texels are untouched unless --allow-chart-edits."""
-    opts = BakeOptions(mesh, border, force, allow_chart_edits)
+    opts = BakeOptions(mesh, border, force, allow_chart_edits, read)
     with progress_for("seams bake") as progress:
         r = bake_asset(asset, out, opts, progress)
     for t in r.textures:

@@ -231,9 +231,10 @@ def validate_cmd(inputs, jobs, profile, select, extend_select, ignore, threshold
             from suture.pipeline.view.stage import ViewOptions, report_pages
 
             readable = [(i, a.input) for i, a in enumerate(result.assets) if a.readable]
-            pages = report_pages(
-                [name for _, name in readable], views_dir, ViewOptions(force=force)
-            )
+            # the pages follow the inputs' external files as validate did; a missing one is the
+            # page's problem (validate's findings already name it)
+            view = ViewOptions(force=force, read=ingest.ReadOptions(options.read.allow_external))
+            pages = report_pages([name for _, name in readable], views_dir, view)
             links = {i: (p.href, p.problem) for (i, _), p in zip(readable, pages, strict=True)}
         from suture.pipeline.validate.html import write_html  # deferred: only when asked
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from suture.cli.app import common, emit_json, force_option, json_option, say
+from suture.cli.app import common, emit_json, force_option, json_option, read_options, say
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.view import page_server
 from suture.pipeline.view.stage import ViewOptions, view_asset
 
@@ -28,16 +29,17 @@ from suture.pipeline.view.stage import ViewOptions, view_asset
     "--baked", default=None, type=click.Path(file_okay=False, path_type=Path),
     help="Folder of MESH.png baked textures (default: ASSET/../baked when it exists).",
 )  # fmt: skip
+@read_options
 @force_option
 @json_option
 @common
 def view_cmd(asset: Path, out: Path | None, serve: bool, port: int, uv_set: str, baked: Path | None,
-             force: bool, as_json: bool) -> None:  # fmt: skip
+             read: ReadOptions, force: bool, as_json: bool) -> None:  # fmt: skip
     """Write a self-contained web page showing the asset, filtered plain, through the continuity
     maps (a WebGL2 shader) or with the baked texture, with cluster, seam and error overlays."""
     if out is None and not serve:
         raise click.UsageError("give -o PAGE.html, --serve, or both")
-    r = view_asset(asset, out, ViewOptions(uv_set, baked, force))
+    r = view_asset(asset, out, ViewOptions(uv_set, baked, force, read))
     if as_json:
         emit_json(r.report())
     else:

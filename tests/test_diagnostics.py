@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
 from pxr import Usd
 from suture.pipeline import ingest
 from suture.pipeline.core.diagnostics import captured
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.usd_read import open_stage
 
 BROKEN = (
@@ -36,8 +38,10 @@ def test_captured_collects_cleaned_messages_and_prints_nothing(tmp_path, capfd):
 
 def test_open_stage_and_load_turn_them_into_warnings(tmp_path, capfd):
     p = _broken(tmp_path)
+    with pytest.raises(InputError, match="missing layer"):  # by default a missing layer is an error
+        open_stage(p, [])
     posted = []
-    assert open_stage(p, posted)
+    assert open_stage(p, posted, allow_missing=True)
     assert len(posted) == 2
     asset = ingest.load(p, ingest.ReadOptions(allow_missing=True))
     assert capfd.readouterr().err == ""

@@ -46,7 +46,7 @@ class Stage:
     reads = "all"  # "all" earlier stages' output, or only "geometry"
     textures = False  # reads the images' bytes
     formats: tuple[str, ...] = ()  # after the colon; the first is the default
-    hidden: tuple[str, ...] = ("force",)  # options fields a build does not set
+    hidden: tuple[str, ...] = ("force", "read")  # options fields a build does not set
     # build-level options naming a file (not on the options type)
     file_options: tuple[str, ...] = ()
     required: tuple[str, ...] = ()  # of those, the ones that must be given

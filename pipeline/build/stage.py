@@ -89,7 +89,7 @@ class Seams(Stage):
 class Bake(Stage):
     """``seams bake`` of every mesh with a continuity map, into ``baked/MESH.png``."""
 
-    name, textures, hidden = "bake", True, ("force", "mesh")
+    name, textures, hidden = "bake", True, ("force", "mesh", "read")
 
     def options_type(self):
         from suture.pipeline.seams.stage import BakeOptions  # deferred
@@ -111,7 +111,7 @@ class Bake(Stage):
 
 class Cluster(Stage):
     name, reads = "cluster", "geometry"
-    hidden = ("force", "preview", "tuning")
+    hidden = ("force", "preview", "tuning", "read")
 
     def options_type(self):
         from suture.pipeline.cluster.stage import ClusterOptions  # deferred

@@ -160,10 +160,16 @@ class Rig:
 
     @classmethod
     def load(
-        cls, path, coords: str = "mvc", per_cage: dict | None = None, distance: str = "auto"
+        cls,
+        path,
+        coords: str = "mvc",
+        per_cage: dict | None = None,
+        distance: str = "auto",
+        read: ingest.ReadOptions = ingest.ReadOptions(),
     ) -> Rig:
-        """Every mesh of a USD/OBJ/glTF file is a cage (its name is the cage's name), in world space."""
-        asset = ingest.load(path)
+        """Every mesh of a USD/OBJ/glTF file is a cage (its name is the cage's name), in world
+        space; ``read``: how the file is read."""
+        asset = ingest.load(path, read)
         meshes = []
         for m in asset.meshes:
             w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)

@@ -15,6 +15,7 @@ from suture.pipeline.cages.coords import ScaledNormals
 from suture.pipeline.cages.rig import COORDS, Binding, Rig
 from suture.pipeline.core.errors import InputError, OptionError, UsageError
 from suture.pipeline.core.layers import open_without, root_layer_path, write_stage_layer
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import Result
 from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage
@@ -59,6 +60,7 @@ class BindOptions:
     h: float = 0.6  # boundary weight parameter of Eq. 20
     distance: str = "auto"  # coordinates for Omega's distances (Eq. 16): auto, mvc or hc
     force: bool = False
+    read: ReadOptions = ReadOptions()  # how the asset and the cages file are read
 
     def __post_init__(self) -> None:
         if self.coords not in COORDS:
@@ -131,9 +133,7 @@ def bind_asset(
     root = root_layer_path(asset_dir)
     settings = options.cage_settings()
     try:
-        rig = Rig.load(
-            cages_file, coords=options.coords, per_cage=settings, distance=options.distance
-        )
+        rig = Rig.load(cages_file, options.coords, settings, options.distance, options.read)
     except UsageError as e:  # settings the per-cage file gave: name it
         if e.path is None and isinstance(options.per_cage, Path):
             raise InputError(e.problem, options.per_cage) from None
@@ -142,7 +142,9 @@ def bind_asset(
         if c.name not in settings:
             c.h = options.h
     # Bind the rest pose: the asset without an earlier binding or deformation.
-    stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER])
+    read = options.read
+    excluded = [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER]
+    stage = open_without(root.parent, excluded, read.allow_external, read.allow_missing)
     meshes = _mesh_points(stage)
     bindings = []
     for k, (prim, pts, _) in enumerate(meshes):
@@ -295,6 +297,7 @@ def _deformed(A, B, faces, rest, v):
 class DeformOptions:
     layer: str = DEFORM_LAYER  # the layer's file name in the asset folder
     force: bool = False
+    read: ReadOptions = ReadOptions()  # how the asset and the pose file are read
 
     def __post_init__(self) -> None:
         if "/" in self.layer or not self.layer.endswith((".usda", ".usdc")):
@@ -335,17 +338,17 @@ class _Pose:
     """The posed cage meshes of a pose file, by name: a USD file (time-sampled or not) or any mesh
     file ``ingest`` reads (one pose)."""
 
-    def __init__(self, pose_file: Path) -> None:
+    def __init__(self, pose_file: Path, read: ReadOptions) -> None:
         self.prims: dict[str, Usd.Prim] = {}
         self.static: dict[str, np.ndarray] = {}
         self.stage = None  # kept open while its prims are read
         if pose_file.suffix.lower() in USD_FORMATS:
-            self.stage = open_stage(pose_file)
+            self.stage = open_stage(pose_file, None, read.allow_external, read.allow_missing)
             for prim in self.stage.Traverse():
                 if prim.IsA(UsdGeom.Mesh):
                     self.prims.setdefault(prim.GetName(), prim)
         else:
-            asset = ingest.load(pose_file)
+            asset = ingest.load(pose_file, read)
             for m in asset.meshes:
                 w = asset.world_matrix(m.node) if m.node >= 0 else np.eye(4)
                 pts = (np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3]
@@ -368,10 +371,11 @@ def deform_asset(
 ) -> DeformResult:
     """Writes the meshes' deformed points (time samples when the pose has them) into the deform layer."""
     root = root_layer_path(asset_dir)
-    stage = open_stage(root)
+    read = options.read
+    stage = open_stage(root, None, read.allow_external, read.allow_missing)
     cages, bindings = load_bindings(stage)
     pose_file = Path(pose_file)
-    posed_prims = _Pose(pose_file)
+    posed_prims = _Pose(pose_file, read)
     matched = [n for n in posed_prims.names if n in cages]
     if not matched:
         raise InputError(f"no mesh matches a cage name ({', '.join(sorted(cages))})", pose_file)
@@ -470,6 +474,7 @@ def _stored_rig(stage):
 @dataclass(frozen=True)
 class InfluenceOptions:
     force: bool = False
+    read: ReadOptions = ReadOptions()  # how the asset's layers are read
 
 
 @dataclass(frozen=True)
@@ -489,7 +494,8 @@ def influence_asset(
 ) -> InfluenceResult:
     """Fig. 50's influence map: b as a blue-red displayColor primvar in ``influence.usda``."""
     root = root_layer_path(asset_dir)
-    _, bindings = load_bindings(open_stage(root))
+    read = options.read
+    _, bindings = load_bindings(open_stage(root, None, read.allow_external, read.allow_missing))
 
     def author(st) -> None:
         for prim, _, _, _, _, b in bindings:

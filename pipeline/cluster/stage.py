@@ -18,6 +18,7 @@ from suture.pipeline.core.errors import OptionError, OutputExists
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.layers import root_layer_path, write_stage_layer
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import INTERNAL, Result
 from suture.pipeline.core.staging import check_writable
 from suture.pipeline.core.usd_instances import mesh_prims
@@ -34,6 +35,7 @@ class ClusterOptions:
     tuning: Tuning = Tuning()
     preview: Path | None = None  # also write a PNG picture of the clusters
     force: bool = False
+    read: ReadOptions = ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         unknown = [n for n in self.channels if n not in CHANNELS]
@@ -83,18 +85,24 @@ def make_channels(names: tuple[str, ...], viewpoints: int, threads: int = 2) -> 
     return [CHANNELS[n](viewpoints, threads) if n == "visibility" else CHANNELS[n]() for n in names]
 
 
-def load_scene(asset_dir: Path) -> tuple[Scene, Asset, list[float]]:
+def load_scene(
+    asset_dir: Path, read: ReadOptions = ReadOptions()
+) -> tuple[Scene, Asset, list[float]]:
     """The asset's scene with one frame per authored time sample of any mesh's points."""
     root = root_layer_path(asset_dir)
-    stage = open_stage(root)
+    ext, missing = read.allow_external, read.allow_missing
+    warnings: list[str] = []
+    stage = open_stage(root, allow_external=ext, allow_missing=missing, warnings=warnings)
     times: set[float] = set()
     for prim, _ in mesh_prims(stage):
         times.update(UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples())
     codes = sorted(times)
     if codes:
-        poses = [read_stage(stage, root, Usd.TimeCode(t)) for t in codes]
+        poses = [read_stage(stage, root, Usd.TimeCode(t), ext, missing) for t in codes]
+        poses[0].warnings[:0] = warnings
         return Scene.from_asset(poses[0], poses[1:]), poses[0], codes
-    asset = read_stage(stage, root)
+    asset = read_stage(stage, root, None, ext, missing)
+    asset.warnings[:0] = warnings
     return Scene.from_asset(asset), asset, []
 
 
@@ -109,8 +117,8 @@ def cluster_asset(
         raise OutputExists(root.parent / LAYER)
     if options.preview is not None:
         check_writable(options.preview, options.force)
-    scene, asset, codes = load_scene(root.parent)
-    warnings, used, ths = [], [], []
+    scene, asset, codes = load_scene(root.parent, options.read)
+    warnings, used, ths = list(asset.warnings), [], []
     for ch, th in zip(
         make_channels(options.channels, options.viewpoints), options.thresholds, strict=True
     ):
@@ -175,9 +183,11 @@ def write_preview(scene: Scene, ids: np.ndarray, out: Path) -> None:
     write_image(out, render_clusters(scene, ids))
 
 
-def existing_ids(asset_dir: Path) -> tuple[Scene, np.ndarray] | None:
+def existing_ids(
+    asset_dir: Path, read: ReadOptions = ReadOptions()
+) -> tuple[Scene, np.ndarray] | None:
     """The scene and per-triangle ids of an already clustered asset, or None."""
-    scene, asset, _ = load_scene(asset_dir)
+    scene, asset, _ = load_scene(asset_dir, read)
     parts = []
     for m in asset.meshes:
         a = m.attributes.get("clusterId")
@@ -187,10 +197,12 @@ def existing_ids(asset_dir: Path) -> tuple[Scene, np.ndarray] | None:
     return scene, np.concatenate(parts)
 
 
-def preview_clusters(asset_dir: Path, out: Path, force: bool = False) -> bool:
+def preview_clusters(
+    asset_dir: Path, out: Path, force: bool = False, read: ReadOptions = ReadOptions()
+) -> bool:
     """Draws an already clustered asset's clusters to ``out``; False when the asset has no ids."""
     check_writable(out, force)
-    found = existing_ids(asset_dir)
+    found = existing_ids(asset_dir, read)
     if found is None:
         return False
     write_preview(*found, out)

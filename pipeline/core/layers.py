@@ -18,6 +18,7 @@ from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import mkstemp_beside, output_lock, publish, staged_dir
+from suture.pipeline.core.usd_paths import checked_layers
 from suture.pipeline.core.usd_write import (
     define_root,
     ktx2_name,
@@ -114,9 +115,13 @@ def write_stage_layer(
     return target
 
 
-def open_without(asset_dir: Path, excluded: list[str]) -> Usd.Stage:
-    """The asset composed without some of its stage layers (e.g. the rest pose, without deform.usdc)."""
+def open_without(
+    asset_dir: Path, excluded: list[str], allow_external: bool = False, allow_missing: bool = False
+) -> Usd.Stage:
+    """The asset composed without some of its stage layers (e.g. the rest pose, without
+    deform.usdc); its layers checked by the path rules first, as ``usd_read.open_stage`` does."""
     root = root_layer_path(asset_dir)
+    layers = checked_layers(root, allow_external, allow_missing, None)  # noqa: F841 (kept open)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
     session = Sdf.Layer.CreateAnonymous(".usda")
     for p in root_layer.subLayerPaths:

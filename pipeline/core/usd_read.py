@@ -92,7 +92,7 @@ class StageReader:
         stage: Usd.Stage,
         path: Path,
         time: Usd.TimeCode | None = None,
-        allow_external: bool = True,
+        allow_external: bool = False,
         allow_missing: bool = False,
         purposes: tuple[str, ...] = (),
         animations: bool = True,
@@ -664,7 +664,7 @@ def read_stage(
     stage: Usd.Stage,
     path: Path,
     time: Usd.TimeCode | None = None,
-    allow_external: bool = True,
+    allow_external: bool = False,
     allow_missing: bool = False,
     purposes: tuple[str, ...] = (),
     animations: bool = True,
@@ -691,8 +691,8 @@ def read_stage(
 def open_stage(
     path: Path,
     diagnostics: list[Diagnostic] | None = None,
-    allow_external: bool = True,
-    allow_missing: bool = True,
+    allow_external: bool = False,
+    allow_missing: bool = False,
     warnings: list[str] | None = None,
 ) -> Usd.Stage:
     """Opens a USD file, turning USD's errors into a one-line InputError; with a ``diagnostics``

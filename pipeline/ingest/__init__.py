@@ -11,10 +11,10 @@ from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
 from suture.pipeline.core.held import held_read
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.ingest.gltf import read_gltf
 from suture.pipeline.ingest.gltf_json import read_document
 from suture.pipeline.ingest.obj import read_obj
-from suture.pipeline.ingest.options import ReadOptions
 from suture.pipeline.ingest.ply import read_ply
 from suture.pipeline.ingest.trimesh_formats import read_trimesh
 

@@ -26,11 +26,11 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.transforms import compose
 from suture.pipeline.core.weld import weld, weld_wide
 from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene
-from suture.pipeline.ingest.options import ReadOptions
 
 WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
 FILTER = {

@@ -8,7 +8,7 @@ from pathlib import Path
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, read_input, resolve_ref
 from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
-from suture.pipeline.ingest.options import ReadOptions
+from suture.pipeline.core.read_options import ReadOptions
 
 # map_* options and how many arguments each takes (-o, -s, -t take 1 to 3 numbers)
 MAP_OPTIONS = {

@@ -17,9 +17,9 @@ from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import open_input, resolve_ref
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
 from suture.pipeline.ingest.mtl import read_mtl
-from suture.pipeline.ingest.options import ReadOptions
 
 BLOCK = 8 << 20  # bytes of text parsed at a time
 _COMMENT = re.compile(rb"#[^\n]*")

@@ -15,8 +15,8 @@ from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, open_input, read_input, resolve_ref
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
-from suture.pipeline.ingest.options import ReadOptions
 
 TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",

@@ -8,10 +8,10 @@ from pathlib import Path
 from suture.pipeline import __version__
 from suture.pipeline.core.errors import OptionError
 from suture.pipeline.core.layers import write_asset_dir
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import Result
 from suture.pipeline.ingest import load
 from suture.pipeline.ingest.base_color import apply_base_color
-from suture.pipeline.ingest.options import ReadOptions
 
 
 @dataclass(frozen=True)

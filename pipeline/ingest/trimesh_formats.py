@@ -11,8 +11,8 @@ from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.files import open_input, read_input, regular_file
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Mesh
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
-from suture.pipeline.ingest.options import ReadOptions
 
 STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
 _OFF = re.compile(rb"^\s*(?:ST)?C?N?4?n?OFF\s+(?:#[^\n]*\s+)*(\d+)\s+(\d+)(?:\s+(\d+))?")

@@ -186,8 +186,12 @@ class RenderScene:
                     if m.material >= 0:
                         mat = asset.materials[m.material]
                         look.factor = np.asarray(mat.base_color_factor, dtype=np.float32)
-                        if mat.base_color is not None:
-                            tex = asset.textures[mat.base_color.texture]
+                        tex = (
+                            None
+                            if mat.base_color is None
+                            else asset.textures[mat.base_color.texture]
+                        )
+                        if tex is not None and not tex.missing:  # missing: its factor alone
                             img = read_texture(tex, keep_8bit=True)  # linearized by table
                             look.image = np.ascontiguousarray(
                                 img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)

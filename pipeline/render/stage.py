@@ -14,6 +14,7 @@ from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import INTERNAL, Result
 from suture.pipeline.render.camera import Camera, check_view, framed, from_usd
 from suture.pipeline.render.irender import MAX_PASSES, render_irender, render_reference
@@ -60,6 +61,7 @@ class RenderOptions:
     force_evaluate: bool = False  # I-Render evaluates every pixel (a test of its bookkeeping)
     aov: str = "beauty"
     force: bool = False  # replace existing outputs
+    read: ReadOptions = ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -144,7 +146,7 @@ class CompareResult(Result):
 
 
 def load(
-    asset_path: Path, time_code: float | None
+    asset_path: Path, time_code: float | None, read: ReadOptions = ReadOptions()
 ) -> tuple[Asset, Usd.Stage | None, Usd.TimeCode | None]:
     """The composed asset at a time code (deform layers and time samples included) and its stage."""
     p = Path(asset_path)
@@ -153,11 +155,13 @@ def load(
             raise _bad("time", "needs a USD asset")
         from suture.pipeline import ingest  # deferred: the mesh readers, only for a non-USD input
 
-        return ingest.load(p), None, None
-    return _load_usd(p, time_code)
+        return ingest.load(p, read), None, None
+    return _load_usd(p, time_code, read)
 
 
-def _load_usd(p: Path, time_code: float | None) -> tuple[Asset, Usd.Stage, Usd.TimeCode]:
+def _load_usd(
+    p: Path, time_code: float | None, read: ReadOptions
+) -> tuple[Asset, Usd.Stage, Usd.TimeCode]:
     # deferred: pxr and suture's USD readers, imported only for a USD input (a mesh file renders
     # without them); with the collector off, as the command's own imports (cli.main): it would
     # otherwise walk pxr's new objects some 20 times over (10-20 ms)
@@ -168,7 +172,8 @@ def _load_usd(p: Path, time_code: float | None) -> tuple[Asset, Usd.Stage, Usd.T
         from suture.pipeline.core.usd_read import open_stage, read_stage
 
     root = root_layer_path(p)
-    stage = open_stage(root)
+    warnings: list[str] = []
+    stage = open_stage(root, None, read.allow_external, read.allow_missing, warnings)
     t = Usd.TimeCode(time_code) if time_code is not None else Usd.TimeCode.Default()
     if time_code is None:
         # A deformed or animated asset renders its first authored time sample.
@@ -182,7 +187,9 @@ def _load_usd(p: Path, time_code: float | None) -> tuple[Asset, Usd.Stage, Usd.T
         if samples:
             t = Usd.TimeCode(samples[0])
     # one time is drawn: the clips' channels are not read
-    return read_stage(stage, root, t, animations=False), stage, t
+    asset = read_stage(stage, root, t, read.allow_external, read.allow_missing, animations=False)
+    asset.warnings[:0] = warnings
+    return asset, stage, t
 
 
 def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
@@ -234,10 +241,13 @@ class Loaded:
     seconds: float  # what loading took
 
 
-def load_scene(asset_path: Path, time_code: float | None = None) -> Loaded:
-    """The asset read and turned into a render scene once, for any number of views."""
+def load_scene(
+    asset_path: Path, time_code: float | None = None, read: ReadOptions = ReadOptions()
+) -> Loaded:
+    """The asset read and turned into a render scene once, for any number of views; what its
+    reading warned of is ``info["warnings"]`` (and the stats')."""
     t0 = time.perf_counter()
-    asset, stage, t = load(asset_path, time_code)
+    asset, stage, t = load(asset_path, time_code, read)
     maps = stored_maps(stage, asset) if stage is not None else {}
     scene = RenderScene.from_asset(asset, maps)
     info = {
@@ -248,6 +258,8 @@ def load_scene(asset_path: Path, time_code: float | None = None) -> Loaded:
         if any(k.continuity is not None for k in scene.looks)
         else "bilinear",
     }
+    if asset.warnings:
+        info["warnings"] = list(asset.warnings)
     light = light_of(stage, scene)
     return Loaded(scene, stage, t, light, info, time.perf_counter() - t0)
 
@@ -256,7 +268,7 @@ def make_evaluator(
     asset_path: Path, opts: RenderOptions, loaded: Loaded | None = None
 ) -> tuple[Evaluator, RenderScene, dict]:
     """An evaluator of ``opts``' view; ``loaded`` (from ``load_scene``) is reused when given."""
-    loaded = loaded or load_scene(asset_path, opts.time)
+    loaded = loaded or load_scene(asset_path, opts.time, opts.read)
     scene = loaded.scene
     cam: Camera | None = None
     if opts.view is None and loaded.stage is not None:
@@ -320,6 +332,8 @@ def run(
     t3, c3 = time.perf_counter(), time.process_time()
     stats = {"mode": opts.mode, **stats, "clusters": info["clusters"], "textures": info["textures"], "rays": {**ev.rays, "total": int(sum(ev.rays.values()))},
              "size": [opts.width, opts.height]}  # fmt: skip
+    if "warnings" in info:
+        stats["warnings"] = info["warnings"]
     stats["seconds"] = {
         **stats["seconds"],
         "load": round(t1 - t0, 4),
@@ -375,7 +389,7 @@ def render_views(
         for p in pair:
             if p is not None and p.exists() and not opts.force:
                 raise OutputExists(p)
-    loaded = load_scene(asset_path, opts.time)
+    loaded = load_scene(asset_path, opts.time, opts.read)
     renders = []
     for k, (v, (image_path, stats_file)) in enumerate(zip(views, targets, strict=True)):
         view_opts = replace(opts, view=v)
@@ -415,7 +429,7 @@ def compare(
     existing = [out_dir / n for n in COMPARE_FILES if (out_dir / n).exists()]
     if existing and not opts.force:
         raise OutputExists(existing[0])
-    loaded = load_scene(asset_path, opts.time)  # one scene and BVH for both
+    loaded = load_scene(asset_path, opts.time, opts.read)  # one scene and BVH for both
     ref = run(asset_path, replace(opts, mode="reference"), _labelled(progress, "reference"), loaded)
     ir = run(asset_path, replace(opts, mode="irender"), _labelled(progress, "I-Render"), loaded)
     m = metrics(ref.image, ir.image)

@@ -174,7 +174,12 @@ class ContinuityMap:
 
     @classmethod
     def load(
-        cls, path, mesh: str | None = None, uv_set: str = "st", texture: str | None = None
+        cls,
+        path,
+        mesh: str | None = None,
+        uv_set: str = "st",
+        texture: str | None = None,
+        read: ingest.ReadOptions = ingest.ReadOptions(),
     ) -> ContinuityMap:
         """The continuity map of a textured mesh of an asset (a prim path; optional with one textured
         mesh), or of a texture (``texture``, a file name: the map of every mesh reading it).
@@ -182,9 +187,9 @@ class ContinuityMap:
         An asset folder whose mesh carries ``SutureContinuityMapAPI`` (``suture seams build``) is read
         from its sidecar files (a texture several meshes read has one map for all of them); otherwise
         the map is built from the geometry and base-colour texture (with ``texture``, of all the
-        meshes reading it).
+        meshes reading it). ``read``: how the asset's layers and textures are read.
         """
-        asset = ingest.load(path)
+        asset = ingest.load(path, read)
         m, ref = textured_mesh(asset, path, mesh, uv_set, texture)
         mesh_path = m.path or m.name
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)

@@ -420,6 +420,7 @@ def _mirror_fix(mesh: Mesh, uv_set: str, tex: Texture, folder: Path, force: bool
 @dataclass(frozen=True)
 class MeasureOptions:
     uv_set: str = "st"
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
 
 @dataclass(frozen=True)
@@ -441,7 +442,7 @@ def measure_asset(
     # faults -> 240K, 2.0-2.8 s of system CPU -> 1.8)
     keep_freed_memory()
     share_main_arena()
-    asset = ingest.load(path)
+    asset = ingest.load(path, options.read)
     stage = None
     if Path(path).is_dir() or Path(path).suffix.lower() in (".usda", ".usdc", ".usd"):
         stage = Usd.Stage.Open(str(root_layer_path(path)))
@@ -459,6 +460,7 @@ class BakeOptions:
     border: int = 2
     force: bool = False
     allow_chart_edits: bool = False  # also solve the chart texels seams read (least change)
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         _check_border("BakeOptions", self.border)
@@ -514,7 +516,7 @@ def bake_asset(
     the one texture (of ``options.mesh``, or the asset's only one) written to ``out``, or, with no
     ``out``, every texture written to ``ASSET_DIR/textures/STEM_baked.png`` and a ``bake.usda`` layer
     rebinding the materials to them; ``progress(i, n, label)`` hears of each phase."""
-    asset = ingest.load(asset_dir)
+    asset = ingest.load(asset_dir, options.read)
     if Path(asset_dir).is_dir() or Path(asset_dir).suffix.lower() in (".usda", ".usdc", ".usd"):
         asset = _unbaked(asset, root_layer_path(asset_dir))
     groups = _bake_groups(asset, asset_dir, options.mesh)
@@ -645,6 +647,7 @@ class SimulateOptions:
     seed: int = 0
     border: int = 2
     force: bool = False
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         _check_border("SimulateOptions", self.border)
@@ -675,7 +678,7 @@ def simulate_asset(
     """Gray-Scott reaction-diffusion in texture space (thesis 3.6), V written to ``out`` scaled to its
     maximum."""
     check_writable(out, options.force)
-    cmap = ContinuityMap.load(asset_dir, options.mesh)
+    cmap = ContinuityMap.load(asset_dir, options.mesh, read=options.read)
     t = time.perf_counter()
     v = simulate(
         cmap.travelers(options.border),

@@ -30,6 +30,7 @@ class UnwrapOptions:
     bake_field: bool = False  # bake field_colors into a texture on each new atlas
     all_meshes: bool = False  # unwrap meshes that have UVs too
     force: bool = False  # replace uv.usdc and baked textures
+    read: ingest.ReadOptions = ingest.ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         if not 16 <= self.resolution <= 16384:
@@ -71,7 +72,7 @@ def unwrap_asset(
     ``bake_field`` also writes ``textures/<mesh>_field.png`` on each new atlas and binds a material
     using it. ``progress(i, n, label)`` is called before each mesh and each field bake."""
     root = root_layer_path(asset_dir)
-    asset = ingest.load(root)
+    asset = ingest.load(root, options.read)
     atlases = _unwrap_meshes(asset, options, progress)
     tex_dir = root.parent / TEXTURES
     textures = (

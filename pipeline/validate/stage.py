@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.engine import Pending, begin_input, validate_input
 from suture.pipeline.validate.inputs import expand
@@ -28,15 +29,15 @@ class StageTools:
     called: most runs need none of them, and the cages, render and cluster stages' imports (trimesh,
     scipy) are a second of start-up."""
 
-    def __init__(self, threads: int) -> None:
-        self.threads = threads
+    def __init__(self, threads: int, read: ReadOptions = ReadOptions()) -> None:
+        self.threads, self.read = threads, read  # read: how a rendered input's files are read
 
     def render(self, path: Path, size: int, samples: int, aov: str = "beauty") -> np.ndarray:
         from suture.pipeline.render.stage import RenderOptions
         from suture.pipeline.render.stage import run as render_run
 
         opts = RenderOptions(width=size, height=size, shadow_samples=samples, ao_samples=samples,
-                             threads=self.threads, aov=aov)  # fmt: skip
+                             threads=self.threads, aov=aov, read=self.read)  # fmt: skip
         r = render_run(Path(path), opts)
         return r.image if aov == "beauty" else r.aov(aov)
 
@@ -66,7 +67,7 @@ def validate_asset(path: Path, options: ValidateOptions = ValidateOptions()) -> 
     """The report of one input."""
     threads = 1 if options.jobs > 1 else 2
     return validate_input(
-        Path(path), golden_key(path), options, StageTools(threads), Selection(options)
+        Path(path), golden_key(path), options, StageTools(threads, options.read), Selection(options)
     )
 
 
@@ -80,7 +81,7 @@ def validate_in_order(
     ``engine.Pending``); ``done(k, report)`` as the k-th finishes, in order."""
     keep_freed_memory()
     share_main_arena()  # the exporter thread's GLBs reuse the kept heap (subject._export_later)
-    tools = StageTools(1 if options.jobs > 1 else 2)
+    tools = StageTools(1 if options.jobs > 1 else 2, options.read)
     selection = Selection(options)
     reports: list[AssetReport] = []
     held = 0

@@ -114,7 +114,10 @@ class Subject:
     def open(self) -> None:
         if self.kind == "usd":
             self.file = root_layer_path(self.path)
-            self.stage = open_stage(self.file, self.diagnostics, self.options.read.allow_external)
+            read = self.options.read
+            self.stage = open_stage(
+                self.file, self.diagnostics, read.allow_external, read.allow_missing
+            )
         elif not self.path.is_file():
             raise InputError("no such file", self.path)
         elif self.kind == "gltf" and self.asset is None:  # its model reads: so did its document

@@ -17,6 +17,7 @@ from suture.pipeline import seams
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_image, read_texture
 from suture.pipeline.core.model import Asset, Mesh
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.view.pack import pack_map
 
 BUNDLE = Path(__file__).parent / "data" / "viewer.bundle.js"
@@ -111,10 +112,11 @@ def build_page(
     uv_set: str = "st",
     baked: Path | None = None,
     influence: dict[str, np.ndarray] | None = None,
+    read: ReadOptions = ReadOptions(),
 ) -> tuple[bytes, list[MeshView]]:
-    """The HTML page of the asset at ``path`` (loaded as ``asset``) and what it shows per mesh;
-    ``baked``: a folder of ``MESH.png`` baked textures (``seams bake``, ``build``'s ``baked/``);
-    ``influence``: the cage binding's b of each bound mesh by prim path."""
+    """The HTML page of the asset at ``path`` (loaded as ``asset``, by ``read``) and what it shows
+    per mesh; ``baked``: a folder of ``MESH.png`` baked textures (``seams bake``, ``build``'s
+    ``baked/``); ``influence``: the cage binding's b of each bound mesh by prim path."""
     if not BUNDLE.is_file():
         raise UsageError(f"the viewer's script is not built ({BUNDLE}): run ci/bundle_viewer")
     if not asset.meshes:
@@ -143,7 +145,7 @@ def build_page(
             tex = asset.textures[ref.texture]
             tex_name = tex.name
             entry["wrap"] = [WRAP.get(ref.sampler.wrap_s, 0), WRAP.get(ref.sampler.wrap_t, 0)]
-            cmap = seams.ContinuityMap.load(path, mesh=mesh.path or mesh.name, uv_set=uv_set)
+            cmap = seams.ContinuityMap.load(path, mesh.path or mesh.name, uv_set, read=read)
             packed = pack_map(cmap)
             packed["arrays"] = {
                 k: {"dtype": d, "components": c, "count": len(a), "data": _blob(a)}

@@ -15,6 +15,7 @@ import numpy as np
 from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError, OptionError, UsageError
 from suture.pipeline.core.layers import root_layer_path
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable, publish, staged_dir
 from suture.pipeline.core.usd_instances import mesh_prims
@@ -29,6 +30,7 @@ class ViewOptions:
         None  # folder of MESH.png baked textures; default: ASSET/../baked if it exists
     )
     force: bool = False  # replace an existing page
+    read: ReadOptions = ReadOptions()  # how the asset's layers and textures are read
 
     def __post_init__(self) -> None:
         if not self.uv_set:
@@ -46,14 +48,14 @@ class ViewResult(Result):
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def cage_influence(path: Path) -> dict[str, np.ndarray]:
+def cage_influence(path: Path, read: ReadOptions = ReadOptions()) -> dict[str, np.ndarray]:
     """The cage binding's boundary weight b (thesis Eq. 10, Fig. 50's influence map) of each bound
     mesh of the asset at ``path``, by prim path; empty for an asset without cage bindings."""
     path = Path(path)
     root = root_layer_path(path)
     if root.suffix.lower() not in USD_SUFFIXES:
         return {}
-    stage = open_stage(root)
+    stage = open_stage(root, None, read.allow_external, read.allow_missing)
     if not any("SutureCageBindingAPI" in p.GetAppliedSchemas() for p, _ in mesh_prims(stage)):
         return {}  # as load_bindings would say; the cage stage (trimesh, manifold3d: 1 s) not imported
     from suture.pipeline.cages import stage as cages_stage  # deferred: a bound asset only
@@ -70,12 +72,13 @@ def view_asset(asset: Path, out: Path | None, options: ViewOptions = ViewOptions
     asset = Path(asset)
     if out is not None:
         check_writable(Path(out), options.force)
-    model = ingest.load(asset)
+    model = ingest.load(asset, options.read)
     baked = options.baked
     if baked is None:
         guess = (asset if asset.is_dir() else asset.parent).parent / "baked"
         baked = guess if guess.is_dir() else None
-    page, views = build_page(asset, model, options.uv_set, baked, cage_influence(asset))
+    influence = cage_influence(asset, options.read)
+    page, views = build_page(asset, model, options.uv_set, baked, influence, options.read)
     if out is not None:
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""What every reader is told about the file it reads."""
+"""What every reader is told about the file it reads (the ingest readers, the USD readers of core)."""
 
 from __future__ import annotations
 

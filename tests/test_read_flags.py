@@ -1,0 +1,129 @@
+"""Every command that reads an asset follows the path rules the same way: a layer outside the
+asset's folder is refused (exit 3, one line naming the layer and --allow-external) unless the
+command is given --allow-external, and a missing texture is an error unless --allow-missing, which
+every such command takes (its hint never names a flag the command lacks)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+from suture.cli.app import cli
+
+from tests.conftest import FIXTURES
+from tests.test_cages_stage import setup as cage_setup
+
+EXTRA = '#usda 1.0\n(\n)\nover "capsule" (\n    doc = "from outside the asset"\n)\n{\n}\n'
+
+# command line after the asset; {out} is a fresh output path beside it
+COMMANDS = {
+    "export": ["-o", "{out}.glb"],
+    "inspect": [],
+    "unwrap": [],
+    "seams build": [],
+    "seams measure": [],
+    "seams bake": [],
+    "seams simulate": ["-o", "{out}.png", "--steps", "2"],
+    "cluster": ["--viewpoints", "8"],
+    "render": ["-o", "{out}.png", "--width", "9", "--height", "9"],
+    "render --compare": ["-o", "{out}", "--width", "9", "--height", "9", "--compare"],
+    "view": ["-o", "{out}.html"],
+}
+
+
+@pytest.fixture(scope="module")
+def ingested(tmp_path_factory):
+    """The capsule ingested once: a textured asset folder."""
+    from click.testing import CliRunner
+
+    folder = tmp_path_factory.mktemp("ingested") / "capsule"
+    gltf = FIXTURES / "capsule" / "capsule.gltf"
+    r = CliRunner().invoke(cli, ["ingest", str(gltf), "-o", str(folder)], catch_exceptions=False)
+    assert r.exit_code == 0, r.stderr
+    return folder
+
+
+def _escaping(tmp_path, ingested):
+    """A copy of the asset whose root layer also sublayers ../extra.usda."""
+    asset = tmp_path / "in" / "capsule"
+    shutil.copytree(ingested, asset)
+    (tmp_path / "in" / "extra.usda").write_text(EXTRA)
+    root = asset / "asset.usda"
+    text = root.read_text()
+    assert "@./geom.usdc@" in text
+    root.write_text(text.replace("@./geom.usdc@", "@../extra.usda@,\n        @./geom.usdc@"))
+    return asset
+
+
+def _args(command: str, asset, out) -> list[str]:
+    words = command.split()
+    flags = [a.format(out=out) for a in COMMANDS[command]]
+    return [*(w for w in words if not w.startswith("--")), str(asset), *flags]
+
+
+def _refused(r, named) -> None:
+    assert r.code == 3, (r.code, r.err)
+    assert r.err.count("\n") == 1 and "Traceback" not in r.err
+    assert r.err.startswith(f"suture: error: {named}: layer '../extra.usda' escapes")
+    assert "use --allow-external" in r.err
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_outside_layer_refused_then_read_with_allow_external(tmp_path, ingested, run, command):
+    asset = _escaping(tmp_path, ingested)
+    before = {p: p.read_bytes() for p in asset.rglob("*") if p.is_file()}
+    out = tmp_path / "out"
+    _refused(run(*_args(command, asset, out)), asset / "asset.usda")
+    assert not list(tmp_path.glob("out*"))
+    assert {p: p.read_bytes() for p in asset.rglob("*") if p.is_file()} == before  # untouched
+    r = run(*_args(command, asset, out), "--allow-external")
+    assert r.code == 0, r.err
+
+
+def test_cage_commands_refuse_an_outside_layer_without_allow_external(tmp_path, run):
+    asset, _, _, _ = cage_setup(tmp_path)
+    (tmp_path / "extra.usda").write_text(EXTRA.replace("capsule", "bar"))
+    root = asset / "asset.usda"
+    root.write_text(root.read_text().replace("@./geom.usdc@", "@../extra.usda@, @./geom.usdc@"))
+    rig = tmp_path / "rig.usda"
+    _refused(run("cage", "bind", asset, "--cages", rig), root)
+    assert not (asset / "cage.usdc").exists()
+    assert run("cage", "bind", asset, "--cages", rig, "--allow-external").code == 0
+    # the rig itself as the pose: every cage at rest
+    _refused(run("cage", "deform", asset, "--pose", rig), root)
+    assert run("cage", "deform", asset, "--pose", rig, "--allow-external").code == 0
+    _refused(run("cage", "influence", asset), root)
+    r = run("cage", "influence", asset, "--allow-external", "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["meshes"]
+
+
+def test_render_missing_texture_needs_allow_missing_and_warns(tmp_path, ingested, run):
+    asset = tmp_path / "capsule"
+    shutil.copytree(ingested, asset)
+    (texture,) = (asset / "textures").iterdir()
+    texture.unlink()
+    args = ("render", asset, "-o", tmp_path / "r.png", "--width", 9, "--height", 9)
+    r = run(*args)
+    assert r.code == 3 and r.err.count("\n") == 1, r.err
+    assert f"missing texture file './textures/{texture.name}'" in r.err
+    assert "--allow-missing" in r.err
+    assert "--allow-missing" in run("render", "--help").out
+    r = run(*args, "--allow-missing", "--json")
+    assert r.code == 0, r.err
+    assert texture.name in r.err and r.err.startswith(f"suture: warning: {asset}: ")
+    assert any(texture.name in w for w in json.loads(r.out)["warnings"])
+    assert (tmp_path / "r.png").is_file()
+
+
+def test_the_python_api_refuses_outside_layers_by_default(tmp_path, ingested):
+    from suture.pipeline.core.errors import InputError
+    from suture.pipeline.core.read_options import ReadOptions
+    from suture.pipeline.render.stage import RenderOptions, run
+
+    asset = _escaping(tmp_path, ingested)
+    with pytest.raises(InputError, match="escapes the input's folder"):
+        run(asset, RenderOptions(width=4, height=4))
+    image = run(asset, RenderOptions(width=4, height=4, read=ReadOptions(True))).image
+    assert image.shape == (4, 4, 4)
