@@ -89,7 +89,7 @@ def suture(*args, cwd: Path, timeout: float = 600) -> Result:
 def left_running(root: Path, *args: str, tmp: Path | None = None) -> list[str]:
     """``suture build ARGS`` run in ``root`` in a session of its own (``tmp``: its TMPDIR), its
     output to a file; once it has exited, the processes of that session still running (not
-    zombies), as "PID COMMAND";
+    zombies, nor exiting), as "PID COMMAND";
     left out are those that end by themselves a moment after the processes they serve:
     multiprocessing's resource tracker (once the last process holding its pipe has ended) and the
     workers' Khronos validators (node, once its worker's end closed its input)."""
@@ -110,6 +110,8 @@ def left_running(root: Path, *args: str, tmp: Path | None = None) -> list[str]:
                 command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
             except OSError:
                 continue
-            if "multiprocessing.resource_tracker" not in command and name != "node":
+            # an empty command line: the process is in its exit, its memory already released (a
+            # worker's last moment, reparented to init, on a loaded machine): it runs no more code
+            if command and "multiprocessing.resource_tracker" not in command and name != "node":
                 running.append(f"{stat.parent.name} {name}")
     return running
