@@ -1007,6 +1007,8 @@ def test_native_probe_records_are_the_numpy_probes_bits(clustered, tmp_path):
         ev, scene, _ = make_evaluator(asset, RenderOptions(width=120, height=90, view=view))
         rng = np.random.default_rng(2)
         scene.colors = rng.random(scene.normals.shape).astype(np.float32)
+        if view == "left":  # float32 UVs (a mesh file's) widen exactly
+            scene.uv = scene.uv.astype(np.float32)
         jj, ii = np.mgrid[0:90, 0:120]
         x, y = ii.ravel(), jj.ravel()
         f, key = ev.probe_packed(x, y)

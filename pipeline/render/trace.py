@@ -145,16 +145,26 @@ class Evaluator:
         numpy arithmetic of ``_probe``, the same bits)."""
         if not isinstance(self.es, _native.EmbreeRays):
             return self._probe(x, y).pack()
-        s, c, sc = self.s, self.s.camera, self.scene
+        s, c = self.s, self.s.camera
         f, key, traced = _native.probe(
             self.es, c.eye, c.forward, c.right, c.up, float(np.tan(np.radians(c.fov) / 2)),
             s.width / s.height, s.width, s.height, np.ascontiguousarray(x, np.int64),
-            np.ascontiguousarray(y, np.int64), sc.tri, sc.normals, sc.uv, sc.colors, sc.cluster, sc.look_of,
+            np.ascontiguousarray(y, np.int64), *cached(self.scene, "probe", self._probe_arrays),
             self.eps, [float(v) for v in s.light], s.threads,
         )  # fmt: skip
         self.rays["primary"] += len(f)
         self.rays["light"] += traced
         return f, key
+
+    def _probe_arrays(self) -> tuple:
+        """The scene's arrays as the native probe takes them (made once per scene): corners and UVs in
+        doubles (float32 UVs widen exactly, as the numpy probe's interpolation reads them), normals and
+        colours in float32, cluster and look ids in int64."""
+        sc = self.scene
+        colors = None if sc.colors is None else np.ascontiguousarray(sc.colors, np.float32)
+        return (np.ascontiguousarray(sc.tri, np.float64), np.ascontiguousarray(sc.normals, np.float32),
+                np.ascontiguousarray(sc.uv, np.float64), colors, np.ascontiguousarray(sc.cluster, np.int64),
+                np.ascontiguousarray(sc.look_of, np.int64))  # fmt: skip
 
     def _probe(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """``probe`` in numpy, for a scene traced by embreex."""
