@@ -36,7 +36,9 @@ class Settings:
 
 @dataclass
 class Samples:
-    """The I-Buffer record of n samples."""
+    """The I-Buffer record of n samples. A miss has no attributes: its float fields are ``empty``'s
+    defaults where it was probed, zeros where I-Render's levels reused or interpolated it (nothing reads
+    them: shading and the AOVs take hits' fields only)."""
 
     hit: np.ndarray
     cluster: np.ndarray
