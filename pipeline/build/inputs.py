@@ -11,6 +11,7 @@ from urllib.parse import unquote
 
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.files import MESH_FORMATS, USD_FORMATS
+from suture.pipeline.core.walk import ROOT, folder_inputs, is_asset_folder
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tga", ".bmp", ".tif", ".tiff", ".hdr", ".ktx2", ".webp")  # fmt: skip
 MTL_MAPS = ("map_", "bump", "disp", "decal", "refl", "norm")
@@ -32,13 +33,20 @@ class Source:
 
 def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = ()) -> list[Path]:
     """The mesh files under ``root`` matching any glob (``**`` and ``{a,b}`` allowed), sorted,
-    leaving out anything under ``exclude`` (the output and cache folders)."""
+    leaving out anything under ``exclude`` (the output and cache folders). A folder given as it is
+    stands for what it holds: a suture asset folder for its ``asset.usda``, any other folder for
+    the asset folders and mesh files under it (as ``validate`` reads a folder)."""
     from wcmatch import glob  # deferred: only a build expands globs
 
     flags = glob.GLOBSTAR | glob.BRACE | glob.NODIR
     found: set[Path] = set()
     for pattern in patterns:
-        matches = glob.glob(pattern, flags=flags, root_dir=str(root))
+        folder = root / pattern
+        if not glob.is_magic(pattern, flags=flags) and folder.is_dir():
+            held = [folder] if is_asset_folder(folder) else folder_inputs(folder)
+            matches = [p / ROOT if p.is_dir() else p for p in held]
+        else:
+            matches = glob.glob(pattern, flags=flags, root_dir=str(root))
         if not matches and not glob.is_magic(pattern, flags=flags):
             raise InputError("no such file", root / pattern)
         for m in matches:
@@ -51,10 +59,14 @@ def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = 
 
 
 def asset_names(paths: list[Path], root: Path) -> list[str]:
-    """Each file's path relative to ``root`` without its suffix; files sharing that name
-    (``cube.stl``, ``cube.off``) keep their suffix after an underscore (``cube_stl``)."""
+    """Each file's path relative to ``root`` without its suffix, a suture asset folder's
+    ``asset.usda`` by its folder's (``chairs/oak``); files sharing that name (``cube.stl``,
+    ``cube.off``) keep their suffix after an underscore (``cube_stl``)."""
     rel = [_relative(p, root) for p in paths]
-    stems = [r.with_suffix("").as_posix() for r in rel]
+    stems = [
+        (r.parent if r.name == ROOT and r.parent.name else r.with_suffix("")).as_posix()
+        for r in rel
+    ]
     clash = {s for s in stems if stems.count(s) > 1}
     return [
         f"{s}_{r.suffix[1:].lower()}" if s in clash else s for s, r in zip(stems, rel, strict=True)
@@ -64,8 +76,10 @@ def asset_names(paths: list[Path], root: Path) -> list[str]:
 def _relative(p: Path, root: Path) -> Path:
     try:
         return p.relative_to(root.resolve())
-    except ValueError:
-        return Path(p.name)
+    except (
+        ValueError
+    ):  # outside the build's root: by its own name (an asset folder by its folder's)
+        return Path(p.parent.name, p.name) if p.name == ROOT else Path(p.name)
 
 
 def source(path: Path, name: str) -> Source:

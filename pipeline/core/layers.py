@@ -25,8 +25,8 @@ from suture.pipeline.core.usd_write import (
     set_stage_metadata,
     write_asset_prims,
 )
+from suture.pipeline.core.walk import ROOT
 
-ROOT = "asset.usda"
 GEOM = "geom.usdc"
 TEXTURES = "textures"
 

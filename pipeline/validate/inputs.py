@@ -9,11 +9,10 @@ nothing, or a path that does not exist, stays in the list: validating it reports
 from __future__ import annotations
 
 import glob
-import os
 from pathlib import Path
 
 from suture.pipeline import ingest
-from suture.pipeline.core.layers import ROOT
+from suture.pipeline.core.walk import ROOT, folder_inputs
 
 GLOB_CHARS = set("*?[")
 
@@ -30,22 +29,6 @@ def kind_of(path: Path) -> str | None:
     return "mesh" if ext in ingest.MESH_FORMATS else None
 
 
-def _walk(folder: Path) -> list[Path]:
-    found = []
-    for dirpath, dirnames, filenames in os.walk(folder):
-        here = Path(dirpath)
-        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
-        assets = [d for d in dirnames if (here / d / ROOT).is_file()]
-        dirnames[:] = [d for d in dirnames if d not in assets]  # an asset's layers are not inputs
-        found += [here / d for d in assets]
-        found += [
-            here / f
-            for f in filenames
-            if not f.startswith(".") and Path(f).suffix.lower() in ingest.MESH_FORMATS
-        ]
-    return sorted(found)
-
-
 def expand(inputs: list[str | Path]) -> list[Path]:
     """Every input to validate, in the order given (folders' contents sorted), each once."""
     out: list[Path] = []
@@ -54,11 +37,13 @@ def expand(inputs: list[str | Path]) -> list[Path]:
         if not p.exists() and GLOB_CHARS & set(str(item)):
             matches = sorted(Path(m) for m in glob.glob(str(item), recursive=True))
             paths = [
-                q for m in matches for q in ([m] if kind_of(m) else _walk(m) if m.is_dir() else [])
+                q
+                for m in matches
+                for q in ([m] if kind_of(m) else folder_inputs(m) if m.is_dir() else [])
             ]
             out += paths or [p]
         elif p.is_dir() and not (p / ROOT).is_file():
-            out += _walk(p)
+            out += folder_inputs(p)
         else:
             out.append(p)
     seen: set[Path] = set()
