@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from collections import Counter
 
 import pytest
@@ -177,6 +178,51 @@ def test_node_starts_before_the_command_is_imported_and_gltf_is_queued_first(
     assert events[0] == "node"
     if khronos.node_modules() is not None:
         assert events.index("queue") < events.index("load")
+
+
+def test_files_named_on_the_command_line_are_validated_while_it_imports(
+    fixtures, tmp_path, monkeypatch
+):
+    """``prestart`` queues the glTF/GLB files after ``validate`` on the command line, largest
+    first and one at a time, until the command begins its inputs (``stop_early``); an input's
+    gltf/khronos answer is then the one queued early, and the reports are those of a run without."""
+    if node_validator() is None:
+        pytest.skip("the Khronos glTF validator is not installed (ci/setup installs it)")
+    bad = fixtures / "malformed" / "index_out_of_range.gltf"
+    files = [bad, fixtures / "two_meshes.gltf", fixtures / "torus.glb"]
+    opts = ValidateOptions(select=("gltf",))
+    khronos.validator().close()
+    alone = validate_paths(files, opts).assets
+    submitted = []
+    submit = khronos.Validator.submit
+    monkeypatch.setattr(
+        khronos.Validator,
+        "submit",
+        lambda v, p, then=None: submitted.append(p) or submit(v, p, then),
+    )
+    khronos.validator().close()  # a fresh one, which has validated none of them
+    argv = ["suture", "-q", "validate", *map(str, files), "--junit", str(fixtures / "torus.glb")]
+    monkeypatch.setattr(sys, "argv", argv)
+    khronos.prestart()
+    by_size = sorted(files, key=lambda f: -f.stat().st_size)  # torus.glb named twice: queued once
+    deadline = time.monotonic() + 60
+    for f in by_size:  # each queued once the one before is answered
+        while (answer := khronos._early.get(str(f.resolve()))) is None:
+            assert time.monotonic() < deadline, f"{f} was never queued"
+            time.sleep(0.01)
+        answer.result(60)
+    assert submitted == [str(f.resolve()) for f in by_size]
+    early = dict(khronos._early)
+    assert validate_paths(files, opts).assets == alone
+    assert khronos._early == {} and len(submitted) == len(files)  # each answer taken, none again
+    assert all(f.done() for f in early.values())
+    # stopped: the file queued stays the last one
+    submitted.clear()
+    khronos.early([str(f) for f in files])
+    khronos.stop_early()
+    khronos._early[str(by_size[0].resolve())].result(60)
+    assert submitted == [str(by_size[0].resolve())]
+    khronos._early.clear()
 
 
 def test_a_process_ends_without_waiting_for_its_exporter_thread():

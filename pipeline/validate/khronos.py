@@ -10,6 +10,7 @@ import atexit
 import json
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -146,6 +147,61 @@ def validator() -> Validator | None:
 def prestart() -> None:
     """The validate command's first step, before its imports: the process's threads share the main
     heap (``core.heap.share_main_arena``, set before its first thread, the answers' reader,
-    starts) and the validator is started, its start-up overlapping the imports."""
+    starts), the validator is started, its start-up overlapping the imports, and the glTF/GLB
+    files named on the command line are validated while the imports run (``early``)."""
     share_main_arena()
-    validator()
+    if validator() is not None:
+        argv = sys.argv[1:]
+        early(argv[argv.index("validate") + 1 :] if "validate" in argv else [])
+
+
+_early: dict[str, Future] = {}  # resolved path -> the answer to a file queued before the inputs
+_early_todo: deque[str] = deque()
+
+
+def early(args: list[str]) -> None:
+    """Queues the glTF/GLB files among ``args`` to the validator, largest first (the order the
+    command begins them in), one at a time, until ``stop_early``: the other core is idle while the
+    command imports its modules (a third of a second), and node validates the first files then
+    (a large GLB takes it 0.16 s) instead of after. ``early_answer`` hands a queued file's answer to
+    the input that names it; one no input claims (a value of an option, a file a worker takes, gltf
+    rules not selected) cost only that idle time."""
+    files = []
+    for a in args:
+        if a.lower().endswith((".glb", ".gltf")):
+            try:
+                st = os.stat(a)
+            except (OSError, ValueError):
+                continue
+            if stat.S_ISREG(st.st_mode):
+                files.append((-st.st_size, os.path.realpath(a)))
+    files.sort(key=lambda f: f[0])  # stable: ties in the order given, as the command takes them
+    _early_todo.extend(dict.fromkeys(path for _, path in files))
+    _queue_next()
+
+
+def _queue_next(done: Future | None = None) -> None:
+    """Queues the next early file once the one before is answered (called on the answers' thread)."""
+    if done is not None and done.exception() is not None:  # the process ended
+        _early_todo.clear()
+    v = _validator
+    try:
+        path = _early_todo.popleft()
+    except IndexError:  # none left, or stopped
+        return
+    if v is not None:
+        _early[path] = fut = v.submit(path)
+        fut.add_done_callback(_queue_next)
+
+
+def stop_early() -> None:
+    """No more files are queued early: the command begins its inputs, which queue their own."""
+    _early_todo.clear()
+
+
+def early_answer(path: Path) -> Future | None:
+    """The answer to ``path`` queued early (once; None when it was not), unless its process ended."""
+    if not _early:
+        return None
+    fut = _early.pop(os.path.realpath(path), None)
+    return None if fut is None or (fut.done() and fut.exception() is not None) else fut

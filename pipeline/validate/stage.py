@@ -253,6 +253,7 @@ def validate_paths(
     """Validates every input (expanded: folders recursively, globs); ``progress(i, n, input)`` is
     called as each finishes. With ``jobs`` > 1, workers are started where the inputs' estimated
     work repays their start-up (``planned_workers``)."""
+    khronos.stop_early()  # the inputs queue their own files from here on
     paths = expand(inputs)
     warnings = []
     rules = Selection(options).rules()

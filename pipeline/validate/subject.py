@@ -153,7 +153,8 @@ class Subject:
         """Queues this glTF/GLB file to the Khronos validator (``gltf_report`` collects it)."""
         v = khronos.validator()
         if v is not None and "gltf" not in self._queued:
-            self._queued["gltf"] = v.submit(self.file)
+            early = khronos.early_answer(self.file)
+            self._queued["gltf"] = early if early is not None else v.submit(self.file)
 
     def queue_export(self) -> None:
         """Exports the asset as a GLB into the validator's scratch folder (the file removed once
