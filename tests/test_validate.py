@@ -346,31 +346,6 @@ def test_workers_start_where_the_work_repays_them():
     assert validate_stage.planned_workers(large[:1], 8) == 0
 
 
-def test_usd_work_threads_are_the_cpus_less_one_per_process_while_validating(tree, monkeypatch):
-    """validate_paths runs with USD's work threads limited to the process's share of the CPUs less
-    one (at least one), and gives the limit back as it was when it returns."""
-    from pxr import Work
-    from suture.pipeline.validate import ValidateOptions
-
-    cpus = len(os.sched_getaffinity(0))
-    assert validate_stage.usd_threads(1) == max(1, cpus - 1)
-    assert validate_stage.usd_threads(2) == max(1, cpus // 2 - 1)
-    assert validate_stage.usd_threads(cpus + 1) == 1
-    seen = []
-    begin = validate_stage.begin_input
-    monkeypatch.setattr(
-        validate_stage,
-        "begin_input",
-        lambda *a: seen.append(Work.GetConcurrencyLimit()) or begin(*a),
-    )
-    before = Work.GetConcurrencyLimit()
-    result = validate_stage.validate_paths([tree], ValidateOptions())
-    if "PXR_WORK_THREAD_LIMIT" not in os.environ:  # that setting wins over any other
-        assert set(seen) == {validate_stage.usd_threads(1)}
-    assert len(seen) == len(result.assets) > 1
-    assert Work.GetConcurrencyLimit() == before
-
-
 def test_fix_validates_clean_and_leaves_the_inputs(tmp_path, run):
     p = tmp_path / "fixme.usda"
     usd_mesh(p, meters=None, up=None, default_prim=False, extent=False, normals=[(0, 0, 2)] * 4)

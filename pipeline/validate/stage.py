@@ -6,12 +6,10 @@ from __future__ import annotations
 import os
 import threading
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
-from pxr import Work
 from suture.pipeline.core.heap import keep_freed_memory, share_main_arena
 from suture.pipeline.validate import khronos
 from suture.pipeline.validate.engine import Pending, begin_input, validate_input
@@ -147,7 +145,7 @@ def input_size(path: Path) -> int:
 
 def _tree_bytes(folder: str) -> int:
     # os.scandir's entries carry their type: an asset folder's few files without a Path each
-    # (rglob took 25-55 ms of start-up for 105 folders)
+    # (Path.rglob: 19-22 ms of start-up for the bench's 210 inputs, this 4.5 ms)
     try:
         with os.scandir(folder) as it:
             entries = list(it)
@@ -183,8 +181,9 @@ def planned_workers(sizes: list[int], jobs: int) -> int:
     (W - S) / 2 at best, less where node already runs on the other core)."""
     if jobs < 2 or len(sizes) < 2:
         return 0
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     work = sum(_work(n) for n in sizes)
-    return max(0, min(jobs - 1, _cpus() - 1, int(work // (4 * WORKER_START_S))))
+    return max(0, min(jobs - 1, (cpus or 1) - 1, int(work // (4 * WORKER_START_S))))
 
 
 def _tasks(paths: list, sizes: list[int]) -> list[list[int]]:
@@ -210,39 +209,10 @@ def _tasks(paths: list, sizes: list[int]) -> list[list[int]]:
     return tasks
 
 
-def _cpus() -> int:
-    return (
-        len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    ) or 1
-
-
-def usd_threads(processes: int) -> int:
-    """USD's work threads for each of ``processes`` validating processes: their share of the CPUs
-    less the one their node process and exporter thread keep busy, at least one. A small stage's
-    UsdValidation pass gains nothing from a second thread, whose start and spin cost 0.5 ms of CPU
-    per asset folder beside the 0.6 ms of the pass itself on 2 cores (where it competes with node
-    and the exporter thread for the other core)."""
-    return max(1, _cpus() // max(processes, 1) - 1)
-
-
-@contextmanager
-def _usd_work_threads(n: int) -> Iterator[None]:
-    """USD's work threads limited to ``n`` in the block (a process-wide setting; no change where
-    PXR_WORK_THREAD_LIMIT is set)."""
-    before = Work.GetConcurrencyLimit()
-    Work.SetConcurrencyLimit(n)
-    try:
-        yield
-    finally:
-        Work.SetConcurrencyLimit(before)
-
-
-def _warm(node: bool, processes: int) -> None:
-    """A worker's start-up before it takes inputs: its heap set, its USD work threads limited, its
-    Khronos process started."""
+def _warm(node: bool) -> None:
+    """A worker's start-up before it takes inputs: its heap set, its Khronos process started."""
     keep_freed_memory()
     share_main_arena()
-    Work.SetConcurrencyLimit(usd_threads(processes))
     if node:
         khronos.validator()
 
@@ -273,68 +243,65 @@ def validate_paths(
 
     sizes = [input_size(Path(p)) for p in paths] if len(paths) > 1 else []
     workers = planned_workers(sizes, options.jobs)
-    with _usd_work_threads(usd_threads(workers + 1)):
-        if workers == 0:
-            # largest first (the reports stay in the inputs' order): a large input's export and
-            # Khronos validation then run on the other core while this process reads the small ones,
-            # instead of node validating the last large GLBs with this process waiting
-            order = (
-                sorted(range(len(paths)), key=lambda i: -sizes[i]) if sizes else range(len(paths))
-            )
-            validate_in_order([paths[i] for i in order], options, lambda k, r: done(order[k], r))
-            return summarize(tuple(reports), options, tuple(warnings))
-        # this process and each worker take the next task from the front as they are free (a worker
-        # once started up: this process does not wait for it)
-        tasks = deque(_tasks(paths, sizes))
-        take = threading.Lock()
-
-        def next_task() -> list[int] | None:
-            with take:
-                return tasks.popleft() if tasks else None
-
-        # deferred: multiprocessing and its pool, only where workers start
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        failed: list[BaseException] = []
-
-        def feed(pool: ProcessPoolExecutor) -> None:
-            try:
-                pool.submit(_warm, gltf, workers + 1).result()
-                while (task := next_task()) is not None:
-                    got = pool.submit(validate_in_order, [paths[i] for i in task], options).result()
-                    for i, report in zip(task, got, strict=True):
-                        done(i, report)
-            except BaseException as e:  # noqa: BLE001 - raised in this process's thread below
-                failed.append(e)
-                with take:
-                    tasks.clear()
-
-        taken: list[int] = []
-
-        def mine():
-            while (task := next_task()) is not None:
-                for i in task:
-                    taken.append(i)
-                    yield paths[i]
-
-        spawn = multiprocessing.get_context("spawn")  # pxr's and TBB's threads do not survive fork
-        with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
-            feeders = [threading.Thread(target=feed, args=(pool,)) for _ in range(workers)]
-            for t in feeders:
-                t.start()
-            try:
-                validate_in_order(mine(), options, lambda k, r: done(taken[k], r))
-            except BaseException:
-                with take:  # the workers finish what they have and take no more
-                    tasks.clear()
-                raise
-            finally:
-                for t in feeders:
-                    t.join()
-        if failed:
-            raise failed[0]
+    if workers == 0:
+        # largest first (the reports stay in the inputs' order): a large input's export and
+        # Khronos validation then run on the other core while this process reads the small ones,
+        # instead of node validating the last large GLBs with this process waiting
+        order = sorted(range(len(paths)), key=lambda i: -sizes[i]) if sizes else range(len(paths))
+        validate_in_order([paths[i] for i in order], options, lambda k, r: done(order[k], r))
         return summarize(tuple(reports), options, tuple(warnings))
+    # this process and each worker take the next task from the front as they are free (a worker
+    # once started up: this process does not wait for it)
+    tasks = deque(_tasks(paths, sizes))
+    take = threading.Lock()
+
+    def next_task() -> list[int] | None:
+        with take:
+            return tasks.popleft() if tasks else None
+
+    # deferred: multiprocessing and its pool, only where workers start
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    failed: list[BaseException] = []
+
+    def feed(pool: ProcessPoolExecutor) -> None:
+        try:
+            pool.submit(_warm, gltf).result()
+            while (task := next_task()) is not None:
+                got = pool.submit(validate_in_order, [paths[i] for i in task], options).result()
+                for i, report in zip(task, got, strict=True):
+                    done(i, report)
+        except BaseException as e:  # noqa: BLE001 - raised in this process's thread below
+            failed.append(e)
+            with take:
+                tasks.clear()
+
+    taken: list[int] = []
+
+    def mine():
+        while (task := next_task()) is not None:
+            for i in task:
+                taken.append(i)
+                yield paths[i]
+
+    spawn = multiprocessing.get_context("spawn")  # pxr's and TBB's threads do not survive fork
+    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
+        feeders = [threading.Thread(target=feed, args=(pool,)) for _ in range(workers)]
+        for t in feeders:
+            t.start()
+        try:
+            validate_in_order(mine(), options, lambda k, r: done(taken[k], r))
+        except BaseException:
+            with take:  # the workers finish what they have and take no more
+                tasks.clear()
+            raise
+        finally:
+            for t in feeders:
+                t.join()
+    if failed:
+        raise failed[0]
+    return summarize(tuple(reports), options, tuple(warnings))
 
 
 def summarize(
