@@ -137,10 +137,31 @@ def _held_bytes(path: Path) -> int:
 
 
 def input_size(path: Path) -> int:
-    """Bytes of a file, or of the files below a folder."""
+    """Bytes of a file, or of the files below a folder (as ``Path.rglob`` lists them: links to
+    files followed, links to folders not)."""
     if path.is_file():
         return path.stat().st_size
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return _tree_bytes(str(path))
+
+
+def _tree_bytes(folder: str) -> int:
+    # os.scandir's entries carry their type: an asset folder's few files without a Path each
+    # (Path.rglob: 19-22 ms of start-up for the bench's 210 inputs, this 4.5 ms)
+    try:
+        with os.scandir(folder) as it:
+            entries = list(it)
+    except OSError:  # not a folder, or unreadable: nothing counted
+        return 0
+    total = 0
+    for e in entries:
+        try:
+            if e.is_file():
+                total += e.stat().st_size
+            elif e.is_dir(follow_symlinks=False):
+                total += _tree_bytes(e.path)
+        except OSError:  # gone since listed
+            pass
+    return total
 
 
 # The estimate of an input's work that decides whether -j N starts workers (measured with -j 1 on
@@ -203,6 +224,7 @@ def validate_paths(
     """Validates every input (expanded: folders recursively, globs); ``progress(i, n, input)`` is
     called as each finishes. With ``jobs`` > 1, workers are started where the inputs' estimated
     work repays their start-up (``planned_workers``)."""
+    khronos.stop_early()  # the inputs queue their own files from here on
     paths = expand(inputs)
     warnings = []
     rules = Selection(options).rules()
