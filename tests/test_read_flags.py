@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import shutil
+from importlib import resources
 
+import jsonschema
 import pytest
 from suture.cli.app import cli
 
@@ -42,6 +44,10 @@ def ingested(tmp_path_factory):
     r = CliRunner().invoke(cli, ["ingest", str(gltf), "-o", str(folder)], catch_exceptions=False)
     assert r.exit_code == 0, r.stderr
     return folder
+
+
+def _schema(name: str) -> dict:
+    return json.loads((resources.files("suture.schemas") / f"{name}.schema.json").read_text())
 
 
 def _escaping(tmp_path, ingested):
@@ -113,8 +119,21 @@ def test_render_missing_texture_needs_allow_missing_and_warns(tmp_path, ingested
     r = run(*args, "--allow-missing", "--json")
     assert r.code == 0, r.err
     assert texture.name in r.err and r.err.startswith(f"suture: warning: {asset}: ")
-    assert any(texture.name in w for w in json.loads(r.out)["warnings"])
+    stats = json.loads(r.out)
+    assert any(texture.name in w for w in stats["warnings"])
+    jsonschema.validate(stats, _schema("render_stats"))
     assert (tmp_path / "r.png").is_file()
+
+
+def test_each_view_s_stats_match_the_schema(tmp_path, ingested, run):
+    out, stats = tmp_path / "v_{view}.png", tmp_path / "v_{view}.json"
+    r = run("render", ingested, "-o", out, "--stats", stats, "--view", "front", "--view", "iso",
+            "--width", 9, "--height", 9)  # fmt: skip
+    assert r.code == 0, r.err
+    for view in ("front", "iso"):
+        each = json.loads((tmp_path / f"v_{view}.json").read_text())
+        assert each["view"] == view
+        jsonschema.validate(each, _schema("render_stats"))
 
 
 def test_the_python_api_refuses_outside_layers_by_default(tmp_path, ingested):
