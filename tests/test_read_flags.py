@@ -146,3 +146,34 @@ def test_the_python_api_refuses_outside_layers_by_default(tmp_path, ingested):
         run(asset, RenderOptions(width=4, height=4))
     image = run(asset, RenderOptions(width=4, height=4, read=ReadOptions(True))).image
     assert image.shape == (4, 4, 4)
+
+
+def test_build_names_the_ingest_option_that_reads_a_refused_file(tmp_path, ingested, run):
+    asset = _escaping(tmp_path, ingested)
+    out = tmp_path / "out"
+    r = run("build", asset, "-o", out, "--stages", "ingest", "-q")
+    assert r.code == 1
+    assert "escapes the input's folder (refused; ingest.allow_external = true reads it)" in r.err
+    r = run(
+        "build", asset, "-o", out, "--stages", "ingest", "-q", "-O", "ingest.allow_external=true"
+    )
+    assert r.code == 0, r.err
+    # a texture missing from another copy: the other option, and with it the build goes on
+    other = tmp_path / "other" / "capsule"
+    shutil.copytree(ingested, other)
+    (texture,) = (other / "textures").iterdir()
+    texture.unlink()
+    r = run("build", other, "-o", tmp_path / "out2", "--stages", "ingest", "-q")
+    assert r.code == 1 and "(ingest.allow_missing = true goes on without it" in r.err, r.err
+    r = run(
+        "build",
+        other,
+        "-o",
+        tmp_path / "out2",
+        "--stages",
+        "ingest",
+        "-q",
+        "-O",
+        "ingest.allow_missing=true",
+    )
+    assert r.code == 0, r.err

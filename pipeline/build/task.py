@@ -21,7 +21,13 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, Cache, Entry, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
-from suture.pipeline.core.errors import InputError, SutureError, UsageError
+from suture.pipeline.core.errors import (
+    InputError,
+    MissingFile,
+    OutsidePath,
+    SutureError,
+    UsageError,
+)
 from suture.pipeline.core.held import Hold
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
@@ -81,6 +87,8 @@ def run_stage(
         error = str(e).replace(str(folder.root), str(asset.folder))
         if not isinstance(e, SutureError):
             error = f"internal error: {type(e).__name__}: {error}"
+        elif job.stage.name == "ingest":
+            error += _read_hint(e)
         log += [f"{job.label}: FAILED: {error}", traceback.format_exc()]
         outcome = StageOutcome(job.label, "failed", round(time.perf_counter() - t0, 3), error=error)
         emit({"event": "failed", "asset": name, "stage": job.label})
@@ -413,3 +421,13 @@ def _tell(build: str, event: dict) -> None:
     except (ImportError, ValueError):  # not on a Dask worker
         return
     worker.log_event(events_topic(build), event)
+
+
+def _read_hint(e: SutureError) -> str:
+    """What lets ingest read an input's file it refused: a field of the build's ingest options
+    (``[build.options.ingest]`` of suture.toml, or ``-O ingest.FIELD=true``)."""
+    if isinstance(e, OutsidePath):
+        return " (refused; ingest.allow_external = true reads it)"
+    if isinstance(e, MissingFile) and e.authored:
+        return " (ingest.allow_missing = true goes on without it, keeping its path)"
+    return ""
