@@ -60,3 +60,35 @@ def test_build_of_a_folder(tree, run, monkeypatch):
         ("assets/torus", "assets/torus.glb", "built"),
     ]
     assert (tree / "out" / "assets" / "quad" / "asset" / "asset.usda").is_file()
+
+
+def test_names_stay_apart_or_the_clash_is_refused(tmp_path):
+    from suture.pipeline.core.errors import UsageError
+
+    r = tmp_path
+    # an asset folder and a sibling layer of its name; a folder outside the root
+    assert asset_names([r / "a" / "asset.usda", r / "a.usda"], r) == ["a/asset_usda", "a_usda"]
+    ext = tmp_path.parent / "ext"
+    assert asset_names([ext / "a" / "cube.stl", ext / "b" / "cube.stl"], r) == ["a/cube", "b/cube"]
+    assert asset_names([ext / "oak" / "asset.usda"], r) == ["oak"]
+    with pytest.raises(UsageError, match="would both build into 'cube_stl'"):
+        asset_names([r / "cube.stl", ext / "cube.stl"], r)
+
+
+def test_an_empty_folder_matches_nothing(tmp_path):
+    from suture.pipeline.core.errors import UsageError
+
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UsageError, match="no mesh file matches empty"):
+        discover(("empty",), tmp_path)
+
+
+def test_a_malformed_usd_among_good_inputs_fails_alone(tree, run, monkeypatch):
+    (tree / "assets" / "broken.usda").write_text('#usda 1.0\ndef Xform "A" {\n')
+    monkeypatch.chdir(tree)
+    r = run("build", "assets", "-o", "out", "--stages", "ingest", "--json", "-q")
+    assert r.code == 1, r.err
+    status = {a["name"]: a["status"] for a in json.loads(r.out)["assets"]}
+    assert status == {"assets/broken": "failed", "assets/quad": "built", "assets/sub/cube": "built",
+                      "assets/torus": "built"}  # fmt: skip
+    assert "internal error" not in r.err

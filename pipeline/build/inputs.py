@@ -4,6 +4,7 @@ references (glTF buffers and images, OBJ material libraries and their maps, USD 
 from __future__ import annotations
 
 import json
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +48,7 @@ def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = 
             matches = [p / ROOT if p.is_dir() else p for p in held]
         else:
             matches = glob.glob(pattern, flags=flags, root_dir=str(root))
-        if not matches and not glob.is_magic(pattern, flags=flags):
+        if not matches and not glob.is_magic(pattern, flags=flags) and not folder.is_dir():
             raise InputError("no such file", root / pattern)
         for m in matches:
             p = (root / m).resolve()
@@ -60,26 +61,30 @@ def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = 
 
 def asset_names(paths: list[Path], root: Path) -> list[str]:
     """Each file's path relative to ``root`` without its suffix, a suture asset folder's
-    ``asset.usda`` by its folder's (``chairs/oak``); files sharing that name (``cube.stl``,
-    ``cube.off``) keep their suffix after an underscore (``cube_stl``)."""
-    rel = [_relative(p, root) for p in paths]
+    ``asset.usda`` by its folder's (``chairs/oak``); files outside ``root`` relative to the folder
+    they all lie in. Files sharing a name (``cube.stl``, ``cube.off``; ``oak/asset.usda``,
+    ``oak.usda``) keep their suffix after an underscore (``cube_stl``, ``oak/asset_usda``); two
+    inputs left with one name (one output folder) are a usage error naming both."""
+    base = root.resolve()
+    # an asset folder's asset.usda counts by its folder (its name is the folder's)
+    outside = [p.parents[p.name == ROOT] for p in paths if not p.is_relative_to(base)]
+    common = Path(os.path.commonpath(outside)) if outside else base
+    rel = [p.relative_to(base if p.is_relative_to(base) else common) for p in paths]
     stems = [
         (r.parent if r.name == ROOT and r.parent.name else r.with_suffix("")).as_posix()
         for r in rel
     ]
     clash = {s for s in stems if stems.count(s) > 1}
-    return [
-        f"{s}_{r.suffix[1:].lower()}" if s in clash else s for s, r in zip(stems, rel, strict=True)
+    names = [
+        f"{r.with_suffix('').as_posix()}_{r.suffix[1:].lower()}" if s in clash else s
+        for s, r in zip(stems, rel, strict=True)
     ]
-
-
-def _relative(p: Path, root: Path) -> Path:
-    try:
-        return p.relative_to(root.resolve())
-    except (
-        ValueError
-    ):  # outside the build's root: by its own name (an asset folder by its folder's)
-        return Path(p.parent.name, p.name) if p.name == ROOT else Path(p.name)
+    first: dict[str, Path] = {}
+    for name, p in zip(names, paths, strict=True):
+        if name in first:
+            raise UsageError(f"{first[name]} and {p} would both build into '{name}': rename one")
+        first[name] = p
+    return names
 
 
 def source(path: Path, name: str) -> Source:
@@ -166,9 +171,12 @@ def _obj_refs(path: Path) -> tuple[list[Path], list[Path]]:
 
 
 def _usd_refs(path: Path) -> tuple[list[Path], list[Path]]:
-    from pxr import UsdUtils  # deferred: only USD inputs need USD to list their dependencies
+    from pxr import Tf, UsdUtils  # deferred: only USD inputs need USD to list their dependencies
 
-    layers, assets, _ = UsdUtils.ComputeAllDependencies(str(path))
+    try:
+        layers, assets, _ = UsdUtils.ComputeAllDependencies(str(path))
+    except Tf.ErrorException:
+        return [], []  # ingest reports what is wrong with it, for this asset alone
     files = [Path(layer.realPath) for layer in layers if layer.realPath and Path(layer.realPath) != path.resolve()]  # fmt: skip
     images = [Path(a) for a in assets if Path(a).suffix.lower() in IMAGE_SUFFIXES]
     files += [Path(a) for a in assets if Path(a).suffix.lower() not in IMAGE_SUFFIXES]

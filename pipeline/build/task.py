@@ -21,13 +21,7 @@ from pathlib import Path
 from suture.pipeline.build.cache import MANIFEST, Cache, Entry, Folder, digest_file
 from suture.pipeline.build.plan import AssetJob, Call, Request, StageJob, plan_asset
 from suture.pipeline.build.result import StageOutcome
-from suture.pipeline.core.errors import (
-    InputError,
-    MissingFile,
-    OutsidePath,
-    SutureError,
-    UsageError,
-)
+from suture.pipeline.core.errors import InputError, OutsidePath, SutureError, UsageError
 from suture.pipeline.core.held import Hold
 from suture.pipeline.core.results import plain
 from suture.pipeline.core.staging import mkstemp_beside, publish, staged_dir
@@ -425,9 +419,6 @@ def _tell(build: str, event: dict) -> None:
 
 def _read_hint(e: SutureError) -> str:
     """What lets ingest read an input's file it refused: a field of the build's ingest options
-    (``[build.options.ingest]`` of suture.toml, or ``-O ingest.FIELD=true``)."""
-    if isinstance(e, OutsidePath):
-        return " (refused; ingest.allow_external = true reads it)"
-    if isinstance(e, MissingFile) and e.authored:
-        return " (ingest.allow_missing = true goes on without it, keeping its path)"
-    return ""
+    (``[build.options.ingest]`` of suture.toml, or ``-O ingest.FIELD=true``). A missing file gets
+    none: ingest would keep its path, and the stages after it that read it fail on it."""
+    return " (refused; ingest.allow_external = true reads it)" if isinstance(e, OutsidePath) else ""
