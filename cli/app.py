@@ -135,7 +135,9 @@ def message(e: SutureError) -> str:
         return f"{e.path}: {text}" if e.path else text
     hint = {
         OutputExists: "use --force to replace it",
-        OutsidePath: "refused; use --allow-external to read it",
+        OutsidePath: "refused; use --allow-external to read it"
+        if _takes("allow_external")
+        else "refused",
         StaleSidecar: "rebuild it with suture seams build --force",
     }
     for kind, text in hint.items():
@@ -144,7 +146,7 @@ def message(e: SutureError) -> str:
     if isinstance(e, LimitExceeded):
         flag = f"--{e.limit.replace('_', '-')} or " if e.limit in LIMIT_FLAGS else ""
         return f"{e} (raise it with {flag}[limits] {e.limit} in suture.toml)"
-    if isinstance(e, MissingFile) and e.authored:
+    if isinstance(e, MissingFile) and e.authored and _takes("allow_missing"):
         return f"{e} (use --allow-missing to go on without it, keeping its path)"
     return str(e)
 
@@ -254,25 +256,34 @@ def force_option(fn: Callable) -> Callable:
     return click.option("--force", "-f", is_flag=True, help="Replace existing outputs.")(fn)
 
 
-def read_options(fn: Callable) -> Callable:
-    """--allow-external and --allow-missing, handed to the command as ``read`` (ReadOptions)."""
+def read_options(fn: Callable | None = None, *, missing: bool = True) -> Callable:
+    """--allow-external and (unless ``missing`` is False: a command that needs every texture it
+    reads) --allow-missing, handed to the command as ``read`` (ReadOptions)."""
+    if fn is None:
+        return functools.partial(read_options, missing=missing)
     from suture.pipeline.core.read_options import ReadOptions  # a dataclass: no reader imported
 
-    @click.option(
+    @functools.wraps(fn)
+    def wrapper(*args, allow_external: bool, allow_missing: bool = False, **kwargs):
+        return fn(*args, read=ReadOptions(allow_external, allow_missing), **kwargs)
+
+    if missing:
+        wrapper = click.option(
+            "--allow-missing",
+            is_flag=True,
+            help="A missing texture, material library or layer is a warning (its path kept).",
+        )(wrapper)
+    return click.option(
         "--allow-external",
         is_flag=True,
         help="Allow files named by the input outside its folder (absolute, ../, symlinks).",
-    )
-    @click.option(
-        "--allow-missing",
-        is_flag=True,
-        help="A missing texture, material library or layer is a warning (its path kept).",
-    )
-    @functools.wraps(fn)
-    def wrapper(*args, allow_external: bool, allow_missing: bool, **kwargs):
-        return fn(*args, read=ReadOptions(allow_external, allow_missing), **kwargs)
+    )(wrapper)
 
-    return wrapper
+
+def _takes(option: str) -> bool:
+    """Whether the current command has the option (a hint names only a flag it takes)."""
+    ctx = click.get_current_context(silent=True)
+    return ctx is not None and any(p.name == option for p in ctx.command.params)
 
 
 def progress_for(title: str):

@@ -78,7 +78,7 @@ def seams_group() -> None:
     "--mirror-fix", is_flag=True,
     help="Charts sharing texture space (3.7) get their own texels: UV set st_bijective, a texture twice as wide.",
 )  # fmt: skip
-@read_options
+@read_options(missing=False)
 @force_option
 @json_option
 @common
@@ -106,7 +106,7 @@ def build_cmd(asset: Path, uv_set: str, texture: str | None, resolution: int | N
 @seams_group.command("measure", epilog="Example: suture seams measure build/model --json")
 @click.argument("asset", type=click.Path(path_type=Path))
 @click.option("--uv-set", default="st", show_default=True)
-@read_options
+@read_options(missing=False)
 @json_option
 @common
 def measure_cmd(asset: Path, uv_set: str, read: ReadOptions, as_json: bool) -> None:
@@ -142,7 +142,7 @@ def measure_cmd(asset: Path, uv_set: str, read: ReadOptions, as_json: bool) -> N
 )  # fmt: skip
 @click.option("--seed", default=0, show_default=True, type=int)
 @border_option
-@read_options
+@read_options(missing=False)
 @force_option
 @json_option
 @common
@@ -179,7 +179,7 @@ def simulate_cmd(asset: Path, out: Path, mesh: str | None, steps: int, through: 
     help="Also solve the chart texels that bilinear lookups on seams read (the least change in least "
     "squares), for atlases whose charts touch with no gutter; by default chart texels are untouched.",
 )  # fmt: skip
-@read_options
+@read_options(missing=False)
 @force_option
 @common
 def bake_cmd(

@@ -29,7 +29,7 @@ from suture.pipeline.view.stage import ViewOptions, view_asset
     "--baked", default=None, type=click.Path(file_okay=False, path_type=Path),
     help="Folder of MESH.png baked textures (default: ASSET/../baked when it exists).",
 )  # fmt: skip
-@read_options
+@read_options(missing=False)
 @force_option
 @json_option
 @common

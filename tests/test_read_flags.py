@@ -158,22 +158,54 @@ def test_build_names_the_ingest_option_that_reads_a_refused_file(tmp_path, inges
         "build", asset, "-o", out, "--stages", "ingest", "-q", "-O", "ingest.allow_external=true"
     )
     assert r.code == 0, r.err
-    # a texture missing from another copy: the other option, and with it the build goes on
+    # a texture missing from another copy: no option offered (the stages after ingest read it)
     other = tmp_path / "other" / "capsule"
     shutil.copytree(ingested, other)
     (texture,) = (other / "textures").iterdir()
     texture.unlink()
-    r = run("build", other, "-o", tmp_path / "out2", "--stages", "ingest", "-q")
-    assert r.code == 1 and "(ingest.allow_missing = true goes on without it" in r.err, r.err
-    r = run(
-        "build",
-        other,
-        "-o",
-        tmp_path / "out2",
-        "--stages",
-        "ingest",
-        "-q",
-        "-O",
-        "ingest.allow_missing=true",
+    r = run("build", other, "-o", tmp_path / "out2", "--stages", "ingest,seams", "-q")
+    assert r.code == 1 and f"missing texture file './textures/{texture.name}'" in r.err, r.err
+    assert "allow_missing" not in r.err and "allow-missing" not in r.err
+
+
+@pytest.mark.parametrize("command", ["seams build", "seams measure", "seams bake", "view"])
+def test_a_command_that_needs_the_texture_offers_no_allow_missing(tmp_path, ingested, run, command):
+    asset = tmp_path / "capsule"
+    shutil.copytree(ingested, asset)
+    (texture,) = (asset / "textures").iterdir()
+    texture.unlink()
+    assert "--allow-missing" not in run(*command.split(), "--help").out
+    extra = ["-o", str(tmp_path / "v.html")] if command == "view" else []
+    r = run(*command.split(), asset, *extra)
+    assert r.code == 3 and r.err.count("\n") == 1, r.err
+    assert f"missing texture file './textures/{texture.name}'" in r.err
+    assert "--allow-missing" not in r.err  # a hint names only a flag the command takes
+
+
+def test_a_continuity_map_outside_the_asset_is_refused_without_allow_external(
+    tmp_path, ingested, run
+):
+    asset = tmp_path / "in" / "capsule"
+    shutil.copytree(ingested, asset)
+    assert run("seams", "build", asset).code == 0, "the map to move"
+    maps = tmp_path / "in" / "maps"
+    maps.mkdir()
+    for p in (asset / "textures").glob("*.capsule.*"):
+        p.rename(maps / p.name)
+    layer = asset / "seams.usda"
+    text = layer.read_text()
+    assert "@./textures/capsule_field.capsule.table.json@" in text
+    layer.write_text(
+        text.replace("@./textures/capsule_field.capsule.", "@../maps/capsule_field.capsule.")
     )
+    args = ("render", asset, "-o", tmp_path / "r.png", "--width", 9, "--height", 9, "--json")
+    r = run(*args)
+    assert r.code == 3 and r.err.count("\n") == 1, r.err
+    assert "continuity map table '../maps/capsule_field.capsule.table.json'" in r.err
+    assert "escapes the input's folder (refused; use --allow-external to read it)" in r.err
+    r = run(*args, "--allow-external")
     assert r.code == 0, r.err
+    assert json.loads(r.out)["textures"] == "continuity map"
+    r = run("seams", "measure", asset)
+    assert r.code == 3 and "continuity map table" in r.err, r.err
+    assert run("seams", "measure", asset, "--allow-external").code == 0

@@ -207,7 +207,7 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
     return (lo + hi) / 2 + d * scene.radius * 3.0, 0.2 * scene.radius
 
 
-def stored_maps(stage, asset: Asset) -> dict:
+def stored_maps(stage, asset: Asset, allow_external: bool = False) -> dict:
     """{mesh prim path: seams.ContinuityMap} of the meshes whose continuity map the asset stores for
     st, the UV set the renderer shades through (a mirror-fix map serves st_bijective)."""
     out = {}
@@ -217,7 +217,7 @@ def stored_maps(stage, asset: Asset) -> dict:
     from suture.pipeline import seams  # deferred: the seams stage, for stored maps only
 
     for m in mapped:
-        cmap = seams.ContinuityMap.stored(stage, m.path, "st")
+        cmap = seams.ContinuityMap.stored(stage, m.path, "st", allow_external=allow_external)
         if cmap is not None:
             out[m.path] = cmap
     return out
@@ -248,7 +248,7 @@ def load_scene(
     reading warned of is ``info["warnings"]`` (and the stats')."""
     t0 = time.perf_counter()
     asset, stage, t = load(asset_path, time_code, read)
-    maps = stored_maps(stage, asset) if stage is not None else {}
+    maps = stored_maps(stage, asset, read.allow_external) if stage is not None else {}
     scene = RenderScene.from_asset(asset, maps)
     info = {
         "clusters": "asset"

@@ -141,7 +141,9 @@ MEASURE_STEPS = (
 )
 
 
-def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list[dict]:
+def measure_meshes(
+    asset, uv_set: str = "st", progress=None, stage=None, allow_external: bool = False
+) -> list[dict]:
     """``measure_texture`` for every mesh whose material has a base-colour texture read through ``uv_set``
     (``progress(i, n, label)`` before each mesh's steps, ``MEASURE_STEPS``, and the parts of reading:
     seams, charts, continuity map, texture); the continuity map is the
@@ -176,7 +178,7 @@ def measure_meshes(asset, uv_set: str = "st", progress=None, stage=None) -> list
         cmap = (
             None
             if stage is None or not m.path
-            else ContinuityMap.stored(stage, m.path, uv_set, placed)
+            else ContinuityMap.stored(stage, m.path, uv_set, placed, allow_external)
         )
         step("reading: texture")
         img = read_texture_float(tex)

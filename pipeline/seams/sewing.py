@@ -195,7 +195,7 @@ class ContinuityMap:
         wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
         stored = None
         if m.path and Path(path).suffix.lower() in (".usda", ".usdc", ".usd", ""):
-            stored = stored_map(root_layer_path(path), m.path)
+            stored = stored_map(root_layer_path(path), m.path, read.allow_external)
             if stored is not None and stored.uv_set != uv_set:
                 stored = None  # a map of another UV set (e.g. the mirror fix's st_bijective)
         sharing = [
@@ -229,12 +229,18 @@ class ContinuityMap:
 
     @classmethod
     def stored(
-        cls, stage: Usd.Stage, mesh_path: str, uv_set: str = "st", mesh: Mesh | None = None
+        cls,
+        stage: Usd.Stage,
+        mesh_path: str,
+        uv_set: str = "st",
+        mesh: Mesh | None = None,
+        allow_external: bool = False,
     ) -> ContinuityMap | None:
         """The map an open asset stores for the mesh at ``mesh_path`` on ``uv_set``, read from its
         sidecars (enough to sample; without ``mesh``, the Traveler's Map of another border width
-        cannot be rebuilt), or None."""
-        info = stored_map(stage, mesh_path)
+        cannot be rebuilt), or None; sidecars outside the asset's folder only with
+        ``allow_external``."""
+        info = stored_map(stage, mesh_path, allow_external)
         if info is None or info.uv_set != uv_set:
             return None
         cmap = cls._from_sidecars(info.table, mesh, uv_set)

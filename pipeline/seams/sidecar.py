@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Usd
-from suture.pipeline.core.errors import InputError, StaleSidecar
-from suture.pipeline.core.files import read_input, resolve_ref
+from suture.pipeline.core.errors import InputError, OutsidePath, StaleSidecar
+from suture.pipeline.core.files import input_folder, read_input, resolve_ref
 from suture.pipeline.core.images import write_rows
 from suture.pipeline.core.model import Mesh, Texture
 from suture.pipeline.core.schemas import load_json_schema
@@ -494,9 +494,10 @@ class StoredMap:
     mip_tables: tuple[Path, ...]  # every level's table, level 0 first (empty without --mips)
 
 
-def stored_map(stage_or_path, mesh_path: str) -> StoredMap | None:
+def stored_map(stage_or_path, mesh_path: str, allow_external: bool = False) -> StoredMap | None:
     """The continuity map an asset stores for a mesh, or None; ``stage_or_path``: an open stage or a
-    root layer path."""
+    root layer path. Its files are named by the path rules: outside the asset's folder (its root
+    layer's, symlinks resolved) only with ``allow_external``."""
     stage = (
         stage_or_path
         if isinstance(stage_or_path, Usd.Stage)
@@ -508,13 +509,26 @@ def stored_map(stage_or_path, mesh_path: str) -> StoredMap | None:
     table = prim.GetAttribute("suture:continuity:table").Get()
     if table is None or not table.resolvedPath:
         return None
+    root = stage.GetRootLayer().realPath
+    folder = input_folder(Path(root)) if root and not allow_external else None
+
+    def named(value, what: str) -> Path:
+        p = Path(value.resolvedPath)
+        if folder is not None and not Path(os.path.realpath(p)).is_relative_to(folder):
+            problem = (
+                f"continuity map {what} '{value.path}' of {mesh_path} escapes the input's folder"
+            )
+            raise OutsidePath(problem, root)
+        return p
+
     tex = prim.GetAttribute("suture:continuity:texture").Get()
     return StoredMap(
-        table=Path(table.resolvedPath),
+        table=named(table, "table"),
         uv_set=prim.GetAttribute("suture:continuity:uvSet").Get() or "st",
-        texture=Path(tex.resolvedPath) if tex is not None and tex.resolvedPath else None,
+        texture=named(tex, "texture") if tex is not None and tex.resolvedPath else None,
         mip_tables=tuple(
-            Path(t.resolvedPath)
+            named(t, "mip table")
             for t in prim.GetAttribute("suture:continuity:mipTables").Get() or []
+            if t.resolvedPath
         ),
     )

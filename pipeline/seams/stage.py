@@ -446,7 +446,7 @@ def measure_asset(
     stage = None
     if Path(path).is_dir() or Path(path).suffix.lower() in (".usda", ".usdc", ".usd"):
         stage = Usd.Stage.Open(str(root_layer_path(path)))
-    meshes = measure_meshes(asset, options.uv_set, progress, stage)
+    meshes = measure_meshes(asset, options.uv_set, progress, stage, options.read.allow_external)
     if not meshes:
         raise InputError(
             f"no mesh with seams and a base-colour texture on UV set '{options.uv_set}'", path

@@ -82,7 +82,7 @@ def map_current(s):
     for m, ref in _textured(s):
         if not _has_map(s, m):
             continue
-        info = seams.stored_map(s.stage, m.path)
+        info = seams.stored_map(s.stage, m.path, s.options.read.allow_external)
         if info is None or not info.table.is_file():
             out.append(Issue("the continuity map's table does not resolve", m.path, "missing"))
             continue
@@ -128,7 +128,9 @@ def _seam_errors(s, mesh, ref, through_map: bool):
     h, w = img.shape[:2]
     wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
     if through_map:
-        cmap = seams.ContinuityMap.stored(s.stage, mesh.path, "st")
+        cmap = seams.ContinuityMap.stored(
+            s.stage, mesh.path, "st", allow_external=s.options.read.allow_external
+        )
         sampler = lambda uv: cmap.sample(uv, img, wrap)  # noqa: E731
     else:
         sampler = lambda uv: bilinear(img, uv, wrap)  # noqa: E731
