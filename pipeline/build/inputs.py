@@ -43,13 +43,13 @@ def discover(patterns: tuple[str, ...], root: Path, exclude: tuple[Path, ...] = 
     found: set[Path] = set()
     for pattern in patterns:
         folder = root / pattern
-        if not glob.is_magic(pattern, flags=flags) and folder.is_dir():
+        if glob.is_magic(pattern, flags=flags):
+            matches = glob.glob(pattern, flags=flags, root_dir=str(root))
+        elif folder.is_dir():
             held = [folder] if is_asset_folder(folder) else folder_inputs(folder)
             matches = [p / ROOT if p.is_dir() else p for p in held]
-        else:
-            matches = glob.glob(pattern, flags=flags, root_dir=str(root))
-        if not matches and not glob.is_magic(pattern, flags=flags) and not folder.is_dir():
-            raise InputError("no such file", root / pattern)
+        elif not (matches := glob.glob(pattern, flags=flags, root_dir=str(root))):
+            raise InputError("no such file", folder)
         for m in matches:
             p = (root / m).resolve()
             if p.suffix.lower() in MESH_FORMATS and not any(p.is_relative_to(x) for x in exclude):
