@@ -41,7 +41,7 @@ def test_open_stage_and_load_turn_them_into_warnings(tmp_path, capfd):
     with pytest.raises(InputError, match="missing layer"):  # by default a missing layer is an error
         open_stage(p, [])
     posted = []
-    assert open_stage(p, posted, allow_missing=True)
+    assert open_stage(p, posted, ingest.ReadOptions(allow_missing=True))
     assert len(posted) == 2
     asset = ingest.load(p, ingest.ReadOptions(allow_missing=True))
     assert capfd.readouterr().err == ""

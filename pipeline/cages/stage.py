@@ -142,9 +142,7 @@ def bind_asset(
         if c.name not in settings:
             c.h = options.h
     # Bind the rest pose: the asset without an earlier binding or deformation.
-    read = options.read
-    excluded = [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER]
-    stage = open_without(root.parent, excluded, read.allow_external, read.allow_missing)
+    stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER], options.read)
     meshes = _mesh_points(stage)
     bindings = []
     for k, (prim, pts, _) in enumerate(meshes):
@@ -343,7 +341,7 @@ class _Pose:
         self.static: dict[str, np.ndarray] = {}
         self.stage = None  # kept open while its prims are read
         if pose_file.suffix.lower() in USD_FORMATS:
-            self.stage = open_stage(pose_file, None, read.allow_external, read.allow_missing)
+            self.stage = open_stage(pose_file, None, read)
             for prim in self.stage.Traverse():
                 if prim.IsA(UsdGeom.Mesh):
                     self.prims.setdefault(prim.GetName(), prim)
@@ -371,11 +369,10 @@ def deform_asset(
 ) -> DeformResult:
     """Writes the meshes' deformed points (time samples when the pose has them) into the deform layer."""
     root = root_layer_path(asset_dir)
-    read = options.read
-    stage = open_stage(root, None, read.allow_external, read.allow_missing)
+    stage = open_stage(root, None, options.read)
     cages, bindings = load_bindings(stage)
     pose_file = Path(pose_file)
-    posed_prims = _Pose(pose_file, read)
+    posed_prims = _Pose(pose_file, options.read)
     matched = [n for n in posed_prims.names if n in cages]
     if not matched:
         raise InputError(f"no mesh matches a cage name ({', '.join(sorted(cages))})", pose_file)
@@ -494,8 +491,7 @@ def influence_asset(
 ) -> InfluenceResult:
     """Fig. 50's influence map: b as a blue-red displayColor primvar in ``influence.usda``."""
     root = root_layer_path(asset_dir)
-    read = options.read
-    _, bindings = load_bindings(open_stage(root, None, read.allow_external, read.allow_missing))
+    _, bindings = load_bindings(open_stage(root, None, options.read))
 
     def author(st) -> None:
         for prim, _, _, _, _, b in bindings:

@@ -90,20 +90,17 @@ def load_scene(
 ) -> tuple[Scene, Asset, list[float]]:
     """The asset's scene with one frame per authored time sample of any mesh's points."""
     root = root_layer_path(asset_dir)
-    ext, missing = read.allow_external, read.allow_missing
     warnings: list[str] = []
-    stage = open_stage(root, allow_external=ext, allow_missing=missing, warnings=warnings)
+    stage = open_stage(root, None, read, warnings)
     times: set[float] = set()
     for prim, _ in mesh_prims(stage):
         times.update(UsdGeom.Mesh(prim).GetPointsAttr().GetTimeSamples())
     codes = sorted(times)
-    if codes:
-        poses = [read_stage(stage, root, Usd.TimeCode(t), ext, missing) for t in codes]
-        poses[0].warnings[:0] = warnings
-        return Scene.from_asset(poses[0], poses[1:]), poses[0], codes
-    asset = read_stage(stage, root, None, ext, missing)
-    asset.warnings[:0] = warnings
-    return Scene.from_asset(asset), asset, []
+    poses = [read_stage(stage, root, Usd.TimeCode(t), read) for t in codes] or [
+        read_stage(stage, root, None, read)
+    ]
+    poses[0].warnings[:0] = warnings
+    return Scene.from_asset(poses[0], poses[1:]), poses[0], codes
 
 
 def cluster_asset(

@@ -17,6 +17,7 @@ from pathlib import Path
 from pxr import Sdf, Tf, Usd
 from suture.pipeline.core.errors import InputError, OutputExists
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.staging import mkstemp_beside, output_lock, publish, staged_dir
 from suture.pipeline.core.usd_paths import checked_layers
 from suture.pipeline.core.usd_write import (
@@ -116,12 +117,12 @@ def write_stage_layer(
 
 
 def open_without(
-    asset_dir: Path, excluded: list[str], allow_external: bool = False, allow_missing: bool = False
+    asset_dir: Path, excluded: list[str], read: ReadOptions = ReadOptions()
 ) -> Usd.Stage:
     """The asset composed without some of its stage layers (e.g. the rest pose, without
     deform.usdc); its layers checked by the path rules first, as ``usd_read.open_stage`` does."""
     root = root_layer_path(asset_dir)
-    layers = checked_layers(root, allow_external, allow_missing, None)  # noqa: F841 (kept open)
+    layers = checked_layers(root, read.allow_external, read.allow_missing, None)  # noqa: F841 (kept open)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
     session = Sdf.Layer.CreateAnonymous(".usda")
     for p in root_layer.subLayerPaths:

@@ -24,6 +24,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
@@ -664,18 +665,17 @@ def read_stage(
     stage: Usd.Stage,
     path: Path,
     time: Usd.TimeCode | None = None,
-    allow_external: bool = False,
-    allow_missing: bool = False,
-    purposes: tuple[str, ...] = (),
+    read: ReadOptions = ReadOptions(),
     animations: bool = True,
 ) -> Asset:
     """The asset model of a composed stage: prims of the default and render purposes (and of
-    ``purposes``, e.g. ("proxy", "guide")) that are visible; references, payloads and the selected
-    variants as composed; instances read once, as prototypes placed at several nodes; textures by
-    the path rules (``core.files``). ``animations=False`` leaves the clips out (``asset.animations``
+    ``read.include_purposes``, e.g. ("proxy", "guide")) that are visible; references, payloads and
+    the selected variants as composed; instances read once, as prototypes placed at several nodes;
+    textures by the path rules (``core.files``) as ``read`` allows. ``animations=False`` leaves the clips out (``asset.animations``
     empty): a reader of one time, such as the renderer, does not pay for every sample of every
     channel."""
-    reader = StageReader(stage, path, time, allow_external, allow_missing, purposes, animations)
+    reader = StageReader(stage, path, time, read.allow_external, read.allow_missing,
+                         read.include_purposes, animations)  # fmt: skip
     try:
         return reader.read()
     except (TypeError, ValueError, IndexError, KeyError, np.linalg.LinAlgError) as e:
@@ -691,16 +691,15 @@ def read_stage(
 def open_stage(
     path: Path,
     diagnostics: list[Diagnostic] | None = None,
-    allow_external: bool = False,
-    allow_missing: bool = False,
+    read: ReadOptions = ReadOptions(),
     warnings: list[str] | None = None,
 ) -> Usd.Stage:
     """Opens a USD file, turning USD's errors into a one-line InputError; with a ``diagnostics``
     list, the warnings it posts go there instead of to stderr (without one, they go to an enclosing
     ``diagnostics.captured()`` block, if any). Its layers are checked by the path rules first
-    (``core.usd_paths``): outside the input's folder only with ``allow_external``; a missing one
-    is an error unless ``allow_missing`` (then a line in ``warnings``)."""
-    layers = checked_layers(Path(path), allow_external, allow_missing, warnings)  # noqa: F841
+    (``core.usd_paths``): outside the input's folder only with ``read.allow_external``; a missing
+    one is an error unless ``read.allow_missing`` (then a line in ``warnings``)."""
+    layers = checked_layers(Path(path), read.allow_external, read.allow_missing, warnings)  # noqa: F841
     try:
         with captured() if diagnostics is not None else nullcontext([]) as found:
             stage = Usd.Stage.Open(str(path))

@@ -63,20 +63,8 @@ def _read_usd(p: Path, options: ReadOptions) -> Asset:
 
     warnings: list[str] = []
     with captured() as diagnostics:  # USD's warnings become the asset's, not stderr lines
-        stage = open_stage(
-            p,
-            allow_external=options.allow_external,
-            allow_missing=options.allow_missing,
-            warnings=warnings,
-        )
-        asset = read_stage(
-            stage,
-            p,
-            None,
-            options.allow_external,
-            options.allow_missing,
-            purposes=options.include_purposes,
-        )
+        stage = open_stage(p, None, options, warnings)
+        asset = read_stage(stage, p, None, options)
     asset.warnings[:0] = warnings
     asset.warnings.extend(d.warning for d in diagnostics)
     return asset

@@ -173,7 +173,7 @@ def _load_usd(
 
     root = root_layer_path(p)
     warnings: list[str] = []
-    stage = open_stage(root, None, read.allow_external, read.allow_missing, warnings)
+    stage = open_stage(root, None, read, warnings)
     t = Usd.TimeCode(time_code) if time_code is not None else Usd.TimeCode.Default()
     if time_code is None:
         # A deformed or animated asset renders its first authored time sample.
@@ -187,7 +187,7 @@ def _load_usd(
         if samples:
             t = Usd.TimeCode(samples[0])
     # one time is drawn: the clips' channels are not read
-    asset = read_stage(stage, root, t, read.allow_external, read.allow_missing, animations=False)
+    asset = read_stage(stage, root, t, read, animations=False)
     asset.warnings[:0] = warnings
     return asset, stage, t
 

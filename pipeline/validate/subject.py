@@ -114,10 +114,7 @@ class Subject:
     def open(self) -> None:
         if self.kind == "usd":
             self.file = root_layer_path(self.path)
-            read = self.options.read
-            self.stage = open_stage(
-                self.file, self.diagnostics, read.allow_external, read.allow_missing
-            )
+            self.stage = open_stage(self.file, self.diagnostics, self.options.read)
         elif not self.path.is_file():
             raise InputError("no such file", self.path)
         elif self.kind == "gltf" and self.asset is None:  # its model reads: so did its document
@@ -134,10 +131,7 @@ class Subject:
         """The asset model (USD through the stage already open), or None with ``asset_problem``."""
         try:
             if self.stage is not None:
-                read = self.options.read
-                return read_stage(
-                    self.stage, self.file, None, read.allow_external, read.allow_missing
-                )
+                return read_stage(self.stage, self.file, None, self.options.read)
             # a glTF without meshes is valid glTF: gltf/import reports it, the other rules see none
             return ingest.load(
                 self.file, replace(self.options.read, allow_empty=self.kind == "gltf")

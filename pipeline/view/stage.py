@@ -55,7 +55,7 @@ def cage_influence(path: Path, read: ReadOptions = ReadOptions()) -> dict[str, n
     root = root_layer_path(path)
     if root.suffix.lower() not in USD_SUFFIXES:
         return {}
-    stage = open_stage(root, None, read.allow_external, read.allow_missing)
+    stage = open_stage(root, None, read)
     if not any("SutureCageBindingAPI" in p.GetAppliedSchemas() for p, _ in mesh_prims(stage)):
         return {}  # as load_bindings would say; the cage stage (trimesh, manifold3d: 1 s) not imported
     from suture.pipeline.cages import stage as cages_stage  # deferred: a bound asset only
