@@ -105,3 +105,22 @@ def test_obj_index_past_int64_is_exit_3(tmp_path, run):
         f"suture: error: {tmp_path / 'big.obj'}: line 4: face v"
     )
     assert "out of range" in r.err and r.err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "doc, problem",
+    [
+        ({"accessors": [{"componentType": [5126], "type": "VEC3", "count": 1}]}, "componentType"),
+        ({"accessors": [{"componentType": 5126, "type": {"v": 3}, "count": 1}]}, "invalid type"),
+    ],
+)
+def test_gltf_fields_of_the_wrong_json_kind_are_bad_input(tmp_path, doc, problem):
+    import json as _json
+
+    from suture.pipeline import ingest
+    from suture.pipeline.core.errors import InputError
+
+    p = tmp_path / "odd.gltf"
+    p.write_text(_json.dumps({"asset": {"version": "2.0"}, **doc}))
+    with pytest.raises(InputError, match=problem):
+        ingest.load(p)

@@ -238,9 +238,9 @@ def _check_accessor(i: int, acc: dict, views: list, path: Path) -> None:
     """An accessor's fields, and its span against its bufferView, before anything is decoded."""
     what = f"accessor {i}"
     ctype, kind, count = acc.get("componentType"), acc.get("type"), acc.get("count")
-    if ctype not in COMPONENT_SIZE or isinstance(ctype, bool):
+    if not is_int(ctype) or ctype not in COMPONENT_SIZE:  # a list or a table is no key
         raise InputError(f"{what} has an invalid componentType {ctype!r}", path)
-    if kind not in TYPE_COMPONENTS:
+    if not isinstance(kind, str) or kind not in TYPE_COMPONENTS:
         raise InputError(f"{what} has an invalid type {kind!r}", path)
     if not is_int(count) or count < 0:
         raise InputError(f"{what} count must be a non-negative integer, not {count!r}", path)
