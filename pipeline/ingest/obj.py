@@ -25,7 +25,10 @@ BLOCK = 8 << 20  # bytes of text parsed at a time
 _COMMENT = re.compile(rb"#[^\n]*")
 _INDENT = re.compile(rb"(^|\n) +")
 _WS = bytes.maketrans(b"\t\r\f\v", b"    ")
-_FACE = re.compile(rb"( *[-+]?\d+(/[-+]?\d+){0,2})+ *")
+# corners apart by spaces: with none required, a long run of digits could be split into corners in
+# exponentially many ways before the match failed (a fuzzed 1.4e30... corner hung the reader)
+_CORNER = rb"[-+]?\d+(?:/[-+]?\d+){0,2}"
+_FACE = re.compile(rb" *" + _CORNER + rb"(?: +" + _CORNER + rb")* *")
 # line kinds
 OTHER, EMPTY, V, VT, VN, F = range(6)
 
