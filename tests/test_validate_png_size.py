@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from suture.pipeline.core.images import texture_size, write_image
 from suture.pipeline.core.model import Texture
-from suture.pipeline.validate.png_size import png_size
+from suture.pipeline.core.png import png_size
 from suture.pipeline.validate.rules.texture import _size
 
 SIG = b"\x89PNG\r\n\x1a\n"

@@ -234,10 +234,13 @@ def main() -> None:
         print(f"assets: {args.small} small (2k triangles, 256² texture) + {args.large} large (400k triangles, "
               f"2048²), each as GLB and asset folder; generated in {time.perf_counter() - t:.1f} s")  # fmt: skip
         k = args.small
+        groups = [("small", slice(0, k)), ("large", slice(k, None)), ("all", slice(None))]
+        groups = [(name, part) for name, part in groups if glbs[part]]
+        if not (args.small and args.large):
+            groups = groups[:1]  # "all" would repeat the one group there is
         rows = [
-            measure("small", folder, glbs[:k], assets[:k], sutures, args.repeat),
-            measure("large", folder, glbs[k:], assets[k:], sutures, args.repeat),
-            measure("all", folder, glbs, assets, sutures, args.repeat),
+            measure(name, folder, glbs[part], assets[part], sutures, args.repeat)
+            for name, part in groups
         ]
         print(
             "seconds per asset (GLB + asset folder), whole processes, and the ratio to the validators alone:"
@@ -246,15 +249,17 @@ def main() -> None:
         for label in sutures:
             if label:
                 print(f"  {label}:")
-            for name, r in zip(("small", "large", "all"), rows, strict=True):
+            for (name, _), r in zip(groups, rows, strict=True):
                 n, b, bc = r["assets"], r["baseline_s"], r["baseline_cpu"]
                 j1, j2 = r[f"{label}j1_s"], r[f"{label}j2_s"]
                 c1, c2 = r[f"{label}j1_cpu"], r[f"{label}j2_cpu"]
                 print(f"  {name:6s} {n:6d} {b / n:7.3f}  {j1 / n:7.3f} {j1 / b:5.2f}x  "
                       f"{j2 / n:7.3f} {j2 / b:5.2f}x  {c1 / bc:5.2f}x {c2 / bc:5.2f}x")  # fmt: skip
         print("  per rule (in-process, -j 1), wall/CPU seconds:")
-        per_rule(glbs[: min(k, 20)], assets[: min(k, 20)])
-        per_rule(glbs[k:], assets[k:])
+        if k:
+            per_rule(glbs[: min(k, 20)], assets[: min(k, 20)])
+        if args.large:
+            per_rule(glbs[k:], assets[k:])
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from suture.pipeline.core import png
 from suture.pipeline.core.errors import InputError, SutureError
 from suture.pipeline.core.files import regular_file
 from suture.pipeline.core.limits import current
@@ -180,7 +181,8 @@ def _jpeg_structure(data: bytes) -> str | None:
 
 def verify_texture(tex, owner: str | Path | None = None) -> None:
     """Decodes a model Texture whole, its header's size checked against the pixel limit first, and
-    drops the pixels: a truncated file, or one whose header claims more than its data holds, is an
+    drops the pixels (a PNG that ``png.decodes`` vouches for is not decoded: its rows are inflated
+    and counted): a truncated file, or one whose header claims more than its data holds, is an
     InputError naming the texture's file (an embedded one: ``owner``, the file holding it) before
     anything copies it. A KTX2 texture's pixels are suture's own decode, made on reading."""
     if tex.missing or tex.ktx2 is not None:
@@ -196,6 +198,11 @@ def verify_texture(tex, owner: str | Path | None = None) -> None:
             raise InputError(wrong, tex.path)
         raise InputError(f"embedded texture {tex.name}: {wrong}", owner)
     try:
+        size = png.png_size(data)
+        if size is not None:
+            current().check_pixels(*size, "texture", tex.path)
+            if png.decodes(data):  # every row there, without OpenImageIO's decode (twice the time)
+                return
         _with_file(tex, lambda p: read_image(p, keep_8bit=True, what="texture"))
     except InputError as e:
         if tex.data is None:

@@ -11,8 +11,8 @@ import numpy as np
 from pxr import Ar, Sdf, Usd, UsdShade
 from suture.pipeline.core.images import texture_size
 from suture.pipeline.core.model import Texture
+from suture.pipeline.core.png import HEAD, png_size
 from suture.pipeline.validate.findings import Issue
-from suture.pipeline.validate.png_size import HEAD, png_size
 from suture.pipeline.validate.registry import rule
 
 
