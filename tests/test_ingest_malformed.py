@@ -46,7 +46,7 @@ def _transform(offset) -> dict:
 
 GLTF = {
     "baseColorFactor_short": (_material(baseColorFactor=[1, 1]), "baseColorFactor must be 4 finite numbers"),
-    "baseColorFactor_text": (_material(baseColorFactor=["a", 1, 1, 1]), "baseColorFactor must be 4 finite numbers"),
+    "baseColorFactor_text": (_material(baseColorFactor=["a", 1, 1, 1]), "baseColorFactor[0] must be a number, not a string"),
     "texture_transform_offset": (_transform([1]), "KHR_texture_transform offset must be 2 finite numbers"),
     "buffer_uri_nul": (_set(["buffers", 0, "uri"], "x%00.bin"), "contains a NUL byte"),
     "extras_990_deep": (_nested(990), "JSON nested deeper than the max_json_depth limit of 128"),
@@ -111,7 +111,10 @@ def test_obj_index_past_int64_is_exit_3(tmp_path, run):
     "doc, problem",
     [
         ({"accessors": [{"componentType": [5126], "type": "VEC3", "count": 1}]}, "componentType"),
-        ({"accessors": [{"componentType": 5126, "type": {"v": 3}, "count": 1}]}, "invalid type"),
+        (
+            {"accessors": [{"componentType": 5126, "type": {"v": 3}, "count": 1}]},
+            r"accessors\[0\].type must be a string, not an object",
+        ),
     ],
 )
 def test_gltf_fields_of_the_wrong_json_kind_are_bad_input(tmp_path, doc, problem):

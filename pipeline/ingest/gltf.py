@@ -30,7 +30,7 @@ from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.transforms import compose
 from suture.pipeline.core.weld import weld, weld_wide
-from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene
+from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene, gltf_shape
 
 WRAP = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
 FILTER = {
@@ -111,6 +111,7 @@ class _Reader:
         allow_external = options.allow_external
         self.warnings: list[str] = []
         self.doc, binary = gltf_json.read_document(path)
+        gltf_shape.check_shape(self.doc, path)
         decoded = gltf_decode.compressed(self.doc)
         if decoded:  # Draco and meshopt data decoded into one embedded buffer
             glb = gltf_decode.glb_bin(path) if binary else None
