@@ -33,10 +33,53 @@ def write_camera(stage: Usd.Stage, path, cam: Camera) -> UsdGeom.Camera:
     return c
 
 
+_NUMBER = (int, float)
+# the fields of each record: the types its values may have, and the words that say so
+_CAMERA = {"name": ((str,), "a string"), "type": (("perspective", "orthographic"), "perspective or orthographic"),
+           "yfov": (_NUMBER, "a number"), "aspect_ratio": ((*_NUMBER, None), "a number or null"),
+           "xmag": (_NUMBER, "a number"), "ymag": (_NUMBER, "a number"), "znear": (_NUMBER, "a number"),
+           "zfar": ((*_NUMBER, None), "a number or null")}  # fmt: skip
+_LIGHT = {"name": ((str,), "a string"), "type": (("point", "spot", "directional"), "point, spot or directional"),
+          "color": ("rgb", "3 numbers"), "intensity": (_NUMBER, "a number"),
+          "range": ((*_NUMBER, None), "a number or null"), "inner_cone_angle": (_NUMBER, "a number"),
+          "outer_cone_angle": (_NUMBER, "a number")}  # fmt: skip
+
+
+def _fits(value, kinds) -> bool:
+    if kinds == "rgb":
+        return isinstance(value, list) and len(value) == 3 and all(_fits(x, _NUMBER) for x in value)
+    if isinstance(value, bool) or (isinstance(value, float) and not math.isfinite(value)):
+        return False
+    if isinstance(value, str) and all(isinstance(k, str) for k in kinds):  # one of these words
+        return value in kinds
+    return any(
+        value is None if k is None else isinstance(k, type) and isinstance(value, k) for k in kinds
+    )
+
+
+def _record(prim: Usd.Prim, key: str, fields: dict) -> dict:
+    """The JSON object a prim's customData ``key`` holds, each field of the types ``fields`` gives
+    (ValueError naming the prim and the field otherwise: the reader's malformed-data error)."""
+    where = f"{prim.GetPath()} customData {key}"
+    try:
+        d = json.loads(prim.GetCustomDataByKey(key))
+    except ValueError:
+        raise ValueError(f"{where} is not JSON") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} is not a JSON object")
+    for name, value in d.items():
+        if name not in fields:
+            raise ValueError(f"{where} has an unknown field {name!r}")
+        kinds, words = fields[name]
+        if not _fits(value, kinds):
+            raise ValueError(f"{where}: {name} must be {words}, not {json.dumps(value)[:40]}")
+    return d
+
+
 def read_camera(prim: Usd.Prim) -> Camera:
     raw = prim.GetCustomDataByKey("suture:gltfCamera")
     if isinstance(raw, str):
-        return Camera(**json.loads(raw))
+        return Camera(**_record(prim, "suture:gltfCamera", _CAMERA))
     c = UsdGeom.Camera(prim)
     near, far = c.GetClippingRangeAttr().Get() or (1.0, INFINITE_FAR)
     far = None if far >= INFINITE_FAR else float(far)
@@ -85,8 +128,9 @@ def write_light(stage: Usd.Stage, path, light: Light) -> Usd.Prim:
 def read_light(prim: Usd.Prim) -> Light | None:
     raw = prim.GetCustomDataByKey("suture:gltfLight")
     if isinstance(raw, str):
-        d = json.loads(raw)
-        d["color"] = tuple(d["color"])
+        d = _record(prim, "suture:gltfLight", _LIGHT)
+        if "color" in d:
+            d["color"] = tuple(d["color"])
         return Light(**d)
     if prim.IsA(UsdLux.DistantLight):
         kind = "directional"

@@ -41,8 +41,18 @@ SLOTS = {
 
 
 def _json(prim: Usd.Prim, key: str) -> dict | None:
+    """The JSON object a prim's customData ``key`` holds (None without one); ValueError naming
+    the prim when it holds something else (the reader's malformed-data error)."""
     raw = prim.GetCustomDataByKey(key)
-    return json.loads(raw) if isinstance(raw, str) and raw else None
+    if not isinstance(raw, str) or not raw:
+        return None
+    try:
+        value = json.loads(raw)
+    except ValueError:
+        raise ValueError(f"{prim.GetPath()} customData {key} is not JSON") from None
+    if value is not None and not isinstance(value, dict):
+        raise ValueError(f"{prim.GetPath()} customData {key} is not a JSON object")
+    return value
 
 
 def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

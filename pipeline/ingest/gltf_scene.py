@@ -146,6 +146,8 @@ def read_light(doc: dict, index, fail) -> Light:
     if kind not in ("point", "spot", "directional"):
         fail(f"light {index} has an unknown type {kind!r}")
     spot = lt.get("spot") or {}
+    if len(lt.get("color", [1, 1, 1])) != 3:
+        fail(f"light {index} color must be 3 numbers, not {len(lt['color'])}")
     return Light(
         name=lt.get("name") or f"light_{index}",
         type=kind,
