@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
 import trimesh
 from pxr import Usd, UsdGeom, Vt
 from suture.pipeline import export
+from suture.pipeline.cages.stage import BindOptions
+from suture.pipeline.core.errors import OptionError
 from suture.pipeline.core.layers import write_asset_dir
 from suture.pipeline.core.model import Asset, Mesh
 
@@ -139,6 +142,33 @@ def test_cage_errors(tmp_path, run):
     assert (
         r.code == 3 and r.err == f"suture: error: {bad}: per-cage settings name unknown cages: Z\n"
     )
+
+
+@pytest.mark.parametrize(
+    "settings, problem",
+    [
+        ({"h": "x"}, 'h must be a number in (0, 1], not "x"'),
+        ({"h": [1]}, "h must be a number in (0, 1], not [1]"),
+        ({"h": -1}, "h must be a number in (0, 1], not -1"),
+        ({"h": 2}, "h must be a number in (0, 1], not 2"),
+        ({"parent": 5}, "parent must be a cage's name, not 5"),
+        ({"borders": {"A": 0}}, "borders maps adjacent cage names to h values in (0, 1]"),
+        ({"borders": {"A": "x"}}, "borders maps adjacent cage names to h values in (0, 1]"),
+    ],
+)
+def test_per_cage_values_of_the_wrong_type_are_the_files_error(tmp_path, run, settings, problem):
+    """A per-cage h of text or a list ended in an internal error (float() of it) once binding ran;
+    the file's values are checked as it is read, and a mapping given to BindOptions the same."""
+    a, *_ = setup(tmp_path)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"cages": {"B": settings}}))
+    r = run("cage", "bind", a, "--cages", tmp_path / "rig.usda", "--per-cage", bad)
+    assert r.code == 3 and r.err == f"suture: error: {bad}: cage B: {problem}\n", r.err
+    assert not (a / "cage.usdc").exists()
+    with pytest.raises(
+        OptionError, match=re.escape(f"BindOptions.per_cage is wrong: cage B: {problem}")
+    ):
+        BindOptions(per_cage={"B": settings})
 
 
 def test_cage_file_errors_name_the_file(tmp_path, run):

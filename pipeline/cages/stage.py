@@ -38,17 +38,40 @@ def read_description(path: Path | None) -> dict:
     cages = doc.get("cages") if isinstance(doc, dict) else None
     if not isinstance(cages, dict):
         raise InputError("expected an object with a 'cages' object", path)
-    for name, opts in cages.items():
-        if not isinstance(opts, dict) or set(opts) - {"coords", "h", "parent", "borders"}:
-            raise InputError(f"cage {name}: settings are coords, h, parent and borders", path)
-        borders = opts.get("borders", {})
-        if not isinstance(borders, dict) or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in borders.values()
-        ):
-            raise InputError(f"cage {name}: borders maps adjacent cage names to h values", path)
-        if "coords" in opts and opts["coords"] not in COORDS:
-            raise InputError(f"cage {name}: unknown coords '{opts['coords']}'", path)
+    wrong = description_problem(cages)
+    if wrong is not None:
+        raise InputError(wrong, path)
     return cages
+
+
+def _h(x) -> bool:
+    """A boundary weight parameter: a number in (0, 1] (Eq. 20)."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and 0 < x <= 1
+
+
+def description_problem(cages: Mapping) -> str | None:
+    """What is wrong with per-cage settings ({name: {"coords", "h", "parent", "borders"}}), or
+    None."""
+    for name, opts in cages.items():
+        if not isinstance(opts, Mapping) or set(opts) - {"coords", "h", "parent", "borders"}:
+            return f"cage {name}: settings are coords, h, parent and borders"
+        borders = opts.get("borders", {})
+        if not isinstance(borders, Mapping) or not all(map(_h, borders.values())):
+            return f"cage {name}: borders maps adjacent cage names to h values in (0, 1]"
+        if "h" in opts and not _h(opts["h"]):
+            return f"cage {name}: h must be a number in (0, 1], not {_shown(opts['h'])}"
+        if "parent" in opts and not isinstance(opts["parent"], str):
+            return f"cage {name}: parent must be a cage's name, not {_shown(opts['parent'])}"
+        if "coords" in opts and opts["coords"] not in COORDS:
+            return f"cage {name}: unknown coords '{opts['coords']}'"
+    return None
+
+
+def _shown(value) -> str:
+    try:
+        return json.dumps(value)[:40]
+    except (TypeError, ValueError):
+        return repr(value)[:40]
 
 
 @dataclass(frozen=True)
@@ -73,6 +96,10 @@ class BindOptions:
             raise OptionError(
                 "BindOptions", "distance", f"must be auto, mvc or hc, not '{self.distance}'"
             )
+        if isinstance(self.per_cage, Mapping):
+            wrong = description_problem(self.per_cage)
+            if wrong is not None:
+                raise OptionError("BindOptions", "per_cage", f"is wrong: {wrong}")
 
     def cage_settings(self) -> dict:
         """Every described cage's settings, with the default h filled in."""
