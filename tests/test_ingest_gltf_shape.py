@@ -145,3 +145,26 @@ def test_every_corpus_gltf_but_the_invalid_ones_has_the_schemas_types(corpus):
         check_shape(doc, p)
         checked += 1
     assert checked >= 30
+
+
+def test_attribute_counts_are_checked_before_any_accessor_is_decoded(tmp_path, run):
+    """A zero-filled accessor (no bufferView) of 2^31 UVs beside 3 points: 16 GiB of zeros were
+    made before the counts were compared (43 s, 16 GB at peak); now refused from the JSON."""
+    doc = copy.deepcopy(DOC)
+    doc["accessors"].append({"componentType": 5126, "count": 1 << 31, "type": "VEC2"})
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = 3
+    doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": 2}]
+    src = tmp_path / "bomb.gltf"
+    src.write_text(json.dumps(doc))
+    r = run("inspect", src)
+    assert r.code == 3
+    assert r.err == (
+        f"suture: error: {src}: mesh 0 primitive 0: attribute TEXCOORD_0 has 2147483648 elements, "
+        "POSITION has 3\n"
+    )
+    del doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+    src.write_text(json.dumps(doc))  # a morph target of 2 points for 3
+    r = run("inspect", src)
+    assert r.code == 3 and r.err.endswith(
+        ": morph target 0 POSITION has 2 elements, POSITION has 3\n"
+    )

@@ -36,5 +36,8 @@ def _instrument_suture() -> int:
 
 _instrument_suture()
 target = TARGETS[sys.argv[1]]
-atheris.Setup([sys.argv[0], *sys.argv[2:]], target.run)
+if target.mutator is None:
+    atheris.Setup([sys.argv[0], *sys.argv[2:]], target.run)
+else:
+    atheris.Setup([sys.argv[0], *sys.argv[2:]], target.run, custom_mutator=target.mutator)
 atheris.Fuzz()

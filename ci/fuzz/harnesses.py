@@ -21,10 +21,71 @@ _OBJ_WITH_MTL = (
 
 
 class Target:
-    """A reader under fuzzing: ``run(data)`` reads ``data``; ``seeds`` are real inputs."""
+    """A reader under fuzzing: ``run(data)`` reads ``data``; ``seeds`` are real inputs;
+    ``mutator(data, max_size, seed)``: libFuzzer's custom mutator, where byte changes seldom reach
+    what the target is for."""
 
-    def __init__(self, name: str, run: Callable[[bytes], None], seeds: Callable[[], list[Path]]):
-        self.name, self.run, self.seeds = name, run, seeds
+    def __init__(
+        self,
+        name: str,
+        run: Callable[[bytes], None],
+        seeds: Callable[[], list[Path]],
+        mutator: Callable[[bytes, int, int], bytes] | None = None,
+    ):
+        self.name, self.run, self.seeds, self.mutator = name, run, seeds, mutator
+
+
+# values of every JSON type a property may be swapped for (``_json_mutator``)
+_SWAPS = (
+    lambda r, v: "x",
+    lambda r, v: r.choice((-1, 0, 1, 3, 255, 1 << 31, 1 << 62)),
+    lambda r, v: r.choice((0.5, -0.0, 1e308, -1e-300)),
+    lambda r, v: r.choice((True, False)),
+    lambda r, v: None,
+    lambda r, v: [],
+    lambda r, v: [v],
+    lambda r, v: {},
+    lambda r, v: {"a": v},
+    lambda r, v: [r.randrange(-2, 8) for _ in range(r.randrange(1, 5))],
+)
+
+
+def _json_mutator(data: bytes, max_size: int, seed: int) -> bytes:
+    """A glTF document with one value (object member or array item, picked by ``seed``) swapped
+    for one of another JSON type, removed, or its container emptied: the type confusions a
+    byte-flip almost never makes while keeping the JSON whole. Anything else, and one time in
+    five, gets libFuzzer's byte mutation."""
+    import json
+    import random
+
+    import atheris
+
+    rng = random.Random(seed)
+    try:
+        doc = json.loads(data)
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        doc = None
+    if not isinstance(doc, dict) or rng.random() < 0.2:
+        return atheris.Mutate(data, max_size)
+    slots, todo = [], [doc]
+    while todo and len(slots) < 20000:
+        c = todo.pop()
+        for k in c if isinstance(c, dict) else range(len(c)):
+            slots.append((c, k))
+            if isinstance(c[k], dict | list):
+                todo.append(c[k])
+    if not slots:
+        return atheris.Mutate(data, max_size)
+    c, k = rng.choice(slots)
+    how = rng.random()
+    if how < 0.1:
+        del c[k]
+    elif how < 0.15 and isinstance(c[k], dict | list):
+        c[k].clear()
+    else:
+        c[k] = rng.choice(_SWAPS)(rng, c[k])
+    out = json.dumps(doc).encode()
+    return out if len(out) <= max_size else data
 
 
 _work = Path(tempfile.mkdtemp(prefix="suture-fuzz-"))
@@ -254,6 +315,7 @@ TARGETS = {
     t.name: t
     for t in (
         Target("gltf", _load(".gltf"), _glob("*.gltf")),
+        Target("gltf-json", _load(".gltf"), _glob("*.gltf"), _json_mutator),
         Target("glb", _load(".glb"), _glob("*.glb")),
         Target("obj", _load(".obj"), _glob("*.obj")),
         Target("mtl", _mtl, _glob("*.mtl")),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -104,6 +105,10 @@ def _triangulate(mode: int, idx: np.ndarray) -> np.ndarray:
     return np.stack([np.full_like(i, idx[0], dtype=idx.dtype), idx[i + 1], idx[i + 2]], axis=1)
 
 
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
 class _Reader:
     def __init__(self, path: Path, options: ReadOptions) -> None:
         self.path = path
@@ -118,11 +123,18 @@ class _Reader:
             self.doc = gltf_decode.decoded_document(self.doc, glb, path, allow_external)
         gltf_json.check(self.doc, path, allow_external, options.allow_missing, self.warnings)
         self.zero_indices = gltf_json.zero_index_primitives(self.doc)
+        foreign = gltf_json.foreign_data_uris(self.doc, path)
         try:
-            if decoded or (self.zero_indices and not binary):
+            if decoded or foreign or (self.zero_indices and not binary):
                 patched = json.loads(json.dumps(self.doc))
-                for i, j in self.zero_indices:
-                    del patched["meshes"][i]["primitives"][j]["indices"]
+                if decoded or not binary:
+                    for i, j in self.zero_indices:
+                        del patched["meshes"][i]["primitives"][j]["indices"]
+                for i, data in foreign.items():  # as data URIs the native loader reads
+                    patched["buffers"][i]["uri"] = gltf_json.NATIVE_DATA_URIS[0] + _b64(data)
+                glb = gltf_decode.glb_bin(path) if binary and not decoded else None
+                if glb is not None and patched.get("buffers") and "uri" not in patched["buffers"][0]:
+                    patched["buffers"][0]["uri"] = gltf_json.NATIVE_DATA_URIS[0] + _b64(glb)
                 self.native = _native.load_gltf_text(
                     json.dumps(patched), str(input_folder(path)), allow_external
                 )
@@ -135,15 +147,22 @@ class _Reader:
     def fail(self, msg: str) -> None:
         raise InputError(msg, self.path)
 
+    def _accessor_index(self, index) -> int:
+        """An accessor index checked against the document (a native int holds 2^31 - 1 at most)."""
+        count = len(self.doc.get("accessors", []))
+        if type(index) is not int or not 0 <= index < count:
+            self.fail(f"accessor {index!r} does not exist ({count} exist)")
+        return index
+
     def accessor(self, index: int) -> np.ndarray:
         try:
-            return self.native.accessor_float(index)
+            return self.native.accessor_float(self._accessor_index(index))
         except _native.FormatError as e:
             raise InputError(str(e), self.path) from None
 
     def indices(self, index: int) -> np.ndarray:
         try:
-            return self.native.accessor_indices(index)
+            return self.native.accessor_indices(self._accessor_index(index))
         except _native.FormatError as e:
             raise InputError(str(e), self.path) from None
 

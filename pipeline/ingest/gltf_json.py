@@ -8,7 +8,7 @@ import math
 import re
 import struct
 from pathlib import Path
-from urllib.parse import unquote
+from urllib.parse import unquote, unquote_to_bytes
 
 from suture.pipeline.core.errors import InputError, LimitExceeded, MissingFile
 from suture.pipeline.core.files import open_input, read_input, regular_file, resolve_ref
@@ -150,11 +150,28 @@ def data_uri_bytes(uri: str, what: str, path: Path) -> bytes | None:
         return None
     payload = uri[m.end() :]
     if not m.group(2):
-        return unquote(payload).encode("latin-1", "replace")
+        return unquote_to_bytes(payload)  # the bytes the escapes name, not UTF-8 decoded
     try:
         return base64.b64decode(payload, validate=True)
     except ValueError:
         raise InputError(f"{what} data URI is not valid base64", path) from None
+
+
+# the buffer data URIs the native loader (tinygltf) reads as data; it takes any other for a path
+NATIVE_DATA_URIS = ("data:application/octet-stream;base64,", "data:application/gltf-buffer;base64,")
+
+
+def foreign_data_uris(doc: dict, path: Path) -> dict[int, bytes]:
+    """The data of buffers whose data URIs the native loader does not read as data (another media
+    type, upper case, no base64): ``data:text/plain,...`` is data all the same."""
+    out = {}
+    for i, b in enumerate(doc.get("buffers", [])):
+        uri = b.get("uri")
+        if isinstance(uri, str) and not uri.startswith(NATIVE_DATA_URIS):
+            data = data_uri_bytes(uri, f"buffer {i}", path)
+            if data is not None:
+                out[i] = data
+    return out
 
 
 def zero_index_primitives(doc: dict) -> dict[tuple[int, int], int]:
@@ -300,7 +317,16 @@ def _check_primitive(
         raise InputError(f"{what} has no attributes object", path)
     for name, acc in attrs.items():
         _index(acc, len(accessors), f"{what} attribute {name}", path)
-    if "POSITION" in attrs:
+    if "POSITION" in attrs:  # every attribute (and morph target) of the vertices, before decoding:
+        # a zero-filled accessor of 2^31 elements beside 4 points would otherwise be 16 GiB first
+        nv = accessors[attrs["POSITION"]].get("count")
+        targets = prim.get("targets") or []
+        named = [(f"attribute {k}", a) for k, a in sorted(attrs.items())]
+        named += [(f"morph target {t} {k}", a) for t, tg in enumerate(targets) for k, a in sorted(tg.items())]  # fmt: skip
+        for name, acc in named:
+            n = accessors[_index(acc, len(accessors), f"{what} {name}", path)].get("count")
+            if n != nv:
+                raise InputError(f"{what}: {name} has {n} elements, POSITION has {nv}", path)
         acc = accessors[attrs["POSITION"]]
         allowed = (5126, 5120, 5121, 5122, 5123) if quantized else (5126,)
         if acc.get("type") != "VEC3" or acc.get("componentType") not in allowed:
