@@ -168,3 +168,25 @@ def test_attribute_counts_are_checked_before_any_accessor_is_decoded(tmp_path, r
     assert r.code == 3 and r.err.endswith(
         ": morph target 0 POSITION has 2 elements, POSITION has 3\n"
     )
+
+
+def test_triangles_and_drawn_vertices_are_limited_before_indices_are_made(tmp_path, run):
+    """Zero-filled index accessors (no bufferView) of 2^31 indices: 715M triangles of zeros, or
+    2^31 line vertices, were made whole (the machine ran out of memory); now the triangles
+    counted from the JSON meet max_triangles and the line vertices max_memory first."""
+    doc = copy.deepcopy(DOC)
+    doc["accessors"].append({"componentType": 5125, "count": 1 << 31, "type": "SCALAR"})
+    doc["meshes"][0]["primitives"][0]["indices"] = 3
+    src = tmp_path / "bomb.gltf"
+    src.write_text(json.dumps(doc))
+    r = run("inspect", src)
+    assert r.code == 3 and r.err.startswith(
+        f"suture: error: {src}: 715827882 triangles, over the max_triangles limit of 100000000"
+    )
+    doc["meshes"][0]["primitives"][0]["mode"] = 1  # lines
+    src.write_text(json.dumps(doc))
+    r = run("inspect", src)
+    assert r.code == 3 and r.err.startswith(
+        f"suture: error: {src}: mesh 0 primitive 0 (2147483648 vertices drawn) needs 64 GiB, "
+        "over the max_memory limit"
+    )

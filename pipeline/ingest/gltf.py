@@ -13,6 +13,7 @@ from suture import _native
 from suture.pipeline.core import ktx2
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input
+from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import (
     Asset,
     Curves,
@@ -133,7 +134,11 @@ class _Reader:
                 for i, data in foreign.items():  # as data URIs the native loader reads
                     patched["buffers"][i]["uri"] = gltf_json.NATIVE_DATA_URIS[0] + _b64(data)
                 glb = gltf_decode.glb_bin(path) if binary and not decoded else None
-                if glb is not None and patched.get("buffers") and "uri" not in patched["buffers"][0]:
+                if (
+                    glb is not None
+                    and patched.get("buffers")
+                    and "uri" not in patched["buffers"][0]
+                ):
                     patched["buffers"][0]["uri"] = gltf_json.NATIVE_DATA_URIS[0] + _b64(glb)
                 self.native = _native.load_gltf_text(
                     json.dumps(patched), str(input_folder(path)), allow_external
@@ -583,6 +588,13 @@ class _Reader:
         attrs = prim["attributes"]
         pos = self._positions(attrs, what)
         nv = pos.shape[0]
+        count = zero_indices if zero_indices is not None else None
+        if count is None and "indices" in prim:
+            count = self.doc["accessors"][prim["indices"]].get("count", 0)
+        # an int64 index and a float64 point per vertex drawn, made before anything counts them
+        current().check_memory(
+            (count or 0) * (8 + 24), f"{what} ({count} vertices drawn)", self.path
+        )
         if zero_indices is not None:
             idx = np.zeros(zero_indices, dtype=np.int64)
         elif "indices" in prim:

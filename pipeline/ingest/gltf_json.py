@@ -346,6 +346,21 @@ def _check_primitive(
         raise InputError(f"{what}: mode must be an integer", path)
 
 
+def _triangles(doc: dict) -> int:
+    """Triangles the meshes' triangle primitives hold, counted from their accessors' counts."""
+    accessors = doc.get("accessors", [])
+    total = 0
+    for mesh in doc.get("meshes", []):
+        for prim in mesh["primitives"]:
+            mode = prim.get("mode", 4)
+            if mode not in (4, 5, 6):
+                continue
+            acc = prim["indices"] if "indices" in prim else prim["attributes"].get("POSITION")
+            n = accessors[acc].get("count", 0) if acc is not None else 0
+            total += n // 3 if mode == 4 else max(n - 2, 0)
+    return total
+
+
 def check_layout(
     doc: dict, path: Path, allow_external: bool, warnings: list[str] | None = None
 ) -> None:
@@ -443,6 +458,7 @@ def check(
             raise InputError(f"mesh {i} has no valid primitives array", path)
         for j, prim in enumerate(prims):
             _check_primitive(i, j, prim, accessors, quantized, path)
+    current().check_triangles(_triangles(doc), path)  # before any index is decoded (or made)
     _check_materials(doc, path)
     for key in (
         "nodes",
