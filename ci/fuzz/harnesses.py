@@ -123,7 +123,9 @@ def _mtl(data: bytes) -> None:
 
 def _texture(data: bytes) -> None:
     """Texture decoding: export's whole check (PNG chunks, JPEG markers, the 8-bit decode), then
-    the float decode the stages read."""
+    the float decode the stages read. A PNG that ``png.decodes`` vouches for (export then skips
+    its decode) must decode through OpenImageIO: anything else is a finding."""
+    from suture.pipeline.core import png
     from suture.pipeline.core.errors import SutureError
     from suture.pipeline.core.images import read_image, verify_texture
     from suture.pipeline.core.model import Texture
@@ -136,7 +138,10 @@ def _texture(data: bytes) -> None:
     try:
         read_image(path)
     except SutureError:
-        pass
+        if png.decodes(data):
+            raise AssertionError(
+                "png.decodes vouched for a PNG OpenImageIO does not decode"
+            ) from None
 
 
 def _rig(data: bytes) -> None:
