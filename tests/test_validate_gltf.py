@@ -98,8 +98,7 @@ def test_queued_files_are_answered_in_order(fixtures, tmp_path):
     assert v.reused == 4
     v.close()
     assert v.proc.returncode == 0
-    with pytest.raises(RuntimeError, match="process ended"):
-        v.submit(files[0]).result(10)
+    assert v.submit(files[0]).result(10) == {"failure": khronos.ENDED}  # a closed one answers so
     assets = [tmp_path / f"torus{i}" for i in range(3)]
     for a in assets:
         ingest_file(fixtures / "torus.glb", a)

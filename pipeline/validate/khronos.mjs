@@ -18,6 +18,17 @@ const require = createRequire(path.join(path.resolve(process.argv[2]), "x.js"));
 const validator = require("gltf-validator");
 const answered = new Map(); // sha256 of a self-contained file's bytes -> its answer
 
+// The validator throws some errors outside the promise it returns (gltf-validator 2.0.0-dev.3.10:
+// "Invalid URL encoding" for a data URI whose media type holds a stray '%'), which would end this
+// process: such an error is the answer to the file being validated.
+let failCurrent = null;
+process.on("uncaughtException", (e) => {
+  if (failCurrent === null) throw e;
+  const fail = failCurrent;
+  failCurrent = null;
+  fail(e);
+});
+
 const selfContained = (report) =>
   Array.isArray(report.info?.resources) && report.info.resources.every((r) => r.storage !== "external");
 
@@ -31,18 +42,24 @@ for await (const file of readline.createInterface({ input: process.stdin, termin
       process.stdout.write(JSON.stringify({ ...before, reused: true }) + "\n");
       continue;
     }
-    const report = await validator.validateBytes(bytes, {
-      uri: path.basename(file),
-      maxIssues: 0,
-      externalResourceFunction: (uri) =>
-        new Promise((resolve, reject) => {
-          try {
-            resolve(new Uint8Array(fs.readFileSync(path.join(path.dirname(file), decodeURIComponent(uri)))));
-          } catch (e) {
-            reject(e.toString());
-          }
-        }),
+    const report = await new Promise((resolve, reject) => {
+      failCurrent = reject;
+      validator
+        .validateBytes(bytes, {
+          uri: path.basename(file),
+          maxIssues: 0,
+          externalResourceFunction: (uri) =>
+            new Promise((resolve, reject) => {
+              try {
+                resolve(new Uint8Array(fs.readFileSync(path.join(path.dirname(file), decodeURIComponent(uri)))));
+              } catch (e) {
+                reject(e.toString());
+              }
+            }),
+        })
+        .then(resolve, reject);
     });
+    failCurrent = null;
     const issues = report.issues;
     answer = {
       errors: issues.numErrors,
@@ -53,6 +70,7 @@ for await (const file of readline.createInterface({ input: process.stdin, termin
     };
     if (selfContained(report)) answered.set(key, answer);
   } catch (e) {
+    failCurrent = null;
     answer = { failure: String(e) };
   }
   process.stdout.write(JSON.stringify(answer) + "\n");

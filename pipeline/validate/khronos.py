@@ -56,8 +56,9 @@ class Validator:
             bufsize=1,
         )
         self._lock = threading.Lock()
-        self._waiting: deque[tuple[Future, Callable | None]] = deque()
+        self._waiting: deque[tuple[Future, Callable | None, Path]] = deque()
         self._ended = False
+        self._closed = False  # ended by ``close``, not by a file
         self.reused = 0  # answers given again for bytes validated before
         self._scratch: Path | None = None
         threading.Thread(target=self._answers, daemon=True).start()
@@ -69,6 +70,7 @@ class Validator:
 
     def close(self) -> None:
         """Ends the node process (its input closed), waits for it and removes the scratch folder."""
+        self._closed = True
         try:
             self.proc.stdin.close()
         except OSError:
@@ -89,22 +91,28 @@ class Validator:
             self._scratch = Path(tempfile.mkdtemp(prefix="suture-validate-"))
         return self._scratch
 
-    def submit(self, path: Path, then: Callable[[], None] | None = None) -> Future:
+    def submit(
+        self, path: Path, then: Callable[[], None] | None = None, again: bool = True
+    ) -> Future:
         """Queues one file; the future's result is its report (see ``report``). ``then`` runs once
-        the validator is done with the file (to remove a temporary one)."""
+        the validator is done with the file (to remove a temporary one). A process that has ended
+        hands the file to the next one (``again``: once)."""
         fut: Future = Future()
         with self._lock:
             if not self._ended:
-                self._waiting.append((fut, then))
+                self._waiting.append((fut, then, path))
                 try:
                     self.proc.stdin.write(str(Path(path).resolve()) + "\n")
                     self.proc.stdin.flush()
                     return fut
                 except OSError:  # the process ended: its reader fails what is waiting
                     self._waiting.pop()
+        nxt = validator() if again and not self._closed else None
+        if nxt is not None and nxt is not self:
+            return nxt.submit(path, then, again=False)
         if then is not None:
             then()
-        fut.set_exception(RuntimeError(ENDED))
+        fut.set_result({"failure": ENDED})
         return fut
 
     def report(self, path: Path) -> dict:
@@ -115,7 +123,7 @@ class Validator:
     def _answers(self) -> None:
         for line in self.proc.stdout:
             with self._lock:
-                fut, then = self._waiting.popleft()
+                fut, then, _ = self._waiting.popleft()
             if then is not None:
                 then()
             answer = json.loads(line)
@@ -126,22 +134,42 @@ class Validator:
             self._ended = True
             left = list(self._waiting)
             self._waiting.clear()
-        for fut, then in left:
-            if then is not None:
-                then()
-            fut.set_exception(RuntimeError(ENDED))
+        # the file it was validating ended it (node ran out of memory, the validator threw where
+        # khronos.mjs cannot catch it): that file's answer is the failure, the others go to a new
+        # process (unless this one was closed: then they fail too)
+        for k, (fut, then, path) in enumerate(left):
+            if k == 0 or self._closed:
+                if then is not None:
+                    then()
+                fut.set_result({"failure": f"{ENDED} while validating the file"})
+                continue
+            nxt = validator()
+            if nxt is None or nxt is self:
+                fut.set_result({"failure": ENDED})
+                continue
+            nxt.submit(path, then, again=False).add_done_callback(lambda f, to=fut: _relay(f, to))
 
 
 _validator: Validator | None = None
+_starting = threading.Lock()
+
+
+def _relay(done: Future, to: Future) -> None:
+    e = done.exception()
+    if e is not None:
+        to.set_exception(e)
+    else:
+        to.set_result(done.result())
 
 
 def validator() -> Validator | None:
     """This process's validator (started on first use), or None when it is not installed."""
     global _validator
-    if _validator is None or _validator.proc.poll() is not None:
-        modules = node_modules()
-        _validator = Validator(modules) if modules is not None else None
-    return _validator
+    with _starting:  # the answers' thread of an ended process may start the next one
+        if _validator is None or _validator.proc.poll() is not None or _validator._ended:
+            modules = node_modules()
+            _validator = Validator(modules) if modules is not None else None
+        return _validator
 
 
 def prestart() -> None:
