@@ -23,7 +23,9 @@ def _chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
 
-def _png(w: int, h: int, rows: bytes, depth=8, colour=2, interlace=0, idats=1, between=b"") -> bytes:
+def _png(
+    w: int, h: int, rows: bytes, depth=8, colour=2, interlace=0, idats=1, between=b""
+) -> bytes:
     """A PNG of these filtered rows' bytes, its zlib stream split over ``idats`` chunks."""
     header = _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, depth, colour, 0, 0, interlace))
     z = zlib.compress(rows)
@@ -73,12 +75,16 @@ def test_what_it_cannot_vouch_for_is_left_to_openimageio(case, tmp_path):
         "filter 5": lambda: _png(8, 8, _rows(8, 8, 3, 5)),
         "interlaced": lambda: _png(8, 8, rows, interlace=1),
         "chunk between IDATs": lambda: _png(8, 8, rows, idats=2, between=_chunk(b"tEXt", b"k\0v")),
-        "data after the stream": lambda: _png(8, 8, rows)[:-12].replace(b"IEND", b"")
-        + _chunk(b"IDAT", b"\x00\x01")
-        + _chunk(b"IEND", b""),
-        "corrupt stream": lambda: _png(8, 8, rows)[:33]
-        + _chunk(b"IDAT", zlib.compress(rows)[:-4] + b"\0\0\0\0")
-        + _chunk(b"IEND", b""),
+        "data after the stream": lambda: (
+            _png(8, 8, rows)[:-12].replace(b"IEND", b"")
+            + _chunk(b"IDAT", b"\x00\x01")
+            + _chunk(b"IEND", b"")
+        ),
+        "corrupt stream": lambda: (
+            _png(8, 8, rows)[:33]
+            + _chunk(b"IDAT", zlib.compress(rows)[:-4] + b"\0\0\0\0")
+            + _chunk(b"IEND", b"")
+        ),
         "palette": lambda: _png(8, 8, _rows(8, 8, 1), colour=3),
         "no IEND": lambda: _png(8, 8, rows)[:-12],
     }[case]()
