@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <new>
 
 #include "errors.hpp"
 #include "gltf_io.hpp"
@@ -109,7 +110,18 @@ std::unique_ptr<Document> run_loader(const std::string &base, bool allow_externa
 
   auto doc = std::make_unique<Document>();
   std::string err, warn;
-  bool ok;
+  bool ok = false;
+  // tinygltf reports most faults through err, but some inputs reach a throwing std::vector::at or
+  // std::stoi in it: those are the file's faults too
+  auto guarded = [](auto &&load) -> bool {
+    try {
+      return load();
+    } catch (const std::bad_alloc &) {
+      throw;
+    } catch (const std::exception &e) {
+      throw FormatError(std::string("the glTF loader failed on the file (") + e.what() + ")");
+    }
+  };
   if (binary && !text) {
     // Map the GLB instead of copying it: tinygltf copies the BIN chunk out itself.
     int fd = ::open(path.c_str(), O_RDONLY);
@@ -125,15 +137,25 @@ std::unique_ptr<Document> run_loader(const std::string &base, bool allow_externa
     void *map = mmap(nullptr, size_t(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
     ::close(fd);
     if (map == MAP_FAILED) throw FormatError("cannot map file");
-    ok = loader.LoadBinaryFromMemory(&doc->model, &err, &warn, static_cast<const unsigned char *>(map),
-                                     static_cast<unsigned int>(st.st_size), base);
-    munmap(map, size_t(st.st_size));
+    struct Unmap {
+      void *at;
+      size_t size;
+      ~Unmap() { munmap(at, size); }
+    } unmap{map, size_t(st.st_size)};
+    ok = guarded([&] {
+      return loader.LoadBinaryFromMemory(&doc->model, &err, &warn, static_cast<const unsigned char *>(map),
+                                         static_cast<unsigned int>(st.st_size), base);
+    });
   } else if (text) {
-    ok = loader.LoadASCIIFromString(&doc->model, &err, &warn, text->data(),
-                                    static_cast<unsigned int>(text->size()), base);
+    ok = guarded([&] {
+      return loader.LoadASCIIFromString(&doc->model, &err, &warn, text->data(),
+                                        static_cast<unsigned int>(text->size()), base);
+    });
   } else {
-    ok = binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
-                : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
+    ok = guarded([&] {
+      return binary ? loader.LoadBinaryFromFile(&doc->model, &err, &warn, path)
+                    : loader.LoadASCIIFromFile(&doc->model, &err, &warn, path);
+    });
   }
   if (!ctx.refused.empty())
     throw FormatError("URI escapes the input's folder: " + ctx.refused + " (use --allow-external)");

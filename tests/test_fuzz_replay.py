@@ -32,7 +32,7 @@ def test_every_target_has_seeds():
     assert {name for name, t in TARGETS.items() if not t.seeds()} == set()
 
 
-EXT = {"gltf": ".gltf", "gltf-json": ".gltf", "glb": ".glb", "obj": ".obj", "ply": ".ply", "stl": ".stl", "off": ".off",
+EXT = {"gltf": ".gltf", "gltf-json": ".gltf", "glb": ".glb", "glb-json": ".glb", "obj": ".obj", "ply": ".ply", "stl": ".stl", "off": ".off",
        "usda": ".usda", "skel": ".usda", "draco": ".glb", "meshopt": ".glb"}  # fmt: skip
 AS_FILES = [(t, p) for t, p in found_inputs() if t in EXT]
 

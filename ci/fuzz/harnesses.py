@@ -67,6 +67,38 @@ def _json_mutator(data: bytes, max_size: int, seed: int) -> bytes:
         doc = None
     if not isinstance(doc, dict) or rng.random() < 0.2:
         return atheris.Mutate(data, max_size)
+    out = json.dumps(_swapped(doc, rng)).encode()
+    return out if len(out) <= max_size else data
+
+
+def _glb_mutator(data: bytes, max_size: int, seed: int) -> bytes:
+    """``_json_mutator`` on a GLB's JSON chunk, the container rebuilt around it (its BIN chunk
+    kept as it is); anything but a GLB gets libFuzzer's byte mutation."""
+    import json
+    import random
+    import struct
+
+    import atheris
+
+    rng = random.Random(seed)
+    doc = None
+    if len(data) >= 20 and data[:4] == b"glTF" and rng.random() >= 0.2:
+        (n,) = struct.unpack_from("<I", data, 12)
+        try:
+            doc = json.loads(data[20 : 20 + n])
+        except (ValueError, UnicodeDecodeError, RecursionError):
+            doc = None
+    if not isinstance(doc, dict):
+        return atheris.Mutate(data, max_size)
+    text = json.dumps(_swapped(doc, rng)).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + data[20 + n :]
+    out = struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+    return out if len(out) <= max_size else data
+
+
+def _swapped(doc: dict, rng) -> dict:
+    """``doc`` with one value swapped, removed or emptied (see ``_json_mutator``)."""
     slots, todo = [], [doc]
     while todo and len(slots) < 20000:
         c = todo.pop()
@@ -75,7 +107,7 @@ def _json_mutator(data: bytes, max_size: int, seed: int) -> bytes:
             if isinstance(c[k], dict | list):
                 todo.append(c[k])
     if not slots:
-        return atheris.Mutate(data, max_size)
+        return doc
     c, k = rng.choice(slots)
     how = rng.random()
     if how < 0.1:
@@ -84,8 +116,7 @@ def _json_mutator(data: bytes, max_size: int, seed: int) -> bytes:
         c[k].clear()
     else:
         c[k] = rng.choice(_SWAPS)(rng, c[k])
-    out = json.dumps(doc).encode()
-    return out if len(out) <= max_size else data
+    return doc
 
 
 _work = Path(tempfile.mkdtemp(prefix="suture-fuzz-"))
@@ -321,6 +352,7 @@ TARGETS = {
     for t in (
         Target("gltf", _load(".gltf"), _glob("*.gltf")),
         Target("gltf-json", _load(".gltf"), _glob("*.gltf"), _json_mutator),
+        Target("glb-json", _load(".glb"), _glob("*.glb"), _glb_mutator),
         Target("glb", _load(".glb"), _glob("*.glb")),
         Target("obj", _load(".obj"), _glob("*.obj")),
         Target("mtl", _mtl, _glob("*.mtl")),
