@@ -190,3 +190,15 @@ def test_triangles_and_drawn_vertices_are_limited_before_indices_are_made(tmp_pa
         f"suture: error: {src}: mesh 0 primitive 0 (2147483648 vertices drawn) needs 64 GiB, "
         "over the max_memory limit"
     )
+
+
+@pytest.mark.parametrize("version", ["1.0", "1.1", "0.8"])
+def test_a_gltf_1_document_is_refused_as_such(tmp_path, run, version):
+    """Its arrays are objects keyed by name: 'meshes must be an array, not an object' said less."""
+    src = tmp_path / "v1.gltf"
+    src.write_text(json.dumps({"asset": {"version": version}, "meshes": {"m": {"primitives": []}}}))
+    r = run("inspect", src)
+    assert r.code == 3
+    assert (
+        r.err == f"suture: error: {src}: glTF {version} is not supported: suture reads glTF 2.0\n"
+    )

@@ -7,6 +7,7 @@ error. Values (ranges, counts, references) are checked where they are read."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 from suture.pipeline.core.errors import InputError
@@ -228,7 +229,11 @@ def _told(bad: list | None, where: str) -> str | None:
 
 
 def check_shape(doc: dict, path: Path) -> None:
-    """Refuses a document whose properties do not have the schema's types (see above)."""
+    """Refuses a document whose properties do not have the schema's types (see above), and a
+    glTF 1.0 one (whose arrays are objects keyed by name) as what it is."""
+    version = doc.get("asset", {}).get("version") if isinstance(doc.get("asset"), dict) else None
+    if isinstance(version, str) and re.match(r"^\s*[01](\.|\s*$)", version):
+        raise InputError(f"glTF {version.strip()} is not supported: suture reads glTF 2.0", path)
     for key, value in doc.items():
         check = _ROOT.get(key)
         if check is not None:
