@@ -201,7 +201,9 @@ def verify_texture(tex, owner: str | Path | None = None) -> None:
         size = png.png_size(data)
         if size is not None:
             current().check_pixels(*size, "texture", tex.path)
-            if png.decodes(data):  # every row there, without OpenImageIO's decode (twice the time)
+            # every row there, without OpenImageIO's decode (twice the time); _png_structure
+            # checked the CRCs
+            if png.decodes(data, crcs_checked=True):
                 return
         _with_file(tex, lambda p: read_image(p, keep_8bit=True, what="texture"))
     except InputError as e:

@@ -57,13 +57,14 @@ _PIECE = 1 << 20  # bytes of pixel rows inflated at a time, at most
 _SLICE = 1 << 18  # bytes of an IDAT chunk's data given to zlib at a time
 
 
-def decodes(data: bytes) -> bool:
+def decodes(data: bytes, crcs_checked: bool = False) -> bool:
     """Whether libpng decodes every pixel of this PNG: its header as ``png_size`` vouches for it,
     not interlaced, then consecutive IDAT chunks and the ancillary chunks ``png_size`` allows up
     to IEND, every CRC right, and the IDATs' data one zlib stream that ends (its Adler-32 right)
     with exactly the rows the header declares, each row's filter type 0-4. The rows are inflated
     a megabyte at a time and dropped, not unfiltered. False where it cannot vouch for libpng:
-    the caller then decodes the file."""
+    the caller then decodes the file. ``crcs_checked``: the caller has checked every chunk's CRC
+    up to IEND (``core.images`` has, before it asks), so they are not computed again."""
     size = png_size(data)
     if size is None or data[28] != 0:
         return False
@@ -79,7 +80,10 @@ def decodes(data: bytes) -> bool:
         end = pos + 12 + length
         if end > len(data):
             return False
-        if zlib.crc32(view[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]:
+        if (
+            not crcs_checked
+            and zlib.crc32(view[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]
+        ):
             return False
         if kind == b"IEND":
             return idat == 1 and inflate.eof and not inflate.unused_data and produced == expected
