@@ -8,6 +8,7 @@ import json
 import math
 
 from pxr import Gf, Usd, UsdGeom, UsdLux
+from suture.pipeline.core.custom_data import custom_json
 from suture.pipeline.core.model import Camera, Light
 
 FOCAL = 50.0  # focal length written for perspective cameras; the apertures give the field of view
@@ -61,11 +62,8 @@ def _record(prim: Usd.Prim, key: str, fields: dict) -> dict:
     """The JSON object a prim's customData ``key`` holds, each field of the types ``fields`` gives
     (ValueError naming the prim and the field otherwise: the reader's malformed-data error)."""
     where = f"{prim.GetPath()} customData {key}"
-    try:
-        d = json.loads(prim.GetCustomDataByKey(key))
-    except ValueError:
-        raise ValueError(f"{where} is not JSON") from None
-    if not isinstance(d, dict):
+    d = custom_json(prim, key)
+    if d is None:  # JSON null
         raise ValueError(f"{where} is not a JSON object")
     for name, value in d.items():
         if name not in fields:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances
+from suture.pipeline.core.custom_data import custom_json
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input, resolve_ref
@@ -38,21 +38,6 @@ SLOTS = {
     "normal": "normal",
     "occlusion": "occlusion",
 }
-
-
-def _json(prim: Usd.Prim, key: str) -> dict | None:
-    """The JSON object a prim's customData ``key`` holds (None without one); ValueError naming
-    the prim when it holds something else (the reader's malformed-data error)."""
-    raw = prim.GetCustomDataByKey(key)
-    if not isinstance(raw, str) or not raw:
-        return None
-    try:
-        value = json.loads(raw)
-    except ValueError:
-        raise ValueError(f"{prim.GetPath()} customData {key} is not JSON") from None
-    if value is not None and not isinstance(value, dict):
-        raise ValueError(f"{prim.GetPath()} customData {key} is not a JSON object")
-    return value
 
 
 def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,8 +115,8 @@ class StageReader:
 
     def read(self) -> Asset:
         if self.root != self.stage.GetPseudoRoot():
-            self.asset.extras = _json(self.root, "suture:gltfExtras")
-            self.asset.extensions = _json(self.root, "suture:gltfExtensions")
+            self.asset.extras = custom_json(self.root, "suture:gltfExtras")
+            self.asset.extensions = custom_json(self.root, "suture:gltfExtensions")
         prims = list(
             Usd.PrimRange(self.root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
         )
@@ -254,7 +239,7 @@ class StageReader:
             parent=parent,
             path=str(prim.GetPath()),
         )
-        node.extras = _json(prim, "suture:gltfExtras")
+        node.extras = custom_json(prim, "suture:gltfExtras")
         self.asset.nodes.append(node)
         self.node_index[prim.GetPath()] = len(self.asset.nodes) - 1
         return len(self.asset.nodes) - 1
@@ -387,7 +372,7 @@ class StageReader:
             chosen = sel.of(interp) if interp != "constant" else None
             if chosen is not None and len(arr) and chosen.max() < len(arr):
                 mesh.normals = Indexed(arr, chosen.astype(np.int32))
-        mesh.extras = _json(prim, "suture:gltfExtras")
+        mesh.extras = custom_json(prim, "suture:gltfExtras")
         mesh.extensions = self._extensions(prim)
         group = prim.GetCustomDataByKey("suture:gltfMesh")
         mesh.group = group if isinstance(group, str) else ""
@@ -510,7 +495,7 @@ class StageReader:
     def _extensions(self, prim: Usd.Prim) -> dict | None:
         """A prim's passed-through glTF extensions, their textures read from ``suture:gltfTextures``
         (by the path rules) into the asset's textures."""
-        ext = _json(prim, "suture:gltfExtensions")
+        ext = custom_json(prim, "suture:gltfExtensions")
         attr = prim.GetAttribute(EXT_TEXTURES)
         files = list(attr.Get() or []) if ext and attr else []
         index: dict[int, int] = {}
@@ -608,7 +593,7 @@ class StageReader:
         prim = material.GetPrim()
         mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
         mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
-        mat.extras = _json(prim, "suture:gltfExtras")
+        mat.extras = custom_json(prim, "suture:gltfExtras")
         mat.extensions = self._extensions(prim)
         self.asset.materials.append(mat)
         self.material_index[path] = len(self.asset.materials) - 1

@@ -588,7 +588,7 @@ class _Reader:
         attrs = prim["attributes"]
         pos = self._positions(attrs, what)
         nv = pos.shape[0]
-        count = zero_indices if zero_indices is not None else None
+        count = zero_indices
         if count is None and "indices" in prim:
             count = self.doc["accessors"][prim["indices"]].get("count", 0)
         # an int64 index and a float64 point per vertex drawn, made before anything counts them

@@ -180,27 +180,15 @@ def _checker(shape):
             return None
 
         return array
-    if "*" in shape:
-        every = _checker(shape["*"])
-
-        def mapping(v):
-            if type(v) is not dict:
-                return [v, shape]
-            for k, x in v.items():
-                bad = every(x)
-                if bad is not None:
-                    bad.append(k)
-                    return bad
-            return None
-
-        return mapping
-    keys = {k: _checker(sub) for k, sub in shape.items()}
+    # {"*": shape}: every member's value; {key: shape}: the named members' values
+    every = _checker(shape["*"]) if "*" in shape else None
+    keys = {k: _checker(sub) for k, sub in shape.items() if k != "*"}
 
     def obj(v):
         if type(v) is not dict:
             return [v, shape]
         for k, x in v.items():
-            c = keys.get(k)
+            c = keys.get(k, every)
             if c is not None:
                 bad = c(x)
                 if bad is not None:

@@ -147,14 +147,15 @@ class Validator:
             if nxt is None or nxt is self:
                 fut.set_result({"failure": ENDED})
                 continue
-            nxt.submit(path, then, again=False).add_done_callback(lambda f, to=fut: _relay(f, to))
+            nxt.submit(path, then, again=False).add_done_callback(lambda f, to=fut: relay(f, to))
 
 
 _validator: Validator | None = None
 _starting = threading.Lock()
 
 
-def _relay(done: Future, to: Future) -> None:
+def relay(done: Future, to: Future) -> None:
+    """``to`` takes ``done``'s result or exception."""
     e = done.exception()
     if e is not None:
         to.set_exception(e)

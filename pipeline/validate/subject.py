@@ -71,15 +71,6 @@ def _run_exports(todo: queue.SimpleQueue) -> None:
         todo.get()()
 
 
-def _relay(done: Future, to: Future) -> None:
-    """``to`` takes ``done``'s result or exception."""
-    e = done.exception()
-    if e is not None:
-        to.set_exception(e)
-    else:
-        to.set_result(done.result())
-
-
 class Tools(Protocol):
     """The other stages' entry points that rules call (a stage's library may not import them:
     ``validate.stage`` passes them in)."""
@@ -178,7 +169,7 @@ class Subject:
                 glb.unlink(missing_ok=True)
                 answer.set_exception(e)
                 return
-            validated.add_done_callback(lambda f: _relay(f, answer))
+            validated.add_done_callback(lambda f: khronos.relay(f, answer))
 
         _export_later(work)
 
