@@ -233,6 +233,8 @@ def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
         say(
             f"  mesh {m.path or m.name}: {m.triangles} triangles, {m.vertices} vertices, {m.uv_charts} charts, {m.seam_edges} seams"
         )
+        for k in m.subsets:
+            say(f"    subset {k.name}: {k.triangles} triangles, material {k.material}")
     _say_scene(r.scene)
 
 

@@ -41,6 +41,13 @@ class Bounds:
 
 
 @dataclass(frozen=True)
+class SubsetInfo:
+    name: str
+    triangles: int
+    material: str | None
+
+
+@dataclass(frozen=True)
 class MeshInfo:
     name: str
     path: str
@@ -57,6 +64,7 @@ class MeshInfo:
     boundary_edges: int
     nonmanifold_edges: int
     bounds: Bounds  # world space
+    subsets: tuple[SubsetInfo, ...] = ()  # triangles drawn with other materials
 
 
 @dataclass(frozen=True)
@@ -196,6 +204,14 @@ def mesh_info(asset: Asset, index: int) -> tuple[MeshInfo, np.ndarray]:
         boundary_edges=e["boundary_edges"],
         nonmanifold_edges=e["nonmanifold_edges"],
         bounds=Bounds.of(pts),
+        subsets=tuple(
+            SubsetInfo(
+                k.name,
+                int(len(k.triangles)),
+                asset.materials[k.material].name if k.material >= 0 else None,
+            )
+            for k in m.subsets
+        ),
     )
     return info, pts
 

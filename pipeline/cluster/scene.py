@@ -61,7 +61,7 @@ class Scene:
             base += len(m.points)
             mesh_of.append(np.full(len(m.triangles), i, dtype=np.int32))
             local.append(np.arange(len(m.triangles), dtype=np.int32))
-            mats.append(np.full(len(m.triangles), m.material, dtype=np.int32))
+            mats.append(m.triangle_materials().astype(np.int32))
             uv = m.uv_sets.get("st") or next(iter(m.uv_sets.values()), None)
             if uv is not None:
                 uvs.append(uv.corners().reshape(-1, 3, 2))

@@ -18,7 +18,7 @@ Plain dataclasses over numpy arrays, in the spirit of trimesh:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -138,8 +138,18 @@ class MorphTarget:
 
 
 @dataclass
+class FaceSubset:
+    """Triangles of a mesh drawn with another material than the mesh's own (a USD GeomSubset of
+    the ``materialBind`` family): ``triangles`` are ascending indices into ``Mesh.triangles``."""
+
+    name: str
+    triangles: np.ndarray
+    material: int = -1
+
+
+@dataclass
 class Mesh:
-    """One triangle mesh with one material."""
+    """One triangle mesh with one material (``subsets`` draw some of its triangles with others)."""
 
     name: str
     points: np.ndarray
@@ -162,10 +172,55 @@ class Mesh:
     morph_targets: list[MorphTarget] = field(default_factory=list)
     morph_weights: np.ndarray | None = None  # default weights, one per target
     instances: list[int] = field(default_factory=list)  # further nodes that show this mesh
+    subsets: list[FaceSubset] = field(default_factory=list)  # disjoint, each of one material
 
     @property
     def corner_count(self) -> int:
         return int(self.triangles.shape[0]) * 3
+
+    def triangle_materials(self) -> np.ndarray:
+        """The material index (-1: none) each triangle is drawn with, int64 (T,)."""
+        out = np.full(self.triangles.shape[0], self.material, dtype=np.int64)
+        for s in self.subsets:
+            out[s.triangles] = s.material
+        return out
+
+    def by_material(self) -> list[Mesh]:
+        """The mesh itself when it draws one material; else one mesh per material, in the order
+        of each material's first triangle, each with those triangles (in their order) and their
+        corners' attributes. Points and per-point data (skin weights, morph offsets) are shared."""
+        if not self.subsets:
+            return [self]
+        materials = self.triangle_materials()
+        kinds, first = np.unique(materials, return_index=True)
+        if len(kinds) == 1:
+            return [replace(self, material=int(kinds[0]), subsets=[])]
+        parts = []
+        for k in kinds[np.argsort(first)]:
+            rows = np.flatnonzero(materials == k)
+            parts.append(
+                replace(
+                    self,
+                    triangles=self.triangles[rows],
+                    uv_sets={n: _rows_of(uv, rows) for n, uv in self.uv_sets.items()},
+                    normals=_rows_of(self.normals, rows),
+                    colors=_rows_of(self.colors, rows),
+                    tangents=_rows_of(self.tangents, rows),
+                    attributes={n: _rows_of(a, rows) for n, a in self.attributes.items()},
+                    morph_targets=[
+                        replace(t, normals=_rows_of(t.normals, rows)) for t in self.morph_targets
+                    ],
+                    source_faces=None if self.source_faces is None else self.source_faces[rows],
+                    material=int(k),
+                    subsets=[],
+                )
+            )
+        return parts
+
+
+def _rows_of(a: Indexed | None, rows: np.ndarray) -> Indexed | None:
+    """A per-corner attribute of the triangles ``rows`` (its values shared, not copied)."""
+    return None if a is None else Indexed(a.values, a.indices.reshape(-1, 3)[rows].reshape(-1))
 
 
 @dataclass
@@ -308,11 +363,17 @@ class Asset:
 
     def base_color_meshes(self, uv_set: str) -> list[tuple[Mesh, TextureRef]]:
         """(mesh, its material's base-colour texture reference) of the meshes whose base colour is a
-        texture and that carry the UV set ``uv_set``."""
+        texture and that carry the UV set ``uv_set``. A mesh with material subsets is given as
+        the triangles of its own material (those its prim's continuity map is of)."""
         out = []
         for m in self.meshes:
             ref = self.materials[m.material].base_color if m.material >= 0 else None
             if ref is not None and uv_set in m.uv_sets:
+                if m.subsets:
+                    own = [p for p in m.by_material() if p.material == m.material]
+                    if not own:
+                        continue
+                    m = own[0]
                 out.append((m, ref))
         return out
 

@@ -14,6 +14,7 @@ from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input, resolve_ref
 from suture.pipeline.core.model import (
     Asset,
+    FaceSubset,
     Indexed,
     Material,
     Mesh,
@@ -380,10 +381,53 @@ class StageReader:
         mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
         if mat:
             mesh.material = self._material(mat)
+        mesh.subsets = self._subsets(prim, face, len(counts), mesh.material, where)
         if source != prim:  # the first instance of a prototype: stages author on the prototype
             mesh.path = str(source.GetPath())
             self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)
         self.asset.meshes.append(mesh)
+
+    def _subsets(
+        self, prim: Usd.Prim, face: np.ndarray, faces: int, own: int, where: str
+    ) -> list[FaceSubset]:
+        """The mesh's GeomSubsets of the materialBind family bound to another material than its
+        own, as triangles (``face``: the USD face of each triangle). A face named by two subsets
+        keeps the first's material, one the mesh does not have is left out (each with a warning)."""
+        subsets = UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets()
+        if not subsets:
+            return []
+        owner = np.full(faces, -1, dtype=np.int64)
+        found: list[tuple[str, int]] = []
+        for subset in subsets:
+            name = subset.GetPrim().GetName()
+            if subset.GetElementTypeAttr().Get() != UsdGeom.Tokens.face:
+                continue  # USD defines only face subsets
+            mat, _ = UsdShade.MaterialBindingAPI(subset.GetPrim()).ComputeBoundMaterial()
+            material = self._material(mat) if mat else own
+            indices = np.asarray(subset.GetIndicesAttr().Get(self.time) or [], dtype=np.int64)
+            outside = (indices < 0) | (indices >= faces)
+            if outside.any():
+                self.asset.warnings.append(
+                    f"{where}: GeomSubset {name} names {int(outside.sum())} faces the mesh does "
+                    f"not have (of {faces}); they are left out"
+                )
+                indices = indices[~outside]
+            taken = owner[indices] >= 0
+            if taken.any():
+                self.asset.warnings.append(
+                    f"{where}: GeomSubset {name} names {int(taken.sum())} faces an earlier "
+                    "materialBind subset has; they keep its material"
+                )
+                indices = indices[~taken]
+            owner[indices] = len(found)
+            found.append((name, material))
+        of_triangle = owner[face]
+        out = []
+        for k, (name, material) in enumerate(found):
+            rows = np.flatnonzero(of_triangle == k).astype(np.int32)
+            if material != own and len(rows):
+                out.append(FaceSubset(name, rows, material))
+        return out
 
     def _curves(self, prim: Usd.Prim) -> None:
         """Points and linear BasisCurves as glTF point and line primitives."""

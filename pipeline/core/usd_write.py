@@ -112,6 +112,24 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
     return m
 
 
+def write_subsets(stage: Usd.Stage, prim: Usd.Prim, mesh: Mesh, mat_paths: list) -> None:
+    """``mesh.subsets`` as GeomSubsets of the materialBind family (faces are the mesh's
+    triangles), each bound to its material (one of none is bound to nothing)."""
+    if not mesh.subsets:
+        return
+    api = UsdShade.MaterialBindingAPI.Apply(prim)
+    taken: set[str] = {c.GetName() for c in prim.GetChildren()}
+    for s in mesh.subsets:
+        name = prim_name(s.name, taken)
+        subset = api.CreateMaterialBindSubset(
+            name, Vt.IntArray.FromNumpy(np.ascontiguousarray(s.triangles, dtype=np.int32))
+        )
+        if s.material >= 0:
+            material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[s.material]))
+            UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
+    api.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.nonOverlapping)
+
+
 def write_uv_set(prim: Usd.Prim, name: str, uv: Indexed) -> None:
     """Authors a UV set as an indexed faceVarying texCoord2f primvar, with its float32 round-off."""
     _set_indexed_primvar(
@@ -347,6 +365,7 @@ def write_asset_prims(
             if mesh.material >= 0:
                 material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
                 UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
+            write_subsets(stage, m.GetPrim(), mesh, mat_paths)
 
     prototypes: dict[tuple[int, str], Sdf.Path] = {}
     placed_at: dict[int, list[tuple[int, str]]] = {}

@@ -369,7 +369,9 @@ class _Builder:
             first = a.meshes[members[0]]
             gm: dict = {
                 "name": first.group.split("#")[0] if first.group else first.name,
-                "primitives": [self.primitive(a.meshes[i]) for i in members],
+                "primitives": [
+                    self.primitive(part) for i in members for part in a.meshes[i].by_material()
+                ],
             }
             if first.extras:
                 gm["extras"] = first.extras

@@ -9,6 +9,22 @@ from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import write_set
 
 
+def _faces(cols: list[np.ndarray], no_uv: bool) -> str:
+    """``f`` lines of triangles from per-corner 1-based columns: v, then vt and/or vn."""
+    c = np.stack(cols, axis=1).reshape(-1, 3, len(cols))
+    if len(cols) == 1:
+        return "".join("f %d %d %d\n" % tuple(r) for r in c[:, :, 0].tolist())
+    if no_uv:  # v//vn
+        corner = ["%d//%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
+    elif len(cols) == 2:
+        corner = ["%d/%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
+    else:
+        corner = ["%d/%d/%d" % (a, b, d) for a, b, d in c.reshape(-1, 3).tolist()]
+    return "".join(
+        f"f {corner[i]} {corner[i + 1]} {corner[i + 2]}\n" for i in range(0, len(corner), 3)
+    )
+
+
 def _rows(prefix: str, arr: np.ndarray) -> str:
     if len(arr) == 0:
         return ""
@@ -29,37 +45,27 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
         pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
         parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))
         uv = mesh.uv_sets.get("st") or next(iter(mesh.uv_sets.values()), None)
-        cols = [mesh.triangles.reshape(-1) + 1 + base_v]
         if uv is not None:
             parts.append(_rows("vt", uv.values))
-            cols.append(uv.indices + 1 + base_t)
-            base_t += len(uv.values)
         if mesh.normals is not None:
             n = mesh.normals.values @ np.linalg.inv(w[:3, :3]).T
             parts.append(
                 _rows("vn", n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30))
             )
-            cols.append(mesh.normals.indices + 1 + base_n)
+        for part in mesh.by_material():  # a usemtl before each material's faces
+            part_uv = part.uv_sets.get("st") or next(iter(part.uv_sets.values()), None)
+            cols = [part.triangles.reshape(-1) + 1 + base_v]
+            if part_uv is not None:
+                cols.append(part_uv.indices + 1 + base_t)
+            if part.normals is not None:
+                cols.append(part.normals.indices + 1 + base_n)
+            if part.material >= 0:
+                parts.append(f"usemtl {asset.materials[part.material].name}\n")
+            parts.append(_faces(cols, part_uv is None))
+        if uv is not None:
+            base_t += len(uv.values)
+        if mesh.normals is not None:
             base_n += len(mesh.normals.values)
-        if mesh.material >= 0:
-            parts.append(f"usemtl {asset.materials[mesh.material].name}\n")
-        c = np.stack(cols, axis=1).reshape(-1, 3, len(cols))
-        if len(cols) == 1:
-            parts.append("".join("f %d %d %d\n" % tuple(r) for r in c[:, :, 0].tolist()))
-        else:
-            sep = "/" if len(cols) == 3 else ""
-            if uv is None:  # v//vn
-                corner = ["%d//%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
-            elif len(cols) == 2:
-                corner = ["%d/%d" % (a, b) for a, b in c.reshape(-1, 2).tolist()]
-            else:
-                corner = [f"%d/%d{sep}%d" % (a, b, d) for a, b, d in c.reshape(-1, 3).tolist()]
-            parts.append(
-                "".join(
-                    f"f {corner[i]} {corner[i + 1]} {corner[i + 2]}\n"
-                    for i in range(0, len(corner), 3)
-                )
-            )
         base_v += len(mesh.points)
     textures = list(dict.fromkeys(t.name for t in asset.textures if not t.missing))
     sidecars = ([mtl.name] if asset.materials else []) + textures

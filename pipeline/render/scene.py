@@ -145,7 +145,12 @@ class RenderScene:
         have_clusters = all("clusterId" in m.attributes for m in asset.meshes)
         have_colors = any(m.colors is not None for m in asset.meshes)
         base_id = 0
-        for index, m in enumerate(asset.meshes):
+        drawn = [
+            (index, part, mesh)
+            for index, mesh in enumerate(asset.meshes)
+            for part in mesh.by_material()  # one look per material its subsets draw
+        ]
+        for index, m, whole in drawn:
             for w in asset.placements(index):  # every instance is drawn
                 pts = _placed(m.points, w)
                 t = pts[m.triangles]
@@ -179,7 +184,8 @@ class RenderScene:
                 else:
                     clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
                     base_id += len(t)
-                cmap = continuity.get(m.path)
+                # the mesh's continuity map is of its own material's texture
+                cmap = continuity.get(m.path) if m.material == whole.material else None
                 key = m.material if cmap is None else (m.material, m.path)
                 if key not in cache:
                     look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))
