@@ -157,7 +157,9 @@ def _author(
         pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
             "suture:clusterId", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform
         )
-        pv.Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(_per_face(mesh, mine), dtype=np.int32)))
+        faces = len(UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get() or [])
+        per_face = _per_face(mesh, mine, faces)
+        pv.Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(per_face, dtype=np.int32)))
         prim.ApplyAPI("SutureClusterAPI")
         prim.GetAttribute("suture:cluster:channels").Set([c.name for c in used])
         prim.GetAttribute("suture:cluster:thresholds").Set(Vt.FloatArray([float(t) for t in ths]))
@@ -165,13 +167,17 @@ def _author(
         prim.GetAttribute("suture:cluster:viewpoints").Set(vis.viewpoints if vis else 0)
 
 
-def _per_face(mesh, tri_ids: np.ndarray) -> np.ndarray:
-    """Cluster id per USD face: the id of the face's first triangle (faces are triangles in suture assets)."""
-    faces = getattr(mesh, "source_faces", None)
-    if faces is None:
+def _per_face(mesh, tri_ids: np.ndarray, faces: int) -> np.ndarray:
+    """Cluster id per USD face (``faces`` of them): the id of the face's first triangle (a face
+    of fewer than three corners, which has none, gets 0). Faces are the triangles in suture's own
+    assets; a USD input's polygons are told by ``Mesh.source_faces``."""
+    source = getattr(mesh, "source_faces", None)
+    if source is None:
         return tri_ids
-    first = np.unique(faces, return_index=True)[1]
-    return tri_ids[first]
+    out = np.zeros(faces, dtype=np.int64)
+    face, first = np.unique(source, return_index=True)
+    out[face] = tri_ids[first]
+    return out
 
 
 def write_preview(scene: Scene, ids: np.ndarray, out: Path) -> None:

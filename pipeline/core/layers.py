@@ -98,16 +98,15 @@ def write_stage_layer(
     # what a killed run left, not part of the asset, and is replaced without ``force``
     if target.exists() and not force and rel in root_layer.subLayerPaths:
         raise OutputExists(target)
-    # Compose without the old version of this layer so the stage sees what is under it.
-    under = Sdf.Layer.CreateAnonymous(".usda")
-    for p in root_layer.subLayerPaths:
-        if p != rel:
-            under.subLayerPaths.append(str((root.parent / p).resolve()))
+    # The asset (its root layer's own prims too: a user's asset.usda may hold its meshes) under
+    # the new layer, composed without the old version of this layer so the stage sees what is
+    # under it.
     new = Sdf.Layer.CreateAnonymous(Path(layer_name).suffix)
     session = Sdf.Layer.CreateAnonymous(".usda")
-    session.subLayerPaths = [new.identifier, under.identifier]
-    session.defaultPrim = root_layer.defaultPrim
-    stage = Usd.Stage.Open(session)
+    session.subLayerPaths = [new.identifier]
+    stage = Usd.Stage.Open(root_layer, session)
+    if rel in root_layer.subLayerPaths:
+        stage.MuteLayer(root_layer.ComputeAbsolutePath(rel))
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
     with output_lock(root):  # one asset's root layer is rewritten by one run at a time

@@ -301,6 +301,8 @@ class StageReader:
             triangles=inverse[tri].astype(np.int32),
             path=str(prim.GetPath()),
         )
+        if len(tri) != len(counts) or not (counts == 3).all():
+            mesh.source_faces = face  # per-face data written back goes to the USD faces
         if skinning is not None:
             try:
                 skin = self.skel.skin_for(prim, skel)

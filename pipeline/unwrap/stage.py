@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from pxr import UsdGeom, UsdShade
 from suture.pipeline import ingest
-from suture.pipeline.core.errors import OptionError, OutputExists
+from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
 from suture.pipeline.core.model import Asset, Indexed, Material, Texture, TextureRef
@@ -112,6 +112,14 @@ def _unwrap_meshes(
     asset: Asset, options: UnwrapOptions, progress
 ) -> dict[int, tuple[Indexed, AtlasStats]]:
     todo = [i for i, m in enumerate(asset.meshes) if options.all_meshes or not m.uv_sets]
+    for i in todo:  # its UVs are per triangle corner, which a polygon's face-vertices cannot hold
+        m = asset.meshes[i]
+        if m.source_faces is not None:
+            raise InputError(
+                f"mesh {m.path or m.name} has polygons: unwrap writes UVs on triangles (make the "
+                "asset with suture ingest, which triangulates it)",
+                asset.source,
+            )
     out = {}
     for n, i in enumerate(todo):
         name = asset.meshes[i].name
