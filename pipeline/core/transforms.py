@@ -115,3 +115,24 @@ def sample(
     if rotation:
         return slerp(v[k], v[k1], u)
     return v[k] + (v[k1] - v[k]) * u[:, None]
+
+
+def y_up_meters(up_axis: str, meters_per_unit: float) -> np.ndarray | None:
+    """The row-vector matrix taking a stage of ``up_axis`` and ``meters_per_unit`` to glTF's frame
+    (+Y up, metres): Z up is turned -90 degrees about X (+Z to +Y, +Y to -Z); None when the stage
+    is in that frame already."""
+    z_up = str(up_axis).upper() == "Z"
+    if not z_up and meters_per_unit == 1.0:
+        return None
+    m = np.eye(4)
+    if z_up:
+        m[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+    m[:3, :3] *= float(meters_per_unit)
+    return m
+
+
+def from_y_up(direction, up_axis: str) -> np.ndarray:
+    """A direction given in a +Y-up frame (a named view, the default key light) in a stage of
+    ``up_axis``: for Z up, +Y becomes +Z and +Z (towards the front) -Y."""
+    x, y, z = np.asarray(direction, dtype=np.float64)
+    return np.array([x, -z, y]) if str(up_axis).upper() == "Z" else np.array([x, y, z])

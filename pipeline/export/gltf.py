@@ -15,6 +15,7 @@ from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import check_writable, write_set
 from suture.pipeline.core.texture_infos import map_texture_infos
+from suture.pipeline.core.transforms import y_up_meters
 from suture.pipeline.core.weld import weld_indices
 from suture.pipeline.export import gltf_compress, gltf_scene
 from suture.pipeline.export.images import gltf_image
@@ -407,6 +408,16 @@ class _Builder:
                 node_list[node.parent].setdefault("children", []).append(i)
                 parents.add(i)
         roots = [i for i in range(len(node_list)) if i not in parents]
+        frame = y_up_meters(a.up_axis, a.meters_per_unit)
+        if frame is not None and roots:  # glTF is +Y up, in metres: one root node turns and scales
+            node_list.append(
+                {
+                    "name": a.name or "root",
+                    "children": roots,
+                    **gltf_scene.transform_fields(frame, False),
+                }
+            )
+            roots = [len(node_list) - 1]
         if a.skins:
             self.doc["skins"] = gltf_scene.skins(self, a)
         clips = gltf_scene.animations(self, a, weight_node)

@@ -128,26 +128,30 @@ def animations(builder, asset: Asset, weight_node: dict[int, int]) -> list[dict]
 
 
 def cameras(asset: Asset) -> list[dict]:
+    """The asset's cameras, their distances in metres (the stage's units scaled)."""
     out = []
+    k = float(asset.meters_per_unit)
     for c in asset.cameras:
         if c.type == "orthographic":
-            body = {"xmag": c.xmag, "ymag": c.ymag, "znear": c.znear, "zfar": c.zfar or 100.0}
+            far = c.zfar * k if c.zfar else 100.0
+            body = {"xmag": c.xmag * k, "ymag": c.ymag * k, "znear": c.znear * k, "zfar": far}
         else:
-            body = {"yfov": c.yfov, "znear": c.znear}
+            body = {"yfov": c.yfov, "znear": c.znear * k}
             if c.aspect_ratio:
                 body["aspectRatio"] = c.aspect_ratio
             if c.zfar:
-                body["zfar"] = c.zfar
+                body["zfar"] = c.zfar * k
         out.append({"name": c.name, "type": c.type, c.type: body})
     return out
 
 
 def lights(asset: Asset) -> list[dict]:
+    """KHR_lights_punctual lights, their range in metres."""
     out = []
     for lt in asset.lights:
         d = {"name": lt.name, "type": lt.type, "color": list(lt.color), "intensity": lt.intensity}
         if lt.range is not None and lt.type != "directional":
-            d["range"] = lt.range
+            d["range"] = lt.range * float(asset.meters_per_unit)
         if lt.type == "spot":
             d["spot"] = {
                 "innerConeAngle": lt.inner_cone_angle,

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import write_set
+from suture.pipeline.core.transforms import y_up_meters
 
 
 def _faces(cols: list[np.ndarray], no_uv: bool) -> str:
@@ -38,7 +39,12 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     mtl = out.with_suffix(".mtl")
     parts = []
     base_v = base_t = base_n = 0
-    placed = [(m, w) for i, m in enumerate(asset.meshes) for w in asset.placements(i)]
+    frame = y_up_meters(asset.up_axis, asset.meters_per_unit)  # OBJ readers expect +Y up, metres
+    placed = [
+        (m, w if frame is None else w @ frame)
+        for i, m in enumerate(asset.meshes)
+        for w in asset.placements(i)
+    ]
     if asset.curves:
         asset.warnings.append(f"not carried in OBJ: {len(asset.curves)} point/line primitive(s)")
     for mesh, w in placed:  # OBJ has no instancing: each placement is written out

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from suture.pipeline.core.errors import OptionError
+from suture.pipeline.core.transforms import from_y_up
 
 VIEWS = {
     "front": (0.0, 0.0, 1.0),
@@ -96,14 +97,20 @@ def check_view(view: str, owner: str = "view") -> np.ndarray:
 
 
 def framed(
-    view: str, lo: np.ndarray, hi: np.ndarray, fov: float = 35.0, distance: float = 1.0
+    view: str,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    fov: float = 35.0,
+    distance: float = 1.0,
+    up_axis: str = "Y",
 ) -> Camera:
-    """A camera looking at the bounds' center from ``view`` (front/back/left/right/top/iso/orbit:K)."""
-    d = check_view(view)
+    """A camera looking at the bounds' center from ``view`` (front/back/left/right/top/iso/orbit:K),
+    upright in a stage of ``up_axis`` (Y or Z)."""
+    d = from_y_up(check_view(view), up_axis)
     center = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
     dist = radius / np.sin(np.radians(fov) / 2) * 1.05 * distance
-    return look_at(center + d * dist, center, fov=fov)
+    return look_at(center + d * dist, center, up_hint=from_y_up((0.0, 1.0, 0.0), up_axis), fov=fov)
 
 
 def from_usd(stage, time) -> Camera | None:

@@ -16,6 +16,7 @@ from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import INTERNAL, Result
+from suture.pipeline.core.transforms import from_y_up
 from suture.pipeline.render.camera import Camera, check_view, framed, from_usd
 from suture.pipeline.render.irender import MAX_PASSES, render_irender, render_reference
 from suture.pipeline.render.output import MASK_COLORS, heat, metrics, write
@@ -192,7 +193,7 @@ def _load_usd(
     return asset, stage, t
 
 
-def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
+def light_of(stage, scene: RenderScene, up_axis: str = "Y") -> tuple[np.ndarray, float]:
     """A UsdLuxSphereLight of the asset, or the default key light above, right and in front."""
     if stage is not None:
         for prim in stage.Traverse():
@@ -203,7 +204,7 @@ def light_of(stage, scene: RenderScene) -> tuple[np.ndarray, float]:
                 radius = UsdLux.SphereLight(prim).GetRadiusAttr().Get() or 0.5
                 return m[3, :3].copy(), float(radius)
     lo, hi = scene.bounds
-    d = np.array([0.5, 1.0, 0.8]) / np.linalg.norm([0.5, 1.0, 0.8])
+    d = from_y_up(np.array([0.5, 1.0, 0.8]) / np.linalg.norm([0.5, 1.0, 0.8]), up_axis)
     return (lo + hi) / 2 + d * scene.radius * 3.0, 0.2 * scene.radius
 
 
@@ -239,6 +240,7 @@ class Loaded:
     light: tuple[np.ndarray, float]
     info: dict
     seconds: float  # what loading took
+    up_axis: str = "Y"  # the stage's, which the named views and the default light stand up in
 
 
 def load_scene(
@@ -260,8 +262,8 @@ def load_scene(
     }
     if asset.warnings:
         info["warnings"] = list(asset.warnings)
-    light = light_of(stage, scene)
-    return Loaded(scene, stage, t, light, info, time.perf_counter() - t0)
+    light = light_of(stage, scene, asset.up_axis)
+    return Loaded(scene, stage, t, light, info, time.perf_counter() - t0, asset.up_axis)
 
 
 def make_evaluator(
@@ -274,7 +276,13 @@ def make_evaluator(
     if opts.view is None and loaded.stage is not None:
         cam = from_usd(loaded.stage, loaded.time)
     if cam is None:
-        cam = framed(opts.view or "iso", *scene.bounds, fov=opts.fov, distance=opts.distance)
+        cam = framed(
+            opts.view or "iso",
+            *scene.bounds,
+            fov=opts.fov,
+            distance=opts.distance,
+            up_axis=loaded.up_axis,
+        )
     light, radius = loaded.light
     settings = Settings(width=opts.width, height=opts.height, camera=cam, light=light, light_radius=radius,
                         shadow_samples=opts.shadow_samples, ao_samples=opts.ao_samples, ao_radius=opts.ao_radius,
