@@ -56,6 +56,39 @@ def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return indices[corners], corners, face
 
 
+def _producer(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
+    """What gives a shader input its value, through node graphs and the material's interface
+    inputs (as Houdini, Maya and Blender connect them): a shader's output, or the input whose
+    authored value it takes; None when nothing is authored."""
+    i = shader.GetInput(name)
+    if not i:
+        return None
+    for attr in i.GetValueProducingAttributes():
+        if UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
+            return attr
+        if attr.HasAuthoredValue():
+            return attr
+    return None
+
+
+def _input_value(shader: UsdShade.Shader, name: str):
+    """A shader input's value through its connections; None when a shader's output gives it or
+    nothing is authored."""
+    attr = _producer(shader, name)
+    if attr is None or UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
+        return None
+    return attr.Get()
+
+
+def _input_shader(shader: UsdShade.Shader, name: str, id_: str) -> UsdShade.Shader | None:
+    """The shader of id ``id_`` whose output gives a shader input its value, if one does."""
+    attr = _producer(shader, name)
+    if attr is None or UsdShade.Utils.GetType(attr.GetName()) != UsdShade.AttributeType.Output:
+        return None
+    source = UsdShade.Shader(attr.GetPrim())
+    return source if source.GetIdAttr().Get() == id_ else None
+
+
 class _Corners:
     """Each triangle corner's selection of a primvar's elements per interpolation, made on first
     use: the mesh corner (faceVarying), its point (vertex, varying), its face (uniform), 0
@@ -488,8 +521,8 @@ class StageReader:
         return Indexed(arr, sel.astype(np.int32))
 
     def _texture(self, shader: UsdShade.Shader) -> TextureRef | None:
-        f = shader.GetInput("file")
-        ap = f.Get() if f else None
+        f = _producer(shader, "file")
+        ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
         resolved, missing = self._resolve_texture(f, ap)
@@ -513,8 +546,7 @@ class StageReader:
             self.texture_index[key] = len(self.asset.textures) - 1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
-            i = shader.GetInput(attr)
-            v = i.Get() if i else None
+            v = _input_value(shader, attr)
             if v in ("repeat", "clamp", "mirror"):
                 setattr(sampler, field, str(v))
             elif v == "black":
@@ -523,13 +555,15 @@ class StageReader:
         sampler.mag_filter = prim.GetCustomDataByKey("suture:magFilter") or sampler.mag_filter
         sampler.min_filter = prim.GetCustomDataByKey("suture:minFilter") or sampler.min_filter
         uv_set = "st"
-        st = shader.GetInput("st")
-        if st and st.HasConnectedSource():
-            src = st.GetConnectedSources()[0][0].source
-            reader = UsdShade.Shader(src.GetPrim())
-            vn = reader.GetInput("varname")
-            if vn and vn.Get():
-                uv_set = str(vn.Get())
+        reader = _input_shader(shader, "st", "UsdPrimvarReader_float2")
+        moved = _input_shader(shader, "st", "UsdTransform2d")
+        if moved is not None:  # the UVs it reads, untransformed
+            self.not_carried.add("UsdTransform2d texture transforms")
+            reader = _input_shader(moved, "in", "UsdPrimvarReader_float2")
+        if reader is not None:
+            vn = _input_value(reader, "varname")
+            if vn:
+                uv_set = str(vn)
         scale = prim.GetCustomDataByKey("suture:scale")
         return TextureRef(
             texture=self.texture_index[key],
@@ -647,22 +681,14 @@ class StageReader:
 
     def _preview_surface(self, surf: UsdShade.Shader, mat: Material) -> None:
         def source(name: str):
-            i = surf.GetInput(name)
-            if i and i.HasConnectedSource():
-                s = i.GetConnectedSources()[0][0].source
-                sh = UsdShade.Shader(s.GetPrim())
-                if sh.GetIdAttr().Get() == "UsdUVTexture":
-                    return sh
-            return None
+            return _input_shader(surf, name, "UsdUVTexture")
 
         def value(name: str, default):
-            i = surf.GetInput(name)
-            v = i.Get() if i else None
+            v = _input_value(surf, name)
             return default if v is None else v
 
         def tex_scale(sh) -> tuple:
-            i = sh.GetInput("scale")
-            v = i.Get() if i else None
+            v = _input_value(sh, "scale")
             return tuple(float(x) for x in v) if v is not None else (1.0, 1.0, 1.0, 1.0)
 
         base = source("diffuseColor")
@@ -673,8 +699,10 @@ class StageReader:
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
-        if surf.GetInput("opacity") and (
-            surf.GetInput("opacity").HasConnectedSource() or opacity < 1.0
+        opacity_from = _producer(surf, "opacity")
+        if opacity_from is not None and (
+            UsdShade.Utils.GetType(opacity_from.GetName()) == UsdShade.AttributeType.Output
+            or opacity < 1.0
         ):
             mat.alpha_mode = "BLEND"
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:

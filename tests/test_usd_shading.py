@@ -1,0 +1,132 @@
+"""UsdPreviewSurface inputs are read through their connections as DCCs author them: a value on the
+material's interface input (Houdini, Maya), a texture inside a NodeGraph, a primvar reader whose
+varname is connected to the material's ``frame:stPrimvarName`` (Blender). Each was read as
+nothing: the default grey, no texture, the ``st`` UV set whatever the mesh's was named."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
+from suture.pipeline import ingest
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+
+
+def _stage(path: Path) -> Usd.Stage:
+    st = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(st, "Y")
+    UsdGeom.SetStageMetersPerUnit(st, 1)
+    st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/a").GetPrim())
+    return st
+
+
+def _quad(st: Usd.Stage, path: str, material: UsdShade.Material, uv: str = "st") -> None:
+    m = UsdGeom.Mesh.Define(st, path)
+    m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
+    m.CreateFaceVertexCountsAttr([4])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    pv = UsdGeom.PrimvarsAPI(m).CreatePrimvar(
+        uv, Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+    )
+    pv.Set([(0, 0), (1, 0), (1, 1), (0, 1)])
+    UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
+
+
+def _surface(st: Usd.Stage, path: str) -> tuple[UsdShade.Material, UsdShade.Shader]:
+    mat = UsdShade.Material.Define(st, path)
+    surf = UsdShade.Shader.Define(st, f"{path}/pbr")
+    surf.CreateIdAttr("UsdPreviewSurface")
+    mat.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
+    return mat, surf
+
+
+def _texture(st: Usd.Stage, parent: str, reader_input=None) -> UsdShade.Shader:
+    tex = UsdShade.Shader.Define(st, f"{parent}/tex")
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set("tex.png")
+    rd = UsdShade.Shader.Define(st, f"{parent}/uv")
+    rd.CreateIdAttr("UsdPrimvarReader_float2")
+    vn = rd.CreateInput("varname", Sdf.ValueTypeNames.Token)
+    if reader_input is None:
+        vn.Set("st")
+    else:
+        vn.ConnectToSource(reader_input)
+    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(rd.ConnectableAPI(), "result")
+    return tex
+
+
+def _folder(tmp_path: Path) -> Path:
+    shutil.copy(FIXTURES / "capsule" / "capsule_field.png", tmp_path / "tex.png")
+    return tmp_path / "a.usda"
+
+
+def test_a_value_on_the_material_interface(tmp_path):
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    mat.CreateInput("color", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 0, 0))
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        mat.GetInput("color")
+    )
+    mat.CreateInput("rough", Sdf.ValueTypeNames.Float).Set(0.25)
+    surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).ConnectToSource(mat.GetInput("rough"))
+    _quad(st, "/a/q", mat)
+    st.Save()
+    (m,) = ingest.load(tmp_path / "a.usda").materials
+    assert m.base_color_factor == (1.0, 0.0, 0.0, 1.0) and m.roughness_factor == 0.25
+
+
+def test_a_texture_inside_a_node_graph(tmp_path):
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    ng = UsdShade.NodeGraph.Define(st, "/a/mtl/M/ng")
+    tex = _texture(st, "/a/mtl/M/ng")
+    out = ng.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    out.ConnectToSource(tex.ConnectableAPI(), "rgb")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(out)
+    _quad(st, "/a/q", mat)
+    st.Save()
+    a = ingest.load(tmp_path / "a.usda")
+    ref = a.materials[0].base_color
+    assert ref is not None and a.textures[ref.texture].name == "tex.png" and ref.uv_set == "st"
+
+
+def test_blender_style_uv_set_name_through_the_interface(tmp_path, run):
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    name = mat.CreateInput("frame:stPrimvarName", Sdf.ValueTypeNames.Token)
+    name.Set("UVMap")
+    tex = _texture(st, "/a/mtl/M", name)
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    _quad(st, "/a/q", mat, uv="UVMap")
+    st.Save()
+    a = ingest.load(tmp_path / "a.usda")
+    assert a.materials[0].base_color.uv_set == "UVMap"
+    assert a.warnings == []  # the material's UV set is the mesh's: exported as TEXCOORD_0
+    assert run("export", tmp_path / "a.usda", "-o", tmp_path / "a.glb").code == 0
+    back = ingest.load(tmp_path / "a.glb")
+    assert back.materials[0].base_color is not None and list(back.meshes[0].uv_sets) == ["st"]
+
+
+def test_a_texture_transform_is_named_as_not_carried(tmp_path):
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    tex = _texture(st, "/a/mtl/M")
+    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
+    xf.CreateIdAttr("UsdTransform2d")
+    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 2))
+    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
+        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
+    )
+    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    _quad(st, "/a/q", mat)
+    st.Save()
+    a = ingest.load(tmp_path / "a.usda")
+    assert a.materials[0].base_color.uv_set == "st"
+    assert "not carried: UsdTransform2d texture transforms" in a.warnings
