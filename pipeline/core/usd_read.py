@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -654,6 +655,14 @@ class StageReader:
                 input_folder(self.path),
             )
         except MissingFile as e:
+            if "<UDIM>" in written or "<UVTILE>" in written:
+                tiles = len(list(folder.glob(re.sub(r"<UDIM>|<UVTILE>", "*", Path(written).name))))
+                e = MissingFile(
+                    f"texture '{written}' is a UDIM tile set ({tiles} tile{'s' * (tiles != 1)} beside it), which "
+                    "suture does not read: one texture per material slot",
+                    e.path,
+                    written,
+                )
             if not (self.allow_missing if allow_missing is None else allow_missing):
                 raise MissingFile(
                     f"{e.problem} (shader {f.GetPrim().GetPath()})", e.path, written
