@@ -307,8 +307,14 @@ class StageReader:
         if not np.all(np.isfinite(points)):
             raise InputError(f"{where}: points have NaN/Inf values", self.path)
         tri, corner, face = _fan(counts, idx)
+        holes = m.GetHoleIndicesAttr().Get(t)
+        if holes is not None and len(holes):  # faces that are not drawn
+            keep = ~np.isin(face, np.asarray(holes, dtype=np.int64))
+            tri, corner, face = tri[keep], corner[keep], face[keep]
         # _fan's triangles are the faces themselves, their corners in order
-        in_order = len(idx) == 3 * len(counts) and bool((counts == 3).all())
+        in_order = (
+            len(tri) == len(counts) and len(idx) == 3 * len(counts) and bool((counts == 3).all())
+        )
         if m.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded:
             tri, corner, in_order = tri[:, ::-1], corner[:, ::-1], False
         if tri.shape[0] == 0:
@@ -418,6 +424,9 @@ class StageReader:
         if mat:
             mesh.material = self._material(mat)
         mesh.subsets = self._subsets(prim, face, len(counts), mesh.material, where)
+        if m.GetDoubleSidedAttr().Get():  # glTF draws both sides per material
+            for k in {mesh.material, *(s.material for s in mesh.subsets)} - {-1}:
+                self.asset.materials[k].double_sided = True
         if source != prim:  # the first instance of a prototype: stages author on the prototype
             mesh.path = str(source.GetPath())
             self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)

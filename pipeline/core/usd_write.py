@@ -366,6 +366,9 @@ def write_asset_prims(
                 material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
                 UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
             write_subsets(stage, m.GetPrim(), mesh, mat_paths)
+            drawn = {mesh.material, *(s.material for s in mesh.subsets)} - {-1}
+            if any(asset.materials[k].double_sided for k in drawn):  # as USD renderers read it
+                m.CreateDoubleSidedAttr(True)
 
     prototypes: dict[tuple[int, str], Sdf.Path] = {}
     placed_at: dict[int, list[tuple[int, str]]] = {}

@@ -1,0 +1,85 @@
+"""UsdGeomMesh attributes DCCs author that decide what is drawn: ``holeIndices`` (faces not drawn,
+which were read as faces) and ``doubleSided`` (a card seen from behind, whose glTF material was
+single-sided, so viewers culled its back)."""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
+from suture.pipeline import ingest
+
+from tests.test_usd_subsets import FACES, POINTS
+
+
+def _cube(path, holes=(), double_sided=False, material=True):
+    st = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(st, "Y")
+    UsdGeom.SetStageMetersPerUnit(st, 1)
+    st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/box").GetPrim())
+    m = UsdGeom.Mesh.Define(st, "/box/cube")
+    m.CreatePointsAttr([Gf.Vec3f(*p) for p in POINTS])
+    m.CreateFaceVertexCountsAttr([4] * 6)
+    m.CreateFaceVertexIndicesAttr([i for f in FACES for i in f])
+    if holes:
+        m.CreateHoleIndicesAttr(list(holes))
+    if double_sided:
+        m.CreateDoubleSidedAttr(True)
+    if material:
+        mat = UsdShade.Material.Define(st, "/box/mtl/M")
+        sh = UsdShade.Shader.Define(st, "/box/mtl/M/pbr")
+        sh.CreateIdAttr("UsdPreviewSurface")
+        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 1, 1))
+        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+        UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(mat)
+    st.Save()
+    return path
+
+
+def _glb_json(path):
+    data = path.read_bytes()
+    (n,) = struct.unpack("<I", data[12:16])
+    return json.loads(data[20 : 20 + n])
+
+
+def test_hole_faces_are_not_drawn(tmp_path, run):
+    a = ingest.load(_cube(tmp_path / "c.usda", holes=(3, 5)))
+    mesh = a.meshes[0]
+    assert mesh.triangles.shape == (8, 3)
+    assert mesh.source_faces.tolist() == [0, 0, 1, 1, 2, 2, 4, 4]
+    assert run("export", tmp_path / "c.usda", "-o", tmp_path / "c.glb").code == 0
+    doc = _glb_json(tmp_path / "c.glb")
+    assert doc["accessors"][doc["meshes"][0]["primitives"][0]["indices"]]["count"] == 24
+    # per-face data a stage writes back goes to the USD faces, holes included
+    folder = tmp_path / "f"
+    folder.mkdir()
+    _cube(folder / "asset.usda", holes=(3, 5))
+    assert run("cluster", folder).code == 0
+    st = Usd.Stage.Open(str(folder / "asset.usda"))
+    pv = UsdGeom.PrimvarsAPI(st.GetPrimAtPath("/box/cube")).GetPrimvar("suture:clusterId")
+    assert len(pv.Get()) == 6
+    assert run("validate", folder).code == 0
+
+
+def test_a_double_sided_mesh_exports_a_double_sided_material(tmp_path, run):
+    assert (
+        run("export", _cube(tmp_path / "c.usda", double_sided=True), "-o", tmp_path / "c.glb").code
+        == 0
+    )
+    assert _glb_json(tmp_path / "c.glb")["materials"][0]["doubleSided"] is True
+    assert run("export", _cube(tmp_path / "s.usda"), "-o", tmp_path / "s.glb").code == 0
+    assert "doubleSided" not in _glb_json(tmp_path / "s.glb")["materials"][0]
+
+
+def test_ingest_writes_double_sided_meshes_for_usd_renderers(tmp_path, run):
+    assert (
+        run("ingest", _cube(tmp_path / "c.usda", double_sided=True), "-o", tmp_path / "a").code == 0
+    )
+    st = Usd.Stage.Open(str(tmp_path / "a" / "asset.usda"))
+    (mesh,) = [UsdGeom.Mesh(p) for p in st.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert mesh.GetDoubleSidedAttr().Get() is True
+    back = ingest.load(tmp_path / "a" / "asset.usda")
+    assert back.materials[0].double_sided is True
+    assert np.array_equal(back.meshes[0].triangles.shape, (12, 3))
