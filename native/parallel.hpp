@@ -3,12 +3,16 @@
 #include <algorithm>
 #include <atomic>
 #include <cstddef>
+#include <exception>
 #include <thread>
 #include <vector>
 
 namespace suture {
 
-// Calls fn(lo, hi) on up to `threads` threads over [0, n), giving each at least `grain` items.
+// Calls fn(lo, hi) on up to `threads` threads over [0, n), giving each at least `grain` items. What fn
+// throws on any thread (a bound check's error, bad_alloc) is thrown here once every range is done: an
+// exception leaving a std::thread would end the process. A thread that cannot be started leaves its range
+// to the calling thread.
 template <typename Fn>
 void parallel_for(size_t n, int threads, size_t grain, Fn &&fn) {
   threads = std::max(1, std::min<int>(threads, int((n + grain - 1) / grain)));
@@ -18,19 +22,29 @@ void parallel_for(size_t n, int threads, size_t grain, Fn &&fn) {
   }
   // the calling thread takes the first range: one thread fewer started (a start and a join cost 50-350
   // us in a virtual machine, and a render calls this some 70 times)
-  std::vector<std::thread> pool;
   size_t step = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 1; t < threads; ++t) {
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
+  auto run = [&fn, &errors, step, n](int t) {
     size_t lo = size_t(t) * step, hi = std::min(n, lo + step);
-    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
-  }
+    if (lo >= hi) return;
+    try {
+      fn(lo, hi);
+    } catch (...) {
+      errors[size_t(t)] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  int t = 1;
   try {
-    fn(size_t(0), std::min(n, step));
-  } catch (...) {
-    for (auto &th : pool) th.join();
-    throw;
+    pool.reserve(size_t(threads - 1));
+    for (; t < threads; ++t) pool.emplace_back(run, t);
+  } catch (...) {  // no more threads: the ranges left run here
+    for (; t < threads; ++t) run(t);
   }
+  run(0);
   for (auto &th : pool) th.join();
+  for (auto &e : errors)
+    if (e) std::rethrow_exception(e);
 }
 
 // Calls fn(lo, hi) on up to `threads` threads over [0, n) in chunks of `chunk` items, each thread taking the
