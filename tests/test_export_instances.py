@@ -165,6 +165,7 @@ def test_usd_purpose_and_visibility(tmp_path, purposes, meshes):
         f"""#usda 1.0
 (
     defaultPrim = "Root"
+    metersPerUnit = 1
 )
 def Xform "Root"
 {{

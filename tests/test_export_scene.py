@@ -130,6 +130,7 @@ def test_usd_cameras_and_lights_without_gltf_data(tmp_path):
         """#usda 1.0
 (
     defaultPrim = "Shot"
+    metersPerUnit = 1
 )
 def Xform "Shot"
 {

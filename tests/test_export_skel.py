@@ -281,6 +281,7 @@ def test_foreign_usdskel_is_read_with_its_animation(tmp_path):
         """#usda 1.0
 (
     defaultPrim = "Root"
+    metersPerUnit = 1
     timeCodesPerSecond = 24
     startTimeCode = 1
     endTimeCode = 25
@@ -358,6 +359,7 @@ def test_usd_blend_shape_inbetweens_are_kept(tmp_path):
         """#usda 1.0
 (
     defaultPrim = "Root"
+    metersPerUnit = 1
     timeCodesPerSecond = 24
     startTimeCode = 0
     endTimeCode = 24

@@ -101,6 +101,7 @@ def test_usd_points_and_curves(tmp_path):
         """#usda 1.0
 (
     defaultPrim = "R"
+    metersPerUnit = 1
 )
 def Xform "R"
 {

@@ -19,11 +19,13 @@ from suture.pipeline.core.transforms import from_y_up, y_up_meters
 QUADS = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (1, 5, 7, 3), (0, 2, 6, 4)]
 
 
-def post(path: Path, up: str, mpu: float = 0.01, camera: bool = False) -> Path:
-    """A 20 x 20 x 200 box standing on the ground along the stage's up axis."""
+def post(path: Path, up: str, mpu: float | None = 0.01, camera: bool = False) -> Path:
+    """A 20 x 20 x 200 box standing on the ground along the stage's up axis (``mpu`` None: no
+    metersPerUnit authored)."""
     st = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(st, up)
-    UsdGeom.SetStageMetersPerUnit(st, mpu)
+    if mpu is not None:
+        UsdGeom.SetStageMetersPerUnit(st, mpu)
     st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/tall").GetPrim())
     m = UsdGeom.Mesh.Define(st, "/tall/post")
     k = 2 if up == "Z" else 1  # the up axis
@@ -113,3 +115,19 @@ def test_named_views_stand_up_in_the_stage_up_axis(tmp_path, run):
         ys, xs = np.nonzero(fg)
         assert np.ptp(ys) > 4 * np.ptp(xs), up  # the post stands: tall and narrow
     assert np.abs(images["Z"] - images["Y"]).max() < 1e-3
+
+
+def test_unauthored_meters_per_unit_is_usds_fallback_and_said(tmp_path, run):
+    """USD reads a stage without ``metersPerUnit`` as centimetres; the export follows it and says so."""
+    path = post(tmp_path / "post.usda", "Y", mpu=None)
+    assert "metersPerUnit" not in path.read_text()
+    a = ingest.load(path)
+    assert a.meters_per_unit == 0.01
+    assert a.warnings == [
+        "metersPerUnit is not authored: read as USD's fallback, 0.01 (centimetres)"
+    ]
+    out = tmp_path / "post.glb"
+    r = run("export", path, "-o", out)
+    assert r.code == 0 and "metersPerUnit is not authored" in r.err
+    lo, hi = _world_bounds(ingest.load(out))
+    assert np.allclose(hi - lo, [0.2, 2.0, 0.2], atol=1e-6)

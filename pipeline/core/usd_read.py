@@ -137,6 +137,12 @@ class StageReader:
         name = root.GetName() if root != stage.GetPseudoRoot() else path.stem
         self.asset = Asset(name=name, source=path)
         self.asset.meters_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
+        if not stage.HasAuthoredMetadata(UsdGeom.Tokens.metersPerUnit):
+            mpu = self.asset.meters_per_unit
+            self.asset.warnings.append(
+                f"metersPerUnit is not authored: read as USD's fallback, {mpu:g}"
+                + (" (centimetres)" if mpu == 0.01 else "")
+            )
         self.asset.up_axis = str(UsdGeom.GetStageUpAxis(stage))
         self.root = root
         self.node_index: dict[Sdf.Path, int] = {}
