@@ -228,3 +228,70 @@ def test_continuity_maps_are_of_the_mesh_own_material_triangles():
     assert part.triangles.tolist() == mesh.triangles[[0, 2]].tolist() and ref.texture == 0
     mesh.subsets = [FaceSubset("all", np.arange(4, dtype=np.int32), 1)]
     assert asset.base_color_meshes("st") == []
+
+
+def test_seams_and_render_of_a_textured_mesh_with_a_subset(tmp_path, run):
+    """The continuity map is built over the triangles of the mesh's own (textured) material; the
+    stages that key meshes by object see the same part each time (a KeyError before)."""
+    import shutil
+
+    src = cube(tmp_path / "box.usda")
+    st = Usd.Stage.Open(str(src))
+    mesh = UsdGeom.Mesh(st.GetPrimAtPath("/box/cube"))
+    uv = []
+    for k in range(6):  # each face its own chart
+        u0, v0 = (k % 3) / 3, (k // 3) / 2
+        uv += [
+            (u0 + 0.02, v0 + 0.02),
+            (u0 + 0.31, v0 + 0.02),
+            (u0 + 0.31, v0 + 0.48),
+            (u0 + 0.02, v0 + 0.48),
+        ]
+    pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+        "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+    )
+    pv.Set(uv)
+    pbr = UsdShade.Shader(st.GetPrimAtPath("/box/mtl/Blue/pbr"))
+    tex = UsdShade.Shader.Define(st, "/box/mtl/Blue/tex")
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set("tex.png")
+    pbr.GetInput("diffuseColor").ConnectToSource(tex.ConnectableAPI(), "rgb")
+    st.Save()
+    fixtures = Path(__file__).resolve().parents[1] / "fixtures"
+    shutil.copy(fixtures / "capsule" / "capsule_field.png", tmp_path / "tex.png")
+    assert run("ingest", src, "-o", tmp_path / "asset").code == 0
+    r = run("seams", "build", tmp_path / "asset")
+    assert r.code == 0, r.err
+    a = ingest.load(tmp_path / "asset" / "asset.usda")
+    ((part, _),) = a.base_color_meshes("st")
+    assert part.triangles.shape == (8, 3)  # Blue's: the Red and Green faces are not in the map
+    assert a.base_color_meshes("st")[0][0] is part
+    assert run("seams", "measure", tmp_path / "asset").code == 0
+    assert (
+        run(
+            "render",
+            tmp_path / "asset",
+            "-o",
+            tmp_path / "r.png",
+            "--width",
+            "33",
+            "--height",
+            "33",
+        ).code
+        == 0
+    )
+    assert run("validate", tmp_path / "asset").code == 0
+
+
+def test_by_material_gives_the_same_parts_until_the_mesh_changes():
+    uv = Indexed(np.zeros((1, 2)), np.zeros(12, dtype=np.int64))
+    mesh = Mesh("m", np.zeros((6, 3)), np.arange(12, dtype=np.int32).reshape(4, 3) % 6,
+                uv_sets={"st": uv}, material=0,
+                subsets=[FaceSubset("a", np.array([1, 3], np.int32), 1)])  # fmt: skip
+    first = mesh.by_material()
+    assert all(a is b for a, b in zip(first, mesh.by_material(), strict=True))
+    mesh.uv_sets["st"] = Indexed(np.ones((1, 2)), uv.indices)  # a stage replaces a UV set
+    again = mesh.by_material()
+    assert again[0] is not first[0] and np.array_equal(again[0].uv_sets["st"].values, [[1, 1]])
+    mesh.subsets[0].material = 2
+    assert [p.material for p in mesh.by_material()] == [0, 2]

@@ -191,6 +191,29 @@ class Mesh:
         corners' attributes. Points and per-point data (skin weights, morph offsets) are shared."""
         if not self.subsets:
             return [self]
+        sources = self._part_sources()
+        key = (
+            tuple(map(id, sources)), tuple(self.uv_sets), tuple(self.attributes),
+            self.material, tuple(k.material for k in self.subsets),
+        )  # fmt: skip
+        cached = self.__dict__.get("_parts")
+        if (
+            cached is not None and cached[0] == key
+        ):  # the same objects each time: stages key by them
+            return list(cached[2])
+        parts = self._split()
+        self.__dict__["_parts"] = (key, sources, parts)  # the sources kept: their ids stay theirs
+        return list(parts)
+
+    def _part_sources(self) -> list:
+        """The objects ``by_material``'s parts are made of (a replaced array or set makes new parts)."""
+        return [
+            self.points, self.triangles, self.source_faces, self.normals, self.colors,
+            self.tangents, self.skin, *(k.triangles for k in self.subsets),
+            *self.uv_sets.values(), *self.attributes.values(), *self.morph_targets,
+        ]  # fmt: skip
+
+    def _split(self) -> list[Mesh]:
         materials = self.triangle_materials()
         kinds, first = np.unique(materials, return_index=True)
         if len(kinds) == 1:
