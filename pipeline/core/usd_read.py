@@ -64,6 +64,9 @@ def _producer(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
     i = shader.GetInput(name)
     if not i:
         return None
+    if not i.HasConnectedSource():  # most inputs: their own value (a third of the cost)
+        attr = i.GetAttr()
+        return attr if attr.HasAuthoredValue() else None
     for attr in i.GetValueProducingAttributes():
         if UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
             return attr
