@@ -547,3 +547,27 @@ def test_gpu_samples_a_map_grown_for_charts_beyond_a_clamped_edge(browser, tmp_p
     assert err.max() < 1e-3, (
         f"{(err >= 1e-3).sum()} of {len(uv)} differ, worst {err.max():.4f} at {uv[err.argmax()]}"
     )
+
+
+@browser_only
+def test_a_z_up_asset_stands_up_in_the_viewer(tmp_path, run, browser):
+    """The orbit turns about the stage's up axis: a Z-up post is drawn upright (it lay on its side)."""
+    from tests.test_stage_frame import post
+
+    pages = {}
+    for up in ("Z", "Y"):
+        assert run("ingest", post(tmp_path / f"{up}.usda", up), "-o", tmp_path / up).code == 0
+        pages[up] = tmp_path / f"{up}.html"
+        assert run("view", tmp_path / up, "-o", pages[up]).code == 0
+    browser.get_log("browser")
+    for up, page in pages.items():
+        _open(browser, page)
+        assert browser.execute_script("return window.suture.info().up;") == (
+            [0, 0, 1] if up == "Z" else [0, 1, 0]
+        )
+        px = _snapshot(browser, 128).reshape(128, 128, 4)[..., :3]
+        fg = np.abs(px - px[0, 0]).max(axis=2) > 8
+        ys, xs = np.nonzero(fg)
+        assert np.ptp(ys) > 2.5 * np.ptp(xs), up  # tall and narrow on screen
+    bad = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")]
+    assert not bad, bad

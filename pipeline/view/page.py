@@ -195,7 +195,13 @@ def build_page(
             )
         )
     data = json.dumps(
-        {"meshes": meshes, "maps": maps, "images": images.entries}, sort_keys=True
+        {
+            "meshes": meshes,
+            "maps": maps,
+            "images": images.entries,
+            "up_axis": "Z" if str(asset.up_axis).upper() == "Z" else "Y",
+        },
+        sort_keys=True,
     ).replace("</", "<\\/")
     script = BUNDLE.read_text(encoding="utf-8").replace("</script", "<\\/script")
     title = escape(Path(path).name)

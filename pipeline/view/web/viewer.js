@@ -230,6 +230,8 @@ async function main() {
   const scene = new THREE.Scene();
   scene.background = new THREE.Color(0.16, 0.17, 0.19);
   const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1000);
+  const zUp = data.up_axis === "Z";  // the stage's up axis: the orbit turns about it
+  if (zUp) camera.up.set(0, 0, 1);
   const controls = new OrbitControls(camera, canvas);
 
   // every texture must fit the device: the cells texture is (W + 1) x (H + 1), a linear one `line` wide
@@ -292,7 +294,8 @@ async function main() {
 
   const centre = box.getCenter(new THREE.Vector3());
   const radius = Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6);
-  camera.position.copy(centre).add(new THREE.Vector3(0.6, 0.45, 1).normalize().multiplyScalar(radius * 3));
+  const view = zUp ? new THREE.Vector3(0.6, -1, 0.45) : new THREE.Vector3(0.6, 0.45, 1);
+  camera.position.copy(centre).add(view.normalize().multiplyScalar(radius * 3));
   camera.near = radius / 100;
   camera.far = radius * 100;
   controls.target.copy(centre);
@@ -339,7 +342,7 @@ async function main() {
   quadScene.add(quad);
 
   window.suture = {
-    info: () => ({ meshes: data.meshes.map((m) => ({ name: m.name, map: m.map, image: m.image, baked: m.baked })), maps: data.maps.length }),
+    info: () => ({ meshes: data.meshes.map((m) => ({ name: m.name, map: m.map, image: m.image, baked: m.baked })), maps: data.maps.length, up: camera.up.toArray() }),
     set: (key, value) => { state[key] = value; apply(); draw(); },
     // The continuity map (what "map"), the manual bilinear ("plain") or the cross-seam error of either
     // ("error-map", "error-plain"; UV_WHAT) of map `index` at uvs ([u0, v0, u1, ...]), rendered by a
