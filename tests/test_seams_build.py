@@ -404,6 +404,11 @@ def test_mirror_fix_gives_overlapping_charts_their_own_texels(fixtures, tmp_path
 
     orig = read_image(a / "textures" / "torus_field.png")
     np.testing.assert_allclose(bilinear(cmap.texture, new_c), bilinear(orig, old_c), atol=1e-6)
+    # validate measures the map on the UV set and texture it serves (it ended in an internal error)
+    r = run("validate", a, "--json")
+    assert r.code == 0, r.err
+    found = json.loads(r.out)["assets"][0]["findings"]
+    assert not [f for f in found if f["rule"].startswith("suture/")], found
 
 
 def test_charts_tiled_by_wrapping_are_sewn_or_reported(fixtures, tmp_path, run):

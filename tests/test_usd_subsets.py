@@ -212,9 +212,9 @@ def test_a_mesh_without_subsets_exports_as_before(tmp_path, run, fixtures, fmt):
     assert [len(m["primitives"]) for m in doc["meshes"]] == [1]
 
 
-def test_continuity_maps_are_of_the_mesh_own_material_triangles():
-    """A prim's continuity map is of its own material's texture: seams, measure and render see
-    the triangles drawn with it, not those its subsets draw with other textures."""
+def test_seams_see_a_mesh_with_subsets_whole_with_its_own_texture():
+    """The seams stage sews a prim's UV layout for its own material's texture, the whole mesh (a
+    part would not match the prim's corners, which the stage writes UV sets onto)."""
     from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
 
     uv = Indexed(np.zeros((1, 2)), np.zeros(12, dtype=np.int64))
@@ -224,15 +224,12 @@ def test_continuity_maps_are_of_the_mesh_own_material_triangles():
     mats = [Material("own", base_color=TextureRef(0)), Material("other", base_color=TextureRef(1))]
     asset = Asset(name="a", meshes=[mesh], materials=mats,
                   textures=[Texture(Path("a.png"), "a.png"), Texture(Path("b.png"), "b.png")])  # fmt: skip
-    ((part, ref),) = asset.base_color_meshes("st")
-    assert part.triangles.tolist() == mesh.triangles[[0, 2]].tolist() and ref.texture == 0
-    mesh.subsets = [FaceSubset("all", np.arange(4, dtype=np.int32), 1)]
-    assert asset.base_color_meshes("st") == []
+    ((whole, ref),) = asset.base_color_meshes("st")
+    assert whole is mesh and ref.texture == 0
 
 
 def test_seams_and_render_of_a_textured_mesh_with_a_subset(tmp_path, run):
-    """The continuity map is built over the triangles of the mesh's own (textured) material; the
-    stages that key meshes by object see the same part each time (a KeyError before)."""
+    """seams build, measure, mirror fix, render and view of a textured mesh with a subset."""
     import shutil
 
     src = cube(tmp_path / "box.usda")
@@ -262,11 +259,9 @@ def test_seams_and_render_of_a_textured_mesh_with_a_subset(tmp_path, run):
     assert run("ingest", src, "-o", tmp_path / "asset").code == 0
     r = run("seams", "build", tmp_path / "asset")
     assert r.code == 0, r.err
-    a = ingest.load(tmp_path / "asset" / "asset.usda")
-    ((part, _),) = a.base_color_meshes("st")
-    assert part.triangles.shape == (8, 3)  # Blue's: the Red and Green faces are not in the map
-    assert a.base_color_meshes("st")[0][0] is part
     assert run("seams", "measure", tmp_path / "asset").code == 0
+    assert run("seams", "build", tmp_path / "asset", "--mirror-fix", "--force").code == 0
+    assert run("view", tmp_path / "asset", "-o", tmp_path / "v.html").code == 0
     assert (
         run(
             "render",

@@ -386,17 +386,12 @@ class Asset:
 
     def base_color_meshes(self, uv_set: str) -> list[tuple[Mesh, TextureRef]]:
         """(mesh, its material's base-colour texture reference) of the meshes whose base colour is a
-        texture and that carry the UV set ``uv_set``. A mesh with material subsets is given as
-        the triangles of its own material (those its prim's continuity map is of)."""
+        texture and that carry the UV set ``uv_set`` (a mesh with material subsets whole: the
+        seams stage sews its UV layout for its own material's texture)."""
         out = []
         for m in self.meshes:
             ref = self.materials[m.material].base_color if m.material >= 0 else None
             if ref is not None and uv_set in m.uv_sets:
-                if m.subsets:
-                    own = [p for p in m.by_material() if p.material == m.material]
-                    if not own:
-                        continue
-                    m = own[0]
                 out.append((m, ref))
         return out
 

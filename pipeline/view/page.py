@@ -125,12 +125,7 @@ def build_page(
     maps: list[dict] = []
     meshes: list[dict] = []
     views: list[MeshView] = []
-    # a mesh with material subsets is drawn whole in its own material
-    textured = {
-        id(m)
-        for m in asset.meshes
-        if m.material >= 0 and asset.materials[m.material].base_color and uv_set in m.uv_sets
-    }
+    textured = {id(m) for m, _ in asset.base_color_meshes(uv_set)}
     influence = influence or {}
     for mesh in asset.meshes:
         mat = asset.materials[mesh.material] if mesh.material >= 0 else None

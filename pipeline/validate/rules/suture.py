@@ -8,6 +8,7 @@ from pxr import UsdGeom
 from suture.pipeline import seams
 from suture.pipeline.core.errors import InputError, UsageError
 from suture.pipeline.core.images import read_texture
+from suture.pipeline.core.model import Texture
 from suture.pipeline.core.sampling import bilinear
 from suture.pipeline.validate.findings import Change, Issue
 from suture.pipeline.validate.memo import digest, remembered
@@ -53,12 +54,12 @@ def _rebuild_fixer(s, findings):
              lambda fix: fix.rebuild_continuity_maps(options))]  # fmt: skip
 
 
-def _seam_pairs(mesh):
-    """``seams.seam_pairs`` of the mesh's st set (``memo``: the triangles, the UV set and the
-    point count are all it reads)."""
-    uv = mesh.uv_sets["st"]
+def _seam_pairs(mesh, uv_set: str = "st"):
+    """``seams.seam_pairs`` of one of the mesh's UV sets (``memo``: the triangles, the UV set and
+    the point count are all it reads)."""
+    uv = mesh.uv_sets[uv_set]
     key = digest(mesh.triangles, uv.indices, uv.values, np.array(len(mesh.points)))
-    return remembered("seam-pairs", key, lambda: seams.seam_pairs(mesh, "st"))
+    return remembered("seam-pairs", key, lambda: seams.seam_pairs(mesh, uv_set))
 
 
 def _usd_with_asset(s) -> bool:
@@ -116,11 +117,20 @@ def map_current(s):
 
 
 def _seam_errors(s, mesh, ref, through_map: bool):
-    """(per-sample differences, per-edge means) across the mesh's seams, or None without seams."""
-    pairs = _seam_pairs(mesh)
+    """(per-sample differences, per-edge means) across the mesh's seams, or None without seams
+    (or, through the map, when the UV set it serves is gone: continuity-map-current says so). A
+    mirror fix's map serves its own UV set (st_bijective), whose seams it is measured on."""
+    uv_set, tex = "st", s.asset.textures[ref.texture]
+    if through_map:
+        info = seams.stored_map(s.stage, mesh.path, s.options.read.allow_external)
+        uv_set = info.uv_set if info is not None else "st"
+        if uv_set not in mesh.uv_sets:
+            return None
+        if info is not None and info.texture is not None and info.texture.name != tex.name:
+            tex = Texture(path=info.texture, name=info.texture.name)  # the mirror fix's texture
+    pairs = _seam_pairs(mesh, uv_set)
     if not len(pairs):
         return None
-    tex = s.asset.textures[ref.texture]
     cache = s.notes.setdefault("textures", {})
     if tex.name not in cache:
         cache[tex.name] = read_texture(tex)
@@ -129,7 +139,7 @@ def _seam_errors(s, mesh, ref, through_map: bool):
     wrap = (ref.sampler.wrap_s, ref.sampler.wrap_t)
     if through_map:
         cmap = seams.ContinuityMap.stored(
-            s.stage, mesh.path, "st", allow_external=s.options.read.allow_external
+            s.stage, mesh.path, uv_set, allow_external=s.options.read.allow_external
         )
         sampler = lambda uv: cmap.sample(uv, img, wrap)  # noqa: E731
     else:
