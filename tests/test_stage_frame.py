@@ -1,7 +1,8 @@
 """A USD stage in centimetres with Z up (Maya's and 3ds Max's defaults, Blender's Z up) exports to
 glTF, which is +Y up in metres, upright and to scale: one root node turns and scales the scene, and
-cameras' and lights' distances are given in metres. OBJ gets the same frame. The renderer's named
-views and default light stand up in the stage's up axis. Before, such an asset came out of export
+lights' ranges are given in metres (their properties ignore node scale; a camera's view space is
+its node's, so its clipping range stays in the stage's units). OBJ gets the same frame. The
+renderer's named views and default light stand up in the stage's up axis. Before, such an asset came out of export
 100x too large and lying on its back, and rendered lying down."""
 
 from __future__ import annotations
@@ -80,8 +81,9 @@ def test_gltf_export_is_upright_in_metres(tmp_path, run, up):
     (root,) = doc["scenes"][0]["nodes"]
     assert doc["nodes"][root]["name"] == "tall" and doc["nodes"][root]["scale"] == [0.01] * 3
     assert ("rotation" in doc["nodes"][root]) == (up == "Z")
-    assert doc["cameras"][0]["perspective"]["znear"] == pytest.approx(0.01)  # 1 cm
-    assert doc["cameras"][0]["perspective"]["zfar"] == pytest.approx(50.0)
+    # the camera's view space is its node's, in centimetres under the root's scale
+    assert doc["cameras"][0]["perspective"]["znear"] == pytest.approx(1.0)
+    assert doc["cameras"][0]["perspective"]["zfar"] == pytest.approx(5000.0)
 
 
 def test_a_y_up_metre_asset_has_no_extra_root(tmp_path, run, fixtures):

@@ -128,25 +128,24 @@ def animations(builder, asset: Asset, weight_node: dict[int, int]) -> list[dict]
 
 
 def cameras(asset: Asset) -> list[dict]:
-    """The asset's cameras, their distances in metres (the stage's units scaled)."""
+    """The asset's cameras, their distances in the stage's units: a camera's view space is its
+    node's, which the root node's scale (``y_up_meters``) leaves in those units."""
     out = []
-    k = float(asset.meters_per_unit)
     for c in asset.cameras:
         if c.type == "orthographic":
-            far = c.zfar * k if c.zfar else 100.0
-            body = {"xmag": c.xmag * k, "ymag": c.ymag * k, "znear": c.znear * k, "zfar": far}
+            body = {"xmag": c.xmag, "ymag": c.ymag, "znear": c.znear, "zfar": c.zfar or 100.0}
         else:
-            body = {"yfov": c.yfov, "znear": c.znear * k}
+            body = {"yfov": c.yfov, "znear": c.znear}
             if c.aspect_ratio:
                 body["aspectRatio"] = c.aspect_ratio
             if c.zfar:
-                body["zfar"] = c.zfar * k
+                body["zfar"] = c.zfar
         out.append({"name": c.name, "type": c.type, c.type: body})
     return out
 
 
 def lights(asset: Asset) -> list[dict]:
-    """KHR_lights_punctual lights, their range in metres."""
+    """KHR_lights_punctual lights, their range in metres (light properties ignore node scale)."""
     out = []
     for lt in asset.lights:
         d = {"name": lt.name, "type": lt.type, "color": list(lt.color), "intensity": lt.intensity}
