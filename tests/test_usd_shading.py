@@ -136,18 +136,19 @@ def test_a_udim_tile_set_is_named_as_such(tmp_path, run):
     st = _stage(_folder(tmp_path))
     mat, surf = _surface(st, "/a/mtl/M")
     tex = _texture(st, "/a/mtl/M")
-    tex.GetInput("file").Set("tex.<UDIM>.png")
+    tex.GetInput("file").Set("maps/tex.<UDIM>.png")
     surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
         tex.ConnectableAPI(), "rgb"
     )
     _quad(st, "/a/q", mat)
     st.Save()
+    (tmp_path / "maps").mkdir()
     for tile in ("1001", "1002"):
-        shutil.copy(tmp_path / "tex.png", tmp_path / f"tex.{tile}.png")
+        shutil.copy(tmp_path / "tex.png", tmp_path / "maps" / f"tex.{tile}.png")
     r = run("inspect", tmp_path / "a.usda")
     assert r.code == 3
     assert r.err.strip() == (
-        f"suture: error: {tmp_path / 'a.usda'}: texture 'tex.<UDIM>.png' is a UDIM tile set (2 "
+        f"suture: error: {tmp_path / 'a.usda'}: texture 'maps/tex.<UDIM>.png' is a UDIM tile set (2 "
         "tiles beside it), which suture does not read: one texture per material slot (shader "
         "/a/mtl/M/tex) (use --allow-missing to go on without it, keeping its path)"
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import re
 from contextlib import nullcontext
 from pathlib import Path
@@ -674,7 +675,11 @@ class StageReader:
             )
         except MissingFile as e:
             if "<UDIM>" in written or "<UVTILE>" in written:
-                tiles = len(list(folder.glob(re.sub(r"<UDIM>|<UVTILE>", "*", Path(written).name))))
+                rel = Path(written.replace("\\", "/"))
+                pattern = re.sub(r"<UDIM>|<UVTILE>", "*", glob.escape(rel.name))
+                tiles = (
+                    len(list((folder / rel.parent).glob(pattern))) if not rel.is_absolute() else 0
+                )
                 e = MissingFile(
                     f"texture '{written}' is a UDIM tile set ({tiles} tile{'s' * (tiles != 1)} beside it), which "
                     "suture does not read: one texture per material slot",
