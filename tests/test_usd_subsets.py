@@ -290,3 +290,24 @@ def test_by_material_gives_the_same_parts_until_the_mesh_changes():
     assert again[0] is not first[0] and np.array_equal(again[0].uv_sets["st"].values, [[1, 1]])
     mesh.subsets[0].material = 2
     assert [p.material for p in mesh.by_material()] == [0, 2]
+
+
+def test_obj_faces_without_a_material_do_not_take_the_one_before(tmp_path):
+    """OBJ's usemtl carries on to the faces after it: faces of no material come first in their
+    mesh, and after another mesh's material they name a plain one (both read back Red before)."""
+    from suture.pipeline.core.model import Asset, Material
+    from suture.pipeline.export.obj import NO_MATERIAL, write_obj
+
+    tri = np.arange(12, dtype=np.int32).reshape(4, 3) % 6
+    part = Mesh("a", np.random.default_rng(1).random((6, 3)), tri,
+                subsets=[FaceSubset("r", np.array([0], np.int32), 0)])  # fmt: skip
+    red = Mesh("b", part.points, tri, material=0)
+    none = Mesh("c", part.points, tri)
+    asset = Asset(name="x", meshes=[part, red, none], materials=[Material("Red")])
+    write_obj(asset, tmp_path / "x.obj")
+    back = ingest.load(tmp_path / "x.obj")
+    drawn = sorted(
+        (len(m.triangles), back.materials[m.material].name if m.material >= 0 else None)
+        for m in back.meshes
+    )
+    assert drawn == [(1, "Red"), (3, None), (4, "Red"), (4, NO_MATERIAL)], drawn

@@ -9,6 +9,8 @@ from suture.pipeline.core.model import Asset
 from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.transforms import y_up_meters
 
+NO_MATERIAL = "suture_no_material"  # what faces without a material read after another's
+
 
 def _faces(cols: list[np.ndarray], no_uv: bool) -> str:
     """``f`` lines of triangles from per-corner 1-based columns: v, then vt and/or vn."""
@@ -47,6 +49,7 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     ]
     if asset.curves:
         asset.warnings.append(f"not carried in OBJ: {len(asset.curves)} point/line primitive(s)")
+    current, plain = -1, False  # the material a usemtl set; whether NO_MATERIAL was needed
     for mesh, w in placed:  # OBJ has no instancing: each placement is written out
         pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
         parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))
@@ -58,7 +61,8 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
             parts.append(
                 _rows("vn", n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30))
             )
-        for part in mesh.by_material():  # a usemtl before each material's faces
+        # a usemtl before each material's faces; faces of none first (OBJ's material carries on)
+        for part in sorted(mesh.by_material(), key=lambda p: p.material >= 0):
             part_uv = part.uv_sets.get("st") or next(iter(part.uv_sets.values()), None)
             cols = [part.triangles.reshape(-1) + 1 + base_v]
             if part_uv is not None:
@@ -67,6 +71,10 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 cols.append(part.normals.indices + 1 + base_n)
             if part.material >= 0:
                 parts.append(f"usemtl {asset.materials[part.material].name}\n")
+                current = part.material
+            elif current >= 0:  # faces of no material after another's: a plain one of their own
+                parts.append(f"usemtl {NO_MATERIAL}\n")
+                current, plain = -1, True
             parts.append(_faces(cols, part_uv is None))
         if uv is not None:
             base_t += len(uv.values)
@@ -96,6 +104,8 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                         lines.append(
                             f"{key} {t.path.as_posix() if t.missing else name_of(t.name)}\n"
                         )
+            if plain:
+                lines.append(f"newmtl {NO_MATERIAL}\nKd 0.8 0.8 0.8\nd 1\n")
             (folder / name_of(mtl.name)).write_text("".join(lines))
         for t in asset.textures:
             if not t.missing:
