@@ -64,22 +64,57 @@ def test_hole_faces_are_not_drawn(tmp_path, run):
 
 
 def test_a_double_sided_mesh_exports_a_double_sided_material(tmp_path, run):
-    assert (
-        run("export", _cube(tmp_path / "c.usda", double_sided=True), "-o", tmp_path / "c.glb").code
-        == 0
+    """glTF says doubleSided of a material, USD of a mesh: a double-sided mesh's primitive gets a
+    double-sided copy of its material (the single-sided meshes sharing it keep the material)."""
+    src = _cube(tmp_path / "c.usda", double_sided=True)
+    st = Usd.Stage.Open(str(src))
+    other = UsdGeom.Mesh.Define(st, "/box/plain")
+    other.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+    other.CreateFaceVertexCountsAttr([3])
+    other.CreateFaceVertexIndicesAttr([0, 1, 2])
+    UsdShade.MaterialBindingAPI.Apply(other.GetPrim()).Bind(
+        UsdShade.Material(st.GetPrimAtPath("/box/mtl/M"))
     )
-    assert _glb_json(tmp_path / "c.glb")["materials"][0]["doubleSided"] is True
+    bare = UsdGeom.Mesh.Define(st, "/box/bare")  # no material: a double-sided default one
+    bare.CreatePointsAttr([(0, 0, 1), (1, 0, 1), (0, 1, 1)])
+    bare.CreateFaceVertexCountsAttr([3])
+    bare.CreateFaceVertexIndicesAttr([0, 1, 2])
+    bare.CreateDoubleSidedAttr(True)
+    st.Save()
+    assert run("export", src, "-o", tmp_path / "c.glb").code == 0
+    doc = _glb_json(tmp_path / "c.glb")
+    drawn = {m["name"]: doc["materials"][m["primitives"][0]["material"]] for m in doc["meshes"]}
+    assert drawn["cube"]["name"] == "M (double-sided)" and drawn["cube"]["doubleSided"] is True
+    assert drawn["plain"]["name"] == "M" and "doubleSided" not in drawn["plain"]
+    assert drawn["bare"] == {"name": "default (double-sided)", "doubleSided": True}
+    assert drawn["cube"]["pbrMetallicRoughness"] == drawn["plain"]["pbrMetallicRoughness"]
     assert run("export", _cube(tmp_path / "s.usda"), "-o", tmp_path / "s.glb").code == 0
-    assert "doubleSided" not in _glb_json(tmp_path / "s.glb")["materials"][0]
+    assert [m.get("doubleSided") for m in _glb_json(tmp_path / "s.glb")["materials"]] == [None]
 
 
-def test_ingest_writes_double_sided_meshes_for_usd_renderers(tmp_path, run):
-    assert (
-        run("ingest", _cube(tmp_path / "c.usda", double_sided=True), "-o", tmp_path / "a").code == 0
-    )
+def test_ingest_keeps_double_sided_per_mesh(tmp_path, run):
+    src = _cube(tmp_path / "c.usda", double_sided=True)
+    assert run("ingest", src, "-o", tmp_path / "a").code == 0
     st = Usd.Stage.Open(str(tmp_path / "a" / "asset.usda"))
     (mesh,) = [UsdGeom.Mesh(p) for p in st.Traverse() if p.IsA(UsdGeom.Mesh)]
     assert mesh.GetDoubleSidedAttr().Get() is True
     back = ingest.load(tmp_path / "a" / "asset.usda")
-    assert back.materials[0].double_sided is True
+    assert back.meshes[0].double_sided is True and back.materials[0].double_sided is False
     assert np.array_equal(back.meshes[0].triangles.shape, (12, 3))
+
+
+def test_a_double_sided_gltf_material_makes_its_meshes_double_sided_in_usd(tmp_path, run, fixtures):
+    """USD renderers read doubleSided on the mesh; the round trip exports the material as it was."""
+    src = tmp_path / "t.gltf"
+    assert run("convert", fixtures / "torus.glb", src).code == 0
+    doc = json.loads(src.read_text())
+    doc["materials"][0]["doubleSided"] = True
+    src.write_text(json.dumps(doc))
+    assert run("ingest", src, "-o", tmp_path / "a").code == 0
+    st = Usd.Stage.Open(str(tmp_path / "a" / "asset.usda"))
+    assert all(
+        UsdGeom.Mesh(p).GetDoubleSidedAttr().Get() for p in st.Traverse() if p.IsA(UsdGeom.Mesh)
+    )
+    assert run("export", tmp_path / "a", "-o", tmp_path / "b.glb").code == 0
+    out = _glb_json(tmp_path / "b.glb")
+    assert [m.get("doubleSided") for m in out["materials"]] == [True]

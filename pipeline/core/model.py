@@ -173,6 +173,7 @@ class Mesh:
     morph_weights: np.ndarray | None = None  # default weights, one per target
     instances: list[int] = field(default_factory=list)  # further nodes that show this mesh
     subsets: list[FaceSubset] = field(default_factory=list)  # disjoint, each of one material
+    double_sided: bool = False  # USD's gprim doubleSided (glTF says it of the material)
 
     @property
     def corner_count(self) -> int:

@@ -434,9 +434,7 @@ class StageReader:
         if mat:
             mesh.material = self._material(mat)
         mesh.subsets = self._subsets(prim, face, len(counts), mesh.material, where)
-        if m.GetDoubleSidedAttr().Get():  # glTF draws both sides per material
-            for k in {mesh.material, *(s.material for s in mesh.subsets)} - {-1}:
-                self.asset.materials[k].double_sided = True
+        mesh.double_sided = bool(m.GetDoubleSidedAttr().Get())
         if source != prim:  # the first instance of a prototype: stages author on the prototype
             mesh.path = str(source.GetPath())
             self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import struct
 from pathlib import Path
@@ -76,6 +77,7 @@ class _Builder:
         self.extensions_required: set[str] = set()
         self.sampler_keys: dict[tuple, int] = {}
         self.image_index: dict[int, int] = {}
+        self.double_sided_copies: dict[int, int] = {}  # material -> its double-sided copy
         self.extensions_used: set[str] = set()
         self.image_files: dict[str, bytes] = {}
 
@@ -236,6 +238,23 @@ class _Builder:
         info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
         return info
 
+    def double_sided(self, material: int) -> int:
+        """The material drawn on a double-sided mesh: itself when double-sided, else a double-sided
+        copy (glTF says it of materials, USD of meshes), made once."""
+        if material >= 0 and self.asset.materials[material].double_sided:
+            return material
+        if material not in self.double_sided_copies:
+            made = (
+                copy.deepcopy(self.lists["materials"][material])
+                if material >= 0
+                else {"name": "default"}
+            )
+            made["name"] = f"{made.get('name', 'material')} (double-sided)"
+            made["doubleSided"] = True
+            self.lists["materials"].append(made)
+            self.double_sided_copies[material] = len(self.lists["materials"]) - 1
+        return self.double_sided_copies[material]
+
     def primitive(self, mesh: Mesh) -> dict:
         sets = self.material_sets(mesh.material) if mesh.material >= 0 else []
         sets += sorted((s for s in mesh.uv_sets if s not in sets), key=lambda s: (s != "st", s))
@@ -302,8 +321,9 @@ class _Builder:
             "indices": self.accessor(idx, USHORT if idx.dtype == np.uint16 else UINT, 34963),
             "mode": 4,
         }
-        if mesh.material >= 0:
-            prim["material"] = mesh.material
+        material = self.double_sided(mesh.material) if mesh.double_sided else mesh.material
+        if material >= 0:
+            prim["material"] = material
         if mesh.morph_targets:
             prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
         if mesh.extensions:  # passed through from the source, textures remapped
