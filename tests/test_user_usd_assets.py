@@ -66,3 +66,81 @@ def test_unwrap_refuses_polygons_naming_the_mesh(tmp_path, run):
     assert run("ingest", folder / "asset.usda", "-o", tmp_path / "made").code == 0
     assert run("unwrap", tmp_path / "made").code == 0
     assert run("validate", tmp_path / "made").code == 0
+
+
+def _triangle_cube(folder):
+    """A user's asset.usda of triangles: cube() triangulated, its Blue binding in the root layer."""
+    from tests.test_usd_subsets import FACES
+
+    folder.mkdir()
+    path = cube(folder / "asset.usda", top=(), side=())
+    st = Usd.Stage.Open(str(path))
+    m = UsdGeom.Mesh(st.GetPrimAtPath("/box/cube"))
+    tris = [t for f in FACES for t in ((f[0], f[1], f[2]), (f[0], f[2], f[3]))]
+    m.GetFaceVertexCountsAttr().Set([3] * len(tris))
+    m.GetFaceVertexIndicesAttr().Set([i for t in tris for i in t])
+    for child in list(st.GetPrimAtPath("/box/cube").GetChildren()):  # the empty subsets
+        st.RemovePrim(child.GetPath())
+    st.Save()
+    return folder
+
+
+def test_a_stage_whose_opinion_the_root_would_hide_refuses(tmp_path, run):
+    """A sublayer is weaker than the root layer's own opinions: unwrap --bake-field's material
+    binding would not show (it said it wrote it, and the asset kept Blue). Refused, nothing written."""
+    folder = _triangle_cube(tmp_path / "mine")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    r = run("unwrap", folder, "--bake-field")
+    assert r.code == 3
+    assert (
+        "the root layer's own opinion on /box/cube.material:binding is stronger than the uv.usdc"
+        in r.err
+    )
+    assert {p.name: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    assert run("unwrap", folder).code == 0  # UVs alone override nothing the root authors
+    assert run("cluster", folder).code == 0
+
+
+def test_cage_bind_sees_the_root_layers_own_meshes(tmp_path, run):
+    import numpy as np
+    from suture.pipeline import export
+    from suture.pipeline.core.model import Asset, Mesh
+
+    from tests.test_cages_rig import hexa
+
+    folder = _triangle_cube(tmp_path / "mine")
+    va, fa = hexa((-2, -2, -2), (0, 2, 2))
+    vb, fb = hexa((0, -2, -2), (2, 2, 2))
+    rig = tmp_path / "rig.usda"
+    export.save(
+        Asset(
+            name="rig",
+            meshes=[Mesh("A", va, fa.astype(np.int32)), Mesh("B", vb, fb.astype(np.int32))],
+        ),
+        rig,
+    )
+    r = run("cage", "bind", folder, "--cages", rig)
+    assert r.code == 0, r.err
+    assert "/box/cube: 8 points" in r.out  # it bound nothing and said it wrote cage.usdc
+
+
+def test_seams_bake_refused_by_the_root_leaves_no_texture(tmp_path, run):
+    from pxr import Sdf
+
+    from tests import test_usd_shading as shading
+
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    st = shading._stage(shading._folder(folder))
+    mat, surf = shading._surface(st, "/a/mtl/M")
+    tex = shading._texture(st, "/a/mtl/M")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    shading._quad(st, "/a/q", mat)
+    st.Save()
+    (folder / "a.usda").rename(folder / "asset.usda")
+    before = sorted(p.name for p in folder.rglob("*"))
+    r = run("seams", "bake", folder)
+    assert r.code == 3 and "own opinion on /a/mtl/M/tex.inputs:file" in r.err, r.err
+    assert sorted(p.name for p in folder.rglob("*")) == before  # no textures/ nor its baked PNG

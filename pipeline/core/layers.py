@@ -109,10 +109,45 @@ def write_stage_layer(
         stage.MuteLayer(root_layer.ComputeAbsolutePath(rel))
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
+    hidden = _hidden_by_root(new, root_layer)
+    if hidden:
+        raise InputError(
+            f"the root layer's own opinion on {hidden} is stronger than the {layer_name} this stage "
+            "writes, which would not show (keep the asset's prims in a sublayer, as suture ingest "
+            "makes it)",
+            root,
+        )
     with output_lock(root):  # one asset's root layer is rewritten by one run at a time
         export_atomic(new, target)
         add_sublayer(root, rel)
     return target
+
+
+def _opinion(layer: Sdf.Layer, path: Sdf.Path) -> bool:
+    """Whether ``layer`` gives the property at ``path`` a value, samples, connections or targets."""
+    spec = layer.GetPropertyAtPath(path)
+    if spec is None:
+        return False
+    if isinstance(spec, Sdf.RelationshipSpec):
+        return bool(spec.targetPathList.GetAddedOrExplicitItems())
+    return (
+        spec.HasDefaultValue()
+        or layer.GetNumTimeSamplesForPath(path) > 0
+        or bool(spec.connectionPathList.GetAddedOrExplicitItems())
+    )
+
+
+def _hidden_by_root(new: Sdf.Layer, root_layer: Sdf.Layer) -> str | None:
+    """The first property the new layer sets that the root layer itself sets too (a sublayer's
+    opinion is weaker than the root's own), or None."""
+    found: list[Sdf.Path] = []
+
+    def visit(path: Sdf.Path) -> None:
+        if path.IsPropertyPath() and _opinion(new, path) and _opinion(root_layer, path):
+            found.append(path)
+
+    new.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return str(min(found)) if found else None
 
 
 def open_without(
@@ -123,12 +158,13 @@ def open_without(
     root = root_layer_path(asset_dir)
     layers = checked_layers(root, read.allow_external, read.allow_missing, None)  # noqa: F841 (kept open)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
-    session = Sdf.Layer.CreateAnonymous(".usda")
-    for p in root_layer.subLayerPaths:
-        if p not in {f"./{name}" for name in excluded}:
-            session.subLayerPaths.append(str((root.parent / p).resolve()))
-    session.defaultPrim = root_layer.defaultPrim
-    return Usd.Stage.Open(session)
+    stage = Usd.Stage.Open(
+        root_layer
+    )  # the root's own prims too (a user's asset.usda may hold them)
+    for name in excluded:
+        if f"./{name}" in root_layer.subLayerPaths:
+            stage.MuteLayer(root_layer.ComputeAbsolutePath(f"./{name}"))
+    return stage
 
 
 def export_atomic(layer: Sdf.Layer, target: Path) -> None:

@@ -536,6 +536,7 @@ def bake_asset(
         check_writable(root.parent / BAKE_LAYER, options.force)
     for t in targets:
         check_writable(t, options.force)
+    new_dirs = {t.parent for t in targets if not t.parent.exists()}  # removed again on failure
     step = progress or (lambda i, n, label: None)
     n = 3 * len(groups)
     baked = []
@@ -580,9 +581,17 @@ def bake_asset(
             (Path(asset.textures[ti].path), b.output)
             for (ti, _), b in zip(groups, baked, strict=True)
         ]
-        output = write_stage_layer(
-            root.parent, BAKE_LAYER, lambda st: _rebind(st, pairs), options.force
-        )
+        try:
+            output = write_stage_layer(
+                root.parent, BAKE_LAYER, lambda st: _rebind(st, pairs), options.force
+            )
+        except BaseException:  # the asset is as it was: the baked textures go too
+            for t in targets:
+                t.unlink(missing_ok=True)
+            for d in new_dirs:
+                if d.is_dir() and not any(d.iterdir()):
+                    d.rmdir()
+            raise
     return BakeResult(
         output=output, size=baked[0].size, border_texels=sum(b.border_texels for b in baked),
         textures=tuple(baked),
