@@ -57,8 +57,8 @@ def test_unwrap_refuses_polygons_naming_the_mesh(tmp_path, run):
     r = run("unwrap", folder)
     assert r.code == 3
     assert r.err.strip().splitlines() == [
-        f"suture: error: {folder / 'asset.usda'}: mesh /box/cube has polygons: unwrap writes UVs "
-        "on triangles (make the asset with suture ingest, which triangulates it)"
+        f"suture: error: {folder / 'asset.usda'}: mesh /box/cube has polygons or hole faces: "
+        "unwrap writes UVs on triangles (make the asset with suture ingest, which triangulates it)"
     ]
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
     # what it suggests works

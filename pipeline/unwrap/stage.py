@@ -116,8 +116,8 @@ def _unwrap_meshes(
         m = asset.meshes[i]
         if m.source_faces is not None:
             raise InputError(
-                f"mesh {m.path or m.name} has polygons: unwrap writes UVs on triangles (make the "
-                "asset with suture ingest, which triangulates it)",
+                f"mesh {m.path or m.name} has polygons or hole faces: unwrap writes UVs on "
+                "triangles (make the asset with suture ingest, which triangulates it)",
                 asset.source,
             )
     out = {}
