@@ -111,13 +111,19 @@ def test_blender_style_uv_set_name_through_the_interface(tmp_path, run):
     assert back.materials[0].base_color is not None and list(back.meshes[0].uv_sets) == ["st"]
 
 
-def test_a_texture_transform_is_named_as_not_carried(tmp_path):
+def test_a_texture_transform_reads_a_transformed_uv_set(tmp_path, run):
+    """UsdTransform2d (scale, then rotate counter-clockwise in degrees, then translate) gives the
+    texture a UV set of its own, exported as the material's TEXCOORD (it was read untransformed)."""
+    import numpy as np
+
     st = _stage(_folder(tmp_path))
     mat, surf = _surface(st, "/a/mtl/M")
     tex = _texture(st, "/a/mtl/M")
     xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
     xf.CreateIdAttr("UsdTransform2d")
-    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 2))
+    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 3))
+    xf.CreateInput("rotation", Sdf.ValueTypeNames.Float).Set(90.0)
+    xf.CreateInput("translation", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.5, 0.25))
     xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
         UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
     )
@@ -128,8 +134,16 @@ def test_a_texture_transform_is_named_as_not_carried(tmp_path):
     _quad(st, "/a/q", mat)
     st.Save()
     a = ingest.load(tmp_path / "a.usda")
-    assert a.materials[0].base_color.uv_set == "st"
-    assert "not carried: UsdTransform2d texture transforms" in a.warnings
+    assert a.materials[0].base_color.uv_set == "st_transform0" and a.warnings == []
+    mesh = a.meshes[0]
+    uv, moved = mesh.uv_sets["st"].corners(), mesh.uv_sets["st_transform0"].corners()
+    # (u, v) -> scale (2u, 3v) -> rotate 90 degrees (-3v, 2u) -> translate
+    np.testing.assert_allclose(moved, np.c_[-3 * uv[:, 1] + 0.5, 2 * uv[:, 0] + 0.25], atol=1e-6)
+    assert run("export", tmp_path / "a.usda", "-o", tmp_path / "a.glb").code == 0
+    back = ingest.load(tmp_path / "a.glb")
+    ref = back.materials[0].base_color
+    got = back.meshes[0].uv_sets[ref.uv_set].corners()
+    np.testing.assert_allclose(np.sort(got, axis=0), np.sort(moved, axis=0), atol=1e-6)
 
 
 def test_a_udim_tile_set_is_named_as_such(tmp_path, run):

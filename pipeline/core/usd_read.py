@@ -94,6 +94,16 @@ def _input_shader(shader: UsdShade.Shader, name: str, id_: str) -> UsdShade.Shad
     return source if source.GetIdAttr().Get() == id_ else None
 
 
+def _transform2d(shader: UsdShade.Shader) -> np.ndarray:
+    """A UsdTransform2d as a 3x3 matrix on st (column vectors): scale, then rotate (degrees,
+    counter-clockwise), then translate, as UsdPreviewSurface defines it."""
+    sx, sy = _input_value(shader, "scale") or (1.0, 1.0)
+    angle = np.radians(float(_input_value(shader, "rotation") or 0.0))
+    tx, ty = _input_value(shader, "translation") or (0.0, 0.0)
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c * sx, -s * sy, tx], [s * sx, c * sy, ty], [0.0, 0.0, 1.0]])
+
+
 class _Corners:
     """Each triangle corner's selection of a primvar's elements per interpolation, made on first
     use: the mesh corner (faceVarying), its point (vertex, varying), its face (uniform), 0
@@ -157,6 +167,8 @@ class StageReader:
         self.purposes = tuple(purposes)
         self.prototype_meshes: dict[Sdf.Path, int] = {}
         self.not_carried: set[str] = set()
+        self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
+        self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
 
     def read(self) -> Asset:
         if self.root != self.stage.GetPseudoRoot():
@@ -434,6 +446,8 @@ class StageReader:
         if mat:
             mesh.material = self._material(mat)
         mesh.subsets = self._subsets(prim, face, len(counts), mesh.material, where)
+        if self.transformed_sets:
+            self._transformed_uvs(mesh)
         mesh.double_sided = bool(m.GetDoubleSidedAttr().Get())
         if source != prim:  # the first instance of a prototype: stages author on the prototype
             mesh.path = str(source.GetPath())
@@ -575,13 +589,14 @@ class StageReader:
         uv_set = "st"
         reader = _input_shader(shader, "st", "UsdPrimvarReader_float2")
         moved = _input_shader(shader, "st", "UsdTransform2d")
-        if moved is not None:  # the UVs it reads, untransformed
-            self.not_carried.add("UsdTransform2d texture transforms")
+        if moved is not None:  # the UVs it reads, transformed: a UV set of their own
             reader = _input_shader(moved, "in", "UsdPrimvarReader_float2")
         if reader is not None:
             vn = _input_value(reader, "varname")
             if vn:
                 uv_set = str(vn)
+        if moved is not None:
+            uv_set = self._transformed_set(uv_set, _transform2d(moved))
         scale = prim.GetCustomDataByKey("suture:scale")
         return TextureRef(
             texture=self.texture_index[key],
@@ -617,6 +632,29 @@ class StageReader:
                 self.texture_index[resolved] = len(self.asset.textures) - 1
             index[k] = self.texture_index[resolved]
         return map_texture_infos(ext, reindexed(index.get)) if ext else None
+
+    def _transformed_set(self, source: str, xf: np.ndarray) -> str:
+        """The name of the UV set ``source`` through ``xf`` (a UsdTransform2d), made by the meshes
+        that read it (``_transformed_uvs``); one per distinct transform."""
+        if np.allclose(xf, np.eye(3), rtol=0, atol=0):
+            return source
+        key = (source, xf.tobytes())
+        if key not in self.uv_transforms:
+            self.uv_transforms[key] = f"{source}_transform{len(self.uv_transforms)}"
+            self.transformed_sets[self.uv_transforms[key]] = (source, xf)
+        return self.uv_transforms[key]
+
+    def _transformed_uvs(self, mesh: Mesh) -> None:
+        """The transformed UV sets the mesh's materials read, from its own sets."""
+        drawn = {mesh.material, *(s.material for s in mesh.subsets)} - {-1}
+        wanted = {
+            ref.uv_set for k in drawn for ref in self.asset.materials[k].texture_refs().values()
+        }
+        for name in sorted(wanted & set(self.transformed_sets)):
+            source, xf = self.transformed_sets[name]
+            uv = mesh.uv_sets.get(source)
+            if uv is not None:
+                mesh.uv_sets[name] = Indexed(uv.values @ xf[:2, :2].T + xf[:2, 2], uv.indices)
 
     def _texture_name(self, written: str) -> str:
         """A file name for a texture, unique among the asset's."""
