@@ -166,3 +166,41 @@ def test_a_udim_tile_set_is_named_as_such(tmp_path, run):
         "tiles beside it), which suture does not read: one texture per material slot (shader "
         "/a/mtl/M/tex) (use --allow-missing to go on without it, keeping its path)"
     )
+
+
+def test_render_samples_the_texture_through_its_transform(tmp_path, run):
+    """The renderer samples a base colour through the UV set it reads: the transformed quad renders
+    as the same quad with those UVs authored (it sampled st, untransformed)."""
+    import numpy as np
+    from suture.pipeline.render.stage import RenderOptions
+    from suture.pipeline.render.stage import run as render
+
+    images = []
+    for moved in (True, False):
+        folder = tmp_path / ("moved" if moved else "plain")
+        folder.mkdir()
+        st = _stage(_folder(folder))
+        mat, surf = _surface(st, "/a/mtl/M")
+        tex = _texture(st, "/a/mtl/M")
+        if moved:
+            xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
+            xf.CreateIdAttr("UsdTransform2d")
+            xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.5, 0.5))
+            xf.CreateInput("translation", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.25, 0.25))
+            xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
+                UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
+            )
+            tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
+        surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+            tex.ConnectableAPI(), "rgb"
+        )
+        _quad(st, "/a/q", mat)
+        if not moved:  # the transformed UVs, authored
+            pv = UsdGeom.PrimvarsAPI(st.GetPrimAtPath("/a/q")).GetPrimvar("st")
+            pv.Set([(0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75)])
+        st.Save()
+        assert run("ingest", folder / "a.usda", "-o", folder / "asset").code == 0
+        opts = RenderOptions(width=48, height=48, view="front", shadow_samples=0, ao_samples=0)
+        images.append(render(folder / "asset", opts).image)
+    assert np.abs(images[0] - images[1]).max() < 1e-5
+    assert images[0][..., :3].std() > 0.01  # the texture shows

@@ -166,7 +166,10 @@ class RenderScene:
                 else:
                     nrm = np.repeat(g[:, None, :], 3, axis=1)
                 norms.append(nrm.astype(np.float32))
-                uv = m.uv_sets.get("st") or next(iter(m.uv_sets.values()), None)
+                # the UV set its base colour reads (a glTF TEXCOORD_1, a UsdTransform2d's), else st
+                ref = asset.materials[m.material].base_color if m.material >= 0 else None
+                uv_name = ref.uv_set if ref is not None and ref.uv_set in m.uv_sets else "st"
+                uv = m.uv_sets.get(uv_name) or next(iter(m.uv_sets.values()), None)
                 uvs.append(
                     uv.corners().reshape(-1, 3, 2) if uv is not None else np.zeros((len(t), 3, 2))
                 )
@@ -184,8 +187,10 @@ class RenderScene:
                 else:
                     clusters.append(np.arange(len(t), dtype=np.int64) + base_id)
                     base_id += len(t)
-                # the mesh's continuity map is of its own material's texture
+                # the mesh's continuity map is of its own material's texture, on the set it reads
                 cmap = continuity.get(m.path) if m.material == whole.material else None
+                if cmap is not None and cmap.uv_set != uv_name:
+                    cmap = None
                 key = m.material if cmap is None else (m.material, m.path)
                 if key not in cache:
                     look = Look(factor=np.array([0.8, 0.8, 0.8, 1.0], dtype=np.float32))

@@ -132,6 +132,11 @@ class ContinuityMap:
         self._native_table = self._pack()
 
     @property
+    def uv_set(self) -> str:
+        """The UV set the map was built on (its texture is sampled through it)."""
+        return self._uv_set
+
+    @property
     def mesh(self) -> Mesh | None:
         """The mesh whose atlas this is (None for a map read from sidecars alone)."""
         return self._mesh
