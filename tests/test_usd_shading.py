@@ -204,3 +204,56 @@ def test_render_samples_the_texture_through_its_transform(tmp_path, run):
         images.append(render(folder / "asset", opts).image)
     assert np.abs(images[0] - images[1]).max() < 1e-5
     assert images[0][..., :3].std() > 0.01  # the texture shows
+
+
+def test_a_transformed_set_does_not_take_a_meshs_own_primvar_name(tmp_path):
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    tex = _texture(st, "/a/mtl/M")
+    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
+    xf.CreateIdAttr("UsdTransform2d")
+    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 2))
+    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
+        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
+    )
+    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    _quad(st, "/a/q", mat)
+    own = UsdGeom.PrimvarsAPI(st.GetPrimAtPath("/a/q")).CreatePrimvar(
+        "st_transform0", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+    )
+    own.Set([(0.1, 0.1)] * 4)
+    st.Save()
+    a = ingest.load(tmp_path / "a.usda")
+    assert a.materials[0].base_color.uv_set == "st_transform1"
+    sets = a.meshes[0].uv_sets
+    assert sets["st_transform0"].corners().tolist() == [[0.1, 0.1]] * 4 or (
+        abs(sets["st_transform0"].corners() - 0.1).max() < 1e-6
+    )
+    assert abs(sets["st_transform1"].corners() - 2 * sets["st"].corners()).max() < 1e-6
+
+
+def test_seams_build_on_st_skips_a_texture_read_through_another_set(tmp_path, run):
+    """A base colour read through a transformed set is sewn on that set, which --uv-set names (a
+    map built on st was of another texture space)."""
+    st = _stage(_folder(tmp_path))
+    mat, surf = _surface(st, "/a/mtl/M")
+    tex = _texture(st, "/a/mtl/M")
+    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
+    xf.CreateIdAttr("UsdTransform2d")
+    xf.CreateInput("rotation", Sdf.ValueTypeNames.Float).Set(90.0)
+    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
+        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
+    )
+    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    _quad(st, "/a/q", mat)
+    st.Save()
+    assert run("ingest", tmp_path / "a.usda", "-o", tmp_path / "asset").code == 0
+    r = run("seams", "build", tmp_path / "asset")
+    assert r.code == 3 and "no mesh with a base-colour texture on UV set 'st'" in r.err, r.err
+    assert run("seams", "build", tmp_path / "asset", "--uv-set", "st_transform0").code == 0

@@ -144,3 +144,74 @@ def test_seams_bake_refused_by_the_root_leaves_no_texture(tmp_path, run):
     r = run("seams", "bake", folder)
     assert r.code == 3 and "own opinion on /a/mtl/M/tex.inputs:file" in r.err, r.err
     assert sorted(p.name for p in folder.rglob("*")) == before  # no textures/ nor its baked PNG
+
+
+def _textured_quad_folder(folder, explicit_schemas=False):
+    from pxr import Sdf
+
+    from tests import test_usd_shading as shading
+
+    folder.mkdir()
+    st = shading._stage(shading._folder(folder))
+    mat, surf = shading._surface(st, "/a/mtl/M")
+    tex = shading._texture(st, "/a/mtl/M")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    shading._quad(st, "/a/q", mat)
+    if explicit_schemas:  # an explicit list: weaker layers cannot add to it
+        spec = st.GetRootLayer().GetPrimAtPath("/a/q")
+        spec.SetInfo("apiSchemas", Sdf.TokenListOp.CreateExplicit(["MaterialBindingAPI"]))
+    st.Save()
+    (folder / "a.usda").rename(folder / "asset.usda")
+    return folder
+
+
+def test_an_explicit_schema_list_in_the_root_refuses_the_map(tmp_path, run):
+    """seams build applies SutureContinuityMapAPI with a prepend, which a root-layer explicit
+    apiSchemas list hides: it said it wrote the map and validate measured plain bilinear."""
+    folder = _textured_quad_folder(tmp_path / "mine", explicit_schemas=True)
+    before = sorted(p.name for p in folder.rglob("*"))
+    r = run("seams", "build", folder)
+    assert r.code == 3 and "own opinion on /a/q.apiSchemas" in r.err, r.err
+    assert sorted(p.name for p in folder.rglob("*")) == before
+    plain = _textured_quad_folder(tmp_path / "plain")
+    assert run("seams", "build", plain).code == 0  # prepended schemas compose
+
+
+def test_a_refused_forced_bake_keeps_the_earlier_bakes_textures(tmp_path, run, fixtures):
+    from pxr import Sdf
+
+    asset = tmp_path / "t"
+    assert run("ingest", fixtures / "torus.glb", "-o", asset).code == 0
+    assert run("seams", "build", asset).code == 0
+    assert run("seams", "bake", asset).code == 0
+    baked = sorted((asset / "textures").glob("*_baked.png"))
+    assert baked
+    root = asset / "asset.usda"
+    st = Usd.Stage.Open(str(root))
+    shader = next(p for p in st.Traverse() if p.GetName().endswith("Texture"))
+    st.SetEditTarget(st.GetRootLayer())  # the root itself names the artist's texture
+    shader.GetAttribute("inputs:file").Set(Sdf.AssetPath("./textures/torus_field.png"))
+    st.GetRootLayer().Save()
+    r = run("seams", "bake", asset, "--force")
+    assert r.code == 3 and "own opinion on" in r.err, r.err
+    assert (
+        sorted((asset / "textures").glob("*_baked.png")) == baked
+    )  # the bake.usda still reads them
+    assert run("validate", asset).code in (0, 1)
+    assert "UnresolvableDependency" not in run("validate", asset).out
+
+
+def test_seams_of_an_exported_usd_name_its_texture_where_it_is(tmp_path, run, fixtures):
+    """An exported .usda keeps its textures in <stem>_textures/: the map's texture attribute named
+    textures/<name> (unresolvable), and validate failed."""
+    folder = tmp_path / "u"
+    assert run("export", fixtures / "torus.glb", "-o", folder / "asset.usda").code == 0
+    assert run("seams", "build", folder).code == 0
+    st = Usd.Stage.Open(str(folder / "asset.usda"))
+    mesh = next(p for p in st.Traverse() if p.IsA(UsdGeom.Mesh))
+    ap = mesh.GetAttribute("suture:continuity:texture").Get()
+    assert ap.path.startswith("./asset_textures/") and ap.resolvedPath
+    r = run("validate", folder)
+    assert "UnresolvableDependency" not in r.out, r.out

@@ -137,14 +137,28 @@ def _opinion(layer: Sdf.Layer, path: Sdf.Path) -> bool:
     )
 
 
+def _schemas_hidden(new: Sdf.Layer, root_layer: Sdf.Layer, path: Sdf.Path) -> bool:
+    """Whether the new layer adds API schemas to a prim whose root-layer spec lists its schemas
+    explicitly without them (an explicit list op is not added to by weaker layers)."""
+    spec, mine = new.GetPrimAtPath(path), root_layer.GetPrimAtPath(path)
+    if spec is None or mine is None or not mine.HasInfo("apiSchemas"):
+        return False
+    ops, theirs = spec.GetInfo("apiSchemas"), mine.GetInfo("apiSchemas")
+    added = {*ops.prependedItems, *ops.appendedItems, *ops.addedItems, *ops.explicitItems}
+    return theirs.isExplicit and not added <= set(theirs.explicitItems)
+
+
 def _hidden_by_root(new: Sdf.Layer, root_layer: Sdf.Layer) -> str | None:
     """The first property the new layer sets that the root layer itself sets too (a sublayer's
     opinion is weaker than the root's own), or None."""
     found: list[Sdf.Path] = []
 
     def visit(path: Sdf.Path) -> None:
-        if path.IsPropertyPath() and _opinion(new, path) and _opinion(root_layer, path):
-            found.append(path)
+        if path.IsPropertyPath():
+            if _opinion(new, path) and _opinion(root_layer, path):
+                found.append(path)
+        elif path.IsPrimPath() and _schemas_hidden(new, root_layer, path):
+            found.append(path.AppendProperty("apiSchemas"))
 
     new.Traverse(Sdf.Path.absoluteRootPath, visit)
     return str(min(found)) if found else None

@@ -385,15 +385,19 @@ class Asset:
     extensions: dict | None = None  # unknown top-level glTF extensions, passed through
     source: Path | None = None
 
-    def base_color_meshes(self, uv_set: str) -> list[tuple[Mesh, TextureRef]]:
+    def base_color_meshes(
+        self, uv_set: str, read_through: bool = False
+    ) -> list[tuple[Mesh, TextureRef]]:
         """(mesh, its material's base-colour texture reference) of the meshes whose base colour is a
         texture and that carry the UV set ``uv_set`` (a mesh with material subsets whole: the
-        seams stage sews its UV layout for its own material's texture)."""
+        seams stage sews its UV layout for its own material's texture); with ``read_through``,
+        only those whose texture is read through that set."""
         out = []
         for m in self.meshes:
             ref = self.materials[m.material].base_color if m.material >= 0 else None
             if ref is not None and uv_set in m.uv_sets:
-                out.append((m, ref))
+                if not read_through or ref.uv_set == uv_set:
+                    out.append((m, ref))
         return out
 
     def placements(self, index: int) -> list[np.ndarray]:

@@ -169,6 +169,7 @@ class StageReader:
         self.not_carried: set[str] = set()
         self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
         self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
+        self.mesh_primvars: set[str] | None = None
 
     def read(self) -> Asset:
         if self.root != self.stage.GetPseudoRoot():
@@ -640,9 +641,24 @@ class StageReader:
             return source
         key = (source, xf.tobytes())
         if key not in self.uv_transforms:
-            self.uv_transforms[key] = f"{source}_transform{len(self.uv_transforms)}"
+            taken = self._primvar_names() | set(self.transformed_sets)
+            n = len(self.uv_transforms)
+            while f"{source}_transform{n}" in taken:  # a mesh's own primvar keeps its name
+                n += 1
+            self.uv_transforms[key] = f"{source}_transform{n}"
             self.transformed_sets[self.uv_transforms[key]] = (source, xf)
         return self.uv_transforms[key]
+
+    def _primvar_names(self) -> set[str]:
+        """The primvar names of the stage's meshes (read once, where a transform needs them)."""
+        if self.mesh_primvars is None:
+            self.mesh_primvars = {
+                str(pv.GetPrimvarName())
+                for prim in Usd.PrimRange(self.root, Usd.TraverseInstanceProxies())
+                if prim.IsA(UsdGeom.Mesh)
+                for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvars()
+            }
+        return self.mesh_primvars
 
     def _transformed_uvs(self, mesh: Mesh) -> None:
         """The transformed UV sets the mesh's materials read, from its own sets."""

@@ -5,6 +5,7 @@ as sidecar files in ``ASSET_DIR/textures/`` and a ``seams.usda`` layer applying
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -100,6 +101,7 @@ class MapReport:
     )  # a shared map's meshes
     uv_set: str = field(default="st", metadata=INTERNAL)  # the UV set the map was built on
     table: str = field(default="", metadata=INTERNAL)  # its B.table.json
+    texture_path: str = field(default="", metadata=INTERNAL)  # the texture file it is of
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ def textured_meshes(
     those using that texture."""
     return [
         (m, ref.texture)
-        for m, ref in asset.base_color_meshes(uv_set)
+        for m, ref in asset.base_color_meshes(uv_set, read_through=True)
         if texture is None or asset.textures[ref.texture].name == Path(texture).name
     ]
 
@@ -165,26 +167,43 @@ def build_asset(
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
     asset = ingest.load(root, options.read)
-    plans, fixes = _plan(asset, root, folder, options)
-    charts: dict = {}
-    maps = []
-    for step, plan in enumerate(plans):
-        label = f"{plan.mesh.name} level {plan.level} ({plan.width}x{plan.height})"
+    had = {p.name for p in folder.iterdir()} if folder.is_dir() else None
+    try:
+        plans, fixes = _plan(asset, root, folder, options)
+        charts: dict = {}
+        maps = []
+        for step, plan in enumerate(plans):
+            label = f"{plan.mesh.name} level {plan.level} ({plan.width}x{plan.height})"
 
-        def phase(k: int, what: str, step=step, label=label) -> None:
-            if progress:
-                progress(PHASES * step + k, PHASES * len(plans), f"{label}: {what}")
+            def phase(k: int, what: str, step=step, label=label) -> None:
+                if progress:
+                    progress(PHASES * step + k, PHASES * len(plans), f"{label}: {what}")
 
-        maps.append(
-            _build_map(
-                plan, folder, options.border, charts, fixes.get(plan.mesh.path or plan.mesh.name),
-                phase,
-            )
+            maps.append(
+                _build_map(
+                    plan, folder, options.border, charts, fixes.get(plan.mesh.path or plan.mesh.name),
+                    phase,
+                )
+            )  # fmt: skip
+        layer = write_stage_layer(
+            root.parent, LAYER, lambda st: _author(st, root, maps, fixes, options.border),
+            options.force,
         )  # fmt: skip
-    layer = write_stage_layer(
-        root.parent, LAYER, lambda st: _author(st, root, maps, fixes, options.border), options.force
-    )
+    except BaseException:  # the asset as it was: the sidecars this run made go (replaced ones stay)
+        _remove_new(folder, had)
+        raise
     return BuildResult(layer=layer, maps=tuple(maps))
+
+
+def _remove_new(folder: Path, had: set[str] | None) -> None:
+    """Removes the files of ``folder`` that were not among ``had`` (None: the folder was new)."""
+    if not folder.is_dir():
+        return
+    for p in folder.iterdir():
+        if p.is_file() and (had is None or p.name not in had):
+            p.unlink(missing_ok=True)
+    if had is None and not any(folder.iterdir()):
+        folder.rmdir()
 
 
 def _plan(
@@ -201,7 +220,7 @@ def _plan(
     plans, fixes = [], {}
     wraps = {
         id(m): (r.sampler.wrap_s, r.sampler.wrap_t)
-        for m, r in asset.base_color_meshes(options.uv_set)
+        for m, r in asset.base_color_meshes(options.uv_set, read_through=True)
     }
     groups: dict[tuple, list] = {}  # meshes reading one texture the same way share one map
     for m, ti in meshes:
@@ -318,7 +337,8 @@ def _build_map(
             f"{fix.texture} (UV set {BIJECTIVE}); the artist's texture and UVs are unchanged"
         )
     return MapReport(
-        mesh=meta["mesh"], texture=plan.texture.name, level=plan.level, size=(lw, lh),
+        mesh=meta["mesh"], texture=plan.texture.name, texture_path=str(plan.texture.path),
+        level=plan.level, size=(lw, lh),
         seam_edges=len(table.pairs), triangles=int(len(table.tri_vertex)),
         nonshared_triangles=int(len(table.nonshared)), charts=int(n_charts),
         overlapping_charts=tuple((a, b, n) for (a, b), n in overlaps.items()),
@@ -386,7 +406,7 @@ def _author(
         if fix is not None:
             write_uv_set(prim, BIJECTIVE, fix.uv)
         prim.GetAttribute("suture:continuity:table").Set(_rel(top.table))
-        prim.GetAttribute("suture:continuity:texture").Set(_rel(top.texture))
+        prim.GetAttribute("suture:continuity:texture").Set(_texture_ref(root, top))
         prim.GetAttribute("suture:continuity:uvSet").Set(top.uv_set)
         prim.GetAttribute("suture:continuity:resolution").Set(Gf.Vec2i(*top.size))
         prim.GetAttribute("suture:continuity:border").Set(border)
@@ -397,6 +417,16 @@ def _author(
 
 def _rel(name: str) -> Sdf.AssetPath:
     return Sdf.AssetPath(f"./{TEXTURES}/{name}")
+
+
+def _texture_ref(root: Path, report: MapReport) -> Sdf.AssetPath:
+    """The map's texture where it is, relative to the root layer (a user's or an exported asset
+    keeps its textures beside it or in <stem>_textures/, not in textures/)."""
+    where = report.texture_path
+    if not where or "[" in where:  # inside a .usdz package: by name
+        return _rel(report.texture)
+    rel = Path(os.path.relpath(where, Path(root).parent)).as_posix()
+    return Sdf.AssetPath(rel if rel.startswith("../") else f"./{rel}")
 
 
 def _mirror_fix(mesh: Mesh, uv_set: str, tex: Texture, folder: Path, force: bool):
@@ -536,7 +566,10 @@ def bake_asset(
         check_writable(root.parent / BAKE_LAYER, options.force)
     for t in targets:
         check_writable(t, options.force)
-    new_dirs = {t.parent for t in targets if not t.parent.exists()}  # removed again on failure
+    # what this run makes, removed again if its layer fails (a --force run's earlier bake stays:
+    # the bake.usda the root still names reads it)
+    new_dirs = {t.parent for t in targets if not t.parent.exists()}
+    new_files = [t for t in targets if not t.exists()]
     step = progress or (lambda i, n, label: None)
     n = 3 * len(groups)
     baked = []
@@ -586,7 +619,7 @@ def bake_asset(
                 root.parent, BAKE_LAYER, lambda st: _rebind(st, pairs), options.force
             )
         except BaseException:  # the asset is as it was: the baked textures go too
-            for t in targets:
+            for t in new_files:
                 t.unlink(missing_ok=True)
             for d in new_dirs:
                 if d.is_dir() and not any(d.iterdir()):

@@ -18,8 +18,8 @@ MAP_API = "SutureContinuityMapAPI"
 
 
 def _textured(s):
-    """(mesh, base-colour texture reference) of the asset's meshes textured on st."""
-    return s.asset.base_color_meshes("st")
+    """(mesh, base-colour texture reference) of the asset's meshes textured through st."""
+    return s.asset.base_color_meshes("st", read_through=True)
 
 
 def _prim(s, mesh):
