@@ -215,3 +215,17 @@ def test_seams_of_an_exported_usd_name_its_texture_where_it_is(tmp_path, run, fi
     assert ap.path.startswith("./asset_textures/") and ap.resolvedPath
     r = run("validate", folder)
     assert "UnresolvableDependency" not in r.out, r.out
+
+
+def test_a_stage_layer_the_root_spells_without_dot_slash_is_the_same_layer(tmp_path, run, fixtures):
+    """``@clusters.usda@`` and ``@./clusters.usda@`` name one file: a rerun replaced it only with
+    --force and left one entry (it composed the old layer under the new one and named it twice)."""
+    asset = tmp_path / "t"
+    assert run("ingest", fixtures / "torus.glb", "-o", asset).code == 0
+    assert run("cluster", asset).code == 0
+    root = asset / "asset.usda"
+    root.write_text(root.read_text().replace("@./clusters.usda@", "@clusters.usda@"))
+    assert run("cluster", asset).code == 2  # exists: --force replaces it
+    assert run("cluster", asset, "--force").code == 0
+    text = root.read_text()
+    assert text.count("clusters.usda@") == 1 and "@./clusters.usda@" in text

@@ -96,7 +96,8 @@ def write_stage_layer(
     rel = f"./{layer_name}"
     # the layer is renamed into place before the root names it: one the root does not name is
     # what a killed run left, not part of the asset, and is replaced without ``force``
-    if target.exists() and not force and rel in root_layer.subLayerPaths:
+    named = _names(root_layer, rel)  # "./seams.usda", "seams.usda": the root's spellings of it
+    if target.exists() and not force and named:
         raise OutputExists(target)
     # The asset (its root layer's own prims too: a user's asset.usda may hold its meshes) under
     # the new layer, composed without the old version of this layer so the stage sees what is
@@ -105,7 +106,7 @@ def write_stage_layer(
     session = Sdf.Layer.CreateAnonymous(".usda")
     session.subLayerPaths = [new.identifier]
     stage = Usd.Stage.Open(root_layer, session)
-    if rel in root_layer.subLayerPaths:
+    if named:
         stage.MuteLayer(root_layer.ComputeAbsolutePath(rel))
     stage.SetEditTarget(Usd.EditTarget(new))
     author(stage)
@@ -172,13 +173,21 @@ def open_without(
     root = root_layer_path(asset_dir)
     layers = checked_layers(root, read.allow_external, read.allow_missing, None)  # noqa: F841 (kept open)
     root_layer = Sdf.Layer.FindOrOpen(str(root))
-    stage = Usd.Stage.Open(
-        root_layer
-    )  # the root's own prims too (a user's asset.usda may hold them)
+    # the root's own prims too (a user's asset.usda may hold them)
+    stage = Usd.Stage.Open(root_layer)
     for name in excluded:
-        if f"./{name}" in root_layer.subLayerPaths:
+        if _names(root_layer, f"./{name}"):
             stage.MuteLayer(root_layer.ComputeAbsolutePath(f"./{name}"))
     return stage
+
+
+def _names(root_layer: Sdf.Layer, rel: str) -> list[str]:
+    """The root's subLayers entries that name the file ``rel`` does, however spelled."""
+    want = os.path.normpath(root_layer.ComputeAbsolutePath(rel))
+    return [
+        p for p in root_layer.subLayerPaths
+        if os.path.normpath(root_layer.ComputeAbsolutePath(p)) == want
+    ]  # fmt: skip
 
 
 def export_atomic(layer: Sdf.Layer, target: Path) -> None:
@@ -197,7 +206,8 @@ def add_sublayer(root: Path, rel: str) -> None:
     """Puts ``rel`` first (strongest) in the root layer's subLayers, rewriting it atomically."""
     layer = Sdf.Layer.FindOrOpen(str(root))
     layer.Reload(force=True)  # as another run may have left it (the cache holds an older read)
-    subs = [p for p in layer.subLayerPaths if p != rel]
+    same = set(_names(layer, rel))  # every spelling of it goes: it is named once, first
+    subs = [p for p in layer.subLayerPaths if p not in same]
     layer.subLayerPaths.clear()
     for p in [rel, *subs]:
         layer.subLayerPaths.append(p)
