@@ -186,6 +186,10 @@ class Mesh:
             out[s.triangles] = s.material
         return out
 
+    def drawn_materials(self) -> set[int]:
+        """The materials its triangles are drawn with: its own and its subsets' (-1 left out)."""
+        return {self.material, *(s.material for s in self.subsets)} - {-1}
+
     def by_material(self) -> list[Mesh]:
         """The mesh itself when it draws one material; else one mesh per material, in the order
         of each material's first triangle, each with those triangles (in their order) and their
@@ -198,9 +202,8 @@ class Mesh:
             self.material, tuple(k.material for k in self.subsets),
         )  # fmt: skip
         cached = self.__dict__.get("_parts")
-        if (
-            cached is not None and cached[0] == key
-        ):  # the same objects each time: stages key by them
+        # the same objects each time: stages key meshes by them
+        if cached is not None and cached[0] == key:
             return list(cached[2])
         parts = self._split()
         self.__dict__["_parts"] = (key, sources, parts)  # the sources kept: their ids stay theirs

@@ -58,6 +58,13 @@ def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return indices[corners], corners, face
 
 
+READER = "UsdPrimvarReader_float2"
+
+
+def _is_output(attr: Usd.Attribute) -> bool:
+    return UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output
+
+
 def _producer(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
     """What gives a shader input its value, through node graphs and the material's interface
     inputs (as Houdini, Maya and Blender connect them): a shader's output, or the input whose
@@ -69,9 +76,7 @@ def _producer(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
         attr = i.GetAttr()
         return attr if attr.HasAuthoredValue() else None
     for attr in i.GetValueProducingAttributes():
-        if UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
-            return attr
-        if attr.HasAuthoredValue():
+        if _is_output(attr) or attr.HasAuthoredValue():
             return attr
     return None
 
@@ -80,18 +85,20 @@ def _input_value(shader: UsdShade.Shader, name: str):
     """A shader input's value through its connections; None when a shader's output gives it or
     nothing is authored."""
     attr = _producer(shader, name)
-    if attr is None or UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
-        return None
-    return attr.Get()
+    return None if attr is None or _is_output(attr) else attr.Get()
 
 
-def _input_shader(shader: UsdShade.Shader, name: str, id_: str) -> UsdShade.Shader | None:
-    """The shader of id ``id_`` whose output gives a shader input its value, if one does."""
+def _input_shader(
+    shader: UsdShade.Shader, name: str, *ids: str
+) -> tuple[UsdShade.Shader, str] | tuple[None, None]:
+    """(the shader whose output gives a shader input its value, its id) when its id is one of
+    ``ids``, else (None, None)."""
     attr = _producer(shader, name)
-    if attr is None or UsdShade.Utils.GetType(attr.GetName()) != UsdShade.AttributeType.Output:
-        return None
+    if attr is None or not _is_output(attr):
+        return None, None
     source = UsdShade.Shader(attr.GetPrim())
-    return source if source.GetIdAttr().Get() == id_ else None
+    kind = source.GetIdAttr().Get()
+    return (source, kind) if kind in ids else (None, None)
 
 
 def _transform2d(shader: UsdShade.Shader) -> np.ndarray:
@@ -588,10 +595,10 @@ class StageReader:
         sampler.mag_filter = prim.GetCustomDataByKey("suture:magFilter") or sampler.mag_filter
         sampler.min_filter = prim.GetCustomDataByKey("suture:minFilter") or sampler.min_filter
         uv_set = "st"
-        reader = _input_shader(shader, "st", "UsdPrimvarReader_float2")
-        moved = _input_shader(shader, "st", "UsdTransform2d")
+        reader, kind = _input_shader(shader, "st", READER, "UsdTransform2d")
+        moved = reader if kind == "UsdTransform2d" else None
         if moved is not None:  # the UVs it reads, transformed: a UV set of their own
-            reader = _input_shader(moved, "in", "UsdPrimvarReader_float2")
+            reader, _ = _input_shader(moved, "in", READER)
         if reader is not None:
             vn = _input_value(reader, "varname")
             if vn:
@@ -662,9 +669,10 @@ class StageReader:
 
     def _transformed_uvs(self, mesh: Mesh) -> None:
         """The transformed UV sets the mesh's materials read, from its own sets."""
-        drawn = {mesh.material, *(s.material for s in mesh.subsets)} - {-1}
         wanted = {
-            ref.uv_set for k in drawn for ref in self.asset.materials[k].texture_refs().values()
+            ref.uv_set
+            for k in mesh.drawn_materials()
+            for ref in self.asset.materials[k].texture_refs().values()
         }
         for name in sorted(wanted & set(self.transformed_sets)):
             source, xf = self.transformed_sets[name]
@@ -765,7 +773,7 @@ class StageReader:
 
     def _preview_surface(self, surf: UsdShade.Shader, mat: Material) -> None:
         def source(name: str):
-            return _input_shader(surf, name, "UsdUVTexture")
+            return _input_shader(surf, name, "UsdUVTexture")[0]
 
         def value(name: str, default):
             v = _input_value(surf, name)
@@ -784,10 +792,7 @@ class StageReader:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
         opacity_from = _producer(surf, "opacity")
-        if opacity_from is not None and (
-            UsdShade.Utils.GetType(opacity_from.GetName()) == UsdShade.AttributeType.Output
-            or opacity < 1.0
-        ):
+        if opacity_from is not None and (_is_output(opacity_from) or opacity < 1.0):
             mat.alpha_mode = "BLEND"
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
             mat.alpha_mode = "MASK"

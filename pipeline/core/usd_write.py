@@ -366,11 +366,10 @@ def write_asset_prims(
                 material = UsdShade.Material(stage.GetPrimAtPath(mat_paths[mesh.material]))
                 UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material)
             write_subsets(stage, m.GetPrim(), mesh, mat_paths)
-            drawn = {mesh.material, *(s.material for s in mesh.subsets)} - {-1}
+            # a glTF material's doubleSided too, as USD renderers read it
+            drawn = mesh.drawn_materials()
             if mesh.double_sided or any(asset.materials[k].double_sided for k in drawn):
-                m.CreateDoubleSidedAttr(
-                    True
-                )  # a glTF material's doubleSided, as USD renderers read it
+                m.CreateDoubleSidedAttr(True)
 
     prototypes: dict[tuple[int, str], Sdf.Path] = {}
     placed_at: dict[int, list[tuple[int, str]]] = {}

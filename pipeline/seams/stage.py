@@ -167,7 +167,7 @@ def build_asset(
     root = root_layer_path(asset_dir)
     folder = root.parent / TEXTURES
     asset = ingest.load(root, options.read)
-    had = {p.name for p in folder.iterdir()} if folder.is_dir() else None
+    had = _files_in(folder)
     try:
         plans, fixes = _plan(asset, root, folder, options)
         charts: dict = {}
@@ -193,6 +193,11 @@ def build_asset(
         _remove_new(folder, had)
         raise
     return BuildResult(layer=layer, maps=tuple(maps))
+
+
+def _files_in(folder: Path) -> set[str] | None:
+    """The names in ``folder``, None when there is no such folder (``_remove_new`` takes them)."""
+    return {p.name for p in folder.iterdir()} if folder.is_dir() else None
 
 
 def _remove_new(folder: Path, had: set[str] | None) -> None:
@@ -566,10 +571,9 @@ def bake_asset(
         check_writable(root.parent / BAKE_LAYER, options.force)
     for t in targets:
         check_writable(t, options.force)
-    # what this run makes, removed again if its layer fails (a --force run's earlier bake stays:
-    # the bake.usda the root still names reads it)
-    new_dirs = {t.parent for t in targets if not t.parent.exists()}
-    new_files = [t for t in targets if not t.exists()]
+    # what is in textures/ before: if the layer fails, what this run made goes (a --force run's
+    # earlier bake stays: the bake.usda the root still names reads it)
+    had = _files_in(root.parent / TEXTURES) if out is None else None
     step = progress or (lambda i, n, label: None)
     n = 3 * len(groups)
     baked = []
@@ -619,11 +623,7 @@ def bake_asset(
                 root.parent, BAKE_LAYER, lambda st: _rebind(st, pairs), options.force
             )
         except BaseException:  # the asset is as it was: the baked textures go too
-            for t in new_files:
-                t.unlink(missing_ok=True)
-            for d in new_dirs:
-                if d.is_dir() and not any(d.iterdir()):
-                    d.rmdir()
+            _remove_new(root.parent / TEXTURES, had)
             raise
     return BakeResult(
         output=output, size=baked[0].size, border_texels=sum(b.border_texels for b in baked),
