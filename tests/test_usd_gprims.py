@@ -8,31 +8,20 @@ import json
 import struct
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
+from pxr import Usd, UsdGeom, UsdShade
 from suture.pipeline import ingest
 
-from tests.test_usd_subsets import FACES, POINTS
+from tests.test_usd_subsets import cube_stage, preview_material
 
 
 def _cube(path, holes=(), double_sided=False, material=True):
-    st = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(st, "Y")
-    UsdGeom.SetStageMetersPerUnit(st, 1)
-    st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/box").GetPrim())
-    m = UsdGeom.Mesh.Define(st, "/box/cube")
-    m.CreatePointsAttr([Gf.Vec3f(*p) for p in POINTS])
-    m.CreateFaceVertexCountsAttr([4] * 6)
-    m.CreateFaceVertexIndicesAttr([i for f in FACES for i in f])
+    st, m = cube_stage(path)
     if holes:
         m.CreateHoleIndicesAttr(list(holes))
     if double_sided:
         m.CreateDoubleSidedAttr(True)
     if material:
-        mat = UsdShade.Material.Define(st, "/box/mtl/M")
-        sh = UsdShade.Shader.Define(st, "/box/mtl/M/pbr")
-        sh.CreateIdAttr("UsdPreviewSurface")
-        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 1, 1))
-        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+        mat = preview_material(st, "M", (1, 1, 1))
         UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(mat)
     st.Save()
     return path

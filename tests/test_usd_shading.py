@@ -62,6 +62,37 @@ def _folder(tmp_path: Path) -> Path:
     return tmp_path / "a.usda"
 
 
+_XF_TYPES = {
+    "scale": Sdf.ValueTypeNames.Float2,
+    "rotation": Sdf.ValueTypeNames.Float,
+    "translation": Sdf.ValueTypeNames.Float2,
+}
+
+
+def _textured_quad(st: Usd.Stage, **transform) -> UsdShade.Shader:
+    """The quad /a/q whose material M's base colour is tex.png (through a UsdTransform2d of the
+    ``transform`` inputs: scale, rotation, translation, when given); returns the texture shader."""
+    mat, surf = _surface(st, "/a/mtl/M")
+    tex = _texture(st, "/a/mtl/M")
+    if transform:
+        xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
+        xf.CreateIdAttr("UsdTransform2d")
+        for name, value in transform.items():
+            kind = _XF_TYPES[name]
+            xf.CreateInput(name, kind).Set(
+                Gf.Vec2f(*value) if kind == _XF_TYPES["scale"] else value
+            )
+        xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
+            UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
+        )
+        tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    _quad(st, "/a/q", mat)
+    return tex
+
+
 def test_a_value_on_the_material_interface(tmp_path):
     st = _stage(_folder(tmp_path))
     mat, surf = _surface(st, "/a/mtl/M")
@@ -117,21 +148,7 @@ def test_a_texture_transform_reads_a_transformed_uv_set(tmp_path, run):
     import numpy as np
 
     st = _stage(_folder(tmp_path))
-    mat, surf = _surface(st, "/a/mtl/M")
-    tex = _texture(st, "/a/mtl/M")
-    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
-    xf.CreateIdAttr("UsdTransform2d")
-    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 3))
-    xf.CreateInput("rotation", Sdf.ValueTypeNames.Float).Set(90.0)
-    xf.CreateInput("translation", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.5, 0.25))
-    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
-        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
-    )
-    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    _quad(st, "/a/q", mat)
+    _textured_quad(st, scale=(2, 3), rotation=90.0, translation=(0.5, 0.25))
     st.Save()
     a = ingest.load(tmp_path / "a.usda")
     assert a.materials[0].base_color.uv_set == "st_transform0" and a.warnings == []
@@ -148,13 +165,7 @@ def test_a_texture_transform_reads_a_transformed_uv_set(tmp_path, run):
 
 def test_a_udim_tile_set_is_named_as_such(tmp_path, run):
     st = _stage(_folder(tmp_path))
-    mat, surf = _surface(st, "/a/mtl/M")
-    tex = _texture(st, "/a/mtl/M")
-    tex.GetInput("file").Set("maps/tex.<UDIM>.png")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    _quad(st, "/a/q", mat)
+    _textured_quad(st).GetInput("file").Set("maps/tex.<UDIM>.png")
     st.Save()
     (tmp_path / "maps").mkdir()
     for tile in ("1001", "1002"):
@@ -180,21 +191,7 @@ def test_render_samples_the_texture_through_its_transform(tmp_path, run):
         folder = tmp_path / ("moved" if moved else "plain")
         folder.mkdir()
         st = _stage(_folder(folder))
-        mat, surf = _surface(st, "/a/mtl/M")
-        tex = _texture(st, "/a/mtl/M")
-        if moved:
-            xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
-            xf.CreateIdAttr("UsdTransform2d")
-            xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.5, 0.5))
-            xf.CreateInput("translation", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.25, 0.25))
-            xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
-                UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
-            )
-            tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
-        surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-            tex.ConnectableAPI(), "rgb"
-        )
-        _quad(st, "/a/q", mat)
+        _textured_quad(st, **({"scale": (0.5, 0.5), "translation": (0.25, 0.25)} if moved else {}))
         if not moved:  # the transformed UVs, authored
             pv = UsdGeom.PrimvarsAPI(st.GetPrimAtPath("/a/q")).GetPrimvar("st")
             pv.Set([(0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75)])
@@ -208,19 +205,7 @@ def test_render_samples_the_texture_through_its_transform(tmp_path, run):
 
 def test_a_transformed_set_does_not_take_a_meshs_own_primvar_name(tmp_path):
     st = _stage(_folder(tmp_path))
-    mat, surf = _surface(st, "/a/mtl/M")
-    tex = _texture(st, "/a/mtl/M")
-    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
-    xf.CreateIdAttr("UsdTransform2d")
-    xf.CreateInput("scale", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(2, 2))
-    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
-        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
-    )
-    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    _quad(st, "/a/q", mat)
+    _textured_quad(st, scale=(2, 2))
     own = UsdGeom.PrimvarsAPI(st.GetPrimAtPath("/a/q")).CreatePrimvar(
         "st_transform0", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
     )
@@ -239,19 +224,7 @@ def test_seams_build_on_st_skips_a_texture_read_through_another_set(tmp_path, ru
     """A base colour read through a transformed set is sewn on that set, which --uv-set names (a
     map built on st was of another texture space)."""
     st = _stage(_folder(tmp_path))
-    mat, surf = _surface(st, "/a/mtl/M")
-    tex = _texture(st, "/a/mtl/M")
-    xf = UsdShade.Shader.Define(st, "/a/mtl/M/xf")
-    xf.CreateIdAttr("UsdTransform2d")
-    xf.CreateInput("rotation", Sdf.ValueTypeNames.Float).Set(90.0)
-    xf.CreateInput("in", Sdf.ValueTypeNames.Float2).ConnectToSource(
-        UsdShade.Shader(st.GetPrimAtPath("/a/mtl/M/uv")).ConnectableAPI(), "result"
-    )
-    tex.GetInput("st").ConnectToSource(xf.ConnectableAPI(), "result")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    _quad(st, "/a/q", mat)
+    _textured_quad(st, rotation=90.0)
     st.Save()
     assert run("ingest", tmp_path / "a.usda", "-o", tmp_path / "asset").code == 0
     r = run("seams", "build", tmp_path / "asset")

@@ -27,8 +27,8 @@ POINTS = [(-1, -1, -1), (1, -1, -1), (1, 1, -1), (-1, 1, -1),
 COLORS = {"Blue": (0, 0, 1), "Red": (1, 0, 0), "Green": (0, 1, 0)}
 
 
-def cube(path: Path, top=(3,), side=(4,)) -> Path:
-    """The cube bound to Blue, its +y face (``top``) to Red and its +x face (``side``) to Green."""
+def cube_stage(path: Path) -> tuple[Usd.Stage, UsdGeom.Mesh]:
+    """A new Y-up metre stage holding the quad cube /box/cube (no material)."""
     st = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(st, "Y")
     UsdGeom.SetStageMetersPerUnit(st, 1)
@@ -37,15 +37,24 @@ def cube(path: Path, top=(3,), side=(4,)) -> Path:
     m.CreatePointsAttr([Gf.Vec3f(*p) for p in POINTS])
     m.CreateFaceVertexCountsAttr([4] * 6)
     m.CreateFaceVertexIndicesAttr([i for f in FACES for i in f])
+    return st, m
+
+
+def preview_material(st: Usd.Stage, name: str, rgb) -> UsdShade.Material:
+    """/box/mtl/NAME: a UsdPreviewSurface of diffuse colour ``rgb``."""
+    mat = UsdShade.Material.Define(st, f"/box/mtl/{name}")
+    sh = UsdShade.Shader.Define(st, f"/box/mtl/{name}/pbr")
+    sh.CreateIdAttr("UsdPreviewSurface")
+    sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*rgb))
+    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+    return mat
+
+
+def cube(path: Path, top=(3,), side=(4,)) -> Path:
+    """The cube bound to Blue, its +y face (``top``) to Red and its +x face (``side``) to Green."""
+    st, m = cube_stage(path)
     m.CreateExtentAttr([(-1, -1, -1), (1, 1, 1)])
-    mats = {}
-    for name, rgb in COLORS.items():
-        mat = UsdShade.Material.Define(st, f"/box/mtl/{name}")
-        sh = UsdShade.Shader.Define(st, f"/box/mtl/{name}/pbr")
-        sh.CreateIdAttr("UsdPreviewSurface")
-        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*rgb))
-        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
-        mats[name] = mat
+    mats = {name: preview_material(st, name, rgb) for name, rgb in COLORS.items()}
     api = UsdShade.MaterialBindingAPI.Apply(m.GetPrim())
     api.Bind(mats["Blue"])
     for name, faces, mat in (("top", top, "Red"), ("side", side, "Green")):

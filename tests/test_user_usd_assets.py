@@ -125,21 +125,7 @@ def test_cage_bind_sees_the_root_layers_own_meshes(tmp_path, run):
 
 
 def test_seams_bake_refused_by_the_root_leaves_no_texture(tmp_path, run):
-    from pxr import Sdf
-
-    from tests import test_usd_shading as shading
-
-    folder = tmp_path / "mine"
-    folder.mkdir()
-    st = shading._stage(shading._folder(folder))
-    mat, surf = shading._surface(st, "/a/mtl/M")
-    tex = shading._texture(st, "/a/mtl/M")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    shading._quad(st, "/a/q", mat)
-    st.Save()
-    (folder / "a.usda").rename(folder / "asset.usda")
+    folder = _textured_quad_folder(tmp_path / "mine")
     before = sorted(p.name for p in folder.rglob("*"))
     r = run("seams", "bake", folder)
     assert r.code == 3 and "own opinion on /a/mtl/M/tex.inputs:file" in r.err, r.err
@@ -147,18 +133,14 @@ def test_seams_bake_refused_by_the_root_leaves_no_texture(tmp_path, run):
 
 
 def _textured_quad_folder(folder, explicit_schemas=False):
+    """A user's asset.usda: test_usd_shading's textured quad in the root layer."""
     from pxr import Sdf
 
     from tests import test_usd_shading as shading
 
     folder.mkdir()
     st = shading._stage(shading._folder(folder))
-    mat, surf = shading._surface(st, "/a/mtl/M")
-    tex = shading._texture(st, "/a/mtl/M")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb"
-    )
-    shading._quad(st, "/a/q", mat)
+    shading._textured_quad(st)
     if explicit_schemas:  # an explicit list: weaker layers cannot add to it
         spec = st.GetRootLayer().GetPrimAtPath("/a/q")
         spec.SetInfo("apiSchemas", Sdf.TokenListOp.CreateExplicit(["MaterialBindingAPI"]))
