@@ -158,6 +158,7 @@ def test_corpus_two_cubes(corpus, tmp_path):
 def test_usd_purpose_and_visibility(tmp_path, purposes, meshes):
     usda = tmp_path / "p.usda"
     quad = """
+        uniform token subdivisionScheme = "none"
         int[] faceVertexCounts = [4]
         int[] faceVertexIndices = [0, 1, 2, 3]
         point3f[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0)]"""

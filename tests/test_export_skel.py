@@ -308,6 +308,7 @@ def SkelRoot "Root"
         prepend apiSchemas = ["SkelBindingAPI"]
     )
     {
+        uniform token subdivisionScheme = "none"
         int[] faceVertexCounts = [4]
         int[] faceVertexIndices = [0, 1, 2, 3]
         point3f[] points = [(0,0,0), (0.2,0,0), (0.2,2,0), (0,2,0)]

@@ -29,6 +29,7 @@ def post(path: Path, up: str, mpu: float | None = 0.01, camera: bool = False) ->
         UsdGeom.SetStageMetersPerUnit(st, mpu)
     st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/tall").GetPrim())
     m = UsdGeom.Mesh.Define(st, "/tall/post")
+    m.CreateSubdivisionSchemeAttr("none")
     k = 2 if up == "Z" else 1  # the up axis
 
     def p(x, depth, height):

@@ -24,6 +24,7 @@ def _stage(path: Path) -> Usd.Stage:
 
 def _quad(st: Usd.Stage, path: str, material: UsdShade.Material, uv: str = "st") -> None:
     m = UsdGeom.Mesh.Define(st, path)
+    m.CreateSubdivisionSchemeAttr("none")
     m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
     m.CreateFaceVertexCountsAttr([4])
     m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])

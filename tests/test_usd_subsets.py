@@ -34,6 +34,7 @@ def cube_stage(path: Path) -> tuple[Usd.Stage, UsdGeom.Mesh]:
     UsdGeom.SetStageMetersPerUnit(st, 1)
     st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/box").GetPrim())
     m = UsdGeom.Mesh.Define(st, "/box/cube")
+    m.CreateSubdivisionSchemeAttr("none")  # a polygon mesh, as DCCs write one
     m.CreatePointsAttr([Gf.Vec3f(*p) for p in POINTS])
     m.CreateFaceVertexCountsAttr([4] * 6)
     m.CreateFaceVertexIndicesAttr([i for f in FACES for i in f])

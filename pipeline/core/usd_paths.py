@@ -60,7 +60,8 @@ def checked_layers(
         seen.add(identifier)
         layer = _open_layer(identifier, path)
         layers.append(layer)
-        packaged = "[" in layer.identifier  # a layer inside a .usdz: relative paths stay inside
+        # a .usdz package, or a layer inside one: relative paths stay inside the package
+        packaged = "[" in layer.identifier or layer.GetFileFormat().IsPackage()
         for ref in sorted(layer.GetCompositionAssetDependencies()):
             if not ref:
                 continue

@@ -27,6 +27,8 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.normals import vertex_normals
+from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
@@ -43,22 +45,21 @@ SLOTS = {
 }
 
 
-def _fan(counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fan-triangulates polygons: (triangles, corner of each triangle corner, face of each triangle)."""
+def _fan(
+    counts: np.ndarray, indices: np.ndarray, points: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangulates polygons (fans, concave ones by ``core.polygons``): (triangles, corner of each
+    triangle corner, face of each triangle)."""
     n = len(counts)
     if n and len(indices) == 3 * n and (counts == 3).all():  # triangles: the same, without gathers
         tri = np.array(indices.reshape(n, 3))
         return tri, np.arange(3 * n, dtype=np.int64).reshape(n, 3), np.arange(n, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    ntri = np.maximum(counts - 2, 0)
-    face = np.repeat(np.arange(len(counts)), ntri)
-    k = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
-    c0 = starts[face]
-    corners = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
+    corners, face = triangulate(points, indices, counts)
     return indices[corners], corners, face
 
 
 READER = "UsdPrimvarReader_float2"
+_SMOOTH_SCHEMES = (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
 
 
 def _is_output(attr: Usd.Attribute) -> bool:
@@ -170,10 +171,13 @@ class StageReader:
         self.material_index: dict[Sdf.Path, int] = {}
         self.texture_index: dict[str, int] = {}
         self.xcache = UsdGeom.XformCache(self.time)
+        self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
         self.purposes = tuple(purposes)
-        self.prototype_meshes: dict[Sdf.Path, int] = {}
+        self.prototype_meshes: dict[tuple, int] = {}  # (USD prototype prim, material) -> mesh
+        self.authored_on: set[str] = set()  # the prototype prims that meshes' paths name
         self.not_carried: set[str] = set()
+        self.subdivided = 0  # meshes read with smooth normals as subdivision surfaces
         self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
         self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
         self.mesh_primvars: set[str] | None = None
@@ -202,7 +206,12 @@ class StageReader:
                 continue
             purpose = UsdGeom.Imageable(prim).ComputePurpose()
             if not self._shown(prim):
-                if purpose in skipped and prim.IsA(UsdGeom.Gprim):
+                if (
+                    purpose in skipped
+                    and prim.IsA(UsdGeom.Gprim)
+                    and UsdGeom.Imageable(prim).ComputeVisibility(self.time)
+                    != UsdGeom.Tokens.invisible
+                ):
                     skipped[purpose] += 1
                 continue
             if prim.IsA(UsdGeom.Mesh):
@@ -227,6 +236,12 @@ class StageReader:
                 )
         for kind in sorted(self.not_carried):
             self.asset.warnings.append(f"not carried: {kind}")
+        if self.subdivided:
+            self.asset.warnings.append(
+                f"{self.subdivided} mesh(es) are subdivision surfaces without normals "
+                "(subdivisionScheme catmullClark, USD's fallback, or loop): read as their cages "
+                "with smooth normals, not subdivided"
+            )
         if not self.asset.meshes and not self.asset.curves:
             raise InputError("no meshes in the USD stage", self.path)
         self.skel.default_weights()
@@ -251,13 +266,40 @@ class StageReader:
             *self.purposes,
         )
 
+    def _get(self, attr: Usd.Attribute):
+        """The attribute's value at the read time; at the default time, an attribute with time
+        samples and no default value is read at its earliest sample (a viewer shows the stage at
+        its start, a cache exported from an animation has only samples)."""
+        value = attr.Get(self.time)
+        if value is None and self.time.IsDefault() and attr.GetNumTimeSamples():
+            value = attr.Get(Usd.TimeCode.EarliestTime())
+        return value
+
+    def _local(self, prim: Usd.Prim) -> tuple[np.ndarray, bool]:
+        """(the prim's local transform, whether it resets the transform stack: its parents'
+        transforms do not apply), read as ``_get`` reads values."""
+        local, resets = self.xcache.GetLocalTransformation(prim)
+        if self.time.IsDefault() and any(
+            op.GetAttr().GetNumTimeSamples() and op.GetAttr().Get() is None
+            for op in UsdGeom.Xformable(prim).GetOrderedXformOps()
+        ):
+            if self.early_xcache is None:
+                self.early_xcache = UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
+            local, resets = self.early_xcache.GetLocalTransformation(prim)
+        return np.asarray(local, dtype=np.float64), bool(resets)
+
+    def _parent_node(self, prim: Usd.Prim, resets: bool) -> int:
+        """The node a prim of this transform hangs from: none when it resets the stack."""
+        return -1 if resets else self._node(prim.GetParent())
+
     def _attach(self, prim: Usd.Prim, field: str, items: list, item) -> None:
         """A camera or light on its parent node (or a node of its own when it has a transform)."""
         items.append(item)
-        parent = self._node(prim.GetParent())
-        local, _ = self.xcache.GetLocalTransformation(prim)
+        local, resets = self._local(prim)
+        parent = self._parent_node(prim, resets)
         if (
-            parent < 0
+            resets
+            or parent < 0
             or getattr(self.asset.nodes[parent], field) >= 0
             or not np.allclose(local, np.eye(4))
         ):
@@ -291,13 +333,25 @@ class StageReader:
         return list(protos)
 
     def _node(self, prim: Usd.Prim) -> int:
-        """Index of the node for an Xformable ancestor chain (below the default prim)."""
-        if prim == self.root or prim.IsPseudoRoot() or not prim.IsA(UsdGeom.Xformable):
+        """Index of the node of an Xformable prim (-1: the scene root). A prim without a transform
+        of its own (a Scope, a typeless prim) is its parent's node; the default prim is a node only
+        where its transform is not the identity."""
+        if prim.IsPseudoRoot():
             return -1
         if prim.GetPath() in self.node_index:
             return self.node_index[prim.GetPath()]
-        parent = self._node(prim.GetParent())
-        local, _ = self.xcache.GetLocalTransformation(prim)
+        if not prim.IsA(UsdGeom.Xformable):
+            return -1 if prim == self.root else self._node(prim.GetParent())
+        local, resets = self._local(prim)
+        if prim == self.root:
+            if (
+                np.array_equal(local, _IDENTITY)
+                and not UsdGeom.Xformable(prim).TransformMightBeTimeVarying()
+            ):
+                return -1
+            parent = -1
+        else:
+            parent = self._parent_node(prim, resets)
         node = Node(
             name=prim.GetName(),
             matrix=np.array(local, dtype=np.float64),
@@ -314,15 +368,19 @@ class StageReader:
     ) -> None:
         """Reads a mesh; ``node``/``local``: its node and transform inside a point instancer."""
         source = usd_instances.authoring_prim(prim)
-        if source != prim and source.GetPath() in self.prototype_meshes:
-            mesh = self.asset.meshes[self.prototype_meshes[source.GetPath()]]
-            mesh.instances.append(self._placement(prim, None, None))
-            return
+        shared = None  # instances of one USD prototype bound to one material share a mesh
+        if prim.IsInstanceProxy():
+            bound, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+            shared = (prim.GetPrimInPrototype().GetPath(), bound.GetPath() if bound else None)
+            if shared in self.prototype_meshes:
+                mesh = self.asset.meshes[self.prototype_meshes[shared]]
+                mesh.instances.append(self._placement(prim, None, None))
+                return
         m = UsdGeom.Mesh(prim)
         t = self.time
-        pts = m.GetPointsAttr().Get(t)
-        counts = m.GetFaceVertexCountsAttr().Get(t)
-        idx = m.GetFaceVertexIndicesAttr().Get(t)
+        pts = self._get(m.GetPointsAttr())
+        counts = self._get(m.GetFaceVertexCountsAttr())
+        idx = self._get(m.GetFaceVertexIndicesAttr())
         where = f"mesh {prim.GetPath()}"
         if pts is None or counts is None or idx is None or len(pts) == 0:
             self.asset.warnings.append(f"{where}: no points or faces; skipped")
@@ -336,8 +394,8 @@ class StageReader:
             )
         if not np.all(np.isfinite(points)):
             raise InputError(f"{where}: points have NaN/Inf values", self.path)
-        tri, corner, face = _fan(counts, idx)
-        holes = m.GetHoleIndicesAttr().Get(t)
+        tri, corner, face = _fan(counts, idx, points)
+        holes = self._get(m.GetHoleIndicesAttr())
         if holes is not None and len(holes):  # faces that are not drawn
             keep = ~np.isin(face, np.asarray(holes, dtype=np.int64))
             tri, corner, face = tri[keep], corner[keep], face[keep]
@@ -362,8 +420,8 @@ class StageReader:
         key = [points]
         if skinning is not None:
             key += [skinning[0], skinning[1]]
-        key += [t.points for t in targets]
-        key += [offsets for t in targets for _, offsets in t.inbetweens]
+        key += [target.points for target in targets]
+        key += [offsets for target in targets for _, offsets in target.inbetweens]
         first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
             name=prim.GetName(),
@@ -379,9 +437,9 @@ class StageReader:
             except ValueError as e:
                 raise InputError(f"{where}: {e}", self.path) from None
             mesh.skin = SkinWeights(skin, skinning[0][first], skinning[1][first])
-        for t in targets:
-            t.points = t.points[first]
-            t.inbetweens = [(w, offsets[first]) for w, offsets in t.inbetweens]
+        for target in targets:
+            target.points = target.points[first]
+            target.inbetweens = [(w, offsets[first]) for w, offsets in target.inbetweens]
         mesh.morph_targets = targets
         if skel is not None:
             self.skel.bound.append((len(self.asset.meshes), prim, skel))
@@ -439,12 +497,19 @@ class StageReader:
             elif name.startswith("suture:"):
                 mesh.attributes[str(name)[7:]] = data
         if mesh.normals is None and m.GetNormalsAttr().HasAuthoredValue():
-            n = m.GetNormalsAttr().Get(t)
+            n = self._get(m.GetNormalsAttr())
             interp = m.GetNormalsInterpolation()
             arr = np.asarray(n, dtype=np.float32)
             chosen = sel.of(interp) if interp != "constant" else None
             if chosen is not None and len(arr) and chosen.max() < len(arr):
                 mesh.normals = Indexed(arr, chosen.astype(np.int32))
+        if mesh.normals is None and m.GetSubdivisionSchemeAttr().Get(t) in _SMOOTH_SCHEMES:
+            # a subdivision surface (USD's default scheme) is drawn smooth: its cage is read with
+            # the smooth vertex normals its points share (creases are not sharpened)
+            left = m.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded
+            vn = vertex_normals(points, counts, idx, left, holes)
+            mesh.normals = Indexed(vn.astype(np.float32), sel.of("vertex").astype(np.int32))
+            self.subdivided += 1
         mesh.extras = custom_json(prim, "suture:gltfExtras")
         mesh.extensions = self._extensions(prim)
         group = prim.GetCustomDataByKey("suture:gltfMesh")
@@ -457,9 +522,11 @@ class StageReader:
         if self.transformed_sets:
             self._transformed_uvs(mesh)
         mesh.double_sided = bool(m.GetDoubleSidedAttr().Get())
-        if source != prim:  # the first instance of a prototype: stages author on the prototype
-            mesh.path = str(source.GetPath())
-            self.prototype_meshes[source.GetPath()] = len(self.asset.meshes)
+        if shared is not None:  # the first instance of a prototype
+            self.prototype_meshes[shared] = len(self.asset.meshes)
+            if source != prim and str(source.GetPath()) not in self.authored_on:
+                mesh.path = str(source.GetPath())  # stages author on the prototype
+                self.authored_on.add(mesh.path)
         self.asset.meshes.append(mesh)
 
     def _subsets(
@@ -479,7 +546,7 @@ class StageReader:
                 continue  # USD defines only face subsets
             mat, _ = UsdShade.MaterialBindingAPI(subset.GetPrim()).ComputeBoundMaterial()
             material = self._material(mat) if mat else own
-            indices = np.asarray(subset.GetIndicesAttr().Get(self.time) or [], dtype=np.int64)
+            indices = np.asarray(self._get(subset.GetIndicesAttr()) or [], dtype=np.int64)
             outside = (indices < 0) | (indices >= faces)
             if outside.any():
                 self.asset.warnings.append(
@@ -522,9 +589,11 @@ class StageReader:
 
     def _placement(self, prim: Usd.Prim, node: int | None, local: np.ndarray | None) -> int:
         """The node a mesh hangs from; its own transform, if any, becomes a node of its own."""
-        parent = self._node(prim.GetParent()) if node is None else node
         if local is None:
-            local, _ = self.xcache.GetLocalTransformation(prim)
+            local, resets = self._local(prim)
+            parent = self._parent_node(prim, resets) if node is None else node
+        else:
+            parent = node if node is not None else self._node(prim.GetParent())
         if not np.array_equal(local, _IDENTITY):  # exactly: any other matrix is a node of its own
             self.asset.nodes.append(
                 Node(name=f"{prim.GetName()}_xform", matrix=np.array(local), parent=parent)
@@ -533,7 +602,7 @@ class StageReader:
         return parent
 
     def _corner_values(self, pv, corners: _Corners, npoints, where) -> Indexed | None:
-        values = pv.Get(self.time)
+        values = self._get(pv.GetAttr())
         if values is None:
             return None
         arr = np.asarray(values)
@@ -545,7 +614,7 @@ class StageReader:
         if sel is None:
             return None
         if pv.IsIndexed():
-            ind = np.asarray(pv.GetIndices(self.time), dtype=np.int64)
+            ind = np.asarray(self._get(pv.GetIndicesAttr()), dtype=np.int64)
             if len(ind) == 0 or sel.max() >= len(ind) or ind.min() < 0 or ind.max() >= len(arr):
                 raise InputError(
                     f"{where}: primvar {pv.GetPrimvarName()} indices out of range", self.path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
+from suture.pipeline.core.normals import vertex_normals
 from suture.pipeline.core.weld import weld
 from suture.pipeline.validate.findings import Change, Issue
 from suture.pipeline.validate.memo import remembered
@@ -132,20 +133,12 @@ def recompute_normals(prim) -> None:
     """Area-weighted vertex normals of a mesh as its ``primvars:normals`` (vertex interpolation;
     indices of a weaker layer blocked)."""
     mesh = UsdGeom.Mesh(prim)
-    p = np.asarray(mesh.GetPointsAttr().Get(), np.float64)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), np.int64)
-    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), np.int64)
-    starts = np.cumsum(counts) - counts
-    face = np.repeat(np.arange(len(counts)), counts)
-    pos = np.arange(len(idx)) - starts[face]
-    nxt = starts[face] + (pos + 1) % counts[face]
-    cross = np.cross(p[idx], p[idx[nxt]])
-    fn = np.stack([np.bincount(face, cross[:, k], len(counts)) for k in range(3)], 1)
-    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-        fn = -fn
-    vn = np.stack([np.bincount(idx, fn[face, k], len(p)) for k in range(3)], 1)
-    length = np.linalg.norm(vn, axis=1, keepdims=True)
-    vn = np.where(length > 0, vn / np.where(length > 0, length, 1), [0.0, 1.0, 0.0])
+    vn = vertex_normals(
+        mesh.GetPointsAttr().Get(),
+        mesh.GetFaceVertexCountsAttr().Get(),
+        mesh.GetFaceVertexIndicesAttr().Get(),
+        mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded,
+    )
     pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(
         "normals", Sdf.ValueTypeNames.Normal3fArray, UsdGeom.Tokens.vertex
     )

@@ -1,0 +1,105 @@
+"""Triangulating polygon faces: a fan where the polygon is convex, a constrained Delaunay
+triangulation (Shewchuk's Triangle) of the polygon in its plane where it is not, so a concave
+n-gon (an L-shaped floor, a CAD outline) keeps its area and winding instead of overlapping."""
+
+from __future__ import annotations
+
+import numpy as np
+import triangle
+
+# a fan triangle faces against its face's normal by more than this (relative to their sizes)
+_CONCAVE = -1e-9
+_CHUNK = 1 << 20  # fan triangles checked at a time (bounds the temporary arrays)
+
+
+def triangulate(
+    points: np.ndarray,
+    corner_point: np.ndarray,
+    counts: np.ndarray,
+    starts: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) corner ids of the triangles of the faces, and the face (0..F-1, as given) of each.
+    A face is ``counts[f]`` corners from ``starts[f]`` (default: laid end to end) into
+    ``corner_point``, the point of each corner. Convex faces are fanned; each concave one gets the
+    triangles of its constrained Delaunay triangulation (as many, n - 2, wound as the face). A
+    face Triangle cannot do without new points (it crosses itself, repeats a corner) keeps its
+    fan; faces of fewer than 3 corners give none."""
+    counts = np.asarray(counts, np.int64)
+    starts = np.cumsum(counts) - counts if starts is None else np.asarray(starts, np.int64)
+    ntri = np.maximum(counts - 2, 0)
+    first_tri = np.cumsum(ntri) - ntri
+    face = np.repeat(np.arange(len(counts)), ntri)
+    k = np.arange(int(ntri.sum())) - np.repeat(first_tri, ntri)
+    c0 = starts[face]
+    tri = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
+    del c0, k
+    for f in bad_fans(points, corner_point, tri, face, len(counts)).tolist():
+        n, s = int(counts[f]), int(starts[f])
+        local = _polygon_triangles(np.asarray(points, np.float64)[corner_point[s : s + n]])
+        if local is not None:
+            tri[first_tri[f] : first_tri[f] + n - 2] = s + local
+    return tri, face
+
+
+def bad_fans(
+    points: np.ndarray, corner_point: np.ndarray, tri: np.ndarray, face: np.ndarray, faces: int
+) -> np.ndarray:
+    """The faces (of 4 or more corners) whose fan triangles ``tri`` (corner ids; ``face``: each
+    one's face) do not all face along the face's normal. Their vector areas sum to the face's
+    (Newell's normal), so a fan none of whose triangles turns over covers the face once: a face
+    is only triangulated again where its fan overlaps itself (a concave face whose first corner
+    does not see all the others)."""
+    counts = np.bincount(face, minlength=faces)
+    many = counts[face] > 1
+    if not many.any():
+        return np.zeros(0, np.int64)
+    out = []
+    cols = [np.ascontiguousarray(points[:, k], np.float64) for k in range(3)]
+    rows = np.flatnonzero(many)
+    of_row = face[rows]  # ascending: a face's triangles are consecutive
+    at = 0
+    while at < len(rows):  # chunks of about _CHUNK triangles, cut between faces
+        end = min(at + _CHUNK, len(rows))
+        if end < len(rows):
+            end = int(np.searchsorted(of_row, of_row[end - 1], side="right"))
+        r, f = rows[at:end], of_row[at:end]
+        at = end
+        v = [corner_point[tri[r, k]] for k in range(3)]
+        a = [c[v[1]] - c[v[0]] for c in cols]
+        b = [c[v[2]] - c[v[0]] for c in cols]
+        cx, cy, cz = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+        local = f - f[0]
+        n = [np.bincount(local, c, int(local[-1]) + 1)[local] for c in (cx, cy, cz)]
+        along = cx * n[0] + cy * n[1] + cz * n[2]
+        size = (cx * cx + cy * cy + cz * cz) * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        out.append(f[(along < 0) & (along * along > _CONCAVE * _CONCAVE * size)])
+    return np.unique(np.concatenate(out))
+
+
+def _polygon_triangles(p: np.ndarray) -> np.ndarray | None:
+    """(n - 2, 3) corner ids of a planar polygon's constrained Delaunay triangulation, wound as
+    the polygon about its Newell normal; None when that is not n - 2 triangles of its corners."""
+    n = len(p)
+    normal = np.cross(p, np.roll(p, -1, axis=0)).sum(0)
+    length = np.linalg.norm(normal)
+    if not np.isfinite(length) or length == 0:
+        return None
+    normal /= length
+    u = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)  # (u, v, normal) right-handed: counter-clockwise in 2-D = the winding
+    flat = np.stack([(p - p[0]) @ u, (p - p[0]) @ v], axis=1)
+    if len(np.unique(flat, axis=0)) != n:
+        return None
+    segments = np.stack([np.arange(n), (np.arange(n) + 1) % n], axis=1)
+    try:
+        out = triangle.triangulate({"vertices": flat, "segments": segments}, "pQ")
+    except (RuntimeError, ValueError):
+        return None
+    t = out.get("triangles")
+    if t is None or len(out["vertices"]) != n or len(t) != n - 2:
+        return None
+    t = np.asarray(t, np.int64)
+    a, b, c = flat[t[:, 0]], flat[t[:, 1]], flat[t[:, 2]]
+    ccw = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    return np.where((ccw < 0)[:, None], t[:, ::-1], t)
