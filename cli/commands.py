@@ -222,7 +222,10 @@ def inspect_cmd(asset: Path, read: ingest.ReadOptions, as_json: bool) -> None:
     )
     say(f"  materials: {', '.join(r.materials) or '-'}")
     for t in r.textures:
-        say(f"  texture {t.name}: {t.width}x{t.height}")
+        say(
+            f"  texture {t.name}: "
+            + (f"{t.width}x{t.height}" if t.width else "(missing or unreadable)")
+        )
     for layer in r.layers:
         say(f"  layer {layer.layer}{'' if layer.exists else ' (missing)'}")
     b = r.bounds

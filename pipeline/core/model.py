@@ -70,6 +70,7 @@ class Texture:
     # ktx2_fallback: the glTF also had a PNG/JPEG ``source`` for viewers without the extension
     ktx2: bytes | None = None
     ktx2_fallback: bool = False
+    container: Path | None = None  # the file an embedded image came in (errors name it)
 
     def read_bytes(self) -> bytes:
         """The encoded image file."""
@@ -387,6 +388,7 @@ class Asset:
     extras: dict | None = None
     extensions: dict | None = None  # unknown top-level glTF extensions, passed through
     source: Path | None = None
+    missing_libraries: list[str] = field(default_factory=list)  # named, not found (allow_missing)
 
     def base_color_meshes(
         self, uv_set: str, read_through: bool = False

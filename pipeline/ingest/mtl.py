@@ -17,6 +17,10 @@ MAP_OPTIONS = {
 }  # fmt: skip
 SLOTS = {"map_kd": "base_color", "map_bump": "normal", "bump": "normal", "norm": "normal",
          "map_ke": "emissive"}  # fmt: skip
+# statements whose argument is a name or a file, '#' included (3ds Max names "Material #25")
+NAMED = ("newmtl", "map", "bump", "norm", "disp", "decal", "refl")
+UNREAD_MAPS = ("map_pr", "map_pm", "map_ps", "map_ns", "map_ks", "map_d", "map_ka", "disp", "decal",
+               "refl", "map_refl", "map_aat")  # fmt: skip
 
 
 def _is_number(text: str) -> bool:
@@ -97,15 +101,15 @@ class _Lib:
     def read(self) -> dict[str, int]:
         out: dict[str, int] = {}
         cur: Material | None = None
-        text = read_input(self.path, "material library").decode("utf-8", "replace")
+        emissive_given: set[int] = set()  # materials with a Ke statement
+        rough_given: set[int] = set()  # with a Pr statement (which Ns does not override)
+        text = read_input(self.path, "material library").decode("utf-8-sig", "replace")
         for self.line, raw in enumerate(text.splitlines(), 1):
-            line = (
-                raw.split("#", 1)[0].strip()
-                if not raw.lstrip().lower().startswith("map")
-                else raw.strip()
-            )
+            line = raw.strip()
             if not line or line.startswith("#"):
                 continue
+            if not line.lower().startswith(NAMED):  # a trailing comment on a numeric statement
+                line = line.split("#", 1)[0].strip()
             key, _, arg = line.partition(" ")
             arg = arg.strip()
             k = key.lower()
@@ -132,13 +136,41 @@ class _Lib:
                 cur.alpha_mode = "BLEND" if a < 1.0 else cur.alpha_mode
             elif k == "ke":
                 v = self.numbers(key, arg, (1, 3))
-                cur.emissive_factor = tuple(v * 3 if len(v) == 1 else v)
-            elif k == "ns":
+                _emission(cur, v * 3 if len(v) == 1 else v)
+                emissive_given.add(id(cur))
+            elif k in ("pr", "pm"):  # the PBR extension's roughness and metallic
+                (v,) = self.numbers(key, arg, (1,))
+                setattr(cur, "roughness_factor" if k == "pr" else "metallic_factor",
+                        self.unit([v])[0])  # fmt: skip
+                if k == "pr":
+                    rough_given.add(id(cur))
+            elif k in UNREAD_MAPS:
+                self.asset.warnings.append(
+                    f"{self.path.name} line {self.line}: {key} not read (glTF has no such "
+                    "separate texture)"
+                )
+            elif k == "ns" and id(cur) not in rough_given:
                 (v,) = self.numbers(key, arg, (1,))
                 cur.roughness_factor = min(max(1.0 - math.sqrt(max(v, 0.0) / 1000.0), 0.0), 1.0)
             elif k in SLOTS:
                 setattr(cur, SLOTS[k], self.texture(key, arg))
+        for m in (self.asset.materials[i] for i in out.values()):
+            if m.emissive is not None and id(m) not in emissive_given:  # map_Ke, no Ke: as Ke 1
+                m.emissive_factor = (1.0, 1.0, 1.0)
         return out
+
+
+def _emission(mat: Material, rgb: list[float]) -> None:
+    """Ke as glTF holds it: a factor in 0..1 and, above 1 (Blender writes colour x strength), the
+    rest as KHR_materials_emissive_strength."""
+    rgb = [max(v, 0.0) for v in rgb]
+    strength = max(rgb)
+    if strength > 1.0:
+        mat.emissive_factor = tuple(v / strength for v in rgb)
+        mat.extensions = {**(mat.extensions or {}),
+                          "KHR_materials_emissive_strength": {"emissiveStrength": strength}}  # fmt: skip
+    else:
+        mat.emissive_factor = tuple(rgb)
 
 
 def read_mtl(path: Path, source: Path, asset: Asset, options: ReadOptions,

@@ -12,17 +12,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.arrays import ranges
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import open_input, resolve_ref
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh
+from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
 from suture.pipeline.ingest.mtl import read_mtl
 
 BLOCK = 8 << 20  # bytes of text parsed at a time
-_COMMENT = re.compile(rb"#[^\n]*")
+# comments: lines that start with '#', and what follows '#' on a line of numbers (v, vt, vn, f,
+# l, p, s); names keep theirs (3ds Max's "usemtl Material #25", Blender's "Paint_#1")
+_COMMENT = re.compile(rb"(?m)^#[^\n]*")
+_TRAILING = re.compile(rb"(?m)^((?:v|vt|vn|vp|f|l|p|s) [^#\n]*)#[^\n]*")
 _INDENT = re.compile(rb"(^|\n) +")
 _WS = bytes.maketrans(b"\t\r\f\v", b"    ")
 # corners apart by spaces: with none required, a long run of digits could be split into corners in
@@ -233,7 +236,9 @@ def _state_line(text: str, number: int, st: _State) -> None:
                 st.asset.materials.append(Material(name=arg, metallic_factor=0.0))
                 st.materials[arg] = len(st.asset.materials) - 1
             else:
-                st.asset.warnings.append(f"material '{arg}' is not defined; faces use no material")
+                st.warn_once(
+                    f"usemtl {arg}", f"material '{arg}' is not defined; faces use no material"
+                )
         st.material = st.materials.get(arg, -1)
     elif key == "mtllib":
         _mtllib(arg, st)
@@ -256,6 +261,7 @@ def _mtllib(arg: str, st: _State) -> None:
             st.asset.warnings.append(
                 f"material library '{name}' not found; the materials it names are kept by name"
             )
+            st.asset.missing_libraries.append(name)
             st.keep_unknown = True
             continue
         st.materials.update(read_mtl(lib, st.path, st.asset, st.options, st.textures))
@@ -269,10 +275,10 @@ def _block(text: bytes, st: _State) -> None:
     if b"\0" in text:
         st.fail("not a text file (binary data)")
     text = text.translate(_WS)
-    if b"#" in text:
-        text = _COMMENT.sub(b"", text)
     if text[:1] == b" " or b"\n " in text:
         text = _INDENT.sub(rb"\1", text)
+    if b"#" in text:
+        text = _TRAILING.sub(rb"\1", _COMMENT.sub(b"", text))
     a = np.frombuffer(text, np.uint8)
     nl = np.flatnonzero(a == 10)
     starts = np.concatenate([[0], nl + 1])
@@ -323,7 +329,9 @@ def read_obj(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
         path=path, options=options, asset=asset, groups=[path.stem], group_ids={path.stem: 0}
     )
     with open_input(path) as f:
-        rest = b""
+        rest = f.read(3)
+        if rest == b"\xef\xbb\xbf":  # a UTF-8 byte-order mark (Windows tools write one)
+            rest = b""
         while True:
             chunk = f.read(BLOCK)
             if not chunk:
@@ -378,6 +386,14 @@ def _assemble(st: _State) -> Asset:
         colours = np.ones((len(P), 4), np.float32)
         for rows, rgba in st.colors:
             colours[rows] = rgba
+        top = float(colours.max())
+        if top > 1.0:  # ZBrush and scanners write 0..255
+            if top <= 255.0:
+                colours /= 255.0
+                asset.warnings.append("vertex colours above 1 read as 0..255 values")
+            else:
+                asset.warnings.append("vertex colours outside 0..1 clipped")
+        np.clip(colours, 0.0, 1.0, out=colours)
     first, inverse = weld(P)
     points = P[first]
     # One mesh per (group, material), faces without UVs in a sibling; in file order within each.
@@ -394,12 +410,10 @@ def _assemble(st: _State) -> Asset:
     for part in parts:
         f0 = part[0]
         g, m, nouv = int(faces[f0, 1]), int(faces[f0, 2]), not face_uv[f0]
-        # Fan-triangulate the faces: ids into ``corners`` of every triangle corner.
-        ntri = ncorner[part] - 2
-        c0 = np.repeat(start[part], ntri)
-        k = ranges(1, ntri + 1).astype(np.int32)
-        cs = corners[np.stack([c0, c0 + k, c0 + k + 1], axis=1).reshape(-1)]
-        del c0, k
+        # the faces' triangles (fans, concave faces triangulated): ids into ``corners``
+        tri, _ = triangulate(P, corners[:, 0], ncorner[part], start[part])
+        cs = corners[tri.reshape(-1)]
+        del tri
         used_pts, local = _used(inverse[cs[:, 0]], len(points))
         name = st.groups[g]
         if m >= 0 and several_materials:

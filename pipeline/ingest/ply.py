@@ -10,11 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.arrays import ranges
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, open_input, read_input, resolve_ref
 from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
+from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
 
@@ -164,6 +164,8 @@ def _read_binary(
 
 def _read_ascii(el: _Element, vals: np.ndarray, pos: int, path: Path) -> tuple[dict, int]:
     """Rows from the file's numbers; fixed-length rows at once, others one by one."""
+    if el.count == 0:  # no rows: their lists' lengths are not in the file
+        return {name: [] for name, _, _ in el.props}, pos
     width, counts, p = 0, [], pos
     try:
         for _, _, ct in el.props:
@@ -250,19 +252,25 @@ def _strips(strips) -> np.ndarray:
     return np.concatenate(tris) if tris else np.zeros((0, 3), dtype=np.int64)
 
 
-def _fan(faces) -> np.ndarray:
-    """Fan triangles of polygons: a (F, n) array or a list of index arrays."""
-    if isinstance(faces, np.ndarray) and faces.ndim == 2:
-        flat, n = faces.reshape(-1), np.full(len(faces), faces.shape[1])
-    else:
-        n = np.array([len(f) for f in faces], dtype=np.int64)
-        flat = np.concatenate([np.asarray(f) for f in faces]) if len(faces) else np.zeros(0)
+def _lists(rows) -> tuple[np.ndarray, np.ndarray]:
+    """(the entries laid end to end, each row's count) of a list property: a (F, n) array or a
+    list of arrays."""
+    if isinstance(rows, np.ndarray) and rows.ndim == 2:
+        return rows.reshape(-1), np.full(len(rows), rows.shape[1], np.int64)
+    n = np.array([len(f) for f in rows], dtype=np.int64)
+    return (np.concatenate([np.asarray(f) for f in rows]) if len(rows) else np.zeros(0)), n
+
+
+def _polygons(faces, points: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) vertex ids of the faces' triangles (concave polygons triangulated, not fanned) and
+    (T, 3) the ids of their corners among the faces' corners laid end to end."""
+    flat, n = _lists(faces)
     flat = np.asarray(flat).astype(np.int64)
-    start = np.cumsum(n) - n
-    ntri = np.maximum(n - 2, 0)
-    c0 = np.repeat(start, ntri)
-    k = ranges(1, ntri + 1)
-    return flat[np.stack([c0, c0 + k, c0 + k + 1], axis=1)].reshape(-1, 3)
+    if len(flat) and (flat.min() < 0 or flat.max() >= len(points)):
+        bad = int(flat.max() if flat.max() >= len(points) else flat.min())
+        raise InputError(f"face index {bad} out of range ({len(points)} vertices)", path)
+    corner, _ = triangulate(points, flat, n)
+    return flat[corner], corner
 
 
 def _texture(ref: str, path: Path, options: ReadOptions, asset: Asset) -> None:
@@ -310,9 +318,10 @@ def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
         key = next((k for k in ("vertex_indices", "vertex_index") if k in data["face"]), None)
         if key is None:
             raise InputError("face element has no vertex_indices list", path)
-        tri = _fan(data["face"][key])
+        tri, face_corner = _polygons(data["face"][key], P, path)
     elif "tristrips" in data:
         tri = _strips(data["tristrips"].get("vertex_indices", []))
+        face_corner = None
     else:
         raise InputError("no face or tristrips element", path)
     current().check_triangles(tri.shape[0], path)
@@ -330,7 +339,12 @@ def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     uvk = next(
         (
             k
-            for k in (("u", "v"), ("s", "t"), ("texture_u", "texture_v"))
+            for k in (
+                ("u", "v"),
+                ("s", "t"),
+                ("texture_u", "texture_v"),
+                ("texture_s", "texture_t"),
+            )
             if all(c in vert for c in k)
         ),
         None,
@@ -339,6 +353,13 @@ def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
         mesh.uv_sets["st"] = Indexed(
             np.stack([np.asarray(vert[c], dtype=np.float64) for c in uvk], axis=1), corners
         )
+    elif face_corner is not None and "texcoord" in data["face"]:  # MeshLab: u, v per face corner
+        uv, n = _lists(data["face"]["texcoord"])
+        _, corners_per_face = _lists(data["face"][key])
+        if len(n) != len(corners_per_face) or not np.array_equal(n, 2 * corners_per_face):
+            raise InputError("face texcoord lists do not hold 2 numbers per face corner", path)
+        uv = np.asarray(uv, np.float64).reshape(-1, 2)
+        mesh.uv_sets["st"] = Indexed(uv, face_corner.reshape(-1).astype(np.int32))
     if all(c in vert for c in ("nx", "ny", "nz")):
         mesh.normals = Indexed(
             np.stack([np.asarray(vert[c], dtype=np.float32) for c in ("nx", "ny", "nz")], axis=1),

@@ -1,9 +1,8 @@
-"""STL and OFF: binary STL read here, ASCII STL and OFF through trimesh once their headers check out
-(no processing: suture welds by exact position itself)."""
+"""STL and OFF: binary STL read here, ASCII STL through trimesh once its header checks out (no
+processing: suture welds by exact position itself), OFF by ``ingest.off``."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +12,9 @@ from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Mesh
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
+from suture.pipeline.ingest.off import read_off
 
 STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
-_OFF = re.compile(rb"^\s*(?:ST)?C?N?4?n?OFF\s+(?:#[^\n]*\s+)*(\d+)\s+(\d+)(?:\s+(\d+))?")
 
 
 def _stl(path: Path, size: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -36,27 +35,15 @@ def _stl(path: Path, size: int) -> tuple[np.ndarray, np.ndarray] | None:
     )
 
 
-def _off_header(path: Path, size: int) -> None:
-    with open_input(path) as f:
-        head = f.read(4096)
-    m = _OFF.match(head)
-    if not m:
-        raise InputError("not an OFF file (no OFF header with vertex and face counts)", path)
-    nv, nf = int(m.group(1)), int(m.group(2))
-    current().check_triangles(nf, path)
-    if 6 * nv + 8 * nf > size:
-        raise InputError(
-            f"OFF header claims {nv} vertices and {nf} faces, more than {size} bytes hold", path
-        )
-
-
 def read_trimesh(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
     """Reads STL or OFF geometry."""
     path = Path(path)
     size = regular_file(path)
     if size == 0:
         raise InputError("file is empty", path)
-    binary = _stl(path, size) if path.suffix.lower() == ".stl" else _off_header(path, size)
+    if path.suffix.lower() != ".stl":
+        return read_off(path, size)
+    binary = _stl(path, size)
     if binary is not None:
         V, F = binary
     else:

@@ -91,10 +91,14 @@ def _where(s, use: TextureUse) -> str:
     return os.path.relpath(path, s.file.parent) if os.path.isabs(path) and "[" not in path else path
 
 
-@rule("texture/missing", "error", "texture files that do not resolve or do not exist")
+@rule("texture/missing", "error",
+      "texture files (and an OBJ's material libraries) that do not resolve or do not exist")  # fmt: skip
 def missing(s):
+    libraries = s.asset.missing_libraries if s.stage is None and s.asset is not None else []
     return [Issue(f"texture file '{u.name}' does not resolve", u.location)
-            for u in uses(s) if not u.resolved]  # fmt: skip
+            for u in uses(s) if not u.resolved] + [
+        Issue(f"material library '{name}' does not resolve", name) for name in libraries
+    ]  # fmt: skip
 
 
 @rule("texture/unreadable", "error", "texture files whose image header cannot be read")
