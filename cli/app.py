@@ -151,7 +151,20 @@ def message(e: SutureError) -> str:
     return str(e)
 
 
+MAX_MESSAGE = 1000  # characters of an error line (a parser may quote a whole data URI)
+
+
+def _one_line(text: str) -> str:
+    """The message on one line, its middle cut where it runs over MAX_MESSAGE characters."""
+    text = " ".join(text.split())
+    if len(text) <= MAX_MESSAGE:
+        return text
+    half = MAX_MESSAGE // 2
+    return f"{text[:half]} ... ({len(text) - 2 * half} characters left out) ... {text[-half:]}"
+
+
 def _fail(code: int, text: str, path: str | None, as_json: bool) -> None:
+    text = _one_line(text)
     if as_json:
         click.echo(
             json.dumps({"error": {"code": code, "message": text, "file": path}}, sort_keys=True)

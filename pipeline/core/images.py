@@ -112,6 +112,11 @@ def _with_file(tex, fn):
     try:
         p.write_bytes(tex.data)
         return fn(p)
+    except InputError as e:  # named by the file it came in, not the temporary one
+        problem = e.problem.replace(f'"{p}"', tex.name).replace(str(p), tex.name)
+        raise InputError(
+            f"embedded image {tex.name}: {problem}", tex.container or tex.path
+        ) from None
     finally:
         p.unlink(missing_ok=True)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import struct
 from pathlib import Path
 from urllib.parse import quote
@@ -495,7 +496,9 @@ def write_gltf(
     binary = out.suffix.lower() == ".glb"
     builder = _Builder(asset, binary, image_prefix="")
     doc_json, data = builder.build()
-    bin_name = out.stem + ".bin"
+    # the buffer's file: the output's name without what a URI would read as an escape, a fragment
+    # or a query (tinygltf writes it under its URI as given)
+    bin_name = re.sub(r"[%#?]", "_", out.stem) + ".bin"
     doc = json.loads(doc_json)
     if compress:
         doc, data = gltf_compress.compress(doc, data, compress)
@@ -507,10 +510,12 @@ def write_gltf(
         if "images" in doc:
             d["images"] = [dict(img) for img in doc["images"]]
         uri = name_of(bin_name) if not binary else bin_name
-        d["buffers"][0]["uri"] = uri  # served from memory; the native writer embeds it in a GLB
+        # served from memory; the native writer embeds it in a GLB. Image URIs are percent-encoded
+        # (a file named "50% grey.png" is "50%25%20grey.png"), the files keep their names.
+        d["buffers"][0]["uri"] = uri
         for img in d.get("images", []):
             if not binary and img.get("uri") in builder.image_files:
-                img["uri"] = name_of(img["uri"])
+                img["uri"] = quote(name_of(img["uri"]))
         if compress:  # a fallback buffer without data, which tinygltf's writer cannot hold
             _write_plain(folder / out.name, d, data, binary)
         else:

@@ -184,7 +184,11 @@ class _Reader:
             self.doc, self.node_map, self.accessor, self.morph_counts, self.fail, self.warnings
         )
         if not a.meshes and not a.curves and not self.options.allow_empty:
-            self.fail("no meshes in file")
+            self.fail(
+                f"no meshes in scene {self.doc.get('scene', 0)} (the file's meshes are in others)"
+                if self.unread_meshes
+                else "no meshes in file"
+            )
         a.extras = self.doc.get("extras") if isinstance(self.doc.get("extras"), dict) else None
         unknown = {
             k: v for k, v in (self.doc.get("extensions") or {}).items() if k not in KNOWN_EXTENSIONS
@@ -226,6 +230,7 @@ class _Reader:
                 else:
                     name = stem + _sniff_ext(data, mime)
                     tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
+                tex.container = self.path
             base, n = tex.name, 1
             while tex.name in used:
                 stem, dot, ext = base.rpartition(".")
@@ -305,8 +310,19 @@ class _Reader:
 
     def _materials(self) -> None:
         self.uv_transforms: list[dict[str, tuple[str, np.ndarray]]] = []
+        converted = 0
         for i, m in enumerate(self.doc.get("materials", [])):
             pbr = m.get("pbrMetallicRoughness") or {}
+            sg = (m.get("extensions") or {}).get(SPEC_GLOSS)
+            if isinstance(sg, dict) and "pbrMetallicRoughness" not in m:
+                pbr, m = _metal_rough(sg), {**m, "extensions": {
+                    k: v for k, v in m["extensions"].items() if k != SPEC_GLOSS}}  # fmt: skip
+                converted += 1
+                if "specularGlossinessTexture" in sg:
+                    self.warnings.append(
+                        f"material {i}: its specularGlossinessTexture is not converted "
+                        "(roughness is 1 - glossinessFactor)"
+                    )
             mat = Material(name=m.get("name") or f"material_{i}")
             mat.base_color_factor = tuple(
                 float(x) for x in pbr.get("baseColorFactor", [1, 1, 1, 1])
@@ -344,6 +360,11 @@ class _Reader:
             mat.extensions = self._unbake(mat.extensions, transforms, mat.name)
             self.uv_transforms.append(transforms)
             self.asset.materials.append(mat)
+        if converted:
+            self.warnings.append(
+                f"{converted} {SPEC_GLOSS} material(s) read as metal-rough (diffuse as base "
+                "colour, metallic 0, roughness 1 - glossiness)"
+            )
 
     def _nodes(self) -> None:
         nodes = self.doc.get("nodes", [])
@@ -366,6 +387,7 @@ class _Reader:
         stack = [(r, -1) for r in reversed(roots)]
         seen: set[int] = set()
         used_meshes: set[int] = set()
+        self.unread_meshes = 0  # meshes the selected scene does not draw
         self.node_map: dict[int, int] = {}
         self.morph_counts: dict[int, int] = {}
         self.placed: dict[tuple, list[Mesh]] = {}
@@ -443,8 +465,13 @@ class _Reader:
                     (len(p.get("targets", [])) for p in gm["primitives"]), default=0
                 )
             stack.extend((c, me) for c in reversed(n.get("children", [])))
-        for m in range(len(self.doc.get("meshes", []))):
-            if m not in used_meshes:
+        unused = [m for m in range(len(self.doc.get("meshes", []))) if m not in used_meshes]
+        if scenes and isinstance(scene, int) and 0 <= scene < len(scenes):
+            self.unread_meshes = len(unused)
+            if unused:  # meshes of other scenes, or of none: not drawn by this one
+                self.asset.warnings.append(f"{len(unused)} mesh(es) not in scene {scene}: not read")
+        else:  # no scene: every mesh, those of no node at the origin
+            for m in unused:
                 self._mesh(m, -1, -1, None)
 
     def _gpu_instances(self, ext: dict, node: int, meshes: list[Mesh], what: str) -> None:
@@ -811,3 +838,20 @@ def read_gltf(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
 def json_dumps(value) -> str:
     """Deterministic JSON used wherever suture stores pass-through data."""
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+SPEC_GLOSS = "KHR_materials_pbrSpecularGlossiness"
+
+
+def _metal_rough(sg: dict) -> dict:
+    """A pbrMetallicRoughness block for a specular-glossiness material without one (older
+    Sketchfab and Substance exports): its diffuse as the base colour, a dielectric, the roughness
+    the glossiness leaves."""
+    pbr: dict = {"metallicFactor": 0.0}
+    if "diffuseFactor" in sg:
+        pbr["baseColorFactor"] = sg["diffuseFactor"]
+    if "diffuseTexture" in sg:
+        pbr["baseColorTexture"] = sg["diffuseTexture"]
+    gloss = sg.get("glossinessFactor", 1.0)
+    pbr["roughnessFactor"] = 1.0 - float(gloss) if isinstance(gloss, int | float) else 1.0
+    return pbr

@@ -53,10 +53,12 @@ def read_animations(
 ) -> list[Animation]:
     """Every clip, channels on model nodes; ``morph_counts``: targets of each model node's mesh."""
     out = []
-    pointer = 0
+    pointer = elsewhere = 0
+    nodes = len(doc.get("nodes", []))
     for a_i, a in enumerate(doc.get("animations", [])):
         anim = Animation(name=a.get("name") or f"animation_{a_i}")
         samplers = a.get("samplers", [])
+        skipped = 0
         for c_i, ch in enumerate(a.get("channels", [])):
             what = f"animation {a_i} channel {c_i}"
             target = ch.get("target") or {}
@@ -65,7 +67,12 @@ def read_animations(
                 pointer += 1  # KHR_animation_pointer targets
                 continue
             if target["node"] not in node_map:
-                fail(f"{what} targets a node {target['node']!r} outside the scene")
+                n = target["node"]
+                if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < nodes:
+                    fail(f"{what} targets a missing node {n!r}")
+                elsewhere += 1  # a node of another scene, or of none
+                skipped += 1
+                continue
             node = node_map[target["node"]]
             s = ch.get("sampler")
             if not isinstance(s, int) or not 0 <= s < len(samplers):
@@ -100,9 +107,14 @@ def read_animations(
                     fail(f"{what}: a rotation key is the zero quaternion")
                 values = values / norm
             anim.channels.append(Channel(node, path, times, values, interp))
-        out.append(anim)
+        if anim.channels or not skipped:  # one whose channels all target other scenes goes
+            out.append(anim)
     if pointer:
         warnings.append(f"not carried: {pointer} animation channel(s) without a target node")
+    if elsewhere:
+        warnings.append(
+            f"not carried: {elsewhere} animation channel(s) targeting nodes outside the scene"
+        )
     return out
 
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 from suture import _native
 from suture.pipeline.core.arrays import unique_rows_inverse
+from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.images import read_texture
 from suture.pipeline.core.model import Asset
 from suture.pipeline.core.sampling import bilinear, srgb_table, srgb_to_linear
@@ -235,8 +237,16 @@ class RenderScene:
         lighting_region = np.zeros(int(cluster.max()) + 1 if len(cluster) else 0, np.int64)
         lighting_region[cluster] = lit_region.reshape(-1)
         uv_all, look_all = np.concatenate(uvs), np.concatenate(look_of)
+        tri = np.concatenate(tris)
+        top = float(np.abs(tri).max(initial=0.0))
+        if not top <= FLOAT32_MAX:  # Embree's geometry is float32
+            raise InputError(
+                f"world-space positions of up to {top:.3g} exceed float32's range, which the "
+                "renderer's geometry is in",
+                asset.source or Path(asset.name),
+            )
         return cls(
-            tri=np.concatenate(tris),
+            tri=tri,
             normals=np.concatenate(norms),
             uv=uv_all,
             colors=np.concatenate(cols) if have_colors else None,
@@ -248,6 +258,8 @@ class RenderScene:
             lighting_region=lighting_region,
         )
 
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 # OpenBLAS computes a product of more than 262,144 multiply-adds on every core, and its threads then
 # spin for a while waiting for more work: a 100K-triangle torus' 50K points placed in one product kept

@@ -1,0 +1,157 @@
+"""glTF as tools write it, beyond one scene of one material model: several scenes (what the
+selected one does not reach is not drawn), animations of another scene's nodes, the
+specular-glossiness materials of older Sketchfab and Substance exports, file names a URI must
+escape, positions past float32, an embedded image that does not decode, and a parser's error that
+quotes a whole data URI."""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+from suture.pipeline import ingest
+from suture.pipeline.core.images import write_image
+
+TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+B64 = "data:application/octet-stream;base64," + base64.b64encode(TRI.tobytes()).decode()
+
+
+def _doc(**extra) -> dict:
+    """Meshes 0 and 1 (the same triangle); node 0 draws mesh 0, node 1 (at x = 100) mesh 1."""
+    doc = {
+        "asset": {"version": "2.0"},
+        "scenes": [{"nodes": [0]}, {"nodes": [1]}],
+        "scene": 0,
+        "nodes": [{"mesh": 0}, {"mesh": 1, "translation": [100, 0, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}] * 2,
+        "buffers": [{"byteLength": 36, "uri": B64}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+             "min": [0, 0, 0], "max": [1, 1, 0]}
+        ],
+    }  # fmt: skip
+    doc.update(extra)
+    return doc
+
+
+def _write(path, doc):
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_only_the_selected_scene_is_drawn(tmp_path, run):
+    a = ingest.load(_write(tmp_path / "s.gltf", _doc(scene=1)))
+    assert len(a.meshes) == 1
+    lo = min((a.placements(0)[0].T @ np.r_[p, 1])[:3][0] for p in a.meshes[0].points)
+    assert lo == 100.0  # mesh 1 under node 1, not mesh 0 at the origin
+    assert "1 mesh(es) not in scene 1: not read" in a.warnings
+    doc = _doc(scenes=[{"nodes": [0]}, {"nodes": []}], scene=1)
+    r = run("inspect", _write(tmp_path / "e.gltf", doc))
+    assert r.code == 3 and "no meshes in scene 1 (the file's meshes are in others)" in r.err
+    # no scenes at all: every mesh, as before
+    doc = _doc()
+    del doc["scenes"], doc["scene"]
+    assert len(ingest.load(_write(tmp_path / "n.gltf", doc)).meshes) == 2
+
+
+def test_an_animation_of_another_scenes_node_is_left_out(tmp_path):
+    times = np.array([0, 1], np.float32)
+    moves = np.array([[0, 0, 0], [1, 0, 0]], np.float32)
+    blob = TRI.tobytes() + times.tobytes() + moves.tobytes()
+    doc = _doc(
+        buffers=[{"byteLength": len(blob),
+                  "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        bufferViews=[{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 8},
+                     {"buffer": 0, "byteOffset": 44, "byteLength": 24}],
+        animations=[{"samplers": [{"input": 1, "output": 2}],
+                     "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]}],
+    )  # fmt: skip
+    doc["accessors"] += [
+        {"bufferView": 1, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [1]},
+        {"bufferView": 2, "componentType": 5126, "count": 2, "type": "VEC3"},
+    ]  # fmt: skip
+    a = ingest.load(_write(tmp_path / "a.gltf", doc))
+    assert a.animations == []
+    assert "not carried: 1 animation channel(s) targeting nodes outside the scene" in a.warnings
+
+
+def test_specular_glossiness_reads_as_metal_rough(tmp_path, run):
+    sg = {"diffuseFactor": [1, 0, 0, 1], "glossinessFactor": 0.25, "specularFactor": [1, 1, 1]}
+    doc = _doc(
+        materials=[{"name": "sg", "extensions": {"KHR_materials_pbrSpecularGlossiness": sg}}],
+        extensionsUsed=["KHR_materials_pbrSpecularGlossiness"],
+        extensionsRequired=["KHR_materials_pbrSpecularGlossiness"],
+    )
+    doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}] * 2
+    a = ingest.load(_write(tmp_path / "g.gltf", doc))
+    m = a.materials[0]
+    assert (m.base_color_factor, m.metallic_factor, m.roughness_factor) == ((1, 0, 0, 1), 0, 0.75)
+    assert m.extensions is None
+    assert any("read as metal-rough" in w for w in a.warnings)
+    assert run("export", tmp_path / "g.gltf", "-o", tmp_path / "g.glb").code == 0
+
+
+def test_exported_uris_escape_what_a_uri_would_misread(tmp_path, run):
+    """A texture named "50% a+b#c.png" is written as that file, its URI percent-encoded; a
+    buffer beside an output named "x%41.gltf" does not read as "xA.bin"."""
+    src = tmp_path / "src"
+    src.mkdir()
+    png = src / "50% a+b#c.png"
+    write_image(png, np.random.default_rng(0).random((8, 8, 3), dtype=np.float32))
+    (src / "q.mtl").write_text(f"newmtl m\nmap_Kd {png.name}\n")
+    (src / "q.obj").write_text(
+        "mtllib q.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n"
+    )
+    out = tmp_path / "out" / "x%41.gltf"
+    out.parent.mkdir()
+    assert run("export", src / "q.obj", "-o", out).code == 0
+    doc = json.loads(out.read_text())
+    assert doc["images"][0]["uri"] == "50%25%20a%2Bb%23c.png"
+    assert doc["buffers"][0]["uri"] == "x_41.bin"
+    assert (out.parent / png.name).read_bytes() == png.read_bytes()
+    back = ingest.load(out)
+    assert back.textures[0].path.name == png.name and len(back.meshes) == 1
+
+
+def test_positions_past_float32_are_bad_input_for_the_renderer(tmp_path, run):
+    doc = _doc()
+    doc["nodes"][0]["translation"] = [1e39, 0, 0]
+    r = run("render", _write(tmp_path / "f.gltf", doc), "-o", tmp_path / "f.png", "--width", "8",
+            "--height", "8")  # fmt: skip
+    assert r.code == 3
+    assert "world-space positions of up to 1e+39 exceed float32's range" in r.err
+
+
+def test_an_embedded_image_that_does_not_decode_names_its_file(tmp_path, run):
+    uv = TRI[:, :2].tobytes()
+    blob = TRI.tobytes() + uv
+    doc = _doc(
+        images=[{"uri": "data:image/png;base64," + base64.b64encode(b"not a png").decode()}],
+        textures=[{"source": 0}],
+        materials=[{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+        buffers=[{"byteLength": len(blob),
+                  "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        bufferViews=[{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24}],
+    )  # fmt: skip
+    doc["accessors"].append({"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"})
+    doc["meshes"] = [
+        {"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0}]}
+    ] * 2
+    src = _write(tmp_path / "i.gltf", doc)
+    r = run("render", src, "-o", tmp_path / "i.png", "--width", "8", "--height", "8")
+    assert r.code == 3
+    line = r.err.strip().splitlines()[-1]
+    assert line.startswith(f"suture: error: {src}: embedded image ")
+    assert "suture-images" not in line
+
+
+def test_an_error_quoting_a_whole_data_uri_stays_one_short_line(tmp_path, run):
+    blob = np.zeros(120_000, np.float32).tobytes()  # longer than the buffer's byteLength
+    doc = _doc(buffers=[{"byteLength": 36, "uri": "data:application/octet-stream;base64,"
+                         + base64.b64encode(blob).decode()}])  # fmt: skip
+    r = run("inspect", _write(tmp_path / "d.gltf", doc))
+    assert r.code == 3
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and len(lines[0]) < 1100 and "characters left out" in lines[0]
