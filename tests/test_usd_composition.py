@@ -298,3 +298,24 @@ def Xform "W" {
     )
     assert flat.meshes[0].normals is None
     assert not any("subdivision" in w for w in flat.warnings)
+
+
+def test_skipped_proxies_count_only_the_visible_ones(tmp_path):
+    """A proxy under an invisible prim would not be drawn with the proxy purpose either."""
+    src = _write(
+        tmp_path / "p.usda",
+        'def Xform "W" {\n'
+        + quad("Shown")
+        + 'def Xform "Hidden" {\n    token visibility = "invisible"\n'
+        + quad("Far")
+        .replace('"Far"', '"Far" (\n    )')
+        .replace("        {", '        {\n            uniform token purpose = "proxy"', 1)
+        + "}\n"
+        + quad("Near").replace(
+            "        {", '        {\n            uniform token purpose = "proxy"', 1
+        )
+        + "}\n",
+    )
+    a = ingest.load(src)
+    assert [m.name for m in a.meshes] == ["Shown"]
+    assert "1 proxy-purpose prim(s) skipped (include them with the proxy purpose)" in a.warnings
