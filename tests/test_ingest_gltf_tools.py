@@ -155,3 +155,15 @@ def test_an_error_quoting_a_whole_data_uri_stays_one_short_line(tmp_path, run):
     assert r.code == 3
     lines = r.err.strip().splitlines()
     assert len(lines) == 1 and len(lines[0]) < 1100 and "characters left out" in lines[0]
+
+
+def test_specular_glossiness_values_are_checked_and_clamped(tmp_path, run):
+    def doc(sg):
+        d = _doc(materials=[{"extensions": {"KHR_materials_pbrSpecularGlossiness": sg}}])
+        d["meshes"] = [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}] * 2
+        return d
+
+    r = run("inspect", _write(tmp_path / "bad.gltf", doc({"diffuseFactor": "red"})))
+    assert r.code == 3 and "diffuseFactor must be 4 finite numbers" in r.err
+    m = ingest.load(_write(tmp_path / "big.gltf", doc({"glossinessFactor": 2.5}))).materials[0]
+    assert m.roughness_factor == 0.0

@@ -193,3 +193,41 @@ def test_validate_reports_an_obj_whose_material_library_is_missing(tmp_path, run
     r = run("validate", tmp_path / "a.obj")
     assert r.code == 1
     assert "texture/missing gone.mtl: material library 'gone.mtl' does not resolve" in r.out
+
+
+def test_colours_scale_only_whole_numbers_and_only_the_channels_given(tmp_path):
+    """Uncoloured vertices stay white, alpha stays 1; float noise above 1 is not read as 0..255."""
+    (tmp_path / "a.obj").write_text("v 0 0 0 255 128 0\nv 1 0 0\nv 0 1 0 0 0 255\nf 1 2 3\n")
+    rgba = ingest.load(tmp_path / "a.obj").meshes[0].colors.corners()
+    np.testing.assert_allclose(rgba, [[1, 128 / 255, 0, 1], [1, 1, 1, 1], [0, 0, 1, 1]], atol=1e-6)
+    (tmp_path / "b.obj").write_text(
+        "v 0 0 0 0.5 1.0000001 0\nv 1 0 0 1 1 1\nv 0 1 0 0 0 0\nf 1 2 3\n"
+    )
+    b = ingest.load(tmp_path / "b.obj")
+    np.testing.assert_allclose(b.meshes[0].colors.corners()[0], [0.5, 1, 0, 1])
+    assert not any("0..255" in w for w in b.warnings)
+
+
+def test_a_comment_after_a_name_is_not_part_of_it(tmp_path):
+    (tmp_path / "m.mtl").write_text("newmtl red # the red one\nKd 1 0 0\n")
+    (tmp_path / "a.obj").write_text(
+        "mtllib m.mtl # materials\ng body # comment\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
+        "usemtl red # comment\nf 1 2 3\n"
+    )
+    a = ingest.load(tmp_path / "a.obj")
+    assert [m.name for m in a.materials] == ["red"]
+    assert [(m.name, m.material) for m in a.meshes] == [("body", 0)]
+    assert a.warnings == []
+
+
+def test_concave_quads_take_their_other_diagonal(tmp_path):
+    """A dart's fan from its first corner turns over: its triangles are those of the diagonal
+    that lies inside it (many darts at once, without a triangulation each)."""
+    rows, faces = [], []
+    for i in range(500):
+        rows += [f"v {3 * i} 0 0", f"v {3 * i + 2} 1 0", f"v {3 * i} 2 0", f"v {3 * i + 0.5} 1 0"]
+        faces.append(f"f {4 * i + 1} {4 * i + 2} {4 * i + 3} {4 * i + 4}")
+    (tmp_path / "d.obj").write_text("\n".join(rows + faces) + "\n")
+    areas = _signed_areas(ingest.load(tmp_path / "d.obj").meshes[0])
+    assert len(areas) == 1000
+    assert (areas > 0).all() and areas.sum() == pytest.approx(500 * 1.5)

@@ -319,3 +319,31 @@ def test_skipped_proxies_count_only_the_visible_ones(tmp_path):
     a = ingest.load(src)
     assert [m.name for m in a.meshes] == ["Shown"]
     assert "1 proxy-purpose prim(s) skipped (include them with the proxy purpose)" in a.warnings
+
+
+def test_odd_faces_of_a_subdivision_surface(tmp_path, run):
+    """A hole index the mesh does not have is ignored by the normals as by the faces; a negative
+    face count is bad input, named."""
+    hole = (
+        'def Xform "W" {\n'
+        + quad().replace('uniform token subdivisionScheme = "none"', "int[] holeIndices = [5, -1]")
+        + "}\n"
+    )
+    assert len(ingest.load(_write(tmp_path / "h.usda", hole)).meshes[0].triangles) == 2
+    neg = hole.replace("int[] faceVertexCounts = [4]", "int[] faceVertexCounts = [-1, 5]")
+    neg = neg.replace("[0, 1, 2, 3]", "[0, 1, 2, 3]")
+    r = run("inspect", _write(tmp_path / "n.usda", neg))
+    assert r.code == 3 and "faceVertexIndices do not match faceVertexCounts/points" in r.err
+
+
+def test_a_usdz_reference_missing_from_the_package(tmp_path, run):
+    src = _write(
+        tmp_path / "root.usda",
+        'def Xform "W" {\n' + quad() + '}\ndef "R" (prepend references = @./sub.usda@) {}\n',
+    )
+    usdz = tmp_path / "pkg.usdz"
+    with zipfile.ZipFile(usdz, "w", zipfile.ZIP_STORED) as z:
+        z.write(src, "root.usda")
+    r = run("convert", usdz, tmp_path / "o.glb")
+    assert r.code == 3 and "missing layer file './sub.usda' (not in the package)" in r.err
+    assert run("convert", "--allow-missing", usdz, tmp_path / "o.glb").code == 0

@@ -33,7 +33,14 @@ def triangulate(
     c0 = starts[face]
     tri = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
     del c0, k
-    for f in bad_fans(points, corner_point, tri, face, len(counts)).tolist():
+    bad = bad_fans(points, corner_point, tri, face, len(counts))
+    quads = bad[counts[bad] == 4]  # a concave quad's other diagonal is inside it: 1-3, not 0-2
+    if len(quads):
+        c = starts[quads][:, None] + np.arange(4)
+        rows = first_tri[quads]
+        tri[rows] = c[:, [1, 2, 3]]
+        tri[rows + 1] = c[:, [1, 3, 0]]
+    for f in bad[counts[bad] > 4].tolist():
         n, s = int(counts[f]), int(starts[f])
         local = _polygon_triangles(np.asarray(points, np.float64)[corner_point[s : s + n]])
         if local is not None:

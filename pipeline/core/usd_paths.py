@@ -8,7 +8,7 @@ import os
 import re
 from pathlib import Path
 
-from pxr import Sdf, Tf
+from pxr import Ar, Sdf, Tf
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, regular_file, resolve_ref
 
@@ -66,7 +66,13 @@ def checked_layers(
             if not ref:
                 continue
             if packaged and not ref.startswith("/"):
-                todo.append(layer.ComputeAbsolutePath(ref))
+                packed = layer.ComputeAbsolutePath(ref)
+                if Ar.GetResolver().Resolve(packed):
+                    todo.append(packed)
+                elif not allow_missing:
+                    raise MissingFile(
+                        f"missing layer file '{ref}' (not in the package)", path, authored=ref
+                    )
                 continue
             folder = Path(os.path.dirname(layer.realPath)) if layer.realPath else root
             try:

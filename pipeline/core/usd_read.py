@@ -388,7 +388,11 @@ class StageReader:
         points = np.asarray(pts, dtype=np.float64)
         counts = np.asarray(counts, dtype=np.int64)
         idx = np.asarray(idx, dtype=np.int64)
-        if counts.sum() != len(idx) or (len(idx) and (idx.min() < 0 or idx.max() >= len(points))):
+        if (
+            counts.sum() != len(idx)
+            or (len(counts) and counts.min() < 0)
+            or (len(idx) and (idx.min() < 0 or idx.max() >= len(points)))
+        ):
             raise InputError(
                 f"{where}: faceVertexIndices do not match faceVertexCounts/points", self.path
             )
@@ -507,7 +511,9 @@ class StageReader:
             # a subdivision surface (USD's default scheme) is drawn smooth: its cage is read with
             # the smooth vertex normals its points share (creases are not sharpened)
             left = m.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded
-            vn = vertex_normals(points, counts, idx, left, holes)
+            hole = np.asarray(holes if holes is not None else [], dtype=np.int64)
+            hole = hole[(hole >= 0) & (hole < len(counts))]  # the hole faces it has
+            vn = vertex_normals(points, counts, idx, left, hole)
             mesh.normals = Indexed(vn.astype(np.float32), sel.of("vertex").astype(np.int32))
             self.subdivided += 1
         mesh.extras = custom_json(prim, "suture:gltfExtras")

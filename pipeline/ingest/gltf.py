@@ -852,6 +852,5 @@ def _metal_rough(sg: dict) -> dict:
         pbr["baseColorFactor"] = sg["diffuseFactor"]
     if "diffuseTexture" in sg:
         pbr["baseColorTexture"] = sg["diffuseTexture"]
-    gloss = sg.get("glossinessFactor", 1.0)
-    pbr["roughnessFactor"] = 1.0 - float(gloss) if isinstance(gloss, int | float) else 1.0
+    pbr["roughnessFactor"] = 1.0 - min(max(float(sg.get("glossinessFactor", 1.0)), 0.0), 1.0)
     return pbr

@@ -249,6 +249,14 @@ def _check_materials(doc: dict, path: Path) -> None:
             _check_texture_info(pbr.get(key), f"material {i} {key}", path)
         for key in ("normalTexture", "occlusionTexture", "emissiveTexture"):
             _check_texture_info(m.get(key), f"material {i} {key}", path)
+        sg = (m.get("extensions") or {}).get("KHR_materials_pbrSpecularGlossiness")
+        if isinstance(sg, dict) and "pbrMetallicRoughness" not in m:  # read as metal-rough
+            what = f"material {i} KHR_materials_pbrSpecularGlossiness"
+            if "diffuseFactor" in sg:
+                _numbers(sg["diffuseFactor"], 4, f"{what} diffuseFactor", path)
+            if "glossinessFactor" in sg:
+                _numbers(sg["glossinessFactor"], 0, f"{what} glossinessFactor", path)
+            _check_texture_info(sg.get("diffuseTexture"), f"{what} diffuseTexture", path)
 
 
 def _check_accessor(i: int, acc: dict, views: list, path: Path) -> None:

@@ -26,6 +26,9 @@ BLOCK = 8 << 20  # bytes of text parsed at a time
 # l, p, s); names keep theirs (3ds Max's "usemtl Material #25", Blender's "Paint_#1")
 _COMMENT = re.compile(rb"(?m)^#[^\n]*")
 _TRAILING = re.compile(rb"(?m)^((?:v|vt|vn|vp|f|l|p|s) [^#\n]*)#[^\n]*")
+_NAME_COMMENT = re.compile(
+    r"\s+#(\s.*)?$"
+)  # after a name: whitespace, '#', then whitespace or the end
 _INDENT = re.compile(rb"(^|\n) +")
 _WS = bytes.maketrans(b"\t\r\f\v", b"    ")
 # corners apart by spaces: with none required, a long run of digits could be split into corners in
@@ -144,7 +147,7 @@ def _vertices(body, line_no, kind: int, st: _State) -> None:
             for c in range(4):
                 has = nc > c
                 rgba[has, c] = vals[off[coloured[has]] + 3 + c]
-            st.colors.append((st.counts[0] + coloured, rgba))
+            st.colors.append((st.counts[0] + coloured, rgba, nc))
     elif kind == VT:
         uv = np.zeros((len(counts), 2))
         uv[:, 0] = vals[off]
@@ -223,7 +226,7 @@ def _faces(body, line_no, before: np.ndarray, state: np.ndarray, st: _State) -> 
 def _state_line(text: str, number: int, st: _State) -> None:
     """o, g, usemtl, mtllib and the lines suture skips."""
     key, _, arg = text.partition(" ")
-    arg = arg.strip()
+    arg = _NAME_COMMENT.sub("", arg.strip())
     if key in ("o", "g"):
         name = arg or st.path.stem
         if name not in st.group_ids:
@@ -251,6 +254,7 @@ def _state_line(text: str, number: int, st: _State) -> None:
 def _mtllib(arg: str, st: _State) -> None:
     """Reads the named libraries by the path rules (a name with spaces is tried whole first)."""
     names = [arg] if arg and _exists_beside(arg, st.path) else arg.split()
+    names = names[: next((i for i, n in enumerate(names) if n.startswith("#")), len(names))]
     for name in names:
         try:
             lib = resolve_ref(name, st.path, "material library", st.options.allow_external,
@@ -384,12 +388,14 @@ def _assemble(st: _State) -> Asset:
     colours = None
     if st.colors:
         colours = np.ones((len(P), 4), np.float32)
-        for rows, rgba in st.colors:
+        given = np.zeros((len(P), 4), bool)  # the channels the file gave
+        for rows, rgba, nc in st.colors:
             colours[rows] = rgba
-        top = float(colours.max())
-        if top > 1.0:  # ZBrush and scanners write 0..255
-            if top <= 255.0:
-                colours /= 255.0
+            given[rows] = np.arange(4) < nc[:, None]
+        values = colours[given]
+        if values.max() > 1.0 + 1e-3:
+            if values.max() <= 255.0 and np.array_equal(values, np.round(values)):
+                colours[given] = values / np.float32(255)  # whole numbers 0..255 (scanners)
                 asset.warnings.append("vertex colours above 1 read as 0..255 values")
             else:
                 asset.warnings.append("vertex colours outside 0..1 clipped")
