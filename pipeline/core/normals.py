@@ -18,16 +18,18 @@ def vertex_normals(
     p = np.asarray(points, np.float64)
     counts = np.asarray(counts, np.int64)
     idx = np.asarray(indices, np.int64)
-    starts = np.cumsum(counts) - counts
     face = np.repeat(np.arange(len(counts)), counts)
-    pos = np.arange(len(idx)) - starts[face]
-    nxt = starts[face] + (pos + 1) % counts[face]
-    cross = np.cross(p[idx], p[idx[nxt]])
-    fn = np.stack([np.bincount(face, cross[:, k], len(counts)) for k in range(3)], 1)
-    if left_handed:
-        fn = -fn
+    ends, some = np.cumsum(counts), counts > 0
+    nxt = np.arange(1, len(idx) + 1)  # each corner's next around its face: the next corner, or
+    nxt[ends[some] - 1] = (ends - counts)[some]  # the face's first after its last
+    x, y, z = (np.ascontiguousarray(p[:, k])[idx] for k in range(3))
+    xn, yn, zn = x[nxt], y[nxt], z[nxt]
+    sign = -1.0 if left_handed else 1.0
+    face_n = [np.bincount(face, c, len(counts)) * sign
+              for c in (y * zn - z * yn, z * xn - x * zn, x * yn - y * xn)]  # fmt: skip
     if skip_faces is not None and len(skip_faces):
-        fn[np.asarray(skip_faces, np.int64)] = 0.0
-    vn = np.stack([np.bincount(idx, fn[face, k], len(p)) for k in range(3)], 1)
-    length = np.linalg.norm(vn, axis=1, keepdims=True)
+        for c in face_n:
+            c[np.asarray(skip_faces, np.int64)] = 0.0
+    vn = np.stack([np.bincount(idx, c[face], len(p)) for c in face_n], 1)
+    length = np.sqrt(np.einsum("ij,ij->i", vn, vn))[:, None]
     return np.where(length > 0, vn / np.where(length > 0, length, 1), [0.0, 1.0, 0.0])

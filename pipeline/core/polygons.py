@@ -33,7 +33,7 @@ def triangulate(
     c0 = starts[face]
     tri = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
     del c0, k
-    bad = bad_fans(points, corner_point, tri, face, len(counts))
+    bad = bad_fans(np.asarray(points, np.float64), corner_point, tri, face, counts > 3)
     quads = bad[counts[bad] == 4]  # a concave quad's other diagonal is inside it: 1-3, not 0-2
     if len(quads):
         c = starts[quads][:, None] + np.arange(4)
@@ -49,31 +49,35 @@ def triangulate(
 
 
 def bad_fans(
-    points: np.ndarray, corner_point: np.ndarray, tri: np.ndarray, face: np.ndarray, faces: int
+    points: np.ndarray,
+    corner_point: np.ndarray,
+    tri: np.ndarray,
+    face: np.ndarray,
+    many: np.ndarray,
 ) -> np.ndarray:
-    """The faces (of 4 or more corners) whose fan triangles ``tri`` (corner ids; ``face``: each
-    one's face) do not all face along the face's normal. Their vector areas sum to the face's
-    (Newell's normal), so a fan none of whose triangles turns over covers the face once: a face
-    is only triangulated again where its fan overlaps itself (a concave face whose first corner
-    does not see all the others)."""
-    counts = np.bincount(face, minlength=faces)
-    many = counts[face] > 1
+    """The faces (of 4 or more corners: ``many``) whose fan triangles ``tri`` (corner ids;
+    ``face``: each one's face, ascending) do not all face along the face's normal. Their vector
+    areas sum to the face's (Newell's normal), so a fan none of whose triangles turns over covers
+    the face once: a face is only triangulated again where its fan overlaps itself (a concave
+    face whose first corner does not see all the others)."""
     if not many.any():
         return np.zeros(0, np.int64)
+    rows = None if many.all() else np.flatnonzero(many[face])
+    of_row = face if rows is None else face[rows]
+    cols = [np.ascontiguousarray(points[:, k]) for k in range(3)]
     out = []
-    cols = [np.ascontiguousarray(points[:, k], np.float64) for k in range(3)]
-    rows = np.flatnonzero(many)
-    of_row = face[rows]  # ascending: a face's triangles are consecutive
     at = 0
-    while at < len(rows):  # chunks of about _CHUNK triangles, cut between faces
-        end = min(at + _CHUNK, len(rows))
-        if end < len(rows):
+    while at < len(of_row):  # chunks of about _CHUNK triangles, cut between faces
+        end = min(at + _CHUNK, len(of_row))
+        if end < len(of_row):
             end = int(np.searchsorted(of_row, of_row[end - 1], side="right"))
-        r, f = rows[at:end], of_row[at:end]
+        f = of_row[at:end]
+        t = tri[at:end] if rows is None else tri[rows[at:end]]
         at = end
-        v = [corner_point[tri[r, k]] for k in range(3)]
-        a = [c[v[1]] - c[v[0]] for c in cols]
-        b = [c[v[2]] - c[v[0]] for c in cols]
+        v = corner_point[t]
+        v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
+        a = [c[v1] - c[v0] for c in cols]
+        b = [c[v2] - c[v0] for c in cols]
         cx, cy, cz = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
         local = f - f[0]
         n = [np.bincount(local, c, int(local[-1]) + 1)[local] for c in (cx, cy, cz)]

@@ -279,9 +279,14 @@ class StageReader:
         """(the prim's local transform, whether it resets the transform stack: its parents'
         transforms do not apply), read as ``_get`` reads values."""
         local, resets = self.xcache.GetLocalTransformation(prim)
-        if self.time.IsDefault() and any(
-            op.GetAttr().GetNumTimeSamples() and op.GetAttr().Get() is None
-            for op in UsdGeom.Xformable(prim).GetOrderedXformOps()
+        xf = UsdGeom.Xformable(prim)
+        if (
+            self.time.IsDefault()
+            and xf.GetTimeSamples()  # one call where no op has samples (most prims)
+            and any(
+                op.GetAttr().GetNumTimeSamples() and op.GetAttr().Get() is None
+                for op in xf.GetOrderedXformOps()
+            )
         ):
             if self.early_xcache is None:
                 self.early_xcache = UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
