@@ -171,6 +171,8 @@ def bind_asset(
     # Bind the rest pose: the asset without an earlier binding or deformation.
     stage = open_without(root.parent, [BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER], options.read)
     meshes = _mesh_points(stage)
+    if not meshes:
+        raise InputError("no meshes to bind (points and lines are not)", root)
     bindings = []
     for k, (prim, pts, _) in enumerate(meshes):
         try:

@@ -14,7 +14,7 @@ from suture.pipeline.cluster.channels import CHANNELS, Channel, VisibilityChanne
 from suture.pipeline.cluster.clustering import Tuning, cluster_scene
 from suture.pipeline.cluster.preview import render_clusters
 from suture.pipeline.cluster.scene import Scene
-from suture.pipeline.core.errors import OptionError, OutputExists
+from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.layers import root_layer_path, write_stage_layer
 from suture.pipeline.core.model import Asset
@@ -100,6 +100,8 @@ def load_scene(
         read_stage(stage, root, None, read)
     ]
     poses[0].warnings[:0] = warnings
+    if not poses[0].meshes:  # points and lines only: nothing to cluster
+        raise InputError("no triangle meshes to cluster (points and lines are not)", root)
     return Scene.from_asset(poses[0], poses[1:]), poses[0], codes
 
 

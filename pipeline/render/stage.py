@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from suture.pipeline.core.errors import OptionError, OutputExists, UsageError
+from suture.pipeline.core.errors import InputError, OptionError, OutputExists, UsageError
 from suture.pipeline.core.gcpause import gc_paused
 from suture.pipeline.core.heap import keep_freed_memory
 from suture.pipeline.core.model import Asset
@@ -250,6 +250,10 @@ def load_scene(
     reading warned of is ``info["warnings"]`` (and the stats')."""
     t0 = time.perf_counter()
     asset, stage, t = load(asset_path, time_code, read)
+    if not asset.meshes:  # points and lines only: the renderer traces triangles
+        raise InputError(
+            "no triangle meshes to render (points and lines are not drawn)", asset_path
+        )
     maps = stored_maps(stage, asset, read.allow_external) if stage is not None else {}
     scene = RenderScene.from_asset(asset, maps)
     info = {

@@ -5,6 +5,7 @@ seam-aware bake, the cross-seam measure, overlapping charts (3.7) and Gray-Scott
 ``stage`` runs them on an asset folder."""
 
 from suture.pipeline.seams.bake import bake, bake_solved
+from suture.pipeline.seams.baked import unbaked
 from suture.pipeline.seams.measure import (
     discontinuity,
     discontinuity_summary,
@@ -37,4 +38,5 @@ __all__ = [
     "source_hashes",
     "stored_map",
     "table_sources",
+    "unbaked",
 ]

@@ -24,8 +24,9 @@ from suture.pipeline.core.model import Asset, Indexed, Mesh, Texture
 from suture.pipeline.core.results import INTERNAL, OMIT_NONE, Result
 from suture.pipeline.core.staging import check_writable
 from suture.pipeline.core.topology import chart_ids
-from suture.pipeline.core.usd_write import write_uv_set
+from suture.pipeline.core.usd_write import KTX2_ATTR, write_uv_set
 from suture.pipeline.seams.bake import ChartEdits, bake_solved_edits
+from suture.pipeline.seams.baked import BAKE_LAYER, unbaked
 from suture.pipeline.seams.measure import measure_meshes
 from suture.pipeline.seams.mirrorfix import bijective_atlas
 from suture.pipeline.seams.overlap import overlapping_charts, shared_texels
@@ -521,9 +522,6 @@ class BakeResult(Result):
     textures: tuple[BakedTexture, ...] = ()
 
 
-BAKE_LAYER = "bake.usda"
-
-
 def _image_format(out: Path) -> str:
     return "float" if out.suffix.lower() == ".exr" else "uint8"
 
@@ -553,7 +551,7 @@ def bake_asset(
     rebinding the materials to them; ``progress(i, n, label)`` hears of each phase."""
     asset = ingest.load(asset_dir, options.read)
     if Path(asset_dir).is_dir() or Path(asset_dir).suffix.lower() in (".usda", ".usdc", ".usd"):
-        asset = _unbaked(asset, root_layer_path(asset_dir))
+        asset = unbaked(asset, root_layer_path(asset_dir))
     groups = _bake_groups(asset, asset_dir, options.mesh)
     if out is not None and len(groups) > 1:
         names = ", ".join(asset.textures[ti].name for ti, _ in groups)
@@ -651,32 +649,9 @@ def _rebind(stage, pairs: list[tuple[Path, Path]]) -> None:
         if src in swap:
             attr.Set(Sdf.AssetPath(f"./{TEXTURES}/{swap[src].name}"))
             attr.SetCustomDataByKey("suture:bakedFrom", f"./{TEXTURES}/{src.name}")
-
-
-def _unbaked(asset: Asset, root: Path) -> Asset:
-    """The asset with the textures a previous bake.usda rebound read from the artist's files again."""
-    layer = root.parent / BAKE_LAYER
-    if not layer.is_file():
-        return asset
-    spec = Sdf.Layer.FindOrOpen(str(layer))
-    back: dict[str, str] = {}
-
-    def visit(path: Sdf.Path) -> None:
-        if path.IsPropertyPath():
-            attr = spec.GetAttributeAtPath(path)
-            src = attr.customData.get("suture", {}).get("bakedFrom") if attr else None
-            if src and attr.default is not None:
-                back[Path(attr.default.path).name] = Path(src).name
-
-    spec.Traverse(Sdf.Path.absoluteRootPath, visit)
-    folder = root.parent / TEXTURES
-    textures = [
-        Texture(path=folder / back[t.name], name=back[t.name])
-        if t.name in back and (folder / back[t.name]).is_file()
-        else t
-        for t in asset.textures
-    ]
-    return dataclasses.replace(asset, textures=textures)
+            original = prim.GetAttribute(KTX2_ATTR)
+            if original and original.HasAuthoredValue():  # the baked PNG is the texture now
+                original.Block()
 
 
 @dataclass(frozen=True)

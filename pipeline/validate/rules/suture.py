@@ -100,7 +100,9 @@ def map_current(s):
         if uv_set not in m.uv_sets:
             out.append(Issue(f"stale: UV set {uv_set} it was built from is gone", m.path, "stale"))
             continue
-        now = seams.source_hashes(m, uv_set, s.asset.textures[ref.texture])
+        if "unbaked" not in s.notes:  # a bake rebinds to its textures: the map is the artist's
+            s.notes["unbaked"] = seams.unbaked(s.asset, s.file)
+        now = seams.source_hashes(m, uv_set, s.notes["unbaked"].textures[ref.texture])
         # a map shared by the meshes reading one texture records each mesh's own UV hash
         was = {**sources, "uv_sha256": sources.get("meshes", {}).get(m.path, sources["uv_sha256"])}
         changed = [what for key, what in (("texture_sha256", "the texture"), ("uv_sha256", f"UV set {uv_set}"))
