@@ -169,6 +169,12 @@ def convert_cmd(
     is_flag=True,
     help="Bake a smooth 3D colour field into a texture on the new atlas.",
 )
+@click.option(
+    "--all",
+    "all_meshes",
+    is_flag=True,
+    help="Unwrap meshes that have UVs too (textures read through their old UVs are not re-baked).",
+)
 @read_options
 @force_option
 @json_option
@@ -178,14 +184,17 @@ def unwrap_cmd(
     resolution: int,
     padding: int,
     bake_field: bool,
+    all_meshes: bool,
     read: ingest.ReadOptions,
     force: bool,
     as_json: bool,
 ) -> None:
-    """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in uv.usdc."""
+    """Give meshes without UVs an xatlas multi-chart atlas (all meshes with --all), in uv.usdc."""
     from suture.pipeline.unwrap.stage import UnwrapOptions, unwrap_asset
 
-    opts = UnwrapOptions(resolution, padding, bake_field, all_meshes=force, force=force, read=read)
+    opts = UnwrapOptions(
+        resolution, padding, bake_field, all_meshes=all_meshes, force=force, read=read
+    )
     with progress_for("unwrap") as progress:
         r = unwrap_asset(asset, opts, progress)
     if as_json:

@@ -10,7 +10,10 @@ from pxr import Sdf, Usd, UsdGeom
 from suture.pipeline.validate.stage import validate_asset
 
 
-def test_unwrap_skips_meshes_with_uvs_unless_forced(fixtures, tmp_path, run):
+def test_unwrap_skips_meshes_with_uvs_unless_all(fixtures, tmp_path, run):
+    """A second run unwraps the meshes the first did (their UVs are its own): without --force it
+    refuses to replace uv.usdc, with it it replaces it; the torus, whose texture reads the UVs it
+    came with, is re-atlased only with --all."""
     a = tmp_path / "a"
     assert run("ingest", fixtures / "demo" / "scene.glb", "-o", a).code == 0
     r = run("unwrap", a, "--json", "--resolution", "256")
@@ -18,9 +21,13 @@ def test_unwrap_skips_meshes_with_uvs_unless_forced(fixtures, tmp_path, run):
     assert [m["mesh"] for m in rep["meshes"]] == ["/scene/Geom/capsule/capsule"]
     assert rep["skipped"] == ["/scene/Geom/torus/torus"]
     assert rep["meshes"][0]["charts"] > 1 and 1.0 <= rep["meshes"][0]["l2_stretch"] < 1.5
-    r = run("unwrap", a)  # every mesh has UVs now
-    assert r.code == 0 and "nothing to unwrap" in r.out
+    first = (a / "uv.usdc").read_bytes()
+    r = run("unwrap", a, "--resolution", "256")
+    assert r.code == 2 and "uv.usdc" in r.err
     rep = json.loads(run("unwrap", a, "--force", "--json", "--resolution", "256").out)
+    assert [m["mesh"] for m in rep["meshes"]] == ["/scene/Geom/capsule/capsule"]
+    assert (a / "uv.usdc").read_bytes() == first  # the same atlas again
+    rep = json.loads(run("unwrap", a, "--all", "--force", "--json", "--resolution", "256").out)
     assert len(rep["meshes"]) == 2 and rep["skipped"] == []
 
 

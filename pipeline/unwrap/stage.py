@@ -13,9 +13,10 @@ from pxr import UsdGeom, UsdShade
 from suture.pipeline import ingest
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import write_image
-from suture.pipeline.core.layers import TEXTURES, root_layer_path, write_stage_layer
+from suture.pipeline.core.layers import TEXTURES, open_without, root_layer_path, write_stage_layer
 from suture.pipeline.core.model import Asset, Indexed, Material, Texture, TextureRef
 from suture.pipeline.core.results import Result
+from suture.pipeline.core.usd_read import read_stage
 from suture.pipeline.core.usd_write import prim_name, write_material, write_uv_set
 from suture.pipeline.unwrap.atlas import AtlasStats, unwrap_mesh
 from suture.pipeline.unwrap.field import bake_field
@@ -72,7 +73,11 @@ def unwrap_asset(
     ``bake_field`` also writes ``textures/<mesh>_field.png`` on each new atlas and binds a material
     using it. ``progress(i, n, label)`` is called before each mesh and each field bake."""
     root = root_layer_path(asset_dir)
-    asset = ingest.load(root, options.read)
+    if (root.parent / LAYER).exists():  # an earlier unwrap's UVs are its own: made again
+        stage = open_without(root.parent, [LAYER], options.read)
+        asset = read_stage(stage, root, None, options.read)
+    else:
+        asset = ingest.load(root, options.read)
     atlases = _unwrap_meshes(asset, options, progress)
     tex_dir = root.parent / TEXTURES
     textures = (
