@@ -167,3 +167,45 @@ def test_specular_glossiness_values_are_checked_and_clamped(tmp_path, run):
     assert r.code == 3 and "diffuseFactor must be 4 finite numbers" in r.err
     m = ingest.load(_write(tmp_path / "big.gltf", doc({"glossinessFactor": 2.5}))).materials[0]
     assert m.roughness_factor == 0.0
+
+
+def test_an_extension_texture_keeps_its_uv_set_when_the_export_renumbers_them(tmp_path, run):
+    """Occlusion reads TEXCOORD_1 and a clearcoat texture TEXCOORD_0: the export numbers the sets
+    its core slots read first, and the clearcoat texture's texCoord follows its set."""
+    uv0 = np.array([[0, 1], [1, 1], [0, 0]], np.float32)
+    uv1 = np.array([[0.1, 0.2], [0.3, 0.2], [0.1, 0.1]], np.float32)
+    blob = TRI.tobytes() + uv0.tobytes() + uv1.tobytes()
+    png = tmp_path / "t.png"
+    write_image(png, np.random.default_rng(1).random((4, 4, 3), dtype=np.float32))
+    doc = _doc(
+        buffers=[{"byteLength": len(blob),
+                  "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        bufferViews=[{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+                     {"buffer": 0, "byteOffset": 60, "byteLength": 24}],
+        images=[{"uri": "t.png"}], textures=[{"source": 0}],
+        materials=[{"occlusionTexture": {"index": 0, "texCoord": 1},
+                    "extensions": {"KHR_materials_clearcoat": {
+                        "clearcoatFactor": 1, "clearcoatTexture": {"index": 0, "texCoord": 0}}}}],
+        extensionsUsed=["KHR_materials_clearcoat"],
+    )  # fmt: skip
+    doc["accessors"] += [
+        {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+        {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC2"},
+    ]
+    attrs = {"POSITION": 0, "TEXCOORD_0": 1, "TEXCOORD_1": 2}
+    doc["meshes"] = [{"primitives": [{"attributes": attrs, "material": 0}]}] * 2
+    del doc["scenes"], doc["scene"]
+    src = _write(tmp_path / "c.gltf", doc)
+    out = tmp_path / "o" / "c.gltf"
+    out.parent.mkdir()
+    assert run("export", src, "-o", out).code == 0
+    got = json.loads(out.read_text())
+    bin_ = (out.parent / got["buffers"][0]["uri"]).read_bytes()
+    coord = got["materials"][0]["extensions"]["KHR_materials_clearcoat"]["clearcoatTexture"]
+    acc = got["accessors"][
+        got["meshes"][0]["primitives"][0]["attributes"][f"TEXCOORD_{coord.get('texCoord', 0)}"]
+    ]
+    view = got["bufferViews"][acc["bufferView"]]
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    uv = np.frombuffer(bin_[start : start + 24], np.float32).reshape(3, 2)
+    np.testing.assert_allclose(sorted(map(tuple, uv)), sorted(map(tuple, uv0)))

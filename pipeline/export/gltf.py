@@ -33,6 +33,7 @@ FILTER = {
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
 SAMPLER_KEY = "suture:sampler"  # a passed-through textureInfo's glTF sampler (ingest keeps it)
+UV_SET_KEY = "suture:uvSet"  # and the UV set it reads, which this document numbers anew
 
 
 def _sampler(fields) -> Sampler:
@@ -177,7 +178,9 @@ class _Builder:
 
     def material_sets(self, m: int) -> list[str]:
         """The UV sets material ``m`` reads, in TEXCOORD order ("st" first)."""
-        used = {ref.uv_set for ref in self.asset.materials[m].texture_refs().values()}
+        mat = self.asset.materials[m]
+        used = {ref.uv_set for ref in mat.texture_refs().values()}
+        map_texture_infos(mat.extensions or {}, lambda v: used.add(v[UV_SET_KEY]) if isinstance(v.get(UV_SET_KEY), str) else None)  # fmt: skip
         return sorted(used, key=lambda s: (s != "st", s))
 
     def materials(self) -> None:
@@ -227,16 +230,23 @@ class _Builder:
             if mat.extras:
                 out["extras"] = mat.extras
             if mat.extensions:
-                out["extensions"] = map_texture_infos(mat.extensions, self._texture_info)
+                out["extensions"] = map_texture_infos(
+                    mat.extensions, lambda v, sets=sets: self._texture_info(v, sets)
+                )
                 self.extensions_used.update(mat.extensions)
             self.lists["materials"].append(out)
 
-    def _texture_info(self, v: dict) -> dict | None:
-        """A passed-through extension's textureInfo pointed at this document's texture."""
+    def _texture_info(self, v: dict, sets: list[str]) -> dict | None:
+        """A passed-through extension's textureInfo pointed at this document's texture and at the
+        TEXCOORD its UV set has here (``sets``: the material's, in TEXCOORD order)."""
         if not 0 <= v["index"] < len(self.asset.textures):
             return None
-        info = {kk: vv for kk, vv in v.items() if kk != SAMPLER_KEY}
+        info = {kk: vv for kk, vv in v.items() if kk not in (SAMPLER_KEY, UV_SET_KEY)}
         info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
+        if v.get(UV_SET_KEY) in sets:  # written as the source had it: explicit or not
+            coord = sets.index(v[UV_SET_KEY])
+            if coord or "texCoord" in v:
+                info["texCoord"] = coord
         return info
 
     def double_sided(self, material: int) -> int:
@@ -328,7 +338,9 @@ class _Builder:
         if mesh.morph_targets:
             prim["targets"] = gltf_scene.morph_targets(self, mesh, point_of, corner)
         if mesh.extensions:  # passed through from the source, textures remapped
-            prim["extensions"] = map_texture_infos(mesh.extensions, self._texture_info)
+            prim["extensions"] = map_texture_infos(
+                mesh.extensions, lambda v: self._texture_info(v, sets)
+            )
             self.extensions_used.update(mesh.extensions)
         if "clusterId" in mesh.attributes:  # EXT_mesh_features: cluster ids as feature ids
             ids = mesh.attributes["clusterId"]

@@ -51,6 +51,7 @@ KNOWN_EXTENSIONS = {
 }
 # the glTF sampler of a texture that an uninterpreted extension names, kept inside its textureInfo
 SAMPLER_KEY = "suture:sampler"
+UV_SET_KEY = "suture:uvSet"  # the UV set a passed-through textureInfo reads (its texCoord's)
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -302,6 +303,14 @@ class _Reader:
         if src not in self.image_textures:
             return None
         out = {**v, "index": self.image_textures[src]}
+        tt = (v.get("extensions") or {}).get("KHR_texture_transform")
+        coord = (
+            tt.get("texCoord", v.get("texCoord", 0))
+            if isinstance(tt, dict)
+            else v.get("texCoord", 0)
+        )
+        if isinstance(coord, int) and not isinstance(coord, bool) and coord >= 0:
+            out[UV_SET_KEY] = _set_name(coord)  # the export numbers its sets anew
         s = textures[v["index"]].get("sampler")
         samplers = self.doc.get("samplers", [])
         if isinstance(s, int) and 0 <= s < len(samplers) and samplers[s]:
