@@ -180,20 +180,21 @@ def test_ktx2_with_a_png_fallback_keeps_both(corpus, tmp_path):
     assert after["errors"] == 0 and after["codes"] <= khronos(src)["codes"]
 
 
-def test_usdz_carries_the_ktx2(corpus, tmp_path):
-    """A .usdz export packs the KTX2 beside its PNG; the package exported to glTF gives it back."""
+def test_a_usdz_holds_the_png_not_the_ktx2(corpus, tmp_path):
+    """A .usdz may hold PNG and JPEG images only (ARKit; UsdUtils' file-extension check, which
+    validate runs): it packs the KTX2's PNG, says so, and validates; a glTF from it has the PNG."""
     asset = tmp_path / "asset"
     ingest_file(_box(corpus, tmp_path / "src", "2d_etc1s"), asset)
     usdz = tmp_path / "box.usdz"
-    export_file(asset, usdz)
+    r = export_file(asset, usdz)
+    assert any("KTX2 originals are not packed" in w for w in r.warnings)
     names = zipfile.ZipFile(usdz).namelist()
-    assert sorted(n for n in names if n.startswith("textures/")) == [
-        "textures/2d_etc1s.ktx2",
-        "textures/2d_etc1s.png",
-    ]
+    assert sorted(n for n in names if n.startswith("textures/")) == ["textures/2d_etc1s.png"]
+    assert validate_asset(usdz).ok
     out = tmp_path / "out" / "box.glb"
     export_file(usdz, out)
-    assert _texture_images(out) == [((corpus / KTX / "2d_etc1s.ktx2").read_bytes(), None)]
+    ((ktx, png),) = _texture_images(out)
+    assert ktx is None and png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_etc1s_and_uastc_show_one_picture(corpus):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import struct
 import tempfile
 from pathlib import Path
@@ -60,6 +61,19 @@ def write_usd(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 f"texture '{missing.path.as_posix()}' is missing, and a .usdz must hold its "
                 "textures (write .usda or .usdc to keep the path)",
                 asset.source,
+            )
+
+        if any(t.ktx2 is not None for t in asset.textures):
+            # a package may hold PNG and JPEG images only (ARKit, UsdUtils' file-extension check)
+            asset.warnings.append(
+                "KTX2 originals are not packed (a .usdz holds PNG and JPEG only): a glTF exported "
+                "from it carries their PNGs"
+            )
+            asset = dataclasses.replace(
+                asset,
+                textures=[
+                    dataclasses.replace(t, ktx2=None, ktx2_fallback=False) for t in asset.textures
+                ],
             )
 
         def package(folder: Path, name_of) -> None:
