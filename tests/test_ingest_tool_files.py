@@ -231,3 +231,17 @@ def test_concave_quads_take_their_other_diagonal(tmp_path):
     areas = _signed_areas(ingest.load(tmp_path / "d.obj").meshes[0])
     assert len(areas) == 1000
     assert (areas > 0).all() and areas.sum() == pytest.approx(500 * 1.5)
+
+
+def test_obj_export_writes_roughness_metallic_and_emission_back(tmp_path, run):
+    (tmp_path / "m.mtl").write_text("newmtl glow\nKd 1 1 1\nKe 5 2.5 0\nPr 0.25\nPm 0.5\n")
+    (tmp_path / "a.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl glow\nf 1 2 3\n"
+    )
+    out = tmp_path / "o" / "a.obj"
+    out.parent.mkdir()
+    assert run("export", tmp_path / "a.obj", "-o", out).code == 0
+    (m,) = ingest.load(out).materials
+    assert (m.roughness_factor, m.metallic_factor) == (0.25, 0.5)
+    assert m.emissive_factor == (1.0, 0.5, 0.0)
+    assert m.extensions == {"KHR_materials_emissive_strength": {"emissiveStrength": 5.0}}

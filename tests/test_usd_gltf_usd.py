@@ -5,6 +5,10 @@ test_export_skel, points and lines in test_ingest_modes, KTX2 in test_ingest_ktx
 
 from __future__ import annotations
 
+import base64
+import json
+import struct
+
 import numpy as np
 import pytest
 from suture.pipeline import ingest
@@ -77,3 +81,31 @@ def test_usd_gltf_usd(name, corpus, tmp_path):
         [n for n in a.nodes if n.camera >= 0], [n for n in b.nodes if n.camera >= 0], strict=True
     ):
         assert np.array_equal(ca.matrix, cb.matrix)
+
+
+def test_gltf_names_survive_the_asset_folder(tmp_path, run):
+    """USD prim names cannot hold '-', ' ' or '.': a glTF material or node so named is a prim of
+    a valid name that records the original, and the export gives it back."""
+    tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"name": "Rotation - Correct", "children": [1]}, {"name": "Cube.001", "mesh": 0}],
+        "meshes": [{"name": "Mesh.001", "primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}],
+        "materials": [{"name": "Cesium_Man-effect"}],
+        "buffers": [{"byteLength": 36, "uri": "data:application/octet-stream;base64,"
+                     + base64.b64encode(tri.tobytes()).decode()}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0, 0, 0], "max": [1, 1, 0]}],
+    }  # fmt: skip
+    src = tmp_path / "n.gltf"
+    src.write_text(json.dumps(doc))
+    assert run("ingest", src, "-o", tmp_path / "a").code == 0
+    assert run("export", tmp_path / "a", "-o", tmp_path / "n.glb").code == 0
+    data = (tmp_path / "n.glb").read_bytes()
+    (n,) = struct.unpack("<I", data[12:16])
+    out = json.loads(data[20 : 20 + n])
+    assert [m["name"] for m in out["materials"]] == ["Cesium_Man-effect"]
+    assert {"Rotation - Correct", "Cube.001"} <= {x.get("name") for x in out["nodes"]}
+    assert [m["name"] for m in out["meshes"]] == ["Mesh.001"]

@@ -33,7 +33,7 @@ from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
-from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR
+from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, NAME_KEY
 from suture.pipeline.core.weld import weld, weld_wide
 
 _IDENTITY = np.eye(4)
@@ -60,6 +60,12 @@ def _fan(
 
 READER = "UsdPrimvarReader_float2"
 _SMOOTH_SCHEMES = (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
+
+
+def _name(prim: Usd.Prim) -> str:
+    """The name the prim was made for (``usd_write.keep_name``), else its own."""
+    name = prim.GetCustomDataByKey(NAME_KEY)
+    return name if isinstance(name, str) and name else prim.GetName()
 
 
 def _is_output(attr: Usd.Attribute) -> bool:
@@ -358,7 +364,7 @@ class StageReader:
         else:
             parent = self._parent_node(prim, resets)
         node = Node(
-            name=prim.GetName(),
+            name=_name(prim),
             matrix=np.array(local, dtype=np.float64),
             parent=parent,
             path=str(prim.GetPath()),
@@ -433,7 +439,7 @@ class StageReader:
         key += [offsets for target in targets for _, offsets in target.inbetweens]
         first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
-            name=prim.GetName(),
+            name=_name(prim),
             points=points[first],
             triangles=inverse[tri].astype(np.int32),
             path=str(prim.GetPath()),
@@ -838,7 +844,7 @@ class StageReader:
         path = material.GetPath()
         if path in self.material_index:
             return self.material_index[path]
-        mat = Material(name=material.GetPrim().GetName())
+        mat = Material(name=_name(material.GetPrim()))
         surf = material.ComputeSurfaceSource()[0]
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
             self._preview_surface(UsdShade.Shader(surf), mat)

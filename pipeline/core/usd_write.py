@@ -37,6 +37,18 @@ def prim_name(name: str, taken: set[str]) -> str:
     return out
 
 
+NAME_KEY = (
+    "suture:name"  # customData: the name a prim's could not be (a glTF name with '-', ' ', '.')
+)
+
+
+def keep_name(prim: Usd.Prim, name: str) -> None:
+    """Records ``name`` on the prim made for it where the prim's name differs (made valid or
+    unique), so readers give it back."""
+    if name and prim.GetName() != name:
+        prim.SetCustomDataByKey(NAME_KEY, name)
+
+
 def _set_indexed_primvar(
     api: UsdGeom.PrimvarsAPI, name: str, type_name, data: Indexed, vt_type
 ) -> UsdGeom.Primvar:
@@ -330,6 +342,7 @@ def write_asset_prims(
         for mat in asset.materials:
             p = looks.AppendChild(prim_name(mat.name, names))
             write_material(stage, p, mat, asset, texture_paths)
+            keep_name(stage.GetPrimAtPath(p), mat.name)
             mat_paths.append(p)
     taken: dict[Sdf.Path, set[str]] = {}
     groups = usd_instances.instanced_groups(asset)
@@ -358,6 +371,7 @@ def write_asset_prims(
             mesh = asset.meshes[i]
             p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
             m = write_mesh_prim(stage, p, mesh)
+            keep_name(m.GetPrim(), mesh.name)
             if mesh.extensions:
                 write_extensions(m.GetPrim(), mesh.extensions, texture_paths)
             mesh.path = str(p)
@@ -417,6 +431,7 @@ def write_asset_prims(
         parent = geom if parent_node < 0 else node_paths[parent_node]
         p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
         xf = (UsdSkel.Root if i in skel_roots else UsdGeom.Xform).Define(stage, p)
+        keep_name(xf.GetPrim(), node.name)
         if i in animated:
             usd_skel.add_trs_ops(xf)
         elif not np.array_equal(matrix, np.eye(4)):

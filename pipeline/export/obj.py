@@ -92,8 +92,13 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
             for m in asset.materials:
                 r, g, b, a = m.base_color_factor
                 lines.append(f"newmtl {m.name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
+                # the PBR extension's roughness and metallic (Blender, Substance read them)
+                lines.append(f"Pr {m.roughness_factor:.9g}\nPm {m.metallic_factor:.9g}\n")
                 if any(m.emissive_factor):
-                    lines.append("Ke %.9g %.9g %.9g\n" % tuple(m.emissive_factor))
+                    strength = (m.extensions or {}).get("KHR_materials_emissive_strength", {})
+                    k = strength.get("emissiveStrength", 1.0) if isinstance(strength, dict) else 1.0
+                    k = float(k) if isinstance(k, int | float) else 1.0
+                    lines.append("Ke %.9g %.9g %.9g\n" % tuple(k * v for v in m.emissive_factor))
                 for key, ref in (
                     ("map_Kd", m.base_color),
                     ("map_Bump", m.normal),
