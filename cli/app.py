@@ -51,7 +51,7 @@ SUMMARIES = {
     "ingest": "Read a mesh file into an asset folder (asset.usda over geom.usdc, textures/).",
     "export": "Write an asset folder (or any supported file) as glTF, GLB, OBJ or one USD layer.",
     "convert": "Convert between any supported formats in one step (USD output is self-contained).",
-    "unwrap": "Give meshes without UVs an xatlas multi-chart atlas (all meshes with --force), in "
+    "unwrap": "Give meshes without UVs an xatlas multi-chart atlas (all meshes with --all), in "
     "uv.usdc.",
     "inspect": "Report meshes, triangles, UV charts, seams, materials, textures, layers and defects.",
     "validate": "Validate USD assets and layers, glTF/GLB, OBJ, PLY, STL and OFF files (paths, "

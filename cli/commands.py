@@ -206,7 +206,7 @@ def unwrap_cmd(
             f"{m.mesh}: {m.charts} charts, utilization {m.utilization:.1%}, L2 stretch {m.l2_stretch:.3f} (max {m.max_stretch:.3f}){tex}"
         )
     for p in r.skipped:
-        say(f"{p}: has UVs, kept (use --force to unwrap it too)")
+        say(f"{p}: has UVs, kept (use --all to unwrap it too)")
     say(f"wrote {r.layer}" if r.layer else "nothing to unwrap")
 
 

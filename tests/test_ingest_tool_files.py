@@ -245,3 +245,20 @@ def test_obj_export_writes_roughness_metallic_and_emission_back(tmp_path, run):
     assert (m.roughness_factor, m.metallic_factor) == (0.25, 0.5)
     assert m.emissive_factor == (1.0, 0.5, 0.0)
     assert m.extensions == {"KHR_materials_emissive_strength": {"emissiveStrength": 5.0}}
+
+
+def test_obj_export_gives_materials_of_one_name_names_of_their_own(tmp_path, run):
+    (tmp_path / "m.mtl").write_text("newmtl mat\nKd 1 0 0\n")
+    (tmp_path / "n.mtl").write_text("newmtl mat\nKd 0 0 1\n")
+    (tmp_path / "a.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl mat\nf 1 2 3\nmtllib n.mtl\nusemtl mat\nf 1 3 2\n"
+    )
+    a = ingest.load(tmp_path / "a.obj")
+    assert [m.name for m in a.materials] == ["mat", "mat"]
+    out = tmp_path / "o" / "a.obj"
+    out.parent.mkdir()
+    assert run("export", tmp_path / "a.obj", "-o", out).code == 0
+    back = ingest.load(out)
+    assert sorted(m.name for m in back.materials) == ["mat", "mat_1"]
+    colours = sorted(back.materials[m.material].base_color_factor[:3] for m in back.meshes)
+    assert colours == [(0.0, 0.0, 1.0), (1.0, 0.0, 0.0)]

@@ -85,3 +85,21 @@ def test_unwrap_from_python_with_its_options(fixtures, tmp_path):
     assert r.report()["skipped"] == ["/scene/Geom/torus/torus"]
     with pytest.raises(OptionError, match=r"^UnwrapOptions.resolution must be 16..16384, not 3$"):
         UnwrapOptions(resolution=3)
+
+
+def test_unwrap_rerun_keeps_names_apart_and_honours_the_limits(tmp_path, run, fixtures):
+    """Meshes "a.b" and "a b" are prims a_b and a_b_1: one field texture each. A second run reads
+    the asset without its uv.usdc and still under --max-triangles."""
+    src = tmp_path / "two.obj"
+    src.write_text(
+        "o a.b\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\no a b\nv 0 0 1\nv 1 0 1\nv 0 1 1\nf 4 5 6\n"
+    )
+    a = tmp_path / "a"
+    assert run("ingest", src, "-o", a).code == 0
+    assert run("unwrap", a, "--bake-field", "--resolution", "64").code == 0
+    assert sorted(p.name for p in (a / "textures").iterdir()) == [
+        "a_b_1_field.png",
+        "a_b_field.png",
+    ]
+    r = run("unwrap", a, "--force", "--bake-field", "--resolution", "64", "--max-triangles", "1")
+    assert r.code == 3 and "over the max_triangles limit of 1" in r.err

@@ -110,6 +110,7 @@ class Material:
     double_sided: bool = False
     extras: dict | None = None
     extensions: dict | None = None  # unknown glTF material extensions, passed through
+    source_name: str = ""  # the source's name where ``name`` (a USD prim's) had to differ
 
     def texture_refs(self) -> dict[str, TextureRef]:
         """The texture slots that are set, by slot name."""
@@ -262,6 +263,7 @@ class Node:
     extras: dict | None = None
     camera: int = -1  # index into Asset.cameras
     light: int = -1  # index into Asset.lights
+    source_name: str = ""  # the source's name where ``name`` (a USD prim's) had to differ
 
     def trs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(translation, rotation quaternion xyzw, scale) of ``matrix`` (no shear assumed)."""

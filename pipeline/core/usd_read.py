@@ -62,10 +62,10 @@ READER = "UsdPrimvarReader_float2"
 _SMOOTH_SCHEMES = (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
 
 
-def _name(prim: Usd.Prim) -> str:
-    """The name the prim was made for (``usd_write.keep_name``), else its own."""
+def _source_name(prim: Usd.Prim) -> str:
+    """The name the prim was made for where its own had to differ (``usd_write.keep_name``)."""
     name = prim.GetCustomDataByKey(NAME_KEY)
-    return name if isinstance(name, str) and name else prim.GetName()
+    return name if isinstance(name, str) else ""
 
 
 def _is_output(attr: Usd.Attribute) -> bool:
@@ -364,10 +364,11 @@ class StageReader:
         else:
             parent = self._parent_node(prim, resets)
         node = Node(
-            name=_name(prim),
+            name=prim.GetName(),
             matrix=np.array(local, dtype=np.float64),
             parent=parent,
             path=str(prim.GetPath()),
+            source_name=_source_name(prim),
         )
         node.extras = custom_json(prim, "suture:gltfExtras")
         self.asset.nodes.append(node)
@@ -439,7 +440,7 @@ class StageReader:
         key += [offsets for target in targets for _, offsets in target.inbetweens]
         first, inverse = weld_wide(np.hstack(key)) if len(key) > 1 else weld(points)
         mesh = Mesh(
-            name=_name(prim),
+            name=prim.GetName(),
             points=points[first],
             triangles=inverse[tri].astype(np.int32),
             path=str(prim.GetPath()),
@@ -844,7 +845,9 @@ class StageReader:
         path = material.GetPath()
         if path in self.material_index:
             return self.material_index[path]
-        mat = Material(name=_name(material.GetPrim()))
+        mat = Material(
+            name=material.GetPrim().GetName(), source_name=_source_name(material.GetPrim())
+        )
         surf = material.ComputeSurfaceSource()[0]
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
             self._preview_surface(UsdShade.Shader(surf), mat)

@@ -342,7 +342,7 @@ def write_asset_prims(
         for mat in asset.materials:
             p = looks.AppendChild(prim_name(mat.name, names))
             write_material(stage, p, mat, asset, texture_paths)
-            keep_name(stage.GetPrimAtPath(p), mat.name)
+            keep_name(stage.GetPrimAtPath(p), mat.source_name or mat.name)
             mat_paths.append(p)
     taken: dict[Sdf.Path, set[str]] = {}
     groups = usd_instances.instanced_groups(asset)
@@ -371,7 +371,6 @@ def write_asset_prims(
             mesh = asset.meshes[i]
             p = parent.AppendChild(prim_name(mesh.name, taken.setdefault(parent, set())))
             m = write_mesh_prim(stage, p, mesh)
-            keep_name(m.GetPrim(), mesh.name)
             if mesh.extensions:
                 write_extensions(m.GetPrim(), mesh.extensions, texture_paths)
             mesh.path = str(p)
@@ -431,7 +430,7 @@ def write_asset_prims(
         parent = geom if parent_node < 0 else node_paths[parent_node]
         p = parent.AppendChild(prim_name(node.name, taken.setdefault(parent, set())))
         xf = (UsdSkel.Root if i in skel_roots else UsdGeom.Xform).Define(stage, p)
-        keep_name(xf.GetPrim(), node.name)
+        keep_name(xf.GetPrim(), node.source_name or node.name)
         if i in animated:
             usd_skel.add_trs_ops(xf)
         elif not np.array_equal(matrix, np.eye(4)):

@@ -204,7 +204,7 @@ class _Builder:
                 pbr["baseColorTexture"] = info(mat.base_color)
             if mat.metallic_roughness:
                 pbr["metallicRoughnessTexture"] = info(mat.metallic_roughness)
-            out: dict = {"name": mat.name, "pbrMetallicRoughness": pbr}
+            out: dict = {"name": mat.source_name or mat.name, "pbrMetallicRoughness": pbr}
             if mat.normal:
                 out["normalTexture"] = info(
                     mat.normal,
@@ -245,7 +245,11 @@ class _Builder:
         info["index"] = self.texture(v["index"], _sampler(v.get(SAMPLER_KEY)))
         if v.get(UV_SET_KEY) in sets:  # written as the source had it: explicit or not
             coord = sets.index(v[UV_SET_KEY])
-            if coord or "texCoord" in v:
+            tt = (info.get("extensions") or {}).get("KHR_texture_transform")
+            if isinstance(tt, dict) and "texCoord" in tt:  # the override is what viewers read
+                info["extensions"] = {**info["extensions"],
+                                      "KHR_texture_transform": {**tt, "texCoord": coord}}  # fmt: skip
+            elif coord or "texCoord" in v:
                 info["texCoord"] = coord
         return info
 
@@ -388,7 +392,7 @@ class _Builder:
         node_list = self.lists["nodes"]
         animated = gltf_scene.animated_nodes(a)
         for i, node in enumerate(a.nodes):
-            n: dict = {"name": node.name}
+            n: dict = {"name": node.source_name or node.name}
             n.update(gltf_scene.transform_fields(node.matrix, i in animated))
             if node.extras:
                 n["extras"] = node.extras

@@ -50,6 +50,7 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
     if asset.curves:
         asset.warnings.append(f"not carried in OBJ: {len(asset.curves)} point/line primitive(s)")
     current, plain = -1, False  # the material a usemtl set; whether NO_MATERIAL was needed
+    mat_names = _material_names(asset)
     for mesh, w in placed:  # OBJ has no instancing: each placement is written out
         pts = np.c_[mesh.points, np.ones(len(mesh.points))] @ w
         parts.append(f"o {mesh.name}\n" + _rows("v", pts[:, :3]))
@@ -70,7 +71,7 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
             if part.normals is not None:
                 cols.append(part.normals.indices + 1 + base_n)
             if part.material >= 0:
-                parts.append(f"usemtl {asset.materials[part.material].name}\n")
+                parts.append(f"usemtl {mat_names[part.material]}\n")
                 current = part.material
             elif current >= 0:  # faces of no material after another's: a plain one of their own
                 parts.append(f"usemtl {NO_MATERIAL}\n")
@@ -89,9 +90,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
         (folder / out.name).write_text(head + "".join(parts))
         if asset.materials:
             lines = []
-            for m in asset.materials:
+            for m, name in zip(asset.materials, mat_names, strict=True):
                 r, g, b, a = m.base_color_factor
-                lines.append(f"newmtl {m.name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
+                lines.append(f"newmtl {name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
                 # the PBR extension's roughness and metallic (Blender, Substance read them)
                 lines.append(f"Pr {m.roughness_factor:.9g}\nPm {m.metallic_factor:.9g}\n")
                 if any(m.emissive_factor):
@@ -118,3 +119,18 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
 
     write_set(out, sidecars, write, force)
     return [out] + [out.parent / n for n in sidecars]
+
+
+def _material_names(asset) -> list[str]:
+    """Each material's MTL name: its name on one line, its runs of whitespace one space (a name is
+    the rest of its line), unique (a reader takes two of one name as one material)."""
+    taken: set[str] = {NO_MATERIAL}
+    out = []
+    for m in asset.materials:
+        base = " ".join(m.name.split()) or "material"
+        name, n = base, 1
+        while name in taken:
+            name, n = f"{base}_{n}", n + 1
+        taken.add(name)
+        out.append(name)
+    return out

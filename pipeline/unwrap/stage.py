@@ -11,9 +11,11 @@ from pathlib import Path
 import numpy as np
 from pxr import UsdGeom, UsdShade
 from suture.pipeline import ingest
+from suture.pipeline.core.diagnostics import captured
 from suture.pipeline.core.errors import InputError, OptionError, OutputExists
 from suture.pipeline.core.images import write_image
 from suture.pipeline.core.layers import TEXTURES, open_without, root_layer_path, write_stage_layer
+from suture.pipeline.core.limits import current
 from suture.pipeline.core.model import Asset, Indexed, Material, Texture, TextureRef
 from suture.pipeline.core.results import Result
 from suture.pipeline.core.usd_read import read_stage
@@ -74,8 +76,10 @@ def unwrap_asset(
     using it. ``progress(i, n, label)`` is called before each mesh and each field bake."""
     root = root_layer_path(asset_dir)
     if (root.parent / LAYER).exists():  # an earlier unwrap's UVs are its own: made again
-        stage = open_without(root.parent, [LAYER], options.read)
-        asset = read_stage(stage, root, None, options.read)
+        with captured() as diagnostics:  # as ingest.load reads: USD's warnings, the limits
+            asset = read_stage(open_without(root.parent, [LAYER], options.read), root, None, options.read)  # fmt: skip
+        asset.warnings.extend(d.warning for d in diagnostics)
+        current().check_triangles(sum(len(m.triangles) for m in asset.meshes), root)
     else:
         asset = ingest.load(root, options.read)
     atlases = _unwrap_meshes(asset, options, progress)
