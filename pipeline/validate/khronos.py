@@ -99,13 +99,13 @@ class Validator:
         hands the file to the next one (``again``: once)."""
         fut: Future = Future()
         with self._lock:
-            if not self._ended:
+            if not self._ended and not self._closed:  # closed: its input is, before it has ended
                 self._waiting.append((fut, then, path))
                 try:
                     self.proc.stdin.write(str(Path(path).resolve()) + "\n")
                     self.proc.stdin.flush()
                     return fut
-                except OSError:  # the process ended: its reader fails what is waiting
+                except (OSError, ValueError):  # it ended (or its input closed): none is waiting
                     self._waiting.pop()
         nxt = validator() if again and not self._closed else None
         if nxt is not None and nxt is not self:
