@@ -347,3 +347,47 @@ def test_a_usdz_reference_missing_from_the_package(tmp_path, run):
     r = run("convert", usdz, tmp_path / "o.glb")
     assert r.code == 3 and "missing layer file './sub.usda' (not in the package)" in r.err
     assert run("convert", "--allow-missing", usdz, tmp_path / "o.glb").code == 0
+
+
+def test_a_point_instancers_prototype_may_be_an_instance(tmp_path, run):
+    """Its prototype an instanceable reference to a component another prim also shows: the point
+    instancer draws it at each of its rows (it drew nothing), the other prim once."""
+    src = _write(
+        tmp_path / "pi.usda",
+        """
+def Xform "W" {
+    def PointInstancer "PI" {
+        point3f[] positions = [(0, 0, 0), (5, 0, 0)]
+        int[] protoIndices = [0, 0]
+        rel prototypes = </W/PI/Protos/P0>
+        double3 xformOp:translate = (0, 0, 100)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        def "Protos" {
+            def Xform "P0" (
+                instanceable = true
+                prepend references = </W/Tree>
+            ) {
+            }
+        }
+    }
+    def Xform "I1" (
+        instanceable = true
+        prepend references = </W/Tree>
+    ) {
+        double3 xformOp:translate = (-50, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    class "Tree" {
+"""
+        + quad("Leaf")
+        + "}}\n",
+    )
+    a = ingest.load(src)
+    starts = sorted(
+        tuple((np.c_[m.points, np.ones(len(m.points))] @ w)[:, :3].min(0).tolist())
+        for i, m in enumerate(a.meshes)
+        for w in a.placements(i)
+    )
+    assert starts == [(-51.0, -1.0, 0.0), (-1.0, -1.0, 100.0), (4.0, -1.0, 100.0)]
+    assert run("export", src, "-o", tmp_path / "pi.glb").code == 0
+    assert run("validate", tmp_path / "pi.glb").code == 0

@@ -326,7 +326,9 @@ class StageReader:
         for k, path in enumerate(protos):
             rows = idx == k
             first = len(self.asset.meshes)
-            for prim in Usd.PrimRange(self.stage.GetPrimAtPath(path)):
+            # a prototype may itself be an instance (of a component other prims show too)
+            at = self.stage.GetPrimAtPath(path)
+            for prim in Usd.PrimRange(at, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
                 if prim.IsA(UsdGeom.Mesh):
                     rel = np.asarray(self.xcache.GetLocalToWorldTransform(prim)) @ inv
                     self._mesh(prim, node, rel)
@@ -381,7 +383,7 @@ class StageReader:
         """Reads a mesh; ``node``/``local``: its node and transform inside a point instancer."""
         source = usd_instances.authoring_prim(prim)
         shared = None  # instances of one USD prototype bound to one material share a mesh
-        if prim.IsInstanceProxy():
+        if prim.IsInstanceProxy() and node is None:  # (a point instancer's draws its own)
             bound, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
             shared = (prim.GetPrimInPrototype().GetPath(), bound.GetPath() if bound else None)
             if shared in self.prototype_meshes:
