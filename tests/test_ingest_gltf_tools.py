@@ -147,14 +147,24 @@ def test_an_embedded_image_that_does_not_decode_names_its_file(tmp_path, run):
     assert "suture-images" not in line
 
 
-def test_an_error_quoting_a_whole_data_uri_stays_one_short_line(tmp_path, run):
-    blob = np.zeros(120_000, np.float32).tobytes()  # longer than the buffer's byteLength
-    doc = _doc(buffers=[{"byteLength": 36, "uri": "data:application/octet-stream;base64,"
-                         + base64.b64encode(blob).decode()}])  # fmt: skip
-    r = run("inspect", _write(tmp_path / "d.gltf", doc))
+def test_an_error_quoting_a_long_line_stays_one_short_line(tmp_path, run):
+    """An error naming what it read (an OBJ line of 5,000 characters) is one line of at most
+    about 1,000 characters, its middle left out."""
+    (tmp_path / "l.obj").write_text("v 0 0 " + "x" * 5000 + "\nf 1 1 1\n")
+    r = run("inspect", tmp_path / "l.obj")
     assert r.code == 3
     lines = r.err.strip().splitlines()
     assert len(lines) == 1 and len(lines[0]) < 1100 and "characters left out" in lines[0]
+
+
+def test_a_data_uri_longer_than_its_buffer_reads_its_first_bytes(tmp_path):
+    """As the Khronos validator allows: the buffer is its byteLength first bytes (tinygltf wanted
+    the lengths equal, and its error quoted the whole URI)."""
+    blob = TRI.tobytes() + np.zeros(30_000, np.float32).tobytes()
+    doc = _doc(buffers=[{"byteLength": 36, "uri": "data:application/octet-stream;base64,"
+                         + base64.b64encode(blob).decode()}])  # fmt: skip
+    a = ingest.load(_write(tmp_path / "d.gltf", doc))
+    np.testing.assert_array_equal(a.meshes[0].points[a.meshes[0].triangles[0]], TRI)
 
 
 def test_specular_glossiness_values_are_checked_and_clamped(tmp_path, run):

@@ -166,12 +166,20 @@ def foreign_data_uris(doc: dict, path: Path) -> dict[int, bytes]:
     type, upper case, no base64): ``data:text/plain,...`` is data all the same."""
     out = {}
     for i, b in enumerate(doc.get("buffers", [])):
-        uri = b.get("uri")
-        if isinstance(uri, str) and not uri.startswith(NATIVE_DATA_URIS):
+        uri, length = b.get("uri"), b.get("byteLength")
+        if not isinstance(uri, str) or not uri.startswith("data:"):
+            continue
+        longer = is_int(length) and _most_bytes(uri) > length  # the native loader wants it exact
+        if not uri.startswith(NATIVE_DATA_URIS) or longer:
             data = data_uri_bytes(uri, f"buffer {i}", path)
             if data is not None:
-                out[i] = data
+                out[i] = data[:length] if is_int(length) and len(data) > length else data
     return out
+
+
+def _most_bytes(uri: str) -> int:
+    """At most how many bytes a base64 data URI holds (from its length: no decoding)."""
+    return (len(uri) - uri.find(",") - 1) * 3 // 4
 
 
 def zero_index_primitives(doc: dict) -> dict[tuple[int, int], int]:
