@@ -272,7 +272,10 @@ def _mtllib(arg: str, st: _State) -> None:
 
 
 def _exists_beside(name: str, path: Path) -> bool:
-    return " " in name and (path.parent / name.replace("\\", "/")).is_file()
+    try:
+        return " " in name and (path.parent / name.replace("\\", "/")).is_file()
+    except (OSError, ValueError):  # a name too long for the file system, or with a NUL
+        return False
 
 
 def _block(text: bytes, st: _State) -> None:
