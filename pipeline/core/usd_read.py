@@ -27,6 +27,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.normals import vertex_normals
 from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
@@ -657,13 +658,7 @@ class StageReader:
         resolved, missing = self._resolve_texture(f, ap)
         key = resolved
         if key not in self.texture_index:
-            names = {t.name for t in self.asset.textures}
-            name = Path(ap.path.replace("\\", "/").split("[")[-1].rstrip("]")).name
-            base, n = name, 1
-            while name in names:
-                stem, dot, ext = base.rpartition(".")
-                name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
-                n += 1
+            name = self._texture_name(ap.path)
             data = None
             if "[" in resolved and not missing:  # a file inside a .usdz package
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
@@ -771,14 +766,8 @@ class StageReader:
 
     def _texture_name(self, written: str) -> str:
         """A file name for a texture, unique among the asset's."""
-        names = {t.name for t in self.asset.textures}
         name = Path(written.replace("\\", "/").split("[")[-1].rstrip("]")).name
-        base, n = name, 1
-        while name in names:
-            stem, dot, ext = base.rpartition(".")
-            name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
-            n += 1
-        return name
+        return unique_file(name, {t.name for t in self.asset.textures})
 
     def _ktx2_original(self, shader: UsdShade.Shader) -> bytes | None:
         """The KTX2 file a suture texture was decoded from (``suture:ktx2``), for glTF export;

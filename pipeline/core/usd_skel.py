@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 from suture.pipeline.core.model import Animation, Asset, Channel, Mesh
+from suture.pipeline.core.names import unique
 from suture.pipeline.core.transforms import sample
 
 STEP_EPSILON = 1e-3  # time codes
@@ -122,12 +123,7 @@ def _joint_tokens(asset: Asset, joints: list[int]) -> list[str]:
         parent = asset.nodes[n].parent
         prefix = tokens[index[parent]] + "/" if parent in index else ""
         used = taken.setdefault(prefix, set())
-        base = Tf.MakeValidIdentifier(asset.nodes[n].name or "joint")
-        name, k = base, 1
-        while name in used:
-            name, k = f"{base}_{k}", k + 1
-        used.add(name)
-        tokens.append(prefix + name)
+        tokens.append(prefix + unique(Tf.MakeValidIdentifier(asset.nodes[n].name or "joint"), used))
     return tokens
 
 
@@ -154,11 +150,7 @@ def write_skeletons(
         used = taken.setdefault(
             parent, {c.GetName() for c in stage.GetPrimAtPath(parent).GetChildren()}
         )
-        name, k = plan.name, 1
-        while name in used:
-            name, k = f"{plan.name}_{k}", k + 1
-        used.add(name)
-        plan.path = parent.AppendChild(name)
+        plan.path = parent.AppendChild(unique(plan.name, used))
         skel = UsdSkel.Skeleton.Define(stage, plan.path)
         world_p = _world(asset, plan.parent)
         inv_p = np.linalg.inv(world_p)
@@ -215,11 +207,7 @@ def _bind_mesh(
         )
         names, tokens, targets = set(), [], []
         for t in mesh.morph_targets:
-            name, k = Tf.MakeValidIdentifier(t.name or "target"), 1
-            base = name
-            while name in names:
-                name, k = f"{base}_{k}", k + 1
-            names.add(name)
+            name = unique(Tf.MakeValidIdentifier(t.name or "target"), names)
             shape = UsdSkel.BlendShape.Define(stage, prim.GetPath().AppendChild(name))
             shape.CreateOffsetsAttr(
                 Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(t.points.astype(np.float32)))
@@ -482,10 +470,5 @@ def set_time_range(stage: Usd.Stage, fps: float, start: float, end: float) -> No
 def _clip_names(asset: Asset) -> list[str]:
     out, used = [], set()
     for i, a in enumerate(asset.animations):
-        base = Tf.MakeValidIdentifier(a.name or f"animation_{i}")
-        name, k = base, 1
-        while name in used:
-            name, k = f"{base}_{k}", k + 1
-        used.add(name)
-        out.append(name)
+        out.append(unique(Tf.MakeValidIdentifier(a.name or f"animation_{i}"), used))
     return out

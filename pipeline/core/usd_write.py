@@ -9,6 +9,7 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances, usd_skel
 from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, TextureRef
+from suture.pipeline.core.names import unique
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.transforms import decompose
 
@@ -28,13 +29,7 @@ def json_dumps(value) -> str:
 
 def prim_name(name: str, taken: set[str]) -> str:
     """A valid, sibling-unique prim name."""
-    base = Tf.MakeValidIdentifier(name or "prim")
-    out, n = base, 1
-    while out in taken:
-        out = f"{base}_{n}"
-        n += 1
-    taken.add(out)
-    return out
+    return unique(Tf.MakeValidIdentifier(name or "prim"), taken)
 
 
 NAME_KEY = (

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from suture.pipeline.core.model import Asset
+from suture.pipeline.core.names import unique
 from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.transforms import y_up_meters
 
@@ -125,12 +126,4 @@ def _material_names(asset) -> list[str]:
     """Each material's MTL name: its name on one line, its runs of whitespace one space (a name is
     the rest of its line), unique (a reader takes two of one name as one material)."""
     taken: set[str] = {NO_MATERIAL}
-    out = []
-    for m in asset.materials:
-        base = " ".join(m.name.split()) or "material"
-        name, n = base, 1
-        while name in taken:
-            name, n = f"{base}_{n}", n + 1
-        taken.add(name)
-        out.append(name)
-    return out
+    return [unique(" ".join(m.name.split()) or "material", taken) for m in asset.materials]

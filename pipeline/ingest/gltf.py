@@ -28,6 +28,7 @@ from suture.pipeline.core.model import (
     Texture,
     TextureRef,
 )
+from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos
 from suture.pipeline.core.transforms import compose
@@ -232,12 +233,7 @@ class _Reader:
                     name = stem + _sniff_ext(data, mime)
                     tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
                 tex.container = self.path
-            base, n = tex.name, 1
-            while tex.name in used:
-                stem, dot, ext = base.rpartition(".")
-                tex.name = f"{stem}_{n}.{ext}" if dot else f"{base}_{n}"
-                n += 1
-            used.add(tex.name)
+            tex.name = unique_file(tex.name, used)
             self.image_textures[i] = len(self.asset.textures)
             self.asset.textures.append(tex)
 
