@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import triangle
+from suture.pipeline.core.arrays import ranges
 
 # a fan triangle faces against its face's normal by more than this (relative to their sizes)
 _CONCAVE = -1e-9
@@ -24,16 +25,17 @@ def triangulate(
     triangles of its constrained Delaunay triangulation (as many, n - 2, wound as the face). A
     face Triangle cannot do without new points (it crosses itself, repeats a corner) keeps its
     fan; faces of fewer than 3 corners give none."""
+    points = np.asarray(points, np.float64)
     counts = np.asarray(counts, np.int64)
     starts = np.cumsum(counts) - counts if starts is None else np.asarray(starts, np.int64)
     ntri = np.maximum(counts - 2, 0)
     first_tri = np.cumsum(ntri) - ntri
     face = np.repeat(np.arange(len(counts)), ntri)
-    k = np.arange(int(ntri.sum())) - np.repeat(first_tri, ntri)
+    k = ranges(1, ntri + 1)
     c0 = starts[face]
-    tri = np.stack([c0, c0 + k + 1, c0 + k + 2], axis=1)
+    tri = np.stack([c0, c0 + k, c0 + k + 1], axis=1)
     del c0, k
-    bad = bad_fans(np.asarray(points, np.float64), corner_point, tri, face, counts > 3)
+    bad = bad_fans(points, corner_point, tri, face, counts > 3)
     quads = bad[counts[bad] == 4]  # a concave quad's other diagonal is inside it: 1-3, not 0-2
     if len(quads):
         c = starts[quads][:, None] + np.arange(4)
@@ -42,7 +44,7 @@ def triangulate(
         tri[rows + 1] = c[:, [1, 3, 0]]
     for f in bad[counts[bad] > 4].tolist():
         n, s = int(counts[f]), int(starts[f])
-        local = _polygon_triangles(np.asarray(points, np.float64)[corner_point[s : s + n]])
+        local = _polygon_triangles(points[corner_point[s : s + n]])
         if local is not None:
             tri[first_tri[f] : first_tri[f] + n - 2] = s + local
     return tri, face

@@ -16,7 +16,12 @@ from suture.pipeline.core.arrays import column_bounds
 from suture.pipeline.core.errors import SutureError
 from suture.pipeline.core.model import Asset, Indexed, Mesh, Sampler
 from suture.pipeline.core.staging import check_writable, write_set
-from suture.pipeline.core.texture_infos import map_texture_infos
+from suture.pipeline.core.texture_infos import (
+    SAMPLER_KEY,
+    UV_SET_KEY,
+    map_texture_infos,
+    texture_infos,
+)
 from suture.pipeline.core.transforms import y_up_meters
 from suture.pipeline.core.weld import weld_indices
 from suture.pipeline.export import gltf_compress, gltf_scene
@@ -32,8 +37,6 @@ FILTER = {
     "linear_mipmap_linear": 9987,
 }
 FLOAT, USHORT, UINT = 5126, 5123, 5125
-SAMPLER_KEY = "suture:sampler"  # a passed-through textureInfo's glTF sampler (ingest keeps it)
-UV_SET_KEY = "suture:uvSet"  # and the UV set it reads, which this document numbers anew
 
 
 def _sampler(fields) -> Sampler:
@@ -180,7 +183,11 @@ class _Builder:
         """The UV sets material ``m`` reads, in TEXCOORD order ("st" first)."""
         mat = self.asset.materials[m]
         used = {ref.uv_set for ref in mat.texture_refs().values()}
-        map_texture_infos(mat.extensions or {}, lambda v: used.add(v[UV_SET_KEY]) if isinstance(v.get(UV_SET_KEY), str) else None)  # fmt: skip
+        used.update(
+            v[UV_SET_KEY]
+            for v in texture_infos(mat.extensions)
+            if isinstance(v.get(UV_SET_KEY), str)
+        )
         return sorted(used, key=lambda s: (s != "st", s))
 
     def materials(self) -> None:

@@ -30,7 +30,7 @@ from suture.pipeline.core.model import (
 )
 from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.read_options import ReadOptions
-from suture.pipeline.core.texture_infos import map_texture_infos
+from suture.pipeline.core.texture_infos import SAMPLER_KEY, UV_SET_KEY, map_texture_infos
 from suture.pipeline.core.transforms import compose
 from suture.pipeline.core.weld import weld, weld_wide
 from suture.pipeline.ingest import gltf_decode, gltf_json, gltf_scene, gltf_shape
@@ -50,9 +50,6 @@ KNOWN_EXTENSIONS = {
     "KHR_lights_punctual",
     "EXT_mesh_gpu_instancing",
 }
-# the glTF sampler of a texture that an uninterpreted extension names, kept inside its textureInfo
-SAMPLER_KEY = "suture:sampler"
-UV_SET_KEY = "suture:uvSet"  # the UV set a passed-through textureInfo reads (its texCoord's)
 MIME_EXT = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp", "image/ktx2": ".ktx2"}
 
 
@@ -305,7 +302,7 @@ class _Reader:
             if isinstance(tt, dict)
             else v.get("texCoord", 0)
         )
-        if isinstance(coord, int) and not isinstance(coord, bool) and coord >= 0:
+        if gltf_json.is_int(coord) and coord >= 0:
             out[UV_SET_KEY] = _set_name(coord)  # the export numbers its sets anew
         s = textures[v["index"]].get("sampler")
         samplers = self.doc.get("samplers", [])
@@ -318,10 +315,10 @@ class _Reader:
         converted = 0
         for i, m in enumerate(self.doc.get("materials", [])):
             pbr = m.get("pbrMetallicRoughness") or {}
-            sg = (m.get("extensions") or {}).get(SPEC_GLOSS)
+            sg = (m.get("extensions") or {}).get(gltf_json.SPEC_GLOSS)
             if isinstance(sg, dict) and "pbrMetallicRoughness" not in m:
                 pbr, m = _metal_rough(sg), {**m, "extensions": {
-                    k: v for k, v in m["extensions"].items() if k != SPEC_GLOSS}}  # fmt: skip
+                    k: v for k, v in m["extensions"].items() if k != gltf_json.SPEC_GLOSS}}  # fmt: skip
                 converted += 1
                 if "specularGlossinessTexture" in sg:
                     self.warnings.append(
@@ -367,7 +364,7 @@ class _Reader:
             self.asset.materials.append(mat)
         if converted:
             self.warnings.append(
-                f"{converted} {SPEC_GLOSS} material(s) read as metal-rough (diffuse as base "
+                f"{converted} {gltf_json.SPEC_GLOSS} material(s) read as metal-rough (diffuse as base "
                 "colour, metallic 0, roughness 1 - glossiness)"
             )
 
@@ -843,9 +840,6 @@ def read_gltf(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
 def json_dumps(value) -> str:
     """Deterministic JSON used wherever suture stores pass-through data."""
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
-
-
-SPEC_GLOSS = "KHR_materials_pbrSpecularGlossiness"
 
 
 def _metal_rough(sg: dict) -> dict:

@@ -25,6 +25,9 @@ UNSUPPORTED_EXTENSIONS = (
 # which it carries through to USD and back unchanged
 REQUIRED_OK = ("KHR_texture_transform", "KHR_mesh_quantization", "KHR_texture_basisu")
 REQUIRED_CARRIED = ("KHR_materials_",)
+SPEC_GLOSS = (
+    "KHR_materials_pbrSpecularGlossiness"  # read as metal-rough where a material has no such block
+)
 COMPONENT_SIZE = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
 TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 MAX_ELEMENTS = 1 << 31
@@ -257,9 +260,9 @@ def _check_materials(doc: dict, path: Path) -> None:
             _check_texture_info(pbr.get(key), f"material {i} {key}", path)
         for key in ("normalTexture", "occlusionTexture", "emissiveTexture"):
             _check_texture_info(m.get(key), f"material {i} {key}", path)
-        sg = (m.get("extensions") or {}).get("KHR_materials_pbrSpecularGlossiness")
+        sg = (m.get("extensions") or {}).get(SPEC_GLOSS)
         if isinstance(sg, dict) and "pbrMetallicRoughness" not in m:  # read as metal-rough
-            what = f"material {i} KHR_materials_pbrSpecularGlossiness"
+            what = f"material {i} {SPEC_GLOSS}"
             if "diffuseFactor" in sg:
                 _numbers(sg["diffuseFactor"], 4, f"{what} diffuseFactor", path)
             if "glossinessFactor" in sg:

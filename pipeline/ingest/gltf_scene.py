@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 from suture.pipeline.core.model import Animation, Camera, Channel, Light, Skin
+from suture.pipeline.ingest.gltf_json import is_int
 
 PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
 INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
@@ -68,7 +69,7 @@ def read_animations(
                 continue
             if target["node"] not in node_map:
                 n = target["node"]
-                if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < nodes:
+                if not is_int(n) or not 0 <= n < nodes:
                     fail(f"{what} targets a missing node {n!r}")
                 elsewhere += 1  # a node of another scene, or of none
                 skipped += 1

@@ -20,7 +20,7 @@ SLOTS = {"map_kd": "base_color", "map_bump": "normal", "bump": "normal", "norm":
          "map_ke": "emissive"}  # fmt: skip
 # statements whose argument is a name or a file, '#' included (3ds Max names "Material #25")
 NAMED = ("newmtl", "map", "bump", "norm", "disp", "decal", "refl")
-_NAME_COMMENT = re.compile(r"\s+#(\s.*)?$")
+NAME_COMMENT = re.compile(r"\s+#(\s.*)?$")  # after a name: whitespace, '#', whitespace or the end
 UNREAD_MAPS = ("map_pr", "map_pm", "map_ps", "map_ns", "map_ks", "map_d", "map_ka", "disp", "decal",
                "refl", "map_refl", "map_aat")  # fmt: skip
 
@@ -113,7 +113,7 @@ class _Lib:
             if not line.lower().startswith(NAMED):  # a trailing comment on a numeric statement
                 line = line.split("#", 1)[0].strip()
             else:  # a name keeps its '#' ("Material #25"); a comment follows whitespace
-                line = _NAME_COMMENT.sub("", line)
+                line = NAME_COMMENT.sub("", line)
             key, _, arg = line.partition(" ")
             arg = arg.strip()
             k = key.lower()

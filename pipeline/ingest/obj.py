@@ -19,16 +19,13 @@ from suture.pipeline.core.model import Asset, Indexed, Material, Mesh
 from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.weld import weld
-from suture.pipeline.ingest.mtl import read_mtl
+from suture.pipeline.ingest.mtl import NAME_COMMENT, read_mtl
 
 BLOCK = 8 << 20  # bytes of text parsed at a time
 # comments: lines that start with '#', and what follows '#' on a line of numbers (v, vt, vn, f,
 # l, p, s); names keep theirs (3ds Max's "usemtl Material #25", Blender's "Paint_#1")
 _COMMENT = re.compile(rb"(?m)^#[^\n]*")
 _TRAILING = re.compile(rb"(?m)^((?:v|vt|vn|vp|f|l|p|s) [^#\n]*)#[^\n]*")
-_NAME_COMMENT = re.compile(
-    r"\s+#(\s.*)?$"
-)  # after a name: whitespace, '#', then whitespace or the end
 _INDENT = re.compile(rb"(^|\n) +")
 _WS = bytes.maketrans(b"\t\r\f\v", b"    ")
 # corners apart by spaces: with none required, a long run of digits could be split into corners in
@@ -226,7 +223,7 @@ def _faces(body, line_no, before: np.ndarray, state: np.ndarray, st: _State) -> 
 def _state_line(text: str, number: int, st: _State) -> None:
     """o, g, usemtl, mtllib and the lines suture skips."""
     key, _, arg = text.partition(" ")
-    arg = _NAME_COMMENT.sub("", arg.strip())
+    arg = NAME_COMMENT.sub("", arg.strip())
     if key in ("o", "g"):
         name = arg or st.path.stem
         if name not in st.group_ids:

@@ -261,16 +261,17 @@ def _lists(rows) -> tuple[np.ndarray, np.ndarray]:
     return (np.concatenate([np.asarray(f) for f in rows]) if len(rows) else np.zeros(0)), n
 
 
-def _polygons(faces, points: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 3) vertex ids of the faces' triangles (concave polygons triangulated, not fanned) and
-    (T, 3) the ids of their corners among the faces' corners laid end to end."""
+def _polygons(faces, points: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T, 3) vertex ids of the faces' triangles (concave polygons triangulated, not fanned),
+    (T, 3) the ids of their corners among the faces' corners laid end to end, and each face's
+    corner count."""
     flat, n = _lists(faces)
     flat = np.asarray(flat).astype(np.int64)
     if len(flat) and (flat.min() < 0 or flat.max() >= len(points)):
         bad = int(flat.max() if flat.max() >= len(points) else flat.min())
         raise InputError(f"face index {bad} out of range ({len(points)} vertices)", path)
     corner, _ = triangulate(points, flat, n)
-    return flat[corner], corner
+    return flat[corner], corner, n
 
 
 def _texture(ref: str, path: Path, options: ReadOptions, asset: Asset) -> None:
@@ -318,7 +319,7 @@ def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
         key = next((k for k in ("vertex_indices", "vertex_index") if k in data["face"]), None)
         if key is None:
             raise InputError("face element has no vertex_indices list", path)
-        tri, face_corner = _polygons(data["face"][key], P, path)
+        tri, face_corner, corners_per_face = _polygons(data["face"][key], P, path)
     elif "tristrips" in data:
         tri = _strips(data["tristrips"].get("vertex_indices", []))
         face_corner = None
@@ -355,7 +356,6 @@ def read_ply(path: Path, options: ReadOptions = ReadOptions()) -> Asset:
         )
     elif face_corner is not None and "texcoord" in data["face"]:  # MeshLab: u, v per face corner
         uv, n = _lists(data["face"]["texcoord"])
-        _, corners_per_face = _lists(data["face"][key])
         if len(n) != len(corners_per_face) or not np.array_equal(n, 2 * corners_per_face):
             raise InputError("face texcoord lists do not hold 2 numbers per face corner", path)
         uv = np.asarray(uv, np.float64).reshape(-1, 2)
