@@ -184,43 +184,36 @@ def Xform "W" {
     }
     def Material "Red" {}
     def Material "Green" {}
-    def Xform "I0" (
-        instanceable = true
-        prepend references = </W/_proto>
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    ) {
-        rel material:binding = </W/Red>
-    }
-    def Xform "I1" (
-        instanceable = true
-        prepend references = </W/_proto>
-        prepend apiSchemas = ["MaterialBindingAPI"]
-        variants = { string size = "Big" }
-    ) {
-        rel material:binding = </W/Green>
-        double3 xformOp:translate = (10, 0, 0)
-        uniform token[] xformOpOrder = ["xformOp:translate"]
-    }
-    def Xform "I2" (
-        instanceable = true
-        prepend references = </W/_proto>
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    ) {
-        rel material:binding = </W/Green>
-        double3 xformOp:translate = (20, 0, 0)
-        uniform token[] xformOpOrder = ["xformOp:translate"]
-    }
-    def Xform "I3" (
-        instanceable = true
-        prepend references = </W/_proto>
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    ) {
-        rel material:binding = </W/Green>
-        double3 xformOp:translate = (30, 0, 0)
-        uniform token[] xformOpOrder = ["xformOp:translate"]
-    }
-}
 """
+
+
+def _instance(name: str, material: str, x: float, variant: str | None = None) -> str:
+    """An instanceable reference to /W/_proto at x, bound to ``material``, in ``variant``."""
+    meta = "\n".join(
+        [
+            "        instanceable = true",
+            "        prepend references = </W/_proto>",
+            '        prepend apiSchemas = ["MaterialBindingAPI"]',
+            *([f'        variants = {{ string size = "{variant}" }}'] if variant else []),
+        ]
+    )
+    return f"""    def Xform "{name}" (
+{meta}
+    ) {{
+        rel material:binding = </W/{material}>
+        double3 xformOp:translate = ({x}, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }}
+"""
+
+
+VARIANTS += (
+    _instance("I0", "Red", 0)
+    + _instance("I1", "Green", 10, "Big")
+    + _instance("I2", "Green", 20)
+    + _instance("I3", "Green", 30)
+    + "}\n"
+)
 
 
 def test_instances_share_a_mesh_only_of_one_prototype_and_material(tmp_path):
