@@ -129,6 +129,9 @@ def test_unresolvable_texture_is_a_finding_not_a_crash(tmp_path, run_process):
     assert "UnresolvableDependency" in r.out and "CompositionError" in r.out
     assert "Warning" not in r.err and "Traceback" not in r.err
     assert len(r.err.splitlines()) == 2
+    # the exported GLB names the missing image by its path: the validator's IO_ERROR (quoting a
+    # temporary folder, so the report changed run to run) and URI_GLB said it twice more
+    assert "gltf/export" not in r.out and "suture-validate-" not in r.out
 
 
 def test_list_rules_is_the_readme_table(run):

@@ -4,6 +4,7 @@ suture can read a glTF input at all."""
 
 from __future__ import annotations
 
+import re
 from functools import cache
 
 from suture.pipeline.validate import khronos
@@ -38,11 +39,22 @@ def validator_report(s):
 
 
 @rule("gltf/export", "error",
-      "the Khronos glTF validator's report of the GLB suture exports from the USD asset",
+      "the Khronos glTF validator's report of the GLB suture exports from the USD asset (but what "
+      "it says of a texture missing from the asset, which texture/missing reports)",
       ("usd",), needs=lambda s: installed() and s.asset is not None,
       start=lambda s: s.queue_export())  # fmt: skip
 def export_report(s):
-    return issues(s.exported_gltf_report, "in the exported GLB: ")
+    return [i for i in issues(s.exported_gltf_report, "in the exported GLB: ") if not _missing(i)]
+
+
+_IMAGE_URI = re.compile(r"/images/\d+/uri")
+
+
+def _missing(issue: Issue) -> bool:
+    """Whether the validator speaks of an image the GLB names by URI: suture's GLB embeds every
+    image but a missing one (kept by its path), so it is a texture texture/missing reports, and the
+    validator's message quotes a temporary folder."""
+    return issue.code in ("IO_ERROR", "URI_GLB") and bool(_IMAGE_URI.fullmatch(issue.location))
 
 
 @rule("gltf/import", "error",
