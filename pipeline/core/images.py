@@ -50,15 +50,18 @@ def _codec_quiet() -> Iterator[None]:
                 os.close(_quiet["saved"])
 
 
-def read_image(path: str | Path, keep_8bit: bool = False, what: str = "image") -> np.ndarray:
+def read_image(
+    path: str | Path, keep_8bit: bool = False, what: str = "image", straight_alpha: bool = False
+) -> np.ndarray:
     """(H, W, C) float32 pixels, row 0 at the top of the file; 8-bit data maps to 0..1. With
     ``keep_8bit``, a file of 8-bit channels comes as its uint8 values (no float copy). ``what``
-    names the file in errors ("texture")."""
+    names the file in errors ("texture"). OpenImageIO premultiplies colour by alpha on reading;
+    ``straight_alpha``: the colour values as the file holds them."""
     with _codec_quiet():
-        return _read_image(path, keep_8bit, what)
+        return _read_image(path, keep_8bit, what, straight_alpha)
 
 
-def _read_image(path: str | Path, keep_8bit: bool, what: str) -> np.ndarray:
+def _read_image(path: str | Path, keep_8bit: bool, what: str, straight: bool) -> np.ndarray:
     import OpenImageIO as oiio  # deferred: 0.1 s of start-up, only when images are read or written
 
     regular_file(path, what)
@@ -69,7 +72,12 @@ def _read_image(path: str | Path, keep_8bit: bool, what: str) -> np.ndarray:
     spec = inp.spec()
     inp.close()
     current().check_pixels(int(spec.width), int(spec.height), what, path)
-    buf = oiio.ImageBuf(str(path))
+    if straight:
+        config = oiio.ImageSpec()
+        config.attribute("oiio:UnassociatedAlpha", 1)
+        buf = oiio.ImageBuf(str(path), 0, 0, config)
+    else:
+        buf = oiio.ImageBuf(str(path))
     if buf.has_error:
         raise InputError(f"cannot read {what}: {buf.geterror().splitlines()[0]}", path)
     raw = keep_8bit and buf.spec().format == oiio.UINT8
@@ -121,9 +129,9 @@ def _with_file(tex, fn):
         p.unlink(missing_ok=True)
 
 
-def read_texture(tex, keep_8bit: bool = False) -> np.ndarray:
+def read_texture(tex, keep_8bit: bool = False, straight_alpha: bool = False) -> np.ndarray:
     """``read_image`` of a model Texture, embedded or on disk."""
-    return _with_file(tex, lambda p: read_image(p, keep_8bit))
+    return _with_file(tex, lambda p: read_image(p, keep_8bit, straight_alpha=straight_alpha))
 
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from suture.pipeline.core.errors import InputError
 from suture.pipeline.core.limits import current
+from suture.pipeline.core.png import write_png
 
 MAGIC = b"\xabKTX 20\xbb\r\n\x1a\n"
 HEADER = 80  # identifier, 9 u32 fields, the index (4 u32, 2 u64)
@@ -122,29 +123,6 @@ def _basis(data: bytes, hd: Header, path) -> np.ndarray:
 def to_png(data: bytes, path: str | Path | None) -> bytes:
     """The KTX2 file's level 0 as PNG bytes (RGBA8; deterministic)."""
     return write_png(decode(data, path))
-
-
-def write_png(rgba: np.ndarray) -> bytes:
-    """An 8-bit RGBA PNG of (H, W, 4) pixels, with no time or text chunks."""
-    h, w = rgba.shape[:2]
-    rows = np.zeros((h, 1 + 4 * w), np.uint8)  # filter type 0 on every row
-    rows[:, 1:] = np.ascontiguousarray(rgba, dtype=np.uint8).reshape(h, 4 * w)
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return (
-            struct.pack(">I", len(body))
-            + kind
-            + body
-            + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
-        )
-
-    ihdr = struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", ihdr)
-        + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
-        + chunk(b"IEND", b"")
-    )
 
 
 def read_tga_rgba(tga: bytes, path) -> np.ndarray:

@@ -18,6 +18,7 @@ Plain dataclasses over numpy arrays, in the spirit of trimesh:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -71,6 +72,9 @@ class Texture:
     ktx2: bytes | None = None
     ktx2_fallback: bool = False
     container: Path | None = None  # the file an embedded image came in (errors name it)
+    # () -> encoded bytes: an image suture makes (``core.channels.Packed``), made on first use of
+    # ``data`` (a stage that reads the model but not its textures never pays for it)
+    make: Callable[[], bytes] | None = field(default=None, repr=False, compare=False)
 
     def read_bytes(self) -> bytes:
         """The encoded image file."""
@@ -79,6 +83,24 @@ class Texture:
                 f"texture '{self.path}' was missing when the asset was read", self.path
             )
         return self.data if self.data is not None else read_input(self.path, "texture")
+
+
+class _MadeOnUse:
+    """``Texture.data``: the bytes it was given, else those its ``make`` makes (once)."""
+
+    def __get__(self, tex: Texture | None, owner: type) -> bytes | None:
+        if tex is None:
+            return None
+        data = tex.__dict__.get("_data")
+        if data is None and tex.make is not None:
+            data = tex.__dict__["_data"] = tex.make()
+        return data
+
+    def __set__(self, tex: Texture, value: bytes | None) -> None:
+        tex.__dict__["_data"] = value
+
+
+Texture.data = _MadeOnUse()  # type: ignore[assignment]  # after @dataclass: its __init__ sets it
 
 
 @dataclass

@@ -113,3 +113,26 @@ def decodes(data: bytes, crcs_checked: bool = False) -> bool:
             idat = 2 if idat else 0
         pos = end
     return False
+
+
+def write_png(rgba: np.ndarray) -> bytes:
+    """An 8-bit RGBA PNG of (H, W, 4) pixels, with no time or text chunks."""
+    h, w = rgba.shape[:2]
+    rows = np.zeros((h, 1 + 4 * w), np.uint8)  # filter type 0 on every row
+    rows[:, 1:] = np.ascontiguousarray(rgba, dtype=np.uint8).reshape(h, 4 * w)
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(body))
+            + kind
+            + body
+            + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+        )
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
+        + chunk(b"IEND", b"")
+    )

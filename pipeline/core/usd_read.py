@@ -5,11 +5,13 @@ from __future__ import annotations
 import glob
 import re
 from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances
+from suture.pipeline.core.channels import CHANNELS, Channel, Packed
 from suture.pipeline.core.custom_data import custom_json
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
@@ -184,6 +186,9 @@ class StageReader:
         self.prototype_meshes: dict[tuple, int] = {}  # (USD prototype prim, material) -> mesh
         self.authored_on: set[str] = set()  # the prototype prims that meshes' paths name
         self.not_carried: set[str] = set()
+        self.other_surfaces: dict[
+            str, list[str]
+        ] = {}  # surface kind -> materials without a preview
         self.subdivided = 0  # meshes read with smooth normals as subdivision surfaces
         self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
         self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
@@ -243,6 +248,11 @@ class StageReader:
                 )
         for kind in sorted(self.not_carried):
             self.asset.warnings.append(f"not carried: {kind}")
+        for kind, paths in sorted(self.other_surfaces.items()):
+            self.asset.warnings.append(
+                f"{len(paths)} material(s) without a UsdPreviewSurface ({kind}), read as the "
+                f"default material: {', '.join(paths[:3])}{', ...' if len(paths) > 3 else ''}"
+            )
         if self.subdivided:
             self.asset.warnings.append(
                 f"{self.subdivided} mesh(es) are subdivision surfaces without normals "
@@ -842,6 +852,8 @@ class StageReader:
         surf = material.ComputeSurfaceSource()[0]
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
             self._preview_surface(UsdShade.Shader(surf), mat)
+        else:
+            self.other_surfaces.setdefault(_surface_kind(material), []).append(str(path))
         prim = material.GetPrim()
         mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
         mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
@@ -877,11 +889,19 @@ class StageReader:
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
             mat.alpha_mode = "MASK"
             mat.alpha_cutoff = float(value("opacityThreshold", 0.5))
-        mr = source("roughness") or source("metallic")
-        if mr is not None:
-            mat.metallic_roughness = self._texture(mr)
-            s = tex_scale(mr)
+        if opacity_from is not None and _is_output(opacity_from):
+            self._opacity_map(surf, mat)
+        rough, metal = self._channel(surf, "roughness"), self._channel(surf, "metallic")
+        mr = rough or metal
+        if mr is not None and _gltf_layout(rough, metal):  # G and B of one texture, as glTF's
+            mat.metallic_roughness = mr.ref
+            s = tex_scale(mr.shader)
             mat.roughness_factor, mat.metallic_factor = s[1], s[2]
+        elif mr is not None:
+            mat.roughness_factor = 1.0 if rough else float(value("roughness", 0.5))
+            mat.metallic_factor = 1.0 if metal else float(value("metallic", 0.0))
+            sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
+            mat.metallic_roughness = self._packed(mat, "metallicRoughness", sources, rough, metal)
         else:
             mat.metallic_factor = float(value("metallic", 0.0))
             mat.roughness_factor = float(value("roughness", 0.5))
@@ -894,9 +914,128 @@ class StageReader:
         nm = source("normal")
         if nm is not None:
             mat.normal = self._texture(nm)
-        oc = source("occlusion")
-        if oc is not None:
-            mat.occlusion = self._texture(oc)
+        oc = self._channel(surf, "occlusion")
+        if oc is not None and oc.channel in (0, None):
+            mat.occlusion = oc.ref
+        elif oc is not None:  # glTF reads occlusion from R
+            mat.occlusion = self._packed(mat, "occlusion", (oc.source, 1.0, 1.0, 1.0), oc)
+
+    def _channel(self, surf: UsdShade.Shader, name: str) -> _TextureChannel | None:
+        """The UsdUVTexture output that gives a shader input its value, as a packing source."""
+        attr = _producer(surf, name)
+        if attr is None or not _is_output(attr):
+            return None
+        shader = UsdShade.Shader(attr.GetPrim())
+        if shader.GetIdAttr().Get() != "UsdUVTexture":
+            return None
+        ref = self._texture(shader)
+        if ref is None:
+            return None
+        out = UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]
+        k = CHANNELS.get(str(out))  # None: rgb (a colour input)
+        scale = _input_value(shader, "scale") or (1.0, 1.0, 1.0, 1.0)
+        bias = _input_value(shader, "bias") or (0.0, 0.0, 0.0, 0.0)
+        srgb = _input_value(shader, "sourceColorSpace") == "sRGB"
+        tex = self.asset.textures[ref.texture]
+        j = 0 if k is None else k
+        source = Channel(tex, j, float(scale[j]), float(bias[j]), srgb and k is not None)
+        return _TextureChannel(shader, ref, k, source)
+
+    def _opacity_map(self, surf: UsdShade.Shader, mat: Material) -> None:
+        """Opacity from a texture other than the base colour's alpha (an opacity map, as DCCs
+        write one) goes into the base colour texture's alpha, which is where glTF reads it."""
+        op = self._channel(surf, "opacity")
+        if op is None:
+            return
+        base = self._channel(surf, "diffuseColor")
+        if base is not None and op.channel == 3 and _same_use(base.ref, op.ref):
+            return
+        if base is not None:
+            tex = base.source.texture
+            rgb = tuple(Channel(tex, k) for k in range(3))
+            r, g, b = mat.base_color_factor[:3]
+        else:
+            rgb, (r, g, b) = (1.0, 1.0, 1.0), mat.base_color_factor[:3]
+        mat.base_color_factor = (r, g, b, 1.0)
+        mat.base_color = self._packed(mat, "baseColor", (*rgb, op.source), base, op)
+
+    def _packed(self, mat: Material, slot: str, sources: tuple, *uses) -> TextureRef:
+        """A texture of ``sources`` (``core.channels``) in the UV set and sampler of the first of
+        ``uses`` (the channels it is made of); where one of their textures is missing, the first
+        texture as it is, with a warning."""
+        uses = [u for u in uses if u is not None]
+        first = uses[0].ref
+        what = f"material {mat.name}: the {slot} texture glTF reads"
+        if any(self.asset.textures[u.ref.texture].missing for u in uses):
+            self.asset.warnings.append(
+                f"{what} is made of several textures' channels, and one is missing: "
+                f"{self.asset.textures[first.texture].name} is used as it is"
+            )
+            return first
+        if any(not _same_place(u.ref, first) for u in uses):
+            self.asset.warnings.append(
+                f"{what} is made of textures read through different UV sets or samplers: all "
+                f"are read through {first.uv_set}'s"
+            )
+        key = ("packed",) + tuple(
+            (id(c.texture), c.channel, c.scale, c.bias, c.srgb) if isinstance(c, Channel) else c
+            for c in sources
+        )
+        if key not in self.texture_index:
+            name = self._texture_name(f"{mat.name}_{slot}.png")
+            packed = Texture(
+                path=Path(name), name=name, mime_type="image/png", make=Packed(sources)
+            )
+            self.asset.textures.append(packed)
+            self.texture_index[key] = len(self.asset.textures) - 1
+        return TextureRef(self.texture_index[key], first.uv_set, first.sampler, first.scale)
+
+
+def _surface_kind(material: UsdShade.Material) -> str:
+    """What a material's surface is where it is no UsdPreviewSurface: the shader of another render
+    context (an MDL module such as Omniverse's OmniPBR.mdl, a MaterialX node), else none."""
+    for context in ("mdl", "mtlx", "ri", "arnold"):
+        shader = material.ComputeSurfaceSource(context)[0]
+        if not shader:
+            continue
+        asset = shader.GetSourceAsset("mdl") if context == "mdl" else None
+        if asset and asset.path:
+            return f"MDL {Path(asset.path).name}"
+        ident = shader.GetIdAttr().Get() or shader.GetPrim().GetTypeName()
+        return f"{context} shader {ident}"
+    return "no surface shader"
+
+
+@dataclass(frozen=True)
+class _TextureChannel:
+    """A shader input's texture: the UsdUVTexture, its use, the output's channel (None for rgb)
+    and the channel as a packing source."""
+
+    shader: UsdShade.Shader
+    ref: TextureRef
+    channel: int | None
+    source: Channel
+
+
+def _same_use(a: TextureRef, b: TextureRef) -> bool:
+    return a.texture == b.texture and _same_place(a, b)
+
+
+def _same_place(a: TextureRef, b: TextureRef) -> bool:
+    return a.uv_set == b.uv_set and a.sampler == b.sampler
+
+
+def _gltf_layout(rough: _TextureChannel | None, metal: _TextureChannel | None) -> bool:
+    """Whether roughness and metallic come as glTF reads them: G and B of one texture, unbiased."""
+    return (
+        rough is not None
+        and metal is not None
+        and _same_use(rough.ref, metal.ref)
+        and (rough.channel, metal.channel) == (1, 2)
+        and rough.source.bias == 0.0
+        and metal.source.bias == 0.0
+        and not (rough.source.srgb or metal.source.srgb)
+    )
 
 
 def read_stage(

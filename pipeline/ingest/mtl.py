@@ -6,9 +6,11 @@ import math
 import re
 from pathlib import Path
 
+from suture.pipeline.core.channels import Channel, Packed
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, read_input, resolve_ref
 from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
+from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.read_options import ReadOptions
 
 # map_* options and how many arguments each takes (-o, -s, -t take 1 to 3 numbers)
@@ -21,8 +23,11 @@ SLOTS = {"map_kd": "base_color", "map_bump": "normal", "bump": "normal", "norm":
 # statements whose argument is a name or a file, '#' included (3ds Max names "Material #25")
 NAMED = ("newmtl", "map", "bump", "norm", "disp", "decal", "refl")
 NAME_COMMENT = re.compile(r"\s+#(\s.*)?$")  # after a name: whitespace, '#', whitespace or the end
-UNREAD_MAPS = ("map_pr", "map_pm", "map_ps", "map_ns", "map_ks", "map_d", "map_ka", "disp", "decal",
-               "refl", "map_refl", "map_aat")  # fmt: skip
+UNREAD_MAPS = ("map_ps", "map_ns", "map_ks", "map_ka", "disp", "decal", "refl", "map_refl",
+               "map_aat")  # fmt: skip
+# maps of one value each, packed into the channels glTF reads them from (``core.channels``)
+VALUE_MAPS = ("map_pr", "map_pm", "map_d")
+IMFCHAN = {"r": 0, "g": 1, "b": 2, "m": 3, "l": 0, "z": 0}  # l, z: a grey map's one channel
 
 
 def _is_number(text: str) -> bool:
@@ -31,6 +36,15 @@ def _is_number(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def map_channel(arg: str) -> int | None:
+    """The channel a map's ``-imfchan`` option names, None without one."""
+    parts = arg.lower().split()
+    for i, p in enumerate(parts[:-1]):
+        if p == "-imfchan" and parts[i + 1] in IMFCHAN:
+            return IMFCHAN[parts[i + 1]]
+    return None
 
 
 def map_file(arg: str) -> str:
@@ -105,6 +119,7 @@ class _Lib:
         cur: Material | None = None
         emissive_given: set[int] = set()  # materials with a Ke statement
         rough_given: set[int] = set()  # with a Pr statement (which Ns does not override)
+        value_maps: dict[int, dict[str, tuple[TextureRef, int | None, str]]] = {}
         text = read_input(self.path, "material library").decode("utf-8-sig", "replace")
         for self.line, raw in enumerate(text.splitlines(), 1):
             line = raw.strip()
@@ -148,6 +163,10 @@ class _Lib:
                         self.unit([v])[0])  # fmt: skip
                 if k == "pr":
                     rough_given.add(id(cur))
+            elif k in VALUE_MAPS:
+                ref = self.texture(key, arg)
+                value_maps.setdefault(len(self.asset.materials) - 1, {})[k] = (
+                    ref, map_channel(arg), map_file(arg))  # fmt: skip
             elif k in UNREAD_MAPS:
                 self.asset.warnings.append(
                     f"{self.path.name} line {self.line}: {key} not read (glTF has no such "
@@ -161,7 +180,64 @@ class _Lib:
         for m in (self.asset.materials[i] for i in out.values()):
             if m.emissive is not None and id(m) not in emissive_given:  # map_Ke, no Ke: as Ke 1
                 m.emissive_factor = (1.0, 1.0, 1.0)
+        for i, maps in value_maps.items():
+            self.pack(self.asset.materials[i], maps)
         return out
+
+    def pack(self, mat: Material, maps: dict[str, tuple[TextureRef, int | None, str]]) -> None:
+        """map_Pr and map_Pm into a metallic-roughness texture's G and B (the map alone gives the
+        value: Blender writes Pr and Pm as the unlinked sockets' values), map_d into the base
+        colour's alpha; a map's channel is its ``-imfchan``, else its first (a grey map's)."""
+
+        def source(k: str) -> Channel | None:
+            if k not in maps:
+                return None
+            ref, ch, _ = maps[k]
+            tex = self.asset.textures[ref.texture]
+            if tex.missing:
+                return None
+            return Channel(tex, 0 if ch is None else ch)
+
+        rough, metal = source("map_pr"), source("map_pm")
+        if rough or metal:
+            sources = (1.0, rough or 1.0, metal or 1.0, 1.0)
+            mat.roughness_factor = 1.0 if rough else mat.roughness_factor
+            mat.metallic_factor = 1.0 if metal else mat.metallic_factor
+            mat.metallic_roughness = TextureRef(self.packed(mat, "metallicRoughness", sources))
+        if "map_d" not in maps:
+            return
+        ref, ch, name = maps["map_d"]
+        base = mat.base_color
+        if base is not None and ch is None and ref.texture == base.texture:
+            mat.alpha_mode = "BLEND"  # the base colour texture's own alpha, as Blender writes it
+            return
+        opacity = source("map_d")
+        if opacity is None:
+            return
+        if base is not None and self.asset.textures[base.texture].missing:
+            self.asset.warnings.append(
+                f"{self.path.name}: material {mat.name}: map_d {name} not read (its base colour "
+                "texture is missing)"
+            )
+            return
+        tex = self.asset.textures[base.texture] if base is not None else None
+        rgb = tuple(Channel(tex, k) for k in range(3)) if tex is not None else (1.0, 1.0, 1.0)
+        sources = (*rgb, opacity)
+        mat.base_color = TextureRef(self.packed(mat, "baseColor", sources))
+        mat.base_color_factor = (*mat.base_color_factor[:3], 1.0)
+        mat.alpha_mode = "BLEND"
+
+    def packed(self, mat: Material, slot: str, sources: tuple) -> int:
+        """The index of a texture made of ``sources`` (one per set of sources)."""
+        key = "packed:" + repr(
+            [(id(c.texture), c.channel) if isinstance(c, Channel) else c for c in sources]
+        )
+        if key not in self.textures:
+            name = unique_file(f"{mat.name}_{slot}.png", {t.name for t in self.asset.textures})
+            tex = Texture(path=Path(name), name=name, mime_type="image/png", make=Packed(sources))
+            self.textures[key] = len(self.asset.textures)
+            self.asset.textures.append(tex)
+        return self.textures[key]
 
 
 def _emission(mat: Material, rgb: list[float]) -> None:

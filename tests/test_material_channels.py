@@ -1,0 +1,341 @@
+"""Material inputs fed by texture channels that glTF's slots do not read as they are: DCCs' USD
+(Blender, Maya, Substance, Omniverse) connects ``roughness`` and ``metallic`` each to its own
+texture's ``outputs:r``, an opacity map to ``opacity`` and an ORM texture's G to ``occlusion``; an
+MTL names ``map_Pr``, ``map_Pm`` and ``map_d`` files.
+glTF reads roughness from G and metallic from B of one texture, opacity from the base colour's
+alpha, occlusion from R. Before, the roughness texture became the metallic-roughness texture with
+metallic factor 1: a dielectric with a roughness map came out as metal (metallic = the roughness
+map's B), a separate metallic map was dropped, and an opacity map was lost; the MTL maps were
+warned about and dropped."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdShade
+from suture.pipeline import export, ingest
+from suture.pipeline.core.images import read_texture
+from suture.pipeline.core.read_options import ReadOptions
+
+
+def _png(path: Path, pixels: np.ndarray) -> str:
+    px = np.ascontiguousarray(pixels, np.uint8)
+    px = px[..., None] if px.ndim == 2 else px
+    spec = oiio.ImageSpec(px.shape[1], px.shape[0], px.shape[2], oiio.UINT8)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(px)
+    out.close()
+    return path.name
+
+
+class _Material:
+    """A quad bound to a UsdPreviewSurface whose inputs are textures' channels or values."""
+
+    def __init__(self, folder: Path):
+        self.path = folder / "asset.usda"
+        self.st = Usd.Stage.CreateNew(str(self.path))
+        UsdGeom.SetStageUpAxis(self.st, "Y")
+        UsdGeom.SetStageMetersPerUnit(self.st, 1)
+        self.st.SetDefaultPrim(UsdGeom.Xform.Define(self.st, "/a").GetPrim())
+        m = UsdGeom.Mesh.Define(self.st, "/a/quad")
+        m.CreateSubdivisionSchemeAttr("none")
+        m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
+        m.CreateFaceVertexCountsAttr([4])
+        m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+        pv = UsdGeom.PrimvarsAPI(m).CreatePrimvar(
+            "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex
+        )
+        pv.Set([(0, 0), (1, 0), (1, 1), (0, 1)])
+        self.mat = UsdShade.Material.Define(self.st, "/a/mat")
+        self.surf = UsdShade.Shader.Define(self.st, "/a/mat/pbr")
+        self.surf.CreateIdAttr("UsdPreviewSurface")
+        self.mat.CreateSurfaceOutput().ConnectToSource(self.surf.ConnectableAPI(), "surface")
+        self.reader = UsdShade.Shader.Define(self.st, "/a/mat/uv")
+        self.reader.CreateIdAttr("UsdPrimvarReader_float2")
+        self.reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+        UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(self.mat)
+        self.textures: dict[str, UsdShade.Shader] = {}
+
+    def texture(self, file: str, **inputs) -> UsdShade.Shader:
+        if file not in self.textures:
+            t = UsdShade.Shader.Define(self.st, f"/a/mat/tex{len(self.textures)}")
+            t.CreateIdAttr("UsdUVTexture")
+            t.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(file)
+            t.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
+                self.reader.ConnectableAPI(), "result"
+            )
+            t.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set(
+                inputs.pop("color_space", "raw")
+            )
+            for name, v in inputs.items():
+                t.CreateInput(name, Sdf.ValueTypeNames.Float4).Set(v)
+            self.textures[file] = t
+        return self.textures[file]
+
+    def connect(self, name: str, file: str, channel: str, **inputs) -> None:
+        kind = Sdf.ValueTypeNames.Color3f if channel == "rgb" else Sdf.ValueTypeNames.Float
+        self.surf.CreateInput(name, kind).ConnectToSource(
+            self.texture(file, **inputs).ConnectableAPI(), channel
+        )
+
+    def set(self, name: str, value: float) -> None:
+        self.surf.CreateInput(name, Sdf.ValueTypeNames.Float).Set(value)
+
+    def save(self) -> Path:
+        self.st.Save()
+        return self.path
+
+
+def _glb_material(usd: Path, tmp_path: Path):
+    """(material, texture pixels by slot) of the GLB exported from the USD file, read back."""
+    asset = ingest.load(usd, ReadOptions())
+    glb = tmp_path / "out.glb"
+    export.save(asset, glb)
+    back = ingest.load(glb, ReadOptions())
+    mat = back.materials[0]
+    pixels = {
+        slot: read_texture(back.textures[ref.texture], keep_8bit=True, straight_alpha=True).astype(
+            np.int64
+        )
+        for slot, ref in mat.texture_refs().items()
+    }
+    return mat, pixels, asset
+
+
+def _metal_rough(mat, pixels) -> tuple[np.ndarray, np.ndarray]:
+    """(metallic, roughness) a glTF viewer computes at each texel."""
+    px = pixels["metallic_roughness"]
+    return mat.metallic_factor * px[..., 2] / 255, mat.roughness_factor * px[..., 1] / 255
+
+
+def test_a_roughness_map_with_a_metallic_value_stays_dielectric(tmp_path):
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((8, 8), 204)), "r")
+    m.set("metallic", 0.0)
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    assert np.all(metal == 0.0)
+    np.testing.assert_allclose(rough, 0.8, atol=0.5 / 255)
+
+
+def test_separate_roughness_and_metallic_maps_are_both_kept(tmp_path):
+    m = _Material(tmp_path)
+    grad = np.tile(np.arange(0, 256, 32, dtype=np.uint8), (8, 1))  # 0 .. 224 along x
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((8, 8), 51)), "r")
+    m.connect("metallic", _png(tmp_path / "metal.png", grad), "r")
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(metal, grad / 255, atol=0.5 / 255)
+    np.testing.assert_allclose(rough, 0.2, atol=0.5 / 255)
+
+
+def test_channels_other_than_glTFs_and_scale_and_bias_are_moved_into_place(tmp_path):
+    m = _Material(tmp_path)
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[..., 0], rgb[..., 1], rgb[..., 2] = 51, 153, 102  # R 0.2, G 0.6, B 0.4
+    name = _png(tmp_path / "rma.png", rgb)
+    m.connect("roughness", name, "r", scale=(2.0, 1.0, 1.0, 1.0), bias=(0.1, 0.0, 0.0, 0.0))
+    m.connect("metallic", name, "b")
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.2 * 2 + 0.1, atol=1 / 255)
+    np.testing.assert_allclose(metal, 0.4, atol=0.5 / 255)
+
+
+def test_a_texture_in_glTFs_layout_is_used_as_it_is(tmp_path):
+    m = _Material(tmp_path)
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[..., 1], rgb[..., 2] = 153, 255
+    name = _png(tmp_path / "orm.png", rgb)
+    m.connect("roughness", name, "g", scale=(1.0, 0.5, 0.25, 1.0))
+    m.connect("metallic", name, "b", scale=(1.0, 0.5, 0.25, 1.0))
+    asset = ingest.load(m.save(), ReadOptions())
+    mat = asset.materials[0]
+    assert asset.textures[mat.metallic_roughness.texture].path == tmp_path / "orm.png"
+    assert (mat.roughness_factor, mat.metallic_factor) == (0.5, 0.25)
+    assert [t.name for t in asset.textures] == ["orm.png"]
+
+
+def test_maps_of_different_sizes_are_packed_at_the_largest(tmp_path):
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((16, 8), 128)), "r")
+    m.connect("metallic", _png(tmp_path / "metal.png", np.full((4, 4), 255)), "r")
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    assert pixels["metallic_roughness"].shape[:2] == (16, 8)
+    metal, rough = _metal_rough(mat, pixels)
+    assert np.all(metal == 1.0) and np.all(rough == 128 / 255)
+
+
+def test_an_opacity_map_becomes_the_base_colours_alpha(tmp_path):
+    m = _Material(tmp_path)
+    color = np.zeros((8, 8, 3), np.uint8)
+    color[..., 0] = 200
+    mask = np.zeros((8, 8), np.uint8)
+    mask[:, 4:] = 255  # a leaf cut-out: the right half shows
+    m.connect("diffuseColor", _png(tmp_path / "leaf.png", color), "rgb", color_space="sRGB")
+    m.connect("opacity", _png(tmp_path / "leaf_mask.png", mask), "r")
+    m.set("opacityThreshold", 0.5)
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    base = pixels["base_color"]
+    assert mat.alpha_mode == "MASK" and mat.alpha_cutoff == 0.5
+    assert np.all(base[..., 3] == mask) and np.all(base[..., 0] == 200)
+    assert mat.base_color_factor[3] == 1.0
+
+
+def test_opacity_from_the_base_textures_own_alpha_keeps_that_texture(tmp_path):
+    m = _Material(tmp_path)
+    rgba = np.full((4, 4, 4), 255, np.uint8)
+    rgba[..., 3] = 0
+    name = _png(tmp_path / "rgba.png", rgba)
+    m.connect("diffuseColor", name, "rgb", color_space="sRGB")
+    m.connect("opacity", name, "a")
+    asset = ingest.load(m.save(), ReadOptions())
+    mat = asset.materials[0]
+    assert asset.textures[mat.base_color.texture].path == tmp_path / "rgba.png"
+    assert mat.alpha_mode == "BLEND"
+
+
+def test_occlusion_from_another_channel_is_moved_to_red(tmp_path):
+    m = _Material(tmp_path)
+    orm = np.zeros((4, 4, 3), np.uint8)
+    orm[..., 1] = 77
+    m.connect("occlusion", _png(tmp_path / "orm.png", orm), "g")
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    assert np.all(pixels["occlusion"][..., 0] == 77)
+
+
+def test_a_missing_map_leaves_the_other_texture_with_a_warning(tmp_path):
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((4, 4), 204)), "r")
+    m.connect("metallic", "gone.png", "r")
+    asset = ingest.load(m.save(), ReadOptions(allow_missing=True))
+    mat = asset.materials[0]
+    assert asset.textures[mat.metallic_roughness.texture].name == "rough.png"
+    assert any("is missing: rough.png is used as it is" in w for w in asset.warnings)
+
+
+def test_the_packed_texture_is_made_once_per_sources_and_byte_identical(tmp_path):
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((8, 8), 204)), "r")
+    m.set("metallic", 0.0)
+    usd = m.save()
+    a, b = ingest.load(usd, ReadOptions()), ingest.load(usd, ReadOptions())
+    ta = a.textures[a.materials[0].metallic_roughness.texture]
+    tb = b.textures[b.materials[0].metallic_roughness.texture]
+    assert ta.name == "mat_metallicRoughness.png"
+    assert ta.data == tb.data and ta.data.startswith(b"\x89PNG")
+
+
+@pytest.mark.parametrize("color_space", ["sRGB", "raw"])
+def test_an_srgb_tagged_data_map_is_decoded_before_packing(tmp_path, color_space):
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "r.png", np.full((4, 4), 128)), "r",
+              color_space=color_space)  # fmt: skip
+    m.set("metallic", 0.0)
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    _, rough = _metal_rough(mat, pixels)
+    want = ((128 / 255 + 0.055) / 1.055) ** 2.4 if color_space == "sRGB" else 128 / 255
+    np.testing.assert_allclose(rough, want, atol=0.5 / 255)
+
+
+def _obj(tmp_path: Path, mtl: str) -> Path:
+    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nPr 0.5\nPm 0.5\n" + mtl)
+    obj = tmp_path / "a.obj"
+    obj.write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n"
+    )
+    return obj
+
+
+def test_mtl_roughness_and_metallic_maps_are_packed(tmp_path):
+    _png(tmp_path / "r.png", np.full((4, 4), 51))
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[..., 2] = 255
+    _png(tmp_path / "m.png", rgb)
+    obj = _obj(tmp_path, "map_Pr r.png\nmap_Pm -imfchan b m.png\n")
+    mat, pixels, asset = _glb_material(obj, tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.2, atol=0.5 / 255)
+    assert np.all(metal == 1.0)
+    assert not any("map_Pr" in w or "map_Pm" in w for w in asset.warnings)
+
+
+def test_mtl_opacity_map_becomes_the_base_colours_alpha(tmp_path):
+    color = np.zeros((4, 4, 3), np.uint8)
+    color[..., 1] = 90
+    _png(tmp_path / "kd.png", color)
+    mask = np.zeros((4, 4), np.uint8)
+    mask[2:] = 255
+    _png(tmp_path / "d.png", mask)
+    mat, pixels, _ = _glb_material(_obj(tmp_path, "map_Kd kd.png\nmap_d d.png\n"), tmp_path)
+    assert mat.alpha_mode == "BLEND"
+    assert np.all(pixels["base_color"][..., 3] == mask)
+    assert np.all(pixels["base_color"][..., 1] == 90)
+
+
+def test_mtl_map_d_naming_the_base_texture_reads_its_alpha(tmp_path):
+    _png(tmp_path / "kd.png", np.full((4, 4, 3), 90, np.uint8))
+    asset = ingest.load(_obj(tmp_path, "map_Kd kd.png\nmap_d kd.png\n"), ReadOptions())
+    (mat,) = asset.materials
+    assert asset.textures[mat.base_color.texture].name == "kd.png"
+    assert mat.alpha_mode == "BLEND"
+
+
+MDL_AND_MATERIALX = """#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def Xform "World"
+{
+    def Mesh "tri" (prepend apiSchemas = ["MaterialBindingAPI"])
+    {
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/Omni>
+    }
+    def Scope "Looks"
+    {
+        def Material "Omni"
+        {
+            token outputs:mdl:surface.connect = </World/Looks/Omni/Shader.outputs:out>
+            def Shader "Shader"
+            {
+                uniform token info:implementationSource = "sourceAsset"
+                uniform asset info:mdl:sourceAsset = @OmniPBR.mdl@
+                uniform token info:mdl:sourceAsset:subIdentifier = "OmniPBR"
+                token outputs:out
+            }
+        }
+        def Material "X"
+        {
+            token outputs:mtlx:surface.connect = </World/Looks/X/ss.outputs:out>
+            def Shader "ss"
+            {
+                uniform token info:id = "ND_standard_surface_surfaceshader"
+                token outputs:out
+            }
+        }
+    }
+}
+"""
+
+
+def test_materials_without_a_preview_surface_are_named_in_a_warning(tmp_path, run):
+    """Omniverse's OmniPBR (MDL) and MaterialX-only materials read as the default grey, silently."""
+    p = tmp_path / "omni.usda"
+    p.write_text(MDL_AND_MATERIALX)
+    r = run("inspect", p)
+    assert r.code == 0
+    assert (
+        "1 material(s) without a UsdPreviewSurface (MDL OmniPBR.mdl), read as the default "
+        "material: /World/Looks/Omni" in r.err
+    )
+    assert "(mtlx shader ND_standard_surface_surfaceshader)" in r.err
