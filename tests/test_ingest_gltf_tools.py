@@ -219,3 +219,63 @@ def test_an_extension_texture_keeps_its_uv_set_when_the_export_renumbers_them(tm
     start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
     uv = np.frombuffer(bin_[start : start + 24], np.float32).reshape(3, 2)
     np.testing.assert_allclose(sorted(map(tuple, uv)), sorted(map(tuple, uv0)))
+
+
+def _webp_doc(tmp_path, fallback: bool, embedded: bool = False) -> dict:
+    """A textured triangle whose texture is EXT_texture_webp's image (and a PNG ``source`` as the
+    fallback when ``fallback``)."""
+    px = np.zeros((16, 16, 4), np.float32)  # top half red, bottom half blue (WebP is lossy)
+    px[:8, :, 0], px[8:, :, 2], px[..., 3] = 1.0, 1.0, 1.0
+    write_image(tmp_path / "t.webp", px)
+    write_image(tmp_path / "fallback.png", np.full((4, 4, 4), 0.5, np.float32))
+    uv = np.array([[0, 0], [1, 0], [0, 1]], np.float32).tobytes()
+    data = TRI.tobytes() + uv
+    doc = _doc(scenes=[{"nodes": [0]}], nodes=[{"mesh": 0}])
+    doc["buffers"] = [{"byteLength": len(data),
+                       "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode()}]  # fmt: skip
+    doc["bufferViews"] = [{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24}]  # fmt: skip
+    doc["accessors"].append({"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"})
+    doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0}]}]  # fmt: skip
+    doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
+    webp = {"uri": "t.webp"}
+    if embedded:
+        webp = {"uri": "data:image/webp;base64," + base64.b64encode((tmp_path / "t.webp").read_bytes()).decode()}  # fmt: skip
+    doc["images"] = [webp, {"uri": "fallback.png"}]
+    tex = {"extensions": {"EXT_texture_webp": {"source": 0}}}
+    if fallback:
+        tex["source"] = 1
+    doc["textures"] = [tex]
+    doc["extensionsUsed"] = ["EXT_texture_webp"]
+    if not fallback:
+        doc["extensionsRequired"] = ["EXT_texture_webp"]
+    return doc
+
+
+def test_a_webp_texture_is_read_as_png(tmp_path, run):
+    """EXT_texture_webp (glTF-Transform's ``webp``, many web pipelines): the file was refused
+    ("requires extension EXT_texture_webp"); its image is now decoded to the PNG USD reads."""
+    from suture.pipeline.core.images import read_texture
+
+    for embedded in (False, True):
+        a = ingest.load(_write(tmp_path / "w.gltf", _webp_doc(tmp_path, False, embedded)))
+        tex = a.textures[a.materials[0].base_color.texture]
+        assert tex.name == ("t.png" if not embedded else "image_0.png")
+        assert tex.data.startswith(b"\x89PNG")
+        px = read_texture(tex, keep_8bit=True).astype(int)
+        assert px.shape == (16, 16, 4)
+        assert np.abs(px[2, 8] - [255, 0, 0, 255]).max() < 24
+        assert np.abs(px[13, 8] - [0, 0, 255, 255]).max() < 24
+    out = tmp_path / "out"
+    assert run("ingest", tmp_path / "w.gltf", "-o", out).code == 0
+    assert (out / "textures" / "image_0.png").read_bytes().startswith(b"\x89PNG")
+    r = run("export", out, "-o", tmp_path / "back.glb")
+    assert r.code == 0, r.err
+    back = ingest.load(tmp_path / "back.glb")
+    (tex,) = back.textures
+    assert tex.data.startswith(b"\x89PNG")
+    assert np.abs(read_texture(tex, keep_8bit=True).astype(int)[13, 8] - [0, 0, 255, 255]).max() < 24
+
+
+def test_a_webp_texture_with_a_fallback_reads_the_fallback(tmp_path):
+    a = ingest.load(_write(tmp_path / "w.gltf", _webp_doc(tmp_path, True)))
+    assert a.textures[a.materials[0].base_color.texture].name == "fallback.png"

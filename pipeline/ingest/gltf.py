@@ -11,6 +11,7 @@ from urllib.parse import unquote
 import numpy as np
 from suture import _native
 from suture.pipeline.core import ktx2
+from suture.pipeline.core.channels import PngOf
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import input_folder, read_input
 from suture.pipeline.core.limits import current
@@ -58,7 +59,22 @@ def _sniff_ext(data: bytes, mime: str) -> str:
         return ".png"
     if data[:3] == b"\xff\xd8\xff":
         return ".jpg"
+    if _is_webp(data):
+        return ".webp"
     return MIME_EXT.get(mime, ".bin")
+
+
+def _is_webp(data: bytes) -> bool:
+    return data[:4] == b"RIFF" and data[8:12] == b"WEBP"
+
+
+def _webp(tex: Texture, stem: str) -> Texture:
+    """A WebP image (EXT_texture_webp) as the PNG USD and the stages read, decoded when first
+    used; glTF export writes the PNG."""
+    name = (stem or "image") + ".png"
+    png = Texture(path=Path(name), name=name, mime_type="image/png", make=PngOf(tex))
+    png.container = tex.container
+    return png
 
 
 def trs_matrix(node: dict) -> np.ndarray:
@@ -215,6 +231,8 @@ class _Reader:
                     tex = Texture(path=p, name=p.name, mime_type=mime)
                     if mime == "image/ktx2" or p.suffix.lower() == ".ktx2":
                         tex = self._ktx2(read_input(p, "texture"), p.stem, p)
+                    elif mime == "image/webp" or p.suffix.lower() == ".webp":
+                        tex = _webp(tex, p.stem)
                 except MissingFile as e:  # checked: only with allow_missing
                     self.warnings.append(f"{e.problem}; the material keeps its path")
                     written = unquote(uri).replace("\\", "/")
@@ -229,6 +247,9 @@ class _Reader:
                 else:
                     name = stem + _sniff_ext(data, mime)
                     tex = Texture(path=Path(name), name=name, mime_type=mime, data=data)
+                    tex.container = self.path
+                    if _is_webp(data):
+                        tex = _webp(tex, stem)
                 tex.container = self.path
             tex.name = unique_file(tex.name, used)
             self.image_textures[i] = len(self.asset.textures)
@@ -242,9 +263,13 @@ class _Reader:
 
     def _source(self, t: int) -> int | None:
         """The image glTF texture ``t`` shows: KHR_texture_basisu's KTX2 when it has one (its PNG
-        or JPEG ``source``, if any, then becomes the fallback written back beside it)."""
+        or JPEG ``source``, if any, then becomes the fallback written back beside it); the PNG or
+        JPEG ``source``, else EXT_texture_webp's image (decoded to PNG: USD reads no WebP)."""
         tex = self.doc.get("textures", [])[t]
         src = tex.get("source")
+        webp = ((tex.get("extensions") or {}).get("EXT_texture_webp") or {}).get("source")
+        if src not in self.image_textures and webp in self.image_textures:
+            src = webp
         basisu = ((tex.get("extensions") or {}).get("KHR_texture_basisu") or {}).get("source")
         if basisu not in self.image_textures:
             return src

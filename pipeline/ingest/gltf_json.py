@@ -23,7 +23,12 @@ UNSUPPORTED_EXTENSIONS = (
 )
 # extensionsRequired entries suture can honour: those it interprets, and material extensions,
 # which it carries through to USD and back unchanged
-REQUIRED_OK = ("KHR_texture_transform", "KHR_mesh_quantization", "KHR_texture_basisu")
+REQUIRED_OK = (
+    "KHR_texture_transform",
+    "KHR_mesh_quantization",
+    "KHR_texture_basisu",
+    "EXT_texture_webp",
+)
 REQUIRED_CARRIED = ("KHR_materials_",)
 SPEC_GLOSS = (
     "KHR_materials_pbrSpecularGlossiness"  # read as metal-rough where a material has no such block
