@@ -542,3 +542,37 @@ def test_each_worker_gets_its_share_of_the_cores_for_the_numeric_libraries(monke
         assert (os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"]) == ("1", "1")
     assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
     assert os.environ["MKL_NUM_THREADS"] == "3"
+
+
+def test_a_changed_map_of_a_packed_texture_makes_ingest_run_again(tmp_path):
+    """Ingest's key holds the source's images by name (the images it copies are read again on
+    replay), but an MTL's map_Pr is packed into a texture ingest makes: a replay brought back the
+    roughness of the map as it was."""
+    root = tmp_path / "p"
+    (root / "src").mkdir(parents=True)
+    write_image(root / "src" / "r.png", np.full((4, 4, 3), 204, np.uint8))
+    (root / "src" / "m.mtl").write_text("newmtl m\nmap_Pr r.png\n")
+    (root / "src" / "a.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n"
+    )
+    (root / "suture.toml").write_text(
+        '[build]\ninputs = ["src/*.obj"]\noutput = "out"\nstages = ["ingest", "export:glb"]\n'
+    )
+
+    def roughness() -> int:
+        from suture.pipeline import ingest
+        from suture.pipeline.core.images import read_texture
+
+        a = ingest.load(root / "out" / "src" / "a" / "a.glb")
+        return int(read_texture(a.textures[a.materials[0].metallic_roughness.texture], keep_8bit=True)[0, 0, 1])  # fmt: skip
+
+    r, _ = build(root)
+    assert r.code == 0, r.err
+    assert roughness() == 204
+    write_image(root / "src" / "r.png", np.full((4, 4, 3), 20, np.uint8))
+    r, summary = build(root)
+    assert r.code == 0, r.err
+    assert ran(summary) == {"src/a": ["ingest", "export:glb"]}
+    assert roughness() == 20
+    r, summary = build(root)  # and once made again, a replay is right
+    assert ran(summary) == {} and roughness() == 20

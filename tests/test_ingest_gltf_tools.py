@@ -273,7 +273,9 @@ def test_a_webp_texture_is_read_as_png(tmp_path, run):
     back = ingest.load(tmp_path / "back.glb")
     (tex,) = back.textures
     assert tex.data.startswith(b"\x89PNG")
-    assert np.abs(read_texture(tex, keep_8bit=True).astype(int)[13, 8] - [0, 0, 255, 255]).max() < 24
+    assert (
+        np.abs(read_texture(tex, keep_8bit=True).astype(int)[13, 8] - [0, 0, 255, 255]).max() < 24
+    )
 
 
 def test_a_webp_texture_with_a_fallback_reads_the_fallback(tmp_path):

@@ -208,14 +208,105 @@ def test_occlusion_from_another_channel_is_moved_to_red(tmp_path):
     assert np.all(pixels["occlusion"][..., 0] == 77)
 
 
-def test_a_missing_map_leaves_the_other_texture_with_a_warning(tmp_path):
+def test_a_missing_map_reads_its_fallback_and_leaves_no_texture_behind(tmp_path, run):
+    """It kept the roughness map as the metallic-roughness texture with metallic factor 1 (metal
+    again), and the missing map stayed in the asset, so a .usdz export refused it."""
     m = _Material(tmp_path)
     m.connect("roughness", _png(tmp_path / "rough.png", np.full((4, 4), 204)), "r")
     m.connect("metallic", "gone.png", "r")
-    asset = ingest.load(m.save(), ReadOptions(allow_missing=True))
+    usd = m.save()
+    asset = ingest.load(usd, ReadOptions(allow_missing=True))
+    assert [t.name for t in asset.textures] == ["mat_metallicRoughness.png"]
+    assert any("takes 0 where a missing texture's channel would be" in w for w in asset.warnings)
+    glb = tmp_path / "o.glb"
+    assert run("export", usd, "-o", glb, "--allow-missing").code == 0
+    back = ingest.load(glb, ReadOptions())
+    mat = back.materials[0]
+    px = read_texture(back.textures[mat.metallic_roughness.texture], keep_8bit=True)
+    metal, rough = _metal_rough(mat, {"metallic_roughness": px.astype(np.int64)})
+    assert np.all(metal == 0.0) and np.allclose(rough, 0.8, atol=0.5 / 255)
+    assert run("export", usd, "-o", tmp_path / "o.usdz", "--allow-missing").code == 0
+
+
+def test_made_textures_take_their_names_last_and_as_file_names(tmp_path):
+    """A made texture took the name of a file of the input (which became NAME_1.png), and a
+    material name with a slash made a path."""
+    m = _Material(tmp_path)
+    m.st.GetPrimAtPath("/a/mat").SetCustomDataByKey("suture:name", "x")
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((4, 4), 204)), "r")
+    m.set("metallic", 0.0)
+    m.connect("diffuseColor", _png(tmp_path / "mat_metallicRoughness.png", np.zeros((4, 4, 3))),
+              "rgb")  # fmt: skip
+    asset = ingest.load(m.save(), ReadOptions())
+    names = sorted(t.name for t in asset.textures)
+    assert names == ["mat_metallicRoughness.png", "mat_metallicRoughness_1.png"]
     mat = asset.materials[0]
-    assert asset.textures[mat.metallic_roughness.texture].name == "rough.png"
-    assert any("is missing: rough.png is used as it is" in w for w in asset.warnings)
+    assert asset.textures[mat.base_color.texture].path == tmp_path / "mat_metallicRoughness.png"
+    from suture.pipeline.core.channels import file_name
+
+    assert file_name("a/b:c*?", "baseColor") == "a_b_c___baseColor.png"
+    assert file_name("back\\slash", "occlusion") == "back_slash_occlusion.png"
+
+
+def test_factors_of_two_shaders_on_one_orm_file_are_each_their_own(tmp_path):
+    m = _Material(tmp_path)
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[..., 1], rgb[..., 2] = 255, 255
+    _png(tmp_path / "orm.png", rgb)
+    a = UsdShade.Shader.Define(m.st, "/a/mat/A")
+    b = UsdShade.Shader.Define(m.st, "/a/mat/B")
+    for t, scale in ((a, 0.5), (b, 0.25)):
+        t.CreateIdAttr("UsdUVTexture")
+        t.CreateInput("file", Sdf.ValueTypeNames.Asset).Set("orm.png")
+        t.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
+            m.reader.ConnectableAPI(), "result"
+        )
+        t.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
+        t.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set((1.0, scale, scale, 1.0))
+    m.surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).ConnectToSource(
+        a.ConnectableAPI(), "g"
+    )
+    m.surf.CreateInput("metallic", Sdf.ValueTypeNames.Float).ConnectToSource(
+        b.ConnectableAPI(), "b"
+    )
+    asset = ingest.load(m.save(), ReadOptions())
+    mat = asset.materials[0]
+    assert (mat.roughness_factor, mat.metallic_factor) == (0.5, 0.25)
+    assert [t.name for t in asset.textures] == ["orm.png"]
+
+
+def test_occlusion_scale_applies_whatever_the_channel(tmp_path):
+    for channel in ("r", "g"):
+        (tmp_path / channel).mkdir()
+        m = _Material(tmp_path / channel)
+        _png(tmp_path / channel / "ao.png", np.full((4, 4, 3), 200, np.uint8))
+        m.connect("occlusion", "ao.png", channel, scale=(0.5, 0.5, 0.5, 1.0))
+        mat, pixels, _ = _glb_material(m.save(), tmp_path / channel)
+        assert np.all(pixels["occlusion"][..., 0] == 100), channel
+
+
+def test_an_alpha_channel_is_never_decoded_and_auto_decodes_rgb_data(tmp_path):
+    m = _Material(tmp_path)
+    rgba = np.full((4, 4, 4), 128, np.uint8)
+    _png(tmp_path / "rgba.png", rgba[..., :3])
+    m.connect("roughness", "rgba.png", "r", color_space="auto")
+    m.set("metallic", 0.0)
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    _, rough = _metal_rough(mat, pixels)  # auto: an 8-bit 3-channel image is sRGB
+    np.testing.assert_allclose(rough, ((128 / 255 + 0.055) / 1.055) ** 2.4, atol=0.5 / 255)
+    from suture.pipeline.core.channels import Channel, packed_pixels
+    from suture.pipeline.core.model import Texture
+
+    write = tmp_path / "a.png"
+    spec = oiio.ImageSpec(4, 4, 4, oiio.UINT8)
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    out = oiio.ImageOutput.create(str(write))
+    out.open(str(write), spec)
+    out.write_image(rgba)
+    out.close()
+    tex = Texture(write, "a.png")
+    px = packed_pixels((1.0, 1.0, 1.0, Channel(tex, 3, srgb=True)))
+    assert np.all(px[..., 3] == 128)
 
 
 def test_the_packed_texture_is_made_once_per_sources_and_byte_identical(tmp_path):
@@ -309,8 +400,8 @@ def Xform "World"
             def Shader "Shader"
             {
                 uniform token info:implementationSource = "sourceAsset"
-                uniform asset info:mdl:sourceAsset = @OmniPBR.mdl@
-                uniform token info:mdl:sourceAsset:subIdentifier = "OmniPBR"
+                uniform asset info:mdl:sourceAsset = @OmniSurface.mdl@
+                uniform token info:mdl:sourceAsset:subIdentifier = "OmniSurface"
                 token outputs:out
             }
         }
@@ -329,13 +420,179 @@ def Xform "World"
 
 
 def test_materials_without_a_preview_surface_are_named_in_a_warning(tmp_path, run):
-    """Omniverse's OmniPBR (MDL) and MaterialX-only materials read as the default grey, silently."""
+    """Omniverse's other MDL materials and MaterialX-only materials read as the default grey,
+    silently."""
     p = tmp_path / "omni.usda"
     p.write_text(MDL_AND_MATERIALX)
     r = run("inspect", p)
     assert r.code == 0
     assert (
-        "1 material(s) without a UsdPreviewSurface (MDL OmniPBR.mdl), read as the default "
+        "1 material(s) without a UsdPreviewSurface (MDL OmniSurface.mdl), read as the default "
         "material: /World/Looks/Omni" in r.err
     )
     assert "(mtlx shader ND_standard_surface_surfaceshader)" in r.err
+
+
+def _omnipbr(tmp_path: Path, inputs: str) -> Path:
+    """A quad bound to an OmniPBR material with ``inputs`` (USDA lines), as Omniverse writes it."""
+    quad = MDL_AND_MATERIALX.split('def Scope "Looks"')[0].replace(
+        "int[] faceVertexCounts = [3]\n        int[] faceVertexIndices = [0, 1, 2]\n"
+        "        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]",
+        "int[] faceVertexCounts = [4]\n        int[] faceVertexIndices = [0, 1, 2, 3]\n"
+        "        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]\n"
+        "        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] "
+        '(interpolation = "vertex")',
+    )
+    p = tmp_path / "omni.usda"
+    p.write_text(
+        quad
+        + f"""    def Scope "Looks"
+    {{
+        def Material "Omni"
+        {{
+            token outputs:mdl:surface.connect = </World/Looks/Omni/Shader.outputs:out>
+            def Shader "Shader"
+            {{
+                uniform token info:implementationSource = "sourceAsset"
+                uniform asset info:mdl:sourceAsset = @OmniPBR.mdl@
+                uniform token info:mdl:sourceAsset:subIdentifier = "OmniPBR"
+{inputs}
+                token outputs:out
+            }}
+        }}
+    }}
+}}
+"""
+    )
+    return p
+
+
+def test_omnipbr_with_an_orm_texture_is_read_as_metallic_roughness(tmp_path):
+    """Omniverse and Isaac Sim assets carry OmniPBR MDL materials only: read as the default grey."""
+    _png(tmp_path / "albedo.png", np.full((4, 4, 3), 180, np.uint8))
+    orm = np.zeros((4, 4, 3), np.uint8)
+    orm[..., 0], orm[..., 1], orm[..., 2] = 255, 128, 64
+    _png(tmp_path / "orm.png", orm)
+    _png(tmp_path / "normal.png", np.full((4, 4, 3), 128, np.uint8))
+    usd = _omnipbr(
+        tmp_path,
+        """
+                asset inputs:diffuse_texture = @albedo.png@ (colorSpace = "sRGB")
+                color3f inputs:diffuse_tint = (1, 0.5, 0.5)
+                bool inputs:enable_ORM_texture = 1
+                asset inputs:ORM_texture = @orm.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_texture_influence = 1
+                float inputs:metallic_texture_influence = 1
+                asset inputs:normalmap_texture = @normal.png@ (colorSpace = "raw")
+                float inputs:bump_factor = 0.5""",
+    )
+    asset = ingest.load(usd, ReadOptions())
+    assert not asset.warnings
+    mat = asset.materials[0]
+    name = {slot: asset.textures[r.texture].name for slot, r in mat.texture_refs().items()}
+    assert name == {"base_color": "albedo.png", "metallic_roughness": "orm.png",
+                    "occlusion": "orm.png", "normal": "normal.png"}  # fmt: skip
+    assert mat.base_color_factor == (1.0, 0.5, 0.5, 1.0)
+    assert (mat.roughness_factor, mat.metallic_factor, mat.normal.scale) == (1.0, 1.0, 0.5)
+
+
+def test_omnipbr_maps_and_constants_are_packed_and_scaled(tmp_path):
+    _png(tmp_path / "rough.png", np.full((4, 4), 51, np.uint8))
+    mask = np.zeros((4, 4), np.uint8)
+    mask[:2] = 255
+    _png(tmp_path / "mask.png", mask)
+    usd = _omnipbr(
+        tmp_path,
+        """
+                color3f inputs:diffuse_color_constant = (0.2, 0.4, 0.6)
+                asset inputs:reflectionroughness_texture = @rough.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_texture_influence = 1
+                float inputs:metallic_constant = 0.25
+                bool inputs:enable_opacity = 1
+                bool inputs:enable_opacity_texture = 1
+                asset inputs:opacity_texture = @mask.png@ (colorSpace = "raw")
+                float inputs:opacity_threshold = 0.5
+                float2 inputs:texture_scale = (2, 2)""",
+    )
+    mat, pixels, asset = _glb_material(usd, tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.2, atol=0.5 / 255)
+    np.testing.assert_allclose(metal, 0.25, atol=1e-6)
+    assert mat.alpha_mode == "MASK" and mat.alpha_cutoff == 0.5
+    assert np.all(pixels["base_color"][..., 3] == mask)
+    np.testing.assert_allclose(mat.base_color_factor, (0.2, 0.4, 0.6, 1.0), atol=1e-6)
+    read = asset.materials[0].base_color.uv_set
+    assert float(asset.meshes[0].uv_sets[read].values.max()) == 2.0  # texture_scale (2, 2)
+
+
+def test_obj_to_obj_keeps_roughness_and_metallic_maps(tmp_path, run):
+    """The OBJ export wrote only Pr 1 / Pm 1 (the factors of a packed texture): a fully rough
+    metal."""
+    _png(tmp_path / "r.png", np.full((4, 4), 51))
+    _png(tmp_path / "m.png", np.full((4, 4), 0))
+    obj = _obj(tmp_path, "map_Pr r.png\nmap_Pm m.png\n")
+    out = tmp_path / "o" / "a.obj"
+    out.parent.mkdir()
+    assert run("export", obj, "-o", out).code == 0
+    mtl = (out.parent / "a.mtl").read_text()
+    assert "map_Pr -imfchan g m_metallicRoughness.png" in mtl
+    mat, pixels, _ = _glb_material(out, tmp_path)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.2, atol=0.5 / 255)
+    assert np.all(metal == 0.0)
+    assert sorted(p.name for p in out.parent.glob("*.png")) == ["m_metallicRoughness.png"]
+
+
+def test_obj_packed_names_avoid_later_libraries_and_odd_characters(tmp_path, run):
+    """A later library's own m_metallicRoughness.png and the packed texture were one file; a
+    material name with a slash made ingest fail with exit 4."""
+    _png(tmp_path / "r.png", np.full((4, 4), 51))
+    _png(tmp_path / "m_metallicRoughness.png", np.full((4, 4, 3), (255, 0, 0), np.uint8))
+    (tmp_path / "a.mtl").write_text("newmtl m\nmap_Pr r.png\nnewmtl a/b:c*?\nmap_Pr r.png\n")
+    (tmp_path / "b.mtl").write_text("newmtl red\nmap_Kd m_metallicRoughness.png\n")
+    (tmp_path / "a.obj").write_text(
+        "mtllib a.mtl\nmtllib b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
+        "usemtl m\nf 1/1 2/2 3/3\nusemtl a/b:c*?\nf 1/1 3/3 2/2\nusemtl red\nf 2/2 1/1 3/3\n"
+    )
+    asset = ingest.load(tmp_path / "a.obj", ReadOptions())
+    names = {t.name for t in asset.textures}
+    assert names == {"m_metallicRoughness.png", "m_metallicRoughness_1.png"}
+    red = next(m for m in asset.materials if m.name == "red")
+    assert asset.textures[red.base_color.texture].path == tmp_path / "m_metallicRoughness.png"
+    r = run("ingest", tmp_path / "a.obj", "-o", tmp_path / "out")
+    assert r.code == 0, r.err
+    assert len(list((tmp_path / "out" / "textures").glob("*.png"))) == 2
+
+
+def test_the_renderer_reads_the_albedo_of_a_packed_opacity_map_unpremultiplied(tmp_path, run):
+    """OpenImageIO premultiplies colour by alpha on reading: where the opacity map said 0.25, the
+    rendered albedo was a quarter of the texture's."""
+    m = _Material(tmp_path)
+    m.connect("diffuseColor", _png(tmp_path / "c.png", np.full((4, 4, 3), 200, np.uint8)), "rgb",
+              color_space="sRGB")  # fmt: skip
+    m.connect("opacity", _png(tmp_path / "o.png", np.full((4, 4), 64, np.uint8)), "r")
+    out = tmp_path / "albedo.exr"
+    r = run("render", m.save(), "-o", out, "--aov", "albedo", "--view", "front", "--width", "8",
+            "--height", "8", "--shadow-samples", "0", "--ao-samples", "0")  # fmt: skip
+    assert r.code == 0, r.err
+    from suture.pipeline.core.images import read_image
+
+    centre = read_image(out)[4, 4, :3]
+    np.testing.assert_allclose(centre, ((200 / 255 + 0.055) / 1.055) ** 2.4, atol=2e-3)
+
+
+def test_a_packed_textures_size_is_known_without_making_it(tmp_path, run):
+    """inspect (and validate's size rules) made every packed texture to read its size: two 4096²
+    maps took 16 s and 578 MB."""
+    from suture.pipeline.core.images import texture_size
+
+    m = _Material(tmp_path)
+    m.connect("roughness", _png(tmp_path / "rough.png", np.full((16, 8), 204)), "r")
+    m.connect("metallic", _png(tmp_path / "metal.png", np.full((4, 32), 0)), "r")
+    asset = ingest.load(m.save(), ReadOptions())
+    tex = asset.textures[asset.materials[0].metallic_roughness.texture]
+    assert texture_size(tex) == (32, 16)
+    assert tex.__dict__["_data"] is None  # not made
+    assert len(tex.data) > 0 and texture_size(tex) == (32, 16)
+    r = run("inspect", tmp_path / "asset.usda")
+    assert r.code == 0 and "mat_metallicRoughness.png" in r.out

@@ -50,6 +50,10 @@ class Entry:
     status: str  # ran or skipped (the stage had nothing to do for this asset)
     files: dict = field(default_factory=dict)  # relative path: object digest, or {"texture": i}
     removed: tuple[str, ...] = ()
+    # the source images (path: digest) that files it made of them were made from: ingest's packed
+    # and decoded textures, which a replay must not bring back once an image changed (the key
+    # holds the images' names only: the images ingest copies are read again on replay)
+    made_from: dict = field(default_factory=dict)
 
 
 class Cache:
@@ -78,20 +82,27 @@ class Cache:
         return self.root / "objects" / digest[:2] / digest
 
     def get(self, key: str) -> Entry | None:
+        """The entry of ``key``; None when there is none, or when an image it made files of has
+        changed since (``Entry.made_from``)."""
         self._settle(self._entry_path(key))
         try:
             d = json.loads(self._entry_path(key).read_text())
         except (OSError, ValueError):
             return None
-        return Entry(d["status"], d["files"], tuple(d["removed"]))
+        entry = Entry(d["status"], d["files"], tuple(d["removed"]), d.get("made_from", {}))
+        return entry if _current(entry.made_from) else None
 
     def has(self, key: str) -> bool:
         self._settle(self._entry_path(key))
-        return self._entry_path(key).is_file()
+        if not self._entry_path(key).is_file():
+            return False
+        return self.get(key) is not None
 
     def put(self, key: str, entry: Entry) -> None:
-        text = json.dumps({"status": entry.status, "files": entry.files, "removed": list(entry.removed)},
-                          sort_keys=True, indent=1)  # fmt: skip
+        doc = {"status": entry.status, "files": entry.files, "removed": list(entry.removed)}
+        if entry.made_from:
+            doc["made_from"] = entry.made_from
+        text = json.dumps(doc, sort_keys=True, indent=1)
         self._write(self._entry_path(key), lambda f: f.write(text.encode()))
 
     def put_object(self, path: Path, digest: str) -> None:
@@ -281,11 +292,27 @@ class Folder:
         gone = tuple(sorted(set(self.files) - set(present)))
         for rel in gone:
             del self.files[rel]
-        return Entry(status, changed, gone)
+        made = passthrough and any(
+            isinstance(obj, str) and rel.startswith("asset/textures/")
+            for rel, obj in changed.items()
+        )
+        made_from = {str(p.resolve()): digest_file(p) for p in self.textures if p.is_file()} if made else {}  # fmt: skip
+        return Entry(status, changed, gone, made_from)
 
     def manifest(self) -> dict:
         """{relative path: [digest, size, mtime_ns]} of the tracked files."""
         return {rel: list(v) for rel, v in sorted(self.files.items())}
+
+
+def _current(made_from: dict) -> bool:
+    """Whether every image of ``made_from`` still has its digest."""
+    for path, digest in made_from.items():
+        try:
+            if digest_file(Path(path)) != digest:
+                return False
+        except OSError:
+            return False
+    return True
 
 
 def unchanged(folder: Path, files: dict) -> bool:

@@ -3,15 +3,19 @@ otherwise than glTF's slots read them (roughness in G and metallic in B of one t
 base colour's alpha, occlusion in R): a DCC's USD connects ``roughness`` to one texture's
 ``outputs:r`` and ``metallic`` to another's, an OBJ names a map per value. The packed texture is an
 8-bit RGBA PNG at the size of its largest source, made the first time its bytes are needed
-(``model.Texture.make``)."""
+(``model.Texture.make``); its size is known from its sources' headers before."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.images import read_texture
-from suture.pipeline.core.model import Texture
+from suture.pipeline.core.images import read_texture, texture_size
+from suture.pipeline.core.limits import current
+from suture.pipeline.core.model import Texture, TextureRef
+from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.png import write_png
 
 CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
@@ -19,17 +23,78 @@ CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
 
 @dataclass(frozen=True)
 class Channel:
-    """One channel of a texture, as a shader reads it: ``value * scale + bias``, clamped to 0..1;
-    ``srgb``: the texture's values are sRGB-encoded and the channel is data (decoded first)."""
+    """One channel of a texture, as a shader reads it: ``value * scale + bias``, clamped to 0..1.
+    ``srgb``: the values are sRGB-encoded data, decoded first; None: as UsdUVTexture's ``auto``
+    (and MDL's default gamma) take it, sRGB for an 8-bit image of 3 or 4 channels. Alpha is
+    never decoded."""
 
     texture: Texture
     channel: int  # 0..3: r, g, b, a
     scale: float = 1.0
     bias: float = 0.0
-    srgb: bool = False
+    srgb: bool | None = False
 
 
 Source = Channel | float  # a channel, or a constant 0..1 for every pixel
+
+
+@dataclass(frozen=True)
+class TextureUse:
+    """A material input's texture: the shader that reads it, the material's use of it (its UV set
+    and sampler; the texture index is the reader's to give), the channel (None for a colour's rgb)
+    and that channel as a packing source."""
+
+    shader: object
+    ref: TextureRef
+    channel: int | None
+    source: Channel
+
+    @property
+    def plain(self) -> bool:
+        """Whether the channel is read as the texture holds it (no scale, bias or decode)."""
+        s = self.source
+        return s.scale == 1.0 and s.bias == 0.0 and (s.srgb is False or self.channel == 3)
+
+
+def same_place(a: TextureRef, b: TextureRef) -> bool:
+    """Whether two uses read through the same UV set and sampler."""
+    return a.uv_set == b.uv_set and a.sampler == b.sampler
+
+
+def same_use(a: TextureUse, b: TextureUse) -> bool:
+    """Whether two inputs read one texture through the same UV set and sampler."""
+    return a.source.texture is b.source.texture and same_place(a.ref, b.ref)
+
+
+def gltf_layout(rough: TextureUse | None, metal: TextureUse | None) -> bool:
+    """Whether roughness and metallic come as glTF reads them: G and B of one texture, unbiased,
+    data as it is (their scales are glTF's factors)."""
+    return (
+        rough is not None
+        and metal is not None
+        and same_use(rough, metal)
+        and (rough.channel, metal.channel) == (1, 2)
+        and rough.source.bias == 0.0
+        and metal.source.bias == 0.0
+        and rough.source.srgb is False
+        and metal.source.srgb is False
+    )
+
+
+def file_name(material: str, slot: str) -> str:
+    """The file name of a material's made texture (characters a path would read otherwise: _)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", f"{material}_{slot}").lstrip(".") + ".png"
+
+
+def name_packed(textures: list[Texture]) -> None:
+    """Names the textures suture packed last, unique among the others (a file of the input keeps
+    its name: a packed texture named first took it)."""
+    taken = {t.name for t in textures if not isinstance(t.make, Packed)}
+    for tex in textures:
+        if isinstance(tex.make, Packed):
+            tex.name = unique_file(tex.name, taken)
+            tex.path = Path(tex.name)
+            taken.add(tex.name)
 
 
 @dataclass(frozen=True)
@@ -40,6 +105,13 @@ class Packed:
 
     def __call__(self) -> bytes:
         return write_png(packed_pixels(self.sources))
+
+    def size(self) -> tuple[int, int] | None:
+        """(width, height) it will have, from its sources' headers; None when one is unreadable."""
+        sizes = [texture_size(s.texture) for s in self.sources if isinstance(s, Channel)]
+        if any(s is None for s in sizes):
+            return None
+        return max((w for w, _ in sizes), default=1), max((h for _, h in sizes), default=1)
 
 
 @dataclass(frozen=True)
@@ -58,6 +130,9 @@ class PngOf:
         alpha = px[..., c - 1 : c] if c in (2, 4) else np.full((*px.shape[:2], 1), 255, np.uint8)
         return write_png(np.concatenate([rgb, alpha], axis=2))
 
+    def size(self) -> tuple[int, int] | None:
+        return texture_size(self.source)
+
 
 def _channel(pixels: np.ndarray, k: int) -> np.ndarray:
     """Channel ``k`` of (H, W, C) pixels as a shader samples it: a grey image's r, g and b are its
@@ -69,7 +144,7 @@ def _channel(pixels: np.ndarray, k: int) -> np.ndarray:
 
 
 def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def _resized(v: np.ndarray, h: int, w: int) -> np.ndarray:
@@ -92,17 +167,26 @@ def _resized(v: np.ndarray, h: int, w: int) -> np.ndarray:
 
 def packed_pixels(sources: tuple[Source, ...]) -> np.ndarray:
     """(H, W, 4) uint8 pixels of ``sources`` (see ``Packed``); 1x1 when every source is a constant."""
-    read: dict[int, np.ndarray] = {}
+    textures = [s.texture for s in sources if isinstance(s, Channel)]
+    sizes = [texture_size(t) for t in textures]
+    if textures and None not in sizes:  # the limit checked before anything is decoded
+        w, h = max(w for w, _ in sizes), max(h for _, h in sizes)
+        current().check_pixels(w, h, "texture packed of", textures[0].path)
+    read: dict[int, tuple[np.ndarray, bool]] = {}  # texture -> (0..1 pixels, 8-bit)
     for s in sources:
         if isinstance(s, Channel) and id(s.texture) not in read:
-            read[id(s.texture)] = read_texture(s.texture, straight_alpha=True)
-    h = max((p.shape[0] for p in read.values()), default=1)
-    w = max((p.shape[1] for p in read.values()), default=1)
+            px = read_texture(s.texture, keep_8bit=True, straight_alpha=True)
+            eight = px.dtype == np.uint8
+            read[id(s.texture)] = (px.astype(np.float32) / 255.0 if eight else px, eight)
+    h = max((p.shape[0] for p, _ in read.values()), default=1)
+    w = max((p.shape[1] for p, _ in read.values()), default=1)
     out = np.empty((h, w, 4), np.uint8)
     for k, s in enumerate(sources):
         if isinstance(s, Channel):
-            v = _channel(read[id(s.texture)], s.channel).astype(np.float32)
-            if s.srgb:
+            px, eight = read[id(s.texture)]
+            v = _channel(px, s.channel).astype(np.float32)
+            auto = s.srgb is None and eight and px.shape[2] in (3, 4)
+            if s.channel != 3 and (s.srgb or auto):
                 v = _srgb_to_linear(v)
             v = _resized(v * np.float32(s.scale) + np.float32(s.bias), h, w)
         else:

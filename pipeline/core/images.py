@@ -131,7 +131,9 @@ def _with_file(tex, fn):
 
 def read_texture(tex, keep_8bit: bool = False, straight_alpha: bool = False) -> np.ndarray:
     """``read_image`` of a model Texture, embedded or on disk."""
-    return _with_file(tex, lambda p: read_image(p, keep_8bit, straight_alpha=straight_alpha))
+    return _with_file(
+        tex, lambda p: read_image(p, keep_8bit, "texture", straight_alpha=straight_alpha)
+    )
 
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -228,7 +230,10 @@ def verify_texture(tex, owner: str | Path | None = None) -> None:
 def texture_size(tex) -> tuple[int, int] | None:
     """``image_size`` of a model Texture, embedded or on disk. An embedded PNG is written out up
     to its first IDAT chunk's header only: all that libpng reads to open it (its header and the
-    chunks before its pixels), not the pixels (a 2048² texture's 12 MB written per GLB)."""
+    chunks before its pixels), not the pixels (a 2048² texture's 12 MB written per GLB). A texture
+    suture makes (``Texture.make``) and has not made yet: the size it will have, from its sources."""
+    if tex.make is not None and tex.__dict__.get("_data") is None and hasattr(tex.make, "size"):
+        return tex.make.size()
     if tex.data is not None and tex.data.startswith(PNG_SIGNATURE):
         head = _png_head(tex.data)
         if head is not None:

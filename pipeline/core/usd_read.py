@@ -5,13 +5,23 @@ from __future__ import annotations
 import glob
 import re
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from pxr import Ar, Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
 from suture.pipeline.core import usd_cameras, usd_curves, usd_instances
-from suture.pipeline.core.channels import CHANNELS, Channel, Packed
+from suture.pipeline.core.channels import (
+    CHANNELS,
+    Channel,
+    Packed,
+    TextureUse,
+    file_name,
+    gltf_layout,
+    name_packed,
+    same_place,
+    same_use,
+)
 from suture.pipeline.core.custom_data import custom_json
 from suture.pipeline.core.diagnostics import Diagnostic, captured
 from suture.pipeline.core.errors import InputError, MissingFile
@@ -34,6 +44,7 @@ from suture.pipeline.core.normals import vertex_normals
 from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
+from suture.pipeline.core.usd_mdl import is_omnipbr, read_omnipbr
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
 from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, NAME_KEY
@@ -179,6 +190,9 @@ class StageReader:
         self.node_index: dict[Sdf.Path, int] = {}
         self.material_index: dict[Sdf.Path, int] = {}
         self.texture_index: dict[str, int] = {}
+        # textures read as packing sources, by resolved path: in the asset once a material uses
+        # one as it is (``use_ref``); the textures suture makes of them (``packed``)
+        self.texture_objects: dict[str, Texture] = {}
         self.xcache = UsdGeom.XformCache(self.time)
         self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
@@ -261,6 +275,7 @@ class StageReader:
             )
         if not self.asset.meshes and not self.asset.curves:
             raise InputError("no meshes in the USD stage", self.path)
+        name_packed(self.asset.textures)
         self.skel.default_weights()
         if self.animations:
             animated = [
@@ -660,24 +675,71 @@ class StageReader:
             )
         return Indexed(arr, sel.astype(np.int32))
 
-    def _texture(self, shader: UsdShade.Shader) -> TextureRef | None:
-        f = _producer(shader, "file")
+    def _texture_object(
+        self, f: Usd.Attribute | None, shader: UsdShade.Shader | None
+    ) -> tuple[str, Texture] | None:
+        """(its key, the texture) an asset-valued attribute names, read by the path rules once;
+        None when it names none. ``shader``: the UsdUVTexture holding it (its KTX2 original)."""
         ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
         resolved, missing = self._resolve_texture(f, ap)
         key = resolved
-        if key not in self.texture_index:
+        if key not in self.texture_objects:
             name = self._texture_name(ap.path)
             data = None
             if "[" in resolved and not missing:  # a file inside a .usdz package
                 asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
                 data = bytes(asset.GetBuffer()) if asset else None
             tex = Texture(path=Path(resolved), name=name, data=data, missing=missing)
-            tex.ktx2 = self._ktx2_original(shader)
-            tex.ktx2_fallback = bool(shader.GetPrim().GetCustomDataByKey("suture:ktx2Fallback"))
-            self.asset.textures.append(tex)
+            if shader is not None:
+                tex.ktx2 = self._ktx2_original(shader)
+                tex.ktx2_fallback = bool(shader.GetPrim().GetCustomDataByKey("suture:ktx2Fallback"))
+            self.texture_objects[key] = tex
+        return key, self.texture_objects[key]
+
+    def _register(self, key: str) -> int:
+        if key not in self.texture_index:
+            self.asset.textures.append(self.texture_objects[key])
             self.texture_index[key] = len(self.asset.textures) - 1
+        return self.texture_index[key]
+
+    def file_texture(
+        self, f: Usd.Attribute | None, shader: UsdShade.Shader | None = None
+    ) -> int | None:
+        """The index of the texture an asset-valued attribute names in the asset, None when it
+        names none."""
+        found = self._texture_object(f, shader)
+        return None if found is None else self._register(found[0])
+
+    def use_ref(self, use: TextureUse) -> TextureRef:
+        """A packing source's texture used as it is: in the asset, and the material's reference."""
+        key = next(k for k, t in self.texture_objects.items() if t is use.source.texture)
+        return replace(use.ref, texture=self._register(key))
+
+    def texture_use(
+        self, f: Usd.Attribute, ref: TextureRef, k: int | None, scale=None, bias=None, srgb=None,
+        shader: object = None,
+    ) -> TextureUse | None:  # fmt: skip
+        """The texture ``f`` names as a packing source (not in the asset until ``use_ref``):
+        channel ``k`` (None: rgb), ``value * scale + bias``, ``srgb`` as ``Channel`` takes it;
+        ``ref`` the UV set and sampler it is read through."""
+        found = self._texture_object(f, shader if isinstance(shader, UsdShade.Shader) else None)
+        if found is None:
+            return None
+        j = 0 if k is None else k
+        scale = 1.0 if scale is None else float(scale[j])
+        bias = 0.0 if bias is None else float(bias[j])
+        source = Channel(found[1], j, scale, bias, srgb if k is not None else False)
+        return TextureUse(shader, ref, k, source)
+
+    def _texture(self, shader: UsdShade.Shader, register: bool = True) -> TextureRef | None:
+        """A UsdUVTexture's use: its texture (in the asset unless not ``register``: then the
+        index is -1, ``use_ref`` gives it), UV set and sampler."""
+        found = self._texture_object(_producer(shader, "file"), shader)
+        if found is None:
+            return None
+        index = self._register(found[0]) if register else -1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
             v = _input_value(shader, attr)
@@ -698,10 +760,10 @@ class StageReader:
             if vn:
                 uv_set = str(vn)
         if moved is not None:
-            uv_set = self._transformed_set(uv_set, _transform2d(moved))
+            uv_set = self.transformed_set(uv_set, _transform2d(moved))
         scale = prim.GetCustomDataByKey("suture:scale")
         return TextureRef(
-            texture=self.texture_index[key],
+            texture=index,
             uv_set=uv_set,
             sampler=sampler,
             scale=float(scale) if scale is not None else 1.0,
@@ -735,7 +797,7 @@ class StageReader:
             index[k] = self.texture_index[resolved]
         return map_texture_infos(ext, reindexed(index.get)) if ext else None
 
-    def _transformed_set(self, source: str, xf: np.ndarray) -> str:
+    def transformed_set(self, source: str, xf: np.ndarray) -> str:
         """The name of the UV set ``source`` through ``xf`` (a UsdTransform2d), made by the meshes
         that read it (``_transformed_uvs``); one per distinct transform."""
         if np.allclose(xf, np.eye(3), rtol=0, atol=0):
@@ -775,9 +837,11 @@ class StageReader:
                 mesh.uv_sets[name] = Indexed(uv.values @ xf[:2, :2].T + xf[:2, 2], uv.indices)
 
     def _texture_name(self, written: str) -> str:
-        """A file name for a texture, unique among the asset's."""
+        """A file name for a texture, unique among the asset's (those suture packs are named last,
+        ``name_packed``: a file of the input keeps its name)."""
         name = Path(written.replace("\\", "/").split("[")[-1].rstrip("]")).name
-        return unique_file(name, {t.name for t in self.asset.textures})
+        taken = {t.name for t in self.asset.textures if not isinstance(t.make, Packed)}
+        return unique_file(name, taken | {t.name for t in self.texture_objects.values()})
 
     def _ktx2_original(self, shader: UsdShade.Shader) -> bytes | None:
         """The KTX2 file a suture texture was decoded from (``suture:ktx2``), for glTF export;
@@ -850,8 +914,11 @@ class StageReader:
             name=material.GetPrim().GetName(), source_name=_source_name(material.GetPrim())
         )
         surf = material.ComputeSurfaceSource()[0]
+        mdl = material.ComputeSurfaceSource("mdl")[0]
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
             self._preview_surface(UsdShade.Shader(surf), mat)
+        elif mdl and is_omnipbr(UsdShade.Shader(mdl)):
+            read_omnipbr(self, UsdShade.Shader(mdl), mat)
         else:
             self.other_surfaces.setdefault(_surface_kind(material), []).append(str(path))
         prim = material.GetPrim()
@@ -875,33 +942,39 @@ class StageReader:
             v = _input_value(sh, "scale")
             return tuple(float(x) for x in v) if v is not None else (1.0, 1.0, 1.0, 1.0)
 
-        base = source("diffuseColor")
         opacity = float(value("opacity", 1.0))
-        if base is not None:
-            mat.base_color = self._texture(base)
-            mat.base_color_factor = tex_scale(base)
+        opacity_from = _producer(surf, "opacity")
+        base = self._channel(surf, "diffuseColor")
+        op = self._channel(surf, "opacity") if opacity_from is not None else None
+        if base is not None and (op is None or (op.channel == 3 and same_use(base, op))):
+            mat.base_color = self.use_ref(base)
+            mat.base_color_factor = tex_scale(base.shader)
+        elif op is not None:  # an opacity map: glTF reads opacity from the base colour's alpha
+            if base is not None:
+                rgb = tuple(Channel(base.source.texture, k) for k in range(3))
+                r, g, b = tex_scale(base.shader)[:3]
+            else:
+                rgb = (1.0, 1.0, 1.0)
+                r, g, b = (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
+            mat.base_color_factor = (r, g, b, 1.0)
+            mat.base_color = self.packed(mat, "baseColor", (*rgb, op.source), base, op)
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
-        opacity_from = _producer(surf, "opacity")
         if opacity_from is not None and (_is_output(opacity_from) or opacity < 1.0):
             mat.alpha_mode = "BLEND"
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
             mat.alpha_mode = "MASK"
             mat.alpha_cutoff = float(value("opacityThreshold", 0.5))
-        if opacity_from is not None and _is_output(opacity_from):
-            self._opacity_map(surf, mat)
         rough, metal = self._channel(surf, "roughness"), self._channel(surf, "metallic")
-        mr = rough or metal
-        if mr is not None and _gltf_layout(rough, metal):  # G and B of one texture, as glTF's
-            mat.metallic_roughness = mr.ref
-            s = tex_scale(mr.shader)
-            mat.roughness_factor, mat.metallic_factor = s[1], s[2]
-        elif mr is not None:
+        if gltf_layout(rough, metal):  # G and B of one texture, as glTF's: used as it is
+            mat.metallic_roughness = self.use_ref(rough)
+            mat.roughness_factor, mat.metallic_factor = rough.source.scale, metal.source.scale
+        elif rough is not None or metal is not None:
             mat.roughness_factor = 1.0 if rough else float(value("roughness", 0.5))
             mat.metallic_factor = 1.0 if metal else float(value("metallic", 0.0))
             sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
-            mat.metallic_roughness = self._packed(mat, "metallicRoughness", sources, rough, metal)
+            mat.metallic_roughness = self.packed(mat, "metallicRoughness", sources, rough, metal)
         else:
             mat.metallic_factor = float(value("metallic", 0.0))
             mat.roughness_factor = float(value("roughness", 0.5))
@@ -915,12 +988,12 @@ class StageReader:
         if nm is not None:
             mat.normal = self._texture(nm)
         oc = self._channel(surf, "occlusion")
-        if oc is not None and oc.channel in (0, None):
-            mat.occlusion = oc.ref
-        elif oc is not None:  # glTF reads occlusion from R
-            mat.occlusion = self._packed(mat, "occlusion", (oc.source, 1.0, 1.0, 1.0), oc)
+        if oc is not None and oc.channel in (0, None) and oc.plain:
+            mat.occlusion = self.use_ref(oc)
+        elif oc is not None:  # glTF reads occlusion from R, as it is
+            mat.occlusion = self.packed(mat, "occlusion", (oc.source, 1.0, 1.0, 1.0), oc)
 
-    def _channel(self, surf: UsdShade.Shader, name: str) -> _TextureChannel | None:
+    def _channel(self, surf: UsdShade.Shader, name: str) -> TextureUse | None:
         """The UsdUVTexture output that gives a shader input its value, as a packing source."""
         attr = _producer(surf, name)
         if attr is None or not _is_output(attr):
@@ -928,65 +1001,57 @@ class StageReader:
         shader = UsdShade.Shader(attr.GetPrim())
         if shader.GetIdAttr().Get() != "UsdUVTexture":
             return None
-        ref = self._texture(shader)
+        ref = self._texture(shader, register=False)
         if ref is None:
             return None
         out = UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]
-        k = CHANNELS.get(str(out))  # None: rgb (a colour input)
-        scale = _input_value(shader, "scale") or (1.0, 1.0, 1.0, 1.0)
-        bias = _input_value(shader, "bias") or (0.0, 0.0, 0.0, 0.0)
-        srgb = _input_value(shader, "sourceColorSpace") == "sRGB"
-        tex = self.asset.textures[ref.texture]
-        j = 0 if k is None else k
-        source = Channel(tex, j, float(scale[j]), float(bias[j]), srgb and k is not None)
-        return _TextureChannel(shader, ref, k, source)
+        space = _input_value(shader, "sourceColorSpace")
+        return self.texture_use(
+            _producer(shader, "file"),
+            ref,
+            CHANNELS.get(str(out)),  # None: rgb (a colour input)
+            _input_value(shader, "scale"),
+            _input_value(shader, "bias"),
+            {"sRGB": True, "raw": False}.get(str(space)),  # else auto
+            shader,
+        )
 
-    def _opacity_map(self, surf: UsdShade.Shader, mat: Material) -> None:
-        """Opacity from a texture other than the base colour's alpha (an opacity map, as DCCs
-        write one) goes into the base colour texture's alpha, which is where glTF reads it."""
-        op = self._channel(surf, "opacity")
-        if op is None:
-            return
-        base = self._channel(surf, "diffuseColor")
-        if base is not None and op.channel == 3 and _same_use(base.ref, op.ref):
-            return
-        if base is not None:
-            tex = base.source.texture
-            rgb = tuple(Channel(tex, k) for k in range(3))
-            r, g, b = mat.base_color_factor[:3]
-        else:
-            rgb, (r, g, b) = (1.0, 1.0, 1.0), mat.base_color_factor[:3]
-        mat.base_color_factor = (r, g, b, 1.0)
-        mat.base_color = self._packed(mat, "baseColor", (*rgb, op.source), base, op)
-
-    def _packed(self, mat: Material, slot: str, sources: tuple, *uses) -> TextureRef:
-        """A texture of ``sources`` (``core.channels``) in the UV set and sampler of the first of
-        ``uses`` (the channels it is made of); where one of their textures is missing, the first
-        texture as it is, with a warning."""
+    def packed(self, mat: Material, slot: str, sources: tuple, *uses) -> TextureRef:
+        """A texture suture makes of ``sources`` (``core.channels``), read through the UV set and
+        sampler of the first of ``uses`` (the textures' channels it is made of). A missing
+        texture's channel takes its shader's fallback (UsdUVTexture's ``fallback``, else 0 and
+        alpha 1), with a warning."""
         uses = [u for u in uses if u is not None]
         first = uses[0].ref
         what = f"material {mat.name}: the {slot} texture glTF reads"
-        if any(self.asset.textures[u.ref.texture].missing for u in uses):
-            self.asset.warnings.append(
-                f"{what} is made of several textures' channels, and one is missing: "
-                f"{self.asset.textures[first.texture].name} is used as it is"
-            )
-            return first
-        if any(not _same_place(u.ref, first) for u in uses):
+        if any(not same_place(u.ref, first) for u in uses):
             self.asset.warnings.append(
                 f"{what} is made of textures read through different UV sets or samplers: all "
                 f"are read through {first.uv_set}'s"
             )
+        out = []
+        for c in sources:
+            if isinstance(c, Channel) and c.texture.missing:
+                shader = next((u.shader for u in uses if u.source.texture is c.texture), None)
+                fallback = (
+                    _input_value(shader, "fallback")
+                    if isinstance(shader, UsdShade.Shader)
+                    else None
+                ) or (0.0, 0.0, 0.0, 1.0)
+                c = float(fallback[c.channel])
+                self.asset.warnings.append(
+                    f"{what} takes {c:g} where a missing texture's channel would be"
+                )
+            out.append(c)
+        sources = tuple(out)
         key = ("packed",) + tuple(
             (id(c.texture), c.channel, c.scale, c.bias, c.srgb) if isinstance(c, Channel) else c
             for c in sources
         )
         if key not in self.texture_index:
-            name = self._texture_name(f"{mat.name}_{slot}.png")
-            packed = Texture(
-                path=Path(name), name=name, mime_type="image/png", make=Packed(sources)
-            )
-            self.asset.textures.append(packed)
+            name = file_name(mat.name, slot)
+            tex = Texture(path=Path(name), name=name, mime_type="image/png", make=Packed(sources))
+            self.asset.textures.append(tex)
             self.texture_index[key] = len(self.asset.textures) - 1
         return TextureRef(self.texture_index[key], first.uv_set, first.sampler, first.scale)
 
@@ -1004,38 +1069,6 @@ def _surface_kind(material: UsdShade.Material) -> str:
         ident = shader.GetIdAttr().Get() or shader.GetPrim().GetTypeName()
         return f"{context} shader {ident}"
     return "no surface shader"
-
-
-@dataclass(frozen=True)
-class _TextureChannel:
-    """A shader input's texture: the UsdUVTexture, its use, the output's channel (None for rgb)
-    and the channel as a packing source."""
-
-    shader: UsdShade.Shader
-    ref: TextureRef
-    channel: int | None
-    source: Channel
-
-
-def _same_use(a: TextureRef, b: TextureRef) -> bool:
-    return a.texture == b.texture and _same_place(a, b)
-
-
-def _same_place(a: TextureRef, b: TextureRef) -> bool:
-    return a.uv_set == b.uv_set and a.sampler == b.sampler
-
-
-def _gltf_layout(rough: _TextureChannel | None, metal: _TextureChannel | None) -> bool:
-    """Whether roughness and metallic come as glTF reads them: G and B of one texture, unbiased."""
-    return (
-        rough is not None
-        and metal is not None
-        and _same_use(rough.ref, metal.ref)
-        and (rough.channel, metal.channel) == (1, 2)
-        and rough.source.bias == 0.0
-        and metal.source.bias == 0.0
-        and not (rough.source.srgb or metal.source.srgb)
-    )
 
 
 def read_stage(

@@ -111,6 +111,10 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                         lines.append(
                             f"{key} {t.path.as_posix() if t.missing else name_of(t.name)}\n"
                         )
+                if m.metallic_roughness is not None:  # glTF's G and B, as the PBR extension's maps
+                    t = asset.textures[m.metallic_roughness.texture]
+                    file = t.path.as_posix() if t.missing else name_of(t.name)
+                    lines.append(f"map_Pr -imfchan g {file}\nmap_Pm -imfchan b {file}\n")
             if plain:
                 lines.append(f"newmtl {NO_MATERIAL}\nKd 0.8 0.8 0.8\nd 1\n")
             (folder / name_of(mtl.name)).write_text("".join(lines))

@@ -6,7 +6,7 @@ import math
 import re
 from pathlib import Path
 
-from suture.pipeline.core.channels import Channel, Packed
+from suture.pipeline.core.channels import Channel, Packed, file_name
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, read_input, resolve_ref
 from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
@@ -93,7 +93,8 @@ class _Lib:
             self.asset.warnings.append(f"{self.path.name}: colour values outside 0..1 clipped")
         return out
 
-    def texture(self, key: str, arg: str) -> TextureRef | None:
+    def _texture_object(self, key: str, arg: str) -> tuple[str, Texture]:
+        """(its key, the texture) a map statement names, read by the path rules once per OBJ."""
         name = map_file(arg)
         if not name:
             self.fail(f"{key} names no file")
@@ -101,15 +102,25 @@ class _Lib:
         try:
             p = resolve_ref(name, self.path, "texture", self.options.allow_external, warnings,
                             root=self.source.parent)  # fmt: skip
-            key_path, tex = str(p), Texture(path=p, name=p.name)
+            key_path = str(p)
+            make = lambda: Texture(path=p, name=p.name)  # noqa: E731
         except MissingFile as e:
             if not self.options.allow_missing:
                 raise
             written = normalize_ref(name, "texture", self.path, None)
             warnings.append(f"{e.problem} (from {self.path.name}); the material keeps its path")
             key_path = written
-            tex = Texture(path=Path(written), name=Path(written).name, missing=True)
+            make = lambda: Texture(path=Path(written), name=Path(written).name, missing=True)  # noqa: E731
+        if ("object", key_path) not in self.textures:
+            self.textures["object", key_path] = make()
+        return key_path, self.textures["object", key_path]
+
+    def texture(self, key: str, arg: str) -> TextureRef | None:
+        """The texture a map statement names, in the asset (its name unique among the asset's)."""
+        key_path, tex = self._texture_object(key, arg)
         if key_path not in self.textures:
+            taken = {t.name for t in self.asset.textures if not isinstance(t.make, Packed)}
+            tex.name = unique_file(tex.name, taken)
             self.textures[key_path] = len(self.asset.textures)
             self.asset.textures.append(tex)
         return TextureRef(texture=self.textures[key_path])
@@ -119,7 +130,7 @@ class _Lib:
         cur: Material | None = None
         emissive_given: set[int] = set()  # materials with a Ke statement
         rough_given: set[int] = set()  # with a Pr statement (which Ns does not override)
-        value_maps: dict[int, dict[str, tuple[TextureRef, int | None, str]]] = {}
+        value_maps: dict[int, dict[str, tuple[Texture, int | None, str]]] = {}
         text = read_input(self.path, "material library").decode("utf-8-sig", "replace")
         for self.line, raw in enumerate(text.splitlines(), 1):
             line = raw.strip()
@@ -163,10 +174,10 @@ class _Lib:
                         self.unit([v])[0])  # fmt: skip
                 if k == "pr":
                     rough_given.add(id(cur))
-            elif k in VALUE_MAPS:
-                ref = self.texture(key, arg)
+            elif k in VALUE_MAPS:  # packed once the material is read (a source, not in the asset)
+                tex = self._texture_object(key, arg)[1]
                 value_maps.setdefault(len(self.asset.materials) - 1, {})[k] = (
-                    ref, map_channel(arg), map_file(arg))  # fmt: skip
+                    tex, map_channel(arg), map_file(arg))  # fmt: skip
             elif k in UNREAD_MAPS:
                 self.asset.warnings.append(
                     f"{self.path.name} line {self.line}: {key} not read (glTF has no such "
@@ -184,18 +195,16 @@ class _Lib:
             self.pack(self.asset.materials[i], maps)
         return out
 
-    def pack(self, mat: Material, maps: dict[str, tuple[TextureRef, int | None, str]]) -> None:
+    def pack(self, mat: Material, maps: dict[str, tuple[Texture, int | None, str]]) -> None:
         """map_Pr and map_Pm into a metallic-roughness texture's G and B (the map alone gives the
         value: Blender writes Pr and Pm as the unlinked sockets' values), map_d into the base
-        colour's alpha; a map's channel is its ``-imfchan``, else its first (a grey map's)."""
+        colour's alpha; a map's channel is its ``-imfchan``, else its first (a grey map's). A
+        missing map (--allow-missing) is not read: its value stays the statement's."""
 
         def source(k: str) -> Channel | None:
-            if k not in maps:
+            if k not in maps or maps[k][0].missing:
                 return None
-            ref, ch, _ = maps[k]
-            tex = self.asset.textures[ref.texture]
-            if tex.missing:
-                return None
+            tex, ch, _ = maps[k]
             return Channel(tex, 0 if ch is None else ch)
 
         rough, metal = source("map_pr"), source("map_pm")
@@ -206,34 +215,38 @@ class _Lib:
             mat.metallic_roughness = TextureRef(self.packed(mat, "metallicRoughness", sources))
         if "map_d" not in maps:
             return
-        ref, ch, name = maps["map_d"]
+        tex, ch, name = maps["map_d"]
         base = mat.base_color
-        if base is not None and ch is None and ref.texture == base.texture:
+        base_tex = self.asset.textures[base.texture] if base is not None else None
+        if base_tex is not None and ch is None and base_tex is tex:
             mat.alpha_mode = "BLEND"  # the base colour texture's own alpha, as Blender writes it
             return
         opacity = source("map_d")
         if opacity is None:
             return
-        if base is not None and self.asset.textures[base.texture].missing:
+        if base_tex is not None and base_tex.missing:
             self.asset.warnings.append(
                 f"{self.path.name}: material {mat.name}: map_d {name} not read (its base colour "
                 "texture is missing)"
             )
             return
-        tex = self.asset.textures[base.texture] if base is not None else None
-        rgb = tuple(Channel(tex, k) for k in range(3)) if tex is not None else (1.0, 1.0, 1.0)
-        sources = (*rgb, opacity)
-        mat.base_color = TextureRef(self.packed(mat, "baseColor", sources))
+        rgb = (
+            tuple(Channel(base_tex, k) for k in range(3))
+            if base_tex is not None
+            else (1.0, 1.0, 1.0)
+        )
+        mat.base_color = TextureRef(self.packed(mat, "baseColor", (*rgb, opacity)))
         mat.base_color_factor = (*mat.base_color_factor[:3], 1.0)
         mat.alpha_mode = "BLEND"
 
     def packed(self, mat: Material, slot: str, sources: tuple) -> int:
-        """The index of a texture made of ``sources`` (one per set of sources)."""
+        """The index of a texture made of ``sources`` (one per set of sources; named last, by
+        ``channels.name_packed``)."""
         key = "packed:" + repr(
             [(id(c.texture), c.channel) if isinstance(c, Channel) else c for c in sources]
         )
         if key not in self.textures:
-            name = unique_file(f"{mat.name}_{slot}.png", {t.name for t in self.asset.textures})
+            name = file_name(mat.name, slot)
             tex = Texture(path=Path(name), name=name, mime_type="image/png", make=Packed(sources))
             self.textures[key] = len(self.asset.textures)
             self.asset.textures.append(tex)

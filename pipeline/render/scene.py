@@ -205,7 +205,10 @@ class RenderScene:
                             else asset.textures[mat.base_color.texture]
                         )
                         if tex is not None and not tex.missing:  # missing: its factor alone
-                            img = read_texture(tex, keep_8bit=True)  # linearized by table
+                            # linearized by table; the colour as the file holds it (OpenImageIO
+                            # premultiplies by alpha, which the renderer does not use: opacity maps
+                            # packed into the alpha darkened the albedo)
+                            img = read_texture(tex, keep_8bit=True, straight_alpha=True)
                             look.image = np.ascontiguousarray(
                                 img[..., :3] if img.shape[2] >= 3 else np.repeat(img[..., :1], 3, 2)
                             )

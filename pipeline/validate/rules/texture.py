@@ -43,7 +43,7 @@ def uses(s) -> list[TextureUse]:
             out.append(TextureUse(str(prim.GetPath()), ap.path, ap.resolvedPath or "", declared))
     elif s.asset is not None:
         for t in s.asset.textures:
-            there = t.data is not None or Path(t.path).is_file()
+            there = t.make is not None or t.data is not None or Path(t.path).is_file()
             out.append(TextureUse(t.name, t.name, str(t.path) if there else ""))
     s.notes["texture-uses"] = out
     return out
@@ -55,7 +55,11 @@ def size_of(s, use: TextureUse) -> tuple[int, int] | None:
     if use.resolved not in sizes:
         data = None
         if s.stage is None and s.asset is not None:
-            data = next((t.data for t in s.asset.textures if t.name == use.name), None)
+            tex = next((t for t in s.asset.textures if t.name == use.name), None)
+            if tex is not None and tex.make is not None:  # made by suture: sized by its sources
+                sizes[use.resolved] = texture_size(tex)
+                return sizes[use.resolved]
+            data = tex.data if tex is not None else None
         elif "[" in use.resolved:  # inside a .usdz package
             a = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(use.resolved))
             data = bytes(a.GetBuffer()) if a else b""
