@@ -410,7 +410,7 @@ def Xform "World"
             token outputs:mtlx:surface.connect = </World/Looks/X/ss.outputs:out>
             def Shader "ss"
             {
-                uniform token info:id = "ND_standard_surface_surfaceshader"
+                uniform token info:id = "ND_open_pbr_surface_surfaceshader"
                 token outputs:out
             }
         }
@@ -420,8 +420,8 @@ def Xform "World"
 
 
 def test_materials_without_a_preview_surface_are_named_in_a_warning(tmp_path, run):
-    """Omniverse's other MDL materials and MaterialX-only materials read as the default grey,
-    silently."""
+    """Omniverse's other MDL materials and MaterialX surfaces other than standard_surface and
+    gltf_pbr read as the default grey, silently."""
     p = tmp_path / "omni.usda"
     p.write_text(MDL_AND_MATERIALX)
     r = run("inspect", p)
@@ -430,7 +430,7 @@ def test_materials_without_a_preview_surface_are_named_in_a_warning(tmp_path, ru
         "1 material(s) without a UsdPreviewSurface (MDL OmniSurface.mdl), read as the default "
         "material: /World/Looks/Omni" in r.err
     )
-    assert "(mtlx shader ND_standard_surface_surfaceshader)" in r.err
+    assert "(mtlx shader ND_open_pbr_surface_surfaceshader)" in r.err
 
 
 def _omnipbr(tmp_path: Path, inputs: str) -> Path:
@@ -596,3 +596,194 @@ def test_a_packed_textures_size_is_known_without_making_it(tmp_path, run):
     assert len(tex.data) > 0 and texture_size(tex) == (32, 16)
     r = run("inspect", tmp_path / "asset.usda")
     assert r.code == 0 and "mat_metallicRoughness.png" in r.out
+
+
+def _materialx(tmp_path: Path, surface: str, inputs: str, nodes: str = "") -> Path:
+    """A quad bound to a MaterialX material: a ``surface`` shader with ``inputs`` (USDA lines)
+    and the shader ``nodes`` beside it, as Houdini's Karma and Maya's LookdevX write them."""
+    quad = _omnipbr(tmp_path, "").read_text().split('    def Scope "Looks"')[0]
+    quad = quad.replace("</World/Looks/Omni>", "</World/Looks/M>")
+    p = tmp_path / "mtlx.usda"
+    p.write_text(
+        quad
+        + f"""    def Scope "Looks"
+    {{
+        def Material "M"
+        {{
+            token outputs:mtlx:surface.connect = </World/Looks/M/surf.outputs:out>
+            def Shader "surf"
+            {{
+                uniform token info:id = "{surface}"
+{inputs}
+                token outputs:out
+            }}
+{nodes}
+        }}
+    }}
+}}
+"""
+    )
+    return p
+
+
+IMAGE = """            def Shader "{name}"
+            {{
+                uniform token info:id = "ND_image_{kind}"
+                asset inputs:file = @{file}@
+                string inputs:filecolorspace = "{space}"
+                float2 inputs:texcoord.connect = </World/Looks/M/uv.outputs:out>
+                {out} outputs:out
+            }}
+"""
+UV = """            def Shader "uv"
+            {
+                uniform token info:id = "ND_geompropvalue_vector2"
+                string inputs:geomprop = "st"
+                float2 outputs:out
+            }
+"""
+
+
+def test_standard_surface_images_are_read_and_packed(tmp_path):
+    """Houdini's and Maya's MaterialX-only materials read as the default grey."""
+    _png(tmp_path / "base.png", np.full((4, 4, 3), 180, np.uint8))
+    _png(tmp_path / "rough.png", np.full((4, 4), 51, np.uint8))
+    inputs = """                float inputs:base = 1
+                color3f inputs:base_color.connect = </World/Looks/M/base.outputs:out>
+                float inputs:specular_roughness.connect = </World/Looks/M/rough.outputs:out>
+                float inputs:metalness = 0"""
+    nodes = (
+        IMAGE.format(
+            name="base", kind="color3", out="color3f", file="base.png", space="srgb_texture"
+        )
+        + IMAGE.format(name="rough", kind="float", out="float", file="rough.png", space="raw")
+        + UV
+    )
+    usd = _materialx(tmp_path, "ND_standard_surface_surfaceshader", inputs, nodes)
+    mat, pixels, asset = _glb_material(usd, tmp_path)
+    assert not asset.warnings, asset.warnings
+    assert np.all(pixels["base_color"][..., 0] == 180)
+    metal, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.2, atol=0.5 / 255)
+    assert np.all(metal == 0.0)
+    assert mat.base_color_factor == (1.0, 1.0, 1.0, 1.0)
+
+
+def test_gltf_pbr_with_extracted_orm_channels_uses_the_texture_as_it_is(tmp_path):
+    orm = np.zeros((4, 4, 3), np.uint8)
+    orm[..., 0], orm[..., 1], orm[..., 2] = 255, 128, 64
+    _png(tmp_path / "orm.png", orm)
+    extract = """            def Shader "{name}"
+            {{
+                uniform token info:id = "ND_extract_color3"
+                color3f inputs:in.connect = </World/Looks/M/orm.outputs:out>
+                int inputs:index = {index}
+                float outputs:out
+            }}
+"""
+    inputs = """                float inputs:roughness.connect = </World/Looks/M/r.outputs:out>
+                float inputs:metallic.connect = </World/Looks/M/m.outputs:out>
+                color3f inputs:base_color = (0.5, 0.25, 1)"""
+    nodes = (
+        IMAGE.format(name="orm", kind="color3", out="color3f", file="orm.png", space="raw")
+        + extract.format(name="r", index=1)
+        + extract.format(name="m", index=2)
+        + UV
+    )
+    usd = _materialx(tmp_path, "ND_gltf_pbr_surfaceshader", inputs, nodes)
+    asset = ingest.load(usd, ReadOptions())
+    mat = asset.materials[0]
+    assert [t.name for t in asset.textures] == ["orm.png"]
+    assert asset.textures[mat.metallic_roughness.texture].name == "orm.png"
+    assert mat.base_color_factor == (0.5, 0.25, 1.0, 1.0) and mat.base_color is None
+
+
+def test_a_materialx_node_suture_does_not_follow_is_named(tmp_path):
+    inputs = "                color3f inputs:base_color.connect = </World/Looks/M/mul.outputs:out>"
+    nodes = """            def Shader "mul"
+            {
+                uniform token info:id = "ND_multiply_color3"
+                color3f outputs:out
+            }
+"""
+    usd = _materialx(tmp_path, "ND_standard_surface_surfaceshader", inputs, nodes)
+    asset = ingest.load(usd, ReadOptions())
+    assert (
+        "material M: MaterialX nodes suture does not follow, read as the inputs' values: "
+        "base_color (ND_multiply_color3)" in asset.warnings
+    )
+    np.testing.assert_allclose(asset.materials[0].base_color_factor, (0.64, 0.64, 0.64, 1.0))
+
+
+def _coloured(tmp_path: Path, material: str) -> Path:
+    """A quad with a displayColor of 0.5 grey, bound to a material ``material`` ("none": none;
+    "value": a red UsdPreviewSurface; "reader": one whose diffuseColor reads displayColor)."""
+    m = _Material(tmp_path)
+    quad = UsdGeom.Mesh(m.st.GetPrimAtPath("/a/quad"))
+    quad.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set([(0.5, 0.5, 0.5)])
+    if material == "none":
+        UsdShade.MaterialBindingAPI(quad.GetPrim()).UnbindAllBindings()
+    elif material == "value":
+        m.surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set((1.0, 0.0, 0.0))
+    else:
+        rd = UsdShade.Shader.Define(m.st, "/a/mat/colour")
+        rd.CreateIdAttr("UsdPrimvarReader_float3")
+        rd.CreateInput("varname", Sdf.ValueTypeNames.String).Set("displayColor")
+        m.surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+            rd.ConnectableAPI(), "result"
+        )
+    return m.save()
+
+
+def _exported(asset, tmp_path: Path):
+    glb = tmp_path / "c.glb"
+    export.save(asset, glb, export.WriteOptions(force=True))
+    return ingest.load(glb, ReadOptions())
+
+
+def test_a_display_color_under_a_material_is_not_exported_as_vertex_colours(tmp_path, run):
+    """Houdini, Omniverse and Maya write displayColor beside a material as a viewport colour; USD
+    renderers draw the material. As glTF's COLOR_0 it multiplied the material: red came out dark
+    red, a texture half as bright."""
+    usd = _coloured(tmp_path, "value")
+    asset = ingest.load(usd, ReadOptions())
+    (mesh,) = asset.meshes
+    assert mesh.colors is None and mesh.display_colors is not None
+    assert any("displayColor their material's colour overrides" in w for w in asset.warnings)
+    assert _exported(asset, tmp_path).meshes[0].colors is None
+    out = tmp_path / "out"  # the asset folder keeps it, as a viewport colour again
+    assert run("ingest", usd, "-o", out).code == 0
+    st = Usd.Stage.Open(str(out / "asset.usda"))
+    mesh_prim = next(p for p in st.Traverse() if p.IsA(UsdGeom.Mesh))
+    pv = UsdGeom.PrimvarsAPI(mesh_prim).GetPrimvar("displayColor")
+    assert pv and not pv.GetAttr().GetCustomDataByKey("suture:vertexColors")
+    assert ingest.load(out, ReadOptions()).meshes[0].colors is None
+
+
+def test_a_display_color_is_vertex_colour_without_a_material_or_when_the_material_reads_it(
+    tmp_path,
+):
+    for material in ("none", "reader"):
+        (tmp_path / material).mkdir()
+        asset = ingest.load(_coloured(tmp_path / material, material), ReadOptions())
+        (mesh,) = asset.meshes
+        assert mesh.colors is not None and np.allclose(mesh.colors.values[:, :3], 0.5), material
+        if material == "reader":
+            assert asset.materials[0].base_color_factor[:3] == (1.0, 1.0, 1.0)
+        back = _exported(asset, tmp_path / material)
+        assert back.meshes[0].colors is not None
+
+
+def test_gltf_vertex_colours_with_a_material_come_back_through_usd(tmp_path, run):
+    from suture.pipeline.core.model import Asset, Indexed, Material, Mesh
+
+    mesh = Mesh(name="t", points=np.eye(3), triangles=np.array([[0, 1, 2]], np.int32), material=0)
+    mesh.colors = Indexed(np.array([[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]], np.float32),
+                          np.array([0, 1, 2], np.int32))  # fmt: skip
+    glb = tmp_path / "v.glb"
+    export.save(Asset(name="v", meshes=[mesh], materials=[Material(name="m")]), glb)
+    out = tmp_path / "out"
+    assert run("ingest", glb, "-o", out).code == 0
+    back = ingest.load(out, ReadOptions())
+    assert back.meshes[0].colors is not None
+    assert np.allclose(back.meshes[0].colors.corners()[:, 0], [1, 0, 0])

@@ -180,7 +180,10 @@ class Mesh:
     triangles: np.ndarray
     uv_sets: dict[str, Indexed] = field(default_factory=dict)
     normals: Indexed | None = None
-    colors: Indexed | None = None
+    colors: Indexed | None = None  # vertex colours (RGBA) multiplying the base colour (COLOR_0)
+    # a USD displayColor/displayOpacity that a bound material overrides (its renderers draw the
+    # material's colour): kept for USD, not drawn, exported or rendered
+    display_colors: Indexed | None = None
     tangents: Indexed | None = None  # (n, 4) float32: xyz and the bitangent sign w (+1 or -1)
     material: int = -1
     node: int = -1

@@ -45,9 +45,10 @@ from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
 from suture.pipeline.core.usd_mdl import is_omnipbr, read_omnipbr
+from suture.pipeline.core.usd_mtlx import is_materialx, read_materialx
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
-from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, NAME_KEY
+from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, NAME_KEY, VERTEX_COLORS
 from suture.pipeline.core.weld import weld, weld_wide
 
 _IDENTITY = np.eye(4)
@@ -200,9 +201,12 @@ class StageReader:
         self.prototype_meshes: dict[tuple, int] = {}  # (USD prototype prim, material) -> mesh
         self.authored_on: set[str] = set()  # the prototype prims that meshes' paths name
         self.not_carried: set[str] = set()
-        self.other_surfaces: dict[
-            str, list[str]
-        ] = {}  # surface kind -> materials without a preview
+        # surface kind -> the materials of that kind, which have no surface suture reads
+        self.other_surfaces: dict[str, list[str]] = {}
+        # materials whose colour suture read from their surface, which a mesh's displayColor does
+        # not change (USD renderers draw it only under a material without one, or one reading it)
+        self.colouring: set[int] = set()
+        self.display_only = 0  # meshes whose displayColor such a material overrides
         self.subdivided = 0  # meshes read with smooth normals as subdivision surfaces
         self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
         self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
@@ -266,6 +270,12 @@ class StageReader:
             self.asset.warnings.append(
                 f"{len(paths)} material(s) without a UsdPreviewSurface ({kind}), read as the "
                 f"default material: {', '.join(paths[:3])}{', ...' if len(paths) > 3 else ''}"
+            )
+        if self.display_only:
+            self.asset.warnings.append(
+                f"{self.display_only} mesh(es) have a displayColor their material's colour "
+                "overrides (as USD renderers draw them): kept for USD, not exported as vertex "
+                "colours"
             )
         if self.subdivided:
             self.asset.warnings.append(
@@ -565,6 +575,9 @@ class StageReader:
         if mat:
             mesh.material = self._material(mat)
         mesh.subsets = self._subsets(prim, face, len(counts), mesh.material, where)
+        if mesh.colors is not None and not self._vertex_colours(prim, mesh):
+            mesh.colors, mesh.display_colors = None, mesh.colors
+            self.display_only += 1
         if self.transformed_sets:
             self._transformed_uvs(mesh)
         mesh.double_sided = bool(m.GetDoubleSidedAttr().Get())
@@ -574,6 +587,15 @@ class StageReader:
                 mesh.path = str(source.GetPath())  # stages author on the prototype
                 self.authored_on.add(mesh.path)
         self.asset.meshes.append(mesh)
+
+    def _vertex_colours(self, prim: Usd.Prim, mesh: Mesh) -> bool:
+        """Whether a mesh's displayColor is vertex colours multiplying its material's colour (as
+        glTF's COLOR_0): suture wrote it so, or a material of the mesh does not give its colour."""
+        attr = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor").GetAttr()
+        if attr.GetCustomDataByKey(VERTEX_COLORS) or prim.GetCustomDataByKey("suture:gltfMesh"):
+            return True
+        materials = {mesh.material} | {s.material for s in mesh.subsets}
+        return not all(m in self.colouring for m in materials)
 
     def _subsets(
         self, prim: Usd.Prim, face: np.ndarray, faces: int, own: int, where: str
@@ -915,12 +937,18 @@ class StageReader:
         )
         surf = material.ComputeSurfaceSource()[0]
         mdl = material.ComputeSurfaceSource("mdl")[0]
+        colours = True  # its surface gives the colour (a displayColor does not change it)
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
-            self._preview_surface(UsdShade.Shader(surf), mat)
+            colours = self._preview_surface(UsdShade.Shader(surf), mat)
         elif mdl and is_omnipbr(UsdShade.Shader(mdl)):
             read_omnipbr(self, UsdShade.Shader(mdl), mat)
+        elif (mtlx := material.ComputeSurfaceSource("mtlx")[0]) and is_materialx(
+            UsdShade.Shader(mtlx)
+        ):
+            read_materialx(self, UsdShade.Shader(mtlx), mat)
         else:
             self.other_surfaces.setdefault(_surface_kind(material), []).append(str(path))
+            colours = False
         prim = material.GetPrim()
         mat.alpha_mode = prim.GetCustomDataByKey("suture:alphaMode") or mat.alpha_mode
         mat.double_sided = bool(prim.GetCustomDataByKey("suture:doubleSided") or False)
@@ -928,9 +956,14 @@ class StageReader:
         mat.extensions = self._extensions(prim)
         self.asset.materials.append(mat)
         self.material_index[path] = len(self.asset.materials) - 1
+        if colours:
+            self.colouring.add(self.material_index[path])
         return self.material_index[path]
 
-    def _preview_surface(self, surf: UsdShade.Shader, mat: Material) -> None:
+    def _preview_surface(self, surf: UsdShade.Shader, mat: Material) -> bool:
+        """Reads a UsdPreviewSurface into ``mat``; whether it gives the colour itself (False:
+        its diffuseColor is the mesh's displayColor, through a primvar reader)."""
+
         def source(name: str):
             return _input_shader(surf, name, "UsdUVTexture")[0]
 
@@ -958,6 +991,8 @@ class StageReader:
                 r, g, b = (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
             mat.base_color_factor = (r, g, b, 1.0)
             mat.base_color = self.packed(mat, "baseColor", (*rgb, op.source), base, op)
+        elif self._reads_display_color(surf):  # the vertex colours are the colour
+            mat.base_color_factor = (1.0, 1.0, 1.0, opacity)
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
@@ -992,6 +1027,14 @@ class StageReader:
             mat.occlusion = self.use_ref(oc)
         elif oc is not None:  # glTF reads occlusion from R, as it is
             mat.occlusion = self.packed(mat, "occlusion", (oc.source, 1.0, 1.0, 1.0), oc)
+        return not self._reads_display_color(surf)
+
+    @staticmethod
+    def _reads_display_color(surf: UsdShade.Shader) -> bool:
+        reader, _ = _input_shader(
+            surf, "diffuseColor", "UsdPrimvarReader_float3", "UsdPrimvarReader_float4"
+        )
+        return reader is not None and str(_input_value(reader, "varname")) == "displayColor"
 
     def _channel(self, surf: UsdShade.Shader, name: str) -> TextureUse | None:
         """The UsdUVTexture output that gives a shader input its value, as a packing source."""

@@ -81,13 +81,16 @@ def write_mesh_prim(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh) -> UsdGeom.Mes
         _set_indexed_primvar(
             api, "tangentSigns", Sdf.ValueTypeNames.FloatArray, sign, Vt.FloatArray
         )
-    if mesh.colors is not None:
-        rgb = Indexed(mesh.colors.values[:, :3], mesh.colors.indices)
+    colors = mesh.colors if mesh.colors is not None else mesh.display_colors
+    if colors is not None:
+        rgb = Indexed(colors.values[:, :3], colors.indices)
         _set_indexed_primvar(
             api, "displayColor", Sdf.ValueTypeNames.Color3fArray, rgb, Vt.Vec3fArray
         )
-        if mesh.colors.values.shape[1] == 4 and np.any(mesh.colors.values[:, 3] != 1.0):
-            alpha = Indexed(mesh.colors.values[:, 3], mesh.colors.indices)
+        if mesh.colors is not None:  # glTF's COLOR_0, which multiplies the material's colour
+            api.GetPrimvar("displayColor").GetAttr().SetCustomDataByKey(VERTEX_COLORS, True)
+        if colors.values.shape[1] == 4 and np.any(colors.values[:, 3] != 1.0):
+            alpha = Indexed(colors.values[:, 3], colors.indices)
             _set_indexed_primvar(
                 api, "displayOpacity", Sdf.ValueTypeNames.FloatArray, alpha, Vt.FloatArray
             )
@@ -159,6 +162,9 @@ def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
         prim.GetAttribute(name).Block()
 
 
+# customData on displayColor: vertex colours multiplying the material's colour (glTF's COLOR_0),
+# which a USD displayColor under a bound material is not
+VERTEX_COLORS = "suture:vertexColors"
 KTX2_ATTR = "suture:ktx2"  # on a UsdUVTexture: the KHR_texture_basisu file its PNG was decoded from
 
 
