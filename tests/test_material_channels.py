@@ -787,3 +787,16 @@ def test_gltf_vertex_colours_with_a_material_come_back_through_usd(tmp_path, run
     back = ingest.load(out, ReadOptions())
     assert back.meshes[0].colors is not None
     assert np.allclose(back.meshes[0].colors.corners()[:, 0], [1, 0, 0])
+
+
+def test_a_missing_texture_used_by_two_inputs_is_warned_about_once(tmp_path):
+    usd = _omnipbr(
+        tmp_path,
+        """
+                bool inputs:enable_ORM_texture = 1
+                asset inputs:ORM_texture = @orm.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_texture_influence = 1
+                float inputs:metallic_texture_influence = 1""",
+    )
+    asset = ingest.load(usd, ReadOptions(allow_missing=True))
+    assert sum("missing texture file 'orm.png'" in w for w in asset.warnings) == 1

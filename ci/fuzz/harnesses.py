@@ -142,12 +142,21 @@ def _load(ext: str) -> Callable[[bytes], None]:
 
 
 def _mtl(data: bytes) -> None:
+    """An MTL beside an OBJ; the textures suture packs of its maps (map_Pr, map_Pm, map_d of
+    ``t.png``, a 2x2 PNG there) are made too."""
+    import numpy as np
     from suture.pipeline import ingest
     from suture.pipeline.core.errors import SutureError
+    from suture.pipeline.core.png import write_png
 
     _file("m.mtl", data)
+    if not (_work / "t.png").exists():
+        _file("t.png", write_png(np.arange(16, dtype=np.uint8).reshape(2, 2, 4) * 16))
     try:
-        ingest.load(_file("in.obj", _OBJ_WITH_MTL))
+        asset = ingest.load(_file("in.obj", _OBJ_WITH_MTL))
+        for tex in asset.textures:
+            if tex.make is not None:
+                assert tex.data.startswith(b"\x89PNG")
     except SutureError:
         pass
 

@@ -194,6 +194,7 @@ class StageReader:
         # textures read as packing sources, by resolved path: in the asset once a material uses
         # one as it is (``use_ref``); the textures suture makes of them (``packed``)
         self.texture_objects: dict[str, Texture] = {}
+        self.resolved: dict[tuple[str, str, str], tuple[str, bool]] = {}  # (layer, path) -> file
         self.xcache = UsdGeom.XformCache(self.time)
         self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
@@ -705,7 +706,11 @@ class StageReader:
         ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
-        resolved, missing = self._resolve_texture(f, ap)
+        stack = f.GetPropertyStack(Usd.TimeCode.Default())
+        where = (stack[0].layer.identifier if stack else "", ap.path, ap.resolvedPath)
+        if where not in self.resolved:  # resolved once (a missing file: one warning)
+            self.resolved[where] = self._resolve_texture(f, ap)
+        resolved, missing = self.resolved[where]
         key = resolved
         if key not in self.texture_objects:
             name = self._texture_name(ap.path)
