@@ -547,32 +547,48 @@ def test_each_worker_gets_its_share_of_the_cores_for_the_numeric_libraries(monke
 def test_a_changed_map_of_a_packed_texture_makes_ingest_run_again(tmp_path):
     """Ingest's key holds the source's images by name (the images it copies are read again on
     replay), but an MTL's map_Pr is packed into a texture ingest makes: a replay brought back the
-    roughness of the map as it was."""
+    roughness of the map as it was, or another asset's of the same files' names."""
     root = tmp_path / "p"
-    (root / "src").mkdir(parents=True)
-    write_image(root / "src" / "r.png", np.full((4, 4, 3), 204, np.uint8))
-    (root / "src" / "m.mtl").write_text("newmtl m\nmap_Pr r.png\n")
-    (root / "src" / "a.obj").write_text(
-        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n"
-    )
+    for folder, value in (("src", 204), ("twin", 20)):  # the same OBJ and MTL, their own maps
+        (root / folder).mkdir(parents=True)
+        write_image(root / folder / "r.png", np.full((4, 4, 3), value, np.uint8))
+        (root / folder / "m.mtl").write_text("newmtl m\nmap_Pr r.png\n")
+        (root / folder / "a.obj").write_text(
+            "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\n"
+            "f 1/1 2/2 3/3\n"
+        )
     (root / "suture.toml").write_text(
-        '[build]\ninputs = ["src/*.obj"]\noutput = "out"\nstages = ["ingest", "export:glb"]\n'
+        '[build]\ninputs = ["src/*.obj", "twin/*.obj"]\noutput = "out"\n'
+        'stages = ["ingest", "export:glb"]\n'
     )
 
-    def roughness() -> int:
+    def roughness(project: Path, folder: str = "src") -> int:
         from suture.pipeline import ingest
         from suture.pipeline.core.images import read_texture
 
-        a = ingest.load(root / "out" / "src" / "a" / "a.glb")
-        return int(read_texture(a.textures[a.materials[0].metallic_roughness.texture], keep_8bit=True)[0, 0, 1])  # fmt: skip
+        a = ingest.load(project / "out" / folder / "a" / "a.glb")
+        tex = a.textures[a.materials[0].metallic_roughness.texture]
+        return int(read_texture(tex, keep_8bit=True)[0, 0, 1])
 
     r, _ = build(root)
     assert r.code == 0, r.err
-    assert roughness() == 204
-    write_image(root / "src" / "r.png", np.full((4, 4, 3), 20, np.uint8))
+    assert (roughness(root), roughness(root, "twin")) == (204, 20)
+    write_image(root / "src" / "r.png", np.full((4, 4, 3), 60, np.uint8))
+    r = suture("build", "--dry-run", cwd=root)
+    assert "  ingest: runs (texture r.png changed)" in r.out, r.out
     r, summary = build(root)
     assert r.code == 0, r.err
-    assert ran(summary) == {"src/a": ["ingest", "export:glb"]}
-    assert roughness() == 20
-    r, summary = build(root)  # and once made again, a replay is right
-    assert ran(summary) == {} and roughness() == 20
+    assert ran(summary)["src/a"] == ["ingest", "export:glb"]
+    assert (roughness(root), roughness(root, "twin")) == (60, 20)
+    r, summary = build(root)  # made again for each: a replay is right
+    assert r.code == 0, r.err
+    assert (roughness(root), roughness(root, "twin")) == (60, 20)
+    moved = tmp_path / "moved"  # the entries name images by their names in the source's folder
+    shutil.copytree(root, moved)
+    for folder in ("src", "twin"):  # the outputs gone, the cache kept: replayed from it
+        shutil.rmtree(moved / "out" / folder)
+    r, summary = build(moved)
+    assert r.code == 0, r.err
+    # src is replayed; the twin shares its key, and the entry is src's (made of src's images)
+    assert ran(summary) == {"twin/a": ["ingest"]}
+    assert (roughness(moved), roughness(moved, "twin")) == (60, 20)

@@ -281,3 +281,14 @@ def test_a_webp_texture_is_read_as_png(tmp_path, run):
 def test_a_webp_texture_with_a_fallback_reads_the_fallback(tmp_path):
     a = ingest.load(_write(tmp_path / "w.gltf", _webp_doc(tmp_path, True)))
     assert a.textures[a.materials[0].base_color.texture].name == "fallback.png"
+
+
+def test_a_malformed_webp_source_is_a_one_line_error(tmp_path, run):
+    """An array or object as EXT_texture_webp's source ended in exit 4 (TypeError), true read
+    as image 1."""
+    for bad in ([0], {}, True):
+        doc = _webp_doc(tmp_path, False)
+        doc["textures"][0]["extensions"]["EXT_texture_webp"]["source"] = bad
+        r = run("inspect", _write(tmp_path / "w.gltf", doc))
+        assert r.code == 3, r.err
+        assert "EXT_texture_webp.source must be a non-negative integer" in r.err

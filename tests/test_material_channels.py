@@ -484,7 +484,8 @@ def test_omnipbr_with_an_orm_texture_is_read_as_metallic_roughness(tmp_path):
                 float inputs:reflection_roughness_texture_influence = 1
                 float inputs:metallic_texture_influence = 1
                 asset inputs:normalmap_texture = @normal.png@ (colorSpace = "raw")
-                float inputs:bump_factor = 0.5""",
+                float inputs:bump_factor = 0.5
+                float inputs:ao_to_diffuse = 0.75""",
     )
     asset = ingest.load(usd, ReadOptions())
     assert not asset.warnings
@@ -494,6 +495,7 @@ def test_omnipbr_with_an_orm_texture_is_read_as_metallic_roughness(tmp_path):
                     "occlusion": "orm.png", "normal": "normal.png"}  # fmt: skip
     assert mat.base_color_factor == (1.0, 0.5, 0.5, 1.0)
     assert (mat.roughness_factor, mat.metallic_factor, mat.normal.scale) == (1.0, 1.0, 0.5)
+    assert mat.occlusion.scale == 0.75  # ao_to_diffuse: glTF's occlusion strength
 
 
 def test_omnipbr_maps_and_constants_are_packed_and_scaled(tmp_path):
@@ -800,3 +802,69 @@ def test_a_missing_texture_used_by_two_inputs_is_warned_about_once(tmp_path):
     )
     asset = ingest.load(usd, ReadOptions(allow_missing=True))
     assert sum("missing texture file 'orm.png'" in w for w in asset.warnings) == 1
+
+
+def test_omnipbr_as_omniverse_connects_and_mixes_it(tmp_path):
+    """Inputs connected to the material's interface were read as their defaults; a map's
+    influence was a switch at one half; opacity_mode and OmniPBR_Opacity.mdl were not read;
+    albedo_brightness scaled a constant colour."""
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[..., 0], rgb[..., 1], rgb[..., 2] = 0, 102, 204  # average 0.4
+    _png(tmp_path / "rough.png", rgb)
+    rgba = np.full((4, 4, 4), 255, np.uint8)
+    rgba[:2, ..., 3] = 0
+    path = tmp_path / "cut.png"
+    spec = oiio.ImageSpec(4, 4, 4, oiio.UINT8)
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(rgba)
+    out.close()
+    usd = _omnipbr(
+        tmp_path,
+        """
+                color3f inputs:diffuse_color_constant.connect = </World/Looks/Omni.inputs:colour>
+                float inputs:albedo_brightness = 0.5
+                asset inputs:reflectionroughness_texture = @rough.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_texture_influence = 0.5
+                float inputs:reflection_roughness_constant = 0.8
+                bool inputs:enable_opacity_texture = 1
+                asset inputs:opacity_texture = @cut.png@ (colorSpace = "raw")
+                int inputs:opacity_mode = 0""",
+    ).read_text()
+    usd = usd.replace("@OmniPBR.mdl@", "@OmniPBR_Opacity.mdl@").replace(
+        "token outputs:mdl:surface.connect",
+        "color3f inputs:colour = (1, 0, 0)\n            token outputs:mdl:surface.connect",
+    )
+    (tmp_path / "omni.usda").write_text(usd)
+    mat, pixels, _ = _glb_material(tmp_path / "omni.usda", tmp_path)
+    np.testing.assert_allclose(mat.base_color_factor, (1.0, 0.0, 0.0, 1.0))  # no brightness
+    _, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 0.8 + 0.5 * (0.4 - 0.8), atol=1 / 255)
+    assert mat.alpha_mode == "BLEND"
+    assert np.all(pixels["base_color"][..., 3] == rgba[..., 3])  # opacity_mode 0: alpha
+
+
+def test_obj_export_bakes_the_factors_into_the_maps(tmp_path, run):
+    """An MTL's map_Pr gives the value alone, so factors written beside it were lost: glTF's
+    (roughness, metallic) (0.392, 0.25) came back (0.784, 1.0)."""
+    from suture.pipeline.core.model import Asset, Indexed, Material, Mesh, Texture, TextureRef
+
+    orm = np.zeros((4, 4, 3), np.uint8)
+    orm[..., 1], orm[..., 2] = 200, 255
+    _png(tmp_path / "orm.png", orm)
+    tri = np.array([[0, 1, 2]], np.int32)
+    mesh = Mesh(name="t", points=np.eye(3), triangles=tri, material=0,
+                uv_sets={"st": Indexed(np.array([[0, 0], [1, 0], [0, 1]], float), tri.reshape(-1))})  # fmt: skip
+    mat = Material(name="m", roughness_factor=0.5, metallic_factor=0.25,
+                   metallic_roughness=TextureRef(0, "st"))  # fmt: skip
+    glb = tmp_path / "a.glb"
+    export.save(Asset(name="a", meshes=[mesh], materials=[mat], textures=[Texture(tmp_path / "orm.png", "orm.png")]), glb)  # fmt: skip
+    out = tmp_path / "o" / "a.obj"
+    out.parent.mkdir()
+    assert run("export", glb, "-o", out).code == 0
+    assert "Pr 1\nPm 1\n" in (out.parent / "a.mtl").read_text()
+    back, pixels, _ = _glb_material(out, tmp_path)
+    metal, rough = _metal_rough(back, pixels)
+    np.testing.assert_allclose(rough, 0.5 * 200 / 255, atol=1 / 255)
+    np.testing.assert_allclose(metal, 0.25, atol=1 / 255)

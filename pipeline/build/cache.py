@@ -50,10 +50,14 @@ class Entry:
     status: str  # ran or skipped (the stage had nothing to do for this asset)
     files: dict = field(default_factory=dict)  # relative path: object digest, or {"texture": i}
     removed: tuple[str, ...] = ()
-    # the source images (path: digest) that files it made of them were made from: ingest's packed
-    # and decoded textures, which a replay must not bring back once an image changed (the key
+    # the source's images (name: digest, ``AssetJob.images``) when it made files of them: ingest's
+    # packed and decoded textures, which a replay must not bring back for other images (the key
     # holds the images' names only: the images ingest copies are read again on replay)
     made_from: dict = field(default_factory=dict)
+
+    def replays(self, images: dict | None) -> bool:
+        """Whether it is what the stage would make of an asset with these images."""
+        return not self.made_from or images is None or self.made_from == images
 
 
 class Cache:
@@ -81,22 +85,22 @@ class Cache:
     def _object_path(self, digest: str) -> Path:
         return self.root / "objects" / digest[:2] / digest
 
-    def get(self, key: str) -> Entry | None:
-        """The entry of ``key``; None when there is none, or when an image it made files of has
-        changed since (``Entry.made_from``)."""
+    def get(self, key: str, images: dict | None = None) -> Entry | None:
+        """The entry of ``key``; None when there is none, or when it made files of other images
+        than ``images`` (the asset's, ``AssetJob.images``; ``Entry.made_from``)."""
         self._settle(self._entry_path(key))
         try:
             d = json.loads(self._entry_path(key).read_text())
         except (OSError, ValueError):
             return None
         entry = Entry(d["status"], d["files"], tuple(d["removed"]), d.get("made_from", {}))
-        return entry if _current(entry.made_from) else None
+        return entry if entry.replays(images) else None
 
-    def has(self, key: str) -> bool:
+    def has(self, key: str, images: dict | None = None) -> bool:
         self._settle(self._entry_path(key))
         if not self._entry_path(key).is_file():
             return False
-        return self.get(key) is not None
+        return images is None or self.get(key, images) is not None
 
     def put(self, key: str, entry: Entry) -> None:
         doc = {"status": entry.status, "files": entry.files, "removed": list(entry.removed)}
@@ -235,10 +239,13 @@ class Folder:
     """An asset's output folder as a stage sees it, tracked so what each stage changed can be
     recorded (``diff``) or replayed from the cache (``apply``)."""
 
-    def __init__(self, root: Path, cache: Cache, textures: tuple[Path, ...] = ()) -> None:
+    def __init__(
+        self, root: Path, cache: Cache, textures: tuple[Path, ...] = (), images: dict | None = None
+    ) -> None:
         self.root = Path(root)
         self.cache = cache
         self.textures = textures  # the source's images, which ingest copies verbatim
+        self.images = images or {}  # their names and digests (``AssetJob.images``)
         self.files: dict[str, tuple[str, int, int]] = {}  # relative path: (digest, size, mtime_ns)
 
     def _walk(self) -> list[str]:
@@ -296,23 +303,11 @@ class Folder:
             isinstance(obj, str) and rel.startswith("asset/textures/")
             for rel, obj in changed.items()
         )
-        made_from = {str(p.resolve()): digest_file(p) for p in self.textures if p.is_file()} if made else {}  # fmt: skip
-        return Entry(status, changed, gone, made_from)
+        return Entry(status, changed, gone, dict(self.images) if made else {})
 
     def manifest(self) -> dict:
         """{relative path: [digest, size, mtime_ns]} of the tracked files."""
         return {rel: list(v) for rel, v in sorted(self.files.items())}
-
-
-def _current(made_from: dict) -> bool:
-    """Whether every image of ``made_from`` still has its digest."""
-    for path, digest in made_from.items():
-        try:
-            if digest_file(Path(path)) != digest:
-                return False
-        except OSError:
-            return False
-    return True
 
 
 def unchanged(folder: Path, files: dict) -> bool:

@@ -78,6 +78,7 @@ class AssetJob:
     stages: tuple[StageJob, ...]
     inputs: dict  # {path relative to the build's root: digest} of every file the keys read
     config: str  # digest of the asset's stages and options as given
+    images: dict = field(default_factory=dict)  # {image relative to the source: digest}
 
 
 def parse_label(label: str, stages: dict[str, Stage]) -> tuple[Stage, str | None]:
@@ -212,7 +213,13 @@ def plan_asset(req: Request, digests: Callable[[Path], str]) -> AssetJob:
             material["textures"] = textures
         jobs.append(StageJob(label, stage, fmt, obj, files, digest_json(material), material))
     return AssetJob(
-        source, req.relative, folder, tuple(jobs), inputs, config_digest(labels, options, version)
+        source,
+        req.relative,
+        folder,
+        tuple(jobs),
+        inputs,
+        config_digest(labels, options, version),
+        textures,
     )
 
 

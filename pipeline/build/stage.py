@@ -277,8 +277,8 @@ def build(options: BuildOptions, on_event: Callable[[dict], None] | None = None)
     if options.dry_run:  # every key here; a build plans in its workers
         for a in (plan_asset(r, digests) for r in todo):
             old = read_manifest(a.folder)
-            stages = tuple(StageOutcome(j.label, "cached") if not options.force and cache.has(j.key)
-                           else StageOutcome(j.label, "run", why=why(j, old, options.force)) for j in a.stages)  # fmt: skip
+            stages = tuple(StageOutcome(j.label, "cached") if not options.force and cache.has(j.key, a.images)
+                           else StageOutcome(j.label, "run", why=_why(j, old, options.force, cache, a.images)) for j in a.stages)  # fmt: skip
             done[a.source.name] = AssetOutcome(a.source.name, a.relative, "would build", stages)
         return _result(options, "dry run", done, [], t0)
     digests.save()
@@ -387,3 +387,11 @@ def _result(
         html_report=None if options.report is None or options.dry_run else options.report.resolve(),
         seconds=round(time.perf_counter() - t0, 3),
     )
+
+
+def _why(job, old: dict | None, force: bool, cache: Cache, images: dict) -> str:
+    """``plan.why``, or that the textures a cached stage made were made of other images."""
+    if not force and cache.has(job.key):  # cached, but not for these images
+        changed = sorted(k for k, d in images.items() if (old or {}).get("images", {}).get(k) != d)
+        return f"texture {changed[0]} changed" if changed else "its images changed"
+    return why(job, old, force)

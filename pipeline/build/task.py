@@ -129,7 +129,9 @@ def plan_todo(req: Request, cache_dir: Path, force: bool) -> Planned:
     if isinstance(job, tuple):
         return Planned(job, ())
     cache = Cache(cache_dir)
-    return Planned(job, tuple(j.label for j in job.stages if force or not cache.has(j.key)))
+    return Planned(
+        job, tuple(j.label for j in job.stages if force or not cache.has(j.key, job.images))
+    )
 
 
 def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: Emit) -> Done:
@@ -138,7 +140,7 @@ def plan_and_run(req: Request, cache_dir: Path, force: bool, logs: Path, emit: E
     if isinstance(asset, tuple):
         return Done(req.source.name, (), True, "", usage=asset)
     cache = Cache(cache_dir)
-    emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key)]})  # fmt: skip
+    emit({"event": "planned", "asset": asset.source.name, "stages": [j.label for j in asset.stages if force or not cache.has(j.key, asset.images)]})  # fmt: skip
     return run_asset(asset, cache_dir, force, logs, emit)
 
 
@@ -155,9 +157,9 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
     hold = Hold()
     try:
         with staged_dir(asset.folder, force=True) as tmp, hold.active():
-            folder = Folder(tmp, cache, asset.source.textures)
+            folder = Folder(tmp, cache, asset.source.textures, asset.images)
             for job in asset.stages:
-                entry = None if force else cache.get(job.key)
+                entry = None if force else cache.get(job.key, asset.images)
                 if entry is None:
                     outcomes.append(run_stage(job, folder, asset, emit, log))
                 else:
@@ -170,7 +172,7 @@ def run_asset(asset: AssetJob, cache_dir: Path, force: bool, logs: Path, emit: E
         outcomes.append(f.outcome)
         failed, validate = True, f.validate
         later = asset.stages[len(outcomes) :]
-        emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key)]})  # fmt: skip
+        emit({"event": "dropped", "asset": asset.source.name, "stages": [j.label for j in later if force or not cache.has(j.key, asset.images)]})  # fmt: skip
     finally:
         cache.close()
     if hold.reads or hold.reused:
@@ -183,6 +185,7 @@ def write_manifest(folder: Path, asset: AssetJob, tracked: Folder) -> None:
         "config": asset.config,
         "inputs": asset.inputs,
         "stages": {j.label: {"key": j.key, "material": j.material} for j in asset.stages},
+        "images": asset.images,
         "files": tracked.manifest(),
     }
     (folder / MANIFEST).write_text(json.dumps(manifest, sort_keys=True, indent=1))
@@ -212,7 +215,7 @@ class Scratch:
     def __init__(self, cache_dir: Path, asset: AssetJob) -> None:
         self.path = Path(tempfile.mkdtemp(prefix="suture-build-"))
         self.writes = Cache(cache_dir, deferred=True)
-        self.folder = Folder(self.path, self.writes, asset.source.textures)
+        self.folder = Folder(self.path, self.writes, asset.source.textures, asset.images)
         self.index = -1
         self.hold = Hold()  # the asset's model, from one of its stages to the next
 
@@ -245,14 +248,14 @@ def _pop_scratch(asset: AssetJob) -> Scratch | None:
         return _scratch.pop(_scratch_key(asset), None)
 
 
-def _settled(cache: Cache, key: str) -> Entry | None:
+def _settled(cache: Cache, key: str, images: dict | None = None) -> Entry | None:
     """The entry of ``key``, waited for while another worker's writer may still be putting it in
     place (its task has ended, so it is on its way), up to ``SETTLE_SECONDS``; None if it never
     lands (that worker was lost first)."""
     deadline = time.monotonic() + SETTLE_SECONDS
     while (entry := cache.get(key)) is None and time.monotonic() < deadline:
         time.sleep(0.01)
-    return entry
+    return entry if entry is not None and entry.replays(images) else None
 
 
 def _take_scratch(asset: AssetJob, index: int, cache_dir: Path, log: list[str]) -> Scratch:
@@ -268,7 +271,7 @@ def _take_scratch(asset: AssetJob, index: int, cache_dir: Path, log: list[str]) 
     cache = Cache(cache_dir)
     try:
         for prev in asset.stages[s.index + 1 : index]:
-            entry = _settled(cache, prev.key)
+            entry = _settled(cache, prev.key, asset.images)
             if entry is None:
                 run_stage(prev, s.folder, asset, lambda e: None, log)
             else:
@@ -307,7 +310,7 @@ def run_one(
     cache = Cache(cache_dir)
     job = asset.stages[index]
     outcomes = list(before["stages"]) if before else []
-    if not force and cache.has(job.key):
+    if not force and cache.has(job.key, asset.images):
         return {"failed": False, "stages": [*outcomes, StageOutcome(job.label, "cached")], "log": (before or {}).get("log", []) + [f"{job.label}: cached (key {job.key[:16]})"]}  # fmt: skip
     log = list((before or {}).get("log", []))
     s = None
@@ -348,12 +351,12 @@ def assemble(asset: AssetJob | Planned | tuple, cache_dir: Path, logs: Path, las
         if kept is not None:
             kept.remove()
         cache = Cache(cache_dir)
-        entries = [_settled(cache, job.key) for job in asset.stages]
+        entries = [_settled(cache, job.key, asset.images) for job in asset.stages]
         if None in entries:  # a worker was lost before its writes landed: its stages run here
             _take_scratch(asset, len(asset.stages), cache_dir, log).remove()
-            entries = [cache.get(job.key) for job in asset.stages]
+            entries = [cache.get(job.key, asset.images) for job in asset.stages]
         with staged_dir(asset.folder, force=True) as tmp:
-            folder = Folder(tmp, cache, asset.source.textures)
+            folder = Folder(tmp, cache, asset.source.textures, asset.images)
             for entry in entries:
                 folder.apply(entry)
             write_manifest(tmp, asset, folder)

@@ -19,6 +19,7 @@ from suture.pipeline.core.names import unique_file
 from suture.pipeline.core.png import write_png
 
 CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
+AVERAGE, LUMINANCE, MAXIMUM = 4, 5, 6  # single values made of r, g and b (MDL's mono modes)
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ class Channel:
     never decoded."""
 
     texture: Texture
-    channel: int  # 0..3: r, g, b, a
+    channel: int  # 0..3: r, g, b, a; AVERAGE, LUMINANCE, MAXIMUM of r, g, b
     scale: float = 1.0
     bias: float = 0.0
     srgb: bool | None = False
@@ -140,6 +141,13 @@ def _channel(pixels: np.ndarray, k: int) -> np.ndarray:
     c = pixels.shape[2]
     if k == 3:
         return pixels[..., c - 1] if c in (2, 4) else np.ones(pixels.shape[:2], np.float32)
+    if k > 3:
+        rgb = np.repeat(pixels[..., :1], 3, axis=2) if c < 3 else pixels[..., :3]
+        if k == AVERAGE:
+            return rgb.mean(axis=2)
+        if k == LUMINANCE:
+            return rgb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+        return rgb.max(axis=2)
     return pixels[..., 0] if c < 3 else pixels[..., k]
 
 
@@ -171,7 +179,7 @@ def packed_pixels(sources: tuple[Source, ...]) -> np.ndarray:
     sizes = [texture_size(t) for t in textures]
     if textures and None not in sizes:  # the limit checked before anything is decoded
         w, h = max(w for w, _ in sizes), max(h for _, h in sizes)
-        current().check_pixels(w, h, "texture packed of", textures[0].path)
+        current().check_pixels(w, h, "packed texture", textures[0].path)
     read: dict[int, tuple[np.ndarray, bool]] = {}  # texture -> (0..1 pixels, 8-bit)
     for s in sources:
         if isinstance(s, Channel) and id(s.texture) not in read:
@@ -186,7 +194,7 @@ def packed_pixels(sources: tuple[Source, ...]) -> np.ndarray:
             px, eight = read[id(s.texture)]
             v = _channel(px, s.channel).astype(np.float32)
             auto = s.srgb is None and eight and px.shape[2] in (3, 4)
-            if s.channel != 3 and (s.srgb or auto):
+            if s.channel != 3 and (s.srgb or auto):  # decoded per channel, before mono modes
                 v = _srgb_to_linear(v)
             v = _resized(v * np.float32(s.scale) + np.float32(s.bias), h, w)
         else:

@@ -1,33 +1,57 @@
 """Omniverse's OmniPBR MDL materials read as metallic-roughness (Omniverse and Isaac Sim assets
-carry no UsdPreviewSurface). The shader's inputs name OmniPBR.mdl's parameters; its textures are
-asset-valued inputs read through the mesh's ``st``, moved by ``texture_scale``, ``texture_rotate``
-and ``texture_translate``. A texture map replaces its constant where its influence is at least
-one half (Omniverse writes 1 with every map); the ORM texture holds occlusion, roughness and
-metallic in R, G and B, as glTF's. Emission intensity, clear coat, detail maps and the other
-OmniPBR parameters are not read."""
+carry no UsdPreviewSurface). The shader's inputs name OmniPBR.mdl's parameters, their values read
+through connections to the material's interface; its textures are asset-valued inputs read through
+the mesh's ``st``, moved by ``texture_scale``, ``texture_rotate`` and ``texture_translate``.
+A map mixes with its constant by its influence (``constant + influence * (map - constant)``), a
+single-value map read as its channels' average (OmniPBR's mono mode; opacity by
+``opacity_mode``); the ORM texture holds occlusion, roughness and metallic in R, G and B, as
+glTF's, its occlusion (or ``ao_texture``) weighted by ``ao_to_diffuse``. Emission intensity, clear
+coat, detail maps, tangent flips and projections are not read."""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
 import numpy as np
-from pxr import UsdShade
-from suture.pipeline.core.channels import Channel, TextureUse, gltf_layout
+from pxr import Usd, UsdShade
+from suture.pipeline.core.channels import (
+    AVERAGE,
+    LUMINANCE,
+    MAXIMUM,
+    Channel,
+    TextureUse,
+    gltf_layout,
+)
 from suture.pipeline.core.model import Material, TextureRef
+
+_MONO = {0: 3, 1: AVERAGE, 2: LUMINANCE, 3: MAXIMUM}  # OmniPBR's mono_mode: alpha, average, ...
 
 
 def is_omnipbr(shader: UsdShade.Shader) -> bool:
     """Whether an MDL surface shader is OmniPBR (OmniPBR.mdl and its variants)."""
+    return _module(shader).startswith("OmniPBR")
+
+
+def _module(shader: UsdShade.Shader) -> str:
     asset = shader.GetSourceAsset("mdl")
     name = asset.path.replace("\\", "/").rsplit("/", 1)[-1] if asset else ""
-    return name.startswith("OmniPBR") or str(shader.GetSourceAssetSubIdentifier("mdl")).startswith(
-        "OmniPBR"
-    )
+    return name or str(shader.GetSourceAssetSubIdentifier("mdl"))
+
+
+def _attr(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
+    """The attribute whose value an input takes: its own, or the material interface input it is
+    connected to (as Omniverse connects exposed parameters)."""
+    i = shader.GetInput(name)
+    if not i:
+        return None
+    if not i.HasConnectedSource():
+        return i.GetAttr() if i.GetAttr().HasAuthoredValue() else None
+    return next((a for a in i.GetValueProducingAttributes() if a.HasAuthoredValue()), None)
 
 
 def _value(shader: UsdShade.Shader, name: str, default):
-    i = shader.GetInput(name)
-    v = i.Get() if i else None
+    attr = _attr(shader, name)
+    v = attr.Get() if attr is not None else None
     return default if v is None else v
 
 
@@ -44,7 +68,7 @@ def _unit(values) -> tuple[float, ...]:
     return tuple(float(x) for x in np.clip(np.asarray(values, float), 0.0, 1.0))
 
 
-def _srgb(attr) -> bool | None:
+def _srgb(attr: Usd.Attribute) -> bool | None:
     """An MDL texture's colour space as ``Channel.srgb`` takes it (MDL's default gamma: auto)."""
     return {"sRGB": True, "raw": False}.get(str(attr.GetColorSpace()))
 
@@ -55,33 +79,42 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
     at = TextureRef(-1, reader.transformed_set("st", _transform(shader)))
 
     def ref(name: str) -> TextureRef | None:
-        i = shader.GetInput(name)
-        index = reader.file_texture(i.GetAttr()) if i else None
+        attr = _attr(shader, name)
+        index = reader.file_texture(attr) if attr is not None else None
         return None if index is None else replace(at, texture=index)
 
-    def use(name: str, k: int | None) -> TextureUse | None:
-        i = shader.GetInput(name)
-        if not i:
+    def use(name: str, k: int | None, scale=1.0, bias=0.0) -> TextureUse | None:
+        attr = _attr(shader, name)
+        if attr is None:
             return None
-        attr = i.GetAttr()
-        return reader.texture_use(attr, at, k, srgb=_srgb(attr), shader=shader)
+        u = reader.texture_use(attr, at, k, srgb=_srgb(attr), shader=shader)
+        if u is None or (scale, bias) == (1.0, 0.0):
+            return u
+        return replace(u, source=replace(u.source, scale=scale, bias=bias))
+
+    def mixed(name: str, k: int, constant: float, influence: str) -> TextureUse | None:
+        """A map mixed with its constant by its influence (None: the constant alone)."""
+        w = float(np.clip(_value(shader, influence, 0.0), 0.0, 1.0))
+        return use(name, k, w, constant * (1.0 - w)) if w > 0 else None
 
     tint = np.asarray(_value(shader, "diffuse_tint", (1.0, 1.0, 1.0)), float)
-    tint = tint * float(_value(shader, "albedo_brightness", 1.0))
     base = use("diffuse_texture", None)
-    color = (
-        np.ones(3)
-        if base is not None
-        else np.asarray(_value(shader, "diffuse_color_constant", (0.2, 0.2, 0.2)), float)
-    )
-    alpha = 1.0
-    mask = None
-    if _value(shader, "enable_opacity", False):
+    if base is not None:  # albedo_brightness scales the texture's lookup only
+        color = tint * float(_value(shader, "albedo_brightness", 1.0))
+    else:
+        color = np.asarray(_value(shader, "diffuse_color_constant", (0.2, 0.2, 0.2)), float) * tint
+    always = _module(shader).startswith("OmniPBR_Opacity")  # opacity is that module's point
+    alpha, mask = 1.0, None
+    if always or _value(shader, "enable_opacity", False):
         alpha = float(_value(shader, "opacity_constant", 1.0))
         cutoff = float(_value(shader, "opacity_threshold", 0.0))
-        mat.alpha_mode, mat.alpha_cutoff = ("MASK", cutoff) if cutoff > 0 else ("BLEND", 0.5)
-        if _value(shader, "enable_opacity_texture", False):
-            mask = use("opacity_texture", 0)
+        if always or _value(shader, "enable_opacity_texture", False):
+            mode = _MONO.get(int(_value(shader, "opacity_mode", 1)), AVERAGE)
+            mask = use("opacity_texture", mode)
+        if cutoff > 0:
+            mat.alpha_mode, mat.alpha_cutoff = "MASK", cutoff
+        elif mask is not None or alpha < 1.0:
+            mat.alpha_mode = "BLEND"
     if mask is not None:  # glTF reads opacity from the base colour's alpha
         rgb = (
             tuple(Channel(base.source.texture, k) for k in range(3))
@@ -92,23 +125,25 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         alpha = 1.0
     elif base is not None:
         mat.base_color = reader.use_ref(base)
-    mat.base_color_factor = (*_unit(color * tint), alpha)
+    mat.base_color_factor = (*_unit(color), alpha)
 
+    rough_c = float(_value(shader, "reflection_roughness_constant", 0.5))
+    metal_c = float(_value(shader, "metallic_constant", 0.0))
+    rough_inf, metal_inf = "reflection_roughness_texture_influence", "metallic_texture_influence"
     orm = bool(_value(shader, "enable_ORM_texture", False)) and ref("ORM_texture") is not None
-    rough_map = float(_value(shader, "reflection_roughness_texture_influence", 0.0)) >= 0.5
-    metal_map = float(_value(shader, "metallic_texture_influence", 0.0)) >= 0.5
     if orm:
-        rough = use("ORM_texture", 1) if rough_map else None
-        metal = use("ORM_texture", 2) if metal_map else None
-        mat.occlusion = ref("ORM_texture")
+        rough = mixed("ORM_texture", 1, rough_c, rough_inf)
+        metal = mixed("ORM_texture", 2, metal_c, metal_inf)
+        occlusion = ref("ORM_texture")
     else:
-        rough = use("reflectionroughness_texture", 0) if rough_map else None
-        metal = use("metallic_texture", 0) if metal_map else None
-        mat.occlusion = ref("ao_texture")
-    mat.roughness_factor = (
-        1.0 if rough else float(_value(shader, "reflection_roughness_constant", 0.5))
-    )
-    mat.metallic_factor = 1.0 if metal else float(_value(shader, "metallic_constant", 0.0))
+        rough = mixed("reflectionroughness_texture", AVERAGE, rough_c, rough_inf)
+        metal = mixed("metallic_texture", AVERAGE, metal_c, metal_inf)
+        occlusion = ref("ao_texture")
+    ao = float(np.clip(_value(shader, "ao_to_diffuse", 0.0), 0.0, 1.0))
+    if occlusion is not None and ao > 0:  # glTF's strength: lerp(1, occlusion, strength)
+        mat.occlusion = replace(occlusion, scale=ao)
+    mat.roughness_factor = 1.0 if rough else rough_c
+    mat.metallic_factor = 1.0 if metal else metal_c
     if gltf_layout(rough, metal):
         mat.metallic_roughness = reader.use_ref(rough)
     elif rough is not None or metal is not None:

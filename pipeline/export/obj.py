@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.model import Asset
-from suture.pipeline.core.names import unique
+from suture.pipeline.core.channels import Channel, Packed, file_name
+from suture.pipeline.core.model import Asset, Texture
+from suture.pipeline.core.names import unique, unique_file
 from suture.pipeline.core.staging import write_set
 from suture.pipeline.core.transforms import y_up_meters
 
@@ -83,7 +84,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
         if mesh.normals is not None:
             base_n += len(mesh.normals.values)
         base_v += len(mesh.points)
-    textures = list(dict.fromkeys(t.name for t in asset.textures if not t.missing))
+    baked = _baked_metal_rough(asset, mat_names)
+    written = [t for t in asset.textures if not t.missing] + list(baked.values())
+    textures = list(dict.fromkeys(t.name for t in written))
     sidecars = ([mtl.name] if asset.materials else []) + textures
 
     def write(folder: Path, name_of) -> None:
@@ -95,7 +98,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 r, g, b, a = m.base_color_factor
                 lines.append(f"newmtl {name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
                 # the PBR extension's roughness and metallic (Blender, Substance read them)
-                lines.append(f"Pr {m.roughness_factor:.9g}\nPm {m.metallic_factor:.9g}\n")
+                mr = m.metallic_roughness is not None  # then the maps hold the values (baked)
+                rough, metal = (1.0, 1.0) if mr else (m.roughness_factor, m.metallic_factor)
+                lines.append(f"Pr {rough:.9g}\nPm {metal:.9g}\n")
                 if any(m.emissive_factor):
                     strength = (m.extensions or {}).get("KHR_materials_emissive_strength", {})
                     k = strength.get("emissiveStrength", 1.0) if isinstance(strength, dict) else 1.0
@@ -112,18 +117,37 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                             f"{key} {t.path.as_posix() if t.missing else name_of(t.name)}\n"
                         )
                 if m.metallic_roughness is not None:  # glTF's G and B, as the PBR extension's maps
-                    t = asset.textures[m.metallic_roughness.texture]
+                    t = baked.get(id(m), asset.textures[m.metallic_roughness.texture])
                     file = t.path.as_posix() if t.missing else name_of(t.name)
                     lines.append(f"map_Pr -imfchan g {file}\nmap_Pm -imfchan b {file}\n")
             if plain:
                 lines.append(f"newmtl {NO_MATERIAL}\nKd 0.8 0.8 0.8\nd 1\n")
             (folder / name_of(mtl.name)).write_text("".join(lines))
-        for t in asset.textures:
-            if not t.missing:
-                (folder / name_of(t.name)).write_bytes(t.read_bytes())
+        for t in written:
+            (folder / name_of(t.name)).write_bytes(t.read_bytes())
 
     write_set(out, sidecars, write, force)
     return [out] + [out.parent / n for n in sidecars]
+
+
+def _baked_metal_rough(asset: Asset, names: list[str]) -> dict[int, Texture]:
+    """Metallic-roughness textures with their factors multiplied in, by material, where a factor
+    is not 1: an MTL's map_Pr and map_Pm give the value alone (suture's reader, as Blender writes
+    Pr and Pm beside them)."""
+    out: dict[int, Texture] = {}
+    taken = {t.name for t in asset.textures}
+    for m, name in zip(asset.materials, names, strict=True):
+        ref = m.metallic_roughness
+        if ref is None or (m.roughness_factor, m.metallic_factor) == (1.0, 1.0):
+            continue
+        t = asset.textures[ref.texture]
+        if t.missing:
+            continue
+        sources = (1.0, Channel(t, 1, m.roughness_factor), Channel(t, 2, m.metallic_factor), 1.0)
+        file = unique_file(file_name(name, "metallicRoughness"), taken)
+        taken.add(file)
+        out[id(m)] = Texture(Path(file), file, "image/png", make=Packed(sources))
+    return out
 
 
 def _material_names(asset) -> list[str]:

@@ -101,7 +101,8 @@ ROOT = {
     "materials": [_MATERIAL],
     "textures": [
         {"sampler": INDEX, "source": INDEX, "name": STRING,
-         "extensions": {"KHR_texture_basisu": {"source": INDEX}}},
+         "extensions": {"KHR_texture_basisu": {"source": INDEX},
+                        "EXT_texture_webp": {"source": INDEX}}},
     ],
     "images": [{"uri": STRING, "mimeType": STRING, "bufferView": INDEX, "name": STRING}],
     "samplers": [{"magFilter": INTEGER, "minFilter": INTEGER, "wrapS": INTEGER, "wrapT": INTEGER}],
