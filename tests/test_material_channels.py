@@ -868,3 +868,110 @@ def test_obj_export_bakes_the_factors_into_the_maps(tmp_path, run):
     metal, rough = _metal_rough(back, pixels)
     np.testing.assert_allclose(rough, 0.5 * 200 / 255, atol=1 / 255)
     np.testing.assert_allclose(metal, 0.25, atol=1 / 255)
+
+
+def test_a_suture_asset_written_before_the_mark_keeps_its_vertex_colours(tmp_path, run):
+    """An OBJ's colours and material, ingested before displayColors were marked: every glTF export,
+    render and view of such an asset dropped its COLOR_0."""
+    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 0 0\n")
+    (tmp_path / "a.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nusemtl m\nf 1 2 3\n"
+    )
+    out = tmp_path / "out"
+    assert run("ingest", tmp_path / "a.obj", "-o", out).code == 0
+    assert ingest.load(out, ReadOptions()).meshes[0].colors is not None  # marked
+    for layer in out.glob("*.usd*"):  # as written before the mark
+        st = Usd.Stage.Open(str(layer))
+        for prim in st.Traverse():
+            prim.ClearCustomDataByKey("suture:vertexColorsMarked")
+            pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+            if pv:
+                pv.GetAttr().ClearCustomDataByKey("suture:vertexColors")
+        st.GetRootLayer().Save()
+    assert ingest.load(out, ReadOptions()).meshes[0].colors is not None
+
+
+def test_an_unbound_mesh_all_of_whose_faces_have_materials_is_drawn_by_them(tmp_path):
+    m = _Material(tmp_path)
+    quad = UsdGeom.Mesh(m.st.GetPrimAtPath("/a/quad"))
+    quad.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set([(0.5, 0.5, 0.5)])
+    UsdShade.MaterialBindingAPI(quad.GetPrim()).UnbindAllBindings()
+    subset = UsdShade.MaterialBindingAPI(quad.GetPrim()).CreateMaterialBindSubset("all", [0])
+    UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(m.mat)
+    m.surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set((1.0, 0.0, 0.0))
+    asset = ingest.load(m.save(), ReadOptions())
+    assert asset.meshes[0].colors is None and asset.meshes[0].display_colors is not None
+
+
+def test_a_primvar_reader_colour_with_an_opacity_map_keeps_a_white_factor(tmp_path):
+    m = _Material(tmp_path)
+    rd = UsdShade.Shader.Define(m.st, "/a/mat/colour")
+    rd.CreateIdAttr("UsdPrimvarReader_float3")
+    rd.CreateInput("varname", Sdf.ValueTypeNames.String).Set("displayColor")
+    m.surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        rd.ConnectableAPI(), "result"
+    )
+    m.connect("opacity", _png(tmp_path / "o.png", np.full((4, 4), 128, np.uint8)), "r")
+    mat = ingest.load(m.save(), ReadOptions()).materials[0]
+    assert mat.base_color_factor == (1.0, 1.0, 1.0, 1.0)
+
+
+def test_mono_modes_combine_decoded_channels_and_a_missing_mono_map_is_a_warning(tmp_path):
+    from suture.pipeline.core.channels import AVERAGE, LUMINANCE, Channel, packed_pixels
+    from suture.pipeline.core.model import Texture
+
+    red = np.zeros((2, 2, 3), np.uint8)
+    red[..., 0] = 255
+    tex = Texture(tmp_path / _png(tmp_path / "red.png", red), "red.png")
+    px = packed_pixels((Channel(tex, AVERAGE, srgb=True), Channel(tex, LUMINANCE, srgb=True), 1, 1))
+    assert px[0, 0, 0] == 85 and px[0, 0, 1] == 54  # (1 + 0 + 0) / 3, 0.2126 of linear red
+    usd = _omnipbr(
+        tmp_path,
+        """
+                asset inputs:reflectionroughness_texture = @gone.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_texture_influence = 1""",
+    )
+    asset = ingest.load(usd, ReadOptions(allow_missing=True))  # it raised IndexError (exit 3)
+    assert any("takes 0 where a missing texture's channel would be" in w for w in asset.warnings)
+
+
+def test_a_materialx_image_without_a_colour_space_is_data(tmp_path):
+    rgba = np.full((4, 4, 3), 163, np.uint8)
+    _png(tmp_path / "rough.png", rgba)
+    inputs = """                float inputs:specular_roughness.connect = </World/Looks/M/rough.outputs:out>"""
+    nodes = IMAGE.format(name="rough", kind="float", out="float", file="rough.png", space="") + UV
+    usd = _materialx(tmp_path, "ND_standard_surface_surfaceshader", inputs, nodes)
+    mat, pixels, _ = _glb_material(usd, tmp_path)
+    _, rough = _metal_rough(mat, pixels)
+    np.testing.assert_allclose(rough, 163 / 255, atol=0.5 / 255)
+
+
+def test_a_corrupt_packing_source_is_one_line_on_stderr(tmp_path, run_process):
+    (tmp_path / "r.png").write_bytes(b"\x89PNG\r\n\x1a\nnot a png at all")
+    obj = _obj(tmp_path, "map_Pr r.png\n")
+    r = run_process("export", obj, "-o", tmp_path / "a.glb")
+    assert r.code == 3 and len(r.err.strip().splitlines()) == 1, r.err
+    assert "r.png" in r.err and not (tmp_path / "a.glb").exists()
+
+
+def test_mtl_maps_replaced_by_a_packed_texture_leave_no_texture_behind(tmp_path):
+    _png(tmp_path / "kd.png", np.full((4, 4, 3), 90, np.uint8))
+    _png(tmp_path / "d.png", np.full((4, 4), 255, np.uint8))
+    asset = ingest.load(_obj(tmp_path, "map_Kd kd.png\nmap_d d.png\n"), ReadOptions())
+    assert [t.name for t in asset.textures] == ["m_baseColor.png"]
+
+
+def test_obj_export_of_a_missing_metal_rough_texture_keeps_its_factors(tmp_path, run):
+    from suture.pipeline.core.model import Asset, Material, Mesh, Texture, TextureRef
+
+    tri = np.array([[0, 1, 2]], np.int32)
+    mesh = Mesh(name="t", points=np.eye(3), triangles=tri, material=0)
+    mat = Material(name="m", roughness_factor=0.25, metallic_factor=0.5,
+                   metallic_roughness=TextureRef(0))  # fmt: skip
+    asset = Asset(name="a", meshes=[mesh], materials=[mat],
+                  textures=[Texture(Path("gone.png"), "gone.png", missing=True)])  # fmt: skip
+    from suture.pipeline.export.obj import write_obj
+
+    write_obj(asset, tmp_path / "a.obj")
+    mtl = (tmp_path / "a.mtl").read_text()
+    assert "Pr 0.25\nPm 0.5\n" in mtl and "map_Pr" not in mtl

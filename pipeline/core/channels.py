@@ -2,13 +2,14 @@
 otherwise than glTF's slots read them (roughness in G and metallic in B of one texture, opacity in
 base colour's alpha, occlusion in R): a DCC's USD connects ``roughness`` to one texture's
 ``outputs:r`` and ``metallic`` to another's, an OBJ names a map per value. The packed texture is an
-8-bit RGBA PNG at the size of its largest source, made the first time its bytes are needed
+8-bit RGBA PNG as wide as its widest source and as high as its highest, made the first time its
+bytes are needed
 (``model.Texture.make``); its size is known from its sources' headers before."""
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +88,19 @@ def file_name(material: str, slot: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", f"{material}_{slot}").lstrip(".") + ".png"
 
 
+def drop_unused(asset) -> None:
+    """Leaves out textures no material slot uses (a map replaced by a texture packed of it), the
+    slots' indices renumbered. For assets whose textures only material slots use (OBJ)."""
+    used = sorted({r.texture for m in asset.materials for r in m.texture_refs().values()})
+    if len(used) == len(asset.textures):
+        return
+    new = {old: k for k, old in enumerate(used)}
+    asset.textures[:] = [asset.textures[i] for i in used]
+    for m in asset.materials:
+        for slot, ref in m.texture_refs().items():
+            setattr(m, slot, replace(ref, texture=new[ref.texture]))
+
+
 def name_packed(textures: list[Texture]) -> None:
     """Names the textures suture packed last, unique among the others (a file of the input keeps
     its name: a packed texture named first took it)."""
@@ -135,20 +149,24 @@ class PngOf:
         return texture_size(self.source)
 
 
-def _channel(pixels: np.ndarray, k: int) -> np.ndarray:
+def _channel(pixels: np.ndarray, k: int, decode: bool) -> np.ndarray:
     """Channel ``k`` of (H, W, C) pixels as a shader samples it: a grey image's r, g and b are its
-    grey, an image without alpha has alpha 1."""
+    grey, an image without alpha has alpha 1; ``decode``: its colour channels sRGB-decoded first
+    (before a mono mode combines them; alpha never)."""
     c = pixels.shape[2]
     if k == 3:
         return pixels[..., c - 1] if c in (2, 4) else np.ones(pixels.shape[:2], np.float32)
+    if k < 3:
+        v = pixels[..., 0] if c < 3 else pixels[..., k]
+        return _srgb_to_linear(v) if decode else v
     if k > 3:
         rgb = np.repeat(pixels[..., :1], 3, axis=2) if c < 3 else pixels[..., :3]
+        rgb = _srgb_to_linear(rgb) if decode else rgb
         if k == AVERAGE:
             return rgb.mean(axis=2)
         if k == LUMINANCE:
             return rgb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
         return rgb.max(axis=2)
-    return pixels[..., 0] if c < 3 else pixels[..., k]
 
 
 def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
@@ -192,10 +210,8 @@ def packed_pixels(sources: tuple[Source, ...]) -> np.ndarray:
     for k, s in enumerate(sources):
         if isinstance(s, Channel):
             px, eight = read[id(s.texture)]
-            v = _channel(px, s.channel).astype(np.float32)
             auto = s.srgb is None and eight and px.shape[2] in (3, 4)
-            if s.channel != 3 and (s.srgb or auto):  # decoded per channel, before mono modes
-                v = _srgb_to_linear(v)
+            v = _channel(px, s.channel, bool(s.srgb or auto)).astype(np.float32)
             v = _resized(v * np.float32(s.scale) + np.float32(s.bias), h, w)
         else:
             v = np.full((h, w), float(s), np.float32)

@@ -273,7 +273,8 @@ def image_size(path: str | Path) -> tuple[int, int] | None:
             return None
         width, height = struct.unpack_from("<2I", head, 20)
         return (width, max(height, 1)) if width else None
-    inp = oiio.ImageInput.open(str(path))
+    with _codec_quiet():  # libpng prints its complaint about a bad file to stderr
+        inp = oiio.ImageInput.open(str(path))
     if inp is None:
         oiio.geterror()
         return None

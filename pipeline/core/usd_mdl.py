@@ -127,20 +127,21 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         mat.base_color = reader.use_ref(base)
     mat.base_color_factor = (*_unit(color), alpha)
 
+    ao = float(np.clip(_value(shader, "ao_to_diffuse", 0.0), 0.0, 1.0))
     rough_c = float(_value(shader, "reflection_roughness_constant", 0.5))
     metal_c = float(_value(shader, "metallic_constant", 0.0))
     rough_inf, metal_inf = "reflection_roughness_texture_influence", "metallic_texture_influence"
-    orm = bool(_value(shader, "enable_ORM_texture", False)) and ref("ORM_texture") is not None
+    orm_file = _value(shader, "ORM_texture", None)
+    orm = bool(_value(shader, "enable_ORM_texture", False)) and bool(getattr(orm_file, "path", ""))
     if orm:
         rough = mixed("ORM_texture", 1, rough_c, rough_inf)
         metal = mixed("ORM_texture", 2, metal_c, metal_inf)
-        occlusion = ref("ORM_texture")
+        occlusion = ref("ORM_texture") if ao > 0 else None
     else:
         rough = mixed("reflectionroughness_texture", AVERAGE, rough_c, rough_inf)
         metal = mixed("metallic_texture", AVERAGE, metal_c, metal_inf)
-        occlusion = ref("ao_texture")
-    ao = float(np.clip(_value(shader, "ao_to_diffuse", 0.0), 0.0, 1.0))
-    if occlusion is not None and ao > 0:  # glTF's strength: lerp(1, occlusion, strength)
+        occlusion = ref("ao_texture") if ao > 0 else None
+    if occlusion is not None:  # glTF's strength: lerp(1, occlusion, strength)
         mat.occlusion = replace(occlusion, scale=ao)
     mat.roughness_factor = 1.0 if rough else rough_c
     mat.metallic_factor = 1.0 if metal else metal_c

@@ -78,7 +78,7 @@ class _Inputs:
             wrap_t=_ADDRESS.get(str(self.value_of(node, "vaddressmode", "periodic")), "repeat"),
         )
         ref = TextureRef(-1, self.uv_set(node), sampler)
-        srgb = True if space in _SRGB else False if space else None
+        srgb = space in _SRGB  # MaterialX's default colour space is none (data as it is)
         return self.reader.texture_use(attr, ref, k, srgb=srgb, shader=node)
 
     def value_of(self, node: UsdShade.Shader, name: str, default):

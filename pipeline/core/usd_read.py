@@ -48,7 +48,13 @@ from suture.pipeline.core.usd_mdl import is_omnipbr, read_omnipbr
 from suture.pipeline.core.usd_mtlx import is_materialx, read_materialx
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
 from suture.pipeline.core.usd_skel_read import SkelReader, blend_shapes, mesh_skinning
-from suture.pipeline.core.usd_write import EXT_TEXTURES, KTX2_ATTR, NAME_KEY, VERTEX_COLORS
+from suture.pipeline.core.usd_write import (
+    COLOUR_RULE,
+    EXT_TEXTURES,
+    KTX2_ATTR,
+    NAME_KEY,
+    VERTEX_COLORS,
+)
 from suture.pipeline.core.weld import weld, weld_wide
 
 _IDENTITY = np.eye(4)
@@ -194,7 +200,8 @@ class StageReader:
         # textures read as packing sources, by resolved path: in the asset once a material uses
         # one as it is (``use_ref``); the textures suture makes of them (``packed``)
         self.texture_objects: dict[str, Texture] = {}
-        self.resolved: dict[tuple[str, str, str], tuple[str, bool]] = {}  # (layer, path) -> file
+        # (layer, authored path, resolved path) -> (file, missing): each texture resolved once
+        self.resolved: dict[tuple[str, str, str], tuple[str, bool]] = {}
         self.xcache = UsdGeom.XformCache(self.time)
         self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
@@ -208,6 +215,7 @@ class StageReader:
         # not change (USD renderers draw it only under a material without one, or one reading it)
         self.colouring: set[int] = set()
         self.display_only = 0  # meshes whose displayColor such a material overrides
+        self.unmarked: bool | None = None  # ``_unmarked_suture_asset``, once
         self.subdivided = 0  # meshes read with smooth normals as subdivision surfaces
         self.uv_transforms: dict[tuple[str, bytes], str] = {}  # (UV set, transform) -> its name
         self.transformed_sets: dict[str, tuple[str, np.ndarray]] = {}  # name -> (UV set, 3x3)
@@ -591,12 +599,27 @@ class StageReader:
 
     def _vertex_colours(self, prim: Usd.Prim, mesh: Mesh) -> bool:
         """Whether a mesh's displayColor is vertex colours multiplying its material's colour (as
-        glTF's COLOR_0): suture wrote it so, or a material of the mesh does not give its colour."""
+        glTF's COLOR_0): suture wrote it so (or wrote the asset before it marked them), or a
+        material on some of its faces does not give their colour."""
         attr = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor").GetAttr()
         if attr.GetCustomDataByKey(VERTEX_COLORS) or prim.GetCustomDataByKey("suture:gltfMesh"):
             return True
-        materials = {mesh.material} | {s.material for s in mesh.subsets}
+        if self._unmarked_suture_asset():
+            return True
+        covered = sum(len(s.triangles) for s in mesh.subsets) >= len(mesh.triangles)
+        materials = {s.material for s in mesh.subsets} | (set() if covered else {mesh.material})
         return not all(m in self.colouring for m in materials)
+
+    def _unmarked_suture_asset(self) -> bool:
+        """Whether the stage is a suture asset written before displayColors were marked."""
+        if self.unmarked is None:
+            root = self.stage.GetDefaultPrim()
+            self.unmarked = bool(
+                root
+                and "SutureAssetAPI" in root.GetAppliedSchemas()
+                and not root.GetCustomDataByKey(COLOUR_RULE)
+            )
+        return self.unmarked
 
     def _subsets(
         self, prim: Usd.Prim, face: np.ndarray, faces: int, own: int, where: str
@@ -993,7 +1016,11 @@ class StageReader:
                 r, g, b = tex_scale(base.shader)[:3]
             else:
                 rgb = (1.0, 1.0, 1.0)
-                r, g, b = (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
+                r, g, b = (
+                    (1.0, 1.0, 1.0)
+                    if self._reads_display_color(surf)
+                    else (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
+                )
             mat.base_color_factor = (r, g, b, 1.0)
             mat.base_color = self.packed(mat, "baseColor", (*rgb, op.source), base, op)
         elif self._reads_display_color(surf):  # the vertex colours are the colour
@@ -1086,7 +1113,7 @@ class StageReader:
                     if isinstance(shader, UsdShade.Shader)
                     else None
                 ) or (0.0, 0.0, 0.0, 1.0)
-                c = float(fallback[c.channel])
+                c = float(fallback[c.channel if c.channel < 4 else 0])
                 self.asset.warnings.append(
                     f"{what} takes {c:g} where a missing texture's channel would be"
                 )

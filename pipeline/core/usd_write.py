@@ -165,6 +165,9 @@ def write_roundoff(prim: Usd.Prim, primvar: str, values: np.ndarray) -> None:
 # customData on displayColor: vertex colours multiplying the material's colour (glTF's COLOR_0),
 # which a USD displayColor under a bound material is not
 VERTEX_COLORS = "suture:vertexColors"
+# customData on a suture asset's root: its displayColors are marked so (an asset written before
+# the mark reads every displayColor as vertex colours, as it was written)
+COLOUR_RULE = "suture:vertexColorsMarked"
 KTX2_ATTR = "suture:ktx2"  # on a UsdUVTexture: the KHR_texture_basisu file its PNG was decoded from
 
 
@@ -546,6 +549,7 @@ def define_root(stage: Usd.Stage, root_name: str, asset: Asset, version: str) ->
     Usd.ModelAPI(prim).SetKind(Kind.Tokens.component)
     prim.ApplyAPI("SutureAssetAPI")
     prim.GetAttribute("suture:version").Set(version)
+    prim.SetCustomDataByKey(COLOUR_RULE, True)  # its displayColors say which are vertex colours
     src = asset.source.name if isinstance(asset.source, Path) else ""
     prim.GetAttribute("suture:sourceName").Set(src)
     if asset.extras:

@@ -98,7 +98,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                 r, g, b, a = m.base_color_factor
                 lines.append(f"newmtl {name}\nKd {r:.9g} {g:.9g} {b:.9g}\nd {a:.9g}\n")
                 # the PBR extension's roughness and metallic (Blender, Substance read them)
-                mr = m.metallic_roughness is not None  # then the maps hold the values (baked)
+                # with maps written, the maps hold the values (``_baked_metal_rough``)
+                mr = m.metallic_roughness is not None
+                mr = mr and not asset.textures[m.metallic_roughness.texture].missing
                 rough, metal = (1.0, 1.0) if mr else (m.roughness_factor, m.metallic_factor)
                 lines.append(f"Pr {rough:.9g}\nPm {metal:.9g}\n")
                 if any(m.emissive_factor):
@@ -116,9 +118,9 @@ def write_obj(asset: Asset, out: Path, force: bool = False) -> list[Path]:
                         lines.append(
                             f"{key} {t.path.as_posix() if t.missing else name_of(t.name)}\n"
                         )
-                if m.metallic_roughness is not None:  # glTF's G and B, as the PBR extension's maps
+                if mr:  # glTF's G and B, as the PBR extension's maps
                     t = baked.get(id(m), asset.textures[m.metallic_roughness.texture])
-                    file = t.path.as_posix() if t.missing else name_of(t.name)
+                    file = name_of(t.name)
                     lines.append(f"map_Pr -imfchan g {file}\nmap_Pm -imfchan b {file}\n")
             if plain:
                 lines.append(f"newmtl {NO_MATERIAL}\nKd 0.8 0.8 0.8\nd 1\n")

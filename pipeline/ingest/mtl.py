@@ -6,7 +6,7 @@ import math
 import re
 from pathlib import Path
 
-from suture.pipeline.core.channels import Channel, Packed, file_name
+from suture.pipeline.core.channels import LUMINANCE, Channel, Packed, file_name
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import normalize_ref, read_input, resolve_ref
 from suture.pipeline.core.model import Asset, Material, Texture, TextureRef
@@ -27,7 +27,7 @@ UNREAD_MAPS = ("map_ps", "map_ns", "map_ks", "map_ka", "disp", "decal", "refl", 
                "map_aat")  # fmt: skip
 # maps of one value each, packed into the channels glTF reads them from (``core.channels``)
 VALUE_MAPS = ("map_pr", "map_pm", "map_d")
-IMFCHAN = {"r": 0, "g": 1, "b": 2, "m": 3, "l": 0, "z": 0}  # l, z: a grey map's one channel
+IMFCHAN = {"r": 0, "g": 1, "b": 2, "m": 3, "l": LUMINANCE, "z": 0}  # z (depth): the first
 
 
 def _is_number(text: str) -> bool:
@@ -93,7 +93,9 @@ class _Lib:
             self.asset.warnings.append(f"{self.path.name}: colour values outside 0..1 clipped")
         return out
 
-    def _texture_object(self, key: str, arg: str) -> tuple[str, Texture]:
+    def _texture_object(
+        self, key: str, arg: str, keeps: str = "the material keeps its path"
+    ) -> tuple[str, Texture]:
         """(its key, the texture) a map statement names, read by the path rules once per OBJ."""
         name = map_file(arg)
         if not name:
@@ -108,7 +110,7 @@ class _Lib:
             if not self.options.allow_missing:
                 raise
             written = normalize_ref(name, "texture", self.path, None)
-            warnings.append(f"{e.problem} (from {self.path.name}); the material keeps its path")
+            warnings.append(f"{e.problem} (from {self.path.name}); {keeps}")
             key_path = written
             make = lambda: Texture(path=Path(written), name=Path(written).name, missing=True)  # noqa: E731
         if ("object", key_path) not in self.textures:
@@ -175,7 +177,7 @@ class _Lib:
                 if k == "pr":
                     rough_given.add(id(cur))
             elif k in VALUE_MAPS:  # packed once the material is read (a source, not in the asset)
-                tex = self._texture_object(key, arg)[1]
+                tex = self._texture_object(key, arg, "the statement's value stays")[1]
                 value_maps.setdefault(len(self.asset.materials) - 1, {})[k] = (
                     tex, map_channel(arg), map_file(arg))  # fmt: skip
             elif k in UNREAD_MAPS:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from suture.pipeline.core.channels import name_packed
+from suture.pipeline.core.channels import drop_unused, name_packed
 from suture.pipeline.core.errors import InputError, MissingFile
 from suture.pipeline.core.files import open_input, resolve_ref
 from suture.pipeline.core.limits import current
@@ -441,5 +441,6 @@ def _assemble(st: _State) -> Asset:
             mesh.colors = _compact(colours, cs[:, 0])
         asset.meshes.append(mesh)
     asset.up_axis = "Y"
+    drop_unused(asset)
     name_packed(asset.textures)
     return asset
