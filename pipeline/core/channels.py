@@ -40,6 +40,16 @@ class Channel:
 Source = Channel | float  # a channel, or a constant 0..1 for every pixel
 
 
+def srgb_of(color_space: str) -> bool | None:
+    """A colour space name as ``Channel.srgb`` takes it (anything but sRGB and raw: auto)."""
+    return {"sRGB": True, "raw": False}.get(color_space)
+
+
+def unit(values) -> tuple[float, ...]:
+    """Values clamped to 0..1, as floats (a factor)."""
+    return tuple(float(x) for x in np.clip(np.asarray(values, float), 0.0, 1.0))
+
+
 @dataclass(frozen=True)
 class TextureUse:
     """A material input's texture: the shader that reads it, the material's use of it (its UV set

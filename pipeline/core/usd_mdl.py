@@ -21,8 +21,11 @@ from suture.pipeline.core.channels import (
     Channel,
     TextureUse,
     gltf_layout,
+    srgb_of,
+    unit,
 )
 from suture.pipeline.core.model import Material, TextureRef
+from suture.pipeline.core.usd_inputs import input_value, is_output, producer
 
 _MONO = {0: 3, 1: AVERAGE, 2: LUMINANCE, 3: MAXIMUM}  # OmniPBR's mono_mode: alpha, average, ...
 
@@ -40,18 +43,13 @@ def _module(shader: UsdShade.Shader) -> str:
 
 def _attr(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
     """The attribute whose value an input takes: its own, or the material interface input it is
-    connected to (as Omniverse connects exposed parameters)."""
-    i = shader.GetInput(name)
-    if not i:
-        return None
-    if not i.HasConnectedSource():
-        return i.GetAttr() if i.GetAttr().HasAuthoredValue() else None
-    return next((a for a in i.GetValueProducingAttributes() if a.HasAuthoredValue()), None)
+    connected to (as Omniverse connects exposed parameters); None for a shader's output."""
+    attr = producer(shader, name)
+    return None if attr is None or is_output(attr) else attr
 
 
 def _value(shader: UsdShade.Shader, name: str, default):
-    attr = _attr(shader, name)
-    v = attr.Get() if attr is not None else None
+    v = input_value(shader, name)
     return default if v is None else v
 
 
@@ -62,15 +60,6 @@ def _transform(shader: UsdShade.Shader) -> np.ndarray:
     tx, ty = _value(shader, "texture_translate", (0.0, 0.0))
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c * sx, -s * sy, tx], [s * sx, c * sy, ty], [0.0, 0.0, 1.0]])
-
-
-def _unit(values) -> tuple[float, ...]:
-    return tuple(float(x) for x in np.clip(np.asarray(values, float), 0.0, 1.0))
-
-
-def _srgb(attr: Usd.Attribute) -> bool | None:
-    """An MDL texture's colour space as ``Channel.srgb`` takes it (MDL's default gamma: auto)."""
-    return {"sRGB": True, "raw": False}.get(str(attr.GetColorSpace()))
 
 
 def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
@@ -87,7 +76,7 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         attr = _attr(shader, name)
         if attr is None:
             return None
-        u = reader.texture_use(attr, at, k, srgb=_srgb(attr), shader=shader)
+        u = reader.texture_use(attr, at, k, srgb=srgb_of(str(attr.GetColorSpace())), shader=shader)
         if u is None or (scale, bias) == (1.0, 0.0):
             return u
         return replace(u, source=replace(u.source, scale=scale, bias=bias))
@@ -125,7 +114,7 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         alpha = 1.0
     elif base is not None:
         mat.base_color = reader.use_ref(base)
-    mat.base_color_factor = (*_unit(color), alpha)
+    mat.base_color_factor = (*unit(color), alpha)
 
     ao = float(np.clip(_value(shader, "ao_to_diffuse", 0.0), 0.0, 1.0))
     rough_c = float(_value(shader, "reflection_roughness_constant", 0.5))
@@ -157,4 +146,4 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
     if _value(shader, "enable_emission", False):
         mat.emissive = ref("emissive_color_texture")
         emissive = _value(shader, "emissive_color", (1.0, 0.1, 0.1))
-        mat.emissive_factor = _unit((1.0, 1.0, 1.0) if mat.emissive is not None else emissive)
+        mat.emissive_factor = unit((1.0, 1.0, 1.0) if mat.emissive is not None else emissive)

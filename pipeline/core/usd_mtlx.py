@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import UsdShade
-from suture.pipeline.core.channels import Channel, TextureUse, gltf_layout
+from suture.pipeline.core.channels import Channel, TextureUse, gltf_layout, same_use, unit
 from suture.pipeline.core.model import Material, Sampler, TextureRef
+from suture.pipeline.core.usd_inputs import input_value, is_output, producer
 
 SURFACES = ("ND_standard_surface_surfaceshader", "ND_gltf_pbr_surfaceshader")
 _ADDRESS = {"periodic": "repeat", "clamp": "clamp", "mirror": "mirror", "constant": "clamp"}
@@ -30,24 +31,8 @@ class _Inputs:
         self.reader, self.shader, self.mat = reader, shader, mat
         self.unread: list[str] = []
 
-    def _producer(self, shader: UsdShade.Shader, name: str):
-        i = shader.GetInput(name)
-        if not i:
-            return None
-        if not i.HasConnectedSource():
-            return i.GetAttr() if i.GetAttr().HasAuthoredValue() else None
-        for attr in i.GetValueProducingAttributes():
-            if UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
-                return attr
-            if attr.HasAuthoredValue():
-                return attr
-        return None
-
     def value(self, name: str, default):
-        attr = self._producer(self.shader, name)
-        if attr is None or UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output:
-            return default
-        v = attr.Get()
+        v = input_value(self.shader, name)
         return default if v is None else v
 
     def use(
@@ -55,8 +40,8 @@ class _Inputs:
     ) -> TextureUse | None:
         """The image behind input ``name`` (of ``shader``, else the surface's), channel ``k``
         (None: its colour); None when a value gives it (a graph suture does not follow: noted)."""
-        attr = self._producer(shader or self.shader, name)
-        if attr is None or UsdShade.Utils.GetType(attr.GetName()) != UsdShade.AttributeType.Output:
+        attr = producer(shader or self.shader, name)
+        if attr is None or not is_output(attr):
             return None
         node = UsdShade.Shader(attr.GetPrim())
         ident = str(node.GetIdAttr().Get() or "")
@@ -88,19 +73,12 @@ class _Inputs:
 
     def uv_set(self, image: UsdShade.Shader) -> str:
         """The primvar an image reads: a ``geompropvalue``'s, else ``st`` (texcoord index 0)."""
-        attr = self._producer(image, "texcoord")
-        if (
-            attr is not None
-            and UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output
-        ):
+        attr = producer(image, "texcoord")
+        if attr is not None and is_output(attr):
             node = UsdShade.Shader(attr.GetPrim())
             if str(node.GetIdAttr().Get() or "").startswith("ND_geompropvalue"):
                 return str(self.value_of(node, "geomprop", "st") or "st")
         return "st"
-
-
-def _unit(values) -> tuple[float, ...]:
-    return tuple(float(x) for x in np.clip(np.asarray(values, float), 0.0, 1.0))
 
 
 def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
@@ -130,7 +108,7 @@ def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
         base is not None
         and alpha_use is not None
         and alpha_use.channel == 3
-        and alpha_use.source.texture is base.source.texture
+        and same_use(base, alpha_use)
     )
     if alpha_use is not None and not own_alpha:  # glTF reads opacity from base colour's alpha
         rgb = (
@@ -141,7 +119,7 @@ def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
         mat.base_color = reader.packed(mat, "baseColor", (*rgb, alpha_use.source), base, alpha_use)
     elif base is not None:
         mat.base_color = reader.use_ref(base)
-    mat.base_color_factor = (*_unit(color * weight), alpha)
+    mat.base_color_factor = (*unit(color * weight), alpha)
     if gltf:
         mode = int(x.value("alpha_mode", 0))
         mat.alpha_mode = {1: "MASK", 2: "BLEND"}.get(mode, "OPAQUE")
@@ -165,9 +143,9 @@ def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
     strength = float(x.value("emissive_strength", 1.0)) if gltf else float(x.value("emission", 0.0))
     if emissive is not None and strength > 0:
         mat.emissive = reader.use_ref(emissive)
-        mat.emissive_factor = _unit((strength,) * 3)
+        mat.emissive_factor = unit((strength,) * 3)
     elif strength > 0:
-        mat.emissive_factor = _unit(np.asarray(x.value(emit_n, (1.0, 1.0, 1.0)), float) * strength)
+        mat.emissive_factor = unit(np.asarray(x.value(emit_n, (1.0, 1.0, 1.0)), float) * strength)
     if gltf:
         occlusion = x.use("occlusion", 0)
         if occlusion is not None:

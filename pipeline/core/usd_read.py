@@ -21,6 +21,7 @@ from suture.pipeline.core.channels import (
     name_packed,
     same_place,
     same_use,
+    srgb_of,
 )
 from suture.pipeline.core.custom_data import custom_json
 from suture.pipeline.core.diagnostics import Diagnostic, captured
@@ -44,6 +45,7 @@ from suture.pipeline.core.normals import vertex_normals
 from suture.pipeline.core.polygons import triangulate
 from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.texture_infos import map_texture_infos, reindexed
+from suture.pipeline.core.usd_inputs import input_shader, input_value, is_output, producer
 from suture.pipeline.core.usd_mdl import is_omnipbr, read_omnipbr
 from suture.pipeline.core.usd_mtlx import is_materialx, read_materialx
 from suture.pipeline.core.usd_paths import checked_layers, tf_message, tf_problem
@@ -89,52 +91,12 @@ def _source_name(prim: Usd.Prim) -> str:
     return name if isinstance(name, str) else ""
 
 
-def _is_output(attr: Usd.Attribute) -> bool:
-    return UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output
-
-
-def _producer(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
-    """What gives a shader input its value, through node graphs and the material's interface
-    inputs (as Houdini, Maya and Blender connect them): a shader's output, or the input whose
-    authored value it takes; None when nothing is authored."""
-    i = shader.GetInput(name)
-    if not i:
-        return None
-    if not i.HasConnectedSource():  # most inputs: their own value (a third of the cost)
-        attr = i.GetAttr()
-        return attr if attr.HasAuthoredValue() else None
-    for attr in i.GetValueProducingAttributes():
-        if _is_output(attr) or attr.HasAuthoredValue():
-            return attr
-    return None
-
-
-def _input_value(shader: UsdShade.Shader, name: str):
-    """A shader input's value through its connections; None when a shader's output gives it or
-    nothing is authored."""
-    attr = _producer(shader, name)
-    return None if attr is None or _is_output(attr) else attr.Get()
-
-
-def _input_shader(
-    shader: UsdShade.Shader, name: str, *ids: str
-) -> tuple[UsdShade.Shader, str] | tuple[None, None]:
-    """(the shader whose output gives a shader input its value, its id) when its id is one of
-    ``ids``, else (None, None)."""
-    attr = _producer(shader, name)
-    if attr is None or not _is_output(attr):
-        return None, None
-    source = UsdShade.Shader(attr.GetPrim())
-    kind = source.GetIdAttr().Get()
-    return (source, kind) if kind in ids else (None, None)
-
-
 def _transform2d(shader: UsdShade.Shader) -> np.ndarray:
     """A UsdTransform2d as a 3x3 matrix on st (column vectors): scale, then rotate (degrees,
     counter-clockwise), then translate, as UsdPreviewSurface defines it."""
-    sx, sy = _input_value(shader, "scale") or (1.0, 1.0)
-    angle = np.radians(float(_input_value(shader, "rotation") or 0.0))
-    tx, ty = _input_value(shader, "translation") or (0.0, 0.0)
+    sx, sy = input_value(shader, "scale") or (1.0, 1.0)
+    angle = np.radians(float(input_value(shader, "rotation") or 0.0))
+    tx, ty = input_value(shader, "translation") or (0.0, 0.0)
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c * sx, -s * sy, tx], [s * sx, c * sy, ty], [0.0, 0.0, 1.0]])
 
@@ -786,13 +748,13 @@ class StageReader:
     def _texture(self, shader: UsdShade.Shader, register: bool = True) -> TextureRef | None:
         """A UsdUVTexture's use: its texture (in the asset unless not ``register``: then the
         index is -1, ``use_ref`` gives it), UV set and sampler."""
-        found = self._texture_object(_producer(shader, "file"), shader)
+        found = self._texture_object(producer(shader, "file"), shader)
         if found is None:
             return None
         index = self._register(found[0]) if register else -1
         sampler = Sampler()
         for attr, field in (("wrapS", "wrap_s"), ("wrapT", "wrap_t")):
-            v = _input_value(shader, attr)
+            v = input_value(shader, attr)
             if v in ("repeat", "clamp", "mirror"):
                 setattr(sampler, field, str(v))
             elif v == "black":
@@ -801,12 +763,12 @@ class StageReader:
         sampler.mag_filter = prim.GetCustomDataByKey("suture:magFilter") or sampler.mag_filter
         sampler.min_filter = prim.GetCustomDataByKey("suture:minFilter") or sampler.min_filter
         uv_set = "st"
-        reader, kind = _input_shader(shader, "st", READER, "UsdTransform2d")
+        reader, kind = input_shader(shader, "st", READER, "UsdTransform2d")
         moved = reader if kind == "UsdTransform2d" else None
         if moved is not None:  # the UVs it reads, transformed: a UV set of their own
-            reader, _ = _input_shader(moved, "in", READER)
+            reader, _ = input_shader(moved, "in", READER)
         if reader is not None:
-            vn = _input_value(reader, "varname")
+            vn = input_value(reader, "varname")
             if vn:
                 uv_set = str(vn)
         if moved is not None:
@@ -993,18 +955,18 @@ class StageReader:
         its diffuseColor is the mesh's displayColor, through a primvar reader)."""
 
         def source(name: str):
-            return _input_shader(surf, name, "UsdUVTexture")[0]
+            return input_shader(surf, name, "UsdUVTexture")[0]
 
         def value(name: str, default):
-            v = _input_value(surf, name)
+            v = input_value(surf, name)
             return default if v is None else v
 
         def tex_scale(sh) -> tuple:
-            v = _input_value(sh, "scale")
+            v = input_value(sh, "scale")
             return tuple(float(x) for x in v) if v is not None else (1.0, 1.0, 1.0, 1.0)
 
         opacity = float(value("opacity", 1.0))
-        opacity_from = _producer(surf, "opacity")
+        opacity_from = producer(surf, "opacity")
         base = self._channel(surf, "diffuseColor")
         op = self._channel(surf, "opacity") if opacity_from is not None else None
         if base is not None and (op is None or (op.channel == 3 and same_use(base, op))):
@@ -1028,7 +990,7 @@ class StageReader:
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
             mat.base_color_factor = (float(c[0]), float(c[1]), float(c[2]), opacity)
-        if opacity_from is not None and (_is_output(opacity_from) or opacity < 1.0):
+        if opacity_from is not None and (is_output(opacity_from) or opacity < 1.0):
             mat.alpha_mode = "BLEND"
         if surf.GetInput("opacityThreshold") and float(value("opacityThreshold", 0.0)) > 0:
             mat.alpha_mode = "MASK"
@@ -1063,15 +1025,15 @@ class StageReader:
 
     @staticmethod
     def _reads_display_color(surf: UsdShade.Shader) -> bool:
-        reader, _ = _input_shader(
+        reader, _ = input_shader(
             surf, "diffuseColor", "UsdPrimvarReader_float3", "UsdPrimvarReader_float4"
         )
-        return reader is not None and str(_input_value(reader, "varname")) == "displayColor"
+        return reader is not None and str(input_value(reader, "varname")) == "displayColor"
 
     def _channel(self, surf: UsdShade.Shader, name: str) -> TextureUse | None:
         """The UsdUVTexture output that gives a shader input its value, as a packing source."""
-        attr = _producer(surf, name)
-        if attr is None or not _is_output(attr):
+        attr = producer(surf, name)
+        if attr is None or not is_output(attr):
             return None
         shader = UsdShade.Shader(attr.GetPrim())
         if shader.GetIdAttr().Get() != "UsdUVTexture":
@@ -1080,14 +1042,14 @@ class StageReader:
         if ref is None:
             return None
         out = UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]
-        space = _input_value(shader, "sourceColorSpace")
+        space = input_value(shader, "sourceColorSpace")
         return self.texture_use(
-            _producer(shader, "file"),
+            producer(shader, "file"),
             ref,
             CHANNELS.get(str(out)),  # None: rgb (a colour input)
-            _input_value(shader, "scale"),
-            _input_value(shader, "bias"),
-            {"sRGB": True, "raw": False}.get(str(space)),  # else auto
+            input_value(shader, "scale"),
+            input_value(shader, "bias"),
+            srgb_of(str(space)),  # else auto
             shader,
         )
 
@@ -1109,9 +1071,7 @@ class StageReader:
             if isinstance(c, Channel) and c.texture.missing:
                 shader = next((u.shader for u in uses if u.source.texture is c.texture), None)
                 fallback = (
-                    _input_value(shader, "fallback")
-                    if isinstance(shader, UsdShade.Shader)
-                    else None
+                    input_value(shader, "fallback") if isinstance(shader, UsdShade.Shader) else None
                 ) or (0.0, 0.0, 0.0, 1.0)
                 c = float(fallback[c.channel if c.channel < 4 else 0])
                 self.asset.warnings.append(
