@@ -162,8 +162,8 @@ class StageReader:
         # textures read as packing sources, by resolved path: in the asset once a material uses
         # one as it is (``use_ref``); the textures suture makes of them (``packed``)
         self.texture_objects: dict[str, Texture] = {}
-        # (layer, authored path, resolved path) -> (file, missing): each texture resolved once
-        self.resolved: dict[tuple[str, str, str], tuple[str, bool]] = {}
+        # (attribute, authored path) -> (file, missing): each texture input resolved once
+        self.resolved: dict[tuple[str, str], tuple[str, bool]] = {}
         self.xcache = UsdGeom.XformCache(self.time)
         self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
@@ -691,8 +691,7 @@ class StageReader:
         ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
-        stack = f.GetPropertyStack(Usd.TimeCode.Default())
-        where = (stack[0].layer.identifier if stack else "", ap.path, ap.resolvedPath)
+        where = (str(f.GetPath()), ap.path)  # an attribute's file: one layer's opinion
         if where not in self.resolved:  # resolved once (a missing file: one warning)
             self.resolved[where] = self._resolve_texture(f, ap)
         resolved, missing = self.resolved[where]
@@ -926,11 +925,10 @@ class StageReader:
             name=material.GetPrim().GetName(), source_name=_source_name(material.GetPrim())
         )
         surf = material.ComputeSurfaceSource()[0]
-        mdl = material.ComputeSurfaceSource("mdl")[0]
         colours = True  # its surface gives the colour (a displayColor does not change it)
         if surf and surf.GetIdAttr().Get() == "UsdPreviewSurface":
             colours = self._preview_surface(UsdShade.Shader(surf), mat)
-        elif mdl and is_omnipbr(UsdShade.Shader(mdl)):
+        elif (mdl := material.ComputeSurfaceSource("mdl")[0]) and is_omnipbr(UsdShade.Shader(mdl)):
             read_omnipbr(self, UsdShade.Shader(mdl), mat)
         elif (mtlx := material.ComputeSurfaceSource("mtlx")[0]) and is_materialx(
             UsdShade.Shader(mtlx)
@@ -967,6 +965,7 @@ class StageReader:
 
         opacity = float(value("opacity", 1.0))
         opacity_from = producer(surf, "opacity")
+        vertex_colour = self._reads_display_color(surf)
         base = self._channel(surf, "diffuseColor")
         op = self._channel(surf, "opacity") if opacity_from is not None else None
         if base is not None and (op is None or (op.channel == 3 and same_use(base, op))):
@@ -980,12 +979,12 @@ class StageReader:
                 rgb = (1.0, 1.0, 1.0)
                 r, g, b = (
                     (1.0, 1.0, 1.0)
-                    if self._reads_display_color(surf)
+                    if vertex_colour
                     else (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
                 )
             mat.base_color_factor = (r, g, b, 1.0)
             mat.base_color = self.packed(mat, "baseColor", (*rgb, op.source), base, op)
-        elif self._reads_display_color(surf):  # the vertex colours are the colour
+        elif vertex_colour:  # the vertex colours are the colour
             mat.base_color_factor = (1.0, 1.0, 1.0, opacity)
         else:
             c = value("diffuseColor", (0.18, 0.18, 0.18))
@@ -1021,7 +1020,7 @@ class StageReader:
             mat.occlusion = self.use_ref(oc)
         elif oc is not None:  # glTF reads occlusion from R, as it is
             mat.occlusion = self.packed(mat, "occlusion", (oc.source, 1.0, 1.0, 1.0), oc)
-        return not self._reads_display_color(surf)
+        return not vertex_colour
 
     @staticmethod
     def _reads_display_color(surf: UsdShade.Shader) -> bool:
@@ -1041,15 +1040,16 @@ class StageReader:
         ref = self._texture(shader, register=False)
         if ref is None:
             return None
-        out = UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]
-        space = input_value(shader, "sourceColorSpace")
+        k = CHANNELS.get(str(UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]))
+        if k is None:  # rgb: a colour, packed as it is (its scale is the factor)
+            return self.texture_use(producer(shader, "file"), ref, None, shader=shader)
         return self.texture_use(
             producer(shader, "file"),
             ref,
-            CHANNELS.get(str(out)),  # None: rgb (a colour input)
+            k,
             input_value(shader, "scale"),
             input_value(shader, "bias"),
-            srgb_of(str(space)),  # else auto
+            srgb_of(str(input_value(shader, "sourceColorSpace"))),  # else auto
             shader,
         )
 
