@@ -98,6 +98,10 @@ def test_bind_deform_influence(tmp_path, run):
         and color[:, 0].min() < 0.1
         and color[:, 0].max() > 0.9
     )
+    # the map is drawn over a material too: marked as vertex colours (a displayColor beside a
+    # material is otherwise a viewport colour, neither rendered nor exported)
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/bar/Geom/bar")).GetPrimvar("displayColor")
+    assert pv.GetAttr().GetCustomDataByKey("suture:vertexColors") is True
     assert run("validate", a).code == 0
     # A static pose moving the whole rig away, then a rebind: it must bind the rest pose, not the
     # deformed points (which now lie outside the rig).

@@ -19,7 +19,7 @@ from suture.pipeline.core.read_options import ReadOptions
 from suture.pipeline.core.results import Result
 from suture.pipeline.core.usd_instances import mesh_prims
 from suture.pipeline.core.usd_read import open_stage
-from suture.pipeline.core.usd_write import prim_name
+from suture.pipeline.core.usd_write import VERTEX_COLORS, prim_name
 
 BIND_LAYER, DEFORM_LAYER, INFLUENCE_LAYER = "cage.usdc", "deform.usdc", "influence.usda"
 USD_FORMATS = (".usda", ".usdc", ".usd", ".usdz")
@@ -532,6 +532,8 @@ def influence_asset(
             )
             pv.Set(Vt.Vec3fArray.FromNumpy(color))
             pv.BlockIndices()  # a weaker layer's indexed colours must not index these
+            # drawn as the mesh's vertex colours, over its material (its renders and exports)
+            pv.GetAttr().SetCustomDataByKey(VERTEX_COLORS, True)
 
     layer = write_stage_layer(root.parent, INFLUENCE_LAYER, author, force=options.force)
     return InfluenceResult(
