@@ -975,3 +975,21 @@ def test_obj_export_of_a_missing_metal_rough_texture_keeps_its_factors(tmp_path,
     write_obj(asset, tmp_path / "a.obj")
     mtl = (tmp_path / "a.mtl").read_text()
     assert "Pr 0.25\nPm 0.5\n" in mtl and "map_Pr" not in mtl
+
+
+def test_a_float_input_from_rgb_keeps_its_scale_and_a_shared_missing_map_one_warning(tmp_path):
+    m = _Material(tmp_path)
+    _png(tmp_path / "ao.png", np.full((4, 4, 3), 200, np.uint8))
+    m.connect("occlusion", "ao.png", "rgb", scale=(0.5, 0.5, 0.5, 1.0))
+    mat, pixels, _ = _glb_material(m.save(), tmp_path)
+    assert np.all(pixels["occlusion"][..., 0] == 100)
+    (tmp_path / "two").mkdir()
+    m = _Material(tmp_path / "two")
+    _png(tmp_path / "two" / "r.png", np.full((4, 4), 204, np.uint8))
+    m.connect("roughness", "r.png", "r")
+    m.connect("metallic", "gone.png", "r")
+    m.connect("occlusion", "gone.png", "g")  # another UsdUVTexture naming the same file
+    m.textures.pop("gone.png")
+    m.connect("occlusion", "gone.png", "g")
+    asset = ingest.load(m.save(), ReadOptions(allow_missing=True))
+    assert sum("missing texture file 'gone.png'" in w for w in asset.warnings) == 1

@@ -162,8 +162,9 @@ class StageReader:
         # textures read as packing sources, by resolved path: in the asset once a material uses
         # one as it is (``use_ref``); the textures suture makes of them (``packed``)
         self.texture_objects: dict[str, Texture] = {}
-        # (attribute, authored path) -> (file, missing): each texture input resolved once
-        self.resolved: dict[tuple[str, str], tuple[str, bool]] = {}
+        # (authored path, USD's resolved path) -> (file, missing): each resolved (and a missing
+        # one warned about) once
+        self.resolved: dict[tuple[str, ...], tuple[str, bool]] = {}
         self.xcache = UsdGeom.XformCache(self.time)
         self.early_xcache: UsdGeom.XformCache | None = None  # at the earliest time (``_local``)
         self.skel = SkelReader(stage, self.asset, self._node)
@@ -691,7 +692,10 @@ class StageReader:
         ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
-        where = (str(f.GetPath()), ap.path)  # an attribute's file: one layer's opinion
+        where: tuple[str, ...] = (ap.path, ap.resolvedPath)  # a file USD found
+        if not ap.resolvedPath:  # one it did not: relative to the layer naming it
+            stack = f.GetPropertyStack(Usd.TimeCode.Default())
+            where = (ap.path, "", stack[0].layer.identifier if stack else "")
         if where not in self.resolved:  # resolved once (a missing file: one warning)
             self.resolved[where] = self._resolve_texture(f, ap)
         resolved, missing = self.resolved[where]
@@ -1041,15 +1045,13 @@ class StageReader:
         if ref is None:
             return None
         k = CHANNELS.get(str(UsdShade.Utils.GetBaseNameAndType(attr.GetName())[0]))
-        if k is None:  # rgb: a colour, packed as it is (its scale is the factor)
-            return self.texture_use(producer(shader, "file"), ref, None, shader=shader)
         return self.texture_use(
             producer(shader, "file"),
             ref,
             k,
             input_value(shader, "scale"),
             input_value(shader, "bias"),
-            srgb_of(str(input_value(shader, "sourceColorSpace"))),  # else auto
+            srgb_of(str(input_value(shader, "sourceColorSpace"))),  # else auto; rgb: never
             shader,
         )
 
