@@ -433,23 +433,34 @@ def test_materials_without_a_preview_surface_are_named_in_a_warning(tmp_path, ru
     assert "(mtlx shader ND_open_pbr_surface_surfaceshader)" in r.err
 
 
+def _quad_stage(path: Path, material: str, body: str) -> Path:
+    """A textured quad bound to the material ``/World/Looks/<material>``, whose USDA ``body`` (its
+    outputs and shaders) is given."""
+    quad = (
+        MDL_AND_MATERIALX.split('def Scope "Looks"')[0]
+        .replace(
+            "int[] faceVertexCounts = [3]\n        int[] faceVertexIndices = [0, 1, 2]\n"
+            "        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]",
+            "int[] faceVertexCounts = [4]\n        int[] faceVertexIndices = [0, 1, 2, 3]\n"
+            "        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]\n"
+            "        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] "
+            '(interpolation = "vertex")',
+        )
+        .replace("</World/Looks/Omni>", f"</World/Looks/{material}>")
+    )
+    path.write_text(
+        quad + f'    def Scope "Looks"\n    {{\n        def Material "{material}"\n        {{\n'
+        f"{body}        }}\n    }}\n}}\n"
+    )
+    return path
+
+
 def _omnipbr(tmp_path: Path, inputs: str) -> Path:
     """A quad bound to an OmniPBR material with ``inputs`` (USDA lines), as Omniverse writes it."""
-    quad = MDL_AND_MATERIALX.split('def Scope "Looks"')[0].replace(
-        "int[] faceVertexCounts = [3]\n        int[] faceVertexIndices = [0, 1, 2]\n"
-        "        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]",
-        "int[] faceVertexCounts = [4]\n        int[] faceVertexIndices = [0, 1, 2, 3]\n"
-        "        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]\n"
-        "        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] "
-        '(interpolation = "vertex")',
-    )
-    p = tmp_path / "omni.usda"
-    p.write_text(
-        quad
-        + f"""    def Scope "Looks"
-    {{
-        def Material "Omni"
-        {{
+    return _quad_stage(
+        tmp_path / "omni.usda",
+        "Omni",
+        f"""\
             token outputs:mdl:surface.connect = </World/Looks/Omni/Shader.outputs:out>
             def Shader "Shader"
             {{
@@ -459,12 +470,8 @@ def _omnipbr(tmp_path: Path, inputs: str) -> Path:
 {inputs}
                 token outputs:out
             }}
-        }}
-    }}
-}}
-"""
+""",
     )
-    return p
 
 
 def test_omnipbr_with_an_orm_texture_is_read_as_metallic_roughness(tmp_path):
@@ -603,15 +610,10 @@ def test_a_packed_textures_size_is_known_without_making_it(tmp_path, run):
 def _materialx(tmp_path: Path, surface: str, inputs: str, nodes: str = "") -> Path:
     """A quad bound to a MaterialX material: a ``surface`` shader with ``inputs`` (USDA lines)
     and the shader ``nodes`` beside it, as Houdini's Karma and Maya's LookdevX write them."""
-    quad = _omnipbr(tmp_path, "").read_text().split('    def Scope "Looks"')[0]
-    quad = quad.replace("</World/Looks/Omni>", "</World/Looks/M>")
-    p = tmp_path / "mtlx.usda"
-    p.write_text(
-        quad
-        + f"""    def Scope "Looks"
-    {{
-        def Material "M"
-        {{
+    return _quad_stage(
+        tmp_path / "mtlx.usda",
+        "M",
+        f"""\
             token outputs:mtlx:surface.connect = </World/Looks/M/surf.outputs:out>
             def Shader "surf"
             {{
@@ -619,13 +621,8 @@ def _materialx(tmp_path: Path, surface: str, inputs: str, nodes: str = "") -> Pa
 {inputs}
                 token outputs:out
             }}
-{nodes}
-        }}
-    }}
-}}
-"""
+{nodes}""",
     )
-    return p
 
 
 IMAGE = """            def Shader "{name}"
@@ -993,3 +990,22 @@ def test_a_float_input_from_rgb_keeps_its_scale_and_a_shared_missing_map_one_war
     m.connect("occlusion", "gone.png", "g")
     asset = ingest.load(m.save(), ReadOptions(allow_missing=True))
     assert sum("missing texture file 'gone.png'" in w for w in asset.warnings) == 1
+
+
+def test_omnipbr_orm_at_half_influence_of_a_zero_constant_keeps_the_half(tmp_path):
+    """The ORM texture, in glTF's layout, was used as it is with factor 1: roughness 0 + 0.5 *
+    (map - 0) read as the map."""
+    orm = np.zeros((4, 4, 3), np.uint8)
+    orm[..., 1], orm[..., 2] = 200, 255
+    _png(tmp_path / "orm.png", orm)
+    usd = _omnipbr(
+        tmp_path,
+        """
+                bool inputs:enable_ORM_texture = 1
+                asset inputs:ORM_texture = @orm.png@ (colorSpace = "raw")
+                float inputs:reflection_roughness_constant = 0
+                float inputs:reflection_roughness_texture_influence = 0.5
+                float inputs:metallic_texture_influence = 1""",
+    )
+    mat = ingest.load(usd, ReadOptions()).materials[0]
+    assert (mat.roughness_factor, mat.metallic_factor) == (0.5, 1.0)

@@ -131,6 +131,18 @@ class Packed:
     def __call__(self) -> bytes:
         return write_png(packed_pixels(self.sources))
 
+    def key(self) -> tuple:
+        """What tells one packing from another (the same textures' channels, read alike, make
+        the same texture): a dictionary key."""
+        return tuple(
+            (id(c.texture), c.channel, c.scale, c.bias, c.srgb) if isinstance(c, Channel) else c
+            for c in self.sources
+        )
+
+    def texture(self, name: str) -> Texture:
+        """The model's texture of this packing, named ``name`` (made when its bytes are read)."""
+        return Texture(path=Path(name), name=name, mime_type="image/png", make=self)
+
     def size(self) -> tuple[int, int] | None:
         """(width, height) it will have, from its sources' headers; None when one is unreadable."""
         sizes = [texture_size(s.texture) for s in self.sources if isinstance(s, Channel)]

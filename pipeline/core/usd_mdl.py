@@ -18,9 +18,7 @@ from suture.pipeline.core.channels import (
     AVERAGE,
     LUMINANCE,
     MAXIMUM,
-    Channel,
     TextureUse,
-    gltf_layout,
     srgb_of,
     unit,
 )
@@ -64,7 +62,8 @@ def _transform(shader: UsdShade.Shader) -> np.ndarray:
 
 def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
     """Fills ``mat`` from an OmniPBR shader; ``reader`` is the stage reader (``core.usd_read``):
-    ``file_texture``, ``texture_use``, ``use_ref``, ``transformed_set``, ``packed``."""
+    ``file_texture``, ``texture_use``, ``use_ref``, ``transformed_set``, ``metal_rough``,
+    ``base_with_alpha``."""
     at = TextureRef(-1, reader.transformed_set("st", _transform(shader)))
 
     def ref(name: str) -> TextureRef | None:
@@ -105,12 +104,7 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         elif mask is not None or alpha < 1.0:
             mat.alpha_mode = "BLEND"
     if mask is not None:  # glTF reads opacity from the base colour's alpha
-        rgb = (
-            tuple(Channel(base.source.texture, k) for k in range(3))
-            if base is not None
-            else (1.0, 1.0, 1.0)
-        )
-        mat.base_color = reader.packed(mat, "baseColor", (*rgb, mask.source), base, mask)
+        mat.base_color = reader.base_with_alpha(mat, base, mask)
         alpha = 1.0
     elif base is not None:
         mat.base_color = reader.use_ref(base)
@@ -132,13 +126,7 @@ def read_omnipbr(reader, shader: UsdShade.Shader, mat: Material) -> None:
         occlusion = ref("ao_texture") if ao > 0 else None
     if occlusion is not None:  # glTF's strength: lerp(1, occlusion, strength)
         mat.occlusion = replace(occlusion, scale=ao)
-    mat.roughness_factor = 1.0 if rough else rough_c
-    mat.metallic_factor = 1.0 if metal else metal_c
-    if gltf_layout(rough, metal):
-        mat.metallic_roughness = reader.use_ref(rough)
-    elif rough is not None or metal is not None:
-        sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
-        mat.metallic_roughness = reader.packed(mat, "metallicRoughness", sources, rough, metal)
+    reader.metal_rough(mat, rough, metal, rough_c, metal_c)
 
     normal = ref("normalmap_texture")
     if normal is not None:

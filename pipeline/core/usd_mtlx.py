@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from pxr import UsdShade
-from suture.pipeline.core.channels import Channel, TextureUse, gltf_layout, same_use, unit
+from suture.pipeline.core.channels import TextureUse, same_use, unit
 from suture.pipeline.core.model import Material, Sampler, TextureRef
 from suture.pipeline.core.usd_inputs import input_value, is_output, producer
 
@@ -111,12 +111,7 @@ def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
         and same_use(base, alpha_use)
     )
     if alpha_use is not None and not own_alpha:  # glTF reads opacity from base colour's alpha
-        rgb = (
-            tuple(Channel(base.source.texture, k) for k in range(3))
-            if base is not None
-            else (1.0, 1.0, 1.0)
-        )
-        mat.base_color = reader.packed(mat, "baseColor", (*rgb, alpha_use.source), base, alpha_use)
+        mat.base_color = reader.base_with_alpha(mat, base, alpha_use)
     elif base is not None:
         mat.base_color = reader.use_ref(base)
     mat.base_color_factor = (*unit(color * weight), alpha)
@@ -128,13 +123,10 @@ def read_materialx(reader, shader: UsdShade.Shader, mat: Material) -> None:
         mat.alpha_mode = "BLEND"
 
     rough, metal = x.use(rough_n, 0), x.use(metal_n, 0)  # a float image reads its first channel
-    mat.roughness_factor = 1.0 if rough else float(x.value(rough_n, 1.0 if gltf else 0.2))
-    mat.metallic_factor = 1.0 if metal else float(x.value(metal_n, 1.0 if gltf else 0.0))
-    if gltf_layout(rough, metal):
-        mat.metallic_roughness = reader.use_ref(rough)
-    elif rough is not None or metal is not None:
-        sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
-        mat.metallic_roughness = reader.packed(mat, "metallicRoughness", sources, rough, metal)
+    rough_value = float(x.value(rough_n, 1.0 if gltf else 0.2))
+    reader.metal_rough(
+        mat, rough, metal, rough_value, float(x.value(metal_n, 1.0 if gltf else 0.0))
+    )
 
     normal = x.use(normal_n, None)
     if normal is not None:

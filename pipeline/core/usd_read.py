@@ -162,6 +162,7 @@ class StageReader:
         # textures read as packing sources, by resolved path: in the asset once a material uses
         # one as it is (``use_ref``); the textures suture makes of them (``packed``)
         self.texture_objects: dict[str, Texture] = {}
+        self.texture_keys: dict[int, str] = {}  # id of a texture object -> its key
         # (authored path, USD's resolved path) -> (file, missing): each resolved (and a missing
         # one warned about) once
         self.resolved: dict[tuple[str, ...], tuple[str, bool]] = {}
@@ -685,11 +686,13 @@ class StageReader:
         return Indexed(arr, sel.astype(np.int32))
 
     def _texture_object(
-        self, f: Usd.Attribute | None, shader: UsdShade.Shader | None
+        self, f: Usd.Attribute | None, shader: UsdShade.Shader | None, ap: Sdf.AssetPath = None
     ) -> tuple[str, Texture] | None:
-        """(its key, the texture) an asset-valued attribute names, read by the path rules once;
-        None when it names none. ``shader``: the UsdUVTexture holding it (its KTX2 original)."""
-        ap = f.Get() if f is not None else None
+        """(its key, the texture) an asset-valued attribute names (``ap``: one of an asset array
+        attribute's), read by the path rules once; None when it names none. ``shader``: the
+        UsdUVTexture holding it (its KTX2 original)."""
+        if ap is None:
+            ap = f.Get() if f is not None else None
         if not isinstance(ap, Sdf.AssetPath) or not ap.path:
             return None
         where: tuple[str, ...] = (ap.path, ap.resolvedPath)  # a file USD found
@@ -711,6 +714,7 @@ class StageReader:
                 tex.ktx2 = self._ktx2_original(shader)
                 tex.ktx2_fallback = bool(shader.GetPrim().GetCustomDataByKey("suture:ktx2Fallback"))
             self.texture_objects[key] = tex
+            self.texture_keys[id(tex)] = key
         return key, self.texture_objects[key]
 
     def _register(self, key: str) -> int:
@@ -729,7 +733,7 @@ class StageReader:
 
     def use_ref(self, use: TextureUse) -> TextureRef:
         """A packing source's texture used as it is: in the asset, and the material's reference."""
-        key = next(k for k, t in self.texture_objects.items() if t is use.source.texture)
+        key = self.texture_keys[id(use.source.texture)]
         return replace(use.ref, texture=self._register(key))
 
     def texture_use(
@@ -792,24 +796,9 @@ class StageReader:
         files = list(attr.Get() or []) if ext and attr else []
         index: dict[int, int] = {}
         for k, ap in enumerate(files):
-            if not ap.path:
-                continue
-            resolved, missing = self._resolve_texture(attr, ap)
-            if resolved not in self.texture_index:
-                data = None
-                if "[" in resolved and not missing:  # a file inside a .usdz package
-                    found = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
-                    data = bytes(found.GetBuffer()) if found else None
-                self.asset.textures.append(
-                    Texture(
-                        path=Path(resolved),
-                        name=self._texture_name(ap.path),
-                        data=data,
-                        missing=missing,
-                    )
-                )
-                self.texture_index[resolved] = len(self.asset.textures) - 1
-            index[k] = self.texture_index[resolved]
+            found = self._texture_object(attr, None, ap)
+            if found is not None:
+                index[k] = self._register(found[0])
         return map_texture_infos(ext, reindexed(index.get)) if ext else None
 
     def transformed_set(self, source: str, xf: np.ndarray) -> str:
@@ -977,17 +966,15 @@ class StageReader:
             mat.base_color_factor = tex_scale(base.shader)
         elif op is not None:  # an opacity map: glTF reads opacity from the base colour's alpha
             if base is not None:
-                rgb = tuple(Channel(base.source.texture, k) for k in range(3))
                 r, g, b = tex_scale(base.shader)[:3]
             else:
-                rgb = (1.0, 1.0, 1.0)
                 r, g, b = (
                     (1.0, 1.0, 1.0)
                     if vertex_colour
                     else (float(x) for x in value("diffuseColor", (0.18, 0.18, 0.18)))
                 )
             mat.base_color_factor = (r, g, b, 1.0)
-            mat.base_color = self.packed(mat, "baseColor", (*rgb, op.source), base, op)
+            mat.base_color = self.base_with_alpha(mat, base, op)
         elif vertex_colour:  # the vertex colours are the colour
             mat.base_color_factor = (1.0, 1.0, 1.0, opacity)
         else:
@@ -999,17 +986,9 @@ class StageReader:
             mat.alpha_mode = "MASK"
             mat.alpha_cutoff = float(value("opacityThreshold", 0.5))
         rough, metal = self._channel(surf, "roughness"), self._channel(surf, "metallic")
-        if gltf_layout(rough, metal):  # G and B of one texture, as glTF's: used as it is
-            mat.metallic_roughness = self.use_ref(rough)
-            mat.roughness_factor, mat.metallic_factor = rough.source.scale, metal.source.scale
-        elif rough is not None or metal is not None:
-            mat.roughness_factor = 1.0 if rough else float(value("roughness", 0.5))
-            mat.metallic_factor = 1.0 if metal else float(value("metallic", 0.0))
-            sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
-            mat.metallic_roughness = self.packed(mat, "metallicRoughness", sources, rough, metal)
-        else:
-            mat.metallic_factor = float(value("metallic", 0.0))
-            mat.roughness_factor = float(value("roughness", 0.5))
+        self.metal_rough(
+            mat, rough, metal, float(value("roughness", 0.5)), float(value("metallic", 0.0))
+        )
         em = source("emissiveColor")
         if em is not None:
             mat.emissive = self._texture(em)
@@ -1055,6 +1034,39 @@ class StageReader:
             shader,
         )
 
+    def metal_rough(
+        self,
+        mat: Material,
+        rough: TextureUse | None,
+        metal: TextureUse | None,
+        rough_value: float,
+        metal_value: float,
+    ) -> None:
+        """A material's roughness and metallic as glTF holds them, from their textures' channels
+        (None: the value alone): one texture in glTF's layout as it is (its scales the factors),
+        else a texture packed of them (a value in the factor, its channel 1)."""
+        if gltf_layout(rough, metal):
+            mat.metallic_roughness = self.use_ref(rough)
+            mat.roughness_factor, mat.metallic_factor = rough.source.scale, metal.source.scale
+            return
+        mat.roughness_factor = 1.0 if rough else rough_value
+        mat.metallic_factor = 1.0 if metal else metal_value
+        if rough is not None or metal is not None:
+            sources = (1.0, rough.source if rough else 1.0, metal.source if metal else 1.0, 1.0)
+            mat.metallic_roughness = self.packed(mat, "metallicRoughness", sources, rough, metal)
+
+    def base_with_alpha(
+        self, mat: Material, base: TextureUse | None, alpha: TextureUse
+    ) -> TextureRef:
+        """A base colour texture whose alpha is ``alpha``'s channel (glTF reads opacity there):
+        ``base``'s colour as it is, else white."""
+        rgb = (
+            tuple(Channel(base.source.texture, k) for k in range(3))
+            if base is not None
+            else (1.0, 1.0, 1.0)
+        )
+        return self.packed(mat, "baseColor", (*rgb, alpha.source), base, alpha)
+
     def packed(self, mat: Material, slot: str, sources: tuple, *uses) -> TextureRef:
         """A texture suture makes of ``sources`` (``core.channels``), read through the UV set and
         sampler of the first of ``uses`` (the textures' channels it is made of). A missing
@@ -1080,15 +1092,10 @@ class StageReader:
                     f"{what} takes {c:g} where a missing texture's channel would be"
                 )
             out.append(c)
-        sources = tuple(out)
-        key = ("packed",) + tuple(
-            (id(c.texture), c.channel, c.scale, c.bias, c.srgb) if isinstance(c, Channel) else c
-            for c in sources
-        )
+        packed = Packed(tuple(out))
+        key = ("packed", packed.key())
         if key not in self.texture_index:
-            name = file_name(mat.name, slot)
-            tex = Texture(path=Path(name), name=name, mime_type="image/png", make=Packed(sources))
-            self.asset.textures.append(tex)
+            self.asset.textures.append(packed.texture(file_name(mat.name, slot)))
             self.texture_index[key] = len(self.asset.textures) - 1
         return TextureRef(self.texture_index[key], first.uv_set, first.sampler, first.scale)
 

@@ -148,7 +148,7 @@ def _baked_metal_rough(asset: Asset, names: list[str]) -> dict[int, Texture]:
         sources = (1.0, Channel(t, 1, m.roughness_factor), Channel(t, 2, m.metallic_factor), 1.0)
         file = unique_file(file_name(name, "metallicRoughness"), taken)
         taken.add(file)
-        out[id(m)] = Texture(Path(file), file, "image/png", make=Packed(sources))
+        out[id(m)] = Packed(sources).texture(file)
     return out
 
 

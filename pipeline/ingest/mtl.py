@@ -244,14 +244,11 @@ class _Lib:
     def packed(self, mat: Material, slot: str, sources: tuple) -> int:
         """The index of a texture made of ``sources`` (one per set of sources; named last, by
         ``channels.name_packed``)."""
-        key = "packed:" + repr(
-            [(id(c.texture), c.channel) if isinstance(c, Channel) else c for c in sources]
-        )
+        packed = Packed(sources)
+        key = ("packed", packed.key())
         if key not in self.textures:
-            name = file_name(mat.name, slot)
-            tex = Texture(path=Path(name), name=name, mime_type="image/png", make=Packed(sources))
             self.textures[key] = len(self.asset.textures)
-            self.asset.textures.append(tex)
+            self.asset.textures.append(packed.texture(file_name(mat.name, slot)))
         return self.textures[key]
 
 
